@@ -1,0 +1,109 @@
+"""Renders the generated C sources: kernels from `derive`, printed by `emit`, through jinja2.
+
+`render()` returns {file name: text}; `write()` puts them into a folder; `check()` compares a
+folder with a fresh render (the golden test and `vsa2gen generate --check` use it).
+Rendering is deterministic: no time stamps, no dict-order or hash dependence.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import textwrap
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+import casadi as ca
+import jinja2
+
+from . import __version__
+from .derive import Kernel, kernels
+from .emit import MATH_FUNCTIONS, CodegenConfig, EmittedKernel, emit_function
+from .geometry import VSA2_FOUR_BAR, Geometry
+from .model import MODEL_PARAMS
+from .paths import template_dir
+
+# Math functions the hand-written template code calls besides those of the kernels.
+_TEMPLATE_MATH = ("fabs", "fmax", "exp", "expm1")
+
+
+@dataclass(frozen=True)
+class RenderedKernel:
+    name: str
+    doc: str
+    emitted: EmittedKernel
+
+    @property
+    def summary_lines(self) -> list[str]:
+        return textwrap.wrap(self.emitted.op_summary(), 92)
+
+
+def environment() -> jinja2.Environment:
+    """The jinja2 environment of all C templates: strict, whitespace-controlled, no autoescape."""
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(template_dir())),
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+        autoescape=False,
+    )
+
+
+def emit_kernels(ks: Iterable[Kernel], config: CodegenConfig) -> list[RenderedKernel]:
+    return [RenderedKernel(k.name, k.doc, emit_function(k.function, config)) for k in ks]
+
+
+def used_math(rendered: Iterable[RenderedKernel], extra: Iterable[str] = ()) -> list[str]:
+    used = set(extra)
+    for k in rendered:
+        used.update(op for op in k.emitted.op_counts if op in MATH_FUNCTIONS)
+    return [fn for fn in MATH_FUNCTIONS if fn in used]
+
+
+def _info() -> dict[str, str]:
+    return {"version": __version__, "source": f"CasADi {ca.__version__} SX, common subexpressions eliminated"}
+
+
+def render(geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
+    """Render generated/vsa2.h and generated/vsa2.c for the 1-dof device with `geometry`."""
+    config = CodegenConfig("vsa2")
+    rendered = emit_kernels(kernels(geometry), config)
+    specs = geometry.params + MODEL_PARAMS
+    ranges = "; ".join(f"{s.name} {s.range_text()}" for s in specs if s.lower is not None)
+    env = environment()
+    ctx = {
+        "info": _info(),
+        "specs": specs,
+        "ranges": ranges,
+        "kernels": rendered,
+        "math_functions": used_math(rendered, _TEMPLATE_MATH),
+        "literal": config.literal,
+        "phi_bound": geometry.phi_bound,
+        "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),
+    }
+    return {name: env.get_template(f"{name}.jinja").render(ctx) for name in ("vsa2.h", "vsa2.c")}
+
+
+def write(files: dict[str, str], outdir: Path) -> list[Path]:
+    """Write rendered files; files whose content is unchanged are not touched (mtimes stay)."""
+    outdir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, text in sorted(files.items()):
+        path = outdir / name
+        if not path.exists() or path.read_text() != text:
+            path.write_text(text)
+            written.append(path)
+    return written
+
+
+def check(files: dict[str, str], outdir: Path) -> list[str]:
+    """Unified diffs between `outdir` and the fresh render `files`; empty when identical."""
+    diffs = []
+    for name, text in sorted(files.items()):
+        path = outdir / name
+        old = path.read_text() if path.exists() else ""
+        if old != text:
+            diffs.append("".join(difflib.unified_diff(old.splitlines(True), text.splitlines(True),
+                                                      f"committed/{name}", f"fresh/{name}")))
+    return diffs

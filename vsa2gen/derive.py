@@ -1,0 +1,150 @@
+"""CasADi Functions of the 1-dof controller, observer terms and references (paper eqs. 8-18).
+
+Every Function here is a kernel: dense inputs and outputs, no C knowledge. The emitter turns
+each into a straight-line C function; the templates wrap them with validation.
+
+Outputs (eqs. 8-11, stiffness sign of NOTES.md):
+  y = (q, dq, ddq, d3q, sigma, dsigma), (d4q, ddsigma) = b(x) + A(x) tau, A row-major 2x2.
+Tracking (12)+(13): tau = A^-1 (v - b), the kernels return A and w = v - b; the 2x2 solve with
+its singularity test is hand-written in the template (one place, shared by both laws).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from .geometry import VSA2_FOUR_BAR, Geometry
+from .model import Model, build, lie, spring
+
+# CSE merges repeated sin/cos/asin/sqrt nodes produced by differentiation.
+_FN_OPTS = {"cse": True}
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """Output derivatives of the model as SX expressions of (x, tau) and parameters."""
+
+    y: ca.SX       # (q, dq, ddq, d3q, sigma, dsigma)
+    b: ca.SX       # (b1, b2)
+    A: ca.SX       # 2x2
+    margin: ca.SX  # domain margins of the two sides
+
+
+def outputs(m: Model) -> Outputs:
+    q, dq = m.x[2], m.x[5]
+    ddq = lie(dq, m)
+    d3q = lie(ddq, m)
+    d4q = lie(d3q, m)
+    sigma = m.sigma
+    dsigma = lie(sigma, m)
+    ddsigma = lie(dsigma, m)
+    top = ca.vertcat(d4q, ddsigma)
+    b = ca.substitute(top, m.tau, ca.SX.zeros(2))
+    A = ca.jacobian(top, m.tau)
+    margin = ca.vertcat(m.springs[0].margin, m.springs[1].margin)
+    return Outputs(ca.vertcat(q, dq, ddq, d3q, sigma, dsigma), b, A, margin)
+
+
+def row_major(A: ca.SX) -> ca.SX:
+    return ca.reshape(A.T, A.numel(), 1)
+
+
+def _dense(*exprs: ca.SX) -> list[ca.SX]:
+    return [ca.densify(e) for e in exprs]
+
+
+def tracking_v(o: Outputs, kq: ca.SX, ks: ca.SX, qd: ca.SX, sd: ca.SX) -> ca.SX:
+    """Eq. (13): v1 = qd4 + sum k_qi (qd_i - q^(i)); v2 = sd2 + sum k_si (sd_i - sigma^(i))."""
+    y = o.y
+    v1 = qd[4] + sum(kq[i] * (qd[i] - y[i]) for i in range(4))
+    return ca.vertcat(v1, stiffness_v(o, ks, sd))
+
+
+def stiffness_v(o: Outputs, ks: ca.SX, sd: ca.SX) -> ca.SX:
+    y = o.y
+    return sd[2] + ks[1] * (sd[1] - y[5]) + ks[0] * (sd[0] - y[4])
+
+
+def reaction_v(o: Outputs, kr: ca.SX, kR: ca.SX, ks: ca.SX, r: ca.SX, sd: ca.SX) -> ca.SX:
+    """Eq. (17): v1 = -k_q3 d3q - k_q2 ddq - k_q1 dq + k_R r, kr = (k_q1, k_q2, k_q3); v2 as in (13)."""
+    y = o.y
+    v1 = -kr[2] * y[3] - kr[1] * y[2] - kr[0] * y[1] + kR * r
+    return ca.vertcat(v1, stiffness_v(o, ks, sd))
+
+
+def reference_expressions(rp: ca.SX, t: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Eq. (18) with the errata of NOTES.md; rp = (q_init, q_amp, a, t_mid, sigma_init, sigma_drop).
+
+    q_d = q_init + q_amp s(t), s = 1/(1 + exp(a (t_mid - t))) (paper: q_amp = pi/2, a = 4,
+    t_mid = 2.5). sigma_d = sigma_init - sigma_drop * 4 s (1 - s): 4 s (1 - s) = dq_d / max dq_d is
+    the normalised speed, so sigma_d is sigma_init at rest and sigma_init - sigma_drop at peak
+    speed ("stiff when slow, soft when fast"), smooth and bounded (the printed 1/dq_d is not).
+    Derivatives are taken with respect to s and chained with ds/dt = a s (1 - s), so the C code
+    evaluates one exp and never forms exp/(1+exp)^2, which overflows to NaN for large |t|.
+    """
+    q_init, q_amp, a, t_mid, s_init, s_drop = (rp[i] for i in range(6))
+    S = ca.SX.sym("s")
+    ds = a * S * (1 - S)
+
+    def d(expr: ca.SX) -> ca.SX:
+        return ca.jacobian(expr, S) * ds
+
+    qd = [q_init + q_amp * S]
+    for _ in range(4):
+        qd.append(d(qd[-1]))
+    sd = [s_init - s_drop * 4 * S * (1 - S)]
+    for _ in range(2):
+        sd.append(d(sd[-1]))
+    s_of_t = 1 / (1 + ca.exp(a * (t_mid - t)))
+    return (ca.substitute(ca.vertcat(*qd), S, s_of_t), ca.substitute(ca.vertcat(*sd), S, s_of_t))
+
+
+@dataclass(frozen=True)
+class Kernel:
+    """A kernel: its CasADi Function and a one-line description for the C comment."""
+
+    name: str
+    function: ca.Function
+    doc: str
+
+
+def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
+    """All kernels of the 1-dof device, in emission order. A new kernel is one entry here."""
+    m = build(geometry)
+    o = outputs(m)
+    p, x = m.p, m.x
+    kq, ks, kr = ca.SX.sym("kq", 4), ca.SX.sym("ks", 2), ca.SX.sym("kr", 3)
+    kR, r = ca.SX.sym("kR"), ca.SX.sym("r")
+    qd, sd = ca.SX.sym("qd", 5), ca.SX.sym("sd", 3)
+    A = row_major(o.A)
+
+    def fn(name: str, ins: dict[str, ca.SX], outs: dict[str, ca.SX]) -> ca.Function:
+        return ca.Function(name, list(ins.values()), _dense(*outs.values()), list(ins), list(outs), _FN_OPTS)
+
+    phi = ca.SX.sym("phi")
+    gp = {s.name: m.param(s.name) for s in geometry.params}
+    sp = spring(geometry, phi, gp, m.param("k"))
+    rp, t = ca.SX.sym("rp", 6), ca.SX.sym("t")
+    qd_t, sd_t = reference_expressions(rp, t)
+    w_track = tracking_v(o, kq, ks, qd, sd) - o.b
+    w_react = reaction_v(o, kr, kR, ks, r, sd) - o.b
+    return [
+        Kernel("outputs", fn("outputs", {"p": p, "x": x}, {"y": o.y, "b": o.b, "A": A, "margin": o.margin}),
+               "y = (q, dq, ddq, d3q, sigma, dsigma), b, A of (d4q, ddsigma) = b + A tau; domain margins"),
+        Kernel("track", fn("track", {"p": p, "kq": kq, "ks": ks, "x": x, "qd": qd, "sd": sd},
+                           {"A": A, "w": w_track, "margin": o.margin}),
+               "tracking law (13): A and w = v - b, so that tau = A^-1 w (12)"),
+        Kernel("react", fn("react", {"p": p, "kr": kr, "kR": kR, "ks": ks, "x": x, "r": r, "sd": sd},
+                           {"A": A, "w": w_react, "margin": o.margin}),
+               "reaction law (17), stiffness channel as (13): A and w = v - b"),
+        Kernel("spring", fn("spring", {"p": p, "phi": phi},
+                            {"s": ca.vertcat(sp.beta, sp.T, sp.sigma, sp.dsigma, sp.ddsigma), "margin": sp.margin}),
+               "one side: beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi"),
+        Kernel("momentum", fn("momentum", {"p": p, "x": x}, {"ph": ca.vertcat(m.p_sum, m.h)}),
+               "p_sum = B (dtheta1 + dtheta2) + M dq (14) and h = tau_D + mgd sin q"),
+        Kernel("reference", fn("reference", {"rp": rp, "t": t}, {"qd": qd_t, "sd": sd_t}),
+               "reference (18), errata resolved: q_d and 4 derivatives, sigma_d and 2 derivatives"),
+        Kernel("phi_max", fn("phi_max", {"p": p}, {"phi_max": geometry.phi_max(gp)}),
+               "deflection limit: the model holds for |theta_i - q| < phi_max"),
+    ]

@@ -1,0 +1,63 @@
+"""Transmission geometry beta(phi) of one antagonistic side, as a CasADi expression.
+
+Conventions (see README, "Conventions"): phi is the deflection theta_i - q in rad, beta the
+spring angle in rad. A geometry owns its own parameters (for the VSA-II four-bar: R/L) and
+its domain, written as a static bound |phi| < phi_bound plus a margin expression that is
+positive exactly inside the domain. The margin lets generated code test the domain with the
+sub-expressions it computes anyway (no extra transcendental call).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import casadi as ca
+
+from .spec import ParamSpec
+
+BetaFn = Callable[[ca.SX, Mapping[str, ca.SX]], ca.SX]
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """An antagonistic transmission geometry.
+
+    name: identifier used in docs; params: its parameters (they come first in the C params
+    struct); beta(phi, p): spring angle; margin(phi, p): > 0 inside the domain;
+    phi_bound: static bound on |phi| checked before any evaluation;
+    phi_max(p): the domain's half-width |phi| < phi_max, an SX expression of the parameters.
+    """
+
+    name: str
+    params: tuple[ParamSpec, ...]
+    beta: BetaFn
+    margin: BetaFn
+    phi_bound: float
+    phi_max: Callable[[Mapping[str, ca.SX]], ca.SX]
+
+
+def _four_bar_beta(phi: ca.SX, p: Mapping[str, ca.SX]) -> ca.SX:
+    # Paper eq. (1).
+    return ca.asin(p["r_over_l"] * ca.sin(phi / 2)) - phi / 2
+
+
+def _four_bar_margin(phi: ca.SX, p: Mapping[str, ca.SX]) -> ca.SX:
+    # 1 - u^2 with u = (R/L) sin(phi/2): the radicand of asin's derivative, > 0 iff |u| < 1,
+    # which for |phi| < pi is |phi| < phi_max = 2 asin(L/R).
+    u = p["r_over_l"] * ca.sin(phi / 2)
+    return 1 - u * u
+
+
+def _four_bar_phi_max(p: Mapping[str, ca.SX]) -> ca.SX:
+    return 2 * ca.asin(1 / p["r_over_l"])
+
+
+VSA2_FOUR_BAR = Geometry(
+    name="vsa2_four_bar",
+    params=(ParamSpec("r_over_l", "R/L of the four-bar linkage", "1", lower=1.0, strict=True, default=1.75),),
+    beta=_four_bar_beta,
+    margin=_four_bar_margin,
+    phi_bound=math.pi,
+    phi_max=_four_bar_phi_max,
+)

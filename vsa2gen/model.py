@@ -1,0 +1,120 @@
+"""Symbolic model (6) of a 1-dof arm driven by an antagonistic VSA (CasADi SX).
+
+State x = (theta1, theta2, q, dtheta1, dtheta2, dq) in rad and rad/s; inputs tau = (tau1, tau2)
+motor torques; tau_K the external (collision) torque on the link. Deflections phi_i = theta_i - q.
+Per side, T(phi) = k beta beta' (eq. 2) and the deflection torque is tau_Ji = T(phi_i); the
+link receives 2(tau_J1 + tau_J2) (eq. 4). Device stiffness, this project's sign convention
+(NOTES.md erratum of eq. 5): sigma = -d tau_J/dq = 2(sigma(phi1) + sigma(phi2)) > 0.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from .geometry import VSA2_FOUR_BAR, Geometry
+from .spec import ParamSpec
+from .params import MODEL_PARAMS
+
+
+@dataclass(frozen=True)
+class Spring:
+    """Spring characteristic of one side as functions of the deflection phi (all SX).
+
+    beta: spring angle; T: torque k beta beta'; sigma = T'; dsigma = T''; ddsigma = T'''.
+    margin: the geometry's domain margin (> 0 inside the domain).
+    """
+
+    beta: ca.SX
+    T: ca.SX
+    sigma: ca.SX
+    dsigma: ca.SX
+    ddsigma: ca.SX
+    margin: ca.SX
+
+
+@dataclass(frozen=True)
+class Model:
+    """Model (6) with its symbols. p is the parameter vector in `specs` order."""
+
+    geometry: Geometry
+    specs: tuple[ParamSpec, ...]
+    p: ca.SX
+    x: ca.SX
+    tau: ca.SX
+    tau_K: ca.SX
+    xdot: ca.SX          # f(x, tau, tau_K)
+    phi: tuple[ca.SX, ca.SX]
+    springs: tuple[Spring, Spring]
+    tau_J: tuple[ca.SX, ca.SX]   # T(phi_1), T(phi_2): the per-side deflection torques
+    sigma: ca.SX         # device stiffness 2(sigma(phi1) + sigma(phi2)) > 0
+    p_sum: ca.SX         # momentum sum B(dtheta1 + dtheta2) + M dq, eq. (14)
+    h: ca.SX             # tau_D + mgd sin q, the known non-input part of dp_sum/dt
+
+    def param(self, name: str) -> ca.SX:
+        return self.p[[s.name for s in self.specs].index(name)]
+
+
+def spring(geometry: Geometry, phi: ca.SX, gp: dict[str, ca.SX], k: ca.SX) -> Spring:
+    """T, sigma and its derivatives by CasADi differentiation of beta(phi) (no hand-written derivative)."""
+    beta = geometry.beta(phi, gp)
+    dbeta = ca.jacobian(beta, phi)
+    T = k * beta * dbeta
+    sigma = ca.jacobian(T, phi)
+    dsigma = ca.jacobian(sigma, phi)
+    ddsigma = ca.jacobian(dsigma, phi)
+    return Spring(beta, T, sigma, dsigma, ddsigma, geometry.margin(phi, gp))
+
+
+def build(geometry: Geometry = VSA2_FOUR_BAR) -> Model:
+    """Build model (6) for `geometry` with symbolic parameters."""
+    specs = geometry.params + MODEL_PARAMS
+    p = ca.SX.sym("p", len(specs))
+    named = {s.name: p[i] for i, s in enumerate(specs)}
+    gp = {s.name: named[s.name] for s in geometry.params}
+    k, B, D, M, Dq, mgd = (named[n] for n in ("k", "B", "D", "M", "Dq", "mgd"))
+
+    x = ca.SX.sym("x", 6)
+    tau = ca.SX.sym("tau", 2)
+    tau_K = ca.SX.sym("tau_K")
+    th1, th2, q, dth1, dth2, dq = (x[i] for i in range(6))
+
+    phi1, phi2 = th1 - q, th2 - q
+    # Springs as functions of a scalar phi, then substituted: differentiation stays per side.
+    phis = ca.SX.sym("phi")
+    sp = spring(geometry, phis, gp, k)
+    fields_ = ("beta", "T", "sigma", "dsigma", "ddsigma", "margin")
+
+    def at(ph: ca.SX) -> Spring:
+        return Spring(*(ca.substitute(getattr(sp, f), phis, ph) for f in fields_))
+
+    s1, s2 = at(phi1), at(phi2)
+    tJ1, tJ2 = s1.T, s2.T
+    ddth1 = (tau[0] - D * dth1 - 2 * tJ1) / B
+    ddth2 = (tau[1] - D * dth2 - 2 * tJ2) / B
+    ddq = (2 * (tJ1 + tJ2) + tau_K - Dq * dq - mgd * ca.sin(q)) / M
+    xdot = ca.vertcat(dth1, dth2, dq, ddth1, ddth2, ddq)
+    return Model(
+        geometry=geometry,
+        specs=specs,
+        p=p,
+        x=x,
+        tau=tau,
+        tau_K=tau_K,
+        xdot=xdot,
+        phi=(phi1, phi2),
+        springs=(s1, s2),
+        tau_J=(tJ1, tJ2),
+        sigma=2 * (s1.sigma + s2.sigma),
+        p_sum=B * (dth1 + dth2) + M * dq,
+        h=Dq * dq + D * (dth1 + dth2) + mgd * ca.sin(q),
+    )
+
+
+def lie(expr: ca.SX, m: Model, tau_K: bool = False) -> ca.SX:
+    """Time derivative of expr(x) along model (6): d expr/dx * f(x, tau, tau_K).
+
+    With tau_K=False the external torque is set to zero (free motion, as in the control design).
+    """
+    f = m.xdot if tau_K else ca.substitute(m.xdot, m.tau_K, ca.SX(0))
+    return ca.jtimes(expr, m.x, f)

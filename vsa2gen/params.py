@@ -1,0 +1,82 @@
+"""Parameter specifications, validation and the named presets of the 1-dof VSA-II arm.
+
+Units are the caller's, but must be consistent. The paper's preset uses torque in N mm,
+inertia in kg m mm (= N mm s^2/rad), damping in N mm s/rad, stiffness in N mm/rad, time in s.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+from typing import Mapping
+
+from .geometry import VSA2_FOUR_BAR
+from .spec import ParamSpec
+
+
+# Model (6) parameters after the geometry's own ones. Order is the C struct's order.
+MODEL_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("k", "spring stiffness", "torque/rad", lower=0.0, strict=True, default=500.0),
+    ParamSpec("B", "motor inertia (each motor)", "inertia", lower=0.0, strict=True, default=7.3),
+    ParamSpec("D", "motor viscous friction", "torque s/rad", lower=0.0, strict=False, default=0.0),
+    ParamSpec("M", "link inertia", "inertia", lower=0.0, strict=True, default=0.1),
+    ParamSpec("Dq", "link viscous friction", "torque s/rad", lower=0.0, strict=False, default=100.0),
+    ParamSpec("mgd", "gravity torque amplitude m*g*d", "torque", lower=None, default=0.0),
+)
+
+
+@dataclass(frozen=True)
+class Params:
+    """Parameters of the 1-dof VSA-II arm, in the order of the C struct `vsa2_params`.
+
+    r_over_l: R/L of the four-bar (> 1); k: spring stiffness; B: motor inertia (each motor);
+    D: motor viscous friction; M: link inertia; Dq: link viscous friction; mgd: m*g*d.
+    """
+
+    r_over_l: float = 1.75
+    k: float = 500.0
+    B: float = 7.3
+    D: float = 0.0
+    M: float = 0.1
+    Dq: float = 100.0
+    mgd: float = 0.0
+    units: str = field(default="N mm, kg m mm, s", compare=False)
+
+    def __post_init__(self) -> None:
+        specs = {s.name: s for s in ALL_PARAMS}
+        for f in fields(self):
+            if f.name in specs:
+                specs[f.name].check(getattr(self, f.name))
+
+    def as_tuple(self) -> tuple[float, ...]:
+        return tuple(float(getattr(self, s.name)) for s in ALL_PARAMS)
+
+    def as_dict(self) -> dict[str, float | str]:
+        d: dict[str, float | str] = {s.name: float(getattr(self, s.name)) for s in ALL_PARAMS}
+        d["units"] = self.units
+        return d
+
+    def replace(self, **changes: float) -> "Params":
+        return replace(self, **changes)
+
+    @property
+    def phi_max(self) -> float:
+        """Deflection limit 2 asin(L/R) in rad: the model holds for |theta_i - q| < phi_max."""
+        return 2.0 * math.asin(1.0 / self.r_over_l)
+
+
+ALL_PARAMS: tuple[ParamSpec, ...] = VSA2_FOUR_BAR.params + MODEL_PARAMS
+
+# The paper's identified data (Sect. V). Gravity is not given there: m*g*d = 14.715 N mm is a
+# uniform rod of l = 0.1 m and m = 0.03 kg, the one consistent with the printed M = m l^2/3
+# = 0.1 kg m mm (NOTES.md); d = l/2, g = 9.81 m/s^2.
+PAPER = Params(r_over_l=1.75, k=500.0, B=7.3, D=0.0, M=0.1, Dq=100.0, mgd=14.715)
+
+PRESETS: Mapping[str, Params] = {"paper": PAPER}
+
+
+def preset(name: str) -> Params:
+    """Return a named parameter preset; raises KeyError listing the valid names."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise KeyError(f"unknown preset {name!r}; valid: {', '.join(sorted(PRESETS))}") from None
