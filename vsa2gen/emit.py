@@ -34,9 +34,14 @@ _ALIASES = {"constpow": "pow"}
 
 @dataclass(frozen=True)
 class CodegenConfig:
-    """How emitted code names things. prefix is prepended to every symbol and macro."""
+    """How emitted code names things and which rewrites it applies.
+
+    prefix is prepended to every symbol and macro; share_reciprocals turns repeated divisions
+    by one value into a reciprocal and multiplications.
+    """
 
     prefix: str = "vsa2"
+    share_reciprocals: bool = True
 
     @property
     def real(self) -> str:
@@ -95,36 +100,30 @@ def _check_dense(f: ca.Function) -> None:
             raise ValueError(f"{f.name()}: output {f.name_out(i)!r} must be dense (use casadi.densify)")
 
 
-def emit_function(f: ca.Function, config: CodegenConfig = CodegenConfig()) -> EmittedKernel:
-    """Print the straight-line C body of SX Function f.
+@dataclass
+class _Stmt:
+    """One SSA statement: `target = op(args)`, or an output store when op == "store"."""
 
-    Inputs are `const real name[size]`, outputs `real name[size]`, named after the Function's
-    input and output names. Every operation becomes `const real tN = ...;` (SSA), constants are
-    inlined as literals.
-    """
-    if not f.is_a("SXFunction"):
-        raise TypeError(f"{f.name()}: only SX Functions can be emitted, got {f.class_name()}")
-    _check_dense(f)
+    target: str
+    op: str
+    args: list[str]
+
+
+def _lower(f: ca.Function, config: CodegenConfig) -> tuple[list[_Stmt], set[int]]:
+    """CasADi instruction list -> SSA statements; also returns the indices of inputs read."""
     ins = [f.name_in(i) for i in range(f.n_in())]
     outs = [f.name_out(i) for i in range(f.n_out())]
-    args = [Argument(n, f.nnz_in(i), False) for i, n in enumerate(ins)]
-    args += [Argument(n, f.nnz_out(i), True) for i, n in enumerate(outs)]
-
-    m = config.macro
-    slot: dict[int, str] = {}  # work slot -> C expression currently held (SSA names or literals)
-    body: list[str] = []
-    counts: collections.Counter[str] = collections.Counter()
-    n_tmp = 0
-    written: set[tuple[int, int]] = set()
+    slot: dict[int, str] = {}  # work slot -> operand it holds now (SSA name, input element or literal)
+    stmts: list[_Stmt] = []
     used: set[int] = set()
+    n_defs = 0
 
-    def define(out: int, expr: str, op: str) -> None:
-        nonlocal n_tmp
-        name = f"t{n_tmp}"
-        n_tmp += 1
-        body.append(f"const {config.real} {name} = {expr};")
+    def define(out: int, op: str, *operands: str) -> None:
+        nonlocal n_defs
+        name = f"t{n_defs}"
+        n_defs += 1
+        stmts.append(_Stmt(name, op, list(operands)))
         slot[out] = name
-        counts[op] += 1
 
     for k in range(f.n_instructions()):
         op = _OP.get(f.instruction_id(k), str(f.instruction_id(k)))
@@ -135,39 +134,101 @@ def emit_function(f: ca.Function, config: CodegenConfig = CodegenConfig()) -> Em
             slot[i_out[0]] = f"{ins[i_in[0]]}[{i_in[1]}]"
             used.add(i_in[0])
         elif op == "output":
-            body.append(f"{outs[i_out[0]]}[{i_out[1]}] = {slot[i_in[0]]};")
-            written.add((i_out[0], i_out[1]))
+            stmts.append(_Stmt(f"{outs[i_out[0]]}[{i_out[1]}]", "store", [a[0]]))
         elif op == "const":
             slot[i_out[0]] = config.literal(f.instruction_constant(k))
         elif op == "assign":
             slot[i_out[0]] = a[0]
-        elif op in _INFIX:
-            define(i_out[0], f"{a[0]} {_INFIX[op]} {a[1]}", op)
-        elif op == "neg":
-            define(i_out[0], f"-{a[0]}", op)
         elif op == "sq":
-            define(i_out[0], f"{a[0]} * {a[0]}", "mul")
+            define(i_out[0], "mul", a[0], a[0])
         elif op == "twice":
-            define(i_out[0], f"{a[0]} + {a[0]}", "add")
+            define(i_out[0], "add", a[0], a[0])
         elif op == "inv":
-            define(i_out[0], f"{config.literal(1.0)} / {a[0]}", "div")
-        elif op == "not":
-            define(i_out[0], f"!{a[0]}", op)
-        elif op == "sign":
-            define(i_out[0], f"({a[0]} > 0 ? {config.literal(1.0)} : ({a[0]} < 0 ? {config.literal(-1.0)} : "
-                   f"{config.literal(0.0)}))", op)
-        elif op == "if_else_zero":
-            define(i_out[0], f"({a[0]} ? {a[1]} : {config.literal(0.0)})", op)
+            define(i_out[0], "div", config.literal(1.0), a[0])
+        elif op in _INFIX or op in ("neg", "not", "sign", "if_else_zero"):
+            define(i_out[0], op, *a)
         elif _ALIASES.get(op, op) in _UNARY_FN | _BINARY_FN:
             fn = _ALIASES.get(op, op)
-            nargs = 1 if fn in _UNARY_FN else 2
-            define(i_out[0], f"{m}_{fn.upper()}({', '.join(a[:nargs])})", fn)
+            define(i_out[0], fn, *a[: 1 if fn in _UNARY_FN else 2])
         else:
             raise NotImplementedError(f"{f.name()}: CasADi operation {op!r} has no C printer")
 
+    stored = {st.target for st in stmts if st.op == "store"}
     for o in range(f.n_out()):  # outputs CasADi never writes are structural zeros: write them
         for nz in range(f.nnz_out(o)):
-            if (o, nz) not in written:
-                body.append(f"{outs[o]}[{nz}] = {config.literal(0.0)};")
+            if f"{outs[o]}[{nz}]" not in stored:
+                stmts.append(_Stmt(f"{outs[o]}[{nz}]", "store", [config.literal(0.0)]))
+    return stmts, used
+
+
+def _share_reciprocals(stmts: list[_Stmt], config: CodegenConfig) -> list[_Stmt]:
+    """Replace repeated divisions by one divisor with one reciprocal and multiplications.
+
+    Differentiating asin and 1/M leaves dozens of divisions by the same few values; a
+    Cortex-M4F divides in 14 cycles and multiplies in 1. Costs at most one extra rounding.
+    Literal divisors (x / 2) are left alone: compilers already turn those into multiplies.
+    """
+    lit = f"{config.macro}_R("
+    uses = collections.Counter(st.args[1] for st in stmts if st.op == "div" and lit not in st.args[1])
+    shared = {d for d, n in uses.items() if n >= 2}
+    out: list[_Stmt] = []
+    recip: dict[str, str] = {}
+    for st in stmts:
+        if st.op == "div" and st.args[1] in shared:
+            d = st.args[1]
+            if d not in recip:
+                recip[d] = f"r{len(recip)}"
+                out.append(_Stmt(recip[d], "div", [config.literal(1.0), d]))
+            if st.args[0] == config.literal(1.0):
+                st = _Stmt(st.target, "assign", [recip[d]])
+            else:
+                st = _Stmt(st.target, "mul", [st.args[0], recip[d]])
+        out.append(st)
+    return out
+
+
+def _c_expr(st: _Stmt, config: CodegenConfig) -> str:
+    a, op = st.args, st.op
+    if op in _INFIX:
+        return f"{a[0]} {_INFIX[op]} {a[1]}"
+    if op == "neg":
+        return f"-{a[0]}"
+    if op == "not":
+        return f"!{a[0]}"
+    if op in ("assign", "store"):
+        return a[0]
+    if op == "sign":
+        one, zero = config.literal(1.0), config.literal(0.0)
+        return f"({a[0]} > {zero} ? {one} : ({a[0]} < {zero} ? -{one} : {zero}))"
+    if op == "if_else_zero":
+        return f"({a[0]} ? {a[1]} : {config.literal(0.0)})"
+    return f"{config.macro}_{op.upper()}({', '.join(a)})"
+
+
+def emit_function(f: ca.Function, config: CodegenConfig = CodegenConfig()) -> EmittedKernel:
+    """Print the straight-line C body of SX Function f.
+
+    Inputs are `const real name[size]`, outputs `real name[size]`, named after the Function's
+    input and output names. Every operation becomes `const real tN = ...;` (SSA), constants are
+    inlined as literals; repeated divisors become one reciprocal `rN` (see _share_reciprocals).
+    Operation counts are those of the printed code.
+    """
+    if not f.is_a("SXFunction"):
+        raise TypeError(f"{f.name()}: only SX Functions can be emitted, got {f.class_name()}")
+    _check_dense(f)
+    ins = [f.name_in(i) for i in range(f.n_in())]
+    args = [Argument(n, f.nnz_in(i), False) for i, n in enumerate(ins)]
+    args += [Argument(f.name_out(i), f.nnz_out(i), True) for i in range(f.n_out())]
+    stmts, used = _lower(f, config)
+    if config.share_reciprocals:
+        stmts = _share_reciprocals(stmts, config)
+    body, counts = [], collections.Counter()
+    for st in stmts:
+        if st.op == "store":
+            body.append(f"{st.target} = {_c_expr(st, config)};")
+            continue
+        body.append(f"const {config.real} {st.target} = {_c_expr(st, config)};")
+        if st.op != "assign":
+            counts[st.op] += 1
     unused = [n for i, n in enumerate(ins) if i not in used]
     return EmittedKernel(f.name(), args, body, dict(counts), unused)
