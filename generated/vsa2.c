@@ -3,8 +3,8 @@
 /*
  * Operation counts per call of each kernel, as emitted below (from the CasADi instruction lists):
  *   outputs    529 operations, 10 transcendental calls
- *   track      549 operations, 10 transcendental calls
- *   react      544 operations, 10 transcendental calls
+ *   track      556 operations, 10 transcendental calls
+ *   react      551 operations, 10 transcendental calls
  *   spring     134 operations, 4 transcendental calls
  *   momentum   10 operations, 1 transcendental calls
  *   reference  44 operations, 1 transcendental calls
@@ -590,11 +590,11 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     margin[1] = t27;
 }
 
-/* Kernel track: tracking law (13): A and w = v - b, so that tau = A^-1 w (12).
- * 549 operations (mul 326, add 128, sub 69, div 8, neg 8, cos 3, sin 3, asin 2, sqrt 2); 10
+/* Kernel track: tracking law (13): A and w = v - b, so that tau = A^-1 w (12); aux = (p_sum, h, tau_J1, tau_J2, ddq).
+ * 556 operations (mul 329, add 132, sub 69, div 8, neg 8, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
-static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real A[4], vsa2_real w[2], vsa2_real margin[2])
+static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real A[4], vsa2_real w[2], vsa2_real margin[2], vsa2_real aux[5])
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
@@ -1153,13 +1153,25 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     w[1] = t542;
     margin[0] = t8;
     margin[1] = t45;
+    const vsa2_real t543 = x[3] + x[4];
+    const vsa2_real t544 = p[2] * t543;
+    const vsa2_real t545 = p[4] * x[5];
+    const vsa2_real t546 = t544 + t545;
+    aux[0] = t546;
+    const vsa2_real t547 = p[3] * t543;
+    const vsa2_real t548 = t164 + t547;
+    const vsa2_real t549 = t548 + t167;
+    aux[1] = t549;
+    aux[2] = t160;
+    aux[3] = t161;
+    aux[4] = t169;
 }
 
-/* Kernel react: reaction law (17), stiffness channel as (13): A and w = v - b.
- * 544 operations (mul 326, add 126, sub 66, div 8, neg 8, cos 3, sin 3, asin 2, sqrt 2); 10
+/* Kernel react: reaction law (17), stiffness channel as (13): A and w = v - b; aux as for track.
+ * 551 operations (mul 329, add 130, sub 66, div 8, neg 8, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
-static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2_real kR[1], const vsa2_real ks[2], const vsa2_real x[6], const vsa2_real r[1], const vsa2_real sd[3], vsa2_real A[4], vsa2_real w[2], vsa2_real margin[2])
+static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2_real kR[1], const vsa2_real ks[2], const vsa2_real x[6], const vsa2_real r[1], const vsa2_real sd[3], vsa2_real A[4], vsa2_real w[2], vsa2_real margin[2], vsa2_real aux[5])
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
@@ -1713,6 +1725,18 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     w[1] = t537;
     margin[0] = t8;
     margin[1] = t45;
+    const vsa2_real t538 = x[3] + x[4];
+    const vsa2_real t539 = p[2] * t538;
+    const vsa2_real t540 = p[4] * x[5];
+    const vsa2_real t541 = t539 + t540;
+    aux[0] = t541;
+    const vsa2_real t542 = p[3] * t538;
+    const vsa2_real t543 = t198 + t542;
+    const vsa2_real t544 = t543 + t201;
+    aux[1] = t544;
+    aux[2] = t194;
+    aux[3] = t195;
+    aux[4] = t203;
 }
 
 /* Kernel spring: one side: beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi.
@@ -2060,9 +2084,10 @@ static int vsa2_solve2(const vsa2_real A[4], const vsa2_real w[2], vsa2_real tau
 
 /* Common tail of both control laws: domain and overflow tests, then the solve. */
 static int vsa2_finish_law(const vsa2_real A[4], const vsa2_real w[2], const vsa2_real margin[2],
-                           vsa2_real tau[2])
+                           const vsa2_real aux[5], vsa2_real tau[2])
 {
-    if (!vsa2_margins_ok(margin, 2) || !vsa2_all_finite(A, 4) || !vsa2_all_finite(w, 2)) {
+    if (!vsa2_margins_ok(margin, 2) || !vsa2_all_finite(A, 4) || !vsa2_all_finite(w, 2) ||
+        !vsa2_all_finite(aux, 5)) {
         return VSA2_E_RANGE;
     }
     return vsa2_solve2(A, w, tau);
@@ -2149,12 +2174,13 @@ int vsa2_outputs(const vsa2_params *p, const vsa2_real x[6],
     return rc;
 }
 
-int vsa2_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2],
-               const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2])
+int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2],
+                   const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2],
+                   vsa2_real aux[5])
 {
     vsa2_real pv[VSA2_NP];
     vsa2_real A[4], w[2], margin[2];
-    int rc = (tau && kq && ks && x && qd && sd) ? vsa2_pack_params(p, pv) : VSA2_E_RANGE;
+    int rc = (tau && aux && kq && ks && x && qd && sd) ? vsa2_pack_params(p, pv) : VSA2_E_RANGE;
     if (rc == VSA2_OK && !(vsa2_all_finite(kq, 4) && vsa2_all_finite(ks, 2) && vsa2_all_finite(x, 6) &&
                            vsa2_all_finite(qd, 5) && vsa2_all_finite(sd, 3))) {
         rc = VSA2_E_NONFINITE;
@@ -2163,23 +2189,32 @@ int vsa2_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2
         rc = VSA2_E_RANGE;
     }
     if (rc == VSA2_OK) {
-        vsa2_k_track(pv, kq, ks, x, qd, sd, A, w, margin);
-        rc = vsa2_finish_law(A, w, margin, tau);
+        vsa2_k_track(pv, kq, ks, x, qd, sd, A, w, margin, aux);
+        rc = vsa2_finish_law(A, w, margin, aux, tau);
     }
     if (rc != VSA2_OK) {
         vsa2_zero(tau, 2);
+        vsa2_zero(aux, 5);
     }
     return rc;
 }
 
-int vsa2_react(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2],
-               const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2])
+int vsa2_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2],
+               const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2])
+{
+    vsa2_real aux[5];
+    return vsa2_track_aux(p, kq, ks, x, qd, sd, tau, aux);
+}
+
+int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2],
+                   const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2],
+                   vsa2_real aux[5])
 {
     vsa2_real pv[VSA2_NP];
     vsa2_real A[4], w[2], margin[2];
     const vsa2_real kRv[1] = {kR};
     const vsa2_real rv[1] = {r};
-    int rc = (tau && kr && ks && x && sd) ? vsa2_pack_params(p, pv) : VSA2_E_RANGE;
+    int rc = (tau && aux && kr && ks && x && sd) ? vsa2_pack_params(p, pv) : VSA2_E_RANGE;
     if (rc == VSA2_OK && !(vsa2_all_finite(kr, 3) && isfinite(kR) && vsa2_all_finite(ks, 2) &&
                            vsa2_all_finite(x, 6) && isfinite(r) && vsa2_all_finite(sd, 3))) {
         rc = VSA2_E_NONFINITE;
@@ -2188,13 +2223,21 @@ int vsa2_react(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const 
         rc = VSA2_E_RANGE;
     }
     if (rc == VSA2_OK) {
-        vsa2_k_react(pv, kr, kRv, ks, x, rv, sd, A, w, margin);
-        rc = vsa2_finish_law(A, w, margin, tau);
+        vsa2_k_react(pv, kr, kRv, ks, x, rv, sd, A, w, margin, aux);
+        rc = vsa2_finish_law(A, w, margin, aux, tau);
     }
     if (rc != VSA2_OK) {
         vsa2_zero(tau, 2);
+        vsa2_zero(aux, 5);
     }
     return rc;
+}
+
+int vsa2_react(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2],
+               const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2])
+{
+    vsa2_real aux[5];
+    return vsa2_react_aux(p, kr, kR, ks, x, r, sd, tau, aux);
 }
 
 /* Marks an initialised observer; guards against stepping a zeroed or garbage struct. */
@@ -2244,21 +2287,19 @@ int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p, vsa2_real kI, vsa
     return rc;
 }
 
-int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real tau[2], vsa2_real *r)
+int vsa2_observer_update(vsa2_observer *o, const vsa2_real ph[2], const vsa2_real tau[2], vsa2_real *r)
 {
-    vsa2_real ph[2];
     vsa2_real r_new = VSA2_R(0.0);
-    int rc = (o && x && tau && r && o->ready == VSA2_OBSERVER_READY) ? VSA2_OK : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !(vsa2_all_finite(x, 6) && vsa2_all_finite(tau, 2))) {
+    int rc = (o && ph && tau && r && o->ready == VSA2_OBSERVER_READY) ? VSA2_OK : VSA2_E_RANGE;
+    if (rc == VSA2_OK && !(vsa2_all_finite(ph, 2) && vsa2_all_finite(tau, 2))) {
         rc = VSA2_E_NONFINITE;
     }
     if (rc == VSA2_OK) {
-        vsa2_real u;
-        vsa2_k_momentum(o->p, x, ph);
         /* (1 - alpha) tau_K dt: momentum change minus the known input and dissipation. */
-        u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) + VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
+        const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) +
+                            VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
         r_new = o->alpha * o->r + o->gain * u;
-        if (!vsa2_all_finite(ph, 2) || !isfinite(r_new)) {
+        if (!isfinite(r_new)) {
             rc = VSA2_E_RANGE;
         }
     }
@@ -2271,6 +2312,23 @@ int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real t
     }
     if (r) {
         *r = r_new;
+    }
+    return rc;
+}
+
+int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real tau[2], vsa2_real *r)
+{
+    vsa2_real ph[2] = {VSA2_R(0.0), VSA2_R(0.0)};
+    int rc = (o && x && tau && r && o->ready == VSA2_OBSERVER_READY) ? VSA2_OK : VSA2_E_RANGE;
+    if (rc == VSA2_OK && !vsa2_all_finite(x, 6)) {
+        rc = VSA2_E_NONFINITE;
+    }
+    if (rc == VSA2_OK) {
+        vsa2_k_momentum(o->p, x, ph);
+        return vsa2_observer_update(o, ph, tau, r);
+    }
+    if (r) {
+        *r = VSA2_R(0.0);
     }
     return rc;
 }

@@ -118,6 +118,18 @@ int vsa2_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2
 int vsa2_react(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2],
                const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2]);
 
+/* The same laws for a firmware loop: they also write aux = {p_sum, h, tau_J1, tau_J2, ddq} at x:
+ * the momentum sum (14) B(dtheta1 + dtheta2) + M dq, h = Dq dq + D(dtheta1 + dtheta2) + mgd sin q,
+ * the deflection torques T(phi_i) of each side [torque] and the link acceleration [rad/s^2], all
+ * from the same model evaluation, so an observer update (vsa2_observer_update) and a deflection
+ * guard cost no second evaluation (and no extra transcendental call). */
+int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2],
+                   const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2],
+                   vsa2_real aux[5]);
+int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2],
+                   const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2],
+                   vsa2_real aux[5]);
+
 /* Momentum residual (15), discretised exactly for a collision torque constant over each
  * sample: r_k = alpha r_{k-1} + (1 - alpha) tau_K_k with alpha = exp(-kI dt) and
  * tau_K_k = (p_k - p_{k-1})/dt - (tau1 + tau2) + (h_k + h_{k-1})/2 (trapezoid for the
@@ -129,6 +141,10 @@ int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p, vsa2_real kI, vsa
 /* x: state measured at the end of the sample; tau: torques applied during that sample.
  * On error *r = 0 and the observer state is left unchanged. */
 int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real tau[2], vsa2_real *r);
+
+/* vsa2_observer_step with the momentum terms ph = {p_sum, h} at the new sample already known
+ * (aux[0], aux[1] of vsa2_track_aux/vsa2_react_aux). */
+int vsa2_observer_update(vsa2_observer *o, const vsa2_real ph[2], const vsa2_real tau[2], vsa2_real *r);
 
 /* Reference at time t [s]: qd = {q_d, ..., d4q_d}, sd = {sigma_d, dsigma_d, ddsigma_d}. */
 int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_real sd[3]);

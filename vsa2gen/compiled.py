@@ -217,11 +217,26 @@ class Library:
         rc = self.lib.vsa2_track(self.params(p), *ins, ct)
         return self._ret("vsa2_track", rc, tau, check)
 
+    def track_aux(self, p: Any, kq: Any, ks: Any, x: Any, qd: Any, sd: Any, check: bool = True) -> Any:
+        """(tau, aux) with aux = (p_sum, h, tau_J1, tau_J2, ddq) at x."""
+        ins = [self._in(a, n)[0] for a, n in ((kq, 4), (ks, 2), (x, 6), (qd, 5), (sd, 3))]
+        (ct, tau), (ca_, aux) = self._out(2), self._out(5)
+        rc = self.lib.vsa2_track_aux(self.params(p), *ins, ct, ca_)
+        return self._ret("vsa2_track_aux", rc, (tau, aux), check)
+
     def react(self, p: Any, kr: Any, kR: float, ks: Any, x: Any, r: float, sd: Any, check: bool = True) -> Any:
         ckr, cks, cx, csd = (self._in(a, n)[0] for a, n in ((kr, 3), (ks, 2), (x, 6), (sd, 3)))
         ct, tau = self._out(2)
         rc = self.lib.vsa2_react(self.params(p), ckr, float(kR), cks, cx, float(r), csd, ct)
         return self._ret("vsa2_react", rc, tau, check)
+
+    def react_aux(self, p: Any, kr: Any, kR: float, ks: Any, x: Any, r: float, sd: Any,
+                  check: bool = True) -> Any:
+        """(tau, aux) with aux = (p_sum, h, tau_J1, tau_J2, ddq) at x."""
+        ckr, cks, cx, csd = (self._in(a, n)[0] for a, n in ((kr, 3), (ks, 2), (x, 6), (sd, 3)))
+        (ct, tau), (ca_, aux) = self._out(2), self._out(5)
+        rc = self.lib.vsa2_react_aux(self.params(p), ckr, float(kR), cks, cx, float(r), csd, ct, ca_)
+        return self._ret("vsa2_react_aux", rc, (tau, aux), check)
 
     def refparams(self, rp: Mapping[str, float] | Sequence[float]) -> Any:
         names = ("q_init", "q_amp", "a", "t_mid", "sigma_init", "sigma_drop")
@@ -257,6 +272,14 @@ class Observer:
         r = self._lib.ffi.new(f"{self._lib.real} *")
         rc = self._lib.lib.vsa2_observer_step(self.c, cx, ct, r)
         return Library._ret("vsa2_observer_step", rc, float(r[0]), check)
+
+    def update(self, ph: Any, tau: Any, check: bool = True) -> Any:
+        """Observer step from precomputed ph = (p_sum, h) at the new sample (aux[:2] of the laws)."""
+        cph, _ = self._lib._in(ph, 2)
+        ct, _ = self._lib._in(tau, 2)
+        r = self._lib.ffi.new(f"{self._lib.real} *")
+        rc = self._lib.lib.vsa2_observer_update(self.c, cph, ct, r)
+        return Library._ret("vsa2_observer_update", rc, float(r[0]), check)
 
 
 _CACHE: dict[str, Library] = {}

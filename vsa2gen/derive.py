@@ -129,15 +129,17 @@ def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
     qd_t, sd_t = reference_expressions(rp, t)
     w_track = tracking_v(o, kq, ks, qd, sd) - o.b
     w_react = reaction_v(o, kr, kR, ks, r, sd) - o.b
+    # By-products a firmware loop needs at the same state; CSE makes them almost free.
+    aux = ca.vertcat(m.p_sum, m.h, m.tau_J[0], m.tau_J[1], o.y[2])
     return [
         Kernel("outputs", fn("outputs", {"p": p, "x": x}, {"y": o.y, "b": o.b, "A": A, "margin": o.margin}),
                "y = (q, dq, ddq, d3q, sigma, dsigma), b, A of (d4q, ddsigma) = b + A tau; domain margins"),
         Kernel("track", fn("track", {"p": p, "kq": kq, "ks": ks, "x": x, "qd": qd, "sd": sd},
-                           {"A": A, "w": w_track, "margin": o.margin}),
-               "tracking law (13): A and w = v - b, so that tau = A^-1 w (12)"),
+                           {"A": A, "w": w_track, "margin": o.margin, "aux": aux}),
+               "tracking law (13): A and w = v - b, so that tau = A^-1 w (12); aux = (p_sum, h, tau_J1, tau_J2, ddq)"),
         Kernel("react", fn("react", {"p": p, "kr": kr, "kR": kR, "ks": ks, "x": x, "r": r, "sd": sd},
-                           {"A": A, "w": w_react, "margin": o.margin}),
-               "reaction law (17), stiffness channel as (13): A and w = v - b"),
+                           {"A": A, "w": w_react, "margin": o.margin, "aux": aux}),
+               "reaction law (17), stiffness channel as (13): A and w = v - b; aux as for track"),
         Kernel("spring", fn("spring", {"p": p, "phi": phi},
                             {"s": ca.vertcat(sp.beta, sp.T, sp.sigma, sp.dsigma, sp.ddsigma), "margin": sp.margin}),
                "one side: beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi"),
