@@ -1,0 +1,134 @@
+/*
+ * vsa2 firmware runtime: one call per control period runs the whole controller of the
+ * VSA-II arm (reference clock, momentum observer, collision detection, free-motion /
+ * reaction switching, smooth stiffness drop, deflection guard, torque saturation, faults).
+ *
+ * Hand-written, C99, only <math.h> and vsa2.h, no allocation, no static mutable state.
+ * Everything stateful lives in the caller-allocated vsa2_runtime, configured once by
+ * vsa2_runtime_init(). Full documentation: docs/runtime.md.
+ *
+ * Timing: step k (k = 0, 1, ...) runs at t_k = k dt with the state measured at t_k and
+ * returns the torques to hold over [t_k, t_k + dt). Step 0 anchors the observer at its
+ * measurement (r = 0 there); x0 of vsa2_runtime_init is validated and used as the last
+ * valid state until step 0 runs.
+ *
+ * Return codes of vsa2_step:
+ *   VSA2_OK            torques written (possibly guarded or saturated: see the fault bits).
+ *   VSA2_E_NONFINITE   measurement NaN/inf (fault bit NONFINITE)          \
+ *   VSA2_E_RANGE       |theta_i - q| >= phi_max, or a kernel overflowed    > fatal: mode FAULT,
+ *                      (fault bit RANGE)                                   | tau_out = {0, 0}
+ *   VSA2_E_SINGULAR    decoupling matrix singular (fault bit SINGULAR)    /  until re-init
+ *   In mode FAULT every later call returns the code that latched it, with zero torques.
+ *   VSA2_E_RANGE is also returned, with tau_out zeroed and rt untouched, for a null pointer
+ *   or a runtime that vsa2_runtime_init did not accept.
+ * Zero torque is the safe output: with tau = 0 the arm is passive (its energy can only
+ * decrease through D, Dq), which holding torques cannot promise (see docs/runtime.md).
+ */
+#ifndef VSA2_RUNTIME_H
+#define VSA2_RUNTIME_H
+
+#include "vsa2.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* vsa2gen:api-begin (this block is also the cffi declaration; keep it free of macros) */
+typedef struct {
+    vsa2_params params;       /* model parameters (vsa2_params_check) */
+    vsa2_refparams ref;       /* free-motion reference (18), see vsa2.h; its sigma_d must stay
+                                 within (sigma_min, 4 sigma(phi_guard)) */
+    vsa2_real dt;             /* control period [s], > 0 */
+    vsa2_real kq[4], ks[2];   /* tracking gains (13): s^4 + kq3 s^3 + kq2 s^2 + kq1 s + kq0 and
+                                 s^2 + ks1 s + ks0 Hurwitz */
+    vsa2_real kr[3], kR;      /* reaction gains (17): s^3 + kr2 s^2 + kr1 s + kr0 Hurwitz
+                                 (kr = {k_q1, k_q2, k_q3}), kR >= 0 */
+    vsa2_real kI;             /* observer gain [1/s], > 0 */
+    vsa2_real r_coll;         /* detection threshold on |r_filtered| [torque], >= 0 */
+    vsa2_real r_filter_hz;    /* first-order low-pass on r for detection/telemetry [Hz], >= 0,
+                                 0 = off (the reaction law always uses the unfiltered r) */
+    vsa2_real sigma_react;    /* stiffness target after detection [torque/rad],
+                                 sigma_min = 4 sigma(0) < sigma_react < 4 sigma(phi_guard) */
+    vsa2_real t_drop;         /* duration of the smooth (C2, monotone) stiffness drop from the
+                                 reference at detection to sigma_react [s], >= 0, 0 = step */
+    vsa2_real tau_max;        /* motor torque saturation |tau_i| <= tau_max [torque], > 0 */
+    vsa2_real phi_guard;      /* deflection guard |phi_i| <= phi_guard [rad], 0 < phi_guard < phi_max */
+    vsa2_real guard_omega;    /* bandwidth of the deflection guard [1/s], 0 < guard_omega dt <= 0.5 */
+    int reaction_enabled;     /* 0: detect only (perturbed scenario), 1: switch to (17) on detection */
+} vsa2_runtime_config;
+
+enum { VSA2_MODE_TRACK = 0, VSA2_MODE_REACT = 1, VSA2_MODE_FAULT = 2 };
+
+/* Fault bits, latched until vsa2_runtime_init. NONFINITE, RANGE, SINGULAR are fatal (mode FAULT);
+ * SATURATED (a torque was clipped to tau_max) and GUARD (the deflection guard changed a torque)
+ * are not. */
+enum { VSA2_FAULT_NONFINITE = 1, VSA2_FAULT_RANGE = 2, VSA2_FAULT_SINGULAR = 4, VSA2_FAULT_SATURATED = 8,
+       VSA2_FAULT_GUARD = 16 };
+
+/* Which config field vsa2_runtime_config_check rejected (0 = none). */
+enum { VSA2_CFG_OK = 0, VSA2_CFG_PARAMS = 1, VSA2_CFG_REF = 2, VSA2_CFG_DT = 3, VSA2_CFG_KQ = 4,
+       VSA2_CFG_KS = 5, VSA2_CFG_KR = 6, VSA2_CFG_KR_GAIN = 7, VSA2_CFG_KI = 8, VSA2_CFG_R_COLL = 9,
+       VSA2_CFG_R_FILTER_HZ = 10, VSA2_CFG_SIGMA_REACT = 11, VSA2_CFG_T_DROP = 12, VSA2_CFG_TAU_MAX = 13,
+       VSA2_CFG_PHI_GUARD = 14, VSA2_CFG_GUARD_OMEGA = 15, VSA2_CFG_REACTION_ENABLED = 16,
+       VSA2_CFG_X0 = 17 };
+
+/* Runtime state. Caller-allocated; fields are readable (telemetry), never to be written. */
+typedef struct {
+    vsa2_runtime_config cfg;  /* validated copy of the configuration */
+    vsa2_observer obs;        /* momentum observer (15) */
+    vsa2_real phi_max;        /* deflection limit of the geometry [rad] */
+    vsa2_real sigma_min;      /* lowest feasible device stiffness 4 sigma(0) [torque/rad] */
+    vsa2_real lp_alpha;       /* pole of the discrete residual low-pass, 0 when off */
+    vsa2_real t;              /* time of the last step [s] */
+    vsa2_real r;              /* residual of the last step [torque] */
+    vsa2_real r_filtered;     /* low-passed residual [torque] */
+    vsa2_real t_detect;       /* time of detection [s], -1 before */
+    vsa2_real sigma_start;    /* stiffness reference at detection (start of the drop) */
+    vsa2_real sigma;          /* device stiffness 2(sigma(phi1) + sigma(phi2)) at the last step */
+    vsa2_real x_last[6];      /* last valid measurement */
+    vsa2_real tau[2];         /* torques written by the last step (held over its period) */
+    vsa2_real tau_law[2];     /* torques of the control law before guard and saturation */
+    vsa2_real qd[5], sd[3];   /* references used by the last step */
+    unsigned long steps;      /* steps run since init (saturates) */
+    int mode;                 /* VSA2_MODE_* */
+    unsigned int faults;      /* VSA2_FAULT_* bits, latched */
+    int detected;             /* 1 once |r_filtered| > r_coll (latched) */
+    int fault_rc;             /* return code of the fatal fault, VSA2_OK before */
+    unsigned int ready;       /* set by a successful vsa2_runtime_init */
+} vsa2_runtime;
+
+typedef struct {
+    vsa2_real t, r, r_filtered, t_detect, sigma_ref;
+    vsa2_real qd[5], sd[3];   /* references of the last step (qd frozen after the switch to reaction) */
+    vsa2_real sigma;          /* device stiffness at the last measurement [torque/rad] */
+    vsa2_real tau[2];         /* torques written by the last step */
+    vsa2_real tau_law[2];     /* control law's torques before guard and saturation */
+    int mode;
+    unsigned int faults;
+    int detected;
+    int fault_rc;
+    unsigned long steps;
+} vsa2_telemetry;
+
+/* VSA2_OK or the error code of the first invalid field; *field (may be NULL) gets its VSA2_CFG_* id.
+ * VSA2_E_NONFINITE for a NaN/inf field, VSA2_E_RANGE for a value out of its documented range. */
+int vsa2_runtime_config_check(const vsa2_runtime_config *cfg, int *field);
+
+/* Validates cfg and x0 (finite, |theta_i - q| < phi_max) and resets everything (faults, clock,
+ * detection). On error returns the code and leaves rt zeroed (not ready). */
+int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vsa2_real x0[6]);
+
+/* Called once per control period with the state measured at the start of the period;
+ * writes the torques to hold over it. See the return codes above. */
+int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2]);
+
+/* Copies the telemetry of the last step; VSA2_E_RANGE (and *out zeroed) for a null or
+ * uninitialised runtime. */
+int vsa2_runtime_telemetry(const vsa2_runtime *rt, vsa2_telemetry *out);
+/* vsa2gen:api-end */
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* VSA2_RUNTIME_H */
