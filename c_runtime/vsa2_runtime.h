@@ -84,7 +84,7 @@ typedef struct {
     vsa2_real r_filtered;     /* low-passed residual [torque] */
     vsa2_real t_detect;       /* time of detection [s], -1 before */
     vsa2_real sigma_start;    /* stiffness reference at detection (start of the drop) */
-    vsa2_real sigma;          /* device stiffness 2(sigma(phi1) + sigma(phi2)) at the last step */
+    vsa2_real tau_J;          /* joint torque 2(T(phi1) + T(phi2)) at the last measurement [torque] */
     vsa2_real x_last[6];      /* last valid measurement */
     vsa2_real tau[2];         /* torques written by the last step (held over its period) */
     vsa2_real tau_law[2];     /* torques of the control law before guard and saturation */
@@ -100,7 +100,7 @@ typedef struct {
 typedef struct {
     vsa2_real t, r, r_filtered, t_detect, sigma_ref;
     vsa2_real qd[5], sd[3];   /* references of the last step (qd frozen after the switch to reaction) */
-    vsa2_real sigma;          /* device stiffness at the last measurement [torque/rad] */
+    vsa2_real tau_J;          /* joint torque 2(T(phi1) + T(phi2)) at the last measurement [torque] */
     vsa2_real tau[2];         /* torques written by the last step */
     vsa2_real tau_law[2];     /* control law's torques before guard and saturation */
     int mode;

@@ -1,0 +1,474 @@
+/*
+ * vsa2 firmware runtime (hand-written): supervisor around the generated kernels.
+ * See vsa2_runtime.h for the API and docs/runtime.md for the design (safe output, guard).
+ *
+ * Every copy and zeroing below is written field by field on purpose: a struct assignment
+ * or a zeroing loop may become a call to memcpy/memset, which the firmware library must not
+ * reference (its only undefined symbols are the libm functions of its precision).
+ */
+#include <math.h>
+
+#include "vsa2_runtime.h"
+
+#ifdef VSA2_SINGLE_PRECISION
+#define RT_FABS fabsf
+#define RT_EXP expf
+#else
+#define RT_FABS fabs
+#define RT_EXP exp
+#endif
+
+#define RT_READY 0x56534152u /* "VSAR": marks a runtime accepted by vsa2_runtime_init */
+#define RT_TWO_PI VSA2_R(6.283185307179586)
+/* Largest guard_omega * dt: the guard is a continuous-time barrier applied with zero-order
+ * hold; beyond this its sampled version overshoots phi_guard noticeably. */
+#define RT_GUARD_OMEGA_DT_MAX VSA2_R(0.5)
+
+/* Configuration-derived constants, computed once by the check. */
+typedef struct {
+    vsa2_real phi_max, sigma_min, lp_alpha;
+} rt_derived;
+
+static int rt_finite(const vsa2_real *v, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!isfinite(v[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static void rt_copy_params(vsa2_params *d, const vsa2_params *s)
+{
+    d->r_over_l = s->r_over_l;
+    d->k = s->k;
+    d->B = s->B;
+    d->D = s->D;
+    d->M = s->M;
+    d->Dq = s->Dq;
+    d->mgd = s->mgd;
+}
+
+static void rt_copy_ref(vsa2_refparams *d, const vsa2_refparams *s)
+{
+    d->q_init = s->q_init;
+    d->q_amp = s->q_amp;
+    d->a = s->a;
+    d->t_mid = s->t_mid;
+    d->sigma_init = s->sigma_init;
+    d->sigma_drop = s->sigma_drop;
+}
+
+static void rt_copy_config(vsa2_runtime_config *d, const vsa2_runtime_config *s)
+{
+    rt_copy_params(&d->params, &s->params);
+    rt_copy_ref(&d->ref, &s->ref);
+    d->dt = s->dt;
+    d->kq[0] = s->kq[0];
+    d->kq[1] = s->kq[1];
+    d->kq[2] = s->kq[2];
+    d->kq[3] = s->kq[3];
+    d->ks[0] = s->ks[0];
+    d->ks[1] = s->ks[1];
+    d->kr[0] = s->kr[0];
+    d->kr[1] = s->kr[1];
+    d->kr[2] = s->kr[2];
+    d->kR = s->kR;
+    d->kI = s->kI;
+    d->r_coll = s->r_coll;
+    d->r_filter_hz = s->r_filter_hz;
+    d->sigma_react = s->sigma_react;
+    d->t_drop = s->t_drop;
+    d->tau_max = s->tau_max;
+    d->phi_guard = s->phi_guard;
+    d->guard_omega = s->guard_omega;
+    d->reaction_enabled = s->reaction_enabled;
+}
+
+static void rt_zero_config(vsa2_runtime_config *c)
+{
+    c->params.r_over_l = c->params.k = c->params.B = c->params.D = VSA2_R(0.0);
+    c->params.M = c->params.Dq = c->params.mgd = VSA2_R(0.0);
+    c->ref.q_init = c->ref.q_amp = c->ref.a = c->ref.t_mid = VSA2_R(0.0);
+    c->ref.sigma_init = c->ref.sigma_drop = VSA2_R(0.0);
+    c->dt = VSA2_R(0.0);
+    c->kq[0] = c->kq[1] = c->kq[2] = c->kq[3] = VSA2_R(0.0);
+    c->ks[0] = c->ks[1] = VSA2_R(0.0);
+    c->kr[0] = c->kr[1] = c->kr[2] = c->kR = VSA2_R(0.0);
+    c->kI = c->r_coll = c->r_filter_hz = c->sigma_react = c->t_drop = VSA2_R(0.0);
+    c->tau_max = c->phi_guard = c->guard_omega = VSA2_R(0.0);
+    c->reaction_enabled = 0;
+}
+
+static void rt_zero(vsa2_runtime *rt)
+{
+    vsa2_observer *o = &rt->obs;
+    rt_zero_config(&rt->cfg);
+    o->p[0] = o->p[1] = o->p[2] = o->p[3] = o->p[4] = o->p[5] = o->p[6] = VSA2_R(0.0);
+    o->kI = o->dt = o->alpha = o->gain = o->p_prev = o->h_prev = o->r = VSA2_R(0.0);
+    o->ready = 0u;
+    rt->phi_max = rt->sigma_min = rt->lp_alpha = rt->t = VSA2_R(0.0);
+    rt->r = rt->r_filtered = rt->t_detect = rt->sigma_start = rt->tau_J = VSA2_R(0.0);
+    rt->x_last[0] = rt->x_last[1] = rt->x_last[2] = VSA2_R(0.0);
+    rt->x_last[3] = rt->x_last[4] = rt->x_last[5] = VSA2_R(0.0);
+    rt->tau[0] = rt->tau[1] = rt->tau_law[0] = rt->tau_law[1] = VSA2_R(0.0);
+    rt->qd[0] = rt->qd[1] = rt->qd[2] = rt->qd[3] = rt->qd[4] = VSA2_R(0.0);
+    rt->sd[0] = rt->sd[1] = rt->sd[2] = VSA2_R(0.0);
+    rt->steps = 0ul;
+    rt->mode = VSA2_MODE_TRACK;
+    rt->faults = 0u;
+    rt->detected = 0;
+    rt->fault_rc = VSA2_OK;
+    rt->ready = 0u;
+}
+
+/* Routh-Hurwitz: s^2 + c1 s + c0, s^3 + c2 s^2 + c1 s + c0, s^4 + c3 s^3 + ... + c0 (c[i] of s^i). */
+static int rt_hurwitz2(const vsa2_real c[2])
+{
+    return c[0] > VSA2_R(0.0) && c[1] > VSA2_R(0.0);
+}
+
+static int rt_hurwitz3(const vsa2_real c[3])
+{
+    return c[0] > VSA2_R(0.0) && c[1] > VSA2_R(0.0) && c[2] > VSA2_R(0.0) && c[2] * c[1] > c[0];
+}
+
+static int rt_hurwitz4(const vsa2_real c[4])
+{
+    return c[0] > VSA2_R(0.0) && c[1] > VSA2_R(0.0) && c[2] > VSA2_R(0.0) && c[3] > VSA2_R(0.0) &&
+           c[3] * c[2] > c[1] && c[3] * c[2] * c[1] > c[1] * c[1] + c[3] * c[3] * c[0];
+}
+
+/* Returns the code for one field: non-finite values first, then the range test. */
+static int rt_field(int finite, int in_range)
+{
+    if (!finite) {
+        return VSA2_E_NONFINITE;
+    }
+    return in_range ? VSA2_OK : VSA2_E_RANGE;
+}
+
+/* Full validation; on success fills d. *field gets the VSA2_CFG_* id of the first bad field. */
+static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
+{
+    vsa2_real s[5];
+    vsa2_real qd[5], sd[3];
+    vsa2_real sigma_hi, ref_lo, ref_hi;
+    int rc;
+    *field = VSA2_CFG_OK;
+    d->phi_max = d->sigma_min = d->lp_alpha = VSA2_R(0.0);
+
+#define RT_CHECK(id, expr)         \
+    do {                           \
+        rc = (expr);               \
+        if (rc != VSA2_OK) {       \
+            *field = (id);         \
+            return rc;             \
+        }                          \
+    } while (0)
+
+    RT_CHECK(VSA2_CFG_PARAMS, vsa2_params_check(&c->params));
+    RT_CHECK(VSA2_CFG_PARAMS, vsa2_phi_max(&c->params, &d->phi_max));
+    RT_CHECK(VSA2_CFG_PARAMS, vsa2_spring(&c->params, VSA2_R(0.0), s));
+    d->sigma_min = VSA2_R(4.0) * s[2];
+    RT_CHECK(VSA2_CFG_DT, rt_field(isfinite(c->dt), c->dt > VSA2_R(0.0)));
+    RT_CHECK(VSA2_CFG_KQ, rt_field(rt_finite(c->kq, 4), rt_hurwitz4(c->kq)));
+    RT_CHECK(VSA2_CFG_KS, rt_field(rt_finite(c->ks, 2), rt_hurwitz2(c->ks)));
+    RT_CHECK(VSA2_CFG_KR, rt_field(rt_finite(c->kr, 3), rt_hurwitz3(c->kr)));
+    RT_CHECK(VSA2_CFG_KR_GAIN, rt_field(isfinite(c->kR), c->kR >= VSA2_R(0.0)));
+    RT_CHECK(VSA2_CFG_KI, rt_field(isfinite(c->kI), c->kI > VSA2_R(0.0) && isfinite(c->kI * c->dt)));
+    RT_CHECK(VSA2_CFG_R_COLL, rt_field(isfinite(c->r_coll), c->r_coll >= VSA2_R(0.0)));
+    RT_CHECK(VSA2_CFG_R_FILTER_HZ, rt_field(isfinite(c->r_filter_hz), c->r_filter_hz >= VSA2_R(0.0)));
+    RT_CHECK(VSA2_CFG_T_DROP, rt_field(isfinite(c->t_drop), c->t_drop >= VSA2_R(0.0)));
+    RT_CHECK(VSA2_CFG_TAU_MAX, rt_field(isfinite(c->tau_max), c->tau_max > VSA2_R(0.0)));
+    RT_CHECK(VSA2_CFG_PHI_GUARD, rt_field(isfinite(c->phi_guard),
+                                          c->phi_guard > VSA2_R(0.0) && c->phi_guard < d->phi_max));
+    /* Highest stiffness reachable with both |phi_i| <= phi_guard (sigma(phi) is even and grows with |phi|). */
+    RT_CHECK(VSA2_CFG_PHI_GUARD, vsa2_spring(&c->params, c->phi_guard, s));
+    sigma_hi = VSA2_R(4.0) * s[2];
+    RT_CHECK(VSA2_CFG_GUARD_OMEGA,
+             rt_field(isfinite(c->guard_omega),
+                      c->guard_omega > VSA2_R(0.0) && c->guard_omega * c->dt <= RT_GUARD_OMEGA_DT_MAX));
+    RT_CHECK(VSA2_CFG_REACTION_ENABLED, rt_field(1, c->reaction_enabled == 0 || c->reaction_enabled == 1));
+    RT_CHECK(VSA2_CFG_SIGMA_REACT, rt_field(isfinite(c->sigma_react),
+                                            c->sigma_react > d->sigma_min && c->sigma_react < sigma_hi));
+    /* sigma_d of (18) runs between sigma_init and sigma_init - sigma_drop. */
+    RT_CHECK(VSA2_CFG_REF, vsa2_reference(&c->ref, VSA2_R(0.0), qd, sd));
+    ref_lo = c->ref.sigma_drop > VSA2_R(0.0) ? c->ref.sigma_init - c->ref.sigma_drop : c->ref.sigma_init;
+    ref_hi = c->ref.sigma_drop > VSA2_R(0.0) ? c->ref.sigma_init : c->ref.sigma_init - c->ref.sigma_drop;
+    RT_CHECK(VSA2_CFG_REF, rt_field(1, ref_lo > d->sigma_min && ref_hi < sigma_hi));
+#undef RT_CHECK
+
+    d->lp_alpha = c->r_filter_hz > VSA2_R(0.0) ? RT_EXP(-RT_TWO_PI * c->r_filter_hz * c->dt) : VSA2_R(0.0);
+    return VSA2_OK;
+}
+
+/* Finite state inside the model's domain |theta_i - q| < phi_max. */
+static int rt_check_state(const vsa2_real x[6], vsa2_real phi_max)
+{
+    if (!rt_finite(x, 6)) {
+        return VSA2_E_NONFINITE;
+    }
+    if (!(RT_FABS(x[0] - x[2]) < phi_max && RT_FABS(x[1] - x[2]) < phi_max)) {
+        return VSA2_E_RANGE;
+    }
+    return VSA2_OK;
+}
+
+int vsa2_runtime_config_check(const vsa2_runtime_config *cfg, int *field)
+{
+    rt_derived d;
+    int f = VSA2_CFG_OK;
+    int rc = cfg ? rt_check(cfg, &f, &d) : VSA2_E_RANGE;
+    if (field) {
+        *field = f;
+    }
+    return rc;
+}
+
+int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vsa2_real x0[6])
+{
+    rt_derived d;
+    int field, rc, i;
+    if (!rt) {
+        return VSA2_E_RANGE;
+    }
+    rt_zero(rt);
+    rc = (cfg && x0) ? rt_check(cfg, &field, &d) : VSA2_E_RANGE;
+    if (rc == VSA2_OK) {
+        rc = rt_check_state(x0, d.phi_max);
+    }
+    if (rc == VSA2_OK) {
+        rc = vsa2_observer_init(&rt->obs, &cfg->params, cfg->kI, cfg->dt, x0);
+    }
+    if (rc != VSA2_OK) {
+        rt_zero(rt);
+        return rc;
+    }
+    rt_copy_config(&rt->cfg, cfg);
+    rt->phi_max = d.phi_max;
+    rt->sigma_min = d.sigma_min;
+    rt->lp_alpha = d.lp_alpha;
+    rt->t_detect = VSA2_R(-1.0);
+    for (i = 0; i < 6; ++i) {
+        rt->x_last[i] = x0[i];
+    }
+    rt->ready = RT_READY;
+    return VSA2_OK;
+}
+
+/* Stiffness reference after detection: quintic smoothstep from sigma_start to sigma_react
+ * over t_drop (zero first and second derivative at both ends, monotone, never past either end). */
+static void rt_drop(const vsa2_runtime *rt, vsa2_real t, vsa2_real sd[3])
+{
+    const vsa2_real T = rt->cfg.t_drop;
+    const vsa2_real delta = rt->cfg.sigma_react - rt->sigma_start;
+    const vsa2_real u = T > VSA2_R(0.0) ? (t - rt->t_detect) / T : VSA2_R(1.0);
+    if (u >= VSA2_R(1.0)) {
+        sd[0] = rt->cfg.sigma_react;
+        sd[1] = sd[2] = VSA2_R(0.0);
+    } else {
+        const vsa2_real w = VSA2_R(1.0) - u;
+        sd[0] = rt->sigma_start + delta * u * u * u * (VSA2_R(10.0) - VSA2_R(15.0) * u + VSA2_R(6.0) * u * u);
+        sd[1] = delta * VSA2_R(30.0) * u * u * w * w / T;
+        sd[2] = delta * VSA2_R(60.0) * u * w * (w - u) / (T * T);
+    }
+}
+
+/* Deflection guard: a second-order exponential barrier on h = phi_guard -/+ phi_i,
+ *   h'' + 2 w h' + w^2 h >= 0,
+ * keeps h >= 0 (critically damped approach, no overshoot in continuous time). With the motor
+ * equation B ddtheta_i = tau_i - D dtheta_i - 2 T(phi_i), ddphi_i = ddtheta_i - ddq is
+ * tau_i / B plus terms without tau, so the barrier is an interval [lo_i, hi_i] on tau_i of
+ * width 2 B w^2 phi_guard > 0. T(phi_i) and the model's link acceleration come from the law's
+ * aux outputs; the residual stands in for the unmodelled contact torque in ddq.
+ * Returns 1 when a torque was changed. */
+static int rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_real aux[5], vsa2_real tau[2])
+{
+    const vsa2_params *p = &rt->cfg.params;
+    const vsa2_real w = rt->cfg.guard_omega;
+    const vsa2_real g = rt->cfg.phi_guard;
+    const vsa2_real ddq = aux[4] + rt->r / p->M;
+    int i, clipped = 0;
+    for (i = 0; i < 2; ++i) {
+        const vsa2_real phi = x[i] - x[2];
+        const vsa2_real dphi = x[3 + i] - x[5];
+        /* Torque for ddphi_i = 0, then the barrier's admissible deflection accelerations. */
+        const vsa2_real base = p->D * x[3 + i] + VSA2_R(2.0) * aux[2 + i] + p->B * ddq;
+        const vsa2_real hi = base + p->B * (w * w * (g - phi) - VSA2_R(2.0) * w * dphi);
+        const vsa2_real lo = base - p->B * (w * w * (g + phi) + VSA2_R(2.0) * w * dphi);
+        if (tau[i] > hi) {
+            tau[i] = hi;
+            clipped = 1;
+        } else if (tau[i] < lo) {
+            tau[i] = lo;
+            clipped = 1;
+        }
+    }
+    return clipped;
+}
+
+static unsigned int rt_fault_bit(int rc)
+{
+    if (rc == VSA2_E_NONFINITE) {
+        return VSA2_FAULT_NONFINITE;
+    }
+    return rc == VSA2_E_SINGULAR ? VSA2_FAULT_SINGULAR : VSA2_FAULT_RANGE;
+}
+
+/* New residual r: low-pass and the latched detection test (which may switch to reaction). */
+static void rt_residual(vsa2_runtime *rt, vsa2_real r, vsa2_real t)
+{
+    const vsa2_runtime_config *c = &rt->cfg;
+    rt->r = r;
+    rt->r_filtered = rt->lp_alpha * rt->r_filtered + (VSA2_R(1.0) - rt->lp_alpha) * r;
+    if (!rt->detected && RT_FABS(rt->r_filtered) > c->r_coll) {
+        rt->detected = 1;
+        rt->t_detect = t;
+        if (c->reaction_enabled) {
+            rt->mode = VSA2_MODE_REACT;
+            rt->sigma_start = rt->sd[0]; /* the free-motion stiffness reference of this step */
+        }
+    }
+}
+
+static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
+{
+    const vsa2_runtime_config *c = &rt->cfg;
+    rt_drop(rt, t, rt->sd);
+    return vsa2_react_aux(&c->params, c->kr, c->kR, c->ks, x, rt->r, rt->sd, tau, aux);
+}
+
+/* Observer, detection and the law of the current mode. The tracking law does not need r, so in
+ * free motion the law runs first and its aux outputs (p_sum, h) feed the observer without a second
+ * model evaluation; the reaction law needs this step's r, so there the observer runs first. The
+ * step that switches evaluates both laws. Step 0 anchors the observer at its own measurement
+ * (no torque of ours acted before it): r = 0 there. */
+static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], unsigned long k, vsa2_real t, vsa2_real tau[2],
+                      vsa2_real aux[5])
+{
+    const vsa2_runtime_config *c = &rt->cfg;
+    vsa2_real r = VSA2_R(0.0);
+    int rc = VSA2_OK;
+    if (k == 0ul) {
+        rc = vsa2_observer_init(&rt->obs, &c->params, c->kI, c->dt, x);
+    }
+    if (rc != VSA2_OK) {
+        return rc;
+    }
+    if (rt->mode == VSA2_MODE_REACT) {
+        rc = vsa2_observer_step(&rt->obs, x, rt->tau, &r);
+        if (rc == VSA2_OK) {
+            rt_residual(rt, r, t);
+            rc = rt_react(rt, x, t, tau, aux);
+        }
+        return rc;
+    }
+    rc = vsa2_reference(&c->ref, t, rt->qd, rt->sd);
+    if (rc == VSA2_OK) {
+        rc = vsa2_track_aux(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux);
+    }
+    if (rc == VSA2_OK && k != 0ul) {
+        rc = vsa2_observer_update(&rt->obs, aux, rt->tau, &r);
+    }
+    if (rc == VSA2_OK) {
+        rt_residual(rt, r, t);
+        if (rt->mode == VSA2_MODE_REACT) {
+            rc = rt_react(rt, x, t, tau, aux);
+        }
+    }
+    return rc;
+}
+
+int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
+{
+    vsa2_real tau[2] = {VSA2_R(0.0), VSA2_R(0.0)};
+    vsa2_real aux[5];
+    vsa2_real t;
+    unsigned long k;
+    int rc, i;
+    if (tau_out) {
+        tau_out[0] = tau_out[1] = VSA2_R(0.0);
+    }
+    if (!rt || !tau_out || !x_meas || rt->ready != RT_READY) {
+        return VSA2_E_RANGE;
+    }
+    k = rt->steps;
+    t = (vsa2_real)k * rt->cfg.dt;
+    rt->t = t;
+    if (k + 1ul != 0ul) {
+        rt->steps = k + 1ul;
+    }
+    if (rt->mode == VSA2_MODE_FAULT) {
+        return rt->fault_rc;
+    }
+
+    rc = rt_check_state(x_meas, rt->phi_max);
+    if (rc == VSA2_OK) {
+        rc = rt_control(rt, x_meas, k, t, tau, aux);
+    }
+    if (rc == VSA2_OK) {
+        rt->tau_law[0] = tau[0];
+        rt->tau_law[1] = tau[1];
+        rt->tau_J = VSA2_R(2.0) * (aux[2] + aux[3]);
+        if (rt_guard(rt, x_meas, aux, tau)) {
+            rt->faults |= VSA2_FAULT_GUARD;
+        }
+        rc = rt_finite(tau, 2) ? VSA2_OK : VSA2_E_RANGE;
+    }
+    if (rc == VSA2_OK) {
+        for (i = 0; i < 2; ++i) {
+            if (tau[i] > rt->cfg.tau_max) {
+                tau[i] = rt->cfg.tau_max;
+                rt->faults |= VSA2_FAULT_SATURATED;
+            } else if (tau[i] < -rt->cfg.tau_max) {
+                tau[i] = -rt->cfg.tau_max;
+                rt->faults |= VSA2_FAULT_SATURATED;
+            }
+        }
+        for (i = 0; i < 6; ++i) {
+            rt->x_last[i] = x_meas[i];
+        }
+    } else {
+        rt->mode = VSA2_MODE_FAULT;
+        rt->faults |= rt_fault_bit(rc);
+        rt->fault_rc = rc;
+        tau[0] = tau[1] = VSA2_R(0.0);
+    }
+    rt->tau[0] = tau_out[0] = tau[0];
+    rt->tau[1] = tau_out[1] = tau[1];
+    return rc;
+}
+
+int vsa2_runtime_telemetry(const vsa2_runtime *rt, vsa2_telemetry *out)
+{
+    int ok = rt && rt->ready == RT_READY;
+    int i;
+    if (!out) {
+        return VSA2_E_RANGE;
+    }
+    out->t = ok ? rt->t : VSA2_R(0.0);
+    out->r = ok ? rt->r : VSA2_R(0.0);
+    out->r_filtered = ok ? rt->r_filtered : VSA2_R(0.0);
+    out->t_detect = ok ? rt->t_detect : VSA2_R(0.0);
+    out->sigma_ref = ok ? rt->sd[0] : VSA2_R(0.0);
+    for (i = 0; i < 5; ++i) {
+        out->qd[i] = ok ? rt->qd[i] : VSA2_R(0.0);
+    }
+    for (i = 0; i < 3; ++i) {
+        out->sd[i] = ok ? rt->sd[i] : VSA2_R(0.0);
+    }
+    out->tau_J = ok ? rt->tau_J : VSA2_R(0.0);
+    for (i = 0; i < 2; ++i) {
+        out->tau[i] = ok ? rt->tau[i] : VSA2_R(0.0);
+        out->tau_law[i] = ok ? rt->tau_law[i] : VSA2_R(0.0);
+    }
+    out->mode = ok ? rt->mode : VSA2_MODE_TRACK;
+    out->faults = ok ? rt->faults : 0u;
+    out->detected = ok ? rt->detected : 0;
+    out->fault_rc = ok ? rt->fault_rc : VSA2_OK;
+    out->steps = ok ? rt->steps : 0ul;
+    return ok ? VSA2_OK : VSA2_E_RANGE;
+}
