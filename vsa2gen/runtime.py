@@ -1,0 +1,259 @@
+"""The firmware runtime `c_runtime/vsa2_runtime.c` (the supervisor of issue 6) from Python.
+
+    >>> from vsa2gen import runtime
+    >>> rl = runtime.load_runtime("f64")                # or "f32"
+    >>> rt = rl.runtime(runtime.RuntimeConfig(), x0)    # validates, then vsa2_runtime_init
+    >>> tau = rt.step(x)                                # one control period (vsa2_step)
+    >>> rt.telemetry()["mode_name"]
+    'track'
+
+The C code is the one implementation of the supervisor (simulation and firmware share it);
+this module only marshals values. Validation rules live in C (`vsa2_runtime_config_check`);
+errors are re-raised here naming the field and its valid range. Units are those of the
+parameter preset (paper: torque N mm, inertia kg m mm, stiffness N mm/rad, time s).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import compiled
+from .params import ALL_PARAMS, PAPER, Params
+from .paths import c_runtime_dir
+
+MODES = {0: "track", 1: "react", 2: "fault"}
+FAULT_BITS = {1: "nonfinite", 2: "range", 4: "singular", 8: "saturated", 16: "guard"}
+FATAL_FAULTS = 1 | 2 | 4
+
+# VSA2_CFG_* ids of vsa2_runtime.h -> (field name, valid range as documented there).
+CONFIG_FIELDS = {
+    1: ("params", "see vsa2_params_check"),
+    2: ("ref", "finite, with sigma_d between sigma_min = 4 sigma(0) and 4 sigma(phi_guard)"),
+    3: ("dt", "> 0"),
+    4: ("kq", "s^4 + kq3 s^3 + kq2 s^2 + kq1 s + kq0 Hurwitz"),
+    5: ("ks", "s^2 + ks1 s + ks0 Hurwitz"),
+    6: ("kr", "s^3 + kr2 s^2 + kr1 s + kr0 Hurwitz"),
+    7: ("kR", ">= 0"),
+    8: ("kI", "> 0"),
+    9: ("r_coll", ">= 0"),
+    10: ("r_filter_hz", ">= 0"),
+    11: ("sigma_react", "sigma_min = 4 sigma(0) < sigma_react < 4 sigma(phi_guard)"),
+    12: ("t_drop", ">= 0"),
+    13: ("tau_max", "> 0"),
+    14: ("phi_guard", "0 < phi_guard < phi_max"),
+    15: ("guard_omega", "0 < guard_omega * dt <= 0.5"),
+    16: ("reaction_enabled", "0 or 1"),
+    17: ("x0", "finite with |theta_i - q| < phi_max"),
+}
+
+
+def poly_gains(poles: Sequence[float]) -> tuple[float, ...]:
+    """Coefficients (c0, c1, ..., c_{n-1}) of the monic prod(s - p) for real or conjugate poles,
+    lowest order first: the order of kq, ks and kr (e.g. poles (-30, -30) -> ks = (900, 60))."""
+    c = np.real(np.poly(np.asarray(poles, dtype=complex)))
+    return tuple(float(v) for v in c[:0:-1])
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Free-motion reference (18), errata resolved (vsa2.h): q_d = q_init + q_amp s(t) with
+    s = 1/(1 + exp(a (t_mid - t))), sigma_d = sigma_init - sigma_drop 4 s (1 - s).
+
+    q_init, q_amp [rad]; a [1/s]; t_mid [s]; sigma_init, sigma_drop [torque/rad]. The paper's
+    motion is q_amp = pi/2, a = 4, t_mid = 2.5; sigma_init and sigma_drop are not given there
+    (3000 and 1000 are example values)."""
+
+    q_init: float = 0.0
+    q_amp: float = math.pi / 2
+    a: float = 4.0
+    t_mid: float = 2.5
+    sigma_init: float = 3000.0
+    sigma_drop: float = 1000.0
+
+
+@dataclass(frozen=True)
+class RuntimeConfig:
+    """Configuration of the runtime (vsa2_runtime_config), in the preset's units.
+
+    params: model parameters. ref: free-motion reference. dt: control period [s].
+    kq = (kq0..kq3), ks = (ks0, ks1): tracking gains (13), lowest order first (poly_gains).
+    kr = (k_q1, k_q2, k_q3), kR: reaction law (17). kI: observer gain [1/s].
+    r_coll: detection threshold on |r_filtered| [torque]. r_filter_hz: first-order low-pass of the
+    residual for detection and telemetry [Hz], 0 = off. sigma_react: stiffness after detection
+    [torque/rad], reached by a C2 monotone ramp of t_drop [s] (0 = step). tau_max: motor torque
+    limit [torque]. phi_guard: deflection bound [rad] held by a barrier of bandwidth guard_omega
+    [1/s]. reaction_enabled: switch to (17) on detection (False = detect only).
+
+    Defaults: the paper's preset, gains and collision reaction (kI = 1e3, kR = 2e5, reaction
+    poles {-110, -87, -23}) with the faster tracking poles (-20,-20,-30,-30)/(-30,-30) at
+    10 kHz (NOTES.md: the paper's slower poles track poorly when sampled); r_coll, t_drop,
+    tau_max, phi_guard and guard_omega are this project's choices (docs/runtime.md).
+    """
+
+    params: Params = PAPER
+    ref: Reference = field(default_factory=Reference)
+    dt: float = 1e-4
+    kq: tuple[float, ...] = poly_gains((-20, -20, -30, -30))
+    ks: tuple[float, ...] = poly_gains((-30, -30))
+    kr: tuple[float, ...] = poly_gains((-110, -87, -23))
+    kR: float = 2e5
+    kI: float = 1e3
+    r_coll: float = 5.0
+    r_filter_hz: float = 0.0
+    sigma_react: float = 2000.0
+    t_drop: float = 0.05
+    tau_max: float = 2000.0
+    phi_guard: float = 1.1
+    guard_omega: float = 200.0
+    reaction_enabled: bool = True
+
+    def __post_init__(self) -> None:
+        # Shapes and finiteness here; the ranges are the C check's (one set of rules).
+        for name, n in (("kq", 4), ("ks", 2), ("kr", 3)):
+            v = getattr(self, name)
+            if len(v) != n or not all(math.isfinite(float(e)) for e in v):
+                raise ValueError(f"runtime config field {name}={v!r} is invalid: must be {n} finite values")
+        for f in fields(self):
+            if f.name in ("params", "ref", "kq", "ks", "kr", "reaction_enabled"):
+                continue
+            v = getattr(self, f.name)
+            if not math.isfinite(float(v)):
+                raise ValueError(f"runtime config field {f.name}={v!r} is invalid: must be finite")
+
+    def replace(self, **changes: Any) -> "RuntimeConfig":
+        from dataclasses import replace
+
+        return replace(self, **changes)
+
+    def as_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["params"] = self.params.as_dict()
+        return d
+
+
+class RuntimeLib:
+    """The runtime compiled with the generated C in one precision (`ffi`, `lib` give raw access)."""
+
+    def __init__(self, ffi: Any, lib: Any, precision: str):
+        self.ffi, self.lib, self.precision = ffi, lib, precision
+        self.real, _, self.dtype = compiled.PRECISIONS[precision]
+
+    def config(self, cfg: RuntimeConfig | None = None, **changes: Any) -> Any:
+        """A `vsa2_runtime_config *` filled from cfg (default RuntimeConfig()) with `changes` applied."""
+        cfg = (cfg or RuntimeConfig()).replace(**changes) if changes else (cfg or RuntimeConfig())
+        c = self.ffi.new("vsa2_runtime_config *")
+        for spec, v in zip(ALL_PARAMS, cfg.params.as_tuple()):
+            setattr(c.params, spec.name, v)
+        for name, v in asdict(cfg.ref).items():
+            setattr(c.ref, name, float(v))
+        for name in ("kq", "ks", "kr"):
+            arr = getattr(c, name)
+            for i, v in enumerate(getattr(cfg, name)):
+                arr[i] = float(v)
+        for name in ("dt", "kR", "kI", "r_coll", "r_filter_hz", "sigma_react", "t_drop", "tau_max",
+                     "phi_guard", "guard_omega"):
+            setattr(c, name, float(getattr(cfg, name)))
+        c.reaction_enabled = 1 if cfg.reaction_enabled else 0
+        return c
+
+    def check(self, cfg: RuntimeConfig | Any) -> None:
+        """Raise ValueError naming the first field vsa2_runtime_config_check rejects."""
+        c = self.config(cfg) if isinstance(cfg, RuntimeConfig) else cfg
+        fid = self.ffi.new("int *")
+        rc = self.lib.vsa2_runtime_config_check(c, fid)
+        if rc != 0:
+            raise _config_error(int(fid[0]), rc, cfg)
+
+    def runtime(self, cfg: RuntimeConfig | None = None, x0: Any = None) -> "Runtime":
+        rt = Runtime(self)
+        rt.init(cfg or RuntimeConfig(), x0)
+        return rt
+
+
+def _config_error(fid: int, rc: int, cfg: Any) -> ValueError:
+    name, rng = CONFIG_FIELDS.get(fid, ("config", "valid"))
+    value = getattr(cfg, name, None) if isinstance(cfg, RuntimeConfig) else None
+    shown = f"={value!r}" if value is not None else ""
+    return ValueError(f"runtime config field {name}{shown} is invalid ({compiled.ERROR_NAMES.get(rc, rc)}): "
+                      f"must be {rng}")
+
+
+class Runtime:
+    """One caller-owned `vsa2_runtime` with pre-allocated buffers.
+
+    `step(x)` runs vsa2_step and returns the torques (a new 2-array in the library's dtype);
+    fault codes do not raise: they are the runtime's documented behaviour (zero torques, mode
+    'fault'); the last return code is `rc`.
+    """
+
+    def __init__(self, rl: RuntimeLib):
+        self.rl = rl
+        ffi = rl.ffi
+        self.c = ffi.new("vsa2_runtime *")
+        self._x = ffi.new(f"{rl.real}[6]")
+        self._tau = ffi.new(f"{rl.real}[2]")
+        self._tel = ffi.new("vsa2_telemetry *")
+        self._xa = np.frombuffer(ffi.buffer(self._x), dtype=rl.dtype)
+        self._taua = np.frombuffer(ffi.buffer(self._tau), dtype=rl.dtype)
+        self._step = rl.lib.vsa2_step
+        self.rc = 0
+        self.cfg: RuntimeConfig | None = None
+
+    def init(self, cfg: RuntimeConfig, x0: Any) -> None:
+        """Validate cfg and x0 (ValueError naming the field) and reset the runtime (vsa2_runtime_init)."""
+        c = self.rl.config(cfg)
+        self.rl.check(cfg)
+        x = np.asarray(x0, dtype=np.float64).reshape(-1)
+        if x.size != 6:
+            raise ValueError(f"x0 must have 6 values (theta1, theta2, q, dtheta1, dtheta2, dq), got {x.size}")
+        self._xa[:] = x
+        rc = self.rl.lib.vsa2_runtime_init(self.c, c, self._x)
+        if rc != 0:
+            raise _config_error(17, rc, cfg)
+        self.cfg = cfg
+        self.rc = 0
+
+    def step(self, x: Any) -> np.ndarray:
+        """One control period: state measured now -> torques to hold until the next call."""
+        self._xa[:] = x
+        self.rc = self._step(self.c, self._x, self._tau)
+        return self._taua.copy()
+
+    @property
+    def mode(self) -> str:
+        return MODES.get(int(self.c.mode), str(int(self.c.mode)))
+
+    def telemetry(self) -> dict[str, Any]:
+        """The last step's telemetry (vsa2_runtime_telemetry) as plain Python values."""
+        t = self._tel
+        self.rl.lib.vsa2_runtime_telemetry(self.c, t)
+        faults = int(t.faults)
+        return {
+            "t": float(t.t), "r": float(t.r), "r_filtered": float(t.r_filtered),
+            "t_detect": float(t.t_detect) if t.detected else None, "sigma_ref": float(t.sigma_ref),
+            "qd": np.array(list(t.qd)), "sd": np.array(list(t.sd)), "tau_J": float(t.tau_J),
+            "tau": np.array(list(t.tau)), "tau_law": np.array(list(t.tau_law)),
+            "mode": int(t.mode), "mode_name": MODES.get(int(t.mode), "?"), "faults": faults,
+            "fault_names": [n for b, n in FAULT_BITS.items() if faults & b], "detected": bool(t.detected),
+            "fault_rc": int(t.fault_rc), "steps": int(t.steps),
+        }
+
+
+def runtime_spec() -> compiled.BuildSpec:
+    c = c_runtime_dir()
+    return compiled.vsa2_spec(extra_sources=[c / "vsa2_runtime.c"], extra_headers=[c / "vsa2_runtime.h"],
+                              include_dirs=[c])
+
+
+_CACHE: dict[str, RuntimeLib] = {}
+
+
+def load_runtime(precision: str = "f64") -> RuntimeLib:
+    """The runtime plus generated library in `precision` ("f64" or "f32"), compiled on first use."""
+    if precision not in _CACHE:
+        ffi, lib = compiled.build(runtime_spec(), precision)
+        _CACHE[precision] = RuntimeLib(ffi, lib, precision)
+    return _CACHE[precision]
