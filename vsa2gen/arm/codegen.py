@@ -1,0 +1,107 @@
+"""Renders generated/<vsa2_name>.h/.c for an arm: kernels of arm.derive, printed by vsa2gen.emit.
+
+Uses the jinja environment and helpers of vsa2gen.codegen; the emitted kernels use the 1-dof
+real type and macros (vsa2_real, VSA2_R, VSA2_SIN, ...), their function names the arm's prefix.
+Rendering is deterministic (no time stamps), so regeneration is byte-identical.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from .. import codegen as core
+from ..emit import CodegenConfig
+from ..geometry import VSA2_FOUR_BAR, Geometry
+from ..paths import repo_root
+from .derive import kernels
+from .description import Arm, load, param_fields, param_values
+
+# Math functions of the hand-written template code besides the kernels'.
+_TEMPLATE_MATH = ("fabs", "fmax", "exp", "expm1")
+
+# The arm `make generate` renders by default (arms/<name>.toml).
+DEFAULT_ARM = "arm2"
+
+
+@dataclass(frozen=True)
+class FieldView:
+    """A params struct field as the templates see it: offset into the kernels' p vector, values."""
+
+    name: str
+    spec: object
+    size: int
+    per_joint: bool
+    offset: int
+    values: tuple[float, ...]
+
+
+def _fields(arm: Arm) -> list[FieldView]:
+    vals = param_values(arm)
+    out, off = [], 0
+    for f in param_fields(arm):
+        out.append(FieldView(f.name, f.spec, f.size, f.per_joint, off, tuple(vals[off:off + f.size])))
+        off += f.size
+    return out
+
+
+def lu_ops(nn: int) -> int:
+    """Arithmetic operations of the template's LU solve of an nn x nn system (scaling, elimination,
+    back substitution), for the op-count comment."""
+    scale = nn * nn + nn
+    elim = sum((nn - k - 1) * (1 + 2 * (nn - k - 1) + 2) for k in range(nn)) + nn
+    back = sum(2 * (nn - i - 1) + 1 for i in range(nn))
+    return scale + elim + back
+
+
+def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
+    """{file name: text} of the arm's header and source. source names the description in comments."""
+    config = CodegenConfig("vsa2")
+    rendered = core.emit_kernels(kernels(arm, geometry), config)
+    fields = _fields(arm)
+    n = arm.n
+    ctx = {
+        "info": core._info(),
+        "arm": arm,
+        "source": source or f"arm {arm.name!r} given in Python",
+        "prefix": arm.prefix,
+        "macro": arm.prefix.upper(),
+        "n": n,
+        "nn": 2 * n,
+        "np": sum(f.size for f in fields),
+        "n_margin": 3 * n,
+        "fields": fields,
+        "ranges": "; ".join(f"{f.name} {f.spec.range_text()}" for f in fields if f.spec.lower is not None),
+        "kernels": rendered,
+        "math_functions": core.used_math(rendered, _TEMPLATE_MATH),
+        "literal": config.literal,
+        "phi_bound": geometry.phi_bound,
+        "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),
+        "lu_ops": lu_ops(2 * n),
+    }
+    env = core.environment()
+    return {
+        f"{arm.prefix}.h": env.get_template("vsa2_arm.h.jinja").render(ctx),
+        f"{arm.prefix}.c": env.get_template("vsa2_arm.c.jinja").render(ctx),
+    }
+
+
+def render_file(path: Path, root: Path | None = None) -> dict[str, str]:
+    """Render the arm described by the TOML file `path` (named relative to `root` in comments)."""
+    arm = load(path)
+    shown = path
+    if root is not None:
+        try:
+            shown = path.resolve().relative_to(root.resolve())
+        except ValueError:
+            pass
+    return render(arm, source=str(shown))
+
+
+def arm_file(name: str) -> Path:
+    """The shipped description arms/<name>.toml: the checkout's, else a copy inside the package."""
+    root = repo_root()
+    for folder in ((root / "arms") if root else None, Path(__file__).resolve().parent.parent / "arms"):
+        if folder is not None and (folder / f"{name}.toml").is_file():
+            return folder / f"{name}.toml"
+    raise FileNotFoundError(f"arm description {name!r} not found (looked for arms/{name}.toml)")
