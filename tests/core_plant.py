@@ -30,8 +30,9 @@ def _beta_derivatives() -> Callable[..., list]:
 
 
 def beta_derivatives(phi: np.ndarray | float, rl: float) -> np.ndarray:
-    """Array of shape (5, ...) with beta and its first four derivatives at phi [rad]."""
-    phi = np.asarray(phi, dtype=float)
+    """Array of shape (5, ...) with beta and its first four derivatives at phi [rad]
+    (phi may be complex, for complex-step checks)."""
+    phi = np.asarray(phi) + 0.0
     return np.array([np.broadcast_to(d, phi.shape) for d in _beta_derivatives()(phi, rl)])
 
 
