@@ -205,7 +205,9 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
     return VSA2_OK;
 }
 
-/* Finite state inside the model's domain |theta_i - q| < phi_max. */
+/* Finite state inside the model's domain |theta_i - q| < phi_max, on the antagonistic side
+ * theta1 > theta2 of the singular line: the law's own test (|det| small) sees the line only
+ * at samples close to it; a crossing between two samples shows up here. */
 static int rt_check_state(const vsa2_real x[6], vsa2_real phi_max)
 {
     if (!rt_finite(x, 6)) {
@@ -214,7 +216,7 @@ static int rt_check_state(const vsa2_real x[6], vsa2_real phi_max)
     if (!(RT_FABS(x[0] - x[2]) < phi_max && RT_FABS(x[1] - x[2]) < phi_max)) {
         return VSA2_E_RANGE;
     }
-    return VSA2_OK;
+    return x[0] > x[1] ? VSA2_OK : VSA2_E_SINGULAR;
 }
 
 int vsa2_runtime_config_check(const vsa2_runtime_config *cfg, int *field)
@@ -284,14 +286,14 @@ static void rt_drop(const vsa2_runtime *rt, vsa2_real t, vsa2_real sd[3])
  * tau_i / B plus terms without tau, so the barrier is an interval [lo_i, hi_i] on tau_i of
  * width 2 B w^2 phi_guard > 0. T(phi_i) and the model's link acceleration come from the law's
  * aux outputs; the residual stands in for the unmodelled contact torque in ddq.
- * Returns 1 when a torque was changed. */
-static int rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_real aux[5], vsa2_real tau[2])
+ */
+static void rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_real aux[5], vsa2_real tau[2])
 {
     const vsa2_params *p = &rt->cfg.params;
     const vsa2_real w = rt->cfg.guard_omega;
     const vsa2_real g = rt->cfg.phi_guard;
     const vsa2_real ddq = aux[4] + rt->r / p->M;
-    int i, clipped = 0;
+    int i;
     for (i = 0; i < 2; ++i) {
         const vsa2_real phi = x[i] - x[2];
         const vsa2_real dphi = x[3 + i] - x[5];
@@ -301,13 +303,18 @@ static int rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_rea
         const vsa2_real lo = base - p->B * (w * w * (g + phi) + VSA2_R(2.0) * w * dphi);
         if (tau[i] > hi) {
             tau[i] = hi;
-            clipped = 1;
         } else if (tau[i] < lo) {
             tau[i] = lo;
-            clipped = 1;
         }
     }
-    return clipped;
+}
+
+static vsa2_real rt_saturate(vsa2_real v, vsa2_real limit)
+{
+    if (v > limit) {
+        return limit;
+    }
+    return v < -limit ? -limit : v;
 }
 
 static unsigned int rt_fault_bit(int rc)
@@ -410,24 +417,26 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
         rc = rt_control(rt, x_meas, k, t, tau, aux);
     }
     if (rc == VSA2_OK) {
-        rt->tau_law[0] = tau[0];
-        rt->tau_law[1] = tau[1];
+        vsa2_real guarded[2];
+        rt->tau_law[0] = guarded[0] = tau[0];
+        rt->tau_law[1] = guarded[1] = tau[1];
         rt->tau_J = VSA2_R(2.0) * (aux[2] + aux[3]);
-        if (rt_guard(rt, x_meas, aux, tau)) {
-            rt->faults |= VSA2_FAULT_GUARD;
+        rt_guard(rt, x_meas, aux, guarded);
+        if (!rt_finite(guarded, 2)) {
+            rc = VSA2_E_RANGE;
         }
-        rc = rt_finite(tau, 2) ? VSA2_OK : VSA2_E_RANGE;
-    }
-    if (rc == VSA2_OK) {
-        for (i = 0; i < 2; ++i) {
-            if (tau[i] > rt->cfg.tau_max) {
-                tau[i] = rt->cfg.tau_max;
-                rt->faults |= VSA2_FAULT_SATURATED;
-            } else if (tau[i] < -rt->cfg.tau_max) {
-                tau[i] = -rt->cfg.tau_max;
+        /* GUARD: the guard changed the torque that saturation alone would have applied. */
+        for (i = 0; rc == VSA2_OK && i < 2; ++i) {
+            if (rt_saturate(guarded[i], rt->cfg.tau_max) != rt_saturate(tau[i], rt->cfg.tau_max)) {
+                rt->faults |= VSA2_FAULT_GUARD;
+            }
+            if (RT_FABS(guarded[i]) > rt->cfg.tau_max) {
                 rt->faults |= VSA2_FAULT_SATURATED;
             }
+            tau[i] = rt_saturate(guarded[i], rt->cfg.tau_max);
         }
+    }
+    if (rc == VSA2_OK) {
         for (i = 0; i < 6; ++i) {
             rt->x_last[i] = x_meas[i];
         }

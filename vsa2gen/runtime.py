@@ -46,7 +46,7 @@ CONFIG_FIELDS = {
     14: ("phi_guard", "0 < phi_guard < phi_max"),
     15: ("guard_omega", "0 < guard_omega * dt <= 0.5"),
     16: ("reaction_enabled", "0 or 1"),
-    17: ("x0", "finite with |theta_i - q| < phi_max"),
+    17: ("x0", "finite with |theta_i - q| < phi_max and theta1 > theta2 (antagonistic preload)"),
 }
 
 

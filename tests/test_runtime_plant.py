@@ -1,0 +1,165 @@
+"""An independent plant of model (6) for the runtime's closed-loop tests, and its own checks.
+
+Written from the paper's equations with scalar `math` (nothing from vsa2gen's derivation or
+C): beta(phi) = asin(rho sin(phi/2)) - phi/2, T = k beta beta', sigma = T' = k (beta'^2 +
+beta beta''); B ddtheta_i + D dtheta_i + 2 T(phi_i) = tau_i; M ddq + Dq dq + mgd sin q =
+2 (T1 + T2) + tau_K with a Kelvin-Voigt wall at q_wall (pushes only). Fixed-step RK4 with
+the torques held over each control period (zero-order hold), n_sub steps per period.
+Other runtime tests import `Plant` and `closed_loop` from here.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+
+@dataclass(frozen=True)
+class Plant:
+    """Model (6) parameters in the paper's units, plus an optional compliant wall at q_wall [rad]."""
+
+    rho: float = 1.75
+    k: float = 500.0
+    B: float = 7.3
+    D: float = 0.0
+    M: float = 0.1
+    Dq: float = 100.0
+    mgd: float = 14.715
+    q_wall: float = math.inf
+    k_wall: float = 0.0
+    d_wall: float = 0.0
+
+    def spring(self, phi: float) -> tuple[float, float, float]:
+        """(beta, T, sigma) of one side at deflection phi."""
+        rho, h = self.rho, 0.5 * phi
+        s, c = math.sin(h), math.cos(h)
+        w = 1.0 - rho * rho * s * s
+        if not w > 0.0:
+            raise FloatingPointError(f"deflection {phi} outside the four-bar's domain")
+        b0 = math.asin(rho * s) - h
+        b1 = 0.5 * rho * c / math.sqrt(w) - 0.5
+        b2 = 0.25 * rho * (rho * rho - 1.0) * s * w ** -1.5
+        return b0, self.k * b0 * b1, self.k * (b1 * b1 + b0 * b2)
+
+    def contact(self, q: float, dq: float) -> float:
+        if q <= self.q_wall:
+            return 0.0
+        return min(0.0, -(self.k_wall * (q - self.q_wall) + self.d_wall * dq))
+
+    def rhs(self, x: list[float], tau: tuple[float, float]) -> list[float]:
+        th1, th2, q, d1, d2, dq = x
+        T1 = self.spring(th1 - q)[1]
+        T2 = self.spring(th2 - q)[1]
+        tK = self.contact(q, dq)
+        return [d1, d2, dq, (tau[0] - self.D * d1 - 2 * T1) / self.B, (tau[1] - self.D * d2 - 2 * T2) / self.B,
+                (2 * (T1 + T2) + tK - self.Dq * dq - self.mgd * math.sin(q)) / self.M]
+
+    def rk4(self, x: list[float], tau: tuple[float, float], h: float) -> list[float]:
+        k1 = self.rhs(x, tau)
+        k2 = self.rhs([a + 0.5 * h * b for a, b in zip(x, k1)], tau)
+        k3 = self.rhs([a + 0.5 * h * b for a, b in zip(x, k2)], tau)
+        k4 = self.rhs([a + h * b for a, b in zip(x, k3)], tau)
+        return [a + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+
+    def stiffness(self, x: list[float]) -> float:
+        return 2 * (self.spring(x[0] - x[2])[2] + self.spring(x[1] - x[2])[2])
+
+    def energy(self, x: list[float]) -> float:
+        """Kinetic + spring (k beta^2 per side: 2 T on the motor is d/dphi of k beta^2) + gravity."""
+        b1, b2 = self.spring(x[0] - x[2])[0], self.spring(x[1] - x[2])[0]
+        return (0.5 * self.B * (x[3] ** 2 + x[4] ** 2) + 0.5 * self.M * x[5] ** 2 + self.k * (b1 * b1 + b2 * b2)
+                + self.mgd * (1 - math.cos(x[2])))
+
+    def preload(self, sigma: float) -> float:
+        """Symmetric preload p with device stiffness 4 sigma(p) = sigma (bisection; sigma grows with p)."""
+        lo, hi = 0.0, 2 * math.asin(1 / self.rho) * (1 - 1e-12)
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if 4 * self.spring(mid)[2] < sigma else (lo, mid)
+        return 0.5 * (lo + hi)
+
+
+@dataclass
+class Trace:
+    """Closed-loop record, one row per control step (state at the step, the torques it wrote)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    tau: np.ndarray
+    rc: np.ndarray
+    mode: np.ndarray
+    r: np.ndarray
+    tau_K: np.ndarray
+    detected: np.ndarray
+    telemetry: list = field(default_factory=list)
+
+
+def closed_loop(rt, plant: Plant, x0, n_steps: int, dt: float, n_sub: int = 2, measure=None,
+                keep_telemetry: bool = False) -> Trace:
+    """Run the runtime against the plant: measure (default identity) -> step -> hold torques dt."""
+    x = [float(v) for v in x0]
+    h = dt / n_sub
+    rows_x, rows_tau, rcs, modes, rs, tKs, dets, tels = [], [], [], [], [], [], [], []
+    c = rt.c
+    for _ in range(n_steps):
+        xm = x if measure is None else measure(x)
+        tau = rt.step(xm)
+        rows_x.append(x)
+        rows_tau.append(tau)
+        rcs.append(rt.rc)
+        modes.append(int(c.mode))
+        rs.append(float(c.r))
+        tKs.append(plant.contact(x[2], x[5]))
+        dets.append(int(c.detected))
+        if keep_telemetry:
+            tels.append(rt.telemetry())
+        u = (float(tau[0]), float(tau[1]))
+        for _ in range(n_sub):
+            x = plant.rk4(x, u, h)
+    n = len(rows_x)
+    return Trace(np.arange(n) * dt, np.array(rows_x), np.array(rows_tau), np.array(rcs), np.array(modes),
+                 np.array(rs), np.array(tKs), np.array(dets), tels)
+
+
+# ---- checks of the plant itself (so the runtime tests rest on a verified model)
+
+def test_plant_spring_closed_forms_match_finite_differences() -> None:
+    p = Plant()
+    for phi in (-1.1, -0.6, 0.0, 0.3, 0.9, 1.15):
+        e = 1e-6
+        dV = (p.k * p.spring(phi + e)[0] ** 2 - p.k * p.spring(phi - e)[0] ** 2) / (2 * e)
+        dT = (p.spring(phi + e)[1] - p.spring(phi - e)[1]) / (2 * e)
+        assert dV == pytest.approx(2 * p.spring(phi)[1], rel=1e-7, abs=1e-7)
+        assert dT == pytest.approx(p.spring(phi)[2], rel=1e-6)
+    # NOTES.md: lowest device stiffness 4 sigma(0) = 281 N mm/rad, about 2000 at 0.88 rad.
+    assert 4 * p.spring(0.0)[2] == pytest.approx(281.25, rel=1e-12)
+    assert 4 * p.spring(0.88)[2] == pytest.approx(2000, rel=0.01)
+
+
+def test_plant_conserves_energy_without_friction_and_input() -> None:
+    p = Plant(D=0.0, Dq=0.0, M=1.0)
+    x = [0.8, -0.5, 0.1, 1.0, -2.0, 0.5]
+    e0 = p.energy(x)
+    for _ in range(2000):
+        x = p.rk4(x, (0.0, 0.0), 1e-4)
+    assert p.energy(x) == pytest.approx(e0, rel=1e-9)
+
+
+# ---- shared scenario for the runtime tests: the paper's motion (a = 4) moved earlier, t_mid = 1.5 s,
+# so that a wall at q = pi/4 (mid-motion) is hit at about 1.5 s; 5 kHz control.
+DT = 2e-4
+SIGMA_INIT = 3000.0
+
+
+def scenario_config(runtime_mod, **changes):
+    ref = runtime_mod.Reference(q_init=0.0, q_amp=math.pi / 2, a=4.0, t_mid=1.5, sigma_init=SIGMA_INIT,
+                                sigma_drop=500.0)
+    return runtime_mod.RuntimeConfig(ref=ref, dt=DT).replace(**changes)
+
+
+def rest_state(plant: Plant, sigma: float = SIGMA_INIT) -> list[float]:
+    """At rest at q = 0 with the symmetric preload of device stiffness sigma (gravity torque is 0 there)."""
+    p = plant.preload(sigma)
+    return [p, -p, 0.0, 0.0, 0.0, 0.0]
