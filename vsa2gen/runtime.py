@@ -116,6 +116,9 @@ class RuntimeConfig:
             v = getattr(self, name)
             if len(v) != n or not all(math.isfinite(float(e)) for e in v):
                 raise ValueError(f"runtime config field {name}={v!r} is invalid: must be {n} finite values")
+        if self.reaction_enabled not in (0, 1):  # also True/False
+            raise ValueError(f"runtime config field reaction_enabled={self.reaction_enabled!r} is invalid: "
+                             "must be 0 or 1 (False or True)")
         for f in fields(self):
             if f.name in ("params", "ref", "kq", "ks", "kr", "reaction_enabled"):
                 continue
