@@ -1,0 +1,135 @@
+/*
+ * QEMU TCG plugin: counts executed guest instructions, and records the running count each time
+ * the guest executes one of up to 8 marker addresses. Used by `make firmware` to measure
+ * instructions per vsa2_step; see docs/firmware.md.
+ *
+ *   qemu-system-arm ... -plugin build/qemu-plugin/libinsn.so,mark=0x1234,mark=0x1240,out=FILE
+ *
+ * Arguments (each may be omitted):
+ *   mark=ADDR  guest virtual address (hex with 0x, or decimal) of an instruction to watch; for a
+ *              Thumb function give its symbol value with or without the low bit set.
+ *   out=FILE   where to write the results (default: QEMU's log, shown with `-d plugin`).
+ * Output, one record per line:
+ *   M <k> <n>  marker k (0-based, in argument order) executed after n instructions
+ *   T <n>      total instructions executed (at exit)
+ * n counts the instructions that executed before the marked one; the difference between two
+ * records is the instructions in between, the first marked one included, the second excluded.
+ * Counts are exact for a single vCPU (every mps2 board); conditional instructions skipped by an
+ * IT block count as executed, as they occupy an issue slot on the core too.
+ */
+#include <errno.h>
+#include <inttypes.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "qemu_plugin_api.h"
+
+VSA2_QEMU_PLUGIN_EXPORT int qemu_plugin_version = VSA2_QEMU_PLUGIN_VERSION;
+
+#define MAX_MARKS 8
+
+typedef struct {
+    uint64_t count;           /* instructions executed so far (inline counter) */
+    uint64_t marks[MAX_MARKS]; /* watched addresses, low (Thumb) bit cleared */
+    unsigned n_marks;
+    FILE *out;                /* NULL: write through qemu_plugin_outs */
+} counter;
+
+static counter state;
+
+static void emit(const char *line)
+{
+    if (state.out) {
+        fputs(line, state.out);
+    } else {
+        qemu_plugin_outs(line);
+    }
+}
+
+static void on_mark(unsigned int vcpu_index, void *userdata)
+{
+    char line[64];
+    (void)vcpu_index;
+    snprintf(line, sizeof line, "M %u %" PRIu64 "\n", (unsigned)(uintptr_t)userdata, state.count);
+    emit(line);
+}
+
+static void on_translate(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
+{
+    size_t i, n = qemu_plugin_tb_n_insns(tb);
+    (void)id;
+    for (i = 0; i < n; ++i) {
+        struct qemu_plugin_insn *insn = qemu_plugin_tb_get_insn(tb, i);
+        uint64_t pc = qemu_plugin_insn_vaddr(insn);
+        unsigned k;
+        /* The marker callback is registered before the increment, so it sees the count of the
+         * instructions before this one. */
+        for (k = 0; k < state.n_marks; ++k) {
+            if (state.marks[k] == pc) {
+                qemu_plugin_register_vcpu_insn_exec_cb(insn, on_mark, QEMU_PLUGIN_CB_NO_REGS,
+                                                       (void *)(uintptr_t)k);
+            }
+        }
+        qemu_plugin_register_vcpu_insn_exec_inline(insn, QEMU_PLUGIN_INLINE_ADD_U64, &state.count, 1);
+    }
+}
+
+static void at_exit(qemu_plugin_id_t id, void *userdata)
+{
+    char line[64];
+    (void)id;
+    (void)userdata;
+    snprintf(line, sizeof line, "T %" PRIu64 "\n", state.count);
+    emit(line);
+    if (state.out) {
+        fclose(state.out);
+        state.out = NULL;
+    }
+}
+
+static int parse_address(const char *s, uint64_t *addr)
+{
+    char *end;
+    unsigned long long v;
+    errno = 0;
+    v = strtoull(s, &end, 0);
+    if (errno != 0 || end == s || *end != '\0') {
+        return -1;
+    }
+    *addr = (uint64_t)v & ~(uint64_t)1; /* Thumb symbols carry bit 0; instructions do not */
+    return 0;
+}
+
+VSA2_QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const qemu_info_t *info, int argc,
+                                                char **argv)
+{
+    int i;
+    (void)info;
+    memset(&state, 0, sizeof state);
+    for (i = 0; i < argc; ++i) {
+        const char *a = argv[i];
+        if (strncmp(a, "mark=", 5) == 0) {
+            if (state.n_marks == MAX_MARKS || parse_address(a + 5, &state.marks[state.n_marks]) != 0) {
+                fprintf(stderr, "libinsn: bad or too many marks (max %d): %s\n", MAX_MARKS, a);
+                return -1;
+            }
+            ++state.n_marks;
+        } else if (strncmp(a, "out=", 4) == 0) {
+            if (state.out) {
+                fclose(state.out);
+            }
+            state.out = fopen(a + 4, "w");
+            if (!state.out) {
+                fprintf(stderr, "libinsn: cannot open %s: %s\n", a + 4, strerror(errno));
+                return -1;
+            }
+        } else {
+            fprintf(stderr, "libinsn: unknown argument %s (expected mark=ADDR or out=FILE)\n", a);
+            return -1;
+        }
+    }
+    qemu_plugin_register_vcpu_tb_trans_cb(id, on_translate);
+    qemu_plugin_register_atexit_cb(id, at_exit, NULL);
+    return 0;
+}

@@ -1,0 +1,266 @@
+"""Firmware report: `python firmware/report.py --build-dir build/firmware` (run by `make firmware`).
+
+For each Cortex-M target (fwtools.TARGETS) it replays the recorded trajectory under QEMU with the
+instruction-counting plugin and measures; on the host it replays the same input natively (the
+reference), under callgrind (host instruction counts), and with the perturbed libm of
+firmware/ulp_shim.c (the tolerance of the comparison). Writes report.json (keys documented in
+docs/firmware.md; "targets" and "host" are contracts other scripts read) and report.md.
+
+Exit status 1 when an acceptance check fails (replay beyond tolerance, a forbidden undefined
+symbol, a mode sequence that differs from the host's); footprint targets are reported, not enforced.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import fwtools  # noqa: E402
+
+# Footprint targets of issue 6.
+TARGET_TEXT_BYTES = 16 * 1024
+TARGET_RUNTIME_BYTES = 512
+TARGET_STACK_BYTES = 1024
+TARGET_INSN_FREE_M4F = 2000
+
+# The libm functions the library may call, per precision; plus the four routines GCC may emit
+# calls to in any freestanding program (GCC manual, "C Language Standards": memcpy, memmove,
+# memset, memcmp).
+LIBM = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "expm1", "log", "log1p", "pow", "sqrt",
+        "fabs", "fmax", "fmin", "floor", "ceil", "fmod", "hypot", "sinh", "cosh", "tanh")
+FREESTANDING = ("memcpy", "memmove", "memset", "memcmp")
+ALLOWED = {"f32": {f + "f" for f in LIBM} | set(FREESTANDING), "f64": set(LIBM) | set(FREESTANDING)}
+
+# Tolerance of the replay comparison: TOL_FACTOR times the largest torque difference between the
+# host reference and host replays whose libm results are shifted by 2 ulp (ulp_shim.c, shifts +2,
+# -2 and random in [-2, 2]). The shim runs sample the effect of libm differences, they do not
+# bound it: the factor covers differences the three samples did not hit.
+ULP_SHIFTS = ("2", "-2", "random")
+TOL_FACTOR = 4.0
+
+
+def lib_objects(build: Path, target: str) -> list[Path]:
+    return sorted((build / target / "lib").glob("*.o"))
+
+
+def static_stack(elf: Path, su: dict[str, dict[str, Any]], root: str) -> tuple[int, list[str]]:
+    """Deepest chain of -fstack-usage frames below `root` in the call graph of the ELF (calls and
+    tail calls between functions). Functions without a .su entry (newlib) count 0 bytes and are
+    listed in the returned chain with a '?' suffix."""
+    dis = fwtools._run(["arm-none-eabi-objdump", "-d", "--no-show-raw-insn", str(elf)]).stdout
+    graph: dict[str, set[str]] = {}
+    fn = None
+    for line in dis.splitlines():
+        m = re.match(r"^[0-9a-f]+ <([^>]+)>:$", line)
+        if m:
+            fn = m.group(1)
+            graph[fn] = set()
+            continue
+        m = re.search(r"\s(bl|b\.w|b)\s+[0-9a-f]+ <([^>+]+)>", line)
+        if m and fn and m.group(2) != fn:
+            graph[fn].add(m.group(2))
+
+    memo: dict[str, tuple[int, list[str]]] = {}
+
+    def depth(f: str, seen: frozenset[str]) -> tuple[int, list[str]]:
+        if f in memo:
+            return memo[f]
+        own = su.get(f, {}).get("bytes", 0)
+        best: tuple[int, list[str]] = (0, [])
+        for g in sorted(graph.get(f, ())):
+            if g not in seen:
+                best = max(best, depth(g, seen | {g}), key=lambda t: t[0])
+        res = (own + best[0], [f if f in su else f + "?"] + best[1])
+        memo[f] = res
+        return res
+
+    return depth(root, frozenset({root}))
+
+
+def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    t = fwtools.TARGETS[name]
+    elf = build / name / "replay.elf"
+    inp = build / f"replay_in_{t.precision}.bin"
+    out, counts = work / f"{name}.out", work / f"{name}.counts"
+    marks = [a for w in ("vsa2_fw_step_free", "vsa2_fw_step_react") for a in fwtools.call_site(elf, w, "vsa2_step")]
+    fwtools.run_qemu(t, elf, inp, out, marks=marks, counts=counts)
+    res = fwtools.read_output(out)
+    recs, _ = fwtools.read_marks(counts)
+    # The interval from the call instruction to the one after it holds the call itself and all of
+    # vsa2_step; minus the call, what the function executes (callgrind's inclusive count).
+    free = [n - 1 for k, n in fwtools.intervals(recs, 0, (1,))]
+    react = [n - 1 for k, n in fwtools.intervals(recs, 2, (3,))]
+    per_step = np.zeros(len(res["rc"]), dtype=np.int64)
+    mb = res["mode_before"]
+    if len(free) != int(np.sum(mb != fwtools.MODE_REACT)) or len(react) != int(np.sum(mb == fwtools.MODE_REACT)):
+        raise RuntimeError(f"{name}: {len(free)} + {len(react)} counted steps do not match the replay's modes")
+    per_step[mb != fwtools.MODE_REACT] = free
+    per_step[mb == fwtools.MODE_REACT] = react
+    objs = lib_objects(build, name)
+    sz = fwtools.sizes(objs)
+    elf_sz = fwtools.sizes([elf])
+    su = fwtools.stack_usage(sorted((build / name / "lib").glob("*.su")))
+    static_bytes, chain = static_stack(elf, su, "vsa2_step")
+    undef = fwtools.undefined_symbols(objs)
+    return res, {
+        "cpu": t.cpu, "board": t.board, "precision": t.precision,
+        "text_bytes": sz["total"]["text"], "data_bytes": sz["total"]["data"], "bss_bytes": sz["total"]["bss"],
+        "objects": {k: v for k, v in sz.items() if k != "total"},
+        "elf_text_bytes": elf_sz["replay.elf"]["text"], "elf_data_bytes": elf_sz["replay.elf"]["data"],
+        "elf_bss_bytes": elf_sz["replay.elf"]["bss"],
+        "max_stack_bytes": int(res["max_stack_bytes"]),
+        "static_stack_bytes": static_bytes, "static_stack_chain": chain,
+        "stack_per_function": {f: v["bytes"] for f, v in sorted(su.items())},
+        "undefined_symbols": undef,
+        "forbidden_symbols": [s for s in undef if s not in ALLOWED[t.precision]],
+        "runtime_struct_bytes": int(res["runtime_bytes"]),
+        "_per_step": per_step,
+    }
+
+
+def stats(v: np.ndarray) -> dict[str, float]:
+    return {"mean": float(np.mean(v)), "min": int(np.min(v)), "max": int(np.max(v)), "steps": int(v.size)} \
+        if v.size else {"mean": float("nan"), "min": 0, "max": 0, "steps": 0}
+
+
+def host_runs(build: Path, precision: str, work: Path) -> tuple[dict[str, Any], dict[str, Any], list[np.ndarray]]:
+    exe = build / "host" / f"replay_{precision}"
+    inp = build / f"replay_in_{precision}.bin"
+    out = work / f"host_{precision}.out"
+    cg = work / f"callgrind_{precision}.out"
+    fwtools.run_callgrind(exe, inp, out, cg)
+    ref = fwtools.read_output(out)
+    cnt = {}
+    for mode, wrapper in (("free", "vsa2_fw_step_free"), ("reaction", "vsa2_fw_step_react")):
+        calls, ir = fwtools.callgrind_inclusive(cg, wrapper, "vsa2_step")
+        cnt[mode] = {"calls": calls, "mean": ir / calls if calls else float("nan")}
+    shifted = []
+    for shift in ULP_SHIFTS:
+        o = work / f"ulp_{precision}_{shift}.out"
+        fwtools._run([build / "host" / f"replay_{precision}_ulp", inp, o], env_extra={"VSA2_ULP_SHIFT": shift})
+        shifted.append(fwtools.read_output(o))
+    return ref, cnt, shifted
+
+
+def compare(name: str, tgt: dict[str, Any], ref: dict[str, Any], shifted: list[dict[str, Any]]) -> dict[str, Any]:
+    d = np.abs(tgt["tau"] - ref["tau"]).max(axis=1)
+    env = max(float(np.abs(s["tau"] - ref["tau"]).max()) for s in shifted)
+    free = ref["mode_before"] == fwtools.MODE_TRACK
+    return {
+        "replay_max_abs_diff": float(d.max()),
+        "replay_max_abs_diff_free": float(d[free].max()) if free.any() else 0.0,
+        "replay_max_abs_diff_reaction": float(d[~free].max()) if (~free).any() else 0.0,
+        "replay_max_abs_torque": float(np.abs(ref["tau"]).max()),
+        "replay_ulp_envelope": env,
+        "replay_tolerance": TOL_FACTOR * env,
+        "replay_steps": int(d.size),
+        "replay_mode_mismatches": int(np.sum(tgt["mode_after"] != ref["mode_after"])),
+        "replay_rc_mismatches": int(np.sum(tgt["rc"] != ref["rc"])),
+        "replay_ok": bool(d.max() <= TOL_FACTOR * env and np.all(tgt["mode_after"] == ref["mode_after"])
+                          and np.all(tgt["rc"] == ref["rc"]) and tgt["init_rc"] == 0),
+    }
+
+
+def markdown(rep: dict[str, Any]) -> str:
+    T, H = rep["targets"], rep["host"]
+    names = list(T)
+    row = lambda label, vals: f"| {label} | " + " | ".join(vals) + " |"  # noqa: E731
+    lines = ["# Firmware report", "",
+             f"Trajectory: {rep['trajectory']['steps']} steps at dt = {rep['trajectory']['dt']} s "
+             f"({rep['trajectory']['free_steps']} free motion, {rep['trajectory']['reaction_steps']} reaction), "
+             "recorded in closed loop (firmware/record.py).", "",
+             "| | " + " | ".join(f"{n} ({T[n]['cpu']})" for n in names) + " | target |",
+             "|---|" + "---|" * len(names) + "---|",
+             row("library .text / .data / .bss [B]", [f"{T[n]['text_bytes']} / {T[n]['data_bytes']} / "
+                                                       f"{T[n]['bss_bytes']}" for n in names]) + f" .text <= {TARGET_TEXT_BYTES} (M4F) |",
+             row("replay ELF .text / .data / .bss [B]", [f"{T[n]['elf_text_bytes']} / {T[n]['elf_data_bytes']} / "
+                                                         f"{T[n]['elf_bss_bytes']}" for n in names]) + " |",
+             row("sizeof(vsa2_runtime) [B]", [str(T[n]["runtime_struct_bytes"]) for n in names]) + f" <= {TARGET_RUNTIME_BYTES} |",
+             row("stack of one vsa2_step, measured [B]", [str(T[n]["max_stack_bytes"]) for n in names]) + f" <= {TARGET_STACK_BYTES} |",
+             row("stack, static (library frames) [B]", [str(T[n]["static_stack_bytes"]) for n in names]) + " |",
+             row("instructions / vsa2_step, free motion (mean, max)",
+                 [f"{T[n]['instructions_per_step_free']:.0f}, {T[n]['instructions_per_step_free_max']}" for n in names])
+             + f" <= {TARGET_INSN_FREE_M4F} (M4F) |",
+             row("instructions / vsa2_step, reaction (mean, max)",
+                 [f"{T[n]['instructions_per_step_reaction']:.0f}, {T[n]['instructions_per_step_reaction_max']}"
+                  for n in names]) + " |",
+             row("replay max abs torque diff vs host (tolerance)",
+                 [f"{T[n]['replay_max_abs_diff']:.3g} ({T[n]['replay_tolerance']:.3g})" for n in names]) + " |",
+             row("undefined symbols (library)", [" ".join(T[n]["undefined_symbols"]) for n in names]) + " libm only |",
+             "",
+             f"Host (x86-64, gcc, callgrind): free motion {H['instructions_per_step_free']:.0f}, reaction "
+             f"{H['instructions_per_step_reaction']:.0f} instructions per vsa2_step (f64); f32: "
+             f"{H['f32']['instructions_per_step_free']:.0f} / {H['f32']['instructions_per_step_reaction']:.0f}.", ""]
+    lines.append("Stack per function (-fstack-usage, bytes):")
+    lines.append("")
+    lines.append("| function | " + " | ".join(names) + " |")
+    lines.append("|---|" + "---|" * len(names))
+    funcs = sorted(set().union(*(T[n]["stack_per_function"] for n in names)))
+    for f in funcs:
+        lines.append(f"| {f} | " + " | ".join(str(T[n]["stack_per_function"].get(f, "")) for n in names) + " |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--build-dir", type=Path, default=fwtools.BUILD)
+    args = ap.parse_args(argv)
+    build = args.build_dir
+    traj = np.load(build / "trajectory.npz")
+    rep: dict[str, Any] = {"targets": {}, "host": {}}
+    failures = []
+    with tempfile.TemporaryDirectory(prefix="vsa2fw.") as tmp:
+        work = Path(tmp)
+        host = {p: host_runs(build, p, work) for p in ("f32", "f64")}
+        for name, t in fwtools.TARGETS.items():
+            res, info = run_target(build, name, work)
+            ref, _, shifted = host[t.precision]
+            per_step = info.pop("_per_step")
+            mb = res["mode_before"]
+            f, r = stats(per_step[mb == fwtools.MODE_TRACK]), stats(per_step[mb == fwtools.MODE_REACT])
+            info.update({"instructions_per_step_free": f["mean"], "instructions_per_step_free_max": f["max"],
+                         "instructions_per_step_reaction": r["mean"], "instructions_per_step_reaction_max": r["max"]})
+            info.update(compare(name, res, ref, shifted))
+            rep["targets"][name] = info
+            if not info["replay_ok"]:
+                failures.append(f"{name}: replay differs from the host beyond tolerance or in modes/return codes")
+            if info["forbidden_symbols"]:
+                failures.append(f"{name}: library references {info['forbidden_symbols']}")
+    for p in ("f32", "f64"):
+        cnt = host[p][1]
+        rep["host"][p] = {"instructions_per_step_free": cnt["free"]["mean"],
+                          "instructions_per_step_reaction": cnt["reaction"]["mean"]}
+    # The contract keys hold the double-precision host build (the M7's precision; f32 alongside).
+    rep["host"].update(rep["host"]["f64"])
+    rep["host"]["compiler"] = "host cc " + fwtools._run(["cc", "-dumpfullversion"]).stdout.strip()
+    mode = traj["mode"]
+    rep["trajectory"] = {"steps": int(mode.size), "dt": float(traj["t"][1] - traj["t"][0]),
+                         "free_steps": int(np.sum(mode == 0)), "reaction_steps": int(np.sum(mode == 1)),
+                         "scenario": json.loads(str(traj["scenario"]))}
+    m4 = rep["targets"]["m4f"]
+    rep["footprint_targets"] = {
+        "m4f_text_bytes": {"measured": m4["text_bytes"], "target": TARGET_TEXT_BYTES},
+        "runtime_struct_bytes": {"measured": {n: v["runtime_struct_bytes"] for n, v in rep["targets"].items()},
+                                 "target": TARGET_RUNTIME_BYTES},
+        "stack_bytes": {"measured": {n: v["max_stack_bytes"] for n, v in rep["targets"].items()},
+                        "target": TARGET_STACK_BYTES},
+        "m4f_instructions_per_step_free": {"measured": m4["instructions_per_step_free"], "target": TARGET_INSN_FREE_M4F},
+    }
+    rep["acceptance_failures"] = failures
+    (build / "report.json").write_text(json.dumps(rep, indent=2) + "\n")
+    (build / "report.md").write_text(markdown(rep))
+    for msg in failures:
+        print(f"firmware report: FAIL {msg}", file=sys.stderr)
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

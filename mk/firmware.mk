@@ -1,0 +1,105 @@
+# Firmware (issue 6): Cortex-M4F / Cortex-M7 replay ELFs run under QEMU, host reference builds,
+# QEMU instruction-counting plugin, and build/firmware/report.{json,md}. See docs/firmware.md.
+#
+#   make firmware       build everything, record the trajectory, replay, measure, write the report
+#   make qemu-plugin    build/qemu-plugin/libinsn.so only (also used by the benchmarks)
+#   make firmware-elf   the two ELFs only
+#
+# Missing tools are installed with apt-get when make runs as root (firmware/ensure_tools.sh).
+
+FW_BUILD   := build/firmware
+FW_CC      := arm-none-eabi-gcc
+HOST_CC    ?= cc
+FW_TARGETS := m4f m7
+
+# Library objects (the footprint of the controller): generated code + hand-written runtime.
+# Start-up and semihosting are test-firmware support; they are not part of the library.
+FW_SUPPORT_SRC := c_runtime/startup_cm.c c_runtime/semihost.c
+FW_LIB_SRC     := generated/vsa2.c $(filter-out $(FW_SUPPORT_SRC),$(sort $(wildcard c_runtime/*.c)))
+FW_APP_SRC     := firmware/replay.c firmware/main_cm.c
+FW_HOST_SRC    := firmware/replay.c firmware/main_host.c
+
+FW_ARCH_m4f := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -DVSA2_SINGLE_PRECISION
+FW_ARCH_m7  := -mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard
+FW_LD_m4f   := c_runtime/mps2_an386.ld
+FW_LD_m7    := c_runtime/mps2_an500.ld
+FW_PREC_m4f := f32
+FW_PREC_m7  := f64
+
+# -O2: the instruction count per step is the figure of merit; sections per function so the
+# linker drops what the replay does not call. The strict warning set is compiled.STRICT_CFLAGS.
+FW_OPT      := -O2
+FW_STRICT   := $(FW_BUILD)/strict.flags
+FW_INC      := -Igenerated -Ic_runtime -Ifirmware
+FW_LIBFLAGS := $(FW_OPT) -g -ffunction-sections -fdata-sections -fstack-usage -MMD -MP $(FW_INC)
+# Keep the two vsa2_step call sites of replay.c apart (identical code folding would merge them).
+FW_APPFLAGS := $(FW_LIBFLAGS) -fno-ipa-icf
+
+FW_TOOLS := arm-none-eabi-gcc=gcc-arm-none-eabi \
+            file:/usr/lib/arm-none-eabi/newlib/libm.a=libnewlib-arm-none-eabi \
+            qemu-system-arm=qemu-system-arm valgrind=valgrind
+
+.PHONY: firmware firmware-elf firmware-tools qemu-plugin
+
+firmware-tools:
+	@firmware/ensure_tools.sh $(FW_TOOLS)
+
+$(FW_STRICT): vsa2gen/compiled.py $(STAMP)
+	@mkdir -p $(@D)
+	$(PY) -c 'from vsa2gen.compiled import STRICT_CFLAGS as s; print(" ".join(s))' > $@
+
+fw_obj = $(FW_BUILD)/$(1)/$(2)/$(notdir $(3:.c=.o))
+
+# $(1) target, $(2) group (lib/app), $(3) source, $(4) extra flags
+define FW_COMPILE
+$(call fw_obj,$(1),$(2),$(3)): $(3) $(FW_STRICT) | firmware-tools
+	@mkdir -p $$(@D)
+	$(FW_CC) $(FW_ARCH_$(1)) $$$$(cat $(FW_STRICT)) $(4) -c $$< -o $$@
+endef
+
+define FW_TARGET_RULES
+FW_LIB_OBJ_$(1) := $(foreach s,$(FW_LIB_SRC),$(call fw_obj,$(1),lib,$(s)))
+FW_APP_OBJ_$(1) := $(foreach s,$(FW_APP_SRC) $(FW_SUPPORT_SRC),$(call fw_obj,$(1),app,$(s)))
+$(foreach s,$(FW_LIB_SRC),$(eval $(call FW_COMPILE,$(1),lib,$(s),$(FW_LIBFLAGS))))
+$(foreach s,$(FW_APP_SRC) $(FW_SUPPORT_SRC),$(eval $(call FW_COMPILE,$(1),app,$(s),$(FW_APPFLAGS))))
+$(FW_BUILD)/$(1)/replay.elf: $$(FW_LIB_OBJ_$(1)) $$(FW_APP_OBJ_$(1)) $(FW_LD_$(1)) c_runtime/mps2_sections.ld
+	$(FW_CC) $(FW_ARCH_$(1)) -nostartfiles -T $(FW_LD_$(1)) -Lc_runtime -Wl,--gc-sections \
+	  -Wl,-Map=$(FW_BUILD)/$(1)/replay.map $$(FW_LIB_OBJ_$(1)) $$(FW_APP_OBJ_$(1)) -lm -o $$@
+-include $$(FW_LIB_OBJ_$(1):.o=.d) $$(FW_APP_OBJ_$(1):.o=.d)
+endef
+$(foreach t,$(FW_TARGETS),$(eval $(call FW_TARGET_RULES,$(t))))
+
+# Host builds of the same replay: the reference the targets are compared with, and callgrind's.
+$(FW_BUILD)/host/replay_f64: $(FW_LIB_SRC) $(FW_HOST_SRC) $(FW_STRICT) $(wildcard generated/*.h c_runtime/*.h firmware/*.h)
+	@mkdir -p $(@D)
+	$(HOST_CC) $$(cat $(FW_STRICT)) $(FW_OPT) -g -fno-ipa-icf $(FW_INC) $(FW_LIB_SRC) $(FW_HOST_SRC) -lm -o $@
+$(FW_BUILD)/host/replay_f32: $(FW_LIB_SRC) $(FW_HOST_SRC) $(FW_STRICT) $(wildcard generated/*.h c_runtime/*.h firmware/*.h)
+	@mkdir -p $(@D)
+	$(HOST_CC) $$(cat $(FW_STRICT)) $(FW_OPT) -g -fno-ipa-icf -DVSA2_SINGLE_PRECISION $(FW_INC) $(FW_LIB_SRC) $(FW_HOST_SRC) -lm -o $@
+
+# The same with the 2-ulp perturbed libm of firmware/ulp_shim.c: the replay tolerance.
+$(FW_BUILD)/host/replay_%_ulp: $(FW_BUILD)/host/replay_% firmware/ulp_shim.c
+	$(HOST_CC) $$(cat $(FW_STRICT)) $(FW_OPT) -g -fno-ipa-icf $(if $(filter f32,$*),-DVSA2_SINGLE_PRECISION) \
+	  $(FW_INC) $(FW_LIB_SRC) $(FW_HOST_SRC) firmware/ulp_shim.c -lm -o $@
+
+QEMU_PLUGIN := build/qemu-plugin/libinsn.so
+qemu-plugin: $(QEMU_PLUGIN)
+$(QEMU_PLUGIN): firmware/qemu_insn_plugin.c firmware/qemu_plugin_api.h
+	@mkdir -p $(@D)
+	$(HOST_CC) -std=c99 -D_POSIX_C_SOURCE=200809L -O2 -Wall -Wextra -Wpedantic -Werror -fPIC -shared \
+	  -fvisibility=hidden $< -o $@
+
+# The recorded closed-loop trajectory (simulation with the runtime in the loop), as replay inputs.
+FW_TRAJ := $(FW_BUILD)/trajectory.npz
+$(FW_TRAJ): firmware/record.py firmware/fwtools.py $(FW_LIB_SRC) $(wildcard generated/*.h c_runtime/*.h vsa2gen/*.py vsa2gen/sim/*) $(STAMP)
+	$(PY) firmware/record.py --out-dir $(FW_BUILD)
+
+FW_ELFS := $(foreach t,$(FW_TARGETS),$(FW_BUILD)/$(t)/replay.elf)
+firmware-elf: $(FW_ELFS)
+
+$(FW_BUILD)/report.json: firmware/report.py firmware/fwtools.py $(FW_ELFS) $(FW_TRAJ) $(QEMU_PLUGIN) \
+                         $(foreach p,f32 f64,$(FW_BUILD)/host/replay_$(p) $(FW_BUILD)/host/replay_$(p)_ulp) | firmware-tools
+	$(PY) firmware/report.py --build-dir $(FW_BUILD)
+
+firmware: $(FW_BUILD)/report.json
+	@cat $(FW_BUILD)/report.md
