@@ -392,7 +392,7 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], unsigned long k, v
 int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
 {
     vsa2_real tau[2] = {VSA2_R(0.0), VSA2_R(0.0)};
-    vsa2_real aux[5];
+    vsa2_real aux[5] = {VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0)};
     vsa2_real t;
     unsigned long k;
     int rc, i;
@@ -405,7 +405,7 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
     k = rt->steps;
     t = (vsa2_real)k * rt->cfg.dt;
     rt->t = t;
-    if (k + 1ul != 0ul) {
+    if (k != ~0ul) { /* saturates instead of wrapping to 0, which would restart step 0 */
         rt->steps = k + 1ul;
     }
     if (rt->mode == VSA2_MODE_FAULT) {
