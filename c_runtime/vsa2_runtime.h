@@ -14,10 +14,11 @@
  *
  * Return codes of vsa2_step:
  *   VSA2_OK            torques written (possibly guarded or saturated: see the fault bits).
- *   VSA2_E_NONFINITE   measurement NaN/inf (fault bit NONFINITE)          \
- *   VSA2_E_RANGE       |theta_i - q| >= phi_max, or a kernel overflowed    > fatal: mode FAULT,
- *                      (fault bit RANGE)                                   | tau_out = {0, 0}
- *   VSA2_E_SINGULAR    decoupling matrix singular (fault bit SINGULAR)    /  until re-init
+ *   VSA2_E_NONFINITE   measurement NaN/inf (fault bit NONFINITE),
+ *   VSA2_E_RANGE       |theta_i - q| >= phi_max, or a kernel overflowed (fault bit RANGE),
+ *   VSA2_E_SINGULAR    decoupling matrix singular, or theta1 <= theta2: the singular line
+ *                      reached or crossed (fault bit SINGULAR).
+ *   These three are fatal: mode FAULT, tau_out = {0, 0} until vsa2_runtime_init.
  *   In mode FAULT every later call returns the code that latched it, with zero torques.
  *   VSA2_E_RANGE is also returned, with tau_out zeroed and rt untouched, for a null pointer
  *   or a runtime that vsa2_runtime_init did not accept.
@@ -114,8 +115,8 @@ typedef struct {
  * VSA2_E_NONFINITE for a NaN/inf field, VSA2_E_RANGE for a value out of its documented range. */
 int vsa2_runtime_config_check(const vsa2_runtime_config *cfg, int *field);
 
-/* Validates cfg and x0 (finite, |theta_i - q| < phi_max) and resets everything (faults, clock,
- * detection). On error returns the code and leaves rt zeroed (not ready). */
+/* Validates cfg and x0 (finite, |theta_i - q| < phi_max, theta1 > theta2: else VSA2_E_SINGULAR) and
+ * resets everything (faults, clock, detection). On error returns the code and leaves rt zeroed (not ready). */
 int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vsa2_real x0[6]);
 
 /* Called once per control period with the state measured at the start of the period;
