@@ -189,8 +189,14 @@ def _check(spec: ParamSpec, value: Any, where: str) -> None:
         raise ValueError(f"{where} = {value!r} is invalid: must be {spec.range_text()}") from None
 
 
-def _quarter_turns(angle: float) -> bool:
-    return abs(angle / (math.pi / 2) - round(angle / (math.pi / 2))) < 1e-12
+def _toml_name(kind: str, name: str) -> str:
+    """The TOML spelling of run-time link parameter `name` (the C field name in parentheses)."""
+    if name in ("cx", "cy", "cz"):
+        return f"com[{'xyz'.index(name[1])}] ({name})"
+    if name.startswith("I"):
+        return f"inertia ({name})" if kind == "planar" else \
+            f"inertia[{('Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz').index(name)}] ({name})"
+    return {"a": "length (a)", "m": "mass (m)"}.get(name, name)
 
 
 def validate(arm: Arm) -> None:
@@ -216,7 +222,7 @@ def validate(arm: Arm) -> None:
             raise ValueError(f"{w}.inertia = {list(link.inertia)} is invalid: a {arm.kind} link needs "
                              f"{'a number Izz' if nin == 1 else 'Ixx, Iyy, Izz, Ixy, Ixz, Iyz'}")
         for name in LINK_FIELDS[arm.kind]:
-            _check(_LINK_SPECS[name], link.value(name), f"{w}.{name}")
+            _check(_LINK_SPECS[name], link.value(name), f"{w}.{_toml_name(arm.kind, name)}")
         if arm.kind == "planar" and (link.d, link.alpha, link.theta_offset) != (0.0, 0.0, 0.0):
             raise ValueError(f"{w}: d, alpha, theta_offset must be 0 for a planar arm (use kind = \"dh\")")
         for name in ("alpha", "theta_offset"):

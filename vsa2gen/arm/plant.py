@@ -1,0 +1,133 @@
+"""Independent numpy plant of a planar 2-link arm with a VSA-II at each joint.
+
+Written from the textbook closed-form 2-link dynamics and the paper's eqs. (1), (2), (19),
+never from vsa2gen's symbolic layer, so the simulation and the tests check the derivation
+instead of repeating it. Conventions as in description.py (planar kind): link j's centre of
+mass at (cx_j, cy_j) in its body frame, absolute link angles Q1 = q1, Q2 = q1 + q2, gravity
+vector (gx, gy) in the base frame.
+
+With r2 e^{i delta2} = cx2 + i cy2 and h = m2 a1 r2:
+    M11 = I1 + m1 r1^2 + I2 + m2 (a1^2 + r2^2) + 2 h cos(q2 + delta2)
+    M12 = I2 + m2 r2^2 + h cos(q2 + delta2),   M22 = I2 + m2 r2^2
+    C dq = -h sin(q2 + delta2) (2 dq1 dq2 + dq2^2, -dq1^2)
+    U = -sum_j m_j gravity . p_cj,  g = dU/dq (by hand below)
+VSA-II per joint: beta = asin(rl sin(phi/2)) - phi/2, T = k beta beta'; motors
+B ddtheta_i + D dtheta_i + 2 T(phi_i) = tau_i; link M ddq + C dq + Dq dq + g = 2 (T1 + T2) + tau_K.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .description import Arm
+
+
+def spring_T(phi: np.ndarray, rl: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """T(phi) = k beta(phi) beta'(phi) of eq. (2), elementwise."""
+    u = rl * np.sin(phi / 2)
+    beta = np.arcsin(u) - phi / 2
+    dbeta = rl * np.cos(phi / 2) / (2 * np.sqrt(1 - u * u)) - 0.5
+    return k * beta * dbeta
+
+
+def spring_potential(phi: np.ndarray, rl: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """P(phi) = k beta^2 / 2 of one four-bar pair (T = dP/dphi)."""
+    beta = np.arcsin(rl * np.sin(phi / 2)) - phi / 2
+    return 0.5 * k * beta * beta
+
+
+@dataclass(frozen=True)
+class Planar2:
+    """Closed-form planar 2-link rigid body and VSA-II data of `arm` (kind planar, N = 2)."""
+
+    arm: Arm
+
+    def __post_init__(self) -> None:
+        if self.arm.kind != "planar" or self.arm.n != 2:
+            raise ValueError(f"arm {self.arm.name!r}: Planar2 needs a planar 2-link arm")
+
+    def _v(self, name: str) -> np.ndarray:
+        return np.array([l.value(name) for l in self.arm.links])
+
+    def _vsa(self, name: str) -> np.ndarray:
+        return np.array([float(getattr(l.vsa, name)) for l in self.arm.links])
+
+    @property
+    def _consts(self) -> tuple:
+        a, m, cx, cy, I = (self._v(n) for n in ("a", "m", "cx", "cy", "Izz"))
+        r = np.hypot(cx, cy)
+        delta = np.arctan2(cy, cx)
+        return a, m, r, delta, I
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        a, m, r, dl, I = self._consts
+        h = m[1] * a[0] * r[1]
+        c = np.cos(q[1] + dl[1])
+        m22 = I[1] + m[1] * r[1] ** 2
+        m11 = I[0] + m[0] * r[0] ** 2 + m22 + m[1] * a[0] ** 2 + 2 * h * c
+        m12 = m22 + h * c
+        return np.array([[m11, m12], [m12, m22]])
+
+    def coriolis(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """The vector C(q, dq) dq."""
+        a, m, r, dl, _ = self._consts
+        s = -m[1] * a[0] * r[1] * np.sin(q[1] + dl[1])
+        return np.array([s * (2 * dq[0] * dq[1] + dq[1] ** 2), -s * dq[0] ** 2])
+
+    def com(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Centres of mass (2-vectors) in the base frame."""
+        a, _, r, dl, _ = self._consts
+        Q1, Q2 = q[0], q[0] + q[1]
+        elbow = a[0] * np.array([np.cos(Q1), np.sin(Q1)])
+        c1 = r[0] * np.array([np.cos(Q1 + dl[0]), np.sin(Q1 + dl[0])])
+        c2 = elbow + r[1] * np.array([np.cos(Q2 + dl[1]), np.sin(Q2 + dl[1])])
+        return c1, c2
+
+    def potential(self, q: np.ndarray) -> float:
+        grav = np.array(self.arm.gravity)
+        m = self._v("m")
+        return float(-sum(mj * grav @ c for mj, c in zip(m, self.com(q))))
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """g(q) = dU/dq: the derivative of p_c with respect to an absolute angle is the
+        90-degree rotation of the lever from that joint, J(x, y) = (-y, x)."""
+        a, m, r, dl, _ = self._consts
+        grav = np.array(self.arm.gravity)
+        Q1, Q2 = q[0], q[0] + q[1]
+        rot = lambda v: np.array([-v[1], v[0]])  # noqa: E731
+        lever1 = r[0] * np.array([np.cos(Q1 + dl[0]), np.sin(Q1 + dl[0])])
+        lever2 = r[1] * np.array([np.cos(Q2 + dl[1]), np.sin(Q2 + dl[1])])
+        elbow = a[0] * np.array([np.cos(Q1), np.sin(Q1)])
+        g1 = -(m[0] * grav @ rot(lever1) + m[1] * grav @ rot(elbow + lever2))
+        g2 = -(m[1] * grav @ rot(lever2))
+        return np.array([g1, g2])
+
+    def point_on_link2(self, q: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Point at distance s along link 2's x axis and its 2x2 position Jacobian."""
+        a = self._v("a")
+        Q1, Q2 = q[0], q[0] + q[1]
+        elbow = a[0] * np.array([np.cos(Q1), np.sin(Q1)])
+        lever = s * np.array([np.cos(Q2), np.sin(Q2)])
+        p = elbow + lever
+        J = np.column_stack([[-p[1], p[0]], [-lever[1], lever[0]]])
+        return p, J
+
+    def xdot(self, x: np.ndarray, tau: np.ndarray, tau_K: np.ndarray) -> np.ndarray:
+        """Model (19) with link friction: x = (theta1, theta2, q, dtheta1, dtheta2, dq), blocks of 2."""
+        th1, th2, q, dth1, dth2, dq = x[0:2], x[2:4], x[4:6], x[6:8], x[8:10], x[10:12]
+        rl, k, B, D, Dq = (self._vsa(n) for n in ("r_over_l", "k", "B", "D", "Dq"))
+        T1, T2 = spring_T(th1 - q, rl, k), spring_T(th2 - q, rl, k)
+        ddth1 = (tau[0:2] - D * dth1 - 2 * T1) / B
+        ddth2 = (tau[2:4] - D * dth2 - 2 * T2) / B
+        rhs = 2 * (T1 + T2) + tau_K - self.coriolis(q, dq) - Dq * dq - self.gravity(q)
+        ddq = np.linalg.solve(self.mass_matrix(q), rhs)
+        return np.concatenate([dth1, dth2, dq, ddth1, ddth2, ddq])
+
+    def energy(self, x: np.ndarray) -> float:
+        """Total energy: motors, links, gravity, the two four-bar pairs of each spring side."""
+        th1, th2, q, dth1, dth2, dq = x[0:2], x[2:4], x[4:6], x[6:8], x[8:10], x[10:12]
+        rl, k, B = (self._vsa(n) for n in ("r_over_l", "k", "B"))
+        kin = 0.5 * (B @ (dth1 ** 2 + dth2 ** 2)) + 0.5 * dq @ self.mass_matrix(q) @ dq
+        springs = 2 * (spring_potential(th1 - q, rl, k) + spring_potential(th2 - q, rl, k)).sum()
+        return float(kin + self.potential(q) + springs)
