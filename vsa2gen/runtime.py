@@ -15,7 +15,7 @@ parameter preset (paper: torque N mm, inertia kg m mm, stiffness N mm/rad, time 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any, Sequence
 
 import numpy as np
@@ -127,8 +127,6 @@ class RuntimeConfig:
                 raise ValueError(f"runtime config field {f.name}={v!r} is invalid: must be finite")
 
     def replace(self, **changes: Any) -> "RuntimeConfig":
-        from dataclasses import replace
-
         return replace(self, **changes)
 
     def as_dict(self) -> dict[str, Any]:
@@ -146,7 +144,7 @@ class RuntimeLib:
 
     def config(self, cfg: RuntimeConfig | None = None, **changes: Any) -> Any:
         """A `vsa2_runtime_config *` filled from cfg (default RuntimeConfig()) with `changes` applied."""
-        cfg = (cfg or RuntimeConfig()).replace(**changes) if changes else (cfg or RuntimeConfig())
+        cfg = (cfg or RuntimeConfig()).replace(**changes)
         c = self.ffi.new("vsa2_runtime_config *")
         for spec, v in zip(ALL_PARAMS, cfg.params.as_tuple()):
             setattr(c.params, spec.name, v)
@@ -162,9 +160,10 @@ class RuntimeLib:
         c.reaction_enabled = 1 if cfg.reaction_enabled else 0
         return c
 
-    def check(self, cfg: RuntimeConfig | Any) -> None:
-        """Raise ValueError naming the first field vsa2_runtime_config_check rejects."""
-        c = self.config(cfg) if isinstance(cfg, RuntimeConfig) else cfg
+    def check(self, cfg: RuntimeConfig, c: Any = None) -> None:
+        """Raise ValueError naming the first field vsa2_runtime_config_check rejects (c: cfg's
+        `vsa2_runtime_config *` if already built)."""
+        c = self.config(cfg) if c is None else c
         fid = self.ffi.new("int *")
         rc = self.lib.vsa2_runtime_config_check(c, fid)
         if rc != 0:
@@ -176,9 +175,9 @@ class RuntimeLib:
         return rt
 
 
-def _config_error(fid: int, rc: int, cfg: Any) -> ValueError:
+def _config_error(fid: int, rc: int, cfg: RuntimeConfig, value: Any = None) -> ValueError:
     name, rng = CONFIG_FIELDS.get(fid, ("config", "valid"))
-    value = getattr(cfg, name, None) if isinstance(cfg, RuntimeConfig) else None
+    value = getattr(cfg, name, None) if value is None else value
     shown = f"={value!r}" if value is not None else ""
     return ValueError(f"runtime config field {name}{shown} is invalid ({compiled.ERROR_NAMES.get(rc, rc)}): "
                       f"must be {rng}")
@@ -208,14 +207,14 @@ class Runtime:
     def init(self, cfg: RuntimeConfig, x0: Any) -> None:
         """Validate cfg and x0 (ValueError naming the field) and reset the runtime (vsa2_runtime_init)."""
         c = self.rl.config(cfg)
-        self.rl.check(cfg)
+        self.rl.check(cfg, c)
         x = np.asarray(x0, dtype=np.float64).reshape(-1)
         if x.size != 6:
             raise ValueError(f"x0 must have 6 values (theta1, theta2, q, dtheta1, dtheta2, dq), got {x.size}")
         self._xa[:] = x
         rc = self.rl.lib.vsa2_runtime_init(self.c, c, self._x)
         if rc != 0:
-            raise _config_error(17, rc, cfg)
+            raise _config_error(17, rc, cfg, x.tolist())
         self.cfg = cfg
         self.rc = 0
 
