@@ -145,9 +145,6 @@ def test_python_config_names_the_field() -> None:
         runtime.RuntimeConfig(kq=(1.0, 2.0, 3.0))
     with pytest.raises(ValueError, match="field tau_max"):
         runtime.RuntimeConfig(tau_max=math.nan)
-    # poly_gains: coefficients of prod(s - p), lowest order first.
-    assert runtime.poly_gains((-30, -30)) == pytest.approx((900.0, 60.0))
-    assert runtime.poly_gains((-1, -2, -3)) == pytest.approx((6.0, 11.0, 6.0))
 
 
 def test_config_round_trips_every_field(rl) -> None:

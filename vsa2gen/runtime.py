@@ -20,7 +20,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from . import compiled
+from . import compiled, gains
 from .params import ALL_PARAMS, PAPER, Params
 from .paths import c_runtime_dir
 
@@ -50,13 +50,6 @@ CONFIG_FIELDS = {
 }
 
 
-def poly_gains(poles: Sequence[float]) -> tuple[float, ...]:
-    """Coefficients (c0, c1, ..., c_{n-1}) of the monic prod(s - p) for real or conjugate poles,
-    lowest order first: the order of kq, ks and kr (e.g. poles (-30, -30) -> ks = (900, 60))."""
-    c = np.real(np.poly(np.asarray(poles, dtype=complex)))
-    return tuple(float(v) for v in c[:0:-1])
-
-
 @dataclass(frozen=True)
 class Reference:
     """Free-motion reference (18), errata resolved (vsa2.h): q_d = q_init + q_amp s(t) with
@@ -79,7 +72,7 @@ class RuntimeConfig:
     """Configuration of the runtime (vsa2_runtime_config), in the preset's units.
 
     params: model parameters. ref: free-motion reference. dt: control period [s].
-    kq = (kq0..kq3), ks = (ks0, ks1): tracking gains (13), lowest order first (poly_gains).
+    kq = (kq0..kq3), ks = (ks0, ks1): tracking gains (13), lowest order first (vsa2gen.gains).
     kr = (k_q1, k_q2, k_q3), kR: reaction law (17). kI: observer gain [1/s].
     r_coll: detection threshold on |r_filtered| [torque]. r_filter_hz: first-order low-pass of the
     residual for detection and telemetry [Hz], 0 = off. sigma_react: stiffness after detection
@@ -96,9 +89,9 @@ class RuntimeConfig:
     params: Params = PAPER
     ref: Reference = field(default_factory=Reference)
     dt: float = 1e-4
-    kq: tuple[float, ...] = poly_gains((-20, -20, -30, -30))
-    ks: tuple[float, ...] = poly_gains((-30, -30))
-    kr: tuple[float, ...] = poly_gains((-110, -87, -23))
+    kq: tuple[float, ...] = gains.tracking_gains((-20, -20, -30, -30), (-30, -30))[0]
+    ks: tuple[float, ...] = gains.tracking_gains((-20, -20, -30, -30), (-30, -30))[1]
+    kr: tuple[float, ...] = gains.reaction_gains((-110, -87, -23))
     kR: float = 2e5
     kI: float = 1e3
     r_coll: float = 5.0
