@@ -12,6 +12,7 @@ from typing import Sequence
 
 _COMMAND_MODULES = (
     "vsa2gen.generate",
+    "vsa2gen.bench.cli",
 )
 
 

@@ -1,0 +1,95 @@
+/*
+ * The parts of the control step that are not the generated kernel, written once for every
+ * peer (CasADi, SymPy, and vsa2gen's own kernels for the kernel-only row), so that the
+ * comparison is about the kernels. They mirror vsa2gen's template code (templates/vsa2.c.jinja):
+ * the row-scaled 2x2 solve with the singularity test |det| < 1e-4 and the exactly discretised
+ * momentum observer (15). Included by bench/variant_impl.h after bench_real is defined.
+ */
+#ifndef BENCH_PEER_GLUE_H
+#define BENCH_PEER_GLUE_H
+
+#ifdef BENCH_SINGLE
+#define BENCH_R(x) x##f
+#define BENCH_FABS fabsf
+#define BENCH_FMAX fmaxf
+#define BENCH_EXP expf
+#define BENCH_EXPM1 expm1f
+#else
+#define BENCH_R(x) x
+#define BENCH_FABS fabs
+#define BENCH_FMAX fmax
+#define BENCH_EXP exp
+#define BENCH_EXPM1 expm1
+#endif
+
+#define BENCH_E_SINGULAR (-3)
+#define BENCH_E_RANGE (-2)
+
+typedef struct {
+    bench_real dt, alpha, gain, p_prev, h_prev, r;
+} bench_peer_observer;
+
+/* Margins > 0 (deflections inside the domain), row-scaled singularity test, then
+ * tau = A^-1 w; with BENCH_PEER_SOLVES the kernel has already written tau into w. */
+static int bench_peer_finish(const bench_real A[4], const bench_real w[2], const bench_real margin[2],
+                             bench_real tau[2])
+{
+    const bench_real s0 = BENCH_FMAX(BENCH_FABS(A[0]), BENCH_FABS(A[1]));
+    const bench_real s1 = BENCH_FMAX(BENCH_FABS(A[2]), BENCH_FABS(A[3]));
+    bench_real a00, a01, a10, a11, det;
+    if (!(margin[0] > BENCH_R(0.0)) || !(margin[1] > BENCH_R(0.0))) {
+        return BENCH_E_RANGE;
+    }
+    if (!(s0 > BENCH_R(0.0)) || !(s1 > BENCH_R(0.0))) {
+        return BENCH_E_SINGULAR;
+    }
+    a00 = A[0] / s0;
+    a01 = A[1] / s0;
+    a10 = A[2] / s1;
+    a11 = A[3] / s1;
+    det = a00 * a11 - a01 * a10;
+    if (!(BENCH_FABS(det) >= BENCH_R(1e-4))) {
+        return BENCH_E_SINGULAR;
+    }
+#ifdef BENCH_PEER_SOLVES
+    tau[0] = w[0];
+    tau[1] = w[1];
+#else
+    {
+        const bench_real u0 = w[0] / s0;
+        const bench_real u1 = w[1] / s1;
+        tau[0] = (a11 * u0 - a01 * u1) / det;
+        tau[1] = (a00 * u1 - a10 * u0) / det;
+    }
+#endif
+    return (isfinite(tau[0]) && isfinite(tau[1])) ? 0 : BENCH_E_RANGE;
+}
+
+static int bench_peer_observer_init(bench_peer_observer *o, bench_real kI, bench_real dt, const bench_real ph[2])
+{
+    o->dt = dt;
+    o->gain = -BENCH_EXPM1(-kI * dt) / dt;
+    o->alpha = BENCH_EXP(-kI * dt);
+    o->p_prev = ph[0];
+    o->h_prev = ph[1];
+    o->r = BENCH_R(0.0);
+    return (isfinite(o->gain) && isfinite(ph[0]) && isfinite(ph[1])) ? 0 : BENCH_E_RANGE;
+}
+
+/* ph = {p_sum, h} at the new sample, tau = torques applied during the sample. */
+static int bench_peer_observer_update(bench_peer_observer *o, const bench_real ph[2], const bench_real tau[2],
+                                      bench_real *r)
+{
+    const bench_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) + BENCH_R(0.5) * o->dt * (ph[1] + o->h_prev);
+    const bench_real r_new = o->alpha * o->r + o->gain * u;
+    if (!isfinite(r_new)) {
+        return BENCH_E_RANGE;
+    }
+    o->p_prev = ph[0];
+    o->h_prev = ph[1];
+    o->r = r_new;
+    *r = r_new;
+    return 0;
+}
+
+#endif /* BENCH_PEER_GLUE_H */

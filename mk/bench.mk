@@ -1,0 +1,12 @@
+# Benchmarks (issue 5): vsa2gen's generated C vs CasADi's CodeGenerator vs SymPy's C99 printer on
+# the 1-dof control step, host (time, callgrind) and Cortex-M4F/M7 (QEMU, the firmware area's
+# instruction-counting plugin). Writes results/bench.json and results/bench.md; see docs/bench.md.
+#
+#   make bench                     the full run (a few minutes)
+#   make bench BENCH_ARGS="--rounds 5 --generate-repeats 1"   a quicker one
+
+BENCH_ARGS ?=
+
+.PHONY: bench
+bench: $(STAMP)
+	$(PY) -m vsa2gen bench $(BENCH_ARGS)

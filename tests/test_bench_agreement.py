@@ -1,0 +1,139 @@
+"""The benchmark's harness builds and runs, and its variants compute the same control step.
+
+The SymPy peer (vsa2gen/bench/sympy_peer.py) derives the law again from model (6) with SymPy,
+independently of vsa2gen's CasADi derivation, so agreement of its C with vsa2gen's generated C
+checks both derivations and both printers. In double the two agree to ~1e-12 of the torque
+scale on the bench's cases (gcc 12, glibc 2.36): the bound 1e-10 leaves room for another libm
+or compiler. Float variants are compared with the SymPy double reference: their errors
+(~1e-3 of the torque scale here) come from the conditioning of the law with the paper's
+Dq/M = 1000 1/s (see tests/test_core_casadi.py), so the bound is 1e-2 of the scale.
+No timing is asserted: timings are a benchmark (`make bench`), not a test.
+"""
+from __future__ import annotations
+
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from vsa2gen.bench import build as bd
+from vsa2gen.bench import casadi_peer, measure, sympy_peer
+from vsa2gen.bench import toolchain as tc
+from vsa2gen.bench.problem import BenchConfig, make_problem
+from vsa2gen.bench.variants import Variant, api_has_fused, kernel_info
+from vsa2gen.paths import generated_dir
+
+IDS = ("vsa2gen_f64", "casadi_f64", "sympy_f64", "vsa2gen_kernels_f64", "vsa2gen_f32", "casadi_f32", "sympy_f32")
+DOUBLE_TOL = 1e-10
+FLOAT_TOL = 1e-2
+
+
+def _variant(vid: str) -> Variant:
+    name, prec = vid.rsplit("_", 1)
+    kind = {"vsa2gen": "api", "vsa2gen_kernels": "kernels", "casadi": "casadi", "sympy": "sympy"}[name]
+    return Variant(name.split("_")[0], prec, kind, kind != "kernels")
+
+
+@pytest.fixture(scope="module")
+def sources(tmp_path_factory: pytest.TempPathFactory) -> bd.Sources:
+    src = tmp_path_factory.mktemp("bench") / "src"
+    src.mkdir()
+    law = sympy_peer.derive()
+    for prec in ("f64", "f32"):
+        for name, text in sympy_peer.emit(law, prec).items():
+            (src / name).write_text(text)
+        casadi_peer.generate(prec, src)
+    return bd.Sources(src, kernel_info(), api_has_fused(generated_dir() / "vsa2.h"))
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return make_problem(BenchConfig(n_cases=24))
+
+
+@pytest.fixture(scope="module")
+def host(sources: bd.Sources, problem) -> bd.HostBuild:
+    return bd.build_host([_variant(i) for i in IDS], sources, problem, sources.src.parent)
+
+
+@pytest.fixture(scope="module")
+def outputs(host: bd.HostBuild) -> dict[str, np.ndarray]:
+    outs = {}
+    for vid in IDS:
+        rc, out = measure.outputs(host.timing, vid)
+        assert not rc.any(), f"{vid}: a step returned an error on an operating-region case"
+        outs[vid] = out
+    return outs
+
+
+@pytest.mark.parametrize("vid", ["sympy_f64", "casadi_f64", "vsa2gen_kernels_f64"])
+def test_double_variants_agree_with_vsa2gen(outputs: dict[str, np.ndarray], vid: str) -> None:
+    ref, got = outputs["vsa2gen_f64"], outputs[vid]
+    tau_scale = np.max(np.abs(ref[:, :2]))
+    r_scale = np.max(np.abs(ref[:, 2]))
+    assert tau_scale > 10.0  # the cases hold the antagonistic preload: torques of order 100 N mm
+    assert np.max(np.abs(got[:, :2] - ref[:, :2])) <= DOUBLE_TOL * tau_scale
+    assert np.max(np.abs(got[:, 2] - ref[:, 2])) <= DOUBLE_TOL * r_scale
+
+
+@pytest.mark.parametrize("vid", ["vsa2gen_f32", "casadi_f32", "sympy_f32"])
+def test_float_variants_near_the_sympy_double_reference(outputs: dict[str, np.ndarray], vid: str) -> None:
+    ref, got = outputs["sympy_f64"], outputs[vid]
+    assert np.max(np.abs(got[:, :2] - ref[:, :2])) <= FLOAT_TOL * np.max(np.abs(ref[:, :2]))
+
+
+def test_transcendental_floor_of_the_law(host: bd.HostBuild) -> None:
+    # 2 x {sin, cos, asin, sqrt} of the half deflections plus sin q and cos q: 10 per step
+    # (vsa2gen's fused API and CasADi's code of the same Function share sin q with the observer).
+    for vid in ("vsa2gen_f64", "casadi_f64", "vsa2gen_f32"):
+        calls = measure.libm_calls(host.calls, vid)
+        assert calls.transcendental == 10, (vid, calls.per_function)
+    f32 = measure.libm_calls(host.calls, "vsa2gen_f32").per_function
+    assert set(f32) == {"sinf", "cosf", "asinf", "sqrtf"}, f32  # no double libm call in the float build
+    sym = measure.libm_calls(host.calls, "sympy_f64")
+    assert sym.transcendental >= 10  # nothing can go below the floor
+
+
+def test_libm_call_weights() -> None:
+    calls = measure.LibmCalls({"sincos": 3, "asin": 2, "pow": 1, "pow_int": 4, "sqrtf": 2, "fmax": 5})
+    assert calls.transcendental == 3 * 2 + 2 + 1 + 2
+
+
+def test_timing_and_callgrind_modes_run(host: bd.HostBuild, problem) -> None:
+    ns = measure.timing(host.timing, rounds=2, target_us=200.0)
+    assert set(ns) == set(IDS)
+    assert all(len(v) == 2 and all(math.isfinite(x) and x > 0 for x in v) for v in ns.values())
+    if shutil.which("valgrind"):
+        n = measure.callgrind(host.timing, "vsa2gen_f64", passes=1)
+        # At least the kernel's ~500 arithmetic operations, at most a few libm-dominated thousands.
+        assert n is not None and 500 < n < 20000
+
+
+def test_step_code_is_measured_from_the_step_alone(host: bd.HostBuild, sources: bd.Sources) -> None:
+    # The API row links all of generated/vsa2.c; the size counts only what the step reaches.
+    step_obj = sources.src.parent / "host" / "opt" / "vsa2gen_f64.step.o"
+    defined = {l.split()[-1] for l in tc.run(["nm", "--defined-only", str(step_obj)]).splitlines()}
+    api = {"vsa2_track_aux", "vsa2_observer_update"} if sources.fused_api else {"vsa2_track", "vsa2_observer_step"}
+    assert api | {"bench_vsa2gen_f64_step"} <= defined
+    assert not defined & {"vsa2_react", "vsa2_reference", "vsa2_spring", "vsa2_outputs"}
+    assert 0 < host.code_bytes["vsa2gen_kernels_f64"] < host.code_bytes["vsa2gen_f64"]
+
+
+@pytest.mark.skipif(not tc.M4F.available() or shutil.which("qemu-system-arm") is None,
+                    reason="arm-none-eabi toolchain or qemu-system-arm not installed")
+def test_m4f_image_runs_under_qemu(sources: bd.Sources, problem) -> None:
+    from vsa2gen.bench.run import _plugin
+
+    firmware, why = bd.find_firmware()
+    if firmware is None:
+        pytest.skip(why)
+    plugin, why = _plugin()
+    if plugin is None:
+        pytest.skip(why)
+    arm = bd.build_arm(tc.M4F, [_variant("vsa2gen_f32")], sources, problem.subset(2), sources.src.parent / "arm",
+                       firmware)
+    res = measure.qemu_counts(tc.M4F, arm.elf, arm.ids, arm.n_cases, plugin)
+    assert not res.failed
+    # A float step is hundreds of FPU instructions plus libm; far below the 16,800-cycle budget.
+    assert 300 < res.per_step["vsa2gen_f32"] < 16800
