@@ -35,3 +35,7 @@ def paper() -> params.Params:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20091011)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "slow: takes several seconds (builds, installs); deselect with -m 'not slow'")

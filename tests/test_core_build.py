@@ -1,0 +1,172 @@
+"""The generated C as a firmware engineer gets it, and the package as `pip install .` ships it.
+
+- generated/vsa2.c compiles warning-free with compiled.STRICT_CFLAGS, in both precisions,
+  with gcc and clang (each if present), at -O0 and -O2;
+- the float object references no double-precision libm symbol (only sinf, asinf, ...), and on
+  a Cortex-M4F (arm-none-eabi-gcc, if present) no soft-double helper (__aeabi_d*);
+- every exported symbol starts with vsa2_; the .c includes only "vsa2.h" and <math.h>, the .h
+  nothing;
+- a wheel built from the checkout contains the templates and generated sources, and the
+  installed copy renders generated/vsa2.{c,h} identically from another directory.
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from vsa2gen import compiled
+from vsa2gen.emit import MATH_FUNCTIONS
+from vsa2gen.paths import generated_dir, repo_root
+
+GEN = generated_dir()
+# Double libm names the code could call (the emitter's set plus what compilers fuse them into).
+DOUBLE_MATH = frozenset(MATH_FUNCTIONS) | {"sincos", "isinf", "isnan", "finite", "__finite", "__isinf",
+                                           "__isnan", "__fpclassify"}
+FLOAT_MATH = frozenset(f"{f}f" for f in MATH_FUNCTIONS) | {"sincosf"}
+# Freestanding C compilers may emit calls to these for aggregate initialisation or copies.
+COMPILER_SUPPORT = frozenset(("memset", "memcpy", "memmove"))
+
+
+def _compilers() -> list[str]:
+    return [cc for cc in ("gcc", "clang") if shutil.which(cc)]
+
+
+def _compile(cc: str, src: Path, obj: Path, *flags: str) -> subprocess.CompletedProcess:
+    cmd = [cc, "-c", *compiled.STRICT_CFLAGS, *flags, f"-I{GEN}", str(src), "-o", str(obj)]
+    return subprocess.run(cmd, capture_output=True, text=True)
+
+
+def _symbols(obj: Path, nm: str = "nm") -> tuple[set[str], set[str]]:
+    """(undefined, defined global) symbol names of an object file."""
+    def names(*args: str) -> set[str]:
+        out = subprocess.run([nm, *args, str(obj)], capture_output=True, text=True, check=True).stdout
+        return {line.split()[-1] for line in out.splitlines() if line.strip()}
+    return names("-u"), names("-g", "--defined-only")
+
+
+@pytest.fixture(scope="module")
+def objects(tmp_path_factory) -> dict[tuple[str, str, str], Path]:
+    if not _compilers():
+        pytest.skip("neither gcc nor clang on PATH")
+    out = tmp_path_factory.mktemp("obj")
+    objs = {}
+    for cc in _compilers():
+        for prec, defines in (("f64", ()), ("f32", ("-DVSA2_SINGLE_PRECISION",))):
+            for opt in ("-O0", "-O2"):
+                obj = out / f"vsa2_{cc}_{prec}{opt}.o"
+                res = _compile(cc, GEN / "vsa2.c", obj, opt, *defines)
+                assert res.returncode == 0 and not res.stderr.strip(), (cc, prec, opt, res.stderr)
+                objs[(cc, prec, opt)] = obj
+    return objs
+
+
+def test_both_compilers_available() -> None:
+    missing = [cc for cc in ("gcc", "clang") if not shutil.which(cc)]
+    if missing:
+        pytest.skip(f"not on PATH: {', '.join(missing)} (strict builds ran with the others)")
+
+
+def test_strict_builds_and_symbols(objects) -> None:
+    """Warning-free builds (the fixture asserts it); exports and libm references per precision."""
+    exported = {"vsa2_outputs", "vsa2_track", "vsa2_react", "vsa2_observer_init", "vsa2_observer_step",
+                "vsa2_spring", "vsa2_reference", "vsa2_phi_max", "vsa2_params_check"}
+    for (cc, prec, opt), obj in objects.items():
+        undefined, defined = _symbols(obj)
+        assert all(s.startswith("vsa2_") for s in defined), (cc, prec, opt, defined)
+        assert exported <= defined, (cc, prec, opt, exported - defined)
+        libm = undefined - COMPILER_SUPPORT
+        if prec == "f32":
+            assert not (libm & DOUBLE_MATH), (cc, opt, libm & DOUBLE_MATH)
+            assert libm <= FLOAT_MATH, (cc, opt, libm - FLOAT_MATH)
+        else:
+            assert libm <= DOUBLE_MATH, (cc, opt, libm - DOUBLE_MATH)
+
+
+def test_float_build_has_no_soft_double_on_cortex_m4f(tmp_path) -> None:
+    cc = shutil.which("arm-none-eabi-gcc")
+    if not cc:
+        pytest.skip("arm-none-eabi-gcc not on PATH")
+    obj = tmp_path / "vsa2_m4f.o"
+    res = _compile(cc, GEN / "vsa2.c", obj, "-O2", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard",
+                   "-mfpu=fpv4-sp-d16", "-DVSA2_SINGLE_PRECISION")
+    assert res.returncode == 0 and not res.stderr.strip(), res.stderr
+    undefined, defined = _symbols(obj, shutil.which("arm-none-eabi-nm") or "nm")
+    soft_double = {s for s in undefined if s.startswith("__aeabi_d") or s in ("__aeabi_f2d", "__aeabi_d2f")}
+    assert not soft_double, soft_double
+    assert not (undefined - COMPILER_SUPPORT) & DOUBLE_MATH
+    assert all(s.startswith("vsa2_") for s in defined)
+
+
+def test_includes_only_math_h() -> None:
+    c_includes = re.findall(r"^\s*#\s*include\s*(\S+)", (GEN / "vsa2.c").read_text(), re.M)
+    h_includes = re.findall(r"^\s*#\s*include\s*(\S+)", (GEN / "vsa2.h").read_text(), re.M)
+    assert sorted(c_includes) == ['"vsa2.h"', "<math.h>"]
+    assert h_includes == []
+
+
+# ---- packaging
+
+def _tracked_subpackages(root: Path) -> set[str]:
+    """vsa2gen.* subpackages (folders with __init__.py) known to git, else on disk."""
+    try:
+        out = subprocess.run(["git", "ls-files", "vsa2gen"], cwd=root, capture_output=True, text=True,
+                             check=True).stdout.split()
+    except (OSError, subprocess.CalledProcessError):
+        out = [str(p.relative_to(root)) for p in (root / "vsa2gen").rglob("__init__.py")]
+    return {str(Path(f).parent).replace("/", ".") for f in out if f.endswith("__init__.py")}
+
+
+@pytest.mark.slow
+def test_wheel_ships_templates_and_renders_identically(tmp_path) -> None:
+    root = repo_root()
+    if root is None:
+        pytest.skip("not running from a source checkout")
+    # Build from a copy, so that setuptools' build/ and egg-info never touch the shared tree.
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(root / name, src / name)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
+    for folder in ("vsa2gen", "templates", "generated", "c_runtime"):
+        if (root / folder).is_dir():
+            shutil.copytree(root / folder, src / folder, ignore=ignore)
+    dist = tmp_path / "dist"
+    pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
+    res = subprocess.run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-w", str(dist), str(src)],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    (wheel,) = dist.glob("vsa2gen-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for t in (root / "templates").glob("*.jinja"):
+        assert f"vsa2gen/templates/{t.name}" in names
+    assert {"vsa2gen/generated/vsa2.c", "vsa2gen/generated/vsa2.h"} <= names
+    for pkg in _tracked_subpackages(root):
+        assert f"{pkg.replace('.', '/')}/__init__.py" in names, f"{pkg} is not shipped (pyproject.toml packages)"
+
+    site = tmp_path / "site"
+    res = subprocess.run([*pip, "install", "--no-deps", "--target", str(site), str(wheel)],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    out = tmp_path / "rendered"
+    script = (
+        "import sys, pathlib\n"
+        "import vsa2gen, vsa2gen.paths as paths, vsa2gen.codegen as codegen\n"
+        f"assert pathlib.Path(vsa2gen.__file__).is_relative_to({str(site)!r}), vsa2gen.__file__\n"
+        "assert paths.repo_root() is None\n"
+        f"out = pathlib.Path({str(out)!r})\n"
+        "codegen.write(codegen.render(), out)\n"
+        "assert not codegen.check(codegen.render(), paths.generated_dir())\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VSA2GEN_BUILD_DIR")}
+    env["PYTHONPATH"] = str(site)
+    res = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    for name in ("vsa2.c", "vsa2.h"):
+        assert (out / name).read_text() == (GEN / name).read_text(), name

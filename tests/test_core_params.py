@@ -1,0 +1,60 @@
+"""Python-side validation: Params, presets, library marshalling; errors name the parameter
+and its valid range."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from vsa2gen import compiled, params
+from vsa2gen.params import ALL_PARAMS, Params
+
+RANGES = {"r_over_l": "> 1", "k": "> 0", "B": "> 0", "D": ">= 0", "M": "> 0", "Dq": ">= 0",
+          "mgd": "any finite value"}
+BAD = {"r_over_l": (1.0, 0.5, -2.0), "k": (0.0, -1.0), "B": (0.0, -7.3), "M": (0.0, -0.1),
+       "D": (-1e-12, -1.0), "Dq": (-1e-300, -100.0), "mgd": ()}
+
+
+def test_every_c_field_has_a_documented_range() -> None:
+    assert tuple(s.name for s in ALL_PARAMS) == tuple(RANGES)  # the C struct's order
+    assert {s.name: s.range_text() for s in ALL_PARAMS} == RANGES
+
+
+@pytest.mark.parametrize("name", list(RANGES))
+def test_invalid_values_name_parameter_and_range(name: str) -> None:
+    for bad in (*BAD[name], math.nan, math.inf, -math.inf):
+        with pytest.raises(ValueError) as e:
+            Params(**{name: bad})
+        msg = str(e.value)
+        assert msg.startswith(f"parameter {name}=") and f"must be {RANGES[name]}" in msg, msg
+
+
+@pytest.mark.parametrize("name, value", [("D", 0.0), ("Dq", 0.0), ("mgd", -1e6), ("r_over_l", 1.0000001),
+                                         ("k", 1e-300), ("M", 1e300)])
+def test_boundary_values_are_accepted(name: str, value: float) -> None:
+    assert getattr(Params(**{name: value}), name) == value
+
+
+def test_replace_validates_and_phi_max() -> None:
+    with pytest.raises(ValueError, match="parameter k=-1"):
+        params.PAPER.replace(k=-1)
+    assert params.PAPER.replace(r_over_l=2.0).phi_max == pytest.approx(2 * math.asin(0.5))
+    assert params.PAPER.phi_max == pytest.approx(1.2164911578204192, rel=1e-15)
+
+
+def test_preset_lookup() -> None:
+    assert params.preset("paper") is params.PAPER
+    with pytest.raises(KeyError, match="valid: paper"):
+        params.preset("papr")
+
+
+def test_library_marshalling_errors(lib64) -> None:
+    with pytest.raises(ValueError, match="params must have 7 values"):
+        lib64.outputs([1.75, 500.0], [0.5, -0.5, 0, 0, 0, 0])
+    with pytest.raises(ValueError, match="expected 6 values, got 5"):
+        lib64.outputs(params.PAPER, [0.5, -0.5, 0, 0, 0])
+    with pytest.raises(ValueError, match="precision 'f16' is invalid: must be one of f64, f32"):
+        compiled.build(compiled.vsa2_spec(), "f16")
+    with pytest.raises(compiled.Vsa2Error, match="vsa2_outputs returned VSA2_E_RANGE") as e:
+        lib64.outputs(params.PAPER, [1.3, -0.5, 0, 0, 0, 0])
+    assert e.value.code == -2
