@@ -170,3 +170,7 @@ def test_wheel_ships_templates_and_renders_identically(tmp_path) -> None:
     assert res.returncode == 0, res.stderr
     for name in ("vsa2.c", "vsa2.h"):
         assert (out / name).read_text() == (GEN / name).read_text(), name
+    # The command line imports every subcommand's module: all of them must be installed.
+    res = subprocess.run([sys.executable, "-m", "vsa2gen", "--help"], cwd=tmp_path, env=env,
+                         capture_output=True, text=True)
+    assert res.returncode == 0 and "generate" in res.stdout, res.stderr
