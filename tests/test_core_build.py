@@ -17,6 +17,7 @@ import shutil
 import subprocess
 import sys
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -56,15 +57,16 @@ def objects(tmp_path_factory) -> dict[tuple[str, str, str], Path]:
     if not _compilers():
         pytest.skip("neither gcc nor clang on PATH")
     out = tmp_path_factory.mktemp("obj")
-    objs = {}
-    for cc in _compilers():
-        for prec, defines in (("f64", ()), ("f32", ("-DVSA2_SINGLE_PRECISION",))):
-            for opt in ("-O0", "-O2"):
-                obj = out / f"vsa2_{cc}_{prec}{opt}.o"
-                res = _compile(cc, GEN / "vsa2.c", obj, opt, *defines)
-                assert res.returncode == 0 and not res.stderr.strip(), (cc, prec, opt, res.stderr)
-                objs[(cc, prec, opt)] = obj
-    return objs
+    jobs = {(cc, prec, opt): (out / f"vsa2_{cc}_{prec}{opt}.o", (opt, *defines))
+            for cc in _compilers()
+            for prec, defines in (("f64", ()), ("f32", ("-DVSA2_SINGLE_PRECISION",)))
+            for opt in ("-O0", "-O2")}
+    with ThreadPoolExecutor(max_workers=2) as pool:  # the CI machine has 2 cores
+        results = dict(zip(jobs, pool.map(lambda kv: _compile(kv[0][0], GEN / "vsa2.c", kv[1][0], *kv[1][1]),
+                                          jobs.items())))
+    for key, res in results.items():
+        assert res.returncode == 0 and not res.stderr.strip(), (key, res.stderr)
+    return {key: obj for key, (obj, _) in jobs.items()}
 
 
 def test_both_compilers_available() -> None:
