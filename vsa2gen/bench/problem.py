@@ -34,7 +34,9 @@ class BenchConfig:
     (10 kHz); reference: (q_init [rad], q_amp [rad], a [1/s], t_mid [s], sigma_init, sigma_drop
     [torque/rad]); n_cases: host case set; n_cases_arm: cases on Cortex-M (evenly spaced subset);
     rounds: timing rounds; target_us: minimum duration of one timing measurement [us];
-    generate_repeats: fresh-process runs of each generator; seed: of the case perturbations.
+    generate_repeats: fresh-process runs of each generator; seed: of the case perturbations;
+    callgrind_passes: passes over the cases under callgrind; variants: ids to run (None: all,
+    see variants.all_variants).
     """
 
     params: Params = PAPER

@@ -239,6 +239,31 @@ def _breakdown_note(rows: list[dict[str, Any]], extra: list[dict[str, Any]]) -> 
             "|---|---|---|---|", *lines]
 
 
+def _peer_notes(rows: list[dict[str, Any]]) -> list[str]:
+    """What the peers' libm calls say about their code, from the measured counts."""
+    lines = []
+    for r in rows:
+        src, o2 = r["libm_calls_source"], r["libm_calls_o2_host"]
+        if r["precision"] == "f32":
+            doubles = sorted(f for f in src if not f.endswith("f") and not f.endswith("f_int"))
+            if doubles:
+                ratio = r["ratio_vs_vsa2gen"].get("m4f_instructions")
+                lines.append(f"- {r['name']} f32 calls the double-precision libm functions ({', '.join(doubles)}) "
+                             "on float arguments: CasADi's casadi_real=float changes the type but keeps sin, asin, "
+                             "... On the Cortex-M4F, whose FPU is single precision only, those run in software "
+                             f"double arithmetic (M4F instructions {_fmt(ratio, 1)}x vsa2gen's).")
+        half = sum(v for k, v in src.items() if k in ("pow", "powf"))
+        whole = sum(v for k, v in src.items() if k in ("pow_int", "powf_int"))
+        if half or whole:
+            whole_o2 = sum(v for k, v in o2.items() if k in ("pow_int", "powf_int"))
+            lines.append(f"- {r['name']} {r['precision']}: SymPy's printer writes the derivatives of asin as "
+                         f"powers of 1 - u^2: {half:g} pow calls with half-integer exponents (e.g. "
+                         f"pow(u, -3.0/2.0)) and {whole:g} with integer ones per step; GCC -O2 expands pow(x, 2) "
+                         f"but {whole_o2:g} integer-exponent calls remain in the binary. vsa2gen (CasADi's graph) "
+                         "computes one sqrt per side and multiplies.")
+    return lines
+
+
 def markdown(doc: dict[str, Any]) -> str:
     m = doc["machine"]
     rows, extra = doc["variants"], doc["extra_variants"]
@@ -265,6 +290,9 @@ def markdown(doc: dict[str, Any]) -> str:
     for r in rows + extra:
         L.append(f"| {r['name']} | {r['precision']} | {_calls_text(r['libm_calls_source'])} | "
                  f"{_calls_text(r['libm_calls_o2_host'])} |")
+    notes = _peer_notes(rows)
+    if notes:
+        L += ["", "What the calls show:", "", *notes]
     L += ["", "## Goals", "", "| goal | measured | verdict |", "|---|---|---|"]
     for g in doc["goals"]:
         if "best_peer" in g:

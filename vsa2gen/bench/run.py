@@ -10,7 +10,7 @@ import statistics
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -32,10 +32,11 @@ def _log(msg: str) -> None:
 def machine_info() -> dict[str, object]:
     cpu = platform.processor() or platform.machine()
     try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
+        info = dict(line.split(":", 1) for line in Path("/proc/cpuinfo").read_text().split("\n\n")[0].splitlines()
+                    if ":" in line)
+        info = {k.strip(): v.strip() for k, v in info.items()}
+        cpu = (f"{info.get('model name', cpu)} (family {info.get('cpu family')}, model {info.get('model')}, "
+               f"stepping {info.get('stepping')}{', virtualised' if 'hypervisor' in info.get('flags', '') else ''})")
     except OSError:
         pass
     import sympy
@@ -193,8 +194,3 @@ def _plugin() -> tuple[Path | None, str]:
 def _qemu_ok() -> bool:
     return tc.version("qemu-system-arm") is not None
 
-
-def quick_config(**changes: object) -> BenchConfig:
-    """A small configuration for tests: few cases, one round, one generator run."""
-    base = BenchConfig(n_cases=32, n_cases_arm=4, rounds=1, target_us=200.0, generate_repeats=1)
-    return replace(base, **changes)  # type: ignore[arg-type]
