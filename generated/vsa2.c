@@ -7,7 +7,7 @@
  *   react      551 operations, 10 transcendental calls
  *   spring     134 operations, 4 transcendental calls
  *   momentum   10 operations, 1 transcendental calls
- *   reference  44 operations, 1 transcendental calls
+ *   reference  61 operations, 1 transcendental calls
  *   phi_max    3 operations, 1 transcendental calls
  * Public functions add input checks (compare/isfinite) and, for the laws, a 2x2 solve (~20).
  */
@@ -1907,7 +1907,7 @@ static void vsa2_k_momentum(const vsa2_real p[7], const vsa2_real x[6], vsa2_rea
 }
 
 /* Kernel reference: reference (18), errata resolved: q_d and 4 derivatives, sigma_d and 2 derivatives.
- * 44 operations (mul 27, sub 8, add 5, neg 2, div 1, exp 1); 1 transcendental calls
+ * 61 operations (mul 33, sub 13, add 11, div 3, exp 1); 1 transcendental calls
  */
 static void vsa2_k_reference(const vsa2_real rp[6], const vsa2_real t[1], vsa2_real qd[5], vsa2_real sd[3])
 {
@@ -1920,50 +1920,66 @@ static void vsa2_k_reference(const vsa2_real rp[6], const vsa2_real t[1], vsa2_r
     const vsa2_real t5 = rp[0] + t4;
     qd[0] = t5;
     const vsa2_real t6 = rp[2] * r0;
-    const vsa2_real t7 = r0;
-    const vsa2_real t8 = VSA2_R(1.0) - t7;
-    const vsa2_real t9 = t6 * t8;
+    const vsa2_real t7 = VSA2_R(1.0) / t2;
+    const vsa2_real t8 = VSA2_R(1.0) + t7;
+    const vsa2_real r1 = VSA2_R(1.0) / t8;
+    const vsa2_real t9 = t6 * r1;
     const vsa2_real t10 = rp[1] * t9;
     qd[1] = t10;
-    const vsa2_real t11 = t8 * rp[2];
-    const vsa2_real t12 = t11 - t6;
-    const vsa2_real t13 = rp[1] * t12;
-    const vsa2_real t14 = t13 * t9;
-    qd[2] = t14;
-    const vsa2_real t15 = t13 * t12;
-    const vsa2_real t16 = rp[2] + rp[2];
-    const vsa2_real t17 = rp[1] * t16;
+    const vsa2_real t11 = rp[2] * r1;
+    const vsa2_real t12 = rp[1] * t11;
+    const vsa2_real t13 = rp[1] * t6;
+    const vsa2_real t14 = t12 - t13;
+    const vsa2_real t15 = t14 * t9;
+    qd[2] = t15;
+    const vsa2_real t16 = t14 * t11;
+    const vsa2_real t17 = rp[1] * rp[2];
     const vsa2_real t18 = t9 * t17;
-    const vsa2_real t19 = t15 - t18;
-    const vsa2_real t20 = t19 * t9;
-    qd[3] = t20;
-    const vsa2_real t21 = t19 * t12;
-    const vsa2_real t22 = t12 * t17;
-    const vsa2_real t23 = t13 * t16;
-    const vsa2_real t24 = t22 + t23;
-    const vsa2_real t25 = t17 * t12;
-    const vsa2_real t26 = t24 + t25;
-    const vsa2_real t27 = t9 * t26;
-    const vsa2_real t28 = t21 - t27;
-    const vsa2_real t29 = t28 * t9;
-    qd[4] = t29;
-    const vsa2_real t30 = VSA2_R(4.0) * rp[5];
-    const vsa2_real t31 = t30 * r0;
-    const vsa2_real t32 = t31 * t8;
-    const vsa2_real t33 = rp[4] - t32;
-    sd[0] = t33;
-    const vsa2_real t34 = t8 * t30;
-    const vsa2_real t35 = t34 - t31;
-    const vsa2_real t36 = t35 * t9;
-    const vsa2_real t37 = -t36;
-    sd[1] = t37;
-    const vsa2_real t38 = t35 * t12;
-    const vsa2_real t39 = VSA2_R(8.0) * rp[5];
+    const vsa2_real t19 = t16 - t18;
+    const vsa2_real t20 = t14 * t6;
+    const vsa2_real t21 = t18 + t20;
+    const vsa2_real t22 = t19 - t21;
+    const vsa2_real t23 = t22 * t9;
+    qd[3] = t23;
+    const vsa2_real t24 = t22 * t11;
+    const vsa2_real t25 = t11 * t17;
+    const vsa2_real t26 = t25 + t25;
+    const vsa2_real t27 = t17 * t11;
+    const vsa2_real t28 = t14 * rp[2];
+    const vsa2_real t29 = t6 * t17;
+    const vsa2_real t30 = t28 - t29;
+    const vsa2_real t31 = t27 + t30;
+    const vsa2_real t32 = t26 + t31;
+    const vsa2_real t33 = t9 * t32;
+    const vsa2_real t34 = t24 - t33;
+    const vsa2_real t35 = t25 + t28;
+    const vsa2_real t36 = t17 * t6;
+    const vsa2_real t37 = t35 - t36;
+    const vsa2_real t38 = t36 + t36;
+    const vsa2_real t39 = t37 - t38;
     const vsa2_real t40 = t9 * t39;
-    const vsa2_real t41 = t38 - t40;
-    const vsa2_real t42 = t41 * t9;
-    const vsa2_real t43 = -t42;
-    sd[2] = t43;
+    const vsa2_real t41 = t22 * t6;
+    const vsa2_real t42 = t40 + t41;
+    const vsa2_real t43 = t34 - t42;
+    const vsa2_real t44 = t43 * t9;
+    qd[4] = t44;
+    const vsa2_real t45 = VSA2_R(4.0) * rp[5];
+    const vsa2_real t46 = t45 * r0;
+    const vsa2_real t47 = t46 * r1;
+    const vsa2_real t48 = rp[4] - t47;
+    sd[0] = t48;
+    const vsa2_real t49 = t45 * r1;
+    const vsa2_real t50 = t46 - t49;
+    const vsa2_real t51 = t50 * t9;
+    sd[1] = t51;
+    const vsa2_real t52 = t9 * t45;
+    const vsa2_real t53 = t50 * t11;
+    const vsa2_real t54 = t52 + t53;
+    const vsa2_real t55 = t50 * t6;
+    const vsa2_real t56 = t55 - t52;
+    const vsa2_real t57 = t54 - t56;
+    const vsa2_real t58 = t57 * t9;
+    sd[2] = t58;
 }
 
 /* Kernel phi_max: deflection limit: the model holds for |theta_i - q| < phi_max.
@@ -2002,7 +2018,9 @@ static void vsa2_zero(vsa2_real *v, int n)
     }
 }
 
-/* Packs p into pv (kernel order) and checks finiteness and ranges. */
+/* Packs p into pv (kernel order); VSA2_E_NONFINITE if any value is NaN/inf. The ranges are
+ * checked by vsa2_params_in_range after every other input's finiteness, so that a non-finite
+ * input is always reported as such. */
 static int vsa2_pack_params(const vsa2_params *p, vsa2_real pv[VSA2_NP])
 {
     if (!p) {
@@ -2015,9 +2033,11 @@ static int vsa2_pack_params(const vsa2_params *p, vsa2_real pv[VSA2_NP])
     pv[4] = p->M;
     pv[5] = p->Dq;
     pv[6] = p->mgd;
-    if (!vsa2_all_finite(pv, VSA2_NP)) {
-        return VSA2_E_NONFINITE;
-    }
+    return vsa2_all_finite(pv, VSA2_NP) ? VSA2_OK : VSA2_E_NONFINITE;
+}
+
+static int vsa2_params_in_range(const vsa2_real pv[VSA2_NP])
+{
     if (!(pv[0] > VSA2_R(1.0))) {
         return VSA2_E_RANGE; /* r_over_l must be > 1 */
     }
@@ -2098,7 +2118,8 @@ static int vsa2_finish_law(const vsa2_real A[4], const vsa2_real w[2], const vsa
 int vsa2_params_check(const vsa2_params *p)
 {
     vsa2_real pv[VSA2_NP];
-    return vsa2_pack_params(p, pv);
+    const int rc = vsa2_pack_params(p, pv);
+    return rc == VSA2_OK ? vsa2_params_in_range(pv) : rc;
 }
 
 int vsa2_phi_max(const vsa2_params *p, vsa2_real *phi_max)
@@ -2109,6 +2130,9 @@ int vsa2_phi_max(const vsa2_params *p, vsa2_real *phi_max)
         return VSA2_E_RANGE;
     }
     rc = vsa2_pack_params(p, pv);
+    if (rc == VSA2_OK) {
+        rc = vsa2_params_in_range(pv);
+    }
     if (rc == VSA2_OK) {
         vsa2_k_phi_max(pv, phi_max);
         rc = vsa2_all_finite(phi_max, 1) ? VSA2_OK : VSA2_E_RANGE;
@@ -2131,6 +2155,9 @@ int vsa2_spring(const vsa2_params *p, vsa2_real phi, vsa2_real s[5])
     rc = vsa2_pack_params(p, pv);
     if (rc == VSA2_OK && !isfinite(phi)) {
         rc = VSA2_E_NONFINITE;
+    }
+    if (rc == VSA2_OK) {
+        rc = vsa2_params_in_range(pv);
     }
     if (rc == VSA2_OK && !(VSA2_FABS(phi) < VSA2_R(3.141592653589793))) {
         rc = VSA2_E_RANGE;
@@ -2155,6 +2182,9 @@ int vsa2_outputs(const vsa2_params *p, const vsa2_real x[6],
     int rc = (y && b && A && x) ? vsa2_pack_params(p, pv) : VSA2_E_RANGE;
     if (rc == VSA2_OK && !vsa2_all_finite(x, 6)) {
         rc = VSA2_E_NONFINITE;
+    }
+    if (rc == VSA2_OK) {
+        rc = vsa2_params_in_range(pv);
     }
     if (rc == VSA2_OK && !vsa2_deflections_ok(x)) {
         rc = VSA2_E_RANGE;
@@ -2184,6 +2214,9 @@ int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real 
     if (rc == VSA2_OK && !(vsa2_all_finite(kq, 4) && vsa2_all_finite(ks, 2) && vsa2_all_finite(x, 6) &&
                            vsa2_all_finite(qd, 5) && vsa2_all_finite(sd, 3))) {
         rc = VSA2_E_NONFINITE;
+    }
+    if (rc == VSA2_OK) {
+        rc = vsa2_params_in_range(pv);
     }
     if (rc == VSA2_OK && !vsa2_deflections_ok(x)) {
         rc = VSA2_E_RANGE;
@@ -2218,6 +2251,9 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
     if (rc == VSA2_OK && !(vsa2_all_finite(kr, 3) && isfinite(kR) && vsa2_all_finite(ks, 2) &&
                            vsa2_all_finite(x, 6) && isfinite(r) && vsa2_all_finite(sd, 3))) {
         rc = VSA2_E_NONFINITE;
+    }
+    if (rc == VSA2_OK) {
+        rc = vsa2_params_in_range(pv);
     }
     if (rc == VSA2_OK && !vsa2_deflections_ok(x)) {
         rc = VSA2_E_RANGE;
@@ -2255,6 +2291,9 @@ int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p, vsa2_real kI, vsa
     rc = x0 ? vsa2_pack_params(p, pv) : VSA2_E_RANGE;
     if (rc == VSA2_OK && !(isfinite(kI) && isfinite(dt) && vsa2_all_finite(x0, 6))) {
         rc = VSA2_E_NONFINITE;
+    }
+    if (rc == VSA2_OK) {
+        rc = vsa2_params_in_range(pv);
     }
     if (rc == VSA2_OK && !(kI > VSA2_R(0.0) && dt > VSA2_R(0.0))) {
         rc = VSA2_E_RANGE;
@@ -2318,7 +2357,7 @@ int vsa2_observer_update(vsa2_observer *o, const vsa2_real ph[2], const vsa2_rea
 
 int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real tau[2], vsa2_real *r)
 {
-    vsa2_real ph[2] = {VSA2_R(0.0), VSA2_R(0.0)};
+    vsa2_real ph[2];
     int rc = (o && x && tau && r && o->ready == VSA2_OBSERVER_READY) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK && !vsa2_all_finite(x, 6)) {
         rc = VSA2_E_NONFINITE;

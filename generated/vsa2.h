@@ -20,7 +20,8 @@
  *   paper's eq. (5) is an erratum: the paper's figures plot this positive quantity).
  *
  * Return codes: every function returns VSA2_OK or one of the errors below; on any error
- * every output array is set to zeros.
+ * every output array is set to zeros. When several apply, VSA2_E_NONFINITE wins over
+ * VSA2_E_RANGE (a null pointer is reported first, as VSA2_E_RANGE).
  *   VSA2_E_NONFINITE  an input (params, state, gains, references, r, t) is NaN or inf
  *   VSA2_E_RANGE      invalid parameter (r_over_l > 1; k > 0; B > 0; D >= 0; M > 0; Dq >= 0),
  *                     a deflection |theta_i - q| >= phi_max, a null pointer, an observer not

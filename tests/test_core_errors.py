@@ -327,17 +327,15 @@ def _api_inputs(api: Api) -> st.SearchStrategy:
 
 
 def _oracle(lib, api: Api, v: dict) -> set[int]:
-    """The codes vsa2.h allows for these (cast) inputs, from the documented precedence."""
+    """The codes vsa2.h allows for these (cast) inputs, from the documented precedence:
+    any non-finite input gives -1, before parameter ranges and deflections give -2."""
     c = {k: cast(lib, a).astype(float) for k, a in v.items()}
-    first = api.ins[0][0]
-    if not np.all(np.isfinite(c[first])):
+    if not all(np.all(np.isfinite(c[n])) for n, _ in api.ins):
         return {-1}
-    if first == "p":
+    if api.ins[0][0] == "p":
         p = dict(zip(PARAM_NAMES, c["p"]))
         if not (p["r_over_l"] > 1 and p["k"] > 0 and p["B"] > 0 and p["M"] > 0 and p["D"] >= 0 and p["Dq"] >= 0):
             return {-2}
-    if not all(np.all(np.isfinite(c[n])) for n, _ in api.ins):
-        return {-1}
     if api.name == "params_check":
         return {0}
     allowed = {0, -2}

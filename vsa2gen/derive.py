@@ -80,24 +80,28 @@ def reference_expressions(rp: ca.SX, t: ca.SX) -> tuple[ca.SX, ca.SX]:
     t_mid = 2.5). sigma_d = sigma_init - sigma_drop * 4 s (1 - s): 4 s (1 - s) = dq_d / max dq_d is
     the normalised speed, so sigma_d is sigma_init at rest and sigma_init - sigma_drop at peak
     speed ("stiff when slow, soft when fast"), smooth and bounded (the printed 1/dq_d is not).
-    Derivatives are taken with respect to s and chained with ds/dt = a s (1 - s), so the C code
-    evaluates one exp and never forms exp/(1+exp)^2, which overflows to NaN for large |t|.
+    Derivatives are taken with respect to s and c = 1 - s and chained with ds/dt = a s c, so the
+    C code evaluates one exp and never forms exp/(1+exp)^2, which overflows to NaN for large |t|.
     """
     q_init, q_amp, a, t_mid, s_init, s_drop = (rp[i] for i in range(6))
-    S = ca.SX.sym("s")
-    ds = a * S * (1 - S)
+    # s and c = 1 - s are separate symbols: in float, 1 - s would round to 0 long before c does.
+    S, C = ca.SX.sym("s"), ca.SX.sym("c")
+    ds = a * S * C  # ds/dt; dc/dt = -ds
 
     def d(expr: ca.SX) -> ca.SX:
-        return ca.jacobian(expr, S) * ds
+        return (ca.jacobian(expr, S) - ca.jacobian(expr, C)) * ds
 
     qd = [q_init + q_amp * S]
     for _ in range(4):
         qd.append(d(qd[-1]))
-    sd = [s_init - s_drop * 4 * S * (1 - S)]
+    sd = [s_init - s_drop * 4 * S * C]
     for _ in range(2):
         sd.append(d(sd[-1]))
-    s_of_t = 1 / (1 + ca.exp(a * (t_mid - t)))
-    return (ca.substitute(ca.vertcat(*qd), S, s_of_t), ca.substitute(ca.vertcat(*sd), S, s_of_t))
+    e = ca.exp(a * (t_mid - t))
+    # s = 1/(1 + e), c = e/(1 + e) = 1/(1 + 1/e): no inf/inf when e overflows, no second exp.
+    sc = ca.vertcat(1 / (1 + e), 1 / (1 + 1 / e))
+    sub = lambda v: ca.substitute(v, ca.vertcat(S, C), sc)  # noqa: E731
+    return sub(ca.vertcat(*qd)), sub(ca.vertcat(*sd))
 
 
 @dataclass(frozen=True)
