@@ -22,7 +22,6 @@
 #define VSA2_EXP expf
 #define VSA2_SQRT sqrtf
 #define VSA2_FABS fabsf
-#define VSA2_FMAX fmaxf
 #define VSA2_EXPM1 expm1f
 #else
 #define VSA2_SIN sin
@@ -31,7 +30,6 @@
 #define VSA2_EXP exp
 #define VSA2_SQRT sqrt
 #define VSA2_FABS fabs
-#define VSA2_FMAX fmax
 #define VSA2_EXPM1 expm1
 #endif
 
@@ -2079,10 +2077,17 @@ static int vsa2_margins_ok(const vsa2_real m[], int n)
 
 /* Solves A tau = w for the 2x2 row-major A. Rows are scaled to unit max-norm first, so the
  * singularity test |det| < VSA2_SINGULAR_TOL does not depend on the units of the outputs. */
+static vsa2_real vsa2_max_abs(vsa2_real a, vsa2_real b)
+{
+    a = VSA2_FABS(a);
+    b = VSA2_FABS(b);
+    return a > b ? a : b;
+}
+
 static int vsa2_solve2(const vsa2_real A[4], const vsa2_real w[2], vsa2_real tau[2])
 {
-    const vsa2_real s0 = VSA2_FMAX(VSA2_FABS(A[0]), VSA2_FABS(A[1]));
-    const vsa2_real s1 = VSA2_FMAX(VSA2_FABS(A[2]), VSA2_FABS(A[3]));
+    const vsa2_real s0 = vsa2_max_abs(A[0], A[1]);
+    const vsa2_real s1 = vsa2_max_abs(A[2], A[3]);
     vsa2_real a00, a01, a10, a11, u0, u1, det;
     if (!(s0 > VSA2_R(0.0)) || !(s1 > VSA2_R(0.0))) {
         return VSA2_E_SINGULAR;

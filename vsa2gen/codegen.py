@@ -24,7 +24,7 @@ from .model import MODEL_PARAMS
 from .paths import template_dir
 
 # Math functions the hand-written template code calls besides those of the kernels.
-_TEMPLATE_MATH = ("fabs", "fmax", "exp", "expm1")
+_TEMPLATE_MATH = ("fabs", "exp", "expm1")
 
 
 @dataclass(frozen=True)
