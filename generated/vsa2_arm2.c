@@ -6097,8 +6097,8 @@ int vsa2_arm2_default_params(vsa2_arm2_params *p)
     p->B[1] = VSA2_R(7.3);
     p->D[0] = VSA2_R(0.0);
     p->D[1] = VSA2_R(0.0);
-    p->Dq[0] = VSA2_R(10.0);
-    p->Dq[1] = VSA2_R(10.0);
+    p->Dq[0] = VSA2_R(1.0);
+    p->Dq[1] = VSA2_R(1.0);
     p->a[0] = VSA2_R(0.15);
     p->a[1] = VSA2_R(0.1);
     p->m[0] = VSA2_R(100.0);

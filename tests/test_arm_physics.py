@@ -116,6 +116,12 @@ def test_rigid_matches_closed_form_two_link(lib2: library.ArmLibrary, arm2: desc
             np.testing.assert_allclose(M, pl.mass_matrix(q), rtol=1e-13, atol=1e-15)
             np.testing.assert_allclose(C @ dq, pl.coriolis(q, dq), rtol=1e-12, atol=1e-13)
             np.testing.assert_allclose(g, pl.gravity(q), rtol=1e-12, atol=1e-12)
+            # the plant's scalar xdot uses the same formulas as its array functions
+            x = np.concatenate([q + 0.9, q - 0.8, q, rng.normal(0, 1, 4), dq])
+            tau, tK = rng.normal(0, 100, 4), rng.normal(0, 5, 2)
+            T1, T2 = (plant.spring_T(x[i:i + 2] - q, 1.75, 500.0) for i in (0, 2))
+            rhs = 2 * (T1 + T2) + tK - pl.coriolis(q, dq) - np.array([l.vsa.Dq for l in arm.links]) * dq - pl.gravity(q)
+            np.testing.assert_allclose(pl.xdot(x, tau, tK)[10:], np.linalg.solve(pl.mass_matrix(q), rhs), rtol=1e-11)
 
 
 @pytest.mark.parametrize("which", ["arm2-variant-C", "arm3-casadi"])
@@ -217,8 +223,8 @@ def test_output_derivatives_match_finite_differences(lib2: library.ArmLibrary, a
     sol = solve_ivp(lambda t, x: pl.xdot(x, tau(t), np.zeros(2)), (0.0, 1.0), x0, method="DOP853",
                     rtol=1e-13, atol=1e-13, dense_output=True)
     assert sol.success
-    h = 2e-5  # measured worst error 8.6e-7 (ddsigma): truncation h^2 and the dense output's error
-    checked = 0
+    h = 2e-5
+    pairs: dict[str, list] = {}
     for t in np.linspace(0.1, 0.9, 9):
         ys = [lib2.arm_outputs(p, sol.sol(t + s * h)) for s in (-1, 0, 1)]
         (ym, _, _, _), (y, b, A, _), (yp, _, _, _) = ys
@@ -227,10 +233,14 @@ def test_output_derivatives_match_finite_differences(lib2: library.ArmLibrary, a
         np.testing.assert_allclose(y[4:6], pl.xdot(sol.sol(t), tau(t), np.zeros(2))[10:12], rtol=1e-10)
         for got, want, what in ((y[2:4], fd(0), "dq"), (y[4:6], fd(1), "ddq"), (y[6:8], fd(2), "d3q"),
                                 (top[0:2], fd(3), "d4q"), (y[10:12], fd(4), "dsigma"), (top[2:4], fd(5), "ddsigma")):
-            err = np.abs(got - want).max() / np.abs(got).max()
-            assert err < 5e-6, f"{what} at t={t}: relative error {err:.2e}"
-            checked += 1
-    assert checked == 54
+            pairs.setdefault(what, []).append((got, want))
+    # Error relative to the quantity's size along the trajectory. Measured worst: 3.2e-6 (d4q)
+    # (truncation h^2 and the dense output's interpolation error); a wrong term is O(1).
+    for what, gw in pairs.items():
+        got, want = (np.array([g for g, _ in gw]), np.array([w for _, w in gw]))
+        err = np.abs(got - want).max() / np.abs(got).max()
+        assert err < 1e-5, f"{what}: relative error {err:.2e}"
+    assert len(pairs) == 6 and all(len(v) == 9 for v in pairs.values())
 
 
 def test_det_matches_numpy_and_closed_form(lib2: library.ArmLibrary, arm2: description.Arm) -> None:

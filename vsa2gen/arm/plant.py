@@ -16,7 +16,9 @@ B ddtheta_i + D dtheta_i + 2 T(phi_i) = tau_i; link M ddq + C dq + Dq dq + g = 2
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -53,7 +55,16 @@ class Planar2:
     def _vsa(self, name: str) -> np.ndarray:
         return np.array([float(getattr(l.vsa, name)) for l in self.arm.links])
 
-    @property
+    @cached_property
+    def _vsa_all(self) -> tuple[np.ndarray, ...]:
+        return tuple(self._vsa(n) for n in ("r_over_l", "k", "B", "D", "Dq"))
+
+    @cached_property
+    def _scalars(self) -> tuple[list[float], ...]:
+        """_consts and _vsa_all as lists of Python floats (fast scalar arithmetic in xdot)."""
+        return tuple(v.tolist() for v in (*self._consts, *self._vsa_all))
+
+    @cached_property
     def _consts(self) -> tuple:
         a, m, cx, cy, I = (self._v(n) for n in ("a", "m", "cx", "cy", "Izz"))
         r = np.hypot(cx, cy)
@@ -114,15 +125,42 @@ class Planar2:
         return p, J
 
     def xdot(self, x: np.ndarray, tau: np.ndarray, tau_K: np.ndarray) -> np.ndarray:
-        """Model (19) with link friction: x = (theta1, theta2, q, dtheta1, dtheta2, dq), blocks of 2."""
-        th1, th2, q, dth1, dth2, dq = x[0:2], x[2:4], x[4:6], x[6:8], x[8:10], x[10:12]
-        rl, k, B, D, Dq = (self._vsa(n) for n in ("r_over_l", "k", "B", "D", "Dq"))
-        T1, T2 = spring_T(th1 - q, rl, k), spring_T(th2 - q, rl, k)
-        ddth1 = (tau[0:2] - D * dth1 - 2 * T1) / B
-        ddth2 = (tau[2:4] - D * dth2 - 2 * T2) / B
-        rhs = 2 * (T1 + T2) + tau_K - self.coriolis(q, dq) - Dq * dq - self.gravity(q)
-        ddq = np.linalg.solve(self.mass_matrix(q), rhs)
-        return np.concatenate([dth1, dth2, dq, ddth1, ddth2, ddq])
+        """Model (19) with link friction: x = (theta1, theta2, q, dtheta1, dtheta2, dq), blocks of 2.
+
+        Written with scalar math (the simulation calls it ~10^5 times); the same formulas as
+        mass_matrix, coriolis, gravity and spring_T, which the tests compare with it."""
+        a, m, r, dl, I = self._scalars[:5]
+        rl, k, B, D, Dq = self._scalars[5:]
+        x = x.tolist()
+        tau, tau_K = tau.tolist(), tau_K.tolist()
+        q1, q2 = x[4], x[5]
+        dq1, dq2 = x[10], x[11]
+        T = []
+        for i, j in ((0, 0), (1, 1), (2, 0), (3, 1)):  # motor side i of joint j
+            phi = x[i] - x[4 + j]
+            u = rl[j] * math.sin(0.5 * phi)
+            beta = math.asin(u) - 0.5 * phi
+            T.append(k[j] * beta * (rl[j] * math.cos(0.5 * phi) / (2.0 * math.sqrt(1.0 - u * u)) - 0.5))
+        h = m[1] * a[0] * r[1]
+        c2, s2 = math.cos(q2 + dl[1]), math.sin(q2 + dl[1])
+        m22 = I[1] + m[1] * r[1] ** 2
+        m12 = m22 + h * c2
+        m11 = I[0] + m[0] * r[0] ** 2 + m22 + m[1] * a[0] ** 2 + 2.0 * h * c2
+        cor1, cor2 = -h * s2 * (2.0 * dq1 * dq2 + dq2 * dq2), h * s2 * dq1 * dq1
+        gx, gy = self.arm.gravity
+        Q1, Q2 = q1, q1 + q2
+        l1x, l1y = r[0] * math.cos(Q1 + dl[0]), r[0] * math.sin(Q1 + dl[0])
+        l2x, l2y = r[1] * math.cos(Q2 + dl[1]), r[1] * math.sin(Q2 + dl[1])
+        ex, ey = a[0] * math.cos(Q1), a[0] * math.sin(Q1)
+        g2 = -m[1] * (-gx * l2y + gy * l2x)
+        g1 = -m[0] * (-gx * l1y + gy * l1x) - m[1] * (-gx * (ey + l2y) + gy * (ex + l2x))
+        r1 = 2.0 * (T[0] + T[2]) + tau_K[0] - cor1 - Dq[0] * dq1 - g1
+        r2 = 2.0 * (T[1] + T[3]) + tau_K[1] - cor2 - Dq[1] * dq2 - g2
+        det = m11 * m22 - m12 * m12
+        return np.array([x[6], x[7], x[8], x[9], x[10], x[11],
+                         (tau[0] - D[0] * x[6] - 2.0 * T[0]) / B[0], (tau[1] - D[1] * x[7] - 2.0 * T[1]) / B[1],
+                         (tau[2] - D[0] * x[8] - 2.0 * T[2]) / B[0], (tau[3] - D[1] * x[9] - 2.0 * T[3]) / B[1],
+                         (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det])
 
     def energy(self, x: np.ndarray) -> float:
         """Total energy: motors, links, gravity, the two four-bar pairs of each spring side."""
