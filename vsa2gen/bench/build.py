@@ -59,6 +59,7 @@ class Sources:
 class VariantObjects:
     objects: dict[str, Path] = field(default_factory=dict)   # id -> linkable object
     code_bytes: dict[str, int] = field(default_factory=dict)  # id -> bytes reachable from the step
+    div_sqrt: dict[str, tuple[int, int]] = field(default_factory=dict)  # id -> (VDIV, VSQRT), ARM only
 
 
 def build_variants(target: tc.Target, variants: Sequence[Variant], sources: Sources, outdir: Path,
@@ -80,7 +81,10 @@ def build_variants(target: tc.Target, variants: Sequence[Variant], sources: Sour
         objs = per_variant[v.id]
         out.objects[v.id] = tc.variant_object(target, objs, v.id, outdir / f"{v.id}.o")
         if sizes:
-            out.code_bytes[v.id] = tc.step_code_bytes(target, objs, v.id, outdir / f"{v.id}.step.o")
+            step = outdir / f"{v.id}.step.o"
+            out.code_bytes[v.id] = tc.step_code_bytes(target, objs, v.id, step)
+            if target.binutils_prefix.startswith("arm"):
+                out.div_sqrt[v.id] = tc.fp_div_sqrt(target, step)
     return out
 
 
@@ -165,6 +169,7 @@ class ArmBuild:
     elf: Path | None
     ids: list[str]
     code_bytes: dict[str, int]
+    div_sqrt: dict[str, tuple[int, int]]
     n_cases: int
 
 
@@ -177,7 +182,7 @@ def build_arm(target: tc.Target, variants: Sequence[Variant], sources: Sources, 
     outdir = root / target.name
     objs = build_variants(target, vs, sources, outdir, n)
     if firmware is None:
-        return ArmBuild(target, None, ids, objs.code_bytes, n)
+        return ArmBuild(target, None, ids, objs.code_bytes, objs.div_sqrt, n)
     ctx_bytes = n * CASE_LEN * 8 + _CTX_SLACK
     common = _common_objects(target, sources, outdir, ids, problem, "harness_arm.c",
                              (f"-DBENCH_CTX_BYTES={ctx_bytes}",))
@@ -188,4 +193,4 @@ def build_arm(target: tc.Target, variants: Sequence[Variant], sources: Sources, 
     tc.run([target.cc, *target.machine, "-nostartfiles", "-T", str(script), f"-L{script.parent}",
             "-Wl,--gc-sections", "-o", str(elf), *map(str, startup + common), *[str(objs.objects[i]) for i in ids],
             "-lm", "-lc", "-lgcc"])
-    return ArmBuild(target, elf, ids, objs.code_bytes, n)
+    return ArmBuild(target, elf, ids, objs.code_bytes, objs.div_sqrt, n)

@@ -19,6 +19,7 @@ from . import toolchain as tc
 from .variants import Variant
 
 M4F_BUDGET_CYCLES = 16_800  # 10 kHz on a 168 MHz Cortex-M4F
+M4F_DIV_SQRT_CYCLES = 14    # VDIV.F32 and VSQRT.F32 on the Cortex-M4F (TRM); most other FPU instructions 1
 GENERATE_GOAL_S = 10.0
 TRANSCENDENTAL_GOAL = 10
 
@@ -49,6 +50,9 @@ def row(res: Any, v: Variant) -> dict[str, Any]:
 
     r_scale = float(np.max(np.abs(ref[:, 2]))) if ref is not None else None
     d_r = diff(ref, slice(2, 3))
+    div, sqrt = res.div_sqrt.get(arm_t, {}).get(v.id, (None, None))
+    m4f = arm.per_step.get(v.id) if arm and arm_t == "m4f" else None
+    m4f_cycles = None if m4f is None or div is None else m4f + (M4F_DIV_SQRT_CYCLES - 1) * (div + sqrt)
     return {
         "name": v.label if not v.primary else v.name,
         "precision": v.precision,
@@ -74,6 +78,9 @@ def row(res: Any, v: Variant) -> dict[str, Any]:
         "generate_seconds_runs": [round(s, 3) for s in gen.seconds] if gen else None,
         "max_abs_diff_vs_vsa2gen_f64": diff(ref64, slice(0, 2)),
         "max_rel_diff_r_vs_vsa2gen": (d_r / r_scale) if d_r is not None and r_scale else None,
+        "arm_vdiv": div,
+        "arm_vsqrt": sqrt,
+        "m4f_cycles_lower_bound": _round(m4f_cycles),
     }
 
 
@@ -162,9 +169,11 @@ def goals(rows: list[dict[str, Any]], extra: list[dict[str, Any]], generate_e2e:
     r = by.get("vsa2gen_f32")
     if r:
         m4f = r["m4f_instructions"]
+        cyc = r["m4f_cycles_lower_bound"]
         out.append({"goal": f"M4F f32 step well inside {M4F_BUDGET_CYCLES} cycles (10 kHz at 168 MHz)",
                     "vsa2gen": m4f, "budget_share_instructions": None if m4f is None else m4f / M4F_BUDGET_CYCLES,
-                    "met": None if m4f is None else m4f < 0.5 * M4F_BUDGET_CYCLES})
+                    "cycles_lower_bound": cyc,
+                    "met": None if m4f is None else (cyc if cyc is not None else m4f) < 0.5 * M4F_BUDGET_CYCLES})
     if generate_e2e:
         med = statistics.median(generate_e2e)
         out.append({"goal": f"make generate end to end < {GENERATE_GOAL_S:g} s (1-dof device)",
@@ -201,8 +210,15 @@ def _losses(rows: list[dict[str, Any]], extra: list[dict[str, Any]]) -> list[str
             if kern is not None and key not in ("generate_seconds", "transcendental_calls"):
                 kernel_note = (f" Kernel for kernel (vsa2gen_kernels, the peers' glue): {_fmt(kern, 1)}, "
                                f"{'at or below' if kern <= best else 'above'} {name}.")
+            div_note = ""
+            d_api, d_peer = by[f"vsa2gen_{prec}"].get("arm_vdiv"), by[f"{name}_{prec}"].get("arm_vdiv")
+            if key.endswith("instructions") and d_api is not None and d_peer is not None and d_peer > d_api:
+                div_note = (f" Divisions in the step's own code (ARM): vsa2gen {d_api}, {name} {d_peer}; an "
+                            "instruction count weighs a division like an addition, cycles do not (VDIV.F32 takes 14 "
+                            "cycles on the M4F against 1 for VADD; divisions are multi-cycle on the M7 and the host "
+                            "too), so in cycles the gap shrinks or reverses.")
             lines.append(f"- {label}, {prec}: vsa2gen {_fmt(api, 1)} vs {name} {_fmt(best, 1)} "
-                         f"({100 * (api / best - 1):+.0f} %).{kernel_note} {_REASONS.get(key, '')}")
+                         f"({100 * (api / best - 1):+.0f} %).{kernel_note} {_REASONS.get(key, '')}{div_note}")
     return lines
 
 
@@ -264,6 +280,29 @@ def _peer_notes(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def _div_table(rows: list[dict[str, Any]]) -> list[str]:
+    lines = [f"| {r['name']} | {r['precision']} | {r['text_bytes_arm_target'].upper()} | {r['arm_vdiv']} | "
+             f"{r['arm_vsqrt']} | {_fmt(r['m4f_cycles_lower_bound'])} |"
+             for r in rows if r.get("arm_vdiv") is not None]
+    if not lines:
+        return []
+    return ["Divisions and square roots in the step's own code (ARM; static count = executed, the step is "
+            "straight-line; libm excluded), and for the M4F rows a cycle lower bound: instructions + 13 per "
+            "VDIV/VSQRT:", "", "| variant | prec | target | VDIV | VSQRT | M4F cycles >= |", "|---|---|---|---|---|---|",
+            *lines]
+
+
+def _float_error_line(rows: list[dict[str, Any]], tau_scale: float | None) -> list[str]:
+    parts = [f"{r['name']} {r['max_abs_diff_vs_vsa2gen_f64']:.2f}" for r in rows
+             if r["precision"] == "f32" and r["max_abs_diff_vs_vsa2gen_f64"] is not None]
+    if not parts:
+        return []
+    scale = f" (|tau| up to {tau_scale:,.0f} N mm on these cases)" if tau_scale else ""
+    return [f"The dtau column compares each row with vsa2gen of its own precision. Against vsa2gen f64, the f32 "
+            f"rows differ by {', '.join(parts)} N mm{scale}: their float error, dominated by the conditioning "
+            "of the law with the paper's Dq/M = 1000 1/s (see tests/test_core_casadi.py)."]
+
+
 def markdown(doc: dict[str, Any]) -> str:
     m = doc["machine"]
     rows, extra = doc["variants"], doc["extra_variants"]
@@ -281,6 +320,7 @@ def markdown(doc: dict[str, Any]) -> str:
          f"kI = {cfg['kI']:g} 1/s, dt = {cfg['dt']:g} s. Host time: median and [min, max] over "
          f"{cfg['rounds']} rounds of >= {cfg['target_us'] / 1000:g} ms each after warm-up.", "",
          "## Results", "", *_table(rows), "",
+         *_float_error_line(rows, doc.get("tau_scale")), "",
          "Ratios to vsa2gen of the same precision:", "", *_ratio_table(rows), "",
          "Extra rows: `vsa2gen_plain` = `vsa2_observer_step` + `vsa2_track` (the API without the aux outputs: the "
          "observer evaluates its own sin q); `vsa2gen_kernels` = vsa2gen's generated kernels with exactly the "
@@ -301,8 +341,11 @@ def markdown(doc: dict[str, Any]) -> str:
             verdict = f"{_verdict(g['met'])} (kernel for kernel: {_verdict(g['met_kernel_for_kernel'])})"
         elif "budget_share_instructions" in g:
             share = g["budget_share_instructions"]
+            cyc = g.get("cycles_lower_bound")
             meas = (f"{_fmt(g['vsa2gen'])} instructions per step = "
-                    f"{'n/a' if share is None else f'{100 * share:.1f} %'} of {M4F_BUDGET_CYCLES} cycles")
+                    f"{'n/a' if share is None else f'{100 * share:.1f} %'} of {M4F_BUDGET_CYCLES} cycles"
+                    + ("" if cyc is None else f"; with 14-cycle VDIV/VSQRT at least {_fmt(cyc)} cycles "
+                       f"({100 * cyc / M4F_BUDGET_CYCLES:.1f} %)"))
             verdict = _verdict(g["met"])
         elif "runs" in g:
             meas = f"{g['vsa2gen']:.2f} s median of {len(g['runs'])} ({', '.join(f'{s:.2f}' for s in g['runs'])})"
@@ -314,6 +357,7 @@ def markdown(doc: dict[str, Any]) -> str:
           "take 1 cycle, but VDIV.F32 and VSQRT.F32 take 14, loads 2 and taken branches 2-4, and libm's "
           "sinf/asinf run from flash with wait states on a real 168 MHz part, so cycles exceed instructions; "
           "the share above is a lower bound on the cycle share.", "",
+          *_div_table(rows + extra), "",
           "Where the API's instructions go (API row minus the kernel-only row):", "",
           *_breakdown_note(rows, extra), "", "## Where vsa2gen loses", ""]
     losses = _losses(rows, extra)
@@ -337,6 +381,8 @@ def document(res: Any, bench_seconds: float) -> dict[str, Any]:
         "extra_variants": extra,
         "goals": goals(prim, extra, e2e.seconds if e2e else None),
         "fused_api": res.fused_api,
+        "tau_scale": (float(np.max(np.abs(res.outputs["vsa2gen_f64"][:, :2])))
+                      if "vsa2gen_f64" in res.outputs else None),
         "config": {"n_cases": cfg.n_cases, "n_cases_arm": cfg.n_cases_arm, "rounds": cfg.rounds,
                    "target_us": cfg.target_us, "poles_q": list(cfg.poles_q), "poles_s": list(cfg.poles_s),
                    "kq": list(cfg.kq), "ks": list(cfg.ks), "kI": cfg.kI, "dt": cfg.dt,

@@ -102,6 +102,7 @@ class Results:
     calls_source: dict[str, me.LibmCalls] = field(default_factory=dict)
     calls_o2: dict[str, me.LibmCalls] = field(default_factory=dict)
     code_bytes: dict[str, dict[str, int]] = field(default_factory=dict)  # target -> id -> bytes
+    div_sqrt: dict[str, dict[str, tuple[int, int]]] = field(default_factory=dict)  # target -> id -> counts
     arm: dict[str, me.QemuResult | None] = field(default_factory=dict)
     missing: list[str] = field(default_factory=list)
 
@@ -161,6 +162,7 @@ def run(config: BenchConfig, root: Path, results_dir: Path, log: Callable[[str],
         arm = bd.build_arm(target, variants, sources, problem.subset(config.n_cases_arm), root,
                            firmware if plugin else None)
         res.code_bytes[target.name] = arm.code_bytes
+        res.div_sqrt[target.name] = arm.div_sqrt
         if arm.elf is None or plugin is None:
             res.missing.append(f"{target.name}_instructions: {why_plugin}")
             res.arm[target.name] = None

@@ -45,7 +45,7 @@ class Target:
         return f"{self.binutils_prefix}{name}"
 
     def available(self) -> bool:
-        return all(shutil.which(t) for t in (self.cc, self.tool("ld"), self.tool("objcopy"), self.tool("size")))
+        return all(shutil.which(t) for t in (self.cc, *(self.tool(n) for n in ("ld", "objcopy", "size", "objdump", "nm"))))
 
 
 HOST = Target("host", os.environ.get("CC", "cc"), "", (), ("f64", "f32"), "host (x86-64), -O2")
@@ -118,6 +118,17 @@ def step_code_bytes(target: Target, objects: Sequence[Path], variant_id: str, ou
         if len(parts) >= 2 and parts[0].startswith((".text", ".rodata")) and parts[1].isdigit():
             total += int(parts[1])
     return total
+
+
+def fp_div_sqrt(target: Target, step_obj: Path) -> tuple[int, int]:
+    """(VDIV, VSQRT) instructions in the step's own code (the gc'd object of step_code_bytes).
+
+    The step is straight-line code apart from error exits, so this static count is the count
+    executed per step outside libm. On the Cortex-M4F each takes 14 cycles instead of 1.
+    """
+    text = run([target.tool("objdump"), "-d", str(step_obj)])
+    mnemonics = [line.split("\t")[2].split()[0] for line in text.splitlines() if line.count("\t") >= 2]
+    return (sum(m.startswith("vdiv") for m in mnemonics), sum(m.startswith("vsqrt") for m in mnemonics))
 
 
 def write_registry(ids: Sequence[str], path: Path) -> Path:
