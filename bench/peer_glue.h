@@ -11,13 +11,11 @@
 #ifdef BENCH_SINGLE
 #define BENCH_R(x) x##f
 #define BENCH_FABS fabsf
-#define BENCH_FMAX fmaxf
 #define BENCH_EXP expf
 #define BENCH_EXPM1 expm1f
 #else
 #define BENCH_R(x) x
 #define BENCH_FABS fabs
-#define BENCH_FMAX fmax
 #define BENCH_EXP exp
 #define BENCH_EXPM1 expm1
 #endif
@@ -29,13 +27,20 @@ typedef struct {
     bench_real dt, alpha, gain, p_prev, h_prev, r;
 } bench_peer_observer;
 
+static bench_real bench_max_abs(bench_real a, bench_real b)
+{
+    a = BENCH_FABS(a);
+    b = BENCH_FABS(b);
+    return a > b ? a : b;
+}
+
 /* Margins > 0 (deflections inside the domain), row-scaled singularity test, then
  * tau = A^-1 w; with BENCH_PEER_SOLVES the kernel has already written tau into w. */
 static int bench_peer_finish(const bench_real A[4], const bench_real w[2], const bench_real margin[2],
                              bench_real tau[2])
 {
-    const bench_real s0 = BENCH_FMAX(BENCH_FABS(A[0]), BENCH_FABS(A[1]));
-    const bench_real s1 = BENCH_FMAX(BENCH_FABS(A[2]), BENCH_FABS(A[3]));
+    const bench_real s0 = bench_max_abs(A[0], A[1]);
+    const bench_real s1 = bench_max_abs(A[2], A[3]);
     bench_real a00, a01, a10, a11, det;
     if (!(margin[0] > BENCH_R(0.0)) || !(margin[1] > BENCH_R(0.0))) {
         return BENCH_E_RANGE;
