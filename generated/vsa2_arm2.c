@@ -22,7 +22,6 @@
 #define VSA2_EXP expf
 #define VSA2_SQRT sqrtf
 #define VSA2_FABS fabsf
-#define VSA2_FMAX fmaxf
 #define VSA2_EXPM1 expm1f
 #else
 #define VSA2_SIN sin
@@ -31,7 +30,6 @@
 #define VSA2_EXP exp
 #define VSA2_SQRT sqrt
 #define VSA2_FABS fabs
-#define VSA2_FMAX fmax
 #define VSA2_EXPM1 expm1
 #endif
 
@@ -6002,7 +6000,10 @@ static int vsa2_arm2_solve(const vsa2_real A[16], const vsa2_real w[4], vsa2_rea
     for (i = 0; i < VSA2_ARM2_NN; ++i) {
         vsa2_real s = VSA2_R(0.0);
         for (j = 0; j < VSA2_ARM2_NN; ++j) {
-            s = VSA2_FMAX(s, VSA2_FABS(A[i * VSA2_ARM2_NN + j]));
+            const vsa2_real v = VSA2_FABS(A[i * VSA2_ARM2_NN + j]);
+            if (v > s) {
+                s = v;
+            }
         }
         if (!(s > VSA2_R(0.0))) {
             return VSA2_E_SINGULAR;

@@ -18,7 +18,7 @@ from .derive import kernels
 from .description import Arm, load, param_fields, param_values
 
 # Math functions of the hand-written template code besides the kernels'.
-_TEMPLATE_MATH = ("fabs", "fmax", "exp", "expm1")
+_TEMPLATE_MATH = ("fabs", "exp", "expm1")
 
 # The arm `make generate` renders by default (arms/<name>.toml).
 DEFAULT_ARM = "arm2"

@@ -158,12 +158,16 @@ def _blend(t: float, t0: float, T: float, a: np.ndarray, b: np.ndarray) -> np.nd
     return np.concatenate([a + (b - a) * s, (b - a) * ds, (b - a) * dds])
 
 
-def simulate(sc: Scenario, rate_hz: float, precision: str) -> dict[str, Any]:
-    """Run the closed loop; returns the time series (arrays) and the metrics."""
-    arm = description.load(codegen.arm_file("arm2"))
-    lib = library.load(arm, precision)
+def simulate(sc: Scenario, rate_hz: float, precision: str, arm: description.Arm | None = None) -> dict[str, Any]:
+    """Run the closed loop; returns the time series (arrays). arm: other values of arm2's
+    parameters for what-if runs (plant and controller both use them; default arms/arm2.toml)."""
+    shipped = description.load(codegen.arm_file("arm2"))
+    arm = arm or shipped
+    if (arm.kind, arm.n) != (shipped.kind, shipped.n):
+        raise ValueError(f"arm {arm.name!r}: arm2-collision needs a planar 2-link arm")
+    lib = library.load(shipped, precision)
     one = compiled.load("f64")          # 1-dof helpers: vsa2_reference, vsa2_spring
-    p = lib.default_params()
+    p = lib.arm_params(arm)
     v = arm.links[0].vsa
     p1 = params.Params(r_over_l=v.r_over_l, k=v.k, B=v.B, D=v.D, Dq=v.Dq)  # the spring of joint 1 (= joint 2)
     pl = plant.Planar2(arm)
@@ -222,7 +226,11 @@ def simulate(sc: Scenario, rate_hz: float, precision: str) -> dict[str, Any]:
             return pl.xdot(s, tau_hold, tk)
 
         for i in range(sc.substeps):
-            x = _rk4(f, x, h, 1)
+            try:
+                x = _rk4(f, x, h, 1)
+            except ValueError:  # asin/sqrt of the plant's spring outside |phi| < phi_max
+                raise RuntimeError(f"{NAME}: the plant left the model's domain |theta_i - q| < phi_max "
+                                   f"at t = {t + i * h:.4f} s (mode {mode})") from None
             if t_contact is None and contact.closest(x[2 * n:3 * n])[0] > 0:
                 t_contact = t + (i + 1) * h  # first contact, to the sub-step
     wall = time.perf_counter() - t_start
@@ -250,6 +258,7 @@ def metrics(sc: Scenario, data: dict[str, Any]) -> dict[str, Any]:
     out["max_q_error_before_contact_rad"] = float(np.abs(q[before] - data["qd"][before]).max())
     out["max_sigma_error_before_contact"] = float(np.abs(data["sigma"][before] - data["sd"][before]).max())
     out["false_alarm"] = bool(t_d is not None and t_c is not None and t_d < t_c)
+    out["max_residual_before_contact"] = float(np.abs(data["r"][before]).max())  # free-motion noise floor
     if t_d is not None:
         i = int(np.argmin(np.abs(t - t_d)))
         out["detection_delay_ms"] = 1e3 * (t_d - t_c) if t_c is not None else None
