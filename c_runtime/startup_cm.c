@@ -26,13 +26,16 @@ void vsa2_fault_handler(void) __attribute__((noreturn));
 
 void vsa2_reset_handler(void)
 {
-    const uint32_t *src = vsa2_ld_sidata;
-    uint32_t *dst;
-    for (dst = vsa2_ld_sdata; dst < vsa2_ld_edata; ++dst) {
-        *dst = *src++;
+    /* The section bounds are distinct linker symbols, so their distance is taken on addresses
+     * (comparing pointers to different objects is undefined in C). */
+    const uintptr_t n_data = ((uintptr_t)vsa2_ld_edata - (uintptr_t)vsa2_ld_sdata) / sizeof(uint32_t);
+    const uintptr_t n_bss = ((uintptr_t)vsa2_ld_ebss - (uintptr_t)vsa2_ld_sbss) / sizeof(uint32_t);
+    uintptr_t i;
+    for (i = 0; i < n_data; ++i) {
+        vsa2_ld_sdata[i] = vsa2_ld_sidata[i];
     }
-    for (dst = vsa2_ld_sbss; dst < vsa2_ld_ebss; ++dst) {
-        *dst = 0u;
+    for (i = 0; i < n_bss; ++i) {
+        vsa2_ld_sbss[i] = 0u;
     }
     /* CP10 and CP11 full access; the barriers make the next instruction see the FPU enabled. */
     VSA2_SCB_CPACR |= 0xFu << 20;

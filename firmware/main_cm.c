@@ -49,7 +49,8 @@ int main(void)
     static char line[512];
     char *argv[3];
     unsigned char *in = vsa2_ld_work_start, *out;
-    const size_t space = (size_t)(vsa2_ld_work_end - vsa2_ld_work_start);
+    /* Distinct linker symbols: their distance is taken on addresses. */
+    const size_t space = (size_t)((uintptr_t)vsa2_ld_work_end - (uintptr_t)vsa2_ld_work_start);
     size_t in_len, out_len;
     vsa2_runtime rt;
     long flen;

@@ -7,29 +7,8 @@
 #
 # Missing tools are installed with apt-get when make runs as root (firmware/ensure_tools.sh).
 
-FW_BUILD   := build/firmware
-FW_CC      := arm-none-eabi-gcc
-HOST_CC    ?= cc
-FW_TARGETS := m4f m7
+include mk/cortex-m.inc
 
-# Library objects (the footprint of the controller): generated code + hand-written runtime.
-# Start-up and semihosting are test-firmware support; they are not part of the library.
-FW_SUPPORT_SRC := c_runtime/startup_cm.c c_runtime/semihost.c
-FW_LIB_SRC     := generated/vsa2.c $(filter-out $(FW_SUPPORT_SRC),$(sort $(wildcard c_runtime/*.c)))
-FW_APP_SRC     := firmware/replay.c firmware/main_cm.c
-FW_HOST_SRC    := firmware/replay.c firmware/main_host.c
-
-FW_ARCH_m4f := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -DVSA2_SINGLE_PRECISION
-FW_ARCH_m7  := -mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard
-FW_LD_m4f   := c_runtime/mps2_an386.ld
-FW_LD_m7    := c_runtime/mps2_an500.ld
-FW_PREC_m4f := f32
-FW_PREC_m7  := f64
-
-# -O2: the instruction count per step is the figure of merit; sections per function so the
-# linker drops what the replay does not call. The strict warning set is compiled.STRICT_CFLAGS.
-FW_OPT      := -O2
-FW_STRICT   := $(FW_BUILD)/strict.flags
 FW_INC      := -Igenerated -Ic_runtime -Ifirmware
 FW_LIBFLAGS := $(FW_OPT) -g -ffunction-sections -fdata-sections -fstack-usage -MMD -MP $(FW_INC)
 # Keep the two vsa2_step call sites of replay.c apart (identical code folding would merge them).
@@ -43,10 +22,6 @@ FW_TOOLS := arm-none-eabi-gcc=gcc-arm-none-eabi \
 
 firmware-tools:
 	@firmware/ensure_tools.sh $(FW_TOOLS)
-
-$(FW_STRICT): vsa2gen/compiled.py $(STAMP)
-	@mkdir -p $(@D)
-	$(PY) -c 'from vsa2gen.compiled import STRICT_CFLAGS as s; print(" ".join(s))' > $@
 
 fw_obj = $(FW_BUILD)/$(1)/$(2)/$(notdir $(3:.c=.o))
 

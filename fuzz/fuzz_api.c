@@ -1,0 +1,422 @@
+/*
+ * libFuzzer target over every public function of generated/vsa2.h and c_runtime/vsa2_runtime.h
+ * (build once per precision; -DVSA2_SINGLE_PRECISION for float). See docs/firmware.md.
+ *
+ * The input is read as a program: byte 0 picks the function, byte 1 which pointer arguments
+ * are NULL (rarely), then every real argument consumes one opcode byte:
+ *   0..15   raw bit pattern from the next sizeof(vsa2_real) bytes (any NaN, inf, subnormal)
+ *   16..31  a special value (NaN, +-inf, +-0, +-huge, tiny, subnormal, +-1, +-pi, ...)
+ *   32..255 nominal value + scale * (op - 144) / 112, plus a finer offset from the next byte
+ * where nominal and scale describe a plausible argument (the paper's preset, antagonistic
+ * states near 90 degrees, the runtime's default gains), so the fuzzer reaches the kernels and the
+ * supervisor instead of stopping at the first input check. Missing bytes give the nominal value.
+ *
+ * Checked on every call (abort() otherwise, which libFuzzer reports with the input):
+ *   - the return code is one the function documents;
+ *   - VSA2_OK: every output finite (and, for vsa2_step, |tau_i| <= tau_max);
+ *   - error: every output zeroed (vsa2_observer_step/update: observer state unchanged);
+ *   - vsa2_step: a fatal code latches mode FAULT, zero torques, the same code on the next call;
+ *     telemetry always finite.
+ * Sanitizers (address, undefined) catch the rest. Hand-written test code: libc allowed here.
+ */
+#include <float.h>
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "vsa2.h"
+#include "vsa2_runtime.h"
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+
+#define FZ_CHECK(cond)                                                                                   \
+    do {                                                                                                 \
+        if (!(cond)) {                                                                                   \
+            fprintf(stderr, "fuzz_api: check failed at line %d: %s\n", __LINE__, #cond);                \
+            abort();                                                                                     \
+        }                                                                                                \
+    } while (0)
+
+typedef struct {
+    const uint8_t *p;
+    size_t n;
+} reader;
+
+static int rd_byte(reader *r, uint8_t *b)
+{
+    if (r->n == 0) {
+        return 0;
+    }
+    *b = *r->p++;
+    --r->n;
+    return 1;
+}
+
+/* double -> vsa2_real without the undefined behaviour of an out-of-range float conversion. */
+static vsa2_real to_real(double v)
+{
+#ifdef VSA2_SINGLE_PRECISION
+    if (v > (double)FLT_MAX) {
+        return (vsa2_real)INFINITY;
+    }
+    if (v < -(double)FLT_MAX) {
+        return -(vsa2_real)INFINITY;
+    }
+#endif
+    return (vsa2_real)v;
+}
+
+static vsa2_real rd_real(reader *r, double nominal, double scale)
+{
+    static const double special[16] = {0.0, -0.0, 1.0, -1.0, 3.141592653589793, -3.141592653589793, 2.0, 1e-30,
+                                       1e30, -1e30, 1e300, -1e300, 1e-300, 0.5, 1.2165, -1.2165};
+    uint8_t op, fine;
+    if (!rd_byte(r, &op)) {
+        return to_real(nominal);
+    }
+    if (op < 16) {
+        vsa2_real v = to_real(nominal);
+        if (r->n >= sizeof v) {
+            memcpy(&v, r->p, sizeof v);
+            r->p += sizeof v;
+            r->n -= sizeof v;
+        }
+        return v;
+    }
+    if (op < 32) {
+        switch (op - 16) {
+        case 0:
+            return (vsa2_real)NAN;
+        case 1:
+            return (vsa2_real)INFINITY;
+        case 2:
+            return -(vsa2_real)INFINITY;
+        default:
+            return to_real(special[op - 16]);
+        }
+    }
+    fine = 128;
+    (void)rd_byte(r, &fine);
+    return to_real(nominal + scale * ((double)op - 144.0) / 112.0 + scale * 1e-3 * ((double)fine - 128.0));
+}
+
+static void rd_reals(reader *r, vsa2_real *v, int n, const double *nominal, const double *scale)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        v[i] = rd_real(r, nominal[i], scale[i]);
+    }
+}
+
+static int all_finite(const vsa2_real *v, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!isfinite(v[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static int all_zero(const vsa2_real *v, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (v[i] != (vsa2_real)0) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static int code_ok(int rc, int allow_singular)
+{
+    return rc == VSA2_OK || rc == VSA2_E_NONFINITE || rc == VSA2_E_RANGE || (allow_singular && rc == VSA2_E_SINGULAR);
+}
+
+/* Nominal arguments: the paper's preset, a preloaded antagonistic state, the runtime defaults. */
+static const double P_NOM[7] = {1.75, 500.0, 7.3, 0.0, 0.1, 100.0, 14.715};
+static const double P_SCALE[7] = {0.5, 300.0, 5.0, 1.0, 0.1, 100.0, 30.0};
+static const double X_NOM[6] = {1.66, -0.10, 0.78, 1.0, 1.0, 1.0};
+static const double X_SCALE[6] = {1.0, 1.0, 1.0, 20.0, 20.0, 20.0};
+static const double KQ_NOM[4] = {360000.0, 60000.0, 3700.0, 100.0};
+static const double KQ_SCALE[4] = {360000.0, 60000.0, 3700.0, 100.0};
+static const double KS_NOM[2] = {900.0, 60.0};
+static const double KR_NOM[3] = {220110.0, 14101.0, 220.0};
+static const double QD_NOM[5] = {0.78, 1.5, 0.0, -5.0, 0.0};
+static const double QD_SCALE[5] = {1.0, 2.0, 10.0, 50.0, 200.0};
+static const double SD_NOM[3] = {2000.0, -500.0, 0.0};
+static const double SD_SCALE[3] = {1500.0, 2000.0, 10000.0};
+static const double RP_NOM[6] = {0.0, 1.5707963, 4.0, 2.5, 3000.0, 1000.0};
+static const double RP_SCALE[6] = {1.0, 2.0, 4.0, 2.5, 2000.0, 1000.0};
+
+static void rd_params(reader *r, vsa2_params *p)
+{
+    vsa2_real v[7];
+    rd_reals(r, v, 7, P_NOM, P_SCALE);
+    p->r_over_l = v[0];
+    p->k = v[1];
+    p->B = v[2];
+    p->D = v[3];
+    p->M = v[4];
+    p->Dq = v[5];
+    p->mgd = v[6];
+}
+
+static void rd_refparams(reader *r, vsa2_refparams *rp)
+{
+    vsa2_real v[6];
+    rd_reals(r, v, 6, RP_NOM, RP_SCALE);
+    rp->q_init = v[0];
+    rp->q_amp = v[1];
+    rp->a = v[2];
+    rp->t_mid = v[3];
+    rp->sigma_init = v[4];
+    rp->sigma_drop = v[5];
+}
+
+static void rd_config(reader *r, vsa2_runtime_config *c)
+{
+    static const double nom[15] = {1e-4, 2e5, 1e3, 5.0, 0.0, 2000.0, 0.05, 2000.0, 1.1, 200.0,
+                                   0.0, 0.0, 0.0, 0.0, 0.0};
+    static const double scale[15] = {2e-4, 2e5, 1e3, 10.0, 100.0, 1000.0, 0.1, 2000.0, 0.2, 400.0,
+                                      0.0, 0.0, 0.0, 0.0, 0.0};
+    vsa2_real v[10];
+    uint8_t b = 1;
+    rd_params(r, &c->params);
+    rd_refparams(r, &c->ref);
+    rd_reals(r, c->kq, 4, KQ_NOM, KQ_SCALE);
+    rd_reals(r, c->ks, 2, KS_NOM, KS_NOM);
+    rd_reals(r, c->kr, 3, KR_NOM, KR_NOM);
+    rd_reals(r, v, 10, nom, scale);
+    c->dt = v[0];
+    c->kR = v[1];
+    c->kI = v[2];
+    c->r_coll = v[3];
+    c->r_filter_hz = v[4];
+    c->sigma_react = v[5];
+    c->t_drop = v[6];
+    c->tau_max = v[7];
+    c->phi_guard = v[8];
+    c->guard_omega = v[9];
+    (void)rd_byte(r, &b);
+    c->reaction_enabled = b < 240 ? (int)(b & 1u) : (int)b - 238; /* mostly 0/1, sometimes invalid */
+}
+
+/* One flag bit per pointer argument: set (rarely) means pass NULL. */
+static int null_arg(uint8_t flags, int bit)
+{
+    return (flags & 0x80u) && (flags & (1u << bit));
+}
+
+static void fuzz_outputs(reader *r, uint8_t nf)
+{
+    vsa2_params p;
+    vsa2_real x[6], y[6], b[2], A[4];
+    int rc;
+    rd_params(r, &p);
+    rd_reals(r, x, 6, X_NOM, X_SCALE);
+    rc = vsa2_outputs(null_arg(nf, 0) ? NULL : &p, null_arg(nf, 1) ? NULL : x, y, b, A);
+    FZ_CHECK(code_ok(rc, 0));
+    if (rc == VSA2_OK) {
+        FZ_CHECK(all_finite(y, 6) && all_finite(b, 2) && all_finite(A, 4));
+    } else {
+        FZ_CHECK(all_zero(y, 6) && all_zero(b, 2) && all_zero(A, 4));
+    }
+}
+
+static void fuzz_law(reader *r, uint8_t nf, int react, int with_aux)
+{
+    vsa2_params p;
+    vsa2_real kq[4], ks[2], kr[3], x[6], qd[5], sd[3], tau[2] = {1, 1}, aux[5] = {1, 1, 1, 1, 1};
+    vsa2_real kR, res;
+    int rc;
+    rd_params(r, &p);
+    rd_reals(r, x, 6, X_NOM, X_SCALE);
+    rd_reals(r, ks, 2, KS_NOM, KS_NOM);
+    rd_reals(r, sd, 3, SD_NOM, SD_SCALE);
+    if (react) {
+        rd_reals(r, kr, 3, KR_NOM, KR_NOM);
+        kR = rd_real(r, 2e5, 2e5);
+        res = rd_real(r, 0.0, 50.0);
+        rc = with_aux ? vsa2_react_aux(null_arg(nf, 0) ? NULL : &p, kr, kR, ks, null_arg(nf, 1) ? NULL : x, res, sd, tau, aux)
+                      : vsa2_react(null_arg(nf, 0) ? NULL : &p, kr, kR, ks, null_arg(nf, 1) ? NULL : x, res, sd, tau);
+    } else {
+        rd_reals(r, kq, 4, KQ_NOM, KQ_SCALE);
+        rd_reals(r, qd, 5, QD_NOM, QD_SCALE);
+        rc = with_aux ? vsa2_track_aux(null_arg(nf, 0) ? NULL : &p, kq, ks, null_arg(nf, 1) ? NULL : x, qd, sd, tau, aux)
+                      : vsa2_track(null_arg(nf, 0) ? NULL : &p, kq, ks, null_arg(nf, 1) ? NULL : x, qd, sd, tau);
+    }
+    FZ_CHECK(code_ok(rc, 1));
+    if (rc == VSA2_OK) {
+        FZ_CHECK(all_finite(tau, 2) && (!with_aux || all_finite(aux, 5)));
+    } else {
+        FZ_CHECK(all_zero(tau, 2) && (!with_aux || all_zero(aux, 5)));
+    }
+}
+
+static void fuzz_small(reader *r, uint8_t nf, int which)
+{
+    vsa2_params p;
+    vsa2_real s[5], phi_max = 1, phi;
+    int rc;
+    rd_params(r, &p);
+    if (which == 0) {
+        rc = vsa2_params_check(null_arg(nf, 0) ? NULL : &p);
+        FZ_CHECK(code_ok(rc, 0));
+    } else if (which == 1) {
+        rc = vsa2_phi_max(null_arg(nf, 0) ? NULL : &p, null_arg(nf, 1) ? NULL : &phi_max);
+        FZ_CHECK(code_ok(rc, 0));
+        FZ_CHECK(null_arg(nf, 1) || (rc == VSA2_OK ? isfinite(phi_max) && phi_max > 0 : phi_max == 0));
+    } else {
+        phi = rd_real(r, 0.5, 1.5);
+        rc = vsa2_spring(null_arg(nf, 0) ? NULL : &p, phi, s);
+        FZ_CHECK(code_ok(rc, 0));
+        FZ_CHECK(rc == VSA2_OK ? all_finite(s, 5) : all_zero(s, 5));
+    }
+}
+
+static void fuzz_reference(reader *r, uint8_t nf)
+{
+    vsa2_refparams rp;
+    vsa2_real qd[5], sd[3], t;
+    int rc;
+    rd_refparams(r, &rp);
+    t = rd_real(r, 2.5, 5.0);
+    rc = vsa2_reference(null_arg(nf, 0) ? NULL : &rp, t, qd, sd);
+    FZ_CHECK(code_ok(rc, 0));
+    FZ_CHECK(rc == VSA2_OK ? all_finite(qd, 5) && all_finite(sd, 3) : all_zero(qd, 5) && all_zero(sd, 3));
+}
+
+static void fuzz_observer(reader *r, uint8_t nf)
+{
+    static const double ph_nom[2] = {10.0, 10.0}, ph_scale[2] = {100.0, 100.0};
+    static const double tau_nom[2] = {500.0, -500.0}, tau_scale[2] = {2000.0, 2000.0};
+    vsa2_observer o, before;
+    vsa2_params p;
+    vsa2_real x0[6], kI, dt;
+    int rc, i;
+    uint8_t n = 0;
+    rd_params(r, &p);
+    kI = rd_real(r, 1e3, 1e3);
+    dt = rd_real(r, 1e-4, 2e-4);
+    rd_reals(r, x0, 6, X_NOM, X_SCALE);
+    rc = vsa2_observer_init(&o, null_arg(nf, 0) ? NULL : &p, kI, dt, null_arg(nf, 1) ? NULL : x0);
+    FZ_CHECK(code_ok(rc, 0));
+    FZ_CHECK(rc == VSA2_OK ? o.ready != 0u : o.ready == 0u);
+    (void)rd_byte(r, &n);
+    for (i = 0; i < (int)(n % 16u); ++i) {
+        vsa2_real x[6], tau[2], ph[2], res = 1;
+        uint8_t kind = 0;
+        (void)rd_byte(r, &kind);
+        rd_reals(r, tau, 2, tau_nom, tau_scale);
+        memcpy(&before, &o, sizeof o);
+        if (kind & 1u) {
+            rd_reals(r, ph, 2, ph_nom, ph_scale);
+            rc = vsa2_observer_update(&o, ph, null_arg(nf, 2) ? NULL : tau, &res);
+        } else {
+            rd_reals(r, x, 6, X_NOM, X_SCALE);
+            rc = vsa2_observer_step(&o, x, null_arg(nf, 2) ? NULL : tau, &res);
+        }
+        FZ_CHECK(code_ok(rc, 0));
+        if (rc == VSA2_OK) {
+            FZ_CHECK(isfinite(res) && isfinite(o.r) && isfinite(o.p_prev) && isfinite(o.h_prev));
+        } else {
+            FZ_CHECK(res == 0 && memcmp(&before, &o, sizeof o) == 0);
+        }
+    }
+}
+
+static void check_telemetry(const vsa2_runtime *rt, int ready)
+{
+    vsa2_telemetry tm;
+    const int rc = vsa2_runtime_telemetry(rt, &tm);
+    FZ_CHECK(rc == (ready ? VSA2_OK : VSA2_E_RANGE));
+    FZ_CHECK(isfinite(tm.t) && isfinite(tm.r) && isfinite(tm.r_filtered) && isfinite(tm.t_detect));
+    FZ_CHECK(isfinite(tm.sigma_ref) && all_finite(tm.qd, 5) && all_finite(tm.sd, 3) && isfinite(tm.tau_J));
+    FZ_CHECK(all_finite(tm.tau, 2) && all_finite(tm.tau_law, 2));
+}
+
+static void fuzz_runtime(reader *r, uint8_t nf)
+{
+    vsa2_runtime_config cfg;
+    vsa2_runtime rt;
+    vsa2_real x0[6];
+    int rc, field = -1, k;
+    uint8_t n = 0;
+    memset(&cfg, 0, sizeof cfg);
+    rd_config(r, &cfg);
+    rd_reals(r, x0, 6, X_NOM, X_SCALE);
+    rc = vsa2_runtime_config_check(null_arg(nf, 0) ? NULL : &cfg, &field);
+    FZ_CHECK(code_ok(rc, 0) && field >= VSA2_CFG_OK && field <= VSA2_CFG_X0);
+    /* A rejected config names its field; a NULL config is VSA2_E_RANGE with no field. */
+    FZ_CHECK(null_arg(nf, 0) ? (rc == VSA2_E_RANGE && field == 0) : (rc == VSA2_OK) == (field == 0));
+    memset(&rt, 0xA5, sizeof rt); /* garbage: init must not rely on a zeroed struct */
+    rc = vsa2_runtime_init(&rt, null_arg(nf, 0) ? NULL : &cfg, null_arg(nf, 1) ? NULL : x0);
+    FZ_CHECK(code_ok(rc, 1));
+    check_telemetry(&rt, rc == VSA2_OK);
+    (void)rd_byte(r, &n);
+    for (k = 0; k < (int)n; ++k) {
+        vsa2_real x[6], tau[2] = {1, 1};
+        const int mode_before = rt.mode, ready = rc == VSA2_OK;
+        const int latched = rt.fault_rc;
+        int src;
+        rd_reals(r, x, 6, X_NOM, X_SCALE);
+        src = vsa2_step(&rt, null_arg(nf, 2) ? NULL : x, tau);
+        FZ_CHECK(code_ok(src, 1));
+        FZ_CHECK(all_finite(tau, 2));
+        if (src != VSA2_OK) {
+            FZ_CHECK(all_zero(tau, 2));
+        }
+        if (ready && !null_arg(nf, 2)) {
+            FZ_CHECK(fabs((double)tau[0]) <= (double)cfg.tau_max && fabs((double)tau[1]) <= (double)cfg.tau_max);
+            FZ_CHECK((src == VSA2_OK) == (rt.mode != VSA2_MODE_FAULT));
+            if (mode_before == VSA2_MODE_FAULT) {
+                FZ_CHECK(src == latched);
+            }
+        } else if (!ready) {
+            FZ_CHECK(src == VSA2_E_RANGE);
+        }
+        check_telemetry(&rt, ready);
+    }
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    reader r;
+    uint8_t which = 0, nf = 0;
+    r.p = data;
+    r.n = size;
+    (void)rd_byte(&r, &which);
+    (void)rd_byte(&r, &nf);
+    switch (which % 12u) {
+    case 0:
+        fuzz_outputs(&r, nf);
+        break;
+    case 1:
+    case 2:
+    case 3:
+    case 4:
+        fuzz_law(&r, nf, (which % 12u) >= 3, (which % 12u) % 2 == 0);
+        break;
+    case 5:
+    case 6:
+    case 7:
+        fuzz_small(&r, nf, (int)(which % 12u) - 5);
+        break;
+    case 8:
+        fuzz_reference(&r, nf);
+        break;
+    case 9:
+        fuzz_observer(&r, nf);
+        break;
+    default:
+        fuzz_runtime(&r, nf);
+        break;
+    }
+    return 0;
+}

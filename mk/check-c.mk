@@ -1,0 +1,125 @@
+# Static analysis, warnings, sanitizers and fuzzing of the C (issue 6). See docs/firmware.md.
+#
+#   make check-c     cppcheck + gcc -fanalyzer + -Werror builds (gcc, clang, arm-none-eabi-gcc,
+#                    both precisions) + sanitizer runs (C test cases, fuzz inputs)
+#   make fuzz        libFuzzer, FUZZ_TIME seconds per precision (default 20), corpus kept in build/fuzz
+#
+# Missing tools are installed with apt-get when make runs as root (firmware/ensure_tools.sh).
+
+include mk/cortex-m.inc
+
+CHECK_BUILD := build/check-c
+FUZZ_BUILD  := build/fuzz
+FUZZ_TIME   ?= 20
+FUZZ_RANDOM ?= 20000
+
+# Portable library sources (host + targets) and the Cortex-M-only support code.
+CHECK_LIB_SRC := $(sort $(wildcard generated/*.c)) $(filter-out $(FW_SUPPORT_SRC),$(sort $(wildcard c_runtime/*.c)))
+CHECK_ARM_SRC := $(FW_SUPPORT_SRC) firmware/replay.c firmware/main_cm.c
+CHECK_HOST_SRC := firmware/replay.c firmware/main_host.c fuzz/fuzz_api.c fuzz/standalone.c fuzz/c_tests.c
+CHECK_INC := -Igenerated -Ic_runtime -Ifirmware
+
+# cppcheck rules: every check of the warning, style, performance and portability groups, one
+# configuration per precision (cppcheck mixes the float and double typedefs otherwise), except
+# variableScope (the templates declare at the top of a block, C89 style: a style choice, not a
+# defect) and missingIncludeSystem (system headers are not analysed).
+CPPCHECK_FLAGS := --std=c99 --enable=warning,style,performance,portability --inline-suppr --error-exitcode=1 \
+                  --suppress=missingIncludeSystem --suppress=variableScope -q $(CHECK_INC)
+SAN_FLAGS := -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+SAN_ENV := ASAN_OPTIONS=abort_on_error=1:detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
+
+CLANG_MAJOR = $(shell clang -dumpversion 2>/dev/null | cut -d. -f1)
+FUZZ_RT = $(shell clang -print-resource-dir 2>/dev/null)/lib/linux/libclang_rt.fuzzer-$(shell uname -m).a
+
+.PHONY: check-c check-c-tools check-c-cppcheck check-c-analyzer check-c-werror check-c-sanitize fuzz fuzz-tools
+
+check-c: check-c-cppcheck check-c-analyzer check-c-werror check-c-sanitize
+	@echo "check-c: all clean"
+
+check-c-tools:
+	@firmware/ensure_tools.sh cppcheck=cppcheck clang=clang gcc=gcc arm-none-eabi-gcc=gcc-arm-none-eabi \
+	  file:/usr/lib/arm-none-eabi/newlib/libm.a=libnewlib-arm-none-eabi
+
+CHECK_HDRS = $(wildcard generated/*.h c_runtime/*.h firmware/*.h)
+check_prec = $(if $(filter f32,$(1)),-DVSA2_SINGLE_PRECISION,-UVSA2_SINGLE_PRECISION)
+check_arch = $(FW_ARCH_$(1))
+stamp = $(CHECK_BUILD)/$(1)/$(subst /,_,$(2)).ok
+
+# Every check is a stamp file per (check, configuration, source): incremental, and parallel with -j.
+# $(1) precision
+define CHECK_PREC_RULES
+$(CHECK_BUILD)/cppcheck-$(1).ok: $$(CHECK_LIB_SRC) $$(CHECK_HOST_SRC) $$(CHECK_HDRS) | check-c-tools
+	@mkdir -p $$(@D)
+	cppcheck $$(CPPCHECK_FLAGS) --platform=unix64 $(call check_prec,$(1)) $$(CHECK_LIB_SRC) $$(CHECK_HOST_SRC)
+	@touch $$@
+$(CHECK_BUILD)/cppcheck-arm-$(1).ok: $$(CHECK_ARM_SRC) $$(CHECK_HDRS) | check-c-tools
+	@mkdir -p $$(@D)
+	cppcheck $$(CPPCHECK_FLAGS) --platform=unix32 -D__arm__ $(call check_prec,$(1)) $$(CHECK_ARM_SRC)
+	@touch $$@
+endef
+$(foreach p,f32 f64,$(eval $(call CHECK_PREC_RULES,$(p))))
+
+# $(1) check name, $(2) precision or target, $(3) source, $(4) command (source appended)
+define CHECK_FILE_RULE
+$(call stamp,$(1)-$(2),$(3)): $(3) $$(CHECK_HDRS) $(FW_STRICT) | check-c-tools
+	@mkdir -p $$(@D)
+	$(4) $(3)
+	@touch $$@
+CHECK_STAMPS_$(1) += $(call stamp,$(1)-$(2),$(3))
+endef
+# gcc's static analyzer, warnings as errors: host (library, replay, fuzz and test code) in both
+# precisions; Cortex-M4F and M7 for the code only they build (start-up, semihosting, replay).
+$(foreach p,f32 f64,$(foreach s,$(CHECK_LIB_SRC) $(CHECK_HOST_SRC),$(eval $(call CHECK_FILE_RULE,analyzer,$(p),$(s),\
+  gcc $$$$(cat $(FW_STRICT)) -O2 -fanalyzer $(call check_prec,$(p)) $(CHECK_INC) -o /dev/null -c))))
+$(foreach t,$(FW_TARGETS),$(foreach s,$(CHECK_ARM_SRC),$(eval $(call CHECK_FILE_RULE,analyzer,$(t),$(s),\
+  $(FW_CC) $(call check_arch,$(t)) $$$$(cat $(FW_STRICT)) -O2 -fanalyzer $(CHECK_INC) -o /dev/null -c))))
+# The strict flag set (compiled.STRICT_CFLAGS, with -Werror) with clang in both precisions (gcc
+# builds it in the analyzer rules above, the targets in `make firmware` and below).
+$(foreach p,f32 f64,$(foreach s,$(CHECK_LIB_SRC),$(eval $(call CHECK_FILE_RULE,clang,$(p),$(s),\
+  clang $$$$(cat $(FW_STRICT)) -O2 $(call check_prec,$(p)) $(CHECK_INC) -o /dev/null -c))))
+$(foreach t,$(FW_TARGETS),$(foreach s,$(CHECK_LIB_SRC),$(eval $(call CHECK_FILE_RULE,werror,$(t),$(s),\
+  $(FW_CC) $(call check_arch,$(t)) $$$$(cat $(FW_STRICT)) -O2 $(CHECK_INC) -o /dev/null -c))))
+
+check-c-cppcheck: $(foreach p,f32 f64,$(CHECK_BUILD)/cppcheck-$(p).ok $(CHECK_BUILD)/cppcheck-arm-$(p).ok)
+check-c-analyzer: $(CHECK_STAMPS_analyzer)
+check-c-werror: $(CHECK_STAMPS_clang) $(CHECK_STAMPS_werror)
+
+# AddressSanitizer + UndefinedBehaviorSanitizer (gcc): the C test cases, and the fuzz target on
+# FUZZ_RANDOM pseudo-random inputs plus the libFuzzer corpus if one exists; both precisions.
+define SAN_RULES
+$(CHECK_BUILD)/san-$(1)/lib.a: $$(CHECK_LIB_SRC) $$(CHECK_HDRS) | check-c-tools
+	@mkdir -p $$(@D)
+	cd $$(@D) && for s in $$(CHECK_LIB_SRC); do gcc -std=c99 -Wall -Wextra -Werror $(SAN_FLAGS) $(call check_prec,$(1)) \
+	  $(addprefix -I$(CURDIR)/,generated c_runtime firmware) -c $(CURDIR)/$$$$s || exit 1; done && ar rcs lib.a *.o
+$(CHECK_BUILD)/san-$(1)/c_tests: fuzz/c_tests.c $(CHECK_BUILD)/san-$(1)/lib.a
+	gcc -std=c99 -Wall -Wextra -Werror $(SAN_FLAGS) $(call check_prec,$(1)) $(CHECK_INC) $$^ -lm -o $$@
+$(CHECK_BUILD)/san-$(1)/fuzz_api: fuzz/fuzz_api.c fuzz/standalone.c $(CHECK_BUILD)/san-$(1)/lib.a
+	gcc -std=c99 -Wall -Wextra -Werror $(SAN_FLAGS) $(call check_prec,$(1)) $(CHECK_INC) $$^ -lm -o $$@
+endef
+$(foreach p,f32 f64,$(eval $(call SAN_RULES,$(p))))
+
+check-c-sanitize: $(foreach p,f32 f64,$(CHECK_BUILD)/san-$(p)/c_tests $(CHECK_BUILD)/san-$(p)/fuzz_api)
+	@for p in f32 f64; do \
+	  $(SAN_ENV) $(CHECK_BUILD)/san-$$p/c_tests || exit 1; \
+	  $(SAN_ENV) $(CHECK_BUILD)/san-$$p/fuzz_api -random $(FUZZ_RANDOM) || exit 1; \
+	  if [ -d $(FUZZ_BUILD)/corpus_$$p ] && [ -n "$$(ls -A $(FUZZ_BUILD)/corpus_$$p)" ]; then \
+	    $(SAN_ENV) $(CHECK_BUILD)/san-$$p/fuzz_api $(FUZZ_BUILD)/corpus_$$p/* || exit 1; fi; \
+	done
+
+fuzz-tools: check-c-tools
+	@firmware/ensure_tools.sh file:$(FUZZ_RT)=libclang-rt-$(CLANG_MAJOR)-dev
+
+# libFuzzer with ASan + UBSan: one binary per precision; the corpus persists in build/fuzz.
+$(FUZZ_BUILD)/fuzz_%: fuzz/fuzz_api.c $(CHECK_LIB_SRC) $(wildcard generated/*.h c_runtime/*.h) | fuzz-tools
+	@mkdir -p $(@D)
+	clang -std=c99 -Wall -Wextra -Werror -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
+	  $(if $(findstring f32,$*),-DVSA2_SINGLE_PRECISION) $(CHECK_INC) fuzz/fuzz_api.c $(CHECK_LIB_SRC) -lm -o $@
+
+fuzz: $(FUZZ_BUILD)/fuzz_f32 $(FUZZ_BUILD)/fuzz_f64
+	@for p in f32 f64; do mkdir -p $(FUZZ_BUILD)/corpus_$$p; \
+	  echo "fuzz $$p: $(FUZZ_TIME) s"; \
+	  $(SAN_ENV) $(FUZZ_BUILD)/fuzz_$$p -max_total_time=$(FUZZ_TIME) -print_final_stats=1 \
+	    -artifact_prefix=$(FUZZ_BUILD)/crash_$$p- $(FUZZ_BUILD)/corpus_$$p 2>$(FUZZ_BUILD)/fuzz_$$p.log \
+	    || { tail -40 $(FUZZ_BUILD)/fuzz_$$p.log; exit 1; }; \
+	  grep -E "^(Done|stat::number_of_executed_units|stat::new_units_added)" $(FUZZ_BUILD)/fuzz_$$p.log; \
+	done
