@@ -13,6 +13,7 @@ from typing import Sequence
 _COMMAND_MODULES = (
     "vsa2gen.generate",
     "vsa2gen.bench.cli",
+    "vsa2gen.sim.cli",
 )
 
 

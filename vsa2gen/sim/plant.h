@@ -1,0 +1,58 @@
+/*
+ * Simulation plant: model (6) of the 1-dof VSA-II arm with a fixed compliant obstacle,
+ * integrated with fixed-step classical Runge-Kutta (RK4). Hand-written from the paper's
+ * equations; it shares no code with the generated controller it is used to test.
+ *
+ * Always double precision (the plant is the continuous-time "truth"; the controller's
+ * precision is chosen separately). Units are the caller's, consistent (paper: N mm,
+ * kg m mm, s, rad). State x = {theta1, theta2, q, dtheta1, dtheta2, dq}; phi_i = theta_i - q.
+ *
+ *   B ddtheta_i + D dtheta_i + 2 T_i(phi_i) = tau_i,      T_i = k_i beta beta'   (eq. 2)
+ *   M ddq + Dq dq + mgd sin q = 2 (T_1 + T_2) + tau_K                             (eq. 6)
+ *
+ * Contact (when obstacle != 0): penetration delta = q - q_obs (the obstacle blocks motion
+ * towards larger q). For delta > 0 the obstacle pushes back with the Kelvin-Voigt force
+ * tau_K = -(K_obs delta + D_obs ddelta), clamped so it never pulls (tau_K <= 0); else tau_K = 0.
+ *
+ * Return codes: 0 ok; -1 a non-finite input or result; -2 invalid parameter, null pointer,
+ * n_sub < 1, dt <= 0, or a deflection |phi_i| >= phi_max = 2 asin(L/R) (outside the model's
+ * domain). On error the state is left unchanged and outputs are zeroed.
+ */
+#ifndef VSA2_SIM_PLANT_H
+#define VSA2_SIM_PLANT_H
+
+/* vsa2gen:api-begin (cffi declarations; keep free of macros) */
+typedef struct {
+    double r_over_l; /* R/L of the four-bar [1], > 1 */
+    double k1;       /* spring stiffness of side 1 [torque/rad], > 0 */
+    double k2;       /* spring stiffness of side 2 [torque/rad], > 0 */
+    double B;        /* motor inertia (each motor) [inertia], > 0 */
+    double D;        /* motor viscous friction [torque s/rad], >= 0 */
+    double M;        /* link inertia [inertia], > 0 */
+    double Dq;       /* link viscous friction [torque s/rad], >= 0 */
+    double mgd;      /* gravity torque amplitude [torque] */
+    double q_obs;    /* obstacle surface position [rad] */
+    double K_obs;    /* obstacle stiffness [torque/rad], >= 0 */
+    double D_obs;    /* obstacle damping [torque s/rad], >= 0 */
+    int obstacle;    /* 0: free motion, 1: obstacle present */
+} vsa2_plant;
+
+/* xdot = f(x, tau); *tau_K = contact torque at x. */
+int vsa2_plant_rhs(const vsa2_plant *p, const double x[6], const double tau[2], double xdot[6], double *tau_K);
+
+/* Advance x over dt with tau held constant (zero-order hold), n_sub RK4 steps of dt/n_sub;
+ * a substep in which the link reaches the obstacle is split at that instant (the contact force
+ * jumps there by D_obs ddelta). w = {input work int tau.dtheta dt, energy out
+ * int (D |dtheta|^2 + Dq dq^2 - tau_K dq) dt} is accumulated (integrated with the state).
+ * out = {tau_K at the end, max |tau_K| over the substep points, time of the first contact
+ * onset after the start of this call [s] or -1 if none, contact impulse int tau_K dt over
+ * the call [torque s]}. */
+int vsa2_plant_advance(const vsa2_plant *p, double x[6], double w[2], const double tau[2],
+                       double dt, int n_sub, double out[4]);
+
+/* Mechanical energy: kinetic + spring potential 2 (k1 beta1^2 + k2 beta2^2)/2 + mgd (1 - cos q)
+ * (the obstacle is outside the system; its work is in w[1]). */
+int vsa2_plant_energy(const vsa2_plant *p, const double x[6], double *energy);
+/* vsa2gen:api-end */
+
+#endif /* VSA2_SIM_PLANT_H */

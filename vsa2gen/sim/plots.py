@@ -1,0 +1,152 @@
+"""PNG panels of the scenarios (matplotlib, Agg backend: no display needed).
+
+A figure is a list of `Panel`s stacked vertically (or in a grid), each a list of `Series`;
+scenarios build them from their traces, so this module knows nothing about VSAs.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+@dataclass
+class Series:
+    x: np.ndarray
+    y: np.ndarray
+    label: str = ""
+    style: str = "-"
+    width: float = 1.2
+
+
+@dataclass
+class Panel:
+    title: str
+    ylabel: str
+    series: list[Series]
+    xlabel: str = "t [s]"
+    hlines: list[tuple[float, str]] = field(default_factory=list)   # (y, label)
+    vlines: list[tuple[float, str]] = field(default_factory=list)   # (x, label)
+    logx: bool = False
+    logy: bool = False
+    xlim: tuple[float, float] | None = None
+    ylim: tuple[float, float] | None = None
+
+
+def figure(path: Path, panels: Sequence[Panel], title: str, ncols: int = 1) -> Path:
+    """Write the panels to `path` (PNG, 110 dpi)."""
+    nrows = math.ceil(len(panels) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(6.4 * ncols, 2.6 * nrows + 0.6), squeeze=False)
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
+    for ax, p in zip(axes.ravel(), panels):
+        for s in p.series:
+            ax.plot(s.x, s.y, s.style, lw=s.width, label=s.label or None)
+        for y, lab in p.hlines:
+            ax.axhline(y, color="0.45", ls=":", lw=1, label=lab or None)
+        colors = ("tab:red", "tab:purple", "tab:brown", "tab:olive")
+        for i, (x, lab) in enumerate(p.vlines):
+            ax.axvline(x, color=colors[i % len(colors)], ls="--", lw=0.9, label=lab or None)
+        if p.logx:
+            ax.set_xscale("log")
+        if p.logy:
+            ax.set_yscale("log")
+        if p.xlim:
+            ax.set_xlim(*p.xlim)
+        if p.ylim:
+            ax.set_ylim(*p.ylim)
+        ax.set_title(p.title, fontsize=9)
+        ax.set_xlabel(p.xlabel, fontsize=8)
+        ax.set_ylabel(p.ylabel, fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, alpha=0.3)
+        if any(s.label for s in p.series) or p.hlines or p.vlines:
+            ax.legend(fontsize=6.5, loc="best")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def surface_and_side(path: Path, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, title: str, xlabel: str,
+                     ylabel: str, zlabel: str, line: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> Path:
+    """Fig. 4 style: a 3D surface (left) and its side view along the first axis (right);
+    `line` (x, y, z) is drawn on both (e.g. the singular line)."""
+    fig = plt.figure(figsize=(11, 4.4))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    ax.plot_surface(X, Y, Z, cmap="viridis", linewidth=0, antialiased=True, alpha=0.9)
+    if line is not None:
+        ax.plot(*line, "r-", lw=2, label="singular line theta1 = theta2")
+        ax.legend(fontsize=7)
+    ax.set_xlabel(xlabel, fontsize=8)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.set_zlabel(zlabel, fontsize=8)
+    ax.tick_params(labelsize=6)
+    ax2 = fig.add_subplot(1, 2, 2)
+    for j in range(0, Z.shape[1], max(1, Z.shape[1] // 40)):
+        ax2.plot(X[:, j], Z[:, j], color="tab:blue", lw=0.6, alpha=0.6)
+    if line is not None:
+        ax2.plot(line[0], line[2], "r-", lw=2, label="theta1 = theta2 (det A = 0)")
+        ax2.legend(fontsize=7)
+    ax2.set_xlabel(xlabel, fontsize=8)
+    ax2.set_ylabel(zlabel, fontsize=8)
+    ax2.grid(True, alpha=0.3)
+    ax2.tick_params(labelsize=7)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def heatmap(path: Path, x: np.ndarray, y: np.ndarray, Z: np.ndarray, title: str, xlabel: str, ylabel: str,
+            zlabel: str, marks: Sequence[tuple[float, float, str]] = (), ncols_extra: Sequence[Panel] = ()) -> Path:
+    """Z[i, j] over log-spaced x[j], y[i] (NaN = no value, shown grey), with a zero contour,
+    marked points (x, y, label), and optional extra line panels to the right."""
+    n = 1 + len(ncols_extra)
+    fig, axes = plt.subplots(1, n, figsize=(6.2 * n, 4.6), squeeze=False)
+    ax = axes[0, 0]
+    finite = Z[np.isfinite(Z)]
+    lim = float(np.max(np.abs(finite))) if finite.size else 1.0
+    cmap = matplotlib.colormaps["coolwarm"].copy()
+    cmap.set_bad("0.8")
+    m = ax.pcolormesh(x, y, np.ma.masked_invalid(Z), cmap=cmap, shading="nearest",
+                      norm=matplotlib.colors.SymLogNorm(linthresh=1.0, vmin=-lim, vmax=lim))
+    if finite.size and np.nanmin(Z) < 0 < np.nanmax(Z):
+        ax.contour(x, y, np.nan_to_num(Z, nan=np.nanmax(Z)), levels=[0.0], colors="k", linewidths=1.2)
+    for mx, my, lab in marks:
+        ax.plot(mx, my, "k*", ms=9)
+        ax.annotate(lab, (mx, my), textcoords="offset points", xytext=(5, 5), fontsize=7)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel, fontsize=8)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.set_title(title + "\n(black line: max Re = 0; grey: no contact equilibrium)", fontsize=9)
+    fig.colorbar(m, ax=ax, label=zlabel)
+    for axp, p in zip(axes.ravel()[1:], ncols_extra):
+        for s in p.series:
+            axp.plot(s.x, s.y, s.style, lw=s.width, label=s.label or None)
+        for yv, lab in p.hlines:
+            axp.axhline(yv, color="0.45", ls=":", lw=1, label=lab or None)
+        if p.logx:
+            axp.set_xscale("log")
+        axp.set_title(p.title, fontsize=9)
+        axp.set_xlabel(p.xlabel, fontsize=8)
+        axp.set_ylabel(p.ylabel, fontsize=8)
+        axp.grid(True, alpha=0.3)
+        axp.legend(fontsize=6.5)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
