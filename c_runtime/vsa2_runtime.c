@@ -106,7 +106,7 @@ static void rt_zero(vsa2_runtime *rt)
 {
     vsa2_observer *o = &rt->obs;
     rt_zero_config(&rt->cfg);
-    o->p[0] = o->p[1] = o->p[2] = o->p[3] = o->p[4] = o->p[5] = o->p[6] = VSA2_R(0.0);
+    o->p.r_over_l = o->p.k = o->p.B = o->p.D = o->p.M = o->p.Dq = o->p.mgd = VSA2_R(0.0);
     o->kI = o->dt = o->alpha = o->gain = o->p_prev = o->h_prev = o->r = VSA2_R(0.0);
     o->ready = 0u;
     rt->phi_max = rt->sigma_min = rt->lp_alpha = rt->t = VSA2_R(0.0);

@@ -34,27 +34,25 @@
 #endif
 
 
-#define VSA2_NP 7
-
 /* ---- generated kernels: straight-line code, no checks ---- */
 /* Kernel outputs: y = (q, dq, ddq, d3q, sigma, dsigma), b, A of (d4q, ddsigma) = b + A tau; domain margins.
  * 529 operations (mul 320, add 122, sub 61, div 8, neg 8, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
-static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real y[6], vsa2_real b[2], vsa2_real A[4], vsa2_real margin[2])
+static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real y[6], vsa2_real b[2], vsa2_real A[4], vsa2_real margin[2])
 {
     y[0] = x[2];
     y[1] = x[5];
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
     const vsa2_real t2 = VSA2_SIN(t1);
-    const vsa2_real t3 = p[0] * t2;
+    const vsa2_real t3 = p->r_over_l * t2;
     const vsa2_real t4 = VSA2_ASIN(t3);
     const vsa2_real t5 = t4 - t1;
-    const vsa2_real t6 = p[1] * t5;
+    const vsa2_real t6 = p->k * t5;
     const vsa2_real t7 = VSA2_COS(t1);
     const vsa2_real t8 = VSA2_R(0.5) * t7;
-    const vsa2_real t9 = p[0] * t8;
+    const vsa2_real t9 = p->r_over_l * t8;
     const vsa2_real t10 = t3 * t3;
     const vsa2_real t11 = VSA2_R(1.0) - t10;
     const vsa2_real t12 = VSA2_SQRT(t11);
@@ -65,13 +63,13 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t16 = x[1] - x[2];
     const vsa2_real t17 = t16 / VSA2_R(2.0);
     const vsa2_real t18 = VSA2_SIN(t17);
-    const vsa2_real t19 = p[0] * t18;
+    const vsa2_real t19 = p->r_over_l * t18;
     const vsa2_real t20 = VSA2_ASIN(t19);
     const vsa2_real t21 = t20 - t17;
-    const vsa2_real t22 = p[1] * t21;
+    const vsa2_real t22 = p->k * t21;
     const vsa2_real t23 = VSA2_COS(t17);
     const vsa2_real t24 = VSA2_R(0.5) * t23;
-    const vsa2_real t25 = p[0] * t24;
+    const vsa2_real t25 = p->r_over_l * t24;
     const vsa2_real t26 = t19 * t19;
     const vsa2_real t27 = VSA2_R(1.0) - t26;
     const vsa2_real t28 = VSA2_SQRT(t27);
@@ -81,21 +79,21 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t31 = t22 * t30;
     const vsa2_real t32 = t15 + t31;
     const vsa2_real t33 = t32 + t32;
-    const vsa2_real t34 = p[5] * x[5];
+    const vsa2_real t34 = p->Dq * x[5];
     const vsa2_real t35 = t33 - t34;
     const vsa2_real t36 = VSA2_SIN(x[2]);
-    const vsa2_real t37 = p[6] * t36;
+    const vsa2_real t37 = p->mgd * t36;
     const vsa2_real t38 = t35 - t37;
-    const vsa2_real r2 = VSA2_R(1.0) / p[4];
+    const vsa2_real r2 = VSA2_R(1.0) / p->M;
     const vsa2_real t39 = t38 * r2;
     y[2] = t39;
     const vsa2_real t40 = x[3] - x[5];
     const vsa2_real t41 = VSA2_R(0.5) * t40;
     const vsa2_real t42 = t7 * t41;
-    const vsa2_real t43 = p[0] * t42;
+    const vsa2_real t43 = p->r_over_l * t42;
     const vsa2_real t44 = t43 * r0;
     const vsa2_real t45 = t44 - t41;
-    const vsa2_real t46 = p[1] * t45;
+    const vsa2_real t46 = p->k * t45;
     const vsa2_real t47 = t14 * t46;
     const vsa2_real t48 = t13 * r0;
     const vsa2_real t49 = t3 + t3;
@@ -106,7 +104,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t53 = t48 * t52;
     const vsa2_real t54 = t2 * t41;
     const vsa2_real t55 = VSA2_R(0.5) * t54;
-    const vsa2_real t56 = p[0] * t55;
+    const vsa2_real t56 = p->r_over_l * t55;
     const vsa2_real t57 = t56 * r0;
     const vsa2_real t58 = t53 - t57;
     const vsa2_real t59 = t6 * t58;
@@ -114,10 +112,10 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t61 = x[4] - x[5];
     const vsa2_real t62 = VSA2_R(0.5) * t61;
     const vsa2_real t63 = t23 * t62;
-    const vsa2_real t64 = p[0] * t63;
+    const vsa2_real t64 = p->r_over_l * t63;
     const vsa2_real t65 = t64 * r1;
     const vsa2_real t66 = t65 - t62;
-    const vsa2_real t67 = p[1] * t66;
+    const vsa2_real t67 = p->k * t66;
     const vsa2_real t68 = t30 * t67;
     const vsa2_real t69 = t29 * r1;
     const vsa2_real t70 = t19 + t19;
@@ -128,39 +126,39 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t74 = t69 * t73;
     const vsa2_real t75 = t18 * t62;
     const vsa2_real t76 = VSA2_R(0.5) * t75;
-    const vsa2_real t77 = p[0] * t76;
+    const vsa2_real t77 = p->r_over_l * t76;
     const vsa2_real t78 = t77 * r1;
     const vsa2_real t79 = t74 - t78;
     const vsa2_real t80 = t22 * t79;
     const vsa2_real t81 = t68 + t80;
     const vsa2_real t82 = t60 + t81;
     const vsa2_real t83 = t82 + t82;
-    const vsa2_real t84 = p[5] * t39;
+    const vsa2_real t84 = p->Dq * t39;
     const vsa2_real t85 = t83 - t84;
     const vsa2_real t86 = VSA2_COS(x[2]);
     const vsa2_real t87 = t86 * x[5];
-    const vsa2_real t88 = p[6] * t87;
+    const vsa2_real t88 = p->mgd * t87;
     const vsa2_real t89 = t85 - t88;
     const vsa2_real t90 = t89 * r2;
     y[3] = t90;
-    const vsa2_real t91 = p[1] * t14;
+    const vsa2_real t91 = p->k * t14;
     const vsa2_real t92 = t14 * t91;
     const vsa2_real t93 = t49 * t9;
     const vsa2_real t94 = t93 * r3;
     const vsa2_real t95 = t48 * t94;
     const vsa2_real t96 = VSA2_R(0.25) * t2;
-    const vsa2_real t97 = p[0] * t96;
+    const vsa2_real t97 = p->r_over_l * t96;
     const vsa2_real t98 = t97 * r0;
     const vsa2_real t99 = t95 - t98;
     const vsa2_real t100 = t6 * t99;
     const vsa2_real t101 = t92 + t100;
-    const vsa2_real t102 = p[1] * t30;
+    const vsa2_real t102 = p->k * t30;
     const vsa2_real t103 = t30 * t102;
     const vsa2_real t104 = t70 * t25;
     const vsa2_real t105 = t104 * r4;
     const vsa2_real t106 = t69 * t105;
     const vsa2_real t107 = VSA2_R(0.25) * t18;
-    const vsa2_real t108 = p[0] * t107;
+    const vsa2_real t108 = p->r_over_l * t107;
     const vsa2_real t109 = t108 * r1;
     const vsa2_real t110 = t106 - t109;
     const vsa2_real t111 = t22 * t110;
@@ -169,7 +167,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t114 = t113 + t113;
     y[4] = t114;
     const vsa2_real t115 = t91 * t58;
-    const vsa2_real t116 = p[1] * t58;
+    const vsa2_real t116 = p->k * t58;
     const vsa2_real t117 = t14 * t116;
     const vsa2_real t118 = t115 + t117;
     const vsa2_real t119 = t99 * t46;
@@ -191,7 +189,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t135 = t48 * t134;
     const vsa2_real t136 = t124 + t135;
     const vsa2_real t137 = VSA2_R(0.25) * t42;
-    const vsa2_real t138 = p[0] * t137;
+    const vsa2_real t138 = p->r_over_l * t137;
     const vsa2_real t139 = t138 * r0;
     const vsa2_real t140 = t98 * r0;
     const vsa2_real t141 = t140 * t52;
@@ -201,7 +199,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t145 = t119 + t144;
     const vsa2_real t146 = t118 + t145;
     const vsa2_real t147 = t102 * t79;
-    const vsa2_real t148 = p[1] * t79;
+    const vsa2_real t148 = p->k * t79;
     const vsa2_real t149 = t30 * t148;
     const vsa2_real t150 = t147 + t149;
     const vsa2_real t151 = t110 * t67;
@@ -223,7 +221,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t167 = t69 * t166;
     const vsa2_real t168 = t156 + t167;
     const vsa2_real t169 = VSA2_R(0.25) * t63;
-    const vsa2_real t170 = p[0] * t169;
+    const vsa2_real t170 = p->r_over_l * t169;
     const vsa2_real t171 = t170 * r1;
     const vsa2_real t172 = t109 * r1;
     const vsa2_real t173 = t172 * t73;
@@ -238,21 +236,21 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t181 = t46 * t58;
     const vsa2_real t182 = t44 * r0;
     const vsa2_real t183 = t182 * t52;
-    const vsa2_real t184 = p[3] * x[3];
+    const vsa2_real t184 = p->D * x[3];
     const vsa2_real t185 = t15 + t15;
     const vsa2_real t186 = t184 + t185;
-    const vsa2_real r5 = VSA2_R(1.0) / p[2];
+    const vsa2_real r5 = VSA2_R(1.0) / p->B;
     const vsa2_real t187 = t186 * r5;
     const vsa2_real t188 = t187 + t39;
     const vsa2_real t189 = VSA2_R(0.5) * t188;
     const vsa2_real t190 = t7 * t189;
     const vsa2_real t191 = t41 * t54;
     const vsa2_real t192 = t190 + t191;
-    const vsa2_real t193 = p[0] * t192;
+    const vsa2_real t193 = p->r_over_l * t192;
     const vsa2_real t194 = t193 * r0;
     const vsa2_real t195 = t183 - t194;
     const vsa2_real t196 = t195 + t189;
-    const vsa2_real t197 = p[1] * t196;
+    const vsa2_real t197 = p->k * t196;
     const vsa2_real t198 = t14 * t197;
     const vsa2_real t199 = t181 + t198;
     const vsa2_real t200 = t58 * t46;
@@ -270,7 +268,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t212 = t2 * t189;
     const vsa2_real t213 = t211 - t212;
     const vsa2_real t214 = VSA2_R(0.5) * t213;
-    const vsa2_real t215 = p[0] * t214;
+    const vsa2_real t215 = p->r_over_l * t214;
     const vsa2_real t216 = t215 * r0;
     const vsa2_real t217 = t57 * r0;
     const vsa2_real t218 = t217 * t52;
@@ -282,7 +280,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t224 = t67 * t79;
     const vsa2_real t225 = t65 * r1;
     const vsa2_real t226 = t225 * t73;
-    const vsa2_real t227 = p[3] * x[4];
+    const vsa2_real t227 = p->D * x[4];
     const vsa2_real t228 = t31 + t31;
     const vsa2_real t229 = t227 + t228;
     const vsa2_real t230 = t229 * r5;
@@ -291,11 +289,11 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t233 = t23 * t232;
     const vsa2_real t234 = t62 * t75;
     const vsa2_real t235 = t233 + t234;
-    const vsa2_real t236 = p[0] * t235;
+    const vsa2_real t236 = p->r_over_l * t235;
     const vsa2_real t237 = t236 * r1;
     const vsa2_real t238 = t226 - t237;
     const vsa2_real t239 = t238 + t232;
-    const vsa2_real t240 = p[1] * t239;
+    const vsa2_real t240 = p->k * t239;
     const vsa2_real t241 = t30 * t240;
     const vsa2_real t242 = t224 + t241;
     const vsa2_real t243 = t79 * t67;
@@ -313,7 +311,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t255 = t18 * t232;
     const vsa2_real t256 = t254 - t255;
     const vsa2_real t257 = VSA2_R(0.5) * t256;
-    const vsa2_real t258 = p[0] * t257;
+    const vsa2_real t258 = p->r_over_l * t257;
     const vsa2_real t259 = t258 * r1;
     const vsa2_real t260 = t78 * r1;
     const vsa2_real t261 = t260 * t73;
@@ -324,13 +322,13 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t266 = t242 + t265;
     const vsa2_real t267 = t223 + t266;
     const vsa2_real t268 = t267 + t267;
-    const vsa2_real t269 = p[5] * t90;
+    const vsa2_real t269 = p->Dq * t90;
     const vsa2_real t270 = t268 - t269;
     const vsa2_real t271 = t86 * t39;
     const vsa2_real t272 = t36 * x[5];
     const vsa2_real t273 = x[5] * t272;
     const vsa2_real t274 = t271 - t273;
-    const vsa2_real t275 = p[6] * t274;
+    const vsa2_real t275 = p->mgd * t274;
     const vsa2_real t276 = t270 - t275;
     const vsa2_real t277 = t276 * r2;
     b[0] = t277;
@@ -338,7 +336,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t279 = t91 * t220;
     const vsa2_real t280 = t278 + t279;
     const vsa2_real t281 = t116 * t58;
-    const vsa2_real t282 = p[1] * t220;
+    const vsa2_real t282 = p->k * t220;
     const vsa2_real t283 = t14 * t282;
     const vsa2_real t284 = t281 + t283;
     const vsa2_real t285 = t280 + t284;
@@ -391,7 +389,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t332 = t139 * r0;
     const vsa2_real t333 = t332 * t52;
     const vsa2_real t334 = VSA2_R(0.25) * t192;
-    const vsa2_real t335 = p[0] * t334;
+    const vsa2_real t335 = p->r_over_l * t334;
     const vsa2_real t336 = t335 * r0;
     const vsa2_real t337 = t333 - t336;
     const vsa2_real t338 = t142 * r0;
@@ -411,7 +409,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t352 = t102 * t263;
     const vsa2_real t353 = t351 + t352;
     const vsa2_real t354 = t148 * t79;
-    const vsa2_real t355 = p[1] * t263;
+    const vsa2_real t355 = p->k * t263;
     const vsa2_real t356 = t30 * t355;
     const vsa2_real t357 = t354 + t356;
     const vsa2_real t358 = t353 + t357;
@@ -464,7 +462,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t405 = t171 * r1;
     const vsa2_real t406 = t405 * t73;
     const vsa2_real t407 = VSA2_R(0.25) * t235;
-    const vsa2_real t408 = p[0] * t407;
+    const vsa2_real t408 = p->r_over_l * t407;
     const vsa2_real t409 = t408 * r1;
     const vsa2_real t410 = t406 - t409;
     const vsa2_real t411 = t174 * r1;
@@ -485,17 +483,17 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     b[1] = t425;
     const vsa2_real t426 = VSA2_R(0.5) * r5;
     const vsa2_real t427 = t7 * t426;
-    const vsa2_real t428 = p[0] * t427;
+    const vsa2_real t428 = p->r_over_l * t427;
     const vsa2_real t429 = t428 * r0;
     const vsa2_real t430 = t429 - t426;
-    const vsa2_real t431 = p[1] * t430;
+    const vsa2_real t431 = p->k * t430;
     const vsa2_real t432 = t14 * t431;
     const vsa2_real t433 = t49 * t428;
     const vsa2_real t434 = t433 * r3;
     const vsa2_real t435 = t48 * t434;
     const vsa2_real t436 = t2 * t426;
     const vsa2_real t437 = VSA2_R(0.5) * t436;
-    const vsa2_real t438 = p[0] * t437;
+    const vsa2_real t438 = p->r_over_l * t437;
     const vsa2_real t439 = t438 * r0;
     const vsa2_real t440 = t435 - t439;
     const vsa2_real t441 = t6 * t440;
@@ -504,17 +502,17 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t444 = t443 * r2;
     A[0] = t444;
     const vsa2_real t445 = t23 * t426;
-    const vsa2_real t446 = p[0] * t445;
+    const vsa2_real t446 = p->r_over_l * t445;
     const vsa2_real t447 = t446 * r1;
     const vsa2_real t448 = t447 - t426;
-    const vsa2_real t449 = p[1] * t448;
+    const vsa2_real t449 = p->k * t448;
     const vsa2_real t450 = t30 * t449;
     const vsa2_real t451 = t70 * t446;
     const vsa2_real t452 = t451 * r4;
     const vsa2_real t453 = t69 * t452;
     const vsa2_real t454 = t18 * t426;
     const vsa2_real t455 = VSA2_R(0.5) * t454;
-    const vsa2_real t456 = p[0] * t455;
+    const vsa2_real t456 = p->r_over_l * t455;
     const vsa2_real t457 = t456 * r1;
     const vsa2_real t458 = t453 - t457;
     const vsa2_real t459 = t22 * t458;
@@ -523,7 +521,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t462 = t461 * r2;
     A[1] = t462;
     const vsa2_real t463 = t91 * t440;
-    const vsa2_real t464 = p[1] * t440;
+    const vsa2_real t464 = p->k * t440;
     const vsa2_real t465 = t14 * t464;
     const vsa2_real t466 = t463 + t465;
     const vsa2_real t467 = t99 * t431;
@@ -543,7 +541,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t481 = t48 * t480;
     const vsa2_real t482 = t471 + t481;
     const vsa2_real t483 = VSA2_R(0.25) * t427;
-    const vsa2_real t484 = p[0] * t483;
+    const vsa2_real t484 = p->r_over_l * t483;
     const vsa2_real t485 = t484 * r0;
     const vsa2_real t486 = t140 * t434;
     const vsa2_real t487 = t485 + t486;
@@ -554,7 +552,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t492 = t491 + t491;
     A[2] = t492;
     const vsa2_real t493 = t102 * t458;
-    const vsa2_real t494 = p[1] * t458;
+    const vsa2_real t494 = p->k * t458;
     const vsa2_real t495 = t30 * t494;
     const vsa2_real t496 = t493 + t495;
     const vsa2_real t497 = t110 * t449;
@@ -574,7 +572,7 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
     const vsa2_real t511 = t69 * t510;
     const vsa2_real t512 = t501 + t511;
     const vsa2_real t513 = VSA2_R(0.25) * t445;
-    const vsa2_real t514 = p[0] * t513;
+    const vsa2_real t514 = p->r_over_l * t513;
     const vsa2_real t515 = t514 * r1;
     const vsa2_real t516 = t172 * t452;
     const vsa2_real t517 = t515 + t516;
@@ -592,32 +590,32 @@ static void vsa2_k_outputs(const vsa2_real p[7], const vsa2_real x[6], vsa2_real
  * 556 operations (mul 329, add 132, sub 69, div 8, neg 8, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
-static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real A[4], vsa2_real w[2], vsa2_real margin[2], vsa2_real aux[5])
+static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real A[4], vsa2_real w[2], vsa2_real margin[2], vsa2_real aux[5])
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
     const vsa2_real t2 = VSA2_COS(t1);
     const vsa2_real t3 = VSA2_R(0.5) * t2;
-    const vsa2_real t4 = p[0] * t3;
+    const vsa2_real t4 = p->r_over_l * t3;
     const vsa2_real t5 = VSA2_SIN(t1);
-    const vsa2_real t6 = p[0] * t5;
+    const vsa2_real t6 = p->r_over_l * t5;
     const vsa2_real t7 = t6 * t6;
     const vsa2_real t8 = VSA2_R(1.0) - t7;
     const vsa2_real t9 = VSA2_SQRT(t8);
     const vsa2_real r0 = VSA2_R(1.0) / t9;
     const vsa2_real t10 = t4 * r0;
     const vsa2_real t11 = t10 + (-VSA2_R(0.5));
-    const vsa2_real r1 = VSA2_R(1.0) / p[2];
+    const vsa2_real r1 = VSA2_R(1.0) / p->B;
     const vsa2_real t12 = VSA2_R(0.5) * r1;
     const vsa2_real t13 = t2 * t12;
-    const vsa2_real t14 = p[0] * t13;
+    const vsa2_real t14 = p->r_over_l * t13;
     const vsa2_real t15 = t14 * r0;
     const vsa2_real t16 = t15 - t12;
-    const vsa2_real t17 = p[1] * t16;
+    const vsa2_real t17 = p->k * t16;
     const vsa2_real t18 = t11 * t17;
     const vsa2_real t19 = VSA2_ASIN(t6);
     const vsa2_real t20 = t19 - t1;
-    const vsa2_real t21 = p[1] * t20;
+    const vsa2_real t21 = p->k * t20;
     const vsa2_real t22 = t10 * r0;
     const vsa2_real t23 = t6 + t6;
     const vsa2_real t24 = t23 * t14;
@@ -627,22 +625,22 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t27 = t22 * t26;
     const vsa2_real t28 = t5 * t12;
     const vsa2_real t29 = VSA2_R(0.5) * t28;
-    const vsa2_real t30 = p[0] * t29;
+    const vsa2_real t30 = p->r_over_l * t29;
     const vsa2_real t31 = t30 * r0;
     const vsa2_real t32 = t27 - t31;
     const vsa2_real t33 = t21 * t32;
     const vsa2_real t34 = t18 + t33;
     const vsa2_real t35 = t34 + t34;
-    const vsa2_real r3 = VSA2_R(1.0) / p[4];
+    const vsa2_real r3 = VSA2_R(1.0) / p->M;
     const vsa2_real t36 = t35 * r3;
     A[0] = t36;
     const vsa2_real t37 = x[1] - x[2];
     const vsa2_real t38 = t37 / VSA2_R(2.0);
     const vsa2_real t39 = VSA2_COS(t38);
     const vsa2_real t40 = VSA2_R(0.5) * t39;
-    const vsa2_real t41 = p[0] * t40;
+    const vsa2_real t41 = p->r_over_l * t40;
     const vsa2_real t42 = VSA2_SIN(t38);
-    const vsa2_real t43 = p[0] * t42;
+    const vsa2_real t43 = p->r_over_l * t42;
     const vsa2_real t44 = t43 * t43;
     const vsa2_real t45 = VSA2_R(1.0) - t44;
     const vsa2_real t46 = VSA2_SQRT(t45);
@@ -650,14 +648,14 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t47 = t41 * r4;
     const vsa2_real t48 = t47 + (-VSA2_R(0.5));
     const vsa2_real t49 = t39 * t12;
-    const vsa2_real t50 = p[0] * t49;
+    const vsa2_real t50 = p->r_over_l * t49;
     const vsa2_real t51 = t50 * r4;
     const vsa2_real t52 = t51 - t12;
-    const vsa2_real t53 = p[1] * t52;
+    const vsa2_real t53 = p->k * t52;
     const vsa2_real t54 = t48 * t53;
     const vsa2_real t55 = VSA2_ASIN(t43);
     const vsa2_real t56 = t55 - t38;
-    const vsa2_real t57 = p[1] * t56;
+    const vsa2_real t57 = p->k * t56;
     const vsa2_real t58 = t47 * r4;
     const vsa2_real t59 = t43 + t43;
     const vsa2_real t60 = t59 * t50;
@@ -667,7 +665,7 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t63 = t58 * t62;
     const vsa2_real t64 = t42 * t12;
     const vsa2_real t65 = VSA2_R(0.5) * t64;
-    const vsa2_real t66 = p[0] * t65;
+    const vsa2_real t66 = p->r_over_l * t65;
     const vsa2_real t67 = t66 * r4;
     const vsa2_real t68 = t63 - t67;
     const vsa2_real t69 = t57 * t68;
@@ -675,16 +673,16 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t71 = t70 + t70;
     const vsa2_real t72 = t71 * r3;
     A[1] = t72;
-    const vsa2_real t73 = p[1] * t11;
+    const vsa2_real t73 = p->k * t11;
     const vsa2_real t74 = t73 * t32;
-    const vsa2_real t75 = p[1] * t32;
+    const vsa2_real t75 = p->k * t32;
     const vsa2_real t76 = t11 * t75;
     const vsa2_real t77 = t74 + t76;
     const vsa2_real t78 = t23 * t4;
     const vsa2_real t79 = t78 * r2;
     const vsa2_real t80 = t22 * t79;
     const vsa2_real t81 = VSA2_R(0.25) * t5;
-    const vsa2_real t82 = p[0] * t81;
+    const vsa2_real t82 = p->r_over_l * t81;
     const vsa2_real t83 = t82 * r0;
     const vsa2_real t84 = t80 - t83;
     const vsa2_real t85 = t84 * t17;
@@ -706,7 +704,7 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t101 = t22 * t100;
     const vsa2_real t102 = t90 + t101;
     const vsa2_real t103 = VSA2_R(0.25) * t13;
-    const vsa2_real t104 = p[0] * t103;
+    const vsa2_real t104 = p->r_over_l * t103;
     const vsa2_real t105 = t104 * r0;
     const vsa2_real t106 = t83 * r0;
     const vsa2_real t107 = t106 * t26;
@@ -717,16 +715,16 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t112 = t77 + t111;
     const vsa2_real t113 = t112 + t112;
     A[2] = t113;
-    const vsa2_real t114 = p[1] * t48;
+    const vsa2_real t114 = p->k * t48;
     const vsa2_real t115 = t114 * t68;
-    const vsa2_real t116 = p[1] * t68;
+    const vsa2_real t116 = p->k * t68;
     const vsa2_real t117 = t48 * t116;
     const vsa2_real t118 = t115 + t117;
     const vsa2_real t119 = t59 * t41;
     const vsa2_real t120 = t119 * r5;
     const vsa2_real t121 = t58 * t120;
     const vsa2_real t122 = VSA2_R(0.25) * t42;
-    const vsa2_real t123 = p[0] * t122;
+    const vsa2_real t123 = p->r_over_l * t122;
     const vsa2_real t124 = t123 * r4;
     const vsa2_real t125 = t121 - t124;
     const vsa2_real t126 = t125 * t53;
@@ -748,7 +746,7 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t142 = t58 * t141;
     const vsa2_real t143 = t131 + t142;
     const vsa2_real t144 = VSA2_R(0.25) * t49;
-    const vsa2_real t145 = p[0] * t144;
+    const vsa2_real t145 = p->r_over_l * t144;
     const vsa2_real t146 = t145 * r4;
     const vsa2_real t147 = t124 * r4;
     const vsa2_real t148 = t147 * t62;
@@ -768,10 +766,10 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t161 = t57 * t48;
     const vsa2_real t162 = t160 + t161;
     const vsa2_real t163 = t162 + t162;
-    const vsa2_real t164 = p[5] * x[5];
+    const vsa2_real t164 = p->Dq * x[5];
     const vsa2_real t165 = t163 - t164;
     const vsa2_real t166 = VSA2_SIN(x[2]);
-    const vsa2_real t167 = p[6] * t166;
+    const vsa2_real t167 = p->mgd * t166;
     const vsa2_real t168 = t165 - t167;
     const vsa2_real t169 = t168 * r3;
     const vsa2_real t170 = qd[2] - t169;
@@ -780,17 +778,17 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t173 = x[3] - x[5];
     const vsa2_real t174 = VSA2_R(0.5) * t173;
     const vsa2_real t175 = t2 * t174;
-    const vsa2_real t176 = p[0] * t175;
+    const vsa2_real t176 = p->r_over_l * t175;
     const vsa2_real t177 = t176 * r0;
     const vsa2_real t178 = t177 - t174;
-    const vsa2_real t179 = p[1] * t178;
+    const vsa2_real t179 = p->k * t178;
     const vsa2_real t180 = t11 * t179;
     const vsa2_real t181 = t23 * t176;
     const vsa2_real t182 = t181 * r2;
     const vsa2_real t183 = t22 * t182;
     const vsa2_real t184 = t5 * t174;
     const vsa2_real t185 = VSA2_R(0.5) * t184;
-    const vsa2_real t186 = p[0] * t185;
+    const vsa2_real t186 = p->r_over_l * t185;
     const vsa2_real t187 = t186 * r0;
     const vsa2_real t188 = t183 - t187;
     const vsa2_real t189 = t21 * t188;
@@ -798,28 +796,28 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t191 = x[4] - x[5];
     const vsa2_real t192 = VSA2_R(0.5) * t191;
     const vsa2_real t193 = t39 * t192;
-    const vsa2_real t194 = p[0] * t193;
+    const vsa2_real t194 = p->r_over_l * t193;
     const vsa2_real t195 = t194 * r4;
     const vsa2_real t196 = t195 - t192;
-    const vsa2_real t197 = p[1] * t196;
+    const vsa2_real t197 = p->k * t196;
     const vsa2_real t198 = t48 * t197;
     const vsa2_real t199 = t59 * t194;
     const vsa2_real t200 = t199 * r5;
     const vsa2_real t201 = t58 * t200;
     const vsa2_real t202 = t42 * t192;
     const vsa2_real t203 = VSA2_R(0.5) * t202;
-    const vsa2_real t204 = p[0] * t203;
+    const vsa2_real t204 = p->r_over_l * t203;
     const vsa2_real t205 = t204 * r4;
     const vsa2_real t206 = t201 - t205;
     const vsa2_real t207 = t57 * t206;
     const vsa2_real t208 = t198 + t207;
     const vsa2_real t209 = t190 + t208;
     const vsa2_real t210 = t209 + t209;
-    const vsa2_real t211 = p[5] * t169;
+    const vsa2_real t211 = p->Dq * t169;
     const vsa2_real t212 = t210 - t211;
     const vsa2_real t213 = VSA2_COS(x[2]);
     const vsa2_real t214 = t213 * x[5];
-    const vsa2_real t215 = p[6] * t214;
+    const vsa2_real t215 = p->mgd * t214;
     const vsa2_real t216 = t212 - t215;
     const vsa2_real t217 = t216 * r3;
     const vsa2_real t218 = qd[3] - t217;
@@ -829,7 +827,7 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t222 = t179 * t188;
     const vsa2_real t223 = t177 * r0;
     const vsa2_real t224 = t223 * t182;
-    const vsa2_real t225 = p[3] * x[3];
+    const vsa2_real t225 = p->D * x[3];
     const vsa2_real t226 = t160 + t160;
     const vsa2_real t227 = t225 + t226;
     const vsa2_real t228 = t227 * r1;
@@ -838,11 +836,11 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t231 = t2 * t230;
     const vsa2_real t232 = t174 * t184;
     const vsa2_real t233 = t231 + t232;
-    const vsa2_real t234 = p[0] * t233;
+    const vsa2_real t234 = p->r_over_l * t233;
     const vsa2_real t235 = t234 * r0;
     const vsa2_real t236 = t224 - t235;
     const vsa2_real t237 = t236 + t230;
-    const vsa2_real t238 = p[1] * t237;
+    const vsa2_real t238 = p->k * t237;
     const vsa2_real t239 = t11 * t238;
     const vsa2_real t240 = t222 + t239;
     const vsa2_real t241 = t188 * t179;
@@ -866,7 +864,7 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t259 = t5 * t230;
     const vsa2_real t260 = t258 - t259;
     const vsa2_real t261 = VSA2_R(0.5) * t260;
-    const vsa2_real t262 = p[0] * t261;
+    const vsa2_real t262 = p->r_over_l * t261;
     const vsa2_real t263 = t262 * r0;
     const vsa2_real t264 = t187 * r0;
     const vsa2_real t265 = t264 * t182;
@@ -878,7 +876,7 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t271 = t197 * t206;
     const vsa2_real t272 = t195 * r4;
     const vsa2_real t273 = t272 * t200;
-    const vsa2_real t274 = p[3] * x[4];
+    const vsa2_real t274 = p->D * x[4];
     const vsa2_real t275 = t161 + t161;
     const vsa2_real t276 = t274 + t275;
     const vsa2_real t277 = t276 * r1;
@@ -887,11 +885,11 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t280 = t39 * t279;
     const vsa2_real t281 = t192 * t202;
     const vsa2_real t282 = t280 + t281;
-    const vsa2_real t283 = p[0] * t282;
+    const vsa2_real t283 = p->r_over_l * t282;
     const vsa2_real t284 = t283 * r4;
     const vsa2_real t285 = t273 - t284;
     const vsa2_real t286 = t285 + t279;
-    const vsa2_real t287 = p[1] * t286;
+    const vsa2_real t287 = p->k * t286;
     const vsa2_real t288 = t48 * t287;
     const vsa2_real t289 = t271 + t288;
     const vsa2_real t290 = t206 * t197;
@@ -915,7 +913,7 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t308 = t42 * t279;
     const vsa2_real t309 = t307 - t308;
     const vsa2_real t310 = VSA2_R(0.5) * t309;
-    const vsa2_real t311 = p[0] * t310;
+    const vsa2_real t311 = p->r_over_l * t310;
     const vsa2_real t312 = t311 * r4;
     const vsa2_real t313 = t205 * r4;
     const vsa2_real t314 = t313 * t200;
@@ -926,19 +924,19 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t319 = t289 + t318;
     const vsa2_real t320 = t270 + t319;
     const vsa2_real t321 = t320 + t320;
-    const vsa2_real t322 = p[5] * t217;
+    const vsa2_real t322 = p->Dq * t217;
     const vsa2_real t323 = t321 - t322;
     const vsa2_real t324 = t213 * t169;
     const vsa2_real t325 = t166 * x[5];
     const vsa2_real t326 = x[5] * t325;
     const vsa2_real t327 = t324 - t326;
-    const vsa2_real t328 = p[6] * t327;
+    const vsa2_real t328 = p->mgd * t327;
     const vsa2_real t329 = t323 - t328;
     const vsa2_real t330 = t329 * r3;
     const vsa2_real t331 = t221 - t330;
     w[0] = t331;
     const vsa2_real t332 = t73 * t188;
-    const vsa2_real t333 = p[1] * t188;
+    const vsa2_real t333 = p->k * t188;
     const vsa2_real t334 = t11 * t333;
     const vsa2_real t335 = t332 + t334;
     const vsa2_real t336 = t84 * t179;
@@ -952,7 +950,7 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t344 = t22 * t343;
     const vsa2_real t345 = t337 + t344;
     const vsa2_real t346 = VSA2_R(0.25) * t175;
-    const vsa2_real t347 = p[0] * t346;
+    const vsa2_real t347 = p->r_over_l * t346;
     const vsa2_real t348 = t347 * r0;
     const vsa2_real t349 = t106 * t182;
     const vsa2_real t350 = t348 + t349;
@@ -961,7 +959,7 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t353 = t336 + t352;
     const vsa2_real t354 = t335 + t353;
     const vsa2_real t355 = t114 * t206;
-    const vsa2_real t356 = p[1] * t206;
+    const vsa2_real t356 = p->k * t206;
     const vsa2_real t357 = t48 * t356;
     const vsa2_real t358 = t355 + t357;
     const vsa2_real t359 = t125 * t197;
@@ -975,7 +973,7 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t367 = t58 * t366;
     const vsa2_real t368 = t360 + t367;
     const vsa2_real t369 = VSA2_R(0.25) * t193;
-    const vsa2_real t370 = p[0] * t369;
+    const vsa2_real t370 = p->r_over_l * t369;
     const vsa2_real t371 = t370 * r4;
     const vsa2_real t372 = t147 * t200;
     const vsa2_real t373 = t371 + t372;
@@ -1003,7 +1001,7 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t395 = t73 * t267;
     const vsa2_real t396 = t394 + t395;
     const vsa2_real t397 = t333 * t188;
-    const vsa2_real t398 = p[1] * t267;
+    const vsa2_real t398 = p->k * t267;
     const vsa2_real t399 = t11 * t398;
     const vsa2_real t400 = t397 + t399;
     const vsa2_real t401 = t396 + t400;
@@ -1056,7 +1054,7 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t448 = t348 * r0;
     const vsa2_real t449 = t448 * t182;
     const vsa2_real t450 = VSA2_R(0.25) * t233;
-    const vsa2_real t451 = p[0] * t450;
+    const vsa2_real t451 = p->r_over_l * t450;
     const vsa2_real t452 = t451 * r0;
     const vsa2_real t453 = t449 - t452;
     const vsa2_real t454 = t350 * r0;
@@ -1076,7 +1074,7 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t468 = t114 * t316;
     const vsa2_real t469 = t467 + t468;
     const vsa2_real t470 = t356 * t206;
-    const vsa2_real t471 = p[1] * t316;
+    const vsa2_real t471 = p->k * t316;
     const vsa2_real t472 = t48 * t471;
     const vsa2_real t473 = t470 + t472;
     const vsa2_real t474 = t469 + t473;
@@ -1129,7 +1127,7 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     const vsa2_real t521 = t371 * r4;
     const vsa2_real t522 = t521 * t200;
     const vsa2_real t523 = VSA2_R(0.25) * t282;
-    const vsa2_real t524 = p[0] * t523;
+    const vsa2_real t524 = p->r_over_l * t523;
     const vsa2_real t525 = t524 * r4;
     const vsa2_real t526 = t522 - t525;
     const vsa2_real t527 = t373 * r4;
@@ -1152,11 +1150,11 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
     margin[0] = t8;
     margin[1] = t45;
     const vsa2_real t543 = x[3] + x[4];
-    const vsa2_real t544 = p[2] * t543;
-    const vsa2_real t545 = p[4] * x[5];
+    const vsa2_real t544 = p->B * t543;
+    const vsa2_real t545 = p->M * x[5];
     const vsa2_real t546 = t544 + t545;
     aux[0] = t546;
-    const vsa2_real t547 = p[3] * t543;
+    const vsa2_real t547 = p->D * t543;
     const vsa2_real t548 = t164 + t547;
     const vsa2_real t549 = t548 + t167;
     aux[1] = t549;
@@ -1169,32 +1167,32 @@ static void vsa2_k_track(const vsa2_real p[7], const vsa2_real kq[4], const vsa2
  * 551 operations (mul 329, add 130, sub 66, div 8, neg 8, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
-static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2_real kR[1], const vsa2_real ks[2], const vsa2_real x[6], const vsa2_real r[1], const vsa2_real sd[3], vsa2_real A[4], vsa2_real w[2], vsa2_real margin[2], vsa2_real aux[5])
+static void vsa2_k_react(const vsa2_params *p, const vsa2_real kr[3], const vsa2_real kR[1], const vsa2_real ks[2], const vsa2_real x[6], const vsa2_real r[1], const vsa2_real sd[3], vsa2_real A[4], vsa2_real w[2], vsa2_real margin[2], vsa2_real aux[5])
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
     const vsa2_real t2 = VSA2_COS(t1);
     const vsa2_real t3 = VSA2_R(0.5) * t2;
-    const vsa2_real t4 = p[0] * t3;
+    const vsa2_real t4 = p->r_over_l * t3;
     const vsa2_real t5 = VSA2_SIN(t1);
-    const vsa2_real t6 = p[0] * t5;
+    const vsa2_real t6 = p->r_over_l * t5;
     const vsa2_real t7 = t6 * t6;
     const vsa2_real t8 = VSA2_R(1.0) - t7;
     const vsa2_real t9 = VSA2_SQRT(t8);
     const vsa2_real r0 = VSA2_R(1.0) / t9;
     const vsa2_real t10 = t4 * r0;
     const vsa2_real t11 = t10 + (-VSA2_R(0.5));
-    const vsa2_real r1 = VSA2_R(1.0) / p[2];
+    const vsa2_real r1 = VSA2_R(1.0) / p->B;
     const vsa2_real t12 = VSA2_R(0.5) * r1;
     const vsa2_real t13 = t2 * t12;
-    const vsa2_real t14 = p[0] * t13;
+    const vsa2_real t14 = p->r_over_l * t13;
     const vsa2_real t15 = t14 * r0;
     const vsa2_real t16 = t15 - t12;
-    const vsa2_real t17 = p[1] * t16;
+    const vsa2_real t17 = p->k * t16;
     const vsa2_real t18 = t11 * t17;
     const vsa2_real t19 = VSA2_ASIN(t6);
     const vsa2_real t20 = t19 - t1;
-    const vsa2_real t21 = p[1] * t20;
+    const vsa2_real t21 = p->k * t20;
     const vsa2_real t22 = t10 * r0;
     const vsa2_real t23 = t6 + t6;
     const vsa2_real t24 = t23 * t14;
@@ -1204,22 +1202,22 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t27 = t22 * t26;
     const vsa2_real t28 = t5 * t12;
     const vsa2_real t29 = VSA2_R(0.5) * t28;
-    const vsa2_real t30 = p[0] * t29;
+    const vsa2_real t30 = p->r_over_l * t29;
     const vsa2_real t31 = t30 * r0;
     const vsa2_real t32 = t27 - t31;
     const vsa2_real t33 = t21 * t32;
     const vsa2_real t34 = t18 + t33;
     const vsa2_real t35 = t34 + t34;
-    const vsa2_real r3 = VSA2_R(1.0) / p[4];
+    const vsa2_real r3 = VSA2_R(1.0) / p->M;
     const vsa2_real t36 = t35 * r3;
     A[0] = t36;
     const vsa2_real t37 = x[1] - x[2];
     const vsa2_real t38 = t37 / VSA2_R(2.0);
     const vsa2_real t39 = VSA2_COS(t38);
     const vsa2_real t40 = VSA2_R(0.5) * t39;
-    const vsa2_real t41 = p[0] * t40;
+    const vsa2_real t41 = p->r_over_l * t40;
     const vsa2_real t42 = VSA2_SIN(t38);
-    const vsa2_real t43 = p[0] * t42;
+    const vsa2_real t43 = p->r_over_l * t42;
     const vsa2_real t44 = t43 * t43;
     const vsa2_real t45 = VSA2_R(1.0) - t44;
     const vsa2_real t46 = VSA2_SQRT(t45);
@@ -1227,14 +1225,14 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t47 = t41 * r4;
     const vsa2_real t48 = t47 + (-VSA2_R(0.5));
     const vsa2_real t49 = t39 * t12;
-    const vsa2_real t50 = p[0] * t49;
+    const vsa2_real t50 = p->r_over_l * t49;
     const vsa2_real t51 = t50 * r4;
     const vsa2_real t52 = t51 - t12;
-    const vsa2_real t53 = p[1] * t52;
+    const vsa2_real t53 = p->k * t52;
     const vsa2_real t54 = t48 * t53;
     const vsa2_real t55 = VSA2_ASIN(t43);
     const vsa2_real t56 = t55 - t38;
-    const vsa2_real t57 = p[1] * t56;
+    const vsa2_real t57 = p->k * t56;
     const vsa2_real t58 = t47 * r4;
     const vsa2_real t59 = t43 + t43;
     const vsa2_real t60 = t59 * t50;
@@ -1244,7 +1242,7 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t63 = t58 * t62;
     const vsa2_real t64 = t42 * t12;
     const vsa2_real t65 = VSA2_R(0.5) * t64;
-    const vsa2_real t66 = p[0] * t65;
+    const vsa2_real t66 = p->r_over_l * t65;
     const vsa2_real t67 = t66 * r4;
     const vsa2_real t68 = t63 - t67;
     const vsa2_real t69 = t57 * t68;
@@ -1252,16 +1250,16 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t71 = t70 + t70;
     const vsa2_real t72 = t71 * r3;
     A[1] = t72;
-    const vsa2_real t73 = p[1] * t11;
+    const vsa2_real t73 = p->k * t11;
     const vsa2_real t74 = t73 * t32;
-    const vsa2_real t75 = p[1] * t32;
+    const vsa2_real t75 = p->k * t32;
     const vsa2_real t76 = t11 * t75;
     const vsa2_real t77 = t74 + t76;
     const vsa2_real t78 = t23 * t4;
     const vsa2_real t79 = t78 * r2;
     const vsa2_real t80 = t22 * t79;
     const vsa2_real t81 = VSA2_R(0.25) * t5;
-    const vsa2_real t82 = p[0] * t81;
+    const vsa2_real t82 = p->r_over_l * t81;
     const vsa2_real t83 = t82 * r0;
     const vsa2_real t84 = t80 - t83;
     const vsa2_real t85 = t84 * t17;
@@ -1283,7 +1281,7 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t101 = t22 * t100;
     const vsa2_real t102 = t90 + t101;
     const vsa2_real t103 = VSA2_R(0.25) * t13;
-    const vsa2_real t104 = p[0] * t103;
+    const vsa2_real t104 = p->r_over_l * t103;
     const vsa2_real t105 = t104 * r0;
     const vsa2_real t106 = t83 * r0;
     const vsa2_real t107 = t106 * t26;
@@ -1294,16 +1292,16 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t112 = t77 + t111;
     const vsa2_real t113 = t112 + t112;
     A[2] = t113;
-    const vsa2_real t114 = p[1] * t48;
+    const vsa2_real t114 = p->k * t48;
     const vsa2_real t115 = t114 * t68;
-    const vsa2_real t116 = p[1] * t68;
+    const vsa2_real t116 = p->k * t68;
     const vsa2_real t117 = t48 * t116;
     const vsa2_real t118 = t115 + t117;
     const vsa2_real t119 = t59 * t41;
     const vsa2_real t120 = t119 * r5;
     const vsa2_real t121 = t58 * t120;
     const vsa2_real t122 = VSA2_R(0.25) * t42;
-    const vsa2_real t123 = p[0] * t122;
+    const vsa2_real t123 = p->r_over_l * t122;
     const vsa2_real t124 = t123 * r4;
     const vsa2_real t125 = t121 - t124;
     const vsa2_real t126 = t125 * t53;
@@ -1325,7 +1323,7 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t142 = t58 * t141;
     const vsa2_real t143 = t131 + t142;
     const vsa2_real t144 = VSA2_R(0.25) * t49;
-    const vsa2_real t145 = p[0] * t144;
+    const vsa2_real t145 = p->r_over_l * t144;
     const vsa2_real t146 = t145 * r4;
     const vsa2_real t147 = t124 * r4;
     const vsa2_real t148 = t147 * t62;
@@ -1340,17 +1338,17 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t156 = x[3] - x[5];
     const vsa2_real t157 = VSA2_R(0.5) * t156;
     const vsa2_real t158 = t2 * t157;
-    const vsa2_real t159 = p[0] * t158;
+    const vsa2_real t159 = p->r_over_l * t158;
     const vsa2_real t160 = t159 * r0;
     const vsa2_real t161 = t160 - t157;
-    const vsa2_real t162 = p[1] * t161;
+    const vsa2_real t162 = p->k * t161;
     const vsa2_real t163 = t11 * t162;
     const vsa2_real t164 = t23 * t159;
     const vsa2_real t165 = t164 * r2;
     const vsa2_real t166 = t22 * t165;
     const vsa2_real t167 = t5 * t157;
     const vsa2_real t168 = VSA2_R(0.5) * t167;
-    const vsa2_real t169 = p[0] * t168;
+    const vsa2_real t169 = p->r_over_l * t168;
     const vsa2_real t170 = t169 * r0;
     const vsa2_real t171 = t166 - t170;
     const vsa2_real t172 = t21 * t171;
@@ -1358,17 +1356,17 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t174 = x[4] - x[5];
     const vsa2_real t175 = VSA2_R(0.5) * t174;
     const vsa2_real t176 = t39 * t175;
-    const vsa2_real t177 = p[0] * t176;
+    const vsa2_real t177 = p->r_over_l * t176;
     const vsa2_real t178 = t177 * r4;
     const vsa2_real t179 = t178 - t175;
-    const vsa2_real t180 = p[1] * t179;
+    const vsa2_real t180 = p->k * t179;
     const vsa2_real t181 = t48 * t180;
     const vsa2_real t182 = t59 * t177;
     const vsa2_real t183 = t182 * r5;
     const vsa2_real t184 = t58 * t183;
     const vsa2_real t185 = t42 * t175;
     const vsa2_real t186 = VSA2_R(0.5) * t185;
-    const vsa2_real t187 = p[0] * t186;
+    const vsa2_real t187 = p->r_over_l * t186;
     const vsa2_real t188 = t187 * r4;
     const vsa2_real t189 = t184 - t188;
     const vsa2_real t190 = t57 * t189;
@@ -1379,17 +1377,17 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t195 = t57 * t48;
     const vsa2_real t196 = t194 + t195;
     const vsa2_real t197 = t196 + t196;
-    const vsa2_real t198 = p[5] * x[5];
+    const vsa2_real t198 = p->Dq * x[5];
     const vsa2_real t199 = t197 - t198;
     const vsa2_real t200 = VSA2_SIN(x[2]);
-    const vsa2_real t201 = p[6] * t200;
+    const vsa2_real t201 = p->mgd * t200;
     const vsa2_real t202 = t199 - t201;
     const vsa2_real t203 = t202 * r3;
-    const vsa2_real t204 = p[5] * t203;
+    const vsa2_real t204 = p->Dq * t203;
     const vsa2_real t205 = t193 - t204;
     const vsa2_real t206 = VSA2_COS(x[2]);
     const vsa2_real t207 = t206 * x[5];
-    const vsa2_real t208 = p[6] * t207;
+    const vsa2_real t208 = p->mgd * t207;
     const vsa2_real t209 = t205 - t208;
     const vsa2_real t210 = t209 * r3;
     const vsa2_real t211 = kr[2] * t210;
@@ -1401,7 +1399,7 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t217 = t162 * t171;
     const vsa2_real t218 = t160 * r0;
     const vsa2_real t219 = t218 * t165;
-    const vsa2_real t220 = p[3] * x[3];
+    const vsa2_real t220 = p->D * x[3];
     const vsa2_real t221 = t194 + t194;
     const vsa2_real t222 = t220 + t221;
     const vsa2_real t223 = t222 * r1;
@@ -1410,11 +1408,11 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t226 = t2 * t225;
     const vsa2_real t227 = t157 * t167;
     const vsa2_real t228 = t226 + t227;
-    const vsa2_real t229 = p[0] * t228;
+    const vsa2_real t229 = p->r_over_l * t228;
     const vsa2_real t230 = t229 * r0;
     const vsa2_real t231 = t219 - t230;
     const vsa2_real t232 = t231 + t225;
-    const vsa2_real t233 = p[1] * t232;
+    const vsa2_real t233 = p->k * t232;
     const vsa2_real t234 = t11 * t233;
     const vsa2_real t235 = t217 + t234;
     const vsa2_real t236 = t171 * t162;
@@ -1438,7 +1436,7 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t254 = t5 * t225;
     const vsa2_real t255 = t253 - t254;
     const vsa2_real t256 = VSA2_R(0.5) * t255;
-    const vsa2_real t257 = p[0] * t256;
+    const vsa2_real t257 = p->r_over_l * t256;
     const vsa2_real t258 = t257 * r0;
     const vsa2_real t259 = t170 * r0;
     const vsa2_real t260 = t259 * t165;
@@ -1450,7 +1448,7 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t266 = t180 * t189;
     const vsa2_real t267 = t178 * r4;
     const vsa2_real t268 = t267 * t183;
-    const vsa2_real t269 = p[3] * x[4];
+    const vsa2_real t269 = p->D * x[4];
     const vsa2_real t270 = t195 + t195;
     const vsa2_real t271 = t269 + t270;
     const vsa2_real t272 = t271 * r1;
@@ -1459,11 +1457,11 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t275 = t39 * t274;
     const vsa2_real t276 = t175 * t185;
     const vsa2_real t277 = t275 + t276;
-    const vsa2_real t278 = p[0] * t277;
+    const vsa2_real t278 = p->r_over_l * t277;
     const vsa2_real t279 = t278 * r4;
     const vsa2_real t280 = t268 - t279;
     const vsa2_real t281 = t280 + t274;
-    const vsa2_real t282 = p[1] * t281;
+    const vsa2_real t282 = p->k * t281;
     const vsa2_real t283 = t48 * t282;
     const vsa2_real t284 = t266 + t283;
     const vsa2_real t285 = t189 * t180;
@@ -1487,7 +1485,7 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t303 = t42 * t274;
     const vsa2_real t304 = t302 - t303;
     const vsa2_real t305 = VSA2_R(0.5) * t304;
-    const vsa2_real t306 = p[0] * t305;
+    const vsa2_real t306 = p->r_over_l * t305;
     const vsa2_real t307 = t306 * r4;
     const vsa2_real t308 = t188 * r4;
     const vsa2_real t309 = t308 * t183;
@@ -1498,19 +1496,19 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t314 = t284 + t313;
     const vsa2_real t315 = t265 + t314;
     const vsa2_real t316 = t315 + t315;
-    const vsa2_real t317 = p[5] * t210;
+    const vsa2_real t317 = p->Dq * t210;
     const vsa2_real t318 = t316 - t317;
     const vsa2_real t319 = t206 * t203;
     const vsa2_real t320 = t200 * x[5];
     const vsa2_real t321 = x[5] * t320;
     const vsa2_real t322 = t319 - t321;
-    const vsa2_real t323 = p[6] * t322;
+    const vsa2_real t323 = p->mgd * t322;
     const vsa2_real t324 = t318 - t323;
     const vsa2_real t325 = t324 * r3;
     const vsa2_real t326 = t216 - t325;
     w[0] = t326;
     const vsa2_real t327 = t73 * t171;
-    const vsa2_real t328 = p[1] * t171;
+    const vsa2_real t328 = p->k * t171;
     const vsa2_real t329 = t11 * t328;
     const vsa2_real t330 = t327 + t329;
     const vsa2_real t331 = t84 * t162;
@@ -1524,7 +1522,7 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t339 = t22 * t338;
     const vsa2_real t340 = t332 + t339;
     const vsa2_real t341 = VSA2_R(0.25) * t158;
-    const vsa2_real t342 = p[0] * t341;
+    const vsa2_real t342 = p->r_over_l * t341;
     const vsa2_real t343 = t342 * r0;
     const vsa2_real t344 = t106 * t165;
     const vsa2_real t345 = t343 + t344;
@@ -1533,7 +1531,7 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t348 = t331 + t347;
     const vsa2_real t349 = t330 + t348;
     const vsa2_real t350 = t114 * t189;
-    const vsa2_real t351 = p[1] * t189;
+    const vsa2_real t351 = p->k * t189;
     const vsa2_real t352 = t48 * t351;
     const vsa2_real t353 = t350 + t352;
     const vsa2_real t354 = t125 * t180;
@@ -1547,7 +1545,7 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t362 = t58 * t361;
     const vsa2_real t363 = t355 + t362;
     const vsa2_real t364 = VSA2_R(0.25) * t176;
-    const vsa2_real t365 = p[0] * t364;
+    const vsa2_real t365 = p->r_over_l * t364;
     const vsa2_real t366 = t365 * r4;
     const vsa2_real t367 = t147 * t183;
     const vsa2_real t368 = t366 + t367;
@@ -1575,7 +1573,7 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t390 = t73 * t262;
     const vsa2_real t391 = t389 + t390;
     const vsa2_real t392 = t328 * t171;
-    const vsa2_real t393 = p[1] * t262;
+    const vsa2_real t393 = p->k * t262;
     const vsa2_real t394 = t11 * t393;
     const vsa2_real t395 = t392 + t394;
     const vsa2_real t396 = t391 + t395;
@@ -1628,7 +1626,7 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t443 = t343 * r0;
     const vsa2_real t444 = t443 * t165;
     const vsa2_real t445 = VSA2_R(0.25) * t228;
-    const vsa2_real t446 = p[0] * t445;
+    const vsa2_real t446 = p->r_over_l * t445;
     const vsa2_real t447 = t446 * r0;
     const vsa2_real t448 = t444 - t447;
     const vsa2_real t449 = t345 * r0;
@@ -1648,7 +1646,7 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t463 = t114 * t311;
     const vsa2_real t464 = t462 + t463;
     const vsa2_real t465 = t351 * t189;
-    const vsa2_real t466 = p[1] * t311;
+    const vsa2_real t466 = p->k * t311;
     const vsa2_real t467 = t48 * t466;
     const vsa2_real t468 = t465 + t467;
     const vsa2_real t469 = t464 + t468;
@@ -1701,7 +1699,7 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     const vsa2_real t516 = t366 * r4;
     const vsa2_real t517 = t516 * t183;
     const vsa2_real t518 = VSA2_R(0.25) * t277;
-    const vsa2_real t519 = p[0] * t518;
+    const vsa2_real t519 = p->r_over_l * t518;
     const vsa2_real t520 = t519 * r4;
     const vsa2_real t521 = t517 - t520;
     const vsa2_real t522 = t368 * r4;
@@ -1724,11 +1722,11 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
     margin[0] = t8;
     margin[1] = t45;
     const vsa2_real t538 = x[3] + x[4];
-    const vsa2_real t539 = p[2] * t538;
-    const vsa2_real t540 = p[4] * x[5];
+    const vsa2_real t539 = p->B * t538;
+    const vsa2_real t540 = p->M * x[5];
     const vsa2_real t541 = t539 + t540;
     aux[0] = t541;
-    const vsa2_real t542 = p[3] * t538;
+    const vsa2_real t542 = p->D * t538;
     const vsa2_real t543 = t198 + t542;
     const vsa2_real t544 = t543 + t201;
     aux[1] = t544;
@@ -1741,18 +1739,18 @@ static void vsa2_k_react(const vsa2_real p[7], const vsa2_real kr[3], const vsa2
  * 134 operations (mul 78, add 33, sub 13, div 3, neg 3, asin 1, cos 1, sin 1, sqrt 1); 4
  * transcendental calls
  */
-static void vsa2_k_spring(const vsa2_real p[7], const vsa2_real phi[1], vsa2_real s[5], vsa2_real margin[1])
+static void vsa2_k_spring(const vsa2_params *p, const vsa2_real phi[1], vsa2_real s[5], vsa2_real margin[1])
 {
     const vsa2_real t0 = phi[0] / VSA2_R(2.0);
     const vsa2_real t1 = VSA2_SIN(t0);
-    const vsa2_real t2 = p[0] * t1;
+    const vsa2_real t2 = p->r_over_l * t1;
     const vsa2_real t3 = VSA2_ASIN(t2);
     const vsa2_real t4 = t3 - t0;
     s[0] = t4;
-    const vsa2_real t5 = p[1] * t4;
+    const vsa2_real t5 = p->k * t4;
     const vsa2_real t6 = VSA2_COS(t0);
     const vsa2_real t7 = VSA2_R(0.5) * t6;
-    const vsa2_real t8 = p[0] * t7;
+    const vsa2_real t8 = p->r_over_l * t7;
     const vsa2_real t9 = t2 * t2;
     const vsa2_real t10 = VSA2_R(1.0) - t9;
     const vsa2_real t11 = VSA2_SQRT(t10);
@@ -1761,7 +1759,7 @@ static void vsa2_k_spring(const vsa2_real p[7], const vsa2_real phi[1], vsa2_rea
     const vsa2_real t13 = t12 + (-VSA2_R(0.5));
     const vsa2_real t14 = t5 * t13;
     s[1] = t14;
-    const vsa2_real t15 = p[1] * t13;
+    const vsa2_real t15 = p->k * t13;
     const vsa2_real t16 = t13 * t15;
     const vsa2_real t17 = t12 * r0;
     const vsa2_real t18 = t2 + t2;
@@ -1771,14 +1769,14 @@ static void vsa2_k_spring(const vsa2_real p[7], const vsa2_real phi[1], vsa2_rea
     const vsa2_real t21 = t19 * r1;
     const vsa2_real t22 = t17 * t21;
     const vsa2_real t23 = VSA2_R(0.25) * t1;
-    const vsa2_real t24 = p[0] * t23;
+    const vsa2_real t24 = p->r_over_l * t23;
     const vsa2_real t25 = t24 * r0;
     const vsa2_real t26 = t22 - t25;
     const vsa2_real t27 = t5 * t26;
     const vsa2_real t28 = t16 + t27;
     s[2] = t28;
     const vsa2_real t29 = t15 * t26;
-    const vsa2_real t30 = p[1] * t26;
+    const vsa2_real t30 = p->k * t26;
     const vsa2_real t31 = t13 * t30;
     const vsa2_real t32 = t29 + t31;
     const vsa2_real t33 = t26 * t15;
@@ -1800,7 +1798,7 @@ static void vsa2_k_spring(const vsa2_real p[7], const vsa2_real phi[1], vsa2_rea
     const vsa2_real t49 = t17 * t48;
     const vsa2_real t50 = t38 + t49;
     const vsa2_real t51 = VSA2_R(0.125) * t6;
-    const vsa2_real t52 = p[0] * t51;
+    const vsa2_real t52 = p->r_over_l * t51;
     const vsa2_real t53 = t52 * r0;
     const vsa2_real t54 = t25 * r0;
     const vsa2_real t55 = t54 * t21;
@@ -1814,7 +1812,7 @@ static void vsa2_k_spring(const vsa2_real p[7], const vsa2_real phi[1], vsa2_rea
     const vsa2_real t62 = t15 * t57;
     const vsa2_real t63 = t61 + t62;
     const vsa2_real t64 = t30 * t26;
-    const vsa2_real t65 = p[1] * t57;
+    const vsa2_real t65 = p->k * t57;
     const vsa2_real t66 = t13 * t65;
     const vsa2_real t67 = t64 + t66;
     const vsa2_real t68 = t63 + t67;
@@ -1865,7 +1863,7 @@ static void vsa2_k_spring(const vsa2_real p[7], const vsa2_real phi[1], vsa2_rea
     const vsa2_real t113 = t53 * r0;
     const vsa2_real t114 = t113 * t21;
     const vsa2_real t115 = VSA2_R(0.0625) * t1;
-    const vsa2_real t116 = p[0] * t115;
+    const vsa2_real t116 = p->r_over_l * t115;
     const vsa2_real t117 = t116 * r0;
     const vsa2_real t118 = t114 - t117;
     const vsa2_real t119 = t56 * r0;
@@ -1888,18 +1886,18 @@ static void vsa2_k_spring(const vsa2_real p[7], const vsa2_real phi[1], vsa2_rea
 /* Kernel momentum: p_sum = B (dtheta1 + dtheta2) + M dq (14) and h = tau_D + mgd sin q.
  * 10 operations (mul 5, add 4, sin 1); 1 transcendental calls
  */
-static void vsa2_k_momentum(const vsa2_real p[7], const vsa2_real x[6], vsa2_real ph[2])
+static void vsa2_k_momentum(const vsa2_params *p, const vsa2_real x[6], vsa2_real ph[2])
 {
     const vsa2_real t0 = x[3] + x[4];
-    const vsa2_real t1 = p[2] * t0;
-    const vsa2_real t2 = p[4] * x[5];
+    const vsa2_real t1 = p->B * t0;
+    const vsa2_real t2 = p->M * x[5];
     const vsa2_real t3 = t1 + t2;
     ph[0] = t3;
-    const vsa2_real t4 = p[5] * x[5];
-    const vsa2_real t5 = p[3] * t0;
+    const vsa2_real t4 = p->Dq * x[5];
+    const vsa2_real t5 = p->D * t0;
     const vsa2_real t6 = t4 + t5;
     const vsa2_real t7 = VSA2_SIN(x[2]);
-    const vsa2_real t8 = p[6] * t7;
+    const vsa2_real t8 = p->mgd * t7;
     const vsa2_real t9 = t6 + t8;
     ph[1] = t9;
 }
@@ -1907,31 +1905,31 @@ static void vsa2_k_momentum(const vsa2_real p[7], const vsa2_real x[6], vsa2_rea
 /* Kernel reference: reference (18), errata resolved: q_d and 4 derivatives, sigma_d and 2 derivatives.
  * 61 operations (mul 33, sub 13, add 11, div 3, exp 1); 1 transcendental calls
  */
-static void vsa2_k_reference(const vsa2_real rp[6], const vsa2_real t[1], vsa2_real qd[5], vsa2_real sd[3])
+static void vsa2_k_reference(const vsa2_refparams *rp, const vsa2_real t[1], vsa2_real qd[5], vsa2_real sd[3])
 {
-    const vsa2_real t0 = rp[3] - t[0];
-    const vsa2_real t1 = rp[2] * t0;
+    const vsa2_real t0 = rp->t_mid - t[0];
+    const vsa2_real t1 = rp->a * t0;
     const vsa2_real t2 = VSA2_EXP(t1);
     const vsa2_real t3 = VSA2_R(1.0) + t2;
     const vsa2_real r0 = VSA2_R(1.0) / t3;
-    const vsa2_real t4 = rp[1] * r0;
-    const vsa2_real t5 = rp[0] + t4;
+    const vsa2_real t4 = rp->q_amp * r0;
+    const vsa2_real t5 = rp->q_init + t4;
     qd[0] = t5;
-    const vsa2_real t6 = rp[2] * r0;
+    const vsa2_real t6 = rp->a * r0;
     const vsa2_real t7 = VSA2_R(1.0) / t2;
     const vsa2_real t8 = VSA2_R(1.0) + t7;
     const vsa2_real r1 = VSA2_R(1.0) / t8;
     const vsa2_real t9 = t6 * r1;
-    const vsa2_real t10 = rp[1] * t9;
+    const vsa2_real t10 = rp->q_amp * t9;
     qd[1] = t10;
-    const vsa2_real t11 = rp[2] * r1;
-    const vsa2_real t12 = rp[1] * t11;
-    const vsa2_real t13 = rp[1] * t6;
+    const vsa2_real t11 = rp->a * r1;
+    const vsa2_real t12 = rp->q_amp * t11;
+    const vsa2_real t13 = rp->q_amp * t6;
     const vsa2_real t14 = t12 - t13;
     const vsa2_real t15 = t14 * t9;
     qd[2] = t15;
     const vsa2_real t16 = t14 * t11;
-    const vsa2_real t17 = rp[1] * rp[2];
+    const vsa2_real t17 = rp->q_amp * rp->a;
     const vsa2_real t18 = t9 * t17;
     const vsa2_real t19 = t16 - t18;
     const vsa2_real t20 = t14 * t6;
@@ -1943,7 +1941,7 @@ static void vsa2_k_reference(const vsa2_real rp[6], const vsa2_real t[1], vsa2_r
     const vsa2_real t25 = t11 * t17;
     const vsa2_real t26 = t25 + t25;
     const vsa2_real t27 = t17 * t11;
-    const vsa2_real t28 = t14 * rp[2];
+    const vsa2_real t28 = t14 * rp->a;
     const vsa2_real t29 = t6 * t17;
     const vsa2_real t30 = t28 - t29;
     const vsa2_real t31 = t27 + t30;
@@ -1961,10 +1959,10 @@ static void vsa2_k_reference(const vsa2_real rp[6], const vsa2_real t[1], vsa2_r
     const vsa2_real t43 = t34 - t42;
     const vsa2_real t44 = t43 * t9;
     qd[4] = t44;
-    const vsa2_real t45 = VSA2_R(4.0) * rp[5];
+    const vsa2_real t45 = VSA2_R(4.0) * rp->sigma_drop;
     const vsa2_real t46 = t45 * r0;
     const vsa2_real t47 = t46 * r1;
-    const vsa2_real t48 = rp[4] - t47;
+    const vsa2_real t48 = rp->sigma_init - t47;
     sd[0] = t48;
     const vsa2_real t49 = t45 * r1;
     const vsa2_real t50 = t46 - t49;
@@ -1983,26 +1981,36 @@ static void vsa2_k_reference(const vsa2_real rp[6], const vsa2_real t[1], vsa2_r
 /* Kernel phi_max: deflection limit: the model holds for |theta_i - q| < phi_max.
  * 3 operations (add 1, asin 1, div 1); 1 transcendental calls
  */
-static void vsa2_k_phi_max(const vsa2_real p[7], vsa2_real phi_max[1])
+static void vsa2_k_phi_max(const vsa2_params *p, vsa2_real phi_max[1])
 {
-    const vsa2_real t0 = VSA2_R(1.0) / p[0];
+    const vsa2_real t0 = VSA2_R(1.0) / p->r_over_l;
     const vsa2_real t1 = VSA2_ASIN(t0);
     const vsa2_real t2 = t1 + t1;
     phi_max[0] = t2;
 }
 
 
-/* ---- input checks and helpers (hand-written in the template) ---- */
+/* ---- checks and helpers (hand-written in the template) ----
+ *
+ * Validation is lazy. The success path checks only what arithmetic cannot: pointers, parameter
+ * ranges, the static deflection bound, the kernels' domain margins and the finiteness of the
+ * results. Every input of those kernels reaches the results through operations that
+ * propagate NaN and inf (arithmetic, sin, asin, sqrt; no exp that could saturate, and codegen
+ * refuses a kernel that never reads an input element), so a finite result proves finite
+ * inputs; when anything fails, the failure path looks at the inputs to report
+ * VSA2_E_NONFINITE before any other code. tests/test_core_errors.py checks this against the
+ * documented precedence with arbitrary inputs.
+ */
 
+/* 1 if all n values are finite: v*0 is 0 for a finite v and NaN otherwise (no branches). */
 static int vsa2_all_finite(const vsa2_real *v, int n)
 {
+    vsa2_real z = VSA2_R(0.0);
     int i;
     for (i = 0; i < n; ++i) {
-        if (!isfinite(v[i])) {
-            return 0;
-        }
+        z += v[i] * VSA2_R(0.0);
     }
-    return 1;
+    return z == VSA2_R(0.0);
 }
 
 static void vsa2_zero(vsa2_real *v, int n)
@@ -2016,45 +2024,30 @@ static void vsa2_zero(vsa2_real *v, int n)
     }
 }
 
-/* Packs p into pv (kernel order); VSA2_E_NONFINITE if any value is NaN/inf. The ranges are
- * checked by vsa2_params_in_range after every other input's finiteness, so that a non-finite
- * input is always reported as such. */
-static int vsa2_pack_params(const vsa2_params *p, vsa2_real pv[VSA2_NP])
+static int vsa2_params_finite(const vsa2_params *p)
 {
-    if (!p) {
-        return VSA2_E_RANGE;
-    }
-    pv[0] = p->r_over_l;
-    pv[1] = p->k;
-    pv[2] = p->B;
-    pv[3] = p->D;
-    pv[4] = p->M;
-    pv[5] = p->Dq;
-    pv[6] = p->mgd;
-    return vsa2_all_finite(pv, VSA2_NP) ? VSA2_OK : VSA2_E_NONFINITE;
+    const vsa2_real v[7] = {
+        p->r_over_l,
+        p->k,
+        p->B,
+        p->D,
+        p->M,
+        p->Dq,
+        p->mgd
+    };
+    return vsa2_all_finite(v, 7);
 }
 
-static int vsa2_params_in_range(const vsa2_real pv[VSA2_NP])
+/* 0 for NaN and inf too, so a parameter set in range is also finite. */
+static int vsa2_params_in_range(const vsa2_params *p)
 {
-    if (!(pv[0] > VSA2_R(1.0))) {
-        return VSA2_E_RANGE; /* r_over_l must be > 1 */
-    }
-    if (!(pv[1] > VSA2_R(0.0))) {
-        return VSA2_E_RANGE; /* k must be > 0 */
-    }
-    if (!(pv[2] > VSA2_R(0.0))) {
-        return VSA2_E_RANGE; /* B must be > 0 */
-    }
-    if (!(pv[3] >= VSA2_R(0.0))) {
-        return VSA2_E_RANGE; /* D must be >= 0 */
-    }
-    if (!(pv[4] > VSA2_R(0.0))) {
-        return VSA2_E_RANGE; /* M must be > 0 */
-    }
-    if (!(pv[5] >= VSA2_R(0.0))) {
-        return VSA2_E_RANGE; /* Dq must be >= 0 */
-    }
-    return VSA2_OK;
+    return vsa2_params_finite(p)
+           && p->r_over_l > VSA2_R(1.0)
+           && p->k > VSA2_R(0.0)
+           && p->B > VSA2_R(0.0)
+           && p->D >= VSA2_R(0.0)
+           && p->M > VSA2_R(0.0)
+           && p->Dq >= VSA2_R(0.0);
 }
 
 /* Static part of the domain test, before any evaluation: |phi_i| < pi.
@@ -2064,19 +2057,6 @@ static int vsa2_deflections_ok(const vsa2_real x[6])
     return VSA2_FABS(x[0] - x[2]) < VSA2_R(3.141592653589793) && VSA2_FABS(x[1] - x[2]) < VSA2_R(3.141592653589793);
 }
 
-static int vsa2_margins_ok(const vsa2_real m[], int n)
-{
-    int i;
-    for (i = 0; i < n; ++i) {
-        if (!(m[i] > VSA2_R(0.0))) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
-/* Solves A tau = w for the 2x2 row-major A. Rows are scaled to unit max-norm first, so the
- * singularity test |det| < VSA2_SINGULAR_TOL does not depend on the units of the outputs. */
 static vsa2_real vsa2_max_abs(vsa2_real a, vsa2_real b)
 {
     a = VSA2_FABS(a);
@@ -2084,62 +2064,74 @@ static vsa2_real vsa2_max_abs(vsa2_real a, vsa2_real b)
     return a > b ? a : b;
 }
 
+/* Solves A tau = w for the 2x2 row-major A. Rows are scaled to unit max-norm first, so the
+ * singularity test |det| < VSA2_SINGULAR_TOL does not depend on the units of the outputs.
+ * Three divisions (reciprocals), at most one extra rounding each. */
 static int vsa2_solve2(const vsa2_real A[4], const vsa2_real w[2], vsa2_real tau[2])
 {
     const vsa2_real s0 = vsa2_max_abs(A[0], A[1]);
     const vsa2_real s1 = vsa2_max_abs(A[2], A[3]);
-    vsa2_real a00, a01, a10, a11, u0, u1, det;
+    vsa2_real i0, i1, a00, a01, a10, a11, det, idet;
     if (!(s0 > VSA2_R(0.0)) || !(s1 > VSA2_R(0.0))) {
         return VSA2_E_SINGULAR;
     }
-    a00 = A[0] / s0;
-    a01 = A[1] / s0;
-    a10 = A[2] / s1;
-    a11 = A[3] / s1;
+    i0 = VSA2_R(1.0) / s0;
+    i1 = VSA2_R(1.0) / s1;
+    a00 = A[0] * i0;
+    a01 = A[1] * i0;
+    a10 = A[2] * i1;
+    a11 = A[3] * i1;
     det = a00 * a11 - a01 * a10;
     if (!(VSA2_FABS(det) >= VSA2_SINGULAR_TOL)) {
         return VSA2_E_SINGULAR;
     }
-    u0 = w[0] / s0;
-    u1 = w[1] / s1;
-    tau[0] = (a11 * u0 - a01 * u1) / det;
-    tau[1] = (a00 * u1 - a10 * u0) / det;
+    idet = VSA2_R(1.0) / det;
+    tau[0] = (a11 * (w[0] * i0) - a01 * (w[1] * i1)) * idet;
+    tau[1] = (a00 * (w[1] * i1) - a10 * (w[0] * i0)) * idet;
     return vsa2_all_finite(tau, 2) ? VSA2_OK : VSA2_E_RANGE;
 }
 
-/* Common tail of both control laws: domain and overflow tests, then the solve. */
+/* Tail of both laws: domain margins, solve, overflow. A non-finite A or w (overflow near
+ * phi_max) is VSA2_E_RANGE, not the singularity the solve would see. */
 static int vsa2_finish_law(const vsa2_real A[4], const vsa2_real w[2], const vsa2_real margin[2],
                            const vsa2_real aux[5], vsa2_real tau[2])
 {
-    if (!vsa2_margins_ok(margin, 2) || !vsa2_all_finite(A, 4) || !vsa2_all_finite(w, 2) ||
-        !vsa2_all_finite(aux, 5)) {
+    int rc;
+    if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0))) {
         return VSA2_E_RANGE;
     }
-    return vsa2_solve2(A, w, tau);
+    rc = vsa2_solve2(A, w, tau);
+    if (rc == VSA2_OK && vsa2_all_finite(aux, 5)) {
+        return VSA2_OK;
+    }
+    if (!(vsa2_all_finite(A, 4) && vsa2_all_finite(w, 2) && vsa2_all_finite(aux, 5))) {
+        return VSA2_E_RANGE;
+    }
+    return rc;
 }
 
 /* ---- public API ---- */
 
 int vsa2_params_check(const vsa2_params *p)
 {
-    vsa2_real pv[VSA2_NP];
-    const int rc = vsa2_pack_params(p, pv);
-    return rc == VSA2_OK ? vsa2_params_in_range(pv) : rc;
+    if (!p) {
+        return VSA2_E_RANGE;
+    }
+    if (!vsa2_params_finite(p)) {
+        return VSA2_E_NONFINITE;
+    }
+    return vsa2_params_in_range(p) ? VSA2_OK : VSA2_E_RANGE;
 }
 
 int vsa2_phi_max(const vsa2_params *p, vsa2_real *phi_max)
 {
-    vsa2_real pv[VSA2_NP];
     int rc;
     if (!phi_max) {
         return VSA2_E_RANGE;
     }
-    rc = vsa2_pack_params(p, pv);
+    rc = vsa2_params_check(p);
     if (rc == VSA2_OK) {
-        rc = vsa2_params_in_range(pv);
-    }
-    if (rc == VSA2_OK) {
-        vsa2_k_phi_max(pv, phi_max);
+        vsa2_k_phi_max(p, phi_max);
         rc = vsa2_all_finite(phi_max, 1) ? VSA2_OK : VSA2_E_RANGE;
     }
     if (rc != VSA2_OK) {
@@ -2150,30 +2142,20 @@ int vsa2_phi_max(const vsa2_params *p, vsa2_real *phi_max)
 
 int vsa2_spring(const vsa2_params *p, vsa2_real phi, vsa2_real s[5])
 {
-    vsa2_real pv[VSA2_NP];
     vsa2_real margin[1];
     const vsa2_real phiv[1] = {phi};
-    int rc;
-    if (!s) {
-        return VSA2_E_RANGE;
-    }
-    rc = vsa2_pack_params(p, pv);
-    if (rc == VSA2_OK && !isfinite(phi)) {
-        rc = VSA2_E_NONFINITE;
-    }
-    if (rc == VSA2_OK) {
-        rc = vsa2_params_in_range(pv);
-    }
-    if (rc == VSA2_OK && !(VSA2_FABS(phi) < VSA2_R(3.141592653589793))) {
+    int rc = (p && s) ? VSA2_OK : VSA2_E_RANGE;
+    if (rc == VSA2_OK && !(vsa2_params_in_range(p) && VSA2_FABS(phi) < VSA2_R(3.141592653589793))) {
         rc = VSA2_E_RANGE;
     }
     if (rc == VSA2_OK) {
-        vsa2_k_spring(pv, phiv, s, margin);
-        if (!vsa2_margins_ok(margin, 1) || !vsa2_all_finite(s, 5)) {
-            rc = VSA2_E_RANGE;
-        }
+        vsa2_k_spring(p, phiv, s, margin);
+        rc = (margin[0] > VSA2_R(0.0) && vsa2_all_finite(s, 5)) ? VSA2_OK : VSA2_E_RANGE;
     }
     if (rc != VSA2_OK) {
+        if (p && !(vsa2_params_finite(p) && isfinite(phi))) {
+            rc = VSA2_E_NONFINITE;
+        }
         vsa2_zero(s, 5);
     }
     return rc;
@@ -2182,26 +2164,20 @@ int vsa2_spring(const vsa2_params *p, vsa2_real phi, vsa2_real s[5])
 int vsa2_outputs(const vsa2_params *p, const vsa2_real x[6],
                  vsa2_real y[6], vsa2_real b[2], vsa2_real A[4])
 {
-    vsa2_real pv[VSA2_NP];
     vsa2_real margin[2];
-    int rc = (y && b && A && x) ? vsa2_pack_params(p, pv) : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !vsa2_all_finite(x, 6)) {
-        rc = VSA2_E_NONFINITE;
-    }
+    const int ptrs = p && x && y && b && A;
+    int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        rc = vsa2_params_in_range(pv);
-    }
-    if (rc == VSA2_OK && !vsa2_deflections_ok(x)) {
-        rc = VSA2_E_RANGE;
-    }
-    if (rc == VSA2_OK) {
-        vsa2_k_outputs(pv, x, y, b, A, margin);
-        if (!vsa2_margins_ok(margin, 2) || !vsa2_all_finite(y, 6) || !vsa2_all_finite(b, 2) ||
-            !vsa2_all_finite(A, 4)) {
+        vsa2_k_outputs(p, x, y, b, A, margin);
+        if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0) && vsa2_all_finite(y, 6) &&
+              vsa2_all_finite(b, 2) && vsa2_all_finite(A, 4))) {
             rc = VSA2_E_RANGE;
         }
     }
     if (rc != VSA2_OK) {
+        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(x, 6))) {
+            rc = VSA2_E_NONFINITE;
+        }
         vsa2_zero(y, 6);
         vsa2_zero(b, 2);
         vsa2_zero(A, 4);
@@ -2213,24 +2189,18 @@ int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real 
                    const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2],
                    vsa2_real aux[5])
 {
-    vsa2_real pv[VSA2_NP];
     vsa2_real A[4], w[2], margin[2];
-    int rc = (tau && aux && kq && ks && x && qd && sd) ? vsa2_pack_params(p, pv) : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !(vsa2_all_finite(kq, 4) && vsa2_all_finite(ks, 2) && vsa2_all_finite(x, 6) &&
-                           vsa2_all_finite(qd, 5) && vsa2_all_finite(sd, 3))) {
-        rc = VSA2_E_NONFINITE;
-    }
+    const int ptrs = p && kq && ks && x && qd && sd && tau && aux;
+    int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        rc = vsa2_params_in_range(pv);
-    }
-    if (rc == VSA2_OK && !vsa2_deflections_ok(x)) {
-        rc = VSA2_E_RANGE;
-    }
-    if (rc == VSA2_OK) {
-        vsa2_k_track(pv, kq, ks, x, qd, sd, A, w, margin, aux);
+        vsa2_k_track(p, kq, ks, x, qd, sd, A, w, margin, aux);
         rc = vsa2_finish_law(A, w, margin, aux, tau);
     }
     if (rc != VSA2_OK) {
+        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(kq, 4) && vsa2_all_finite(ks, 2) &&
+                      vsa2_all_finite(x, 6) && vsa2_all_finite(qd, 5) && vsa2_all_finite(sd, 3))) {
+            rc = VSA2_E_NONFINITE;
+        }
         vsa2_zero(tau, 2);
         vsa2_zero(aux, 5);
     }
@@ -2248,26 +2218,20 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
                    const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2],
                    vsa2_real aux[5])
 {
-    vsa2_real pv[VSA2_NP];
     vsa2_real A[4], w[2], margin[2];
     const vsa2_real kRv[1] = {kR};
     const vsa2_real rv[1] = {r};
-    int rc = (tau && aux && kr && ks && x && sd) ? vsa2_pack_params(p, pv) : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !(vsa2_all_finite(kr, 3) && isfinite(kR) && vsa2_all_finite(ks, 2) &&
-                           vsa2_all_finite(x, 6) && isfinite(r) && vsa2_all_finite(sd, 3))) {
-        rc = VSA2_E_NONFINITE;
-    }
+    const int ptrs = p && kr && ks && x && sd && tau && aux;
+    int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        rc = vsa2_params_in_range(pv);
-    }
-    if (rc == VSA2_OK && !vsa2_deflections_ok(x)) {
-        rc = VSA2_E_RANGE;
-    }
-    if (rc == VSA2_OK) {
-        vsa2_k_react(pv, kr, kRv, ks, x, rv, sd, A, w, margin, aux);
+        vsa2_k_react(p, kr, kRv, ks, x, rv, sd, A, w, margin, aux);
         rc = vsa2_finish_law(A, w, margin, aux, tau);
     }
     if (rc != VSA2_OK) {
+        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(kr, 3) && isfinite(kR) &&
+                      vsa2_all_finite(ks, 2) && vsa2_all_finite(x, 6) && isfinite(r) && vsa2_all_finite(sd, 3))) {
+            rc = VSA2_E_NONFINITE;
+        }
         vsa2_zero(tau, 2);
         vsa2_zero(aux, 5);
     }
@@ -2284,27 +2248,37 @@ int vsa2_react(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const 
 /* Marks an initialised observer; guards against stepping a zeroed or garbage struct. */
 #define VSA2_OBSERVER_READY 0x56534132u
 
+static void vsa2_observer_clear(vsa2_observer *o)
+{
+    o->p.r_over_l = VSA2_R(0.0);
+    o->p.k = VSA2_R(0.0);
+    o->p.B = VSA2_R(0.0);
+    o->p.D = VSA2_R(0.0);
+    o->p.M = VSA2_R(0.0);
+    o->p.Dq = VSA2_R(0.0);
+    o->p.mgd = VSA2_R(0.0);
+    o->kI = o->dt = o->alpha = o->gain = o->p_prev = o->h_prev = o->r = VSA2_R(0.0);
+    o->ready = 0u;
+}
+
 int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p, vsa2_real kI, vsa2_real dt,
                        const vsa2_real x0[6])
 {
-    vsa2_real pv[VSA2_NP];
     vsa2_real ph[2];
     int rc;
     if (!o) {
         return VSA2_E_RANGE;
     }
-    rc = x0 ? vsa2_pack_params(p, pv) : VSA2_E_RANGE;
+    rc = (p && x0) ? vsa2_params_check(p) : VSA2_E_RANGE;
     if (rc == VSA2_OK && !(isfinite(kI) && isfinite(dt) && vsa2_all_finite(x0, 6))) {
         rc = VSA2_E_NONFINITE;
-    }
-    if (rc == VSA2_OK) {
-        rc = vsa2_params_in_range(pv);
     }
     if (rc == VSA2_OK && !(kI > VSA2_R(0.0) && dt > VSA2_R(0.0))) {
         rc = VSA2_E_RANGE;
     }
+    vsa2_observer_clear(o);
     if (rc == VSA2_OK) {
-        vsa2_k_momentum(pv, x0, ph);
+        vsa2_k_momentum(p, x0, ph);
         /* expm1 keeps 1 - alpha accurate when kI dt is small. */
         o->gain = -VSA2_EXPM1(-kI * dt) / dt;
         o->alpha = VSA2_EXP(-kI * dt);
@@ -2313,20 +2287,20 @@ int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p, vsa2_real kI, vsa
         }
     }
     if (rc == VSA2_OK) {
-        int i;
-        for (i = 0; i < VSA2_NP; ++i) {
-            o->p[i] = pv[i];
-        }
+        o->p.r_over_l = p->r_over_l;
+        o->p.k = p->k;
+        o->p.B = p->B;
+        o->p.D = p->D;
+        o->p.M = p->M;
+        o->p.Dq = p->Dq;
+        o->p.mgd = p->mgd;
         o->kI = kI;
         o->dt = dt;
         o->p_prev = ph[0];
         o->h_prev = ph[1];
-        o->r = VSA2_R(0.0);
         o->ready = VSA2_OBSERVER_READY;
     } else {
-        vsa2_zero(o->p, VSA2_NP);
-        o->kI = o->dt = o->alpha = o->gain = o->p_prev = o->h_prev = o->r = VSA2_R(0.0);
-        o->ready = 0u;
+        vsa2_observer_clear(o);
     }
     return rc;
 }
@@ -2335,16 +2309,14 @@ int vsa2_observer_update(vsa2_observer *o, const vsa2_real ph[2], const vsa2_rea
 {
     vsa2_real r_new = VSA2_R(0.0);
     int rc = (o && ph && tau && r && o->ready == VSA2_OBSERVER_READY) ? VSA2_OK : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !(vsa2_all_finite(ph, 2) && vsa2_all_finite(tau, 2))) {
-        rc = VSA2_E_NONFINITE;
-    }
     if (rc == VSA2_OK) {
-        /* (1 - alpha) tau_K dt: momentum change minus the known input and dissipation. */
+        /* (1 - alpha) tau_K dt: momentum change minus the known input and dissipation. A finite
+         * r_new proves finite ph and tau (both enter it linearly). */
         const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) +
                             VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
         r_new = o->alpha * o->r + o->gain * u;
         if (!isfinite(r_new)) {
-            rc = VSA2_E_RANGE;
+            rc = (vsa2_all_finite(ph, 2) && vsa2_all_finite(tau, 2)) ? VSA2_E_RANGE : VSA2_E_NONFINITE;
         }
     }
     if (rc == VSA2_OK) {
@@ -2364,11 +2336,11 @@ int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real t
 {
     vsa2_real ph[2];
     int rc = (o && x && tau && r && o->ready == VSA2_OBSERVER_READY) ? VSA2_OK : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !vsa2_all_finite(x, 6)) {
+    if (rc == VSA2_OK && !vsa2_all_finite(x, 6)) { /* theta1, theta2 do not enter ph */
         rc = VSA2_E_NONFINITE;
     }
     if (rc == VSA2_OK) {
-        vsa2_k_momentum(o->p, x, ph);
+        vsa2_k_momentum(&o->p, x, ph);
         return vsa2_observer_update(o, ph, tau, r);
     }
     if (r) {
@@ -2381,16 +2353,14 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_
 {
     int rc = (rp && qd && sd) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        const vsa2_real rpv[6] = {rp->q_init, rp->q_amp, rp->a, rp->t_mid, rp->sigma_init, rp->sigma_drop};
+        /* Checked up front: exp saturates (an infinite t_mid gives a finite reference). */
+        const vsa2_real v[7] = {rp->q_init, rp->q_amp, rp->a, rp->t_mid, rp->sigma_init, rp->sigma_drop, t};
+        rc = vsa2_all_finite(v, 7) ? VSA2_OK : VSA2_E_NONFINITE;
+    }
+    if (rc == VSA2_OK) {
         const vsa2_real tv[1] = {t};
-        if (!vsa2_all_finite(rpv, 6) || !isfinite(t)) {
-            rc = VSA2_E_NONFINITE;
-        } else {
-            vsa2_k_reference(rpv, tv, qd, sd);
-            if (!vsa2_all_finite(qd, 5) || !vsa2_all_finite(sd, 3)) {
-                rc = VSA2_E_RANGE;
-            }
-        }
+        vsa2_k_reference(rp, tv, qd, sd);
+        rc = vsa2_all_finite(qd, 5) && vsa2_all_finite(sd, 3) ? VSA2_OK : VSA2_E_RANGE;
     }
     if (rc != VSA2_OK) {
         vsa2_zero(qd, 5);

@@ -68,7 +68,7 @@ enum { VSA2_OK = 0, VSA2_E_NONFINITE = -1, VSA2_E_RANGE = -2, VSA2_E_SINGULAR = 
 
 /* Momentum residual observer, eq. (15). Caller-allocated; set up by vsa2_observer_init(). */
 typedef struct {
-    vsa2_real p[7];     /* parameters, vsa2_params order */
+    vsa2_params p;      /* parameters */
     vsa2_real kI;       /* observer gain k_I [1/s] */
     vsa2_real dt;       /* sample period [s] */
     vsa2_real alpha;    /* exp(-kI dt): pole of the discrete residual filter */

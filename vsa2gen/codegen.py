@@ -17,12 +17,14 @@ import casadi as ca
 import jinja2
 
 from . import __version__
-from .derive import Kernel, kernels
-from .emit import MATH_FUNCTIONS, CodegenConfig, EmittedKernel, emit_function
+from .derive import REFERENCE_FIELDS, Kernel, kernels
+from .emit import MATH_FUNCTIONS, CodegenConfig, EmittedKernel, StructInput, emit_function
 from .geometry import VSA2_FOUR_BAR, Geometry
 from .model import MODEL_PARAMS
 from .paths import template_dir
 
+# Kernels whose public wrappers infer input finiteness from finite results.
+LAZY_KERNELS = ("outputs", "track", "react", "spring")
 # Math functions the hand-written template code calls besides those of the kernels.
 _TEMPLATE_MATH = ("fabs", "exp", "expm1")
 
@@ -67,9 +69,20 @@ def _info() -> dict[str, str]:
 
 def render(geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
     """Render generated/vsa2.h and generated/vsa2.c for the 1-dof device with `geometry`."""
-    config = CodegenConfig("vsa2")
-    rendered = emit_kernels(kernels(geometry), config)
     specs = geometry.params + MODEL_PARAMS
+    config = CodegenConfig("vsa2", struct_inputs=(
+        StructInput("p", "vsa2_params", tuple(s.name for s in specs)),
+        StructInput("rp", "vsa2_refparams", REFERENCE_FIELDS),
+    ))
+    rendered = emit_kernels(kernels(geometry), config)
+    for k in rendered:
+        # The wrappers validate lazily (see templates/vsa2.c.jinja): an input the kernel never
+        # reads could be NaN without the result showing it. Parameters are range-checked, and
+        # the range check also rejects non-finite values.
+        unread = [e for e in k.emitted.unread_elements if not e.startswith("p[")]
+        if k.name in LAZY_KERNELS and unread:
+            raise RuntimeError(f"kernel {k.name} never reads {', '.join(unread)}: "
+                               "its wrapper would have to check those inputs explicitly")
     ranges = "; ".join(f"{s.name} {s.range_text()}" for s in specs if s.lower is not None)
     env = environment()
     ctx = {

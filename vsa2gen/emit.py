@@ -33,15 +33,33 @@ _ALIASES = {"constpow": "pow"}
 
 
 @dataclass(frozen=True)
+class StructInput:
+    """Read the kernel input `name` from the fields of a C struct instead of an array.
+
+    The kernel then takes `const ctype *name` and element i is `name->fields[i]`, so callers
+    pass their parameter struct directly, without packing it into an array on every call.
+    """
+
+    name: str
+    ctype: str
+    fields: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class CodegenConfig:
     """How emitted code names things and which rewrites it applies.
 
     prefix is prepended to every symbol and macro; share_reciprocals turns repeated divisions
-    by one value into a reciprocal and multiplications.
+    by one value into a reciprocal and multiplications; struct_inputs name inputs read from
+    struct fields.
     """
 
     prefix: str = "vsa2"
     share_reciprocals: bool = True
+    struct_inputs: tuple[StructInput, ...] = ()
+
+    def struct_input(self, name: str) -> StructInput | None:
+        return next((s for s in self.struct_inputs if s.name == name), None)
 
     @property
     def real(self) -> str:
@@ -66,6 +84,7 @@ class Argument:
     name: str
     size: int
     is_output: bool
+    ctype: str | None = None  # struct type of a StructInput, else an array of reals
 
 
 @dataclass
@@ -77,6 +96,7 @@ class EmittedKernel:
     body: list[str]
     op_counts: dict[str, int] = field(default_factory=dict)
     unused_inputs: list[str] = field(default_factory=list)
+    unread_elements: list[str] = field(default_factory=list)  # input elements the code never reads
 
     @property
     def n_ops(self) -> int:
@@ -109,13 +129,13 @@ class _Stmt:
     args: list[str]
 
 
-def _lower(f: ca.Function, config: CodegenConfig) -> tuple[list[_Stmt], set[int]]:
-    """CasADi instruction list -> SSA statements; also returns the indices of inputs read."""
+def _lower(f: ca.Function, config: CodegenConfig) -> tuple[list[_Stmt], set[tuple[int, int]]]:
+    """CasADi instruction list -> SSA statements; also returns the (input, element) pairs read."""
     ins = [f.name_in(i) for i in range(f.n_in())]
     outs = [f.name_out(i) for i in range(f.n_out())]
     slot: dict[int, str] = {}  # work slot -> operand it holds now (SSA name, input element or literal)
     stmts: list[_Stmt] = []
-    used: set[int] = set()
+    used: set[tuple[int, int]] = set()
     n_defs = 0
 
     def define(out: int, op: str, *operands: str) -> None:
@@ -131,8 +151,9 @@ def _lower(f: ca.Function, config: CodegenConfig) -> tuple[list[_Stmt], set[int]
         i_out = list(f.instruction_output(k))
         a = [slot[i] for i in i_in] if op not in ("input", "const") else []
         if op == "input":
-            slot[i_out[0]] = f"{ins[i_in[0]]}[{i_in[1]}]"
-            used.add(i_in[0])
+            si = config.struct_input(ins[i_in[0]])
+            slot[i_out[0]] = f"{si.name}->{si.fields[i_in[1]]}" if si else f"{ins[i_in[0]]}[{i_in[1]}]"
+            used.add((i_in[0], i_in[1]))
         elif op == "output":
             stmts.append(_Stmt(f"{outs[i_out[0]]}[{i_out[1]}]", "store", [a[0]]))
         elif op == "const":
@@ -217,7 +238,12 @@ def emit_function(f: ca.Function, config: CodegenConfig = CodegenConfig()) -> Em
         raise TypeError(f"{f.name()}: only SX Functions can be emitted, got {f.class_name()}")
     _check_dense(f)
     ins = [f.name_in(i) for i in range(f.n_in())]
-    args = [Argument(n, f.nnz_in(i), False) for i, n in enumerate(ins)]
+    args = []
+    for i, n in enumerate(ins):
+        si = config.struct_input(n)
+        if si and len(si.fields) != f.nnz_in(i):
+            raise ValueError(f"{f.name()}: input {n!r} has {f.nnz_in(i)} elements, struct {si.ctype} {len(si.fields)}")
+        args.append(Argument(n, f.nnz_in(i), False, si.ctype if si else None))
     args += [Argument(f.name_out(i), f.nnz_out(i), True) for i in range(f.n_out())]
     stmts, used = _lower(f, config)
     if config.share_reciprocals:
@@ -230,5 +256,6 @@ def emit_function(f: ca.Function, config: CodegenConfig = CodegenConfig()) -> Em
         body.append(f"const {config.real} {st.target} = {_c_expr(st, config)};")
         if st.op != "assign":
             counts[st.op] += 1
-    unused = [n for i, n in enumerate(ins) if i not in used]
-    return EmittedKernel(f.name(), args, body, dict(counts), unused)
+    unused = [n for i, n in enumerate(ins) if not any(u[0] == i for u in used)]
+    unread = [f"{n}[{j}]" for i, n in enumerate(ins) for j in range(f.nnz_in(i)) if (i, j) not in used]
+    return EmittedKernel(f.name(), args, body, dict(counts), unused, unread)

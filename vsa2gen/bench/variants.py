@@ -121,6 +121,10 @@ def _call_block(fn: str, ins: tuple[tuple[str, int], ...], outs: tuple[tuple[str
             lines.append(f"    bench_real {tag}_{name}[{size}];")
             names.append(f"{tag}_{name}")
     in_names = [n for n, _ in ins]
+    if style == "direct" and "p" in in_names:
+        # vsa2gen's kernels read the parameters from the vsa2_params struct.
+        lines.append(f"    const vsa2_params {tag}_p = {{p[0], p[1], p[2], p[3], p[4], p[5], p[6]}};")
+        in_names = [f"&{tag}_p" if n == "p" else n for n in in_names]
     if style == "casadi":
         lines += [
             f"    const casadi_real *{tag}_arg[{fn}_SZ_ARG + 1] = {{{', '.join(in_names)}}};",
