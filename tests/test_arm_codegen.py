@@ -100,6 +100,32 @@ def test_c_matches_casadi(lib: library.ArmLibrary, arm: description.Arm, fns: di
     assert worst <= tol, f"{lib.precision}: worst relative error {worst:.3g} > {tol:g}"
 
 
+@pytest.fixture(scope="module")
+def arm3_rendered(tmp_path_factory: pytest.TempPathFactory) -> tuple[description.Arm, Path, dict]:
+    arm3 = description.load(codegen.arm_file("arm3"))
+    out = tmp_path_factory.mktemp("arm3")
+    core.write(codegen.render(arm3), out)
+    return arm3, out, {k.name: k.function for k in derive.kernels(arm3)}
+
+
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+def test_dh_arm3_c_matches_casadi(precision: str, arm3_rendered) -> None:
+    """The 3-dof DH example through the same templates (built at -O0: -O2 takes ~20 s here).
+    Measured worst (seed 12): 7.9e-15 in double, 5.7e-6 in float."""
+    arm3, out, f = arm3_rendered
+    lib = library.load(arm3, precision, out, opt="-O0")
+    rnd = (lambda v: np.asarray(v, float)) if precision == "f64" else (lambda v: np.asarray(v, np.float32).astype(float))
+    pv = rnd(description.param_values(arm3))
+    rng = np.random.default_rng(12)
+    worst = 0.0
+    for _ in range(40):
+        x = random_state(rng, arm3)
+        y, b, A, det = lib.arm_outputs(lib.default_params(), x)
+        ref = [np.array(v).ravel() for v in f["outputs"](pv, rnd(x))]
+        worst = max(worst, *(rel(g, w) for g, w in ((y, ref[0]), (b, ref[1]), (A, ref[2]), ([det], ref[3]))))
+    assert worst <= (1e-12 if precision == "f64" else F32_RTOL), worst
+
+
 def test_default_params_are_the_description(arm: description.Arm) -> None:
     lib = library.load(arm, "f64")
     np.testing.assert_array_equal(lib.pack(lib.default_params()), description.param_values(arm))

@@ -3,8 +3,6 @@ closed-form 2-link dynamics (vsa2gen.arm.plant), numpy forward kinematics, finit
 differences, energy balance, the 1-dof library for N = 1."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp

@@ -130,7 +130,6 @@ class Outputs:
     A: ca.SX       # 2N x 2N
     det: ca.SX     # det A
     margin: ca.SX  # spring margins (2N) and LDL^T pivots of M (N): all > 0 inside the domain
-    ddq: ca.SX     # free-motion link acceleration (tau_K = 0)
 
 
 def outputs(m: ArmModel) -> Outputs:
@@ -172,7 +171,7 @@ def outputs(m: ArmModel) -> Outputs:
     det = det / ldl.det()
     margin = ca.vertcat(s1.margin, s2.margin, *ldl.d)
     y = ca.vertcat(q, dq, a_x, j_x, sig, dsig)
-    return Outputs(y, ca.vertcat(b_top, b_bot), A, det, margin, a_x)
+    return Outputs(y, ca.vertcat(b_top, b_bot), A, det, margin)
 
 
 def _dense(*exprs: ca.SX) -> list[ca.SX]:

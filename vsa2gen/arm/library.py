@@ -17,15 +17,18 @@ import numpy as np
 
 from .. import compiled
 from ..paths import generated_dir
+from .codegen import arm_file
 from .description import Arm, param_fields, param_values
+from .description import load as load_arm
 
 
-def spec(prefix: str, folder: Path | None = None) -> compiled.BuildSpec:
-    """Build spec of <folder>/<prefix>.{h,c} together with generated/vsa2.{h,c}."""
+def spec(prefix: str, folder: Path | None = None, opt: str = "-O2") -> compiled.BuildSpec:
+    """Build spec of <folder>/<prefix>.{h,c} together with generated/vsa2.{h,c}, strict flags
+    and optimisation `opt` (-O0 compiles large arms several times faster, for tests)."""
     g = generated_dir()
     folder = folder or g
     return compiled.BuildSpec(prefix, (g / "vsa2.h", folder / f"{prefix}.h"),
-                              (g / "vsa2.c", folder / f"{prefix}.c"), (folder, g))
+                              (g / "vsa2.c", folder / f"{prefix}.c"), (folder, g), compiled.STRICT_CFLAGS + (opt,))
 
 
 class ArmLibrary(compiled.Library):
@@ -138,16 +141,14 @@ class ArmObserver:
 _CACHE: dict[tuple[str, str, str], ArmLibrary] = {}
 
 
-def load(arm: Arm | str = "arm2", precision: str = "f64", folder: Path | None = None) -> ArmLibrary:
+def load(arm: Arm | str = "arm2", precision: str = "f64", folder: Path | None = None,
+         opt: str = "-O2") -> ArmLibrary:
     """The compiled library of `arm` (an Arm, or the name of a shipped arm under arms/) from
     `folder` (default generated/), compiled on first use and cached by source hash."""
     if isinstance(arm, str):
-        from .codegen import arm_file
-        from .description import load as load_arm
-
         arm = load_arm(arm_file(arm))
-    key = (arm.prefix, precision, str(folder))
+    key = (arm.prefix, precision, str(folder), opt)
     if key not in _CACHE or _CACHE[key].arm != arm:
-        ffi, lib = compiled.build(spec(arm.prefix, folder), precision)
+        ffi, lib = compiled.build(spec(arm.prefix, folder, opt), precision)
         _CACHE[key] = ArmLibrary(ffi, lib, precision, arm)
     return _CACHE[key]
