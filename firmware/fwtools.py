@@ -115,27 +115,42 @@ def _run(cmd: Sequence[Any], timeout: float = 300, env_extra: dict[str, str] | N
 
 
 def run_qemu(target: Target, elf: Path, inp: Path, out: Path, marks: Sequence[int] = (),
-             counts: Path | None = None, timeout: float = 300) -> None:
+             ranges: Sequence[tuple[int, int]] = (), counts: Path | None = None, timeout: float = 300) -> None:
     """Run the replay ELF under qemu-system-arm with semihosting; with `counts`, load the
-    instruction-counting plugin with the given marker addresses (see qemu_insn_plugin.c)."""
+    instruction-counting plugin with the given marker addresses and profile ranges
+    (see qemu_insn_plugin.c)."""
     cmd = ["qemu-system-arm", "-M", target.board, "-nographic", "-monitor", "none", "-serial", "none",
            "-semihosting-config", f"enable=on,target=native,arg=replay,arg={inp},arg={out}", "-kernel", str(elf)]
     if counts is not None:
-        args = "".join(f",mark={m:#x}" for m in marks)
+        args = "".join(f",mark={m:#x}" for m in marks) + "".join(f",range={a:#x}:{b:#x}" for a, b in ranges)
         cmd += ["-plugin", f"{PLUGIN}{args},out={counts}"]
     _run(cmd, timeout=timeout)
 
 
-def read_marks(path: Path) -> tuple[list[tuple[int, int]], int]:
-    """(list of (marker index, count)) and the total count of a plugin output file."""
-    marks, total = [], -1
+def read_counts(path: Path) -> tuple[list[tuple[int, int]], list[int], int]:
+    """Plugin output: (list of (marker index, count)), per-range counts, total count."""
+    marks, ranges, total = [], {}, -1
     for line in Path(path).read_text().splitlines():
         f = line.split()
         if f and f[0] == "M":
             marks.append((int(f[1]), int(f[2])))
+        elif f and f[0] == "R":
+            ranges[int(f[1])] = int(f[2])
         elif f and f[0] == "T":
             total = int(f[1])
-    return marks, total
+    return marks, [ranges[k] for k in sorted(ranges)], total
+
+
+def functions(elf: Path, nm: str = "arm-none-eabi-nm") -> dict[str, tuple[int, int]]:
+    """Code symbols of an ELF with a size: name -> (start, end), Thumb bit cleared."""
+    res = _run([nm, "-S", "--defined-only", str(elf)])
+    out = {}
+    for line in res.stdout.splitlines():
+        f = line.split()
+        if len(f) == 4 and f[2] in "Tt" and int(f[1], 16) > 0:
+            start = int(f[0], 16) & ~1
+            out[f[3]] = (start, start + int(f[1], 16))
+    return out
 
 
 def intervals(marks: Sequence[tuple[int, int]], start: int, ends: Sequence[int]) -> list[tuple[int, int]]:

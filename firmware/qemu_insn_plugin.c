@@ -1,16 +1,20 @@
 /*
- * QEMU TCG plugin: counts executed guest instructions, and records the running count each time
- * the guest executes one of up to 8 marker addresses. Used by `make firmware` to measure
- * instructions per vsa2_step; see docs/firmware.md.
+ * QEMU TCG plugin: counts executed guest instructions; records the running count each time
+ * the guest executes one of up to 8 marker addresses; and counts, per address range (e.g. one
+ * per function, from `nm -S`), the instructions executed inside it (a flat profile). Used by
+ * `make firmware` to measure instructions per vsa2_step; see docs/firmware.md.
  *
  *   qemu-system-arm ... -plugin build/qemu-plugin/libinsn.so,mark=0x1234,mark=0x1240,out=FILE
  *
- * Arguments (each may be omitted):
- *   mark=ADDR  guest virtual address (hex with 0x, or decimal) of an instruction to watch; for a
- *              Thumb function give its symbol value with or without the low bit set.
- *   out=FILE   where to write the results (default: QEMU's log, shown with `-d plugin`).
+ * Arguments (each may be omitted or repeated):
+ *   mark=ADDR        guest virtual address (hex with 0x, or decimal) of an instruction to watch;
+ *                    for a Thumb function give its symbol value with or without the low bit set.
+ *   range=START:END  count the instructions at addresses START <= pc < END (up to 1024 ranges,
+ *                    they must not overlap).
+ *   out=FILE         where to write the results (default: QEMU's log, shown with `-d plugin`).
  * Output, one record per line:
  *   M <k> <n>  marker k (0-based, in argument order) executed after n instructions
+ *   R <k> <n>  n instructions executed inside range k (at exit, ranges in argument order)
  *   T <n>      total instructions executed (at exit)
  * n counts the instructions that executed before the marked one; the difference between two
  * records is the instructions in between, the first marked one included, the second excluded.
@@ -28,12 +32,16 @@
 VSA2_QEMU_PLUGIN_EXPORT int qemu_plugin_version = VSA2_QEMU_PLUGIN_VERSION;
 
 #define MAX_MARKS 8
+#define MAX_RANGES 1024
 
 typedef struct {
-    uint64_t count;           /* instructions executed so far (inline counter) */
-    uint64_t marks[MAX_MARKS]; /* watched addresses, low (Thumb) bit cleared */
+    uint64_t count;                /* instructions executed so far (inline counter) */
+    uint64_t marks[MAX_MARKS];     /* watched addresses, low (Thumb) bit cleared */
     unsigned n_marks;
-    FILE *out;                /* NULL: write through qemu_plugin_outs */
+    uint64_t lo[MAX_RANGES], hi[MAX_RANGES]; /* profile ranges [lo, hi) */
+    uint64_t in_range[MAX_RANGES]; /* instructions executed in each range (inline counters) */
+    unsigned n_ranges;
+    FILE *out;                     /* NULL: write through qemu_plugin_outs */
 } counter;
 
 static counter state;
@@ -72,14 +80,25 @@ static void on_translate(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
             }
         }
         qemu_plugin_register_vcpu_insn_exec_inline(insn, QEMU_PLUGIN_INLINE_ADD_U64, &state.count, 1);
+        for (k = 0; k < state.n_ranges; ++k) {
+            if (state.lo[k] <= pc && pc < state.hi[k]) {
+                qemu_plugin_register_vcpu_insn_exec_inline(insn, QEMU_PLUGIN_INLINE_ADD_U64, &state.in_range[k], 1);
+                break;
+            }
+        }
     }
 }
 
 static void at_exit(qemu_plugin_id_t id, void *userdata)
 {
     char line[64];
+    unsigned k;
     (void)id;
     (void)userdata;
+    for (k = 0; k < state.n_ranges; ++k) {
+        snprintf(line, sizeof line, "R %u %" PRIu64 "\n", k, state.in_range[k]);
+        emit(line);
+    }
     snprintf(line, sizeof line, "T %" PRIu64 "\n", state.count);
     emit(line);
     if (state.out) {
@@ -88,17 +107,18 @@ static void at_exit(qemu_plugin_id_t id, void *userdata)
     }
 }
 
-static int parse_address(const char *s, uint64_t *addr)
+/* Parses an address ending at `stop` (a NUL or ':'); returns the character after it, or NULL. */
+static const char *parse_address(const char *s, char stop, uint64_t *addr)
 {
     char *end;
     unsigned long long v;
     errno = 0;
     v = strtoull(s, &end, 0);
-    if (errno != 0 || end == s || *end != '\0') {
-        return -1;
+    if (errno != 0 || end == s || *end != stop) {
+        return NULL;
     }
     *addr = (uint64_t)v & ~(uint64_t)1; /* Thumb symbols carry bit 0; instructions do not */
-    return 0;
+    return end + (stop != '\0');
 }
 
 VSA2_QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const qemu_info_t *info, int argc,
@@ -110,11 +130,18 @@ VSA2_QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const qemu_
     for (i = 0; i < argc; ++i) {
         const char *a = argv[i];
         if (strncmp(a, "mark=", 5) == 0) {
-            if (state.n_marks == MAX_MARKS || parse_address(a + 5, &state.marks[state.n_marks]) != 0) {
+            if (state.n_marks == MAX_MARKS || !parse_address(a + 5, '\0', &state.marks[state.n_marks])) {
                 fprintf(stderr, "libinsn: bad or too many marks (max %d): %s\n", MAX_MARKS, a);
                 return -1;
             }
             ++state.n_marks;
+        } else if (strncmp(a, "range=", 6) == 0) {
+            const char *rest = state.n_ranges < MAX_RANGES ? parse_address(a + 6, ':', &state.lo[state.n_ranges]) : NULL;
+            if (!rest || !parse_address(rest, '\0', &state.hi[state.n_ranges])) {
+                fprintf(stderr, "libinsn: bad or too many ranges (max %d): %s\n", MAX_RANGES, a);
+                return -1;
+            }
+            ++state.n_ranges;
         } else if (strncmp(a, "out=", 4) == 0) {
             if (state.out) {
                 fclose(state.out);
@@ -125,7 +152,7 @@ VSA2_QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const qemu_
                 return -1;
             }
         } else {
-            fprintf(stderr, "libinsn: unknown argument %s (expected mark=ADDR or out=FILE)\n", a);
+            fprintf(stderr, "libinsn: unknown argument %s (expected mark=ADDR, range=START:END or out=FILE)\n", a);
             return -1;
         }
     }

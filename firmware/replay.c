@@ -191,8 +191,7 @@ int vsa2_fw_replay(vsa2_runtime *rt, const unsigned char *in, size_t in_len, uns
                 vsa2_fw_step_free(rt, x, tau, &rc, &stack);
             }
         }
-        memset(&tm, 0, sizeof tm);
-        (void)vsa2_runtime_telemetry(rt, &tm);
+        (void)vsa2_runtime_telemetry(rt, &tm); /* writes every field, zeros if rt is not ready */
         v[0] = tau[0];
         v[1] = tau[1];
         v[2] = tm.r;

@@ -50,10 +50,8 @@ def lib_objects(build: Path, target: str) -> list[Path]:
     return sorted((build / target / "lib").glob("*.o"))
 
 
-def static_stack(elf: Path, su: dict[str, dict[str, Any]], root: str) -> tuple[int, list[str]]:
-    """Deepest chain of -fstack-usage frames below `root` in the call graph of the ELF (calls and
-    tail calls between functions). Functions without a .su entry (newlib) count 0 bytes and are
-    listed in the returned chain with a '?' suffix."""
+def call_graph(elf: Path) -> dict[str, set[str]]:
+    """Function -> functions it calls or tail-calls, from the disassembly of the ELF."""
     dis = fwtools._run(["arm-none-eabi-objdump", "-d", "--no-show-raw-insn", str(elf)]).stdout
     graph: dict[str, set[str]] = {}
     fn = None
@@ -66,7 +64,22 @@ def static_stack(elf: Path, su: dict[str, dict[str, Any]], root: str) -> tuple[i
         m = re.search(r"\s(bl|b\.w|b)\s+[0-9a-f]+ <([^>+]+)>", line)
         if m and fn and m.group(2) != fn:
             graph[fn].add(m.group(2))
+    return graph
 
+
+def reachable(graph: dict[str, set[str]], root: str) -> set[str]:
+    seen, todo = {root}, [root]
+    while todo:
+        for g in graph.get(todo.pop(), ()):
+            if g not in seen:
+                seen.add(g)
+                todo.append(g)
+    return seen
+
+
+def static_stack(graph: dict[str, set[str]], su: dict[str, dict[str, Any]], root: str) -> tuple[int, list[str]]:
+    """Deepest chain of -fstack-usage frames below `root` in the call graph. Functions without a
+    .su entry (newlib) count 0 bytes and are listed in the returned chain with a '?' suffix."""
     memo: dict[str, tuple[int, list[str]]] = {}
 
     def depth(f: str, seen: frozenset[str]) -> tuple[int, list[str]]:
@@ -90,9 +103,10 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
     inp = build / f"replay_in_{t.precision}.bin"
     out, counts = work / f"{name}.out", work / f"{name}.counts"
     marks = [a for w in ("vsa2_fw_step_free", "vsa2_fw_step_react") for a in fwtools.call_site(elf, w, "vsa2_step")]
-    fwtools.run_qemu(t, elf, inp, out, marks=marks, counts=counts)
+    funcs = fwtools.functions(elf)
+    fwtools.run_qemu(t, elf, inp, out, marks=marks, ranges=list(funcs.values()), counts=counts)
     res = fwtools.read_output(out)
-    recs, _ = fwtools.read_marks(counts)
+    recs, in_func, _ = fwtools.read_counts(counts)
     # The interval from the call instruction to the one after it holds the call itself and all of
     # vsa2_step; minus the call, what the function executes (callgrind's inclusive count).
     free = [n - 1 for k, n in fwtools.intervals(recs, 0, (1,))]
@@ -103,16 +117,27 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
         raise RuntimeError(f"{name}: {len(free)} + {len(react)} counted steps do not match the replay's modes")
     per_step[mb != fwtools.MODE_REACT] = free
     per_step[mb == fwtools.MODE_REACT] = react
+    # Flat profile: instructions per step in each function vsa2_step can reach (those functions
+    # also run in vsa2_runtime_init, once per replay: negligible).
+    n_steps = len(res["rc"])
+    graph = call_graph(elf)
+    below = reachable(graph, "vsa2_step")
+    profile = {f: n / n_steps for f, n in zip(funcs, in_func) if n and f in below}
+    profile = dict(sorted(profile.items(), key=lambda kv: -kv[1]))
     objs = lib_objects(build, name)
+    lib_defined = {s for o in objs for s in fwtools.symbols(o)}
+    linked_text = sum(b - a for f, (a, b) in funcs.items() if f in lib_defined)
     sz = fwtools.sizes(objs)
     elf_sz = fwtools.sizes([elf])
     su = fwtools.stack_usage(sorted((build / name / "lib").glob("*.su")))
-    static_bytes, chain = static_stack(elf, su, "vsa2_step")
+    static_bytes, chain = static_stack(graph, su, "vsa2_step")
     undef = fwtools.undefined_symbols(objs)
     return res, {
         "cpu": t.cpu, "board": t.board, "precision": t.precision,
         "text_bytes": sz["total"]["text"], "data_bytes": sz["total"]["data"], "bss_bytes": sz["total"]["bss"],
         "objects": {k: v for k, v in sz.items() if k != "total"},
+        "linked_library_code_bytes": linked_text,
+        "profile_instructions_per_step": {f: round(v, 1) for f, v in profile.items()},
         "elf_text_bytes": elf_sz["replay.elf"]["text"], "elf_data_bytes": elf_sz["replay.elf"]["data"],
         "elf_bss_bytes": elf_sz["replay.elf"]["bss"],
         "max_stack_bytes": int(res["max_stack_bytes"]),
@@ -180,6 +205,8 @@ def markdown(rep: dict[str, Any]) -> str:
              "|---|" + "---|" * len(names) + "---|",
              row("library .text / .data / .bss [B]", [f"{T[n]['text_bytes']} / {T[n]['data_bytes']} / "
                                                        f"{T[n]['bss_bytes']}" for n in names]) + f" .text <= {TARGET_TEXT_BYTES} (M4F) |",
+             row("library code linked into the replay (--gc-sections) [B]",
+                 [str(T[n]["linked_library_code_bytes"]) for n in names]) + " |",
              row("replay ELF .text / .data / .bss [B]", [f"{T[n]['elf_text_bytes']} / {T[n]['elf_data_bytes']} / "
                                                          f"{T[n]['elf_bss_bytes']}" for n in names]) + " |",
              row("sizeof(vsa2_runtime) [B]", [str(T[n]["runtime_struct_bytes"]) for n in names]) + f" <= {TARGET_RUNTIME_BYTES} |",
@@ -198,6 +225,10 @@ def markdown(rep: dict[str, Any]) -> str:
              f"Host (x86-64, gcc, callgrind): free motion {H['instructions_per_step_free']:.0f}, reaction "
              f"{H['instructions_per_step_reaction']:.0f} instructions per vsa2_step (f64); f32: "
              f"{H['f32']['instructions_per_step_free']:.0f} / {H['f32']['instructions_per_step_reaction']:.0f}.", ""]
+    for n in names:
+        prof = ", ".join(f"{f} {v:.0f}" for f, v in list(T[n]["profile_instructions_per_step"].items())[:12])
+        lines.append(f"Profile {n} (instructions per step, by function, exclusive; QEMU plugin ranges): {prof}.")
+        lines.append("")
     lines.append("Stack per function (-fstack-usage, bytes):")
     lines.append("")
     lines.append("| function | " + " | ".join(names) + " |")

@@ -1,0 +1,101 @@
+"""`make firmware`: both Cortex-M ELFs replay the recorded closed loop under QEMU; report.json.
+
+Independent expectations: the host replay of the recording must reproduce the torques the
+closed loop computed (a separate build of the same C, fed the same states: bit for bit in
+double precision); each target must agree with the host build of its precision to within the
+tolerance from the 2-ulp perturbed libm (firmware/ulp_shim.c), with identical modes and return
+codes; the measured stack must cover the static sum of the library's frames; the allow-list of
+undefined symbols is the libm of the target's precision. Footprint targets are reported, not
+asserted (see docs/firmware.md).
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "firmware"))
+import fwtools  # noqa: E402
+
+NEEDED = ("arm-none-eabi-gcc", "qemu-system-arm", "valgrind", "cc", "make")
+MISSING = [t for t in NEEDED if shutil.which(t) is None]
+if not Path("/usr/lib/arm-none-eabi/newlib/libm.a").exists():
+    MISSING.append("newlib")
+pytestmark = pytest.mark.skipif(bool(MISSING), reason=f"firmware tools missing: {', '.join(MISSING)} "
+                                "(apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm valgrind)")
+
+BUILD = ROOT / "build" / "firmware"
+
+
+@pytest.fixture(scope="module")
+def report() -> dict:
+    res = subprocess.run(["make", "-s", "firmware"], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    return json.loads((BUILD / "report.json").read_text())
+
+
+def test_report_contract_keys(report: dict) -> None:
+    for name in ("m4f", "m7"):
+        t = report["targets"][name]
+        for key in ("text_bytes", "data_bytes", "bss_bytes", "elf_text_bytes", "max_stack_bytes",
+                    "instructions_per_step_free", "instructions_per_step_reaction", "replay_max_abs_diff"):
+            assert isinstance(t[key], (int, float)) and t[key] >= 0, (name, key)
+        assert isinstance(t["undefined_symbols"], list)
+        assert t["instructions_per_step_free"] > 0 and t["instructions_per_step_reaction"] > 0
+    for key in ("instructions_per_step_free", "instructions_per_step_reaction"):
+        assert report["host"][key] > 0
+    assert (BUILD / "report.md").read_text().startswith("# Firmware report")
+
+
+def test_host_replay_reproduces_the_closed_loop_bit_for_bit(report: dict, tmp_path: Path) -> None:
+    traj = np.load(BUILD / "trajectory.npz")
+    out = tmp_path / "host.out"
+    subprocess.run([BUILD / "host" / "replay_f64", BUILD / "replay_in_f64.bin", out], check=True, timeout=60)
+    res = fwtools.read_output(out)
+    assert res["init_rc"] == 0 and np.all(res["rc"] == 0)
+    np.testing.assert_array_equal(res["tau"], traj["tau"])
+    np.testing.assert_array_equal(res["mode_after"], traj["mode"])
+    # The recording holds both phases the instruction counts are split by.
+    assert report["trajectory"]["free_steps"] > 1000 and report["trajectory"]["reaction_steps"] > 1000
+
+
+@pytest.mark.parametrize("name", ["m4f", "m7"])
+def test_target_replay_matches_host_within_tolerance(report: dict, name: str) -> None:
+    t = report["targets"][name]
+    assert t["replay_rc_mismatches"] == 0 and t["replay_mode_mismatches"] == 0
+    assert t["replay_ulp_envelope"] > 0  # the perturbed libm did change the torques
+    assert t["replay_max_abs_diff"] <= t["replay_tolerance"]
+    # The tolerance itself is a rounding-level figure, far below the torque scale.
+    rel = 1e-2 if t["precision"] == "f32" else 1e-9
+    assert t["replay_tolerance"] <= rel * t["replay_max_abs_torque"]
+
+
+@pytest.mark.parametrize("name", ["m4f", "m7"])
+def test_library_symbols_and_stack(report: dict, name: str) -> None:
+    t = report["targets"][name]
+    assert t["forbidden_symbols"] == []
+    if name == "m4f":
+        freestanding = ("memcpy", "memmove", "memset", "memcmp")
+        assert [s for s in t["undefined_symbols"] if s not in freestanding and not s.endswith("f")] == []
+        assert not [s for s in t["undefined_symbols"] if s.startswith("__aeabi_d")]
+    # Measured (painted stack, libm included) >= static (library .su frames only).
+    assert t["static_stack_bytes"] <= t["max_stack_bytes"] <= t["static_stack_bytes"] + 512
+
+
+def test_instruction_counts_agree_between_counters(report: dict) -> None:
+    # QEMU (Thumb-2) and callgrind (x86-64) count different ISAs of the same double-precision C:
+    # the counts must agree in order of magnitude; and the QEMU per-function profile of the
+    # functions below vsa2_step must add up to the per-step count it was measured with.
+    m7, host = report["targets"]["m7"], report["host"]
+    for mode in ("free", "reaction"):
+        assert 0.5 < m7[f"instructions_per_step_{mode}"] / host[f"instructions_per_step_{mode}"] < 2.0
+    for t in report["targets"].values():
+        n_free, n_react = report["trajectory"]["free_steps"], report["trajectory"]["reaction_steps"]
+        mean = (t["instructions_per_step_free"] * n_free + t["instructions_per_step_reaction"] * n_react) / (n_free + n_react)
+        assert sum(t["profile_instructions_per_step"].values()) == pytest.approx(mean, rel=0.02)

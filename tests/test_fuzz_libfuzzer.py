@@ -1,0 +1,35 @@
+"""`make fuzz` for a few seconds per precision: libFuzzer (clang, ASan + UBSan) over every public
+function of vsa2.h and vsa2_runtime.h finds no crash, no sanitizer report and no broken contract
+(fuzz/fuzz_api.c states the checks). CI runs it briefly here; `make fuzz` runs 20 s per target."""
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _libfuzzer_ok() -> str | None:
+    if shutil.which("clang") is None or shutil.which("make") is None:
+        return "clang or make missing (apt-get install clang)"
+    rt = subprocess.run(["clang", "-print-resource-dir"], capture_output=True, text=True).stdout.strip()
+    if not list(Path(rt, "lib", "linux").glob("libclang_rt.fuzzer-*.a")):
+        return "libFuzzer runtime missing (apt-get install libclang-rt-<clang major>-dev)"
+    return None
+
+
+REASON = _libfuzzer_ok()
+pytestmark = pytest.mark.skipif(REASON is not None, reason=str(REASON))
+
+
+def test_fuzz_short_run(tmp_path: Path) -> None:
+    res = subprocess.run(["make", "-s", "fuzz", "FUZZ_TIME=3", f"FUZZ_BUILD={tmp_path}"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-4000:]
+    runs = [int(n) for n in re.findall(r"stat::number_of_executed_units:\s+(\d+)", res.stdout)]
+    assert len(runs) == 2 and min(runs) > 1000, res.stdout
+    assert not list(tmp_path.glob("crash_*"))
