@@ -117,13 +117,22 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
         raise RuntimeError(f"{name}: {len(free)} + {len(react)} counted steps do not match the replay's modes")
     per_step[mb != fwtools.MODE_REACT] = free
     per_step[mb == fwtools.MODE_REACT] = react
-    # Flat profile: instructions per step in each function vsa2_step can reach (those functions
-    # also run in vsa2_runtime_init, once per replay: negligible).
-    n_steps = len(res["rc"])
+    # Flat profiles: instructions per step in each function vsa2_step can reach (they also run in
+    # vsa2_runtime_init, once per replay: negligible). Free motion from a replay of the steps
+    # before the first reaction step; reaction from the difference to the full replay.
     graph = call_graph(elf)
     below = reachable(graph, "vsa2_step")
-    profile = {f: n / n_steps for f, n in zip(funcs, in_func) if n and f in below}
-    profile = dict(sorted(profile.items(), key=lambda kv: -kv[1]))
+    n_free = int(np.argmax(mb == fwtools.MODE_REACT)) if np.any(mb == fwtools.MODE_REACT) else len(mb)
+    head, head_out, head_counts = work / f"{name}_free.in", work / f"{name}_free.out", work / f"{name}_free.counts"
+    src = fwtools.read_input(inp)
+    fwtools.write_input(head, src["cfg"], src["x0"], src["states"][:n_free], src["tau"][:n_free], t.precision)
+    fwtools.run_qemu(t, elf, head, head_out, ranges=list(funcs.values()), counts=head_counts)
+    _, in_func_free, _ = fwtools.read_counts(head_counts)
+    n_react = len(mb) - n_free
+    profile = {"free": {f: a / n_free for f, a in zip(funcs, in_func_free) if a and f in below},
+               "reaction": {f: (b - a) / n_react for f, a, b in zip(funcs, in_func_free, in_func)
+                            if b - a and f in below} if n_react else {}}
+    profile = {m: dict(sorted(v.items(), key=lambda kv: -kv[1])) for m, v in profile.items()}
     objs = lib_objects(build, name)
     lib_defined = {s for o in objs for s in fwtools.symbols(o)}
     linked_text = sum(b - a for f, (a, b) in funcs.items() if f in lib_defined)
@@ -137,7 +146,7 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
         "text_bytes": sz["total"]["text"], "data_bytes": sz["total"]["data"], "bss_bytes": sz["total"]["bss"],
         "objects": {k: v for k, v in sz.items() if k != "total"},
         "linked_library_code_bytes": linked_text,
-        "profile_instructions_per_step": {f: round(v, 1) for f, v in profile.items()},
+        "profile_instructions_per_step": {m: {f: round(v, 1) for f, v in p.items()} for m, p in profile.items()},
         "elf_text_bytes": elf_sz["replay.elf"]["text"], "elf_data_bytes": elf_sz["replay.elf"]["data"],
         "elf_bss_bytes": elf_sz["replay.elf"]["bss"],
         "max_stack_bytes": int(res["max_stack_bytes"]),
@@ -226,9 +235,10 @@ def markdown(rep: dict[str, Any]) -> str:
              f"{H['instructions_per_step_reaction']:.0f} instructions per vsa2_step (f64); f32: "
              f"{H['f32']['instructions_per_step_free']:.0f} / {H['f32']['instructions_per_step_reaction']:.0f}.", ""]
     for n in names:
-        prof = ", ".join(f"{f} {v:.0f}" for f, v in list(T[n]["profile_instructions_per_step"].items())[:12])
-        lines.append(f"Profile {n} (instructions per step, by function, exclusive; QEMU plugin ranges): {prof}.")
-        lines.append("")
+        for mode, prof in T[n]["profile_instructions_per_step"].items():
+            top = ", ".join(f"{f} {v:.0f}" for f, v in list(prof.items())[:12])
+            lines.append(f"Profile {n}, {mode} (instructions per step by function, exclusive, QEMU plugin): {top}.")
+            lines.append("")
     lines.append("Stack per function (-fstack-usage, bytes):")
     lines.append("")
     lines.append("| function | " + " | ".join(names) + " |")

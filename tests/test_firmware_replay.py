@@ -90,12 +90,12 @@ def test_library_symbols_and_stack(report: dict, name: str) -> None:
 
 def test_instruction_counts_agree_between_counters(report: dict) -> None:
     # QEMU (Thumb-2) and callgrind (x86-64) count different ISAs of the same double-precision C:
-    # the counts must agree in order of magnitude; and the QEMU per-function profile of the
-    # functions below vsa2_step must add up to the per-step count it was measured with.
+    # the counts must agree in order of magnitude. The per-function profile (plugin ranges, separate
+    # runs) must add up to the per-step counts from the markers, in each mode.
     m7, host = report["targets"]["m7"], report["host"]
     for mode in ("free", "reaction"):
         assert 0.5 < m7[f"instructions_per_step_{mode}"] / host[f"instructions_per_step_{mode}"] < 2.0
     for t in report["targets"].values():
-        n_free, n_react = report["trajectory"]["free_steps"], report["trajectory"]["reaction_steps"]
-        mean = (t["instructions_per_step_free"] * n_free + t["instructions_per_step_reaction"] * n_react) / (n_free + n_react)
-        assert sum(t["profile_instructions_per_step"].values()) == pytest.approx(mean, rel=0.02)
+        for mode in ("free", "reaction"):
+            total = sum(t["profile_instructions_per_step"][mode].values())
+            assert total == pytest.approx(t[f"instructions_per_step_{mode}"], rel=0.02)
