@@ -118,8 +118,7 @@ def heatmap(path: Path, x: np.ndarray, y: np.ndarray, Z: np.ndarray, title: str,
     ax = axes[0, 0]
     finite = Z[np.isfinite(Z)]
     lim = float(np.max(np.abs(finite))) if finite.size else 1.0
-    cmap = matplotlib.colormaps["coolwarm"].copy()
-    cmap.set_bad("0.8")
+    cmap = matplotlib.colormaps["coolwarm"].with_extremes(bad="0.8")
     m = ax.pcolormesh(x, y, np.ma.masked_invalid(Z), cmap=cmap, shading="nearest",
                       norm=matplotlib.colors.SymLogNorm(linthresh=1.0, vmin=-lim, vmax=lim))
     if finite.size and np.nanmin(Z) < 0 < np.nanmax(Z):

@@ -227,8 +227,8 @@ def run_det(ctx: Context) -> dict:
     pname, p = ctx.params()
     lib = compiled.load(ctx.precision)
     t0 = time.perf_counter()
-    lim = DESIGN.phi_guard
-    phis = np.linspace(-lim, lim, 89)
+    lim = 1.0  # [rad]: det A grows without bound towards phi_max = 1.2165; this keeps the plot readable
+    phis = np.linspace(-lim, lim, 81)
     n = len(phis)
     det_c = np.zeros((n, n))
     for i, a in enumerate(phis):
@@ -260,7 +260,7 @@ def run_det(ctx: Context) -> dict:
     plots.surface_and_side(ctx.out_dir / "det.png", *np.meshgrid(phis, phis, indexing="ij"), det_c,
                            "Fig. 4: det A(theta1 - q, theta2 - q), generated vsa2_outputs "
                            f"({ctx.precision})", "phi1 = theta1 - q [rad]", "phi2 = theta2 - q [rad]",
-                           "det A [1/(kg m mm)^2 ...]", line=(phis, phis, det_c[k, k]))
+                           "det A [1/(N mm s^6)]", line=(phis, phis, det_c[k, k]))
     claims = [_claim("Fig. 4", "A is always nonsingular unless theta1 = theta2",
                      f"det A = 0 on the line (max |det| there {metrics['max_abs_det_on_singular_line']:.2g}); "
                      f"sign(det) = sign(phi2 - phi1) at {100 * metrics['sign_equals_sign_of_phi2_minus_phi1_fraction']:.1f} % "
@@ -691,18 +691,29 @@ def run_perturbed(ctx: Context, t_end: float | None = None, m_scan: tuple[float,
     plots.figure(ctx.out_dir / "perturbed.png", panels, f"perturbed: inertias x{PERTURB_INERTIA} in the model, springs "
                  f"x{PERTURB_K_SCALE}, {ctx.rate:g} Hz, {ctx.precision}", ncols=2)
     pm = paper_m
+    st = stiff_m
+    sig_rel = (m["max_sigma_error_after_contact_0.5s"] or math.nan) / DESIGN.ref.sigma_init
+    if pm and not _perturbed_ok(pm) and metrics["reproduces"]:
+        v15 = (f"NOT reproduced with the printed data; partly with {pname}: in contact and at rest with r = tau_K, "
+               f"but only because the obstacle is soft enough for the springs to hold the law's push: the link "
+               f"sinks {m['penetration_final_rad']:.2f} rad into it (no 'slight bounce'); against K = {stiff:g} it "
+               f"stays in contact without settling (|dq| up to {st['max_abs_dq_last_0.5s_rad_s']:.2g} rad/s, "
+               f"faults {st['faults']})")
+    else:
+        v15 = _verdict(metrics["reproduces"])
     claims = [
         _claim("Fig. 15", "after the collision the link bounces slightly and stays in contact",
                (f"printed data: {'fault ' + str(pm['faults']) + ' at t = ' + format(pm['t_fault_s'], '.3f') + ' s, ' if pm and pm['t_fault_s'] is not None else ''}"
-                f"free-motion error {pm['max_q_error_free_motion_rad']:.3g} rad; " if pm else "")
+                f"free-motion error {pm['max_q_error_free_motion_rad']:.3g} rad"
+                + (f", plant left its domain ({pm['stopped']})" if pm["stopped"] else "") + "; " if pm else "")
                + f"{pname}: in contact at 5 s: {m['in_contact_at_end']}, |dq| <= {m['max_abs_dq_last_0.5s_rad_s']:.1e} rad/s, "
                f"penetration {m['penetration_final_rad']:.3f} rad, free-motion error {m['max_q_error_free_motion_rad']:.3g} rad",
-               f"NOT reproduced with the printed data; reproduced with preset {pname}" if (pm and not _perturbed_ok(pm))
-               and metrics["reproduces"] else _verdict(metrics["reproduces"])),
+               v15),
         _claim("Fig. 16", "the stiffness profile is tracked with sufficient accuracy after the collision",
                f"{pname}: |sigma - sigma_d| <= {m['max_sigma_error_free_motion']:.3g} N mm/rad before contact, "
-               f"{m['max_sigma_error_after_contact_0.5s']} N mm/rad from 0.5 s after contact",
-               "see numbers"),
+               f"{m['max_sigma_error_after_contact_0.5s']:.4g} N mm/rad ({100 * sig_rel:.1f} % of sigma_init) from "
+               "0.5 s after contact (the contact torque couples into the stiffness channel)",
+               _verdict(True) if sig_rel < 0.05 else f"partly: {100 * sig_rel:.1f} % off while pressing on the obstacle"),
         _claim("Fig. 17", "r (50 Hz low-pass) detects the collision (higher threshold needed); r(5 s) = tau_K",
                f"{pname}: max |r_f| before contact {m['max_abs_r_filtered_before_contact']:.3g} N mm (threshold "
                f"{PERTURB_R_COLL:g}), detected {1e3 * (m['detection_delay_s'] or math.nan):.1f} ms after contact; "
@@ -913,9 +924,20 @@ def run_robustness(ctx: Context, t_end: float | None = None, cases: tuple[Robust
                                                                  if r["fault_before_contact"] else "")
                          for r in rows if r["false_alarm_floor"] is not None)
 
-    claims = [_claim("Sect. IV", "encoders only, velocities possibly by numerical differentiation; a small threshold "
-                     "r_coll avoids false alarms from noise and model errors",
-                     " | ".join(f"{n}: {summary(results[n])}" for n in presets), "see numbers")]
+    claims = []
+    for name in presets:
+        rows = {r["case"]: r for r in results[name]}
+        q14 = rows["14-bit encoders, exact velocities"]["max_q_error_before_contact_rad"]
+        dif = rows["14-bit encoders, differenced velocities"]["false_alarm_floor"]
+        best = rows["20-bit encoders, differenced + 100 Hz low-pass"]["false_alarm_floor"]
+        ok = q14 is not None and q14 < 1e-2
+        claims.append(_claim(
+            "Sect. IV", "detection with encoders only (velocities possibly by numerical differentiation) and a small "
+            "threshold r_coll; control robust to model errors",
+            f"{name}: {summary(results[name])}",
+            (f"NOT reproduced: 14-bit position quantization alone gives {q14:.2g} rad of tracking error" if not ok else
+             f"partly: encoders fine ({q14:.2g} rad), but differenced velocities raise the false-alarm floor to "
+             f"{dif:.3g} N mm (20-bit + 100 Hz low-pass: {best:.3g} N mm); thresholds must be set per sensor")))
     res = _base("robustness", ctx, pname, p, DESIGN.gains_dict(), ctx.rate, metrics=metrics, claims=claims,
                 obstacle=asdict(DESIGN.obstacle), reference=asdict(DESIGN.ref), r_coll=DESIGN.r_coll,
                 wall_s=metrics["wall_s"])
@@ -1052,8 +1074,9 @@ def run_contact_stability(ctx: Context, k_grid: tuple[float, ...] = K_GRID, m_gr
                      f"{sim0.get('fitted_rate_1_s')} 1/s at {sim_rate:g} Hz); {SECOND_PRESET}: max Re = "
                      f"{metrics['second_preset_max_real_at_obstacle']}; FD check max rel. eig. difference "
                      f"{max(c.get('max_rel_eig_diff', 0) for c in checks):.1e}",
-                     "reproduced for the paper gains; for the default gains from K = %s" % up["default"]
-                     if up["paper"] is not None and up["paper"] <= 1.0 else "partly (threshold differs)")]
+                     "reproduced (with the obstacle's damping: from the lowest stiffness tested, both gain sets)"
+                     if up["paper"] is not None and up["paper"] <= 1.0 and up["default"] is not None
+                     and up["default"] <= 1.0 else "partly (threshold differs)")]
     res = _base("contact-stability", ctx, pname, p, {g: DESIGN.gains_dict(*v) for g, v in sets.items()}, None,
                 metrics=metrics, claims=claims, wall_s=metrics["wall_s"])
     return _write(ctx, "contact-stability", res)

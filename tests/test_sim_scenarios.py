@@ -1,0 +1,150 @@
+"""Short versions of every scenario (the full ones are `make figures`): the JSON contract, and
+numbers against expectations that do not come from the simulation itself."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from vsa2gen import cli, params
+from vsa2gen.sim import SCENARIO_NAMES, report, scenarios as S
+
+COMMON = ("scenario", "params", "gains", "rate_hz", "precision", "metrics")
+
+
+@pytest.fixture(scope="module")
+def out(tmp_path_factory):
+    return tmp_path_factory.mktemp("sim")
+
+
+@pytest.fixture(scope="module")
+def ctx(out):
+    return S.Context(out, progress=False)
+
+
+@pytest.fixture(scope="module")
+def results():
+    return {}
+
+
+def _check(ctx, res, name, keys):
+    assert all(k in res for k in COMMON)
+    assert res["scenario"] == name
+    assert all(k in res["metrics"] for k in keys), set(keys) - set(res["metrics"])
+    on_disk = json.loads((ctx.out_dir / f"{name}.json").read_text())
+    assert on_disk["metrics"].keys() == res["metrics"].keys()
+    assert (ctx.out_dir / f"{name}.png").stat().st_size > 10_000
+
+
+def test_registry_matches_cli_names() -> None:
+    assert tuple(S.SCENARIOS) == SCENARIO_NAMES
+
+
+def test_det(ctx, results) -> None:
+    res = results["det"] = S.run_det(ctx)
+    _check(ctx, res, "det", ("max_abs_det_on_singular_line", "nonsingular_off_line"))
+    m = res["metrics"]
+    assert m["nonsingular_off_line"] and m["max_rel_error_vs_closed_form"] < 1e-12
+    assert m["max_abs_det_on_singular_line"] < 1e-12 * max(abs(v) for v in m["det_range"])
+
+
+def test_matched_short(ctx, results) -> None:
+    res = results["matched"] = S.run_matched(ctx, t_end=0.6, integrator_window=(0.3, 0.35))
+    _check(ctx, res, "matched", ("max_q_error_rad", "max_sigma_error"))
+    m = res["metrics"]
+    assert m["max_q_error_rad"] < 1e-3 and m["max_sigma_error"] < 1.0
+    assert m["f32"]["max_q_error_rad"] < 2e-3
+    assert m["energy_balance_rel_error"] < 1e-9  # energy of the plant = net work of the motors and friction
+    assert res["run"]["x0"] and res["run"]["runtime_config"]["dt"] == pytest.approx(1e-3)
+
+
+def test_initial_error_short_follows_linear_error_dynamics(ctx, results) -> None:
+    res = results["initial-error"] = S.run_initial_error(ctx, t_end=1.5, high_rate=10000.0)
+    _check(ctx, res, "initial-error", ("max_q_error_rad", "max_sigma_error"))
+    fast = res["metrics"]["runs"][2]  # default gains: the error decays as the placed poles say
+    assert fast["max_abs_dev_from_linear_theory_q_rad"] < 0.1 * S.INITIAL_Q_ERROR
+    slow_hi = res["metrics"]["runs"][1]
+    assert slow_hi["max_q_error_rad"] == pytest.approx(slow_hi["linear_theory_max_q_error_rad"], rel=0.1)
+
+
+def test_collision_short(ctx, results) -> None:
+    res = results["collision"] = S.run_collision(ctx, t_end=3.8)
+    keys = ("t_contact_s", "t_detect_s", "peak_contact_torque", "bounce_back_deg", "sigma_final", "q_final_rad",
+            "in_contact_at_end", "max_residual_error")
+    _check(ctx, res, "collision", keys)
+    m = res["metrics"]
+    ref, ob = S.DESIGN.ref, S.DESIGN.obstacle
+    t_cross = ref.t_mid - math.log(ref.q_amp / (ob.q_obs - ref.q_init) - 1) / ref.a
+    assert m["t_contact_s"] == pytest.approx(t_cross, abs=1e-3)
+    assert all(m["acceptance"].values())
+    assert isinstance(m["in_contact_at_end"], bool) and not m["in_contact_at_end"]
+    assert res["obstacle"]["stiffness"] == ob.stiffness and res["sigma_init"] == ref.sigma_init
+    assert res["r_coll"] == S.DESIGN.r_coll
+
+
+def test_perturbed_short(ctx, results) -> None:
+    res = results["perturbed"] = S.run_perturbed(ctx, t_end=4.0, m_scan=(1.0,))
+    _check(ctx, res, "perturbed", ("r_final", "tau_K_final"))
+    m = res["metrics"]
+    assert res["params"]["preset"] == "paper-m1"
+    # At rest in contact the residual's steady state is tau_K whatever the model errors (eq. 15).
+    assert m["in_contact_at_end"]
+    assert abs(m["r_final"] - m["tau_K_final"]) < 0.05 * abs(m["tau_K_final"])
+    assert m["paper_preset"]["fault_rc"] != 0  # the printed data diverge under this perturbation
+
+
+def test_rate_study_short(ctx, results) -> None:
+    res = results["rate-study"] = S.run_rate_study(ctx, rates=(500.0, 1000.0), t_end=0.6, bisect_steps=1)
+    _check(ctx, res, "rate-study", ("rows", "min_rate_hz_1e-3"))
+    rows = res["metrics"]["rows"]
+    assert {"rate_hz", "gains", "precision", "max_q_error_rad"} <= rows[0].keys()
+    e = {(r["gains"], r["precision"], r["rate_hz"]): r["max_q_error_rad"] for r in rows}
+    # Zero-order hold: the error shrinks about in proportion to the period.
+    assert 1.4 < e[("default", "f64", 500.0)] / e[("default", "f64", 1000.0)] < 3.0
+    assert res["metrics"]["min_rate_hz_1e-3"] == 500.0
+
+
+def test_robustness_short(ctx, results) -> None:
+    cases = (S.RobustCase("exact"), S.RobustCase("14-bit encoders, exact velocities", S.Sensor(14)),
+             S.RobustCase("14-bit encoders, differenced velocities", S.Sensor(14, "difference")),
+             S.RobustCase("20-bit encoders, differenced + 100 Hz low-pass", S.Sensor(20, "difference", 100.0)))
+    res = results["robustness"] = S.run_robustness(ctx, t_end=3.0, cases=cases)
+    _check(ctx, res, "robustness", ("cases",))
+    for rows in res["metrics"]["by_preset"].values():
+        for r in rows:
+            # The runtime's detection equals the documented test |r_filtered| > r_coll on its residual.
+            if r["runtime_t_detect_s"] is None or r["offline_t_detect_at_r_coll_s"] == "false alarm":
+                continue
+            assert r["runtime_t_detect_s"] == pytest.approx(r["offline_t_detect_at_r_coll_s"], abs=1e-9)
+        exact = rows[0]
+        assert exact["false_alarm_floor"] < 1e-2 and exact["delay_at_lowest_safe_threshold_s"] < 0.01
+
+
+def test_contact_stability_short(ctx, results) -> None:
+    res = results["contact-stability"] = S.run_contact_stability(ctx, k_grid=(10.0, 1000.0), m_grid=(0.1, 1.0),
+                                                                 sim_t_end=0.15)
+    _check(ctx, res, "contact-stability", ("max_real_eig", "fd_checks", "printed_M_unstable_from_stiffness"))
+    m = res["metrics"]
+    assert all(c["max_rel_eig_diff"] < 1e-4 for c in m["fd_checks"] if c["equilibrium"])
+    assert m["max_real_eig"]["default"][0][0] > 0  # printed M unstable
+    sim = m["simulated_growth"]["printed_M"]
+    assert sim["fitted_rate_1_s"] == pytest.approx(sim["predicted_max_real_1_s"], rel=0.1)
+
+
+def test_report_from_this_run(ctx, results) -> None:
+    path = report.write(ctx.out_dir, results, {k: 1.0 for k in results}, 1.0, {"arm2-collision": "skipped here"})
+    text = path.read_text()
+    for name in results:
+        assert f"## {name}:" in text and f"![]({name}.png)" in text
+    m = results["matched"]["metrics"]
+    assert f"{m['f64']['max_q_error_rad']:.3e}" in text  # numbers come from the passed results
+
+
+def test_cli_runs_one_scenario(out, capsys) -> None:
+    assert cli.main(["simulate", "det", "--out", str(out / "cli"), "--quiet", "--precision", "f32"]) == 0
+    data = json.loads((out / "cli" / "det.json").read_text())
+    assert data["precision"] == "f32" and data["params"]["preset"] == "paper"
+    assert cli.main(["simulate", "det", "--out", str(out / "cli"), "--rate", "5"]) == 2  # rate out of range
+    assert "rate" in capsys.readouterr().err
+    assert "paper-m1" in params.PRESETS and params.PRESETS["paper-m1"].M == 10 * params.PAPER.M
+    assert np.isfinite(data["metrics"]["det_at_sigma_init_preload"])
