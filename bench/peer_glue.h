@@ -34,40 +34,56 @@ static bench_real bench_max_abs(bench_real a, bench_real b)
     return a > b ? a : b;
 }
 
-/* Margins > 0 (deflections inside the domain), row-scaled singularity test, then
- * tau = A^-1 w; with BENCH_PEER_SOLVES the kernel has already written tau into w. */
+/* The checks vsa2gen's API makes on its success path (templates/vsa2.c.jinja), so that every
+ * row implements the same documented behaviour and the comparison is about the kernels:
+ * parameters finite and in range, the static deflection bound |phi_i| < pi, the kernel's
+ * domain margins, the row-scaled solve with its singularity test, finite results. */
+static int bench_peer_params_ok(const bench_real p[7])
+{
+    return (p[0] * BENCH_R(0.0) + p[1] * BENCH_R(0.0) + p[2] * BENCH_R(0.0) + p[3] * BENCH_R(0.0) +
+            p[4] * BENCH_R(0.0) + p[5] * BENCH_R(0.0) + p[6] * BENCH_R(0.0) == BENCH_R(0.0)) &
+           (p[0] > BENCH_R(1.0)) & (p[1] > BENCH_R(0.0)) & (p[2] > BENCH_R(0.0)) & (p[3] >= BENCH_R(0.0)) &
+           (p[4] > BENCH_R(0.0)) & (p[5] >= BENCH_R(0.0));
+}
+
+static int bench_peer_deflections_ok(const bench_real x[6])
+{
+    return BENCH_FABS(x[0] - x[2]) < BENCH_R(3.141592653589793) && BENCH_FABS(x[1] - x[2]) < BENCH_R(3.141592653589793);
+}
+
 static int bench_peer_finish(const bench_real A[4], const bench_real w[2], const bench_real margin[2],
-                             bench_real tau[2])
+                             const bench_real ph[2], bench_real tau[2])
 {
     const bench_real s0 = bench_max_abs(A[0], A[1]);
     const bench_real s1 = bench_max_abs(A[2], A[3]);
-    bench_real a00, a01, a10, a11, det;
-    if (!(margin[0] > BENCH_R(0.0)) || !(margin[1] > BENCH_R(0.0))) {
+    bench_real i0, i1, a00, a01, a10, a11, det, idet;
+    if (!(margin[0] > BENCH_R(0.0) && margin[1] > BENCH_R(0.0))) {
         return BENCH_E_RANGE;
     }
     if (!(s0 > BENCH_R(0.0)) || !(s1 > BENCH_R(0.0))) {
         return BENCH_E_SINGULAR;
     }
-    a00 = A[0] / s0;
-    a01 = A[1] / s0;
-    a10 = A[2] / s1;
-    a11 = A[3] / s1;
+    i0 = BENCH_R(1.0) / s0;
+    i1 = BENCH_R(1.0) / s1;
+    a00 = A[0] * i0;
+    a01 = A[1] * i0;
+    a10 = A[2] * i1;
+    a11 = A[3] * i1;
     det = a00 * a11 - a01 * a10;
     if (!(BENCH_FABS(det) >= BENCH_R(1e-4))) {
         return BENCH_E_SINGULAR;
     }
 #ifdef BENCH_PEER_SOLVES
+    (void)idet;
     tau[0] = w[0];
     tau[1] = w[1];
 #else
-    {
-        const bench_real u0 = w[0] / s0;
-        const bench_real u1 = w[1] / s1;
-        tau[0] = (a11 * u0 - a01 * u1) / det;
-        tau[1] = (a00 * u1 - a10 * u0) / det;
-    }
+    idet = BENCH_R(1.0) / det;
+    tau[0] = (a11 * (w[0] * i0) - a01 * (w[1] * i1)) * idet;
+    tau[1] = (a00 * (w[1] * i1) - a10 * (w[0] * i0)) * idet;
 #endif
-    return (isfinite(tau[0]) && isfinite(tau[1])) ? 0 : BENCH_E_RANGE;
+    return (tau[0] * BENCH_R(0.0) + tau[1] * BENCH_R(0.0) + ph[0] * BENCH_R(0.0) + ph[1] * BENCH_R(0.0) ==
+            BENCH_R(0.0)) ? 0 : BENCH_E_RANGE;
 }
 
 static int bench_peer_observer_init(bench_peer_observer *o, bench_real kI, bench_real dt, const bench_real ph[2])

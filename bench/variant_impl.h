@@ -123,8 +123,11 @@ int BENCH_FN(_step)(void *vctx, int i)
 #else
     {
         bench_real A[4], w[2], margin[2], ph[2];
-        bench_peer_kernel(c->p, c->kq, c->ks, x, x + 6, x + 11, A, w, margin, ph);
-        rc = bench_peer_finish(A, w, margin, c->tau);
+        rc = BENCH_E_RANGE;
+        if (bench_peer_params_ok(c->p) && bench_peer_deflections_ok(x)) {
+            bench_peer_kernel(c->p, c->kq, c->ks, x, x + 6, x + 11, A, w, margin, ph);
+            rc = bench_peer_finish(A, w, margin, ph, c->tau);
+        }
         if (rc == 0) {
             rc = bench_peer_observer_update(&c->obs, ph, c->tau_prev, &c->r);
         }

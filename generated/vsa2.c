@@ -2,10 +2,10 @@
  * Do not edit: change the template or the derivation and run `make generate`. */
 /*
  * Operation counts per call of each kernel, as emitted below (from the CasADi instruction lists):
- *   outputs    529 operations, 10 transcendental calls
- *   track      556 operations, 10 transcendental calls
- *   react      551 operations, 10 transcendental calls
- *   spring     134 operations, 4 transcendental calls
+ *   outputs    527 operations, 10 transcendental calls
+ *   track      554 operations, 10 transcendental calls
+ *   react      549 operations, 10 transcendental calls
+ *   spring     133 operations, 4 transcendental calls
  *   momentum   10 operations, 1 transcendental calls
  *   reference  61 operations, 1 transcendental calls
  *   phi_max    3 operations, 1 transcendental calls
@@ -36,7 +36,7 @@
 
 /* ---- generated kernels: straight-line code, no checks ---- */
 /* Kernel outputs: y = (q, dq, ddq, d3q, sigma, dsigma), b, A of (d4q, ddsigma) = b + A tau; domain margins.
- * 529 operations (mul 320, add 122, sub 61, div 8, neg 8, cos 3, sin 3, asin 2, sqrt 2); 10
+ * 527 operations (mul 322, add 120, sub 61, neg 8, div 6, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
 static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real y[6], vsa2_real b[2], vsa2_real A[4], vsa2_real margin[2])
@@ -98,8 +98,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real
     const vsa2_real t48 = t13 * r0;
     const vsa2_real t49 = t3 + t3;
     const vsa2_real t50 = t49 * t43;
-    const vsa2_real t51 = t12 + t12;
-    const vsa2_real r3 = VSA2_R(1.0) / t51;
+    const vsa2_real r3 = r0 * VSA2_R(0.5);
     const vsa2_real t52 = t50 * r3;
     const vsa2_real t53 = t48 * t52;
     const vsa2_real t54 = t2 * t41;
@@ -120,8 +119,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real
     const vsa2_real t69 = t29 * r1;
     const vsa2_real t70 = t19 + t19;
     const vsa2_real t71 = t70 * t64;
-    const vsa2_real t72 = t28 + t28;
-    const vsa2_real r4 = VSA2_R(1.0) / t72;
+    const vsa2_real r4 = r1 * VSA2_R(0.5);
     const vsa2_real t73 = t71 * r4;
     const vsa2_real t74 = t69 * t73;
     const vsa2_real t75 = t18 * t62;
@@ -587,7 +585,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real
 }
 
 /* Kernel track: tracking law (13): A and w = v - b, so that tau = A^-1 w (12); aux = (p_sum, h, tau_J1, tau_J2, ddq).
- * 556 operations (mul 329, add 132, sub 69, div 8, neg 8, cos 3, sin 3, asin 2, sqrt 2); 10
+ * 554 operations (mul 331, add 130, sub 69, neg 8, div 6, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
 static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real A[4], vsa2_real w[2], vsa2_real margin[2], vsa2_real aux[5])
@@ -619,8 +617,7 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     const vsa2_real t22 = t10 * r0;
     const vsa2_real t23 = t6 + t6;
     const vsa2_real t24 = t23 * t14;
-    const vsa2_real t25 = t9 + t9;
-    const vsa2_real r2 = VSA2_R(1.0) / t25;
+    const vsa2_real r2 = r0 * VSA2_R(0.5);
     const vsa2_real t26 = t24 * r2;
     const vsa2_real t27 = t22 * t26;
     const vsa2_real t28 = t5 * t12;
@@ -659,8 +656,7 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     const vsa2_real t58 = t47 * r4;
     const vsa2_real t59 = t43 + t43;
     const vsa2_real t60 = t59 * t50;
-    const vsa2_real t61 = t46 + t46;
-    const vsa2_real r5 = VSA2_R(1.0) / t61;
+    const vsa2_real r5 = r4 * VSA2_R(0.5);
     const vsa2_real t62 = t60 * r5;
     const vsa2_real t63 = t58 * t62;
     const vsa2_real t64 = t42 * t12;
@@ -1164,7 +1160,7 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
 }
 
 /* Kernel react: reaction law (17), stiffness channel as (13): A and w = v - b; aux as for track.
- * 551 operations (mul 329, add 130, sub 66, div 8, neg 8, cos 3, sin 3, asin 2, sqrt 2); 10
+ * 549 operations (mul 331, add 128, sub 66, neg 8, div 6, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
 static void vsa2_k_react(const vsa2_params *p, const vsa2_real kr[3], const vsa2_real kR[1], const vsa2_real ks[2], const vsa2_real x[6], const vsa2_real r[1], const vsa2_real sd[3], vsa2_real A[4], vsa2_real w[2], vsa2_real margin[2], vsa2_real aux[5])
@@ -1196,8 +1192,7 @@ static void vsa2_k_react(const vsa2_params *p, const vsa2_real kr[3], const vsa2
     const vsa2_real t22 = t10 * r0;
     const vsa2_real t23 = t6 + t6;
     const vsa2_real t24 = t23 * t14;
-    const vsa2_real t25 = t9 + t9;
-    const vsa2_real r2 = VSA2_R(1.0) / t25;
+    const vsa2_real r2 = r0 * VSA2_R(0.5);
     const vsa2_real t26 = t24 * r2;
     const vsa2_real t27 = t22 * t26;
     const vsa2_real t28 = t5 * t12;
@@ -1236,8 +1231,7 @@ static void vsa2_k_react(const vsa2_params *p, const vsa2_real kr[3], const vsa2
     const vsa2_real t58 = t47 * r4;
     const vsa2_real t59 = t43 + t43;
     const vsa2_real t60 = t59 * t50;
-    const vsa2_real t61 = t46 + t46;
-    const vsa2_real r5 = VSA2_R(1.0) / t61;
+    const vsa2_real r5 = r4 * VSA2_R(0.5);
     const vsa2_real t62 = t60 * r5;
     const vsa2_real t63 = t58 * t62;
     const vsa2_real t64 = t42 * t12;
@@ -1736,7 +1730,7 @@ static void vsa2_k_react(const vsa2_params *p, const vsa2_real kr[3], const vsa2
 }
 
 /* Kernel spring: one side: beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi.
- * 134 operations (mul 78, add 33, sub 13, div 3, neg 3, asin 1, cos 1, sin 1, sqrt 1); 4
+ * 133 operations (mul 79, add 32, sub 13, neg 3, div 2, asin 1, cos 1, sin 1, sqrt 1); 4
  * transcendental calls
  */
 static void vsa2_k_spring(const vsa2_params *p, const vsa2_real phi[1], vsa2_real s[5], vsa2_real margin[1])
@@ -1764,8 +1758,7 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real phi[1], vsa2_rea
     const vsa2_real t17 = t12 * r0;
     const vsa2_real t18 = t2 + t2;
     const vsa2_real t19 = t18 * t8;
-    const vsa2_real t20 = t11 + t11;
-    const vsa2_real r1 = VSA2_R(1.0) / t20;
+    const vsa2_real r1 = r0 * VSA2_R(0.5);
     const vsa2_real t21 = t19 * r1;
     const vsa2_real t22 = t17 * t21;
     const vsa2_real t23 = VSA2_R(0.25) * t1;
@@ -2026,28 +2019,14 @@ static void vsa2_zero(vsa2_real *v, int n)
 
 static int vsa2_params_finite(const vsa2_params *p)
 {
-    const vsa2_real v[7] = {
-        p->r_over_l,
-        p->k,
-        p->B,
-        p->D,
-        p->M,
-        p->Dq,
-        p->mgd
-    };
-    return vsa2_all_finite(v, 7);
+    return p->r_over_l * VSA2_R(0.0) + p->k * VSA2_R(0.0) + p->B * VSA2_R(0.0) + p->D * VSA2_R(0.0) + p->M * VSA2_R(0.0) + p->Dq * VSA2_R(0.0) + p->mgd * VSA2_R(0.0) == VSA2_R(0.0);
 }
 
-/* 0 for NaN and inf too, so a parameter set in range is also finite. */
+/* 0 for NaN and inf too, so a parameter set in range is also finite. Non-short-circuit `&`:
+ * every test is cheap, branches are not. */
 static int vsa2_params_in_range(const vsa2_params *p)
 {
-    return vsa2_params_finite(p)
-           && p->r_over_l > VSA2_R(1.0)
-           && p->k > VSA2_R(0.0)
-           && p->B > VSA2_R(0.0)
-           && p->D >= VSA2_R(0.0)
-           && p->M > VSA2_R(0.0)
-           && p->Dq >= VSA2_R(0.0);
+    return vsa2_params_finite(p) & (p->r_over_l > VSA2_R(1.0)) & (p->k > VSA2_R(0.0)) & (p->B > VSA2_R(0.0)) & (p->D >= VSA2_R(0.0)) & (p->M > VSA2_R(0.0)) & (p->Dq >= VSA2_R(0.0));
 }
 
 /* Static part of the domain test, before any evaluation: |phi_i| < pi.
@@ -2066,7 +2045,8 @@ static vsa2_real vsa2_max_abs(vsa2_real a, vsa2_real b)
 
 /* Solves A tau = w for the 2x2 row-major A. Rows are scaled to unit max-norm first, so the
  * singularity test |det| < VSA2_SINGULAR_TOL does not depend on the units of the outputs.
- * Three divisions (reciprocals), at most one extra rounding each. */
+ * Three divisions (reciprocals), at most one extra rounding each. tau is finite-checked by
+ * the caller. */
 static int vsa2_solve2(const vsa2_real A[4], const vsa2_real w[2], vsa2_real tau[2])
 {
     const vsa2_real s0 = vsa2_max_abs(A[0], A[1]);
@@ -2088,7 +2068,7 @@ static int vsa2_solve2(const vsa2_real A[4], const vsa2_real w[2], vsa2_real tau
     idet = VSA2_R(1.0) / det;
     tau[0] = (a11 * (w[0] * i0) - a01 * (w[1] * i1)) * idet;
     tau[1] = (a00 * (w[1] * i1) - a10 * (w[0] * i0)) * idet;
-    return vsa2_all_finite(tau, 2) ? VSA2_OK : VSA2_E_RANGE;
+    return VSA2_OK;
 }
 
 /* Tail of both laws: domain margins, solve, overflow. A non-finite A or w (overflow near
@@ -2101,8 +2081,11 @@ static int vsa2_finish_law(const vsa2_real A[4], const vsa2_real w[2], const vsa
         return VSA2_E_RANGE;
     }
     rc = vsa2_solve2(A, w, tau);
-    if (rc == VSA2_OK && vsa2_all_finite(aux, 5)) {
-        return VSA2_OK;
+    if (rc == VSA2_OK) {
+        const vsa2_real z = tau[0] * VSA2_R(0.0) + tau[1] * VSA2_R(0.0) + aux[0] * VSA2_R(0.0) +
+                            aux[1] * VSA2_R(0.0) + aux[2] * VSA2_R(0.0) + aux[3] * VSA2_R(0.0) +
+                            aux[4] * VSA2_R(0.0);
+        return z == VSA2_R(0.0) ? VSA2_OK : VSA2_E_RANGE;
     }
     if (!(vsa2_all_finite(A, 4) && vsa2_all_finite(w, 2) && vsa2_all_finite(aux, 5))) {
         return VSA2_E_RANGE;

@@ -186,26 +186,50 @@ def _share_reciprocals(stmts: list[_Stmt], config: CodegenConfig) -> list[_Stmt]
     """Replace repeated divisions by one divisor with one reciprocal and multiplications.
 
     Differentiating asin and 1/M leaves dozens of divisions by the same few values; a
-    Cortex-M4F divides in 14 cycles and multiplies in 1. Costs at most one extra rounding.
+    Cortex-M4F divides in 14 cycles and multiplies in 1. A divisor x + x (CasADi's `twice`)
+    shares the reciprocal of x, halved. Costs at most two extra roundings per division.
     Literal divisors (x / 2) are left alone: compilers already turn those into multiplies.
     """
     lit = f"{config.macro}_R("
-    uses = collections.Counter(st.args[1] for st in stmts if st.op == "div" and lit not in st.args[1])
+    defs = {st.target: st for st in stmts if st.op != "store"}
+
+    def base(d: str) -> tuple[str, bool]:  # (value whose reciprocal serves d, halve it?)
+        st = defs.get(d)
+        if st is not None and st.op == "add" and st.args[0] == st.args[1]:
+            return st.args[0], True
+        return d, False
+
+    uses = collections.Counter(base(st.args[1])[0] for st in stmts if st.op == "div" and lit not in st.args[1])
     shared = {d for d, n in uses.items() if n >= 2}
     out: list[_Stmt] = []
-    recip: dict[str, str] = {}
+    recip: dict[tuple[str, bool], str] = {}
     for st in stmts:
-        if st.op == "div" and st.args[1] in shared:
-            d = st.args[1]
-            if d not in recip:
-                recip[d] = f"r{len(recip)}"
-                out.append(_Stmt(recip[d], "div", [config.literal(1.0), d]))
+        b, half = base(st.args[1]) if st.op == "div" else (None, False)
+        if b in shared:
+            if (b, False) not in recip:
+                recip[(b, False)] = f"r{len(recip)}"
+                out.append(_Stmt(recip[(b, False)], "div", [config.literal(1.0), b]))
+            if half and (b, True) not in recip:
+                recip[(b, True)] = f"r{len(recip)}"
+                out.append(_Stmt(recip[(b, True)], "mul", [recip[(b, False)], config.literal(0.5)]))
+            r = recip[(b, half)]
             if st.args[0] == config.literal(1.0):
-                st = _Stmt(st.target, "assign", [recip[d]])
+                st = _Stmt(st.target, "assign", [r])
             else:
-                st = _Stmt(st.target, "mul", [st.args[0], recip[d]])
+                st = _Stmt(st.target, "mul", [st.args[0], r])
         out.append(st)
     return out
+
+
+def _drop_dead(stmts: list[_Stmt]) -> list[_Stmt]:
+    """Remove definitions nothing reads (a divisor x + x once its division became a multiply)."""
+    live: set[str] = set()
+    kept: list[_Stmt] = []
+    for st in reversed(stmts):
+        if st.op == "store" or st.target in live:
+            kept.append(st)
+            live.update(st.args)
+    return kept[::-1]
 
 
 def _c_expr(st: _Stmt, config: CodegenConfig) -> str:
@@ -247,7 +271,7 @@ def emit_function(f: ca.Function, config: CodegenConfig = CodegenConfig()) -> Em
     args += [Argument(f.name_out(i), f.nnz_out(i), True) for i in range(f.n_out())]
     stmts, used = _lower(f, config)
     if config.share_reciprocals:
-        stmts = _share_reciprocals(stmts, config)
+        stmts = _drop_dead(_share_reciprocals(stmts, config))
     body, counts = [], collections.Counter()
     for st in stmts:
         if st.op == "store":
