@@ -71,12 +71,14 @@ ALL_PARAMS: tuple[ParamSpec, ...] = VSA2_FOUR_BAR.params + MODEL_PARAMS
 # = 0.1 kg m mm (NOTES.md); d = l/2, g = 9.81 m/s^2.
 PAPER = Params(r_over_l=1.75, k=500.0, B=7.3, D=0.0, M=0.1, Dq=100.0, mgd=14.715)
 
-# Second preset (issue 3): the printed data with the link inertia M raised tenfold, 0.1 -> 1 kg m mm,
-# nothing else changed. With the printed M (and Dq = 100) the +30 % inertia / +-5 % spring
-# perturbation of Figs. 15-17 makes the tracking diverge before the collision, and the tracking
-# law is unstable against the compliant obstacle; this is the smallest change found that
-# reproduces Figs. 15-17 (the link stays in contact, at rest, r -> tau_K); numbers in
-# results/report.md (scenarios `perturbed`, M scan, and `contact-stability`).
+# Second preset (issue 3): the printed data with one parameter changed, the link inertia
+# M = 0.1 -> 1 kg m mm (x10). With the printed M (and Dq = 100) the +30 % inertia / +-5 % spring
+# perturbation of Figs. 15-17 makes the tracking diverge before the collision (singular decoupling
+# matrix at t = 0.13 s), and the tracking law is unstable against a compliant obstacle. With M = 1
+# the perturbed arm stays in contact at rest with r = tau_K (Figs. 15-17). The M scan of the
+# `perturbed` scenario finds the smallest working value between 0.5 (fails) and 0.7 (works); M = 1
+# is the smallest one-decade change. mgd stays 14.715 N mm (gravity is not printed either).
+# Numbers: results/report.md (`perturbed`, `contact-stability`).
 PAPER_M1 = PAPER.replace(M=1.0)
 
 PRESETS: Mapping[str, Params] = {"paper": PAPER, "paper-m1": PAPER_M1}

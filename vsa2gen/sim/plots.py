@@ -17,6 +17,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+MAX_POINTS = 20000  # per plotted series
+
+
 @dataclass
 class Series:
     x: np.ndarray
@@ -48,7 +51,9 @@ def figure(path: Path, panels: Sequence[Panel], title: str, ncols: int = 1) -> P
         ax.set_visible(False)
     for ax, p in zip(axes.ravel(), panels):
         for s in p.series:
-            ax.plot(s.x, s.y, s.style, lw=s.width, label=s.label or None)
+            # Long runs (e.g. 20 kHz): every k-th sample keeps the picture and the file small.
+            k = max(1, len(s.x) // MAX_POINTS)
+            ax.plot(s.x[::k], s.y[::k], s.style, lw=s.width, label=s.label or None)
         for y, lab in p.hlines:
             ax.axhline(y, color="0.45", ls=":", lw=1, label=lab or None)
         colors = ("tab:red", "tab:purple", "tab:brown", "tab:olive")

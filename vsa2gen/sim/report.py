@@ -194,7 +194,7 @@ def write(out_dir: Path, results: dict[str, dict], wall: dict[str, float], total
         elif name in errors:
             lines.append(f"| {name} | | not run: {_cell(errors[name])} | |")
     not_rep = [(n, c) for n in ORDER if n in results for c in results[n].get("claims", [])
-               if "NOT" in c["verdict"] or c["verdict"].startswith("partly")]
+               if "NOT" in c["verdict"] or c["verdict"].startswith("partly") or n == "contact-stability"]
     lines += ["", "## What the printed data do not reproduce", ""]
     lines += [f"- **{n}, {c['figure']}**: {c['paper']} -- measured: {c['measured']} ({c['verdict']})." for n, c in not_rep]
     lines += ["", f"Second preset `{SECOND_PRESET}` (vsa2gen/params.py): the printed data with the link inertia "

@@ -197,6 +197,10 @@ def _progress(ctx: Context, label: str, total: int) -> Progress:
     return Progress(label, total, stream=None if ctx.progress else io.StringIO())
 
 
+def _f3(v: float | None) -> str:
+    return "none" if v is None else f"{v:.3g}"
+
+
 def _fault_names(bits: int) -> list[str]:
     names = {1: "nonfinite", 2: "range", 4: "singular", 8: "saturated", 16: "guard"}
     return [n for b, n in names.items() if bits & b]
@@ -774,9 +778,11 @@ def run_rate_study(ctx: Context, rates: tuple[float, ...] = RATES, t_end: float 
                     lo = mid
                 prog.tick(f"{key[0]} {key[1]} {mid:.0f} Hz: {eq:.2e}")
             lowest[f"{key[0]}/{key[1]}"] = hi
-    # Error ~ C rate^slope: least squares in log-log over the grid (finite, fault-free rows).
+    # Error ~ C rate^slope (double precision): least squares in log-log over the grid.
     slopes = {}
     for key, e in err.items():
+        if key[1] != "f64":  # float errors level off at round-off: no power law to fit
+            continue
         pts = [(r, v) for r, v in e.items() if math.isfinite(v) and v > 0]
         if len(pts) >= 3:
             sl, ic = np.polyfit(np.log([a for a, _ in pts]), np.log([b for _, b in pts]), 1)
@@ -908,7 +914,7 @@ def run_robustness(ctx: Context, t_end: float | None = None, cases: tuple[Robust
         d_series = [Series(th, 1e3 * np.array([x["delay_s"] if x["delay_s"] is not None else np.nan
                                                 for x in r["thresholds"]]), r["case"], "o-", 1.0) for r in rows]
         panels += [Panel(f"{name}: detection delay vs threshold (gaps: false alarm / no detection)", "delay [ms]",
-                         d_series, xlabel="r_coll [N mm]", logx=True),
+                         d_series, xlabel="r_coll [N mm]", logx=True, logy=True),
                    Panel(f"{name}: |r| (detect-only runs)", "|r| [N mm]",
                          [Series(tr.t, np.abs(tr.r_filtered) + 1e-9, r["case"], "-", 0.8) for tr, r in zip(trs, rows)],
                          logy=True, vlines=[(trs[0].onsets[0], "contact")] if trs[0].onsets else []),
@@ -1063,16 +1069,17 @@ def run_contact_stability(ctx: Context, k_grid: tuple[float, ...] = K_GRID, m_gr
                              hlines=[(0.0, "")])])
     up = metrics["printed_M_unstable_from_stiffness"]
     sim0 = sims["printed_M"]
+    und = metrics["printed_M_undamped_unstable_from_stiffness"]
+    g = sim0.get("fitted_rate_1_s")
     claims = [_claim("(NOTES.md)", "with printed M, Dq the tracking law in contact has an eigenvalue with positive real "
                      "part from obstacle stiffness 1 N mm/rad up",
-                     f"printed M = {p.M:g}, obstacle damping {ob0.damping:g}: unstable from K = {up['default']} "
-                     f"(default gains), K = {up['paper']} (paper gains) on the grid {k_grid[0]:g}..{k_grid[-1]:g}; "
-                     f"undamped obstacle: from K = {metrics['printed_M_undamped_unstable_from_stiffness']['default']} "
-                     f"(default gains), {metrics['printed_M_undamped_unstable_from_stiffness']['paper']} (paper gains); "
-                     f"at the scenario obstacle max Re = "
-                     f"{metrics['printed_M_max_real_at_obstacle']:.4g} 1/s (simulated growth "
-                     f"{sim0.get('fitted_rate_1_s')} 1/s at {sim_rate:g} Hz); {SECOND_PRESET}: max Re = "
-                     f"{metrics['second_preset_max_real_at_obstacle']}; FD check max rel. eig. difference "
+                     f"printed M = {p.M:g}, obstacle damping {ob0.damping:g} N mm s/rad: unstable from K = "
+                     f"{_f3(up['default'])} (default gains), {_f3(up['paper'])} (paper gains) on the grid "
+                     f"{k_grid[0]:g}..{k_grid[-1]:g} N mm/rad; undamped obstacle: from K = {_f3(und['default'])} "
+                     f"(default gains), {_f3(und['paper'])} (paper gains); at the scenario obstacle max Re = "
+                     f"{metrics['printed_M_max_real_at_obstacle']:.4g} 1/s, closed-loop simulation at {sim_rate:g} Hz grows "
+                     f"at {_f3(g)} 1/s; {SECOND_PRESET}: max Re = {_f3(metrics['second_preset_max_real_at_obstacle'])} 1/s; "
+                     f"analytic vs finite-difference eigenvalues: max rel. difference "
                      f"{max(c.get('max_rel_eig_diff', 0) for c in checks):.1e}",
                      "reproduced (with the obstacle's damping: from the lowest stiffness tested, both gain sets)"
                      if up["paper"] is not None and up["paper"] <= 1.0 and up["default"] is not None
