@@ -136,7 +136,7 @@ def test_wheel_ships_templates_and_renders_identically(tmp_path) -> None:
     for name in ("pyproject.toml", "README.md"):
         shutil.copy2(root / name, src / name)
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
-    for folder in ("vsa2gen", "templates", "generated", "c_runtime"):
+    for folder in ("vsa2gen", "templates", "generated", "c_runtime", "arms"):
         if (root / folder).is_dir():
             shutil.copytree(root / folder, src / folder, ignore=ignore)
     dist = tmp_path / "dist"
@@ -148,7 +148,7 @@ def test_wheel_ships_templates_and_renders_identically(tmp_path) -> None:
     names = set(zipfile.ZipFile(wheel).namelist())
     for t in (root / "templates").glob("*.jinja"):
         assert f"vsa2gen/templates/{t.name}" in names
-    assert {"vsa2gen/generated/vsa2.c", "vsa2gen/generated/vsa2.h"} <= names
+    assert {"vsa2gen/generated/vsa2.c", "vsa2gen/generated/vsa2.h", "vsa2gen/arms/arm2.toml"} <= names
     for pkg in _tracked_subpackages(root):
         assert f"{pkg.replace('.', '/')}/__init__.py" in names, f"{pkg} is not shipped (pyproject.toml packages)"
 
@@ -176,3 +176,10 @@ def test_wheel_ships_templates_and_renders_identically(tmp_path) -> None:
     res = subprocess.run([sys.executable, "-m", "vsa2gen", "--help"], cwd=tmp_path, env=env,
                          capture_output=True, text=True)
     assert res.returncode == 0 and "generate" in res.stdout, res.stderr
+    # `vsa2gen generate` of the installed package (1-dof and the default arm) equals generated/.
+    cli_out = tmp_path / "cli"
+    res = subprocess.run([sys.executable, "-m", "vsa2gen", "generate", "--out", str(cli_out)], cwd=tmp_path,
+                         env=env, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    for f in GEN.glob("*.[ch]"):
+        assert (cli_out / f.name).read_text() == f.read_text(), f.name

@@ -95,6 +95,8 @@ def render_file(path: Path, root: Path | None = None) -> dict[str, str]:
             shown = path.resolve().relative_to(root.resolve())
         except ValueError:
             pass
+    elif path.parent.name == "arms":  # a shipped description inside an installed package
+        shown = Path("arms", path.name)
     return render(arm, source=str(shown))
 
 
