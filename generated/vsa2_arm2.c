@@ -3,9 +3,9 @@
 /*
  * 2-dof arm "arm2" (arms/arm2.toml). Operation counts per call (kernels, from the CasADi
  * instruction lists):
- *   outputs    1847 operations, 20 transcendental calls
- *   track      1750 operations, 20 transcendental calls
- *   react      1740 operations, 20 transcendental calls
+ *   outputs    1843 operations, 20 transcendental calls
+ *   track      1746 operations, 20 transcendental calls
+ *   react      1736 operations, 20 transcendental calls
  *   rigid      146 operations, 4 transcendental calls
  *   momentum   174 operations, 4 transcendental calls
  *   phi_max    6 operations, 2 transcendental calls
@@ -38,7 +38,7 @@
 
 /* ---- generated kernels: straight-line code, no checks ---- */
 /* Kernel outputs: y = (q, dq, ddq, d3q, sigma, dsigma), b, A of (d4q, ddsigma) = b + A tau, det A; margins.
- * 1847 operations (mul 1062, add 443, sub 264, neg 39, div 19, cos 6, sin 6, asin 4, sqrt 4);
+ * 1843 operations (mul 1066, add 439, sub 264, neg 39, div 15, cos 6, sin 6, asin 4, sqrt 4);
  * 20 transcendental calls
  */
 static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vsa2_real y[12], vsa2_real b[4], vsa2_real A[16], vsa2_real det[1], vsa2_real margin[6])
@@ -434,8 +434,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t376 = t122 * r0;
     const vsa2_real t377 = t112 + t112;
     const vsa2_real t378 = t377 * t371;
-    const vsa2_real t379 = t121 + t121;
-    const vsa2_real r6 = VSA2_R(1.0) / t379;
+    const vsa2_real r6 = r0 * VSA2_R(0.5);
     const vsa2_real t380 = t378 * r6;
     const vsa2_real t381 = t376 * t380;
     const vsa2_real t382 = t111 * t369;
@@ -456,8 +455,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t397 = t138 * r1;
     const vsa2_real t398 = t128 + t128;
     const vsa2_real t399 = t398 * t392;
-    const vsa2_real t400 = t137 + t137;
-    const vsa2_real r7 = VSA2_R(1.0) / t400;
+    const vsa2_real r7 = r1 * VSA2_R(0.5);
     const vsa2_real t401 = t399 * r7;
     const vsa2_real t402 = t397 * t401;
     const vsa2_real t403 = t127 * t390;
@@ -527,8 +525,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t467 = t198 * r3;
     const vsa2_real t468 = t188 + t188;
     const vsa2_real t469 = t468 * t462;
-    const vsa2_real t470 = t197 + t197;
-    const vsa2_real r8 = VSA2_R(1.0) / t470;
+    const vsa2_real r8 = r3 * VSA2_R(0.5);
     const vsa2_real t471 = t469 * r8;
     const vsa2_real t472 = t467 * t471;
     const vsa2_real t473 = t187 * t460;
@@ -549,8 +546,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t488 = t214 * r4;
     const vsa2_real t489 = t204 + t204;
     const vsa2_real t490 = t489 * t483;
-    const vsa2_real t491 = t213 + t213;
-    const vsa2_real r9 = VSA2_R(1.0) / t491;
+    const vsa2_real r9 = r4 * VSA2_R(0.5);
     const vsa2_real t492 = t490 * r9;
     const vsa2_real t493 = t488 * t492;
     const vsa2_real t494 = t203 * t481;
@@ -1932,7 +1928,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
 }
 
 /* Kernel track: tracking law (13) per joint: A and w = v - b, so that tau = A^-1 w (12).
- * 1750 operations (mul 996, add 429, sub 260, neg 29, div 16, cos 6, sin 6, asin 4, sqrt 4);
+ * 1746 operations (mul 1000, add 425, sub 260, neg 29, div 12, cos 6, sin 6, asin 4, sqrt 4);
  * 20 transcendental calls
  */
 static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], const vsa2_real ks[4], const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6], vsa2_real A[16], vsa2_real w[4], vsa2_real margin[6])
@@ -1964,8 +1960,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t22 = t10 * r0;
     const vsa2_real t23 = t6 + t6;
     const vsa2_real t24 = t23 * t14;
-    const vsa2_real t25 = t9 + t9;
-    const vsa2_real r2 = VSA2_R(1.0) / t25;
+    const vsa2_real r2 = r0 * VSA2_R(0.5);
     const vsa2_real t26 = t24 * r2;
     const vsa2_real t27 = t22 * t26;
     const vsa2_real t28 = t5 * t12;
@@ -2057,8 +2052,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t109 = t97 * r5;
     const vsa2_real t110 = t93 + t93;
     const vsa2_real t111 = t110 * t101;
-    const vsa2_real t112 = t96 + t96;
-    const vsa2_real r7 = VSA2_R(1.0) / t112;
+    const vsa2_real r7 = r5 * VSA2_R(0.5);
     const vsa2_real t113 = t111 * r7;
     const vsa2_real t114 = t109 * t113;
     const vsa2_real t115 = t92 * t99;
@@ -2098,8 +2092,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t147 = t136 * r8;
     const vsa2_real t148 = t132 + t132;
     const vsa2_real t149 = t148 * t139;
-    const vsa2_real t150 = t135 + t135;
-    const vsa2_real r9 = VSA2_R(1.0) / t150;
+    const vsa2_real r9 = r8 * VSA2_R(0.5);
     const vsa2_real t151 = t149 * r9;
     const vsa2_real t152 = t147 * t151;
     const vsa2_real t153 = t131 * t12;
@@ -2141,8 +2134,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t187 = t176 * r10;
     const vsa2_real t188 = t172 + t172;
     const vsa2_real t189 = t188 * t179;
-    const vsa2_real t190 = t175 + t175;
-    const vsa2_real r11 = VSA2_R(1.0) / t190;
+    const vsa2_real r11 = r10 * VSA2_R(0.5);
     const vsa2_real t191 = t189 * r11;
     const vsa2_real t192 = t187 * t191;
     const vsa2_real t193 = t171 * t99;
@@ -3716,7 +3708,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
 }
 
 /* Kernel react: reaction law (17) per joint with the residual vector, stiffness channel as (13).
- * 1740 operations (mul 996, add 421, sub 258, neg 29, div 16, cos 6, sin 6, asin 4, sqrt 4);
+ * 1736 operations (mul 1000, add 417, sub 258, neg 29, div 12, cos 6, sin 6, asin 4, sqrt 4);
  * 20 transcendental calls
  */
 static void vsa2_arm2_k_react(const vsa2_real p[22], const vsa2_real kr[6], const vsa2_real kR[2], const vsa2_real ks[4], const vsa2_real x[12], const vsa2_real r[2], const vsa2_real sd[6], vsa2_real A[16], vsa2_real w[4], vsa2_real margin[6])
@@ -3748,8 +3740,7 @@ static void vsa2_arm2_k_react(const vsa2_real p[22], const vsa2_real kr[6], cons
     const vsa2_real t22 = t10 * r0;
     const vsa2_real t23 = t6 + t6;
     const vsa2_real t24 = t23 * t14;
-    const vsa2_real t25 = t9 + t9;
-    const vsa2_real r2 = VSA2_R(1.0) / t25;
+    const vsa2_real r2 = r0 * VSA2_R(0.5);
     const vsa2_real t26 = t24 * r2;
     const vsa2_real t27 = t22 * t26;
     const vsa2_real t28 = t5 * t12;
@@ -3841,8 +3832,7 @@ static void vsa2_arm2_k_react(const vsa2_real p[22], const vsa2_real kr[6], cons
     const vsa2_real t109 = t97 * r5;
     const vsa2_real t110 = t93 + t93;
     const vsa2_real t111 = t110 * t101;
-    const vsa2_real t112 = t96 + t96;
-    const vsa2_real r7 = VSA2_R(1.0) / t112;
+    const vsa2_real r7 = r5 * VSA2_R(0.5);
     const vsa2_real t113 = t111 * r7;
     const vsa2_real t114 = t109 * t113;
     const vsa2_real t115 = t92 * t99;
@@ -3882,8 +3872,7 @@ static void vsa2_arm2_k_react(const vsa2_real p[22], const vsa2_real kr[6], cons
     const vsa2_real t147 = t136 * r8;
     const vsa2_real t148 = t132 + t132;
     const vsa2_real t149 = t148 * t139;
-    const vsa2_real t150 = t135 + t135;
-    const vsa2_real r9 = VSA2_R(1.0) / t150;
+    const vsa2_real r9 = r8 * VSA2_R(0.5);
     const vsa2_real t151 = t149 * r9;
     const vsa2_real t152 = t147 * t151;
     const vsa2_real t153 = t131 * t12;
@@ -3925,8 +3914,7 @@ static void vsa2_arm2_k_react(const vsa2_real p[22], const vsa2_real kr[6], cons
     const vsa2_real t187 = t176 * r10;
     const vsa2_real t188 = t172 + t172;
     const vsa2_real t189 = t188 * t179;
-    const vsa2_real t190 = t175 + t175;
-    const vsa2_real r11 = VSA2_R(1.0) / t190;
+    const vsa2_real r11 = r10 * VSA2_R(0.5);
     const vsa2_real t191 = t189 * r11;
     const vsa2_real t192 = t187 * t191;
     const vsa2_real t193 = t171 * t99;
