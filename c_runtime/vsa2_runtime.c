@@ -275,7 +275,7 @@ static void rt_drop(const vsa2_runtime *rt, vsa2_real t, vsa2_real sd[3])
         const vsa2_real w = VSA2_R(1.0) - u;
         sd[0] = rt->sigma_start + delta * u * u * u * (VSA2_R(10.0) - VSA2_R(15.0) * u + VSA2_R(6.0) * u * u);
         sd[1] = delta * VSA2_R(30.0) * u * u * w * w / T;
-        sd[2] = delta * VSA2_R(60.0) * u * w * (w - u) / (T * T);
+        sd[2] = delta * VSA2_R(60.0) * u * w * (w - u) / T / T; /* not T * T: it underflows to 0 for a tiny t_drop */
     }
 }
 

@@ -85,7 +85,8 @@ check-c-analyzer: $(CHECK_STAMPS_analyzer)
 check-c-werror: $(CHECK_STAMPS_clang) $(CHECK_STAMPS_werror)
 
 # AddressSanitizer + UndefinedBehaviorSanitizer (gcc): the C test cases, and the fuzz target on
-# FUZZ_RANDOM pseudo-random inputs plus the libFuzzer corpus if one exists; both precisions.
+# FUZZ_RANDOM pseudo-random inputs, the committed seeds (fuzz/seeds: inputs that once failed) and
+# the libFuzzer corpus if one exists; both precisions.
 define SAN_RULES
 $(CHECK_BUILD)/san-$(1)/lib.a: $$(CHECK_LIB_SRC) $$(CHECK_HDRS) | check-c-tools
 	@mkdir -p $$(@D)
@@ -102,6 +103,7 @@ check-c-sanitize: $(foreach p,f32 f64,$(CHECK_BUILD)/san-$(p)/c_tests $(CHECK_BU
 	@for p in f32 f64; do \
 	  $(SAN_ENV) $(CHECK_BUILD)/san-$$p/c_tests || exit 1; \
 	  $(SAN_ENV) $(CHECK_BUILD)/san-$$p/fuzz_api -random $(FUZZ_RANDOM) || exit 1; \
+	  $(SAN_ENV) $(CHECK_BUILD)/san-$$p/fuzz_api fuzz/seeds/* || exit 1; \
 	  if [ -d $(FUZZ_BUILD)/corpus_$$p ] && [ -n "$$(ls -A $(FUZZ_BUILD)/corpus_$$p)" ]; then \
 	    $(SAN_ENV) $(CHECK_BUILD)/san-$$p/fuzz_api $(FUZZ_BUILD)/corpus_$$p/* || exit 1; fi; \
 	done
@@ -109,7 +111,8 @@ check-c-sanitize: $(foreach p,f32 f64,$(CHECK_BUILD)/san-$(p)/c_tests $(CHECK_BU
 fuzz-tools: check-c-tools
 	@firmware/ensure_tools.sh file:$(FUZZ_RT)=libclang-rt-$(CLANG_MAJOR)-dev
 
-# libFuzzer with ASan + UBSan: one binary per precision; the corpus persists in build/fuzz.
+# libFuzzer with ASan + UBSan: one binary per precision, starting from fuzz/seeds; the corpus it
+# grows persists in build/fuzz.
 $(FUZZ_BUILD)/fuzz_%: fuzz/fuzz_api.c $(CHECK_LIB_SRC) $(wildcard generated/*.h c_runtime/*.h) | fuzz-tools
 	@mkdir -p $(@D)
 	clang -std=c99 -Wall -Wextra -Werror -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
@@ -119,7 +122,7 @@ fuzz: $(FUZZ_BUILD)/fuzz_f32 $(FUZZ_BUILD)/fuzz_f64
 	@for p in f32 f64; do mkdir -p $(FUZZ_BUILD)/corpus_$$p; \
 	  echo "fuzz $$p: $(FUZZ_TIME) s"; \
 	  $(SAN_ENV) $(FUZZ_BUILD)/fuzz_$$p -max_total_time=$(FUZZ_TIME) -print_final_stats=1 \
-	    -artifact_prefix=$(FUZZ_BUILD)/crash_$$p- $(FUZZ_BUILD)/corpus_$$p 2>$(FUZZ_BUILD)/fuzz_$$p.log \
+	    -artifact_prefix=$(FUZZ_BUILD)/crash_$$p- $(FUZZ_BUILD)/corpus_$$p fuzz/seeds 2>$(FUZZ_BUILD)/fuzz_$$p.log \
 	    || { tail -40 $(FUZZ_BUILD)/fuzz_$$p.log; exit 1; }; \
 	  grep -E "^(Done|stat::number_of_executed_units|stat::new_units_added)" $(FUZZ_BUILD)/fuzz_$$p.log; \
 	done
