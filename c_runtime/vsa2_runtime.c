@@ -87,7 +87,7 @@ static void rt_copy_config(vsa2_runtime_config *d, const vsa2_runtime_config *s)
     d->reaction_enabled = s->reaction_enabled;
 }
 
-static void rt_zero_config(vsa2_runtime_config *c)
+static void rt_zero_config(volatile vsa2_runtime_config *c)
 {
     c->params.r_over_l = c->params.k = c->params.B = c->params.D = VSA2_R(0.0);
     c->params.M = c->params.Dq = c->params.mgd = VSA2_R(0.0);
@@ -102,9 +102,12 @@ static void rt_zero_config(vsa2_runtime_config *c)
     c->reaction_enabled = 0;
 }
 
-static void rt_zero(vsa2_runtime *rt)
+/* Volatile stores: compilers would merge this zeroing into a memset call, and the library
+ * references nothing but libm. Runs at init only. */
+static void rt_zero(vsa2_runtime *rt_)
 {
-    vsa2_observer *o = &rt->obs;
+    volatile vsa2_runtime *rt = rt_;
+    volatile vsa2_observer *o = &rt->obs;
     rt_zero_config(&rt->cfg);
     o->p.r_over_l = o->p.k = o->p.B = o->p.D = o->p.M = o->p.Dq = o->p.mgd = VSA2_R(0.0);
     o->kI = o->dt = o->alpha = o->gain = o->p_prev = o->h_prev = o->r = VSA2_R(0.0);
@@ -391,8 +394,9 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], unsigned long k, v
 
 int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
 {
-    vsa2_real tau[2] = {VSA2_R(0.0), VSA2_R(0.0)};
-    vsa2_real aux[5] = {VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0)};
+    /* Written by rt_control and read only when it succeeded; no initialiser, which compilers
+     * turn into a memset call (the library references nothing but libm). */
+    vsa2_real tau[2], aux[5];
     vsa2_real t;
     unsigned long k;
     int rc, i;

@@ -2006,14 +2006,17 @@ static int vsa2_all_finite(const vsa2_real *v, int n)
     return z == VSA2_R(0.0);
 }
 
+/* Zeroes outputs on the error path. The volatile stores keep compilers from turning the loop
+ * into a memset call: the object references nothing but libm. */
 static void vsa2_zero(vsa2_real *v, int n)
 {
+    volatile vsa2_real *vv = v;
     int i;
     if (!v) {
         return;
     }
     for (i = 0; i < n; ++i) {
-        v[i] = VSA2_R(0.0);
+        vv[i] = VSA2_R(0.0);
     }
 }
 
