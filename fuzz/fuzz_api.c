@@ -305,6 +305,9 @@ static void fuzz_observer(reader *r, uint8_t nf)
     kI = rd_real(r, 1e3, 1e3);
     dt = rd_real(r, 1e-4, 2e-4);
     rd_reals(r, x0, 6, X_NOM, X_SCALE);
+    if (null_arg(nf, 3)) {
+        FZ_CHECK(vsa2_observer_init(NULL, &p, kI, dt, x0) == VSA2_E_RANGE);
+    }
     rc = vsa2_observer_init(&o, null_arg(nf, 0) ? NULL : &p, kI, dt, null_arg(nf, 1) ? NULL : x0);
     FZ_CHECK(code_ok(rc, 0));
     FZ_CHECK(rc == VSA2_OK ? o.ready != 0u : o.ready == 0u);
@@ -356,6 +359,10 @@ static void fuzz_runtime(reader *r, uint8_t nf)
     /* A rejected config names its field; a NULL config is VSA2_E_RANGE with no field. */
     FZ_CHECK(null_arg(nf, 0) ? (rc == VSA2_E_RANGE && field == 0) : (rc == VSA2_OK) == (field == 0));
     memset(&rt, 0xA5, sizeof rt); /* garbage: init must not rely on a zeroed struct */
+    if (null_arg(nf, 3)) { /* NULL runtime or telemetry buffer: VSA2_E_RANGE */
+        FZ_CHECK(vsa2_runtime_init(NULL, &cfg, x0) == VSA2_E_RANGE);
+        FZ_CHECK(vsa2_runtime_telemetry(&rt, NULL) == VSA2_E_RANGE);
+    }
     rc = vsa2_runtime_init(&rt, null_arg(nf, 0) ? NULL : &cfg, null_arg(nf, 1) ? NULL : x0);
     FZ_CHECK(code_ok(rc, 1));
     check_telemetry(&rt, rc == VSA2_OK);
