@@ -29,15 +29,15 @@ typedef struct {
     vsa2_real phi_max, sigma_min, lp_alpha;
 } rt_derived;
 
+/* 1 if all n values are finite: v*0 is 0 for a finite v and NaN otherwise (no branches). */
 static int rt_finite(const vsa2_real *v, int n)
 {
+    vsa2_real z = VSA2_R(0.0);
     int i;
     for (i = 0; i < n; ++i) {
-        if (!isfinite(v[i])) {
-            return 0;
-        }
+        z += v[i] * VSA2_R(0.0);
     }
-    return 1;
+    return z == VSA2_R(0.0);
 }
 
 static void rt_copy_params(vsa2_params *d, const vsa2_params *s)

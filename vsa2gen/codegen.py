@@ -24,7 +24,7 @@ from .model import MODEL_PARAMS
 from .paths import template_dir
 
 # Kernels whose public wrappers infer input finiteness from finite results.
-LAZY_KERNELS = ("outputs", "track", "react", "spring")
+LAZY_KERNELS = ("outputs", "track", "spring")
 # Math functions the hand-written template code calls besides those of the kernels.
 _TEMPLATE_MATH = ("fabs", "exp", "expm1")
 
@@ -74,7 +74,7 @@ def render(geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
         StructInput("p", "vsa2_params", tuple(s.name for s in specs)),
         StructInput("rp", "vsa2_refparams", REFERENCE_FIELDS),
     ))
-    rendered = emit_kernels(kernels(geometry), config)
+    rendered = emit_kernels([k for k in kernels(geometry) if k.emit], config)
     for k in rendered:
         # The wrappers validate lazily (see templates/vsa2.c.jinja): an input the kernel never
         # reads could be NaN without the result showing it. Parameters are range-checked, and

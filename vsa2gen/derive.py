@@ -110,11 +110,16 @@ def reference_expressions(rp: ca.SX, t: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 @dataclass(frozen=True)
 class Kernel:
-    """A kernel: its CasADi Function and a one-line description for the C comment."""
+    """A kernel: its CasADi Function and a one-line description for the C comment.
+
+    emit=False keeps a Function as the symbolic reference of a C function that is computed
+    with another kernel (tests compare the C with it), without emitting its code.
+    """
 
     name: str
     function: ca.Function
     doc: str
+    emit: bool = True
 
 
 def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
@@ -147,7 +152,9 @@ def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
                "tracking law (13): A and w = v - b, so that tau = A^-1 w (12); aux = (p_sum, h, tau_J1, tau_J2, ddq)"),
         Kernel("react", fn("react", {"p": p, "kr": kr, "kR": kR, "ks": ks, "x": x, "r": r, "sd": sd},
                            {"A": A, "w": w_react, "margin": o.margin, "aux": aux}),
-               "reaction law (17), stiffness channel as (13): A and w = v - b; aux as for track"),
+               "reaction law (17), stiffness channel as (13): A and w = v - b; aux as for track. "
+               "Not emitted: (17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1, so vsa2_react "
+               "evaluates the track kernel (one law in flash)", emit=False),
         Kernel("spring", fn("spring", {"p": p, "phi": phi},
                             {"s": ca.vertcat(sp.beta, sp.T, sp.sigma, sp.dsigma, sp.ddsigma), "margin": sp.margin}),
                "one side: beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi"),
