@@ -114,8 +114,6 @@ static void rt_zero(vsa2_runtime *rt_)
     o->ready = 0u;
     rt->phi_max = rt->sigma_min = rt->lp_alpha = rt->t = VSA2_R(0.0);
     rt->r = rt->r_filtered = rt->t_detect = rt->sigma_start = rt->tau_J = VSA2_R(0.0);
-    rt->x_last[0] = rt->x_last[1] = rt->x_last[2] = VSA2_R(0.0);
-    rt->x_last[3] = rt->x_last[4] = rt->x_last[5] = VSA2_R(0.0);
     rt->tau[0] = rt->tau[1] = rt->tau_law[0] = rt->tau_law[1] = VSA2_R(0.0);
     rt->qd[0] = rt->qd[1] = rt->qd[2] = rt->qd[3] = rt->qd[4] = VSA2_R(0.0);
     rt->sd[0] = rt->sd[1] = rt->sd[2] = VSA2_R(0.0);
@@ -236,7 +234,7 @@ int vsa2_runtime_config_check(const vsa2_runtime_config *cfg, int *field)
 int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vsa2_real x0[6])
 {
     rt_derived d;
-    int field, rc, i;
+    int field, rc;
     if (!rt) {
         return VSA2_E_RANGE;
     }
@@ -257,9 +255,6 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
     rt->sigma_min = d.sigma_min;
     rt->lp_alpha = d.lp_alpha;
     rt->t_detect = VSA2_R(-1.0);
-    for (i = 0; i < 6; ++i) {
-        rt->x_last[i] = x0[i];
-    }
     rt->ready = RT_READY;
     return VSA2_OK;
 }
@@ -416,9 +411,12 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
         return rt->fault_rc;
     }
 
-    rc = rt_check_state(x_meas, rt->phi_max);
-    if (rc == VSA2_OK) {
-        rc = rt_control(rt, x_meas, k, t, tau, aux);
+    /* The laws validate the measurement themselves (finite: VSA2_E_NONFINITE; deflections
+     * inside the domain: VSA2_E_RANGE), so of rt_check_state only the side of the singular
+     * line is left to test, once the law has accepted x. */
+    rc = rt_control(rt, x_meas, k, t, tau, aux);
+    if (rc == VSA2_OK && !(x_meas[0] > x_meas[1])) {
+        rc = VSA2_E_SINGULAR;
     }
     if (rc == VSA2_OK) {
         vsa2_real guarded[2];
@@ -440,11 +438,7 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
             tau[i] = rt_saturate(guarded[i], rt->cfg.tau_max);
         }
     }
-    if (rc == VSA2_OK) {
-        for (i = 0; i < 6; ++i) {
-            rt->x_last[i] = x_meas[i];
-        }
-    } else {
+    if (rc != VSA2_OK) {
         rt->mode = VSA2_MODE_FAULT;
         rt->faults |= rt_fault_bit(rc);
         rt->fault_rc = rc;

@@ -86,7 +86,6 @@ typedef struct {
     vsa2_real t_detect;       /* time of detection [s], -1 before */
     vsa2_real sigma_start;    /* stiffness reference at detection (start of the drop) */
     vsa2_real tau_J;          /* joint torque 2(T(phi1) + T(phi2)) at the last measurement [torque] */
-    vsa2_real x_last[6];      /* last valid measurement */
     vsa2_real tau[2];         /* torques written by the last step (held over its period) */
     vsa2_real tau_law[2];     /* torques of the control law before guard and saturation */
     vsa2_real qd[5], sd[3];   /* references used by the last step */
