@@ -419,23 +419,24 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
         rc = VSA2_E_SINGULAR;
     }
     if (rc == VSA2_OK) {
-        vsa2_real guarded[2];
-        rt->tau_law[0] = guarded[0] = tau[0];
-        rt->tau_law[1] = guarded[1] = tau[1];
+        /* The law's torques stay in rt->tau_law; the guard works in place (no second array in
+         * this frame, which sits under the law's on the deepest stack path). */
+        rt->tau_law[0] = tau[0];
+        rt->tau_law[1] = tau[1];
         rt->tau_J = VSA2_R(2.0) * (aux[2] + aux[3]);
-        rt_guard(rt, x_meas, aux, guarded);
-        if (!rt_finite(guarded, 2)) {
+        rt_guard(rt, x_meas, aux, tau);
+        if (!rt_finite(tau, 2)) {
             rc = VSA2_E_RANGE;
         }
         /* GUARD: the guard changed the torque that saturation alone would have applied. */
         for (i = 0; rc == VSA2_OK && i < 2; ++i) {
-            if (rt_saturate(guarded[i], rt->cfg.tau_max) != rt_saturate(tau[i], rt->cfg.tau_max)) {
+            if (rt_saturate(tau[i], rt->cfg.tau_max) != rt_saturate(rt->tau_law[i], rt->cfg.tau_max)) {
                 rt->faults |= VSA2_FAULT_GUARD;
             }
-            if (RT_FABS(guarded[i]) > rt->cfg.tau_max) {
+            if (RT_FABS(tau[i]) > rt->cfg.tau_max) {
                 rt->faults |= VSA2_FAULT_SATURATED;
             }
-            tau[i] = rt_saturate(guarded[i], rt->cfg.tau_max);
+            tau[i] = rt_saturate(tau[i], rt->cfg.tau_max);
         }
     }
     if (rc != VSA2_OK) {
