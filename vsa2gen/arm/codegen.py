@@ -57,7 +57,7 @@ def lu_ops(nn: int) -> int:
 def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
     """{file name: text} of the arm's header and source. source names the description in comments."""
     config = CodegenConfig("vsa2")
-    rendered = core.emit_kernels(kernels(arm, geometry), config)
+    rendered = core.emit_kernels([k for k in kernels(arm, geometry) if k.emit], config)
     fields = _fields(arm)
     n = arm.n
     ctx = {

@@ -224,7 +224,9 @@ def kernels(arm: Arm, geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
                "tracking law (13) per joint: A and w = v - b, so that tau = A^-1 w (12)"),
         Kernel("react", fn("react", {"p": p, "kr": kr, "kR": kR, "ks": ks, "x": x, "r": r, "sd": sd},
                            {"A": A, "w": w_react, "margin": o.margin}),
-               "reaction law (17) per joint with the residual vector, stiffness channel as (13)"),
+               "reaction law (17) per joint with the residual vector, stiffness channel as (13). Not emitted: "
+               "(17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1, so the C evaluates it with the "
+               "track kernel (one law in flash)", emit=False),
         Kernel("rigid", fn("rigid", {"p": p, "x": x},
                            {"M": row_major(rb.M), "C": row_major(rb.C), "g": rb.g}),
                "rigid links: M(q), C(q, dq) (Christoffel), g(q), row-major"),

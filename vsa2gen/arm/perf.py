@@ -25,7 +25,7 @@ def measure(arm: description.Arm) -> dict[str, float]:
     t0 = time.perf_counter()
     ks = derive.kernels(arm)
     t1 = time.perf_counter()
-    em = core.emit_kernels(ks, CodegenConfig("vsa2"))
+    em = core.emit_kernels([k for k in ks if k.emit], CodegenConfig("vsa2"))
     t2 = time.perf_counter()
     files = codegen.render(arm)
     t3 = time.perf_counter()
@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     nmax = int(args[0]) if args else 4
     rows = [(f"planar N={n}", measure(planar(n))) for n in range(1, nmax + 1)]
     rows.append(("dh N=3 (arm3)", measure(description.load(codegen.arm_file("arm3")))))
-    cols = ("ops_outputs", "ops_track", "ops_react", "ops_rigid", "ops_momentum", "transcendental_outputs",
+    cols = ("ops_outputs", "ops_track", "ops_rigid", "ops_momentum", "transcendental_outputs",
             "lines", "derive_s", "emit_s", "render_s")
     print("| arm | " + " | ".join(c.replace("ops_", "") + (" ops" if c.startswith("ops_") else "") for c in cols) + " |")
     print("|" + "---|" * (len(cols) + 1))
