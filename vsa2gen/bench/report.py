@@ -225,12 +225,13 @@ def _losses(rows: list[dict[str, Any]], extra: list[dict[str, Any]]) -> list[str
 _REASONS = {
     "host_ns_median": "The API row pays for its input validation (see host instructions); host times on this "
                       "shared 2-core machine also vary by a few percent between rounds.",
-    "host_instructions": "Reason: vsa2_track_aux/vsa2_observer_update validate on every call what the peers' "
-                         "harness glue does not: 7 parameters (isfinite and range), 20 inputs (isfinite, one "
-                         "loop per array), the static deflection bound, finiteness of A, w, tau, ph and r, and "
-                         "copy the params struct into the kernel's array.",
-    "m4f_instructions": "Reason as for the host: the API's per-call validation.",
-    "m7_instructions": "Reason as for the host: the API's per-call validation.",
+    "host_instructions": "Reason: the peers' glue makes the same success-path checks as vsa2gen's API "
+                         "(parameters, deflection bound, margins, solve, finite results), so what is left is "
+                         "the API's packaging: null-pointer tests of 8 + 4 arguments, the observer's "
+                         "initialisation guard, the finiteness of the law's 5 aux outputs (the peers check "
+                         "their 2 momentum terms) and two calls through the public entry points.",
+    "m4f_instructions": "Reason as for the host: the API's packaging (null-pointer tests, guards, calls).",
+    "m7_instructions": "Reason as for the host: the API's packaging (null-pointer tests, guards, calls).",
     "text_bytes": "Reason: the API's validation and error paths, and the aux outputs (tau_J1, tau_J2, ddq) the "
                   "firmware's deflection guard uses; SymPy's code is smaller because it calls pow() for the "
                   "half-integer powers of 1 - u^2 instead of computing them inline, fewer bytes but more "
