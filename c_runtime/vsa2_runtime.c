@@ -112,8 +112,8 @@ static void rt_zero(vsa2_runtime *rt_)
     o->p.r_over_l = o->p.k = o->p.B = o->p.D = o->p.M = o->p.Dq = o->p.mgd = VSA2_R(0.0);
     o->kI = o->dt = o->alpha = o->gain = o->p_prev = o->h_prev = o->r = VSA2_R(0.0);
     o->ready = 0u;
-    rt->phi_max = rt->sigma_min = rt->lp_alpha = rt->t = VSA2_R(0.0);
-    rt->r = rt->r_filtered = rt->t_detect = rt->sigma_start = rt->tau_J = VSA2_R(0.0);
+    rt->lp_alpha = VSA2_R(0.0);
+    rt->r_filtered = rt->t_detect = rt->sigma_start = rt->tau_J = VSA2_R(0.0);
     rt->tau[0] = rt->tau[1] = rt->tau_law[0] = rt->tau_law[1] = VSA2_R(0.0);
     rt->qd[0] = rt->qd[1] = rt->qd[2] = rt->qd[3] = rt->qd[4] = VSA2_R(0.0);
     rt->sd[0] = rt->sd[1] = rt->sd[2] = VSA2_R(0.0);
@@ -251,8 +251,6 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
         return rc;
     }
     rt_copy_config(&rt->cfg, cfg);
-    rt->phi_max = d.phi_max;
-    rt->sigma_min = d.sigma_min;
     rt->lp_alpha = d.lp_alpha;
     rt->t_detect = VSA2_R(-1.0);
     rt->ready = RT_READY;
@@ -290,7 +288,7 @@ static void rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_re
     const vsa2_params *p = &rt->cfg.params;
     const vsa2_real w = rt->cfg.guard_omega;
     const vsa2_real g = rt->cfg.phi_guard;
-    const vsa2_real ddq = aux[4] + rt->r / p->M;
+    const vsa2_real ddq = aux[4] + rt->obs.r / p->M;
     int i;
     for (i = 0; i < 2; ++i) {
         const vsa2_real phi = x[i] - x[2];
@@ -327,7 +325,6 @@ static unsigned int rt_fault_bit(int rc)
 static void rt_residual(vsa2_runtime *rt, vsa2_real r, vsa2_real t)
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    rt->r = r;
     rt->r_filtered = rt->lp_alpha * rt->r_filtered + (VSA2_R(1.0) - rt->lp_alpha) * r;
     if (!rt->detected && RT_FABS(rt->r_filtered) > c->r_coll) {
         rt->detected = 1;
@@ -343,7 +340,7 @@ static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_re
 {
     const vsa2_runtime_config *c = &rt->cfg;
     rt_drop(rt, t, rt->sd);
-    return vsa2_react_aux(&c->params, c->kr, c->kR, c->ks, x, rt->r, rt->sd, tau, aux);
+    return vsa2_react_aux(&c->params, c->kr, c->kR, c->ks, x, rt->obs.r, rt->sd, tau, aux);
 }
 
 /* Observer, detection and the law of the current mode. The tracking law does not need r, so in
@@ -403,7 +400,6 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
     }
     k = rt->steps;
     t = (vsa2_real)k * rt->cfg.dt;
-    rt->t = t;
     if (k != ~0ul) { /* saturates instead of wrapping to 0, which would restart step 0 */
         rt->steps = k + 1ul;
     }
@@ -457,8 +453,9 @@ int vsa2_runtime_telemetry(const vsa2_runtime *rt, vsa2_telemetry *out)
     if (!out) {
         return VSA2_E_RANGE;
     }
-    out->t = ok ? rt->t : VSA2_R(0.0);
-    out->r = ok ? rt->r : VSA2_R(0.0);
+    /* Time of the last step and its residual (the observer's: r of the laws is its output). */
+    out->t = ok && rt->steps > 0ul ? (vsa2_real)(rt->steps - 1ul) * rt->cfg.dt : VSA2_R(0.0);
+    out->r = ok ? rt->obs.r : VSA2_R(0.0);
     out->r_filtered = ok ? rt->r_filtered : VSA2_R(0.0);
     out->t_detect = ok ? rt->t_detect : VSA2_R(0.0);
     out->sigma_ref = ok ? rt->sd[0] : VSA2_R(0.0);

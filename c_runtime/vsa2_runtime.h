@@ -77,11 +77,7 @@ enum { VSA2_CFG_OK = 0, VSA2_CFG_PARAMS = 1, VSA2_CFG_REF = 2, VSA2_CFG_DT = 3, 
 typedef struct {
     vsa2_runtime_config cfg;  /* validated copy of the configuration */
     vsa2_observer obs;        /* momentum observer (15) */
-    vsa2_real phi_max;        /* deflection limit of the geometry [rad] */
-    vsa2_real sigma_min;      /* lowest feasible device stiffness 4 sigma(0) [torque/rad] */
     vsa2_real lp_alpha;       /* pole of the discrete residual low-pass, 0 when off */
-    vsa2_real t;              /* time of the last step [s] */
-    vsa2_real r;              /* residual of the last step [torque] */
     vsa2_real r_filtered;     /* low-passed residual [torque] */
     vsa2_real t_detect;       /* time of detection [s], -1 before */
     vsa2_real sigma_start;    /* stiffness reference at detection (start of the drop) */

@@ -1449,21 +1449,21 @@ static void vsa2_zero(vsa2_real *v, int n)
     }
 }
 
-static inline int vsa2_params_finite(const vsa2_params *p)
+static int vsa2_params_finite(const vsa2_params *p)
 {
     return p->r_over_l * VSA2_R(0.0) + p->k * VSA2_R(0.0) + p->B * VSA2_R(0.0) + p->D * VSA2_R(0.0) + p->M * VSA2_R(0.0) + p->Dq * VSA2_R(0.0) + p->mgd * VSA2_R(0.0) == VSA2_R(0.0);
 }
 
 /* 0 for NaN and inf too, so a parameter set in range is also finite. Non-short-circuit `&`:
  * every test is cheap, branches are not. */
-static inline int vsa2_params_in_range(const vsa2_params *p)
+static int vsa2_params_in_range(const vsa2_params *p)
 {
     return vsa2_params_finite(p) & (p->r_over_l > VSA2_R(1.0)) & (p->k > VSA2_R(0.0)) & (p->B > VSA2_R(0.0)) & (p->D >= VSA2_R(0.0)) & (p->M > VSA2_R(0.0)) & (p->Dq >= VSA2_R(0.0));
 }
 
 /* Static part of the domain test, before any evaluation: |phi_i| < pi.
  * The rest is the kernels' margin outputs, > 0 inside the domain. */
-static inline int vsa2_deflections_ok(const vsa2_real x[6])
+static int vsa2_deflections_ok(const vsa2_real x[6])
 {
     return VSA2_FABS(x[0] - x[2]) < VSA2_R(3.141592653589793) && VSA2_FABS(x[1] - x[2]) < VSA2_R(3.141592653589793);
 }

@@ -160,9 +160,7 @@ def test_config_round_trips_every_field(rl) -> None:
         assert list(getattr(rt.cfg, name)) == pytest.approx(list(getattr(cfg, name)), rel=tol)
     assert rt.cfg.reaction_enabled == 0 and rt.cfg.params.Dq == pytest.approx(cfg.params.Dq)
     assert rt.cfg.ref.t_mid == pytest.approx(cfg.ref.t_mid)
-    # Derived constants against closed forms: phi_max = 2 asin(L/R), 4 sigma(0), exp(-2 pi f dt).
-    assert rt.phi_max == pytest.approx(2 * math.asin(1 / 1.75), rel=max(tol, 1e-15))
-    assert rt.sigma_min == pytest.approx(SIGMA_MIN, rel=max(tol, 1e-13))
+    # The derived constant the step uses, against its closed form exp(-2 pi f dt).
     assert rt.lp_alpha == pytest.approx(math.exp(-2 * math.pi * 50.0 * cfg.dt), rel=max(tol, 1e-15))
     assert rt.t_detect == -1.0
 

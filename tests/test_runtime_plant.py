@@ -110,7 +110,7 @@ def closed_loop(rt, plant: Plant, x0, n_steps: int, dt: float, n_sub: int = 2, m
         rows_tau.append(tau)
         rcs.append(rt.rc)
         modes.append(int(c.mode))
-        rs.append(float(c.r))
+        rs.append(float(c.obs.r))
         tKs.append(plant.contact(x[2], x[5]))
         dets.append(int(c.detected))
         if keep_telemetry:

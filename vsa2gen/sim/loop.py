@@ -210,7 +210,7 @@ def simulate(plant: Plant, cfg: runtime.RuntimeConfig, precision: str, t_end: fl
         tau = rt.step(xm)
         TAU[k] = tau
         LAW[k] = (c.tau_law[0], c.tau_law[1])
-        R[k] = (c.r, c.r_filtered)
+        R[k] = (c.obs.r, c.r_filtered)
         QD[k] = c.qd[0]
         SD[k] = c.sd[0]
         MODE[k] = c.mode
