@@ -85,6 +85,8 @@ static void rt_copy_config(vsa2_runtime_config *d, const vsa2_runtime_config *s)
     d->phi_guard = s->phi_guard;
     d->guard_omega = s->guard_omega;
     d->reaction_enabled = s->reaction_enabled;
+    d->safe_damping = s->safe_damping;
+    d->safe_rate = s->safe_rate;
 }
 
 static void rt_zero_config(volatile vsa2_runtime_config *c)
@@ -100,6 +102,7 @@ static void rt_zero_config(volatile vsa2_runtime_config *c)
     c->kI = c->r_coll = c->r_filter_hz = c->sigma_react = c->t_drop = VSA2_R(0.0);
     c->tau_max = c->phi_guard = c->guard_omega = VSA2_R(0.0);
     c->reaction_enabled = 0;
+    c->safe_damping = c->safe_rate = VSA2_R(0.0);
 }
 
 /* Volatile stores: compilers would merge this zeroing into a memset call, and the library
@@ -113,11 +116,12 @@ static void rt_zero(vsa2_runtime *rt_)
     o->kI = o->dt = o->alpha = o->gain = o->p_prev = o->h_prev = o->r = VSA2_R(0.0);
     o->ready = 0u;
     rt->lp_alpha = VSA2_R(0.0);
-    rt->r_filtered = rt->t_detect = rt->sigma_start = rt->tau_J = VSA2_R(0.0);
+    rt->r_filtered = rt->sigma_start = rt->tau_J = VSA2_R(0.0);
     rt->tau[0] = rt->tau[1] = rt->tau_law[0] = rt->tau_law[1] = VSA2_R(0.0);
     rt->qd[0] = rt->qd[1] = rt->qd[2] = rt->qd[3] = rt->qd[4] = VSA2_R(0.0);
     rt->sd[0] = rt->sd[1] = rt->sd[2] = VSA2_R(0.0);
-    rt->steps = 0ul;
+    rt->steps = rt->k_detect = 0u;
+    rt->safe_left = 0u;
     rt->mode = VSA2_MODE_TRACK;
     rt->faults = 0u;
     rt->detected = 0;
@@ -151,7 +155,46 @@ static int rt_field(int finite, int in_range)
     return in_range ? VSA2_OK : VSA2_E_RANGE;
 }
 
-/* Full validation; on success fills d. *field gets the VSA2_CFG_* id of the first bad field. */
+/* VSA2_CFG_* id of the first non-finite field, VSA2_CFG_OK if all are finite. */
+static int rt_nonfinite_field(const vsa2_runtime_config *c)
+{
+    const vsa2_params *p = &c->params;
+    const vsa2_refparams *r = &c->ref;
+    const vsa2_real pv[7] = {p->r_over_l, p->k, p->B, p->D, p->M, p->Dq, p->mgd};
+    const vsa2_real rv[6] = {r->q_init, r->q_amp, r->a, r->t_mid, r->sigma_init, r->sigma_drop};
+    const vsa2_real sv[12] = {c->dt, c->kR, c->kI, c->r_coll, c->r_filter_hz, c->sigma_react, c->t_drop,
+                              c->tau_max, c->phi_guard, c->guard_omega, c->safe_damping, c->safe_rate};
+    static const unsigned char sid[12] = {VSA2_CFG_DT, VSA2_CFG_KR_GAIN, VSA2_CFG_KI, VSA2_CFG_R_COLL,
+                                          VSA2_CFG_R_FILTER_HZ, VSA2_CFG_SIGMA_REACT, VSA2_CFG_T_DROP,
+                                          VSA2_CFG_TAU_MAX, VSA2_CFG_PHI_GUARD, VSA2_CFG_GUARD_OMEGA,
+                                          VSA2_CFG_SAFE_DAMPING, VSA2_CFG_SAFE_RATE};
+    int i;
+    if (!rt_finite(pv, 7)) {
+        return VSA2_CFG_PARAMS;
+    }
+    if (!rt_finite(rv, 6)) {
+        return VSA2_CFG_REF;
+    }
+    if (!rt_finite(c->kq, 4)) {
+        return VSA2_CFG_KQ;
+    }
+    if (!rt_finite(c->ks, 2)) {
+        return VSA2_CFG_KS;
+    }
+    if (!rt_finite(c->kr, 3)) {
+        return VSA2_CFG_KR;
+    }
+    for (i = 0; i < 12; ++i) {
+        if (!rt_finite(&sv[i], 1)) {
+            return sid[i];
+        }
+    }
+    return VSA2_CFG_OK;
+}
+
+/* Full validation; on success fills d. *field gets the VSA2_CFG_* id of the first bad field:
+ * the first non-finite one if any (VSA2_E_NONFINITE wins over VSA2_E_RANGE), else the first
+ * one out of range. */
 static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
 {
     vsa2_real s[5];
@@ -160,6 +203,10 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
     int rc;
     *field = VSA2_CFG_OK;
     d->phi_max = d->sigma_min = d->lp_alpha = VSA2_R(0.0);
+    *field = rt_nonfinite_field(c);
+    if (*field != VSA2_CFG_OK) {
+        return VSA2_E_NONFINITE;
+    }
 
 #define RT_CHECK(id, expr)         \
     do {                           \
@@ -182,7 +229,8 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
     RT_CHECK(VSA2_CFG_KI, rt_field(isfinite(c->kI), c->kI > VSA2_R(0.0) && isfinite(c->kI * c->dt)));
     RT_CHECK(VSA2_CFG_R_COLL, rt_field(isfinite(c->r_coll), c->r_coll >= VSA2_R(0.0)));
     RT_CHECK(VSA2_CFG_R_FILTER_HZ, rt_field(isfinite(c->r_filter_hz), c->r_filter_hz >= VSA2_R(0.0)));
-    RT_CHECK(VSA2_CFG_T_DROP, rt_field(isfinite(c->t_drop), c->t_drop >= VSA2_R(0.0)));
+    /* A drop shorter than one period would be a step that skips samples of its own derivatives. */
+    RT_CHECK(VSA2_CFG_T_DROP, rt_field(isfinite(c->t_drop), c->t_drop == VSA2_R(0.0) || c->t_drop >= c->dt));
     RT_CHECK(VSA2_CFG_TAU_MAX, rt_field(isfinite(c->tau_max), c->tau_max > VSA2_R(0.0)));
     RT_CHECK(VSA2_CFG_PHI_GUARD, rt_field(isfinite(c->phi_guard),
                                           c->phi_guard > VSA2_R(0.0) && c->phi_guard < d->phi_max));
@@ -193,6 +241,11 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
              rt_field(isfinite(c->guard_omega),
                       c->guard_omega > VSA2_R(0.0) && c->guard_omega * c->dt <= RT_GUARD_OMEGA_DT_MAX));
     RT_CHECK(VSA2_CFG_REACTION_ENABLED, rt_field(1, c->reaction_enabled == 0 || c->reaction_enabled == 1));
+    /* safe_damping dt <= B: the sampled damping of a free motor, 1 - safe_damping dt / B per
+     * step, neither overshoots nor reverses the rate. */
+    RT_CHECK(VSA2_CFG_SAFE_DAMPING, rt_field(isfinite(c->safe_damping), c->safe_damping >= VSA2_R(0.0) &&
+                                             c->safe_damping * c->dt <= c->params.B));
+    RT_CHECK(VSA2_CFG_SAFE_RATE, rt_field(isfinite(c->safe_rate), c->safe_rate > VSA2_R(0.0)));
     RT_CHECK(VSA2_CFG_SIGMA_REACT, rt_field(isfinite(c->sigma_react),
                                             c->sigma_react > d->sigma_min && c->sigma_react < sigma_hi));
     /* sigma_d of (18) runs between sigma_init and sigma_init - sigma_drop. */
@@ -233,37 +286,59 @@ int vsa2_runtime_config_check(const vsa2_runtime_config *cfg, int *field)
 
 int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vsa2_real x0[6])
 {
+    /* Local copies first: cfg and x0 may point into *rt (re-init from its own fields), which
+     * is zeroed below. Init only, so the stack copy of the config costs nothing per step. */
+    vsa2_runtime_config c;
+    vsa2_real x[6];
     rt_derived d;
-    int field, rc;
+    int field, rc, i;
     if (!rt) {
         return VSA2_E_RANGE;
     }
+    if (!cfg || !x0) {
+        rt_zero(rt);
+        return VSA2_E_RANGE;
+    }
+    rt_copy_config(&c, cfg);
+    for (i = 0; i < 6; ++i) {
+        x[i] = x0[i];
+    }
     rt_zero(rt);
-    rc = (cfg && x0) ? rt_check(cfg, &field, &d) : VSA2_E_RANGE;
-    if (rc == VSA2_OK) {
-        rc = rt_check_state(x0, d.phi_max);
+    rc = rt_check(&c, &field, &d);
+    if (rc != VSA2_E_NONFINITE && !rt_finite(x, 6)) {
+        rc = VSA2_E_NONFINITE; /* a non-finite x0 wins over a range error of the config */
     }
     if (rc == VSA2_OK) {
-        rc = vsa2_observer_init(&rt->obs, &cfg->params, cfg->kI, cfg->dt, x0);
+        rc = rt_check_state(x, d.phi_max);
+    }
+    if (rc == VSA2_OK) {
+        rc = vsa2_observer_init(&rt->obs, &c.params, c.kI, c.dt, x);
     }
     if (rc != VSA2_OK) {
         rt_zero(rt);
         return rc;
     }
-    rt_copy_config(&rt->cfg, cfg);
+    rt_copy_config(&rt->cfg, &c);
     rt->lp_alpha = d.lp_alpha;
-    rt->t_detect = VSA2_R(-1.0);
     rt->ready = RT_READY;
     return VSA2_OK;
 }
 
+/* k as a real without a 64-bit conversion routine (the library calls nothing but libm):
+ * two 32-bit halves, each converted by one instruction on an FPU. */
+static vsa2_real rt_steps_real(uint64_t k)
+{
+    return (vsa2_real)(uint32_t)(k >> 32) * VSA2_R(4294967296.0) + (vsa2_real)(uint32_t)k;
+}
+
 /* Stiffness reference after detection: quintic smoothstep from sigma_start to sigma_react
  * over t_drop (zero first and second derivative at both ends, monotone, never past either end). */
-static void rt_drop(const vsa2_runtime *rt, vsa2_real t, vsa2_real sd[3])
+static void rt_drop(const vsa2_runtime *rt, uint64_t k, vsa2_real sd[3])
 {
     const vsa2_real T = rt->cfg.t_drop;
     const vsa2_real delta = rt->cfg.sigma_react - rt->sigma_start;
-    const vsa2_real u = T > VSA2_R(0.0) ? (t - rt->t_detect) / T : VSA2_R(1.0);
+    /* Elapsed time from step indices: exact at any uptime, in either precision. */
+    const vsa2_real u = T > VSA2_R(0.0) ? rt_steps_real(k - rt->k_detect) * rt->cfg.dt / T : VSA2_R(1.0);
     if (u >= VSA2_R(1.0)) {
         sd[0] = rt->cfg.sigma_react;
         sd[1] = sd[2] = VSA2_R(0.0);
@@ -322,13 +397,13 @@ static unsigned int rt_fault_bit(int rc)
 }
 
 /* New residual r: low-pass and the latched detection test (which may switch to reaction). */
-static void rt_residual(vsa2_runtime *rt, vsa2_real r, vsa2_real t)
+static void rt_residual(vsa2_runtime *rt, vsa2_real r, uint64_t k)
 {
     const vsa2_runtime_config *c = &rt->cfg;
     rt->r_filtered = rt->lp_alpha * rt->r_filtered + (VSA2_R(1.0) - rt->lp_alpha) * r;
     if (!rt->detected && RT_FABS(rt->r_filtered) > c->r_coll) {
         rt->detected = 1;
-        rt->t_detect = t;
+        rt->k_detect = k;
         if (c->reaction_enabled) {
             rt->mode = VSA2_MODE_REACT;
             rt->sigma_start = rt->sd[0]; /* the free-motion stiffness reference of this step */
@@ -336,10 +411,10 @@ static void rt_residual(vsa2_runtime *rt, vsa2_real r, vsa2_real t)
     }
 }
 
-static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
+static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    rt_drop(rt, t, rt->sd);
+    rt_drop(rt, k, rt->sd);
     return vsa2_react_aux(&c->params, c->kr, c->kR, c->ks, x, rt->obs.r, rt->sd, tau, aux);
 }
 
@@ -348,13 +423,12 @@ static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_re
  * model evaluation; the reaction law needs this step's r, so there the observer runs first. The
  * step that switches evaluates both laws. Step 0 anchors the observer at its own measurement
  * (no torque of ours acted before it): r = 0 there. */
-static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], unsigned long k, vsa2_real t, vsa2_real tau[2],
-                      vsa2_real aux[5])
+static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
     vsa2_real r = VSA2_R(0.0);
     int rc = VSA2_OK;
-    if (k == 0ul) {
+    if (k == 0u) {
         rc = vsa2_observer_init(&rt->obs, &c->params, c->kI, c->dt, x);
     }
     if (rc != VSA2_OK) {
@@ -363,54 +437,92 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], unsigned long k, v
     if (rt->mode == VSA2_MODE_REACT) {
         rc = vsa2_observer_step(&rt->obs, x, rt->tau, &r);
         if (rc == VSA2_OK) {
-            rt_residual(rt, r, t);
-            rc = rt_react(rt, x, t, tau, aux);
+            rt_residual(rt, r, k);
+            rc = rt_react(rt, x, k, tau, aux);
         }
         return rc;
     }
-    rc = vsa2_reference(&c->ref, t, rt->qd, rt->sd);
+    rc = vsa2_reference(&c->ref, rt_steps_real(k) * c->dt, rt->qd, rt->sd);
     if (rc == VSA2_OK) {
         rc = vsa2_track_aux(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux);
     }
-    if (rc == VSA2_OK && k != 0ul) {
+    if (rc == VSA2_OK && k != 0u) {
         rc = vsa2_observer_update(&rt->obs, aux, rt->tau, &r);
     }
     if (rc == VSA2_OK) {
-        rt_residual(rt, r, t);
+        rt_residual(rt, r, k);
         if (rt->mode == VSA2_MODE_REACT) {
-            rc = rt_react(rt, x, t, tau, aux);
+            rc = rt_react(rt, x, k, tau, aux);
         }
     }
     return rc;
 }
 
+/* Steps of damping injection after a fatal fault: twice the time full torque needs to stop the
+ * faster motor from its measured rate (B |dtheta_i| / tau_max), plus one; 0 (zero torque at
+ * once) when the measurement is not finite or the damping is off. The bound keeps a stuck rate
+ * sensor from driving the motors with the damping torque for ever. */
+static uint32_t rt_safe_steps(const vsa2_runtime *rt, const vsa2_real x[6])
+{
+    const vsa2_runtime_config *c = &rt->cfg;
+    vsa2_real a0, a1, n;
+    if (!(c->safe_damping > VSA2_R(0.0)) || !rt_finite(x, 6)) {
+        return 0u;
+    }
+    a0 = RT_FABS(x[3]);
+    a1 = RT_FABS(x[4]);
+    n = VSA2_R(2.0) * c->params.B * (a0 > a1 ? a0 : a1) / (c->tau_max * c->dt) + VSA2_R(1.0);
+    return n < VSA2_R(1e9) ? (uint32_t)n : 1000000000u;
+}
+
+/* The safe output of mode FAULT: damping injection on the measured motor rates, saturated,
+ * while safe_left lasts and some rate is at least safe_rate; zero torque from the first step
+ * that has both rates below it or a non-finite measurement (then for good). */
+static void rt_safe_output(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real tau[2])
+{
+    const vsa2_runtime_config *c = &rt->cfg;
+    tau[0] = tau[1] = VSA2_R(0.0);
+    if (rt->safe_left == 0u) {
+        return;
+    }
+    if (!rt_finite(x, 6) || (RT_FABS(x[3]) < c->safe_rate && RT_FABS(x[4]) < c->safe_rate)) {
+        rt->safe_left = 0u;
+        return;
+    }
+    rt->safe_left -= 1u;
+    tau[0] = rt_saturate(-c->safe_damping * x[3], c->tau_max);
+    tau[1] = rt_saturate(-c->safe_damping * x[4], c->tau_max);
+}
+
 int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
 {
     /* Written by rt_control and read only when it succeeded; no initialiser, which compilers
-     * turn into a memset call (the library references nothing but libm). */
+     * turn into a memset call (the library references nothing but libm). tau_out is written
+     * last, after every read of x_meas: the two may overlap. */
     vsa2_real tau[2], aux[5];
-    vsa2_real t;
-    unsigned long k;
+    uint64_t k;
     int rc, i;
-    if (tau_out) {
-        tau_out[0] = tau_out[1] = VSA2_R(0.0);
-    }
     if (!rt || !tau_out || !x_meas || rt->ready != RT_READY) {
+        if (tau_out) {
+            tau_out[0] = tau_out[1] = VSA2_R(0.0);
+        }
         return VSA2_E_RANGE;
     }
     k = rt->steps;
-    t = (vsa2_real)k * rt->cfg.dt;
-    if (k != ~0ul) { /* saturates instead of wrapping to 0, which would restart step 0 */
-        rt->steps = k + 1ul;
+    if (k != UINT64_MAX) { /* saturates instead of wrapping to 0, which would restart step 0 */
+        rt->steps = k + 1u;
     }
     if (rt->mode == VSA2_MODE_FAULT) {
+        rt_safe_output(rt, x_meas, tau);
+        rt->tau[0] = tau_out[0] = tau[0];
+        rt->tau[1] = tau_out[1] = tau[1];
         return rt->fault_rc;
     }
 
     /* The laws validate the measurement themselves (finite: VSA2_E_NONFINITE; deflections
      * inside the domain: VSA2_E_RANGE), so of rt_check_state only the side of the singular
      * line is left to test, once the law has accepted x. */
-    rc = rt_control(rt, x_meas, k, t, tau, aux);
+    rc = rt_control(rt, x_meas, k, tau, aux);
     if (rc == VSA2_OK && !(x_meas[0] > x_meas[1])) {
         rc = VSA2_E_SINGULAR;
     }
@@ -439,11 +551,25 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
         rt->mode = VSA2_MODE_FAULT;
         rt->faults |= rt_fault_bit(rc);
         rt->fault_rc = rc;
-        tau[0] = tau[1] = VSA2_R(0.0);
+        rt->safe_left = rt_safe_steps(rt, x_meas);
+        rt_safe_output(rt, x_meas, tau);
     }
     rt->tau[0] = tau_out[0] = tau[0];
     rt->tau[1] = tau_out[1] = tau[1];
     return rc;
+}
+
+int vsa2_step_applied(vsa2_runtime *rt, const vsa2_real tau_applied[2])
+{
+    if (!rt || !tau_applied || rt->ready != RT_READY) {
+        return VSA2_E_RANGE;
+    }
+    if (!rt_finite(tau_applied, 2)) {
+        return VSA2_E_NONFINITE;
+    }
+    rt->tau[0] = tau_applied[0];
+    rt->tau[1] = tau_applied[1];
+    return VSA2_OK;
 }
 
 int vsa2_runtime_telemetry(const vsa2_runtime *rt, vsa2_telemetry *out)
@@ -454,10 +580,10 @@ int vsa2_runtime_telemetry(const vsa2_runtime *rt, vsa2_telemetry *out)
         return VSA2_E_RANGE;
     }
     /* Time of the last step and its residual (the observer's: r of the laws is its output). */
-    out->t = ok && rt->steps > 0ul ? (vsa2_real)(rt->steps - 1ul) * rt->cfg.dt : VSA2_R(0.0);
+    out->t = ok && rt->steps > 0u ? rt_steps_real(rt->steps - 1u) * rt->cfg.dt : VSA2_R(0.0);
     out->r = ok ? rt->obs.r : VSA2_R(0.0);
     out->r_filtered = ok ? rt->r_filtered : VSA2_R(0.0);
-    out->t_detect = ok ? rt->t_detect : VSA2_R(0.0);
+    out->t_detect = ok && rt->detected ? rt_steps_real(rt->k_detect) * rt->cfg.dt : VSA2_R(0.0);
     out->sigma_ref = ok ? rt->sd[0] : VSA2_R(0.0);
     for (i = 0; i < 5; ++i) {
         out->qd[i] = ok ? rt->qd[i] : VSA2_R(0.0);
@@ -474,6 +600,7 @@ int vsa2_runtime_telemetry(const vsa2_runtime *rt, vsa2_telemetry *out)
     out->faults = ok ? rt->faults : 0u;
     out->detected = ok ? rt->detected : 0;
     out->fault_rc = ok ? rt->fault_rc : VSA2_OK;
-    out->steps = ok ? rt->steps : 0ul;
+    out->steps = ok ? rt->steps : 0u;
+    out->k_detect = ok && rt->detected ? rt->k_detect : 0u;
     return ok ? VSA2_OK : VSA2_E_RANGE;
 }

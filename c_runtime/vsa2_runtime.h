@@ -10,7 +10,11 @@
  * Timing: step k (k = 0, 1, ...) runs at t_k = k dt with the state measured at t_k and
  * returns the torques to hold over [t_k, t_k + dt). Step 0 anchors the observer at its
  * measurement (r = 0 there); x0 of vsa2_runtime_init is validated and used as the last
- * valid state until step 0 runs.
+ * valid state until step 0 runs. The clock is the 64-bit step count k (exact for 5.8 million
+ * years at 100 kHz); events are kept as step indices and elapsed times computed as
+ * (k - k_event) dt, exact in both precisions at any uptime. Only the free-motion reference
+ * (18) and the telemetry's t, t_detect see the absolute time k dt in the working precision
+ * (in float it stops resolving single steps beyond 2^24 steps: use the step counts).
  *
  * Return codes of vsa2_step:
  *   VSA2_OK            torques written (possibly guarded or saturated: see the fault bits).
@@ -18,15 +22,25 @@
  *   VSA2_E_RANGE       |theta_i - q| >= phi_max, or a kernel overflowed (fault bit RANGE),
  *   VSA2_E_SINGULAR    decoupling matrix singular, or theta1 <= theta2: the singular line
  *                      reached or crossed (fault bit SINGULAR).
- *   These three are fatal: mode FAULT, tau_out = {0, 0} until vsa2_runtime_init.
- *   In mode FAULT every later call returns the code that latched it, with zero torques.
+ *   These three are fatal: mode FAULT until vsa2_runtime_init, and tau_out is the safe output.
+ *   In mode FAULT every later call returns the code that latched it.
  *   VSA2_E_RANGE is also returned, with tau_out zeroed and rt untouched, for a null pointer
  *   or a runtime that vsa2_runtime_init did not accept.
- * Zero torque is the safe output: with tau = 0 the arm is passive (its energy can only
- * decrease through D, Dq), which holding torques cannot promise (see docs/runtime.md).
+ * When several errors apply, VSA2_E_NONFINITE wins over VSA2_E_RANGE, which wins over
+ * VSA2_E_SINGULAR; a finite input is never reported as VSA2_E_NONFINITE (an overflow of finite
+ * inputs is VSA2_E_RANGE). Misuse (null pointer, runtime not initialised) is reported first.
+ * Safe output (docs/runtime.md): damping injection tau_i = -safe_damping dtheta_i, saturated
+ * to tau_max, until both measured motor rates are below safe_rate (or for at most twice the
+ * time full torque needs to stop the motors from the rates at the fault), then zero torque;
+ * zero torque at once when the rates are unknown (a non-finite measurement) or safe_damping
+ * is 0. With tau = 0 the arm is passive (its energy can only decrease through D, Dq).
+ * Overlap: x_meas and tau_out may be the same or overlapping arrays (inputs are read before
+ * any output is written); cfg and x0 of vsa2_runtime_init may point into *rt itself.
  */
 #ifndef VSA2_RUNTIME_H
 #define VSA2_RUNTIME_H
+
+#include <stdint.h>
 
 #include "vsa2.h"
 
@@ -51,11 +65,14 @@ typedef struct {
     vsa2_real sigma_react;    /* stiffness target after detection [torque/rad],
                                  sigma_min = 4 sigma(0) < sigma_react < 4 sigma(phi_guard) */
     vsa2_real t_drop;         /* duration of the smooth (C2, monotone) stiffness drop from the
-                                 reference at detection to sigma_react [s], >= 0, 0 = step */
+                                 reference at detection to sigma_react [s], 0 (a step) or >= dt */
     vsa2_real tau_max;        /* motor torque saturation |tau_i| <= tau_max [torque], > 0 */
     vsa2_real phi_guard;      /* deflection guard |phi_i| <= phi_guard [rad], 0 < phi_guard < phi_max */
     vsa2_real guard_omega;    /* bandwidth of the deflection guard [1/s], 0 < guard_omega dt <= 0.5 */
     int reaction_enabled;     /* 0: detect only (perturbed scenario), 1: switch to (17) on detection */
+    vsa2_real safe_damping;   /* safe output after a fatal fault: damping injection on the motor
+                                 rates [torque s/rad], 0 <= safe_damping dt <= B (0 = zero torque) */
+    vsa2_real safe_rate;      /* motor rate below which the damping stops [rad/s], > 0 */
 } vsa2_runtime_config;
 
 enum { VSA2_MODE_TRACK = 0, VSA2_MODE_REACT = 1, VSA2_MODE_FAULT = 2 };
@@ -71,21 +88,23 @@ enum { VSA2_CFG_OK = 0, VSA2_CFG_PARAMS = 1, VSA2_CFG_REF = 2, VSA2_CFG_DT = 3, 
        VSA2_CFG_KS = 5, VSA2_CFG_KR = 6, VSA2_CFG_KR_GAIN = 7, VSA2_CFG_KI = 8, VSA2_CFG_R_COLL = 9,
        VSA2_CFG_R_FILTER_HZ = 10, VSA2_CFG_SIGMA_REACT = 11, VSA2_CFG_T_DROP = 12, VSA2_CFG_TAU_MAX = 13,
        VSA2_CFG_PHI_GUARD = 14, VSA2_CFG_GUARD_OMEGA = 15, VSA2_CFG_REACTION_ENABLED = 16,
-       VSA2_CFG_X0 = 17 };
+       VSA2_CFG_X0 = 17, VSA2_CFG_SAFE_DAMPING = 18, VSA2_CFG_SAFE_RATE = 19 };
 
-/* Runtime state. Caller-allocated; fields are readable (telemetry), never to be written. */
+/* Runtime state. Caller-allocated; fields are readable (telemetry), never to be written, except
+ * `steps` by tests only: writing it after step 0 emulates a long uptime. */
 typedef struct {
     vsa2_runtime_config cfg;  /* validated copy of the configuration */
     vsa2_observer obs;        /* momentum observer (15) */
     vsa2_real lp_alpha;       /* pole of the discrete residual low-pass, 0 when off */
     vsa2_real r_filtered;     /* low-passed residual [torque] */
-    vsa2_real t_detect;       /* time of detection [s], -1 before */
     vsa2_real sigma_start;    /* stiffness reference at detection (start of the drop) */
     vsa2_real tau_J;          /* joint torque 2(T(phi1) + T(phi2)) at the last measurement [torque] */
     vsa2_real tau[2];         /* torques written by the last step (held over its period) */
     vsa2_real tau_law[2];     /* torques of the control law before guard and saturation */
     vsa2_real qd[5], sd[3];   /* references used by the last step */
-    unsigned long steps;      /* steps run since init (saturates) */
+    uint64_t steps;           /* steps run since init: the clock, t = steps dt (saturates) */
+    uint64_t k_detect;        /* step index of the detection (valid when detected) */
+    uint32_t safe_left;       /* steps of damping injection left in mode FAULT (0: zero torque) */
     int mode;                 /* VSA2_MODE_* */
     unsigned int faults;      /* VSA2_FAULT_* bits, latched */
     int detected;             /* 1 once |r_filtered| > r_coll (latched) */
@@ -94,7 +113,10 @@ typedef struct {
 } vsa2_runtime;
 
 typedef struct {
-    vsa2_real t, r, r_filtered, t_detect, sigma_ref;
+    vsa2_real t;              /* time of the last step, steps_last dt in the working precision [s] */
+    vsa2_real r, r_filtered;
+    vsa2_real t_detect;       /* k_detect dt in the working precision [s], 0 before detection */
+    vsa2_real sigma_ref;
     vsa2_real qd[5], sd[3];   /* references of the last step (qd frozen after the switch to reaction) */
     vsa2_real tau_J;          /* joint torque 2(T(phi1) + T(phi2)) at the last measurement [torque] */
     vsa2_real tau[2];         /* torques written by the last step */
@@ -103,7 +125,8 @@ typedef struct {
     unsigned int faults;
     int detected;
     int fault_rc;
-    unsigned long steps;
+    uint64_t steps;           /* steps run since init (exact clock) */
+    uint64_t k_detect;        /* step index of the detection, 0 before */
 } vsa2_telemetry;
 
 /* VSA2_OK or the error code of the first invalid field; *field (may be NULL) gets its VSA2_CFG_* id.
@@ -117,6 +140,12 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
 /* Called once per control period with the state measured at the start of the period;
  * writes the torques to hold over it. See the return codes above. */
 int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2]);
+
+/* The torques really applied over the last period (a drive that clips in its current loop):
+ * the observer of the next vsa2_step uses them instead of the ones vsa2_step wrote. Call between
+ * two vsa2_step calls. VSA2_E_NONFINITE (rt unchanged) for a non-finite torque; VSA2_E_RANGE for
+ * a null or uninitialised runtime or a null tau_applied. */
+int vsa2_step_applied(vsa2_runtime *rt, const vsa2_real tau_applied[2]);
 
 /* Copies the telemetry of the last step; VSA2_E_RANGE (and *out zeroed) for a null or
  * uninitialised runtime. */

@@ -50,11 +50,12 @@ def config_values(cfg_c: Any) -> list[float]:
             r.q_init, r.q_amp, r.a, r.t_mid, r.sigma_init, r.sigma_drop, cfg_c.dt]
     vals += list(cfg_c.kq) + list(cfg_c.ks) + list(cfg_c.kr)
     vals += [cfg_c.kR, cfg_c.kI, cfg_c.r_coll, cfg_c.r_filter_hz, cfg_c.sigma_react, cfg_c.t_drop,
-             cfg_c.tau_max, cfg_c.phi_guard, cfg_c.guard_omega, float(cfg_c.reaction_enabled)]
+             cfg_c.tau_max, cfg_c.phi_guard, cfg_c.guard_omega, float(cfg_c.reaction_enabled),
+             cfg_c.safe_damping, cfg_c.safe_rate]
     return [float(v) for v in vals]
 
 
-CFG_N = 33
+CFG_N = 35
 
 
 def write_input(path: Path, cfg_values: Sequence[float], x0: np.ndarray, states: np.ndarray, tau: np.ndarray,

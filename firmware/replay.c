@@ -148,6 +148,8 @@ static void read_config(const unsigned char *in, vsa2_runtime_config *c, vsa2_re
     c->phi_guard = get_real(in, i++);
     c->guard_omega = get_real(in, i++);
     c->reaction_enabled = get_real(in, i++) != VSA2_R(0.0);
+    c->safe_damping = get_real(in, i++);
+    c->safe_rate = get_real(in, i++);
     for (j = 0; j < 6; ++j) {
         x0[j] = get_real(in, i++);
     }
@@ -182,8 +184,8 @@ int vsa2_fw_replay(vsa2_runtime *rt, const unsigned char *in, size_t in_len, uns
         }
         if (init_rc == VSA2_OK) {
             if (k > 0) { /* the torques that acted on the recorded plant (replay.h) */
-                rt->tau[0] = get_real(in, base - 2);
-                rt->tau[1] = get_real(in, base - 1);
+                const vsa2_real applied[2] = {get_real(in, base - 2), get_real(in, base - 1)};
+                (void)vsa2_step_applied(rt, applied);
             }
             if (mode_before == VSA2_MODE_REACT) {
                 vsa2_fw_step_react(rt, x, tau, &rc, &stack);

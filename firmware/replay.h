@@ -12,21 +12,21 @@
  *                             params (r_over_l k B D M Dq mgd), ref (q_init q_amp a t_mid
  *                             sigma_init sigma_drop), dt, kq[4], ks[2], kr[3], kR, kI, r_coll,
  *                             r_filter_hz, sigma_react, t_drop, tau_max, phi_guard, guard_omega,
- *                             reaction_enabled (0 or 1, as a real);
+ *                             reaction_enabled (0 or 1, as a real), safe_damping, safe_rate;
  *   real x0[6];               state passed to vsa2_runtime_init;
  *   real rec[n_steps][8];     per step: the recorded measurement x[6] and the torques tau[2] the
  *                             recording's controller returned for it.
  *
  * Replay with the recorded applied torques: the recorded states do not respond to the torques of
  * the replayed controller, so its observer (15) must be told the torques that really acted on
- * the recorded plant. Before step k > 0 the replay sets rt->tau (the torques applied over the
- * last period, which the observer integrates) to the recorded tau[k-1]. Without that, every
+ * the recorded plant. Before step k > 0 the replay reports the recorded tau[k-1] as the torques
+ * applied over the last period (vsa2_step_applied, which the observer integrates). Without that, every
  * torque difference would come back through the residual r, which feeds the torques with the
  * gain kR in reaction (17) and B/M through the deflection guard: about 13x per step with the
  * paper's kR = 2e5, so two libm implementations would disagree completely after a few dozen
  * steps, a property of open-loop replay, not of the controller (in the closed loop the plant's
  * momentum absorbs the difference). Where the replayed torques equal the recorded ones this
- * write changes nothing, and the replay reproduces the recording bit for bit.
+ * report changes nothing, and the replay reproduces the recording bit for bit.
  *
  * Output ("VSA2ROUT"):
  *   char magic[8]; uint32 real_bytes; uint32 n_steps; int32 init_rc; uint32 runtime_bytes
@@ -44,7 +44,7 @@
 
 #include "vsa2_runtime.h"
 
-#define VSA2_FW_CFG_N 33
+#define VSA2_FW_CFG_N 35
 #define VSA2_FW_IN_RECORD 8
 #define VSA2_FW_IN_HEADER 16
 #define VSA2_FW_OUT_HEADER 32

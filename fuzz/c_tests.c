@@ -214,11 +214,13 @@ static vsa2_runtime_config default_config(void)
     c.phi_guard = (vsa2_real)1.1;
     c.guard_omega = 200;
     c.reaction_enabled = 1;
+    c.safe_damping = 200;
+    c.safe_rate = (vsa2_real)0.5;
     return c;
 }
 
-/* Runs a fresh runtime for one step at x_ok, then one at x_bad; expects the fatal code `want`,
- * zero torques, mode FAULT, the fault bit, and the code latched on the next (valid) step. */
+/* Runs a fresh runtime for one step at x_ok (at rest), then one at x_bad; expects the fatal code
+ * `want`, zero torques (the safe output of motors at rest), mode FAULT, the fault bit, and the code latched on the next (valid) step. */
 static void expect_fault(const vsa2_real x_ok[6], const vsa2_real x_bad[6], int want, unsigned int bit)
 {
     vsa2_runtime_config c = default_config();

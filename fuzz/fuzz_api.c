@@ -15,8 +15,11 @@
  *   - the return code is one the function documents;
  *   - VSA2_OK: every output finite (and, for vsa2_step, |tau_i| <= tau_max);
  *   - error: every output zeroed (vsa2_observer_step/update: observer state unchanged);
- *   - vsa2_step: a fatal code latches mode FAULT, zero torques, the same code on the next call;
- *     telemetry always finite.
+ *   - the precedence: with every pointer valid, VSA2_E_NONFINITE exactly when an input is NaN
+ *     or inf (a finite input, even one that overflows, is never reported as non-finite);
+ *   - vsa2_step: a fatal code latches mode FAULT and the same code on the next call; the safe
+ *     output is bounded by tau_max and zero after a non-finite measurement or with
+ *     safe_damping = 0; telemetry always finite.
  * Sanitizers (address, undefined) catch the rest. Hand-written test code: libc allowed here.
  */
 #include <float.h>
@@ -133,6 +136,18 @@ static int all_zero(const vsa2_real *v, int n)
     return 1;
 }
 
+/* The documented precedence: VSA2_E_NONFINITE exactly when some input is not finite. */
+static int precedence_ok(int rc, int any_nonfinite)
+{
+    return (rc == VSA2_E_NONFINITE) == (any_nonfinite != 0);
+}
+
+static int params_finite(const vsa2_params *p)
+{
+    const vsa2_real v[7] = {p->r_over_l, p->k, p->B, p->D, p->M, p->Dq, p->mgd};
+    return all_finite(v, 7);
+}
+
 static int code_ok(int rc, int allow_singular)
 {
     return rc == VSA2_OK || rc == VSA2_E_NONFINITE || rc == VSA2_E_RANGE || (allow_singular && rc == VSA2_E_SINGULAR);
@@ -181,18 +196,16 @@ static void rd_refparams(reader *r, vsa2_refparams *rp)
 
 static void rd_config(reader *r, vsa2_runtime_config *c)
 {
-    static const double nom[15] = {1e-4, 2e5, 1e3, 5.0, 0.0, 2000.0, 0.05, 2000.0, 1.1, 200.0,
-                                   0.0, 0.0, 0.0, 0.0, 0.0};
-    static const double scale[15] = {2e-4, 2e5, 1e3, 10.0, 100.0, 1000.0, 0.1, 2000.0, 0.2, 400.0,
-                                      0.0, 0.0, 0.0, 0.0, 0.0};
-    vsa2_real v[10];
+    static const double nom[12] = {1e-4, 2e5, 1e3, 5.0, 0.0, 2000.0, 0.05, 2000.0, 1.1, 200.0, 200.0, 0.5};
+    static const double scale[12] = {2e-4, 2e5, 1e3, 10.0, 100.0, 1000.0, 0.1, 2000.0, 0.2, 400.0, 400.0, 1.0};
+    vsa2_real v[12];
     uint8_t b = 1;
     rd_params(r, &c->params);
     rd_refparams(r, &c->ref);
     rd_reals(r, c->kq, 4, KQ_NOM, KQ_SCALE);
     rd_reals(r, c->ks, 2, KS_NOM, KS_NOM);
     rd_reals(r, c->kr, 3, KR_NOM, KR_NOM);
-    rd_reals(r, v, 10, nom, scale);
+    rd_reals(r, v, 12, nom, scale);
     c->dt = v[0];
     c->kR = v[1];
     c->kI = v[2];
@@ -203,8 +216,20 @@ static void rd_config(reader *r, vsa2_runtime_config *c)
     c->tau_max = v[7];
     c->phi_guard = v[8];
     c->guard_omega = v[9];
+    c->safe_damping = v[10];
+    c->safe_rate = v[11];
     (void)rd_byte(r, &b);
     c->reaction_enabled = b < 240 ? (int)(b & 1u) : (int)b - 238; /* mostly 0/1, sometimes invalid */
+}
+
+static int config_finite(const vsa2_runtime_config *c)
+{
+    const vsa2_refparams *rp = &c->ref;
+    const vsa2_real v[18] = {rp->q_init, rp->q_amp, rp->a, rp->t_mid, rp->sigma_init, rp->sigma_drop,
+                             c->dt, c->kR, c->kI, c->r_coll, c->r_filter_hz, c->sigma_react, c->t_drop,
+                             c->tau_max, c->phi_guard, c->guard_omega, c->safe_damping, c->safe_rate};
+    return params_finite(&c->params) && all_finite(v, 18) && all_finite(c->kq, 4) && all_finite(c->ks, 2) &&
+           all_finite(c->kr, 3);
 }
 
 /* One flag bit per pointer argument: set (rarely) means pass NULL. */
@@ -222,6 +247,7 @@ static void fuzz_outputs(reader *r, uint8_t nf)
     rd_reals(r, x, 6, X_NOM, X_SCALE);
     rc = vsa2_outputs(null_arg(nf, 0) ? NULL : &p, null_arg(nf, 1) ? NULL : x, y, b, A);
     FZ_CHECK(code_ok(rc, 0));
+    FZ_CHECK(null_arg(nf, 0) || null_arg(nf, 1) || precedence_ok(rc, !(params_finite(&p) && all_finite(x, 6))));
     if (rc == VSA2_OK) {
         FZ_CHECK(all_finite(y, 6) && all_finite(b, 2) && all_finite(A, 4));
     } else {
@@ -252,6 +278,11 @@ static void fuzz_law(reader *r, uint8_t nf, int react, int with_aux)
                       : vsa2_track(null_arg(nf, 0) ? NULL : &p, kq, ks, null_arg(nf, 1) ? NULL : x, qd, sd, tau);
     }
     FZ_CHECK(code_ok(rc, 1));
+    if (!null_arg(nf, 0) && !null_arg(nf, 1)) {
+        const int fin = params_finite(&p) && all_finite(x, 6) && all_finite(ks, 2) && all_finite(sd, 3) &&
+                        (react ? all_finite(kr, 3) && isfinite(kR) && isfinite(res) : all_finite(kq, 4) && all_finite(qd, 5));
+        FZ_CHECK(precedence_ok(rc, !fin));
+    }
     if (rc == VSA2_OK) {
         FZ_CHECK(all_finite(tau, 2) && (!with_aux || all_finite(aux, 5)));
     } else {
@@ -268,14 +299,17 @@ static void fuzz_small(reader *r, uint8_t nf, int which)
     if (which == 0) {
         rc = vsa2_params_check(null_arg(nf, 0) ? NULL : &p);
         FZ_CHECK(code_ok(rc, 0));
+        FZ_CHECK(null_arg(nf, 0) || precedence_ok(rc, !params_finite(&p)));
     } else if (which == 1) {
         rc = vsa2_phi_max(null_arg(nf, 0) ? NULL : &p, null_arg(nf, 1) ? NULL : &phi_max);
         FZ_CHECK(code_ok(rc, 0));
         FZ_CHECK(null_arg(nf, 1) || (rc == VSA2_OK ? isfinite(phi_max) && phi_max > 0 : phi_max == 0));
+        FZ_CHECK(null_arg(nf, 0) || null_arg(nf, 1) || precedence_ok(rc, !params_finite(&p)));
     } else {
         phi = rd_real(r, 0.5, 1.5);
         rc = vsa2_spring(null_arg(nf, 0) ? NULL : &p, phi, s);
         FZ_CHECK(code_ok(rc, 0));
+        FZ_CHECK(null_arg(nf, 0) || precedence_ok(rc, !(params_finite(&p) && isfinite(phi))));
         FZ_CHECK(rc == VSA2_OK ? all_finite(s, 5) : all_zero(s, 5));
     }
 }
@@ -289,6 +323,10 @@ static void fuzz_reference(reader *r, uint8_t nf)
     t = rd_real(r, 2.5, 5.0);
     rc = vsa2_reference(null_arg(nf, 0) ? NULL : &rp, t, qd, sd);
     FZ_CHECK(code_ok(rc, 0));
+    if (!null_arg(nf, 0)) {
+        const vsa2_real v[7] = {rp.q_init, rp.q_amp, rp.a, rp.t_mid, rp.sigma_init, rp.sigma_drop, t};
+        FZ_CHECK(precedence_ok(rc, !all_finite(v, 7)));
+    }
     FZ_CHECK(rc == VSA2_OK ? all_finite(qd, 5) && all_finite(sd, 3) : all_zero(qd, 5) && all_zero(sd, 3));
 }
 
@@ -310,6 +348,8 @@ static void fuzz_observer(reader *r, uint8_t nf)
     }
     rc = vsa2_observer_init(&o, null_arg(nf, 0) ? NULL : &p, kI, dt, null_arg(nf, 1) ? NULL : x0);
     FZ_CHECK(code_ok(rc, 0));
+    FZ_CHECK(null_arg(nf, 0) || null_arg(nf, 1) ||
+             precedence_ok(rc, !(params_finite(&p) && isfinite(kI) && isfinite(dt) && all_finite(x0, 6))));
     FZ_CHECK(rc == VSA2_OK ? o.ready != 0u : o.ready == 0u);
     (void)rd_byte(r, &n);
     for (i = 0; i < (int)(n % 16u); ++i) {
@@ -321,9 +361,11 @@ static void fuzz_observer(reader *r, uint8_t nf)
         if (kind & 1u) {
             rd_reals(r, ph, 2, ph_nom, ph_scale);
             rc = vsa2_observer_update(&o, ph, null_arg(nf, 2) ? NULL : tau, &res);
+            FZ_CHECK(!before.ready || null_arg(nf, 2) || precedence_ok(rc, !(all_finite(ph, 2) && all_finite(tau, 2))));
         } else {
             rd_reals(r, x, 6, X_NOM, X_SCALE);
             rc = vsa2_observer_step(&o, x, null_arg(nf, 2) ? NULL : tau, &res);
+            FZ_CHECK(!before.ready || null_arg(nf, 2) || precedence_ok(rc, !(all_finite(x, 6) && all_finite(tau, 2))));
         }
         FZ_CHECK(code_ok(rc, 0));
         if (rc == VSA2_OK) {
@@ -355,9 +397,10 @@ static void fuzz_runtime(reader *r, uint8_t nf)
     rd_config(r, &cfg);
     rd_reals(r, x0, 6, X_NOM, X_SCALE);
     rc = vsa2_runtime_config_check(null_arg(nf, 0) ? NULL : &cfg, &field);
-    FZ_CHECK(code_ok(rc, 0) && field >= VSA2_CFG_OK && field <= VSA2_CFG_X0);
+    FZ_CHECK(code_ok(rc, 0) && field >= VSA2_CFG_OK && field <= VSA2_CFG_SAFE_RATE && field != VSA2_CFG_X0);
     /* A rejected config names its field; a NULL config is VSA2_E_RANGE with no field. */
     FZ_CHECK(null_arg(nf, 0) ? (rc == VSA2_E_RANGE && field == 0) : (rc == VSA2_OK) == (field == 0));
+    FZ_CHECK(null_arg(nf, 0) || precedence_ok(rc, !config_finite(&cfg)));
     memset(&rt, 0xA5, sizeof rt); /* garbage: init must not rely on a zeroed struct */
     if (null_arg(nf, 3)) { /* NULL runtime or telemetry buffer: VSA2_E_RANGE */
         FZ_CHECK(vsa2_runtime_init(NULL, &cfg, x0) == VSA2_E_RANGE);
@@ -365,6 +408,7 @@ static void fuzz_runtime(reader *r, uint8_t nf)
     }
     rc = vsa2_runtime_init(&rt, null_arg(nf, 0) ? NULL : &cfg, null_arg(nf, 1) ? NULL : x0);
     FZ_CHECK(code_ok(rc, 1));
+    FZ_CHECK(null_arg(nf, 0) || null_arg(nf, 1) || precedence_ok(rc, !(config_finite(&cfg) && all_finite(x0, 6))));
     check_telemetry(&rt, rc == VSA2_OK);
     (void)rd_byte(r, &n);
     for (k = 0; k < (int)n; ++k) {
@@ -376,7 +420,7 @@ static void fuzz_runtime(reader *r, uint8_t nf)
         src = vsa2_step(&rt, null_arg(nf, 2) ? NULL : x, tau);
         FZ_CHECK(code_ok(src, 1));
         FZ_CHECK(all_finite(tau, 2));
-        if (src != VSA2_OK) {
+        if (!ready || null_arg(nf, 2)) {
             FZ_CHECK(all_zero(tau, 2));
         }
         if (ready && !null_arg(nf, 2)) {
@@ -384,6 +428,11 @@ static void fuzz_runtime(reader *r, uint8_t nf)
             FZ_CHECK((src == VSA2_OK) == (rt.mode != VSA2_MODE_FAULT));
             if (mode_before == VSA2_MODE_FAULT) {
                 FZ_CHECK(src == latched);
+            } else {
+                FZ_CHECK(precedence_ok(src, !all_finite(x, 6)));
+            }
+            if (src != VSA2_OK && (!all_finite(x, 6) || rt.fault_rc == VSA2_E_NONFINITE || cfg.safe_damping == 0)) {
+                FZ_CHECK(all_zero(tau, 2)); /* rates unknown or damping off: zero torque */
             }
         } else if (!ready) {
             FZ_CHECK(src == VSA2_E_RANGE);

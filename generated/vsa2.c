@@ -1422,6 +1422,10 @@ static void vsa2_k_phi_max(const vsa2_params *p, vsa2_real phi_max[1])
  * inputs; when anything fails, the failure path looks at the inputs to report
  * VSA2_E_NONFINITE before any other code. tests/test_core_errors.py checks this against the
  * documented precedence with arbitrary inputs.
+ *
+ * Overlap: every public function computes into locals and writes its outputs last, after the
+ * last read of any input (the failure path's classification included), so an output may be
+ * the same array as an input, or overlap it (tests/test_core_alias.py runs every pair).
  */
 
 /* 1 if all n values are finite: v*0 is 0 for a finite v and NaN otherwise (no branches). */
@@ -1435,17 +1439,24 @@ static int vsa2_all_finite(const vsa2_real *v, int n)
     return z == VSA2_R(0.0);
 }
 
-/* Zeroes outputs on the error path. The volatile stores keep compilers from turning the loop
- * into a memset call: the object references nothing but libm. */
-static void vsa2_zero(vsa2_real *v, int n)
+/* Writes n results (ok) or zeros (error) to an output array, last: it may overlap the inputs.
+ * The volatile stores keep compilers from turning the loops into memcpy/memset calls: the
+ * object references nothing but libm. */
+static void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
 {
-    volatile vsa2_real *vv = v;
+    volatile vsa2_real *d = dst;
     int i;
-    if (!v) {
+    if (!dst) {
         return;
     }
-    for (i = 0; i < n; ++i) {
-        vv[i] = VSA2_R(0.0);
+    if (ok) {
+        for (i = 0; i < n; ++i) {
+            d[i] = src[i];
+        }
+    } else {
+        for (i = 0; i < n; ++i) {
+            d[i] = VSA2_R(0.0);
+        }
     }
 }
 
@@ -1540,26 +1551,25 @@ int vsa2_params_check(const vsa2_params *p)
 
 int vsa2_phi_max(const vsa2_params *p, vsa2_real *phi_max)
 {
+    vsa2_real v[1];
     int rc;
     if (!phi_max) {
         return VSA2_E_RANGE;
     }
     rc = vsa2_params_check(p);
     if (rc == VSA2_OK) {
-        vsa2_k_phi_max(p, phi_max);
-        rc = vsa2_all_finite(phi_max, 1) ? VSA2_OK : VSA2_E_RANGE;
+        vsa2_k_phi_max(p, v);
+        rc = vsa2_all_finite(v, 1) ? VSA2_OK : VSA2_E_RANGE;
     }
-    if (rc != VSA2_OK) {
-        *phi_max = VSA2_R(0.0);
-    }
+    vsa2_put(phi_max, v, 1, rc == VSA2_OK);
     return rc;
 }
 
-int vsa2_spring(const vsa2_params *p, vsa2_real phi, vsa2_real s[5])
+int vsa2_spring(const vsa2_params *p, vsa2_real phi, vsa2_real s_out[5])
 {
-    vsa2_real margin[1];
+    vsa2_real s[5], margin[1];
     const vsa2_real phiv[1] = {phi};
-    int rc = (p && s) ? VSA2_OK : VSA2_E_RANGE;
+    int rc = (p && s_out) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK && !(vsa2_params_in_range(p) && VSA2_FABS(phi) < VSA2_R(3.141592653589793))) {
         rc = VSA2_E_RANGE;
     }
@@ -1571,16 +1581,16 @@ int vsa2_spring(const vsa2_params *p, vsa2_real phi, vsa2_real s[5])
         if (p && !(vsa2_params_finite(p) && isfinite(phi))) {
             rc = VSA2_E_NONFINITE;
         }
-        vsa2_zero(s, 5);
     }
+    vsa2_put(s_out, s, 5, rc == VSA2_OK);
     return rc;
 }
 
 int vsa2_outputs(const vsa2_params *p, const vsa2_real x[6],
-                 vsa2_real y[6], vsa2_real b[2], vsa2_real A[4])
+                 vsa2_real y_out[6], vsa2_real b_out[2], vsa2_real A_out[4])
 {
-    vsa2_real margin[2];
-    const int ptrs = p && x && y && b && A;
+    vsa2_real y[6], b[2], A[4], margin[2];
+    const int ptrs = p && x && y_out && b_out && A_out;
     int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         vsa2_k_outputs(p, x, y, b, A, margin);
@@ -1593,19 +1603,19 @@ int vsa2_outputs(const vsa2_params *p, const vsa2_real x[6],
         if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(x, 6))) {
             rc = VSA2_E_NONFINITE;
         }
-        vsa2_zero(y, 6);
-        vsa2_zero(b, 2);
-        vsa2_zero(A, 4);
     }
+    vsa2_put(y_out, y, 6, rc == VSA2_OK);
+    vsa2_put(b_out, b, 2, rc == VSA2_OK);
+    vsa2_put(A_out, A, 4, rc == VSA2_OK);
     return rc;
 }
 
 int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2],
-                   const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2],
-                   vsa2_real aux[5])
+                   const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau_out[2],
+                   vsa2_real aux_out[5])
 {
-    vsa2_real A[4], w[2], margin[2];
-    const int ptrs = p && kq && ks && x && qd && sd && tau && aux;
+    vsa2_real A[4], w[2], margin[2], tau[2], aux[5];
+    const int ptrs = p && kq && ks && x && qd && sd && tau_out && aux_out;
     int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         vsa2_k_track(p, kq, ks, x, qd, sd, A, w, margin, aux);
@@ -1616,9 +1626,9 @@ int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real 
                       vsa2_all_finite(x, 6) && vsa2_all_finite(qd, 5) && vsa2_all_finite(sd, 3))) {
             rc = VSA2_E_NONFINITE;
         }
-        vsa2_zero(tau, 2);
-        vsa2_zero(aux, 5);
     }
+    vsa2_put(tau_out, tau, 2, rc == VSA2_OK);
+    vsa2_put(aux_out, aux, 5, rc == VSA2_OK);
     return rc;
 }
 
@@ -1633,11 +1643,11 @@ int vsa2_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2
  * kernel serves both, and the reaction costs no second copy of it in flash. CasADi's own (17)
  * is the reference the tests compare this with. */
 int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2],
-                   const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2],
-                   vsa2_real aux[5])
+                   const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau_out[2],
+                   vsa2_real aux_out[5])
 {
-    vsa2_real A[4], w[2], margin[2];
-    const int ptrs = p && kr && ks && x && sd && tau && aux;
+    vsa2_real A[4], w[2], margin[2], tau[2], aux[5];
+    const int ptrs = p && kr && ks && x && sd && tau_out && aux_out;
     int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         static const vsa2_real qd_rest[5] = {VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0)};
@@ -1651,9 +1661,9 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
                       vsa2_all_finite(ks, 2) && vsa2_all_finite(x, 6) && isfinite(r) && vsa2_all_finite(sd, 3))) {
             rc = VSA2_E_NONFINITE;
         }
-        vsa2_zero(tau, 2);
-        vsa2_zero(aux, 5);
     }
+    vsa2_put(tau_out, tau, 2, rc == VSA2_OK);
+    vsa2_put(aux_out, aux, 5, rc == VSA2_OK);
     return rc;
 }
 
@@ -1680,19 +1690,36 @@ static void vsa2_observer_clear(vsa2_observer *o)
     o->ready = 0u;
 }
 
-int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p, vsa2_real kI, vsa2_real dt,
-                       const vsa2_real x0[6])
+int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p_in, vsa2_real kI, vsa2_real dt,
+                       const vsa2_real x0_in[6])
 {
-    vsa2_real ph[2];
-    int rc;
+    /* Local copies first: p_in and x0_in may point into *o (re-init from its own fields), which
+     * is cleared below. */
+    vsa2_params pl;
+    const vsa2_params *p = &pl;
+    vsa2_real x0[6], ph[2];
+    int rc, i;
     if (!o) {
         return VSA2_E_RANGE;
     }
-    rc = (p && x0) ? vsa2_params_check(p) : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !(isfinite(kI) && isfinite(dt) && vsa2_all_finite(x0, 6))) {
-        rc = VSA2_E_NONFINITE;
+    if (!p_in || !x0_in) {
+        vsa2_observer_clear(o);
+        return VSA2_E_RANGE;
     }
-    if (rc == VSA2_OK && !(kI > VSA2_R(0.0) && dt > VSA2_R(0.0))) {
+    pl.r_over_l = p_in->r_over_l;
+    pl.k = p_in->k;
+    pl.B = p_in->B;
+    pl.D = p_in->D;
+    pl.M = p_in->M;
+    pl.Dq = p_in->Dq;
+    pl.mgd = p_in->mgd;
+    for (i = 0; i < 6; ++i) {
+        x0[i] = x0_in[i];
+    }
+    /* Every input's finiteness before any range: VSA2_E_NONFINITE wins. */
+    rc = vsa2_params_finite(p) && isfinite(kI) && isfinite(dt) && vsa2_all_finite(x0, 6) ? VSA2_OK
+                                                                                          : VSA2_E_NONFINITE;
+    if (rc == VSA2_OK && !(vsa2_params_in_range(p) && kI > VSA2_R(0.0) && dt > VSA2_R(0.0))) {
         rc = VSA2_E_RANGE;
     }
     vsa2_observer_clear(o);
@@ -1755,12 +1782,17 @@ int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real t
 {
     vsa2_real ph[2];
     int rc = (o && x && tau && r && o->ready == VSA2_OBSERVER_READY) ? VSA2_OK : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !vsa2_all_finite(x, 6)) { /* theta1, theta2 do not enter ph */
+    /* theta1, theta2 do not enter ph: checked here. tau too, so that a non-finite tau wins over
+     * an overflow of ph. */
+    if (rc == VSA2_OK && !(vsa2_all_finite(x, 6) && vsa2_all_finite(tau, 2))) {
         rc = VSA2_E_NONFINITE;
     }
     if (rc == VSA2_OK) {
         vsa2_k_momentum(&o->p, x, ph);
-        return vsa2_observer_update(o, ph, tau, r);
+        if (vsa2_all_finite(ph, 2)) {
+            return vsa2_observer_update(o, ph, tau, r);
+        }
+        rc = VSA2_E_RANGE; /* finite x, momentum overflowed */
     }
     if (r) {
         *r = VSA2_R(0.0);
@@ -1768,9 +1800,10 @@ int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real t
     return rc;
 }
 
-int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_real sd[3])
+int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd_out[5], vsa2_real sd_out[3])
 {
-    int rc = (rp && qd && sd) ? VSA2_OK : VSA2_E_RANGE;
+    vsa2_real qd[5], sd[3];
+    int rc = (rp && qd_out && sd_out) ? VSA2_OK : VSA2_E_RANGE;
     /* Inputs checked up front: exp saturates (an infinite t_mid gives a finite reference). */
     if (rc == VSA2_OK && !(rp->q_init * VSA2_R(0.0) + rp->q_amp * VSA2_R(0.0) + rp->a * VSA2_R(0.0) +
                            rp->t_mid * VSA2_R(0.0) + rp->sigma_init * VSA2_R(0.0) +
@@ -1786,9 +1819,7 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_
             rc = VSA2_E_RANGE;
         }
     }
-    if (rc != VSA2_OK) {
-        vsa2_zero(qd, 5);
-        vsa2_zero(sd, 3);
-    }
+    vsa2_put(qd_out, qd, 5, rc == VSA2_OK);
+    vsa2_put(sd_out, sd, 3, rc == VSA2_OK);
     return rc;
 }

@@ -21,7 +21,9 @@
  *
  * Return codes: every function returns VSA2_OK or one of the errors below; on any error
  * every output array is set to zeros. When several apply, VSA2_E_NONFINITE wins over
- * VSA2_E_RANGE (a null pointer is reported first, as VSA2_E_RANGE).
+ * VSA2_E_RANGE, which wins over VSA2_E_SINGULAR; a finite input is never reported as
+ * VSA2_E_NONFINITE (an overflow of finite inputs is VSA2_E_RANGE). Misuse (a null pointer,
+ * an uninitialised observer) is reported first, as VSA2_E_RANGE.
  *   VSA2_E_NONFINITE  an input (params, state, gains, references, r, t) is NaN or inf
  *   VSA2_E_RANGE      invalid parameter (r_over_l > 1; k > 0; B > 0; D >= 0; M > 0; Dq >= 0),
  *                     a deflection |theta_i - q| >= phi_max, a null pointer, an observer not
@@ -31,6 +33,9 @@
  *                     scaling each row of A to unit max-norm, |det| < VSA2_SINGULAR_TOL. The
  *                     test is invariant to the units of the two outputs; A is singular on the
  *                     line theta1 = theta2.
+ * Overlap: any output array may be the same as, or overlap, any input array (including a
+ * parameter struct): inputs are read before any output is written. Outputs must not overlap
+ * each other. vsa2_observer_init accepts p and x0 inside *o (re-init from its own fields).
  * No function allocates memory, keeps static state or calls anything but <math.h>.
  */
 #ifndef VSA2_H

@@ -4106,7 +4106,24 @@ static void vsa2_arm2_copy(vsa2_real *dst, const vsa2_real *src, int n)
     }
 }
 
-/* Packs p into pv (kernel order) and checks finiteness and ranges. */
+/* Writes n results (ok) or zeros to an output, last (it may overlap the inputs); volatile
+ * stores, as above. */
+static void vsa2_arm2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
+{
+    volatile vsa2_real *vd = dst;
+    int i;
+    if (ok) {
+        for (i = 0; i < n; ++i) {
+            vd[i] = src[i];
+        }
+    } else {
+        for (i = 0; i < n; ++i) {
+            vd[i] = VSA2_R(0.0);
+        }
+    }
+}
+
+/* Packs p into pv (kernel order); VSA2_E_RANGE for a null p. */
 static int vsa2_arm2_pack_params(const vsa2_arm2_params *p, vsa2_real pv[VSA2_ARM2_NP])
 {
     int i;
@@ -4146,50 +4163,65 @@ static int vsa2_arm2_pack_params(const vsa2_arm2_params *p, vsa2_real pv[VSA2_AR
     for (i = 0; i < 2; ++i) {
         pv[20 + i] = p->gravity[i];
     }
-    if (!vsa2_arm2_all_finite(pv, VSA2_ARM2_NP)) {
-        return VSA2_E_NONFINITE;
-    }
+    return VSA2_OK;
+}
+
+/* 1 if every packed parameter is in its range. */
+static int vsa2_arm2_params_in_range(const vsa2_real pv[VSA2_ARM2_NP])
+{
+    int i;
     for (i = 0; i < 2; ++i) {
         if (!(pv[0 + i] > VSA2_R(1.0))) {
-            return VSA2_E_RANGE; /* r_over_l must be > 1 */
+            return 0; /* r_over_l must be > 1 */
         }
     }
     for (i = 0; i < 2; ++i) {
         if (!(pv[2 + i] > VSA2_R(0.0))) {
-            return VSA2_E_RANGE; /* k must be > 0 */
+            return 0; /* k must be > 0 */
         }
     }
     for (i = 0; i < 2; ++i) {
         if (!(pv[4 + i] > VSA2_R(0.0))) {
-            return VSA2_E_RANGE; /* B must be > 0 */
+            return 0; /* B must be > 0 */
         }
     }
     for (i = 0; i < 2; ++i) {
         if (!(pv[6 + i] >= VSA2_R(0.0))) {
-            return VSA2_E_RANGE; /* D must be >= 0 */
+            return 0; /* D must be >= 0 */
         }
     }
     for (i = 0; i < 2; ++i) {
         if (!(pv[8 + i] >= VSA2_R(0.0))) {
-            return VSA2_E_RANGE; /* Dq must be >= 0 */
+            return 0; /* Dq must be >= 0 */
         }
     }
     for (i = 0; i < 2; ++i) {
         if (!(pv[10 + i] >= VSA2_R(0.0))) {
-            return VSA2_E_RANGE; /* a must be >= 0 */
+            return 0; /* a must be >= 0 */
         }
     }
     for (i = 0; i < 2; ++i) {
         if (!(pv[12 + i] >= VSA2_R(0.0))) {
-            return VSA2_E_RANGE; /* m must be >= 0 */
+            return 0; /* m must be >= 0 */
         }
     }
     for (i = 0; i < 2; ++i) {
         if (!(pv[18 + i] > VSA2_R(0.0))) {
-            return VSA2_E_RANGE; /* Izz must be > 0 */
+            return 0; /* Izz must be > 0 */
         }
     }
-    return VSA2_OK;
+    (void)i;
+    return 1;
+}
+
+/* The documented precedence over all inputs: VSA2_E_NONFINITE if the packed parameters or any
+ * other input (others_finite = 0) is not finite, then VSA2_E_RANGE for a parameter range. */
+static int vsa2_arm2_check_params(const vsa2_real pv[VSA2_ARM2_NP], int others_finite)
+{
+    if (!(vsa2_arm2_all_finite(pv, VSA2_ARM2_NP) && others_finite)) {
+        return VSA2_E_NONFINITE;
+    }
+    return vsa2_arm2_params_in_range(pv) ? VSA2_OK : VSA2_E_RANGE;
 }
 
 /* Static part of the domain test, before any evaluation: |phi_i,j| < pi.
@@ -4299,12 +4331,14 @@ static int vsa2_arm2_finish_law(const vsa2_real A[16], const vsa2_real w[4],
     return vsa2_arm2_solve(A, w, tau);
 }
 
-/* Checks pointers already tested by the caller: params, then the finiteness and domain of x. */
-static int vsa2_arm2_prepare(const vsa2_arm2_params *p, const vsa2_real x[12], vsa2_real pv[VSA2_ARM2_NP])
+/* Pointers other than p already tested by the caller: packs p, then the finiteness of p, x and
+ * the caller's other inputs (others_finite), then the parameter ranges and the domain of x. */
+static int vsa2_arm2_prepare(const vsa2_arm2_params *p, const vsa2_real x[12], int others_finite,
+                             vsa2_real pv[VSA2_ARM2_NP])
 {
     int rc = vsa2_arm2_pack_params(p, pv);
-    if (rc == VSA2_OK && !vsa2_arm2_all_finite(x, 12)) {
-        rc = VSA2_E_NONFINITE;
+    if (rc == VSA2_OK) {
+        rc = vsa2_arm2_check_params(pv, others_finite && vsa2_arm2_all_finite(x, 12));
     }
     if (rc == VSA2_OK && !vsa2_arm2_deflections_ok(x)) {
         rc = VSA2_E_RANGE;
@@ -4347,7 +4381,8 @@ int vsa2_arm2_default_params(vsa2_arm2_params *p)
 int vsa2_arm2_params_check(const vsa2_arm2_params *p)
 {
     vsa2_real pv[VSA2_ARM2_NP];
-    return vsa2_arm2_pack_params(p, pv);
+    const int rc = vsa2_arm2_pack_params(p, pv);
+    return rc == VSA2_OK ? vsa2_arm2_check_params(pv, 1) : rc;
 }
 
 int vsa2_arm2_phi_max(const vsa2_arm2_params *p, vsa2_real phi_max[2])
@@ -4359,6 +4394,9 @@ int vsa2_arm2_phi_max(const vsa2_arm2_params *p, vsa2_real phi_max[2])
     }
     rc = vsa2_arm2_pack_params(p, pv);
     if (rc == VSA2_OK) {
+        rc = vsa2_arm2_check_params(pv, 1);
+    }
+    if (rc == VSA2_OK) {
         vsa2_arm2_k_phi_max(pv, phi_max);
         rc = vsa2_arm2_all_finite(phi_max, 2) ? VSA2_OK : VSA2_E_RANGE;
     }
@@ -4369,12 +4407,14 @@ int vsa2_arm2_phi_max(const vsa2_arm2_params *p, vsa2_real phi_max[2])
 }
 
 int vsa2_arm2_rigid(const vsa2_arm2_params *p, const vsa2_real x[12],
-                    vsa2_real M[4], vsa2_real C[4], vsa2_real g[2])
+                    vsa2_real M_out[4], vsa2_real C_out[4], vsa2_real g_out[2])
 {
+    /* Results in locals, written out last: outputs may overlap inputs. */
     vsa2_real pv[VSA2_ARM2_NP];
-    int rc = (x && M && C && g) ? vsa2_arm2_pack_params(p, pv) : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !vsa2_arm2_all_finite(x, 12)) {
-        rc = VSA2_E_NONFINITE;
+    vsa2_real M[4], C[4], g[2];
+    int rc = (x && M_out && C_out && g_out) ? vsa2_arm2_pack_params(p, pv) : VSA2_E_RANGE;
+    if (rc == VSA2_OK) {
+        rc = vsa2_arm2_check_params(pv, vsa2_arm2_all_finite(x, 12));
     }
     if (rc == VSA2_OK) {
         vsa2_arm2_k_rigid(pv, x, M, C, g);
@@ -4383,33 +4423,30 @@ int vsa2_arm2_rigid(const vsa2_arm2_params *p, const vsa2_real x[12],
             rc = VSA2_E_RANGE;
         }
     }
-    if (rc != VSA2_OK) {
-        vsa2_arm2_zero(M, 4);
-        vsa2_arm2_zero(C, 4);
-        vsa2_arm2_zero(g, 2);
-    }
+    vsa2_arm2_put(M_out, M, 4, rc == VSA2_OK);
+    vsa2_arm2_put(C_out, C, 4, rc == VSA2_OK);
+    vsa2_arm2_put(g_out, g, 2, rc == VSA2_OK);
     return rc;
 }
 
 int vsa2_arm2_outputs(const vsa2_arm2_params *p, const vsa2_real x[12],
-                      vsa2_real y[12], vsa2_real b[4], vsa2_real A[16], vsa2_real *det)
+                      vsa2_real y_out[12], vsa2_real b_out[4], vsa2_real A_out[16], vsa2_real *det_out)
 {
+    /* Results in locals, written out last: outputs may overlap inputs. */
     vsa2_real pv[VSA2_ARM2_NP];
-    vsa2_real margin[6];
-    int rc = (x && y && b && A && det) ? vsa2_arm2_prepare(p, x, pv) : VSA2_E_RANGE;
+    vsa2_real y[12], b[4], A[16], det[1], margin[6];
+    int rc = (x && y_out && b_out && A_out && det_out) ? vsa2_arm2_prepare(p, x, 1, pv) : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         vsa2_arm2_k_outputs(pv, x, y, b, A, det, margin);
         if (!vsa2_arm2_margins_ok(margin, 6) || !vsa2_arm2_all_finite(y, 12) ||
-            !vsa2_arm2_all_finite(b, 4) || !vsa2_arm2_all_finite(A, 16) || !isfinite(*det)) {
+            !vsa2_arm2_all_finite(b, 4) || !vsa2_arm2_all_finite(A, 16) || !isfinite(det[0])) {
             rc = VSA2_E_RANGE;
         }
     }
-    if (rc != VSA2_OK) {
-        vsa2_arm2_zero(y, 12);
-        vsa2_arm2_zero(b, 4);
-        vsa2_arm2_zero(A, 16);
-        vsa2_arm2_zero(det, 1);
-    }
+    vsa2_arm2_put(y_out, y, 12, rc == VSA2_OK);
+    vsa2_arm2_put(b_out, b, 4, rc == VSA2_OK);
+    vsa2_arm2_put(A_out, A, 16, rc == VSA2_OK);
+    vsa2_arm2_put(det_out, det, 1, rc == VSA2_OK);
     return rc;
 }
 
@@ -4419,11 +4456,10 @@ int vsa2_arm2_track(const vsa2_arm2_params *p, const vsa2_real kq[8], const vsa2
 {
     vsa2_real pv[VSA2_ARM2_NP];
     vsa2_real A[16], w[4], margin[6];
-    int rc = (tau && kq && ks && x && qd && sd) ? vsa2_arm2_prepare(p, x, pv) : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !(vsa2_arm2_all_finite(kq, 8) && vsa2_arm2_all_finite(ks, 4) &&
-                           vsa2_arm2_all_finite(qd, 10) && vsa2_arm2_all_finite(sd, 6))) {
-        rc = VSA2_E_NONFINITE;
-    }
+    int rc = (tau && kq && ks && x && qd && sd)
+                 ? vsa2_arm2_prepare(p, x, vsa2_arm2_all_finite(kq, 8) && vsa2_arm2_all_finite(ks, 4) &&
+                                                 vsa2_arm2_all_finite(qd, 10) && vsa2_arm2_all_finite(sd, 6), pv)
+                 : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         vsa2_arm2_k_track(pv, kq, ks, x, qd, sd, A, w, margin);
         rc = vsa2_arm2_finish_law(A, w, margin, tau);
@@ -4440,12 +4476,11 @@ int vsa2_arm2_react(const vsa2_arm2_params *p, const vsa2_real kr[6], const vsa2
 {
     vsa2_real pv[VSA2_ARM2_NP];
     vsa2_real A[16], w[4], margin[6];
-    int rc = (tau && kr && kR && ks && x && r && sd) ? vsa2_arm2_prepare(p, x, pv) : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !(vsa2_arm2_all_finite(kr, 6) && vsa2_arm2_all_finite(kR, 2) &&
-                           vsa2_arm2_all_finite(ks, 4) && vsa2_arm2_all_finite(r, 2) &&
-                           vsa2_arm2_all_finite(sd, 6))) {
-        rc = VSA2_E_NONFINITE;
-    }
+    int rc = (tau && kr && kR && ks && x && r && sd)
+                 ? vsa2_arm2_prepare(p, x, vsa2_arm2_all_finite(kr, 6) && vsa2_arm2_all_finite(kR, 2) &&
+                                                 vsa2_arm2_all_finite(ks, 4) && vsa2_arm2_all_finite(r, 2) &&
+                                                 vsa2_arm2_all_finite(sd, 6), pv)
+                 : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         /* (17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1 (w = v - b is affine in v1):
          * the track kernel serves both laws, one copy in flash. */
@@ -4483,8 +4518,9 @@ int vsa2_arm2_observer_init(vsa2_arm2_observer *o, const vsa2_arm2_params *p, co
         return VSA2_E_RANGE;
     }
     rc = (x0 && kI) ? vsa2_arm2_pack_params(p, pv) : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !(vsa2_arm2_all_finite(kI, 2) && isfinite(dt) && vsa2_arm2_all_finite(x0, 12))) {
-        rc = VSA2_E_NONFINITE;
+    if (rc == VSA2_OK) {
+        rc = vsa2_arm2_check_params(pv, vsa2_arm2_all_finite(kI, 2) && isfinite(dt) &&
+                                              vsa2_arm2_all_finite(x0, 12));
     }
     if (rc == VSA2_OK && !(dt > VSA2_R(0.0))) {
         rc = VSA2_E_RANGE;

@@ -162,7 +162,7 @@ def test_config_round_trips_every_field(rl) -> None:
     assert rt.cfg.ref.t_mid == pytest.approx(cfg.ref.t_mid)
     # The derived constant the step uses, against its closed form exp(-2 pi f dt).
     assert rt.lp_alpha == pytest.approx(math.exp(-2 * math.pi * 50.0 * cfg.dt), rel=max(tol, 1e-15))
-    assert rt.t_detect == -1.0
+    assert rt.detected == 0 and rt.k_detect == 0 and rt.steps == 0
 
 
 def test_runtime_struct_fits_the_footprint(rl) -> None:

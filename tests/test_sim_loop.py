@@ -68,7 +68,7 @@ def test_no_reaction_no_switch_and_guard_holds_deflections() -> None:
     assert cfg.phi_guard - 0.05 < defl < cfg.phi_guard + 0.02 < p.phi_max
 
 
-def test_fatal_fault_latches_zero_torques() -> None:
+def test_fatal_fault_latches_the_safe_output() -> None:
     # The printed data with the perturbed model diverge in free motion (singular decoupling matrix).
     model = params.PAPER.replace(M=0.13, B=7.3 * 1.3)
     plant = Plant(params.PAPER, k_scale=(1.05, 0.95))
@@ -76,7 +76,18 @@ def test_fatal_fault_latches_zero_torques() -> None:
     k_f = int(np.argmax(tr.mode == 2))
     assert k_f > 0 and tr.fault_rc == -3 and tr.faults.max() & 4  # VSA2_E_SINGULAR, fault bit SINGULAR
     assert np.all(tr.mode[k_f:] == 2)
-    assert np.all(tr.tau[k_f:len(tr.t) - 1] == 0.0)
+    # Damping injection on the measured motor rates until both are below safe_rate, then zero.
+    rates = tr.x_meas[k_f:len(tr.t) - 1, 3:5]
+    slow = np.all(np.abs(rates) < cfg.safe_rate, axis=1)
+    k_z = int(np.argmax(slow)) if slow.any() else len(rates)
+    assert k_z > 10  # the fault hit moving motors
+    expected = np.clip(-cfg.safe_damping * rates[:k_z], -cfg.tau_max, cfg.tau_max)
+    assert np.allclose(tr.tau[k_f:k_f + k_z], expected, rtol=1e-12, atol=0)
+    assert np.all(tr.tau[k_f + k_z:len(tr.t) - 1] == 0.0) and slow.any()
+    # Without damping: zero torque from the fault on.
+    tr0, _ = _run(model, plant, t_end=0.3, reaction_enabled=False, safe_damping=0.0)
+    k0 = int(np.argmax(tr0.mode == 2))
+    assert k0 == k_f and np.all(tr0.tau[k0:len(tr0.t) - 1] == 0.0)
 
 
 def test_sensor_quantizes_and_differences() -> None:

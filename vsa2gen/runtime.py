@@ -41,12 +41,14 @@ CONFIG_FIELDS = {
     9: ("r_coll", ">= 0"),
     10: ("r_filter_hz", ">= 0"),
     11: ("sigma_react", "sigma_min = 4 sigma(0) < sigma_react < 4 sigma(phi_guard)"),
-    12: ("t_drop", ">= 0"),
+    12: ("t_drop", "0 (a step) or >= dt"),
     13: ("tau_max", "> 0"),
     14: ("phi_guard", "0 < phi_guard < phi_max"),
     15: ("guard_omega", "0 < guard_omega * dt <= 0.5"),
     16: ("reaction_enabled", "0 or 1"),
     17: ("x0", "finite with |theta_i - q| < phi_max and theta1 > theta2 (antagonistic preload)"),
+    18: ("safe_damping", ">= 0 with safe_damping * dt <= B"),
+    19: ("safe_rate", "> 0"),
 }
 
 
@@ -79,6 +81,9 @@ class RuntimeConfig:
     [torque/rad], reached by a C2 monotone ramp of t_drop [s] (0 = step). tau_max: motor torque
     limit [torque]. phi_guard: deflection bound [rad] held by a barrier of bandwidth guard_omega
     [1/s]. reaction_enabled: switch to (17) on detection (False = detect only).
+    safe_damping [torque s/rad], safe_rate [rad/s]: the safe output after a fatal fault, damping
+    injection tau_i = -safe_damping dtheta_i (saturated) until both motor rates are below
+    safe_rate, then zero torque (safe_damping = 0: zero torque at once).
 
     Defaults: the paper's preset, gains and collision reaction (kI = 1e3, kR = 2e5, reaction
     poles {-110, -87, -23}) with the faster tracking poles (-20,-20,-30,-30)/(-30,-30) at
@@ -102,6 +107,8 @@ class RuntimeConfig:
     phi_guard: float = 1.1
     guard_omega: float = 200.0
     reaction_enabled: bool = True
+    safe_damping: float = 200.0
+    safe_rate: float = 0.5
 
     def __post_init__(self) -> None:
         # Shapes and finiteness here; the ranges are the C check's (one set of rules).
@@ -148,7 +155,7 @@ class RuntimeLib:
             for i, v in enumerate(getattr(cfg, name)):
                 arr[i] = float(v)
         for name in ("dt", "kR", "kI", "r_coll", "r_filter_hz", "sigma_react", "t_drop", "tau_max",
-                     "phi_guard", "guard_omega"):
+                     "phi_guard", "guard_omega", "safe_damping", "safe_rate"):
             setattr(c, name, float(getattr(cfg, name)))
         c.reaction_enabled = 1 if cfg.reaction_enabled else 0
         return c
@@ -217,6 +224,12 @@ class Runtime:
         self.rc = self._step(self.c, self._x, self._tau)
         return self._taua.copy()
 
+    def step_applied(self, tau_applied: Any) -> int:
+        """Report the torques really applied over the last period (vsa2_step_applied): the next
+        step's observer uses them. Returns the C code (0, or -1 for a non-finite torque)."""
+        self._taua[:] = tau_applied
+        return int(self.rl.lib.vsa2_step_applied(self.c, self._tau))
+
     @property
     def mode(self) -> str:
         return MODES.get(int(self.c.mode), str(int(self.c.mode)))
@@ -234,6 +247,7 @@ class Runtime:
             "mode": int(t.mode), "mode_name": MODES.get(int(t.mode), "?"), "faults": faults,
             "fault_names": [n for b, n in FAULT_BITS.items() if faults & b], "detected": bool(t.detected),
             "fault_rc": int(t.fault_rc), "steps": int(t.steps),
+            "k_detect": int(t.k_detect) if t.detected else None,
         }
 
 

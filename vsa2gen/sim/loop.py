@@ -232,7 +232,7 @@ def simulate(plant: Plant, cfg: runtime.RuntimeConfig, precision: str, t_end: fl
     detected = bool(c.detected)
     tr = Trace(dt=dt, t=np.arange(m) * dt, x=X[:m], x_meas=XM[:m], tau=TAU[:m], tau_law=LAW[:m], r=R[:m, 0],
                r_filtered=R[:m, 1], qd=QD[:m], sigma_d=SD[:m], mode=MODE[:m], faults=FAULT[:m], tau_K=TK[:m, 0],
-               peak_tau_K=TK[:m, 1], impulse=TK[:m, 2], onsets=onsets, work=W[:m], t_detect=float(c.t_detect) if detected else None,
+               peak_tau_K=TK[:m, 1], impulse=TK[:m, 2], onsets=onsets, work=W[:m], t_detect=float(c.k_detect) * dt if detected else None,
                fault_rc=int(c.fault_rc), wall_s=wall, stopped=stopped)
     _derived(plant, tr)
     return tr

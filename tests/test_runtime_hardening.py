@@ -1,0 +1,248 @@
+"""Runtime hardening: the 64-bit clock at long uptimes, re-init from the struct's own storage,
+the error precedence of the config check and init, t_drop >= dt, applied-torque feedback
+(vsa2_step_applied) and the safe output after a fatal fault. Both precisions; expectations from
+the early run (clock), closed forms or the independent plant."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from test_runtime_plant import DT, Plant, closed_loop, rest_state, scenario_config
+
+from vsa2gen import params, runtime
+from vsa2gen.sim import scenarios as S
+from vsa2gen.sim.loop import matched_state, simulate
+from vsa2gen.sim.plant import Plant as SimPlant
+
+OK, E_NONFINITE, E_RANGE, E_SINGULAR = 0, -1, -2, -3
+PLANT = Plant()
+SIGMA0 = 3000.0
+
+
+@pytest.fixture(scope="module", params=["f64", "f32"])
+def rl(request):
+    return runtime.load_runtime(request.param)
+
+
+# ---- clock
+
+def _drop_after_detection(rl, uptime: int, n_after: int = 700) -> tuple[np.ndarray, int]:
+    """sigma_ref of the n_after steps from a detection that happens 20 steps after the clock was
+    set to `uptime` steps (by writing the test-only `steps` field after step 0), and the detection
+    step's offset from `uptime`. The reference is constant (q_amp = sigma_drop = 0), so the early
+    and the late run must agree sample by sample."""
+    ref = runtime.Reference(q_amp=0.0, sigma_init=SIGMA0, sigma_drop=0.0)
+    cfg = scenario_config(runtime, ref=ref, t_drop=0.05)
+    x = rest_state(PLANT, SIGMA0)
+    rt = rl.runtime(cfg, x)
+    rt.step(x)
+    rt.c.steps = uptime
+    hit = list(x)
+    hit[5] = 0.5  # a link-rate jump: momentum change M dq, r = 47 N mm > r_coll
+    sig = []
+    for k in range(20 + n_after):
+        rt.step(x if k < 20 else hit)
+        assert rt.rc == OK, (uptime, k, rt.rc)
+        if k >= 20:
+            sig.append(rt.telemetry()["sigma_ref"])
+    tel = rt.telemetry()
+    assert tel["detected"] and tel["steps"] == uptime + 20 + n_after
+    return np.array(sig), tel["k_detect"] - uptime if "k_detect" in tel else None
+
+
+@pytest.mark.parametrize("uptime", [2**24, 2**32, 2**40], ids=["2^24", "2^32", "2^40"])
+def test_stiffness_drop_after_late_detection_equals_the_early_one(rl, uptime: int) -> None:
+    early, k_early = _drop_after_detection(rl, 1)
+    late, k_late = _drop_after_detection(rl, uptime)
+    cfg = scenario_config(runtime)
+    # The early run against the closed form of the quintic drop from sigma_init to sigma_react.
+    u = np.minimum(np.arange(early.size) * DT / 0.05, 1.0)
+    form = SIGMA0 + (cfg.sigma_react - SIGMA0) * u**3 * (10 - 15 * u + 6 * u * u)
+    assert np.allclose(early, form, rtol=1e-6, atol=0)
+    assert np.allclose(late, early, rtol=1e-6, atol=0), np.max(np.abs(late - early))
+    assert early[-1] == pytest.approx(cfg.sigma_react, rel=1e-7)
+    assert k_early == k_late == 20  # detected at the first step of the jump, as a step index
+
+
+def test_clock_saturates_instead_of_wrapping(rl) -> None:
+    x = rest_state(PLANT)
+    rt = rl.runtime(scenario_config(runtime), x)
+    rt.step(x)
+    rt.c.steps = 2**64 - 2
+    for _ in range(3):
+        rt.step(x)
+        assert rt.rc == OK
+    assert rt.telemetry()["steps"] == 2**64 - 1
+
+
+# ---- re-init from the struct's own storage
+
+def test_runtime_init_from_its_own_config(rl) -> None:
+    cfg = scenario_config(runtime)
+    x = rest_state(PLANT)
+    ref_rt = rl.runtime(cfg, x)
+    rt = rl.runtime(cfg, x)
+    for _ in range(30):
+        rt.step(x)
+    assert rl.lib.vsa2_runtime_init(rt.c, rl.ffi.addressof(rt.c, "cfg"), rt._x) == OK
+    assert rt.c.ready and rt.c.cfg.tau_max == pytest.approx(cfg.tau_max) and rt.c.steps == 0
+    for _ in range(30):
+        a, b = rt.step(x), ref_rt.step(x)
+        assert rt.rc == ref_rt.rc == OK and np.array_equal(a, b)
+
+
+def test_observer_init_from_its_own_fields(rl) -> None:
+    lib, ffi = rl.lib, rl.ffi
+    x = rl.ffi.new(f"{rl.real}[6]", [0.75, -0.3, 0.2, 0.1, -0.2, 0.3])
+    p = ffi.new("vsa2_params *")
+    for s, v in zip(params.ALL_PARAMS, params.PAPER.as_tuple()):
+        setattr(p, s.name, v)
+    o, ref = ffi.new("vsa2_observer *"), ffi.new("vsa2_observer *")
+    assert lib.vsa2_observer_init(ref, p, 100.0, 1e-3, x) == OK
+    assert lib.vsa2_observer_init(o, p, 100.0, 1e-3, x) == OK
+    assert lib.vsa2_observer_init(o, ffi.addressof(o, "p"), o.kI, o.dt, x) == OK
+    assert bytes(ffi.buffer(o)) == bytes(ffi.buffer(ref))
+    tau = ffi.new(f"{rl.real}[2]", [10.0, -5.0])
+    r1, r2 = ffi.new(f"{rl.real} *"), ffi.new(f"{rl.real} *")
+    x2 = ffi.new(f"{rl.real}[6]", [0.75, -0.3, 0.21, 0.1, -0.2, 0.4])
+    assert lib.vsa2_observer_step(o, x2, tau, r1) == lib.vsa2_observer_step(ref, x2, tau, r2) == OK
+    assert r1[0] == r2[0] != 0.0
+
+
+# ---- error precedence of the config check and init
+
+def test_config_nonfinite_field_wins_over_an_earlier_range_error(rl) -> None:
+    c = rl.config(scenario_config(runtime))
+    c.params.r_over_l = 0.5
+    c.kI = math.nan
+    fid = rl.ffi.new("int *")
+    assert rl.lib.vsa2_runtime_config_check(c, fid) == E_NONFINITE and fid[0] == 8  # VSA2_CFG_KI
+    c.kI = 1e3
+    assert rl.lib.vsa2_runtime_config_check(c, fid) == E_RANGE and fid[0] == 1  # VSA2_CFG_PARAMS
+    x0 = rl.ffi.new(f"{rl.real}[6]", [0.5, -0.5, 0.0, 0.0, 0.0, math.nan])
+    rt = rl.ffi.new("vsa2_runtime *")
+    assert rl.lib.vsa2_runtime_init(rt, c, x0) == E_NONFINITE  # x0 NaN beats the range error
+    x0[5] = 0.0
+    assert rl.lib.vsa2_runtime_init(rt, c, x0) == E_RANGE
+
+
+def test_t_drop_is_zero_or_at_least_one_period(rl) -> None:
+    cfg = scenario_config(runtime)
+    for t_drop, ok in ((0.0, True), (cfg.dt, True), (cfg.dt * 0.999, False), (1e-30, False)):
+        if ok:
+            rl.check(cfg.replace(t_drop=t_drop))
+        else:
+            with pytest.raises(ValueError, match="t_drop"):
+                rl.check(cfg.replace(t_drop=t_drop))
+
+
+# ---- applied-torque feedback
+
+def test_applied_torques_keep_the_residual_at_zero_under_clipping(rl) -> None:
+    """A drive that delivers 80 % of the command (a current loop that clips): the observer sees
+    the missing torque as an external one (a false detection) unless vsa2_step_applied reports
+    the applied torques."""
+    cfg = scenario_config(runtime, reaction_enabled=False)
+    x0 = rest_state(PLANT)
+
+    def run(report: bool) -> float:
+        rt = rl.runtime(cfg, x0)
+        x, worst = list(x0), 0.0
+        for _ in range(int(1.2 / DT)):
+            tau = rt.step(x)
+            assert rt.rc == OK
+            applied = 0.8 * tau
+            if report:
+                assert rt.step_applied(applied) == OK
+            x = _advance(x, applied)
+            worst = max(worst, abs(rt.telemetry()["r"]))
+        return worst
+
+    r_without, r_with = run(False), run(True)
+    assert r_without > 2 * cfg.r_coll  # commanded != applied: a false collision (measured 24.7 N mm)
+    assert r_with < 0.01 * cfg.r_coll, r_with  # the observer's noise floor
+
+
+def _advance(x, tau, n_sub: int = 4):
+    h = DT / n_sub
+    for _ in range(n_sub):
+        x = PLANT.rk4(x, (float(tau[0]), float(tau[1])), h)
+    return x
+
+
+def test_step_applied_rejects_bad_input(rl) -> None:
+    x = rest_state(PLANT)
+    rt = rl.runtime(scenario_config(runtime), x)
+    rt.step(x)
+    before = (rt.c.tau[0], rt.c.tau[1])
+    assert rt.step_applied([math.nan, 0.0]) == E_NONFINITE and (rt.c.tau[0], rt.c.tau[1]) == before
+    blank = rl.ffi.new("vsa2_runtime *")
+    assert rl.lib.vsa2_step_applied(blank, rt._tau) == E_RANGE
+    assert rl.lib.vsa2_step_applied(rt.c, rl.ffi.NULL) == E_RANGE
+
+
+# ---- safe output
+
+def _printed_perturbed(safe_damping: float, t_end: float = 0.4):
+    p = params.PAPER
+    model = p.replace(M=p.M * S.PERTURB_INERTIA, B=p.B * S.PERTURB_INERTIA)
+    cfg = S.DESIGN.config(model, 1000.0, reaction_enabled=False, r_filter_hz=S.PERTURB_R_FILTER_HZ,
+                          r_coll=S.PERTURB_R_COLL, safe_damping=safe_damping)
+    qd0, sd0 = S.reference(S.DESIGN.ref, 0.0)
+    x0 = matched_state(p, qd0, sd0, S.PERTURB_K_SCALE)
+    plant = SimPlant(p, k_scale=S.PERTURB_K_SCALE, obstacle=S.DESIGN.obstacle)
+    return simulate(plant, cfg, "f64", t_end, x0, S.DESIGN.h_max), cfg
+
+
+def test_safe_output_keeps_the_deflection_inside_the_domain_after_the_fault() -> None:
+    """The perturbed run with the printed data faults (singular A) with a motor at about 36 rad/s.
+    Zero torque lets that motor coast and a deflection reaches phi_max (the plant leaves its
+    domain); damping injection stops the motors first."""
+    tr0, _ = _printed_perturbed(0.0)
+    assert tr0.stopped is not None and "phi_max" in tr0.stopped
+    tr, cfg = _printed_perturbed(runtime.RuntimeConfig().safe_damping)
+    k = int(np.argmax(tr.mode == 2))
+    assert k > 0 and tr.stopped is None and tr.fault_rc == E_SINGULAR
+    assert np.max(np.abs(tr.x[k, 3:5])) > 30.0
+    phi_after = np.max(np.abs(tr.x[k:, :2] - tr.x[k:, 2:3]))
+    assert phi_after < params.PAPER.phi_max, phi_after
+    assert np.max(np.abs(tr.tau[k:])) <= cfg.tau_max
+    assert np.all(tr.tau[-10:] == 0.0)  # then zero torque
+
+
+def test_safe_output_is_zero_when_the_rates_are_unknown(rl) -> None:
+    cfg = scenario_config(runtime)
+    x = rest_state(PLANT)
+    moving = list(x)
+    moving[3], moving[4] = 20.0, -20.0
+    # A range fault with known rates: damping, bounded by tau_max, for a bounded number of steps.
+    rt = rl.runtime(cfg, x)
+    rt.step(x)
+    bad = list(moving)
+    bad[0] = bad[2] + 1.3  # |phi1| >= phi_max
+    tau = rt.step(bad)
+    assert rt.rc == E_RANGE and tau.tolist() == [-cfg.tau_max, cfg.tau_max]
+    n_max = int(2 * cfg.params.B * 20.0 / (cfg.tau_max * cfg.dt) + 1.0)
+    n = 1 + sum(np.any(rt.step(moving) != 0.0) for _ in range(n_max + 20))  # a stuck rate sensor
+    assert n == n_max  # damping for at most twice the stopping time, then zero torque
+    # A NaN measurement: zero torque at once, and for good.
+    rt = rl.runtime(cfg, x)
+    rt.step(x)
+    assert rt.step([math.nan, *moving[1:]]).tolist() == [0.0, 0.0] and rt.rc == E_NONFINITE
+    assert rt.step(moving).tolist() == [0.0, 0.0]
+    # The fault step with finite rates that are already slow: zero.
+    rt = rl.runtime(cfg, x)
+    rt.step(x)
+    assert rt.step([x[1], *x[1:]]).tolist() == [0.0, 0.0] and rt.rc == E_SINGULAR
+
+
+def test_safe_damping_range(rl) -> None:
+    cfg = scenario_config(runtime)
+    rl.check(cfg.replace(safe_damping=0.0))
+    rl.check(cfg.replace(safe_damping=0.999 * cfg.params.B / cfg.dt))
+    for bad in (-1.0, 1.001 * cfg.params.B / cfg.dt):
+        with pytest.raises(ValueError, match="safe_damping"):
+            rl.check(cfg.replace(safe_damping=bad))
+    with pytest.raises(ValueError, match="safe_rate"):
+        rl.check(cfg.replace(safe_rate=0.0))
