@@ -43,7 +43,8 @@ def outputs(m: Model) -> Outputs:
     b = ca.substitute(top, m.tau, ca.SX.zeros(2))
     A = ca.jacobian(top, m.tau)
     margin = ca.vertcat(m.springs[0].margin, m.springs[1].margin)
-    return Outputs(ca.vertcat(q, dq, ddq, d3q, sigma, dsigma), b, A, margin)
+    y = ca.vertcat(q, dq, ddq, d3q, sigma, dsigma)
+    return Outputs(m.expand(y), m.expand(b), m.expand(A), margin)
 
 
 def row_major(A: ca.SX) -> ca.SX:
