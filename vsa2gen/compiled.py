@@ -19,12 +19,13 @@ import re
 import shutil
 import subprocess
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Sequence, Union
 
 import numpy as np
 
+from . import checks
 from .params import ALL_PARAMS, Params
 from .paths import generated_dir, repo_root
 
@@ -51,6 +52,8 @@ class Vsa2Error(RuntimeError):
 
 
 def build_dir() -> Path:
+    """Cache folder of the cffi builds: $VSA2GEN_BUILD_DIR, else build/ of the checkout, else
+    ~/.cache/vsa2gen (an installed package)."""
     env = os.environ.get("VSA2GEN_BUILD_DIR")
     if env:
         return Path(env)
@@ -79,6 +82,8 @@ class BuildSpec:
 
 def vsa2_spec(extra_sources: Sequence[Path] = (), extra_headers: Sequence[Path] = (),
               include_dirs: Sequence[Path] = ()) -> BuildSpec:
+    """The build of generated/vsa2.{h,c}, plus extra sources/headers (whose api blocks join the
+    cdef) and include folders (e.g. the firmware runtime)."""
     g = generated_dir()
     return BuildSpec("vsa2", (g / "vsa2.h", *extra_headers), (g / "vsa2.c", *extra_sources),
                      (g, *include_dirs))
@@ -106,7 +111,9 @@ def compile_object(src: Path, obj: Path, flags: Sequence[str], include_dirs: Seq
 
 
 def build(spec: BuildSpec, precision: str = "f64") -> tuple[Any, Any]:
-    """Compile (or reuse) `spec` in `precision`; returns cffi's (ffi, lib)."""
+    """Compile (or reuse from the cache) `spec` in `precision` ("f64" or "f32"); returns cffi's
+    (ffi, lib). ValueError for an unknown precision, RuntimeError with the compiler's message
+    if compiling fails."""
     if precision not in PRECISIONS:
         raise ValueError(f"precision {precision!r} is invalid: must be one of {', '.join(PRECISIONS)}")
     import cffi
@@ -142,23 +149,59 @@ def build(spec: BuildSpec, precision: str = "f64") -> tuple[Any, Any]:
     return module.ffi, module.lib
 
 
-def _params_values(p: Params | Mapping[str, float] | Sequence[float]) -> list[float]:
+ParamsLike = Union[Params, Mapping[str, float], Sequence[float]]
+"""Model parameters: a Params, a mapping with exactly the fields of vsa2_params (r_over_l, k, B,
+D, M, Dq, mgd; a "units" entry as in Params.as_dict() is allowed), or 7 numbers in that order."""
+
+RefParamsLike = Union[Mapping[str, float], Sequence[float], Any]
+"""Reference (18) parameters: a mapping with exactly REF_FIELDS, 6 numbers in that order, or a
+dataclass with those fields (vsa2gen.runtime.Reference)."""
+
+REF_FIELDS = ("q_init", "q_amp", "a", "t_mid", "sigma_init", "sigma_drop")
+
+# Argument meanings for error messages (the header's conventions).
+_MEANING = {
+    "x": "theta1, theta2, q [rad], dtheta1, dtheta2, dq [rad/s]",
+    "x0": "theta1, theta2, q [rad], dtheta1, dtheta2, dq [rad/s]",
+    "kq": "k_q0, k_q1, k_q2, k_q3",
+    "ks": "k_s0, k_s1",
+    "kr": "k_q1, k_q2, k_q3",
+    "qd": "q_d and its 4 derivatives",
+    "sd": "sigma_d and its 2 derivatives",
+    "tau": "tau1, tau2 [torque]",
+    "ph": "p_sum, h",
+}
+
+
+def _params_values(p: ParamsLike, name: str = "p") -> list[float]:
+    names = [s.name for s in ALL_PARAMS]
     if isinstance(p, Params):
         return list(p.as_tuple())
     if isinstance(p, Mapping):
-        return [float(p[s.name]) for s in ALL_PARAMS]
-    vals = [float(v) for v in p]
-    if len(vals) != len(ALL_PARAMS):
-        raise ValueError(f"params must have {len(ALL_PARAMS)} values ({', '.join(s.name for s in ALL_PARAMS)})")
-    return vals
+        return checks.named_values({k: v for k, v in p.items() if k != "units"}, names, name)
+    return checks.named_values(p, names, name)
+
+
+def _ref_values(rp: RefParamsLike, name: str = "rp") -> list[float]:
+    if is_dataclass(rp) and not isinstance(rp, type):
+        rp = asdict(rp)
+    return checks.named_values(rp, REF_FIELDS, name)
 
 
 class Library:
-    """numpy-friendly wrappers of the generated C API in one precision.
+    """numpy-friendly wrappers of the generated C API (generated/vsa2.h) in one precision.
 
-    Methods raise Vsa2Error on a non-zero return code; pass check=False to get (rc, outputs)
-    instead (outputs are then the zeroed arrays the C code wrote). Arrays are returned in the
-    library's precision (`dtype`). `ffi` and `lib` give raw access.
+    Units are those of the parameters (the paper's preset: torque N mm, inertia kg m mm,
+    stiffness N mm/rad, angles rad, time s). Array arguments must have exactly the shape given
+    in each method (a list or any array-like of real numbers); NaN and inf are passed to the C
+    code, which answers them with VSA2_E_NONFINITE. Wrong shapes, strings, complex values,
+    scalars for vectors, and mapping keys that are not fields raise ValueError/TypeError
+    naming the argument (vsa2gen.checks) before any C call.
+
+    Methods raise Vsa2Error on a non-zero return code; with check=False they return
+    (rc, outputs) instead (the outputs then are the zeroed arrays the C code wrote). Returned
+    arrays are new, in the library's precision (`dtype`: float64 or float32). `ffi` and `lib`
+    give raw cffi access.
     """
 
     def __init__(self, ffi: Any, lib: Any, precision: str):
@@ -167,17 +210,20 @@ class Library:
         self.real = PRECISIONS[precision][0]
 
     # -- marshalling
-    def params(self, p: Params | Mapping[str, float] | Sequence[float]) -> Any:
+    def params(self, p: ParamsLike) -> Any:
+        """A new `vsa2_params *` (cffi) filled from p (see ParamsLike). Values are not range
+        checked here: that is vsa2_params_check's job (every API function calls it)."""
         s = self.ffi.new("vsa2_params *")
         for spec, v in zip(ALL_PARAMS, _params_values(p)):
             setattr(s, spec.name, v)
         return s
 
-    def _in(self, a: Any, n: int) -> tuple[Any, np.ndarray]:
-        arr = np.ascontiguousarray(np.asarray(a, dtype=np.float64).astype(self.dtype).reshape(-1))
-        if arr.size != n:
-            raise ValueError(f"expected {n} values, got {arr.size}")
+    def _in(self, a: Any, n: int, name: str = "array") -> tuple[Any, np.ndarray]:
+        arr = checks.real_array(a, n, name, _MEANING.get(name, "")).astype(self.dtype)
         return self.ffi.from_buffer(f"{self.real}[]", arr), arr
+
+    def _scalar(self, v: Any, name: str) -> float:
+        return checks.real_scalar(v, name)
 
     def _out(self, n: int) -> tuple[Any, np.ndarray]:
         arr = np.zeros(n, dtype=self.dtype)
@@ -191,92 +237,132 @@ class Library:
             return outs
         return rc, outs
 
+    def _laws_in(self, **arrays: Any) -> list[Any]:
+        sizes = {"kq": 4, "ks": 2, "kr": 3, "x": 6, "qd": 5, "sd": 3}
+        return [self._in(a, sizes[k], k)[0] for k, a in arrays.items()]
+
     # -- API
-    def params_check(self, p: Any) -> int:
+    def params_check(self, p: ParamsLike) -> int:
+        """vsa2_params_check: 0 (VSA2_OK) if every parameter is finite and in range, else
+        VSA2_E_NONFINITE (-1) or VSA2_E_RANGE (-2). Never raises for a bad value (only for a
+        malformed p)."""
         return int(self.lib.vsa2_params_check(self.params(p)))
 
-    def phi_max(self, p: Any, check: bool = True) -> Any:
+    def phi_max(self, p: ParamsLike, check: bool = True) -> float | tuple[int, float]:
+        """Deflection limit phi_max = 2 asin(L/R) [rad] of the geometry (vsa2_phi_max)."""
         out = self.ffi.new(f"{self.real} *")
         rc = self.lib.vsa2_phi_max(self.params(p), out)
         return self._ret("vsa2_phi_max", rc, float(out[0]), check)
 
-    def spring(self, p: Any, phi: float, check: bool = True) -> Any:
+    def spring(self, p: ParamsLike, phi: float, check: bool = True) -> np.ndarray | tuple[int, np.ndarray]:
+        """One side of the transmission at deflection phi [rad]: shape (5,) array (beta [rad],
+        T = k beta beta' [torque], sigma = T' [torque/rad], sigma' [torque/rad^2],
+        sigma'' [torque/rad^3]). Vsa2Error (VSA2_E_RANGE) for |phi| >= phi_max."""
         cs, s = self._out(5)
-        rc = self.lib.vsa2_spring(self.params(p), float(phi), cs)
+        rc = self.lib.vsa2_spring(self.params(p), self._scalar(phi, "phi"), cs)
         return self._ret("vsa2_spring", rc, s, check)
 
-    def outputs(self, p: Any, x: Any, check: bool = True) -> Any:
-        cx, _ = self._in(x, 6)
+    def outputs(self, p: ParamsLike, x: Any, check: bool = True
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | tuple[int, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """(y, b, A) at state x, shape (6,): y = (q, dq, ddq, d3q, sigma, dsigma) shape (6,),
+        and (d4q, ddsigma) = b + A tau with b shape (2,), A shape (2, 2) (vsa2_outputs)."""
+        cx = self._in(x, 6, "x")[0]
         (cy, y), (cb, b), (cA, A) = self._out(6), self._out(2), self._out(4)
         rc = self.lib.vsa2_outputs(self.params(p), cx, cy, cb, cA)
         return self._ret("vsa2_outputs", rc, (y, b, A.reshape(2, 2)), check)
 
-    def track(self, p: Any, kq: Any, ks: Any, x: Any, qd: Any, sd: Any, check: bool = True) -> Any:
-        ins = [self._in(a, n)[0] for a, n in ((kq, 4), (ks, 2), (x, 6), (qd, 5), (sd, 3))]
+    def track(self, p: ParamsLike, kq: Any, ks: Any, x: Any, qd: Any, sd: Any, check: bool = True
+              ) -> np.ndarray | tuple[int, np.ndarray]:
+        """Tracking law (12)+(13): motor torques tau, shape (2,) [torque].
+
+        kq shape (4,) (k_q0..k_q3 of s^4 + k_q3 s^3 + ... + k_q0), ks shape (2,), x shape (6,),
+        qd shape (5,) (q_d [rad] and 4 derivatives), sd shape (3,) (sigma_d [torque/rad] and 2
+        derivatives). Vsa2Error: VSA2_E_NONFINITE, VSA2_E_RANGE (parameters, deflection
+        >= phi_max), VSA2_E_SINGULAR (decoupling matrix singular, theta1 = theta2)."""
+        ins = self._laws_in(kq=kq, ks=ks, x=x, qd=qd, sd=sd)
         ct, tau = self._out(2)
         rc = self.lib.vsa2_track(self.params(p), *ins, ct)
         return self._ret("vsa2_track", rc, tau, check)
 
-    def track_aux(self, p: Any, kq: Any, ks: Any, x: Any, qd: Any, sd: Any, check: bool = True) -> Any:
-        """(tau, aux) with aux = (p_sum, h, tau_J1, tau_J2, ddq) at x."""
-        ins = [self._in(a, n)[0] for a, n in ((kq, 4), (ks, 2), (x, 6), (qd, 5), (sd, 3))]
+    def track_aux(self, p: ParamsLike, kq: Any, ks: Any, x: Any, qd: Any, sd: Any, check: bool = True
+                  ) -> tuple[np.ndarray, np.ndarray] | tuple[int, tuple[np.ndarray, np.ndarray]]:
+        """(tau, aux) of `track`, with aux shape (5,) = (p_sum, h, tau_J1, tau_J2, ddq) at x:
+        momentum sum (14), h = Dq dq + D (dtheta1 + dtheta2) + mgd sin q [torque], the per-side
+        deflection torques [torque] and the link acceleration [rad/s^2]."""
+        ins = self._laws_in(kq=kq, ks=ks, x=x, qd=qd, sd=sd)
         (ct, tau), (ca_, aux) = self._out(2), self._out(5)
         rc = self.lib.vsa2_track_aux(self.params(p), *ins, ct, ca_)
         return self._ret("vsa2_track_aux", rc, (tau, aux), check)
 
-    def react(self, p: Any, kr: Any, kR: float, ks: Any, x: Any, r: float, sd: Any, check: bool = True) -> Any:
-        ckr, cks, cx, csd = (self._in(a, n)[0] for a, n in ((kr, 3), (ks, 2), (x, 6), (sd, 3)))
+    def react(self, p: ParamsLike, kr: Any, kR: float, ks: Any, x: Any, r: float, sd: Any, check: bool = True
+              ) -> np.ndarray | tuple[int, np.ndarray]:
+        """Reaction law (17): motor torques tau, shape (2,) [torque].
+
+        kr shape (3,) (k_q1, k_q2, k_q3 of s^3 + k_q3 s^2 + k_q2 s + k_q1), kR: reaction gain
+        (scalar), ks shape (2,), x shape (6,), r: residual [torque] (scalar), sd shape (3,).
+        Errors as `track`."""
+        ckr, cks, cx, csd = self._laws_in(kr=kr, ks=ks, x=x, sd=sd)
         ct, tau = self._out(2)
-        rc = self.lib.vsa2_react(self.params(p), ckr, float(kR), cks, cx, float(r), csd, ct)
+        rc = self.lib.vsa2_react(self.params(p), ckr, self._scalar(kR, "kR"), cks, cx, self._scalar(r, "r"), csd, ct)
         return self._ret("vsa2_react", rc, tau, check)
 
-    def react_aux(self, p: Any, kr: Any, kR: float, ks: Any, x: Any, r: float, sd: Any,
-                  check: bool = True) -> Any:
-        """(tau, aux) with aux = (p_sum, h, tau_J1, tau_J2, ddq) at x."""
-        ckr, cks, cx, csd = (self._in(a, n)[0] for a, n in ((kr, 3), (ks, 2), (x, 6), (sd, 3)))
+    def react_aux(self, p: ParamsLike, kr: Any, kR: float, ks: Any, x: Any, r: float, sd: Any,
+                  check: bool = True) -> tuple[np.ndarray, np.ndarray] | tuple[int, tuple[np.ndarray, np.ndarray]]:
+        """(tau, aux) of `react`, aux shape (5,) as in `track_aux`."""
+        ckr, cks, cx, csd = self._laws_in(kr=kr, ks=ks, x=x, sd=sd)
         (ct, tau), (ca_, aux) = self._out(2), self._out(5)
-        rc = self.lib.vsa2_react_aux(self.params(p), ckr, float(kR), cks, cx, float(r), csd, ct, ca_)
+        rc = self.lib.vsa2_react_aux(self.params(p), ckr, self._scalar(kR, "kR"), cks, cx, self._scalar(r, "r"),
+                                     csd, ct, ca_)
         return self._ret("vsa2_react_aux", rc, (tau, aux), check)
 
-    def refparams(self, rp: Mapping[str, float] | Sequence[float]) -> Any:
-        names = ("q_init", "q_amp", "a", "t_mid", "sigma_init", "sigma_drop")
-        vals = [float(rp[n]) for n in names] if isinstance(rp, Mapping) else [float(v) for v in rp]
+    def refparams(self, rp: RefParamsLike) -> Any:
+        """A new `vsa2_refparams *` from rp (see RefParamsLike; exactly 6 values: q_init, q_amp
+        [rad], a [1/s], t_mid [s], sigma_init, sigma_drop [torque/rad])."""
         s = self.ffi.new("vsa2_refparams *")
-        for n, v in zip(names, vals):
+        for n, v in zip(REF_FIELDS, _ref_values(rp)):
             setattr(s, n, v)
         return s
 
-    def reference(self, rp: Any, t: float, check: bool = True) -> Any:
+    def reference(self, rp: RefParamsLike, t: float, check: bool = True
+                  ) -> tuple[np.ndarray, np.ndarray] | tuple[int, tuple[np.ndarray, np.ndarray]]:
+        """Reference (18) at time t [s] (vsa2_reference): (qd shape (5,): q_d [rad] and 4
+        derivatives [rad/s^k]; sd shape (3,): sigma_d [torque/rad] and 2 derivatives)."""
         (cq, qd), (cs, sd) = self._out(5), self._out(3)
-        rc = self.lib.vsa2_reference(self.refparams(rp), float(t), cq, cs)
+        rc = self.lib.vsa2_reference(self.refparams(rp), self._scalar(t, "t"), cq, cs)
         return self._ret("vsa2_reference", rc, (qd, sd), check)
 
-    def observer(self, p: Any, kI: float, dt: float, x0: Any) -> "Observer":
+    def observer(self, p: ParamsLike, kI: float, dt: float, x0: Any) -> "Observer":
+        """A new momentum observer (15) with gain kI [1/s] > 0 and period dt [s] > 0, started
+        at state x0 shape (6,) with r = 0. Vsa2Error if vsa2_observer_init rejects them."""
         return Observer(self, p, kI, dt, x0)
 
 
 class Observer:
-    """The C momentum observer (15); `step(x, tau)` returns the residual r."""
+    """The C momentum observer (15) (`vsa2_observer`); `step(x, tau)` returns the residual r
+    [torque], an estimate of the external torque tau_K."""
 
-    def __init__(self, lib: Library, p: Any, kI: float, dt: float, x0: Any):
+    def __init__(self, lib: Library, p: ParamsLike, kI: float, dt: float, x0: Any):
         self._lib = lib
         self.c = lib.ffi.new("vsa2_observer *")
-        cx, _ = lib._in(x0, 6)
-        rc = lib.lib.vsa2_observer_init(self.c, lib.params(p), float(kI), float(dt), cx)
+        cx = lib._in(x0, 6, "x0")[0]
+        rc = lib.lib.vsa2_observer_init(self.c, lib.params(p), lib._scalar(kI, "kI"), lib._scalar(dt, "dt"), cx)
         if rc != 0:
             raise Vsa2Error("vsa2_observer_init", rc)
 
-    def step(self, x: Any, tau: Any, check: bool = True) -> Any:
-        cx, _ = self._lib._in(x, 6)
-        ct, _ = self._lib._in(tau, 2)
+    def step(self, x: Any, tau: Any, check: bool = True) -> float | tuple[int, float]:
+        """One sample: x shape (6,) measured at the end of the sample, tau shape (2,) applied
+        during it [torque]; returns r [torque]. On error r = 0 and the state is unchanged."""
+        cx = self._lib._in(x, 6, "x")[0]
+        ct = self._lib._in(tau, 2, "tau")[0]
         r = self._lib.ffi.new(f"{self._lib.real} *")
         rc = self._lib.lib.vsa2_observer_step(self.c, cx, ct, r)
         return Library._ret("vsa2_observer_step", rc, float(r[0]), check)
 
-    def update(self, ph: Any, tau: Any, check: bool = True) -> Any:
-        """Observer step from precomputed ph = (p_sum, h) at the new sample (aux[:2] of the laws)."""
-        cph, _ = self._lib._in(ph, 2)
-        ct, _ = self._lib._in(tau, 2)
+    def update(self, ph: Any, tau: Any, check: bool = True) -> float | tuple[int, float]:
+        """Observer step from precomputed ph = (p_sum, h) shape (2,) at the new sample (aux[:2]
+        of the *_aux laws) and tau shape (2,); returns r [torque]."""
+        cph = self._lib._in(ph, 2, "ph")[0]
+        ct = self._lib._in(tau, 2, "tau")[0]
         r = self._lib.ffi.new(f"{self._lib.real} *")
         rc = self._lib.lib.vsa2_observer_update(self.c, cph, ct, r)
         return Library._ret("vsa2_observer_update", rc, float(r[0]), check)
@@ -286,7 +372,8 @@ _CACHE: dict[str, Library] = {}
 
 
 def load(precision: str = "f64") -> Library:
-    """The generated 1-dof library in `precision` ("f64" or "f32"), compiled on first use."""
+    """The generated 1-dof library in `precision` ("f64" or "f32"), compiled on first use
+    (cached per process and on disk, see build_dir). ValueError for another precision."""
     if precision not in _CACHE:
         ffi, lib = build(vsa2_spec(), precision)
         _CACHE[precision] = Library(ffi, lib, precision)

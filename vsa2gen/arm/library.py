@@ -85,14 +85,14 @@ class ArmLibrary(compiled.Library):
 
     def rigid(self, p: Any, x: Any, check: bool = True) -> Any:
         n = self.n
-        cx, _ = self._in(x, 6 * n)
+        cx, _ = self._in(x, 6 * n, "x")
         (cM, M), (cC, C), (cg, g) = self._out(n * n), self._out(n * n), self._out(n)
         rc = self._fn("rigid")(self.arm_params(p), cx, cM, cC, cg)
         return self._ret(f"{self.prefix}_rigid", rc, (M.reshape(n, n), C.reshape(n, n), g), check)
 
     def arm_outputs(self, p: Any, x: Any, check: bool = True) -> Any:
         n = self.n
-        cx, _ = self._in(x, 6 * n)
+        cx, _ = self._in(x, 6 * n, "x")
         (cy, y), (cb, b), (cA, A) = self._out(6 * n), self._out(2 * n), self._out(4 * n * n)
         det = self.ffi.new(f"{self.real} *")
         rc = self._fn("outputs")(self.arm_params(p), cx, cy, cb, cA, det)
@@ -100,14 +100,16 @@ class ArmLibrary(compiled.Library):
 
     def arm_track(self, p: Any, kq: Any, ks: Any, x: Any, qd: Any, sd: Any, check: bool = True) -> Any:
         n = self.n
-        ins = [self._in(a, m)[0] for a, m in ((kq, 4 * n), (ks, 2 * n), (x, 6 * n), (qd, 5 * n), (sd, 3 * n))]
+        ins = [self._in(a, m, k)[0] for a, m, k in ((kq, 4 * n, "kq"), (ks, 2 * n, "ks"), (x, 6 * n, "x"),
+                                             (qd, 5 * n, "qd"), (sd, 3 * n, "sd"))]
         ct, tau = self._out(2 * n)
         rc = self._fn("track")(self.arm_params(p), *ins, ct)
         return self._ret(f"{self.prefix}_track", rc, tau, check)
 
     def arm_react(self, p: Any, kr: Any, kR: Any, ks: Any, x: Any, r: Any, sd: Any, check: bool = True) -> Any:
         n = self.n
-        ins = [self._in(a, m)[0] for a, m in ((kr, 3 * n), (kR, n), (ks, 2 * n), (x, 6 * n), (r, n), (sd, 3 * n))]
+        ins = [self._in(a, m, k)[0] for a, m, k in ((kr, 3 * n, "kr"), (kR, n, "kR"), (ks, 2 * n, "ks"), (x, 6 * n, "x"),
+                                             (r, n, "r"), (sd, 3 * n, "sd"))]
         ct, tau = self._out(2 * n)
         rc = self._fn("react")(self.arm_params(p), *ins, ct)
         return self._ret(f"{self.prefix}_react", rc, tau, check)
@@ -123,16 +125,16 @@ class ArmObserver:
         self._lib = lib
         n = lib.n
         self.c = lib.ffi.new(f"{lib.prefix}_observer *")
-        ckI, _ = lib._in(np.broadcast_to(np.asarray(kI, dtype=float), (n,)), n)
-        cx, _ = lib._in(x0, 6 * n)
-        rc = lib._fn("observer_init")(self.c, lib.arm_params(p), ckI, float(dt), cx)
+        ckI, _ = lib._in(kI if np.ndim(kI) else [lib._scalar(kI, "kI")] * n, n, "kI")
+        cx, _ = lib._in(x0, 6 * n, "x0")
+        rc = lib._fn("observer_init")(self.c, lib.arm_params(p), ckI, lib._scalar(dt, "dt"), cx)
         if rc != 0:
             raise compiled.Vsa2Error(f"{lib.prefix}_observer_init", rc)
 
     def step(self, x: Any, tau: Any, check: bool = True) -> Any:
         lib, n = self._lib, self._lib.n
-        cx, _ = lib._in(x, 6 * n)
-        ct, _ = lib._in(tau, 2 * n)
+        cx, _ = lib._in(x, 6 * n, "x")
+        ct, _ = lib._in(tau, 2 * n, "tau")
         cr, r = lib._out(n)
         rc = lib._fn("observer_step")(self.c, cx, ct, cr)
         return compiled.Library._ret(f"{lib.prefix}_observer_step", rc, r, check)
