@@ -49,9 +49,9 @@ def test_preset_lookup() -> None:
 
 
 def test_library_marshalling_errors(lib64) -> None:
-    with pytest.raises(ValueError, match="params must have 7 values"):
+    with pytest.raises(ValueError, match=r"p = \[1.75, 500.0\] is invalid: must be an array of shape \(7,\)"):
         lib64.outputs([1.75, 500.0], [0.5, -0.5, 0, 0, 0, 0])
-    with pytest.raises(ValueError, match="expected 6 values, got 5"):
+    with pytest.raises(ValueError, match=r"x = .* is invalid: must be an array of shape \(6,\).*got shape \(5,\)"):
         lib64.outputs(params.PAPER, [0.5, -0.5, 0, 0, 0])
     with pytest.raises(ValueError, match="precision 'f16' is invalid: must be one of f64, f32"):
         compiled.build(compiled.vsa2_spec(), "f16")
