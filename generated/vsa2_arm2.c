@@ -3668,6 +3668,9 @@ static void vsa2_arm2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
 {
     volatile vsa2_real *vd = dst;
     int i;
+    if (!dst) {
+        return;
+    }
     if (ok) {
         for (i = 0; i < n; ++i) {
             vd[i] = src[i];
