@@ -120,16 +120,20 @@ class RuntimeConfig:
                 raise ValueError(f"runtime config field {f.name}={v!r} is invalid: must be finite")
 
     def replace(self, **changes: Any) -> "RuntimeConfig":
+        """A copy with `changes` (field=value) applied and validated again; TypeError for a name
+        that is not a field."""
         return replace(self, **changes)
 
     def as_dict(self) -> dict[str, Any]:
+        """Every field as plain Python values (params and ref as dicts), e.g. for JSON."""
         d = asdict(self)
         d["params"] = self.params.as_dict()
         return d
 
 
 class RuntimeLib:
-    """The runtime compiled with the generated C in one precision (`ffi`, `lib` give raw access)."""
+    """The runtime compiled with the generated C in one precision ("f64"/"f32"; `dtype` the
+    matching numpy type); `ffi`, `lib` give raw cffi access. Make one with load_runtime()."""
 
     def __init__(self, ffi: Any, lib: Any, precision: str):
         self.ffi, self.lib, self.precision = ffi, lib, precision
@@ -163,6 +167,9 @@ class RuntimeLib:
             raise _config_error(int(fid[0]), rc, cfg)
 
     def runtime(self, cfg: RuntimeConfig | None = None, x0: Any = None) -> "Runtime":
+        """A new Runtime initialised with cfg (default RuntimeConfig()) at the initial state x0,
+        shape (6,) (theta1, theta2, q [rad], rates [rad/s]). ValueError naming the first field
+        the C check rejects, or x0."""
         rt = Runtime(self)
         rt.init(cfg or RuntimeConfig(), x0)
         return rt
@@ -212,13 +219,17 @@ class Runtime:
         self.rc = 0
 
     def step(self, x: Any) -> np.ndarray:
-        """One control period: state measured now -> torques to hold until the next call."""
+        """One control period (vsa2_step): the state x measured now, shape (6,) (theta1, theta2,
+        q [rad], dtheta1, dtheta2, dq [rad/s]) -> motor torques, shape (2,) [torque], to hold
+        until the next call. Never raises for a bad measurement: the runtime latches a fault
+        (mode 'fault', zero torques, `rc` the code), as the firmware does."""
         self._xa[:] = x
         self.rc = self._step(self.c, self._x, self._tau)
         return self._taua.copy()
 
     @property
     def mode(self) -> str:
+        """The current mode: 'track' (free motion), 'react' (after detection) or 'fault' (latched)."""
         return MODES.get(int(self.c.mode), str(int(self.c.mode)))
 
     def telemetry(self) -> dict[str, Any]:
@@ -238,6 +249,7 @@ class Runtime:
 
 
 def runtime_spec() -> compiled.BuildSpec:
+    """The build of c_runtime/vsa2_runtime.c with generated/vsa2.c (compiled.build's input)."""
     c = c_runtime_dir()
     return compiled.vsa2_spec(extra_sources=[c / "vsa2_runtime.c"], extra_headers=[c / "vsa2_runtime.h"],
                               include_dirs=[c])
@@ -247,7 +259,8 @@ _CACHE: dict[str, RuntimeLib] = {}
 
 
 def load_runtime(precision: str = "f64") -> RuntimeLib:
-    """The runtime plus generated library in `precision` ("f64" or "f32"), compiled on first use."""
+    """The runtime plus generated library in `precision` ("f64" or "f32"), compiled on first use
+    (cached per process and on disk). ValueError for another precision."""
     if precision not in _CACHE:
         ffi, lib = compiled.build(runtime_spec(), precision)
         _CACHE[precision] = RuntimeLib(ffi, lib, precision)
