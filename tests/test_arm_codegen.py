@@ -203,34 +203,70 @@ def test_error_codes_zero_outputs(lib: library.ArmLibrary, arm: description.Arm)
 
 def _arm_dict() -> dict:
     return {"name": "t", "kind": "planar", "gravity": [9.81, 0.0],
+            "vsa": {"r_over_l": 1.75, "k": 500.0, "B": 7.3, "D": 0.0, "Dq": 1.0},
             "link": [{"length": 0.1, "mass": 30.0, "com": [0.05, 0.0], "inertia": 0.025}]}
 
 
 @pytest.mark.parametrize("change, message", [
-    (lambda d: d["link"][0].update(mass=-1.0), "link[0].mass (m) = -1.0 is invalid: must be >= 0"),
-    (lambda d: d["link"][0].update(com=[0.05]), "link[0].com = [0.05] is invalid"),
-    (lambda d: d["link"][0].update(colour="red"), "link[0]: unknown key(s) colour"),
-    (lambda d: d["link"][0].pop("inertia"), "link[0].inertia is missing"),
+    (lambda d: d["link"][0].update(mass=-1.0), "link[0].mass = -1.0 is invalid: must be >= 0"),
+    (lambda d: d["link"][0].update(com=[0.05]), "link[0].com = [0.05] is invalid: must be a list of 2 numbers"),
+    (lambda d: d["link"][0].update(colour="red"), "link[0].colour = 'red' is invalid: must be absent: the keys of "
+                                                  "link[0] are length, mass, com, inertia, vsa"),
+    (lambda d: d["link"][0].pop("inertia"), "link[0].inertia = <missing> is invalid: must be given (Izz"),
     (lambda d: d["link"][0].update(vsa={"k": 0.0}), "link[0].vsa.k = 0.0 is invalid: must be > 0"),
-    (lambda d: d.update(vsa={"r_over_l": 0.5}), "vsa.r_over_l = 0.5 is invalid: must be > 1"),
+    (lambda d: d["link"][0].update(vsa={"kk": 1.0}), "link[0].vsa.kk = 1.0 is invalid: must be absent"),
+    (lambda d: d["link"][0].update(length=[0.15]), "link[0].length = [0.15] is invalid: must be a number (not a list)"),
+    (lambda d: d["link"][0].update(inertia=[0.025]), "link[0].inertia = [0.025] is invalid: must be a number"),
+    (lambda d: d["link"][0].update(mass="30"), "link[0].mass = '30' is invalid: must be a number"),
+    (lambda d: d["link"][0].update(mass=True), "link[0].mass = True is invalid: must be a number"),
+    (lambda d: d["vsa"].update(r_over_l=0.5), "vsa.r_over_l = 0.5 is invalid: must be > 1"),
+    (lambda d: d["vsa"].pop("k"), "vsa.k = <missing> is invalid: must be given (spring stiffness [torque/rad], > 0)"),
+    (lambda d: d.pop("vsa"), "vsa = <missing> is invalid: must be given (a [vsa] table with r_over_l, k, B, D, Dq)"),
+    (lambda d: d.pop("kind"), "kind = <missing> is invalid"),
+    (lambda d: d.update(vsa=3.0), "vsa = 3.0 is invalid: must be a table"),
+    (lambda d: d.update(colour="red"), "colour = 'red' is invalid: must be absent: the keys at the top are name"),
     (lambda d: d.update(name="Arm-2"), "name = 'Arm-2' is invalid"),
-    (lambda d: d.update(kind="scara"), "kind = 'scara' is invalid"),
-    (lambda d: d.update(gravity=[0.0, 0.0, -9.81]), "gravity = [0.0, 0.0, -9.81] is invalid"),
-    (lambda d: d.update(link=[]), "link must be an array of tables"),
+    (lambda d: d.update(kind="scara"), "kind = 'scara' is invalid: must be one of 'planar', 'dh'"),
+    (lambda d: d.update(gravity=[0.0, 0.0, -9.81]), "gravity = [0.0, 0.0, -9.81] is invalid: must be a list of 2"),
+    (lambda d: d.update(gravity=9.81), "gravity = 9.81 is invalid: must be a list of 2 numbers"),
+    (lambda d: d.update(link=[]), "link = [] is invalid: must be an array of tables"),
+    (lambda d: d.update(link=d["link"] * 7), "link = '7 links' is invalid: must be 1 to 6 links"),
 ])
 def test_description_errors_name_the_field(change, message: str) -> None:
+    """One layout for every error: `FILE: path.to.field = value is invalid: must be ...`."""
     d = _arm_dict()
     change(d)
     with pytest.raises(ValueError) as err:
-        description.from_dict(d)
+        description.from_dict(d, "x.toml")
+    assert str(err.value).startswith("x.toml: ") and " is invalid: must be " in str(err.value)
     assert message in str(err.value)
+
+
+def test_defaults_are_reported() -> None:
+    notes: list[str] = []
+    d = _arm_dict()
+    d.update(kind="dh", gravity=[0.0, 0.0, -9.81])
+    d["link"][0].update(com=[0.05, 0.0, 0.0], inertia=[0.01, 0.01, 0.01, 0.0, 0.0, 0.0], alpha=0.5)
+    arm = description.from_dict(d, "x.toml", notes)
+    assert notes == ["x.toml: units = 'mass g, length m, time s: torque N mm, inertia kg m mm' (default)",
+                     "x.toml: link[0].d = 0.0 (default)", "x.toml: link[0].theta_offset = 0.0 (default)"]
+    assert (arm.links[0].d, arm.links[0].alpha, arm.links[0].theta_offset) == (0.0, 0.5, 0.0)
+    notes.clear()
+    description.from_dict({**_arm_dict(), "units": "SI"}, "y.toml", notes)
+    assert notes == []                                 # planar links have no defaults
+
+
+def test_python_arm_errors_use_the_layout() -> None:
+    link = description.Link(a=0.1, m=-1.0, com=(0.05, 0.0), inertia=(0.025,))
+    with pytest.raises(ValueError, match=r"^arm: link\[0\].mass = -1.0 is invalid: must be >= 0$"):
+        description.Arm("t", "planar", (link,), (9.81, 0.0))
 
 
 def test_dh_inertia_must_be_positive_definite() -> None:
     d = _arm_dict()
     d.update(kind="dh", gravity=[0.0, 0.0, -9.81])
     d["link"][0].update(com=[0.05, 0.0, 0.0], inertia=[0.01, 0.01, 0.01, 0.02, 0.0, 0.0])
-    with pytest.raises(ValueError, match="link\\[0\\].inertia .* must be positive definite"):
+    with pytest.raises(ValueError, match="link\\[0\\].inertia = .* is invalid: must be a positive definite tensor"):
         description.from_dict(d)
     d["link"][0].update(inertia=[0.01, 0.01, 0.01, 0.001, 0.0, 0.0])
     assert description.from_dict(d).n == 1

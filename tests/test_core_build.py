@@ -183,3 +183,13 @@ def test_wheel_ships_templates_and_renders_identically(tmp_path) -> None:
     assert res.returncode == 0, res.stderr
     for f in GEN.glob("*.[ch]"):
         assert (cli_out / f.name).read_text() == f.read_text(), f.name
+    # Without --out, outside a source checkout: ./generated, never into the installed package.
+    shipped = site / "vsa2gen" / "generated"
+    before = {f.name: f.stat().st_mtime_ns for f in shipped.iterdir()}
+    res = subprocess.run([sys.executable, "-m", "vsa2gen", "generate"], cwd=tmp_path, env=env,
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert str(Path("generated")) in res.stdout, res.stdout
+    for f in GEN.glob("*.[ch]"):
+        assert (tmp_path / "generated" / f.name).read_text() == f.read_text(), f.name
+    assert {f.name: f.stat().st_mtime_ns for f in shipped.iterdir()} == before

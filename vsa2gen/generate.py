@@ -1,7 +1,9 @@
-"""`vsa2gen generate`: derive, emit and write the C sources into generated/.
+"""`vsa2gen generate`: derive, emit and write the C sources.
 
-Without --arm: the 1-dof vsa2.{h,c} and the default arm (arms/arm2.toml -> vsa2_arm2.{h,c}).
-With --arm FILE: only that arm's vsa2_<name>.{h,c} (see docs/arm.md).
+Without --arm/--urdf: the 1-dof vsa2.{h,c} and the default arm (arms/arm2.toml -> vsa2_arm2.{h,c}).
+With --arm FILE (TOML) or --urdf FILE [--vsa TABLE]: only that arm's vsa2_<name>.{h,c} (docs/arm.md).
+Output: --out DIR, else the checkout's generated/ in a source checkout, else ./generated (an
+installed package is never written into).
 """
 from __future__ import annotations
 
@@ -12,25 +14,61 @@ from pathlib import Path
 
 from . import codegen
 from .arm import codegen as arm_codegen
-from .paths import generated_dir, repo_root
+from .paths import repo_root
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("generate", help="derive symbolically and write generated/*.c,h")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default: the checkout's generated/)")
-    p.add_argument("--check", action="store_true", help="do not write; exit 1 with a diff if out of date")
-    p.add_argument("--arm", type=Path, default=None, metavar="FILE",
-                   help="render only the arm described by this TOML file (docs/arm.md)")
+    """Add the `generate` subcommand to the CLI's subparsers."""
+    p = sub.add_parser(
+        "generate", help="derive symbolically and write the C sources (generated/*.{h,c})",
+        description="Derive the VSA-II controller symbolically (CasADi), emit float-clean C99 and write it. "
+                    "Without --arm/--urdf: the 1-dof vsa2.{h,c} and the default 2-link arm vsa2_arm2.{h,c}. "
+                    "With --arm or --urdf: only that arm's vsa2_<name>.{h,c} (docs/arm.md). Defaults a "
+                    "description relies on are printed on stderr.")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output folder (default: generated/ of the source checkout; outside a checkout "
+                        "./generated, never the installed package)")
+    p.add_argument("--check", action="store_true",
+                   help="write nothing; exit 1 with a unified diff if the files in the output folder are out of date")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--arm", type=Path, default=None, metavar="FILE",
+                     help="render only the arm described by this TOML file (1 to 6 links, kind planar or dh)")
+    src.add_argument("--urdf", type=Path, default=None, metavar="FILE",
+                     help="render only the arm of this URDF file: a serial chain of 1 to 6 revolute joints, "
+                          "a VSA-II at each")
+    p.add_argument("--vsa", type=Path, default=None, metavar="TABLE",
+                   help="with --urdf: TOML table of the VSA-II parameters (name, gravity, [vsa], [joint.NAME]; "
+                        "default: the paper's VSA-II at every joint)")
     p.set_defaults(run=run)
 
 
+def output_dir(out: Path | None) -> Path:
+    """Where to write: `out`, else generated/ of the source checkout, else ./generated."""
+    if out is not None:
+        return out
+    root = repo_root()
+    return root / "generated" if root is not None else Path("generated")
+
+
 def run(args: argparse.Namespace) -> int:
+    """Render and write (or --check) the sources; returns the exit code."""
+    if args.vsa is not None and args.urdf is None:
+        raise ValueError("--vsa applies only with --urdf FILE")
     t0 = time.perf_counter()
-    out = args.out or generated_dir()
+    out = output_dir(args.out)
+    notes: list[str] = []
     if args.arm is not None:
-        files = arm_codegen.render_file(args.arm, repo_root())
+        files = arm_codegen.render_file(args.arm, repo_root(), notes)
+    elif args.urdf is not None:
+        from .arm import urdf  # yourdfpy loads only when a URDF is given
+
+        arm = urdf.load(args.urdf, args.vsa, notes)
+        files = arm_codegen.render(arm, source=str(args.urdf) + (f" with {args.vsa}" if args.vsa else ""))
     else:
-        files = {**codegen.render(), **arm_codegen.render_file(arm_codegen.arm_file(arm_codegen.DEFAULT_ARM), repo_root())}
+        files = {**codegen.render(),
+                 **arm_codegen.render_file(arm_codegen.arm_file(arm_codegen.DEFAULT_ARM), repo_root(), notes)}
+    for note in notes:
+        print(f"vsa2gen generate: {note}", file=sys.stderr)
     if args.check:
         diffs = codegen.check(files, out)
         for d in diffs:

@@ -86,9 +86,10 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR) -> di
     }
 
 
-def render_file(path: Path, root: Path | None = None) -> dict[str, str]:
-    """Render the arm described by the TOML file `path` (named relative to `root` in comments)."""
-    arm = load(path)
+def render_file(path: Path, root: Path | None = None, notes: list[str] | None = None) -> dict[str, str]:
+    """Render the arm described by the TOML file `path` (named relative to `root` in comments);
+    the defaults the description relies on are appended to `notes` (description.from_dict)."""
+    arm = load(path, notes)
     shown = path
     if root is not None:
         try:

@@ -81,10 +81,6 @@ class Vsa:
     D: float = 0.0
     Dq: float = 0.0
 
-    def check(self, where: str) -> None:
-        for s in VSA_SPECS:
-            _check(s, getattr(self, s.name), f"{where}.{s.name}")
-
     @property
     def phi_max(self) -> float:
         """Deflection limit 2 asin(L/R) [rad]."""
@@ -122,28 +118,34 @@ class Link:
 
 @dataclass(frozen=True)
 class Arm:
-    """A serial arm with a VSA-II at every joint. name gives the C prefix vsa2_<name>."""
+    """A serial arm with a VSA-II at every joint. name gives the C prefix vsa2_<name>; source
+    names where the description came from (a file) in error messages. ValueError (layout of
+    validate) if any field is invalid."""
 
     name: str
     kind: str
     links: tuple[Link, ...]
     gravity: tuple[float, ...]
     units: str = "mass g, length m, time s: torque N mm, inertia kg m mm"
+    source: str = field(default="arm", compare=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "links", tuple(self.links))
-        object.__setattr__(self, "gravity", tuple(float(g) for g in self.gravity))
-        validate(self)
+        object.__setattr__(self, "gravity", tuple(self.gravity))
+        validate(self, self.source)
 
     @property
     def n(self) -> int:
+        """Number of joints (links)."""
         return len(self.links)
 
     @property
     def prefix(self) -> str:
+        """The C prefix vsa2_<name> of the generated files and functions."""
         return f"vsa2_{self.name}"
 
     def replace(self, **changes: Any) -> "Arm":
+        """A copy with `changes` applied (validated again)."""
         return replace(self, **changes)
 
 
@@ -178,150 +180,207 @@ def param_values(arm: Arm) -> list[float]:
     return vals
 
 
-def _check(spec: ParamSpec, value: Any, where: str) -> None:
+def _bad(where: str, path: str, value: Any, must: str) -> ValueError:
+    """The one error layout of descriptions: `WHERE: path.to.field = value is invalid: must be ...`."""
+    return ValueError(f"{where}: {path} = {value!r} is invalid: must be {must}")
+
+
+def _check(spec: ParamSpec, value: Any, where: str, path: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _bad(where, path, value, f"a number ({spec.doc} [{spec.unit}])")
     try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{where} = {value!r} is invalid: must be a number") from None
-    try:
-        spec.check(v)
+        spec.check(float(value))
     except ValueError:
-        raise ValueError(f"{where} = {value!r} is invalid: must be {spec.range_text()}") from None
+        raise _bad(where, path, value, spec.range_text()) from None
 
 
-def _toml_name(kind: str, name: str) -> str:
-    """The TOML spelling of run-time link parameter `name` (the C field name in parentheses)."""
+_INERTIA_NAMES = ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
+
+
+def _toml_path(kind: str, name: str) -> str:
+    """The TOML path of run-time link parameter `name` within its link table."""
     if name in ("cx", "cy", "cz"):
-        return f"com[{'xyz'.index(name[1])}] ({name})"
+        return f"com[{'xyz'.index(name[1])}]"
     if name.startswith("I"):
-        return f"inertia ({name})" if kind == "planar" else \
-            f"inertia[{('Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz').index(name)}] ({name})"
-    return {"a": "length (a)", "m": "mass (m)"}.get(name, name)
+        return "inertia" if kind == "planar" else f"inertia[{_INERTIA_NAMES.index(name)}]"
+    return {"a": "length", "m": "mass"}.get(name, name)
 
 
-def validate(arm: Arm) -> None:
-    """Raise ValueError naming the first invalid field and its valid range."""
+def validate(arm: Arm, where: str = "arm") -> None:
+    """Raise ValueError naming the first invalid field and its valid range, in the layout
+    `WHERE: path.to.field = value is invalid: must be ...` (paths as in the TOML layout)."""
     if not isinstance(arm.name, str) or not _NAME.match(arm.name):
-        raise ValueError(f"name = {arm.name!r} is invalid: must match [a-z][a-z0-9_]* (at most 31 chars)")
+        raise _bad(where, "name", arm.name, "[a-z][a-z0-9_]* of at most 31 characters (the C prefix vsa2_<name>)")
     if arm.kind not in KINDS:
-        raise ValueError(f"kind = {arm.kind!r} is invalid: must be one of {', '.join(KINDS)}")
+        raise _bad(where, "kind", arm.kind, f"one of {', '.join(map(repr, KINDS))}")
     if not 1 <= arm.n <= 6:
-        raise ValueError(f"link: {arm.n} links given, must be 1 to 6")
+        raise _bad(where, "link", f"{arm.n} links", "1 to 6 links ([[link]] tables)")
     if len(arm.gravity) != GRAVITY_SIZE[arm.kind]:
-        raise ValueError(f"gravity = {list(arm.gravity)} is invalid: a {arm.kind} arm needs "
-                         f"{GRAVITY_SIZE[arm.kind]} components")
+        raise _bad(where, "gravity", list(arm.gravity), f"{GRAVITY_SIZE[arm.kind]} numbers for a {arm.kind} arm")
     for i, g in enumerate(arm.gravity):
-        _check(GRAVITY_SPEC, g, f"gravity[{i}]")
+        _check(GRAVITY_SPEC, g, where, f"gravity[{i}]")
     ncom, nin = (2, 1) if arm.kind == "planar" else (3, 6)
     for j, link in enumerate(arm.links):
         w = f"link[{j}]"
-        link.vsa.check(f"{w}.vsa")
+        for s in VSA_SPECS:
+            _check(s, getattr(link.vsa, s.name), where, f"{w}.vsa.{s.name}")
         if len(link.com) != ncom:
-            raise ValueError(f"{w}.com = {list(link.com)} is invalid: a {arm.kind} link needs {ncom} components")
+            raise _bad(where, f"{w}.com", list(link.com), f"{ncom} numbers for a {arm.kind} link")
         if len(link.inertia) != nin:
-            raise ValueError(f"{w}.inertia = {list(link.inertia)} is invalid: a {arm.kind} link needs "
-                             f"{'a number Izz' if nin == 1 else 'Ixx, Iyy, Izz, Ixy, Ixz, Iyz'}")
+            raise _bad(where, f"{w}.inertia", list(link.inertia) if nin == 6 else link.inertia,
+                       "a number Izz" if nin == 1 else "6 numbers Ixx, Iyy, Izz, Ixy, Ixz, Iyz")
         for name in LINK_FIELDS[arm.kind]:
-            _check(_LINK_SPECS[name], link.value(name), f"{w}.{_toml_name(arm.kind, name)}")
-        if arm.kind == "planar" and (link.d, link.alpha, link.theta_offset) != (0.0, 0.0, 0.0):
-            raise ValueError(f"{w}: d, alpha, theta_offset must be 0 for a planar arm (use kind = \"dh\")")
+            _check(_LINK_SPECS[name], link.value(name), where, f"{w}.{_toml_path(arm.kind, name)}")
+        if arm.kind == "planar":
+            for name in ("d", "alpha", "theta_offset"):
+                if getattr(link, name) != 0.0:
+                    raise _bad(where, f"{w}.{name}", getattr(link, name), '0 for a planar arm (use kind = "dh")')
         for name in ("alpha", "theta_offset"):
             v = getattr(link, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v)):
-                raise ValueError(f"{w}.{name} = {v!r} is invalid: must be a finite angle in rad")
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise _bad(where, f"{w}.{name}", v, "a finite angle [rad]")
         if nin == 6:
-            _check_inertia_tensor(link, w)
+            _check_inertia_tensor(link, where, w)
 
 
-def _check_inertia_tensor(link: Link, where: str) -> None:
+def _check_inertia_tensor(link: Link, where: str, w: str) -> None:
     ixx, iyy, izz, ixy, ixz, iyz = (float(v) for v in link.inertia)
     minors = (ixx, ixx * iyy - ixy * ixy,
               ixx * (iyy * izz - iyz * iyz) - ixy * (ixy * izz - iyz * ixz) + ixz * (ixy * iyz - iyy * ixz))
     if not all(m > 0 for m in minors):
-        raise ValueError(f"{where}.inertia = {list(link.inertia)} is invalid: must be positive definite")
+        raise _bad(where, f"{w}.inertia", list(link.inertia), "a positive definite tensor")
 
 
 # ---- TOML ----
 
-_TOP_KEYS = {"name", "kind", "units", "gravity", "vsa", "link"}
-_LINK_KEYS = {"planar": {"length", "mass", "com", "inertia", "vsa"},
-              "dh": {"length", "mass", "com", "inertia", "vsa", "d", "alpha", "theta_offset"}}
+# Every field is required except these, whose documented defaults are reported (load(notes=...))
+# and printed by `vsa2gen generate`.
+UNITS_DEFAULT = Arm.units
+LINK_DEFAULTS = {"d": 0.0, "alpha": 0.0, "theta_offset": 0.0}   # dh links only
+
+_TOP_KEYS = ("name", "kind", "units", "gravity", "vsa", "link")
+_LINK_KEYS = {"planar": ("length", "mass", "com", "inertia", "vsa"),
+              "dh": ("length", "d", "alpha", "theta_offset", "mass", "com", "inertia", "vsa")}
+_VSA_KEYS = tuple(s.name for s in VSA_SPECS)
 
 
-def _unknown(keys: Sequence[str], allowed: set[str], where: str) -> None:
-    extra = sorted(set(keys) - allowed)
-    if extra:
-        raise ValueError(f"{where}: unknown key(s) {', '.join(extra)}; valid: {', '.join(sorted(allowed))}")
+def _unknown(table: Mapping[str, Any], allowed: Sequence[str], where: str, path: str) -> None:
+    for k in table:
+        if k not in allowed:
+            raise _bad(where, f"{path}{k}", table[k], f"absent: the keys {'of ' + path[:-1] if path else 'at the top'} "
+                       f"are {', '.join(allowed)}")
 
 
-def _vsa(table: Mapping[str, Any], base: Vsa, where: str) -> Vsa:
-    if not isinstance(table, Mapping):
-        raise ValueError(f"{where} must be a table of {', '.join(s.name for s in VSA_SPECS)}")
-    _unknown(list(table), {s.name for s in VSA_SPECS}, where)
-    for k, v in table.items():
-        _check(next(s for s in VSA_SPECS if s.name == k), v, f"{where}.{k}")
-    return replace(base, **{k: float(v) for k, v in table.items()})
+def _table(value: Any, where: str, path: str, what: str) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise _bad(where, path, value, f"a table ({what})")
+    return value
 
 
-def _vector(value: Any, where: str) -> tuple[float, ...]:
-    vals = value if isinstance(value, (list, tuple)) else [value]
-    out = []
-    for i, v in enumerate(vals):
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ValueError(f"{where}[{i}] = {v!r} is invalid: must be a number")
-        out.append(float(v))
-    return tuple(out)
+def _missing(where: str, path: str, what: str) -> ValueError:
+    return ValueError(f"{where}: {path} = <missing> is invalid: must be given ({what})")
 
 
-def _required(table: Mapping[str, Any], key: str, where: str) -> Any:
-    if key not in table:
-        raise ValueError(f"{where}.{key} is missing")
-    return table[key]
+def _number(value: Any, where: str, path: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _bad(where, path, value, "a number" + (" (not a list)" if isinstance(value, list) else ""))
+    return float(value)
 
 
-def from_dict(data: Mapping[str, Any], where: str = "arm") -> Arm:
-    """Build an Arm from the TOML layout (see docs/arm.md); errors name the offending field."""
-    _unknown(list(data), _TOP_KEYS, where)
-    kind = data.get("kind", "planar")
+def _numbers(value: Any, n: int, where: str, path: str) -> tuple[float, ...]:
+    if not isinstance(value, list) or len(value) != n:
+        raise _bad(where, path, value, f"a list of {n} numbers")
+    return tuple(_number(v, where, f"{path}[{i}]") for i, v in enumerate(value))
+
+
+def _vsa(table: Mapping[str, Any], base: Vsa | None, where: str, path: str) -> Vsa:
+    """[vsa] (base None: every field required) or a per-link override of `base`."""
+    _unknown(table, _VSA_KEYS, where, f"{path}.")
+    for s in VSA_SPECS:
+        if s.name in table:
+            _check(s, table[s.name], where, f"{path}.{s.name}")
+        elif base is None:
+            raise _missing(where, f"{path}.{s.name}", f"{s.doc} [{s.unit}], {s.range_text()}")
+    vals = {k: float(v) for k, v in table.items()}
+    return replace(base, **vals) if base is not None else Vsa(**vals)
+
+
+def from_dict(data: Mapping[str, Any], where: str = "arm", notes: list[str] | None = None) -> Arm:
+    """Build an Arm from the TOML layout (docs/arm.md).
+
+    Every field is required except `units` and, for dh links, `d`, `alpha`, `theta_offset`
+    (UNITS_DEFAULT, LINK_DEFAULTS); each default used is appended to `notes` as
+    "WHERE: path = value (default)". Unknown keys, missing fields, a list where a number
+    belongs (or the reverse), wrong lengths and out-of-range values raise ValueError in the
+    layout `WHERE: path.to.field = value is invalid: must be ...`.
+    """
+    notes = [] if notes is None else notes
+    _table(data, where, "(file)", "the arm description")
+    _unknown(data, _TOP_KEYS, where, "")
+    for key in ("name", "kind", "gravity", "vsa", "link"):
+        if key not in data:
+            raise _missing(where, key, {"name": "the C prefix vsa2_<name>", "kind": "'planar' or 'dh'",
+                                        "gravity": "the gravity vector in the base frame",
+                                        "vsa": "a [vsa] table with " + ", ".join(_VSA_KEYS),
+                                        "link": "[[link]] tables, 1 to 6"}[key])
+    kind = data["kind"]
     if kind not in KINDS:
-        raise ValueError(f"{where}.kind = {kind!r} is invalid: must be one of {', '.join(KINDS)}")
-    base = _vsa(data.get("vsa", {}), Vsa(), f"{where}.vsa")
-    raw_links = data.get("link", [])
+        raise _bad(where, "kind", kind, f"one of {', '.join(map(repr, KINDS))}")
+    if "units" in data:
+        if not isinstance(data["units"], str):
+            raise _bad(where, "units", data["units"], "a string (free text, copied into the header)")
+        units = data["units"]
+    else:
+        units = UNITS_DEFAULT
+        notes.append(f"{where}: units = {units!r} (default)")
+    base = _vsa(_table(data["vsa"], where, "vsa", ", ".join(_VSA_KEYS)), None, where, "vsa")
+    raw_links = data["link"]
     if not isinstance(raw_links, list) or not raw_links:
-        raise ValueError(f"{where}.link must be an array of tables ([[link]]) with at least one link")
+        raise _bad(where, "link", raw_links, "an array of tables ([[link]]) with 1 to 6 links")
+    ncom, nin = (2, 1) if kind == "planar" else (3, 6)
     links = []
     for j, t in enumerate(raw_links):
-        w = f"{where}.link[{j}]"
-        if not isinstance(t, Mapping):
-            raise ValueError(f"{w} must be a table")
-        _unknown(list(t), _LINK_KEYS[kind], w)
-        extra = {k: _vector(t[k], f"{w}.{k}")[0] for k in ("d", "alpha", "theta_offset") if k in t}
+        w = f"link[{j}]"
+        _unknown(_table(t, where, w, "one [[link]]"), _LINK_KEYS[kind], where, f"{w}.")
+        for key, what in (("length", "DH a [length], >= 0"), ("mass", "[mass], >= 0"),
+                          ("com", f"centre of mass, {ncom} numbers [length]"),
+                          ("inertia", "Izz [inertia]" if nin == 1 else "Ixx, Iyy, Izz, Ixy, Ixz, Iyz [inertia]")):
+            if key not in t:
+                raise _missing(where, f"{w}.{key}", what)
+        extra = {}
+        if kind == "dh":
+            for key, default in LINK_DEFAULTS.items():
+                if key in t:
+                    extra[key] = _number(t[key], where, f"{w}.{key}")
+                else:
+                    extra[key] = default
+                    notes.append(f"{where}: {w}.{key} = {default!r} (default)")
+        vsa = _vsa(_table(t["vsa"], where, f"{w}.vsa", "overrides of [vsa]"), base, where, f"{w}.vsa") \
+            if "vsa" in t else base
         links.append(Link(
-            a=_vector(_required(t, "length", w), f"{w}.length")[0],
-            m=_vector(_required(t, "mass", w), f"{w}.mass")[0],
-            com=_vector(_required(t, "com", w), f"{w}.com"),
-            inertia=_vector(_required(t, "inertia", w), f"{w}.inertia"),
-            vsa=_vsa(t.get("vsa", {}), base, f"{w}.vsa"),
-            **extra,
-        ))
-    try:
-        return Arm(name=_required(data, "name", where), kind=kind, links=tuple(links),
-                   gravity=_vector(_required(data, "gravity", where), f"{where}.gravity"),
-                   **({"units": str(data["units"])} if "units" in data else {}))
-    except ValueError as e:
-        raise ValueError(f"{where}: {e}") from None
+            a=_number(t["length"], where, f"{w}.length"),
+            m=_number(t["mass"], where, f"{w}.mass"),
+            com=_numbers(t["com"], ncom, where, f"{w}.com"),
+            inertia=(_number(t["inertia"], where, f"{w}.inertia"),) if nin == 1 else
+            _numbers(t["inertia"], nin, where, f"{w}.inertia"),
+            vsa=vsa, **extra))
+    name = data["name"]
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise _bad(where, "name", name, "[a-z][a-z0-9_]* of at most 31 characters (the C prefix vsa2_<name>)")
+    gravity = _numbers(data["gravity"], GRAVITY_SIZE[kind], where, "gravity")
+    return Arm(name=name, kind=kind, links=tuple(links), gravity=gravity, units=units, source=where)
 
 
-def load(path: Path | str) -> Arm:
-    """Read an arm description from a TOML file (Python 3.11+: tomllib)."""
-    try:
-        import tomllib
-    except ImportError:  # Python 3.10
-        raise RuntimeError("reading TOML arm files needs Python 3.11 or newer (tomllib)") from None
+def load(path: Path | str, notes: list[str] | None = None) -> Arm:
+    """Read an arm description from a TOML file (Python 3.11+: tomllib); defaults used are
+    appended to `notes` (see from_dict). ValueError (layout of from_dict) for invalid TOML or
+    an invalid description, FileNotFoundError for a missing file."""
+    import tomllib
+
     path = Path(path)
     with path.open("rb") as fh:
         try:
             data = tomllib.load(fh)
         except tomllib.TOMLDecodeError as e:
             raise ValueError(f"{path}: not valid TOML: {e}") from None
-    return from_dict(data, where=str(path))
+    return from_dict(data, where=str(path), notes=notes)
