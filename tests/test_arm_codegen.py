@@ -58,8 +58,9 @@ def test_committed_arm2_matches_fresh_render() -> None:
 
 def test_generate_arm_cli_writes_and_checks(tmp_path: Path) -> None:
     toml = tmp_path / "one.toml"
-    toml.write_text('name = "one"\ngravity = [9.81, 0.0]\n[[link]]\nlength = 0.1\nmass = 30.0\n'
-                    'com = [0.05, 0.0]\ninertia = 0.025\n')
+    toml.write_text('name = "one"\nkind = "planar"\ngravity = [9.81, 0.0]\n'
+                    '[vsa]\nr_over_l = 1.75\nk = 500.0\nB = 7.3\nD = 0.0\nDq = 1.0\n'
+                    '[[link]]\nlength = 0.1\nmass = 30.0\ncom = [0.05, 0.0]\ninertia = 0.025\n')
     assert main(["generate", "--arm", str(toml), "--out", str(tmp_path)]) == 0
     assert (tmp_path / "vsa2_one.h").is_file() and (tmp_path / "vsa2_one.c").is_file()
     assert main(["generate", "--arm", str(toml), "--out", str(tmp_path), "--check"]) == 0
