@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.vsa2gen-installed
 .PHONY: all generate check-generated test clean
 all: generate
 
-$(STAMP): requirements.txt pyproject.toml
+$(STAMP): requirements.txt pyproject.toml vsa2gen/__init__.py
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --disable-pip-version-check -r requirements.txt
 	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .

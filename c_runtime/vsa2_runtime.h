@@ -34,6 +34,13 @@
 extern "C" {
 #endif
 
+/* Link names carry the precision, as in vsa2.h (vsa2_step is vsa2_f32_step or vsa2_f64_step).
+ * One line per function of the api block below (tests/test_link_names.py checks it). */
+#define vsa2_runtime_config_check VSA2_LINK_NAME(runtime_config_check)
+#define vsa2_runtime_init         VSA2_LINK_NAME(runtime_init)
+#define vsa2_step                 VSA2_LINK_NAME(step)
+#define vsa2_runtime_telemetry    VSA2_LINK_NAME(runtime_telemetry)
+
 /* vsa2gen:api-begin (this block is also the cffi declaration; keep it free of macros) */
 typedef struct {
     vsa2_params params;       /* model parameters (vsa2_params_check) */

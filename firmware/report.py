@@ -24,7 +24,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import fwtools  # noqa: E402
 
-# Footprint targets of issue 6.
+from vsa2gen.linknames import link_name  # noqa: E402
+
+# Footprint targets of the firmware (docs/firmware.md).
 TARGET_TEXT_BYTES = 16 * 1024
 TARGET_RUNTIME_BYTES = 512
 TARGET_STACK_BYTES = 1024
@@ -102,7 +104,8 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
     elf = build / name / "replay.elf"
     inp = build / f"replay_in_{t.precision}.bin"
     out, counts = work / f"{name}.out", work / f"{name}.counts"
-    marks = [a for w in ("vsa2_fw_step_free", "vsa2_fw_step_react") for a in fwtools.call_site(elf, w, "vsa2_step")]
+    step = link_name("vsa2_step", t.precision)  # the symbol of vsa2_step in this precision
+    marks = [a for w in ("vsa2_fw_step_free", "vsa2_fw_step_react") for a in fwtools.call_site(elf, w, step)]
     funcs = fwtools.functions(elf)
     fwtools.run_qemu(t, elf, inp, out, marks=marks, ranges=list(funcs.values()), counts=counts)
     res = fwtools.read_output(out)
@@ -121,7 +124,7 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
     # vsa2_runtime_init, once per replay: negligible). Free motion from a replay of the steps
     # before the first reaction step; reaction from the difference to the full replay.
     graph = call_graph(elf)
-    below = reachable(graph, "vsa2_step")
+    below = reachable(graph, step)
     n_free = int(np.argmax(mb == fwtools.MODE_REACT)) if np.any(mb == fwtools.MODE_REACT) else len(mb)
     head, head_out, head_counts = work / f"{name}_free.in", work / f"{name}_free.out", work / f"{name}_free.counts"
     src = fwtools.read_input(inp)
@@ -139,7 +142,7 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
     sz = fwtools.sizes(objs)
     elf_sz = fwtools.sizes([elf])
     su = fwtools.stack_usage(sorted((build / name / "lib").glob("*.su")))
-    static_bytes, chain = static_stack(graph, su, "vsa2_step")
+    static_bytes, chain = static_stack(graph, su, step)
     undef = fwtools.undefined_symbols(objs)
     return res, {
         "cpu": t.cpu, "board": t.board, "precision": t.precision,
@@ -173,7 +176,7 @@ def host_runs(build: Path, precision: str, work: Path) -> tuple[dict[str, Any], 
     ref = fwtools.read_output(out)
     cnt = {}
     for mode, wrapper in (("free", "vsa2_fw_step_free"), ("reaction", "vsa2_fw_step_react")):
-        calls, ir = fwtools.callgrind_inclusive(cg, wrapper, "vsa2_step")
+        calls, ir = fwtools.callgrind_inclusive(cg, wrapper, link_name("vsa2_step", precision))
         cnt[mode] = {"calls": calls, "mean": ir / calls if calls else float("nan")}
     shifted = []
     for shift in ULP_SHIFTS:

@@ -17,6 +17,7 @@ import shutil
 import numpy as np
 import pytest
 
+from vsa2gen import linknames
 from vsa2gen.bench import build as bd
 from vsa2gen.bench import casadi_peer, measure, sympy_peer
 from vsa2gen.bench import toolchain as tc
@@ -115,8 +116,9 @@ def test_step_code_is_measured_from_the_step_alone(host: bd.HostBuild, sources: 
     step_obj = sources.src.parent / "host" / "opt" / "vsa2gen_f64.step.o"
     defined = {l.split()[-1] for l in tc.run(["nm", "--defined-only", str(step_obj)]).splitlines()}
     api = {"vsa2_track_aux", "vsa2_observer_update"} if sources.fused_api else {"vsa2_track", "vsa2_observer_step"}
-    assert api | {"bench_vsa2gen_f64_step"} <= defined
-    assert not defined & {"vsa2_react", "vsa2_reference", "vsa2_spring", "vsa2_outputs"}
+    assert {linknames.link_name(n, "f64") for n in api} | {"bench_vsa2gen_f64_step"} <= defined
+    assert not defined & {linknames.link_name(n, "f64") for n in ("vsa2_react", "vsa2_reference", "vsa2_spring",
+                                                                  "vsa2_outputs")}
     assert 0 < host.code_bytes["vsa2gen_kernels_f64"] < host.code_bytes["vsa2gen_f64"]
 
 

@@ -4,8 +4,8 @@
   with gcc and clang (each if present), at -O0 and -O2;
 - the float object references no double-precision libm symbol (only sinf, asinf, ...), and on
   a Cortex-M4F (arm-none-eabi-gcc, if present) no soft-double helper (__aeabi_d*);
-- every exported symbol starts with vsa2_; the .c includes only "vsa2.h" and <math.h>, the .h
-  nothing;
+- every exported symbol is the link name of a public function of its precision (vsa2_f32_track,
+  vsa2_f64_track: vsa2gen.linknames); the .c includes only "vsa2.h" and <math.h>, the .h nothing;
 - a wheel built from the checkout contains the templates and generated sources, and the
   installed copy renders generated/vsa2.{c,h} identically from another directory.
 """
@@ -22,7 +22,8 @@ from pathlib import Path
 
 import pytest
 
-from vsa2gen import compiled
+import vsa2gen
+from vsa2gen import compiled, linknames
 from vsa2gen.emit import MATH_FUNCTIONS
 from vsa2gen.paths import generated_dir, repo_root
 
@@ -77,12 +78,13 @@ def test_both_compilers_available() -> None:
 
 def test_strict_builds_and_symbols(objects) -> None:
     """Warning-free builds (the fixture asserts it); exports and libm references per precision."""
-    exported = {"vsa2_outputs", "vsa2_track", "vsa2_react", "vsa2_observer_init", "vsa2_observer_step",
-                "vsa2_spring", "vsa2_reference", "vsa2_phi_max", "vsa2_params_check"}
+    public = {"vsa2_outputs", "vsa2_track", "vsa2_react", "vsa2_observer_init", "vsa2_observer_step",
+              "vsa2_spring", "vsa2_reference", "vsa2_phi_max", "vsa2_params_check"}
+    declared = linknames.public_functions((GEN / "vsa2.h").read_text())
+    assert public <= set(declared)
     for (cc, prec, opt), obj in objects.items():
         undefined, defined = _symbols(obj)
-        assert all(s.startswith("vsa2_") for s in defined), (cc, prec, opt, defined)
-        assert exported <= defined, (cc, prec, opt, exported - defined)
+        assert defined == {linknames.link_name(n, prec) for n in declared}, (cc, prec, opt, defined)
         libm = undefined - COMPILER_SUPPORT
         if prec == "f32":
             assert not (libm & DOUBLE_MATH), (cc, opt, libm & DOUBLE_MATH)
@@ -103,7 +105,7 @@ def test_float_build_has_no_soft_double_on_cortex_m4f(tmp_path) -> None:
     soft_double = {s for s in undefined if s.startswith("__aeabi_d") or s in ("__aeabi_f2d", "__aeabi_d2f")}
     assert not soft_double, soft_double
     assert not (undefined - COMPILER_SUPPORT) & DOUBLE_MATH
-    assert all(s.startswith("vsa2_") for s in defined)
+    assert all(s.startswith("vsa2_f32_") for s in defined), defined
 
 
 def test_includes_only_math_h() -> None:
@@ -133,7 +135,7 @@ def test_wheel_ships_templates_and_renders_identically(tmp_path) -> None:
     # Build from a copy, so that setuptools' build/ and egg-info never touch the shared tree.
     src = tmp_path / "src"
     src.mkdir()
-    for name in ("pyproject.toml", "README.md"):
+    for name in ("pyproject.toml", "README.md", "LICENSE"):
         shutil.copy2(root / name, src / name)
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
     for folder in ("vsa2gen", "templates", "generated", "c_runtime", "arms"):
@@ -145,7 +147,9 @@ def test_wheel_ships_templates_and_renders_identically(tmp_path) -> None:
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     (wheel,) = dist.glob("vsa2gen-*.whl")
+    assert wheel.name.startswith(f"vsa2gen-{vsa2gen.__version__}-"), wheel.name  # version from vsa2gen/__init__.py
     names = set(zipfile.ZipFile(wheel).namelist())
+    assert f"vsa2gen-{vsa2gen.__version__}.dist-info/LICENSE" in names
     for t in (root / "templates").glob("*.jinja"):
         assert f"vsa2gen/templates/{t.name}" in names
     assert {"vsa2gen/generated/vsa2.c", "vsa2gen/generated/vsa2.h", "vsa2gen/arms/arm2.toml"} <= names

@@ -10,6 +10,8 @@ import importlib
 import sys
 from typing import Sequence
 
+from . import __version__
+
 _COMMAND_MODULES = (
     "vsa2gen.generate",
     "vsa2gen.bench.cli",
@@ -19,6 +21,8 @@ _COMMAND_MODULES = (
 
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="vsa2gen", description=__doc__.splitlines()[0])
+    # The same version as VSA2_VERSION in generated/vsa2.h and the package metadata.
+    ap.add_argument("--version", action="version", version=f"vsa2gen {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
     for name in _COMMAND_MODULES:
         importlib.import_module(name).register(sub)

@@ -16,7 +16,7 @@ from typing import Iterable
 import casadi as ca
 import jinja2
 
-from . import __version__
+from . import __version__, linknames
 from .derive import REFERENCE_FIELDS, Kernel, kernels
 from .emit import MATH_FUNCTIONS, CodegenConfig, EmittedKernel, StructInput, emit_function
 from .geometry import VSA2_FOUR_BAR, Geometry
@@ -64,7 +64,16 @@ def used_math(rendered: Iterable[RenderedKernel], extra: Iterable[str] = ()) -> 
 
 
 def _info() -> dict[str, str]:
-    return {"version": __version__, "source": f"CasADi {ca.__version__} SX, common subexpressions eliminated"}
+    major, minor, patch = __version__.split(".")
+    return {"version": __version__, "major": major, "minor": minor, "patch": patch,
+            "source": f"CasADi {ca.__version__} SX, common subexpressions eliminated"}
+
+
+def render_header(template: jinja2.Template, ctx: dict) -> str:
+    """Render a header whose `link_names` block (linknames.define_block) precedes its api block:
+    a first pass finds the functions the api block declares, the second prints their defines."""
+    first = template.render({**ctx, "link_names": ""})
+    return template.render({**ctx, "link_names": linknames.define_block(linknames.public_functions(first))})
 
 
 def render(geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
@@ -95,7 +104,8 @@ def render(geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
         "phi_bound": geometry.phi_bound,
         "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),
     }
-    return {name: env.get_template(f"{name}.jinja").render(ctx) for name in ("vsa2.h", "vsa2.c")}
+    return {"vsa2.h": render_header(env.get_template("vsa2.h.jinja"), ctx),
+            "vsa2.c": env.get_template("vsa2.c.jinja").render(ctx)}
 
 
 def write(files: dict[str, str], outdir: Path) -> list[Path]:

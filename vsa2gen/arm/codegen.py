@@ -81,7 +81,7 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR) -> di
     }
     env = core.environment()
     return {
-        f"{arm.prefix}.h": env.get_template("vsa2_arm.h.jinja").render(ctx),
+        f"{arm.prefix}.h": core.render_header(env.get_template("vsa2_arm.h.jinja"), ctx),
         f"{arm.prefix}.c": env.get_template("vsa2_arm.c.jinja").render(ctx),
     }
 
