@@ -69,9 +69,16 @@ typedef double vsa2_real;
 #define VSA2_LINK_NAME(name) vsa2_f64_##name
 #endif
 
-/* Row-scaled determinant below which A counts as singular (condition number ~ 2/tol). */
+/* Row-scaled determinant below which A counts as singular (condition number ~ 2/tol). Float
+ * rounding in A grows by about 1/|det| in tau, so the float build is stricter: where a float law
+ * returns VSA2_OK its torques are within 4e-4 (max-norm relative) of the double law at the same
+ * inputs (README; tests/test_core_float_accuracy.py approaches theta1 = theta2 from both sides). */
 #ifndef VSA2_SINGULAR_TOL
+#ifdef VSA2_SINGLE_PRECISION
+#define VSA2_SINGULAR_TOL VSA2_R(3e-3)
+#else
 #define VSA2_SINGULAR_TOL VSA2_R(1e-4)
+#endif
 #endif
 
 /* Link names carry the precision: vsa2_track is the symbol vsa2_f32_track in a float build and

@@ -3809,7 +3809,7 @@ static int vsa2_arm2_margins_ok(const vsa2_real m[], int n)
 }
 
 /* Solves A tau = w for the row-major NN x NN matrix A. Each row of A (and w) is scaled to unit
- * max-norm first, so the singularity test |det| < VSA2_SINGULAR_TOL on the scaled matrix does
+ * max-norm first, so the singularity test |det| < VSA2_ARM_SINGULAR_TOL on the scaled matrix does
  * not depend on the units of the outputs (as vsa2_solve2 of the 1-dof code); then Gaussian
  * elimination with partial pivoting and back substitution. */
 static int vsa2_arm2_solve(const vsa2_real A[16], const vsa2_real w[4], vsa2_real tau[4])
@@ -3866,7 +3866,7 @@ static int vsa2_arm2_solve(const vsa2_real A[16], const vsa2_real w[4], vsa2_rea
             u[i] -= f * u[k];
         }
     }
-    if (!(VSA2_FABS(det) >= VSA2_SINGULAR_TOL)) {
+    if (!(VSA2_FABS(det) >= VSA2_ARM_SINGULAR_TOL)) {
         return VSA2_E_SINGULAR;
     }
     for (i = VSA2_ARM2_NN - 1; i >= 0; --i) {

@@ -27,8 +27,11 @@
  *                     a deflection |theta_i,j - q_j| >= phi_max_j, M(q) not positive definite,
  *                     a null pointer, an observer not initialised, or a result that overflows
  *   VSA2_E_SINGULAR   (control laws) A numerically singular: after scaling each row of A to
- *                     unit max-norm, |det| < VSA2_SINGULAR_TOL (LU with partial pivoting). A is
- *                     singular iff theta1_j = theta2_j at some joint.
+ *                     unit max-norm, |det| < VSA2_ARM_SINGULAR_TOL (LU with partial pivoting). A
+ *                     is singular iff theta1_j = theta2_j at some joint.
+ * On success all inputs are read before any output is written: outputs may overlap inputs.
+ * When several errors apply, VSA2_E_NONFINITE wins over VSA2_E_RANGE over VSA2_E_SINGULAR (a
+ * null pointer or an uninitialised observer is reported first, as VSA2_E_RANGE).
  * On any error every output is zeroed. No allocation, no static state, only <math.h>.
  */
 #ifndef VSA2_ARM2_H
@@ -42,6 +45,13 @@ extern "C" {
 
 #define VSA2_ARM2_N 2    /* joints */
 #define VSA2_ARM2_NP 22  /* reals in vsa2_arm2_params */
+
+/* Row-scaled determinant below which the arm's A counts as singular, in both precisions (the
+ * 1-dof laws' VSA2_SINGULAR_TOL is stricter in float; the arm's float accuracy near the singular
+ * set is not bounded by a test). */
+#ifndef VSA2_ARM_SINGULAR_TOL
+#define VSA2_ARM_SINGULAR_TOL VSA2_R(1e-4)
+#endif
 
 /* Link names carry the precision, as in vsa2.h: vsa2_arm2_track is vsa2_f32_arm2_track
  * in a float build and vsa2_f64_arm2_track in a double one. */

@@ -246,3 +246,37 @@ def test_safe_damping_range(rl) -> None:
             rl.check(cfg.replace(safe_damping=bad))
     with pytest.raises(ValueError, match="safe_rate"):
         rl.check(cfg.replace(safe_rate=0.0))
+
+
+# ---- Python wrapper
+
+def test_wrapper_rejects_wrong_shapes_kinds_and_types(rl) -> None:
+    x = rest_state(PLANT)
+    rt = rl.runtime(scenario_config(runtime), x)
+    with pytest.raises(ValueError, match=r"^x = 0.5 is invalid: must be an array of shape \(6,\)"):
+        rt.step(0.5)  # was broadcast to all six states (and latched a SINGULAR fault)
+    with pytest.raises(ValueError, match=r"^x = .* shape \(6,\).*got shape \(2, 3\)"):
+        rt.step(np.array(x).reshape(2, 3))
+    with pytest.raises(TypeError, match=r"^x = .* complex"):
+        rt.step(np.array(x) + 0j)
+    assert rt.rc == OK and rt.mode == "track"  # nothing reached the C code
+    with pytest.raises(ValueError, match=r"^tau_applied = .* shape \(2,\)"):
+        rt.step_applied([1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match=r"^x0 = .* shape \(6,\)"):
+        rl.runtime(scenario_config(runtime), x[:5])
+    with pytest.raises(TypeError, match=r"^cfg = "):
+        rt.init({"dt": 1e-4}, x)
+    with pytest.raises(TypeError, match=r"^runtime config field tau_max = '5' is invalid: must be a real number"):
+        runtime.RuntimeConfig(tau_max="5")
+    with pytest.raises(TypeError, match=r"^runtime config field kR = True is invalid"):
+        runtime.RuntimeConfig(kR=True)
+    with pytest.raises(ValueError, match=r"^runtime config field kq = .* shape \(4,\)"):
+        runtime.RuntimeConfig(kq=[[3.6e5, 6e4], [3.7e3, 100.0]])
+    with pytest.raises(TypeError, match=r"^runtime config field params = "):
+        runtime.RuntimeConfig(params=params.PAPER.as_dict())
+    with pytest.raises(TypeError, match=r"^reference field a = '4' is invalid"):
+        runtime.Reference(a="4")
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        runtime.RuntimeConfig().replace(tau_mx=5.0)  # unknown keys are rejected
+    cfg = runtime.RuntimeConfig(tau_max=np.float32(1500), kq=np.array([3.6e5, 6e4, 3.7e3, 100.0]))
+    assert type(cfg.tau_max) is float and cfg.kq == (3.6e5, 6e4, 3.7e3, 100.0)

@@ -20,11 +20,12 @@ from typing import Any
 
 import numpy as np
 
-from . import compiled, gains
+from . import checks, compiled, gains
 from .params import ALL_PARAMS, PAPER, Params
 from .paths import c_runtime_dir
 
 MODES = {0: "track", 1: "react", 2: "fault"}
+STATE = "theta1, theta2, q [rad], dtheta1, dtheta2, dq [rad/s]"
 FAULT_BITS = {1: "nonfinite", 2: "range", 4: "singular", 8: "saturated", 16: "guard"}
 FATAL_FAULTS = 1 | 2 | 4
 
@@ -67,6 +68,13 @@ class Reference:
     t_mid: float = 2.5
     sigma_init: float = 3000.0
     sigma_drop: float = 1000.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):  # real numbers (TypeError/ValueError naming the field), stored as floats
+            raw = getattr(self, f.name)
+            if isinstance(raw, (bool, np.bool_)):
+                raise checks.invalid(f"reference field {f.name}", raw, "a real number, not a bool", TypeError)
+            object.__setattr__(self, f.name, checks.real_scalar(raw, f"reference field {f.name}"))
 
 
 @dataclass(frozen=True)
@@ -111,20 +119,31 @@ class RuntimeConfig:
     safe_rate: float = 0.5
 
     def __post_init__(self) -> None:
-        # Shapes and finiteness here; the ranges are the C check's (one set of rules).
+        # Kinds, shapes and finiteness here (TypeError/ValueError naming the field, values stored
+        # as floats); the ranges are the C check's (one set of rules).
+        if not isinstance(self.params, Params):
+            raise checks.invalid("runtime config field params", self.params, "a vsa2gen.params.Params", TypeError)
+        if not isinstance(self.ref, Reference):
+            raise checks.invalid("runtime config field ref", self.ref, "a vsa2gen.runtime.Reference", TypeError)
         for name, n in (("kq", 4), ("ks", 2), ("kr", 3)):
-            v = getattr(self, name)
-            if len(v) != n or not all(math.isfinite(float(e)) for e in v):
-                raise ValueError(f"runtime config field {name}={v!r} is invalid: must be {n} finite values")
-        if self.reaction_enabled not in (0, 1):  # also True/False
+            v = checks.real_array(getattr(self, name), n, f"runtime config field {name}")
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"runtime config field {name}={getattr(self, name)!r} is invalid: "
+                                 f"must be {n} finite values")
+            object.__setattr__(self, name, tuple(float(e) for e in v))
+        if isinstance(self.reaction_enabled, (float, np.floating)) or self.reaction_enabled not in (0, 1):
             raise ValueError(f"runtime config field reaction_enabled={self.reaction_enabled!r} is invalid: "
                              "must be 0 or 1 (False or True)")
         for f in fields(self):
             if f.name in ("params", "ref", "kq", "ks", "kr", "reaction_enabled"):
                 continue
-            v = getattr(self, f.name)
-            if not math.isfinite(float(v)):
-                raise ValueError(f"runtime config field {f.name}={v!r} is invalid: must be finite")
+            raw = getattr(self, f.name)
+            if isinstance(raw, (bool, np.bool_)):
+                raise checks.invalid(f"runtime config field {f.name}", raw, "a real number, not a bool", TypeError)
+            v = checks.real_scalar(raw, f"runtime config field {f.name}")
+            if not math.isfinite(v):
+                raise ValueError(f"runtime config field {f.name}={raw!r} is invalid: must be finite")
+            object.__setattr__(self, f.name, v)
 
     def replace(self, **changes: Any) -> "RuntimeConfig":
         """A copy with `changes` (field=value) applied and validated again; TypeError for a name
@@ -213,11 +232,11 @@ class Runtime:
 
     def init(self, cfg: RuntimeConfig, x0: Any) -> None:
         """Validate cfg and x0 (ValueError naming the field) and reset the runtime (vsa2_runtime_init)."""
+        if not isinstance(cfg, RuntimeConfig):
+            raise checks.invalid("cfg", cfg, "a vsa2gen.runtime.RuntimeConfig", TypeError)
         c = self.rl.config(cfg)
         self.rl.check(cfg, c)
-        x = np.asarray(x0, dtype=np.float64).reshape(-1)
-        if x.size != 6:
-            raise ValueError(f"x0 must have 6 values (theta1, theta2, q, dtheta1, dtheta2, dq), got {x.size}")
+        x = checks.real_array(x0, 6, "x0", STATE)
         self._xa[:] = x
         rc = self.rl.lib.vsa2_runtime_init(self.c, c, self._x)
         if rc != 0:
@@ -228,8 +247,11 @@ class Runtime:
     def step(self, x: Any) -> np.ndarray:
         """One control period (vsa2_step): the state x measured now, shape (6,) (theta1, theta2,
         q [rad], dtheta1, dtheta2, dq [rad/s]) -> motor torques, shape (2,) [torque], to hold
-        until the next call. Never raises for a bad measurement: the runtime latches a fault
-        (mode 'fault', zero torques, `rc` the code), as the firmware does."""
+        until the next call. Never raises for a bad measurement value (NaN, out of range): the
+        runtime latches a fault (mode 'fault', the safe output, `rc` the code), as the firmware
+        does; a wrong shape or kind of x raises, naming x."""
+        if not (type(x) is np.ndarray and x.shape == (6,) and x.dtype.kind == "f"):  # fast path: as checked
+            x = checks.real_array(x, 6, "x", STATE)
         self._xa[:] = x
         self.rc = self._step(self.c, self._x, self._tau)
         return self._taua.copy()
@@ -237,7 +259,7 @@ class Runtime:
     def step_applied(self, tau_applied: Any) -> int:
         """Report the torques really applied over the last period (vsa2_step_applied): the next
         step's observer uses them. Returns the C code (0, or -1 for a non-finite torque)."""
-        self._taua[:] = tau_applied
+        self._taua[:] = checks.real_array(tau_applied, 2, "tau_applied", "tau1, tau2 [torque]")
         return int(self.rl.lib.vsa2_step_applied(self.c, self._tau))
 
     @property
