@@ -53,6 +53,7 @@ extern "C" {
 #define vsa2_runtime_config_check VSA2_LINK_NAME(runtime_config_check)
 #define vsa2_runtime_init         VSA2_LINK_NAME(runtime_init)
 #define vsa2_step                 VSA2_LINK_NAME(step)
+#define vsa2_step_applied         VSA2_LINK_NAME(step_applied)
 #define vsa2_runtime_telemetry    VSA2_LINK_NAME(runtime_telemetry)
 
 /* vsa2gen:api-begin (this block is also the cffi declaration; keep it free of macros) */

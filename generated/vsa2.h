@@ -71,11 +71,11 @@ typedef double vsa2_real;
 
 /* Row-scaled determinant below which A counts as singular (condition number ~ 2/tol). Float
  * rounding in A grows by about 1/|det| in tau, so the float build is stricter: where a float law
- * returns VSA2_OK its torques are within 4e-4 (max-norm relative) of the double law at the same
+ * returns VSA2_OK its torques are within 2e-3 (max-norm relative) of the double law at the same
  * inputs (README; tests/test_core_float_accuracy.py approaches theta1 = theta2 from both sides). */
 #ifndef VSA2_SINGULAR_TOL
 #ifdef VSA2_SINGLE_PRECISION
-#define VSA2_SINGULAR_TOL VSA2_R(3e-3)
+#define VSA2_SINGULAR_TOL VSA2_R(1e-3)
 #else
 #define VSA2_SINGULAR_TOL VSA2_R(1e-4)
 #endif

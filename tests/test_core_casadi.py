@@ -101,12 +101,13 @@ def _law_check(name: str, lib, A: np.ndarray, w: np.ndarray, call, record_proper
     det = np.abs(np.linalg.det(scaled))
     cond = np.linalg.cond(A2)
     eps = float(np.finfo(lib.dtype).eps)
+    tol = 1e-3 if lib.precision == "f32" else 1e-4  # VSA2_SINGULAR_TOL (vsa2.h: stricter in float)
     errs, n_ok = [], 0
     for i in range(len(A2)):
         rc, tau = call(i)
         # Decisions within a relative hair of the threshold may go either way in rounding.
-        if abs(det[i] - 1e-4) > 1e-4 * 1e3 * eps:
-            assert rc == (-3 if det[i] < 1e-4 else 0), (i, rc, det[i])
+        if abs(det[i] - tol) > tol * 1e3 * eps:
+            assert rc == (-3 if det[i] < tol else 0), (i, rc, det[i])
         if rc == 0:
             n_ok += 1
             want = np.linalg.solve(A2[i], w[i])
