@@ -1,7 +1,7 @@
 """Record the closed-loop trajectory the firmware replays: `python firmware/record.py --out-dir DIR`.
 
 The trajectory is the simulation's collision scenario (vsa2gen.sim, Figs. 11-14 of the paper):
-the plant of vsa2gen.sim.plant (model (6), RK4, the compliant obstacle of sim.scenarios.DESIGN)
+the plant of vsa2gen.sim.plant (model (6), RK4, the compliant obstacle of sim.design.DESIGN)
 in closed loop with the firmware runtime itself (vsa2gen.runtime: the compiled
 c_runtime/vsa2_runtime.c, double precision) at the design's rate, one vsa2_step per period with
 the torques held over it: free motion, contact, detection and reaction.
@@ -24,9 +24,9 @@ import fwtools  # noqa: E402
 
 from vsa2gen import runtime  # noqa: E402
 from vsa2gen.params import PAPER  # noqa: E402
+from vsa2gen.sim.design import DESIGN, reference  # noqa: E402
 from vsa2gen.sim.loop import matched_state, simulate  # noqa: E402
 from vsa2gen.sim.plant import Plant  # noqa: E402
-from vsa2gen.sim.scenarios import DESIGN, reference  # noqa: E402
 
 
 def record() -> dict[str, np.ndarray]:
@@ -39,7 +39,7 @@ def record() -> dict[str, np.ndarray]:
         raise RuntimeError(f"the simulation stopped early: {tr.stopped}")
     n = len(tr.t) - 1  # the last row is the final state, with no step run on it
     cfg_c = runtime.load_runtime("f64").config(cfg)
-    scenario = {"source": "vsa2gen.sim collision scenario (sim.scenarios.DESIGN, paper preset)",
+    scenario = {"source": "vsa2gen.sim collision scenario (sim.design.DESIGN, paper preset)",
                 "rate_hz": DESIGN.rate_hz, "t_end": DESIGN.t_end, "obstacle": vars(DESIGN.obstacle),
                 "t_detect": tr.t_detect}
     return {"t": tr.t[:n], "x0": x0, "states": tr.x_meas[:n], "tau": tr.tau[:n], "mode": tr.mode[:n].astype(np.int32),

@@ -45,11 +45,11 @@ def test_printed_data_unstable_second_preset_stable() -> None:
 
 
 def test_predicted_growth_rate_matches_closed_loop_simulation() -> None:
-    from vsa2gen.sim import scenarios
+    from vsa2gen.sim.scenarios import contact_stability
 
     ob = Obstacle(0.94, 200.0, 5.0)
     pt = contact.analyse(PAPER, *DEFAULT, Q_REF, S_REF, ob)
-    sim = scenarios._growth_rate(PAPER, (-30, -30, -50, -50), (-50, -50), ob, 20000.0, "f64", 0.12)
+    sim = contact_stability.growth_rate(PAPER, (-30, -30, -50, -50), (-50, -50), ob, 20000.0, "f64", 0.12)
     assert sim["fitted_rate_1_s"] == pytest.approx(pt.max_real, rel=0.1)
 
 

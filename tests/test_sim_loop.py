@@ -4,18 +4,20 @@ switch to the reaction law, stiffness drop, deflection guard, saturation, fault 
 The runs are short: the reference's midpoint is moved to t = 0.35 s, so the link reaches the
 obstacle at about 0.45 s instead of 2.6 s."""
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from vsa2gen import params
 from vsa2gen.runtime import Reference
-from vsa2gen.sim import scenarios as S
+from vsa2gen.sim import design as S
 from vsa2gen.sim.loop import Sensor, matched_state, simulate
+from vsa2gen.sim.metrics import ideal_residual
 from vsa2gen.sim.plant import Obstacle, Plant
 
 REF = Reference(t_mid=0.35, sigma_init=3000.0, sigma_drop=500.0)
-DESIGN = S.replace(S.DESIGN, ref=REF)
+DESIGN = replace(S.DESIGN, ref=REF)
 
 
 def _t_cross(q: float) -> float:
@@ -48,7 +50,7 @@ def test_detection_switch_and_stiffness_drop(precision) -> None:
     assert np.allclose(tr.sigma_d[tr.t > tr.t_detect + cfg.t_drop + 1e-9], cfg.sigma_react, rtol=1e-6)
     # The residual is the first-order filter (16) of the true contact torque.
     peak = np.max(np.abs(tr.tau_K))
-    assert np.max(np.abs(tr.r - S.ideal_residual(tr, cfg.kI))) < 0.1 * peak
+    assert np.max(np.abs(tr.r - ideal_residual(tr, cfg.kI))) < 0.1 * peak
     # Guards and the outcome: torques within tau_max, the arm pushed away and at rest.
     assert np.max(np.abs(tr.tau)) <= cfg.tau_max * (1 + 1e-6)
     assert np.max(np.abs(tr.x[:, :2] - tr.x[:, 2:3])) < cfg.phi_guard + 0.01

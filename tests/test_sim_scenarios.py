@@ -7,7 +7,13 @@ import numpy as np
 import pytest
 
 from vsa2gen import cli, params
-from vsa2gen.sim import SCENARIO_NAMES, report, scenarios as S
+from vsa2gen.sim import report, scenarios
+from vsa2gen.sim.design import DESIGN
+from vsa2gen.sim.loop import Sensor
+from vsa2gen.sim.options import Options
+from vsa2gen.sim.scenarios import initial_error, robustness
+
+REGISTRY = scenarios.registry()
 
 COMMON = ("scenario", "params", "gains", "rate_hz", "precision", "metrics")
 
@@ -19,7 +25,7 @@ def out(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def ctx(out):
-    return S.Context(out, progress=False)
+    return Options(out, progress=False)
 
 
 @pytest.fixture(scope="module")
@@ -27,30 +33,37 @@ def results():
     return {}
 
 
-def _check(ctx, res, name, keys):
+def _run(ctx, results, name, **short):
+    """Run the registered scenario `name` (shortened) and check its JSON contract (COMMON, METRICS)."""
+    res = results[name] = REGISTRY[name].run(ctx, **short)
+    keys = REGISTRY[name].metrics
     assert all(k in res for k in COMMON)
     assert res["scenario"] == name
-    assert all(k in res["metrics"] for k in keys), set(keys) - set(res["metrics"])
+    assert keys and all(k in res["metrics"] for k in keys), set(keys) - set(res["metrics"])
     on_disk = json.loads((ctx.out_dir / f"{name}.json").read_text())
     assert on_disk["metrics"].keys() == res["metrics"].keys()
     assert (ctx.out_dir / f"{name}.png").stat().st_size > 10_000
+    return res
 
 
 def test_registry_matches_cli_names() -> None:
-    assert tuple(S.SCENARIOS) == SCENARIO_NAMES
+    sub = next(a for a in cli.parser()._subparsers._group_actions[0].choices["simulate"]._actions
+               if a.dest == "scenario")
+    assert sorted(REGISTRY) == sorted(scenarios.names()) == sorted(set(sub.choices) - {"all"})
+    assert list(REGISTRY)[:2] == ["det", "matched"]  # in ORDER, the paper's figure order
+    for sc in REGISTRY.values():
+        assert sc.title and set(sc.options) <= {"rate_hz", "precision", "preset"} | set(Options.__dataclass_fields__)
 
 
 def test_det(ctx, results) -> None:
-    res = results["det"] = S.run_det(ctx)
-    _check(ctx, res, "det", ("max_abs_det_on_singular_line", "nonsingular_off_line"))
+    res = _run(ctx, results, "det")
     m = res["metrics"]
     assert m["nonsingular_off_line"] and m["max_rel_error_vs_closed_form"] < 1e-12
     assert m["max_abs_det_on_singular_line"] < 1e-12 * max(abs(v) for v in m["det_range"])
 
 
 def test_matched_short(ctx, results) -> None:
-    res = results["matched"] = S.run_matched(ctx, t_end=0.6, integrator_window=(0.3, 0.35))
-    _check(ctx, res, "matched", ("max_q_error_rad", "max_sigma_error"))
+    res = _run(ctx, results, "matched", t_end=0.6, integrator_window=(0.3, 0.35))
     m = res["metrics"]
     assert m["max_q_error_rad"] < 1e-3 and m["max_sigma_error"] < 1.0
     assert m["f32"]["max_q_error_rad"] < 2e-3
@@ -59,32 +72,27 @@ def test_matched_short(ctx, results) -> None:
 
 
 def test_initial_error_short_follows_linear_error_dynamics(ctx, results) -> None:
-    res = results["initial-error"] = S.run_initial_error(ctx, t_end=1.5, high_rate=10000.0)
-    _check(ctx, res, "initial-error", ("max_q_error_rad", "max_sigma_error"))
+    res = _run(ctx, results, "initial-error", t_end=1.5, high_rate=10000.0)
     fast = res["metrics"]["runs"][2]  # default gains: the error decays as the placed poles say
-    assert fast["max_abs_dev_from_linear_theory_q_rad"] < 0.1 * S.INITIAL_Q_ERROR
+    assert fast["max_abs_dev_from_linear_theory_q_rad"] < 0.1 * initial_error.INITIAL_Q_ERROR
     slow_hi = res["metrics"]["runs"][1]
     assert slow_hi["max_q_error_rad"] == pytest.approx(slow_hi["linear_theory_max_q_error_rad"], rel=0.1)
 
 
 def test_collision_short(ctx, results) -> None:
-    res = results["collision"] = S.run_collision(ctx, t_end=3.8)
-    keys = ("t_contact_s", "t_detect_s", "peak_contact_torque", "bounce_back_deg", "sigma_final", "q_final_rad",
-            "in_contact_at_end", "max_residual_error")
-    _check(ctx, res, "collision", keys)
+    res = _run(ctx, results, "collision", t_end=3.8)
     m = res["metrics"]
-    ref, ob = S.DESIGN.ref, S.DESIGN.obstacle
+    ref, ob = DESIGN.ref, DESIGN.obstacle
     t_cross = ref.t_mid - math.log(ref.q_amp / (ob.q_obs - ref.q_init) - 1) / ref.a
     assert m["t_contact_s"] == pytest.approx(t_cross, abs=1e-3)
     assert all(m["acceptance"].values())
     assert isinstance(m["in_contact_at_end"], bool) and not m["in_contact_at_end"]
     assert res["obstacle"]["stiffness"] == ob.stiffness and res["sigma_init"] == ref.sigma_init
-    assert res["r_coll"] == S.DESIGN.r_coll
+    assert res["r_coll"] == DESIGN.r_coll
 
 
 def test_perturbed_short(ctx, results) -> None:
-    res = results["perturbed"] = S.run_perturbed(ctx, t_end=4.0, m_scan=(1.0,))
-    _check(ctx, res, "perturbed", ("r_final", "tau_K_final"))
+    res = _run(ctx, results, "perturbed", t_end=4.0, m_scan=(1.0,))
     m = res["metrics"]
     assert res["params"]["preset"] == "paper-m1"
     # At rest in contact the residual's steady state is tau_K whatever the model errors (eq. 15).
@@ -94,8 +102,7 @@ def test_perturbed_short(ctx, results) -> None:
 
 
 def test_rate_study_short(ctx, results) -> None:
-    res = results["rate-study"] = S.run_rate_study(ctx, rates=(500.0, 1000.0), t_end=0.6, bisect_steps=1)
-    _check(ctx, res, "rate-study", ("rows", "min_rate_hz_1e-3"))
+    res = _run(ctx, results, "rate-study", rates=(500.0, 1000.0), t_end=0.6, bisect_steps=1)
     rows = res["metrics"]["rows"]
     assert {"rate_hz", "gains", "precision", "max_q_error_rad"} <= rows[0].keys()
     e = {(r["gains"], r["precision"], r["rate_hz"]): r["max_q_error_rad"] for r in rows}
@@ -105,11 +112,10 @@ def test_rate_study_short(ctx, results) -> None:
 
 
 def test_robustness_short(ctx, results) -> None:
-    cases = (S.RobustCase("exact"), S.RobustCase("14-bit encoders, exact velocities", S.Sensor(14)),
-             S.RobustCase("14-bit encoders, differenced velocities", S.Sensor(14, "difference")),
-             S.RobustCase("20-bit encoders, differenced + 100 Hz low-pass", S.Sensor(20, "difference", 100.0)))
-    res = results["robustness"] = S.run_robustness(ctx, t_end=3.0, cases=cases)
-    _check(ctx, res, "robustness", ("cases",))
+    cases = (robustness.RobustCase("exact"), robustness.RobustCase("14-bit encoders, exact velocities", Sensor(14)),
+             robustness.RobustCase("14-bit encoders, differenced velocities", Sensor(14, "difference")),
+             robustness.RobustCase("20-bit encoders, differenced + 100 Hz low-pass", Sensor(20, "difference", 100.0)))
+    res = _run(ctx, results, "robustness", t_end=3.0, cases=cases)
     for rows in res["metrics"]["by_preset"].values():
         for r in rows:
             # The runtime's detection equals the documented test |r_filtered| > r_coll on its residual.
@@ -121,9 +127,7 @@ def test_robustness_short(ctx, results) -> None:
 
 
 def test_contact_stability_short(ctx, results) -> None:
-    res = results["contact-stability"] = S.run_contact_stability(ctx, k_grid=(10.0, 1000.0), m_grid=(0.1, 1.0),
-                                                                 sim_t_end=0.15)
-    _check(ctx, res, "contact-stability", ("max_real_eig", "fd_checks", "printed_M_unstable_from_stiffness"))
+    res = _run(ctx, results, "contact-stability", k_grid=(10.0, 1000.0), m_grid=(0.1, 1.0), sim_t_end=0.15)
     m = res["metrics"]
     assert all(c["max_rel_eig_diff"] < 1e-4 for c in m["fd_checks"] if c["equilibrium"])
     assert m["max_real_eig"]["default"][0][0] > 0  # printed M unstable
@@ -132,6 +136,8 @@ def test_contact_stability_short(ctx, results) -> None:
 
 
 def test_report_from_this_run(ctx, results) -> None:
+    # Every registered scenario has its short run above (arm2-collision: tests/test_arm_scenario.py).
+    assert set(results) == set(REGISTRY) - {"arm2-collision"}
     path = report.write(ctx.out_dir, results, {k: 1.0 for k in results}, 1.0, {"arm2-collision": "skipped here"})
     text = path.read_text()
     for name in results:
@@ -148,3 +154,19 @@ def test_cli_runs_one_scenario(out, capsys) -> None:
     assert "rate" in capsys.readouterr().err
     assert "paper-m1" in params.PRESETS and params.PRESETS["paper-m1"].M == 10 * params.PAPER.M
     assert np.isfinite(data["metrics"]["det_at_sigma_init_preload"])
+
+
+def test_options_travel_in_one_object() -> None:
+    ap = cli.parser()
+    args = ap.parse_args(["simulate", "det", "--rate", "2000", "--quiet", "--preset", "paper-m1"])
+    from vsa2gen.sim import options
+    opts = options.from_arguments(args)
+    assert opts == Options(rate_hz=2000.0, progress=False, preset="paper-m1")
+    # det takes no rate: the option that does not apply is named (what a strict CLI reports).
+    assert opts.inapplicable(REGISTRY["det"].options) == ["--rate"]
+    assert opts.inapplicable(REGISTRY["matched"].options) == []
+    assert Options().inapplicable(()) == []
+    with pytest.raises(ValueError, match="rate"):
+        Options(rate_hz=5.0)
+    with pytest.raises(KeyError, match="paper-m1"):
+        Options(preset="nope")

@@ -28,6 +28,11 @@ MODES = {0: "track", 1: "react", 2: "fault"}
 FAULT_BITS = {1: "nonfinite", 2: "range", 4: "singular", 8: "saturated", 16: "guard"}
 FATAL_FAULTS = 1 | 2 | 4
 
+
+def fault_names(bits: int) -> list[str]:
+    """The names of the VSA2_FAULT_* bits set in `bits` (vsa2_runtime.h), lowest bit first."""
+    return [n for b, n in FAULT_BITS.items() if bits & b]
+
 # VSA2_CFG_* ids of vsa2_runtime.h -> (field name, valid range as documented there).
 CONFIG_FIELDS = {
     1: ("params", "see vsa2_params_check"),
@@ -232,7 +237,7 @@ class Runtime:
             "qd": np.array(list(t.qd)), "sd": np.array(list(t.sd)), "tau_J": float(t.tau_J),
             "tau": np.array(list(t.tau)), "tau_law": np.array(list(t.tau_law)),
             "mode": int(t.mode), "mode_name": MODES.get(int(t.mode), "?"), "faults": faults,
-            "fault_names": [n for b, n in FAULT_BITS.items() if faults & b], "detected": bool(t.detected),
+            "fault_names": fault_names(faults), "detected": bool(t.detected),
             "fault_rc": int(t.fault_rc), "steps": int(t.steps),
         }
 

@@ -1,17 +1,16 @@
-"""`vsa2gen simulate SCENARIO [--rate HZ] [--precision f64|f32] [--out DIR] [--preset NAME]`.
+"""`vsa2gen simulate SCENARIO [--rate HZ] [--precision f64|f32] [--out DIR] [--preset NAME] [--quiet]`.
 
 Writes DIR/SCENARIO.json and DIR/SCENARIO.png; SCENARIO `all` runs every scenario and writes
-DIR/report.md (what `make figures` does).
+DIR/report.md (what `make figures` does). The scenarios come from the registry
+(vsa2gen.sim.scenarios), the flags from the fields of vsa2gen.sim.options.Options.
 """
 from __future__ import annotations
 
 import argparse
 import sys
 import time
-from pathlib import Path
 
-from .. import compiled, params as params_mod
-from . import SCENARIO_NAMES
+from . import options, scenarios
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -20,31 +19,22 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "continuous time, generated C + firmware runtime sampled in the loop); writes "
                                    "OUT/SCENARIO.json and OUT/SCENARIO.png. 'all' runs every scenario and writes "
                                    "OUT/report.md.")
-    p.add_argument("scenario", choices=[*SCENARIO_NAMES, "all"], help="scenario name, or all (also writes report.md)")
-    p.add_argument("--rate", type=float, default=None, metavar="HZ",
-                   help="control rate [Hz] (default: the scenario's, 1000 Hz for the 1-dof arm)")
-    p.add_argument("--precision", choices=list(compiled.PRECISIONS), default="f64",
-                   help="precision of the generated controller (the plant is always double)")
-    p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
-    p.add_argument("--preset", choices=sorted(params_mod.PRESETS), default=None,
-                   help="parameter preset (default: the scenario's; perturbed defaults to the second preset)")
-    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("scenario", choices=[*scenarios.names(), "all"], help="scenario name, or all (also writes report.md)")
+    options.add_arguments(p)
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from . import report  # the simulation stack (scipy, matplotlib) loads only when used
-    from .scenarios import SCENARIOS, Context
 
-    ctx = Context(out_dir=args.out, rate_hz=args.rate, precision=args.precision, preset=args.preset,
-                  progress=not args.quiet)
-    names = list(SCENARIOS) if args.scenario == "all" else [args.scenario]
+    opts = options.from_arguments(args)
+    reg = scenarios.registry() if args.scenario == "all" else {args.scenario: scenarios.get(args.scenario)}
     results, wall, errors = {}, {}, {}
     t_all = time.perf_counter()
-    for name in names:
+    for name, sc in reg.items():
         t0 = time.perf_counter()
         try:
-            results[name] = SCENARIOS[name](ctx)
+            results[name] = sc.run(opts)
         except FileNotFoundError as e:  # an optional area (arm2-collision) is missing
             if args.scenario != "all":
                 raise
@@ -52,9 +42,9 @@ def run(args: argparse.Namespace) -> int:
             print(f"vsa2gen simulate {name}: skipped: {e}", file=sys.stderr)
             continue
         wall[name] = time.perf_counter() - t0
-        print(f"vsa2gen simulate {name}: {args.out / (name + '.json')}, {args.out / (name + '.png')} "
+        print(f"vsa2gen simulate {name}: {opts.out_dir / (name + '.json')}, {opts.out_dir / (name + '.png')} "
               f"({wall[name]:.1f} s)")
     if args.scenario == "all":
-        path = report.write(args.out, results, wall, time.perf_counter() - t_all, errors)
+        path = report.write(opts.out_dir, results, wall, time.perf_counter() - t_all, errors)
         print(f"vsa2gen simulate: {path} ({time.perf_counter() - t_all:.1f} s in all)")
     return 0

@@ -1,0 +1,89 @@
+"""The options every scenario run takes, in one place: `Options`.
+
+Each field is one option. Its metadata carries the `vsa2gen simulate` flag (the CLI builds its
+arguments from these fields) and, for options that configure the firmware runtime, the
+`RuntimeConfig` field it sets (`runtime_changes`). A new option is one new field here (plus its
+validation in `__post_init__`); a scenario lists the options it takes in its `OPTIONS`
+(`out_dir` and `progress` apply to every scenario).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Iterable
+
+from .. import compiled, params as params_mod
+
+ALWAYS = ("out_dir", "progress")  # options that apply to every scenario
+
+
+def _flag(flag: str, help: str, runtime: str | None = None, **argparse_kw: Any) -> dict:
+    return {"flag": flag, "help": help, "runtime": runtime, "argparse": argparse_kw}
+
+
+@dataclass(frozen=True)
+class Options:
+    """Where and how to run one scenario.
+
+    out_dir: output folder. rate_hz: control rate [Hz], None = the scenario's default.
+    precision: the generated controller's ("f64" or "f32"; the plant is always double).
+    preset: parameter preset name, None = the scenario's default. progress: progress display on stderr.
+    """
+
+    out_dir: Path = field(default=Path("results"), metadata=_flag(
+        "--out", "output folder (default: results)", type=Path, metavar="OUT"))
+    rate_hz: float | None = field(default=None, metadata=_flag(
+        "--rate", "control rate [Hz] (default: the scenario's, 1000 Hz for the 1-dof arm)", type=float, metavar="HZ"))
+    precision: str = field(default="f64", metadata=_flag(
+        "--precision", "precision of the generated controller (the plant is always double)",
+        choices=list(compiled.PRECISIONS)))
+    preset: str | None = field(default=None, metadata=_flag(
+        "--preset", "parameter preset (default: the scenario's; perturbed defaults to the second preset)",
+        choices=sorted(params_mod.PRESETS)))
+    progress: bool = field(default=True, metadata=_flag("--quiet", "no progress display", action="store_false"))
+
+    def __post_init__(self) -> None:
+        if self.precision not in compiled.PRECISIONS:
+            raise ValueError(f"precision {self.precision!r} is invalid: must be one of {', '.join(compiled.PRECISIONS)}")
+        if self.rate_hz is not None and not (math.isfinite(self.rate_hz) and 100.0 <= self.rate_hz <= 1e6):
+            raise ValueError(f"rate {self.rate_hz!r} Hz is invalid: must be in [100, 1e6] Hz")
+        if self.preset is not None:
+            params_mod.preset(self.preset)  # KeyError listing the valid names
+
+    @property
+    def rate(self) -> float:
+        """The control rate [Hz]: the given one, else the design's."""
+        from .design import DESIGN  # the simulation stack loads only when a scenario runs
+
+        return self.rate_hz if self.rate_hz is not None else DESIGN.rate_hz
+
+    def params(self, default: str = "paper") -> tuple[str, params_mod.Params]:
+        """(preset name, Params): the given preset, else `default`."""
+        name = self.preset or default
+        return name, params_mod.preset(name)
+
+    def runtime_changes(self) -> dict[str, Any]:
+        """The RuntimeConfig fields these options set (for `Design.config(..., **changes)`)."""
+        return {f.metadata["runtime"]: getattr(self, f.name) for f in fields(self) if f.metadata.get("runtime")}
+
+    def inapplicable(self, applies: Iterable[str]) -> list[str]:
+        """Flags of the options given (not at their default) that a scenario taking `applies` ignores."""
+        ok = set(applies) | set(ALWAYS)
+        return [f.metadata["flag"] for f in fields(self) if f.name not in ok and getattr(self, f.name) != f.default]
+
+
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """One command-line flag per field of Options (dest = the field name)."""
+    for f in fields(Options):
+        m = f.metadata
+        kw = dict(m["argparse"])
+        if kw.get("action") is None:
+            kw["default"] = f.default
+        ap.add_argument(m["flag"], dest=f.name, help=m["help"], **kw)
+
+
+def from_arguments(args: argparse.Namespace) -> Options:
+    """The Options of parsed command-line arguments (add_arguments)."""
+    return Options(**{f.name: getattr(args, f.name) for f in fields(Options)})

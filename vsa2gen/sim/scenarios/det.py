@@ -1,0 +1,67 @@
+"""det (Fig. 4): det A(theta1 - q, theta2 - q) from the generated vsa2_outputs against its closed form."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ... import compiled
+from .. import plots
+from ..design import DESIGN
+from ..options import Options
+from ..plant import spring_terms
+from ._common import base, claim, verdict, write
+
+NAME = "det"
+TITLE = "Fig. 4: determinant of the decoupling matrix"
+ORDER = 10
+OPTIONS = ("precision", "preset")
+METRICS = ("max_abs_det_on_singular_line", "nonsingular_off_line", "max_rel_error_vs_closed_form")
+
+
+def run(ctx: Options) -> dict:
+    pname, p = ctx.params()
+    lib = compiled.load(ctx.precision)
+    t0 = time.perf_counter()
+    lim = 1.0  # [rad]: det A grows without bound towards phi_max = 1.2165; this keeps the plot readable
+    phis = np.linspace(-lim, lim, 81)
+    n = len(phis)
+    det_c = np.zeros((n, n))
+    for i, a in enumerate(phis):
+        for j, b in enumerate(phis):
+            _, _, A = lib.outputs(p, [a, b, 0.0, 0.0, 0.0, 0.0])
+            det_c[i, j] = float(np.linalg.det(np.asarray(A, float)))
+    s = spring_terms(phis, p.r_over_l, p.k)
+    sig, dsig = s[2], s[3]
+    # det A = (2 sigma1/(M B)) (2 sigma2'/B) - (2 sigma2/(M B)) (2 sigma1'/B), closed form.
+    det_h = 4 / (p.M * p.B**2) * (np.outer(sig, dsig) - np.outer(dsig, sig))
+    scale = float(np.max(np.abs(det_h)))
+    off = np.abs(phis[:, None] - phis[None, :]) > 1e-9
+    diff = np.abs(det_c - det_h) / scale
+    sign_ok = np.sign(det_c[off]) == np.sign(phis[None, :] - phis[:, None])[off]
+    pre = float(np.interp(DESIGN.ref.sigma_init, 4 * sig[phis >= 0], phis[phis >= 0]))
+    _, _, A0 = lib.outputs(p, [pre, -pre, 0, 0, 0, 0])
+    metrics = {
+        "det_range": [float(det_c.min()), float(det_c.max())],
+        "max_abs_det_on_singular_line": float(np.max(np.abs(np.diag(det_c)))),
+        "max_rel_error_vs_closed_form": float(diff.max()),
+        "sign_equals_sign_of_phi2_minus_phi1_fraction": float(np.mean(sign_ok)),
+        "nonsingular_off_line": bool(np.all(sign_ok)),
+        "det_at_sigma_init_preload": float(np.linalg.det(np.asarray(A0, float))),
+        "sigma_init_preload_rad": pre,
+        "grid": {"phi_min_rad": -lim, "phi_max_rad": lim, "n": n},
+        "wall_s": time.perf_counter() - t0,
+    }
+    k = np.arange(n)
+    plots.surface_and_side(ctx.out_dir / "det.png", *np.meshgrid(phis, phis, indexing="ij"), det_c,
+                           "Fig. 4: det A(theta1 - q, theta2 - q), generated vsa2_outputs "
+                           f"({ctx.precision})", "phi1 = theta1 - q [rad]", "phi2 = theta2 - q [rad]",
+                           "det A [1/(N mm s^6)]", line=(phis, phis, det_c[k, k]))
+    claims = [claim("Fig. 4", "A is always nonsingular unless theta1 = theta2",
+                    f"det A = 0 on the line (max |det| there {metrics['max_abs_det_on_singular_line']:.2g}); "
+                    f"sign(det) = sign(phi2 - phi1) at {100 * metrics['sign_equals_sign_of_phi2_minus_phi1_fraction']:.1f} % "
+                    f"of the {int(off.sum())} off-line grid points; generated C vs closed form: "
+                    f"{metrics['max_rel_error_vs_closed_form']:.1e} (relative to max |det|)",
+                    verdict(metrics["nonsingular_off_line"]))]
+    res = base("det", ctx, pname, p, {}, None, metrics=metrics, claims=claims, wall_s=metrics["wall_s"])
+    return write(ctx, "det", res)
