@@ -81,14 +81,15 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR) -> di
     }
     env = core.environment()
     return {
-        f"{arm.prefix}.h": env.get_template("vsa2_arm.h.jinja").render(ctx),
+        f"{arm.prefix}.h": core.render_header(env.get_template("vsa2_arm.h.jinja"), ctx),
         f"{arm.prefix}.c": env.get_template("vsa2_arm.c.jinja").render(ctx),
     }
 
 
-def render_file(path: Path, root: Path | None = None) -> dict[str, str]:
-    """Render the arm described by the TOML file `path` (named relative to `root` in comments)."""
-    arm = load(path)
+def render_file(path: Path, root: Path | None = None, notes: list[str] | None = None) -> dict[str, str]:
+    """Render the arm described by the TOML file `path` (named relative to `root` in comments);
+    the defaults the description relies on are appended to `notes` (description.from_dict)."""
+    arm = load(path, notes)
     shown = path
     if root is not None:
         try:
