@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vsa2gen import codegen as core
+from vsa2gen import render as core
 from vsa2gen import compiled
-from vsa2gen.arm import codegen, derive, description, library
+from vsa2gen.arm import derive, description, library, render
 from vsa2gen.cli import main
 from vsa2gen.paths import generated_dir, repo_root
 
@@ -23,7 +23,7 @@ F32_RTOL = 1e-4
 
 @pytest.fixture(scope="module")
 def arm() -> description.Arm:
-    return description.load(codegen.arm_file("arm2"))
+    return description.load(render.arm_file("arm2"))
 
 
 @pytest.fixture(scope="module")
@@ -49,11 +49,11 @@ def rel(got: np.ndarray, want: np.ndarray) -> float:
 
 
 def test_committed_arm2_matches_fresh_render() -> None:
-    files = codegen.render_file(codegen.arm_file("arm2"), repo_root())
+    files = render.render_file(render.arm_file("arm2"), repo_root())
     assert set(files) == {"vsa2_arm2.h", "vsa2_arm2.c"}
     diffs = core.check(files, generated_dir())
     assert not diffs, "generated/vsa2_arm2.* out of date; run `make generate`:\n" + "\n".join(diffs)[:20000]
-    assert files == codegen.render_file(codegen.arm_file("arm2"), repo_root())
+    assert files == render.render_file(render.arm_file("arm2"), repo_root())
 
 
 def test_generate_arm_cli_writes_and_checks(tmp_path: Path) -> None:
@@ -103,9 +103,9 @@ def test_c_matches_casadi(lib: library.ArmLibrary, arm: description.Arm, fns: di
 
 @pytest.fixture(scope="module")
 def arm3_rendered(tmp_path_factory: pytest.TempPathFactory) -> tuple[description.Arm, Path, dict]:
-    arm3 = description.load(codegen.arm_file("arm3"))
+    arm3 = description.load(render.arm_file("arm3"))
     out = tmp_path_factory.mktemp("arm3")
-    core.write(codegen.render(arm3), out)
+    core.write(render.render(arm3), out)
     return arm3, out, {k.name: k.function for k in derive.kernels(arm3)}
 
 
@@ -275,5 +275,5 @@ def test_dh_inertia_must_be_positive_definite() -> None:
 
 def test_shipped_arm_files_load() -> None:
     for name in ("arm2", "arm3"):
-        a = description.load(codegen.arm_file(name))
+        a = description.load(render.arm_file(name))
         assert a.name == name and a.prefix == f"vsa2_{name}"

@@ -7,19 +7,19 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from vsa2gen import codegen as core
+from vsa2gen import render as core
 from vsa2gen import compiled, params
-from vsa2gen.arm import codegen, derive, description, library, plant
+from vsa2gen.arm import derive, description, library, plant, render
 
 
 @pytest.fixture(scope="module")
 def arm2() -> description.Arm:
-    return description.load(codegen.arm_file("arm2"))
+    return description.load(render.arm_file("arm2"))
 
 
 @pytest.fixture(scope="module")
 def arm3() -> description.Arm:
-    return description.load(codegen.arm_file("arm3"))
+    return description.load(render.arm_file("arm3"))
 
 
 @pytest.fixture(scope="module")
@@ -272,7 +272,7 @@ def one_link(tmp_path_factory: pytest.TempPathFactory) -> tuple[library.ArmLibra
         links=(description.Link(a=0.1, m=m, com=(d, 0.0), inertia=(P.M - m * d * d,),
                                 vsa=description.Vsa(P.r_over_l, P.k, P.B, 0.4, P.Dq)),))
     out = tmp_path_factory.mktemp("one")
-    core.write(codegen.render(arm), out)
+    core.write(render.render(arm), out)
     return library.load(arm, "f64", out), arm
 
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from vsa2gen import cli
-from vsa2gen import codegen as core
-from vsa2gen.arm import codegen, description, library, urdf
+from vsa2gen import render as core
+from vsa2gen.arm import description, library, render, urdf
 from vsa2gen.paths import repo_root
 
 pin = pytest.importorskip("pinocchio")
@@ -91,20 +91,20 @@ def wrist() -> description.Arm:
 
 
 def _built(arm: description.Arm, tmp: Path) -> library.ArmLibrary:
-    core.write(codegen.render(arm), tmp)
+    core.write(render.render(arm), tmp)
     return library.load(arm, "f64", tmp, opt="-O0")
 
 
 def test_arm2_against_pinocchio() -> None:
     """Measured worst over 60 states: M 4e-16, C dq 5e-13, g 4e-16 (arm3: 4e-16, 1.3e-13, 5e-16;
     wrist3: 8e-16, 3e-13, 9e-15)."""
-    arm = description.load(codegen.arm_file("arm2"))
+    arm = description.load(render.arm_file("arm2"))
     worst = _compare(library.load(arm, "f64"), pin_model_of(arm), 1.0, seed=1)
     assert max(worst.values()) < RTOL, worst
 
 
 def test_arm3_against_pinocchio(tmp_path: Path) -> None:
-    arm = description.load(codegen.arm_file("arm3"))
+    arm = description.load(render.arm_file("arm3"))
     worst = _compare(_built(arm, tmp_path), pin_model_of(arm), 1.0, seed=2)
     assert max(worst.values()) < RTOL, worst
 
@@ -133,7 +133,7 @@ def test_urdf_generates_the_code_of_its_toml(wrist: description.Arm) -> None:
     Arm and renders the same C."""
     back = description.from_dict(tomllib.loads(urdf.to_toml(wrist)), "wrist3.toml")
     assert back == wrist
-    assert codegen.render(back, source="s") == codegen.render(wrist, source="s")
+    assert render.render(back, source="s") == render.render(wrist, source="s")
     assert [l.vsa.k for l in wrist.links] == [500.0, 500.0, 300.0]   # [joint.wrist_roll] override
     assert wrist.links[0].vsa.Dq == 10.0 and wrist.units == urdf.UNITS
 

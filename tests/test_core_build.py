@@ -163,12 +163,12 @@ def test_wheel_ships_templates_and_renders_identically(tmp_path) -> None:
     out = tmp_path / "rendered"
     script = (
         "import sys, pathlib\n"
-        "import vsa2gen, vsa2gen.paths as paths, vsa2gen.codegen as codegen\n"
+        "import vsa2gen, vsa2gen.paths as paths, vsa2gen.render as render\n"
         f"assert pathlib.Path(vsa2gen.__file__).is_relative_to({str(site)!r}), vsa2gen.__file__\n"
         "assert paths.repo_root() is None\n"
         f"out = pathlib.Path({str(out)!r})\n"
-        "codegen.write(codegen.render(), out)\n"
-        "assert not codegen.check(codegen.render(), paths.generated_dir())\n"
+        "render.write(render.render(), out)\n"
+        "assert not render.check(render.render(), paths.generated_dir())\n"
     )
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VSA2GEN_BUILD_DIR")}
     env["PYTHONPATH"] = str(site)

@@ -17,7 +17,7 @@ import numpy as np
 
 from .. import compiled
 from ..paths import generated_dir
-from .codegen import arm_file
+from .render import arm_file
 from .description import Arm, param_fields, param_values
 from .description import load as load_arm
 

@@ -11,13 +11,13 @@ from __future__ import annotations
 import sys
 import time
 
-from .. import codegen as core
+from .. import render as core
 from ..emit import CodegenConfig
-from . import codegen, derive, description
+from . import derive, description, render
 
 
 def planar(n: int) -> description.Arm:
-    base = description.load(codegen.arm_file("arm2"))
+    base = description.load(render.arm_file("arm2"))
     return base.replace(name=f"planar{n}", links=tuple(base.links[j % 2] for j in range(n)))
 
 
@@ -27,7 +27,7 @@ def measure(arm: description.Arm) -> dict[str, float]:
     t1 = time.perf_counter()
     em = core.emit_kernels([k for k in ks if k.emit], CodegenConfig("vsa2"))
     t2 = time.perf_counter()
-    files = codegen.render(arm)
+    files = render.render(arm)
     t3 = time.perf_counter()
     ops = {k.name: k.emitted.n_ops for k in em}
     return {"derive_s": t1 - t0, "emit_s": t2 - t1, "render_s": t3 - t2, "lines": files[f"{arm.prefix}.c"].count("\n"),
@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     nmax = int(args[0]) if args else 4
     rows = [(f"planar N={n}", measure(planar(n))) for n in range(1, nmax + 1)]
-    rows.append(("dh N=3 (arm3)", measure(description.load(codegen.arm_file("arm3")))))
+    rows.append(("dh N=3 (arm3)", measure(description.load(render.arm_file("arm3")))))
     cols = ("ops_outputs", "ops_track", "ops_rigid", "ops_momentum", "transcendental_outputs",
             "lines", "derive_s", "emit_s", "render_s")
     print("| arm | " + " | ".join(c.replace("ops_", "") + (" ops" if c.startswith("ops_") else "") for c in cols) + " |")

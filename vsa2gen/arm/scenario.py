@@ -34,7 +34,7 @@ import numpy as np
 
 from .. import compiled, params
 from ..gains import reaction_gains, tracking_gains
-from . import codegen, description, library, plant
+from . import description, library, plant, render
 
 NAME = "arm2-collision"
 DEFAULT_RATE_HZ = 1000.0
@@ -161,7 +161,7 @@ def _blend(t: float, t0: float, T: float, a: np.ndarray, b: np.ndarray) -> np.nd
 def simulate(sc: Scenario, rate_hz: float, precision: str, arm: description.Arm | None = None) -> dict[str, Any]:
     """Run the closed loop; returns the time series (arrays). arm: other values of arm2's
     parameters for what-if runs (plant and controller both use them; default arms/arm2.toml)."""
-    shipped = description.load(codegen.arm_file("arm2"))
+    shipped = description.load(render.arm_file("arm2"))
     arm = arm or shipped
     if (arm.kind, arm.n) != (shipped.kind, shipped.n):
         raise ValueError(f"arm {arm.name!r}: arm2-collision needs a planar 2-link arm")
@@ -249,7 +249,7 @@ def metrics(sc: Scenario, data: dict[str, Any]) -> dict[str, Any]:
     n = 2
     t, X = data["t"], data["x"]
     q, th1, th2 = X[:, 2 * n:3 * n], X[:, :n], X[:, n:2 * n]
-    arm = description.load(codegen.arm_file("arm2"))
+    arm = description.load(render.arm_file("arm2"))
     pm = np.array([l.vsa.phi_max for l in arm.links])
     phi1, phi2 = th1 - q, th2 - q
     t_d, t_c = data["t_detect"], data["t_contact"]
@@ -322,7 +322,7 @@ def plot(sc: Scenario, data: dict[str, Any], path: Path) -> None:
         ax[2, 0].set_xlim(lo, hi)
         pen = 1e3 * max(float(data["delta"].max()), 1e-3)
         ax[2, 0].set_ylim(-3 * pen, 1.5 * pen)
-    pl = plant.Planar2(description.load(codegen.arm_file("arm2")))
+    pl = plant.Planar2(description.load(render.arm_file("arm2")))
     for i in np.linspace(0, len(t) - 1, 26).astype(int):
         q = X[i, 2 * n:3 * n]
         e, _ = pl.point_on_link2(q, 0.0)
@@ -363,7 +363,7 @@ def run(out_dir: Path, rate_hz: float | None = None, precision: str = "f64",
         raise ValueError(f"rate_hz = {rate_hz!r} is invalid: must be > 0")
     sc = scenario or Scenario()
     data = simulate(sc, rate, precision)
-    arm = description.load(codegen.arm_file("arm2"))
+    arm = description.load(render.arm_file("arm2"))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     result = {

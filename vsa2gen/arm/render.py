@@ -1,6 +1,6 @@
 """Renders generated/<vsa2_name>.h/.c for an arm: kernels of arm.derive, printed by vsa2gen.emit.
 
-Uses the jinja environment and helpers of vsa2gen.codegen; the emitted kernels use the 1-dof
+Uses the jinja environment and helpers of vsa2gen.render; the emitted kernels use the 1-dof
 real type and macros (vsa2_real, VSA2_R, VSA2_SIN, ...), their function names the arm's prefix.
 Rendering is deterministic (no time stamps), so regeneration is byte-identical.
 """
@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .. import codegen as core
+from .. import render as core
 from ..emit import CodegenConfig
 from ..geometry import VSA2_FOUR_BAR, Geometry
 from ..paths import repo_root

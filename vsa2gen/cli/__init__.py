@@ -1,7 +1,8 @@
 """Command line: `vsa2gen SUBCOMMAND ...` (also `python -m vsa2gen`).
 
-Each subcommand lives in the module that does the work and registers itself through a
-`register(subparsers)` function; adding a command is one entry in _COMMAND_MODULES.
+Each subcommand registers itself through a `register(subparsers)` function; adding a command is
+one entry in _COMMAND_MODULES. `generate` lives here (cli/generate.py: it drives `render` and
+`arm.render`); `simulate` and `bench` live in their areas (sim/cli.py, bench/cli.py).
 """
 from __future__ import annotations
 
@@ -10,10 +11,10 @@ import importlib
 import sys
 from typing import Sequence
 
-from . import __version__
+from .. import __version__
 
 _COMMAND_MODULES = (
-    "vsa2gen.generate",
+    "vsa2gen.cli.generate",
     "vsa2gen.bench.cli",
     "vsa2gen.sim.cli",
 )

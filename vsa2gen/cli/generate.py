@@ -12,9 +12,9 @@ import sys
 import time
 from pathlib import Path
 
-from . import codegen
-from .arm import codegen as arm_codegen
-from .paths import repo_root
+from .. import render
+from ..arm import render as arm_render
+from ..paths import repo_root
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -58,24 +58,24 @@ def run(args: argparse.Namespace) -> int:
     out = output_dir(args.out)
     notes: list[str] = []
     if args.arm is not None:
-        files = arm_codegen.render_file(args.arm, repo_root(), notes)
+        files = arm_render.render_file(args.arm, repo_root(), notes)
     elif args.urdf is not None:
         from .arm import urdf  # yourdfpy loads only when a URDF is given
 
         arm = urdf.load(args.urdf, args.vsa, notes)
-        files = arm_codegen.render(arm, source=str(args.urdf) + (f" with {args.vsa}" if args.vsa else ""))
+        files = arm_render.render(arm, source=str(args.urdf) + (f" with {args.vsa}" if args.vsa else ""))
     else:
-        files = {**codegen.render(),
-                 **arm_codegen.render_file(arm_codegen.arm_file(arm_codegen.DEFAULT_ARM), repo_root(), notes)}
+        files = {**render.render(),
+                 **arm_render.render_file(arm_render.arm_file(arm_render.DEFAULT_ARM), repo_root(), notes)}
     for note in notes:
         print(f"vsa2gen generate: {note}", file=sys.stderr)
     if args.check:
-        diffs = codegen.check(files, out)
+        diffs = render.check(files, out)
         for d in diffs:
             sys.stdout.write(d)
         print(f"{out}: {'out of date' if diffs else 'up to date'}")
         return 1 if diffs else 0
-    written = codegen.write(files, out)
+    written = render.write(files, out)
     dt = time.perf_counter() - t0
     print(f"vsa2gen generate: {len(files)} files in {out} ({len(written)} changed) in {dt:.2f} s")
     return 0
