@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     if args.arm is not None:
         files = arm_render.render_file(args.arm, repo_root(), notes)
     elif args.urdf is not None:
-        from .arm import urdf  # yourdfpy loads only when a URDF is given
+        from ..arm import urdf  # yourdfpy loads only when a URDF is given
 
         arm = urdf.load(args.urdf, args.vsa, notes)
         files = arm_render.render(arm, source=str(args.urdf) + (f" with {args.vsa}" if args.vsa else ""))
