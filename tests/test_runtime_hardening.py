@@ -11,8 +11,9 @@ import pytest
 from test_runtime_plant import DT, Plant, closed_loop, rest_state, scenario_config
 
 from vsa2gen import params, runtime
-from vsa2gen.sim import scenarios as S
+from vsa2gen.sim.design import DESIGN, reference
 from vsa2gen.sim.loop import matched_state, simulate
+from vsa2gen.sim.scenarios import perturbed
 from vsa2gen.sim.plant import Plant as SimPlant
 
 OK, E_NONFINITE, E_RANGE, E_SINGULAR = 0, -1, -2, -3
@@ -185,28 +186,31 @@ def test_step_applied_rejects_bad_input(rl) -> None:
 # ---- safe output
 
 def _printed_perturbed(safe_damping: float, t_end: float = 0.4):
+    """The perturbed scenario's run with the printed data (preset paper), 1 kHz, double."""
     p = params.PAPER
-    model = p.replace(M=p.M * S.PERTURB_INERTIA, B=p.B * S.PERTURB_INERTIA)
-    cfg = S.DESIGN.config(model, 1000.0, reaction_enabled=False, r_filter_hz=S.PERTURB_R_FILTER_HZ,
-                          r_coll=S.PERTURB_R_COLL, safe_damping=safe_damping)
-    qd0, sd0 = S.reference(S.DESIGN.ref, 0.0)
-    x0 = matched_state(p, qd0, sd0, S.PERTURB_K_SCALE)
-    plant = SimPlant(p, k_scale=S.PERTURB_K_SCALE, obstacle=S.DESIGN.obstacle)
-    return simulate(plant, cfg, "f64", t_end, x0, S.DESIGN.h_max), cfg
+    model = p.replace(M=p.M * perturbed.PERTURB_INERTIA, B=p.B * perturbed.PERTURB_INERTIA)
+    cfg = DESIGN.config(model, 1000.0, reaction_enabled=False, r_filter_hz=perturbed.PERTURB_R_FILTER_HZ,
+                        r_coll=perturbed.PERTURB_R_COLL, safe_damping=safe_damping)
+    qd0, sd0 = reference(DESIGN.ref, 0.0)
+    x0 = matched_state(p, qd0, sd0, perturbed.PERTURB_K_SCALE)
+    plant = SimPlant(p, k_scale=perturbed.PERTURB_K_SCALE, obstacle=DESIGN.obstacle)
+    return simulate(plant, cfg, "f64", t_end, x0, DESIGN.h_max), cfg, plant
 
 
 def test_safe_output_keeps_the_deflection_inside_the_domain_after_the_fault() -> None:
     """The perturbed run with the printed data faults (singular A) with a motor at about 36 rad/s.
     Zero torque lets that motor coast and a deflection reaches phi_max (the plant leaves its
     domain); damping injection stops the motors first."""
-    tr0, _ = _printed_perturbed(0.0)
+    tr0, _, _ = _printed_perturbed(0.0)
     assert tr0.stopped is not None and "phi_max" in tr0.stopped
-    tr, cfg = _printed_perturbed(runtime.RuntimeConfig().safe_damping)
+    tr, cfg, plant = _printed_perturbed(runtime.RuntimeConfig().safe_damping)
     k = int(np.argmax(tr.mode == 2))
     assert k > 0 and tr.stopped is None and tr.fault_rc == E_SINGULAR
     assert np.max(np.abs(tr.x[k, 3:5])) > 30.0
     phi_after = np.max(np.abs(tr.x[k:, :2] - tr.x[k:, 2:3]))
     assert phi_after < params.PAPER.phi_max, phi_after
+    m = perturbed.perturbed_metrics(tr, plant, cfg)  # what the scenario reports
+    assert m["max_abs_deflection_after_fault_rad"] == pytest.approx(phi_after) and m["phi_max_rad"] > phi_after
     assert np.max(np.abs(tr.tau[k:])) <= cfg.tau_max
     assert np.all(tr.tau[-10:] == 0.0)  # then zero torque
 

@@ -72,6 +72,10 @@ def perturbed_metrics(tr: Trace, plant: Plant, cfg: RuntimeConfig) -> dict:
         "contact_onsets": m["contact_onsets"], "peak_contact_torque": m["peak_contact_torque"],
         "max_abs_deflection_rad": m["max_abs_deflection_rad"],
         "t_fault_s": float(tr.t[first_fault[0]]) if first_fault.size else None,
+        # The safe output after a fault (damping, then zero torque) must keep the plant in its domain.
+        "max_abs_deflection_after_fault_rad": float(np.max(np.abs(tr.x[first_fault[0]:, :2] -
+                                                              tr.x[first_fault[0]:, 2:3]))) if first_fault.size else None,
+        "phi_max_rad": plant.params.phi_max,
         "faults": m["faults"], "fault_rc": m["fault_rc"], "stopped": m["stopped"], "wall_s": tr.wall_s,
     }
 
