@@ -15,7 +15,7 @@ from test_runtime_plant import Plant, rest_state, scenario_config
 
 from vsa2gen import runtime
 from vsa2gen.arm import description, library
-from vsa2gen.arm.codegen import arm_file
+from vsa2gen.arm.render import arm_file
 
 SENTINEL = 777.0
 

@@ -16,7 +16,7 @@ from test_runtime_plant import Plant, rest_state, scenario_config
 
 from vsa2gen import runtime
 from vsa2gen.arm import description, library
-from vsa2gen.arm.codegen import arm_file
+from vsa2gen.arm.render import arm_file
 
 NONFINITE = -1
 SETTINGS = settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
