@@ -6,8 +6,8 @@ NONFINITE > RANGE > SINGULAR precedence, the safe output, vsa2_step_applied) cha
 generated/vsa2.{h,c} and c_runtime/vsa2_runtime.{h,c}. Each revision's four files are taken
 with `git show`, compiled with the strict flags at -O2 together with one driver (the same C
 for every revision: it sets the configuration fields all revisions share, plus the safe-output
-ones where the header has them), and the driver runs 2000 free-motion steps along a smooth
-trajectory, then a momentum jump that switches to reaction and 2000 reaction steps. callgrind
+ones where the header has them), and the driver runs 2000 free-motion steps at a preloaded
+rest state (the reference starts its motion), then a momentum jump that switches to reaction and 2000 reaction steps. callgrind
 counts every instruction inside vsa2_step (libm included) per call, per mode.
 
 REVISIONS: "before" is main just before the hardening landed, "hardening" the commit that
@@ -30,7 +30,6 @@ FILES = ("generated/vsa2.h", "generated/vsa2.c", "c_runtime/vsa2_runtime.h", "c_
 STEPS = 2000
 
 _DRIVER = r"""
-#include <math.h>
 #include <stdio.h>
 #include <string.h>
 #include "vsa2_runtime.h"
@@ -62,11 +61,10 @@ int main(void)
 #endif
     x[0] = (vsa2_real)0.95; x[1] = (vsa2_real)-0.95; x[2] = 0; x[3] = x[4] = x[5] = 0;
     if (vsa2_runtime_init(&rt, &c, x) != VSA2_OK) { puts("init failed"); return 1; }
-    for (k = 0; k < STEPS; ++k) { /* a slow smooth motion of the link and both motors */
-        const vsa2_real s = (vsa2_real)sin(1e-3 * k), v = (vsa2_real)(1e-3 * cos(1e-3 * k) / 1e-4);
-        x[0] = (vsa2_real)0.95 + s; x[1] = (vsa2_real)-0.95 + s; x[2] = s; x[3] = x[4] = x[5] = v;
+    for (k = 0; k < STEPS; ++k) { /* at rest: free motion, the residual stays below r_coll */
         bad |= bench_rt_free(&rt, x, tau) != VSA2_OK;
     }
+    if (rt.mode != VSA2_MODE_TRACK) { puts("detected at rest"); return 1; }
     x[5] += 5; /* momentum jump: detection, switch to reaction */
     for (k = 0; k < STEPS; ++k) {
         bad |= bench_rt_react(&rt, x, tau) != VSA2_OK;
