@@ -314,8 +314,8 @@ def plot(sc: Scenario, data: dict[str, Any], path: Path) -> None:
     ax[1, 1].set_ylabel("motor torques [N mm]")
     ax[2, 0].plot(t, 1e3 * data["delta"], "k")
     ax[2, 0].set_ylabel("penetration into the post [mm]")
-    ax[2, 0].set_xlabel("t [s]")
-    ax[1, 1].set_xlabel("t [s]")
+    for a_ in (ax[0, 0], ax[0, 1], ax[1, 0], ax[1, 1], ax[2, 0]):
+        a_.set_xlabel("t [s]")
     if data["t_contact"] is not None:
         lo, hi = data["t_contact"] - 0.05, data["t_contact"] + 0.4
         ax[1, 0].set_xlim(lo, hi)
@@ -332,7 +332,11 @@ def plot(sc: Scenario, data: dict[str, Any], path: Path) -> None:
     c = data["centre"]
     ax[2, 1].add_patch(plt.Circle((c[1], -c[0]), sc.post_radius, color="r", alpha=0.5))
     ax[2, 1].set_aspect("equal")
-    ax[2, 1].set_title("arm poses (colour = time), post in red; gravity down")
+    ax[2, 1].set_xlabel("y [m]")
+    ax[2, 1].set_ylabel("-x [m] (gravity down)")
+    ax[2, 1].set_title(f"arm poses every {t[-1] / 25:.2g} s, post in red")
+    sm = plt.cm.ScalarMappable(cmap=plt.cm.viridis, norm=matplotlib.colors.Normalize(0.0, float(t[-1])))
+    fig.colorbar(sm, ax=ax[2, 1], label="t [s]")
     for a_ in ax.flat:
         if a_ is not ax[2, 1] and a_.get_legend_handles_labels()[0]:
             a_.legend(fontsize=7)
