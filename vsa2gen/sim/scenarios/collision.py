@@ -91,9 +91,11 @@ def collision_panels(tr: Trace, ob: Obstacle, cfg: RuntimeConfig, label: str, fi
     if tr.t_detect is not None:
         vl.append((tr.t_detect, "detection"))
     rr = tr.r_filtered if filtered else tr.r
+    # The runtime holds q_d at the detection pose only when it reacts; detect-only runs keep tracking.
+    qd_label = "q_d (frozen at detection)" if cfg.reaction_enabled and tr.t_detect is not None else "q_d"
     return [
         Panel(f"{figs[0]}: position q {label}", "q [rad]",
-              [Series(t, tr.qd, "q_d (frozen at detection)", "k--"), Series(t, tr.x[:, 2], "q")],
+              [Series(t, tr.qd, qd_label, "k--"), Series(t, tr.x[:, 2], "q")],
               hlines=[(ob.q_obs, "obstacle")], vlines=vl),
         Panel(f"{figs[1]}: stiffness sigma {label}", "sigma [N mm/rad]",
               [Series(t, tr.sigma_d, "sigma_d", "k--"), Series(t, tr.sigma, "sigma")], vlines=vl),

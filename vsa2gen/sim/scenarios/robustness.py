@@ -132,7 +132,7 @@ def run(ctx: Options, t_end: float | None = None, cases: tuple[RobustCase, ...] 
                          [Series(tr.t, tr.x[:, 2] - tr.qd, r["case"], "-", 0.8) for tr, r in zip(trs, rows)],
                          ylim=(-0.2, 0.2))]
     plots.figure(ctx.out_dir / "robustness.png", panels, f"robustness ({ctx.rate:g} Hz, {ctx.precision}, detect-only)",
-                 ncols=3)
+                 ncols=3, shared_legend=True)
 
     def summary(rows: list[dict]) -> str:
         return "; ".join(f"{r['case']}: q err {r['max_q_error_before_contact_rad']:.2g} rad, floor "
