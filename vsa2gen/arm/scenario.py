@@ -367,6 +367,12 @@ def run(out_dir: Path, rate_hz: float | None = None, precision: str = "f64",
         raise ValueError(f"rate_hz = {rate_hz!r} is invalid: must be > 0")
     sc = scenario or Scenario()
     data = simulate(sc, rate, precision)
+    from ..sim import api  # the time series of vsa2gen.sim.run("arm2-collision")
+
+    t = data["t"]
+    api.record({"t": t, "x": data["x"], "tau": data["tau"], "r": data["r"], "q_d": data["qd"], "sigma": data["sigma"],
+                "sigma_d": data["sd"], "mode": (t >= data["t_detect"]).astype(np.int8) if data["t_detect"] is not None
+                else np.zeros(len(t), np.int8)})
     arm = description.load(codegen.arm_file("arm2"))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -4,24 +4,49 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from ..paths import repo_root
 from .problem import BenchConfig
 
 
+def _at_least(low: float, kind: type) -> Any:
+    """An argparse type: a number of `kind` >= low (ints) or > low (floats), else a usage error."""
+    def parse(text: str) -> Any:
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if kind is int else 'a number'}") from None
+        if not (v >= low if kind is int else v > low):
+            raise argparse.ArgumentTypeError(f"{text} is invalid: must be {'>=' if kind is int else '>'} {low:g}")
+        return v
+    return parse
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="vsa2gen vs CasADi CodeGenerator vs SymPy: time, instructions, size, calls")
+    """Add the `bench` subcommand to the CLI's subparsers."""
+    p = sub.add_parser("bench", help="vsa2gen vs CasADi CodeGenerator vs SymPy: time, instructions, size, calls",
+                       description="Benchmark the control step (law + observer) generated three ways (vsa2gen, "
+                                   "CasADi's CodeGenerator, SymPy's C99 printer): host time (medians over rounds), "
+                                   "callgrind instructions, Cortex-M4F/M7 instructions under QEMU, code size, "
+                                   "libm calls. Writes RESULTS/bench.json and RESULTS/bench.md; needs a source "
+                                   "checkout (docs/bench.md).")
     d = BenchConfig()
     p.add_argument("--results", type=Path, default=None, help="output folder (default: the checkout's results/)")
     p.add_argument("--build-dir", type=Path, default=None, help="build folder (default: build/bench)")
-    p.add_argument("--cases", type=int, default=d.n_cases, help=f"host cases (default {d.n_cases})")
-    p.add_argument("--arm-cases", type=int, default=d.n_cases_arm, help=f"Cortex-M cases (default {d.n_cases_arm})")
-    p.add_argument("--rounds", type=int, default=d.rounds, help=f"timing rounds (default {d.rounds})")
-    p.add_argument("--target-us", type=float, default=d.target_us,
-                   help=f"minimum duration of one timing measurement in us (default {d.target_us:g})")
-    p.add_argument("--generate-repeats", type=int, default=d.generate_repeats,
-                   help=f"fresh-process runs of each generator (default {d.generate_repeats})")
-    p.add_argument("--variants", nargs="*", default=None, help="variant ids to run (default: all)")
+    p.add_argument("--cases", type=_at_least(1, int), default=d.n_cases, metavar="N",
+                   help=f"host cases, >= 1 (default {d.n_cases})")
+    p.add_argument("--arm-cases", type=_at_least(1, int), default=d.n_cases_arm, metavar="N",
+                   help=f"Cortex-M cases, >= 1 (default {d.n_cases_arm})")
+    p.add_argument("--rounds", type=_at_least(1, int), default=d.rounds, metavar="N",
+                   help=f"timing rounds, >= 1 (default {d.rounds})")
+    p.add_argument("--target-us", type=_at_least(0.0, float), default=d.target_us, metavar="US",
+                   help=f"minimum duration of one timing measurement [us], > 0 (default {d.target_us:g})")
+    p.add_argument("--generate-repeats", type=_at_least(1, int), default=d.generate_repeats, metavar="N",
+                   help=f"fresh-process runs of each generator, >= 1 (default {d.generate_repeats})")
+    p.add_argument("--variants", nargs="*", default=None, metavar="ID",
+                   help="variant ids to run, NAME[_plain|_kernels]_PRECISION with NAME vsa2gen, casadi or sympy and "
+                        "PRECISION f64 or f32, e.g. vsa2gen_f32 casadi_f32 (default: all)")
     p.set_defaults(run=run)
 
 

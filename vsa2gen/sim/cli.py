@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import fields
 
 from . import options, scenarios
 
@@ -22,6 +23,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("scenario", choices=[*scenarios.names(), "all"], help="scenario name, or all (also writes report.md)")
     options.add_arguments(p)
     p.set_defaults(run=run)
+    plain = p.format_help
+    p.format_help = lambda: plain() + scenario_table()  # type: ignore[method-assign]  # built only for --help
+
+
+def scenario_table() -> str:
+    """The --help epilog: every scenario with its title and the options it takes (importing the
+    registry loads the simulation stack, so only --help pays for it)."""
+    flags = {f.name: f.metadata["flag"] for f in fields(options.Options)}
+    lines = ["", "scenarios (options beyond --out and --quiet; any other option is an error):"]
+    for sc in scenarios.registry().values():
+        lines.append(f"  {sc.name:<18} {sc.title}")
+        lines.append(f"  {'':<18} {' '.join(flags[o] for o in sc.options) or '(none)'}")
+    return "\n".join(lines) + "\n"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -29,6 +43,12 @@ def run(args: argparse.Namespace) -> int:
 
     opts = options.from_arguments(args)
     reg = scenarios.registry() if args.scenario == "all" else {args.scenario: scenarios.get(args.scenario)}
+    if args.scenario != "all":
+        bad = opts.inapplicable(reg[args.scenario].options)
+        if bad:
+            ok = " ".join(next(f.metadata["flag"] for f in fields(options.Options) if f.name == o)
+                          for o in reg[args.scenario].options)
+            raise ValueError(f"option {bad[0]} does not apply to scenario {args.scenario!r} (it takes {ok})")
     results, wall, errors = {}, {}, {}
     t_all = time.perf_counter()
     for name, sc in reg.items():

@@ -251,11 +251,17 @@ def _derived(plant: Plant, tr: Trace) -> None:
 
 
 class Progress:
-    """A one-line progress display on stderr for sweeps: `with Progress("rate-study", n) as p: p.tick()`."""
+    """A one-line progress display for sweeps: `with Progress("rate-study", n) as p: p.tick()`.
+
+    It redraws its line with carriage returns, so it writes only to a terminal (stream, default
+    stderr, with isatty() true): a log file or a notebook gets nothing.
+    """
 
     def __init__(self, label: str, total: int, stream: Any = None):
         self.label, self.total, self.done = label, max(1, total), 0
         self.stream = stream or sys.stderr
+        isatty = getattr(self.stream, "isatty", None)
+        self.live = bool(isatty and isatty())
         self.t0 = time.perf_counter()
 
     def __enter__(self) -> "Progress":
@@ -263,15 +269,18 @@ class Progress:
         return self
 
     def __exit__(self, *exc: Any) -> None:
-        self.stream.write("\n")
-        self.stream.flush()
+        if self.live:
+            self.stream.write("\n")
+            self.stream.flush()
 
     def tick(self, note: str = "") -> None:
+        """One more item done; `note` (at most 60 characters shown) describes it."""
         self.done += 1
         self._show(note)
 
     def _show(self, note: str = "") -> None:
+        if not self.live:
+            return
         el = time.perf_counter() - self.t0
         self.stream.write(f"\r  {self.label}: {self.done}/{self.total} ({el:.1f} s) {note[:60]:<60}")
         self.stream.flush()
-

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Iterable
 
-from .. import compiled, params as params_mod
+from .. import checks, compiled, params as params_mod
 
 ALWAYS = ("out_dir", "progress")  # options that apply to every scenario
 
@@ -35,16 +35,20 @@ class Options:
     out_dir: Path = field(default=Path("results"), metadata=_flag(
         "--out", "output folder (default: results)", type=Path, metavar="OUT"))
     rate_hz: float | None = field(default=None, metadata=_flag(
-        "--rate", "control rate [Hz] (default: the scenario's, 1000 Hz for the 1-dof arm)", type=float, metavar="HZ"))
+        "--rate", "control rate [Hz], 100 to 1e6 (default: the scenario's, 1000 Hz)", type=float, metavar="HZ"))
     precision: str = field(default="f64", metadata=_flag(
-        "--precision", "precision of the generated controller (the plant is always double)",
+        "--precision", "precision of the generated controller, f64 or f32 (default f64; the plant is always double)",
         choices=list(compiled.PRECISIONS)))
     preset: str | None = field(default=None, metadata=_flag(
-        "--preset", "parameter preset (default: the scenario's; perturbed defaults to the second preset)",
+        "--preset", f"parameter preset, one of {', '.join(sorted(params_mod.PRESETS))} (default: the scenario's; "
+        "perturbed defaults to the second preset)",
         choices=sorted(params_mod.PRESETS)))
-    progress: bool = field(default=True, metadata=_flag("--quiet", "no progress display", action="store_false"))
+    progress: bool = field(default=True, metadata=_flag(
+        "--quiet", "no progress display (it is shown only on a terminal anyway)", action="store_false"))
 
     def __post_init__(self) -> None:
+        if self.rate_hz is not None:
+            object.__setattr__(self, "rate_hz", checks.real_scalar(self.rate_hz, "rate_hz", "control rate [Hz]"))
         if self.precision not in compiled.PRECISIONS:
             raise ValueError(f"precision {self.precision!r} is invalid: must be one of {', '.join(compiled.PRECISIONS)}")
         if self.rate_hz is not None and not (math.isfinite(self.rate_hz) and 100.0 <= self.rate_hz <= 1e6):

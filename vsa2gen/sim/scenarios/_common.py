@@ -17,6 +17,7 @@ import numpy as np
 
 from ...params import Params
 from ...runtime import RuntimeConfig
+from .. import api
 from ..design import DESIGN, Design
 from ..loop import Progress, Sensor, Trace, substeps
 from ..options import Options
@@ -85,7 +86,9 @@ def base(name: str, ctx: Options, pname: str, p: Params, gains_d: dict, rate: fl
 
 
 def run_json(tr: Trace, plant: Plant, cfg: RuntimeConfig, x0: np.ndarray, sensor: Sensor = Sensor()) -> dict:
-    """What is needed to rerun one closed-loop run (and what it cost)."""
+    """What is needed to rerun the scenario's main closed-loop run (and what it cost). Its trace
+    is also the time series of vsa2gen.sim.run's result (api.record)."""
+    api.record(api.trace_series(tr))
     return {"runtime_config": config_json(cfg), "plant": plant.as_dict(), "x0": x0, "sensor": sensor.as_dict(),
             "h_max_s": DESIGN.h_max, "rk4_substeps": substeps(cfg.dt, DESIGN.h_max),
             "steps": len(tr.t) - 1, "wall_s": tr.wall_s, "stopped": tr.stopped, "fault_rc": tr.fault_rc,
