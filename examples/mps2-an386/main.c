@@ -1,0 +1,258 @@
+/*
+ * Example firmware: the VSA-II controller on a Cortex-M4F (float), run under QEMU (mps2-an386).
+ *
+ * The control loop calls vsa2_step() at 10 kHz for the paper's 5 s rest-to-rest motion (90 degrees
+ * while the stiffness reference dips from 3000 to 2000 N mm/rad at peak speed). On a real board
+ * read_encoders() and write_motor_torques() talk to the hardware; here they are a simulation of
+ * the actuator, model (6) of the paper in double precision (RK4, torques held over each period),
+ * written from the paper's equations (1), (2), (6) rather than with the library, so the loop is
+ * closed around an independent plant.
+ * Prints the state every 0.5 s and the tracking errors at the end over semihosting; the exit
+ * status is 0 when every step returned VSA2_OK.
+ *
+ * Build and run: see README.md next to this file.
+ */
+#include <math.h>
+
+#include "semihost.h"
+#include "vsa2_runtime.h"
+
+#ifdef VSA2_SINGLE_PRECISION
+#define EX_FABS fabsf
+#else
+#define EX_FABS fabs
+#endif
+
+#define EX_RATE_HZ 10000L
+#define EX_STEPS (5L * EX_RATE_HZ)   /* 5 s */
+#define EX_PRINT_EVERY (EX_RATE_HZ / 2)
+#define EX_SUBSTEPS 1                /* plant integration steps per control period */
+
+/* The paper's data (N mm, kg m mm, s), the tracking and reaction gains of vsa2gen.runtime's
+ * defaults (poles -20, -20, -30, -30 / -30, -30 and -110, -87, -23), 10 kHz. */
+static const vsa2_runtime_config CONFIG = {
+    .params = {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0), VSA2_R(14.715)},
+    .ref = {VSA2_R(0.0), VSA2_R(1.5707963267948966), VSA2_R(4.0), VSA2_R(2.5), VSA2_R(3000.0), VSA2_R(1000.0)},
+    .dt = VSA2_R(1e-4),
+    .kq = {VSA2_R(360000.0), VSA2_R(60000.0), VSA2_R(3700.0), VSA2_R(100.0)},
+    .ks = {VSA2_R(900.0), VSA2_R(60.0)},
+    .kr = {VSA2_R(220110.0), VSA2_R(14101.0), VSA2_R(220.0)},
+    .kR = VSA2_R(2e5),
+    .kI = VSA2_R(1e3),
+    .r_coll = VSA2_R(5.0),
+    .r_filter_hz = VSA2_R(0.0),
+    .sigma_react = VSA2_R(2000.0),
+    .t_drop = VSA2_R(0.05),
+    .tau_max = VSA2_R(2000.0),
+    .phi_guard = VSA2_R(1.1),
+    .guard_omega = VSA2_R(200.0),
+    .reaction_enabled = 1,
+};
+
+/* ---- the simulated actuator (stands in for the encoders and motor drivers of a board) ---- */
+
+static double plant_x[6]; /* theta1, theta2, q [rad], rates [rad/s] */
+
+/* Spring torque T(phi) = k beta beta' of one side, beta = asin(rho sin(phi/2)) - phi/2 (eqs. 1-2),
+ * in double, independent of the library's kernels. */
+static double spring_torque(const vsa2_params *p, double phi)
+{
+    const double rho = (double)p->r_over_l, s = rho * sin(0.5 * phi);
+    const double beta = asin(s) - 0.5 * phi;
+    const double dbeta = 0.5 * rho * cos(0.5 * phi) / sqrt(1.0 - s * s) - 0.5;
+    return (double)p->k * beta * dbeta;
+}
+
+/* Right-hand side of model (6) with tau_K = 0: xdot = f(x, tau). */
+static void plant_rhs(const vsa2_params *p, const double x[6], const vsa2_real tau[2], double xdot[6])
+{
+    const double t1 = spring_torque(p, x[0] - x[2]), t2 = spring_torque(p, x[1] - x[2]);
+    xdot[0] = x[3];
+    xdot[1] = x[4];
+    xdot[2] = x[5];
+    xdot[3] = ((double)tau[0] - (double)p->D * x[3] - 2.0 * t1) / (double)p->B;
+    xdot[4] = ((double)tau[1] - (double)p->D * x[4] - 2.0 * t2) / (double)p->B;
+    xdot[5] = (2.0 * (t1 + t2) - (double)p->Dq * x[5] - (double)p->mgd * sin(x[2])) / (double)p->M;
+}
+
+/* One classical Runge-Kutta step of length h with the torques held (zero-order hold). */
+static void plant_step(const vsa2_params *p, const vsa2_real tau[2], double h)
+{
+    double k1[6], k2[6], k3[6], k4[6], xs[6];
+    int i;
+    plant_rhs(p, plant_x, tau, k1);
+    for (i = 0; i < 6; ++i) {
+        xs[i] = plant_x[i] + 0.5 * h * k1[i];
+    }
+    plant_rhs(p, xs, tau, k2);
+    for (i = 0; i < 6; ++i) {
+        xs[i] = plant_x[i] + 0.5 * h * k2[i];
+    }
+    plant_rhs(p, xs, tau, k3);
+    for (i = 0; i < 6; ++i) {
+        xs[i] = plant_x[i] + h * k3[i];
+    }
+    plant_rhs(p, xs, tau, k4);
+    for (i = 0; i < 6; ++i) {
+        plant_x[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+    }
+}
+
+/* Device stiffness 2 (sigma(phi1) + sigma(phi2)) of the simulated actuator [N mm/rad], by the
+ * library's vsa2_spring (for the printout). */
+static vsa2_real plant_stiffness(const vsa2_params *p)
+{
+    vsa2_real s1[5], s2[5];
+    if (vsa2_spring(p, (vsa2_real)(plant_x[0] - plant_x[2]), s1) != VSA2_OK ||
+        vsa2_spring(p, (vsa2_real)(plant_x[1] - plant_x[2]), s2) != VSA2_OK) {
+        return VSA2_R(0.0);
+    }
+    return VSA2_R(2.0) * (s1[2] + s2[2]);
+}
+
+/* Symmetric preload phi1 = -phi2 = phi at rest with device stiffness sigma (bisection: sigma is
+ * increasing in |phi| on (0, phi_max)). */
+static vsa2_real preload_for(const vsa2_params *p, vsa2_real sigma)
+{
+    vsa2_real lo = VSA2_R(0.0), hi = VSA2_R(1.2), s[5];
+    int i;
+    for (i = 0; i < 40; ++i) {
+        const vsa2_real mid = VSA2_R(0.5) * (lo + hi);
+        if (vsa2_spring(p, mid, s) == VSA2_OK && VSA2_R(4.0) * s[2] < sigma) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    return VSA2_R(0.5) * (lo + hi);
+}
+
+static void read_encoders(vsa2_real x[6])
+{
+    int i;
+    for (i = 0; i < 6; ++i) {
+        x[i] = (vsa2_real)plant_x[i];
+    }
+}
+
+static void write_motor_torques(const vsa2_real tau[2])
+{
+    int i;
+    for (i = 0; i < EX_SUBSTEPS; ++i) {
+        plant_step(&CONFIG.params, tau, (double)CONFIG.dt / EX_SUBSTEPS);
+    }
+}
+
+/* ---- printing over semihosting (no printf: the library and this image need no stdio) ---- */
+
+static void put(const char *s)
+{
+    vsa2_sh_write0(s);
+}
+
+/* v with `decimals` digits after the point (|v| < 2e9 / 10^decimals). */
+static void put_real(vsa2_real v, int decimals)
+{
+    char buf[32], digits[24];
+    long scale = 1, iv;
+    int n = 0, k = 0, i;
+    for (i = 0; i < decimals; ++i) {
+        scale *= 10;
+    }
+    if (v < VSA2_R(0.0)) {
+        buf[n++] = '-';
+        v = -v;
+    }
+    iv = (long)(v * (vsa2_real)scale + VSA2_R(0.5));
+    do {
+        digits[k++] = (char)('0' + iv % 10);
+        iv /= 10;
+    } while (iv > 0 || k <= decimals);
+    while (k > 0) {
+        if (k == decimals) {
+            buf[n++] = '.';
+        }
+        buf[n++] = digits[--k];
+    }
+    buf[n] = '\0';
+    put(buf);
+}
+
+static void put_int(long v)
+{
+    put_real((vsa2_real)v, 0);
+}
+
+int main(void)
+{
+    static vsa2_runtime rt; /* 284 B of controller state */
+    const vsa2_params *p = &CONFIG.params;
+    const vsa2_real phi0 = preload_for(p, CONFIG.ref.sigma_init);
+    vsa2_real x[6], tau[2], e_q = VSA2_R(0.0), e_s = VSA2_R(0.0);
+    vsa2_telemetry tm;
+    long k, bad = 0;
+    int rc;
+
+    plant_x[0] = (double)phi0; /* at rest at q = 0, preloaded to the reference's sigma_init */
+    plant_x[1] = -(double)phi0;
+    put("vsa2 example firmware " VSA2_VERSION
+#ifdef VSA2_SINGLE_PRECISION
+        ", float"
+#else
+        ", double"
+#endif
+        ": vsa2_step at ");
+    put_int(EX_RATE_HZ);
+    put(" Hz, ");
+    put_int(EX_STEPS);
+    put(" steps\n");
+
+    read_encoders(x);
+    rc = vsa2_runtime_init(&rt, &CONFIG, x);
+    if (rc != VSA2_OK) {
+        put("vsa2_runtime_init failed\n");
+        return 1;
+    }
+    for (k = 0; k < EX_STEPS; ++k) {
+        read_encoders(x);
+        rc = vsa2_step(&rt, x, tau); /* always finite torques; {0, 0} after a latched fault */
+        bad += rc != VSA2_OK;
+        (void)vsa2_runtime_telemetry(&rt, &tm); /* t, references, mode of this step */
+        if (EX_FABS(x[2] - tm.qd[0]) > e_q) {
+            e_q = EX_FABS(x[2] - tm.qd[0]);
+        }
+        if (EX_FABS(plant_stiffness(p) - tm.sd[0]) > e_s) {
+            e_s = EX_FABS(plant_stiffness(p) - tm.sd[0]);
+        }
+        if ((k + 1) % EX_PRINT_EVERY == 0) {
+            put("t ");
+            put_real(tm.t, 4);
+            put(" s: q ");
+            put_real((vsa2_real)plant_x[2], 5);
+            put(" rad (q_d ");
+            put_real(tm.qd[0], 5);
+            put("), sigma ");
+            put_real(plant_stiffness(p), 1);
+            put(" N mm/rad (sigma_d ");
+            put_real(tm.sd[0], 1);
+            put("), tau ");
+            put_real(tau[0], 2);
+            put(" ");
+            put_real(tau[1], 2);
+            put(" N mm, mode ");
+            put_int(tm.mode);
+            put("\n");
+        }
+        write_motor_torques(tau);
+    }
+    put("max |q - q_d| ");
+    put_real(e_q, 6);
+    put(" rad, max |sigma - sigma_d| ");
+    put_real(e_s, 3);
+    put(" N mm/rad, steps not OK ");
+    put_int(bad);
+    put(", faults ");
+    put_int((long)tm.faults);
+    put("\n");
+    return bad == 0 ? 0 : 2;
+}
