@@ -47,6 +47,8 @@ static const vsa2_runtime_config CONFIG = {
     .phi_guard = VSA2_R(1.1),
     .guard_omega = VSA2_R(200.0),
     .reaction_enabled = 1,
+    .safe_damping = VSA2_R(200.0),
+    .safe_rate = VSA2_R(0.5),
 };
 
 /* ---- the simulated actuator (stands in for the encoders and motor drivers of a board) ---- */
