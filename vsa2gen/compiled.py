@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import checks
 from .params import ALL_PARAMS, Params
@@ -262,7 +263,7 @@ class Library:
         rc = self.lib.vsa2_spring(self.params(p), self._scalar(phi, "phi"), cs)
         return self._ret("vsa2_spring", rc, s, check)
 
-    def outputs(self, p: ParamsLike, x: Any, check: bool = True
+    def outputs(self, p: ParamsLike, x: ArrayLike, check: bool = True
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | tuple[int, tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """(y, b, A) at state x, shape (6,): y = (q, dq, ddq, d3q, sigma, dsigma) shape (6,),
         and (d4q, ddsigma) = b + A tau with b shape (2,), A shape (2, 2) (vsa2_outputs)."""
@@ -271,7 +272,7 @@ class Library:
         rc = self.lib.vsa2_outputs(self.params(p), cx, cy, cb, cA)
         return self._ret("vsa2_outputs", rc, (y, b, A.reshape(2, 2)), check)
 
-    def track(self, p: ParamsLike, kq: Any, ks: Any, x: Any, qd: Any, sd: Any, check: bool = True
+    def track(self, p: ParamsLike, kq: ArrayLike, ks: ArrayLike, x: ArrayLike, qd: ArrayLike, sd: ArrayLike, check: bool = True
               ) -> np.ndarray | tuple[int, np.ndarray]:
         """Tracking law (12)+(13): motor torques tau, shape (2,) [torque].
 
@@ -284,7 +285,7 @@ class Library:
         rc = self.lib.vsa2_track(self.params(p), *ins, ct)
         return self._ret("vsa2_track", rc, tau, check)
 
-    def track_aux(self, p: ParamsLike, kq: Any, ks: Any, x: Any, qd: Any, sd: Any, check: bool = True
+    def track_aux(self, p: ParamsLike, kq: ArrayLike, ks: ArrayLike, x: ArrayLike, qd: ArrayLike, sd: ArrayLike, check: bool = True
                   ) -> tuple[np.ndarray, np.ndarray] | tuple[int, tuple[np.ndarray, np.ndarray]]:
         """(tau, aux) of `track`, with aux shape (5,) = (p_sum, h, tau_J1, tau_J2, ddq) at x:
         momentum sum (14), h = Dq dq + D (dtheta1 + dtheta2) + mgd sin q [torque], the per-side
@@ -294,7 +295,7 @@ class Library:
         rc = self.lib.vsa2_track_aux(self.params(p), *ins, ct, ca_)
         return self._ret("vsa2_track_aux", rc, (tau, aux), check)
 
-    def react(self, p: ParamsLike, kr: Any, kR: float, ks: Any, x: Any, r: float, sd: Any, check: bool = True
+    def react(self, p: ParamsLike, kr: ArrayLike, kR: float, ks: ArrayLike, x: ArrayLike, r: float, sd: ArrayLike, check: bool = True
               ) -> np.ndarray | tuple[int, np.ndarray]:
         """Reaction law (17): motor torques tau, shape (2,) [torque].
 
@@ -306,7 +307,7 @@ class Library:
         rc = self.lib.vsa2_react(self.params(p), ckr, self._scalar(kR, "kR"), cks, cx, self._scalar(r, "r"), csd, ct)
         return self._ret("vsa2_react", rc, tau, check)
 
-    def react_aux(self, p: ParamsLike, kr: Any, kR: float, ks: Any, x: Any, r: float, sd: Any,
+    def react_aux(self, p: ParamsLike, kr: ArrayLike, kR: float, ks: ArrayLike, x: ArrayLike, r: float, sd: ArrayLike,
                   check: bool = True) -> tuple[np.ndarray, np.ndarray] | tuple[int, tuple[np.ndarray, np.ndarray]]:
         """(tau, aux) of `react`, aux shape (5,) as in `track_aux`."""
         ckr, cks, cx, csd = self._laws_in(kr=kr, ks=ks, x=x, sd=sd)
@@ -331,7 +332,7 @@ class Library:
         rc = self.lib.vsa2_reference(self.refparams(rp), self._scalar(t, "t"), cq, cs)
         return self._ret("vsa2_reference", rc, (qd, sd), check)
 
-    def observer(self, p: ParamsLike, kI: float, dt: float, x0: Any) -> "Observer":
+    def observer(self, p: ParamsLike, kI: float, dt: float, x0: ArrayLike) -> "Observer":
         """A new momentum observer (15) with gain kI [1/s] > 0 and period dt [s] > 0, started
         at state x0 shape (6,) with r = 0. Vsa2Error if vsa2_observer_init rejects them."""
         return Observer(self, p, kI, dt, x0)
@@ -341,7 +342,7 @@ class Observer:
     """The C momentum observer (15) (`vsa2_observer`); `step(x, tau)` returns the residual r
     [torque], an estimate of the external torque tau_K."""
 
-    def __init__(self, lib: Library, p: ParamsLike, kI: float, dt: float, x0: Any):
+    def __init__(self, lib: Library, p: ParamsLike, kI: float, dt: float, x0: ArrayLike):
         self._lib = lib
         self.c = lib.ffi.new("vsa2_observer *")
         cx = lib._in(x0, 6, "x0")[0]
@@ -349,7 +350,7 @@ class Observer:
         if rc != 0:
             raise Vsa2Error("vsa2_observer_init", rc)
 
-    def step(self, x: Any, tau: Any, check: bool = True) -> float | tuple[int, float]:
+    def step(self, x: ArrayLike, tau: ArrayLike, check: bool = True) -> float | tuple[int, float]:
         """One sample: x shape (6,) measured at the end of the sample, tau shape (2,) applied
         during it [torque]; returns r [torque]. On error r = 0 and the state is unchanged."""
         cx = self._lib._in(x, 6, "x")[0]
@@ -358,7 +359,7 @@ class Observer:
         rc = self._lib.lib.vsa2_observer_step(self.c, cx, ct, r)
         return Library._ret("vsa2_observer_step", rc, float(r[0]), check)
 
-    def update(self, ph: Any, tau: Any, check: bool = True) -> float | tuple[int, float]:
+    def update(self, ph: ArrayLike, tau: ArrayLike, check: bool = True) -> float | tuple[int, float]:
         """Observer step from precomputed ph = (p_sum, h) shape (2,) at the new sample (aux[:2]
         of the *_aux laws) and tau shape (2,); returns r [torque]."""
         cph = self._lib._in(ph, 2, "ph")[0]

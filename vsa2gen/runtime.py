@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import compiled, gains
 from .params import ALL_PARAMS, PAPER, Params
@@ -171,7 +172,7 @@ class RuntimeLib:
         if rc != 0:
             raise _config_error(int(fid[0]), rc, cfg)
 
-    def runtime(self, cfg: RuntimeConfig | None = None, x0: Any = None) -> "Runtime":
+    def runtime(self, cfg: RuntimeConfig | None = None, x0: ArrayLike | None = None) -> "Runtime":
         """A new Runtime initialised with cfg (default RuntimeConfig()) at the initial state x0,
         shape (6,) (theta1, theta2, q [rad], rates [rad/s]). ValueError naming the first field
         the C check rejects, or x0."""
@@ -209,7 +210,7 @@ class Runtime:
         self.rc = 0
         self.cfg: RuntimeConfig | None = None
 
-    def init(self, cfg: RuntimeConfig, x0: Any) -> None:
+    def init(self, cfg: RuntimeConfig, x0: ArrayLike) -> None:
         """Validate cfg and x0 (ValueError naming the field) and reset the runtime (vsa2_runtime_init)."""
         c = self.rl.config(cfg)
         self.rl.check(cfg, c)
@@ -223,7 +224,7 @@ class Runtime:
         self.cfg = cfg
         self.rc = 0
 
-    def step(self, x: Any) -> np.ndarray:
+    def step(self, x: ArrayLike) -> np.ndarray:
         """One control period (vsa2_step): the state x measured now, shape (6,) (theta1, theta2,
         q [rad], dtheta1, dtheta2, dq [rad/s]) -> motor torques, shape (2,) [torque], to hold
         until the next call. Never raises for a bad measurement: the runtime latches a fault

@@ -15,6 +15,7 @@ from . import options, scenarios
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the `simulate` subcommand (flags from Options, scenarios from the registry)."""
     p = sub.add_parser("simulate", help="closed-loop simulation of the paper's figures (generated C in the loop)",
                        description="Run one scenario of the closed-loop simulation (plant model (6) in "
                                    "continuous time, generated C + firmware runtime sampled in the loop); writes "
@@ -39,6 +40,7 @@ def scenario_table() -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the scenario(s) of parsed arguments; ValueError for an option the scenario does not take."""
     from . import report  # the simulation stack (scipy, matplotlib) loads only when used
 
     opts = options.from_arguments(args)

@@ -213,11 +213,13 @@ def closed_loop_jacobian_fd(f: Any, x: np.ndarray, rel: float = 1e-6) -> np.ndar
 
 
 def max_real_eig(J: np.ndarray) -> float:
+    """Largest real part of the eigenvalues of J [1/s]: > 0 means the linearization is unstable."""
     return float(np.max(np.linalg.eigvals(J).real))
 
 
 @dataclass(frozen=True)
 class StabilityPoint:
+    """One analysed contact equilibrium: obstacle stiffness, link inertia, eigenvalues (contact.analyse)."""
     stiffness: float      # obstacle stiffness [torque/rad]
     M: float              # link inertia [inertia]
     max_real: float       # largest real part of the closed-loop eigenvalues [1/s]

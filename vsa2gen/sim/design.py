@@ -55,6 +55,8 @@ class Design:
 
     def config(self, params: Params, rate_hz: float, q_poles: tuple[float, ...] | None = None,
                s_poles: tuple[float, ...] | None = None, **changes: Any) -> RuntimeConfig:
+        """The RuntimeConfig of this design for `params` at rate_hz [Hz] with tracking poles q_poles,
+        s_poles [1/s] (default the design's), then `changes` (RuntimeConfig fields) applied."""
         kq, ks = gains.tracking_gains(q_poles or self.track_q_poles, s_poles or self.track_s_poles)
         dt = 1.0 / rate_hz
         cfg = RuntimeConfig(params=params, ref=self.ref, dt=dt, kq=kq, ks=ks,
@@ -64,6 +66,7 @@ class Design:
         return cfg.replace(**changes) if changes else cfg
 
     def gains_dict(self, q_poles: tuple[float, ...] | None = None, s_poles: tuple[float, ...] | None = None) -> dict:
+        """Poles [1/s] and the gains they give (tracking, reaction, observer), for the JSON."""
         qp, sp = q_poles or self.track_q_poles, s_poles or self.track_s_poles
         kq, ks = gains.tracking_gains(qp, sp)
         return {"track_q_poles_1_s": list(qp), "track_sigma_poles_1_s": list(sp), "kq": list(kq), "ks": list(ks),

@@ -48,9 +48,11 @@ class Sensor:
 
     @property
     def exact(self) -> bool:
+        """True if the sensor passes the plant's state through unchanged."""
         return self.encoder_bits is None and self.velocity == "exact"
 
     def as_dict(self) -> dict[str, Any]:
+        """The sensor's fields and its position resolution [rad] (None: exact), for the JSON."""
         d = asdict(self)
         d["resolution_rad"] = None if self.encoder_bits is None else TWO_PI / 2**self.encoder_bits
         return d

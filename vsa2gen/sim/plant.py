@@ -94,6 +94,8 @@ class Obstacle:
             raise ValueError(f"obstacle damping must be finite and >= 0 (got {self.damping})")
 
     def torque(self, q: np.ndarray | float, dq: np.ndarray | float) -> np.ndarray:
+        """Contact torque on the link [torque] at q [rad], dq [rad/s]: -(K (q - q_obs) + D dq) while
+        penetrating and pushing, else 0 (the obstacle never pulls)."""
         q, dq = np.asarray(q, float), np.asarray(dq, float)
         f = self.stiffness * (q - self.q_obs) + self.damping * dq
         return np.where((q > self.q_obs) & (f > 0), -f, 0.0)
@@ -117,9 +119,11 @@ class Plant:
 
     @property
     def k(self) -> tuple[float, float]:
+        """Spring stiffness of side 1 and side 2 [torque/rad] (k_scale applied)."""
         return (self.k_scale[0] * self.params.k, self.k_scale[1] * self.params.k)
 
     def as_dict(self) -> dict[str, Any]:
+        """Parameters, spring factors and obstacle (with units), for the JSON."""
         d: dict[str, Any] = {"params": self.params.as_dict(), "k_scale": list(self.k_scale)}
         d["obstacle"] = None if self.obstacle is None else {**asdict(self.obstacle), "q_obs_unit": "rad",
                                                              "stiffness_unit": "torque/rad",
@@ -128,6 +132,7 @@ class Plant:
 
     # -- numpy twin of plant.c (reference solutions, analysis)
     def contact_torque(self, q: Any, dq: Any) -> np.ndarray:
+        """Contact torque [torque] at q, dq (zeros without an obstacle); arrays broadcast."""
         return np.zeros_like(np.asarray(q, float)) if self.obstacle is None else self.obstacle.torque(q, dq)
 
     def deflection_torques(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -223,10 +228,12 @@ class Integrator:
 
     @property
     def tau_K(self) -> float:
+        """Contact torque at the end of the last advance [torque]."""
         return float(self._out[0])
 
     @property
     def peak_tau_K(self) -> float:
+        """Largest |contact torque| over the substeps of the last advance [torque]."""
         return float(self._out[1])
 
     @property
@@ -247,6 +254,7 @@ class Integrator:
             raise PlantError("vsa2_plant_advance", rc, t)
 
     def energy(self) -> float:
+        """Mechanical energy of the current state [torque rad]: motors, link, gravity, springs."""
         e = self.ffi.new("double *")
         rc = self.lib.vsa2_plant_energy(self.c, self._cx, e)
         if rc != 0:

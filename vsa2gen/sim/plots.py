@@ -22,6 +22,7 @@ MAX_POINTS = 20000  # per plotted series
 
 @dataclass
 class Series:
+    """One plotted line: x, y arrays, legend label, matplotlib style and line width."""
     x: np.ndarray
     y: np.ndarray
     label: str = ""
@@ -31,6 +32,7 @@ class Series:
 
 @dataclass
 class Panel:
+    """One axes: title, y label, its series, and optional reference lines, log scales, limits."""
     title: str
     ylabel: str
     series: list[Series]

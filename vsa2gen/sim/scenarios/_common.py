@@ -27,6 +27,7 @@ DEG = math.pi / 180
 
 
 def jsonable(v: Any) -> Any:
+    """`v` with numpy values made plain Python (NaN and inf as None, paths as strings), for JSON."""
     if isinstance(v, dict):
         return {str(k): jsonable(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
@@ -53,24 +54,29 @@ def config(ctx: Options, p: Params, rate: float | None = None, q_poles: tuple[fl
 
 
 def params_json(name: str, p: Params) -> dict:
+    """The JSON `params`: the preset name and its values."""
     return {"preset": name, **p.as_dict()}
 
 
 def config_json(cfg: RuntimeConfig) -> dict:
+    """The JSON of a runtime configuration (reaction_enabled a bool)."""
     d = cfg.as_dict()
     d["reaction_enabled"] = bool(cfg.reaction_enabled)
     return d
 
 
 def claim(figure: str, paper: str, measured: str, verdict: str) -> dict:
+    """One row of the report's claims table: the paper's statement next to the measured one."""
     return {"figure": figure, "paper": paper, "measured": measured, "verdict": verdict}
 
 
 def verdict(ok: bool | None) -> str:
+    """'reproduced', 'NOT reproduced' or 'n/a' (ok None)."""
     return "n/a" if ok is None else ("reproduced" if ok else "NOT reproduced")
 
 
 def write(ctx: Options, name: str, result: dict) -> dict:
+    """Write OUT/NAME.json (made JSON-safe) and return the dict written."""
     ctx.out_dir.mkdir(parents=True, exist_ok=True)
     result = jsonable(result)
     (ctx.out_dir / f"{name}.json").write_text(json.dumps(result, indent=1) + "\n")
@@ -78,6 +84,7 @@ def write(ctx: Options, name: str, result: dict) -> dict:
 
 
 def base(name: str, ctx: Options, pname: str, p: Params, gains_d: dict, rate: float | None, **extra: Any) -> dict:
+    """The JSON skeleton every scenario shares (scenario, params, gains, rate_hz, precision, units)."""
     return {"scenario": name, "params": params_json(pname, p), "gains": gains_d, "rate_hz": rate,
             "precision": ctx.precision,
             "units": {"torque": "N mm", "inertia": "kg m mm", "stiffness": "N mm/rad", "damping": "N mm s/rad",
@@ -96,8 +103,10 @@ def run_json(tr: Trace, plant: Plant, cfg: RuntimeConfig, x0: np.ndarray, sensor
 
 
 def progress(ctx: Options, label: str, total: int) -> Progress:
+    """The sweep progress display of ctx (silent unless ctx.progress and stderr is a terminal)."""
     return Progress(label, total, stream=None if ctx.progress else io.StringIO())
 
 
 def f3(v: float | None) -> str:
+    """A number with 3 significant digits, 'none' for None."""
     return "none" if v is None else f"{v:.3g}"

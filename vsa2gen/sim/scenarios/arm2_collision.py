@@ -11,6 +11,7 @@ OPTIONS = ("rate_hz", "precision")
 METRICS = ()  # the arm's own contract: docs/arm.md
 
 def run(ctx: Options) -> dict:
+    """Run arm2-collision (vsa2gen.arm.scenario.run) at ctx's rate and precision; returns its JSON dict."""
     try:
         from ...arm import scenario as arm_scenario
     except ImportError as e:  # the N-dof area is optional for the 1-dof scenarios

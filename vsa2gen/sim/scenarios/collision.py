@@ -77,6 +77,8 @@ def collision_metrics(tr: Trace, plant: Plant, cfg: RuntimeConfig) -> dict:
 
 def collision_run(ctx: Options, p: Params, t_end: float | None = None, **changes: Any
                   ) -> tuple[Trace, Plant, RuntimeConfig, np.ndarray]:
+    """One run against the design's obstacle from the matched initial state, runtime options
+    of ctx then `changes`: (trace, plant, config, x0)."""
     cfg = config(ctx, p, **changes)
     qd0, sd0 = reference(DESIGN.ref, 0.0)
     x0 = matched_state(p, qd0, sd0)
@@ -86,6 +88,7 @@ def collision_run(ctx: Options, p: Params, t_end: float | None = None, **changes
 
 def collision_panels(tr: Trace, ob: Obstacle, cfg: RuntimeConfig, label: str, figs: tuple[str, ...],
                       filtered: bool = False) -> list[Panel]:
+    """The four panels of Figs. 11-14 (or 15-17): q, sigma, tau_K with r, motor torques."""
     t = tr.t
     vl = [(tr.onsets[0], "contact")] if tr.onsets else []
     if tr.t_detect is not None:
@@ -108,6 +111,7 @@ def collision_panels(tr: Trace, ob: Obstacle, cfg: RuntimeConfig, label: str, fi
 
 
 def run(ctx: Options, t_end: float | None = None) -> dict:
+    """Figs. 11-14: writes OUT/collision.json and .png and returns the JSON dict (t_end [s] shortens it)."""
     pname, p = ctx.params()
     t0 = time.perf_counter()
     tr, plant, cfg, x0 = collision_run(ctx, p, t_end)

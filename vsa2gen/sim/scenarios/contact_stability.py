@@ -31,7 +31,7 @@ K_GRID = tuple(float(v) for v in np.geomspace(0.1, 1e6, 15))
 M_GRID = tuple(float(v) for v in np.geomspace(0.1, 10.0, 9))
 
 
-def growth_rate(p: Params, q_poles, s_poles, ob: Obstacle, rate: float, precision: str, t_end: float,
+def growth_rate(p: Params, q_poles: tuple[float, ...], s_poles: tuple[float, ...], ob: Obstacle, rate: float, precision: str, t_end: float,
                  nudge: float = 1e-8) -> dict:
     """Simulate the runtime's tracking loop (constant reference q_ref = pi/2, sigma_init) from the
     contact equilibrium with q nudged by `nudge` [rad]; fit the exponential rate of the envelope
@@ -56,6 +56,8 @@ def growth_rate(p: Params, q_poles, s_poles, ob: Obstacle, rate: float, precisio
 
 def run(ctx: Options, k_grid: tuple[float, ...] = K_GRID, m_grid: tuple[float, ...] = M_GRID,
         sim_rate: float = 20000.0, sim_t_end: float = 1.0) -> dict:
+    """Eigenvalues of the tracking loop in contact over obstacle stiffness and link inertia, with
+    finite-difference and closed-loop checks; writes OUT/contact-stability.json and the PNGs."""
     pname, p = ctx.params()
     t0 = time.perf_counter()
     ob0 = DESIGN.obstacle

@@ -20,6 +20,7 @@ METRICS = ("max_abs_det_on_singular_line", "nonsingular_off_line", "max_rel_erro
 
 
 def run(ctx: Options) -> dict:
+    """Fig. 4: det A over the deflections; writes OUT/det.json and .png and returns the JSON dict."""
     pname, p = ctx.params()
     lib = compiled.load(ctx.precision)
     t0 = time.perf_counter()

@@ -47,6 +47,8 @@ def linear_error(coeffs: tuple[float, ...], e0: tuple[float, ...], t: np.ndarray
 
 
 def run(ctx: Options, t_end: float | None = None, high_rate: float = 20000.0) -> dict:
+    """Figs. 9-10: recovery from an initial error; writes OUT/initial-error.json and .png (t_end [s]
+    shortens it, high_rate [Hz] is the near-continuous comparison run)."""
     pname, p = ctx.params()
     t0 = time.perf_counter()
     qd0, sd0 = reference(DESIGN.ref, 0.0)

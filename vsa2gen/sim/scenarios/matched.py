@@ -26,7 +26,8 @@ OPTIONS = ("rate_hz", "precision", "preset")
 METRICS = ("max_q_error_rad", "max_sigma_error", "f64", "f32", "integrator", "energy_balance_rel_error")
 
 
-def matched_run(ctx: Options, p: Params, rate: float, precision: str, q_poles=None, s_poles=None,
+def matched_run(ctx: Options, p: Params, rate: float, precision: str, q_poles: tuple[float, ...] | None = None,
+                s_poles: tuple[float, ...] | None = None,
                 t_end: float | None = None) -> tuple[Trace, Plant, RuntimeConfig, np.ndarray]:
     """One free-motion run from the matched initial state (runtime options of ctx; rate and precision given)."""
     cfg = config(ctx, p, rate, q_poles, s_poles)
@@ -37,6 +38,8 @@ def matched_run(ctx: Options, p: Params, rate: float, precision: str, q_poles=No
 
 
 def run(ctx: Options, t_end: float | None = None, integrator_window: tuple[float, float] = (2.4, 2.6)) -> dict:
+    """Figs. 5-8: free motion from the matched state in both precisions and the plant's accuracy;
+    writes OUT/matched.json and .png (t_end [s] shortens it)."""
     pname, p = ctx.params()
     t0 = time.perf_counter()
     runs: dict[str, Any] = {}

@@ -48,6 +48,7 @@ def _perturbed_run(ctx: Options, p: Params, t_end: float | None = None,
 
 
 def perturbed_metrics(tr: Trace, plant: Plant, cfg: RuntimeConfig) -> dict:
+    """collision_metrics plus the free-motion, in-contact and residual numbers of Figs. 15-17."""
     m = collision_metrics(tr, plant, cfg)
     t_c = m["t_contact_s"]
     free = tr.t < (t_c if t_c is not None else math.inf)
@@ -92,6 +93,8 @@ STIFF_OBSTACLE = 1e4  # [N mm/rad]: the same obstacle 50 times stiffer, to show 
 
 def run(ctx: Options, t_end: float | None = None, m_scan: tuple[float, ...] = M_SCAN,
         stiff: float = STIFF_OBSTACLE) -> dict:
+    """Figs. 15-17: perturbed model, no reaction; writes OUT/perturbed.json and .png (t_end [s]
+    shortens it, m_scan the link inertias [kg m mm] scanned)."""
     t0 = time.perf_counter()
     pname = ctx.preset or SECOND_PRESET
     p = params_mod.preset(pname)

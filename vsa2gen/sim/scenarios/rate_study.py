@@ -28,6 +28,8 @@ RATES = (100.0, 200.0, 500.0, 1000.0, 2000.0, 5000.0, 10000.0, 20000.0, 50000.0)
 
 def run(ctx: Options, rates: tuple[float, ...] = RATES, t_end: float | None = None,
         bisect_steps: int = 5) -> dict:
+    """Peak tracking error against the control rate [Hz] (both gain sets and precisions) and the
+    lowest rate for 1e-3 rad by bisection; writes OUT/rate-study.json and .png."""
     pname, p = ctx.params()
     t0 = time.perf_counter()
     sets = {"paper": (DESIGN.paper_q_poles, DESIGN.paper_s_poles), "default": (DESIGN.track_q_poles, DESIGN.track_s_poles)}

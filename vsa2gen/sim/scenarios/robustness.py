@@ -32,6 +32,8 @@ THRESHOLDS = tuple(float(v) for v in np.geomspace(0.1, 1000.0, 25))
 
 @dataclass(frozen=True)
 class RobustCase:
+    """One robustness case: its name, the sensor, factors on the controller's model parameters
+    ((name, factor) pairs) and the plant's spring factors per side."""
     name: str
     sensor: Sensor = Sensor()
     model_changes: tuple[tuple[str, float], ...] = ()   # controller's model: param *= factor
