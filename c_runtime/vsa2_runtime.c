@@ -40,26 +40,18 @@ static int rt_finite(const vsa2_real *v, int n)
     return z == VSA2_R(0.0);
 }
 
+/* Field by field (the generated field lists): a struct assignment may become a memcpy call. */
+#define RT_COPY_FIELD(f) d->f = s->f;
 static void rt_copy_params(vsa2_params *d, const vsa2_params *s)
 {
-    d->r_over_l = s->r_over_l;
-    d->k = s->k;
-    d->B = s->B;
-    d->D = s->D;
-    d->M = s->M;
-    d->Dq = s->Dq;
-    d->mgd = s->mgd;
+    VSA2_PARAMS_FIELDS(RT_COPY_FIELD)
 }
 
 static void rt_copy_ref(vsa2_refparams *d, const vsa2_refparams *s)
 {
-    d->q_init = s->q_init;
-    d->q_amp = s->q_amp;
-    d->a = s->a;
-    d->t_mid = s->t_mid;
-    d->sigma_init = s->sigma_init;
-    d->sigma_drop = s->sigma_drop;
+    VSA2_REFPARAMS_FIELDS(RT_COPY_FIELD)
 }
+#undef RT_COPY_FIELD
 
 static void rt_copy_config(vsa2_runtime_config *d, const vsa2_runtime_config *s)
 {
@@ -89,10 +81,12 @@ static void rt_copy_config(vsa2_runtime_config *d, const vsa2_runtime_config *s)
 
 static void rt_zero_config(volatile vsa2_runtime_config *c)
 {
-    c->params.r_over_l = c->params.k = c->params.B = c->params.D = VSA2_R(0.0);
-    c->params.M = c->params.Dq = c->params.mgd = VSA2_R(0.0);
-    c->ref.q_init = c->ref.q_amp = c->ref.a = c->ref.t_mid = VSA2_R(0.0);
-    c->ref.sigma_init = c->ref.sigma_drop = VSA2_R(0.0);
+#define RT_ZERO_PARAM(f) c->params.f = VSA2_R(0.0);
+#define RT_ZERO_REF(f) c->ref.f = VSA2_R(0.0);
+    VSA2_PARAMS_FIELDS(RT_ZERO_PARAM)
+    VSA2_REFPARAMS_FIELDS(RT_ZERO_REF)
+#undef RT_ZERO_PARAM
+#undef RT_ZERO_REF
     c->dt = VSA2_R(0.0);
     c->kq[0] = c->kq[1] = c->kq[2] = c->kq[3] = VSA2_R(0.0);
     c->ks[0] = c->ks[1] = VSA2_R(0.0);
@@ -109,7 +103,9 @@ static void rt_zero(vsa2_runtime *rt_)
     volatile vsa2_runtime *rt = rt_;
     volatile vsa2_observer *o = &rt->obs;
     rt_zero_config(&rt->cfg);
-    o->p.r_over_l = o->p.k = o->p.B = o->p.D = o->p.M = o->p.Dq = o->p.mgd = VSA2_R(0.0);
+#define RT_ZERO_OBS_PARAM(f) o->p.f = VSA2_R(0.0);
+    VSA2_PARAMS_FIELDS(RT_ZERO_OBS_PARAM)
+#undef RT_ZERO_OBS_PARAM
     o->kI = o->dt = o->alpha = o->gain = o->p_prev = o->h_prev = o->r = VSA2_R(0.0);
     o->ready = 0u;
     rt->lp_alpha = VSA2_R(0.0);

@@ -184,6 +184,11 @@ int vsa2_observer_update(vsa2_observer *o, const vsa2_real ph[2], const vsa2_rea
 int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_real sd[3]);
 /* vsa2gen:api-end */
 
+/* Every field of vsa2_params / vsa2_refparams in struct order, as X(name), for code that visits
+ * each one (c_runtime copies and clears them with these): a new parameter reaches that code. */
+#define VSA2_PARAMS_FIELDS(X) X(r_over_l) X(k) X(B) X(D) X(M) X(Dq) X(mgd)
+#define VSA2_REFPARAMS_FIELDS(X) X(q_init) X(q_amp) X(a) X(t_mid) X(sigma_init) X(sigma_drop)
+
 #ifdef __cplusplus
 }
 #endif

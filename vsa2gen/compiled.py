@@ -26,7 +26,7 @@ from typing import Any, Mapping, Sequence, Union
 import numpy as np
 
 from . import checks
-from .params import ALL_PARAMS, Params
+from .params import ALL_PARAMS, REFERENCE_FIELDS, Params
 from .paths import generated_dir, repo_root
 
 PRECISIONS: Mapping[str, tuple[str, tuple[str, ...], type]] = {
@@ -154,10 +154,8 @@ ParamsLike = Union[Params, Mapping[str, float], Sequence[float]]
 D, M, Dq, mgd; a "units" entry as in Params.as_dict() is allowed), or 7 numbers in that order."""
 
 RefParamsLike = Union[Mapping[str, float], Sequence[float], Any]
-"""Reference (18) parameters: a mapping with exactly REF_FIELDS, 6 numbers in that order, or a
+"""Reference (18) parameters: a mapping with exactly REFERENCE_FIELDS, 6 numbers in that order, or a
 dataclass with those fields (vsa2gen.runtime.Reference)."""
-
-REF_FIELDS = ("q_init", "q_amp", "a", "t_mid", "sigma_init", "sigma_drop")
 
 # Argument meanings for error messages (the header's conventions).
 _MEANING = {
@@ -185,7 +183,7 @@ def _params_values(p: ParamsLike, name: str = "p") -> list[float]:
 def _ref_values(rp: RefParamsLike, name: str = "rp") -> list[float]:
     if is_dataclass(rp) and not isinstance(rp, type):
         rp = asdict(rp)
-    return checks.named_values(rp, REF_FIELDS, name)
+    return checks.named_values(rp, REFERENCE_FIELDS, name)
 
 
 class Library:
@@ -319,7 +317,7 @@ class Library:
         """A new `vsa2_refparams *` from rp (see RefParamsLike; exactly 6 values: q_init, q_amp
         [rad], a [1/s], t_mid [s], sigma_init, sigma_drop [torque/rad])."""
         s = self.ffi.new("vsa2_refparams *")
-        for n, v in zip(REF_FIELDS, _ref_values(rp)):
+        for n, v in zip(REFERENCE_FIELDS, _ref_values(rp)):
             setattr(s, n, v)
         return s
 

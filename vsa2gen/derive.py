@@ -74,10 +74,6 @@ def reaction_v(o: Outputs, kr: ca.SX, kR: ca.SX, ks: ca.SX, r: ca.SX, sd: ca.SX)
     return ca.vertcat(v1, stiffness_v(o, ks, sd))
 
 
-# Order of rp, the fields of the C struct vsa2_refparams.
-REFERENCE_FIELDS = ("q_init", "q_amp", "a", "t_mid", "sigma_init", "sigma_drop")
-
-
 def reference_expressions(rp: ca.SX, t: ca.SX) -> tuple[ca.SX, ca.SX]:
     """Eq. (18) with the errata of NOTES.md; rp = (q_init, q_amp, a, t_mid, sigma_init, sigma_drop).
 

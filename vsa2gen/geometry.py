@@ -94,3 +94,14 @@ VSA2_FOUR_BAR = Geometry(
     phi_max=_four_bar_phi_max,
     derivatives=_four_bar_derivatives,
 )
+
+# The registered geometries by name (`vsa2gen generate --geometry NAME`); a new one is one entry.
+GEOMETRIES: Mapping[str, Geometry] = {g.name: g for g in (VSA2_FOUR_BAR,)}
+
+
+def geometry(name: str) -> Geometry:
+    """A registered geometry; raises KeyError listing the valid names."""
+    try:
+        return GEOMETRIES[name]
+    except KeyError:
+        raise KeyError(f"unknown geometry {name!r}; valid: {', '.join(sorted(GEOMETRIES))}") from None

@@ -6,7 +6,7 @@ inertia in kg m mm (= N mm s^2/rad), damping in N mm s/rad, stiffness in N mm/ra
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields, make_dataclass, replace
 from typing import Mapping
 
 from .geometry import VSA2_FOUR_BAR
@@ -24,47 +24,50 @@ MODEL_PARAMS: tuple[ParamSpec, ...] = (
 )
 
 
-@dataclass(frozen=True)
-class Params:
-    """Parameters of the 1-dof VSA-II arm, in the order of the C struct `vsa2_params`.
+ALL_PARAMS: tuple[ParamSpec, ...] = VSA2_FOUR_BAR.params + MODEL_PARAMS
+DEFAULT_UNITS = "N mm, kg m mm, s"
 
-    r_over_l: R/L of the four-bar (> 1); k: spring stiffness; B: motor inertia (each motor);
-    D: motor viscous friction; M: link inertia; Dq: link viscous friction; mgd: m*g*d.
-    """
 
-    r_over_l: float = 1.75
-    k: float = 500.0
-    B: float = 7.3
-    D: float = 0.0
-    M: float = 0.1
-    Dq: float = 100.0
-    mgd: float = 0.0
-    units: str = field(default="N mm, kg m mm, s", compare=False)
+class _ParamsMethods:
+    """The methods of Params (its fields come from ALL_PARAMS, see _params_class)."""
 
     def __post_init__(self) -> None:
-        specs = {s.name: s for s in ALL_PARAMS}
-        for f in fields(self):
-            if f.name in specs:
-                specs[f.name].check(getattr(self, f.name))
+        for s in ALL_PARAMS:
+            s.check(getattr(self, s.name))
 
     def as_tuple(self) -> tuple[float, ...]:
         return tuple(float(getattr(self, s.name)) for s in ALL_PARAMS)
 
     def as_dict(self) -> dict[str, float | str]:
         d: dict[str, float | str] = {s.name: float(getattr(self, s.name)) for s in ALL_PARAMS}
-        d["units"] = self.units
+        d["units"] = self.units  # type: ignore[attr-defined]
         return d
 
     def replace(self, **changes: float) -> "Params":
-        return replace(self, **changes)
+        return replace(self, **changes)  # type: ignore[type-var]
 
     @property
     def phi_max(self) -> float:
-        """Deflection limit 2 asin(L/R) in rad: the model holds for |theta_i - q| < phi_max."""
-        return 2.0 * math.asin(1.0 / self.r_over_l)
+        """Deflection limit of the geometry (2 asin(L/R) for the four-bar) in rad: the model holds
+        for |theta_i - q| < phi_max."""
+        return float(VSA2_FOUR_BAR.phi_max({s.name: getattr(self, s.name) for s in VSA2_FOUR_BAR.params}))
 
 
-ALL_PARAMS: tuple[ParamSpec, ...] = VSA2_FOUR_BAR.params + MODEL_PARAMS
+def _params_class(specs: tuple[ParamSpec, ...]) -> type:
+    """The frozen dataclass Params: one float field per spec (its default), in the C struct's order,
+    plus `units` (a label, not compared); __post_init__ checks every range."""
+    doc = ("Parameters of the 1-dof VSA-II arm, in the order of the C struct `vsa2_params` (built from\n"
+           "the parameter specs ALL_PARAMS).\n\n"
+           + "\n".join(f"{s.name}: {s.doc} [{s.unit}], {s.range_text()}; default {s.default:g}." for s in specs)
+           + "\nunits: the unit set, a label (default " + repr(DEFAULT_UNITS) + ").\n")
+    cls = make_dataclass("Params", [(s.name, float, field(default=s.default)) for s in specs]
+                         + [("units", str, field(default=DEFAULT_UNITS, compare=False))],
+                         bases=(_ParamsMethods,), frozen=True, namespace={"__doc__": doc})
+    cls.__module__ = __name__
+    return cls
+
+
+Params = _params_class(ALL_PARAMS)
 
 # The paper's identified data (Sect. V). Gravity is not given there: m*g*d = 14.715 N mm is a
 # uniform rod of l = 0.1 m and m = 0.03 kg, the one consistent with the printed M = m l^2/3
@@ -90,3 +93,24 @@ def preset(name: str) -> Params:
         return PRESETS[name]
     except KeyError:
         raise KeyError(f"unknown preset {name!r}; valid: {', '.join(sorted(PRESETS))}") from None
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Free-motion reference (18), errata resolved (vsa2.h): q_d = q_init + q_amp s(t) with
+    s = 1/(1 + exp(a (t_mid - t))), sigma_d = sigma_init - sigma_drop 4 s (1 - s).
+
+    q_init, q_amp [rad]; a [1/s]; t_mid [s]; sigma_init, sigma_drop [torque/rad]. The paper's
+    motion is q_amp = pi/2, a = 4, t_mid = 2.5; sigma_init and sigma_drop are not given there
+    (3000 and 1000 are example values)."""
+
+    q_init: float = 0.0
+    q_amp: float = math.pi / 2
+    a: float = 4.0
+    t_mid: float = 2.5
+    sigma_init: float = 3000.0
+    sigma_drop: float = 1000.0
+
+
+# The fields of vsa2_refparams, in struct order (the generated code and the marshalling use them).
+REFERENCE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Reference))

@@ -17,10 +17,11 @@ import casadi as ca
 import jinja2
 
 from . import __version__, linknames
-from .derive import REFERENCE_FIELDS, Kernel, kernels
+from .derive import Kernel, kernels
 from .emit import MATH_FUNCTIONS, CodegenConfig, EmittedKernel, StructInput, emit_function
 from .geometry import VSA2_FOUR_BAR, Geometry
 from .model import MODEL_PARAMS
+from .params import REFERENCE_FIELDS
 from .paths import template_dir
 
 # Kernels whose public wrappers infer input finiteness from finite results.
@@ -98,6 +99,8 @@ def render(geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
         "info": _info(),
         "specs": specs,
         "ranges": ranges,
+        "params_fields": " ".join(f"X({s.name})" for s in specs),
+        "refparams_fields": " ".join(f"X({n})" for n in REFERENCE_FIELDS),
         "kernels": rendered,
         "math_functions": used_math(rendered, _TEMPLATE_MATH),
         "literal": config.literal,

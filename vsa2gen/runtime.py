@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from . import compiled, gains
-from .params import ALL_PARAMS, PAPER, Params
+from .params import ALL_PARAMS, PAPER, Params, Reference
 from .paths import c_runtime_dir
 
 MODES = {0: "track", 1: "react", 2: "fault"}
@@ -53,23 +53,6 @@ CONFIG_FIELDS = {
     16: ("reaction_enabled", "0 or 1"),
     17: ("x0", "finite with |theta_i - q| < phi_max and theta1 > theta2 (antagonistic preload)"),
 }
-
-
-@dataclass(frozen=True)
-class Reference:
-    """Free-motion reference (18), errata resolved (vsa2.h): q_d = q_init + q_amp s(t) with
-    s = 1/(1 + exp(a (t_mid - t))), sigma_d = sigma_init - sigma_drop 4 s (1 - s).
-
-    q_init, q_amp [rad]; a [1/s]; t_mid [s]; sigma_init, sigma_drop [torque/rad]. The paper's
-    motion is q_amp = pi/2, a = 4, t_mid = 2.5; sigma_init and sigma_drop are not given there
-    (3000 and 1000 are example values)."""
-
-    q_init: float = 0.0
-    q_amp: float = math.pi / 2
-    a: float = 4.0
-    t_mid: float = 2.5
-    sigma_init: float = 3000.0
-    sigma_drop: float = 1000.0
 
 
 @dataclass(frozen=True)

@@ -32,18 +32,17 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from ..geometry import VSA2_FOUR_BAR
+from ..params import MODEL_PARAMS
 from ..spec import ParamSpec
 
 KINDS = ("planar", "dh")
 
-# Per-joint VSA-II parameters, as in the 1-dof vsa2_params (Dq is the link-side viscous friction).
-VSA_SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("r_over_l", "R/L of the four-bar linkage", "1", lower=1.0, strict=True, default=1.75),
-    ParamSpec("k", "spring stiffness", "torque/rad", lower=0.0, strict=True, default=500.0),
-    ParamSpec("B", "motor inertia (each motor)", "inertia", lower=0.0, strict=True, default=7.3),
-    ParamSpec("D", "motor viscous friction", "torque s/rad", lower=0.0, strict=False, default=0.0),
-    ParamSpec("Dq", "link viscous friction", "torque s/rad", lower=0.0, strict=False, default=0.0),
-)
+# Per-joint VSA-II parameters: the 1-dof specs (vsa2gen.params) of the geometry and the motors,
+# and the link-side viscous friction Dq; M and mgd come from the link's own inertia and mass.
+VSA_SPECS: tuple[ParamSpec, ...] = VSA2_FOUR_BAR.params + tuple(
+    s for s in MODEL_PARAMS if s.name in ("k", "B", "D", "Dq"))
+_VSA_DEFAULT = {s.name: s.default for s in VSA_SPECS}
 
 _LINK_SPECS: dict[str, ParamSpec] = {s.name: s for s in (
     ParamSpec("a", "link length (DH a)", "length", lower=0.0, strict=False),
@@ -73,18 +72,18 @@ _NAME = re.compile(r"^[a-z][a-z0-9_]{0,30}$")
 
 @dataclass(frozen=True)
 class Vsa:
-    """The VSA-II of one joint (same meaning and units as vsa2gen.params.Params)."""
+    """The VSA-II of one joint (same meaning, units and defaults as vsa2gen.params.Params: VSA_SPECS)."""
 
-    r_over_l: float = 1.75
-    k: float = 500.0
-    B: float = 7.3
-    D: float = 0.0
-    Dq: float = 0.0
+    r_over_l: float = _VSA_DEFAULT["r_over_l"]
+    k: float = _VSA_DEFAULT["k"]
+    B: float = _VSA_DEFAULT["B"]
+    D: float = _VSA_DEFAULT["D"]
+    Dq: float = _VSA_DEFAULT["Dq"]
 
     @property
     def phi_max(self) -> float:
-        """Deflection limit 2 asin(L/R) [rad]."""
-        return 2.0 * math.asin(1.0 / self.r_over_l)
+        """Deflection limit of the geometry (2 asin(L/R)) [rad]."""
+        return float(VSA2_FOUR_BAR.phi_max({"r_over_l": self.r_over_l}))
 
 
 @dataclass(frozen=True)

@@ -130,7 +130,7 @@ def _rk4(f, x: np.ndarray, h: float, n: int) -> np.ndarray:
 
 def symmetric_preload(one: compiled.Library, p1: Any, sigma: float) -> float:
     """Deflection p with device stiffness 4 sigma(p) = sigma (bisection on the 1-dof spring)."""
-    lo, hi = 0.0, 0.99 * 2 * math.asin(1 / 1.75)
+    lo, hi = 0.0, 0.99 * p1.phi_max
     if not 4 * one.spring(p1, lo)[2] < sigma < 4 * one.spring(p1, hi)[2]:
         raise ValueError(f"sigma_init = {sigma} is not reachable by a symmetric preload")
     for _ in range(60):
@@ -142,7 +142,7 @@ def symmetric_preload(one: compiled.Library, p1: Any, sigma: float) -> float:
 def lowest_feasible_sigma(one: compiled.Library, p1: Any, tau_hold: float, phi_min: float) -> float:
     """2 (sigma(phi_hi) + sigma(phi_min)) with 2 (T(phi_hi) - T(phi_min)) = |tau_hold| (module doc)."""
     target = abs(tau_hold) / 2 + one.spring(p1, phi_min)[1]
-    lo, hi = phi_min, 0.99 * 2 * math.asin(1 / 1.75)
+    lo, hi = phi_min, 0.99 * p1.phi_max
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if one.spring(p1, mid)[1] < target else (lo, mid)

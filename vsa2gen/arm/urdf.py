@@ -28,7 +28,7 @@ The VSA table (TOML, optional; every key optional, each default used is reported
     k = 500.0               # [N mm/rad]
     B = 7.3                 # [kg m mm]
     D = 0.0                 # [N mm s/rad]
-    Dq = 0.0                # link viscous friction [N mm s/rad]
+    Dq = 100.0              # link viscous friction [N mm s/rad]
     [joint.NAME]            # per-joint overrides of [vsa], NAME a URDF joint name
     k = 800.0
 """
@@ -46,7 +46,7 @@ from .description import VSA_SPECS, Arm, Link, Vsa, _bad, _check, _numbers, _tab
 
 MASS_SCALE = 1000.0          # kg -> g (and kg m^2 -> g m^2 = kg m mm)
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
-DEFAULT_VSA = Vsa()          # the paper's VSA-II: R/L 1.75, k 500 N mm/rad, B 7.3 kg m mm, D 0, Dq 0
+DEFAULT_VSA = Vsa()          # the paper's VSA-II: R/L 1.75, k 500 N mm/rad, B 7.3 kg m mm, D 0, Dq 100
 UNITS = "URDF SI scaled: mass g (URDF kg x 1000), length m, time s: torque N mm, inertia kg m mm"
 MOVING = ("revolute", "continuous")
 _TABLE_KEYS = ("name", "gravity", "vsa", "joint")

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from .. import render
 from ..arm import render as arm_render
+from ..geometry import GEOMETRIES, VSA2_FOUR_BAR, geometry
 from ..paths import repo_root
 
 
@@ -36,6 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     src.add_argument("--urdf", type=Path, default=None, metavar="FILE",
                      help="render only the arm of this URDF file: a serial chain of 1 to 6 revolute joints, "
                           "a VSA-II at each")
+    p.add_argument("--geometry", choices=sorted(GEOMETRIES), default=VSA2_FOUR_BAR.name,
+                   help=f"transmission geometry of the 1-dof device (default: {VSA2_FOUR_BAR.name}); "
+                        "the arms use the VSA-II four-bar")
     p.add_argument("--vsa", type=Path, default=None, metavar="TABLE",
                    help="with --urdf: TOML table of the VSA-II parameters (name, gravity, [vsa], [joint.NAME]; "
                         "default: the paper's VSA-II at every joint)")
@@ -54,6 +58,8 @@ def run(args: argparse.Namespace) -> int:
     """Render and write (or --check) the sources; returns the exit code."""
     if args.vsa is not None and args.urdf is None:
         raise ValueError("--vsa applies only with --urdf FILE")
+    if args.geometry != VSA2_FOUR_BAR.name and (args.arm is not None or args.urdf is not None):
+        raise ValueError("--geometry applies only to the 1-dof device (without --arm/--urdf)")
     t0 = time.perf_counter()
     out = output_dir(args.out)
     notes: list[str] = []
@@ -65,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         arm = urdf.load(args.urdf, args.vsa, notes)
         files = arm_render.render(arm, source=str(args.urdf) + (f" with {args.vsa}" if args.vsa else ""))
     else:
-        files = {**render.render(),
+        files = {**render.render(geometry(args.geometry)),
                  **arm_render.render_file(arm_render.arm_file(arm_render.DEFAULT_ARM), repo_root(), notes)}
     for note in notes:
         print(f"vsa2gen generate: {note}", file=sys.stderr)
