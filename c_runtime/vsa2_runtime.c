@@ -40,26 +40,18 @@ static int rt_finite(const vsa2_real *v, int n)
     return z == VSA2_R(0.0);
 }
 
+/* Field by field (the generated field lists): a struct assignment may become a memcpy call. */
+#define RT_COPY_FIELD(f) d->f = s->f;
 static void rt_copy_params(vsa2_params *d, const vsa2_params *s)
 {
-    d->r_over_l = s->r_over_l;
-    d->k = s->k;
-    d->B = s->B;
-    d->D = s->D;
-    d->M = s->M;
-    d->Dq = s->Dq;
-    d->mgd = s->mgd;
+    VSA2_PARAMS_FIELDS(RT_COPY_FIELD)
 }
 
 static void rt_copy_ref(vsa2_refparams *d, const vsa2_refparams *s)
 {
-    d->q_init = s->q_init;
-    d->q_amp = s->q_amp;
-    d->a = s->a;
-    d->t_mid = s->t_mid;
-    d->sigma_init = s->sigma_init;
-    d->sigma_drop = s->sigma_drop;
+    VSA2_REFPARAMS_FIELDS(RT_COPY_FIELD)
 }
+#undef RT_COPY_FIELD
 
 static void rt_copy_config(vsa2_runtime_config *d, const vsa2_runtime_config *s)
 {
@@ -91,10 +83,12 @@ static void rt_copy_config(vsa2_runtime_config *d, const vsa2_runtime_config *s)
 
 static void rt_zero_config(volatile vsa2_runtime_config *c)
 {
-    c->params.r_over_l = c->params.k = c->params.B = c->params.D = VSA2_R(0.0);
-    c->params.M = c->params.Dq = c->params.mgd = VSA2_R(0.0);
-    c->ref.q_init = c->ref.q_amp = c->ref.a = c->ref.t_mid = VSA2_R(0.0);
-    c->ref.sigma_init = c->ref.sigma_drop = VSA2_R(0.0);
+#define RT_ZERO_PARAM(f) c->params.f = VSA2_R(0.0);
+#define RT_ZERO_REF(f) c->ref.f = VSA2_R(0.0);
+    VSA2_PARAMS_FIELDS(RT_ZERO_PARAM)
+    VSA2_REFPARAMS_FIELDS(RT_ZERO_REF)
+#undef RT_ZERO_PARAM
+#undef RT_ZERO_REF
     c->dt = VSA2_R(0.0);
     c->kq[0] = c->kq[1] = c->kq[2] = c->kq[3] = VSA2_R(0.0);
     c->ks[0] = c->ks[1] = VSA2_R(0.0);
@@ -112,7 +106,9 @@ static void rt_zero(vsa2_runtime *rt_)
     volatile vsa2_runtime *rt = rt_;
     volatile vsa2_observer *o = &rt->obs;
     rt_zero_config(&rt->cfg);
-    o->p.r_over_l = o->p.k = o->p.B = o->p.D = o->p.M = o->p.Dq = o->p.mgd = VSA2_R(0.0);
+#define RT_ZERO_OBS_PARAM(f) o->p.f = VSA2_R(0.0);
+    VSA2_PARAMS_FIELDS(RT_ZERO_OBS_PARAM)
+#undef RT_ZERO_OBS_PARAM
     o->kI = o->dt = o->alpha = o->gain = o->p_prev = o->h_prev = o->r = VSA2_R(0.0);
     o->ready = 0u;
     rt->lp_alpha = VSA2_R(0.0);
@@ -160,8 +156,12 @@ static int rt_nonfinite_field(const vsa2_runtime_config *c)
 {
     const vsa2_params *p = &c->params;
     const vsa2_refparams *r = &c->ref;
-    const vsa2_real pv[7] = {p->r_over_l, p->k, p->B, p->D, p->M, p->Dq, p->mgd};
-    const vsa2_real rv[6] = {r->q_init, r->q_amp, r->a, r->t_mid, r->sigma_init, r->sigma_drop};
+#define RT_PARAM_VALUE(f) p->f,
+#define RT_REF_VALUE(f) r->f,
+    const vsa2_real pv[] = {VSA2_PARAMS_FIELDS(RT_PARAM_VALUE)};
+    const vsa2_real rv[] = {VSA2_REFPARAMS_FIELDS(RT_REF_VALUE)};
+#undef RT_PARAM_VALUE
+#undef RT_REF_VALUE
     const vsa2_real sv[12] = {c->dt, c->kR, c->kI, c->r_coll, c->r_filter_hz, c->sigma_react, c->t_drop,
                               c->tau_max, c->phi_guard, c->guard_omega, c->safe_damping, c->safe_rate};
     static const unsigned char sid[12] = {VSA2_CFG_DT, VSA2_CFG_KR_GAIN, VSA2_CFG_KI, VSA2_CFG_R_COLL,
@@ -169,10 +169,10 @@ static int rt_nonfinite_field(const vsa2_runtime_config *c)
                                           VSA2_CFG_TAU_MAX, VSA2_CFG_PHI_GUARD, VSA2_CFG_GUARD_OMEGA,
                                           VSA2_CFG_SAFE_DAMPING, VSA2_CFG_SAFE_RATE};
     int i;
-    if (!rt_finite(pv, 7)) {
+    if (!rt_finite(pv, (int)(sizeof pv / sizeof pv[0]))) {
         return VSA2_CFG_PARAMS;
     }
-    if (!rt_finite(rv, 6)) {
+    if (!rt_finite(rv, (int)(sizeof rv / sizeof rv[0]))) {
         return VSA2_CFG_REF;
     }
     if (!rt_finite(c->kq, 4)) {

@@ -19,9 +19,10 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import checks, compiled, gains
-from .params import ALL_PARAMS, PAPER, Params
+from .params import ALL_PARAMS, PAPER, Params, Reference
 from .paths import c_runtime_dir
 
 MODES = {0: "track", 1: "react", 2: "fault"}
@@ -56,30 +57,6 @@ CONFIG_FIELDS = {
     18: ("safe_damping", ">= 0 with safe_damping * dt <= B"),
     19: ("safe_rate", "> 0"),
 }
-
-
-@dataclass(frozen=True)
-class Reference:
-    """Free-motion reference (18), errata resolved (vsa2.h): q_d = q_init + q_amp s(t) with
-    s = 1/(1 + exp(a (t_mid - t))), sigma_d = sigma_init - sigma_drop 4 s (1 - s).
-
-    q_init, q_amp [rad]; a [1/s]; t_mid [s]; sigma_init, sigma_drop [torque/rad]. The paper's
-    motion is q_amp = pi/2, a = 4, t_mid = 2.5; sigma_init and sigma_drop are not given there
-    (3000 and 1000 are example values)."""
-
-    q_init: float = 0.0
-    q_amp: float = math.pi / 2
-    a: float = 4.0
-    t_mid: float = 2.5
-    sigma_init: float = 3000.0
-    sigma_drop: float = 1000.0
-
-    def __post_init__(self) -> None:
-        for f in fields(self):  # real numbers (TypeError/ValueError naming the field), stored as floats
-            raw = getattr(self, f.name)
-            if isinstance(raw, (bool, np.bool_)):
-                raise checks.invalid(f"reference field {f.name}", raw, "a real number, not a bool", TypeError)
-            object.__setattr__(self, f.name, checks.real_scalar(raw, f"reference field {f.name}"))
 
 
 @dataclass(frozen=True)
@@ -197,7 +174,7 @@ class RuntimeLib:
         if rc != 0:
             raise _config_error(int(fid[0]), rc, cfg)
 
-    def runtime(self, cfg: RuntimeConfig | None = None, x0: Any = None) -> "Runtime":
+    def runtime(self, cfg: RuntimeConfig | None = None, x0: ArrayLike | None = None) -> "Runtime":
         """A new Runtime initialised with cfg (default RuntimeConfig()) at the initial state x0,
         shape (6,) (theta1, theta2, q [rad], rates [rad/s]). ValueError naming the first field
         the C check rejects, or x0."""
@@ -235,7 +212,7 @@ class Runtime:
         self.rc = 0
         self.cfg: RuntimeConfig | None = None
 
-    def init(self, cfg: RuntimeConfig, x0: Any) -> None:
+    def init(self, cfg: RuntimeConfig, x0: ArrayLike) -> None:
         """Validate cfg and x0 (ValueError naming the field) and reset the runtime (vsa2_runtime_init)."""
         if not isinstance(cfg, RuntimeConfig):
             raise checks.invalid("cfg", cfg, "a vsa2gen.runtime.RuntimeConfig", TypeError)
@@ -249,7 +226,7 @@ class Runtime:
         self.cfg = cfg
         self.rc = 0
 
-    def step(self, x: Any) -> np.ndarray:
+    def step(self, x: ArrayLike) -> np.ndarray:
         """One control period (vsa2_step): the state x measured now, shape (6,) (theta1, theta2,
         q [rad], dtheta1, dtheta2, dq [rad/s]) -> motor torques, shape (2,) [torque], to hold
         until the next call. Never raises for a bad measurement value (NaN, out of range): the
