@@ -114,7 +114,8 @@ def run(precision: str, sc: SoakConfig = SoakConfig(), progress: Callable[[float
     n_sub = max(1, int(math.ceil(sc.dt / 2e-5 - 1e-9)))
     done = 0
     tau_max = runtime.RuntimeConfig().tau_max
-    t0 = time.perf_counter()
+    step, step_applied = rl.lib.vsa2_step, rl.lib.vsa2_step_applied
+    t_start = time.perf_counter()
     while done < sc.steps:
         plant, noisy = _episode_plant(rng, sc, p)
         injected["param_noise"] += int(noisy)
@@ -126,57 +127,61 @@ def run(precision: str, sc: SoakConfig = SoakConfig(), progress: Callable[[float
         ei = 0
         cfg = _episode_config(rng, sc, float(x[2]))
         rt = rl.runtime(cfg, x)
-        prev = integ.x.copy()
+        # The loop talks to the C code through the runtime's own buffers (no allocation per step).
+        c, xbuf, tbuf, xa = rt.c, rt._x, rt._tau, rt._xa
+        xs = integ.x  # numpy view of the plant state
+        meas, prev = np.array(xs), np.array(xs)
         stuck_until = wrap_until = -1
         wrap_side, wrap_sign = 0, 1.0
         hold = None
         k = 0
         for k in range(n):
-            xm = integ.x.copy()
+            meas[:] = xs
             while ei < len(events) and events[ei][0] == k:
                 kind = events[ei][1]
                 injected[kind] += 1
                 if kind == "nan":
-                    xm[int(rng.integers(0, 6))] = math.nan
+                    meas[int(rng.integers(0, 6))] = math.nan
                 elif kind == "spike":
                     i = int(rng.integers(0, 6))
-                    xm[i] += (rng.uniform(0.05, 1.0) if i < 3 else rng.uniform(5.0, 50.0)) * rng.choice((-1.0, 1.0))
+                    meas[i] += (rng.uniform(0.05, 1.0) if i < 3 else rng.uniform(5.0, 50.0)) * rng.choice((-1.0, 1.0))
                 elif kind == "stuck":
                     stuck_until = k + int(rng.integers(2, 51))
                 elif kind == "dropped":
-                    xm = prev.copy()
+                    meas[:] = prev
                 else:
                     wrap_until = k + int(rng.integers(1, 21))
                     wrap_side, wrap_sign = int(rng.integers(0, 2)), float(rng.choice((-1.0, 1.0)))
                 ei += 1
             if k < stuck_until:
-                xm = prev.copy()
+                meas[:] = prev
             if k < wrap_until:
-                xm[wrap_side] += wrap_sign * TWO_PI
-            prev = xm
-            tau = rt.step(xm)
-            if not np.all(np.isfinite(tau)):
+                meas[wrap_side] += wrap_sign * TWO_PI
+            prev[:] = meas
+            xa[:] = meas
+            step(c, xbuf, tbuf)
+            t0, t1 = tbuf[0], tbuf[1]
+            if not (math.isfinite(t0) and math.isfinite(t1)):
                 nonfinite += 1
-                tau = np.zeros(2)
-            max_tau = max(max_tau, float(np.max(np.abs(tau))))
-            applied = np.clip(tau, -clip, clip)
-            if np.any(applied != tau):
+                t0 = t1 = 0.0
+            max_tau = max(max_tau, abs(t0), abs(t1))
+            a0, a1 = min(max(t0, -clip), clip), min(max(t1, -clip), clip)
+            if a0 != t0 or a1 != t1:
                 injected["torque_clip"] += 1
-            rt.step_applied(applied)
-            mode = int(rt.c.mode)
-            if mode == 2:
+            tbuf[0], tbuf[1] = a0, a1
+            step_applied(c, tbuf)  # the drive's measured (clipped) torques
+            if c.mode == 2:
                 lost += 1
                 if hold is None:
                     latched += 1
                     hold = k + int(round(0.02 / sc.dt))
             try:
-                integ.advance(applied, sc.dt)
+                integ.advance((a0, a1), sc.dt)
             except PlantError:  # left the model's domain: the invariant fails, visibly
                 max_phi = max(max_phi, phi_max)
                 break
-            xs = integ.x
             max_phi = max(max_phi, abs(xs[0] - xs[2]), abs(xs[1] - xs[2]))
-            if hold is not None and k >= hold and rt.c.safe_left == 0:
+            if hold is not None and k >= hold and c.safe_left == 0:
                 break  # the safe output is done: re-initialise in a new episode
         done += k + 1
         x = integ.x.copy()
@@ -185,7 +190,7 @@ def run(precision: str, sc: SoakConfig = SoakConfig(), progress: Callable[[float
     return {"precision": precision, "steps": done, "faults_injected": injected, "faults_latched": latched,
             "nonfinite_outputs": nonfinite, "max_abs_deflection_rad": max_phi, "max_abs_tau": max_tau,
             "lost_samples": lost, "phi_max_rad": phi_max, "tau_max": tau_max,
-            "wall_s": time.perf_counter() - t0}
+            "wall_s": time.perf_counter() - t_start}
 
 
 def _start_state(x: np.ndarray, plant: Plant) -> np.ndarray:
@@ -226,6 +231,8 @@ def violations(record: dict) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """`python -m vsa2gen.sim.soak [--steps N] [--out PATH]` (make soak): runs the campaign, prints a
+    summary per precision, writes the JSON; exit status 1 if an invariant is violated."""
     import argparse
 
     ap = argparse.ArgumentParser(prog="python -m vsa2gen.sim.soak", description=__doc__.splitlines()[0])
