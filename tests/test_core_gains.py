@@ -57,3 +57,14 @@ def test_invalid_poles_name_the_parameter(call, name: str, fragment: str) -> Non
     with pytest.raises(ValueError) as e:
         call()
     assert str(e.value).startswith(name) and fragment in str(e.value), str(e.value)
+
+
+@pytest.mark.parametrize("poles", [gains.PAPER_TRACKING, gains.FIRMWARE_TRACKING, gains.SIMULATION_TRACKING])
+def test_named_pole_sets_place_their_poles(poles) -> None:
+    # Independent of np.poly: the roots of the characteristic polynomials are the named poles.
+    kq, ks = poles.gains()
+    for k, want in ((kq, poles.q), (ks, poles.s)):
+        roots = np.roots([1.0, *reversed(k)])
+        assert np.allclose(np.sort(roots.real), np.sort(want), rtol=1e-5) and np.allclose(roots.imag, 0, atol=1e-4)
+    kr = gains.reaction_gains(gains.PAPER_REACTION)
+    assert np.allclose(np.sort(np.roots([1.0, *reversed(kr)]).real), np.sort(gains.PAPER_REACTION))

@@ -17,10 +17,14 @@ laws, k_si in 1/s^(2-i).
     ((100.0, 220.0, 141.0, 22.0), (100.0, 20.0))
     >>> reaction_gains((-110, -87, -23))                 # the paper's Figs. 11-14
     (220110.0, 14101.0, 220.0)
+
+The named pole sets below are the defaults everything uses (the runtime's RuntimeConfig, the
+simulation's Design, the arm scenario, the bench); each says where it is the default and why.
 """
 from __future__ import annotations
 
 import cmath
+from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import numpy as np
@@ -70,6 +74,35 @@ def reaction_gains(poles: Sequence[complex]) -> tuple[float, ...]:
     """Gains kr = (k_q1, k_q2, k_q3) of (17): the link velocity dq under the reaction law has the
     poles `poles` (3 values, 1/s); k_R, the gain on the residual, is chosen separately."""
     return hurwitz_coefficients(poles, "poles", 3)
+
+
+@dataclass(frozen=True)
+class TrackingPoles:
+    """Closed-loop poles [1/s] of the tracking law (13): q for the position chain (4), s for the
+    stiffness chain (2)."""
+
+    q: tuple[float, ...]
+    s: tuple[float, ...]
+
+    def gains(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(kq, ks) of tracking_gains."""
+        return tracking_gains(self.q, self.s)
+
+
+# The paper's tracking poles (Figs. 9-10). Default: none; the simulation runs them for the figures
+# they come from and in the rate study. The law is continuous-time and these poles are slow for a
+# sampled loop: 0.39 rad of peak error at 1 kHz, 9e-3 rad at 50 kHz (docs/simulation.md).
+PAPER_TRACKING = TrackingPoles((-1.0, -1.0, -10.0, -10.0), (-10.0, -10.0))
+# Default: the firmware runtime (RuntimeConfig, at 10 kHz), the arm scenario (arm2-collision) and
+# the bench. Why: the paper's poles track poorly when sampled; these track the reference (18)
+# closely at 10 kHz while keeping the law's torques and the arm's stiffness channel moderate.
+FIRMWARE_TRACKING = TrackingPoles((-20.0, -20.0, -30.0, -30.0), (-30.0, -30.0))
+# Default: the 1-dof simulation at 1 kHz (sim.design.Design). Why: at 1 kHz they give 1.2e-4 rad
+# (f64) of peak error on the matched motion and stay below 1e-3 rad down to 170 Hz (rate-study).
+SIMULATION_TRACKING = TrackingPoles((-30.0, -30.0, -50.0, -50.0), (-50.0, -50.0))
+# The paper's reaction poles (Figs. 11-14) of the link velocity under (17). Default: everywhere
+# (runtime, simulation, arm scenario).
+PAPER_REACTION = (-110.0, -87.0, -23.0)
 
 
 def _fmt(p: complex) -> str:

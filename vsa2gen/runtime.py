@@ -69,17 +69,17 @@ class RuntimeConfig:
     [1/s]. reaction_enabled: switch to (17) on detection (False = detect only).
 
     Defaults: the paper's preset, gains and collision reaction (kI = 1e3, kR = 2e5, reaction
-    poles {-110, -87, -23}) with the faster tracking poles (-20,-20,-30,-30)/(-30,-30) at
-    10 kHz (NOTES.md: the paper's slower poles track poorly when sampled); r_coll, t_drop,
+    poles gains.PAPER_REACTION) with the faster tracking poles gains.FIRMWARE_TRACKING at
+    10 kHz (the paper's slower poles track poorly when sampled); r_coll, t_drop,
     tau_max, phi_guard and guard_omega are this project's choices (docs/runtime.md).
     """
 
     params: Params = PAPER
     ref: Reference = field(default_factory=Reference)
     dt: float = 1e-4
-    kq: tuple[float, ...] = gains.tracking_gains((-20, -20, -30, -30), (-30, -30))[0]
-    ks: tuple[float, ...] = gains.tracking_gains((-20, -20, -30, -30), (-30, -30))[1]
-    kr: tuple[float, ...] = gains.reaction_gains((-110, -87, -23))
+    kq: tuple[float, ...] = gains.FIRMWARE_TRACKING.gains()[0]
+    ks: tuple[float, ...] = gains.FIRMWARE_TRACKING.gains()[1]
+    kr: tuple[float, ...] = gains.reaction_gains(gains.PAPER_REACTION)
     kR: float = 2e5
     kI: float = 1e3
     r_coll: float = 5.0

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from .. import compiled, params
-from ..gains import reaction_gains, tracking_gains
+from ..gains import FIRMWARE_TRACKING, PAPER_REACTION, reaction_gains, tracking_gains
 from . import description, library, plant, render
 
 NAME = "arm2-collision"
@@ -51,9 +51,9 @@ class Scenario:
     t_mid: float = 2.5
     sigma_init: float = 2000.0             # both joints [N mm/rad]; symmetric preload at rest
     sigma_drop: float = 500.0              # "soft when fast" [N mm/rad]
-    q_poles: tuple[float, ...] = (-20.0, -20.0, -30.0, -30.0)
-    s_poles: tuple[float, ...] = (-30.0, -30.0)
-    r_poles: tuple[float, ...] = (-110.0, -87.0, -23.0)      # the paper's reaction poles
+    q_poles: tuple[float, ...] = FIRMWARE_TRACKING.q
+    s_poles: tuple[float, ...] = FIRMWARE_TRACKING.s
+    r_poles: tuple[float, ...] = PAPER_REACTION              # the paper's reaction poles
     kR: tuple[float, float] = (1.0e4, 1.0e4)                 # reaction gain per joint [1/(s^4 N mm)]
     kI: tuple[float, float] = (1.0e3, 1.0e3)                 # observer gain (paper: 1e3) [1/s]
     r_coll: float = 2.0                    # detection threshold on max_j |r_j| [N mm]

@@ -20,6 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .. import gains
 from ..params import PAPER, Params
 
 CASE_LEN = 14  # x[6], qd[5], sd[3]; bench/bench.h BENCH_CASE_LEN
@@ -40,8 +41,8 @@ class BenchConfig:
     """
 
     params: Params = PAPER
-    poles_q: tuple[float, ...] = (-20.0, -20.0, -30.0, -30.0)
-    poles_s: tuple[float, ...] = (-30.0, -30.0)
+    poles_q: tuple[float, ...] = gains.FIRMWARE_TRACKING.q
+    poles_s: tuple[float, ...] = gains.FIRMWARE_TRACKING.s
     kI: float = 1000.0
     dt: float = 1e-4
     reference: tuple[float, ...] = (0.0, math.pi / 2, 4.0, 2.5, 2000.0, 1000.0)
@@ -63,17 +64,17 @@ class BenchConfig:
             raise ValueError(f"n_cases_arm={self.n_cases_arm} is invalid: must be <= n_cases={self.n_cases}")
         if not (self.kI > 0 and self.dt > 0 and self.target_us > 0):
             raise ValueError("kI, dt and target_us must be > 0")
-        if len(self.poles_q) != 4 or len(self.poles_s) != 2 or max(self.poles_q + self.poles_s) >= 0:
-            raise ValueError("poles_q must be 4 and poles_s 2 poles with negative real part")
+        _ = self.kq, self.ks  # the gains check the poles (ValueError naming poles_q or poles_s)
 
     @property
     def kq(self) -> tuple[float, ...]:
         """(k_q0, ..., k_q3): s^4 + k_q3 s^3 + ... + k_q0 has the roots poles_q."""
-        return tuple(float(c) for c in np.real(np.poly(self.poles_q))[:0:-1])
+        return gains.hurwitz_coefficients(self.poles_q, "poles_q", 4)
 
     @property
     def ks(self) -> tuple[float, ...]:
-        return tuple(float(c) for c in np.real(np.poly(self.poles_s))[:0:-1])
+        """(k_s0, k_s1): s^2 + k_s1 s + k_s0 has the roots poles_s."""
+        return gains.hurwitz_coefficients(self.poles_s, "poles_s", 2)
 
 
 @dataclass(frozen=True)

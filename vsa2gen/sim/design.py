@@ -35,11 +35,11 @@ class Design:
     """
 
     rate_hz: float = 1000.0
-    track_q_poles: tuple[float, ...] = (-30.0, -30.0, -50.0, -50.0)
-    track_s_poles: tuple[float, ...] = (-50.0, -50.0)
-    paper_q_poles: tuple[float, ...] = (-1.0, -1.0, -10.0, -10.0)
-    paper_s_poles: tuple[float, ...] = (-10.0, -10.0)
-    react_poles: tuple[float, ...] = (-110.0, -87.0, -23.0)
+    track_q_poles: tuple[float, ...] = gains.SIMULATION_TRACKING.q
+    track_s_poles: tuple[float, ...] = gains.SIMULATION_TRACKING.s
+    paper_q_poles: tuple[float, ...] = gains.PAPER_TRACKING.q
+    paper_s_poles: tuple[float, ...] = gains.PAPER_TRACKING.s
+    react_poles: tuple[float, ...] = gains.PAPER_REACTION
     kR: float = 2e5
     kI: float = 1e3
     ref: Reference = field(default_factory=lambda: Reference(sigma_init=3000.0, sigma_drop=500.0))
