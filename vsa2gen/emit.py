@@ -11,25 +11,71 @@ from __future__ import annotations
 
 import collections
 from dataclasses import dataclass, field
+from typing import Callable
 
 import casadi as ca
 
 _OP = {v: k[3:].lower() for k, v in vars(ca).items() if k.startswith("OP_") and isinstance(v, int)}
 
-# Binary operators printed inline, with their C spelling.
-_INFIX = {"add": "+", "sub": "-", "mul": "*", "div": "/", "lt": "<", "le": "<=", "eq": "==", "ne": "!=",
-          "and": "&&", "or": "||"}
+
+@dataclass(frozen=True)
+class Op:
+    """One printed operation.
+
+    arity: operands. form: the C expression, operands {0} and {1}, literals {one} and {zero}; None
+    for a math function, printed PREFIX_NAME(args), which the template maps to the libm function
+    `name` in double precision and `name`f in single (`libm_name`). cost: "arith" (add, sub, mul,
+    neg), "div", "compare", "logic", "select", "basic" (a math function that is a few
+    instructions: fabs, fmin, ...), "transcendental" (a libm call a firmware engineer counts).
+    """
+
+    arity: int
+    form: str | None
+    cost: str
+
+
+def _fn(arity: int, cost: str = "transcendental") -> Op:
+    return Op(arity, None, cost)
+
+
+# Every operation the printer emits, by printed name (the name op counts use). The math functions
+# come in the order of the template's precision macros.
+OPS: dict[str, Op] = {
+    "add": Op(2, "{0} + {1}", "arith"), "sub": Op(2, "{0} - {1}", "arith"), "mul": Op(2, "{0} * {1}", "arith"),
+    "div": Op(2, "{0} / {1}", "div"), "neg": Op(1, "-{0}", "arith"),
+    "lt": Op(2, "{0} < {1}", "compare"), "le": Op(2, "{0} <= {1}", "compare"),
+    "eq": Op(2, "{0} == {1}", "compare"), "ne": Op(2, "{0} != {1}", "compare"),
+    "and": Op(2, "{0} && {1}", "logic"), "or": Op(2, "{0} || {1}", "logic"), "not": Op(1, "!{0}", "logic"),
+    "sign": Op(1, "({0} > {zero} ? {one} : ({0} < {zero} ? -{one} : {zero}))", "select"),
+    "if_else_zero": Op(2, "({0} ? {1} : {zero})", "select"),
+    "sin": _fn(1), "cos": _fn(1), "tan": _fn(1), "asin": _fn(1), "acos": _fn(1), "atan": _fn(1),
+    "atan2": _fn(2), "exp": _fn(1), "log": _fn(1), "sqrt": _fn(1), "pow": _fn(2),
+    "fabs": _fn(1, "basic"), "fmin": _fn(2, "basic"), "fmax": _fn(2, "basic"), "floor": _fn(1, "basic"),
+    "ceil": _fn(1, "basic"), "sinh": _fn(1), "cosh": _fn(1), "tanh": _fn(1), "copysign": _fn(2, "basic"),
+    "fmod": _fn(2), "expm1": _fn(1), "log1p": _fn(1), "hypot": _fn(2),
+}
+# CasADi operations printed as another one: casadi op -> (printed op, operands from CasADi's a).
+REWRITES: dict[str, tuple[str, Callable[[list[str], "CodegenConfig"], list[str]]]] = {
+    "sq": ("mul", lambda a, c: [a[0], a[0]]),
+    "twice": ("add", lambda a, c: [a[0], a[0]]),
+    "inv": ("div", lambda a, c: [c.literal(1.0), a[0]]),
+    "constpow": ("pow", lambda a, c: [a[0], a[1]]),
+}
+# Instructions that move values without printing an operation.
+_STRUCTURAL = ("input", "output", "const", "assign")
+
 # Math functions: emitted as PREFIX_NAME(args); the template maps them to libm per precision.
-MATH_FUNCTIONS = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "log", "sqrt", "pow",
-                  "fabs", "fmin", "fmax", "floor", "ceil", "sinh", "cosh", "tanh", "copysign", "fmod",
-                  "expm1", "log1p", "hypot")
+MATH_FUNCTIONS = tuple(n for n, op in OPS.items() if op.form is None)
 # The ones a firmware engineer counts as transcendental calls (fabs, fmin... are single instructions).
-TRANSCENDENTAL = frozenset(("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "exp", "log", "sqrt", "pow",
-                            "sinh", "cosh", "tanh", "expm1", "log1p", "hypot", "fmod"))
-_UNARY_FN = {"sin", "cos", "tan", "asin", "acos", "atan", "exp", "log", "sqrt", "fabs", "floor", "ceil",
-             "sinh", "cosh", "tanh", "expm1", "log1p"}
-_BINARY_FN = {"atan2", "pow", "fmin", "fmax", "copysign", "fmod", "hypot"}
-_ALIASES = {"constpow": "pow"}
+TRANSCENDENTAL = frozenset(n for n, op in OPS.items() if op.cost == "transcendental")
+
+
+def libm_name(op: str, precision: str) -> str:
+    """The libm function math operation `op` calls in precision "f64" or "f32" (the float build
+    calls only these f-suffixed ones)."""
+    if op not in MATH_FUNCTIONS:
+        raise ValueError(f"operation {op!r} is not a math function: one of {', '.join(MATH_FUNCTIONS)}")
+    return op + ("f" if precision == "f32" else "")
 
 
 @dataclass(frozen=True)
@@ -51,12 +97,15 @@ class CodegenConfig:
 
     prefix is prepended to every symbol and macro; share_reciprocals turns repeated divisions
     by one value into a reciprocal and multiplications; struct_inputs name inputs read from
-    struct fields.
+    struct fields; temp_prefix and recip_prefix name the SSA temporaries (t0, t1, ...) and the
+    shared reciprocals (r0, ...).
     """
 
     prefix: str = "vsa2"
     share_reciprocals: bool = True
     struct_inputs: tuple[StructInput, ...] = ()
+    temp_prefix: str = "t"
+    recip_prefix: str = "r"
 
     def struct_input(self, name: str) -> StructInput | None:
         return next((s for s in self.struct_inputs if s.name == name), None)
@@ -136,11 +185,12 @@ def _lower(f: ca.Function, config: CodegenConfig) -> tuple[list[_Stmt], set[tupl
     slot: dict[int, str] = {}  # work slot -> operand it holds now (SSA name, input element or literal)
     stmts: list[_Stmt] = []
     used: set[tuple[int, int]] = set()
+    unsupported: set[str] = set()
     n_defs = 0
 
     def define(out: int, op: str, *operands: str) -> None:
         nonlocal n_defs
-        name = f"t{n_defs}"
+        name = f"{config.temp_prefix}{n_defs}"
         n_defs += 1
         stmts.append(_Stmt(name, op, list(operands)))
         slot[out] = name
@@ -149,6 +199,10 @@ def _lower(f: ca.Function, config: CodegenConfig) -> tuple[list[_Stmt], set[tupl
         op = _OP.get(f.instruction_id(k), str(f.instruction_id(k)))
         i_in = list(f.instruction_input(k))
         i_out = list(f.instruction_output(k))
+        if op not in _STRUCTURAL and op not in REWRITES and op not in OPS:
+            unsupported.add(op)  # reported together, after the walk
+            slot.update((o, "?") for o in i_out)
+            continue
         a = [slot[i] for i in i_in] if op not in ("input", "const") else []
         if op == "input":
             si = config.struct_input(ins[i_in[0]])
@@ -160,19 +214,14 @@ def _lower(f: ca.Function, config: CodegenConfig) -> tuple[list[_Stmt], set[tupl
             slot[i_out[0]] = config.literal(f.instruction_constant(k))
         elif op == "assign":
             slot[i_out[0]] = a[0]
-        elif op == "sq":
-            define(i_out[0], "mul", a[0], a[0])
-        elif op == "twice":
-            define(i_out[0], "add", a[0], a[0])
-        elif op == "inv":
-            define(i_out[0], "div", config.literal(1.0), a[0])
-        elif op in _INFIX or op in ("neg", "not", "sign", "if_else_zero"):
-            define(i_out[0], op, *a)
-        elif _ALIASES.get(op, op) in _UNARY_FN | _BINARY_FN:
-            fn = _ALIASES.get(op, op)
-            define(i_out[0], fn, *a[: 1 if fn in _UNARY_FN else 2])
+        elif op in REWRITES:
+            printed, operands = REWRITES[op]
+            define(i_out[0], printed, *operands(a, config))
         else:
-            raise NotImplementedError(f"{f.name()}: CasADi operation {op!r} has no C printer")
+            define(i_out[0], op, *a[:OPS[op].arity])
+    if unsupported:
+        raise NotImplementedError(f"{f.name()}: CasADi operation(s) {', '.join(sorted(unsupported))} have no C form "
+                                  "(vsa2gen.emit.OPS)")
 
     stored = {st.target for st in stmts if st.op == "store"}
     for o in range(f.n_out()):  # outputs CasADi never writes are structural zeros: write them
@@ -207,10 +256,10 @@ def _share_reciprocals(stmts: list[_Stmt], config: CodegenConfig) -> list[_Stmt]
         b, half = base(st.args[1]) if st.op == "div" else (None, False)
         if b in shared:
             if (b, False) not in recip:
-                recip[(b, False)] = f"r{len(recip)}"
+                recip[(b, False)] = f"{config.recip_prefix}{len(recip)}"
                 out.append(_Stmt(recip[(b, False)], "div", [config.literal(1.0), b]))
             if half and (b, True) not in recip:
-                recip[(b, True)] = f"r{len(recip)}"
+                recip[(b, True)] = f"{config.recip_prefix}{len(recip)}"
                 out.append(_Stmt(recip[(b, True)], "mul", [recip[(b, False)], config.literal(0.5)]))
             r = recip[(b, half)]
             if st.args[0] == config.literal(1.0):
@@ -233,21 +282,12 @@ def _drop_dead(stmts: list[_Stmt]) -> list[_Stmt]:
 
 
 def _c_expr(st: _Stmt, config: CodegenConfig) -> str:
-    a, op = st.args, st.op
-    if op in _INFIX:
-        return f"{a[0]} {_INFIX[op]} {a[1]}"
-    if op == "neg":
-        return f"-{a[0]}"
-    if op == "not":
-        return f"!{a[0]}"
-    if op in ("assign", "store"):
-        return a[0]
-    if op == "sign":
-        one, zero = config.literal(1.0), config.literal(0.0)
-        return f"({a[0]} > {zero} ? {one} : ({a[0]} < {zero} ? -{one} : {zero}))"
-    if op == "if_else_zero":
-        return f"({a[0]} ? {a[1]} : {config.literal(0.0)})"
-    return f"{config.macro}_{op.upper()}({', '.join(a)})"
+    if st.op in ("assign", "store"):
+        return st.args[0]
+    form = OPS[st.op].form
+    if form is None:
+        return f"{config.macro}_{st.op.upper()}({', '.join(st.args)})"
+    return form.format(*st.args, one=config.literal(1.0), zero=config.literal(0.0))
 
 
 def emit_function(f: ca.Function, config: CodegenConfig = CodegenConfig()) -> EmittedKernel:
