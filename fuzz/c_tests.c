@@ -48,7 +48,7 @@ static int zeros(const vsa2_real *v, int n)
 
 static const vsa2_params PAPER = {(vsa2_real)1.75, 500, (vsa2_real)7.3, 0, (vsa2_real)0.1, 100, (vsa2_real)14.715};
 
-/* beta(phi) = asin(rho sin(phi/2)) - phi/2 in double: the geometry of NOTES.md. */
+/* beta(phi) = asin(rho sin(phi/2)) - phi/2 in double: eq. (1), docs/errata.md. */
 static double beta(double phi)
 {
     return asin(1.75 * sin(phi / 2)) - phi / 2;
@@ -106,7 +106,7 @@ static void test_outputs_and_laws(void)
     EXPECT(close_to((double)y[2], (2 * ((double)s1[1] + (double)s2[1]) - 100 * (double)x[5] - 14.715 * sin((double)x[2])) / 0.1,
                     TOL, 1e-3));
     EXPECT(close_to((double)y[4], 2 * ((double)s1[2] + (double)s2[2]), TOL, 0));
-    /* NOTES.md: A = [[2 s1/(M B), 2 s2/(M B)], [2 s1'/B, 2 s2'/B]]. */
+    /* docs/errata.md: A = [[2 s1/(M B), 2 s2/(M B)], [2 s1'/B, 2 s2'/B]]. */
     EXPECT(close_to((double)A[0], 2 * (double)s1[2] / (0.1 * 7.3), TOL, 0));
     EXPECT(close_to((double)A[3], 2 * (double)s2[3] / 7.3, TOL, 0));
     /* Tracking law: b + A tau equals the linear design (13). */

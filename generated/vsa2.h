@@ -112,7 +112,7 @@ typedef struct {
     unsigned int ready; /* set by vsa2_observer_init */
 } vsa2_observer;
 
-/* Reference (18), errata resolved (see README): q_d = q_init + q_amp s(t),
+/* Reference (18), errata resolved (docs/errata.md): q_d = q_init + q_amp s(t),
  * s = 1/(1 + exp(a (t_mid - t))); sigma_d = sigma_init - sigma_drop * 4 s (1 - s).
  * The paper's motion: q_amp = pi/2, a = 4, t_mid = 2.5. */
 typedef struct {

@@ -1,4 +1,4 @@
-# Benchmarks (issue 5): vsa2gen's generated C vs CasADi's CodeGenerator vs SymPy's C99 printer on
+# Benchmarks: vsa2gen's generated C vs CasADi's CodeGenerator vs SymPy's C99 printer on
 # the 1-dof control step, host (time, callgrind) and Cortex-M4F/M7 (QEMU, the firmware area's
 # instruction-counting plugin). Writes results/bench.json and results/bench.md; see docs/bench.md.
 #

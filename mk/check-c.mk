@@ -1,4 +1,4 @@
-# Static analysis, warnings, sanitizers and fuzzing of the C (issue 6). See docs/firmware.md.
+# Static analysis, warnings, sanitizers and fuzzing of the C. See docs/firmware.md.
 #
 #   make check-c     cppcheck + gcc -fanalyzer + -Werror builds (gcc, clang, arm-none-eabi-gcc,
 #                    both precisions) + sanitizer runs (C test cases, fuzz inputs)

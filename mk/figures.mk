@@ -1,4 +1,4 @@
-# Simulation of the paper's figures (issue 3): every scenario into results/ plus results/report.md.
+# Simulation of the paper's figures: every scenario into results/ plus results/report.md.
 # FIGURES_FLAGS passes options through, e.g. `make figures FIGURES_FLAGS="--precision f32"`.
 FIGURES_DIR   ?= results
 FIGURES_FLAGS ?=

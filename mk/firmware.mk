@@ -1,4 +1,4 @@
-# Firmware (issue 6): Cortex-M4F / Cortex-M7 replay ELFs run under QEMU, host reference builds,
+# Firmware: Cortex-M4F / Cortex-M7 replay ELFs run under QEMU, host reference builds,
 # QEMU instruction-counting plugin, and build/firmware/report.{json,md}. See docs/firmware.md.
 #
 #   make firmware       build everything, record the trajectory, replay, measure, write the report

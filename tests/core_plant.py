@@ -2,7 +2,7 @@
 
 Nothing here imports vsa2gen's symbolic layer (model, derive, geometry): beta's derivatives
 come from sympy differentiating eq. (1) on its own, T, sigma, sigma', sigma'' from the closed
-forms of NOTES.md, and model (6) is typed in from the paper. Tests compare the generated C
+forms of docs/errata.md, and model (6) is typed in from the paper. Tests compare the generated C
 against this code, so an error in the CasADi derivation cannot cancel out.
 
 Units are those of the parameter set used (paper: N mm, kg m mm, s). State
@@ -37,7 +37,7 @@ def beta_derivatives(phi: np.ndarray | float, rl: float) -> np.ndarray:
 
 
 def spring(phi: np.ndarray | float, rl: float, k: float) -> np.ndarray:
-    """(beta, T, sigma, sigma', sigma'') of one side by the closed forms of NOTES.md."""
+    """(beta, T, sigma, sigma', sigma'') of one side by the closed forms of docs/errata.md."""
     b0, b1, b2, b3, b4 = beta_derivatives(phi, rl)
     return np.array([b0, k * b0 * b1, k * (b1**2 + b0 * b2), k * (3 * b1 * b2 + b0 * b3),
                      k * (3 * b2**2 + 4 * b1 * b3 + b0 * b4)])

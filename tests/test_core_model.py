@@ -1,7 +1,7 @@
 """Independent checks of the generated outputs (no reuse of vsa2gen's derivation).
 
 The expectations come from tests/core_plant.py (model (6) typed in from the paper, beta's
-derivatives by sympy, T and sigma by the closed forms of NOTES.md) and from finite
+derivatives by sympy, T and sigma by the closed forms of docs/errata.md) and from finite
 differences: in time along trajectories simulated with scipy, and along the vector field
 f(x, tau) in state space, whose slopes in tau give A and whose value at tau = 0 gives b.
 All C calls are double precision.
@@ -25,7 +25,7 @@ def _stencil(g, h: float):
     return (g(-2 * h) - 8 * g(-h) + 8 * g(h) - g(2 * h)) / (12 * h)
 
 
-# ---- one side of the transmission: closed forms of NOTES.md
+# ---- one side of the transmission: closed forms of docs/errata.md
 
 def test_plant_beta_derivatives_by_complex_step() -> None:
     """The reference itself: each sympy derivative b_n is the complex-step derivative of b_{n-1}."""
@@ -58,7 +58,7 @@ def test_stiffness_at_zero_deflection(lib64, rl: float, k: float) -> None:
 
 
 def test_device_stiffness_at_symmetric_preload(lib64) -> None:
-    """NOTES.md finding: 281 N mm/rad at p = 0, about 2000 at 0.88 rad, 5000 at 1.02 rad,
+    """docs/findings.md: 281 N mm/rad at p = 0, about 2000 at 0.88 rad, 5000 at 1.02 rad,
     unbounded towards phi_max. Measured: 281.25, 1986.3 at 0.88, 5105.2 at 1.02; 2000 is
     reached at p = 0.8813 and 5000 at p = 1.0176."""
     P = params.PAPER

@@ -1,4 +1,4 @@
-"""vsa2_reference: eq. (18) with the errata of NOTES.md, checked without the derivation.
+"""vsa2_reference: eq. (18) with the errata of docs/errata.md, checked without the derivation.
 
 q_d(t) = q_init + (pi/2) / (1 + exp(10 - 4t)) for the paper's motion (a = 4, t_mid = 2.5),
 sigma_d = sigma_init - sigma_drop 4 s (1 - s); derivatives against finite differences in t.

@@ -60,7 +60,7 @@ def test_collision_detected_and_switches_to_reaction(rl, collision) -> None:
     # Free-motion mode up to detection, reaction from the detecting step on (latched).
     assert (tr.mode[:i_switch] == 0).all() and (tr.mode[i_switch:] == 1).all()
     assert i_switch >= i_contact and not tr.detected[:i_contact].any()
-    # Issue 3 acceptance: detection within 10 ms of first contact.
+    # Acceptance of the collision scenario: detection within 10 ms of first contact.
     assert tr.t[i_switch] - tr.t[i_contact] < 10e-3
     # The reaction pushes the link back out of contact and it stays out, at rest.
     assert tr.tau_K[-int(0.5 / DT):].max() == 0.0 and tr.x[-1, 2] < WALL.q_wall
@@ -121,7 +121,7 @@ def test_stiffness_drops_smoothly_and_settles(rl, collision) -> None:
 
 
 def test_guard_keeps_deflection_where_the_unguarded_law_leaves_the_model(rl) -> None:
-    """NOTES.md: the reaction can drive a deflection past phi_max. With the torque limit out of
+    """docs/findings.md: the reaction can drive a deflection past phi_max. With the torque limit out of
     the way, applying the law's own torques (telemetry tau_law) leaves the four-bar's domain;
     the runtime's guarded torques keep |phi_i| <= phi_guard."""
     cfg = scenario_config(runtime, tau_max=1e7, phi_guard=1.1)

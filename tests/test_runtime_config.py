@@ -11,7 +11,7 @@ from vsa2gen import runtime
 
 OK, E_NONFINITE, E_RANGE, E_SINGULAR = 0, -1, -2, -3
 PLANT = Plant()
-SIGMA_MIN = 4 * PLANT.spring(0.0)[2]  # lowest device stiffness, 281.25 N mm/rad (NOTES.md)
+SIGMA_MIN = 4 * PLANT.spring(0.0)[2]  # lowest device stiffness, 281.25 N mm/rad (docs/errata.md)
 ID = {name: i for i, (name, _) in runtime.CONFIG_FIELDS.items()}
 
 

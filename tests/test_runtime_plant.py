@@ -133,7 +133,7 @@ def test_plant_spring_closed_forms_match_finite_differences() -> None:
         dT = (p.spring(phi + e)[1] - p.spring(phi - e)[1]) / (2 * e)
         assert dV == pytest.approx(2 * p.spring(phi)[1], rel=1e-7, abs=1e-7)
         assert dT == pytest.approx(p.spring(phi)[2], rel=1e-6)
-    # NOTES.md: lowest device stiffness 4 sigma(0) = 281 N mm/rad, about 2000 at 0.88 rad.
+    # docs/findings.md: lowest device stiffness 4 sigma(0) = 281 N mm/rad, about 2000 at 0.88 rad.
     assert 4 * p.spring(0.0)[2] == pytest.approx(281.25, rel=1e-12)
     assert 4 * p.spring(0.88)[2] == pytest.approx(2000, rel=0.01)
 

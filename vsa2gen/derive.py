@@ -3,7 +3,7 @@
 Every Function here is a kernel: dense inputs and outputs, no C knowledge. The emitter turns
 each into a straight-line C function; the templates wrap them with validation.
 
-Outputs (eqs. 8-11, stiffness sign of NOTES.md):
+Outputs (eqs. 8-11, stiffness sign of docs/errata.md):
   y = (q, dq, ddq, d3q, sigma, dsigma), (d4q, ddsigma) = b(x) + A(x) tau, A row-major 2x2.
 Tracking (12)+(13): tau = A^-1 (v - b), the kernels return A and w = v - b; the 2x2 solve with
 its singularity test is hand-written in the template (one place, shared by both laws).
@@ -79,7 +79,7 @@ REFERENCE_FIELDS = ("q_init", "q_amp", "a", "t_mid", "sigma_init", "sigma_drop")
 
 
 def reference_expressions(rp: ca.SX, t: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """Eq. (18) with the errata of NOTES.md; rp = (q_init, q_amp, a, t_mid, sigma_init, sigma_drop).
+    """Eq. (18) with the errata of docs/errata.md; rp = (q_init, q_amp, a, t_mid, sigma_init, sigma_drop).
 
     q_d = q_init + q_amp s(t), s = 1/(1 + exp(a (t_mid - t))) (paper: q_amp = pi/2, a = 4,
     t_mid = 2.5). sigma_d = sigma_init - sigma_drop * 4 s (1 - s): 4 s (1 - s) = dq_d / max dq_d is

@@ -4,7 +4,7 @@ State x = (theta1, theta2, q, dtheta1, dtheta2, dq) in rad and rad/s; inputs tau
 motor torques; tau_K the external (collision) torque on the link. Deflections phi_i = theta_i - q.
 Per side, T(phi) = k beta beta' (eq. 2) and the deflection torque is tau_Ji = T(phi_i); the
 link receives 2(tau_J1 + tau_J2) (eq. 4). Device stiffness, this project's sign convention
-(NOTES.md erratum of eq. 5): sigma = -d tau_J/dq = 2(sigma(phi1) + sigma(phi2)) > 0.
+(erratum of eq. 5, docs/errata.md): sigma = -d tau_J/dq = 2(sigma(phi1) + sigma(phi2)) > 0.
 """
 from __future__ import annotations
 

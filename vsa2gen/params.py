@@ -68,10 +68,10 @@ ALL_PARAMS: tuple[ParamSpec, ...] = VSA2_FOUR_BAR.params + MODEL_PARAMS
 
 # The paper's identified data (Sect. V). Gravity is not given there: m*g*d = 14.715 N mm is a
 # uniform rod of l = 0.1 m and m = 0.03 kg, the one consistent with the printed M = m l^2/3
-# = 0.1 kg m mm (NOTES.md); d = l/2, g = 9.81 m/s^2.
+# = 0.1 kg m mm (docs/errata.md); d = l/2, g = 9.81 m/s^2.
 PAPER = Params(r_over_l=1.75, k=500.0, B=7.3, D=0.0, M=0.1, Dq=100.0, mgd=14.715)
 
-# Second preset (issue 3): the printed data with one parameter changed, the link inertia
+# Second preset (docs/findings.md, contact): the printed data with one parameter changed, the link inertia
 # M = 0.1 -> 1 kg m mm (x10). With the printed M (and Dq = 100) the +30 % inertia / +-5 % spring
 # perturbation of Figs. 15-17 makes the tracking diverge before the collision (singular decoupling
 # matrix at t = 0.13 s), and the tracking law is unstable against a compliant obstacle. With M = 1

@@ -1,4 +1,4 @@
-"""The firmware runtime `c_runtime/vsa2_runtime.c` (the supervisor of issue 6) from Python.
+"""The firmware runtime `c_runtime/vsa2_runtime.c` (the firmware's supervisor, docs/runtime.md) from Python.
 
     >>> from vsa2gen import runtime
     >>> rl = runtime.load_runtime("f64")                # or "f32"
@@ -87,7 +87,7 @@ class RuntimeConfig:
 
     Defaults: the paper's preset, gains and collision reaction (kI = 1e3, kR = 2e5, reaction
     poles {-110, -87, -23}) with the faster tracking poles (-20,-20,-30,-30)/(-30,-30) at
-    10 kHz (NOTES.md: the paper's slower poles track poorly when sampled); r_coll, t_drop,
+    10 kHz (docs/findings.md: the paper's slower poles track poorly when sampled); r_coll, t_drop,
     tau_max, phi_guard and guard_omega are this project's choices (docs/runtime.md).
     """
 

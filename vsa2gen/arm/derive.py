@@ -9,7 +9,7 @@ All vectors are blocks of N, joint order inside a block:
     tau = (tau1, tau2)                                           2N
     y   = (q, dq, ddq, d3q, sigma, dsigma)                       6N
     (d4q, ddsigma) = b(x) + A(x) tau,  A row-major 2N x 2N       (relative degrees 4 and 2)
-sigma_j = 2 (sigma(phi1_j) + sigma(phi2_j)) > 0, the device stiffness of NOTES.md.
+sigma_j = 2 (sigma(phi1_j) + sigma(phi2_j)) > 0, the device stiffness of docs/errata.md.
 
 The output derivatives are not taken by differentiating a symbolic M^-1: with a = ddq and
 j = d3q kept as symbols, G = M a + C dq + Dq dq + g - tau_J = 0 is differentiated along the

@@ -1,7 +1,7 @@
 """The benchmark problem: parameters, gains, observer settings and a set of realistic states.
 
 Cases come from the operating region of the paper's motion (eq. 18 with the errata of
-NOTES.md) as a tracking controller sees it: at times t spread over the 5 s rest-to-rest
+docs/errata.md) as a tracking controller sees it: at times t spread over the 5 s rest-to-rest
 motion, the device is preloaded antagonistically to the desired stiffness (symmetric preload p
 with 4 sigma(p) = sigma_d, phi1 = p + delta > 0 > phi2 = -p + delta), the common offset delta
 carries the link torque the motion needs (2(T(phi1) + T(phi2)) = Dq dq + mgd sin q + M ddq_d),

@@ -7,7 +7,7 @@ below are differentiated by hand, and the integration runs in the hand-written
 reference solutions and for the contact-stability analysis.
 
 Conventions: state x = (theta1, theta2, q, dtheta1, dtheta2, dq) [rad, rad/s], phi_i =
-theta_i - q, device stiffness sigma = 2(sigma(phi1) + sigma(phi2)) > 0 (NOTES.md).
+theta_i - q, device stiffness sigma = 2(sigma(phi1) + sigma(phi2)) > 0 (docs/errata.md).
 Units are those of the parameter preset (paper: N mm, kg m mm, s).
 """
 from __future__ import annotations

@@ -81,7 +81,7 @@ def run(ctx: Options, k_grid: tuple[float, ...] = K_GRID, m_grid: tuple[float, .
         return k_grid[js[0]] if js else None
 
     i_p = int(np.argmin(np.abs(np.log(np.array(m_grid) / p.M))))
-    # The same at the printed M for an undamped obstacle (NOTES.md's finding does not name the damping).
+    # The same at the printed M for an undamped obstacle (docs/findings.md gives both thresholds).
     undamped = {}
     for g, (qp, sp) in sets.items():
         kq, ks = gains.tracking_gains(qp, sp)
@@ -146,7 +146,7 @@ def run(ctx: Options, k_grid: tuple[float, ...] = K_GRID, m_grid: tuple[float, .
     sim0 = sims["printed_M"]
     und = metrics["printed_M_undamped_unstable_from_stiffness"]
     g = sim0.get("fitted_rate_1_s")
-    claims = [claim("(NOTES.md)", "with printed M, Dq the tracking law in contact has an eigenvalue with positive real "
+    claims = [claim("(docs/findings.md)", "with printed M, Dq the tracking law in contact has an eigenvalue with positive real "
                     "part from obstacle stiffness 1 N mm/rad up",
                     f"printed M = {p.M:g}, obstacle damping {ob0.damping:g} N mm s/rad: unstable from K = "
                     f"{f3(up['default'])} (default gains), {f3(up['paper'])} (paper gains) on the grid "
