@@ -138,8 +138,9 @@ def test_one_program_holds_both_precisions(tmp_path: Path) -> None:
     objs = []
     for p in ("f32", "f64"):
         (tmp_path / f"tu_{p}.c").write_text(BOTH_TU.replace("{p}", p))
+        # The whole library of each precision: no symbol of one clashes with the other's.
         objs += [_obj(tmp_path / f"tu_{p}.c", tmp_path / f"tu_{p}.o", p),
-                 _obj(GEN / "vsa2.c", tmp_path / f"vsa2_{p}.o", p)]
+                 *(_obj(src, tmp_path / f"{src.stem}_{p}.o", p) for src in LIBRARY)]
     (tmp_path / "main.c").write_text(BOTH_MAIN)
     objs.append(_obj(tmp_path / "main.c", tmp_path / "main.o", "f64"))
     res = _cc(*objs, "-lm", "-o", tmp_path / "both")
