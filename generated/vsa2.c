@@ -4,6 +4,7 @@
  * Operation counts per call of each kernel, as emitted below (from the CasADi instruction lists):
  *   outputs    190 operations, 10 transcendental calls
  *   track      217 operations, 10 transcendental calls
+ *   robust     461 operations, 19 transcendental calls
  *   spring     57 operations, 4 transcendental calls
  *   momentum   10 operations, 1 transcendental calls
  *   reference  61 operations, 1 transcendental calls
@@ -488,6 +489,498 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     aux[4] = t100;
 }
 
+/* Kernel robust: robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 and its derivatives along the reference, spring compensation D dtheta + 2 T(phi), J at phi0; aux as for track.
+ * 461 operations (mul 285, add 94, sub 45, div 16, sin 6, cos 5, asin 4, sqrt 4, neg 2); 19
+ * transcendental calls
+ */
+static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real phi0[2], vsa2_real phi[2], vsa2_real dphi[2], vsa2_real ddphi[2], vsa2_real comp[2], vsa2_real J[4], vsa2_real margin[2], vsa2_real margin0[2], vsa2_real aux[5])
+{
+    const vsa2_real t0 = phi0[1] / VSA2_R(2.0);
+    const vsa2_real t1 = VSA2_COS(t0);
+    const vsa2_real t2 = p->r_over_l * t1;
+    const vsa2_real t3 = VSA2_SIN(t0);
+    const vsa2_real t4 = p->r_over_l * t3;
+    const vsa2_real t5 = t4 * t4;
+    const vsa2_real t6 = VSA2_R(1.0) - t5;
+    const vsa2_real t7 = VSA2_SQRT(t6);
+    const vsa2_real r0 = VSA2_R(1.0) / t7;
+    const vsa2_real t8 = t2 * r0;
+    const vsa2_real t9 = t8 - VSA2_R(1.0);
+    const vsa2_real t10 = t8 * r0;
+    const vsa2_real t11 = t4 + t4;
+    const vsa2_real t12 = VSA2_R(0.5) * t1;
+    const vsa2_real t13 = p->r_over_l * t12;
+    const vsa2_real t14 = t11 * t13;
+    const vsa2_real r1 = r0 * VSA2_R(0.5);
+    const vsa2_real t16 = t14 * r1;
+    const vsa2_real t17 = t10 * t16;
+    const vsa2_real t18 = VSA2_R(0.5) * t3;
+    const vsa2_real t19 = p->r_over_l * t18;
+    const vsa2_real t20 = t19 * r0;
+    const vsa2_real t21 = t17 - t20;
+    const vsa2_real t22 = VSA2_R(0.5) * t21;
+    const vsa2_real t23 = t9 * t22;
+    const vsa2_real t24 = p->r_over_l * p->r_over_l;
+    const vsa2_real t25 = t24 - VSA2_R(1.0);
+    const vsa2_real t26 = t25 * t4;
+    const vsa2_real t27 = r0;
+    const vsa2_real t28 = t27 * t27;
+    const vsa2_real t29 = t28 * r0;
+    const vsa2_real t30 = t26 * t29;
+    const vsa2_real t31 = t30 / VSA2_R(4.0);
+    const vsa2_real t32 = t13 * r0;
+    const vsa2_real t33 = t32 + (-VSA2_R(0.5));
+    const vsa2_real t34 = t31 * t33;
+    const vsa2_real t35 = VSA2_ASIN(t4);
+    const vsa2_real t36 = t35 - t0;
+    const vsa2_real t37 = t25 * t13;
+    const vsa2_real t38 = t29 * t37;
+    const vsa2_real t39 = VSA2_R(2.0) * r0;
+    const vsa2_real t40 = t27 * r0;
+    const vsa2_real t41 = t40 * t16;
+    const vsa2_real t42 = t39 * t41;
+    const vsa2_real t43 = t42 * r0;
+    const vsa2_real t44 = t29 * r0;
+    const vsa2_real t45 = t44 * t16;
+    const vsa2_real t46 = t43 + t45;
+    const vsa2_real t47 = t26 * t46;
+    const vsa2_real t48 = t38 + t47;
+    const vsa2_real t49 = VSA2_R(0.25) * t48;
+    const vsa2_real t50 = t36 * t49;
+    const vsa2_real t51 = t34 + t50;
+    const vsa2_real t52 = t23 + t51;
+    const vsa2_real t53 = p->k * t52;
+    const vsa2_real t54 = t53 + t53;
+    const vsa2_real t55 = phi0[0] / VSA2_R(2.0);
+    const vsa2_real t56 = VSA2_COS(t55);
+    const vsa2_real t57 = p->r_over_l * t56;
+    const vsa2_real t58 = VSA2_SIN(t55);
+    const vsa2_real t59 = p->r_over_l * t58;
+    const vsa2_real t60 = t59 * t59;
+    const vsa2_real t61 = VSA2_R(1.0) - t60;
+    const vsa2_real t62 = VSA2_SQRT(t61);
+    const vsa2_real r2 = VSA2_R(1.0) / t62;
+    const vsa2_real t63 = t57 * r2;
+    const vsa2_real t64 = t63 - VSA2_R(1.0);
+    const vsa2_real t65 = t64 / VSA2_R(2.0);
+    const vsa2_real t66 = VSA2_R(0.5) * t56;
+    const vsa2_real t67 = p->r_over_l * t66;
+    const vsa2_real t68 = t67 * r2;
+    const vsa2_real t69 = t68 + (-VSA2_R(0.5));
+    const vsa2_real t70 = t65 * t69;
+    const vsa2_real t71 = VSA2_ASIN(t59);
+    const vsa2_real t72 = t71 - t55;
+    const vsa2_real t73 = t63 * r2;
+    const vsa2_real t74 = t59 + t59;
+    const vsa2_real t75 = t74 * t67;
+    const vsa2_real r3 = r2 * VSA2_R(0.5);
+    const vsa2_real t77 = t75 * r3;
+    const vsa2_real t78 = t73 * t77;
+    const vsa2_real t79 = VSA2_R(0.5) * t58;
+    const vsa2_real t80 = p->r_over_l * t79;
+    const vsa2_real t81 = t80 * r2;
+    const vsa2_real t82 = t78 - t81;
+    const vsa2_real t83 = VSA2_R(0.5) * t82;
+    const vsa2_real t84 = t72 * t83;
+    const vsa2_real t85 = t70 + t84;
+    const vsa2_real t86 = p->k * t85;
+    const vsa2_real t87 = t86 + t86;
+    const vsa2_real t88 = t87 * t54;
+    const vsa2_real t89 = t9 / VSA2_R(2.0);
+    const vsa2_real t90 = t89 * t33;
+    const vsa2_real t91 = t36 * t22;
+    const vsa2_real t92 = t90 + t91;
+    const vsa2_real t93 = p->k * t92;
+    const vsa2_real t94 = t93 + t93;
+    const vsa2_real t95 = t64 * t83;
+    const vsa2_real t96 = t25 * t59;
+    const vsa2_real t97 = r2;
+    const vsa2_real t98 = t97 * t97;
+    const vsa2_real t99 = t98 * r2;
+    const vsa2_real t100 = t96 * t99;
+    const vsa2_real t101 = t100 / VSA2_R(4.0);
+    const vsa2_real t102 = t101 * t69;
+    const vsa2_real t103 = t25 * t67;
+    const vsa2_real t104 = t99 * t103;
+    const vsa2_real t105 = VSA2_R(2.0) * r2;
+    const vsa2_real t106 = t97 * r2;
+    const vsa2_real t107 = t106 * t77;
+    const vsa2_real t108 = t105 * t107;
+    const vsa2_real t109 = t108 * r2;
+    const vsa2_real t110 = t99 * r2;
+    const vsa2_real t111 = t110 * t77;
+    const vsa2_real t112 = t109 + t111;
+    const vsa2_real t113 = t96 * t112;
+    const vsa2_real t114 = t104 + t113;
+    const vsa2_real t115 = VSA2_R(0.25) * t114;
+    const vsa2_real t116 = t72 * t115;
+    const vsa2_real t117 = t102 + t116;
+    const vsa2_real t118 = t95 + t117;
+    const vsa2_real t119 = p->k * t118;
+    const vsa2_real t120 = t119 + t119;
+    const vsa2_real t121 = t94 * t120;
+    const vsa2_real t122 = t88 - t121;
+    const vsa2_real r4 = VSA2_R(1.0) / t122;
+    const vsa2_real t123 = t54 * r4;
+    const vsa2_real t124 = p->M * qd[2];
+    const vsa2_real t125 = p->Dq * qd[1];
+    const vsa2_real t126 = t124 + t125;
+    const vsa2_real t127 = VSA2_SIN(qd[0]);
+    const vsa2_real t128 = p->mgd * t127;
+    const vsa2_real t129 = t126 + t128;
+    const vsa2_real t130 = t72 * t65;
+    const vsa2_real t131 = p->k * t130;
+    const vsa2_real t132 = t36 * t89;
+    const vsa2_real t133 = p->k * t132;
+    const vsa2_real t134 = t131 + t133;
+    const vsa2_real t135 = t134 + t134;
+    const vsa2_real t136 = t129 - t135;
+    const vsa2_real t137 = t123 * t136;
+    const vsa2_real t138 = t94 * r4;
+    const vsa2_real t139 = t65 * t65;
+    const vsa2_real t140 = t72 * t101;
+    const vsa2_real t141 = t139 + t140;
+    const vsa2_real t142 = p->k * t141;
+    const vsa2_real t143 = t89 * t89;
+    const vsa2_real t144 = t36 * t31;
+    const vsa2_real t145 = t143 + t144;
+    const vsa2_real t146 = p->k * t145;
+    const vsa2_real t147 = t142 + t146;
+    const vsa2_real t148 = t147 + t147;
+    const vsa2_real t149 = sd[0] - t148;
+    const vsa2_real t150 = t138 * t149;
+    const vsa2_real t151 = t137 - t150;
+    const vsa2_real t152 = phi0[0] + t151;
+    phi[0] = t152;
+    const vsa2_real t153 = t87 * r4;
+    const vsa2_real t154 = t153 * t149;
+    const vsa2_real t155 = t120 * r4;
+    const vsa2_real t156 = t155 * t136;
+    const vsa2_real t157 = t154 - t156;
+    const vsa2_real t158 = phi0[1] + t157;
+    phi[1] = t158;
+    const vsa2_real t159 = p->M * qd[3];
+    const vsa2_real t160 = p->Dq * qd[2];
+    const vsa2_real t161 = t159 + t160;
+    const vsa2_real t162 = VSA2_COS(qd[0]);
+    const vsa2_real t163 = t162 * qd[1];
+    const vsa2_real t164 = p->mgd * t163;
+    const vsa2_real t165 = t161 + t164;
+    const vsa2_real t166 = t123 * t165;
+    const vsa2_real t167 = t138 * sd[1];
+    const vsa2_real t168 = t166 - t167;
+    dphi[0] = t168;
+    const vsa2_real t169 = t153 * sd[1];
+    const vsa2_real t170 = t155 * t165;
+    const vsa2_real t171 = t169 - t170;
+    dphi[1] = t171;
+    const vsa2_real t172 = p->M * qd[4];
+    const vsa2_real t173 = p->Dq * qd[3];
+    const vsa2_real t174 = t172 + t173;
+    const vsa2_real t175 = t162 * qd[2];
+    const vsa2_real t176 = t127 * qd[1];
+    const vsa2_real t177 = qd[1] * t176;
+    const vsa2_real t178 = t175 - t177;
+    const vsa2_real t179 = p->mgd * t178;
+    const vsa2_real t180 = t174 + t179;
+    const vsa2_real t181 = VSA2_R(0.5) * t168;
+    const vsa2_real t182 = t56 * t181;
+    const vsa2_real t183 = p->r_over_l * t182;
+    const vsa2_real t184 = t183 * r2;
+    const vsa2_real t185 = t184 - t181;
+    const vsa2_real t186 = t74 * t183;
+    const vsa2_real t187 = t186 * r3;
+    const vsa2_real t188 = t73 * t187;
+    const vsa2_real t189 = t58 * t181;
+    const vsa2_real t190 = p->r_over_l * t189;
+    const vsa2_real t191 = t190 * r2;
+    const vsa2_real t192 = t188 - t191;
+    const vsa2_real t193 = VSA2_R(0.5) * t192;
+    const vsa2_real t194 = t185 * t193;
+    const vsa2_real t195 = t184 * r2;
+    const vsa2_real t196 = t195 * t187;
+    const vsa2_real t197 = t181 * t189;
+    const vsa2_real t198 = p->r_over_l * t197;
+    const vsa2_real t199 = t198 * r2;
+    const vsa2_real t200 = t196 - t199;
+    const vsa2_real t201 = t65 * t200;
+    const vsa2_real t202 = t194 + t201;
+    const vsa2_real t203 = t193 * t185;
+    const vsa2_real t204 = t192 * r2;
+    const vsa2_real t205 = t73 * r2;
+    const vsa2_real t206 = t205 * t187;
+    const vsa2_real t207 = t204 + t206;
+    const vsa2_real t208 = t187 * t207;
+    const vsa2_real t209 = t183 + t183;
+    const vsa2_real t210 = t183 * t209;
+    const vsa2_real t211 = t74 * t198;
+    const vsa2_real t212 = t210 - t211;
+    const vsa2_real t213 = t212 * r3;
+    const vsa2_real t214 = t187 * r3;
+    const vsa2_real t215 = -t187;
+    const vsa2_real t216 = t215 + t215;
+    const vsa2_real t217 = t214 * t216;
+    const vsa2_real t218 = t213 - t217;
+    const vsa2_real t219 = t73 * t218;
+    const vsa2_real t220 = t208 + t219;
+    const vsa2_real t221 = t181 * t182;
+    const vsa2_real t222 = p->r_over_l * t221;
+    const vsa2_real t223 = t222 * r2;
+    const vsa2_real t224 = t191 * r2;
+    const vsa2_real t225 = t224 * t187;
+    const vsa2_real t226 = t223 + t225;
+    const vsa2_real t227 = t220 - t226;
+    const vsa2_real t228 = VSA2_R(0.5) * t227;
+    const vsa2_real t229 = t72 * t228;
+    const vsa2_real t230 = t203 + t229;
+    const vsa2_real t231 = t202 + t230;
+    const vsa2_real t232 = p->k * t231;
+    const vsa2_real t233 = VSA2_R(0.5) * t171;
+    const vsa2_real t234 = t1 * t233;
+    const vsa2_real t235 = p->r_over_l * t234;
+    const vsa2_real t236 = t235 * r0;
+    const vsa2_real t237 = t236 - t233;
+    const vsa2_real t238 = t11 * t235;
+    const vsa2_real t239 = t238 * r1;
+    const vsa2_real t240 = t10 * t239;
+    const vsa2_real t241 = t3 * t233;
+    const vsa2_real t242 = p->r_over_l * t241;
+    const vsa2_real t243 = t242 * r0;
+    const vsa2_real t244 = t240 - t243;
+    const vsa2_real t245 = VSA2_R(0.5) * t244;
+    const vsa2_real t246 = t237 * t245;
+    const vsa2_real t247 = t236 * r0;
+    const vsa2_real t248 = t247 * t239;
+    const vsa2_real t249 = t233 * t241;
+    const vsa2_real t250 = p->r_over_l * t249;
+    const vsa2_real t251 = t250 * r0;
+    const vsa2_real t252 = t248 - t251;
+    const vsa2_real t253 = t89 * t252;
+    const vsa2_real t254 = t246 + t253;
+    const vsa2_real t255 = t245 * t237;
+    const vsa2_real t256 = t244 * r0;
+    const vsa2_real t257 = t10 * r0;
+    const vsa2_real t258 = t257 * t239;
+    const vsa2_real t259 = t256 + t258;
+    const vsa2_real t260 = t239 * t259;
+    const vsa2_real t261 = t235 + t235;
+    const vsa2_real t262 = t235 * t261;
+    const vsa2_real t263 = t11 * t250;
+    const vsa2_real t264 = t262 - t263;
+    const vsa2_real t265 = t264 * r1;
+    const vsa2_real t266 = t239 * r1;
+    const vsa2_real t267 = -t239;
+    const vsa2_real t268 = t267 + t267;
+    const vsa2_real t269 = t266 * t268;
+    const vsa2_real t270 = t265 - t269;
+    const vsa2_real t271 = t10 * t270;
+    const vsa2_real t272 = t260 + t271;
+    const vsa2_real t273 = t233 * t234;
+    const vsa2_real t274 = p->r_over_l * t273;
+    const vsa2_real t275 = t274 * r0;
+    const vsa2_real t276 = t243 * r0;
+    const vsa2_real t277 = t276 * t239;
+    const vsa2_real t278 = t275 + t277;
+    const vsa2_real t279 = t272 - t278;
+    const vsa2_real t280 = VSA2_R(0.5) * t279;
+    const vsa2_real t281 = t36 * t280;
+    const vsa2_real t282 = t255 + t281;
+    const vsa2_real t283 = t254 + t282;
+    const vsa2_real t284 = p->k * t283;
+    const vsa2_real t285 = t232 + t284;
+    const vsa2_real t286 = t285 + t285;
+    const vsa2_real t287 = t180 - t286;
+    const vsa2_real t288 = t123 * t287;
+    const vsa2_real t289 = t193 * t192;
+    const vsa2_real t290 = t64 * t228;
+    const vsa2_real t291 = t289 + t290;
+    const vsa2_real t292 = t25 * t183;
+    const vsa2_real t293 = t99 * t292;
+    const vsa2_real t294 = t106 * t187;
+    const vsa2_real t295 = t105 * t294;
+    const vsa2_real t296 = t295 * r2;
+    const vsa2_real t297 = t110 * t187;
+    const vsa2_real t298 = t296 + t297;
+    const vsa2_real t299 = t96 * t298;
+    const vsa2_real t300 = t293 + t299;
+    const vsa2_real t301 = VSA2_R(0.25) * t300;
+    const vsa2_real t302 = t185 * t301;
+    const vsa2_real t303 = t101 * t200;
+    const vsa2_real t304 = t302 + t303;
+    const vsa2_real t305 = t301 * t185;
+    const vsa2_real t306 = t292 * t298;
+    const vsa2_real t307 = t25 * t198;
+    const vsa2_real t308 = t99 * t307;
+    const vsa2_real t309 = t306 - t308;
+    const vsa2_real t310 = t298 * t292;
+    const vsa2_real t311 = t105 * r2;
+    const vsa2_real t312 = t311 * t187;
+    const vsa2_real t313 = t294 * t312;
+    const vsa2_real t314 = t294 * r2;
+    const vsa2_real t315 = t106 * r2;
+    const vsa2_real t316 = t315 * t187;
+    const vsa2_real t317 = t314 + t316;
+    const vsa2_real t318 = t187 * t317;
+    const vsa2_real t319 = t106 * t218;
+    const vsa2_real t320 = t318 + t319;
+    const vsa2_real t321 = t105 * t320;
+    const vsa2_real t322 = t313 + t321;
+    const vsa2_real t323 = t322 * r2;
+    const vsa2_real t324 = t296 * r2;
+    const vsa2_real t325 = t324 * t187;
+    const vsa2_real t326 = t323 + t325;
+    const vsa2_real t327 = t298 * r2;
+    const vsa2_real t328 = t110 * r2;
+    const vsa2_real t329 = t328 * t187;
+    const vsa2_real t330 = t327 + t329;
+    const vsa2_real t331 = t187 * t330;
+    const vsa2_real t332 = t110 * t218;
+    const vsa2_real t333 = t331 + t332;
+    const vsa2_real t334 = t326 + t333;
+    const vsa2_real t335 = t96 * t334;
+    const vsa2_real t336 = t310 + t335;
+    const vsa2_real t337 = t309 + t336;
+    const vsa2_real t338 = VSA2_R(0.25) * t337;
+    const vsa2_real t339 = t72 * t338;
+    const vsa2_real t340 = t305 + t339;
+    const vsa2_real t341 = t304 + t340;
+    const vsa2_real t342 = t291 + t341;
+    const vsa2_real t343 = p->k * t342;
+    const vsa2_real t344 = t245 * t244;
+    const vsa2_real t345 = t9 * t280;
+    const vsa2_real t346 = t344 + t345;
+    const vsa2_real t347 = t25 * t235;
+    const vsa2_real t348 = t29 * t347;
+    const vsa2_real t349 = t40 * t239;
+    const vsa2_real t350 = t39 * t349;
+    const vsa2_real t351 = t350 * r0;
+    const vsa2_real t352 = t44 * t239;
+    const vsa2_real t353 = t351 + t352;
+    const vsa2_real t354 = t26 * t353;
+    const vsa2_real t355 = t348 + t354;
+    const vsa2_real t356 = VSA2_R(0.25) * t355;
+    const vsa2_real t357 = t237 * t356;
+    const vsa2_real t358 = t31 * t252;
+    const vsa2_real t359 = t357 + t358;
+    const vsa2_real t360 = t356 * t237;
+    const vsa2_real t361 = t347 * t353;
+    const vsa2_real t362 = t25 * t250;
+    const vsa2_real t363 = t29 * t362;
+    const vsa2_real t364 = t361 - t363;
+    const vsa2_real t365 = t353 * t347;
+    const vsa2_real t366 = t39 * r0;
+    const vsa2_real t367 = t366 * t239;
+    const vsa2_real t368 = t349 * t367;
+    const vsa2_real t369 = t349 * r0;
+    const vsa2_real t370 = t40 * r0;
+    const vsa2_real t371 = t370 * t239;
+    const vsa2_real t372 = t369 + t371;
+    const vsa2_real t373 = t239 * t372;
+    const vsa2_real t374 = t40 * t270;
+    const vsa2_real t375 = t373 + t374;
+    const vsa2_real t376 = t39 * t375;
+    const vsa2_real t377 = t368 + t376;
+    const vsa2_real t378 = t377 * r0;
+    const vsa2_real t379 = t351 * r0;
+    const vsa2_real t380 = t379 * t239;
+    const vsa2_real t381 = t378 + t380;
+    const vsa2_real t382 = t353 * r0;
+    const vsa2_real t383 = t44 * r0;
+    const vsa2_real t384 = t383 * t239;
+    const vsa2_real t385 = t382 + t384;
+    const vsa2_real t386 = t239 * t385;
+    const vsa2_real t387 = t44 * t270;
+    const vsa2_real t388 = t386 + t387;
+    const vsa2_real t389 = t381 + t388;
+    const vsa2_real t390 = t26 * t389;
+    const vsa2_real t391 = t365 + t390;
+    const vsa2_real t392 = t364 + t391;
+    const vsa2_real t393 = VSA2_R(0.25) * t392;
+    const vsa2_real t394 = t36 * t393;
+    const vsa2_real t395 = t360 + t394;
+    const vsa2_real t396 = t359 + t395;
+    const vsa2_real t397 = t346 + t396;
+    const vsa2_real t398 = p->k * t397;
+    const vsa2_real t399 = t343 + t398;
+    const vsa2_real t400 = t399 + t399;
+    const vsa2_real t401 = sd[2] - t400;
+    const vsa2_real t402 = t138 * t401;
+    const vsa2_real t403 = t288 - t402;
+    ddphi[0] = t403;
+    const vsa2_real t404 = t153 * t401;
+    const vsa2_real t405 = t155 * t287;
+    const vsa2_real t406 = t404 - t405;
+    ddphi[1] = t406;
+    const vsa2_real t407 = p->D * x[3];
+    const vsa2_real t408 = x[0] - x[2];
+    const vsa2_real t409 = t408 / VSA2_R(2.0);
+    const vsa2_real t410 = VSA2_SIN(t409);
+    const vsa2_real t411 = p->r_over_l * t410;
+    const vsa2_real t412 = VSA2_ASIN(t411);
+    const vsa2_real t413 = t412 - t409;
+    const vsa2_real t414 = VSA2_COS(t409);
+    const vsa2_real t415 = p->r_over_l * t414;
+    const vsa2_real t416 = t411 * t411;
+    const vsa2_real t417 = VSA2_R(1.0) - t416;
+    const vsa2_real t418 = VSA2_SQRT(t417);
+    const vsa2_real t419 = t415 / t418;
+    const vsa2_real t420 = t419 - VSA2_R(1.0);
+    const vsa2_real t421 = t420 / VSA2_R(2.0);
+    const vsa2_real t422 = t413 * t421;
+    const vsa2_real t423 = p->k * t422;
+    const vsa2_real t424 = t423 + t423;
+    const vsa2_real t425 = t407 + t424;
+    comp[0] = t425;
+    const vsa2_real t426 = p->D * x[4];
+    const vsa2_real t427 = x[1] - x[2];
+    const vsa2_real t428 = t427 / VSA2_R(2.0);
+    const vsa2_real t429 = VSA2_SIN(t428);
+    const vsa2_real t430 = p->r_over_l * t429;
+    const vsa2_real t431 = VSA2_ASIN(t430);
+    const vsa2_real t432 = t431 - t428;
+    const vsa2_real t433 = VSA2_COS(t428);
+    const vsa2_real t434 = p->r_over_l * t433;
+    const vsa2_real t435 = t430 * t430;
+    const vsa2_real t436 = VSA2_R(1.0) - t435;
+    const vsa2_real t437 = VSA2_SQRT(t436);
+    const vsa2_real t438 = t434 / t437;
+    const vsa2_real t439 = t438 - VSA2_R(1.0);
+    const vsa2_real t440 = t439 / VSA2_R(2.0);
+    const vsa2_real t441 = t432 * t440;
+    const vsa2_real t442 = p->k * t441;
+    const vsa2_real t443 = t442 + t442;
+    const vsa2_real t444 = t426 + t443;
+    comp[1] = t444;
+    J[0] = t87;
+    J[1] = t94;
+    J[2] = t120;
+    J[3] = t54;
+    margin[0] = t417;
+    margin[1] = t436;
+    margin0[0] = t61;
+    margin0[1] = t6;
+    const vsa2_real t445 = x[3] + x[4];
+    const vsa2_real t446 = p->B * t445;
+    const vsa2_real t447 = p->M * x[5];
+    const vsa2_real t448 = t446 + t447;
+    aux[0] = t448;
+    const vsa2_real t449 = p->Dq * x[5];
+    const vsa2_real t450 = p->D * t445;
+    const vsa2_real t451 = t449 + t450;
+    const vsa2_real t452 = VSA2_SIN(x[2]);
+    const vsa2_real t453 = p->mgd * t452;
+    const vsa2_real t454 = t451 + t453;
+    aux[1] = t454;
+    aux[2] = t423;
+    aux[3] = t442;
+    const vsa2_real t455 = t423 + t442;
+    const vsa2_real t456 = t455 + t455;
+    const vsa2_real t457 = t456 - t449;
+    const vsa2_real t458 = t457 - t453;
+    const vsa2_real t459 = t458 / p->M;
+    aux[4] = t459;
+}
+
 /* Kernel spring: one side: beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi.
  * 57 operations (mul 36, add 6, div 6, sub 5, asin 1, cos 1, sin 1, sqrt 1); 4 transcendental
  * calls
@@ -917,6 +1410,92 @@ int vsa2_react(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const 
 {
     vsa2_real aux[5];
     return vsa2_react_aux(p, kr, kR, ks, x, r, sd, tau, aux);
+}
+
+/* Robust law (vsa2gen/robust.py, docs/robust.md). The kernel gives phi* (one Newton step of the
+ * inverse static map from phi0), its derivatives along the reference, the spring compensation and
+ * J at phi0; here: the deflection band, the motor PD and the checks. */
+static vsa2_real vsa2_clamp(vsa2_real v, vsa2_real lo, vsa2_real hi)
+{
+    return v < lo ? lo : (v > hi ? hi : v);
+}
+
+int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2],
+                    const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real phi0[2],
+                    vsa2_real tau[2], vsa2_real phi[2], vsa2_real aux[5], int *limited)
+{
+    vsa2_real ph[2], dph[2], ddph[2], comp[2], J[4], margin[2], margin0[2];
+    const int ptrs = p && km && lim && x && qd && sd && phi0 && tau && phi && aux && limited;
+    int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) && km[0] > VSA2_R(0.0) &&
+                     km[1] > VSA2_R(0.0) && lim[0] >= VSA2_R(0.0) && lim[1] > lim[0] &&
+                     lim[1] < VSA2_R(3.141592653589793) && VSA2_FABS(phi0[0]) < VSA2_R(3.141592653589793) &&
+                     VSA2_FABS(phi0[1]) < VSA2_R(3.141592653589793)
+                 ? VSA2_OK
+                 : VSA2_E_RANGE;
+    if (rc == VSA2_OK) {
+        vsa2_k_robust(p, x, qd, sd, phi0, ph, dph, ddph, comp, J, margin, margin0, aux);
+        if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0) && margin0[0] > VSA2_R(0.0) &&
+              margin0[1] > VSA2_R(0.0))) {
+            rc = VSA2_E_RANGE;
+        } else if (!(vsa2_all_finite(ph, 2) && vsa2_all_finite(dph, 2) && vsa2_all_finite(ddph, 2) &&
+                     vsa2_all_finite(comp, 2) && vsa2_all_finite(J, 4) && vsa2_all_finite(aux, 5))) {
+            rc = VSA2_E_RANGE;
+        } else {
+            /* Same row-scaled test as the laws' solve; J is regular on the antagonistic side. */
+            const vsa2_real s0 = vsa2_max_abs(J[0], J[1]), s1 = vsa2_max_abs(J[2], J[3]);
+            const vsa2_real det = J[0] * J[3] - J[1] * J[2];
+            if (!(VSA2_FABS(det) >= VSA2_SINGULAR_TOL * s0 * s1)) {
+                rc = VSA2_E_SINGULAR;
+            }
+        }
+    }
+    if (rc == VSA2_OK) {
+        /* Link offset q_v - q such that both predicted deflections (q_v - q) + phi_i* stay in the
+         * band phi_lo <= phi1 <= phi_hi, -phi_hi <= phi2 <= -phi_lo; an empty interval (a target
+         * outside the band) takes its midpoint. Limited, the motors follow the link (v = dq, no
+         * acceleration feedforward); free, they carry the reference path. */
+        const vsa2_real q = x[2], e = qd[0] - q;
+        const vsa2_real elo_1 = lim[0] - ph[0], elo_2 = -lim[1] - ph[1];
+        const vsa2_real ehi_1 = lim[1] - ph[0], ehi_2 = -lim[0] - ph[1];
+        const vsa2_real elo = elo_1 > elo_2 ? elo_1 : elo_2, ehi = ehi_1 < ehi_2 ? ehi_1 : ehi_2;
+        const vsa2_real ec = elo > ehi ? VSA2_R(0.5) * (elo + ehi) : vsa2_clamp(e, elo, ehi);
+        const int lim_on = !(e >= elo && e <= ehi);
+        const vsa2_real v = lim_on ? x[5] : qd[1], a = lim_on ? VSA2_R(0.0) : qd[2];
+        int i;
+        for (i = 0; i < 2; ++i) {
+            const vsa2_real th_ref = q + ec + ph[i], dth_ref = v + dph[i];
+            tau[i] = comp[i] + p->B * (a + ddph[i] + km[1] * (dth_ref - x[3 + i]) + km[0] * (th_ref - x[i]));
+        }
+        phi[0] = vsa2_clamp(ph[0], lim[0], lim[1]);
+        phi[1] = vsa2_clamp(ph[1], -lim[1], -lim[0]);
+        *limited = lim_on;
+        if (!vsa2_all_finite(tau, 2)) {
+            rc = VSA2_E_RANGE;
+        }
+    }
+    if (rc != VSA2_OK) {
+        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(km, 2) && vsa2_all_finite(lim, 2) &&
+                      vsa2_all_finite(x, 6) && vsa2_all_finite(qd, 5) && vsa2_all_finite(sd, 3) &&
+                      vsa2_all_finite(phi0, 2))) {
+            rc = VSA2_E_NONFINITE;
+        }
+        vsa2_zero(tau, 2);
+        vsa2_zero(phi, 2);
+        vsa2_zero(aux, 5);
+        if (limited) {
+            *limited = 0;
+        }
+    }
+    return rc;
+}
+
+int vsa2_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real x[6],
+                const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real phi0[2], vsa2_real tau[2],
+                vsa2_real phi[2])
+{
+    vsa2_real aux[5];
+    int limited;
+    return vsa2_robust_aux(p, km, lim, x, qd, sd, phi0, tau, phi, aux, &limited);
 }
 
 /* Marks an initialised observer; guards against stepping a zeroed or garbage struct. */

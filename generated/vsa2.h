@@ -131,6 +131,32 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
                    const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2],
                    vsa2_real aux[5]);
 
+/* Robust law (docs/robust.md): a motor-position cascade through the inverted static map
+ * (tau_J, sigma) = (2 (T(phi1) + T(phi2)), 2 (sigma(phi1) + sigma(phi2))). It keeps the
+ * decoupling of link position and device stiffness, is passive towards any passive
+ * environment (the motors are position sources) and never differentiates q.
+ *   phi* = one Newton step of the inverse map from phi0 towards (tau*, sigma_d), with
+ *          tau* = M ddq_d + Dq dq_d + mgd sin q_d the free link's joint torque;
+ *   motor i follows theta_i* = q_v + phi_i*: tau_i = D dtheta_i + 2 T(phi_i) + B (ddtheta_i*
+ *          + k_d (dtheta_i* - dtheta_i) + k_p (theta_i* - theta_i)), the derivatives of phi*
+ *          along the reference fed forward;
+ *   q_v = q_d unless the predicted deflections (q_v - q) + phi_i* would leave the band
+ *          phi_lo <= phi1 <= phi_hi, -phi_hi <= phi2 <= -phi_lo: then q_v - q is clamped to it
+ *          (the joint torque is limited, the stiffness kept) and *limited = 1.
+ * km = {k_p [1/s^2], k_d [1/s]} (s^2 + k_d s + k_p Hurwitz: both > 0); lim = {phi_lo, phi_hi}
+ * [rad], 0 <= phi_lo < phi_hi (keep phi_hi below phi_max with a margin); qd = link path
+ * {q_d, ..., d4q_d}; sd = {sigma_d, dsigma_d, ddsigma_d}; phi0 [rad] = Newton start: the phi of
+ * the previous call (the measured deflections at start). Writes tau[2] and phi[2] = phi*
+ * clamped to the band. VSA2_E_SINGULAR if the map's Jacobian at phi0 is singular (row-scaled
+ * |det| < VSA2_SINGULAR_TOL: only near phi0_1 = phi0_2). */
+int vsa2_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real x[6],
+                const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real phi0[2], vsa2_real tau[2],
+                vsa2_real phi[2]);
+/* vsa2_robust that also writes aux (as vsa2_track_aux) and *limited (1 if the band limited q_v). */
+int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2],
+                    const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real phi0[2],
+                    vsa2_real tau[2], vsa2_real phi[2], vsa2_real aux[5], int *limited);
+
 /* Momentum residual (15), discretised exactly for a collision torque constant over each
  * sample: r_k = alpha r_{k-1} + (1 - alpha) tau_K_k with alpha = exp(-kI dt) and
  * tau_K_k = (p_k - p_{k-1})/dt - (tau1 + tau2) + (h_k + h_{k-1})/2 (trapezoid for the

@@ -1,0 +1,96 @@
+"""The robust law: a motor-position cascade through the inverted static map (CasADi SX).
+
+The paper's law (12)+(13) linearizes the whole chain up to d4q, so it cancels the link pole
+-Dq/M and differentiates q three times: with the printed data it is unstable in any contact,
+singular under the paper's own perturbation and ruined by encoder quantization
+(docs/robust.md). This law keeps the paper's promise, independent control of link position
+and device stiffness, with the structure the variable-stiffness literature uses:
+
+1. Static map. Per side the springs give y(phi) = (tau_J, sigma) = (2 (T(phi1) + T(phi2)),
+   2 (sigma(phi1) + sigma(phi2))). Its Jacobian J = dy/dphi comes from CasADi differentiation;
+   J is regular on the antagonistic side phi1 > 0 > phi2 (det J < 0 there).
+2. Link feedforward. The joint torque that moves the link along q_d(t) in free motion,
+   tau* = M ddq_d + Dq dq_d + mgd sin q_d, and its two time derivatives along the reference.
+3. Inverse map. phi* = phi0 + J(phi0)^-1 ((tau*, sigma_d) - y(phi0)): one Newton step from
+   phi0, the caller's previous phi* (the target moves little per sample, so one step per
+   sample tracks the exact inverse; the runtime keeps phi0). Its derivatives follow from
+   F(phi*(t)) = y*(t): J dphi* = dy*, J ddphi* = ddy* - (dJ/dt) dphi*.
+4. Motors. Each motor follows theta_i* = q_v + phi_i* with a PD of poles km and the spring
+   torque compensated with the measured deflection: tau_i = D dtheta_i + 2 T(phi_i)
+   + B (ddtheta_i* + k_d (dtheta_i* - dtheta_i) + k_p (theta_i* - theta_i)). A motor that
+   follows a position reference is a position source: the link and whatever it touches form
+   a passive spring-mass system driven through the springs, stable against any passive
+   environment. q_v = q_d, except that the template limits q_v - q so that the deflections
+   (q_v - q) + phi_i* stay inside the band phi_lo <= phi1 <= phi_hi, -phi_hi <= phi2 <= -phi_lo
+   (the joint torque is limited, the stiffness kept).
+
+This module builds steps 1-3 and the compensation; the limit and the PD (a clamp and a few
+multiply-adds) are written in the template, like the 2x2 solve of the paper's law.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from .model import Model, Spring, spring
+
+
+@dataclass(frozen=True)
+class Robust:
+    """Outputs of the robust kernel, SX expressions of (p, x, qd, sd, phi0).
+
+    phi, dphi, ddphi: phi* and its first two time derivatives [rad, rad/s, rad/s^2];
+    comp: D dtheta_i + 2 T(phi_i) at the measured deflections [torque]; J: the static map's
+    Jacobian at phi0, row-major (d tau_J/d phi_i, d sigma/d phi_i); margin0: domain margins of phi0.
+    """
+
+    phi: ca.SX
+    dphi: ca.SX
+    ddphi: ca.SX
+    comp: ca.SX
+    J: ca.SX
+    margin0: ca.SX
+
+
+def static_map(sides: tuple[Spring, Spring]) -> ca.SX:
+    """y = (tau_J, sigma) of the device for the two sides' spring terms."""
+    s1, s2 = sides
+    return ca.vertcat(2 * (s1.T + s2.T), 2 * (s1.sigma + s2.sigma))
+
+
+def link_feedforward(m: Model, qd: ca.SX) -> ca.SX:
+    """(tau*, dtau*, ddtau*): joint torque of the free link along q_d and its time derivatives.
+
+    tau* = M ddq_d + Dq dq_d + mgd sin q_d (model (6) solved for 2 (T1 + T2) with tau_K = 0);
+    derivatives by CasADi along the chain d(qd_i)/dt = qd_{i+1}, qd = (q_d, ..., d4q_d).
+    """
+    M, Dq, mgd = (m.param(n) for n in ("M", "Dq", "mgd"))
+    tau = M * qd[2] + Dq * qd[1] + mgd * ca.sin(qd[0])
+    shift = ca.vertcat(qd[1:], 0)
+    dtau = ca.jtimes(tau, qd, shift)
+    ddtau = ca.jtimes(dtau, qd, shift)
+    return ca.vertcat(tau, dtau, ddtau)
+
+
+def robust(m: Model, qd: ca.SX, sd: ca.SX, phi0: ca.SX) -> Robust:
+    """Steps 1-3 of the module docstring and the spring compensation (see there)."""
+    gp = {s.name: m.param(s.name) for s in m.geometry.params}
+    k, D = m.param("k"), m.param("D")
+    sides0 = tuple(spring(m.geometry, phi0[i], gp, k) for i in range(2))
+    y0 = static_map(sides0)
+    J = ca.jacobian(y0, phi0)
+    Jinv = ca.inv(J)  # explicit 2x2 inverse: one shared reciprocal of det J in the emitted C
+    u = link_feedforward(m, qd)
+    target = ca.vertcat(u[0], sd[0])
+    phi = phi0 + Jinv @ (target - y0)
+    dphi = Jinv @ ca.vertcat(u[1], sd[1])
+    # d/dt (J dphi*) = J ddphi* + (dJ/dphi . dphi*) dphi*: the second term is the directional
+    # derivative of J v along v, taken with v held (CasADi jtimes).
+    v = ca.SX.sym("v", 2)
+    curv = ca.substitute(ca.jtimes(ca.jtimes(y0, phi0, v), phi0, v), v, dphi)
+    ddphi = Jinv @ (ca.vertcat(u[2], sd[2]) - curv)
+    x = m.x
+    comp = ca.vertcat(D * x[3] + 2 * m.springs[0].T, D * x[4] + 2 * m.springs[1].T)
+    margin0 = ca.vertcat(sides0[0].margin, sides0[1].margin)
+    return Robust(phi, dphi, ddphi, comp, ca.reshape(J.T, 4, 1), margin0)
