@@ -81,6 +81,8 @@ typedef double vsa2_real;
 #define vsa2_react           VSA2_LINK_NAME(react)
 #define vsa2_track_aux       VSA2_LINK_NAME(track_aux)
 #define vsa2_react_aux       VSA2_LINK_NAME(react_aux)
+#define vsa2_robust          VSA2_LINK_NAME(robust)
+#define vsa2_robust_aux      VSA2_LINK_NAME(robust_aux)
 #define vsa2_observer_init   VSA2_LINK_NAME(observer_init)
 #define vsa2_observer_step   VSA2_LINK_NAME(observer_step)
 #define vsa2_observer_update VSA2_LINK_NAME(observer_update)
