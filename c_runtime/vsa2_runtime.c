@@ -13,9 +13,11 @@
 #ifdef VSA2_SINGLE_PRECISION
 #define RT_FABS fabsf
 #define RT_EXP expf
+#define RT_SIN sinf
 #else
 #define RT_FABS fabs
 #define RT_EXP exp
+#define RT_SIN sin
 #endif
 
 #define RT_READY 0x56534152u /* "VSAR": marks a runtime accepted by vsa2_runtime_init */
@@ -85,6 +87,14 @@ static void rt_copy_config(vsa2_runtime_config *d, const vsa2_runtime_config *s)
     d->phi_guard = s->phi_guard;
     d->guard_omega = s->guard_omega;
     d->reaction_enabled = s->reaction_enabled;
+    d->law = s->law;
+    d->km[0] = s->km[0];
+    d->km[1] = s->km[1];
+    d->phi_lim[0] = s->phi_lim[0];
+    d->phi_lim[1] = s->phi_lim[1];
+    d->retract = s->retract;
+    d->t_retract = s->t_retract;
+    d->t_start = s->t_start;
 }
 
 static void rt_zero_config(volatile vsa2_runtime_config *c)
@@ -100,6 +110,9 @@ static void rt_zero_config(volatile vsa2_runtime_config *c)
     c->kI = c->r_coll = c->r_filter_hz = c->sigma_react = c->t_drop = VSA2_R(0.0);
     c->tau_max = c->phi_guard = c->guard_omega = VSA2_R(0.0);
     c->reaction_enabled = 0;
+    c->law = VSA2_LAW_PAPER;
+    c->km[0] = c->km[1] = c->phi_lim[0] = c->phi_lim[1] = c->retract = c->t_retract = VSA2_R(0.0);
+    c->t_start = VSA2_R(0.0);
 }
 
 /* Volatile stores: compilers would merge this zeroing into a memset call, and the library
@@ -117,6 +130,8 @@ static void rt_zero(vsa2_runtime *rt_)
     rt->tau[0] = rt->tau[1] = rt->tau_law[0] = rt->tau_law[1] = VSA2_R(0.0);
     rt->qd[0] = rt->qd[1] = rt->qd[2] = rt->qd[3] = rt->qd[4] = VSA2_R(0.0);
     rt->sd[0] = rt->sd[1] = rt->sd[2] = VSA2_R(0.0);
+    rt->phi_star[0] = rt->phi_star[1] = rt->q_detect = rt->retract_dir = VSA2_R(0.0);
+    rt->start_off[0] = rt->start_off[1] = VSA2_R(0.0);
     rt->steps = 0ul;
     rt->mode = VSA2_MODE_TRACK;
     rt->faults = 0u;
@@ -193,6 +208,24 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
              rt_field(isfinite(c->guard_omega),
                       c->guard_omega > VSA2_R(0.0) && c->guard_omega * c->dt <= RT_GUARD_OMEGA_DT_MAX));
     RT_CHECK(VSA2_CFG_REACTION_ENABLED, rt_field(1, c->reaction_enabled == 0 || c->reaction_enabled == 1));
+    RT_CHECK(VSA2_CFG_LAW, rt_field(1, c->law == VSA2_LAW_PAPER || c->law == VSA2_LAW_ROBUST));
+    RT_CHECK(VSA2_CFG_KM, rt_field(rt_finite(c->km, 2), rt_hurwitz2(c->km)));
+    RT_CHECK(VSA2_CFG_PHI_LIM, rt_field(rt_finite(c->phi_lim, 2), c->phi_lim[0] >= VSA2_R(0.0) &&
+                                                                   c->phi_lim[1] > c->phi_lim[0] &&
+                                                                   c->phi_lim[1] < c->phi_guard));
+    RT_CHECK(VSA2_CFG_RETRACT, rt_field(isfinite(c->retract), c->retract >= VSA2_R(0.0)));
+    RT_CHECK(VSA2_CFG_T_RETRACT, rt_field(isfinite(c->t_retract), c->t_retract >= VSA2_R(0.0)));
+    RT_CHECK(VSA2_CFG_T_START, rt_field(isfinite(c->t_start), c->t_start >= VSA2_R(0.0)));
+    if (c->law == VSA2_LAW_ROBUST) {
+        /* The robust law keeps the deflections in its band: the stiffness it can reach is
+         * 4 sigma(phi_lo) .. 4 sigma(phi_hi) (sigma(phi) is even and grows with |phi|). */
+        RT_CHECK(VSA2_CFG_PHI_LIM, vsa2_spring(&c->params, c->phi_lim[0], s));
+        if (VSA2_R(4.0) * s[2] > d->sigma_min) {
+            d->sigma_min = VSA2_R(4.0) * s[2];
+        }
+        RT_CHECK(VSA2_CFG_PHI_LIM, vsa2_spring(&c->params, c->phi_lim[1], s));
+        sigma_hi = VSA2_R(4.0) * s[2];
+    }
     RT_CHECK(VSA2_CFG_SIGMA_REACT, rt_field(isfinite(c->sigma_react),
                                             c->sigma_react > d->sigma_min && c->sigma_react < sigma_hi));
     /* sigma_d of (18) runs between sigma_init and sigma_init - sigma_drop. */
@@ -253,6 +286,8 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
     rt_copy_config(&rt->cfg, cfg);
     rt->lp_alpha = d.lp_alpha;
     rt->t_detect = VSA2_R(-1.0);
+    rt->phi_star[0] = x0[0] - x0[2];
+    rt->phi_star[1] = x0[1] - x0[2];
     rt->ready = RT_READY;
     return VSA2_OK;
 }
@@ -288,7 +323,10 @@ static void rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_re
     const vsa2_params *p = &rt->cfg.params;
     const vsa2_real w = rt->cfg.guard_omega;
     const vsa2_real g = rt->cfg.phi_guard;
-    const vsa2_real ddq = aux[4] + rt->obs.r / p->M;
+    /* The link acceleration the torque has to follow. Paper law: the model's, plus r/M for the
+     * contact torque. Robust law: the path's own ddq_d: the motors are position sources there, and
+     * the model's ddq carries Dq/M (1000 1/s in the paper) times the velocity noise. */
+    const vsa2_real ddq = rt->cfg.law == VSA2_LAW_ROBUST ? rt->qd[2] : aux[4] + rt->obs.r / p->M;
     int i;
     for (i = 0; i < 2; ++i) {
         const vsa2_real phi = x[i] - x[2];
@@ -321,8 +359,31 @@ static unsigned int rt_fault_bit(int rc)
     return rc == VSA2_E_SINGULAR ? VSA2_FAULT_SINGULAR : VSA2_FAULT_RANGE;
 }
 
+/* The C4 smoothstep S(u) = u^5 (126 - 420 u + 540 u^2 - 315 u^3 + 70 u^4) from a to a + d over
+ * [t0, t0 + T] and its exact time derivatives up to the 4th: v[k] = d^k/dt^k (a + d S). Every
+ * derivative vanishes at both ends, so a path built from it never jumps in what the robust law
+ * feeds forward (its joint torque involves d4q; a quintic's jerk would jump). T = 0: a step. */
+static void rt_smoothstep(vsa2_real a, vsa2_real d, vsa2_real t, vsa2_real t0, vsa2_real T, vsa2_real v[5])
+{
+    const vsa2_real u = T > VSA2_R(0.0) ? (t - t0) / T : VSA2_R(1.0);
+    if (u >= VSA2_R(1.0)) {
+        v[0] = a + d;
+        v[1] = v[2] = v[3] = v[4] = VSA2_R(0.0);
+    } else {
+        const vsa2_real w = VSA2_R(1.0) - u, uw = u * w;
+        const vsa2_real s = u * u * u * u * u *
+                            (VSA2_R(126.0) + u * (VSA2_R(-420.0) + u * (VSA2_R(540.0) + u * (VSA2_R(-315.0) +
+                                                                                            VSA2_R(70.0) * u))));
+        v[0] = a + d * s;
+        v[1] = d * VSA2_R(630.0) * uw * uw * uw * uw / T;
+        v[2] = d * VSA2_R(2520.0) * uw * uw * uw * (w - u) / T / T;
+        v[3] = d * VSA2_R(2520.0) * uw * uw * (VSA2_R(3.0) - VSA2_R(14.0) * uw) / T / T / T;
+        v[4] = d * VSA2_R(15120.0) * uw * (w - u) * (VSA2_R(1.0) - VSA2_R(7.0) * uw) / T / T / T / T;
+    }
+}
+
 /* New residual r: low-pass and the latched detection test (which may switch to reaction). */
-static void rt_residual(vsa2_runtime *rt, vsa2_real r, vsa2_real t)
+static void rt_residual(vsa2_runtime *rt, vsa2_real r, vsa2_real t, vsa2_real q)
 {
     const vsa2_runtime_config *c = &rt->cfg;
     rt->r_filtered = rt->lp_alpha * rt->r_filtered + (VSA2_R(1.0) - rt->lp_alpha) * r;
@@ -332,14 +393,68 @@ static void rt_residual(vsa2_runtime *rt, vsa2_real r, vsa2_real t)
         if (c->reaction_enabled) {
             rt->mode = VSA2_MODE_REACT;
             rt->sigma_start = rt->sd[0]; /* the free-motion stiffness reference of this step */
+            rt->q_detect = q;
+            rt->retract_dir = rt->r_filtered > VSA2_R(0.0) ? VSA2_R(1.0) : VSA2_R(-1.0);
         }
     }
 }
 
+/* Bumpless start of the robust law: at step 0 the model's joint torque and stiffness at the
+ * measured deflections generally differ from the reference's (model errors, an arm not at the
+ * reference): the difference is handed to the law as offsets that fade out along the smoothstep
+ * over t_start, so the motors do not jump (a jump would show in the residual as
+ * (B_model - B) (ddtheta1 + ddtheta2), i.e. as a false collision). */
+static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
+{
+    const vsa2_params *p = &rt->cfg.params;
+    vsa2_real s1[5], s2[5];
+    int rc = vsa2_spring(p, x[0] - x[2], s1);
+    if (rc == VSA2_OK) {
+        rc = vsa2_spring(p, x[1] - x[2], s2);
+    }
+    if (rc == VSA2_OK) {
+        rc = vsa2_reference(&rt->cfg.ref, t, rt->qd, rt->sd);
+    }
+    if (rc == VSA2_OK) {
+        rt->start_off[0] = VSA2_R(2.0) * (s1[1] + s2[1]) -
+                           (p->M * rt->qd[2] + p->Dq * rt->qd[1] + p->mgd * RT_SIN(rt->qd[0]));
+        rt->start_off[1] = VSA2_R(2.0) * (s1[2] + s2[2]) - rt->sd[0];
+    }
+    return rc;
+}
+
+/* The robust law at rt->qd, rt->sd (plus the fading start offsets), warm-started from the last phi*. */
+static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
+{
+    const vsa2_runtime_config *c = &rt->cfg;
+    vsa2_real phi[2], tj[5], so[5], sd[3];
+    int limited, rc;
+    rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), c->t_start, tj);
+    rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), c->t_start, so);
+    sd[0] = rt->sd[0] + so[0];
+    sd[1] = rt->sd[1] + so[1];
+    sd[2] = rt->sd[2] + so[2];
+    rc = vsa2_robust_aux(&c->params, c->km, c->phi_lim, x, rt->qd, sd, tj, rt->phi_star, tau, phi, aux, &limited);
+    if (rc == VSA2_OK) {
+        rt->phi_star[0] = phi[0];
+        rt->phi_star[1] = phi[1];
+        if (limited) {
+            rt->faults |= VSA2_FAULT_LIMITED;
+        }
+    }
+    return rc;
+}
+
+/* Reaction: the stiffness drops to sigma_react; the paper's law (17) pushes the link along r,
+ * the robust law tracks a path that retracts the link from where it was at detection. */
 static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
     rt_drop(rt, t, rt->sd);
+    if (c->law == VSA2_LAW_ROBUST) {
+        rt_smoothstep(rt->q_detect, rt->retract_dir * c->retract, t, rt->t_detect, c->t_retract, rt->qd);
+        return rt_robust(rt, x, t, tau, aux);
+    }
     return vsa2_react_aux(&c->params, c->kr, c->kR, c->ks, x, rt->obs.r, rt->sd, tau, aux);
 }
 
@@ -356,6 +471,11 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], unsigned long k, v
     int rc = VSA2_OK;
     if (k == 0ul) {
         rc = vsa2_observer_init(&rt->obs, &c->params, c->kI, c->dt, x);
+        rt->phi_star[0] = x[0] - x[2];
+        rt->phi_star[1] = x[1] - x[2];
+        if (rc == VSA2_OK && c->law == VSA2_LAW_ROBUST) {
+            rc = rt_robust_start(rt, x, t);
+        }
     }
     if (rc != VSA2_OK) {
         return rc;
@@ -363,20 +483,21 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], unsigned long k, v
     if (rt->mode == VSA2_MODE_REACT) {
         rc = vsa2_observer_step(&rt->obs, x, rt->tau, &r);
         if (rc == VSA2_OK) {
-            rt_residual(rt, r, t);
+            rt_residual(rt, r, t, x[2]);
             rc = rt_react(rt, x, t, tau, aux);
         }
         return rc;
     }
     rc = vsa2_reference(&c->ref, t, rt->qd, rt->sd);
     if (rc == VSA2_OK) {
-        rc = vsa2_track_aux(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux);
+        rc = c->law == VSA2_LAW_ROBUST ? rt_robust(rt, x, t, tau, aux)
+                                       : vsa2_track_aux(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux);
     }
     if (rc == VSA2_OK && k != 0ul) {
         rc = vsa2_observer_update(&rt->obs, aux, rt->tau, &r);
     }
     if (rc == VSA2_OK) {
-        rt_residual(rt, r, t);
+        rt_residual(rt, r, t, x[2]);
         if (rt->mode == VSA2_MODE_REACT) {
             rc = rt_react(rt, x, t, tau, aux);
         }

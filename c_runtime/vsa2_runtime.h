@@ -62,23 +62,37 @@ typedef struct {
     vsa2_real tau_max;        /* motor torque saturation |tau_i| <= tau_max [torque], > 0 */
     vsa2_real phi_guard;      /* deflection guard |phi_i| <= phi_guard [rad], 0 < phi_guard < phi_max */
     vsa2_real guard_omega;    /* bandwidth of the deflection guard [1/s], 0 < guard_omega dt <= 0.5 */
-    int reaction_enabled;     /* 0: detect only (perturbed scenario), 1: switch to (17) on detection */
+    int reaction_enabled;     /* 0: detect only (perturbed scenario), 1: switch to the reaction on detection */
+    int law;                  /* VSA2_LAW_PAPER (default): (12)+(13), reaction (17);
+                                 VSA2_LAW_ROBUST: vsa2_robust, reaction = retract + stiffness drop */
+    vsa2_real km[2];          /* robust law: motor loop gains {k_p [1/s^2], k_d [1/s]}, both > 0 */
+    vsa2_real phi_lim[2];     /* robust law: deflection band {phi_lo, phi_hi} [rad],
+                                 0 <= phi_lo < phi_hi < phi_guard; sigma_d and sigma_react must lie in
+                                 (4 sigma(phi_lo), 4 sigma(phi_hi)) */
+    vsa2_real retract;        /* robust reaction: distance the link path moves away from the contact
+                                 (in the direction of r at detection) [rad], >= 0 */
+    vsa2_real t_retract;      /* robust reaction: duration of that move (C4 smoothstep) [s], >= 0, 0 = step */
+    vsa2_real t_start;        /* robust law: bumpless start, the model's mismatch with the reference at
+                                 step 0 fades out over t_start [s], >= 0, 0 = off */
 } vsa2_runtime_config;
+
+enum { VSA2_LAW_PAPER = 0, VSA2_LAW_ROBUST = 1 };
 
 enum { VSA2_MODE_TRACK = 0, VSA2_MODE_REACT = 1, VSA2_MODE_FAULT = 2 };
 
 /* Fault bits, latched until vsa2_runtime_init. NONFINITE, RANGE, SINGULAR are fatal (mode FAULT);
- * SATURATED (a torque was clipped to tau_max) and GUARD (the deflection guard changed a torque)
- * are not. */
+ * SATURATED (a torque was clipped to tau_max), GUARD (the deflection guard changed a torque) and
+ * LIMITED (the robust law's deflection band limited the joint torque) are not. */
 enum { VSA2_FAULT_NONFINITE = 1, VSA2_FAULT_RANGE = 2, VSA2_FAULT_SINGULAR = 4, VSA2_FAULT_SATURATED = 8,
-       VSA2_FAULT_GUARD = 16 };
+       VSA2_FAULT_GUARD = 16, VSA2_FAULT_LIMITED = 32 };
 
 /* Which config field vsa2_runtime_config_check rejected (0 = none). */
 enum { VSA2_CFG_OK = 0, VSA2_CFG_PARAMS = 1, VSA2_CFG_REF = 2, VSA2_CFG_DT = 3, VSA2_CFG_KQ = 4,
        VSA2_CFG_KS = 5, VSA2_CFG_KR = 6, VSA2_CFG_KR_GAIN = 7, VSA2_CFG_KI = 8, VSA2_CFG_R_COLL = 9,
        VSA2_CFG_R_FILTER_HZ = 10, VSA2_CFG_SIGMA_REACT = 11, VSA2_CFG_T_DROP = 12, VSA2_CFG_TAU_MAX = 13,
        VSA2_CFG_PHI_GUARD = 14, VSA2_CFG_GUARD_OMEGA = 15, VSA2_CFG_REACTION_ENABLED = 16,
-       VSA2_CFG_X0 = 17 };
+       VSA2_CFG_X0 = 17, VSA2_CFG_LAW = 18, VSA2_CFG_KM = 19, VSA2_CFG_PHI_LIM = 20, VSA2_CFG_RETRACT = 21,
+       VSA2_CFG_T_RETRACT = 22, VSA2_CFG_T_START = 23 };
 
 /* Runtime state. Caller-allocated; fields are readable (telemetry), never to be written. */
 typedef struct {
@@ -92,6 +106,10 @@ typedef struct {
     vsa2_real tau[2];         /* torques written by the last step (held over its period) */
     vsa2_real tau_law[2];     /* torques of the control law before guard and saturation */
     vsa2_real qd[5], sd[3];   /* references used by the last step */
+    vsa2_real phi_star[2];    /* robust law: phi* of the last step (the next step's Newton start) */
+    vsa2_real q_detect;       /* link position at detection [rad] (start of the robust retract) */
+    vsa2_real retract_dir;    /* sign of r at detection: the robust retract moves q by retract_dir * retract */
+    vsa2_real start_off[2];   /* robust law: joint torque and stiffness mismatch at step 0 (bumpless start) */
     unsigned long steps;      /* steps run since init (saturates) */
     int mode;                 /* VSA2_MODE_* */
     unsigned int faults;      /* VSA2_FAULT_* bits, latched */
@@ -102,7 +120,7 @@ typedef struct {
 
 typedef struct {
     vsa2_real t, r, r_filtered, t_detect, sigma_ref;
-    vsa2_real qd[5], sd[3];   /* references of the last step (qd frozen after the switch to reaction) */
+    vsa2_real qd[5], sd[3];   /* references of the last step (paper law: qd frozen after the switch to reaction; robust law: the retract path) */
     vsa2_real tau_J;          /* joint torque 2(T(phi1) + T(phi2)) at the last measurement [torque] */
     vsa2_real tau[2];         /* torques written by the last step */
     vsa2_real tau_law[2];     /* control law's torques before guard and saturation */

@@ -171,7 +171,8 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
  * decoupling of link position and device stiffness, is passive towards any passive
  * environment (the motors are position sources) and never differentiates q.
  *   phi* = one Newton step of the inverse map from phi0 towards (tau*, sigma_d), with
- *          tau* = M ddq_d + Dq dq_d + mgd sin q_d the free link's joint torque;
+ *          tau* = M ddq_d + Dq dq_d + mgd sin q_d + tj[0] the free link's joint torque plus an
+ *          offset (tj = {offset, its two derivatives} [torque, /s, /s^2]; zeros for none);
  *   motor i follows theta_i* = q_v + phi_i*: tau_i = D dtheta_i + 2 T(phi_i) + B (ddtheta_i*
  *          + k_d (dtheta_i* - dtheta_i) + k_p (theta_i* - theta_i)), the derivatives of phi*
  *          along the reference fed forward;
@@ -185,11 +186,12 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
  * clamped to the band. VSA2_E_SINGULAR if the map's Jacobian at phi0 is singular (row-scaled
  * |det| < VSA2_SINGULAR_TOL: only near phi0_1 = phi0_2). */
 int vsa2_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real x[6],
-                const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real phi0[2], vsa2_real tau[2],
-                vsa2_real phi[2]);
+                const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3], const vsa2_real phi0[2],
+                vsa2_real tau[2], vsa2_real phi[2]);
 /* vsa2_robust that also writes aux (as vsa2_track_aux) and *limited (1 if the band limited q_v). */
 int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2],
-                    const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real phi0[2],
+                    const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3],
+                    const vsa2_real phi0[2],
                     vsa2_real tau[2], vsa2_real phi[2], vsa2_real aux[5], int *limited);
 
 /* Momentum residual (15), discretised exactly for a collision torque constant over each

@@ -238,7 +238,7 @@ class Library:
         return rc, outs
 
     def _laws_in(self, **arrays: Any) -> list[Any]:
-        sizes = {"kq": 4, "ks": 2, "kr": 3, "x": 6, "qd": 5, "sd": 3, "km": 2, "lim": 2, "phi0": 2}
+        sizes = {"kq": 4, "ks": 2, "kr": 3, "x": 6, "qd": 5, "sd": 3, "km": 2, "lim": 2, "tj": 3, "phi0": 2}
         return [self._in(a, sizes[k], k)[0] for k, a in arrays.items()]
 
     # -- API
@@ -315,23 +315,25 @@ class Library:
                                      csd, ct, ca_)
         return self._ret("vsa2_react_aux", rc, (tau, aux), check)
 
-    def robust(self, p: ParamsLike, km: Any, lim: Any, x: Any, qd: Any, sd: Any, phi0: Any, check: bool = True
+    def robust(self, p: ParamsLike, km: Any, lim: Any, x: Any, qd: Any, sd: Any, tj: Any, phi0: Any, check: bool = True
                ) -> tuple[np.ndarray, np.ndarray] | tuple[int, tuple[np.ndarray, np.ndarray]]:
         """Robust law (docs/robust.md): (tau, phi), shapes (2,) [torque] and (2,) [rad].
 
         km shape (2,) = (k_p [1/s^2], k_d [1/s]) of the motor loops; lim shape (2,) = (phi_lo,
-        phi_hi) [rad], the deflection band; x (6,); qd (5,) link path; sd (3,); phi0 (2,) the
-        Newton start (phi of the previous call). phi = phi* clamped to the band. Errors as `track`."""
-        ins = self._laws_in(km=km, lim=lim, x=x, qd=qd, sd=sd, phi0=phi0)
+        phi_hi) [rad], the deflection band; x (6,); qd (5,) link path; sd (3,); tj (3,) joint-torque
+        offset and its two derivatives [torque, /s, /s^2] (zeros for none); phi0 (2,) the Newton
+        start (phi of the previous call). phi = phi* clamped to the band. Errors as `track`."""
+        ins = self._laws_in(km=km, lim=lim, x=x, qd=qd, sd=sd, tj=tj, phi0=phi0)
         (ct, tau), (cp, phi) = self._out(2), self._out(2)
         rc = self.lib.vsa2_robust(self.params(p), *ins, ct, cp)
         return self._ret("vsa2_robust", rc, (tau, phi), check)
 
-    def robust_aux(self, p: ParamsLike, km: Any, lim: Any, x: Any, qd: Any, sd: Any, phi0: Any, check: bool = True
+    def robust_aux(self, p: ParamsLike, km: Any, lim: Any, x: Any, qd: Any, sd: Any, tj: Any, phi0: Any,
+                   check: bool = True
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool] | tuple[int, tuple]:
         """(tau, phi, aux, limited) of `robust`: aux shape (5,) as in `track_aux`, limited = the
         deflection band limited the link offset (the joint torque)."""
-        ins = self._laws_in(km=km, lim=lim, x=x, qd=qd, sd=sd, phi0=phi0)
+        ins = self._laws_in(km=km, lim=lim, x=x, qd=qd, sd=sd, tj=tj, phi0=phi0)
         (ct, tau), (cp, phi), (ca_, aux) = self._out(2), self._out(2), self._out(5)
         lim_flag = self.ffi.new("int *")
         rc = self.lib.vsa2_robust_aux(self.params(p), *ins, ct, cp, ca_, lim_flag)

@@ -146,8 +146,8 @@ def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
     w_react = reaction_v(o, kr, kR, ks, r, sd) - o.b
     # By-products a firmware loop needs at the same state; CSE makes them almost free.
     aux = ca.vertcat(m.p_sum, m.h, m.tau_J[0], m.tau_J[1], o.y[2])
-    phi0 = ca.SX.sym("phi0", 2)
-    rb = robust(m, qd, sd, phi0)
+    phi0, tj = ca.SX.sym("phi0", 2), ca.SX.sym("tj", 3)
+    rb = robust(m, qd, sd, tj, phi0)
     return [
         Kernel("outputs", fn("outputs", {"p": p, "x": x}, {"y": o.y, "b": o.b, "A": A, "margin": o.margin}),
                "y = (q, dq, ddq, d3q, sigma, dsigma), b, A of (d4q, ddsigma) = b + A tau; domain margins"),
@@ -159,7 +159,7 @@ def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
                "reaction law (17), stiffness channel as (13): A and w = v - b; aux as for track. "
                "Not emitted: (17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1, so vsa2_react "
                "evaluates the track kernel (one law in flash)", emit=False),
-        Kernel("robust", fn("robust", {"p": p, "x": x, "qd": qd, "sd": sd, "phi0": phi0},
+        Kernel("robust", fn("robust", {"p": p, "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0},
                             {"phi": rb.phi, "dphi": rb.dphi, "ddphi": rb.ddphi, "comp": rb.comp, "J": rb.J,
                              "margin": o.margin, "margin0": rb.margin0, "aux": aux}),
                "robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 and its "

@@ -72,5 +72,19 @@ def reaction_gains(poles: Sequence[complex]) -> tuple[float, ...]:
     return hurwitz_coefficients(poles, "poles", 3)
 
 
+# Robust law (vsa2gen.robust): poles of each motor's position loop [1/s]. Default (-60, -60):
+# critically damped, 60 rad/s is five times the motors' own spring frequency sqrt(2 sigma/B)
+# ~ 12 rad/s at 2000 N mm/rad and low enough that velocities differenced from 14-bit encoders at
+# 10 kHz (noise ~ 4 rad/s) keep the link within 6e-3 rad; 100 rad/s or faster fails that at 10 kHz
+# (docs/robust.md has the scan).
+ROBUST_MOTOR_POLES = (-60.0, -60.0)
+
+
+def motor_gains(poles: Sequence[complex]) -> tuple[float, ...]:
+    """Gains km = (k_p, k_d) of the robust law's motor loops, e'' + k_d e' + k_p e = 0 with the
+    poles `poles` (2 values, 1/s): k_p [1/s^2], k_d [1/s]."""
+    return hurwitz_coefficients(poles, "motor poles", 2)
+
+
 def _fmt(p: complex) -> str:
     return f"{p.real:g}" if p.imag == 0 else f"{p.real:g}{p.imag:+g}j"

@@ -73,15 +73,18 @@ def link_feedforward(m: Model, qd: ca.SX) -> ca.SX:
     return ca.vertcat(tau, dtau, ddtau)
 
 
-def robust(m: Model, qd: ca.SX, sd: ca.SX, phi0: ca.SX) -> Robust:
-    """Steps 1-3 of the module docstring and the spring compensation (see there)."""
+def robust(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX) -> Robust:
+    """Steps 1-3 of the module docstring and the spring compensation (see there).
+
+    tj = (tau_off, dtau_off, ddtau_off): a joint-torque offset added to the link feedforward and
+    its derivatives (the runtime's bumpless start; any outer loop's correction)."""
     gp = {s.name: m.param(s.name) for s in m.geometry.params}
     k, D = m.param("k"), m.param("D")
     sides0 = tuple(spring(m.geometry, phi0[i], gp, k) for i in range(2))
     y0 = static_map(sides0)
     J = ca.jacobian(y0, phi0)
     Jinv = ca.inv(J)  # explicit 2x2 inverse: one shared reciprocal of det J in the emitted C
-    u = link_feedforward(m, qd)
+    u = link_feedforward(m, qd) + tj
     target = ca.vertcat(u[0], sd[0])
     phi = phi0 + Jinv @ (target - y0)
     dphi = Jinv @ ca.vertcat(u[1], sd[1])

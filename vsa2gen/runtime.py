@@ -25,7 +25,8 @@ from .params import ALL_PARAMS, PAPER, Params
 from .paths import c_runtime_dir
 
 MODES = {0: "track", 1: "react", 2: "fault"}
-FAULT_BITS = {1: "nonfinite", 2: "range", 4: "singular", 8: "saturated", 16: "guard"}
+FAULT_BITS = {1: "nonfinite", 2: "range", 4: "singular", 8: "saturated", 16: "guard", 32: "limited"}
+LAWS = {"paper": 0, "robust": 1}  # VSA2_LAW_PAPER, VSA2_LAW_ROBUST
 FATAL_FAULTS = 1 | 2 | 4
 
 # VSA2_CFG_* ids of vsa2_runtime.h -> (field name, valid range as documented there).
@@ -47,6 +48,12 @@ CONFIG_FIELDS = {
     15: ("guard_omega", "0 < guard_omega * dt <= 0.5"),
     16: ("reaction_enabled", "0 or 1"),
     17: ("x0", "finite with |theta_i - q| < phi_max and theta1 > theta2 (antagonistic preload)"),
+    18: ("law", "'paper' or 'robust'"),
+    19: ("km", "k_p > 0 and k_d > 0 (s^2 + k_d s + k_p Hurwitz)"),
+    20: ("phi_lim", "0 <= phi_lo < phi_hi < phi_guard"),
+    21: ("retract", ">= 0"),
+    22: ("t_retract", ">= 0"),
+    23: ("t_start", ">= 0"),
 }
 
 
@@ -102,10 +109,19 @@ class RuntimeConfig:
     phi_guard: float = 1.1
     guard_omega: float = 200.0
     reaction_enabled: bool = True
+    law: str = "paper"
+    km: tuple[float, ...] = gains.motor_gains(gains.ROBUST_MOTOR_POLES)
+    phi_lim: tuple[float, ...] = (0.05, 1.05)
+    retract: float = 0.2
+    t_retract: float = 0.2
+    t_start: float = 0.5
 
     def __post_init__(self) -> None:
         # Shapes and finiteness here; the ranges are the C check's (one set of rules).
-        for name, n in (("kq", 4), ("ks", 2), ("kr", 3)):
+        if self.law not in LAWS:
+            raise ValueError(f"runtime config field law={self.law!r} is invalid: must be one of "
+                             f"{', '.join(repr(k) for k in LAWS)}")
+        for name, n in (("kq", 4), ("ks", 2), ("kr", 3), ("km", 2), ("phi_lim", 2)):
             v = getattr(self, name)
             if len(v) != n or not all(math.isfinite(float(e)) for e in v):
                 raise ValueError(f"runtime config field {name}={v!r} is invalid: must be {n} finite values")
@@ -113,7 +129,7 @@ class RuntimeConfig:
             raise ValueError(f"runtime config field reaction_enabled={self.reaction_enabled!r} is invalid: "
                              "must be 0 or 1 (False or True)")
         for f in fields(self):
-            if f.name in ("params", "ref", "kq", "ks", "kr", "reaction_enabled"):
+            if f.name in ("params", "ref", "kq", "ks", "kr", "km", "phi_lim", "reaction_enabled", "law"):
                 continue
             v = getattr(self, f.name)
             if not math.isfinite(float(v)):
@@ -143,14 +159,15 @@ class RuntimeLib:
             setattr(c.params, spec.name, v)
         for name, v in asdict(cfg.ref).items():
             setattr(c.ref, name, float(v))
-        for name in ("kq", "ks", "kr"):
+        for name in ("kq", "ks", "kr", "km", "phi_lim"):
             arr = getattr(c, name)
             for i, v in enumerate(getattr(cfg, name)):
                 arr[i] = float(v)
         for name in ("dt", "kR", "kI", "r_coll", "r_filter_hz", "sigma_react", "t_drop", "tau_max",
-                     "phi_guard", "guard_omega"):
+                     "phi_guard", "guard_omega", "retract", "t_retract", "t_start"):
             setattr(c, name, float(getattr(cfg, name)))
         c.reaction_enabled = 1 if cfg.reaction_enabled else 0
+        c.law = LAWS[cfg.law]
         return c
 
     def check(self, cfg: RuntimeConfig, c: Any = None) -> None:
