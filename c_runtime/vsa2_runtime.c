@@ -209,14 +209,16 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
                       c->guard_omega > VSA2_R(0.0) && c->guard_omega * c->dt <= RT_GUARD_OMEGA_DT_MAX));
     RT_CHECK(VSA2_CFG_REACTION_ENABLED, rt_field(1, c->reaction_enabled == 0 || c->reaction_enabled == 1));
     RT_CHECK(VSA2_CFG_LAW, rt_field(1, c->law == VSA2_LAW_PAPER || c->law == VSA2_LAW_ROBUST));
-    RT_CHECK(VSA2_CFG_KM, rt_field(rt_finite(c->km, 2), rt_hurwitz2(c->km)));
-    RT_CHECK(VSA2_CFG_PHI_LIM, rt_field(rt_finite(c->phi_lim, 2), c->phi_lim[0] >= VSA2_R(0.0) &&
-                                                                   c->phi_lim[1] > c->phi_lim[0] &&
-                                                                   c->phi_lim[1] < c->phi_guard));
-    RT_CHECK(VSA2_CFG_RETRACT, rt_field(isfinite(c->retract), c->retract >= VSA2_R(0.0)));
-    RT_CHECK(VSA2_CFG_T_RETRACT, rt_field(isfinite(c->t_retract), c->t_retract >= VSA2_R(0.0)));
-    RT_CHECK(VSA2_CFG_T_START, rt_field(isfinite(c->t_start), c->t_start >= VSA2_R(0.0)));
+    /* The robust law's fields are read (and checked) only when it is selected: a configuration
+     * written for the paper's law, with them left zero, stays valid. */
     if (c->law == VSA2_LAW_ROBUST) {
+        RT_CHECK(VSA2_CFG_KM, rt_field(rt_finite(c->km, 2), rt_hurwitz2(c->km)));
+        RT_CHECK(VSA2_CFG_PHI_LIM, rt_field(rt_finite(c->phi_lim, 2), c->phi_lim[0] >= VSA2_R(0.0) &&
+                                                                       c->phi_lim[1] > c->phi_lim[0] &&
+                                                                       c->phi_lim[1] < c->phi_guard));
+        RT_CHECK(VSA2_CFG_RETRACT, rt_field(isfinite(c->retract), c->retract >= VSA2_R(0.0)));
+        RT_CHECK(VSA2_CFG_T_RETRACT, rt_field(isfinite(c->t_retract), c->t_retract >= VSA2_R(0.0)));
+        RT_CHECK(VSA2_CFG_T_START, rt_field(isfinite(c->t_start), c->t_start >= VSA2_R(0.0)));
         /* The robust law keeps the deflections in its band: the stiffness it can reach is
          * 4 sigma(phi_lo) .. 4 sigma(phi_hi) (sigma(phi) is even and grows with |phi|). */
         RT_CHECK(VSA2_CFG_PHI_LIM, vsa2_spring(&c->params, c->phi_lim[0], s));

@@ -63,8 +63,9 @@ typedef struct {
     vsa2_real phi_guard;      /* deflection guard |phi_i| <= phi_guard [rad], 0 < phi_guard < phi_max */
     vsa2_real guard_omega;    /* bandwidth of the deflection guard [1/s], 0 < guard_omega dt <= 0.5 */
     int reaction_enabled;     /* 0: detect only (perturbed scenario), 1: switch to the reaction on detection */
-    int law;                  /* VSA2_LAW_PAPER (default): (12)+(13), reaction (17);
-                                 VSA2_LAW_ROBUST: vsa2_robust, reaction = retract + stiffness drop */
+    int law;                  /* VSA2_LAW_PAPER (0, default): (12)+(13), reaction (17);
+                                 VSA2_LAW_ROBUST: vsa2_robust, reaction = retract + stiffness drop.
+                                 The fields below are read and checked only for VSA2_LAW_ROBUST. */
     vsa2_real km[2];          /* robust law: motor loop gains {k_p [1/s^2], k_d [1/s]}, both > 0 */
     vsa2_real phi_lim[2];     /* robust law: deflection band {phi_lo, phi_hi} [rad],
                                  0 <= phi_lo < phi_hi < phi_guard; sigma_d and sigma_react must lie in

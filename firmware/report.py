@@ -79,9 +79,11 @@ def reachable(graph: dict[str, set[str]], root: str) -> set[str]:
     return seen
 
 
-def static_stack(graph: dict[str, set[str]], su: dict[str, dict[str, Any]], root: str) -> tuple[int, list[str]]:
+def static_stack(graph: dict[str, set[str]], su: dict[str, dict[str, Any]], root: str,
+                 skip: str | None = None) -> tuple[int, list[str]]:
     """Deepest chain of -fstack-usage frames below `root` in the call graph. Functions without a
-    .su entry (newlib) count 0 bytes and are listed in the returned chain with a '?' suffix."""
+    .su entry (newlib) count 0 bytes and are listed in the returned chain with a '?' suffix.
+    Functions whose name contains `skip` are left out (a law the replay does not run)."""
     memo: dict[str, tuple[int, list[str]]] = {}
 
     def depth(f: str, seen: frozenset[str]) -> tuple[int, list[str]]:
@@ -90,7 +92,7 @@ def static_stack(graph: dict[str, set[str]], su: dict[str, dict[str, Any]], root
         own = su.get(f, {}).get("bytes", 0)
         best: tuple[int, list[str]] = (0, [])
         for g in sorted(graph.get(f, ())):
-            if g not in seen:
+            if g not in seen and not (skip and skip in g):
                 best = max(best, depth(g, seen | {g}), key=lambda t: t[0])
         res = (own + best[0], [f if f in su else f + "?"] + best[1])
         memo[f] = res
@@ -142,7 +144,10 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
     sz = fwtools.sizes(objs)
     elf_sz = fwtools.sizes([elf])
     su = fwtools.stack_usage(sorted((build / name / "lib").glob("*.su")))
-    static_bytes, chain = static_stack(graph, su, step)
+    # The replay runs the paper's law (law = 0 in its configuration): the static bound it is
+    # compared with leaves the robust law's frames out; the bound over both laws is reported too.
+    static_bytes, chain = static_stack(graph, su, step, skip="robust")
+    static_all, _ = static_stack(graph, su, step)
     undef = fwtools.undefined_symbols(objs)
     return res, {
         "cpu": t.cpu, "board": t.board, "precision": t.precision,
@@ -153,7 +158,7 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
         "elf_text_bytes": elf_sz["replay.elf"]["text"], "elf_data_bytes": elf_sz["replay.elf"]["data"],
         "elf_bss_bytes": elf_sz["replay.elf"]["bss"],
         "max_stack_bytes": int(res["max_stack_bytes"]),
-        "static_stack_bytes": static_bytes, "static_stack_chain": chain,
+        "static_stack_bytes": static_bytes, "static_stack_chain": chain, "static_stack_bytes_all_laws": static_all,
         "stack_per_function": {f: v["bytes"] for f, v in sorted(su.items())},
         "undefined_symbols": undef,
         "forbidden_symbols": [s for s in undef if s not in ALLOWED[t.precision]],

@@ -1,0 +1,203 @@
+"""The robust law (vsa2gen/robust.py, vsa2_robust in generated/vsa2.c) against independent checks.
+
+- C against CasADi: the kernel's Function plus the template's band and PD re-implemented in numpy,
+  at thousands of states; double within 1e-12 of the torque scale, float within a measured bound.
+- The inverse static map: iterating vsa2_robust (phi0 <- phi) converges to the deflections whose
+  hand-derived spring closed forms (sim.plant.spring_terms, not the derivation) give the target
+  joint torque and stiffness; the derivatives of phi* along a reference match finite differences
+  of that inverse.
+- Decoupling: a step in sigma_d moves the link by at most 1e-3 rad (the design goal of the paper).
+- Position sources: with the band inactive, the motor trajectories do not depend on what the link
+  touches (the structural reason for contact stability).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vsa2gen import compiled, gains, params
+from vsa2gen.runtime import Reference, RuntimeConfig
+from vsa2gen.sim.loop import matched_state, simulate
+from vsa2gen.sim.plant import Integrator, Obstacle, Plant, spring_terms
+
+P = params.PAPER
+KM = gains.motor_gains(gains.ROBUST_MOTOR_POLES)
+LIM = (0.05, 1.05)
+ZERO3 = (0.0, 0.0, 0.0)
+# Normwise relative float error (C float vs CasADi double at the float-rounded inputs), measured on
+# the samples below (gcc 12, x86-64), with the same 4x margin as test_core_casadi.
+FLOAT_TAU_MEASURED = 1.91e-5
+MARGIN = 4.0
+
+
+def _samples(rng: np.random.Generator, n: int) -> list[tuple[np.ndarray, ...]]:
+    out = []
+    for _ in range(n):
+        q = rng.uniform(-1.5, 1.5)
+        ph1, ph2 = rng.uniform(0.2, 1.05), -rng.uniform(0.2, 1.05)
+        x = np.array([q + ph1, q + ph2, q, *rng.uniform(-2, 2, 3)])
+        qd = np.array([q + rng.uniform(-0.1, 0.1), *rng.uniform(-2, 2, 4)])
+        sd = np.array([rng.uniform(800, 4000), *rng.uniform(-500, 500, 2)])
+        tj = rng.uniform(-20, 20, 3)
+        phi0 = np.array([ph1, ph2]) + rng.uniform(-0.02, 0.02, 2)
+        out.append((x, qd, sd, tj, phi0))
+    return out
+
+
+def reference_law(kern, p: params.Params, km, lim, x, qd, sd, tj, phi0):
+    """numpy twin of vsa2_robust_aux's hand-written part, on the CasADi kernel's outputs."""
+    r = kern(p.as_tuple(), x, qd, sd, tj, phi0)
+    ph, dph, ddph, comp = (np.array(r[i]).ravel() for i in range(4))
+    e = qd[0] - x[2]
+    elo = max(lim[0] - ph[0], -lim[1] - ph[1])
+    ehi = min(lim[1] - ph[0], -lim[0] - ph[1])
+    ec = 0.5 * (elo + ehi) if elo > ehi else min(max(e, elo), ehi)
+    limited = not (elo <= e <= ehi)
+    v, a = (x[5], 0.0) if limited else (qd[1], qd[2])
+    th_ref = x[2] + ec + ph
+    tau = comp + p.B * (a + ddph + km[1] * (v + dph - x[3:5]) + km[0] * (th_ref - x[0:2]))
+    phi = np.array([min(max(ph[0], lim[0]), lim[1]), min(max(ph[1], -lim[1]), -lim[0])])
+    return tau, phi, limited
+
+
+def test_c_matches_casadi(lib, kernels, rng, record_property) -> None:
+    kern = kernels["robust"]
+    errs, n_lim = [], 0
+    dt = np.float32 if lib.precision == "f32" else np.float64
+    for x, qd, sd, tj, phi0 in _samples(rng, 2000):
+        ins = [np.asarray(v, float).astype(dt).astype(float) for v in (x, qd, sd, tj, phi0)]
+        p = P if lib.precision == "f64" else params.Params(*[float(np.float32(v)) for v in P.as_tuple()])
+        tau_c, phi_c, aux_c, lim_c = lib.robust_aux(p, KM, LIM, *ins)
+        tau_r, phi_r, lim_r = reference_law(kern, p, KM, LIM, *ins)
+        assert lim_c == lim_r
+        n_lim += lim_c
+        errs.append(np.linalg.norm(tau_c - tau_r) / np.linalg.norm(tau_r))
+        np.testing.assert_allclose(phi_c, phi_r, rtol=1e-12 if lib.precision == "f64" else 1e-5, atol=0)
+    worst = float(np.max(errs))
+    record_property(f"{lib.precision}:robust.tau", worst)
+    print(f"\n{lib.precision} robust tau: max relative error {worst:.3g}; band active in {n_lim} samples")
+    assert 0 < n_lim < 2000  # both branches exercised
+    assert worst <= (1e-12 if lib.precision == "f64" else MARGIN * FLOAT_TAU_MEASURED)
+
+
+def _map(phi: np.ndarray, p: params.Params) -> np.ndarray:
+    s1, s2 = spring_terms(phi[0], p.r_over_l, p.k), spring_terms(phi[1], p.r_over_l, p.k)
+    return np.array([2 * (s1[1] + s2[1]), 2 * (s1[2] + s2[2])])
+
+
+def _inverse(target: np.ndarray, p: params.Params, start=(0.9, -0.9)) -> np.ndarray:
+    """Newton on the closed forms with a finite-difference Jacobian: independent of the derivation."""
+    phi = np.array(start, float)
+    for _ in range(50):
+        f = _map(phi, p) - target
+        if np.max(np.abs(f)) < 1e-11 * np.max(np.abs(target)):
+            return phi
+        h = 1e-7
+        J = np.column_stack([(_map(phi + h * np.eye(2)[i], p) - _map(phi - h * np.eye(2)[i], p)) / (2 * h)
+                             for i in range(2)])
+        phi = phi - np.linalg.solve(J, f)
+    raise AssertionError("no convergence")
+
+
+def test_iterated_newton_converges_to_the_inverse_map(lib64) -> None:
+    q, sigma = 0.6, 2500.0
+    qd = np.array([q, 0.3, -0.7, 0.2, 0.1])
+    x = np.array([q + 0.7, q - 0.8, q, 0.0, 0.0, 0.0])
+    phi = x[:2] - q
+    for _ in range(8):
+        _, phi = lib64.robust(P, KM, LIM, x, qd, [sigma, 0, 0], ZERO3, phi)
+    tau_link = P.M * qd[2] + P.Dq * qd[1] + P.mgd * math.sin(qd[0])
+    np.testing.assert_allclose(_map(phi, P), [tau_link, sigma], rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(phi, _inverse(np.array([tau_link, sigma]), P), rtol=1e-9)
+
+
+def test_inverse_map_derivatives_match_finite_differences(kernels, lib64) -> None:
+    """dphi*, ddphi* of the kernel (at phi0 = the exact inverse) against central differences of the
+    independent inverse along the reference (18) (the paper's motion, sigma_d 3000 -> 2500)."""
+    kern = kernels["robust"]
+    rp = Reference(sigma_init=3000.0, sigma_drop=500.0)
+    h = 1e-3
+    tj = np.array([7.0, -3.0, 2.0])  # an offset ramp, to check that its derivatives enter too
+
+    def state(t: float):
+        qd, sd = lib64.reference(rp, t)
+        off = tj[0] + tj[1] * t + 0.5 * tj[2] * t * t
+        tau = P.M * qd[2] + P.Dq * qd[1] + P.mgd * math.sin(qd[0]) + off
+        return qd, sd, _inverse(np.array([tau, sd[0]]), P)
+
+    for t in (1.7, 2.5, 3.1):
+        qd, sd, phi = state(t)
+        _, _, phm = state(t - h)
+        _, _, php = state(t + h)
+        x = np.array([qd[0] + phi[0], qd[0] + phi[1], qd[0], 0, 0, 0])
+        tj_t = np.array([tj[0] + tj[1] * t + 0.5 * tj[2] * t * t, tj[1] + tj[2] * t, tj[2]])
+        out = kern(P.as_tuple(), x, qd, sd, tj_t, phi)
+        np.testing.assert_allclose(np.array(out[0]).ravel(), phi, rtol=1e-10)  # Newton fixed point
+        np.testing.assert_allclose(np.array(out[1]).ravel(), (php - phm) / (2 * h), rtol=2e-5, atol=1e-9)
+        np.testing.assert_allclose(np.array(out[2]).ravel(), (php - 2 * phi + phm) / h**2, rtol=2e-4, atol=1e-7)
+
+
+def _closed_loop(lib, plant: Plant, x0, qd_fn, sd_fn, dt: float, t_end: float):
+    """vsa2_robust in a loop with the independent plant, torques held over each period."""
+    integ = Integrator(plant, x0, max(1, round(dt / 2e-5)))
+    phi = np.array([x0[0] - x0[2], x0[1] - x0[2]])
+    n = round(t_end / dt)
+    X = np.empty((n, 6))
+    for k in range(n):
+        X[k] = integ.x
+        tau, phi = lib.robust(P, KM, LIM, integ.x, qd_fn(k * dt), sd_fn(k * dt), ZERO3, phi)
+        integ.advance(np.clip(tau, -2000, 2000), dt, k * dt)
+    return X
+
+
+@pytest.mark.parametrize("q0", [0.0, 0.6])
+def test_stiffness_step_does_not_move_the_link(lib64, q0: float) -> None:
+    """sigma_d steps 2500 -> 3500 N mm/rad at rest (gravity loaded at q0 = 0.6): |q - q_d| <= 1e-3 rad."""
+    qd = np.array([q0, 0, 0, 0, 0.0])
+    x0 = matched_state(P, qd[:4], np.array([2500.0, 0.0]))
+    X = _closed_loop(lib64, Plant(P), x0, lambda t: qd, lambda t: np.array([2500.0 if t < 0.2 else 3500.0, 0, 0]),
+                     1e-3, 1.2)
+    dev = float(np.max(np.abs(X[:, 2] - q0)))
+    sigma_end = float(Plant(P).stiffness(X[-1]))
+    print(f"\nq0 = {q0}: max |q - q_d| = {dev:.3g} rad, sigma at the end {sigma_end:.6g}")
+    assert dev <= 1e-3
+    assert abs(sigma_end - 3500.0) <= 1e-3 * 3500.0
+    assert np.max(np.abs(X[:, 0] - X[-1, 0])) > 0.05  # the motors did move
+
+
+def test_motors_are_position_sources() -> None:
+    """With the band inactive, the motor trajectories are the same whatever the link touches: the
+    link and the obstacle are driven through the springs by prescribed motor motions (a passive
+    system), which is why the law is stable in contact. Exactly so in continuous time; sampled, the
+    compensation 2 T(phi) is held over the period while the link moves, so the motors differ by a
+    residue of first order in dt, four decades below the link's difference."""
+    x0 = matched_state(P, np.zeros(4), np.array([3000.0, 0.0]))
+    d_motor = {}
+    for dt in (1e-3, 1e-4):
+        cfg = RuntimeConfig(law="robust", dt=dt, ref=Reference(sigma_init=3000.0, sigma_drop=500.0),
+                            reaction_enabled=False)
+        free = simulate(Plant(P), cfg, "f64", 3.5, x0)
+        touch = simulate(Plant(P, obstacle=Obstacle(0.94, 200.0, 5.0)), cfg, "f64", 3.5, x0)
+        assert touch.onsets and not (int(touch.faults.max()) & 32)  # in contact, band never active
+        d_link = float(np.max(np.abs(free.x[:, 2] - touch.x[:, 2])))
+        d_motor[dt] = float(np.max(np.abs(free.x[:, :2] - touch.x[:, :2])))
+        print(f"\ndt {dt:g}: link differs by {d_link:.3g} rad, motors by {d_motor[dt]:.3g} rad")
+        assert d_link > 1e-2
+        assert d_motor[dt] < 1e-3 * d_link
+    assert d_motor[1e-4] < d_motor[1e-3] / 5
+
+
+def test_law_selection_and_its_fields_are_validated() -> None:
+    with pytest.raises(ValueError, match="law='fast'"):
+        RuntimeConfig(law="fast")
+    from vsa2gen import runtime
+    rl = runtime.load_runtime("f64")
+    x0 = matched_state(P, np.zeros(4), np.array([3000.0, 0.0]))
+    with pytest.raises(ValueError, match="km"):
+        rl.runtime(RuntimeConfig(law="robust", km=(-1.0, 10.0)), x0)
+    with pytest.raises(ValueError, match="phi_lim"):
+        rl.runtime(RuntimeConfig(law="robust", phi_lim=(0.05, 1.15)), x0)  # above phi_guard = 1.1
+    # The paper's law ignores the robust fields (a C configuration that leaves them zero stays valid).
+    rl.runtime(RuntimeConfig(law="paper", km=(-1.0, 10.0)), x0)
