@@ -135,6 +135,23 @@ def test_contact_stability_short(ctx, results) -> None:
     assert sim["fitted_rate_1_s"] == pytest.approx(sim["predicted_max_real_1_s"], rel=0.1)
 
 
+def test_contact_sweep_short(ctx, results) -> None:
+    """The stiff end of the sweep (the full one is make figures): the robust law settles against 1e4
+    and 1e5 N mm/rad with its deflections inside the guard, nominal and perturbed; the paper's law
+    faults on every row."""
+    res = _run(ctx, results, "contact-sweep", t_end=3.5, stiffnesses=(1e4, 1e5))
+    rows = res["metrics"]["rows"]
+    assert len(rows) == 8 and {"law", "perturbed", "stiffness", "fault_rc", "settled", "max_abs_deflection_rad",
+                               "peak_contact_torque", "q_final_rad"} <= rows[0].keys()
+    for r in rows:
+        if r["law"] == "robust":
+            assert r["settled"] and r["fault_rc"] == 0 and r["max_abs_deflection_rad"] <= DESIGN.phi_guard, r
+            assert r["in_contact_at_end"] and "limited" in r["faults"]  # pressing at the band's torque
+        else:
+            assert r["fault_rc"] != 0 and not r["settled"]
+    assert res["metrics"]["acceptance"]["robust_settled_in_every_row_within_phi_guard"]
+
+
 def test_report_from_this_run(ctx, results) -> None:
     # Every registered scenario has its short run above (arm2-collision: tests/test_arm_scenario.py).
     assert set(results) == set(REGISTRY) - {"arm2-collision"}

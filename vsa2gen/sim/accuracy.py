@@ -85,6 +85,8 @@ def integrator_study(plant: Plant, x0: np.ndarray, tau: np.ndarray, dt: float,
     orders = []
     for a, b in zip(rows, rows[1:]):
         ea, eb = a["max_velocity_error_rad_s"], b["max_velocity_error_rad_s"]
-        orders.append(math.log(ea / eb) / math.log(a["h_s"] / b["h_s"]) if ea > 0 and eb > 0 else None)
+        # At a high rate several h give one substep (h = dt): no order between equal steps.
+        same = a["h_s"] == b["h_s"]
+        orders.append(math.log(ea / eb) / math.log(a["h_s"] / b["h_s"]) if ea > 0 and eb > 0 and not same else None)
     return {"rows": rows, "observed_order": orders, "samples": len(tau), "dt_s": dt,
             "reference": f"scipy DOP853 rtol {rtol:g}, contact switches as events", "reference_wall_s": t_ref}

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 
 from . import options, scenarios
 
@@ -44,7 +45,17 @@ def run(args: argparse.Namespace) -> int:
         wall[name] = time.perf_counter() - t0
         print(f"vsa2gen simulate {name}: {opts.out_dir / (name + '.json')}, {opts.out_dir / (name + '.png')} "
               f"({wall[name]:.1f} s)")
+    robust: dict[str, dict] = {}
+    if args.scenario == "all" and opts.law == "paper":
+        # The robust law on the same scenarios, for the report's side-by-side section.
+        ropts = replace(opts, law="robust", out_dir=opts.out_dir / "robust")
+        for name, sc in reg.items():
+            if "law" in sc.options:
+                t0 = time.perf_counter()
+                robust[name] = sc.run(ropts)
+                print(f"vsa2gen simulate {name} --law robust: {ropts.out_dir / (name + '.json')} "
+                      f"({time.perf_counter() - t0:.1f} s)")
     if args.scenario == "all":
-        path = report.write(opts.out_dir, results, wall, time.perf_counter() - t_all, errors)
+        path = report.write(opts.out_dir, results, wall, time.perf_counter() - t_all, errors, robust)
         print(f"vsa2gen simulate: {path} ({time.perf_counter() - t_all:.1f} s in all)")
     return 0

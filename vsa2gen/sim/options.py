@@ -29,7 +29,8 @@ class Options:
 
     out_dir: output folder. rate_hz: control rate [Hz], None = the scenario's default.
     precision: the generated controller's ("f64" or "f32"; the plant is always double).
-    preset: parameter preset name, None = the scenario's default. progress: progress display on stderr.
+    preset: parameter preset name, None = the scenario's default. law: the control law ("paper" or
+    "robust", RuntimeConfig.law). progress: progress display on stderr.
     """
 
     out_dir: Path = field(default=Path("results"), metadata=_flag(
@@ -42,6 +43,9 @@ class Options:
     preset: str | None = field(default=None, metadata=_flag(
         "--preset", "parameter preset (default: the scenario's; perturbed defaults to the second preset)",
         choices=sorted(params_mod.PRESETS)))
+    law: str = field(default="paper", metadata=_flag(
+        "--law", "control law in the loop: paper = (12)+(13) with reaction (17), robust = the motor-position "
+        "cascade (docs/robust.md)", runtime="law", choices=["paper", "robust"]))
     progress: bool = field(default=True, metadata=_flag("--quiet", "no progress display", action="store_false"))
 
     def __post_init__(self) -> None:
@@ -51,6 +55,8 @@ class Options:
             raise ValueError(f"rate {self.rate_hz!r} Hz is invalid: must be in [100, 1e6] Hz")
         if self.preset is not None:
             params_mod.preset(self.preset)  # KeyError listing the valid names
+        if self.law not in ("paper", "robust"):
+            raise ValueError(f"law {self.law!r} is invalid: must be one of 'paper', 'robust'")
 
     @property
     def rate(self) -> float:

@@ -12,7 +12,7 @@ from pathlib import Path
 from .. import params as params_mod
 from . import scenarios
 from .design import DESIGN, SECOND_PRESET
-from .markdown import cell as _cell, fmt as _f
+from .markdown import cell as _cell, fmt as _f, table
 
 
 def _claims(res: dict) -> list[str]:
@@ -47,9 +47,38 @@ def _design() -> list[str]:
     return ["| choice | value |", "|---|---|"] + [f"| {a} | {_cell(b)} |" for a, b in rows]
 
 
+def _metric(res: dict, path: str):
+    v = res.get("metrics", {})
+    for part in path.split("."):
+        if isinstance(v, list):
+            v = v[int(part)] if part.isdigit() and int(part) < len(v) else None
+        elif isinstance(v, dict):
+            v = v.get(part)
+        if v is None:
+            return None
+    return v
+
+
+def _laws(reg: dict, results: dict[str, dict], robust: dict[str, dict]) -> list[str]:
+    """The paper's law and the robust law (docs/robust.md) side by side on the same scenarios."""
+    lines = ["", "## The paper's law and the robust law side by side", "",
+             "Every scenario that takes `--law` ran twice in this run: with the paper's law (12)+(13)/(17) "
+             "(the sections above) and with the robust law, a motor-position cascade through the inverted static "
+             "map (`vsa2gen/robust.py`, docs/robust.md), with the runtime's defaults for its gains. The robust "
+             "runs' files are in [robust/](robust/). The contact sweep below compares both laws in one scenario.", ""]
+    for name, rres in robust.items():
+        rows = [(label, _metric(results.get(name, {}), path), _metric(rres, path)) for label, path in reg[name].compare]
+        lines += [f"### {name}", "", f"![robust law](robust/{name}.png)", ""]
+        lines += table(["metric", "paper's law", "robust law"], rows)
+        lines += [""] + [f"- robust law, {c['figure']}: {_cell(c['measured'])} (**{_cell(c['verdict'])}**)"
+                         for c in rres.get("claims", [])] + [""]
+    return lines
+
+
 def write(out_dir: Path, results: dict[str, dict], wall: dict[str, float], total_s: float,
-          errors: dict[str, str]) -> Path:
-    """Write out_dir/report.md from this run's result dicts."""
+          errors: dict[str, str], robust: dict[str, dict] | None = None) -> Path:
+    """Write out_dir/report.md from this run's result dicts (robust: the law-taking scenarios
+    rerun with the robust law, by name)."""
     reg = scenarios.registry()
     order = list(reg)
     now = _dt.datetime.now().strftime("%Y-%m-%d %H:%M")
@@ -86,6 +115,8 @@ def write(out_dir: Path, results: dict[str, dict], wall: dict[str, float], total
         lines += _claims(res)
         lines += _acceptance(res.get("metrics", {}))
         lines += reg[name].details(res)
+    if robust:
+        lines += _laws(reg, results, robust)
     for name, err in errors.items():
         lines += ["", f"## {name}: not run", "", f"`{err}`"]
     path = out_dir / "report.md"

@@ -9,7 +9,9 @@ Every module here whose name does not start with an underscore is a scenario (`i
 - METRICS: the metric names of its JSON that are a contract (scripts and tests read them);
 - run(options, **short) -> dict: runs it, writes OUT/NAME.json and OUT/NAME.png, returns the JSON dict
   (keyword arguments shorten a run for the tests);
-- details(result) -> list[str] (optional): report lines beyond the claims table.
+- details(result) -> list[str] (optional): report lines beyond the claims table;
+- COMPARE (optional, scenarios that take `law`): (label, metric path) rows of the report's table that
+  puts the paper's law and the robust law side by side.
 
 `names()` lists them without importing them (the CLI's help stays fast); `registry()` imports them.
 A new scenario is one new module here and its test in tests/test_sim_scenarios.py.
@@ -34,6 +36,7 @@ class Scenario:
     metrics: tuple[str, ...]
     run: Callable[..., dict]
     details: Callable[[dict], list[str]]
+    compare: tuple[tuple[str, str], ...]
     module: ModuleType
 
 
@@ -53,7 +56,7 @@ def _load(module: str) -> Scenario:
         raise RuntimeError(f"scenario module {mod.__name__} has NAME {mod.NAME!r}, must be {name!r}")
     return Scenario(name=name, title=mod.TITLE, order=mod.ORDER, options=tuple(mod.OPTIONS),
                     metrics=tuple(mod.METRICS), run=mod.run, details=getattr(mod, "details", lambda res: []),
-                    module=mod)
+                    compare=tuple(getattr(mod, "COMPARE", ())), module=mod)
 
 
 def registry() -> dict[str, Scenario]:

@@ -78,7 +78,7 @@ def write(ctx: Options, name: str, result: dict) -> dict:
 
 def base(name: str, ctx: Options, pname: str, p: Params, gains_d: dict, rate: float | None, **extra: Any) -> dict:
     return {"scenario": name, "params": params_json(pname, p), "gains": gains_d, "rate_hz": rate,
-            "precision": ctx.precision,
+            "precision": ctx.precision, "law": ctx.law,
             "units": {"torque": "N mm", "inertia": "kg m mm", "stiffness": "N mm/rad", "damping": "N mm s/rad",
                       "angle": "rad (unless _deg)", "time": "s", "preset_units": p.units},
             **extra}

@@ -25,9 +25,13 @@ from ._common import DEG, base, claim, config, run_json, verdict, write
 NAME = "collision"
 TITLE = "Figs. 11-14: collision, detection and reaction"
 ORDER = 40
-OPTIONS = ("rate_hz", "precision", "preset")
+OPTIONS = ("rate_hz", "precision", "preset", "law")
 METRICS = ("t_contact_s", "t_detect_s", "peak_contact_torque", "bounce_back_deg", "sigma_final", "q_final_rad",
            "in_contact_at_end", "max_residual_error", "max_residual_error_vs_ideal_observer", "acceptance")
+# The report's paper-vs-robust table: (label, metric path; '.' descends, an integer indexes a list).
+COMPARE = (("first contact [s]", "t_contact_s"), ("detection [s]", "t_detect_s"), ("sigma at 5 s [N mm/rad]", "sigma_final"),
+           ("q at 5 s [rad]", "q_final_rad"), ("in contact at 5 s", "in_contact_at_end"),
+           ("bounce [deg]", "bounce_back_deg"))
 
 
 def collision_metrics(tr: Trace, plant: Plant, cfg: RuntimeConfig) -> dict:

@@ -21,8 +21,10 @@ from ._common import DEG, base, claim, config, progress, run_json, verdict, writ
 NAME = "initial-error"
 TITLE = "Figs. 9-10: initial error 10 deg and 50 N mm/rad"
 ORDER = 30
-OPTIONS = ("rate_hz", "precision", "preset")
+OPTIONS = ("rate_hz", "precision", "preset", "law")
 METRICS = ("max_q_error_rad", "max_sigma_error", "runs")
+# The report's paper-vs-robust table: (label, metric path; '.' descends, an integer indexes a list).
+COMPARE = (("max |q - q_d| after 1 s [rad]", "max_q_error_rad"), ("max |sigma - sigma_d| after 1 s", "max_sigma_error"))
 
 INITIAL_Q_ERROR = 10 * DEG
 INITIAL_SIGMA_ERROR = 50.0

@@ -1,0 +1,90 @@
+"""The robust law in the simulation (`--law robust`), against the acceptance of the robust law:
+short versions of the scenarios, the runtime's defaults for every robust-law field, both rates
+(1 kHz and 10 kHz) and both precisions. The long versions are `make figures`."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vsa2gen import cli, params
+from vsa2gen.runtime import RuntimeConfig
+from vsa2gen.sim import scenarios
+from vsa2gen.sim.design import DESIGN, reference
+from vsa2gen.sim.loop import Sensor, matched_state, simulate
+from vsa2gen.sim.options import Options
+from vsa2gen.sim.plant import Plant
+from vsa2gen.sim.scenarios import robustness
+
+REGISTRY = scenarios.registry()
+LAW_SCENARIOS = [n for n, sc in REGISTRY.items() if "law" in sc.options]
+
+
+@pytest.fixture(scope="module")
+def out(tmp_path_factory):
+    return tmp_path_factory.mktemp("sim_robust")
+
+
+def test_every_closed_loop_1dof_scenario_takes_law() -> None:
+    assert set(LAW_SCENARIOS) == {"matched", "initial-error", "collision", "perturbed", "rate-study", "robustness"}
+    assert all(sc.compare for n, sc in REGISTRY.items() if n in LAW_SCENARIOS)
+
+
+@pytest.mark.parametrize("rate", [1000.0, 10000.0])
+def test_matched_tracks_within_a_milliradian_both_precisions(out, rate) -> None:
+    res = REGISTRY["matched"].run(Options(out / f"m{rate:g}", rate_hz=rate, law="robust", progress=False),
+                                  t_end=3.0, integrator_window=(0.3, 0.35))
+    assert res["law"] == "robust" and res["run"]["runtime_config"]["law"] == "robust"
+    for prec in ("f64", "f32"):
+        m = res["metrics"][prec]
+        assert m["max_q_error_rad"] <= 1e-3, (prec, m)
+        assert m["max_sigma_error"] <= 0.01 * DESIGN.ref.sigma_init  # sigma_d >= 2500: 1 % is >= 25 N mm/rad
+
+
+@pytest.mark.parametrize("rate", [1000.0, 10000.0])
+def test_collision_detects_retracts_and_softens(out, rate) -> None:
+    res = REGISTRY["collision"].run(Options(out / f"c{rate:g}", rate_hz=rate, law="robust", progress=False), t_end=3.8)
+    m = res["metrics"]
+    assert m["t_detect_s"] - m["t_contact_s"] <= 10e-3
+    assert not m["in_contact_at_end"] and m["max_abs_dq_last_0.5s_rad_s"] < 1e-2
+    assert m["sigma_final"] == pytest.approx(DESIGN.sigma_react, rel=0.02)
+    assert m["q_final_rad"] < DESIGN.obstacle.q_obs - 0.1  # moved away from the contact
+
+
+@pytest.mark.parametrize("rate", [1000.0, 10000.0])
+def test_perturbed_printed_data_in_contact_at_rest(out, rate) -> None:
+    res = REGISTRY["perturbed"].run(Options(out / f"p{rate:g}", rate_hz=rate, law="robust", progress=False),
+                                    t_end=5.0, m_scan=(0.1,))
+    pm = res["metrics"]["paper_preset"]  # the printed data (M = 0.1, Dq = 100)
+    assert pm["fault_rc"] == 0 and pm["stopped"] is None and not pm["false_alarm_before_contact"]
+    assert pm["in_contact_at_end"] and pm["max_abs_dq_last_0.5s_rad_s"] < 1e-2
+    assert pm["r_final_rel_error"] <= 0.05
+
+
+@pytest.mark.parametrize("rate", [1000.0, 10000.0])
+def test_14_bit_encoders_with_differenced_velocities(rate) -> None:
+    """RuntimeConfig(law='robust', dt=...) with every other field at its default (the contract)."""
+    cfg = RuntimeConfig(law="robust", dt=1.0 / rate, ref=DESIGN.ref, reaction_enabled=False)
+    qd0, sd0 = reference(DESIGN.ref, 0.0)
+    x0 = matched_state(params.PAPER, qd0, sd0)
+    tr = simulate(Plant(params.PAPER), cfg, "f64", 5.0, x0, sensor=Sensor(14, "difference"))
+    err = float(np.max(np.abs(tr.x[:, 2] - tr.qd)))
+    print(f"\n{rate:g} Hz, 14-bit, differenced velocities: max |q - q_d| = {err:.3g} rad")
+    assert tr.fault_rc == 0 and err <= 1e-2
+
+
+def test_robustness_rates_and_cli_runs(out) -> None:
+    cases = (robustness.RobustCase("exact"), robustness.RobustCase("14-bit encoders, exact velocities", Sensor(14)),
+             robustness.RobustCase("14-bit encoders, differenced velocities", Sensor(14, "difference")),
+             robustness.RobustCase("20-bit encoders, differenced + 100 Hz low-pass", Sensor(20, "difference", 100.0)))
+    res = REGISTRY["robustness"].run(Options(out / "r", law="robust", progress=False, preset="paper"), t_end=3.0,
+                                     cases=cases)
+    assert res["metrics"]["cases"][2]["max_q_error_before_contact_rad"] < 1e-2
+    res = REGISTRY["rate-study"].run(Options(out / "rs", law="robust", progress=False), rates=(500.0,), t_end=0.6,
+                                     bisect_steps=1)
+    assert all(r["max_q_error_rad"] < 1e-3 for r in res["metrics"]["rows"] if r["gains"] == "default")
+    res = REGISTRY["initial-error"].run(Options(out / "ie", law="robust", progress=False), t_end=1.5,
+                                        high_rate=2000.0)
+    assert res["law"] == "robust" and math.isfinite(res["metrics"]["max_q_error_rad"])
+    assert cli.main(["simulate", "matched", "--law", "robust", "--out", str(out / "cli"), "--quiet"]) == 0
