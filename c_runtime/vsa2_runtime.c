@@ -131,7 +131,7 @@ static void rt_zero(vsa2_runtime *rt_)
     rt->qd[0] = rt->qd[1] = rt->qd[2] = rt->qd[3] = rt->qd[4] = VSA2_R(0.0);
     rt->sd[0] = rt->sd[1] = rt->sd[2] = VSA2_R(0.0);
     rt->phi_star[0] = rt->phi_star[1] = rt->q_detect = rt->retract_dir = VSA2_R(0.0);
-    rt->start_off[0] = rt->start_off[1] = VSA2_R(0.0);
+    rt->start_off[0] = rt->start_off[1] = rt->start_off[2] = VSA2_R(0.0);
     rt->steps = 0ul;
     rt->mode = VSA2_MODE_TRACK;
     rt->faults = 0u;
@@ -401,11 +401,11 @@ static void rt_residual(vsa2_runtime *rt, vsa2_real r, vsa2_real t, vsa2_real q)
     }
 }
 
-/* Bumpless start of the robust law: at step 0 the model's joint torque and stiffness at the
- * measured deflections generally differ from the reference's (model errors, an arm not at the
- * reference): the difference is handed to the law as offsets that fade out along the smoothstep
- * over t_start, so the motors do not jump (a jump would show in the residual as
- * (B_model - B) (ddtheta1 + ddtheta2), i.e. as a false collision). */
+/* Bumpless start of the robust law: at step 0 the measured link position and the model's joint
+ * torque and stiffness at the measured deflections generally differ from the reference's (an arm
+ * not on the reference, model errors): the differences are handed to the law as offsets that fade
+ * out along the smoothstep over t_start, so the motors do not jump (a jump would also show in the
+ * residual as (B_model - B) (ddtheta1 + ddtheta2), i.e. as a false collision). */
 static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
 {
     const vsa2_params *p = &rt->cfg.params;
@@ -418,9 +418,10 @@ static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
         rc = vsa2_reference(&rt->cfg.ref, t, rt->qd, rt->sd);
     }
     if (rc == VSA2_OK) {
-        rt->start_off[0] = VSA2_R(2.0) * (s1[1] + s2[1]) -
-                           (p->M * rt->qd[2] + p->Dq * rt->qd[1] + p->mgd * RT_SIN(rt->qd[0]));
-        rt->start_off[1] = VSA2_R(2.0) * (s1[2] + s2[2]) - rt->sd[0];
+        rt->start_off[0] = x[2] - rt->qd[0];
+        rt->start_off[1] = VSA2_R(2.0) * (s1[1] + s2[1]) -
+                           (p->M * rt->qd[2] + p->Dq * rt->qd[1] + p->mgd * RT_SIN(x[2]));
+        rt->start_off[2] = VSA2_R(2.0) * (s1[2] + s2[2]) - rt->sd[0];
     }
     return rc;
 }
@@ -429,14 +430,18 @@ static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
 static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    vsa2_real phi[2], tj[5], so[5], sd[3];
-    int limited, rc;
-    rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), c->t_start, tj);
-    rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), c->t_start, so);
-    sd[0] = rt->sd[0] + so[0];
-    sd[1] = rt->sd[1] + so[1];
-    sd[2] = rt->sd[2] + so[2];
-    rc = vsa2_robust_aux(&c->params, c->km, c->phi_lim, x, rt->qd, sd, tj, rt->phi_star, tau, phi, aux, &limited);
+    vsa2_real phi[2], qo[5], tj[5], so[5], qd[5], sd[3];
+    int limited, rc, i;
+    rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), c->t_start, qo);
+    rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), c->t_start, tj);
+    rt_smoothstep(rt->start_off[2], -rt->start_off[2], t, VSA2_R(0.0), c->t_start, so);
+    for (i = 0; i < 5; ++i) {
+        qd[i] = rt->qd[i] + qo[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        sd[i] = rt->sd[i] + so[i];
+    }
+    rc = vsa2_robust_aux(&c->params, c->km, c->phi_lim, x, qd, sd, tj, rt->phi_star, tau, phi, aux, &limited);
     if (rc == VSA2_OK) {
         rt->phi_star[0] = phi[0];
         rt->phi_star[1] = phi[1];

@@ -73,8 +73,8 @@ typedef struct {
     vsa2_real retract;        /* robust reaction: distance the link path moves away from the contact
                                  (in the direction of r at detection) [rad], >= 0 */
     vsa2_real t_retract;      /* robust reaction: duration of that move (C4 smoothstep) [s], >= 0, 0 = step */
-    vsa2_real t_start;        /* robust law: bumpless start, the model's mismatch with the reference at
-                                 step 0 fades out over t_start [s], >= 0, 0 = off */
+    vsa2_real t_start;        /* robust law: bumpless start, the mismatch of q, tau_J and sigma with the
+                                 reference at step 0 fades out over t_start [s], >= 0, 0 = off */
 } vsa2_runtime_config;
 
 enum { VSA2_LAW_PAPER = 0, VSA2_LAW_ROBUST = 1 };
@@ -110,7 +110,8 @@ typedef struct {
     vsa2_real phi_star[2];    /* robust law: phi* of the last step (the next step's Newton start) */
     vsa2_real q_detect;       /* link position at detection [rad] (start of the robust retract) */
     vsa2_real retract_dir;    /* sign of r at detection: the robust retract moves q by retract_dir * retract */
-    vsa2_real start_off[2];   /* robust law: joint torque and stiffness mismatch at step 0 (bumpless start) */
+    vsa2_real start_off[3];   /* robust law: link position, joint torque and stiffness mismatch at step 0
+                                 (bumpless start) */
     unsigned long steps;      /* steps run since init (saturates) */
     int mode;                 /* VSA2_MODE_* */
     unsigned int faults;      /* VSA2_FAULT_* bits, latched */
