@@ -29,7 +29,8 @@ COMPARE = (("max |q - q_d| [rad]", "max_q_error_rad"), ("max |sigma - sigma_d| [
            ("float: max |q - q_d| [rad]", "f32.max_q_error_rad"))
 
 
-def matched_run(ctx: Options, p: Params, rate: float, precision: str, q_poles=None, s_poles=None,
+def matched_run(ctx: Options, p: Params, rate: float, precision: str, q_poles: tuple[float, ...] | None = None,
+                s_poles: tuple[float, ...] | None = None,
                 t_end: float | None = None) -> tuple[Trace, Plant, RuntimeConfig, np.ndarray]:
     """One free-motion run from the matched initial state (runtime options of ctx; rate and precision given)."""
     cfg = config(ctx, p, rate, q_poles, s_poles)
@@ -40,6 +41,8 @@ def matched_run(ctx: Options, p: Params, rate: float, precision: str, q_poles=No
 
 
 def run(ctx: Options, t_end: float | None = None, integrator_window: tuple[float, float] = (2.4, 2.6)) -> dict:
+    """Figs. 5-8: free motion from the matched state in both precisions and the plant's accuracy;
+    writes OUT/matched.json and .png (t_end [s] shortens it)."""
     pname, p = ctx.params()
     t0 = time.perf_counter()
     runs: dict[str, Any] = {}
