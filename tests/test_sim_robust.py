@@ -27,7 +27,7 @@ def out(tmp_path_factory):
 
 
 def test_every_closed_loop_1dof_scenario_takes_law() -> None:
-    assert set(LAW_SCENARIOS) == {"matched", "initial-error", "collision", "perturbed", "rate-study", "robustness"}
+    assert set(LAW_SCENARIOS) == set(REGISTRY) - {"arm2-collision", "contact-sweep"}
     assert all(sc.compare for n, sc in REGISTRY.items() if n in LAW_SCENARIOS)
 
 
@@ -88,3 +88,16 @@ def test_robustness_rates_and_cli_runs(out) -> None:
                                         high_rate=2000.0)
     assert res["law"] == "robust" and math.isfinite(res["metrics"]["max_q_error_rad"])
     assert cli.main(["simulate", "matched", "--law", "robust", "--out", str(out / "cli"), "--quiet"]) == 0
+
+
+def test_det_and_contact_stability_take_law(out) -> None:
+    res = REGISTRY["det"].run(Options(out / "det", law="robust", progress=False))
+    m = res["metrics"]
+    assert m["matrix"].startswith("J") and m["nonsingular_off_line"] and m["max_rel_error_vs_closed_form"] < 1e-12
+    res = REGISTRY["contact-stability"].run(Options(out / "cs", law="robust", progress=False), k_grid=(200.0, 1e5))
+    m = res["metrics"]
+    for rows in m["rest_points"].values():
+        for r in rows:
+            assert r["in_contact"] and r["max_abs_eig"] < 1.0 and r["rest_residual"] < 1e-6, r
+    for c in m["fd_checks"]:  # the nudged loop decays as fast as its slowest eigenvalue says
+        assert c["fitted_decay_rate_1_s"] == pytest.approx(c["predicted_slowest_rate_1_s"], rel=0.2)

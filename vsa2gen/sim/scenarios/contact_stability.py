@@ -1,7 +1,12 @@
 """contact-stability: eigenvalues of the tracking law (13) linearized in contact with a compliant
 obstacle, over obstacle stiffness and link inertia, both gain sets; checked against finite
 differences through the generated C law and against the growth rate of a closed-loop simulation.
-The linearization is of law (13) itself, so runtime options (rate, ...) do not apply."""
+The linearization is of law (13) itself, so runtime options (rate, ...) do not apply.
+
+With --law robust: the robust law has internal state (phi*) and is defined sampled, so the
+sampled closed loop itself (runtime + plant over one period, `sim.sampled`) is linearized by
+finite differences at the rest state it reaches against each obstacle, for the printed M and the
+second preset; checked against the decay of the same loop nudged from that rest state."""
 from __future__ import annotations
 
 import time
@@ -19,13 +24,17 @@ from ..markdown import fmt, table
 from ..options import Options
 from ..plant import Obstacle, Plant
 from ..plots import Panel, Series
-from ._common import base, claim, f3, progress, write
+from ..sampled import SampledLoop
+from ._common import base, claim, config, f3, progress, write
 
 NAME = "contact-stability"
 TITLE = "Contact stability of the tracking law (linearized closed loop)"
 ORDER = 80
-OPTIONS = ("precision", "preset")
+OPTIONS = ("precision", "preset", "law")
 METRICS = ("max_real_eig", "printed_M_unstable_from_stiffness", "fd_checks", "simulated_growth")
+# The report's paper-vs-robust table: (label, metric path).
+COMPARE = (("largest rate at the scenario obstacle, printed M [1/s]", "printed_M_max_real_at_obstacle"),
+           (f"the same, second preset [1/s]", "second_preset_max_real_at_obstacle"))
 
 K_GRID = tuple(float(v) for v in np.geomspace(0.1, 1e6, 15))
 M_GRID = tuple(float(v) for v in np.geomspace(0.1, 10.0, 9))
@@ -54,10 +63,92 @@ def growth_rate(p: Params, q_poles: tuple[float, ...], s_poles: tuple[float, ...
             "rate_hz": rate, "t_end_s": t_end}
 
 
+ROBUST_SETTLE_S = 6.0  # [s]: the reference has come to rest (q_d within 1e-9 rad of q_init + q_amp)
+
+
+def _robust_point(ctx: Options, p: Params, K: float, rate: float) -> tuple[SampledLoop, dict]:
+    from ..design import reference
+    from ..loop import matched_state
+    cfg = config(ctx, p, rate, reaction_enabled=False, r_coll=1e9)
+    qd0, sd0 = reference(DESIGN.ref, 0.0)
+    loop = SampledLoop(Plant(p, obstacle=Obstacle(DESIGN.obstacle.q_obs, K, DESIGN.obstacle.damping)), cfg,
+                       ctx.precision, matched_state(p, qd0, sd0), DESIGN.h_max)
+    loop.run(ROBUST_SETTLE_S)
+    lin = loop.linearize()
+    return loop, {"stiffness": K, "max_rate_1_s": lin.max_rate_1_s, "max_abs_eig": float(np.max(np.abs(lin.eigenvalues))),
+                  "rest_residual": lin.residual, "q_rest_rad": float(lin.z_eq[2]),
+                  "in_contact": bool(lin.z_eq[2] > DESIGN.obstacle.q_obs)}
+
+
+def _nudged_decay(loop: SampledLoop, t_end: float = 0.35, nudge: float = 1e-4) -> float | None:
+    """Fitted rate [1/s] of the difference in q between the loop nudged by `nudge` [rad] at its rest
+    state and the same loop not nudged (the rest state is exact only to the reference's last motion)."""
+    za = loop.z()
+    zb = za.copy()
+    za[2] += nudge
+    dev = []
+    for _ in range(int(round(t_end / loop.dt))):
+        za, zb = loop.step_map(za), loop.step_map(zb)
+        dev.append(abs(za[2] - zb[2]))
+    d = np.array(dev)
+    t = np.arange(1, len(d) + 1) * loop.dt
+    use = (t > 0.15) & (d > 1e-12)  # past the fast modes, above round-off
+    return float(np.polyfit(t[use], np.log(d[use]), 1)[0]) if use.sum() > 10 else None
+
+
+def _run_robust(ctx: Options, k_grid: tuple[float, ...]) -> dict:
+    pname, p = ctx.params()
+    t0 = time.perf_counter()
+    rate = DESIGN.rate_hz
+    presets = {"printed_M": p, "second_preset": params_mod.preset(SECOND_PRESET)}
+    rows: dict[str, list[dict]] = {}
+    checks = []
+    with progress(ctx, "contact-stability (robust)", len(presets) * len(k_grid)) as prog:
+        for name, pp in presets.items():
+            rows[name] = []
+            for K in k_grid:
+                loop, row = _robust_point(ctx, pp, K, rate)
+                rows[name].append(row)
+                if name == "printed_M" and K in (DESIGN.obstacle.stiffness, 1e5):
+                    slowest = max(np.log(np.abs(loop.linearize().eigenvalues)) / loop.dt)
+                    checks.append({"stiffness": K, "predicted_slowest_rate_1_s": float(slowest),
+                                   "fitted_decay_rate_1_s": _nudged_decay(loop)})
+                prog.tick(f"{name} K = {K:g}")
+    unstable = {n: next((r["stiffness"] for r in rs if r["max_abs_eig"] >= 1.0), None) for n, rs in rows.items()}
+    i_ob = int(np.argmin(np.abs(np.log(np.array(k_grid) / DESIGN.obstacle.stiffness))))
+    metrics = {"stiffness_grid": list(k_grid), "rate_hz": rate,
+               "printed_M_max_real_at_obstacle": rows["printed_M"][i_ob]["max_rate_1_s"],
+               "second_preset_max_real_at_obstacle": rows["second_preset"][i_ob]["max_rate_1_s"],
+               "max_real_eig": {n: [[r["max_rate_1_s"] for r in rs]] for n, rs in rows.items()},
+               "printed_M_unstable_from_stiffness": {"robust": unstable["printed_M"]},
+               "rest_points": rows, "fd_checks": checks,
+               "simulated_growth": {"printed_M": checks[0] if checks else {}},
+               "wall_s": time.perf_counter() - t0}
+    plots.figure(ctx.out_dir / "contact-stability.png",
+                 [Panel("robust law: slowest rate ln|lambda|/dt of the sampled loop in contact", "[1/s]",
+                        [Series(np.array(k_grid), np.array([r["max_rate_1_s"] for r in rs]), n, "o-")
+                         for n, rs in rows.items()], xlabel="obstacle stiffness K [N mm/rad]", logx=True,
+                        hlines=[(0.0, "stability limit")])],
+                 f"contact stability, robust law ({rate:g} Hz, {ctx.precision})")
+    worst = max(r["max_rate_1_s"] for rs in rows.values() for r in rs)
+    claims = [claim("(contact)", "the controlled arm is stable in contact with a compliant obstacle",
+                    f"robust law, sampled loop linearized at rest against K = {k_grid[0]:g}..{k_grid[-1]:g} N mm/rad: "
+                    f"largest rate {worst:.3g} 1/s (printed M and {SECOND_PRESET}); unstable from K = "
+                    f"{f3(unstable['printed_M'])} (printed M); nudged loop decays at "
+                    + ", ".join(f"{f3(c['fitted_decay_rate_1_s'])} 1/s (predicted {c['predicted_slowest_rate_1_s']:.3g}, "
+                                f"K = {c['stiffness']:g})" for c in checks),
+                    "reproduced (robust law)" if worst < 0 else "NOT reproduced (robust law)")]
+    res = base(NAME, ctx, pname, p, {}, rate, metrics=metrics, claims=claims, wall_s=metrics["wall_s"])
+    return write(ctx, NAME, res)
+
+
 def run(ctx: Options, k_grid: tuple[float, ...] = K_GRID, m_grid: tuple[float, ...] = M_GRID,
         sim_rate: float = 20000.0, sim_t_end: float = 1.0) -> dict:
     """Eigenvalues of the tracking loop in contact over obstacle stiffness and link inertia, with
-    finite-difference and closed-loop checks; writes OUT/contact-stability.json and the PNGs."""
+    finite-difference and closed-loop checks (robust law: the sampled loop linearized, see the module
+    docstring); writes OUT/contact-stability.json and the PNGs."""
+    if ctx.law == "robust":
+        return _run_robust(ctx, k_grid)
     pname, p = ctx.params()
     t0 = time.perf_counter()
     ob0 = DESIGN.obstacle
@@ -170,6 +261,10 @@ def details(res: dict) -> list[str]:
     """The report's text beyond the claims table."""
     m = res["metrics"]
     out: list[str] = []
+    if res.get("law") == "robust":
+        return [""] + table(["K [N mm/rad]"] + list(m["rest_points"]),
+                            [[k] + [rs[i]["max_rate_1_s"] for rs in m["rest_points"].values()]
+                             for i, k in enumerate(m["stiffness_grid"])])
     sims = m["simulated_growth"]
     out += ["", "Largest real part of the closed-loop eigenvalues [1/s] (default gains; rows M [kg m mm], columns "
             "obstacle stiffness [N mm/rad]; '-' = no contact equilibrium inside |phi| < phi_max):", ""]

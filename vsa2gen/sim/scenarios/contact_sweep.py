@@ -58,6 +58,8 @@ def _run(ctx: Options, p: Params, law: str, perturbed: bool, stiffness: float, t
 
 
 def run(ctx: Options, t_end: float | None = None, stiffnesses: tuple[float, ...] = STIFFNESSES) -> dict:
+    """Both laws x (nominal, perturbed) x stiffnesses [N mm/rad], each t_end [s] (default 5 s); writes
+    OUT/contact-sweep.{json,png} and returns the JSON dict (metrics.rows: one row per run)."""
     t0 = time.perf_counter()
     pname, p = ctx.params()
     t_end = t_end or DESIGN.t_end
@@ -104,6 +106,7 @@ def run(ctx: Options, t_end: float | None = None, stiffnesses: tuple[float, ...]
 
 
 def details(res: dict) -> list[str]:
+    """The report's table of every row."""
     return [""] + table(["law", "perturbed", "K [N mm/rad]", "settled", "fault_rc", "max |phi_i| [rad]",
                          "peak tau_K [N mm]", "q(5 s) [rad]", "faults"],
                         [(r["law"], r["perturbed"], r["stiffness"], r["settled"], r["fault_rc"],

@@ -1,0 +1,80 @@
+"""The sampled closed loop as a map, linearized by finite differences: any law, any obstacle.
+
+One control period maps z = (x, phi*) (plant state and, for the robust law, the runtime's Newton
+start) to the next one: vsa2_step on x (the firmware runtime, compiled C), then the C plant over dt with the torques
+held. Its Jacobian by central differences gives the eigenvalues lambda of the sampled loop; the
+loop is stable when every |lambda| < 1, and ln|lambda| / dt is the equivalent continuous-time rate.
+Nothing is modelled by hand here: this is the loop the simulation runs, linearized numerically
+around a rest state it reached by itself.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import runtime
+from .loop import substeps
+from .plant import Integrator, Plant
+
+
+@dataclass(frozen=True)
+class Linearization:
+    """z_eq: rest state (x, phi*); eigenvalues of the one-period map; max_rate_1_s = max ln|lambda|/dt;
+    residual: |F(z_eq) - z_eq| (how close to a rest state the linearization point is)."""
+
+    z_eq: np.ndarray
+    eigenvalues: np.ndarray
+    max_rate_1_s: float
+    residual: float
+
+
+class SampledLoop:
+    """The runtime (configured by cfg, started at x0) and the plant, stepped together from Python."""
+
+    def __init__(self, plant: Plant, cfg: runtime.RuntimeConfig, precision: str, x0: np.ndarray, h_max: float = 2e-5):
+        self.rl = runtime.load_runtime(precision)
+        self.rt = self.rl.runtime(cfg, x0)
+        self.plant, self.dt, self.n_sub = plant, float(cfg.dt), substeps(cfg.dt, h_max)
+        self.x = np.array(x0, float)
+        # The robust law carries phi* from one period to the next; the paper's law has no state that
+        # feeds back (the observer only decides the switch, off here).
+        self.nz = 8 if cfg.law == "robust" else 6
+
+    def run(self, t: float) -> None:
+        """Advance the loop by t [s]."""
+        integ = Integrator(self.plant, self.x, self.n_sub)
+        for _ in range(int(round(t / self.dt))):
+            tau = self.rt.step(integ.x)
+            integ.advance(tau, self.dt)
+        self.x = integ.x.copy()
+
+    def z(self) -> np.ndarray:
+        return np.concatenate([self.x, list(self.rt.c.phi_star)])[: self.nz]
+
+    def step_map(self, z: np.ndarray) -> np.ndarray:
+        """One period from z with the runtime in its current state (a copy: the loop is not advanced)."""
+        ffi = self.rl.ffi
+        c = ffi.new("vsa2_runtime *")
+        ffi.memmove(c, self.rt.c, ffi.sizeof("vsa2_runtime"))
+        if self.nz == 8:
+            c.phi_star[0], c.phi_star[1] = float(z[6]), float(z[7])
+        xin = ffi.new(f"{self.rl.real}[6]", [float(v) for v in z[:6]])
+        tau = ffi.new(f"{self.rl.real}[2]")
+        self.rl.lib.vsa2_step(c, xin, tau)
+        integ = Integrator(self.plant, z[:6], self.n_sub)
+        integ.advance(np.array([tau[0], tau[1]]), self.dt)
+        return np.concatenate([integ.x, [c.phi_star[0], c.phi_star[1]]])[: self.nz]
+
+    def linearize(self, rel_step: float = 1e-7) -> Linearization:
+        z0 = self.z()
+        scale = np.maximum(np.abs(z0), 1.0)
+        J = np.empty((self.nz, self.nz))
+        for i in range(self.nz):
+            h = rel_step * scale[i]
+            e = np.zeros(self.nz)
+            e[i] = h
+            J[:, i] = (self.step_map(z0 + e) - self.step_map(z0 - e)) / (2 * h)
+        lam = np.linalg.eigvals(J)
+        rate = float(np.max(np.log(np.maximum(np.abs(lam), 1e-300)))) / self.dt
+        return Linearization(z0, lam, rate, float(np.max(np.abs(self.step_map(z0) - z0))))
