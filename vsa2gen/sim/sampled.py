@@ -50,6 +50,7 @@ class SampledLoop:
         self.x = integ.x.copy()
 
     def z(self) -> np.ndarray:
+        """The loop's current z: plant state (6,) [rad, rad/s], then phi* (2,) [rad] for the robust law."""
         return np.concatenate([self.x, list(self.rt.c.phi_star)])[: self.nz]
 
     def step_map(self, z: np.ndarray) -> np.ndarray:
@@ -67,6 +68,8 @@ class SampledLoop:
         return np.concatenate([integ.x, [c.phi_star[0], c.phi_star[1]]])[: self.nz]
 
     def linearize(self, rel_step: float = 1e-7) -> Linearization:
+        """The one-period map's Jacobian at the current z by central differences (step rel_step
+        times max(|z_i|, 1)), and its eigenvalues."""
         z0 = self.z()
         scale = np.maximum(np.abs(z0), 1.0)
         J = np.empty((self.nz, self.nz))
