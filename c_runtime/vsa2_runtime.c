@@ -13,9 +13,11 @@
 #ifdef VSA2_SINGLE_PRECISION
 #define RT_FABS fabsf
 #define RT_EXP expf
+#define RT_SIN sinf
 #else
 #define RT_FABS fabs
 #define RT_EXP exp
+#define RT_SIN sin
 #endif
 
 #define RT_READY 0x56534152u /* "VSAR": marks a runtime accepted by vsa2_runtime_init */
@@ -77,6 +79,14 @@ static void rt_copy_config(vsa2_runtime_config *d, const vsa2_runtime_config *s)
     d->phi_guard = s->phi_guard;
     d->guard_omega = s->guard_omega;
     d->reaction_enabled = s->reaction_enabled;
+    d->law = s->law;
+    d->km[0] = s->km[0];
+    d->km[1] = s->km[1];
+    d->phi_lim[0] = s->phi_lim[0];
+    d->phi_lim[1] = s->phi_lim[1];
+    d->retract = s->retract;
+    d->t_retract = s->t_retract;
+    d->t_start = s->t_start;
     d->safe_damping = s->safe_damping;
     d->safe_rate = s->safe_rate;
 }
@@ -96,6 +106,9 @@ static void rt_zero_config(volatile vsa2_runtime_config *c)
     c->kI = c->r_coll = c->r_filter_hz = c->sigma_react = c->t_drop = VSA2_R(0.0);
     c->tau_max = c->phi_guard = c->guard_omega = VSA2_R(0.0);
     c->reaction_enabled = 0;
+    c->law = VSA2_LAW_PAPER;
+    c->km[0] = c->km[1] = c->phi_lim[0] = c->phi_lim[1] = c->retract = c->t_retract = VSA2_R(0.0);
+    c->t_start = VSA2_R(0.0);
     c->safe_damping = c->safe_rate = VSA2_R(0.0);
 }
 
@@ -116,6 +129,8 @@ static void rt_zero(vsa2_runtime *rt_)
     rt->tau[0] = rt->tau[1] = rt->tau_law[0] = rt->tau_law[1] = VSA2_R(0.0);
     rt->qd[0] = rt->qd[1] = rt->qd[2] = rt->qd[3] = rt->qd[4] = VSA2_R(0.0);
     rt->sd[0] = rt->sd[1] = rt->sd[2] = VSA2_R(0.0);
+    rt->phi_star[0] = rt->phi_star[1] = rt->q_detect = rt->retract_dir = VSA2_R(0.0);
+    rt->start_off[0] = rt->start_off[1] = rt->start_off[2] = VSA2_R(0.0);
     rt->steps = rt->k_detect = 0u;
     rt->safe_left = 0u;
     rt->mode = VSA2_MODE_TRACK;
@@ -189,6 +204,23 @@ static int rt_nonfinite_field(const vsa2_runtime_config *c)
             return sid[i];
         }
     }
+    if (c->law == VSA2_LAW_ROBUST) { /* its fields are inputs only when it is selected */
+        if (!rt_finite(c->km, 2)) {
+            return VSA2_CFG_KM;
+        }
+        if (!rt_finite(c->phi_lim, 2)) {
+            return VSA2_CFG_PHI_LIM;
+        }
+        if (!rt_finite(&c->retract, 1)) {
+            return VSA2_CFG_RETRACT;
+        }
+        if (!rt_finite(&c->t_retract, 1)) {
+            return VSA2_CFG_T_RETRACT;
+        }
+        if (!rt_finite(&c->t_start, 1)) {
+            return VSA2_CFG_T_START;
+        }
+    }
     return VSA2_CFG_OK;
 }
 
@@ -241,6 +273,26 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
              rt_field(isfinite(c->guard_omega),
                       c->guard_omega > VSA2_R(0.0) && c->guard_omega * c->dt <= RT_GUARD_OMEGA_DT_MAX));
     RT_CHECK(VSA2_CFG_REACTION_ENABLED, rt_field(1, c->reaction_enabled == 0 || c->reaction_enabled == 1));
+    RT_CHECK(VSA2_CFG_LAW, rt_field(1, c->law == VSA2_LAW_PAPER || c->law == VSA2_LAW_ROBUST));
+    /* The robust law's fields are read (and checked) only when it is selected: a configuration
+     * written for the paper's law, with them left zero, stays valid. */
+    if (c->law == VSA2_LAW_ROBUST) {
+        RT_CHECK(VSA2_CFG_KM, rt_field(rt_finite(c->km, 2), rt_hurwitz2(c->km)));
+        RT_CHECK(VSA2_CFG_PHI_LIM, rt_field(rt_finite(c->phi_lim, 2), c->phi_lim[0] >= VSA2_R(0.0) &&
+                                                                       c->phi_lim[1] > c->phi_lim[0] &&
+                                                                       c->phi_lim[1] < c->phi_guard));
+        RT_CHECK(VSA2_CFG_RETRACT, rt_field(isfinite(c->retract), c->retract >= VSA2_R(0.0)));
+        RT_CHECK(VSA2_CFG_T_RETRACT, rt_field(isfinite(c->t_retract), c->t_retract >= VSA2_R(0.0)));
+        RT_CHECK(VSA2_CFG_T_START, rt_field(isfinite(c->t_start), c->t_start >= VSA2_R(0.0)));
+        /* The robust law keeps the deflections in its band: the stiffness it can reach is
+         * 4 sigma(phi_lo) .. 4 sigma(phi_hi) (sigma(phi) is even and grows with |phi|). */
+        RT_CHECK(VSA2_CFG_PHI_LIM, vsa2_spring(&c->params, c->phi_lim[0], s));
+        if (VSA2_R(4.0) * s[2] > d->sigma_min) {
+            d->sigma_min = VSA2_R(4.0) * s[2];
+        }
+        RT_CHECK(VSA2_CFG_PHI_LIM, vsa2_spring(&c->params, c->phi_lim[1], s));
+        sigma_hi = VSA2_R(4.0) * s[2];
+    }
     /* safe_damping dt <= B: the sampled damping of a free motor, 1 - safe_damping dt / B per
      * step, neither overshoots nor reverses the rate. */
     RT_CHECK(VSA2_CFG_SAFE_DAMPING, rt_field(isfinite(c->safe_damping), c->safe_damping >= VSA2_R(0.0) &&
@@ -320,6 +372,8 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
     }
     rt_copy_config(&rt->cfg, &c);
     rt->lp_alpha = d.lp_alpha;
+    rt->phi_star[0] = x[0] - x[2];
+    rt->phi_star[1] = x[1] - x[2];
     rt->ready = RT_READY;
     return VSA2_OK;
 }
@@ -363,7 +417,10 @@ static void rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_re
     const vsa2_params *p = &rt->cfg.params;
     const vsa2_real w = rt->cfg.guard_omega;
     const vsa2_real g = rt->cfg.phi_guard;
-    const vsa2_real ddq = aux[4] + rt->obs.r / p->M;
+    /* The link acceleration the torque has to follow. Paper law: the model's, plus r/M for the
+     * contact torque. Robust law: the path's own ddq_d: the motors are position sources there, and
+     * the model's ddq carries Dq/M (1000 1/s in the paper) times the velocity noise. */
+    const vsa2_real ddq = rt->cfg.law == VSA2_LAW_ROBUST ? rt->qd[2] : aux[4] + rt->obs.r / p->M;
     int i;
     for (i = 0; i < 2; ++i) {
         const vsa2_real phi = x[i] - x[2];
@@ -396,8 +453,31 @@ static unsigned int rt_fault_bit(int rc)
     return rc == VSA2_E_SINGULAR ? VSA2_FAULT_SINGULAR : VSA2_FAULT_RANGE;
 }
 
+/* The C4 smoothstep S(u) = u^5 (126 - 420 u + 540 u^2 - 315 u^3 + 70 u^4) from a to a + d over
+ * [t0, t0 + T] and its exact time derivatives up to the 4th: v[k] = d^k/dt^k (a + d S). Every
+ * derivative vanishes at both ends, so a path built from it never jumps in what the robust law
+ * feeds forward (its joint torque involves d4q; a quintic's jerk would jump). T = 0: a step. */
+static void rt_smoothstep(vsa2_real a, vsa2_real d, vsa2_real t, vsa2_real t0, vsa2_real T, vsa2_real v[5])
+{
+    const vsa2_real u = T > VSA2_R(0.0) ? (t - t0) / T : VSA2_R(1.0);
+    if (u >= VSA2_R(1.0)) {
+        v[0] = a + d;
+        v[1] = v[2] = v[3] = v[4] = VSA2_R(0.0);
+    } else {
+        const vsa2_real w = VSA2_R(1.0) - u, uw = u * w;
+        const vsa2_real s = u * u * u * u * u *
+                            (VSA2_R(126.0) + u * (VSA2_R(-420.0) + u * (VSA2_R(540.0) + u * (VSA2_R(-315.0) +
+                                                                                            VSA2_R(70.0) * u))));
+        v[0] = a + d * s;
+        v[1] = d * VSA2_R(630.0) * uw * uw * uw * uw / T;
+        v[2] = d * VSA2_R(2520.0) * uw * uw * uw * (w - u) / T / T;
+        v[3] = d * VSA2_R(2520.0) * uw * uw * (VSA2_R(3.0) - VSA2_R(14.0) * uw) / T / T / T;
+        v[4] = d * VSA2_R(15120.0) * uw * (w - u) * (VSA2_R(1.0) - VSA2_R(7.0) * uw) / T / T / T / T;
+    }
+}
+
 /* New residual r: low-pass and the latched detection test (which may switch to reaction). */
-static void rt_residual(vsa2_runtime *rt, vsa2_real r, uint64_t k)
+static void rt_residual(vsa2_runtime *rt, vsa2_real r, uint64_t k, vsa2_real q)
 {
     const vsa2_runtime_config *c = &rt->cfg;
     rt->r_filtered = rt->lp_alpha * rt->r_filtered + (VSA2_R(1.0) - rt->lp_alpha) * r;
@@ -407,14 +487,75 @@ static void rt_residual(vsa2_runtime *rt, vsa2_real r, uint64_t k)
         if (c->reaction_enabled) {
             rt->mode = VSA2_MODE_REACT;
             rt->sigma_start = rt->sd[0]; /* the free-motion stiffness reference of this step */
+            rt->q_detect = q;
+            rt->retract_dir = rt->r_filtered > VSA2_R(0.0) ? VSA2_R(1.0) : VSA2_R(-1.0);
         }
     }
 }
 
+/* Bumpless start of the robust law: at step 0 the measured link position and the model's joint
+ * torque and stiffness at the measured deflections generally differ from the reference's (an arm
+ * not on the reference, model errors): the differences are handed to the law as offsets that fade
+ * out along the smoothstep over t_start, so the motors do not jump (a jump would also show in the
+ * residual as (B_model - B) (ddtheta1 + ddtheta2), i.e. as a false collision). */
+static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
+{
+    const vsa2_params *p = &rt->cfg.params;
+    vsa2_real s1[5], s2[5];
+    int rc = vsa2_spring(p, x[0] - x[2], s1);
+    if (rc == VSA2_OK) {
+        rc = vsa2_spring(p, x[1] - x[2], s2);
+    }
+    if (rc == VSA2_OK) {
+        rc = vsa2_reference(&rt->cfg.ref, t, rt->qd, rt->sd);
+    }
+    if (rc == VSA2_OK) {
+        rt->start_off[0] = x[2] - rt->qd[0];
+        rt->start_off[1] = VSA2_R(2.0) * (s1[1] + s2[1]) -
+                           (p->M * rt->qd[2] + p->Dq * rt->qd[1] + p->mgd * RT_SIN(x[2]));
+        rt->start_off[2] = VSA2_R(2.0) * (s1[2] + s2[2]) - rt->sd[0];
+    }
+    return rc;
+}
+
+/* The robust law at rt->qd, rt->sd (plus the fading start offsets), warm-started from the last phi*. */
+static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
+{
+    const vsa2_runtime_config *c = &rt->cfg;
+    vsa2_real phi[2], qo[5], tj[5], so[5], qd[5], sd[3];
+    int limited, rc, i;
+    rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), c->t_start, qo);
+    rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), c->t_start, tj);
+    rt_smoothstep(rt->start_off[2], -rt->start_off[2], t, VSA2_R(0.0), c->t_start, so);
+    for (i = 0; i < 5; ++i) {
+        qd[i] = rt->qd[i] + qo[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        sd[i] = rt->sd[i] + so[i];
+    }
+    rc = vsa2_robust_aux(&c->params, c->km, c->phi_lim, x, qd, sd, tj, rt->phi_star, tau, phi, aux, &limited);
+    if (rc == VSA2_OK) {
+        rt->phi_star[0] = phi[0];
+        rt->phi_star[1] = phi[1];
+        if (limited) {
+            rt->faults |= VSA2_FAULT_LIMITED;
+        }
+    }
+    return rc;
+}
+
+/* Reaction: the stiffness drops to sigma_react; the paper's law (17) pushes the link along r,
+ * the robust law tracks a path that retracts the link from where it was at detection. */
 static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
     rt_drop(rt, k, rt->sd);
+    if (c->law == VSA2_LAW_ROBUST) {
+        /* The retract's time from step indices, exact at any uptime (as the drop's). */
+        rt_smoothstep(rt->q_detect, rt->retract_dir * c->retract, rt_steps_real(k - rt->k_detect) * c->dt,
+                      VSA2_R(0.0), c->t_retract, rt->qd);
+        return rt_robust(rt, x, rt_steps_real(k) * c->dt, tau, aux); /* t: the start offsets' fade */
+    }
     return vsa2_react_aux(&c->params, c->kr, c->kR, c->ks, x, rt->obs.r, rt->sd, tau, aux);
 }
 
@@ -426,10 +567,18 @@ static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_rea
 static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
+    /* Absolute time, for the free-motion reference (18) only (settled long before it stops
+     * resolving steps in float); elapsed times since events come from step indices. */
+    const vsa2_real t = rt_steps_real(k) * c->dt;
     vsa2_real r = VSA2_R(0.0);
     int rc = VSA2_OK;
     if (k == 0u) {
         rc = vsa2_observer_init(&rt->obs, &c->params, c->kI, c->dt, x);
+        rt->phi_star[0] = x[0] - x[2];
+        rt->phi_star[1] = x[1] - x[2];
+        if (rc == VSA2_OK && c->law == VSA2_LAW_ROBUST) {
+            rc = rt_robust_start(rt, x, t);
+        }
     }
     if (rc != VSA2_OK) {
         return rc;
@@ -437,20 +586,21 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
     if (rt->mode == VSA2_MODE_REACT) {
         rc = vsa2_observer_step(&rt->obs, x, rt->tau, &r);
         if (rc == VSA2_OK) {
-            rt_residual(rt, r, k);
+            rt_residual(rt, r, k, x[2]);
             rc = rt_react(rt, x, k, tau, aux);
         }
         return rc;
     }
-    rc = vsa2_reference(&c->ref, rt_steps_real(k) * c->dt, rt->qd, rt->sd);
+    rc = vsa2_reference(&c->ref, t, rt->qd, rt->sd);
     if (rc == VSA2_OK) {
-        rc = vsa2_track_aux(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux);
+        rc = c->law == VSA2_LAW_ROBUST ? rt_robust(rt, x, t, tau, aux)
+                                       : vsa2_track_aux(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux);
     }
     if (rc == VSA2_OK && k != 0u) {
         rc = vsa2_observer_update(&rt->obs, aux, rt->tau, &r);
     }
     if (rc == VSA2_OK) {
-        rt_residual(rt, r, k);
+        rt_residual(rt, r, k, x[2]);
         if (rt->mode == VSA2_MODE_REACT) {
             rc = rt_react(rt, x, k, tau, aux);
         }
