@@ -1436,10 +1436,11 @@ static vsa2_real vsa2_clamp(vsa2_real v, vsa2_real lo, vsa2_real hi)
 int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2],
                     const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3],
                     const vsa2_real phi0[2],
-                    vsa2_real tau[2], vsa2_real phi[2], vsa2_real aux[5], int *limited)
+                    vsa2_real tau_out[2], vsa2_real phi_out[2], vsa2_real aux_out[5], int *limited)
 {
-    vsa2_real ph[2], dph[2], ddph[2], comp[2], J[4], margin[2], margin0[2];
-    const int ptrs = p && km && lim && x && qd && sd && tj && phi0 && tau && phi && aux && limited;
+    vsa2_real ph[2], dph[2], ddph[2], comp[2], J[4], margin[2], margin0[2], tau[2], phi[2], aux[5];
+    int lim_on = 0;
+    const int ptrs = p && km && lim && x && qd && sd && tj && phi0 && tau_out && phi_out && aux_out && limited;
     int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) && km[0] > VSA2_R(0.0) &&
                      km[1] > VSA2_R(0.0) && lim[0] >= VSA2_R(0.0) && lim[1] > lim[0] &&
                      lim[1] < VSA2_R(3.141592653589793) && VSA2_FABS(phi0[0]) < VSA2_R(3.141592653589793) &&
@@ -1473,7 +1474,7 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
         const vsa2_real ehi_1 = lim[1] - ph[0], ehi_2 = -lim[0] - ph[1];
         const vsa2_real elo = elo_1 > elo_2 ? elo_1 : elo_2, ehi = ehi_1 < ehi_2 ? ehi_1 : ehi_2;
         const vsa2_real ec = elo > ehi ? VSA2_R(0.5) * (elo + ehi) : vsa2_clamp(e, elo, ehi);
-        const int lim_on = !(e >= elo && e <= ehi);
+        lim_on = !(e >= elo && e <= ehi);
         const vsa2_real v = lim_on ? x[5] : qd[1], a = lim_on ? VSA2_R(0.0) : qd[2];
         int i;
         for (i = 0; i < 2; ++i) {
@@ -1482,7 +1483,6 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
         }
         phi[0] = vsa2_clamp(ph[0], lim[0], lim[1]);
         phi[1] = vsa2_clamp(ph[1], -lim[1], -lim[0]);
-        *limited = lim_on;
         if (!vsa2_all_finite(tau, 2)) {
             rc = VSA2_E_RANGE;
         }
@@ -1493,12 +1493,13 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
                       vsa2_all_finite(tj, 3) && vsa2_all_finite(phi0, 2))) {
             rc = VSA2_E_NONFINITE;
         }
-        vsa2_zero(tau, 2);
-        vsa2_zero(phi, 2);
-        vsa2_zero(aux, 5);
-        if (limited) {
-            *limited = 0;
-        }
+    }
+    /* Outputs last, from locals: they may overlap the inputs. */
+    vsa2_put(tau_out, tau, 2, rc == VSA2_OK);
+    vsa2_put(phi_out, phi, 2, rc == VSA2_OK);
+    vsa2_put(aux_out, aux, 5, rc == VSA2_OK);
+    if (limited) {
+        *limited = rc == VSA2_OK ? lim_on : 0;
     }
     return rc;
 }

@@ -13,7 +13,7 @@ import pytest
 from test_core_errors import VALID
 from test_runtime_plant import Plant, rest_state, scenario_config
 
-from vsa2gen import runtime
+from vsa2gen import gains, runtime
 from vsa2gen.arm import description, library
 from vsa2gen.arm.render import arm_file
 
@@ -115,10 +115,18 @@ ONE_DOF = {
     "vsa2_react_aux": (P, Arg("in", "kr", 3), Arg("scalar", "kR"), Arg("in", "ks", 2), Arg("in", "x", 6),
                        Arg("scalar", "r"), Arg("in", "sd", 3), Arg("out", "tau", 2), Arg("out", "aux", 5)),
     "vsa2_reference": (RP, Arg("scalar", "t"), Arg("out", "qd", 5), Arg("out", "sd", 3)),
+    "vsa2_robust": (P, Arg("in", "km", 2), Arg("in", "lim", 2), Arg("in", "x", 6), Arg("in", "qd", 5),
+                    Arg("in", "sd", 3), Arg("in", "tj", 3), Arg("in", "phi0", 2), Arg("out", "tau", 2),
+                    Arg("out", "phi", 2)),
+    "vsa2_robust_aux": (P, Arg("in", "km", 2), Arg("in", "lim", 2), Arg("in", "x", 6), Arg("in", "qd", 5),
+                        Arg("in", "sd", 3), Arg("in", "tj", 3), Arg("in", "phi0", 2), Arg("out", "tau", 2),
+                        Arg("out", "phi", 2), Arg("out", "aux", 5), Arg("obj", "limited", make=lambda lib: lib.ffi.new("int *"))),
     "vsa2_observer_step": (OBS, Arg("in", "xs", 6), Arg("in", "tau_in", 2), Arg("out", "r_out")),
     "vsa2_observer_update": (OBS, Arg("in", "ph", 2), Arg("in", "tau_in", 2), Arg("out", "r_out")),
 }
-VALUES = {**VALID, "xs": VALID["x"] + 0.01, "tau_in": np.array([10.0, -4.0]), "ph": np.array([1.0, 0.5])}
+VALUES = {**VALID, "xs": VALID["x"] + 0.01, "tau_in": np.array([10.0, -4.0]), "ph": np.array([1.0, 0.5]),
+          "km": np.array(gains.motor_gains(gains.ROBUST_MOTOR_POLES)), "lim": np.array([0.05, 1.05]),
+          "tj": np.array([3.0, -2.0, 1.0]), "phi0": VALID["x"][:2] - VALID["x"][2] + 0.01}
 
 
 @pytest.mark.parametrize("fname", list(ONE_DOF))
