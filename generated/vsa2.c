@@ -31,6 +31,74 @@
 #define VSA2_FABS fabs
 #define VSA2_EXPM1 expm1
 #endif
+#if defined(VSA2_SINGLE_PRECISION) && !defined(VSA2_USE_LIBM)
+#define VSA2_FAST_MATH 1
+#undef VSA2_SIN
+#define VSA2_SIN vsa2_sinf
+#undef VSA2_COS
+#define VSA2_COS vsa2_cosf
+#undef VSA2_ASIN
+#define VSA2_ASIN vsa2_asinf
+#define VSA2_SINCOS vsa2_sincosf
+#endif
+#ifndef VSA2_FAST_MATH
+#define VSA2_SINCOS(x, s, c) (*(s) = VSA2_SIN(x), *(c) = VSA2_COS(x))
+#endif
+
+#ifdef VSA2_FAST_MATH
+/* Float sin, cos and asin without libm on the kernels' arguments (VSA2_USE_LIBM restores
+ * libm). The half deflections phi_i/2 lie in |x| < pi/2 (the static bound |phi_i| < pi):
+ * there |x| is folded into [0, pi/4] (cos x = sin(pi/2 - |x|), pi/2 in two parts, the
+ * subtraction exact) and two minimax polynomials give sin and cos; other arguments (q) go
+ * to libm. asin: |x| <= 1/2 directly, else pi/2 - 2 asin(sqrt((1 - |x|)/2)) (1 - |x| exact),
+ * one minimax polynomial on [0, 1/2]. Coefficients: relative-error minimax fits (Lawson),
+ * rounded to float; tests/test_fast_math.py checks every float of the domain against libm
+ * in double (max errors in docs/bench.md). */
+#define VSA2_PIO2_HI 1.57079637050628662109375f
+#define VSA2_PIO2_LO (-4.37113900018624283e-8f)
+
+static inline void vsa2_sincosf(float x, float *s, float *c)
+{
+    const float a = fabsf(x);
+    if (a <= VSA2_PIO2_HI) {
+        const int fold = a > 0.785398185253143310546875f;
+        const float r = fold ? (VSA2_PIO2_HI - a) + VSA2_PIO2_LO : a;
+        const float z = r * r;
+        const float sr = r + r * z * (-0.16666655242443085f + z * (0.00833216030150652f + z * -0.00019515279564075172f));
+        const float cr = 1.0f + z * (-0.5f + z * (0.04166661947965622f + z * (-0.001388668199069798f +
+                                                                            z * 2.4383563868468627e-05f)));
+        const float sa = fold ? cr : sr;
+        *s = x < 0.0f ? -sa : sa;
+        *c = fold ? sr : cr;
+    } else {
+        *s = sinf(x);
+        *c = cosf(x);
+    }
+}
+
+static float vsa2_sinf(float x)
+{
+    float s, c;
+    vsa2_sincosf(x, &s, &c);
+    return s;
+}
+
+static inline float vsa2_asinf(float x)
+{
+    const float a = fabsf(x);
+    const int big = a > 0.5f;
+    float z, z2, p;
+    if (!(a <= 1.0f)) {
+        return (x - x) / (x - x); /* NaN for NaN and |x| > 1, as libm */
+    }
+    z2 = big ? (1.0f - a) * 0.5f : a * a;
+    z = big ? sqrtf(z2) : a;
+    p = z + z * z2 * (0.16666752099990845f + z2 * (0.07495297491550446f + z2 * (0.045470379292964935f +
+                      z2 * (0.024179495871067047f + z2 * 0.042166341096162796f))));
+    p = big ? (VSA2_PIO2_HI - (p + p)) + VSA2_PIO2_LO : p;
+    return x < 0.0f ? -p : p;
+}
+#endif
 
 
 /* ---- generated kernels: straight-line code, no checks ---- */
@@ -44,11 +112,11 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real
     y[1] = x[5];
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
-    const vsa2_real t2 = VSA2_SIN(t1);
+    vsa2_real t2, t6;
+    VSA2_SINCOS(t1, &t2, &t6);
     const vsa2_real t3 = p->r_over_l * t2;
     const vsa2_real t4 = VSA2_ASIN(t3);
     const vsa2_real t5 = t4 - t1;
-    const vsa2_real t6 = VSA2_COS(t1);
     const vsa2_real t7 = p->r_over_l * t6;
     const vsa2_real t8 = t3 * t3;
     const vsa2_real t9 = VSA2_R(1.0) - t8;
@@ -61,11 +129,11 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real
     const vsa2_real t15 = p->k * t14;
     const vsa2_real t16 = x[1] - x[2];
     const vsa2_real t17 = t16 / VSA2_R(2.0);
-    const vsa2_real t18 = VSA2_SIN(t17);
+    vsa2_real t18, t22;
+    VSA2_SINCOS(t17, &t18, &t22);
     const vsa2_real t19 = p->r_over_l * t18;
     const vsa2_real t20 = VSA2_ASIN(t19);
     const vsa2_real t21 = t20 - t17;
-    const vsa2_real t22 = VSA2_COS(t17);
     const vsa2_real t23 = p->r_over_l * t22;
     const vsa2_real t24 = t19 * t19;
     const vsa2_real t25 = VSA2_R(1.0) - t24;
@@ -80,7 +148,8 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real
     const vsa2_real t33 = t32 + t32;
     const vsa2_real t34 = p->Dq * x[5];
     const vsa2_real t35 = t33 - t34;
-    const vsa2_real t36 = VSA2_SIN(x[2]);
+    vsa2_real t36, t70;
+    VSA2_SINCOS(x[2], &t36, &t70);
     const vsa2_real t37 = p->mgd * t36;
     const vsa2_real t38 = t35 - t37;
     const vsa2_real r2 = VSA2_R(1.0) / p->M;
@@ -116,7 +185,6 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real
     const vsa2_real t67 = t66 + t66;
     const vsa2_real t68 = p->Dq * t39;
     const vsa2_real t69 = t67 - t68;
-    const vsa2_real t70 = VSA2_COS(x[2]);
     const vsa2_real t71 = t70 * x[5];
     const vsa2_real t72 = p->mgd * t71;
     const vsa2_real t73 = t69 - t72;
@@ -256,9 +324,9 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
-    const vsa2_real t2 = VSA2_COS(t1);
+    vsa2_real t4, t2;
+    VSA2_SINCOS(t1, &t4, &t2);
     const vsa2_real t3 = p->r_over_l * t2;
-    const vsa2_real t4 = VSA2_SIN(t1);
     const vsa2_real t5 = p->r_over_l * t4;
     const vsa2_real t6 = t5 * t5;
     const vsa2_real t7 = VSA2_R(1.0) - t6;
@@ -289,9 +357,9 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     A[0] = t28;
     const vsa2_real t29 = x[1] - x[2];
     const vsa2_real t30 = t29 / VSA2_R(2.0);
-    const vsa2_real t31 = VSA2_COS(t30);
+    vsa2_real t33, t31;
+    VSA2_SINCOS(t30, &t33, &t31);
     const vsa2_real t32 = p->r_over_l * t31;
-    const vsa2_real t33 = VSA2_SIN(t30);
     const vsa2_real t34 = p->r_over_l * t33;
     const vsa2_real t35 = t34 * t34;
     const vsa2_real t36 = VSA2_R(1.0) - t35;
@@ -359,7 +427,8 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     const vsa2_real t94 = t93 + t93;
     const vsa2_real t95 = p->Dq * x[5];
     const vsa2_real t96 = t94 - t95;
-    const vsa2_real t97 = VSA2_SIN(x[2]);
+    vsa2_real t97, t112;
+    VSA2_SINCOS(x[2], &t97, &t112);
     const vsa2_real t98 = p->mgd * t97;
     const vsa2_real t99 = t96 - t98;
     const vsa2_real t100 = t99 * r2;
@@ -374,7 +443,6 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     const vsa2_real t109 = t108 + t108;
     const vsa2_real t110 = p->Dq * t100;
     const vsa2_real t111 = t109 - t110;
-    const vsa2_real t112 = VSA2_COS(x[2]);
     const vsa2_real t113 = t112 * x[5];
     const vsa2_real t114 = p->mgd * t113;
     const vsa2_real t115 = t111 - t114;
@@ -495,12 +563,12 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
 static void vsa2_k_spring(const vsa2_params *p, const vsa2_real phi[1], vsa2_real s[5], vsa2_real margin[1])
 {
     const vsa2_real t0 = phi[0] / VSA2_R(2.0);
-    const vsa2_real t1 = VSA2_SIN(t0);
+    vsa2_real t1, t5;
+    VSA2_SINCOS(t0, &t1, &t5);
     const vsa2_real t2 = p->r_over_l * t1;
     const vsa2_real t3 = VSA2_ASIN(t2);
     const vsa2_real t4 = t3 - t0;
     s[0] = t4;
-    const vsa2_real t5 = VSA2_COS(t0);
     const vsa2_real t6 = p->r_over_l * t5;
     const vsa2_real t7 = t2 * t2;
     const vsa2_real t8 = VSA2_R(1.0) - t7;

@@ -31,6 +31,7 @@
 #define VSA2_FABS fabs
 #define VSA2_EXPM1 expm1
 #endif
+#define VSA2_SINCOS(x, s, c) (*(s) = VSA2_SIN(x), *(c) = VSA2_COS(x))
 
 
 #define VSA2_ARM2_NN 4 /* size of the decoupling matrix A */
@@ -46,9 +47,9 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     y[1] = x[5];
     y[2] = x[10];
     y[3] = x[11];
-    const vsa2_real t0 = VSA2_SIN(x[4]);
+    vsa2_real t0, t2;
+    VSA2_SINCOS(x[4], &t0, &t2);
     const vsa2_real t1 = p[14] * t0;
-    const vsa2_real t2 = VSA2_COS(x[4]);
     const vsa2_real t3 = p[16] * t2;
     const vsa2_real t4 = t1 + t3;
     const vsa2_real t5 = t4 + t4;
@@ -62,9 +63,9 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t13 = p[12] * t12;
     const vsa2_real t14 = p[10] * t0;
     const vsa2_real t15 = x[4] + x[5];
-    const vsa2_real t16 = VSA2_SIN(t15);
+    vsa2_real t16, t18;
+    VSA2_SINCOS(t15, &t16, &t18);
     const vsa2_real t17 = p[15] * t16;
-    const vsa2_real t18 = VSA2_COS(t15);
     const vsa2_real t19 = p[17] * t18;
     const vsa2_real t20 = t17 + t19;
     const vsa2_real t21 = t14 + t20;
@@ -157,11 +158,11 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t108 = t80 + t107;
     const vsa2_real t109 = x[0] - x[4];
     const vsa2_real t110 = t109 / VSA2_R(2.0);
-    const vsa2_real t111 = VSA2_SIN(t110);
+    vsa2_real t111, t115;
+    VSA2_SINCOS(t110, &t111, &t115);
     const vsa2_real t112 = p[0] * t111;
     const vsa2_real t113 = VSA2_ASIN(t112);
     const vsa2_real t114 = t113 - t110;
-    const vsa2_real t115 = VSA2_COS(t110);
     const vsa2_real t116 = p[0] * t115;
     const vsa2_real t117 = t112 * t112;
     const vsa2_real t118 = VSA2_R(1.0) - t117;
@@ -174,11 +175,11 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t124 = p[2] * t123;
     const vsa2_real t125 = x[2] - x[4];
     const vsa2_real t126 = t125 / VSA2_R(2.0);
-    const vsa2_real t127 = VSA2_SIN(t126);
+    vsa2_real t127, t131;
+    VSA2_SINCOS(t126, &t127, &t131);
     const vsa2_real t128 = p[0] * t127;
     const vsa2_real t129 = VSA2_ASIN(t128);
     const vsa2_real t130 = t129 - t126;
-    const vsa2_real t131 = VSA2_COS(t126);
     const vsa2_real t132 = p[0] * t131;
     const vsa2_real t133 = t128 * t128;
     const vsa2_real t134 = VSA2_R(1.0) - t133;
@@ -236,11 +237,11 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t184 = t183 + t91;
     const vsa2_real t185 = x[1] - x[5];
     const vsa2_real t186 = t185 / VSA2_R(2.0);
-    const vsa2_real t187 = VSA2_SIN(t186);
+    vsa2_real t187, t191;
+    VSA2_SINCOS(t186, &t187, &t191);
     const vsa2_real t188 = p[1] * t187;
     const vsa2_real t189 = VSA2_ASIN(t188);
     const vsa2_real t190 = t189 - t186;
-    const vsa2_real t191 = VSA2_COS(t186);
     const vsa2_real t192 = p[1] * t191;
     const vsa2_real t193 = t188 * t188;
     const vsa2_real t194 = VSA2_R(1.0) - t193;
@@ -253,11 +254,11 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t200 = p[3] * t199;
     const vsa2_real t201 = x[3] - x[5];
     const vsa2_real t202 = t201 / VSA2_R(2.0);
-    const vsa2_real t203 = VSA2_SIN(t202);
+    vsa2_real t203, t207;
+    VSA2_SINCOS(t202, &t203, &t207);
     const vsa2_real t204 = p[1] * t203;
     const vsa2_real t205 = VSA2_ASIN(t204);
     const vsa2_real t206 = t205 - t202;
-    const vsa2_real t207 = VSA2_COS(t202);
     const vsa2_real t208 = p[1] * t207;
     const vsa2_real t209 = t204 * t204;
     const vsa2_real t210 = VSA2_R(1.0) - t209;
@@ -1678,9 +1679,9 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
 {
     const vsa2_real t0 = x[0] - x[4];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
-    const vsa2_real t2 = VSA2_COS(t1);
+    vsa2_real t4, t2;
+    VSA2_SINCOS(t1, &t4, &t2);
     const vsa2_real t3 = p[0] * t2;
-    const vsa2_real t4 = VSA2_SIN(t1);
     const vsa2_real t5 = p[0] * t4;
     const vsa2_real t6 = t5 * t5;
     const vsa2_real t7 = VSA2_R(1.0) - t6;
@@ -1713,9 +1714,9 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t32 = t17 + t31;
     const vsa2_real t33 = p[2] * t32;
     const vsa2_real t34 = t33 + t33;
-    const vsa2_real t35 = VSA2_SIN(x[4]);
+    vsa2_real t35, t37;
+    VSA2_SINCOS(x[4], &t35, &t37);
     const vsa2_real t36 = p[14] * t35;
-    const vsa2_real t37 = VSA2_COS(x[4]);
     const vsa2_real t38 = p[16] * t37;
     const vsa2_real t39 = t36 + t38;
     const vsa2_real t40 = t39 * t39;
@@ -1728,9 +1729,9 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t47 = t46 + p[18];
     const vsa2_real t48 = p[10] * t35;
     const vsa2_real t49 = x[4] + x[5];
-    const vsa2_real t50 = VSA2_SIN(t49);
+    vsa2_real t50, t52;
+    VSA2_SINCOS(t49, &t50, &t52);
     const vsa2_real t51 = p[15] * t50;
-    const vsa2_real t52 = VSA2_COS(t49);
     const vsa2_real t53 = p[17] * t52;
     const vsa2_real t54 = t51 + t53;
     const vsa2_real t55 = t48 + t54;
@@ -1769,9 +1770,9 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     A[0] = t85;
     const vsa2_real t86 = x[1] - x[5];
     const vsa2_real t87 = t86 / VSA2_R(2.0);
-    const vsa2_real t88 = VSA2_COS(t87);
+    vsa2_real t90, t88;
+    VSA2_SINCOS(t87, &t90, &t88);
     const vsa2_real t89 = p[1] * t88;
-    const vsa2_real t90 = VSA2_SIN(t87);
     const vsa2_real t91 = p[1] * t90;
     const vsa2_real t92 = t91 * t91;
     const vsa2_real t93 = VSA2_R(1.0) - t92;
@@ -1810,9 +1811,9 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     A[1] = t123;
     const vsa2_real t124 = x[2] - x[4];
     const vsa2_real t125 = t124 / VSA2_R(2.0);
-    const vsa2_real t126 = VSA2_COS(t125);
+    vsa2_real t128, t126;
+    VSA2_SINCOS(t125, &t128, &t126);
     const vsa2_real t127 = p[0] * t126;
-    const vsa2_real t128 = VSA2_SIN(t125);
     const vsa2_real t129 = p[0] * t128;
     const vsa2_real t130 = t129 * t129;
     const vsa2_real t131 = VSA2_R(1.0) - t130;
@@ -1851,9 +1852,9 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     A[2] = t162;
     const vsa2_real t163 = x[3] - x[5];
     const vsa2_real t164 = t163 / VSA2_R(2.0);
-    const vsa2_real t165 = VSA2_COS(t164);
+    vsa2_real t167, t165;
+    VSA2_SINCOS(t164, &t167, &t165);
     const vsa2_real t166 = p[1] * t165;
-    const vsa2_real t167 = VSA2_SIN(t164);
     const vsa2_real t168 = p[1] * t167;
     const vsa2_real t169 = t168 * t168;
     const vsa2_real t170 = VSA2_R(1.0) - t169;
@@ -3267,9 +3268,9 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
  */
 static void vsa2_arm2_k_rigid(const vsa2_real p[22], const vsa2_real x[12], vsa2_real M[4], vsa2_real C[4], vsa2_real g[2])
 {
-    const vsa2_real t0 = VSA2_SIN(x[4]);
+    vsa2_real t0, t2;
+    VSA2_SINCOS(x[4], &t0, &t2);
     const vsa2_real t1 = p[14] * t0;
-    const vsa2_real t2 = VSA2_COS(x[4]);
     const vsa2_real t3 = p[16] * t2;
     const vsa2_real t4 = t1 + t3;
     const vsa2_real t5 = t4 * t4;
@@ -3282,9 +3283,9 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[22], const vsa2_real x[12], vsa2
     const vsa2_real t12 = t11 + p[18];
     const vsa2_real t13 = p[10] * t0;
     const vsa2_real t14 = x[4] + x[5];
-    const vsa2_real t15 = VSA2_SIN(t14);
+    vsa2_real t15, t17;
+    VSA2_SINCOS(t14, &t15, &t17);
     const vsa2_real t16 = p[15] * t15;
-    const vsa2_real t17 = VSA2_COS(t14);
     const vsa2_real t18 = p[17] * t17;
     const vsa2_real t19 = t16 + t18;
     const vsa2_real t20 = t13 + t19;
@@ -3432,9 +3433,9 @@ static void vsa2_arm2_k_momentum(const vsa2_real p[22], const vsa2_real x[12], v
 {
     const vsa2_real t0 = x[6] + x[8];
     const vsa2_real t1 = p[4] * t0;
-    const vsa2_real t2 = VSA2_SIN(x[4]);
+    vsa2_real t2, t4;
+    VSA2_SINCOS(x[4], &t2, &t4);
     const vsa2_real t3 = p[14] * t2;
-    const vsa2_real t4 = VSA2_COS(x[4]);
     const vsa2_real t5 = p[16] * t4;
     const vsa2_real t6 = t3 + t5;
     const vsa2_real t7 = t6 * t6;
@@ -3447,9 +3448,9 @@ static void vsa2_arm2_k_momentum(const vsa2_real p[22], const vsa2_real x[12], v
     const vsa2_real t14 = t13 + p[18];
     const vsa2_real t15 = p[10] * t2;
     const vsa2_real t16 = x[4] + x[5];
-    const vsa2_real t17 = VSA2_SIN(t16);
+    vsa2_real t17, t19;
+    VSA2_SINCOS(t16, &t17, &t19);
     const vsa2_real t18 = p[15] * t17;
-    const vsa2_real t19 = VSA2_COS(t16);
     const vsa2_real t20 = p[17] * t19;
     const vsa2_real t21 = t18 + t20;
     const vsa2_real t22 = t15 + t21;

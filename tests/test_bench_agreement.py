@@ -83,14 +83,20 @@ def test_float_variants_near_the_sympy_double_reference(outputs: dict[str, np.nd
     assert np.max(np.abs(got[:, :2] - ref[:, :2])) <= FLOAT_TOL * np.max(np.abs(ref[:, :2]))
 
 
-def test_transcendental_floor_of_the_law(host: bd.HostBuild) -> None:
+def test_transcendental_floor_of_the_law(host: bd.HostBuild, problem) -> None:
     # 2 x {sin, cos, asin, sqrt} of the half deflections plus sin q and cos q: 10 per step
     # (vsa2gen's fused API and CasADi's code of the same Function share sin q with the observer).
-    for vid in ("vsa2gen_f64", "casadi_f64", "vsa2gen_f32"):
+    for vid in ("vsa2gen_f64", "casadi_f64"):
         calls = measure.libm_calls(host.calls, vid)
         assert calls.transcendental == 10, (vid, calls.per_function)
+    # The float build evaluates sin, cos and asin inline (VSA2_FAST_MATH); libm's sinf/cosf
+    # only for |q| > pi/2, and sqrtf for the two domain factors plus asin's |x| > 1/2 branch.
     f32 = measure.libm_calls(host.calls, "vsa2gen_f32").per_function
-    assert set(f32) == {"sinf", "cosf", "asinf", "sqrtf"}, f32  # no double libm call in the float build
+    q = np.asarray(problem.cases, dtype=np.float32)[:, 2]
+    beyond = float(np.mean(np.abs(q) > np.float32(np.pi / 2)))
+    assert set(f32) <= {"sinf", "cosf", "sqrtf"}, f32  # no asinf, no double libm call
+    assert f32.get("sinf", 0.0) == f32.get("cosf", 0.0) == pytest.approx(beyond)
+    assert 2 <= f32["sqrtf"] <= 4
     sym = measure.libm_calls(host.calls, "sympy_f64")
     assert sym.transcendental >= 10  # nothing can go below the floor
 

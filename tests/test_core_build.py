@@ -2,8 +2,8 @@
 
 - generated/vsa2.c compiles warning-free with compiled.STRICT_CFLAGS, in both precisions,
   with gcc and clang (each if present), at -O0 and -O2;
-- the float object references no double-precision libm symbol (only sinf, asinf, ...), and on
-  a Cortex-M4F (arm-none-eabi-gcc, if present) no soft-double helper (__aeabi_d*);
+- the float object references no double-precision libm symbol (only sinf, asinf, ...), with
+  the inline sin/cos/asin (default) and with VSA2_USE_LIBM, and on a Cortex-M4F (arm-none-eabi-gcc, if present) no soft-double helper (__aeabi_d*);
 - every exported symbol starts with vsa2_; the .c includes only "vsa2.h" and <math.h>, the .h
   nothing;
 - a wheel built from the checkout contains the templates and generated sources, and the
@@ -59,7 +59,8 @@ def objects(tmp_path_factory) -> dict[tuple[str, str, str], Path]:
     out = tmp_path_factory.mktemp("obj")
     jobs = {(cc, prec, opt): (out / f"vsa2_{cc}_{prec}{opt}.o", (opt, *defines))
             for cc in _compilers()
-            for prec, defines in (("f64", ()), ("f32", ("-DVSA2_SINGLE_PRECISION",)))
+            for prec, defines in (("f64", ()), ("f32", ("-DVSA2_SINGLE_PRECISION",)),
+                                  ("f32-libm", ("-DVSA2_SINGLE_PRECISION", "-DVSA2_USE_LIBM")))
             for opt in ("-O0", "-O2")}
     with ThreadPoolExecutor(max_workers=2) as pool:  # the CI machine has 2 cores
         results = dict(zip(jobs, pool.map(lambda kv: _compile(kv[0][0], GEN / "vsa2.c", kv[1][0], *kv[1][1]),
@@ -84,7 +85,7 @@ def test_strict_builds_and_symbols(objects) -> None:
         assert all(s.startswith("vsa2_") for s in defined), (cc, prec, opt, defined)
         assert exported <= defined, (cc, prec, opt, exported - defined)
         libm = undefined - COMPILER_SUPPORT
-        if prec == "f32":
+        if prec.startswith("f32"):
             assert not (libm & DOUBLE_MATH), (cc, opt, libm & DOUBLE_MATH)
             assert libm <= FLOAT_MATH, (cc, opt, libm - FLOAT_MATH)
         else:
@@ -95,15 +96,16 @@ def test_float_build_has_no_soft_double_on_cortex_m4f(tmp_path) -> None:
     cc = shutil.which("arm-none-eabi-gcc")
     if not cc:
         pytest.skip("arm-none-eabi-gcc not on PATH")
-    obj = tmp_path / "vsa2_m4f.o"
-    res = _compile(cc, GEN / "vsa2.c", obj, "-O2", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard",
-                   "-mfpu=fpv4-sp-d16", "-DVSA2_SINGLE_PRECISION")
-    assert res.returncode == 0 and not res.stderr.strip(), res.stderr
-    undefined, defined = _symbols(obj, shutil.which("arm-none-eabi-nm") or "nm")
-    soft_double = {s for s in undefined if s.startswith("__aeabi_d") or s in ("__aeabi_f2d", "__aeabi_d2f")}
-    assert not soft_double, soft_double
-    assert not (undefined - COMPILER_SUPPORT) & DOUBLE_MATH
-    assert all(s.startswith("vsa2_") for s in defined)
+    for extra in ((), ("-DVSA2_USE_LIBM",)):
+        obj = tmp_path / f"vsa2_m4f{len(extra)}.o"
+        res = _compile(cc, GEN / "vsa2.c", obj, "-O2", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard",
+                       "-mfpu=fpv4-sp-d16", "-DVSA2_SINGLE_PRECISION", *extra)
+        assert res.returncode == 0 and not res.stderr.strip(), res.stderr
+        undefined, defined = _symbols(obj, shutil.which("arm-none-eabi-nm") or "nm")
+        soft_double = {s for s in undefined if s.startswith("__aeabi_d") or s in ("__aeabi_f2d", "__aeabi_d2f")}
+        assert not soft_double, (extra, soft_double)
+        assert not (undefined - COMPILER_SUPPORT) & DOUBLE_MATH, extra
+        assert all(s.startswith("vsa2_") for s in defined)
 
 
 def test_includes_only_math_h() -> None:

@@ -57,10 +57,14 @@ def emit_kernels(ks: Iterable[Kernel], config: CodegenConfig) -> list[RenderedKe
 
 
 def used_math(rendered: Iterable[RenderedKernel], extra: Iterable[str] = ()) -> list[str]:
+    """Math macros the kernels and the template call, in MATH_FUNCTIONS order; "sincos"
+    (last) when a kernel pairs sin and cos, which then need their macros too."""
     used = set(extra)
     for k in rendered:
-        used.update(op for op in k.emitted.op_counts if op in MATH_FUNCTIONS)
-    return [fn for fn in MATH_FUNCTIONS if fn in used]
+        used.update(k.emitted.math_calls)
+    if "sincos" in used:
+        used.update(("sin", "cos"))
+    return [fn for fn in MATH_FUNCTIONS if fn in used] + (["sincos"] if "sincos" in used else [])
 
 
 def _info() -> dict[str, str]:
@@ -91,6 +95,7 @@ def render(geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
         "ranges": ranges,
         "kernels": rendered,
         "math_functions": used_math(rendered, _TEMPLATE_MATH),
+        "kernel_calls": sorted(set().union(*(k.emitted.math_calls for k in rendered))),
         "literal": config.literal,
         "phi_bound": geometry.phi_bound,
         "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),

@@ -50,12 +50,14 @@ class CodegenConfig:
     """How emitted code names things and which rewrites it applies.
 
     prefix is prepended to every symbol and macro; share_reciprocals turns repeated divisions
-    by one value into a reciprocal and multiplications; struct_inputs name inputs read from
-    struct fields.
+    by one value into a reciprocal and multiplications; pair_sincos evaluates sin and cos of
+    one argument with one PREFIX_SINCOS(x, &s, &c) (the template defines it); struct_inputs
+    name inputs read from struct fields.
     """
 
     prefix: str = "vsa2"
     share_reciprocals: bool = True
+    pair_sincos: bool = True
     struct_inputs: tuple[StructInput, ...] = ()
 
     def struct_input(self, name: str) -> StructInput | None:
@@ -97,6 +99,7 @@ class EmittedKernel:
     op_counts: dict[str, int] = field(default_factory=dict)
     unused_inputs: list[str] = field(default_factory=list)
     unread_elements: list[str] = field(default_factory=list)  # input elements the code never reads
+    math_calls: set[str] = field(default_factory=set)  # PREFIX_NAME macros the body calls ("sincos", "sin", ...)
 
     @property
     def n_ops(self) -> int:
@@ -122,11 +125,19 @@ def _check_dense(f: ca.Function) -> None:
 
 @dataclass
 class _Stmt:
-    """One SSA statement: `target = op(args)`, or an output store when op == "store"."""
+    """One SSA statement: `target = op(args)`, or an output store when op == "store".
+
+    op == "sincos" defines two values: target = sin(args[0]) and target2 = cos(args[0]).
+    """
 
     target: str
     op: str
     args: list[str]
+    target2: str | None = None
+
+    @property
+    def defines(self) -> tuple[str, ...]:
+        return (self.target,) if self.target2 is None else (self.target, self.target2)
 
 
 def _lower(f: ca.Function, config: CodegenConfig) -> tuple[list[_Stmt], set[tuple[int, int]]]:
@@ -221,12 +232,35 @@ def _share_reciprocals(stmts: list[_Stmt], config: CodegenConfig) -> list[_Stmt]
     return out
 
 
+def _pair_sincos(stmts: list[_Stmt]) -> list[_Stmt]:
+    """sin(a) and cos(a) of one argument become one sincos(a) at the first of the two.
+
+    The two share their argument reduction and polynomial (or one libm sincos): the kernels
+    take sin and cos of each half deflection and of q.
+    """
+    first: dict[tuple[str, str], int] = {}
+    for i, st in enumerate(stmts):
+        if st.op in ("sin", "cos"):
+            first.setdefault((st.op, st.args[0]), i)
+    out: list[_Stmt] = []
+    for i, st in enumerate(stmts):
+        if st.op in ("sin", "cos"):
+            other = first.get(("cos" if st.op == "sin" else "sin", st.args[0]))
+            if other is not None:
+                if other < i:
+                    continue  # merged into the earlier one
+                sin_t, cos_t = (st.target, stmts[other].target) if st.op == "sin" else (stmts[other].target, st.target)
+                st = _Stmt(sin_t, "sincos", [st.args[0]], cos_t)
+        out.append(st)
+    return out
+
+
 def _drop_dead(stmts: list[_Stmt]) -> list[_Stmt]:
     """Remove definitions nothing reads (a divisor x + x once its division became a multiply)."""
     live: set[str] = set()
     kept: list[_Stmt] = []
     for st in reversed(stmts):
-        if st.op == "store" or st.target in live:
+        if st.op == "store" or any(t in live for t in st.defines):
             kept.append(st)
             live.update(st.args)
     return kept[::-1]
@@ -272,14 +306,25 @@ def emit_function(f: ca.Function, config: CodegenConfig = CodegenConfig()) -> Em
     stmts, used = _lower(f, config)
     if config.share_reciprocals:
         stmts = _drop_dead(_share_reciprocals(stmts, config))
-    body, counts = [], collections.Counter()
+    if config.pair_sincos:
+        stmts = _pair_sincos(stmts)
+    body, counts, calls = [], collections.Counter(), set()
     for st in stmts:
         if st.op == "store":
             body.append(f"{st.target} = {_c_expr(st, config)};")
             continue
+        if st.op == "sincos":
+            body.append(f"{config.real} {st.target}, {st.target2};")
+            body.append(f"{config.macro}_SINCOS({st.args[0]}, &{st.target}, &{st.target2});")
+            counts["sin"] += 1
+            counts["cos"] += 1
+            calls.add("sincos")
+            continue
+        if st.op in MATH_FUNCTIONS:
+            calls.add(st.op)
         body.append(f"const {config.real} {st.target} = {_c_expr(st, config)};")
         if st.op != "assign":
             counts[st.op] += 1
     unused = [n for i, n in enumerate(ins) if not any(u[0] == i for u in used)]
     unread = [f"{n}[{j}]" for i, n in enumerate(ins) for j in range(f.nnz_in(i)) if (i, j) not in used]
-    return EmittedKernel(f.name(), args, body, dict(counts), unused, unread)
+    return EmittedKernel(f.name(), args, body, dict(counts), unused, unread, calls)

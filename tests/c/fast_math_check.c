@@ -1,0 +1,86 @@
+/*
+ * Every float of the domain of the float sin/cos/asin of generated/vsa2.c (VSA2_FAST_MATH)
+ * against libm in double: |x| <= pi/2 (float) for sincos, |x| <= 1 for asin, both signs.
+ * Prints per function the max error in units of the last place of the float result, the
+ * max absolute error, and the argument where the ulp error peaks:
+ *   <name> <max_ulp> <max_abs> <argmax>
+ * Usage: fast_math_check [STRIDE]: every STRIDE-th float (default 1: every float, a few
+ * minutes; `make check-math`). Built by tests/test_fast_math.py as
+ * cc -O2 -DVSA2_SINGLE_PRECISION -Igenerated this.c -lm.
+ */
+#include <float.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "vsa2.c"
+
+#ifndef VSA2_FAST_MATH
+#error "build with VSA2_SINGLE_PRECISION and without VSA2_USE_LIBM"
+#endif
+
+typedef struct {
+    const char *name;
+    double ulp, abs_err;
+    float at;
+} worst;
+
+static float from_bits(uint32_t b)
+{
+    float f;
+    memcpy(&f, &b, sizeof f);
+    return f;
+}
+
+static uint32_t to_bits(float f)
+{
+    uint32_t b;
+    memcpy(&b, &f, sizeof b);
+    return b;
+}
+
+/* Error of got against the exact (double) ref in ulps of the float nearest ref. */
+static void record(worst *w, float x, float got, double ref)
+{
+    const float r = (float)ref;
+    const float ar = fabsf(r);
+    const double ulp = ar < FLT_MIN ? ldexp(1.0, -149) : (double)(nextafterf(ar, INFINITY) - ar);
+    const double e = fabs((double)got - ref);
+    if (e / ulp > w->ulp || got != got) {
+        w->ulp = got != got ? INFINITY : e / ulp;
+        w->at = x;
+    }
+    if (e > w->abs_err) {
+        w->abs_err = e;
+    }
+}
+
+int main(int argc, char **argv)
+{
+    const unsigned long stride_arg = argc > 1 ? strtoul(argv[1], NULL, 10) : 1ul;
+    const uint32_t stride = stride_arg >= 1 && stride_arg < 1000000ul ? (uint32_t)stride_arg : 1u;
+    worst ws = {"sin", 0, 0, 0}, wc = {"cos", 0, 0, 0}, wa = {"asin", 0, 0, 0};
+    const uint32_t top_sc = to_bits(VSA2_PIO2_HI), top_as = to_bits(1.0f);
+    uint32_t b;
+    int k;
+    for (k = 0; k < 2; ++k) {
+        const uint32_t sign = k ? 0x80000000u : 0u;
+        for (b = 0; b <= top_sc; b += stride) {
+            const float x = from_bits(b | sign);
+            float s, c;
+            vsa2_sincosf(x, &s, &c);
+            record(&ws, x, s, sin((double)x));
+            record(&wc, x, c, cos((double)x));
+        }
+        for (b = 0; b <= top_as; b += stride) {
+            const float x = from_bits(b | sign);
+            record(&wa, x, vsa2_asinf(x), asin((double)x));
+        }
+    }
+    printf("%s %.6g %.6g %.9g\n", ws.name, ws.ulp, ws.abs_err, (double)ws.at);
+    printf("%s %.6g %.6g %.9g\n", wc.name, wc.ulp, wc.abs_err, (double)wc.at);
+    printf("%s %.6g %.6g %.9g\n", wa.name, wa.ulp, wa.abs_err, (double)wa.at);
+    return 0;
+}
