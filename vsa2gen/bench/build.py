@@ -50,8 +50,10 @@ class Sources:
         out = [tc.Source(glue, tc.OURS)]
         if v.kind in ("api", "api_plain"):
             out.append(tc.Source(generated_dir() / "vsa2.c", tc.OURS))
-        elif v.kind in ("casadi", "sympy"):
+        elif v.kind in ("casadi", "casadi_fclean", "sympy"):
             out.append(tc.Source(self.src / f"{v.kind}_{v.precision}.c", tc.PEER))
+        elif v.kind == "symforce":
+            out.append(tc.Source(self.src / f"symforce_{v.precision}.cpp", tc.PEER_CXX))
         return out
 
 

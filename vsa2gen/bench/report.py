@@ -22,6 +22,7 @@ M4F_BUDGET_CYCLES = 16_800  # 10 kHz on a 168 MHz Cortex-M4F
 M4F_DIV_SQRT_CYCLES = 14    # VDIV.F32 and VSQRT.F32 on the Cortex-M4F (TRM); most other FPU instructions 1
 GENERATE_GOAL_S = 10.0
 TRANSCENDENTAL_GOAL = 10
+PEERS = ("casadi", "casadi_fclean", "symforce", "sympy")
 
 
 def _round(v: float | None, nd: int = 1) -> float | None:
@@ -151,7 +152,7 @@ def goals(rows: list[dict[str, Any]], extra: list[dict[str, Any]], generate_e2e:
     for label, key, prec in _TARGET_METRICS:
         api = by.get(f"vsa2gen_{prec}", {}).get(key)
         kern = by.get(f"vsa2gen_kernels_{prec}", {}).get(key)
-        peers = {n: by.get(f"{n}_{prec}", {}).get(key) for n in ("casadi", "sympy")}
+        peers = {n: by.get(f"{n}_{prec}", {}).get(key) for n in PEERS}
         known = {n: v for n, v in peers.items() if v is not None}
         best = min(known.items(), key=lambda kv: kv[1]) if known else None
         out.append({
@@ -199,7 +200,7 @@ def _losses(rows: list[dict[str, Any]], extra: list[dict[str, Any]]) -> list[str
         for prec in precs:
             api = by.get(f"vsa2gen_{prec}", {}).get(key)
             kern = by.get(f"vsa2gen_kernels_{prec}", {}).get(key)
-            peers = {n: by.get(f"{n}_{prec}", {}).get(key) for n in ("casadi", "sympy")}
+            peers = {n: by.get(f"{n}_{prec}", {}).get(key) for n in PEERS}
             known = {n: v for n, v in peers.items() if v is not None}
             if api is None or not known:
                 continue

@@ -81,10 +81,12 @@ def generate_all(config: BenchConfig, src: Path, out_generate: Path, precisions:
     py = sys.executable
     n = config.generate_repeats
     out = {"vsa2gen": _timed([py, "-m", "vsa2gen", "generate", "--out", str(out_generate)], n)}
+    peers = {"casadi": ("casadi", ()), "casadi_fclean": ("casadi", ("--float-clean",)), "symforce": ("symforce", ()),
+             "sympy": ("sympy", ())}
     for prec in precisions:
-        for peer in ("casadi", "sympy"):
+        for peer, (module, extra) in peers.items():
             _log(f"generating {peer} {prec}")
-            out[f"{peer}_{prec}"] = _timed([py, "-m", f"vsa2gen.bench.{peer}_peer", "--precision", prec,
+            out[f"{peer}_{prec}"] = _timed([py, "-m", f"vsa2gen.bench.{module}_peer", "--precision", prec, *extra,
                                             "--out", str(src)], n)
     return out
 

@@ -22,8 +22,10 @@ from ..compiled import STRICT_CFLAGS
 OPT = ("-O2", "-ffunction-sections", "-fdata-sections")
 # Flags of our own C (harness, glue, vsa2gen's generated files): the project's strict set.
 OURS = STRICT_CFLAGS + OPT
-# Peers' generated files are compiled as their users would, without our warning policy.
+# Peers' generated files are compiled as their users would, without our warning policy;
+# SymForce's C++ as embedded C++ is (no exceptions, no RTTI), same optimisation flags.
 PEER = ("-std=c99", "-w") + OPT
+PEER_CXX = ("-std=c++14", "-w", "-fno-exceptions", "-fno-rtti") + OPT
 # The source-level libm call count: no builtin folding (no sincos fusion, no inline sqrt,
 # pow(x, 2) stays a call), so each call the C source executes reaches the --wrap counter.
 NO_BUILTIN = ("-fno-builtin",)
@@ -40,21 +42,24 @@ class Target:
     machine: tuple[str, ...]
     precisions: tuple[str, ...]
     description: str
+    cxx: str = "c++"
 
     def tool(self, name: str) -> str:
         return f"{self.binutils_prefix}{name}"
 
     def available(self) -> bool:
-        return all(shutil.which(t) for t in (self.cc, *(self.tool(n) for n in ("ld", "objcopy", "size", "objdump", "nm"))))
+        return all(shutil.which(t) for t in (self.cc, self.cxx,
+                                             *(self.tool(n) for n in ("ld", "objcopy", "size", "objdump", "nm"))))
 
 
-HOST = Target("host", os.environ.get("CC", "cc"), "", (), ("f64", "f32"), "host (x86-64), -O2")
+HOST = Target("host", os.environ.get("CC", "cc"), "", (), ("f64", "f32"), "host (x86-64), -O2",
+              os.environ.get("CXX", "c++"))
 M4F = Target("m4f", "arm-none-eabi-gcc", "arm-none-eabi-",
              ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"), ("f32",),
-             "Cortex-M4F, -O2 -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard")
+             "Cortex-M4F, -O2 -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard", "arm-none-eabi-g++")
 M7 = Target("m7", "arm-none-eabi-gcc", "arm-none-eabi-",
             ("-mcpu=cortex-m7", "-mthumb", "-mfpu=fpv5-d16", "-mfloat-abi=hard"), ("f64",),
-            "Cortex-M7, -O2 -mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard")
+            "Cortex-M7, -O2 -mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard", "arm-none-eabi-g++")
 TARGETS = (HOST, M4F, M7)
 
 
@@ -85,7 +90,7 @@ class Source:
 
 def compile_one(target: Target, src: Source, obj: Path, defines: Iterable[str], include_dirs: Iterable[Path]) -> Path:
     obj.parent.mkdir(parents=True, exist_ok=True)
-    run([target.cc, "-c", *target.machine, *src.flags, *defines, *(f"-I{d}" for d in include_dirs),
+    run([target.cxx if src.path.suffix == ".cpp" else target.cc, "-c", *target.machine, *src.flags, *defines, *(f"-I{d}" for d in include_dirs),
          str(src.path), "-o", str(obj)])
     return obj
 

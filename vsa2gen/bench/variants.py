@@ -5,6 +5,9 @@ Contract rows (results/bench.json "variants"), each in f64 and f32:
            vsa2_observer_update() with the law's aux = (p_sum, h, ...) when the header has them
            (one model evaluation per step), else vsa2_observer_step() then vsa2_track()
   casadi   CasADi's CodeGenerator output of the "track" (and "momentum") Functions
+  casadi_fclean  the same made float-clean as a CasADi user does (f-suffixed libm calls and
+           literals; casadi_peer.float_clean); in f64 the plain output
+  symforce the law derived by SymForce and printed by its C++ generator (symforce_peer)
   sympy    the law derived and printed by SymPy (sympy_peer), 2x2 solve included
 Extra rows (bench.json "extra_variants"):
   vsa2gen_plain    vsa2_observer_step() then vsa2_track(): the API without the aux outputs
@@ -29,7 +32,7 @@ _HARNESS_ARGS = {"p", "kq", "ks", "x", "qd", "sd", "A", "w", "margin", "ph"}
 
 @dataclass(frozen=True)
 class Variant:
-    """One build of the step. kind: api, api_plain, kernels, casadi or sympy."""
+    """One build of the step. kind: api, api_plain, kernels, casadi, casadi_fclean, symforce or sympy."""
 
     name: str
     precision: str
@@ -50,6 +53,7 @@ def all_variants() -> list[Variant]:
     out = []
     for prec in PRECISIONS:
         out += [Variant("vsa2gen", prec, "api", True), Variant("casadi", prec, "casadi", True),
+                Variant("casadi_fclean", prec, "casadi_fclean", True), Variant("symforce", prec, "symforce", True),
                 Variant("sympy", prec, "sympy", True), Variant("vsa2gen", prec, "api_plain", False),
                 Variant("vsa2gen", prec, "kernels", False)]
     return out
@@ -153,16 +157,17 @@ def render_glue(v: Variant, info: KernelInfo, fused_api: bool) -> str:
         head.append("#define BENCH_PEER_SOLVES")
     head.append('#include "variant_impl.h"')
     include = {"casadi": f'#include "casadi_{v.precision}.h"', "sympy": f'#include "sympy_{v.precision}.h"',
-               "kernels": '#include "vsa2.c"'}[v.kind]
+               "casadi_fclean": f'#include "casadi_fclean_{v.precision}.h"',
+               "symforce": f'#include "symforce_{v.precision}.h"', "kernels": '#include "vsa2.c"'}[v.kind]
     body = ["", include, "",
             "static void bench_peer_kernel(const bench_real p[7], const bench_real kq[4], const bench_real ks[2],",
             "                              const bench_real x[6], const bench_real qd[5], const bench_real sd[3],",
             "                              bench_real A[4], bench_real w[2], bench_real margin[2], bench_real ph[2])",
             "{"]
-    if v.kind == "sympy":
-        body.append(f"    sympy_{v.precision}_kernel(p, kq, ks, x, qd, sd, A, w, margin, ph);")
+    if v.kind in ("sympy", "symforce"):
+        body.append(f"    {v.kind}_{v.precision}_kernel(p, kq, ks, x, qd, sd, A, w, margin, ph);")
     else:
-        style = "casadi" if v.kind == "casadi" else "direct"
+        style = "casadi" if v.kind in ("casadi", "casadi_fclean") else "direct"
         track = "track" if style == "casadi" else "vsa2_k_track"
         momentum = "momentum" if style == "casadi" else "vsa2_k_momentum"
         body += _call_block(track, info.track_in, info.track_out, style, "t")
