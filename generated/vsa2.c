@@ -108,14 +108,22 @@ static inline float vsa2_asinf(float x)
  */
 static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real y[6], vsa2_real b[2], vsa2_real A[4], vsa2_real margin[2])
 {
-    y[0] = x[2];
-    y[1] = x[5];
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
     vsa2_real t2, t6;
     VSA2_SINCOS(t1, &t2, &t6);
     const vsa2_real t3 = p->r_over_l * t2;
     const vsa2_real t4 = VSA2_ASIN(t3);
+    const vsa2_real t16 = x[1] - x[2];
+    const vsa2_real t17 = t16 / VSA2_R(2.0);
+    vsa2_real t18, t22;
+    VSA2_SINCOS(t17, &t18, &t22);
+    const vsa2_real t19 = p->r_over_l * t18;
+    const vsa2_real t20 = VSA2_ASIN(t19);
+    vsa2_real t36, t70;
+    VSA2_SINCOS(x[2], &t36, &t70);
+    y[0] = x[2];
+    y[1] = x[5];
     const vsa2_real t5 = t4 - t1;
     const vsa2_real t7 = p->r_over_l * t6;
     const vsa2_real t8 = t3 * t3;
@@ -127,12 +135,6 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real
     const vsa2_real t13 = t12 / VSA2_R(2.0);
     const vsa2_real t14 = t5 * t13;
     const vsa2_real t15 = p->k * t14;
-    const vsa2_real t16 = x[1] - x[2];
-    const vsa2_real t17 = t16 / VSA2_R(2.0);
-    vsa2_real t18, t22;
-    VSA2_SINCOS(t17, &t18, &t22);
-    const vsa2_real t19 = p->r_over_l * t18;
-    const vsa2_real t20 = VSA2_ASIN(t19);
     const vsa2_real t21 = t20 - t17;
     const vsa2_real t23 = p->r_over_l * t22;
     const vsa2_real t24 = t19 * t19;
@@ -148,8 +150,6 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real
     const vsa2_real t33 = t32 + t32;
     const vsa2_real t34 = p->Dq * x[5];
     const vsa2_real t35 = t33 - t34;
-    vsa2_real t36, t70;
-    VSA2_SINCOS(x[2], &t36, &t70);
     const vsa2_real t37 = p->mgd * t36;
     const vsa2_real t38 = t35 - t37;
     const vsa2_real r2 = VSA2_R(1.0) / p->M;
@@ -326,8 +326,17 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     const vsa2_real t1 = t0 / VSA2_R(2.0);
     vsa2_real t4, t2;
     VSA2_SINCOS(t1, &t4, &t2);
-    const vsa2_real t3 = p->r_over_l * t2;
     const vsa2_real t5 = p->r_over_l * t4;
+    const vsa2_real t13 = VSA2_ASIN(t5);
+    const vsa2_real t29 = x[1] - x[2];
+    const vsa2_real t30 = t29 / VSA2_R(2.0);
+    vsa2_real t33, t31;
+    VSA2_SINCOS(t30, &t33, &t31);
+    const vsa2_real t34 = p->r_over_l * t33;
+    const vsa2_real t42 = VSA2_ASIN(t34);
+    vsa2_real t97, t112;
+    VSA2_SINCOS(x[2], &t97, &t112);
+    const vsa2_real t3 = p->r_over_l * t2;
     const vsa2_real t6 = t5 * t5;
     const vsa2_real t7 = VSA2_R(1.0) - t6;
     const vsa2_real t8 = VSA2_SQRT(t7);
@@ -336,7 +345,6 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     const vsa2_real t10 = t9 - VSA2_R(1.0);
     const vsa2_real t11 = t10 / VSA2_R(2.0);
     const vsa2_real t12 = t11 * t11;
-    const vsa2_real t13 = VSA2_ASIN(t5);
     const vsa2_real t14 = t13 - t1;
     const vsa2_real t15 = p->r_over_l * p->r_over_l;
     const vsa2_real t16 = t15 - VSA2_R(1.0);
@@ -355,12 +363,7 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     const vsa2_real r2 = VSA2_R(1.0) / p->M;
     const vsa2_real t28 = t27 * r2;
     A[0] = t28;
-    const vsa2_real t29 = x[1] - x[2];
-    const vsa2_real t30 = t29 / VSA2_R(2.0);
-    vsa2_real t33, t31;
-    VSA2_SINCOS(t30, &t33, &t31);
     const vsa2_real t32 = p->r_over_l * t31;
-    const vsa2_real t34 = p->r_over_l * t33;
     const vsa2_real t35 = t34 * t34;
     const vsa2_real t36 = VSA2_R(1.0) - t35;
     const vsa2_real t37 = VSA2_SQRT(t36);
@@ -369,7 +372,6 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     const vsa2_real t39 = t38 - VSA2_R(1.0);
     const vsa2_real t40 = t39 / VSA2_R(2.0);
     const vsa2_real t41 = t40 * t40;
-    const vsa2_real t42 = VSA2_ASIN(t34);
     const vsa2_real t43 = t42 - t30;
     const vsa2_real t44 = t16 * t34;
     const vsa2_real t45 = r3;
@@ -427,8 +429,6 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     const vsa2_real t94 = t93 + t93;
     const vsa2_real t95 = p->Dq * x[5];
     const vsa2_real t96 = t94 - t95;
-    vsa2_real t97, t112;
-    VSA2_SINCOS(x[2], &t97, &t112);
     const vsa2_real t98 = p->mgd * t97;
     const vsa2_real t99 = t96 - t98;
     const vsa2_real t100 = t99 * r2;
@@ -633,6 +633,7 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real phi[1], vsa2_rea
  */
 static void vsa2_k_momentum(const vsa2_params *p, const vsa2_real x[6], vsa2_real ph[2])
 {
+    const vsa2_real t7 = VSA2_SIN(x[2]);
     const vsa2_real t0 = x[3] + x[4];
     const vsa2_real t1 = p->B * t0;
     const vsa2_real t2 = p->M * x[5];
@@ -641,7 +642,6 @@ static void vsa2_k_momentum(const vsa2_params *p, const vsa2_real x[6], vsa2_rea
     const vsa2_real t4 = p->Dq * x[5];
     const vsa2_real t5 = p->D * t0;
     const vsa2_real t6 = t4 + t5;
-    const vsa2_real t7 = VSA2_SIN(x[2]);
     const vsa2_real t8 = p->mgd * t7;
     const vsa2_real t9 = t6 + t8;
     ph[1] = t9;

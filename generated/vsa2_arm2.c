@@ -43,12 +43,39 @@
  */
 static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vsa2_real y[12], vsa2_real b[4], vsa2_real A[16], vsa2_real det[1], vsa2_real margin[6])
 {
+    vsa2_real t0, t2;
+    VSA2_SINCOS(x[4], &t0, &t2);
+    const vsa2_real t15 = x[4] + x[5];
+    vsa2_real t16, t18;
+    VSA2_SINCOS(t15, &t16, &t18);
+    const vsa2_real t109 = x[0] - x[4];
+    const vsa2_real t110 = t109 / VSA2_R(2.0);
+    vsa2_real t111, t115;
+    VSA2_SINCOS(t110, &t111, &t115);
+    const vsa2_real t112 = p[0] * t111;
+    const vsa2_real t113 = VSA2_ASIN(t112);
+    const vsa2_real t125 = x[2] - x[4];
+    const vsa2_real t126 = t125 / VSA2_R(2.0);
+    vsa2_real t127, t131;
+    VSA2_SINCOS(t126, &t127, &t131);
+    const vsa2_real t128 = p[0] * t127;
+    const vsa2_real t129 = VSA2_ASIN(t128);
+    const vsa2_real t185 = x[1] - x[5];
+    const vsa2_real t186 = t185 / VSA2_R(2.0);
+    vsa2_real t187, t191;
+    VSA2_SINCOS(t186, &t187, &t191);
+    const vsa2_real t188 = p[1] * t187;
+    const vsa2_real t189 = VSA2_ASIN(t188);
+    const vsa2_real t201 = x[3] - x[5];
+    const vsa2_real t202 = t201 / VSA2_R(2.0);
+    vsa2_real t203, t207;
+    VSA2_SINCOS(t202, &t203, &t207);
+    const vsa2_real t204 = p[1] * t203;
+    const vsa2_real t205 = VSA2_ASIN(t204);
     y[0] = x[4];
     y[1] = x[5];
     y[2] = x[10];
     y[3] = x[11];
-    vsa2_real t0, t2;
-    VSA2_SINCOS(x[4], &t0, &t2);
     const vsa2_real t1 = p[14] * t0;
     const vsa2_real t3 = p[16] * t2;
     const vsa2_real t4 = t1 + t3;
@@ -62,9 +89,6 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t12 = t9 - t11;
     const vsa2_real t13 = p[12] * t12;
     const vsa2_real t14 = p[10] * t0;
-    const vsa2_real t15 = x[4] + x[5];
-    vsa2_real t16, t18;
-    VSA2_SINCOS(t15, &t16, &t18);
     const vsa2_real t17 = p[15] * t16;
     const vsa2_real t19 = p[17] * t18;
     const vsa2_real t20 = t17 + t19;
@@ -156,12 +180,6 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t106 = t0 * t105;
     const vsa2_real t107 = t100 + t106;
     const vsa2_real t108 = t80 + t107;
-    const vsa2_real t109 = x[0] - x[4];
-    const vsa2_real t110 = t109 / VSA2_R(2.0);
-    vsa2_real t111, t115;
-    VSA2_SINCOS(t110, &t111, &t115);
-    const vsa2_real t112 = p[0] * t111;
-    const vsa2_real t113 = VSA2_ASIN(t112);
     const vsa2_real t114 = t113 - t110;
     const vsa2_real t116 = p[0] * t115;
     const vsa2_real t117 = t112 * t112;
@@ -173,12 +191,6 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t122 = t121 / VSA2_R(2.0);
     const vsa2_real t123 = t114 * t122;
     const vsa2_real t124 = p[2] * t123;
-    const vsa2_real t125 = x[2] - x[4];
-    const vsa2_real t126 = t125 / VSA2_R(2.0);
-    vsa2_real t127, t131;
-    VSA2_SINCOS(t126, &t127, &t131);
-    const vsa2_real t128 = p[0] * t127;
-    const vsa2_real t129 = VSA2_ASIN(t128);
     const vsa2_real t130 = t129 - t126;
     const vsa2_real t132 = p[0] * t131;
     const vsa2_real t133 = t128 * t128;
@@ -235,12 +247,6 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t182 = p[9] * x[11];
     const vsa2_real t183 = t181 + t182;
     const vsa2_real t184 = t183 + t91;
-    const vsa2_real t185 = x[1] - x[5];
-    const vsa2_real t186 = t185 / VSA2_R(2.0);
-    vsa2_real t187, t191;
-    VSA2_SINCOS(t186, &t187, &t191);
-    const vsa2_real t188 = p[1] * t187;
-    const vsa2_real t189 = VSA2_ASIN(t188);
     const vsa2_real t190 = t189 - t186;
     const vsa2_real t192 = p[1] * t191;
     const vsa2_real t193 = t188 * t188;
@@ -252,12 +258,6 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t198 = t197 / VSA2_R(2.0);
     const vsa2_real t199 = t190 * t198;
     const vsa2_real t200 = p[3] * t199;
-    const vsa2_real t201 = x[3] - x[5];
-    const vsa2_real t202 = t201 / VSA2_R(2.0);
-    vsa2_real t203, t207;
-    VSA2_SINCOS(t202, &t203, &t207);
-    const vsa2_real t204 = p[1] * t203;
-    const vsa2_real t205 = VSA2_ASIN(t204);
     const vsa2_real t206 = t205 - t202;
     const vsa2_real t208 = p[1] * t207;
     const vsa2_real t209 = t204 * t204;
@@ -1681,8 +1681,32 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t1 = t0 / VSA2_R(2.0);
     vsa2_real t4, t2;
     VSA2_SINCOS(t1, &t4, &t2);
-    const vsa2_real t3 = p[0] * t2;
     const vsa2_real t5 = p[0] * t4;
+    const vsa2_real t18 = VSA2_ASIN(t5);
+    vsa2_real t35, t37;
+    VSA2_SINCOS(x[4], &t35, &t37);
+    const vsa2_real t49 = x[4] + x[5];
+    vsa2_real t50, t52;
+    VSA2_SINCOS(t49, &t50, &t52);
+    const vsa2_real t86 = x[1] - x[5];
+    const vsa2_real t87 = t86 / VSA2_R(2.0);
+    vsa2_real t90, t88;
+    VSA2_SINCOS(t87, &t90, &t88);
+    const vsa2_real t91 = p[1] * t90;
+    const vsa2_real t104 = VSA2_ASIN(t91);
+    const vsa2_real t124 = x[2] - x[4];
+    const vsa2_real t125 = t124 / VSA2_R(2.0);
+    vsa2_real t128, t126;
+    VSA2_SINCOS(t125, &t128, &t126);
+    const vsa2_real t129 = p[0] * t128;
+    const vsa2_real t141 = VSA2_ASIN(t129);
+    const vsa2_real t163 = x[3] - x[5];
+    const vsa2_real t164 = t163 / VSA2_R(2.0);
+    vsa2_real t167, t165;
+    VSA2_SINCOS(t164, &t167, &t165);
+    const vsa2_real t168 = p[1] * t167;
+    const vsa2_real t180 = VSA2_ASIN(t168);
+    const vsa2_real t3 = p[0] * t2;
     const vsa2_real t6 = t5 * t5;
     const vsa2_real t7 = VSA2_R(1.0) - t6;
     const vsa2_real t8 = VSA2_SQRT(t7);
@@ -1697,7 +1721,6 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t15 = t14 * r0;
     const vsa2_real t16 = t15 - t12;
     const vsa2_real t17 = t11 * t16;
-    const vsa2_real t18 = VSA2_ASIN(t5);
     const vsa2_real t19 = t18 - t1;
     const vsa2_real t20 = t9 * r0;
     const vsa2_real t21 = t5 + t5;
@@ -1714,8 +1737,6 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t32 = t17 + t31;
     const vsa2_real t33 = p[2] * t32;
     const vsa2_real t34 = t33 + t33;
-    vsa2_real t35, t37;
-    VSA2_SINCOS(x[4], &t35, &t37);
     const vsa2_real t36 = p[14] * t35;
     const vsa2_real t38 = p[16] * t37;
     const vsa2_real t39 = t36 + t38;
@@ -1728,9 +1749,6 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t46 = p[12] * t45;
     const vsa2_real t47 = t46 + p[18];
     const vsa2_real t48 = p[10] * t35;
-    const vsa2_real t49 = x[4] + x[5];
-    vsa2_real t50, t52;
-    VSA2_SINCOS(t49, &t50, &t52);
     const vsa2_real t51 = p[15] * t50;
     const vsa2_real t53 = p[17] * t52;
     const vsa2_real t54 = t51 + t53;
@@ -1768,12 +1786,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t84 = t73 * t83;
     const vsa2_real t85 = t67 + t84;
     A[0] = t85;
-    const vsa2_real t86 = x[1] - x[5];
-    const vsa2_real t87 = t86 / VSA2_R(2.0);
-    vsa2_real t90, t88;
-    VSA2_SINCOS(t87, &t90, &t88);
     const vsa2_real t89 = p[1] * t88;
-    const vsa2_real t91 = p[1] * t90;
     const vsa2_real t92 = t91 * t91;
     const vsa2_real t93 = VSA2_R(1.0) - t92;
     const vsa2_real t94 = VSA2_SQRT(t93);
@@ -1788,7 +1801,6 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t101 = t100 * r5;
     const vsa2_real t102 = t101 - t98;
     const vsa2_real t103 = t97 * t102;
-    const vsa2_real t104 = VSA2_ASIN(t91);
     const vsa2_real t105 = t104 - t87;
     const vsa2_real t106 = t95 * r5;
     const vsa2_real t107 = t91 + t91;
@@ -1809,12 +1821,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t122 = t73 * t121;
     const vsa2_real t123 = -t122;
     A[1] = t123;
-    const vsa2_real t124 = x[2] - x[4];
-    const vsa2_real t125 = t124 / VSA2_R(2.0);
-    vsa2_real t128, t126;
-    VSA2_SINCOS(t125, &t128, &t126);
     const vsa2_real t127 = p[0] * t126;
-    const vsa2_real t129 = p[0] * t128;
     const vsa2_real t130 = t129 * t129;
     const vsa2_real t131 = VSA2_R(1.0) - t130;
     const vsa2_real t132 = VSA2_SQRT(t131);
@@ -1827,7 +1834,6 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t138 = t137 * r8;
     const vsa2_real t139 = t138 - t12;
     const vsa2_real t140 = t135 * t139;
-    const vsa2_real t141 = VSA2_ASIN(t129);
     const vsa2_real t142 = t141 - t125;
     const vsa2_real t143 = t133 * r8;
     const vsa2_real t144 = t129 + t129;
@@ -1850,12 +1856,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t161 = t73 * t160;
     const vsa2_real t162 = t158 + t161;
     A[2] = t162;
-    const vsa2_real t163 = x[3] - x[5];
-    const vsa2_real t164 = t163 / VSA2_R(2.0);
-    vsa2_real t167, t165;
-    VSA2_SINCOS(t164, &t167, &t165);
     const vsa2_real t166 = p[1] * t165;
-    const vsa2_real t168 = p[1] * t167;
     const vsa2_real t169 = t168 * t168;
     const vsa2_real t170 = VSA2_R(1.0) - t169;
     const vsa2_real t171 = VSA2_SQRT(t170);
@@ -1868,7 +1869,6 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t177 = t176 * r10;
     const vsa2_real t178 = t177 - t98;
     const vsa2_real t179 = t174 * t178;
-    const vsa2_real t180 = VSA2_ASIN(t168);
     const vsa2_real t181 = t180 - t164;
     const vsa2_real t182 = t172 * r10;
     const vsa2_real t183 = t168 + t168;
@@ -3270,6 +3270,9 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[22], const vsa2_real x[12], vsa2
 {
     vsa2_real t0, t2;
     VSA2_SINCOS(x[4], &t0, &t2);
+    const vsa2_real t14 = x[4] + x[5];
+    vsa2_real t15, t17;
+    VSA2_SINCOS(t14, &t15, &t17);
     const vsa2_real t1 = p[14] * t0;
     const vsa2_real t3 = p[16] * t2;
     const vsa2_real t4 = t1 + t3;
@@ -3282,9 +3285,6 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[22], const vsa2_real x[12], vsa2
     const vsa2_real t11 = p[12] * t10;
     const vsa2_real t12 = t11 + p[18];
     const vsa2_real t13 = p[10] * t0;
-    const vsa2_real t14 = x[4] + x[5];
-    vsa2_real t15, t17;
-    VSA2_SINCOS(t14, &t15, &t17);
     const vsa2_real t16 = p[15] * t15;
     const vsa2_real t18 = p[17] * t17;
     const vsa2_real t19 = t16 + t18;
@@ -3431,10 +3431,13 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[22], const vsa2_real x[12], vsa2
  */
 static void vsa2_arm2_k_momentum(const vsa2_real p[22], const vsa2_real x[12], vsa2_real ph[4])
 {
-    const vsa2_real t0 = x[6] + x[8];
-    const vsa2_real t1 = p[4] * t0;
     vsa2_real t2, t4;
     VSA2_SINCOS(x[4], &t2, &t4);
+    const vsa2_real t16 = x[4] + x[5];
+    vsa2_real t17, t19;
+    VSA2_SINCOS(t16, &t17, &t19);
+    const vsa2_real t0 = x[6] + x[8];
+    const vsa2_real t1 = p[4] * t0;
     const vsa2_real t3 = p[14] * t2;
     const vsa2_real t5 = p[16] * t4;
     const vsa2_real t6 = t3 + t5;
@@ -3447,9 +3450,6 @@ static void vsa2_arm2_k_momentum(const vsa2_real p[22], const vsa2_real x[12], v
     const vsa2_real t13 = p[12] * t12;
     const vsa2_real t14 = t13 + p[18];
     const vsa2_real t15 = p[10] * t2;
-    const vsa2_real t16 = x[4] + x[5];
-    vsa2_real t17, t19;
-    VSA2_SINCOS(t16, &t17, &t19);
     const vsa2_real t18 = p[15] * t17;
     const vsa2_real t20 = p[17] * t19;
     const vsa2_real t21 = t18 + t20;
@@ -3618,10 +3618,10 @@ static void vsa2_arm2_k_phi_max(const vsa2_real p[22], vsa2_real phi_max[2])
 {
     const vsa2_real t0 = VSA2_R(1.0) / p[0];
     const vsa2_real t1 = VSA2_ASIN(t0);
-    const vsa2_real t2 = t1 + t1;
-    phi_max[0] = t2;
     const vsa2_real t3 = VSA2_R(1.0) / p[1];
     const vsa2_real t4 = VSA2_ASIN(t3);
+    const vsa2_real t2 = t1 + t1;
+    phi_max[0] = t2;
     const vsa2_real t5 = t4 + t4;
     phi_max[1] = t5;
 }

@@ -255,6 +255,31 @@ def _pair_sincos(stmts: list[_Stmt]) -> list[_Stmt]:
     return out
 
 
+# Calls into libm (or the template's float versions): caller-saved registers die across them.
+_CALLS = frozenset(("sincos",)) | TRANSCENDENTAL - {"sqrt"}
+
+
+def _calls_first(stmts: list[_Stmt]) -> list[_Stmt]:
+    """The math calls and what they depend on first, then the rest, each in the original order.
+
+    CasADi's order interleaves the calls with the arithmetic, so every value live across a
+    call is spilled (all floating-point registers are caller-saved on x86-64, half on ARM);
+    hoisted, only the few call results live across the later calls.
+    """
+    defs = {t: st for st in stmts for t in st.defines}
+    cone: set[int] = set()
+    for st in stmts:
+        if st.op in _CALLS:
+            todo = [st]
+            while todo:
+                cur = todo.pop()
+                if id(cur) in cone:
+                    continue
+                cone.add(id(cur))
+                todo.extend(defs[a] for a in cur.args if a in defs)
+    return [st for st in stmts if id(st) in cone] + [st for st in stmts if id(st) not in cone]
+
+
 def _drop_dead(stmts: list[_Stmt]) -> list[_Stmt]:
     """Remove definitions nothing reads (a divisor x + x once its division became a multiply)."""
     live: set[str] = set()
@@ -308,6 +333,7 @@ def emit_function(f: ca.Function, config: CodegenConfig = CodegenConfig()) -> Em
         stmts = _drop_dead(_share_reciprocals(stmts, config))
     if config.pair_sincos:
         stmts = _pair_sincos(stmts)
+    stmts = _calls_first(stmts)
     body, counts, calls = [], collections.Counter(), set()
     for st in stmts:
         if st.op == "store":
