@@ -1,6 +1,6 @@
 """Renders generated/<vsa2_name>.h/.c for an arm: kernels of arm.derive, printed by vsa2gen.emit.
 
-Uses the jinja environment and helpers of vsa2gen.codegen; the emitted kernels use the 1-dof
+Uses the jinja environment and helpers of vsa2gen.render; the emitted kernels use the 1-dof
 real type and macros (vsa2_real, VSA2_R, VSA2_SIN, ...), their function names the arm's prefix.
 Rendering is deterministic (no time stamps), so regeneration is byte-identical.
 """
@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .. import codegen as core
+from .. import render as core
 from ..emit import CodegenConfig
 from ..geometry import VSA2_FOUR_BAR, Geometry
 from ..paths import repo_root
@@ -81,14 +81,15 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR) -> di
     }
     env = core.environment()
     return {
-        f"{arm.prefix}.h": env.get_template("vsa2_arm.h.jinja").render(ctx),
+        f"{arm.prefix}.h": core.render_header(env.get_template("vsa2_arm.h.jinja"), ctx),
         f"{arm.prefix}.c": env.get_template("vsa2_arm.c.jinja").render(ctx),
     }
 
 
-def render_file(path: Path, root: Path | None = None) -> dict[str, str]:
-    """Render the arm described by the TOML file `path` (named relative to `root` in comments)."""
-    arm = load(path)
+def render_file(path: Path, root: Path | None = None, notes: list[str] | None = None) -> dict[str, str]:
+    """Render the arm described by the TOML file `path` (named relative to `root` in comments);
+    the defaults the description relies on are appended to `notes` (description.from_dict)."""
+    arm = load(path, notes)
     shown = path
     if root is not None:
         try:

@@ -1,7 +1,8 @@
 """Command line: `vsa2gen SUBCOMMAND ...` (also `python -m vsa2gen`).
 
-Each subcommand lives in the module that does the work and registers itself through a
-`register(subparsers)` function; adding a command is one entry in _COMMAND_MODULES.
+Each subcommand registers itself through a `register(subparsers)` function; adding a command is
+one entry in _COMMAND_MODULES. `generate` lives here (cli/generate.py: it drives `render` and
+`arm.render`); `simulate` and `bench` live in their areas (sim/cli.py, bench/cli.py).
 """
 from __future__ import annotations
 
@@ -10,8 +11,10 @@ import importlib
 import sys
 from typing import Sequence
 
+from .. import __version__
+
 _COMMAND_MODULES = (
-    "vsa2gen.generate",
+    "vsa2gen.cli.generate",
     "vsa2gen.bench.cli",
     "vsa2gen.sim.cli",
 )
@@ -19,6 +22,8 @@ _COMMAND_MODULES = (
 
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="vsa2gen", description=__doc__.splitlines()[0])
+    # The same version as VSA2_VERSION in generated/vsa2.h and the package metadata.
+    ap.add_argument("--version", action="version", version=f"vsa2gen {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
     for name in _COMMAND_MODULES:
         importlib.import_module(name).register(sub)
