@@ -12,10 +12,15 @@
  *   range=START:END  count the instructions at addresses START <= pc < END (up to 1024 ranges,
  *                    they must not overlap).
  *   out=FILE         where to write the results (default: QEMU's log, shown with `-d plugin`).
+ *   snap=1           at every marker, also write how often each instruction address has
+ *                    executed so far (the cycle model of vsa2gen/bench/cycles.py weighs the
+ *                    difference of two snapshots).
  * Output, one record per line:
  *   M <k> <n>  marker k (0-based, in argument order) executed after n instructions
  *   R <k> <n>  n instructions executed inside range k (at exit, ranges in argument order)
  *   T <n>      total instructions executed (at exit)
+ *   P <pc> <n> (snap=1, after each M record) instruction at hex address pc executed n times so
+ *              far; an address translated more than once has one record per translation
  * n counts the instructions that executed before the marked one; the difference between two
  * records is the instructions in between, the first marked one included, the second excluded.
  * Counts are exact for a single vCPU (every mps2 board); conditional instructions skipped by an
@@ -33,6 +38,15 @@ VSA2_QEMU_PLUGIN_EXPORT int qemu_plugin_version = VSA2_QEMU_PLUGIN_VERSION;
 
 #define MAX_MARKS 8
 #define MAX_RANGES 1024
+#define SNAP_BLOCK 4096
+
+/* Per-instruction counters of snap=1, in blocks that never move (QEMU holds their addresses). */
+typedef struct snap_block {
+    uint64_t pc[SNAP_BLOCK];
+    uint64_t count[SNAP_BLOCK];
+    unsigned used;
+    struct snap_block *next;
+} snap_block;
 
 typedef struct {
     uint64_t count;                /* instructions executed so far (inline counter) */
@@ -42,6 +56,8 @@ typedef struct {
     uint64_t in_range[MAX_RANGES]; /* instructions executed in each range (inline counters) */
     unsigned n_ranges;
     FILE *out;                     /* NULL: write through qemu_plugin_outs */
+    int snap;                      /* snap=1 */
+    snap_block *blocks;            /* newest first */
 } counter;
 
 static counter state;
@@ -58,9 +74,35 @@ static void emit(const char *line)
 static void on_mark(unsigned int vcpu_index, void *userdata)
 {
     char line[64];
+    const snap_block *b;
+    unsigned i;
     (void)vcpu_index;
     snprintf(line, sizeof line, "M %u %" PRIu64 "\n", (unsigned)(uintptr_t)userdata, state.count);
     emit(line);
+    for (b = state.blocks; state.snap && b; b = b->next) {
+        for (i = 0; i < b->used; ++i) {
+            if (b->count[i]) {
+                snprintf(line, sizeof line, "P %" PRIx64 " %" PRIu64 "\n", b->pc[i], b->count[i]);
+                emit(line);
+            }
+        }
+    }
+}
+
+/* A new per-instruction counter for pc, or NULL when out of memory. */
+static uint64_t *snap_counter(uint64_t pc)
+{
+    snap_block *b = state.blocks;
+    if (!b || b->used == SNAP_BLOCK) {
+        b = calloc(1, sizeof *b);
+        if (!b) {
+            return NULL;
+        }
+        b->next = state.blocks;
+        state.blocks = b;
+    }
+    b->pc[b->used] = pc;
+    return &b->count[b->used++];
 }
 
 static void on_translate(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
@@ -80,6 +122,12 @@ static void on_translate(qemu_plugin_id_t id, struct qemu_plugin_tb *tb)
             }
         }
         qemu_plugin_register_vcpu_insn_exec_inline(insn, QEMU_PLUGIN_INLINE_ADD_U64, &state.count, 1);
+        if (state.snap) {
+            uint64_t *c = snap_counter(pc);
+            if (c) {
+                qemu_plugin_register_vcpu_insn_exec_inline(insn, QEMU_PLUGIN_INLINE_ADD_U64, c, 1);
+            }
+        }
         for (k = 0; k < state.n_ranges; ++k) {
             if (state.lo[k] <= pc && pc < state.hi[k]) {
                 qemu_plugin_register_vcpu_insn_exec_inline(insn, QEMU_PLUGIN_INLINE_ADD_U64, &state.in_range[k], 1);
@@ -104,6 +152,11 @@ static void at_exit(qemu_plugin_id_t id, void *userdata)
     if (state.out) {
         fclose(state.out);
         state.out = NULL;
+    }
+    while (state.blocks) {
+        snap_block *next = state.blocks->next;
+        free(state.blocks);
+        state.blocks = next;
     }
 }
 
@@ -142,6 +195,8 @@ VSA2_QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const qemu_
                 return -1;
             }
             ++state.n_ranges;
+        } else if (strcmp(a, "snap=1") == 0) {
+            state.snap = 1;
         } else if (strncmp(a, "out=", 4) == 0) {
             if (state.out) {
                 fclose(state.out);
@@ -152,7 +207,7 @@ VSA2_QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const qemu_
                 return -1;
             }
         } else {
-            fprintf(stderr, "libinsn: unknown argument %s (expected mark=ADDR, range=START:END or out=FILE)\n", a);
+            fprintf(stderr, "libinsn: unknown argument %s (expected mark=ADDR, range=START:END, snap=1 or out=FILE)\n", a);
             return -1;
         }
     }

@@ -39,11 +39,22 @@
 #define VSA2_COS vsa2_cosf
 #undef VSA2_ASIN
 #define VSA2_ASIN vsa2_asinf
-#define VSA2_SINCOS vsa2_sincosf
 #endif
+
+/* sin and cos of one argument, for the kernels' PREFIX_SINCOS(x) (one call, one reduction). */
+typedef struct {
+    vsa2_real s, c;
+} vsa2_sincos_pair;
 #ifndef VSA2_FAST_MATH
-#define VSA2_SINCOS(x, s, c) (*(s) = VSA2_SIN(x), *(c) = VSA2_COS(x))
+static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
+{
+    vsa2_sincos_pair r;
+    r.s = VSA2_SIN(x);
+    r.c = VSA2_COS(x);
+    return r;
+}
 #endif
+#define VSA2_SINCOS vsa2_sincos
 
 #ifdef VSA2_FAST_MATH
 /* Float sin, cos and asin without libm on the kernels' arguments (VSA2_USE_LIBM restores
@@ -57,9 +68,10 @@
 #define VSA2_PIO2_HI 1.57079637050628662109375f
 #define VSA2_PIO2_LO (-4.37113900018624283e-8f)
 
-static inline void vsa2_sincosf(float x, float *s, float *c)
+static inline vsa2_sincos_pair vsa2_sincos(float x)
 {
     const float a = fabsf(x);
+    vsa2_sincos_pair out;
     if (a <= VSA2_PIO2_HI) {
         const int fold = a > 0.785398185253143310546875f;
         const float r = fold ? (VSA2_PIO2_HI - a) + VSA2_PIO2_LO : a;
@@ -68,19 +80,18 @@ static inline void vsa2_sincosf(float x, float *s, float *c)
         const float cr = 1.0f + z * (-0.5f + z * (0.04166661947965622f + z * (-0.001388668199069798f +
                                                                             z * 2.4383563868468627e-05f)));
         const float sa = fold ? cr : sr;
-        *s = x < 0.0f ? -sa : sa;
-        *c = fold ? sr : cr;
+        out.s = x < 0.0f ? -sa : sa;
+        out.c = fold ? sr : cr;
     } else {
-        *s = sinf(x);
-        *c = cosf(x);
+        out.s = sinf(x);
+        out.c = cosf(x);
     }
+    return out;
 }
 
 static float vsa2_sinf(float x)
 {
-    float s, c;
-    vsa2_sincosf(x, &s, &c);
-    return s;
+    return vsa2_sincos(x).s;
 }
 
 static inline float vsa2_asinf(float x)
@@ -89,7 +100,7 @@ static inline float vsa2_asinf(float x)
     const int big = a > 0.5f;
     float z, z2, p;
     if (!(a <= 1.0f)) {
-        return (x - x) / (x - x); /* NaN for NaN and |x| > 1, as libm */
+        return NAN; /* NaN and |x| > 1, as libm */
     }
     z2 = big ? (1.0f - a) * 0.5f : a * a;
     z = big ? sqrtf(z2) : a;
@@ -110,18 +121,21 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
-    vsa2_real t2, t6;
-    VSA2_SINCOS(t1, &t2, &t6);
+    const vsa2_sincos_pair sc_t2 = VSA2_SINCOS(t1);
+    const vsa2_real t2 = sc_t2.s;
+    const vsa2_real t6 = sc_t2.c;
     const vsa2_real t3 = p->r_over_l * t2;
     const vsa2_real t4 = VSA2_ASIN(t3);
     const vsa2_real t16 = x[1] - x[2];
     const vsa2_real t17 = t16 / VSA2_R(2.0);
-    vsa2_real t18, t22;
-    VSA2_SINCOS(t17, &t18, &t22);
+    const vsa2_sincos_pair sc_t18 = VSA2_SINCOS(t17);
+    const vsa2_real t18 = sc_t18.s;
+    const vsa2_real t22 = sc_t18.c;
     const vsa2_real t19 = p->r_over_l * t18;
     const vsa2_real t20 = VSA2_ASIN(t19);
-    vsa2_real t36, t70;
-    VSA2_SINCOS(x[2], &t36, &t70);
+    const vsa2_sincos_pair sc_t36 = VSA2_SINCOS(x[2]);
+    const vsa2_real t36 = sc_t36.s;
+    const vsa2_real t70 = sc_t36.c;
     y[0] = x[2];
     y[1] = x[5];
     const vsa2_real t5 = t4 - t1;
@@ -324,18 +338,21 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
-    vsa2_real t4, t2;
-    VSA2_SINCOS(t1, &t4, &t2);
+    const vsa2_sincos_pair sc_t4 = VSA2_SINCOS(t1);
+    const vsa2_real t4 = sc_t4.s;
+    const vsa2_real t2 = sc_t4.c;
     const vsa2_real t5 = p->r_over_l * t4;
     const vsa2_real t13 = VSA2_ASIN(t5);
     const vsa2_real t29 = x[1] - x[2];
     const vsa2_real t30 = t29 / VSA2_R(2.0);
-    vsa2_real t33, t31;
-    VSA2_SINCOS(t30, &t33, &t31);
+    const vsa2_sincos_pair sc_t33 = VSA2_SINCOS(t30);
+    const vsa2_real t33 = sc_t33.s;
+    const vsa2_real t31 = sc_t33.c;
     const vsa2_real t34 = p->r_over_l * t33;
     const vsa2_real t42 = VSA2_ASIN(t34);
-    vsa2_real t97, t112;
-    VSA2_SINCOS(x[2], &t97, &t112);
+    const vsa2_sincos_pair sc_t97 = VSA2_SINCOS(x[2]);
+    const vsa2_real t97 = sc_t97.s;
+    const vsa2_real t112 = sc_t97.c;
     const vsa2_real t3 = p->r_over_l * t2;
     const vsa2_real t6 = t5 * t5;
     const vsa2_real t7 = VSA2_R(1.0) - t6;
@@ -563,8 +580,9 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
 static void vsa2_k_spring(const vsa2_params *p, const vsa2_real phi[1], vsa2_real s[5], vsa2_real margin[1])
 {
     const vsa2_real t0 = phi[0] / VSA2_R(2.0);
-    vsa2_real t1, t5;
-    VSA2_SINCOS(t0, &t1, &t5);
+    const vsa2_sincos_pair sc_t1 = VSA2_SINCOS(t0);
+    const vsa2_real t1 = sc_t1.s;
+    const vsa2_real t5 = sc_t1.c;
     const vsa2_real t2 = p->r_over_l * t1;
     const vsa2_real t3 = VSA2_ASIN(t2);
     const vsa2_real t4 = t3 - t0;

@@ -31,7 +31,19 @@
 #define VSA2_FABS fabs
 #define VSA2_EXPM1 expm1
 #endif
-#define VSA2_SINCOS(x, s, c) (*(s) = VSA2_SIN(x), *(c) = VSA2_COS(x))
+
+/* sin and cos of one argument, for the kernels' PREFIX_SINCOS(x) (one call, one reduction). */
+typedef struct {
+    vsa2_real s, c;
+} vsa2_sincos_pair;
+static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
+{
+    vsa2_sincos_pair r;
+    r.s = VSA2_SIN(x);
+    r.c = VSA2_COS(x);
+    return r;
+}
+#define VSA2_SINCOS vsa2_sincos
 
 
 #define VSA2_ARM2_NN 4 /* size of the decoupling matrix A */
@@ -43,33 +55,39 @@
  */
 static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vsa2_real y[12], vsa2_real b[4], vsa2_real A[16], vsa2_real det[1], vsa2_real margin[6])
 {
-    vsa2_real t0, t2;
-    VSA2_SINCOS(x[4], &t0, &t2);
+    const vsa2_sincos_pair sc_t0 = VSA2_SINCOS(x[4]);
+    const vsa2_real t0 = sc_t0.s;
+    const vsa2_real t2 = sc_t0.c;
     const vsa2_real t15 = x[4] + x[5];
-    vsa2_real t16, t18;
-    VSA2_SINCOS(t15, &t16, &t18);
+    const vsa2_sincos_pair sc_t16 = VSA2_SINCOS(t15);
+    const vsa2_real t16 = sc_t16.s;
+    const vsa2_real t18 = sc_t16.c;
     const vsa2_real t109 = x[0] - x[4];
     const vsa2_real t110 = t109 / VSA2_R(2.0);
-    vsa2_real t111, t115;
-    VSA2_SINCOS(t110, &t111, &t115);
+    const vsa2_sincos_pair sc_t111 = VSA2_SINCOS(t110);
+    const vsa2_real t111 = sc_t111.s;
+    const vsa2_real t115 = sc_t111.c;
     const vsa2_real t112 = p[0] * t111;
     const vsa2_real t113 = VSA2_ASIN(t112);
     const vsa2_real t125 = x[2] - x[4];
     const vsa2_real t126 = t125 / VSA2_R(2.0);
-    vsa2_real t127, t131;
-    VSA2_SINCOS(t126, &t127, &t131);
+    const vsa2_sincos_pair sc_t127 = VSA2_SINCOS(t126);
+    const vsa2_real t127 = sc_t127.s;
+    const vsa2_real t131 = sc_t127.c;
     const vsa2_real t128 = p[0] * t127;
     const vsa2_real t129 = VSA2_ASIN(t128);
     const vsa2_real t185 = x[1] - x[5];
     const vsa2_real t186 = t185 / VSA2_R(2.0);
-    vsa2_real t187, t191;
-    VSA2_SINCOS(t186, &t187, &t191);
+    const vsa2_sincos_pair sc_t187 = VSA2_SINCOS(t186);
+    const vsa2_real t187 = sc_t187.s;
+    const vsa2_real t191 = sc_t187.c;
     const vsa2_real t188 = p[1] * t187;
     const vsa2_real t189 = VSA2_ASIN(t188);
     const vsa2_real t201 = x[3] - x[5];
     const vsa2_real t202 = t201 / VSA2_R(2.0);
-    vsa2_real t203, t207;
-    VSA2_SINCOS(t202, &t203, &t207);
+    const vsa2_sincos_pair sc_t203 = VSA2_SINCOS(t202);
+    const vsa2_real t203 = sc_t203.s;
+    const vsa2_real t207 = sc_t203.c;
     const vsa2_real t204 = p[1] * t203;
     const vsa2_real t205 = VSA2_ASIN(t204);
     y[0] = x[4];
@@ -1679,31 +1697,37 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
 {
     const vsa2_real t0 = x[0] - x[4];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
-    vsa2_real t4, t2;
-    VSA2_SINCOS(t1, &t4, &t2);
+    const vsa2_sincos_pair sc_t4 = VSA2_SINCOS(t1);
+    const vsa2_real t4 = sc_t4.s;
+    const vsa2_real t2 = sc_t4.c;
     const vsa2_real t5 = p[0] * t4;
     const vsa2_real t18 = VSA2_ASIN(t5);
-    vsa2_real t35, t37;
-    VSA2_SINCOS(x[4], &t35, &t37);
+    const vsa2_sincos_pair sc_t35 = VSA2_SINCOS(x[4]);
+    const vsa2_real t35 = sc_t35.s;
+    const vsa2_real t37 = sc_t35.c;
     const vsa2_real t49 = x[4] + x[5];
-    vsa2_real t50, t52;
-    VSA2_SINCOS(t49, &t50, &t52);
+    const vsa2_sincos_pair sc_t50 = VSA2_SINCOS(t49);
+    const vsa2_real t50 = sc_t50.s;
+    const vsa2_real t52 = sc_t50.c;
     const vsa2_real t86 = x[1] - x[5];
     const vsa2_real t87 = t86 / VSA2_R(2.0);
-    vsa2_real t90, t88;
-    VSA2_SINCOS(t87, &t90, &t88);
+    const vsa2_sincos_pair sc_t90 = VSA2_SINCOS(t87);
+    const vsa2_real t90 = sc_t90.s;
+    const vsa2_real t88 = sc_t90.c;
     const vsa2_real t91 = p[1] * t90;
     const vsa2_real t104 = VSA2_ASIN(t91);
     const vsa2_real t124 = x[2] - x[4];
     const vsa2_real t125 = t124 / VSA2_R(2.0);
-    vsa2_real t128, t126;
-    VSA2_SINCOS(t125, &t128, &t126);
+    const vsa2_sincos_pair sc_t128 = VSA2_SINCOS(t125);
+    const vsa2_real t128 = sc_t128.s;
+    const vsa2_real t126 = sc_t128.c;
     const vsa2_real t129 = p[0] * t128;
     const vsa2_real t141 = VSA2_ASIN(t129);
     const vsa2_real t163 = x[3] - x[5];
     const vsa2_real t164 = t163 / VSA2_R(2.0);
-    vsa2_real t167, t165;
-    VSA2_SINCOS(t164, &t167, &t165);
+    const vsa2_sincos_pair sc_t167 = VSA2_SINCOS(t164);
+    const vsa2_real t167 = sc_t167.s;
+    const vsa2_real t165 = sc_t167.c;
     const vsa2_real t168 = p[1] * t167;
     const vsa2_real t180 = VSA2_ASIN(t168);
     const vsa2_real t3 = p[0] * t2;
@@ -3268,11 +3292,13 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
  */
 static void vsa2_arm2_k_rigid(const vsa2_real p[22], const vsa2_real x[12], vsa2_real M[4], vsa2_real C[4], vsa2_real g[2])
 {
-    vsa2_real t0, t2;
-    VSA2_SINCOS(x[4], &t0, &t2);
+    const vsa2_sincos_pair sc_t0 = VSA2_SINCOS(x[4]);
+    const vsa2_real t0 = sc_t0.s;
+    const vsa2_real t2 = sc_t0.c;
     const vsa2_real t14 = x[4] + x[5];
-    vsa2_real t15, t17;
-    VSA2_SINCOS(t14, &t15, &t17);
+    const vsa2_sincos_pair sc_t15 = VSA2_SINCOS(t14);
+    const vsa2_real t15 = sc_t15.s;
+    const vsa2_real t17 = sc_t15.c;
     const vsa2_real t1 = p[14] * t0;
     const vsa2_real t3 = p[16] * t2;
     const vsa2_real t4 = t1 + t3;
@@ -3431,11 +3457,13 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[22], const vsa2_real x[12], vsa2
  */
 static void vsa2_arm2_k_momentum(const vsa2_real p[22], const vsa2_real x[12], vsa2_real ph[4])
 {
-    vsa2_real t2, t4;
-    VSA2_SINCOS(x[4], &t2, &t4);
+    const vsa2_sincos_pair sc_t2 = VSA2_SINCOS(x[4]);
+    const vsa2_real t2 = sc_t2.s;
+    const vsa2_real t4 = sc_t2.c;
     const vsa2_real t16 = x[4] + x[5];
-    vsa2_real t17, t19;
-    VSA2_SINCOS(t16, &t17, &t19);
+    const vsa2_sincos_pair sc_t17 = VSA2_SINCOS(t16);
+    const vsa2_real t17 = sc_t17.s;
+    const vsa2_real t19 = sc_t17.c;
     const vsa2_real t0 = x[6] + x[8];
     const vsa2_real t1 = p[4] * t0;
     const vsa2_real t3 = p[14] * t2;

@@ -51,7 +51,8 @@ class CodegenConfig:
 
     prefix is prepended to every symbol and macro; share_reciprocals turns repeated divisions
     by one value into a reciprocal and multiplications; pair_sincos evaluates sin and cos of
-    one argument with one PREFIX_SINCOS(x, &s, &c) (the template defines it); struct_inputs
+    one argument with one PREFIX_SINCOS(x), a PREFIX_sincos_pair {s, c} (the template defines
+    both); struct_inputs
     name inputs read from struct fields.
     """
 
@@ -340,8 +341,10 @@ def emit_function(f: ca.Function, config: CodegenConfig = CodegenConfig()) -> Em
             body.append(f"{st.target} = {_c_expr(st, config)};")
             continue
         if st.op == "sincos":
-            body.append(f"{config.real} {st.target}, {st.target2};")
-            body.append(f"{config.macro}_SINCOS({st.args[0]}, &{st.target}, &{st.target2});")
+            pair = f"sc_{st.target}"
+            body.append(f"const {config.prefix}_sincos_pair {pair} = {config.macro}_SINCOS({st.args[0]});")
+            body.append(f"const {config.real} {st.target} = {pair}.s;")
+            body.append(f"const {config.real} {st.target2} = {pair}.c;")
             counts["sin"] += 1
             counts["cos"] += 1
             calls.add("sincos")

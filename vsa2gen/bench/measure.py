@@ -15,7 +15,7 @@ import re
 import shutil
 import subprocess
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
@@ -104,6 +104,20 @@ class QemuResult:
     per_step: dict[str, float]   # id -> instructions per step
     failed: list[str]            # ids whose init or steps failed on the target
     command: str
+    cycles_per_step: dict[str, float] = field(default_factory=dict)  # id -> estimated cycles (cycles.py)
+
+
+def _snapshots(records: list[str]) -> list[dict[int, int]]:
+    """Per-address execution counts at each M record (the P records after it), summed over
+    the translations of one address."""
+    snaps: list[dict[int, int]] = []
+    for r in records:
+        if r.startswith("M "):
+            snaps.append({})
+        elif r.startswith("P ") and snaps:
+            _, pc, n = r.split()
+            snaps[-1][int(pc, 16)] = snaps[-1].get(int(pc, 16), 0) + int(n)
+    return snaps
 
 
 # QEMU boards (as the firmware area's mk/firmware.mk): their default CPUs are the M4F and M7.
@@ -120,18 +134,21 @@ def symbol_address(target: tc.Target, elf: Path, name: str) -> int:
 
 def qemu_counts(target: tc.Target, elf: Path, ids: Sequence[str], n_cases: int, plugin: Path,
                 timeout_s: float = 300.0) -> QemuResult:
-    """Instructions per step under qemu-system-arm with the instruction-counting plugin.
+    """Instructions and estimated cycles per step under qemu-system-arm with the plugin.
 
     Each variant's pass over the cases lies between a bench_mark_begin and a bench_mark_end
-    record; the same loop around a null step is subtracted (loop and call overhead).
+    record; the same loop around a null step is subtracted (loop and call overhead). Cycles:
+    the per-address counts between the two records weighed by cycles.estimate().
     """
+    from . import cycles
+
     machine = _MACHINES[target.name]
     begin, end = (symbol_address(target, elf, s) for s in ("bench_mark_begin", "bench_mark_end"))
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "insn.txt"
         cmd = ["qemu-system-arm", "-M", machine, "-nographic", "-monitor", "none", "-serial", "none",
                "-semihosting-config", "enable=on,target=native", "-kernel", str(elf),
-               "-plugin", f"{plugin},mark={begin:#x},mark={end:#x},out={out}"]
+               "-plugin", f"{plugin},mark={begin:#x},mark={end:#x},snap=1,out={out}"]
         res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
         records = out.read_text().split("\n") if out.exists() else []
     # QEMU sends the guest's semihosting console to stderr.
@@ -147,4 +164,13 @@ def qemu_counts(target: tc.Target, elf: Path, ids: Sequence[str], n_cases: int, 
     null = spans.pop("null")
     failed = [c[1] for c in console if c[1] != "null" and int(c[2]) != 0]
     per_step = {i: (spans[i] - null) / n_cases for i in ids if i in spans and i not in failed}
-    return QemuResult(per_step, failed, " ".join(cmd[:-1] + ["<plugin>,mark=begin,mark=end,out=FILE"]))
+    snaps = _snapshots(records)
+    insns = cycles.disassemble(elf, target.tool("objdump"))
+    seg_cycles = {}
+    for name, k in zip(ran, range(0, len(snaps) - 1, 2)):
+        a, b = snaps[k], snaps[k + 1]
+        seg_cycles[name] = cycles.estimate(insns, {pc: n - a.get(pc, 0) for pc, n in b.items() if n != a.get(pc, 0)},
+                                           target.name)
+    null_c = seg_cycles.pop("null", 0.0)
+    cyc = {i: (seg_cycles[i] - null_c) / n_cases for i in per_step if i in seg_cycles}
+    return QemuResult(per_step, failed, " ".join(cmd[:-1] + ["<plugin>,mark=begin,mark=end,snap=1,out=FILE"]), cyc)

@@ -63,6 +63,8 @@ def row(res: Any, v: Variant) -> dict[str, Any]:
         "host_instructions": _round(res.host_instructions.get(v.id)),
         "m4f_instructions": _round(arm.per_step.get(v.id)) if arm and arm_t == "m4f" else None,
         "m7_instructions": _round(arm.per_step.get(v.id)) if arm and arm_t == "m7" else None,
+        "m4f_cycles_est": _round(arm.cycles_per_step.get(v.id)) if arm and arm_t == "m4f" else None,
+        "m7_cycles_est": _round(arm.cycles_per_step.get(v.id)) if arm and arm_t == "m7" else None,
         "text_bytes": arm_bytes if arm_bytes is not None else host_bytes,
         "transcendental_calls": _round(res.calls_source[v.id].transcendental, 2),
         "generate_seconds": _round(gen.median, 2) if gen else None,
