@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from .. import compiled, params
-from ..gains import reaction_gains, tracking_gains
+from ..gains import FIRMWARE_TRACKING, PAPER_REACTION, reaction_gains, tracking_gains
 from . import description, library, plant, render
 
 NAME = "arm2-collision"
@@ -51,9 +51,9 @@ class Scenario:
     t_mid: float = 2.5
     sigma_init: float = 2000.0             # both joints [N mm/rad]; symmetric preload at rest
     sigma_drop: float = 500.0              # "soft when fast" [N mm/rad]
-    q_poles: tuple[float, ...] = (-20.0, -20.0, -30.0, -30.0)
-    s_poles: tuple[float, ...] = (-30.0, -30.0)
-    r_poles: tuple[float, ...] = (-110.0, -87.0, -23.0)      # the paper's reaction poles
+    q_poles: tuple[float, ...] = FIRMWARE_TRACKING.q
+    s_poles: tuple[float, ...] = FIRMWARE_TRACKING.s
+    r_poles: tuple[float, ...] = PAPER_REACTION              # the paper's reaction poles
     kR: tuple[float, float] = (1.0e4, 1.0e4)                 # reaction gain per joint [1/(s^4 N mm)]
     kI: tuple[float, float] = (1.0e3, 1.0e3)                 # observer gain (paper: 1e3) [1/s]
     r_coll: float = 2.0                    # detection threshold on max_j |r_j| [N mm]
@@ -130,7 +130,7 @@ def _rk4(f, x: np.ndarray, h: float, n: int) -> np.ndarray:
 
 def symmetric_preload(one: compiled.Library, p1: Any, sigma: float) -> float:
     """Deflection p with device stiffness 4 sigma(p) = sigma (bisection on the 1-dof spring)."""
-    lo, hi = 0.0, 0.99 * 2 * math.asin(1 / 1.75)
+    lo, hi = 0.0, 0.99 * p1.phi_max
     if not 4 * one.spring(p1, lo)[2] < sigma < 4 * one.spring(p1, hi)[2]:
         raise ValueError(f"sigma_init = {sigma} is not reachable by a symmetric preload")
     for _ in range(60):
@@ -142,7 +142,7 @@ def symmetric_preload(one: compiled.Library, p1: Any, sigma: float) -> float:
 def lowest_feasible_sigma(one: compiled.Library, p1: Any, tau_hold: float, phi_min: float) -> float:
     """2 (sigma(phi_hi) + sigma(phi_min)) with 2 (T(phi_hi) - T(phi_min)) = |tau_hold| (module doc)."""
     target = abs(tau_hold) / 2 + one.spring(p1, phi_min)[1]
-    lo, hi = phi_min, 0.99 * 2 * math.asin(1 / 1.75)
+    lo, hi = phi_min, 0.99 * p1.phi_max
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if one.spring(p1, mid)[1] < target else (lo, mid)
