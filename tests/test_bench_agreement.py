@@ -19,21 +19,23 @@ import pytest
 
 from vsa2gen import linknames
 from vsa2gen.bench import build as bd
-from vsa2gen.bench import casadi_peer, measure, sympy_peer
+from vsa2gen.bench import casadi_peer, measure, symforce_peer, sympy_peer
 from vsa2gen.bench import toolchain as tc
 from vsa2gen.bench.problem import BenchConfig, make_problem
 from vsa2gen.bench.variants import Variant, api_has_fused, kernel_info
 from vsa2gen.paths import generated_dir
 
-IDS = ("vsa2gen_f64", "casadi_f64", "sympy_f64", "vsa2gen_kernels_f64", "vsa2gen_f32", "casadi_f32", "sympy_f32")
+IDS = ("vsa2gen_f64", "casadi_f64", "casadi_fclean_f64", "symforce_f64", "sympy_f64", "vsa2gen_kernels_f64",
+       "vsa2gen_f32", "casadi_f32", "casadi_fclean_f32", "symforce_f32", "sympy_f32")
 DOUBLE_TOL = 1e-10
 FLOAT_TOL = 1e-2
 
 
 def _variant(vid: str) -> Variant:
     name, prec = vid.rsplit("_", 1)
-    kind = {"vsa2gen": "api", "vsa2gen_kernels": "kernels", "casadi": "casadi", "sympy": "sympy"}[name]
-    return Variant(name.split("_")[0], prec, kind, kind != "kernels")
+    kind = {"vsa2gen": "api", "vsa2gen_kernels": "kernels", "casadi": "casadi", "casadi_fclean": "casadi_fclean",
+            "symforce": "symforce", "sympy": "sympy"}[name]
+    return Variant("vsa2gen" if kind == "kernels" else name, prec, kind, kind != "kernels")
 
 
 @pytest.fixture(scope="module")
@@ -45,6 +47,8 @@ def sources(tmp_path_factory: pytest.TempPathFactory) -> bd.Sources:
         for name, text in sympy_peer.emit(law, prec).items():
             (src / name).write_text(text)
         casadi_peer.generate(prec, src)
+        casadi_peer.generate(prec, src, clean=True)
+        symforce_peer.generate(prec, src)
     return bd.Sources(src, kernel_info(), api_has_fused(generated_dir() / "vsa2.h"))
 
 
@@ -68,7 +72,7 @@ def outputs(host: bd.HostBuild) -> dict[str, np.ndarray]:
     return outs
 
 
-@pytest.mark.parametrize("vid", ["sympy_f64", "casadi_f64", "vsa2gen_kernels_f64"])
+@pytest.mark.parametrize("vid", ["sympy_f64", "casadi_f64", "casadi_fclean_f64", "symforce_f64", "vsa2gen_kernels_f64"])
 def test_double_variants_agree_with_vsa2gen(outputs: dict[str, np.ndarray], vid: str) -> None:
     ref, got = outputs["vsa2gen_f64"], outputs[vid]
     tau_scale = np.max(np.abs(ref[:, :2]))
@@ -78,7 +82,7 @@ def test_double_variants_agree_with_vsa2gen(outputs: dict[str, np.ndarray], vid:
     assert np.max(np.abs(got[:, 2] - ref[:, 2])) <= DOUBLE_TOL * r_scale
 
 
-@pytest.mark.parametrize("vid", ["vsa2gen_f32", "casadi_f32", "sympy_f32"])
+@pytest.mark.parametrize("vid", ["vsa2gen_f32", "casadi_f32", "casadi_fclean_f32", "symforce_f32", "sympy_f32"])
 def test_float_variants_near_the_sympy_double_reference(outputs: dict[str, np.ndarray], vid: str) -> None:
     ref, got = outputs["sympy_f64"], outputs[vid]
     assert np.max(np.abs(got[:, :2] - ref[:, :2])) <= FLOAT_TOL * np.max(np.abs(ref[:, :2]))
@@ -100,6 +104,22 @@ def test_transcendental_floor_of_the_law(host: bd.HostBuild, problem) -> None:
     assert 2 <= f32["sqrtf"] <= 4
     sym = measure.libm_calls(host.calls, "sympy_f64")
     assert sym.transcendental >= 10  # nothing can go below the floor
+
+
+def test_casadi_fclean_f32_is_float_clean(sources: bd.Sources) -> None:
+    """CasADi's float output after float_clean(): on a Cortex-M4F (else the host) no double
+    libm symbol and no soft-double helper; the unprocessed output has both."""
+    target = tc.M4F if tc.M4F.available() else tc.HOST
+    undefined = {}
+    for name in ("casadi_fclean_f32", "casadi_f32"):
+        obj = sources.src.parent / f"{name}_{target.name}.o"
+        tc.compile_one(target, tc.Source(sources.src / f"{name}.c", tc.PEER), obj, (), ())
+        undefined[name] = {l.split()[-1] for l in tc.run([target.tool("nm"), "-u", str(obj)]).splitlines() if l.strip()}
+    double = {"sin", "cos", "asin", "sqrt", "sincos"}
+    soft = {s for s in undefined["casadi_fclean_f32"] if s.startswith("__aeabi_d") or s in ("__aeabi_f2d", "__aeabi_d2f")}
+    assert not undefined["casadi_fclean_f32"] & double and not soft, undefined["casadi_fclean_f32"]
+    assert {"sinf", "cosf", "asinf"} <= undefined["casadi_fclean_f32"]
+    assert undefined["casadi_f32"] & double
 
 
 def test_libm_call_weights() -> None:
@@ -145,3 +165,6 @@ def test_m4f_image_runs_under_qemu(sources: bd.Sources, problem) -> None:
     assert not res.failed
     # A float step is hundreds of FPU instructions plus libm; far below the 16,800-cycle budget.
     assert 300 < res.per_step["vsa2gen_f32"] < 16800
+    # Cycles: every instruction costs at least one, each VDIV/VSQRT.F32 14 (the older lower bound).
+    div, sqrt = arm.div_sqrt["vsa2gen_f32"]
+    assert res.cycles_per_step["vsa2gen_f32"] >= res.per_step["vsa2gen_f32"] + 13 * (div + sqrt)
