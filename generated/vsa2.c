@@ -795,11 +795,25 @@ static int vsa2_params_finite(const vsa2_params *p)
     return p->r_over_l * VSA2_R(0.0) + p->k * VSA2_R(0.0) + p->B * VSA2_R(0.0) + p->D * VSA2_R(0.0) + p->M * VSA2_R(0.0) + p->Dq * VSA2_R(0.0) + p->mgd * VSA2_R(0.0) == VSA2_R(0.0);
 }
 
-/* 0 for NaN and inf too, so a parameter set in range is also finite. Non-short-circuit `&`:
- * every test is cheap, branches are not. */
+/* The ranges alone: 0 for NaN, not for inf. Non-short-circuit `&`: every test is cheap,
+ * branches are not. The laws' success path needs no more: an infinite M or B zeroes a row of A
+ * (singular), and every other parameter reaches tau or aux through a product with a state
+ * term or a sum with a finite one (inf * 0 is NaN), so the result check fails and the failure
+ * path reports VSA2_E_NONFINITE (tests/test_core_errors.py). */
+static int vsa2_params_ranges(const vsa2_params *p)
+{
+    return (p->r_over_l > VSA2_R(1.0))
+         & (p->k > VSA2_R(0.0))
+         & (p->B > VSA2_R(0.0))
+         & (p->D >= VSA2_R(0.0))
+         & (p->M > VSA2_R(0.0))
+         & (p->Dq >= VSA2_R(0.0));
+}
+
+/* In range and finite. */
 static int vsa2_params_in_range(const vsa2_params *p)
 {
-    return vsa2_params_finite(p) & (p->r_over_l > VSA2_R(1.0)) & (p->k > VSA2_R(0.0)) & (p->B > VSA2_R(0.0)) & (p->D >= VSA2_R(0.0)) & (p->M > VSA2_R(0.0)) & (p->Dq >= VSA2_R(0.0));
+    return vsa2_params_finite(p) & vsa2_params_ranges(p);
 }
 
 /* Static part of the domain test, before any evaluation: |phi_i| < pi.
@@ -947,7 +961,7 @@ int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real 
 {
     vsa2_real A[4], w[2], margin[2];
     const int ptrs = p && kq && ks && x && qd && sd && tau && aux;
-    int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
+    int rc = ptrs && vsa2_params_ranges(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         vsa2_k_track(p, kq, ks, x, qd, sd, A, w, margin, aux);
         rc = vsa2_finish_law(A, w, margin, aux, tau);
@@ -979,7 +993,7 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
 {
     vsa2_real A[4], w[2], margin[2];
     const int ptrs = p && kr && ks && x && sd && tau && aux;
-    int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
+    int rc = ptrs && vsa2_params_ranges(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         static const vsa2_real qd_rest[5] = {VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0)};
         const vsa2_real kq[4] = {VSA2_R(0.0), kr[0], kr[1], kr[2]};

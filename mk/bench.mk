@@ -10,3 +10,9 @@ BENCH_ARGS ?=
 .PHONY: bench
 bench: $(STAMP)
 	$(PY) -m vsa2gen bench $(BENCH_ARGS)
+
+# Every float of the domains of the generated float sin/cos/asin against libm (a few CPU
+# minutes; the default test suite takes every 127th float). See docs/bench.md.
+.PHONY: check-math
+check-math: $(STAMP)
+	VSA2_FAST_MATH_STRIDE=1 $(PY) -m pytest -q -s tests/test_fast_math.py

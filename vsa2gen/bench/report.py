@@ -1,8 +1,9 @@
 """results/bench.json and results/bench.md from a benchmark run (run.Results).
 
 bench.json contract: "machine" and "variants", a list of objects with name ("vsa2gen",
-"casadi", "sympy"), precision ("f64"/"f32"), host_ns_median, host_ns_min, host_ns_max,
-host_instructions, m4f_instructions, m7_instructions (null where not measured), text_bytes,
+"casadi", "casadi_fclean", "symforce", "sympy"), precision ("f64"/"f32"), host_ns_median,
+host_ns_min, host_ns_max, host_instructions, m4f_instructions (f32), m7_instructions (f64),
+m4f_cycles_est (f32), m7_cycles_est (f64) (null where not measured; cycles.py), text_bytes,
 transcendental_calls, generate_seconds, max_abs_diff_vs_vsa2gen. Further keys are additions.
 """
 from __future__ import annotations
@@ -19,6 +20,7 @@ from . import toolchain as tc
 from .variants import Variant
 
 M4F_BUDGET_CYCLES = 16_800  # 10 kHz on a 168 MHz Cortex-M4F
+M4F_STEP_GOAL = 900         # track + observer, M4F instructions
 M4F_DIV_SQRT_CYCLES = 14    # VDIV.F32 and VSQRT.F32 on the Cortex-M4F (TRM); most other FPU instructions 1
 GENERATE_GOAL_S = 10.0
 TRANSCENDENTAL_GOAL = 10
@@ -88,8 +90,8 @@ def row(res: Any, v: Variant) -> dict[str, Any]:
 
 
 def _ratios(rows: list[dict[str, Any]]) -> None:
-    keys = ("host_ns_median", "host_instructions", "m4f_instructions", "m7_instructions", "text_bytes",
-            "transcendental_calls", "generate_seconds")
+    keys = ("host_ns_median", "host_instructions", "m4f_instructions", "m7_instructions", "m4f_cycles_est",
+            "m7_cycles_est", "text_bytes", "transcendental_calls", "generate_seconds")
     ref = {r["precision"]: r for r in rows if r["id"] == f"vsa2gen_{r['precision']}"}
     for r in rows:
         base = ref.get(r["precision"])
@@ -110,15 +112,16 @@ def _calls_text(calls: dict[str, float]) -> str:
 
 
 def _table(rows: list[dict[str, Any]]) -> list[str]:
-    lines = ["| variant | prec | host ns median [min, max] | host instr | M4F instr | M7 instr | "
-             ".text+.rodata B (ARM; host) | transcendental calls (libm calls at -O2, host) | generate s | "
+    lines = ["| variant | prec | host ns median [min, max] | host instr | M4F instr | M4F cycles (est.) | "
+             "M7 instr | M7 cycles (est.) | .text+.rodata B (ARM; host) | libm calls (at -O2, host) | generate s | "
              "max abs dtau vs vsa2gen [N mm] |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(
             f"| {r['name']} | {r['precision']} | {_fmt(r['host_ns_median'], 1)} [{_fmt(r['host_ns_min'], 1)}, "
             f"{_fmt(r['host_ns_max'], 1)}] | {_fmt(r['host_instructions'])} | {_fmt(r['m4f_instructions'])} | "
-            f"{_fmt(r['m7_instructions'])} | {_fmt(r['text_bytes_arm'])} ({r['text_bytes_arm_target'].upper()}); "
+            f"{_fmt(r['m4f_cycles_est'])} | {_fmt(r['m7_instructions'])} | {_fmt(r['m7_cycles_est'])} | "
+            f"{_fmt(r['text_bytes_arm'])} ({r['text_bytes_arm_target'].upper()}); "
             f"{_fmt(r['text_bytes_host'])} | {r['transcendental_calls']:g} ({r['transcendental_calls_o2_host']:g}) | "
             f"{_fmt(r['generate_seconds'], 2)} | {_fmt_diff(r['max_abs_diff_vs_vsa2gen'])} |")
     return lines
@@ -129,8 +132,8 @@ def _fmt_diff(v: float | None) -> str:
 
 
 def _ratio_table(rows: list[dict[str, Any]]) -> list[str]:
-    keys = ("host_ns_median", "host_instructions", "m4f_instructions", "m7_instructions", "text_bytes",
-            "transcendental_calls")
+    keys = ("host_ns_median", "host_instructions", "m4f_instructions", "m4f_cycles_est", "m7_instructions",
+            "m7_cycles_est", "text_bytes", "transcendental_calls")
     lines = ["| variant | prec | " + " | ".join(keys) + " |", "|---|---|" + "---|" * len(keys)]
     for r in rows:
         lines.append(f"| {r['name']} | {r['precision']} | " +
@@ -140,6 +143,11 @@ def _ratio_table(rows: list[dict[str, Any]]) -> list[str]:
 
 _TARGET_METRICS = (("host f64", "host_instructions", "f64"), ("host f32", "host_instructions", "f32"),
                    ("M4F f32", "m4f_instructions", "f32"), ("M7 f64", "m7_instructions", "f64"))
+# Per target: instructions, and time (host, measured) or estimated cycles (Cortex-M).
+_SPEED_METRICS = (("host f64", ("host_instructions", "host_ns_median"), "f64"),
+                  ("host f32", ("host_instructions", "host_ns_median"), "f32"),
+                  ("M4F f32", ("m4f_instructions", "m4f_cycles_est"), "f32"),
+                  ("M7 f64", ("m7_instructions", "m7_cycles_est"), "f64"))
 
 
 def _by_id(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -151,19 +159,25 @@ def goals(rows: list[dict[str, Any]], extra: list[dict[str, Any]], generate_e2e:
     """Each goal of the issue with its measured value and verdict (None: not measured)."""
     by = _by_id(rows + extra)
     out = []
-    for label, key, prec in _TARGET_METRICS:
-        api = by.get(f"vsa2gen_{prec}", {}).get(key)
-        kern = by.get(f"vsa2gen_kernels_{prec}", {}).get(key)
-        peers = {n: by.get(f"{n}_{prec}", {}).get(key) for n in PEERS}
-        known = {n: v for n, v in peers.items() if v is not None}
-        best = min(known.items(), key=lambda kv: kv[1]) if known else None
-        out.append({
-            "goal": f"instructions per step at or below the best peer, {label}",
-            "vsa2gen": api, "vsa2gen_kernels": kern, "best_peer": best[0] if best else None,
-            "best_peer_value": best[1] if best else None,
-            "met": None if api is None or best is None else api <= best[1],
-            "met_kernel_for_kernel": None if kern is None or best is None else kern <= best[1],
-        })
+    for label, keys, prec in _SPEED_METRICS:
+        for key in keys:
+            api = by.get(f"vsa2gen_{prec}", {}).get(key)
+            kern = by.get(f"vsa2gen_kernels_{prec}", {}).get(key)
+            peers = {n: by.get(f"{n}_{prec}", {}).get(key) for n in PEERS}
+            known = {n: v for n, v in peers.items() if v is not None}
+            best = min(known.items(), key=lambda kv: kv[1]) if known else None
+            what = {"host_ns_median": "host time (median ns)"}.get(key, key.replace("_", " ").replace(" est", " (est.)"))
+            out.append({
+                "goal": f"{what} per step at or below every peer, {label}",
+                "vsa2gen": api, "vsa2gen_kernels": kern, "best_peer": best[0] if best else None,
+                "best_peer_value": best[1] if best else None,
+                "met": None if api is None or best is None else api <= best[1],
+                "met_kernel_for_kernel": None if kern is None or best is None else kern <= best[1],
+            })
+    r32 = by.get("vsa2gen_f32")
+    if r32 and r32.get("m4f_instructions") is not None:
+        out.append({"goal": f"track + observer <= {M4F_STEP_GOAL} M4F instructions",
+                    "vsa2gen": r32["m4f_instructions"], "met": r32["m4f_instructions"] <= M4F_STEP_GOAL})
     for prec in ("f64", "f32"):
         r = by.get(f"vsa2gen_{prec}")
         if r:
@@ -173,10 +187,11 @@ def goals(rows: list[dict[str, Any]], extra: list[dict[str, Any]], generate_e2e:
     if r:
         m4f = r["m4f_instructions"]
         cyc = r["m4f_cycles_lower_bound"]
+        est = r.get("m4f_cycles_est")
         out.append({"goal": f"M4F f32 step well inside {M4F_BUDGET_CYCLES} cycles (10 kHz at 168 MHz)",
                     "vsa2gen": m4f, "budget_share_instructions": None if m4f is None else m4f / M4F_BUDGET_CYCLES,
-                    "cycles_lower_bound": cyc,
-                    "met": None if m4f is None else (cyc if cyc is not None else m4f) < 0.5 * M4F_BUDGET_CYCLES})
+                    "cycles_lower_bound": cyc, "cycles_est": est,
+                    "met": None if m4f is None else (est or cyc or m4f) < 0.5 * M4F_BUDGET_CYCLES})
     if generate_e2e:
         med = statistics.median(generate_e2e)
         out.append({"goal": f"make generate end to end < {GENERATE_GOAL_S:g} s (1-dof device)",
@@ -195,6 +210,7 @@ def _losses(rows: list[dict[str, Any]], extra: list[dict[str, Any]]) -> list[str
     metrics = (("host ns per step", "host_ns_median", ("f64", "f32")),
                ("host instructions", "host_instructions", ("f64", "f32")),
                ("M4F instructions", "m4f_instructions", ("f32",)), ("M7 instructions", "m7_instructions", ("f64",)),
+               ("M4F cycles (est.)", "m4f_cycles_est", ("f32",)), ("M7 cycles (est.)", "m7_cycles_est", ("f64",)),
                ("code bytes", "text_bytes", ("f64", "f32")),
                ("transcendental calls", "transcendental_calls", ("f64", "f32")),
                ("generator seconds", "generate_seconds", ("f64", "f32")))
@@ -276,7 +292,8 @@ def _peer_notes(rows: list[dict[str, Any]]) -> list[str]:
         whole = sum(v for k, v in src.items() if k in ("pow_int", "powf_int"))
         if half or whole:
             whole_o2 = sum(v for k, v in o2.items() if k in ("pow_int", "powf_int"))
-            lines.append(f"- {r['name']} {r['precision']}: SymPy's printer writes the derivatives of asin as "
+            printer = "SymForce's C++ printer" if r["name"] == "symforce" else "SymPy's printer"
+            lines.append(f"- {r['name']} {r['precision']}: {printer} writes the derivatives of asin as "
                          f"powers of 1 - u^2: {half:g} pow calls with half-integer exponents (e.g. "
                          f"pow(u, -3.0/2.0)) and {whole:g} with integer ones per step; GCC -O2 expands pow(x, 2) "
                          f"but {whole_o2:g} integer-exponent calls remain in the binary. vsa2gen (CasADi's graph) "
@@ -311,12 +328,12 @@ def markdown(doc: dict[str, Any]) -> str:
     m = doc["machine"]
     rows, extra = doc["variants"], doc["extra_variants"]
     cfg = doc["config"]
-    L = ["# vsa2gen benchmark: generated C vs CasADi's CodeGenerator vs SymPy's C99 printer", "",
+    L = ["# vsa2gen benchmark: generated C vs CasADi's CodeGenerator, SymForce and SymPy's C99 printer", "",
          "Written by `make bench` (`vsa2gen bench`, vsa2gen/bench/). Method and caveats: docs/bench.md.", "",
          f"Machine: {m['cpu']}, {m['cores']} cores (shared; load average at start "
          f"{', '.join(f'{x:.2f}' for x in m['load_average_at_start'] or [])}), {m['os']}. "
          f"Host compiler: {m['cc']}; ARM: {m['arm_none_eabi_gcc']}; {m['qemu']}; {m['valgrind']}; "
-         f"Python {m['python']}, CasADi {m['casadi']}, SymPy {m['sympy']}.", "",
+         f"Python {m['python']}, CasADi {m['casadi']}, SymForce {m.get('symforce')}, SymPy {m['sympy']}.", "",
          f"Step: `vsa2_track_aux` + `vsa2_observer_update` for vsa2gen (the API's firmware loop, one model "
          f"evaluation per step; fused API present: {doc['fused_api']}), the kernel(s) + the harness's 2x2 solve "
          f"and observer update for the peers. {cfg['n_cases']} operating-region cases on the host "
@@ -346,10 +363,12 @@ def markdown(doc: dict[str, Any]) -> str:
         elif "budget_share_instructions" in g:
             share = g["budget_share_instructions"]
             cyc = g.get("cycles_lower_bound")
+            est = g.get("cycles_est")
             meas = (f"{_fmt(g['vsa2gen'])} instructions per step = "
                     f"{'n/a' if share is None else f'{100 * share:.1f} %'} of {M4F_BUDGET_CYCLES} cycles"
                     + ("" if cyc is None else f"; with 14-cycle VDIV/VSQRT at least {_fmt(cyc)} cycles "
-                       f"({100 * cyc / M4F_BUDGET_CYCLES:.1f} %)"))
+                       f"({100 * cyc / M4F_BUDGET_CYCLES:.1f} %)")
+                    + ("" if est is None else f"; cycle model {_fmt(est)} ({100 * est / M4F_BUDGET_CYCLES:.1f} %)"))
             verdict = _verdict(g["met"])
         elif "runs" in g:
             meas = f"{g['vsa2gen']:.2f} s median of {len(g['runs'])} ({', '.join(f'{s:.2f}' for s in g['runs'])})"
@@ -357,10 +376,10 @@ def markdown(doc: dict[str, Any]) -> str:
         else:
             meas, verdict = f"{g['vsa2gen']:g}", _verdict(g["met"])
         L.append(f"| {g['goal']} | {meas} | {verdict} |")
-    L += ["", "On the M4F budget: QEMU counts instructions, not cycles. Most Cortex-M4F instructions "
-          "take 1 cycle, but VDIV.F32 and VSQRT.F32 take 14, loads 2 and taken branches 2-4, and libm's "
-          "sinf/asinf run from flash with wait states on a real 168 MHz part, so cycles exceed instructions; "
-          "the share above is a lower bound on the cycle share.", "",
+    L += ["", "On the cycles: QEMU counts instructions; the cycle columns weigh the executed instruction "
+          "stream with the Cortex-M4 TRM timings (VDIV/VSQRT.F32 14, loads 2 or 1 pipelined, multi-register "
+          "transfers 1 + N, taken branches 1 + 2) and, on the M7, its double-precision FPU (docs/bench.md, "
+          "\"Cycle model\"). Flash wait states, caches and the M7's dual issue are not modelled.", "",
           *_div_table(rows + extra), "",
           "Where the API's instructions go (API row minus the kernel-only row):", "",
           *_breakdown_note(rows, extra), "", "## Where vsa2gen loses", ""]

@@ -29,6 +29,15 @@ def _log(msg: str) -> None:
     print(f"[bench] {msg}", file=sys.stderr, flush=True)
 
 
+def _symforce_version() -> str | None:
+    try:
+        from importlib.metadata import version
+
+        return version("symforce")
+    except Exception:  # noqa: BLE001 - not installed: the row is missing, the run goes on
+        return None
+
+
 def machine_info() -> dict[str, object]:
     cpu = platform.processor() or platform.machine()
     try:
@@ -53,6 +62,7 @@ def machine_info() -> dict[str, object]:
         "python": platform.python_version(),
         "casadi": ca.__version__,
         "sympy": sympy.__version__,
+        "symforce": _symforce_version(),
         "numpy": np.__version__,
     }
 
