@@ -69,10 +69,9 @@ int main(int argc, char **argv)
         const uint32_t sign = k ? 0x80000000u : 0u;
         for (b = 0; b <= top_sc; b += stride) {
             const float x = from_bits(b | sign);
-            float s, c;
-            vsa2_sincosf(x, &s, &c);
-            record(&ws, x, s, sin((double)x));
-            record(&wc, x, c, cos((double)x));
+            const vsa2_sincos_pair sc = vsa2_sincos(x);
+            record(&ws, x, sc.s, sin((double)x));
+            record(&wc, x, sc.c, cos((double)x));
         }
         for (b = 0; b <= top_as; b += stride) {
             const float x = from_bits(b | sign);
