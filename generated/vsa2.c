@@ -1598,11 +1598,15 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
                       vsa2_all_finite(tj, 3) && vsa2_all_finite(phi0, 2))) {
             rc = VSA2_E_NONFINITE;
         }
+        /* Zeroed locals on the error path (some compilers cannot see that the copies below read
+         * them only on success). */
+        tau[0] = tau[1] = phi[0] = phi[1] = VSA2_R(0.0);
+        aux[0] = aux[1] = aux[2] = aux[3] = aux[4] = VSA2_R(0.0);
     }
     /* Outputs last, from locals: they may overlap the inputs. */
-    vsa2_put(tau_out, tau, 2, rc == VSA2_OK);
-    vsa2_put(phi_out, phi, 2, rc == VSA2_OK);
-    vsa2_put(aux_out, aux, 5, rc == VSA2_OK);
+    vsa2_put(tau_out, tau, 2, 1);
+    vsa2_put(phi_out, phi, 2, 1);
+    vsa2_put(aux_out, aux, 5, 1);
     if (limited) {
         *limited = rc == VSA2_OK ? lim_on : 0;
     }
