@@ -10,7 +10,7 @@ import pytest
 
 from vsa2gen import cli, params
 from vsa2gen.runtime import RuntimeConfig
-from vsa2gen.sim import scenarios
+from vsa2gen.sim import report, scenarios
 from vsa2gen.sim.design import DESIGN, reference
 from vsa2gen.sim.loop import Sensor, matched_state, simulate
 from vsa2gen.sim.options import Options
@@ -26,6 +26,12 @@ def out(tmp_path_factory):
     return tmp_path_factory.mktemp("sim_robust")
 
 
+def _compares(name: str, res: dict) -> None:
+    """Every row of the report's paper-vs-robust table resolves in this result."""
+    missing = [path for _, path in REGISTRY[name].compare if report._metric(res, path) is None]
+    assert not missing, (name, missing)
+
+
 def test_every_closed_loop_1dof_scenario_takes_law() -> None:
     assert set(LAW_SCENARIOS) == set(REGISTRY) - {"arm2-collision", "contact-sweep"}
     assert all(sc.compare for n, sc in REGISTRY.items() if n in LAW_SCENARIOS)
@@ -36,6 +42,7 @@ def test_matched_tracks_within_a_milliradian_both_precisions(out, rate) -> None:
     res = REGISTRY["matched"].run(Options(out / f"m{rate:g}", rate_hz=rate, law="robust", progress=False),
                                   t_end=3.0, integrator_window=(0.3, 0.35))
     assert res["law"] == "robust" and res["run"]["runtime_config"]["law"] == "robust"
+    _compares("matched", res)
     for prec in ("f64", "f32"):
         m = res["metrics"][prec]
         assert m["max_q_error_rad"] <= 1e-3, (prec, m)
@@ -46,6 +53,7 @@ def test_matched_tracks_within_a_milliradian_both_precisions(out, rate) -> None:
 def test_collision_detects_retracts_and_softens(out, rate) -> None:
     res = REGISTRY["collision"].run(Options(out / f"c{rate:g}", rate_hz=rate, law="robust", progress=False), t_end=3.8)
     m = res["metrics"]
+    _compares("collision", res)
     assert m["t_detect_s"] - m["t_contact_s"] <= 10e-3
     assert not m["in_contact_at_end"] and m["max_abs_dq_last_0.5s_rad_s"] < 1e-2
     assert m["sigma_final"] == pytest.approx(DESIGN.sigma_react, rel=0.02)
@@ -56,6 +64,7 @@ def test_collision_detects_retracts_and_softens(out, rate) -> None:
 def test_perturbed_printed_data_in_contact_at_rest(out, rate) -> None:
     res = REGISTRY["perturbed"].run(Options(out / f"p{rate:g}", rate_hz=rate, law="robust", progress=False),
                                     t_end=5.0, m_scan=(0.1,))
+    _compares("perturbed", res)
     pm = res["metrics"]["paper_preset"]  # the printed data (M = 0.1, Dq = 100)
     assert pm["fault_rc"] == 0 and pm["stopped"] is None and not pm["false_alarm_before_contact"]
     assert pm["in_contact_at_end"] and pm["max_abs_dq_last_0.5s_rad_s"] < 1e-2
@@ -81,12 +90,17 @@ def test_robustness_rates_and_cli_runs(out) -> None:
     res = REGISTRY["robustness"].run(Options(out / "r", law="robust", progress=False, preset="paper"), t_end=3.0,
                                      cases=cases)
     assert res["metrics"]["cases"][2]["max_q_error_before_contact_rad"] < 1e-2
+    # The report's rows index the full case list; this short run has its first four cases.
+    assert all(report._metric(res, path) is not None for _, path in REGISTRY["robustness"].compare
+               if int(path.split("/")[1]) < len(cases))
     res = REGISTRY["rate-study"].run(Options(out / "rs", law="robust", progress=False), rates=(500.0,), t_end=0.6,
                                      bisect_steps=1)
     assert all(r["max_q_error_rad"] < 1e-3 for r in res["metrics"]["rows"] if r["gains"] == "default")
+    _compares("rate-study", res)
     res = REGISTRY["initial-error"].run(Options(out / "ie", law="robust", progress=False), t_end=1.5,
                                         high_rate=2000.0)
     assert res["law"] == "robust" and math.isfinite(res["metrics"]["max_q_error_rad"])
+    _compares("initial-error", res)
     assert cli.main(["simulate", "matched", "--law", "robust", "--out", str(out / "cli"), "--quiet"]) == 0
 
 
@@ -94,8 +108,10 @@ def test_det_and_contact_stability_take_law(out) -> None:
     res = REGISTRY["det"].run(Options(out / "det", law="robust", progress=False))
     m = res["metrics"]
     assert m["matrix"].startswith("J") and m["nonsingular_off_line"] and m["max_rel_error_vs_closed_form"] < 1e-12
+    _compares("det", res)
     res = REGISTRY["contact-stability"].run(Options(out / "cs", law="robust", progress=False), k_grid=(200.0, 1e5))
     m = res["metrics"]
+    _compares("contact-stability", res)
     for rows in m["rest_points"].values():
         for r in rows:
             assert r["in_contact"] and r["max_abs_eig"] < 1.0 and r["rest_residual"] < 1e-6, r

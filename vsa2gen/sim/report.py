@@ -49,7 +49,7 @@ def _design() -> list[str]:
 
 def _metric(res: dict, path: str):
     v = res.get("metrics", {})
-    for part in path.split("."):
+    for part in path.split("/"):
         if isinstance(v, list):
             v = v[int(part)] if part.isdigit() and int(part) < len(v) else None
         elif isinstance(v, dict):

@@ -28,7 +28,7 @@ ORDER = 40
 OPTIONS = ("rate_hz", "precision", "preset", "law")
 METRICS = ("t_contact_s", "t_detect_s", "peak_contact_torque", "bounce_back_deg", "sigma_final", "q_final_rad",
            "in_contact_at_end", "max_residual_error", "max_residual_error_vs_ideal_observer", "acceptance")
-# The report's paper-vs-robust table: (label, metric path; '.' descends, an integer indexes a list).
+# The report's paper-vs-robust table: (label, metric path; '/' descends, an integer indexes a list).
 COMPARE = (("first contact [s]", "t_contact_s"), ("detection [s]", "t_detect_s"), ("sigma at 5 s [N mm/rad]", "sigma_final"),
            ("q at 5 s [rad]", "q_final_rad"), ("in contact at 5 s", "in_contact_at_end"),
            ("bounce [deg]", "bounce_back_deg"))

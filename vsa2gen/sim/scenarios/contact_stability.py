@@ -103,19 +103,20 @@ def _run_robust(ctx: Options, k_grid: tuple[float, ...]) -> dict:
     presets = {"printed_M": p, "second_preset": params_mod.preset(SECOND_PRESET)}
     rows: dict[str, list[dict]] = {}
     checks = []
+    i_ob = int(np.argmin(np.abs(np.log(np.array(k_grid) / DESIGN.obstacle.stiffness))))
+    check_k = {k_grid[i_ob], k_grid[-1]}  # the grid points nearest the scenario obstacle, and the stiffest
     with progress(ctx, "contact-stability (robust)", len(presets) * len(k_grid)) as prog:
         for name, pp in presets.items():
             rows[name] = []
             for K in k_grid:
                 loop, row = _robust_point(ctx, pp, K, rate)
                 rows[name].append(row)
-                if name == "printed_M" and K in (DESIGN.obstacle.stiffness, 1e5):
+                if name == "printed_M" and K in check_k:
                     slowest = max(np.log(np.abs(loop.linearize().eigenvalues)) / loop.dt)
                     checks.append({"stiffness": K, "predicted_slowest_rate_1_s": float(slowest),
                                    "fitted_decay_rate_1_s": _nudged_decay(loop)})
                 prog.tick(f"{name} K = {K:g}")
     unstable = {n: next((r["stiffness"] for r in rs if r["max_abs_eig"] >= 1.0), None) for n, rs in rows.items()}
-    i_ob = int(np.argmin(np.abs(np.log(np.array(k_grid) / DESIGN.obstacle.stiffness))))
     metrics = {"stiffness_grid": list(k_grid), "rate_hz": rate,
                "printed_M_max_real_at_obstacle": rows["printed_M"][i_ob]["max_rate_1_s"],
                "second_preset_max_real_at_obstacle": rows["second_preset"][i_ob]["max_rate_1_s"],

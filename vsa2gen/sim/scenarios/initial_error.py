@@ -23,7 +23,7 @@ TITLE = "Figs. 9-10: initial error 10 deg and 50 N mm/rad"
 ORDER = 30
 OPTIONS = ("rate_hz", "precision", "preset", "law")
 METRICS = ("max_q_error_rad", "max_sigma_error", "runs")
-# The report's paper-vs-robust table: (label, metric path; '.' descends, an integer indexes a list).
+# The report's paper-vs-robust table: (label, metric path; '/' descends, an integer indexes a list).
 COMPARE = (("max |q - q_d| after 1 s [rad]", "max_q_error_rad"), ("max |sigma - sigma_d| after 1 s", "max_sigma_error"))
 
 INITIAL_Q_ERROR = 10 * DEG

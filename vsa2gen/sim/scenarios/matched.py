@@ -24,9 +24,9 @@ TITLE = "Figs. 5-8: free motion from a matched initial state"
 ORDER = 20
 OPTIONS = ("rate_hz", "precision", "preset", "law")
 METRICS = ("max_q_error_rad", "max_sigma_error", "f64", "f32", "integrator", "energy_balance_rel_error")
-# The report's paper-vs-robust table: (label, metric path; '.' descends, an integer indexes a list).
+# The report's paper-vs-robust table: (label, metric path; '/' descends, an integer indexes a list).
 COMPARE = (("max |q - q_d| [rad]", "max_q_error_rad"), ("max |sigma - sigma_d| [N mm/rad]", "max_sigma_error"),
-           ("float: max |q - q_d| [rad]", "f32.max_q_error_rad"))
+           ("float: max |q - q_d| [rad]", "f32/max_q_error_rad"))
 
 
 def matched_run(ctx: Options, p: Params, rate: float, precision: str, q_poles: tuple[float, ...] | None = None,

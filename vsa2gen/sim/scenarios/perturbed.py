@@ -28,13 +28,13 @@ TITLE = "Figs. 15-17: perturbed model, collision without reaction"
 ORDER = 50
 OPTIONS = ("rate_hz", "precision", "preset", "law")
 METRICS = ("r_final", "tau_K_final", "paper_preset", "stiff_obstacle", "M_scan")
-# The report's paper-vs-robust table: (label, metric path; '.' descends, an integer indexes a list).
-COMPARE = (("printed data: fault code", "paper_preset.fault_rc"),
-           ("printed data: false alarm before contact", "paper_preset.false_alarm_before_contact"),
-           ("printed data: in contact at 5 s", "paper_preset.in_contact_at_end"),
-           ("printed data: max |dq| last 0.5 s [rad/s]", "paper_preset.max_abs_dq_last_0.5s_rad_s"),
-           ("printed data: |r - tau_K|/|tau_K| at 5 s", "paper_preset.r_final_rel_error"),
-           ("printed data: free-motion |q - q_d| [rad]", "paper_preset.max_q_error_free_motion_rad"),
+# The report's paper-vs-robust table: (label, metric path; '/' descends, an integer indexes a list).
+COMPARE = (("printed data: fault code", "paper_preset/fault_rc"),
+           ("printed data: false alarm before contact", "paper_preset/false_alarm_before_contact"),
+           ("printed data: in contact at 5 s", "paper_preset/in_contact_at_end"),
+           ("printed data: max |dq| last 0.5 s [rad/s]", "paper_preset/max_abs_dq_last_0.5s_rad_s"),
+           ("printed data: |r - tau_K|/|tau_K| at 5 s", "paper_preset/r_final_rel_error"),
+           ("printed data: free-motion |q - q_d| [rad]", "paper_preset/max_q_error_free_motion_rad"),
            ("second preset: reproduces Figs. 15-17", "reproduces"))
 
 # The perturbation of Figs. 15-17: the controller's (and observer's) model has the link and motor

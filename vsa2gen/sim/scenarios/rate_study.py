@@ -22,7 +22,7 @@ TITLE = "Sampling: tracking error against the control rate"
 ORDER = 60
 OPTIONS = ("precision", "preset", "law")
 METRICS = ("rows", "min_rate_hz_1e-3", "min_rate_hz_1e-3_by_set")
-# The report's paper-vs-robust table: (label, metric path; '.' descends, an integer indexes a list).
+# The report's paper-vs-robust table: (label, metric path; '/' descends, an integer indexes a list).
 COMPARE = (("lowest rate for 1e-3 rad [Hz]", "min_rate_hz_1e-3"),)
 
 RATES = (100.0, 200.0, 500.0, 1000.0, 2000.0, 5000.0, 10000.0, 20000.0, 50000.0)

@@ -26,12 +26,12 @@ TITLE = "Robustness: encoders, differentiated velocities, model errors; detectio
 ORDER = 70
 OPTIONS = ("rate_hz", "precision", "preset", "law")
 METRICS = ("cases", "by_preset")
-# The report's paper-vs-robust table: (label, metric path; '.' descends, an integer indexes a list).
-COMPARE = (("14-bit, exact velocities: |q - q_d| [rad]", "cases.1.max_q_error_before_contact_rad"),
-           ("14-bit, differenced velocities: |q - q_d| [rad]", "cases.2.max_q_error_before_contact_rad"),
-           ("14-bit, differenced: false-alarm floor [N mm]", "cases.2.false_alarm_floor"),
-           ("model M, B +10 %: |q - q_d| [rad]", "cases.5.max_q_error_before_contact_rad"),
-           ("springs +-2 %: |q - q_d| [rad]", "cases.6.max_q_error_before_contact_rad"))
+# The report's paper-vs-robust table: (label, metric path; '/' descends, an integer indexes a list).
+COMPARE = (("14-bit, exact velocities: |q - q_d| [rad]", "cases/1/max_q_error_before_contact_rad"),
+           ("14-bit, differenced velocities: |q - q_d| [rad]", "cases/2/max_q_error_before_contact_rad"),
+           ("14-bit, differenced: false-alarm floor [N mm]", "cases/2/false_alarm_floor"),
+           ("model M, B +10 %: |q - q_d| [rad]", "cases/5/max_q_error_before_contact_rad"),
+           ("springs +-2 %: |q - q_d| [rad]", "cases/6/max_q_error_before_contact_rad"))
 
 THRESHOLDS = tuple(float(v) for v in np.geomspace(0.1, 1000.0, 25))
 
