@@ -5,8 +5,13 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.vsa2gen-installed
 
-.PHONY: all generate check-generated test clean
-all: generate
+.PHONY: all help generate check-generated test clean
+all: generate ## the default: generate
+
+# Every target with a "## what it does" comment on its rule line (Makefile and mk/*.mk).
+help: ## list every target with one line each
+	@grep -hE '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/^([^:]+):.*## (.*)/\1\t\2/' | \
+	  awk -F'\t' '{ printf "  %-18s %s\n", $$1, $$2 }'
 
 $(STAMP): requirements.txt pyproject.toml vsa2gen/__init__.py
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -14,16 +19,16 @@ $(STAMP): requirements.txt pyproject.toml vsa2gen/__init__.py
 	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
 	touch $@
 
-generate: $(STAMP)
+generate: $(STAMP) ## derive, emit and write generated/*.{h,c} (bootstraps .venv on first use)
 	$(PY) -m vsa2gen generate
 
-check-generated: $(STAMP)
+check-generated: $(STAMP) ## diff generated/ against a fresh render; writes nothing
 	$(PY) -m vsa2gen generate --check
 
-test: $(STAMP)
+test: $(STAMP) ## the whole test suite (pytest); .ci/run calls this
 	$(PY) -m pytest -q
 
-clean:
+clean: ## remove build/ and results/
 	rm -rf build results
 
 # Feature areas add their targets (figures, bench, firmware, check-c, ...) in mk/*.mk.

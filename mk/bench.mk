@@ -8,5 +8,5 @@
 BENCH_ARGS ?=
 
 .PHONY: bench
-bench: $(STAMP)
+bench: $(STAMP) ## vsa2gen vs CasADi CodeGenerator vs SymPy: host, callgrind, Cortex-M under QEMU
 	$(PY) -m vsa2gen bench $(BENCH_ARGS)

@@ -33,10 +33,10 @@ FUZZ_RT = $(shell clang -print-resource-dir 2>/dev/null)/lib/linux/libclang_rt.f
 
 .PHONY: check-c check-c-tools check-c-cppcheck check-c-analyzer check-c-werror check-c-sanitize fuzz fuzz-tools
 
-check-c: check-c-cppcheck check-c-analyzer check-c-werror check-c-sanitize
+check-c: check-c-cppcheck check-c-analyzer check-c-werror check-c-sanitize ## every static and dynamic C check below
 	@echo "check-c: all clean"
 
-check-c-tools:
+check-c-tools: ## install cppcheck, clang, gcc and the ARM toolchain with apt-get if missing (as root)
 	@firmware/ensure_tools.sh cppcheck=cppcheck clang=clang gcc=gcc arm-none-eabi-gcc=gcc-arm-none-eabi \
 	  file:/usr/lib/arm-none-eabi/newlib/libm.a=libnewlib-arm-none-eabi
 
@@ -80,9 +80,9 @@ $(foreach p,f32 f64,$(foreach s,$(CHECK_LIB_SRC),$(eval $(call CHECK_FILE_RULE,c
 $(foreach t,$(FW_TARGETS),$(foreach s,$(CHECK_LIB_SRC),$(eval $(call CHECK_FILE_RULE,werror,$(t),$(s),\
   $(FW_CC) $(call check_arch,$(t)) $$$$(cat $(FW_STRICT)) -O2 $(CHECK_INC) -o /dev/null -c))))
 
-check-c-cppcheck: $(foreach p,f32 f64,$(CHECK_BUILD)/cppcheck-$(p).ok $(CHECK_BUILD)/cppcheck-arm-$(p).ok)
-check-c-analyzer: $(CHECK_STAMPS_analyzer)
-check-c-werror: $(CHECK_STAMPS_clang) $(CHECK_STAMPS_werror)
+check-c-cppcheck: $(foreach p,f32 f64,$(CHECK_BUILD)/cppcheck-$(p).ok $(CHECK_BUILD)/cppcheck-arm-$(p).ok) ## cppcheck of the generated C and the runtime, both precisions
+check-c-analyzer: $(CHECK_STAMPS_analyzer) ## gcc -fanalyzer builds
+check-c-werror: $(CHECK_STAMPS_clang) $(CHECK_STAMPS_werror) ## -Werror builds with gcc and clang
 
 # AddressSanitizer + UndefinedBehaviorSanitizer (gcc): the C test cases, and the fuzz target on
 # FUZZ_RANDOM pseudo-random inputs, the committed seeds (fuzz/seeds: inputs that once failed) and
@@ -99,7 +99,7 @@ $(CHECK_BUILD)/san-$(1)/fuzz_api: fuzz/fuzz_api.c fuzz/standalone.c $(CHECK_BUIL
 endef
 $(foreach p,f32 f64,$(eval $(call SAN_RULES,$(p))))
 
-check-c-sanitize: $(foreach p,f32 f64,$(CHECK_BUILD)/san-$(p)/c_tests $(CHECK_BUILD)/san-$(p)/fuzz_api)
+check-c-sanitize: $(foreach p,f32 f64,$(CHECK_BUILD)/san-$(p)/c_tests $(CHECK_BUILD)/san-$(p)/fuzz_api) ## ASan + UBSan runs of the C tests and the API fuzz driver
 	@for p in f32 f64; do \
 	  $(SAN_ENV) $(CHECK_BUILD)/san-$$p/c_tests || exit 1; \
 	  $(SAN_ENV) $(CHECK_BUILD)/san-$$p/fuzz_api -random $(FUZZ_RANDOM) || exit 1; \
@@ -108,7 +108,7 @@ check-c-sanitize: $(foreach p,f32 f64,$(CHECK_BUILD)/san-$(p)/c_tests $(CHECK_BU
 	    $(SAN_ENV) $(CHECK_BUILD)/san-$$p/fuzz_api $(FUZZ_BUILD)/corpus_$$p/* || exit 1; fi; \
 	done
 
-fuzz-tools: check-c-tools
+fuzz-tools: check-c-tools ## install the libFuzzer runtime (libclang-rt) if missing
 	@firmware/ensure_tools.sh file:$(FUZZ_RT)=libclang-rt-$(CLANG_MAJOR)-dev
 
 # libFuzzer with ASan + UBSan: one binary per precision, starting from fuzz/seeds; the corpus it
@@ -118,7 +118,7 @@ $(FUZZ_BUILD)/fuzz_%: fuzz/fuzz_api.c $(CHECK_LIB_SRC) $(wildcard generated/*.h 
 	clang -std=c99 -Wall -Wextra -Werror -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
 	  $(if $(findstring f32,$*),-DVSA2_SINGLE_PRECISION) $(CHECK_INC) fuzz/fuzz_api.c $(CHECK_LIB_SRC) -lm -o $@
 
-fuzz: $(FUZZ_BUILD)/fuzz_f32 $(FUZZ_BUILD)/fuzz_f64
+fuzz: $(FUZZ_BUILD)/fuzz_f32 $(FUZZ_BUILD)/fuzz_f64 ## libFuzzer over every public function, both precisions
 	@for p in f32 f64; do mkdir -p $(FUZZ_BUILD)/corpus_$$p; \
 	  echo "fuzz $$p: $(FUZZ_TIME) s"; \
 	  $(SAN_ENV) $(FUZZ_BUILD)/fuzz_$$p -max_total_time=$(FUZZ_TIME) -print_final_stats=1 \

@@ -4,5 +4,5 @@ FIGURES_DIR   ?= results
 FIGURES_FLAGS ?=
 
 .PHONY: figures
-figures: $(STAMP)
+figures: $(STAMP) ## every simulation scenario into results/ plus results/report.md
 	$(PY) -m vsa2gen simulate all --out $(FIGURES_DIR) $(FIGURES_FLAGS)

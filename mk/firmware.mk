@@ -20,7 +20,7 @@ FW_TOOLS := arm-none-eabi-gcc=gcc-arm-none-eabi \
 
 .PHONY: firmware firmware-elf firmware-tools qemu-plugin
 
-firmware-tools:
+firmware-tools: ## install the ARM toolchain, newlib and QEMU with apt-get if missing (as root)
 	@firmware/ensure_tools.sh $(FW_TOOLS)
 
 fw_obj = $(FW_BUILD)/$(1)/$(2)/$(notdir $(3:.c=.o))
@@ -58,7 +58,7 @@ $(FW_BUILD)/host/replay_%_ulp: $(FW_BUILD)/host/replay_% firmware/ulp_shim.c
 	  $(FW_INC) $(FW_LIB_SRC) $(FW_HOST_SRC) firmware/ulp_shim.c -lm -o $@
 
 QEMU_PLUGIN := build/qemu-plugin/libinsn.so
-qemu-plugin: $(QEMU_PLUGIN)
+qemu-plugin: $(QEMU_PLUGIN) ## build the QEMU instruction-count plugin
 $(QEMU_PLUGIN): firmware/qemu_insn_plugin.c firmware/qemu_plugin_api.h
 	@mkdir -p $(@D)
 	$(HOST_CC) -std=c99 -D_POSIX_C_SOURCE=200809L -O2 -Wall -Wextra -Wpedantic -Werror -fPIC -shared \
@@ -70,11 +70,11 @@ $(FW_TRAJ): firmware/record.py firmware/fwtools.py $(FW_LIB_SRC) $(wildcard gene
 	$(PY) firmware/record.py --out-dir $(FW_BUILD)
 
 FW_ELFS := $(foreach t,$(FW_TARGETS),$(FW_BUILD)/$(t)/replay.elf)
-firmware-elf: $(FW_ELFS)
+firmware-elf: $(FW_ELFS) ## Cortex-M4F (float) and M7 (double) replay ELFs
 
 $(FW_BUILD)/report.json: firmware/report.py firmware/fwtools.py $(FW_ELFS) $(FW_TRAJ) $(QEMU_PLUGIN) \
                          $(foreach p,f32 f64,$(FW_BUILD)/host/replay_$(p) $(FW_BUILD)/host/replay_$(p)_ulp) | firmware-tools
 	$(PY) firmware/report.py --build-dir $(FW_BUILD)
 
-firmware: $(FW_BUILD)/report.json
+firmware: $(FW_BUILD)/report.json ## replay under QEMU against the host build; size, stack and instruction report
 	@cat $(FW_BUILD)/report.md

@@ -87,7 +87,7 @@ def _source(config: emit.CodegenConfig) -> tuple[str, str]:
     """(kernels.c, main.c): every case as `void k_OP(const emt_real x[2], emt_real y[1])`; main
     evaluates each at its inputs and prints one result per line."""
     m = config.macro
-    head = [f"#include <math.h>", f"#ifdef {m}_SINGLE_PRECISION", f"typedef float {config.real};",
+    head = ["#include <math.h>", f"#ifdef {m}_SINGLE_PRECISION", f"typedef float {config.real};",
             f"#define {m}_R(x) x##f"]
     head += [f"#define {m}_{fn.upper()} {emit.libm_name(fn, 'f32')}" for fn in emit.MATH_FUNCTIONS]
     head += ["#else", f"typedef double {config.real};", f"#define {m}_R(x) x"]

@@ -27,7 +27,6 @@ from .paths import c_runtime_dir
 
 MODES = {0: "track", 1: "react", 2: "fault"}
 FAULT_BITS = {1: "nonfinite", 2: "range", 4: "singular", 8: "saturated", 16: "guard"}
-FATAL_FAULTS = 1 | 2 | 4
 
 
 def fault_names(bits: int) -> list[str]:

@@ -157,12 +157,6 @@ def matched_state(params: Params, qd: np.ndarray, sd: np.ndarray, k_scale: tuple
     return np.array([ph[0] + q, ph[1] + q, q, w[0] + dq, w[1] + dq, dq])
 
 
-def offset_state(params: Params, q: float, sigma: float) -> np.ndarray:
-    """Rest state at link position q [rad] with device stiffness sigma [torque/rad], the link held
-    against gravity (2(T1 + T2) = mgd sin q), all velocities zero."""
-    return matched_state(params, np.array([q, 0.0, 0.0, 0.0]), np.array([sigma, 0.0]))
-
-
 def substeps(dt: float, h_max: float) -> int:
     """RK4 substeps per control period so that the step is at most h_max [s]."""
     return max(1, int(math.ceil(dt / h_max - 1e-9)))
