@@ -4,7 +4,7 @@ import sys
 
 import pytest
 
-SYMBOLIC = {"vsa2gen.model", "vsa2gen.derive", "vsa2gen.emit", "vsa2gen.render"}
+SYMBOLIC = {"vsa2gen.model", "vsa2gen.robust", "vsa2gen.derive", "vsa2gen.emit", "vsa2gen.render"}
 
 
 def _loaded(code: str) -> set[str]:
@@ -24,7 +24,7 @@ def test_simulation_never_imports_the_derivation() -> None:
 @pytest.mark.parametrize("module, allowed", [
     ("vsa2gen.emit", {"vsa2gen", "vsa2gen.emit"}),
     ("vsa2gen.derive", {"vsa2gen", "vsa2gen.spec", "vsa2gen.geometry", "vsa2gen.params", "vsa2gen.model",
-                        "vsa2gen.derive"}),
+                        "vsa2gen.robust", "vsa2gen.derive"}),
 ])
 def test_layers_import_only_what_is_below(module, allowed) -> None:
     assert _loaded(f"import {module}") <= allowed
