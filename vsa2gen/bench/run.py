@@ -29,6 +29,15 @@ def _log(msg: str) -> None:
     print(f"[bench] {msg}", file=sys.stderr, flush=True)
 
 
+def _symforce_version() -> str | None:
+    try:
+        from importlib.metadata import version
+
+        return version("symforce")
+    except Exception:  # noqa: BLE001 - not installed: the row is missing, the run goes on
+        return None
+
+
 def machine_info() -> dict[str, object]:
     cpu = platform.processor() or platform.machine()
     try:
@@ -53,6 +62,7 @@ def machine_info() -> dict[str, object]:
         "python": platform.python_version(),
         "casadi": ca.__version__,
         "sympy": sympy.__version__,
+        "symforce": _symforce_version(),
         "numpy": np.__version__,
     }
 
@@ -81,10 +91,12 @@ def generate_all(config: BenchConfig, src: Path, out_generate: Path, precisions:
     py = sys.executable
     n = config.generate_repeats
     out = {"vsa2gen": _timed([py, "-m", "vsa2gen", "generate", "--out", str(out_generate)], n)}
+    peers = {"casadi": ("casadi", ()), "casadi_fclean": ("casadi", ("--float-clean",)), "symforce": ("symforce", ()),
+             "sympy": ("sympy", ())}
     for prec in precisions:
-        for peer in ("casadi", "sympy"):
+        for peer, (module, extra) in peers.items():
             _log(f"generating {peer} {prec}")
-            out[f"{peer}_{prec}"] = _timed([py, "-m", f"vsa2gen.bench.{peer}_peer", "--precision", prec,
+            out[f"{peer}_{prec}"] = _timed([py, "-m", f"vsa2gen.bench.{module}_peer", "--precision", prec, *extra,
                                             "--out", str(src)], n)
     return out
 
