@@ -14,5 +14,5 @@ bench: $(STAMP) ## vsa2gen vs CasADi CodeGenerator vs SymPy: host, callgrind, Co
 # Every float of the domains of the generated float sin/cos/asin against libm (a few CPU
 # minutes; the default test suite takes every 127th float). See docs/bench.md.
 .PHONY: check-math
-check-math: $(STAMP)
+check-math: $(STAMP) ## every float of the domains of the fast float sin/cos/asin against libm (minutes)
 	VSA2_FAST_MATH_STRIDE=1 $(PY) -m pytest -q -s tests/test_fast_math.py
