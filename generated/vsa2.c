@@ -32,6 +32,85 @@
 #define VSA2_FABS fabs
 #define VSA2_EXPM1 expm1
 #endif
+#if defined(VSA2_SINGLE_PRECISION) && !defined(VSA2_USE_LIBM)
+#define VSA2_FAST_MATH 1
+#undef VSA2_SIN
+#define VSA2_SIN vsa2_sinf
+#undef VSA2_COS
+#define VSA2_COS vsa2_cosf
+#undef VSA2_ASIN
+#define VSA2_ASIN vsa2_asinf
+#endif
+
+/* sin and cos of one argument, for the kernels' PREFIX_SINCOS(x) (one call, one reduction). */
+typedef struct {
+    vsa2_real s, c;
+} vsa2_sincos_pair;
+#ifndef VSA2_FAST_MATH
+static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
+{
+    vsa2_sincos_pair r;
+    r.s = VSA2_SIN(x);
+    r.c = VSA2_COS(x);
+    return r;
+}
+#endif
+#define VSA2_SINCOS vsa2_sincos
+
+#ifdef VSA2_FAST_MATH
+/* Float sin, cos and asin without libm on the kernels' arguments (VSA2_USE_LIBM restores
+ * libm). The half deflections phi_i/2 lie in |x| < pi/2 (the static bound |phi_i| < pi):
+ * there |x| is folded into [0, pi/4] (cos x = sin(pi/2 - |x|), pi/2 in two parts, the
+ * subtraction exact) and two minimax polynomials give sin and cos; other arguments (q) go
+ * to libm. asin: |x| <= 1/2 directly, else pi/2 - 2 asin(sqrt((1 - |x|)/2)) (1 - |x| exact),
+ * one minimax polynomial on [0, 1/2]. Coefficients: relative-error minimax fits (Lawson),
+ * rounded to float; tests/test_fast_math.py checks every float of the domain against libm
+ * in double (max errors in docs/bench.md). */
+#define VSA2_PIO2_HI 1.57079637050628662109375f
+#define VSA2_PIO2_LO (-4.37113900018624283e-8f)
+
+static inline vsa2_sincos_pair vsa2_sincos(float x)
+{
+    const float a = fabsf(x);
+    vsa2_sincos_pair out;
+    if (a <= VSA2_PIO2_HI) {
+        const int fold = a > 0.785398185253143310546875f;
+        const float r = fold ? (VSA2_PIO2_HI - a) + VSA2_PIO2_LO : a;
+        const float z = r * r;
+        const float sr = r + r * z * (-0.16666655242443085f + z * (0.00833216030150652f + z * -0.00019515279564075172f));
+        const float cr = 1.0f + z * (-0.5f + z * (0.04166661947965622f + z * (-0.001388668199069798f +
+                                                                            z * 2.4383563868468627e-05f)));
+        const float sa = fold ? cr : sr;
+        out.s = x < 0.0f ? -sa : sa;
+        out.c = fold ? sr : cr;
+    } else {
+        out.s = sinf(x);
+        out.c = cosf(x);
+    }
+    return out;
+}
+
+static float vsa2_sinf(float x)
+{
+    return vsa2_sincos(x).s;
+}
+
+static inline float vsa2_asinf(float x)
+{
+    const float a = fabsf(x);
+    const int big = a > 0.5f;
+    float z, z2, p;
+    if (!(a <= 1.0f)) {
+        return NAN; /* NaN and |x| > 1, as libm */
+    }
+    z2 = big ? (1.0f - a) * 0.5f : a * a;
+    z = big ? sqrtf(z2) : a;
+    p = z + z * z2 * (0.16666752099990845f + z2 * (0.07495297491550446f + z2 * (0.045470379292964935f +
+                      z2 * (0.024179495871067047f + z2 * 0.042166341096162796f))));
+    p = big ? (VSA2_PIO2_HI - (p + p)) + VSA2_PIO2_LO : p;
+    return x < 0.0f ? -p : p;
+}
+#endif
 
 
 /* ---- generated kernels: straight-line code, no checks ---- */
@@ -41,15 +120,26 @@
  */
 static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real y[6], vsa2_real b[2], vsa2_real A[4], vsa2_real margin[2])
 {
-    y[0] = x[2];
-    y[1] = x[5];
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
-    const vsa2_real t2 = VSA2_SIN(t1);
+    const vsa2_sincos_pair sc_t2 = VSA2_SINCOS(t1);
+    const vsa2_real t2 = sc_t2.s;
+    const vsa2_real t6 = sc_t2.c;
     const vsa2_real t3 = p->r_over_l * t2;
     const vsa2_real t4 = VSA2_ASIN(t3);
+    const vsa2_real t16 = x[1] - x[2];
+    const vsa2_real t17 = t16 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t18 = VSA2_SINCOS(t17);
+    const vsa2_real t18 = sc_t18.s;
+    const vsa2_real t22 = sc_t18.c;
+    const vsa2_real t19 = p->r_over_l * t18;
+    const vsa2_real t20 = VSA2_ASIN(t19);
+    const vsa2_sincos_pair sc_t36 = VSA2_SINCOS(x[2]);
+    const vsa2_real t36 = sc_t36.s;
+    const vsa2_real t70 = sc_t36.c;
+    y[0] = x[2];
+    y[1] = x[5];
     const vsa2_real t5 = t4 - t1;
-    const vsa2_real t6 = VSA2_COS(t1);
     const vsa2_real t7 = p->r_over_l * t6;
     const vsa2_real t8 = t3 * t3;
     const vsa2_real t9 = VSA2_R(1.0) - t8;
@@ -60,13 +150,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real
     const vsa2_real t13 = t12 / VSA2_R(2.0);
     const vsa2_real t14 = t5 * t13;
     const vsa2_real t15 = p->k * t14;
-    const vsa2_real t16 = x[1] - x[2];
-    const vsa2_real t17 = t16 / VSA2_R(2.0);
-    const vsa2_real t18 = VSA2_SIN(t17);
-    const vsa2_real t19 = p->r_over_l * t18;
-    const vsa2_real t20 = VSA2_ASIN(t19);
     const vsa2_real t21 = t20 - t17;
-    const vsa2_real t22 = VSA2_COS(t17);
     const vsa2_real t23 = p->r_over_l * t22;
     const vsa2_real t24 = t19 * t19;
     const vsa2_real t25 = VSA2_R(1.0) - t24;
@@ -81,7 +165,6 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real
     const vsa2_real t33 = t32 + t32;
     const vsa2_real t34 = p->Dq * x[5];
     const vsa2_real t35 = t33 - t34;
-    const vsa2_real t36 = VSA2_SIN(x[2]);
     const vsa2_real t37 = p->mgd * t36;
     const vsa2_real t38 = t35 - t37;
     const vsa2_real r2 = VSA2_R(1.0) / p->M;
@@ -117,7 +200,6 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real
     const vsa2_real t67 = t66 + t66;
     const vsa2_real t68 = p->Dq * t39;
     const vsa2_real t69 = t67 - t68;
-    const vsa2_real t70 = VSA2_COS(x[2]);
     const vsa2_real t71 = t70 * x[5];
     const vsa2_real t72 = p->mgd * t71;
     const vsa2_real t73 = t69 - t72;
@@ -257,10 +339,22 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
-    const vsa2_real t2 = VSA2_COS(t1);
-    const vsa2_real t3 = p->r_over_l * t2;
-    const vsa2_real t4 = VSA2_SIN(t1);
+    const vsa2_sincos_pair sc_t4 = VSA2_SINCOS(t1);
+    const vsa2_real t4 = sc_t4.s;
+    const vsa2_real t2 = sc_t4.c;
     const vsa2_real t5 = p->r_over_l * t4;
+    const vsa2_real t13 = VSA2_ASIN(t5);
+    const vsa2_real t29 = x[1] - x[2];
+    const vsa2_real t30 = t29 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t33 = VSA2_SINCOS(t30);
+    const vsa2_real t33 = sc_t33.s;
+    const vsa2_real t31 = sc_t33.c;
+    const vsa2_real t34 = p->r_over_l * t33;
+    const vsa2_real t42 = VSA2_ASIN(t34);
+    const vsa2_sincos_pair sc_t97 = VSA2_SINCOS(x[2]);
+    const vsa2_real t97 = sc_t97.s;
+    const vsa2_real t112 = sc_t97.c;
+    const vsa2_real t3 = p->r_over_l * t2;
     const vsa2_real t6 = t5 * t5;
     const vsa2_real t7 = VSA2_R(1.0) - t6;
     const vsa2_real t8 = VSA2_SQRT(t7);
@@ -269,7 +363,6 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     const vsa2_real t10 = t9 - VSA2_R(1.0);
     const vsa2_real t11 = t10 / VSA2_R(2.0);
     const vsa2_real t12 = t11 * t11;
-    const vsa2_real t13 = VSA2_ASIN(t5);
     const vsa2_real t14 = t13 - t1;
     const vsa2_real t15 = p->r_over_l * p->r_over_l;
     const vsa2_real t16 = t15 - VSA2_R(1.0);
@@ -288,12 +381,7 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     const vsa2_real r2 = VSA2_R(1.0) / p->M;
     const vsa2_real t28 = t27 * r2;
     A[0] = t28;
-    const vsa2_real t29 = x[1] - x[2];
-    const vsa2_real t30 = t29 / VSA2_R(2.0);
-    const vsa2_real t31 = VSA2_COS(t30);
     const vsa2_real t32 = p->r_over_l * t31;
-    const vsa2_real t33 = VSA2_SIN(t30);
-    const vsa2_real t34 = p->r_over_l * t33;
     const vsa2_real t35 = t34 * t34;
     const vsa2_real t36 = VSA2_R(1.0) - t35;
     const vsa2_real t37 = VSA2_SQRT(t36);
@@ -302,7 +390,6 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     const vsa2_real t39 = t38 - VSA2_R(1.0);
     const vsa2_real t40 = t39 / VSA2_R(2.0);
     const vsa2_real t41 = t40 * t40;
-    const vsa2_real t42 = VSA2_ASIN(t34);
     const vsa2_real t43 = t42 - t30;
     const vsa2_real t44 = t16 * t34;
     const vsa2_real t45 = r3;
@@ -360,7 +447,6 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     const vsa2_real t94 = t93 + t93;
     const vsa2_real t95 = p->Dq * x[5];
     const vsa2_real t96 = t94 - t95;
-    const vsa2_real t97 = VSA2_SIN(x[2]);
     const vsa2_real t98 = p->mgd * t97;
     const vsa2_real t99 = t96 - t98;
     const vsa2_real t100 = t99 * r2;
@@ -375,7 +461,6 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
     const vsa2_real t109 = t108 + t108;
     const vsa2_real t110 = p->Dq * t100;
     const vsa2_real t111 = t109 - t110;
-    const vsa2_real t112 = VSA2_COS(x[2]);
     const vsa2_real t113 = t112 * x[5];
     const vsa2_real t114 = p->mgd * t113;
     const vsa2_real t115 = t111 - t114;
@@ -496,10 +581,36 @@ static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2
 static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3], const vsa2_real phi0[2], vsa2_real phi[2], vsa2_real dphi[2], vsa2_real ddphi[2], vsa2_real comp[2], vsa2_real J[4], vsa2_real margin[2], vsa2_real margin0[2], vsa2_real aux[5])
 {
     const vsa2_real t0 = phi0[1] / VSA2_R(2.0);
-    const vsa2_real t1 = VSA2_COS(t0);
-    const vsa2_real t2 = p->r_over_l * t1;
-    const vsa2_real t3 = VSA2_SIN(t0);
+    const vsa2_sincos_pair sc_t3 = VSA2_SINCOS(t0);
+    const vsa2_real t3 = sc_t3.s;
+    const vsa2_real t1 = sc_t3.c;
     const vsa2_real t4 = p->r_over_l * t3;
+    const vsa2_real t35 = VSA2_ASIN(t4);
+    const vsa2_real t55 = phi0[0] / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t58 = VSA2_SINCOS(t55);
+    const vsa2_real t58 = sc_t58.s;
+    const vsa2_real t56 = sc_t58.c;
+    const vsa2_real t59 = p->r_over_l * t58;
+    const vsa2_real t71 = VSA2_ASIN(t59);
+    const vsa2_sincos_pair sc_t127 = VSA2_SINCOS(qd[0]);
+    const vsa2_real t127 = sc_t127.s;
+    const vsa2_real t163 = sc_t127.c;
+    const vsa2_real t411 = x[0] - x[2];
+    const vsa2_real t412 = t411 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t413 = VSA2_SINCOS(t412);
+    const vsa2_real t413 = sc_t413.s;
+    const vsa2_real t417 = sc_t413.c;
+    const vsa2_real t414 = p->r_over_l * t413;
+    const vsa2_real t415 = VSA2_ASIN(t414);
+    const vsa2_real t430 = x[1] - x[2];
+    const vsa2_real t431 = t430 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t432 = VSA2_SINCOS(t431);
+    const vsa2_real t432 = sc_t432.s;
+    const vsa2_real t436 = sc_t432.c;
+    const vsa2_real t433 = p->r_over_l * t432;
+    const vsa2_real t434 = VSA2_ASIN(t433);
+    const vsa2_real t455 = VSA2_SIN(x[2]);
+    const vsa2_real t2 = p->r_over_l * t1;
     const vsa2_real t5 = t4 * t4;
     const vsa2_real t6 = VSA2_R(1.0) - t5;
     const vsa2_real t7 = VSA2_SQRT(t6);
@@ -531,7 +642,6 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[6], const vsa2
     const vsa2_real t32 = t13 * r0;
     const vsa2_real t33 = t32 + (-VSA2_R(0.5));
     const vsa2_real t34 = t31 * t33;
-    const vsa2_real t35 = VSA2_ASIN(t4);
     const vsa2_real t36 = t35 - t0;
     const vsa2_real t37 = t25 * t13;
     const vsa2_real t38 = t29 * t37;
@@ -551,11 +661,7 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[6], const vsa2
     const vsa2_real t52 = t23 + t51;
     const vsa2_real t53 = p->k * t52;
     const vsa2_real t54 = t53 + t53;
-    const vsa2_real t55 = phi0[0] / VSA2_R(2.0);
-    const vsa2_real t56 = VSA2_COS(t55);
     const vsa2_real t57 = p->r_over_l * t56;
-    const vsa2_real t58 = VSA2_SIN(t55);
-    const vsa2_real t59 = p->r_over_l * t58;
     const vsa2_real t60 = t59 * t59;
     const vsa2_real t61 = VSA2_R(1.0) - t60;
     const vsa2_real t62 = VSA2_SQRT(t61);
@@ -568,7 +674,6 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[6], const vsa2
     const vsa2_real t68 = t67 * r2;
     const vsa2_real t69 = t68 + (-VSA2_R(0.5));
     const vsa2_real t70 = t65 * t69;
-    const vsa2_real t71 = VSA2_ASIN(t59);
     const vsa2_real t72 = t71 - t55;
     const vsa2_real t73 = t63 * r2;
     const vsa2_real t74 = t59 + t59;
@@ -625,7 +730,6 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[6], const vsa2
     const vsa2_real t124 = p->M * qd[2];
     const vsa2_real t125 = p->Dq * qd[1];
     const vsa2_real t126 = t124 + t125;
-    const vsa2_real t127 = VSA2_SIN(qd[0]);
     const vsa2_real t128 = p->mgd * t127;
     const vsa2_real t129 = t126 + t128;
     const vsa2_real t130 = t129 + tj[0];
@@ -663,7 +767,6 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[6], const vsa2
     const vsa2_real t160 = p->M * qd[3];
     const vsa2_real t161 = p->Dq * qd[2];
     const vsa2_real t162 = t160 + t161;
-    const vsa2_real t163 = VSA2_COS(qd[0]);
     const vsa2_real t164 = t163 * qd[1];
     const vsa2_real t165 = p->mgd * t164;
     const vsa2_real t166 = t162 + t165;
@@ -915,13 +1018,7 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[6], const vsa2
     const vsa2_real t409 = t407 - t408;
     ddphi[1] = t409;
     const vsa2_real t410 = p->D * x[3];
-    const vsa2_real t411 = x[0] - x[2];
-    const vsa2_real t412 = t411 / VSA2_R(2.0);
-    const vsa2_real t413 = VSA2_SIN(t412);
-    const vsa2_real t414 = p->r_over_l * t413;
-    const vsa2_real t415 = VSA2_ASIN(t414);
     const vsa2_real t416 = t415 - t412;
-    const vsa2_real t417 = VSA2_COS(t412);
     const vsa2_real t418 = p->r_over_l * t417;
     const vsa2_real t419 = t414 * t414;
     const vsa2_real t420 = VSA2_R(1.0) - t419;
@@ -935,13 +1032,7 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[6], const vsa2
     const vsa2_real t428 = t410 + t427;
     comp[0] = t428;
     const vsa2_real t429 = p->D * x[4];
-    const vsa2_real t430 = x[1] - x[2];
-    const vsa2_real t431 = t430 / VSA2_R(2.0);
-    const vsa2_real t432 = VSA2_SIN(t431);
-    const vsa2_real t433 = p->r_over_l * t432;
-    const vsa2_real t434 = VSA2_ASIN(t433);
     const vsa2_real t435 = t434 - t431;
-    const vsa2_real t436 = VSA2_COS(t431);
     const vsa2_real t437 = p->r_over_l * t436;
     const vsa2_real t438 = t433 * t433;
     const vsa2_real t439 = VSA2_R(1.0) - t438;
@@ -970,7 +1061,6 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[6], const vsa2
     const vsa2_real t452 = p->Dq * x[5];
     const vsa2_real t453 = p->D * t448;
     const vsa2_real t454 = t452 + t453;
-    const vsa2_real t455 = VSA2_SIN(x[2]);
     const vsa2_real t456 = p->mgd * t455;
     const vsa2_real t457 = t454 + t456;
     aux[1] = t457;
@@ -991,12 +1081,13 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[6], const vsa2
 static void vsa2_k_spring(const vsa2_params *p, const vsa2_real phi[1], vsa2_real s[5], vsa2_real margin[1])
 {
     const vsa2_real t0 = phi[0] / VSA2_R(2.0);
-    const vsa2_real t1 = VSA2_SIN(t0);
+    const vsa2_sincos_pair sc_t1 = VSA2_SINCOS(t0);
+    const vsa2_real t1 = sc_t1.s;
+    const vsa2_real t5 = sc_t1.c;
     const vsa2_real t2 = p->r_over_l * t1;
     const vsa2_real t3 = VSA2_ASIN(t2);
     const vsa2_real t4 = t3 - t0;
     s[0] = t4;
-    const vsa2_real t5 = VSA2_COS(t0);
     const vsa2_real t6 = p->r_over_l * t5;
     const vsa2_real t7 = t2 * t2;
     const vsa2_real t8 = VSA2_R(1.0) - t7;
@@ -1061,6 +1152,7 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real phi[1], vsa2_rea
  */
 static void vsa2_k_momentum(const vsa2_params *p, const vsa2_real x[6], vsa2_real ph[2])
 {
+    const vsa2_real t7 = VSA2_SIN(x[2]);
     const vsa2_real t0 = x[3] + x[4];
     const vsa2_real t1 = p->B * t0;
     const vsa2_real t2 = p->M * x[5];
@@ -1069,7 +1161,6 @@ static void vsa2_k_momentum(const vsa2_params *p, const vsa2_real x[6], vsa2_rea
     const vsa2_real t4 = p->Dq * x[5];
     const vsa2_real t5 = p->D * t0;
     const vsa2_real t6 = t4 + t5;
-    const vsa2_real t7 = VSA2_SIN(x[2]);
     const vsa2_real t8 = p->mgd * t7;
     const vsa2_real t9 = t6 + t8;
     ph[1] = t9;
@@ -1205,11 +1296,25 @@ static int vsa2_params_finite(const vsa2_params *p)
     return p->r_over_l * VSA2_R(0.0) + p->k * VSA2_R(0.0) + p->B * VSA2_R(0.0) + p->D * VSA2_R(0.0) + p->M * VSA2_R(0.0) + p->Dq * VSA2_R(0.0) + p->mgd * VSA2_R(0.0) == VSA2_R(0.0);
 }
 
-/* 0 for NaN and inf too, so a parameter set in range is also finite. Non-short-circuit `&`:
- * every test is cheap, branches are not. */
+/* The ranges alone: 0 for NaN, not for inf. Non-short-circuit `&`: every test is cheap,
+ * branches are not. The laws' success path needs no more: an infinite M or B zeroes a row of A
+ * (singular), and every other parameter reaches tau or aux through a product with a state
+ * term or a sum with a finite one (inf * 0 is NaN), so the result check fails and the failure
+ * path reports VSA2_E_NONFINITE (tests/test_core_errors.py). */
+static int vsa2_params_ranges(const vsa2_params *p)
+{
+    return (p->r_over_l > VSA2_R(1.0))
+         & (p->k > VSA2_R(0.0))
+         & (p->B > VSA2_R(0.0))
+         & (p->D >= VSA2_R(0.0))
+         & (p->M > VSA2_R(0.0))
+         & (p->Dq >= VSA2_R(0.0));
+}
+
+/* In range and finite. */
 static int vsa2_params_in_range(const vsa2_params *p)
 {
-    return vsa2_params_finite(p) & (p->r_over_l > VSA2_R(1.0)) & (p->k > VSA2_R(0.0)) & (p->B > VSA2_R(0.0)) & (p->D >= VSA2_R(0.0)) & (p->M > VSA2_R(0.0)) & (p->Dq >= VSA2_R(0.0));
+    return vsa2_params_finite(p) & vsa2_params_ranges(p);
 }
 
 /* Static part of the domain test, before any evaluation: |phi_i| < pi.
@@ -1357,7 +1462,7 @@ int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real 
 {
     vsa2_real A[4], w[2], margin[2];
     const int ptrs = p && kq && ks && x && qd && sd && tau && aux;
-    int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
+    int rc = ptrs && vsa2_params_ranges(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         vsa2_k_track(p, kq, ks, x, qd, sd, A, w, margin, aux);
         rc = vsa2_finish_law(A, w, margin, aux, tau);
@@ -1389,7 +1494,7 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
 {
     vsa2_real A[4], w[2], margin[2];
     const int ptrs = p && kr && ks && x && sd && tau && aux;
-    int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
+    int rc = ptrs && vsa2_params_ranges(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         static const vsa2_real qd_rest[5] = {VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0)};
         const vsa2_real kq[4] = {VSA2_R(0.0), kr[0], kr[1], kr[2]};
