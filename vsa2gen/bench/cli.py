@@ -8,6 +8,7 @@ from typing import Any
 
 from ..paths import repo_root
 from .problem import BenchConfig
+from .variants import all_variants
 
 
 def _at_least(low: float, kind: type) -> Any:
@@ -45,8 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--generate-repeats", type=_at_least(1, int), default=d.generate_repeats, metavar="N",
                    help=f"fresh-process runs of each generator, >= 1 (default {d.generate_repeats})")
     p.add_argument("--variants", nargs="*", default=None, metavar="ID",
-                   help="variant ids to run, NAME[_plain|_kernels]_PRECISION with NAME vsa2gen, casadi or sympy and "
-                        "PRECISION f64 or f32, e.g. vsa2gen_f32 casadi_f32 (default: all)")
+                   help="variant ids to run, of " + " ".join(v.id for v in all_variants()) + " (default: all)")
     p.set_defaults(run=run)
 
 
