@@ -116,8 +116,11 @@ FW_SUMMARY = re.compile(r"max \|q - q_d\| (\S+) rad, max \|sigma - sigma_d\| (\S
                     reason="arm-none-eabi-gcc or qemu-system-arm not on PATH (.ci/run installs them)")
 def test_example_firmware_runs_under_qemu(tmp_path: Path) -> None:
     build = tmp_path / "example"
-    _run([CMAKE, "-S", ROOT / "examples" / "mps2-an386", "-B", build, *GENERATOR,
-          f"-DCMAKE_TOOLCHAIN_FILE={ROOT / 'cmake' / 'arm-none-eabi-cortex-m4f.cmake'}"])
+    # The documented command, from the repository's root with the toolchain file's relative path.
+    _run([CMAKE, "-S", "examples/mps2-an386", "-B", build, *GENERATOR,
+          "-DCMAKE_TOOLCHAIN_FILE=cmake/arm-none-eabi-cortex-m4f.cmake"], cwd=ROOT)
+    cache = (build / "CMakeCache.txt").read_text()
+    assert re.search(r"CMAKE_C_COMPILER_AR:FILEPATH=.*arm-none-eabi-gcc-ar", cache)  # really cross-compiled
     _run([CMAKE, "--build", build, "-j2"])
     elf = build / "vsa2_example.elf"
     res = subprocess.run(["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",

@@ -2,6 +2,10 @@
 #   cmake -S examples/mps2-an386 -B build/example -DCMAKE_TOOLCHAIN_FILE=cmake/arm-none-eabi-cortex-m4f.cmake
 #   cmake --build build/example && cmake --build build/example --target run
 cmake_minimum_required(VERSION 3.16)
+# A firmware only cross-compiles: without a toolchain file, use the repository's Cortex-M4F one.
+if(NOT CMAKE_TOOLCHAIN_FILE)
+  set(CMAKE_TOOLCHAIN_FILE "${CMAKE_CURRENT_LIST_DIR}/../../cmake/arm-none-eabi-cortex-m4f.cmake")
+endif()
 project(vsa2_example_mps2_an386 C)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
