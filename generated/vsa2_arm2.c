@@ -32,6 +32,19 @@
 #define VSA2_EXPM1 expm1
 #endif
 
+/* sin and cos of one argument, for the kernels' PREFIX_SINCOS(x) (one call, one reduction). */
+typedef struct {
+    vsa2_real s, c;
+} vsa2_sincos_pair;
+static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
+{
+    vsa2_sincos_pair r;
+    r.s = VSA2_SIN(x);
+    r.c = VSA2_COS(x);
+    return r;
+}
+#define VSA2_SINCOS vsa2_sincos
+
 
 #define VSA2_ARM2_NN 4 /* size of the decoupling matrix A */
 
@@ -42,13 +55,46 @@
  */
 static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vsa2_real y[12], vsa2_real b[4], vsa2_real A[16], vsa2_real det[1], vsa2_real margin[6])
 {
+    const vsa2_sincos_pair sc_t0 = VSA2_SINCOS(x[4]);
+    const vsa2_real t0 = sc_t0.s;
+    const vsa2_real t2 = sc_t0.c;
+    const vsa2_real t15 = x[4] + x[5];
+    const vsa2_sincos_pair sc_t16 = VSA2_SINCOS(t15);
+    const vsa2_real t16 = sc_t16.s;
+    const vsa2_real t18 = sc_t16.c;
+    const vsa2_real t109 = x[0] - x[4];
+    const vsa2_real t110 = t109 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t111 = VSA2_SINCOS(t110);
+    const vsa2_real t111 = sc_t111.s;
+    const vsa2_real t115 = sc_t111.c;
+    const vsa2_real t112 = p[0] * t111;
+    const vsa2_real t113 = VSA2_ASIN(t112);
+    const vsa2_real t125 = x[2] - x[4];
+    const vsa2_real t126 = t125 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t127 = VSA2_SINCOS(t126);
+    const vsa2_real t127 = sc_t127.s;
+    const vsa2_real t131 = sc_t127.c;
+    const vsa2_real t128 = p[0] * t127;
+    const vsa2_real t129 = VSA2_ASIN(t128);
+    const vsa2_real t185 = x[1] - x[5];
+    const vsa2_real t186 = t185 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t187 = VSA2_SINCOS(t186);
+    const vsa2_real t187 = sc_t187.s;
+    const vsa2_real t191 = sc_t187.c;
+    const vsa2_real t188 = p[1] * t187;
+    const vsa2_real t189 = VSA2_ASIN(t188);
+    const vsa2_real t201 = x[3] - x[5];
+    const vsa2_real t202 = t201 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t203 = VSA2_SINCOS(t202);
+    const vsa2_real t203 = sc_t203.s;
+    const vsa2_real t207 = sc_t203.c;
+    const vsa2_real t204 = p[1] * t203;
+    const vsa2_real t205 = VSA2_ASIN(t204);
     y[0] = x[4];
     y[1] = x[5];
     y[2] = x[10];
     y[3] = x[11];
-    const vsa2_real t0 = VSA2_SIN(x[4]);
     const vsa2_real t1 = p[14] * t0;
-    const vsa2_real t2 = VSA2_COS(x[4]);
     const vsa2_real t3 = p[16] * t2;
     const vsa2_real t4 = t1 + t3;
     const vsa2_real t5 = t4 + t4;
@@ -61,10 +107,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t12 = t9 - t11;
     const vsa2_real t13 = p[12] * t12;
     const vsa2_real t14 = p[10] * t0;
-    const vsa2_real t15 = x[4] + x[5];
-    const vsa2_real t16 = VSA2_SIN(t15);
     const vsa2_real t17 = p[15] * t16;
-    const vsa2_real t18 = VSA2_COS(t15);
     const vsa2_real t19 = p[17] * t18;
     const vsa2_real t20 = t17 + t19;
     const vsa2_real t21 = t14 + t20;
@@ -155,13 +198,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t106 = t0 * t105;
     const vsa2_real t107 = t100 + t106;
     const vsa2_real t108 = t80 + t107;
-    const vsa2_real t109 = x[0] - x[4];
-    const vsa2_real t110 = t109 / VSA2_R(2.0);
-    const vsa2_real t111 = VSA2_SIN(t110);
-    const vsa2_real t112 = p[0] * t111;
-    const vsa2_real t113 = VSA2_ASIN(t112);
     const vsa2_real t114 = t113 - t110;
-    const vsa2_real t115 = VSA2_COS(t110);
     const vsa2_real t116 = p[0] * t115;
     const vsa2_real t117 = t112 * t112;
     const vsa2_real t118 = VSA2_R(1.0) - t117;
@@ -172,13 +209,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t122 = t121 / VSA2_R(2.0);
     const vsa2_real t123 = t114 * t122;
     const vsa2_real t124 = p[2] * t123;
-    const vsa2_real t125 = x[2] - x[4];
-    const vsa2_real t126 = t125 / VSA2_R(2.0);
-    const vsa2_real t127 = VSA2_SIN(t126);
-    const vsa2_real t128 = p[0] * t127;
-    const vsa2_real t129 = VSA2_ASIN(t128);
     const vsa2_real t130 = t129 - t126;
-    const vsa2_real t131 = VSA2_COS(t126);
     const vsa2_real t132 = p[0] * t131;
     const vsa2_real t133 = t128 * t128;
     const vsa2_real t134 = VSA2_R(1.0) - t133;
@@ -234,13 +265,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t182 = p[9] * x[11];
     const vsa2_real t183 = t181 + t182;
     const vsa2_real t184 = t183 + t91;
-    const vsa2_real t185 = x[1] - x[5];
-    const vsa2_real t186 = t185 / VSA2_R(2.0);
-    const vsa2_real t187 = VSA2_SIN(t186);
-    const vsa2_real t188 = p[1] * t187;
-    const vsa2_real t189 = VSA2_ASIN(t188);
     const vsa2_real t190 = t189 - t186;
-    const vsa2_real t191 = VSA2_COS(t186);
     const vsa2_real t192 = p[1] * t191;
     const vsa2_real t193 = t188 * t188;
     const vsa2_real t194 = VSA2_R(1.0) - t193;
@@ -251,13 +276,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[22], const vsa2_real x[12], vs
     const vsa2_real t198 = t197 / VSA2_R(2.0);
     const vsa2_real t199 = t190 * t198;
     const vsa2_real t200 = p[3] * t199;
-    const vsa2_real t201 = x[3] - x[5];
-    const vsa2_real t202 = t201 / VSA2_R(2.0);
-    const vsa2_real t203 = VSA2_SIN(t202);
-    const vsa2_real t204 = p[1] * t203;
-    const vsa2_real t205 = VSA2_ASIN(t204);
     const vsa2_real t206 = t205 - t202;
-    const vsa2_real t207 = VSA2_COS(t202);
     const vsa2_real t208 = p[1] * t207;
     const vsa2_real t209 = t204 * t204;
     const vsa2_real t210 = VSA2_R(1.0) - t209;
@@ -1678,10 +1697,40 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
 {
     const vsa2_real t0 = x[0] - x[4];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
-    const vsa2_real t2 = VSA2_COS(t1);
-    const vsa2_real t3 = p[0] * t2;
-    const vsa2_real t4 = VSA2_SIN(t1);
+    const vsa2_sincos_pair sc_t4 = VSA2_SINCOS(t1);
+    const vsa2_real t4 = sc_t4.s;
+    const vsa2_real t2 = sc_t4.c;
     const vsa2_real t5 = p[0] * t4;
+    const vsa2_real t18 = VSA2_ASIN(t5);
+    const vsa2_sincos_pair sc_t35 = VSA2_SINCOS(x[4]);
+    const vsa2_real t35 = sc_t35.s;
+    const vsa2_real t37 = sc_t35.c;
+    const vsa2_real t49 = x[4] + x[5];
+    const vsa2_sincos_pair sc_t50 = VSA2_SINCOS(t49);
+    const vsa2_real t50 = sc_t50.s;
+    const vsa2_real t52 = sc_t50.c;
+    const vsa2_real t86 = x[1] - x[5];
+    const vsa2_real t87 = t86 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t90 = VSA2_SINCOS(t87);
+    const vsa2_real t90 = sc_t90.s;
+    const vsa2_real t88 = sc_t90.c;
+    const vsa2_real t91 = p[1] * t90;
+    const vsa2_real t104 = VSA2_ASIN(t91);
+    const vsa2_real t124 = x[2] - x[4];
+    const vsa2_real t125 = t124 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t128 = VSA2_SINCOS(t125);
+    const vsa2_real t128 = sc_t128.s;
+    const vsa2_real t126 = sc_t128.c;
+    const vsa2_real t129 = p[0] * t128;
+    const vsa2_real t141 = VSA2_ASIN(t129);
+    const vsa2_real t163 = x[3] - x[5];
+    const vsa2_real t164 = t163 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t167 = VSA2_SINCOS(t164);
+    const vsa2_real t167 = sc_t167.s;
+    const vsa2_real t165 = sc_t167.c;
+    const vsa2_real t168 = p[1] * t167;
+    const vsa2_real t180 = VSA2_ASIN(t168);
+    const vsa2_real t3 = p[0] * t2;
     const vsa2_real t6 = t5 * t5;
     const vsa2_real t7 = VSA2_R(1.0) - t6;
     const vsa2_real t8 = VSA2_SQRT(t7);
@@ -1696,7 +1745,6 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t15 = t14 * r0;
     const vsa2_real t16 = t15 - t12;
     const vsa2_real t17 = t11 * t16;
-    const vsa2_real t18 = VSA2_ASIN(t5);
     const vsa2_real t19 = t18 - t1;
     const vsa2_real t20 = t9 * r0;
     const vsa2_real t21 = t5 + t5;
@@ -1713,9 +1761,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t32 = t17 + t31;
     const vsa2_real t33 = p[2] * t32;
     const vsa2_real t34 = t33 + t33;
-    const vsa2_real t35 = VSA2_SIN(x[4]);
     const vsa2_real t36 = p[14] * t35;
-    const vsa2_real t37 = VSA2_COS(x[4]);
     const vsa2_real t38 = p[16] * t37;
     const vsa2_real t39 = t36 + t38;
     const vsa2_real t40 = t39 * t39;
@@ -1727,10 +1773,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t46 = p[12] * t45;
     const vsa2_real t47 = t46 + p[18];
     const vsa2_real t48 = p[10] * t35;
-    const vsa2_real t49 = x[4] + x[5];
-    const vsa2_real t50 = VSA2_SIN(t49);
     const vsa2_real t51 = p[15] * t50;
-    const vsa2_real t52 = VSA2_COS(t49);
     const vsa2_real t53 = p[17] * t52;
     const vsa2_real t54 = t51 + t53;
     const vsa2_real t55 = t48 + t54;
@@ -1767,12 +1810,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t84 = t73 * t83;
     const vsa2_real t85 = t67 + t84;
     A[0] = t85;
-    const vsa2_real t86 = x[1] - x[5];
-    const vsa2_real t87 = t86 / VSA2_R(2.0);
-    const vsa2_real t88 = VSA2_COS(t87);
     const vsa2_real t89 = p[1] * t88;
-    const vsa2_real t90 = VSA2_SIN(t87);
-    const vsa2_real t91 = p[1] * t90;
     const vsa2_real t92 = t91 * t91;
     const vsa2_real t93 = VSA2_R(1.0) - t92;
     const vsa2_real t94 = VSA2_SQRT(t93);
@@ -1787,7 +1825,6 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t101 = t100 * r5;
     const vsa2_real t102 = t101 - t98;
     const vsa2_real t103 = t97 * t102;
-    const vsa2_real t104 = VSA2_ASIN(t91);
     const vsa2_real t105 = t104 - t87;
     const vsa2_real t106 = t95 * r5;
     const vsa2_real t107 = t91 + t91;
@@ -1808,12 +1845,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t122 = t73 * t121;
     const vsa2_real t123 = -t122;
     A[1] = t123;
-    const vsa2_real t124 = x[2] - x[4];
-    const vsa2_real t125 = t124 / VSA2_R(2.0);
-    const vsa2_real t126 = VSA2_COS(t125);
     const vsa2_real t127 = p[0] * t126;
-    const vsa2_real t128 = VSA2_SIN(t125);
-    const vsa2_real t129 = p[0] * t128;
     const vsa2_real t130 = t129 * t129;
     const vsa2_real t131 = VSA2_R(1.0) - t130;
     const vsa2_real t132 = VSA2_SQRT(t131);
@@ -1826,7 +1858,6 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t138 = t137 * r8;
     const vsa2_real t139 = t138 - t12;
     const vsa2_real t140 = t135 * t139;
-    const vsa2_real t141 = VSA2_ASIN(t129);
     const vsa2_real t142 = t141 - t125;
     const vsa2_real t143 = t133 * r8;
     const vsa2_real t144 = t129 + t129;
@@ -1849,12 +1880,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t161 = t73 * t160;
     const vsa2_real t162 = t158 + t161;
     A[2] = t162;
-    const vsa2_real t163 = x[3] - x[5];
-    const vsa2_real t164 = t163 / VSA2_R(2.0);
-    const vsa2_real t165 = VSA2_COS(t164);
     const vsa2_real t166 = p[1] * t165;
-    const vsa2_real t167 = VSA2_SIN(t164);
-    const vsa2_real t168 = p[1] * t167;
     const vsa2_real t169 = t168 * t168;
     const vsa2_real t170 = VSA2_R(1.0) - t169;
     const vsa2_real t171 = VSA2_SQRT(t170);
@@ -1867,7 +1893,6 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
     const vsa2_real t177 = t176 * r10;
     const vsa2_real t178 = t177 - t98;
     const vsa2_real t179 = t174 * t178;
-    const vsa2_real t180 = VSA2_ASIN(t168);
     const vsa2_real t181 = t180 - t164;
     const vsa2_real t182 = t172 * r10;
     const vsa2_real t183 = t168 + t168;
@@ -3267,9 +3292,14 @@ static void vsa2_arm2_k_track(const vsa2_real p[22], const vsa2_real kq[8], cons
  */
 static void vsa2_arm2_k_rigid(const vsa2_real p[22], const vsa2_real x[12], vsa2_real M[4], vsa2_real C[4], vsa2_real g[2])
 {
-    const vsa2_real t0 = VSA2_SIN(x[4]);
+    const vsa2_sincos_pair sc_t0 = VSA2_SINCOS(x[4]);
+    const vsa2_real t0 = sc_t0.s;
+    const vsa2_real t2 = sc_t0.c;
+    const vsa2_real t14 = x[4] + x[5];
+    const vsa2_sincos_pair sc_t15 = VSA2_SINCOS(t14);
+    const vsa2_real t15 = sc_t15.s;
+    const vsa2_real t17 = sc_t15.c;
     const vsa2_real t1 = p[14] * t0;
-    const vsa2_real t2 = VSA2_COS(x[4]);
     const vsa2_real t3 = p[16] * t2;
     const vsa2_real t4 = t1 + t3;
     const vsa2_real t5 = t4 * t4;
@@ -3281,10 +3311,7 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[22], const vsa2_real x[12], vsa2
     const vsa2_real t11 = p[12] * t10;
     const vsa2_real t12 = t11 + p[18];
     const vsa2_real t13 = p[10] * t0;
-    const vsa2_real t14 = x[4] + x[5];
-    const vsa2_real t15 = VSA2_SIN(t14);
     const vsa2_real t16 = p[15] * t15;
-    const vsa2_real t17 = VSA2_COS(t14);
     const vsa2_real t18 = p[17] * t17;
     const vsa2_real t19 = t16 + t18;
     const vsa2_real t20 = t13 + t19;
@@ -3430,11 +3457,16 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[22], const vsa2_real x[12], vsa2
  */
 static void vsa2_arm2_k_momentum(const vsa2_real p[22], const vsa2_real x[12], vsa2_real ph[4])
 {
+    const vsa2_sincos_pair sc_t2 = VSA2_SINCOS(x[4]);
+    const vsa2_real t2 = sc_t2.s;
+    const vsa2_real t4 = sc_t2.c;
+    const vsa2_real t16 = x[4] + x[5];
+    const vsa2_sincos_pair sc_t17 = VSA2_SINCOS(t16);
+    const vsa2_real t17 = sc_t17.s;
+    const vsa2_real t19 = sc_t17.c;
     const vsa2_real t0 = x[6] + x[8];
     const vsa2_real t1 = p[4] * t0;
-    const vsa2_real t2 = VSA2_SIN(x[4]);
     const vsa2_real t3 = p[14] * t2;
-    const vsa2_real t4 = VSA2_COS(x[4]);
     const vsa2_real t5 = p[16] * t4;
     const vsa2_real t6 = t3 + t5;
     const vsa2_real t7 = t6 * t6;
@@ -3446,10 +3478,7 @@ static void vsa2_arm2_k_momentum(const vsa2_real p[22], const vsa2_real x[12], v
     const vsa2_real t13 = p[12] * t12;
     const vsa2_real t14 = t13 + p[18];
     const vsa2_real t15 = p[10] * t2;
-    const vsa2_real t16 = x[4] + x[5];
-    const vsa2_real t17 = VSA2_SIN(t16);
     const vsa2_real t18 = p[15] * t17;
-    const vsa2_real t19 = VSA2_COS(t16);
     const vsa2_real t20 = p[17] * t19;
     const vsa2_real t21 = t18 + t20;
     const vsa2_real t22 = t15 + t21;
@@ -3617,10 +3646,10 @@ static void vsa2_arm2_k_phi_max(const vsa2_real p[22], vsa2_real phi_max[2])
 {
     const vsa2_real t0 = VSA2_R(1.0) / p[0];
     const vsa2_real t1 = VSA2_ASIN(t0);
-    const vsa2_real t2 = t1 + t1;
-    phi_max[0] = t2;
     const vsa2_real t3 = VSA2_R(1.0) / p[1];
     const vsa2_real t4 = VSA2_ASIN(t3);
+    const vsa2_real t2 = t1 + t1;
+    phi_max[0] = t2;
     const vsa2_real t5 = t4 + t4;
     phi_max[1] = t5;
 }
