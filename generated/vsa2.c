@@ -1282,22 +1282,23 @@ static int vsa2_all_finite(const vsa2_real *v, int n)
 }
 
 /* Writes n results (ok) or zeros (error) to an output array, last: it may overlap the inputs.
- * The volatile stores keep compilers from turning the loops into memcpy/memset calls: the
- * object references nothing but libm. */
+ * The copy is plain (n is a small constant at every call, so it is unrolled; volatile stores
+ * cost about 20 instructions per step), the zeroing volatile: compilers would turn that loop
+ * into a memset call, and the object references nothing but libm. */
 static void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
 {
-    volatile vsa2_real *d = dst;
+    volatile vsa2_real *z = dst;
     int i;
     if (!dst) {
         return;
     }
     if (ok) {
         for (i = 0; i < n; ++i) {
-            d[i] = src[i];
+            dst[i] = src[i];
         }
     } else {
         for (i = 0; i < n; ++i) {
-            d[i] = VSA2_R(0.0);
+            z[i] = VSA2_R(0.0);
         }
     }
 }
@@ -1730,17 +1731,18 @@ int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real t
 {
     vsa2_real ph[2];
     int rc = (o && x && tau && r && o->ready == VSA2_OBSERVER_READY) ? VSA2_OK : VSA2_E_RANGE;
-    /* theta1, theta2 do not enter ph: checked here. tau too, so that a non-finite tau wins over
-     * an overflow of ph. */
-    if (rc == VSA2_OK && !(vsa2_all_finite(x, 6) && vsa2_all_finite(tau, 2))) {
+    if (rc == VSA2_OK && !vsa2_all_finite(x, 6)) { /* theta1, theta2 do not enter ph */
         rc = VSA2_E_NONFINITE;
     }
     if (rc == VSA2_OK) {
         vsa2_k_momentum(&o->p, x, ph);
-        if (vsa2_all_finite(ph, 2)) {
-            return vsa2_observer_update(o, ph, tau, r);
+        rc = vsa2_observer_update(o, ph, tau, r);
+        /* x is finite: a non-finite ph is an overflow of finite inputs (RANGE), unless tau is not
+         * finite. Classified here, on the failure path only. */
+        if (rc == VSA2_E_NONFINITE && vsa2_all_finite(tau, 2)) {
+            rc = VSA2_E_RANGE;
         }
-        rc = VSA2_E_RANGE; /* finite x, momentum overflowed */
+        return rc;
     }
     if (r) {
         *r = VSA2_R(0.0);

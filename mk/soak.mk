@@ -4,5 +4,5 @@
 SOAK_STEPS ?= 10000000
 
 .PHONY: soak
-soak: $(STAMP)
+soak: $(STAMP) ## soak and fault injection: 1e7 closed-loop steps per precision, results/soak.json
 	nice $(PY) -m vsa2gen.sim.soak --steps $(SOAK_STEPS) --out results/soak.json

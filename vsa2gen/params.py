@@ -6,12 +6,10 @@ inertia in kg m mm (= N mm s^2/rad), damping in N mm s/rad, stiffness in N mm/ra
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field, fields, make_dataclass, replace
 from typing import Mapping
 
-import numpy as np
-
-from . import checks
 from .geometry import VSA2_FOUR_BAR
 from .spec import ParamSpec
 
@@ -115,11 +113,11 @@ class Reference:
     sigma_drop: float = 1000.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):  # real numbers (TypeError/ValueError naming the field), stored as floats
+        for f in fields(self):  # real numbers (TypeError naming the field), stored as floats
             raw = getattr(self, f.name)
-            if isinstance(raw, (bool, np.bool_)):
-                raise checks.invalid(f"reference field {f.name}", raw, "a real number, not a bool", TypeError)
-            object.__setattr__(self, f.name, checks.real_scalar(raw, f"reference field {f.name}"))
+            if isinstance(raw, bool) or not isinstance(raw, numbers.Real):
+                raise TypeError(f"reference field {f.name} = {raw!r} is invalid: must be a real number")
+            object.__setattr__(self, f.name, float(raw))
 
 
 # The fields of vsa2_refparams, in struct order (the generated code and the marshalling use them).

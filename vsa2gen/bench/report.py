@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
+from . import runtime_cost
 from . import toolchain as tc
 from .variants import Variant
 
@@ -343,6 +344,7 @@ def markdown(doc: dict[str, Any]) -> str:
          "## Results", "", *_table(rows), "",
          *_float_error_line(rows, doc.get("tau_scale")), "",
          "Ratios to vsa2gen of the same precision:", "", *_ratio_table(rows), "",
+         *(runtime_cost.markdown(doc["runtime_step"]) if doc.get("runtime_step") else []),
          "Extra rows: `vsa2gen_plain` = `vsa2_observer_step` + `vsa2_track` (the API without the aux outputs: the "
          "observer evaluates its own sin q); `vsa2gen_kernels` = vsa2gen's generated kernels with exactly the "
          "peers' glue (no API checks): the kernel-for-kernel comparison.", "", *_table(extra), "",
@@ -413,6 +415,7 @@ def document(res: Any, bench_seconds: float) -> dict[str, Any]:
         "targets": {t.name: t.description for t in tc.TARGETS},
         "arm_commands": {k: (v.command if v else None) for k, v in res.arm.items()},
         "missing": res.missing,
+        "runtime_step": getattr(res, "runtime_step", None),
         "vsa2gen_version": __version__,
         "bench_seconds": round(bench_seconds, 1),
     }

@@ -20,6 +20,7 @@ import numpy as np
 from ..paths import generated_dir, repo_root
 from . import build as bd
 from . import measure as me
+from . import runtime_cost
 from . import toolchain as tc
 from .problem import BenchConfig, Problem, make_problem
 from .variants import Variant, all_variants, api_has_fused, kernel_info
@@ -117,6 +118,7 @@ class Results:
     div_sqrt: dict[str, dict[str, tuple[int, int]]] = field(default_factory=dict)  # target -> id -> counts
     arm: dict[str, me.QemuResult | None] = field(default_factory=dict)
     missing: list[str] = field(default_factory=list)
+    runtime_step: dict | None = None  # runtime_cost.measure(): vsa2_step per revision
 
 
 def build_and_check(config: BenchConfig, root: Path, variants: Sequence[Variant], problem: Problem
@@ -160,6 +162,8 @@ def run(config: BenchConfig, root: Path, results_dir: Path, log: Callable[[str],
         res.calls_o2[v.id] = me.libm_calls(host.libm_o2, v.id)
     if res.host_instructions and all(n is None for n in res.host_instructions.values()):
         res.missing.append("host_instructions: valgrind is not installed")
+    log("runtime step per revision (callgrind)")
+    res.runtime_step = runtime_cost.measure()
     sources = bd.Sources(src, kernel_info(), res.fused_api)
     firmware, why = bd.find_firmware()
     plugin, why_plugin = _plugin() if firmware else (None, why)

@@ -10,9 +10,8 @@ ones where the header has them), and the driver runs 2000 free-motion steps at a
 rest state (the reference starts its motion), then a momentum jump that switches to reaction and 2000 reaction steps. callgrind
 counts every instruction inside vsa2_step (libm included) per call, per mode.
 
-REVISIONS: "before" is main just before the hardening landed, "hardening" the commit that
-landed it; their difference is the cost of the changes. "this checkout" also carries whatever
-landed later (other optimisations), so compare it with "hardening" for those.
+REVISIONS: "before" is main just before the hardening landed; "this checkout" against it is the
+cost of the changes, plus whatever else changed the step since (the report says which revision).
 """
 from __future__ import annotations
 
@@ -136,8 +135,9 @@ def markdown(res: dict[str, dict[str, dict[str, float]]]) -> list[str]:
     """The table of results/bench.md."""
     lines = ["## Runtime step (vsa2_step), host instructions per call (callgrind)", "",
              "The same driver against the runtime and generated code of each revision "
-             "(vsa2gen/bench/runtime_cost.py): the difference of `before` and `hardening` is the cost "
-             "of the hardening (64-bit clock, alias-safe outputs, precedence, safe output).", "",
+             f"(vsa2gen/bench/runtime_cost.py): `before` is main at {REVISIONS['before'][:10]}, just before the "
+             "hardening (64-bit clock, alias-safe outputs, precedence, safe output); the difference to this "
+             "checkout is its cost plus any later change of the step.", "",
              "| revision | f64 free | f64 reaction | f32 free | f32 reaction |", "|---|---|---|---|---|"]
     for label, r in res.items():
         lines.append(f"| {label} | {r['f64']['free']:.0f} | {r['f64']['reaction']:.0f} | {r['f32']['free']:.0f} | "
