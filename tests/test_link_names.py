@@ -5,8 +5,8 @@
   (vsa2_f32_track / vsa2_f64_track), and nothing else.
 - The hand-written runtime header carries exactly the define block linknames would generate.
 - A float caller linked against the double library fails to link, naming vsa2_f32_track.
-- One program holds both precisions: a float and a double TU call vsa2_step side by side, and
-  each agrees with the cffi build of its precision.
+- One program links the whole library in both precisions: a float and a double TU call
+  vsa2_track side by side, and each agrees with the cffi build of its precision.
 - -ffast-math and -ffinite-math-only stop the compilation with the header's #error.
 """
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vsa2gen import compiled, linknames
+from vsa2gen import compiled, linknames, params
 from vsa2gen.paths import c_runtime_dir, generated_dir
 
 GEN, RT = generated_dir(), c_runtime_dir()
@@ -74,6 +74,9 @@ def test_exported_symbols_are_the_link_names(tmp_path: Path, precision: str) -> 
         assert defined == {linknames.link_name(n, precision) for n in declared}, src.name
 
 
+# The inputs of CALLER (README's worked example).
+TRACK_ARGS = (params.PAPER, [360000.0, 60000.0, 3700.0, 100.0], [900.0, 60.0], [0.88, -0.88, 0, 0, 0, 0],
+              [0.1, 0, 0, 0, 0], [2000.0, 0, 0])
 CALLER = r"""
 #include <stdio.h>
 #include "vsa2.h"
@@ -107,11 +110,8 @@ def test_float_caller_against_double_library_fails_to_link(tmp_path: Path) -> No
     res = _cc(caller, lib32, "-lm", "-o", tmp_path / "ok")
     assert res.returncode == 0, res.stderr
     rc, t1, t2 = subprocess.run([tmp_path / "ok"], capture_output=True, text=True, check=True).stdout.split()
-    lib = compiled.load("f32")
-    from vsa2gen import params
-    want = lib.track(params.PAPER, [360000.0, 60000.0, 3700.0, 100.0], [900.0, 60.0],
-                     [0.88, -0.88, 0, 0, 0, 0], [0.1, 0, 0, 0, 0], [2000.0, 0, 0])
     assert int(rc) == 0
+    want = compiled.load("f32").track(*TRACK_ARGS)
     np.testing.assert_allclose([float(t1), float(t2)], want, rtol=1e-6)
 
 
@@ -135,6 +135,7 @@ int main(void)
 
 
 def test_one_program_holds_both_precisions(tmp_path: Path) -> None:
+    assert "int track_{p}(double out[2])" in BOTH_TU and "printf" not in BOTH_TU
     objs = []
     for p in ("f32", "f64"):
         (tmp_path / f"tu_{p}.c").write_text(BOTH_TU.replace("{p}", p))
@@ -146,14 +147,11 @@ def test_one_program_holds_both_precisions(tmp_path: Path) -> None:
     res = _cc(*objs, "-lm", "-o", tmp_path / "both")
     assert res.returncode == 0, res.stderr
     out = subprocess.run([tmp_path / "both"], capture_output=True, text=True, check=True).stdout.split()
-    from vsa2gen import params
-    args = (params.PAPER, [360000.0, 60000.0, 3700.0, 100.0], [900.0, 60.0], [0.88, -0.88, 0, 0, 0, 0],
-            [0.1, 0, 0, 0, 0], [2000.0, 0, 0])
     for (rc, t1, t2), p in ((out[:3], "f32"), (out[3:], "f64")):
         assert int(rc) == 0
         # Each half computes exactly what the cffi build of its precision computes.
         np.testing.assert_array_equal(np.array([float(t1), float(t2)]).astype(compiled.PRECISIONS[p][2]),
-                                      compiled.load(p).track(*args))
+                                      compiled.load(p).track(*TRACK_ARGS))
     assert float(out[1]) != float(out[4])  # two different builds really ran
 
 

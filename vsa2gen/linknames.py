@@ -14,7 +14,7 @@ from __future__ import annotations
 import re
 
 PREFIX = "vsa2_"
-PRECISION_TAGS = {"f32": "f32", "f64": "f64"}
+PRECISIONS = ("f32", "f64")  # the tags of compiled.PRECISIONS, as the symbols spell them
 
 _API = re.compile(r"/\* vsa2gen:api-begin[^\n]*\n(.*?)/\* vsa2gen:api-end \*/", re.S)
 # A function declaration at the start of a line: return type, name, '('.
@@ -23,11 +23,11 @@ _DECL = re.compile(r"^[A-Za-z_][\w \t\*]*?\b(" + PREFIX + r"\w+)\s*\(", re.M)
 
 def link_name(name: str, precision: str) -> str:
     """The exported symbol of the public C function `name` ("vsa2_step") in `precision` ("f32", "f64")."""
-    if precision not in PRECISION_TAGS:
-        raise ValueError(f"precision {precision!r} is invalid: must be one of {', '.join(PRECISION_TAGS)}")
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision {precision!r} is invalid: must be one of {', '.join(PRECISIONS)}")
     if not name.startswith(PREFIX):
         raise ValueError(f"C function name {name!r} is invalid: must start with {PREFIX!r}")
-    return f"{PREFIX}{PRECISION_TAGS[precision]}_{name[len(PREFIX):]}"
+    return f"{PREFIX}{precision}_{name[len(PREFIX):]}"
 
 
 def public_functions(header: str) -> list[str]:
