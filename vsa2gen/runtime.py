@@ -74,7 +74,12 @@ class RuntimeConfig:
     residual for detection and telemetry [Hz], 0 = off. sigma_react: stiffness after detection
     [torque/rad], reached by a C2 monotone ramp of t_drop [s] (0 = step). tau_max: motor torque
     limit [torque]. phi_guard: deflection bound [rad] held by a barrier of bandwidth guard_omega
-    [1/s]. reaction_enabled: switch to (17) on detection (False = detect only).
+    [1/s]. reaction_enabled: switch to the reaction on detection (False = detect only).
+    law: "paper" ((12)+(13), reaction (17)) or "robust" (vsa2_robust, docs/robust.md). For the robust
+    law only: km = (k_p [1/s^2], k_d [1/s]) of the motor loops (gains.motor_gains); phi_lim =
+    (phi_lo, phi_hi) [rad], its deflection band; retract [rad] and t_retract [s], the reaction's move
+    away from the contact; t_start [s], the bumpless start. Their defaults meet the robust law's
+    acceptance at dt = 1e-3 and 1e-4 s with the paper preset (tests/test_sim_robust.py).
 
     Defaults: the paper's preset, gains and collision reaction (kI = 1e3, kR = 2e5, reaction
     poles gains.PAPER_REACTION) with the faster tracking poles gains.FIRMWARE_TRACKING at
