@@ -144,5 +144,5 @@ def test_example_firmware_runs_under_qemu(tmp_path: Path) -> None:
     assert m, out
     e_q, e_s, bad, faults = float(m.group(1)), float(m.group(2)), int(m.group(3)), int(m.group(4))
     # Float controller at 10 kHz with poles -20/-30: the tracking error stays well below 1e-3 rad
-    # (measured 2.8e-4 rad, 0.18 N mm/rad; docs/findings.md gives 8e-5 rad in double).
+    # (measured 2.8e-4 to 4.1e-4 rad, 0.18 N mm/rad; docs/findings.md gives 8.2e-5 rad in double).
     assert bad == 0 and faults == 0 and 0 < e_q < 1e-3 and 0 < e_s < 1.0
