@@ -69,7 +69,7 @@ static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
 #define VSA2_PIO2_HI 1.57079637050628662109375f
 #define VSA2_PIO2_LO (-4.37113900018624283e-8f)
 
-static inline vsa2_sincos_pair vsa2_sincos(float x)
+static vsa2_sincos_pair vsa2_sincos(float x)
 {
     const float a = fabsf(x);
     vsa2_sincos_pair out;
@@ -95,7 +95,7 @@ static float vsa2_sinf(float x)
     return vsa2_sincos(x).s;
 }
 
-static inline float vsa2_asinf(float x)
+static float vsa2_asinf(float x)
 {
     const float a = fabsf(x);
     const int big = a > 0.5f;

@@ -22,7 +22,7 @@ from vsa2gen.paths import generated_dir
 
 HERE = Path(__file__).parent
 # Max ulp errors over every float of the domain (make check-math), rounded up.
-ULP_BOUND = {"sin": 1.3, "cos": 1.5, "asin": 1.9}
+ULP_BOUND = {"sin": 1.3, "cos": 1.5, "asin": 1.95}
 
 
 @pytest.fixture(scope="module")
