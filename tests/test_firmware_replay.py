@@ -84,8 +84,10 @@ def test_library_symbols_and_stack(report: dict, name: str) -> None:
         freestanding = ("memcpy", "memmove", "memset", "memcmp")
         assert [s for s in t["undefined_symbols"] if s not in freestanding and not s.endswith("f")] == []
         assert not [s for s in t["undefined_symbols"] if s.startswith("__aeabi_d")]
-    # Measured (painted stack, libm included) >= static (library .su frames only).
-    assert t["static_stack_bytes"] <= t["max_stack_bytes"] <= t["static_stack_bytes"] + 512
+    # Measured (painted stack, libm included) >= static (library .su frames only), less the frame of
+    # a leaf shrink-wrapped onto a path the replay never takes: vsa2_sincos (32 B on the M4F) sets
+    # up its frame only for the libm fallback beyond |x| = pi/2.
+    assert t["static_stack_bytes"] - 32 <= t["max_stack_bytes"] <= t["static_stack_bytes"] + 512
 
 
 def test_instruction_counts_agree_between_counters(report: dict) -> None:
