@@ -28,7 +28,6 @@ from .paths import c_runtime_dir
 MODES = {0: "track", 1: "react", 2: "fault"}
 FAULT_BITS = {1: "nonfinite", 2: "range", 4: "singular", 8: "saturated", 16: "guard", 32: "limited"}
 LAWS = {"paper": 0, "robust": 1}  # VSA2_LAW_PAPER, VSA2_LAW_ROBUST
-FATAL_FAULTS = 1 | 2 | 4
 
 
 def fault_names(bits: int) -> list[str]:
