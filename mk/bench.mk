@@ -8,7 +8,7 @@
 BENCH_ARGS ?=
 
 .PHONY: bench
-bench: $(STAMP) ## vsa2gen vs CasADi CodeGenerator vs SymPy: host, callgrind, Cortex-M under QEMU
+bench: $(STAMP) ## vsa2gen vs CasADi (plain, float-clean), SymForce, SymPy: host, callgrind, Cortex-M instructions and cycles
 	$(PY) -m vsa2gen bench $(BENCH_ARGS)
 
 # Every float of the domains of the generated float sin/cos/asin against libm (a few CPU
