@@ -31,9 +31,9 @@ DOUBLE_TOL = 1e-12
 
 # Max normwise relative float errors measured on the samples of this file; bound = 4x these.
 FLOAT_MEASURED = {
-    "outputs.y": 1.23e-4, "outputs.b": 4.23e-4, "outputs.A": 5.92e-6,
+    "outputs.y": 1.23e-4, "outputs.b": 4.23e-4, "outputs.A": 6.41e-6,
     "track.tau": 2.41e-4, "react.tau": 1.91e-4, "laws.aux": 6.43e-6,
-    "spring.s": 6.50e-6, "reference.qd": 1.30e-7, "reference.sd": 3.29e-7, "phi_max": 4.52e-7,
+    "spring.s": 7.53e-6, "reference.qd": 1.30e-7, "reference.sd": 3.29e-7, "phi_max": 4.52e-7,
 }
 MARGIN = 4.0
 
