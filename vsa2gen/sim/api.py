@@ -52,7 +52,7 @@ class Result:
     json: the dict that SCENARIO.json holds (metrics, claims, parameters, everything to rerun);
     metrics: json["metrics"]. Time series of the scenario's main closed-loop run, numpy arrays
     over the samples t_k = k dt [s] (None for the scenarios without one: det, rate-study,
-    robustness, contact-stability are sweeps):
+    robustness, contact-stability and contact-sweep are sweeps):
       x      (n, 6) 1-dof: theta1, theta2, q [rad], dtheta1, dtheta2, dq [rad/s];
              (n, 6N) N-dof arm: the same blocks of N
       tau    (n, 2) / (n, 2N) motor torques held over [t_k, t_k + dt) [torque]
