@@ -131,7 +131,7 @@ def surface_and_side(path: Path, X: np.ndarray, Y: np.ndarray, Z: np.ndarray, ti
     for j in range(0, Z.shape[1], max(1, Z.shape[1] // 40)):
         ax2.plot(X[:, j], Z[:, j] * scale, color="tab:blue", lw=0.6, alpha=0.6)
     if line is not None:
-        ax2.plot(line[0], line[2] * scale, "r-", lw=2, label="theta1 = theta2 (det A = 0)")
+        ax2.plot(line[0], line[2] * scale, "r-", lw=2, label=f"theta1 = theta2 ({zlabel.partition(' [')[0]} = 0)")
         ax2.legend(fontsize=7)
     ax2.set_xlabel(xlabel, fontsize=8)
     ax2.set_ylabel(zlabel, fontsize=8)
