@@ -8,6 +8,7 @@
  */
 #include <math.h>
 
+#define VSA2_INTERNAL /* the shared helpers of vsa2.h: vsa2_all_finite, vsa2_zero, vsa2_put */
 #include "vsa2_runtime.h"
 
 #ifdef VSA2_SINGLE_PRECISION
@@ -30,17 +31,6 @@
 typedef struct {
     vsa2_real phi_max, sigma_min, lp_alpha;
 } rt_derived;
-
-/* 1 if all n values are finite: v*0 is 0 for a finite v and NaN otherwise (no branches). */
-static int rt_finite(const vsa2_real *v, int n)
-{
-    vsa2_real z = VSA2_R(0.0);
-    int i;
-    for (i = 0; i < n; ++i) {
-        z += v[i] * VSA2_R(0.0);
-    }
-    return z == VSA2_R(0.0);
-}
 
 /* Field by field (the generated field lists): a struct assignment may become a memcpy call. */
 #define RT_COPY_FIELD(f) d->f = s->f;
@@ -184,40 +174,40 @@ static int rt_nonfinite_field(const vsa2_runtime_config *c)
                                           VSA2_CFG_TAU_MAX, VSA2_CFG_PHI_GUARD, VSA2_CFG_GUARD_OMEGA,
                                           VSA2_CFG_SAFE_DAMPING, VSA2_CFG_SAFE_RATE};
     int i;
-    if (!rt_finite(pv, (int)(sizeof pv / sizeof pv[0]))) {
+    if (!vsa2_all_finite(pv, (int)(sizeof pv / sizeof pv[0]))) {
         return VSA2_CFG_PARAMS;
     }
-    if (!rt_finite(rv, (int)(sizeof rv / sizeof rv[0]))) {
+    if (!vsa2_all_finite(rv, (int)(sizeof rv / sizeof rv[0]))) {
         return VSA2_CFG_REF;
     }
-    if (!rt_finite(c->kq, 4)) {
+    if (!vsa2_all_finite(c->kq, VSA2_NKQ)) {
         return VSA2_CFG_KQ;
     }
-    if (!rt_finite(c->ks, 2)) {
+    if (!vsa2_all_finite(c->ks, VSA2_NKS)) {
         return VSA2_CFG_KS;
     }
-    if (!rt_finite(c->kr, 3)) {
+    if (!vsa2_all_finite(c->kr, VSA2_NKR)) {
         return VSA2_CFG_KR;
     }
     for (i = 0; i < 12; ++i) {
-        if (!rt_finite(&sv[i], 1)) {
+        if (!vsa2_all_finite(&sv[i], 1)) {
             return sid[i];
         }
     }
     if (c->law == VSA2_LAW_ROBUST) { /* its fields are inputs only when it is selected */
-        if (!rt_finite(c->km, 2)) {
+        if (!vsa2_all_finite(c->km, VSA2_NKM)) {
             return VSA2_CFG_KM;
         }
-        if (!rt_finite(c->phi_lim, 2)) {
+        if (!vsa2_all_finite(c->phi_lim, VSA2_NLIM)) {
             return VSA2_CFG_PHI_LIM;
         }
-        if (!rt_finite(&c->retract, 1)) {
+        if (!vsa2_all_finite(&c->retract, 1)) {
             return VSA2_CFG_RETRACT;
         }
-        if (!rt_finite(&c->t_retract, 1)) {
+        if (!vsa2_all_finite(&c->t_retract, 1)) {
             return VSA2_CFG_T_RETRACT;
         }
-        if (!rt_finite(&c->t_start, 1)) {
+        if (!vsa2_all_finite(&c->t_start, 1)) {
             return VSA2_CFG_T_START;
         }
     }
@@ -229,8 +219,8 @@ static int rt_nonfinite_field(const vsa2_runtime_config *c)
  * one out of range. */
 static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
 {
-    vsa2_real s[5];
-    vsa2_real qd[5], sd[3];
+    vsa2_real s[VSA2_NSPRING];
+    vsa2_real qd[VSA2_NQD], sd[VSA2_NSD];
     vsa2_real sigma_hi, ref_lo, ref_hi;
     int rc;
     *field = VSA2_CFG_OK;
@@ -254,9 +244,9 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
     RT_CHECK(VSA2_CFG_PARAMS, vsa2_spring(&c->params, VSA2_R(0.0), s));
     d->sigma_min = VSA2_R(4.0) * s[2];
     RT_CHECK(VSA2_CFG_DT, rt_field(isfinite(c->dt), c->dt > VSA2_R(0.0)));
-    RT_CHECK(VSA2_CFG_KQ, rt_field(rt_finite(c->kq, 4), rt_hurwitz4(c->kq)));
-    RT_CHECK(VSA2_CFG_KS, rt_field(rt_finite(c->ks, 2), rt_hurwitz2(c->ks)));
-    RT_CHECK(VSA2_CFG_KR, rt_field(rt_finite(c->kr, 3), rt_hurwitz3(c->kr)));
+    RT_CHECK(VSA2_CFG_KQ, rt_field(vsa2_all_finite(c->kq, VSA2_NKQ), rt_hurwitz4(c->kq)));
+    RT_CHECK(VSA2_CFG_KS, rt_field(vsa2_all_finite(c->ks, VSA2_NKS), rt_hurwitz2(c->ks)));
+    RT_CHECK(VSA2_CFG_KR, rt_field(vsa2_all_finite(c->kr, VSA2_NKR), rt_hurwitz3(c->kr)));
     RT_CHECK(VSA2_CFG_KR_GAIN, rt_field(isfinite(c->kR), c->kR >= VSA2_R(0.0)));
     RT_CHECK(VSA2_CFG_KI, rt_field(isfinite(c->kI), c->kI > VSA2_R(0.0) && isfinite(c->kI * c->dt)));
     RT_CHECK(VSA2_CFG_R_COLL, rt_field(isfinite(c->r_coll), c->r_coll >= VSA2_R(0.0)));
@@ -277,8 +267,8 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
     /* The robust law's fields are read (and checked) only when it is selected: a configuration
      * written for the paper's law, with them left zero, stays valid. */
     if (c->law == VSA2_LAW_ROBUST) {
-        RT_CHECK(VSA2_CFG_KM, rt_field(rt_finite(c->km, 2), rt_hurwitz2(c->km)));
-        RT_CHECK(VSA2_CFG_PHI_LIM, rt_field(rt_finite(c->phi_lim, 2), c->phi_lim[0] >= VSA2_R(0.0) &&
+        RT_CHECK(VSA2_CFG_KM, rt_field(vsa2_all_finite(c->km, VSA2_NKM), rt_hurwitz2(c->km)));
+        RT_CHECK(VSA2_CFG_PHI_LIM, rt_field(vsa2_all_finite(c->phi_lim, VSA2_NLIM), c->phi_lim[0] >= VSA2_R(0.0) &&
                                                                        c->phi_lim[1] > c->phi_lim[0] &&
                                                                        c->phi_lim[1] < c->phi_guard));
         RT_CHECK(VSA2_CFG_RETRACT, rt_field(isfinite(c->retract), c->retract >= VSA2_R(0.0)));
@@ -316,7 +306,7 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
  * at samples close to it; a crossing between two samples shows up here. */
 static int rt_check_state(const vsa2_real x[6], vsa2_real phi_max)
 {
-    if (!rt_finite(x, 6)) {
+    if (!vsa2_all_finite(x, VSA2_NX)) {
         return VSA2_E_NONFINITE;
     }
     if (!(RT_FABS(x[0] - x[2]) < phi_max && RT_FABS(x[1] - x[2]) < phi_max)) {
@@ -341,7 +331,7 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
     /* Local copies first: cfg and x0 may point into *rt (re-init from its own fields), which
      * is zeroed below. Init only, so the stack copy of the config costs nothing per step. */
     vsa2_runtime_config c;
-    vsa2_real x[6];
+    vsa2_real x[VSA2_NX];
     rt_derived d;
     int field, rc, i;
     if (!rt) {
@@ -352,12 +342,12 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
         return VSA2_E_RANGE;
     }
     rt_copy_config(&c, cfg);
-    for (i = 0; i < 6; ++i) {
+    for (i = 0; i < VSA2_NX; ++i) {
         x[i] = x0[i];
     }
     rt_zero(rt);
     rc = rt_check(&c, &field, &d);
-    if (rc != VSA2_E_NONFINITE && !rt_finite(x, 6)) {
+    if (rc != VSA2_E_NONFINITE && !vsa2_all_finite(x, VSA2_NX)) {
         rc = VSA2_E_NONFINITE; /* a non-finite x0 wins over a range error of the config */
     }
     if (rc == VSA2_OK) {
@@ -422,7 +412,7 @@ static void rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_re
      * the model's ddq carries Dq/M (1000 1/s in the paper) times the velocity noise. */
     const vsa2_real ddq = rt->cfg.law == VSA2_LAW_ROBUST ? rt->qd[2] : aux[4] + rt->obs.r / p->M;
     int i;
-    for (i = 0; i < 2; ++i) {
+    for (i = 0; i < VSA2_NTAU; ++i) {
         const vsa2_real phi = x[i] - x[2];
         const vsa2_real dphi = x[3 + i] - x[5];
         /* Torque for ddphi_i = 0, then the barrier's admissible deflection accelerations. */
@@ -501,7 +491,7 @@ static void rt_residual(vsa2_runtime *rt, vsa2_real r, uint64_t k, vsa2_real q)
 static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
 {
     const vsa2_params *p = &rt->cfg.params;
-    vsa2_real s1[5], s2[5];
+    vsa2_real s1[VSA2_NSPRING], s2[VSA2_NSPRING];
     int rc = vsa2_spring(p, x[0] - x[2], s1);
     if (rc == VSA2_OK) {
         rc = vsa2_spring(p, x[1] - x[2], s2);
@@ -522,15 +512,15 @@ static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
 static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    vsa2_real phi[2], qo[5], tj[5], so[5], qd[5], sd[3];
+    vsa2_real phi[VSA2_NPHI], qo[VSA2_NQD], tj[5], so[5], qd[VSA2_NQD], sd[VSA2_NSD];
     int limited, rc, i;
     rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), c->t_start, qo);
     rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), c->t_start, tj);
     rt_smoothstep(rt->start_off[2], -rt->start_off[2], t, VSA2_R(0.0), c->t_start, so);
-    for (i = 0; i < 5; ++i) {
+    for (i = 0; i < VSA2_NQD; ++i) {
         qd[i] = rt->qd[i] + qo[i];
     }
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < VSA2_NSD; ++i) {
         sd[i] = rt->sd[i] + so[i];
     }
     rc = vsa2_robust_aux(&c->params, c->km, c->phi_lim, x, qd, sd, tj, rt->phi_star, tau, phi, aux, &limited);
@@ -616,7 +606,7 @@ static uint32_t rt_safe_steps(const vsa2_runtime *rt, const vsa2_real x[6])
 {
     const vsa2_runtime_config *c = &rt->cfg;
     vsa2_real a0, a1, n;
-    if (!(c->safe_damping > VSA2_R(0.0)) || !rt_finite(x, 6)) {
+    if (!(c->safe_damping > VSA2_R(0.0)) || !vsa2_all_finite(x, VSA2_NX)) {
         return 0u;
     }
     a0 = RT_FABS(x[3]);
@@ -635,7 +625,7 @@ static void rt_safe_output(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real tau
     if (rt->safe_left == 0u) {
         return;
     }
-    if (!rt_finite(x, 6) || (RT_FABS(x[3]) < c->safe_rate && RT_FABS(x[4]) < c->safe_rate)) {
+    if (!vsa2_all_finite(x, VSA2_NX) || (RT_FABS(x[3]) < c->safe_rate && RT_FABS(x[4]) < c->safe_rate)) {
         rt->safe_left = 0u;
         return;
     }
@@ -649,7 +639,7 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
     /* Written by rt_control and read only when it succeeded; no initialiser, which compilers
      * turn into a memset call (the library references nothing but libm). tau_out is written
      * last, after every read of x_meas: the two may overlap. */
-    vsa2_real tau[2], aux[5];
+    vsa2_real tau[VSA2_NTAU], aux[VSA2_NAUX];
     uint64_t k;
     int rc, i;
     if (!rt || !tau_out || !x_meas || rt->ready != RT_READY) {
@@ -683,11 +673,11 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
         rt->tau_law[1] = tau[1];
         rt->tau_J = VSA2_R(2.0) * (aux[2] + aux[3]);
         rt_guard(rt, x_meas, aux, tau);
-        if (!rt_finite(tau, 2)) {
+        if (!vsa2_all_finite(tau, VSA2_NTAU)) {
             rc = VSA2_E_RANGE;
         }
         /* GUARD: the guard changed the torque that saturation alone would have applied. */
-        for (i = 0; rc == VSA2_OK && i < 2; ++i) {
+        for (i = 0; rc == VSA2_OK && i < VSA2_NTAU; ++i) {
             if (rt_saturate(tau[i], rt->cfg.tau_max) != rt_saturate(rt->tau_law[i], rt->cfg.tau_max)) {
                 rt->faults |= VSA2_FAULT_GUARD;
             }
@@ -714,7 +704,7 @@ int vsa2_step_applied(vsa2_runtime *rt, const vsa2_real tau_applied[2])
     if (!rt || !tau_applied || rt->ready != RT_READY) {
         return VSA2_E_RANGE;
     }
-    if (!rt_finite(tau_applied, 2)) {
+    if (!vsa2_all_finite(tau_applied, VSA2_NTAU)) {
         return VSA2_E_NONFINITE;
     }
     rt->tau[0] = tau_applied[0];
@@ -735,14 +725,14 @@ int vsa2_runtime_telemetry(const vsa2_runtime *rt, vsa2_telemetry *out)
     out->r_filtered = ok ? rt->r_filtered : VSA2_R(0.0);
     out->t_detect = ok && rt->detected ? rt_steps_real(rt->k_detect) * rt->cfg.dt : VSA2_R(0.0);
     out->sigma_ref = ok ? rt->sd[0] : VSA2_R(0.0);
-    for (i = 0; i < 5; ++i) {
+    for (i = 0; i < VSA2_NQD; ++i) {
         out->qd[i] = ok ? rt->qd[i] : VSA2_R(0.0);
     }
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < VSA2_NSD; ++i) {
         out->sd[i] = ok ? rt->sd[i] : VSA2_R(0.0);
     }
     out->tau_J = ok ? rt->tau_J : VSA2_R(0.0);
-    for (i = 0; i < 2; ++i) {
+    for (i = 0; i < VSA2_NTAU; ++i) {
         out->tau[i] = ok ? rt->tau[i] : VSA2_R(0.0);
         out->tau_law[i] = ok ? rt->tau_law[i] : VSA2_R(0.0);
     }

@@ -11,6 +11,7 @@
  *   phi_max    3 operations, 1 transcendental calls
  * Public functions add input checks (compare/isfinite) and, for the laws, a 2x2 solve (~20).
  */
+#define VSA2_INTERNAL /* the shared helpers of vsa2.h: vsa2_all_finite, vsa2_zero, vsa2_put */
 #include "vsa2.h"
 
 #include <math.h>
@@ -1270,39 +1271,6 @@ static void vsa2_k_phi_max(const vsa2_params *p, vsa2_real phi_max[1])
  * the same array as an input, or overlap it (tests/test_core_alias.py runs every pair).
  */
 
-/* 1 if all n values are finite: v*0 is 0 for a finite v and NaN otherwise (no branches). */
-static int vsa2_all_finite(const vsa2_real *v, int n)
-{
-    vsa2_real z = VSA2_R(0.0);
-    int i;
-    for (i = 0; i < n; ++i) {
-        z += v[i] * VSA2_R(0.0);
-    }
-    return z == VSA2_R(0.0);
-}
-
-/* Writes n results (ok) or zeros (error) to an output array, last: it may overlap the inputs.
- * The copy is plain (n is a small constant at every call, so it is unrolled; volatile stores
- * cost about 20 instructions per step), the zeroing volatile: compilers would turn that loop
- * into a memset call, and the object references nothing but libm. */
-static void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
-{
-    volatile vsa2_real *z = dst;
-    int i;
-    if (!dst) {
-        return;
-    }
-    if (ok) {
-        for (i = 0; i < n; ++i) {
-            dst[i] = src[i];
-        }
-    } else {
-        for (i = 0; i < n; ++i) {
-            z[i] = VSA2_R(0.0);
-        }
-    }
-}
-
 static int vsa2_params_finite(const vsa2_params *p)
 {
     return p->r_over_l * VSA2_R(0.0) + p->k * VSA2_R(0.0) + p->B * VSA2_R(0.0) + p->D * VSA2_R(0.0) + p->M * VSA2_R(0.0) + p->Dq * VSA2_R(0.0) + p->mgd * VSA2_R(0.0) == VSA2_R(0.0);
@@ -1382,12 +1350,14 @@ static int vsa2_finish_law(const vsa2_real A[4], const vsa2_real w[2], const vsa
     }
     rc = vsa2_solve2(A, w, tau);
     if (rc == VSA2_OK) {
+        /* vsa2_all_finite(tau) & vsa2_all_finite(aux) written out (every step): the two calls
+         * cost 16 more instructions on the M4F (91 -> 107, `make firmware` profile). */
         const vsa2_real z = tau[0] * VSA2_R(0.0) + tau[1] * VSA2_R(0.0) + aux[0] * VSA2_R(0.0) +
                             aux[1] * VSA2_R(0.0) + aux[2] * VSA2_R(0.0) + aux[3] * VSA2_R(0.0) +
                             aux[4] * VSA2_R(0.0);
         return z == VSA2_R(0.0) ? VSA2_OK : VSA2_E_RANGE;
     }
-    if (!(vsa2_all_finite(A, 4) && vsa2_all_finite(w, 2) && vsa2_all_finite(aux, 5))) {
+    if (!(vsa2_all_finite(A, VSA2_NA) && vsa2_all_finite(w, VSA2_NTAU) && vsa2_all_finite(aux, VSA2_NAUX))) {
         return VSA2_E_RANGE;
     }
     return rc;
@@ -1424,7 +1394,7 @@ int vsa2_phi_max(const vsa2_params *p, vsa2_real *phi_max)
 
 int vsa2_spring(const vsa2_params *p, vsa2_real phi, vsa2_real s_out[5])
 {
-    vsa2_real s[5], margin[1];
+    vsa2_real s[VSA2_NSPRING], margin[1];
     const vsa2_real phiv[1] = {phi};
     int rc = (p && s_out) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK && !(vsa2_params_in_range(p) && VSA2_FABS(phi) < VSA2_R(3.141592653589793))) {
@@ -1432,38 +1402,38 @@ int vsa2_spring(const vsa2_params *p, vsa2_real phi, vsa2_real s_out[5])
     }
     if (rc == VSA2_OK) {
         vsa2_k_spring(p, phiv, s, margin);
-        rc = (margin[0] > VSA2_R(0.0) && vsa2_all_finite(s, 5)) ? VSA2_OK : VSA2_E_RANGE;
+        rc = (margin[0] > VSA2_R(0.0) && vsa2_all_finite(s, VSA2_NSPRING)) ? VSA2_OK : VSA2_E_RANGE;
     }
     if (rc != VSA2_OK) {
         if (p && !(vsa2_params_finite(p) && isfinite(phi))) {
             rc = VSA2_E_NONFINITE;
         }
     }
-    vsa2_put(s_out, s, 5, rc == VSA2_OK);
+    vsa2_put(s_out, s, VSA2_NSPRING, rc == VSA2_OK);
     return rc;
 }
 
 int vsa2_outputs(const vsa2_params *p, const vsa2_real x[6],
                  vsa2_real y_out[6], vsa2_real b_out[2], vsa2_real A_out[4])
 {
-    vsa2_real y[6], b[2], A[4], margin[2];
+    vsa2_real y[VSA2_NY], b[VSA2_NB], A[VSA2_NA], margin[2];
     const int ptrs = p && x && y_out && b_out && A_out;
     int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         vsa2_k_outputs(p, x, y, b, A, margin);
-        if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0) && vsa2_all_finite(y, 6) &&
-              vsa2_all_finite(b, 2) && vsa2_all_finite(A, 4))) {
+        if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0) && vsa2_all_finite(y, VSA2_NY) &&
+              vsa2_all_finite(b, VSA2_NB) && vsa2_all_finite(A, VSA2_NA))) {
             rc = VSA2_E_RANGE;
         }
     }
     if (rc != VSA2_OK) {
-        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(x, 6))) {
+        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(x, VSA2_NX))) {
             rc = VSA2_E_NONFINITE;
         }
     }
-    vsa2_put(y_out, y, 6, rc == VSA2_OK);
-    vsa2_put(b_out, b, 2, rc == VSA2_OK);
-    vsa2_put(A_out, A, 4, rc == VSA2_OK);
+    vsa2_put(y_out, y, VSA2_NY, rc == VSA2_OK);
+    vsa2_put(b_out, b, VSA2_NB, rc == VSA2_OK);
+    vsa2_put(A_out, A, VSA2_NA, rc == VSA2_OK);
     return rc;
 }
 
@@ -1471,7 +1441,7 @@ int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real 
                    const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau_out[2],
                    vsa2_real aux_out[5])
 {
-    vsa2_real A[4], w[2], margin[2], tau[2], aux[5];
+    vsa2_real A[VSA2_NA], w[VSA2_NTAU], margin[2], tau[VSA2_NTAU], aux[VSA2_NAUX];
     const int ptrs = p && kq && ks && x && qd && sd && tau_out && aux_out;
     int rc = ptrs && vsa2_params_ranges(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
@@ -1479,20 +1449,21 @@ int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real 
         rc = vsa2_finish_law(A, w, margin, aux, tau);
     }
     if (rc != VSA2_OK) {
-        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(kq, 4) && vsa2_all_finite(ks, 2) &&
-                      vsa2_all_finite(x, 6) && vsa2_all_finite(qd, 5) && vsa2_all_finite(sd, 3))) {
+        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(kq, VSA2_NKQ) && vsa2_all_finite(ks, VSA2_NKS) &&
+                      vsa2_all_finite(x, VSA2_NX) && vsa2_all_finite(qd, VSA2_NQD) &&
+                      vsa2_all_finite(sd, VSA2_NSD))) {
             rc = VSA2_E_NONFINITE;
         }
     }
-    vsa2_put(tau_out, tau, 2, rc == VSA2_OK);
-    vsa2_put(aux_out, aux, 5, rc == VSA2_OK);
+    vsa2_put(tau_out, tau, VSA2_NTAU, rc == VSA2_OK);
+    vsa2_put(aux_out, aux, VSA2_NAUX, rc == VSA2_OK);
     return rc;
 }
 
 int vsa2_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2],
                const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2])
 {
-    vsa2_real aux[5];
+    vsa2_real aux[VSA2_NAUX];
     return vsa2_track_aux(p, kq, ks, x, qd, sd, tau, aux);
 }
 
@@ -1503,31 +1474,32 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
                    const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau_out[2],
                    vsa2_real aux_out[5])
 {
-    vsa2_real A[4], w[2], margin[2], tau[2], aux[5];
+    vsa2_real A[VSA2_NA], w[VSA2_NTAU], margin[2], tau[VSA2_NTAU], aux[VSA2_NAUX];
     const int ptrs = p && kr && ks && x && sd && tau_out && aux_out;
     int rc = ptrs && vsa2_params_ranges(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        static const vsa2_real qd_rest[5] = {VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0)};
-        const vsa2_real kq[4] = {VSA2_R(0.0), kr[0], kr[1], kr[2]};
+        static const vsa2_real qd_rest[VSA2_NQD] = {VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0)};
+        const vsa2_real kq[VSA2_NKQ] = {VSA2_R(0.0), kr[0], kr[1], kr[2]};
         vsa2_k_track(p, kq, ks, x, qd_rest, sd, A, w, margin, aux);
         w[0] += kR * r;
         rc = vsa2_finish_law(A, w, margin, aux, tau);
     }
     if (rc != VSA2_OK) {
-        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(kr, 3) && isfinite(kR) &&
-                      vsa2_all_finite(ks, 2) && vsa2_all_finite(x, 6) && isfinite(r) && vsa2_all_finite(sd, 3))) {
+        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(kr, VSA2_NKR) && isfinite(kR) &&
+                      vsa2_all_finite(ks, VSA2_NKS) && vsa2_all_finite(x, VSA2_NX) && isfinite(r) &&
+                      vsa2_all_finite(sd, VSA2_NSD))) {
             rc = VSA2_E_NONFINITE;
         }
     }
-    vsa2_put(tau_out, tau, 2, rc == VSA2_OK);
-    vsa2_put(aux_out, aux, 5, rc == VSA2_OK);
+    vsa2_put(tau_out, tau, VSA2_NTAU, rc == VSA2_OK);
+    vsa2_put(aux_out, aux, VSA2_NAUX, rc == VSA2_OK);
     return rc;
 }
 
 int vsa2_react(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2],
                const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2])
 {
-    vsa2_real aux[5];
+    vsa2_real aux[VSA2_NAUX];
     return vsa2_react_aux(p, kr, kR, ks, x, r, sd, tau, aux);
 }
 
@@ -1544,7 +1516,8 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
                     const vsa2_real phi0[2],
                     vsa2_real tau_out[2], vsa2_real phi_out[2], vsa2_real aux_out[5], int *limited)
 {
-    vsa2_real ph[2], dph[2], ddph[2], comp[2], J[4], margin[2], margin0[2], tau[2], phi[2], aux[5];
+    vsa2_real ph[2], dph[2], ddph[2], comp[2], J[4], margin[2], margin0[2];
+    vsa2_real tau[VSA2_NTAU], phi[VSA2_NPHI], aux[VSA2_NAUX];
     int lim_on = 0;
     const int ptrs = p && km && lim && x && qd && sd && tj && phi0 && tau_out && phi_out && aux_out && limited;
     int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) && km[0] > VSA2_R(0.0) &&
@@ -1559,7 +1532,7 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
               margin0[1] > VSA2_R(0.0))) {
             rc = VSA2_E_RANGE;
         } else if (!(vsa2_all_finite(ph, 2) && vsa2_all_finite(dph, 2) && vsa2_all_finite(ddph, 2) &&
-                     vsa2_all_finite(comp, 2) && vsa2_all_finite(J, 4) && vsa2_all_finite(aux, 5))) {
+                     vsa2_all_finite(comp, 2) && vsa2_all_finite(J, 4) && vsa2_all_finite(aux, VSA2_NAUX))) {
             rc = VSA2_E_RANGE;
         } else {
             /* Same row-scaled test as the laws' solve; J is regular on the antagonistic side. */
@@ -1583,20 +1556,21 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
         lim_on = !(e >= elo && e <= ehi);
         const vsa2_real v = lim_on ? x[5] : qd[1], a = lim_on ? VSA2_R(0.0) : qd[2];
         int i;
-        for (i = 0; i < 2; ++i) {
+        for (i = 0; i < VSA2_NTAU; ++i) {
             const vsa2_real th_ref = q + ec + ph[i], dth_ref = v + dph[i];
             tau[i] = comp[i] + p->B * (a + ddph[i] + km[1] * (dth_ref - x[3 + i]) + km[0] * (th_ref - x[i]));
         }
         phi[0] = vsa2_clamp(ph[0], lim[0], lim[1]);
         phi[1] = vsa2_clamp(ph[1], -lim[1], -lim[0]);
-        if (!vsa2_all_finite(tau, 2)) {
+        if (!vsa2_all_finite(tau, VSA2_NTAU)) {
             rc = VSA2_E_RANGE;
         }
     }
     if (rc != VSA2_OK) {
-        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(km, 2) && vsa2_all_finite(lim, 2) &&
-                      vsa2_all_finite(x, 6) && vsa2_all_finite(qd, 5) && vsa2_all_finite(sd, 3) &&
-                      vsa2_all_finite(tj, 3) && vsa2_all_finite(phi0, 2))) {
+        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(km, VSA2_NKM) && vsa2_all_finite(lim, VSA2_NLIM) &&
+                      vsa2_all_finite(x, VSA2_NX) && vsa2_all_finite(qd, VSA2_NQD) &&
+                      vsa2_all_finite(sd, VSA2_NSD) && vsa2_all_finite(tj, VSA2_NTJ) &&
+                      vsa2_all_finite(phi0, VSA2_NPHI))) {
             rc = VSA2_E_NONFINITE;
         }
         /* Zeroed locals on the error path (some compilers cannot see that the copies below read
@@ -1605,9 +1579,9 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
         aux[0] = aux[1] = aux[2] = aux[3] = aux[4] = VSA2_R(0.0);
     }
     /* Outputs last, from locals: they may overlap the inputs. */
-    vsa2_put(tau_out, tau, 2, 1);
-    vsa2_put(phi_out, phi, 2, 1);
-    vsa2_put(aux_out, aux, 5, 1);
+    vsa2_put(tau_out, tau, VSA2_NTAU, 1);
+    vsa2_put(phi_out, phi, VSA2_NPHI, 1);
+    vsa2_put(aux_out, aux, VSA2_NAUX, 1);
     if (limited) {
         *limited = rc == VSA2_OK ? lim_on : 0;
     }
@@ -1618,7 +1592,7 @@ int vsa2_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim
                 const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3], const vsa2_real phi0[2],
                 vsa2_real tau[2], vsa2_real phi[2])
 {
-    vsa2_real aux[5];
+    vsa2_real aux[VSA2_NAUX];
     int limited;
     return vsa2_robust_aux(p, km, lim, x, qd, sd, tj, phi0, tau, phi, aux, &limited);
 }
@@ -1646,7 +1620,7 @@ int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p_in, vsa2_real kI, 
      * is cleared below. */
     vsa2_params pl;
     const vsa2_params *p = &pl;
-    vsa2_real x0[6], ph[2];
+    vsa2_real x0[VSA2_NX], ph[2];
     int rc, i;
     if (!o) {
         return VSA2_E_RANGE;
@@ -1662,12 +1636,13 @@ int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p_in, vsa2_real kI, 
     pl.M = p_in->M;
     pl.Dq = p_in->Dq;
     pl.mgd = p_in->mgd;
-    for (i = 0; i < 6; ++i) {
+    for (i = 0; i < VSA2_NX; ++i) {
         x0[i] = x0_in[i];
     }
     /* Every input's finiteness before any range: VSA2_E_NONFINITE wins. */
-    rc = vsa2_params_finite(p) && isfinite(kI) && isfinite(dt) && vsa2_all_finite(x0, 6) ? VSA2_OK
-                                                                                          : VSA2_E_NONFINITE;
+    rc = vsa2_params_finite(p) && isfinite(kI) && isfinite(dt) && vsa2_all_finite(x0, VSA2_NX)
+             ? VSA2_OK
+             : VSA2_E_NONFINITE;
     if (rc == VSA2_OK && !(vsa2_params_in_range(p) && kI > VSA2_R(0.0) && dt > VSA2_R(0.0))) {
         rc = VSA2_E_RANGE;
     }
@@ -1711,7 +1686,7 @@ int vsa2_observer_update(vsa2_observer *o, const vsa2_real ph[2], const vsa2_rea
                             VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
         r_new = o->alpha * o->r + o->gain * u;
         if (!isfinite(r_new)) {
-            rc = (vsa2_all_finite(ph, 2) && vsa2_all_finite(tau, 2)) ? VSA2_E_RANGE : VSA2_E_NONFINITE;
+            rc = (vsa2_all_finite(ph, 2) && vsa2_all_finite(tau, VSA2_NTAU)) ? VSA2_E_RANGE : VSA2_E_NONFINITE;
         }
     }
     if (rc == VSA2_OK) {
@@ -1731,7 +1706,7 @@ int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real t
 {
     vsa2_real ph[2];
     int rc = (o && x && tau && r && o->ready == VSA2_OBSERVER_READY) ? VSA2_OK : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !vsa2_all_finite(x, 6)) { /* theta1, theta2 do not enter ph */
+    if (rc == VSA2_OK && !vsa2_all_finite(x, VSA2_NX)) { /* theta1, theta2 do not enter ph */
         rc = VSA2_E_NONFINITE;
     }
     if (rc == VSA2_OK) {
@@ -1739,7 +1714,7 @@ int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real t
         rc = vsa2_observer_update(o, ph, tau, r);
         /* x is finite: a non-finite ph is an overflow of finite inputs (RANGE), unless tau is not
          * finite. Classified here, on the failure path only. */
-        if (rc == VSA2_E_NONFINITE && vsa2_all_finite(tau, 2)) {
+        if (rc == VSA2_E_NONFINITE && vsa2_all_finite(tau, VSA2_NTAU)) {
             rc = VSA2_E_RANGE;
         }
         return rc;
@@ -1752,7 +1727,7 @@ int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real t
 
 int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd_out[5], vsa2_real sd_out[3])
 {
-    vsa2_real qd[5], sd[3];
+    vsa2_real qd[VSA2_NQD], sd[VSA2_NSD];
     int rc = (rp && qd_out && sd_out) ? VSA2_OK : VSA2_E_RANGE;
     /* Inputs checked up front: exp saturates (an infinite t_mid gives a finite reference). */
     if (rc == VSA2_OK && !(rp->q_init * VSA2_R(0.0) + rp->q_amp * VSA2_R(0.0) + rp->a * VSA2_R(0.0) +
@@ -1763,13 +1738,14 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd_out[5], v
     if (rc == VSA2_OK) {
         const vsa2_real tv[1] = {t};
         vsa2_k_reference(rp, tv, qd, sd);
+        /* Written out as in vsa2_finish_law (every step; two calls: 148 -> 171 instructions). */
         if (!(qd[0] * VSA2_R(0.0) + qd[1] * VSA2_R(0.0) + qd[2] * VSA2_R(0.0) + qd[3] * VSA2_R(0.0) +
               qd[4] * VSA2_R(0.0) + sd[0] * VSA2_R(0.0) + sd[1] * VSA2_R(0.0) + sd[2] * VSA2_R(0.0) ==
               VSA2_R(0.0))) {
             rc = VSA2_E_RANGE;
         }
     }
-    vsa2_put(qd_out, qd, 5, rc == VSA2_OK);
-    vsa2_put(sd_out, sd, 3, rc == VSA2_OK);
+    vsa2_put(qd_out, qd, VSA2_NQD, rc == VSA2_OK);
+    vsa2_put(sd_out, sd, VSA2_NSD, rc == VSA2_OK);
     return rc;
 }

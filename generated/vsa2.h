@@ -231,8 +231,87 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_
 #define VSA2_PARAMS_FIELDS(X) X(r_over_l) X(k) X(B) X(D) X(M) X(Dq) X(mgd)
 #define VSA2_REFPARAMS_FIELDS(X) X(q_init) X(q_amp) X(a) X(t_mid) X(sigma_init) X(sigma_drop)
 
+/* Array sizes of the API above, for callers' arrays and the library's loops (the api block writes
+ * them as numbers: it is also the cffi declaration; tests/test_core_sizes.py checks they agree). */
+#define VSA2_NX 6      /* x: state */
+#define VSA2_NTAU 2    /* tau: motor torques */
+#define VSA2_NY 6      /* y of vsa2_outputs */
+#define VSA2_NB 2      /* b of vsa2_outputs */
+#define VSA2_NA 4      /* A of vsa2_outputs, row-major 2x2 */
+#define VSA2_NSPRING 5 /* s of vsa2_spring */
+#define VSA2_NKQ 4     /* kq: tracking gains */
+#define VSA2_NKS 2     /* ks: stiffness gains */
+#define VSA2_NKR 3     /* kr: reaction gains */
+#define VSA2_NQD 5     /* qd: link reference and its four derivatives */
+#define VSA2_NSD 3     /* sd: stiffness reference and its two derivatives */
+#define VSA2_NAUX 5    /* aux of the _aux laws */
+#define VSA2_NKM 2     /* km: robust law's motor gains */
+#define VSA2_NLIM 2    /* lim: robust law's deflection band */
+#define VSA2_NTJ 3     /* tj: robust law's joint torque offset and its derivatives */
+#define VSA2_NPHI 2    /* phi0, phi of vsa2_robust: deflections */
+
 #ifdef __cplusplus
 }
 #endif
 
 #endif /* VSA2_H */
+
+/* ---- helpers of the library's own sources (generated/vsa2.c, generated/vsa2_<arm>.c and
+ * c_runtime/vsa2_runtime.c define VSA2_INTERNAL before including this header; nobody else sees
+ * them). One definition for all three; static inline, so each object keeps its own copy and
+ * references nothing new. Outside the include guard: a source may include vsa2.h indirectly
+ * before defining VSA2_INTERNAL. ---- */
+#if defined(VSA2_INTERNAL) && !defined(VSA2_INTERNAL_HELPERS)
+#define VSA2_INTERNAL_HELPERS
+
+/* 1 if all n values are finite: v*0 is 0 for a finite v and NaN otherwise (no branches). */
+static inline int vsa2_all_finite(const vsa2_real *v, int n)
+{
+    vsa2_real z = VSA2_R(0.0);
+    int i;
+    for (i = 0; i < n; ++i) {
+        z += v[i] * VSA2_R(0.0);
+    }
+    return z == VSA2_R(0.0);
+}
+
+/* Writes n zeros to v (nothing for a null v). The volatile stores keep compilers from turning
+ * the loop into a memset call: the library references nothing but libm. */
+static inline void vsa2_zero(vsa2_real *v, int n)
+{
+    volatile vsa2_real *d = v;
+    int i;
+    if (!v) {
+        return;
+    }
+    for (i = 0; i < n; ++i) {
+        d[i] = VSA2_R(0.0);
+    }
+}
+
+/* Writes n results (ok) or zeros (error) to an output (nothing for a null dst). Called last,
+ * after every read of the inputs, it lets an output overlap them. n is a constant at every call,
+ * so the size test folds away: copies of up to 6 values (every 1-dof output) are plain stores,
+ * which compilers unroll (volatile ones cost about 20 instructions per vsa2_step); longer copies
+ * (an arm's matrices) and the zeroing are volatile, as compilers turn those loops into memcpy
+ * and memset calls. */
+static inline void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
+{
+    volatile vsa2_real *d = dst;
+    int i;
+    if (!dst) {
+        return;
+    }
+    if (!ok) {
+        vsa2_zero(dst, n);
+    } else if (n <= 6) {
+        for (i = 0; i < n; ++i) {
+            dst[i] = src[i];
+        }
+    } else {
+        for (i = 0; i < n; ++i) {
+            d[i] = src[i];
+        }
+    }
+}
+#endif /* VSA2_INTERNAL */

@@ -10,6 +10,7 @@
  *   phi_max    6 operations, 2 transcendental calls
  * The control laws add input checks and the 4x4 LU solve (about 86 operations).
  */
+#define VSA2_INTERNAL /* the shared helpers of vsa2.h: vsa2_all_finite, vsa2_zero, vsa2_put */
 #include "vsa2_arm2.h"
 
 #include <math.h>
@@ -3657,60 +3658,6 @@ static void vsa2_arm2_k_phi_max(const vsa2_real p[22], vsa2_real phi_max[2])
 
 /* ---- input checks and helpers (hand-written in the template) ---- */
 
-static int vsa2_arm2_all_finite(const vsa2_real *v, int n)
-{
-    int i;
-    for (i = 0; i < n; ++i) {
-        if (!isfinite(v[i])) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
-/* Volatile stores: compilers would turn these loops into memset/memcpy calls, and the object
- * references nothing but libm. Error and init paths only. */
-static void vsa2_arm2_zero(vsa2_real *v, int n)
-{
-    volatile vsa2_real *vv = v;
-    int i;
-    if (!v) {
-        return;
-    }
-    for (i = 0; i < n; ++i) {
-        vv[i] = VSA2_R(0.0);
-    }
-}
-
-static void vsa2_arm2_copy(vsa2_real *dst, const vsa2_real *src, int n)
-{
-    volatile vsa2_real *vd = dst;
-    int i;
-    for (i = 0; i < n; ++i) {
-        vd[i] = src[i];
-    }
-}
-
-/* Writes n results (ok) or zeros to an output, last (it may overlap the inputs); volatile
- * stores, as above. */
-static void vsa2_arm2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
-{
-    volatile vsa2_real *vd = dst;
-    int i;
-    if (!dst) {
-        return;
-    }
-    if (ok) {
-        for (i = 0; i < n; ++i) {
-            vd[i] = src[i];
-        }
-    } else {
-        for (i = 0; i < n; ++i) {
-            vd[i] = VSA2_R(0.0);
-        }
-    }
-}
-
 /* Packs p into pv (kernel order); VSA2_E_RANGE for a null p. */
 static int vsa2_arm2_pack_params(const vsa2_arm2_params *p, vsa2_real pv[VSA2_ARM2_NP])
 {
@@ -3806,7 +3753,7 @@ static int vsa2_arm2_params_in_range(const vsa2_real pv[VSA2_ARM2_NP])
  * other input (others_finite = 0) is not finite, then VSA2_E_RANGE for a parameter range. */
 static int vsa2_arm2_check_params(const vsa2_real pv[VSA2_ARM2_NP], int others_finite)
 {
-    if (!(vsa2_arm2_all_finite(pv, VSA2_ARM2_NP) && others_finite)) {
+    if (!(vsa2_all_finite(pv, VSA2_ARM2_NP) && others_finite)) {
         return VSA2_E_NONFINITE;
     }
     return vsa2_arm2_params_in_range(pv) ? VSA2_OK : VSA2_E_RANGE;
@@ -3905,15 +3852,15 @@ static int vsa2_arm2_solve(const vsa2_real A[16], const vsa2_real w[4], vsa2_rea
         }
         tau[i] = s / a[i * VSA2_ARM2_NN + i];
     }
-    return vsa2_arm2_all_finite(tau, VSA2_ARM2_NN) ? VSA2_OK : VSA2_E_RANGE;
+    return vsa2_all_finite(tau, VSA2_ARM2_NN) ? VSA2_OK : VSA2_E_RANGE;
 }
 
 /* Common tail of both control laws: domain and overflow tests, then the solve. */
 static int vsa2_arm2_finish_law(const vsa2_real A[16], const vsa2_real w[4],
                                 const vsa2_real margin[6], vsa2_real tau[4])
 {
-    if (!vsa2_arm2_margins_ok(margin, 6) || !vsa2_arm2_all_finite(A, 16) ||
-        !vsa2_arm2_all_finite(w, 4)) {
+    if (!vsa2_arm2_margins_ok(margin, 6) || !vsa2_all_finite(A, 16) ||
+        !vsa2_all_finite(w, 4)) {
         return VSA2_E_RANGE;
     }
     return vsa2_arm2_solve(A, w, tau);
@@ -3926,7 +3873,7 @@ static int vsa2_arm2_prepare(const vsa2_arm2_params *p, const vsa2_real x[12], i
 {
     int rc = vsa2_arm2_pack_params(p, pv);
     if (rc == VSA2_OK) {
-        rc = vsa2_arm2_check_params(pv, others_finite && vsa2_arm2_all_finite(x, 12));
+        rc = vsa2_arm2_check_params(pv, others_finite && vsa2_all_finite(x, 12));
     }
     if (rc == VSA2_OK && !vsa2_arm2_deflections_ok(x)) {
         rc = VSA2_E_RANGE;
@@ -3986,10 +3933,10 @@ int vsa2_arm2_phi_max(const vsa2_arm2_params *p, vsa2_real phi_max[2])
     }
     if (rc == VSA2_OK) {
         vsa2_arm2_k_phi_max(pv, phi_max);
-        rc = vsa2_arm2_all_finite(phi_max, 2) ? VSA2_OK : VSA2_E_RANGE;
+        rc = vsa2_all_finite(phi_max, 2) ? VSA2_OK : VSA2_E_RANGE;
     }
     if (rc != VSA2_OK) {
-        vsa2_arm2_zero(phi_max, 2);
+        vsa2_zero(phi_max, 2);
     }
     return rc;
 }
@@ -4002,18 +3949,18 @@ int vsa2_arm2_rigid(const vsa2_arm2_params *p, const vsa2_real x[12],
     vsa2_real M[4], C[4], g[2];
     int rc = (x && M_out && C_out && g_out) ? vsa2_arm2_pack_params(p, pv) : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        rc = vsa2_arm2_check_params(pv, vsa2_arm2_all_finite(x, 12));
+        rc = vsa2_arm2_check_params(pv, vsa2_all_finite(x, 12));
     }
     if (rc == VSA2_OK) {
         vsa2_arm2_k_rigid(pv, x, M, C, g);
-        if (!vsa2_arm2_all_finite(M, 4) || !vsa2_arm2_all_finite(C, 4) ||
-            !vsa2_arm2_all_finite(g, 2)) {
+        if (!vsa2_all_finite(M, 4) || !vsa2_all_finite(C, 4) ||
+            !vsa2_all_finite(g, 2)) {
             rc = VSA2_E_RANGE;
         }
     }
-    vsa2_arm2_put(M_out, M, 4, rc == VSA2_OK);
-    vsa2_arm2_put(C_out, C, 4, rc == VSA2_OK);
-    vsa2_arm2_put(g_out, g, 2, rc == VSA2_OK);
+    vsa2_put(M_out, M, 4, rc == VSA2_OK);
+    vsa2_put(C_out, C, 4, rc == VSA2_OK);
+    vsa2_put(g_out, g, 2, rc == VSA2_OK);
     return rc;
 }
 
@@ -4026,15 +3973,15 @@ int vsa2_arm2_outputs(const vsa2_arm2_params *p, const vsa2_real x[12],
     int rc = (x && y_out && b_out && A_out && det_out) ? vsa2_arm2_prepare(p, x, 1, pv) : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         vsa2_arm2_k_outputs(pv, x, y, b, A, det, margin);
-        if (!vsa2_arm2_margins_ok(margin, 6) || !vsa2_arm2_all_finite(y, 12) ||
-            !vsa2_arm2_all_finite(b, 4) || !vsa2_arm2_all_finite(A, 16) || !isfinite(det[0])) {
+        if (!vsa2_arm2_margins_ok(margin, 6) || !vsa2_all_finite(y, 12) ||
+            !vsa2_all_finite(b, 4) || !vsa2_all_finite(A, 16) || !isfinite(det[0])) {
             rc = VSA2_E_RANGE;
         }
     }
-    vsa2_arm2_put(y_out, y, 12, rc == VSA2_OK);
-    vsa2_arm2_put(b_out, b, 4, rc == VSA2_OK);
-    vsa2_arm2_put(A_out, A, 16, rc == VSA2_OK);
-    vsa2_arm2_put(det_out, det, 1, rc == VSA2_OK);
+    vsa2_put(y_out, y, 12, rc == VSA2_OK);
+    vsa2_put(b_out, b, 4, rc == VSA2_OK);
+    vsa2_put(A_out, A, 16, rc == VSA2_OK);
+    vsa2_put(det_out, det, 1, rc == VSA2_OK);
     return rc;
 }
 
@@ -4045,15 +3992,15 @@ int vsa2_arm2_track(const vsa2_arm2_params *p, const vsa2_real kq[8], const vsa2
     vsa2_real pv[VSA2_ARM2_NP];
     vsa2_real A[16], w[4], margin[6];
     int rc = (tau && kq && ks && x && qd && sd)
-                 ? vsa2_arm2_prepare(p, x, vsa2_arm2_all_finite(kq, 8) && vsa2_arm2_all_finite(ks, 4) &&
-                                                 vsa2_arm2_all_finite(qd, 10) && vsa2_arm2_all_finite(sd, 6), pv)
+                 ? vsa2_arm2_prepare(p, x, vsa2_all_finite(kq, 8) && vsa2_all_finite(ks, 4) &&
+                                           vsa2_all_finite(qd, 10) && vsa2_all_finite(sd, 6), pv)
                  : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         vsa2_arm2_k_track(pv, kq, ks, x, qd, sd, A, w, margin);
         rc = vsa2_arm2_finish_law(A, w, margin, tau);
     }
     if (rc != VSA2_OK) {
-        vsa2_arm2_zero(tau, 4);
+        vsa2_zero(tau, 4);
     }
     return rc;
 }
@@ -4065,9 +4012,9 @@ int vsa2_arm2_react(const vsa2_arm2_params *p, const vsa2_real kr[6], const vsa2
     vsa2_real pv[VSA2_ARM2_NP];
     vsa2_real A[16], w[4], margin[6];
     int rc = (tau && kr && kR && ks && x && r && sd)
-                 ? vsa2_arm2_prepare(p, x, vsa2_arm2_all_finite(kr, 6) && vsa2_arm2_all_finite(kR, 2) &&
-                                                 vsa2_arm2_all_finite(ks, 4) && vsa2_arm2_all_finite(r, 2) &&
-                                                 vsa2_arm2_all_finite(sd, 6), pv)
+                 ? vsa2_arm2_prepare(p, x, vsa2_all_finite(kr, 6) && vsa2_all_finite(kR, 2) &&
+                                           vsa2_all_finite(ks, 4) && vsa2_all_finite(r, 2) &&
+                                           vsa2_all_finite(sd, 6), pv)
                  : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         /* (17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1 (w = v - b is affine in v1):
@@ -4088,7 +4035,7 @@ int vsa2_arm2_react(const vsa2_arm2_params *p, const vsa2_real kr[6], const vsa2
         rc = vsa2_arm2_finish_law(A, w, margin, tau);
     }
     if (rc != VSA2_OK) {
-        vsa2_arm2_zero(tau, 4);
+        vsa2_zero(tau, 4);
     }
     return rc;
 }
@@ -4107,8 +4054,8 @@ int vsa2_arm2_observer_init(vsa2_arm2_observer *o, const vsa2_arm2_params *p, co
     }
     rc = (x0 && kI) ? vsa2_arm2_pack_params(p, pv) : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        rc = vsa2_arm2_check_params(pv, vsa2_arm2_all_finite(kI, 2) && isfinite(dt) &&
-                                              vsa2_arm2_all_finite(x0, 12));
+        rc = vsa2_arm2_check_params(pv, vsa2_all_finite(kI, 2) && isfinite(dt) &&
+                                        vsa2_all_finite(x0, 12));
     }
     if (rc == VSA2_OK && !(dt > VSA2_R(0.0))) {
         rc = VSA2_E_RANGE;
@@ -4125,12 +4072,12 @@ int vsa2_arm2_observer_init(vsa2_arm2_observer *o, const vsa2_arm2_params *p, co
             o->gain[j] = -VSA2_EXPM1(-kI[j] * dt) / dt;
             o->alpha[j] = VSA2_EXP(-kI[j] * dt);
         }
-        if (!vsa2_arm2_all_finite(ph, 4) || !vsa2_arm2_all_finite(o->gain, 2)) {
+        if (!vsa2_all_finite(ph, 4) || !vsa2_all_finite(o->gain, 2)) {
             rc = VSA2_E_RANGE;
         }
     }
     if (rc == VSA2_OK) {
-        vsa2_arm2_copy(o->p, pv, VSA2_ARM2_NP);
+        vsa2_put(o->p, pv, VSA2_ARM2_NP, 1);
         for (j = 0; j < 2; ++j) {
             o->kI[j] = kI[j];
             o->p_prev[j] = ph[j];
@@ -4140,13 +4087,13 @@ int vsa2_arm2_observer_init(vsa2_arm2_observer *o, const vsa2_arm2_params *p, co
         o->dt = dt;
         o->ready = VSA2_ARM2_OBSERVER_READY;
     } else {
-        vsa2_arm2_zero(o->p, VSA2_ARM2_NP);
-        vsa2_arm2_zero(o->kI, 2);
-        vsa2_arm2_zero(o->alpha, 2);
-        vsa2_arm2_zero(o->gain, 2);
-        vsa2_arm2_zero(o->p_prev, 2);
-        vsa2_arm2_zero(o->h_prev, 2);
-        vsa2_arm2_zero(o->r, 2);
+        vsa2_zero(o->p, VSA2_ARM2_NP);
+        vsa2_zero(o->kI, 2);
+        vsa2_zero(o->alpha, 2);
+        vsa2_zero(o->gain, 2);
+        vsa2_zero(o->p_prev, 2);
+        vsa2_zero(o->h_prev, 2);
+        vsa2_zero(o->r, 2);
         o->dt = VSA2_R(0.0);
         o->ready = 0u;
     }
@@ -4160,7 +4107,7 @@ int vsa2_arm2_observer_step(vsa2_arm2_observer *o, const vsa2_real x[12], const 
     vsa2_real r_new[2];
     int j;
     int rc = (o && x && tau && r && o->ready == VSA2_ARM2_OBSERVER_READY) ? VSA2_OK : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !(vsa2_arm2_all_finite(x, 12) && vsa2_arm2_all_finite(tau, 4))) {
+    if (rc == VSA2_OK && !(vsa2_all_finite(x, 12) && vsa2_all_finite(tau, 4))) {
         rc = VSA2_E_NONFINITE;
     }
     if (rc == VSA2_OK) {
@@ -4171,7 +4118,7 @@ int vsa2_arm2_observer_step(vsa2_arm2_observer *o, const vsa2_real x[12], const 
                                 VSA2_R(0.5) * o->dt * (ph[2 + j] + o->h_prev[j]);
             r_new[j] = o->alpha[j] * o->r[j] + o->gain[j] * u;
         }
-        if (!vsa2_arm2_all_finite(ph, 4) || !vsa2_arm2_all_finite(r_new, 2)) {
+        if (!vsa2_all_finite(ph, 4) || !vsa2_all_finite(r_new, 2)) {
             rc = VSA2_E_RANGE;
         }
     }
@@ -4183,7 +4130,7 @@ int vsa2_arm2_observer_step(vsa2_arm2_observer *o, const vsa2_real x[12], const 
             r[j] = r_new[j];
         }
     } else {
-        vsa2_arm2_zero(r, 2);
+        vsa2_zero(r, 2);
     }
     return rc;
 }
