@@ -7,10 +7,12 @@
 Builds are cached under `build/cffi/` of the checkout (or $VSA2GEN_BUILD_DIR, else
 ~/.cache/vsa2gen), keyed by a hash of every source, header and flag: editing generated/ or
 c_runtime/ triggers a rebuild, nothing else does. Builds land atomically, so concurrent
-test processes never import a half-written module.
+processes (parallel tests, campaign workers) never import a half-written module, and a lock
+file per build makes them compile it once: the others wait and reuse it.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.machinery
 import importlib.util
@@ -21,7 +23,7 @@ import subprocess
 import tempfile
 from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence, Union
+from typing import Any, Iterator, Mapping, Sequence, Union
 
 import numpy as np
 
@@ -116,37 +118,69 @@ def build(spec: BuildSpec, precision: str = "f64") -> tuple[Any, Any]:
     if compiling fails."""
     if precision not in PRECISIONS:
         raise ValueError(f"precision {precision!r} is invalid: must be one of {', '.join(PRECISIONS)}")
-    import cffi
-
     real, defines, _ = PRECISIONS[precision]
     flags = (*spec.cflags, *defines)
     modname = f"_{spec.name}_{precision}_{_digest(spec, flags)}"
     outdir = build_dir() / "cffi"
-    so = next(iter(sorted(outdir.glob(f"{modname}.*.so"))), None) if outdir.is_dir() else None
+    so = _built(outdir, modname)
     if so is None:
-        ffi = cffi.FFI()
-        ffi.cdef("\n".join(cdef_from_header(h.read_text(), real) if i == 0 else
-                           _API.search(h.read_text()).group(1)  # type: ignore[union-attr]
-                           for i, h in enumerate(spec.headers)))
-        includes = "".join(f'#include "{h.name}"\n' for h in spec.headers)
         outdir.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f"{modname}.", dir=outdir))
-        try:
-            # Our sources get the strict flags; cffi's own glue is compiled with its defaults.
-            objects = [compile_object(src, tmp / f"{src.stem}.o", flags, spec.include_dirs) for src in spec.sources]
-            ffi.set_source(modname, includes, include_dirs=[str(d) for d in spec.include_dirs],
-                           extra_compile_args=list(defines), extra_objects=[str(o) for o in objects],
-                           libraries=["m"])
-            built = Path(ffi.compile(tmpdir=str(tmp), verbose=False))
-            so = outdir / built.name
-            os.replace(built, so)
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
+        with _lock(outdir / f"{modname}.lock"):
+            so = _built(outdir, modname) or _compile_module(spec, modname, real, defines, flags, outdir)
     loader = importlib.machinery.ExtensionFileLoader(modname, str(so))
     mod_spec = importlib.util.spec_from_file_location(modname, str(so), loader=loader)
     module = importlib.util.module_from_spec(mod_spec)  # type: ignore[arg-type]
     loader.exec_module(module)
     return module.ffi, module.lib
+
+
+def _built(outdir: Path, modname: str) -> Path | None:
+    """The cached extension module of `modname`, if built."""
+    return next(iter(sorted(outdir.glob(f"{modname}.*.so"))), None) if outdir.is_dir() else None
+
+
+@contextlib.contextmanager
+def _lock(path: Path) -> Iterator[None]:
+    """An exclusive lock on `path` (POSIX flock; held until the block ends), so that concurrent
+    processes (campaign workers, parallel tests) compile one build once and the others reuse it.
+    Without fcntl it is a no-op: the atomic rename alone keeps the cache consistent."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX
+        yield
+        return
+    with open(path, "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _compile_module(spec: BuildSpec, modname: str, real: str, defines: Sequence[str], flags: Sequence[str],
+                    outdir: Path) -> Path:
+    """Compile `spec` into outdir/modname.*.so: built in a private temporary folder, then moved in
+    with an atomic rename, so no process ever imports a half-written module."""
+    import cffi
+
+    ffi = cffi.FFI()
+    ffi.cdef("\n".join(cdef_from_header(h.read_text(), real) if i == 0 else
+                       _API.search(h.read_text()).group(1)  # type: ignore[union-attr]
+                       for i, h in enumerate(spec.headers)))
+    includes = "".join(f'#include "{h.name}"\n' for h in spec.headers)
+    tmp = Path(tempfile.mkdtemp(prefix=f"{modname}.", dir=outdir))
+    try:
+        # Our sources get the strict flags; cffi's own glue is compiled with its defaults.
+        objects = [compile_object(src, tmp / f"{src.stem}.o", flags, spec.include_dirs) for src in spec.sources]
+        ffi.set_source(modname, includes, include_dirs=[str(d) for d in spec.include_dirs],
+                       extra_compile_args=list(defines), extra_objects=[str(o) for o in objects],
+                       libraries=["m"])
+        built = Path(ffi.compile(tmpdir=str(tmp), verbose=False))
+        so = outdir / built.name
+        os.replace(built, so)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return so
 
 
 ParamsLike = Union[Params, Mapping[str, float], Sequence[float]]

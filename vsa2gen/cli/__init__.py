@@ -2,7 +2,8 @@
 
 Each subcommand registers itself through a `register(subparsers)` function; adding a command is
 one entry in _COMMAND_MODULES. `generate` lives here (cli/generate.py: it drives `render` and
-`arm.render`); `simulate` and `bench` live in their areas (sim/cli.py, bench/cli.py).
+`arm.render`); `simulate`, `bench` and `campaign` live in their areas (sim/cli.py, bench/cli.py,
+campaign/cli.py).
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ _COMMAND_MODULES = (
     "vsa2gen.cli.generate",
     "vsa2gen.bench.cli",
     "vsa2gen.sim.cli",
+    "vsa2gen.campaign.cli",
 )
 
 

@@ -37,14 +37,23 @@ PERTURB_R_FILTER_HZ = 50.0
 PERTURB_R_COLL = 50.0
 
 
+def perturbed_loop(ctx: Options, plant: Plant, model: Params, t_end: float | None = None
+                   ) -> tuple[Trace, RuntimeConfig, np.ndarray]:
+    """This scenario's closed loop for any plant and controller model: no reaction, r low-passed at
+    PERTURB_R_FILTER_HZ against PERTURB_R_COLL, the plant starting matched to the reference at rest
+    (its own springs), t_end [s] (default the design's). Returns (trace, runtime config, x0)."""
+    cfg = config(ctx, model, reaction_enabled=False, r_filter_hz=PERTURB_R_FILTER_HZ, r_coll=PERTURB_R_COLL)
+    qd0, sd0 = reference(DESIGN.ref, 0.0)
+    x0 = matched_state(plant.params, qd0, sd0, plant.k_scale)
+    return simulate(plant, cfg, ctx.precision, t_end or DESIGN.t_end, x0, DESIGN.h_max), cfg, x0
+
+
 def _perturbed_run(ctx: Options, p: Params, t_end: float | None = None,
                    obstacle: Obstacle | None = None) -> tuple[Trace, Plant, RuntimeConfig, np.ndarray]:
     model = p.replace(M=p.M * PERTURB_INERTIA, B=p.B * PERTURB_INERTIA)
-    cfg = config(ctx, model, reaction_enabled=False, r_filter_hz=PERTURB_R_FILTER_HZ, r_coll=PERTURB_R_COLL)
-    qd0, sd0 = reference(DESIGN.ref, 0.0)
-    x0 = matched_state(p, qd0, sd0, PERTURB_K_SCALE)
     plant = Plant(p, k_scale=PERTURB_K_SCALE, obstacle=obstacle or DESIGN.obstacle)
-    return simulate(plant, cfg, ctx.precision, t_end or DESIGN.t_end, x0, DESIGN.h_max), plant, cfg, x0
+    tr, cfg, x0 = perturbed_loop(ctx, plant, model, t_end)
+    return tr, plant, cfg, x0
 
 
 def perturbed_metrics(tr: Trace, plant: Plant, cfg: RuntimeConfig) -> dict:

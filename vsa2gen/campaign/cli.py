@@ -1,0 +1,105 @@
+"""`vsa2gen campaign --law paper|robust --draws N [--seed S] [--rate HZ] [--precision f64|f32]
+[--scheduler ADDRESS] [--out DIR]`, and `--index I` to rerun one draw.
+
+A campaign writes OUT/campaign-LAW.json and OUT/campaign-LAW.png (and refreshes the campaign
+section of OUT/report.md when that report exists). `--index I` runs draw I of the seed in this
+process and writes its full scenario JSON and plot, OUT/campaign-LAW-draw-I.{json,png}.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import TextIO
+
+from .. import compiled
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("campaign", help="robustness campaign: the perturbed scenario over random plants, on Dask",
+                       description="Run the perturbed scenario (obstacle, 5 s, reaction off) over N random plants "
+                                   "around the paper preset, the controller keeping the nominal model, on a Dask "
+                                   "LocalCluster (or an existing scheduler); writes OUT/campaign-LAW.json and .png. "
+                                   "See docs/campaign.md.")
+    p.add_argument("--law", required=True, choices=["paper", "robust"], help="control law of the runtime")
+    p.add_argument("--draws", type=int, metavar="N", help="number of random plants (draws 0 .. N-1)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="campaign seed, an integer >= 0 (default 0)")
+    p.add_argument("--rate", type=float, default=None, metavar="HZ", help="control rate [Hz] (default 1000)")
+    p.add_argument("--precision", default="f64", choices=list(compiled.PRECISIONS),
+                   help="precision of the generated controller (the plant is always double)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT "
+                   "(default: a LocalCluster with one worker per core)")
+    p.add_argument("--out", type=Path, default=Path("results"), metavar="DIR", help="output folder (default: results)")
+    p.add_argument("--index", type=int, metavar="I", help="rerun draw I of the seed alone (no Dask) and write its "
+                   "full scenario JSON and plot")
+    p.set_defaults(run=run)
+
+
+class Bar:
+    """One-line progress on a terminal: draws done and the running pass fraction (silent elsewhere)."""
+
+    def __init__(self, label: str, stream: TextIO = sys.stderr):
+        self.label, self.stream, self.t0 = label, stream, time.perf_counter()
+        self.on = stream.isatty()
+
+    def __call__(self, done: int, total: int, passed: int) -> None:
+        if not self.on:
+            return
+        w = 30
+        fill = int(w * done / total)
+        self.stream.write(f"\r  {self.label} [{'#' * fill}{'.' * (w - fill)}] {done}/{total} draws, "
+                          f"pass fraction {passed / done:.3f} ({time.perf_counter() - self.t0:.0f} s)")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.on:
+            self.stream.write("\n")
+
+
+def run(args: argparse.Namespace) -> int:
+    from . import evaluate
+
+    spec = evaluate.Spec(law=args.law, rate_hz=args.rate if args.rate is not None else evaluate.DESIGN.rate_hz,
+                         precision=args.precision, seed=args.seed)
+    if args.index is not None:
+        if args.draws is not None and not 0 <= args.index < args.draws:
+            raise ValueError(f"index {args.index} is invalid: must be in [0, {args.draws - 1}] for --draws {args.draws}")
+        return _one(spec, args.index, args.out)
+    if args.draws is None:
+        raise ValueError("--draws N is required (or --index I to rerun one draw)")
+    return _campaign(spec, args.draws, args.scheduler, args.out)
+
+
+def _campaign(spec, draws: int, scheduler: str | None, out: Path) -> int:
+    from . import execute, plot, report, summary
+
+    bar = Bar(f"campaign {spec.law}")
+    try:
+        outcome = execute.run(spec, draws, scheduler, progress=bar)
+    except (execute.Cancelled, KeyboardInterrupt) as e:
+        bar.close()
+        print(f"vsa2gen campaign: {e if isinstance(e, execute.Cancelled) else 'cancelled'}; nothing written",
+              file=sys.stderr)
+        return 130
+    bar.close()
+    res = summary.summarise(spec, outcome)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"campaign-{spec.law}.json"
+    path.write_text(json.dumps(res, indent=1) + "\n")
+    png = plot.figure(out / f"campaign-{spec.law}.png", res)
+    rep = report.update(out)
+    print(f"vsa2gen campaign: law {spec.law}, {res['draws']} draws, pass fraction {res['pass_fraction']:.4f} "
+          f"({len(res['failures'])} failures), {res['wall_s']:.1f} s on {res['workers']} workers: {path}, {png}"
+          + (f", {rep}" if rep else ""))
+    return 0
+
+
+def _one(spec, index: int, out: Path) -> int:
+    from . import draw_report
+
+    res, json_path, png = draw_report.write(spec, index, out)
+    verdict = "passes" if res["metrics"]["passed"] else f"fails: {res['metrics']['reason']}"
+    print(f"vsa2gen campaign: law {spec.law}, seed {spec.seed}, draw {index} {verdict}: {json_path}, {png}")
+    return 0

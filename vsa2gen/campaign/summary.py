@@ -1,0 +1,80 @@
+"""The campaign JSON (results/campaign-LAW.json) from the records of every draw.
+
+Keys (a contract): law, draws, seed, rate_hz, precision, pass_fraction, criterion_fractions (each
+criterion's fraction of draws meeting it), failures (index, parameters, reason, per failed draw,
+by index), wall_s, workers; and what is needed to read or rerun it: the factors' distributions,
+the nominal preset, the fixed setup, the seeding rule, the parameters' influence, and one column
+per factor over all draws (samples). Everything but wall_s and workers depends on (law, draws,
+seed, rate, precision) alone.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict
+
+import numpy as np
+from scipy.stats import spearmanr
+
+from .. import __version__
+from ..sim.design import DESIGN
+from ..sim.scenarios._common import jsonable, params_json
+from ..sim.scenarios.perturbed import PERTURB_R_COLL, PERTURB_R_FILTER_HZ, PERTURB_REST_TOL
+from .draws import FACTOR_NAMES, NOMINAL, NOMINAL_PRESET, factors_json
+from .evaluate import CRITERIA, R_TOL, Spec
+from .execute import Outcome, batch_size
+
+SEEDING = ("draw I of seed S: numpy default_rng(SeedSequence(S, spawn_key=(I,))) (the I-th child of "
+           "SeedSequence(S).spawn), then one uniform per factor in the order " + ", ".join(FACTOR_NAMES))
+
+
+def influence(records: list[dict]) -> list[dict]:
+    """Each factor's Spearman rank correlation with the draws' severity (evaluate.severity: the worst
+    criterion's ratio to its limit, faults worst), strongest first; plus the pass fraction of the
+    draws below and above the factor's median. Severity rather than pass/fail, so the ranking is
+    defined also when every draw passes or every draw fails."""
+    sev = np.array([r["severity"] for r in records])
+    ok = np.array([r["passed"] for r in records])
+    out = []
+    for name in FACTOR_NAMES:
+        f = np.array([r["parameters"]["factors"][name] for r in records])
+        rho = float(spearmanr(f, sev).statistic) if len(f) > 2 and np.ptp(sev) > 0 else None
+        low = f <= np.median(f)
+        out.append({"factor": name, "spearman_vs_severity": rho,
+                    "pass_fraction_below_median": float(ok[low].mean()) if low.any() else None,
+                    "pass_fraction_above_median": float(ok[~low].mean()) if (~low).any() else None})
+    return sorted(out, key=lambda d: -abs(d["spearman_vs_severity"] or 0.0))
+
+
+def summarise(spec: Spec, outcome: Outcome) -> dict:
+    """The campaign JSON (module docstring) of one run."""
+    recs = outcome.records
+    n = len(recs)
+    fails = [r for r in recs if not r["passed"]]
+    res = {
+        "law": spec.law, "draws": n, "seed": spec.seed, "rate_hz": spec.rate_hz, "precision": spec.precision,
+        "pass_fraction": (n - len(fails)) / n, "passed": n - len(fails),
+        "criterion_fractions": {c: sum(r["criteria"][c] for r in recs) / n for c in CRITERIA},
+        "failures": [{"index": r["index"], "parameters": r["parameters"], "reason": r["reason"],
+                      "criteria": r["criteria"], "metrics": r["metrics"]} for r in fails],
+        "criteria": {"no_fault": "no latched runtime fault (nonfinite, range, singular) and the plant never left "
+                                 "its domain",
+                     "in_contact_at_5s": "tau_K != 0 at t = 5 s",
+                     "at_rest_at_5s": f"|dq| < {PERTURB_REST_TOL:g} rad/s over the last 0.5 s",
+                     "r_within_5pct_of_tau_K": f"|r - tau_K| <= {R_TOL:g} |tau_K| at t = 5 s (r unfiltered)"},
+        "factors": factors_json(),
+        "nominal": params_json(NOMINAL_PRESET, NOMINAL),
+        "controller_model": "nominal (the preset's values, whatever the plant draw)",
+        "setup": {"scenario": "perturbed", "t_end_s": DESIGN.t_end, "obstacle": asdict(DESIGN.obstacle),
+                  "reaction": False, "r_filter_hz": PERTURB_R_FILTER_HZ, "r_coll": PERTURB_R_COLL,
+                  "reference": asdict(DESIGN.ref), "gains": DESIGN.gains_dict(), "h_max_s": DESIGN.h_max},
+        "seeding": SEEDING,
+        "rerun": f"vsa2gen campaign --law {spec.law} --seed {spec.seed} --rate {spec.rate_hz:g} "
+                 f"--precision {spec.precision} --index I",
+        "influence": influence(recs),
+        "samples": {"index": [r["index"] for r in recs], "passed": [r["passed"] for r in recs],
+                    "severity": [r["severity"] for r in recs],
+                    **{name: [r["parameters"]["factors"][name] for r in recs] for name in FACTOR_NAMES}},
+        "draws_per_task": batch_size(n),
+        "version": __version__,
+        "wall_s": outcome.wall_s, "workers": outcome.workers,
+    }
+    return jsonable(res)
