@@ -1,7 +1,9 @@
 """results/report.md: each figure next to the paper's claim and the number measured in this run.
 
 Everything printed comes from the scenario JSON dicts of the same `vsa2gen simulate all`
-run (passed in, not re-read from disk), so the report cannot mix runs.
+run (passed in, not re-read from disk), so the report cannot mix runs; the one exception is the
+campaign section, read from the campaign-LAW.json files of the folder when present (`make campaign`
+refreshes it there too).
 """
 from __future__ import annotations
 
@@ -10,6 +12,7 @@ import platform
 from pathlib import Path
 
 from .. import params as params_mod
+from ..campaign import report as campaign_report
 from . import scenarios
 from .design import DESIGN, SECOND_PRESET
 from .markdown import cell as _cell, fmt as _f
@@ -88,6 +91,8 @@ def write(out_dir: Path, results: dict[str, dict], wall: dict[str, float], total
         lines += reg[name].details(res)
     for name, err in errors.items():
         lines += ["", f"## {name}: not run", "", f"`{err}`"]
+    campaigns = campaign_report.section(out_dir)  # from the campaign JSONs there (`make campaign`), if any
+    lines += [""] + campaigns if campaigns else []
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
