@@ -19,9 +19,10 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import compiled, gains
-from .params import ALL_PARAMS, PAPER, Params
+from .params import ALL_PARAMS, PAPER, Params, Reference
 from .paths import c_runtime_dir
 
 MODES = {0: "track", 1: "react", 2: "fault"}
@@ -53,23 +54,6 @@ CONFIG_FIELDS = {
     16: ("reaction_enabled", "0 or 1"),
     17: ("x0", "finite with |theta_i - q| < phi_max and theta1 > theta2 (antagonistic preload)"),
 }
-
-
-@dataclass(frozen=True)
-class Reference:
-    """Free-motion reference (18), errata resolved (vsa2.h): q_d = q_init + q_amp s(t) with
-    s = 1/(1 + exp(a (t_mid - t))), sigma_d = sigma_init - sigma_drop 4 s (1 - s).
-
-    q_init, q_amp [rad]; a [1/s]; t_mid [s]; sigma_init, sigma_drop [torque/rad]. The paper's
-    motion is q_amp = pi/2, a = 4, t_mid = 2.5; sigma_init and sigma_drop are not given there
-    (3000 and 1000 are example values)."""
-
-    q_init: float = 0.0
-    q_amp: float = math.pi / 2
-    a: float = 4.0
-    t_mid: float = 2.5
-    sigma_init: float = 3000.0
-    sigma_drop: float = 1000.0
 
 
 @dataclass(frozen=True)
@@ -171,7 +155,7 @@ class RuntimeLib:
         if rc != 0:
             raise _config_error(int(fid[0]), rc, cfg)
 
-    def runtime(self, cfg: RuntimeConfig | None = None, x0: Any = None) -> "Runtime":
+    def runtime(self, cfg: RuntimeConfig | None = None, x0: ArrayLike | None = None) -> "Runtime":
         """A new Runtime initialised with cfg (default RuntimeConfig()) at the initial state x0,
         shape (6,) (theta1, theta2, q [rad], rates [rad/s]). ValueError naming the first field
         the C check rejects, or x0."""
@@ -209,7 +193,7 @@ class Runtime:
         self.rc = 0
         self.cfg: RuntimeConfig | None = None
 
-    def init(self, cfg: RuntimeConfig, x0: Any) -> None:
+    def init(self, cfg: RuntimeConfig, x0: ArrayLike) -> None:
         """Validate cfg and x0 (ValueError naming the field) and reset the runtime (vsa2_runtime_init)."""
         c = self.rl.config(cfg)
         self.rl.check(cfg, c)
@@ -223,7 +207,7 @@ class Runtime:
         self.cfg = cfg
         self.rc = 0
 
-    def step(self, x: Any) -> np.ndarray:
+    def step(self, x: ArrayLike) -> np.ndarray:
         """One control period (vsa2_step): the state x measured now, shape (6,) (theta1, theta2,
         q [rad], dtheta1, dtheta2, dq [rad/s]) -> motor torques, shape (2,) [torque], to hold
         until the next call. Never raises for a bad measurement: the runtime latches a fault

@@ -130,7 +130,7 @@ def _rk4(f, x: np.ndarray, h: float, n: int) -> np.ndarray:
 
 def symmetric_preload(one: compiled.Library, p1: Any, sigma: float) -> float:
     """Deflection p with device stiffness 4 sigma(p) = sigma (bisection on the 1-dof spring)."""
-    lo, hi = 0.0, 0.99 * 2 * math.asin(1 / 1.75)
+    lo, hi = 0.0, 0.99 * p1.phi_max
     if not 4 * one.spring(p1, lo)[2] < sigma < 4 * one.spring(p1, hi)[2]:
         raise ValueError(f"sigma_init = {sigma} is not reachable by a symmetric preload")
     for _ in range(60):
@@ -142,7 +142,7 @@ def symmetric_preload(one: compiled.Library, p1: Any, sigma: float) -> float:
 def lowest_feasible_sigma(one: compiled.Library, p1: Any, tau_hold: float, phi_min: float) -> float:
     """2 (sigma(phi_hi) + sigma(phi_min)) with 2 (T(phi_hi) - T(phi_min)) = |tau_hold| (module doc)."""
     target = abs(tau_hold) / 2 + one.spring(p1, phi_min)[1]
-    lo, hi = phi_min, 0.99 * 2 * math.asin(1 / 1.75)
+    lo, hi = phi_min, 0.99 * p1.phi_max
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if one.spring(p1, mid)[1] < target else (lo, mid)
@@ -314,8 +314,8 @@ def plot(sc: Scenario, data: dict[str, Any], path: Path) -> None:
     ax[1, 1].set_ylabel("motor torques [N mm]")
     ax[2, 0].plot(t, 1e3 * data["delta"], "k")
     ax[2, 0].set_ylabel("penetration into the post [mm]")
-    ax[2, 0].set_xlabel("t [s]")
-    ax[1, 1].set_xlabel("t [s]")
+    for a_ in (ax[0, 0], ax[0, 1], ax[1, 0], ax[1, 1], ax[2, 0]):
+        a_.set_xlabel("t [s]")
     if data["t_contact"] is not None:
         lo, hi = data["t_contact"] - 0.05, data["t_contact"] + 0.4
         ax[1, 0].set_xlim(lo, hi)
@@ -332,7 +332,11 @@ def plot(sc: Scenario, data: dict[str, Any], path: Path) -> None:
     c = data["centre"]
     ax[2, 1].add_patch(plt.Circle((c[1], -c[0]), sc.post_radius, color="r", alpha=0.5))
     ax[2, 1].set_aspect("equal")
-    ax[2, 1].set_title("arm poses (colour = time), post in red; gravity down")
+    ax[2, 1].set_xlabel("y [m]")
+    ax[2, 1].set_ylabel("-x [m] (gravity down)")
+    ax[2, 1].set_title(f"arm poses every {t[-1] / 25:.2g} s, post in red")
+    sm = plt.cm.ScalarMappable(cmap=plt.cm.viridis, norm=matplotlib.colors.Normalize(0.0, float(t[-1])))
+    fig.colorbar(sm, ax=ax[2, 1], label="t [s]")
     for a_ in ax.flat:
         if a_ is not ax[2, 1] and a_.get_legend_handles_labels()[0]:
             a_.legend(fontsize=7)
@@ -363,6 +367,12 @@ def run(out_dir: Path, rate_hz: float | None = None, precision: str = "f64",
         raise ValueError(f"rate_hz = {rate_hz!r} is invalid: must be > 0")
     sc = scenario or Scenario()
     data = simulate(sc, rate, precision)
+    from ..sim import api  # the time series of vsa2gen.sim.run("arm2-collision")
+
+    t = data["t"]
+    api.record({"t": t, "x": data["x"], "tau": data["tau"], "r": data["r"], "q_d": data["qd"], "sigma": data["sigma"],
+                "sigma_d": data["sd"], "mode": (t >= data["t_detect"]).astype(np.int8) if data["t_detect"] is not None
+                else np.zeros(len(t), np.int8)})
     arm = description.load(render.arm_file("arm2"))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -77,6 +77,8 @@ def collision_metrics(tr: Trace, plant: Plant, cfg: RuntimeConfig) -> dict:
 
 def collision_run(ctx: Options, p: Params, t_end: float | None = None, **changes: Any
                   ) -> tuple[Trace, Plant, RuntimeConfig, np.ndarray]:
+    """One run against the design's obstacle from the matched initial state, runtime options
+    of ctx then `changes`: (trace, plant, config, x0)."""
     cfg = config(ctx, p, **changes)
     qd0, sd0 = reference(DESIGN.ref, 0.0)
     x0 = matched_state(p, qd0, sd0)
@@ -86,14 +88,17 @@ def collision_run(ctx: Options, p: Params, t_end: float | None = None, **changes
 
 def collision_panels(tr: Trace, ob: Obstacle, cfg: RuntimeConfig, label: str, figs: tuple[str, ...],
                       filtered: bool = False) -> list[Panel]:
+    """The four panels of Figs. 11-14 (or 15-17): q, sigma, tau_K with r, motor torques."""
     t = tr.t
     vl = [(tr.onsets[0], "contact")] if tr.onsets else []
     if tr.t_detect is not None:
         vl.append((tr.t_detect, "detection"))
     rr = tr.r_filtered if filtered else tr.r
+    # The runtime holds q_d at the detection pose only when it reacts; detect-only runs keep tracking.
+    qd_label = "q_d (frozen at detection)" if cfg.reaction_enabled and tr.t_detect is not None else "q_d"
     return [
         Panel(f"{figs[0]}: position q {label}", "q [rad]",
-              [Series(t, tr.qd, "q_d (frozen at detection)", "k--"), Series(t, tr.x[:, 2], "q")],
+              [Series(t, tr.qd, qd_label, "k--"), Series(t, tr.x[:, 2], "q")],
               hlines=[(ob.q_obs, "obstacle")], vlines=vl),
         Panel(f"{figs[1]}: stiffness sigma {label}", "sigma [N mm/rad]",
               [Series(t, tr.sigma_d, "sigma_d", "k--"), Series(t, tr.sigma, "sigma")], vlines=vl),
@@ -106,6 +111,7 @@ def collision_panels(tr: Trace, ob: Obstacle, cfg: RuntimeConfig, label: str, fi
 
 
 def run(ctx: Options, t_end: float | None = None) -> dict:
+    """Figs. 11-14: writes OUT/collision.json and .png and returns the JSON dict (t_end [s] shortens it)."""
     pname, p = ctx.params()
     t0 = time.perf_counter()
     tr, plant, cfg, x0 = collision_run(ctx, p, t_end)

@@ -32,6 +32,8 @@ THRESHOLDS = tuple(float(v) for v in np.geomspace(0.1, 1000.0, 25))
 
 @dataclass(frozen=True)
 class RobustCase:
+    """One robustness case: its name, the sensor, factors on the controller's model parameters
+    ((name, factor) pairs) and the plant's spring factors per side."""
     name: str
     sensor: Sensor = Sensor()
     model_changes: tuple[tuple[str, float], ...] = ()   # controller's model: param *= factor
@@ -132,7 +134,7 @@ def run(ctx: Options, t_end: float | None = None, cases: tuple[RobustCase, ...] 
                          [Series(tr.t, tr.x[:, 2] - tr.qd, r["case"], "-", 0.8) for tr, r in zip(trs, rows)],
                          ylim=(-0.2, 0.2))]
     plots.figure(ctx.out_dir / "robustness.png", panels, f"robustness ({ctx.rate:g} Hz, {ctx.precision}, detect-only)",
-                 ncols=3)
+                 ncols=3, shared_legend=True)
 
     def summary(rows: list[dict]) -> str:
         return "; ".join(f"{r['case']}: q err {r['max_q_error_before_contact_rad']:.2g} rad, floor "
