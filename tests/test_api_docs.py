@@ -1,5 +1,5 @@
-"""Every public function, method and class of the Python API (vsa2gen.compiled, runtime, checks
-and vsa2gen.sim) has a docstring and type hints on its arguments and return value."""
+"""Every public function, method and class of the Python API (vsa2gen.compiled, runtime, checks,
+vsa2gen.sim and vsa2gen.campaign) has a docstring and type hints on its arguments and return value."""
 from __future__ import annotations
 
 import ast
@@ -8,7 +8,8 @@ from pathlib import Path
 import vsa2gen
 
 PKG = Path(vsa2gen.__file__).resolve().parent
-MODULES = [PKG / "compiled.py", PKG / "runtime.py", PKG / "checks.py", *sorted((PKG / "sim").rglob("*.py"))]
+MODULES = [PKG / "compiled.py", PKG / "runtime.py", PKG / "checks.py", *sorted((PKG / "sim").rglob("*.py")),
+           *sorted((PKG / "campaign").rglob("*.py"))]
 
 
 def _missing(path: Path) -> list[str]:

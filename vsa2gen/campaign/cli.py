@@ -12,12 +12,16 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 from .. import compiled
 
+if TYPE_CHECKING:  # the simulation stack loads only when the command runs
+    from .evaluate import Spec
+
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the `campaign` subcommand to the `vsa2gen` parser."""
     p = sub.add_parser("campaign", help="robustness campaign: the perturbed scenario over random plants, on Dask",
                        description="Run the perturbed scenario (obstacle, 5 s, reaction off) over N random plants "
                                    "around the paper preset, the controller keeping the nominal model, on a Dask "
@@ -54,11 +58,14 @@ class Bar:
         self.stream.flush()
 
     def close(self) -> None:
+        """End the line (on a terminal)."""
         if self.on:
             self.stream.write("\n")
 
 
 def run(args: argparse.Namespace) -> int:
+    """`vsa2gen campaign`: a campaign, or one draw with --index; the exit code (130 on Ctrl-C).
+    ValueError naming a bad argument."""
     from . import evaluate
 
     spec = evaluate.Spec(law=args.law, rate_hz=args.rate if args.rate is not None else evaluate.DESIGN.rate_hz,
@@ -72,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     return _campaign(spec, args.draws, args.scheduler, args.out)
 
 
-def _campaign(spec, draws: int, scheduler: str | None, out: Path) -> int:
+def _campaign(spec: Spec, draws: int, scheduler: str | None, out: Path) -> int:
     from . import execute, plot, report, summary
 
     bar = Bar(f"campaign {spec.law}")
@@ -96,7 +103,7 @@ def _campaign(spec, draws: int, scheduler: str | None, out: Path) -> int:
     return 0
 
 
-def _one(spec, index: int, out: Path) -> int:
+def _one(spec: Spec, index: int, out: Path) -> int:
     from . import draw_report
 
     res, json_path, png = draw_report.write(spec, index, out)

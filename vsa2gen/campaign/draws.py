@@ -54,9 +54,11 @@ class Draw:
     factors: tuple[float, ...]
 
     def factor(self, name: str) -> float:
+        """The factor of one parameter (a FACTORS name)."""
         return self.factors[FACTOR_NAMES.index(name)]
 
     def as_dict(self) -> dict[str, float]:
+        """Every factor by name, in FACTORS order."""
         return dict(zip(FACTOR_NAMES, self.factors))
 
     def params(self, nominal: Params = NOMINAL) -> Params:

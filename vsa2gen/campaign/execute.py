@@ -17,7 +17,7 @@ import re
 import time
 import uuid
 from dataclasses import dataclass
-from typing import Callable, Iterator
+from typing import Any, Callable, Iterator
 
 from .evaluate import Spec, evaluate_batch
 
@@ -67,12 +67,14 @@ def local_workers() -> int:
 
 
 def check_address(address: str) -> str:
+    """`address` if it reads PROTOCOL://HOST:PORT, else ValueError."""
     if not isinstance(address, str) or not _ADDRESS.match(address):
         raise ValueError(f"scheduler address {address!r} is invalid: must be PROTOCOL://HOST:PORT, e.g. tcp://127.0.0.1:8786")
     return address
 
 
-def _client(scheduler: str | None, timeout_s: float):  # -> (Client, LocalCluster | None)
+def _client(scheduler: str | None, timeout_s: float) -> tuple[Any, Any]:
+    """(Client, the LocalCluster it started or None)."""
     from distributed import Client, LocalCluster
 
     if scheduler is None:
