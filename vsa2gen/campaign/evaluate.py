@@ -92,16 +92,17 @@ def reason(m: dict, ok: dict[str, bool]) -> str:
 
 
 def severity(m: dict) -> float:
-    """A continuous badness of a draw for ranking the parameters' influence: the largest ratio of a
-    criterion's number to its limit (> 1 fails) for a run without fault, and 1e3 + 5 - t_fault
-    (earlier is worse) for one with a fault or an early stop."""
+    """A continuous badness of a draw for ranking the parameters' influence: for a run in contact
+    without fault, the larger ratio of |dq| (last 0.5 s) and |r - tau_K|/|tau_K| to their limits
+    (> 1 fails); out of contact 100 + the |dq| ratio; with a fault or an early stop 1000 + 5 s -
+    t_fault (earlier is worse)."""
     t_bad = m["t_fault_s"]
     if m["stopped"] is not None or t_bad is not None or m["fault_rc"] != 0:
         return 1e3 + DESIGN.t_end - (t_bad if t_bad is not None else 0.0)
     rel = m["r_final_rel_error"]
-    ratios = [m["max_abs_dq_last_0.5s_rad_s"] / PERTURB_REST_TOL, (rel / R_TOL) if rel is not None else 1e2,
-              1.0 if m["in_contact_at_end"] else 1e2]
-    return float(max(ratios))
+    if not m["in_contact_at_end"] or rel is None:
+        return 1e2 + m["max_abs_dq_last_0.5s_rad_s"] / PERTURB_REST_TOL
+    return float(max(m["max_abs_dq_last_0.5s_rad_s"] / PERTURB_REST_TOL, rel / R_TOL))
 
 
 def record(index: int, d: Draw, m: dict) -> dict:

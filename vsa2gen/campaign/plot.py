@@ -44,7 +44,7 @@ def figure(path: Path, res: dict) -> Path:
         edges = np.linspace(fac[name]["low"], fac[name]["high"], BINS + 1)
         ax.hist([v[ok], v[~ok]], bins=edges, stacked=True, color=[PASS, FAIL], label=["pass", "fail"])
         rho = next(d["spearman_vs_severity"] for d in res["influence"] if d["factor"] == name)
-        ax.set_title(f"{name}: draws per bin (Spearman vs severity {rho if rho is None else format(rho, '+.2f')})",
+        ax.set_title(f"{name}: draws per bin (Spearman vs severity {'n/a' if rho is None else format(rho, '+.2f')})",
                      fontsize=9)
         ax.set_xlabel(f"{name} factor ({fac[name]['meaning']})"[:80], fontsize=8)
         ax.legend(fontsize=7)

@@ -4,7 +4,8 @@ Keys (a contract): law, draws, seed, rate_hz, precision, pass_fraction, criterio
 criterion's fraction of draws meeting it), failures (index, parameters, reason, per failed draw,
 by index), wall_s, workers; and what is needed to read or rerun it: the factors' distributions,
 the nominal preset, the fixed setup, the seeding rule, the parameters' influence, and one column
-per factor over all draws (samples). Everything but wall_s and workers depends on (law, draws,
+per factor over all draws (samples), and how close the draws in contact come to the limits
+(worst_in_contact). Everything but wall_s and workers depends on (law, draws,
 seed, rate, precision) alone.
 """
 from __future__ import annotations
@@ -30,18 +31,33 @@ def influence(records: list[dict]) -> list[dict]:
     """Each factor's Spearman rank correlation with the draws' severity (evaluate.severity: the worst
     criterion's ratio to its limit, faults worst), strongest first; plus the pass fraction of the
     draws below and above the factor's median. Severity rather than pass/fail, so the ranking is
-    defined also when every draw passes or every draw fails."""
+    defined also when every draw passes or every draw fails. A factor of a parameter that is 0 in the
+    nominal preset changes nothing: its correlation is None (ranked last)."""
     sev = np.array([r["severity"] for r in records])
     ok = np.array([r["passed"] for r in records])
+    inert = {name for name, d in factors_json().items() if d["nominal"] == 0}  # D of the paper preset
     out = []
     for name in FACTOR_NAMES:
         f = np.array([r["parameters"]["factors"][name] for r in records])
-        rho = float(spearmanr(f, sev).statistic) if len(f) > 2 and np.ptp(sev) > 0 else None
+        rho = (float(spearmanr(f, sev).statistic) if len(f) > 2 and np.ptp(sev) > 0 and name not in inert
+               else None)
         low = f <= np.median(f)
         out.append({"factor": name, "spearman_vs_severity": rho,
                     "pass_fraction_below_median": float(ok[low].mean()) if low.any() else None,
                     "pass_fraction_above_median": float(ok[~low].mean()) if (~low).any() else None})
     return sorted(out, key=lambda d: -abs(d["spearman_vs_severity"] or 0.0))
+
+
+def worst(records: list[dict]) -> dict:
+    """The largest |dq| over the last 0.5 s and |r - tau_K|/|tau_K| at 5 s among the draws that ran
+    to 5 s in contact without fault (how close the passing draws come to the limits), with the index."""
+    ran = [r for r in records if r["criteria"]["no_fault"] and r["criteria"]["in_contact_at_5s"]]
+    out: dict = {}
+    for key, limit in (("max_abs_dq_last_0.5s_rad_s", PERTURB_REST_TOL), ("r_final_rel_error", R_TOL)):
+        vals = [(r["metrics"][key], r["index"]) for r in ran if r["metrics"][key] is not None]
+        v, i = max(vals) if vals else (None, None)
+        out[key] = {"value": v, "index": i, "limit": limit}
+    return out
 
 
 def summarise(spec: Spec, outcome: Outcome) -> dict:
@@ -70,6 +86,7 @@ def summarise(spec: Spec, outcome: Outcome) -> dict:
         "rerun": f"vsa2gen campaign --law {spec.law} --seed {spec.seed} --rate {spec.rate_hz:g} "
                  f"--precision {spec.precision} --index I",
         "influence": influence(recs),
+        "worst_in_contact": worst(recs),
         "samples": {"index": [r["index"] for r in recs], "passed": [r["passed"] for r in recs],
                     "severity": [r["severity"] for r in recs],
                     **{name: [r["parameters"]["factors"][name] for r in recs] for name in FACTOR_NAMES}},
