@@ -243,7 +243,7 @@ def test_external_scheduler_gives_the_same_json(local, cluster) -> None:
     killed = []
 
     def kill_one(done: int, total: int, passed: int) -> None:
-        if not killed:
+        if done and not killed:
             os.kill(procs[2].pid, signal.SIGKILL)
             killed.append(done)
 
@@ -276,22 +276,33 @@ def test_cli_errors(argv, message, capsys, tmp_path) -> None:
     assert not list(tmp_path.iterdir())
 
 
+def _ignores_sigint(pid: int) -> bool:
+    line = next(ln for ln in Path(f"/proc/{pid}/status").read_text().splitlines() if ln.startswith("SigIgn:"))
+    return bool(int(line.split()[1], 16) & (1 << (signal.SIGINT - 1)))
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="needs /proc (Linux)")
 def test_ctrl_c_cancels_cleanly(tmp_path) -> None:
-    """SIGINT during a campaign: exit code 130, nothing written, no worker process left behind."""
+    """Ctrl-C on a terminal (SIGINT to the whole process group) during a campaign: exit code 130,
+    nothing written, no traceback, no worker process left behind."""
     proc = subprocess.Popen([str(BIN / "vsa2gen"), "campaign", "--law", LAW, "--draws", "2000", "--out",
-                             str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     me = psutil.Process(proc.pid)
     t0 = time.monotonic()
     workers: list[psutil.Process] = []
-    while len(workers) < 2:  # the LocalCluster's worker processes (spawned Python children)
-        assert proc.poll() is None and time.monotonic() - t0 < 60
-        time.sleep(0.5)
+    # Until the cluster is up the campaign ignores SIGINT (its workers inherit that); wait for the
+    # worker processes and for the campaign to take SIGINT again.
+    while len(workers) < execute.local_workers() or _ignores_sigint(proc.pid):
+        assert proc.poll() is None and time.monotonic() - t0 < 120, proc.communicate()
+        time.sleep(0.2)
         workers = [c for c in me.children(recursive=True) if "python" in c.name().lower()]
+    assert all(_ignores_sigint(w.pid) for w in workers)
     time.sleep(1)  # the first tasks are running
-    proc.send_signal(signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
-    assert "cancelled" in err and "nothing written" in err
+    assert "cancelled after" in err and "nothing written" in err and "Traceback" not in err, err
     assert not list(tmp_path.glob("campaign-*"))
     gone, alive = psutil.wait_procs(workers, timeout=20)
     assert not alive, [p.pid for p in alive]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -54,7 +55,7 @@ class Bar:
         w = 30
         fill = int(w * done / total)
         self.stream.write(f"\r  {self.label} [{'#' * fill}{'.' * (w - fill)}] {done}/{total} draws, "
-                          f"pass fraction {passed / done:.3f} ({time.perf_counter() - self.t0:.0f} s)")
+                          f"pass fraction {passed / done if done else math.nan:.3f} ({time.perf_counter() - self.t0:.0f} s)")
         self.stream.flush()
 
     def close(self) -> None:

@@ -11,9 +11,12 @@ Ctrl-C cancels the submitted tasks and raises Cancelled.
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import re
+import signal
+import threading
 import time
 import uuid
 from dataclasses import dataclass
@@ -26,7 +29,8 @@ MAX_BATCH = 25  # draws per task: about 6 s of work, so progress and retries sta
 _ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+$")
 
 Progress = Callable[[int, int, int], None]
-"""progress(draws done, draws in all, draws passed), called once per completed batch."""
+"""progress(draws done, draws in all, draws passed), called once with 0 done when the tasks are
+submitted, then once per completed batch."""
 
 
 class Cancelled(RuntimeError):
@@ -73,13 +77,34 @@ def check_address(address: str) -> str:
     return address
 
 
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored while the LocalCluster starts its worker processes. A Ctrl-C on a terminal goes
+    to the whole process group; the workers inherit the ignored signal from their start, so only this
+    process gets it (and cancels the tasks, closes the workers) instead of every worker printing a
+    KeyboardInterrupt traceback. The price: a Ctrl-C in the few seconds of the start is lost. Workers
+    a nanny restarts later ignore it from their preload (worker_preload)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def _client(scheduler: str | None, timeout_s: float) -> tuple[Any, Any]:
     """(Client, the LocalCluster it started or None)."""
     from distributed import Client, LocalCluster
 
     if scheduler is None:
-        cluster = LocalCluster(n_workers=local_workers(), threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+        with _sigint_ignored():
+            # Logs below CRITICAL are silenced: a task's error reaches the campaign as its exception,
+            # and closing after Ctrl-C makes busy workers log heartbeat errors that mean nothing.
+            cluster = LocalCluster(n_workers=local_workers(), threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.CRITICAL,
+                                   preload=["vsa2gen.campaign.worker_preload"])
         return Client(cluster), cluster
     try:
         client = Client(check_address(scheduler), timeout=f"{timeout_s}s")
@@ -116,6 +141,8 @@ def run(spec: Spec, draws: int, scheduler: str | None = None, progress: Progress
             futures = [client.submit(evaluate_batch, spec, idx, key=f"vsa2gen-campaign-{spec.law}-{idx[0]}-{idx[-1]}-{tag}",
                                      retries=RETRIES, pure=False)
                        for idx in batches(draws, batch_size(draws))]
+            if progress is not None:
+                progress(0, draws, 0)
             for _, batch in as_completed(futures, with_results=True):
                 records.extend(batch)
                 passed += sum(r["passed"] for r in batch)
