@@ -1,4 +1,4 @@
-# Benchmarks (issue 5): vsa2gen's generated C vs CasADi's CodeGenerator vs SymPy's C99 printer on
+# Benchmarks: vsa2gen's generated C vs CasADi's CodeGenerator vs SymPy's C99 printer on
 # the 1-dof control step, host (time, callgrind) and Cortex-M4F/M7 (QEMU, the firmware area's
 # instruction-counting plugin). Writes results/bench.json and results/bench.md; see docs/bench.md.
 #
@@ -10,3 +10,9 @@ BENCH_ARGS ?=
 .PHONY: bench
 bench: $(STAMP)
 	$(PY) -m vsa2gen bench $(BENCH_ARGS)
+
+# Every float of the domains of the generated float sin/cos/asin against libm (a few CPU
+# minutes; the default test suite takes every 127th float). See docs/bench.md.
+.PHONY: check-math
+check-math: $(STAMP)
+	VSA2_FAST_MATH_STRIDE=1 $(PY) -m pytest -q -s tests/test_fast_math.py

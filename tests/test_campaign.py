@@ -161,6 +161,18 @@ def test_local_campaign_matches_serial_evaluation(local) -> None:
             assert (f["reason"], f["metrics"], f["parameters"]) == (rec["reason"], rec["metrics"], rec["parameters"])
 
 
+def test_robust_law_passes_draws_the_paper_law_fails(local) -> None:
+    """The same plants under the robust law (serially, in this process): in contact, at rest,
+    r = tau_K, where the paper's law faults or diverges."""
+    res, _ = local
+    spec = evaluate.Spec(law="robust", seed=SEED)
+    for f in res["failures"][:3]:
+        rec = evaluate.evaluate(spec, f["index"])
+        assert rec["passed"], rec["reason"]
+        assert rec["parameters"] == f["parameters"]
+        assert rec["metrics"]["r_final_rel_error"] < 0.05 and rec["metrics"]["tau_K_final"] < 0
+
+
 def test_index_reproduces_a_failed_draw(local, tmp_path) -> None:
     res, _ = local
     fail = res["failures"][-1]

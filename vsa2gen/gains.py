@@ -17,10 +17,14 @@ laws, k_si in 1/s^(2-i).
     ((100.0, 220.0, 141.0, 22.0), (100.0, 20.0))
     >>> reaction_gains((-110, -87, -23))                 # the paper's Figs. 11-14
     (220110.0, 14101.0, 220.0)
+
+The named pole sets below are the defaults everything uses (the runtime's RuntimeConfig, the
+simulation's Design, the arm scenario, the bench); each says where it is the default and why.
 """
 from __future__ import annotations
 
 import cmath
+from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import numpy as np
@@ -70,6 +74,50 @@ def reaction_gains(poles: Sequence[complex]) -> tuple[float, ...]:
     """Gains kr = (k_q1, k_q2, k_q3) of (17): the link velocity dq under the reaction law has the
     poles `poles` (3 values, 1/s); k_R, the gain on the residual, is chosen separately."""
     return hurwitz_coefficients(poles, "poles", 3)
+
+
+@dataclass(frozen=True)
+class TrackingPoles:
+    """Closed-loop poles [1/s] of the tracking law (13): q for the position chain (4), s for the
+    stiffness chain (2)."""
+
+    q: tuple[float, ...]
+    s: tuple[float, ...]
+
+    def gains(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(kq, ks) of tracking_gains."""
+        return tracking_gains(self.q, self.s)
+
+
+# The paper's tracking poles (Figs. 9-10). Default: none; the simulation runs them for the figures
+# they come from and in the rate study. The law is continuous-time and these poles are slow for a
+# sampled loop: 0.39 rad of peak error at 1 kHz, 9e-3 rad at 50 kHz (docs/simulation.md).
+PAPER_TRACKING = TrackingPoles((-1.0, -1.0, -10.0, -10.0), (-10.0, -10.0))
+# Default: the firmware runtime (RuntimeConfig, at 10 kHz), the arm scenario (arm2-collision) and
+# the bench. Why: the paper's poles track poorly when sampled; these track the reference (18)
+# closely at 10 kHz while keeping the law's torques and the arm's stiffness channel moderate.
+FIRMWARE_TRACKING = TrackingPoles((-20.0, -20.0, -30.0, -30.0), (-30.0, -30.0))
+# Default: the 1-dof simulation at 1 kHz (sim.design.Design). Why: at 1 kHz they give 1.2e-4 rad
+# (f64) of peak error on the matched motion and stay below 1e-3 rad down to 170 Hz (rate-study).
+SIMULATION_TRACKING = TrackingPoles((-30.0, -30.0, -50.0, -50.0), (-50.0, -50.0))
+# The paper's reaction poles (Figs. 11-14) of the link velocity under (17). Default: everywhere
+# (runtime, simulation, arm scenario).
+PAPER_REACTION = (-110.0, -87.0, -23.0)
+
+
+# Robust law (vsa2gen.robust): poles of each motor's position loop [1/s]. Default: the runtime
+# (RuntimeConfig.km) and the simulation. Why (-60, -60):
+# critically damped, 60 rad/s is five times the motors' own spring frequency sqrt(2 sigma/B)
+# ~ 12 rad/s at 2000 N mm/rad and low enough that velocities differenced from 14-bit encoders at
+# 10 kHz (noise ~ 4 rad/s) keep the link within 6e-3 rad; 100 rad/s or faster fails that at 10 kHz
+# (docs/robust.md has the scan).
+ROBUST_MOTOR_POLES = (-60.0, -60.0)
+
+
+def motor_gains(poles: Sequence[complex]) -> tuple[float, ...]:
+    """Gains km = (k_p, k_d) of the robust law's motor loops, e'' + k_d e' + k_p e = 0 with the
+    poles `poles` (2 values, 1/s): k_p [1/s^2], k_d [1/s]."""
+    return hurwitz_coefficients(poles, "motor poles", 2)
 
 
 def _fmt(p: complex) -> str:

@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
-from .. import compiled
+from .. import compiled, runtime
 
 if TYPE_CHECKING:  # the simulation stack loads only when the command runs
     from .evaluate import Spec
@@ -28,7 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "around the paper preset, the controller keeping the nominal model, on a Dask "
                                    "LocalCluster (or an existing scheduler); writes OUT/campaign-LAW.json and .png. "
                                    "See docs/campaign.md.")
-    p.add_argument("--law", required=True, choices=["paper", "robust"], help="control law of the runtime")
+    p.add_argument("--law", required=True, choices=list(runtime.LAWS), help="control law of the runtime "
+                   "(paper: (12)+(13); robust: the motor-position cascade of docs/robust.md)")
     p.add_argument("--draws", type=int, metavar="N", help="number of random plants (draws 0 .. N-1)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="campaign seed, an integer >= 0 (default 0)")
     p.add_argument("--rate", type=float, default=None, metavar="HZ", help="control rate [Hz] (default 1000)")

@@ -33,7 +33,7 @@ def write(spec: Spec, index: int, out: Path) -> tuple[dict, Path, Path]:
     m = perturbed_metrics(tr, plant, cfg)
     rec = record(index, d, m)
     stem = name(spec, index)
-    ctx = Options(out_dir=out, rate_hz=spec.rate_hz, precision=spec.precision, progress=False)
+    ctx = Options(out_dir=out, rate_hz=spec.rate_hz, precision=spec.precision, law=spec.law, progress=False)
     metrics = {**m, **{k: rec[k] for k in ("passed", "criteria", "reason", "severity")}}
     res = base(stem, ctx, NOMINAL_PRESET, NOMINAL, DESIGN.gains_dict(), spec.rate_hz, metrics=metrics, claims=[],
                law=spec.law, draw={"seed": spec.seed, "index": index, "parameters": rec["parameters"]},

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import runtime
 from ..runtime import RuntimeConfig
 from ..sim.design import DESIGN
 from ..sim.loop import Trace
@@ -21,7 +22,7 @@ from ..sim.plant import Plant
 from ..sim.scenarios.perturbed import PERTURB_REST_TOL, perturbed_loop, perturbed_metrics
 from .draws import NOMINAL, Draw, draw
 
-LAWS = ("paper", "robust")
+LAWS = tuple(runtime.LAWS)  # "paper", "robust" (RuntimeConfig.law)
 R_TOL = 0.05  # |r - tau_K| <= R_TOL |tau_K| at 5 s
 CRITERIA = ("no_fault", "in_contact_at_5s", "at_rest_at_5s", "r_within_5pct_of_tau_K")
 # The metrics of a draw kept in the campaign JSON (all of perturbed_metrics is in the --index JSON).
@@ -47,7 +48,7 @@ class Spec:
 
     def options(self) -> Options:
         """The scenario options of every draw (no progress display: draws run on workers)."""
-        return Options(rate_hz=self.rate_hz, precision=self.precision, progress=False)
+        return Options(rate_hz=self.rate_hz, precision=self.precision, law=self.law, progress=False)
 
 
 def simulate_draw(spec: Spec, index: int) -> tuple[Draw, Trace, Plant, RuntimeConfig, np.ndarray]:
