@@ -8,6 +8,6 @@ CAMPAIGN_SEED  ?= 0
 CAMPAIGN_FLAGS ?=
 
 .PHONY: campaign
-campaign: $(STAMP)
+campaign: $(STAMP) ## both laws, CAMPAIGN_DRAWS (1000) random plants each, on Dask, into results/
 	$(PY) -m vsa2gen campaign --law paper --draws $(CAMPAIGN_DRAWS) --seed $(CAMPAIGN_SEED) --out $(CAMPAIGN_DIR) $(CAMPAIGN_FLAGS)
 	$(PY) -m vsa2gen campaign --law robust --draws $(CAMPAIGN_DRAWS) --seed $(CAMPAIGN_SEED) --out $(CAMPAIGN_DIR) $(CAMPAIGN_FLAGS)
