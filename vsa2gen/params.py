@@ -6,6 +6,7 @@ inertia in kg m mm (= N mm s^2/rad), damping in N mm s/rad, stiffness in N mm/ra
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field, fields, make_dataclass, replace
 from typing import Mapping
 
@@ -110,6 +111,13 @@ class Reference:
     t_mid: float = 2.5
     sigma_init: float = 3000.0
     sigma_drop: float = 1000.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):  # real numbers (TypeError naming the field), stored as floats
+            raw = getattr(self, f.name)
+            if isinstance(raw, bool) or not isinstance(raw, numbers.Real):
+                raise TypeError(f"reference field {f.name} = {raw!r} is invalid: must be a real number")
+            object.__setattr__(self, f.name, float(raw))
 
 
 # The fields of vsa2_refparams, in struct order (the generated code and the marshalling use them).

@@ -21,11 +21,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import compiled, gains
+from . import checks, compiled, gains
 from .params import ALL_PARAMS, PAPER, Params, Reference
 from .paths import c_runtime_dir
 
 MODES = {0: "track", 1: "react", 2: "fault"}
+STATE = "theta1, theta2, q [rad], dtheta1, dtheta2, dq [rad/s]"
 FAULT_BITS = {1: "nonfinite", 2: "range", 4: "singular", 8: "saturated", 16: "guard", 32: "limited"}
 LAWS = {"paper": 0, "robust": 1}  # VSA2_LAW_PAPER, VSA2_LAW_ROBUST
 
@@ -47,7 +48,7 @@ CONFIG_FIELDS = {
     9: ("r_coll", ">= 0"),
     10: ("r_filter_hz", ">= 0"),
     11: ("sigma_react", "sigma_min = 4 sigma(0) < sigma_react < 4 sigma(phi_guard)"),
-    12: ("t_drop", ">= 0"),
+    12: ("t_drop", "0 (a step) or >= dt"),
     13: ("tau_max", "> 0"),
     14: ("phi_guard", "0 < phi_guard < phi_max"),
     15: ("guard_omega", "0 < guard_omega * dt <= 0.5"),
@@ -59,6 +60,8 @@ CONFIG_FIELDS = {
     21: ("retract", ">= 0"),
     22: ("t_retract", ">= 0"),
     23: ("t_start", ">= 0"),
+    24: ("safe_damping", ">= 0 with safe_damping * dt <= B"),
+    25: ("safe_rate", "> 0"),
 }
 
 
@@ -79,6 +82,9 @@ class RuntimeConfig:
     (phi_lo, phi_hi) [rad], its deflection band; retract [rad] and t_retract [s], the reaction's move
     away from the contact; t_start [s], the bumpless start. Their defaults meet the robust law's
     acceptance at dt = 1e-3 and 1e-4 s with the paper preset (tests/test_sim_robust.py).
+    safe_damping [torque s/rad], safe_rate [rad/s]: the safe output after a fatal fault, damping
+    injection tau_i = -safe_damping dtheta_i (saturated) until both motor rates are below
+    safe_rate, then zero torque (safe_damping = 0: zero torque at once).
 
     Defaults: the paper's preset, gains and collision reaction (kI = 1e3, kR = 2e5, reaction
     poles gains.PAPER_REACTION) with the faster tracking poles gains.FIRMWARE_TRACKING at
@@ -108,25 +114,38 @@ class RuntimeConfig:
     retract: float = 0.2
     t_retract: float = 0.2
     t_start: float = 0.5
+    safe_damping: float = 200.0
+    safe_rate: float = 0.5
 
     def __post_init__(self) -> None:
-        # Shapes and finiteness here; the ranges are the C check's (one set of rules).
-        if self.law not in LAWS:
+        # Kinds, shapes and finiteness here (TypeError/ValueError naming the field, values stored
+        # as floats); the ranges are the C check's (one set of rules).
+        if not isinstance(self.params, Params):
+            raise checks.invalid("runtime config field params", self.params, "a vsa2gen.params.Params", TypeError)
+        if not isinstance(self.ref, Reference):
+            raise checks.invalid("runtime config field ref", self.ref, "a vsa2gen.params.Reference", TypeError)
+        if not isinstance(self.law, str) or self.law not in LAWS:
             raise ValueError(f"runtime config field law={self.law!r} is invalid: must be one of "
                              f"{', '.join(repr(k) for k in LAWS)}")
         for name, n in (("kq", 4), ("ks", 2), ("kr", 3), ("km", 2), ("phi_lim", 2)):
-            v = getattr(self, name)
-            if len(v) != n or not all(math.isfinite(float(e)) for e in v):
-                raise ValueError(f"runtime config field {name}={v!r} is invalid: must be {n} finite values")
-        if self.reaction_enabled not in (0, 1):  # also True/False
+            v = checks.real_array(getattr(self, name), n, f"runtime config field {name}")
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"runtime config field {name}={getattr(self, name)!r} is invalid: "
+                                 f"must be {n} finite values")
+            object.__setattr__(self, name, tuple(float(e) for e in v))
+        if isinstance(self.reaction_enabled, (float, np.floating)) or self.reaction_enabled not in (0, 1):
             raise ValueError(f"runtime config field reaction_enabled={self.reaction_enabled!r} is invalid: "
                              "must be 0 or 1 (False or True)")
         for f in fields(self):
             if f.name in ("params", "ref", "kq", "ks", "kr", "km", "phi_lim", "reaction_enabled", "law"):
                 continue
-            v = getattr(self, f.name)
-            if not math.isfinite(float(v)):
-                raise ValueError(f"runtime config field {f.name}={v!r} is invalid: must be finite")
+            raw = getattr(self, f.name)
+            if isinstance(raw, (bool, np.bool_)):
+                raise checks.invalid(f"runtime config field {f.name}", raw, "a real number, not a bool", TypeError)
+            v = checks.real_scalar(raw, f"runtime config field {f.name}")
+            if not math.isfinite(v):
+                raise ValueError(f"runtime config field {f.name}={raw!r} is invalid: must be finite")
+            object.__setattr__(self, f.name, v)
 
     def replace(self, **changes: Any) -> "RuntimeConfig":
         """A copy with `changes` (field=value) applied and validated again; TypeError for a name
@@ -161,7 +180,7 @@ class RuntimeLib:
             for i, v in enumerate(getattr(cfg, name)):
                 arr[i] = float(v)
         for name in ("dt", "kR", "kI", "r_coll", "r_filter_hz", "sigma_react", "t_drop", "tau_max",
-                     "phi_guard", "guard_omega", "retract", "t_retract", "t_start"):
+                     "phi_guard", "guard_omega", "retract", "t_retract", "t_start", "safe_damping", "safe_rate"):
             setattr(c, name, float(getattr(cfg, name)))
         c.reaction_enabled = 1 if cfg.reaction_enabled else 0
         c.law = LAWS[cfg.law]
@@ -216,11 +235,11 @@ class Runtime:
 
     def init(self, cfg: RuntimeConfig, x0: ArrayLike) -> None:
         """Validate cfg and x0 (ValueError naming the field) and reset the runtime (vsa2_runtime_init)."""
+        if not isinstance(cfg, RuntimeConfig):
+            raise checks.invalid("cfg", cfg, "a vsa2gen.runtime.RuntimeConfig", TypeError)
         c = self.rl.config(cfg)
         self.rl.check(cfg, c)
-        x = np.asarray(x0, dtype=np.float64).reshape(-1)
-        if x.size != 6:
-            raise ValueError(f"x0 must have 6 values (theta1, theta2, q, dtheta1, dtheta2, dq), got {x.size}")
+        x = checks.real_array(x0, 6, "x0", STATE)
         self._xa[:] = x
         rc = self.rl.lib.vsa2_runtime_init(self.c, c, self._x)
         if rc != 0:
@@ -231,11 +250,20 @@ class Runtime:
     def step(self, x: ArrayLike) -> np.ndarray:
         """One control period (vsa2_step): the state x measured now, shape (6,) (theta1, theta2,
         q [rad], dtheta1, dtheta2, dq [rad/s]) -> motor torques, shape (2,) [torque], to hold
-        until the next call. Never raises for a bad measurement: the runtime latches a fault
-        (mode 'fault', zero torques, `rc` the code), as the firmware does."""
+        until the next call. Never raises for a bad measurement value (NaN, out of range): the
+        runtime latches a fault (mode 'fault', the safe output, `rc` the code), as the firmware
+        does; a wrong shape or kind of x raises, naming x."""
+        if not (type(x) is np.ndarray and x.shape == (6,) and x.dtype.kind == "f"):  # fast path: as checked
+            x = checks.real_array(x, 6, "x", STATE)
         self._xa[:] = x
         self.rc = self._step(self.c, self._x, self._tau)
         return self._taua.copy()
+
+    def step_applied(self, tau_applied: Any) -> int:
+        """Report the torques really applied over the last period (vsa2_step_applied): the next
+        step's observer uses them. Returns the C code (0, or -1 for a non-finite torque)."""
+        self._taua[:] = checks.real_array(tau_applied, 2, "tau_applied", "tau1, tau2 [torque]")
+        return int(self.rl.lib.vsa2_step_applied(self.c, self._tau))
 
     @property
     def mode(self) -> str:
@@ -255,6 +283,7 @@ class Runtime:
             "mode": int(t.mode), "mode_name": MODES.get(int(t.mode), "?"), "faults": faults,
             "fault_names": fault_names(faults), "detected": bool(t.detected),
             "fault_rc": int(t.fault_rc), "steps": int(t.steps),
+            "k_detect": int(t.k_detect) if t.detected else None,
         }
 
 
