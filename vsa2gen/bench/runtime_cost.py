@@ -10,8 +10,10 @@ ones where the header has them), and the driver runs 2000 free-motion steps at a
 rest state (the reference starts its motion), then a momentum jump that switches to reaction and 2000 reaction steps. callgrind
 counts every instruction inside vsa2_step (libm included) per call, per mode.
 
-REVISIONS: "before" is main just before the hardening landed; "this checkout" against it is the
-cost of the changes, plus whatever else changed the step since (the report says which revision).
+REVISIONS: "before" is main just before the hardening landed, "hardening" the commit that landed
+it: their difference is the cost of the changes (measured: +34 instructions per free-motion step
+in double, +32 in float, about 2 %: the 15 output copies of the reference and the law, written last
+for alias safety, and the 64-bit clock). "this checkout" also carries whatever changed since.
 """
 from __future__ import annotations
 
@@ -24,7 +26,8 @@ from pathlib import Path
 from ..compiled import STRICT_CFLAGS
 from ..paths import repo_root
 
-REVISIONS = {"before": "46a110a6ed8f9983dee38039348017bd4e98c968"}
+# main just before the hardening landed, and the commit that landed it (merge of the branch).
+REVISIONS = {"before": "251317c0a55a351007f35e0692eb201ed660eb45", "hardening": "480a79fb15545f4089e04bf065a2421d95197a7a"}
 FILES = ("generated/vsa2.h", "generated/vsa2.c", "c_runtime/vsa2_runtime.h", "c_runtime/vsa2_runtime.c")
 STEPS = 2000
 
@@ -136,8 +139,8 @@ def markdown(res: dict[str, dict[str, dict[str, float]]]) -> list[str]:
     lines = ["## Runtime step (vsa2_step), host instructions per call (callgrind)", "",
              "The same driver against the runtime and generated code of each revision "
              f"(vsa2gen/bench/runtime_cost.py): `before` is main at {REVISIONS['before'][:10]}, just before the "
-             "hardening (64-bit clock, alias-safe outputs, precedence, safe output); the difference to this "
-             "checkout is its cost plus any later change of the step.", "",
+             f"hardening (64-bit clock, alias-safe outputs, precedence, safe output), `hardening` "
+             f"{REVISIONS['hardening'][:10]}, the commit that landed it: their difference is its cost.", "",
              "| revision | f64 free | f64 reaction | f32 free | f32 reaction |", "|---|---|---|---|---|"]
     for label, r in res.items():
         lines.append(f"| {label} | {r['f64']['free']:.0f} | {r['f64']['reaction']:.0f} | {r['f32']['free']:.0f} | "
