@@ -155,6 +155,15 @@ def _by_id(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return {r["id"]: r for r in rows}
 
 
+def _against_peers(by: dict[str, dict[str, Any]], key: str, prec: str
+                   ) -> tuple[Any, Any, tuple[str, Any] | None]:
+    """(vsa2gen API value, vsa2gen kernels value, (best peer, its value) or None) of `key` in `prec`."""
+    api = by.get(f"vsa2gen_{prec}", {}).get(key)
+    kern = by.get(f"vsa2gen_kernels_{prec}", {}).get(key)
+    known = {n: v for n in PEERS if (v := by.get(f"{n}_{prec}", {}).get(key)) is not None}
+    return api, kern, (min(known.items(), key=lambda kv: kv[1]) if known else None)
+
+
 def goals(rows: list[dict[str, Any]], extra: list[dict[str, Any]], generate_e2e: list[float] | None
           ) -> list[dict[str, Any]]:
     """Each goal of the issue with its measured value and verdict (None: not measured)."""
@@ -162,11 +171,7 @@ def goals(rows: list[dict[str, Any]], extra: list[dict[str, Any]], generate_e2e:
     out = []
     for label, keys, prec in _SPEED_METRICS:
         for key in keys:
-            api = by.get(f"vsa2gen_{prec}", {}).get(key)
-            kern = by.get(f"vsa2gen_kernels_{prec}", {}).get(key)
-            peers = {n: by.get(f"{n}_{prec}", {}).get(key) for n in PEERS}
-            known = {n: v for n, v in peers.items() if v is not None}
-            best = min(known.items(), key=lambda kv: kv[1]) if known else None
+            api, kern, best = _against_peers(by, key, prec)
             what = {"host_ns_median": "host time (median ns)"}.get(key, key.replace("_", " ").replace(" est", " (est.)"))
             out.append({
                 "goal": f"{what} per step at or below every peer, {label}",
@@ -217,13 +222,10 @@ def _losses(rows: list[dict[str, Any]], extra: list[dict[str, Any]]) -> list[str
                ("generator seconds", "generate_seconds", ("f64", "f32")))
     for label, key, precs in metrics:
         for prec in precs:
-            api = by.get(f"vsa2gen_{prec}", {}).get(key)
-            kern = by.get(f"vsa2gen_kernels_{prec}", {}).get(key)
-            peers = {n: by.get(f"{n}_{prec}", {}).get(key) for n in PEERS}
-            known = {n: v for n, v in peers.items() if v is not None}
-            if api is None or not known:
+            api, kern, top = _against_peers(by, key, prec)
+            if api is None or top is None:
                 continue
-            name, best = min(known.items(), key=lambda kv: kv[1])
+            name, best = top
             if api <= best:
                 continue
             kernel_note = ""

@@ -23,6 +23,8 @@ import tempfile
 from pathlib import Path
 from typing import Sequence
 
+from .toolchain import write_sources
+
 INPUTS: tuple[tuple[str, int], ...] = (("p", 7), ("kq", 4), ("ks", 2), ("x", 6), ("qd", 5), ("sd", 3))
 OUTPUTS: tuple[tuple[str, int], ...] = (("A", 4), ("w", 2), ("margin", 2), ("ph", 2))
 _TYPES = {"f64": "double", "f32": "float"}
@@ -114,15 +116,7 @@ def generate(precision: str, outdir: Path) -> list[Path]:
     """Write symforce_law.h (both precisions share it) and the wrapper of `precision`."""
     if precision not in _TYPES:
         raise ValueError(f"precision={precision!r} is invalid: must be one of {', '.join(_TYPES)}")
-    outdir.mkdir(parents=True, exist_ok=True)
-    files = {"symforce_law.h": law_header(), **wrapper(precision)}
-    paths = []
-    for name, text in files.items():
-        path = outdir / name
-        if not path.exists() or path.read_text() != text:
-            path.write_text(text)
-        paths.append(path)
-    return paths
+    return write_sources(outdir, {"symforce_law.h": law_header(), **wrapper(precision)})
 
 
 def main(argv: Sequence[str] | None = None) -> int:

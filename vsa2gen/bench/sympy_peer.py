@@ -23,6 +23,8 @@ import sympy as sp
 from sympy.codegen.ast import float32, float64, real
 from sympy.printing.c import C99CodePrinter
 
+from .toolchain import write_sources
+
 # Input arrays of the generated function, in order, with their sizes (see bench/variant_impl.h).
 INPUTS: tuple[tuple[str, int], ...] = (("p", 7), ("kq", 4), ("ks", 2), ("x", 6), ("qd", 5), ("sd", 3))
 OUTPUTS: tuple[tuple[str, int], ...] = (("A", 4), ("tau", 2), ("margin", 2), ("ph", 2))
@@ -115,14 +117,7 @@ def emit(law: Law, precision: str) -> dict[str, str]:
 
 def generate(precision: str, outdir: Path) -> list[Path]:
     """Derive, print and write sympy_<precision>.c/.h into outdir."""
-    files = emit(derive(), precision)
-    outdir.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, text in files.items():
-        path = outdir / name
-        path.write_text(text)
-        paths.append(path)
-    return paths
+    return write_sources(outdir, emit(derive(), precision))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -19,6 +19,19 @@ from typing import Iterable, Sequence
 
 from ..compiled import STRICT_CFLAGS
 
+
+def write_sources(outdir: Path, files: dict[str, str]) -> list[Path]:
+    """Write a peer's generated sources {name: text} into outdir; a file whose text is unchanged is
+    left alone (its mtime too, so builds keyed on it stay cached). Returns the paths in order."""
+    outdir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, text in files.items():
+        path = outdir / name
+        if not path.exists() or path.read_text() != text:
+            path.write_text(text)
+        paths.append(path)
+    return paths
+
 OPT = ("-O2", "-ffunction-sections", "-fdata-sections")
 # Flags of our own C (harness, glue, vsa2gen's generated files): the project's strict set.
 OURS = STRICT_CFLAGS + OPT
