@@ -551,8 +551,9 @@ static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_rea
 
 /* Observer, detection and the law of the current mode. The tracking law does not need r, so in
  * free motion the law runs first and its aux outputs (p_sum, h) feed the observer without a second
- * model evaluation; the reaction law needs this step's r, so there the observer runs first. The
- * step that switches evaluates both laws. Step 0 anchors the observer at its own measurement
+ * model evaluation; the reaction law needs this step's r, so there the observer runs first. On the
+ * step that switches, (17) reuses the tracking law's model terms (the robust law is evaluated
+ * again, on the retract path). Step 0 anchors the observer at its own measurement
  * (no torque of ours acted before it): r = 0 there. */
 static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real tau[2], vsa2_real aux[5])
 {
@@ -560,13 +561,13 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
     /* Absolute time, for the free-motion reference (18) only (settled long before it stops
      * resolving steps in float); elapsed times since events come from step indices. */
     const vsa2_real t = rt_steps_real(k) * c->dt;
+    vsa2_law_terms lt;
     vsa2_real r = VSA2_R(0.0);
     int rc = VSA2_OK;
     if (k == 0u) {
-        rc = vsa2_observer_init(&rt->obs, &c->params, c->kI, c->dt, x);
         rt->phi_star[0] = x[0] - x[2];
         rt->phi_star[1] = x[1] - x[2];
-        if (rc == VSA2_OK && c->law == VSA2_LAW_ROBUST) {
+        if (c->law == VSA2_LAW_ROBUST) {
             rc = rt_robust_start(rt, x, t);
         }
     }
@@ -581,18 +582,24 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
         }
         return rc;
     }
-    rc = vsa2_reference(&c->ref, t, rt->qd, rt->sd);
+    rc = vsa2_rt_reference(&c->ref, t, rt->qd, rt->sd);
     if (rc == VSA2_OK) {
         rc = c->law == VSA2_LAW_ROBUST ? rt_robust(rt, x, t, tau, aux)
-                                       : vsa2_track_aux(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux);
+                                       : vsa2_rt_track(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux, &lt);
     }
-    if (rc == VSA2_OK && k != 0u) {
-        rc = vsa2_observer_update(&rt->obs, aux, rt->tau, &r);
+    if (rc == VSA2_OK) {
+        /* Step 0 anchors the observer at the law's (p_sum, h) of this measurement: r = 0. */
+        rc = k != 0u ? vsa2_observer_update(&rt->obs, aux, rt->tau, &r) : vsa2_rt_observer_anchor(&rt->obs, aux);
     }
     if (rc == VSA2_OK) {
         rt_residual(rt, r, k, x[2]);
-        if (rt->mode == VSA2_MODE_REACT) {
+        if (rt->mode == VSA2_MODE_REACT && c->law == VSA2_LAW_ROBUST) {
             rc = rt_react(rt, x, k, tau, aux);
+        } else if (rt->mode == VSA2_MODE_REACT) {
+            /* (17) from the tracking law's terms at this state, against this step's free reference. */
+            const vsa2_real sd_track[VSA2_NSD] = {rt->sd[0], rt->sd[1], rt->sd[2]};
+            rt_drop(rt, k, rt->sd);
+            rc = vsa2_rt_switch(&lt, c->kq, c->ks, rt->qd, sd_track, c->kr, c->kR, x, aux, rt->obs.r, rt->sd, tau);
         }
     }
     return rc;
@@ -676,15 +683,17 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
         if (!vsa2_all_finite(tau, VSA2_NTAU)) {
             rc = VSA2_E_RANGE;
         }
-        /* GUARD: the guard changed the torque that saturation alone would have applied. */
+        /* GUARD: the guard changed the torque that saturation alone would have applied.
+         * SATURATED: the (finite) torque was clipped. */
         for (i = 0; rc == VSA2_OK && i < VSA2_NTAU; ++i) {
-            if (rt_saturate(tau[i], rt->cfg.tau_max) != rt_saturate(rt->tau_law[i], rt->cfg.tau_max)) {
+            const vsa2_real sat = rt_saturate(tau[i], rt->cfg.tau_max);
+            if (sat != rt_saturate(rt->tau_law[i], rt->cfg.tau_max)) {
                 rt->faults |= VSA2_FAULT_GUARD;
             }
-            if (RT_FABS(tau[i]) > rt->cfg.tau_max) {
+            if (sat != tau[i]) {
                 rt->faults |= VSA2_FAULT_SATURATED;
             }
-            tau[i] = rt_saturate(tau[i], rt->cfg.tau_max);
+            tau[i] = sat;
         }
     }
     if (rc != VSA2_OK) {

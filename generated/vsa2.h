@@ -314,4 +314,39 @@ static inline void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
         }
     }
 }
+
+/* ---- the runtime's per-step entry points (generated/vsa2.c), not API ----
+ * vsa2_runtime_init validates the configuration once and the runtime owns that copy, so per step
+ * these skip what the validation proved (pointers, parameter ranges, finite reference parameters)
+ * and keep what depends on the measurement: the deflection bound, the domain margins, the result
+ * checks and, on failure, the classification and zeroed outputs of the public functions. */
+#define vsa2_rt_track           VSA2_LINK_NAME(rt_track)
+#define vsa2_rt_switch          VSA2_LINK_NAME(rt_switch)
+#define vsa2_rt_observer_anchor VSA2_LINK_NAME(rt_observer_anchor)
+#define vsa2_rt_reference       VSA2_LINK_NAME(rt_reference)
+/* vsa2gen:internal-begin */
+/* What the tracking law leaves for (17) at the same state: A, w = v - b of (13), and d3q. */
+typedef struct {
+    vsa2_real A[4], w[2], d3q;
+} vsa2_law_terms;
+
+/* vsa2_track_aux, plus the law's terms in *lt. */
+int vsa2_rt_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6],
+                  const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2], vsa2_real aux[5],
+                  vsa2_law_terms *lt);
+
+/* vsa2_react on the step whose tracking law (gains kq, ks; references qd, sd_track) left *lt and
+ * aux at the same x: w = v - b is affine in v, so (17)'s w is lt->w - v(13) + v(17), without a
+ * second model evaluation. */
+int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real qd[5],
+                   const vsa2_real sd_track[3], const vsa2_real kr[3], vsa2_real kR, const vsa2_real x[6],
+                   const vsa2_real aux[5], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2]);
+
+/* Restarts an initialised observer at ph = (p_sum, h) of the current measurement: r = 0 (what
+ * vsa2_observer_init does, without recomputing its gains). */
+int vsa2_rt_observer_anchor(vsa2_observer *o, const vsa2_real ph[2]);
+
+/* vsa2_reference for finite, validated rp and a finite t. */
+int vsa2_rt_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_real sd[3]);
+/* vsa2gen:internal-end */
 #endif /* VSA2_INTERNAL */

@@ -82,8 +82,10 @@ def test_strict_builds_and_symbols(objects) -> None:
     """Warning-free builds (the fixture asserts it); exports and libm references per precision."""
     public = {"vsa2_outputs", "vsa2_track", "vsa2_react", "vsa2_observer_init", "vsa2_observer_step",
               "vsa2_spring", "vsa2_reference", "vsa2_phi_max", "vsa2_params_check"}
-    declared = linknames.public_functions((GEN / "vsa2.h").read_text())
+    header = (GEN / "vsa2.h").read_text()
+    declared = linknames.public_functions(header)
     assert public <= set(declared)
+    declared += linknames.internal_functions(header)  # the runtime's per-step entry points
     for (cc, prec, opt), obj in objects.items():
         undefined, defined = _symbols(obj)
         assert defined == {linknames.link_name(n, prec[:3]) for n in declared}, (cc, prec, opt, defined)

@@ -55,6 +55,15 @@ def test_runtime_header_defines_every_link_name() -> None:
                            f"block; replace it with:\n{block}")
 
 
+def test_internal_block_has_link_names_and_stays_internal() -> None:
+    text = (GEN / "vsa2.h").read_text()
+    names = linknames.internal_functions(text)
+    assert "vsa2_rt_track" in names and not set(names) & set(linknames.public_functions(text))
+    assert linknames.define_block(names) in text
+    # Declared only under VSA2_INTERNAL: a caller of the API does not see them.
+    assert text.index("#if defined(VSA2_INTERNAL)") < text.index("vsa2gen:internal-begin")
+
+
 def test_link_name_rejects_bad_input() -> None:
     assert linknames.link_name("vsa2_arm2_track", "f32") == "vsa2_f32_arm2_track"
     with pytest.raises(ValueError, match="precision 'f16' is invalid"):
@@ -70,7 +79,9 @@ def test_exported_symbols_are_the_link_names(tmp_path: Path, precision: str) -> 
         obj = _obj(src, tmp_path / f"{src.stem}.o", precision)
         out = subprocess.run([NM, "-g", "--defined-only", str(obj)], capture_output=True, text=True, check=True)
         defined = {line.split()[-1] for line in out.stdout.splitlines() if line.strip()}
+        # The api blocks, plus vsa2.h's internal block (the runtime's per-step entry points).
         declared = [n for h in headers for n in linknames.public_functions(h.read_text())]
+        declared += [n for h in headers for n in linknames.internal_functions(h.read_text())]
         assert defined == {linknames.link_name(n, precision) for n in declared}, src.name
 
 

@@ -7,7 +7,8 @@ can link both precisions. The mapping is a block of `#define vsa2_X VSA2_LINK_NA
 front of each header's api block, one per function that block declares: the generated headers
 get it from `define_block()` at render time, the hand-written c_runtime/vsa2_runtime.h carries
 the same text (a test compares it), so a new public function gets its link name by being
-declared in the api block.
+declared in the api block. The library's own entry points for the runtime (vsa2.h's internal block,
+seen only with VSA2_INTERNAL) get their link names the same way.
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import re
 PREFIX = "vsa2_"
 PRECISIONS = ("f32", "f64")  # the tags of compiled.PRECISIONS, as the symbols spell them
 
-_API = re.compile(r"/\* vsa2gen:api-begin[^\n]*\n(.*?)/\* vsa2gen:api-end \*/", re.S)
+_BLOCK = r"/\* vsa2gen:{0}-begin[^\n]*\n(.*?)/\* vsa2gen:{0}-end \*/"
 # A function declaration at the start of a line: return type, name, '('.
 _DECL = re.compile(r"^[A-Za-z_][\w \t\*]*?\b(" + PREFIX + r"\w+)\s*\(", re.M)
 
@@ -32,10 +33,20 @@ def link_name(name: str, precision: str) -> str:
 
 def public_functions(header: str) -> list[str]:
     """Names of the functions declared in the header's api block, in order of declaration."""
-    m = _API.search(header)
+    m = re.search(_BLOCK.format("api"), header, re.S)
     if not m:
         raise ValueError("header has no /* vsa2gen:api-begin */ ... /* vsa2gen:api-end */ block")
-    body = re.sub(r"/\*.*?\*/", "", m.group(1), flags=re.S)
+    return _declared(m.group(1))
+
+
+def internal_functions(header: str) -> list[str]:
+    """Names of the functions declared in the header's internal block (none without one)."""
+    m = re.search(_BLOCK.format("internal"), header, re.S)
+    return _declared(m.group(1)) if m else []
+
+
+def _declared(block: str) -> list[str]:
+    body = re.sub(r"/\*.*?\*/", "", block, flags=re.S)
     body = re.sub(r"typedef\s+struct\s*\{.*?\}\s*\w+\s*;", "", body, flags=re.S)
     return list(dict.fromkeys(_DECL.findall(body)))
 

@@ -75,10 +75,12 @@ def _info() -> dict[str, str]:
 
 
 def render_header(template: jinja2.Template, ctx: dict) -> str:
-    """Render a header whose `link_names` block (linknames.define_block) precedes its api block:
-    a first pass finds the functions the api block declares, the second prints their defines."""
-    first = template.render({**ctx, "link_names": ""})
-    return template.render({**ctx, "link_names": linknames.define_block(linknames.public_functions(first))})
+    """Render a header whose `link_names` block (linknames.define_block) precedes its api block
+    (and `internal_link_names` its internal block): a first pass finds the functions the blocks
+    declare, the second prints their defines."""
+    first = template.render({**ctx, "link_names": "", "internal_link_names": ""})
+    return template.render({**ctx, "link_names": linknames.define_block(linknames.public_functions(first)),
+                            "internal_link_names": linknames.define_block(linknames.internal_functions(first))})
 
 
 def render(geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
