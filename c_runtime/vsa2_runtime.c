@@ -32,6 +32,9 @@ typedef struct {
     vsa2_real phi_max, sigma_min, lp_alpha;
 } rt_derived;
 
+/* Indices into vsa2_runtime.guard. */
+enum { RT_G_BW2, RT_G_2BW, RT_G_D_2BW, RT_G_HALF, RT_G_INV_M };
+
 /* Field by field (the generated field lists): a struct assignment may become a memcpy call. */
 #define RT_COPY_FIELD(f) d->f = s->f;
 static void rt_copy_params(vsa2_params *d, const vsa2_params *s)
@@ -115,6 +118,7 @@ static void rt_zero(vsa2_runtime *rt_)
     o->kI = o->dt = o->alpha = o->gain = o->p_prev = o->h_prev = o->r = VSA2_R(0.0);
     o->ready = 0u;
     rt->lp_alpha = VSA2_R(0.0);
+    rt->guard[0] = rt->guard[1] = rt->guard[2] = rt->guard[3] = rt->guard[4] = VSA2_R(0.0);
     rt->r_filtered = rt->sigma_start = rt->tau_J = VSA2_R(0.0);
     rt->tau[0] = rt->tau[1] = rt->tau_law[0] = rt->tau_law[1] = VSA2_R(0.0);
     rt->qd[0] = rt->qd[1] = rt->qd[2] = rt->qd[3] = rt->qd[4] = VSA2_R(0.0);
@@ -326,6 +330,17 @@ int vsa2_runtime_config_check(const vsa2_runtime_config *cfg, int *field)
     return rc;
 }
 
+/* The deflection guard's constants (rt_guard), from the validated configuration. */
+static void rt_guard_constants(vsa2_runtime *rt)
+{
+    const vsa2_real B = rt->cfg.params.B, w = rt->cfg.guard_omega;
+    rt->guard[RT_G_BW2] = B * w * w;
+    rt->guard[RT_G_2BW] = VSA2_R(2.0) * B * w;
+    rt->guard[RT_G_D_2BW] = rt->cfg.params.D - VSA2_R(2.0) * B * w;
+    rt->guard[RT_G_HALF] = B * w * w * rt->cfg.phi_guard;
+    rt->guard[RT_G_INV_M] = VSA2_R(1.0) / rt->cfg.params.M;
+}
+
 int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vsa2_real x0[6])
 {
     /* Local copies first: cfg and x0 may point into *rt (re-init from its own fields), which
@@ -362,6 +377,7 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
     }
     rt_copy_config(&rt->cfg, &c);
     rt->lp_alpha = d.lp_alpha;
+    rt_guard_constants(rt);
     rt->phi_star[0] = x[0] - x[2];
     rt->phi_star[1] = x[1] - x[2];
     rt->ready = RT_READY;
@@ -398,27 +414,24 @@ static void rt_drop(const vsa2_runtime *rt, uint64_t k, vsa2_real sd[3])
  *   h'' + 2 w h' + w^2 h >= 0,
  * keeps h >= 0 (critically damped approach, no overshoot in continuous time). With the motor
  * equation B ddtheta_i = tau_i - D dtheta_i - 2 T(phi_i), ddphi_i = ddtheta_i - ddq is
- * tau_i / B plus terms without tau, so the barrier is an interval [lo_i, hi_i] on tau_i of
- * width 2 B w^2 phi_guard > 0. T(phi_i) and the model's link acceleration come from the law's
- * aux outputs; the residual stands in for the unmodelled contact torque in ddq.
- */
+ * tau_i / B plus terms without tau, so the barrier is an interval [mid_i - c, mid_i + c] on tau_i
+ * of half-width c = B w^2 phi_guard > 0, centred at
+ *   mid_i = D dtheta_i + 2 T(phi_i) + B ddq - B w^2 phi_i - 2 B w dphi_i.
+ * T(phi_i) and the model's link acceleration come from the law's aux outputs; the residual
+ * stands in for the unmodelled contact torque in ddq. The constants are rt->guard (init). */
 static void rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_real aux[5], vsa2_real tau[2])
 {
-    const vsa2_params *p = &rt->cfg.params;
-    const vsa2_real w = rt->cfg.guard_omega;
-    const vsa2_real g = rt->cfg.phi_guard;
+    const vsa2_real *g = rt->guard;
     /* The link acceleration the torque has to follow. Paper law: the model's, plus r/M for the
      * contact torque. Robust law: the path's own ddq_d: the motors are position sources there, and
      * the model's ddq carries Dq/M (1000 1/s in the paper) times the velocity noise. */
-    const vsa2_real ddq = rt->cfg.law == VSA2_LAW_ROBUST ? rt->qd[2] : aux[4] + rt->obs.r / p->M;
+    const vsa2_real ddq = rt->cfg.law == VSA2_LAW_ROBUST ? rt->qd[2] : aux[4] + rt->obs.r * g[RT_G_INV_M];
+    /* The terms of mid_i that both motors share: B ddq + B w^2 q + 2 B w dq. */
+    const vsa2_real common = rt->cfg.params.B * ddq + g[RT_G_BW2] * x[2] + g[RT_G_2BW] * x[5];
     int i;
     for (i = 0; i < VSA2_NTAU; ++i) {
-        const vsa2_real phi = x[i] - x[2];
-        const vsa2_real dphi = x[3 + i] - x[5];
-        /* Torque for ddphi_i = 0, then the barrier's admissible deflection accelerations. */
-        const vsa2_real base = p->D * x[3 + i] + VSA2_R(2.0) * aux[2 + i] + p->B * ddq;
-        const vsa2_real hi = base + p->B * (w * w * (g - phi) - VSA2_R(2.0) * w * dphi);
-        const vsa2_real lo = base - p->B * (w * w * (g + phi) + VSA2_R(2.0) * w * dphi);
+        const vsa2_real mid = common + g[RT_G_D_2BW] * x[3 + i] + VSA2_R(2.0) * aux[2 + i] - g[RT_G_BW2] * x[i];
+        const vsa2_real hi = mid + g[RT_G_HALF], lo = mid - g[RT_G_HALF];
         if (tau[i] > hi) {
             tau[i] = hi;
         } else if (tau[i] < lo) {

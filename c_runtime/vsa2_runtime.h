@@ -119,6 +119,7 @@ typedef struct {
     vsa2_runtime_config cfg;  /* validated copy of the configuration */
     vsa2_observer obs;        /* momentum observer (15) */
     vsa2_real lp_alpha;       /* pole of the discrete residual low-pass, 0 when off */
+    vsa2_real guard[5];       /* deflection guard constants: B w^2, 2 B w, D - 2 B w, B w^2 phi_guard, 1/M */
     vsa2_real r_filtered;     /* low-passed residual [torque] */
     vsa2_real sigma_start;    /* stiffness reference at detection (start of the drop) */
     vsa2_real tau_J;          /* joint torque 2(T(phi1) + T(phi2)) at the last measurement [torque] */
