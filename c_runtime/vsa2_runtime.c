@@ -700,7 +700,7 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
          * SATURATED: the (finite) torque was clipped. */
         for (i = 0; rc == VSA2_OK && i < VSA2_NTAU; ++i) {
             const vsa2_real sat = rt_saturate(tau[i], rt->cfg.tau_max);
-            if (sat != rt_saturate(rt->tau_law[i], rt->cfg.tau_max)) {
+            if (tau[i] != rt->tau_law[i] && sat != rt_saturate(rt->tau_law[i], rt->cfg.tau_max)) {
                 rt->faults |= VSA2_FAULT_GUARD;
             }
             if (sat != tau[i]) {

@@ -30,7 +30,9 @@ from vsa2gen.linknames import link_name  # noqa: E402
 TARGET_TEXT_BYTES = 16 * 1024
 TARGET_RUNTIME_BYTES = 512
 TARGET_STACK_BYTES = 1024
-TARGET_INSN_FREE_M4F = 2000
+# vsa2_step in free motion on the M4F: mean and max instructions per step.
+TARGET_INSN_FREE_M4F = 1200
+TARGET_INSN_FREE_MAX_M4F = 1600
 
 # The libm functions the library may call, per precision; plus the four routines GCC may emit
 # calls to in any freestanding program (GCC manual, "C Language Standards": memcpy, memmove,
@@ -231,7 +233,7 @@ def markdown(rep: dict[str, Any]) -> str:
              row("stack, static (library frames) [B]", [str(T[n]["static_stack_bytes"]) for n in names]) + " |",
              row("instructions / vsa2_step, free motion (mean, max)",
                  [f"{T[n]['instructions_per_step_free']:.0f}, {T[n]['instructions_per_step_free_max']}" for n in names])
-             + f" <= {TARGET_INSN_FREE_M4F} (M4F) |",
+             + f" <= {TARGET_INSN_FREE_M4F}, <= {TARGET_INSN_FREE_MAX_M4F} (M4F) |",
              row("instructions / vsa2_step, reaction (mean, max)",
                  [f"{T[n]['instructions_per_step_reaction']:.0f}, {T[n]['instructions_per_step_reaction_max']}"
                   for n in names]) + " |",
@@ -302,7 +304,12 @@ def main(argv: list[str] | None = None) -> int:
         "stack_bytes": {"measured": {n: v["max_stack_bytes"] for n, v in rep["targets"].items()},
                         "target": TARGET_STACK_BYTES},
         "m4f_instructions_per_step_free": {"measured": m4["instructions_per_step_free"], "target": TARGET_INSN_FREE_M4F},
+        "m4f_instructions_per_step_free_max": {"measured": m4["instructions_per_step_free_max"],
+                                               "target": TARGET_INSN_FREE_MAX_M4F},
     }
+    for v in rep["footprint_targets"].values():
+        m = v["measured"]
+        v["met"] = {n: x <= v["target"] for n, x in m.items()} if isinstance(m, dict) else m <= v["target"]
     rep["acceptance_failures"] = failures
     (build / "report.json").write_text(json.dumps(rep, indent=2) + "\n")
     (build / "report.md").write_text(markdown(rep))
