@@ -568,7 +568,7 @@ static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_rea
  * step that switches, (17) reuses the tracking law's model terms (the robust law is evaluated
  * again, on the retract path). Step 0 anchors the observer at its own measurement
  * (no torque of ours acted before it): r = 0 there. */
-static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real tau[2], vsa2_real aux[5])
+static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real tau[2], vsa2_real aux[VSA2_NAUX_LAW])
 {
     const vsa2_runtime_config *c = &rt->cfg;
     /* Absolute time, for the free-motion reference (18) only (settled long before it stops
@@ -659,7 +659,7 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
     /* Written by rt_control and read only when it succeeded; no initialiser, which compilers
      * turn into a memset call (the library references nothing but libm). tau_out is written
      * last, after every read of x_meas: the two may overlap. */
-    vsa2_real tau[VSA2_NTAU], aux[VSA2_NAUX];
+    vsa2_real tau[VSA2_NTAU], aux[VSA2_NAUX_LAW];
     uint64_t k;
     int rc, i;
     if (!rt || !tau_out || !x_meas || rt->ready != RT_READY) {

@@ -119,7 +119,7 @@ static float vsa2_asinf(float x)
  * 190 operations (mul 108, add 34, sub 24, div 14, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
-static void vsa2_k_outputs(const vsa2_params *restrict p, const vsa2_real x[restrict 6], vsa2_real y[restrict 6], vsa2_real b[restrict 2], vsa2_real A[restrict 4], vsa2_real margin[restrict 2])
+static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real y[VSA2_RESTRICT 6], vsa2_real b[VSA2_RESTRICT 2], vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2])
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
@@ -332,11 +332,11 @@ static void vsa2_k_outputs(const vsa2_params *restrict p, const vsa2_real x[rest
     margin[1] = t25;
 }
 
-/* Kernel track: tracking law (13): A and w = v - b, so that tau = A^-1 w (12); aux = (p_sum, h, tau_J1, tau_J2, ddq); d3q, with ddq what turns w into (17)'s on the step that switches.
+/* Kernel track: tracking law (13): A and w = v - b, so that tau = A^-1 w (12); aux = (p_sum, h, tau_J1, tau_J2, ddq, d3q), the public laws' aux and d3q, which with ddq turns w into (17)'s on the step that switches.
  * 217 operations (mul 117, add 44, sub 32, div 14, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
-static void vsa2_k_track(const vsa2_params *restrict p, const vsa2_real kq[restrict 4], const vsa2_real ks[restrict 2], const vsa2_real x[restrict 6], const vsa2_real qd[restrict 5], const vsa2_real sd[restrict 3], vsa2_real A[restrict 4], vsa2_real w[restrict 2], vsa2_real margin[restrict 2], vsa2_real aux[restrict 5], vsa2_real d3q[restrict 1])
+static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[VSA2_RESTRICT 4], const vsa2_real ks[VSA2_RESTRICT 2], const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], vsa2_real A[VSA2_RESTRICT 4], vsa2_real w[VSA2_RESTRICT 2], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real aux[VSA2_RESTRICT 6])
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
@@ -573,14 +573,14 @@ static void vsa2_k_track(const vsa2_params *restrict p, const vsa2_real kq[restr
     aux[2] = t90;
     aux[3] = t92;
     aux[4] = t100;
-    d3q[0] = t116;
+    aux[5] = t116;
 }
 
 /* Kernel robust: robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 and its derivatives along the reference, spring compensation D dtheta + 2 T(phi), J at phi0; aux as for track.
  * 464 operations (mul 285, add 97, sub 45, div 16, sin 6, cos 5, asin 4, sqrt 4, neg 2); 19
  * transcendental calls
  */
-static void vsa2_k_robust(const vsa2_params *restrict p, const vsa2_real x[restrict 6], const vsa2_real qd[restrict 5], const vsa2_real sd[restrict 3], const vsa2_real tj[restrict 3], const vsa2_real phi0[restrict 2], vsa2_real phi[restrict 2], vsa2_real dphi[restrict 2], vsa2_real ddphi[restrict 2], vsa2_real comp[restrict 2], vsa2_real J[restrict 4], vsa2_real margin[restrict 2], vsa2_real margin0[restrict 2], vsa2_real aux[restrict 5])
+static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2], vsa2_real aux[VSA2_RESTRICT 5])
 {
     const vsa2_real t0 = phi0[1] / VSA2_R(2.0);
     const vsa2_sincos_pair sc_t3 = VSA2_SINCOS(t0);
@@ -1080,7 +1080,7 @@ static void vsa2_k_robust(const vsa2_params *restrict p, const vsa2_real x[restr
  * 57 operations (mul 36, add 6, div 6, sub 5, asin 1, cos 1, sin 1, sqrt 1); 4 transcendental
  * calls
  */
-static void vsa2_k_spring(const vsa2_params *restrict p, const vsa2_real phi[restrict 1], vsa2_real s[restrict 5], vsa2_real margin[restrict 1])
+static void vsa2_k_spring(const vsa2_params *p, const vsa2_real phi[VSA2_RESTRICT 1], vsa2_real s[VSA2_RESTRICT 5], vsa2_real margin[VSA2_RESTRICT 1])
 {
     const vsa2_real t0 = phi[0] / VSA2_R(2.0);
     const vsa2_sincos_pair sc_t1 = VSA2_SINCOS(t0);
@@ -1152,7 +1152,7 @@ static void vsa2_k_spring(const vsa2_params *restrict p, const vsa2_real phi[res
 /* Kernel momentum: p_sum = B (dtheta1 + dtheta2) + M dq (14) and h = tau_D + mgd sin q.
  * 10 operations (mul 5, add 4, sin 1); 1 transcendental calls
  */
-static void vsa2_k_momentum(const vsa2_params *restrict p, const vsa2_real x[restrict 6], vsa2_real ph[restrict 2])
+static void vsa2_k_momentum(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real ph[VSA2_RESTRICT 2])
 {
     const vsa2_real t7 = VSA2_SIN(x[2]);
     const vsa2_real t0 = x[3] + x[4];
@@ -1171,7 +1171,7 @@ static void vsa2_k_momentum(const vsa2_params *restrict p, const vsa2_real x[res
 /* Kernel reference: reference (18), errata resolved: q_d and 4 derivatives, sigma_d and 2 derivatives.
  * 61 operations (mul 33, sub 13, add 11, div 3, exp 1); 1 transcendental calls
  */
-static void vsa2_k_reference(const vsa2_refparams *restrict rp, const vsa2_real t[restrict 1], vsa2_real qd[restrict 5], vsa2_real sd[restrict 3])
+static void vsa2_k_reference(const vsa2_refparams *rp, const vsa2_real t[VSA2_RESTRICT 1], vsa2_real qd[VSA2_RESTRICT 5], vsa2_real sd[VSA2_RESTRICT 3])
 {
     const vsa2_real t0 = rp->t_mid - t[0];
     const vsa2_real t1 = rp->a * t0;
@@ -1247,7 +1247,7 @@ static void vsa2_k_reference(const vsa2_refparams *restrict rp, const vsa2_real 
 /* Kernel phi_max: deflection limit: the model holds for |theta_i - q| < phi_max.
  * 3 operations (add 1, asin 1, div 1); 1 transcendental calls
  */
-static void vsa2_k_phi_max(const vsa2_params *restrict p, vsa2_real phi_max[restrict 1])
+static void vsa2_k_phi_max(const vsa2_params *p, vsa2_real phi_max[VSA2_RESTRICT 1])
 {
     const vsa2_real t0 = VSA2_R(1.0) / p->r_over_l;
     const vsa2_real t1 = VSA2_ASIN(t0);
@@ -1282,14 +1282,14 @@ static int vsa2_params_finite(const vsa2_params *p)
  * (singular), and every other parameter reaches tau or aux through a product with a state
  * term or a sum with a finite one (inf * 0 is NaN), so the result check fails and the failure
  * path reports VSA2_E_NONFINITE (tests/test_core_errors.py). */
-static int vsa2_params_ranges(const vsa2_params *p)
+static inline int vsa2_params_ranges(const vsa2_params *p)
 {
     return (p->r_over_l > VSA2_R(1.0))
-         & (p->k > VSA2_R(0.0))
-         & (p->B > VSA2_R(0.0))
-         & (p->D >= VSA2_R(0.0))
-         & (p->M > VSA2_R(0.0))
-         & (p->Dq >= VSA2_R(0.0));
+         && (p->k > VSA2_R(0.0))
+         && (p->B > VSA2_R(0.0))
+         && (p->D >= VSA2_R(0.0))
+         && (p->M > VSA2_R(0.0))
+         && (p->Dq >= VSA2_R(0.0));
 }
 
 /* In range and finite. */
@@ -1342,7 +1342,7 @@ static int vsa2_solve2(const vsa2_real A[4], const vsa2_real w[2], vsa2_real tau
 
 /* Tail of both laws: domain margins, solve, overflow. A non-finite A or w (overflow near
  * phi_max) is VSA2_E_RANGE, not the singularity the solve would see. */
-static int vsa2_finish_law(const vsa2_real A[4], const vsa2_real w[2], const vsa2_real margin[2],
+static inline int vsa2_finish_law(const vsa2_real A[4], const vsa2_real w[2], const vsa2_real margin[2],
                            const vsa2_real aux[5], vsa2_real tau[2])
 {
     int rc;
@@ -1450,11 +1450,11 @@ int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real 
                    const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau_out[2],
                    vsa2_real aux_out[5])
 {
-    vsa2_real A[VSA2_NA], w[VSA2_NTAU], margin[2], tau[VSA2_NTAU], aux[VSA2_NAUX], d3q[1];
+    vsa2_real A[VSA2_NA], w[VSA2_NTAU], margin[2], tau[VSA2_NTAU], aux[VSA2_NAUX_LAW];
     const int ptrs = p && kq && ks && x && qd && sd && tau_out && aux_out;
     int rc = ptrs && vsa2_params_ranges(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        vsa2_k_track(p, kq, ks, x, qd, sd, A, w, margin, aux, d3q);
+        vsa2_k_track(p, kq, ks, x, qd, sd, A, w, margin, aux);
         rc = vsa2_finish_law(A, w, margin, aux, tau);
     }
     if (rc != VSA2_OK && ptrs && !vsa2_track_inputs_finite(p, kq, ks, x, qd, sd)) {
@@ -1479,13 +1479,13 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
                    const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau_out[2],
                    vsa2_real aux_out[5])
 {
-    vsa2_real A[VSA2_NA], w[VSA2_NTAU], margin[2], tau[VSA2_NTAU], aux[VSA2_NAUX], d3q[1];
+    vsa2_real A[VSA2_NA], w[VSA2_NTAU], margin[2], tau[VSA2_NTAU], aux[VSA2_NAUX_LAW];
     const int ptrs = p && kr && ks && x && sd && tau_out && aux_out;
     int rc = ptrs && vsa2_params_ranges(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         static const vsa2_real qd_rest[VSA2_NQD] = {VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0)};
         const vsa2_real kq[VSA2_NKQ] = {VSA2_R(0.0), kr[0], kr[1], kr[2]};
-        vsa2_k_track(p, kq, ks, x, qd_rest, sd, A, w, margin, aux, d3q);
+        vsa2_k_track(p, kq, ks, x, qd_rest, sd, A, w, margin, aux);
         w[0] += kR * r;
         rc = vsa2_finish_law(A, w, margin, aux, tau);
     }
@@ -1764,13 +1764,13 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd_out[5], v
 /* ---- the runtime's per-step entry points (declared in vsa2.h under VSA2_INTERNAL) ---- */
 
 int vsa2_rt_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6],
-                  const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2], vsa2_real aux[5],
+                  const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2], vsa2_real aux[6],
                   vsa2_law_terms *lt)
 {
     vsa2_real margin[2];
     int rc = VSA2_E_RANGE;
     if (vsa2_deflections_ok(x)) {
-        vsa2_k_track(p, kq, ks, x, qd, sd, lt->A, lt->w, margin, aux, &lt->d3q);
+        vsa2_k_track(p, kq, ks, x, qd, sd, lt->A, lt->w, margin, aux);
         rc = vsa2_finish_law(lt->A, lt->w, margin, aux, tau);
     }
     if (rc != VSA2_OK) {
@@ -1778,17 +1778,17 @@ int vsa2_rt_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real k
             rc = VSA2_E_NONFINITE;
         }
         vsa2_zero(tau, VSA2_NTAU);
-        vsa2_zero(aux, VSA2_NAUX);
+        vsa2_zero(aux, VSA2_NAUX_LAW);
     }
     return rc;
 }
 
 int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real qd[5],
                    const vsa2_real sd_track[3], const vsa2_real kr[3], vsa2_real kR, const vsa2_real x[6],
-                   const vsa2_real aux[5], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2])
+                   const vsa2_real aux[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2])
 {
-    /* (13) and (17) at the same outputs: q, dq from x, ddq = aux[4], d3q from the law's terms. */
-    const vsa2_real q = x[2], dq = x[5], ddq = aux[4], d3q = lt->d3q;
+    /* (13) and (17) at the same outputs: q, dq from x, ddq and d3q from the law's aux. */
+    const vsa2_real q = x[2], dq = x[5], ddq = aux[4], d3q = aux[5];
     const vsa2_real v1_track = qd[4] + kq[0] * (qd[0] - q) + kq[1] * (qd[1] - dq) + kq[2] * (qd[2] - ddq) +
                                kq[3] * (qd[3] - d3q);
     const vsa2_real v1_react = kR * r - (kr[0] * dq + kr[1] * ddq + kr[2] * d3q);

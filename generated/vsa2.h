@@ -264,6 +264,15 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_
 #if defined(VSA2_INTERNAL) && !defined(VSA2_INTERNAL_HELPERS)
 #define VSA2_INTERNAL_HELPERS
 
+/* The kernels' array arguments are restrict-qualified in float: GCC then keeps inputs in
+ * registers across output stores (Cortex-M4F: 29 instructions less per vsa2_step); in double
+ * the freer scheduling spills more than it saves (M7: +21, make bench), so it stays off there. */
+#ifdef VSA2_SINGLE_PRECISION
+#define VSA2_RESTRICT restrict
+#else
+#define VSA2_RESTRICT
+#endif
+
 /* 1 if all n values are finite: v*0 is 0 for a finite v and NaN otherwise (no branches). */
 static inline int vsa2_all_finite(const vsa2_real *v, int n)
 {
@@ -324,15 +333,16 @@ static inline void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
 #define vsa2_rt_switch          VSA2_LINK_NAME(rt_switch)
 #define vsa2_rt_observer_anchor VSA2_LINK_NAME(rt_observer_anchor)
 #define vsa2_rt_reference       VSA2_LINK_NAME(rt_reference)
+#define VSA2_NAUX_LAW 6 /* aux of the tracking kernel: the _aux laws' five, then d3q */
 /* vsa2gen:internal-begin */
-/* What the tracking law leaves for (17) at the same state: A, w = v - b of (13), and d3q. */
+/* What the tracking law leaves for (17) at the same state: A and w = v - b of (13). */
 typedef struct {
-    vsa2_real A[4], w[2], d3q;
+    vsa2_real A[4], w[2];
 } vsa2_law_terms;
 
-/* vsa2_track_aux, plus the law's terms in *lt. */
+/* vsa2_track_aux, plus the law's terms in *lt; aux[VSA2_NAUX_LAW] = the public aux, then d3q. */
 int vsa2_rt_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6],
-                  const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2], vsa2_real aux[5],
+                  const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2], vsa2_real aux[6],
                   vsa2_law_terms *lt);
 
 /* vsa2_react on the step whose tracking law (gains kq, ks; references qd, sd_track) left *lt and
@@ -340,7 +350,7 @@ int vsa2_rt_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real k
  * second model evaluation. */
 int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real qd[5],
                    const vsa2_real sd_track[3], const vsa2_real kr[3], vsa2_real kR, const vsa2_real x[6],
-                   const vsa2_real aux[5], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2]);
+                   const vsa2_real aux[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2]);
 
 /* Restarts an initialised observer at ph = (p_sum, h) of the current measurement: r = 0 (what
  * vsa2_observer_init does, without recomputing its gains). */

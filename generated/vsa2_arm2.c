@@ -54,7 +54,7 @@ static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
  * 1583 operations (mul 944, add 363, sub 206, div 27, neg 23, cos 6, sin 6, asin 4, sqrt 4);
  * 20 transcendental calls
  */
-static void vsa2_arm2_k_outputs(const vsa2_real p[restrict 22], const vsa2_real x[restrict 12], vsa2_real y[restrict 12], vsa2_real b[restrict 4], vsa2_real A[restrict 16], vsa2_real det[restrict 1], vsa2_real margin[restrict 6])
+static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_real x[VSA2_RESTRICT 12], vsa2_real y[VSA2_RESTRICT 12], vsa2_real b[VSA2_RESTRICT 4], vsa2_real A[VSA2_RESTRICT 16], vsa2_real det[VSA2_RESTRICT 1], vsa2_real margin[VSA2_RESTRICT 6])
 {
     const vsa2_sincos_pair sc_t0 = VSA2_SINCOS(x[4]);
     const vsa2_real t0 = sc_t0.s;
@@ -1694,7 +1694,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[restrict 22], const vsa2_real 
  * 1554 operations (mul 910, add 373, sub 214, div 20, neg 17, cos 6, sin 6, asin 4, sqrt 4);
  * 20 transcendental calls
  */
-static void vsa2_arm2_k_track(const vsa2_real p[restrict 22], const vsa2_real kq[restrict 8], const vsa2_real ks[restrict 4], const vsa2_real x[restrict 12], const vsa2_real qd[restrict 10], const vsa2_real sd[restrict 6], vsa2_real A[restrict 16], vsa2_real w[restrict 4], vsa2_real margin[restrict 6])
+static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_real kq[VSA2_RESTRICT 8], const vsa2_real ks[VSA2_RESTRICT 4], const vsa2_real x[VSA2_RESTRICT 12], const vsa2_real qd[VSA2_RESTRICT 10], const vsa2_real sd[VSA2_RESTRICT 6], vsa2_real A[VSA2_RESTRICT 16], vsa2_real w[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 6])
 {
     const vsa2_real t0 = x[0] - x[4];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
@@ -3291,7 +3291,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[restrict 22], const vsa2_real kq
 /* Kernel rigid: rigid links: M(q), C(q, dq) (Christoffel), g(q), row-major.
  * 146 operations (mul 80, add 46, sub 16, cos 2, sin 2); 4 transcendental calls
  */
-static void vsa2_arm2_k_rigid(const vsa2_real p[restrict 22], const vsa2_real x[restrict 12], vsa2_real M[restrict 4], vsa2_real C[restrict 4], vsa2_real g[restrict 2])
+static void vsa2_arm2_k_rigid(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_real x[VSA2_RESTRICT 12], vsa2_real M[VSA2_RESTRICT 4], vsa2_real C[VSA2_RESTRICT 4], vsa2_real g[VSA2_RESTRICT 2])
 {
     const vsa2_sincos_pair sc_t0 = VSA2_SINCOS(x[4]);
     const vsa2_real t0 = sc_t0.s;
@@ -3456,7 +3456,7 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[restrict 22], const vsa2_real x[
 /* Kernel momentum: p_sum = B (dtheta1 + dtheta2) + M dq (20) and h = D (dtheta1 + dtheta2) + Dq dq + g - C^T dq.
  * 174 operations (mul 94, add 58, sub 18, cos 2, sin 2); 4 transcendental calls
  */
-static void vsa2_arm2_k_momentum(const vsa2_real p[restrict 22], const vsa2_real x[restrict 12], vsa2_real ph[restrict 4])
+static void vsa2_arm2_k_momentum(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_real x[VSA2_RESTRICT 12], vsa2_real ph[VSA2_RESTRICT 4])
 {
     const vsa2_sincos_pair sc_t2 = VSA2_SINCOS(x[4]);
     const vsa2_real t2 = sc_t2.s;
@@ -3643,7 +3643,7 @@ static void vsa2_arm2_k_momentum(const vsa2_real p[restrict 22], const vsa2_real
 /* Kernel phi_max: deflection limit per joint: the model holds for |theta_i,j - q_j| < phi_max_j.
  * 6 operations (add 2, asin 2, div 2); 2 transcendental calls
  */
-static void vsa2_arm2_k_phi_max(const vsa2_real p[restrict 22], vsa2_real phi_max[restrict 2])
+static void vsa2_arm2_k_phi_max(const vsa2_real p[VSA2_RESTRICT 22], vsa2_real phi_max[VSA2_RESTRICT 2])
 {
     const vsa2_real t0 = VSA2_R(1.0) / p[0];
     const vsa2_real t1 = VSA2_ASIN(t0);

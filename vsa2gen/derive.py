@@ -148,9 +148,9 @@ def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
         Kernel("outputs", fn("outputs", {"p": p, "x": x}, {"y": o.y, "b": o.b, "A": A, "margin": o.margin}),
                "y = (q, dq, ddq, d3q, sigma, dsigma), b, A of (d4q, ddsigma) = b + A tau; domain margins"),
         Kernel("track", fn("track", {"p": p, "kq": kq, "ks": ks, "x": x, "qd": qd, "sd": sd},
-                           {"A": A, "w": w_track, "margin": o.margin, "aux": aux, "d3q": o.y[3]}),
-               "tracking law (13): A and w = v - b, so that tau = A^-1 w (12); aux = (p_sum, h, tau_J1, tau_J2, ddq); "
-               "d3q, with ddq what turns w into (17)'s on the step that switches"),
+                           {"A": A, "w": w_track, "margin": o.margin, "aux": ca.vertcat(aux, o.y[3])}),
+               "tracking law (13): A and w = v - b, so that tau = A^-1 w (12); aux = (p_sum, h, tau_J1, tau_J2, ddq, "
+               "d3q), the public laws' aux and d3q, which with ddq turns w into (17)'s on the step that switches"),
         Kernel("react", fn("react", {"p": p, "kr": kr, "kR": kR, "ks": ks, "x": x, "r": r, "sd": sd},
                            {"A": A, "w": w_react, "margin": o.margin, "aux": aux}),
                "reaction law (17), stiffness channel as (13): A and w = v - b; aux as for track. "
