@@ -41,6 +41,8 @@
 #define VSA2_COS vsa2_cosf
 #undef VSA2_ASIN
 #define VSA2_ASIN vsa2_asinf
+#undef VSA2_EXP
+#define VSA2_EXP vsa2_expf
 #endif
 
 /* sin and cos of one argument, for the kernels' PREFIX_SINCOS(x) (one call, one reduction). */
@@ -59,7 +61,7 @@ static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
 #define VSA2_SINCOS vsa2_sincos
 
 #ifdef VSA2_FAST_MATH
-/* Float sin, cos and asin without libm on the kernels' arguments (VSA2_USE_LIBM restores
+/* Float sin, cos, asin and exp without libm on the kernels' arguments (VSA2_USE_LIBM restores
  * libm). The half deflections phi_i/2 lie in |x| < pi/2 (the static bound |phi_i| < pi):
  * there |x| is folded into [0, pi/4] (cos x = sin(pi/2 - |x|), pi/2 in two parts, the
  * subtraction exact) and two minimax polynomials give sin and cos; other arguments (q) go
@@ -110,6 +112,41 @@ static float vsa2_asinf(float x)
                       z2 * (0.024179495871067047f + z2 * 0.042166341096162796f))));
     p = big ? (VSA2_PIO2_HI - (p + p)) + VSA2_PIO2_LO : p;
     return x < 0.0f ? -p : p;
+}
+
+/* exp for the reference kernel and the observer's init (the template always calls it), any
+ * argument. x = k ln2 + r with k = round(x/ln2) (the 1.5 * 2^23 shift rounds) and ln2 in two
+ * parts, the high one with 9 trailing zero bits (k times it and the subtraction are exact for
+ * |k| <= 128); exp(r) = 1 + r + r^2/2 + r^3 q(r) on |r| <= ln2/2 (q of degree 3,
+ * relative-error minimax); k is then added to the exponent field (exact while the result is
+ * normal). x above ln FLT_MAX gives +inf, NaN stays NaN, and results below FLT_MIN (x < ln
+ * FLT_MIN) flush to +0: the reference's 1/(1 + exp) needs no subnormals. The bits are read
+ * through a union with unsigned int, which must be as wide as float (checked below; otherwise
+ * build with VSA2_USE_LIBM). */
+typedef char vsa2_expf_needs_32bit_unsigned[sizeof(unsigned int) == sizeof(float) ? 1 : -1];
+typedef union {
+    float f;
+    unsigned int u;
+} vsa2_float_bits;
+
+static float vsa2_expf(float x)
+{
+    const float shift = 12582912.0f; /* 1.5 * 2^23: x/ln2 + shift is rounded to an integer */
+    vsa2_float_bits k, e;
+    float kf, r;
+    if (!(x <= 88.72283172607421875f)) {
+        return x + HUGE_VALF; /* +inf above the largest finite result; NaN stays NaN */
+    }
+    if (x < -87.33654022216796875f) {
+        return 0.0f; /* below FLT_MIN: flushed */
+    }
+    k.f = x * 1.44269502162933349609375f + shift; /* bits: those of shift plus k */
+    kf = k.f - shift;
+    r = (x - kf * 0.693145751953125f) - kf * 1.428606765330187e-06f;
+    e.f = 1.0f + (r + r * r * (0.5f + r * (0.16666534543037415f + r * (0.041667237877845764f +
+                  r * (0.008367480710148811f + r * 0.0013863781932741404f)))));
+    e.u += k.u << 23; /* shift's bits all lie at or above bit 22: only k lands in the exponent */
+    return e.f;
 }
 #endif
 

@@ -11,8 +11,8 @@ BENCH_ARGS ?=
 bench: $(STAMP) ## vsa2gen vs CasADi (plain, float-clean), SymForce, SymPy: host, callgrind, Cortex-M instructions and cycles
 	$(PY) -m vsa2gen bench $(BENCH_ARGS)
 
-# Every float of the domains of the generated float sin/cos/asin against libm (a few CPU
+# Every float of the domains of the generated float sin/cos/asin/exp against libm (a few CPU
 # minutes; the default test suite takes every 127th float). See docs/bench.md.
 .PHONY: check-math
-check-math: $(STAMP) ## every float of the domains of the fast float sin/cos/asin against libm (minutes)
+check-math: $(STAMP) ## every float of the domains of the fast float sin/cos/asin/exp against libm (minutes)
 	VSA2_FAST_MATH_STRIDE=1 $(PY) -m pytest -q -s tests/test_fast_math.py

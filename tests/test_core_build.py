@@ -3,7 +3,7 @@
 - generated/vsa2.c compiles warning-free with compiled.STRICT_CFLAGS, in both precisions,
   with gcc and clang (each if present), at -O0 and -O2;
 - the float object references no double-precision libm symbol (only sinf, asinf, ...), with
-  the inline sin/cos/asin (default) and with VSA2_USE_LIBM, and on a Cortex-M4F
+  the inline sin/cos/asin/exp (default) and with VSA2_USE_LIBM, and on a Cortex-M4F
   (arm-none-eabi-gcc, if present) no soft-double helper (__aeabi_d*);
 - every exported symbol is the link name of a public function of its precision (vsa2_f32_track,
   vsa2_f64_track: vsa2gen.linknames); the .c includes only "vsa2.h" and <math.h>, the .h nothing;
