@@ -58,35 +58,73 @@ static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
 #endif
 #define VSA2_SINCOS vsa2_sincos
 
+#if defined(VSA2_FAST_MATH) && defined(__GNUC__)
+/* VSA2_INLINE_MATH marks the kernel of the control step (track): flatten inlines every call
+ * its body makes, so it gets its own copy of the common path of each sin/cos pair, while the
+ * other kernels call the functions below out of line (inline in every kernel they cost 5.8 KB
+ * of M4F flash, docs/bench.md). VSA2_OUT_OF_LINE keeps two calls in the track kernel too:
+ * the rare wide sin/cos range, and asin (inline it saves 6 instructions per step for 496 B). */
+#define VSA2_INLINE_MATH __attribute__((flatten))
+#define VSA2_OUT_OF_LINE __attribute__((noinline))
+#else
+#define VSA2_INLINE_MATH
+#define VSA2_OUT_OF_LINE
+#endif
 #ifdef VSA2_FAST_MATH
 /* Float sin, cos and asin without libm on the kernels' arguments (VSA2_USE_LIBM restores
  * libm). The half deflections phi_i/2 lie in |x| < pi/2 (the static bound |phi_i| < pi):
- * there |x| is folded into [0, pi/4] (cos x = sin(pi/2 - |x|), pi/2 in two parts, the
- * subtraction exact) and two minimax polynomials give sin and cos; other arguments (q) go
- * to libm. asin: |x| <= 1/2 directly, else pi/2 - 2 asin(sqrt((1 - |x|)/2)) (1 - |x| exact),
- * one minimax polynomial on [0, 1/2]. Coefficients: relative-error minimax fits (Lawson),
- * rounded to float; tests/test_fast_math.py checks every float of the domain against libm
- * in double (max errors in docs/bench.md). */
+ * |x| <= pi/4 takes the two minimax polynomials directly, pi/4 < |x| <= pi/2 those of
+ * pi/2 - |x| (cos x = sin(pi/2 - |x|), pi/2 in two parts, the subtraction exact); other
+ * arguments (q) go to libm. asin: |x| <= 1/2 directly, else pi/2 - 2 asin(sqrt((1 - |x|)/2))
+ * (1 - |x| exact), one minimax polynomial on [0, 1/2]. The polynomials are odd (sin, asin) or
+ * even (cos), so the direct paths need no sign fix. Coefficients: relative-error minimax fits
+ * (Lawson), rounded to float; tests/test_fast_math.py checks every float of the domain against
+ * libm in double (max errors in docs/bench.md). */
 #define VSA2_PIO2_HI 1.57079637050628662109375f
 #define VSA2_PIO2_LO (-4.37113900018624283e-8f)
+#define VSA2_PIO4 0.785398185253143310546875f
 
-static vsa2_sincos_pair vsa2_sincos(float x)
+/* sin and cos on [-pi/4, pi/4], Horner in z = r * r (shared when both are inline): sin 5 mul
+ * 3 add, cos 5 mul 5 add. */
+static float vsa2_sin_pio4(float r)
+{
+    const float z = r * r;
+    return r + r * z * (-0.16666655242443085f + z * (0.00833216030150652f + z * -0.00019515279564075172f));
+}
+
+static float vsa2_cos_pio4(float r)
+{
+    const float z = r * r;
+    return 1.0f + z * (-0.5f + z * (0.04166661947965622f + z * (-0.001388668199069798f + z * 2.4383563868468627e-05f)));
+}
+
+/* pi/4 < |x| <= pi/2: the polynomials of pi/2 - |x|, cos and sin swapped, the sign of x on
+ * sin; beyond (and NaN): libm. Off the common path, with the stack frame of the libm calls. */
+static VSA2_OUT_OF_LINE vsa2_sincos_pair vsa2_sincos_wide(float x)
 {
     const float a = fabsf(x);
     vsa2_sincos_pair out;
     if (a <= VSA2_PIO2_HI) {
-        const int fold = a > 0.785398185253143310546875f;
-        const float r = fold ? (VSA2_PIO2_HI - a) + VSA2_PIO2_LO : a;
-        const float z = r * r;
-        const float sr = r + r * z * (-0.16666655242443085f + z * (0.00833216030150652f + z * -0.00019515279564075172f));
-        const float cr = 1.0f + z * (-0.5f + z * (0.04166661947965622f + z * (-0.001388668199069798f +
-                                                                            z * 2.4383563868468627e-05f)));
-        const float sa = fold ? cr : sr;
-        out.s = x < 0.0f ? -sa : sa;
-        out.c = fold ? sr : cr;
+        const float r = (VSA2_PIO2_HI - a) + VSA2_PIO2_LO;
+        const float c = vsa2_cos_pio4(r);
+        out.s = x < 0.0f ? -c : c;
+        out.c = vsa2_sin_pio4(r);
     } else {
         out.s = sinf(x);
         out.c = cosf(x);
+    }
+    return out;
+}
+
+/* The common range |x| <= pi/4: a leaf, one compare, the two polynomials of x. */
+static vsa2_sincos_pair vsa2_sincos(float x)
+{
+    vsa2_sincos_pair out;
+    if (fabsf(x) <= VSA2_PIO4) {
+        out.s = vsa2_sin_pio4(x);
+        out.c = vsa2_cos_pio4(x);
+    } else {
+        out = vsa2_sincos_wide(x);
     }
     return out;
 }
@@ -96,20 +134,32 @@ static float vsa2_sinf(float x)
     return vsa2_sincos(x).s;
 }
 
-static float vsa2_asinf(float x)
+/* asin on [-1/2, 1/2] from z and z2 = z * z: 6 mul 5 add. */
+static float vsa2_asin_half(float z, float z2)
+{
+    return z + z * z2 * (0.16666752099990845f + z2 * (0.07495297491550446f + z2 * (0.045470379292964935f +
+                         z2 * (0.024179495871067047f + z2 * 0.042166341096162796f))));
+}
+
+/* A leaf: 1 compare and the polynomial of x for |x| <= 1/2; else 2 compares, 1 sqrt, 2 mul,
+ * 3 add, the polynomial and the sign of x. */
+static VSA2_OUT_OF_LINE float vsa2_asinf(float x)
 {
     const float a = fabsf(x);
-    const int big = a > 0.5f;
-    float z, z2, p;
+    if (a <= 0.5f) {
+        return vsa2_asin_half(x, x * x);
+    }
     if (!(a <= 1.0f)) {
         return NAN; /* NaN and |x| > 1, as libm */
     }
-    z2 = big ? (1.0f - a) * 0.5f : a * a;
-    z = big ? sqrtf(z2) : a;
-    p = z + z * z2 * (0.16666752099990845f + z2 * (0.07495297491550446f + z2 * (0.045470379292964935f +
-                      z2 * (0.024179495871067047f + z2 * 0.042166341096162796f))));
-    p = big ? (VSA2_PIO2_HI - (p + p)) + VSA2_PIO2_LO : p;
-    return x < 0.0f ? -p : p;
+    {
+        const float z2 = (1.0f - a) * 0.5f;
+        /* z2 >= 0: fabsf changes nothing but shows it to the compiler, so sqrtf needs no
+         * errno path (a call, and a stack frame around it). */
+        const float z = sqrtf(fabsf(z2));
+        const float p = (VSA2_PIO2_HI - 2.0f * vsa2_asin_half(z, z2)) + VSA2_PIO2_LO;
+        return x < 0.0f ? -p : p;
+    }
 }
 #endif
 
@@ -336,7 +386,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real
  * 217 operations (mul 117, add 44, sub 32, div 14, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
-static void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real A[4], vsa2_real w[2], vsa2_real margin[2], vsa2_real aux[5])
+static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real A[4], vsa2_real w[2], vsa2_real margin[2], vsa2_real aux[5])
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);

@@ -2,7 +2,8 @@
 
 tests/c/fast_math_check.c walks the floats of each function's domain (|x| <= pi/2 for sin and
 cos, |x| <= 1 for asin, both signs) and measures the error against libm's double result in
-units of the last place of the float. Every float is a few CPU minutes (4.3e9 evaluations):
+units of the last place of the float; outside asin's domain (|x| > 1, inf, NaN) it counts the
+results that are not NaN, libm's answer. Every float is a few CPU minutes (4.3e9 evaluations):
 `make check-math` runs that (VSA2_FAST_MATH_STRIDE=1); the default suite takes every 127th
 float (the prime stride visits every exponent and mantissa pattern class). Bounds: the
 exhaustive maxima (docs/bench.md) rounded up.
@@ -41,6 +42,8 @@ def test_against_libm_over_the_domain(checker: Path) -> None:
     out = subprocess.run([str(checker), str(stride)], capture_output=True, text=True, check=True).stdout
     rows = {r.split()[0]: [float(v) for v in r.split()[1:]] for r in out.splitlines()}
     print(f"\nstride {stride}:\n{out}")
+    outside, _, first = rows.pop("asin_outside")
+    assert outside == 0, f"asin({first}) is not NaN"
     assert set(rows) == set(ULP_BOUND)
     for name, (ulp, abs_err, at) in rows.items():
         assert ulp <= ULP_BOUND[name], (name, ulp, at)

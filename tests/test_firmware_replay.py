@@ -11,6 +11,7 @@ asserted (see docs/firmware.md).
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -85,9 +86,24 @@ def test_library_symbols_and_stack(report: dict, name: str) -> None:
         assert [s for s in t["undefined_symbols"] if s not in freestanding and not s.endswith("f")] == []
         assert not [s for s in t["undefined_symbols"] if s.startswith("__aeabi_d")]
     # Measured (painted stack, libm included) >= static (library .su frames only), less the frame of
-    # a leaf shrink-wrapped onto a path the replay never takes: vsa2_sincos (32 B on the M4F) sets
-    # up its frame only for the libm fallback beyond |x| = pi/2.
+    # a leaf shrink-wrapped onto a path the replay never takes: vsa2_sincos_wide (32 B on the M4F)
+    # sets up its frame only for the libm fallback beyond |x| = pi/2.
     assert t["static_stack_bytes"] - 32 <= t["max_stack_bytes"] <= t["static_stack_bytes"] + 512
+
+
+def test_track_kernel_has_the_sincos_inline(report: dict) -> None:
+    # VSA2_INLINE_MATH (flatten): on the M4F the track kernel has its own copy of the common path
+    # of each VSA2_SINCOS of its C and calls out of line only the wide range, once per pair.
+    assert report["targets"]["m4f"]["replay_ok"]
+    elf = BUILD / "m4f" / "replay.elf"
+    dis = subprocess.run(["arm-none-eabi-objdump", "-d", "--no-show-raw-insn", str(elf)],
+                         capture_output=True, text=True, check=True).stdout
+    body = dis.split("<vsa2_k_track>:\n", 1)[1].split("\n\n", 1)[0]
+    calls = re.findall(r"\sbl\s+[0-9a-f]+ <([^>]+)>", body)
+    c = (ROOT / "generated" / "vsa2.c").read_text()
+    track = c.split("static VSA2_INLINE_MATH void vsa2_k_track(", 1)[1].split("\n}\n", 1)[0]
+    assert "vsa2_sincos" not in calls
+    assert calls.count("vsa2_sincos_wide") == track.count("VSA2_SINCOS(") == 3
 
 
 def test_instruction_counts_agree_between_counters(report: dict) -> None:

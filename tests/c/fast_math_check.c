@@ -4,6 +4,9 @@
  * Prints per function the max error in units of the last place of the float result, the
  * max absolute error, and the argument where the ulp error peaks:
  *   <name> <max_ulp> <max_abs> <argmax>
+ * and for asin outside its domain (|x| > 1, infinities, NaNs), where libm returns NaN, the
+ * number of arguments that do not give NaN and the first of them:
+ *   asin_outside <count> 0 <first>
  * Usage: fast_math_check [STRIDE]: every STRIDE-th float (default 1: every float, a few
  * minutes; `make check-math`). Built by tests/test_fast_math.py as
  * cc -O2 -DVSA2_SINGLE_PRECISION -Igenerated this.c -lm.
@@ -63,6 +66,8 @@ int main(int argc, char **argv)
     const uint32_t stride = stride_arg >= 1 && stride_arg < 1000000ul ? (uint32_t)stride_arg : 1u;
     worst ws = {"sin", 0, 0, 0}, wc = {"cos", 0, 0, 0}, wa = {"asin", 0, 0, 0};
     const uint32_t top_sc = to_bits(VSA2_PIO2_HI), top_as = to_bits(1.0f);
+    unsigned long outside = 0;
+    float first_outside = 0.0f;
     uint32_t b;
     int k;
     for (k = 0; k < 2; ++k) {
@@ -77,9 +82,17 @@ int main(int argc, char **argv)
             const float x = from_bits(b | sign);
             record(&wa, x, vsa2_asinf(x), asin((double)x));
         }
+        for (b = top_as + 1; b <= 0x7fffffffu && b > top_as; b += stride) {
+            const float x = from_bits(b | sign);
+            const float y = vsa2_asinf(x);
+            if (y == y && outside++ == 0) {
+                first_outside = x;
+            }
+        }
     }
     printf("%s %.6g %.6g %.9g\n", ws.name, ws.ulp, ws.abs_err, (double)ws.at);
     printf("%s %.6g %.6g %.9g\n", wc.name, wc.ulp, wc.abs_err, (double)wc.at);
     printf("%s %.6g %.6g %.9g\n", wa.name, wa.ulp, wa.abs_err, (double)wa.at);
+    printf("asin_outside %lu 0 %.9g\n", outside, (double)first_outside);
     return 0;
 }
