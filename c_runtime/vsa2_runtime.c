@@ -32,6 +32,9 @@ typedef struct {
     vsa2_real phi_max, sigma_min, lp_alpha;
 } rt_derived;
 
+/* Indices into vsa2_runtime.guard. */
+enum { RT_G_BW2, RT_G_2BW, RT_G_D_2BW, RT_G_HALF, RT_G_INV_M };
+
 /* Field by field (the generated field lists): a struct assignment may become a memcpy call. */
 #define RT_COPY_FIELD(f) d->f = s->f;
 static void rt_copy_params(vsa2_params *d, const vsa2_params *s)
@@ -115,6 +118,7 @@ static void rt_zero(vsa2_runtime *rt_)
     o->kI = o->dt = o->alpha = o->gain = o->p_prev = o->h_prev = o->r = VSA2_R(0.0);
     o->ready = 0u;
     rt->lp_alpha = VSA2_R(0.0);
+    rt->guard[0] = rt->guard[1] = rt->guard[2] = rt->guard[3] = rt->guard[4] = VSA2_R(0.0);
     rt->r_filtered = rt->sigma_start = rt->tau_J = VSA2_R(0.0);
     rt->tau[0] = rt->tau[1] = rt->tau_law[0] = rt->tau_law[1] = VSA2_R(0.0);
     rt->qd[0] = rt->qd[1] = rt->qd[2] = rt->qd[3] = rt->qd[4] = VSA2_R(0.0);
@@ -326,6 +330,17 @@ int vsa2_runtime_config_check(const vsa2_runtime_config *cfg, int *field)
     return rc;
 }
 
+/* The deflection guard's constants (rt_guard), from the validated configuration. */
+static void rt_guard_constants(vsa2_runtime *rt)
+{
+    const vsa2_real B = rt->cfg.params.B, w = rt->cfg.guard_omega;
+    rt->guard[RT_G_BW2] = B * w * w;
+    rt->guard[RT_G_2BW] = VSA2_R(2.0) * B * w;
+    rt->guard[RT_G_D_2BW] = rt->cfg.params.D - VSA2_R(2.0) * B * w;
+    rt->guard[RT_G_HALF] = B * w * w * rt->cfg.phi_guard;
+    rt->guard[RT_G_INV_M] = VSA2_R(1.0) / rt->cfg.params.M;
+}
+
 int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vsa2_real x0[6])
 {
     /* Local copies first: cfg and x0 may point into *rt (re-init from its own fields), which
@@ -362,6 +377,7 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
     }
     rt_copy_config(&rt->cfg, &c);
     rt->lp_alpha = d.lp_alpha;
+    rt_guard_constants(rt);
     rt->phi_star[0] = x[0] - x[2];
     rt->phi_star[1] = x[1] - x[2];
     rt->ready = RT_READY;
@@ -398,27 +414,24 @@ static void rt_drop(const vsa2_runtime *rt, uint64_t k, vsa2_real sd[3])
  *   h'' + 2 w h' + w^2 h >= 0,
  * keeps h >= 0 (critically damped approach, no overshoot in continuous time). With the motor
  * equation B ddtheta_i = tau_i - D dtheta_i - 2 T(phi_i), ddphi_i = ddtheta_i - ddq is
- * tau_i / B plus terms without tau, so the barrier is an interval [lo_i, hi_i] on tau_i of
- * width 2 B w^2 phi_guard > 0. T(phi_i) and the model's link acceleration come from the law's
- * aux outputs; the residual stands in for the unmodelled contact torque in ddq.
- */
+ * tau_i / B plus terms without tau, so the barrier is an interval [mid_i - c, mid_i + c] on tau_i
+ * of half-width c = B w^2 phi_guard > 0, centred at
+ *   mid_i = D dtheta_i + 2 T(phi_i) + B ddq - B w^2 phi_i - 2 B w dphi_i.
+ * T(phi_i) and the model's link acceleration come from the law's aux outputs; the residual
+ * stands in for the unmodelled contact torque in ddq. The constants are rt->guard (init). */
 static void rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_real aux[5], vsa2_real tau[2])
 {
-    const vsa2_params *p = &rt->cfg.params;
-    const vsa2_real w = rt->cfg.guard_omega;
-    const vsa2_real g = rt->cfg.phi_guard;
+    const vsa2_real *g = rt->guard;
     /* The link acceleration the torque has to follow. Paper law: the model's, plus r/M for the
      * contact torque. Robust law: the path's own ddq_d: the motors are position sources there, and
      * the model's ddq carries Dq/M (1000 1/s in the paper) times the velocity noise. */
-    const vsa2_real ddq = rt->cfg.law == VSA2_LAW_ROBUST ? rt->qd[2] : aux[4] + rt->obs.r / p->M;
+    const vsa2_real ddq = rt->cfg.law == VSA2_LAW_ROBUST ? rt->qd[2] : aux[4] + rt->obs.r * g[RT_G_INV_M];
+    /* The terms of mid_i that both motors share: B ddq + B w^2 q + 2 B w dq. */
+    const vsa2_real common = rt->cfg.params.B * ddq + g[RT_G_BW2] * x[2] + g[RT_G_2BW] * x[5];
     int i;
     for (i = 0; i < VSA2_NTAU; ++i) {
-        const vsa2_real phi = x[i] - x[2];
-        const vsa2_real dphi = x[3 + i] - x[5];
-        /* Torque for ddphi_i = 0, then the barrier's admissible deflection accelerations. */
-        const vsa2_real base = p->D * x[3 + i] + VSA2_R(2.0) * aux[2 + i] + p->B * ddq;
-        const vsa2_real hi = base + p->B * (w * w * (g - phi) - VSA2_R(2.0) * w * dphi);
-        const vsa2_real lo = base - p->B * (w * w * (g + phi) + VSA2_R(2.0) * w * dphi);
+        const vsa2_real mid = common + g[RT_G_D_2BW] * x[3 + i] + VSA2_R(2.0) * aux[2 + i] - g[RT_G_BW2] * x[i];
+        const vsa2_real hi = mid + g[RT_G_HALF], lo = mid - g[RT_G_HALF];
         if (tau[i] > hi) {
             tau[i] = hi;
         } else if (tau[i] < lo) {
@@ -551,8 +564,9 @@ static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_rea
 
 /* Observer, detection and the law of the current mode. The tracking law does not need r, so in
  * free motion the law runs first and its aux outputs (p_sum, h) feed the observer without a second
- * model evaluation; the reaction law needs this step's r, so there the observer runs first. The
- * step that switches evaluates both laws. Step 0 anchors the observer at its own measurement
+ * model evaluation; the reaction law needs this step's r, so there the observer runs first. On the
+ * step that switches, (17) reuses the tracking law's model terms (the robust law is evaluated
+ * again, on the retract path). Step 0 anchors the observer at its own measurement
  * (no torque of ours acted before it): r = 0 there. */
 static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real tau[2], vsa2_real aux[5])
 {
@@ -560,13 +574,13 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
     /* Absolute time, for the free-motion reference (18) only (settled long before it stops
      * resolving steps in float); elapsed times since events come from step indices. */
     const vsa2_real t = rt_steps_real(k) * c->dt;
+    vsa2_law_terms lt;
     vsa2_real r = VSA2_R(0.0);
     int rc = VSA2_OK;
     if (k == 0u) {
-        rc = vsa2_observer_init(&rt->obs, &c->params, c->kI, c->dt, x);
         rt->phi_star[0] = x[0] - x[2];
         rt->phi_star[1] = x[1] - x[2];
-        if (rc == VSA2_OK && c->law == VSA2_LAW_ROBUST) {
+        if (c->law == VSA2_LAW_ROBUST) {
             rc = rt_robust_start(rt, x, t);
         }
     }
@@ -581,18 +595,24 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
         }
         return rc;
     }
-    rc = vsa2_reference(&c->ref, t, rt->qd, rt->sd);
+    rc = vsa2_rt_reference(&c->ref, t, rt->qd, rt->sd);
     if (rc == VSA2_OK) {
         rc = c->law == VSA2_LAW_ROBUST ? rt_robust(rt, x, t, tau, aux)
-                                       : vsa2_track_aux(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux);
+                                       : vsa2_rt_track(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux, &lt);
     }
-    if (rc == VSA2_OK && k != 0u) {
-        rc = vsa2_observer_update(&rt->obs, aux, rt->tau, &r);
+    if (rc == VSA2_OK) {
+        /* Step 0 anchors the observer at the law's (p_sum, h) of this measurement: r = 0. */
+        rc = k != 0u ? vsa2_observer_update(&rt->obs, aux, rt->tau, &r) : vsa2_rt_observer_anchor(&rt->obs, aux);
     }
     if (rc == VSA2_OK) {
         rt_residual(rt, r, k, x[2]);
-        if (rt->mode == VSA2_MODE_REACT) {
+        if (rt->mode == VSA2_MODE_REACT && c->law == VSA2_LAW_ROBUST) {
             rc = rt_react(rt, x, k, tau, aux);
+        } else if (rt->mode == VSA2_MODE_REACT) {
+            /* (17) from the tracking law's terms at this state, against this step's free reference. */
+            const vsa2_real sd_track[VSA2_NSD] = {rt->sd[0], rt->sd[1], rt->sd[2]};
+            rt_drop(rt, k, rt->sd);
+            rc = vsa2_rt_switch(&lt, c->kq, c->ks, rt->qd, sd_track, c->kr, c->kR, x, aux, rt->obs.r, rt->sd, tau);
         }
     }
     return rc;
@@ -676,15 +696,17 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
         if (!vsa2_all_finite(tau, VSA2_NTAU)) {
             rc = VSA2_E_RANGE;
         }
-        /* GUARD: the guard changed the torque that saturation alone would have applied. */
+        /* GUARD: the guard changed the torque that saturation alone would have applied.
+         * SATURATED: the (finite) torque was clipped. */
         for (i = 0; rc == VSA2_OK && i < VSA2_NTAU; ++i) {
-            if (rt_saturate(tau[i], rt->cfg.tau_max) != rt_saturate(rt->tau_law[i], rt->cfg.tau_max)) {
+            const vsa2_real sat = rt_saturate(tau[i], rt->cfg.tau_max);
+            if (sat != rt_saturate(rt->tau_law[i], rt->cfg.tau_max)) {
                 rt->faults |= VSA2_FAULT_GUARD;
             }
-            if (RT_FABS(tau[i]) > rt->cfg.tau_max) {
+            if (sat != tau[i]) {
                 rt->faults |= VSA2_FAULT_SATURATED;
             }
-            tau[i] = rt_saturate(tau[i], rt->cfg.tau_max);
+            tau[i] = sat;
         }
     }
     if (rc != VSA2_OK) {
