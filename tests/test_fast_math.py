@@ -4,7 +4,8 @@ tests/c/fast_math_check.c walks the floats of each function's domain (|x| <= pi/
 cos, |x| <= 1 for asin, both signs; all 2^32 bit patterns for exp) and measures the error
 against libm's double result in units of the last place of the float; for exp, over the
 arguments whose result is a normal float, the others having to give exactly +0 (flushed below
-FLT_MIN), +inf or NaN. Every float is a few CPU minutes (8.6e9 evaluations): `make check-math`
+FLT_MIN), +inf or NaN; outside asin's domain (|x| > 1, inf, NaN) it counts the results that are
+not NaN, libm's answer. Every float is a few CPU minutes (8.6e9 evaluations): `make check-math`
 runs that (VSA2_FAST_MATH_STRIDE=1); the default suite takes every 127th float (the prime
 stride visits every exponent and mantissa pattern class). Bounds: the exhaustive maxima
 (docs/bench.md) rounded up.
@@ -47,6 +48,8 @@ def test_against_libm_over_the_domain(checker: Path) -> None:
     out = subprocess.run([str(checker), str(stride)], capture_output=True, text=True, check=True).stdout
     rows = {r.split()[0]: [float(v) for v in r.split()[1:]] for r in out.splitlines()}
     print(f"\nstride {stride}:\n{out}")
+    outside, _, first = rows.pop("asin_outside")
+    assert outside == 0, f"asin({first}) is not NaN"
     wrong, checked, first_wrong = rows.pop("exp_edges")
     # NaN, x > ln FLT_MAX and x < ln FLT_MIN: 48% of the bit patterns
     assert wrong == 0 and checked >= 2 ** 32 * 0.4 / stride, (wrong, checked, first_wrong)
