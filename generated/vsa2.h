@@ -300,8 +300,8 @@ static inline void vsa2_zero(vsa2_real *v, int n)
 
 /* Writes n results (ok) or zeros (error) to an output (nothing for a null dst). Called last,
  * after every read of the inputs, it lets an output overlap them. n is a constant at every call,
- * so the size test folds away: copies of up to 6 values (every 1-dof output) are plain stores,
- * which compilers unroll (volatile ones cost about 20 instructions per vsa2_step); longer copies
+ * so the size tests fold away: copies of up to 6 values (every 1-dof output) are plain stores,
+ * unrolled below (volatile ones cost about 20 instructions per vsa2_step); longer copies
  * (an arm's matrices) and the zeroing are volatile, as compilers turn those loops into memcpy
  * and memset calls. */
 static inline void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
@@ -314,8 +314,25 @@ static inline void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
     if (!ok) {
         vsa2_zero(dst, n);
     } else if (n <= 6) {
-        for (i = 0; i < n; ++i) {
-            dst[i] = src[i];
+        /* By hand: GCC keeps a 5-element loop of doubles rolled on the M7 (4 instructions per
+         * element against 2; make bench). */
+        if (n > 0) {
+            dst[0] = src[0];
+        }
+        if (n > 1) {
+            dst[1] = src[1];
+        }
+        if (n > 2) {
+            dst[2] = src[2];
+        }
+        if (n > 3) {
+            dst[3] = src[3];
+        }
+        if (n > 4) {
+            dst[4] = src[4];
+        }
+        if (n > 5) {
+            dst[5] = src[5];
         }
     } else {
         for (i = 0; i < n; ++i) {
