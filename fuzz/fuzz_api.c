@@ -2,8 +2,9 @@
  * libFuzzer target over every public function of generated/vsa2.h and c_runtime/vsa2_runtime.h
  * (build once per precision; -DVSA2_SINGLE_PRECISION for float). See docs/firmware.md.
  *
- * The input is read as a program: byte 0 picks the function, byte 1 which pointer arguments
- * are NULL (rarely), then every real argument consumes one opcode byte:
+ * The input is read as a program: byte 0 picks the function (0..191: byte % 12 as before the
+ * robust law; 192..255: the robust law, directly or through the runtime), byte 1 which pointer
+ * arguments are NULL (rarely), then every real argument consumes one opcode byte:
  *   0..15   raw bit pattern from the next sizeof(vsa2_real) bytes (any NaN, inf, subnormal)
  *   16..31  a special value (NaN, +-inf, +-0, +-huge, tiny, subnormal, +-1, +-pi, ...)
  *   32..255 nominal value + scale * (op - 144) / 112, plus a finer offset from the next byte
@@ -17,9 +18,16 @@
  *   - error: every output zeroed (vsa2_observer_step/update: observer state unchanged);
  *   - the precedence: with every pointer valid, VSA2_E_NONFINITE exactly when an input is NaN
  *     or inf (a finite input, even one that overflows, is never reported as non-finite);
+ *   - the robust law, vsa2_step and vsa2_step_applied: a NULL pointer is VSA2_E_RANGE (misuse
+ *     is reported first);
+ *   - vsa2_robust[_aux]: on VSA2_OK phi inside the band and *limited 0 or 1, vsa2_robust the same
+ *     code and outputs as vsa2_robust_aux; on error *limited = 0;
  *   - vsa2_step: a fatal code latches mode FAULT and the same code on the next call; the safe
  *     output is bounded by tau_max and zero after a non-finite measurement or with
- *     safe_damping = 0; telemetry always finite.
+ *     safe_damping = 0; mode REACT only after a detection with the reaction enabled; fault bit
+ *     LIMITED only under the robust law; telemetry always finite;
+ *   - vsa2_step_applied: VSA2_E_NONFINITE exactly for a non-finite torque (runtime unchanged),
+ *     else the torques are taken as applied.
  * Sanitizers (address, undefined) catch the rest. Hand-written test code: libc allowed here.
  */
 #include <float.h>
@@ -168,6 +176,16 @@ static const double SD_NOM[3] = {2000.0, -500.0, 0.0};
 static const double SD_SCALE[3] = {1500.0, 2000.0, 10000.0};
 static const double RP_NOM[6] = {0.0, 1.5707963, 4.0, 2.5, 3000.0, 1000.0};
 static const double RP_SCALE[6] = {1.0, 2.0, 4.0, 2.5, 2000.0, 1000.0};
+/* Robust law: the runtime's default motor gains and band, the nominal state's deflections. */
+static const double KM_NOM[2] = {3600.0, 120.0};
+static const double LIM_NOM[2] = {0.05, 1.05};
+static const double LIM_SCALE[2] = {0.1, 0.1};
+static const double TJ_NOM[3] = {0.0, 0.0, 0.0};
+static const double TJ_SCALE[3] = {50.0, 500.0, 5000.0};
+static const double PHI0_NOM[2] = {0.88, -0.88};
+static const double PHI0_SCALE[2] = {0.5, 0.5};
+/* A measurement close to the previous one (the per-step "smooth" mode of the runtime). */
+static const double DX_SCALE[6] = {2e-3, 2e-3, 2e-3, 2.0, 2.0, 2.0};
 
 static void rd_params(reader *r, vsa2_params *p)
 {
@@ -184,7 +202,7 @@ static void rd_params(reader *r, vsa2_params *p)
 
 static void rd_refparams(reader *r, vsa2_refparams *rp)
 {
-    vsa2_real v[6];
+    vsa2_real v[6] = {0, 0, 0, 0, 0, 0}; /* rd_reals writes all six; gcc's analyzer cannot see it */
     rd_reals(r, v, 6, RP_NOM, RP_SCALE);
     rp->q_init = v[0];
     rp->q_amp = v[1];
@@ -222,14 +240,36 @@ static void rd_config(reader *r, vsa2_runtime_config *c)
     c->reaction_enabled = b < 240 ? (int)(b & 1u) : (int)b - 238; /* mostly 0/1, sometimes invalid */
 }
 
+/* The law and its fields (read only by the runtime programs of bytes 192..255): mostly the robust
+ * law, sometimes the paper's (the robust fields then ignored, even NaN ones), rarely an invalid id.
+ * Retract and start times near a few hundred periods so the programs see both ends of them. */
+static void rd_robust_config(reader *r, vsa2_runtime_config *c)
+{
+    static const double nom[3] = {0.2, 0.01, 0.005}, scale[3] = {0.4, 0.02, 0.01};
+    vsa2_real v[3];
+    uint8_t b = 0;
+    (void)rd_byte(r, &b);
+    c->law = b < 160 ? VSA2_LAW_ROBUST : (b < 240 ? VSA2_LAW_PAPER : (int)b - 238);
+    rd_reals(r, c->km, 2, KM_NOM, KM_NOM);
+    rd_reals(r, c->phi_lim, 2, LIM_NOM, LIM_SCALE);
+    rd_reals(r, v, 3, nom, scale);
+    c->retract = v[0];
+    c->t_retract = v[1];
+    c->t_start = v[2];
+}
+
 static int config_finite(const vsa2_runtime_config *c)
 {
     const vsa2_refparams *rp = &c->ref;
     const vsa2_real v[18] = {rp->q_init, rp->q_amp, rp->a, rp->t_mid, rp->sigma_init, rp->sigma_drop,
                              c->dt, c->kR, c->kI, c->r_coll, c->r_filter_hz, c->sigma_react, c->t_drop,
                              c->tau_max, c->phi_guard, c->guard_omega, c->safe_damping, c->safe_rate};
+    const vsa2_real rv[5] = {c->km[0], c->km[1], c->phi_lim[0], c->phi_lim[1], c->retract};
+    const vsa2_real tv[2] = {c->t_retract, c->t_start};
+    /* The robust fields are inputs only when the robust law is selected. */
+    const int robust_finite = c->law != VSA2_LAW_ROBUST || (all_finite(rv, 5) && all_finite(tv, 2));
     return params_finite(&c->params) && all_finite(v, 18) && all_finite(c->kq, 4) && all_finite(c->ks, 2) &&
-           all_finite(c->kr, 3);
+           all_finite(c->kr, 3) && robust_finite;
 }
 
 /* One flag bit per pointer argument: set (rarely) means pass NULL. */
@@ -287,6 +327,47 @@ static void fuzz_law(reader *r, uint8_t nf, int react, int with_aux)
         FZ_CHECK(all_finite(tau, 2) && (!with_aux || all_finite(aux, 5)));
     } else {
         FZ_CHECK(all_zero(tau, 2) && (!with_aux || all_zero(aux, 5)));
+    }
+}
+
+/* vsa2_robust_aux, and vsa2_robust on the same inputs (same code, bit-identical tau and phi). */
+static void fuzz_robust(reader *r, uint8_t nf)
+{
+    vsa2_params p;
+    vsa2_real km[2], lim[2], x[6], qd[5], sd[3], tj[3], phi0[2];
+    vsa2_real tau[2] = {1, 1}, phi[2] = {1, 1}, aux[5] = {1, 1, 1, 1, 1}, tau2[2] = {1, 1}, phi2[2] = {1, 1};
+    int rc, limited = 7, nulls;
+    rd_params(r, &p);
+    rd_reals(r, km, 2, KM_NOM, KM_NOM);
+    rd_reals(r, lim, 2, LIM_NOM, LIM_SCALE);
+    rd_reals(r, x, 6, X_NOM, X_SCALE);
+    rd_reals(r, qd, 5, QD_NOM, QD_SCALE);
+    rd_reals(r, sd, 3, SD_NOM, SD_SCALE);
+    rd_reals(r, tj, 3, TJ_NOM, TJ_SCALE);
+    rd_reals(r, phi0, 2, PHI0_NOM, PHI0_SCALE);
+    nulls = null_arg(nf, 0) || null_arg(nf, 1) || null_arg(nf, 2) || null_arg(nf, 3) || null_arg(nf, 4) ||
+            null_arg(nf, 5);
+    rc = vsa2_robust_aux(null_arg(nf, 0) ? NULL : &p, null_arg(nf, 3) ? NULL : km, lim, null_arg(nf, 1) ? NULL : x,
+                         qd, sd, tj, null_arg(nf, 2) ? NULL : phi0, null_arg(nf, 4) ? NULL : tau, phi, aux,
+                         null_arg(nf, 5) ? NULL : &limited);
+    FZ_CHECK(code_ok(rc, 1));
+    if (nulls) {
+        FZ_CHECK(rc == VSA2_E_RANGE);
+    } else {
+        const int fin = params_finite(&p) && all_finite(km, 2) && all_finite(lim, 2) && all_finite(x, 6) &&
+                        all_finite(qd, 5) && all_finite(sd, 3) && all_finite(tj, 3) && all_finite(phi0, 2);
+        FZ_CHECK(precedence_ok(rc, !fin));
+        FZ_CHECK(vsa2_robust(&p, km, lim, x, qd, sd, tj, phi0, tau2, phi2) == rc);
+        FZ_CHECK(memcmp(tau, tau2, sizeof tau) == 0 && memcmp(phi, phi2, sizeof phi) == 0);
+    }
+    if (rc == VSA2_OK) {
+        FZ_CHECK(all_finite(tau, 2) && all_finite(phi, 2) && all_finite(aux, 5));
+        FZ_CHECK(limited == 0 || limited == 1);
+        /* phi* clamped to the band phi_lo <= phi1 <= phi_hi, -phi_hi <= phi2 <= -phi_lo. */
+        FZ_CHECK(phi[0] >= lim[0] && phi[0] <= lim[1] && phi[1] >= -lim[1] && phi[1] <= -lim[0]);
+    } else {
+        FZ_CHECK(all_zero(phi, 2) && all_zero(aux, 5) && (null_arg(nf, 4) || all_zero(tau, 2)));
+        FZ_CHECK(null_arg(nf, 5) || limited == 0);
     }
 }
 
@@ -386,15 +467,45 @@ static void check_telemetry(const vsa2_runtime *rt, int ready)
     FZ_CHECK(all_finite(tm.tau, 2) && all_finite(tm.tau_law, 2));
 }
 
-static void fuzz_runtime(reader *r, uint8_t nf)
+/* vsa2_step_applied between two steps: torques near the last ones, sometimes non-finite. */
+static void fuzz_applied(reader *r, uint8_t nf, vsa2_runtime *rt, int ready)
+{
+    const double nom[2] = {(double)rt->tau[0], (double)rt->tau[1]};
+    const double scale[2] = {2000.0, 2000.0};
+    const vsa2_real before[2] = {rt->tau[0], rt->tau[1]};
+    vsa2_real ta[2];
+    int rc;
+    rd_reals(r, ta, 2, nom, scale);
+    rc = vsa2_step_applied(rt, null_arg(nf, 4) ? NULL : ta);
+    if (!ready || null_arg(nf, 4)) {
+        FZ_CHECK(rc == VSA2_E_RANGE);
+    } else {
+        FZ_CHECK(precedence_ok(rc, !all_finite(ta, 2)));
+        FZ_CHECK(rc == VSA2_OK || rc == VSA2_E_NONFINITE);
+    }
+    if (rc == VSA2_OK) {
+        FZ_CHECK(rt->tau[0] == ta[0] && rt->tau[1] == ta[1]);
+    } else if (ready) {
+        FZ_CHECK(memcmp(before, rt->tau, sizeof before) == 0);
+    }
+}
+
+/* The runtime: config check, init, up to 255 steps. robust (programs of bytes 192..255) also reads
+ * the law and its fields, and before each step a control byte: bit 0, a measurement close to the
+ * previous one instead of one around the nominal state (so the residual can stay under r_coll for
+ * a while and the detection fall on any step); bits 1-2 both set, a vsa2_step_applied first. */
+static void fuzz_runtime(reader *r, uint8_t nf, int robust)
 {
     vsa2_runtime_config cfg;
     vsa2_runtime rt;
-    vsa2_real x0[6];
+    vsa2_real x0[6], x[6];
     int rc, field = -1, k;
     uint8_t n = 0;
     memset(&cfg, 0, sizeof cfg);
     rd_config(r, &cfg);
+    if (robust) {
+        rd_robust_config(r, &cfg);
+    }
     rd_reals(r, x0, 6, X_NOM, X_SCALE);
     rc = vsa2_runtime_config_check(null_arg(nf, 0) ? NULL : &cfg, &field);
     FZ_CHECK(code_ok(rc, 0) && field >= VSA2_CFG_OK && field <= VSA2_CFG_SAFE_RATE && field != VSA2_CFG_X0);
@@ -410,18 +521,31 @@ static void fuzz_runtime(reader *r, uint8_t nf)
     FZ_CHECK(code_ok(rc, 1));
     FZ_CHECK(null_arg(nf, 0) || null_arg(nf, 1) || precedence_ok(rc, !(config_finite(&cfg) && all_finite(x0, 6))));
     check_telemetry(&rt, rc == VSA2_OK);
+    memcpy(x, x0, sizeof x);
     (void)rd_byte(r, &n);
     for (k = 0; k < (int)n; ++k) {
-        vsa2_real x[6], tau[2] = {1, 1};
+        vsa2_real tau[2] = {1, 1};
         const int mode_before = rt.mode, ready = rc == VSA2_OK;
-        const int latched = rt.fault_rc;
-        int src;
-        rd_reals(r, x, 6, X_NOM, X_SCALE);
+        int latched, src;
+        uint8_t ctl = 0;
+        if (robust) {
+            (void)rd_byte(r, &ctl);
+        }
+        if ((ctl & 6u) == 6u) {
+            fuzz_applied(r, nf, &rt, ready);
+        }
+        latched = rt.fault_rc;
+        if (ctl & 1u) {
+            const double prev[6] = {(double)x[0], (double)x[1], (double)x[2], (double)x[3], (double)x[4], (double)x[5]};
+            rd_reals(r, x, 6, prev, DX_SCALE);
+        } else {
+            rd_reals(r, x, 6, X_NOM, X_SCALE);
+        }
         src = vsa2_step(&rt, null_arg(nf, 2) ? NULL : x, tau);
         FZ_CHECK(code_ok(src, 1));
         FZ_CHECK(all_finite(tau, 2));
         if (!ready || null_arg(nf, 2)) {
-            FZ_CHECK(all_zero(tau, 2));
+            FZ_CHECK(src == VSA2_E_RANGE && all_zero(tau, 2)); /* misuse first */
         }
         if (ready && !null_arg(nf, 2)) {
             FZ_CHECK(fabs((double)tau[0]) <= (double)cfg.tau_max && fabs((double)tau[1]) <= (double)cfg.tau_max);
@@ -434,8 +558,9 @@ static void fuzz_runtime(reader *r, uint8_t nf)
             if (src != VSA2_OK && (!all_finite(x, 6) || rt.fault_rc == VSA2_E_NONFINITE || cfg.safe_damping == 0)) {
                 FZ_CHECK(all_zero(tau, 2)); /* rates unknown or damping off: zero torque */
             }
-        } else if (!ready) {
-            FZ_CHECK(src == VSA2_E_RANGE);
+            /* The reaction follows a detection, and only when it is enabled. */
+            FZ_CHECK(rt.mode != VSA2_MODE_REACT || (rt.detected && cfg.reaction_enabled));
+            FZ_CHECK(!(rt.faults & VSA2_FAULT_LIMITED) || cfg.law == VSA2_LAW_ROBUST);
         }
         check_telemetry(&rt, ready);
     }
@@ -449,6 +574,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     r.n = size;
     (void)rd_byte(&r, &which);
     (void)rd_byte(&r, &nf);
+    if (which >= 192u) { /* the robust law: 192 = 16 * 12 keeps the programs of bytes below as they were */
+        if (which % 2u == 0u) {
+            fuzz_robust(&r, nf);
+        } else {
+            fuzz_runtime(&r, nf, 1);
+        }
+        return 0;
+    }
     switch (which % 12u) {
     case 0:
         fuzz_outputs(&r, nf);
@@ -471,7 +604,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         fuzz_observer(&r, nf);
         break;
     default:
-        fuzz_runtime(&r, nf);
+        fuzz_runtime(&r, nf, 0);
         break;
     }
     return 0;

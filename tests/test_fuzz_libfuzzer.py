@@ -1,6 +1,8 @@
 """`make fuzz` for a few seconds per precision: libFuzzer (clang, ASan + UBSan) over every public
-function of vsa2.h and vsa2_runtime.h finds no crash, no sanitizer report and no broken contract
-(fuzz/fuzz_api.c states the checks). CI runs it briefly here; `make fuzz` runs 20 s per target."""
+function of vsa2.h and vsa2_runtime.h, the robust law included (vsa2_robust[_aux] directly, and
+vsa2_step with VSA2_LAW_ROBUST from the seeds on, fuzz/seeds/switch-* reaching each law's switching
+step), finds no crash, no sanitizer report and no broken contract (fuzz/fuzz_api.c states the
+checks). CI runs it briefly here; `make fuzz` runs 20 s per target."""
 from __future__ import annotations
 
 import re
