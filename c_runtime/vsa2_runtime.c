@@ -21,6 +21,19 @@
 #define RT_SIN sin
 #endif
 
+/* The laws built in (docs/integration.md): -DVSA2_RUNTIME_NO_ROBUST_LAW or -DVSA2_RUNTIME_NO_PAPER_LAW
+ * leaves one out, so that the linker can drop its code; its configuration is then rejected. */
+#if defined(VSA2_RUNTIME_NO_ROBUST_LAW) && defined(VSA2_RUNTIME_NO_PAPER_LAW)
+#error "vsa2_runtime: VSA2_RUNTIME_NO_ROBUST_LAW and VSA2_RUNTIME_NO_PAPER_LAW leave no law"
+#endif
+#ifdef VSA2_RUNTIME_NO_ROBUST_LAW
+#define RT_IS_ROBUST(c) 0
+#elif defined(VSA2_RUNTIME_NO_PAPER_LAW)
+#define RT_IS_ROBUST(c) 1
+#else
+#define RT_IS_ROBUST(c) ((c)->law == VSA2_LAW_ROBUST)
+#endif
+
 #define RT_READY 0x56534152u /* "VSAR": marks a runtime accepted by vsa2_runtime_init */
 #define RT_TWO_PI VSA2_R(6.283185307179586)
 /* Largest guard_omega * dt: the guard is a continuous-time barrier applied with zero-order
@@ -267,7 +280,8 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
              rt_field(isfinite(c->guard_omega),
                       c->guard_omega > VSA2_R(0.0) && c->guard_omega * c->dt <= RT_GUARD_OMEGA_DT_MAX));
     RT_CHECK(VSA2_CFG_REACTION_ENABLED, rt_field(1, c->reaction_enabled == 0 || c->reaction_enabled == 1));
-    RT_CHECK(VSA2_CFG_LAW, rt_field(1, c->law == VSA2_LAW_PAPER || c->law == VSA2_LAW_ROBUST));
+    RT_CHECK(VSA2_CFG_LAW, rt_field(1, (c->law == VSA2_LAW_PAPER || c->law == VSA2_LAW_ROBUST) &&
+                                           RT_IS_ROBUST(c) == (c->law == VSA2_LAW_ROBUST)));
     /* The robust law's fields are read (and checked) only when it is selected: a configuration
      * written for the paper's law, with them left zero, stays valid. */
     if (c->law == VSA2_LAW_ROBUST) {
@@ -425,7 +439,7 @@ static void rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_re
     /* The link acceleration the torque has to follow. Paper law: the model's, plus r/M for the
      * contact torque. Robust law: the path's own ddq_d: the motors are position sources there, and
      * the model's ddq carries Dq/M (1000 1/s in the paper) times the velocity noise. */
-    const vsa2_real ddq = rt->cfg.law == VSA2_LAW_ROBUST ? rt->qd[2] : aux[4] + rt->obs.r * g[RT_G_INV_M];
+    const vsa2_real ddq = RT_IS_ROBUST(&rt->cfg) ? rt->qd[2] : aux[4] + rt->obs.r * g[RT_G_INV_M];
     /* The terms of mid_i that both motors share: B ddq + B w^2 q + 2 B w dq. */
     const vsa2_real common = rt->cfg.params.B * ddq + g[RT_G_BW2] * x[2] + g[RT_G_2BW] * x[5];
     int i;
@@ -553,7 +567,7 @@ static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_rea
 {
     const vsa2_runtime_config *c = &rt->cfg;
     rt_drop(rt, k, rt->sd);
-    if (c->law == VSA2_LAW_ROBUST) {
+    if (RT_IS_ROBUST(c)) {
         /* The retract's time from step indices, exact at any uptime (as the drop's). */
         rt_smoothstep(rt->q_detect, rt->retract_dir * c->retract, rt_steps_real(k - rt->k_detect) * c->dt,
                       VSA2_R(0.0), c->t_retract, rt->qd);
@@ -580,7 +594,7 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
     if (k == 0u) {
         rt->phi_star[0] = x[0] - x[2];
         rt->phi_star[1] = x[1] - x[2];
-        if (c->law == VSA2_LAW_ROBUST) {
+        if (RT_IS_ROBUST(c)) {
             rc = rt_robust_start(rt, x, t);
         }
     }
@@ -597,7 +611,7 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
     }
     rc = vsa2_rt_reference(&c->ref, t, rt->qd, rt->sd);
     if (rc == VSA2_OK) {
-        rc = c->law == VSA2_LAW_ROBUST ? rt_robust(rt, x, t, tau, aux)
+        rc = RT_IS_ROBUST(c) ? rt_robust(rt, x, t, tau, aux)
                                        : vsa2_rt_track(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux, &lt);
     }
     if (rc == VSA2_OK) {
@@ -606,7 +620,7 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
     }
     if (rc == VSA2_OK) {
         rt_residual(rt, r, k, x[2]);
-        if (rt->mode == VSA2_MODE_REACT && c->law == VSA2_LAW_ROBUST) {
+        if (rt->mode == VSA2_MODE_REACT && RT_IS_ROBUST(c)) {
             rc = rt_react(rt, x, k, tau, aux);
         } else if (rt->mode == VSA2_MODE_REACT) {
             /* (17) from the tracking law's terms at this state, against this step's free reference. */

@@ -80,7 +80,10 @@ typedef struct {
     int reaction_enabled;     /* 0: detect only (perturbed scenario), 1: switch to the reaction on detection */
     int law;                  /* VSA2_LAW_PAPER (0, default): (12)+(13), reaction (17);
                                  VSA2_LAW_ROBUST: vsa2_robust, reaction = retract + stiffness drop.
-                                 The fields below are read and checked only for VSA2_LAW_ROBUST. */
+                                 The fields below are read and checked only for VSA2_LAW_ROBUST.
+                                 A law left out of the build (-DVSA2_RUNTIME_NO_PAPER_LAW or
+                                 -DVSA2_RUNTIME_NO_ROBUST_LAW for vsa2_runtime.c) is VSA2_E_RANGE,
+                                 field VSA2_CFG_LAW. */
     vsa2_real km[2];          /* robust law: motor loop gains {k_p [1/s^2], k_d [1/s]}, both > 0 */
     vsa2_real phi_lim[2];     /* robust law: deflection band {phi_lo, phi_hi} [rad],
                                  0 <= phi_lo < phi_hi < phi_guard; sigma_d and sigma_react must lie in

@@ -104,6 +104,25 @@ def test_make_fragment(tmp_path: Path) -> None:
         _check_host_output(_run([tmp_path / "demo"]).stdout, p)
     res = subprocess.run(["make", "VSA2_PRECISION=f16", "demo"], cwd=tmp_path, capture_output=True, text=True)
     assert res.returncode != 0 and "VSA2_PRECISION = f16 is invalid: must be f32 or f64" in res.stderr
+    # One law: the example's calls (the API, the runtime's config check) give the same output.
+    _run(["make", "-s", "-B", "VSA2_PRECISION=f64", "VSA2_LAWS=paper", "demo"], cwd=tmp_path)
+    _check_host_output(_run([tmp_path / "demo"]).stdout, "f64")
+    res = subprocess.run(["make", "VSA2_LAWS=pid", "demo"], cwd=tmp_path, capture_output=True, text=True)
+    assert res.returncode != 0 and "VSA2_LAWS = pid is invalid: must be paper, robust or both" in res.stderr
+
+
+def test_cmake_runtime_laws_option(tmp_path: Path) -> None:
+    """VSA2_RUNTIME_LAWS=paper compiles the runtime without the robust law; a bad value stops cmake."""
+    build = tmp_path / "b"
+    _run([CMAKE, "-S", ROOT, "-B", build, *GENERATOR, "-DVSA2_RUNTIME_LAWS=paper", "-DCMAKE_EXPORT_COMPILE_COMMANDS=ON"])
+    cmds = json.loads((build / "compile_commands.json").read_text())
+    rt = [c["command"] for c in cmds if c["file"].endswith("vsa2_runtime.c")]
+    gen = [c["command"] for c in cmds if c["file"].endswith("vsa2.c")]
+    assert len(rt) == 2 and all("-DVSA2_RUNTIME_NO_ROBUST_LAW" in c and "NO_PAPER" not in c for c in rt)
+    assert gen and not any("VSA2_RUNTIME_NO" in c for c in gen)
+    res = subprocess.run([CMAKE, "-S", str(ROOT), "-B", str(tmp_path / "bad"), "-DVSA2_RUNTIME_LAWS=pid"],
+                         capture_output=True, text=True)
+    assert res.returncode != 0 and "VSA2_RUNTIME_LAWS = pid is invalid: must be paper, robust or both" in res.stderr
 
 
 FW_LINE = re.compile(r"t (\S+) s: q (\S+) rad \(q_d (\S+)\), sigma (\S+) N mm/rad \(sigma_d (\S+)\), "

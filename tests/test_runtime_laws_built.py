@@ -1,0 +1,78 @@
+"""One-law builds of the runtime (-DVSA2_RUNTIME_NO_ROBUST_LAW, -DVSA2_RUNTIME_NO_PAPER_LAW):
+the left-out law's configuration is rejected naming `law`, the kept law steps exactly as in the
+full build, and the object no longer references the left-out law's code (what lets a linker
+drop it)."""
+from __future__ import annotations
+
+import dataclasses
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_runtime_plant import DT, Plant, closed_loop, rest_state, scenario_config
+
+from vsa2gen import compiled, runtime
+from vsa2gen.paths import c_runtime_dir, generated_dir
+
+WALL = Plant(q_wall=math.pi / 4, k_wall=1e4)
+# The left-out law -> (the kept law, symbols of the left-out law's code the runtime calls).
+CASES = {
+    "ROBUST": ("paper", {"vsa2_f32_robust_aux"}),
+    "PAPER": ("robust", {"vsa2_f32_rt_track", "vsa2_f32_rt_switch", "vsa2_f32_react_aux"}),
+}
+
+
+def _one_law(left_out: str) -> runtime.RuntimeLib:
+    full = runtime.runtime_spec()
+    spec = dataclasses.replace(full, name=f"vsa2_no_{left_out.lower()}",
+                               cflags=(*full.cflags, f"-DVSA2_RUNTIME_NO_{left_out}_LAW"))
+    ffi, lib = compiled.build(spec, "f64")
+    return runtime.RuntimeLib(ffi, lib, "f64")
+
+
+@pytest.mark.parametrize("left_out", sorted(CASES))
+def test_one_law_build_rejects_the_other_and_steps_as_the_full_build(left_out: str) -> None:
+    kept, _ = CASES[left_out]
+    other = "robust" if kept == "paper" else "paper"
+    rl, full = _one_law(left_out), runtime.load_runtime("f64")
+    x0 = rest_state(WALL)
+    with pytest.raises(ValueError, match="law"):
+        rl.runtime(scenario_config(runtime, law=other), x0)
+    cfg = scenario_config(runtime, law=kept, sigma_react=1500.0)
+    n = int(round(2.5 / DT))  # through the collision with the wall and the switch to the reaction
+    a = closed_loop(rl.runtime(cfg, x0), WALL, x0, n, DT)
+    b = closed_loop(full.runtime(cfg, x0), WALL, x0, n, DT)
+    assert (a.mode == 1).any() and (a.rc == 0).all()
+    np.testing.assert_array_equal(a.tau, b.tau)
+    np.testing.assert_array_equal(a.mode, b.mode)
+
+
+ARM_CC = shutil.which("arm-none-eabi-gcc")
+
+
+@pytest.mark.skipif(ARM_CC is None, reason="arm-none-eabi-gcc not on PATH")
+@pytest.mark.parametrize("left_out", sorted(CASES))
+def test_one_law_object_drops_the_other_law(tmp_path: Path, left_out: str) -> None:
+    """Cortex-M4F, -O2: the one-law object no longer references the left-out law's functions, and
+    its .text is smaller than the full build's."""
+    _, gone = CASES[left_out]
+    flags = [*compiled.STRICT_CFLAGS, "-O2", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16",
+             "-mfloat-abi=hard", "-DVSA2_SINGLE_PRECISION", f"-I{generated_dir()}", f"-I{c_runtime_dir()}"]
+    src = c_runtime_dir() / "vsa2_runtime.c"
+
+    def build(*extra: str) -> tuple[set[str], int]:
+        obj = tmp_path / f"rt{len(extra)}.o"
+        subprocess.run([ARM_CC, *flags, *extra, "-c", str(src), "-o", str(obj)], check=True,
+                       capture_output=True, text=True)
+        nm = subprocess.run(["arm-none-eabi-nm", "-u", str(obj)], check=True, capture_output=True, text=True)
+        size = subprocess.run(["arm-none-eabi-size", str(obj)], check=True, capture_output=True, text=True)
+        return {line.split()[-1] for line in nm.stdout.splitlines() if line.strip()}, \
+            int(size.stdout.splitlines()[1].split()[0])
+
+    full_undef, full_text = build()
+    one_undef, one_text = build(f"-DVSA2_RUNTIME_NO_{left_out}_LAW")
+    assert gone <= full_undef and not gone & one_undef
+    assert one_text < full_text
