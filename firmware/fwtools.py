@@ -21,10 +21,13 @@ ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "build" / "firmware"
 PLUGIN = ROOT / "build" / "qemu-plugin" / "libinsn.so"
 
-IN_MAGIC, OUT_MAGIC = b"VSA2RIN1", b"VSA2ROUT"
+IN_MAGIC, OUT_MAGIC = b"VSA2RIN2", b"VSA2ROUT"
 IN_HEADER, OUT_HEADER = 16, 32
 DTYPES = {"f32": np.dtype("<f4"), "f64": np.dtype("<f8")}
 MODE_TRACK, MODE_REACT, MODE_FAULT = 0, 1, 2
+# The laws the firmware replays (RuntimeConfig.law) and the suffix of their files in BUILD
+# (record.py): trajectory{suffix}.npz, replay{suffix}_in_{precision}.bin.
+LAWS = {"paper": "", "robust": "_robust"}
 
 
 @dataclass(frozen=True)
@@ -50,12 +53,14 @@ def config_values(cfg_c: Any) -> list[float]:
             r.q_init, r.q_amp, r.a, r.t_mid, r.sigma_init, r.sigma_drop, cfg_c.dt]
     vals += list(cfg_c.kq) + list(cfg_c.ks) + list(cfg_c.kr)
     vals += [cfg_c.kR, cfg_c.kI, cfg_c.r_coll, cfg_c.r_filter_hz, cfg_c.sigma_react, cfg_c.t_drop,
-             cfg_c.tau_max, cfg_c.phi_guard, cfg_c.guard_omega, float(cfg_c.reaction_enabled),
-             cfg_c.safe_damping, cfg_c.safe_rate]
+             cfg_c.tau_max, cfg_c.phi_guard, cfg_c.guard_omega, float(cfg_c.reaction_enabled), float(cfg_c.law)]
+    vals += list(cfg_c.km) + list(cfg_c.phi_lim)
+    vals += [cfg_c.retract, cfg_c.t_retract, cfg_c.t_start, cfg_c.safe_damping, cfg_c.safe_rate]
     return [float(v) for v in vals]
 
 
-CFG_N = 35
+CFG_N = 43
+LAW_INDEX = 33  # position of `law` in config_values (0 = VSA2_LAW_PAPER, 1 = VSA2_LAW_ROBUST)
 
 
 def write_input(path: Path, cfg_values: Sequence[float], x0: np.ndarray, states: np.ndarray, tau: np.ndarray,

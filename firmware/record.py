@@ -1,14 +1,18 @@
-"""Record the closed-loop trajectory the firmware replays: `python firmware/record.py --out-dir DIR`.
+"""Record the closed-loop trajectories the firmware replays: `python firmware/record.py --out-dir DIR`.
 
 The trajectory is the simulation's collision scenario (vsa2gen.sim, Figs. 11-14 of the paper):
 the plant of vsa2gen.sim.plant (model (6), RK4, the compliant obstacle of sim.design.DESIGN)
 in closed loop with the firmware runtime itself (vsa2gen.runtime: the compiled
 c_runtime/vsa2_runtime.c, double precision) at the design's rate, one vsa2_step per period with
-the torques held over it: free motion, contact, detection and reaction.
+the torques held over it: free motion, contact, detection and reaction. It is recorded twice:
+with the paper's law (the runtime's default) and with the robust law (docs/robust.md, its
+runtime defaults), the same scenario otherwise.
 
-Writes DIR/trajectory.npz (t, measured states, torques, modes, residual, contact torque) and the
-replay inputs DIR/replay_in_f32.bin and DIR/replay_in_f64.bin (firmware/replay.h): the same
-measured states and recorded torques, stored in each precision.
+Writes, per law, DIR/trajectory{SUFFIX}.npz (t, measured states, torques, modes, residual,
+contact torque) and the replay inputs DIR/replay{SUFFIX}_in_f32.bin and
+DIR/replay{SUFFIX}_in_f64.bin (firmware/replay.h): the same measured states and recorded
+torques, stored in each precision. SUFFIX is "" for the paper's law and "_robust" for the
+robust law (fwtools.LAWS).
 """
 from __future__ import annotations
 
@@ -29,9 +33,10 @@ from vsa2gen.sim.loop import matched_state, simulate  # noqa: E402
 from vsa2gen.sim.plant import Plant  # noqa: E402
 
 
-def record() -> dict[str, np.ndarray]:
-    """The collision scenario with the paper's preset at DESIGN.rate_hz over DESIGN.t_end."""
-    cfg = DESIGN.config(PAPER, DESIGN.rate_hz)
+def record(law: str) -> dict[str, np.ndarray]:
+    """The collision scenario with the paper's preset at DESIGN.rate_hz over DESIGN.t_end, under
+    `law` ("paper" or "robust")."""
+    cfg = DESIGN.config(PAPER, DESIGN.rate_hz, law=law)
     qd0, sd0 = reference(DESIGN.ref, 0.0)
     x0 = matched_state(PAPER, qd0, sd0)
     tr = simulate(Plant(PAPER, obstacle=DESIGN.obstacle), cfg, "f64", DESIGN.t_end, x0, DESIGN.h_max)
@@ -39,7 +44,7 @@ def record() -> dict[str, np.ndarray]:
         raise RuntimeError(f"the simulation stopped early: {tr.stopped}")
     n = len(tr.t) - 1  # the last row is the final state, with no step run on it
     cfg_c = runtime.load_runtime("f64").config(cfg)
-    scenario = {"source": "vsa2gen.sim collision scenario (sim.design.DESIGN, paper preset)",
+    scenario = {"source": "vsa2gen.sim collision scenario (sim.design.DESIGN, paper preset)", "law": law,
                 "rate_hz": DESIGN.rate_hz, "t_end": DESIGN.t_end, "obstacle": vars(DESIGN.obstacle),
                 "t_detect": tr.t_detect}
     return {"t": tr.t[:n], "x0": x0, "states": tr.x_meas[:n], "tau": tr.tau[:n], "mode": tr.mode[:n].astype(np.int32),
@@ -51,14 +56,16 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out-dir", type=Path, default=fwtools.BUILD)
     args = ap.parse_args(argv)
-    rec = record()
     args.out_dir.mkdir(parents=True, exist_ok=True)
-    np.savez(args.out_dir / "trajectory.npz", **rec)
-    for prec in ("f32", "f64"):
-        fwtools.write_input(args.out_dir / f"replay_in_{prec}.bin", rec["cfg"], rec["x0"], rec["states"], rec["tau"], prec)
-    modes = np.bincount(rec["mode"], minlength=3)
-    print(f"recorded {len(rec['t'])} steps: {modes[0]} free motion, {modes[1]} reaction, {modes[2]} fault; "
-          f"first contact at t = {rec['t'][np.argmax(rec['tau_K'] != 0)]:.4f} s")
+    for law, sfx in reversed(fwtools.LAWS.items()):  # trajectory.npz, make's target, last
+        rec = record(law)
+        np.savez(args.out_dir / f"trajectory{sfx}.npz", **rec)
+        for prec in ("f32", "f64"):
+            fwtools.write_input(args.out_dir / f"replay{sfx}_in_{prec}.bin", rec["cfg"], rec["x0"], rec["states"],
+                                rec["tau"], prec)
+        modes = np.bincount(rec["mode"], minlength=3)
+        print(f"recorded {len(rec['t'])} steps with the {law} law: {modes[0]} free motion, {modes[1]} reaction, "
+              f"{modes[2]} fault; first contact at t = {rec['t'][np.argmax(rec['tau_K'] != 0)]:.4f} s")
     return 0
 
 

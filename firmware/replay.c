@@ -4,7 +4,7 @@
 #include <stdint.h>
 #include <string.h>
 
-static const char in_magic[8] = {'V', 'S', 'A', '2', 'R', 'I', 'N', '1'};
+static const char in_magic[8] = {'V', 'S', 'A', '2', 'R', 'I', 'N', '2'};
 static const char out_magic[8] = {'V', 'S', 'A', '2', 'R', 'O', 'U', 'T'};
 
 #if defined(__arm__)
@@ -148,6 +148,16 @@ static void read_config(const unsigned char *in, vsa2_runtime_config *c, vsa2_re
     c->phi_guard = get_real(in, i++);
     c->guard_omega = get_real(in, i++);
     c->reaction_enabled = get_real(in, i++) != VSA2_R(0.0);
+    c->law = get_real(in, i++) != VSA2_R(0.0) ? VSA2_LAW_ROBUST : VSA2_LAW_PAPER;
+    for (j = 0; j < 2; ++j) {
+        c->km[j] = get_real(in, i++);
+    }
+    for (j = 0; j < 2; ++j) {
+        c->phi_lim[j] = get_real(in, i++);
+    }
+    c->retract = get_real(in, i++);
+    c->t_retract = get_real(in, i++);
+    c->t_start = get_real(in, i++);
     c->safe_damping = get_real(in, i++);
     c->safe_rate = get_real(in, i++);
     for (j = 0; j < 6; ++j) {

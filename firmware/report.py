@@ -1,10 +1,11 @@
 """Firmware report: `python firmware/report.py --build-dir build/firmware` (run by `make firmware`).
 
-For each Cortex-M target (fwtools.TARGETS) it replays the recorded trajectory under QEMU with the
-instruction-counting plugin and measures; on the host it replays the same input natively (the
-reference), under callgrind (host instruction counts), and with the perturbed libm of
-firmware/ulp_shim.c (the tolerance of the comparison). Writes report.json (keys documented in
-docs/firmware.md; "targets" and "host" are contracts other scripts read) and report.md.
+For each Cortex-M target (fwtools.TARGETS) it replays the recorded trajectories (the paper's law
+and the robust law, fwtools.LAWS) under QEMU with the instruction-counting plugin and measures; on
+the host it replays the same inputs natively (the reference), under callgrind (host instruction
+counts), and with the perturbed libm of firmware/ulp_shim.c (the tolerance of the comparison).
+Writes report.json (keys documented in docs/firmware.md; "targets" and "host" are contracts other
+scripts read; the robust law's figures are under targets.<name>.robust and host.robust) and report.md.
 
 Exit status 1 when an acceptance check fails (replay beyond tolerance, a forbidden undefined
 symbol, a mode sequence that differs from the host's); footprint targets are reported, not enforced.
@@ -103,14 +104,13 @@ def static_stack(graph: dict[str, set[str]], su: dict[str, dict[str, Any]], root
     return depth(root, frozenset({root}))
 
 
-def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict[str, Any]]:
-    t = fwtools.TARGETS[name]
-    elf = build / name / "replay.elf"
-    inp = build / f"replay_in_{t.precision}.bin"
-    out, counts = work / f"{name}.out", work / f"{name}.counts"
+def replay_counts(t: fwtools.Target, elf: Path, inp: Path, work: Path, tag: str, funcs: dict[str, tuple[int, int]],
+                  below: set[str]) -> tuple[dict[str, Any], np.ndarray, dict[str, dict[str, float]]]:
+    """Replay `inp` on target t under QEMU with the counting plugin: the replay output, the
+    instructions of each vsa2_step, and the flat per-function profile per mode."""
+    out, counts = work / f"{tag}.out", work / f"{tag}.counts"
     step = link_name("vsa2_step", t.precision)  # the symbol of vsa2_step in this precision
     marks = [a for w in ("vsa2_fw_step_free", "vsa2_fw_step_react") for a in fwtools.call_site(elf, w, step)]
-    funcs = fwtools.functions(elf)
     fwtools.run_qemu(t, elf, inp, out, marks=marks, ranges=list(funcs.values()), counts=counts)
     res = fwtools.read_output(out)
     recs, in_func, _ = fwtools.read_counts(counts)
@@ -121,16 +121,14 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
     per_step = np.zeros(len(res["rc"]), dtype=np.int64)
     mb = res["mode_before"]
     if len(free) != int(np.sum(mb != fwtools.MODE_REACT)) or len(react) != int(np.sum(mb == fwtools.MODE_REACT)):
-        raise RuntimeError(f"{name}: {len(free)} + {len(react)} counted steps do not match the replay's modes")
+        raise RuntimeError(f"{tag}: {len(free)} + {len(react)} counted steps do not match the replay's modes")
     per_step[mb != fwtools.MODE_REACT] = free
     per_step[mb == fwtools.MODE_REACT] = react
     # Flat profiles: instructions per step in each function vsa2_step can reach (they also run in
     # vsa2_runtime_init, once per replay: negligible). Free motion from a replay of the steps
     # before the first reaction step; reaction from the difference to the full replay.
-    graph = call_graph(elf)
-    below = reachable(graph, step)
     n_free = int(np.argmax(mb == fwtools.MODE_REACT)) if np.any(mb == fwtools.MODE_REACT) else len(mb)
-    head, head_out, head_counts = work / f"{name}_free.in", work / f"{name}_free.out", work / f"{name}_free.counts"
+    head, head_out, head_counts = work / f"{tag}_free.in", work / f"{tag}_free.out", work / f"{tag}_free.counts"
     src = fwtools.read_input(inp)
     fwtools.write_input(head, src["cfg"], src["x0"], src["states"][:n_free], src["tau"][:n_free], t.precision)
     fwtools.run_qemu(t, elf, head, head_out, ranges=list(funcs.values()), counts=head_counts)
@@ -140,16 +138,32 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
                "reaction": {f: (b - a) / n_react for f, a, b in zip(funcs, in_func_free, in_func)
                             if b - a and f in below} if n_react else {}}
     profile = {m: dict(sorted(v.items(), key=lambda kv: -kv[1])) for m, v in profile.items()}
+    return res, per_step, profile
+
+
+def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Both replays (fwtools.LAWS) on target `name`: the paper law's output and the target's report
+    entry, with the robust law's output and per-step counts under the private keys _robust_res,
+    _robust_per_step (main compares them with the host)."""
+    t = fwtools.TARGETS[name]
+    elf = build / name / "replay.elf"
+    step = link_name("vsa2_step", t.precision)
+    funcs = fwtools.functions(elf)
+    graph = call_graph(elf)
+    below = reachable(graph, step)
+    res, per_step, profile = replay_counts(t, elf, build / f"replay_in_{t.precision}.bin", work, name, funcs, below)
+    rob_res, rob_per_step, rob_profile = replay_counts(
+        t, elf, build / f"replay{fwtools.LAWS['robust']}_in_{t.precision}.bin", work, f"{name}_robust", funcs, below)
     objs = lib_objects(build, name)
     lib_defined = {s for o in objs for s in fwtools.symbols(o)}
     linked_text = sum(b - a for f, (a, b) in funcs.items() if f in lib_defined)
     sz = fwtools.sizes(objs)
     elf_sz = fwtools.sizes([elf])
     su = fwtools.stack_usage(sorted((build / name / "lib").glob("*.su")))
-    # The replay runs the paper's law (law = 0 in its configuration): the static bound it is
-    # compared with leaves the robust law's frames out; the bound over both laws is reported too.
+    # The paper replay runs law = 0: the static bound it is compared with leaves the robust law's
+    # frames out. The bound over both laws is the robust replay's (the robust section).
     static_bytes, chain = static_stack(graph, su, step, skip="robust")
-    static_all, _ = static_stack(graph, su, step)
+    static_all, chain_all = static_stack(graph, su, step)
     undef = fwtools.undefined_symbols(objs)
     return res, {
         "cpu": t.cpu, "board": t.board, "precision": t.precision,
@@ -165,7 +179,11 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
         "undefined_symbols": undef,
         "forbidden_symbols": [s for s in undef if s not in ALLOWED[t.precision]],
         "runtime_struct_bytes": int(res["runtime_bytes"]),
-        "_per_step": per_step,
+        "robust": {"max_stack_bytes": int(rob_res["max_stack_bytes"]), "static_stack_bytes_all_laws": static_all,
+                   "static_stack_chain_all_laws": chain_all,
+                   "profile_instructions_per_step": {m: {f: round(v, 1) for f, v in p.items()}
+                                                     for m, p in rob_profile.items()}},
+        "_per_step": per_step, "_robust_res": rob_res, "_robust_per_step": rob_per_step,
     }
 
 
@@ -174,11 +192,34 @@ def stats(v: np.ndarray) -> dict[str, float]:
         if v.size else {"mean": float("nan"), "min": 0, "max": 0, "steps": 0}
 
 
-def host_runs(build: Path, precision: str, work: Path) -> tuple[dict[str, Any], dict[str, Any], list[np.ndarray]]:
+def step_counts(res: dict[str, Any], per_step: np.ndarray) -> dict[str, float]:
+    """Mean and max instructions per vsa2_step in free motion and in reaction (by mode_before)."""
+    mb = res["mode_before"]
+    f, r = stats(per_step[mb == fwtools.MODE_TRACK]), stats(per_step[mb == fwtools.MODE_REACT])
+    return {"instructions_per_step_free": f["mean"], "instructions_per_step_free_max": f["max"],
+            "instructions_per_step_reaction": r["mean"], "instructions_per_step_reaction_max": r["max"]}
+
+
+def host_counts(cnt: dict[str, Any]) -> dict[str, float]:
+    return {"instructions_per_step_free": cnt["free"]["mean"],
+            "instructions_per_step_reaction": cnt["reaction"]["mean"]}
+
+
+def trajectory_info(traj: Any) -> dict[str, Any]:
+    mode = traj["mode"]
+    return {"steps": int(mode.size), "dt": float(traj["t"][1] - traj["t"][0]),
+            "free_steps": int(np.sum(mode == 0)), "reaction_steps": int(np.sum(mode == 1)),
+            "scenario": json.loads(str(traj["scenario"]))}
+
+
+def host_runs(build: Path, precision: str, work: Path,
+              sfx: str = "") -> tuple[dict[str, Any], dict[str, Any], list[np.ndarray]]:
+    """The host replays of replay{sfx}_in_{precision}.bin (fwtools.LAWS): reference output,
+    callgrind counts per mode, outputs with the 2-ulp shifted libm."""
     exe = build / "host" / f"replay_{precision}"
-    inp = build / f"replay_in_{precision}.bin"
-    out = work / f"host_{precision}.out"
-    cg = work / f"callgrind_{precision}.out"
+    inp = build / f"replay{sfx}_in_{precision}.bin"
+    out = work / f"host{sfx}_{precision}.out"
+    cg = work / f"callgrind{sfx}_{precision}.out"
     fwtools.run_callgrind(exe, inp, out, cg)
     ref = fwtools.read_output(out)
     cnt = {}
@@ -187,7 +228,7 @@ def host_runs(build: Path, precision: str, work: Path) -> tuple[dict[str, Any], 
         cnt[mode] = {"calls": calls, "mean": ir / calls if calls else float("nan")}
     shifted = []
     for shift in ULP_SHIFTS:
-        o = work / f"ulp_{precision}_{shift}.out"
+        o = work / f"ulp{sfx}_{precision}_{shift}.out"
         fwtools._run([build / "host" / f"replay_{precision}_ulp", inp, o], env_extra={"VSA2_ULP_SHIFT": shift})
         shifted.append(fwtools.read_output(o))
     return ref, cnt, shifted
@@ -249,6 +290,7 @@ def markdown(rep: dict[str, Any]) -> str:
             top = ", ".join(f"{f} {v:.0f}" for f, v in list(prof.items())[:12])
             lines.append(f"Profile {n}, {mode} (instructions per step by function, exclusive, QEMU plugin): {top}.")
             lines.append("")
+    lines += robust_markdown(rep)
     lines.append("Stack per function (-fstack-usage, bytes):")
     lines.append("")
     lines.append("| function | " + " | ".join(names) + " |")
@@ -260,42 +302,77 @@ def markdown(rep: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def robust_markdown(rep: dict[str, Any]) -> list[str]:
+    """The report's section on the replay with the robust law."""
+    T, H, tr = rep["targets"], rep["host"]["robust"], rep["trajectory_robust"]
+    names = list(T)
+    R = {n: T[n]["robust"] for n in names}
+    row = lambda label, vals: f"| {label} | " + " | ".join(vals) + " |"  # noqa: E731
+    lines = ["## Robust law (cfg.law = VSA2_LAW_ROBUST)", "",
+             f"Trajectory: the same scenario with the robust law in the loop, {tr['steps']} steps "
+             f"({tr['free_steps']} free motion, {tr['reaction_steps']} reaction: retract and stiffness drop).", "",
+             "| | " + " | ".join(names) + " | target |",
+             "|---|" + "---|" * len(names) + "---|",
+             row("stack of one vsa2_step, measured (static, both laws) [B]",
+                 [f"{R[n]['max_stack_bytes']} ({R[n]['static_stack_bytes_all_laws']})" for n in names])
+             + f" <= {TARGET_STACK_BYTES} |",
+             row("instructions / vsa2_step, free motion (mean, max)",
+                 [f"{R[n]['instructions_per_step_free']:.0f}, {R[n]['instructions_per_step_free_max']}" for n in names])
+             + " |",
+             row("instructions / vsa2_step, reaction (mean, max)",
+                 [f"{R[n]['instructions_per_step_reaction']:.0f}, {R[n]['instructions_per_step_reaction_max']}"
+                  for n in names]) + " |",
+             row("replay max abs torque diff vs host (tolerance)",
+                 [f"{R[n]['replay_max_abs_diff']:.3g} ({R[n]['replay_tolerance']:.3g})" for n in names]) + " |",
+             "",
+             f"Host (x86-64, gcc, callgrind): free motion {H['instructions_per_step_free']:.0f}, reaction "
+             f"{H['instructions_per_step_reaction']:.0f} instructions per vsa2_step (f64); f32: "
+             f"{H['f32']['instructions_per_step_free']:.0f} / {H['f32']['instructions_per_step_reaction']:.0f}.", ""]
+    for n in names:
+        for mode, prof in R[n]["profile_instructions_per_step"].items():
+            top = ", ".join(f"{f} {v:.0f}" for f, v in list(prof.items())[:12])
+            lines.append(f"Profile {n}, robust law, {mode} (instructions per step by function, exclusive): {top}.")
+            lines.append("")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--build-dir", type=Path, default=fwtools.BUILD)
     args = ap.parse_args(argv)
     build = args.build_dir
-    traj = np.load(build / "trajectory.npz")
+    trajs = {law: np.load(build / f"trajectory{sfx}.npz") for law, sfx in fwtools.LAWS.items()}
     rep: dict[str, Any] = {"targets": {}, "host": {}}
     failures = []
     with tempfile.TemporaryDirectory(prefix="vsa2fw.") as tmp:
         work = Path(tmp)
         host = {p: host_runs(build, p, work) for p in ("f32", "f64")}
+        host_rob = {p: host_runs(build, p, work, fwtools.LAWS["robust"]) for p in ("f32", "f64")}
         for name, t in fwtools.TARGETS.items():
             res, info = run_target(build, name, work)
+            rob_res, rob_per_step = info.pop("_robust_res"), info.pop("_robust_per_step")
             ref, _, shifted = host[t.precision]
-            per_step = info.pop("_per_step")
-            mb = res["mode_before"]
-            f, r = stats(per_step[mb == fwtools.MODE_TRACK]), stats(per_step[mb == fwtools.MODE_REACT])
-            info.update({"instructions_per_step_free": f["mean"], "instructions_per_step_free_max": f["max"],
-                         "instructions_per_step_reaction": r["mean"], "instructions_per_step_reaction_max": r["max"]})
+            info.update(step_counts(res, info.pop("_per_step")))
             info.update(compare(name, res, ref, shifted))
+            ref, _, shifted = host_rob[t.precision]
+            info["robust"].update(step_counts(rob_res, rob_per_step))
+            info["robust"].update(compare(name, rob_res, ref, shifted))
             rep["targets"][name] = info
             if not info["replay_ok"]:
                 failures.append(f"{name}: replay differs from the host beyond tolerance or in modes/return codes")
+            if not info["robust"]["replay_ok"]:
+                failures.append(f"{name}: robust-law replay differs from the host beyond tolerance "
+                                "or in modes/return codes")
             if info["forbidden_symbols"]:
                 failures.append(f"{name}: library references {info['forbidden_symbols']}")
     for p in ("f32", "f64"):
-        cnt = host[p][1]
-        rep["host"][p] = {"instructions_per_step_free": cnt["free"]["mean"],
-                          "instructions_per_step_reaction": cnt["reaction"]["mean"]}
+        rep["host"][p] = host_counts(host[p][1])
     # The contract keys hold the double-precision host build (the M7's precision; f32 alongside).
     rep["host"].update(rep["host"]["f64"])
+    rep["host"]["robust"] = {**host_counts(host_rob["f64"][1]), "f32": host_counts(host_rob["f32"][1])}
     rep["host"]["compiler"] = "host cc " + fwtools._run(["cc", "-dumpfullversion"]).stdout.strip()
-    mode = traj["mode"]
-    rep["trajectory"] = {"steps": int(mode.size), "dt": float(traj["t"][1] - traj["t"][0]),
-                         "free_steps": int(np.sum(mode == 0)), "reaction_steps": int(np.sum(mode == 1)),
-                         "scenario": json.loads(str(traj["scenario"]))}
+    rep["trajectory"] = trajectory_info(trajs["paper"])
+    rep["trajectory_robust"] = trajectory_info(trajs["robust"])
     m4 = rep["targets"]["m4f"]
     rep["footprint_targets"] = {
         "m4f_text_bytes": {"measured": m4["text_bytes"], "target": TARGET_TEXT_BYTES},
@@ -303,6 +380,8 @@ def main(argv: list[str] | None = None) -> int:
                                  "target": TARGET_RUNTIME_BYTES},
         "stack_bytes": {"measured": {n: v["max_stack_bytes"] for n, v in rep["targets"].items()},
                         "target": TARGET_STACK_BYTES},
+        "robust_stack_bytes": {"measured": {n: v["robust"]["max_stack_bytes"] for n, v in rep["targets"].items()},
+                               "target": TARGET_STACK_BYTES},
         "m4f_instructions_per_step_free": {"measured": m4["instructions_per_step_free"], "target": TARGET_INSN_FREE_M4F},
         "m4f_instructions_per_step_free_max": {"measured": m4["instructions_per_step_free_max"],
                                                "target": TARGET_INSN_FREE_MAX_M4F},

@@ -1,7 +1,7 @@
 # Firmware: Cortex-M4F / Cortex-M7 replay ELFs run under QEMU, host reference builds,
 # QEMU instruction-counting plugin, and build/firmware/report.{json,md}. See docs/firmware.md.
 #
-#   make firmware       build everything, record the trajectory, replay, measure, write the report
+#   make firmware       build everything, record the trajectories, replay, measure, write the report
 #   make qemu-plugin    build/qemu-plugin/libinsn.so only (also used by the benchmarks)
 #   make firmware-elf   the two ELFs only
 #
@@ -64,7 +64,8 @@ $(QEMU_PLUGIN): firmware/qemu_insn_plugin.c firmware/qemu_plugin_api.h
 	$(HOST_CC) -std=c99 -D_POSIX_C_SOURCE=200809L -O2 -Wall -Wextra -Wpedantic -Werror -fPIC -shared \
 	  -fvisibility=hidden $< -o $@
 
-# The recorded closed-loop trajectory (simulation with the runtime in the loop), as replay inputs.
+# The recorded closed-loop trajectories (simulation with the runtime in the loop), as replay inputs:
+# one per law (the paper's, then the robust law's *_robust files), written by the same run.
 FW_TRAJ := $(FW_BUILD)/trajectory.npz
 $(FW_TRAJ): firmware/record.py firmware/fwtools.py $(FW_LIB_SRC) $(wildcard generated/*.h c_runtime/*.h vsa2gen/*.py vsa2gen/sim/*) $(STAMP)
 	$(PY) firmware/record.py --out-dir $(FW_BUILD)

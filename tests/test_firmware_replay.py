@@ -1,12 +1,13 @@
 """`make firmware`: both Cortex-M ELFs replay the recorded closed loop under QEMU; report.json.
 
-Independent expectations: the host replay of the recording must reproduce the torques the
-closed loop computed (a separate build of the same C, fed the same states: bit for bit in
-double precision); each target must agree with the host build of its precision to within the
-tolerance from the 2-ulp perturbed libm (firmware/ulp_shim.c), with identical modes and return
-codes; the measured stack must cover the static sum of the library's frames; the allow-list of
-undefined symbols is the libm of the target's precision. Footprint targets are reported, not
-asserted (see docs/firmware.md).
+Both laws are replayed: the paper's (the runtime's default) and the robust law (docs/robust.md),
+each on its own recording of the collision scenario. Independent expectations: the host replay of
+each recording must reproduce the torques the closed loop computed (a separate build of the same C,
+fed the same states: bit for bit in double precision); each target must agree with the host build of
+its precision to within the tolerance from the 2-ulp perturbed libm (firmware/ulp_shim.c), with
+identical modes and return codes; the measured stack must cover the static sum of the library's
+frames; the allow-list of undefined symbols is the libm of the target's precision. Footprint targets
+are reported, not asserted (see docs/firmware.md).
 """
 from __future__ import annotations
 
@@ -54,16 +55,26 @@ def test_report_contract_keys(report: dict) -> None:
     assert (BUILD / "report.md").read_text().startswith("# Firmware report")
 
 
-def test_host_replay_reproduces_the_closed_loop_bit_for_bit(report: dict, tmp_path: Path) -> None:
-    traj = np.load(BUILD / "trajectory.npz")
+@pytest.mark.parametrize("law", list(fwtools.LAWS))
+def test_host_replay_reproduces_the_closed_loop_bit_for_bit(report: dict, tmp_path: Path, law: str) -> None:
+    sfx = fwtools.LAWS[law]
+    traj = np.load(BUILD / f"trajectory{sfx}.npz")
+    inp = BUILD / f"replay{sfx}_in_f64.bin"
+    assert fwtools.read_input(inp)["cfg"][fwtools.LAW_INDEX] == {"paper": 0, "robust": 1}[law]
     out = tmp_path / "host.out"
-    subprocess.run([BUILD / "host" / "replay_f64", BUILD / "replay_in_f64.bin", out], check=True, timeout=60)
+    subprocess.run([BUILD / "host" / "replay_f64", inp, out], check=True, timeout=60)
     res = fwtools.read_output(out)
     assert res["init_rc"] == 0 and np.all(res["rc"] == 0)
     np.testing.assert_array_equal(res["tau"], traj["tau"])
     np.testing.assert_array_equal(res["mode_after"], traj["mode"])
-    # The recording holds both phases the instruction counts are split by.
-    assert report["trajectory"]["free_steps"] > 1000 and report["trajectory"]["reaction_steps"] > 1000
+    # The recording holds both phases the instruction counts are split by, in this order: free
+    # motion up to the detection, reaction from there on.
+    mode = traj["mode"]
+    k = int(np.argmax(mode == fwtools.MODE_REACT))
+    assert k > 1000 and mode.size - k > 1000
+    assert np.all(mode[:k] == fwtools.MODE_TRACK) and np.all(mode[k:] == fwtools.MODE_REACT)
+    info = report["trajectory" if law == "paper" else "trajectory_robust"]
+    assert (info["free_steps"], info["reaction_steps"]) == (k, mode.size - k)
 
 
 @pytest.mark.parametrize("name", ["m4f", "m7"])
@@ -117,3 +128,47 @@ def test_instruction_counts_agree_between_counters(report: dict) -> None:
         for mode in ("free", "reaction"):
             total = sum(t["profile_instructions_per_step"][mode].values())
             assert total == pytest.approx(t[f"instructions_per_step_{mode}"], rel=0.02)
+
+
+@pytest.mark.parametrize("name", ["m4f", "m7"])
+def test_robust_replay_matches_host_within_tolerance(report: dict, name: str) -> None:
+    t = report["targets"][name]
+    r = t["robust"]
+    # Same modes (track, then react from the detection on) and return codes as the host, step by step.
+    assert r["replay_steps"] == report["trajectory_robust"]["steps"]
+    assert r["replay_rc_mismatches"] == 0 and r["replay_mode_mismatches"] == 0
+    assert r["replay_max_abs_diff"] <= r["replay_tolerance"]
+    assert r["replay_tolerance"] <= (1e-2 if t["precision"] == "f32" else 1e-9) * r["replay_max_abs_torque"]
+    if t["precision"] == "f64":
+        assert r["replay_ulp_envelope"] > 0  # the perturbed libm did change the torques
+    else:
+        # In float the law's sin/cos/asin/exp are the library's polynomials (newlib's sinf runs once,
+        # for the start offset at step 0, below the torques' rounding), and r, which the shifted libm
+        # does move, reaches the robust law's torques only through the detection: bit for bit.
+        assert r["replay_ulp_envelope"] == 0 and r["replay_max_abs_diff"] == 0
+
+
+@pytest.mark.parametrize("name", ["m4f", "m7"])
+def test_robust_counts_and_stack(report: dict, name: str) -> None:
+    t = report["targets"][name]
+    r = t["robust"]
+    for mode in ("free", "reaction"):
+        mean, mx = r[f"instructions_per_step_{mode}"], r[f"instructions_per_step_{mode}_max"]
+        assert np.isfinite(mean) and 0 < mean <= mx
+        # The per-function profile (plugin ranges, separate runs) adds up to the markers' per-step counts.
+        assert sum(r["profile_instructions_per_step"][mode].values()) == pytest.approx(mean, rel=0.02)
+        # The robust kernel (461 operations, vsa2gen/robust.py) costs more than the tracking law.
+        assert mean > t[f"instructions_per_step_{mode}"]
+        # QEMU (Thumb-2) and callgrind (x86-64): same order of magnitude for the double build.
+        if t["precision"] == "f64":
+            assert 0.5 < mean / report["host"]["robust"][f"instructions_per_step_{mode}"] < 2.0
+    # Measured (painted stack, libm included) against the static bound over both laws: less the
+    # frames of the sin/cos leaves, which set up a frame only on their libm fallback beyond
+    # |x| = pi/2, and 8 B for words of a frame the step reserves but does not write (the probe sees
+    # only writes); at most 512 B of newlib frames (counted 0 in the static bound) on top.
+    wrapped = sum(t["stack_per_function"][f] for f in r["static_stack_chain_all_laws"]
+                  if f in ("vsa2_sincos", "vsa2_sincos_wide"))
+    assert r["static_stack_bytes_all_laws"] == t["static_stack_bytes_all_laws"]
+    static = r["static_stack_bytes_all_laws"]
+    assert static - wrapped - 8 <= r["max_stack_bytes"] <= static + 512
+    assert r["max_stack_bytes"] > t["max_stack_bytes"]
