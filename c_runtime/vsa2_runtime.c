@@ -581,17 +581,18 @@ static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_rea
         return rc;
     }
     if (RT_IS_ROBUST(c)) {
-        vsa2_real qr[VSA2_NQD];
-        /* The retract's time from step indices, exact at any uptime (as the drop's). */
+        /* The retract path goes to aux first (the law overwrites it below, on any return): no
+         * array of its own in this frame, which is on the deepest stack path. The retract's time
+         * from step indices, exact at any uptime (as the drop's). */
         rt_smoothstep(rt->q_detect, rt->retract_dir * c->retract, rt_steps_real(k - rt->k_detect) * c->dt,
-                      VSA2_R(0.0), c->t_retract, qr);
+                      VSA2_R(0.0), c->t_retract, aux);
         /* A huge retract overflows its derivatives (retract / t_retract^k): kept out of rt->qd,
          * which the telemetry shows. */
-        if (!vsa2_all_finite(qr, VSA2_NQD)) {
+        if (!vsa2_all_finite(aux, VSA2_NQD)) {
             return VSA2_E_RANGE;
         }
         for (i = 0; i < VSA2_NQD; ++i) {
-            rt->qd[i] = qr[i];
+            rt->qd[i] = aux[i];
         }
         return rt_robust(rt, x, rt_steps_real(k) * c->dt, tau, aux); /* t: the start offsets' fade */
     }
