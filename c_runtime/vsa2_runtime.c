@@ -579,8 +579,8 @@ static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_rea
 /* Observer, detection and the law of the current mode. The tracking law does not need r, so in
  * free motion the law runs first and its aux outputs (p_sum, h) feed the observer without a second
  * model evaluation; the reaction law needs this step's r, so there the observer runs first. On the
- * step that switches, (17) reuses the tracking law's model terms (the robust law is evaluated
- * again, on the retract path). Step 0 anchors the observer at its own measurement
+ * step that switches, (17) reuses the tracking law's model terms. The robust law runs the observer
+ * first in free motion too (below). Step 0 anchors the observer at its own measurement
  * (no torque of ours acted before it): r = 0 there. */
 static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real tau[2], vsa2_real aux[VSA2_NAUX_LAW])
 {
@@ -610,9 +610,21 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
         return rc;
     }
     rc = vsa2_rt_reference(&c->ref, t, rt->qd, rt->sd);
+    if (rc == VSA2_OK && RT_IS_ROBUST(c) && k != 0u) {
+        /* Robust law: the observer first, with its own momentum kernel (about 120 M4F instructions),
+         * so that the step that switches evaluates the robust law once, on the retract path: the
+         * robust kernel costs some 1,900, and nothing of it carries over to the retract path (it
+         * is nonlinear in the reference). Step 0 cannot switch (r = 0): it takes the path below. */
+        rc = vsa2_observer_step(&rt->obs, x, rt->tau, &r);
+        if (rc == VSA2_OK) {
+            rt_residual(rt, r, k, x[2]);
+            rc = rt->mode == VSA2_MODE_REACT ? rt_react(rt, x, k, tau, aux) : rt_robust(rt, x, t, tau, aux);
+        }
+        return rc;
+    }
     if (rc == VSA2_OK) {
         rc = RT_IS_ROBUST(c) ? rt_robust(rt, x, t, tau, aux)
-                                       : vsa2_rt_track(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux, &lt);
+                             : vsa2_rt_track(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux, &lt);
     }
     if (rc == VSA2_OK) {
         /* Step 0 anchors the observer at the law's (p_sum, h) of this measurement: r = 0. */
@@ -620,9 +632,7 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
     }
     if (rc == VSA2_OK) {
         rt_residual(rt, r, k, x[2]);
-        if (rt->mode == VSA2_MODE_REACT && RT_IS_ROBUST(c)) {
-            rc = rt_react(rt, x, k, tau, aux);
-        } else if (rt->mode == VSA2_MODE_REACT) {
+        if (rt->mode == VSA2_MODE_REACT && !RT_IS_ROBUST(c)) {
             /* (17) from the tracking law's terms at this state, against this step's free reference. */
             const vsa2_real sd_track[VSA2_NSD] = {rt->sd[0], rt->sd[1], rt->sd[2]};
             rt_drop(rt, k, rt->sd);
