@@ -406,12 +406,9 @@ static vsa2_real rt_steps_real(uint64_t k)
 }
 
 /* Stiffness reference after detection: quintic smoothstep from sigma_start to sigma_react
- * over t_drop (zero first and second derivative at both ends, monotone, never past either end).
- * Writes rt->sd only when the result is finite (telemetry shows it), else VSA2_E_RANGE: its
- * derivatives divide by t_drop, which may be as small as a tiny dt. */
-static int rt_drop(vsa2_runtime *rt, uint64_t k)
+ * over t_drop (zero first and second derivative at both ends, monotone, never past either end). */
+static void rt_drop(const vsa2_runtime *rt, uint64_t k, vsa2_real sd[3])
 {
-    vsa2_real sd[VSA2_NSD];
     const vsa2_real T = rt->cfg.t_drop;
     const vsa2_real delta = rt->cfg.sigma_react - rt->sigma_start;
     /* Elapsed time from step indices: exact at any uptime, in either precision. */
@@ -425,13 +422,6 @@ static int rt_drop(vsa2_runtime *rt, uint64_t k)
         sd[1] = delta * VSA2_R(30.0) * u * u * w * w / T;
         sd[2] = delta * VSA2_R(60.0) * u * w * (w - u) / T / T; /* not T * T: it underflows to 0 for a tiny t_drop */
     }
-    if (!vsa2_all_finite(sd, VSA2_NSD)) {
-        return VSA2_E_RANGE;
-    }
-    rt->sd[0] = sd[0];
-    rt->sd[1] = sd[1];
-    rt->sd[2] = sd[2];
-    return VSA2_OK;
 }
 
 /* Deflection guard: a second-order exponential barrier on h = phi_guard -/+ phi_i,
@@ -576,24 +566,11 @@ static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_r
 static int rt_react(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    int i, rc = rt_drop(rt, k);
-    if (rc != VSA2_OK) {
-        return rc;
-    }
+    rt_drop(rt, k, rt->sd);
     if (RT_IS_ROBUST(c)) {
-        /* The retract path goes to aux first (the law overwrites it below, on any return): no
-         * array of its own in this frame, which is on the deepest stack path. The retract's time
-         * from step indices, exact at any uptime (as the drop's). */
+        /* The retract's time from step indices, exact at any uptime (as the drop's). */
         rt_smoothstep(rt->q_detect, rt->retract_dir * c->retract, rt_steps_real(k - rt->k_detect) * c->dt,
-                      VSA2_R(0.0), c->t_retract, aux);
-        /* A huge retract overflows its derivatives (retract / t_retract^k): kept out of rt->qd,
-         * which the telemetry shows. */
-        if (!vsa2_all_finite(aux, VSA2_NQD)) {
-            return VSA2_E_RANGE;
-        }
-        for (i = 0; i < VSA2_NQD; ++i) {
-            rt->qd[i] = aux[i];
-        }
+                      VSA2_R(0.0), c->t_retract, rt->qd);
         return rt_robust(rt, x, rt_steps_real(k) * c->dt, tau, aux); /* t: the start offsets' fade */
     }
     return vsa2_react_aux(&c->params, c->kr, c->kR, c->ks, x, rt->obs.r, rt->sd, tau, aux);
@@ -658,10 +635,8 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
         if (rt->mode == VSA2_MODE_REACT && !RT_IS_ROBUST(c)) {
             /* (17) from the tracking law's terms at this state, against this step's free reference. */
             const vsa2_real sd_track[VSA2_NSD] = {rt->sd[0], rt->sd[1], rt->sd[2]};
-            rc = rt_drop(rt, k);
-            if (rc == VSA2_OK) {
-                rc = vsa2_rt_switch(&lt, c->kq, c->ks, rt->qd, sd_track, c->kr, c->kR, x, aux, rt->obs.r, rt->sd, tau);
-            }
+            rt_drop(rt, k, rt->sd);
+            rc = vsa2_rt_switch(&lt, c->kq, c->ks, rt->qd, sd_track, c->kr, c->kR, x, aux, rt->obs.r, rt->sd, tau);
         }
     }
     return rc;
@@ -735,18 +710,6 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
     if (rc == VSA2_OK && !(x_meas[0] > x_meas[1])) {
         rc = VSA2_E_SINGULAR;
     }
-    /* The precedence from the measurement, the step's only input that can be non-finite (the
-     * configuration was validated finite): a non-finite one wins over whatever failed first (the
-     * robust start's spring at step 0 sees only the positions); with a finite one, a non-finite
-     * value the kernels saw is an overflow of finite inputs (a reference, the robust start
-     * offsets or the retract's derivatives at a tiny duration): VSA2_E_RANGE. */
-    if (rc != VSA2_OK) {
-        if (!vsa2_all_finite(x_meas, VSA2_NX)) {
-            rc = VSA2_E_NONFINITE;
-        } else if (rc == VSA2_E_NONFINITE) {
-            rc = VSA2_E_RANGE;
-        }
-    }
     if (rc == VSA2_OK) {
         /* The law's torques stay in rt->tau_law; the guard works in place (no second array in
          * this frame, which sits under the law's on the deepest stack path). */
@@ -771,6 +734,27 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
         }
     }
     if (rc != VSA2_OK) {
+        /* The precedence from the measurement, the step's only input that can be non-finite (the
+         * configuration was validated finite): a non-finite one wins over whatever failed first
+         * (the robust start's springs at step 0 see only the positions); with a finite one, a
+         * non-finite value the kernels saw is an overflow of finite inputs (a reference, the
+         * robust start offsets, the retract or the drop over a tiny duration): VSA2_E_RANGE. */
+        if (!vsa2_all_finite(x_meas, VSA2_NX)) {
+            rc = VSA2_E_NONFINITE;
+        } else if (rc == VSA2_E_NONFINITE) {
+            rc = VSA2_E_RANGE;
+        }
+        /* Only the retract path and the stiffness drop can overflow (their derivatives divide by
+         * powers of a duration that may be tiny): the telemetry shows where such a path starts, at
+         * rest, instead. Here, on the error path, so that no step pays for the test. */
+        if (!vsa2_all_finite(rt->qd, VSA2_NQD)) {
+            rt->qd[0] = rt->q_detect;
+            rt->qd[1] = rt->qd[2] = rt->qd[3] = rt->qd[4] = VSA2_R(0.0);
+        }
+        if (!vsa2_all_finite(rt->sd, VSA2_NSD)) {
+            rt->sd[0] = rt->sigma_start;
+            rt->sd[1] = rt->sd[2] = VSA2_R(0.0);
+        }
         rt->mode = VSA2_MODE_FAULT;
         rt->faults |= rt_fault_bit(rc);
         rt->fault_rc = rc;

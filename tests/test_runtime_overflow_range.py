@@ -71,7 +71,9 @@ def test_robust_retract_overflow_keeps_telemetry_finite(precision: str) -> None:
         rt.step(x)
     tel = rt.telemetry()
     assert tel["detected"] and rt.rc == E_RANGE and tel["fault_rc"] == E_RANGE
-    assert np.isfinite(tel["qd"]).all() and np.isfinite(tel["sd"]).all()
+    assert np.isfinite(tel["sd"]).all()
+    # The retract path's start, at rest: the link position at detection.
+    assert tel["qd"][0] == np.asarray(x, dtype=rl.dtype)[2] and np.array_equal(tel["qd"][1:], np.zeros(4))
 
 
 @pytest.mark.parametrize("precision", ["f64", "f32"])
@@ -90,4 +92,4 @@ def test_paper_drop_overflow_is_range_with_finite_telemetry(precision: str) -> N
     rt.step(x)  # u = 1/3
     tel = rt.telemetry()
     assert rt.rc == E_RANGE and tel["fault_rc"] == E_RANGE
-    assert np.array_equal(tel["sd"], sd_detect)  # the last finite drop reference is kept
+    assert np.array_equal(tel["sd"], sd_detect)  # the drop's start, at rest (as at detection, u = 0)
