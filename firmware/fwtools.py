@@ -121,16 +121,30 @@ def _run(cmd: Sequence[Any], timeout: float = 300, env_extra: dict[str, str] | N
 
 
 def run_qemu(target: Target, elf: Path, inp: Path, out: Path, marks: Sequence[int] = (),
-             ranges: Sequence[tuple[int, int]] = (), counts: Path | None = None, timeout: float = 300) -> None:
+             ranges: Sequence[tuple[int, int]] = (), counts: Path | None = None, timeout: float = 300,
+             snap: bool = False) -> None:
     """Run the replay ELF under qemu-system-arm with semihosting; with `counts`, load the
-    instruction-counting plugin with the given marker addresses and profile ranges
-    (see qemu_insn_plugin.c)."""
+    instruction-counting plugin with the given marker addresses and profile ranges, and with
+    `snap` its per-address snapshots at every marker (see qemu_insn_plugin.c)."""
     cmd = ["qemu-system-arm", "-M", target.board, "-nographic", "-monitor", "none", "-serial", "none",
            "-semihosting-config", f"enable=on,target=native,arg=replay,arg={inp},arg={out}", "-kernel", str(elf)]
     if counts is not None:
         args = "".join(f",mark={m:#x}" for m in marks) + "".join(f",range={a:#x}:{b:#x}" for a, b in ranges)
-        cmd += ["-plugin", f"{PLUGIN}{args},out={counts}"]
+        cmd += ["-plugin", f"{PLUGIN}{args}{',snap=1' if snap else ''},out={counts}"]
     _run(cmd, timeout=timeout)
+
+
+def read_snapshots(path: Path) -> list[dict[int, int]]:
+    """The plugin's snap=1 records: one {instruction address: executions so far} per marker record."""
+    snaps: list[dict[int, int]] = []
+    for line in Path(path).read_text().splitlines():
+        f = line.split()
+        if f and f[0] == "M":
+            snaps.append({})
+        elif f and f[0] == "P" and snaps:
+            pc = int(f[1], 16)
+            snaps[-1][pc] = snaps[-1].get(pc, 0) + int(f[2])
+    return snaps
 
 
 def read_counts(path: Path) -> tuple[list[tuple[int, int]], list[int], int]:

@@ -25,12 +25,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import fwtools  # noqa: E402
 
+from vsa2gen.bench import cycles  # noqa: E402
 from vsa2gen.linknames import link_name  # noqa: E402
 
 # Footprint targets of the firmware (docs/firmware.md).
 TARGET_TEXT_BYTES = 16 * 1024
 TARGET_RUNTIME_BYTES = 512
 TARGET_STACK_BYTES = 1024
+CYCLES_LABEL = "estimated cycles / vsa2_step, free motion, reaction (mean; cycle model of docs/bench.md)"
 # vsa2_step in free motion on the M4F: mean and max instructions per step.
 TARGET_INSN_FREE_M4F = 1200
 TARGET_INSN_FREE_MAX_M4F = 1600
@@ -104,10 +106,24 @@ def static_stack(graph: dict[str, set[str]], su: dict[str, dict[str, Any]], root
     return depth(root, frozenset({root}))
 
 
+def replay_address_counts(t: fwtools.Target, elf: Path, inp: Path, work: Path, tag: str,
+                          inside: list[tuple[int, int]]) -> dict[int, int]:
+    """Executions of each instruction address within `inside` (address ranges) over the replay of
+    `inp`: the plugin's snapshots at the call of vsa2_fw_replay in main and after it."""
+    out, counts = work / f"{tag}_snap.out", work / f"{tag}_snap.counts"
+    fwtools.run_qemu(t, elf, inp, out, marks=fwtools.call_site(elf, "main", "vsa2_fw_replay"), counts=counts,
+                     snap=True)
+    a, b = fwtools.read_snapshots(counts)[:2]
+    return {pc: n - a.get(pc, 0) for pc, n in b.items()
+            if n != a.get(pc, 0) and any(lo <= pc < hi for lo, hi in inside)}
+
+
 def replay_counts(t: fwtools.Target, elf: Path, inp: Path, work: Path, tag: str, funcs: dict[str, tuple[int, int]],
-                  below: set[str]) -> tuple[dict[str, Any], np.ndarray, dict[str, dict[str, float]]]:
+                  below: set[str]) -> tuple[dict[str, Any], np.ndarray, dict[str, dict[str, float]], dict[str, float]]:
     """Replay `inp` on target t under QEMU with the counting plugin: the replay output, the
-    instructions of each vsa2_step, and the flat per-function profile per mode."""
+    instructions of each vsa2_step, the flat per-function profile per mode, and the estimated
+    cycles per step per mode (vsa2gen/bench/cycles.py on the per-address counts of the functions
+    vsa2_step can reach)."""
     out, counts = work / f"{tag}.out", work / f"{tag}.counts"
     step = link_name("vsa2_step", t.precision)  # the symbol of vsa2_step in this precision
     marks = [a for w in ("vsa2_fw_step_free", "vsa2_fw_step_react") for a in fwtools.call_site(elf, w, step)]
@@ -138,7 +154,14 @@ def replay_counts(t: fwtools.Target, elf: Path, inp: Path, work: Path, tag: str,
                "reaction": {f: (b - a) / n_react for f, a, b in zip(funcs, in_func_free, in_func)
                             if b - a and f in below} if n_react else {}}
     profile = {m: dict(sorted(v.items(), key=lambda kv: -kv[1])) for m, v in profile.items()}
-    return res, per_step, profile
+    inside = [funcs[f] for f in below if f in funcs]
+    insns = cycles.disassemble(elf)
+    c_head = replay_address_counts(t, elf, head, work, f"{tag}_free", inside)
+    c_all = replay_address_counts(t, elf, inp, work, tag, inside)
+    c_react = {pc: n - c_head.get(pc, 0) for pc, n in c_all.items() if n != c_head.get(pc, 0)}
+    est = {"free": cycles.estimate(insns, c_head, t.name) / n_free,
+           "reaction": cycles.estimate(insns, c_react, t.name) / n_react if n_react else float("nan")}
+    return res, per_step, profile, est
 
 
 def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -151,8 +174,9 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
     funcs = fwtools.functions(elf)
     graph = call_graph(elf)
     below = reachable(graph, step)
-    res, per_step, profile = replay_counts(t, elf, build / f"replay_in_{t.precision}.bin", work, name, funcs, below)
-    rob_res, rob_per_step, rob_profile = replay_counts(
+    res, per_step, profile, est = replay_counts(t, elf, build / f"replay_in_{t.precision}.bin", work, name, funcs,
+                                                below)
+    rob_res, rob_per_step, rob_profile, rob_est = replay_counts(
         t, elf, build / f"replay{fwtools.LAWS['robust']}_in_{t.precision}.bin", work, f"{name}_robust", funcs, below)
     objs = lib_objects(build, name)
     lib_defined = {s for o in objs for s in fwtools.symbols(o)}
@@ -171,6 +195,7 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
         "objects": {k: v for k, v in sz.items() if k != "total"},
         "linked_library_code_bytes": linked_text,
         "profile_instructions_per_step": {m: {f: round(v, 1) for f, v in p.items()} for m, p in profile.items()},
+        "cycles_per_step_free_est": est["free"], "cycles_per_step_reaction_est": est["reaction"],
         "elf_text_bytes": elf_sz["replay.elf"]["text"], "elf_data_bytes": elf_sz["replay.elf"]["data"],
         "elf_bss_bytes": elf_sz["replay.elf"]["bss"],
         "max_stack_bytes": int(res["max_stack_bytes"]),
@@ -180,6 +205,7 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
         "forbidden_symbols": [s for s in undef if s not in ALLOWED[t.precision]],
         "runtime_struct_bytes": int(res["runtime_bytes"]),
         "robust": {"max_stack_bytes": int(rob_res["max_stack_bytes"]), "static_stack_bytes_all_laws": static_all,
+                   "cycles_per_step_free_est": rob_est["free"], "cycles_per_step_reaction_est": rob_est["reaction"],
                    "static_stack_chain_all_laws": chain_all,
                    "profile_instructions_per_step": {m: {f: round(v, 1) for f, v in p.items()}
                                                      for m, p in rob_profile.items()}},
@@ -278,6 +304,8 @@ def markdown(rep: dict[str, Any]) -> str:
              row("instructions / vsa2_step, reaction (mean, max)",
                  [f"{T[n]['instructions_per_step_reaction']:.0f}, {T[n]['instructions_per_step_reaction_max']}"
                   for n in names]) + " |",
+             row(CYCLES_LABEL, [f"{T[n]['cycles_per_step_free_est']:.0f}, {T[n]['cycles_per_step_reaction_est']:.0f}"
+                                for n in names]) + " |",
              row("replay max abs torque diff vs host (tolerance)",
                  [f"{T[n]['replay_max_abs_diff']:.3g} ({T[n]['replay_tolerance']:.3g})" for n in names]) + " |",
              row("undefined symbols (library)", [" ".join(T[n]["undefined_symbols"]) for n in names]) + " libm only |",
@@ -322,6 +350,8 @@ def robust_markdown(rep: dict[str, Any]) -> list[str]:
              row("instructions / vsa2_step, reaction (mean, max)",
                  [f"{R[n]['instructions_per_step_reaction']:.0f}, {R[n]['instructions_per_step_reaction_max']}"
                   for n in names]) + " |",
+             row(CYCLES_LABEL, [f"{R[n]['cycles_per_step_free_est']:.0f}, {R[n]['cycles_per_step_reaction_est']:.0f}"
+                                for n in names]) + " |",
              row("replay max abs torque diff vs host (tolerance)",
                  [f"{R[n]['replay_max_abs_diff']:.3g} ({R[n]['replay_tolerance']:.3g})" for n in names]) + " |",
              "",

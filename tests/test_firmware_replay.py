@@ -172,3 +172,17 @@ def test_robust_counts_and_stack(report: dict, name: str) -> None:
     static = r["static_stack_bytes_all_laws"]
     assert static - wrapped - 8 <= r["max_stack_bytes"] <= static + 512
     assert r["max_stack_bytes"] > t["max_stack_bytes"]
+
+
+@pytest.mark.parametrize("name", ["m4f", "m7"])
+def test_cycle_estimates_bound_the_instruction_counts(report: dict, name: str) -> None:
+    """Estimated cycles per vsa2_step (the cycle model of vsa2gen/bench/cycles.py on the replay's
+    per-address counts): every instruction takes at least one cycle and the step's loads (2), taken
+    branches (3) and divisions (14, 30 in double on the M7) add at least 5 %; at most 3 per
+    instruction (the dearest other instruction, a multiply-accumulate) plus 30 for each of up to
+    20 divisions."""
+    t = report["targets"][name]
+    for law in (t, t["robust"]):
+        for mode in ("free", "reaction"):
+            insns, cyc = law[f"instructions_per_step_{mode}"], law[f"cycles_per_step_{mode}_est"]
+            assert 1.05 * insns < cyc < 3.0 * insns + 30 * 20, (name, mode, insns, cyc)
