@@ -279,45 +279,65 @@ def compare(name: str, tgt: dict[str, Any], ref: dict[str, Any], shifted: list[d
     }
 
 
+def _row(label: str, vals: list[str]) -> str:
+    """A table row without its last cell (the caller appends the target column)."""
+    return f"| {label} | " + " | ".join(vals) + " |"
+
+
+def _step_rows(S: dict[str, dict[str, Any]], names: list[str], free_target: str = "") -> list[str]:
+    """The per-step rows of a replay's table (S: the replay's entry per target): instructions in
+    free motion and reaction, estimated cycles, agreement with the host."""
+    return [
+        _row("instructions / vsa2_step, free motion (mean, max)",
+             [f"{S[n]['instructions_per_step_free']:.0f}, {S[n]['instructions_per_step_free_max']}" for n in names])
+        + f"{free_target} |",
+        _row("instructions / vsa2_step, reaction (mean, max)",
+             [f"{S[n]['instructions_per_step_reaction']:.0f}, {S[n]['instructions_per_step_reaction_max']}"
+              for n in names]) + " |",
+        _row(CYCLES_LABEL, [f"{S[n]['cycles_per_step_free_est']:.0f}, {S[n]['cycles_per_step_reaction_est']:.0f}"
+                            for n in names]) + " |",
+        _row("replay max abs torque diff vs host (tolerance)",
+             [f"{S[n]['replay_max_abs_diff']:.3g} ({S[n]['replay_tolerance']:.3g})" for n in names]) + " |",
+    ]
+
+
+def _host_line(H: dict[str, Any]) -> str:
+    return (f"Host (x86-64, gcc, callgrind): free motion {H['instructions_per_step_free']:.0f}, reaction "
+            f"{H['instructions_per_step_reaction']:.0f} instructions per vsa2_step (f64); f32: "
+            f"{H['f32']['instructions_per_step_free']:.0f} / {H['f32']['instructions_per_step_reaction']:.0f}.")
+
+
+def _profile_lines(S: dict[str, dict[str, Any]], names: list[str], what: str, how: str) -> list[str]:
+    lines = []
+    for n in names:
+        for mode, prof in S[n]["profile_instructions_per_step"].items():
+            top = ", ".join(f"{f} {v:.0f}" for f, v in list(prof.items())[:12])
+            lines += [f"Profile {n}, {what}{mode} (instructions per step by function, {how}): {top}.", ""]
+    return lines
+
+
 def markdown(rep: dict[str, Any]) -> str:
     T, H = rep["targets"], rep["host"]
     names = list(T)
-    row = lambda label, vals: f"| {label} | " + " | ".join(vals) + " |"  # noqa: E731
     lines = ["# Firmware report", "",
              f"Trajectory: {rep['trajectory']['steps']} steps at dt = {rep['trajectory']['dt']} s "
              f"({rep['trajectory']['free_steps']} free motion, {rep['trajectory']['reaction_steps']} reaction), "
              "recorded in closed loop (firmware/record.py).", "",
              "| | " + " | ".join(f"{n} ({T[n]['cpu']})" for n in names) + " | target |",
              "|---|" + "---|" * len(names) + "---|",
-             row("library .text / .data / .bss [B]", [f"{T[n]['text_bytes']} / {T[n]['data_bytes']} / "
+             _row("library .text / .data / .bss [B]", [f"{T[n]['text_bytes']} / {T[n]['data_bytes']} / "
                                                        f"{T[n]['bss_bytes']}" for n in names]) + f" .text <= {TARGET_TEXT_BYTES} (M4F) |",
-             row("library code linked into the replay (--gc-sections) [B]",
+             _row("library code linked into the replay (--gc-sections) [B]",
                  [str(T[n]["linked_library_code_bytes"]) for n in names]) + " |",
-             row("replay ELF .text / .data / .bss [B]", [f"{T[n]['elf_text_bytes']} / {T[n]['elf_data_bytes']} / "
+             _row("replay ELF .text / .data / .bss [B]", [f"{T[n]['elf_text_bytes']} / {T[n]['elf_data_bytes']} / "
                                                          f"{T[n]['elf_bss_bytes']}" for n in names]) + " |",
-             row("sizeof(vsa2_runtime) [B]", [str(T[n]["runtime_struct_bytes"]) for n in names]) + f" <= {TARGET_RUNTIME_BYTES} |",
-             row("stack of one vsa2_step, measured [B]", [str(T[n]["max_stack_bytes"]) for n in names]) + f" <= {TARGET_STACK_BYTES} |",
-             row("stack, static (library frames) [B]", [str(T[n]["static_stack_bytes"]) for n in names]) + " |",
-             row("instructions / vsa2_step, free motion (mean, max)",
-                 [f"{T[n]['instructions_per_step_free']:.0f}, {T[n]['instructions_per_step_free_max']}" for n in names])
-             + f" <= {TARGET_INSN_FREE_M4F}, <= {TARGET_INSN_FREE_MAX_M4F} (M4F) |",
-             row("instructions / vsa2_step, reaction (mean, max)",
-                 [f"{T[n]['instructions_per_step_reaction']:.0f}, {T[n]['instructions_per_step_reaction_max']}"
-                  for n in names]) + " |",
-             row(CYCLES_LABEL, [f"{T[n]['cycles_per_step_free_est']:.0f}, {T[n]['cycles_per_step_reaction_est']:.0f}"
-                                for n in names]) + " |",
-             row("replay max abs torque diff vs host (tolerance)",
-                 [f"{T[n]['replay_max_abs_diff']:.3g} ({T[n]['replay_tolerance']:.3g})" for n in names]) + " |",
-             row("undefined symbols (library)", [" ".join(T[n]["undefined_symbols"]) for n in names]) + " libm only |",
-             "",
-             f"Host (x86-64, gcc, callgrind): free motion {H['instructions_per_step_free']:.0f}, reaction "
-             f"{H['instructions_per_step_reaction']:.0f} instructions per vsa2_step (f64); f32: "
-             f"{H['f32']['instructions_per_step_free']:.0f} / {H['f32']['instructions_per_step_reaction']:.0f}.", ""]
-    for n in names:
-        for mode, prof in T[n]["profile_instructions_per_step"].items():
-            top = ", ".join(f"{f} {v:.0f}" for f, v in list(prof.items())[:12])
-            lines.append(f"Profile {n}, {mode} (instructions per step by function, exclusive, QEMU plugin): {top}.")
-            lines.append("")
+             _row("sizeof(vsa2_runtime) [B]", [str(T[n]["runtime_struct_bytes"]) for n in names]) + f" <= {TARGET_RUNTIME_BYTES} |",
+             _row("stack of one vsa2_step, measured [B]", [str(T[n]["max_stack_bytes"]) for n in names]) + f" <= {TARGET_STACK_BYTES} |",
+             _row("stack, static (library frames) [B]", [str(T[n]["static_stack_bytes"]) for n in names]) + " |",
+             *_step_rows(T, names, f" <= {TARGET_INSN_FREE_M4F}, <= {TARGET_INSN_FREE_MAX_M4F} (M4F)"),
+             _row("undefined symbols (library)", [" ".join(T[n]["undefined_symbols"]) for n in names]) + " libm only |",
+             "", _host_line(H), ""]
+    lines += _profile_lines(T, names, "", "exclusive, QEMU plugin")
     lines += robust_markdown(rep)
     lines.append("Stack per function (-fstack-usage, bytes):")
     lines.append("")
@@ -335,34 +355,16 @@ def robust_markdown(rep: dict[str, Any]) -> list[str]:
     T, H, tr = rep["targets"], rep["host"]["robust"], rep["trajectory_robust"]
     names = list(T)
     R = {n: T[n]["robust"] for n in names}
-    row = lambda label, vals: f"| {label} | " + " | ".join(vals) + " |"  # noqa: E731
     lines = ["## Robust law (cfg.law = VSA2_LAW_ROBUST)", "",
              f"Trajectory: the same scenario with the robust law in the loop, {tr['steps']} steps "
              f"({tr['free_steps']} free motion, {tr['reaction_steps']} reaction: retract and stiffness drop).", "",
              "| | " + " | ".join(names) + " | target |",
              "|---|" + "---|" * len(names) + "---|",
-             row("stack of one vsa2_step, measured (static, both laws) [B]",
+             _row("stack of one vsa2_step, measured (static, both laws) [B]",
                  [f"{R[n]['max_stack_bytes']} ({R[n]['static_stack_bytes_all_laws']})" for n in names])
              + f" <= {TARGET_STACK_BYTES} |",
-             row("instructions / vsa2_step, free motion (mean, max)",
-                 [f"{R[n]['instructions_per_step_free']:.0f}, {R[n]['instructions_per_step_free_max']}" for n in names])
-             + " |",
-             row("instructions / vsa2_step, reaction (mean, max)",
-                 [f"{R[n]['instructions_per_step_reaction']:.0f}, {R[n]['instructions_per_step_reaction_max']}"
-                  for n in names]) + " |",
-             row(CYCLES_LABEL, [f"{R[n]['cycles_per_step_free_est']:.0f}, {R[n]['cycles_per_step_reaction_est']:.0f}"
-                                for n in names]) + " |",
-             row("replay max abs torque diff vs host (tolerance)",
-                 [f"{R[n]['replay_max_abs_diff']:.3g} ({R[n]['replay_tolerance']:.3g})" for n in names]) + " |",
-             "",
-             f"Host (x86-64, gcc, callgrind): free motion {H['instructions_per_step_free']:.0f}, reaction "
-             f"{H['instructions_per_step_reaction']:.0f} instructions per vsa2_step (f64); f32: "
-             f"{H['f32']['instructions_per_step_free']:.0f} / {H['f32']['instructions_per_step_reaction']:.0f}.", ""]
-    for n in names:
-        for mode, prof in R[n]["profile_instructions_per_step"].items():
-            top = ", ".join(f"{f} {v:.0f}" for f, v in list(prof.items())[:12])
-            lines.append(f"Profile {n}, robust law, {mode} (instructions per step by function, exclusive): {top}.")
-            lines.append("")
+             *_step_rows(R, names), "", _host_line(H), ""]
+    lines += _profile_lines(R, names, "robust law, ", "exclusive")
     return lines
 
 
