@@ -1366,8 +1366,8 @@ static int vsa2_params_finite(const vsa2_params *p)
 
 /* The ranges alone: 0 for NaN, not for inf. Short-circuit `&&`: on Cortex-M each `&` of a
  * comparison costs an IT block and a move more than a compare and branch (M4F: 14 instructions
- * per law call, make bench); inline saves the call (M7: 7). The laws' success path needs no more: an infinite M or B zeroes a row of A
- * (singular), and every other parameter reaches tau or aux through a product with a state
+ * per law call, make bench); inline saves the call (M7: 7). The laws' success path needs no
+ * more: an infinite M or B zeroes a row of A (singular), and every other parameter reaches tau or aux through a product with a state
  * term or a sum with a finite one (inf * 0 is NaN), so the result check fails and the failure
  * path reports VSA2_E_NONFINITE (tests/test_core_errors.py). */
 static inline int vsa2_params_ranges(const vsa2_params *p)
@@ -1888,9 +1888,6 @@ int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_r
         rc = VSA2_E_RANGE;
     }
     if (rc != VSA2_OK) {
-        if (!(isfinite(kR) && isfinite(r) && vsa2_all_finite(kr, VSA2_NKR) && vsa2_all_finite(sd, VSA2_NSD))) {
-            rc = VSA2_E_NONFINITE;
-        }
         vsa2_zero(tau, VSA2_NTAU);
     }
     return rc;

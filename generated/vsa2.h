@@ -364,7 +364,8 @@ int vsa2_rt_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real k
 
 /* vsa2_react on the step whose tracking law (gains kq, ks; references qd, sd_track) left *lt and
  * aux at the same x: w = v - b is affine in v, so (17)'s w is lt->w - v(13) + v(17), without a
- * second model evaluation. */
+ * second model evaluation. Its inputs come from the runtime's validated state, so a failure is
+ * VSA2_E_RANGE or VSA2_E_SINGULAR (vsa2_step classifies from the measurement). */
 int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real qd[5],
                    const vsa2_real sd_track[3], const vsa2_real kr[3], vsa2_real kR, const vsa2_real x[6],
                    const vsa2_real aux[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2]);
