@@ -18,7 +18,7 @@
 #define BENCH_CASE_LEN 14
 
 typedef struct {
-    double p[7];        /* vsa2_params order: r_over_l, k, B, D, M, Dq, mgd */
+    double p[8];        /* vsa2_params order: r_over_l, k1, k2, B, D, M, Dq, mgd */
     double kq[4];       /* k_q0 .. k_q3 of (13) */
     double ks[2];       /* k_s0, k_s1 of (13) */
     double kI;          /* observer gain [1/s] */

@@ -38,12 +38,12 @@ static bench_real bench_max_abs(bench_real a, bench_real b)
  * row implements the same documented behaviour and the comparison is about the kernels:
  * parameters finite and in range, the static deflection bound |phi_i| < pi, the kernel's
  * domain margins, the row-scaled solve with its singularity test, finite results. */
-static int bench_peer_params_ok(const bench_real p[7])
+static int bench_peer_params_ok(const bench_real p[8])
 {
     return (p[0] * BENCH_R(0.0) + p[1] * BENCH_R(0.0) + p[2] * BENCH_R(0.0) + p[3] * BENCH_R(0.0) +
-            p[4] * BENCH_R(0.0) + p[5] * BENCH_R(0.0) + p[6] * BENCH_R(0.0) == BENCH_R(0.0)) &
-           (p[0] > BENCH_R(1.0)) & (p[1] > BENCH_R(0.0)) & (p[2] > BENCH_R(0.0)) & (p[3] >= BENCH_R(0.0)) &
-           (p[4] > BENCH_R(0.0)) & (p[5] >= BENCH_R(0.0));
+            p[4] * BENCH_R(0.0) + p[5] * BENCH_R(0.0) + p[6] * BENCH_R(0.0) + p[7] * BENCH_R(0.0) == BENCH_R(0.0)) &
+           (p[0] > BENCH_R(1.0)) & (p[1] > BENCH_R(0.0)) & (p[2] > BENCH_R(0.0)) & (p[3] > BENCH_R(0.0)) &
+           (p[4] >= BENCH_R(0.0)) & (p[5] > BENCH_R(0.0)) & (p[6] >= BENCH_R(0.0));
 }
 
 static int bench_peer_deflections_ok(const bench_real x[6])

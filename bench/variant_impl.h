@@ -36,7 +36,7 @@ typedef double bench_real;
 
 #if defined(BENCH_PEER)
 #include "peer_glue.h"
-static void bench_peer_kernel(const bench_real p[7], const bench_real kq[4], const bench_real ks[2],
+static void bench_peer_kernel(const bench_real p[8], const bench_real kq[4], const bench_real ks[2],
                               const bench_real x[6], const bench_real qd[5], const bench_real sd[3],
                               bench_real A[4], bench_real w[2], bench_real margin[2], bench_real ph[2]);
 #else
@@ -44,7 +44,7 @@ static void bench_peer_kernel(const bench_real p[7], const bench_real kq[4], con
 #endif
 
 typedef struct {
-    bench_real p[7], kq[4], ks[2];
+    bench_real p[8], kq[4], ks[2];
     bench_real cases[BENCH_MAX_CASES][BENCH_CASE_LEN];
     bench_real tau_prev[2], tau[2], r;
     int n_cases;
@@ -68,7 +68,7 @@ int BENCH_FN(_init)(void *vctx, const bench_problem *pb)
         return -100;
     }
     c->n_cases = pb->n_cases;
-    for (i = 0; i < 7; ++i) {
+    for (i = 0; i < 8; ++i) {
         c->p[i] = (bench_real)pb->p[i];
     }
     for (i = 0; i < 4; ++i) {
@@ -93,12 +93,13 @@ int BENCH_FN(_init)(void *vctx, const bench_problem *pb)
     }
 #else
     c->params.r_over_l = c->p[0];
-    c->params.k = c->p[1];
-    c->params.B = c->p[2];
-    c->params.D = c->p[3];
-    c->params.M = c->p[4];
-    c->params.Dq = c->p[5];
-    c->params.mgd = c->p[6];
+    c->params.k1 = c->p[1];
+    c->params.k2 = c->p[2];
+    c->params.B = c->p[3];
+    c->params.D = c->p[4];
+    c->params.M = c->p[5];
+    c->params.Dq = c->p[6];
+    c->params.mgd = c->p[7];
     return vsa2_observer_init(&c->obs, &c->params, (bench_real)pb->kI, (bench_real)pb->dt, c->cases[0]);
 #endif
 }

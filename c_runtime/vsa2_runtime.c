@@ -231,14 +231,26 @@ static int rt_nonfinite_field(const vsa2_runtime_config *c)
     return VSA2_CFG_OK;
 }
 
+/* Device stiffness 2 (sigma_1(a) + sigma_2(a)) with both deflections at a; s1, s2: scratch. */
+static int rt_sigma_even(const vsa2_params *p, vsa2_real a, vsa2_real s1[VSA2_NSPRING], vsa2_real s2[VSA2_NSPRING],
+                         vsa2_real *sigma)
+{
+    int rc = vsa2_spring(p, 1, a, s1);
+    if (rc == VSA2_OK) {
+        rc = vsa2_spring(p, 2, a, s2);
+    }
+    *sigma = VSA2_R(2.0) * (s1[2] + s2[2]);
+    return rc;
+}
+
 /* Full validation; on success fills d. *field gets the VSA2_CFG_* id of the first bad field:
  * the first non-finite one if any (VSA2_E_NONFINITE wins over VSA2_E_RANGE), else the first
  * one out of range. */
 static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
 {
-    vsa2_real s[VSA2_NSPRING];
+    vsa2_real s[VSA2_NSPRING], s2[VSA2_NSPRING];
     vsa2_real qd[VSA2_NQD], sd[VSA2_NSD];
-    vsa2_real sigma_hi, ref_lo, ref_hi;
+    vsa2_real sigma_hi, band_lo, ref_lo, ref_hi;
     int rc;
     *field = VSA2_CFG_OK;
     d->phi_max = d->sigma_min = d->lp_alpha = VSA2_R(0.0);
@@ -258,8 +270,9 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
 
     RT_CHECK(VSA2_CFG_PARAMS, vsa2_params_check(&c->params));
     RT_CHECK(VSA2_CFG_PARAMS, vsa2_phi_max(&c->params, &d->phi_max));
-    RT_CHECK(VSA2_CFG_PARAMS, vsa2_spring(&c->params, VSA2_R(0.0), s));
-    d->sigma_min = VSA2_R(4.0) * s[2];
+    /* The device stiffness 2 (sigma_1(phi1) + sigma_2(phi2)) over both |phi_i| <= a is smallest at
+     * phi = 0 and largest at |phi_i| = a (each sigma_i(phi) = k_i g(phi) is even and grows with |phi|). */
+    RT_CHECK(VSA2_CFG_PARAMS, rt_sigma_even(&c->params, VSA2_R(0.0), s, s2, &d->sigma_min));
     RT_CHECK(VSA2_CFG_DT, rt_field(isfinite(c->dt), c->dt > VSA2_R(0.0)));
     RT_CHECK(VSA2_CFG_KQ, rt_field(vsa2_all_finite(c->kq, VSA2_NKQ), rt_hurwitz4(c->kq)));
     RT_CHECK(VSA2_CFG_KS, rt_field(vsa2_all_finite(c->ks, VSA2_NKS), rt_hurwitz2(c->ks)));
@@ -273,9 +286,8 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
     RT_CHECK(VSA2_CFG_TAU_MAX, rt_field(isfinite(c->tau_max), c->tau_max > VSA2_R(0.0)));
     RT_CHECK(VSA2_CFG_PHI_GUARD, rt_field(isfinite(c->phi_guard),
                                           c->phi_guard > VSA2_R(0.0) && c->phi_guard < d->phi_max));
-    /* Highest stiffness reachable with both |phi_i| <= phi_guard (sigma(phi) is even and grows with |phi|). */
-    RT_CHECK(VSA2_CFG_PHI_GUARD, vsa2_spring(&c->params, c->phi_guard, s));
-    sigma_hi = VSA2_R(4.0) * s[2];
+    /* Highest stiffness reachable with both |phi_i| <= phi_guard. */
+    RT_CHECK(VSA2_CFG_PHI_GUARD, rt_sigma_even(&c->params, c->phi_guard, s, s2, &sigma_hi));
     RT_CHECK(VSA2_CFG_GUARD_OMEGA,
              rt_field(isfinite(c->guard_omega),
                       c->guard_omega > VSA2_R(0.0) && c->guard_omega * c->dt <= RT_GUARD_OMEGA_DT_MAX));
@@ -293,13 +305,12 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
         RT_CHECK(VSA2_CFG_T_RETRACT, rt_field(isfinite(c->t_retract), c->t_retract >= VSA2_R(0.0)));
         RT_CHECK(VSA2_CFG_T_START, rt_field(isfinite(c->t_start), c->t_start >= VSA2_R(0.0)));
         /* The robust law keeps the deflections in its band: the stiffness it can reach is
-         * 4 sigma(phi_lo) .. 4 sigma(phi_hi) (sigma(phi) is even and grows with |phi|). */
-        RT_CHECK(VSA2_CFG_PHI_LIM, vsa2_spring(&c->params, c->phi_lim[0], s));
-        if (VSA2_R(4.0) * s[2] > d->sigma_min) {
-            d->sigma_min = VSA2_R(4.0) * s[2];
+         * 2 (sigma_1 + sigma_2)(phi_lo) .. 2 (sigma_1 + sigma_2)(phi_hi). */
+        RT_CHECK(VSA2_CFG_PHI_LIM, rt_sigma_even(&c->params, c->phi_lim[0], s, s2, &band_lo));
+        if (band_lo > d->sigma_min) {
+            d->sigma_min = band_lo;
         }
-        RT_CHECK(VSA2_CFG_PHI_LIM, vsa2_spring(&c->params, c->phi_lim[1], s));
-        sigma_hi = VSA2_R(4.0) * s[2];
+        RT_CHECK(VSA2_CFG_PHI_LIM, rt_sigma_even(&c->params, c->phi_lim[1], s, s2, &sigma_hi));
     }
     /* safe_damping dt <= B: the sampled damping of a free motor, 1 - safe_damping dt / B per
      * step, neither overshoots nor reverses the rate. */
@@ -519,9 +530,9 @@ static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
 {
     const vsa2_params *p = &rt->cfg.params;
     vsa2_real s1[VSA2_NSPRING], s2[VSA2_NSPRING];
-    int rc = vsa2_spring(p, x[0] - x[2], s1);
+    int rc = vsa2_spring(p, 1, x[0] - x[2], s1);
     if (rc == VSA2_OK) {
-        rc = vsa2_spring(p, x[1] - x[2], s2);
+        rc = vsa2_spring(p, 2, x[1] - x[2], s2);
     }
     if (rc == VSA2_OK) {
         rc = vsa2_reference(&rt->cfg.ref, t, rt->qd, rt->sd);

@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "build" / "firmware"
 PLUGIN = ROOT / "build" / "qemu-plugin" / "libinsn.so"
 
-IN_MAGIC, OUT_MAGIC = b"VSA2RIN2", b"VSA2ROUT"
+IN_MAGIC, OUT_MAGIC = b"VSA2RIN3", b"VSA2ROUT"
 IN_HEADER, OUT_HEADER = 16, 32
 DTYPES = {"f32": np.dtype("<f4"), "f64": np.dtype("<f8")}
 MODE_TRACK, MODE_REACT, MODE_FAULT = 0, 1, 2
@@ -49,7 +49,7 @@ TARGETS = {
 def config_values(cfg_c: Any) -> list[float]:
     """The VSA2_FW_CFG_N reals of a cffi `vsa2_runtime_config *`, in the file order of replay.h."""
     p, r = cfg_c.params, cfg_c.ref
-    vals = [p.r_over_l, p.k, p.B, p.D, p.M, p.Dq, p.mgd,
+    vals = [p.r_over_l, p.k1, p.k2, p.B, p.D, p.M, p.Dq, p.mgd,
             r.q_init, r.q_amp, r.a, r.t_mid, r.sigma_init, r.sigma_drop, cfg_c.dt]
     vals += list(cfg_c.kq) + list(cfg_c.ks) + list(cfg_c.kr)
     vals += [cfg_c.kR, cfg_c.kI, cfg_c.r_coll, cfg_c.r_filter_hz, cfg_c.sigma_react, cfg_c.t_drop,
@@ -59,8 +59,8 @@ def config_values(cfg_c: Any) -> list[float]:
     return [float(v) for v in vals]
 
 
-CFG_N = 43
-LAW_INDEX = 33  # position of `law` in config_values (0 = VSA2_LAW_PAPER, 1 = VSA2_LAW_ROBUST)
+CFG_N = 44
+LAW_INDEX = 34  # position of `law` in config_values (0 = VSA2_LAW_PAPER, 1 = VSA2_LAW_ROBUST)
 
 
 def write_input(path: Path, cfg_values: Sequence[float], x0: np.ndarray, states: np.ndarray, tau: np.ndarray,

@@ -4,7 +4,7 @@
 #include <stdint.h>
 #include <string.h>
 
-static const char in_magic[8] = {'V', 'S', 'A', '2', 'R', 'I', 'N', '2'};
+static const char in_magic[8] = {'V', 'S', 'A', '2', 'R', 'I', 'N', '3'};
 static const char out_magic[8] = {'V', 'S', 'A', '2', 'R', 'O', 'U', 'T'};
 
 #if defined(__arm__)
@@ -116,7 +116,8 @@ static void read_config(const unsigned char *in, vsa2_runtime_config *c, vsa2_re
 {
     size_t i = 0, j;
     c->params.r_over_l = get_real(in, i++);
-    c->params.k = get_real(in, i++);
+    c->params.k1 = get_real(in, i++);
+    c->params.k2 = get_real(in, i++);
     c->params.B = get_real(in, i++);
     c->params.D = get_real(in, i++);
     c->params.M = get_real(in, i++);

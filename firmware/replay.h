@@ -6,10 +6,10 @@
  *
  * Files are little-endian; "real" is vsa2_real of the build (4 or 8 bytes), stored raw.
  *
- * Input ("VSA2RIN2"):
+ * Input ("VSA2RIN3"):
  *   char magic[8]; uint32 real_bytes; uint32 n_steps;
  *   real cfg[VSA2_FW_CFG_N]   vsa2_runtime_config fields in declaration order, arrays expanded:
- *                             params (r_over_l k B D M Dq mgd), ref (q_init q_amp a t_mid
+ *                             params (r_over_l k1 k2 B D M Dq mgd), ref (q_init q_amp a t_mid
  *                             sigma_init sigma_drop), dt, kq[4], ks[2], kr[3], kR, kI, r_coll,
  *                             r_filter_hz, sigma_react, t_drop, tau_max, phi_guard, guard_omega,
  *                             reaction_enabled (0 or 1, as a real), law (VSA2_LAW_PAPER or
@@ -46,7 +46,7 @@
 
 #include "vsa2_runtime.h"
 
-#define VSA2_FW_CFG_N 43
+#define VSA2_FW_CFG_N 44
 #define VSA2_FW_IN_RECORD 8
 #define VSA2_FW_IN_HEADER 16
 #define VSA2_FW_OUT_HEADER 32

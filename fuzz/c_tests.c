@@ -46,7 +46,7 @@ static int zeros(const vsa2_real *v, int n)
     return 1;
 }
 
-static const vsa2_params PAPER = {(vsa2_real)1.75, 500, (vsa2_real)7.3, 0, (vsa2_real)0.1, 100, (vsa2_real)14.715};
+static const vsa2_params PAPER = {(vsa2_real)1.75, 500, 500, (vsa2_real)7.3, 0, (vsa2_real)0.1, 100, (vsa2_real)14.715};
 
 /* beta(phi) = asin(rho sin(phi/2)) - phi/2 in double: eq. (1), docs/errata.md. */
 static double beta(double phi)
@@ -61,22 +61,31 @@ static void test_geometry(void)
     EXPECT(vsa2_phi_max(&PAPER, &pm) == VSA2_OK);
     EXPECT(close_to((double)pm, 2 * asin(1 / 1.75), TOL, 0));
     /* beta'(0) = rho/2 - 1/2, so sigma(0) = k (rho/2 - 1/2)^2. */
-    EXPECT(vsa2_spring(&PAPER, 0, s) == VSA2_OK);
+    EXPECT(vsa2_spring(&PAPER, 1, 0, s) == VSA2_OK);
     EXPECT(s[0] == 0 && s[1] == 0);
     EXPECT(close_to((double)s[2], 500 * 0.375 * 0.375, TOL, 0));
+    {
+        /* Each side has its own spring constant: side 2 of k2 = 400. */
+        vsa2_params p = PAPER;
+        p.k2 = 400;
+        EXPECT(vsa2_spring(&p, 2, 0, s) == VSA2_OK && close_to((double)s[2], 400 * 0.375 * 0.375, TOL, 0));
+        EXPECT(vsa2_spring(&p, 1, 0, s) == VSA2_OK && close_to((double)s[2], 500 * 0.375 * 0.375, TOL, 0));
+        EXPECT(vsa2_spring(&p, 3, 0, s) == VSA2_E_RANGE && zeros(s, 5));
+        EXPECT(vsa2_spring(&p, 0, 0, s) == VSA2_E_RANGE && zeros(s, 5));
+    }
     /* beta odd, T odd, sigma even, sigma' odd. */
-    EXPECT(vsa2_spring(&PAPER, (vsa2_real)phi, sp) == VSA2_OK && vsa2_spring(&PAPER, (vsa2_real)-phi, sm) == VSA2_OK);
+    EXPECT(vsa2_spring(&PAPER, 1, (vsa2_real)phi, sp) == VSA2_OK && vsa2_spring(&PAPER, 1, (vsa2_real)-phi, sm) == VSA2_OK);
     EXPECT(close_to((double)sp[0], beta(phi), TOL, 0));
     EXPECT(sp[0] == -sm[0] && sp[1] == -sm[1] && sp[2] == sm[2] && sp[3] == -sm[3]);
     /* sigma = dT/dphi and sigma' = dsigma/dphi by central differences. */
-    EXPECT(vsa2_spring(&PAPER, (vsa2_real)(phi + FD_H), sp) == VSA2_OK &&
-           vsa2_spring(&PAPER, (vsa2_real)(phi - FD_H), sm) == VSA2_OK && vsa2_spring(&PAPER, (vsa2_real)phi, s) == VSA2_OK);
+    EXPECT(vsa2_spring(&PAPER, 1, (vsa2_real)(phi + FD_H), sp) == VSA2_OK &&
+           vsa2_spring(&PAPER, 1, (vsa2_real)(phi - FD_H), sm) == VSA2_OK && vsa2_spring(&PAPER, 1, (vsa2_real)phi, s) == VSA2_OK);
     EXPECT(close_to(((double)sp[1] - (double)sm[1]) / (2 * FD_H), (double)s[2], 50 * TOL, 0));
     EXPECT(close_to(((double)sp[2] - (double)sm[2]) / (2 * FD_H), (double)s[3], 50 * TOL, 0));
     /* Outside the domain and non-finite inputs: documented codes, zeroed outputs. */
-    EXPECT(vsa2_spring(&PAPER, (vsa2_real)1.3, s) == VSA2_E_RANGE && zeros(s, 5));
-    EXPECT(vsa2_spring(&PAPER, (vsa2_real)NAN, s) == VSA2_E_NONFINITE && zeros(s, 5));
-    EXPECT(vsa2_spring(NULL, 0, s) == VSA2_E_RANGE && zeros(s, 5));
+    EXPECT(vsa2_spring(&PAPER, 1, (vsa2_real)1.3, s) == VSA2_E_RANGE && zeros(s, 5));
+    EXPECT(vsa2_spring(&PAPER, 2, (vsa2_real)NAN, s) == VSA2_E_NONFINITE && zeros(s, 5));
+    EXPECT(vsa2_spring(NULL, 1, 0, s) == VSA2_E_RANGE && zeros(s, 5));
 }
 
 /* Antagonistic state with preload 0.9 rad at q, some velocities. */
@@ -100,7 +109,7 @@ static void test_outputs_and_laws(void)
     int i;
     state(x, 0.5);
     EXPECT(vsa2_outputs(&PAPER, x, y, b, A) == VSA2_OK);
-    EXPECT(vsa2_spring(&PAPER, x[0] - x[2], s1) == VSA2_OK && vsa2_spring(&PAPER, x[1] - x[2], s2) == VSA2_OK);
+    EXPECT(vsa2_spring(&PAPER, 1, x[0] - x[2], s1) == VSA2_OK && vsa2_spring(&PAPER, 2, x[1] - x[2], s2) == VSA2_OK);
     /* Model (6): M ddq = 2 (T1 + T2) - Dq dq - mgd sin q; sigma = 2 (sigma1 + sigma2). */
     EXPECT(y[0] == x[2] && y[1] == x[5]);
     EXPECT(close_to((double)y[2], (2 * ((double)s1[1] + (double)s2[1]) - 100 * (double)x[5] - 14.715 * sin((double)x[2])) / 0.1,
@@ -174,7 +183,7 @@ static void test_observer(void)
     const double alpha = exp(-1000 * 1e-4);
     int k;
     p.mgd = 0;
-    EXPECT(vsa2_spring(&p, x[0], s) == VSA2_OK);
+    EXPECT(vsa2_spring(&p, 1, x[0], s) == VSA2_OK);
     EXPECT(vsa2_observer_init(&o, &p, kI, dt, x) == VSA2_OK);
     tau[0] = 2 * s[1] + (vsa2_real)3.0;
     tau[1] = -2 * s[1] + (vsa2_real)2.0;

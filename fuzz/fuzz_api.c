@@ -152,8 +152,8 @@ static int precedence_ok(int rc, int any_nonfinite)
 
 static int params_finite(const vsa2_params *p)
 {
-    const vsa2_real v[7] = {p->r_over_l, p->k, p->B, p->D, p->M, p->Dq, p->mgd};
-    return all_finite(v, 7);
+    const vsa2_real v[8] = {p->r_over_l, p->k1, p->k2, p->B, p->D, p->M, p->Dq, p->mgd};
+    return all_finite(v, 8);
 }
 
 static int code_ok(int rc, int allow_singular)
@@ -162,8 +162,8 @@ static int code_ok(int rc, int allow_singular)
 }
 
 /* Nominal arguments: the paper's preset, a preloaded antagonistic state, the runtime defaults. */
-static const double P_NOM[7] = {1.75, 500.0, 7.3, 0.0, 0.1, 100.0, 14.715};
-static const double P_SCALE[7] = {0.5, 300.0, 5.0, 1.0, 0.1, 100.0, 30.0};
+static const double P_NOM[8] = {1.75, 500.0, 500.0, 7.3, 0.0, 0.1, 100.0, 14.715};
+static const double P_SCALE[8] = {0.5, 300.0, 300.0, 5.0, 1.0, 0.1, 100.0, 30.0};
 static const double X_NOM[6] = {1.66, -0.10, 0.78, 1.0, 1.0, 1.0};
 static const double X_SCALE[6] = {1.0, 1.0, 1.0, 20.0, 20.0, 20.0};
 static const double KQ_NOM[4] = {360000.0, 60000.0, 3700.0, 100.0};
@@ -189,15 +189,16 @@ static const double DX_SCALE[6] = {2e-3, 2e-3, 2e-3, 2.0, 2.0, 2.0};
 
 static void rd_params(reader *r, vsa2_params *p)
 {
-    vsa2_real v[7];
-    rd_reals(r, v, 7, P_NOM, P_SCALE);
+    vsa2_real v[8];
+    rd_reals(r, v, 8, P_NOM, P_SCALE);
     p->r_over_l = v[0];
-    p->k = v[1];
-    p->B = v[2];
-    p->D = v[3];
-    p->M = v[4];
-    p->Dq = v[5];
-    p->mgd = v[6];
+    p->k1 = v[1];
+    p->k2 = v[2];
+    p->B = v[3];
+    p->D = v[4];
+    p->M = v[5];
+    p->Dq = v[6];
+    p->mgd = v[7];
 }
 
 static void rd_refparams(reader *r, vsa2_refparams *rp)
@@ -387,10 +388,16 @@ static void fuzz_small(reader *r, uint8_t nf, int which)
         FZ_CHECK(null_arg(nf, 1) || (rc == VSA2_OK ? isfinite(phi_max) && phi_max > 0 : phi_max == 0));
         FZ_CHECK(null_arg(nf, 0) || null_arg(nf, 1) || precedence_ok(rc, !params_finite(&p)));
     } else {
+        uint8_t sb = 1;
+        int side;
+        (void)rd_byte(r, &sb);
+        side = sb < 120 ? 1 : (sb < 240 ? 2 : (int)sb - 240); /* mostly 1 or 2, sometimes 0..15 */
         phi = rd_real(r, 0.5, 1.5);
-        rc = vsa2_spring(null_arg(nf, 0) ? NULL : &p, phi, s);
+        rc = vsa2_spring(null_arg(nf, 0) ? NULL : &p, side, phi, s);
         FZ_CHECK(code_ok(rc, 0));
-        FZ_CHECK(null_arg(nf, 0) || precedence_ok(rc, !(params_finite(&p) && isfinite(phi))));
+        FZ_CHECK(side == 1 || side == 2 || rc == VSA2_E_RANGE);
+        FZ_CHECK(null_arg(nf, 0) || !(side == 1 || side == 2) ||
+                 precedence_ok(rc, !(params_finite(&p) && isfinite(phi))));
         FZ_CHECK(rc == VSA2_OK ? all_finite(s, 5) : all_zero(s, 5));
     }
 }

@@ -50,10 +50,11 @@ def phi_max(rl: float) -> float:
 
 @dataclass(frozen=True)
 class Plant:
-    """Model (6) with parameters in the C struct's order (r_over_l, k, B, D, M, Dq, mgd)."""
+    """Model (6) with parameters in the C struct's order (r_over_l, k1, k2, B, D, M, Dq, mgd)."""
 
     r_over_l: float
-    k: float
+    k1: float
+    k2: float
     B: float
     D: float
     M: float
@@ -64,19 +65,23 @@ class Plant:
     def from_values(cls, values) -> "Plant":
         return cls(*(float(v) for v in values))
 
-    def torque(self, phi: np.ndarray | float) -> np.ndarray:
-        """Deflection torque of one side, T(phi) = k beta beta' (eq. 2)."""
-        return spring(phi, self.r_over_l, self.k)[1]
+    def k(self, side: int) -> float:
+        """Spring constant of side 1 or 2."""
+        return (self.k1, self.k2)[side - 1]
+
+    def torque(self, phi: np.ndarray | float, side: int) -> np.ndarray:
+        """Deflection torque of one side, T_i(phi) = k_i beta beta' (eq. 2)."""
+        return spring(phi, self.r_over_l, self.k(side))[1]
 
     def stiffness(self, x: np.ndarray) -> np.ndarray:
-        """Device stiffness 2(sigma(phi1) + sigma(phi2)) [torque/rad]."""
+        """Device stiffness 2(sigma_1(phi1) + sigma_2(phi2)) [torque/rad]."""
         x = np.asarray(x, dtype=float)
-        return 2 * (spring(x[0] - x[2], self.r_over_l, self.k)[2] + spring(x[1] - x[2], self.r_over_l, self.k)[2])
+        return 2 * (spring(x[0] - x[2], self.r_over_l, self.k1)[2] + spring(x[1] - x[2], self.r_over_l, self.k2)[2])
 
     def f(self, x: np.ndarray, tau: np.ndarray, tau_K: float = 0.0) -> np.ndarray:
         """dx/dt of model (6) for motor torques tau and external link torque tau_K."""
         th1, th2, q, dth1, dth2, dq = x
-        tj1, tj2 = self.torque(th1 - q), self.torque(th2 - q)
+        tj1, tj2 = self.torque(th1 - q, 1), self.torque(th2 - q, 2)
         return np.array([
             dth1, dth2, dq,
             (tau[0] - self.D * dth1 - 2 * tj1) / self.B,
@@ -121,7 +126,7 @@ def preload_state(plant: Plant, p: float, q: float = 0.0) -> tuple[np.ndarray, n
     """Rest state with deflections (p, -p) and the motor torques holding it (link in
     equilibrium only if mgd sin q = 0). Returns (x, tau)."""
     x = np.array([q + p, q - p, q, 0.0, 0.0, 0.0])
-    return x, 2 * np.array([plant.torque(p), plant.torque(-p)])
+    return x, 2 * np.array([plant.torque(p, 1), plant.torque(-p, 2)])
 
 
 def operating_states(rng: np.random.Generator, rl: float, n: int, frac: float = 0.95) -> np.ndarray:

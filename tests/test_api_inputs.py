@@ -48,7 +48,7 @@ def test_every_law_argument_is_named(lib: compiled.Library) -> None:
     with pytest.raises(TypeError, match=r"^r = \(1\+2j\) is invalid: must be a real number .*complex"):
         lib.react(P, KR, 2e5, KS, X, 1 + 2j, SD)
     with pytest.raises(TypeError, match=r"^phi = '0.1' is invalid"):
-        lib.spring(P, "0.1")
+        lib.spring(P, 1, "0.1")
     with pytest.raises(ValueError, match=r"^tau = .* shape \(2,\)"):
         lib.observer(P, 1e3, 1e-3, X).step(X, [1.0, 2.0, 3.0])
 
@@ -58,13 +58,13 @@ def test_params_keys_and_lengths(lib: compiled.Library) -> None:
     assert lib.params_check(d) == 0                    # as_dict() (with "units") is accepted
     with pytest.raises(ValueError, match=r"^p\['mass'\] = 1.0 is invalid: must be absent: the fields are r_over_l, k"):
         lib.outputs({**d, "mass": 1.0}, X)
-    del d["k"]
-    with pytest.raises(ValueError, match=r"missing k$"):
+    del d["k2"]
+    with pytest.raises(ValueError, match=r"missing k2$"):
         lib.outputs(d, X)
-    with pytest.raises(ValueError, match=r"^p = .* shape \(7,\)"):
-        lib.outputs(P.as_tuple()[:6], X)
-    with pytest.raises(TypeError, match=r"^p\['k'\] = 'stiff' is invalid"):
-        lib.outputs({**P.as_dict(), "k": "stiff"}, X)
+    with pytest.raises(ValueError, match=r"^p = .* shape \(8,\)"):
+        lib.outputs(P.as_tuple()[:7], X)
+    with pytest.raises(TypeError, match=r"^p\['k1'\] = 'stiff' is invalid"):
+        lib.outputs({**P.as_dict(), "k1": "stiff"}, X)
     # Out-of-range values are not a Python error: they are the C code's VSA2_E_RANGE.
     assert lib.params_check(P.as_tuple()[:1] + (-500.0,) + P.as_tuple()[2:]) == -2
 

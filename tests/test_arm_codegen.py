@@ -179,7 +179,7 @@ def test_error_codes_zero_outputs(lib: library.ArmLibrary, arm: description.Arm)
     assert code(lib.arm_track(arm, kq, ks, sing, qd, sd, check=False)) == "VSA2_E_SINGULAR"
     assert code(lib.arm_react(arm, kr, np.ones(n), ks, sing, np.zeros(n), sd, check=False)) == "VSA2_E_SINGULAR"
     vals = description.param_values(arm)
-    for field, value, want in (("k", -1.0, "VSA2_E_RANGE"), ("Izz", 0.0, "VSA2_E_RANGE"),
+    for field, value, want in (("k2", -1.0, "VSA2_E_RANGE"), ("Izz", 0.0, "VSA2_E_RANGE"),
                                ("r_over_l", 1.0, "VSA2_E_RANGE"), ("m", np.nan, "VSA2_E_NONFINITE")):
         off = 0
         for f in description.param_fields(arm):
@@ -214,15 +214,18 @@ def _arm_dict() -> dict:
     (lambda d: d["link"][0].update(colour="red"), "link[0].colour = 'red' is invalid: must be absent: the keys of "
                                                   "link[0] are length, mass, com, inertia, vsa"),
     (lambda d: d["link"][0].pop("inertia"), "link[0].inertia = <missing> is invalid: must be given (Izz"),
+    (lambda d: d["link"][0].update(vsa={"k2": 0.0}), "link[0].vsa.k2 = 0.0 is invalid: must be > 0"),
     (lambda d: d["link"][0].update(vsa={"k": 0.0}), "link[0].vsa.k = 0.0 is invalid: must be > 0"),
+    (lambda d: d["link"][0].update(vsa={"k": 400.0, "k1": 300.0}),
+     "link[0].vsa.k = 400.0 is invalid: must be absent when k1 are given (k sets both)"),
     (lambda d: d["link"][0].update(vsa={"kk": 1.0}), "link[0].vsa.kk = 1.0 is invalid: must be absent"),
     (lambda d: d["link"][0].update(length=[0.15]), "link[0].length = [0.15] is invalid: must be a number (not a list)"),
     (lambda d: d["link"][0].update(inertia=[0.025]), "link[0].inertia = [0.025] is invalid: must be a number"),
     (lambda d: d["link"][0].update(mass="30"), "link[0].mass = '30' is invalid: must be a number"),
     (lambda d: d["link"][0].update(mass=True), "link[0].mass = True is invalid: must be a number"),
     (lambda d: d["vsa"].update(r_over_l=0.5), "vsa.r_over_l = 0.5 is invalid: must be > 1"),
-    (lambda d: d["vsa"].pop("k"), "vsa.k = <missing> is invalid: must be given (spring stiffness [torque/rad], > 0)"),
-    (lambda d: d.pop("vsa"), "vsa = <missing> is invalid: must be given (a [vsa] table with r_over_l, k, B, D, Dq)"),
+    (lambda d: d["vsa"].pop("k"), "vsa.k1 = <missing> is invalid: must be given (spring stiffness of side 1 [torque/rad], > 0)"),
+    (lambda d: d.pop("vsa"), "vsa = <missing> is invalid: must be given (a [vsa] table with r_over_l, k1, k2, B, D, Dq, k)"),
     (lambda d: d.pop("kind"), "kind = <missing> is invalid"),
     (lambda d: d.update(vsa=3.0), "vsa = 3.0 is invalid: must be a table"),
     (lambda d: d.update(colour="red"), "colour = 'red' is invalid: must be absent: the keys at the top are name"),

@@ -31,7 +31,7 @@ def variant(arm: description.Arm) -> description.Arm:
     """arm2 with an off-axis centre of mass on both links and motor friction, so that no term
     of the general planar formulas is zero."""
     links = tuple(description.Link(a=l.a, m=l.m, com=(l.com[0], 0.01 * (j + 1)), inertia=l.inertia,
-                                   vsa=description.Vsa(l.vsa.r_over_l, l.vsa.k, l.vsa.B, 0.3, l.vsa.Dq))
+                                   vsa=description.Vsa(l.vsa.r_over_l, l.vsa.k1, l.vsa.k2, l.vsa.B, 0.3, l.vsa.Dq))
                   for j, l in enumerate(arm.links))
     return arm.replace(links=links, gravity=(9.81, 1.5))
 
@@ -179,18 +179,21 @@ def test_energy_of_unforced_undamped_rigid_arm_is_conserved(which: str, lib2, ar
 
 def test_energy_of_unforced_vsa_arm_is_conserved(lib2: library.ArmLibrary, arm2: description.Arm) -> None:
     """Full model (19) with D = Dq = 0 and tau = 0: ddq from the generated outputs (y block 2),
-    energy (motors, links, gravity, springs) from the independent plant."""
+    energy (motors, links, gravity, springs) from the independent plant. Springs differ per
+    side and per joint (k1, k2 of each joint's VSA)."""
+    ks = ((450.0, 560.0), (520.0, 480.0))
     links = tuple(description.Link(a=l.a, m=l.m, com=l.com, inertia=l.inertia,
-                                   vsa=description.Vsa(l.vsa.r_over_l, l.vsa.k, l.vsa.B, 0.0, 0.0))
-                  for l in arm2.links)
+                                   vsa=description.Vsa(l.vsa.r_over_l, *kj, l.vsa.B, 0.0, 0.0))
+                  for l, kj in zip(arm2.links, ks))
     arm = arm2.replace(links=links)
     p, pl = lib2.arm_params(arm), plant.Planar2(arm)
-    rl, k, B = 1.75, 500.0, 7.3
+    rl, B = 1.75, 7.3
+    k1, k2 = np.array([k[0] for k in ks]), np.array([k[1] for k in ks])
 
     def rhs(_t: float, x: np.ndarray) -> np.ndarray:
         y = lib2.arm_outputs(p, x)[0]
         th1, th2, q = x[0:2], x[2:4], x[4:6]
-        ddth = [-2 * plant.spring_T(th - q, rl, k) / B for th in (th1, th2)]
+        ddth = [-2 * plant.spring_T(th - q, rl, k) / B for th, k in ((th1, k1), (th2, k2))]
         return np.concatenate([x[6:12], *ddth, y[4:6]])
 
     x0 = np.array([0.9, 0.8, -0.8, -0.9, 0.3, -0.2, 0, 0, 0, 0, 1.0, -2.0])
@@ -250,8 +253,8 @@ def test_det_matches_numpy_and_closed_form(lib2: library.ArmLibrary, arm2: descr
         ph1, ph2 = rng.uniform(0.1, 1.0, 2), -rng.uniform(0.1, 1.0, 2)
         x = np.concatenate([q + ph1, q + ph2, q, rng.normal(0, 2, 6)])
         _, _, A, det = lib2.arm_outputs(arm2, x)
-        s1 = [one.spring(params.PAPER, v) for v in ph1]
-        s2 = [one.spring(params.PAPER, v) for v in ph2]
+        s1 = [one.spring(params.PAPER, 1, v) for v in ph1]
+        s2 = [one.spring(params.PAPER, 2, v) for v in ph2]
         closed = np.prod([4 * (a[2] * b[3] - b[2] * a[3]) / 7.3 ** 2 for a, b in zip(s1, s2)])
         closed /= np.linalg.det(pl.mass_matrix(q))
         np.testing.assert_allclose(det, np.linalg.det(A), rtol=1e-9)
@@ -270,7 +273,7 @@ def one_link(tmp_path_factory: pytest.TempPathFactory) -> tuple[library.ArmLibra
     arm = description.Arm(
         name="one", kind="planar", gravity=(P.mgd / (m * d), 0.0),
         links=(description.Link(a=0.1, m=m, com=(d, 0.0), inertia=(P.M - m * d * d,),
-                                vsa=description.Vsa(P.r_over_l, P.k, P.B, 0.4, P.Dq)),))
+                                vsa=description.Vsa(P.r_over_l, P.k1, P.k2, P.B, 0.4, P.Dq)),))
     out = tmp_path_factory.mktemp("one")
     core.write(render.render(arm), out)
     return library.load(arm, "f64", out), arm

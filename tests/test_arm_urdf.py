@@ -134,7 +134,7 @@ def test_urdf_generates_the_code_of_its_toml(wrist: description.Arm) -> None:
     back = description.from_dict(tomllib.loads(urdf.to_toml(wrist)), "wrist3.toml")
     assert back == wrist
     assert render.render(back, source="s") == render.render(wrist, source="s")
-    assert [l.vsa.k for l in wrist.links] == [500.0, 500.0, 300.0]   # [joint.wrist_roll] override
+    assert [(l.vsa.k1, l.vsa.k2) for l in wrist.links] == [(500.0, 500.0), (500.0, 500.0), (300.0, 300.0)]  # [joint.wrist_roll] k
     assert wrist.links[0].vsa.Dq == 10.0 and wrist.units == urdf.UNITS
 
 
@@ -143,7 +143,7 @@ def test_generate_urdf_command(tmp_path: Path, capsys: pytest.CaptureFixture[str
     err = capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["vsa2_wrist3.c", "vsa2_wrist3.h"]
     # Every default the conversion used is printed.
-    for text in ("name = 'wrist3' (default", "gravity = [0.0, 0.0, -9.81] (default", "vsa.k = 500.0 (default"):
+    for text in ("name = 'wrist3' (default", "gravity = [0.0, 0.0, -9.81] (default", "vsa.k1 = 500.0 (default", "vsa.k2 = 500.0 (default"):
         assert text in err, err
     assert cli.main(["generate", "--vsa", str(WRIST_VSA)]) == 2
     assert "--vsa applies only with --urdf" in capsys.readouterr().err

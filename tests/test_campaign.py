@@ -71,8 +71,8 @@ def test_draw_plant_scales_the_paper_preset() -> None:
     p = plant.params
     assert (p.B, p.M, p.Dq, p.mgd) == (p0.B * f["B"], p0.M * f["M"], p0.Dq * f["Dq"], p0.mgd * f["mgd"])
     assert p.D == 0.0 and f["D"] != 1.0  # D = 0 in the paper preset: its factor changes nothing
-    assert (p.k, p.r_over_l) == (p0.k, p0.r_over_l)
-    assert plant.k == (p0.k * f["k1"], p0.k * f["k2"])
+    assert p.r_over_l == p0.r_over_l and plant.k_scale == (1.0, 1.0)
+    assert (p.k1, p.k2) == plant.k == (p0.k1 * f["k1"], p0.k2 * f["k2"])  # the factors are the plant's springs
 
 
 # -- criteria
@@ -139,7 +139,7 @@ def test_local_campaign(local) -> None:
     for c, frac in res["criterion_fractions"].items():
         assert frac == (N - sum(not f["criteria"][c] for f in fails)) / N  # a passing draw meets every one
     for f in fails:
-        assert f["reason"] and set(f["parameters"]) >= {"B", "M", "Dq", "D", "mgd", "k_scale", "factors"}
+        assert f["reason"] and set(f["parameters"]) >= {"k1", "k2", "B", "M", "Dq", "D", "mgd", "factors"}
         assert f["parameters"]["factors"] == dict(zip(FACTOR_NAMES, draws.draw(SEED, f["index"]).factors))
     # The printed data (M = 0.1, Dq = 100) under the paper's law: the perturbed scenario already shows
     # that 10 % in M or B makes the decoupling singular, so most draws fault.
@@ -184,7 +184,8 @@ def test_index_reproduces_a_failed_draw(local, tmp_path) -> None:
     assert m["passed"] is False and m["reason"] == fail["reason"] and m["criteria"] == fail["criteria"]
     assert {k: m[k] for k in fail["metrics"]} == fail["metrics"]  # exactly, float for float
     assert one["draw"] == {"seed": SEED, "index": i, "parameters": fail["parameters"]}
-    assert one["run"]["plant"]["k_scale"] == fail["parameters"]["k_scale"]
+    assert one["run"]["plant"]["params"]["k1"] == fail["parameters"]["k1"]
+    assert one["run"]["plant"]["params"]["k2"] == fail["parameters"]["k2"]
     assert one["run"]["runtime_config"]["params"]["M"] == params.PAPER.M  # the controller keeps the nominal model
     assert one["run"]["plant"]["params"]["M"] == fail["parameters"]["M"]
 

@@ -23,7 +23,7 @@ SENTINEL = 777.0
 @dataclass(frozen=True)
 class Arg:
     """kind: 'in' (real array), 'struct' (pointer to a struct of n reals, ctype), 'out' (real
-    array), 'scalar' (a real by value), 'obj' (a fresh object from make(lib) for every call)."""
+    array), 'scalar' (a real by value), 'int' (an int by value), 'obj' (a fresh object from make(lib) for every call)."""
 
     kind: str
     name: str
@@ -64,6 +64,8 @@ def _call(lib, fname: str, args: tuple[Arg, ...], values: dict, alias: tuple[str
             cargs.append(ptr)
         elif a.kind == "scalar":
             cargs.append(float(values[a.name][0]))
+        elif a.kind == "int":
+            cargs.append(int(values[a.name][0]))
         else:
             obj = a.make(lib)
             keep.append(obj)
@@ -88,14 +90,14 @@ def _check_all_pairs(lib, fname: str, args: tuple[Arg, ...], values: dict, expec
 
 # ---- 1-dof
 
-P = Arg("struct", "p", 7, "vsa2_params")
+P = Arg("struct", "p", 8, "vsa2_params")
 RP = Arg("struct", "rp", 6, "vsa2_refparams")
 
 
 def _observer(lib) -> Any:
     o = lib.ffi.new("vsa2_observer *")
     pv = lib.ffi.new("vsa2_params *")
-    for name, v in zip(("r_over_l", "k", "B", "D", "M", "Dq", "mgd"), VALID["p"]):
+    for name, v in zip(("r_over_l", "k1", "k2", "B", "D", "M", "Dq", "mgd"), VALID["p"]):
         setattr(pv, name, float(v))
     assert lib.lib.vsa2_observer_init(o, pv, 100.0, 1e-3, lib.ffi.new(f"{lib.real}[6]", list(VALID["x"]))) == 0
     return o
@@ -104,7 +106,7 @@ def _observer(lib) -> Any:
 OBS = Arg("obj", "o", make=_observer)
 ONE_DOF = {
     "vsa2_phi_max": (P, Arg("out", "phi_max")),
-    "vsa2_spring": (P, Arg("scalar", "phi"), Arg("out", "s", 5)),
+    "vsa2_spring": (P, Arg("int", "side"), Arg("scalar", "phi"), Arg("out", "s", 5)),
     "vsa2_outputs": (P, Arg("in", "x", 6), Arg("out", "y", 6), Arg("out", "b", 2), Arg("out", "A", 4)),
     "vsa2_track": (P, Arg("in", "kq", 4), Arg("in", "ks", 2), Arg("in", "x", 6), Arg("in", "qd", 5),
                    Arg("in", "sd", 3), Arg("out", "tau", 2)),
@@ -151,7 +153,7 @@ def test_documented_aliasing_example(lib) -> None:
     buf = ffi.new(f"{lib.real}[6]", x)
     b, A = ffi.new(f"{lib.real}[2]"), ffi.new(f"{lib.real}[4]")
     pv = ffi.new("vsa2_params *")
-    for name, v in zip(("r_over_l", "k", "B", "D", "M", "Dq", "mgd"), VALID["p"]):
+    for name, v in zip(("r_over_l", "k1", "k2", "B", "D", "M", "Dq", "mgd"), VALID["p"]):
         setattr(pv, name, float(v))
     assert lib.lib.vsa2_outputs(pv, buf, buf, b, A) == 0
     assert list(buf) == list(sep)

@@ -37,7 +37,7 @@ FLOAT_MEASURED = {
 }
 MARGIN = 4.0
 
-OTHER = params.Params(r_over_l=1.4, k=250.0, B=2.0, D=0.3, M=1.5, Dq=4.0, mgd=-30.0)
+OTHER = params.Params(r_over_l=1.4, k1=250.0, k2=310.0, B=2.0, D=0.3, M=1.5, Dq=4.0, mgd=-30.0)
 
 
 def _round(a: np.ndarray, dtype) -> np.ndarray:
@@ -153,8 +153,10 @@ def test_spring(lib, case, kernels, record_property) -> None:
     p, X, _ = case
     pv = _round(p.as_tuple(), lib.dtype)
     phi = _round(np.concatenate([X[:, 0] - X[:, 2], X[:, 1] - X[:, 2]]), lib.dtype)
-    S = _casadi(kernels["spring"], len(phi), p=pv, phi=phi[:, None])["s"]
-    got = np.array([lib.spring(pv, f) for f in phi])
+    sides = np.repeat([1, 2], len(X))  # side 1 at phi1, side 2 at phi2: its own spring constant
+    ks = np.where(sides == 1, pv[1], pv[2])
+    S = _casadi(kernels["spring"], len(phi), p=pv, k=ks[:, None], phi=phi[:, None])["s"]
+    got = np.array([lib.spring(pv, int(s), f) for s, f in zip(sides, phi)])
     _check("spring.s", _normwise(got, S), lib, record_property)
 
 

@@ -21,11 +21,12 @@ def _direct_outputs(m) -> ca.SX:
     phi = ca.SX.sym("phi")
     gp = {"r_over_l": m.param("r_over_l")}
     beta = VSA2_FOUR_BAR.beta(phi, gp)
-    T = m.param("k") * beta * ca.jacobian(beta, phi)
-    sig = ca.jacobian(T, phi)
+    k = ca.SX.sym("k")
+    sig = ca.jacobian(k * beta * ca.jacobian(beta, phi), phi)
     xdot = ca.substitute(m.expand(m.xdot), m.tau_K, ca.SX(0))
     lie = lambda e: ca.jtimes(e, m.x, xdot)  # noqa: E731
-    sigma = 2 * (ca.substitute(sig, phi, m.phi[0]) + ca.substitute(sig, phi, m.phi[1]))
+    side = lambda i: ca.substitute(sig, ca.vertcat(phi, k), ca.vertcat(m.phi[i], m.param(f"k{i + 1}")))  # noqa: E731
+    sigma = 2 * (side(0) + side(1))
     ddq = xdot[5]
     d3q = lie(ddq)
     top = ca.vertcat(lie(d3q), lie(lie(sigma)))
@@ -54,7 +55,7 @@ def test_outputs_match_direct_derivation() -> None:
     o = derive.outputs(m)
     cheap = ca.Function("cheap", [m.p, m.x], [ca.vertcat(o.y, o.b, derive.row_major(o.A))])
     rng = np.random.default_rng(11)
-    for p in (params.PAPER, params.Params(r_over_l=1.4, k=250.0, B=2.0, D=0.3, M=1.5, Dq=4.0, mgd=-30.0)):
+    for p in (params.PAPER, params.Params(r_over_l=1.4, k1=250.0, k2=310.0, B=2.0, D=0.3, M=1.5, Dq=4.0, mgd=-30.0)):
         for x in cp.operating_states(rng, p.r_over_l, 300):
             want = np.array(direct(p.as_tuple(), x)).ravel()
             got = np.array(cheap(p.as_tuple(), x)).ravel()

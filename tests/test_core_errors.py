@@ -39,12 +39,17 @@ class Api:
     law: bool = False
     domain: bool = False  # evaluates the springs at the state's deflections (range check)
 
+    @property
+    def reals(self) -> tuple:
+        """The real-valued inputs (an 'int' input, the side of vsa2_spring, is never NaN or NULL)."""
+        return tuple((n, k) for n, k in self.ins if k != "int")
+
 
 _LAW_OUTS = (("tau", 2),)
 APIS = {a.name: a for a in (
     Api("params_check", (("p", "params"),), ()),
     Api("phi_max", (("p", "params"),), (("phi_max", 1),)),
-    Api("spring", (("p", "params"), ("phi", "scalar")), (("s", 5),), domain=True),
+    Api("spring", (("p", "params"), ("side", "int"), ("phi", "scalar")), (("s", 5),), domain=True),
     Api("outputs", (("p", "params"), ("x", 6)), (("y", 6), ("b", 2), ("A", 4)), domain=True),
     Api("track", (("p", "params"), ("kq", 4), ("ks", 2), ("x", 6), ("qd", 5), ("sd", 3)), _LAW_OUTS,
         law=True, domain=True),
@@ -61,7 +66,7 @@ P = params.PAPER
 X0 = np.array([0.75, -0.3, 0.2, 0.1, -0.2, 0.3])  # phi = (0.55, -0.5): antagonistic
 KQ, KS = gains.tracking_gains((-20, -20, -30, -30), (-30, -30))
 VALID = {
-    "p": np.array(P.as_tuple()), "x": X0, "phi": np.array([0.55]),
+    "p": np.array(P.as_tuple()), "x": X0, "phi": np.array([0.55]), "side": np.array([2]),
     "kq": np.array(KQ), "ks": np.array(KS), "kr": np.array(gains.reaction_gains((-110, -87, -23))),
     "kR": np.array([2e5]), "r": np.array([3.0]),
     "qd": np.array([0.25, 0.1, 0.0, 0.0, 0.0]),
@@ -69,7 +74,7 @@ VALID = {
     "rp": np.array([0.0, math.pi / 2, 4.0, 2.5, 3000.0, 1000.0]), "t": np.array([1.0]),
 }
 INVALID_PARAMS = [("r_over_l", v) for v in (1.0, 0.999, 0.0, -1.75)] + \
-    [(n, v) for n in ("k", "B", "M") for v in (0.0, -0.0, -1e-300, -5.0)] + \
+    [(n, v) for n in ("k1", "k2", "B", "M") for v in (0.0, -0.0, -1e-300, -5.0)] + \
     [(n, v) for n in ("D", "Dq") for v in (-1e-30, -1.0)]  # -1e-30: still < 0 in float
 
 
@@ -94,6 +99,8 @@ def call(lib, api: Api, values: dict, null: str | None = None) -> tuple[int, dic
             args.append(s)
         elif kind == "scalar":
             args.append(float(v[0]))
+        elif kind == "int":
+            args.append(int(v[0]))
         else:
             keep.append(v)
             args.append(ffi.from_buffer(f"{lib.real}[]", v))
@@ -128,7 +135,7 @@ def test_valid_inputs_succeed(lib, api: Api) -> None:
 @pytest.mark.parametrize("api", list(APIS.values()), ids=list(APIS))
 def test_nonfinite_in_every_input(lib, api: Api) -> None:
     """NaN, +inf and -inf in each element of each input -> -1 and all outputs zero."""
-    for name, kind in api.ins:
+    for name, kind in api.reals:
         base = VALID[name]
         for i in range(base.size):
             for bad in (math.nan, math.inf, -math.inf):
@@ -142,7 +149,7 @@ def test_nonfinite_in_every_input(lib, api: Api) -> None:
 @pytest.mark.parametrize("api", [a for a in APIS.values() if a.ins[0][1] == "params"],
                          ids=[a.name for a in APIS.values() if a.ins[0][1] == "params"])
 def test_invalid_params(lib, api: Api) -> None:
-    """r_over_l <= 1, k/B/M <= 0, D/Dq < 0 -> -2, outputs zero; D = Dq = 0 and any mgd are valid."""
+    """r_over_l <= 1, k1/k2/B/M <= 0, D/Dq < 0 -> -2, outputs zero; D = Dq = 0 and any mgd are valid."""
     for field, bad in INVALID_PARAMS:
         p = VALID["p"].copy()
         p[PARAM_NAMES.index(field)] = bad
@@ -217,7 +224,7 @@ def test_theta1_equal_theta2_is_singular_for_laws_only(lib, name: str) -> None:
 @pytest.mark.parametrize("api", list(APIS.values()), ids=list(APIS))
 def test_null_pointers(lib, api: Api) -> None:
     """A NULL argument -> -2; the non-NULL outputs are zeroed."""
-    for name, _ in (*api.ins, *api.outs):
+    for name, _ in (*api.reals, *api.outs):
         if (name, "scalar") in api.ins:
             continue
         rc, outs = call(lib, api, {}, null=name)
@@ -323,18 +330,19 @@ HYP_P = np.array(P.replace(D=0.5).as_tuple())
 
 
 def _api_inputs(api: Api) -> st.SearchStrategy:
-    return _inputs({name: HYP_P if name == "p" else VALID[name] for name, _ in api.ins}, {"p": 0.1, "t": 10.0})
+    return _inputs({name: HYP_P if name == "p" else VALID[name] for name, _ in api.reals}, {"p": 0.1, "t": 10.0})
 
 
 def _oracle(lib, api: Api, v: dict) -> set[int]:
     """The codes vsa2.h allows for these (cast) inputs, from the documented precedence:
     any non-finite input gives -1, before parameter ranges and deflections give -2."""
     c = {k: cast(lib, a).astype(float) for k, a in v.items()}
-    if not all(np.all(np.isfinite(c[n])) for n, _ in api.ins):
+    if not all(np.all(np.isfinite(c[n])) for n, _ in api.reals):
         return {-1}
     if api.ins[0][0] == "p":
         p = dict(zip(PARAM_NAMES, c["p"]))
-        if not (p["r_over_l"] > 1 and p["k"] > 0 and p["B"] > 0 and p["M"] > 0 and p["D"] >= 0 and p["Dq"] >= 0):
+        if not (p["r_over_l"] > 1 and p["k1"] > 0 and p["k2"] > 0 and p["B"] > 0 and p["M"] > 0 and p["D"] >= 0
+                and p["Dq"] >= 0):
             return {-2}
     if api.name == "params_check":
         return {0}

@@ -16,7 +16,7 @@ from scipy.optimize import brentq
 import core_plant as cp
 from vsa2gen import gains, params
 
-OTHER = params.Params(r_over_l=1.4, k=250.0, B=2.0, D=0.3, M=1.5, Dq=4.0, mgd=-30.0)
+OTHER = params.Params(r_over_l=1.4, k1=250.0, k2=310.0, B=2.0, D=0.3, M=1.5, Dq=4.0, mgd=-30.0)
 CASES = {"paper": params.PAPER, "other": OTHER}
 
 
@@ -50,7 +50,7 @@ def test_laws_realise_v(lib64, rng, name: str) -> None:
 def _rest_point(p: params.Params, q: float, phi1: float) -> np.ndarray:
     """Rest state at link angle q: phi2 such that 2(T(phi1) + T(phi2)) = mgd sin q."""
     plant = cp.Plant.from_values(p.as_tuple())
-    phi2 = brentq(lambda f: 2 * (plant.torque(phi1) + plant.torque(f)) - p.mgd * np.sin(q),
+    phi2 = brentq(lambda f: 2 * (plant.torque(phi1, 1) + plant.torque(f, 2)) - p.mgd * np.sin(q),
                   -0.99 * p.phi_max, phi1)
     return np.array([q + phi1, q + phi2, q, 0.0, 0.0, 0.0])
 

@@ -16,7 +16,7 @@ from scipy.optimize import brentq
 import core_plant as cp
 from vsa2gen import params
 
-OTHER = params.Params(r_over_l=1.4, k=250.0, B=2.0, D=0.3, M=1.5, Dq=4.0, mgd=-30.0)
+OTHER = params.Params(r_over_l=1.4, k1=250.0, k2=310.0, B=2.0, D=0.3, M=1.5, Dq=4.0, mgd=-30.0)
 CASES = {"paper": params.PAPER, "other": OTHER}
 
 
@@ -39,20 +39,26 @@ def test_plant_beta_derivatives_by_complex_step() -> None:
 @pytest.mark.parametrize("name", list(CASES))
 def test_spring_closed_forms(lib64, name: str) -> None:
     """vsa2_spring against sigma = k(b1^2 + b0 b2), sigma' = k(3 b1 b2 + b0 b3),
-    sigma'' = k(3 b2^2 + 4 b1 b3 + b0 b4), T = k b0 b1."""
+    sigma'' = k(3 b2^2 + 4 b1 b3 + b0 b4), T = k b0 b1, with k = k1 or k2 by side."""
     p = CASES[name]
     phi = np.linspace(-0.99, 0.99, 397) * p.phi_max
-    got = np.array([lib64.spring(p, f) for f in phi]).T
-    want = cp.spring(phi, p.r_over_l, p.k)
-    for i in range(5):
-        np.testing.assert_allclose(got[i], want[i], rtol=1e-11, atol=1e-11 * np.max(np.abs(want[i])))
+    for side, k in ((1, p.k1), (2, p.k2)):
+        got = np.array([lib64.spring(p, side, f) for f in phi]).T
+        want = cp.spring(phi, p.r_over_l, k)
+        for i in range(5):
+            np.testing.assert_allclose(got[i], want[i], rtol=1e-11, atol=1e-11 * np.max(np.abs(want[i])))
+    for bad in (0, 3, -1):
+        rc, s = lib64.spring(p, bad, 0.1, check=False)
+        assert rc == -2 and not np.any(s)
+    with pytest.raises(TypeError, match="side"):
+        lib64.spring(p, 1.0, 0.1)
 
 
 @pytest.mark.parametrize(("rl", "k"), [(1.75, 500.0), (1.2, 3.0), (4.0, 1e4)])
 def test_stiffness_at_zero_deflection(lib64, rl: float, k: float) -> None:
     """sigma(0) = k beta'(0)^2 = 0.25 k (R/L - 1)^2 (sigma_inf); T(0) = 0, sigma'(0) = 0."""
     p = params.PAPER.replace(r_over_l=rl, k=k)
-    s = lib64.spring(p, 0.0)
+    s = lib64.spring(p, 1, 0.0)
     assert s[2] == pytest.approx(0.25 * k * (rl - 1) ** 2, rel=1e-14)
     assert s[0] == s[1] == s[3] == 0.0
 
@@ -69,7 +75,7 @@ def test_device_stiffness_at_symmetric_preload(lib64) -> None:
     assert device(0.0) == pytest.approx(281.25, rel=1e-14)
     ps = np.linspace(0, 0.999 * P.phi_max, 200)
     sig = np.array([device(p) for p in ps])
-    np.testing.assert_allclose(sig, 4 * cp.spring(ps, P.r_over_l, P.k)[2], rtol=1e-12)
+    np.testing.assert_allclose(sig, 4 * cp.spring(ps, P.r_over_l, P.k1)[2], rtol=1e-12)
     assert np.all(np.diff(sig) > 0) and sig[-1] > 1e6
     print(f"\nsymmetric preload: sigma(0) = {device(0):.2f}, sigma(0.88) = {device(0.88):.1f}, "
           f"sigma(1.02) = {device(1.02):.1f} N mm/rad")
@@ -86,7 +92,7 @@ def test_stiffness_sign_convention(lib64, rng, name: str) -> None:
     p = CASES[name]
     for x in cp.operating_states(rng, p.r_over_l, 200, frac=0.9):
         def tau_J(dq: float) -> float:
-            return 2 * (lib64.spring(p, x[0] - x[2] - dq)[1] + lib64.spring(p, x[1] - x[2] - dq)[1])
+            return 2 * (lib64.spring(p, 1, x[0] - x[2] - dq)[1] + lib64.spring(p, 2, x[1] - x[2] - dq)[1])
 
         sigma = lib64.outputs(p, x)[0][4]
         assert sigma > 0
@@ -102,7 +108,7 @@ def test_outputs_against_vector_field(lib64, rng, name: str) -> None:
     at tau = 0 is b and whose slopes in tau are the columns of A."""
     p = CASES[name]
     plant = cp.Plant.from_values(p.as_tuple())
-    scale = 2 * max(abs(plant.torque(0.6 * p.phi_max)), 1.0)  # torque step [torque]
+    scale = 2 * max(abs(plant.torque(0.6 * p.phi_max, 1)), 1.0)  # torque step [torque]
     for x in cp.operating_states(rng, p.r_over_l, 150, frac=0.9):
         y, b, A = lib64.outputs(p, x)
         assert y[0] == x[2] and y[1] == x[5]
@@ -139,7 +145,7 @@ def test_outputs_along_trajectories(lib64, name: str, deflections) -> None:
     rng = np.random.default_rng(hash(deflections) % 2**32)
     q0 = 0.3
     x0 = np.array([q0 + deflections[0], q0 + deflections[1], q0, 0.0, 0.0, 0.0])
-    tau0 = 2 * np.array([plant.torque(deflections[0]), plant.torque(deflections[1])])
+    tau0 = 2 * np.array([plant.torque(deflections[0], 1), plant.torque(deflections[1], 2)])
     tau = cp.SmoothTorque.random(rng, tau0, 0.3 * np.max(np.abs(tau0)))
     sol = solve_ivp(lambda t, x: plant.f(x, tau(t)), (0, 0.5), x0, method="LSODA",
                     rtol=1e-12, atol=1e-13, dense_output=True)

@@ -21,7 +21,7 @@ from scipy.special import erf
 import core_plant as cp
 from vsa2gen import params
 
-OTHER = params.Params(r_over_l=1.4, k=250.0, B=2.0, D=0.3, M=1.5, Dq=4.0, mgd=-30.0)
+OTHER = params.Params(r_over_l=1.4, k1=250.0, k2=310.0, B=2.0, D=0.3, M=1.5, Dq=4.0, mgd=-30.0)
 CASES = {"paper": params.PAPER, "other": OTHER}
 T_END = 0.6
 

@@ -9,9 +9,9 @@ import pytest
 from vsa2gen import compiled, params
 from vsa2gen.params import ALL_PARAMS, Params
 
-RANGES = {"r_over_l": "> 1", "k": "> 0", "B": "> 0", "D": ">= 0", "M": "> 0", "Dq": ">= 0",
+RANGES = {"r_over_l": "> 1", "k1": "> 0", "k2": "> 0", "B": "> 0", "D": ">= 0", "M": "> 0", "Dq": ">= 0",
           "mgd": "any finite value"}
-BAD = {"r_over_l": (1.0, 0.5, -2.0), "k": (0.0, -1.0), "B": (0.0, -7.3), "M": (0.0, -0.1),
+BAD = {"r_over_l": (1.0, 0.5, -2.0), "k1": (0.0, -1.0), "k2": (0.0, -1.0), "B": (0.0, -7.3), "M": (0.0, -0.1),
        "D": (-1e-12, -1.0), "Dq": (-1e-300, -100.0), "mgd": ()}
 
 
@@ -30,14 +30,16 @@ def test_invalid_values_name_parameter_and_range(name: str) -> None:
 
 
 @pytest.mark.parametrize("name, value", [("D", 0.0), ("Dq", 0.0), ("mgd", -1e6), ("r_over_l", 1.0000001),
-                                         ("k", 1e-300), ("M", 1e300)])
+                                         ("k1", 1e-300), ("k2", 1e-300), ("M", 1e300)])
 def test_boundary_values_are_accepted(name: str, value: float) -> None:
     assert getattr(Params(**{name: value}), name) == value
 
 
 def test_replace_validates_and_phi_max() -> None:
-    with pytest.raises(ValueError, match="parameter k=-1"):
+    with pytest.raises(ValueError, match="parameter k1=-1"):
         params.PAPER.replace(k=-1)
+    with pytest.raises(ValueError, match="parameter k2=-1"):
+        params.PAPER.replace(k2=-1)
     assert params.PAPER.replace(r_over_l=2.0).phi_max == pytest.approx(2 * math.asin(0.5))
     assert params.PAPER.phi_max == pytest.approx(1.2164911578204192, rel=1e-15)
 
@@ -49,7 +51,7 @@ def test_preset_lookup() -> None:
 
 
 def test_library_marshalling_errors(lib64) -> None:
-    with pytest.raises(ValueError, match=r"p = \[1.75, 500.0\] is invalid: must be an array of shape \(7,\)"):
+    with pytest.raises(ValueError, match=r"p = \[1.75, 500.0\] is invalid: must be an array of shape \(8,\)"):
         lib64.outputs([1.75, 500.0], [0.5, -0.5, 0, 0, 0, 0])
     with pytest.raises(ValueError, match=r"x = .* is invalid: must be an array of shape \(6,\).*got shape \(5,\)"):
         lib64.outputs(params.PAPER, [0.5, -0.5, 0, 0, 0])
@@ -58,3 +60,16 @@ def test_library_marshalling_errors(lib64) -> None:
     with pytest.raises(compiled.Vsa2Error, match="vsa2_outputs returned VSA2_E_RANGE") as e:
         lib64.outputs(params.PAPER, [1.3, -0.5, 0, 0, 0, 0])
     assert e.value.code == -2
+
+
+def test_k_sets_both_springs() -> None:
+    """Params(k=...) is the paper's even-spring form: k1 = k2 = k; with k1 or k2 it is ambiguous."""
+    p = Params(k=321.0)
+    assert (p.k1, p.k2) == (321.0, 321.0) and "k" not in p.as_dict()
+    assert params.PAPER.replace(k=250.0).as_tuple()[1:3] == (250.0, 250.0)
+    assert (params.PAPER.k1, params.PAPER.k2) == (500.0, 500.0)
+    for bad in ({"k": 1.0, "k1": 2.0}, {"k": 1.0, "k2": 2.0}):
+        with pytest.raises(TypeError, match="give either k or"):
+            Params(**bad)
+        with pytest.raises(TypeError, match="give either k or"):
+            params.PAPER.replace(**bad)

@@ -83,7 +83,7 @@ def test_c_matches_casadi(lib, kernels, rng, record_property) -> None:
 
 
 def _map(phi: np.ndarray, p: params.Params) -> np.ndarray:
-    s1, s2 = spring_terms(phi[0], p.r_over_l, p.k), spring_terms(phi[1], p.r_over_l, p.k)
+    s1, s2 = spring_terms(phi[0], p.r_over_l, p.k1), spring_terms(phi[1], p.r_over_l, p.k2)
     return np.array([2 * (s1[1] + s2[1]), 2 * (s1[2] + s2[2])])
 
 

@@ -38,7 +38,7 @@ def _sigma_hi(g: float) -> float:
 
 
 CASES = [
-    ("params.k", -1.0, E_RANGE, "params"), ("params.M", math.nan, E_NONFINITE, "params"),
+    ("params.k2", -1.0, E_RANGE, "params"), ("params.M", math.nan, E_NONFINITE, "params"),
     ("params.r_over_l", 1.0, E_RANGE, "params"),
     ("dt", 0.0, E_RANGE, "dt"), ("dt", math.nan, E_NONFINITE, "dt"), ("dt", -1e-4, E_RANGE, "dt"),
     ("kq[0]", -1.0, E_RANGE, "kq"), ("kq[2]", math.inf, E_NONFINITE, "kq"),

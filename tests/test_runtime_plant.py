@@ -1,8 +1,8 @@
 """An independent plant of model (6) for the runtime's closed-loop tests, and its own checks.
 
 Written from the paper's equations with scalar `math` (nothing from vsa2gen's derivation or
-C): beta(phi) = asin(rho sin(phi/2)) - phi/2, T = k beta beta', sigma = T' = k (beta'^2 +
-beta beta''); B ddtheta_i + D dtheta_i + 2 T(phi_i) = tau_i; M ddq + Dq dq + mgd sin q =
+C): beta(phi) = asin(rho sin(phi/2)) - phi/2, T_i = k_i beta beta', sigma_i = T_i' = k_i (beta'^2 +
+beta beta'') per side i; B ddtheta_i + D dtheta_i + 2 T(phi_i) = tau_i; M ddq + Dq dq + mgd sin q =
 2 (T1 + T2) + tau_K with a Kelvin-Voigt wall at q_wall (pushes only). Fixed-step RK4 with
 the torques held over each control period (zero-order hold), n_sub steps per period.
 Other runtime tests import `Plant` and `closed_loop` from here.
@@ -21,7 +21,8 @@ class Plant:
     """Model (6) parameters in the paper's units, plus an optional compliant wall at q_wall [rad]."""
 
     rho: float = 1.75
-    k: float = 500.0
+    k1: float = 500.0
+    k2: float = 500.0
     B: float = 7.3
     D: float = 0.0
     M: float = 0.1
@@ -31,8 +32,8 @@ class Plant:
     k_wall: float = 0.0
     d_wall: float = 0.0
 
-    def spring(self, phi: float) -> tuple[float, float, float]:
-        """(beta, T, sigma) of one side at deflection phi."""
+    def spring(self, phi: float, side: int = 1) -> tuple[float, float, float]:
+        """(beta, T, sigma) of side 1 or 2 at deflection phi."""
         rho, h = self.rho, 0.5 * phi
         s, c = math.sin(h), math.cos(h)
         w = 1.0 - rho * rho * s * s
@@ -41,7 +42,8 @@ class Plant:
         b0 = math.asin(rho * s) - h
         b1 = 0.5 * rho * c / math.sqrt(w) - 0.5
         b2 = 0.25 * rho * (rho * rho - 1.0) * s * w ** -1.5
-        return b0, self.k * b0 * b1, self.k * (b1 * b1 + b0 * b2)
+        k = self.k1 if side == 1 else self.k2
+        return b0, k * b0 * b1, k * (b1 * b1 + b0 * b2)
 
     def contact(self, q: float, dq: float) -> float:
         if q <= self.q_wall:
@@ -51,7 +53,7 @@ class Plant:
     def rhs(self, x: list[float], tau: tuple[float, float]) -> list[float]:
         th1, th2, q, d1, d2, dq = x
         T1 = self.spring(th1 - q)[1]
-        T2 = self.spring(th2 - q)[1]
+        T2 = self.spring(th2 - q, 2)[1]
         tK = self.contact(q, dq)
         return [d1, d2, dq, (tau[0] - self.D * d1 - 2 * T1) / self.B, (tau[1] - self.D * d2 - 2 * T2) / self.B,
                 (2 * (T1 + T2) + tK - self.Dq * dq - self.mgd * math.sin(q)) / self.M]
@@ -64,20 +66,20 @@ class Plant:
         return [a + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
 
     def stiffness(self, x: list[float]) -> float:
-        return 2 * (self.spring(x[0] - x[2])[2] + self.spring(x[1] - x[2])[2])
+        return 2 * (self.spring(x[0] - x[2])[2] + self.spring(x[1] - x[2], 2)[2])
 
     def energy(self, x: list[float]) -> float:
-        """Kinetic + spring (k beta^2 per side: 2 T on the motor is d/dphi of k beta^2) + gravity."""
+        """Kinetic + spring (k_i beta^2 per side: 2 T_i on the motor is d/dphi of k_i beta^2) + gravity."""
         b1, b2 = self.spring(x[0] - x[2])[0], self.spring(x[1] - x[2])[0]
-        return (0.5 * self.B * (x[3] ** 2 + x[4] ** 2) + 0.5 * self.M * x[5] ** 2 + self.k * (b1 * b1 + b2 * b2)
+        return (0.5 * self.B * (x[3] ** 2 + x[4] ** 2) + 0.5 * self.M * x[5] ** 2 + self.k1 * b1 * b1 + self.k2 * b2 * b2
                 + self.mgd * (1 - math.cos(x[2])))
 
     def preload(self, sigma: float) -> float:
-        """Symmetric preload p with device stiffness 4 sigma(p) = sigma (bisection; sigma grows with p)."""
+        """Symmetric preload p with device stiffness 2 (sigma_1(p) + sigma_2(-p)) = sigma (bisection; it grows with p)."""
         lo, hi = 0.0, 2 * math.asin(1 / self.rho) * (1 - 1e-12)
         for _ in range(200):
             mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if 4 * self.spring(mid)[2] < sigma else (lo, mid)
+            lo, hi = (mid, hi) if self.stiffness([mid, -mid, 0.0]) < sigma else (lo, mid)
         return 0.5 * (lo + hi)
 
 
@@ -129,7 +131,7 @@ def test_plant_spring_closed_forms_match_finite_differences() -> None:
     p = Plant()
     for phi in (-1.1, -0.6, 0.0, 0.3, 0.9, 1.15):
         e = 1e-6
-        dV = (p.k * p.spring(phi + e)[0] ** 2 - p.k * p.spring(phi - e)[0] ** 2) / (2 * e)
+        dV = (p.k1 * p.spring(phi + e)[0] ** 2 - p.k1 * p.spring(phi - e)[0] ** 2) / (2 * e)
         dT = (p.spring(phi + e)[1] - p.spring(phi - e)[1]) / (2 * e)
         assert dV == pytest.approx(2 * p.spring(phi)[1], rel=1e-7, abs=1e-7)
         assert dT == pytest.approx(p.spring(phi)[2], rel=1e-6)

@@ -287,12 +287,15 @@ class Library:
         rc = self.lib.vsa2_phi_max(self.params(p), out)
         return self._ret("vsa2_phi_max", rc, float(out[0]), check)
 
-    def spring(self, p: ParamsLike, phi: float, check: bool = True) -> np.ndarray | tuple[int, np.ndarray]:
-        """One side of the transmission at deflection phi [rad]: shape (5,) array (beta [rad],
-        T = k beta beta' [torque], sigma = T' [torque/rad], sigma' [torque/rad^2],
-        sigma'' [torque/rad^3]). Vsa2Error (VSA2_E_RANGE) for |phi| >= phi_max."""
+    def spring(self, p: ParamsLike, side: int, phi: float, check: bool = True) -> np.ndarray | tuple[int, np.ndarray]:
+        """Side `side` (1 or 2: spring constant k1 or k2) of the transmission at deflection phi [rad]:
+        shape (5,) array (beta [rad], T = k beta beta' [torque], sigma = T' [torque/rad],
+        sigma' [torque/rad^2], sigma'' [torque/rad^3]). Vsa2Error (VSA2_E_RANGE) for |phi| >= phi_max
+        or a side other than 1, 2; TypeError if side is not an int."""
+        if isinstance(side, bool) or not isinstance(side, (int, np.integer)):
+            raise TypeError(f"side = {side!r} is invalid: must be the int 1 or 2")
         cs, s = self._out(5)
-        rc = self.lib.vsa2_spring(self.params(p), self._scalar(phi, "phi"), cs)
+        rc = self.lib.vsa2_spring(self.params(p), int(side), self._scalar(phi, "phi"), cs)
         return self._ret("vsa2_spring", rc, s, check)
 
     def outputs(self, p: ParamsLike, x: ArrayLike, check: bool = True

@@ -133,9 +133,9 @@ def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
     def fn(name: str, ins: dict[str, ca.SX], outs: dict[str, ca.SX]) -> ca.Function:
         return ca.Function(name, list(ins.values()), _dense(*outs.values()), list(ins), list(outs), _FN_OPTS)
 
-    phi = ca.SX.sym("phi")
+    phi, k_side = ca.SX.sym("phi"), ca.SX.sym("k")
     gp = {s.name: m.param(s.name) for s in geometry.params}
-    sp = spring(geometry, phi, gp, m.param("k"))
+    sp = spring(geometry, phi, gp, k_side)
     rp, t = ca.SX.sym("rp", 6), ca.SX.sym("t")
     qd_t, sd_t = reference_expressions(rp, t)
     w_track = tracking_v(o, kq, ks, qd, sd) - o.b
@@ -161,9 +161,10 @@ def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
                              "margin": o.margin, "margin0": rb.margin0, "aux": aux}),
                "robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 and its "
                "derivatives along the reference, spring compensation D dtheta + 2 T(phi), J at phi0; aux as for track"),
-        Kernel("spring", fn("spring", {"p": p, "phi": phi},
+        Kernel("spring", fn("spring", {"p": p, "k": k_side, "phi": phi},
                             {"s": ca.vertcat(sp.beta, sp.T, sp.sigma, sp.dsigma, sp.ddsigma), "margin": sp.margin}),
-               "one side: beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi"),
+               "one side of spring constant k (p->k1 or p->k2): beta, T = k beta beta', sigma = T', sigma', "
+               "sigma'' at deflection phi"),
         Kernel("momentum", fn("momentum", {"p": p, "x": x}, {"ph": ca.vertcat(m.p_sum, m.h)}),
                "p_sum = B (dtheta1 + dtheta2) + M dq (14) and h = tau_D + mgd sin q"),
         Kernel("reference", fn("reference", {"rp": rp, "t": t}, {"qd": qd_t, "sd": sd_t}),

@@ -2,7 +2,7 @@
 
 State x = (theta1, theta2, q, dtheta1, dtheta2, dq) in rad and rad/s; inputs tau = (tau1, tau2)
 motor torques; tau_K the external (collision) torque on the link. Deflections phi_i = theta_i - q.
-Per side, T(phi) = k beta beta' (eq. 2) and the deflection torque is tau_Ji = T(phi_i); the
+Per side i, T_i(phi) = k_i beta beta' (eq. 2, with a spring constant per side) and the deflection torque is tau_Ji = T(phi_i); the
 link receives 2(tau_J1 + tau_J2) (eq. 4). Device stiffness, this project's sign convention
 (erratum of eq. 5, docs/errata.md): sigma = -d tau_J/dq = 2(sigma(phi1) + sigma(phi2)) > 0.
 """
@@ -100,7 +100,7 @@ def build(geometry: Geometry = VSA2_FOUR_BAR) -> Model:
     p = ca.SX.sym("p", len(specs))
     named = {s.name: p[i] for i, s in enumerate(specs)}
     gp = {s.name: named[s.name] for s in geometry.params}
-    k, B, D, M, Dq, mgd = (named[n] for n in ("k", "B", "D", "M", "Dq", "mgd"))
+    k1, k2, B, D, M, Dq, mgd = (named[n] for n in ("k1", "k2", "B", "D", "M", "Dq", "mgd"))
 
     x = ca.SX.sym("x", 6)
     tau = ca.SX.sym("tau", 2)
@@ -108,15 +108,16 @@ def build(geometry: Geometry = VSA2_FOUR_BAR) -> Model:
     th1, th2, q, dth1, dth2, dq = (x[i] for i in range(6))
 
     phi1, phi2 = th1 - q, th2 - q
-    # Springs as functions of a scalar phi, then substituted: differentiation stays per side.
-    phis = ca.SX.sym("phi")
-    sp = spring(geometry, phis, gp, k)
+    # Springs as functions of a scalar phi and spring constant, then substituted: differentiation
+    # stays per side.
+    phis, ks = ca.SX.sym("phi"), ca.SX.sym("k")
+    sp = spring(geometry, phis, gp, ks)
     fields_ = ("beta", "T", "sigma", "dsigma", "ddsigma", "margin")
 
-    def at(ph: ca.SX) -> Spring:
-        return Spring(*(ca.substitute(getattr(sp, f), phis, ph) for f in fields_))
+    def at(ph: ca.SX, k: ca.SX) -> Spring:
+        return Spring(*(ca.substitute(getattr(sp, f), ca.vertcat(phis, ks), ca.vertcat(ph, k)) for f in fields_))
 
-    s1, s2 = at(phi1), at(phi2)
+    s1, s2 = at(phi1, k1), at(phi2, k2)
     z1, z2 = ca.SX.sym("z1", 5), ca.SX.sym("z2", 5)  # T, sigma, sigma', sigma'', sigma'''
     tJ1, tJ2 = z1[0], z2[0]
     ddth1 = (tau[0] - D * dth1 - 2 * tJ1) / B

@@ -79,8 +79,8 @@ def robust(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX) -> Robust:
     tj = (tau_off, dtau_off, ddtau_off): a joint-torque offset added to the link feedforward and
     its derivatives (the runtime's bumpless start; any outer loop's correction)."""
     gp = {s.name: m.param(s.name) for s in m.geometry.params}
-    k, D = m.param("k"), m.param("D")
-    sides0 = tuple(spring(m.geometry, phi0[i], gp, k) for i in range(2))
+    ks, D = (m.param("k1"), m.param("k2")), m.param("D")
+    sides0 = tuple(spring(m.geometry, phi0[i], gp, ks[i]) for i in range(2))
     y0 = static_map(sides0)
     J = ca.jacobian(y0, phi0)
     Jinv = ca.inv(J)  # explicit 2x2 inverse: one shared reciprocal of det J in the emitted C

@@ -38,7 +38,7 @@ def fault_names(bits: int) -> list[str]:
 # VSA2_CFG_* ids of vsa2_runtime.h -> (field name, valid range as documented there).
 CONFIG_FIELDS = {
     1: ("params", "see vsa2_params_check"),
-    2: ("ref", "finite, with sigma_d between sigma_min = 4 sigma(0) and 4 sigma(phi_guard)"),
+    2: ("ref", "finite, with sigma_d between sigma_min = S(0) and S(phi_guard), S(a) = 2 (sigma_1(a) + sigma_2(a))"),
     3: ("dt", "> 0"),
     4: ("kq", "s^4 + kq3 s^3 + kq2 s^2 + kq1 s + kq0 Hurwitz"),
     5: ("ks", "s^2 + ks1 s + ks0 Hurwitz"),
@@ -47,7 +47,7 @@ CONFIG_FIELDS = {
     8: ("kI", "> 0"),
     9: ("r_coll", ">= 0"),
     10: ("r_filter_hz", ">= 0"),
-    11: ("sigma_react", "sigma_min = 4 sigma(0) < sigma_react < 4 sigma(phi_guard)"),
+    11: ("sigma_react", "sigma_min = S(0) < sigma_react < S(phi_guard)"),
     12: ("t_drop", "0 (a step) or >= dt"),
     13: ("tau_max", "> 0"),
     14: ("phi_guard", "0 < phi_guard < phi_max"),

@@ -31,7 +31,8 @@
 /* The paper's data (N mm, kg m mm, s), the tracking and reaction gains of vsa2gen.runtime's
  * defaults (poles -20, -20, -30, -30 / -30, -30 and -110, -87, -23), 10 kHz. */
 static const vsa2_runtime_config CONFIG = {
-    .params = {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0), VSA2_R(14.715)},
+    .params = {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0),
+               VSA2_R(14.715)},
     .ref = {VSA2_R(0.0), VSA2_R(1.5707963267948966), VSA2_R(4.0), VSA2_R(2.5), VSA2_R(3000.0), VSA2_R(1000.0)},
     .dt = VSA2_R(1e-4),
     .kq = {VSA2_R(360000.0), VSA2_R(60000.0), VSA2_R(3700.0), VSA2_R(100.0)},
@@ -55,20 +56,20 @@ static const vsa2_runtime_config CONFIG = {
 
 static double plant_x[6]; /* theta1, theta2, q [rad], rates [rad/s] */
 
-/* Spring torque T(phi) = k beta beta' of one side, beta = asin(rho sin(phi/2)) - phi/2 (eqs. 1-2),
- * in double, independent of the library's kernels. */
-static double spring_torque(const vsa2_params *p, double phi)
+/* Spring torque T(phi) = k beta beta' of one side of spring constant k (p->k1 or p->k2),
+ * beta = asin(rho sin(phi/2)) - phi/2 (eqs. 1-2), in double, independent of the library's kernels. */
+static double spring_torque(const vsa2_params *p, vsa2_real k, double phi)
 {
     const double rho = (double)p->r_over_l, s = rho * sin(0.5 * phi);
     const double beta = asin(s) - 0.5 * phi;
     const double dbeta = 0.5 * rho * cos(0.5 * phi) / sqrt(1.0 - s * s) - 0.5;
-    return (double)p->k * beta * dbeta;
+    return (double)k * beta * dbeta;
 }
 
 /* Right-hand side of model (6) with tau_K = 0: xdot = f(x, tau). */
 static void plant_rhs(const vsa2_params *p, const double x[6], const vsa2_real tau[2], double xdot[6])
 {
-    const double t1 = spring_torque(p, x[0] - x[2]), t2 = spring_torque(p, x[1] - x[2]);
+    const double t1 = spring_torque(p, p->k1, x[0] - x[2]), t2 = spring_torque(p, p->k2, x[1] - x[2]);
     xdot[0] = x[3];
     xdot[1] = x[4];
     xdot[2] = x[5];
@@ -100,27 +101,28 @@ static void plant_step(const vsa2_params *p, const vsa2_real tau[2], double h)
     }
 }
 
-/* Device stiffness 2 (sigma(phi1) + sigma(phi2)) of the simulated actuator [N mm/rad], by the
+/* Device stiffness 2 (sigma_1(phi1) + sigma_2(phi2)) of the simulated actuator [N mm/rad], by the
  * library's vsa2_spring (for the printout). */
 static vsa2_real plant_stiffness(const vsa2_params *p)
 {
     vsa2_real s1[5], s2[5];
-    if (vsa2_spring(p, (vsa2_real)(plant_x[0] - plant_x[2]), s1) != VSA2_OK ||
-        vsa2_spring(p, (vsa2_real)(plant_x[1] - plant_x[2]), s2) != VSA2_OK) {
+    if (vsa2_spring(p, 1, (vsa2_real)(plant_x[0] - plant_x[2]), s1) != VSA2_OK ||
+        vsa2_spring(p, 2, (vsa2_real)(plant_x[1] - plant_x[2]), s2) != VSA2_OK) {
         return VSA2_R(0.0);
     }
     return VSA2_R(2.0) * (s1[2] + s2[2]);
 }
 
-/* Symmetric preload phi1 = -phi2 = phi at rest with device stiffness sigma (bisection: sigma is
- * increasing in |phi| on (0, phi_max)). */
+/* Symmetric preload phi1 = -phi2 = phi with device stiffness 2 (sigma_1 + sigma_2)(phi) = sigma
+ * (at rest for even springs; bisection: sigma is increasing in |phi| on (0, phi_max)). */
 static vsa2_real preload_for(const vsa2_params *p, vsa2_real sigma)
 {
-    vsa2_real lo = VSA2_R(0.0), hi = VSA2_R(1.2), s[5];
+    vsa2_real lo = VSA2_R(0.0), hi = VSA2_R(1.2), s1[5], s2[5];
     int i;
     for (i = 0; i < 40; ++i) {
         const vsa2_real mid = VSA2_R(0.5) * (lo + hi);
-        if (vsa2_spring(p, mid, s) == VSA2_OK && VSA2_R(4.0) * s[2] < sigma) {
+        if (vsa2_spring(p, 1, mid, s1) == VSA2_OK && vsa2_spring(p, 2, mid, s2) == VSA2_OK &&
+            VSA2_R(2.0) * (s1[2] + s2[2]) < sigma) {
             lo = mid;
         } else {
             hi = mid;

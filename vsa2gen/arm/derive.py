@@ -3,7 +3,7 @@
 Model (19) with the erratum 2(tau_J1 + tau_J2) and link friction Dq (dynamics.py):
     B ddtheta_i + D dtheta_i + 2 tau_Ji = tau_i                     (i = 1, 2; N-vectors)
     M(q) ddq + C(q, dq) dq + Dq dq + g(q) = 2 (tau_J1 + tau_J2) + tau_K,
-tau_Ji,j = T(theta_i,j - q_j) per joint, T = k beta beta' of the 1-dof spring (model.spring).
+tau_Ji,j = T_i(theta_i,j - q_j) per joint, T_i = k_i beta beta' of the 1-dof spring (model.spring), k1/k2 per side.
 All vectors are blocks of N, joint order inside a block:
     x   = (theta1, theta2, q, dtheta1, dtheta2, dq)            6N
     tau = (tau1, tau2)                                           2N
@@ -104,12 +104,12 @@ def build(arm: Arm, geometry: Geometry = VSA2_FOUR_BAR) -> ArmModel:
     sp = spring(geometry, phis, {"r_over_l": rls}, ks)
     names = ("beta", "T", "sigma", "dsigma", "ddsigma", "margin")
 
-    def at(ph: ca.SX) -> Spring:
+    def at(ph: ca.SX, k: ca.SX) -> Spring:
         per = [ca.vertcat(*ca.substitute([getattr(sp, f) for f in names], [phis, rls, ks],
-                                         [ph[j], P["r_over_l"][j], P["k"][j]])) for j in range(n)]
+                                         [ph[j], P["r_over_l"][j], k[j]])) for j in range(n)]
         return Spring(*(ca.vertcat(*[per[j][i] for j in range(n)]) for i in range(len(names))))
 
-    s1, s2 = at(phi1), at(phi2)
+    s1, s2 = at(phi1, P["k1"]), at(phi2, P["k2"])
     B, D, Dq = P["B"], P["D"], P["Dq"]
     ddth1 = (tau[:n] - D * dth1 - 2 * s1.T) / B
     ddth2 = (tau[n:] - D * dth2 - 2 * s2.T) / B

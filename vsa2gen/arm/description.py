@@ -41,8 +41,22 @@ KINDS = ("planar", "dh")
 # Per-joint VSA-II parameters: the 1-dof specs (vsa2gen.params) of the geometry and the motors,
 # and the link-side viscous friction Dq; M and mgd come from the link's own inertia and mass.
 VSA_SPECS: tuple[ParamSpec, ...] = VSA2_FOUR_BAR.params + tuple(
-    s for s in MODEL_PARAMS if s.name in ("k", "B", "D", "Dq"))
+    s for s in MODEL_PARAMS if s.name in ("k1", "k2", "B", "D", "Dq"))
 _VSA_DEFAULT = {s.name: s.default for s in VSA_SPECS}
+
+
+def even_springs(table: Mapping[str, Any], where: str, path: str) -> dict[str, Any]:
+    """A VSA table with the shorthand `k` (both sides' spring constant, the paper's even springs)
+    written out as k1 = k2 = k; k together with k1 or k2 is ambiguous (ValueError)."""
+    if "k" not in table:
+        return dict(table)
+    both = [n for n in ("k1", "k2") if n in table]
+    if both:
+        raise _bad(where, f"{path}.k", table["k"], f"absent when {' and '.join(both)} are given (k sets both)")
+    _check(next(s for s in VSA_SPECS if s.name == "k1"), table["k"], where, f"{path}.k")
+    out = {n: v for n, v in table.items() if n != "k"}
+    out["k1"] = out["k2"] = table["k"]
+    return out
 
 _LINK_SPECS: dict[str, ParamSpec] = {s.name: s for s in (
     ParamSpec("a", "link length (DH a)", "length", lower=0.0, strict=False),
@@ -75,7 +89,8 @@ class Vsa:
     """The VSA-II of one joint (same meaning, units and defaults as vsa2gen.params.Params: VSA_SPECS)."""
 
     r_over_l: float = _VSA_DEFAULT["r_over_l"]
-    k: float = _VSA_DEFAULT["k"]
+    k1: float = _VSA_DEFAULT["k1"]
+    k2: float = _VSA_DEFAULT["k2"]
     B: float = _VSA_DEFAULT["B"]
     D: float = _VSA_DEFAULT["D"]
     Dq: float = _VSA_DEFAULT["Dq"]
@@ -260,7 +275,7 @@ LINK_DEFAULTS = {"d": 0.0, "alpha": 0.0, "theta_offset": 0.0}   # dh links only
 _TOP_KEYS = ("name", "kind", "units", "gravity", "vsa", "link")
 _LINK_KEYS = {"planar": ("length", "mass", "com", "inertia", "vsa"),
               "dh": ("length", "d", "alpha", "theta_offset", "mass", "com", "inertia", "vsa")}
-_VSA_KEYS = tuple(s.name for s in VSA_SPECS)
+_VSA_KEYS = tuple(s.name for s in VSA_SPECS) + ("k",)   # k: both springs (even_springs)
 
 
 def _unknown(table: Mapping[str, Any], allowed: Sequence[str], where: str, path: str) -> None:
@@ -293,8 +308,9 @@ def _numbers(value: Any, n: int, where: str, path: str) -> tuple[float, ...]:
 
 
 def _vsa(table: Mapping[str, Any], base: Vsa | None, where: str, path: str) -> Vsa:
-    """[vsa] (base None: every field required) or a per-link override of `base`."""
+    """[vsa] (base None: every field required, k1 and k2 or k) or a per-link override of `base`."""
     _unknown(table, _VSA_KEYS, where, f"{path}.")
+    table = even_springs(table, where, path)
     for s in VSA_SPECS:
         if s.name in table:
             _check(s, table[s.name], where, f"{path}.{s.name}")

@@ -57,7 +57,7 @@ class Planar2:
 
     @cached_property
     def _vsa_all(self) -> tuple[np.ndarray, ...]:
-        return tuple(self._vsa(n) for n in ("r_over_l", "k", "B", "D", "Dq"))
+        return tuple(self._vsa(n) for n in ("r_over_l", "k1", "k2", "B", "D", "Dq"))
 
     @cached_property
     def _scalars(self) -> tuple[list[float], ...]:
@@ -130,7 +130,7 @@ class Planar2:
         Written with scalar math (the simulation calls it ~10^5 times); the same formulas as
         mass_matrix, coriolis, gravity and spring_T, which the tests compare with it."""
         a, m, r, dl, I = self._scalars[:5]
-        rl, k, B, D, Dq = self._scalars[5:]
+        rl, k1, k2, B, D, Dq = self._scalars[5:]
         x = x.tolist()
         tau, tau_K = tau.tolist(), tau_K.tolist()
         q1, q2 = x[4], x[5]
@@ -140,7 +140,7 @@ class Planar2:
             phi = x[i] - x[4 + j]
             u = rl[j] * math.sin(0.5 * phi)
             beta = math.asin(u) - 0.5 * phi
-            T.append(k[j] * beta * (rl[j] * math.cos(0.5 * phi) / (2.0 * math.sqrt(1.0 - u * u)) - 0.5))
+            T.append((k1 if i < 2 else k2)[j] * beta * (rl[j] * math.cos(0.5 * phi) / (2.0 * math.sqrt(1.0 - u * u)) - 0.5))
         h = m[1] * a[0] * r[1]
         c2, s2 = math.cos(q2 + dl[1]), math.sin(q2 + dl[1])
         m22 = I[1] + m[1] * r[1] ** 2
@@ -165,7 +165,7 @@ class Planar2:
     def energy(self, x: np.ndarray) -> float:
         """Total energy: motors, links, gravity, the two four-bar pairs of each spring side."""
         th1, th2, q, dth1, dth2, dq = x[0:2], x[2:4], x[4:6], x[6:8], x[8:10], x[10:12]
-        rl, k, B = (self._vsa(n) for n in ("r_over_l", "k", "B"))
+        rl, k1, k2, B = (self._vsa(n) for n in ("r_over_l", "k1", "k2", "B"))
         kin = 0.5 * (B @ (dth1 ** 2 + dth2 ** 2)) + 0.5 * dq @ self.mass_matrix(q) @ dq
-        springs = 2 * (spring_potential(th1 - q, rl, k) + spring_potential(th2 - q, rl, k)).sum()
+        springs = 2 * (spring_potential(th1 - q, rl, k1) + spring_potential(th2 - q, rl, k2)).sum()
         return float(kin + self.potential(q) + springs)

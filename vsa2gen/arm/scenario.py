@@ -129,24 +129,28 @@ def _rk4(f, x: np.ndarray, h: float, n: int) -> np.ndarray:
 
 
 def symmetric_preload(one: compiled.Library, p1: Any, sigma: float) -> float:
-    """Deflection p with device stiffness 4 sigma(p) = sigma (bisection on the 1-dof spring)."""
+    """Deflection p with device stiffness 2 (sigma_1(p) + sigma_2(-p)) = sigma (bisection on the 1-dof spring)."""
     lo, hi = 0.0, 0.99 * p1.phi_max
-    if not 4 * one.spring(p1, lo)[2] < sigma < 4 * one.spring(p1, hi)[2]:
+
+    def stiffness(a: float) -> float:
+        return 2 * (one.spring(p1, 1, a)[2] + one.spring(p1, 2, -a)[2])
+
+    if not stiffness(lo) < sigma < stiffness(hi):
         raise ValueError(f"sigma_init = {sigma} is not reachable by a symmetric preload")
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if 4 * one.spring(p1, mid)[2] < sigma else (lo, mid)
+        lo, hi = (mid, hi) if stiffness(mid) < sigma else (lo, mid)
     return 0.5 * (lo + hi)
 
 
 def lowest_feasible_sigma(one: compiled.Library, p1: Any, tau_hold: float, phi_min: float) -> float:
-    """2 (sigma(phi_hi) + sigma(phi_min)) with 2 (T(phi_hi) - T(phi_min)) = |tau_hold| (module doc)."""
-    target = abs(tau_hold) / 2 + one.spring(p1, phi_min)[1]
+    """2 (sigma_1(phi_hi) + sigma_2(phi_min)) with 2 (T_1(phi_hi) - T_2(phi_min)) = |tau_hold| (module doc)."""
+    target = abs(tau_hold) / 2 + one.spring(p1, 2, phi_min)[1]
     lo, hi = phi_min, 0.99 * p1.phi_max
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if one.spring(p1, mid)[1] < target else (lo, mid)
-    return 2 * (one.spring(p1, 0.5 * (lo + hi))[2] + one.spring(p1, phi_min)[2])
+        lo, hi = (mid, hi) if one.spring(p1, 1, mid)[1] < target else (lo, mid)
+    return 2 * (one.spring(p1, 1, 0.5 * (lo + hi))[2] + one.spring(p1, 2, phi_min)[2])
 
 
 def _blend(t: float, t0: float, T: float, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -169,7 +173,7 @@ def simulate(sc: Scenario, rate_hz: float, precision: str, arm: description.Arm 
     one = compiled.load("f64")          # 1-dof helpers: vsa2_reference, vsa2_spring
     p = lib.arm_params(arm)
     v = arm.links[0].vsa
-    p1 = params.Params(r_over_l=v.r_over_l, k=v.k, B=v.B, D=v.D, Dq=v.Dq)  # the spring of joint 1 (= joint 2)
+    p1 = params.Params(r_over_l=v.r_over_l, k1=v.k1, k2=v.k2, B=v.B, D=v.D, Dq=v.Dq)  # joint 1's VSA (= joint 2's)
     pl = plant.Planar2(arm)
     contact = Contact(pl, post_centre(sc, pl), sc.post_radius, sc.K_contact, sc.D_contact)
     n, dt = 2, 1.0 / rate_hz

@@ -25,7 +25,7 @@ The VSA table (TOML, optional; every key optional, each default used is reported
     gravity = [0, 0, -9.81] # [m/s^2] in the URDF root frame; default (0, 0, -9.81) (z up)
     [vsa]                   # every joint's VSA-II; defaults: the paper's (DEFAULT_VSA)
     r_over_l = 1.75
-    k = 500.0               # [N mm/rad]
+    k = 500.0               # [N mm/rad], both sides; or k1 = ..., k2 = ... per side
     B = 7.3                 # [kg m mm]
     D = 0.0                 # [N mm s/rad]
     Dq = 100.0              # link viscous friction [N mm s/rad]
@@ -42,15 +42,15 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .description import VSA_SPECS, Arm, Link, Vsa, _bad, _check, _numbers, _table, _unknown
+from .description import VSA_SPECS, Arm, Link, Vsa, _bad, _check, _numbers, _table, _unknown, even_springs
 
 MASS_SCALE = 1000.0          # kg -> g (and kg m^2 -> g m^2 = kg m mm)
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
-DEFAULT_VSA = Vsa()          # the paper's VSA-II: R/L 1.75, k 500 N mm/rad, B 7.3 kg m mm, D 0, Dq 100
+DEFAULT_VSA = Vsa()          # the paper's VSA-II: R/L 1.75, k1 = k2 = 500 N mm/rad, B 7.3 kg m mm, D 0, Dq 100
 UNITS = "URDF SI scaled: mass g (URDF kg x 1000), length m, time s: torque N mm, inertia kg m mm"
 MOVING = ("revolute", "continuous")
 _TABLE_KEYS = ("name", "gravity", "vsa", "joint")
-_VSA_KEYS = tuple(s.name for s in VSA_SPECS)
+_VSA_KEYS = tuple(s.name for s in VSA_SPECS) + ("k",)   # k: both springs (description.even_springs)
 
 
 def c_name(name: str) -> str:
@@ -242,6 +242,7 @@ def read_table(path: Path | str | None) -> dict[str, Any]:
 
 def _vsa_of(table: Mapping[str, Any], base: Vsa, where: str, path: str) -> Vsa:
     _unknown(_table(table, where, path, ", ".join(_VSA_KEYS)), _VSA_KEYS, where, f"{path}.")
+    table = even_springs(table, where, path)
     for s in VSA_SPECS:
         if s.name in table:
             _check(s, table[s.name], where, f"{path}.{s.name}")
@@ -282,9 +283,10 @@ def load(urdf: Path | str, vsa: Path | str | None = None, notes: list[str] | Non
         notes.append(f"{where_t}: gravity = {list(DEFAULT_GRAVITY)} (default, m/s^2 in the URDF root frame)")
     if "vsa" in table:
         base = _vsa_of(table["vsa"], DEFAULT_VSA, where_t, "vsa")
-        missing = [k for k in _VSA_KEYS if k not in table["vsa"]]
+        given = even_springs(table["vsa"], where_t, "vsa")
+        missing = [s.name for s in VSA_SPECS if s.name not in given]
     else:
-        base, missing = DEFAULT_VSA, list(_VSA_KEYS)
+        base, missing = DEFAULT_VSA, [s.name for s in VSA_SPECS]
     for k in missing:
         notes.append(f"{where_t}: vsa.{k} = {getattr(DEFAULT_VSA, k)!r} (default, the paper's VSA-II)")
     per_joint = _table(table.get("joint", {}), where_t, "joint", "[joint.NAME] tables")

@@ -91,21 +91,25 @@ class Problem:
 
 
 def _preload(lib, p: Params, sigma_device: float) -> float:
-    """Symmetric preload p > 0 with device stiffness 4 sigma(p) = sigma_device (bisection)."""
+    """Symmetric preload p > 0 with device stiffness 2 (sigma_1(p) + sigma_2(-p)) = sigma_device (bisection)."""
     lo, hi = 1e-6, 0.97 * p.phi_max
-    if not 4 * lib.spring(p, lo)[2] < sigma_device < 4 * lib.spring(p, hi)[2]:
+
+    def stiffness(a: float) -> float:
+        return 2 * (lib.spring(p, 1, a)[2] + lib.spring(p, 2, -a)[2])
+
+    if not stiffness(lo) < sigma_device < stiffness(hi):
         raise ValueError(f"sigma_d={sigma_device:g} is not reachable by a symmetric preload")
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if 4 * lib.spring(p, mid)[2] < sigma_device else (lo, mid)
+        lo, hi = (mid, hi) if stiffness(mid) < sigma_device else (lo, mid)
     return 0.5 * (lo + hi)
 
 
 def _offset(lib, p: Params, pre: float, torque: float) -> float:
-    """delta with 2(T(pre + delta) + T(-pre + delta)) = torque (Newton; the map is increasing)."""
+    """delta with 2(T_1(pre + delta) + T_2(-pre + delta)) = torque (Newton; the map is increasing)."""
     delta = 0.0
     for _ in range(20):
-        s1, s2 = lib.spring(p, pre + delta), lib.spring(p, -pre + delta)
+        s1, s2 = lib.spring(p, 1, pre + delta), lib.spring(p, 2, -pre + delta)
         delta -= (2 * (s1[1] + s2[1]) - torque) / (2 * (s1[2] + s2[2]))
     return delta
 
@@ -126,7 +130,7 @@ def make_problem(config: BenchConfig) -> Problem:
         dq = qd[1] + rng.normal(0.0, 0.01)
         delta = _offset(lib, p, pre, p.Dq * dq + p.mgd * math.sin(q) + p.M * qd[2])
         phi = np.array([pre + delta, -pre + delta])
-        s = [lib.spring(p, ph) for ph in phi]
+        s = [lib.spring(p, side, ph) for side, ph in ((1, phi[0]), (2, phi[1]))]
         # d/dt of the link torque and of the device stiffness along the reference, model (6).
         rates = np.linalg.solve(2 * np.array([[s[0][2], s[1][2]], [s[0][3], s[1][3]]]),
                                 [p.M * qd[3] + p.Dq * qd[2] + p.mgd * math.cos(q) * dq, sd[1]])

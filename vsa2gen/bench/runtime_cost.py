@@ -49,7 +49,11 @@ int main(void)
     vsa2_real x[6], tau[2];
     int k, bad = 0;
     memset(&c, 0, sizeof c);
+#ifdef BENCH_K1K2
+    c.params.r_over_l = (vsa2_real)1.75; c.params.k1 = 500; c.params.k2 = 500; c.params.B = (vsa2_real)7.3; c.params.D = 0;
+#else
     c.params.r_over_l = (vsa2_real)1.75; c.params.k = 500; c.params.B = (vsa2_real)7.3; c.params.D = 0;
+#endif
     c.params.M = (vsa2_real)0.1; c.params.Dq = 100; c.params.mgd = (vsa2_real)14.715;
     c.ref.q_init = 0; c.ref.q_amp = (vsa2_real)1.5707963; c.ref.a = 4; c.ref.t_mid = (vsa2_real)2.5;
     c.ref.sigma_init = 3000; c.ref.sigma_drop = 1000;
@@ -96,6 +100,8 @@ def _build(src: Path, precision: str) -> Path:
         flags.append("-DVSA2_SINGLE_PRECISION")
     if "safe_rate" in (src / "vsa2_runtime.h").read_text():
         flags.append("-DBENCH_SAFE_OUTPUT")
+    if "vsa2_real k1;" in (src / "vsa2.h").read_text():  # per-side springs (0.3.0)
+        flags.append("-DBENCH_K1K2")
     exe = src / f"driver_{precision}"
     cmd = ["cc", *flags, f"-I{src}", str(src / "vsa2.c"), str(src / "vsa2_runtime.c"), str(driver), "-lm", "-o", str(exe)]
     res = subprocess.run(cmd, capture_output=True, text=True)

@@ -12,7 +12,7 @@ by `#include <cmath>` (no Eigen on the target). The harness glue (bench/peer_glu
 same 2x2 solve and observer update as for CasADi. A small C++ wrapper with C linkage
 instantiates the template for float or double:
 
-    void symforce_<prec>_kernel(p[7], kq[4], ks[2], x[6], qd[5], sd[3], A[4], w[2], margin[2], ph[2])
+    void symforce_<prec>_kernel(p[8], kq[4], ks[2], x[6], qd[5], sd[3], A[4], w[2], margin[2], ph[2])
 
     python -m vsa2gen.bench.symforce_peer --precision f32 --out DIR   (symforce_f32.cpp/.h, symforce_law.h)
 """
@@ -25,7 +25,7 @@ from typing import Sequence
 
 from .toolchain import write_sources
 
-INPUTS: tuple[tuple[str, int], ...] = (("p", 7), ("kq", 4), ("ks", 2), ("x", 6), ("qd", 5), ("sd", 3))
+INPUTS: tuple[tuple[str, int], ...] = (("p", 8), ("kq", 4), ("ks", 2), ("x", 6), ("qd", 5), ("sd", 3))
 OUTPUTS: tuple[tuple[str, int], ...] = (("A", 4), ("w", 2), ("margin", 2), ("ph", 2))
 _TYPES = {"f64": "double", "f32": "float"}
 FUNCTION = "SymforceLaw"  # the C++ name SymForce gives the function "symforce_law"
@@ -40,17 +40,18 @@ def derive():
     from symforce.values import Values
 
     ins = {name: [sf.Symbol(f"{name}{i}") for i in range(n)] for name, n in INPUTS}
-    rl, k, B, D, M, Dq, mgd = ins["p"]
+    rl, k1, k2, B, D, M, Dq, mgd = ins["p"]
     th1, th2, q, dth1, dth2, dq = ins["x"]
     kq, ks, qd, sd = ins["kq"], ins["ks"], ins["qd"], ins["sd"]
     tau = [sf.Symbol("tau1"), sf.Symbol("tau2")]
 
     phi = sf.Symbol("phi")
     beta = sf.asin(rl * sf.sin(phi / 2)) - phi / 2            # (1)
+    k = sf.Symbol("k")                                        # k1 or k2: the side's spring
     T = k * beta * beta.diff(phi)                             # (2)
     sigma = T.diff(phi)                                       # (3)
     phi1, phi2 = th1 - q, th2 - q
-    T1, T2 = T.subs(phi, phi1), T.subs(phi, phi2)
+    T1, T2 = T.subs({phi: phi1, k: k1}), T.subs({phi: phi2, k: k2})
     state = (th1, th2, q, dth1, dth2, dq)
     f = (dth1, dth2, dq,                                      # (6), tau_K = 0
          (tau[0] - D * dth1 - 2 * T1) / B,
@@ -63,7 +64,7 @@ def derive():
     ddq = f[5]
     d3q = lie(ddq)
     d4q = lie(d3q)
-    stiffness = 2 * (sigma.subs(phi, phi1) + sigma.subs(phi, phi2))
+    stiffness = 2 * (sigma.subs({phi: phi1, k: k1}) + sigma.subs({phi: phi2, k: k2}))
     dstiffness = lie(stiffness)
     top = [d4q, lie(dstiffness)]                              # (10): b + A tau
     A = [top[i].diff(tau[j]) for i in range(2) for j in range(2)]

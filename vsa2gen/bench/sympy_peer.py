@@ -26,7 +26,7 @@ from sympy.printing.c import C99CodePrinter
 from .toolchain import write_sources
 
 # Input arrays of the generated function, in order, with their sizes (see bench/variant_impl.h).
-INPUTS: tuple[tuple[str, int], ...] = (("p", 7), ("kq", 4), ("ks", 2), ("x", 6), ("qd", 5), ("sd", 3))
+INPUTS: tuple[tuple[str, int], ...] = (("p", 8), ("kq", 4), ("ks", 2), ("x", 6), ("qd", 5), ("sd", 3))
 OUTPUTS: tuple[tuple[str, int], ...] = (("A", 4), ("tau", 2), ("margin", 2), ("ph", 2))
 _TYPES = {"f64": ("double", float64), "f32": ("float", float32)}
 
@@ -46,17 +46,18 @@ def _vec(name: str, n: int) -> list[sp.Symbol]:
 def derive() -> Law:
     """Model (6) -> law (12)+(13), observer terms and margins, all by SymPy."""
     ins = {name: _vec(name, n) for name, n in INPUTS}
-    rl, k, B, D, M, Dq, mgd = ins["p"]
+    rl, k1, k2, B, D, M, Dq, mgd = ins["p"]
     th1, th2, q, dth1, dth2, dq = ins["x"]
     kq, ks, qd, sd = ins["kq"], ins["ks"], ins["qd"], ins["sd"]
     tau = sp.symbols("tau1 tau2", real=True)
 
     phi = sp.Symbol("phi", real=True)
     beta = sp.asin(rl * sp.sin(phi / 2)) - phi / 2          # (1)
+    k = sp.Symbol("k", real=True)                            # k1 or k2: the side's spring
     T = k * beta * sp.diff(beta, phi)                        # (2)
     sigma = sp.diff(T, phi)                                  # (3)
     phi1, phi2 = th1 - q, th2 - q
-    T1, T2 = T.subs(phi, phi1), T.subs(phi, phi2)
+    T1, T2 = T.subs({phi: phi1, k: k1}), T.subs({phi: phi2, k: k2})
     state = (th1, th2, q, dth1, dth2, dq)
     f = (dth1, dth2, dq,                                     # (6), tau_K = 0
          (tau[0] - D * dth1 - 2 * T1) / B,
@@ -69,7 +70,7 @@ def derive() -> Law:
     ddq = f[5]
     d3q = lie(ddq)
     d4q = lie(d3q)
-    stiffness = 2 * (sigma.subs(phi, phi1) + sigma.subs(phi, phi2))
+    stiffness = 2 * (sigma.subs({phi: phi1, k: k1}) + sigma.subs({phi: phi2, k: k2}))
     dstiffness = lie(stiffness)
     top = sp.Matrix([d4q, lie(dstiffness)])                 # (10): b + A tau
     A = top.jacobian(tau)

@@ -127,7 +127,7 @@ def _call_block(fn: str, ins: tuple[tuple[str, int], ...], outs: tuple[tuple[str
     in_names = [n for n, _ in ins]
     if style == "direct" and "p" in in_names:
         # vsa2gen's kernels read the parameters from the vsa2_params struct.
-        lines.append(f"    const vsa2_params {tag}_p = {{p[0], p[1], p[2], p[3], p[4], p[5], p[6]}};")
+        lines.append(f"    const vsa2_params {tag}_p = {{p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]}};")
         in_names = [f"&{tag}_p" if n == "p" else n for n in in_names]
     if style == "casadi":
         lines += [
@@ -160,7 +160,7 @@ def render_glue(v: Variant, info: KernelInfo, fused_api: bool) -> str:
                "casadi_fclean": f'#include "casadi_fclean_{v.precision}.h"',
                "symforce": f'#include "symforce_{v.precision}.h"', "kernels": '#include "vsa2.c"'}[v.kind]
     body = ["", include, "",
-            "static void bench_peer_kernel(const bench_real p[7], const bench_real kq[4], const bench_real ks[2],",
+            "static void bench_peer_kernel(const bench_real p[8], const bench_real kq[4], const bench_real ks[2],",
             "                              const bench_real x[6], const bench_real qd[5], const bench_real sd[3],",
             "                              bench_real A[4], bench_real w[2], bench_real margin[2], bench_real ph[2])",
             "{"]

@@ -30,8 +30,8 @@ FACTORS: tuple[Factor, ...] = (
     Factor("M", 0.7, 1.3, "link inertia"),
     Factor("Dq", 0.7, 1.3, "link viscous friction"),
     Factor("D", 0.7, 1.3, "motor viscous friction (0 in the paper preset: this factor changes nothing there)"),
-    Factor("k1", 0.9, 1.1, "spring stiffness of side 1 (Plant.k_scale[0])"),
-    Factor("k2", 0.9, 1.1, "spring stiffness of side 2 (Plant.k_scale[1])"),
+    Factor("k1", 0.9, 1.1, "spring stiffness of side 1 (the plant's k1)"),
+    Factor("k2", 0.9, 1.1, "spring stiffness of side 2 (the plant's k2)"),
     Factor("mgd", 0.8, 1.2, "gravity torque amplitude m g d"),
 )
 FACTOR_NAMES = tuple(f.name for f in FACTORS)
@@ -62,20 +62,21 @@ class Draw:
         return dict(zip(FACTOR_NAMES, self.factors))
 
     def params(self, nominal: Params = NOMINAL) -> Params:
-        """The plant's model parameters (nominal x factors; k stays nominal, its sides are k_scale)."""
+        """The plant's model parameters: nominal x factors, the spring factors on k1 and k2."""
         f = self.as_dict()
-        return nominal.replace(B=nominal.B * f["B"], M=nominal.M * f["M"], Dq=nominal.Dq * f["Dq"],
-                               D=nominal.D * f["D"], mgd=nominal.mgd * f["mgd"])
+        return nominal.replace(k1=nominal.k1 * f["k1"], k2=nominal.k2 * f["k2"], B=nominal.B * f["B"],
+                               M=nominal.M * f["M"], Dq=nominal.Dq * f["Dq"], D=nominal.D * f["D"],
+                               mgd=nominal.mgd * f["mgd"])
 
     def plant(self, obstacle: Obstacle, nominal: Params = NOMINAL) -> Plant:
         """The simulated arm of this draw against `obstacle`."""
-        return Plant(self.params(nominal), k_scale=(self.factor("k1"), self.factor("k2")), obstacle=obstacle)
+        return Plant(self.params(nominal), obstacle=obstacle)
 
     def parameters(self, nominal: Params = NOMINAL) -> dict[str, object]:
         """The plant's values (preset units) and factors, for the JSON."""
         p = self.params(nominal)
-        return {"B": p.B, "M": p.M, "Dq": p.Dq, "D": p.D, "mgd": p.mgd,
-                "k_scale": [self.factor("k1"), self.factor("k2")], "factors": self.as_dict()}
+        return {"k1": p.k1, "k2": p.k2, "B": p.B, "M": p.M, "Dq": p.Dq, "D": p.D, "mgd": p.mgd,
+                "factors": self.as_dict()}
 
 
 def rng(seed: int, index: int) -> np.random.Generator:
@@ -94,4 +95,4 @@ def factors_json() -> dict[str, dict[str, object]]:
     """The distribution of each factor, for the JSON."""
     nom = NOMINAL.as_dict()
     return {f.name: {"low": f.low, "high": f.high, "meaning": f.meaning,
-                     "nominal": nom["k"] if f.name in ("k1", "k2") else nom[f.name]} for f in FACTORS}
+                     "nominal": nom[f.name]} for f in FACTORS}

@@ -139,9 +139,9 @@ def matched_state(params: Params, qd: np.ndarray, sd: np.ndarray, k_scale: tuple
     p = params
     q, dq, ddq, d3q = (float(v) for v in qd[:4])
     sig, dsig = float(sd[0]), float(sd[1])
-    ks = (p.k * k_scale[0], p.k * k_scale[1])
+    ks = (p.k1 * k_scale[0], p.k2 * k_scale[1])
     tau_link = p.M * ddq + p.Dq * dq + p.mgd * math.sin(q)
-    pre = preload_for_stiffness(sig, p.r_over_l, p.k)
+    pre = preload_for_stiffness(sig, p.r_over_l, ks[0], ks[1])
     ph = np.array([pre, -pre])
     for _ in range(100):
         s1, s2 = spring_terms(ph[0], p.r_over_l, ks[0]), spring_terms(ph[1], p.r_over_l, ks[1])

@@ -56,20 +56,23 @@ def spring_terms(phi: np.ndarray | float, r_over_l: float, k: float) -> np.ndarr
                      k * (3 * b2**2 + 4 * b1 * b3 + b0 * b4)])
 
 
-def symmetric_stiffness(preload: np.ndarray | float, r_over_l: float, k: float) -> np.ndarray:
-    """Device stiffness at rest with phi1 = -phi2 = preload [rad]: 4 sigma(preload) (sigma is even)."""
-    return 4 * spring_terms(preload, r_over_l, k)[2]
+def symmetric_stiffness(preload: np.ndarray | float, r_over_l: float, k1: float, k2: float) -> np.ndarray:
+    """Device stiffness with phi1 = -phi2 = preload [rad]: 2 (sigma_1 + sigma_2)(preload) (sigma is even),
+    for the spring constants k1, k2 of the two sides (sigma_i = k_i times a function of phi)."""
+    return 2 * spring_terms(preload, r_over_l, k1 + k2)[2]
 
 
-def preload_for_stiffness(sigma: float, r_over_l: float, k: float) -> float:
-    """The symmetric preload p [rad] with 4 sigma(p) = sigma (sigma is increasing in p > 0)."""
+def preload_for_stiffness(sigma: float, r_over_l: float, k1: float, k2: float) -> float:
+    """The symmetric preload p [rad] with 2 (sigma_1 + sigma_2)(p) = sigma (increasing in p > 0). With
+    k1 = k2 that is the rest state at q = 0 without gravity; else a start for a Newton solve."""
     from scipy.optimize import brentq
 
     pm = 2 * math.asin(1 / r_over_l)
-    lo = float(symmetric_stiffness(0.0, r_over_l, k))
+    lo = float(symmetric_stiffness(0.0, r_over_l, k1, k2))
     if not sigma > lo:
-        raise ValueError(f"sigma must exceed the lowest stiffness 4 sigma_inf = {lo:.6g} (got {sigma})")
-    return float(brentq(lambda p: float(symmetric_stiffness(p, r_over_l, k)) - sigma, 0.0, pm * (1 - 1e-9), xtol=1e-14))
+        raise ValueError(f"sigma must exceed the lowest stiffness 2 (sigma_1 + sigma_2)(0) = {lo:.6g} (got {sigma})")
+    return float(brentq(lambda p: float(symmetric_stiffness(p, r_over_l, k1, k2)) - sigma, 0.0, pm * (1 - 1e-9),
+                        xtol=1e-14))
 
 
 @dataclass(frozen=True)
@@ -105,8 +108,8 @@ class Obstacle:
 class Plant:
     """The simulated arm: the true parameters (which may differ from the controller's model).
 
-    params: model (6) parameters; k_scale: spring stiffness factors of side 1 and side 2
-    (k_i = k_scale[i] * params.k, e.g. (1.05, 0.95) for the perturbed scenario); obstacle or None.
+    params: model (6) parameters (springs params.k1, params.k2); k_scale: factors on them
+    (k_i = k_scale[i] * params.k_i, e.g. (1.05, 0.95) for the perturbed scenario); obstacle or None.
     """
 
     params: Params
@@ -120,7 +123,7 @@ class Plant:
     @property
     def k(self) -> tuple[float, float]:
         """Spring stiffness of side 1 and side 2 [torque/rad] (k_scale applied)."""
-        return (self.k_scale[0] * self.params.k, self.k_scale[1] * self.params.k)
+        return (self.k_scale[0] * self.params.k1, self.k_scale[1] * self.params.k2)
 
     def as_dict(self) -> dict[str, Any]:
         """Parameters, spring factors and obstacle (with units), for the JSON."""

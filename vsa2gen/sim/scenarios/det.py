@@ -34,28 +34,27 @@ def run(ctx: Options) -> dict:
     n = len(phis)
     det_c = np.zeros((n, n))
     robust = ctx.law == "robust"
-    sp = [np.asarray(lib.spring(p, float(a)), float) for a in phis] if robust else []
+    sp = [[np.asarray(lib.spring(p, side, float(a)), float) for a in phis] for side in (1, 2)] if robust else []
 
     def matrix(i: int, j: int, a: float, b: float) -> np.ndarray:
         if robust:
-            return 2 * np.array([[sp[i][2], sp[j][2]], [sp[i][3], sp[j][3]]])
+            return 2 * np.array([[sp[0][i][2], sp[1][j][2]], [sp[0][i][3], sp[1][j][3]]])
         return np.asarray(lib.outputs(p, [a, b, 0.0, 0.0, 0.0, 0.0])[2], float).reshape(2, 2)
 
     for i, a in enumerate(phis):
         for j, b in enumerate(phis):
             det_c[i, j] = float(np.linalg.det(matrix(i, j, a, b)))
-    s = spring_terms(phis, p.r_over_l, p.k)
-    sig, dsig = s[2], s[3]
+    s1, s2 = spring_terms(phis, p.r_over_l, p.k1), spring_terms(phis, p.r_over_l, p.k2)
     # det A = (2 sigma1/(M B)) (2 sigma2'/B) - (2 sigma2/(M B)) (2 sigma1'/B), closed form; det J = M B^2 det A.
-    det_h = (4 if robust else 4 / (p.M * p.B**2)) * (np.outer(sig, dsig) - np.outer(dsig, sig))
+    det_h = (4 if robust else 4 / (p.M * p.B**2)) * (np.outer(s1[2], s2[3]) - np.outer(s1[3], s2[2]))
     scale = float(np.max(np.abs(det_h)))
     off = np.abs(phis[:, None] - phis[None, :]) > 1e-9
     diff = np.abs(det_c - det_h) / scale
     sign_ok = np.sign(det_c[off]) == np.sign(phis[None, :] - phis[:, None])[off]
-    pre = float(np.interp(DESIGN.ref.sigma_init, 4 * sig[phis >= 0], phis[phis >= 0]))
+    pre = float(np.interp(DESIGN.ref.sigma_init, 2 * (s1[2] + s2[2])[phis >= 0], phis[phis >= 0]))
     if robust:
-        s1, s2 = (np.asarray(lib.spring(p, v), float) for v in (pre, -pre))
-        A0 = 2 * np.array([[s1[2], s2[2]], [s1[3], s2[3]]])
+        t1, t2 = np.asarray(lib.spring(p, 1, pre), float), np.asarray(lib.spring(p, 2, -pre), float)
+        A0 = 2 * np.array([[t1[2], t2[2]], [t1[3], t2[3]]])
     else:
         A0 = matrix(0, 0, pre, -pre)
     metrics = {
