@@ -40,82 +40,31 @@
  * hold; beyond this its sampled version overshoots phi_guard noticeably. */
 #define RT_GUARD_OMEGA_DT_MAX VSA2_R(0.5)
 
-/* Configuration-derived constants, computed once by the check. */
+/* Configuration-derived constants, computed once by the check: the deflection limit, and the
+ * stiffness range sigma_min .. sigma_hi the device can reach under the guard (the robust law: in
+ * its deflection band), which sigma_react and the reference's sigma_d must lie in. */
 typedef struct {
-    vsa2_real phi_max, sigma_min, lp_alpha;
+    vsa2_real phi_max, sigma_min, sigma_hi, lp_alpha;
 } rt_derived;
 
 /* Indices into vsa2_runtime.guard. */
 enum { RT_G_BW2, RT_G_2BW, RT_G_D_2BW, RT_G_HALF, RT_G_INV_M };
 
-/* Field by field (the generated field lists): a struct assignment may become a memcpy call. */
-#define RT_COPY_FIELD(f) d->f = s->f;
-static void rt_copy_params(vsa2_params *d, const vsa2_params *s)
-{
-    VSA2_PARAMS_FIELDS(RT_COPY_FIELD)
-}
-
-static void rt_copy_ref(vsa2_refparams *d, const vsa2_refparams *s)
-{
-    VSA2_REFPARAMS_FIELDS(RT_COPY_FIELD)
-}
-#undef RT_COPY_FIELD
-
+/* Element by element (the generated list): a struct assignment may become a memcpy call. */
 static void rt_copy_config(vsa2_runtime_config *d, const vsa2_runtime_config *s)
 {
-    rt_copy_params(&d->params, &s->params);
-    rt_copy_ref(&d->ref, &s->ref);
-    d->dt = s->dt;
-    d->kq[0] = s->kq[0];
-    d->kq[1] = s->kq[1];
-    d->kq[2] = s->kq[2];
-    d->kq[3] = s->kq[3];
-    d->ks[0] = s->ks[0];
-    d->ks[1] = s->ks[1];
-    d->kr[0] = s->kr[0];
-    d->kr[1] = s->kr[1];
-    d->kr[2] = s->kr[2];
-    d->kR = s->kR;
-    d->kI = s->kI;
-    d->r_coll = s->r_coll;
-    d->r_filter_hz = s->r_filter_hz;
-    d->sigma_react = s->sigma_react;
-    d->t_drop = s->t_drop;
-    d->tau_max = s->tau_max;
-    d->phi_guard = s->phi_guard;
-    d->guard_omega = s->guard_omega;
-    d->reaction_enabled = s->reaction_enabled;
-    d->law = s->law;
-    d->km[0] = s->km[0];
-    d->km[1] = s->km[1];
-    d->phi_lim[0] = s->phi_lim[0];
-    d->phi_lim[1] = s->phi_lim[1];
-    d->retract = s->retract;
-    d->t_retract = s->t_retract;
-    d->t_start = s->t_start;
-    d->safe_damping = s->safe_damping;
-    d->safe_rate = s->safe_rate;
+#define RT_COPY_ELEMENT(m, id, law) d->m = s->m;
+    VSA2_RUNTIME_CONFIG_ELEMENTS(RT_COPY_ELEMENT, RT_COPY_ELEMENT)
+#undef RT_COPY_ELEMENT
 }
 
 static void rt_zero_config(volatile vsa2_runtime_config *c)
 {
-#define RT_ZERO_PARAM(f) c->params.f = VSA2_R(0.0);
-#define RT_ZERO_REF(f) c->ref.f = VSA2_R(0.0);
-    VSA2_PARAMS_FIELDS(RT_ZERO_PARAM)
-    VSA2_REFPARAMS_FIELDS(RT_ZERO_REF)
-#undef RT_ZERO_PARAM
-#undef RT_ZERO_REF
-    c->dt = VSA2_R(0.0);
-    c->kq[0] = c->kq[1] = c->kq[2] = c->kq[3] = VSA2_R(0.0);
-    c->ks[0] = c->ks[1] = VSA2_R(0.0);
-    c->kr[0] = c->kr[1] = c->kr[2] = c->kR = VSA2_R(0.0);
-    c->kI = c->r_coll = c->r_filter_hz = c->sigma_react = c->t_drop = VSA2_R(0.0);
-    c->tau_max = c->phi_guard = c->guard_omega = VSA2_R(0.0);
-    c->reaction_enabled = 0;
-    c->law = VSA2_LAW_PAPER;
-    c->km[0] = c->km[1] = c->phi_lim[0] = c->phi_lim[1] = c->retract = c->t_retract = VSA2_R(0.0);
-    c->t_start = VSA2_R(0.0);
-    c->safe_damping = c->safe_rate = VSA2_R(0.0);
+#define RT_ZERO_REAL(m, id, law) c->m = VSA2_R(0.0);
+#define RT_ZERO_INT(m, id, law) c->m = 0;
+    VSA2_RUNTIME_CONFIG_ELEMENTS(RT_ZERO_REAL, RT_ZERO_INT)
+#undef RT_ZERO_REAL
+#undef RT_ZERO_INT
 }
 
 /* Volatile stores: compilers would merge this zeroing into a memset call, and the library
@@ -147,174 +96,148 @@ static void rt_zero(vsa2_runtime *rt_)
     rt->ready = 0u;
 }
 
-/* Routh-Hurwitz: s^2 + c1 s + c0, s^3 + c2 s^2 + c1 s + c0, s^4 + c3 s^3 + ... + c0 (c[i] of s^i). */
-static int rt_hurwitz2(const vsa2_real c[2])
-{
-    return c[0] > VSA2_R(0.0) && c[1] > VSA2_R(0.0);
-}
+/* The range rules that are logic (vsa2gen/runtime_spec.py names them; the generated
+ * VSA2_RUNTIME_CONFIG_RULES runs them in order): VSA2_OK or the error code of their field. Each
+ * sees a finite configuration whose fields it reads have passed their own rules. */
+#define RT_RANGE(ok) ((ok) ? VSA2_OK : VSA2_E_RANGE)
 
-static int rt_hurwitz3(const vsa2_real c[3])
+/* Routh-Hurwitz of s^n + c[n-1] s^(n-1) + ... + c[0], n = 2, 3 or 4 (c[i] of s^i). */
+static int rt_rule_hurwitz(const vsa2_real c[], int n)
 {
-    return c[0] > VSA2_R(0.0) && c[1] > VSA2_R(0.0) && c[2] > VSA2_R(0.0) && c[2] * c[1] > c[0];
-}
-
-static int rt_hurwitz4(const vsa2_real c[4])
-{
-    return c[0] > VSA2_R(0.0) && c[1] > VSA2_R(0.0) && c[2] > VSA2_R(0.0) && c[3] > VSA2_R(0.0) &&
-           c[3] * c[2] > c[1] && c[3] * c[2] * c[1] > c[1] * c[1] + c[3] * c[3] * c[0];
-}
-
-/* Returns the code for one field: non-finite values first, then the range test. */
-static int rt_field(int finite, int in_range)
-{
-    if (!finite) {
-        return VSA2_E_NONFINITE;
+    int ok = c[0] > VSA2_R(0.0) && c[1] > VSA2_R(0.0);
+    if (n == 3) {
+        ok = ok && c[2] > VSA2_R(0.0) && c[2] * c[1] > c[0];
+    } else if (n == 4) {
+        ok = ok && c[2] > VSA2_R(0.0) && c[3] > VSA2_R(0.0) && c[3] * c[2] > c[1] &&
+             c[3] * c[2] * c[1] > c[1] * c[1] + c[3] * c[3] * c[0];
     }
-    return in_range ? VSA2_OK : VSA2_E_RANGE;
+    return RT_RANGE(ok);
 }
 
-/* VSA2_CFG_* id of the first non-finite field, VSA2_CFG_OK if all are finite. */
+/* Also the deflection limit and the lowest stiffness 4 sigma(0). */
+static int rt_rule_params(const vsa2_runtime_config *c, rt_derived *d)
+{
+    vsa2_real s[VSA2_NSPRING];
+    int rc = vsa2_params_check(&c->params);
+    if (rc == VSA2_OK) {
+        rc = vsa2_phi_max(&c->params, &d->phi_max);
+    }
+    if (rc == VSA2_OK) {
+        rc = vsa2_spring(&c->params, VSA2_R(0.0), s);
+        d->sigma_min = VSA2_R(4.0) * s[2];
+    }
+    return rc;
+}
+
+static int rt_rule_ki(const vsa2_runtime_config *c)
+{
+    return RT_RANGE(c->kI > VSA2_R(0.0) && isfinite(c->kI * c->dt));
+}
+
+/* Also the highest stiffness reachable with both |phi_i| <= phi_guard (sigma(phi) is even and
+ * grows with |phi|). */
+static int rt_rule_phi_guard(const vsa2_runtime_config *c, rt_derived *d)
+{
+    vsa2_real s[VSA2_NSPRING];
+    int rc = RT_RANGE(c->phi_guard > VSA2_R(0.0) && c->phi_guard < d->phi_max);
+    if (rc == VSA2_OK) {
+        rc = vsa2_spring(&c->params, c->phi_guard, s);
+        d->sigma_hi = VSA2_R(4.0) * s[2];
+    }
+    return rc;
+}
+
+/* The guard is a continuous-time barrier applied with zero-order hold: beyond
+ * RT_GUARD_OMEGA_DT_MAX its sampled version overshoots phi_guard noticeably. */
+static int rt_rule_guard_omega(const vsa2_runtime_config *c)
+{
+    return RT_RANGE(c->guard_omega > VSA2_R(0.0) && c->guard_omega * c->dt <= RT_GUARD_OMEGA_DT_MAX);
+}
+
+/* A law of the enum, and built in. */
+static int rt_rule_law(const vsa2_runtime_config *c)
+{
+    return RT_RANGE((c->law == VSA2_LAW_PAPER || c->law == VSA2_LAW_ROBUST) &&
+                    RT_IS_ROBUST(c) == (c->law == VSA2_LAW_ROBUST));
+}
+
+/* The robust law keeps the deflections in its band: the stiffness it can reach is
+ * 4 sigma(phi_lo) .. 4 sigma(phi_hi) (sigma(phi) is even and grows with |phi|). */
+static int rt_rule_phi_lim(const vsa2_runtime_config *c, rt_derived *d)
+{
+    vsa2_real s[VSA2_NSPRING];
+    int rc = RT_RANGE(c->phi_lim[0] >= VSA2_R(0.0) && c->phi_lim[1] > c->phi_lim[0] && c->phi_lim[1] < c->phi_guard);
+    if (rc == VSA2_OK) {
+        rc = vsa2_spring(&c->params, c->phi_lim[0], s);
+        if (VSA2_R(4.0) * s[2] > d->sigma_min) {
+            d->sigma_min = VSA2_R(4.0) * s[2];
+        }
+    }
+    if (rc == VSA2_OK) {
+        rc = vsa2_spring(&c->params, c->phi_lim[1], s);
+        d->sigma_hi = VSA2_R(4.0) * s[2];
+    }
+    return rc;
+}
+
+/* sigma_d of (18) runs between sigma_init and sigma_init - sigma_drop. */
+static int rt_rule_ref(const vsa2_runtime_config *c, rt_derived *d)
+{
+    vsa2_real qd[VSA2_NQD], sd[VSA2_NSD];
+    const int rc = vsa2_reference(&c->ref, VSA2_R(0.0), qd, sd);
+    const vsa2_real lo = c->ref.sigma_drop > VSA2_R(0.0) ? c->ref.sigma_init - c->ref.sigma_drop : c->ref.sigma_init;
+    const vsa2_real hi = c->ref.sigma_drop > VSA2_R(0.0) ? c->ref.sigma_init : c->ref.sigma_init - c->ref.sigma_drop;
+    return rc != VSA2_OK ? rc : RT_RANGE(lo > d->sigma_min && hi < d->sigma_hi);
+}
+
+static int rt_rule_sigma_react(const vsa2_runtime_config *c, rt_derived *d)
+{
+    return RT_RANGE(c->sigma_react > d->sigma_min && c->sigma_react < d->sigma_hi);
+}
+
+/* safe_damping dt <= B: the sampled damping of a free motor, 1 - safe_damping dt / B per step,
+ * neither overshoots nor reverses the rate. */
+static int rt_rule_safe_damping(const vsa2_runtime_config *c)
+{
+    return RT_RANGE(c->safe_damping >= VSA2_R(0.0) && c->safe_damping * c->dt <= c->params.B);
+}
+
+/* VSA2_CFG_* id of the first non-finite element in use (declaration order), VSA2_CFG_OK if none:
+ * the fields of a law are inputs only when it is selected. */
 static int rt_nonfinite_field(const vsa2_runtime_config *c)
 {
-    const vsa2_params *p = &c->params;
-    const vsa2_refparams *r = &c->ref;
-#define RT_PARAM_VALUE(f) p->f,
-#define RT_REF_VALUE(f) r->f,
-    const vsa2_real pv[] = {VSA2_PARAMS_FIELDS(RT_PARAM_VALUE)};
-    const vsa2_real rv[] = {VSA2_REFPARAMS_FIELDS(RT_REF_VALUE)};
-#undef RT_PARAM_VALUE
-#undef RT_REF_VALUE
-    const vsa2_real sv[12] = {c->dt, c->kR, c->kI, c->r_coll, c->r_filter_hz, c->sigma_react, c->t_drop,
-                              c->tau_max, c->phi_guard, c->guard_omega, c->safe_damping, c->safe_rate};
-    static const unsigned char sid[12] = {VSA2_CFG_DT, VSA2_CFG_KR_GAIN, VSA2_CFG_KI, VSA2_CFG_R_COLL,
-                                          VSA2_CFG_R_FILTER_HZ, VSA2_CFG_SIGMA_REACT, VSA2_CFG_T_DROP,
-                                          VSA2_CFG_TAU_MAX, VSA2_CFG_PHI_GUARD, VSA2_CFG_GUARD_OMEGA,
-                                          VSA2_CFG_SAFE_DAMPING, VSA2_CFG_SAFE_RATE};
-    int i;
-    if (!vsa2_all_finite(pv, (int)(sizeof pv / sizeof pv[0]))) {
-        return VSA2_CFG_PARAMS;
+#define RT_FINITE_REAL(m, id, law)                                    \
+    if (VSA2_CFG_FOR_##law(c) && !vsa2_all_finite(&c->m, 1)) { \
+        return VSA2_CFG_##id;                                         \
     }
-    if (!vsa2_all_finite(rv, (int)(sizeof rv / sizeof rv[0]))) {
-        return VSA2_CFG_REF;
-    }
-    if (!vsa2_all_finite(c->kq, VSA2_NKQ)) {
-        return VSA2_CFG_KQ;
-    }
-    if (!vsa2_all_finite(c->ks, VSA2_NKS)) {
-        return VSA2_CFG_KS;
-    }
-    if (!vsa2_all_finite(c->kr, VSA2_NKR)) {
-        return VSA2_CFG_KR;
-    }
-    for (i = 0; i < 12; ++i) {
-        if (!vsa2_all_finite(&sv[i], 1)) {
-            return sid[i];
-        }
-    }
-    if (c->law == VSA2_LAW_ROBUST) { /* its fields are inputs only when it is selected */
-        if (!vsa2_all_finite(c->km, VSA2_NKM)) {
-            return VSA2_CFG_KM;
-        }
-        if (!vsa2_all_finite(c->phi_lim, VSA2_NLIM)) {
-            return VSA2_CFG_PHI_LIM;
-        }
-        if (!vsa2_all_finite(&c->retract, 1)) {
-            return VSA2_CFG_RETRACT;
-        }
-        if (!vsa2_all_finite(&c->t_retract, 1)) {
-            return VSA2_CFG_T_RETRACT;
-        }
-        if (!vsa2_all_finite(&c->t_start, 1)) {
-            return VSA2_CFG_T_START;
-        }
-    }
+#define RT_FINITE_INT(m, id, law)
+    VSA2_RUNTIME_CONFIG_ELEMENTS(RT_FINITE_REAL, RT_FINITE_INT)
+#undef RT_FINITE_REAL
+#undef RT_FINITE_INT
     return VSA2_CFG_OK;
 }
 
 /* Full validation; on success fills d. *field gets the VSA2_CFG_* id of the first bad field:
- * the first non-finite one if any (VSA2_E_NONFINITE wins over VSA2_E_RANGE), else the first
- * one out of range. */
+ * the first non-finite one if any (VSA2_E_NONFINITE wins over VSA2_E_RANGE), else the first one
+ * out of range in the rules' order (declaration order, a rule after those of the fields it reads). */
 static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
 {
-    vsa2_real s[VSA2_NSPRING];
-    vsa2_real qd[VSA2_NQD], sd[VSA2_NSD];
-    vsa2_real sigma_hi, ref_lo, ref_hi;
     int rc;
-    *field = VSA2_CFG_OK;
-    d->phi_max = d->sigma_min = d->lp_alpha = VSA2_R(0.0);
+    d->phi_max = d->sigma_min = d->sigma_hi = d->lp_alpha = VSA2_R(0.0);
     *field = rt_nonfinite_field(c);
     if (*field != VSA2_CFG_OK) {
         return VSA2_E_NONFINITE;
     }
-
-#define RT_CHECK(id, expr)         \
-    do {                           \
-        rc = (expr);               \
-        if (rc != VSA2_OK) {       \
-            *field = (id);         \
-            return rc;             \
-        }                          \
-    } while (0)
-
-    RT_CHECK(VSA2_CFG_PARAMS, vsa2_params_check(&c->params));
-    RT_CHECK(VSA2_CFG_PARAMS, vsa2_phi_max(&c->params, &d->phi_max));
-    RT_CHECK(VSA2_CFG_PARAMS, vsa2_spring(&c->params, VSA2_R(0.0), s));
-    d->sigma_min = VSA2_R(4.0) * s[2];
-    RT_CHECK(VSA2_CFG_DT, rt_field(isfinite(c->dt), c->dt > VSA2_R(0.0)));
-    RT_CHECK(VSA2_CFG_KQ, rt_field(vsa2_all_finite(c->kq, VSA2_NKQ), rt_hurwitz4(c->kq)));
-    RT_CHECK(VSA2_CFG_KS, rt_field(vsa2_all_finite(c->ks, VSA2_NKS), rt_hurwitz2(c->ks)));
-    RT_CHECK(VSA2_CFG_KR, rt_field(vsa2_all_finite(c->kr, VSA2_NKR), rt_hurwitz3(c->kr)));
-    RT_CHECK(VSA2_CFG_KR_GAIN, rt_field(isfinite(c->kR), c->kR >= VSA2_R(0.0)));
-    RT_CHECK(VSA2_CFG_KI, rt_field(isfinite(c->kI), c->kI > VSA2_R(0.0) && isfinite(c->kI * c->dt)));
-    RT_CHECK(VSA2_CFG_R_COLL, rt_field(isfinite(c->r_coll), c->r_coll >= VSA2_R(0.0)));
-    RT_CHECK(VSA2_CFG_R_FILTER_HZ, rt_field(isfinite(c->r_filter_hz), c->r_filter_hz >= VSA2_R(0.0)));
-    /* A drop shorter than one period would be a step that skips samples of its own derivatives. */
-    RT_CHECK(VSA2_CFG_T_DROP, rt_field(isfinite(c->t_drop), c->t_drop == VSA2_R(0.0) || c->t_drop >= c->dt));
-    RT_CHECK(VSA2_CFG_TAU_MAX, rt_field(isfinite(c->tau_max), c->tau_max > VSA2_R(0.0)));
-    RT_CHECK(VSA2_CFG_PHI_GUARD, rt_field(isfinite(c->phi_guard),
-                                          c->phi_guard > VSA2_R(0.0) && c->phi_guard < d->phi_max));
-    /* Highest stiffness reachable with both |phi_i| <= phi_guard (sigma(phi) is even and grows with |phi|). */
-    RT_CHECK(VSA2_CFG_PHI_GUARD, vsa2_spring(&c->params, c->phi_guard, s));
-    sigma_hi = VSA2_R(4.0) * s[2];
-    RT_CHECK(VSA2_CFG_GUARD_OMEGA,
-             rt_field(isfinite(c->guard_omega),
-                      c->guard_omega > VSA2_R(0.0) && c->guard_omega * c->dt <= RT_GUARD_OMEGA_DT_MAX));
-    RT_CHECK(VSA2_CFG_REACTION_ENABLED, rt_field(1, c->reaction_enabled == 0 || c->reaction_enabled == 1));
-    RT_CHECK(VSA2_CFG_LAW, rt_field(1, (c->law == VSA2_LAW_PAPER || c->law == VSA2_LAW_ROBUST) &&
-                                           RT_IS_ROBUST(c) == (c->law == VSA2_LAW_ROBUST)));
-    /* The robust law's fields are read (and checked) only when it is selected: a configuration
-     * written for the paper's law, with them left zero, stays valid. */
-    if (c->law == VSA2_LAW_ROBUST) {
-        RT_CHECK(VSA2_CFG_KM, rt_field(vsa2_all_finite(c->km, VSA2_NKM), rt_hurwitz2(c->km)));
-        RT_CHECK(VSA2_CFG_PHI_LIM, rt_field(vsa2_all_finite(c->phi_lim, VSA2_NLIM), c->phi_lim[0] >= VSA2_R(0.0) &&
-                                                                       c->phi_lim[1] > c->phi_lim[0] &&
-                                                                       c->phi_lim[1] < c->phi_guard));
-        RT_CHECK(VSA2_CFG_RETRACT, rt_field(isfinite(c->retract), c->retract >= VSA2_R(0.0)));
-        RT_CHECK(VSA2_CFG_T_RETRACT, rt_field(isfinite(c->t_retract), c->t_retract >= VSA2_R(0.0)));
-        RT_CHECK(VSA2_CFG_T_START, rt_field(isfinite(c->t_start), c->t_start >= VSA2_R(0.0)));
-        /* The robust law keeps the deflections in its band: the stiffness it can reach is
-         * 4 sigma(phi_lo) .. 4 sigma(phi_hi) (sigma(phi) is even and grows with |phi|). */
-        RT_CHECK(VSA2_CFG_PHI_LIM, vsa2_spring(&c->params, c->phi_lim[0], s));
-        if (VSA2_R(4.0) * s[2] > d->sigma_min) {
-            d->sigma_min = VSA2_R(4.0) * s[2];
-        }
-        RT_CHECK(VSA2_CFG_PHI_LIM, vsa2_spring(&c->params, c->phi_lim[1], s));
-        sigma_hi = VSA2_R(4.0) * s[2];
+#define RT_RULE(id, law, code)          \
+    if (VSA2_CFG_FOR_##law(c)) {        \
+        rc = (code);                    \
+        if (rc != VSA2_OK) {            \
+            *field = VSA2_CFG_##id;     \
+            return rc;                  \
+        }                               \
     }
-    /* safe_damping dt <= B: the sampled damping of a free motor, 1 - safe_damping dt / B per
-     * step, neither overshoots nor reverses the rate. */
-    RT_CHECK(VSA2_CFG_SAFE_DAMPING, rt_field(isfinite(c->safe_damping), c->safe_damping >= VSA2_R(0.0) &&
-                                             c->safe_damping * c->dt <= c->params.B));
-    RT_CHECK(VSA2_CFG_SAFE_RATE, rt_field(isfinite(c->safe_rate), c->safe_rate > VSA2_R(0.0)));
-    RT_CHECK(VSA2_CFG_SIGMA_REACT, rt_field(isfinite(c->sigma_react),
-                                            c->sigma_react > d->sigma_min && c->sigma_react < sigma_hi));
-    /* sigma_d of (18) runs between sigma_init and sigma_init - sigma_drop. */
-    RT_CHECK(VSA2_CFG_REF, vsa2_reference(&c->ref, VSA2_R(0.0), qd, sd));
-    ref_lo = c->ref.sigma_drop > VSA2_R(0.0) ? c->ref.sigma_init - c->ref.sigma_drop : c->ref.sigma_init;
-    ref_hi = c->ref.sigma_drop > VSA2_R(0.0) ? c->ref.sigma_init : c->ref.sigma_init - c->ref.sigma_drop;
-    RT_CHECK(VSA2_CFG_REF, rt_field(1, ref_lo > d->sigma_min && ref_hi < sigma_hi));
-#undef RT_CHECK
-
+    VSA2_RUNTIME_CONFIG_RULES(RT_RULE)
+#undef RT_RULE
     d->lp_alpha = c->r_filter_hz > VSA2_R(0.0) ? RT_EXP(-RT_TWO_PI * c->r_filter_hz * c->dt) : VSA2_R(0.0);
     return VSA2_OK;
 }
@@ -331,6 +254,24 @@ static int rt_check_state(const vsa2_real x[6], vsa2_real phi_max)
         return VSA2_E_RANGE;
     }
     return x[0] > x[1] ? VSA2_OK : VSA2_E_SINGULAR;
+}
+
+int vsa2_runtime_config_default(vsa2_runtime_config *cfg, vsa2_real dt)
+{
+    int field, rc;
+    rt_derived d;
+    if (!cfg) {
+        return VSA2_E_RANGE;
+    }
+#define RT_DEFAULT(m, v) cfg->m = v;
+    VSA2_RUNTIME_CONFIG_DEFAULTS(RT_DEFAULT)
+#undef RT_DEFAULT
+    cfg->dt = dt;
+    rc = rt_check(cfg, &field, &d);
+    if (rc != VSA2_OK) {
+        rt_zero_config(cfg);
+    }
+    return rc;
 }
 
 int vsa2_runtime_config_check(const vsa2_runtime_config *cfg, int *field)

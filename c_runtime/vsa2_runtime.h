@@ -43,6 +43,7 @@
 #include <stdint.h>
 
 #include "vsa2.h"
+#include "vsa2_runtime_config.h" /* vsa2_runtime_config, VSA2_CFG_*, VSA2_LAW_* (generated) */
 
 #ifdef __cplusplus
 extern "C" {
@@ -50,56 +51,16 @@ extern "C" {
 
 /* Link names carry the precision, as in vsa2.h (vsa2_step is vsa2_f32_step or vsa2_f64_step).
  * One line per function of the api block below (tests/test_link_names.py checks it). */
-#define vsa2_runtime_config_check VSA2_LINK_NAME(runtime_config_check)
-#define vsa2_runtime_init         VSA2_LINK_NAME(runtime_init)
-#define vsa2_step                 VSA2_LINK_NAME(step)
-#define vsa2_step_applied         VSA2_LINK_NAME(step_applied)
-#define vsa2_runtime_telemetry    VSA2_LINK_NAME(runtime_telemetry)
+#define vsa2_runtime_config_default VSA2_LINK_NAME(runtime_config_default)
+#define vsa2_runtime_config_check   VSA2_LINK_NAME(runtime_config_check)
+#define vsa2_runtime_init           VSA2_LINK_NAME(runtime_init)
+#define vsa2_step                   VSA2_LINK_NAME(step)
+#define vsa2_step_applied           VSA2_LINK_NAME(step_applied)
+#define vsa2_runtime_telemetry      VSA2_LINK_NAME(runtime_telemetry)
 
 /* vsa2gen:api-begin (this block is also the cffi declaration; keep it free of macros) */
-typedef struct {
-    vsa2_params params;       /* model parameters (vsa2_params_check) */
-    vsa2_refparams ref;       /* free-motion reference (18), see vsa2.h; its sigma_d must stay
-                                 within (sigma_min, 4 sigma(phi_guard)) */
-    vsa2_real dt;             /* control period [s], > 0 */
-    vsa2_real kq[4], ks[2];   /* tracking gains (13): s^4 + kq3 s^3 + kq2 s^2 + kq1 s + kq0 and
-                                 s^2 + ks1 s + ks0 Hurwitz */
-    vsa2_real kr[3], kR;      /* reaction gains (17): s^3 + kr2 s^2 + kr1 s + kr0 Hurwitz
-                                 (kr = {k_q1, k_q2, k_q3}), kR >= 0 */
-    vsa2_real kI;             /* observer gain [1/s], > 0 */
-    vsa2_real r_coll;         /* detection threshold on |r_filtered| [torque], >= 0 */
-    vsa2_real r_filter_hz;    /* first-order low-pass on r for detection/telemetry [Hz], >= 0,
-                                 0 = off (the reaction law always uses the unfiltered r) */
-    vsa2_real sigma_react;    /* stiffness target after detection [torque/rad],
-                                 sigma_min = 4 sigma(0) < sigma_react < 4 sigma(phi_guard) */
-    vsa2_real t_drop;         /* duration of the smooth (C2, monotone) stiffness drop from the
-                                 reference at detection to sigma_react [s], 0 (a step) or >= dt */
-    vsa2_real tau_max;        /* motor torque saturation |tau_i| <= tau_max [torque], > 0 */
-    vsa2_real phi_guard;      /* deflection guard |phi_i| <= phi_guard [rad], 0 < phi_guard < phi_max */
-    vsa2_real guard_omega;    /* bandwidth of the deflection guard [1/s], 0 < guard_omega dt <= 0.5 */
-    int reaction_enabled;     /* 0: detect only (perturbed scenario), 1: switch to the reaction on detection */
-    int law;                  /* VSA2_LAW_PAPER (0, default): (12)+(13), reaction (17);
-                                 VSA2_LAW_ROBUST: vsa2_robust, reaction = retract + stiffness drop.
-                                 The fields below are read and checked only for VSA2_LAW_ROBUST.
-                                 A law left out of the build (-DVSA2_RUNTIME_NO_PAPER_LAW or
-                                 -DVSA2_RUNTIME_NO_ROBUST_LAW for vsa2_runtime.c) is VSA2_E_RANGE,
-                                 field VSA2_CFG_LAW. */
-    vsa2_real km[2];          /* robust law: motor loop gains {k_p [1/s^2], k_d [1/s]}, both > 0 */
-    vsa2_real phi_lim[2];     /* robust law: deflection band {phi_lo, phi_hi} [rad],
-                                 0 <= phi_lo < phi_hi < phi_guard; sigma_d and sigma_react must lie in
-                                 (4 sigma(phi_lo), 4 sigma(phi_hi)) */
-    vsa2_real retract;        /* robust reaction: distance the link path moves away from the contact
-                                 (in the direction of r at detection) [rad], >= 0 */
-    vsa2_real t_retract;      /* robust reaction: duration of that move (C4 smoothstep) [s], >= 0, 0 = step */
-    vsa2_real t_start;        /* robust law: bumpless start, the mismatch of q, tau_J and sigma with the
-                                 reference at step 0 fades out over t_start [s], >= 0, 0 = off */
-    vsa2_real safe_damping;   /* safe output after a fatal fault: damping injection on the motor
-                                 rates [torque s/rad], 0 <= safe_damping dt <= B (0 = zero torque) */
-    vsa2_real safe_rate;      /* motor rate below which the damping stops [rad/s], > 0 */
-} vsa2_runtime_config;
-
-enum { VSA2_LAW_PAPER = 0, VSA2_LAW_ROBUST = 1 };
-
+/* The configuration vsa2_runtime_config, its VSA2_CFG_* field ids and VSA2_LAW_* values are in
+ * vsa2_runtime_config.h, generated from the spec table vsa2gen/runtime_spec.py. */
 enum { VSA2_MODE_TRACK = 0, VSA2_MODE_REACT = 1, VSA2_MODE_FAULT = 2 };
 
 /* Fault bits, latched until vsa2_runtime_init. NONFINITE, RANGE, SINGULAR are fatal (mode FAULT);
@@ -107,14 +68,6 @@ enum { VSA2_MODE_TRACK = 0, VSA2_MODE_REACT = 1, VSA2_MODE_FAULT = 2 };
  * LIMITED (the robust law's deflection band limited the joint torque) are not. */
 enum { VSA2_FAULT_NONFINITE = 1, VSA2_FAULT_RANGE = 2, VSA2_FAULT_SINGULAR = 4, VSA2_FAULT_SATURATED = 8,
        VSA2_FAULT_GUARD = 16, VSA2_FAULT_LIMITED = 32 };
-
-/* Which config field vsa2_runtime_config_check rejected (0 = none). */
-enum { VSA2_CFG_OK = 0, VSA2_CFG_PARAMS = 1, VSA2_CFG_REF = 2, VSA2_CFG_DT = 3, VSA2_CFG_KQ = 4,
-       VSA2_CFG_KS = 5, VSA2_CFG_KR = 6, VSA2_CFG_KR_GAIN = 7, VSA2_CFG_KI = 8, VSA2_CFG_R_COLL = 9,
-       VSA2_CFG_R_FILTER_HZ = 10, VSA2_CFG_SIGMA_REACT = 11, VSA2_CFG_T_DROP = 12, VSA2_CFG_TAU_MAX = 13,
-       VSA2_CFG_PHI_GUARD = 14, VSA2_CFG_GUARD_OMEGA = 15, VSA2_CFG_REACTION_ENABLED = 16,
-       VSA2_CFG_X0 = 17, VSA2_CFG_LAW = 18, VSA2_CFG_KM = 19, VSA2_CFG_PHI_LIM = 20, VSA2_CFG_RETRACT = 21,
-       VSA2_CFG_T_RETRACT = 22, VSA2_CFG_T_START = 23, VSA2_CFG_SAFE_DAMPING = 24, VSA2_CFG_SAFE_RATE = 25 };
 
 /* Runtime state. Caller-allocated; fields are readable (telemetry), never to be written, except
  * `steps` by tests only: writing it after step 0 emulates a long uptime. */
@@ -160,6 +113,14 @@ typedef struct {
     uint64_t steps;           /* steps run since init (exact clock) */
     uint64_t k_detect;        /* step index of the detection, 0 before */
 } vsa2_telemetry;
+
+/* Fills every field of *cfg with its default (vsa2gen/runtime_spec.py: those of Python's
+ * RuntimeConfig(dt=dt), the paper's preset, gains and collision reaction, law VSA2_LAW_PAPER) and
+ * dt with the argument [s]. VSA2_OK, or the code of vsa2_runtime_config_check (and *cfg zeroed)
+ * when the defaults do not hold at this dt: VSA2_E_NONFINITE for a NaN/inf dt, VSA2_E_RANGE for
+ * dt <= 0 or one the defaults cannot take (guard_omega dt > 0.5: dt > 2.5 ms); VSA2_E_RANGE for
+ * a null cfg. */
+int vsa2_runtime_config_default(vsa2_runtime_config *cfg, vsa2_real dt);
 
 /* VSA2_OK or the error code of the first invalid field; *field (may be NULL) gets its VSA2_CFG_* id.
  * VSA2_E_NONFINITE for a NaN/inf field, VSA2_E_RANGE for a value out of its documented range. */

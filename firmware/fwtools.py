@@ -17,6 +17,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from vsa2gen import runtime_spec
+from vsa2gen.params import ALL_PARAMS, REFERENCE_FIELDS
+
 ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "build" / "firmware"
 PLUGIN = ROOT / "build" / "qemu-plugin" / "libinsn.so"
@@ -46,21 +49,26 @@ TARGETS = {
 }
 
 
+# The replay file's config elements (replay.h): C member paths in declaration order, from the spec.
+CONFIG_ELEMENTS = [m for m, _, _ in runtime_spec.elements(runtime_spec.RUNTIME_CONFIG,
+                                                         [p.name for p in ALL_PARAMS], REFERENCE_FIELDS)]
+CFG_N = len(CONFIG_ELEMENTS)
+LAW_INDEX = CONFIG_ELEMENTS.index("law")  # 0 = VSA2_LAW_PAPER, 1 = VSA2_LAW_ROBUST
+
+
+def _member(obj: Any, path: str) -> Any:
+    """obj.a.b or obj.a[i] for path "a.b" / "a[i]"."""
+    for part in path.split("."):
+        name, _, index = part.partition("[")
+        obj = getattr(obj, name)
+        if index:
+            obj = obj[int(index[:-1])]
+    return obj
+
+
 def config_values(cfg_c: Any) -> list[float]:
     """The VSA2_FW_CFG_N reals of a cffi `vsa2_runtime_config *`, in the file order of replay.h."""
-    p, r = cfg_c.params, cfg_c.ref
-    vals = [p.r_over_l, p.k, p.B, p.D, p.M, p.Dq, p.mgd,
-            r.q_init, r.q_amp, r.a, r.t_mid, r.sigma_init, r.sigma_drop, cfg_c.dt]
-    vals += list(cfg_c.kq) + list(cfg_c.ks) + list(cfg_c.kr)
-    vals += [cfg_c.kR, cfg_c.kI, cfg_c.r_coll, cfg_c.r_filter_hz, cfg_c.sigma_react, cfg_c.t_drop,
-             cfg_c.tau_max, cfg_c.phi_guard, cfg_c.guard_omega, float(cfg_c.reaction_enabled), float(cfg_c.law)]
-    vals += list(cfg_c.km) + list(cfg_c.phi_lim)
-    vals += [cfg_c.retract, cfg_c.t_retract, cfg_c.t_start, cfg_c.safe_damping, cfg_c.safe_rate]
-    return [float(v) for v in vals]
-
-
-CFG_N = 43
-LAW_INDEX = 33  # position of `law` in config_values (0 = VSA2_LAW_PAPER, 1 = VSA2_LAW_ROBUST)
+    return [float(_member(cfg_c, m)) for m in CONFIG_ELEMENTS]
 
 
 def write_input(path: Path, cfg_values: Sequence[float], x0: np.ndarray, states: np.ndarray, tau: np.ndarray,

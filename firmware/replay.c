@@ -111,55 +111,22 @@ size_t vsa2_fw_in_steps(const unsigned char *in, size_t in_len)
     return n;
 }
 
-/* Config fields in the file's order (replay.h). */
+/* An int field stored as a real; a value no int holds reads as -1 (invalid for every int field). */
+static int get_int(const unsigned char *in, size_t index)
+{
+    const vsa2_real v = get_real(in, index);
+    return v >= VSA2_R(-1e9) && v <= VSA2_R(1e9) ? (int)v : -1;
+}
+
+/* Config elements in the file's order (replay.h): the generated element list. */
 static void read_config(const unsigned char *in, vsa2_runtime_config *c, vsa2_real x0[6])
 {
     size_t i = 0, j;
-    c->params.r_over_l = get_real(in, i++);
-    c->params.k = get_real(in, i++);
-    c->params.B = get_real(in, i++);
-    c->params.D = get_real(in, i++);
-    c->params.M = get_real(in, i++);
-    c->params.Dq = get_real(in, i++);
-    c->params.mgd = get_real(in, i++);
-    c->ref.q_init = get_real(in, i++);
-    c->ref.q_amp = get_real(in, i++);
-    c->ref.a = get_real(in, i++);
-    c->ref.t_mid = get_real(in, i++);
-    c->ref.sigma_init = get_real(in, i++);
-    c->ref.sigma_drop = get_real(in, i++);
-    c->dt = get_real(in, i++);
-    for (j = 0; j < 4; ++j) {
-        c->kq[j] = get_real(in, i++);
-    }
-    for (j = 0; j < 2; ++j) {
-        c->ks[j] = get_real(in, i++);
-    }
-    for (j = 0; j < 3; ++j) {
-        c->kr[j] = get_real(in, i++);
-    }
-    c->kR = get_real(in, i++);
-    c->kI = get_real(in, i++);
-    c->r_coll = get_real(in, i++);
-    c->r_filter_hz = get_real(in, i++);
-    c->sigma_react = get_real(in, i++);
-    c->t_drop = get_real(in, i++);
-    c->tau_max = get_real(in, i++);
-    c->phi_guard = get_real(in, i++);
-    c->guard_omega = get_real(in, i++);
-    c->reaction_enabled = get_real(in, i++) != VSA2_R(0.0);
-    c->law = get_real(in, i++) != VSA2_R(0.0) ? VSA2_LAW_ROBUST : VSA2_LAW_PAPER;
-    for (j = 0; j < 2; ++j) {
-        c->km[j] = get_real(in, i++);
-    }
-    for (j = 0; j < 2; ++j) {
-        c->phi_lim[j] = get_real(in, i++);
-    }
-    c->retract = get_real(in, i++);
-    c->t_retract = get_real(in, i++);
-    c->t_start = get_real(in, i++);
-    c->safe_damping = get_real(in, i++);
-    c->safe_rate = get_real(in, i++);
+#define READ_REAL(m, id, law) c->m = get_real(in, i++);
+#define READ_INT(m, id, law) c->m = get_int(in, i++);
+    VSA2_RUNTIME_CONFIG_ELEMENTS(READ_REAL, READ_INT)
+#undef READ_REAL
+#undef READ_INT
     for (j = 0; j < 6; ++j) {
         x0[j] = get_real(in, i++);
     }

@@ -8,13 +8,11 @@
  *
  * Input ("VSA2RIN2"):
  *   char magic[8]; uint32 real_bytes; uint32 n_steps;
- *   real cfg[VSA2_FW_CFG_N]   vsa2_runtime_config fields in declaration order, arrays expanded:
- *                             params (r_over_l k B D M Dq mgd), ref (q_init q_amp a t_mid
- *                             sigma_init sigma_drop), dt, kq[4], ks[2], kr[3], kR, kI, r_coll,
- *                             r_filter_hz, sigma_react, t_drop, tau_max, phi_guard, guard_omega,
- *                             reaction_enabled (0 or 1, as a real), law (VSA2_LAW_PAPER or
- *                             VSA2_LAW_ROBUST, as a real), km[2], phi_lim[2], retract,
- *                             t_retract, t_start, safe_damping, safe_rate;
+ *   real cfg[VSA2_FW_CFG_N]   the elements of vsa2_runtime_config in declaration order, arrays and
+ *                             the params/ref structs expanded (VSA2_RUNTIME_CONFIG_ELEMENTS of the
+ *                             generated vsa2_runtime_config.h; firmware/fwtools.py writes the same
+ *                             order from vsa2gen/runtime_spec.py), int fields (reaction_enabled,
+ *                             law: VSA2_LAW_*) as reals;
  *   real x0[6];               state passed to vsa2_runtime_init;
  *   real rec[n_steps][8];     per step: the recorded measurement x[6] and the torques tau[2] the
  *                             recording's controller returned for it.
@@ -46,7 +44,9 @@
 
 #include "vsa2_runtime.h"
 
-#define VSA2_FW_CFG_N 43
+/* The number of config elements (one per element of the generated list). */
+#define VSA2_FW_COUNT_ONE(m, id, law) +1
+#define VSA2_FW_CFG_N (0 VSA2_RUNTIME_CONFIG_ELEMENTS(VSA2_FW_COUNT_ONE, VSA2_FW_COUNT_ONE))
 #define VSA2_FW_IN_RECORD 8
 #define VSA2_FW_IN_HEADER 16
 #define VSA2_FW_OUT_HEADER 32

@@ -62,7 +62,7 @@ def test_function_bodies_use_the_size_macros():
         text = (ROOT / rel).read_text()
         calls = re.findall(r"vsa2_all_finite\((?:c->)?(\w+), (\w+)\)|vsa2_put\(\w+, (\w+), (\w+),", text)
         literal = [(a or c, b or d) for a, b, c, d in calls if (a or c) in names and not (b or d).startswith("VSA2_N")]
-        assert len(calls) > 10 and not literal, f"{rel}: literal sizes {literal}"
+        assert len(calls) >= 5 and not literal, f"{rel}: literal sizes {literal}"
 
 
 def test_one_definition_of_the_array_helpers():

@@ -16,12 +16,12 @@ from typing import Iterable
 import casadi as ca
 import jinja2
 
-from . import __version__, linknames
+from . import __version__, linknames, runtime_spec
 from .derive import Kernel, kernels
 from .emit import MATH_FUNCTIONS, CodegenConfig, EmittedKernel, StructInput, emit_function
 from .geometry import VSA2_FOUR_BAR, Geometry
 from .model import MODEL_PARAMS
-from .params import REFERENCE_FIELDS
+from .params import PRESETS, REFERENCE_FIELDS
 from .paths import template_dir
 
 # Kernels whose public wrappers infer input finiteness from finite results.
@@ -84,7 +84,8 @@ def render_header(template: jinja2.Template, ctx: dict) -> str:
 
 
 def render(geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
-    """Render generated/vsa2.h and generated/vsa2.c for the 1-dof device with `geometry`."""
+    """Render generated/vsa2.h, generated/vsa2.c and the runtime's generated/vsa2_runtime_config.h
+    for the 1-dof device with `geometry`."""
     specs = geometry.params + MODEL_PARAMS
     config = CodegenConfig("vsa2", struct_inputs=(
         StructInput("p", "vsa2_params", tuple(s.name for s in specs)),
@@ -113,9 +114,23 @@ def render(geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
         "literal": config.literal,
         "phi_bound": geometry.phi_bound,
         "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),
+        "presets": _presets(geometry, specs),
     }
+    rt_ctx = {"info": ctx["info"], **runtime_spec.c_context([s.name for s in specs], REFERENCE_FIELDS)}
     return {"vsa2.h": render_header(env.get_template("vsa2.h.jinja"), ctx),
-            "vsa2.c": env.get_template("vsa2.c.jinja").render(ctx)}
+            "vsa2.c": env.get_template("vsa2.c.jinja").render(ctx),
+            "vsa2_runtime_config.h": env.get_template("vsa2_runtime_config.h.jinja").render(rt_ctx)}
+
+
+def _presets(geometry: Geometry, specs: Iterable) -> list[tuple[str, str]]:
+    """(VSA2_PARAMS_<NAME>, positional initializer) of each preset of vsa2gen.params: the four-bar's
+    (the presets are its parameter sets; another geometry has none)."""
+    if geometry != VSA2_FOUR_BAR:
+        return []
+    names = [s.name for s in specs]
+    return [("VSA2_PARAMS_" + name.upper().replace("-", "_"),
+             "{" + ", ".join(runtime_spec.c_real(getattr(p, n)) for n in names) + "}")
+            for name, p in sorted(PRESETS.items())]
 
 
 def write(files: dict[str, str], outdir: Path) -> list[Path]:

@@ -15,148 +15,114 @@ parameter preset (paper: torque N mm, inertia kg m mm, stiffness N mm/rad, time 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields, replace
+import numbers
+from dataclasses import asdict, field, make_dataclass, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import checks, compiled, gains
-from .params import ALL_PARAMS, PAPER, Params, Reference
-from .paths import c_runtime_dir
+from . import checks, compiled
+from .params import ALL_PARAMS, Params, Reference
+from .paths import c_runtime_dir, generated_dir
+from .runtime_spec import OTHER_IDS, RUNTIME_CONFIG, ConfigField, OneOf, laws
 
 MODES = {0: "track", 1: "react", 2: "fault"}
 STATE = "theta1, theta2, q [rad], dtheta1, dtheta2, dq [rad/s]"
 FAULT_BITS = {1: "nonfinite", 2: "range", 4: "singular", 8: "saturated", 16: "guard", 32: "limited"}
-LAWS = {"paper": 0, "robust": 1}  # VSA2_LAW_PAPER, VSA2_LAW_ROBUST
+LAWS = laws()  # {"paper": VSA2_LAW_PAPER, "robust": VSA2_LAW_ROBUST}
 
 
 def fault_names(bits: int) -> list[str]:
     """The names of the VSA2_FAULT_* bits set in `bits` (vsa2_runtime.h), lowest bit first."""
     return [n for b, n in FAULT_BITS.items() if bits & b]
 
-# VSA2_CFG_* ids of vsa2_runtime.h -> (field name, valid range as documented there).
-CONFIG_FIELDS = {
-    1: ("params", "see vsa2_params_check"),
-    2: ("ref", "finite, with sigma_d between sigma_min = 4 sigma(0) and 4 sigma(phi_guard)"),
-    3: ("dt", "> 0"),
-    4: ("kq", "s^4 + kq3 s^3 + kq2 s^2 + kq1 s + kq0 Hurwitz"),
-    5: ("ks", "s^2 + ks1 s + ks0 Hurwitz"),
-    6: ("kr", "s^3 + kr2 s^2 + kr1 s + kr0 Hurwitz"),
-    7: ("kR", ">= 0"),
-    8: ("kI", "> 0"),
-    9: ("r_coll", ">= 0"),
-    10: ("r_filter_hz", ">= 0"),
-    11: ("sigma_react", "sigma_min = 4 sigma(0) < sigma_react < 4 sigma(phi_guard)"),
-    12: ("t_drop", "0 (a step) or >= dt"),
-    13: ("tau_max", "> 0"),
-    14: ("phi_guard", "0 < phi_guard < phi_max"),
-    15: ("guard_omega", "0 < guard_omega * dt <= 0.5"),
-    16: ("reaction_enabled", "0 or 1"),
-    17: ("x0", "finite with |theta_i - q| < phi_max and theta1 > theta2 (antagonistic preload)"),
-    18: ("law", "'paper' or 'robust'"),
-    19: ("km", "k_p > 0 and k_d > 0 (s^2 + k_d s + k_p Hurwitz)"),
-    20: ("phi_lim", "0 <= phi_lo < phi_hi < phi_guard"),
-    21: ("retract", ">= 0"),
-    22: ("t_retract", ">= 0"),
-    23: ("t_start", ">= 0"),
-    24: ("safe_damping", ">= 0 with safe_damping * dt <= B"),
-    25: ("safe_rate", "> 0"),
-}
+# VSA2_CFG_* id -> (field name, valid range), from the spec table (vsa2gen/runtime_spec.py).
+CONFIG_FIELDS: dict[int, tuple[str, str]] = dict(sorted(
+    [(f.id, (f.name, f.range_text)) for f in RUNTIME_CONFIG] + [(o.id, (o.name, o.range_text)) for o in OTHER_IDS]))
 
 
-@dataclass(frozen=True)
-class RuntimeConfig:
-    """Configuration of the runtime (vsa2_runtime_config), in the preset's units.
-
-    params: model parameters. ref: free-motion reference. dt: control period [s].
-    kq = (kq0..kq3), ks = (ks0, ks1): tracking gains (13), lowest order first (vsa2gen.gains).
-    kr = (k_q1, k_q2, k_q3), kR: reaction law (17). kI: observer gain [1/s].
-    r_coll: detection threshold on |r_filtered| [torque]. r_filter_hz: first-order low-pass of the
-    residual for detection and telemetry [Hz], 0 = off. sigma_react: stiffness after detection
-    [torque/rad], reached by a C2 monotone ramp of t_drop [s] (0 = step). tau_max: motor torque
-    limit [torque]. phi_guard: deflection bound [rad] held by a barrier of bandwidth guard_omega
-    [1/s]. reaction_enabled: switch to the reaction on detection (False = detect only).
-    law: "paper" ((12)+(13), reaction (17)) or "robust" (vsa2_robust, docs/robust.md). For the robust
-    law only: km = (k_p [1/s^2], k_d [1/s]) of the motor loops (gains.motor_gains); phi_lim =
-    (phi_lo, phi_hi) [rad], its deflection band; retract [rad] and t_retract [s], the reaction's move
-    away from the contact; t_start [s], the bumpless start. Their defaults meet the robust law's
-    acceptance at dt = 1e-3 and 1e-4 s with the paper preset (tests/test_sim_robust.py).
-    safe_damping [torque s/rad], safe_rate [rad/s]: the safe output after a fatal fault, damping
-    injection tau_i = -safe_damping dtheta_i (saturated) until both motor rates are below
-    safe_rate, then zero torque (safe_damping = 0: zero torque at once).
-
-    Defaults: the paper's preset, gains and collision reaction (kI = 1e3, kR = 2e5, reaction
-    poles gains.PAPER_REACTION) with the faster tracking poles gains.FIRMWARE_TRACKING at
-    10 kHz (docs/findings.md: the paper's slower poles track poorly when sampled); r_coll, t_drop,
-    tau_max, phi_guard and guard_omega are this project's choices (docs/runtime.md).
-    """
-
-    params: Params = PAPER
-    ref: Reference = field(default_factory=Reference)
-    dt: float = 1e-4
-    kq: tuple[float, ...] = gains.FIRMWARE_TRACKING.gains()[0]
-    ks: tuple[float, ...] = gains.FIRMWARE_TRACKING.gains()[1]
-    kr: tuple[float, ...] = gains.reaction_gains(gains.PAPER_REACTION)
-    kR: float = 2e5
-    kI: float = 1e3
-    r_coll: float = 5.0
-    r_filter_hz: float = 0.0
-    sigma_react: float = 2000.0
-    t_drop: float = 0.05
-    tau_max: float = 2000.0
-    phi_guard: float = 1.1
-    guard_omega: float = 200.0
-    reaction_enabled: bool = True
-    law: str = "paper"
-    km: tuple[float, ...] = gains.motor_gains(gains.ROBUST_MOTOR_POLES)
-    phi_lim: tuple[float, ...] = (0.05, 1.05)
-    retract: float = 0.2
-    t_retract: float = 0.2
-    t_start: float = 0.5
-    safe_damping: float = 200.0
-    safe_rate: float = 0.5
+class _RuntimeConfigMethods:
+    """The methods of RuntimeConfig (its fields come from RUNTIME_CONFIG, see _config_class)."""
 
     def __post_init__(self) -> None:
         # Kinds, shapes and finiteness here (TypeError/ValueError naming the field, values stored
-        # as floats); the ranges are the C check's (one set of rules).
-        if not isinstance(self.params, Params):
-            raise checks.invalid("runtime config field params", self.params, "a vsa2gen.params.Params", TypeError)
-        if not isinstance(self.ref, Reference):
-            raise checks.invalid("runtime config field ref", self.ref, "a vsa2gen.params.Reference", TypeError)
-        if not isinstance(self.law, str) or self.law not in LAWS:
-            raise ValueError(f"runtime config field law={self.law!r} is invalid: must be one of "
-                             f"{', '.join(repr(k) for k in LAWS)}")
-        for name, n in (("kq", 4), ("ks", 2), ("kr", 3), ("km", 2), ("phi_lim", 2)):
-            v = checks.real_array(getattr(self, name), n, f"runtime config field {name}")
-            if not np.all(np.isfinite(v)):
-                raise ValueError(f"runtime config field {name}={getattr(self, name)!r} is invalid: "
-                                 f"must be {n} finite values")
-            object.__setattr__(self, name, tuple(float(e) for e in v))
-        if isinstance(self.reaction_enabled, (float, np.floating)) or self.reaction_enabled not in (0, 1):
-            raise ValueError(f"runtime config field reaction_enabled={self.reaction_enabled!r} is invalid: "
-                             "must be 0 or 1 (False or True)")
-        for f in fields(self):
-            if f.name in ("params", "ref", "kq", "ks", "kr", "km", "phi_lim", "reaction_enabled", "law"):
-                continue
-            raw = getattr(self, f.name)
-            if isinstance(raw, (bool, np.bool_)):
-                raise checks.invalid(f"runtime config field {f.name}", raw, "a real number, not a bool", TypeError)
-            v = checks.real_scalar(raw, f"runtime config field {f.name}")
-            if not math.isfinite(v):
-                raise ValueError(f"runtime config field {f.name}={raw!r} is invalid: must be finite")
-            object.__setattr__(self, f.name, v)
+        # as floats); the ranges are the C check's (one set of rules), but for an int field's
+        # values, which must fit a C int.
+        for f in RUNTIME_CONFIG:
+            value = _checked(f, getattr(self, f.name))
+            object.__setattr__(self, f.name, value)
 
     def replace(self, **changes: Any) -> "RuntimeConfig":
         """A copy with `changes` (field=value) applied and validated again; TypeError for a name
         that is not a field."""
-        return replace(self, **changes)
+        return replace(self, **changes)  # type: ignore[type-var]
 
     def as_dict(self) -> dict[str, Any]:
         """Every field as plain Python values (params and ref as dicts), e.g. for JSON."""
-        d = asdict(self)
-        d["params"] = self.params.as_dict()
+        d = asdict(self)  # type: ignore[call-overload]
+        d["params"] = self.params.as_dict()  # type: ignore[attr-defined]
         return d
+
+
+_KIND_TYPES = {"params": Params, "ref": Reference, "real": float, "int": int, "enum": str}
+
+
+def _checked(f: ConfigField, raw: Any) -> Any:
+    """raw as the value of field f: its kind checked (TypeError/ValueError naming the field)."""
+    name = f"runtime config field {f.name}"
+    if f.kind in ("params", "ref"):
+        if not isinstance(raw, _KIND_TYPES[f.kind]):
+            raise checks.invalid(name, raw, f"a vsa2gen.params.{_KIND_TYPES[f.kind].__name__}", TypeError)
+        return raw
+    if f.kind == "enum":
+        if not isinstance(raw, str) or raw not in f.values:
+            raise ValueError(f"{name}={raw!r} is invalid: must be one of {', '.join(repr(k) for k in f.values)}")
+        return raw
+    if f.kind == "int":
+        rule = f.rule
+        ok = isinstance(raw, (numbers.Integral, np.integer)) and (not isinstance(rule, OneOf)
+                                                                   or rule.accepts(raw))
+        if not ok:
+            raise ValueError(f"{name}={raw!r} is invalid: must be {f.range_text}")
+        return raw
+    if f.size:
+        v = checks.real_array(raw, f.size, name)
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{name}={raw!r} is invalid: must be {f.size} finite values")
+        return tuple(float(e) for e in v)
+    if isinstance(raw, (bool, np.bool_)):
+        raise checks.invalid(name, raw, "a real number, not a bool", TypeError)
+    v = checks.real_scalar(raw, name)
+    if not math.isfinite(v):
+        raise ValueError(f"{name}={raw!r} is invalid: must be finite")
+    return v
+
+
+def _annotation(f: ConfigField) -> Any:
+    return tuple[float, ...] if f.size else _KIND_TYPES[f.kind]
+
+
+def _config_class() -> type:
+    """The frozen dataclass RuntimeConfig: one field per spec entry (its default), in the C
+    struct's order; __post_init__ checks kinds and finiteness."""
+    doc = ("Configuration of the runtime (vsa2_runtime_config), in the preset's units, made from the\n"
+           "spec table vsa2gen.runtime_spec.RUNTIME_CONFIG (docs/runtime.md). Ranges are checked by C\n"
+           "(RuntimeLib.check, Runtime.init). Fields of a law are read and checked only under it.\n\n"
+           + "\n".join(f"{f.name}: {'(' + f.law + ' law) ' if f.law else ''}{f.doc}"
+                       f"{' [' + f.unit + ']' if f.unit else ''}; {f.range_text}." for f in RUNTIME_CONFIG)
+           + "\n\nDefaults (vsa2_runtime_config_default in C, the same table): the paper's preset, gains and\n"
+           "collision reaction (kI = 1e3, kR = 2e5, reaction poles gains.PAPER_REACTION) with the faster\n"
+           "tracking poles gains.FIRMWARE_TRACKING at 10 kHz (docs/findings.md); r_coll, t_drop, tau_max,\n"
+           "phi_guard and guard_omega are this project's choices (docs/runtime.md); the robust law's meet\n"
+           "its acceptance at dt = 1e-3 and 1e-4 s with the paper preset (tests/test_sim_robust.py).\n")
+    cls = make_dataclass("RuntimeConfig", [(f.name, _annotation(f), field(default=f.default)) for f in RUNTIME_CONFIG],
+                         bases=(_RuntimeConfigMethods,), frozen=True, namespace={"__doc__": doc})
+    cls.__module__ = __name__
+    return cls
+
+
+RuntimeConfig = _config_class()
 
 
 class RuntimeLib:
@@ -171,19 +137,24 @@ class RuntimeLib:
         """A `vsa2_runtime_config *` filled from cfg (default RuntimeConfig()) with `changes` applied."""
         cfg = (cfg or RuntimeConfig()).replace(**changes)
         c = self.ffi.new("vsa2_runtime_config *")
-        for spec, v in zip(ALL_PARAMS, cfg.params.as_tuple()):
-            setattr(c.params, spec.name, v)
-        for name, v in asdict(cfg.ref).items():
-            setattr(c.ref, name, float(v))
-        for name in ("kq", "ks", "kr", "km", "phi_lim"):
-            arr = getattr(c, name)
-            for i, v in enumerate(getattr(cfg, name)):
-                arr[i] = float(v)
-        for name in ("dt", "kR", "kI", "r_coll", "r_filter_hz", "sigma_react", "t_drop", "tau_max",
-                     "phi_guard", "guard_omega", "retract", "t_retract", "t_start", "safe_damping", "safe_rate"):
-            setattr(c, name, float(getattr(cfg, name)))
-        c.reaction_enabled = 1 if cfg.reaction_enabled else 0
-        c.law = LAWS[cfg.law]
+        for f in RUNTIME_CONFIG:
+            v = getattr(cfg, f.name)
+            if f.kind == "params":
+                for spec, pv in zip(ALL_PARAMS, v.as_tuple()):
+                    setattr(c.params, spec.name, pv)
+            elif f.kind == "ref":
+                for name, rv in asdict(v).items():
+                    setattr(c.ref, name, float(rv))
+            elif f.kind == "enum":
+                setattr(c, f.name, f.values.index(v))
+            elif f.kind == "int":
+                setattr(c, f.name, int(v))
+            elif f.size:
+                arr = getattr(c, f.name)
+                for i, e in enumerate(v):
+                    arr[i] = float(e)
+            else:
+                setattr(c, f.name, float(v))
         return c
 
     def check(self, cfg: RuntimeConfig, c: Any = None) -> None:
@@ -290,7 +261,8 @@ class Runtime:
 def runtime_spec() -> compiled.BuildSpec:
     """The build of c_runtime/vsa2_runtime.c with generated/vsa2.c (compiled.build's input)."""
     c = c_runtime_dir()
-    return compiled.vsa2_spec(extra_sources=[c / "vsa2_runtime.c"], extra_headers=[c / "vsa2_runtime.h"],
+    return compiled.vsa2_spec(extra_sources=[c / "vsa2_runtime.c"],
+                              extra_headers=[generated_dir() / "vsa2_runtime_config.h", c / "vsa2_runtime.h"],
                               include_dirs=[c])
 
 
