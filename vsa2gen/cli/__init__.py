@@ -19,6 +19,7 @@ _COMMAND_MODULES = (
     "vsa2gen.bench.cli",
     "vsa2gen.sim.cli",
     "vsa2gen.campaign.cli",
+    "vsa2gen.ident.cli",
 )
 
 

@@ -1,0 +1,198 @@
+"""`vsa2gen identify` / `vsa2gen excite` (issue 20): the estimator on simulated devices of the
+independent plant (vsa2gen/sim: 14-bit encoders, noisy torques), its parts against closed forms, the
+parameter file and every bad log. The 200-device study is `make identify-accuracy` (docs/identify.md);
+here a few devices with 10 s logs."""
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vsa2gen import params
+from vsa2gen.cli import main
+from vsa2gen.ident import accuracy, excite, filters, fit, logs, spring
+from vsa2gen.sim.plant import spring_terms
+
+PAPER = params.PAPER
+SHORT = excite.PlanSpec(duration=10.0)
+N_DEVICES = 4
+
+
+def test_spring_matches_the_plant_and_its_rho_derivative() -> None:
+    phi = np.linspace(-1.1, 1.1, 45)
+    for rho in (1.7, 1.75, 1.8):
+        f, df = spring.f_and_drho(phi, rho)
+        np.testing.assert_allclose(f, spring_terms(phi, rho, 1.0)[1], rtol=1e-13, atol=1e-15)
+        h = 1e-6
+        fd = (spring.f_and_drho(phi, rho + h)[0] - spring.f_and_drho(phi, rho - h)[0]) / (2 * h)
+        np.testing.assert_allclose(df, fd, rtol=1e-7, atol=1e-10)
+    with pytest.raises(ValueError, match="phi_max"):
+        spring.f_and_drho(np.array([1.25]), 1.75)
+
+
+@pytest.mark.parametrize("sigma_t", [0.004, 0.015])
+def test_kernels_against_closed_forms(sigma_t: float) -> None:
+    """h * x, h' * x = h * x', h'' * x = h * x'' of sin(w t): the Gaussian's response exp(-w^2 s^2/2);
+    the hold kernel of zero-order-held samples is the point kernel half a sample later."""
+    dt = 1e-3
+    t = np.arange(6000) * dt
+    k = filters.Kernel.gaussian(sigma_t, dt)
+    tc = t[k.centres(t.size, 1)]
+    for f_hz in (0.1, 1.0, 10.0):
+        w = 2 * math.pi * f_hz
+        x, g = np.sin(w * t) + 2.0, math.exp(-0.5 * (w * sigma_t) ** 2)   # the offset checks the DC response
+        # (the 4.5-sigma kernel of a first version leaked 1.4 rad/s^2 per rad of offset into h'' * x)
+        assert np.max(np.abs(k.apply(x, "h", 1) - (g * np.sin(w * tc) + 2.0))) < 1e-8
+        assert np.max(np.abs(k.apply(x, "dh", 1) - g * w * np.cos(w * tc))) < 1e-7 * (1 + w)
+        assert np.max(np.abs(k.apply(x, "ddh", 1) + g * w * w * np.sin(w * tc))) < 1e-5 * (1 + w * w)
+        shifted = g * np.sin(w * (tc - dt / 2)) + 2.0
+        assert np.max(np.abs(k.apply(x, "hold", 1) - shifted)) < (w * dt) ** 2 / 20 + 1e-7  # sinc(w dt / 2)
+    with pytest.raises(ValueError, match="sigma_t"):
+        filters.Kernel.gaussian(0.001, dt)
+
+
+@pytest.fixture(scope="module")
+def devices() -> list[tuple[params.Params, logs.Log, fit.Fit]]:
+    pl = excite.plan(SHORT)
+    out = []
+    for i in range(N_DEVICES):
+        rng = np.random.default_rng(np.random.SeedSequence(77, spawn_key=(i,)))
+        dev = excite.random_device(rng, PAPER)
+        log = excite.record(pl, dev, seed=i)
+        out.append((dev, log, fit.fit([log], PAPER)))
+    return out
+
+
+def test_accuracy_and_coverage_on_simulated_devices(devices) -> None:
+    """Every parameter within the issue's bounds; the true values within 3 reported stddevs (all but
+    at most one of the 32 values) and the stddevs not grossly conservative (rms z >= 0.3)."""
+    rows = [{"true": d.as_dict(), "fit": f.params.as_dict(), "stddev": f.stddev} for d, _, f in devices]
+    s = accuracy.summarise(rows)
+    for n, target in accuracy.TARGETS.items():
+        assert s[n]["max_error"] <= target, (n, s[n])
+    z = np.array([[(r["fit"][n] - r["true"][n]) / r["stddev"][n] for n in fit.NAMES] for r in rows])
+    print("\nz:", np.round(z, 2).tolist())
+    assert np.count_nonzero(np.abs(z) > 3) <= 1
+    assert np.sqrt(np.mean(z ** 2)) >= 0.3
+    assert all(abs(r["fit"]["D"] - r["true"]["D"]) < 0.05 for r in rows)
+
+
+def test_two_logs_fit_together(devices) -> None:
+    """Two halves of one run give the whole run's values within their stddevs."""
+    dev, log, whole = devices[0]
+    n = log.t.size // 2
+    halves = [logs.Log(f"half{i}", *(getattr(log, c)[sl] for c in logs.COLUMNS))
+              for i, sl in enumerate((slice(0, n), slice(n, None)))]
+    both = fit.fit(halves, PAPER)
+    for n_ in ("r_over_l", "k1", "k2", "B", "Dq", "mgd"):
+        assert abs(getattr(both.params, n_) - getattr(whole.params, n_)) < 3 * both.stddev[n_], n_
+
+
+def test_identify_cli_writes_a_loadable_parameter_file(devices, tmp_path: Path) -> None:
+    dev, log, res = devices[1]
+    csv = tmp_path / "run.csv"
+    logs.write_csv(csv, log)
+    out, rep = tmp_path / "dev.toml", tmp_path / "report"
+    assert main(["identify", str(csv), "--out", str(out), "--report", str(rep)]) == 0
+    p = params.load(out)
+    assert p == res.params  # the CSV round trip is exact
+    from vsa2gen.runtime import RuntimeConfig
+    assert RuntimeConfig(params=params.load(out)).params == p
+    import tomllib
+    data = tomllib.loads(out.read_text())
+    assert set(data["stddev"]) == set(fit.NAMES) and data["stddev"]["k1"] == pytest.approx(res.stddev["k1"])
+    assert data["residuals"]["motor1_rms"] > 0 and len(data["correlation"]["matrix"]) == 8
+    assert {p_.name for p_ in rep.iterdir()} == {"identify.md", "springs.png", "link.png", "residuals.png"}
+    assert (rep / "springs.png").stat().st_size > 10_000
+
+
+def _bad(tmp_path: Path, log: logs.Log, capsys, edit) -> str:
+    cols = {c: log.column(c).copy() for c in logs.COLUMNS}
+    name = edit(cols) or "bad.csv"
+    path = tmp_path / name
+    if path.suffix == ".csv":
+        keys = [c for c in logs.COLUMNS if c in cols]
+        with path.open("w") as fh:
+            fh.write(",".join(keys) + "\n")
+            np.savetxt(fh, np.column_stack([cols[c] for c in keys]), delimiter=",", fmt="%.17g")
+    else:
+        np.savez(path, **cols)
+    capsys.readouterr()
+    assert main(["identify", str(path), "--out", str(tmp_path / "x.toml")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    return err
+
+
+def _set(cols: dict, key: str, fn) -> None:
+    cols[key] = fn(cols[key])
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda c: [c.pop("tau2"), None][1], "missing column tau2: the header must name t, theta1, theta2, q, tau1, tau2"),
+    (lambda c: [c.pop("q"), "bad.npz"][1], "missing key q"),
+    (lambda c: _set(c, "theta1", lambda v: np.where(np.arange(v.size) == 500, np.nan, v)),
+     "line 502: theta1 = nan is not finite"),
+    (lambda c: _set(c, "t", lambda v: np.where(np.arange(v.size) == 300, v[298], v)), "t is not increasing at line 302"),
+    (lambda c: [c.update({k: v[:1] for k, v in c.items()}), None][1], "1 sample: a log needs at least"),
+    (lambda c: [_set(c, "tau1", lambda v: v / 1000), _set(c, "tau2", lambda v: v / 1000)][1],
+     r"the logged torques are 1/(9\d\d|10\d\d) of what the preset predicts"),
+    (lambda c: [_set(c, "tau1", lambda v: v * 1000), _set(c, "tau2", lambda v: v * 1000)][1],
+     r"the logged torques are (9\d\d|10\d\d) times what the preset predicts"),
+    (lambda c: [c.update({k: c[k] * 1000 for k in ("theta1", "theta2", "q")}), None][1],
+     "rad, beyond the model's deflection limit"),
+    (lambda c: _set(c, "t", lambda v: v * np.where(np.arange(v.size) > 100, 1.5, 1.0)), "t is not uniformly sampled"),
+    (lambda c: [c.update({k: v[:3000] for k, v in c.items()}), None][1], "too short: 3 s of data"),
+])
+def test_bad_logs_get_one_line_and_exit_code_2(devices, tmp_path, capsys, edit, message: str) -> None:
+    err = _bad(tmp_path, devices[0][1], capsys, edit)  # the device is within 20 % of the preset
+    assert message in err or re.search(message, err), err
+
+
+def test_unidentifiable_logs_name_what_is_missing(tmp_path) -> None:
+    dev = PAPER
+    rest = logs.Log("rest", np.arange(6000) * 1e-3, *(np.full(6000, v) for v in (0.5, -0.5, 0.0)),
+                    np.full(6000, 2 * spring_terms(0.5, dev.r_over_l, dev.k1)[1]),
+                    np.full(6000, 2 * spring_terms(-0.5, dev.r_over_l, dev.k2)[1]))
+    with pytest.raises(fit.Unidentifiable, match="no motor motion"):
+        fit.fit([rest], PAPER)
+    flat = excite.record(excite.plan(excite.PlanSpec(duration=6.0, p_lo=0.6, p_hi=0.6001)), dev)
+    with pytest.raises(fit.Unidentifiable, match="no stiffness change"):
+        fit.fit([flat], PAPER)
+    fixed = logs.Log("fixed", flat.t, flat.theta1, flat.theta2, np.zeros_like(flat.q), flat.tau1, flat.tau2)
+    with pytest.raises(fit.Unidentifiable, match="no link motion"):
+        fit.fit([fixed], PAPER)
+
+
+def test_excite_writes_a_plan_within_the_limits(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "plan.csv"
+    assert main(["excite", "--out", str(out), "--duration", "8"]) == 0
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert out.read_text().startswith("t,theta1_ref,theta2_ref\n") and data.shape == (8001, 3)
+    import tomllib
+    exp = tomllib.loads((tmp_path / "plan.expected.toml").read_text())
+    assert set(exp["expected_stddev"]) == set(fit.NAMES)
+    assert exp["limits"]["max_abs_phi_rad"] < excite.PHI_GUARD and exp["limits"]["max_abs_tau"] < excite.TAU_MAX
+    assert 0 < exp["expected_stddev"]["k1"] < 0.01 * PAPER.k1
+    assert "expected stddev" in capsys.readouterr().out
+
+
+def test_params_load_errors(tmp_path: Path) -> None:
+    f = tmp_path / "p.toml"
+    f.write_text("[params]\nr_over_l = 1.7\nk = 480.0\nB = 7\nD = 0\nM = 0.1\nDq = 90\nmgd = 14\n[stddev]\nk1 = 1\n")
+    p = params.load(f)
+    assert (p.k1, p.k2, p.r_over_l) == (480.0, 480.0, 1.7)
+    for text, msg in (("[params]\nk1 = 1\n", "params.r_over_l = <missing>"), ("x = 1\n", "[params] = <missing>"),
+                      ("[params]\nr_over_l = 1.7\nk = 1\nk1 = 2\n", "params.k is invalid"),
+                      (f.read_text().replace("Dq = 90", "Dq = 90\nmass = 3"), "params.mass is invalid: must be absent"),
+                      (f.read_text().replace("B = 7", "B = -7"), "parameter B=-7.0 is invalid: must be > 0"),
+                      (f.read_text().replace("B = 7", "B = '7'"), "params.B = '7' is invalid: must be a number"),
+                      ("[params\n", "not valid TOML")):
+        f.write_text(text)
+        with pytest.raises(ValueError, match=msg.replace("[", r"\[").replace(".", r"\.")):
+            params.load(f)
+    with pytest.raises(FileNotFoundError):
+        params.load(tmp_path / "missing.toml")
