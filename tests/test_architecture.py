@@ -21,6 +21,12 @@ def test_simulation_never_imports_the_derivation() -> None:
     assert not loaded & SYMBOLIC, loaded & SYMBOLIC
 
 
+def test_identification_never_imports_the_derivation() -> None:
+    """The fit has its own spring (vsa2gen/ident/spring.py) and simulates on the independent plant."""
+    loaded = _loaded("import vsa2gen.ident.fit, vsa2gen.ident.excite, vsa2gen.ident.cli, vsa2gen.ident.accuracy")
+    assert not loaded & SYMBOLIC, loaded & SYMBOLIC
+
+
 @pytest.mark.parametrize("module, allowed", [
     ("vsa2gen.emit", {"vsa2gen", "vsa2gen.emit"}),
     ("vsa2gen.derive", {"vsa2gen", "vsa2gen.spec", "vsa2gen.geometry", "vsa2gen.params", "vsa2gen.model",

@@ -196,3 +196,38 @@ def test_params_load_errors(tmp_path: Path) -> None:
             params.load(f)
     with pytest.raises(FileNotFoundError):
         params.load(tmp_path / "missing.toml")
+
+
+@pytest.fixture(scope="module")
+def params_file(devices, tmp_path_factory) -> tuple[Path, params.Params]:
+    """An identified device's parameter file (written by the library, as identify does)."""
+    from vsa2gen.ident import result
+    dev, log, res = devices[2]
+    path = tmp_path_factory.mktemp("pf") / "dev.toml"
+    result.write(path, res, ["simulated"])
+    return path, res.params
+
+
+def test_generate_takes_the_parameter_file(params_file, tmp_path: Path) -> None:
+    path, p = params_file
+    assert main(["generate", "--params", str(path), "--out", str(tmp_path)]) == 0
+    h = (tmp_path / "vsa2.h").read_text()
+    k1 = next(line for line in h.splitlines() if line.startswith("#define VSA2_PARAMS_DEFAULT"))
+    assert f"VSA2_R({p.k1!r})" in k1 and f"VSA2_R({p.k2!r})" in k1 and f"VSA2_R({p.r_over_l!r})" in k1
+    rc = (tmp_path / "vsa2_runtime_config.h").read_text()
+    assert f"DEFAULT(params.k2, VSA2_R({p.k2!r}))" in rc
+    assert main(["generate", "--params", str(path), "--arm", "arms/arm2.toml", "--out", str(tmp_path)]) == 2
+
+
+def test_simulate_and_campaign_take_the_parameter_file(params_file, tmp_path: Path) -> None:
+    import json
+    path, p = params_file
+    assert main(["simulate", "det", "--params", str(path), "--out", str(tmp_path), "--quiet"]) == 0
+    js = json.loads((tmp_path / "det.json").read_text())["params"]
+    assert js["preset"] == str(path) and js["k1"] == p.k1 and js["M"] == p.M
+    assert main(["simulate", "det", "--params", str(path), "--preset", "paper", "--out", str(tmp_path)]) == 2
+    from vsa2gen.campaign import evaluate
+    spec = evaluate.Spec(law="paper", nominal=p, nominal_name=str(path))
+    d, _, plant, cfg, _ = evaluate.simulate_draw(spec, 0)
+    assert plant.params.k1 == p.k1 * d.factor("k1") and plant.params.r_over_l == p.r_over_l
+    assert cfg.params == p  # the controller keeps the nominal model

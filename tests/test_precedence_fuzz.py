@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
-from test_core_errors import HYP_P, X0, _inputs, cast
+from test_core_errors import HYP_P, PARAM_NAMES, X0, _inputs, cast
 from test_runtime_plant import Plant, rest_state, scenario_config
 
 from vsa2gen import runtime
@@ -28,7 +28,7 @@ def _finite(lib, *arrays) -> bool:
 
 def _params(lib, v):
     s = lib.ffi.new("vsa2_params *")
-    for name, fv in zip(("r_over_l", "k", "B", "D", "M", "Dq", "mgd"), cast(lib, v)):
+    for name, fv in zip(PARAM_NAMES, cast(lib, v)):
         setattr(s, name, float(fv))
     return s
 
@@ -162,7 +162,7 @@ def test_runtime_precedence(rl) -> None:
     @given(v=_inputs(base, {"params": 0.05, "reals": 0.05, "x0": 1e-2, "x": 1e-2}))
     def check(v) -> None:
         c = rl.ffi.new("vsa2_runtime_config *", c0[0])
-        for name, e in zip(("r_over_l", "k", "B", "D", "M", "Dq", "mgd"), cast(rl, v["params"])):
+        for name, e in zip(PARAM_NAMES, cast(rl, v["params"])):
             setattr(c.params, name, float(e))
         for name, e in zip(("q_init", "q_amp", "a", "t_mid", "sigma_init", "sigma_drop"), cast(rl, v["ref"])):
             setattr(c.ref, name, float(e))

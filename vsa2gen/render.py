@@ -6,6 +6,7 @@ Rendering is deterministic: no time stamps, no dict-order or hash dependence.
 """
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
 import textwrap
@@ -21,7 +22,7 @@ from .derive import Kernel, kernels
 from .emit import MATH_FUNCTIONS, CodegenConfig, EmittedKernel, StructInput, emit_function
 from .geometry import VSA2_FOUR_BAR, Geometry
 from .model import MODEL_PARAMS
-from .params import PRESETS, REFERENCE_FIELDS
+from .params import PAPER, PRESETS, REFERENCE_FIELDS, Params
 from .paths import template_dir
 
 # Kernels whose public wrappers infer input finiteness from finite results.
@@ -83,10 +84,15 @@ def render_header(template: jinja2.Template, ctx: dict) -> str:
                             "internal_link_names": linknames.define_block(linknames.internal_functions(first))})
 
 
-def render(geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
+def render(geometry: Geometry = VSA2_FOUR_BAR, params: Params | None = None,
+           params_source: str = "the preset paper") -> dict[str, str]:
     """Render generated/vsa2.h, generated/vsa2.c and the runtime's generated/vsa2_runtime_config.h
-    for the 1-dof device with `geometry`."""
+    for the 1-dof device with `geometry`. params (four-bar only): the default parameters baked in
+    (VSA2_PARAMS_DEFAULT and vsa2_runtime_config_default), named by params_source; None = PAPER."""
     specs = geometry.params + MODEL_PARAMS
+    if params is not None and geometry != VSA2_FOUR_BAR:
+        raise ValueError(f"--params applies to the {VSA2_FOUR_BAR.name} geometry only (its parameter set)")
+    default = params if params is not None else PAPER
     config = CodegenConfig("vsa2", struct_inputs=(
         StructInput("p", "vsa2_params", tuple(s.name for s in specs)),
         StructInput("rp", "vsa2_refparams", REFERENCE_FIELDS),
@@ -115,8 +121,11 @@ def render(geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
         "phi_bound": geometry.phi_bound,
         "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),
         "presets": _presets(geometry, specs),
+        "default_params": (params_source, _initializer(default, specs)) if geometry == VSA2_FOUR_BAR else None,
     }
-    rt_ctx = {"info": ctx["info"], **runtime_spec.c_context([s.name for s in specs], REFERENCE_FIELDS)}
+    table = tuple(dataclasses.replace(f, default=default) if f.kind == "params" else f
+                  for f in runtime_spec.RUNTIME_CONFIG)
+    rt_ctx = {"info": ctx["info"], **runtime_spec.c_context([s.name for s in specs], REFERENCE_FIELDS, table)}
     return {"vsa2.h": render_header(env.get_template("vsa2.h.jinja"), ctx),
             "vsa2.c": env.get_template("vsa2.c.jinja").render(ctx),
             "vsa2_runtime_config.h": env.get_template("vsa2_runtime_config.h.jinja").render(rt_ctx)}
@@ -127,10 +136,13 @@ def _presets(geometry: Geometry, specs: Iterable) -> list[tuple[str, str]]:
     (the presets are its parameter sets; another geometry has none)."""
     if geometry != VSA2_FOUR_BAR:
         return []
-    names = [s.name for s in specs]
-    return [("VSA2_PARAMS_" + name.upper().replace("-", "_"),
-             "{" + ", ".join(runtime_spec.c_real(getattr(p, n)) for n in names) + "}")
+    return [("VSA2_PARAMS_" + name.upper().replace("-", "_"), _initializer(p, specs))
             for name, p in sorted(PRESETS.items())]
+
+
+def _initializer(p: Params, specs: Iterable) -> str:
+    """The positional C initializer of p, in struct order."""
+    return "{" + ", ".join(runtime_spec.c_real(getattr(p, s.name)) for s in specs) + "}"
 
 
 def write(files: dict[str, str], outdir: Path) -> list[Path]:

@@ -8,8 +8,7 @@
 
 int main(void)
 {
-    static const vsa2_params P = {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0),
-                                  VSA2_R(0.1), VSA2_R(100.0), VSA2_R(14.715)};
+    static const vsa2_params P = VSA2_PARAMS_DEFAULT; /* or generate --params FILE.toml */
     static const vsa2_real KQ[4] = {VSA2_R(360000.0), VSA2_R(60000.0), VSA2_R(3700.0), VSA2_R(100.0)};
     static const vsa2_real KS[2] = {VSA2_R(900.0), VSA2_R(60.0)};
     const vsa2_real x[6] = {VSA2_R(0.88), VSA2_R(-0.88), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0)};

@@ -31,8 +31,7 @@
 /* The paper's data (N mm, kg m mm, s), the tracking and reaction gains of vsa2gen.runtime's
  * defaults (poles -20, -20, -30, -30 / -30, -30 and -110, -87, -23), 10 kHz. */
 static const vsa2_runtime_config CONFIG = {
-    .params = {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0),
-               VSA2_R(14.715)},
+    .params = VSA2_PARAMS_DEFAULT, /* the paper's data, or `vsa2gen generate --params FILE.toml`'s */
     .ref = {VSA2_R(0.0), VSA2_R(1.5707963267948966), VSA2_R(4.0), VSA2_R(2.5), VSA2_R(3000.0), VSA2_R(1000.0)},
     .dt = VSA2_R(1e-4),
     .kq = {VSA2_R(360000.0), VSA2_R(60000.0), VSA2_R(3700.0), VSA2_R(100.0)},

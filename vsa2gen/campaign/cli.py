@@ -38,6 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT "
                    "(default: a LocalCluster with one worker per core)")
     p.add_argument("--out", type=Path, default=Path("results"), metavar="DIR", help="output folder (default: results)")
+    p.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
+                   help="the nominal device (the controller's model, which the draws scale) from a parameter file "
+                        "such as vsa2gen identify writes (default: the paper preset)")
     p.add_argument("--index", type=int, metavar="I", help="rerun draw I of the seed alone (no Dask) and write its "
                    "full scenario JSON and plot")
     p.set_defaults(run=run)
@@ -70,8 +73,11 @@ def run(args: argparse.Namespace) -> int:
     ValueError naming a bad argument."""
     from . import evaluate
 
+    from ..params import load
+
+    nominal = {} if args.params is None else {"nominal": load(args.params), "nominal_name": str(args.params)}
     spec = evaluate.Spec(law=args.law, rate_hz=args.rate if args.rate is not None else evaluate.DESIGN.rate_hz,
-                         precision=args.precision, seed=args.seed)
+                         precision=args.precision, seed=args.seed, **nominal)
     if args.index is not None:
         if args.draws is not None and not 0 <= args.index < args.draws:
             raise ValueError(f"index {args.index} is invalid: must be in [0, {args.draws - 1}] for --draws {args.draws}")

@@ -18,7 +18,6 @@ from ..sim.plots import Panel, Series
 from ..sim.scenarios._common import base, run_json, write as write_json
 from ..sim.scenarios.collision import collision_panels
 from ..sim.scenarios.perturbed import PERTURB_R_COLL, perturbed_metrics
-from .draws import NOMINAL, NOMINAL_PRESET
 from .evaluate import Spec, record, simulate_draw
 
 
@@ -31,11 +30,11 @@ def write(spec: Spec, index: int, out: Path) -> tuple[dict, Path, Path]:
     """Run draw `index` of `spec` and write OUT/NAME.json and OUT/NAME.png; (JSON dict, both paths)."""
     d, tr, plant, cfg, x0 = simulate_draw(spec, index)
     m = perturbed_metrics(tr, plant, cfg)
-    rec = record(index, d, m)
+    rec = record(index, d, m, spec.nominal)
     stem = name(spec, index)
     ctx = Options(out_dir=out, rate_hz=spec.rate_hz, precision=spec.precision, law=spec.law, progress=False)
     metrics = {**m, **{k: rec[k] for k in ("passed", "criteria", "reason", "severity")}}
-    res = base(stem, ctx, NOMINAL_PRESET, NOMINAL, DESIGN.gains_dict(), spec.rate_hz, metrics=metrics, claims=[],
+    res = base(stem, ctx, spec.nominal_name, spec.nominal, DESIGN.gains_dict(), spec.rate_hz, metrics=metrics, claims=[],
                law=spec.law, draw={"seed": spec.seed, "index": index, "parameters": rec["parameters"]},
                obstacle=asdict(DESIGN.obstacle), r_coll=PERTURB_R_COLL, reference=asdict(DESIGN.ref),
                run=run_json(tr, plant, cfg, x0))

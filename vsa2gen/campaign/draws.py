@@ -91,8 +91,8 @@ def draw(seed: int, index: int) -> Draw:
     return Draw(int(seed), int(index), vals)
 
 
-def factors_json() -> dict[str, dict[str, object]]:
-    """The distribution of each factor, for the JSON."""
-    nom = NOMINAL.as_dict()
+def factors_json(nominal: Params = NOMINAL) -> dict[str, dict[str, object]]:
+    """The distribution of each factor around `nominal`, for the JSON."""
+    nom = nominal.as_dict()
     return {f.name: {"low": f.low, "high": f.high, "meaning": f.meaning,
                      "nominal": nom[f.name]} for f in FACTORS}

@@ -20,7 +20,8 @@ from ..sim.loop import Trace
 from ..sim.options import Options
 from ..sim.plant import Plant
 from ..sim.scenarios.perturbed import PERTURB_REST_TOL, perturbed_loop, perturbed_metrics
-from .draws import NOMINAL, Draw, draw
+from ..params import Params
+from .draws import NOMINAL, NOMINAL_PRESET, Draw, draw
 
 LAWS = tuple(runtime.LAWS)  # "paper", "robust" (RuntimeConfig.law)
 R_TOL = 0.05  # |r - tau_K| <= R_TOL |tau_K| at 5 s
@@ -33,12 +34,16 @@ KEPT_METRICS = ("fault_rc", "faults", "t_fault_s", "stopped", "in_contact_at_end
 
 @dataclass(frozen=True)
 class Spec:
-    """What a campaign runs: the control law, the control rate [Hz], the controller's precision and the seed."""
+    """What a campaign runs: the control law, the control rate [Hz], the controller's precision, the seed
+    and the nominal device (the controller's model; the draws scale it), named by nominal_name (a
+    preset or a parameter file)."""
 
     law: str = "robust"
     rate_hz: float = DESIGN.rate_hz
     precision: str = "f64"
     seed: int = 0
+    nominal: Params = NOMINAL
+    nominal_name: str = NOMINAL_PRESET
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
@@ -54,8 +59,8 @@ class Spec:
 def simulate_draw(spec: Spec, index: int) -> tuple[Draw, Trace, Plant, RuntimeConfig, np.ndarray]:
     """Run draw `index`: (draw, trace, plant, runtime config, x0)."""
     d = draw(spec.seed, index)
-    plant = d.plant(DESIGN.obstacle)
-    tr, cfg, x0 = perturbed_loop(spec.options(), plant, NOMINAL)
+    plant = d.plant(DESIGN.obstacle, spec.nominal)
+    tr, cfg, x0 = perturbed_loop(spec.options(), plant, spec.nominal)
     return d, tr, plant, cfg, x0
 
 
@@ -106,18 +111,18 @@ def severity(m: dict) -> float:
     return float(max(m["max_abs_dq_last_0.5s_rad_s"] / PERTURB_REST_TOL, rel / R_TOL))
 
 
-def record(index: int, d: Draw, m: dict) -> dict:
+def record(index: int, d: Draw, m: dict, nominal: Params = NOMINAL) -> dict:
     """The campaign's record of one draw (plain Python values: it travels back from the workers)."""
     ok = criteria(m)
     passed = all(ok.values())
     return {"index": index, "passed": passed, "criteria": ok, "reason": reason(m, ok), "severity": severity(m),
-            "parameters": d.parameters(), "metrics": {k: m[k] for k in KEPT_METRICS}}
+            "parameters": d.parameters(nominal), "metrics": {k: m[k] for k in KEPT_METRICS}}
 
 
 def evaluate(spec: Spec, index: int) -> dict:
     """Draw `index` of the campaign `spec`, run and judged: its record (see `record`)."""
     d, tr, plant, cfg, _ = simulate_draw(spec, index)
-    return record(index, d, perturbed_metrics(tr, plant, cfg))
+    return record(index, d, perturbed_metrics(tr, plant, cfg), spec.nominal)
 
 
 def evaluate_batch(spec: Spec, indices: tuple[int, ...]) -> list[dict]:

@@ -16,10 +16,11 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from .. import __version__
+from ..params import Params
 from ..sim.design import DESIGN
 from ..sim.scenarios._common import jsonable, params_json
 from ..sim.scenarios.perturbed import PERTURB_R_COLL, PERTURB_R_FILTER_HZ, PERTURB_REST_TOL
-from .draws import FACTOR_NAMES, NOMINAL, NOMINAL_PRESET, factors_json
+from .draws import FACTOR_NAMES, factors_json
 from .evaluate import CRITERIA, R_TOL, Spec
 from .execute import Outcome, batch_size
 
@@ -27,7 +28,7 @@ SEEDING = ("draw I of seed S: numpy default_rng(SeedSequence(S, spawn_key=(I,)))
            "SeedSequence(S).spawn), then one uniform per factor in the order " + ", ".join(FACTOR_NAMES))
 
 
-def influence(records: list[dict]) -> list[dict]:
+def influence(records: list[dict], nominal: Params) -> list[dict]:
     """Each factor's Spearman rank correlation with the draws' severity (evaluate.severity: the worst
     criterion's ratio to its limit, faults worst), strongest first; plus the pass fraction of the
     draws below and above the factor's median. Severity rather than pass/fail, so the ranking is
@@ -35,7 +36,7 @@ def influence(records: list[dict]) -> list[dict]:
     nominal preset changes nothing: its correlation is None (ranked last)."""
     sev = np.array([r["severity"] for r in records])
     ok = np.array([r["passed"] for r in records])
-    inert = {name for name, d in factors_json().items() if d["nominal"] == 0}  # D of the paper preset
+    inert = {name for name, d in factors_json(nominal).items() if d["nominal"] == 0}  # D of the paper preset
     out = []
     for name in FACTOR_NAMES:
         f = np.array([r["parameters"]["factors"][name] for r in records])
@@ -76,8 +77,8 @@ def summarise(spec: Spec, outcome: Outcome) -> dict:
                      "in_contact_at_5s": "tau_K != 0 at t = 5 s",
                      "at_rest_at_5s": f"|dq| < {PERTURB_REST_TOL:g} rad/s over the last 0.5 s",
                      "r_within_5pct_of_tau_K": f"|r - tau_K| <= {R_TOL:g} |tau_K| at t = 5 s (r unfiltered)"},
-        "factors": factors_json(),
-        "nominal": params_json(NOMINAL_PRESET, NOMINAL),
+        "factors": factors_json(spec.nominal),
+        "nominal": params_json(spec.nominal_name, spec.nominal),
         "controller_model": "nominal (the preset's values, whatever the plant draw)",
         "setup": {"scenario": "perturbed", "t_end_s": DESIGN.t_end, "obstacle": asdict(DESIGN.obstacle),
                   "reaction": False, "r_filter_hz": PERTURB_R_FILTER_HZ, "r_coll": PERTURB_R_COLL,
@@ -85,7 +86,7 @@ def summarise(spec: Spec, outcome: Outcome) -> dict:
         "seeding": SEEDING,
         "rerun": f"vsa2gen campaign --law {spec.law} --seed {spec.seed} --rate {spec.rate_hz:g} "
                  f"--precision {spec.precision} --index I",
-        "influence": influence(recs),
+        "influence": influence(recs, spec.nominal),
         "worst_in_contact": worst(recs),
         "samples": {"index": [r["index"] for r in recs], "passed": [r["passed"] for r in recs],
                     "severity": [r["severity"] for r in recs],

@@ -40,6 +40,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--geometry", choices=sorted(GEOMETRIES), default=VSA2_FOUR_BAR.name,
                    help=f"transmission geometry of the 1-dof device (default: {VSA2_FOUR_BAR.name}); "
                         "the arms use the VSA-II four-bar")
+    p.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
+                   help="1-dof only: the default parameters baked into the C (VSA2_PARAMS_DEFAULT, which the "
+                        "examples use, and vsa2_runtime_config_default) from a parameter file such as vsa2gen "
+                        "identify writes (default: the paper preset)")
     p.add_argument("--vsa", type=Path, default=None, metavar="TABLE",
                    help="with --urdf: TOML table of the VSA-II parameters (name, gravity, [vsa], [joint.NAME]; "
                         "default: the paper's VSA-II at every joint)")
@@ -58,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
     """Render and write (or --check) the sources; returns the exit code."""
     if args.vsa is not None and args.urdf is None:
         raise ValueError("--vsa applies only with --urdf FILE")
+    if args.params is not None and (args.arm is not None or args.urdf is not None):
+        raise ValueError("--params applies only to the 1-dof device (without --arm/--urdf)")
     if args.geometry != VSA2_FOUR_BAR.name and (args.arm is not None or args.urdf is not None):
         raise ValueError("--geometry applies only to the 1-dof device (without --arm/--urdf)")
     t0 = time.perf_counter()
@@ -71,7 +77,10 @@ def run(args: argparse.Namespace) -> int:
         arm = urdf.load(args.urdf, args.vsa, notes)
         files = arm_render.render(arm, source=str(args.urdf) + (f" with {args.vsa}" if args.vsa else ""))
     else:
-        files = {**render.render(geometry(args.geometry)),
+        from ..params import load
+
+        extra = {} if args.params is None else {"params": load(args.params), "params_source": str(args.params)}
+        files = {**render.render(geometry(args.geometry), **extra),
                  **arm_render.render_file(arm_render.arm_file(arm_render.DEFAULT_ARM), repo_root(), notes)}
     for note in notes:
         print(f"vsa2gen generate: {note}", file=sys.stderr)

@@ -29,8 +29,10 @@ class Options:
 
     out_dir: output folder. rate_hz: control rate [Hz], None = the scenario's default.
     precision: the generated controller's ("f64" or "f32"; the plant is always double).
-    preset: parameter preset name, None = the scenario's default. law: the control law ("paper" or
-    "robust", RuntimeConfig.law). progress: progress display on stderr.
+    preset: parameter preset name, None = the scenario's default. params_file: a parameter file
+    (`vsa2gen identify`'s TOML, vsa2gen.params.load) used in place of a preset, for the scenarios that
+    take a preset. law: the control law ("paper" or "robust", RuntimeConfig.law). progress: progress
+    display on stderr.
     """
 
     out_dir: Path = field(default=Path("results"), metadata=_flag(
@@ -44,6 +46,9 @@ class Options:
         "--preset", f"parameter preset, one of {', '.join(sorted(params_mod.PRESETS))} (default: the scenario's; "
         "perturbed defaults to the second preset)",
         choices=sorted(params_mod.PRESETS)))
+    params_file: Path | None = field(default=None, metadata=_flag(
+        "--params", "parameter file (TOML [params], e.g. from vsa2gen identify) in place of --preset", type=Path,
+        metavar="FILE.toml"))
     law: str = field(default="paper", metadata=_flag(
         "--law", "control law in the loop, paper or robust (default paper): paper = (12)+(13) with reaction (17), "
         "robust = the motor-position cascade (docs/robust.md)", runtime="law", choices=["paper", "robust"]))
@@ -59,6 +64,8 @@ class Options:
             raise ValueError(f"rate {self.rate_hz!r} Hz is invalid: must be in [100, 1e6] Hz")
         if self.preset is not None:
             params_mod.preset(self.preset)  # KeyError listing the valid names
+        if self.preset is not None and self.params_file is not None:
+            raise ValueError("--preset and --params exclude each other: give one")
         if self.law not in ("paper", "robust"):
             raise ValueError(f"law {self.law!r} is invalid: must be one of 'paper', 'robust'")
 
@@ -70,7 +77,9 @@ class Options:
         return self.rate_hz if self.rate_hz is not None else DESIGN.rate_hz
 
     def params(self, default: str = "paper") -> tuple[str, params_mod.Params]:
-        """(preset name, Params): the given preset, else `default`."""
+        """(preset name, Params): the parameter file (named by its path), the given preset, else `default`."""
+        if self.params_file is not None:
+            return str(self.params_file), params_mod.load(self.params_file)
         name = self.preset or default
         return name, params_mod.preset(name)
 
@@ -80,7 +89,7 @@ class Options:
 
     def inapplicable(self, applies: Iterable[str]) -> list[str]:
         """Flags of the options given (not at their default) that a scenario taking `applies` ignores."""
-        ok = set(applies) | set(ALWAYS)
+        ok = set(applies) | set(ALWAYS) | ({"params_file"} if "preset" in applies else set())
         return [f.metadata["flag"] for f in fields(self) if f.name not in ok and getattr(self, f.name) != f.default]
 
 
