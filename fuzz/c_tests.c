@@ -46,7 +46,7 @@ static int zeros(const vsa2_real *v, int n)
     return 1;
 }
 
-static const vsa2_params PAPER = {(vsa2_real)1.75, 500, (vsa2_real)7.3, 0, (vsa2_real)0.1, 100, (vsa2_real)14.715};
+static const vsa2_params PAPER = VSA2_PARAMS_PAPER;
 
 /* beta(phi) = asin(rho sin(phi/2)) - phi/2 in double: eq. (1), docs/errata.md. */
 static double beta(double phi)
@@ -190,32 +190,11 @@ static void test_observer(void)
     EXPECT(vsa2_observer_step(&o, x, tau, &r) == VSA2_E_RANGE && r == 0);
 }
 
+/* The documented defaults at 10 kHz (vsa2gen/runtime_spec.py, via vsa2_runtime_config_default). */
 static vsa2_runtime_config default_config(void)
 {
     vsa2_runtime_config c;
-    memset(&c, 0, sizeof c);
-    c.params = PAPER;
-    c.ref.q_init = 0;
-    c.ref.q_amp = (vsa2_real)1.5707963;
-    c.ref.a = 4;
-    c.ref.t_mid = (vsa2_real)2.5;
-    c.ref.sigma_init = 3000;
-    c.ref.sigma_drop = 1000;
-    c.dt = (vsa2_real)1e-4;
-    c.kq[0] = 360000, c.kq[1] = 60000, c.kq[2] = 3700, c.kq[3] = 100;
-    c.ks[0] = 900, c.ks[1] = 60;
-    c.kr[0] = 220110, c.kr[1] = 14101, c.kr[2] = 220;
-    c.kR = 2e5f;
-    c.kI = 1000;
-    c.r_coll = 5;
-    c.sigma_react = 2000;
-    c.t_drop = (vsa2_real)0.05;
-    c.tau_max = 2000;
-    c.phi_guard = (vsa2_real)1.1;
-    c.guard_omega = 200;
-    c.reaction_enabled = 1;
-    c.safe_damping = 200;
-    c.safe_rate = (vsa2_real)0.5;
+    EXPECT(vsa2_runtime_config_default(&c, (vsa2_real)1e-4) == VSA2_OK);
     return c;
 }
 

@@ -501,7 +501,8 @@ static void fuzz_runtime(reader *r, uint8_t nf, int robust)
     vsa2_real x0[6], x[6];
     int rc, field = -1, k;
     uint8_t n = 0;
-    memset(&cfg, 0, sizeof cfg);
+    /* The defaults first: a field the program does not read (a new one) holds a valid value. */
+    (void)vsa2_runtime_config_default(&cfg, VSA2_R(1e-4));
     rd_config(r, &cfg);
     if (robust) {
         rd_robust_config(r, &cfg);

@@ -178,8 +178,8 @@ enum {
     REAL(safe_damping, SAFE_DAMPING, ANY) \
     REAL(safe_rate, SAFE_RATE, ANY)
 
-/* The default of every element, DEFAULT(member, value), in declaration order: RuntimeConfig()'s
- * (vsa2_runtime_config_default takes dt from its argument). */
+/* The default of every element but dt, DEFAULT(member, value), in declaration order: those of
+ * RuntimeConfig() (vsa2_runtime_config_default takes dt from its argument). */
 #define VSA2_RUNTIME_CONFIG_DEFAULTS(DEFAULT) \
     DEFAULT(params.r_over_l, VSA2_R(1.75)) \
     DEFAULT(params.k, VSA2_R(500.0)) \
@@ -194,7 +194,6 @@ enum {
     DEFAULT(ref.t_mid, VSA2_R(2.5)) \
     DEFAULT(ref.sigma_init, VSA2_R(3000.0)) \
     DEFAULT(ref.sigma_drop, VSA2_R(1000.0)) \
-    DEFAULT(dt, VSA2_R(0.0001)) \
     DEFAULT(kq[0], VSA2_R(360000.0)) \
     DEFAULT(kq[1], VSA2_R(60000.0)) \
     DEFAULT(kq[2], VSA2_R(3700.0)) \

@@ -36,7 +36,7 @@ GENERATOR = ["-G", "Ninja"] if shutil.which("ninja") else []
 TRACK_ARGS = (params.PAPER, [360000.0, 60000.0, 3700.0, 100.0], [900.0, 60.0], [0.88, -0.88, 0, 0, 0, 0],
               [0.1, 0, 0, 0, 0], [2000.0, 0, 0])
 HOST_LINE = re.compile(r"vsa2 (\S+) (float|double): vsa2_track rc (-?\d+) tau (\S+) (\S+); "
-                       r"empty config rc (-?\d+) field (\d+)")
+                       r"empty config rc (-?\d+) field (\d+); default config rc (-?\d+)")
 
 
 def _run(cmd: list[str | Path], **kw) -> subprocess.CompletedProcess:
@@ -48,9 +48,9 @@ def _run(cmd: list[str | Path], **kw) -> subprocess.CompletedProcess:
 def _check_host_output(out: str, precision: str) -> None:
     m = HOST_LINE.search(out)
     assert m, out
-    version, kind, rc, t1, t2, rc_cfg, field = m.groups()
+    version, kind, rc, t1, t2, rc_cfg, field, rc_def = m.groups()
     assert version == __version__ and kind == {"f32": "float", "f64": "double"}[precision]
-    assert int(rc) == 0 and compiled.ERROR_NAMES[int(rc_cfg)] == "VSA2_E_RANGE"
+    assert int(rc) == 0 and int(rc_def) == 0 and compiled.ERROR_NAMES[int(rc_cfg)] == "VSA2_E_RANGE"
     assert int(field) == 1  # VSA2_CFG_PARAMS: the first field checked
     want = compiled.load(precision).track(*TRACK_ARGS)
     np.testing.assert_allclose([float(t1), float(t2)], want, rtol=1e-6 if precision == "f32" else 1e-12)

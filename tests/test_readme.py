@@ -3,7 +3,7 @@
 - Every ```python block runs in a fresh interpreter (the worked example also prints the device
   stiffness it promises: about 2000 N mm/rad).
 - Every ```c block that includes a header compiles with README's strict flags
-  (compiled.STRICT_CFLAGS), with gcc and clang where present, in both precisions unless it fixes one.
+  (compiled.STRICT_CFLAGS), with gcc and clang where present, with and without -DVSA2_SINGLE_PRECISION.
 - The C API listing (the ```c block without an #include) agrees with generated/vsa2.h: its function
   declarations compile as redeclarations after the header (so every type matches), and its
   vsa2_params fields and error codes are the header's.
@@ -58,9 +58,10 @@ def test_c_block_compiles_with_strict_flags(tmp_path: Path, i: int) -> None:
     code = _program_blocks()[i]
     src = tmp_path / "block.c"
     src.write_text(code)
-    precisions = [()] if "#define VSA2_SINGLE_PRECISION" in code else [(), ("-DVSA2_SINGLE_PRECISION",)]
+    # Both ways, always: a snippet must not fix the precision (a bare #define VSA2_SINGLE_PRECISION
+    # fails -Werror as "redefined" when the build, e.g. CMake's vsa2::vsa2_f32, passes it too).
     for cc in COMPILERS:
-        for defines in precisions:
+        for defines in [(), ("-DVSA2_SINGLE_PRECISION",)]:
             cmd = [cc, "-c", *compiled.STRICT_CFLAGS, *defines, f"-I{generated_dir()}", f"-I{c_runtime_dir()}",
                    str(src), "-o", str(tmp_path / "block.o")]
             res = subprocess.run(cmd, capture_output=True, text=True)

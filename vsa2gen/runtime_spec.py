@@ -344,11 +344,18 @@ def elements(table: Sequence[ConfigField], param_names: Sequence[str],
     return out
 
 
+# The field vsa2_runtime_config_default takes from its argument: its default (RuntimeConfig's) is
+# left out of VSA2_RUNTIME_CONFIG_DEFAULTS.
+DEFAULT_ARGUMENT = "dt"
+
+
 def default_elements(table: Sequence[ConfigField], param_names: Sequence[str],
                      ref_names: Sequence[str]) -> list[tuple[str, str]]:
-    """(C member path, C literal) of every element's default, in declaration order."""
+    """(C member path, C literal) of every element's default but DEFAULT_ARGUMENT's, in declaration order."""
     out = []
     for f in table:
+        if f.name == DEFAULT_ARGUMENT:
+            continue
         if f.kind == "params":
             out += [(f"{f.name}.{n}", c_real(getattr(f.default, n))) for n in param_names]
         elif f.kind == "ref":

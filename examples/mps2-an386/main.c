@@ -27,33 +27,13 @@
 #define EX_STEPS (5L * EX_RATE_HZ)   /* 5 s */
 #define EX_PRINT_EVERY (EX_RATE_HZ / 2)
 #define EX_SUBSTEPS 1                /* plant integration steps per control period */
-
-/* The paper's data (N mm, kg m mm, s), the tracking and reaction gains of vsa2gen.runtime's
- * defaults (poles -20, -20, -30, -30 / -30, -30 and -110, -87, -23), 10 kHz. */
-static const vsa2_runtime_config CONFIG = {
-    .params = {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0), VSA2_R(14.715)},
-    .ref = {VSA2_R(0.0), VSA2_R(1.5707963267948966), VSA2_R(4.0), VSA2_R(2.5), VSA2_R(3000.0), VSA2_R(1000.0)},
-    .dt = VSA2_R(1e-4),
-    .kq = {VSA2_R(360000.0), VSA2_R(60000.0), VSA2_R(3700.0), VSA2_R(100.0)},
-    .ks = {VSA2_R(900.0), VSA2_R(60.0)},
-    .kr = {VSA2_R(220110.0), VSA2_R(14101.0), VSA2_R(220.0)},
-    .kR = VSA2_R(2e5),
-    .kI = VSA2_R(1e3),
-    .r_coll = VSA2_R(5.0),
-    .r_filter_hz = VSA2_R(0.0),
-    .sigma_react = VSA2_R(2000.0),
-    .t_drop = VSA2_R(0.05),
-    .tau_max = VSA2_R(2000.0),
-    .phi_guard = VSA2_R(1.1),
-    .guard_omega = VSA2_R(200.0),
-    .reaction_enabled = 1,
-    .safe_damping = VSA2_R(200.0),
-    .safe_rate = VSA2_R(0.5),
-};
+#define EX_DT VSA2_R(1e-4)           /* control period [s]: 1 / EX_RATE_HZ */
 
 /* ---- the simulated actuator (stands in for the encoders and motor drivers of a board) ---- */
 
 static double plant_x[6]; /* theta1, theta2, q [rad], rates [rad/s] */
+/* The actuator's data: the paper's (N mm, kg m mm, s), vsa2gen.params.PAPER. */
+static const vsa2_params PLANT = VSA2_PARAMS_PAPER;
 
 /* Spring torque T(phi) = k beta beta' of one side, beta = asin(rho sin(phi/2)) - phi/2 (eqs. 1-2),
  * in double, independent of the library's kernels. */
@@ -141,7 +121,7 @@ static void write_motor_torques(const vsa2_real tau[2])
 {
     int i;
     for (i = 0; i < EX_SUBSTEPS; ++i) {
-        plant_step(&CONFIG.params, tau, (double)CONFIG.dt / EX_SUBSTEPS);
+        plant_step(&PLANT, tau, (double)EX_DT / EX_SUBSTEPS);
     }
 }
 
@@ -188,13 +168,22 @@ static void put_int(long v)
 int main(void)
 {
     static vsa2_runtime rt; /* 284 B of controller state */
-    const vsa2_params *p = &CONFIG.params;
-    const vsa2_real phi0 = preload_for(p, CONFIG.ref.sigma_init);
-    vsa2_real x[6], tau[2], e_q = VSA2_R(0.0), e_s = VSA2_R(0.0);
+    vsa2_runtime_config cfg;
+    const vsa2_params *p = &PLANT;
+    vsa2_real phi0, x[6], tau[2], e_q = VSA2_R(0.0), e_s = VSA2_R(0.0);
     vsa2_telemetry tm;
     long k, bad = 0;
     int rc;
 
+    /* The documented defaults (vsa2gen/runtime_spec.py, those of vsa2gen.runtime.RuntimeConfig):
+     * the paper's data and reference, tracking and reaction poles -20, -20, -30, -30 / -30, -30
+     * and -110, -87, -23, the paper's law; at 10 kHz. */
+    rc = vsa2_runtime_config_default(&cfg, EX_DT);
+    if (rc != VSA2_OK) {
+        put("vsa2_runtime_config_default failed\n");
+        return 1;
+    }
+    phi0 = preload_for(p, cfg.ref.sigma_init);
     plant_x[0] = (double)phi0; /* at rest at q = 0, preloaded to the reference's sigma_init */
     plant_x[1] = -(double)phi0;
     put("vsa2 example firmware " VSA2_VERSION
@@ -210,7 +199,7 @@ int main(void)
     put(" steps\n");
 
     read_encoders(x);
-    rc = vsa2_runtime_init(&rt, &CONFIG, x);
+    rc = vsa2_runtime_init(&rt, &cfg, x);
     if (rc != VSA2_OK) {
         put("vsa2_runtime_init failed\n");
         return 1;

@@ -29,6 +29,8 @@ from ..paths import repo_root
 # main just before the hardening landed, and the commit that landed it (merge of the branch).
 REVISIONS = {"before": "251317c0a55a351007f35e0692eb201ed660eb45", "hardening": "480a79fb15545f4089e04bf065a2421d95197a7a"}
 FILES = ("generated/vsa2.h", "generated/vsa2.c", "c_runtime/vsa2_runtime.h", "c_runtime/vsa2_runtime.c")
+# Generated from the runtime config spec since 0.3.0 (older revisions declare the struct in vsa2_runtime.h).
+OPTIONAL_FILES = ("generated/vsa2_runtime_config.h",)
 STEPS = 2000
 
 _DRIVER = r"""
@@ -81,9 +83,17 @@ def _sources(rev: str | None, into: Path) -> Path:
     """The four files at `rev` (None: the working tree) in into/."""
     root = repo_root()
     into.mkdir(parents=True, exist_ok=True)
-    for f in FILES:
-        text = (root / f).read_text() if rev is None else subprocess.run(
-            ["git", "show", f"{rev}:{f}"], cwd=root, capture_output=True, text=True, check=True).stdout
+    for f in FILES + OPTIONAL_FILES:
+        if rev is None:
+            if not (root / f).exists() and f in OPTIONAL_FILES:
+                continue
+            text = (root / f).read_text()
+        else:
+            res = subprocess.run(["git", "show", f"{rev}:{f}"], cwd=root, capture_output=True, text=True,
+                                 check=f not in OPTIONAL_FILES)
+            if res.returncode != 0:
+                continue
+            text = res.stdout
         (into / Path(f).name).write_text(text)
     return into
 
@@ -94,7 +104,7 @@ def _build(src: Path, precision: str) -> Path:
     flags = [*STRICT_CFLAGS, "-O2", "-Wno-missing-prototypes"]
     if precision == "f32":
         flags.append("-DVSA2_SINGLE_PRECISION")
-    if "safe_rate" in (src / "vsa2_runtime.h").read_text():
+    if any("safe_rate" in h.read_text() for h in src.glob("vsa2_runtime*.h")):
         flags.append("-DBENCH_SAFE_OUTPUT")
     exe = src / f"driver_{precision}"
     cmd = ["cc", *flags, f"-I{src}", str(src / "vsa2.c"), str(src / "vsa2_runtime.c"), str(driver), "-lm", "-o", str(exe)]
