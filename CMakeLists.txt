@@ -2,7 +2,7 @@
 # (c_runtime/vsa2_runtime.c), in both precisions. Use it either way:
 #
 #   add_subdirectory(path/to/vsa2gen vsa2)          # in the source tree of a firmware
-#   find_package(vsa2 0.2 REQUIRED)                 # after `cmake --install` (CMAKE_PREFIX_PATH)
+#   find_package(vsa2 0.3 REQUIRED)                 # after `cmake --install` (CMAKE_PREFIX_PATH)
 #   target_link_libraries(app PRIVATE vsa2::runtime_f32)
 #
 # Targets (static libraries; the precision's define travels with the target, so a consumer's

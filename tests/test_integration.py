@@ -2,7 +2,7 @@
 example firmware, each from a clean build directory.
 
 - `cmake --install` of the top-level CMakeLists.txt (strict warnings on, as errors), then the host
-  project examples/host finds it with find_package(vsa2 0.2) and builds a float and a double
+  project examples/host finds it with find_package(vsa2 0.3) and builds a float and a double
   program; each computes what the cffi build of the same precision computes.
 - vsa2.mk builds the same program with plain make in both precisions.
 - examples/mps2-an386 (add_subdirectory of the package, arm-none-eabi toolchain file) builds and

@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import math
+import re
 import shutil
 import subprocess
 import sys
@@ -258,3 +259,12 @@ def test_new_field_reaches_the_replay(copy, tmp_path) -> None:
             print(x_test, fwtools.read_output(outp)["init_rc"])
         """)
     assert out.split("\n")[:2] == ["0.5 0", "0.95 -2"], out
+
+
+def test_every_field_is_in_the_docs_table() -> None:
+    """docs/runtime.md's validation table names every field of the spec (and nothing else)."""
+    text = (ROOT / "docs" / "runtime.md").read_text()
+    table = text[text.index("| field | unit | valid |"):]
+    table = table[:table.index("\n\n")]
+    named = {n for row in table.splitlines()[2:] for n in re.findall(r"`(\w+)`", row.split("|")[1])}
+    assert named == {f.name for f in runtime_spec.RUNTIME_CONFIG} | {o.name for o in runtime_spec.OTHER_IDS}

@@ -79,11 +79,9 @@ def _checked(f: ConfigField, raw: Any) -> Any:
         if not isinstance(raw, str) or raw not in f.values:
             raise ValueError(f"{name}={raw!r} is invalid: must be one of {', '.join(repr(k) for k in f.values)}")
         return raw
-    if f.kind == "int":
-        rule = f.rule
-        ok = isinstance(raw, (numbers.Integral, np.integer)) and (not isinstance(rule, OneOf)
-                                                                   or rule.accepts(raw))
-        if not ok:
+    if f.kind == "int":  # an integer that fits a C int, and one of its values if the rule lists them
+        ok = isinstance(raw, (numbers.Integral, np.integer, np.bool_)) and -2**31 <= raw < 2**31
+        if not ok or (isinstance(f.rule, OneOf) and not f.rule.accepts(raw)):
             raise ValueError(f"{name}={raw!r} is invalid: must be {f.range_text}")
         return raw
     if f.size:

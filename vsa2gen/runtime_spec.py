@@ -28,9 +28,9 @@ KINDS = ("params", "ref", "real", "int", "enum")
 
 def c_real(v: float) -> str:
     """A C literal of v, exact in double (the nearest float in single precision)."""
-    text = repr(float(v))
     if not math.isfinite(v):
         raise ValueError(f"runtime config default {v!r} is not finite")
+    text = repr(float(v))
     return f"(-VSA2_R({text[1:]}))" if text.startswith("-") else f"VSA2_R({text})"
 
 
@@ -325,6 +325,9 @@ def check_order(table: Sequence[ConfigField] = RUNTIME_CONFIG) -> list[ConfigFie
         done.add(ready.name)
         order.append(ready)
     return order
+
+
+validate()
 
 
 def elements(table: Sequence[ConfigField], param_names: Sequence[str],

@@ -4,7 +4,7 @@
 cmake_minimum_required(VERSION 3.16)
 project(vsa2_example_host C)
 
-find_package(vsa2 0.2 REQUIRED CONFIG)
+find_package(vsa2 0.3 REQUIRED CONFIG)
 
 # The same source in both precisions: the target it links carries VSA2_SINGLE_PRECISION or not.
 add_executable(vsa2_host_f32 main.c)
