@@ -490,6 +490,33 @@ static void fuzz_applied(reader *r, uint8_t nf, vsa2_runtime *rt, int ready)
     }
 }
 
+/* vsa2_runtime_config_default at the fuzzed period (reads no input byte): VSA2_OK exactly when
+ * the defaults hold at dt, which is finite, > 0 and guard_omega dt = 200 dt <= 0.5 (the tightest
+ * of their period rules: t_drop = 0.05 >= dt, safe_damping dt <= B follow), with dt stored; else
+ * NONFINITE / RANGE and every element zeroed. A NULL cfg is VSA2_E_RANGE. */
+static void fuzz_config_default(uint8_t nf, vsa2_real dt)
+{
+    vsa2_runtime_config d;
+    int rc;
+    if (null_arg(nf, 0)) {
+        FZ_CHECK(vsa2_runtime_config_default(NULL, dt) == VSA2_E_RANGE);
+        return;
+    }
+    rc = vsa2_runtime_config_default(&d, dt);
+    if (!isfinite(dt)) {
+        FZ_CHECK(rc == VSA2_E_NONFINITE);
+    } else if (dt > (vsa2_real)0 && (vsa2_real)200 * dt <= (vsa2_real)0.5) {
+        FZ_CHECK(rc == VSA2_OK && d.dt == dt && d.law == VSA2_LAW_PAPER);
+    } else {
+        FZ_CHECK(rc == VSA2_E_RANGE);
+    }
+    if (rc != VSA2_OK) {
+#define FZ_IS_ZERO(m, id, law) &&d.m == 0
+        FZ_CHECK(1 VSA2_RUNTIME_CONFIG_ELEMENTS(FZ_IS_ZERO, FZ_IS_ZERO));
+#undef FZ_IS_ZERO
+    }
+}
+
 /* The runtime: config check, init, up to 255 steps. robust (programs of bytes 192..255) also reads
  * the law and its fields, and before each step a control byte: bit 0, a measurement close to the
  * previous one instead of one around the nominal state (so the residual can stay under r_coll for
@@ -504,6 +531,7 @@ static void fuzz_runtime(reader *r, uint8_t nf, int robust)
     /* The defaults first: a field the program does not read (a new one) holds a valid value. */
     (void)vsa2_runtime_config_default(&cfg, VSA2_R(1e-4));
     rd_config(r, &cfg);
+    fuzz_config_default(nf, cfg.dt);
     if (robust) {
         rd_robust_config(r, &cfg);
     }
