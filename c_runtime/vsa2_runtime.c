@@ -129,6 +129,7 @@ static int rt_rule_params(const vsa2_runtime_config *c, rt_derived *d)
     return rc;
 }
 
+/* kI dt finite: the observer's pole exp(-kI dt) and gain are computed from it. */
 static int rt_rule_ki(const vsa2_runtime_config *c)
 {
     return RT_RANGE(c->kI > VSA2_R(0.0) && isfinite(c->kI * c->dt));

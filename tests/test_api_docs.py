@@ -1,4 +1,4 @@
-"""Every public function, method and class of the Python API (vsa2gen.compiled, runtime, checks,
+"""Every public function, method and class of the Python API (vsa2gen.compiled, runtime, runtime_spec, checks,
 vsa2gen.sim and vsa2gen.campaign) has a docstring and type hints on its arguments and return value."""
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 import vsa2gen
 
 PKG = Path(vsa2gen.__file__).resolve().parent
-MODULES = [PKG / "compiled.py", PKG / "runtime.py", PKG / "checks.py", *sorted((PKG / "sim").rglob("*.py")),
+MODULES = [PKG / "compiled.py", PKG / "runtime.py", PKG / "runtime_spec.py", PKG / "checks.py", *sorted((PKG / "sim").rglob("*.py")),
            *sorted((PKG / "campaign").rglob("*.py"))]
 
 

@@ -46,9 +46,11 @@ class Rule:
     reads: tuple[str, ...] = ()
 
     def c_code(self, name: str) -> str:
+        """The C expression checking field `name` (VSA2_OK or the error code)."""
         raise NotImplementedError
 
     def text(self) -> str:
+        """The valid range, as the errors show it."""
         raise NotImplementedError
 
 
@@ -66,6 +68,7 @@ class Interval(Rule):
     hi_open: bool = True
 
     def c_code(self, name: str) -> str:
+        """VSA2_E_RANGE unless lo < c->name < hi (or <=)."""
         parts = []
         if self.lo is not None:
             parts.append(f"c->{name} {'>' if self.lo_open else '>='} {c_real(self.lo)}")
@@ -74,6 +77,7 @@ class Interval(Rule):
         return _range_code(" && ".join(parts) or "1")
 
     def text(self) -> str:
+        """"> lo", ">= lo", "< hi", "<= hi" or "in (lo, hi]" and so on."""
         if self.lo is not None and self.hi is not None:
             return f"in {'(' if self.lo_open else '['}{_num(self.lo)}, {_num(self.hi)}{')' if self.hi_open else ']'}"
         if self.lo is not None:
@@ -84,10 +88,12 @@ class Interval(Rule):
 
 
 def gt(lo: float) -> Interval:
+    """The rule v > lo."""
     return Interval(lo=lo)
 
 
 def ge(lo: float) -> Interval:
+    """The rule v >= lo."""
     return Interval(lo=lo, lo_open=False)
 
 
@@ -99,12 +105,15 @@ class ZeroOrAtLeast(Rule):
 
     @property
     def reads(self) -> tuple[str, ...]:  # type: ignore[override]
+        """The other field: its rule runs first."""
         return (self.other,)
 
     def c_code(self, name: str) -> str:
+        """VSA2_E_RANGE unless c->name is 0 or >= c->other."""
         return _range_code(f"c->{name} == VSA2_R(0.0) || c->{name} >= c->{self.other}")
 
     def text(self) -> str:
+        """"0 or >= other"."""
         return f"0 or >= {self.other}"
 
 
@@ -115,13 +124,16 @@ class OneOf(Rule):
     values: tuple[int, ...]
 
     def c_code(self, name: str) -> str:
+        """VSA2_E_RANGE unless c->name is one of the values."""
         return _range_code(" || ".join(f"c->{name} == {v}" for v in self.values))
 
     def text(self) -> str:
+        """"a, b or c"."""
         vals = [str(v) for v in self.values]
         return ", ".join(vals[:-1]) + " or " + vals[-1] if len(vals) > 1 else vals[0]
 
     def accepts(self, value: Any) -> bool:
+        """Whether value is one of the values (RuntimeConfig's check)."""
         return value in self.values
 
 
@@ -136,9 +148,11 @@ class Predicate(Rule):
     reads: tuple[str, ...] = ()
 
     def c_code(self, name: str) -> str:
+        """The call, as given."""
         return self.call
 
     def text(self) -> str:
+        """The range, as given."""
         return self.range
 
 
@@ -177,10 +191,12 @@ class ConfigField:
 
     @property
     def id_suffix(self) -> str:
+        """The id's name after VSA2_CFG_ (c_id, else the upper-case name)."""
         return self.c_id or self.name.upper()
 
     @property
     def id_name(self) -> str:
+        """VSA2_CFG_<id_suffix>."""
         return "VSA2_CFG_" + self.id_suffix
 
     @property
@@ -190,17 +206,21 @@ class ConfigField:
 
     @property
     def range_text(self) -> str:
+        """The valid range (its rule's text)."""
         return self.rule.text()
 
     @property
     def ctype(self) -> str:
+        """The C type of the member."""
         return {"params": "vsa2_params", "ref": "vsa2_refparams", "real": "vsa2_real"}.get(self.kind, "int")
 
     @property
     def declarator(self) -> str:
+        """The C declarator: name, or name[size] for an array."""
         return f"{self.name}[{self.size}]" if self.size else self.name
 
     def enum_name(self, value: str) -> str:
+        """The C name of an enum value: VSA2_<NAME>_<VALUE>."""
         return f"VSA2_{self.name.upper()}_{value.upper()}"
 
 
@@ -215,6 +235,7 @@ class ConfigId:
 
     @property
     def id_name(self) -> str:
+        """VSA2_CFG_<c_id>."""
         return "VSA2_CFG_" + self.c_id
 
 
@@ -291,6 +312,7 @@ OTHER_IDS: tuple[ConfigId, ...] = (
 
 
 def by_name(name: str, table: Sequence[ConfigField] = RUNTIME_CONFIG) -> ConfigField:
+    """The field called `name`; KeyError if there is none."""
     for f in table:
         if f.name == name:
             return f
