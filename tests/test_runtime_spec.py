@@ -25,8 +25,11 @@ from vsa2gen.paths import repo_root
 ROOT = repo_root()
 CC = shutil.which("cc") or shutil.which("gcc")
 OK, E_NONFINITE, E_RANGE = 0, -1, -2
-NEW_FIELD = ('    ConfigField("x_test", "real", 26, "spec propagation test", Interval(0.1, 0.9, lo_open=False), 0.25, "s",\n'
-             '                law="robust"),\n')
+# Two new fields: a real of the robust law, and an enum of every law.
+NEW_FIELDS = ('    ConfigField("x_test", "real", 26, "spec propagation test", Interval(0.1, 0.9, lo_open=False), 0.25, "s",\n'
+              '                law="robust"),\n'
+              '    ConfigField("mode_test", "enum", 27, "enum propagation test", OneOf(("off", "on")), "on",\n'
+              '                values=("off", "on")),\n')
 
 
 # -- the table itself --------------------------------------------------------------------------
@@ -136,7 +139,7 @@ def copy(tmp_path_factory) -> Path:
     spec = dst / "vsa2gen" / "runtime_spec.py"
     text = spec.read_text()
     anchor = text.index("\n)\n", text.index("RUNTIME_CONFIG: tuple[ConfigField, ...] = ("))
-    spec.write_text(text[:anchor + 1] + NEW_FIELD + text[anchor + 1:])
+    spec.write_text(text[:anchor + 1] + NEW_FIELDS + text[anchor + 1:])
     _python(dst, dst / "build", """
         from pathlib import Path
         from vsa2gen import render
@@ -155,10 +158,15 @@ def _python(copy: Path, build: Path, script: str) -> str:
 
 def test_new_field_reaches_the_c_header(copy) -> None:
     h = (copy / "generated" / "vsa2_runtime_config.h").read_text()
-    assert "    /* robust law: spec propagation test [s]; in [0.1, 0.9) */\n    vsa2_real x_test;\n} vsa2_runtime_config;" in h
-    assert "VSA2_CFG_SAFE_RATE = 25,\n    VSA2_CFG_X_TEST = 26\n};" in h
+    assert "    /* robust law: spec propagation test [s]; in [0.1, 0.9) */\n    vsa2_real x_test;\n" in h
+    assert "VSA2_CFG_SAFE_RATE = 25,\n    VSA2_CFG_X_TEST = 26,\n    VSA2_CFG_MODE_TEST = 27\n};" in h
     assert "REAL(x_test, X_TEST, ROBUST)" in h and "DEFAULT(x_test, VSA2_R(0.25))" in h
     assert "RULE(X_TEST, ROBUST, ((c->x_test >= VSA2_R(0.1) && c->x_test < VSA2_R(0.9)) ? VSA2_OK : VSA2_E_RANGE))" in h
+    assert "    int mode_test;\n} vsa2_runtime_config;" in h
+    assert "enum {\n    VSA2_MODE_TEST_OFF = 0,\n    VSA2_MODE_TEST_ON = 1\n};" in h
+    assert "INT(mode_test, MODE_TEST, ANY)" in h and "DEFAULT(mode_test, VSA2_MODE_TEST_ON)" in h
+    assert ("RULE(MODE_TEST, ANY, ((c->mode_test == VSA2_MODE_TEST_OFF || c->mode_test == VSA2_MODE_TEST_ON) ? "
+            "VSA2_OK : VSA2_E_RANGE))") in h
 
 
 def test_new_field_reaches_python(copy) -> None:
@@ -167,17 +175,22 @@ def test_new_field_reaches_python(copy) -> None:
         from dataclasses import fields
         from vsa2gen import runtime
         import fwtools
-        assert [f.name for f in fields(runtime.RuntimeConfig)][-1] == "x_test"
-        assert runtime.RuntimeConfig().x_test == 0.25
+        assert [f.name for f in fields(runtime.RuntimeConfig)][-2:] == ["x_test", "mode_test"]
+        assert runtime.RuntimeConfig().x_test == 0.25 and runtime.RuntimeConfig().mode_test == "on"
         assert "x_test: (robust law) spec propagation test [s]; in [0.1, 0.9)." in runtime.RuntimeConfig.__doc__
         assert runtime.CONFIG_FIELDS[26] == ("x_test", "in [0.1, 0.9)")
-        assert fwtools.CFG_N == 44 and fwtools.CONFIG_ELEMENTS[-1] == "x_test"
+        assert runtime.CONFIG_FIELDS[27] == ("mode_test", "'off' or 'on'")
+        assert fwtools.CFG_N == 45 and fwtools.CONFIG_ELEMENTS[-2:] == ["x_test", "mode_test"]
         for prec in ("f64", "f32"):
             rl = runtime.load_runtime(prec)
-            c = rl.config(runtime.RuntimeConfig(x_test=0.5))
-            assert c.x_test == 0.5 and fwtools.config_values(c)[-1] == 0.5
+            c = rl.config(runtime.RuntimeConfig(x_test=0.5, mode_test="off"))
+            assert c.x_test == 0.5 and c.mode_test == 0 and fwtools.config_values(c)[-2:] == [0.5, 0.0]
             d = rl.ffi.new("vsa2_runtime_config *")
             assert rl.lib.vsa2_runtime_config_default(d, 1e-4) == 0 and d.x_test == rl.dtype(0.25)
+            assert d.mode_test == rl.lib.VSA2_MODE_TEST_ON == 1
+            d.mode_test = 2
+            fid = rl.ffi.new("int *")
+            assert rl.lib.vsa2_runtime_config_check(d, fid) == -2 and fid[0] == 27
             rl.check(runtime.RuntimeConfig(x_test=0.95))  # paper law: not read, not checked
             for bad in (0.95, 0.05):
                 try:
@@ -188,10 +201,15 @@ def test_new_field_reaches_python(copy) -> None:
                 runtime.RuntimeConfig(x_test=math.nan)
             except ValueError as e:
                 print(e)
+        try:
+            runtime.RuntimeConfig(mode_test="auto")
+        except ValueError as e:
+            print(e)
         """)
     assert out.count("runtime config field x_test=0.95 is invalid (VSA2_E_RANGE): must be in [0.1, 0.9)") == 2
     assert out.count("runtime config field x_test=0.05 is invalid (VSA2_E_RANGE)") == 2
     assert out.count("runtime config field x_test=nan is invalid: must be finite") == 2
+    assert "runtime config field mode_test='auto' is invalid: must be one of 'off', 'on'" in out
 
 
 @pytest.mark.skipif(CC is None, reason="no C compiler (cc/gcc) on PATH")

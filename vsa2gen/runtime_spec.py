@@ -119,22 +119,29 @@ class ZeroOrAtLeast(Rule):
 
 @dataclass(frozen=True)
 class OneOf(Rule):
-    """An int field taking one of `values` (also checked by RuntimeConfig: it must fit a C int)."""
+    """An int field taking one of the int `values` (RuntimeConfig checks them too: it must fit a
+    C int), or an enum field one of its value names (C: its VSA2_<FIELD>_<VALUE> constants)."""
 
-    values: tuple[int, ...]
+    values: tuple[int | str, ...]
 
     def c_code(self, name: str) -> str:
         """VSA2_E_RANGE unless c->name is one of the values."""
-        return _range_code(" || ".join(f"c->{name} == {v}" for v in self.values))
+        return _range_code(" || ".join(f"c->{name} == {enum_c_name(name, v) if isinstance(v, str) else v}"
+                                       for v in self.values))
 
     def text(self) -> str:
         """"a, b or c"."""
-        vals = [str(v) for v in self.values]
+        vals = [repr(v) if isinstance(v, str) else str(v) for v in self.values]
         return ", ".join(vals[:-1]) + " or " + vals[-1] if len(vals) > 1 else vals[0]
 
     def accepts(self, value: Any) -> bool:
         """Whether value is one of the values (RuntimeConfig's check)."""
         return value in self.values
+
+
+def enum_c_name(field: str, value: str) -> str:
+    """The C constant of an enum field's value: VSA2_<FIELD>_<VALUE>."""
+    return f"VSA2_{field.upper()}_{value.upper()}"
 
 
 @dataclass(frozen=True)
@@ -221,7 +228,7 @@ class ConfigField:
 
     def enum_name(self, value: str) -> str:
         """The C name of an enum value: VSA2_<NAME>_<VALUE>."""
-        return f"VSA2_{self.name.upper()}_{value.upper()}"
+        return enum_c_name(self.name, value)
 
 
 @dataclass(frozen=True)
@@ -420,7 +427,7 @@ def c_context(param_names: Iterable[str], ref_names: Iterable[str],
         "fields": table,
         "ids": ids,
         "law_field": law,
-        "law_values": [(law.enum_name(v), i) for i, v in enumerate(law.values)],
+        "enums": [(f, [(f.enum_name(v), i) for i, v in enumerate(f.values)]) for f in table if f.kind == "enum"],
         "law_names": [v.upper() for v in law.values],
         "elements": elements(table, pn, rn),
         "defaults": default_elements(table, pn, rn),
