@@ -28,9 +28,9 @@ KINDS = ("params", "ref", "real", "int", "enum")
 
 def c_real(v: float) -> str:
     """A C literal of v, exact in double (the nearest float in single precision)."""
-    text = repr(float(v))
     if not math.isfinite(v):
         raise ValueError(f"runtime config default {v!r} is not finite")
+    text = repr(float(v))
     return f"(-VSA2_R({text[1:]}))" if text.startswith("-") else f"VSA2_R({text})"
 
 
@@ -46,9 +46,11 @@ class Rule:
     reads: tuple[str, ...] = ()
 
     def c_code(self, name: str) -> str:
+        """The C expression checking field `name` (VSA2_OK or the error code)."""
         raise NotImplementedError
 
     def text(self) -> str:
+        """The valid range, as the errors show it."""
         raise NotImplementedError
 
 
@@ -66,6 +68,7 @@ class Interval(Rule):
     hi_open: bool = True
 
     def c_code(self, name: str) -> str:
+        """VSA2_E_RANGE unless lo < c->name < hi (or <=)."""
         parts = []
         if self.lo is not None:
             parts.append(f"c->{name} {'>' if self.lo_open else '>='} {c_real(self.lo)}")
@@ -74,6 +77,7 @@ class Interval(Rule):
         return _range_code(" && ".join(parts) or "1")
 
     def text(self) -> str:
+        """"> lo", ">= lo", "< hi", "<= hi" or "in (lo, hi]" and so on."""
         if self.lo is not None and self.hi is not None:
             return f"in {'(' if self.lo_open else '['}{_num(self.lo)}, {_num(self.hi)}{')' if self.hi_open else ']'}"
         if self.lo is not None:
@@ -84,10 +88,12 @@ class Interval(Rule):
 
 
 def gt(lo: float) -> Interval:
+    """The rule v > lo."""
     return Interval(lo=lo)
 
 
 def ge(lo: float) -> Interval:
+    """The rule v >= lo."""
     return Interval(lo=lo, lo_open=False)
 
 
@@ -99,30 +105,43 @@ class ZeroOrAtLeast(Rule):
 
     @property
     def reads(self) -> tuple[str, ...]:  # type: ignore[override]
+        """The other field: its rule runs first."""
         return (self.other,)
 
     def c_code(self, name: str) -> str:
+        """VSA2_E_RANGE unless c->name is 0 or >= c->other."""
         return _range_code(f"c->{name} == VSA2_R(0.0) || c->{name} >= c->{self.other}")
 
     def text(self) -> str:
+        """"0 or >= other"."""
         return f"0 or >= {self.other}"
 
 
 @dataclass(frozen=True)
 class OneOf(Rule):
-    """An int field taking one of `values` (also checked by RuntimeConfig: it must fit a C int)."""
+    """An int field taking one of the int `values` (RuntimeConfig checks them too: it must fit a
+    C int), or an enum field one of its value names (C: its VSA2_<FIELD>_<VALUE> constants)."""
 
-    values: tuple[int, ...]
+    values: tuple[int | str, ...]
 
     def c_code(self, name: str) -> str:
-        return _range_code(" || ".join(f"c->{name} == {v}" for v in self.values))
+        """VSA2_E_RANGE unless c->name is one of the values."""
+        return _range_code(" || ".join(f"c->{name} == {enum_c_name(name, v) if isinstance(v, str) else v}"
+                                       for v in self.values))
 
     def text(self) -> str:
-        vals = [str(v) for v in self.values]
+        """"a, b or c"."""
+        vals = [repr(v) if isinstance(v, str) else str(v) for v in self.values]
         return ", ".join(vals[:-1]) + " or " + vals[-1] if len(vals) > 1 else vals[0]
 
     def accepts(self, value: Any) -> bool:
+        """Whether value is one of the values (RuntimeConfig's check)."""
         return value in self.values
+
+
+def enum_c_name(field: str, value: str) -> str:
+    """The C constant of an enum field's value: VSA2_<FIELD>_<VALUE>."""
+    return f"VSA2_{field.upper()}_{value.upper()}"
 
 
 @dataclass(frozen=True)
@@ -136,9 +155,11 @@ class Predicate(Rule):
     reads: tuple[str, ...] = ()
 
     def c_code(self, name: str) -> str:
+        """The call, as given."""
         return self.call
 
     def text(self) -> str:
+        """The range, as given."""
         return self.range
 
 
@@ -177,10 +198,12 @@ class ConfigField:
 
     @property
     def id_suffix(self) -> str:
+        """The id's name after VSA2_CFG_ (c_id, else the upper-case name)."""
         return self.c_id or self.name.upper()
 
     @property
     def id_name(self) -> str:
+        """VSA2_CFG_<id_suffix>."""
         return "VSA2_CFG_" + self.id_suffix
 
     @property
@@ -190,18 +213,22 @@ class ConfigField:
 
     @property
     def range_text(self) -> str:
+        """The valid range (its rule's text)."""
         return self.rule.text()
 
     @property
     def ctype(self) -> str:
+        """The C type of the member."""
         return {"params": "vsa2_params", "ref": "vsa2_refparams", "real": "vsa2_real"}.get(self.kind, "int")
 
     @property
     def declarator(self) -> str:
+        """The C declarator: name, or name[size] for an array."""
         return f"{self.name}[{self.size}]" if self.size else self.name
 
     def enum_name(self, value: str) -> str:
-        return f"VSA2_{self.name.upper()}_{value.upper()}"
+        """The C name of an enum value: VSA2_<NAME>_<VALUE>."""
+        return enum_c_name(self.name, value)
 
 
 @dataclass(frozen=True)
@@ -215,6 +242,7 @@ class ConfigId:
 
     @property
     def id_name(self) -> str:
+        """VSA2_CFG_<c_id>."""
         return "VSA2_CFG_" + self.c_id
 
 
@@ -291,6 +319,7 @@ OTHER_IDS: tuple[ConfigId, ...] = (
 
 
 def by_name(name: str, table: Sequence[ConfigField] = RUNTIME_CONFIG) -> ConfigField:
+    """The field called `name`; KeyError if there is none."""
     for f in table:
         if f.name == name:
             return f
@@ -327,6 +356,9 @@ def check_order(table: Sequence[ConfigField] = RUNTIME_CONFIG) -> list[ConfigFie
     return order
 
 
+validate()
+
+
 def elements(table: Sequence[ConfigField], param_names: Sequence[str],
              ref_names: Sequence[str]) -> list[tuple[str, str, ConfigField]]:
     """Every scalar of the struct in declaration order, arrays and the params/ref structs expanded:
@@ -344,11 +376,18 @@ def elements(table: Sequence[ConfigField], param_names: Sequence[str],
     return out
 
 
+# The field vsa2_runtime_config_default takes from its argument: its default (RuntimeConfig's) is
+# left out of VSA2_RUNTIME_CONFIG_DEFAULTS.
+DEFAULT_ARGUMENT = "dt"
+
+
 def default_elements(table: Sequence[ConfigField], param_names: Sequence[str],
                      ref_names: Sequence[str]) -> list[tuple[str, str]]:
-    """(C member path, C literal) of every element's default, in declaration order."""
+    """(C member path, C literal) of every element's default but DEFAULT_ARGUMENT's, in declaration order."""
     out = []
     for f in table:
+        if f.name == DEFAULT_ARGUMENT:
+            continue
         if f.kind == "params":
             out += [(f"{f.name}.{n}", c_real(getattr(f.default, n))) for n in param_names]
         elif f.kind == "ref":
@@ -388,7 +427,7 @@ def c_context(param_names: Iterable[str], ref_names: Iterable[str],
         "fields": table,
         "ids": ids,
         "law_field": law,
-        "law_values": [(law.enum_name(v), i) for i, v in enumerate(law.values)],
+        "enums": [(f, [(f.enum_name(v), i) for i, v in enumerate(f.values)]) for f in table if f.kind == "enum"],
         "law_names": [v.upper() for v in law.values],
         "elements": elements(table, pn, rn),
         "defaults": default_elements(table, pn, rn),
