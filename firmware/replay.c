@@ -4,7 +4,7 @@
 #include <stdint.h>
 #include <string.h>
 
-static const char in_magic[8] = {'V', 'S', 'A', '2', 'R', 'I', 'N', '2'};
+static const char in_magic[8] = {'V', 'S', 'A', '2', 'R', 'I', 'N', '3'};
 static const char out_magic[8] = {'V', 'S', 'A', '2', 'R', 'O', 'U', 'T'};
 
 #if defined(__arm__)

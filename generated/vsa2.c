@@ -237,7 +237,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t12 = t11 - VSA2_R(1.0);
     const vsa2_real t13 = t12 / VSA2_R(2.0);
     const vsa2_real t14 = t5 * t13;
-    const vsa2_real t15 = p->k * t14;
+    const vsa2_real t15 = p->k1 * t14;
     const vsa2_real t21 = t20 - t17;
     const vsa2_real t23 = p->r_over_l * t22;
     const vsa2_real t24 = t19 * t19;
@@ -248,7 +248,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t28 = t27 - VSA2_R(1.0);
     const vsa2_real t29 = t28 / VSA2_R(2.0);
     const vsa2_real t30 = t21 * t29;
-    const vsa2_real t31 = p->k * t30;
+    const vsa2_real t31 = p->k2 * t30;
     const vsa2_real t32 = t15 + t31;
     const vsa2_real t33 = t32 + t32;
     const vsa2_real t34 = p->Dq * x[5];
@@ -269,7 +269,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t48 = t47 / VSA2_R(4.0);
     const vsa2_real t49 = t5 * t48;
     const vsa2_real t50 = t40 + t49;
-    const vsa2_real t51 = p->k * t50;
+    const vsa2_real t51 = p->k1 * t50;
     const vsa2_real t52 = x[3] - x[5];
     const vsa2_real t53 = t51 * t52;
     const vsa2_real t54 = t29 * t29;
@@ -281,7 +281,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t60 = t59 / VSA2_R(4.0);
     const vsa2_real t61 = t21 * t60;
     const vsa2_real t62 = t54 + t61;
-    const vsa2_real t63 = p->k * t62;
+    const vsa2_real t63 = p->k2 * t62;
     const vsa2_real t64 = x[4] - x[5];
     const vsa2_real t65 = t63 * t64;
     const vsa2_real t66 = t53 + t65;
@@ -307,7 +307,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t85 = t84 / VSA2_R(8.0);
     const vsa2_real t86 = t5 * t85;
     const vsa2_real t87 = t78 + t86;
-    const vsa2_real t88 = p->k * t87;
+    const vsa2_real t88 = p->k1 * t87;
     const vsa2_real t89 = t88 * t52;
     const vsa2_real t90 = t29 * t60;
     const vsa2_real t91 = VSA2_R(3.0) * t90;
@@ -320,7 +320,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t98 = t97 / VSA2_R(8.0);
     const vsa2_real t99 = t21 * t98;
     const vsa2_real t100 = t91 + t99;
-    const vsa2_real t101 = p->k * t100;
+    const vsa2_real t101 = p->k2 * t100;
     const vsa2_real t102 = t101 * t64;
     const vsa2_real t103 = t89 + t102;
     const vsa2_real t104 = t103 + t103;
@@ -371,7 +371,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t146 = t145 / VSA2_R(16.0);
     const vsa2_real t147 = t5 * t146;
     const vsa2_real t148 = t136 + t147;
-    const vsa2_real t149 = p->k * t148;
+    const vsa2_real t149 = p->k1 * t148;
     const vsa2_real t150 = t149 * t52;
     const vsa2_real t151 = t52 * t150;
     const vsa2_real t152 = t88 * t110;
@@ -393,7 +393,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t168 = t167 / VSA2_R(16.0);
     const vsa2_real t169 = t21 * t168;
     const vsa2_real t170 = t158 + t169;
-    const vsa2_real t171 = p->k * t170;
+    const vsa2_real t171 = p->k2 * t170;
     const vsa2_real t172 = t171 * t64;
     const vsa2_real t173 = t64 * t172;
     const vsa2_real t174 = t101 * t118;
@@ -462,7 +462,7 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     const vsa2_real t22 = t21 / VSA2_R(4.0);
     const vsa2_real t23 = t14 * t22;
     const vsa2_real t24 = t12 + t23;
-    const vsa2_real t25 = p->k * t24;
+    const vsa2_real t25 = p->k1 * t24;
     const vsa2_real r1 = VSA2_R(1.0) / p->B;
     const vsa2_real t26 = t25 * r1;
     const vsa2_real t27 = t26 + t26;
@@ -487,7 +487,7 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     const vsa2_real t49 = t48 / VSA2_R(4.0);
     const vsa2_real t50 = t43 * t49;
     const vsa2_real t51 = t41 + t50;
-    const vsa2_real t52 = p->k * t51;
+    const vsa2_real t52 = p->k2 * t51;
     const vsa2_real t53 = t52 * r1;
     const vsa2_real t54 = t53 + t53;
     const vsa2_real t55 = t54 * r2;
@@ -503,7 +503,7 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     const vsa2_real t64 = t63 / VSA2_R(8.0);
     const vsa2_real t65 = t14 * t64;
     const vsa2_real t66 = t57 + t65;
-    const vsa2_real t67 = p->k * t66;
+    const vsa2_real t67 = p->k1 * t66;
     const vsa2_real t68 = t67 * r1;
     const vsa2_real t69 = t68 + t68;
     A[2] = t69;
@@ -518,7 +518,7 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     const vsa2_real t78 = t77 / VSA2_R(8.0);
     const vsa2_real t79 = t43 * t78;
     const vsa2_real t80 = t71 + t79;
-    const vsa2_real t81 = p->k * t80;
+    const vsa2_real t81 = p->k2 * t80;
     const vsa2_real t82 = t81 * r1;
     const vsa2_real t83 = t82 + t82;
     A[3] = t83;
@@ -528,9 +528,9 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     const vsa2_real t87 = kq[1] * t86;
     const vsa2_real t88 = t85 + t87;
     const vsa2_real t89 = t14 * t11;
-    const vsa2_real t90 = p->k * t89;
+    const vsa2_real t90 = p->k1 * t89;
     const vsa2_real t91 = t43 * t40;
-    const vsa2_real t92 = p->k * t91;
+    const vsa2_real t92 = p->k2 * t91;
     const vsa2_real t93 = t90 + t92;
     const vsa2_real t94 = t93 + t93;
     const vsa2_real t95 = p->Dq * x[5];
@@ -615,7 +615,7 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     const vsa2_real t175 = t174 / VSA2_R(16.0);
     const vsa2_real t176 = t14 * t175;
     const vsa2_real t177 = t165 + t176;
-    const vsa2_real t178 = p->k * t177;
+    const vsa2_real t178 = p->k1 * t177;
     const vsa2_real t179 = t178 * t104;
     const vsa2_real t180 = t104 * t179;
     const vsa2_real t181 = t67 * t127;
@@ -637,7 +637,7 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     const vsa2_real t197 = t196 / VSA2_R(16.0);
     const vsa2_real t198 = t43 * t197;
     const vsa2_real t199 = t187 + t198;
-    const vsa2_real t200 = p->k * t199;
+    const vsa2_real t200 = p->k2 * t199;
     const vsa2_real t201 = t200 * t106;
     const vsa2_real t202 = t106 * t201;
     const vsa2_real t203 = t81 * t136;
@@ -748,7 +748,7 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     const vsa2_real t50 = t36 * t49;
     const vsa2_real t51 = t34 + t50;
     const vsa2_real t52 = t23 + t51;
-    const vsa2_real t53 = p->k * t52;
+    const vsa2_real t53 = p->k2 * t52;
     const vsa2_real t54 = t53 + t53;
     const vsa2_real t57 = p->r_over_l * t56;
     const vsa2_real t60 = t59 * t59;
@@ -777,14 +777,14 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     const vsa2_real t83 = VSA2_R(0.5) * t82;
     const vsa2_real t84 = t72 * t83;
     const vsa2_real t85 = t70 + t84;
-    const vsa2_real t86 = p->k * t85;
+    const vsa2_real t86 = p->k1 * t85;
     const vsa2_real t87 = t86 + t86;
     const vsa2_real t88 = t87 * t54;
     const vsa2_real t89 = t9 / VSA2_R(2.0);
     const vsa2_real t90 = t89 * t33;
     const vsa2_real t91 = t36 * t22;
     const vsa2_real t92 = t90 + t91;
-    const vsa2_real t93 = p->k * t92;
+    const vsa2_real t93 = p->k2 * t92;
     const vsa2_real t94 = t93 + t93;
     const vsa2_real t95 = t64 * t83;
     const vsa2_real t96 = t25 * t59;
@@ -810,7 +810,7 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     const vsa2_real t116 = t72 * t115;
     const vsa2_real t117 = t102 + t116;
     const vsa2_real t118 = t95 + t117;
-    const vsa2_real t119 = p->k * t118;
+    const vsa2_real t119 = p->k1 * t118;
     const vsa2_real t120 = t119 + t119;
     const vsa2_real t121 = t94 * t120;
     const vsa2_real t122 = t88 - t121;
@@ -823,9 +823,9 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     const vsa2_real t129 = t126 + t128;
     const vsa2_real t130 = t129 + tj[0];
     const vsa2_real t131 = t72 * t65;
-    const vsa2_real t132 = p->k * t131;
+    const vsa2_real t132 = p->k1 * t131;
     const vsa2_real t133 = t36 * t89;
-    const vsa2_real t134 = p->k * t133;
+    const vsa2_real t134 = p->k2 * t133;
     const vsa2_real t135 = t132 + t134;
     const vsa2_real t136 = t135 + t135;
     const vsa2_real t137 = t130 - t136;
@@ -834,11 +834,11 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     const vsa2_real t140 = t65 * t65;
     const vsa2_real t141 = t72 * t101;
     const vsa2_real t142 = t140 + t141;
-    const vsa2_real t143 = p->k * t142;
+    const vsa2_real t143 = p->k1 * t142;
     const vsa2_real t144 = t89 * t89;
     const vsa2_real t145 = t36 * t31;
     const vsa2_real t146 = t144 + t145;
-    const vsa2_real t147 = p->k * t146;
+    const vsa2_real t147 = p->k2 * t146;
     const vsa2_real t148 = t143 + t147;
     const vsa2_real t149 = t148 + t148;
     const vsa2_real t150 = sd[0] - t149;
@@ -929,7 +929,7 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     const vsa2_real t232 = t72 * t231;
     const vsa2_real t233 = t206 + t232;
     const vsa2_real t234 = t205 + t233;
-    const vsa2_real t235 = p->k * t234;
+    const vsa2_real t235 = p->k1 * t234;
     const vsa2_real t236 = VSA2_R(0.5) * t173;
     const vsa2_real t237 = t1 * t236;
     const vsa2_real t238 = p->r_over_l * t237;
@@ -981,7 +981,7 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     const vsa2_real t284 = t36 * t283;
     const vsa2_real t285 = t258 + t284;
     const vsa2_real t286 = t257 + t285;
-    const vsa2_real t287 = p->k * t286;
+    const vsa2_real t287 = p->k2 * t286;
     const vsa2_real t288 = t235 + t287;
     const vsa2_real t289 = t288 + t288;
     const vsa2_real t290 = t183 - t289;
@@ -1040,7 +1040,7 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     const vsa2_real t343 = t308 + t342;
     const vsa2_real t344 = t307 + t343;
     const vsa2_real t345 = t294 + t344;
-    const vsa2_real t346 = p->k * t345;
+    const vsa2_real t346 = p->k1 * t345;
     const vsa2_real t347 = t248 * t247;
     const vsa2_real t348 = t9 * t283;
     const vsa2_real t349 = t347 + t348;
@@ -1095,7 +1095,7 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     const vsa2_real t398 = t363 + t397;
     const vsa2_real t399 = t362 + t398;
     const vsa2_real t400 = t349 + t399;
-    const vsa2_real t401 = p->k * t400;
+    const vsa2_real t401 = p->k2 * t400;
     const vsa2_real t402 = t346 + t401;
     const vsa2_real t403 = t402 + t402;
     const vsa2_real t404 = sd[2] - t403;
@@ -1116,7 +1116,7 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     const vsa2_real t423 = t422 - VSA2_R(1.0);
     const vsa2_real t424 = t423 / VSA2_R(2.0);
     const vsa2_real t425 = t416 * t424;
-    const vsa2_real t426 = p->k * t425;
+    const vsa2_real t426 = p->k1 * t425;
     const vsa2_real t427 = t426 + t426;
     const vsa2_real t428 = t410 + t427;
     comp[0] = t428;
@@ -1130,7 +1130,7 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     const vsa2_real t442 = t441 - VSA2_R(1.0);
     const vsa2_real t443 = t442 / VSA2_R(2.0);
     const vsa2_real t444 = t435 * t443;
-    const vsa2_real t445 = p->k * t444;
+    const vsa2_real t445 = p->k2 * t444;
     const vsa2_real t446 = t445 + t445;
     const vsa2_real t447 = t429 + t446;
     comp[1] = t447;
@@ -1163,11 +1163,11 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     aux[4] = t462;
 }
 
-/* Kernel spring: one side: beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi.
+/* Kernel spring: one side of spring constant k (p->k1 or p->k2): beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi.
  * 57 operations (mul 36, add 6, div 6, sub 5, asin 1, cos 1, sin 1, sqrt 1); 4 transcendental
  * calls
  */
-static void vsa2_k_spring(const vsa2_params *p, const vsa2_real phi[VSA2_RESTRICT 1], vsa2_real s[VSA2_RESTRICT 5], vsa2_real margin[VSA2_RESTRICT 1])
+static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 1], const vsa2_real phi[VSA2_RESTRICT 1], vsa2_real s[VSA2_RESTRICT 5], vsa2_real margin[VSA2_RESTRICT 1])
 {
     const vsa2_real t0 = phi[0] / VSA2_R(2.0);
     const vsa2_sincos_pair sc_t1 = VSA2_SINCOS(t0);
@@ -1186,7 +1186,7 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real phi[VSA2_RESTRIC
     const vsa2_real t11 = t10 - VSA2_R(1.0);
     const vsa2_real t12 = t11 / VSA2_R(2.0);
     const vsa2_real t13 = t4 * t12;
-    const vsa2_real t14 = p->k * t13;
+    const vsa2_real t14 = k[0] * t13;
     s[1] = t14;
     const vsa2_real t15 = t12 * t12;
     const vsa2_real t16 = p->r_over_l * p->r_over_l;
@@ -1199,7 +1199,7 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real phi[VSA2_RESTRIC
     const vsa2_real t23 = t22 / VSA2_R(4.0);
     const vsa2_real t24 = t4 * t23;
     const vsa2_real t25 = t15 + t24;
-    const vsa2_real t26 = p->k * t25;
+    const vsa2_real t26 = k[0] * t25;
     s[2] = t26;
     const vsa2_real t27 = t12 * t23;
     const vsa2_real t28 = VSA2_R(3.0) * t27;
@@ -1212,7 +1212,7 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real phi[VSA2_RESTRIC
     const vsa2_real t35 = t34 / VSA2_R(8.0);
     const vsa2_real t36 = t4 * t35;
     const vsa2_real t37 = t28 + t36;
-    const vsa2_real t38 = p->k * t37;
+    const vsa2_real t38 = k[0] * t37;
     s[3] = t38;
     const vsa2_real t39 = t23 * t23;
     const vsa2_real t40 = VSA2_R(3.0) * t39;
@@ -1231,7 +1231,7 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real phi[VSA2_RESTRIC
     const vsa2_real t53 = t52 / VSA2_R(16.0);
     const vsa2_real t54 = t4 * t53;
     const vsa2_real t55 = t43 + t54;
-    const vsa2_real t56 = p->k * t55;
+    const vsa2_real t56 = k[0] * t55;
     s[4] = t56;
     margin[0] = t8;
 }
@@ -1361,7 +1361,7 @@ static void vsa2_k_phi_max(const vsa2_params *p, vsa2_real phi_max[VSA2_RESTRICT
 
 static int vsa2_params_finite(const vsa2_params *p)
 {
-    return p->r_over_l * VSA2_R(0.0) + p->k * VSA2_R(0.0) + p->B * VSA2_R(0.0) + p->D * VSA2_R(0.0) + p->M * VSA2_R(0.0) + p->Dq * VSA2_R(0.0) + p->mgd * VSA2_R(0.0) == VSA2_R(0.0);
+    return p->r_over_l * VSA2_R(0.0) + p->k1 * VSA2_R(0.0) + p->k2 * VSA2_R(0.0) + p->B * VSA2_R(0.0) + p->D * VSA2_R(0.0) + p->M * VSA2_R(0.0) + p->Dq * VSA2_R(0.0) + p->mgd * VSA2_R(0.0) == VSA2_R(0.0);
 }
 
 /* The ranges alone: 0 for NaN, not for inf. Short-circuit `&&`: on Cortex-M each `&` of a
@@ -1373,7 +1373,8 @@ static int vsa2_params_finite(const vsa2_params *p)
 static inline int vsa2_params_ranges(const vsa2_params *p)
 {
     return (p->r_over_l > VSA2_R(1.0))
-         && (p->k > VSA2_R(0.0))
+         && (p->k1 > VSA2_R(0.0))
+         && (p->k2 > VSA2_R(0.0))
          && (p->B > VSA2_R(0.0))
          && (p->D >= VSA2_R(0.0))
          && (p->M > VSA2_R(0.0))
@@ -1482,20 +1483,22 @@ int vsa2_phi_max(const vsa2_params *p, vsa2_real *phi_max)
     return rc;
 }
 
-int vsa2_spring(const vsa2_params *p, vsa2_real phi, vsa2_real s_out[5])
+int vsa2_spring(const vsa2_params *p, int side, vsa2_real phi, vsa2_real s_out[5])
 {
     vsa2_real s[VSA2_NSPRING], margin[1];
     const vsa2_real phiv[1] = {phi};
-    int rc = (p && s_out) ? VSA2_OK : VSA2_E_RANGE;
+    int rc = (p && s_out && (side == 1 || side == 2)) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK && !(vsa2_params_in_range(p) && VSA2_FABS(phi) < VSA2_R(3.141592653589793))) {
         rc = VSA2_E_RANGE;
     }
     if (rc == VSA2_OK) {
-        vsa2_k_spring(p, phiv, s, margin);
+        const vsa2_real kv[1] = {side == 1 ? p->k1 : p->k2};
+        vsa2_k_spring(p, kv, phiv, s, margin);
         rc = (margin[0] > VSA2_R(0.0) && vsa2_all_finite(s, VSA2_NSPRING)) ? VSA2_OK : VSA2_E_RANGE;
     }
     if (rc != VSA2_OK) {
-        if (p && !(vsa2_params_finite(p) && isfinite(phi))) {
+        /* A side other than 1, 2 is misuse, reported first (as a null pointer is). */
+        if (p && (side == 1 || side == 2) && !(vsa2_params_finite(p) && isfinite(phi))) {
             rc = VSA2_E_NONFINITE;
         }
     }
@@ -1697,7 +1700,8 @@ int vsa2_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim
 static void vsa2_observer_clear(vsa2_observer *o)
 {
     o->p.r_over_l = VSA2_R(0.0);
-    o->p.k = VSA2_R(0.0);
+    o->p.k1 = VSA2_R(0.0);
+    o->p.k2 = VSA2_R(0.0);
     o->p.B = VSA2_R(0.0);
     o->p.D = VSA2_R(0.0);
     o->p.M = VSA2_R(0.0);
@@ -1724,7 +1728,8 @@ int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p_in, vsa2_real kI, 
         return VSA2_E_RANGE;
     }
     pl.r_over_l = p_in->r_over_l;
-    pl.k = p_in->k;
+    pl.k1 = p_in->k1;
+    pl.k2 = p_in->k2;
     pl.B = p_in->B;
     pl.D = p_in->D;
     pl.M = p_in->M;
@@ -1752,7 +1757,8 @@ int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p_in, vsa2_real kI, 
     }
     if (rc == VSA2_OK) {
         o->p.r_over_l = p->r_over_l;
-        o->p.k = p->k;
+        o->p.k1 = p->k1;
+        o->p.k2 = p->k2;
         o->p.B = p->B;
         o->p.D = p->D;
         o->p.M = p->M;

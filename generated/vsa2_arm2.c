@@ -54,7 +54,7 @@ static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
  * 1583 operations (mul 944, add 363, sub 206, div 27, neg 23, cos 6, sin 6, asin 4, sqrt 4);
  * 20 transcendental calls
  */
-static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_real x[VSA2_RESTRICT 12], vsa2_real y[VSA2_RESTRICT 12], vsa2_real b[VSA2_RESTRICT 4], vsa2_real A[VSA2_RESTRICT 16], vsa2_real det[VSA2_RESTRICT 1], vsa2_real margin[VSA2_RESTRICT 6])
+static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real x[VSA2_RESTRICT 12], vsa2_real y[VSA2_RESTRICT 12], vsa2_real b[VSA2_RESTRICT 4], vsa2_real A[VSA2_RESTRICT 16], vsa2_real det[VSA2_RESTRICT 1], vsa2_real margin[VSA2_RESTRICT 6])
 {
     const vsa2_sincos_pair sc_t0 = VSA2_SINCOS(x[4]);
     const vsa2_real t0 = sc_t0.s;
@@ -95,41 +95,41 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     y[1] = x[5];
     y[2] = x[10];
     y[3] = x[11];
-    const vsa2_real t1 = p[14] * t0;
-    const vsa2_real t3 = p[16] * t2;
+    const vsa2_real t1 = p[16] * t0;
+    const vsa2_real t3 = p[18] * t2;
     const vsa2_real t4 = t1 + t3;
     const vsa2_real t5 = t4 + t4;
-    const vsa2_real t6 = p[14] * t2;
-    const vsa2_real t7 = p[16] * t0;
+    const vsa2_real t6 = p[16] * t2;
+    const vsa2_real t7 = p[18] * t0;
     const vsa2_real t8 = t6 - t7;
     const vsa2_real t9 = t5 * t8;
     const vsa2_real t10 = t8 + t8;
     const vsa2_real t11 = t10 * t4;
     const vsa2_real t12 = t9 - t11;
-    const vsa2_real t13 = p[12] * t12;
-    const vsa2_real t14 = p[10] * t0;
-    const vsa2_real t17 = p[15] * t16;
-    const vsa2_real t19 = p[17] * t18;
+    const vsa2_real t13 = p[14] * t12;
+    const vsa2_real t14 = p[12] * t0;
+    const vsa2_real t17 = p[17] * t16;
+    const vsa2_real t19 = p[19] * t18;
     const vsa2_real t20 = t17 + t19;
     const vsa2_real t21 = t14 + t20;
     const vsa2_real t22 = t21 + t21;
-    const vsa2_real t23 = p[10] * t2;
-    const vsa2_real t24 = p[15] * t18;
-    const vsa2_real t25 = p[17] * t16;
+    const vsa2_real t23 = p[12] * t2;
+    const vsa2_real t24 = p[17] * t18;
+    const vsa2_real t25 = p[19] * t16;
     const vsa2_real t26 = t24 - t25;
     const vsa2_real t27 = t23 + t26;
     const vsa2_real t28 = t22 * t27;
     const vsa2_real t29 = t27 + t27;
     const vsa2_real t30 = t29 * t21;
     const vsa2_real t31 = t28 - t30;
-    const vsa2_real t32 = p[13] * t31;
+    const vsa2_real t32 = p[15] * t31;
     const vsa2_real t33 = t13 + t32;
     const vsa2_real t34 = VSA2_R(0.5) * t33;
     const vsa2_real t35 = t34 * x[10];
     const vsa2_real t36 = t22 * t26;
     const vsa2_real t37 = t29 * t20;
     const vsa2_real t38 = t36 - t37;
-    const vsa2_real t39 = p[13] * t38;
+    const vsa2_real t39 = p[15] * t38;
     const vsa2_real t40 = VSA2_R(0.5) * t39;
     const vsa2_real t41 = t40 * x[11];
     const vsa2_real t42 = t35 + t41;
@@ -141,12 +141,12 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t48 = t27 * t20;
     const vsa2_real t49 = t47 + t48;
     const vsa2_real t50 = t46 - t49;
-    const vsa2_real t51 = p[13] * t50;
+    const vsa2_real t51 = p[15] * t50;
     const vsa2_real t52 = t51 + t39;
     const vsa2_real t53 = t45 + t44;
     const vsa2_real t54 = t48 + t47;
     const vsa2_real t55 = t53 - t54;
-    const vsa2_real t56 = p[13] * t55;
+    const vsa2_real t56 = p[15] * t55;
     const vsa2_real t57 = t52 - t56;
     const vsa2_real t58 = VSA2_R(0.5) * t57;
     const vsa2_real t59 = t58 * x[10];
@@ -155,46 +155,46 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t62 = t26 * t20;
     const vsa2_real t63 = t62 + t48;
     const vsa2_real t64 = t61 - t63;
-    const vsa2_real t65 = p[13] * t64;
+    const vsa2_real t65 = p[15] * t64;
     const vsa2_real t66 = t65 + t65;
     const vsa2_real t67 = t20 + t20;
     const vsa2_real t68 = t67 * t26;
     const vsa2_real t69 = t26 + t26;
     const vsa2_real t70 = t69 * t20;
     const vsa2_real t71 = t68 - t70;
-    const vsa2_real t72 = p[13] * t71;
+    const vsa2_real t72 = p[15] * t71;
     const vsa2_real t73 = t66 - t72;
     const vsa2_real t74 = VSA2_R(0.5) * t73;
     const vsa2_real t75 = t74 * x[11];
     const vsa2_real t76 = t59 + t75;
     const vsa2_real t77 = t76 * x[11];
     const vsa2_real t78 = t43 + t77;
-    const vsa2_real t79 = p[8] * x[10];
+    const vsa2_real t79 = p[10] * x[10];
     const vsa2_real t80 = t78 + t79;
-    const vsa2_real t81 = p[20] * p[13];
-    const vsa2_real t82 = p[17] * t81;
-    const vsa2_real t83 = p[21] * p[13];
-    const vsa2_real t84 = p[15] * t83;
+    const vsa2_real t81 = p[22] * p[15];
+    const vsa2_real t82 = p[19] * t81;
+    const vsa2_real t83 = p[23] * p[15];
+    const vsa2_real t84 = p[17] * t83;
     const vsa2_real t85 = t82 - t84;
     const vsa2_real t86 = t18 * t85;
-    const vsa2_real t87 = p[17] * t83;
-    const vsa2_real t88 = p[15] * t81;
+    const vsa2_real t87 = p[19] * t83;
+    const vsa2_real t88 = p[17] * t81;
     const vsa2_real t89 = t87 + t88;
     const vsa2_real t90 = t16 * t89;
     const vsa2_real t91 = t86 + t90;
-    const vsa2_real t92 = p[20] * p[12];
-    const vsa2_real t93 = p[16] * t92;
-    const vsa2_real t94 = p[10] * t83;
-    const vsa2_real t95 = p[21] * p[12];
-    const vsa2_real t96 = p[14] * t95;
+    const vsa2_real t92 = p[22] * p[14];
+    const vsa2_real t93 = p[18] * t92;
+    const vsa2_real t94 = p[12] * t83;
+    const vsa2_real t95 = p[23] * p[14];
+    const vsa2_real t96 = p[16] * t95;
     const vsa2_real t97 = t94 + t96;
     const vsa2_real t98 = t93 - t97;
     const vsa2_real t99 = t2 * t98;
     const vsa2_real t100 = t91 + t99;
-    const vsa2_real t101 = p[10] * t81;
-    const vsa2_real t102 = p[16] * t95;
+    const vsa2_real t101 = p[12] * t81;
+    const vsa2_real t102 = p[18] * t95;
     const vsa2_real t103 = t101 + t102;
-    const vsa2_real t104 = p[14] * t92;
+    const vsa2_real t104 = p[16] * t92;
     const vsa2_real t105 = t103 + t104;
     const vsa2_real t106 = t0 * t105;
     const vsa2_real t107 = t100 + t106;
@@ -220,28 +220,28 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t137 = t136 - VSA2_R(1.0);
     const vsa2_real t138 = t137 / VSA2_R(2.0);
     const vsa2_real t139 = t130 * t138;
-    const vsa2_real t140 = p[2] * t139;
+    const vsa2_real t140 = p[4] * t139;
     const vsa2_real t141 = t124 + t140;
     const vsa2_real t142 = t141 + t141;
     const vsa2_real t143 = t108 - t142;
     const vsa2_real t144 = t4 * t4;
     const vsa2_real t145 = t8 * t8;
     const vsa2_real t146 = t144 + t145;
-    const vsa2_real t147 = p[12] * t146;
-    const vsa2_real t148 = t147 + p[18];
+    const vsa2_real t147 = p[14] * t146;
+    const vsa2_real t148 = t147 + p[20];
     const vsa2_real t149 = t21 * t21;
     const vsa2_real t150 = t27 * t27;
     const vsa2_real t151 = t149 + t150;
-    const vsa2_real t152 = p[13] * t151;
-    const vsa2_real t153 = t152 + p[19];
+    const vsa2_real t152 = p[15] * t151;
+    const vsa2_real t153 = t152 + p[21];
     const vsa2_real t154 = t148 + t153;
     const vsa2_real r2 = VSA2_R(1.0) / t154;
     const vsa2_real t155 = t143 * r2;
     const vsa2_real t156 = t20 * t21;
     const vsa2_real t157 = t26 * t27;
     const vsa2_real t158 = t156 + t157;
-    const vsa2_real t159 = p[13] * t158;
-    const vsa2_real t160 = t159 + p[19];
+    const vsa2_real t159 = p[15] * t158;
+    const vsa2_real t160 = t159 + p[21];
     const vsa2_real t161 = t160 * r2;
     const vsa2_real t162 = t56 + t56;
     const vsa2_real t163 = t162 - t39;
@@ -250,7 +250,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t166 = t45 + t60;
     const vsa2_real t167 = t48 + t62;
     const vsa2_real t168 = t166 - t167;
-    const vsa2_real t169 = p[13] * t168;
+    const vsa2_real t169 = p[15] * t168;
     const vsa2_real t170 = t169 + t72;
     const vsa2_real t171 = t170 - t65;
     const vsa2_real t172 = VSA2_R(0.5) * t171;
@@ -263,7 +263,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t179 = t177 + t178;
     const vsa2_real t180 = t179 * x[11];
     const vsa2_real t181 = t175 + t180;
-    const vsa2_real t182 = p[9] * x[11];
+    const vsa2_real t182 = p[11] * x[11];
     const vsa2_real t183 = t181 + t182;
     const vsa2_real t184 = t183 + t91;
     const vsa2_real t190 = t189 - t186;
@@ -287,7 +287,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t213 = t212 - VSA2_R(1.0);
     const vsa2_real t214 = t213 / VSA2_R(2.0);
     const vsa2_real t215 = t206 * t214;
-    const vsa2_real t216 = p[3] * t215;
+    const vsa2_real t216 = p[5] * t215;
     const vsa2_real t217 = t200 + t216;
     const vsa2_real t218 = t217 + t217;
     const vsa2_real t219 = t184 - t218;
@@ -296,8 +296,8 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t222 = t20 * t20;
     const vsa2_real t223 = t26 * t26;
     const vsa2_real t224 = t222 + t223;
-    const vsa2_real t225 = p[13] * t224;
-    const vsa2_real t226 = t225 + p[19];
+    const vsa2_real t225 = p[15] * t224;
+    const vsa2_real t226 = t225 + p[21];
     const vsa2_real t227 = t161 * t161;
     const vsa2_real t228 = t227 * t154;
     const vsa2_real t229 = t226 - t228;
@@ -310,14 +310,14 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t234 = -t230;
     y[5] = t234;
     const vsa2_real t235 = t2 * x[10];
-    const vsa2_real t236 = p[14] * t235;
+    const vsa2_real t236 = p[16] * t235;
     const vsa2_real t237 = t0 * x[10];
-    const vsa2_real t238 = p[16] * t237;
+    const vsa2_real t238 = p[18] * t237;
     const vsa2_real t239 = t236 - t238;
     const vsa2_real t240 = t239 + t239;
     const vsa2_real t241 = t8 * t240;
-    const vsa2_real t242 = p[14] * t237;
-    const vsa2_real t243 = p[16] * t235;
+    const vsa2_real t242 = p[16] * t237;
+    const vsa2_real t243 = p[18] * t235;
     const vsa2_real t244 = t242 + t243;
     const vsa2_real t245 = t5 * t244;
     const vsa2_real t246 = t241 - t245;
@@ -327,20 +327,20 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t250 = t10 * t239;
     const vsa2_real t251 = t249 + t250;
     const vsa2_real t252 = t246 - t251;
-    const vsa2_real t253 = p[12] * t252;
-    const vsa2_real t254 = p[10] * t235;
+    const vsa2_real t253 = p[14] * t252;
+    const vsa2_real t254 = p[12] * t235;
     const vsa2_real t255 = x[10] + x[11];
     const vsa2_real t256 = t18 * t255;
-    const vsa2_real t257 = p[15] * t256;
+    const vsa2_real t257 = p[17] * t256;
     const vsa2_real t258 = t16 * t255;
-    const vsa2_real t259 = p[17] * t258;
+    const vsa2_real t259 = p[19] * t258;
     const vsa2_real t260 = t257 - t259;
     const vsa2_real t261 = t254 + t260;
     const vsa2_real t262 = t261 + t261;
     const vsa2_real t263 = t27 * t262;
-    const vsa2_real t264 = p[10] * t237;
-    const vsa2_real t265 = p[15] * t258;
-    const vsa2_real t266 = p[17] * t256;
+    const vsa2_real t264 = p[12] * t237;
+    const vsa2_real t265 = p[17] * t258;
+    const vsa2_real t266 = p[19] * t256;
     const vsa2_real t267 = t265 + t266;
     const vsa2_real t268 = t264 + t267;
     const vsa2_real t269 = t22 * t268;
@@ -351,7 +351,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t274 = t29 * t261;
     const vsa2_real t275 = t273 + t274;
     const vsa2_real t276 = t270 - t275;
-    const vsa2_real t277 = p[13] * t276;
+    const vsa2_real t277 = p[15] * t276;
     const vsa2_real t278 = t253 + t277;
     const vsa2_real t279 = VSA2_R(0.5) * t278;
     const vsa2_real t280 = x[10] * t279;
@@ -364,7 +364,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t287 = t29 * t260;
     const vsa2_real t288 = t286 + t287;
     const vsa2_real t289 = t285 - t288;
-    const vsa2_real t290 = p[13] * t289;
+    const vsa2_real t290 = p[15] * t289;
     const vsa2_real t291 = VSA2_R(0.5) * t290;
     const vsa2_real t292 = x[11] * t291;
     const vsa2_real t293 = t40 * t230;
@@ -388,7 +388,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t311 = t309 - t310;
     const vsa2_real t312 = t304 + t311;
     const vsa2_real t313 = t308 - t312;
-    const vsa2_real t314 = p[13] * t313;
+    const vsa2_real t314 = p[15] * t313;
     const vsa2_real t315 = t314 + t314;
     const vsa2_real t316 = t260 + t260;
     const vsa2_real t317 = t26 * t316;
@@ -400,7 +400,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t323 = t69 * t260;
     const vsa2_real t324 = t322 + t323;
     const vsa2_real t325 = t319 - t324;
-    const vsa2_real t326 = p[13] * t325;
+    const vsa2_real t326 = p[15] * t325;
     const vsa2_real t327 = t315 - t326;
     const vsa2_real t328 = VSA2_R(0.5) * t327;
     const vsa2_real t329 = x[11] * t328;
@@ -414,11 +414,11 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t337 = t5 * t239;
     const vsa2_real t338 = t10 * t244;
     const vsa2_real t339 = t337 - t338;
-    const vsa2_real t340 = p[12] * t339;
+    const vsa2_real t340 = p[14] * t339;
     const vsa2_real t341 = t22 * t261;
     const vsa2_real t342 = t29 * t268;
     const vsa2_real t343 = t341 - t342;
-    const vsa2_real t344 = p[13] * t343;
+    const vsa2_real t344 = p[15] * t343;
     const vsa2_real t345 = t340 + t344;
     const vsa2_real t346 = t232 * t345;
     const vsa2_real t347 = t20 * t261;
@@ -428,11 +428,11 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t351 = t27 * t267;
     const vsa2_real t352 = t350 + t351;
     const vsa2_real t353 = t349 - t352;
-    const vsa2_real t354 = p[13] * t353;
+    const vsa2_real t354 = p[15] * t353;
     const vsa2_real t355 = t230 * t354;
     const vsa2_real t356 = t346 + t355;
     const vsa2_real t357 = t336 - t356;
-    const vsa2_real t358 = p[8] * t232;
+    const vsa2_real t358 = p[10] * t232;
     const vsa2_real t359 = t357 - t358;
     const vsa2_real t360 = t89 * t256;
     const vsa2_real t361 = t85 * t258;
@@ -483,7 +483,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t406 = VSA2_R(0.5) * t405;
     const vsa2_real t407 = t130 * t406;
     const vsa2_real t408 = t395 + t407;
-    const vsa2_real t409 = p[2] * t408;
+    const vsa2_real t409 = p[4] * t408;
     const vsa2_real t410 = t388 + t409;
     const vsa2_real t411 = t410 + t410;
     const vsa2_real t412 = t367 - t411;
@@ -491,7 +491,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t414 = t307 + t304;
     const vsa2_real t415 = t311 + t304;
     const vsa2_real t416 = t414 - t415;
-    const vsa2_real t417 = p[13] * t416;
+    const vsa2_real t417 = p[15] * t416;
     const vsa2_real t418 = t417 + t326;
     const vsa2_real t419 = t418 - t314;
     const vsa2_real t420 = VSA2_R(0.5) * t419;
@@ -521,16 +521,16 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t444 = t348 + t347;
     const vsa2_real t445 = t351 + t350;
     const vsa2_real t446 = t444 - t445;
-    const vsa2_real t447 = p[13] * t446;
+    const vsa2_real t447 = p[15] * t446;
     const vsa2_real t448 = t232 * t447;
     const vsa2_real t449 = t67 * t260;
     const vsa2_real t450 = t69 * t267;
     const vsa2_real t451 = t449 - t450;
-    const vsa2_real t452 = p[13] * t451;
+    const vsa2_real t452 = p[15] * t451;
     const vsa2_real t453 = t230 * t452;
     const vsa2_real t454 = t448 + t453;
     const vsa2_real t455 = t443 - t454;
-    const vsa2_real t456 = p[9] * t230;
+    const vsa2_real t456 = p[11] * t230;
     const vsa2_real t457 = t455 - t456;
     const vsa2_real t458 = t457 + t362;
     const vsa2_real t459 = x[7] - x[11];
@@ -574,7 +574,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t497 = VSA2_R(0.5) * t496;
     const vsa2_real t498 = t206 * t497;
     const vsa2_real t499 = t486 + t498;
-    const vsa2_real t500 = p[3] * t499;
+    const vsa2_real t500 = p[5] * t499;
     const vsa2_real t501 = t479 + t500;
     const vsa2_real t502 = t501 + t501;
     const vsa2_real t503 = t458 - t502;
@@ -608,7 +608,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t529 = t528 / VSA2_R(4.0);
     const vsa2_real t530 = t130 * t529;
     const vsa2_real t531 = t523 + t530;
-    const vsa2_real t532 = p[2] * t531;
+    const vsa2_real t532 = p[4] * t531;
     const vsa2_real t533 = t522 + t532;
     const vsa2_real t534 = t533 + t533;
     y[8] = t534;
@@ -633,7 +633,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t553 = t552 / VSA2_R(4.0);
     const vsa2_real t554 = t206 * t553;
     const vsa2_real t555 = t547 + t554;
-    const vsa2_real t556 = p[3] * t555;
+    const vsa2_real t556 = p[5] * t555;
     const vsa2_real t557 = t546 + t556;
     const vsa2_real t558 = t557 + t557;
     y[9] = t558;
@@ -674,7 +674,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t593 = t130 * t592;
     const vsa2_real t594 = t579 + t593;
     const vsa2_real t595 = t578 + t594;
-    const vsa2_real t596 = p[2] * t595;
+    const vsa2_real t596 = p[4] * t595;
     const vsa2_real t597 = t577 + t596;
     const vsa2_real t598 = t597 + t597;
     y[10] = t598;
@@ -715,18 +715,18 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t633 = t206 * t632;
     const vsa2_real t634 = t619 + t633;
     const vsa2_real t635 = t618 + t634;
-    const vsa2_real t636 = p[3] * t635;
+    const vsa2_real t636 = p[5] * t635;
     const vsa2_real t637 = t617 + t636;
     const vsa2_real t638 = t637 + t637;
     y[11] = t638;
     const vsa2_real t639 = t2 * t232;
     const vsa2_real t640 = x[10] * t237;
     const vsa2_real t641 = t639 + t640;
-    const vsa2_real t642 = p[14] * t641;
+    const vsa2_real t642 = p[16] * t641;
     const vsa2_real t643 = x[10] * t235;
     const vsa2_real t644 = t0 * t232;
     const vsa2_real t645 = t643 - t644;
-    const vsa2_real t646 = p[16] * t645;
+    const vsa2_real t646 = p[18] * t645;
     const vsa2_real t647 = t642 + t646;
     const vsa2_real t648 = -t647;
     const vsa2_real t649 = t648 + t648;
@@ -734,8 +734,8 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t651 = t240 * t244;
     const vsa2_real t652 = t650 - t651;
     const vsa2_real t653 = t244 * t240;
-    const vsa2_real t654 = p[14] * t645;
-    const vsa2_real t655 = p[16] * t641;
+    const vsa2_real t654 = p[16] * t645;
+    const vsa2_real t655 = p[18] * t641;
     const vsa2_real t656 = t654 - t655;
     const vsa2_real t657 = t5 * t656;
     const vsa2_real t658 = t653 + t657;
@@ -750,17 +750,17 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t667 = t665 - t666;
     const vsa2_real t668 = t664 + t667;
     const vsa2_real t669 = t659 - t668;
-    const vsa2_real t670 = p[12] * t669;
-    const vsa2_real t671 = p[10] * t641;
+    const vsa2_real t670 = p[14] * t669;
+    const vsa2_real t671 = p[12] * t641;
     const vsa2_real t672 = t232 + t230;
     const vsa2_real t673 = t18 * t672;
     const vsa2_real t674 = t255 * t258;
     const vsa2_real t675 = t673 + t674;
-    const vsa2_real t676 = p[15] * t675;
+    const vsa2_real t676 = p[17] * t675;
     const vsa2_real t677 = t255 * t256;
     const vsa2_real t678 = t16 * t672;
     const vsa2_real t679 = t677 - t678;
-    const vsa2_real t680 = p[17] * t679;
+    const vsa2_real t680 = p[19] * t679;
     const vsa2_real t681 = t676 + t680;
     const vsa2_real t682 = t671 + t681;
     const vsa2_real t683 = -t682;
@@ -769,9 +769,9 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t686 = t262 * t268;
     const vsa2_real t687 = t685 - t686;
     const vsa2_real t688 = t268 * t262;
-    const vsa2_real t689 = p[10] * t645;
-    const vsa2_real t690 = p[15] * t679;
-    const vsa2_real t691 = p[17] * t675;
+    const vsa2_real t689 = p[12] * t645;
+    const vsa2_real t690 = p[17] * t679;
+    const vsa2_real t691 = p[19] * t675;
     const vsa2_real t692 = t690 - t691;
     const vsa2_real t693 = t689 + t692;
     const vsa2_real t694 = t22 * t693;
@@ -787,7 +787,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t704 = t702 - t703;
     const vsa2_real t705 = t701 + t704;
     const vsa2_real t706 = t696 - t705;
-    const vsa2_real t707 = p[13] * t706;
+    const vsa2_real t707 = p[15] * t706;
     const vsa2_real t708 = t670 + t707;
     const vsa2_real t709 = VSA2_R(0.5) * t708;
     const vsa2_real t710 = x[10] * t709;
@@ -812,7 +812,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t729 = t727 - t728;
     const vsa2_real t730 = t726 + t729;
     const vsa2_real t731 = t723 - t730;
-    const vsa2_real t732 = p[13] * t731;
+    const vsa2_real t732 = p[15] * t731;
     const vsa2_real t733 = VSA2_R(0.5) * t732;
     const vsa2_real t734 = x[11] * t733;
     const vsa2_real t735 = t291 * t230;
@@ -860,7 +860,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t777 = t773 + t776;
     const vsa2_real t778 = t762 + t777;
     const vsa2_real t779 = t770 - t778;
-    const vsa2_real t780 = p[13] * t779;
+    const vsa2_real t780 = p[15] * t779;
     const vsa2_real t781 = t780 + t780;
     const vsa2_real t782 = -t681;
     const vsa2_real t783 = t782 + t782;
@@ -881,7 +881,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t798 = t796 - t797;
     const vsa2_real t799 = t795 + t798;
     const vsa2_real t800 = t790 - t799;
-    const vsa2_real t801 = p[13] * t800;
+    const vsa2_real t801 = p[15] * t800;
     const vsa2_real t802 = t781 - t801;
     const vsa2_real t803 = VSA2_R(0.5) * t802;
     const vsa2_real t804 = x[11] * t803;
@@ -907,7 +907,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t824 = t10 * t656;
     const vsa2_real t825 = t823 + t824;
     const vsa2_real t826 = t822 - t825;
-    const vsa2_real t827 = p[12] * t826;
+    const vsa2_real t827 = p[14] * t826;
     const vsa2_real t828 = t261 * t262;
     const vsa2_real t829 = t22 * t682;
     const vsa2_real t830 = t828 - t829;
@@ -915,7 +915,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t832 = t29 * t693;
     const vsa2_real t833 = t831 + t832;
     const vsa2_real t834 = t830 - t833;
-    const vsa2_real t835 = p[13] * t834;
+    const vsa2_real t835 = p[15] * t834;
     const vsa2_real t836 = t827 + t835;
     const vsa2_real t837 = t232 * t836;
     const vsa2_real t838 = t345 * t508;
@@ -937,7 +937,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t854 = t852 - t853;
     const vsa2_real t855 = t851 + t854;
     const vsa2_real t856 = t848 - t855;
-    const vsa2_real t857 = p[13] * t856;
+    const vsa2_real t857 = p[15] * t856;
     const vsa2_real t858 = t230 * t857;
     const vsa2_real t859 = t354 * t506;
     const vsa2_real t860 = t858 + t859;
@@ -945,7 +945,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t862 = t860 + t861;
     const vsa2_real t863 = t841 + t862;
     const vsa2_real t864 = t819 - t863;
-    const vsa2_real t865 = p[8] * t508;
+    const vsa2_real t865 = p[10] * t508;
     const vsa2_real t866 = t864 - t865;
     const vsa2_real t867 = t89 * t675;
     const vsa2_real t868 = t85 * t679;
@@ -958,10 +958,10 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t875 = t373 * t385;
     const vsa2_real t876 = t372 * r0;
     const vsa2_real t877 = t876 * t379;
-    const vsa2_real t878 = p[6] * x[6];
+    const vsa2_real t878 = p[8] * x[6];
     const vsa2_real t879 = t124 + t124;
     const vsa2_real t880 = t878 + t879;
-    const vsa2_real r10 = VSA2_R(1.0) / p[4];
+    const vsa2_real r10 = VSA2_R(1.0) / p[6];
     const vsa2_real t881 = t880 * r10;
     const vsa2_real t882 = t881 - t232;
     const vsa2_real t883 = VSA2_R(0.5) * t882;
@@ -1009,7 +1009,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t925 = t394 * t406;
     const vsa2_real t926 = t393 * r1;
     const vsa2_real t927 = t926 * t400;
-    const vsa2_real t928 = p[6] * x[8];
+    const vsa2_real t928 = p[8] * x[8];
     const vsa2_real t929 = t140 + t140;
     const vsa2_real t930 = t928 + t929;
     const vsa2_real t931 = t930 * r10;
@@ -1055,7 +1055,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t971 = t130 * t970;
     const vsa2_real t972 = t943 + t971;
     const vsa2_real t973 = t942 + t972;
-    const vsa2_real t974 = p[2] * t973;
+    const vsa2_real t974 = p[4] * t973;
     const vsa2_real t975 = t924 + t974;
     const vsa2_real t976 = t975 + t975;
     const vsa2_real t977 = t874 - t976;
@@ -1072,7 +1072,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t988 = t769 + t762;
     const vsa2_real t989 = t777 + t762;
     const vsa2_real t990 = t988 - t989;
-    const vsa2_real t991 = p[13] * t990;
+    const vsa2_real t991 = p[15] * t990;
     const vsa2_real t992 = t991 + t801;
     const vsa2_real t993 = t992 - t780;
     const vsa2_real t994 = VSA2_R(0.5) * t993;
@@ -1123,7 +1123,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1039 = t847 + t844;
     const vsa2_real t1040 = t854 + t851;
     const vsa2_real t1041 = t1039 - t1040;
-    const vsa2_real t1042 = p[13] * t1041;
+    const vsa2_real t1042 = p[15] * t1041;
     const vsa2_real t1043 = t232 * t1042;
     const vsa2_real t1044 = t447 * t508;
     const vsa2_real t1045 = t1043 + t1044;
@@ -1136,7 +1136,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1052 = t69 * t692;
     const vsa2_real t1053 = t1051 + t1052;
     const vsa2_real t1054 = t1050 - t1053;
-    const vsa2_real t1055 = p[13] * t1054;
+    const vsa2_real t1055 = p[15] * t1054;
     const vsa2_real t1056 = t230 * t1055;
     const vsa2_real t1057 = t452 * t506;
     const vsa2_real t1058 = t1056 + t1057;
@@ -1144,16 +1144,16 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1060 = t1058 + t1059;
     const vsa2_real t1061 = t1047 + t1060;
     const vsa2_real t1062 = t1038 - t1061;
-    const vsa2_real t1063 = p[9] * t506;
+    const vsa2_real t1063 = p[11] * t506;
     const vsa2_real t1064 = t1062 - t1063;
     const vsa2_real t1065 = t1064 - t869;
     const vsa2_real t1066 = t464 * t476;
     const vsa2_real t1067 = t463 * r3;
     const vsa2_real t1068 = t1067 * t470;
-    const vsa2_real t1069 = p[7] * x[7];
+    const vsa2_real t1069 = p[9] * x[7];
     const vsa2_real t1070 = t200 + t200;
     const vsa2_real t1071 = t1069 + t1070;
-    const vsa2_real r11 = VSA2_R(1.0) / p[5];
+    const vsa2_real r11 = VSA2_R(1.0) / p[7];
     const vsa2_real t1072 = t1071 * r11;
     const vsa2_real t1073 = t1072 - t230;
     const vsa2_real t1074 = VSA2_R(0.5) * t1073;
@@ -1201,7 +1201,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1116 = t485 * t497;
     const vsa2_real t1117 = t484 * r4;
     const vsa2_real t1118 = t1117 * t491;
-    const vsa2_real t1119 = p[7] * x[9];
+    const vsa2_real t1119 = p[9] * x[9];
     const vsa2_real t1120 = t216 + t216;
     const vsa2_real t1121 = t1119 + t1120;
     const vsa2_real t1122 = t1121 * r11;
@@ -1247,7 +1247,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1162 = t206 * t1161;
     const vsa2_real t1163 = t1134 + t1162;
     const vsa2_real t1164 = t1133 + t1163;
-    const vsa2_real t1165 = p[3] * t1164;
+    const vsa2_real t1165 = p[5] * t1164;
     const vsa2_real t1166 = t1115 + t1165;
     const vsa2_real t1167 = t1166 + t1166;
     const vsa2_real t1168 = t1065 - t1167;
@@ -1349,7 +1349,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1262 = t1227 + t1261;
     const vsa2_real t1263 = t1226 + t1262;
     const vsa2_real t1264 = t1223 + t1263;
-    const vsa2_real t1265 = p[2] * t1264;
+    const vsa2_real t1265 = p[4] * t1264;
     const vsa2_real t1266 = t1220 + t1265;
     const vsa2_real t1267 = t1266 + t1266;
     b[2] = t1267;
@@ -1442,7 +1442,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1354 = t1319 + t1353;
     const vsa2_real t1355 = t1318 + t1354;
     const vsa2_real t1356 = t1315 + t1355;
-    const vsa2_real t1357 = p[3] * t1356;
+    const vsa2_real t1357 = p[5] * t1356;
     const vsa2_real t1358 = t1312 + t1357;
     const vsa2_real t1359 = t1358 + t1358;
     b[3] = t1359;
@@ -1507,7 +1507,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1416 = VSA2_R(0.5) * t1415;
     const vsa2_real t1417 = t130 * t1416;
     const vsa2_real t1418 = t1408 + t1417;
-    const vsa2_real t1419 = p[2] * t1418;
+    const vsa2_real t1419 = p[4] * t1418;
     const vsa2_real t1420 = t1419 + t1419;
     const vsa2_real t1421 = t1420 * r2;
     const vsa2_real t1422 = t161 * t1420;
@@ -1530,7 +1530,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1438 = VSA2_R(0.5) * t1437;
     const vsa2_real t1439 = t206 * t1438;
     const vsa2_real t1440 = t1430 + t1439;
-    const vsa2_real t1441 = p[3] * t1440;
+    const vsa2_real t1441 = p[5] * t1440;
     const vsa2_real t1442 = t1441 + t1441;
     const vsa2_real t1443 = t1442 * r5;
     const vsa2_real t1444 = t161 * t1443;
@@ -1576,7 +1576,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1477 = t130 * t1476;
     const vsa2_real t1478 = t1466 + t1477;
     const vsa2_real t1479 = t1465 + t1478;
-    const vsa2_real t1480 = p[2] * t1479;
+    const vsa2_real t1480 = p[4] * t1479;
     const vsa2_real t1481 = t1480 + t1480;
     A[10] = t1481;
     A[11] = VSA2_R(0.0);
@@ -1615,7 +1615,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1511 = t206 * t1510;
     const vsa2_real t1512 = t1500 + t1511;
     const vsa2_real t1513 = t1499 + t1512;
-    const vsa2_real t1514 = p[3] * t1513;
+    const vsa2_real t1514 = p[5] * t1513;
     const vsa2_real t1515 = t1514 + t1514;
     A[15] = t1515;
     const vsa2_real t1516 = t138 * t529;
@@ -1629,7 +1629,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1524 = t1523 / VSA2_R(8.0);
     const vsa2_real t1525 = t130 * t1524;
     const vsa2_real t1526 = t1517 + t1525;
-    const vsa2_real t1527 = p[2] * t1526;
+    const vsa2_real t1527 = p[4] * t1526;
     const vsa2_real t1528 = t522 * t1527;
     const vsa2_real t1529 = t122 * t519;
     const vsa2_real t1530 = VSA2_R(3.0) * t1529;
@@ -1646,7 +1646,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1541 = t532 * t1540;
     const vsa2_real t1542 = t1528 - t1541;
     const vsa2_real t1543 = VSA2_R(4.0) * t1542;
-    const vsa2_real t1544 = p[4] * p[4];
+    const vsa2_real t1544 = p[6] * p[6];
     const vsa2_real t1545 = t1543 / t1544;
     const vsa2_real t1546 = VSA2_R(4.0) * t1545;
     const vsa2_real t1547 = t214 * t553;
@@ -1660,7 +1660,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1555 = t1554 / VSA2_R(8.0);
     const vsa2_real t1556 = t206 * t1555;
     const vsa2_real t1557 = t1548 + t1556;
-    const vsa2_real t1558 = p[3] * t1557;
+    const vsa2_real t1558 = p[5] * t1557;
     const vsa2_real t1559 = t546 * t1558;
     const vsa2_real t1560 = t198 * t543;
     const vsa2_real t1561 = VSA2_R(3.0) * t1560;
@@ -1677,7 +1677,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
     const vsa2_real t1572 = t556 * t1571;
     const vsa2_real t1573 = t1559 - t1572;
     const vsa2_real t1574 = t1546 * t1573;
-    const vsa2_real t1575 = p[5] * p[5];
+    const vsa2_real t1575 = p[7] * p[7];
     const vsa2_real t1576 = t1574 / t1575;
     const vsa2_real t1577 = t154 * t229;
     const vsa2_real t1578 = t1576 / t1577;
@@ -1694,7 +1694,7 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_
  * 1554 operations (mul 910, add 373, sub 214, div 20, neg 17, cos 6, sin 6, asin 4, sqrt 4);
  * 20 transcendental calls
  */
-static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_real kq[VSA2_RESTRICT 8], const vsa2_real ks[VSA2_RESTRICT 4], const vsa2_real x[VSA2_RESTRICT 12], const vsa2_real qd[VSA2_RESTRICT 10], const vsa2_real sd[VSA2_RESTRICT 6], vsa2_real A[VSA2_RESTRICT 16], vsa2_real w[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 6])
+static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real kq[VSA2_RESTRICT 8], const vsa2_real ks[VSA2_RESTRICT 4], const vsa2_real x[VSA2_RESTRICT 12], const vsa2_real qd[VSA2_RESTRICT 10], const vsa2_real sd[VSA2_RESTRICT 6], vsa2_real A[VSA2_RESTRICT 16], vsa2_real w[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 6])
 {
     const vsa2_real t0 = x[0] - x[4];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
@@ -1739,7 +1739,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t9 = t3 * r0;
     const vsa2_real t10 = t9 - VSA2_R(1.0);
     const vsa2_real t11 = t10 / VSA2_R(2.0);
-    const vsa2_real r1 = VSA2_R(1.0) / p[4];
+    const vsa2_real r1 = VSA2_R(1.0) / p[6];
     const vsa2_real t12 = VSA2_R(0.5) * r1;
     const vsa2_real t13 = t2 * t12;
     const vsa2_real t14 = p[0] * t13;
@@ -1762,47 +1762,47 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t32 = t17 + t31;
     const vsa2_real t33 = p[2] * t32;
     const vsa2_real t34 = t33 + t33;
-    const vsa2_real t36 = p[14] * t35;
-    const vsa2_real t38 = p[16] * t37;
+    const vsa2_real t36 = p[16] * t35;
+    const vsa2_real t38 = p[18] * t37;
     const vsa2_real t39 = t36 + t38;
     const vsa2_real t40 = t39 * t39;
-    const vsa2_real t41 = p[14] * t37;
-    const vsa2_real t42 = p[16] * t35;
+    const vsa2_real t41 = p[16] * t37;
+    const vsa2_real t42 = p[18] * t35;
     const vsa2_real t43 = t41 - t42;
     const vsa2_real t44 = t43 * t43;
     const vsa2_real t45 = t40 + t44;
-    const vsa2_real t46 = p[12] * t45;
-    const vsa2_real t47 = t46 + p[18];
-    const vsa2_real t48 = p[10] * t35;
-    const vsa2_real t51 = p[15] * t50;
-    const vsa2_real t53 = p[17] * t52;
+    const vsa2_real t46 = p[14] * t45;
+    const vsa2_real t47 = t46 + p[20];
+    const vsa2_real t48 = p[12] * t35;
+    const vsa2_real t51 = p[17] * t50;
+    const vsa2_real t53 = p[19] * t52;
     const vsa2_real t54 = t51 + t53;
     const vsa2_real t55 = t48 + t54;
     const vsa2_real t56 = t55 * t55;
-    const vsa2_real t57 = p[10] * t37;
-    const vsa2_real t58 = p[15] * t52;
-    const vsa2_real t59 = p[17] * t50;
+    const vsa2_real t57 = p[12] * t37;
+    const vsa2_real t58 = p[17] * t52;
+    const vsa2_real t59 = p[19] * t50;
     const vsa2_real t60 = t58 - t59;
     const vsa2_real t61 = t57 + t60;
     const vsa2_real t62 = t61 * t61;
     const vsa2_real t63 = t56 + t62;
-    const vsa2_real t64 = p[13] * t63;
-    const vsa2_real t65 = t64 + p[19];
+    const vsa2_real t64 = p[15] * t63;
+    const vsa2_real t65 = t64 + p[21];
     const vsa2_real t66 = t47 + t65;
     const vsa2_real r3 = VSA2_R(1.0) / t66;
     const vsa2_real t67 = t34 * r3;
     const vsa2_real t68 = t54 * t55;
     const vsa2_real t69 = t60 * t61;
     const vsa2_real t70 = t68 + t69;
-    const vsa2_real t71 = p[13] * t70;
-    const vsa2_real t72 = t71 + p[19];
+    const vsa2_real t71 = p[15] * t70;
+    const vsa2_real t72 = t71 + p[21];
     const vsa2_real t73 = t72 * r3;
     const vsa2_real t74 = t73 * t34;
     const vsa2_real t75 = t54 * t54;
     const vsa2_real t76 = t60 * t60;
     const vsa2_real t77 = t75 + t76;
-    const vsa2_real t78 = p[13] * t77;
-    const vsa2_real t79 = t78 + p[19];
+    const vsa2_real t78 = p[15] * t77;
+    const vsa2_real t79 = t78 + p[21];
     const vsa2_real t80 = t73 * t73;
     const vsa2_real t81 = t80 * t66;
     const vsa2_real t82 = t79 - t81;
@@ -1819,7 +1819,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t95 = t89 * r5;
     const vsa2_real t96 = t95 - VSA2_R(1.0);
     const vsa2_real t97 = t96 / VSA2_R(2.0);
-    const vsa2_real r6 = VSA2_R(1.0) / p[5];
+    const vsa2_real r6 = VSA2_R(1.0) / p[7];
     const vsa2_real t98 = VSA2_R(0.5) * r6;
     const vsa2_real t99 = t88 * t98;
     const vsa2_real t100 = p[1] * t99;
@@ -1873,7 +1873,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t153 = VSA2_R(0.5) * t152;
     const vsa2_real t154 = t142 * t153;
     const vsa2_real t155 = t140 + t154;
-    const vsa2_real t156 = p[2] * t155;
+    const vsa2_real t156 = p[4] * t155;
     const vsa2_real t157 = t156 + t156;
     const vsa2_real t158 = t157 * r3;
     const vsa2_real t159 = t73 * t157;
@@ -1908,7 +1908,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t192 = VSA2_R(0.5) * t191;
     const vsa2_real t193 = t181 * t192;
     const vsa2_real t194 = t179 + t193;
-    const vsa2_real t195 = p[3] * t194;
+    const vsa2_real t195 = p[5] * t194;
     const vsa2_real t196 = t195 + t195;
     const vsa2_real t197 = t196 * r4;
     const vsa2_real t198 = t73 * t197;
@@ -1974,7 +1974,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t251 = t142 * t250;
     const vsa2_real t252 = t237 + t251;
     const vsa2_real t253 = t230 + t252;
-    const vsa2_real t254 = p[2] * t253;
+    const vsa2_real t254 = p[4] * t253;
     const vsa2_real t255 = t254 + t254;
     A[10] = t255;
     A[11] = VSA2_R(0.0);
@@ -2033,7 +2033,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t305 = t181 * t304;
     const vsa2_real t306 = t291 + t305;
     const vsa2_real t307 = t284 + t306;
-    const vsa2_real t308 = p[3] * t307;
+    const vsa2_real t308 = p[5] * t307;
     const vsa2_real t309 = t308 + t308;
     A[15] = t309;
     const vsa2_real t310 = qd[0] - x[4];
@@ -2046,20 +2046,20 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t317 = t43 + t43;
     const vsa2_real t318 = t317 * t39;
     const vsa2_real t319 = t316 - t318;
-    const vsa2_real t320 = p[12] * t319;
+    const vsa2_real t320 = p[14] * t319;
     const vsa2_real t321 = t55 + t55;
     const vsa2_real t322 = t321 * t61;
     const vsa2_real t323 = t61 + t61;
     const vsa2_real t324 = t323 * t55;
     const vsa2_real t325 = t322 - t324;
-    const vsa2_real t326 = p[13] * t325;
+    const vsa2_real t326 = p[15] * t325;
     const vsa2_real t327 = t320 + t326;
     const vsa2_real t328 = VSA2_R(0.5) * t327;
     const vsa2_real t329 = t328 * x[10];
     const vsa2_real t330 = t321 * t60;
     const vsa2_real t331 = t323 * t54;
     const vsa2_real t332 = t330 - t331;
-    const vsa2_real t333 = p[13] * t332;
+    const vsa2_real t333 = p[15] * t332;
     const vsa2_real t334 = VSA2_R(0.5) * t333;
     const vsa2_real t335 = t334 * x[11];
     const vsa2_real t336 = t329 + t335;
@@ -2071,12 +2071,12 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t342 = t61 * t54;
     const vsa2_real t343 = t341 + t342;
     const vsa2_real t344 = t340 - t343;
-    const vsa2_real t345 = p[13] * t344;
+    const vsa2_real t345 = p[15] * t344;
     const vsa2_real t346 = t345 + t333;
     const vsa2_real t347 = t339 + t338;
     const vsa2_real t348 = t342 + t341;
     const vsa2_real t349 = t347 - t348;
-    const vsa2_real t350 = p[13] * t349;
+    const vsa2_real t350 = p[15] * t349;
     const vsa2_real t351 = t346 - t350;
     const vsa2_real t352 = VSA2_R(0.5) * t351;
     const vsa2_real t353 = t352 * x[10];
@@ -2085,46 +2085,46 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t356 = t60 * t54;
     const vsa2_real t357 = t356 + t342;
     const vsa2_real t358 = t355 - t357;
-    const vsa2_real t359 = p[13] * t358;
+    const vsa2_real t359 = p[15] * t358;
     const vsa2_real t360 = t359 + t359;
     const vsa2_real t361 = t54 + t54;
     const vsa2_real t362 = t361 * t60;
     const vsa2_real t363 = t60 + t60;
     const vsa2_real t364 = t363 * t54;
     const vsa2_real t365 = t362 - t364;
-    const vsa2_real t366 = p[13] * t365;
+    const vsa2_real t366 = p[15] * t365;
     const vsa2_real t367 = t360 - t366;
     const vsa2_real t368 = VSA2_R(0.5) * t367;
     const vsa2_real t369 = t368 * x[11];
     const vsa2_real t370 = t353 + t369;
     const vsa2_real t371 = t370 * x[11];
     const vsa2_real t372 = t337 + t371;
-    const vsa2_real t373 = p[8] * x[10];
+    const vsa2_real t373 = p[10] * x[10];
     const vsa2_real t374 = t372 + t373;
-    const vsa2_real t375 = p[20] * p[13];
-    const vsa2_real t376 = p[17] * t375;
-    const vsa2_real t377 = p[21] * p[13];
-    const vsa2_real t378 = p[15] * t377;
+    const vsa2_real t375 = p[22] * p[15];
+    const vsa2_real t376 = p[19] * t375;
+    const vsa2_real t377 = p[23] * p[15];
+    const vsa2_real t378 = p[17] * t377;
     const vsa2_real t379 = t376 - t378;
     const vsa2_real t380 = t52 * t379;
-    const vsa2_real t381 = p[17] * t377;
-    const vsa2_real t382 = p[15] * t375;
+    const vsa2_real t381 = p[19] * t377;
+    const vsa2_real t382 = p[17] * t375;
     const vsa2_real t383 = t381 + t382;
     const vsa2_real t384 = t50 * t383;
     const vsa2_real t385 = t380 + t384;
-    const vsa2_real t386 = p[20] * p[12];
-    const vsa2_real t387 = p[16] * t386;
-    const vsa2_real t388 = p[10] * t377;
-    const vsa2_real t389 = p[21] * p[12];
-    const vsa2_real t390 = p[14] * t389;
+    const vsa2_real t386 = p[22] * p[14];
+    const vsa2_real t387 = p[18] * t386;
+    const vsa2_real t388 = p[12] * t377;
+    const vsa2_real t389 = p[23] * p[14];
+    const vsa2_real t390 = p[16] * t389;
     const vsa2_real t391 = t388 + t390;
     const vsa2_real t392 = t387 - t391;
     const vsa2_real t393 = t37 * t392;
     const vsa2_real t394 = t385 + t393;
-    const vsa2_real t395 = p[10] * t375;
-    const vsa2_real t396 = p[16] * t389;
+    const vsa2_real t395 = p[12] * t375;
+    const vsa2_real t396 = p[18] * t389;
     const vsa2_real t397 = t395 + t396;
-    const vsa2_real t398 = p[14] * t386;
+    const vsa2_real t398 = p[16] * t386;
     const vsa2_real t399 = t397 + t398;
     const vsa2_real t400 = t35 * t399;
     const vsa2_real t401 = t394 + t400;
@@ -2132,7 +2132,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t403 = t19 * t11;
     const vsa2_real t404 = p[2] * t403;
     const vsa2_real t405 = t142 * t135;
-    const vsa2_real t406 = p[2] * t405;
+    const vsa2_real t406 = p[4] * t405;
     const vsa2_real t407 = t404 + t406;
     const vsa2_real t408 = t407 + t407;
     const vsa2_real t409 = t402 - t408;
@@ -2144,7 +2144,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t415 = t339 + t354;
     const vsa2_real t416 = t342 + t356;
     const vsa2_real t417 = t415 - t416;
-    const vsa2_real t418 = p[13] * t417;
+    const vsa2_real t418 = p[15] * t417;
     const vsa2_real t419 = t418 + t366;
     const vsa2_real t420 = t419 - t359;
     const vsa2_real t421 = VSA2_R(0.5) * t420;
@@ -2157,13 +2157,13 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t428 = t426 + t427;
     const vsa2_real t429 = t428 * x[11];
     const vsa2_real t430 = t424 + t429;
-    const vsa2_real t431 = p[9] * x[11];
+    const vsa2_real t431 = p[11] * x[11];
     const vsa2_real t432 = t430 + t431;
     const vsa2_real t433 = t432 + t385;
     const vsa2_real t434 = t105 * t97;
     const vsa2_real t435 = p[3] * t434;
     const vsa2_real t436 = t181 * t174;
-    const vsa2_real t437 = p[3] * t436;
+    const vsa2_real t437 = p[5] * t436;
     const vsa2_real t438 = t435 + t437;
     const vsa2_real t439 = t438 + t438;
     const vsa2_real t440 = t433 - t439;
@@ -2176,14 +2176,14 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t447 = kq[4] * t446;
     const vsa2_real t448 = t314 + t447;
     const vsa2_real t449 = t37 * x[10];
-    const vsa2_real t450 = p[14] * t449;
+    const vsa2_real t450 = p[16] * t449;
     const vsa2_real t451 = t35 * x[10];
-    const vsa2_real t452 = p[16] * t451;
+    const vsa2_real t452 = p[18] * t451;
     const vsa2_real t453 = t450 - t452;
     const vsa2_real t454 = t453 + t453;
     const vsa2_real t455 = t43 * t454;
-    const vsa2_real t456 = p[14] * t451;
-    const vsa2_real t457 = p[16] * t449;
+    const vsa2_real t456 = p[16] * t451;
+    const vsa2_real t457 = p[18] * t449;
     const vsa2_real t458 = t456 + t457;
     const vsa2_real t459 = t315 * t458;
     const vsa2_real t460 = t455 - t459;
@@ -2193,20 +2193,20 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t464 = t317 * t453;
     const vsa2_real t465 = t463 + t464;
     const vsa2_real t466 = t460 - t465;
-    const vsa2_real t467 = p[12] * t466;
-    const vsa2_real t468 = p[10] * t449;
+    const vsa2_real t467 = p[14] * t466;
+    const vsa2_real t468 = p[12] * t449;
     const vsa2_real t469 = x[10] + x[11];
     const vsa2_real t470 = t52 * t469;
-    const vsa2_real t471 = p[15] * t470;
+    const vsa2_real t471 = p[17] * t470;
     const vsa2_real t472 = t50 * t469;
-    const vsa2_real t473 = p[17] * t472;
+    const vsa2_real t473 = p[19] * t472;
     const vsa2_real t474 = t471 - t473;
     const vsa2_real t475 = t468 + t474;
     const vsa2_real t476 = t475 + t475;
     const vsa2_real t477 = t61 * t476;
-    const vsa2_real t478 = p[10] * t451;
-    const vsa2_real t479 = p[15] * t472;
-    const vsa2_real t480 = p[17] * t470;
+    const vsa2_real t478 = p[12] * t451;
+    const vsa2_real t479 = p[17] * t472;
+    const vsa2_real t480 = p[19] * t470;
     const vsa2_real t481 = t479 + t480;
     const vsa2_real t482 = t478 + t481;
     const vsa2_real t483 = t321 * t482;
@@ -2217,7 +2217,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t488 = t323 * t475;
     const vsa2_real t489 = t487 + t488;
     const vsa2_real t490 = t484 - t489;
-    const vsa2_real t491 = p[13] * t490;
+    const vsa2_real t491 = p[15] * t490;
     const vsa2_real t492 = t467 + t491;
     const vsa2_real t493 = VSA2_R(0.5) * t492;
     const vsa2_real t494 = x[10] * t493;
@@ -2230,7 +2230,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t501 = t323 * t474;
     const vsa2_real t502 = t500 + t501;
     const vsa2_real t503 = t499 - t502;
-    const vsa2_real t504 = p[13] * t503;
+    const vsa2_real t504 = p[15] * t503;
     const vsa2_real t505 = VSA2_R(0.5) * t504;
     const vsa2_real t506 = x[11] * t505;
     const vsa2_real t507 = t334 * t443;
@@ -2254,7 +2254,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t525 = t523 - t524;
     const vsa2_real t526 = t518 + t525;
     const vsa2_real t527 = t522 - t526;
-    const vsa2_real t528 = p[13] * t527;
+    const vsa2_real t528 = p[15] * t527;
     const vsa2_real t529 = t528 + t528;
     const vsa2_real t530 = t474 + t474;
     const vsa2_real t531 = t60 * t530;
@@ -2266,7 +2266,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t537 = t363 * t474;
     const vsa2_real t538 = t536 + t537;
     const vsa2_real t539 = t533 - t538;
-    const vsa2_real t540 = p[13] * t539;
+    const vsa2_real t540 = p[15] * t539;
     const vsa2_real t541 = t529 - t540;
     const vsa2_real t542 = VSA2_R(0.5) * t541;
     const vsa2_real t543 = x[11] * t542;
@@ -2280,11 +2280,11 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t551 = t315 * t453;
     const vsa2_real t552 = t317 * t458;
     const vsa2_real t553 = t551 - t552;
-    const vsa2_real t554 = p[12] * t553;
+    const vsa2_real t554 = p[14] * t553;
     const vsa2_real t555 = t321 * t475;
     const vsa2_real t556 = t323 * t482;
     const vsa2_real t557 = t555 - t556;
-    const vsa2_real t558 = p[13] * t557;
+    const vsa2_real t558 = p[15] * t557;
     const vsa2_real t559 = t554 + t558;
     const vsa2_real t560 = t445 * t559;
     const vsa2_real t561 = t54 * t475;
@@ -2294,11 +2294,11 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t565 = t61 * t481;
     const vsa2_real t566 = t564 + t565;
     const vsa2_real t567 = t563 - t566;
-    const vsa2_real t568 = p[13] * t567;
+    const vsa2_real t568 = p[15] * t567;
     const vsa2_real t569 = t443 * t568;
     const vsa2_real t570 = t560 + t569;
     const vsa2_real t571 = t550 - t570;
-    const vsa2_real t572 = p[8] * t445;
+    const vsa2_real t572 = p[10] * t445;
     const vsa2_real t573 = t571 - t572;
     const vsa2_real t574 = t383 * t470;
     const vsa2_real t575 = t379 * t472;
@@ -2343,7 +2343,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t614 = VSA2_R(0.5) * t613;
     const vsa2_real t615 = t142 * t614;
     const vsa2_real t616 = t606 + t615;
-    const vsa2_real t617 = p[2] * t616;
+    const vsa2_real t617 = p[4] * t616;
     const vsa2_real t618 = t599 + t617;
     const vsa2_real t619 = t618 + t618;
     const vsa2_real t620 = t581 - t619;
@@ -2351,7 +2351,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t622 = t521 + t518;
     const vsa2_real t623 = t525 + t518;
     const vsa2_real t624 = t622 - t623;
-    const vsa2_real t625 = p[13] * t624;
+    const vsa2_real t625 = p[15] * t624;
     const vsa2_real t626 = t625 + t540;
     const vsa2_real t627 = t626 - t528;
     const vsa2_real t628 = VSA2_R(0.5) * t627;
@@ -2381,16 +2381,16 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t652 = t562 + t561;
     const vsa2_real t653 = t565 + t564;
     const vsa2_real t654 = t652 - t653;
-    const vsa2_real t655 = p[13] * t654;
+    const vsa2_real t655 = p[15] * t654;
     const vsa2_real t656 = t445 * t655;
     const vsa2_real t657 = t361 * t474;
     const vsa2_real t658 = t363 * t481;
     const vsa2_real t659 = t657 - t658;
-    const vsa2_real t660 = p[13] * t659;
+    const vsa2_real t660 = p[15] * t659;
     const vsa2_real t661 = t443 * t660;
     const vsa2_real t662 = t656 + t661;
     const vsa2_real t663 = t651 - t662;
-    const vsa2_real t664 = p[9] * t443;
+    const vsa2_real t664 = p[11] * t443;
     const vsa2_real t665 = t663 - t664;
     const vsa2_real t666 = t665 + t576;
     const vsa2_real t667 = x[7] - x[11];
@@ -2428,7 +2428,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t699 = VSA2_R(0.5) * t698;
     const vsa2_real t700 = t181 * t699;
     const vsa2_real t701 = t691 + t700;
-    const vsa2_real t702 = p[3] * t701;
+    const vsa2_real t702 = p[5] * t701;
     const vsa2_real t703 = t684 + t702;
     const vsa2_real t704 = t703 + t703;
     const vsa2_real t705 = t666 - t704;
@@ -2444,11 +2444,11 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t715 = t37 * t445;
     const vsa2_real t716 = x[10] * t451;
     const vsa2_real t717 = t715 + t716;
-    const vsa2_real t718 = p[14] * t717;
+    const vsa2_real t718 = p[16] * t717;
     const vsa2_real t719 = x[10] * t449;
     const vsa2_real t720 = t35 * t445;
     const vsa2_real t721 = t719 - t720;
-    const vsa2_real t722 = p[16] * t721;
+    const vsa2_real t722 = p[18] * t721;
     const vsa2_real t723 = t718 + t722;
     const vsa2_real t724 = -t723;
     const vsa2_real t725 = t724 + t724;
@@ -2456,8 +2456,8 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t727 = t454 * t458;
     const vsa2_real t728 = t726 - t727;
     const vsa2_real t729 = t458 * t454;
-    const vsa2_real t730 = p[14] * t721;
-    const vsa2_real t731 = p[16] * t717;
+    const vsa2_real t730 = p[16] * t721;
+    const vsa2_real t731 = p[18] * t717;
     const vsa2_real t732 = t730 - t731;
     const vsa2_real t733 = t315 * t732;
     const vsa2_real t734 = t729 + t733;
@@ -2472,17 +2472,17 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t743 = t741 - t742;
     const vsa2_real t744 = t740 + t743;
     const vsa2_real t745 = t735 - t744;
-    const vsa2_real t746 = p[12] * t745;
-    const vsa2_real t747 = p[10] * t717;
+    const vsa2_real t746 = p[14] * t745;
+    const vsa2_real t747 = p[12] * t717;
     const vsa2_real t748 = t445 + t443;
     const vsa2_real t749 = t52 * t748;
     const vsa2_real t750 = t469 * t472;
     const vsa2_real t751 = t749 + t750;
-    const vsa2_real t752 = p[15] * t751;
+    const vsa2_real t752 = p[17] * t751;
     const vsa2_real t753 = t469 * t470;
     const vsa2_real t754 = t50 * t748;
     const vsa2_real t755 = t753 - t754;
-    const vsa2_real t756 = p[17] * t755;
+    const vsa2_real t756 = p[19] * t755;
     const vsa2_real t757 = t752 + t756;
     const vsa2_real t758 = t747 + t757;
     const vsa2_real t759 = -t758;
@@ -2491,9 +2491,9 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t762 = t476 * t482;
     const vsa2_real t763 = t761 - t762;
     const vsa2_real t764 = t482 * t476;
-    const vsa2_real t765 = p[10] * t721;
-    const vsa2_real t766 = p[15] * t755;
-    const vsa2_real t767 = p[17] * t751;
+    const vsa2_real t765 = p[12] * t721;
+    const vsa2_real t766 = p[17] * t755;
+    const vsa2_real t767 = p[19] * t751;
     const vsa2_real t768 = t766 - t767;
     const vsa2_real t769 = t765 + t768;
     const vsa2_real t770 = t321 * t769;
@@ -2509,7 +2509,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t780 = t778 - t779;
     const vsa2_real t781 = t777 + t780;
     const vsa2_real t782 = t772 - t781;
-    const vsa2_real t783 = p[13] * t782;
+    const vsa2_real t783 = p[15] * t782;
     const vsa2_real t784 = t746 + t783;
     const vsa2_real t785 = VSA2_R(0.5) * t784;
     const vsa2_real t786 = x[10] * t785;
@@ -2534,7 +2534,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t805 = t803 - t804;
     const vsa2_real t806 = t802 + t805;
     const vsa2_real t807 = t799 - t806;
-    const vsa2_real t808 = p[13] * t807;
+    const vsa2_real t808 = p[15] * t807;
     const vsa2_real t809 = VSA2_R(0.5) * t808;
     const vsa2_real t810 = x[11] * t809;
     const vsa2_real t811 = t505 * t443;
@@ -2582,7 +2582,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t853 = t849 + t852;
     const vsa2_real t854 = t838 + t853;
     const vsa2_real t855 = t846 - t854;
-    const vsa2_real t856 = p[13] * t855;
+    const vsa2_real t856 = p[15] * t855;
     const vsa2_real t857 = t856 + t856;
     const vsa2_real t858 = -t757;
     const vsa2_real t859 = t858 + t858;
@@ -2603,7 +2603,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t874 = t872 - t873;
     const vsa2_real t875 = t871 + t874;
     const vsa2_real t876 = t866 - t875;
-    const vsa2_real t877 = p[13] * t876;
+    const vsa2_real t877 = p[15] * t876;
     const vsa2_real t878 = t857 - t877;
     const vsa2_real t879 = VSA2_R(0.5) * t878;
     const vsa2_real t880 = x[11] * t879;
@@ -2629,7 +2629,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t900 = t317 * t732;
     const vsa2_real t901 = t899 + t900;
     const vsa2_real t902 = t898 - t901;
-    const vsa2_real t903 = p[12] * t902;
+    const vsa2_real t903 = p[14] * t902;
     const vsa2_real t904 = t475 * t476;
     const vsa2_real t905 = t321 * t758;
     const vsa2_real t906 = t904 - t905;
@@ -2637,7 +2637,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t908 = t323 * t769;
     const vsa2_real t909 = t907 + t908;
     const vsa2_real t910 = t906 - t909;
-    const vsa2_real t911 = p[13] * t910;
+    const vsa2_real t911 = p[15] * t910;
     const vsa2_real t912 = t903 + t911;
     const vsa2_real t913 = t445 * t912;
     const vsa2_real t914 = t559 * t710;
@@ -2659,7 +2659,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t930 = t928 - t929;
     const vsa2_real t931 = t927 + t930;
     const vsa2_real t932 = t924 - t931;
-    const vsa2_real t933 = p[13] * t932;
+    const vsa2_real t933 = p[15] * t932;
     const vsa2_real t934 = t443 * t933;
     const vsa2_real t935 = t568 * t708;
     const vsa2_real t936 = t934 + t935;
@@ -2667,7 +2667,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t938 = t936 + t937;
     const vsa2_real t939 = t917 + t938;
     const vsa2_real t940 = t895 - t939;
-    const vsa2_real t941 = p[8] * t710;
+    const vsa2_real t941 = p[10] * t710;
     const vsa2_real t942 = t940 - t941;
     const vsa2_real t943 = t383 * t751;
     const vsa2_real t944 = t379 * t755;
@@ -2680,7 +2680,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t951 = t587 * t596;
     const vsa2_real t952 = t586 * r0;
     const vsa2_real t953 = t952 * t590;
-    const vsa2_real t954 = p[6] * x[6];
+    const vsa2_real t954 = p[8] * x[6];
     const vsa2_real t955 = t404 + t404;
     const vsa2_real t956 = t954 + t955;
     const vsa2_real t957 = t956 * r1;
@@ -2730,7 +2730,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t1001 = t605 * t614;
     const vsa2_real t1002 = t604 * r8;
     const vsa2_real t1003 = t1002 * t608;
-    const vsa2_real t1004 = p[6] * x[8];
+    const vsa2_real t1004 = p[8] * x[8];
     const vsa2_real t1005 = t406 + t406;
     const vsa2_real t1006 = t1004 + t1005;
     const vsa2_real t1007 = t1006 * r1;
@@ -2776,7 +2776,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t1047 = t142 * t1046;
     const vsa2_real t1048 = t1019 + t1047;
     const vsa2_real t1049 = t1018 + t1048;
-    const vsa2_real t1050 = p[2] * t1049;
+    const vsa2_real t1050 = p[4] * t1049;
     const vsa2_real t1051 = t1000 + t1050;
     const vsa2_real t1052 = t1051 + t1051;
     const vsa2_real t1053 = t950 - t1052;
@@ -2793,7 +2793,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t1064 = t845 + t838;
     const vsa2_real t1065 = t853 + t838;
     const vsa2_real t1066 = t1064 - t1065;
-    const vsa2_real t1067 = p[13] * t1066;
+    const vsa2_real t1067 = p[15] * t1066;
     const vsa2_real t1068 = t1067 + t877;
     const vsa2_real t1069 = t1068 - t856;
     const vsa2_real t1070 = VSA2_R(0.5) * t1069;
@@ -2844,7 +2844,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t1115 = t923 + t920;
     const vsa2_real t1116 = t930 + t927;
     const vsa2_real t1117 = t1115 - t1116;
-    const vsa2_real t1118 = p[13] * t1117;
+    const vsa2_real t1118 = p[15] * t1117;
     const vsa2_real t1119 = t445 * t1118;
     const vsa2_real t1120 = t655 * t710;
     const vsa2_real t1121 = t1119 + t1120;
@@ -2857,7 +2857,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t1128 = t363 * t768;
     const vsa2_real t1129 = t1127 + t1128;
     const vsa2_real t1130 = t1126 - t1129;
-    const vsa2_real t1131 = p[13] * t1130;
+    const vsa2_real t1131 = p[15] * t1130;
     const vsa2_real t1132 = t443 * t1131;
     const vsa2_real t1133 = t660 * t708;
     const vsa2_real t1134 = t1132 + t1133;
@@ -2865,13 +2865,13 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t1136 = t1134 + t1135;
     const vsa2_real t1137 = t1123 + t1136;
     const vsa2_real t1138 = t1114 - t1137;
-    const vsa2_real t1139 = p[9] * t708;
+    const vsa2_real t1139 = p[11] * t708;
     const vsa2_real t1140 = t1138 - t1139;
     const vsa2_real t1141 = t1140 - t945;
     const vsa2_real t1142 = t672 * t681;
     const vsa2_real t1143 = t671 * r5;
     const vsa2_real t1144 = t1143 * t675;
-    const vsa2_real t1145 = p[7] * x[7];
+    const vsa2_real t1145 = p[9] * x[7];
     const vsa2_real t1146 = t435 + t435;
     const vsa2_real t1147 = t1145 + t1146;
     const vsa2_real t1148 = t1147 * r6;
@@ -2921,7 +2921,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t1192 = t690 * t699;
     const vsa2_real t1193 = t689 * r10;
     const vsa2_real t1194 = t1193 * t693;
-    const vsa2_real t1195 = p[7] * x[9];
+    const vsa2_real t1195 = p[9] * x[9];
     const vsa2_real t1196 = t437 + t437;
     const vsa2_real t1197 = t1195 + t1196;
     const vsa2_real t1198 = t1197 * r6;
@@ -2967,7 +2967,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t1238 = t181 * t1237;
     const vsa2_real t1239 = t1210 + t1238;
     const vsa2_real t1240 = t1209 + t1239;
-    const vsa2_real t1241 = p[3] * t1240;
+    const vsa2_real t1241 = p[5] * t1240;
     const vsa2_real t1242 = t1191 + t1241;
     const vsa2_real t1243 = t1242 + t1242;
     const vsa2_real t1244 = t1141 - t1243;
@@ -3023,7 +3023,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t1292 = t142 * t1291;
     const vsa2_real t1293 = t1281 + t1292;
     const vsa2_real t1294 = t1280 + t1293;
-    const vsa2_real t1295 = p[2] * t1294;
+    const vsa2_real t1295 = p[4] * t1294;
     const vsa2_real t1296 = t1279 + t1295;
     const vsa2_real t1297 = t1296 + t1296;
     const vsa2_real t1298 = sd[2] - t1297;
@@ -3036,7 +3036,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t1305 = t135 * t135;
     const vsa2_real t1306 = t142 * t236;
     const vsa2_real t1307 = t1305 + t1306;
-    const vsa2_real t1308 = p[2] * t1307;
+    const vsa2_real t1308 = p[4] * t1307;
     const vsa2_real t1309 = t1304 + t1308;
     const vsa2_real t1310 = t1309 + t1309;
     const vsa2_real t1311 = sd[0] - t1310;
@@ -3131,7 +3131,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t1400 = t1365 + t1399;
     const vsa2_real t1401 = t1364 + t1400;
     const vsa2_real t1402 = t1361 + t1401;
-    const vsa2_real t1403 = p[2] * t1402;
+    const vsa2_real t1403 = p[4] * t1402;
     const vsa2_real t1404 = t1358 + t1403;
     const vsa2_real t1405 = t1404 + t1404;
     const vsa2_real t1406 = t1313 - t1405;
@@ -3167,7 +3167,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t1435 = t181 * t1434;
     const vsa2_real t1436 = t1424 + t1435;
     const vsa2_real t1437 = t1423 + t1436;
-    const vsa2_real t1438 = p[3] * t1437;
+    const vsa2_real t1438 = p[5] * t1437;
     const vsa2_real t1439 = t1422 + t1438;
     const vsa2_real t1440 = t1439 + t1439;
     const vsa2_real t1441 = sd[3] - t1440;
@@ -3180,7 +3180,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t1448 = t174 * t174;
     const vsa2_real t1449 = t181 * t290;
     const vsa2_real t1450 = t1448 + t1449;
-    const vsa2_real t1451 = p[3] * t1450;
+    const vsa2_real t1451 = p[5] * t1450;
     const vsa2_real t1452 = t1447 + t1451;
     const vsa2_real t1453 = t1452 + t1452;
     const vsa2_real t1454 = sd[1] - t1453;
@@ -3275,7 +3275,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t1543 = t1508 + t1542;
     const vsa2_real t1544 = t1507 + t1543;
     const vsa2_real t1545 = t1504 + t1544;
-    const vsa2_real t1546 = p[3] * t1545;
+    const vsa2_real t1546 = p[5] * t1545;
     const vsa2_real t1547 = t1501 + t1546;
     const vsa2_real t1548 = t1547 + t1547;
     const vsa2_real t1549 = t1456 - t1548;
@@ -3291,7 +3291,7 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
 /* Kernel rigid: rigid links: M(q), C(q, dq) (Christoffel), g(q), row-major.
  * 146 operations (mul 80, add 46, sub 16, cos 2, sin 2); 4 transcendental calls
  */
-static void vsa2_arm2_k_rigid(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_real x[VSA2_RESTRICT 12], vsa2_real M[VSA2_RESTRICT 4], vsa2_real C[VSA2_RESTRICT 4], vsa2_real g[VSA2_RESTRICT 2])
+static void vsa2_arm2_k_rigid(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real x[VSA2_RESTRICT 12], vsa2_real M[VSA2_RESTRICT 4], vsa2_real C[VSA2_RESTRICT 4], vsa2_real g[VSA2_RESTRICT 2])
 {
     const vsa2_sincos_pair sc_t0 = VSA2_SINCOS(x[4]);
     const vsa2_real t0 = sc_t0.s;
@@ -3300,71 +3300,71 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_sincos_pair sc_t15 = VSA2_SINCOS(t14);
     const vsa2_real t15 = sc_t15.s;
     const vsa2_real t17 = sc_t15.c;
-    const vsa2_real t1 = p[14] * t0;
-    const vsa2_real t3 = p[16] * t2;
+    const vsa2_real t1 = p[16] * t0;
+    const vsa2_real t3 = p[18] * t2;
     const vsa2_real t4 = t1 + t3;
     const vsa2_real t5 = t4 * t4;
-    const vsa2_real t6 = p[14] * t2;
-    const vsa2_real t7 = p[16] * t0;
+    const vsa2_real t6 = p[16] * t2;
+    const vsa2_real t7 = p[18] * t0;
     const vsa2_real t8 = t6 - t7;
     const vsa2_real t9 = t8 * t8;
     const vsa2_real t10 = t5 + t9;
-    const vsa2_real t11 = p[12] * t10;
-    const vsa2_real t12 = t11 + p[18];
-    const vsa2_real t13 = p[10] * t0;
-    const vsa2_real t16 = p[15] * t15;
-    const vsa2_real t18 = p[17] * t17;
+    const vsa2_real t11 = p[14] * t10;
+    const vsa2_real t12 = t11 + p[20];
+    const vsa2_real t13 = p[12] * t0;
+    const vsa2_real t16 = p[17] * t15;
+    const vsa2_real t18 = p[19] * t17;
     const vsa2_real t19 = t16 + t18;
     const vsa2_real t20 = t13 + t19;
     const vsa2_real t21 = t20 * t20;
-    const vsa2_real t22 = p[10] * t2;
-    const vsa2_real t23 = p[15] * t17;
-    const vsa2_real t24 = p[17] * t15;
+    const vsa2_real t22 = p[12] * t2;
+    const vsa2_real t23 = p[17] * t17;
+    const vsa2_real t24 = p[19] * t15;
     const vsa2_real t25 = t23 - t24;
     const vsa2_real t26 = t22 + t25;
     const vsa2_real t27 = t26 * t26;
     const vsa2_real t28 = t21 + t27;
-    const vsa2_real t29 = p[13] * t28;
-    const vsa2_real t30 = t29 + p[19];
+    const vsa2_real t29 = p[15] * t28;
+    const vsa2_real t30 = t29 + p[21];
     const vsa2_real t31 = t12 + t30;
     M[0] = t31;
     const vsa2_real t32 = t20 * t19;
     const vsa2_real t33 = t26 * t25;
     const vsa2_real t34 = t32 + t33;
-    const vsa2_real t35 = p[13] * t34;
-    const vsa2_real t36 = t35 + p[19];
+    const vsa2_real t35 = p[15] * t34;
+    const vsa2_real t36 = t35 + p[21];
     M[1] = t36;
     const vsa2_real t37 = t19 * t20;
     const vsa2_real t38 = t25 * t26;
     const vsa2_real t39 = t37 + t38;
-    const vsa2_real t40 = p[13] * t39;
-    const vsa2_real t41 = t40 + p[19];
+    const vsa2_real t40 = p[15] * t39;
+    const vsa2_real t41 = t40 + p[21];
     M[2] = t41;
     const vsa2_real t42 = t19 * t19;
     const vsa2_real t43 = t25 * t25;
     const vsa2_real t44 = t42 + t43;
-    const vsa2_real t45 = p[13] * t44;
-    const vsa2_real t46 = t45 + p[19];
+    const vsa2_real t45 = p[15] * t44;
+    const vsa2_real t46 = t45 + p[21];
     M[3] = t46;
     const vsa2_real t47 = t4 + t4;
     const vsa2_real t48 = t47 * t8;
     const vsa2_real t49 = t8 + t8;
     const vsa2_real t50 = t49 * t4;
     const vsa2_real t51 = t48 - t50;
-    const vsa2_real t52 = p[12] * t51;
+    const vsa2_real t52 = p[14] * t51;
     const vsa2_real t53 = t20 + t20;
     const vsa2_real t54 = t53 * t26;
     const vsa2_real t55 = t26 + t26;
     const vsa2_real t56 = t55 * t20;
     const vsa2_real t57 = t54 - t56;
-    const vsa2_real t58 = p[13] * t57;
+    const vsa2_real t58 = p[15] * t57;
     const vsa2_real t59 = t52 + t58;
     const vsa2_real t60 = VSA2_R(0.5) * t59;
     const vsa2_real t61 = t60 * x[10];
     const vsa2_real t62 = t53 * t25;
     const vsa2_real t63 = t55 * t19;
     const vsa2_real t64 = t62 - t63;
-    const vsa2_real t65 = p[13] * t64;
+    const vsa2_real t65 = p[15] * t64;
     const vsa2_real t66 = VSA2_R(0.5) * t65;
     const vsa2_real t67 = t66 * x[11];
     const vsa2_real t68 = t61 + t67;
@@ -3376,12 +3376,12 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t73 = t26 * t19;
     const vsa2_real t74 = t72 + t73;
     const vsa2_real t75 = t71 - t74;
-    const vsa2_real t76 = p[13] * t75;
+    const vsa2_real t76 = p[15] * t75;
     const vsa2_real t77 = t76 + t65;
     const vsa2_real t78 = t70 + t69;
     const vsa2_real t79 = t73 + t72;
     const vsa2_real t80 = t78 - t79;
-    const vsa2_real t81 = p[13] * t80;
+    const vsa2_real t81 = p[15] * t80;
     const vsa2_real t82 = t77 - t81;
     const vsa2_real t83 = VSA2_R(0.5) * t82;
     const vsa2_real t84 = t83 * x[10];
@@ -3390,14 +3390,14 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t87 = t25 * t19;
     const vsa2_real t88 = t87 + t73;
     const vsa2_real t89 = t86 - t88;
-    const vsa2_real t90 = p[13] * t89;
+    const vsa2_real t90 = p[15] * t89;
     const vsa2_real t91 = t90 + t90;
     const vsa2_real t92 = t19 + t19;
     const vsa2_real t93 = t92 * t25;
     const vsa2_real t94 = t25 + t25;
     const vsa2_real t95 = t94 * t19;
     const vsa2_real t96 = t93 - t95;
-    const vsa2_real t97 = p[13] * t96;
+    const vsa2_real t97 = p[15] * t96;
     const vsa2_real t98 = t91 - t97;
     const vsa2_real t99 = VSA2_R(0.5) * t98;
     const vsa2_real t100 = t99 * x[11];
@@ -3410,7 +3410,7 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t106 = t70 + t85;
     const vsa2_real t107 = t73 + t87;
     const vsa2_real t108 = t106 - t107;
-    const vsa2_real t109 = p[13] * t108;
+    const vsa2_real t109 = p[15] * t108;
     const vsa2_real t110 = t109 + t97;
     const vsa2_real t111 = t110 - t90;
     const vsa2_real t112 = VSA2_R(0.5) * t111;
@@ -3422,30 +3422,30 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
     const vsa2_real t117 = t115 * x[11];
     const vsa2_real t118 = t116 + t117;
     C[3] = t118;
-    const vsa2_real t119 = p[20] * p[13];
-    const vsa2_real t120 = p[17] * t119;
-    const vsa2_real t121 = p[21] * p[13];
-    const vsa2_real t122 = p[15] * t121;
+    const vsa2_real t119 = p[22] * p[15];
+    const vsa2_real t120 = p[19] * t119;
+    const vsa2_real t121 = p[23] * p[15];
+    const vsa2_real t122 = p[17] * t121;
     const vsa2_real t123 = t120 - t122;
     const vsa2_real t124 = t17 * t123;
-    const vsa2_real t125 = p[17] * t121;
-    const vsa2_real t126 = p[15] * t119;
+    const vsa2_real t125 = p[19] * t121;
+    const vsa2_real t126 = p[17] * t119;
     const vsa2_real t127 = t125 + t126;
     const vsa2_real t128 = t15 * t127;
     const vsa2_real t129 = t124 + t128;
-    const vsa2_real t130 = p[20] * p[12];
-    const vsa2_real t131 = p[16] * t130;
-    const vsa2_real t132 = p[10] * t121;
-    const vsa2_real t133 = p[21] * p[12];
-    const vsa2_real t134 = p[14] * t133;
+    const vsa2_real t130 = p[22] * p[14];
+    const vsa2_real t131 = p[18] * t130;
+    const vsa2_real t132 = p[12] * t121;
+    const vsa2_real t133 = p[23] * p[14];
+    const vsa2_real t134 = p[16] * t133;
     const vsa2_real t135 = t132 + t134;
     const vsa2_real t136 = t131 - t135;
     const vsa2_real t137 = t2 * t136;
     const vsa2_real t138 = t129 + t137;
-    const vsa2_real t139 = p[10] * t119;
-    const vsa2_real t140 = p[16] * t133;
+    const vsa2_real t139 = p[12] * t119;
+    const vsa2_real t140 = p[18] * t133;
     const vsa2_real t141 = t139 + t140;
-    const vsa2_real t142 = p[14] * t130;
+    const vsa2_real t142 = p[16] * t130;
     const vsa2_real t143 = t141 + t142;
     const vsa2_real t144 = t0 * t143;
     const vsa2_real t145 = t138 + t144;
@@ -3456,7 +3456,7 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_re
 /* Kernel momentum: p_sum = B (dtheta1 + dtheta2) + M dq (20) and h = D (dtheta1 + dtheta2) + Dq dq + g - C^T dq.
  * 174 operations (mul 94, add 58, sub 18, cos 2, sin 2); 4 transcendental calls
  */
-static void vsa2_arm2_k_momentum(const vsa2_real p[VSA2_RESTRICT 22], const vsa2_real x[VSA2_RESTRICT 12], vsa2_real ph[VSA2_RESTRICT 4])
+static void vsa2_arm2_k_momentum(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real x[VSA2_RESTRICT 12], vsa2_real ph[VSA2_RESTRICT 4])
 {
     const vsa2_sincos_pair sc_t2 = VSA2_SINCOS(x[4]);
     const vsa2_real t2 = sc_t2.s;
@@ -3466,88 +3466,88 @@ static void vsa2_arm2_k_momentum(const vsa2_real p[VSA2_RESTRICT 22], const vsa2
     const vsa2_real t17 = sc_t17.s;
     const vsa2_real t19 = sc_t17.c;
     const vsa2_real t0 = x[6] + x[8];
-    const vsa2_real t1 = p[4] * t0;
-    const vsa2_real t3 = p[14] * t2;
-    const vsa2_real t5 = p[16] * t4;
+    const vsa2_real t1 = p[6] * t0;
+    const vsa2_real t3 = p[16] * t2;
+    const vsa2_real t5 = p[18] * t4;
     const vsa2_real t6 = t3 + t5;
     const vsa2_real t7 = t6 * t6;
-    const vsa2_real t8 = p[14] * t4;
-    const vsa2_real t9 = p[16] * t2;
+    const vsa2_real t8 = p[16] * t4;
+    const vsa2_real t9 = p[18] * t2;
     const vsa2_real t10 = t8 - t9;
     const vsa2_real t11 = t10 * t10;
     const vsa2_real t12 = t7 + t11;
-    const vsa2_real t13 = p[12] * t12;
-    const vsa2_real t14 = t13 + p[18];
-    const vsa2_real t15 = p[10] * t2;
-    const vsa2_real t18 = p[15] * t17;
-    const vsa2_real t20 = p[17] * t19;
+    const vsa2_real t13 = p[14] * t12;
+    const vsa2_real t14 = t13 + p[20];
+    const vsa2_real t15 = p[12] * t2;
+    const vsa2_real t18 = p[17] * t17;
+    const vsa2_real t20 = p[19] * t19;
     const vsa2_real t21 = t18 + t20;
     const vsa2_real t22 = t15 + t21;
     const vsa2_real t23 = t22 * t22;
-    const vsa2_real t24 = p[10] * t4;
-    const vsa2_real t25 = p[15] * t19;
-    const vsa2_real t26 = p[17] * t17;
+    const vsa2_real t24 = p[12] * t4;
+    const vsa2_real t25 = p[17] * t19;
+    const vsa2_real t26 = p[19] * t17;
     const vsa2_real t27 = t25 - t26;
     const vsa2_real t28 = t24 + t27;
     const vsa2_real t29 = t28 * t28;
     const vsa2_real t30 = t23 + t29;
-    const vsa2_real t31 = p[13] * t30;
-    const vsa2_real t32 = t31 + p[19];
+    const vsa2_real t31 = p[15] * t30;
+    const vsa2_real t32 = t31 + p[21];
     const vsa2_real t33 = t14 + t32;
     const vsa2_real t34 = t33 * x[10];
     const vsa2_real t35 = t22 * t21;
     const vsa2_real t36 = t28 * t27;
     const vsa2_real t37 = t35 + t36;
-    const vsa2_real t38 = p[13] * t37;
-    const vsa2_real t39 = t38 + p[19];
+    const vsa2_real t38 = p[15] * t37;
+    const vsa2_real t39 = t38 + p[21];
     const vsa2_real t40 = t39 * x[11];
     const vsa2_real t41 = t34 + t40;
     const vsa2_real t42 = t1 + t41;
     ph[0] = t42;
     const vsa2_real t43 = x[7] + x[9];
-    const vsa2_real t44 = p[5] * t43;
+    const vsa2_real t44 = p[7] * t43;
     const vsa2_real t45 = t21 * t22;
     const vsa2_real t46 = t27 * t28;
     const vsa2_real t47 = t45 + t46;
-    const vsa2_real t48 = p[13] * t47;
-    const vsa2_real t49 = t48 + p[19];
+    const vsa2_real t48 = p[15] * t47;
+    const vsa2_real t49 = t48 + p[21];
     const vsa2_real t50 = t49 * x[10];
     const vsa2_real t51 = t21 * t21;
     const vsa2_real t52 = t27 * t27;
     const vsa2_real t53 = t51 + t52;
-    const vsa2_real t54 = p[13] * t53;
-    const vsa2_real t55 = t54 + p[19];
+    const vsa2_real t54 = p[15] * t53;
+    const vsa2_real t55 = t54 + p[21];
     const vsa2_real t56 = t55 * x[11];
     const vsa2_real t57 = t50 + t56;
     const vsa2_real t58 = t44 + t57;
     ph[1] = t58;
-    const vsa2_real t59 = p[6] * t0;
-    const vsa2_real t60 = p[8] * x[10];
+    const vsa2_real t59 = p[8] * t0;
+    const vsa2_real t60 = p[10] * x[10];
     const vsa2_real t61 = t59 + t60;
-    const vsa2_real t62 = p[20] * p[13];
-    const vsa2_real t63 = p[17] * t62;
-    const vsa2_real t64 = p[21] * p[13];
-    const vsa2_real t65 = p[15] * t64;
+    const vsa2_real t62 = p[22] * p[15];
+    const vsa2_real t63 = p[19] * t62;
+    const vsa2_real t64 = p[23] * p[15];
+    const vsa2_real t65 = p[17] * t64;
     const vsa2_real t66 = t63 - t65;
     const vsa2_real t67 = t19 * t66;
-    const vsa2_real t68 = p[17] * t64;
-    const vsa2_real t69 = p[15] * t62;
+    const vsa2_real t68 = p[19] * t64;
+    const vsa2_real t69 = p[17] * t62;
     const vsa2_real t70 = t68 + t69;
     const vsa2_real t71 = t17 * t70;
     const vsa2_real t72 = t67 + t71;
-    const vsa2_real t73 = p[20] * p[12];
-    const vsa2_real t74 = p[16] * t73;
-    const vsa2_real t75 = p[10] * t64;
-    const vsa2_real t76 = p[21] * p[12];
-    const vsa2_real t77 = p[14] * t76;
+    const vsa2_real t73 = p[22] * p[14];
+    const vsa2_real t74 = p[18] * t73;
+    const vsa2_real t75 = p[12] * t64;
+    const vsa2_real t76 = p[23] * p[14];
+    const vsa2_real t77 = p[16] * t76;
     const vsa2_real t78 = t75 + t77;
     const vsa2_real t79 = t74 - t78;
     const vsa2_real t80 = t4 * t79;
     const vsa2_real t81 = t72 + t80;
-    const vsa2_real t82 = p[10] * t62;
-    const vsa2_real t83 = p[16] * t76;
+    const vsa2_real t82 = p[12] * t62;
+    const vsa2_real t83 = p[18] * t76;
     const vsa2_real t84 = t82 + t83;
-    const vsa2_real t85 = p[14] * t73;
+    const vsa2_real t85 = p[16] * t73;
     const vsa2_real t86 = t84 + t85;
     const vsa2_real t87 = t2 * t86;
     const vsa2_real t88 = t81 + t87;
@@ -3557,20 +3557,20 @@ static void vsa2_arm2_k_momentum(const vsa2_real p[VSA2_RESTRICT 22], const vsa2
     const vsa2_real t92 = t10 + t10;
     const vsa2_real t93 = t92 * t6;
     const vsa2_real t94 = t91 - t93;
-    const vsa2_real t95 = p[12] * t94;
+    const vsa2_real t95 = p[14] * t94;
     const vsa2_real t96 = t22 + t22;
     const vsa2_real t97 = t96 * t28;
     const vsa2_real t98 = t28 + t28;
     const vsa2_real t99 = t98 * t22;
     const vsa2_real t100 = t97 - t99;
-    const vsa2_real t101 = p[13] * t100;
+    const vsa2_real t101 = p[15] * t100;
     const vsa2_real t102 = t95 + t101;
     const vsa2_real t103 = VSA2_R(0.5) * t102;
     const vsa2_real t104 = t103 * x[10];
     const vsa2_real t105 = t96 * t27;
     const vsa2_real t106 = t98 * t21;
     const vsa2_real t107 = t105 - t106;
-    const vsa2_real t108 = p[13] * t107;
+    const vsa2_real t108 = p[15] * t107;
     const vsa2_real t109 = VSA2_R(0.5) * t108;
     const vsa2_real t110 = t109 * x[11];
     const vsa2_real t111 = t104 + t110;
@@ -3582,7 +3582,7 @@ static void vsa2_arm2_k_momentum(const vsa2_real p[VSA2_RESTRICT 22], const vsa2
     const vsa2_real t117 = t27 * t22;
     const vsa2_real t118 = t116 + t117;
     const vsa2_real t119 = t115 - t118;
-    const vsa2_real t120 = p[13] * t119;
+    const vsa2_real t120 = p[15] * t119;
     const vsa2_real t121 = t120 + t120;
     const vsa2_real t122 = t121 - t108;
     const vsa2_real t123 = VSA2_R(0.5) * t122;
@@ -3592,18 +3592,18 @@ static void vsa2_arm2_k_momentum(const vsa2_real p[VSA2_RESTRICT 22], const vsa2
     const vsa2_real t127 = t27 * t21;
     const vsa2_real t128 = t116 + t127;
     const vsa2_real t129 = t126 - t128;
-    const vsa2_real t130 = p[13] * t129;
+    const vsa2_real t130 = p[15] * t129;
     const vsa2_real t131 = t21 + t21;
     const vsa2_real t132 = t131 * t27;
     const vsa2_real t133 = t27 + t27;
     const vsa2_real t134 = t133 * t21;
     const vsa2_real t135 = t132 - t134;
-    const vsa2_real t136 = p[13] * t135;
+    const vsa2_real t136 = p[15] * t135;
     const vsa2_real t137 = t130 + t136;
     const vsa2_real t138 = t125 + t113;
     const vsa2_real t139 = t127 + t116;
     const vsa2_real t140 = t138 - t139;
-    const vsa2_real t141 = p[13] * t140;
+    const vsa2_real t141 = p[15] * t140;
     const vsa2_real t142 = t137 - t141;
     const vsa2_real t143 = VSA2_R(0.5) * t142;
     const vsa2_real t144 = t143 * x[11];
@@ -3612,14 +3612,14 @@ static void vsa2_arm2_k_momentum(const vsa2_real p[VSA2_RESTRICT 22], const vsa2
     const vsa2_real t147 = t112 + t146;
     const vsa2_real t148 = t89 - t147;
     ph[2] = t148;
-    const vsa2_real t149 = p[7] * t43;
-    const vsa2_real t150 = p[9] * x[11];
+    const vsa2_real t149 = p[9] * t43;
+    const vsa2_real t150 = p[11] * x[11];
     const vsa2_real t151 = t149 + t150;
     const vsa2_real t152 = t151 + t72;
     const vsa2_real t153 = t114 + t113;
     const vsa2_real t154 = t117 + t116;
     const vsa2_real t155 = t153 - t154;
-    const vsa2_real t156 = p[13] * t155;
+    const vsa2_real t156 = p[15] * t155;
     const vsa2_real t157 = t156 + t108;
     const vsa2_real t158 = t157 - t120;
     const vsa2_real t159 = VSA2_R(0.5) * t158;
@@ -3643,7 +3643,7 @@ static void vsa2_arm2_k_momentum(const vsa2_real p[VSA2_RESTRICT 22], const vsa2
 /* Kernel phi_max: deflection limit per joint: the model holds for |theta_i,j - q_j| < phi_max_j.
  * 6 operations (add 2, asin 2, div 2); 2 transcendental calls
  */
-static void vsa2_arm2_k_phi_max(const vsa2_real p[VSA2_RESTRICT 22], vsa2_real phi_max[VSA2_RESTRICT 2])
+static void vsa2_arm2_k_phi_max(const vsa2_real p[VSA2_RESTRICT 24], vsa2_real phi_max[VSA2_RESTRICT 2])
 {
     const vsa2_real t0 = VSA2_R(1.0) / p[0];
     const vsa2_real t1 = VSA2_ASIN(t0);
@@ -3669,34 +3669,37 @@ static int vsa2_arm2_pack_params(const vsa2_arm2_params *p, vsa2_real pv[VSA2_AR
         pv[0 + i] = p->r_over_l[i];
     }
     for (i = 0; i < 2; ++i) {
-        pv[2 + i] = p->k[i];
+        pv[2 + i] = p->k1[i];
     }
     for (i = 0; i < 2; ++i) {
-        pv[4 + i] = p->B[i];
+        pv[4 + i] = p->k2[i];
     }
     for (i = 0; i < 2; ++i) {
-        pv[6 + i] = p->D[i];
+        pv[6 + i] = p->B[i];
     }
     for (i = 0; i < 2; ++i) {
-        pv[8 + i] = p->Dq[i];
+        pv[8 + i] = p->D[i];
     }
     for (i = 0; i < 2; ++i) {
-        pv[10 + i] = p->a[i];
+        pv[10 + i] = p->Dq[i];
     }
     for (i = 0; i < 2; ++i) {
-        pv[12 + i] = p->m[i];
+        pv[12 + i] = p->a[i];
     }
     for (i = 0; i < 2; ++i) {
-        pv[14 + i] = p->cx[i];
+        pv[14 + i] = p->m[i];
     }
     for (i = 0; i < 2; ++i) {
-        pv[16 + i] = p->cy[i];
+        pv[16 + i] = p->cx[i];
     }
     for (i = 0; i < 2; ++i) {
-        pv[18 + i] = p->Izz[i];
+        pv[18 + i] = p->cy[i];
     }
     for (i = 0; i < 2; ++i) {
-        pv[20 + i] = p->gravity[i];
+        pv[20 + i] = p->Izz[i];
+    }
+    for (i = 0; i < 2; ++i) {
+        pv[22 + i] = p->gravity[i];
     }
     return VSA2_OK;
 }
@@ -3712,36 +3715,41 @@ static int vsa2_arm2_params_in_range(const vsa2_real pv[VSA2_ARM2_NP])
     }
     for (i = 0; i < 2; ++i) {
         if (!(pv[2 + i] > VSA2_R(0.0))) {
-            return 0; /* k must be > 0 */
+            return 0; /* k1 must be > 0 */
         }
     }
     for (i = 0; i < 2; ++i) {
         if (!(pv[4 + i] > VSA2_R(0.0))) {
+            return 0; /* k2 must be > 0 */
+        }
+    }
+    for (i = 0; i < 2; ++i) {
+        if (!(pv[6 + i] > VSA2_R(0.0))) {
             return 0; /* B must be > 0 */
         }
     }
     for (i = 0; i < 2; ++i) {
-        if (!(pv[6 + i] >= VSA2_R(0.0))) {
+        if (!(pv[8 + i] >= VSA2_R(0.0))) {
             return 0; /* D must be >= 0 */
         }
     }
     for (i = 0; i < 2; ++i) {
-        if (!(pv[8 + i] >= VSA2_R(0.0))) {
+        if (!(pv[10 + i] >= VSA2_R(0.0))) {
             return 0; /* Dq must be >= 0 */
         }
     }
     for (i = 0; i < 2; ++i) {
-        if (!(pv[10 + i] >= VSA2_R(0.0))) {
+        if (!(pv[12 + i] >= VSA2_R(0.0))) {
             return 0; /* a must be >= 0 */
         }
     }
     for (i = 0; i < 2; ++i) {
-        if (!(pv[12 + i] >= VSA2_R(0.0))) {
+        if (!(pv[14 + i] >= VSA2_R(0.0))) {
             return 0; /* m must be >= 0 */
         }
     }
     for (i = 0; i < 2; ++i) {
-        if (!(pv[18 + i] > VSA2_R(0.0))) {
+        if (!(pv[20 + i] > VSA2_R(0.0))) {
             return 0; /* Izz must be > 0 */
         }
     }
@@ -3890,8 +3898,10 @@ int vsa2_arm2_default_params(vsa2_arm2_params *p)
     }
     p->r_over_l[0] = VSA2_R(1.75);
     p->r_over_l[1] = VSA2_R(1.75);
-    p->k[0] = VSA2_R(500.0);
-    p->k[1] = VSA2_R(500.0);
+    p->k1[0] = VSA2_R(500.0);
+    p->k1[1] = VSA2_R(500.0);
+    p->k2[0] = VSA2_R(500.0);
+    p->k2[1] = VSA2_R(500.0);
     p->B[0] = VSA2_R(7.3);
     p->B[1] = VSA2_R(7.3);
     p->D[0] = VSA2_R(0.0);

@@ -23,7 +23,7 @@
  *
  * Return codes: VSA2_OK or
  *   VSA2_E_NONFINITE  an input is NaN or inf
- *   VSA2_E_RANGE      invalid parameter (r_over_l > 1; k > 0; B > 0; D >= 0; Dq >= 0; a >= 0; m >= 0; Izz > 0),
+ *   VSA2_E_RANGE      invalid parameter (r_over_l > 1; k1 > 0; k2 > 0; B > 0; D >= 0; Dq >= 0; a >= 0; m >= 0; Izz > 0),
  *                     a deflection |theta_i,j - q_j| >= phi_max_j, M(q) not positive definite,
  *                     a null pointer, an observer not initialised, or a result that overflows
  *   VSA2_E_SINGULAR   (control laws) A numerically singular: after scaling each row of A to
@@ -44,7 +44,7 @@ extern "C" {
 #endif
 
 #define VSA2_ARM2_N 2    /* joints */
-#define VSA2_ARM2_NP 22  /* reals in vsa2_arm2_params */
+#define VSA2_ARM2_NP 24  /* reals in vsa2_arm2_params */
 
 /* Row-scaled determinant below which the arm's A counts as singular, in both precisions (the
  * 1-dof laws' VSA2_SINGULAR_TOL is stricter in float; the arm's float accuracy near the singular
@@ -69,7 +69,8 @@ extern "C" {
 /* Run-time parameters; vsa2_arm2_default_params() fills in the arm description's values. */
 typedef struct {
     vsa2_real r_over_l[2];   /* R/L of the four-bar linkage per joint [1], > 1 */
-    vsa2_real k[2];          /* spring stiffness per joint [torque/rad], > 0 */
+    vsa2_real k1[2];         /* spring stiffness of side 1 per joint [torque/rad], > 0 */
+    vsa2_real k2[2];         /* spring stiffness of side 2 per joint [torque/rad], > 0 */
     vsa2_real B[2];          /* motor inertia (each motor) per joint [inertia], > 0 */
     vsa2_real D[2];          /* motor viscous friction per joint [torque s/rad], >= 0 */
     vsa2_real Dq[2];         /* link viscous friction per joint [torque s/rad], >= 0 */
@@ -83,7 +84,7 @@ typedef struct {
 
 /* Vector momentum residual (21), one component per joint. Caller-allocated. */
 typedef struct {
-    vsa2_real p[22];     /* parameters, vsa2_arm2_params order */
+    vsa2_real p[24];     /* parameters, vsa2_arm2_params order */
     vsa2_real kI[2];     /* observer gains K_I [1/s] */
     vsa2_real dt;        /* sample period [s] */
     vsa2_real alpha[2];  /* exp(-kI dt) */

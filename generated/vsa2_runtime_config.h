@@ -23,8 +23,8 @@ typedef struct {
     /* model parameters (vsa2_params_check); see vsa2_params_check */
     vsa2_params params;
     /* free-motion reference (18), see vsa2.h; finite, with sigma_d between
-       sigma_min = 4 sigma(0) and 4 sigma(phi_guard) (robust law: 4 sigma(phi_lo)
-       and 4 sigma(phi_hi)) */
+       sigma_min = S(0) and S(phi_guard), S(a) = 2 (sigma_1(a) + sigma_2(a))
+       (robust law: S(phi_lo) and S(phi_hi)) */
     vsa2_refparams ref;
     /* control period [s]; > 0 */
     vsa2_real dt;
@@ -46,9 +46,9 @@ typedef struct {
     /* first-order low-pass of the residual for detection and telemetry, 0 = off
        (the reaction law always uses the unfiltered r) [Hz]; >= 0 */
     vsa2_real r_filter_hz;
-    /* stiffness target after detection [torque/rad]; sigma_min = 4 sigma(0) <
-       sigma_react < 4 sigma(phi_guard) (robust law: 4 sigma(phi_lo) <
-       sigma_react < 4 sigma(phi_hi)) */
+    /* stiffness target after detection [torque/rad]; sigma_min = S(0) <
+       sigma_react < S(phi_guard) (robust law: S(phi_lo) < sigma_react <
+       S(phi_hi)) */
     vsa2_real sigma_react;
     /* duration of the smooth (C2, monotone) stiffness drop from the reference at
        detection to sigma_react, 0 = a step (a drop shorter than one period would
@@ -135,7 +135,8 @@ enum {
  * it, firmware/replay.c reads its file in this order: a new field reaches that code. */
 #define VSA2_RUNTIME_CONFIG_ELEMENTS(REAL, INT) \
     REAL(params.r_over_l, PARAMS, ANY) \
-    REAL(params.k, PARAMS, ANY) \
+    REAL(params.k1, PARAMS, ANY) \
+    REAL(params.k2, PARAMS, ANY) \
     REAL(params.B, PARAMS, ANY) \
     REAL(params.D, PARAMS, ANY) \
     REAL(params.M, PARAMS, ANY) \
@@ -182,7 +183,8 @@ enum {
  * RuntimeConfig() (vsa2_runtime_config_default takes dt from its argument). */
 #define VSA2_RUNTIME_CONFIG_DEFAULTS(DEFAULT) \
     DEFAULT(params.r_over_l, VSA2_R(1.75)) \
-    DEFAULT(params.k, VSA2_R(500.0)) \
+    DEFAULT(params.k1, VSA2_R(500.0)) \
+    DEFAULT(params.k2, VSA2_R(500.0)) \
     DEFAULT(params.B, VSA2_R(7.3)) \
     DEFAULT(params.D, VSA2_R(0.0)) \
     DEFAULT(params.M, VSA2_R(0.1)) \

@@ -259,8 +259,8 @@ RUNTIME_CONFIG: tuple[ConfigField, ...] = (
     ConfigField("params", "params", 1, "model parameters (vsa2_params_check)",
                 Predicate("rt_rule_params(c, d)", "see vsa2_params_check"), PAPER),
     ConfigField("ref", "ref", 2, "free-motion reference (18), see vsa2.h",
-                Predicate("rt_rule_ref(c, d)", "finite, with sigma_d between sigma_min = 4 sigma(0) and "
-                          "4 sigma(phi_guard) (robust law: 4 sigma(phi_lo) and 4 sigma(phi_hi))", _STIFFNESS), Reference()),
+                Predicate("rt_rule_ref(c, d)", "finite, with sigma_d between sigma_min = S(0) and "
+                          "S(phi_guard), S(a) = 2 (sigma_1(a) + sigma_2(a)) (robust law: S(phi_lo) and S(phi_hi))", _STIFFNESS), Reference()),
     ConfigField("dt", "real", 3, "control period", gt(0.0), 1e-4, "s"),
     ConfigField("kq", "real", 4, "tracking gains (13) of q, lowest order first",
                 Predicate("rt_rule_hurwitz(c->kq, VSA2_NKQ)", "s^4 + kq3 s^3 + kq2 s^2 + kq1 s + kq0 Hurwitz"),
@@ -276,8 +276,8 @@ RUNTIME_CONFIG: tuple[ConfigField, ...] = (
     ConfigField("r_filter_hz", "real", 10, "first-order low-pass of the residual for detection and telemetry, "
                 "0 = off (the reaction law always uses the unfiltered r)", ge(0.0), 0.0, "Hz"),
     ConfigField("sigma_react", "real", 11, "stiffness target after detection",
-                Predicate("rt_rule_sigma_react(c, d)", "sigma_min = 4 sigma(0) < sigma_react < 4 sigma(phi_guard) "
-                          "(robust law: 4 sigma(phi_lo) < sigma_react < 4 sigma(phi_hi))",
+                Predicate("rt_rule_sigma_react(c, d)", "sigma_min = S(0) < sigma_react < S(phi_guard) "
+                          "(robust law: S(phi_lo) < sigma_react < S(phi_hi))",
                           _STIFFNESS), 2000.0, "torque/rad"),
     ConfigField("t_drop", "real", 12, "duration of the smooth (C2, monotone) stiffness drop from the reference "
                 "at detection to sigma_react, 0 = a step (a drop shorter than one period would skip samples "
