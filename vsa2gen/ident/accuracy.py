@@ -57,21 +57,46 @@ def summarise(rows: list[dict]) -> dict:
     return out
 
 
-def run(study: Study, out: Path | None = None, progress: bool = False) -> dict:
+def _one(args: tuple[Study, int]) -> dict:
+    return one(*args)
+
+
+def run(study: Study, out: Path | None = None, progress: bool = False, jobs: int = 1) -> dict:
+    """The study on `jobs` processes; with `out`, the JSON is rewritten every 10 devices (a partial
+    result survives an interrupted run)."""
     t0 = time.perf_counter()
-    rows = []
-    for i in range(study.devices):
-        rows.append(one(study, i))
-        if progress:
-            print(f"\rdevice {i + 1}/{study.devices}", end="", flush=True)
+    rows: list[dict] = []
+
+    def result() -> dict:
+        return {"devices": len(rows), "seed": study.seed, "preset": study.preset,
+                "summary": summarise(rows), "rows": rows, "wall_s": time.perf_counter() - t0}
+
+    def save() -> None:
+        if out is not None:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            out.write_text(json.dumps(result(), indent=1))
+
+    work = [(study, i) for i in range(study.devices)]
+    if jobs > 1:
+        import multiprocessing
+
+        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+            it = pool.imap(_one, work)
+            for row in it:
+                rows.append(row)
+                if len(rows) % 10 == 0:
+                    save()
+    else:
+        for w in work:
+            rows.append(_one(w))
+            if len(rows) % 10 == 0:
+                save()
+            if progress:
+                print(f"\rdevice {len(rows)}/{study.devices}", end="", flush=True)
     if progress:
         print()
-    result = {"devices": study.devices, "seed": study.seed, "preset": study.preset,
-              "summary": summarise(rows), "rows": rows, "wall_s": time.perf_counter() - t0}
-    if out is not None:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(result, indent=1))
-    return result
+    save()
+    return result()
 
 
 def markdown(result: dict) -> str:
@@ -88,13 +113,14 @@ def markdown(result: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """python -m vsa2gen.ident.accuracy [DEVICES] [OUT.json]: the study, its table on stdout."""
+    """python -m vsa2gen.ident.accuracy [DEVICES] [OUT.json] [JOBS]: the study, its table on stdout."""
     import sys
 
     argv = sys.argv[1:] if argv is None else argv
     n = int(argv[0]) if argv else Study.devices
     out = Path(argv[1]) if len(argv) > 1 else None
-    res = run(Study(devices=n), out, progress=sys.stderr.isatty())
+    jobs = int(argv[2]) if len(argv) > 2 else 1
+    res = run(Study(devices=n), out, progress=sys.stderr.isatty(), jobs=jobs)
     print(markdown(res), end="")
     print(f"wall {res['wall_s']:.0f} s", file=sys.stderr)
     return 0 if all(math.isfinite(v["rms_z"]) for v in res["summary"].values()) else 1

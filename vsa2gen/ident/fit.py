@@ -37,7 +37,7 @@ class FitOptions:
     """sigma_motor, sigma_link: kernel widths [s]; stride: output spacing [samples] (None: a quarter
     third of the narrower kernel); block: time block of the covariance [s]; min_duration [s]."""
 
-    sigma_motor: float = 0.015
+    sigma_motor: float = 0.020
     sigma_link: float = 0.012
     stride: int | None = None
     block: float = 0.25
