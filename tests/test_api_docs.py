@@ -1,5 +1,5 @@
 """Every public function, method and class of the Python API (vsa2gen.compiled, runtime, runtime_spec, checks,
-vsa2gen.sim and vsa2gen.campaign) has a docstring and type hints on its arguments and return value."""
+vsa2gen.sim, vsa2gen.campaign and vsa2gen.ident) has a docstring and type hints on its arguments and return value."""
 from __future__ import annotations
 
 import ast
@@ -9,7 +9,7 @@ import vsa2gen
 
 PKG = Path(vsa2gen.__file__).resolve().parent
 MODULES = [PKG / "compiled.py", PKG / "runtime.py", PKG / "runtime_spec.py", PKG / "checks.py", *sorted((PKG / "sim").rglob("*.py")),
-           *sorted((PKG / "campaign").rglob("*.py"))]
+           *sorted((PKG / "campaign").rglob("*.py")), *sorted((PKG / "ident").rglob("*.py"))]
 
 
 def _missing(path: Path) -> list[str]:

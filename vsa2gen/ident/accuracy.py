@@ -25,6 +25,8 @@ TARGETS = {"r_over_l": 0.01, "k1": 0.01, "k2": 0.01, "B": 0.03, "Dq": 0.03, "mgd
 
 @dataclass(frozen=True)
 class Study:
+    """The study's settings: number of devices, seed, nominal preset, excitation plan."""
+
     devices: int = 200
     seed: int = 2026
     preset: str = "paper"

@@ -20,6 +20,7 @@ problem, exit code 2. Method and measured accuracy: docs/identify.md."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the `identify` and `excite` subcommands to the CLI's subparsers."""
     p = sub.add_parser("identify", help="fit a device's parameters to logged runs (docs/identify.md)",
                        description=_IDENTIFY_DOC, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("logs", nargs="+", type=Path, metavar="LOG", help="log files (.csv or .npz) of one device")
@@ -47,6 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_identify(args: argparse.Namespace) -> int:
+    """`vsa2gen identify`: read and check the logs, fit, write the parameter file (and the report)."""
     from . import fit, logs, result
 
     nominal = params_mod.preset(args.preset)
@@ -68,6 +70,7 @@ def run_identify(args: argparse.Namespace) -> int:
 
 
 def run_excite(args: argparse.Namespace) -> int:
+    """`vsa2gen excite`: the plan, checked and its expected stddevs measured on a simulated device."""
     from . import excite, fit
 
     device = params_mod.load(args.params) if args.params is not None else params_mod.preset(args.preset or "paper")

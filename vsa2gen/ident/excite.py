@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -124,10 +125,12 @@ class Recorder:
 
     @property
     def quantum(self) -> float:
+        """One encoder step [rad]."""
         return 2 * math.pi / 2**self.bits
 
 
 def quantise(x: np.ndarray, quantum: float) -> np.ndarray:
+    """x [rad] rounded to the encoder's steps of `quantum` [rad] (a new array)."""
     return np.round(np.asarray(x) / quantum) * quantum
 
 
@@ -189,7 +192,7 @@ def check_limits(log: Log, device: Params, phi_guard: float = PHI_GUARD, tau_max
     return {"max_abs_phi_rad": phi, "max_abs_tau": tau, "phi_guard_rad": phi_guard, "tau_max": tau_max}
 
 
-def write_plan(path, pl: Plan) -> None:
+def write_plan(path: "str | Path", pl: Plan) -> None:
     """The plan as CSV: t,theta1_ref,theta2_ref (s, rad), full float precision."""
     data = np.column_stack([pl.t, pl.theta_ref])
     with open(path, "w", newline="") as fh:

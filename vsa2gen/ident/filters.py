@@ -38,6 +38,7 @@ class Kernel:
 
     @classmethod
     def gaussian(cls, sigma_t: float, dt: float) -> "Kernel":
+        """The kernels of width sigma_t [s] at step dt [s] (sigma_t >= 2 dt), reaching SUPPORT sigma_t."""
         if not (sigma_t > 0 and dt > 0 and sigma_t >= 2 * dt):
             raise ValueError(f"filter width sigma_t = {sigma_t} s is invalid: must be >= 2 sample periods ({2 * dt} s)")
         half = int(math.ceil(SUPPORT * sigma_t / dt)) + 1

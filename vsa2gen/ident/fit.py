@@ -75,6 +75,7 @@ class Fit:
 
     @property
     def stddev(self) -> dict[str, float]:
+        """One standard deviation per parameter (the covariance's diagonal), by name."""
         return {n: float(math.sqrt(max(self.cov[i, i], 0.0))) for i, n in enumerate(NAMES)}
 
 
@@ -148,7 +149,8 @@ class Problem:
             out.append(sides)
         return out
 
-    def equations(self, theta: np.ndarray, jac: bool = False):
+    def equations(self, theta: np.ndarray, jac: bool = False
+                  ) -> list[np.ndarray] | tuple[list[np.ndarray], list[np.ndarray]]:
         """Unweighted residuals per equation (3 arrays over all rows) and, with jac, their Jacobians."""
         rho, k1, k2, B, D, M, Dq, mgd = theta
         res = [[], [], []]
@@ -168,6 +170,7 @@ class Problem:
 
     @property
     def blocks(self) -> np.ndarray:
+        """The covariance block of every row of one equation (rows of all logs, in order)."""
         return np.concatenate([r.block for r in self.rows])
 
 

@@ -37,13 +37,16 @@ class Log:
 
     @property
     def dt(self) -> float:
+        """The (median) sample period [s]."""
         return float(np.median(np.diff(self.t)))
 
     @property
     def duration(self) -> float:
+        """t[-1] - t[0] [s]."""
         return float(self.t[-1] - self.t[0])
 
     def column(self, name: str) -> np.ndarray:
+        """The column `name` of COLUMNS."""
         return getattr(self, name)
 
 

@@ -9,6 +9,7 @@ from .fit import EQUATIONS, NAMES, Fit
 
 
 def write(out: Path, res: Fit, sources: list[str], params_file: Path) -> Path:
+    """Write out/identify.md and its plots springs.png, link.png, residuals.png; returns the markdown's path."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -18,6 +18,7 @@ def _num(v: float) -> str:
 
 
 def to_toml(res: Fit, sources: list[str]) -> str:
+    """The parameter file's text for the fit `res` of the logs `sources`."""
     sd = res.stddev
     d = np.sqrt(np.maximum(np.diag(res.cov), 1e-300))
     corr = res.cov / np.outer(d, d)
@@ -36,6 +37,7 @@ def to_toml(res: Fit, sources: list[str]) -> str:
 
 
 def write(path: Path | str, res: Fit, sources: list[str]) -> Path:
+    """Write the parameter file (module docstring); returns its path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(to_toml(res, sources))
