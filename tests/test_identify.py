@@ -165,6 +165,10 @@ def test_unidentifiable_logs_name_what_is_missing(tmp_path) -> None:
     fixed = logs.Log("fixed", flat.t, flat.theta1, flat.theta2, np.zeros_like(flat.q), flat.tau1, flat.tau2)
     with pytest.raises(fit.Unidentifiable, match="no link motion"):
         fit.fit([fixed], PAPER)
+    # The link swings a little and nothing else moves fast: M comes out too vague (36 %) to report.
+    slow = excite.record(excite.plan(excite.PlanSpec(duration=5.0, common=1e-5, swing=0.015, motor=1e-5)), dev)
+    with pytest.raises(fit.Unidentifiable, match=r"not identifiable from these logs: M \("):
+        fit.fit([slow], PAPER)
 
 
 def test_excite_writes_a_plan_within_the_limits(tmp_path: Path, capsys) -> None:

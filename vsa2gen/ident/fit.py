@@ -30,6 +30,7 @@ from .spring import f_and_drho
 
 NAMES = tuple(s.name for s in ALL_PARAMS)   # r_over_l, k1, k2, B, D, M, Dq, mgd: theta's order
 EQUATIONS = ("motor1", "motor2", "link")
+MAX_RELATIVE_STDDEV = 0.2   # above this a parameter is reported as not identifiable
 
 
 @dataclass(frozen=True)
@@ -271,5 +272,12 @@ def fit(logs: list[Log], nominal: Params, options: FitOptions = FitOptions(), qu
     meat = (scores.T @ scores + 0.5 * (cross + cross.T)) * (nb / max(nb - 8, 1))
     cov = H_inv @ meat @ H_inv
     params = Params(**dict(zip(NAMES, (float(v) for v in theta))), units=nominal.units)
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    # D may be 0; every other parameter must come out with a usable relative precision.
+    vague = [f"{n} ({100 * sd[i] / abs(theta[i]):.3g} %)" for i, n in enumerate(NAMES)
+             if n != "D" and not sd[i] <= MAX_RELATIVE_STDDEV * abs(theta[i])]
+    if vague:
+        raise Unidentifiable(f"not identifiable from these logs: {', '.join(vague)} relative stddev above "
+                             f"{MAX_RELATIVE_STDDEV:.0%}; record a longer or richer excitation (vsa2gen excite)")
     return Fit(params, theta, cov, {e: float(np.sqrt(np.mean(x * x))) for e, x in zip(EQUATIONS, res)},
                rows=res[0].size, blocks=nb, options=options, detail={"problem": prob, "weights": w})
