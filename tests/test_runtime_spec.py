@@ -21,6 +21,7 @@ import pytest
 from vsa2gen import compiled, runtime, runtime_spec
 from vsa2gen.params import PAPER, PRESETS
 from vsa2gen.paths import repo_root
+from vsa2gen.spec import ParamSpec
 
 ROOT = repo_root()
 CC = shutil.which("cc") or shutil.which("gcc")
@@ -286,3 +287,12 @@ def test_every_field_is_in_the_docs_table() -> None:
     table = table[:table.index("\n\n")]
     named = {n for row in table.splitlines()[2:] for n in re.findall(r"`(\w+)`", row.split("|")[1])}
     assert named == {f.name for f in runtime_spec.RUNTIME_CONFIG} | {o.name for o in runtime_spec.OTHER_IDS}
+
+
+def test_defaults_of_another_geometrys_parameters() -> None:
+    """A parameter the default Params lacks (a geometry of its own) takes its ParamSpec default;
+    the four-bar's come from params.PAPER."""
+    specs = [ParamSpec("r_over_l", "R/L", "", 1.0, default=9.0), ParamSpec("zz", "toy", "", default=3.0)]
+    got = dict(runtime_spec.default_elements(runtime_spec.RUNTIME_CONFIG, specs, ["q_init"]))
+    assert got["params.r_over_l"] == "VSA2_R(1.75)" and got["params.zz"] == "VSA2_R(3.0)"
+    assert got["ref.q_init"] == "VSA2_R(0.0)" and "dt" not in got and got["law"] == "VSA2_LAW_PAPER"

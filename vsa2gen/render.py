@@ -116,7 +116,7 @@ def render(geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
         "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),
         "presets": _presets(geometry, specs),
     }
-    rt_ctx = {"info": ctx["info"], **runtime_spec.c_context([s.name for s in specs], REFERENCE_FIELDS)}
+    rt_ctx = {"info": ctx["info"], **runtime_spec.c_context(specs, REFERENCE_FIELDS)}
     return {"vsa2.h": render_header(env.get_template("vsa2.h.jinja"), ctx),
             "vsa2.c": env.get_template("vsa2.c.jinja").render(ctx),
             "vsa2_runtime_config.h": env.get_template("vsa2_runtime_config.h.jinja").render(rt_ctx)}

@@ -22,6 +22,7 @@ from typing import Any, Iterable, Sequence
 
 from . import gains
 from .params import PAPER, Reference
+from .spec import ParamSpec
 
 KINDS = ("params", "ref", "real", "int", "enum")
 
@@ -381,15 +382,16 @@ def elements(table: Sequence[ConfigField], param_names: Sequence[str],
 DEFAULT_ARGUMENT = "dt"
 
 
-def default_elements(table: Sequence[ConfigField], param_names: Sequence[str],
+def default_elements(table: Sequence[ConfigField], param_specs: Sequence[ParamSpec],
                      ref_names: Sequence[str]) -> list[tuple[str, str]]:
-    """(C member path, C literal) of every element's default but DEFAULT_ARGUMENT's, in declaration order."""
+    """(C member path, C literal) of every element's default but DEFAULT_ARGUMENT's, in declaration
+    order. A parameter the default Params lacks (another geometry's) takes its ParamSpec default."""
     out = []
     for f in table:
         if f.name == DEFAULT_ARGUMENT:
             continue
         if f.kind == "params":
-            out += [(f"{f.name}.{n}", c_real(getattr(f.default, n))) for n in param_names]
+            out += [(f"{f.name}.{p.name}", c_real(getattr(f.default, p.name, p.default))) for p in param_specs]
         elif f.kind == "ref":
             vals = asdict(f.default)
             out += [(f"{f.name}.{n}", c_real(vals[n])) for n in ref_names]
@@ -416,11 +418,13 @@ def comment_lines(f: ConfigField, width: int = 74) -> list[str]:
     return textwrap.wrap(f"{law}{f.doc}{unit}; {f.range_text}", width)
 
 
-def c_context(param_names: Iterable[str], ref_names: Iterable[str],
+def c_context(param_specs: Iterable[ParamSpec], ref_names: Iterable[str],
               table: Sequence[ConfigField] = RUNTIME_CONFIG) -> dict[str, Any]:
-    """What templates/vsa2_runtime_config.h.jinja renders."""
+    """What templates/vsa2_runtime_config.h.jinja renders, for the parameters `param_specs` (the
+    geometry's and the model's, in struct order) and the reference fields `ref_names`."""
     validate(table)
-    pn, rn = list(param_names), list(ref_names)
+    ps, rn = list(param_specs), list(ref_names)
+    pn = [p.name for p in ps]
     ids = sorted([(f.id, f.id_name) for f in table] + [(o.id, o.id_name) for o in OTHER_IDS])
     law = by_name("law", table)
     return {
@@ -430,7 +434,7 @@ def c_context(param_names: Iterable[str], ref_names: Iterable[str],
         "enums": [(f, [(f.enum_name(v), i) for i, v in enumerate(f.values)]) for f in table if f.kind == "enum"],
         "law_names": [v.upper() for v in law.values],
         "elements": elements(table, pn, rn),
-        "defaults": default_elements(table, pn, rn),
+        "defaults": default_elements(table, ps, rn),
         "rules": [(f, f.rule.c_code(f.name)) for f in check_order(table)],
         "comment_lines": comment_lines,
     }
