@@ -3,9 +3,10 @@
  * VSA-II arm (reference clock, momentum observer, collision detection, free-motion /
  * reaction switching, smooth stiffness drop, deflection guard, torque saturation, faults).
  *
- * Hand-written, C99, only <math.h> and vsa2.h, no allocation, no static mutable state.
- * Everything stateful lives in the caller-allocated vsa2_runtime, configured once by
- * vsa2_runtime_init(). Full documentation: docs/runtime.md.
+ * Hand-written, C99, only <math.h>, vsa2.h and the generated vsa2_runtime_config.h, no
+ * allocation, no static mutable state. Everything stateful lives in the caller-allocated
+ * vsa2_runtime, configured once by vsa2_runtime_init() (vsa2_runtime_config_default() gives the
+ * documented configuration). Full documentation: docs/runtime.md.
  *
  * Timing: step k (k = 0, 1, ...) runs at t_k = k dt with the state measured at t_k and
  * returns the torques to hold over [t_k, t_k + dt). Step 0 anchors the observer at its
