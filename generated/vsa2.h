@@ -25,7 +25,7 @@
  * VSA2_E_NONFINITE (an overflow of finite inputs is VSA2_E_RANGE). Misuse (a null pointer,
  * an uninitialised observer) is reported first, as VSA2_E_RANGE.
  *   VSA2_E_NONFINITE  an input (params, state, gains, references, r, t) is NaN or inf
- *   VSA2_E_RANGE      invalid parameter (r_over_l > 1; k > 0; B > 0; D >= 0; M > 0; Dq >= 0),
+ *   VSA2_E_RANGE      invalid parameter (r_over_l > 1; k1 > 0; k2 > 0; B > 0; D >= 0; M > 0; Dq >= 0),
  *                     a deflection |theta_i - q| >= phi_max, a null pointer, an observer not
  *                     initialised, or a result that would overflow (near phi_max the
  *                     derivatives of beta grow without bound)
@@ -103,7 +103,8 @@ typedef double vsa2_real;
 /* vsa2gen:api-begin (this block is also the cffi declaration; keep it free of macros) */
 typedef struct {
     vsa2_real r_over_l; /* R/L of the four-bar linkage [1], > 1 */
-    vsa2_real k;        /* spring stiffness [torque/rad], > 0 */
+    vsa2_real k1;       /* spring stiffness of side 1 [torque/rad], > 0 */
+    vsa2_real k2;       /* spring stiffness of side 2 [torque/rad], > 0 */
     vsa2_real B;        /* motor inertia (each motor) [inertia], > 0 */
     vsa2_real D;        /* motor viscous friction [torque s/rad], >= 0 */
     vsa2_real M;        /* link inertia [inertia], > 0 */
@@ -144,10 +145,11 @@ int vsa2_params_check(const vsa2_params *p);
 /* Deflection limit phi_max [rad] of the geometry: the model holds for |theta_i - q| < phi_max. */
 int vsa2_phi_max(const vsa2_params *p, vsa2_real *phi_max);
 
-/* One side of the transmission at deflection phi [rad]:
+/* Side `side` (1 or 2, spring constant k1 or k2) of the transmission at deflection phi [rad]:
  * s = {beta [rad], T = k beta beta' [torque], sigma = T' [torque/rad], sigma' [torque/rad^2],
- *      sigma'' [torque/rad^3]}. The device stiffness is 2*(sigma(phi1) + sigma(phi2)). */
-int vsa2_spring(const vsa2_params *p, vsa2_real phi, vsa2_real s[5]);
+ *      sigma'' [torque/rad^3]}. The device stiffness is 2*(sigma_1(phi1) + sigma_2(phi2)).
+ * Another side is misuse: VSA2_E_RANGE (before non-finite inputs, as a null pointer). */
+int vsa2_spring(const vsa2_params *p, int side, vsa2_real phi, vsa2_real s[5]);
 
 /* y = {q, dq, ddq, d3q, sigma, dsigma} (derivatives of q in rad/s^k, sigma in torque/rad and
  * torque/(rad s)); (d4q, ddsigma) = b + A*tau, b[2], A row-major 2x2. */
@@ -228,13 +230,13 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_
 
 /* Every field of vsa2_params / vsa2_refparams in struct order, as X(name), for code that visits
  * each one (c_runtime copies and clears them with these): a new parameter reaches that code. */
-#define VSA2_PARAMS_FIELDS(X) X(r_over_l) X(k) X(B) X(D) X(M) X(Dq) X(mgd)
+#define VSA2_PARAMS_FIELDS(X) X(r_over_l) X(k1) X(k2) X(B) X(D) X(M) X(Dq) X(mgd)
 #define VSA2_REFPARAMS_FIELDS(X) X(q_init) X(q_amp) X(a) X(t_mid) X(sigma_init) X(sigma_drop)
 
 /* The parameter presets of vsa2gen.params as initializers in struct order, e.g.
  * `static const vsa2_params P = VSA2_PARAMS_PAPER;` (PAPER: the paper's identified data, Sect. V). */
-#define VSA2_PARAMS_PAPER {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0), VSA2_R(14.715)}
-#define VSA2_PARAMS_PAPER_M1 {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(1.0), VSA2_R(100.0), VSA2_R(14.715)}
+#define VSA2_PARAMS_PAPER {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0), VSA2_R(14.715)}
+#define VSA2_PARAMS_PAPER_M1 {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(1.0), VSA2_R(100.0), VSA2_R(14.715)}
 
 /* Array sizes of the API above, for callers' arrays and the library's loops (the api block writes
  * them as numbers: it is also the cffi declaration; tests/test_core_sizes.py checks they agree). */
