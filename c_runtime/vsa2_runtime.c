@@ -275,9 +275,7 @@ int vsa2_runtime_config_default(vsa2_runtime_config *cfg, vsa2_real dt)
 #define RT_DEFAULT(m, v) cfg->m = v;
     VSA2_RUNTIME_CONFIG_DEFAULTS(RT_DEFAULT)
 #undef RT_DEFAULT
-    /* The table's default period replaced by the caller's (cppcheck sees the first store as dead). */
-    /* cppcheck-suppress redundantAssignment */
-    cfg->dt = dt;
+    cfg->dt = dt; /* VSA2_RUNTIME_CONFIG_DEFAULTS leaves dt out: it is the argument */
     rc = rt_check(cfg, &field, &d);
     if (rc != VSA2_OK) {
         rt_zero_config(cfg);

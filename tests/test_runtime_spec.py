@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from vsa2gen import compiled, runtime, runtime_spec
-from vsa2gen.params import PAPER, PRESETS
+from vsa2gen.params import ALL_PARAMS, PAPER, PRESETS, REFERENCE_FIELDS
 from vsa2gen.paths import repo_root
 from vsa2gen.spec import ParamSpec
 
@@ -82,10 +82,23 @@ def rl(request):
     return runtime.load_runtime(request.param)
 
 
-def _c_values(c) -> list[float]:
+def _fwtools():
     sys.path.insert(0, str(ROOT / "firmware"))
     import fwtools  # the replay's element order: every scalar of the struct
-    return fwtools.config_values(c)
+    return fwtools
+
+
+def _c_values(c) -> list[float]:
+    return _fwtools().config_values(c)
+
+
+def test_element_list_covers_the_struct(rl) -> None:
+    """The elements (and so the copy, clear, finiteness check and replay) account for every byte of
+    vsa2_runtime_config: reals times sizeof(vsa2_real) plus ints times sizeof(int)."""
+    kinds = [k for _, k, _ in runtime_spec.elements(runtime_spec.RUNTIME_CONFIG, [p.name for p in ALL_PARAMS],
+                                                    REFERENCE_FIELDS)]
+    size = kinds.count("real") * rl.ffi.sizeof(rl.real) + kinds.count("int") * rl.ffi.sizeof("int")
+    assert size == rl.ffi.sizeof("vsa2_runtime_config") and len(kinds) == _fwtools().CFG_N
 
 
 @pytest.mark.skipif(ROOT is None, reason="needs the source checkout")
@@ -95,11 +108,11 @@ def test_c_defaults_equal_python_defaults_field_by_field(rl, dt) -> None:
     assert rl.lib.vsa2_runtime_config_default(c, dt) == OK
     want = rl.config(runtime.RuntimeConfig(dt=dt))
     got_v, want_v = _c_values(c), _c_values(want)
-    assert len(got_v) == 43 and got_v == want_v  # both the same rounding of the same double
+    assert len(got_v) == _fwtools().CFG_N and got_v == want_v  # the same rounding of the same double
     assert c.dt == want.dt and c.law == 0 and c.reaction_enabled == 1
     # Independent spot checks against the paper's numbers (Sect. V) and the derived gains.
-    assert (c.params.r_over_l, c.params.k, c.params.M, list(c.kq)) == (1.75, 500.0, rl.dtype(0.1),
-                                                                      [360000.0, 60000.0, 3700.0, 100.0])
+    assert (c.params.r_over_l, c.params.k1, c.params.k2, c.params.M, list(c.kq)) == (
+        1.75, 500.0, 500.0, rl.dtype(0.1), [360000.0, 60000.0, 3700.0, 100.0])
     assert rl.lib.vsa2_runtime_config_check(c, rl.ffi.NULL) == OK
 
 
@@ -124,7 +137,8 @@ def test_paper_preset_macro_is_the_python_preset() -> None:
         line = next(ln for ln in text.splitlines() if ln.startswith(f"#define VSA2_PARAMS_{name.upper().replace('-', '_')} "))
         values = [float(v) for v in line.replace("VSA2_R(", "").replace(")", "").split("{")[1].rstrip("}").split(",")]
         assert values == list(p.as_tuple())
-    assert PAPER.as_tuple() == (1.75, 500.0, 7.3, 0.0, 0.1, 100.0, 14.715)
+    assert {k: v for k, v in PAPER.as_dict().items() if k != "units"} == {
+        "r_over_l": 1.75, "k1": 500.0, "k2": 500.0, "B": 7.3, "D": 0.0, "M": 0.1, "Dq": 100.0, "mgd": 14.715}
 
 
 # -- a new field, in a temporary copy -------------------------------------------------------------
@@ -171,7 +185,7 @@ def test_new_field_reaches_the_c_header(copy) -> None:
 
 
 def test_new_field_reaches_python(copy) -> None:
-    out = _python(copy, copy / "build", """
+    out = _python(copy, copy / "build", f"BASE_N = {_fwtools().CFG_N}\n" + textwrap.dedent("""
         import math
         from dataclasses import fields
         from vsa2gen import runtime
@@ -181,7 +195,7 @@ def test_new_field_reaches_python(copy) -> None:
         assert "x_test: (robust law) spec propagation test [s]; in [0.1, 0.9)." in runtime.RuntimeConfig.__doc__
         assert runtime.CONFIG_FIELDS[26] == ("x_test", "in [0.1, 0.9)")
         assert runtime.CONFIG_FIELDS[27] == ("mode_test", "'off' or 'on'")
-        assert fwtools.CFG_N == 45 and fwtools.CONFIG_ELEMENTS[-2:] == ["x_test", "mode_test"]
+        assert fwtools.CFG_N == BASE_N + 2 and fwtools.CONFIG_ELEMENTS[-2:] == ["x_test", "mode_test"]
         for prec in ("f64", "f32"):
             rl = runtime.load_runtime(prec)
             c = rl.config(runtime.RuntimeConfig(x_test=0.5, mode_test="off"))
@@ -206,7 +220,7 @@ def test_new_field_reaches_python(copy) -> None:
             runtime.RuntimeConfig(mode_test="auto")
         except ValueError as e:
             print(e)
-        """)
+        """))
     assert out.count("runtime config field x_test=0.95 is invalid (VSA2_E_RANGE): must be in [0.1, 0.9)") == 2
     assert out.count("runtime config field x_test=0.05 is invalid (VSA2_E_RANGE)") == 2
     assert out.count("runtime config field x_test=nan is invalid: must be finite") == 2
