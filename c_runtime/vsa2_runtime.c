@@ -124,7 +124,7 @@ static int rt_sigma_both(const vsa2_params *p, vsa2_real a, vsa2_real *sigma)
     if (rc == VSA2_OK) {
         rc = vsa2_spring(p, 2, a, s2);
     }
-    *sigma = VSA2_R(2.0) * (s1[2] + s2[2]);
+    *sigma = rc == VSA2_OK ? VSA2_R(2.0) * (s1[2] + s2[2]) : VSA2_R(0.0);
     return rc;
 }
 

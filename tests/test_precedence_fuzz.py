@@ -28,7 +28,7 @@ def _finite(lib, *arrays) -> bool:
 
 def _params(lib, v):
     s = lib.ffi.new("vsa2_params *")
-    for name, fv in zip(("r_over_l", "k", "B", "D", "M", "Dq", "mgd"), cast(lib, v)):
+    for name, fv in zip(("r_over_l", "k1", "k2", "B", "D", "M", "Dq", "mgd"), cast(lib, v)):
         setattr(s, name, float(fv))
     return s
 
@@ -162,7 +162,7 @@ def test_runtime_precedence(rl) -> None:
     @given(v=_inputs(base, {"params": 0.05, "reals": 0.05, "x0": 1e-2, "x": 1e-2}))
     def check(v) -> None:
         c = rl.ffi.new("vsa2_runtime_config *", c0[0])
-        for name, e in zip(("r_over_l", "k", "B", "D", "M", "Dq", "mgd"), cast(rl, v["params"])):
+        for name, e in zip(("r_over_l", "k1", "k2", "B", "D", "M", "Dq", "mgd"), cast(rl, v["params"])):
             setattr(c.params, name, float(e))
         for name, e in zip(("q_init", "q_amp", "a", "t_mid", "sigma_init", "sigma_drop"), cast(rl, v["ref"])):
             setattr(c.ref, name, float(e))

@@ -19,16 +19,20 @@ from pathlib import Path
 import pytest
 
 from vsa2gen import compiled, runtime, runtime_spec
-from vsa2gen.params import PAPER, PRESETS
+from vsa2gen.params import ALL_PARAMS, PAPER, PRESETS, REFERENCE_FIELDS
 from vsa2gen.paths import repo_root
 
 ROOT = repo_root()
 CC = shutil.which("cc") or shutil.which("gcc")
 OK, E_NONFINITE, E_RANGE = 0, -1, -2
 # Two new fields: a real of the robust law, and an enum of every law.
-NEW_FIELDS = ('    ConfigField("x_test", "real", 26, "spec propagation test", Interval(0.1, 0.9, lo_open=False), 0.25, "s",\n'
+# The two test fields take the next free ids after the real table's (new fields keep arriving).
+ID1 = max([f.id for f in runtime_spec.RUNTIME_CONFIG] + [o.id for o in runtime_spec.OTHER_IDS]) + 1
+ID2 = ID1 + 1
+LAST = max(runtime_spec.RUNTIME_CONFIG, key=lambda f: f.id)
+NEW_FIELDS = (f'    ConfigField("x_test", "real", {ID1}, "spec propagation test", Interval(0.1, 0.9, lo_open=False), 0.25, "s",\n'
               '                law="robust"),\n'
-              '    ConfigField("mode_test", "enum", 27, "enum propagation test", OneOf(("off", "on")), "on",\n'
+              f'    ConfigField("mode_test", "enum", {ID2}, "enum propagation test", OneOf(("off", "on")), "on",\n'
               '                values=("off", "on")),\n')
 
 
@@ -81,6 +85,11 @@ def rl(request):
     return runtime.load_runtime(request.param)
 
 
+def fwtools_elements() -> list[str]:
+    return [m for m, _, _ in runtime_spec.elements(runtime_spec.RUNTIME_CONFIG, [p.name for p in ALL_PARAMS],
+                                                   REFERENCE_FIELDS)]
+
+
 def _c_values(c) -> list[float]:
     sys.path.insert(0, str(ROOT / "firmware"))
     import fwtools  # the replay's element order: every scalar of the struct
@@ -94,10 +103,10 @@ def test_c_defaults_equal_python_defaults_field_by_field(rl, dt) -> None:
     assert rl.lib.vsa2_runtime_config_default(c, dt) == OK
     want = rl.config(runtime.RuntimeConfig(dt=dt))
     got_v, want_v = _c_values(c), _c_values(want)
-    assert len(got_v) == 43 and got_v == want_v  # both the same rounding of the same double
+    assert len(got_v) == len(fwtools_elements()) and got_v == want_v  # both the same rounding of the same double
     assert c.dt == want.dt and c.law == 0 and c.reaction_enabled == 1
     # Independent spot checks against the paper's numbers (Sect. V) and the derived gains.
-    assert (c.params.r_over_l, c.params.k, c.params.M, list(c.kq)) == (1.75, 500.0, rl.dtype(0.1),
+    assert (c.params.r_over_l, c.params.k1, c.params.k2, c.params.M, list(c.kq)) == (1.75, 500.0, 500.0, rl.dtype(0.1),
                                                                       [360000.0, 60000.0, 3700.0, 100.0])
     assert rl.lib.vsa2_runtime_config_check(c, rl.ffi.NULL) == OK
 
@@ -123,7 +132,7 @@ def test_paper_preset_macro_is_the_python_preset() -> None:
         line = next(ln for ln in text.splitlines() if ln.startswith(f"#define VSA2_PARAMS_{name.upper().replace('-', '_')} "))
         values = [float(v) for v in line.replace("VSA2_R(", "").replace(")", "").split("{")[1].rstrip("}").split(",")]
         assert values == list(p.as_tuple())
-    assert PAPER.as_tuple() == (1.75, 500.0, 7.3, 0.0, 0.1, 100.0, 14.715)
+    assert PAPER.as_tuple() == (1.75, 500.0, 500.0, 7.3, 0.0, 0.1, 100.0, 14.715)
 
 
 # -- a new field, in a temporary copy -------------------------------------------------------------
@@ -159,7 +168,7 @@ def _python(copy: Path, build: Path, script: str) -> str:
 def test_new_field_reaches_the_c_header(copy) -> None:
     h = (copy / "generated" / "vsa2_runtime_config.h").read_text()
     assert "    /* robust law: spec propagation test [s]; in [0.1, 0.9) */\n    vsa2_real x_test;\n" in h
-    assert "VSA2_CFG_SAFE_RATE = 25,\n    VSA2_CFG_X_TEST = 26,\n    VSA2_CFG_MODE_TEST = 27\n};" in h
+    assert f"{LAST.id_name} = {LAST.id},\n    VSA2_CFG_X_TEST = {ID1},\n    VSA2_CFG_MODE_TEST = {ID2}\n}};" in h
     assert "REAL(x_test, X_TEST, ROBUST)" in h and "DEFAULT(x_test, VSA2_R(0.25))" in h
     assert "RULE(X_TEST, ROBUST, ((c->x_test >= VSA2_R(0.1) && c->x_test < VSA2_R(0.9)) ? VSA2_OK : VSA2_E_RANGE))" in h
     assert "    int mode_test;\n} vsa2_runtime_config;" in h
@@ -170,7 +179,8 @@ def test_new_field_reaches_the_c_header(copy) -> None:
 
 
 def test_new_field_reaches_python(copy) -> None:
-    out = _python(copy, copy / "build", """
+    base_n = len(runtime_spec.elements(runtime_spec.RUNTIME_CONFIG, [f.name for f in ALL_PARAMS], REFERENCE_FIELDS))
+    out = _python(copy, copy / "build", f"""
         import math
         from dataclasses import fields
         from vsa2gen import runtime
@@ -178,9 +188,9 @@ def test_new_field_reaches_python(copy) -> None:
         assert [f.name for f in fields(runtime.RuntimeConfig)][-2:] == ["x_test", "mode_test"]
         assert runtime.RuntimeConfig().x_test == 0.25 and runtime.RuntimeConfig().mode_test == "on"
         assert "x_test: (robust law) spec propagation test [s]; in [0.1, 0.9)." in runtime.RuntimeConfig.__doc__
-        assert runtime.CONFIG_FIELDS[26] == ("x_test", "in [0.1, 0.9)")
-        assert runtime.CONFIG_FIELDS[27] == ("mode_test", "'off' or 'on'")
-        assert fwtools.CFG_N == 45 and fwtools.CONFIG_ELEMENTS[-2:] == ["x_test", "mode_test"]
+        assert runtime.CONFIG_FIELDS[{ID1}] == ("x_test", "in [0.1, 0.9)")
+        assert runtime.CONFIG_FIELDS[{ID2}] == ("mode_test", "'off' or 'on'")
+        assert fwtools.CFG_N == {base_n + 2} and fwtools.CONFIG_ELEMENTS[-2:] == ["x_test", "mode_test"]
         for prec in ("f64", "f32"):
             rl = runtime.load_runtime(prec)
             c = rl.config(runtime.RuntimeConfig(x_test=0.5, mode_test="off"))
@@ -190,7 +200,7 @@ def test_new_field_reaches_python(copy) -> None:
             assert d.mode_test == rl.lib.VSA2_MODE_TEST_ON == 1
             d.mode_test = 2
             fid = rl.ffi.new("int *")
-            assert rl.lib.vsa2_runtime_config_check(d, fid) == -2 and fid[0] == 27
+            assert rl.lib.vsa2_runtime_config_check(d, fid) == -2 and fid[0] == {ID2}
             rl.check(runtime.RuntimeConfig(x_test=0.95))  # paper law: not read, not checked
             for bad in (0.95, 0.05):
                 try:
@@ -229,7 +239,7 @@ def test_new_field_reaches_the_c_check_copy_and_clear(copy, tmp_path, precision)
             s.law = VSA2_LAW_ROBUST;
             if (vsa2_runtime_config_check(&s, &field) != VSA2_E_RANGE || field != VSA2_CFG_X_TEST) return 3;
             s.x_test = VSA2_R(0.0) / VSA2_R(0.0);
-            if (vsa2_runtime_config_check(&s, &field) != VSA2_E_NONFINITE || field != 26) return 4;
+            if (vsa2_runtime_config_check(&s, &field) != VSA2_E_NONFINITE || field != VSA2_CFG_X_TEST) return 4;
             s.x_test = VSA2_R(0.5);
             if (vsa2_runtime_config_check(&s, &field) != VSA2_OK || field != VSA2_CFG_OK) return 5;
             rt_zero_config(&d);
