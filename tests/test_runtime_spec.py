@@ -27,20 +27,29 @@ ROOT = repo_root()
 CC = shutil.which("cc") or shutil.which("gcc")
 OK, E_NONFINITE, E_RANGE = 0, -1, -2
 # Two new fields: a real of the robust law, and an enum of every law.
-NEW_FIELDS = ('    ConfigField("x_test", "real", 26, "spec propagation test", Interval(0.1, 0.9, lo_open=False), 0.25, "s",\n'
+# The two test fields take the next free ids after the real table's (new fields keep arriving).
+ID1 = max([f.id for f in runtime_spec.RUNTIME_CONFIG] + [o.id for o in runtime_spec.OTHER_IDS]) + 1
+ID2 = ID1 + 1
+LAST = max(runtime_spec.RUNTIME_CONFIG, key=lambda f: f.id)
+NEW_FIELDS = (f'    ConfigField("x_test", "real", {ID1}, "spec propagation test", Interval(0.1, 0.9, lo_open=False), 0.25, "s",\n'
               '                law="robust"),\n'
-              '    ConfigField("mode_test", "enum", 27, "enum propagation test", OneOf(("off", "on")), "on",\n'
+              f'    ConfigField("mode_test", "enum", {ID2}, "enum propagation test", OneOf(("off", "on")), "on",\n'
               '                values=("off", "on")),\n')
 
 
 # -- the table itself --------------------------------------------------------------------------
 
+# The ids of 0.2.0 (ABI): they never change; fields added since take ids after them.
+ABI_IDS = {"params": 1, "ref": 2, "dt": 3, "kq": 4, "ks": 5, "kr": 6, "kR": 7, "kI": 8, "r_coll": 9,
+           "r_filter_hz": 10, "sigma_react": 11, "t_drop": 12, "tau_max": 13, "phi_guard": 14,
+           "guard_omega": 15, "reaction_enabled": 16, "x0": 17, "law": 18, "km": 19, "phi_lim": 20,
+           "retract": 21, "t_retract": 22, "t_start": 23, "safe_damping": 24, "safe_rate": 25}
+
+
 def test_ids_are_the_abi() -> None:
     ids = {n: i for i, (n, _) in runtime.CONFIG_FIELDS.items()}
-    assert ids == {"params": 1, "ref": 2, "dt": 3, "kq": 4, "ks": 5, "kr": 6, "kR": 7, "kI": 8, "r_coll": 9,
-                   "r_filter_hz": 10, "sigma_react": 11, "t_drop": 12, "tau_max": 13, "phi_guard": 14,
-                   "guard_omega": 15, "reaction_enabled": 16, "x0": 17, "law": 18, "km": 19, "phi_lim": 20,
-                   "retract": 21, "t_retract": 22, "t_start": 23, "safe_damping": 24, "safe_rate": 25}
+    assert {n: ids.get(n) for n in ABI_IDS} == ABI_IDS
+    assert all(i > max(ABI_IDS.values()) for n, i in ids.items() if n not in ABI_IDS)
     text = (ROOT / "generated" / "vsa2_runtime_config.h").read_text() if ROOT else ""
     assert "VSA2_CFG_KR_GAIN = 7," in text and "VSA2_CFG_X0 = 17," in text and "VSA2_LAW_ROBUST = 1" in text
 
@@ -82,14 +91,9 @@ def rl(request):
     return runtime.load_runtime(request.param)
 
 
-def _fwtools():
-    sys.path.insert(0, str(ROOT / "firmware"))
-    import fwtools  # the replay's element order: every scalar of the struct
-    return fwtools
-
-
-def _c_values(c) -> list[float]:
-    return _fwtools().config_values(c)
+def fwtools_elements() -> list[str]:
+    return [m for m, _, _ in runtime_spec.elements(runtime_spec.RUNTIME_CONFIG, [p.name for p in ALL_PARAMS],
+                                                   REFERENCE_FIELDS)]
 
 
 def test_element_list_covers_the_struct(rl) -> None:
@@ -98,7 +102,13 @@ def test_element_list_covers_the_struct(rl) -> None:
     kinds = [k for _, k, _ in runtime_spec.elements(runtime_spec.RUNTIME_CONFIG, [p.name for p in ALL_PARAMS],
                                                     REFERENCE_FIELDS)]
     size = kinds.count("real") * rl.ffi.sizeof(rl.real) + kinds.count("int") * rl.ffi.sizeof("int")
-    assert size == rl.ffi.sizeof("vsa2_runtime_config") and len(kinds) == _fwtools().CFG_N
+    assert size == rl.ffi.sizeof("vsa2_runtime_config")
+
+
+def _c_values(c) -> list[float]:
+    sys.path.insert(0, str(ROOT / "firmware"))
+    import fwtools  # the replay's element order: every scalar of the struct
+    return fwtools.config_values(c)
 
 
 @pytest.mark.skipif(ROOT is None, reason="needs the source checkout")
@@ -108,11 +118,11 @@ def test_c_defaults_equal_python_defaults_field_by_field(rl, dt) -> None:
     assert rl.lib.vsa2_runtime_config_default(c, dt) == OK
     want = rl.config(runtime.RuntimeConfig(dt=dt))
     got_v, want_v = _c_values(c), _c_values(want)
-    assert len(got_v) == _fwtools().CFG_N and got_v == want_v  # the same rounding of the same double
+    assert len(got_v) == len(fwtools_elements()) and got_v == want_v  # both the same rounding of the same double
     assert c.dt == want.dt and c.law == 0 and c.reaction_enabled == 1
     # Independent spot checks against the paper's numbers (Sect. V) and the derived gains.
-    assert (c.params.r_over_l, c.params.k1, c.params.k2, c.params.M, list(c.kq)) == (
-        1.75, 500.0, 500.0, rl.dtype(0.1), [360000.0, 60000.0, 3700.0, 100.0])
+    assert (c.params.r_over_l, c.params.k1, c.params.k2, c.params.M, list(c.kq)) == (1.75, 500.0, 500.0, rl.dtype(0.1),
+                                                                      [360000.0, 60000.0, 3700.0, 100.0])
     assert rl.lib.vsa2_runtime_config_check(c, rl.ffi.NULL) == OK
 
 
@@ -137,8 +147,7 @@ def test_paper_preset_macro_is_the_python_preset() -> None:
         line = next(ln for ln in text.splitlines() if ln.startswith(f"#define VSA2_PARAMS_{name.upper().replace('-', '_')} "))
         values = [float(v) for v in line.replace("VSA2_R(", "").replace(")", "").split("{")[1].rstrip("}").split(",")]
         assert values == list(p.as_tuple())
-    assert {k: v for k, v in PAPER.as_dict().items() if k != "units"} == {
-        "r_over_l": 1.75, "k1": 500.0, "k2": 500.0, "B": 7.3, "D": 0.0, "M": 0.1, "Dq": 100.0, "mgd": 14.715}
+    assert PAPER.as_tuple() == (1.75, 500.0, 500.0, 7.3, 0.0, 0.1, 100.0, 14.715)
 
 
 # -- a new field, in a temporary copy -------------------------------------------------------------
@@ -174,7 +183,7 @@ def _python(copy: Path, build: Path, script: str) -> str:
 def test_new_field_reaches_the_c_header(copy) -> None:
     h = (copy / "generated" / "vsa2_runtime_config.h").read_text()
     assert "    /* robust law: spec propagation test [s]; in [0.1, 0.9) */\n    vsa2_real x_test;\n" in h
-    assert "VSA2_CFG_SAFE_RATE = 25,\n    VSA2_CFG_X_TEST = 26,\n    VSA2_CFG_MODE_TEST = 27\n};" in h
+    assert f"{LAST.id_name} = {LAST.id},\n    VSA2_CFG_X_TEST = {ID1},\n    VSA2_CFG_MODE_TEST = {ID2}\n}};" in h
     assert "REAL(x_test, X_TEST, ROBUST)" in h and "DEFAULT(x_test, VSA2_R(0.25))" in h
     assert "RULE(X_TEST, ROBUST, ((c->x_test >= VSA2_R(0.1) && c->x_test < VSA2_R(0.9)) ? VSA2_OK : VSA2_E_RANGE))" in h
     assert "    int mode_test;\n} vsa2_runtime_config;" in h
@@ -185,7 +194,8 @@ def test_new_field_reaches_the_c_header(copy) -> None:
 
 
 def test_new_field_reaches_python(copy) -> None:
-    out = _python(copy, copy / "build", f"BASE_N = {_fwtools().CFG_N}\n" + textwrap.dedent("""
+    base_n = len(runtime_spec.elements(runtime_spec.RUNTIME_CONFIG, [f.name for f in ALL_PARAMS], REFERENCE_FIELDS))
+    out = _python(copy, copy / "build", f"""
         import math
         from dataclasses import fields
         from vsa2gen import runtime
@@ -193,9 +203,9 @@ def test_new_field_reaches_python(copy) -> None:
         assert [f.name for f in fields(runtime.RuntimeConfig)][-2:] == ["x_test", "mode_test"]
         assert runtime.RuntimeConfig().x_test == 0.25 and runtime.RuntimeConfig().mode_test == "on"
         assert "x_test: (robust law) spec propagation test [s]; in [0.1, 0.9)." in runtime.RuntimeConfig.__doc__
-        assert runtime.CONFIG_FIELDS[26] == ("x_test", "in [0.1, 0.9)")
-        assert runtime.CONFIG_FIELDS[27] == ("mode_test", "'off' or 'on'")
-        assert fwtools.CFG_N == BASE_N + 2 and fwtools.CONFIG_ELEMENTS[-2:] == ["x_test", "mode_test"]
+        assert runtime.CONFIG_FIELDS[{ID1}] == ("x_test", "in [0.1, 0.9)")
+        assert runtime.CONFIG_FIELDS[{ID2}] == ("mode_test", "'off' or 'on'")
+        assert fwtools.CFG_N == {base_n + 2} and fwtools.CONFIG_ELEMENTS[-2:] == ["x_test", "mode_test"]
         for prec in ("f64", "f32"):
             rl = runtime.load_runtime(prec)
             c = rl.config(runtime.RuntimeConfig(x_test=0.5, mode_test="off"))
@@ -205,7 +215,7 @@ def test_new_field_reaches_python(copy) -> None:
             assert d.mode_test == rl.lib.VSA2_MODE_TEST_ON == 1
             d.mode_test = 2
             fid = rl.ffi.new("int *")
-            assert rl.lib.vsa2_runtime_config_check(d, fid) == -2 and fid[0] == 27
+            assert rl.lib.vsa2_runtime_config_check(d, fid) == -2 and fid[0] == {ID2}
             rl.check(runtime.RuntimeConfig(x_test=0.95))  # paper law: not read, not checked
             for bad in (0.95, 0.05):
                 try:
@@ -220,7 +230,7 @@ def test_new_field_reaches_python(copy) -> None:
             runtime.RuntimeConfig(mode_test="auto")
         except ValueError as e:
             print(e)
-        """))
+        """)
     assert out.count("runtime config field x_test=0.95 is invalid (VSA2_E_RANGE): must be in [0.1, 0.9)") == 2
     assert out.count("runtime config field x_test=0.05 is invalid (VSA2_E_RANGE)") == 2
     assert out.count("runtime config field x_test=nan is invalid: must be finite") == 2
@@ -244,7 +254,7 @@ def test_new_field_reaches_the_c_check_copy_and_clear(copy, tmp_path, precision)
             s.law = VSA2_LAW_ROBUST;
             if (vsa2_runtime_config_check(&s, &field) != VSA2_E_RANGE || field != VSA2_CFG_X_TEST) return 3;
             s.x_test = VSA2_R(0.0) / VSA2_R(0.0);
-            if (vsa2_runtime_config_check(&s, &field) != VSA2_E_NONFINITE || field != 26) return 4;
+            if (vsa2_runtime_config_check(&s, &field) != VSA2_E_NONFINITE || field != VSA2_CFG_X_TEST) return 4;
             s.x_test = VSA2_R(0.5);
             if (vsa2_runtime_config_check(&s, &field) != VSA2_OK || field != VSA2_CFG_OK) return 5;
             rt_zero_config(&d);
