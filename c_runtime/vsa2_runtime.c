@@ -124,7 +124,7 @@ static int rt_sigma_both(const vsa2_params *p, vsa2_real a, vsa2_real *sigma)
     if (rc == VSA2_OK) {
         rc = vsa2_spring(p, 2, a, s2);
     }
-    *sigma = VSA2_R(2.0) * (s1[2] + s2[2]);
+    *sigma = rc == VSA2_OK ? VSA2_R(2.0) * (s1[2] + s2[2]) : VSA2_R(0.0);
     return rc;
 }
 
@@ -275,9 +275,7 @@ int vsa2_runtime_config_default(vsa2_runtime_config *cfg, vsa2_real dt)
 #define RT_DEFAULT(m, v) cfg->m = v;
     VSA2_RUNTIME_CONFIG_DEFAULTS(RT_DEFAULT)
 #undef RT_DEFAULT
-    /* The table's default period replaced by the caller's (cppcheck sees the first store as dead). */
-    /* cppcheck-suppress redundantAssignment */
-    cfg->dt = dt;
+    cfg->dt = dt; /* VSA2_RUNTIME_CONFIG_DEFAULTS leaves dt out: it is the argument */
     rc = rt_check(cfg, &field, &d);
     if (rc != VSA2_OK) {
         rt_zero_config(cfg);

@@ -125,7 +125,7 @@ def render(geometry: Geometry = VSA2_FOUR_BAR, params: Params | None = None,
     }
     table = tuple(dataclasses.replace(f, default=default) if f.kind == "params" else f
                   for f in runtime_spec.RUNTIME_CONFIG)
-    rt_ctx = {"info": ctx["info"], **runtime_spec.c_context([s.name for s in specs], REFERENCE_FIELDS, table)}
+    rt_ctx = {"info": ctx["info"], **runtime_spec.c_context(specs, REFERENCE_FIELDS, table)}
     return {"vsa2.h": render_header(env.get_template("vsa2.h.jinja"), ctx),
             "vsa2.c": env.get_template("vsa2.c.jinja").render(ctx),
             "vsa2_runtime_config.h": env.get_template("vsa2_runtime_config.h.jinja").render(rt_ctx)}
