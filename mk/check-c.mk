@@ -4,9 +4,11 @@
 #                    both precisions) + sanitizer runs (C test cases, fuzz inputs)
 #   make fuzz        libFuzzer, FUZZ_TIME seconds per precision (default 20), corpus kept in build/fuzz
 #
-# Missing tools are installed with apt-get when make runs as root (firmware/ensure_tools.sh).
+# A missing tool stops the build naming its package; nothing here installs except the explicit
+# check-c-tools and fuzz-tools targets (mk/tools.inc).
 
 include mk/cortex-m.inc
+include mk/tools.inc
 
 CHECK_BUILD := build/check-c
 FUZZ_BUILD  := build/fuzz
@@ -28,31 +30,30 @@ CPPCHECK_FLAGS := --std=c99 --enable=warning,style,performance,portability --inl
 SAN_FLAGS := -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 SAN_ENV := ASAN_OPTIONS=abort_on_error=1:detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
 
-CLANG_MAJOR = $(shell clang -dumpversion 2>/dev/null | cut -d. -f1)
-FUZZ_RT = $(shell clang -print-resource-dir 2>/dev/null)/lib/linux/libclang_rt.fuzzer-$(shell uname -m).a
-
 .PHONY: check-c check-c-tools check-c-cppcheck check-c-analyzer check-c-werror check-c-sanitize fuzz fuzz-tools
 
 check-c: check-c-cppcheck check-c-analyzer check-c-werror check-c-sanitize ## every static and dynamic C check below
 	@echo "check-c: all clean"
 
-check-c-tools: ## install cppcheck, clang, gcc and the ARM toolchain with apt-get if missing (as root)
-	@firmware/ensure_tools.sh cppcheck=cppcheck clang=clang gcc=gcc arm-none-eabi-gcc=gcc-arm-none-eabi \
+check-c-tools: ## installs cppcheck, clang, gcc and the ARM toolchain with apt-get if missing (as root)
+	@firmware/ensure_tools.sh install cppcheck=cppcheck clang=clang gcc=gcc arm-none-eabi-gcc=gcc-arm-none-eabi \
 	  file:/usr/lib/arm-none-eabi/newlib/libm.a=libnewlib-arm-none-eabi
 
 CHECK_HDRS = $(wildcard generated/*.h c_runtime/*.h firmware/*.h)
 check_prec = $(if $(filter f32,$(1)),-DVSA2_SINGLE_PRECISION,-UVSA2_SINGLE_PRECISION)
 check_arch = $(FW_ARCH_$(1))
 stamp = $(CHECK_BUILD)/$(1)/$(subst /,_,$(2)).ok
+# The tool a (check, precision or target) rule runs: the cross compiler, clang or gcc.
+check_need = $(if $(filter $(FW_TARGETS),$(2)),need-arm,$(if $(filter clang,$(1)),need-clang,need-gcc))
 
 # Every check is a stamp file per (check, configuration, source): incremental, and parallel with -j.
 # $(1) precision
 define CHECK_PREC_RULES
-$(CHECK_BUILD)/cppcheck-$(1).ok: $$(CHECK_LIB_SRC) $$(CHECK_HOST_SRC) $$(CHECK_HDRS) | check-c-tools
+$(CHECK_BUILD)/cppcheck-$(1).ok: $$(CHECK_LIB_SRC) $$(CHECK_HOST_SRC) $$(CHECK_HDRS) | need-cppcheck
 	@mkdir -p $$(@D)
 	cppcheck $$(CPPCHECK_FLAGS) --platform=unix64 $(call check_prec,$(1)) $$(CHECK_LIB_SRC) $$(CHECK_HOST_SRC)
 	@touch $$@
-$(CHECK_BUILD)/cppcheck-arm-$(1).ok: $$(CHECK_ARM_SRC) $$(CHECK_HDRS) | check-c-tools
+$(CHECK_BUILD)/cppcheck-arm-$(1).ok: $$(CHECK_ARM_SRC) $$(CHECK_HDRS) | need-cppcheck
 	@mkdir -p $$(@D)
 	cppcheck $$(CPPCHECK_FLAGS) --platform=unix32 -D__arm__ $(call check_prec,$(1)) $$(CHECK_ARM_SRC)
 	@touch $$@
@@ -61,7 +62,7 @@ $(foreach p,f32 f64,$(eval $(call CHECK_PREC_RULES,$(p))))
 
 # $(1) check name, $(2) precision or target, $(3) source, $(4) command (source appended)
 define CHECK_FILE_RULE
-$(call stamp,$(1)-$(2),$(3)): $(3) $$(CHECK_HDRS) $(FW_STRICT) | check-c-tools
+$(call stamp,$(1)-$(2),$(3)): $(3) $$(CHECK_HDRS) $(FW_STRICT) | $(call check_need,$(1),$(2))
 	@mkdir -p $$(@D)
 	$(4) $(3)
 	@touch $$@
@@ -88,7 +89,7 @@ check-c-werror: $(CHECK_STAMPS_clang) $(CHECK_STAMPS_werror) ## -Werror builds w
 # FUZZ_RANDOM pseudo-random inputs, the committed seeds (fuzz/seeds: inputs that once failed) and
 # the libFuzzer corpus if one exists; both precisions.
 define SAN_RULES
-$(CHECK_BUILD)/san-$(1)/lib.a: $$(CHECK_LIB_SRC) $$(CHECK_HDRS) | check-c-tools
+$(CHECK_BUILD)/san-$(1)/lib.a: $$(CHECK_LIB_SRC) $$(CHECK_HDRS) | need-gcc
 	@mkdir -p $$(@D)
 	cd $$(@D) && for s in $$(CHECK_LIB_SRC); do gcc -std=c99 -Wall -Wextra -Werror $(SAN_FLAGS) $(call check_prec,$(1)) \
 	  $(addprefix -I$(CURDIR)/,generated c_runtime firmware) -c $(CURDIR)/$$$$s || exit 1; done && ar rcs lib.a *.o
@@ -108,12 +109,12 @@ check-c-sanitize: $(foreach p,f32 f64,$(CHECK_BUILD)/san-$(p)/c_tests $(CHECK_BU
 	    $(SAN_ENV) $(CHECK_BUILD)/san-$$p/fuzz_api $(FUZZ_BUILD)/corpus_$$p/* || exit 1; fi; \
 	done
 
-fuzz-tools: check-c-tools ## install the libFuzzer runtime (libclang-rt) if missing
-	@firmware/ensure_tools.sh file:$(FUZZ_RT)=libclang-rt-$(CLANG_MAJOR)-dev
+fuzz-tools: check-c-tools ## installs the libFuzzer runtime (libclang-rt) with apt-get if missing (as root)
+	@firmware/ensure_tools.sh install file:$(FUZZ_RT)=libclang-rt-$(CLANG_MAJOR)-dev
 
 # libFuzzer with ASan + UBSan: one binary per precision, starting from fuzz/seeds; the corpus it
 # grows persists in build/fuzz.
-$(FUZZ_BUILD)/fuzz_%: fuzz/fuzz_api.c $(CHECK_LIB_SRC) $(wildcard generated/*.h c_runtime/*.h) | fuzz-tools
+$(FUZZ_BUILD)/fuzz_%: fuzz/fuzz_api.c $(CHECK_LIB_SRC) $(wildcard generated/*.h c_runtime/*.h) | need-fuzzer
 	@mkdir -p $(@D)
 	clang -std=c99 -Wall -Wextra -Werror -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
 	  $(if $(findstring f32,$*),-DVSA2_SINGLE_PRECISION) $(CHECK_INC) fuzz/fuzz_api.c $(CHECK_LIB_SRC) -lm -o $@

@@ -5,9 +5,11 @@
 #   make qemu-plugin    build/qemu-plugin/libinsn.so only (also used by the benchmarks)
 #   make firmware-elf   the two ELFs only
 #
-# Missing tools are installed with apt-get when make runs as root (firmware/ensure_tools.sh).
+# A missing tool stops the build naming its package; nothing here installs except the explicit
+# firmware-tools target (mk/tools.inc).
 
 include mk/cortex-m.inc
+include mk/tools.inc
 
 FW_INC      := -Igenerated -Ic_runtime -Ifirmware
 FW_LIBFLAGS := $(FW_OPT) -g -ffunction-sections -fdata-sections -fstack-usage -MMD -MP $(FW_INC)
@@ -20,14 +22,14 @@ FW_TOOLS := arm-none-eabi-gcc=gcc-arm-none-eabi \
 
 .PHONY: firmware firmware-elf firmware-tools qemu-plugin
 
-firmware-tools: ## install the ARM toolchain, newlib and QEMU with apt-get if missing (as root)
-	@firmware/ensure_tools.sh $(FW_TOOLS)
+firmware-tools: ## installs the ARM toolchain, newlib, QEMU and valgrind with apt-get if missing (as root)
+	@firmware/ensure_tools.sh install $(FW_TOOLS)
 
 fw_obj = $(FW_BUILD)/$(1)/$(2)/$(notdir $(3:.c=.o))
 
 # $(1) target, $(2) group (lib/app), $(3) source, $(4) extra flags
 define FW_COMPILE
-$(call fw_obj,$(1),$(2),$(3)): $(3) $(FW_STRICT) | firmware-tools
+$(call fw_obj,$(1),$(2),$(3)): $(3) $(FW_STRICT) | need-arm
 	@mkdir -p $$(@D)
 	$(FW_CC) $(FW_ARCH_$(1)) $$$$(cat $(FW_STRICT)) $(4) -c $$< -o $$@
 endef
@@ -74,7 +76,7 @@ FW_ELFS := $(foreach t,$(FW_TARGETS),$(FW_BUILD)/$(t)/replay.elf)
 firmware-elf: $(FW_ELFS) ## Cortex-M4F (float) and M7 (double) replay ELFs
 
 $(FW_BUILD)/report.json: firmware/report.py firmware/fwtools.py $(FW_ELFS) $(FW_TRAJ) $(QEMU_PLUGIN) \
-                         $(foreach p,f32 f64,$(FW_BUILD)/host/replay_$(p) $(FW_BUILD)/host/replay_$(p)_ulp) | firmware-tools
+                         $(foreach p,f32 f64,$(FW_BUILD)/host/replay_$(p) $(FW_BUILD)/host/replay_$(p)_ulp) | need-arm need-qemu need-valgrind
 	$(PY) firmware/report.py --build-dir $(FW_BUILD)
 
 firmware: $(FW_BUILD)/report.json ## replay under QEMU against the host build; size, stack and instruction report

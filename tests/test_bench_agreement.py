@@ -12,10 +12,10 @@ No timing is asserted: timings are a benchmark (`make bench`), not a test.
 from __future__ import annotations
 
 import math
-import shutil
 
 import numpy as np
 import pytest
+import toolcheck
 
 from vsa2gen import linknames
 from vsa2gen.bench import build as bd
@@ -108,8 +108,10 @@ def test_transcendental_floor_of_the_law(host: bd.HostBuild, problem) -> None:
 
 def test_casadi_fclean_f32_is_float_clean(sources: bd.Sources) -> None:
     """CasADi's float output after float_clean(): on a Cortex-M4F (else the host) no double
-    libm symbol and no soft-double helper; the unprocessed output has both."""
-    target = tc.M4F if tc.M4F.available() else tc.HOST
+    libm symbol and no soft-double helper; the unprocessed output has both. Which float calls
+    remain depends on the compiler (gcc on x86-64 merges sinf and cosf of one angle into
+    sincosf, arm-none-eabi-gcc with newlib does not), so sine and cosine count either way."""
+    target = tc.M4F if tc.M4F.available() and toolcheck.missing(*toolcheck.ARM) is None else tc.HOST
     undefined = {}
     for name in ("casadi_fclean_f32", "casadi_f32"):
         obj = sources.src.parent / f"{name}_{target.name}.o"
@@ -118,7 +120,8 @@ def test_casadi_fclean_f32_is_float_clean(sources: bd.Sources) -> None:
     double = {"sin", "cos", "asin", "sqrt", "sincos"}
     soft = {s for s in undefined["casadi_fclean_f32"] if s.startswith("__aeabi_d") or s in ("__aeabi_f2d", "__aeabi_d2f")}
     assert not undefined["casadi_fclean_f32"] & double and not soft, undefined["casadi_fclean_f32"]
-    assert {"sinf", "cosf", "asinf"} <= undefined["casadi_fclean_f32"]
+    fclean = undefined["casadi_fclean_f32"]
+    assert "asinf" in fclean and ({"sinf", "cosf"} <= fclean or "sincosf" in fclean), fclean
     assert undefined["casadi_f32"] & double
 
 
@@ -127,14 +130,17 @@ def test_libm_call_weights() -> None:
     assert calls.transcendental == 3 * 2 + 2 + 1 + 2
 
 
-def test_timing_and_callgrind_modes_run(host: bd.HostBuild, problem) -> None:
+def test_timing_mode_runs(host: bd.HostBuild, problem) -> None:
     ns = measure.timing(host.timing, rounds=2, target_us=200.0)
     assert set(ns) == set(IDS)
     assert all(len(v) == 2 and all(math.isfinite(x) and x > 0 for x in v) for v in ns.values())
-    if shutil.which("valgrind"):
-        n = measure.callgrind(host.timing, "vsa2gen_f64", passes=1)
-        # At least the kernel's ~500 arithmetic operations, at most a few libm-dominated thousands.
-        assert n is not None and 500 < n < 20000
+
+
+@toolcheck.skip_unless("valgrind")
+def test_callgrind_mode_runs(host: bd.HostBuild) -> None:
+    n = measure.callgrind(host.timing, "vsa2gen_f64", passes=1)
+    # At least the kernel's ~500 arithmetic operations, at most a few libm-dominated thousands.
+    assert n is not None and 500 < n < 20000
 
 
 def test_step_code_is_measured_from_the_step_alone(host: bd.HostBuild, sources: bd.Sources) -> None:
@@ -148,8 +154,8 @@ def test_step_code_is_measured_from_the_step_alone(host: bd.HostBuild, sources: 
     assert 0 < host.code_bytes["vsa2gen_kernels_f64"] < host.code_bytes["vsa2gen_f64"]
 
 
-@pytest.mark.skipif(not tc.M4F.available() or shutil.which("qemu-system-arm") is None,
-                    reason="arm-none-eabi toolchain or qemu-system-arm not installed")
+@toolcheck.skip_unless(*toolcheck.ARM, "arm-none-eabi-g++", "arm-none-eabi-ld", "arm-none-eabi-objcopy",
+                       "arm-none-eabi-size", "arm-none-eabi-objdump", *toolcheck.QEMU, *toolcheck.PLUGIN)
 def test_m4f_image_runs_under_qemu(sources: bd.Sources, problem) -> None:
     from vsa2gen.bench.run import _plugin
 
@@ -157,8 +163,7 @@ def test_m4f_image_runs_under_qemu(sources: bd.Sources, problem) -> None:
     if firmware is None:
         pytest.skip(why)
     plugin, why = _plugin()
-    if plugin is None:
-        pytest.skip(why)
+    assert plugin is not None, why  # a host build: with cc and make there, a failure is a failure
     arm = bd.build_arm(tc.M4F, [_variant("vsa2gen_f32")], sources, problem.subset(2), sources.src.parent / "arm",
                        firmware)
     res = measure.qemu_counts(tc.M4F, arm.elf, arm.ids, arm.n_cases, plugin)

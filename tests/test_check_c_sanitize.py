@@ -2,16 +2,13 @@
 inputs, built with AddressSanitizer + UndefinedBehaviorSanitizer, in both precisions."""
 from __future__ import annotations
 
-import shutil
 import subprocess
 from pathlib import Path
 
-import pytest
+import toolcheck
 
 ROOT = Path(__file__).resolve().parent.parent
-NEEDED = ("gcc", "make", "nm")
-MISSING = [t for t in NEEDED if shutil.which(t) is None]
-pytestmark = pytest.mark.skipif(bool(MISSING), reason=f"sanitizer build tools missing: {', '.join(MISSING)}")
+pytestmark = toolcheck.skip_unless("gcc", "make", "nm", "sanitizers")
 
 
 def test_c_tests_and_fuzz_inputs_pass_under_asan_ubsan() -> None:

@@ -5,17 +5,15 @@ flags, which must fail: a clean result then means the checks ran and can see def
 """
 from __future__ import annotations
 
-import shutil
 import subprocess
 from pathlib import Path
 
 import pytest
 
+import toolcheck
+
 ROOT = Path(__file__).resolve().parent.parent
-NEEDED = ("cppcheck", "gcc", "clang", "arm-none-eabi-gcc", "make")
-MISSING = [t for t in NEEDED if shutil.which(t) is None]
-pytestmark = pytest.mark.skipif(bool(MISSING), reason=f"check-c tools missing: {', '.join(MISSING)} "
-                                "(apt-get install cppcheck clang gcc-arm-none-eabi libnewlib-arm-none-eabi)")
+pytestmark = toolcheck.skip_unless("cppcheck", "gcc", "clang", *toolcheck.ARM, "make")
 
 STATIC = ("check-c-cppcheck", "check-c-analyzer", "check-c-werror")
 

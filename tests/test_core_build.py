@@ -22,6 +22,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
+import toolcheck
 
 import vsa2gen
 from vsa2gen import compiled, linknames
@@ -97,10 +98,9 @@ def test_strict_builds_and_symbols(objects) -> None:
             assert libm <= DOUBLE_MATH, (cc, opt, libm - DOUBLE_MATH)
 
 
+@toolcheck.skip_unless(*toolcheck.ARM)
 def test_float_build_has_no_soft_double_on_cortex_m4f(tmp_path) -> None:
     cc = shutil.which("arm-none-eabi-gcc")
-    if not cc:
-        pytest.skip("arm-none-eabi-gcc not on PATH")
     for extra in ((), ("-DVSA2_USE_LIBM",)):
         obj = tmp_path / f"vsa2_m4f{len(extra)}.o"
         res = _compile(cc, GEN / "vsa2.c", obj, "-O2", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard",

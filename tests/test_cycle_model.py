@@ -5,12 +5,12 @@ with the firmware area's plugin in snapshot mode; and the weights of single inst
 """
 from __future__ import annotations
 
-import shutil
 import subprocess
 from pathlib import Path
 
 import pytest
 
+import toolcheck
 from vsa2gen.bench import cycles
 from vsa2gen.bench import measure
 from vsa2gen.paths import repo_root
@@ -33,16 +33,14 @@ def test_single_instruction_weights() -> None:
     assert cycles.cost(ins("bl", "100"), "m4f", None, 0) == 1 + cycles.P_REFILL
 
 
+@toolcheck.skip_unless("arm-none-eabi-as", "arm-none-eabi-ld", "arm-none-eabi-nm", "arm-none-eabi-objdump",
+                       *toolcheck.QEMU, *toolcheck.PLUGIN)
 def test_micro_kernel_under_qemu(tmp_path: Path) -> None:
-    tools = ("arm-none-eabi-as", "arm-none-eabi-ld", "arm-none-eabi-nm", "arm-none-eabi-objdump", "qemu-system-arm")
-    missing = [t for t in tools if not shutil.which(t)]
-    if missing:
-        pytest.skip(f"not on PATH: {', '.join(missing)}")
     root = repo_root()
+    # The plugin is a host build with nothing else to need: a failed build is a failure.
     res = subprocess.run(["make", "-s", "qemu-plugin"], cwd=root, capture_output=True, text=True)
     plugin = root / "build" / "qemu-plugin" / "libinsn.so"
-    if res.returncode != 0 or not plugin.is_file():
-        pytest.skip(f"make qemu-plugin failed: {res.stderr[-300:]}")
+    assert res.returncode == 0 and plugin.is_file(), f"make qemu-plugin failed: {res.stderr[-300:]}"
     obj, elf, ld = tmp_path / "k.o", tmp_path / "k.elf", tmp_path / "k.ld"
     ld.write_text(LINKER)
     subprocess.run(["arm-none-eabi-as", str(HERE / "asm" / "cycles_m4.s"), "-o", str(obj)], check=True)

@@ -7,21 +7,19 @@ becomes QEMU's exit status (semihosting), and a fault ends the run with 128 + ex
 """
 from __future__ import annotations
 
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+import toolcheck
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "firmware"))
 import fwtools  # noqa: E402
 
-NEEDED = ("arm-none-eabi-gcc", "qemu-system-arm", "cc", "make")
-MISSING = [t for t in NEEDED if shutil.which(t) is None]
-pytestmark = pytest.mark.skipif(bool(MISSING), reason=f"firmware tools missing: {', '.join(MISSING)} "
-                                "(apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)")
+pytestmark = toolcheck.skip_unless(*toolcheck.ARM, *toolcheck.QEMU, *toolcheck.PLUGIN)
 
 LOOP_S = """
     .syntax unified

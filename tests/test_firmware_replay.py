@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -24,13 +23,9 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "firmware"))
 import fwtools  # noqa: E402
+import toolcheck  # noqa: E402
 
-NEEDED = ("arm-none-eabi-gcc", "qemu-system-arm", "valgrind", "cc", "make")
-MISSING = [t for t in NEEDED if shutil.which(t) is None]
-if not Path("/usr/lib/arm-none-eabi/newlib/libm.a").exists():
-    MISSING.append("newlib")
-pytestmark = pytest.mark.skipif(bool(MISSING), reason=f"firmware tools missing: {', '.join(MISSING)} "
-                                "(apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm valgrind)")
+pytestmark = toolcheck.skip_unless(*toolcheck.ARM, *toolcheck.QEMU, "valgrind", *toolcheck.PLUGIN)
 
 BUILD = ROOT / "build" / "firmware"
 

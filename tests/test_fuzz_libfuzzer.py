@@ -6,26 +6,13 @@ checks). CI runs it briefly here; `make fuzz` runs 20 s per target."""
 from __future__ import annotations
 
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
-import pytest
+import toolcheck
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def _libfuzzer_ok() -> str | None:
-    if shutil.which("clang") is None or shutil.which("make") is None:
-        return "clang or make missing (apt-get install clang)"
-    rt = subprocess.run(["clang", "-print-resource-dir"], capture_output=True, text=True).stdout.strip()
-    if not list(Path(rt, "lib", "linux").glob("libclang_rt.fuzzer-*.a")):
-        return "libFuzzer runtime missing (apt-get install libclang-rt-<clang major>-dev)"
-    return None
-
-
-REASON = _libfuzzer_ok()
-pytestmark = pytest.mark.skipif(REASON is not None, reason=str(REASON))
+pytestmark = toolcheck.skip_unless("clang", "libfuzzer", "make")
 
 
 def test_fuzz_short_run(tmp_path: Path) -> None:

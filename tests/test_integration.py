@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import toolcheck
 
 from vsa2gen import __version__, compiled, params
 from vsa2gen.paths import repo_root
@@ -30,7 +31,7 @@ ROOT = repo_root()
 CMAKE = shutil.which("cmake")
 pytestmark = [
     pytest.mark.skipif(ROOT is None, reason="needs the source checkout (CMakeLists.txt, examples/)"),
-    pytest.mark.skipif(CMAKE is None, reason="cmake not on PATH"),
+    toolcheck.skip_unless("cmake"),
 ]
 GENERATOR = ["-G", "Ninja"] if shutil.which("ninja") else []
 TRACK_ARGS = (params.PAPER, [360000.0, 60000.0, 3700.0, 100.0], [900.0, 60.0], [0.88, -0.88, 0, 0, 0, 0],
@@ -131,8 +132,7 @@ FW_SUMMARY = re.compile(r"max \|q - q_d\| (\S+) rad, max \|sigma - sigma_d\| (\S
                         r"steps not OK (\d+), faults (\d+)")
 
 
-@pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None,
-                    reason="arm-none-eabi-gcc or qemu-system-arm not on PATH (.ci/run installs them)")
+@toolcheck.skip_unless(*toolcheck.ARM, *toolcheck.QEMU)
 def test_example_firmware_runs_under_qemu(tmp_path: Path) -> None:
     build = tmp_path / "example"
     # The documented command, from the repository's root with the toolchain file's relative path.

@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import shutil
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+import toolcheck
 from test_runtime_plant import DT, Plant, closed_loop, rest_state, scenario_config
 
 from vsa2gen import compiled, runtime
@@ -50,10 +50,10 @@ def test_one_law_build_rejects_the_other_and_steps_as_the_full_build(left_out: s
     np.testing.assert_array_equal(a.mode, b.mode)
 
 
-ARM_CC = shutil.which("arm-none-eabi-gcc")
+ARM_CC = "arm-none-eabi-gcc"
 
 
-@pytest.mark.skipif(ARM_CC is None, reason="arm-none-eabi-gcc not on PATH")
+@toolcheck.skip_unless(*toolcheck.ARM)
 @pytest.mark.parametrize("left_out", sorted(CASES))
 def test_one_law_object_drops_the_other_law(tmp_path: Path, left_out: str) -> None:
     """Cortex-M4F, -O2: the one-law object no longer references the left-out law's functions, and

@@ -30,4 +30,10 @@ if(QEMU_SYSTEM_ARM)
     COMMAND "${QEMU_SYSTEM_ARM}" -M mps2-an386 -nographic -monitor none -serial none
             -semihosting-config enable=on,target=native -kernel "$<TARGET_FILE:vsa2_example>"
     DEPENDS vsa2_example USES_TERMINAL)
+else()
+  # Without QEMU the target still exists and says what is missing (not "No rule to make target").
+  add_custom_target(run
+    COMMAND "${CMAKE_COMMAND}" -E echo "run: qemu-system-arm not found (Debian package qemu-system-arm)"
+    COMMAND "${CMAKE_COMMAND}" -E false
+    DEPENDS vsa2_example)
 endif()
