@@ -21,6 +21,14 @@ foreach(_part MAJOR MINOR PATCH)
 endforeach()
 project(vsa2 VERSION ${_vsa2_MAJOR}.${_vsa2_MINOR}.${_vsa2_PATCH} LANGUAGES C)
 
+string(COMPARE EQUAL "${CMAKE_SOURCE_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}" _vsa2_top_level)
+# An unset CMAKE_BUILD_TYPE compiles without optimisation (-O0): as the top-level project build
+# Release unless one is chosen (-DCMAKE_BUILD_TYPE=Debug, RelWithDebInfo, MinSizeRel). Inside a
+# firmware (add_subdirectory) the firmware's build type applies.
+if(_vsa2_top_level AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type: Release (default), Debug, RelWithDebInfo, MinSizeRel" FORCE)
+endif()
+
 option(VSA2_STRICT_WARNINGS "Compile the library with the strict warning set as errors (gcc/clang)" OFF)
 # One law lets the linker drop the other's code from a firmware (docs/integration.md).
 set(VSA2_RUNTIME_LAWS "paper;robust" CACHE STRING "Laws built into vsa2::runtime_*: paper, robust or both")
@@ -32,7 +40,6 @@ endforeach()
 if(NOT VSA2_RUNTIME_LAWS)
   message(FATAL_ERROR "VSA2_RUNTIME_LAWS is empty: must be paper, robust or both")
 endif()
-string(COMPARE EQUAL "${CMAKE_SOURCE_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}" _vsa2_top_level)
 option(VSA2_INSTALL "Generate the install rules (default: when vsa2 is the top-level project)" ${_vsa2_top_level})
 
 # The strict set of vsa2gen.compiled.STRICT_CFLAGS (a test keeps the two equal), minus -std=c99,

@@ -46,6 +46,13 @@ def _run(cmd: list[str | Path], **kw) -> subprocess.CompletedProcess:
     return res
 
 
+def _c_compiler_id(build: Path) -> str:
+    """CMAKE_C_COMPILER_ID of a configured build directory ("GNU", "Clang", ...)."""
+    text = "".join(p.read_text() for p in build.glob("CMakeFiles/*/CMakeCCompiler.cmake"))
+    m = re.search(r'set\(CMAKE_C_COMPILER_ID "(\w+)"\)', text)
+    return m.group(1) if m else ""
+
+
 def _check_host_output(out: str, precision: str) -> None:
     m = HOST_LINE.search(out)
     assert m, out
@@ -80,6 +87,22 @@ def test_install_then_find_package(tmp_path: Path) -> None:
     # The strict set reached every compile line of the library.
     commands = json.loads((build / "compile_commands.json").read_text())
     assert len(commands) >= 4 and all("-Wdouble-promotion -Wfloat-conversion" in c["command"] for c in commands)
+    # No CMAKE_BUILD_TYPE given: Release, and the flags docs/integration.md shows (gcc).
+    assert re.search(r"^CMAKE_BUILD_TYPE:STRING=Release$", (build / "CMakeCache.txt").read_text(), re.M)
+    if _c_compiler_id(build) == "GNU":
+        documented = dict(re.findall(r"^(libvsa2_f\d\d\.a libvsa2_runtime_f\d\d\.a): (.*)$",
+                                     (ROOT / "docs" / "integration.md").read_text(), re.M))
+        assert len(documented) == 2
+        for c in commands:
+            words = c["command"].split()[1:]
+            flags = [w for i, w in enumerate(words) if not w.startswith(("-I", "-W")) and w not in ("-o", "-c")
+                     and words[i - 1] not in ("-o", "-c")]
+            prec = "f32" if "-DVSA2_SINGLE_PRECISION" in flags else "f64"
+            assert " ".join(flags) == documented[f"libvsa2_{prec}.a libvsa2_runtime_{prec}.a"], c["command"]
+    targets = (prefix / lib / "cmake" / "vsa2" / "vsa2Targets.cmake").read_text()
+    for name in ("vsa2_f32", "vsa2_f64", "runtime_f32", "runtime_f64"):
+        block = re.search(rf"set_target_properties\(vsa2::{name} PROPERTIES(.*?)\)", targets, re.S).group(1)
+        assert ('INTERFACE_COMPILE_DEFINITIONS "VSA2_SINGLE_PRECISION"' in block) == name.endswith("f32"), block
     _run([CMAKE, "-S", ROOT / "examples" / "host", "-B", host, *GENERATOR, f"-DCMAKE_PREFIX_PATH={prefix}"])
     _run([CMAKE, "--build", host, "-j2"])
     for p in ("f32", "f64"):
