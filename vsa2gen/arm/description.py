@@ -370,16 +370,36 @@ def from_dict(data: Mapping[str, Any], where: str = "arm", notes: list[str] | No
     return Arm(name=name, kind=kind, links=tuple(links), gravity=gravity, units=units, source=where)
 
 
-def load(path: Path | str, notes: list[str] | None = None) -> Arm:
-    """Read an arm description from a TOML file (Python 3.11+: tomllib); defaults used are
-    appended to `notes` (see from_dict). ValueError (layout of from_dict) for invalid TOML or
-    an invalid description, FileNotFoundError for a missing file."""
+def input_file(path: Path | str, what: str) -> Path:
+    """`path` as a readable input file; FileNotFoundError or ValueError naming it and `what` it
+    should be ("an arm description (TOML)") when it is missing or not a regular file."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file, expected {what}")
+    if not path.is_file():
+        raise ValueError(f"{path}: is a {'directory' if path.is_dir() else 'special file'}, expected {what}")
+    return path
+
+
+def read_toml(path: Path | str, what: str) -> dict[str, Any]:
+    """The TOML file `path` (Python 3.11+: tomllib) as a dict; errors name the file: missing or
+    not a file (input_file), not UTF-8 (TOML is UTF-8 text), not valid TOML."""
     import tomllib
 
-    path = Path(path)
-    with path.open("rb") as fh:
-        try:
-            data = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as e:
-            raise ValueError(f"{path}: not valid TOML: {e}") from None
-    return from_dict(data, where=str(path), notes=notes)
+    path = input_file(path, what)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{path}: not UTF-8 text (byte {e.object[e.start]:#04x} at offset {e.start}), "
+                         f"expected {what}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{path}: not valid TOML: {e}") from None
+
+
+def load(path: Path | str, notes: list[str] | None = None) -> Arm:
+    """Read an arm description from a TOML file; defaults used are appended to `notes` (see
+    from_dict). ValueError (layout of from_dict) for invalid TOML, text that is not UTF-8 or an
+    invalid description, FileNotFoundError for a missing file (read_toml)."""
+    return from_dict(read_toml(path, "an arm description (TOML)"), where=str(path), notes=notes)

@@ -42,7 +42,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .description import VSA_SPECS, Arm, Link, Vsa, _bad, _check, _numbers, _table, _unknown
+from .description import (VSA_SPECS, Arm, Link, Vsa, _bad, _check, _numbers, _table, _unknown, input_file,
+                          read_toml)
 
 MASS_SCALE = 1000.0          # kg -> g (and kg m^2 -> g m^2 = kg m mm)
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
@@ -230,14 +231,7 @@ def read_table(path: Path | str | None) -> dict[str, Any]:
     """The VSA table (module docstring) as a dict; {} without a file. ValueError for invalid TOML."""
     if path is None:
         return {}
-    import tomllib
-
-    path = Path(path)
-    with path.open("rb") as fh:
-        try:
-            return tomllib.load(fh)
-        except tomllib.TOMLDecodeError as e:
-            raise ValueError(f"{path}: not valid TOML: {e}") from None
+    return read_toml(path, "a VSA table (TOML)")
 
 
 def _vsa_of(table: Mapping[str, Any], base: Vsa, where: str, path: str) -> Vsa:
@@ -253,16 +247,28 @@ def load(urdf: Path | str, vsa: Path | str | None = None, notes: list[str] | Non
     optional VSA table file. Defaults used are appended to `notes`. ValueError naming the file
     and the field (the layout of description.from_dict) for what cannot be converted;
     FileNotFoundError for a missing file."""
+    import logging
+
     import yourdfpy
+    from lxml import etree
 
     notes = [] if notes is None else notes
-    urdf = Path(urdf)
-    if not urdf.is_file():
-        raise FileNotFoundError(f"{urdf}: no such URDF file")
+    urdf = input_file(urdf, "a URDF file")
+    # Well-formed XML first: on a malformed file yourdfpy logs the parser's error, retries with a
+    # recovering parser and fails later on what that dropped ("'NoneType' object ...").
+    try:
+        etree.parse(str(urdf), etree.XMLParser(remove_blank_text=True))
+    except etree.XMLSyntaxError as e:
+        raise ValueError(f"{urdf}: not well-formed XML: {e.msg}") from None
+    log = logging.getLogger("yourdfpy")
+    level = log.level
+    log.setLevel(logging.CRITICAL + 1)  # its messages would repeat ours
     try:
         robot = yourdfpy.URDF.load(str(urdf), build_scene_graph=False, load_meshes=False).robot
     except Exception as e:  # yourdfpy/lxml raise several types for a malformed file
         raise ValueError(f"{urdf}: not a readable URDF: {e}") from None
+    finally:
+        log.setLevel(level)
     where_t = str(vsa) if vsa is not None else "(VSA defaults)"
     table = read_table(vsa)
     _unknown(table, _TABLE_KEYS, where_t, "")
