@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import plot_recorder
 import pytest
 
 from vsa2gen import cli, params
@@ -24,6 +25,13 @@ LAW_SCENARIOS = [n for n, sc in REGISTRY.items() if "law" in sc.options]
 @pytest.fixture(scope="module")
 def out(tmp_path_factory):
     return tmp_path_factory.mktemp("sim_robust")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def drawn():
+    """Every figure this module's runs draw (tests/plot_recorder.py)."""
+    with pytest.MonkeyPatch.context() as mp:
+        yield plot_recorder.record(mp)
 
 
 def _compares(name: str, res: dict) -> None:
@@ -117,3 +125,17 @@ def test_det_and_contact_stability_take_law(out) -> None:
             assert r["in_contact"] and r["max_abs_eig"] < 1.0 and r["rest_residual"] < 1e-6, r
     for c in m["fd_checks"]:  # the nudged loop decays as fast as its slowest eigenvalue says
         assert c["fitted_decay_rate_1_s"] == pytest.approx(c["predicted_slowest_rate_1_s"], rel=0.2)
+
+
+def test_every_figure_names_the_robust_law(drawn) -> None:
+    """Runs with --law robust above: title and file name say so; the collision legend is the
+    robust law's (it retracts, the paper's law freezes q_d)."""
+    drawn_by = {c["path"].name: c for c in drawn}
+    if "collision-robust.png" not in drawn_by:
+        pytest.skip("needs this module's scenario runs (run the whole file)")
+    for call in drawn:
+        assert call["path"].stem.endswith("-robust") and "law robust" in call["title"], (call["path"], call["title"])
+    assert {"matched-robust.png", "perturbed-robust.png", "det-robust.png", "contact-stability-robust.png",
+            "robustness-robust.png", "rate-study-robust.png", "initial-error-robust.png"} <= set(drawn_by)
+    labels = plot_recorder.labels(drawn_by["collision-robust.png"])
+    assert "q_d (retract path after detection)" in labels and not any("frozen" in x for x in labels)

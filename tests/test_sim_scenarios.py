@@ -4,6 +4,7 @@ import json
 import math
 
 import numpy as np
+import plot_recorder
 import pytest
 
 from vsa2gen import cli, params
@@ -31,6 +32,13 @@ def ctx(out):
 @pytest.fixture(scope="module")
 def results():
     return {}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def drawn():
+    """Every figure this module's runs draw (tests/plot_recorder.py)."""
+    with pytest.MonkeyPatch.context() as mp:
+        yield plot_recorder.record(mp)
 
 
 def _run(ctx, results, name, **short):
@@ -187,3 +195,16 @@ def test_options_travel_in_one_object() -> None:
         Options(rate_hz=5.0)
     with pytest.raises(KeyError, match="paper-m1"):
         Options(preset="nope")
+
+
+def test_every_figure_names_its_law(drawn, results) -> None:
+    """The paper's law (the default) ran above: every title says so (contact-sweep: both laws),
+    file names carry no law suffix; the collision legend is the paper's law's (17): q_d frozen."""
+    if "collision" not in results:
+        pytest.skip("needs this module's scenario runs (run the whole file)")
+    for call in drawn:
+        law = "laws paper and robust" if call["path"].stem == "contact-sweep" else "law paper"
+        assert law in call["title"] and not call["path"].stem.endswith("-robust"), (call["path"], call["title"])
+    collision_fig = next(c for c in drawn if c["path"].name == "collision.png")
+    assert "law paper, preset paper" in collision_fig["title"]
+    assert "q_d (frozen at detection)" in plot_recorder.labels(collision_fig)

@@ -1,6 +1,6 @@
 """`vsa2gen simulate SCENARIO [--rate HZ] [--precision f64|f32] [--out DIR] [--preset NAME] [--quiet]`.
 
-Writes DIR/SCENARIO.json and DIR/SCENARIO.png; SCENARIO `all` runs every scenario and writes
+Writes DIR/SCENARIO.json and DIR/SCENARIO.png (SCENARIO-robust.* with --law robust); SCENARIO `all` runs every scenario and writes
 DIR/report.md (what `make figures` does). The scenarios come from the registry
 (vsa2gen.sim.scenarios), the flags from the fields of vsa2gen.sim.options.Options.
 """
@@ -42,6 +42,7 @@ def scenario_table() -> str:
 def run(args: argparse.Namespace) -> int:
     """Run the scenario(s) of parsed arguments; ValueError for an option the scenario does not take."""
     from . import report  # the simulation stack (scipy, matplotlib) loads only when used
+    from .scenarios._common import stem
 
     opts = options.from_arguments(args)
     reg = scenarios.registry() if args.scenario == "all" else {args.scenario: scenarios.get(args.scenario)}
@@ -64,8 +65,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"vsa2gen simulate {name}: skipped: {e}", file=sys.stderr)
             continue
         wall[name] = time.perf_counter() - t0
-        print(f"vsa2gen simulate {name}: {opts.out_dir / (name + '.json')}, {opts.out_dir / (name + '.png')} "
-              f"({wall[name]:.1f} s)")
+        f = opts.out_dir / (stem(opts, name) if "law" in sc.options else name)
+        print(f"vsa2gen simulate {name}: {f}.json, {f}.png ({wall[name]:.1f} s)")
     robust: dict[str, dict] = {}
     if args.scenario == "all" and opts.law == "paper":
         # The robust law on the same scenarios, for the report's side-by-side section.
@@ -74,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
             if "law" in sc.options:
                 t0 = time.perf_counter()
                 robust[name] = sc.run(ropts)
-                print(f"vsa2gen simulate {name} --law robust: {ropts.out_dir / (name + '.json')} "
+                print(f"vsa2gen simulate {name} --law robust: {ropts.out_dir / stem(ropts, name)}.json "
                       f"({time.perf_counter() - t0:.1f} s)")
     if args.scenario == "all":
         path = report.write(opts.out_dir, results, wall, time.perf_counter() - t_all, errors, robust)

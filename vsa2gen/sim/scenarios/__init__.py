@@ -7,7 +7,8 @@ Every module here whose name does not start with an underscore is a scenario (`i
 - ORDER: its place in `simulate all` and in the report (ascending);
 - OPTIONS: the fields of `vsa2gen.sim.options.Options` it takes besides out_dir and progress;
 - METRICS: the metric names of its JSON that are a contract (scripts and tests read them);
-- run(options, **short) -> dict: runs it, writes OUT/NAME.json and OUT/NAME.png, returns the JSON dict
+- run(options, **short) -> dict: runs it, writes OUT/NAME.json and OUT/NAME.png (NAME-robust.* with the
+  robust law: _common.stem), returns the JSON dict
   (keyword arguments shorten a run for the tests);
 - details(result) -> list[str] (optional): report lines beyond the claims table;
 - COMPARE (optional, scenarios that take `law`): (label, metric path) rows of the report's table that

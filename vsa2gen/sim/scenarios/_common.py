@@ -70,16 +70,27 @@ def claim(figure: str, paper: str, measured: str, verdict: str) -> dict:
     return {"figure": figure, "paper": paper, "measured": measured, "verdict": verdict}
 
 
-def verdict(ok: bool | None) -> str:
-    """'reproduced', 'NOT reproduced' or 'n/a' (ok None)."""
-    return "n/a" if ok is None else ("reproduced" if ok else "NOT reproduced")
+def stem(ctx: Options, name: str) -> str:
+    """The file name of scenario `name` run with ctx's law: NAME for the paper's law (the
+    default), NAME-robust for the robust law, so the two laws' files never overwrite each other."""
+    return name if ctx.law == "paper" else f"{name}-{ctx.law}"
+
+
+def png(ctx: Options, name: str, suffix: str = "") -> Path:
+    """OUT/STEM[SUFFIX].png of scenario `name` (stem)."""
+    return ctx.out_dir / f"{stem(ctx, name)}{suffix}.png"
+
+
+def law_title(ctx: Options, text: str) -> str:
+    """A figure title that says which law ran: `text`, law LAW."""
+    return f"{text}, law {ctx.law}"
 
 
 def write(ctx: Options, name: str, result: dict) -> dict:
-    """Write OUT/NAME.json (made JSON-safe) and return the dict written."""
+    """Write OUT/STEM.json (stem: the name and the law; made JSON-safe) and return the dict written."""
     ctx.out_dir.mkdir(parents=True, exist_ok=True)
     result = jsonable(result)
-    (ctx.out_dir / f"{name}.json").write_text(json.dumps(result, indent=1) + "\n")
+    (ctx.out_dir / f"{stem(ctx, name)}.json").write_text(json.dumps(result, indent=1) + "\n")
     return result
 
 

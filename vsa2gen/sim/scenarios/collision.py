@@ -20,7 +20,8 @@ from ..metrics import ideal_residual
 from ..options import Options
 from ..plant import Obstacle, Plant
 from ..plots import Panel, Series
-from ._common import DEG, base, claim, config, run_json, verdict, write
+from ..verdicts import Check, judge
+from ._common import DEG, base, claim, config, png, run_json, write
 
 NAME = "collision"
 TITLE = "Figs. 11-14: collision, detection and reaction"
@@ -32,6 +33,54 @@ METRICS = ("t_contact_s", "t_detect_s", "peak_contact_torque", "bounce_back_deg"
 COMPARE = (("first contact [s]", "t_contact_s"), ("detection [s]", "t_detect_s"), ("sigma at 5 s [N mm/rad]", "sigma_final"),
            ("q at 5 s [rad]", "q_final_rad"), ("in contact at 5 s", "in_contact_at_end"),
            ("bounce [deg]", "bounce_back_deg"))
+
+
+# The claims' tolerances (the paper gives numbers for Figs. 11 and 12 only; the others are read
+# from its sentences: "closely follows", "both return to zero", "at the end they hold the link").
+BOUNCE_DEG, BOUNCE_TOL_DEG = 8.0, 2.0  # Fig. 11: "moves the link back by about 8 deg"
+SIGMA_REL_TOL = 0.02        # Fig. 12: sigma(5 s) within 2 % of the 2000 N mm/rad it drops to
+DETECT_DELAY_S = 0.010      # Fig. 13: detected within 10 ms of the contact
+FOLLOW_REL_TOL = 0.2        # Fig. 13: "closely follows": max |r - tau_K| <= 20 % of the peak tau_K
+RETURN_REL_TOL = 0.01       # Fig. 13: "both return to zero": |r(end)| <= 1 % of the peak tau_K
+REST_DQ = 1e-3              # Fig. 14: at rest = |dq| <= 1e-3 rad/s over the last 0.5 s
+
+
+def collision_claims(m: dict, sigma_react: float, tau_max: float, k_i: float) -> list[dict]:
+    """The claims of Figs. 11-14 from the metrics `m` of collision_metrics (with the acceptance
+    flags), each judged against the tolerances above."""
+    delay = m["detection_delay_s"]
+    peak = m["peak_contact_torque"]
+    rel = (lambda v: v / peak if (v is not None and peak) else None)  # noqa: E731
+    return [
+        claim("Fig. 11", "collision around t_K = 2.6 s; the reaction moves the link back by about 8 deg",
+              f"contact at {m['t_contact_s']:.4f} s; link pushed back {m['bounce_back_deg']:.1f} deg from its "
+              f"deepest point (rests {m['rest_distance_from_obstacle_deg']:.1f} deg before the obstacle)"
+              if m["bounce_back_deg"] is not None else "run stopped",
+              judge(Check("bounce-back [deg]", m["bounce_back_deg"], BOUNCE_TOL_DEG, BOUNCE_DEG),
+                    note="the obstacle's data are not printed; the bounce depends on them")),
+        claim("Fig. 12", "the stiffness drops to 2000 N mm/rad after detection",
+              f"sigma at 5 s = {m['sigma_final']:.2f} N mm/rad "
+              f"({100 * (m['sigma_final_rel_error_to_react'] or math.nan):.3g} % from {sigma_react:g}); "
+              f"within 2 % from t = {m['sigma_settle_time_2pct_s']} s",
+              judge(Check("|sigma(5 s) - sigma_react| / sigma_react", m["sigma_final_rel_error_to_react"],
+                          SIGMA_REL_TOL))),
+        claim("Fig. 13", "the residual closely follows tau_K; both return to zero",
+              f"detected {1e3 * (delay if delay is not None else math.nan):.2f} ms after contact, no false alarm: "
+              f"{not m['false_alarm_before_contact']}; max |r - tau_K| = {m['max_residual_error']:.3g} N mm (peak "
+              f"tau_K {peak:.3g} N mm; the lag of (16) with k_I = {k_i:g}); vs the ideal sampled (16): "
+              f"{m['max_residual_error_vs_ideal_observer']:.2e} N mm; r at 5 s = {m['r_final']:.2e}",
+              judge(Check("detection delay [s]", delay, DETECT_DELAY_S),
+                    Check.condition("no false alarm", not m["false_alarm_before_contact"]),
+                    Check("max |r - tau_K| / peak tau_K", rel(m["max_residual_error"]), FOLLOW_REL_TOL),
+                    Check("|r(5 s)| / peak tau_K", rel(abs(m["r_final"])), RETURN_REL_TOL),
+                    note="r is a first-order filter of tau_K with time constant 1/k_I")),
+        claim("Fig. 14", "torques switch at detection; at the end they hold the link against gravity",
+              f"max |tau| = {m['max_abs_tau']:.4g} N mm (limit {tau_max:g}); faults {m['faults']}; "
+              f"at rest out of contact: {m['acceptance']['at_rest_out_of_contact']} "
+              f"(|dq| <= {m['max_abs_dq_last_0.5s_rad_s']:.1e} rad/s over the last 0.5 s)",
+              judge(Check.condition("out of contact at 5 s", not m["in_contact_at_end"]),
+                    Check("max |dq| over the last 0.5 s [rad/s]", m["max_abs_dq_last_0.5s_rad_s"], REST_DQ))),
+    ]
 
 
 def collision_metrics(tr: Trace, plant: Plant, cfg: RuntimeConfig) -> dict:
@@ -98,8 +147,11 @@ def collision_panels(tr: Trace, ob: Obstacle, cfg: RuntimeConfig, label: str, fi
     if tr.t_detect is not None:
         vl.append((tr.t_detect, "detection"))
     rr = tr.r_filtered if filtered else tr.r
-    # The runtime holds q_d at the detection pose only when it reacts; detect-only runs keep tracking.
-    qd_label = "q_d (frozen at detection)" if cfg.reaction_enabled and tr.t_detect is not None else "q_d"
+    # After a detection with reaction the paper's law (17) holds q_d at the detection pose, the robust
+    # law retracts along its path (docs/robust.md); detect-only runs keep tracking.
+    qd_label = "q_d"
+    if cfg.reaction_enabled and tr.t_detect is not None:
+        qd_label = "q_d (retract path after detection)" if cfg.law == "robust" else "q_d (frozen at detection)"
     return [
         Panel(f"{figs[0]}: position q {label}", "q [rad]",
               [Series(t, tr.qd, qd_label, "k--"), Series(t, tr.x[:, 2], "q")],
@@ -127,11 +179,11 @@ def run(ctx: Options, t_end: float | None = None) -> dict:
     delay = m["detection_delay_s"]
     metrics = {**m, "second_preset": second,
                "acceptance": {
-                   "detected_within_10ms": delay is not None and 0 <= delay <= 0.010,
+                   "detected_within_10ms": delay is not None and 0 <= delay <= DETECT_DELAY_S,
                    "no_false_alarm": not m["false_alarm_before_contact"],
                    "sigma_within_2pct_of_react": m["sigma_final_rel_error_to_react"] is not None
-                   and m["sigma_final_rel_error_to_react"] < 0.02,
-                   "at_rest_out_of_contact": (not m["in_contact_at_end"]) and m["max_abs_dq_last_0.5s_rad_s"] < 1e-3},
+                   and m["sigma_final_rel_error_to_react"] < SIGMA_REL_TOL,
+                   "at_rest_out_of_contact": (not m["in_contact_at_end"]) and m["max_abs_dq_last_0.5s_rad_s"] < REST_DQ},
                "wall_s": time.perf_counter() - t0}
     panels = collision_panels(tr, plant.obstacle, cfg, "(collision and reaction)",  # type: ignore[arg-type]
                                ("Fig. 11", "Fig. 12", "Fig. 13", "Fig. 14"))
@@ -139,32 +191,10 @@ def run(ctx: Options, t_end: float | None = None) -> dict:
                  [Series(tr.t, tr.tau_K, "tau_K"), Series(tr.t, tr.r, "r", "--"),
                   Series(tr.t, ideal_residual(tr, cfg.kI), "ideal r (16)", ":")],
                  xlim=((m["t_contact_s"] or 2.5) - 0.01, (m["t_contact_s"] or 2.5) + 0.08))
-    plots.figure(ctx.out_dir / "collision.png", panels + [zoom],
-                 f"collision: {pname}, {ctx.rate:g} Hz, {ctx.precision}, obstacle K = {DESIGN.obstacle.stiffness:g} "
-                 f"N mm/rad at {DESIGN.obstacle.q_obs:g} rad", ncols=2)
-    acc = metrics["acceptance"]
-    claims = [
-        claim("Fig. 11", "collision around t_K = 2.6 s; the reaction moves the link back by about 8 deg",
-              f"contact at {m['t_contact_s']:.4f} s; link pushed back {m['bounce_back_deg']:.1f} deg from its "
-              f"deepest point (rests {m['rest_distance_from_obstacle_deg']:.1f} deg before the obstacle)"
-              if m["bounce_back_deg"] is not None else "run stopped", "partly: "
-              "obstacle data are not printed; the bounce depends on them" if m["bounce_back_deg"] is not None
-              and abs(m["bounce_back_deg"] - 8) > 2 else verdict(m["bounce_back_deg"] is not None)),
-        claim("Fig. 12", "the stiffness drops to 2000 N mm/rad after detection",
-              f"sigma at 5 s = {m['sigma_final']:.2f} N mm/rad "
-              f"({100 * (m['sigma_final_rel_error_to_react'] or math.nan):.3g} % from {cfg.sigma_react:g}); "
-              f"within 2 % from t = {m['sigma_settle_time_2pct_s']} s", verdict(acc["sigma_within_2pct_of_react"])),
-        claim("Fig. 13", "the residual closely follows tau_K; both return to zero",
-              f"detected {1e3 * (delay if delay is not None else math.nan):.2f} ms after contact, no false alarm: "
-              f"{acc['no_false_alarm']}; max |r - tau_K| = {m['max_residual_error']:.3g} N mm (peak tau_K "
-              f"{m['peak_contact_torque']:.3g} N mm; the lag of (16) with k_I = {cfg.kI:g}); vs the ideal sampled (16): "
-              f"{m['max_residual_error_vs_ideal_observer']:.2e} N mm; r at 5 s = {m['r_final']:.2e}",
-              verdict(acc["detected_within_10ms"] and acc["no_false_alarm"])),
-        claim("Fig. 14", "torques switch at detection; at the end they hold the link against gravity",
-              f"max |tau| = {m['max_abs_tau']:.4g} N mm (limit {cfg.tau_max:g}); faults {m['faults']}; "
-              f"at rest out of contact: {acc['at_rest_out_of_contact']} (|dq| <= {m['max_abs_dq_last_0.5s_rad_s']:.1e} "
-              "rad/s over the last 0.5 s)", verdict(acc["at_rest_out_of_contact"])),
-    ]
+    plots.figure(png(ctx, NAME), panels + [zoom],
+                 f"collision: law {ctx.law}, preset {pname}, {ctx.rate:g} Hz, {ctx.precision}, obstacle K = "
+                 f"{DESIGN.obstacle.stiffness:g} N mm/rad at {DESIGN.obstacle.q_obs:g} rad", ncols=2)
+    claims = collision_claims(metrics, cfg.sigma_react, cfg.tau_max, cfg.kI)
     res = base("collision", ctx, pname, p, DESIGN.gains_dict(), ctx.rate, metrics=metrics, claims=claims,
                obstacle={**asdict(DESIGN.obstacle), "q_obs_unit": "rad", "stiffness_unit": "N mm/rad",
                          "damping_unit": "N mm s/rad"},

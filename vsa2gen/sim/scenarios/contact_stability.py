@@ -25,7 +25,8 @@ from ..options import Options
 from ..plant import Obstacle, Plant
 from ..plots import Panel, Series
 from ..sampled import SampledLoop
-from ._common import base, claim, config, f3, progress, write
+from ..verdicts import Check, judge
+from ._common import base, claim, config, f3, law_title, png, progress, write
 
 NAME = "contact-stability"
 TITLE = "Contact stability of the tracking law (linearized closed loop)"
@@ -125,12 +126,12 @@ def _run_robust(ctx: Options, k_grid: tuple[float, ...]) -> dict:
                "rest_points": rows, "fd_checks": checks,
                "simulated_growth": {"printed_M": checks[0] if checks else {}},
                "wall_s": time.perf_counter() - t0}
-    plots.figure(ctx.out_dir / "contact-stability.png",
+    plots.figure(png(ctx, NAME),
                  [Panel("robust law: slowest rate ln|lambda|/dt of the sampled loop in contact", "[1/s]",
                         [Series(np.array(k_grid), np.array([r["max_rate_1_s"] for r in rs]), n, "o-")
                          for n, rs in rows.items()], xlabel="obstacle stiffness K [N mm/rad]", logx=True,
                         hlines=[(0.0, "stability limit")])],
-                 f"contact stability, robust law ({rate:g} Hz, {ctx.precision})")
+                 law_title(ctx, f"contact stability ({rate:g} Hz, {ctx.precision})"))
     worst = max(r["max_rate_1_s"] for rs in rows.values() for r in rs)
     claims = [claim("(contact)", "the controlled arm is stable in contact with a compliant obstacle",
                     f"robust law, sampled loop linearized at rest against K = {k_grid[0]:g}..{k_grid[-1]:g} N mm/rad: "
@@ -138,7 +139,7 @@ def _run_robust(ctx: Options, k_grid: tuple[float, ...]) -> dict:
                     f"{f3(unstable['printed_M'])} (printed M); nudged loop decays at "
                     + ", ".join(f"{f3(c['fitted_decay_rate_1_s'])} 1/s (predicted {c['predicted_slowest_rate_1_s']:.3g}, "
                                 f"K = {c['stiffness']:g})" for c in checks),
-                    "reproduced (robust law)" if worst < 0 else "NOT reproduced (robust law)")]
+                    judge(Check("robust law: largest rate of the linearized sampled loop [1/s]", worst, 0.0)))]
     res = base(NAME, ctx, pname, p, {}, rate, metrics=metrics, claims=claims, wall_s=metrics["wall_s"])
     return write(ctx, NAME, res)
 
@@ -230,9 +231,9 @@ def run(ctx: Options, k_grid: tuple[float, ...] = K_GRID, m_grid: tuple[float, .
     for g, Z in grids.items():
         lines = [Series(np.array(k_grid), np.array([Z[i, j] for j in range(len(k_grid))]), f"M = {m_grid[i]:.3g}", "o-", 1)
                  for i in range(0, len(m_grid), 2)]
-        plots.heatmap(ctx.out_dir / (f"contact-stability-{g}.png" if g != "default" else "contact-stability.png"),
+        plots.heatmap(png(ctx, NAME, f"-{g}" if g != "default" else ""),
                       np.array(k_grid), np.array(m_grid), Z,
-                      f"max Re(eig) of the tracking loop in contact, {g} gains {sets[g][0]}/{sets[g][1]}",
+                      law_title(ctx, f"max Re(eig) of the tracking loop in contact, {g} gains {sets[g][0]}/{sets[g][1]}"),
                       "obstacle stiffness K [N mm/rad]", "link inertia M [kg m mm]", "max Re [1/s]", marks,
                       [Panel("max Re(eig) vs K", "[1/s]", lines, xlabel="K [N mm/rad]", logx=True,
                              hlines=[(0.0, "")])])
@@ -250,9 +251,9 @@ def run(ctx: Options, k_grid: tuple[float, ...] = K_GRID, m_grid: tuple[float, .
                     f"at {f3(g)} 1/s; {SECOND_PRESET}: max Re = {f3(metrics['second_preset_max_real_at_obstacle'])} 1/s; "
                     f"analytic vs finite-difference eigenvalues: max rel. difference "
                     f"{max(c.get('max_rel_eig_diff', 0) for c in checks):.1e}",
-                    "reproduced (with the obstacle's damping: from the lowest stiffness tested, both gain sets)"
-                    if up["paper"] is not None and up["paper"] <= 1.0 and up["default"] is not None
-                    and up["default"] <= 1.0 else "partly (threshold differs)")]
+                    judge(Check("unstable from K [N mm/rad], paper gains", up["paper"], 1.0),
+                          Check("unstable from K [N mm/rad], default gains", up["default"], 1.0),
+                          note="with the obstacle's damping; the threshold differs from the finding's"))]
     res = base("contact-stability", ctx, pname, p, {g: DESIGN.gains_dict(*v) for g, v in sets.items()}, None,
                metrics=metrics, claims=claims, wall_s=metrics["wall_s"])
     return write(ctx, "contact-stability", res)

@@ -18,6 +18,7 @@ from ..markdown import table
 from ..options import Options
 from ..plant import Obstacle, Plant
 from ..plots import Panel, Series
+from ..verdicts import Check, judge
 from ._common import base, claim, config, progress, write
 from .perturbed import PERTURB_INERTIA, PERTURB_K_SCALE, PERTURB_R_COLL, PERTURB_R_FILTER_HZ
 
@@ -93,13 +94,16 @@ def run(ctx: Options, t_end: float | None = None, stiffnesses: tuple[float, ...]
                             xlabel="obstacle stiffness [N mm/rad]", logx=True,
                             hlines=[(DESIGN.phi_guard, "phi_guard")]))
     plots.figure(ctx.out_dir / "contact-sweep.png", panels,
-                 f"contact sweep ({pname}, {ctx.rate:g} Hz, {ctx.precision}, reaction off)", ncols=2)
+                 f"contact sweep ({pname}, {ctx.rate:g} Hz, {ctx.precision}, reaction off), laws paper and robust",
+                 ncols=2)
     worst = max(rob, key=lambda r: r["max_abs_deflection_rad"])
     claims = [claim("Sect. V (contact)", "the controlled arm stays in contact with the obstacle at rest",
                     f"robust law: {sum(r['settled'] for r in rob)}/{len(rob)} rows settled, largest deflection "
                     f"{worst['max_abs_deflection_rad']:.3f} rad (guard {DESIGN.phi_guard:g}); paper's law settled "
                     f"only at K = {', '.join(f'{k:g}' for k in paper_ok) or 'none'}",
-                    "reproduced (robust law)" if ok else "NOT reproduced (robust law)")]
+                    judge(Check("robust law: rows settled without fault", sum(r["settled"] and r["fault_rc"] == 0
+                                                                              for r in rob), len(rob), at_least=True),
+                          Check("robust law: largest deflection [rad]", worst["max_abs_deflection_rad"], DESIGN.phi_guard)))]
     res = base(NAME, ctx, pname, p, DESIGN.gains_dict(), ctx.rate, metrics=metrics, claims=claims,
                obstacle=asdict(DESIGN.obstacle), reference=asdict(DESIGN.ref), wall_s=metrics["wall_s"])
     return write(ctx, NAME, res)

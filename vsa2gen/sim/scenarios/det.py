@@ -13,7 +13,8 @@ from .. import plots
 from ..design import DESIGN
 from ..options import Options
 from ..plant import spring_terms
-from ._common import base, claim, verdict, write
+from ..verdicts import Check, judge
+from ._common import base, claim, png, write
 
 NAME = "det"
 TITLE = "Fig. 4: determinant of the decoupling matrix"
@@ -71,9 +72,9 @@ def run(ctx: Options) -> dict:
         "wall_s": time.perf_counter() - t0,
     }
     k = np.arange(n)
-    plots.surface_and_side(ctx.out_dir / "det.png", *np.meshgrid(phis, phis, indexing="ij"), det_c,
+    plots.surface_and_side(png(ctx, NAME), *np.meshgrid(phis, phis, indexing="ij"), det_c,
                            ("det J(phi1, phi2), the robust law's static map, generated vsa2_spring" if robust else
-                            "Fig. 4: det A(theta1 - q, theta2 - q), generated vsa2_outputs") + f" ({ctx.precision})",
+                            "Fig. 4: det A(theta1 - q, theta2 - q), generated vsa2_outputs") + f" ({ctx.precision}, law {ctx.law})",
                            "phi1 = theta1 - q [rad]", "phi2 = theta2 - q [rad]",
                            "det J [(N mm)^2/rad^3]" if robust else "det A [1/(N mm s^6)]", line=(phis, phis, det_c[k, k]))
     mname = "J" if robust else "A"
@@ -82,6 +83,7 @@ def run(ctx: Options) -> dict:
                     f"sign(det) = sign(phi2 - phi1) at {100 * metrics['sign_equals_sign_of_phi2_minus_phi1_fraction']:.1f} % "
                     f"of the {int(off.sum())} off-line grid points; generated C vs closed form: "
                     f"{metrics['max_rel_error_vs_closed_form']:.1e} (relative to max |det|)",
-                    verdict(metrics["nonsingular_off_line"]))]
+                    judge(Check.condition(f"det {mname} != 0 at every off-line grid point",
+                                          metrics["nonsingular_off_line"])))]
     res = base("det", ctx, pname, p, {}, None, metrics=metrics, claims=claims, wall_s=metrics["wall_s"])
     return write(ctx, "det", res)

@@ -16,7 +16,8 @@ from ..metrics import tracking_errors
 from ..options import Options
 from ..plant import Plant
 from ..plots import Panel, Series
-from ._common import DEG, base, claim, config, progress, run_json, verdict, write
+from ..verdicts import Check, judge
+from ._common import DEG, base, claim, config, law_title, png, progress, run_json, write
 
 NAME = "initial-error"
 TITLE = "Figs. 9-10: initial error 10 deg and 50 N mm/rad"
@@ -29,6 +30,7 @@ COMPARE = (("max |q - q_d| after 1 s [rad]", "max_q_error_rad"), ("max |sigma - 
 INITIAL_Q_ERROR = 10 * DEG
 INITIAL_SIGMA_ERROR = 50.0
 
+RECOVERED_Q_RAD = 1e-2  # Figs. 9-10 "recover the reference": within 0.01 rad after the 1 s transient
 
 def linear_error(coeffs: tuple[float, ...], e0: tuple[float, ...], t: np.ndarray) -> np.ndarray:
     """Error of the exactly linearized continuous-time loop: e^(n) + c_{n-1} e^(n-1) + ... + c_0 e = 0
@@ -100,7 +102,7 @@ def run(ctx: Options, t_end: float | None = None, high_rate: float = 20000.0) ->
                        (("paper", DESIGN.paper_q_poles, DESIGN.paper_s_poles),
                         ("default", DESIGN.track_q_poles, DESIGN.track_s_poles))],
                     logy=True, ylim=(1e-8, 2.0))]
-    plots.figure(ctx.out_dir / "initial-error.png", panels, f"initial-error ({ctx.precision})")
+    plots.figure(png(ctx, NAME), panels, law_title(ctx, f"initial-error ({ctx.precision})"))
     hi = runs[1]
     claims = [claim("Figs. 9-10", "after a short transient both q and sigma recover the reference "
                     "(poles -1,-1,-10,-10 / -10,-10)",
@@ -111,9 +113,10 @@ def run(ctx: Options, t_end: float | None = None, high_rate: float = 20000.0) ->
                     f"{hi['max_abs_dev_from_linear_theory_q_rad']:.2g} rad); "
                     f"{runs[2]['max_q_error_rad']:.2e} rad with the default gains at {runs[2]['rate_hz']:g} Hz; "
                     f"sigma: {main['max_sigma_error']:.3g} / {hi['max_sigma_error']:.3g} / {runs[2]['max_sigma_error']:.3g} N mm/rad",
-                    "partly: at high rates q follows the (slow, poles at -1) continuous-time error dynamics; "
-                    "at the default rate sampling dominates"
-                    if hi["max_q_error_rad"] > 1e-2 else verdict(True))]
+                    judge(Check(f"peak |q - q_d| after 1 s at {hi['rate_hz']:g} Hz [rad]", hi["max_q_error_rad"],
+                                RECOVERED_Q_RAD),
+                          note="at high rates q follows the (slow, poles at -1) continuous-time error dynamics; "
+                               "at the default rate sampling dominates"))]
     res = base("initial-error", ctx, pname, p, DESIGN.gains_dict(DESIGN.paper_q_poles, DESIGN.paper_s_poles), ctx.rate,
                metrics=metrics, claims=claims, x0=x0, reference=asdict(DESIGN.ref),
                run=run_json(traces[0], plant, config(ctx, p, None, DESIGN.paper_q_poles, DESIGN.paper_s_poles), x0),

@@ -17,13 +17,17 @@ from ..metrics import tracking_errors
 from ..options import Options
 from ..plant import Plant
 from ..plots import Panel, Series
-from ._common import base, claim, config, run_json, verdict, write
+from ..verdicts import Check, judge
+from ._common import base, claim, config, law_title, png, run_json, write
 
 NAME = "matched"
 TITLE = "Figs. 5-8: free motion from a matched initial state"
 ORDER = 20
 OPTIONS = ("rate_hz", "precision", "preset", "law")
 METRICS = ("max_q_error_rad", "max_sigma_error", "f64", "f32", "integrator", "energy_balance_rel_error")
+# "The error stays zero": sampled at 1 kHz it cannot be zero; these bound the sampling's error.
+Q_TOL, SIGMA_TOL = 1e-3, 1.0  # [rad], [N mm/rad]
+GAP_RAD = 0.1  # "theta1 != theta2 throughout": at least 0.1 rad between the motors (A far from singular)
 # The report's paper-vs-robust table: (label, metric path; '/' descends, an integer indexes a list).
 COMPARE = (("max |q - q_d| [rad]", "max_q_error_rad"), ("max |sigma - sigma_d| [N mm/rad]", "max_sigma_error"),
            ("float: max |q - q_d| [rad]", "f32/max_q_error_rad"))
@@ -77,8 +81,8 @@ def run(ctx: Options, t_end: float | None = None, integrator_window: tuple[float
         "f64": f64, "f32": f32,
         "f32_over_f64_q_error": f32["max_q_error_rad"] / f64["max_q_error_rad"],
         "f32_over_f64_sigma_error": f32["max_sigma_error"] / f64["max_sigma_error"],
-        "acceptance": {"q_error_below_1e-3_rad_f64": f64["max_q_error_rad"] < 1e-3,
-                       "sigma_error_below_1_f64": f64["max_sigma_error"] < 1.0,
+        "acceptance": {"q_error_below_1e-3_rad_f64": f64["max_q_error_rad"] < Q_TOL,
+                       "sigma_error_below_1_f64": f64["max_sigma_error"] < SIGMA_TOL,
                        "f32_within_2x": f32["max_q_error_rad"] < 2e-3 and f32["max_sigma_error"] < 2.0},
         "integrator": integ,
         "wall_s": time.perf_counter() - t0,
@@ -97,19 +101,19 @@ def run(ctx: Options, t_end: float | None = None, integrator_window: tuple[float
         Panel("Fig. 8: deflection torques", "tau_J [N mm]",
               [Series(t, 2 * tr.tau_J1, "2 T(phi1)"), Series(t, 2 * tr.tau_J2, "2 T(phi2)")]),
     ]
-    plots.figure(ctx.out_dir / "matched.png", panels,
-                 f"matched: {ctx.rate:g} Hz, {ctx.precision}, poles {DESIGN.track_q_poles}/{DESIGN.track_s_poles}")
-    acc = metrics["acceptance"]
+    plots.figure(png(ctx, NAME), panels, law_title(
+        ctx, f"matched: {ctx.rate:g} Hz, {ctx.precision}, poles {DESIGN.track_q_poles}/{DESIGN.track_s_poles}"))
     claims = [
         claim("Figs. 5-6", "matched initial state: the error stays zero (perfect reproduction)",
               f"peak |q - q_d| = {eq:.2e} rad, |sigma - sigma_d| = {es:.3g} N mm/rad at {ctx.rate:g} Hz "
               f"({ctx.precision}); f64 {f64['max_q_error_rad']:.2e} / f32 {f32['max_q_error_rad']:.2e} rad "
-              "(sampling, not the law: see rate-study)", verdict(acc["q_error_below_1e-3_rad_f64"]
-                                                                and acc["sigma_error_below_1_f64"])),
+              "(sampling, not the law: see rate-study)",
+              judge(Check("f64 peak |q - q_d| [rad]", f64["max_q_error_rad"], Q_TOL),
+                    Check("f64 peak |sigma - sigma_d| [N mm/rad]", f64["max_sigma_error"], SIGMA_TOL))),
         claim("Figs. 7-8", "torques bounded, theta1 != theta2 throughout (A never singular)",
               f"max |tau| = {metrics['max_abs_tau']:.4g} N mm, max |tau_J| = {metrics['max_abs_tau_J']:.4g} N mm, "
               f"min |theta1 - theta2| = {metrics['min_deflection_gap_rad']:.3f} rad",
-              verdict(metrics["min_deflection_gap_rad"] > 0.1)),
+              judge(Check("min |theta1 - theta2| [rad]", metrics["min_deflection_gap_rad"], GAP_RAD, at_least=True))),
     ]
     res = base("matched", ctx, pname, p, DESIGN.gains_dict(), ctx.rate, metrics=metrics, claims=claims,
                run=run_json(tr, plant, config(ctx, p), tr.x[0]), reference=asdict(DESIGN.ref),

@@ -20,7 +20,8 @@ from ..markdown import fmt, table
 from ..options import Options
 from ..plant import Obstacle, Plant
 from ..plots import Panel, Series
-from ._common import base, claim, config, progress, run_json, verdict, write
+from ..verdicts import Check, judge
+from ._common import base, claim, config, law_title, png, progress, run_json, write
 from .collision import collision_metrics, collision_panels
 
 NAME = "perturbed"
@@ -101,11 +102,21 @@ def perturbed_metrics(tr: Trace, plant: Plant, cfg: RuntimeConfig) -> dict:
 PERTURB_REST_TOL = 1e-2  # [rad/s]: "at rest" = |dq| below this over the last 0.5 s
 
 
-def _perturbed_ok(m: dict) -> bool:
+R_FINAL_REL_TOL = 0.05  # Fig. 17: "the final value of r is equal to tau_K": within 5 %
+SIGMA_REL_TOL = 0.05    # Fig. 16: "tracked with sufficient accuracy": within 5 % of sigma_init
+
+
+def fig15_checks(m: dict) -> list[Check]:
     """Figs. 15-17 reproduced: no fault, no false alarm, in contact and at rest at 5 s, r = tau_K (5 %)."""
-    return (m["fault_rc"] == 0 and m["stopped"] is None and not m["false_alarm_before_contact"]
-            and m["in_contact_at_end"] and m["max_abs_dq_last_0.5s_rad_s"] < PERTURB_REST_TOL
-            and m["r_final_rel_error"] is not None and m["r_final_rel_error"] < 0.05)
+    return [Check.condition("no fault", m["fault_rc"] == 0 and m["stopped"] is None),
+            Check.condition("no false alarm", not m["false_alarm_before_contact"]),
+            Check.condition("in contact at 5 s", m["in_contact_at_end"]),
+            Check("max |dq| over the last 0.5 s [rad/s]", m["max_abs_dq_last_0.5s_rad_s"], PERTURB_REST_TOL),
+            Check("|r(5 s) - tau_K| / |tau_K|", m["r_final_rel_error"], R_FINAL_REL_TOL)]
+
+
+def _perturbed_ok(m: dict) -> bool:
+    return all(c.passed() for c in fig15_checks(m))
 
 
 M_SCAN = (0.1, 0.2, 0.3, 0.5, 0.7, 1.0)
@@ -149,7 +160,7 @@ def run(ctx: Options, t_end: float | None = None, m_scan: tuple[float, ...] = M_
                "perturbation": {"model_inertia_factor": PERTURB_INERTIA, "plant_k_scale": list(PERTURB_K_SCALE),
                                 "r_filter_hz": PERTURB_R_FILTER_HZ, "r_coll": PERTURB_R_COLL, "reaction": False},
                "acceptance": {"r_final_within_5pct_of_tau_K": m["r_final_rel_error"] is not None
-                              and m["r_final_rel_error"] < 0.05},
+                              and m["r_final_rel_error"] < R_FINAL_REL_TOL},
                "wall_s": time.perf_counter() - t0}
     panels = collision_panels(tr, plant.obstacle, cfg, f"({pname}, perturbed, no reaction)",  # type: ignore[arg-type]
                                ("Fig. 15", "Fig. 16", "Fig. 17", "torques"), filtered=True)
@@ -158,8 +169,8 @@ def run(ctx: Options, t_end: float | None = None, m_scan: tuple[float, ...] = M_
                             [Series(paper_tr.t, paper_tr.qd, "q_d", "k--"), Series(paper_tr.t, paper_tr.x[:, 2], "q")],
                             hlines=[(DESIGN.obstacle.q_obs, "obstacle")],
                             vlines=[(paper_m["t_fault_s"], "fault")] if paper_m and paper_m["t_fault_s"] else []))
-    plots.figure(ctx.out_dir / "perturbed.png", panels, f"perturbed: inertias x{PERTURB_INERTIA} in the model, springs "
-                 f"x{PERTURB_K_SCALE}, {ctx.rate:g} Hz, {ctx.precision}", ncols=2)
+    plots.figure(png(ctx, NAME), panels, law_title(ctx, f"perturbed: inertias x{PERTURB_INERTIA} in the model, "
+                 f"springs x{PERTURB_K_SCALE}, {ctx.rate:g} Hz, {ctx.precision}"), ncols=2)
     pm = paper_m
     st = stiff_m
     sig_rel = (m["max_sigma_error_after_contact_0.5s"] or math.nan) / DESIGN.ref.sigma_init
@@ -170,7 +181,7 @@ def run(ctx: Options, t_end: float | None = None, m_scan: tuple[float, ...] = M_
                f"stays in contact without settling (|dq| up to {st['max_abs_dq_last_0.5s_rad_s']:.2g} rad/s, "
                f"faults {st['faults']})")
     else:
-        v15 = verdict(metrics["reproduces"])
+        v15 = judge(*fig15_checks(m))
     claims = [
         claim("Fig. 15", "after the collision the link bounces slightly and stays in contact",
               (f"printed data: {'fault ' + str(pm['faults']) + ' at t = ' + format(pm['t_fault_s'], '.3f') + ' s, ' if pm and pm['t_fault_s'] is not None else ''}"
@@ -183,13 +194,14 @@ def run(ctx: Options, t_end: float | None = None, m_scan: tuple[float, ...] = M_
               f"{pname}: |sigma - sigma_d| <= {m['max_sigma_error_free_motion']:.3g} N mm/rad before contact, "
               f"{m['max_sigma_error_after_contact_0.5s']:.4g} N mm/rad ({100 * sig_rel:.1f} % of sigma_init) from "
               "0.5 s after contact (the contact torque couples into the stiffness channel)",
-              verdict(True) if sig_rel < 0.05 else f"partly: {100 * sig_rel:.1f} % off while pressing on the obstacle"),
+              judge(Check("max |sigma - sigma_d| from 0.5 s after contact / sigma_init", sig_rel, SIGMA_REL_TOL),
+                    note="the contact torque couples into the stiffness channel")),
         claim("Fig. 17", "r (50 Hz low-pass) detects the collision (higher threshold needed); r(5 s) = tau_K",
               f"{pname}: max |r_f| before contact {m['max_abs_r_filtered_before_contact']:.3g} N mm (threshold "
               f"{PERTURB_R_COLL:g}), detected {1e3 * (m['detection_delay_s'] or math.nan):.1f} ms after contact; "
               f"r(5 s) = {m['r_final']:.4g}, tau_K(5 s) = {m['tau_K_final']:.4g} N mm "
               f"(|r - tau_K|/|tau_K| = {100 * (m['r_final_rel_error'] or math.nan):.3g} %)",
-              verdict(metrics["acceptance"]["r_final_within_5pct_of_tau_K"])),
+              judge(Check("|r(5 s) - tau_K| / |tau_K|", m["r_final_rel_error"], R_FINAL_REL_TOL))),
     ]
     res = base("perturbed", ctx, pname, p, DESIGN.gains_dict(), ctx.rate, metrics=metrics, claims=claims,
                obstacle=asdict(DESIGN.obstacle), sigma_init=DESIGN.ref.sigma_init, r_coll=PERTURB_R_COLL,

@@ -14,7 +14,7 @@ from ..markdown import fmt, table
 from ..metrics import tracking_errors
 from ..options import Options
 from ..plots import Panel, Series
-from ._common import base, claim, progress, write
+from ._common import base, claim, law_title, png, progress, write
 from .matched import matched_run
 
 NAME = "rate-study"
@@ -95,11 +95,11 @@ def run(ctx: Options, rates: tuple[float, ...] = RATES, t_end: float | None = No
                                                            and r["precision"] == prec]), f"{g} {prec}", st))
             series_s.append(Series(np.array(rr), np.array([r["max_sigma_error"] for r in rows if r["gains"] == g
                                                            and r["precision"] == prec]), f"{g} {prec}", st))
-    plots.figure(ctx.out_dir / "rate-study.png", [
+    plots.figure(png(ctx, NAME), [
         Panel("peak |q - q_d| over the matched motion vs control rate", "[rad]", series_q, xlabel="rate [Hz]",
               logx=True, logy=True, hlines=[(1e-3, "1e-3 rad")]),
         Panel("peak |sigma - sigma_d|", "[N mm/rad]", series_s, xlabel="rate [Hz]", logx=True, logy=True,
-              hlines=[(1.0, "1 N mm/rad")])], f"rate-study ({pname})")
+              hlines=[(1.0, "1 N mm/rad")])], law_title(ctx, f"rate-study ({pname})"))
     claims = [claim("(sampling)", "the law is continuous-time (exact linearization assumed)",
                     "lowest rate with peak |q - q_d| < 1e-3 rad: " + ", ".join(
                         f"{k}: {('%.0f Hz' % v) if v else '> %g Hz' % max(rates)}" for k, v in lowest.items()),

@@ -19,7 +19,7 @@ from ..markdown import table
 from ..options import Options
 from ..plant import Plant
 from ..plots import Panel, Series
-from ._common import base, claim, config, progress, write
+from ._common import base, claim, config, law_title, png, progress, write
 
 NAME = "robustness"
 TITLE = "Robustness: encoders, differentiated velocities, model errors; detection threshold"
@@ -139,7 +139,7 @@ def run(ctx: Options, t_end: float | None = None, cases: tuple[RobustCase, ...] 
                    Panel(f"{name}: position error q - q_d", "[rad]",
                          [Series(tr.t, tr.x[:, 2] - tr.qd, r["case"], "-", 0.8) for tr, r in zip(trs, rows)],
                          ylim=(-0.2, 0.2))]
-    plots.figure(ctx.out_dir / "robustness.png", panels, f"robustness ({ctx.rate:g} Hz, {ctx.precision}, detect-only)",
+    plots.figure(png(ctx, NAME), panels, law_title(ctx, f"robustness ({ctx.rate:g} Hz, {ctx.precision}, detect-only)"),
                  ncols=3, shared_legend=True)
 
     def summary(rows: list[dict]) -> str:
