@@ -181,3 +181,30 @@ def test_cycle_estimates_bound_the_instruction_counts(report: dict, name: str) -
         for mode in ("free", "reaction"):
             insns, cyc = law[f"instructions_per_step_{mode}"], law[f"cycles_per_step_{mode}_est"]
             assert 1.05 * insns < cyc < 3.0 * insns + 30 * 20, (name, mode, insns, cyc)
+
+
+def _n(text: str) -> int:
+    return int(text.replace(",", ""))
+
+
+def test_readme_and_docs_quote_this_report(report: dict) -> None:
+    """The firmware numbers of README.md and docs/bench.md are this report's (rounded to integers),
+    not retyped ones: a change that moves them must update the docs."""
+    m4f = report["targets"]["m4f"]
+    rob = m4f["robust"]
+    readme = (ROOT / "README.md").read_text()
+    m = re.search(r"report\): ([\d,]+) instructions per free-motion step on the M4F \(about ([\d,]+)\s+cycles.*?"
+                  r"([\d,]+) at most.*?library `\.text` ([\d,]+) B.*?([\d,]+) B of stack per step, ([\d,]+) B of "
+                  r"state.*?robust law's step takes ([\d,]+) instructions on the M4F \(about ([\d,]+) cycles; "
+                  r"([\d,]+) at most", readme, re.S)
+    assert m, "README's firmware paragraph changed shape"
+    assert [_n(g) for g in m.groups()] == [
+        round(m4f["instructions_per_step_free"]), round(m4f["cycles_per_step_free_est"]),
+        m4f["instructions_per_step_free_max"], m4f["text_bytes"], m4f["max_stack_bytes"],
+        m4f["runtime_struct_bytes"], round(rob["instructions_per_step_free"]), round(rob["cycles_per_step_free_est"]),
+        rob["instructions_per_step_free_max"]]
+    bench = (ROOT / "docs" / "bench.md").read_text()
+    g = re.search(r"mean ([\d,]+) <= 1,200 and max ([\d,]+) <= 1,600", bench)
+    assert g and [_n(x) for x in g.groups()] == [round(m4f["instructions_per_step_free"]),
+                                                  m4f["instructions_per_step_free_max"]]
+    assert f"{m4f['text_bytes']:,} B against the 16 KiB target" in bench

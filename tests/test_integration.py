@@ -186,5 +186,12 @@ def test_example_firmware_runs_under_qemu(tmp_path: Path) -> None:
     assert m, out
     e_q, e_s, bad, faults = float(m.group(1)), float(m.group(2)), int(m.group(3)), int(m.group(4))
     # Float controller at 10 kHz with poles -20/-30: the tracking error stays well below 1e-3 rad
-    # (measured 2.8e-4 to 4.1e-4 rad, 0.18 N mm/rad; docs/findings.md gives 8.2e-5 rad in double).
+    # (measured 4.31e-4 rad, 0.183 N mm/rad; docs/findings.md gives 8.2e-5 rad in double).
     assert bad == 0 and faults == 0 and 0 < e_q < 1e-3 and 0 < e_s < 1.0
+    # The output the README shows is this run's, to the last printed digit (a kernel change that
+    # moves the float rounding must update it).
+    readme = (ROOT / "examples" / "mps2-an386" / "README.md").read_text()
+    shown = [tuple(map(float, m.groups())) for m in FW_LINE.finditer(readme)]
+    assert shown and set(shown) <= set(rows), (shown, rows)
+    m_doc = FW_SUMMARY.search(readme)
+    assert m_doc and m_doc.groups() == m.groups(), (m_doc and m_doc.group(0), m.group(0))

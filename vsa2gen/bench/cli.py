@@ -8,7 +8,14 @@ from typing import Any
 
 from ..paths import repo_root
 from .problem import BenchConfig
-from .variants import all_variants
+from .variants import GENERATORS, all_variants
+
+_NUMBERS = {3: "three", 4: "four", 5: "five", 6: "six", 7: "seven"}
+
+
+def generated_ways() -> str:
+    """'generated five ways (vsa2gen, ...)': the bench's generators, counted from the variants."""
+    return f"generated {_NUMBERS.get(len(GENERATORS), len(GENERATORS))} ways ({', '.join(GENERATORS.values())})"
 
 
 def _at_least(low: float, kind: type) -> Any:
@@ -26,10 +33,9 @@ def _at_least(low: float, kind: type) -> Any:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the `bench` subcommand to the CLI's subparsers."""
-    p = sub.add_parser("bench", help="vsa2gen vs CasADi CodeGenerator vs SymPy: time, instructions, size, calls",
-                       description="Benchmark the control step (law + observer) generated three ways (vsa2gen, "
-                                   "CasADi's CodeGenerator, SymPy's C99 printer): host time (medians over rounds), "
-                                   "callgrind instructions, Cortex-M4F/M7 instructions under QEMU, code size, "
+    p = sub.add_parser("bench", help="vsa2gen vs CasADi, SymForce and SymPy: time, instructions, size, calls",
+                       description=f"Benchmark the control step (law + observer) {generated_ways()}: host time "
+                                   "(medians over rounds), callgrind instructions, Cortex-M4F/M7 instructions under QEMU, code size, "
                                    "libm calls. Writes RESULTS/bench.json and RESULTS/bench.md; needs a source "
                                    "checkout (docs/bench.md).")
     d = BenchConfig()

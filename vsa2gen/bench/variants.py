@@ -26,6 +26,10 @@ import numpy as np
 from .casadi_peer import kernel_functions
 
 PRECISIONS = ("f64", "f32")
+# The generators compared (the primary rows, by Variant.name), as the CLI help and README name them.
+GENERATORS = {"vsa2gen": "vsa2gen", "casadi": "CasADi's CodeGenerator",
+              "casadi_fclean": "the same made float-clean", "symforce": "SymForce's C++ generator",
+              "sympy": "SymPy's C99 printer"}
 # Harness arguments of bench_peer_kernel (bench/variant_impl.h), by kernel argument name.
 _HARNESS_ARGS = {"p", "kq", "ks", "x", "qd", "sd", "A", "w", "margin", "ph"}
 
@@ -52,9 +56,8 @@ class Variant:
 def all_variants() -> list[Variant]:
     out = []
     for prec in PRECISIONS:
-        out += [Variant("vsa2gen", prec, "api", True), Variant("casadi", prec, "casadi", True),
-                Variant("casadi_fclean", prec, "casadi_fclean", True), Variant("symforce", prec, "symforce", True),
-                Variant("sympy", prec, "sympy", True), Variant("vsa2gen", prec, "api_plain", False),
+        out += [Variant(name, prec, "api" if name == "vsa2gen" else name, True) for name in GENERATORS]
+        out += [Variant("vsa2gen", prec, "api_plain", False),
                 Variant("vsa2gen", prec, "kernels", False)]
     return out
 
