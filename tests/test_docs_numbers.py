@@ -64,7 +64,7 @@ def test_bench_help_and_readme_count_the_same_generators(capsys) -> None:
 
 
 def test_changelog_cites_no_outside_tracker() -> None:
-    # "issue 12" means nothing to a reader of this repository: name the change, not a ticket.
+    # A ticket number of a tracker the reader does not have means nothing: name the change.
     text = (ROOT / "CHANGELOG.md").read_text()
     assert not re.findall(r"\bissues? \d|\(#\d+\)|\b#\d+\b", text, re.I), \
         re.findall(r".{30}\bissues? \d.{10}", text, re.I)

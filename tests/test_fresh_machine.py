@@ -90,6 +90,7 @@ def test_make_targets_name_the_missing_package(hidden: tuple[dict, Path], tmp_pa
     assert not marker.exists(), marker.read_text()
 
 
+@toolcheck.skip_unless("cmake", *toolcheck.ARM)  # so that QEMU is the first missing tool
 def test_make_example_without_qemu_names_it(tmp_path: Path) -> None:
     env, marker = shim_path(tmp_path, ("qemu-system-",))
     res = subprocess.run(["make", "-s", "example"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)

@@ -57,7 +57,7 @@ def test_collision_claims_reproduced_inside_the_tolerances() -> None:
     ("Fig. 11", {"bounce_back_deg": 3.1}, "bounce-back [deg] = 3.1, outside 8 +- 2"),
     ("Fig. 11", {"bounce_back_deg": None}, "bounce-back [deg] not measured"),
     ("Fig. 12", {"sigma_final_rel_error_to_react": 0.03}, "|sigma(5 s) - sigma_react| / sigma_react = 0.03 > 0.02"),
-    # The case of issue 22: 5.81 N mm of lag against an 8.62 N mm peak is not "closely follows".
+    # The robust law's run: 5.81 N mm of lag against an 8.62 N mm peak is not "closely follows".
     ("Fig. 13", {"max_residual_error": 5.81}, "max |r - tau_K| / peak tau_K = 0.674 > 0.2"),
     ("Fig. 13", {"detection_delay_s": 0.012}, "detection delay [s] = 0.012 > 0.01"),
     ("Fig. 13", {"false_alarm_before_contact": True}, "no false alarm: no"),

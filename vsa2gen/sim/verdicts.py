@@ -34,6 +34,7 @@ class Check:
         return Check(what, None if ok is None else float(bool(ok)), 1.0, at_least=True, yes_no=True)
 
     def passed(self) -> bool:
+        """Inside the tolerance; a number not measured (None, NaN, inf) never passes."""
         m = self.measured
         if m is None or not math.isfinite(m):
             return False
@@ -42,6 +43,7 @@ class Check:
         return m >= self.limit if self.at_least else m <= self.limit
 
     def text(self) -> str:
+        """The check with its numbers: "what = 3.1, outside 8 +- 2", "what = 0.67 > 0.2"."""
         m = self.measured
         if m is None or not math.isfinite(m):
             return f"{self.what} not measured"
