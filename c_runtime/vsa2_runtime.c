@@ -114,35 +114,45 @@ static int rt_rule_hurwitz(const vsa2_real c[], int n)
     return RT_RANGE(ok);
 }
 
-/* Also the deflection limit and the lowest stiffness 4 sigma(0). */
+/* Device stiffness S(a) = 2 (sigma_1(a) + sigma_2(a)) with both deflections at a. Over both
+ * |phi_i| <= a the stiffness 2 (sigma_1(phi1) + sigma_2(phi2)) runs from S(0) to S(a): each
+ * sigma_i(phi) = k_i g(phi) is even and grows with |phi|. */
+static int rt_sigma_both(const vsa2_params *p, vsa2_real a, vsa2_real *sigma)
+{
+    vsa2_real s1[VSA2_NSPRING], s2[VSA2_NSPRING];
+    int rc = vsa2_spring(p, 1, a, s1);
+    if (rc == VSA2_OK) {
+        rc = vsa2_spring(p, 2, a, s2);
+    }
+    *sigma = VSA2_R(2.0) * (s1[2] + s2[2]);
+    return rc;
+}
+
+/* Also the deflection limit and the lowest stiffness S(0). */
 static int rt_rule_params(const vsa2_runtime_config *c, rt_derived *d)
 {
-    vsa2_real s[VSA2_NSPRING];
     int rc = vsa2_params_check(&c->params);
     if (rc == VSA2_OK) {
         rc = vsa2_phi_max(&c->params, &d->phi_max);
     }
     if (rc == VSA2_OK) {
-        rc = vsa2_spring(&c->params, VSA2_R(0.0), s);
-        d->sigma_min = VSA2_R(4.0) * s[2];
+        rc = rt_sigma_both(&c->params, VSA2_R(0.0), &d->sigma_min);
     }
     return rc;
 }
 
+/* kI dt finite: the observer's pole exp(-kI dt) and gain are computed from it. */
 static int rt_rule_ki(const vsa2_runtime_config *c)
 {
     return RT_RANGE(c->kI > VSA2_R(0.0) && isfinite(c->kI * c->dt));
 }
 
-/* Also the highest stiffness reachable with both |phi_i| <= phi_guard (sigma(phi) is even and
- * grows with |phi|). */
+/* Also the highest stiffness reachable with both |phi_i| <= phi_guard, S(phi_guard). */
 static int rt_rule_phi_guard(const vsa2_runtime_config *c, rt_derived *d)
 {
-    vsa2_real s[VSA2_NSPRING];
     int rc = RT_RANGE(c->phi_guard > VSA2_R(0.0) && c->phi_guard < d->phi_max);
     if (rc == VSA2_OK) {
-        rc = vsa2_spring(&c->params, c->phi_guard, s);
-        d->sigma_hi = VSA2_R(4.0) * s[2];
+        rc = rt_sigma_both(&c->params, c->phi_guard, &d->sigma_hi);
     }
     return rc;
 }
@@ -162,20 +172,19 @@ static int rt_rule_law(const vsa2_runtime_config *c)
 }
 
 /* The robust law keeps the deflections in its band: the stiffness it can reach is
- * 4 sigma(phi_lo) .. 4 sigma(phi_hi) (sigma(phi) is even and grows with |phi|). */
+ * S(phi_lo) .. S(phi_hi). */
 static int rt_rule_phi_lim(const vsa2_runtime_config *c, rt_derived *d)
 {
-    vsa2_real s[VSA2_NSPRING];
+    vsa2_real lo = VSA2_R(0.0);
     int rc = RT_RANGE(c->phi_lim[0] >= VSA2_R(0.0) && c->phi_lim[1] > c->phi_lim[0] && c->phi_lim[1] < c->phi_guard);
     if (rc == VSA2_OK) {
-        rc = vsa2_spring(&c->params, c->phi_lim[0], s);
-        if (VSA2_R(4.0) * s[2] > d->sigma_min) {
-            d->sigma_min = VSA2_R(4.0) * s[2];
+        rc = rt_sigma_both(&c->params, c->phi_lim[0], &lo);
+        if (lo > d->sigma_min) {
+            d->sigma_min = lo;
         }
     }
     if (rc == VSA2_OK) {
-        rc = vsa2_spring(&c->params, c->phi_lim[1], s);
-        d->sigma_hi = VSA2_R(4.0) * s[2];
+        rc = rt_sigma_both(&c->params, c->phi_lim[1], &d->sigma_hi);
     }
     return rc;
 }
@@ -266,6 +275,8 @@ int vsa2_runtime_config_default(vsa2_runtime_config *cfg, vsa2_real dt)
 #define RT_DEFAULT(m, v) cfg->m = v;
     VSA2_RUNTIME_CONFIG_DEFAULTS(RT_DEFAULT)
 #undef RT_DEFAULT
+    /* The table's default period replaced by the caller's (cppcheck sees the first store as dead). */
+    /* cppcheck-suppress redundantAssignment */
     cfg->dt = dt;
     rc = rt_check(cfg, &field, &d);
     if (rc != VSA2_OK) {
@@ -460,9 +471,9 @@ static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
 {
     const vsa2_params *p = &rt->cfg.params;
     vsa2_real s1[VSA2_NSPRING], s2[VSA2_NSPRING];
-    int rc = vsa2_spring(p, x[0] - x[2], s1);
+    int rc = vsa2_spring(p, 1, x[0] - x[2], s1);
     if (rc == VSA2_OK) {
-        rc = vsa2_spring(p, x[1] - x[2], s2);
+        rc = vsa2_spring(p, 2, x[1] - x[2], s2);
     }
     if (rc == VSA2_OK) {
         rc = vsa2_reference(&rt->cfg.ref, t, rt->qd, rt->sd);
