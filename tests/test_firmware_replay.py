@@ -208,3 +208,34 @@ def test_readme_and_docs_quote_this_report(report: dict) -> None:
     assert g and [_n(x) for x in g.groups()] == [round(m4f["instructions_per_step_free"]),
                                                   m4f["instructions_per_step_free_max"]]
     assert f"{m4f['text_bytes']:,} B against the 16 KiB target" in bench
+
+
+def test_firmware_doc_table_is_this_report(report: dict) -> None:
+    """docs/firmware.md's footprint table (the paper's law) shows this report's numbers."""
+    text = (ROOT / "docs" / "firmware.md").read_text()
+
+    def row(label: str) -> list[str]:
+        m = re.search(r"^\| " + re.escape(label) + r" \|([^|]+)\|([^|]+)\|([^|]*)\|", text, re.M)
+        assert m, label
+        return [c.strip() for c in m.groups()]
+
+    def b(n: int) -> str:
+        return f"{n:,}".replace(",", " ") + " B"
+
+    t = report["targets"]
+    h = report["host"]
+    assert row("library `.text` (all objects)")[:2] == [b(t["m4f"]["text_bytes"]), b(t["m7"]["text_bytes"])]
+    assert row("library code linked into the replay")[:2] == [b(t[k]["linked_library_code_bytes"]) for k in t]
+    assert row("replay ELF `.text`")[:2] == [b(t[k]["elf_text_bytes"]) for k in t]
+    assert row("`sizeof(vsa2_runtime)`")[:2] == [f"{t[k]['runtime_struct_bytes']} B" for k in t]
+    assert row("deepest stack of one `vsa2_step`")[:2] == [
+        f"{t[k]['max_stack_bytes']} B (static {t[k]['static_stack_bytes']})" for k in t]
+    for label, key in (("instructions per step, free motion (mean / max)", "free"),
+                       ("instructions per step, reaction (mean / max)", "reaction")):
+        cells = row(label)
+        assert cells[:2] == [f"{round(t[k][f'instructions_per_step_{key}'])} / {t[k][f'instructions_per_step_{key}_max']}"
+                             for k in t], label
+        assert cells[2] == (f"{round(h['f64'][f'instructions_per_step_{key}'])} (f64), "
+                            f"{round(h['f32'][f'instructions_per_step_{key}'])} (f32)"), label
+    assert row("estimated cycles per step, free motion / reaction (mean)")[:2] == [
+        f"{round(t[k]['cycles_per_step_free_est'])} / {round(t[k]['cycles_per_step_reaction_est'])}" for k in t]
