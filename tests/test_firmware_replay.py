@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -24,13 +23,9 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "firmware"))
 import fwtools  # noqa: E402
+import toolcheck  # noqa: E402
 
-NEEDED = ("arm-none-eabi-gcc", "qemu-system-arm", "valgrind", "cc", "make")
-MISSING = [t for t in NEEDED if shutil.which(t) is None]
-if not Path("/usr/lib/arm-none-eabi/newlib/libm.a").exists():
-    MISSING.append("newlib")
-pytestmark = pytest.mark.skipif(bool(MISSING), reason=f"firmware tools missing: {', '.join(MISSING)} "
-                                "(apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm valgrind)")
+pytestmark = toolcheck.skip_unless(*toolcheck.ARM, *toolcheck.QEMU, "valgrind", *toolcheck.PLUGIN)
 
 BUILD = ROOT / "build" / "firmware"
 
@@ -186,3 +181,61 @@ def test_cycle_estimates_bound_the_instruction_counts(report: dict, name: str) -
         for mode in ("free", "reaction"):
             insns, cyc = law[f"instructions_per_step_{mode}"], law[f"cycles_per_step_{mode}_est"]
             assert 1.05 * insns < cyc < 3.0 * insns + 30 * 20, (name, mode, insns, cyc)
+
+
+def _n(text: str) -> int:
+    return int(text.replace(",", ""))
+
+
+def test_readme_and_docs_quote_this_report(report: dict) -> None:
+    """The firmware numbers of README.md and docs/bench.md are this report's (rounded to integers),
+    not retyped ones: a change that moves them must update the docs."""
+    m4f = report["targets"]["m4f"]
+    rob = m4f["robust"]
+    readme = (ROOT / "README.md").read_text()
+    m = re.search(r"report\): ([\d,]+) instructions per free-motion step on the M4F \(about ([\d,]+)\s+cycles.*?"
+                  r"([\d,]+) at most.*?library `\.text` ([\d,]+) B.*?([\d,]+) B of stack per step, ([\d,]+) B of "
+                  r"state.*?robust law's step takes ([\d,]+) instructions on the M4F \(about ([\d,]+) cycles; "
+                  r"([\d,]+) at most", readme, re.S)
+    assert m, "README's firmware paragraph changed shape"
+    assert [_n(g) for g in m.groups()] == [
+        round(m4f["instructions_per_step_free"]), round(m4f["cycles_per_step_free_est"]),
+        m4f["instructions_per_step_free_max"], m4f["text_bytes"], m4f["max_stack_bytes"],
+        m4f["runtime_struct_bytes"], round(rob["instructions_per_step_free"]), round(rob["cycles_per_step_free_est"]),
+        rob["instructions_per_step_free_max"]]
+    bench = (ROOT / "docs" / "bench.md").read_text()
+    g = re.search(r"mean ([\d,]+) <= 1,200 and max ([\d,]+) <= 1,600", bench)
+    assert g and [_n(x) for x in g.groups()] == [round(m4f["instructions_per_step_free"]),
+                                                  m4f["instructions_per_step_free_max"]]
+    assert f"{m4f['text_bytes']:,} B against the 16 KiB target" in bench
+
+
+def test_firmware_doc_table_is_this_report(report: dict) -> None:
+    """docs/firmware.md's footprint table (the paper's law) shows this report's numbers."""
+    text = (ROOT / "docs" / "firmware.md").read_text()
+
+    def row(label: str) -> list[str]:
+        m = re.search(r"^\| " + re.escape(label) + r" \|([^|]+)\|([^|]+)\|([^|]*)\|", text, re.M)
+        assert m, label
+        return [c.strip() for c in m.groups()]
+
+    def b(n: int) -> str:
+        return f"{n:,}".replace(",", " ") + " B"
+
+    t = report["targets"]
+    h = report["host"]
+    assert row("library `.text` (all objects)")[:2] == [b(t["m4f"]["text_bytes"]), b(t["m7"]["text_bytes"])]
+    assert row("library code linked into the replay")[:2] == [b(t[k]["linked_library_code_bytes"]) for k in t]
+    assert row("replay ELF `.text`")[:2] == [b(t[k]["elf_text_bytes"]) for k in t]
+    assert row("`sizeof(vsa2_runtime)`")[:2] == [f"{t[k]['runtime_struct_bytes']} B" for k in t]
+    assert row("deepest stack of one `vsa2_step`")[:2] == [
+        f"{t[k]['max_stack_bytes']} B (static {t[k]['static_stack_bytes']})" for k in t]
+    for label, key in (("instructions per step, free motion (mean / max)", "free"),
+                       ("instructions per step, reaction (mean / max)", "reaction")):
+        cells = row(label)
+        assert cells[:2] == [f"{round(t[k][f'instructions_per_step_{key}'])} / {t[k][f'instructions_per_step_{key}_max']}"
+                             for k in t], label
+        assert cells[2] == (f"{round(h['f64'][f'instructions_per_step_{key}'])} (f64), "
+                            f"{round(h['f32'][f'instructions_per_step_{key}'])} (f32)"), label
+    assert row("estimated cycles per step, free motion / reaction (mean)")[:2] == [
+        f"{round(t[k]['cycles_per_step_free_est'])} / {round(t[k]['cycles_per_step_reaction_est'])}" for k in t]

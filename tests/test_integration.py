@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import toolcheck
 
 from vsa2gen import __version__, compiled, params
 from vsa2gen.paths import repo_root
@@ -30,7 +31,7 @@ ROOT = repo_root()
 CMAKE = shutil.which("cmake")
 pytestmark = [
     pytest.mark.skipif(ROOT is None, reason="needs the source checkout (CMakeLists.txt, examples/)"),
-    pytest.mark.skipif(CMAKE is None, reason="cmake not on PATH"),
+    toolcheck.skip_unless("cmake"),
 ]
 GENERATOR = ["-G", "Ninja"] if shutil.which("ninja") else []
 TRACK_ARGS = (params.PAPER, [360000.0, 60000.0, 3700.0, 100.0], [900.0, 60.0], [0.88, -0.88, 0, 0, 0, 0],
@@ -43,6 +44,13 @@ def _run(cmd: list[str | Path], **kw) -> subprocess.CompletedProcess:
     res = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, **kw)
     assert res.returncode == 0, f"{' '.join(map(str, cmd))}\n{res.stdout}\n{res.stderr}"
     return res
+
+
+def _c_compiler_id(build: Path) -> str:
+    """CMAKE_C_COMPILER_ID of a configured build directory ("GNU", "Clang", ...)."""
+    text = "".join(p.read_text() for p in build.glob("CMakeFiles/*/CMakeCCompiler.cmake"))
+    m = re.search(r'set\(CMAKE_C_COMPILER_ID "(\w+)"\)', text)
+    return m.group(1) if m else ""
 
 
 def _check_host_output(out: str, precision: str) -> None:
@@ -79,6 +87,22 @@ def test_install_then_find_package(tmp_path: Path) -> None:
     # The strict set reached every compile line of the library.
     commands = json.loads((build / "compile_commands.json").read_text())
     assert len(commands) >= 4 and all("-Wdouble-promotion -Wfloat-conversion" in c["command"] for c in commands)
+    # No CMAKE_BUILD_TYPE given: Release, and the flags docs/integration.md shows (gcc).
+    assert re.search(r"^CMAKE_BUILD_TYPE:STRING=Release$", (build / "CMakeCache.txt").read_text(), re.M)
+    if _c_compiler_id(build) == "GNU":
+        documented = dict(re.findall(r"^(libvsa2_f\d\d\.a libvsa2_runtime_f\d\d\.a): (.*)$",
+                                     (ROOT / "docs" / "integration.md").read_text(), re.M))
+        assert len(documented) == 2
+        for c in commands:
+            words = c["command"].split()[1:]
+            flags = [w for i, w in enumerate(words) if not w.startswith(("-I", "-W")) and w not in ("-o", "-c")
+                     and words[i - 1] not in ("-o", "-c")]
+            prec = "f32" if "-DVSA2_SINGLE_PRECISION" in flags else "f64"
+            assert " ".join(flags) == documented[f"libvsa2_{prec}.a libvsa2_runtime_{prec}.a"], c["command"]
+    targets = (prefix / lib / "cmake" / "vsa2" / "vsa2Targets.cmake").read_text()
+    for name in ("vsa2_f32", "vsa2_f64", "runtime_f32", "runtime_f64"):
+        block = re.search(rf"set_target_properties\(vsa2::{name} PROPERTIES(.*?)\)", targets, re.S).group(1)
+        assert ('INTERFACE_COMPILE_DEFINITIONS "VSA2_SINGLE_PRECISION"' in block) == name.endswith("f32"), block
     _run([CMAKE, "-S", ROOT / "examples" / "host", "-B", host, *GENERATOR, f"-DCMAKE_PREFIX_PATH={prefix}"])
     _run([CMAKE, "--build", host, "-j2"])
     for p in ("f32", "f64"):
@@ -131,8 +155,7 @@ FW_SUMMARY = re.compile(r"max \|q - q_d\| (\S+) rad, max \|sigma - sigma_d\| (\S
                         r"steps not OK (\d+), faults (\d+)")
 
 
-@pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None,
-                    reason="arm-none-eabi-gcc or qemu-system-arm not on PATH (.ci/run installs them)")
+@toolcheck.skip_unless(*toolcheck.ARM, *toolcheck.QEMU)
 def test_example_firmware_runs_under_qemu(tmp_path: Path) -> None:
     build = tmp_path / "example"
     # The documented command, from the repository's root with the toolchain file's relative path.
@@ -163,5 +186,12 @@ def test_example_firmware_runs_under_qemu(tmp_path: Path) -> None:
     assert m, out
     e_q, e_s, bad, faults = float(m.group(1)), float(m.group(2)), int(m.group(3)), int(m.group(4))
     # Float controller at 10 kHz with poles -20/-30: the tracking error stays well below 1e-3 rad
-    # (measured 2.8e-4 to 4.1e-4 rad, 0.18 N mm/rad; docs/findings.md gives 8.2e-5 rad in double).
+    # (measured 4.31e-4 rad, 0.183 N mm/rad; docs/findings.md gives 8.2e-5 rad in double).
     assert bad == 0 and faults == 0 and 0 < e_q < 1e-3 and 0 < e_s < 1.0
+    # The output the README shows is this run's, to the last printed digit (a kernel change that
+    # moves the float rounding must update it).
+    readme = (ROOT / "examples" / "mps2-an386" / "README.md").read_text()
+    shown = [tuple(map(float, m.groups())) for m in FW_LINE.finditer(readme)]
+    assert shown and set(shown) <= set(rows), (shown, rows)
+    m_doc = FW_SUMMARY.search(readme)
+    assert m_doc and m_doc.groups() == m.groups(), (m_doc and m_doc.group(0), m.group(0))
