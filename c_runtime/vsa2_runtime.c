@@ -437,9 +437,10 @@ static void rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_re
 {
     const vsa2_real *g = rt->guard;
     /* The link acceleration the torque has to follow. Paper law: the model's, plus r/M for the
-     * contact torque. Robust law: the path's own ddq_d: the motors are position sources there, and
-     * the model's ddq carries Dq/M (1000 1/s in the paper) times the velocity noise. */
-    const vsa2_real ddq = RT_IS_ROBUST(&rt->cfg) ? rt->qd[2] : aux[4] + rt->obs.r * g[RT_G_INV_M];
+     * contact torque. Robust law: the ddq_d of the path it follows, start offset included (rt_robust
+     * puts it in aux[4]): the motors are position sources there, and the model's ddq carries Dq/M
+     * (1000 1/s in the paper) times the velocity noise. */
+    const vsa2_real ddq = RT_IS_ROBUST(&rt->cfg) ? aux[4] : aux[4] + rt->obs.r * g[RT_G_INV_M];
     /* The terms of mid_i that both motors share: B ddq + B w^2 q + 2 B w dq. */
     const vsa2_real common = rt->cfg.params.B * ddq + g[RT_G_BW2] * x[2] + g[RT_G_2BW] * x[5];
     int i;
@@ -506,6 +507,11 @@ static void rt_residual(vsa2_runtime *rt, vsa2_real r, uint64_t k, vsa2_real q)
             rt->sigma_start = rt->sd[0]; /* the free-motion stiffness reference of this step */
             rt->q_detect = q;
             rt->retract_dir = rt->r_filtered > VSA2_R(0.0) ? VSA2_R(1.0) : VSA2_R(-1.0);
+            /* The retract path starts from the measured q, which already holds what is left of
+             * the bumpless start's link offset: added on top, it made the path jump by that much
+             * at a detection during the start (0.5 rad off: SINGULAR faults, docs/runtime.md). The
+             * joint torque and stiffness offsets keep fading: they are continuous there. */
+            rt->start_off[0] = VSA2_R(0.0);
         }
     }
 }
@@ -552,6 +558,9 @@ static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_r
     }
     rc = vsa2_robust_aux(&c->params, c->km, c->phi_lim, x, qd, sd, tj, rt->phi_star, tau, phi, aux, &limited);
     if (rc == VSA2_OK) {
+        /* The guard's link acceleration (rt_guard): that of the path the law follows, start offset
+         * included (aux[4], the model's ddq, is not used with this law). */
+        aux[4] = qd[2];
         rt->phi_star[0] = phi[0];
         rt->phi_star[1] = phi[1];
         if (limited) {

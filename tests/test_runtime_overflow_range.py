@@ -27,7 +27,9 @@ HUGE = {"f64": 1e300, "f32": 1e30}
 def test_robust_start_overflow_is_range_not_nonfinite(precision: str) -> None:
     rl = runtime.load_runtime(precision)
     base = scenario_config(runtime)
-    cfg = base.replace(law="robust", t_start=1.5 * DT, 
+    # Detect-only: a detection in reaction drops the start's link offset (the retract starts from
+    # the measured q), and with it the overflowing path this test is about.
+    cfg = base.replace(law="robust", t_start=1.5 * DT, reaction_enabled=False,
                        ref=dataclasses.replace(base.ref, q_init=HUGE[precision]))
     x = rest_state(PLANT)
     rt = rl.runtime(cfg, x)

@@ -13,7 +13,7 @@ static int params_ok(const vsa2_plant *p)
     if (p == 0) return PLANT_E_RANGE;
     if (!(isfinite(p->r_over_l) && isfinite(p->k1) && isfinite(p->k2) && isfinite(p->B) && isfinite(p->D) &&
           isfinite(p->M) && isfinite(p->Dq) && isfinite(p->mgd) && isfinite(p->q_obs) && isfinite(p->K_obs) &&
-          isfinite(p->D_obs)))
+          isfinite(p->D_obs) && isfinite(p->tau_ext)))
         return PLANT_E_NONFINITE;
     if (!(p->r_over_l > 1.0 && p->k1 > 0.0 && p->k2 > 0.0 && p->B > 0.0 && p->D >= 0.0 && p->M > 0.0 &&
           p->Dq >= 0.0 && p->K_obs >= 0.0 && p->D_obs >= 0.0))
@@ -62,8 +62,8 @@ static int rhs(const vsa2_plant *p, const double z[NZ], const double tau[2], dou
     dz[2] = z[5];
     dz[3] = (tau[0] - p->D * z[3] - 2.0 * T1) / p->B;
     dz[4] = (tau[1] - p->D * z[4] - 2.0 * T2) / p->B;
-    dz[5] = (2.0 * (T1 + T2) + tK - p->Dq * z[5] - p->mgd * sin(z[2])) / p->M;
-    dz[6] = tau[0] * z[3] + tau[1] * z[4];
+    dz[5] = (2.0 * (T1 + T2) + tK + p->tau_ext - p->Dq * z[5] - p->mgd * sin(z[2])) / p->M;
+    dz[6] = tau[0] * z[3] + tau[1] * z[4] + p->tau_ext * z[5];
     dz[7] = p->D * (z[3] * z[3] + z[4] * z[4]) + p->Dq * z[5] * z[5] - tK * z[5];
     dz[8] = tK;
     *tau_K = tK;

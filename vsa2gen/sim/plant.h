@@ -8,7 +8,7 @@
  * kg m mm, s, rad). State x = {theta1, theta2, q, dtheta1, dtheta2, dq}; phi_i = theta_i - q.
  *
  *   B ddtheta_i + D dtheta_i + 2 T_i(phi_i) = tau_i,      T_i = k_i beta beta'   (eq. 2)
- *   M ddq + Dq dq + mgd sin q = 2 (T_1 + T_2) + tau_K                             (eq. 6)
+ *   M ddq + Dq dq + mgd sin q = 2 (T_1 + T_2) + tau_K + tau_ext                   (eq. 6)
  *
  * Contact (when obstacle != 0): penetration delta = q - q_obs (the obstacle blocks motion
  * towards larger q). For delta > 0 the obstacle pushes back with the Kelvin-Voigt force
@@ -35,6 +35,7 @@ typedef struct {
     double K_obs;    /* obstacle stiffness [torque/rad], >= 0 */
     double D_obs;    /* obstacle damping [torque s/rad], >= 0 */
     int obstacle;    /* 0: free motion, 1: obstacle present */
+    double tau_ext;  /* external torque on the link [torque] (a push), held; 0 by default */
 } vsa2_plant;
 
 /* xdot = f(x, tau); *tau_K = contact torque at x. */
@@ -42,7 +43,7 @@ int vsa2_plant_rhs(const vsa2_plant *p, const double x[6], const double tau[2], 
 
 /* Advance x over dt with tau held constant (zero-order hold), n_sub RK4 steps of dt/n_sub;
  * a substep in which the link reaches the obstacle is split at that instant (the contact force
- * jumps there by D_obs ddelta). w = {input work int tau.dtheta dt, energy out
+ * jumps there by D_obs ddelta). w = {input work int (tau.dtheta + tau_ext dq) dt, energy out
  * int (D |dtheta|^2 + Dq dq^2 - tau_K dq) dt} is accumulated (integrated with the state).
  * out = {tau_K at the end, max |tau_K| over the substep points, time of the first contact
  * onset after the start of this call [s] or -1 if none, contact impulse int tau_K dt over

@@ -246,6 +246,13 @@ class Integrator:
         """Offset [s] of the first contact onset within the last advance, None if none."""
         return None if self._out[2] < 0 else float(self._out[2])
 
+    def push(self, torque: float) -> None:
+        """Hold an external torque on the link [torque] from the next advance on (0 ends it): a
+        push by a person or a tool, which the controller sees only through its residual."""
+        if not math.isfinite(torque):
+            raise ValueError(f"push torque must be finite (got {torque})")
+        self.c.tau_ext = float(torque)
+
     def advance(self, tau: np.ndarray, dt: float, t: float | None = None) -> None:
         """Hold `tau` over dt [s]; raises PlantError (naming t) if the state leaves the model's domain."""
         self.tau[:] = tau
