@@ -140,6 +140,8 @@ static void rt_zero(vsa2_runtime *rt_)
     rt->start_off[0] = rt->start_off[1] = rt->start_off[2] = VSA2_R(0.0);
     rt->steps = rt->k_detect = 0u;
     rt->safe_left = 0u;
+    rt->safe_pos[0] = rt->safe_pos[1] = rt->safe_prev[0] = rt->safe_prev[1] = rt->safe_tol = VSA2_R(0.0);
+    rt->safe_anchored = 0;
     rt->mode = VSA2_MODE_TRACK;
     rt->faults = 0u;
     rt->detected = 0;
@@ -392,6 +394,10 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
     rt_copy_config(&rt->cfg, &c);
     rt->lp_alpha = d.lp_alpha;
     rt_guard_constants(rt);
+    /* The safe output's check of the rates against the positions (rt_safe_output): a quarter of
+     * the margin the guard leaves below phi_max, so that a rate sensor that lies cannot move a
+     * motor through that margin before the damping stops. */
+    rt->safe_tol = VSA2_R(0.25) * (d.phi_max - c.phi_guard);
     rt->phi_star[0] = x[0] - x[2];
     rt->phi_star[1] = x[1] - x[2];
     rt->ready = RT_READY;
@@ -651,29 +657,40 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
     return rc;
 }
 
-/* Steps of damping injection after a fatal fault: twice the time full torque needs to stop the
- * faster motor from its measured rate (B |dtheta_i| / tau_max), plus one; 0 (zero torque at
- * once) when the measurement is not finite or the damping is off. The bound keeps a stuck rate
- * sensor from driving the motors with the damping torque for ever. */
-static uint32_t rt_safe_steps(const vsa2_runtime *rt, const vsa2_real x[6])
+/* The start of the safe output at a fatal fault: safe_left, the steps of damping injection, twice
+ * the time full torque needs to stop the faster motor from its measured rate (B |dtheta_i| /
+ * tau_max), plus one; 0 (zero torque at once) when the measurement is not finite or the damping
+ * is off. The bound keeps rates that never fall from driving the motors for ever. */
+static void rt_safe_begin(vsa2_runtime *rt, const vsa2_real x[6])
 {
     const vsa2_runtime_config *c = &rt->cfg;
     vsa2_real a0, a1, n;
+    rt->safe_left = 0u;
     if (!(c->safe_damping > VSA2_R(0.0)) || !vsa2_all_finite(x, VSA2_NX)) {
-        return 0u;
+        return;
     }
     a0 = RT_FABS(x[3]);
     a1 = RT_FABS(x[4]);
     n = VSA2_R(2.0) * c->params.B * (a0 > a1 ? a0 : a1) / (c->tau_max * c->dt) + VSA2_R(1.0);
-    return n < VSA2_R(1e9) ? (uint32_t)n : 1000000000u;
+    rt->safe_left = n < VSA2_R(1e9) ? (uint32_t)n : 1000000000u;
+    rt->safe_anchored = 0;
 }
 
 /* The safe output of mode FAULT: damping injection on the measured motor rates, saturated,
  * while safe_left lasts and some rate is at least safe_rate; zero torque from the first step
- * that has both rates below it or a non-finite measurement (then for good). */
-static void rt_safe_output(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real tau[2])
+ * that has both rates below it, a non-finite measurement, or rates that the positions belie
+ * (then for good). The damping trusts a rate only as far as the motor's own encoder confirms
+ * it: the rates integrated since the fault must stay within safe_tol of the measured motor
+ * positions. A stuck or biased rate sensor drives its motor away from that prediction
+ * (the damping torque accelerates it against the reading) and is caught once the gap exceeds
+ * safe_tol, i.e. before it moved the motor safe_tol or sped it up by safe_damping safe_tol / B;
+ * a frozen measurement (positions and rates) is caught likewise. The check starts at the step after
+ * the fault: the measurement that caused a fault may itself be the bad one (a position spike).
+ * `later`: not the fault's step. */
+static void rt_safe_output(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real tau[2], int later)
 {
     const vsa2_runtime_config *c = &rt->cfg;
+    int i;
     tau[0] = tau[1] = VSA2_R(0.0);
     if (rt->safe_left == 0u) {
         return;
@@ -682,6 +699,16 @@ static void rt_safe_output(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real tau
         rt->safe_left = 0u;
         return;
     }
+    for (i = 0; later && i < VSA2_NTAU; ++i) {
+        rt->safe_pos[i] = rt->safe_anchored ? rt->safe_pos[i] + VSA2_R(0.5) * c->dt * (rt->safe_prev[i] + x[3 + i])
+                                            : x[i];
+        rt->safe_prev[i] = x[3 + i];
+        if (!(RT_FABS(x[i] - rt->safe_pos[i]) <= rt->safe_tol)) {
+            rt->safe_left = 0u;
+            return;
+        }
+    }
+    rt->safe_anchored = later;
     rt->safe_left -= 1u;
     tau[0] = rt_saturate(-c->safe_damping * x[3], c->tau_max);
     tau[1] = rt_saturate(-c->safe_damping * x[4], c->tau_max);
@@ -706,7 +733,7 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
         rt->steps = k + 1u;
     }
     if (rt->mode == VSA2_MODE_FAULT) {
-        rt_safe_output(rt, x_meas, tau);
+        rt_safe_output(rt, x_meas, tau, 1);
         rt->tau[0] = tau_out[0] = tau[0];
         rt->tau[1] = tau_out[1] = tau[1];
         return rt->fault_rc;
@@ -767,8 +794,8 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
         rt->mode = VSA2_MODE_FAULT;
         rt->faults |= rt_fault_bit(rc);
         rt->fault_rc = rc;
-        rt->safe_left = rt_safe_steps(rt, x_meas);
-        rt_safe_output(rt, x_meas, tau);
+        rt_safe_begin(rt, x_meas);
+        rt_safe_output(rt, x_meas, tau, 0);
     }
     rt->tau[0] = tau_out[0] = tau[0];
     rt->tau[1] = tau_out[1] = tau[1];

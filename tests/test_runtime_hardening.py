@@ -14,6 +14,7 @@ from vsa2gen import params, runtime
 from vsa2gen.sim.design import DESIGN, reference
 from vsa2gen.sim.loop import matched_state, simulate
 from vsa2gen.sim.scenarios import perturbed
+from vsa2gen.sim.plant import Integrator
 from vsa2gen.sim.plant import Plant as SimPlant
 
 OK, E_NONFINITE, E_RANGE, E_SINGULAR = 0, -1, -2, -3
@@ -229,7 +230,21 @@ def test_safe_output_is_zero_when_the_rates_are_unknown(rl) -> None:
     assert rt.rc == E_RANGE and tau.tolist() == [-cfg.tau_max, cfg.tau_max]
     n_max = int(2 * cfg.params.B * 20.0 / (cfg.tau_max * cfg.dt) + 1.0)
     n = 1 + sum(np.any(rt.step(moving) != 0.0) for _ in range(n_max + 20))  # a stuck rate sensor
-    assert n == n_max  # damping for at most twice the stopping time, then zero torque
+    # The rates integrated from the step after the fault (20 rad/s, trapezoid) against motors that do
+    # not move: the damping lasts while j 20 dt <= (phi_max - phi_guard) / 4 (j = 0, 1, ... steps
+    # after that one), then zero torque for good.
+    tol = (params.PAPER.phi_max - cfg.phi_guard) / 4
+    assert n == 2 + math.floor(tol / (20.0 * cfg.dt)) < n_max
+    # Truthful rates (the positions follow them) keep the damping up to the bound: twice the stopping time.
+    rt = rl.runtime(cfg, x)
+    rt.step(x)
+    rt.step(bad)
+    m = list(moving)
+    n = 1
+    for _ in range(n_max + 20):
+        m[0], m[1] = m[0] + m[3] * cfg.dt, m[1] + m[4] * cfg.dt
+        n += bool(np.any(rt.step(m) != 0.0))
+    assert n == n_max
     # A NaN measurement: zero torque at once, and for good.
     rt = rl.runtime(cfg, x)
     rt.step(x)
@@ -239,6 +254,37 @@ def test_safe_output_is_zero_when_the_rates_are_unknown(rl) -> None:
     rt = rl.runtime(cfg, x)
     rt.step(x)
     assert rt.step([x[1], *x[1:]]).tolist() == [0.0, 0.0] and rt.rc == E_SINGULAR
+
+
+@pytest.mark.parametrize("rate", [20.0, 100.0, 1e4])
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_a_stuck_rate_sensor_after_a_fault_keeps_the_deflections_inside_the_guard(rl, rate: float, sign: float) -> None:
+    """The review's case: after a fault the motor rate sensors read +-rate for good while the arm
+    stands still (positions truthful). The damping torque -safe_damping rate, saturated, used to last
+    2 B rate / (tau_max dt) + 1 steps and drove the motor it believed to stop: at 20 rad/s a
+    deflection reached 1.215 rad (phi_max 1.2165), at 100 rad/s the plant left the model's domain.
+    Now the rates, integrated since the fault, must agree with the motor positions. sign = -1 is the
+    reading that winds both springs (motor 1 pushed up, motor 2 down)."""
+    dt = 1e-3
+    cfg = scenario_config(runtime, dt=dt)
+    p = params.PAPER
+    x0 = np.array(rest_state(PLANT))
+    integ = Integrator(SimPlant(p), x0, 10)
+    rt = rl.runtime(cfg, x0)
+    xs = integ.x
+    worst = 0.0
+    for k in range(int(round(10.2 / dt))):
+        xm = xs.copy()
+        if k == 200:
+            xm[0] += 2.0  # the fault: a position spike, |phi1| >= phi_max
+        if k >= 200:
+            xm[3], xm[4] = sign * rate, -sign * rate  # stuck from the fault on
+        tau = rt.step(xm)
+        integ.advance(tau, dt)  # raises PlantError if a deflection reaches phi_max
+        worst = max(worst, abs(xs[0] - xs[2]), abs(xs[1] - xs[2]))
+    assert rt.mode == "fault" and rt.rc == E_RANGE
+    print(f"\n{rl.precision} stuck at {sign * rate:g} rad/s: max |phi| {worst:.4f} rad")
+    assert worst < cfg.phi_guard
 
 
 def test_safe_damping_range(rl) -> None:
