@@ -4,7 +4,7 @@
  * Operation counts per call of each kernel, as emitted below (from the CasADi instruction lists):
  *   outputs    190 operations, 10 transcendental calls
  *   track      217 operations, 10 transcendental calls
- *   robust     464 operations, 19 transcendental calls
+ *   robust     520 operations, 19 transcendental calls
  *   spring     57 operations, 4 transcendental calls
  *   momentum   10 operations, 1 transcendental calls
  *   reference  61 operations, 1 transcendental calls
@@ -663,11 +663,11 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     aux[5] = t116;
 }
 
-/* Kernel robust: robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 and its derivatives along the reference, spring compensation D dtheta + 2 T(phi), J at phi0; aux as for track.
- * 464 operations (mul 285, add 97, sub 45, div 16, sin 6, cos 5, asin 4, sqrt 4, neg 2); 19
+/* Kernel robust: robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 and its derivatives along the reference, spring compensation D dtheta + 2 T(phi), J at phi0; A, the paper law's decoupling matrix at the measured state, for the same singular test; aux as for track.
+ * 520 operations (mul 326, add 107, sub 45, div 21, sin 6, cos 5, asin 4, sqrt 4, neg 2); 19
  * transcendental calls
  */
-static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2], vsa2_real aux[VSA2_RESTRICT 5])
+static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2], vsa2_real aux[VSA2_RESTRICT 5])
 {
     const vsa2_real t0 = phi0[1] / VSA2_R(2.0);
     const vsa2_sincos_pair sc_t3 = VSA2_SINCOS(t0);
@@ -698,7 +698,7 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     const vsa2_real t436 = sc_t432.c;
     const vsa2_real t433 = p->r_over_l * t432;
     const vsa2_real t434 = VSA2_ASIN(t433);
-    const vsa2_real t455 = VSA2_SIN(x[2]);
+    const vsa2_real t509 = VSA2_SIN(x[2]);
     const vsa2_real t2 = p->r_over_l * t1;
     const vsa2_real t5 = t4 * t4;
     const vsa2_real t6 = VSA2_R(1.0) - t5;
@@ -1112,7 +1112,8 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     const vsa2_real t419 = t414 * t414;
     const vsa2_real t420 = VSA2_R(1.0) - t419;
     const vsa2_real t421 = VSA2_SQRT(t420);
-    const vsa2_real t422 = t418 / t421;
+    const vsa2_real r5 = VSA2_R(1.0) / t421;
+    const vsa2_real t422 = t418 * r5;
     const vsa2_real t423 = t422 - VSA2_R(1.0);
     const vsa2_real t424 = t423 / VSA2_R(2.0);
     const vsa2_real t425 = t416 * t424;
@@ -1126,7 +1127,8 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     const vsa2_real t438 = t433 * t433;
     const vsa2_real t439 = VSA2_R(1.0) - t438;
     const vsa2_real t440 = VSA2_SQRT(t439);
-    const vsa2_real t441 = t437 / t440;
+    const vsa2_real r6 = VSA2_R(1.0) / t440;
+    const vsa2_real t441 = t437 * r6;
     const vsa2_real t442 = t441 - VSA2_R(1.0);
     const vsa2_real t443 = t442 / VSA2_R(2.0);
     const vsa2_real t444 = t435 * t443;
@@ -1138,29 +1140,89 @@ static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 
     J[1] = t94;
     J[2] = t120;
     J[3] = t54;
+    const vsa2_real t448 = t424 * t424;
+    const vsa2_real t449 = t25 * t414;
+    const vsa2_real t450 = r5;
+    const vsa2_real t451 = t450 * t450;
+    const vsa2_real t452 = t451 * r5;
+    const vsa2_real t453 = t449 * t452;
+    const vsa2_real t454 = t453 / VSA2_R(4.0);
+    const vsa2_real t455 = t416 * t454;
+    const vsa2_real t456 = t448 + t455;
+    const vsa2_real t457 = p->k * t456;
+    const vsa2_real r7 = VSA2_R(1.0) / p->B;
+    const vsa2_real t458 = t457 * r7;
+    const vsa2_real t459 = t458 + t458;
+    const vsa2_real r8 = VSA2_R(1.0) / p->M;
+    const vsa2_real t460 = t459 * r8;
+    A[0] = t460;
+    const vsa2_real t461 = t443 * t443;
+    const vsa2_real t462 = t25 * t433;
+    const vsa2_real t463 = r6;
+    const vsa2_real t464 = t463 * t463;
+    const vsa2_real t465 = t464 * r6;
+    const vsa2_real t466 = t462 * t465;
+    const vsa2_real t467 = t466 / VSA2_R(4.0);
+    const vsa2_real t468 = t435 * t467;
+    const vsa2_real t469 = t461 + t468;
+    const vsa2_real t470 = p->k * t469;
+    const vsa2_real t471 = t470 * r7;
+    const vsa2_real t472 = t471 + t471;
+    const vsa2_real t473 = t472 * r8;
+    A[1] = t473;
+    const vsa2_real t474 = t424 * t454;
+    const vsa2_real t475 = VSA2_R(3.0) * t474;
+    const vsa2_real t476 = t25 * t418;
+    const vsa2_real t477 = t476 * t452;
+    const vsa2_real t478 = VSA2_R(3.0) * t419;
+    const vsa2_real t479 = t478 * t451;
+    const vsa2_real t480 = VSA2_R(1.0) + t479;
+    const vsa2_real t481 = t477 * t480;
+    const vsa2_real t482 = t481 / VSA2_R(8.0);
+    const vsa2_real t483 = t416 * t482;
+    const vsa2_real t484 = t475 + t483;
+    const vsa2_real t485 = p->k * t484;
+    const vsa2_real t486 = t485 * r7;
+    const vsa2_real t487 = t486 + t486;
+    A[2] = t487;
+    const vsa2_real t488 = t443 * t467;
+    const vsa2_real t489 = VSA2_R(3.0) * t488;
+    const vsa2_real t490 = t25 * t437;
+    const vsa2_real t491 = t490 * t465;
+    const vsa2_real t492 = VSA2_R(3.0) * t438;
+    const vsa2_real t493 = t492 * t464;
+    const vsa2_real t494 = VSA2_R(1.0) + t493;
+    const vsa2_real t495 = t491 * t494;
+    const vsa2_real t496 = t495 / VSA2_R(8.0);
+    const vsa2_real t497 = t435 * t496;
+    const vsa2_real t498 = t489 + t497;
+    const vsa2_real t499 = p->k * t498;
+    const vsa2_real t500 = t499 * r7;
+    const vsa2_real t501 = t500 + t500;
+    A[3] = t501;
     margin[0] = t420;
     margin[1] = t439;
     margin0[0] = t61;
     margin0[1] = t6;
-    const vsa2_real t448 = x[3] + x[4];
-    const vsa2_real t449 = p->B * t448;
-    const vsa2_real t450 = p->M * x[5];
-    const vsa2_real t451 = t449 + t450;
-    aux[0] = t451;
-    const vsa2_real t452 = p->Dq * x[5];
-    const vsa2_real t453 = p->D * t448;
-    const vsa2_real t454 = t452 + t453;
-    const vsa2_real t456 = p->mgd * t455;
-    const vsa2_real t457 = t454 + t456;
-    aux[1] = t457;
+    const vsa2_real t502 = x[3] + x[4];
+    const vsa2_real t503 = p->B * t502;
+    const vsa2_real t504 = p->M * x[5];
+    const vsa2_real t505 = t503 + t504;
+    aux[0] = t505;
+    const vsa2_real t506 = p->Dq * x[5];
+    const vsa2_real t507 = p->D * t502;
+    const vsa2_real t508 = t506 + t507;
+    const vsa2_real t510 = p->mgd * t509;
+    const vsa2_real t511 = t508 + t510;
+    aux[1] = t511;
     aux[2] = t426;
     aux[3] = t445;
-    const vsa2_real t458 = t426 + t445;
-    const vsa2_real t459 = t458 + t458;
-    const vsa2_real t460 = t459 - t452;
-    const vsa2_real t461 = t460 - t456;
-    const vsa2_real t462 = t461 / p->M;
-    aux[4] = t462;
+    const vsa2_real t512 = t426 + t445;
+    const vsa2_real t513 = t512 + t512;
+    const vsa2_real t514 = t513 - t506;
+    const vsa2_real t515 = t514 - t510;
+    const vsa2_real t516 = t515 * r8;
+    aux[4] = t516;
 }
 
 /* Kernel spring: one side: beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi.
@@ -1428,6 +1490,21 @@ static int vsa2_solve2(const vsa2_real A[4], const vsa2_real w[2], vsa2_real tau
     return VSA2_OK;
 }
 
+/* vsa2_solve2's singular test on its own: 0 if the row-scaled |det A| < VSA2_SINGULAR_TOL (or a
+ * row is zero), with the same operations, so that it gives the same verdict on the same A. */
+static int vsa2_regular2(const vsa2_real A[4])
+{
+    const vsa2_real s0 = vsa2_max_abs(A[0], A[1]);
+    const vsa2_real s1 = vsa2_max_abs(A[2], A[3]);
+    vsa2_real i0, i1;
+    if (!(s0 > VSA2_R(0.0)) || !(s1 > VSA2_R(0.0))) {
+        return 0;
+    }
+    i0 = VSA2_R(1.0) / s0;
+    i1 = VSA2_R(1.0) / s1;
+    return VSA2_FABS((A[0] * i0) * (A[3] * i1) - (A[1] * i0) * (A[2] * i1)) >= VSA2_SINGULAR_TOL;
+}
+
 /* Tail of both laws: domain margins, solve, overflow. A non-finite A or w (overflow near
  * phi_max) is VSA2_E_RANGE, not the singularity the solve would see. inline: the call cost
  * 10 instructions per law call on the M7 (make bench). */
@@ -1610,7 +1687,7 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
                     const vsa2_real phi0[2],
                     vsa2_real tau_out[2], vsa2_real phi_out[2], vsa2_real aux_out[5], int *limited)
 {
-    vsa2_real ph[2], dph[2], ddph[2], comp[2], J[4], margin[2], margin0[2];
+    vsa2_real ph[2], dph[2], ddph[2], comp[2], J[4], A[VSA2_NA], margin[2], margin0[2];
     vsa2_real tau[VSA2_NTAU], phi[VSA2_NPHI], aux[VSA2_NAUX];
     int lim_on = 0;
     const int ptrs = p && km && lim && x && qd && sd && tj && phi0 && tau_out && phi_out && aux_out && limited;
@@ -1621,20 +1698,19 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
                  ? VSA2_OK
                  : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        vsa2_k_robust(p, x, qd, sd, tj, phi0, ph, dph, ddph, comp, J, margin, margin0, aux);
+        vsa2_k_robust(p, x, qd, sd, tj, phi0, ph, dph, ddph, comp, J, A, margin, margin0, aux);
         if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0) && margin0[0] > VSA2_R(0.0) &&
               margin0[1] > VSA2_R(0.0))) {
             rc = VSA2_E_RANGE;
         } else if (!(vsa2_all_finite(ph, 2) && vsa2_all_finite(dph, 2) && vsa2_all_finite(ddph, 2) &&
-                     vsa2_all_finite(comp, 2) && vsa2_all_finite(J, 4) && vsa2_all_finite(aux, VSA2_NAUX))) {
+                     vsa2_all_finite(comp, 2) && vsa2_all_finite(J, 4) && vsa2_all_finite(A, VSA2_NA) &&
+                     vsa2_all_finite(aux, VSA2_NAUX))) {
             rc = VSA2_E_RANGE;
-        } else {
-            /* Same row-scaled test as the laws' solve; J is regular on the antagonistic side. */
-            const vsa2_real s0 = vsa2_max_abs(J[0], J[1]), s1 = vsa2_max_abs(J[2], J[3]);
-            const vsa2_real det = J[0] * J[3] - J[1] * J[2];
-            if (!(VSA2_FABS(det) >= VSA2_SINGULAR_TOL * s0 * s1)) {
-                rc = VSA2_E_SINGULAR;
-            }
+        } else if (!vsa2_regular2(A) || !vsa2_regular2(J)) {
+            /* The measured state: the paper law's test on its A (vsa2_solve2), so that both laws
+             * call the same states singular. phi0: the Newton step's own J, regular on the
+             * antagonistic side (phi0 is the last phi*, clamped to the band). */
+            rc = VSA2_E_SINGULAR;
         }
     }
     if (rc == VSA2_OK) {

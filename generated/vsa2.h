@@ -195,8 +195,10 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
  * [rad], 0 <= phi_lo < phi_hi (keep phi_hi below phi_max with a margin); qd = link path
  * {q_d, ..., d4q_d}; sd = {sigma_d, dsigma_d, ddsigma_d}; phi0 [rad] = Newton start: the phi of
  * the previous call (the measured deflections at start). Writes tau[2] and phi[2] = phi*
- * clamped to the band. VSA2_E_SINGULAR if the map's Jacobian at phi0 is singular (row-scaled
- * |det| < VSA2_SINGULAR_TOL: only near phi0_1 = phi0_2). */
+ * clamped to the band. VSA2_E_SINGULAR, as vsa2_track, if the decoupling matrix A at the measured
+ * state is singular (row-scaled |det A| < VSA2_SINGULAR_TOL: near theta1 = theta2; the same test
+ * on the same A, so both laws call the same states singular), or the map's Jacobian at phi0 (only
+ * near phi0_1 = phi0_2). */
 int vsa2_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real x[6],
                 const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3], const vsa2_real phi0[2],
                 vsa2_real tau[2], vsa2_real phi[2]);

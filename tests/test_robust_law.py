@@ -26,6 +26,7 @@ P = params.PAPER
 KM = gains.motor_gains(gains.ROBUST_MOTOR_POLES)
 LIM = (0.05, 1.05)
 ZERO3 = (0.0, 0.0, 0.0)
+E_SINGULAR = -3
 # Normwise relative float error (C float vs CasADi double at the float-rounded inputs), measured on
 # the samples below (gcc 12, x86-64), with the same 4x margin as test_core_casadi.
 FLOAT_TAU_MEASURED = 1.91e-5
@@ -201,3 +202,31 @@ def test_law_selection_and_its_fields_are_validated() -> None:
         rl.runtime(RuntimeConfig(law="robust", phi_lim=(0.05, 1.15)), x0)  # above phi_guard = 1.1
     # The paper's law ignores the robust fields (a C configuration that leaves them zero stays valid).
     rl.runtime(RuntimeConfig(law="paper", km=(-1.0, 10.0)), x0)
+
+
+def _verdicts(lib, phis: np.ndarray) -> tuple[list[int], list[int]]:
+    """Return codes of the paper's tracking law and the robust law at x = (q + phi1, q + phi2, q, ...)."""
+    kq, ks = gains.FIRMWARE_TRACKING.gains()
+    qd, sd, phi0 = (0.3, 0.1, 0.0, 0.0, 0.0), (3000.0, 0.0, 0.0), (0.9, -0.9)
+    paper, robust = [], []
+    for ph1, ph2 in phis:
+        x = (0.3 + ph1, 0.3 + ph2, 0.3, 0.5, -0.5, 0.1)
+        paper.append(lib.track(P, kq, ks, x, qd, sd, check=False)[0])
+        robust.append(lib.robust_aux(P, KM, LIM, x, qd, sd, ZERO3, phi0, check=False)[0])
+    return paper, robust
+
+
+def test_robust_law_calls_the_same_states_singular_as_the_paper_law(lib) -> None:
+    """The robust law tested only its Newton start phi0 (the last phi*, always
+    antagonistic), so it returned OK at 1e-9 from the singular line theta1 = theta2. Now it applies
+    the paper law's row-scaled |det A| test at the measured state: the same verdict on a grid of
+    deflections over the whole domain and on points approaching the line from both sides."""
+    g = np.linspace(-1.2, 1.2, 41)
+    grid = [(a, b) for a in g for b in g]
+    near = [(a, a - s * d) for a in (-0.6, 0.0, 0.3, 0.9) for d in (1e-9, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2) for s in (1, -1)]
+    paper, robust = _verdicts(lib, np.array(grid + near))
+    assert paper == robust
+    singular = [pt for pt, rc in zip(grid + near, paper) if rc == E_SINGULAR]
+    assert len(singular) >= 40 and all(abs(a - b) < 0.1 for a, b in singular)  # the line, nothing else
+    # the review's case: phi2 > 0 at 1e-9 from the line
+    assert _verdicts(lib, np.array([(0.5 + 1e-9, 0.5)]))[1] == [E_SINGULAR]

@@ -37,9 +37,11 @@ def _running(rl, **changes):
     (lambda x: [x[0], x[0], *x[2:]], E_SINGULAR, "singular"),              # theta1 = theta2
     (lambda x: [x[1] - 0.1, *x[1:]], E_SINGULAR, "singular"),              # crossed: theta1 < theta2
     (lambda x: [x[2] + 0.3 + 1e-6, x[2] + 0.3, *x[2:]], E_SINGULAR, "singular"),  # law's det test
+    (lambda x: [x[2] - 0.5 + 1e-5, x[2] - 0.5, *x[2:]], E_SINGULAR, "singular"),  # the same, phi1 < 0
 ])
-def test_fatal_fault_gives_zero_torque_latched_until_reinit(rl, bad, rc, bit) -> None:
-    rt, x = _running(rl)
+@pytest.mark.parametrize("law", ["paper", "robust"])  # the same faults, the same codes
+def test_fatal_fault_gives_zero_torque_latched_until_reinit(rl, bad, rc, bit, law) -> None:
+    rt, x = _running(rl, law=law)
     tau = rt.step(bad(x))
     assert rt.rc == rc and tau.tolist() == [0.0, 0.0]
     tel = rt.telemetry()

@@ -1,4 +1,4 @@
-"""The robust law's bumpless start with a collision during it (issue 23, fix 1): the retract path
+"""The robust law's bumpless start with a collision during it: the retract path
 starts from the measured link position, so the start's link offset must not be added to it again,
 and the guard follows the acceleration of the path the law really tracks (start offset included).
 Before the fix the path jumped by the offset left at detection (about 0.5 rad): deflections left

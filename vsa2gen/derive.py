@@ -158,9 +158,10 @@ def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
                "evaluates the track kernel (one law in flash)", emit=False),
         Kernel("robust", fn("robust", {"p": p, "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0},
                             {"phi": rb.phi, "dphi": rb.dphi, "ddphi": rb.ddphi, "comp": rb.comp, "J": rb.J,
-                             "margin": o.margin, "margin0": rb.margin0, "aux": aux}),
+                             "A": A, "margin": o.margin, "margin0": rb.margin0, "aux": aux}),
                "robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 and its "
-               "derivatives along the reference, spring compensation D dtheta + 2 T(phi), J at phi0; aux as for track"),
+               "derivatives along the reference, spring compensation D dtheta + 2 T(phi), J at phi0; A, the "
+               "paper law's decoupling matrix at the measured state, for the same singular test; aux as for track"),
         Kernel("spring", fn("spring", {"p": p, "phi": phi},
                             {"s": ca.vertcat(sp.beta, sp.T, sp.sigma, sp.dsigma, sp.ddsigma), "margin": sp.margin}),
                "one side: beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi"),

@@ -1,5 +1,5 @@
 """Random bumpless starts with a push during the start: the robust law's start offsets and a
-collision detected before they have faded (issue 23, docs/runtime.md "Bumpless start").
+collision detected before they have faded (docs/runtime.md, "One step" and "Soak").
 
 Each case starts the arm at rest at q = 0 with the symmetric preload of a random stiffness, the
 reference (18) starting `offset` away from it (the bumpless start fades that mismatch out over
