@@ -140,8 +140,9 @@ static void rt_zero(vsa2_runtime *rt_)
     rt->start_off[0] = rt->start_off[1] = rt->start_off[2] = VSA2_R(0.0);
     rt->steps = rt->k_detect = 0u;
     rt->safe_left = 0u;
-    rt->safe_pos[0] = rt->safe_pos[1] = rt->safe_prev[0] = rt->safe_prev[1] = rt->safe_tol = VSA2_R(0.0);
-    rt->safe_anchored = 0;
+    rt->safe_gap[0] = rt->safe_gap[1] = rt->safe_theta[0] = rt->safe_theta[1] = VSA2_R(0.0);
+    rt->safe_prev[0] = rt->safe_prev[1] = rt->safe_tol = VSA2_R(0.0);
+    rt->safe_jumps = 0;
     rt->mode = VSA2_MODE_TRACK;
     rt->faults = 0u;
     rt->detected = 0;
@@ -673,24 +674,33 @@ static void rt_safe_begin(vsa2_runtime *rt, const vsa2_real x[6])
     a1 = RT_FABS(x[4]);
     n = VSA2_R(2.0) * c->params.B * (a0 > a1 ? a0 : a1) / (c->tau_max * c->dt) + VSA2_R(1.0);
     rt->safe_left = n < VSA2_R(1e9) ? (uint32_t)n : 1000000000u;
-    rt->safe_anchored = 0;
+    rt->safe_gap[0] = rt->safe_gap[1] = VSA2_R(0.0);
+    rt->safe_jumps = -1;
 }
+
+/* Position jumps (a glitch of the position sensor) the safe output's rate check passes over. */
+#define RT_SAFE_JUMPS 2
 
 /* The safe output of mode FAULT: damping injection on the measured motor rates, saturated,
  * while safe_left lasts and some rate is at least safe_rate; zero torque from the first step
  * that has both rates below it, a non-finite measurement, or rates that the positions belie
  * (then for good). The damping trusts a rate only as far as the motor's own encoder confirms
- * it: the rates integrated since the fault must stay within safe_tol of the measured motor
- * positions. A stuck or biased rate sensor drives its motor away from that prediction
- * (the damping torque accelerates it against the reading) and is caught once the gap exceeds
- * safe_tol, i.e. before it moved the motor safe_tol or sped it up by safe_damping safe_tol / B;
- * a frozen measurement (positions and rates) is caught likewise. The check starts at the step after
- * the fault: the measurement that caused a fault may itself be the bad one (a position spike).
- * `later`: not the fault's step. */
+ * it: the gap between the measured motor position and the one the measured rates give
+ * (integrated by the trapezoid rule from the step after the fault) must stay within safe_tol.
+ * A stuck or biased rate sensor drives its motor away from that prediction (the damping torque
+ * accelerates it against the reading) and is caught once the gap exceeds safe_tol; a frozen
+ * measurement (positions and rates) likewise. A step whose gap jumps by more than safe_tol while
+ * the rates predict at most safe_tol / 2 of motion is a jump of the position reading (an encoder
+ * glitch: the motor cannot move that far), passed over RT_SAFE_JUMPS times; so a lying rate moves
+ * a motor at most 2 safe_tol from where the truth would (safe_tol, plus half of it in each step
+ * passed over) and leaves it at most 2 safe_damping safe_tol / B faster. The check starts at the
+ * step after the fault: the measurement that caused a fault may itself be the bad one (a
+ * position spike). `later`: not the fault's step. */
 static void rt_safe_output(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real tau[2], int later)
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    int i;
+    const vsa2_real tol = rt->safe_tol;
+    int i, jumped = 0;
     tau[0] = tau[1] = VSA2_R(0.0);
     if (rt->safe_left == 0u) {
         return;
@@ -700,15 +710,25 @@ static void rt_safe_output(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real tau
         return;
     }
     for (i = 0; later && i < VSA2_NTAU; ++i) {
-        rt->safe_pos[i] = rt->safe_anchored ? rt->safe_pos[i] + VSA2_R(0.5) * c->dt * (rt->safe_prev[i] + x[3 + i])
-                                            : x[i];
+        if (rt->safe_jumps >= 0) {
+            const vsa2_real moved = VSA2_R(0.5) * c->dt * (rt->safe_prev[i] + x[3 + i]);
+            const vsa2_real dg = (x[i] - rt->safe_theta[i]) - moved;
+            if (RT_FABS(dg) > tol && RT_FABS(moved) <= VSA2_R(0.5) * tol && rt->safe_jumps > 0) {
+                jumped = 1;
+            } else {
+                rt->safe_gap[i] += dg;
+            }
+        }
+        rt->safe_theta[i] = x[i];
         rt->safe_prev[i] = x[3 + i];
-        if (!(RT_FABS(x[i] - rt->safe_pos[i]) <= rt->safe_tol)) {
+        if (!(RT_FABS(rt->safe_gap[i]) <= tol)) {
             rt->safe_left = 0u;
             return;
         }
     }
-    rt->safe_anchored = later;
+    if (later) {
+        rt->safe_jumps = rt->safe_jumps < 0 ? RT_SAFE_JUMPS : rt->safe_jumps - jumped;
+    }
     rt->safe_left -= 1u;
     tau[0] = rt_saturate(-c->safe_damping * x[3], c->tau_max);
     tau[1] = rt_saturate(-c->safe_damping * x[4], c->tau_max);

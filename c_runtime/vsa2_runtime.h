@@ -35,7 +35,7 @@
  * zero torque at once when the rates are unknown (a non-finite measurement) or safe_damping
  * is 0, and for good as soon as the measured rates, integrated since the fault, disagree with
  * the measured motor positions by more than safe_tol (a failing rate sensor: it can move a
- * motor at most safe_tol and leave it at most safe_damping safe_tol / B faster than truthful
+ * motor at most 2 safe_tol and leave it at most 2 safe_damping safe_tol / B faster than truthful
  * rates would). With tau = 0 the arm is passive (its energy can only decrease through D, Dq).
  * Overlap: x_meas and tau_out may be the same or overlapping arrays (inputs are read before
  * any output is written); cfg and x0 of vsa2_runtime_init may point into *rt itself.
@@ -140,12 +140,14 @@ typedef struct {
     uint64_t steps;           /* steps run since init: the clock, t = steps dt (saturates) */
     uint64_t k_detect;        /* step index of the detection (valid when detected) */
     uint32_t safe_left;       /* steps of damping injection left in mode FAULT (0: zero torque) */
-    vsa2_real safe_pos[2];    /* mode FAULT: the motor positions the measured rates give, integrated
-                                 (trapezoid) from those of the step after the fault */
+    vsa2_real safe_gap[2];    /* mode FAULT: measured motor position minus the one the measured rates
+                                 give (trapezoid), accumulated from the step after the fault [rad] */
+    vsa2_real safe_theta[2];  /* mode FAULT: the motor positions of the previous step */
     vsa2_real safe_prev[2];   /* mode FAULT: the motor rates of the previous step */
-    vsa2_real safe_tol;       /* largest |theta_i - safe_pos_i| the damping accepts [rad]:
-                                 (phi_max - phi_guard) / 4, computed by init */
-    int safe_anchored;        /* mode FAULT: 1 once the step after the fault anchored safe_pos */
+    vsa2_real safe_tol;       /* largest |safe_gap_i| the damping accepts [rad]: (phi_max - phi_guard) / 4,
+                                 computed by init */
+    int safe_jumps;           /* mode FAULT: position jumps the check may still pass over; -1 until the
+                                 step after the fault anchored it */
     int mode;                 /* VSA2_MODE_* */
     unsigned int faults;      /* VSA2_FAULT_* bits, latched */
     int detected;             /* 1 once |r_filtered| > r_coll (latched) */

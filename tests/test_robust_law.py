@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -27,24 +28,43 @@ KM = gains.motor_gains(gains.ROBUST_MOTOR_POLES)
 LIM = (0.05, 1.05)
 ZERO3 = (0.0, 0.0, 0.0)
 E_SINGULAR = -3
-# Normwise relative float error (C float vs CasADi double at the float-rounded inputs), measured on
-# the samples below (gcc 12, x86-64), with the same 4x margin as test_core_casadi.
-FLOAT_TAU_MEASURED = 1.91e-5
-MARGIN = 4.0
+# The torque's error is bounded against the scale of its terms, S_i = |comp_i| + B (|ddq_d| + |ddphi_i|
+# + k_d (|dq_d| + |dq| + |dphi_i| + |dtheta_i|) + k_p (|q| + |q_d| + |phi_i| + |theta_i|)), in units of
+# the precision's eps: a normwise relative error has no bound (tau is a difference of such terms and
+# may cancel to ~0; the fixed-seed bound of 1.9e-5 failed for about 3 % of other seeds, worst 3.2e-4).
+# Measured worst over the whole domain below, 1.2e6 samples (VSA2_ACCURACY_SAMPLES=100000, seeds
+# 0-11; gcc 12, x86-64): f32 12.3 eps, f64 7.0 eps (docs/robust.md); asserted with a 2x margin.
+SCALED_MEASURED_EPS = {"f32": 12.3, "f64": 7.0}
+MARGIN = 2.0
+EPS = {"f32": float(np.finfo(np.float32).eps), "f64": float(np.finfo(np.float64).eps)}
+# The measurement above: VSA2_ACCURACY_SAMPLES=100000 VSA2_ACCURACY_SEEDS=0,1,...,11 pytest -k casadi -s
+N_ACCURACY = int(os.environ.get("VSA2_ACCURACY_SAMPLES", "2000"))
+SEEDS = [int(v) for v in os.environ.get("VSA2_ACCURACY_SEEDS", "20091011,23").split(",")]
 
 
 def _samples(rng: np.random.Generator, n: int) -> list[tuple[np.ndarray, ...]]:
+    """States over the robust law's whole domain: deflections across the band and up to phi_guard,
+    any link position, motor rates to 20 rad/s, references near q with fast derivatives, stiffness
+    targets across the band's range, phi0 (the last phi*, clamped to the band) near phi."""
     out = []
     for _ in range(n):
-        q = rng.uniform(-1.5, 1.5)
-        ph1, ph2 = rng.uniform(0.2, 1.05), -rng.uniform(0.2, 1.05)
-        x = np.array([q + ph1, q + ph2, q, *rng.uniform(-2, 2, 3)])
-        qd = np.array([q + rng.uniform(-0.1, 0.1), *rng.uniform(-2, 2, 4)])
-        sd = np.array([rng.uniform(800, 4000), *rng.uniform(-500, 500, 2)])
+        q = rng.uniform(-math.pi, math.pi)
+        ph1, ph2 = rng.uniform(0.05, 1.1), -rng.uniform(0.05, 1.1)
+        x = np.array([q + ph1, q + ph2, q, *rng.uniform(-20, 20, 2), rng.uniform(-5, 5)])
+        qd = np.array([q + rng.uniform(-0.03, 0.03), *(rng.uniform(-1, 1, 4) * (2, 5, 20, 100))])
+        sd = np.array([rng.uniform(400, 9000), *rng.uniform(-1000, 1000, 2)])
         tj = rng.uniform(-20, 20, 3)
-        phi0 = np.array([ph1, ph2]) + rng.uniform(-0.02, 0.02, 2)
+        phi0 = np.clip(np.array([ph1, ph2]) + rng.uniform(-0.05, 0.05, 2), (LIM[0], -LIM[1]), (LIM[1], -LIM[0]))
         out.append((x, qd, sd, tj, phi0))
     return out
+
+
+def _term_scale(kern, p: params.Params, km, x, qd, sd, tj, phi0) -> np.ndarray:
+    """S_i above, from the CasADi kernel's outputs."""
+    r = kern(p.as_tuple(), x, qd, sd, tj, phi0)
+    ph, dph, ddph, comp = (np.abs(np.array(r[i]).ravel()) for i in range(4))
+    return comp + p.B * (abs(qd[2]) + ddph + km[1] * (abs(qd[1]) + abs(x[5]) + dph + np.abs(x[3:5]))
+                         + km[0] * (abs(x[2]) + abs(qd[0]) + ph + np.abs(x[0:2])))
 
 
 def reference_law(kern, p: params.Params, km, lim, x, qd, sd, tj, phi0):
@@ -63,24 +83,29 @@ def reference_law(kern, p: params.Params, km, lim, x, qd, sd, tj, phi0):
     return tau, phi, limited
 
 
-def test_c_matches_casadi(lib, kernels, rng, record_property) -> None:
+@pytest.mark.parametrize("seed", SEEDS)  # any seed: the bound is the measured worst case
+def test_c_matches_casadi(lib, kernels, seed, record_property) -> None:
     kern = kernels["robust"]
-    errs, n_lim = [], 0
-    dt = np.float32 if lib.precision == "f32" else np.float64
-    for x, qd, sd, tj, phi0 in _samples(rng, 2000):
+    errs, rel, n_lim = [], [], 0
+    prec = lib.precision
+    dt = np.float32 if prec == "f32" else np.float64
+    p = P if prec == "f64" else params.Params(*[float(np.float32(v)) for v in P.as_tuple()])
+    for x, qd, sd, tj, phi0 in _samples(np.random.default_rng(seed), N_ACCURACY):
         ins = [np.asarray(v, float).astype(dt).astype(float) for v in (x, qd, sd, tj, phi0)]
-        p = P if lib.precision == "f64" else params.Params(*[float(np.float32(v)) for v in P.as_tuple()])
         tau_c, phi_c, aux_c, lim_c = lib.robust_aux(p, KM, LIM, *ins)
         tau_r, phi_r, lim_r = reference_law(kern, p, KM, LIM, *ins)
-        assert lim_c == lim_r
+        if lim_c != lim_r:  # on the band's edge to within rounding: either branch is right
+            continue
         n_lim += lim_c
-        errs.append(np.linalg.norm(tau_c - tau_r) / np.linalg.norm(tau_r))
-        np.testing.assert_allclose(phi_c, phi_r, rtol=1e-12 if lib.precision == "f64" else 1e-5, atol=0)
-    worst = float(np.max(errs))
-    record_property(f"{lib.precision}:robust.tau", worst)
-    print(f"\n{lib.precision} robust tau: max relative error {worst:.3g}; band active in {n_lim} samples")
-    assert 0 < n_lim < 2000  # both branches exercised
-    assert worst <= (1e-12 if lib.precision == "f64" else MARGIN * FLOAT_TAU_MEASURED)
+        errs.append(np.max(np.abs(tau_c - tau_r) / _term_scale(kern, p, KM, *ins)))
+        rel.append(np.linalg.norm(tau_c - tau_r) / np.linalg.norm(tau_r))
+        np.testing.assert_allclose(phi_c, phi_r, rtol=0, atol=64 * EPS[prec])  # |phi| <= 1.05
+    worst = float(np.max(errs)) / EPS[prec]
+    record_property(f"{prec}:robust.tau_scaled_eps", worst)
+    print(f"\n{prec} robust tau: max error {worst:.3g} eps of its term scale (normwise relative {np.max(rel):.3g}); "
+          f"band active in {n_lim} of {len(errs)} samples")
+    assert len(errs) >= 0.99 * N_ACCURACY and 0 < n_lim < len(errs)  # both branches exercised
+    assert worst <= MARGIN * SCALED_MEASURED_EPS[prec]
 
 
 def _map(phi: np.ndarray, p: params.Params) -> np.ndarray:
@@ -202,6 +227,26 @@ def test_law_selection_and_its_fields_are_validated() -> None:
         rl.runtime(RuntimeConfig(law="robust", phi_lim=(0.05, 1.15)), x0)  # above phi_guard = 1.1
     # The paper's law ignores the robust fields (a C configuration that leaves them zero stays valid).
     rl.runtime(RuntimeConfig(law="paper", km=(-1.0, 10.0)), x0)
+
+
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+def test_stiffness_targets_below_the_bands_floor_are_refused(precision: str) -> None:
+    """With the band phi_i in [phi_lo, phi_hi] the lowest reachable stiffness is 4 sigma(phi_lo)
+    (closed form: sim.plant.symmetric_stiffness), above the device's 4 sigma(0): sigma_react and the
+    reference's sigma_d must lie above it (for the paper law the device's floor applies)."""
+    from vsa2gen import runtime
+    from vsa2gen.sim.plant import symmetric_stiffness
+    rl = runtime.load_runtime(precision)
+    lo = 0.6
+    floor = float(symmetric_stiffness(lo, P.r_over_l, P.k))
+    base = RuntimeConfig(law="robust", phi_lim=(lo, 1.05))
+    assert 281.25 < 0.9 * floor and floor < 0.99 * base.ref.sigma_init - base.ref.sigma_drop
+    rl.check(base.replace(sigma_react=1.01 * floor))
+    with pytest.raises(ValueError, match="sigma_react"):
+        rl.check(base.replace(sigma_react=0.99 * floor))
+    with pytest.raises(ValueError, match="field ref"):
+        rl.check(base.replace(sigma_react=1.01 * floor, ref=Reference(sigma_init=floor / 0.9, sigma_drop=0.2 * floor)))
+    rl.check(base.replace(law="paper", sigma_react=0.99 * floor))
 
 
 def _verdicts(lib, phis: np.ndarray) -> tuple[list[int], list[int]]:

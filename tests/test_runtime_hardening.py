@@ -67,6 +67,46 @@ def test_stiffness_drop_after_late_detection_equals_the_early_one(rl, uptime: in
     assert k_early == k_late == 20  # detected at the first step of the jump, as a step index
 
 
+def _retract_after_detection(rl, uptime: int, n_after: int = 1200) -> tuple[np.ndarray, float, int]:
+    """The robust law's retract path (telemetry qd[0]) over the n_after steps from a detection 20 steps
+    after the clock was set to `uptime` (as _drop_after_detection), its direction and the detection
+    step's offset from `uptime`."""
+    ref = runtime.Reference(q_amp=0.0, sigma_init=SIGMA0, sigma_drop=0.0)
+    cfg = scenario_config(runtime, ref=ref, law="robust")
+    x = rest_state(PLANT, SIGMA0)
+    rt = rl.runtime(cfg, x)
+    rt.step(x)
+    rt.c.steps = uptime
+    hit = list(x)
+    hit[5] = 0.5
+    path = []
+    for k in range(20 + n_after):
+        rt.step(x if k < 20 else hit)
+        assert rt.rc == OK, (uptime, k, rt.rc)
+        if k >= 20:
+            path.append(rt.telemetry()["qd"][0])
+    tel = rt.telemetry()
+    assert tel["detected"] and tel["mode_name"] == "react"
+    return np.array(path), float(rt.c.retract_dir), tel["k_detect"] - uptime
+
+
+@pytest.mark.parametrize("uptime", [1, 2**24, 2**40], ids=["1", "2^24", "2^40"])
+def test_robust_retract_follows_its_smoothstep_from_the_detection(rl, uptime: int) -> None:
+    """The retract's time is counted from the detection's step index (as the stiffness drop's): the
+    path is q_detect + retract S((k - k_detect) dt / t_retract) with the C4 smoothstep
+    S(u) = u^5 (126 - 420 u + 540 u^2 - 315 u^3 + 70 u^4), at any uptime. Counted from the absolute
+    time it became a later start of the smoothstep or, after a long uptime, a step."""
+    path, sign, k_det = _retract_after_detection(rl, uptime)
+    cfg = scenario_config(runtime, law="robust")
+    u = np.minimum(np.arange(path.size) * DT / cfg.t_retract, 1.0)
+    form = sign * cfg.retract * u**5 * (126 - 420 * u + 540 * u**2 - 315 * u**3 + 70 * u**4)
+    assert k_det == 20 and abs(sign) == 1.0
+    # float: the degree-9 polynomial in u costs about 100 eps of the retract (measured 6.0e-6 rad)
+    atol = 2e-5 if rl.precision == "f32" else 1e-9
+    assert np.allclose(path, form, rtol=0, atol=atol), np.max(np.abs(path - form))
+    assert path[-1] == pytest.approx(sign * cfg.retract, rel=1e-6)
+
+
 def test_clock_saturates_instead_of_wrapping(rl) -> None:
     x = rest_state(PLANT)
     rt = rl.runtime(scenario_config(runtime), x)
@@ -235,15 +275,16 @@ def test_safe_output_is_zero_when_the_rates_are_unknown(rl) -> None:
     # after that one), then zero torque for good.
     tol = (params.PAPER.phi_max - cfg.phi_guard) / 4
     assert n == 2 + math.floor(tol / (20.0 * cfg.dt)) < n_max
-    # Truthful rates (the positions follow them) keep the damping up to the bound: twice the stopping time.
+    # Truthful rates (the positions follow them) keep the damping up to the bound, twice the stopping
+    # time, through an encoder glitch too (motor 1 read one turn off for 5 samples: two jumps).
     rt = rl.runtime(cfg, x)
     rt.step(x)
     rt.step(bad)
     m = list(moving)
     n = 1
-    for _ in range(n_max + 20):
+    for j in range(n_max + 20):
         m[0], m[1] = m[0] + m[3] * cfg.dt, m[1] + m[4] * cfg.dt
-        n += bool(np.any(rt.step(m) != 0.0))
+        n += bool(np.any(rt.step([m[0] + (2 * math.pi if 100 <= j < 105 else 0.0), *m[1:]]) != 0.0))
     assert n == n_max
     # A NaN measurement: zero torque at once, and for good.
     rt = rl.runtime(cfg, x)

@@ -1,12 +1,20 @@
 """Soak and fault-injection campaign: the closed loop (plant.c + the firmware runtime) for many
-control steps per precision while sensors, drive and model misbehave. `make soak` runs 10^7 steps
-per precision and writes results/soak.json; tests/test_soak.py runs 10^5.
+control steps per law and precision while sensors, drive and model misbehave. `make soak` runs
+10^7 steps for each of {paper, robust} x {f64, f32} and writes results/soak.json; tests/test_soak.py
+runs 10^5 each.
 
 The run is a sequence of episodes of `episode_s` seconds. Each starts with vsa2_runtime_init at
 the measured state and a new reference (18) from the current link position; the plant's
 parameters are drawn per episode around the controller's (parameter noise), and about one
-episode in three has a compliant obstacle on the way (collision, detection, reaction). Within an
-episode, at random steps, the measurement the runtime receives is corrupted:
+episode in three has a compliant obstacle on the way (collision, detection, reaction). Episodes
+also start off the reference and are pushed while they start:
+
+  start_offset  robust law: the reference starts up to 0.5 rad from the measured link position
+                (the bumpless start fades the mismatch out over t_start)
+  start_push    an external link torque of 100..300 N mm, from 0.02..0.45 s for 0.05..0.6 s: a
+                collision during the start (detected while the start offsets have not faded)
+
+Within an episode, at random steps, the measurement the runtime receives is corrupted:
 
   nan           one element NaN for one sample (fatal: the rates are unknown, zero torque)
   spike         one position (0.05..1 rad) or rate (5..50 rad/s) offset for one sample
@@ -19,10 +27,11 @@ and the drive clips the torques at a random fraction (0.5..1) of tau_max in some
 A latched fault ends the episode once the safe output is done (zero torque) and 20 ms have
 passed: the next episode re-initialises from a fresh measurement, as a firmware would.
 
-Counted per precision (results/soak.json, one run each): steps, faults_injected (by kind),
+Counted per law and precision (results/soak.json, one run each): steps, faults_injected (by kind),
 faults_latched (fatal faults), nonfinite_outputs (torques that were NaN/inf: must be 0),
-max_abs_deflection_rad (of the true plant: must stay below phi_max), max_abs_tau (must stay
-within tau_max) and lost_samples (control periods spent in mode FAULT, without control).
+max_abs_deflection_rad (of the true plant: must stay below phi_max, and below phi_guard for the
+robust law), max_abs_tau (must stay within tau_max) and lost_samples (control periods spent in
+mode FAULT, without control).
 """
 from __future__ import annotations
 
@@ -39,9 +48,10 @@ from .. import runtime
 from ..params import PAPER, Params
 from .plant import Integrator, Obstacle, Plant, PlantError, preload_for_stiffness
 
-RUN_KEYS = ("precision", "steps", "faults_injected", "faults_latched", "nonfinite_outputs", "max_abs_deflection_rad",
+RUN_KEYS = ("law", "precision", "steps", "faults_injected", "faults_latched", "nonfinite_outputs", "max_abs_deflection_rad",
             "max_abs_tau", "lost_samples")
-KINDS = ("nan", "spike", "stuck", "dropped", "encoder_wrap", "torque_clip", "param_noise")
+KINDS = ("nan", "spike", "stuck", "dropped", "encoder_wrap", "torque_clip", "param_noise", "start_offset", "start_push")
+LAWS = ("paper", "robust")
 TWO_PI = 2.0 * math.pi
 
 
@@ -50,7 +60,9 @@ class SoakConfig:
     """steps: control steps per precision; dt [s]; episode_s: episode length [s]; fault_per_s:
     mean sensor faults per second of each kind (Poisson); clip_share: share of episodes with
     torque clipping; obstacle_share: share of episodes with an obstacle; param_noise: relative
-    spread of the plant's parameters; seed: of the random generator."""
+    spread of the plant's parameters; offset_share (robust law) / push_share: share of episodes that
+    start up to max_offset [rad] off the reference / are pushed during the start; seed: of the
+    random generator."""
 
     steps: int = 10_000_000
     dt: float = 1e-4
@@ -59,6 +71,9 @@ class SoakConfig:
     clip_share: float = 0.3
     obstacle_share: float = 0.35
     param_noise: float = 0.05
+    offset_share: float = 0.5
+    max_offset: float = 0.5
+    push_share: float = 0.3
     seed: int = 20091011
 
     def __post_init__(self) -> None:
@@ -70,7 +85,9 @@ class SoakConfig:
         for name in ("fault_per_s", "param_noise"):
             if not (getattr(self, name) >= 0 and math.isfinite(getattr(self, name))):
                 raise ValueError(f"{name} = {getattr(self, name)!r} is invalid: must be finite and >= 0")
-        for name in ("clip_share", "obstacle_share"):
+        if not (0 <= self.max_offset <= 1):
+            raise ValueError(f"max_offset = {self.max_offset!r} is invalid: must be in [0, 1] rad")
+        for name in ("clip_share", "obstacle_share", "offset_share", "push_share"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"{name} = {getattr(self, name)!r} is invalid: must be in [0, 1]")
 
@@ -84,11 +101,22 @@ def _episode_plant(rng: np.random.Generator, sc: SoakConfig, p: Params) -> tuple
     return Plant(plant_p, k_scale=(f(), f()), obstacle=obstacle), noise > 0
 
 
-def _episode_config(rng: np.random.Generator, sc: SoakConfig, q0: float) -> runtime.RuntimeConfig:
+def _episode_config(rng: np.random.Generator, sc: SoakConfig, q0: float, law: str) -> tuple[runtime.RuntimeConfig, bool]:
+    """The episode's configuration, and whether its reference starts off the measured q0."""
     amp = float(rng.uniform(-1.0, 1.0))
-    ref = runtime.Reference(q_init=q0, q_amp=amp, a=8.0, t_mid=0.6 * sc.episode_s / 2, sigma_init=3000.0,
+    off = law == "robust" and rng.random() < sc.offset_share
+    q_init = q0 - (float(rng.uniform(-sc.max_offset, sc.max_offset)) if off else 0.0)
+    ref = runtime.Reference(q_init=q_init, q_amp=amp, a=8.0, t_mid=0.6 * sc.episode_s / 2, sigma_init=3000.0,
                             sigma_drop=float(rng.uniform(0.0, 800.0)))
-    return runtime.RuntimeConfig(ref=ref, dt=sc.dt)
+    return runtime.RuntimeConfig(ref=ref, dt=sc.dt, law=law), off
+
+
+def _push(rng: np.random.Generator, sc: SoakConfig) -> tuple[int, int, float]:
+    """(first step, end step, torque) of a push during the start, or (-1, -1, 0) for none."""
+    if not rng.random() < sc.push_share:
+        return -1, -1, 0.0
+    k0 = int(round(float(rng.uniform(0.02, 0.45)) / sc.dt))
+    return k0, k0 + int(round(float(rng.uniform(0.05, 0.6)) / sc.dt)), float(rng.uniform(100.0, 300.0) * rng.choice((-1.0, 1.0)))
 
 
 def _events(rng: np.random.Generator, sc: SoakConfig, n: int) -> list[tuple[int, str]]:
@@ -99,9 +127,13 @@ def _events(rng: np.random.Generator, sc: SoakConfig, n: int) -> list[tuple[int,
     return sorted(ev)
 
 
-def run(precision: str, sc: SoakConfig = SoakConfig(), progress: Callable[[float], None] | None = None) -> dict:
-    """One soak run in `precision` ("f64"/"f32"); returns its record (the keys of results/soak.json)."""
-    rng = np.random.default_rng(sc.seed + (1 if precision == "f32" else 0))
+def run(precision: str, sc: SoakConfig = SoakConfig(), progress: Callable[[float], None] | None = None,
+        law: str = "paper") -> dict:
+    """One soak run of `law` ("paper"/"robust") in `precision` ("f64"/"f32"); returns its record
+    (the keys of results/soak.json)."""
+    if law not in LAWS:
+        raise ValueError(f"law = {law!r} is invalid: must be one of {LAWS}")
+    rng = np.random.default_rng(sc.seed + (1 if precision == "f32" else 0) + (2 if law == "robust" else 0))
     rl = runtime.load_runtime(precision)
     p = PAPER
     phi_max = p.phi_max
@@ -114,6 +146,7 @@ def run(precision: str, sc: SoakConfig = SoakConfig(), progress: Callable[[float
     n_sub = max(1, int(math.ceil(sc.dt / 2e-5 - 1e-9)))
     done = 0
     tau_max = runtime.RuntimeConfig().tau_max
+    phi_guard = runtime.RuntimeConfig().phi_guard
     step, step_applied = rl.lib.vsa2_step, rl.lib.vsa2_step_applied
     t_start = time.perf_counter()
     while done < sc.steps:
@@ -125,7 +158,10 @@ def run(precision: str, sc: SoakConfig = SoakConfig(), progress: Callable[[float
         n = min(n_ep, sc.steps - done)
         events = _events(rng, sc, n)
         ei = 0
-        cfg = _episode_config(rng, sc, float(x[2]))
+        cfg, off = _episode_config(rng, sc, float(x[2]), law)
+        injected["start_offset"] += int(off)
+        k_push, k_push_end, push = _push(rng, sc)
+        injected["start_push"] += int(k_push >= 0)
         rt = rl.runtime(cfg, x)
         # The loop talks to the C code through the runtime's own buffers (no allocation per step).
         c, xbuf, tbuf, xa = rt.c, rt._x, rt._tau, rt._xa
@@ -136,6 +172,10 @@ def run(precision: str, sc: SoakConfig = SoakConfig(), progress: Callable[[float
         hold = None
         k = 0
         for k in range(n):
+            if k == k_push:
+                integ.push(push)
+            elif k == k_push_end:
+                integ.push(0.0)
             meas[:] = xs
             while ei < len(events) and events[ei][0] == k:
                 kind = events[ei][1]
@@ -184,12 +224,13 @@ def run(precision: str, sc: SoakConfig = SoakConfig(), progress: Callable[[float
             if hold is not None and k >= hold and c.safe_left == 0:
                 break  # the safe output is done: re-initialise in a new episode
         done += k + 1
+        integ.push(0.0)
         x = integ.x.copy()
         if progress is not None:
             progress(done / sc.steps)
-    return {"precision": precision, "steps": done, "faults_injected": injected, "faults_latched": latched,
+    return {"law": law, "precision": precision, "steps": done, "faults_injected": injected, "faults_latched": latched,
             "nonfinite_outputs": nonfinite, "max_abs_deflection_rad": max_phi, "max_abs_tau": max_tau,
-            "lost_samples": lost, "phi_max_rad": phi_max, "tau_max": tau_max,
+            "lost_samples": lost, "phi_max_rad": phi_max, "phi_guard_rad": phi_guard, "tau_max": tau_max,
             "wall_s": time.perf_counter() - t_start}
 
 
@@ -208,9 +249,10 @@ def _start_state(x: np.ndarray, plant: Plant) -> np.ndarray:
 
 
 def campaign(sc: SoakConfig = SoakConfig(), out: Path | None = None, precisions: tuple[str, ...] = ("f64", "f32"),
-             progress: Callable[[str, float], None] | None = None) -> dict[str, Any]:
-    """Both precisions; writes out (results/soak.json) when given."""
-    runs = [run(prec, sc, None if progress is None else (lambda f, prec=prec: progress(prec, f))) for prec in precisions]
+             progress: Callable[[str, float], None] | None = None, laws: tuple[str, ...] = LAWS) -> dict[str, Any]:
+    """Every law in every precision (one run each, law-major); writes out (results/soak.json) when given."""
+    runs = [run(prec, sc, None if progress is None else (lambda f, tag=f"{law} {prec}": progress(tag, f)), law)
+            for law in laws for prec in precisions]
     result = {"runs": [{k: r[k] for k in RUN_KEYS} for r in runs]}
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -221,12 +263,15 @@ def campaign(sc: SoakConfig = SoakConfig(), out: Path | None = None, precisions:
 def violations(record: dict) -> list[str]:
     """The invariants a run must meet (empty when it does)."""
     bad = []
+    tag = f"{record['law']} {record['precision']}"
     if record["nonfinite_outputs"] != 0:
-        bad.append(f"{record['precision']}: {record['nonfinite_outputs']} non-finite torques")
+        bad.append(f"{tag}: {record['nonfinite_outputs']} non-finite torques")
     if not record["max_abs_tau"] <= record["tau_max"]:
-        bad.append(f"{record['precision']}: max |tau| {record['max_abs_tau']} > tau_max {record['tau_max']}")
+        bad.append(f"{tag}: max |tau| {record['max_abs_tau']} > tau_max {record['tau_max']}")
     if not record["max_abs_deflection_rad"] < record["phi_max_rad"]:
-        bad.append(f"{record['precision']}: max |phi| {record['max_abs_deflection_rad']} >= phi_max")
+        bad.append(f"{tag}: max |phi| {record['max_abs_deflection_rad']} >= phi_max")
+    if record["law"] == "robust" and not record["max_abs_deflection_rad"] < record["phi_guard_rad"]:
+        bad.append(f"{tag}: max |phi| {record['max_abs_deflection_rad']} >= phi_guard")
     return bad
 
 
@@ -236,18 +281,20 @@ def main(argv: list[str] | None = None) -> int:
     import argparse
 
     ap = argparse.ArgumentParser(prog="python -m vsa2gen.sim.soak", description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=SoakConfig.steps, help="control steps per precision (default 1e7)")
+    ap.add_argument("--steps", type=int, default=SoakConfig.steps,
+                    help="control steps per law and precision (default 1e7)")
+    ap.add_argument("--law", choices=LAWS, action="append", help="one law only (repeatable; default both)")
     ap.add_argument("--out", type=Path, default=Path("results/soak.json"), help="JSON output (default results/soak.json)")
     args = ap.parse_args(argv)
 
     def show(prec: str, f: float) -> None:
         print(f"\r  soak {prec}: {100 * f:5.1f} %", end="", flush=True)
 
-    res = campaign(SoakConfig(steps=args.steps), args.out, progress=show)
+    res = campaign(SoakConfig(steps=args.steps), args.out, progress=show, laws=tuple(args.law or LAWS))
     print()
     bad = []
     for r in res["runs"]:
-        print(f"{r['precision']}: {r['steps']} steps in {r['wall_s']:.0f} s, injected {r['faults_injected']}, "
+        print(f"\n{r['law']} {r['precision']}: {r['steps']} steps in {r['wall_s']:.0f} s, injected {r['faults_injected']}, "
               f"latched {r['faults_latched']}, lost {r['lost_samples']}, non-finite {r['nonfinite_outputs']}, "
               f"max |phi| {r['max_abs_deflection_rad']:.4f} rad (phi_max {r['phi_max_rad']:.4f}), "
               f"max |tau| {r['max_abs_tau']:.1f} (tau_max {r['tau_max']:g})")

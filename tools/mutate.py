@@ -1,0 +1,211 @@
+#!/usr/bin/env python3
+"""Mutation testing of the firmware runtime and the laws' hand-written glue (`make mutate`).
+
+Each mutant below is one small, plausible bug: an exact piece of text in one file replaced by
+another (it must occur exactly once). The driver copies the checkout once (without .git, .venv,
+build/ and results/) to a scratch folder, and for each mutant restores the original files,
+applies the mutant, and runs the mutant's chosen subset of the test suite there with pytest -x
+(the copy's own vsa2gen, c_runtime/ and generated/ are imported and compiled: the cffi build cache
+keys on the sources' contents, so every mutant gets its own build). A failing test kills the mutant;
+a mutant that passes its tests survives. Mutants of the glue edit generated/vsa2.c, where the
+template (templates/vsa2.c.jinja) emits that code verbatim.
+
+The survivors are printed and written to results/mutate.json; the exit status is 1 if a survivor
+is not in KEPT (the survivors kept on purpose, each with its reason, also listed in
+docs/mutation.md). Python only, no vsa2gen import: it runs the copy's tests with this interpreter.
+
+    python tools/mutate.py [--only ID ...] [--list] [--out results/mutate.json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+RT = "c_runtime/vsa2_runtime.c"
+GEN = "generated/vsa2.c"
+T = "tests/"
+
+
+@dataclass(frozen=True)
+class Mutant:
+    """id; file (relative to the checkout); old -> new (exact text, once); what it breaks; the test
+    files (or nodes) that should kill it, the most likely killer first."""
+
+    id: str
+    file: str
+    old: str
+    new: str
+    what: str
+    tests: tuple[str, ...]
+
+
+MUTANTS: tuple[Mutant, ...] = (
+    # -- timing: elapsed times from step indices
+    Mutant("retract-absolute-time", RT, "rt_steps_real(k - rt->k_detect) * c->dt,", "rt_steps_real(k) * c->dt,",
+           "the robust retract's elapsed time from the absolute time (the retract becomes a step)",
+           (T + "test_runtime_hardening.py::test_robust_retract_follows_its_smoothstep_from_the_detection",)),
+    Mutant("drop-absolute-time", RT, "rt_steps_real(k - rt->k_detect) * rt->cfg.dt / T", "rt_steps_real(k) * rt->cfg.dt / T",
+           "the stiffness drop's elapsed time from the absolute time",
+           (T + "test_runtime_hardening.py::test_stiffness_drop_after_late_detection_equals_the_early_one",)),
+    Mutant("drop-shape", RT, "(VSA2_R(10.0) - VSA2_R(15.0) * u", "(VSA2_R(9.0) - VSA2_R(15.0) * u",
+           "the quintic drop's coefficient", (T + "test_runtime_hardening.py", T + "test_runtime_closed_loop.py")),
+    # -- detection and reaction
+    Mutant("lowpass-input", RT, "(VSA2_R(1.0) - rt->lp_alpha) * r;", "r;",
+           "the residual low-pass without its (1 - a) gain", (T + "test_runtime_closed_loop.py",)),
+    Mutant("retract-direction", RT, "rt->retract_dir = rt->r_filtered > VSA2_R(0.0) ? VSA2_R(1.0) : VSA2_R(-1.0);",
+           "rt->retract_dir = rt->r_filtered > VSA2_R(0.0) ? VSA2_R(-1.0) : VSA2_R(1.0);",
+           "the robust retract towards the contact", (T + "test_sim_robust.py::test_collision_detects_retracts_and_softens",)),
+    Mutant("retract-keeps-start-offset", RT, "            rt->start_off[0] = VSA2_R(0.0);\n", "",
+           "a detection during the bumpless start keeps the start's link offset on the retract path",
+           (T + "test_runtime_starts.py",)),
+    Mutant("drop-start", RT, "rt->sigma_start = rt->sd[0];", "rt->sigma_start = rt->cfg.sigma_react;",
+           "the stiffness drop starts at its end (a step)", (T + "test_runtime_hardening.py", T + "test_runtime_closed_loop.py")),
+    # -- guard and saturation
+    Mutant("guard-robust-ddq", RT, "RT_IS_ROBUST(&rt->cfg) ? aux[4] :", "RT_IS_ROBUST(&rt->cfg) ? rt->qd[2] :",
+           "the robust guard's link acceleration without the start offset's",
+           (T + "test_runtime_starts.py", T + "test_sim_robust.py")),
+    Mutant("guard-half-width", RT, "lo = mid - g[RT_G_HALF];", "lo = mid - VSA2_R(2.0) * g[RT_G_HALF];",
+           "the guard's lower bound twice as far", (T + "test_runtime_faults.py",)),
+    Mutant("guard-flag", RT, "if (tau[i] != rt->tau_law[i] && sat != rt_saturate(rt->tau_law[i], rt->cfg.tau_max)) {",
+           "if (tau[i] != rt->tau_law[i]) {", "GUARD also when saturation alone gives the same torque",
+           (T + "test_runtime_faults.py", T + "test_runtime_closed_loop.py")),
+    Mutant("saturation", RT, "    if (v > limit) {\n        return limit;", "    if (v > VSA2_R(2.0) * limit) {\n        return limit;",
+           "positive torques saturated at twice tau_max", (T + "test_runtime_faults.py",)),
+    # -- faults
+    Mutant("no-crossing-test", RT, "if (rc == VSA2_OK && !(x_meas[0] > x_meas[1])) {", "if (0) {",
+           "no theta1 > theta2 test", (T + "test_runtime_faults.py",)),
+    Mutant("precedence", RT, "        } else if (rc == VSA2_E_NONFINITE) {\n            rc = VSA2_E_RANGE;",
+           "        } else if (0) {\n            rc = VSA2_E_RANGE;",
+           "an overflow of finite inputs reported as NONFINITE", (T + "test_runtime_overflow_range.py",)),
+    # -- safe output
+    Mutant("safe-no-rate-check", RT, "if (!(RT_FABS(rt->safe_gap[i]) <= tol)) {", "if (0) {",
+           "the damping trusts the rate sensor", (T + "test_runtime_hardening.py",)),
+    Mutant("safe-no-jumps", RT, "&& rt->safe_jumps > 0) {", "&& 0) {",
+           "an encoder glitch ends the damping", (T + "test_runtime_hardening.py",)),
+    Mutant("safe-tol", RT, "rt->safe_tol = VSA2_R(0.25) * (d.phi_max - c.phi_guard);",
+           "rt->safe_tol = VSA2_R(4.0) * (d.phi_max - c.phi_guard);", "the rate check 16 times looser",
+           (T + "test_runtime_hardening.py",)),
+    Mutant("safe-steps", RT, "n = VSA2_R(2.0) * c->params.B", "n = VSA2_R(1.0) * c->params.B",
+           "the damping bound halved", (T + "test_runtime_hardening.py",)),
+    Mutant("safe-rate-one-motor", RT, "(RT_FABS(x[3]) < c->safe_rate && RT_FABS(x[4]) < c->safe_rate)",
+           "(RT_FABS(x[3]) < c->safe_rate || RT_FABS(x[4]) < c->safe_rate)",
+           "the damping stops when one motor is slow", (T + "test_runtime_faults.py", T + "test_runtime_hardening.py")),
+    # -- configuration check
+    Mutant("robust-stiffness-floor", RT, "        if (VSA2_R(4.0) * s[2] > d->sigma_min) {\n            d->sigma_min = VSA2_R(4.0) * s[2];\n        }\n",
+           "", "the robust stiffness floor 4 sigma(phi_lo) dropped from the config check",
+           (T + "test_robust_law.py::test_stiffness_targets_below_the_bands_floor_are_refused",)),
+    Mutant("hurwitz3", RT, "c[2] > VSA2_R(0.0) && c[2] * c[1] > c[0];", "c[2] > VSA2_R(0.0);",
+           "the reaction gains' Routh condition", (T + "test_runtime_config.py",)),
+    Mutant("t-drop-one-period", RT, "c->t_drop == VSA2_R(0.0) || c->t_drop >= c->dt", "c->t_drop >= VSA2_R(0.0)",
+           "a drop shorter than one period", (T + "test_runtime_hardening.py", T + "test_runtime_config.py")),
+    Mutant("guard-omega-dt", RT, "c->guard_omega * c->dt <= RT_GUARD_OMEGA_DT_MAX", "c->guard_omega * c->dt <= VSA2_R(1.0)",
+           "guard_omega dt up to 1", (T + "test_runtime_config.py",)),
+    Mutant("safe-damping-dt", RT, "c->safe_damping >= VSA2_R(0.0) &&\n                                             c->safe_damping * c->dt <= c->params.B",
+           "c->safe_damping >= VSA2_R(0.0)", "safe_damping dt <= B dropped", (T + "test_runtime_hardening.py",)),
+    Mutant("phi-lim-guard", RT, "c->phi_lim[1] > c->phi_lim[0] &&\n                                                                       c->phi_lim[1] < c->phi_guard",
+           "c->phi_lim[1] > c->phi_lim[0]", "phi_hi < phi_guard dropped", (T + "test_robust_law.py", T + "test_runtime_config.py")),
+    Mutant("sigma-react-cap", RT, "c->sigma_react > d->sigma_min && c->sigma_react < sigma_hi",
+           "c->sigma_react > d->sigma_min", "sigma_react's upper bound dropped", (T + "test_runtime_config.py",)),
+    # -- the laws' glue (template, emitted verbatim)
+    Mutant("robust-singular-at-x", GEN, "} else if (!vsa2_regular2(A) || !vsa2_regular2(J)) {", "} else if (!vsa2_regular2(J)) {",
+           "the robust law without the paper law's singular test at the measured state",
+           (T + "test_robust_law.py", T + "test_runtime_faults.py")),
+    Mutant("robust-band-clamp", GEN, ": vsa2_clamp(e, elo, ehi);", ": e;", "the deflection band not applied",
+           (T + "test_robust_law.py",)),
+    Mutant("robust-limited-velocity", GEN, "const vsa2_real v = lim_on ? x[5] : qd[1]", "const vsa2_real v = qd[1]",
+           "the limited motors keep the path's velocity", (T + "test_robust_law.py",)),
+    Mutant("solve-tolerance", GEN, "    if (!(VSA2_FABS(det) >= VSA2_SINGULAR_TOL)) {\n        return VSA2_E_SINGULAR;\n    }\n    idet",
+           "    if (!(VSA2_FABS(det) > VSA2_R(0.0))) {\n        return VSA2_E_SINGULAR;\n    }\n    idet",
+           "the paper law's singular tolerance dropped", (T + "test_runtime_faults.py", T + "test_core_laws.py")),
+    Mutant("observer-gain", GEN, "o->gain = -VSA2_EXPM1(-kI * dt) / dt;", "o->gain = kI;",
+           "the observer's exact discretisation replaced by Euler", (T + "test_core_observer.py",)),
+    Mutant("switch-reuse", GEN, "const vsa2_real v1_react = kR * r - (kr[0] * dq + kr[1] * ddq + kr[2] * d3q);",
+           "const vsa2_real v1_react = kR * r - (kr[0] * dq + kr[1] * ddq);",
+           "the switching step's (17) without its d3q term", (T + "test_runtime_closed_loop.py",)),
+)
+
+# Survivors kept on purpose: id -> why (docs/mutation.md). Empty: every mutant must be killed.
+KEPT: dict[str, str] = {}
+
+COPY_IGNORE = shutil.ignore_patterns(".git", ".venv", "build", "results", "__pycache__", ".pytest_cache", "*.so", "*.o")
+
+
+def _apply(work: Path, m: Mutant) -> None:
+    path = work / m.file
+    text = path.read_text()
+    n = text.count(m.old)
+    if n != 1:
+        raise SystemExit(f"mutant {m.id}: its text occurs {n} times in {m.file} (must be once): update tools/mutate.py")
+    path.write_text(text.replace(m.old, m.new))
+
+
+def _run(work: Path, m: Mutant, timeout: float) -> tuple[str, float, str]:
+    """(status, seconds, last line of pytest's output); status killed / survived / timeout."""
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    t0 = time.perf_counter()
+    try:
+        p = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *m.tests], cwd=work,
+                           env=env, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return "timeout", time.perf_counter() - t0, ""
+    lines = [ln for ln in p.stdout.splitlines() if ln.strip()]
+    last = lines[-1] if lines else p.stderr.strip()[-200:]
+    if p.returncode not in (0, 1):  # 2..5: interrupted, internal error, usage, no tests: not a verdict
+        raise SystemExit(f"mutant {m.id}: pytest exit {p.returncode}: {last}\n{p.stdout[-2000:]}{p.stderr[-2000:]}")
+    return ("survived" if p.returncode == 0 else "killed"), time.perf_counter() - t0, last
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", nargs="*", help="run these mutant ids only")
+    ap.add_argument("--list", action="store_true", help="list the mutants and exit")
+    ap.add_argument("--out", type=Path, default=ROOT / "results" / "mutate.json")
+    ap.add_argument("--timeout", type=float, default=300.0, help="per mutant [s] (a timeout counts as killed)")
+    args = ap.parse_args(argv)
+    mutants = [m for m in MUTANTS if not args.only or m.id in args.only]
+    if args.list:
+        for m in mutants:
+            print(f"{m.id:28s} {m.file:26s} {m.what}")
+        return 0
+    rows, t_all = [], time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="vsa2-mutate-") as tmp:
+        work = Path(tmp) / "src"
+        shutil.copytree(ROOT, work, ignore=COPY_IGNORE)
+        if (ROOT / "build" / "cffi").is_dir():  # the unmutated builds (plant, other precisions) are reused
+            shutil.copytree(ROOT / "build" / "cffi", work / "build" / "cffi", ignore=shutil.ignore_patterns("*.lock"))
+        check = subprocess.run([sys.executable, "-c", "import vsa2gen; print(vsa2gen.__file__)"], cwd=work,
+                               capture_output=True, text=True, check=True).stdout.strip()
+        if not check.startswith(str(work)):
+            raise SystemExit(f"the copy's tests would import vsa2gen from {check}, not from {work}")
+        originals = {f: (work / f).read_text() for f in {m.file for m in mutants}}
+        for m in mutants:
+            for f, text in originals.items():
+                (work / f).write_text(text)
+            _apply(work, m)
+            status, secs, last = _run(work, m, args.timeout)
+            rows.append({"id": m.id, "file": m.file, "what": m.what, "status": status, "seconds": round(secs, 1),
+                         "tests": list(m.tests), "pytest": last})
+            print(f"{status:9s} {secs:6.1f} s  {m.id:28s} {last}", flush=True)
+    survivors = [r["id"] for r in rows if r["status"] == "survived"]
+    unexplained = [s for s in survivors if s not in KEPT]
+    result = {"mutants": len(rows), "killed": sum(r["status"] != "survived" for r in rows), "survivors": survivors,
+              "kept": {s: KEPT[s] for s in survivors if s in KEPT}, "unexplained": unexplained,
+              "wall_s": round(time.perf_counter() - t_all, 1), "rows": rows}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"{result['killed']} of {len(rows)} mutants killed in {result['wall_s']:.0f} s; survivors: "
+          f"{', '.join(survivors) or 'none'}; unexplained: {', '.join(unexplained) or 'none'}; wrote {args.out}")
+    return 1 if unexplained else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
