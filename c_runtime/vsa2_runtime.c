@@ -99,6 +99,18 @@ static void rt_zero(vsa2_runtime *rt_)
     rt->ready = 0u;
 }
 
+/* The largest magnitude the check lets through where a field's value, or one derived from it, is
+ * multiplied by others per step (the guard's B w^2 phi_guard, the reference's q and d4q scale, the
+ * retract): the square root of the precision's largest value, so that a product of two such
+ * values cannot overflow. A finite configuration beyond it (dt = 1e-300 with guard_omega =
+ * 0.5 / dt made B w^2 infinite and the guard's bounds NaN) is VSA2_E_RANGE at init, not a fault
+ * at the first step or a guard that silently does nothing. */
+#ifdef VSA2_SINGLE_PRECISION
+#define RT_BIG VSA2_R(1.8e19)
+#else
+#define RT_BIG VSA2_R(1.3e154)
+#endif
+
 /* The range rules that are logic (vsa2gen/runtime_spec.py names them; the generated
  * VSA2_RUNTIME_CONFIG_RULES runs them in order): VSA2_OK or the error code of their field. Each
  * sees a finite configuration whose fields it reads have passed their own rules. */
@@ -154,7 +166,9 @@ static int rt_rule_phi_guard(const vsa2_runtime_config *c, rt_derived *d)
  * RT_GUARD_OMEGA_DT_MAX its sampled version overshoots phi_guard noticeably. */
 static int rt_rule_guard_omega(const vsa2_runtime_config *c)
 {
-    return RT_RANGE(c->guard_omega > VSA2_R(0.0) && c->guard_omega * c->dt <= RT_GUARD_OMEGA_DT_MAX);
+    const vsa2_real w = c->guard_omega;
+    return RT_RANGE(w > VSA2_R(0.0) && w * c->dt <= RT_GUARD_OMEGA_DT_MAX &&
+                    c->params.B * w * w * c->phi_guard <= RT_BIG);
 }
 
 /* A law of the enum, and built in. */
@@ -190,7 +204,15 @@ static int rt_rule_ref(const vsa2_runtime_config *c, rt_derived *d)
     const int rc = vsa2_reference(&c->ref, VSA2_R(0.0), qd, sd);
     const vsa2_real lo = c->ref.sigma_drop > VSA2_R(0.0) ? c->ref.sigma_init - c->ref.sigma_drop : c->ref.sigma_init;
     const vsa2_real hi = c->ref.sigma_drop > VSA2_R(0.0) ? c->ref.sigma_init : c->ref.sigma_init - c->ref.sigma_drop;
-    return rc != VSA2_OK ? rc : RT_RANGE(lo > d->sigma_min && hi < d->sigma_hi);
+    /* q_d = q_init + q_amp s(t), |d^k q_d / dt^k| <= |q_amp| a^k (the logistic's derivatives are below 1). */
+    const vsa2_real a2 = c->ref.a * c->ref.a;
+    const int big = !(RT_FABS(c->ref.q_init) + RT_FABS(c->ref.q_amp) <= RT_BIG && RT_FABS(c->ref.q_amp) * a2 * a2 <= RT_BIG);
+    return rc != VSA2_OK ? rc : RT_RANGE(!big && lo > d->sigma_min && hi < d->sigma_hi);
+}
+
+static int rt_rule_retract(const vsa2_runtime_config *c)
+{
+    return RT_RANGE(c->retract >= VSA2_R(0.0) && c->retract <= RT_BIG);
 }
 
 static int rt_rule_sigma_react(const vsa2_runtime_config *c, rt_derived *d)

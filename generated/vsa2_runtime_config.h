@@ -22,7 +22,8 @@ extern "C" {
 typedef struct {
     /* model parameters (vsa2_params_check); see vsa2_params_check */
     vsa2_params params;
-    /* free-motion reference (18), see vsa2.h; finite, with sigma_d between
+    /* free-motion reference (18), see vsa2.h; finite, |q_init| + |q_amp| and
+       |q_amp| a^4 at most 1.8e19 (f32) / 1.3e154 (f64), with sigma_d between
        sigma_min = 4 sigma(0) and 4 sigma(phi_guard) (robust law: 4 sigma(phi_lo)
        and 4 sigma(phi_hi)) */
     vsa2_refparams ref;
@@ -58,7 +59,8 @@ typedef struct {
     vsa2_real tau_max;
     /* deflection guard |phi_i| <= phi_guard [rad]; 0 < phi_guard < phi_max */
     vsa2_real phi_guard;
-    /* bandwidth of the deflection guard [1/s]; 0 < guard_omega * dt <= 0.5 */
+    /* bandwidth of the deflection guard [1/s]; 0 < guard_omega * dt <= 0.5 and B
+       guard_omega^2 phi_guard at most 1.8e19 (f32) / 1.3e154 (f64) */
     vsa2_real guard_omega;
     /* 1: switch to the reaction on detection, 0: detect only (perturbed
        scenario); 0 or 1 */
@@ -75,7 +77,8 @@ typedef struct {
        phi_guard */
     vsa2_real phi_lim[2];
     /* robust law: reaction: distance the link path moves away from the contact
-       (in the direction of r at detection) [rad]; >= 0 */
+       (in the direction of r at detection) [rad]; >= 0 and at most 1.8e19 (f32)
+       / 1.3e154 (f64) */
     vsa2_real retract;
     /* robust law: reaction: duration of that move (C4 smoothstep), 0 = a step
        [s]; >= 0 */
@@ -255,7 +258,7 @@ enum {
     RULE(PHI_LIM, ROBUST, rt_rule_phi_lim(c, d)) \
     RULE(REF, ANY, rt_rule_ref(c, d)) \
     RULE(SIGMA_REACT, ANY, rt_rule_sigma_react(c, d)) \
-    RULE(RETRACT, ROBUST, ((c->retract >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(RETRACT, ROBUST, rt_rule_retract(c)) \
     RULE(T_RETRACT, ROBUST, ((c->t_retract >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(T_START, ROBUST, ((c->t_start >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(SAFE_DAMPING, ANY, rt_rule_safe_damping(c)) \

@@ -32,12 +32,13 @@ E_SINGULAR = -3
 # + k_d (|dq_d| + |dq| + |dphi_i| + |dtheta_i|) + k_p (|q| + |q_d| + |phi_i| + |theta_i|)), in units of
 # the precision's eps: a normwise relative error has no bound (tau is a difference of such terms and
 # may cancel to ~0; the fixed-seed bound of 1.9e-5 failed for about 3 % of other seeds, worst 3.2e-4).
-# Measured worst over the whole domain below, 1.2e6 samples (VSA2_ACCURACY_SAMPLES=100000, seeds
-# 0-11; gcc 12, x86-64): f32 12.3 eps, f64 7.0 eps (docs/robust.md); asserted with a 2x margin.
-SCALED_MEASURED_EPS = {"f32": 12.3, "f64": 7.0}
+# Measured worst over the whole domain below, 2e5 samples per precision (VSA2_ACCURACY_SAMPLES=50000
+# VSA2_ACCURACY_SEEDS=0,1,2,3 pytest tests/test_robust_law.py -k casadi -s; gcc 12, x86-64): f32 15.3
+# eps, f64 7.9 eps (docs/robust.md); the normwise relative error there reached 3.2e-5 (f32), 4.5e-14
+# (f64). Asserted with a 2x margin: a bound of rounding, not of the seed.
+SCALED_MEASURED_EPS = {"f32": 15.3, "f64": 7.9}
 MARGIN = 2.0
 EPS = {"f32": float(np.finfo(np.float32).eps), "f64": float(np.finfo(np.float64).eps)}
-# The measurement above: VSA2_ACCURACY_SAMPLES=100000 VSA2_ACCURACY_SEEDS=0,1,...,11 pytest -k casadi -s
 N_ACCURACY = int(os.environ.get("VSA2_ACCURACY_SAMPLES", "2000"))
 SEEDS = [int(v) for v in os.environ.get("VSA2_ACCURACY_SEEDS", "20091011,23").split(",")]
 

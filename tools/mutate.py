@@ -8,7 +8,8 @@ applies the mutant, and runs the mutant's chosen subset of the test suite there 
 (the copy's own vsa2gen, c_runtime/ and generated/ are imported and compiled: the cffi build cache
 keys on the sources' contents, so every mutant gets its own build). A failing test kills the mutant;
 a mutant that passes its tests survives. Mutants of the glue edit generated/vsa2.c, where the
-template (templates/vsa2.c.jinja) emits that code verbatim.
+template (templates/vsa2.c.jinja) emits that code verbatim; mutants of a simple range rule edit
+generated/vsa2_runtime_config.h, where vsa2gen/runtime_spec.py emits its C expression.
 
 The survivors are printed and written to results/mutate.json; the exit status is 1 if a survivor
 is not in KEPT (the survivors kept on purpose, each with its reason, also listed in
@@ -32,6 +33,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 RT = "c_runtime/vsa2_runtime.c"
 GEN = "generated/vsa2.c"
+CFG_H = "generated/vsa2_runtime_config.h"
 T = "tests/"
 
 
@@ -105,15 +107,21 @@ MUTANTS: tuple[Mutant, ...] = (
            (T + "test_robust_law.py::test_stiffness_targets_below_the_bands_floor_are_refused",)),
     Mutant("hurwitz3", RT, "c[2] > VSA2_R(0.0) && c[2] * c[1] > c[0];", "c[2] > VSA2_R(0.0);",
            "the reaction gains' Routh condition", (T + "test_runtime_config.py",)),
-    Mutant("t-drop-one-period", RT, "c->t_drop == VSA2_R(0.0) || c->t_drop >= c->dt", "c->t_drop >= VSA2_R(0.0)",
+    Mutant("t-drop-one-period", CFG_H, "c->t_drop == VSA2_R(0.0) || c->t_drop >= c->dt", "c->t_drop >= VSA2_R(0.0)",
            "a drop shorter than one period", (T + "test_runtime_hardening.py", T + "test_runtime_config.py")),
-    Mutant("guard-omega-dt", RT, "c->guard_omega * c->dt <= RT_GUARD_OMEGA_DT_MAX", "c->guard_omega * c->dt <= VSA2_R(1.0)",
+    Mutant("guard-omega-dt", RT, "w * c->dt <= RT_GUARD_OMEGA_DT_MAX", "w * c->dt <= VSA2_R(1.0)",
            "guard_omega dt up to 1", (T + "test_runtime_config.py",)),
-    Mutant("safe-damping-dt", RT, "c->safe_damping >= VSA2_R(0.0) &&\n                                             c->safe_damping * c->dt <= c->params.B",
+    Mutant("guard-overflow", RT, " &&\n                    c->params.B * w * w * c->phi_guard <= RT_BIG);", ");",
+           "a guard whose constants overflow (B w^2 infinite) accepted", (T + "test_runtime_init_state.py",)),
+    Mutant("reference-overflow", RT, "RT_RANGE(!big && lo > d->sigma_min", "RT_RANGE(lo > d->sigma_min",
+           "a reference of 1e300 rad accepted", (T + "test_runtime_init_state.py",)),
+    Mutant("retract-overflow", RT, "c->retract >= VSA2_R(0.0) && c->retract <= RT_BIG", "c->retract >= VSA2_R(0.0)",
+           "a retract of 1e300 rad accepted", (T + "test_runtime_init_state.py",)),
+    Mutant("safe-damping-dt", RT, "c->safe_damping >= VSA2_R(0.0) && c->safe_damping * c->dt <= c->params.B",
            "c->safe_damping >= VSA2_R(0.0)", "safe_damping dt <= B dropped", (T + "test_runtime_hardening.py",)),
-    Mutant("phi-lim-guard", RT, "c->phi_lim[1] > c->phi_lim[0] &&\n                                                                       c->phi_lim[1] < c->phi_guard",
+    Mutant("phi-lim-guard", RT, "c->phi_lim[1] > c->phi_lim[0] && c->phi_lim[1] < c->phi_guard",
            "c->phi_lim[1] > c->phi_lim[0]", "phi_hi < phi_guard dropped", (T + "test_robust_law.py", T + "test_runtime_config.py")),
-    Mutant("sigma-react-cap", RT, "c->sigma_react > d->sigma_min && c->sigma_react < sigma_hi",
+    Mutant("sigma-react-cap", RT, "c->sigma_react > d->sigma_min && c->sigma_react < d->sigma_hi",
            "c->sigma_react > d->sigma_min", "sigma_react's upper bound dropped", (T + "test_runtime_config.py",)),
     # -- the laws' glue (template, emitted verbatim)
     Mutant("robust-singular-at-x", GEN, "} else if (!vsa2_regular2(A) || !vsa2_regular2(J)) {", "} else if (!vsa2_regular2(J)) {",

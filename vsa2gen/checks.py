@@ -30,13 +30,17 @@ def invalid(name: str, value: Any, must: str, error: type[Exception] = ValueErro
 def _numeric(value: Any, name: str, must: str) -> np.ndarray:
     if isinstance(value, (str, bytes, Mapping)) or value is None:
         raise invalid(name, value, must, TypeError)
+    if np.ma.isMaskedArray(value):  # np.asarray would pass on the values hidden under the mask
+        raise invalid(name, value, must + ", not a masked array (fill it explicitly: value.filled(...))", TypeError)
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError):  # ragged nesting
         raise invalid(name, value, must, ValueError) from None
     if arr.dtype.kind == "c":
         raise invalid(name, value, must + " (real, not complex)", TypeError)
-    if arr.dtype.kind not in "biuf":  # strings, objects (None, nested ragged lists, ...)
+    if arr.dtype.kind == "b":  # True/False are not measurements or parameters
+        raise invalid(name, value, must + " (numbers, not bools)", TypeError)
+    if arr.dtype.kind not in "iuf":  # strings, objects (None, nested ragged lists, ...)
         raise invalid(name, value, must, TypeError)
     return arr
 

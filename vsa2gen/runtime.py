@@ -159,12 +159,14 @@ class RuntimeLib:
 
     def check(self, cfg: RuntimeConfig, c: Any = None) -> None:
         """Raise ValueError naming the first field vsa2_runtime_config_check rejects (c: cfg's
-        `vsa2_runtime_config *` if already built)."""
+        `vsa2_runtime_config *` if already built). RuntimeConfig holds finite values only, so a
+        field C sees as non-finite is one beyond the precision's range (1e39 in float): VSA2_E_RANGE."""
         c = self.config(cfg) if c is None else c
         fid = self.ffi.new("int *")
         rc = self.lib.vsa2_runtime_config_check(c, fid)
         if rc != 0:
-            raise _config_error(int(fid[0]), rc, cfg)
+            raise _config_error(int(fid[0]), E_RANGE if rc == E_NONFINITE else rc, cfg,
+                                beyond=self.precision if rc == E_NONFINITE else None)
 
     def runtime(self, cfg: RuntimeConfig | None = None, x0: ArrayLike | None = None) -> "Runtime":
         """A new Runtime initialised with cfg (default RuntimeConfig()) at the initial state x0,
@@ -175,12 +177,18 @@ class RuntimeLib:
         return rt
 
 
-def _config_error(fid: int, rc: int, cfg: RuntimeConfig, value: Any = None) -> ValueError:
+def _config_error(fid: int, rc: int, cfg: RuntimeConfig, value: Any = None, beyond: str | None = None) -> ValueError:
     name, rng = CONFIG_FIELDS.get(fid, ("config", "valid"))
     value = getattr(cfg, name, None) if value is None else value
     shown = f"={value!r}" if value is not None else ""
+    rng = f"within the range of the {beyond} runtime's real type and {rng}" if beyond else rng
     return ValueError(f"runtime config field {name}{shown} is invalid ({compiled.ERROR_NAMES.get(rc, rc)}): "
                       f"must be {rng}")
+
+
+E_NONFINITE, E_RANGE = -1, -2  # VSA2_E_NONFINITE, VSA2_E_RANGE
+RT_READY = 0x56534152  # vsa2_runtime.ready of a runtime accepted by vsa2_runtime_init
+_F32_MAX = float(np.finfo(np.float32).max)
 
 
 class Runtime:
@@ -189,6 +197,11 @@ class Runtime:
     `step(x)` runs vsa2_step and returns the torques (a new 2-array in the library's dtype);
     fault codes do not raise: they are the runtime's documented behaviour (zero torques, mode
     'fault'); the last return code is `rc`.
+
+    Uninitialised (made without init, or after an init that raised): the C runtime is zeroed and
+    not ready (vsa2_step refuses it: VSA2_E_RANGE, zero torques), `cfg` is None, `mode` is
+    'uninit', `rc` the code of the failure (VSA2_E_RANGE for a wrong kind or shape) and
+    telemetry() raises RuntimeError. A failed init never leaves the previous configuration running.
     """
 
     def __init__(self, rl: RuntimeLib):
@@ -201,22 +214,44 @@ class Runtime:
         self._xa = np.frombuffer(ffi.buffer(self._x), dtype=rl.dtype)
         self._taua = np.frombuffer(ffi.buffer(self._tau), dtype=rl.dtype)
         self._step = rl.lib.vsa2_step
-        self.rc = 0
+        self._f32 = rl.precision == "f32"
+        self.rc = E_RANGE
         self.cfg: RuntimeConfig | None = None
 
     def init(self, cfg: RuntimeConfig, x0: ArrayLike) -> None:
-        """Validate cfg and x0 (ValueError naming the field) and reset the runtime (vsa2_runtime_init)."""
-        if not isinstance(cfg, RuntimeConfig):
-            raise checks.invalid("cfg", cfg, "a vsa2gen.runtime.RuntimeConfig", TypeError)
-        c = self.rl.config(cfg)
-        self.rl.check(cfg, c)
-        x = checks.real_array(x0, 6, "x0", STATE)
-        self._xa[:] = x
-        rc = self.rl.lib.vsa2_runtime_init(self.c, c, self._x)
-        if rc != 0:
-            raise _config_error(17, rc, cfg, x.tolist())
+        """Validate cfg and x0 (TypeError/ValueError naming the field) and reset the runtime
+        (vsa2_runtime_init). On failure the runtime is uninitialised (see the class), whatever
+        ran before."""
+        rc = E_RANGE
+        try:
+            if not isinstance(cfg, RuntimeConfig):
+                raise checks.invalid("cfg", cfg, "a vsa2gen.runtime.RuntimeConfig", TypeError)
+            c = self.rl.config(cfg)
+            self.rl.check(cfg, c)  # VSA2_E_RANGE: a RuntimeConfig holds finite values only
+            x = self._fit(checks.real_array(x0, 6, "x0", STATE))
+            self._xa[:] = x
+            rc = self.rl.lib.vsa2_runtime_init(self.c, c, self._x)
+            if rc != 0:
+                raise _config_error(17, rc, cfg, x.tolist())
+        except (TypeError, ValueError):
+            self.rl.lib.vsa2_runtime_init(self.c, self.rl.ffi.NULL, self.rl.ffi.NULL)  # zeroed, not ready
+            self.cfg, self.rc = None, rc
+            raise
         self.cfg = cfg
         self.rc = 0
+
+    def _fit(self, x: np.ndarray) -> np.ndarray:
+        """x for the library's real type: in float, finite values beyond its range are clamped to
+        +-FLT_MAX, so that the runtime sees them as the finite out-of-range values they are
+        (VSA2_E_RANGE) instead of the inf a cast makes of them (VSA2_E_NONFINITE)."""
+        if self._f32 and not (np.abs(x) <= _F32_MAX).all():
+            x = np.where(np.isfinite(x), np.clip(x, -_F32_MAX, _F32_MAX), x)
+        return x
+
+    @property
+    def ready(self) -> bool:
+        """True once init succeeded (the C runtime's ready mark)."""
+        return int(self.c.ready) == RT_READY
 
     def step(self, x: ArrayLike) -> np.ndarray:
         """One control period (vsa2_step): the state x measured now, shape (6,) (theta1, theta2,
@@ -226,25 +261,32 @@ class Runtime:
         does; a wrong shape or kind of x raises, naming x."""
         if not (type(x) is np.ndarray and x.shape == (6,) and x.dtype.kind == "f"):  # fast path: as checked
             x = checks.real_array(x, 6, "x", STATE)
-        self._xa[:] = x
+        self._xa[:] = self._fit(x) if self._f32 else x
         self.rc = self._step(self.c, self._x, self._tau)
         return self._taua.copy()
 
     def step_applied(self, tau_applied: Any) -> int:
         """Report the torques really applied over the last period (vsa2_step_applied): the next
         step's observer uses them. Returns the C code (0, or -1 for a non-finite torque)."""
-        self._taua[:] = checks.real_array(tau_applied, 2, "tau_applied", "tau1, tau2 [torque]")
+        self._taua[:] = self._fit(checks.real_array(tau_applied, 2, "tau_applied", "tau1, tau2 [torque]"))
         return int(self.rl.lib.vsa2_step_applied(self.c, self._tau))
 
     @property
     def mode(self) -> str:
-        """The current mode: 'track' (free motion), 'react' (after detection) or 'fault' (latched)."""
+        """The current mode: 'track' (free motion), 'react' (after detection), 'fault' (latched), or
+        'uninit' before a successful init."""
+        if not self.ready:
+            return "uninit"
         return MODES.get(int(self.c.mode), str(int(self.c.mode)))
 
     def telemetry(self) -> dict[str, Any]:
-        """The last step's telemetry (vsa2_runtime_telemetry) as plain Python values."""
+        """The last step's telemetry (vsa2_runtime_telemetry) as plain Python values; RuntimeError
+        for an uninitialised runtime (the C call's VSA2_E_RANGE: it has no telemetry)."""
         t = self._tel
-        self.rl.lib.vsa2_runtime_telemetry(self.c, t)
+        rc = self.rl.lib.vsa2_runtime_telemetry(self.c, t)
+        if rc != 0:
+            raise RuntimeError(f"telemetry of an uninitialised runtime (vsa2_runtime_telemetry: "
+                               f"{compiled.ERROR_NAMES.get(rc, rc)}): init it first")
         faults = int(t.faults)
         return {
             "t": float(t.t), "r": float(t.r), "r_filtered": float(t.r_filtered),

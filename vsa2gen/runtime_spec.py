@@ -227,11 +227,16 @@ _TRACK, _STIFF = gains.FIRMWARE_TRACKING.gains()
 # poorly when sampled); r_coll, t_drop, tau_max, phi_guard and guard_omega are this project's
 # choices (docs/runtime.md); the robust law's meet its acceptance at dt = 1e-3 and 1e-4 s with the
 # paper preset (tests/test_sim_robust.py).
+# RT_BIG of vsa2_runtime.c: the largest magnitude the check lets through where values multiply per
+# step (the square root of the precision's largest value).
+BIG_TEXT = "1.8e19 (f32) / 1.3e154 (f64)"
+
 RUNTIME_CONFIG: tuple[ConfigField, ...] = (
     ConfigField("params", "params", 1, "model parameters (vsa2_params_check)",
                 Predicate("rt_rule_params(c, d)", "see vsa2_params_check"), PAPER),
     ConfigField("ref", "ref", 2, "free-motion reference (18), see vsa2.h",
-                Predicate("rt_rule_ref(c, d)", "finite, with sigma_d between sigma_min = 4 sigma(0) and "
+                Predicate("rt_rule_ref(c, d)", "finite, |q_init| + |q_amp| and |q_amp| a^4 at most " + BIG_TEXT +
+                          ", with sigma_d between sigma_min = 4 sigma(0) and "
                           "4 sigma(phi_guard) (robust law: 4 sigma(phi_lo) and 4 sigma(phi_hi))", _STIFFNESS), Reference()),
     ConfigField("dt", "real", 3, "control period", gt(0.0), 1e-4, "s"),
     ConfigField("kq", "real", 4, "tracking gains (13) of q, lowest order first",
@@ -258,7 +263,8 @@ RUNTIME_CONFIG: tuple[ConfigField, ...] = (
     ConfigField("phi_guard", "real", 14, "deflection guard |phi_i| <= phi_guard",
                 Predicate("rt_rule_phi_guard(c, d)", "0 < phi_guard < phi_max", ("params",)), 1.1, "rad"),
     ConfigField("guard_omega", "real", 15, "bandwidth of the deflection guard",
-                Predicate("rt_rule_guard_omega(c)", "0 < guard_omega * dt <= 0.5", ("dt",)), 200.0, "1/s"),
+                Predicate("rt_rule_guard_omega(c)", "0 < guard_omega * dt <= 0.5 and B guard_omega^2 phi_guard at most "
+                          + BIG_TEXT, ("params", "dt", "phi_guard")), 200.0, "1/s"),
     ConfigField("reaction_enabled", "int", 16, "1: switch to the reaction on detection, 0: detect only "
                 "(perturbed scenario)", OneOf((0, 1)), True),
     ConfigField("law", "enum", 18, "control law: paper (12)+(13) with reaction (17), or robust (vsa2_robust, reaction = "
@@ -272,7 +278,8 @@ RUNTIME_CONFIG: tuple[ConfigField, ...] = (
                                                               ("params", "phi_guard")),
                 (0.05, 1.05), "rad", size=2, law="robust"),
     ConfigField("retract", "real", 21, "reaction: distance the link path moves away from the contact "
-                "(in the direction of r at detection)", ge(0.0), 0.2, "rad", law="robust"),
+                "(in the direction of r at detection)", Predicate("rt_rule_retract(c)", ">= 0 and at most " + BIG_TEXT),
+                0.2, "rad", law="robust"),
     ConfigField("t_retract", "real", 22, "reaction: duration of that move (C4 smoothstep), 0 = a step",
                 ge(0.0), 0.2, "s", law="robust"),
     ConfigField("t_start", "real", 23, "bumpless start: the mismatch of q, tau_J and sigma with the reference at "
