@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "build" / "firmware"
 PLUGIN = ROOT / "build" / "qemu-plugin" / "libinsn.so"
 
-IN_MAGIC, OUT_MAGIC = b"VSA2RIN2", b"VSA2ROUT"
+IN_MAGIC, OUT_MAGIC = b"VSA2RIN3", b"VSA2ROUT"
 IN_HEADER, OUT_HEADER = 16, 32
 DTYPES = {"f32": np.dtype("<f4"), "f64": np.dtype("<f8")}
 MODE_TRACK, MODE_REACT, MODE_FAULT = 0, 1, 2

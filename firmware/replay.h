@@ -6,7 +6,7 @@
  *
  * Files are little-endian; "real" is vsa2_real of the build (4 or 8 bytes), stored raw.
  *
- * Input ("VSA2RIN2"):
+ * Input ("VSA2RIN3"):
  *   char magic[8]; uint32 real_bytes; uint32 n_steps;
  *   real cfg[VSA2_FW_CFG_N]   the elements of vsa2_runtime_config in declaration order, arrays and
  *                             the params/ref structs expanded (VSA2_RUNTIME_CONFIG_ELEMENTS of the

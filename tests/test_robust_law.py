@@ -110,7 +110,7 @@ def test_c_matches_casadi(lib, kernels, seed, record_property) -> None:
 
 
 def _map(phi: np.ndarray, p: params.Params) -> np.ndarray:
-    s1, s2 = spring_terms(phi[0], p.r_over_l, p.k), spring_terms(phi[1], p.r_over_l, p.k)
+    s1, s2 = spring_terms(phi[0], p.r_over_l, p.k1), spring_terms(phi[1], p.r_over_l, p.k2)
     return np.array([2 * (s1[1] + s2[1]), 2 * (s1[2] + s2[2])])
 
 
@@ -239,7 +239,7 @@ def test_stiffness_targets_below_the_bands_floor_are_refused(precision: str) -> 
     from vsa2gen.sim.plant import symmetric_stiffness
     rl = runtime.load_runtime(precision)
     lo = 0.6
-    floor = float(symmetric_stiffness(lo, P.r_over_l, P.k))
+    floor = float(symmetric_stiffness(lo, P.r_over_l, P.k1, P.k2))
     base = RuntimeConfig(law="robust", phi_lim=(lo, 1.05))
     assert 281.25 < 0.9 * floor and floor < 0.99 * base.ref.sigma_init - base.ref.sigma_drop
     rl.check(base.replace(sigma_react=1.01 * floor))

@@ -102,7 +102,7 @@ MUTANTS: tuple[Mutant, ...] = (
            "(RT_FABS(x[3]) < c->safe_rate || RT_FABS(x[4]) < c->safe_rate)",
            "the damping stops when one motor is slow", (T + "test_runtime_faults.py", T + "test_runtime_hardening.py")),
     # -- configuration check
-    Mutant("robust-stiffness-floor", RT, "        if (VSA2_R(4.0) * s[2] > d->sigma_min) {\n            d->sigma_min = VSA2_R(4.0) * s[2];\n        }\n",
+    Mutant("robust-stiffness-floor", RT, "        if (lo > d->sigma_min) {\n            d->sigma_min = lo;\n        }\n",
            "", "the robust stiffness floor 4 sigma(phi_lo) dropped from the config check",
            (T + "test_robust_law.py::test_stiffness_targets_below_the_bands_floor_are_refused",)),
     Mutant("hurwitz3", RT, "c[2] > VSA2_R(0.0) && c[2] * c[1] > c[0];", "c[2] > VSA2_R(0.0);",
