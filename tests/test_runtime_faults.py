@@ -120,6 +120,7 @@ def test_guard_clips_to_the_barrier_bound(rl) -> None:
     g = 1.1
     clipped = {"hi": 0, "lo": 0, "inside": 0}
     rel = 1e-9 if rl.precision == "f64" else 2e-4
+    seen_sat_only = 0
     for q, p1, p2, d1, d2, dq, w in GUARD_CASES:
         x = [q + p1, q + p2, q, d1 + dq, d2 + dq, dq]
         rt = rl.runtime(scenario_config(runtime, tau_max=1e7, phi_guard=g, guard_omega=w), x)
@@ -138,7 +139,17 @@ def test_guard_clips_to_the_barrier_bound(rl) -> None:
                 assert tau[i] == law[i]
         changed = bool(np.any(tau != law))
         assert rt.rc == OK and rt.mode == "track" and (rt.telemetry()["fault_names"] == ["guard"]) == changed
+        # With a low torque limit: GUARD only where the guard changed what saturation alone gives.
+        lim = 50.0
+        rt = rl.runtime(scenario_config(runtime, tau_max=lim, phi_guard=g, guard_omega=w), x)
+        rt.step(x)
+        sat = lambda v: np.clip(v, -lim, lim)  # noqa: E731
+        names = rt.telemetry()["fault_names"]
+        assert ("guard" in names) == bool(np.any(sat(tau) != sat(law))), (names, tau, law)
+        assert ("saturated" in names) == bool(np.any(np.abs(tau) > lim))
+        seen_sat_only += ("guard" not in names and changed)
     assert min(clipped.values()) >= 2, clipped
+    assert seen_sat_only >= 1  # a case where the guard clipped, but saturation alone gives the same torque
 
 
 def test_misuse_returns_range_with_zero_torque(rl) -> None:

@@ -41,3 +41,37 @@ def test_half_a_radian_off_push_at_a_tenth_of_a_second_keeps_both_sides(offset: 
     lo, hi = CFG.phi_lim
     assert r["min_phi1"] > lo / 2 and r["max_phi2"] < -lo / 2, r
     assert r["max_abs_phi"] < CFG.phi_guard
+
+
+def test_robust_guard_follows_the_start_offsets_acceleration() -> None:
+    """The guard's link acceleration under the robust law is the path's, start offset included:
+    q_o(t) = off (1 - S(t / t_start)) with the C4 smoothstep, q_o'' = -off S''(u) / t_start^2,
+    S''(u) = 2520 (u (1 - u))^3 (1 - 2u). A narrow barrier (guard_omega = 20: half-width
+    B w^2 phi_guard = 3212 N mm) against an offset acceleration worth B q_o'' = -9000 N mm: the
+    output is the law's torque clipped to the interval of the plant's model with that ddq."""
+    import math
+
+    from test_runtime_plant import DT, Plant, scenario_config
+
+    plant, g, w, off, T = Plant(), 1.1, 20.0, 0.5, 0.05
+    q = 0.2
+    x = [q + 0.95, q - 0.95, q, 0.0, 0.0, 0.0]
+    ref = runtime.Reference(q_init=q - off, q_amp=0.0, sigma_init=3000.0, sigma_drop=0.0)
+    cfg = scenario_config(runtime, law="robust", ref=ref, t_start=T, tau_max=1e7, guard_omega=w,
+                          reaction_enabled=False)
+    rt = runtime.load_runtime("f64").runtime(cfg, x)
+    k = 50
+    for _ in range(k + 1):
+        tau = rt.step(x)
+        assert rt.rc == 0
+    u = k * DT / T
+    ddq = -off * 2520 * (u * (1 - u)) ** 3 * (1 - 2 * u) / T**2
+    p = plant
+    law = rt.telemetry()["tau_law"]
+    for i in range(2):
+        phi = x[i] - x[2]
+        mid = p.D * x[3 + i] + 2 * p.spring(phi)[1] + p.B * ddq - p.B * (w * w * phi + 2 * w * (x[3 + i] - x[5]))
+        half = p.B * w * w * g
+        assert abs(p.B * ddq) > 2 * half  # the offset's term matters
+        assert tau[i] == pytest.approx(min(max(law[i], mid - half), mid + half), rel=1e-9, abs=1e-6), (i, law[i], mid)
+    assert math.isfinite(ddq)

@@ -74,12 +74,12 @@ MUTANTS: tuple[Mutant, ...] = (
     # -- guard and saturation
     Mutant("guard-robust-ddq", RT, "RT_IS_ROBUST(&rt->cfg) ? aux[4] :", "RT_IS_ROBUST(&rt->cfg) ? rt->qd[2] :",
            "the robust guard's link acceleration without the start offset's",
-           (T + "test_runtime_starts.py", T + "test_sim_robust.py")),
+           (T + "test_runtime_starts.py::test_robust_guard_follows_the_start_offsets_acceleration",)),
     Mutant("guard-half-width", RT, "lo = mid - g[RT_G_HALF];", "lo = mid - VSA2_R(2.0) * g[RT_G_HALF];",
            "the guard's lower bound twice as far", (T + "test_runtime_faults.py",)),
     Mutant("guard-flag", RT, "if (tau[i] != rt->tau_law[i] && sat != rt_saturate(rt->tau_law[i], rt->cfg.tau_max)) {",
            "if (tau[i] != rt->tau_law[i]) {", "GUARD also when saturation alone gives the same torque",
-           (T + "test_runtime_faults.py", T + "test_runtime_closed_loop.py")),
+           (T + "test_runtime_faults.py::test_guard_clips_to_the_barrier_bound",)),
     Mutant("saturation", RT, "    if (v > limit) {\n        return limit;", "    if (v > VSA2_R(2.0) * limit) {\n        return limit;",
            "positive torques saturated at twice tau_max", (T + "test_runtime_faults.py",)),
     # -- faults
