@@ -297,6 +297,31 @@ def test_safe_output_is_zero_when_the_rates_are_unknown(rl) -> None:
     assert rt.step([x[1], *x[1:]]).tolist() == [0.0, 0.0] and rt.rc == E_SINGULAR
 
 
+def test_safe_output_damps_until_both_motors_are_slow(rl) -> None:
+    """One motor at 20 rad/s, the other at rest, truthful readings: the damping runs on the fast one
+    for its whole bound (2 B 20 / (tau_max dt) + 1 steps), the slow one gets zero torque; it stops
+    once both rates are below safe_rate, not when one of them is."""
+    cfg = scenario_config(runtime)
+    x = rest_state(PLANT)
+    rt = rl.runtime(cfg, x)
+    rt.step(x)
+    m = [*x[:3], 20.0, 0.0, 0.0]
+    bad = list(m)
+    bad[0] = bad[2] + 1.3
+    tau = rt.step(bad)
+    assert rt.rc == E_RANGE and tau.tolist() == [-cfg.tau_max, 0.0]
+    n_max = int(2 * cfg.params.B * 20.0 / (cfg.tau_max * cfg.dt) + 1.0)
+    n = 1
+    for _ in range(n_max + 20):
+        m[0] += m[3] * cfg.dt
+        tau = rt.step(m)
+        assert tau[1] == 0.0
+        n += bool(tau[0] != 0.0)
+    assert n == n_max
+    m[3] = 0.4 * cfg.safe_rate  # both slow now: zero torque for good
+    assert rt.step(m).tolist() == [0.0, 0.0]
+
+
 @pytest.mark.parametrize("rate", [20.0, 100.0, 1e4])
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_a_stuck_rate_sensor_after_a_fault_keeps_the_deflections_inside_the_guard(rl, rate: float, sign: float) -> None:

@@ -19,8 +19,10 @@ from vsa2gen import runtime
 OK, E_NONFINITE, E_RANGE = 0, -1, -2
 FAULT_RANGE = 2
 PLANT = Plant()
-# Finite in the precision, but q_init / t_start^4 is not (float: 1e30 / (1.5e-4)^4 ~ 2e45).
-HUGE = {"f64": 1e300, "f32": 1e30}
+# Below the check's bound RT_BIG (1.3e154 / 1.8e19: larger values are refused at init), but over a
+# period this short the smoothstep's derivatives offset / T^k are not finite.
+HUGE = {"f64": 1e150, "f32": 1e19}
+TINY_DT = {"f64": 1e-80, "f32": 1e-30}
 
 
 @pytest.mark.parametrize("precision", ["f64", "f32"])
@@ -29,7 +31,8 @@ def test_robust_start_overflow_is_range_not_nonfinite(precision: str) -> None:
     base = scenario_config(runtime)
     # Detect-only: a detection in reaction drops the start's link offset (the retract starts from
     # the measured q), and with it the overflowing path this test is about.
-    cfg = base.replace(law="robust", t_start=1.5 * DT, reaction_enabled=False,
+    dt = TINY_DT[precision]
+    cfg = base.replace(law="robust", dt=dt, t_start=1.5 * dt, reaction_enabled=False,
                        ref=dataclasses.replace(base.ref, q_init=HUGE[precision]))
     x = rest_state(PLANT)
     rt = rl.runtime(cfg, x)
@@ -62,9 +65,9 @@ def test_robust_retract_overflow_keeps_telemetry_finite(precision: str) -> None:
     # the detection step (f32) or the next one (f64). The step is VSA2_E_RANGE and the telemetry's
     # references stay finite.
     rl = runtime.load_runtime(precision)
-    huge = {"f64": 1e300, "f32": 1e36}[precision]
+    huge, dt = HUGE[precision], TINY_DT[precision]
     x = rest_state(PLANT)
-    cfg = scenario_config(runtime, law="robust", r_coll=0.0, retract=huge, t_retract=1.5 * DT)
+    cfg = scenario_config(runtime, law="robust", r_coll=0.0, retract=huge, dt=dt, t_retract=1.5 * dt)
     rt = rl.runtime(cfg, x)
     rt.step(x)
     assert rt.rc == OK

@@ -100,7 +100,8 @@ MUTANTS: tuple[Mutant, ...] = (
            "the damping bound halved", (T + "test_runtime_hardening.py",)),
     Mutant("safe-rate-one-motor", RT, "(RT_FABS(x[3]) < c->safe_rate && RT_FABS(x[4]) < c->safe_rate)",
            "(RT_FABS(x[3]) < c->safe_rate || RT_FABS(x[4]) < c->safe_rate)",
-           "the damping stops when one motor is slow", (T + "test_runtime_faults.py", T + "test_runtime_hardening.py")),
+           "the damping stops when one motor is slow",
+           (T + "test_runtime_hardening.py::test_safe_output_damps_until_both_motors_are_slow",)),
     # -- configuration check
     Mutant("robust-stiffness-floor", RT, "        if (lo > d->sigma_min) {\n            d->sigma_min = lo;\n        }\n",
            "", "the robust stiffness floor 4 sigma(phi_lo) dropped from the config check",
@@ -113,7 +114,7 @@ MUTANTS: tuple[Mutant, ...] = (
            "guard_omega dt up to 1", (T + "test_runtime_config.py",)),
     Mutant("guard-overflow", RT, " &&\n                    c->params.B * w * w * c->phi_guard <= RT_BIG);", ");",
            "a guard whose constants overflow (B w^2 infinite) accepted", (T + "test_runtime_init_state.py",)),
-    Mutant("reference-overflow", RT, "RT_RANGE(!big && lo > d->sigma_min", "RT_RANGE(lo > d->sigma_min",
+    Mutant("reference-overflow", RT, "const int big = !(", "const int big = 0 && !(",
            "a reference of 1e300 rad accepted", (T + "test_runtime_init_state.py",)),
     Mutant("retract-overflow", RT, "c->retract >= VSA2_R(0.0) && c->retract <= RT_BIG", "c->retract >= VSA2_R(0.0)",
            "a retract of 1e300 rad accepted", (T + "test_runtime_init_state.py",)),
