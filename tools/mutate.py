@@ -13,7 +13,8 @@ generated/vsa2_runtime_config.h, where vsa2gen/runtime_spec.py emits its C expre
 
 The survivors are printed and written to results/mutate.json; the exit status is 1 if a survivor
 is not in KEPT (the survivors kept on purpose, each with its reason, also listed in
-docs/mutation.md). Python only, no vsa2gen import: it runs the copy's tests with this interpreter.
+docs/mutation.md) or a mutant is stillborn (its tests only errored: it does not compile). Python
+only, no vsa2gen import: it runs the copy's tests with this interpreter.
 
     python tools/mutate.py [--only ID ...] [--list] [--out results/mutate.json]
 """
@@ -158,7 +159,8 @@ def _apply(work: Path, m: Mutant) -> None:
 
 
 def _run(work: Path, m: Mutant, timeout: float) -> tuple[str, float, str]:
-    """(status, seconds, last line of pytest's output); status killed / survived / timeout."""
+    """(status, seconds, last line of pytest's output); status killed / survived / timeout, or
+    stillborn when the tests only errored (the mutant does not compile: fix the mutant, not a test)."""
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
     t0 = time.perf_counter()
     try:
@@ -170,6 +172,8 @@ def _run(work: Path, m: Mutant, timeout: float) -> tuple[str, float, str]:
     last = lines[-1] if lines else p.stderr.strip()[-200:]
     if p.returncode not in (0, 1):  # 2..5: interrupted, internal error, usage, no tests: not a verdict
         raise SystemExit(f"mutant {m.id}: pytest exit {p.returncode}: {last}\n{p.stdout[-2000:]}{p.stderr[-2000:]}")
+    if p.returncode == 1 and "failed" not in last:  # errors only: the mutant did not build or import
+        return "stillborn", time.perf_counter() - t0, last
     return ("survived" if p.returncode == 0 else "killed"), time.perf_counter() - t0, last
 
 
@@ -205,8 +209,8 @@ def main(argv: list[str] | None = None) -> int:
                          "tests": list(m.tests), "pytest": last})
             print(f"{status:9s} {secs:6.1f} s  {m.id:28s} {last}", flush=True)
     survivors = [r["id"] for r in rows if r["status"] == "survived"]
-    unexplained = [s for s in survivors if s not in KEPT]
-    result = {"mutants": len(rows), "killed": sum(r["status"] != "survived" for r in rows), "survivors": survivors,
+    unexplained = [s for s in survivors if s not in KEPT] + [r["id"] for r in rows if r["status"] == "stillborn"]
+    result = {"mutants": len(rows), "killed": sum(r["status"] in ("killed", "timeout") for r in rows), "survivors": survivors,
               "kept": {s: KEPT[s] for s in survivors if s in KEPT}, "unexplained": unexplained,
               "wall_s": round(time.perf_counter() - t_all, 1), "rows": rows}
     args.out.parent.mkdir(parents=True, exist_ok=True)
