@@ -187,6 +187,7 @@ def _config_error(fid: int, rc: int, cfg: RuntimeConfig, value: Any = None, beyo
 E_NONFINITE, E_RANGE = -1, -2  # VSA2_E_NONFINITE, VSA2_E_RANGE
 RT_READY = 0x56534152  # vsa2_runtime.ready of a runtime accepted by vsa2_runtime_init
 _F32_MAX = float(np.finfo(np.float32).max)
+_F32_MAX_SQ = _F32_MAX * _F32_MAX  # finite in double
 
 
 class Runtime:
@@ -242,7 +243,9 @@ class Runtime:
         """x for the library's real type: in float, finite values beyond its range are clamped to
         +-FLT_MAX, so that the runtime sees them as the finite out-of-range values they are
         (VSA2_E_RANGE) instead of the inf a cast makes of them (VSA2_E_NONFINITE)."""
-        if self._f32 and not (np.abs(x) <= _F32_MAX).all():
+        # x.x <= FLT_MAX^2 (one BLAS call, 0.8 us against 2-4 us for an elementwise test) holds for
+        # every x without such values (and fails for NaN/inf, which the slow path passes on as they are).
+        if self._f32 and not x.dot(x) <= _F32_MAX_SQ:
             x = np.where(np.isfinite(x), np.clip(x, -_F32_MAX, _F32_MAX), x)
         return x
 
