@@ -89,12 +89,27 @@ static void rt_zero(vsa2_runtime *rt_)
     rt->start_off[0] = rt->start_off[1] = rt->start_off[2] = VSA2_R(0.0);
     rt->steps = rt->k_detect = 0u;
     rt->safe_left = 0u;
+    rt->safe_gap[0] = rt->safe_gap[1] = rt->safe_theta[0] = rt->safe_theta[1] = VSA2_R(0.0);
+    rt->safe_prev[0] = rt->safe_prev[1] = rt->safe_tol = VSA2_R(0.0);
+    rt->safe_jumps = 0;
     rt->mode = VSA2_MODE_TRACK;
     rt->faults = 0u;
     rt->detected = 0;
     rt->fault_rc = VSA2_OK;
     rt->ready = 0u;
 }
+
+/* The largest magnitude the check lets through where a field's value, or one derived from it, is
+ * multiplied by others per step (the guard's B w^2 phi_guard, the reference's q and d4q scale, the
+ * retract): the square root of the precision's largest value, so that a product of two such
+ * values cannot overflow. A finite configuration beyond it (dt = 1e-300 with guard_omega =
+ * 0.5 / dt made B w^2 infinite and the guard's bounds NaN) is VSA2_E_RANGE at init, not a fault
+ * at the first step or a guard that silently does nothing. */
+#ifdef VSA2_SINGLE_PRECISION
+#define RT_BIG VSA2_R(1.8e19)
+#else
+#define RT_BIG VSA2_R(1.3e154)
+#endif
 
 /* The range rules that are logic (vsa2gen/runtime_spec.py names them; the generated
  * VSA2_RUNTIME_CONFIG_RULES runs them in order): VSA2_OK or the error code of their field. Each
@@ -161,7 +176,9 @@ static int rt_rule_phi_guard(const vsa2_runtime_config *c, rt_derived *d)
  * RT_GUARD_OMEGA_DT_MAX its sampled version overshoots phi_guard noticeably. */
 static int rt_rule_guard_omega(const vsa2_runtime_config *c)
 {
-    return RT_RANGE(c->guard_omega > VSA2_R(0.0) && c->guard_omega * c->dt <= RT_GUARD_OMEGA_DT_MAX);
+    const vsa2_real w = c->guard_omega;
+    return RT_RANGE(w > VSA2_R(0.0) && w * c->dt <= RT_GUARD_OMEGA_DT_MAX &&
+                    c->params.B * w * w * c->phi_guard <= RT_BIG);
 }
 
 /* A law of the enum, and built in. */
@@ -196,7 +213,15 @@ static int rt_rule_ref(const vsa2_runtime_config *c, rt_derived *d)
     const int rc = vsa2_reference(&c->ref, VSA2_R(0.0), qd, sd);
     const vsa2_real lo = c->ref.sigma_drop > VSA2_R(0.0) ? c->ref.sigma_init - c->ref.sigma_drop : c->ref.sigma_init;
     const vsa2_real hi = c->ref.sigma_drop > VSA2_R(0.0) ? c->ref.sigma_init : c->ref.sigma_init - c->ref.sigma_drop;
-    return rc != VSA2_OK ? rc : RT_RANGE(lo > d->sigma_min && hi < d->sigma_hi);
+    /* q_d = q_init + q_amp s(t), |d^k q_d / dt^k| <= |q_amp| a^k (the logistic's derivatives are below 1). */
+    const vsa2_real a2 = c->ref.a * c->ref.a;
+    const int big = !(RT_FABS(c->ref.q_init) + RT_FABS(c->ref.q_amp) <= RT_BIG && RT_FABS(c->ref.q_amp) * a2 * a2 <= RT_BIG);
+    return rc != VSA2_OK ? rc : RT_RANGE(!big && lo > d->sigma_min && hi < d->sigma_hi);
+}
+
+static int rt_rule_retract(const vsa2_runtime_config *c)
+{
+    return RT_RANGE(c->retract >= VSA2_R(0.0) && c->retract <= RT_BIG);
 }
 
 static int rt_rule_sigma_react(const vsa2_runtime_config *c, rt_derived *d)
@@ -342,6 +367,10 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
     rt_copy_config(&rt->cfg, &c);
     rt->lp_alpha = d.lp_alpha;
     rt_guard_constants(rt);
+    /* The safe output's check of the rates against the positions (rt_safe_output): a quarter of
+     * the margin the guard leaves below phi_max, so that a rate sensor that lies cannot move a
+     * motor through that margin before the damping stops. */
+    rt->safe_tol = VSA2_R(0.25) * (d.phi_max - c.phi_guard);
     rt->phi_star[0] = x[0] - x[2];
     rt->phi_star[1] = x[1] - x[2];
     rt->ready = RT_READY;
@@ -387,9 +416,10 @@ static void rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_re
 {
     const vsa2_real *g = rt->guard;
     /* The link acceleration the torque has to follow. Paper law: the model's, plus r/M for the
-     * contact torque. Robust law: the path's own ddq_d: the motors are position sources there, and
-     * the model's ddq carries Dq/M (1000 1/s in the paper) times the velocity noise. */
-    const vsa2_real ddq = RT_IS_ROBUST(&rt->cfg) ? rt->qd[2] : aux[4] + rt->obs.r * g[RT_G_INV_M];
+     * contact torque. Robust law: the ddq_d of the path it follows, start offset included (rt_robust
+     * puts it in aux[4]): the motors are position sources there, and the model's ddq carries Dq/M
+     * (1000 1/s in the paper) times the velocity noise. */
+    const vsa2_real ddq = RT_IS_ROBUST(&rt->cfg) ? aux[4] : aux[4] + rt->obs.r * g[RT_G_INV_M];
     /* The terms of mid_i that both motors share: B ddq + B w^2 q + 2 B w dq. */
     const vsa2_real common = rt->cfg.params.B * ddq + g[RT_G_BW2] * x[2] + g[RT_G_2BW] * x[5];
     int i;
@@ -456,6 +486,11 @@ static void rt_residual(vsa2_runtime *rt, vsa2_real r, uint64_t k, vsa2_real q)
             rt->sigma_start = rt->sd[0]; /* the free-motion stiffness reference of this step */
             rt->q_detect = q;
             rt->retract_dir = rt->r_filtered > VSA2_R(0.0) ? VSA2_R(1.0) : VSA2_R(-1.0);
+            /* The retract path starts from the measured q, which already holds what is left of
+             * the bumpless start's link offset: added on top, it made the path jump by that much
+             * at a detection during the start (0.5 rad off: SINGULAR faults, docs/runtime.md). The
+             * joint torque and stiffness offsets keep fading: they are continuous there. */
+            rt->start_off[0] = VSA2_R(0.0);
         }
     }
 }
@@ -502,6 +537,9 @@ static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_r
     }
     rc = vsa2_robust_aux(&c->params, c->km, c->phi_lim, x, qd, sd, tj, rt->phi_star, tau, phi, aux, &limited);
     if (rc == VSA2_OK) {
+        /* The guard's link acceleration (rt_guard): that of the path the law follows, start offset
+         * included (aux[4], the model's ddq, is not used with this law). */
+        aux[4] = qd[2];
         rt->phi_star[0] = phi[0];
         rt->phi_star[1] = phi[1];
         if (limited) {
@@ -592,29 +630,49 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
     return rc;
 }
 
-/* Steps of damping injection after a fatal fault: twice the time full torque needs to stop the
- * faster motor from its measured rate (B |dtheta_i| / tau_max), plus one; 0 (zero torque at
- * once) when the measurement is not finite or the damping is off. The bound keeps a stuck rate
- * sensor from driving the motors with the damping torque for ever. */
-static uint32_t rt_safe_steps(const vsa2_runtime *rt, const vsa2_real x[6])
+/* The start of the safe output at a fatal fault: safe_left, the steps of damping injection, twice
+ * the time full torque needs to stop the faster motor from its measured rate (B |dtheta_i| /
+ * tau_max), plus one; 0 (zero torque at once) when the measurement is not finite or the damping
+ * is off. The bound keeps rates that never fall from driving the motors for ever. */
+static void rt_safe_begin(vsa2_runtime *rt, const vsa2_real x[6])
 {
     const vsa2_runtime_config *c = &rt->cfg;
     vsa2_real a0, a1, n;
+    rt->safe_left = 0u;
     if (!(c->safe_damping > VSA2_R(0.0)) || !vsa2_all_finite(x, VSA2_NX)) {
-        return 0u;
+        return;
     }
     a0 = RT_FABS(x[3]);
     a1 = RT_FABS(x[4]);
     n = VSA2_R(2.0) * c->params.B * (a0 > a1 ? a0 : a1) / (c->tau_max * c->dt) + VSA2_R(1.0);
-    return n < VSA2_R(1e9) ? (uint32_t)n : 1000000000u;
+    rt->safe_left = n < VSA2_R(1e9) ? (uint32_t)n : 1000000000u;
+    rt->safe_gap[0] = rt->safe_gap[1] = VSA2_R(0.0);
+    rt->safe_jumps = -1;
 }
+
+/* Position jumps (a glitch of the position sensor) the safe output's rate check passes over. */
+#define RT_SAFE_JUMPS 2
 
 /* The safe output of mode FAULT: damping injection on the measured motor rates, saturated,
  * while safe_left lasts and some rate is at least safe_rate; zero torque from the first step
- * that has both rates below it or a non-finite measurement (then for good). */
-static void rt_safe_output(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real tau[2])
+ * that has both rates below it, a non-finite measurement, or rates that the positions belie
+ * (then for good). The damping trusts a rate only as far as the motor's own encoder confirms
+ * it: the gap between the measured motor position and the one the measured rates give
+ * (integrated by the trapezoid rule from the step after the fault) must stay within safe_tol.
+ * A stuck or biased rate sensor drives its motor away from that prediction (the damping torque
+ * accelerates it against the reading) and is caught once the gap exceeds safe_tol; a frozen
+ * measurement (positions and rates) likewise. A step whose gap jumps by more than safe_tol while
+ * the rates predict at most safe_tol / 2 of motion is a jump of the position reading (an encoder
+ * glitch: the motor cannot move that far), passed over RT_SAFE_JUMPS times; so a lying rate moves
+ * a motor at most 2 safe_tol from where the truth would (safe_tol, plus half of it in each step
+ * passed over) and leaves it at most 2 safe_damping safe_tol / B faster. The check starts at the
+ * step after the fault: the measurement that caused a fault may itself be the bad one (a
+ * position spike). `later`: not the fault's step. */
+static void rt_safe_output(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real tau[2], int later)
 {
     const vsa2_runtime_config *c = &rt->cfg;
+    const vsa2_real tol = rt->safe_tol;
+    int i, jumped = 0;
     tau[0] = tau[1] = VSA2_R(0.0);
     if (rt->safe_left == 0u) {
         return;
@@ -622,6 +680,26 @@ static void rt_safe_output(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real tau
     if (!vsa2_all_finite(x, VSA2_NX) || (RT_FABS(x[3]) < c->safe_rate && RT_FABS(x[4]) < c->safe_rate)) {
         rt->safe_left = 0u;
         return;
+    }
+    for (i = 0; later && i < VSA2_NTAU; ++i) {
+        if (rt->safe_jumps >= 0) {
+            const vsa2_real moved = VSA2_R(0.5) * c->dt * (rt->safe_prev[i] + x[3 + i]);
+            const vsa2_real dg = (x[i] - rt->safe_theta[i]) - moved;
+            if (RT_FABS(dg) > tol && RT_FABS(moved) <= VSA2_R(0.5) * tol && rt->safe_jumps > 0) {
+                jumped = 1;
+            } else {
+                rt->safe_gap[i] += dg;
+            }
+        }
+        rt->safe_theta[i] = x[i];
+        rt->safe_prev[i] = x[3 + i];
+        if (!(RT_FABS(rt->safe_gap[i]) <= tol)) {
+            rt->safe_left = 0u;
+            return;
+        }
+    }
+    if (later) {
+        rt->safe_jumps = rt->safe_jumps < 0 ? RT_SAFE_JUMPS : rt->safe_jumps - jumped;
     }
     rt->safe_left -= 1u;
     tau[0] = rt_saturate(-c->safe_damping * x[3], c->tau_max);
@@ -647,7 +725,7 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
         rt->steps = k + 1u;
     }
     if (rt->mode == VSA2_MODE_FAULT) {
-        rt_safe_output(rt, x_meas, tau);
+        rt_safe_output(rt, x_meas, tau, 1);
         rt->tau[0] = tau_out[0] = tau[0];
         rt->tau[1] = tau_out[1] = tau[1];
         return rt->fault_rc;
@@ -708,8 +786,8 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
         rt->mode = VSA2_MODE_FAULT;
         rt->faults |= rt_fault_bit(rc);
         rt->fault_rc = rc;
-        rt->safe_left = rt_safe_steps(rt, x_meas);
-        rt_safe_output(rt, x_meas, tau);
+        rt_safe_begin(rt, x_meas);
+        rt_safe_output(rt, x_meas, tau, 0);
     }
     rt->tau[0] = tau_out[0] = tau[0];
     rt->tau[1] = tau_out[1] = tau[1];

@@ -37,9 +37,11 @@ def _running(rl, **changes):
     (lambda x: [x[0], x[0], *x[2:]], E_SINGULAR, "singular"),              # theta1 = theta2
     (lambda x: [x[1] - 0.1, *x[1:]], E_SINGULAR, "singular"),              # crossed: theta1 < theta2
     (lambda x: [x[2] + 0.3 + 1e-6, x[2] + 0.3, *x[2:]], E_SINGULAR, "singular"),  # law's det test
+    (lambda x: [x[2] - 0.5 + 1e-5, x[2] - 0.5, *x[2:]], E_SINGULAR, "singular"),  # the same, phi1 < 0
 ])
-def test_fatal_fault_gives_zero_torque_latched_until_reinit(rl, bad, rc, bit) -> None:
-    rt, x = _running(rl)
+@pytest.mark.parametrize("law", ["paper", "robust"])  # the same faults, the same codes
+def test_fatal_fault_gives_zero_torque_latched_until_reinit(rl, bad, rc, bit, law) -> None:
+    rt, x = _running(rl, law=law)
     tau = rt.step(bad(x))
     assert rt.rc == rc and tau.tolist() == [0.0, 0.0]
     tel = rt.telemetry()
@@ -118,6 +120,7 @@ def test_guard_clips_to_the_barrier_bound(rl) -> None:
     g = 1.1
     clipped = {"hi": 0, "lo": 0, "inside": 0}
     rel = 1e-9 if rl.precision == "f64" else 2e-4
+    seen_sat_only = 0
     for q, p1, p2, d1, d2, dq, w in GUARD_CASES:
         x = [q + p1, q + p2, q, d1 + dq, d2 + dq, dq]
         rt = rl.runtime(scenario_config(runtime, tau_max=1e7, phi_guard=g, guard_omega=w), x)
@@ -136,7 +139,17 @@ def test_guard_clips_to_the_barrier_bound(rl) -> None:
                 assert tau[i] == law[i]
         changed = bool(np.any(tau != law))
         assert rt.rc == OK and rt.mode == "track" and (rt.telemetry()["fault_names"] == ["guard"]) == changed
+        # With a low torque limit: GUARD only where the guard changed what saturation alone gives.
+        lim = 50.0
+        rt = rl.runtime(scenario_config(runtime, tau_max=lim, phi_guard=g, guard_omega=w), x)
+        rt.step(x)
+        sat = lambda v: np.clip(v, -lim, lim)  # noqa: E731
+        names = rt.telemetry()["fault_names"]
+        assert ("guard" in names) == bool(np.any(sat(tau) != sat(law))), (names, tau, law)
+        assert ("saturated" in names) == bool(np.any(np.abs(tau) > lim))
+        seen_sat_only += ("guard" not in names and changed)
     assert min(clipped.values()) >= 2, clipped
+    assert seen_sat_only >= 1  # a case where the guard clipped, but saturation alone gives the same torque
 
 
 def test_misuse_returns_range_with_zero_torque(rl) -> None:

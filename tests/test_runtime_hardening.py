@@ -14,6 +14,7 @@ from vsa2gen import params, runtime
 from vsa2gen.sim.design import DESIGN, reference
 from vsa2gen.sim.loop import matched_state, simulate
 from vsa2gen.sim.scenarios import perturbed
+from vsa2gen.sim.plant import Integrator
 from vsa2gen.sim.plant import Plant as SimPlant
 
 OK, E_NONFINITE, E_RANGE, E_SINGULAR = 0, -1, -2, -3
@@ -64,6 +65,46 @@ def test_stiffness_drop_after_late_detection_equals_the_early_one(rl, uptime: in
     assert np.allclose(late, early, rtol=1e-6, atol=0), np.max(np.abs(late - early))
     assert early[-1] == pytest.approx(cfg.sigma_react, rel=1e-7)
     assert k_early == k_late == 20  # detected at the first step of the jump, as a step index
+
+
+def _retract_after_detection(rl, uptime: int, n_after: int = 1200) -> tuple[np.ndarray, float, int]:
+    """The robust law's retract path (telemetry qd[0]) over the n_after steps from a detection 20 steps
+    after the clock was set to `uptime` (as _drop_after_detection), its direction and the detection
+    step's offset from `uptime`."""
+    ref = runtime.Reference(q_amp=0.0, sigma_init=SIGMA0, sigma_drop=0.0)
+    cfg = scenario_config(runtime, ref=ref, law="robust")
+    x = rest_state(PLANT, SIGMA0)
+    rt = rl.runtime(cfg, x)
+    rt.step(x)
+    rt.c.steps = uptime
+    hit = list(x)
+    hit[5] = 0.5
+    path = []
+    for k in range(20 + n_after):
+        rt.step(x if k < 20 else hit)
+        assert rt.rc == OK, (uptime, k, rt.rc)
+        if k >= 20:
+            path.append(rt.telemetry()["qd"][0])
+    tel = rt.telemetry()
+    assert tel["detected"] and tel["mode_name"] == "react"
+    return np.array(path), float(rt.c.retract_dir), tel["k_detect"] - uptime
+
+
+@pytest.mark.parametrize("uptime", [1, 2**24, 2**40], ids=["1", "2^24", "2^40"])
+def test_robust_retract_follows_its_smoothstep_from_the_detection(rl, uptime: int) -> None:
+    """The retract's time is counted from the detection's step index (as the stiffness drop's): the
+    path is q_detect + retract S((k - k_detect) dt / t_retract) with the C4 smoothstep
+    S(u) = u^5 (126 - 420 u + 540 u^2 - 315 u^3 + 70 u^4), at any uptime. Counted from the absolute
+    time it became a later start of the smoothstep or, after a long uptime, a step."""
+    path, sign, k_det = _retract_after_detection(rl, uptime)
+    cfg = scenario_config(runtime, law="robust")
+    u = np.minimum(np.arange(path.size) * DT / cfg.t_retract, 1.0)
+    form = sign * cfg.retract * u**5 * (126 - 420 * u + 540 * u**2 - 315 * u**3 + 70 * u**4)
+    assert k_det == 20 and abs(sign) == 1.0
+    # float: the degree-9 polynomial in u costs about 100 eps of the retract (measured 6.0e-6 rad)
+    atol = 2e-5 if rl.precision == "f32" else 1e-9
+    assert np.allclose(path, form, rtol=0, atol=atol), np.max(np.abs(path - form))
+    assert path[-1] == pytest.approx(sign * cfg.retract, rel=1e-6)
 
 
 def test_clock_saturates_instead_of_wrapping(rl) -> None:
@@ -229,7 +270,22 @@ def test_safe_output_is_zero_when_the_rates_are_unknown(rl) -> None:
     assert rt.rc == E_RANGE and tau.tolist() == [-cfg.tau_max, cfg.tau_max]
     n_max = int(2 * cfg.params.B * 20.0 / (cfg.tau_max * cfg.dt) + 1.0)
     n = 1 + sum(np.any(rt.step(moving) != 0.0) for _ in range(n_max + 20))  # a stuck rate sensor
-    assert n == n_max  # damping for at most twice the stopping time, then zero torque
+    # The rates integrated from the step after the fault (20 rad/s, trapezoid) against motors that do
+    # not move: the damping lasts while j 20 dt <= (phi_max - phi_guard) / 4 (j = 0, 1, ... steps
+    # after that one), then zero torque for good.
+    tol = (params.PAPER.phi_max - cfg.phi_guard) / 4
+    assert n == 2 + math.floor(tol / (20.0 * cfg.dt)) < n_max
+    # Truthful rates (the positions follow them) keep the damping up to the bound, twice the stopping
+    # time, through an encoder glitch too (motor 1 read one turn off for 5 samples: two jumps).
+    rt = rl.runtime(cfg, x)
+    rt.step(x)
+    rt.step(bad)
+    m = list(moving)
+    n = 1
+    for j in range(n_max + 20):
+        m[0], m[1] = m[0] + m[3] * cfg.dt, m[1] + m[4] * cfg.dt
+        n += bool(np.any(rt.step([m[0] + (2 * math.pi if 100 <= j < 105 else 0.0), *m[1:]]) != 0.0))
+    assert n == n_max
     # A NaN measurement: zero torque at once, and for good.
     rt = rl.runtime(cfg, x)
     rt.step(x)
@@ -239,6 +295,62 @@ def test_safe_output_is_zero_when_the_rates_are_unknown(rl) -> None:
     rt = rl.runtime(cfg, x)
     rt.step(x)
     assert rt.step([x[1], *x[1:]]).tolist() == [0.0, 0.0] and rt.rc == E_SINGULAR
+
+
+def test_safe_output_damps_until_both_motors_are_slow(rl) -> None:
+    """One motor at 20 rad/s, the other at rest, truthful readings: the damping runs on the fast one
+    for its whole bound (2 B 20 / (tau_max dt) + 1 steps), the slow one gets zero torque; it stops
+    once both rates are below safe_rate, not when one of them is."""
+    cfg = scenario_config(runtime)
+    x = rest_state(PLANT)
+    rt = rl.runtime(cfg, x)
+    rt.step(x)
+    m = [*x[:3], 20.0, 0.0, 0.0]
+    bad = list(m)
+    bad[0] = bad[2] + 1.3
+    tau = rt.step(bad)
+    assert rt.rc == E_RANGE and tau.tolist() == [-cfg.tau_max, 0.0]
+    n_max = int(2 * cfg.params.B * 20.0 / (cfg.tau_max * cfg.dt) + 1.0)
+    n = 1
+    for _ in range(n_max + 20):
+        m[0] += m[3] * cfg.dt
+        tau = rt.step(m)
+        assert tau[1] == 0.0
+        n += bool(tau[0] != 0.0)
+    assert n == n_max
+    m[3] = 0.4 * cfg.safe_rate  # both slow now: zero torque for good
+    assert rt.step(m).tolist() == [0.0, 0.0]
+
+
+@pytest.mark.parametrize("rate", [20.0, 100.0, 1e4])
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_a_stuck_rate_sensor_after_a_fault_keeps_the_deflections_inside_the_guard(rl, rate: float, sign: float) -> None:
+    """The review's case: after a fault the motor rate sensors read +-rate for good while the arm
+    stands still (positions truthful). The damping torque -safe_damping rate, saturated, used to last
+    2 B rate / (tau_max dt) + 1 steps and drove the motor it believed to stop: at 20 rad/s a
+    deflection reached 1.215 rad (phi_max 1.2165), at 100 rad/s the plant left the model's domain.
+    Now the rates, integrated since the fault, must agree with the motor positions. sign = -1 is the
+    reading that winds both springs (motor 1 pushed up, motor 2 down)."""
+    dt = 1e-3
+    cfg = scenario_config(runtime, dt=dt)
+    p = params.PAPER
+    x0 = np.array(rest_state(PLANT))
+    integ = Integrator(SimPlant(p), x0, 10)
+    rt = rl.runtime(cfg, x0)
+    xs = integ.x
+    worst = 0.0
+    for k in range(int(round(10.2 / dt))):
+        xm = xs.copy()
+        if k == 200:
+            xm[0] += 2.0  # the fault: a position spike, |phi1| >= phi_max
+        if k >= 200:
+            xm[3], xm[4] = sign * rate, -sign * rate  # stuck from the fault on
+        tau = rt.step(xm)
+        integ.advance(tau, dt)  # raises PlantError if a deflection reaches phi_max
+        worst = max(worst, abs(xs[0] - xs[2]), abs(xs[1] - xs[2]))
+    assert rt.mode == "fault" and rt.rc == E_RANGE
+    print(f"\n{rl.precision} stuck at {sign * rate:g} rad/s: max |phi| {worst:.4f} rad")
+    assert worst < cfg.phi_guard
 
 
 def test_safe_damping_range(rl) -> None:
