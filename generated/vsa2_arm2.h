@@ -2,8 +2,13 @@
  * Do not edit: change the template or the derivation and run `make generate`. */
 /*
  * 2-dof planar arm "arm2" with a VSA-II at every joint (paper Sect. VI, model (19)
- * with the erratum 2(tau_J1 + tau_J2)): decoupled motion/stiffness control by global feedback
- * linearization, the vector momentum residual (20)-(21) and a directional collision reaction (17).
+ * with the erratum 2(tau_J1 + tau_J2)), the vector momentum residual (20)-(21) and the control laws
+ * robust, paper:
+ *   robust  per joint the 1-dof robust law (docs/robust.md): motors position-controlled through the
+ *           inverted static map of the transmission, the link torques fed forward from the arm's
+ *           inverse dynamics (recursive Newton-Euler) along the reference (docs/arm.md);
+ *   paper   decoupled motion/stiffness control by global feedback linearization (12)+(13) and a
+ *           directional collision reaction (17).
  * Arm description: arms/arm2.toml. User guide: docs/arm.md.
  *
  * Shares vsa2.h: vsa2_real (double, or float with VSA2_SINGLE_PRECISION), VSA2_R(), the error
@@ -20,15 +25,20 @@
  *   Gains and references are blocks of N as well: kq = {k_q0[N], .., k_q3[N]} (joint j:
  *   s^4 + k_q3 s^3 + .. + k_q0 Hurwitz), ks = {k_s0[N], k_s1[N]}, kr = {k_q1[N], k_q2[N], k_q3[N]},
  *   qd = {q_d, dq_d, ddq_d, d3q_d, d4q_d} (5N), sd = {sigma_d, dsigma_d, ddsigma_d} (3N).
+ *   Robust law: km = {k_p[N], k_d[N]} (motor loops e'' + k_d e' + k_p e = 0), lim = {phi_lo[N],
+ *   phi_hi[N]} (deflection band), tj = {tau_off[N], dtau_off[N], ddtau_off[N]} (joint-torque offsets),
+ *   phi0 = phi = {phi1*[N], phi2*[N]}, ff = {tau*[N], dtau*[N], ddtau*[N]}.
  *
  * Return codes: VSA2_OK or
  *   VSA2_E_NONFINITE  an input is NaN or inf
  *   VSA2_E_RANGE      invalid parameter (r_over_l > 1; k > 0; B > 0; D >= 0; Dq >= 0; a >= 0; m >= 0; Izz > 0),
  *                     a deflection |theta_i,j - q_j| >= phi_max_j, M(q) not positive definite,
  *                     a null pointer, an observer not initialised, or a result that overflows
- *   VSA2_E_SINGULAR   (control laws) A numerically singular: after scaling each row of A to
+ *   VSA2_E_SINGULAR   (paper's law) A numerically singular: after scaling each row of A to
  *                     unit max-norm, |det| < VSA2_ARM_SINGULAR_TOL (LU with partial pivoting). A
  *                     is singular iff theta1_j = theta2_j at some joint.
+ *   VSA2_E_SINGULAR   (robust law) a joint's static-map Jacobian J at phi0 numerically singular
+ *                     (the 1-dof test: row-scaled |det J| < VSA2_SINGULAR_TOL; only near phi1 = phi2).
  * On success all inputs are read before any output is written: outputs may overlap inputs.
  * When several errors apply, VSA2_E_NONFINITE wins over VSA2_E_RANGE over VSA2_E_SINGULAR (a
  * null pointer or an uninitialised observer is reported first, as VSA2_E_RANGE).
@@ -62,6 +72,8 @@ extern "C" {
 #define vsa2_arm2_outputs        VSA2_LINK_NAME(arm2_outputs)
 #define vsa2_arm2_track          VSA2_LINK_NAME(arm2_track)
 #define vsa2_arm2_react          VSA2_LINK_NAME(arm2_react)
+#define vsa2_arm2_robust         VSA2_LINK_NAME(arm2_robust)
+#define vsa2_arm2_robust_aux     VSA2_LINK_NAME(arm2_robust_aux)
 #define vsa2_arm2_observer_init  VSA2_LINK_NAME(arm2_observer_init)
 #define vsa2_arm2_observer_step  VSA2_LINK_NAME(arm2_observer_step)
 
@@ -124,6 +136,26 @@ int vsa2_arm2_track(const vsa2_arm2_params *p, const vsa2_real kq[8], const vsa2
 int vsa2_arm2_react(const vsa2_arm2_params *p, const vsa2_real kr[6], const vsa2_real kR[2],
                     const vsa2_real ks[4], const vsa2_real x[12], const vsa2_real r[2],
                     const vsa2_real sd[6], vsa2_real tau[4]);
+
+/* Robust law per joint (docs/arm.md): phi* = one Newton step of joint j's inverse static map from
+ * phi0_j towards (tau*_j + tj_j, sigma_d_j), tau* = M(q_d) ddq_d + C(q_d, dq_d) dq_d + Dq dq_d + g(q_d);
+ * motors on theta_i* = q_v + phi_i* with the PD km and the spring torque compensated at the measured
+ * deflection: tau_i = D dtheta_i + 2 T(phi_i) + B (ddtheta_i* + k_d (dtheta_i* - dtheta_i)
+ * + k_p (theta_i* - theta_i)). q_v = q_d unless the predicted deflections (q_v - q) + phi_i* leave
+ * the band phi_lo <= phi1 <= phi_hi, -phi_hi <= phi2 <= -phi_lo: then q_v - q is clamped into it
+ * and the motors follow the link (dq_v = dq, no acceleration feedforward). Writes tau[2N] and phi[2N]
+ * (phi* clamped into the band: the next call's phi0). km > 0, 0 <= phi_lo < phi_hi < pi,
+ * |phi0| < pi. */
+int vsa2_arm2_robust(const vsa2_arm2_params *p, const vsa2_real km[4], const vsa2_real lim[4],
+                     const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6],
+                     const vsa2_real tj[6], const vsa2_real phi0[4], vsa2_real tau[4],
+                     vsa2_real phi[4]);
+/* As vsa2_arm2_robust, also writing ff = (tau*, dtau*, ddtau*) (3N, without tj) and *limited, bit j
+ * set if the band limited joint j's torque (0 on error). */
+int vsa2_arm2_robust_aux(const vsa2_arm2_params *p, const vsa2_real km[4], const vsa2_real lim[4],
+                         const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6],
+                         const vsa2_real tj[6], const vsa2_real phi0[4], vsa2_real tau[4],
+                         vsa2_real phi[4], vsa2_real ff[6], unsigned int *limited);
 
 /* Residual (21), discretised as the 1-dof observer: r_k = alpha r_{k-1} + (1 - alpha) tau_K_k,
  * alpha = exp(-kI dt), tau_K_k = (p_k - p_{k-1})/dt - (tau1 + tau2) + (h_k + h_{k-1})/2 per joint.

@@ -73,6 +73,23 @@ def link_feedforward(m: Model, qd: ca.SX) -> ca.SX:
     return ca.vertcat(tau, dtau, ddtau)
 
 
+def inverse_map(y0: ca.SX, phi0: ca.SX, u: ca.SX, sd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """Step 3 of the module docstring for one joint: (phi*, dphi*, ddphi*, J) from the static map
+    y0 = y(phi0) (an expression of the symbol phi0, 2), the joint-torque target u = (tau*, dtau*,
+    ddtau*) and sd = (sigma_d, dsigma_d, ddsigma_d). The arm's law calls it once per joint."""
+    J = ca.jacobian(y0, phi0)
+    Jinv = ca.inv(J)  # explicit 2x2 inverse: one shared reciprocal of det J in the emitted C
+    target = ca.vertcat(u[0], sd[0])
+    phi = phi0 + Jinv @ (target - y0)
+    dphi = Jinv @ ca.vertcat(u[1], sd[1])
+    # d/dt (J dphi*) = J ddphi* + (dJ/dphi . dphi*) dphi*: the second term is the directional
+    # derivative of J v along v, taken with v held (CasADi jtimes).
+    v = ca.SX.sym("v", 2)
+    curv = ca.substitute(ca.jtimes(ca.jtimes(y0, phi0, v), phi0, v), v, dphi)
+    ddphi = Jinv @ (ca.vertcat(u[2], sd[2]) - curv)
+    return phi, dphi, ddphi, J
+
+
 def robust(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX) -> Robust:
     """Steps 1-3 of the module docstring and the spring compensation (see there).
 
@@ -82,17 +99,7 @@ def robust(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX) -> Robust:
     k, D = m.param("k"), m.param("D")
     sides0 = tuple(spring(m.geometry, phi0[i], gp, k) for i in range(2))
     y0 = static_map(sides0)
-    J = ca.jacobian(y0, phi0)
-    Jinv = ca.inv(J)  # explicit 2x2 inverse: one shared reciprocal of det J in the emitted C
-    u = link_feedforward(m, qd) + tj
-    target = ca.vertcat(u[0], sd[0])
-    phi = phi0 + Jinv @ (target - y0)
-    dphi = Jinv @ ca.vertcat(u[1], sd[1])
-    # d/dt (J dphi*) = J ddphi* + (dJ/dphi . dphi*) dphi*: the second term is the directional
-    # derivative of J v along v, taken with v held (CasADi jtimes).
-    v = ca.SX.sym("v", 2)
-    curv = ca.substitute(ca.jtimes(ca.jtimes(y0, phi0, v), phi0, v), v, dphi)
-    ddphi = Jinv @ (ca.vertcat(u[2], sd[2]) - curv)
+    phi, dphi, ddphi, J = inverse_map(y0, phi0, link_feedforward(m, qd) + tj, sd)
     x = m.x
     comp = ca.vertcat(D * x[3] + 2 * m.springs[0].T, D * x[4] + 2 * m.springs[1].T)
     margin0 = ca.vertcat(sides0[0].margin, sides0[1].margin)

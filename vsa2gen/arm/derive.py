@@ -24,6 +24,7 @@ theta2_j at some joint, as in the 1-dof case.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable, Sequence
 
 import casadi as ca
 
@@ -31,6 +32,8 @@ from ..derive import _FN_OPTS, Kernel, row_major
 from ..geometry import VSA2_FOUR_BAR, Geometry
 from ..model import Spring, spring
 from .description import Arm
+from . import rnea
+from . import robust as arm_robust
 from .dynamics import Rigid, parameters, rigid
 
 
@@ -88,12 +91,13 @@ class ArmModel:
     h: ca.SX                         # D (dtheta1 + dtheta2) + Dq dq + g - C^T dq: dp_sum/dt = tau1 + tau2 - h + tau_K
 
 
-def build(arm: Arm, geometry: Geometry = VSA2_FOUR_BAR) -> ArmModel:
+def build(arm: Arm, geometry: Geometry = VSA2_FOUR_BAR,
+          symbols: tuple[ca.SX, dict[str, ca.SX], ca.SX] | None = None) -> ArmModel:
+    """Model (19) of `arm`; symbols: (p, named slices of p, x) to build on, fresh ones if None."""
     if [s.name for s in geometry.params] != ["r_over_l"]:
         raise ValueError(f"geometry {geometry.name!r}: the arm's params struct carries r_over_l only")
     n = arm.n
-    p, P = parameters(arm)
-    x = ca.SX.sym("x", 6 * n)
+    p, P, x = symbols if symbols is not None else (*parameters(arm), ca.SX.sym("x", 6 * n))
     tau = ca.SX.sym("tau", 2 * n)
     th1, th2, q, dth1, dth2, dq = ca.vertsplit(x, [i * n for i in range(7)])
     rb = rigid(arm, P, q, dq)
@@ -198,23 +202,77 @@ def reaction_v(o: Outputs, n: int, kr: ca.SX, kR: ca.SX, ks: ca.SX, r: ca.SX, sd
     return ca.vertcat(v1, stiffness_v(o, n, ks, sd))
 
 
-def kernels(arm: Arm, geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
-    """All kernels of `arm`, in emission order."""
+LAWS = ("robust", "paper")
+
+
+def default_laws(arm: Arm) -> tuple[str, ...]:
+    """The control laws generated unless asked otherwise: the robust law alone from N = 3 (the
+    paper's law (19) grows as N^3 and is unstable in contact with the printed data), both below."""
+    return ("robust",) if arm.n >= 3 else LAWS
+
+
+def check_laws(laws: Sequence[str]) -> tuple[str, ...]:
+    """laws in LAWS order; ValueError naming the parameter and the valid names otherwise."""
+    bad = [w for w in laws if w not in LAWS]
+    if bad or not laws or len(set(laws)) != len(laws):
+        raise ValueError(f"laws = {','.join(laws) or '<empty>'} is invalid: must be one or both of "
+                         f"{', '.join(LAWS)}, each once")
+    return tuple(w for w in LAWS if w in laws)
+
+
+def kernels(arm: Arm, geometry: Geometry = VSA2_FOUR_BAR, laws: Sequence[str] | None = None) -> list[Kernel]:
+    """All kernels of `arm` for the control laws `laws` (default_laws), in emission order."""
+    laws = default_laws(arm) if laws is None else check_laws(laws)
     n = arm.n
-    m = build(arm, geometry)
-    o = outputs(m)
-    p, x, rb = m.p, m.x, m.rigid
-    kq, ks, kr = ca.SX.sym("kq", 4 * n), ca.SX.sym("ks", 2 * n), ca.SX.sym("kr", 3 * n)
-    kR, r = ca.SX.sym("kR", n), ca.SX.sym("r", n)
+    p, P = parameters(arm)
+    x = ca.SX.sym("x", 6 * n)
     qd, sd = ca.SX.sym("qd", 5 * n), ca.SX.sym("sd", 3 * n)
-    A = row_major(o.A)
 
     def fn(name: str, ins: dict[str, ca.SX], outs: dict[str, ca.SX]) -> ca.Function:
         return ca.Function(name, list(ins.values()), _dense(*outs.values()), list(ins), list(outs), _FN_OPTS)
 
+    out: list[Kernel] = []
+    if "paper" in laws:
+        out += _paper_kernels(arm, geometry, fn, p, P, x, qd, sd)
+    if "robust" in laws:
+        tj, phi0 = ca.SX.sym("tj", 3 * n), ca.SX.sym("phi0", 2 * n)
+        rb = arm_robust.build(arm, P, x, qd, sd, tj, phi0, geometry)
+        out.append(Kernel("robust", fn("robust", {"p": p, "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0},
+                                       {"phi": rb.phi, "dphi": rb.dphi, "ddphi": rb.ddphi, "comp": rb.comp,
+                                        "J": rb.J, "margin": rb.margin, "margin0": rb.margin0, "ff": rb.ff}),
+                          "robust law per joint (vsa2gen/arm/robust.py): Newton step phi* of the inverse static "
+                          "map from phi0 and its derivatives, the joint torques tau* = rnea(q_d, dq_d, ddq_d) + "
+                          "Dq dq_d (+ tj) and their time derivatives, spring compensation D dtheta + 2 T(phi), J at "
+                          "phi0; domain margins; ff = (tau*, dtau*, ddtau*) without tj"))
+    q, dq = x[2 * n:3 * n], x[5 * n:]
+    M, C = rnea.christoffel(arm, P, q, dq)
+    Mdq, g, CTdq = rnea.momentum(arm, P, q, dq)
+    B, D, Dq = P["B"], P["D"], P["Dq"]
+    dth = x[3 * n:4 * n] + x[4 * n:5 * n]
+    out += [
+        Kernel("rigid", fn("rigid", {"p": p, "x": x}, {"M": row_major(M), "C": row_major(C), "g": g}),
+               "rigid links by recursive Newton-Euler: M(q), C(q, dq) (Christoffel), g(q), row-major"),
+        Kernel("momentum", fn("momentum", {"p": p, "x": x}, {"ph": ca.vertcat(B * dth + Mdq, D * dth + Dq * dq + g - CTdq)}),
+               "p_sum = B (dtheta1 + dtheta2) + M dq (20) and h = D (dtheta1 + dtheta2) + Dq dq + g - C^T dq, "
+               "by recursive Newton-Euler"),
+        Kernel("phi_max", fn("phi_max", {"p": p}, {"phi_max": ca.vertcat(
+            *[geometry.phi_max({"r_over_l": P["r_over_l"][j]}) for j in range(n)])}),
+               "deflection limit per joint: the model holds for |theta_i,j - q_j| < phi_max_j"),
+    ]
+    return out
+
+
+def _paper_kernels(arm: Arm, geometry: Geometry, fn: Callable[..., ca.Function], p: ca.SX, P: dict, x: ca.SX,
+                   qd: ca.SX, sd: ca.SX) -> list[Kernel]:
+    """Kernels of the paper's law (19): outputs, track and (reference only) react."""
+    n = arm.n
+    m = build(arm, geometry, (p, P, x))
+    o = outputs(m)
+    kq, ks, kr = ca.SX.sym("kq", 4 * n), ca.SX.sym("ks", 2 * n), ca.SX.sym("kr", 3 * n)
+    kR, r = ca.SX.sym("kR", n), ca.SX.sym("r", n)
+    A = row_major(o.A)
     w_track = tracking_v(o, n, kq, ks, qd, sd) - o.b
     w_react = reaction_v(o, n, kr, kR, ks, r, sd) - o.b
-    phi_max = ca.vertcat(*[geometry.phi_max({"r_over_l": m.named["r_over_l"][j]}) for j in range(n)])
     return [
         Kernel("outputs", fn("outputs", {"p": p, "x": x},
                              {"y": o.y, "b": o.b, "A": A, "det": o.det, "margin": o.margin}),
@@ -227,11 +285,4 @@ def kernels(arm: Arm, geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
                "reaction law (17) per joint with the residual vector, stiffness channel as (13). Not emitted: "
                "(17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1, so the C evaluates it with the "
                "track kernel (one law in flash)", emit=False),
-        Kernel("rigid", fn("rigid", {"p": p, "x": x},
-                           {"M": row_major(rb.M), "C": row_major(rb.C), "g": rb.g}),
-               "rigid links: M(q), C(q, dq) (Christoffel), g(q), row-major"),
-        Kernel("momentum", fn("momentum", {"p": p, "x": x}, {"ph": ca.vertcat(m.p_sum, m.h)}),
-               "p_sum = B (dtheta1 + dtheta2) + M dq (20) and h = D (dtheta1 + dtheta2) + Dq dq + g - C^T dq"),
-        Kernel("phi_max", fn("phi_max", {"p": p}, {"phi_max": phi_max}),
-               "deflection limit per joint: the model holds for |theta_i,j - q_j| < phi_max_j"),
     ]

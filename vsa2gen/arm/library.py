@@ -114,6 +114,34 @@ class ArmLibrary(compiled.Library):
         rc = self._fn("react")(self.arm_params(p), *ins, ct)
         return self._ret(f"{self.prefix}_react", rc, tau, check)
 
+    def arm_robust_aux(self, p: Any, km: Any, lim: Any, x: Any, qd: Any, sd: Any, tj: Any, phi0: Any,
+                       check: bool = True) -> Any:
+        """Robust law: (tau[2N], phi[2N], ff[3N], limited bit mask); km = (k_p[N], k_d[N]) or (k_p, k_d)
+        for every joint, lim = (phi_lo[N], phi_hi[N]) or (phi_lo, phi_hi), tj 3N or 0."""
+        n = self.n
+        km, lim = (np.repeat(np.asarray(v, float), n) if np.size(v) == 2 and n > 1 else v for v in (km, lim))
+        tj = np.zeros(3 * n) if np.isscalar(tj) and tj == 0 else tj
+        ins = [self._in(a, m, k)[0] for a, m, k in ((km, 2 * n, "km"), (lim, 2 * n, "lim"), (x, 6 * n, "x"),
+                                             (qd, 5 * n, "qd"), (sd, 3 * n, "sd"), (tj, 3 * n, "tj"),
+                                             (phi0, 2 * n, "phi0"))]
+        (ct, tau), (cp, phi), (cf, ff) = self._out(2 * n), self._out(2 * n), self._out(3 * n)
+        limited = self.ffi.new("unsigned int *")
+        rc = self._fn("robust_aux")(self.arm_params(p), *ins, ct, cp, cf, limited)
+        return self._ret(f"{self.prefix}_robust_aux", rc, (tau, phi, ff, int(limited[0])), check)
+
+    def arm_robust(self, p: Any, km: Any, lim: Any, x: Any, qd: Any, sd: Any, tj: Any, phi0: Any,
+                   check: bool = True) -> Any:
+        """Robust law through {prefix}_robust: (tau[2N], phi[2N]); arguments as arm_robust_aux."""
+        n = self.n
+        km, lim = (np.repeat(np.asarray(v, float), n) if np.size(v) == 2 and n > 1 else v for v in (km, lim))
+        tj = np.zeros(3 * n) if np.isscalar(tj) and tj == 0 else tj
+        ins = [self._in(a, m, k)[0] for a, m, k in ((km, 2 * n, "km"), (lim, 2 * n, "lim"), (x, 6 * n, "x"),
+                                             (qd, 5 * n, "qd"), (sd, 3 * n, "sd"), (tj, 3 * n, "tj"),
+                                             (phi0, 2 * n, "phi0"))]
+        (ct, tau), (cp, phi) = self._out(2 * n), self._out(2 * n)
+        rc = self._fn("robust")(self.arm_params(p), *ins, ct, cp)
+        return self._ret(f"{self.prefix}_robust", rc, (tau, phi), check)
+
     def arm_observer(self, p: Any, kI: Any, dt: float, x0: Any) -> "ArmObserver":
         return ArmObserver(self, p, kI, dt, x0)
 

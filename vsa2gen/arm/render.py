@@ -9,12 +9,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Sequence
 
 from .. import render as core
 from ..emit import CodegenConfig
 from ..geometry import VSA2_FOUR_BAR, Geometry
 from ..paths import repo_root
-from .derive import kernels
+from .derive import check_laws, default_laws, kernels
 from .description import Arm, load, param_fields, param_values
 
 # Math functions of the hand-written template code besides the kernels'.
@@ -54,10 +55,13 @@ def lu_ops(nn: int) -> int:
     return scale + elim + back
 
 
-def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR) -> dict[str, str]:
-    """{file name: text} of the arm's header and source. source names the description in comments."""
+def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR,
+           laws: Sequence[str] | None = None) -> dict[str, str]:
+    """{file name: text} of the arm's header and source. source names the description in comments;
+    laws: the control laws to generate, "robust" and/or "paper" (default: derive.default_laws)."""
+    laws = default_laws(arm) if laws is None else check_laws(laws)
     config = CodegenConfig("vsa2")
-    rendered = core.emit_kernels([k for k in kernels(arm, geometry) if k.emit], config)
+    rendered = core.emit_kernels([k for k in kernels(arm, geometry, laws) if k.emit], config)
     fields = _fields(arm)
     n = arm.n
     ctx = {
@@ -78,6 +82,8 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR) -> di
         "phi_bound": geometry.phi_bound,
         "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),
         "lu_ops": lu_ops(2 * n),
+        "laws": laws,
+        "b_offset": next(f.offset for f in fields if f.name == "B"),
     }
     env = core.environment()
     return {
@@ -86,7 +92,8 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR) -> di
     }
 
 
-def render_file(path: Path, root: Path | None = None, notes: list[str] | None = None) -> dict[str, str]:
+def render_file(path: Path, root: Path | None = None, notes: list[str] | None = None,
+                laws: Sequence[str] | None = None) -> dict[str, str]:
     """Render the arm described by the TOML file `path` (named relative to `root` in comments);
     the defaults the description relies on are appended to `notes` (description.from_dict)."""
     arm = load(path, notes)
@@ -98,7 +105,7 @@ def render_file(path: Path, root: Path | None = None, notes: list[str] | None = 
             pass
     elif path.parent.name == "arms":  # a shipped description inside an installed package
         shown = Path("arms", path.name)
-    return render(arm, source=str(shown))
+    return render(arm, source=str(shown), laws=laws)
 
 
 def arm_file(name: str) -> Path:

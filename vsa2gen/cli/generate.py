@@ -43,6 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vsa", type=Path, default=None, metavar="TABLE",
                    help="with --urdf: TOML table of the VSA-II parameters (name, gravity, [vsa], [joint.NAME]; "
                         "default: the paper's VSA-II at every joint)")
+    p.add_argument("--laws", default=None, metavar="LAWS",
+                   help="with --arm/--urdf: the control laws to generate, comma-separated: robust, paper "
+                        "(default: robust from 3 joints, robust,paper below; docs/arm.md)")
     p.set_defaults(run=run)
 
 
@@ -60,16 +63,19 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--vsa applies only with --urdf FILE")
     if args.geometry != VSA2_FOUR_BAR.name and (args.arm is not None or args.urdf is not None):
         raise ValueError("--geometry applies only to the 1-dof device (without --arm/--urdf)")
+    if args.laws is not None and args.arm is None and args.urdf is None:
+        raise ValueError("--laws applies only with --arm FILE or --urdf FILE")
+    laws = None if args.laws is None else tuple(w.strip() for w in args.laws.split(","))
     t0 = time.perf_counter()
     out = output_dir(args.out)
     notes: list[str] = []
     if args.arm is not None:
-        files = arm_render.render_file(args.arm, repo_root(), notes)
+        files = arm_render.render_file(args.arm, repo_root(), notes, laws)
     elif args.urdf is not None:
         from ..arm import urdf  # yourdfpy loads only when a URDF is given
 
         arm = urdf.load(args.urdf, args.vsa, notes)
-        files = arm_render.render(arm, source=str(args.urdf) + (f" with {args.vsa}" if args.vsa else ""))
+        files = arm_render.render(arm, source=str(args.urdf) + (f" with {args.vsa}" if args.vsa else ""), laws=laws)
     else:
         files = {**render.render(geometry(args.geometry)),
                  **arm_render.render_file(arm_render.arm_file(arm_render.DEFAULT_ARM), repo_root(), notes)}
