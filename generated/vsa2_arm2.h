@@ -65,17 +65,18 @@ extern "C" {
 
 /* Link names carry the precision, as in vsa2.h: vsa2_arm2_track is vsa2_f32_arm2_track
  * in a float build and vsa2_f64_arm2_track in a double one. */
-#define vsa2_arm2_default_params VSA2_LINK_NAME(arm2_default_params)
-#define vsa2_arm2_params_check   VSA2_LINK_NAME(arm2_params_check)
-#define vsa2_arm2_phi_max        VSA2_LINK_NAME(arm2_phi_max)
-#define vsa2_arm2_rigid          VSA2_LINK_NAME(arm2_rigid)
-#define vsa2_arm2_outputs        VSA2_LINK_NAME(arm2_outputs)
-#define vsa2_arm2_track          VSA2_LINK_NAME(arm2_track)
-#define vsa2_arm2_react          VSA2_LINK_NAME(arm2_react)
-#define vsa2_arm2_robust         VSA2_LINK_NAME(arm2_robust)
-#define vsa2_arm2_robust_aux     VSA2_LINK_NAME(arm2_robust_aux)
-#define vsa2_arm2_observer_init  VSA2_LINK_NAME(arm2_observer_init)
-#define vsa2_arm2_observer_step  VSA2_LINK_NAME(arm2_observer_step)
+#define vsa2_arm2_default_params   VSA2_LINK_NAME(arm2_default_params)
+#define vsa2_arm2_params_check     VSA2_LINK_NAME(arm2_params_check)
+#define vsa2_arm2_phi_max          VSA2_LINK_NAME(arm2_phi_max)
+#define vsa2_arm2_inverse_dynamics VSA2_LINK_NAME(arm2_inverse_dynamics)
+#define vsa2_arm2_rigid            VSA2_LINK_NAME(arm2_rigid)
+#define vsa2_arm2_outputs          VSA2_LINK_NAME(arm2_outputs)
+#define vsa2_arm2_track            VSA2_LINK_NAME(arm2_track)
+#define vsa2_arm2_react            VSA2_LINK_NAME(arm2_react)
+#define vsa2_arm2_robust           VSA2_LINK_NAME(arm2_robust)
+#define vsa2_arm2_robust_aux       VSA2_LINK_NAME(arm2_robust_aux)
+#define vsa2_arm2_observer_init    VSA2_LINK_NAME(arm2_observer_init)
+#define vsa2_arm2_observer_step    VSA2_LINK_NAME(arm2_observer_step)
 
 /* vsa2gen:api-begin (this block is also the cffi declaration; keep it free of macros) */
 /* Run-time parameters; vsa2_arm2_default_params() fills in the arm description's values. */
@@ -114,6 +115,11 @@ int vsa2_arm2_params_check(const vsa2_arm2_params *p);
 
 /* Deflection limit phi_max_j [rad] of each joint's four-bar. */
 int vsa2_arm2_phi_max(const vsa2_arm2_params *p, vsa2_real phi_max[2]);
+
+/* Inverse dynamics of the rigid links (recursive Newton-Euler): tau = M(q) ddq + C(q, dq) dq + g(q)
+ * [torque], N each; link friction Dq dq not included. */
+int vsa2_arm2_inverse_dynamics(const vsa2_arm2_params *p, const vsa2_real q[2], const vsa2_real dq[2],
+                               const vsa2_real ddq[2], vsa2_real tau[2]);
 
 /* Rigid links at the q, dq of x: M(q) and C(q, dq) row-major N x N (C from the Christoffel
  * symbols: dM/dt - 2C is skew-symmetric), g(q) = dU/dq. Link equations:

@@ -105,8 +105,8 @@ def test_c_matches_casadi(lib: library.ArmLibrary, arm: description.Arm, fns: di
 def arm3_rendered(tmp_path_factory: pytest.TempPathFactory) -> tuple[description.Arm, Path, dict]:
     arm3 = description.load(render.arm_file("arm3"))
     out = tmp_path_factory.mktemp("arm3")
-    core.write(render.render(arm3), out)
-    return arm3, out, {k.name: k.function for k in derive.kernels(arm3)}
+    core.write(render.render(arm3, laws=derive.LAWS), out)   # both laws (the default from N = 3: robust only)
+    return arm3, out, {k.name: k.function for k in derive.kernels(arm3, laws=derive.LAWS)}
 
 
 @pytest.mark.parametrize("precision", ["f64", "f32"])

@@ -84,7 +84,7 @@ def fk_energy(arm: description.Arm, q: np.ndarray, dq: np.ndarray, h: float = 1e
 
 def rigid_fn(arm: description.Arm):
     """The derivation's M, C, g as a numpy function of (q, dq) (CasADi, no compilation)."""
-    k = next(k for k in derive.kernels(arm) if k.name == "rigid").function
+    k = next(k for k in derive.kernels(arm, laws=derive.LAWS) if k.name == "rigid").function
     pv, n = np.array(description.param_values(arm)), arm.n
 
     def f(q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -11,7 +11,7 @@ import pytest
 
 from vsa2gen import cli
 from vsa2gen import render as core
-from vsa2gen.arm import description, library, render, urdf
+from vsa2gen.arm import derive, description, library, render, urdf
 from vsa2gen.paths import repo_root
 
 pin = pytest.importorskip("pinocchio")
@@ -91,7 +91,7 @@ def wrist() -> description.Arm:
 
 
 def _built(arm: description.Arm, tmp: Path) -> library.ArmLibrary:
-    core.write(render.render(arm), tmp)
+    core.write(render.render(arm, laws=derive.LAWS), tmp)   # rigid() is part of the paper-law build
     return library.load(arm, "f64", tmp, opt="-O0")
 
 

@@ -237,22 +237,36 @@ def kernels(arm: Arm, geometry: Geometry = VSA2_FOUR_BAR, laws: Sequence[str] | 
     if "robust" in laws:
         tj, phi0 = ca.SX.sym("tj", 3 * n), ca.SX.sym("phi0", 2 * n)
         rb = arm_robust.build(arm, P, x, qd, sd, tj, phi0, geometry)
-        out.append(Kernel("robust", fn("robust", {"p": p, "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0},
-                                       {"phi": rb.phi, "dphi": rb.dphi, "ddphi": rb.ddphi, "comp": rb.comp,
-                                        "J": rb.J, "margin": rb.margin, "margin0": rb.margin0, "ff": rb.ff}),
-                          "robust law per joint (vsa2gen/arm/robust.py): Newton step phi* of the inverse static "
-                          "map from phi0 and its derivatives, the joint torques tau* = rnea(q_d, dq_d, ddq_d) + "
-                          "Dq dq_d (+ tj) and their time derivatives, spring compensation D dtheta + 2 T(phi), J at "
-                          "phi0; domain margins; ff = (tau*, dtau*, ddtau*) without tj"))
+        out += [
+            Kernel("robust", fn("robust", {"p": p, "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0},
+                                {"phi": rb.phi, "dphi": rb.dphi, "ddphi": rb.ddphi, "comp": rb.comp, "J": rb.J,
+                                 "margin": rb.margin, "margin0": rb.margin0, "ff": rb.ff}),
+                   "robust law per joint (vsa2gen/arm/robust.py): Newton step phi* of the inverse static map from "
+                   "phi0 and its derivatives, spring compensation, J at phi0, margins, ff = (tau*, dtau*, ddtau*). "
+                   "Not emitted: the C evaluates feedforward once and joint per joint", emit=False),
+            Kernel("feedforward", fn("feedforward", {"p": p, "qd": qd}, {"ff": rb.ff}),
+                   "tau* = rnea(q_d, dq_d, ddq_d) + Dq dq_d and its two time derivatives along qd (recursive "
+                   "Newton-Euler, forward-mode differentiation): ff = (tau*, dtau*, ddtau*)"),
+            Kernel("joint", arm_robust.joint_function(geometry),
+                   "one joint of the robust law: Newton step of the inverse static map from phi0 towards "
+                   "(u, sd), its derivatives, spring compensation D dtheta + 2 T(phi) at the measured "
+                   "deflections, J at phi0, spring margins"),
+        ]
     q, dq = x[2 * n:3 * n], x[5 * n:]
-    M, C = rnea.christoffel(arm, P, q, dq)
-    Mdq, g, CTdq = rnea.momentum(arm, P, q, dq)
+    Mdq, g_CTdq = rnea.momentum(arm, P, q, dq)
     B, D, Dq = P["B"], P["D"], P["Dq"]
     dth = x[3 * n:4 * n] + x[4 * n:5 * n]
+    if "paper" in laws:
+        M, C = rnea.christoffel(arm, P, q, dq)
+        g = rnea.rnea(arm, P, q, ca.SX.zeros(n), ca.SX.zeros(n))
+        out.append(Kernel("rigid", fn("rigid", {"p": p, "x": x}, {"M": row_major(M), "C": row_major(C), "g": g}),
+                          "rigid links by recursive Newton-Euler: M(q), C(q, dq) (Christoffel), g(q), row-major"))
+    qs, dqs, ddqs = (ca.SX.sym(name, n) for name in ("q", "dq", "ddq"))
     out += [
-        Kernel("rigid", fn("rigid", {"p": p, "x": x}, {"M": row_major(M), "C": row_major(C), "g": g}),
-               "rigid links by recursive Newton-Euler: M(q), C(q, dq) (Christoffel), g(q), row-major"),
-        Kernel("momentum", fn("momentum", {"p": p, "x": x}, {"ph": ca.vertcat(B * dth + Mdq, D * dth + Dq * dq + g - CTdq)}),
+        Kernel("inverse_dynamics", fn("inverse_dynamics", {"p": p, "q": qs, "dq": dqs, "ddq": ddqs},
+                                      {"tau": rnea.rnea(arm, P, qs, dqs, ddqs)}),
+               "M(q) ddq + C(q, dq) dq + g(q) by recursive Newton-Euler (no friction)"),
+        Kernel("momentum", fn("momentum", {"p": p, "x": x}, {"ph": ca.vertcat(B * dth + Mdq, D * dth + Dq * dq + g_CTdq)}),
                "p_sum = B (dtheta1 + dtheta2) + M dq (20) and h = D (dtheta1 + dtheta2) + Dq dq + g - C^T dq, "
                "by recursive Newton-Euler"),
         Kernel("phi_max", fn("phi_max", {"p": p}, {"phi_max": ca.vertcat(

@@ -90,6 +90,14 @@ class ArmLibrary(compiled.Library):
         rc = self._fn("rigid")(self.arm_params(p), cx, cM, cC, cg)
         return self._ret(f"{self.prefix}_rigid", rc, (M.reshape(n, n), C.reshape(n, n), g), check)
 
+    def inverse_dynamics(self, p: Any, q: Any, dq: Any, ddq: Any, check: bool = True) -> Any:
+        """M(q) ddq + C(q, dq) dq + g(q) (N) by the generated recursive Newton-Euler."""
+        n = self.n
+        ins = [self._in(a, n, k)[0] for a, k in ((q, "q"), (dq, "dq"), (ddq, "ddq"))]
+        ct, tau = self._out(n)
+        rc = self._fn("inverse_dynamics")(self.arm_params(p), *ins, ct)
+        return self._ret(f"{self.prefix}_inverse_dynamics", rc, tau, check)
+
     def arm_outputs(self, p: Any, x: Any, check: bool = True) -> Any:
         n = self.n
         cx, _ = self._in(x, 6 * n, "x")

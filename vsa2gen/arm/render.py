@@ -83,7 +83,8 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR,
         "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),
         "lu_ops": lu_ops(2 * n),
         "laws": laws,
-        "b_offset": next(f.offset for f in fields if f.name == "B"),
+        **{f"{f.name.lower()}_offset": f.offset for f in fields if f.name in ("B", "D", "k")},
+        "rl_offset": next(f.offset for f in fields if f.name == "r_over_l"),
     }
     env = core.environment()
     return {

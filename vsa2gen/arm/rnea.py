@@ -98,18 +98,17 @@ def feedforward(arm: Arm, P: Mapping[str, ca.SX], qd: ca.SX) -> ca.SX:
     return ca.vertcat(tau, dtau, ddtau)
 
 
-def momentum(arm: Arm, P: Mapping[str, ca.SX], q: ca.SX, dq: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-    """(M dq, g, C^T dq) of the Christoffel C: M dq = rnea(q, 0, dq) without gravity; C^T dq =
-    (dM/dt) dq - C dq with (dM/dt) dq = d/dq (M(q) v) dq at v = dq held."""
+def momentum(arm: Arm, P: Mapping[str, ca.SX], q: ca.SX, dq: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(M dq, g - C^T dq) of the Christoffel C, the terms of the residual (20)-(21): M dq =
+    rnea(q, 0, dq) without gravity, and since C + C^T = dM/dt, g - C^T dq = rnea(q, dq, 0) -
+    (dM/dt) dq with (dM/dt) dq = d/dq (M(q) v) dq at v = dq held."""
     n = arm.n
     zero = ca.SX.zeros(n)
     v = ca.SX.sym("v", n)
     Mv = rnea(arm, P, q, zero, v, gravity=False)
     Mdq = ca.substitute(Mv, v, dq)
     Mdot_dq = ca.substitute(ca.jtimes(Mv, q, dq), v, dq)
-    Cdq = rnea(arm, P, q, dq, zero, gravity=False)
-    g = rnea(arm, P, q, zero, zero)
-    return Mdq, g, Mdot_dq - Cdq
+    return Mdq, rnea(arm, P, q, dq, zero) - Mdot_dq
 
 
 def christoffel(arm: Arm, P: Mapping[str, ca.SX], q: ca.SX, dq: ca.SX) -> tuple[ca.SX, ca.SX]:

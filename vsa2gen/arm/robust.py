@@ -47,43 +47,36 @@ class ArmRobust:
 
 
 def joint_function(geometry: Geometry = VSA2_FOUR_BAR) -> ca.Function:
-    """One joint's inverse map (robust.inverse_map) as a Function of (phi0[2], r_over_l, k, u[3],
-    sd[3]) -> (phi, dphi, ddphi, J row-major, margin0): called per joint, it inlines into the kernel."""
-    phi0, rl, k = ca.SX.sym("phi0", 2), ca.SX.sym("rl"), ca.SX.sym("k")
+    """One joint's part of the law, the same for every joint (emitted once, called N times):
+    (jp = (r_over_l, k, D), xj = (theta1, theta2, q, dtheta1, dtheta2), phi0[2], u = (tau*, dtau*,
+    ddtau*) + tj, sd[3]) -> (phi[2], dphi[2], ddphi[2], comp[2], J[4] row-major, margin[2], margin0[2]):
+    robust.inverse_map from phi0, the spring compensation D dtheta_i + 2 T(phi_i) at the measured
+    deflections, the spring domain margins at both."""
+    jp, xj, phi0 = ca.SX.sym("jp", 3), ca.SX.sym("xj", 5), ca.SX.sym("phi0", 2)
     u, sd = ca.SX.sym("u", 3), ca.SX.sym("sd", 3)
+    rl, k, D = jp[0], jp[1], jp[2]
     sides0 = tuple(spring(geometry, phi0[i], {"r_over_l": rl}, k) for i in range(2))
     phi, dphi, ddphi, J = inverse_map(static_map(sides0), phi0, u, sd)
-    margin0 = ca.vertcat(sides0[0].margin, sides0[1].margin)
-    return ca.Function("joint_robust", [phi0, rl, k, u, sd], [phi, dphi, ddphi, ca.reshape(J.T, 4, 1), margin0])
-
-
-def side_function(geometry: Geometry = VSA2_FOUR_BAR) -> ca.Function:
-    """(phi, r_over_l, k) -> (T(phi), margin) of one side's spring."""
-    phi, rl, k = ca.SX.sym("phi"), ca.SX.sym("rl"), ca.SX.sym("k")
-    sp = spring(geometry, phi, {"r_over_l": rl}, k)
-    return ca.Function("side", [phi, rl, k], [sp.T, sp.margin])
+    sides = tuple(spring(geometry, xj[i] - xj[2], {"r_over_l": rl}, k) for i in range(2))
+    comp = ca.vertcat(*[D * xj[3 + i] + 2 * sides[i].T for i in range(2)])
+    return ca.Function("joint", [jp, xj, phi0, u, sd],
+                       [phi, dphi, ddphi, comp, ca.reshape(J.T, 4, 1), ca.vertcat(sides[0].margin, sides[1].margin),
+                        ca.vertcat(sides0[0].margin, sides0[1].margin)],
+                       ["jp", "xj", "phi0", "u", "sd"], ["phi", "dphi", "ddphi", "comp", "J", "margin", "margin0"],
+                       {"cse": True})
 
 
 def build(arm: Arm, P: dict, x: ca.SX, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX,
           geometry: Geometry = VSA2_FOUR_BAR) -> ArmRobust:
-    """The kernel's expressions (ArmRobust) for the symbols given (layouts of docs/arm.md)."""
+    """The whole law's expressions (ArmRobust) for the symbols given (layouts of docs/arm.md): the
+    reference the tests compare the C with, which evaluates feedforward once and joint_function
+    per joint."""
     n = arm.n
-    blk = lambda v, i: v[i * n:(i + 1) * n]  # noqa: E731 - block i of a stacked vector
     ff = feedforward(arm, P, qd)
     u = ff + tj
-    jf, sf = joint_function(geometry), side_function(geometry)
-    rl, k, D = P["r_over_l"], P["k"], P["D"]
-    q = blk(x, 2)
-    per = [jf(ca.vertcat(phi0[j], phi0[n + j]), rl[j], k[j], u[j::n], sd[j::n]) for j in range(n)]
-    side = [[sf(blk(x, i)[j] - q[j], rl[j], k[j]) for j in range(n)] for i in range(2)]
-    col = lambda o, r: ca.vertcat(*[per[j][o][r] for j in range(n)])  # noqa: E731 - row r of output o, all joints
-    return ArmRobust(
-        phi=ca.vertcat(col(0, 0), col(0, 1)), dphi=ca.vertcat(col(1, 0), col(1, 1)),
-        ddphi=ca.vertcat(col(2, 0), col(2, 1)),
-        comp=ca.vertcat(*[D[j] * blk(x, 3 + i)[j] + 2 * side[i][j][0] for i in range(2) for j in range(n)]),
-        J=ca.vertcat(*[per[j][3] for j in range(n)]),
-        margin=ca.vertcat(*[side[i][j][1] for i in range(2) for j in range(n)]),
-        margin0=ca.vertcat(col(4, 0), col(4, 1)),
-        ff=ff,
-    )
-
+    jf = joint_function(geometry)
+    per = [jf(ca.vertcat(P["r_over_l"][j], P["k"][j], P["D"][j]), x[j::n][:5], ca.vertcat(phi0[j], phi0[n + j]),
+              u[j::n], sd[j::n]) for j in range(n)]
+    sides = lambda o: ca.vertcat(*[per[j][o][0] for j in range(n)], *[per[j][o][1] for j in range(n)])  # noqa: E731
+    return ArmRobust(phi=sides(0), dphi=sides(1), ddphi=sides(2), comp=sides(3),
+                     J=ca.vertcat(*[per[j][4] for j in range(n)]), margin=sides(5), margin0=sides(6), ff=ff)

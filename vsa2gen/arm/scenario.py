@@ -26,7 +26,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +38,18 @@ from . import description, library, plant, render
 
 NAME = "arm2-collision"
 DEFAULT_RATE_HZ = 1000.0
+
+# The scenario runs the paper's law, which cancels the link-damping pole -Dq M^-1 and, with the
+# printed Dq = 100 of arms/arm2.toml, leaves the deflection domain during the reaction (docs/arm.md,
+# "Findings"); it therefore runs arm2 with Dq = 1 at both joints (a run-time parameter, in plant and
+# controller alike). The robust law runs the printed value.
+PAPER_LAW_DQ = 1.0
+
+
+def paper_arm() -> description.Arm:
+    """arms/arm2.toml with the link friction this paper-law scenario uses (PAPER_LAW_DQ)."""
+    arm = description.load(render.arm_file("arm2"))
+    return arm.replace(links=tuple(replace(l, vsa=replace(l.vsa, Dq=PAPER_LAW_DQ)) for l in arm.links))
 
 
 @dataclass(frozen=True)
@@ -160,9 +172,9 @@ def _blend(t: float, t0: float, T: float, a: np.ndarray, b: np.ndarray) -> np.nd
 
 def simulate(sc: Scenario, rate_hz: float, precision: str, arm: description.Arm | None = None) -> dict[str, Any]:
     """Run the closed loop; returns the time series (arrays). arm: other values of arm2's
-    parameters for what-if runs (plant and controller both use them; default arms/arm2.toml)."""
+    parameters for what-if runs (plant and controller both use them; default paper_arm())."""
     shipped = description.load(render.arm_file("arm2"))
-    arm = arm or shipped
+    arm = arm or paper_arm()
     if (arm.kind, arm.n) != (shipped.kind, shipped.n):
         raise ValueError(f"arm {arm.name!r}: arm2-collision needs a planar 2-link arm")
     lib = library.load(shipped, precision)
@@ -249,7 +261,7 @@ def metrics(sc: Scenario, data: dict[str, Any]) -> dict[str, Any]:
     n = 2
     t, X = data["t"], data["x"]
     q, th1, th2 = X[:, 2 * n:3 * n], X[:, :n], X[:, n:2 * n]
-    arm = description.load(render.arm_file("arm2"))
+    arm = paper_arm()
     pm = np.array([l.vsa.phi_max for l in arm.links])
     phi1, phi2 = th1 - q, th2 - q
     t_d, t_c = data["t_detect"], data["t_contact"]
@@ -322,7 +334,7 @@ def plot(sc: Scenario, data: dict[str, Any], path: Path) -> None:
         ax[2, 0].set_xlim(lo, hi)
         pen = 1e3 * max(float(data["delta"].max()), 1e-3)
         ax[2, 0].set_ylim(-3 * pen, 1.5 * pen)
-    pl = plant.Planar2(description.load(render.arm_file("arm2")))
+    pl = plant.Planar2(paper_arm())
     for i in np.linspace(0, len(t) - 1, 26).astype(int):
         q = X[i, 2 * n:3 * n]
         e, _ = pl.point_on_link2(q, 0.0)
@@ -373,13 +385,13 @@ def run(out_dir: Path, rate_hz: float | None = None, precision: str = "f64",
     api.record({"t": t, "x": data["x"], "tau": data["tau"], "r": data["r"], "q_d": data["qd"], "sigma": data["sigma"],
                 "sigma_d": data["sd"], "mode": (t >= data["t_detect"]).astype(np.int8) if data["t_detect"] is not None
                 else np.zeros(len(t), np.int8)})
-    arm = description.load(render.arm_file("arm2"))
+    arm = paper_arm()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     result = {
         "scenario": NAME,
         "params": {
-            "arm": "arms/arm2.toml",
+            "arm": f"arms/arm2.toml with Dq = {PAPER_LAW_DQ} (scenario.PAPER_LAW_DQ)",
             "units": arm.units,
             "arm_values": {f.name: description.param_values(arm)[i:i + f.size]
                            for f, i in zip(description.param_fields(arm),

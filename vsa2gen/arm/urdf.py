@@ -61,12 +61,29 @@ def c_name(name: str) -> str:
 
 # ---- rigid-body helpers (homogeneous 4x4 transforms, numpy) ----
 
+# URDFs print quarter turns to a few decimals (ur_description: rpy = 1.570796325, 1.8e-9 rad short
+# of pi/2), so their rotations carry entries of 1e-9 where the design has exact zeros. Rotations
+# within this of a signed permutation are taken as that permutation: the DH structure then folds
+# (alpha and theta_offset exact quarter turns) instead of carrying products of the noise into
+# the C (as VSA2_R(6.7e-50) constants, which float cannot represent).
+QUARTER_TURN_TOL = 1e-8
+
+
+def _origin(T: Any) -> np.ndarray:
+    """A URDF origin (4x4 or None) with a rotation near a signed permutation made exact."""
+    T = np.eye(4) if T is None else np.array(T, float)
+    R = T[:3, :3]
+    exact = np.round(R)
+    if np.all(np.abs(R - exact) < QUARTER_TURN_TOL) and np.allclose(np.abs(exact).sum(axis=0), 1.0):
+        T[:3, :3] = exact
+    return T
+
 def _inertial(link: Any) -> tuple[float, np.ndarray, np.ndarray]:
     """(mass [kg], centre of mass (3,), inertia about it (3, 3)) in the link frame."""
     ine = link.inertial
     if ine is None or not ine.mass:
         return 0.0, np.zeros(3), np.zeros((3, 3))
-    T = np.eye(4) if ine.origin is None else np.asarray(ine.origin, float)
+    T = _origin(ine.origin)
     I = np.zeros((3, 3)) if ine.inertia is None else np.asarray(ine.inertia, float)
     R = T[:3, :3]
     return float(ine.mass), T[:3, 3].copy(), R @ I @ R.T
@@ -116,7 +133,7 @@ def _chain(robot: Any, where: str) -> tuple[list[Any], dict[str, np.ndarray], di
     while stack:
         name = stack.pop()
         for j in children.get(name, []):
-            T = np.eye(4) if j.origin is None else np.asarray(j.origin, float)
+            T = _origin(j.origin)
             pose[j.child] = pose[name] @ T
             if j.type == "fixed":
                 owner[j.child] = owner[name]
