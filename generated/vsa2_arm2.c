@@ -4828,11 +4828,13 @@ int vsa2_arm2_robust_aux(const vsa2_arm2_params *p, const vsa2_real km[4], const
                          const vsa2_real tj[6], const vsa2_real phi0[4], vsa2_real tau_out[4],
                          vsa2_real phi_out[4], vsa2_real ff_out[6], unsigned int *limited)
 {
-    /* Results in locals, written out last: outputs may overlap inputs. */
+    /* Results in locals, written out last: outputs may overlap inputs. Zeroed: gcc cannot see
+     * that the error paths never read what the kernels did not write. */
     vsa2_real pv[VSA2_ARM2_NP];
-    vsa2_real ph[4], dph[4], ddph[4], comp[4], J[8];
-    vsa2_real margin[4], margin0[4], ff[6];
-    vsa2_real tau[4], phi[4];
+    vsa2_real ph[4] = {VSA2_R(0.0)}, dph[4] = {VSA2_R(0.0)}, ddph[4] = {VSA2_R(0.0)};
+    vsa2_real comp[4] = {VSA2_R(0.0)}, J[8] = {VSA2_R(0.0)};
+    vsa2_real margin[4] = {VSA2_R(0.0)}, margin0[4] = {VSA2_R(0.0)}, ff[6] = {VSA2_R(0.0)};
+    vsa2_real tau[4] = {VSA2_R(0.0)}, phi[4] = {VSA2_R(0.0)};
     unsigned int lim_mask = 0u;
     int j;
     int rc = (km && lim && x && qd && sd && tj && phi0 && tau_out && phi_out && ff_out && limited)

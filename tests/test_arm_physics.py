@@ -29,9 +29,10 @@ def lib2(arm2: description.Arm) -> library.ArmLibrary:
 
 def variant(arm: description.Arm) -> description.Arm:
     """arm2 with an off-axis centre of mass on both links and motor friction, so that no term
-    of the general planar formulas is zero."""
+    of the general planar formulas is zero; link friction Dq = 1 (the bounds below were measured
+    with it: the printed 100 of arms/arm2.toml makes ddq a difference of large terms)."""
     links = tuple(description.Link(a=l.a, m=l.m, com=(l.com[0], 0.01 * (j + 1)), inertia=l.inertia,
-                                   vsa=description.Vsa(l.vsa.r_over_l, l.vsa.k, l.vsa.B, 0.3, l.vsa.Dq))
+                                   vsa=description.Vsa(l.vsa.r_over_l, l.vsa.k, l.vsa.B, 0.3, 1.0))
                   for j, l in enumerate(arm.links))
     return arm.replace(links=links, gravity=(9.81, 1.5))
 
