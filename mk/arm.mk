@@ -1,5 +1,5 @@
 # N-dof arm targets (docs/arm.md). Included by the Makefile (-include mk/*.mk).
-.PHONY: arm-figures arm-perf
+.PHONY: arm-figures arm-perf arm-scale
 
 # The arm2-collision closed loop in both precisions: results/arm/{f64,f32}/arm2-collision.{json,png}
 arm-figures: $(STAMP) ## arm2-collision closed loop in both precisions into results/arm/
@@ -9,3 +9,8 @@ arm-figures: $(STAMP) ## arm2-collision closed loop in both precisions into resu
 # Operation counts and generation times against N (planar N = 1..4 and the DH arm3)
 arm-perf: $(STAMP) ## operation counts and generation times of the N-dof arm against N
 	$(PY) -m vsa2gen.arm.perf 4
+
+# Robust law against N = 1..6 (planar, DH = UR5 joints 1..N, the UR5 URDF): generation time, operation
+# counts, Cortex-M4F float cross-compile time and .text (docs/arm.md).
+arm-scale: $(STAMP) ## robust-law code size and generation/cross-compile time for N = 1..6 (M4F float)
+	$(PY) -m vsa2gen.arm.perf --scale
