@@ -210,7 +210,7 @@ def test_one_link_arm_is_the_1dof_robust_law() -> None:
     p1 = params.Params()
     arm = description.Arm(name="one", kind="planar", gravity=(p1.mgd / (m * d), 0.0), links=(description.Link(
         a=0.1, m=m, com=(d, 0.0), inertia=(p1.M - m * d * d,),
-        vsa=description.Vsa(r_over_l=p1.r_over_l, k=p1.k, B=p1.B, D=p1.D, Dq=p1.Dq)),))
+        vsa=description.Vsa(r_over_l=p1.r_over_l, k1=p1.k1, k2=p1.k2, B=p1.B, D=p1.D, Dq=p1.Dq)),))
     one = compiled.load("f64")
     rng = np.random.default_rng(3)
     fns = {k.name: k.function for k in derive.kernels(arm)}
@@ -279,7 +279,7 @@ def test_arm2_free_motion_with_printed_link_friction() -> None:
     sd = np.array([2000.0, 2000.0, 0, 0, 0, 0])
     one = compiled.load("f64")
     v = arm.links[0].vsa
-    pre = _preload(one, params.Params(r_over_l=v.r_over_l, k=v.k, B=v.B, D=v.D, Dq=v.Dq), 2000.0)
+    pre = _preload(one, params.Params(r_over_l=v.r_over_l, k1=v.k1, k2=v.k2, B=v.B, D=v.D, Dq=v.Dq), 2000.0)
     x = np.concatenate([np.full(n, pre), np.full(n, -pre), np.zeros(4 * n)])
     phi = x[:2 * n] - np.tile(x[2 * n:3 * n], 2)
     worst = 0.0

@@ -83,7 +83,7 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR,
         "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),
         "lu_ops": lu_ops(2 * n),
         "laws": laws,
-        **{f"{f.name.lower()}_offset": f.offset for f in fields if f.name in ("B", "D", "k")},
+        **{f"{f.name.lower()}_offset": f.offset for f in fields if f.name in ("B", "D", "k1", "k2")},
         "rl_offset": next(f.offset for f in fields if f.name == "r_over_l"),
     }
     env = core.environment()

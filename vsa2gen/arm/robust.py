@@ -48,16 +48,16 @@ class ArmRobust:
 
 def joint_function(geometry: Geometry = VSA2_FOUR_BAR) -> ca.Function:
     """One joint's part of the law, the same for every joint (emitted once, called N times):
-    (jp = (r_over_l, k, D), xj = (theta1, theta2, q, dtheta1, dtheta2), phi0[2], u = (tau*, dtau*,
+    (jp = (r_over_l, k1, k2, D), xj = (theta1, theta2, q, dtheta1, dtheta2), phi0[2], u = (tau*, dtau*,
     ddtau*) + tj, sd[3]) -> (phi[2], dphi[2], ddphi[2], comp[2], J[4] row-major, margin[2], margin0[2]):
     robust.inverse_map from phi0, the spring compensation D dtheta_i + 2 T(phi_i) at the measured
     deflections, the spring domain margins at both."""
-    jp, xj, phi0 = ca.SX.sym("jp", 3), ca.SX.sym("xj", 5), ca.SX.sym("phi0", 2)
+    jp, xj, phi0 = ca.SX.sym("jp", 4), ca.SX.sym("xj", 5), ca.SX.sym("phi0", 2)
     u, sd = ca.SX.sym("u", 3), ca.SX.sym("sd", 3)
-    rl, k, D = jp[0], jp[1], jp[2]
-    sides0 = tuple(spring(geometry, phi0[i], {"r_over_l": rl}, k) for i in range(2))
+    rl, ks, D = jp[0], (jp[1], jp[2]), jp[3]
+    sides0 = tuple(spring(geometry, phi0[i], {"r_over_l": rl}, ks[i]) for i in range(2))
     phi, dphi, ddphi, J = inverse_map(static_map(sides0), phi0, u, sd)
-    sides = tuple(spring(geometry, xj[i] - xj[2], {"r_over_l": rl}, k) for i in range(2))
+    sides = tuple(spring(geometry, xj[i] - xj[2], {"r_over_l": rl}, ks[i]) for i in range(2))
     comp = ca.vertcat(*[D * xj[3 + i] + 2 * sides[i].T for i in range(2)])
     return ca.Function("joint", [jp, xj, phi0, u, sd],
                        [phi, dphi, ddphi, comp, ca.reshape(J.T, 4, 1), ca.vertcat(sides[0].margin, sides[1].margin),
@@ -75,7 +75,7 @@ def build(arm: Arm, P: dict, x: ca.SX, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca
     ff = feedforward(arm, P, qd)
     u = ff + tj
     jf = joint_function(geometry)
-    per = [jf(ca.vertcat(P["r_over_l"][j], P["k"][j], P["D"][j]), x[j::n][:5], ca.vertcat(phi0[j], phi0[n + j]),
+    per = [jf(ca.vertcat(P["r_over_l"][j], P["k1"][j], P["k2"][j], P["D"][j]), x[j::n][:5], ca.vertcat(phi0[j], phi0[n + j]),
               u[j::n], sd[j::n]) for j in range(n)]
     sides = lambda o: ca.vertcat(*[per[j][o][0] for j in range(n)], *[per[j][o][1] for j in range(n)])  # noqa: E731
     return ArmRobust(phi=sides(0), dphi=sides(1), ddphi=sides(2), comp=sides(3),
