@@ -1,5 +1,5 @@
 # N-dof arm targets (docs/arm.md). Included by the Makefile (-include mk/*.mk).
-.PHONY: arm-figures arm-perf arm-scale
+.PHONY: arm-figures arm-perf arm-scale arm-m4f
 
 # The arm2-collision closed loop in both precisions: results/arm/{f64,f32}/arm2-collision.{json,png}
 arm-figures: $(STAMP) ## arm2-collision closed loop in both precisions into results/arm/
@@ -14,3 +14,8 @@ arm-perf: $(STAMP) ## operation counts and generation times of the N-dof arm aga
 # counts, Cortex-M4F float cross-compile time and .text (docs/arm.md).
 arm-scale: $(STAMP) ## robust-law code size and generation/cross-compile time for N = 1..6 (M4F float)
 	$(PY) -m vsa2gen.arm.perf --scale
+
+# Instructions per call of the UR5's robust law and residual step on the Cortex-M4F (float) and
+# M7 (double) under QEMU (docs/arm.md); ARM=FILE for another arm (URDF or TOML).
+arm-m4f: $(STAMP) ## instructions per call of an arm's robust law on Cortex-M4F/M7 (QEMU)
+	$(PY) -m vsa2gen.arm.m4f $(ARM)
