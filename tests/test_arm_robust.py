@@ -303,3 +303,22 @@ def _rk4(f, x: np.ndarray, h: float) -> np.ndarray:
 def _preload(one: compiled.Library, p1: params.Params, sigma: float) -> float:
     from vsa2gen.arm.scenario import symmetric_preload
     return symmetric_preload(one, p1, sigma)
+
+
+def test_generate_laws_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--laws picks the laws; the default is robust alone from N = 3 (the UR5) and both below."""
+    from vsa2gen import cli
+    assert cli.main(["generate", "--urdf", str(ARMS / "ur5.urdf"), "--out", str(tmp_path)]) == 0
+    h = (tmp_path / "vsa2_ur5.h").read_text()
+    assert "vsa2_ur5_robust_aux(" in h and "vsa2_ur5_inverse_dynamics(" in h and "vsa2_ur5_track(" not in h
+    assert cli.main(["generate", "--arm", str(render.arm_file("arm2")), "--out", str(tmp_path),
+                     "--laws", "paper"]) == 0
+    h = (tmp_path / "vsa2_arm2.h").read_text()
+    assert "vsa2_arm2_track(" in h and "vsa2_arm2_robust(" not in h
+    capsys.readouterr()
+    assert cli.main(["generate", "--arm", str(render.arm_file("arm2")), "--out", str(tmp_path),
+                     "--laws", "robust,fast"]) == 2
+    assert "laws = robust,fast is invalid: must be one or both of robust, paper" in capsys.readouterr().err
+    assert cli.main(["generate", "--laws", "robust"]) == 2
+    assert "--laws applies only with --arm FILE or --urdf FILE" in capsys.readouterr().err
+    assert derive.default_laws(_arm("arm3")) == ("robust",) and derive.default_laws(_arm("arm2")) == derive.LAWS
