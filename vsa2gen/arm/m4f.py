@@ -126,7 +126,7 @@ def count(arm: description.Arm, target: str = "m4f") -> dict[str, int]:
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
-    path = Path(args[0]) if args else (repo_root() or Path(".")) / "arms" / "ur5.urdf"
+    path = Path(args[0]) if args else render.arm_file("arm2").parent / "ur5.urdf"
     arm = _load(path)
     for target in TARGETS:
         c = count(arm, target)

@@ -22,7 +22,7 @@ from typing import Sequence
 from .. import render as core
 from ..compiled import STRICT_CFLAGS
 from ..emit import CodegenConfig
-from ..paths import generated_dir, repo_root
+from ..paths import generated_dir
 from . import derive, description, render, urdf
 
 M4F_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-DVSA2_SINGLE_PRECISION",
@@ -37,7 +37,7 @@ def planar(n: int) -> description.Arm:
 
 def ur5(n: int = 6) -> description.Arm:
     """The UR5 of arms/ur5.urdf, or its first n joints."""
-    arm = urdf.load((repo_root() or Path(__file__).resolve().parents[2]) / "arms" / "ur5.urdf")
+    arm = urdf.load(render.arm_file("arm2").parent / "ur5.urdf")   # arms/ of the checkout or the package
     return arm if n == 6 else arm.replace(name=f"ur5_{n}", links=arm.links[:n])
 
 
