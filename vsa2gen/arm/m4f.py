@@ -52,16 +52,24 @@ int main(void)
         x[j] = q + VSA2_R(0.5);
         x[{n} + j] = q - VSA2_R(0.5);
         x[{n2} + j] = q;
-        x[{n3} + j] = x[{n4} + j] = x[{n5} + j] = VSA2_R(0.2);
+        x[{n3} + j] = x[{n4} + j] = x[{n5} + j] = VSA2_R(0.002);
         qd[j] = q;
-        qd[{n} + j] = VSA2_R(0.2);
-        qd[{n2} + j] = qd[{n3} + j] = qd[{n4} + j] = VSA2_R(0.1);
-        sd[j] = VSA2_R(3000.0);
+        /* Slow: the paper's VSA-II delivers about 100 N mm at this stiffness, a UR5 link needs
+         * thousands to accelerate (the count does not depend on the values, only on the path). */
+        qd[{n} + j] = VSA2_R(0.002);
+        qd[{n2} + j] = qd[{n3} + j] = qd[{n4} + j] = VSA2_R(0.001);
+        sd[j] = VSA2_R(508.67); /* the device stiffness at phi = +-0.5 of the paper's springs */
         sd[{n} + j] = sd[{n2} + j] = VSA2_R(0.0);
         tj[j] = tj[{n} + j] = tj[{n2} + j] = VSA2_R(0.0);
         phi0[j] = VSA2_R(0.5);
         phi0[{n} + j] = VSA2_R(-0.5);
         kI[j] = VSA2_R(1000.0);
+    }}
+    /* Without gravity, so that the feedforward stays within what the springs deliver and the law
+     * takes its free (unlimited) path: the paper's VSA-II cannot hold a UR5 (docs/arm.md). The
+     * operations are the same with gravity; it is a run-time parameter. */
+    for (j = 0; j < (int)(sizeof p.gravity / sizeof p.gravity[0]); ++j) {{
+        p.gravity[j] = VSA2_R(0.0);
     }}
     rc |= {prefix}_observer_init(&o, &p, kI, VSA2_R(1e-3), x);
     for (k = 0; k < {calls}; ++k) {{
