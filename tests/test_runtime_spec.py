@@ -21,6 +21,7 @@ import pytest
 from vsa2gen import compiled, runtime, runtime_spec
 from vsa2gen.params import ALL_PARAMS, PAPER, PRESETS, REFERENCE_FIELDS
 from vsa2gen.paths import repo_root
+from vsa2gen.spec import ParamSpec
 
 ROOT = repo_root()
 CC = shutil.which("cc") or shutil.which("gcc")
@@ -38,12 +39,17 @@ NEW_FIELDS = (f'    ConfigField("x_test", "real", {ID1}, "spec propagation test"
 
 # -- the table itself --------------------------------------------------------------------------
 
+# The ids of 0.2.0 (ABI): they never change; fields added since take ids after them.
+ABI_IDS = {"params": 1, "ref": 2, "dt": 3, "kq": 4, "ks": 5, "kr": 6, "kR": 7, "kI": 8, "r_coll": 9,
+           "r_filter_hz": 10, "sigma_react": 11, "t_drop": 12, "tau_max": 13, "phi_guard": 14,
+           "guard_omega": 15, "reaction_enabled": 16, "x0": 17, "law": 18, "km": 19, "phi_lim": 20,
+           "retract": 21, "t_retract": 22, "t_start": 23, "safe_damping": 24, "safe_rate": 25}
+
+
 def test_ids_are_the_abi() -> None:
     ids = {n: i for i, (n, _) in runtime.CONFIG_FIELDS.items()}
-    assert ids == {"params": 1, "ref": 2, "dt": 3, "kq": 4, "ks": 5, "kr": 6, "kR": 7, "kI": 8, "r_coll": 9,
-                   "r_filter_hz": 10, "sigma_react": 11, "t_drop": 12, "tau_max": 13, "phi_guard": 14,
-                   "guard_omega": 15, "reaction_enabled": 16, "x0": 17, "law": 18, "km": 19, "phi_lim": 20,
-                   "retract": 21, "t_retract": 22, "t_start": 23, "safe_damping": 24, "safe_rate": 25}
+    assert {n: ids.get(n) for n in ABI_IDS} == ABI_IDS
+    assert all(i > max(ABI_IDS.values()) for n, i in ids.items() if n not in ABI_IDS)
     text = (ROOT / "generated" / "vsa2_runtime_config.h").read_text() if ROOT else ""
     assert "VSA2_CFG_KR_GAIN = 7," in text and "VSA2_CFG_X0 = 17," in text and "VSA2_LAW_ROBUST = 1" in text
 
@@ -88,6 +94,15 @@ def rl(request):
 def fwtools_elements() -> list[str]:
     return [m for m, _, _ in runtime_spec.elements(runtime_spec.RUNTIME_CONFIG, [p.name for p in ALL_PARAMS],
                                                    REFERENCE_FIELDS)]
+
+
+def test_element_list_covers_the_struct(rl) -> None:
+    """The elements (and so the copy, clear, finiteness check and replay) account for every byte of
+    vsa2_runtime_config: reals times sizeof(vsa2_real) plus ints times sizeof(int)."""
+    kinds = [k for _, k, _ in runtime_spec.elements(runtime_spec.RUNTIME_CONFIG, [p.name for p in ALL_PARAMS],
+                                                    REFERENCE_FIELDS)]
+    size = kinds.count("real") * rl.ffi.sizeof(rl.real) + kinds.count("int") * rl.ffi.sizeof("int")
+    assert size == rl.ffi.sizeof("vsa2_runtime_config")
 
 
 def _c_values(c) -> list[float]:
@@ -296,3 +311,12 @@ def test_every_field_is_in_the_docs_table() -> None:
     table = table[:table.index("\n\n")]
     named = {n for row in table.splitlines()[2:] for n in re.findall(r"`(\w+)`", row.split("|")[1])}
     assert named == {f.name for f in runtime_spec.RUNTIME_CONFIG} | {o.name for o in runtime_spec.OTHER_IDS}
+
+
+def test_defaults_of_another_geometrys_parameters() -> None:
+    """A parameter the default Params lacks (a geometry of its own) takes its ParamSpec default;
+    the four-bar's come from params.PAPER."""
+    specs = [ParamSpec("r_over_l", "R/L", "", 1.0, default=9.0), ParamSpec("zz", "toy", "", default=3.0)]
+    got = dict(runtime_spec.default_elements(runtime_spec.RUNTIME_CONFIG, specs, ["q_init"]))
+    assert got["params.r_over_l"] == "VSA2_R(1.75)" and got["params.zz"] == "VSA2_R(3.0)"
+    assert got["ref.q_init"] == "VSA2_R(0.0)" and "dt" not in got and got["law"] == "VSA2_LAW_PAPER"
