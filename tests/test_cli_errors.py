@@ -61,8 +61,8 @@ def test_unknown_option_of_a_subcommand_shows_its_usage(capsys) -> None:
 
 @pytest.mark.parametrize("argv, want", [
     (["--bogus"], "vsa2gen: error: unrecognized arguments: --bogus; a command is required: "
-                  "generate, bench, simulate, campaign"),
-    ([], "vsa2gen: error: a command is required: generate, bench, simulate, campaign"),
+                  "generate, bench, simulate, campaign, identify, excite"),
+    ([], "vsa2gen: error: a command is required: generate, bench, simulate, campaign, identify, excite"),
 ])
 def test_top_level_errors_name_the_commands(capsys, argv: list[str], want: str) -> None:
     lines = _error(capsys, argv)

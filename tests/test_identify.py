@@ -1,4 +1,4 @@
-"""`vsa2gen identify` / `vsa2gen excite` (issue 20): the estimator on simulated devices of the
+"""`vsa2gen identify` / `vsa2gen excite`: the estimator on simulated devices of the
 independent plant (vsa2gen/sim: 14-bit encoders, noisy torques), its parts against closed forms, the
 parameter file and every bad log. The 200-device study is `make identify-accuracy` (docs/identify.md);
 here a few devices with 10 s logs."""

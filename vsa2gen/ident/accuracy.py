@@ -1,6 +1,6 @@
 """The accuracy study of docs/identify.md: `vsa2gen identify` on simulated devices.
 
-Each device differs from the nominal preset in every parameter (excite.random_device: issue 20's
+Each device differs from the nominal preset in every parameter (excite.random_device: the calibration
 acceptance ranges), records the default excitation plan (20 s at 1 kHz, 14-bit encoders, torque
 noise 1 N mm) on the independent plant and is fitted from the preset. Per parameter: the largest
 and the rms relative error, the rms z-score (error / reported stddev) and the coverage, the share
@@ -19,7 +19,7 @@ import numpy as np
 from ..params import Params, preset
 from . import excite, fit
 
-# Targets of issue 20 (relative error bounds; D has none).
+# Accuracy targets of the calibration (relative error bounds; D has none).
 TARGETS = {"r_over_l": 0.01, "k1": 0.01, "k2": 0.01, "B": 0.03, "Dq": 0.03, "mgd": 0.03, "M": 0.10}
 
 
@@ -133,7 +133,7 @@ if __name__ == "__main__":
 
 
 def closed_loop(devices: int = 3, seed: int = 2026, rate_hz: float = 10_000.0) -> dict:
-    """The control laws with identified parameters on the devices they were identified on (issue 20):
+    """The control laws with identified parameters on the devices they were identified on:
     the robust law on `devices` random devices (free motion on the paper's reference: max |q - q_d| and
     max |sigma - sigma_d| / sigma_d, against the same with the preset's model), and the paper's law
     at rate_hz on the device of Figs. 15-17 (the preset with springs +5 % / -5 %) that its preset model,

@@ -167,7 +167,7 @@ def record(pl: Plan, device: Params, rec: Recorder = Recorder(), seed: int = 0, 
 
 
 def random_device(rng: np.random.Generator, nominal: Params) -> Params:
-    """A device that differs from `nominal` in every parameter (issue 20's acceptance): r_over_l
+    """A device that differs from `nominal` in every parameter (the calibration's acceptance): r_over_l
     +-3 %, k1 and k2 +-10 % independently, B, M, Dq, mgd +-20 %, D uniform in [0, 1]."""
     u = lambda a: float(rng.uniform(1 - a, 1 + a))  # noqa: E731
     return nominal.replace(r_over_l=nominal.r_over_l * u(0.03), k1=nominal.k1 * u(0.1), k2=nominal.k2 * u(0.1),
