@@ -2,6 +2,10 @@
  * vsa2 online reference generator (hand-written). See vsa2_plan.h for the API and
  * docs/runtime.md ("Commands") for the design and its measured properties.
  *
+ * A part of vsa2_runtime.c, which includes it (one translation unit, so that the step's evaluation
+ * inlines into vsa2_step); it also compiles alone, for a firmware that wants only the generator
+ * (and for tests/test_plan.py). Builds that take every source of c_runtime/ leave it out: it is in the runtime.
+ *
  * Planning builds a list of (duration, snap) pieces, nested by order:
  *   pl_l2  acceleration change (a0, j0) -> (a1, 0)      closed form
  *   pl_l3  velocity change (v0, a0, j0) -> (v1, 0, 0)    peak acceleration by pl_root
@@ -768,13 +772,10 @@ int vsa2_plan_command(vsa2_plan *p, uint64_t k, vsa2_real q, vsa2_real dq, vsa2_
     return VSA2_OK;
 }
 
-int vsa2_plan_eval(vsa2_plan *p, uint64_t k, vsa2_real qd[5], vsa2_real sd[3])
+/* The per-step part of vsa2_plan_eval, without its checks: also the runtime's entry (vsa2_runtime.c
+ * includes this file as a part and owns its plan). */
+static void pl_step(vsa2_plan *p, uint64_t k, vsa2_real qd[5], vsa2_real sd[3])
 {
-    if (!p || !qd || !sd || p->ready != PL_READY) {
-        vsa2_zero(qd, 5);
-        vsa2_zero(sd, 3);
-        return VSA2_E_RANGE;
-    }
     if (k >= p->k_watchdog || k >= p->k_edge) { /* rare: plans a stop (the step's only planning) */
         if (k >= p->k_watchdog) {
             p->stale = 1;
@@ -784,5 +785,15 @@ int vsa2_plan_eval(vsa2_plan *p, uint64_t k, vsa2_real qd[5], vsa2_real sd[3])
     }
     pl_eval_q(p, &p->i, k, qd);
     pl_eval_s(p, &p->is, k, sd);
+}
+
+int vsa2_plan_eval(vsa2_plan *p, uint64_t k, vsa2_real qd[5], vsa2_real sd[3])
+{
+    if (!p || !qd || !sd || p->ready != PL_READY) {
+        vsa2_zero(qd, 5);
+        vsa2_zero(sd, 3);
+        return VSA2_E_RANGE;
+    }
+    pl_step(p, k, qd, sd);
     return VSA2_OK;
 }

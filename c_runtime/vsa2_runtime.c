@@ -11,6 +11,10 @@
 #define VSA2_INTERNAL /* the shared helpers of vsa2.h: vsa2_all_finite, vsa2_zero, vsa2_put */
 #include "vsa2_runtime.h"
 
+/* The reference generator of VSA2_REF_COMMAND, as a part of this translation unit: its per-step
+ * evaluation (pl_step) inlines into vsa2_step. */
+#include "vsa2_plan.c"
+
 #ifdef VSA2_SINGLE_PRECISION
 #define RT_FABS fabsf
 #define RT_EXP expf
@@ -94,6 +98,7 @@ static void rt_zero(vsa2_runtime *rt_)
     rt->detected = 0;
     rt->fault_rc = VSA2_OK;
     rt->ready = 0u;
+    pl_zero(&rt_->plan);
 }
 
 /* The range rules that are logic (vsa2gen/runtime_spec.py names them; the generated
@@ -193,6 +198,16 @@ static int rt_rule_ref(const vsa2_runtime_config *c, rt_derived *d)
 static int rt_rule_sigma_react(const vsa2_runtime_config *c, rt_derived *d)
 {
     return RT_RANGE(c->sigma_react > d->sigma_min && c->sigma_react < d->sigma_hi);
+}
+
+static int rt_rule_reference(const vsa2_runtime_config *c)
+{
+    return RT_RANGE(c->reference == VSA2_REF_PROFILE || c->reference == VSA2_REF_COMMAND);
+}
+
+static int rt_rule_q_range(const vsa2_runtime_config *c)
+{
+    return RT_RANGE(c->q_range[0] < c->q_range[1]);
 }
 
 /* safe_damping dt <= B: the sampled damping of a free motor, 1 - safe_damping dt / B per step,
@@ -296,6 +311,35 @@ static void rt_guard_constants(vsa2_runtime *rt)
     rt->guard[RT_G_INV_M] = VSA2_R(1.0) / rt->cfg.params.M;
 }
 
+/* VSA2_REF_COMMAND: the generator holds the measured state, q and the device stiffness
+ * 2 (sigma(phi1) + sigma(phi2)), until the first command; commanded stiffnesses must lie in the
+ * interval sigma_react must lie in (d). */
+static int rt_plan_init(vsa2_plan *p, const vsa2_runtime_config *c, const rt_derived *d, const vsa2_real x[6])
+{
+    vsa2_plan_limits lim;
+    vsa2_real s1[VSA2_NSPRING], s2[VSA2_NSPRING];
+    int rc = vsa2_spring(&c->params, x[0] - x[2], s1);
+    if (rc == VSA2_OK) {
+        rc = vsa2_spring(&c->params, x[1] - x[2], s2);
+    }
+    if (rc != VSA2_OK) {
+        return rc;
+    }
+    lim.v_max = c->v_max;
+    lim.a_max = c->a_max;
+    lim.j_max = c->j_max;
+    lim.s_max = c->s_max;
+    lim.sigma_rate_max = c->sigma_rate_max;
+    lim.sigma_acc_max = c->sigma_acc_max;
+    lim.q_range[0] = c->q_range[0];
+    lim.q_range[1] = c->q_range[1];
+    lim.sigma_range[0] = d->sigma_min;
+    lim.sigma_range[1] = d->sigma_hi;
+    lim.t_watchdog = c->t_watchdog;
+    lim.dt = c->dt;
+    return vsa2_plan_init(p, &lim, 0u, x[2], VSA2_R(2.0) * (s1[2] + s2[2]));
+}
+
 int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vsa2_real x0[6])
 {
     /* Local copies first: cfg and x0 may point into *rt (re-init from its own fields), which
@@ -330,6 +374,13 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
         rt_zero(rt);
         return rc;
     }
+    if (c.reference == VSA2_REF_COMMAND) {
+        rc = rt_plan_init(&rt->plan, &c, &d, x);
+        if (rc != VSA2_OK) {
+            rt_zero(rt);
+            return rc;
+        }
+    }
     rt_copy_config(&rt->cfg, &c);
     rt->lp_alpha = d.lp_alpha;
     rt_guard_constants(rt);
@@ -339,12 +390,9 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
     return VSA2_OK;
 }
 
-/* k as a real without a 64-bit conversion routine (the library calls nothing but libm):
- * two 32-bit halves, each converted by one instruction on an FPU. */
-static vsa2_real rt_steps_real(uint64_t k)
-{
-    return (vsa2_real)(uint32_t)(k >> 32) * VSA2_R(4294967296.0) + (vsa2_real)(uint32_t)k;
-}
+/* k as a real without a 64-bit conversion routine (the library calls nothing but libm): the
+ * generator's pl_steps_real, two 32-bit halves, each converted by one instruction on an FPU. */
+#define rt_steps_real pl_steps_real
 
 /* Stiffness reference after detection: quintic smoothstep from sigma_start to sigma_react
  * over t_drop (zero first and second derivative at both ends, monotone, never past either end). */
@@ -451,6 +499,20 @@ static void rt_residual(vsa2_runtime *rt, vsa2_real r, uint64_t k, vsa2_real q)
     }
 }
 
+/* The free-motion reference at step k (t = k dt): the profile (18), or the commanded motion's
+ * generator (which sets VSA2_FAULT_STALE while its watchdog holds the reference at rest). */
+static int rt_reference(vsa2_runtime *rt, uint64_t k, vsa2_real t)
+{
+    if (rt->cfg.reference == VSA2_REF_COMMAND) {
+        pl_step(&rt->plan, k, rt->qd, rt->sd);
+        if (rt->plan.stale) {
+            rt->faults |= VSA2_FAULT_STALE;
+        }
+        return VSA2_OK;
+    }
+    return vsa2_rt_reference(&rt->cfg.ref, t, rt->qd, rt->sd);
+}
+
 /* Bumpless start of the robust law: at step 0 the measured link position and the model's joint
  * torque and stiffness at the measured deflections generally differ from the reference's (an arm
  * not on the reference, model errors): the differences are handed to the law as offsets that fade
@@ -464,8 +526,9 @@ static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
     if (rc == VSA2_OK) {
         rc = vsa2_spring(p, x[1] - x[2], s2);
     }
-    if (rc == VSA2_OK) {
-        rc = vsa2_reference(&rt->cfg.ref, t, rt->qd, rt->sd);
+    if (rc == VSA2_OK) { /* the profile's checked entry point, as before commands existed */
+        rc = rt->cfg.reference == VSA2_REF_COMMAND ? rt_reference(rt, 0u, t)
+                                                   : vsa2_reference(&rt->cfg.ref, t, rt->qd, rt->sd);
     }
     if (rc == VSA2_OK) {
         rt->start_off[0] = x[2] - rt->qd[0];
@@ -550,7 +613,7 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
         }
         return rc;
     }
-    rc = vsa2_rt_reference(&c->ref, t, rt->qd, rt->sd);
+    rc = rt_reference(rt, k, t);
     if (rc == VSA2_OK && RT_IS_ROBUST(c) && k != 0u) {
         /* Robust law: the observer first, with its own momentum kernel (about 120 M4F instructions),
          * so that the step that switches evaluates the robust law once, on the retract path: the
@@ -751,4 +814,21 @@ int vsa2_runtime_telemetry(const vsa2_runtime *rt, vsa2_telemetry *out)
     out->steps = ok ? rt->steps : 0u;
     out->k_detect = ok && rt->detected ? rt->k_detect : 0u;
     return ok ? VSA2_OK : VSA2_E_RANGE;
+}
+
+int vsa2_runtime_command(vsa2_runtime *rt, const vsa2_command *cmd)
+{
+    int rc;
+    if (!rt || !cmd || rt->ready != RT_READY) {
+        return VSA2_E_RANGE;
+    }
+    if (rt->cfg.reference != VSA2_REF_COMMAND || rt->mode != VSA2_MODE_TRACK) {
+        return VSA2_E_MODE;
+    }
+    /* Planned now, from the reference's state at the next step (rt->steps), which starts it. */
+    rc = vsa2_plan_command(&rt->plan, rt->steps, cmd->q, cmd->dq, cmd->sigma);
+    if (rc == VSA2_OK) {
+        rt->faults &= ~(unsigned int)VSA2_FAULT_STALE;
+    }
+    return rc;
 }

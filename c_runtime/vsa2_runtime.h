@@ -43,7 +43,8 @@
 #include <stdint.h>
 
 #include "vsa2.h"
-#include "vsa2_runtime_config.h" /* vsa2_runtime_config, VSA2_CFG_*, VSA2_LAW_* (generated) */
+#include "vsa2_plan.h"           /* vsa2_plan: the online reference generator of VSA2_REF_COMMAND */
+#include "vsa2_runtime_config.h" /* vsa2_runtime_config, VSA2_CFG_*, VSA2_LAW_*, VSA2_REF_* (generated) */
 
 #ifdef __cplusplus
 extern "C" {
@@ -57,6 +58,7 @@ extern "C" {
 #define vsa2_step                   VSA2_LINK_NAME(step)
 #define vsa2_step_applied           VSA2_LINK_NAME(step_applied)
 #define vsa2_runtime_telemetry      VSA2_LINK_NAME(runtime_telemetry)
+#define vsa2_runtime_command        VSA2_LINK_NAME(runtime_command)
 
 /* vsa2gen:api-begin (this block is also the cffi declaration; keep it free of macros) */
 /* The configuration vsa2_runtime_config, its VSA2_CFG_* field ids and VSA2_LAW_* values are in
@@ -65,9 +67,23 @@ enum { VSA2_MODE_TRACK = 0, VSA2_MODE_REACT = 1, VSA2_MODE_FAULT = 2 };
 
 /* Fault bits, latched until vsa2_runtime_init. NONFINITE, RANGE, SINGULAR are fatal (mode FAULT);
  * SATURATED (a torque was clipped to tau_max), GUARD (the deflection guard changed a torque) and
- * LIMITED (the robust law's deflection band limited the joint torque) are not. */
+ * LIMITED (the robust law's deflection band limited the joint torque) are not. STALE (commanded
+ * motion: no command for t_watchdog, the reference came to rest) is not fatal either and, unlike
+ * the others, is cleared by the next accepted vsa2_runtime_command. */
 enum { VSA2_FAULT_NONFINITE = 1, VSA2_FAULT_RANGE = 2, VSA2_FAULT_SINGULAR = 4, VSA2_FAULT_SATURATED = 8,
-       VSA2_FAULT_GUARD = 16, VSA2_FAULT_LIMITED = 32 };
+       VSA2_FAULT_GUARD = 16, VSA2_FAULT_LIMITED = 32, VSA2_FAULT_STALE = 64 };
+
+/* Return code of vsa2_runtime_command for a runtime that takes no commands now: the configuration's
+ * reference is VSA2_REF_PROFILE, or the mode is VSA2_MODE_REACT or VSA2_MODE_FAULT (re-init from
+ * the measured state is the way back to commanded motion, docs/runtime.md "Commands"). */
+enum { VSA2_E_MODE = -4 };
+
+/* A target state for commanded motion: link position [rad], link velocity at arrival [rad/s] (0 for a
+ * goal at rest; the path's velocity for a streamed setpoint, followed as q + dq (t - t_command) once
+ * reached), device stiffness [torque/rad]. */
+typedef struct {
+    vsa2_real q, dq, sigma;
+} vsa2_command;
 
 /* Runtime state. Caller-allocated; fields are readable (telemetry), never to be written, except
  * `steps` by tests only: writing it after step 0 emulates a long uptime. */
@@ -87,6 +103,7 @@ typedef struct {
     vsa2_real retract_dir;    /* sign of r at detection: the robust retract moves q by retract_dir * retract */
     vsa2_real start_off[3];   /* robust law: link position, joint torque and stiffness mismatch at step 0
                                  (bumpless start) */
+    vsa2_plan plan;           /* VSA2_REF_COMMAND: the reference generator (vsa2_plan.h) */
     uint64_t steps;           /* steps run since init: the clock, t = steps dt (saturates) */
     uint64_t k_detect;        /* step index of the detection (valid when detected) */
     uint32_t safe_left;       /* steps of damping injection left in mode FAULT (0: zero torque) */
@@ -143,6 +160,17 @@ int vsa2_step_applied(vsa2_runtime *rt, const vsa2_real tau_applied[2]);
 /* Copies the telemetry of the last step; VSA2_E_RANGE (and *out zeroed) for a null or
  * uninitialised runtime. */
 int vsa2_runtime_telemetry(const vsa2_runtime *rt, vsa2_telemetry *out);
+
+/* Commanded motion (cfg.reference = VSA2_REF_COMMAND): a new target for the reference, callable
+ * between any two vsa2_step calls, at any rate, also while moving; the next step re-plans from the
+ * reference's own state (q_d .. d3q_d, sigma_d, dsigma_d continuous; d4q_d, ddsigma_d bounded), within
+ * v_max .. s_max, sigma_rate_max, sigma_acc_max. Codes, in this order: VSA2_E_RANGE for a null rt or
+ * cmd or an uninitialised runtime; VSA2_E_MODE for a profile reference or mode REACT or FAULT;
+ * VSA2_E_NONFINITE for a NaN/inf value; VSA2_E_RANGE for q outside q_range, |dq| > v_max, or sigma
+ * outside the stiffness the law can give (sigma_react's interval: 4 sigma(0) .. 4 sigma(phi_guard),
+ * the robust law 4 sigma(phi_lo) .. 4 sigma(phi_hi)). A refused command changes nothing. An accepted
+ * one clears VSA2_FAULT_STALE. */
+int vsa2_runtime_command(vsa2_runtime *rt, const vsa2_command *cmd);
 /* vsa2gen:api-end */
 
 #ifdef __cplusplus

@@ -89,12 +89,44 @@ typedef struct {
     vsa2_real safe_damping;
     /* motor rate below which the damping stops [rad/s]; > 0 */
     vsa2_real safe_rate;
+    /* free-motion reference: profile (18) of ref, fixed at init, or command (the
+       online generator: hold the state measured at init until
+       vsa2_runtime_command); 'profile' or 'command' (VSA2_REF_PROFILE,
+       VSA2_REF_COMMAND) */
+    int reference;
+    /* command reference: |dq_d| bound [rad/s]; > 0 */
+    vsa2_real v_max;
+    /* command reference: |ddq_d| bound (vsa2gen/command_limits.py: at most
+       margin r_coll / (uncertainty (M + 2 B)) for no false detection under an
+       inertia error) [rad/s^2]; > 0 */
+    vsa2_real a_max;
+    /* command reference: |d3q_d| bound [rad/s^3]; > 0 */
+    vsa2_real j_max;
+    /* command reference: |d4q_d| bound (q_d is C3) [rad/s^4]; > 0 */
+    vsa2_real s_max;
+    /* command reference: |dsigma_d| bound [torque/(rad s)]; > 0 */
+    vsa2_real sigma_rate_max;
+    /* command reference: |ddsigma_d| bound (sigma_d is C1) [torque/(rad s^2)]; >
+       0 */
+    vsa2_real sigma_acc_max;
+    /* command reference: commanded link positions {q_min, q_max} [rad]; q_min <
+       q_max */
+    vsa2_real q_range[2];
+    /* command reference: with no command for this long the reference comes to
+       rest where it is (fault bit VSA2_FAULT_STALE until the next command), 0 =
+       off [s]; >= 0 */
+    vsa2_real t_watchdog;
 } vsa2_runtime_config;
 
 /* Values of vsa2_runtime_config.law. */
 enum {
     VSA2_LAW_PAPER = 0,
     VSA2_LAW_ROBUST = 1
+};
+/* Values of vsa2_runtime_config.reference. */
+enum {
+    VSA2_REF_PROFILE = 0,
+    VSA2_REF_COMMAND = 1
 };
 
 /* Which config field vsa2_runtime_config_check rejected (0 = none); ids are stable (ABI). */
@@ -124,7 +156,16 @@ enum {
     VSA2_CFG_T_RETRACT = 22,
     VSA2_CFG_T_START = 23,
     VSA2_CFG_SAFE_DAMPING = 24,
-    VSA2_CFG_SAFE_RATE = 25
+    VSA2_CFG_SAFE_RATE = 25,
+    VSA2_CFG_REFERENCE = 26,
+    VSA2_CFG_V_MAX = 27,
+    VSA2_CFG_A_MAX = 28,
+    VSA2_CFG_J_MAX = 29,
+    VSA2_CFG_S_MAX = 30,
+    VSA2_CFG_SIGMA_RATE_MAX = 31,
+    VSA2_CFG_SIGMA_ACC_MAX = 32,
+    VSA2_CFG_Q_RANGE = 33,
+    VSA2_CFG_T_WATCHDOG = 34
 };
 /* vsa2gen:api-end */
 
@@ -176,7 +217,17 @@ enum {
     REAL(t_retract, T_RETRACT, ROBUST) \
     REAL(t_start, T_START, ROBUST) \
     REAL(safe_damping, SAFE_DAMPING, ANY) \
-    REAL(safe_rate, SAFE_RATE, ANY)
+    REAL(safe_rate, SAFE_RATE, ANY) \
+    INT(reference, REFERENCE, ANY) \
+    REAL(v_max, V_MAX, COMMAND) \
+    REAL(a_max, A_MAX, COMMAND) \
+    REAL(j_max, J_MAX, COMMAND) \
+    REAL(s_max, S_MAX, COMMAND) \
+    REAL(sigma_rate_max, SIGMA_RATE_MAX, COMMAND) \
+    REAL(sigma_acc_max, SIGMA_ACC_MAX, COMMAND) \
+    REAL(q_range[0], Q_RANGE, COMMAND) \
+    REAL(q_range[1], Q_RANGE, COMMAND) \
+    REAL(t_watchdog, T_WATCHDOG, COMMAND)
 
 /* The default of every element, DEFAULT(member, value), in declaration order: RuntimeConfig()'s
  * (vsa2_runtime_config_default takes dt from its argument). */
@@ -223,12 +274,25 @@ enum {
     DEFAULT(t_retract, VSA2_R(0.2)) \
     DEFAULT(t_start, VSA2_R(0.5)) \
     DEFAULT(safe_damping, VSA2_R(200.0)) \
-    DEFAULT(safe_rate, VSA2_R(0.5))
+    DEFAULT(safe_rate, VSA2_R(0.5)) \
+    DEFAULT(reference, VSA2_REF_PROFILE) \
+    DEFAULT(v_max, VSA2_R(1.5)) \
+    DEFAULT(a_max, VSA2_R(5.6689342403628125)) \
+    DEFAULT(j_max, VSA2_R(100.0)) \
+    DEFAULT(s_max, VSA2_R(10000.0)) \
+    DEFAULT(sigma_rate_max, VSA2_R(5000.0)) \
+    DEFAULT(sigma_acc_max, VSA2_R(50000.0)) \
+    DEFAULT(q_range[0], (-VSA2_R(1.5))) \
+    DEFAULT(q_range[1], VSA2_R(1.5)) \
+    DEFAULT(t_watchdog, VSA2_R(0.1))
 
-/* Whether a field of law ANY or of a named law is in use in the configuration cfg. */
+/* Whether a field of law ANY, or gated by a value of an enum field (a law, a reference), is in use
+ * in the configuration cfg. */
 #define VSA2_CFG_FOR_ANY(cfg) 1
 #define VSA2_CFG_FOR_PAPER(cfg) ((cfg)->law == VSA2_LAW_PAPER)
 #define VSA2_CFG_FOR_ROBUST(cfg) ((cfg)->law == VSA2_LAW_ROBUST)
+#define VSA2_CFG_FOR_PROFILE(cfg) ((cfg)->reference == VSA2_REF_PROFILE)
+#define VSA2_CFG_FOR_COMMAND(cfg) ((cfg)->reference == VSA2_REF_COMMAND)
 
 #if defined(VSA2_INTERNAL)
 /* The range rules in the order vsa2_runtime_config_check runs them, RULE(id, law, code): code is a
@@ -259,7 +323,16 @@ enum {
     RULE(T_RETRACT, ROBUST, ((c->t_retract >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(T_START, ROBUST, ((c->t_start >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(SAFE_DAMPING, ANY, rt_rule_safe_damping(c)) \
-    RULE(SAFE_RATE, ANY, ((c->safe_rate > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE))
+    RULE(SAFE_RATE, ANY, ((c->safe_rate > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(REFERENCE, ANY, rt_rule_reference(c)) \
+    RULE(V_MAX, COMMAND, ((c->v_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(A_MAX, COMMAND, ((c->a_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(J_MAX, COMMAND, ((c->j_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(S_MAX, COMMAND, ((c->s_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(SIGMA_RATE_MAX, COMMAND, ((c->sigma_rate_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(SIGMA_ACC_MAX, COMMAND, ((c->sigma_acc_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(Q_RANGE, COMMAND, rt_rule_q_range(c)) \
+    RULE(T_WATCHDOG, COMMAND, ((c->t_watchdog >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE))
 #endif
 
 #ifdef __cplusplus

@@ -14,7 +14,7 @@ FUZZ_TIME   ?= 20
 FUZZ_RANDOM ?= 20000
 
 # Portable library sources (host + targets) and the Cortex-M-only support code.
-CHECK_LIB_SRC := $(sort $(wildcard generated/*.c)) $(filter-out $(FW_SUPPORT_SRC),$(sort $(wildcard c_runtime/*.c)))
+CHECK_LIB_SRC := $(sort $(wildcard generated/*.c)) $(filter-out $(FW_SUPPORT_SRC) $(FW_PART_SRC),$(sort $(wildcard c_runtime/*.c)))
 CHECK_ARM_SRC := $(FW_SUPPORT_SRC) firmware/replay.c firmware/main_cm.c
 CHECK_HOST_SRC := firmware/replay.c firmware/main_host.c fuzz/fuzz_api.c fuzz/standalone.c fuzz/c_tests.c
 CHECK_INC := -Igenerated -Ic_runtime -Ifirmware

@@ -30,7 +30,7 @@ pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (gcc/cc) on PA
 LIBRARY = {  # source -> headers whose api blocks declare what it exports
     GEN / "vsa2.c": (GEN / "vsa2.h",),
     GEN / "vsa2_arm2.c": (GEN / "vsa2_arm2.h",),
-    RT / "vsa2_runtime.c": (RT / "vsa2_runtime.h",),
+    RT / "vsa2_runtime.c": (RT / "vsa2_runtime.h", RT / "vsa2_plan.h"),  # vsa2_plan.c is a part of it
 }
 DEFINES = {"f32": ("-DVSA2_SINGLE_PRECISION",), "f64": ()}
 
@@ -46,12 +46,13 @@ def _obj(src: Path, out: Path, precision: str, *extra: str) -> Path:
     return out
 
 
-def test_runtime_header_defines_every_link_name() -> None:
-    text = (RT / "vsa2_runtime.h").read_text()
+@pytest.mark.parametrize("header, function", [("vsa2_runtime.h", "vsa2_step"), ("vsa2_plan.h", "vsa2_plan_eval")])
+def test_runtime_header_defines_every_link_name(header: str, function: str) -> None:
+    text = (RT / header).read_text()
     names = linknames.public_functions(text)
-    assert "vsa2_step" in names and "vsa2_runtime_init" in names
+    assert function in names
     block = linknames.define_block(names)
-    assert block in text, ("c_runtime/vsa2_runtime.h: the link-name block must list every function of its api "
+    assert block in text, (f"c_runtime/{header}: the link-name block must list every function of its api "
                            f"block; replace it with:\n{block}")
 
 

@@ -24,7 +24,7 @@ from vsa2gen.paths import repo_root
 ROOT = repo_root()
 CC = shutil.which("cc") or shutil.which("gcc")
 OK, E_NONFINITE, E_RANGE = 0, -1, -2
-NEW_FIELD = ('    ConfigField("x_test", "real", 26, "spec propagation test", Interval(0.1, 0.9, lo_open=False), 0.25, "s",\n'
+NEW_FIELD = ('    ConfigField("x_test", "real", 35, "spec propagation test", Interval(0.1, 0.9, lo_open=False), 0.25, "s",\n'
              '                law="robust"),\n')
 
 
@@ -35,7 +35,9 @@ def test_ids_are_the_abi() -> None:
     assert ids == {"params": 1, "ref": 2, "dt": 3, "kq": 4, "ks": 5, "kr": 6, "kR": 7, "kI": 8, "r_coll": 9,
                    "r_filter_hz": 10, "sigma_react": 11, "t_drop": 12, "tau_max": 13, "phi_guard": 14,
                    "guard_omega": 15, "reaction_enabled": 16, "x0": 17, "law": 18, "km": 19, "phi_lim": 20,
-                   "retract": 21, "t_retract": 22, "t_start": 23, "safe_damping": 24, "safe_rate": 25}
+                   "retract": 21, "t_retract": 22, "t_start": 23, "safe_damping": 24, "safe_rate": 25,
+                   "reference": 26, "v_max": 27, "a_max": 28, "j_max": 29, "s_max": 30, "sigma_rate_max": 31,
+                   "sigma_acc_max": 32, "q_range": 33, "t_watchdog": 34}
     text = (ROOT / "generated" / "vsa2_runtime_config.h").read_text() if ROOT else ""
     assert "VSA2_CFG_KR_GAIN = 7," in text and "VSA2_CFG_X0 = 17," in text and "VSA2_LAW_ROBUST = 1" in text
 
@@ -90,7 +92,7 @@ def test_c_defaults_equal_python_defaults_field_by_field(rl, dt) -> None:
     assert rl.lib.vsa2_runtime_config_default(c, dt) == OK
     want = rl.config(runtime.RuntimeConfig(dt=dt))
     got_v, want_v = _c_values(c), _c_values(want)
-    assert len(got_v) == 43 and got_v == want_v  # both the same rounding of the same double
+    assert len(got_v) == 53 and got_v == want_v  # both the same rounding of the same double
     assert c.dt == want.dt and c.law == 0 and c.reaction_enabled == 1
     # Independent spot checks against the paper's numbers (Sect. V) and the derived gains.
     assert (c.params.r_over_l, c.params.k, c.params.M, list(c.kq)) == (1.75, 500.0, rl.dtype(0.1),
@@ -155,7 +157,7 @@ def _python(copy: Path, build: Path, script: str) -> str:
 def test_new_field_reaches_the_c_header(copy) -> None:
     h = (copy / "generated" / "vsa2_runtime_config.h").read_text()
     assert "    /* robust law: spec propagation test [s]; in [0.1, 0.9) */\n    vsa2_real x_test;\n} vsa2_runtime_config;" in h
-    assert "VSA2_CFG_SAFE_RATE = 25,\n    VSA2_CFG_X_TEST = 26\n};" in h
+    assert "VSA2_CFG_T_WATCHDOG = 34,\n    VSA2_CFG_X_TEST = 35\n};" in h
     assert "REAL(x_test, X_TEST, ROBUST)" in h and "DEFAULT(x_test, VSA2_R(0.25))" in h
     assert "RULE(X_TEST, ROBUST, ((c->x_test >= VSA2_R(0.1) && c->x_test < VSA2_R(0.9)) ? VSA2_OK : VSA2_E_RANGE))" in h
 
@@ -169,8 +171,8 @@ def test_new_field_reaches_python(copy) -> None:
         assert [f.name for f in fields(runtime.RuntimeConfig)][-1] == "x_test"
         assert runtime.RuntimeConfig().x_test == 0.25
         assert "x_test: (robust law) spec propagation test [s]; in [0.1, 0.9)." in runtime.RuntimeConfig.__doc__
-        assert runtime.CONFIG_FIELDS[26] == ("x_test", "in [0.1, 0.9)")
-        assert fwtools.CFG_N == 44 and fwtools.CONFIG_ELEMENTS[-1] == "x_test"
+        assert runtime.CONFIG_FIELDS[35] == ("x_test", "in [0.1, 0.9)")
+        assert fwtools.CFG_N == 54 and fwtools.CONFIG_ELEMENTS[-1] == "x_test"
         for prec in ("f64", "f32"):
             rl = runtime.load_runtime(prec)
             c = rl.config(runtime.RuntimeConfig(x_test=0.5))
@@ -210,7 +212,7 @@ def test_new_field_reaches_the_c_check_copy_and_clear(copy, tmp_path, precision)
             s.law = VSA2_LAW_ROBUST;
             if (vsa2_runtime_config_check(&s, &field) != VSA2_E_RANGE || field != VSA2_CFG_X_TEST) return 3;
             s.x_test = VSA2_R(0.0) / VSA2_R(0.0);
-            if (vsa2_runtime_config_check(&s, &field) != VSA2_E_NONFINITE || field != 26) return 4;
+            if (vsa2_runtime_config_check(&s, &field) != VSA2_E_NONFINITE || field != 35) return 4;
             s.x_test = VSA2_R(0.5);
             if (vsa2_runtime_config_check(&s, &field) != VSA2_OK || field != VSA2_CFG_OK) return 5;
             rt_zero_config(&d);

@@ -41,7 +41,8 @@ PRECISIONS: Mapping[str, tuple[str, tuple[str, ...], type]] = {
 STRICT_CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wshadow", "-Wmissing-prototypes",
                  "-Wdouble-promotion", "-Wfloat-conversion")
 
-ERROR_NAMES = {0: "VSA2_OK", -1: "VSA2_E_NONFINITE", -2: "VSA2_E_RANGE", -3: "VSA2_E_SINGULAR"}
+ERROR_NAMES = {0: "VSA2_OK", -1: "VSA2_E_NONFINITE", -2: "VSA2_E_RANGE", -3: "VSA2_E_SINGULAR",
+               -4: "VSA2_E_MODE"}  # the last: vsa2_runtime_command only (vsa2_runtime.h)
 
 _API = re.compile(r"/\* vsa2gen:api-begin[^\n]*\n(.*?)/\* vsa2gen:api-end \*/", re.S)
 

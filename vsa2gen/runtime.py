@@ -29,7 +29,8 @@ from .runtime_spec import OTHER_IDS, RUNTIME_CONFIG, ConfigField, OneOf, laws
 
 MODES = {0: "track", 1: "react", 2: "fault"}
 STATE = "theta1, theta2, q [rad], dtheta1, dtheta2, dq [rad/s]"
-FAULT_BITS = {1: "nonfinite", 2: "range", 4: "singular", 8: "saturated", 16: "guard", 32: "limited"}
+FAULT_BITS = {1: "nonfinite", 2: "range", 4: "singular", 8: "saturated", 16: "guard", 32: "limited", 64: "stale"}
+E_MODE = -4  # VSA2_E_MODE: vsa2_runtime_command refused (profile reference, reaction or fault mode)
 LAWS = laws()  # {"paper": VSA2_LAW_PAPER, "robust": VSA2_LAW_ROBUST}
 
 
@@ -109,7 +110,7 @@ def _config_class() -> type:
     doc = ("Configuration of the runtime (vsa2_runtime_config), in the preset's units, made from the\n"
            "spec table vsa2gen.runtime_spec.RUNTIME_CONFIG (docs/runtime.md). Ranges are checked by C\n"
            "(RuntimeLib.check, Runtime.init). Fields of a law are read and checked only under it.\n\n"
-           + "\n".join(f"{f.name}: {'(' + f.law + ' law) ' if f.law else ''}{f.doc}"
+           + "\n".join(f"{f.name}: {'(' + f.gate_text[:-2] + ') ' if f.law else ''}{f.doc}"
                        f"{' [' + f.unit + ']' if f.unit else ''}; {f.range_text}." for f in RUNTIME_CONFIG)
            + "\n\nDefaults (vsa2_runtime_config_default in C, the same table): the paper's preset, gains and\n"
            "collision reaction (kI = 1e3, kR = 2e5, reaction poles gains.PAPER_REACTION) with the faster\n"
@@ -183,6 +184,15 @@ def _config_error(fid: int, rc: int, cfg: RuntimeConfig, value: Any = None) -> V
                       f"must be {rng}")
 
 
+class CommandRefused(RuntimeError):
+    """vsa2_runtime_command returned VSA2_E_MODE (attribute `code`): no commands with a profile
+    reference, nor in mode 'react' or 'fault'."""
+
+    def __init__(self, code: int, message: str):
+        self.code = code
+        super().__init__(message)
+
+
 class Runtime:
     """One caller-owned `vsa2_runtime` with pre-allocated buffers.
 
@@ -201,6 +211,7 @@ class Runtime:
         self._xa = np.frombuffer(ffi.buffer(self._x), dtype=rl.dtype)
         self._taua = np.frombuffer(ffi.buffer(self._tau), dtype=rl.dtype)
         self._step = rl.lib.vsa2_step
+        self._cmd: Any = None
         self.rc = 0
         self.cfg: RuntimeConfig | None = None
 
@@ -236,6 +247,39 @@ class Runtime:
         self._taua[:] = checks.real_array(tau_applied, 2, "tau_applied", "tau1, tau2 [torque]")
         return int(self.rl.lib.vsa2_step_applied(self.c, self._tau))
 
+    def command(self, q: float, sigma: float, dq: float = 0.0) -> None:
+        """A new target for commanded motion (vsa2_runtime_command; RuntimeConfig(reference="command")):
+        link position q [rad], stiffness sigma [torque/rad], arrival velocity dq [rad/s] (0: a goal
+        at rest; else a streamed setpoint). The next step re-plans from the reference's own state.
+        ValueError naming the field and its range for a refused value (the runtime unchanged);
+        CommandRefused (code VSA2_E_MODE) for a profile reference or mode 'react' or 'fault'."""
+        values = {"q": checks.real_scalar(q, "command q"), "dq": checks.real_scalar(dq, "command dq"),
+                  "sigma": checks.real_scalar(sigma, "command sigma")}
+        if self._cmd is None:
+            self._cmd = self.rl.ffi.new("vsa2_command *")
+        self._cmd.q, self._cmd.dq, self._cmd.sigma = values["q"], values["dq"], values["sigma"]
+        rc = int(self.rl.lib.vsa2_runtime_command(self.c, self._cmd))
+        if rc == E_MODE:
+            raise CommandRefused(rc, f"command refused (VSA2_E_MODE): the runtime takes no commands with reference "
+                                     f"{self.cfg.reference if self.cfg else None!r} in mode {self.mode!r} "
+                                     "(re-init from the measured state to resume commanded motion)")
+        if rc != 0:
+            raise self._command_error(rc, values)
+
+    def _command_error(self, rc: int, v: dict[str, float]) -> ValueError:
+        """The first field the C check refused, with its range (the limits the runtime holds)."""
+        lim = self.c.plan.lim
+        ranges = {"q": (f"in [q_min, q_max] = [{lim.q_range[0]:g}, {lim.q_range[1]:g}] rad",
+                        lambda x: lim.q_range[0] <= x <= lim.q_range[1]),
+                  "dq": (f"|dq| <= v_max = {lim.v_max:g} rad/s", lambda x: abs(x) <= lim.v_max),
+                  "sigma": (f"in ({lim.sigma_range[0]:g}, {lim.sigma_range[1]:g}) torque/rad, the stiffness the "
+                            f"{self.cfg.law if self.cfg else ''} law can give", lambda x: lim.sigma_range[0] < x < lim.sigma_range[1])}
+        for name, (text, ok) in ranges.items():
+            if not (math.isfinite(v[name]) and ok(v[name])):
+                return ValueError(f"command {name}={v[name]!r} is invalid ({compiled.ERROR_NAMES.get(rc, rc)}): "
+                                  f"must be finite and {text}")
+        return ValueError(f"command {v!r} is invalid ({compiled.ERROR_NAMES.get(rc, rc)})")
+
     @property
     def mode(self) -> str:
         """The current mode: 'track' (free motion), 'react' (after detection) or 'fault' (latched)."""
@@ -261,8 +305,9 @@ class Runtime:
 def runtime_spec() -> compiled.BuildSpec:
     """The build of c_runtime/vsa2_runtime.c with generated/vsa2.c (compiled.build's input)."""
     c = c_runtime_dir()
-    return compiled.vsa2_spec(extra_sources=[c / "vsa2_runtime.c"],
-                              extra_headers=[generated_dir() / "vsa2_runtime_config.h", c / "vsa2_runtime.h"],
+    return compiled.vsa2_spec(extra_sources=[c / "vsa2_runtime.c"],  # includes c_runtime/vsa2_plan.c
+                              extra_headers=[generated_dir() / "vsa2_runtime_config.h", c / "vsa2_plan.h",
+                                             c / "vsa2_runtime.h"],
                               include_dirs=[c])
 
 

@@ -20,7 +20,7 @@ import textwrap
 from dataclasses import asdict, dataclass
 from typing import Any, Iterable, Sequence
 
-from . import gains
+from . import command_limits, gains
 from .params import PAPER, Reference
 
 KINDS = ("params", "ref", "real", "int", "enum")
@@ -147,10 +147,12 @@ class ConfigField:
     """One field of vsa2_runtime_config.
 
     kind: "params" (vsa2_params), "ref" (vsa2_refparams), "real" (vsa2_real, an array of `size`
-    when size > 0), "int" (int) or "enum" (int holding VSA2_<NAME>_<VALUE>, Python the value's
-    name in lower case, `values` in order 0, 1, ...). id: VSA2_CFG_<c_id or NAME>, ABI (never
-    renumbered; a new field takes the next free id). law: the law whose fields it is (read and
-    checked only when cfg.law selects it), None for every law. doc: its meaning (one sentence,
+    when size > 0), "int" (int) or "enum" (int holding VSA2_<enum_prefix or NAME>_<VALUE>, Python
+    the value's name in lower case, `values` in order 0, 1, ...). id: VSA2_CFG_<c_id or NAME>, ABI
+    (never renumbered; a new field takes the next free id). law: the value of the enum field `gate`
+    (default the law) under which the field is read and checked (e.g. law="robust": only when
+    cfg.law selects the robust law; gate="reference", law="command": only for commanded motion),
+    None for always. doc: its meaning (one sentence,
     no unit); unit: e.g. "s", "torque/rad", "" for none. default: RuntimeConfig's and
     vsa2_runtime_config_default's (Python values: a tuple for arrays, a name for an enum).
     """
@@ -166,6 +168,8 @@ class ConfigField:
     law: str | None = None
     values: tuple[str, ...] = ()
     c_id: str = ""
+    gate: str = "law"
+    enum_prefix: str = ""
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -185,8 +189,13 @@ class ConfigField:
 
     @property
     def law_token(self) -> str:
-        """ANY, or the upper-case name of its law (VSA2_CFG_FOR_<token>(c) tests it)."""
+        """ANY, or the upper-case name of the gate's value (VSA2_CFG_FOR_<token>(c) tests it)."""
         return self.law.upper() if self.law else "ANY"
+
+    @property
+    def gate_text(self) -> str:
+        """"robust law: ", "command reference: " (the documentation's prefix), "" when ungated."""
+        return f"{self.law} {self.gate}: " if self.law else ""
 
     @property
     def range_text(self) -> str:
@@ -201,7 +210,7 @@ class ConfigField:
         return f"{self.name}[{self.size}]" if self.size else self.name
 
     def enum_name(self, value: str) -> str:
-        return f"VSA2_{self.name.upper()}_{value.upper()}"
+        return f"VSA2_{self.enum_prefix or self.name.upper()}_{value.upper()}"
 
 
 @dataclass(frozen=True)
@@ -218,7 +227,8 @@ class ConfigId:
         return "VSA2_CFG_" + self.c_id
 
 
-_STIFFNESS = ("params", "phi_guard", "phi_lim")  # the device's stiffness range depends on these
+_STIFFNESS = ("params", "phi_guard", "phi_lim")
+_CMD = command_limits.DEFAULTS  # the device's stiffness range depends on these
 _TRACK, _STIFF = gains.FIRMWARE_TRACKING.gains()
 
 # In declaration order (the struct's, the replay file's). Defaults: the paper's preset, gains and
@@ -282,6 +292,29 @@ RUNTIME_CONFIG: tuple[ConfigField, ...] = (
                 Predicate("rt_rule_safe_damping(c)", ">= 0 with safe_damping * dt <= B", ("params", "dt")),
                 200.0, "torque s/rad"),
     ConfigField("safe_rate", "real", 25, "motor rate below which the damping stops", gt(0.0), 0.5, "rad/s"),
+    # Commanded motion (docs/runtime.md, "Commands"): the limits of the generated reference. Their
+    # defaults follow the detection design rule of vsa2gen/command_limits.py.
+    ConfigField("reference", "enum", 26, "free-motion reference: profile (18) of ref, fixed at init, or "
+                "command (the online generator: hold the state measured at init until vsa2_runtime_command)",
+                Predicate("rt_rule_reference(c)", "'profile' or 'command' (VSA2_REF_PROFILE, VSA2_REF_COMMAND)"),
+                "profile", values=("profile", "command"), enum_prefix="REF"),
+    ConfigField("v_max", "real", 27, "|dq_d| bound", gt(0.0), _CMD.v_max, "rad/s", law="command", gate="reference"),
+    ConfigField("a_max", "real", 28, "|ddq_d| bound (vsa2gen/command_limits.py: at most margin r_coll / "
+                "(uncertainty (M + 2 B)) for no false detection under an inertia error)", gt(0.0), _CMD.a_max,
+                "rad/s^2", law="command", gate="reference"),
+    ConfigField("j_max", "real", 29, "|d3q_d| bound", gt(0.0), _CMD.j_max, "rad/s^3", law="command", gate="reference"),
+    ConfigField("s_max", "real", 30, "|d4q_d| bound (q_d is C3)", gt(0.0), _CMD.s_max, "rad/s^4", law="command",
+                gate="reference"),
+    ConfigField("sigma_rate_max", "real", 31, "|dsigma_d| bound", gt(0.0), _CMD.sigma_rate_max, "torque/(rad s)",
+                law="command", gate="reference"),
+    ConfigField("sigma_acc_max", "real", 32, "|ddsigma_d| bound (sigma_d is C1)", gt(0.0), _CMD.sigma_acc_max,
+                "torque/(rad s^2)", law="command", gate="reference"),
+    ConfigField("q_range", "real", 33, "commanded link positions {q_min, q_max}",
+                Predicate("rt_rule_q_range(c)", "q_min < q_max"), (-1.5, 1.5), "rad", size=2, law="command",
+                gate="reference"),
+    ConfigField("t_watchdog", "real", 34, "with no command for this long the reference comes to rest where it is "
+                "(fault bit VSA2_FAULT_STALE until the next command), 0 = off", ge(0.0), 0.1, "s", law="command",
+                gate="reference"),
 )
 
 # Ids that name an input other than a field.
@@ -299,7 +332,7 @@ def by_name(name: str, table: Sequence[ConfigField] = RUNTIME_CONFIG) -> ConfigF
 
 def validate(table: Sequence[ConfigField] = RUNTIME_CONFIG, other: Sequence[ConfigId] = OTHER_IDS) -> None:
     """ValueError unless names and ids are unique, ids positive, a rule reads only declared fields,
-    and the law names of law-specific fields are values of the `law` enum."""
+    the gated fields name a value of their gate's enum, and the enums' values are unique."""
     names = [f.name for f in table]
     ids = [f.id for f in table] + [o.id for o in other]
     if len(set(names)) != len(names) or len(set(ids)) != len(ids) or min(ids) < 1:
@@ -308,8 +341,11 @@ def validate(table: Sequence[ConfigField] = RUNTIME_CONFIG, other: Sequence[Conf
         unknown = set(f.rule.reads) - set(names)
         if unknown:
             raise ValueError(f"config field {f.name}: its rule reads unknown fields {sorted(unknown)}")
-        if f.law is not None and f.law not in by_name("law", table).values:
-            raise ValueError(f"config field {f.name}: law {f.law!r} is not a value of the law enum")
+        if f.law is not None and f.law not in by_name(f.gate, table).values:
+            raise ValueError(f"config field {f.name}: law {f.law!r} is not a value of the {f.gate} enum")
+    values = [v for f in table if f.kind == "enum" for v in f.values]
+    if len(set(values)) != len(values):
+        raise ValueError(f"runtime config: enum values must be unique across enums (VSA2_CFG_FOR_*): {values}")
 
 
 def check_order(table: Sequence[ConfigField] = RUNTIME_CONFIG) -> list[ConfigField]:
@@ -373,8 +409,7 @@ def laws(table: Sequence[ConfigField] = RUNTIME_CONFIG) -> dict[str, int]:
 def comment_lines(f: ConfigField, width: int = 74) -> list[str]:
     """The struct member's comment, wrapped: doc [unit], range; (law) for a law's field."""
     unit = f" [{f.unit}]" if f.unit else ""
-    law = f"{f.law} law: " if f.law else ""
-    return textwrap.wrap(f"{law}{f.doc}{unit}; {f.range_text}", width)
+    return textwrap.wrap(f"{f.gate_text}{f.doc}{unit}; {f.range_text}", width)
 
 
 def c_context(param_names: Iterable[str], ref_names: Iterable[str],
@@ -388,8 +423,8 @@ def c_context(param_names: Iterable[str], ref_names: Iterable[str],
         "fields": table,
         "ids": ids,
         "law_field": law,
-        "law_values": [(law.enum_name(v), i) for i, v in enumerate(law.values)],
-        "law_names": [v.upper() for v in law.values],
+        "enums": [(f, [(f.enum_name(v), i) for i, v in enumerate(f.values)]) for f in table if f.kind == "enum"],
+        "gates": [(f.name, v.upper(), f.enum_name(v)) for f in table if f.kind == "enum" for v in f.values],
         "elements": elements(table, pn, rn),
         "defaults": default_elements(table, pn, rn),
         "rules": [(f, f.rule.c_code(f.name)) for f in check_order(table)],
