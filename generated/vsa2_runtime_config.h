@@ -96,9 +96,9 @@ typedef struct {
     int reference;
     /* command reference: |dq_d| bound [rad/s]; > 0 */
     vsa2_real v_max;
-    /* command reference: |ddq_d| bound (vsa2gen/command_limits.py: at most
-       margin r_coll / (uncertainty (M + 2 B)) for no false detection under an
-       inertia error) [rad/s^2]; > 0 */
+    /* command reference: |ddq_d| bound (vsa2gen/command_limits.py: uncertainty
+       (M + 2 B) (a_max + 0.08 s j_max) <= margin r_coll for no false detection
+       under an inertia error) [rad/s^2]; > 0 */
     vsa2_real a_max;
     /* command reference: |d3q_d| bound [rad/s^3]; > 0 */
     vsa2_real j_max;
@@ -114,7 +114,8 @@ typedef struct {
     vsa2_real q_range[2];
     /* command reference: with no command for this long the reference comes to
        rest where it is (fault bit VSA2_FAULT_STALE until the next command), 0 =
-       off [s]; >= 0 */
+       off (a streaming host sets it; a host that sends goals and waits leaves it
+       off or re-sends the goal within it) [s]; >= 0 */
     vsa2_real t_watchdog;
 } vsa2_runtime_config;
 
@@ -277,14 +278,14 @@ enum {
     DEFAULT(safe_rate, VSA2_R(0.5)) \
     DEFAULT(reference, VSA2_REF_PROFILE) \
     DEFAULT(v_max, VSA2_R(1.5)) \
-    DEFAULT(a_max, VSA2_R(5.6689342403628125)) \
-    DEFAULT(j_max, VSA2_R(100.0)) \
-    DEFAULT(s_max, VSA2_R(10000.0)) \
+    DEFAULT(a_max, VSA2_R(4.402721088435376)) \
+    DEFAULT(j_max, VSA2_R(30.0)) \
+    DEFAULT(s_max, VSA2_R(3000.0)) \
     DEFAULT(sigma_rate_max, VSA2_R(5000.0)) \
     DEFAULT(sigma_acc_max, VSA2_R(50000.0)) \
     DEFAULT(q_range[0], (-VSA2_R(1.5))) \
     DEFAULT(q_range[1], VSA2_R(1.5)) \
-    DEFAULT(t_watchdog, VSA2_R(0.1))
+    DEFAULT(t_watchdog, VSA2_R(0.0))
 
 /* Whether a field of law ANY, or gated by a value of an enum field (a law, a reference), is in use
  * in the configuration cfg. */

@@ -4,17 +4,19 @@ The momentum observer's residual r sees every torque the model does not predict 
 one. With the model's inertias off by a relative error `uncertainty` (Figs. 15-17: 30 % high), a
 commanded link acceleration a costs about uncertainty (M + 2 B) a in r: the link's inertia M and
 the two motors' B, which follow the link (ddtheta1 + ddtheta2 = 2 ddq + ddphi1 + ddphi2, the
-deflections' part cancelling between the antagonistic sides). The rule keeps that below a fraction
-`margin` of the detection threshold r_coll:
+deflections' parts cancelling between the antagonistic sides; at 20 rad/s^2 that is 88 N mm with
+the paper preset, above the perturbed scenario's 50 N mm threshold). The jerk adds through the lag
+of the motor loops and the observer, as if the acceleration arrived T_JERK later. The rule keeps the
+sum below a share `margin` of the detection threshold r_coll:
 
-    a_max = margin r_coll / (uncertainty (M + 2 B))
+    uncertainty (M + 2 B) (a_max + T_JERK j_max) <= margin r_coll
 
 so that a commanded motion cannot trip the detection while a contact torque above r_coll still
-does (the threshold itself is unchanged: the 10 ms detection of a real contact is kept). The paper
-preset with r_coll = 50 N mm (the perturbed scenario's threshold), 30 % and margin 1/2 gives
-5.67 rad/s^2 (at 20 rad/s^2 the error is 88 N mm, above the threshold). Jerk and snap enter r only
-through the observer's lag (uncertainty (M + 2 B) j_max / kI: 0.4 N mm at the defaults) and the
-velocity not at all (Dq is not among the perturbed terms): their defaults are smoothness choices.
+does (the threshold is unchanged: the 10 ms detection of a real contact is kept). Measured with the
+robust law on the perturbed plant at 1 kHz (tests/test_runtime_commands.py): the largest |r_filtered|
+of a rest-to-rest move fits r = 3.5 a + 0.34 j [N mm] over (a, j) in {(5.2, 97), (2.4, 93), (5.6, 26)},
+i.e. 0.8 uncertainty (M + 2 B) (a + 0.08 j): T_JERK = 0.08 s. Velocity enters r only through
+terms the perturbation does not touch (Dq, gravity) and the snap only through the jerk's ramps.
 """
 from __future__ import annotations
 
@@ -24,7 +26,9 @@ from .params import PAPER, Params
 
 UNCERTAINTY = 0.3  # the stated inertia error of the model (Figs. 15-17)
 R_DESIGN = 50.0    # detection threshold the default limits are designed for [N mm] (perturbed scenario)
-MARGIN = 0.5       # share of the threshold a commanded acceleration may take
+MARGIN = 0.6       # share of the threshold a commanded motion may take
+T_JERK = 0.08      # [s]: the jerk's share of r, as a lag of the acceleration (measured, above)
+J_DEFAULT = 30.0   # default j_max [rad/s^3]
 
 
 @dataclass(frozen=True)
@@ -41,24 +45,35 @@ class CommandLimits:
     sigma_acc_max: float
 
 
-def a_max_for(params: Params, r_coll: float, uncertainty: float = UNCERTAINTY, margin: float = MARGIN) -> float:
-    """The rule: the largest commanded link acceleration [rad/s^2] whose inertia-error torque
-    uncertainty (M + 2 B) a_max is at most margin r_coll. ValueError naming the argument for a
-    non-positive r_coll, uncertainty or margin."""
+def residual_bound(params: Params, a_max: float, j_max: float, uncertainty: float = UNCERTAINTY) -> float:
+    """The residual [torque] the rule expects from commanded motion at these limits."""
+    return uncertainty * (params.M + 2.0 * params.B) * (a_max + T_JERK * j_max)
+
+
+def a_max_for(params: Params, r_coll: float, j_max: float = J_DEFAULT, uncertainty: float = UNCERTAINTY,
+              margin: float = MARGIN) -> float:
+    """The rule solved for a_max [rad/s^2] at a given j_max. ValueError naming the argument for a
+    non-positive r_coll, uncertainty or margin, a negative j_max, or limits that leave no acceleration."""
     for name, v in (("r_coll", r_coll), ("uncertainty", uncertainty), ("margin", margin)):
         if not v > 0.0:
             raise ValueError(f"{name}={v!r} is invalid: must be > 0")
-    return margin * r_coll / (uncertainty * (params.M + 2.0 * params.B))
+    if not j_max >= 0.0:
+        raise ValueError(f"j_max={j_max!r} is invalid: must be >= 0")
+    a = margin * r_coll / (uncertainty * (params.M + 2.0 * params.B)) - T_JERK * j_max
+    if not a > 0.0:
+        raise ValueError(f"j_max={j_max!r} is invalid: T_JERK j_max must stay below margin r_coll / "
+                         f"(uncertainty (M + 2 B)) = {a + T_JERK * j_max:.4g} rad/s^2")
+    return a
 
 
 def design_limits(params: Params = PAPER, r_coll: float = R_DESIGN, uncertainty: float = UNCERTAINTY,
                   margin: float = MARGIN) -> CommandLimits:
-    """The defaults: a_max by the rule; the others in ratios that keep every level's phase short
-    against the next (a/j = 57 ms, j/s = 10 ms: goals of 1 mrad and more take at most 1.25 times
-    the jerk-limited optimum) and the velocity at 1.5 rad/s; the stiffness at 5000 torque/rad per s
-    and 5e4 per s^2 (a change of 2000 in 0.5 s)."""
-    a = a_max_for(params, r_coll, uncertainty, margin)
-    return CommandLimits(v_max=1.5, a_max=a, j_max=100.0, s_max=1e4, sigma_rate_max=5000.0, sigma_acc_max=5e4)
+    """The defaults: j_max = 30 rad/s^3 and a_max by the rule (4.40 rad/s^2 with the paper preset);
+    s_max = 100 j_max (j/s = 10 ms: goals of 1 mrad and more take at most 1.25 times the jerk-limited
+    optimum); v_max = 1.5 rad/s; the stiffness at 5000 torque/rad per s and 5e4 per s^2."""
+    a = a_max_for(params, r_coll, J_DEFAULT, uncertainty, margin)
+    return CommandLimits(v_max=1.5, a_max=a, j_max=J_DEFAULT, s_max=100.0 * J_DEFAULT, sigma_rate_max=5000.0,
+                         sigma_acc_max=5e4)
 
 
 DEFAULTS = design_limits()

@@ -193,6 +193,15 @@ class CommandRefused(RuntimeError):
         super().__init__(message)
 
 
+class InvalidCommand(ValueError):
+    """vsa2_runtime_command refused a value (attribute `code`: VSA2_E_NONFINITE or VSA2_E_RANGE);
+    the message names the field and its range."""
+
+    def __init__(self, code: int, message: str):
+        self.code = code
+        super().__init__(message)
+
+
 class Runtime:
     """One caller-owned `vsa2_runtime` with pre-allocated buffers.
 
@@ -251,7 +260,8 @@ class Runtime:
         """A new target for commanded motion (vsa2_runtime_command; RuntimeConfig(reference="command")):
         link position q [rad], stiffness sigma [torque/rad], arrival velocity dq [rad/s] (0: a goal
         at rest; else a streamed setpoint). The next step re-plans from the reference's own state.
-        ValueError naming the field and its range for a refused value (the runtime unchanged);
+        InvalidCommand (a ValueError) naming the field and its range for a refused value (the runtime
+        unchanged);
         CommandRefused (code VSA2_E_MODE) for a profile reference or mode 'react' or 'fault'."""
         values = {"q": checks.real_scalar(q, "command q"), "dq": checks.real_scalar(dq, "command dq"),
                   "sigma": checks.real_scalar(sigma, "command sigma")}
@@ -266,7 +276,7 @@ class Runtime:
         if rc != 0:
             raise self._command_error(rc, values)
 
-    def _command_error(self, rc: int, v: dict[str, float]) -> ValueError:
+    def _command_error(self, rc: int, v: dict[str, float]) -> InvalidCommand:
         """The first field the C check refused, with its range (the limits the runtime holds)."""
         lim = self.c.plan.lim
         ranges = {"q": (f"in [q_min, q_max] = [{lim.q_range[0]:g}, {lim.q_range[1]:g}] rad",
@@ -276,9 +286,9 @@ class Runtime:
                             f"{self.cfg.law if self.cfg else ''} law can give", lambda x: lim.sigma_range[0] < x < lim.sigma_range[1])}
         for name, (text, ok) in ranges.items():
             if not (math.isfinite(v[name]) and ok(v[name])):
-                return ValueError(f"command {name}={v[name]!r} is invalid ({compiled.ERROR_NAMES.get(rc, rc)}): "
-                                  f"must be finite and {text}")
-        return ValueError(f"command {v!r} is invalid ({compiled.ERROR_NAMES.get(rc, rc)})")
+                return InvalidCommand(rc, f"command {name}={v[name]!r} is invalid ({compiled.ERROR_NAMES.get(rc, rc)}): "
+                                          f"must be finite and {text}")
+        return InvalidCommand(rc, f"command {v!r} is invalid ({compiled.ERROR_NAMES.get(rc, rc)})")
 
     @property
     def mode(self) -> str:

@@ -299,8 +299,8 @@ RUNTIME_CONFIG: tuple[ConfigField, ...] = (
                 Predicate("rt_rule_reference(c)", "'profile' or 'command' (VSA2_REF_PROFILE, VSA2_REF_COMMAND)"),
                 "profile", values=("profile", "command"), enum_prefix="REF"),
     ConfigField("v_max", "real", 27, "|dq_d| bound", gt(0.0), _CMD.v_max, "rad/s", law="command", gate="reference"),
-    ConfigField("a_max", "real", 28, "|ddq_d| bound (vsa2gen/command_limits.py: at most margin r_coll / "
-                "(uncertainty (M + 2 B)) for no false detection under an inertia error)", gt(0.0), _CMD.a_max,
+    ConfigField("a_max", "real", 28, "|ddq_d| bound (vsa2gen/command_limits.py: uncertainty (M + 2 B) "
+                "(a_max + 0.08 s j_max) <= margin r_coll for no false detection under an inertia error)", gt(0.0), _CMD.a_max,
                 "rad/s^2", law="command", gate="reference"),
     ConfigField("j_max", "real", 29, "|d3q_d| bound", gt(0.0), _CMD.j_max, "rad/s^3", law="command", gate="reference"),
     ConfigField("s_max", "real", 30, "|d4q_d| bound (q_d is C3)", gt(0.0), _CMD.s_max, "rad/s^4", law="command",
@@ -313,7 +313,8 @@ RUNTIME_CONFIG: tuple[ConfigField, ...] = (
                 Predicate("rt_rule_q_range(c)", "q_min < q_max"), (-1.5, 1.5), "rad", size=2, law="command",
                 gate="reference"),
     ConfigField("t_watchdog", "real", 34, "with no command for this long the reference comes to rest where it is "
-                "(fault bit VSA2_FAULT_STALE until the next command), 0 = off", ge(0.0), 0.1, "s", law="command",
+                "(fault bit VSA2_FAULT_STALE until the next command), 0 = off (a streaming host sets it; a host that "
+                "sends goals and waits leaves it off or re-sends the goal within it)", ge(0.0), 0.0, "s", law="command",
                 gate="reference"),
 )
 

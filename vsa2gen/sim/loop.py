@@ -126,6 +126,9 @@ class Trace:
     tau_J2: np.ndarray = field(default_factory=lambda: np.zeros(0))
     energy: np.ndarray = field(default_factory=lambda: np.zeros(0))
     stopped: str | None = None  # why the run ended early (plant left its domain), else None
+    qd_all: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))  # q_d .. d4q_d (with commands)
+    sd_all: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # sigma_d .. ddsigma_d (with commands)
+    refused: list[tuple[int, int]] = field(default_factory=list)  # (step, code) of refused commands
 
 
 def matched_state(params: Params, qd: np.ndarray, sd: np.ndarray, k_scale: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
@@ -162,13 +165,28 @@ def substeps(dt: float, h_max: float) -> int:
     return max(1, int(math.ceil(dt / h_max - 1e-9)))
 
 
+@dataclass(frozen=True)
+class Command:
+    """A command of a host to the runtime (vsa2_runtime_command), given between steps k - 1 and k:
+    link position q [rad], stiffness sigma [torque/rad], arrival velocity dq [rad/s]."""
+
+    k: int
+    q: float
+    sigma: float
+    dq: float = 0.0
+
+
 def simulate(plant: Plant, cfg: runtime.RuntimeConfig, precision: str, t_end: float, x0: np.ndarray,
-             h_max: float = 2e-5, sensor: Sensor = Sensor(), progress: Callable[[float], None] | None = None) -> Trace:
+             h_max: float = 2e-5, sensor: Sensor = Sensor(), progress: Callable[[float], None] | None = None,
+             commands: list[Command] | None = None) -> Trace:
     """Run the closed loop from x0 for t_end [s] at the runtime's period cfg.dt.
 
     The plant's RK4 step is dt / ceil(dt / h_max). If the plant leaves its domain (a deflection
     reaches phi_max: only possible if the guard fails), the run stops there and Trace.stopped
-    says why. progress(fraction) is called about 20 times.
+    says why. progress(fraction) is called about 20 times. commands (cfg.reference = "command"):
+    given before their step (sorted by k); a refused one is recorded in Trace.refused as
+    (k, code) and changes nothing; with commands the trace also keeps every derivative of the
+    references (Trace.qd_all, sd_all).
     """
     if not (t_end > 0 and math.isfinite(t_end)):
         raise ValueError(f"t_end must be finite and > 0 (got {t_end})")
@@ -193,6 +211,11 @@ def simulate(plant: Plant, cfg: runtime.RuntimeConfig, precision: str, t_end: fl
     stopped = None
     onsets: list[float] = []
     every = max(1, n // 20)
+    cmds = sorted(commands or [], key=lambda cm: cm.k)
+    QDA = np.zeros((n + 1, 5) if commands is not None else (0, 5))
+    SDA = np.zeros((n + 1, 3) if commands is not None else (0, 3))
+    refused: list[tuple[int, int]] = []
+    j = 0
     t0 = time.perf_counter()
     k = 0
     for k in range(n + 1):
@@ -203,7 +226,16 @@ def simulate(plant: Plant, cfg: runtime.RuntimeConfig, precision: str, t_end: fl
         XM[k] = xm
         if k == n:
             break
+        while j < len(cmds) and cmds[j].k <= k:
+            try:
+                rt.command(cmds[j].q, cmds[j].sigma, cmds[j].dq)
+            except (runtime.CommandRefused, runtime.InvalidCommand) as e:
+                refused.append((k, e.code))
+            j += 1
         tau = rt.step(xm)
+        if commands is not None:
+            QDA[k] = tuple(c.qd)
+            SDA[k] = tuple(c.sd)
         TAU[k] = tau
         LAW[k] = (c.tau_law[0], c.tau_law[1])
         R[k] = (c.obs.r, c.r_filtered)
@@ -230,6 +262,9 @@ def simulate(plant: Plant, cfg: runtime.RuntimeConfig, precision: str, t_end: fl
                r_filtered=R[:m, 1], qd=QD[:m], sigma_d=SD[:m], mode=MODE[:m], faults=FAULT[:m], tau_K=TK[:m, 0],
                peak_tau_K=TK[:m, 1], impulse=TK[:m, 2], onsets=onsets, work=W[:m], t_detect=float(c.k_detect) * dt if detected else None,
                fault_rc=int(c.fault_rc), wall_s=wall, stopped=stopped)
+    if commands is not None:
+        QDA[n], SDA[n] = QDA[n - 1], SDA[n - 1]
+        tr.qd_all, tr.sd_all, tr.refused = QDA[:m], SDA[:m], refused
     _derived(plant, tr)
     return tr
 
