@@ -98,7 +98,7 @@ static void pl_anchor(vsa2_real x[4], const pl_list *l, int i, vsa2_real dv0)
  *   q = q0 + tau/2 (v0 + v) - tau^2/12 (a - a0).
  * The plan's integration uses it too, so a segment starts where its predecessor ends as the step
  * computes it. */
-static void pl_poly(const vsa2_real x[4], vsa2_real s, vsa2_real tau, vsa2_real y[4])
+static inline void pl_poly(const vsa2_real x[4], vsa2_real s, vsa2_real tau, vsa2_real y[4])
 {
     const vsa2_real u = tau * s, h = VSA2_R(0.5) * tau, w = tau * tau * (VSA2_R(1.0) / VSA2_R(12.0));
     const vsa2_real j = x[3] + u, a = x[2] + h * (x[3] + j);
@@ -127,14 +127,6 @@ static void pl_integrate(vsa2_real x[4], const pl_list *l, vsa2_real dv0)
         pl_anchor(x, l, i, dv0);
         pl_advance(x, l->T[i], l->s[i]);
     }
-}
-
-static vsa2_real pl_clamp(vsa2_real v, vsa2_real m)
-{
-    if (v > m) {
-        return m;
-    }
-    return v < -m ? -m : v;
 }
 
 /* Level 2, the second-order time-optimal transfer (x, dx) = (a0, j0) -> (a1, 0) under |dx| <= J,
@@ -369,7 +361,6 @@ static void pl_eval_q(const vsa2_plan *p, int *idx, uint64_t k, vsa2_real x[5])
 {
     const vsa2_plan_limits *L = &p->lim;
     const uint64_t kk = k - p->k0;
-    vsa2_real y[4];
     int i = *idx;
     if (i >= p->n || kk >= p->m[p->n]) { /* after the plan: the goal, or the streamed path */
         *idx = p->n;
@@ -383,12 +374,7 @@ static void pl_eval_q(const vsa2_plan *p, int *idx, uint64_t k, vsa2_real x[5])
         ++i;
     }
     *idx = i;
-    pl_poly(p->x[i], p->x[i][4], (vsa2_real)((uint32_t)kk - p->m[i]) * L->dt + p->o[i], y);
-    /* The clamps only remove rounding beyond a limit at the end of a ramp. */
-    x[0] = y[0];
-    x[1] = pl_clamp(y[1], L->v_max);
-    x[2] = pl_clamp(y[2], L->a_max);
-    x[3] = pl_clamp(y[3], L->j_max);
+    pl_poly(p->x[i], p->x[i][4], (vsa2_real)((uint32_t)kk - p->m[i]) * L->dt + p->o[i], x);
     x[4] = p->x[i][4];
 }
 
@@ -412,7 +398,7 @@ static void pl_eval_s(const vsa2_plan *p, int *idx, uint64_t k, vsa2_real sd[3])
     tau = (vsa2_real)((uint32_t)kk - p->ms[i]) * p->lim.dt + p->os[i];
     s = p->xs[i];
     sd[2] = s[2];
-    sd[1] = pl_clamp(s[1] + tau * s[2], p->lim.sigma_rate_max);
+    sd[1] = s[1] + tau * s[2];
     sd[0] = s[0] + tau * (s[1] + tau * (VSA2_R(0.5) * s[2]));
 }
 
@@ -518,11 +504,24 @@ static void pl_commit_s(vsa2_plan *p, uint64_t k, const pl_list *l, vsa2_real s0
     p->sf = sf;
 }
 
+/* The limits the planner uses: the configured ones less PL_MARGIN, so that the rounding of the
+ * step's evaluation at the end of a ramp (a few ulps) stays below the configured limit, and the step
+ * needs no clamps (they cost 33 M4F instructions). The snap is exact (+-s_max or 0) and keeps it. */
+#define PL_MARGIN (VSA2_R(1.0) - VSA2_R(32.0) * PL_EPS)
+
 static void pl_lim_of(const vsa2_plan_limits *lim, pl_lim *L)
 {
-    L->A = lim->a_max;
-    L->J = lim->j_max;
+    L->A = lim->a_max * PL_MARGIN;
+    L->J = lim->j_max * PL_MARGIN;
     L->S = lim->s_max;
+}
+
+/* The watchdog's and the edge's steps, and the earlier of the two, which the step compares with. */
+static void pl_deadlines(vsa2_plan *p, uint64_t k_watchdog, uint64_t k_edge)
+{
+    p->k_watchdog = k_watchdog;
+    p->k_edge = k_edge;
+    p->k_next = k_watchdog < k_edge ? k_watchdog : k_edge;
 }
 
 /* Comes to rest (velocity 0) from the reference's state at step k: the watchdog's and the streamed
@@ -541,7 +540,7 @@ static void pl_stop(vsa2_plan *p, uint64_t k)
         e[m] = x[m];
     }
     pl_integrate(e, &l, VSA2_R(0.0));
-    p->k_watchdog = p->k_edge = UINT64_MAX;
+    pl_deadlines(p, UINT64_MAX, UINT64_MAX);
     if (!pl_list_finite(&l) || !vsa2_all_finite(e, 4) || !pl_list_fits(&l, p->lim.dt)) {
         return; /* cannot happen with limits that planned the motion; keep the old plan */
     }
@@ -557,7 +556,7 @@ static void pl_zero(vsa2_plan *p_)
     p->lim.sigma_rate_max = p->lim.sigma_acc_max = VSA2_R(0.0);
     p->lim.q_range[0] = p->lim.q_range[1] = p->lim.sigma_range[0] = p->lim.sigma_range[1] = VSA2_R(0.0);
     p->lim.t_watchdog = p->lim.dt = VSA2_R(0.0);
-    p->k0 = p->ks0 = p->k_watchdog = p->k_edge = 0u;
+    p->k0 = p->ks0 = p->k_watchdog = p->k_edge = p->k_next = 0u;
     for (i = 0; i <= PL_NSEG; ++i) {
         p->m[i] = 0u;
         p->o[i] = VSA2_R(0.0);
@@ -646,8 +645,7 @@ int vsa2_plan_init(vsa2_plan *p, const vsa2_plan_limits *lim, uint64_t k, vsa2_r
     p->k0 = p->ks0 = k;
     p->qf = q;
     p->sf = sigma;
-    p->k_watchdog = pl_watchdog_step(&c, k);
-    p->k_edge = UINT64_MAX;
+    pl_deadlines(p, pl_watchdog_step(&c, k), UINT64_MAX);
     p->ready = PL_READY;
     return VSA2_OK;
 }
@@ -677,7 +675,7 @@ static int pl_goal(const vsa2_plan *p, const vsa2_real x[4], vsa2_real qo, vsa2_
     }
     l->n = 0;
     *off = VSA2_R(0.0);
-    if (!pl_l4(l, y, -lim->v_max - dqo, lim->v_max - dqo, &L, iters)) {
+    if (!pl_l4(l, y, -lim->v_max * PL_MARGIN - dqo, lim->v_max * PL_MARGIN - dqo, &L, iters)) {
         pl_integrate(y, l, VSA2_R(0.0)); /* velocity matched at a constant offset behind the target */
         *off = y[0];
         return 0;
@@ -701,17 +699,20 @@ static uint64_t pl_edge_step(const vsa2_plan *p, uint64_t k, vsa2_real q0, vsa2_
 {
     const vsa2_plan_limits *lim = &p->lim;
     vsa2_real hold, ap, D, qb, tb;
+    pl_lim L;
     *late = 0;
     if (vf == VSA2_R(0.0)) {
         return UINT64_MAX;
     }
-    ap = pl_rest_peak(PL_FABS(vf), lim->a_max, lim->j_max, lim->s_max, &hold);
+    pl_lim_of(lim, &L); /* the stop's own limits */
+    ap = pl_rest_peak(PL_FABS(vf), L.A, L.J, L.S, &hold);
     /* Rest-to-rest in acceleration: the velocity falls point-symmetrically, D = vf T / 2. */
-    D = VSA2_R(0.5) * vf * (hold + VSA2_R(2.0) * (ap <= lim->j_max * lim->j_max / lim->s_max
-                                                       ? VSA2_R(2.0) * PL_SQRT(ap / lim->s_max)
-                                                       : lim->j_max / lim->s_max + ap / lim->j_max));
+    D = VSA2_R(0.5) * vf * (hold + VSA2_R(2.0) * (ap <= L.J * L.J / L.S ? VSA2_R(2.0) * PL_SQRT(ap / L.S)
+                                                                          : L.J / L.S + ap / L.J));
     qb = vf > VSA2_R(0.0) ? lim->q_range[1] : lim->q_range[0];
-    tb = (qb - D - q0) / vf;
+    /* The stop ends at qb up to the rounding of its integration: aim a few ulps inside. */
+    tb = (qb - D - VSA2_R(8.0) * PL_EPS * (PL_FABS(qb) + PL_FABS(D)) * (vf > VSA2_R(0.0) ? VSA2_R(1.0) : VSA2_R(-1.0)) -
+          q0) / vf;
     if (!(tb >= t_end)) {
         *late = 1;
         return UINT64_MAX;
@@ -741,9 +742,14 @@ int vsa2_plan_command(vsa2_plan *p, uint64_t k, vsa2_real q, vsa2_real dq, vsa2_
     idx = p->is;
     pl_eval_s(p, &idx, k, sd);
 
-    reached = pl_goal(p, x, q, dq, &l, &off, &iters);
+    /* A streamed velocity at the bound is followed at the planner's bound (32 ulps less): the rounding
+     * of the catch-up then stays inside v_max as well. */
+    if (PL_FABS(dq) > p->lim.v_max * PL_MARGIN) {
+        vf = dq > VSA2_R(0.0) ? p->lim.v_max * PL_MARGIN : -p->lim.v_max * PL_MARGIN;
+    }
+    reached = pl_goal(p, x, q, vf, &l, &off, &iters);
     t_end = pl_duration(&l);
-    k_edge = pl_edge_step(p, k, q + off, dq, t_end, &late);
+    k_edge = pl_edge_step(p, k, q + off, vf, t_end, &late);
     if (late) { /* the path could not be caught and still stop inside q_range: a goal at rest at q */
         vf = VSA2_R(0.0);
         reached = pl_goal(p, x, q, vf, &l, &off, &iters);
@@ -751,7 +757,7 @@ int vsa2_plan_command(vsa2_plan *p, uint64_t k, vsa2_real q, vsa2_real dq, vsa2_
         k_edge = UINT64_MAX;
     }
     ls.n = 0;
-    pl_l2(&ls, sd[0], sd[1], sigma, p->lim.sigma_rate_max, p->lim.sigma_acc_max);
+    pl_l2(&ls, sd[0], sd[1], sigma, p->lim.sigma_rate_max * PL_MARGIN, p->lim.sigma_acc_max);
 
     for (m = 0; m < 4; ++m) {
         e[m] = x[m];
@@ -765,8 +771,7 @@ int vsa2_plan_command(vsa2_plan *p, uint64_t k, vsa2_real q, vsa2_real dq, vsa2_
      * velocity only, where the plan ends (in absolute coordinates: the frame's offset can be large). */
     pl_commit_q(p, k, &l, x, vf, reached ? q + vf * t_end : e[0], vf);
     pl_commit_s(p, k, &ls, sd[0], sd[1], sigma);
-    p->k_edge = k_edge;
-    p->k_watchdog = pl_watchdog_step(&p->lim, k);
+    pl_deadlines(p, pl_watchdog_step(&p->lim, k), k_edge);
     p->stale = 0;
     p->iterations = iters;
     return VSA2_OK;
@@ -776,7 +781,7 @@ int vsa2_plan_command(vsa2_plan *p, uint64_t k, vsa2_real q, vsa2_real dq, vsa2_
  * includes this file as a part and owns its plan). */
 static void pl_step(vsa2_plan *p, uint64_t k, vsa2_real qd[5], vsa2_real sd[3])
 {
-    if (k >= p->k_watchdog || k >= p->k_edge) { /* rare: plans a stop (the step's only planning) */
+    if (k >= p->k_next) { /* rare: the watchdog's or the edge's stop (the step's only planning) */
         if (k >= p->k_watchdog) {
             p->stale = 1;
         }

@@ -56,6 +56,7 @@ typedef struct {
     uint64_t ks0;             /* step index at which the stiffness plan starts */
     uint64_t k_watchdog;      /* step at which the watchdog fires (UINT64_MAX: never) */
     uint64_t k_edge;          /* step at which a streamed extrapolation must stop to stay in q_range */
+    uint64_t k_next;          /* the earlier of the two (the step's one comparison) */
     /* Segment i starts at m[i] dt - o[i] after step k0 (0 <= o[i] < dt), so it is the current one
      * for the steps m[i] <= k - k0 < m[i+1] and its elapsed time there is (k - k0 - m[i]) dt + o[i]:
      * integer indices and an offset below dt, exact at any length of plan. m[n], o[n]: its end. */

@@ -140,7 +140,7 @@ def test_all_limits_reached_takes_the_closed_form_time(lib) -> None:
     assert g.command(0, 1.0) == OK
     V, A, J, S = 2.0, 10.0, 200.0, 2e4
     T = 1.0 / V + V / A + A / J + J / S  # 0.76 s: each level adds its ratio
-    assert g.duration() == pytest.approx(T, rel=20 * g.eps)
+    assert g.duration() == pytest.approx(T, rel=100 * g.eps)  # the limits less 32 ulps, rounding
     n = int(math.ceil(T / g.lim["dt"]))
     ref, _ = g.run(0, n + 50)
     check_limits(g, ref)
@@ -232,7 +232,7 @@ def test_reversal_mid_motion_is_continuous_and_reaches_the_new_goal(lib) -> None
     k1 = 300  # at full speed towards +1.5 (v_max reached at 0.26 s)
     ref, rc = g.run(0, 2000, [(0, 1.5, 0.0, 3000.0), (k1, -1.0, 0.0, 3000.0)])
     assert np.all(rc == OK)
-    assert ref[k1 - 1, 1] == pytest.approx(2.0)
+    assert ref[k1 - 1, 1] == pytest.approx(2.0, rel=1e-5)  # the planner's bound: 32 ulps inside
     check_limits(g, ref)
     check_jumps(g, ref)
     assert ref[-1, 0] == g.np(-1.0) and np.all(ref[-1, 1:5] == 0.0)
@@ -272,8 +272,8 @@ def test_setpoint_at_v_max_ahead_only_matches_the_velocity(lib) -> None:
     ref, _ = g.run(0, 2000)
     check_limits(g, ref)
     tail = ref[1000:]
-    assert np.all(tail[:, 1] == g.np(2.0))
-    offset = (0.5 + 2.0 * np.arange(1000, 2000) * 1e-3) - tail[:, 0]
+    assert np.all(tail[:, 1] == tail[0, 1]) and tail[0, 1] == pytest.approx(2.0, rel=1e-5)
+    offset = (0.5 + tail[0, 1] * np.arange(1000, 2000) * 1e-3) - tail[:, 0]
     assert offset.min() > 0.4 and np.ptp(offset) < 1e-9 + 1e3 * g.eps
 
 
@@ -338,7 +338,7 @@ def test_stiffness_change_closed_form(lib) -> None:
     g = gen(lib, sigma_rate_max=2e3, sigma_acc_max=2e4)
     assert g.command(0, 0.0, 0.0, 8000.0) == OK
     ts = g.sigma_duration()
-    assert ts == pytest.approx(2.6, rel=20 * g.eps)
+    assert ts == pytest.approx(2.6, rel=100 * g.eps)
     ref, _ = g.run(0, 2700)
     check_limits(g, ref)
     check_jumps(g, ref)
