@@ -43,7 +43,8 @@ set(VSA2_STRICT_FLAGS -Wall -Wextra -Wpedantic -Werror -Wshadow -Wmissing-protot
 file(GLOB VSA2_GENERATED_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_LIST_DIR}/generated/*.c")
 file(GLOB VSA2_GENERATED_HEADERS CONFIGURE_DEPENDS "${CMAKE_CURRENT_LIST_DIR}/generated/*.h")
 set(VSA2_RUNTIME_SOURCES "${CMAKE_CURRENT_LIST_DIR}/c_runtime/vsa2_runtime.c")
-set(VSA2_RUNTIME_HEADERS "${CMAKE_CURRENT_LIST_DIR}/c_runtime/vsa2_runtime.h")
+# vsa2_runtime.c includes c_runtime/vsa2_plan.c (the reference generator) as a part; its header is public.
+set(VSA2_RUNTIME_HEADERS "${CMAKE_CURRENT_LIST_DIR}/c_runtime/vsa2_runtime.h" "${CMAKE_CURRENT_LIST_DIR}/c_runtime/vsa2_plan.h")
 # Start-up code, semihosting and linker scripts of the QEMU test boards (examples/), not installed.
 set(VSA2_C_RUNTIME_DIR "${CMAKE_CURRENT_LIST_DIR}/c_runtime" CACHE INTERNAL "vsa2 c_runtime/ folder")
 

@@ -29,6 +29,8 @@ from ..paths import repo_root
 # main just before the hardening landed, and the commit that landed it (merge of the branch).
 REVISIONS = {"before": "251317c0a55a351007f35e0692eb201ed660eb45", "hardening": "480a79fb15545f4089e04bf065a2421d95197a7a"}
 FILES = ("generated/vsa2.h", "generated/vsa2.c", "c_runtime/vsa2_runtime.h", "c_runtime/vsa2_runtime.c")
+# Files the runtime includes in later revisions (the generated config, the reference generator part).
+LATER_FILES = ("generated/vsa2_runtime_config.h", "c_runtime/vsa2_plan.h", "c_runtime/vsa2_plan.c")
 STEPS = 2000
 
 _DRIVER = r"""
@@ -85,6 +87,14 @@ def _sources(rev: str | None, into: Path) -> Path:
         text = (root / f).read_text() if rev is None else subprocess.run(
             ["git", "show", f"{rev}:{f}"], cwd=root, capture_output=True, text=True, check=True).stdout
         (into / Path(f).name).write_text(text)
+    for f in LATER_FILES:
+        if rev is None:
+            if (root / f).is_file():
+                (into / Path(f).name).write_text((root / f).read_text())
+            continue
+        res = subprocess.run(["git", "show", f"{rev}:{f}"], cwd=root, capture_output=True, text=True)
+        if res.returncode == 0:
+            (into / Path(f).name).write_text(res.stdout)
     return into
 
 
