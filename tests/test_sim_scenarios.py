@@ -101,6 +101,21 @@ def test_perturbed_short(ctx, results) -> None:
     assert m["paper_preset"]["fault_rc"] != 0  # the printed data diverge under this perturbation
 
 
+@pytest.mark.parametrize("law", ["robust", "paper"])
+def test_commanded(out, results, law) -> None:
+    """The host scenario: the generator's references within their limits, the link on the streamed
+    path within 1e-3 rad, the watchdog's stop within v/a + a/j + j/s, the contact detected within 10 ms
+    without a false alarm, and every command sent while reacting refused with VSA2_E_MODE."""
+    res = _run(Options(out / law, progress=False, law=law), results, "commanded")
+    m = res["metrics"]
+    assert all(v <= 1 + 1e-9 for v in m["limit_ratios"].values()) and m["limit_ratios"]["d4q"] == 1.0
+    assert m["max_link_error_streaming_rad"] <= 1e-3
+    assert 0 < m["watchdog_rest_after_deadline_s"] <= m["watchdog_bound_s"] and m["stale_set"]
+    assert not m["false_alarm"] and 0 <= m["detection_delay_s"] <= 0.010
+    assert m["refused_while_reacting"] and m["fault_rc"] == 0
+    assert m["max_abs_residual_before_contact"] < 0.01 * res["run"]["runtime_config"]["r_coll"]
+
+
 def test_rate_study_short(ctx, results) -> None:
     res = _run(ctx, results, "rate-study", rates=(500.0, 1000.0), t_end=0.6, bisect_steps=1)
     rows = res["metrics"]["rows"]
