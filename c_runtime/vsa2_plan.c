@@ -38,9 +38,10 @@
 #define PL_READY 0x56534150u /* "VSAP": marks a plan accepted by vsa2_plan_init */
 #define PL_NSEG 16           /* position segments (vsa2_plan.x); level 4 uses at most 15 */
 #define PL_NSIG 3            /* stiffness segments (vsa2_plan.xs) */
-/* Iterations per root search: Illinois converges superlinearly (measured: at most 12 in double on
- * the test sweeps); the cap only bounds the cost of a pathological case. */
-#define PL_ITER_MAX 40
+/* Iterations per root search: the safeguarded Illinois halves the bracket at least every two steps,
+ * so 2 x 64 reach an ulp of any bracket in double; typical is far less (rest to rest at most 26 in
+ * all, a re-plan from a moving state a few hundred over its nested searches). */
+#define PL_ITER_MAX 140
 
 /* A plan under construction: durations [s] and the constant highest derivative of each piece.
  * A hold (a piece of constant jerk, acceleration or velocity) also carries the exact state it
@@ -170,19 +171,31 @@ static vsa2_real pl_rest_peak(vsa2_real D, vsa2_real A, vsa2_real J, vsa2_real S
 }
 
 /* A bracketing root of f on [a, b] with f(a), f(b) of opposite signs: regula falsi with the
- * Illinois modification (an end kept twice has its value halved), superlinear, never leaves the
- * bracket. Stops at |f| <= ftol, a bracket of a few ulps, or PL_ITER_MAX iterations. */
+ * Illinois modification (an end kept twice has its value halved), superlinear on smooth f, never
+ * leaves the bracket; safeguarded by bisection: a step that did not halve the bracket since the one
+ * before it is followed by a midpoint (f can have a square-root kink where the level below changes
+ * its side: there Illinois alone stalled at 40 iterations 4e-5 off, a velocity overshoot). So the
+ * bracket at least halves every two steps. Stops at |f| <= ftol, a bracket of a few ulps, or
+ * PL_ITER_MAX iterations. */
 typedef vsa2_real (*pl_fn)(const void *ctx, vsa2_real x);
 
 static vsa2_real pl_root(pl_fn f, const void *ctx, vsa2_real a, vsa2_real fa, vsa2_real b, vsa2_real fb,
                          vsa2_real ftol, int *iters)
 {
-    vsa2_real c = a, fc = fa;
+    vsa2_real c = a, fc = fa, w_old = PL_FABS(b - a);
     int side = 0, it;
     for (it = 0; it < PL_ITER_MAX; ++it) {
-        c = (fa * b - fb * a) / (fa - fb);
-        if (!(c > (a < b ? a : b) && c < (a < b ? b : a))) {
-            c = VSA2_R(0.5) * (a + b); /* rounding put it on an end (or fa == fb) */
+        const vsa2_real w = PL_FABS(b - a);
+        if ((it & 1) && w > VSA2_R(0.5) * w_old) {
+            c = VSA2_R(0.5) * (a + b); /* the secant made too little progress: bisect */
+        } else {
+            c = (fa * b - fb * a) / (fa - fb);
+            if (!(c > (a < b ? a : b) && c < (a < b ? b : a))) {
+                c = VSA2_R(0.5) * (a + b); /* rounding put it on an end (or fa == fb) */
+            }
+        }
+        if (it & 1) {
+            w_old = w;
         }
         fc = f(ctx, c);
         *iters += 1;

@@ -15,8 +15,17 @@ so that a commanded motion cannot trip the detection while a contact torque abov
 does (the threshold is unchanged: the 10 ms detection of a real contact is kept). Measured with the
 robust law on the perturbed plant at 1 kHz (tests/test_runtime_commands.py): the largest |r_filtered|
 of a rest-to-rest move fits r = 3.5 a + 0.34 j [N mm] over (a, j) in {(5.2, 97), (2.4, 93), (5.6, 26)},
-i.e. 0.8 uncertainty (M + 2 B) (a + 0.08 j): T_JERK = 0.08 s. Velocity enters r only through
-terms the perturbation does not touch (Dq, gravity) and the snap only through the jerk's ramps.
+i.e. 0.8 uncertainty (M + 2 B) (a + 0.08 j): T_JERK = 0.08 s. The velocity enters r through the
+link friction Dq and the position through gravity mgd: the Figs. 15-17 perturbation leaves both
+exact, the campaign's random plants do not (Dq x U(0.7, 1.3), mgd x U(0.8, 1.2)): with a friction
+error friction_uncertainty the rule gains friction_uncertainty Dq v_max (30 N mm at 1 rad/s for
+30 %), and the gravity error gravity_uncertainty mgd a constant share:
+
+    uncertainty (M + 2 B) (a_max + T_JERK j_max) + friction_uncertainty Dq v_max
+        + gravity_uncertainty mgd <= margin r_coll
+
+Measured over 100 campaign draws (seed 0) with v_max up to 1.5 rad/s, before this term: a largest
+|r_filtered| of 46.6 N mm of 50.
 """
 from __future__ import annotations
 
@@ -45,9 +54,12 @@ class CommandLimits:
     sigma_acc_max: float
 
 
-def residual_bound(params: Params, a_max: float, j_max: float, uncertainty: float = UNCERTAINTY) -> float:
-    """The residual [torque] the rule expects from commanded motion at these limits."""
-    return uncertainty * (params.M + 2.0 * params.B) * (a_max + T_JERK * j_max)
+def residual_bound(params: Params, a_max: float, j_max: float, uncertainty: float = UNCERTAINTY, v_max: float = 0.0,
+                   friction_uncertainty: float = 0.0, gravity_uncertainty: float = 0.0) -> float:
+    """The residual [torque] the rule expects from commanded motion at these limits (the friction
+    and gravity terms only with their uncertainties, 0 by default: the Figs. 15-17 perturbation)."""
+    return (uncertainty * (params.M + 2.0 * params.B) * (a_max + T_JERK * j_max)
+            + friction_uncertainty * params.Dq * v_max + gravity_uncertainty * params.mgd)
 
 
 def a_max_for(params: Params, r_coll: float, j_max: float = J_DEFAULT, uncertainty: float = UNCERTAINTY,

@@ -98,8 +98,8 @@ def _digest(spec: BuildSpec, flags: Sequence[str]) -> str:
     for p in (*spec.headers, *spec.sources):
         h.update(str(p.name).encode())
         h.update(p.read_bytes())
-    for d in spec.include_dirs:  # headers that sources include but the cdef does not list
-        for hdr in sorted(Path(d).glob("*.h")):
+    for d in spec.include_dirs:  # headers (and parts, like c_runtime/vsa2_plan.c) that sources include
+        for hdr in sorted([*Path(d).glob("*.h"), *Path(d).glob("*.c")]):
             h.update(hdr.read_bytes())
     h.update(" ".join(flags).encode())
     return h.hexdigest()[:16]

@@ -37,6 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="precision of the generated controller (the plant is always double)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT "
                    "(default: a LocalCluster with one worker per core)")
+    p.add_argument("--scenario", default="perturbed", choices=["perturbed", "commanded"],
+                   help="the draws' setup: perturbed (default) or commanded (commanded motion at random limits inside "
+                        "the detection rule, no obstacle: false alarms and faults counted separately)")
     p.add_argument("--out", type=Path, default=Path("results"), metavar="DIR", help="output folder (default: results)")
     p.add_argument("--index", type=int, metavar="I", help="rerun draw I of the seed alone (no Dask) and write its "
                    "full scenario JSON and plot")
@@ -71,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     from . import evaluate
 
     spec = evaluate.Spec(law=args.law, rate_hz=args.rate if args.rate is not None else evaluate.DESIGN.rate_hz,
-                         precision=args.precision, seed=args.seed)
+                         precision=args.precision, seed=args.seed, scenario=args.scenario)
     if args.index is not None:
         if args.draws is not None and not 0 <= args.index < args.draws:
             raise ValueError(f"index {args.index} is invalid: must be in [0, {args.draws - 1}] for --draws {args.draws}")
@@ -93,21 +96,37 @@ def _campaign(spec: Spec, draws: int, scheduler: str | None, out: Path) -> int:
               file=sys.stderr)
         return 130
     bar.close()
-    res = summary.summarise(spec, outcome)
+    commanded = spec.scenario == "commanded"
+    if commanded:
+        from . import commanded as cmd
+        res = cmd.summarise(spec, outcome)
+    else:
+        res = summary.summarise(spec, outcome)
     out.mkdir(parents=True, exist_ok=True)
-    path = out / f"campaign-{spec.law}.json"
+    stem = f"campaign-commanded-{spec.law}" if commanded else f"campaign-{spec.law}"
+    path = out / f"{stem}.json"
     path.write_text(json.dumps(res, indent=1) + "\n")
-    png = plot.figure(out / f"campaign-{spec.law}.png", res)
-    rep = report.update(out)
-    print(f"vsa2gen campaign: law {spec.law}, {res['draws']} draws, pass fraction {res['pass_fraction']:.4f} "
-          f"({len(res['failures'])} failures), {res['wall_s']:.1f} s on {res['workers']} workers: {path}, {png}"
-          + (f", {rep}" if rep else ""))
+    png = plot.figure(out / f"{stem}.png", res)
+    rep = None if commanded else report.update(out)
+    extra = f", {res['false_alarms']} false alarms, {res['faults']} faults" if commanded else ""
+    print(f"vsa2gen campaign: {spec.scenario}, law {spec.law}, {res['draws']} draws, pass fraction "
+          f"{res['pass_fraction']:.4f} ({len(res['failures'])} failures{extra}), {res['wall_s']:.1f} s on "
+          f"{res['workers']} workers: {path}, {png}" + (f", {rep}" if rep else ""))
     return 0
 
 
 def _one(spec: Spec, index: int, out: Path) -> int:
     from . import draw_report
 
+    if spec.scenario == "commanded":
+        from . import commanded
+        rec = commanded.evaluate(spec, index)
+        out.mkdir(parents=True, exist_ok=True)
+        path = out / f"campaign-commanded-{spec.law}-draw-{index}.json"
+        path.write_text(json.dumps({"seed": spec.seed, **rec}, indent=1, default=float) + "\n")
+        verdict = "passes" if rec["passed"] else f"fails: {rec['reason']}"
+        print(f"vsa2gen campaign: commanded, law {spec.law}, seed {spec.seed}, draw {index} {verdict}: {path}")
+        return 0
     res, json_path, png = draw_report.write(spec, index, out)
     verdict = "passes" if res["metrics"]["passed"] else f"fails: {res['metrics']['reason']}"
     print(f"vsa2gen campaign: law {spec.law}, seed {spec.seed}, draw {index} {verdict}: {json_path}, {png}")

@@ -23,6 +23,7 @@ from ..sim.scenarios.perturbed import PERTURB_REST_TOL, perturbed_loop, perturbe
 from .draws import NOMINAL, Draw, draw
 
 LAWS = tuple(runtime.LAWS)  # "paper", "robust" (RuntimeConfig.law)
+SCENARIOS = ("perturbed", "commanded")  # the draw's setup (campaign.commanded for the second)
 R_TOL = 0.05  # |r - tau_K| <= R_TOL |tau_K| at 5 s
 CRITERIA = ("no_fault", "in_contact_at_5s", "at_rest_at_5s", "r_within_5pct_of_tau_K")
 # The metrics of a draw kept in the campaign JSON (all of perturbed_metrics is in the --index JSON).
@@ -33,16 +34,20 @@ KEPT_METRICS = ("fault_rc", "faults", "t_fault_s", "stopped", "in_contact_at_end
 
 @dataclass(frozen=True)
 class Spec:
-    """What a campaign runs: the control law, the control rate [Hz], the controller's precision and the seed."""
+    """What a campaign runs: the control law, the control rate [Hz], the controller's precision, the
+    seed, and the scenario of its draws ("perturbed", or "commanded": campaign.commanded)."""
 
     law: str = "robust"
     rate_hz: float = DESIGN.rate_hz
     precision: str = "f64"
     seed: int = 0
+    scenario: str = "perturbed"
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
             raise ValueError(f"law {self.law!r} is invalid: must be one of {', '.join(LAWS)}")
+        if self.scenario not in SCENARIOS:
+            raise ValueError(f"scenario {self.scenario!r} is invalid: must be one of {', '.join(SCENARIOS)}")
         draw(self.seed, 0)  # ValueError naming a bad seed
         self.options()  # rate and precision checks (Options names the bad one)
 
@@ -116,6 +121,9 @@ def record(index: int, d: Draw, m: dict) -> dict:
 
 def evaluate(spec: Spec, index: int) -> dict:
     """Draw `index` of the campaign `spec`, run and judged: its record (see `record`)."""
+    if spec.scenario == "commanded":
+        from . import commanded
+        return commanded.evaluate(spec, index)
     d, tr, plant, cfg, _ = simulate_draw(spec, index)
     return record(index, d, perturbed_metrics(tr, plant, cfg))
 
