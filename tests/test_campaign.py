@@ -354,3 +354,25 @@ def test_concurrent_processes_compile_a_build_once(tmp_path) -> None:
     cached = sorted(p.name for p in (tmp_path / "build" / "cffi").iterdir())
     assert len([n for n in cached if n.endswith(".so")]) == 1
     assert all(n.endswith((".so", ".lock")) for n in cached), cached
+
+
+def test_commanded_campaign_counts_false_alarms_and_faults_apart(tmp_path) -> None:
+    """`--scenario commanded`: random plants, limits inside the detection rule, a 100 Hz host; each draw
+    passes (no fault, no detection without contact, the reference within its limits), the residual
+    stays within the rule's bound, and the JSON counts false alarms and faults separately; --index
+    reruns one draw to the same record."""
+    from vsa2gen.campaign import commanded
+    assert cli.main(["campaign", "--scenario", "commanded", "--law", "robust", "--draws", "6", "--seed", "0",
+                     "--out", str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "campaign-commanded-robust.json").read_text())
+    assert res["scenario"] == "commanded" and res["draws"] == 6
+    assert res["false_alarms"] == 0 and res["faults"] == 0 and res["pass_fraction"] == 1.0
+    assert set(res["criterion_fractions"]) == set(commanded.CRITERIA)
+    assert (tmp_path / "campaign-commanded-robust.png").stat().st_size > 10_000
+    assert res["max_abs_r_filtered"] < 0.6 * res["setup"]["r_coll"]
+    assert cli.main(["campaign", "--scenario", "commanded", "--law", "robust", "--seed", "0", "--index", "2",
+                     "--out", str(tmp_path)]) == 0
+    one = json.loads((tmp_path / "campaign-commanded-robust-draw-2.json").read_text())
+    assert one["passed"] and one["metrics"]["max_abs_r_filtered"] <= one["metrics"]["rule_bound"]
+    assert one["metrics"]["max_abs_r_filtered"] == pytest.approx(
+        res["samples"]["severity"][2] * res["setup"]["r_coll"], rel=1e-12)

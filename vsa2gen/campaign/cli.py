@@ -49,9 +49,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 class Bar:
     """One-line progress on a terminal: draws done and the running pass fraction (silent elsewhere)."""
 
-    def __init__(self, label: str, stream: TextIO = sys.stderr):
-        self.label, self.stream, self.t0 = label, stream, time.perf_counter()
-        self.on = stream.isatty()
+    def __init__(self, label: str, stream: TextIO | None = None):
+        # sys.stderr looked up now, not at import (a default argument would keep a closed capture).
+        self.label, self.stream, self.t0 = label, stream or sys.stderr, time.perf_counter()
+        self.on = self.stream.isatty()
 
     def __call__(self, done: int, total: int, passed: int) -> None:
         if not self.on:
