@@ -327,9 +327,9 @@ static int rt_plan_init(vsa2_plan *p, const vsa2_runtime_config *c, const rt_der
 {
     vsa2_plan_limits lim;
     vsa2_real s1[VSA2_NSPRING], s2[VSA2_NSPRING];
-    int rc = vsa2_spring(&c->params, x[0] - x[2], s1);
+    int rc = vsa2_spring(&c->params, 1, x[0] - x[2], s1); /* each side its own spring */
     if (rc == VSA2_OK) {
-        rc = vsa2_spring(&c->params, x[1] - x[2], s2);
+        rc = vsa2_spring(&c->params, 2, x[1] - x[2], s2);
     }
     if (rc != VSA2_OK) {
         return rc;

@@ -68,6 +68,11 @@ typedef struct {
        (VSA2_LAW_PAPER, VSA2_LAW_ROBUST), a law built in (not left out by
        -DVSA2_RUNTIME_NO_PAPER_LAW or -DVSA2_RUNTIME_NO_ROBUST_LAW) */
     int law;
+    /* free-motion reference: profile (18) of ref, fixed at init, or command (the
+       online generator: hold the state measured at init until
+       vsa2_runtime_command); 'profile' or 'command' (VSA2_REF_PROFILE,
+       VSA2_REF_COMMAND) */
+    int reference;
     /* robust law: motor loop gains {k_p [1/s^2], k_d [1/s]} (gains.motor_gains);
        k_p > 0 and k_d > 0 (s^2 + k_d s + k_p Hurwitz) */
     vsa2_real km[2];
@@ -89,11 +94,6 @@ typedef struct {
     vsa2_real safe_damping;
     /* motor rate below which the damping stops [rad/s]; > 0 */
     vsa2_real safe_rate;
-    /* free-motion reference: profile (18) of ref, fixed at init, or command (the
-       online generator: hold the state measured at init until
-       vsa2_runtime_command); 'profile' or 'command' (VSA2_REF_PROFILE,
-       VSA2_REF_COMMAND) */
-    int reference;
     /* command reference: |dq_d| bound [rad/s]; > 0 */
     vsa2_real v_max;
     /* command reference: |ddq_d| bound (vsa2gen/command_limits.py: uncertainty
@@ -212,6 +212,7 @@ enum {
     REAL(guard_omega, GUARD_OMEGA, ANY) \
     INT(reaction_enabled, REACTION_ENABLED, ANY) \
     INT(law, LAW, ANY) \
+    INT(reference, REFERENCE, ANY) \
     REAL(km[0], KM, ROBUST) \
     REAL(km[1], KM, ROBUST) \
     REAL(phi_lim[0], PHI_LIM, ROBUST) \
@@ -221,7 +222,6 @@ enum {
     REAL(t_start, T_START, ROBUST) \
     REAL(safe_damping, SAFE_DAMPING, ANY) \
     REAL(safe_rate, SAFE_RATE, ANY) \
-    INT(reference, REFERENCE, ANY) \
     REAL(v_max, V_MAX, COMMAND) \
     REAL(a_max, A_MAX, COMMAND) \
     REAL(j_max, J_MAX, COMMAND) \
@@ -269,6 +269,7 @@ enum {
     DEFAULT(guard_omega, VSA2_R(200.0)) \
     DEFAULT(reaction_enabled, 1) \
     DEFAULT(law, VSA2_LAW_PAPER) \
+    DEFAULT(reference, VSA2_REF_PROFILE) \
     DEFAULT(km[0], VSA2_R(3600.0)) \
     DEFAULT(km[1], VSA2_R(120.0)) \
     DEFAULT(phi_lim[0], VSA2_R(0.05)) \
@@ -278,7 +279,6 @@ enum {
     DEFAULT(t_start, VSA2_R(0.5)) \
     DEFAULT(safe_damping, VSA2_R(200.0)) \
     DEFAULT(safe_rate, VSA2_R(0.5)) \
-    DEFAULT(reference, VSA2_REF_PROFILE) \
     DEFAULT(v_max, VSA2_R(1.5)) \
     DEFAULT(a_max, VSA2_R(4.402721088435376)) \
     DEFAULT(j_max, VSA2_R(30.0)) \
@@ -318,6 +318,7 @@ enum {
     RULE(GUARD_OMEGA, ANY, rt_rule_guard_omega(c)) \
     RULE(REACTION_ENABLED, ANY, ((c->reaction_enabled == 0 || c->reaction_enabled == 1) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(LAW, ANY, rt_rule_law(c)) \
+    RULE(REFERENCE, ANY, rt_rule_reference(c)) \
     RULE(KM, ROBUST, rt_rule_hurwitz(c->km, VSA2_NKM)) \
     RULE(PHI_LIM, ROBUST, rt_rule_phi_lim(c, d)) \
     RULE(REF, ANY, rt_rule_ref(c, d)) \
@@ -327,7 +328,6 @@ enum {
     RULE(T_START, ROBUST, ((c->t_start >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(SAFE_DAMPING, ANY, rt_rule_safe_damping(c)) \
     RULE(SAFE_RATE, ANY, ((c->safe_rate > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
-    RULE(REFERENCE, ANY, rt_rule_reference(c)) \
     RULE(V_MAX, COMMAND, ((c->v_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(A_MAX, COMMAND, ((c->a_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(J_MAX, COMMAND, ((c->j_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \

@@ -104,11 +104,16 @@ def fwtools_elements() -> list[str]:
 
 def test_element_list_covers_the_struct(rl) -> None:
     """The elements (and so the copy, clear, finiteness check and replay) account for every byte of
-    vsa2_runtime_config: reals times sizeof(vsa2_real) plus ints times sizeof(int)."""
-    kinds = [k for _, k, _ in runtime_spec.elements(runtime_spec.RUNTIME_CONFIG, [p.name for p in ALL_PARAMS],
-                                                    REFERENCE_FIELDS)]
-    size = kinds.count("real") * rl.ffi.sizeof(rl.real) + kinds.count("int") * rl.ffi.sizeof("int")
-    assert size == rl.ffi.sizeof("vsa2_runtime_config")
+    vsa2_runtime_config: laid out in order, each at the next offset its size aligns (reals,
+    ints), and the struct rounded up to its largest member: nothing else is in it."""
+    elems = runtime_spec.elements(runtime_spec.RUNTIME_CONFIG, [p.name for p in ALL_PARAMS], REFERENCE_FIELDS)
+    sizes = {"real": rl.ffi.sizeof(rl.real), "int": rl.ffi.sizeof("int")}
+    off = 0
+    for _, kind, _ in elems:
+        n = sizes[kind]
+        off = -(-off // n) * n + n
+    align = max(sizes.values())
+    assert -(-off // align) * align == rl.ffi.sizeof("vsa2_runtime_config")
 
 
 def _c_values(c) -> list[float]:

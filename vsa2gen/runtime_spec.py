@@ -304,6 +304,11 @@ RUNTIME_CONFIG: tuple[ConfigField, ...] = (
                 "retract + stiffness drop, docs/robust.md)",
                 Predicate("rt_rule_law(c)", "'paper' or 'robust' (VSA2_LAW_PAPER, VSA2_LAW_ROBUST), a law built in "
                           "(not left out by -DVSA2_RUNTIME_NO_PAPER_LAW or -DVSA2_RUNTIME_NO_ROBUST_LAW)"), "paper", values=("paper", "robust")),
+    # Next to the other ints (law, reaction_enabled): no padding in the double struct.
+    ConfigField("reference", "enum", 26, "free-motion reference: profile (18) of ref, fixed at init, or "
+                "command (the online generator: hold the state measured at init until vsa2_runtime_command)",
+                Predicate("rt_rule_reference(c)", "'profile' or 'command' (VSA2_REF_PROFILE, VSA2_REF_COMMAND)"),
+                "profile", values=("profile", "command"), enum_prefix="REF"),
     ConfigField("km", "real", 19, "motor loop gains {k_p [1/s^2], k_d [1/s]} (gains.motor_gains)",
                 Predicate("rt_rule_hurwitz(c->km, VSA2_NKM)", "k_p > 0 and k_d > 0 (s^2 + k_d s + k_p Hurwitz)"),
                 gains.motor_gains(gains.ROBUST_MOTOR_POLES), size=2, law="robust"),
@@ -323,10 +328,6 @@ RUNTIME_CONFIG: tuple[ConfigField, ...] = (
     ConfigField("safe_rate", "real", 25, "motor rate below which the damping stops", gt(0.0), 0.5, "rad/s"),
     # Commanded motion (docs/runtime.md, "Commands"): the limits of the generated reference. Their
     # defaults follow the detection design rule of vsa2gen/command_limits.py.
-    ConfigField("reference", "enum", 26, "free-motion reference: profile (18) of ref, fixed at init, or "
-                "command (the online generator: hold the state measured at init until vsa2_runtime_command)",
-                Predicate("rt_rule_reference(c)", "'profile' or 'command' (VSA2_REF_PROFILE, VSA2_REF_COMMAND)"),
-                "profile", values=("profile", "command"), enum_prefix="REF"),
     ConfigField("v_max", "real", 27, "|dq_d| bound", gt(0.0), _CMD.v_max, "rad/s", law="command", gate="reference"),
     ConfigField("a_max", "real", 28, "|ddq_d| bound (vsa2gen/command_limits.py: uncertainty (M + 2 B) "
                 "(a_max + 0.08 s j_max) <= margin r_coll for no false detection under an inertia error)", gt(0.0), _CMD.a_max,

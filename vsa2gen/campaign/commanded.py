@@ -11,6 +11,7 @@ draw's generator, the limits and the commands.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +23,9 @@ from ..sim.scenarios.perturbed import PERTURB_R_COLL, PERTURB_R_FILTER_HZ
 from .draws import FACTOR_NAMES, NOMINAL, NOMINAL_PRESET, draw, factors_json, rng
 from .execute import Outcome, batch_size
 from .summary import SEEDING, influence
+
+if TYPE_CHECKING:  # evaluate imports this module lazily (its dispatch)
+    from .evaluate import Spec
 
 T_END = 4.0     # [s] per draw
 HOST_HZ = 100.0
@@ -116,13 +120,13 @@ def record(index: int, parameters: dict, lim: dict, tr: Trace, cfg: RuntimeConfi
                             friction_uncertainty=FRICTION_UNCERTAINTY, gravity_uncertainty=GRAVITY_UNCERTAINTY), "refused": len(tr.refused)}}
 
 
-def evaluate(spec, index: int) -> dict:  # type: ignore[no-untyped-def]
+def evaluate(spec: Spec, index: int) -> dict:
     """Draw `index` of a commanded campaign `spec` (evaluate.Spec), run and judged."""
     params, lim, tr, cfg = simulate_draw(spec.law, spec.rate_hz, spec.precision, spec.seed, index)
     return record(index, params, lim, tr, cfg)
 
 
-def summarise(spec, outcome: Outcome) -> dict:  # type: ignore[no-untyped-def]
+def summarise(spec: Spec, outcome: Outcome) -> dict:
     """The campaign JSON of a commanded campaign: the perturbed campaign's keys (law, draws, seed, rate_hz,
     precision, pass_fraction, criterion_fractions, failures, influence, samples, ...) plus false_alarms
     and faults, counted separately."""
