@@ -182,7 +182,7 @@ typedef vsa2_real (*pl_fn)(const void *ctx, vsa2_real x);
 static vsa2_real pl_root(pl_fn f, const void *ctx, vsa2_real a, vsa2_real fa, vsa2_real b, vsa2_real fb,
                          vsa2_real ftol, int *iters)
 {
-    vsa2_real c = a, fc = fa, w_old = PL_FABS(b - a);
+    vsa2_real c = a, w_old = PL_FABS(b - a);
     int side = 0, it;
     for (it = 0; it < PL_ITER_MAX; ++it) {
         const vsa2_real w = PL_FABS(b - a);
@@ -197,7 +197,7 @@ static vsa2_real pl_root(pl_fn f, const void *ctx, vsa2_real a, vsa2_real fa, vs
         if (it & 1) {
             w_old = w;
         }
-        fc = f(ctx, c);
+        const vsa2_real fc = f(ctx, c);
         *iters += 1;
         if (PL_FABS(fc) <= ftol || PL_FABS(b - a) <= VSA2_R(4.0) * PL_EPS * PL_FABS(c)) {
             break;
