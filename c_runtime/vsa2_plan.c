@@ -19,7 +19,7 @@
 
 #ifdef VSA2_SINGLE_PRECISION
 #define PL_SQRT sqrtf
-#define PL_CBRT cbrtf
+#define PL_POW powf
 #define PL_FABS fabsf
 #define PL_CEIL ceilf
 #define PL_FLOOR floorf
@@ -27,7 +27,7 @@
 #define PL_EPS VSA2_R(1.1920929e-7)
 #else
 #define PL_SQRT sqrt
-#define PL_CBRT cbrt
+#define PL_POW pow
 #define PL_FABS fabs
 #define PL_CEIL ceil
 #define PL_FLOOR floor
@@ -164,7 +164,8 @@ static vsa2_real pl_rest_peak(vsa2_real D, vsa2_real A, vsa2_real J, vsa2_real S
         return A;
     }
     if (D <= VSA2_R(2.0) * aj * J / S) {
-        return PL_CBRT(VSA2_R(0.25) * D * D * S); /* ap^3 = D^2 S / 4 */
+        /* ap^3 = D^2 S / 4 (pow, not cbrt: the firmware links a fixed set of libm functions) */
+        return PL_POW(VSA2_R(0.25) * D * D * S, VSA2_R(1.0) / VSA2_R(3.0));
     }
     /* ap^2 / J + ap J / S = D; here 4 D / J > 8 (J/S)^2: no cancellation. */
     return VSA2_R(0.5) * J * (PL_SQRT(J * J / (S * S) + VSA2_R(4.0) * D / J) - J / S);
@@ -354,13 +355,19 @@ static int pl_l4(pl_list *l, const vsa2_real x[4], vsa2_real vlo, vsa2_real vhi,
     return 1;
 }
 
-/* A non-negative real as a step count, saturating (a conversion beyond 2^64 is undefined). */
+/* A non-negative real as a step count, saturating (a conversion beyond 2^64 is undefined); in two
+ * 32-bit halves, each one FPU instruction (a direct 64-bit conversion is a library call on Cortex-M). */
 static uint64_t pl_steps_u64(vsa2_real x)
 {
+    vsa2_real hi;
     if (!(x < VSA2_R(1.8e19))) {
         return UINT64_MAX;
     }
-    return x > VSA2_R(0.0) ? (uint64_t)x : 0u;
+    if (!(x > VSA2_R(0.0))) {
+        return 0u;
+    }
+    hi = PL_FLOOR(x / VSA2_R(4294967296.0));
+    return ((uint64_t)(uint32_t)hi << 32) + (uint64_t)(uint32_t)(x - hi * VSA2_R(4294967296.0));
 }
 
 /* k as a real without a 64-bit conversion routine: two 32-bit halves, one instruction each on an FPU. */

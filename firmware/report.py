@@ -85,10 +85,10 @@ def reachable(graph: dict[str, set[str]], root: str) -> set[str]:
 
 
 def static_stack(graph: dict[str, set[str]], su: dict[str, dict[str, Any]], root: str,
-                 skip: str | None = None) -> tuple[int, list[str]]:
+                 skip: tuple[str, ...] = ()) -> tuple[int, list[str]]:
     """Deepest chain of -fstack-usage frames below `root` in the call graph. Functions without a
     .su entry (newlib) count 0 bytes and are listed in the returned chain with a '?' suffix.
-    Functions whose name contains `skip` are left out (a law the replay does not run)."""
+    Functions whose name contains one of `skip` are left out (what the replay does not run)."""
     memo: dict[str, tuple[int, list[str]]] = {}
 
     def depth(f: str, seen: frozenset[str]) -> tuple[int, list[str]]:
@@ -97,7 +97,7 @@ def static_stack(graph: dict[str, set[str]], su: dict[str, dict[str, Any]], root
         own = su.get(f, {}).get("bytes", 0)
         best: tuple[int, list[str]] = (0, [])
         for g in sorted(graph.get(f, ())):
-            if g not in seen and not (skip and skip in g):
+            if g not in seen and not any(k in g for k in skip):
                 best = max(best, depth(g, seen | {g}), key=lambda t: t[0])
         res = (own + best[0], [f if f in su else f + "?"] + best[1])
         memo[f] = res
@@ -184,9 +184,10 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
     sz = fwtools.sizes(objs)
     elf_sz = fwtools.sizes([elf])
     su = fwtools.stack_usage(sorted((build / name / "lib").glob("*.su")))
-    # The paper replay runs law = 0: the static bound it is compared with leaves the robust law's
-    # frames out. The bound over both laws is the robust replay's (the robust section).
-    static_bytes, chain = static_stack(graph, su, step, skip="robust")
+    # The paper replay runs law = 0 with the profile reference: the static bound it is compared with
+    # leaves the robust law's frames out, and the commanded reference's stop planning (pl_stop: the
+    # watchdog's, planned inside the step). The bound over everything is static_stack_bytes_all_laws.
+    static_bytes, chain = static_stack(graph, su, step, skip=("robust", "pl_stop"))
     static_all, chain_all = static_stack(graph, su, step)
     undef = fwtools.undefined_symbols(objs)
     return res, {
