@@ -70,6 +70,11 @@ typedef struct {
        (VSA2_LAW_PAPER, VSA2_LAW_ROBUST), a law built in (not left out by
        -DVSA2_RUNTIME_NO_PAPER_LAW or -DVSA2_RUNTIME_NO_ROBUST_LAW) */
     int law;
+    /* free-motion reference: profile (18) of ref, fixed at init, or command (the
+       online generator: hold the state measured at init until
+       vsa2_runtime_command); 'profile' or 'command' (VSA2_REF_PROFILE,
+       VSA2_REF_COMMAND) */
+    int reference;
     /* robust law: motor loop gains {k_p [1/s^2], k_d [1/s]} (gains.motor_gains);
        k_p > 0 and k_d > 0 (s^2 + k_d s + k_p Hurwitz) */
     vsa2_real km[2];
@@ -92,12 +97,41 @@ typedef struct {
     vsa2_real safe_damping;
     /* motor rate below which the damping stops [rad/s]; > 0 */
     vsa2_real safe_rate;
+    /* command reference: |dq_d| bound [rad/s]; > 0 */
+    vsa2_real v_max;
+    /* command reference: |ddq_d| bound (vsa2gen/command_limits.py: uncertainty
+       (M + 2 B) (a_max + 0.08 s j_max) <= margin r_coll for no false detection
+       under an inertia error) [rad/s^2]; > 0 */
+    vsa2_real a_max;
+    /* command reference: |d3q_d| bound [rad/s^3]; > 0 */
+    vsa2_real j_max;
+    /* command reference: |d4q_d| bound (q_d is C3) [rad/s^4]; > 0 */
+    vsa2_real s_max;
+    /* command reference: |dsigma_d| bound [torque/(rad s)]; > 0 */
+    vsa2_real sigma_rate_max;
+    /* command reference: |ddsigma_d| bound (sigma_d is C1) [torque/(rad s^2)]; >
+       0 */
+    vsa2_real sigma_acc_max;
+    /* command reference: commanded link positions {q_min, q_max} [rad]; q_min <
+       q_max */
+    vsa2_real q_range[2];
+    /* command reference: with no command for this long the reference comes to
+       rest where it is (fault bit VSA2_FAULT_STALE until the next command), 0 =
+       off (a streaming host sets it; a host that sends goals and waits leaves it
+       off or re-sends the goal within it) [s]; >= 0 */
+    vsa2_real t_watchdog;
 } vsa2_runtime_config;
 
 /* Values of vsa2_runtime_config.law. */
 enum {
     VSA2_LAW_PAPER = 0,
     VSA2_LAW_ROBUST = 1
+};
+
+/* Values of vsa2_runtime_config.reference. */
+enum {
+    VSA2_REF_PROFILE = 0,
+    VSA2_REF_COMMAND = 1
 };
 
 /* Which config field vsa2_runtime_config_check rejected (0 = none); ids are stable (ABI). */
@@ -127,7 +161,16 @@ enum {
     VSA2_CFG_T_RETRACT = 22,
     VSA2_CFG_T_START = 23,
     VSA2_CFG_SAFE_DAMPING = 24,
-    VSA2_CFG_SAFE_RATE = 25
+    VSA2_CFG_SAFE_RATE = 25,
+    VSA2_CFG_REFERENCE = 26,
+    VSA2_CFG_V_MAX = 27,
+    VSA2_CFG_A_MAX = 28,
+    VSA2_CFG_J_MAX = 29,
+    VSA2_CFG_S_MAX = 30,
+    VSA2_CFG_SIGMA_RATE_MAX = 31,
+    VSA2_CFG_SIGMA_ACC_MAX = 32,
+    VSA2_CFG_Q_RANGE = 33,
+    VSA2_CFG_T_WATCHDOG = 34
 };
 /* vsa2gen:api-end */
 
@@ -172,6 +215,7 @@ enum {
     REAL(guard_omega, GUARD_OMEGA, ANY) \
     INT(reaction_enabled, REACTION_ENABLED, ANY) \
     INT(law, LAW, ANY) \
+    INT(reference, REFERENCE, ANY) \
     REAL(km[0], KM, ROBUST) \
     REAL(km[1], KM, ROBUST) \
     REAL(phi_lim[0], PHI_LIM, ROBUST) \
@@ -180,7 +224,16 @@ enum {
     REAL(t_retract, T_RETRACT, ROBUST) \
     REAL(t_start, T_START, ROBUST) \
     REAL(safe_damping, SAFE_DAMPING, ANY) \
-    REAL(safe_rate, SAFE_RATE, ANY)
+    REAL(safe_rate, SAFE_RATE, ANY) \
+    REAL(v_max, V_MAX, COMMAND) \
+    REAL(a_max, A_MAX, COMMAND) \
+    REAL(j_max, J_MAX, COMMAND) \
+    REAL(s_max, S_MAX, COMMAND) \
+    REAL(sigma_rate_max, SIGMA_RATE_MAX, COMMAND) \
+    REAL(sigma_acc_max, SIGMA_ACC_MAX, COMMAND) \
+    REAL(q_range[0], Q_RANGE, COMMAND) \
+    REAL(q_range[1], Q_RANGE, COMMAND) \
+    REAL(t_watchdog, T_WATCHDOG, COMMAND)
 
 /* The default of every element but dt, DEFAULT(member, value), in declaration order: those of
  * RuntimeConfig() (vsa2_runtime_config_default takes dt from its argument). */
@@ -219,6 +272,7 @@ enum {
     DEFAULT(guard_omega, VSA2_R(200.0)) \
     DEFAULT(reaction_enabled, 1) \
     DEFAULT(law, VSA2_LAW_PAPER) \
+    DEFAULT(reference, VSA2_REF_PROFILE) \
     DEFAULT(km[0], VSA2_R(3600.0)) \
     DEFAULT(km[1], VSA2_R(120.0)) \
     DEFAULT(phi_lim[0], VSA2_R(0.05)) \
@@ -227,12 +281,24 @@ enum {
     DEFAULT(t_retract, VSA2_R(0.2)) \
     DEFAULT(t_start, VSA2_R(0.5)) \
     DEFAULT(safe_damping, VSA2_R(200.0)) \
-    DEFAULT(safe_rate, VSA2_R(0.5))
+    DEFAULT(safe_rate, VSA2_R(0.5)) \
+    DEFAULT(v_max, VSA2_R(1.5)) \
+    DEFAULT(a_max, VSA2_R(4.402721088435376)) \
+    DEFAULT(j_max, VSA2_R(30.0)) \
+    DEFAULT(s_max, VSA2_R(3000.0)) \
+    DEFAULT(sigma_rate_max, VSA2_R(5000.0)) \
+    DEFAULT(sigma_acc_max, VSA2_R(50000.0)) \
+    DEFAULT(q_range[0], (-VSA2_R(1.5))) \
+    DEFAULT(q_range[1], VSA2_R(1.5)) \
+    DEFAULT(t_watchdog, VSA2_R(0.0))
 
-/* Whether a field of law ANY or of a named law is in use in the configuration cfg. */
+/* Whether a field of law ANY, or gated by a value of an enum field (a law, a reference), is in use
+ * in the configuration cfg. */
 #define VSA2_CFG_FOR_ANY(cfg) 1
 #define VSA2_CFG_FOR_PAPER(cfg) ((cfg)->law == VSA2_LAW_PAPER)
 #define VSA2_CFG_FOR_ROBUST(cfg) ((cfg)->law == VSA2_LAW_ROBUST)
+#define VSA2_CFG_FOR_PROFILE(cfg) ((cfg)->reference == VSA2_REF_PROFILE)
+#define VSA2_CFG_FOR_COMMAND(cfg) ((cfg)->reference == VSA2_REF_COMMAND)
 
 #if defined(VSA2_INTERNAL)
 /* The range rules in the order vsa2_runtime_config_check runs them, RULE(id, law, code): code is a
@@ -255,6 +321,7 @@ enum {
     RULE(GUARD_OMEGA, ANY, rt_rule_guard_omega(c)) \
     RULE(REACTION_ENABLED, ANY, ((c->reaction_enabled == 0 || c->reaction_enabled == 1) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(LAW, ANY, rt_rule_law(c)) \
+    RULE(REFERENCE, ANY, rt_rule_reference(c)) \
     RULE(KM, ROBUST, rt_rule_hurwitz(c->km, VSA2_NKM)) \
     RULE(PHI_LIM, ROBUST, rt_rule_phi_lim(c, d)) \
     RULE(REF, ANY, rt_rule_ref(c, d)) \
@@ -263,7 +330,15 @@ enum {
     RULE(T_RETRACT, ROBUST, ((c->t_retract >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(T_START, ROBUST, ((c->t_start >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(SAFE_DAMPING, ANY, rt_rule_safe_damping(c)) \
-    RULE(SAFE_RATE, ANY, ((c->safe_rate > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE))
+    RULE(SAFE_RATE, ANY, ((c->safe_rate > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(V_MAX, COMMAND, ((c->v_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(A_MAX, COMMAND, ((c->a_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(J_MAX, COMMAND, ((c->j_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(S_MAX, COMMAND, ((c->s_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(SIGMA_RATE_MAX, COMMAND, ((c->sigma_rate_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(SIGMA_ACC_MAX, COMMAND, ((c->sigma_acc_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(Q_RANGE, COMMAND, rt_rule_q_range(c)) \
+    RULE(T_WATCHDOG, COMMAND, ((c->t_watchdog >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE))
 #endif
 
 #ifdef __cplusplus

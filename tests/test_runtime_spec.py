@@ -46,10 +46,16 @@ ABI_IDS = {"params": 1, "ref": 2, "dt": 3, "kq": 4, "ks": 5, "kr": 6, "kR": 7, "
            "retract": 21, "t_retract": 22, "t_start": 23, "safe_damping": 24, "safe_rate": 25}
 
 
+COMMAND_IDS = {"reference": 26, "v_max": 27, "a_max": 28, "j_max": 29, "s_max": 30, "sigma_rate_max": 31,
+               "sigma_acc_max": 32, "q_range": 33, "t_watchdog": 34}
+
+
 def test_ids_are_the_abi() -> None:
     ids = {n: i for i, (n, _) in runtime.CONFIG_FIELDS.items()}
     assert {n: ids.get(n) for n in ABI_IDS} == ABI_IDS
     assert all(i > max(ABI_IDS.values()) for n, i in ids.items() if n not in ABI_IDS)
+    # The commanded-motion fields (issue 18), next after 0.2.0's.
+    assert {n: ids[n] for n in COMMAND_IDS} == COMMAND_IDS
     text = (ROOT / "generated" / "vsa2_runtime_config.h").read_text() if ROOT else ""
     assert "VSA2_CFG_KR_GAIN = 7," in text and "VSA2_CFG_X0 = 17," in text and "VSA2_LAW_ROBUST = 1" in text
 
@@ -98,11 +104,16 @@ def fwtools_elements() -> list[str]:
 
 def test_element_list_covers_the_struct(rl) -> None:
     """The elements (and so the copy, clear, finiteness check and replay) account for every byte of
-    vsa2_runtime_config: reals times sizeof(vsa2_real) plus ints times sizeof(int)."""
-    kinds = [k for _, k, _ in runtime_spec.elements(runtime_spec.RUNTIME_CONFIG, [p.name for p in ALL_PARAMS],
-                                                    REFERENCE_FIELDS)]
-    size = kinds.count("real") * rl.ffi.sizeof(rl.real) + kinds.count("int") * rl.ffi.sizeof("int")
-    assert size == rl.ffi.sizeof("vsa2_runtime_config")
+    vsa2_runtime_config: laid out in order, each at the next offset its size aligns (reals,
+    ints), and the struct rounded up to its largest member: nothing else is in it."""
+    elems = runtime_spec.elements(runtime_spec.RUNTIME_CONFIG, [p.name for p in ALL_PARAMS], REFERENCE_FIELDS)
+    sizes = {"real": rl.ffi.sizeof(rl.real), "int": rl.ffi.sizeof("int")}
+    off = 0
+    for _, kind, _ in elems:
+        n = sizes[kind]
+        off = -(-off // n) * n + n
+    align = max(sizes.values())
+    assert -(-off // align) * align == rl.ffi.sizeof("vsa2_runtime_config")
 
 
 def _c_values(c) -> list[float]:

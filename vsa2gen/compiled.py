@@ -41,7 +41,8 @@ PRECISIONS: Mapping[str, tuple[str, tuple[str, ...], type]] = {
 STRICT_CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wshadow", "-Wmissing-prototypes",
                  "-Wdouble-promotion", "-Wfloat-conversion")
 
-ERROR_NAMES = {0: "VSA2_OK", -1: "VSA2_E_NONFINITE", -2: "VSA2_E_RANGE", -3: "VSA2_E_SINGULAR"}
+ERROR_NAMES = {0: "VSA2_OK", -1: "VSA2_E_NONFINITE", -2: "VSA2_E_RANGE", -3: "VSA2_E_SINGULAR",
+               -4: "VSA2_E_MODE"}  # the last: vsa2_runtime_command only (vsa2_runtime.h)
 
 _API = re.compile(r"/\* vsa2gen:api-begin[^\n]*\n(.*?)/\* vsa2gen:api-end \*/", re.S)
 
@@ -97,8 +98,8 @@ def _digest(spec: BuildSpec, flags: Sequence[str]) -> str:
     for p in (*spec.headers, *spec.sources):
         h.update(str(p.name).encode())
         h.update(p.read_bytes())
-    for d in spec.include_dirs:  # headers that sources include but the cdef does not list
-        for hdr in sorted(Path(d).glob("*.h")):
+    for d in spec.include_dirs:  # headers (and parts, like c_runtime/vsa2_plan.c) that sources include
+        for hdr in sorted([*Path(d).glob("*.h"), *Path(d).glob("*.c")]):
             h.update(hdr.read_bytes())
     h.update(" ".join(flags).encode())
     return h.hexdigest()[:16]

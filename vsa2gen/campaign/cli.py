@@ -37,6 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="precision of the generated controller (the plant is always double)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT "
                    "(default: a LocalCluster with one worker per core)")
+    p.add_argument("--scenario", default="perturbed", choices=["perturbed", "commanded"],
+                   help="the draws' setup: perturbed (default) or commanded (commanded motion at random limits inside "
+                        "the detection rule, no obstacle: false alarms and faults counted separately)")
     p.add_argument("--out", type=Path, default=Path("results"), metavar="DIR", help="output folder (default: results)")
     p.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
                    help="the nominal device (the controller's model, which the draws scale) from a parameter file "
@@ -49,9 +52,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 class Bar:
     """One-line progress on a terminal: draws done and the running pass fraction (silent elsewhere)."""
 
-    def __init__(self, label: str, stream: TextIO = sys.stderr):
-        self.label, self.stream, self.t0 = label, stream, time.perf_counter()
-        self.on = stream.isatty()
+    def __init__(self, label: str, stream: TextIO | None = None):
+        # sys.stderr looked up now, not at import (a default argument would keep a closed capture).
+        self.label, self.stream, self.t0 = label, stream or sys.stderr, time.perf_counter()
+        self.on = self.stream.isatty()
 
     def __call__(self, done: int, total: int, passed: int) -> None:
         if not self.on:
@@ -77,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
 
     nominal = {} if args.params is None else {"nominal": load(args.params), "nominal_name": str(args.params)}
     spec = evaluate.Spec(law=args.law, rate_hz=args.rate if args.rate is not None else evaluate.DESIGN.rate_hz,
-                         precision=args.precision, seed=args.seed, **nominal)
+                         precision=args.precision, seed=args.seed, scenario=args.scenario, **nominal)
     if args.index is not None:
         if args.draws is not None and not 0 <= args.index < args.draws:
             raise ValueError(f"index {args.index} is invalid: must be in [0, {args.draws - 1}] for --draws {args.draws}")
@@ -99,21 +103,37 @@ def _campaign(spec: Spec, draws: int, scheduler: str | None, out: Path) -> int:
               file=sys.stderr)
         return 130
     bar.close()
-    res = summary.summarise(spec, outcome)
+    commanded = spec.scenario == "commanded"
+    if commanded:
+        from . import commanded as cmd
+        res = cmd.summarise(spec, outcome)
+    else:
+        res = summary.summarise(spec, outcome)
     out.mkdir(parents=True, exist_ok=True)
-    path = out / f"campaign-{spec.law}.json"
+    stem = f"campaign-commanded-{spec.law}" if commanded else f"campaign-{spec.law}"
+    path = out / f"{stem}.json"
     path.write_text(json.dumps(res, indent=1) + "\n")
-    png = plot.figure(out / f"campaign-{spec.law}.png", res)
-    rep = report.update(out)
-    print(f"vsa2gen campaign: law {spec.law}, {res['draws']} draws, pass fraction {res['pass_fraction']:.4f} "
-          f"({len(res['failures'])} failures), {res['wall_s']:.1f} s on {res['workers']} workers: {path}, {png}"
-          + (f", {rep}" if rep else ""))
+    png = plot.figure(out / f"{stem}.png", res)
+    rep = None if commanded else report.update(out)
+    extra = f", {res['false_alarms']} false alarms, {res['faults']} faults" if commanded else ""
+    print(f"vsa2gen campaign: {spec.scenario}, law {spec.law}, {res['draws']} draws, pass fraction "
+          f"{res['pass_fraction']:.4f} ({len(res['failures'])} failures{extra}), {res['wall_s']:.1f} s on "
+          f"{res['workers']} workers: {path}, {png}" + (f", {rep}" if rep else ""))
     return 0
 
 
 def _one(spec: Spec, index: int, out: Path) -> int:
     from . import draw_report
 
+    if spec.scenario == "commanded":
+        from . import commanded
+        rec = commanded.evaluate(spec, index)
+        out.mkdir(parents=True, exist_ok=True)
+        path = out / f"campaign-commanded-{spec.law}-draw-{index}.json"
+        path.write_text(json.dumps({"seed": spec.seed, **rec}, indent=1, default=float) + "\n")
+        verdict = "passes" if rec["passed"] else f"fails: {rec['reason']}"
+        print(f"vsa2gen campaign: commanded, law {spec.law}, seed {spec.seed}, draw {index} {verdict}: {path}")
+        return 0
     res, json_path, png = draw_report.write(spec, index, out)
     verdict = "passes" if res["metrics"]["passed"] else f"fails: {res['metrics']['reason']}"
     print(f"vsa2gen campaign: law {spec.law}, seed {spec.seed}, draw {index} {verdict}: {json_path}, {png}")
