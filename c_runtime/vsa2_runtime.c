@@ -95,6 +95,10 @@ static void rt_copy_config(vsa2_runtime_config *d, const vsa2_runtime_config *s)
     d->t_start = s->t_start;
     d->safe_damping = s->safe_damping;
     d->safe_rate = s->safe_rate;
+    d->tau_contact_max = s->tau_contact_max;
+    d->ki_link = s->ki_link;
+    d->t_spring = s->t_spring;
+    d->spring_range = s->spring_range;
 }
 
 static void rt_zero_config(volatile vsa2_runtime_config *c)
@@ -116,6 +120,7 @@ static void rt_zero_config(volatile vsa2_runtime_config *c)
     c->km[0] = c->km[1] = c->phi_lim[0] = c->phi_lim[1] = c->retract = c->t_retract = VSA2_R(0.0);
     c->t_start = VSA2_R(0.0);
     c->safe_damping = c->safe_rate = VSA2_R(0.0);
+    c->tau_contact_max = c->ki_link = c->t_spring = c->spring_range = VSA2_R(0.0);
 }
 
 /* Volatile stores: compilers would merge this zeroing into a memset call, and the library
@@ -124,6 +129,7 @@ static void rt_zero(vsa2_runtime *rt_)
 {
     volatile vsa2_runtime *rt = rt_;
     volatile vsa2_observer *o = &rt->obs;
+    int i;
     rt_zero_config(&rt->cfg);
 #define RT_ZERO_OBS_PARAM(f) o->p.f = VSA2_R(0.0);
     VSA2_PARAMS_FIELDS(RT_ZERO_OBS_PARAM)
@@ -138,6 +144,10 @@ static void rt_zero(vsa2_runtime *rt_)
     rt->sd[0] = rt->sd[1] = rt->sd[2] = VSA2_R(0.0);
     rt->phi_star[0] = rt->phi_star[1] = rt->q_detect = rt->retract_dir = VSA2_R(0.0);
     rt->start_off[0] = rt->start_off[1] = rt->start_off[2] = VSA2_R(0.0);
+    rt->tau_link = rt->kf[0] = rt->kf[1] = rt->tsp[0] = rt->tsp[1] = rt->kf_a = rt->kf_g = VSA2_R(0.0);
+    for (i = 0; i < 6; ++i) {
+        rt->kf_state[i] = VSA2_R(0.0);
+    }
     rt->steps = rt->k_detect = 0u;
     rt->safe_left = 0u;
     rt->mode = VSA2_MODE_TRACK;
@@ -227,6 +237,18 @@ static int rt_nonfinite_field(const vsa2_runtime_config *c)
         if (!vsa2_all_finite(&c->t_start, 1)) {
             return VSA2_CFG_T_START;
         }
+        if (!vsa2_all_finite(&c->tau_contact_max, 1)) {
+            return VSA2_CFG_TAU_CONTACT_MAX;
+        }
+        if (!vsa2_all_finite(&c->ki_link, 1)) {
+            return VSA2_CFG_KI_LINK;
+        }
+        if (!vsa2_all_finite(&c->t_spring, 1)) {
+            return VSA2_CFG_T_SPRING;
+        }
+        if (!vsa2_all_finite(&c->spring_range, 1)) {
+            return VSA2_CFG_SPRING_RANGE;
+        }
     }
     return VSA2_CFG_OK;
 }
@@ -292,6 +314,12 @@ static int rt_check(const vsa2_runtime_config *c, int *field, rt_derived *d)
         RT_CHECK(VSA2_CFG_RETRACT, rt_field(isfinite(c->retract), c->retract >= VSA2_R(0.0)));
         RT_CHECK(VSA2_CFG_T_RETRACT, rt_field(isfinite(c->t_retract), c->t_retract >= VSA2_R(0.0)));
         RT_CHECK(VSA2_CFG_T_START, rt_field(isfinite(c->t_start), c->t_start >= VSA2_R(0.0)));
+        RT_CHECK(VSA2_CFG_TAU_CONTACT_MAX, rt_field(isfinite(c->tau_contact_max), c->tau_contact_max >= VSA2_R(0.0)));
+        RT_CHECK(VSA2_CFG_KI_LINK, rt_field(isfinite(c->ki_link), c->ki_link >= VSA2_R(0.0) &&
+                                                                c->ki_link * c->dt <= VSA2_R(0.1)));
+        RT_CHECK(VSA2_CFG_T_SPRING, rt_field(isfinite(c->t_spring), c->t_spring == VSA2_R(0.0) || c->t_spring >= c->dt));
+        RT_CHECK(VSA2_CFG_SPRING_RANGE, rt_field(isfinite(c->spring_range), c->spring_range >= VSA2_R(0.0) &&
+                                                                          c->spring_range <= VSA2_R(0.5)));
         /* The robust law keeps the deflections in its band: the stiffness it can reach is
          * 4 sigma(phi_lo) .. 4 sigma(phi_hi) (sigma(phi) is even and grows with |phi|). */
         RT_CHECK(VSA2_CFG_PHI_LIM, vsa2_spring(&c->params, c->phi_lim[0], s));
@@ -394,6 +422,11 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
     rt_guard_constants(rt);
     rt->phi_star[0] = x[0] - x[2];
     rt->phi_star[1] = x[1] - x[2];
+    rt->kf[0] = rt->kf[1] = VSA2_R(1.0);
+    if (c.law == VSA2_LAW_ROBUST && c.t_spring > VSA2_R(0.0)) {
+        rt->kf_a = RT_EXP(-c.dt / c.t_spring);
+        rt->kf_g = c.dt / c.t_spring;
+    }
     rt->ready = RT_READY;
     return VSA2_OK;
 }
@@ -531,15 +564,57 @@ static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
         rt->start_off[1] = VSA2_R(2.0) * (s1[1] + s2[1]) -
                            (p->M * rt->qd[2] + p->Dq * rt->qd[1] + p->mgd * RT_SIN(x[2]));
         rt->start_off[2] = VSA2_R(2.0) * (s1[2] + s2[2]) - rt->sd[0];
+        /* With the link integrator, the torque mismatch is its initial value instead of a fading
+         * offset: what it holds of a model error stays, what the reference moves away fades through
+         * the link error (bumpless both ways). */
+        rt->tau_link = VSA2_R(0.0);
+        if (rt->cfg.ki_link > VSA2_R(0.0)) {
+            rt->tau_link = rt->start_off[1];
+            rt->start_off[1] = VSA2_R(0.0);
+        }
     }
     return rc;
 }
 
-/* The robust law at rt->qd, rt->sd (plus the fading start offsets), warm-started from the last phi*. */
+/* Online spring estimate, per side, from the motor side alone: over the last period
+ * B (dtheta_i(k) - dtheta_i(k-1)) / dt = tau_i - D dtheta_i - 2 kf_i T(phi_i) (trapezoid for the
+ * rate and spring terms, the held torque), whatever the link touches. The measured spring torque
+ * and the model's 2 T(phi_i) pass the same first-order low-pass (pole kf_a: B's differenced rates
+ * are noisy), and kf_i moves towards their ratio by a normalised gradient step (gain kf_g =
+ * dt / t_spring), bounded to 1 +- spring_range. Each change of kf_i changes the model's joint
+ * torque at these deflections by dkf_i 2 T(phi_i): the link integrator's offset takes it, so the
+ * commanded deflections, and the joint torque, do not jump while the stiffness moves to the
+ * real one. */
+static void rt_spring_update(vsa2_runtime *rt, const vsa2_real x[6], const vsa2_real tsp[2])
+{
+    const vsa2_runtime_config *c = &rt->cfg;
+    const vsa2_real a = rt->kf_a, b = VSA2_R(1.0) - rt->kf_a;
+    /* Regularisation: below about 2 % of the spring constant (in torque) the ratio is mostly noise. */
+    const vsa2_real eps = VSA2_R(4e-4) * c->params.k * c->params.k;
+    vsa2_real *st = rt->kf_state;
+    int i;
+    for (i = 0; i < 2; ++i) {
+        const vsa2_real w = x[3 + i], w0 = st[4 + i];
+        const vsa2_real meas = rt->tau[i] - c->params.D * VSA2_R(0.5) * (w + w0) - c->params.B * (w - w0) / c->dt;
+        vsa2_real yf, xf, kf;
+        st[i] = yf = a * st[i] + b * meas;
+        st[2 + i] = xf = a * st[2 + i] + b * VSA2_R(0.5) * (tsp[i] + rt->tsp[i]);
+        kf = rt->kf[i] + rt->kf_g * xf * (yf - rt->kf[i] * xf) / (xf * xf + eps);
+        kf = kf > VSA2_R(1.0) + c->spring_range ? VSA2_R(1.0) + c->spring_range : kf;
+        kf = kf < VSA2_R(1.0) - c->spring_range ? VSA2_R(1.0) - c->spring_range : kf;
+        rt->tau_link += (kf - rt->kf[i]) * tsp[i];
+        rt->kf[i] = kf;
+    }
+}
+
+/* The robust law at rt->qd, rt->sd (plus the fading start offsets and the link integrator's offset),
+ * warm-started from the last commanded deflections, with the estimated springs. In free motion
+ * (mode TRACK) it then updates the link integrator and the spring estimate; both are frozen in
+ * the reaction, and in fault (no law runs). */
 static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    vsa2_real phi[VSA2_NPHI], qo[VSA2_NQD], tj[5], so[5], qd[VSA2_NQD], sd[VSA2_NSD];
+    vsa2_real phi[VSA2_NPHI], qo[VSA2_NQD], tj[5], so[5], qd[VSA2_NQD], sd[VSA2_NSD], tsp[2];
     int limited, rc, i;
     rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), c->t_start, qo);
     rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), c->t_start, tj);
@@ -550,13 +625,33 @@ static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_r
     for (i = 0; i < VSA2_NSD; ++i) {
         sd[i] = rt->sd[i] + so[i];
     }
-    rc = vsa2_robust_aux(&c->params, c->km, c->phi_lim, x, qd, sd, tj, rt->phi_star, tau, phi, aux, &limited);
+    tj[0] += rt->tau_link;
+    rc = vsa2_rt_robust(&c->params, c->km, c->phi_lim, rt->kf, c->tau_contact_max, x, qd, sd, tj, rt->phi_star,
+                        tau, phi, aux, tsp, &limited);
     if (rc == VSA2_OK) {
         rt->phi_star[0] = phi[0];
         rt->phi_star[1] = phi[1];
+        /* The guard and the telemetry's tau_J see the estimated springs. */
+        aux[2] *= rt->kf[0];
+        aux[3] *= rt->kf[1];
         if (limited) {
             rt->faults |= VSA2_FAULT_LIMITED;
         }
+        if (rt->mode == VSA2_MODE_TRACK) {
+            /* Anti-windup: no integration while the band or tau_contact_max limits the contact
+             * torque, nor while the residual sees a contact (|r_filtered| > r_coll): the link error
+             * there is the obstacle's, and an integrator that took it would push on release. */
+            if (!limited && !(RT_FABS(rt->r_filtered) > c->r_coll)) {
+                rt->tau_link += c->dt * c->ki_link * sd[0] * (qd[0] - x[2]);
+            }
+            if (rt->kf_g > VSA2_R(0.0) && rt->steps > 1u) {
+                rt_spring_update(rt, x, tsp);
+            }
+        }
+        rt->tsp[0] = tsp[0];
+        rt->tsp[1] = tsp[1];
+        rt->kf_state[4] = x[3];
+        rt->kf_state[5] = x[4];
     }
     return rc;
 }
@@ -803,6 +898,9 @@ int vsa2_runtime_telemetry(const vsa2_runtime *rt, vsa2_telemetry *out)
         out->tau[i] = ok ? rt->tau[i] : VSA2_R(0.0);
         out->tau_law[i] = ok ? rt->tau_law[i] : VSA2_R(0.0);
     }
+    out->tau_link = ok ? rt->tau_link : VSA2_R(0.0);
+    out->kf[0] = ok ? rt->kf[0] : VSA2_R(0.0);
+    out->kf[1] = ok ? rt->kf[1] : VSA2_R(0.0);
     out->mode = ok ? rt->mode : VSA2_MODE_TRACK;
     out->faults = ok ? rt->faults : 0u;
     out->detected = ok ? rt->detected : 0;
@@ -810,4 +908,20 @@ int vsa2_runtime_telemetry(const vsa2_runtime *rt, vsa2_telemetry *out)
     out->steps = ok ? rt->steps : 0u;
     out->k_detect = ok && rt->detected ? rt->k_detect : 0u;
     return ok ? VSA2_OK : VSA2_E_RANGE;
+}
+
+int vsa2_runtime_spring_reset(vsa2_runtime *rt)
+{
+    int i;
+    if (!rt || rt->ready != RT_READY) {
+        return VSA2_E_RANGE;
+    }
+    /* Bumpless, as every update of the estimate: the model's joint torque at the last deflections
+     * changes by (1 - kf_i) 2 T(phi_i), which the link integrator's offset takes. */
+    rt->tau_link += (VSA2_R(1.0) - rt->kf[0]) * rt->tsp[0] + (VSA2_R(1.0) - rt->kf[1]) * rt->tsp[1];
+    rt->kf[0] = rt->kf[1] = VSA2_R(1.0);
+    for (i = 0; i < 4; ++i) {
+        rt->kf_state[i] = VSA2_R(0.0);
+    }
+    return VSA2_OK;
 }

@@ -55,6 +55,7 @@ extern "C" {
 #define vsa2_step                 VSA2_LINK_NAME(step)
 #define vsa2_step_applied         VSA2_LINK_NAME(step_applied)
 #define vsa2_runtime_telemetry    VSA2_LINK_NAME(runtime_telemetry)
+#define vsa2_runtime_spring_reset VSA2_LINK_NAME(runtime_spring_reset)
 
 /* vsa2gen:api-begin (this block is also the cffi declaration; keep it free of macros) */
 typedef struct {
@@ -96,6 +97,13 @@ typedef struct {
     vsa2_real safe_damping;   /* safe output after a fatal fault: damping injection on the motor
                                  rates [torque s/rad], 0 <= safe_damping dt <= B (0 = zero torque) */
     vsa2_real safe_rate;      /* motor rate below which the damping stops [rad/s], > 0 */
+    vsa2_real tau_contact_max; /* robust law: bound on |tau_J| in contact [torque], >= 0 (0 = the largest
+                                 joint torque the band allows at sigma_d) */
+    vsa2_real ki_link;        /* robust law: link integrator rate w [1/s]: the joint-torque offset grows as
+                                 w sigma_d (q_d - q) in free motion; 0 <= ki_link dt <= 0.1, 0 = off */
+    vsa2_real t_spring;       /* robust law: time constant of the online spring estimate [s], 0 (off) or >= dt */
+    vsa2_real spring_range;   /* robust law: bound on the estimated spring factors, |kf_i - 1| <= spring_range,
+                                 0 <= spring_range <= 0.5 */
 } vsa2_runtime_config;
 
 enum { VSA2_LAW_PAPER = 0, VSA2_LAW_ROBUST = 1 };
@@ -114,7 +122,8 @@ enum { VSA2_CFG_OK = 0, VSA2_CFG_PARAMS = 1, VSA2_CFG_REF = 2, VSA2_CFG_DT = 3, 
        VSA2_CFG_R_FILTER_HZ = 10, VSA2_CFG_SIGMA_REACT = 11, VSA2_CFG_T_DROP = 12, VSA2_CFG_TAU_MAX = 13,
        VSA2_CFG_PHI_GUARD = 14, VSA2_CFG_GUARD_OMEGA = 15, VSA2_CFG_REACTION_ENABLED = 16,
        VSA2_CFG_X0 = 17, VSA2_CFG_LAW = 18, VSA2_CFG_KM = 19, VSA2_CFG_PHI_LIM = 20, VSA2_CFG_RETRACT = 21,
-       VSA2_CFG_T_RETRACT = 22, VSA2_CFG_T_START = 23, VSA2_CFG_SAFE_DAMPING = 24, VSA2_CFG_SAFE_RATE = 25 };
+       VSA2_CFG_T_RETRACT = 22, VSA2_CFG_T_START = 23, VSA2_CFG_SAFE_DAMPING = 24, VSA2_CFG_SAFE_RATE = 25,
+       VSA2_CFG_TAU_CONTACT_MAX = 26, VSA2_CFG_KI_LINK = 27, VSA2_CFG_T_SPRING = 28, VSA2_CFG_SPRING_RANGE = 29 };
 
 /* Runtime state. Caller-allocated; fields are readable (telemetry), never to be written, except
  * `steps` by tests only: writing it after step 0 emulates a long uptime. */
@@ -134,6 +143,12 @@ typedef struct {
     vsa2_real retract_dir;    /* sign of r at detection: the robust retract moves q by retract_dir * retract */
     vsa2_real start_off[3];   /* robust law: link position, joint torque and stiffness mismatch at step 0
                                  (bumpless start) */
+    vsa2_real tau_link;       /* robust law: the link integrator's joint-torque offset [torque] */
+    vsa2_real kf[2];          /* robust law: estimated spring factors of sides 1, 2 (1 = the model's) */
+    vsa2_real kf_state[6];    /* robust law, spring estimate: filtered motor-side spring torques (2),
+                                 filtered model spring torques (2), the last step's motor rates (2) */
+    vsa2_real tsp[2];         /* robust law: 2 T(phi_i) of the model's springs at the last measurement */
+    vsa2_real kf_a, kf_g;     /* robust law, spring estimate: filter pole exp(-dt/t_spring), gain dt/t_spring */
     uint64_t steps;           /* steps run since init: the clock, t = steps dt (saturates) */
     uint64_t k_detect;        /* step index of the detection (valid when detected) */
     uint32_t safe_left;       /* steps of damping injection left in mode FAULT (0: zero torque) */
@@ -153,6 +168,8 @@ typedef struct {
     vsa2_real tau_J;          /* joint torque 2(T(phi1) + T(phi2)) at the last measurement [torque] */
     vsa2_real tau[2];         /* torques written by the last step */
     vsa2_real tau_law[2];     /* control law's torques before guard and saturation */
+    vsa2_real tau_link;       /* robust law: the link integrator's joint-torque offset [torque] */
+    vsa2_real kf[2];          /* robust law: estimated spring factors of sides 1, 2 (1 = the model's spring) */
     int mode;
     unsigned int faults;
     int detected;
@@ -182,6 +199,11 @@ int vsa2_step_applied(vsa2_runtime *rt, const vsa2_real tau_applied[2]);
 /* Copies the telemetry of the last step; VSA2_E_RANGE (and *out zeroed) for a null or
  * uninitialised runtime. */
 int vsa2_runtime_telemetry(const vsa2_runtime *rt, vsa2_telemetry *out);
+
+/* Robust law: restarts the spring estimate at the model's springs (kf = {1, 1}), bumplessly (the
+ * link integrator takes over the joint torque the estimate carried). VSA2_E_RANGE for a null or
+ * uninitialised runtime. */
+int vsa2_runtime_spring_reset(vsa2_runtime *rt);
 /* vsa2gen:api-end */
 
 #ifdef __cplusplus

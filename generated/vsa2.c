@@ -4,7 +4,7 @@
  * Operation counts per call of each kernel, as emitted below (from the CasADi instruction lists):
  *   outputs    190 operations, 10 transcendental calls
  *   track      217 operations, 10 transcendental calls
- *   robust     464 operations, 19 transcendental calls
+ *   robust     468 operations, 19 transcendental calls
  *   spring     57 operations, 4 transcendental calls
  *   momentum   10 operations, 1 transcendental calls
  *   reference  61 operations, 1 transcendental calls
@@ -663,504 +663,511 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     aux[5] = t116;
 }
 
-/* Kernel robust: robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 and its derivatives along the reference, spring compensation D dtheta + 2 T(phi), J at phi0; aux as for track.
- * 464 operations (mul 285, add 97, sub 45, div 16, sin 6, cos 5, asin 4, sqrt 4, neg 2); 19
+/* Kernel robust: robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 (springs scaled by kf) and its derivatives along the reference, spring compensation D dtheta + 2 kf T(phi), J at phi0; aux as for track; the model's 2 T(phi) and the torque target tau* + tj.
+ * 468 operations (mul 289, add 97, sub 45, div 16, sin 6, cos 5, asin 4, sqrt 4, neg 2); 19
  * transcendental calls
  */
-static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2], vsa2_real aux[VSA2_RESTRICT 5])
+static void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2], const vsa2_real kf[VSA2_RESTRICT 2], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2], vsa2_real aux[VSA2_RESTRICT 5], vsa2_real tsp[VSA2_RESTRICT 2], vsa2_real tref[VSA2_RESTRICT 1])
 {
-    const vsa2_real t0 = phi0[1] / VSA2_R(2.0);
-    const vsa2_sincos_pair sc_t3 = VSA2_SINCOS(t0);
-    const vsa2_real t3 = sc_t3.s;
-    const vsa2_real t1 = sc_t3.c;
-    const vsa2_real t4 = p->r_over_l * t3;
-    const vsa2_real t35 = VSA2_ASIN(t4);
-    const vsa2_real t55 = phi0[0] / VSA2_R(2.0);
-    const vsa2_sincos_pair sc_t58 = VSA2_SINCOS(t55);
-    const vsa2_real t58 = sc_t58.s;
-    const vsa2_real t56 = sc_t58.c;
-    const vsa2_real t59 = p->r_over_l * t58;
-    const vsa2_real t71 = VSA2_ASIN(t59);
-    const vsa2_sincos_pair sc_t127 = VSA2_SINCOS(qd[0]);
-    const vsa2_real t127 = sc_t127.s;
-    const vsa2_real t163 = sc_t127.c;
-    const vsa2_real t411 = x[0] - x[2];
-    const vsa2_real t412 = t411 / VSA2_R(2.0);
-    const vsa2_sincos_pair sc_t413 = VSA2_SINCOS(t412);
-    const vsa2_real t413 = sc_t413.s;
-    const vsa2_real t417 = sc_t413.c;
-    const vsa2_real t414 = p->r_over_l * t413;
-    const vsa2_real t415 = VSA2_ASIN(t414);
-    const vsa2_real t430 = x[1] - x[2];
-    const vsa2_real t431 = t430 / VSA2_R(2.0);
-    const vsa2_sincos_pair sc_t432 = VSA2_SINCOS(t431);
-    const vsa2_real t432 = sc_t432.s;
-    const vsa2_real t436 = sc_t432.c;
-    const vsa2_real t433 = p->r_over_l * t432;
-    const vsa2_real t434 = VSA2_ASIN(t433);
-    const vsa2_real t455 = VSA2_SIN(x[2]);
-    const vsa2_real t2 = p->r_over_l * t1;
-    const vsa2_real t5 = t4 * t4;
-    const vsa2_real t6 = VSA2_R(1.0) - t5;
-    const vsa2_real t7 = VSA2_SQRT(t6);
-    const vsa2_real r0 = VSA2_R(1.0) / t7;
-    const vsa2_real t8 = t2 * r0;
-    const vsa2_real t9 = t8 - VSA2_R(1.0);
-    const vsa2_real t10 = t8 * r0;
-    const vsa2_real t11 = t4 + t4;
-    const vsa2_real t12 = VSA2_R(0.5) * t1;
-    const vsa2_real t13 = p->r_over_l * t12;
-    const vsa2_real t14 = t11 * t13;
+    const vsa2_real t1 = phi0[1] / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t4 = VSA2_SINCOS(t1);
+    const vsa2_real t4 = sc_t4.s;
+    const vsa2_real t2 = sc_t4.c;
+    const vsa2_real t5 = p->r_over_l * t4;
+    const vsa2_real t36 = VSA2_ASIN(t5);
+    const vsa2_real t57 = phi0[0] / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t60 = VSA2_SINCOS(t57);
+    const vsa2_real t60 = sc_t60.s;
+    const vsa2_real t58 = sc_t60.c;
+    const vsa2_real t61 = p->r_over_l * t60;
+    const vsa2_real t73 = VSA2_ASIN(t61);
+    const vsa2_sincos_pair sc_t129 = VSA2_SINCOS(qd[0]);
+    const vsa2_real t129 = sc_t129.s;
+    const vsa2_real t165 = sc_t129.c;
+    const vsa2_real t413 = x[0] - x[2];
+    const vsa2_real t414 = t413 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t415 = VSA2_SINCOS(t414);
+    const vsa2_real t415 = sc_t415.s;
+    const vsa2_real t419 = sc_t415.c;
+    const vsa2_real t416 = p->r_over_l * t415;
+    const vsa2_real t417 = VSA2_ASIN(t416);
+    const vsa2_real t433 = x[1] - x[2];
+    const vsa2_real t434 = t433 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t435 = VSA2_SINCOS(t434);
+    const vsa2_real t435 = sc_t435.s;
+    const vsa2_real t439 = sc_t435.c;
+    const vsa2_real t436 = p->r_over_l * t435;
+    const vsa2_real t437 = VSA2_ASIN(t436);
+    const vsa2_real t459 = VSA2_SIN(x[2]);
+    const vsa2_real t0 = p->k * kf[1];
+    const vsa2_real t3 = p->r_over_l * t2;
+    const vsa2_real t6 = t5 * t5;
+    const vsa2_real t7 = VSA2_R(1.0) - t6;
+    const vsa2_real t8 = VSA2_SQRT(t7);
+    const vsa2_real r0 = VSA2_R(1.0) / t8;
+    const vsa2_real t9 = t3 * r0;
+    const vsa2_real t10 = t9 - VSA2_R(1.0);
+    const vsa2_real t11 = t9 * r0;
+    const vsa2_real t12 = t5 + t5;
+    const vsa2_real t13 = VSA2_R(0.5) * t2;
+    const vsa2_real t14 = p->r_over_l * t13;
+    const vsa2_real t15 = t12 * t14;
     const vsa2_real r1 = r0 * VSA2_R(0.5);
-    const vsa2_real t16 = t14 * r1;
-    const vsa2_real t17 = t10 * t16;
-    const vsa2_real t18 = VSA2_R(0.5) * t3;
-    const vsa2_real t19 = p->r_over_l * t18;
-    const vsa2_real t20 = t19 * r0;
-    const vsa2_real t21 = t17 - t20;
-    const vsa2_real t22 = VSA2_R(0.5) * t21;
-    const vsa2_real t23 = t9 * t22;
-    const vsa2_real t24 = p->r_over_l * p->r_over_l;
-    const vsa2_real t25 = t24 - VSA2_R(1.0);
-    const vsa2_real t26 = t25 * t4;
-    const vsa2_real t27 = r0;
-    const vsa2_real t28 = t27 * t27;
-    const vsa2_real t29 = t28 * r0;
-    const vsa2_real t30 = t26 * t29;
-    const vsa2_real t31 = t30 / VSA2_R(4.0);
-    const vsa2_real t32 = t13 * r0;
-    const vsa2_real t33 = t32 + (-VSA2_R(0.5));
-    const vsa2_real t34 = t31 * t33;
-    const vsa2_real t36 = t35 - t0;
-    const vsa2_real t37 = t25 * t13;
-    const vsa2_real t38 = t29 * t37;
-    const vsa2_real t39 = VSA2_R(2.0) * r0;
-    const vsa2_real t40 = t27 * r0;
-    const vsa2_real t41 = t40 * t16;
-    const vsa2_real t42 = t39 * t41;
-    const vsa2_real t43 = t42 * r0;
-    const vsa2_real t44 = t29 * r0;
-    const vsa2_real t45 = t44 * t16;
-    const vsa2_real t46 = t43 + t45;
-    const vsa2_real t47 = t26 * t46;
-    const vsa2_real t48 = t38 + t47;
-    const vsa2_real t49 = VSA2_R(0.25) * t48;
-    const vsa2_real t50 = t36 * t49;
-    const vsa2_real t51 = t34 + t50;
-    const vsa2_real t52 = t23 + t51;
-    const vsa2_real t53 = p->k * t52;
-    const vsa2_real t54 = t53 + t53;
-    const vsa2_real t57 = p->r_over_l * t56;
-    const vsa2_real t60 = t59 * t59;
-    const vsa2_real t61 = VSA2_R(1.0) - t60;
-    const vsa2_real t62 = VSA2_SQRT(t61);
-    const vsa2_real r2 = VSA2_R(1.0) / t62;
-    const vsa2_real t63 = t57 * r2;
-    const vsa2_real t64 = t63 - VSA2_R(1.0);
-    const vsa2_real t65 = t64 / VSA2_R(2.0);
-    const vsa2_real t66 = VSA2_R(0.5) * t56;
-    const vsa2_real t67 = p->r_over_l * t66;
-    const vsa2_real t68 = t67 * r2;
-    const vsa2_real t69 = t68 + (-VSA2_R(0.5));
-    const vsa2_real t70 = t65 * t69;
-    const vsa2_real t72 = t71 - t55;
-    const vsa2_real t73 = t63 * r2;
-    const vsa2_real t74 = t59 + t59;
-    const vsa2_real t75 = t74 * t67;
+    const vsa2_real t17 = t15 * r1;
+    const vsa2_real t18 = t11 * t17;
+    const vsa2_real t19 = VSA2_R(0.5) * t4;
+    const vsa2_real t20 = p->r_over_l * t19;
+    const vsa2_real t21 = t20 * r0;
+    const vsa2_real t22 = t18 - t21;
+    const vsa2_real t23 = VSA2_R(0.5) * t22;
+    const vsa2_real t24 = t10 * t23;
+    const vsa2_real t25 = p->r_over_l * p->r_over_l;
+    const vsa2_real t26 = t25 - VSA2_R(1.0);
+    const vsa2_real t27 = t26 * t5;
+    const vsa2_real t28 = r0;
+    const vsa2_real t29 = t28 * t28;
+    const vsa2_real t30 = t29 * r0;
+    const vsa2_real t31 = t27 * t30;
+    const vsa2_real t32 = t31 / VSA2_R(4.0);
+    const vsa2_real t33 = t14 * r0;
+    const vsa2_real t34 = t33 + (-VSA2_R(0.5));
+    const vsa2_real t35 = t32 * t34;
+    const vsa2_real t37 = t36 - t1;
+    const vsa2_real t38 = t26 * t14;
+    const vsa2_real t39 = t30 * t38;
+    const vsa2_real t40 = VSA2_R(2.0) * r0;
+    const vsa2_real t41 = t28 * r0;
+    const vsa2_real t42 = t41 * t17;
+    const vsa2_real t43 = t40 * t42;
+    const vsa2_real t44 = t43 * r0;
+    const vsa2_real t45 = t30 * r0;
+    const vsa2_real t46 = t45 * t17;
+    const vsa2_real t47 = t44 + t46;
+    const vsa2_real t48 = t27 * t47;
+    const vsa2_real t49 = t39 + t48;
+    const vsa2_real t50 = VSA2_R(0.25) * t49;
+    const vsa2_real t51 = t37 * t50;
+    const vsa2_real t52 = t35 + t51;
+    const vsa2_real t53 = t24 + t52;
+    const vsa2_real t54 = t0 * t53;
+    const vsa2_real t55 = t54 + t54;
+    const vsa2_real t56 = p->k * kf[0];
+    const vsa2_real t59 = p->r_over_l * t58;
+    const vsa2_real t62 = t61 * t61;
+    const vsa2_real t63 = VSA2_R(1.0) - t62;
+    const vsa2_real t64 = VSA2_SQRT(t63);
+    const vsa2_real r2 = VSA2_R(1.0) / t64;
+    const vsa2_real t65 = t59 * r2;
+    const vsa2_real t66 = t65 - VSA2_R(1.0);
+    const vsa2_real t67 = t66 / VSA2_R(2.0);
+    const vsa2_real t68 = VSA2_R(0.5) * t58;
+    const vsa2_real t69 = p->r_over_l * t68;
+    const vsa2_real t70 = t69 * r2;
+    const vsa2_real t71 = t70 + (-VSA2_R(0.5));
+    const vsa2_real t72 = t67 * t71;
+    const vsa2_real t74 = t73 - t57;
+    const vsa2_real t75 = t65 * r2;
+    const vsa2_real t76 = t61 + t61;
+    const vsa2_real t77 = t76 * t69;
     const vsa2_real r3 = r2 * VSA2_R(0.5);
-    const vsa2_real t77 = t75 * r3;
-    const vsa2_real t78 = t73 * t77;
-    const vsa2_real t79 = VSA2_R(0.5) * t58;
-    const vsa2_real t80 = p->r_over_l * t79;
-    const vsa2_real t81 = t80 * r2;
-    const vsa2_real t82 = t78 - t81;
-    const vsa2_real t83 = VSA2_R(0.5) * t82;
-    const vsa2_real t84 = t72 * t83;
-    const vsa2_real t85 = t70 + t84;
-    const vsa2_real t86 = p->k * t85;
-    const vsa2_real t87 = t86 + t86;
-    const vsa2_real t88 = t87 * t54;
-    const vsa2_real t89 = t9 / VSA2_R(2.0);
-    const vsa2_real t90 = t89 * t33;
-    const vsa2_real t91 = t36 * t22;
-    const vsa2_real t92 = t90 + t91;
-    const vsa2_real t93 = p->k * t92;
-    const vsa2_real t94 = t93 + t93;
-    const vsa2_real t95 = t64 * t83;
-    const vsa2_real t96 = t25 * t59;
-    const vsa2_real t97 = r2;
-    const vsa2_real t98 = t97 * t97;
-    const vsa2_real t99 = t98 * r2;
-    const vsa2_real t100 = t96 * t99;
-    const vsa2_real t101 = t100 / VSA2_R(4.0);
-    const vsa2_real t102 = t101 * t69;
-    const vsa2_real t103 = t25 * t67;
-    const vsa2_real t104 = t99 * t103;
-    const vsa2_real t105 = VSA2_R(2.0) * r2;
-    const vsa2_real t106 = t97 * r2;
-    const vsa2_real t107 = t106 * t77;
-    const vsa2_real t108 = t105 * t107;
-    const vsa2_real t109 = t108 * r2;
-    const vsa2_real t110 = t99 * r2;
-    const vsa2_real t111 = t110 * t77;
-    const vsa2_real t112 = t109 + t111;
-    const vsa2_real t113 = t96 * t112;
-    const vsa2_real t114 = t104 + t113;
-    const vsa2_real t115 = VSA2_R(0.25) * t114;
-    const vsa2_real t116 = t72 * t115;
-    const vsa2_real t117 = t102 + t116;
-    const vsa2_real t118 = t95 + t117;
-    const vsa2_real t119 = p->k * t118;
-    const vsa2_real t120 = t119 + t119;
-    const vsa2_real t121 = t94 * t120;
-    const vsa2_real t122 = t88 - t121;
-    const vsa2_real r4 = VSA2_R(1.0) / t122;
-    const vsa2_real t123 = t54 * r4;
-    const vsa2_real t124 = p->M * qd[2];
-    const vsa2_real t125 = p->Dq * qd[1];
-    const vsa2_real t126 = t124 + t125;
-    const vsa2_real t128 = p->mgd * t127;
-    const vsa2_real t129 = t126 + t128;
-    const vsa2_real t130 = t129 + tj[0];
-    const vsa2_real t131 = t72 * t65;
-    const vsa2_real t132 = p->k * t131;
-    const vsa2_real t133 = t36 * t89;
-    const vsa2_real t134 = p->k * t133;
-    const vsa2_real t135 = t132 + t134;
-    const vsa2_real t136 = t135 + t135;
-    const vsa2_real t137 = t130 - t136;
-    const vsa2_real t138 = t123 * t137;
-    const vsa2_real t139 = t94 * r4;
-    const vsa2_real t140 = t65 * t65;
-    const vsa2_real t141 = t72 * t101;
-    const vsa2_real t142 = t140 + t141;
-    const vsa2_real t143 = p->k * t142;
-    const vsa2_real t144 = t89 * t89;
-    const vsa2_real t145 = t36 * t31;
-    const vsa2_real t146 = t144 + t145;
-    const vsa2_real t147 = p->k * t146;
-    const vsa2_real t148 = t143 + t147;
-    const vsa2_real t149 = t148 + t148;
-    const vsa2_real t150 = sd[0] - t149;
-    const vsa2_real t151 = t139 * t150;
-    const vsa2_real t152 = t138 - t151;
-    const vsa2_real t153 = phi0[0] + t152;
-    phi[0] = t153;
-    const vsa2_real t154 = t87 * r4;
-    const vsa2_real t155 = t154 * t150;
-    const vsa2_real t156 = t120 * r4;
-    const vsa2_real t157 = t156 * t137;
-    const vsa2_real t158 = t155 - t157;
-    const vsa2_real t159 = phi0[1] + t158;
-    phi[1] = t159;
-    const vsa2_real t160 = p->M * qd[3];
-    const vsa2_real t161 = p->Dq * qd[2];
-    const vsa2_real t162 = t160 + t161;
-    const vsa2_real t164 = t163 * qd[1];
-    const vsa2_real t165 = p->mgd * t164;
-    const vsa2_real t166 = t162 + t165;
-    const vsa2_real t167 = t166 + tj[1];
-    const vsa2_real t168 = t123 * t167;
-    const vsa2_real t169 = t139 * sd[1];
-    const vsa2_real t170 = t168 - t169;
-    dphi[0] = t170;
-    const vsa2_real t171 = t154 * sd[1];
-    const vsa2_real t172 = t156 * t167;
-    const vsa2_real t173 = t171 - t172;
-    dphi[1] = t173;
-    const vsa2_real t174 = p->M * qd[4];
-    const vsa2_real t175 = p->Dq * qd[3];
-    const vsa2_real t176 = t174 + t175;
-    const vsa2_real t177 = t163 * qd[2];
-    const vsa2_real t178 = t127 * qd[1];
-    const vsa2_real t179 = qd[1] * t178;
-    const vsa2_real t180 = t177 - t179;
-    const vsa2_real t181 = p->mgd * t180;
-    const vsa2_real t182 = t176 + t181;
-    const vsa2_real t183 = t182 + tj[2];
-    const vsa2_real t184 = VSA2_R(0.5) * t170;
-    const vsa2_real t185 = t56 * t184;
-    const vsa2_real t186 = p->r_over_l * t185;
-    const vsa2_real t187 = t186 * r2;
-    const vsa2_real t188 = t187 - t184;
-    const vsa2_real t189 = t74 * t186;
-    const vsa2_real t190 = t189 * r3;
-    const vsa2_real t191 = t73 * t190;
-    const vsa2_real t192 = t58 * t184;
-    const vsa2_real t193 = p->r_over_l * t192;
-    const vsa2_real t194 = t193 * r2;
-    const vsa2_real t195 = t191 - t194;
-    const vsa2_real t196 = VSA2_R(0.5) * t195;
-    const vsa2_real t197 = t188 * t196;
-    const vsa2_real t198 = t187 * r2;
-    const vsa2_real t199 = t198 * t190;
-    const vsa2_real t200 = t184 * t192;
-    const vsa2_real t201 = p->r_over_l * t200;
-    const vsa2_real t202 = t201 * r2;
-    const vsa2_real t203 = t199 - t202;
-    const vsa2_real t204 = t65 * t203;
-    const vsa2_real t205 = t197 + t204;
-    const vsa2_real t206 = t196 * t188;
-    const vsa2_real t207 = t195 * r2;
-    const vsa2_real t208 = t73 * r2;
-    const vsa2_real t209 = t208 * t190;
-    const vsa2_real t210 = t207 + t209;
-    const vsa2_real t211 = t190 * t210;
-    const vsa2_real t212 = t186 + t186;
-    const vsa2_real t213 = t186 * t212;
-    const vsa2_real t214 = t74 * t201;
-    const vsa2_real t215 = t213 - t214;
-    const vsa2_real t216 = t215 * r3;
-    const vsa2_real t217 = t190 * r3;
-    const vsa2_real t218 = -t190;
-    const vsa2_real t219 = t218 + t218;
-    const vsa2_real t220 = t217 * t219;
-    const vsa2_real t221 = t216 - t220;
-    const vsa2_real t222 = t73 * t221;
-    const vsa2_real t223 = t211 + t222;
-    const vsa2_real t224 = t184 * t185;
-    const vsa2_real t225 = p->r_over_l * t224;
-    const vsa2_real t226 = t225 * r2;
-    const vsa2_real t227 = t194 * r2;
-    const vsa2_real t228 = t227 * t190;
-    const vsa2_real t229 = t226 + t228;
-    const vsa2_real t230 = t223 - t229;
-    const vsa2_real t231 = VSA2_R(0.5) * t230;
-    const vsa2_real t232 = t72 * t231;
-    const vsa2_real t233 = t206 + t232;
-    const vsa2_real t234 = t205 + t233;
-    const vsa2_real t235 = p->k * t234;
-    const vsa2_real t236 = VSA2_R(0.5) * t173;
-    const vsa2_real t237 = t1 * t236;
-    const vsa2_real t238 = p->r_over_l * t237;
-    const vsa2_real t239 = t238 * r0;
-    const vsa2_real t240 = t239 - t236;
-    const vsa2_real t241 = t11 * t238;
-    const vsa2_real t242 = t241 * r1;
-    const vsa2_real t243 = t10 * t242;
-    const vsa2_real t244 = t3 * t236;
-    const vsa2_real t245 = p->r_over_l * t244;
-    const vsa2_real t246 = t245 * r0;
-    const vsa2_real t247 = t243 - t246;
-    const vsa2_real t248 = VSA2_R(0.5) * t247;
-    const vsa2_real t249 = t240 * t248;
-    const vsa2_real t250 = t239 * r0;
-    const vsa2_real t251 = t250 * t242;
-    const vsa2_real t252 = t236 * t244;
-    const vsa2_real t253 = p->r_over_l * t252;
-    const vsa2_real t254 = t253 * r0;
-    const vsa2_real t255 = t251 - t254;
-    const vsa2_real t256 = t89 * t255;
-    const vsa2_real t257 = t249 + t256;
-    const vsa2_real t258 = t248 * t240;
-    const vsa2_real t259 = t247 * r0;
-    const vsa2_real t260 = t10 * r0;
-    const vsa2_real t261 = t260 * t242;
-    const vsa2_real t262 = t259 + t261;
-    const vsa2_real t263 = t242 * t262;
-    const vsa2_real t264 = t238 + t238;
-    const vsa2_real t265 = t238 * t264;
-    const vsa2_real t266 = t11 * t253;
-    const vsa2_real t267 = t265 - t266;
-    const vsa2_real t268 = t267 * r1;
-    const vsa2_real t269 = t242 * r1;
-    const vsa2_real t270 = -t242;
-    const vsa2_real t271 = t270 + t270;
-    const vsa2_real t272 = t269 * t271;
-    const vsa2_real t273 = t268 - t272;
-    const vsa2_real t274 = t10 * t273;
-    const vsa2_real t275 = t263 + t274;
-    const vsa2_real t276 = t236 * t237;
-    const vsa2_real t277 = p->r_over_l * t276;
-    const vsa2_real t278 = t277 * r0;
-    const vsa2_real t279 = t246 * r0;
-    const vsa2_real t280 = t279 * t242;
-    const vsa2_real t281 = t278 + t280;
-    const vsa2_real t282 = t275 - t281;
-    const vsa2_real t283 = VSA2_R(0.5) * t282;
-    const vsa2_real t284 = t36 * t283;
-    const vsa2_real t285 = t258 + t284;
-    const vsa2_real t286 = t257 + t285;
-    const vsa2_real t287 = p->k * t286;
-    const vsa2_real t288 = t235 + t287;
-    const vsa2_real t289 = t288 + t288;
-    const vsa2_real t290 = t183 - t289;
-    const vsa2_real t291 = t123 * t290;
-    const vsa2_real t292 = t196 * t195;
-    const vsa2_real t293 = t64 * t231;
-    const vsa2_real t294 = t292 + t293;
-    const vsa2_real t295 = t25 * t186;
-    const vsa2_real t296 = t99 * t295;
-    const vsa2_real t297 = t106 * t190;
-    const vsa2_real t298 = t105 * t297;
-    const vsa2_real t299 = t298 * r2;
-    const vsa2_real t300 = t110 * t190;
-    const vsa2_real t301 = t299 + t300;
-    const vsa2_real t302 = t96 * t301;
-    const vsa2_real t303 = t296 + t302;
-    const vsa2_real t304 = VSA2_R(0.25) * t303;
-    const vsa2_real t305 = t188 * t304;
-    const vsa2_real t306 = t101 * t203;
-    const vsa2_real t307 = t305 + t306;
-    const vsa2_real t308 = t304 * t188;
-    const vsa2_real t309 = t295 * t301;
-    const vsa2_real t310 = t25 * t201;
-    const vsa2_real t311 = t99 * t310;
-    const vsa2_real t312 = t309 - t311;
-    const vsa2_real t313 = t301 * t295;
-    const vsa2_real t314 = t105 * r2;
-    const vsa2_real t315 = t314 * t190;
-    const vsa2_real t316 = t297 * t315;
-    const vsa2_real t317 = t297 * r2;
-    const vsa2_real t318 = t106 * r2;
-    const vsa2_real t319 = t318 * t190;
-    const vsa2_real t320 = t317 + t319;
-    const vsa2_real t321 = t190 * t320;
-    const vsa2_real t322 = t106 * t221;
-    const vsa2_real t323 = t321 + t322;
-    const vsa2_real t324 = t105 * t323;
-    const vsa2_real t325 = t316 + t324;
-    const vsa2_real t326 = t325 * r2;
-    const vsa2_real t327 = t299 * r2;
-    const vsa2_real t328 = t327 * t190;
-    const vsa2_real t329 = t326 + t328;
-    const vsa2_real t330 = t301 * r2;
-    const vsa2_real t331 = t110 * r2;
-    const vsa2_real t332 = t331 * t190;
-    const vsa2_real t333 = t330 + t332;
-    const vsa2_real t334 = t190 * t333;
-    const vsa2_real t335 = t110 * t221;
-    const vsa2_real t336 = t334 + t335;
-    const vsa2_real t337 = t329 + t336;
-    const vsa2_real t338 = t96 * t337;
-    const vsa2_real t339 = t313 + t338;
-    const vsa2_real t340 = t312 + t339;
-    const vsa2_real t341 = VSA2_R(0.25) * t340;
-    const vsa2_real t342 = t72 * t341;
-    const vsa2_real t343 = t308 + t342;
-    const vsa2_real t344 = t307 + t343;
-    const vsa2_real t345 = t294 + t344;
-    const vsa2_real t346 = p->k * t345;
-    const vsa2_real t347 = t248 * t247;
-    const vsa2_real t348 = t9 * t283;
-    const vsa2_real t349 = t347 + t348;
-    const vsa2_real t350 = t25 * t238;
-    const vsa2_real t351 = t29 * t350;
-    const vsa2_real t352 = t40 * t242;
-    const vsa2_real t353 = t39 * t352;
-    const vsa2_real t354 = t353 * r0;
-    const vsa2_real t355 = t44 * t242;
-    const vsa2_real t356 = t354 + t355;
-    const vsa2_real t357 = t26 * t356;
-    const vsa2_real t358 = t351 + t357;
-    const vsa2_real t359 = VSA2_R(0.25) * t358;
-    const vsa2_real t360 = t240 * t359;
-    const vsa2_real t361 = t31 * t255;
-    const vsa2_real t362 = t360 + t361;
-    const vsa2_real t363 = t359 * t240;
-    const vsa2_real t364 = t350 * t356;
-    const vsa2_real t365 = t25 * t253;
-    const vsa2_real t366 = t29 * t365;
-    const vsa2_real t367 = t364 - t366;
-    const vsa2_real t368 = t356 * t350;
-    const vsa2_real t369 = t39 * r0;
-    const vsa2_real t370 = t369 * t242;
-    const vsa2_real t371 = t352 * t370;
-    const vsa2_real t372 = t352 * r0;
-    const vsa2_real t373 = t40 * r0;
-    const vsa2_real t374 = t373 * t242;
-    const vsa2_real t375 = t372 + t374;
-    const vsa2_real t376 = t242 * t375;
-    const vsa2_real t377 = t40 * t273;
-    const vsa2_real t378 = t376 + t377;
-    const vsa2_real t379 = t39 * t378;
-    const vsa2_real t380 = t371 + t379;
-    const vsa2_real t381 = t380 * r0;
-    const vsa2_real t382 = t354 * r0;
-    const vsa2_real t383 = t382 * t242;
-    const vsa2_real t384 = t381 + t383;
-    const vsa2_real t385 = t356 * r0;
-    const vsa2_real t386 = t44 * r0;
-    const vsa2_real t387 = t386 * t242;
-    const vsa2_real t388 = t385 + t387;
-    const vsa2_real t389 = t242 * t388;
-    const vsa2_real t390 = t44 * t273;
-    const vsa2_real t391 = t389 + t390;
-    const vsa2_real t392 = t384 + t391;
-    const vsa2_real t393 = t26 * t392;
-    const vsa2_real t394 = t368 + t393;
-    const vsa2_real t395 = t367 + t394;
-    const vsa2_real t396 = VSA2_R(0.25) * t395;
-    const vsa2_real t397 = t36 * t396;
-    const vsa2_real t398 = t363 + t397;
-    const vsa2_real t399 = t362 + t398;
-    const vsa2_real t400 = t349 + t399;
-    const vsa2_real t401 = p->k * t400;
-    const vsa2_real t402 = t346 + t401;
-    const vsa2_real t403 = t402 + t402;
-    const vsa2_real t404 = sd[2] - t403;
-    const vsa2_real t405 = t139 * t404;
-    const vsa2_real t406 = t291 - t405;
-    ddphi[0] = t406;
-    const vsa2_real t407 = t154 * t404;
-    const vsa2_real t408 = t156 * t290;
-    const vsa2_real t409 = t407 - t408;
-    ddphi[1] = t409;
-    const vsa2_real t410 = p->D * x[3];
-    const vsa2_real t416 = t415 - t412;
-    const vsa2_real t418 = p->r_over_l * t417;
-    const vsa2_real t419 = t414 * t414;
-    const vsa2_real t420 = VSA2_R(1.0) - t419;
-    const vsa2_real t421 = VSA2_SQRT(t420);
-    const vsa2_real t422 = t418 / t421;
-    const vsa2_real t423 = t422 - VSA2_R(1.0);
-    const vsa2_real t424 = t423 / VSA2_R(2.0);
-    const vsa2_real t425 = t416 * t424;
-    const vsa2_real t426 = p->k * t425;
-    const vsa2_real t427 = t426 + t426;
-    const vsa2_real t428 = t410 + t427;
-    comp[0] = t428;
-    const vsa2_real t429 = p->D * x[4];
-    const vsa2_real t435 = t434 - t431;
-    const vsa2_real t437 = p->r_over_l * t436;
-    const vsa2_real t438 = t433 * t433;
-    const vsa2_real t439 = VSA2_R(1.0) - t438;
-    const vsa2_real t440 = VSA2_SQRT(t439);
-    const vsa2_real t441 = t437 / t440;
-    const vsa2_real t442 = t441 - VSA2_R(1.0);
-    const vsa2_real t443 = t442 / VSA2_R(2.0);
-    const vsa2_real t444 = t435 * t443;
-    const vsa2_real t445 = p->k * t444;
-    const vsa2_real t446 = t445 + t445;
-    const vsa2_real t447 = t429 + t446;
-    comp[1] = t447;
-    J[0] = t87;
-    J[1] = t94;
-    J[2] = t120;
-    J[3] = t54;
-    margin[0] = t420;
-    margin[1] = t439;
-    margin0[0] = t61;
-    margin0[1] = t6;
-    const vsa2_real t448 = x[3] + x[4];
-    const vsa2_real t449 = p->B * t448;
-    const vsa2_real t450 = p->M * x[5];
-    const vsa2_real t451 = t449 + t450;
-    aux[0] = t451;
-    const vsa2_real t452 = p->Dq * x[5];
-    const vsa2_real t453 = p->D * t448;
-    const vsa2_real t454 = t452 + t453;
-    const vsa2_real t456 = p->mgd * t455;
-    const vsa2_real t457 = t454 + t456;
-    aux[1] = t457;
-    aux[2] = t426;
-    aux[3] = t445;
-    const vsa2_real t458 = t426 + t445;
-    const vsa2_real t459 = t458 + t458;
-    const vsa2_real t460 = t459 - t452;
-    const vsa2_real t461 = t460 - t456;
-    const vsa2_real t462 = t461 / p->M;
-    aux[4] = t462;
+    const vsa2_real t79 = t77 * r3;
+    const vsa2_real t80 = t75 * t79;
+    const vsa2_real t81 = VSA2_R(0.5) * t60;
+    const vsa2_real t82 = p->r_over_l * t81;
+    const vsa2_real t83 = t82 * r2;
+    const vsa2_real t84 = t80 - t83;
+    const vsa2_real t85 = VSA2_R(0.5) * t84;
+    const vsa2_real t86 = t74 * t85;
+    const vsa2_real t87 = t72 + t86;
+    const vsa2_real t88 = t56 * t87;
+    const vsa2_real t89 = t88 + t88;
+    const vsa2_real t90 = t89 * t55;
+    const vsa2_real t91 = t10 / VSA2_R(2.0);
+    const vsa2_real t92 = t91 * t34;
+    const vsa2_real t93 = t37 * t23;
+    const vsa2_real t94 = t92 + t93;
+    const vsa2_real t95 = t0 * t94;
+    const vsa2_real t96 = t95 + t95;
+    const vsa2_real t97 = t66 * t85;
+    const vsa2_real t98 = t26 * t61;
+    const vsa2_real t99 = r2;
+    const vsa2_real t100 = t99 * t99;
+    const vsa2_real t101 = t100 * r2;
+    const vsa2_real t102 = t98 * t101;
+    const vsa2_real t103 = t102 / VSA2_R(4.0);
+    const vsa2_real t104 = t103 * t71;
+    const vsa2_real t105 = t26 * t69;
+    const vsa2_real t106 = t101 * t105;
+    const vsa2_real t107 = VSA2_R(2.0) * r2;
+    const vsa2_real t108 = t99 * r2;
+    const vsa2_real t109 = t108 * t79;
+    const vsa2_real t110 = t107 * t109;
+    const vsa2_real t111 = t110 * r2;
+    const vsa2_real t112 = t101 * r2;
+    const vsa2_real t113 = t112 * t79;
+    const vsa2_real t114 = t111 + t113;
+    const vsa2_real t115 = t98 * t114;
+    const vsa2_real t116 = t106 + t115;
+    const vsa2_real t117 = VSA2_R(0.25) * t116;
+    const vsa2_real t118 = t74 * t117;
+    const vsa2_real t119 = t104 + t118;
+    const vsa2_real t120 = t97 + t119;
+    const vsa2_real t121 = t56 * t120;
+    const vsa2_real t122 = t121 + t121;
+    const vsa2_real t123 = t96 * t122;
+    const vsa2_real t124 = t90 - t123;
+    const vsa2_real r4 = VSA2_R(1.0) / t124;
+    const vsa2_real t125 = t55 * r4;
+    const vsa2_real t126 = p->M * qd[2];
+    const vsa2_real t127 = p->Dq * qd[1];
+    const vsa2_real t128 = t126 + t127;
+    const vsa2_real t130 = p->mgd * t129;
+    const vsa2_real t131 = t128 + t130;
+    const vsa2_real t132 = t131 + tj[0];
+    const vsa2_real t133 = t74 * t67;
+    const vsa2_real t134 = t56 * t133;
+    const vsa2_real t135 = t37 * t91;
+    const vsa2_real t136 = t0 * t135;
+    const vsa2_real t137 = t134 + t136;
+    const vsa2_real t138 = t137 + t137;
+    const vsa2_real t139 = t132 - t138;
+    const vsa2_real t140 = t125 * t139;
+    const vsa2_real t141 = t96 * r4;
+    const vsa2_real t142 = t67 * t67;
+    const vsa2_real t143 = t74 * t103;
+    const vsa2_real t144 = t142 + t143;
+    const vsa2_real t145 = t56 * t144;
+    const vsa2_real t146 = t91 * t91;
+    const vsa2_real t147 = t37 * t32;
+    const vsa2_real t148 = t146 + t147;
+    const vsa2_real t149 = t0 * t148;
+    const vsa2_real t150 = t145 + t149;
+    const vsa2_real t151 = t150 + t150;
+    const vsa2_real t152 = sd[0] - t151;
+    const vsa2_real t153 = t141 * t152;
+    const vsa2_real t154 = t140 - t153;
+    const vsa2_real t155 = phi0[0] + t154;
+    phi[0] = t155;
+    const vsa2_real t156 = t89 * r4;
+    const vsa2_real t157 = t156 * t152;
+    const vsa2_real t158 = t122 * r4;
+    const vsa2_real t159 = t158 * t139;
+    const vsa2_real t160 = t157 - t159;
+    const vsa2_real t161 = phi0[1] + t160;
+    phi[1] = t161;
+    const vsa2_real t162 = p->M * qd[3];
+    const vsa2_real t163 = p->Dq * qd[2];
+    const vsa2_real t164 = t162 + t163;
+    const vsa2_real t166 = t165 * qd[1];
+    const vsa2_real t167 = p->mgd * t166;
+    const vsa2_real t168 = t164 + t167;
+    const vsa2_real t169 = t168 + tj[1];
+    const vsa2_real t170 = t125 * t169;
+    const vsa2_real t171 = t141 * sd[1];
+    const vsa2_real t172 = t170 - t171;
+    dphi[0] = t172;
+    const vsa2_real t173 = t156 * sd[1];
+    const vsa2_real t174 = t158 * t169;
+    const vsa2_real t175 = t173 - t174;
+    dphi[1] = t175;
+    const vsa2_real t176 = p->M * qd[4];
+    const vsa2_real t177 = p->Dq * qd[3];
+    const vsa2_real t178 = t176 + t177;
+    const vsa2_real t179 = t165 * qd[2];
+    const vsa2_real t180 = t129 * qd[1];
+    const vsa2_real t181 = qd[1] * t180;
+    const vsa2_real t182 = t179 - t181;
+    const vsa2_real t183 = p->mgd * t182;
+    const vsa2_real t184 = t178 + t183;
+    const vsa2_real t185 = t184 + tj[2];
+    const vsa2_real t186 = VSA2_R(0.5) * t172;
+    const vsa2_real t187 = t58 * t186;
+    const vsa2_real t188 = p->r_over_l * t187;
+    const vsa2_real t189 = t188 * r2;
+    const vsa2_real t190 = t189 - t186;
+    const vsa2_real t191 = t76 * t188;
+    const vsa2_real t192 = t191 * r3;
+    const vsa2_real t193 = t75 * t192;
+    const vsa2_real t194 = t60 * t186;
+    const vsa2_real t195 = p->r_over_l * t194;
+    const vsa2_real t196 = t195 * r2;
+    const vsa2_real t197 = t193 - t196;
+    const vsa2_real t198 = VSA2_R(0.5) * t197;
+    const vsa2_real t199 = t190 * t198;
+    const vsa2_real t200 = t189 * r2;
+    const vsa2_real t201 = t200 * t192;
+    const vsa2_real t202 = t186 * t194;
+    const vsa2_real t203 = p->r_over_l * t202;
+    const vsa2_real t204 = t203 * r2;
+    const vsa2_real t205 = t201 - t204;
+    const vsa2_real t206 = t67 * t205;
+    const vsa2_real t207 = t199 + t206;
+    const vsa2_real t208 = t198 * t190;
+    const vsa2_real t209 = t197 * r2;
+    const vsa2_real t210 = t75 * r2;
+    const vsa2_real t211 = t210 * t192;
+    const vsa2_real t212 = t209 + t211;
+    const vsa2_real t213 = t192 * t212;
+    const vsa2_real t214 = t188 + t188;
+    const vsa2_real t215 = t188 * t214;
+    const vsa2_real t216 = t76 * t203;
+    const vsa2_real t217 = t215 - t216;
+    const vsa2_real t218 = t217 * r3;
+    const vsa2_real t219 = t192 * r3;
+    const vsa2_real t220 = -t192;
+    const vsa2_real t221 = t220 + t220;
+    const vsa2_real t222 = t219 * t221;
+    const vsa2_real t223 = t218 - t222;
+    const vsa2_real t224 = t75 * t223;
+    const vsa2_real t225 = t213 + t224;
+    const vsa2_real t226 = t186 * t187;
+    const vsa2_real t227 = p->r_over_l * t226;
+    const vsa2_real t228 = t227 * r2;
+    const vsa2_real t229 = t196 * r2;
+    const vsa2_real t230 = t229 * t192;
+    const vsa2_real t231 = t228 + t230;
+    const vsa2_real t232 = t225 - t231;
+    const vsa2_real t233 = VSA2_R(0.5) * t232;
+    const vsa2_real t234 = t74 * t233;
+    const vsa2_real t235 = t208 + t234;
+    const vsa2_real t236 = t207 + t235;
+    const vsa2_real t237 = t56 * t236;
+    const vsa2_real t238 = VSA2_R(0.5) * t175;
+    const vsa2_real t239 = t2 * t238;
+    const vsa2_real t240 = p->r_over_l * t239;
+    const vsa2_real t241 = t240 * r0;
+    const vsa2_real t242 = t241 - t238;
+    const vsa2_real t243 = t12 * t240;
+    const vsa2_real t244 = t243 * r1;
+    const vsa2_real t245 = t11 * t244;
+    const vsa2_real t246 = t4 * t238;
+    const vsa2_real t247 = p->r_over_l * t246;
+    const vsa2_real t248 = t247 * r0;
+    const vsa2_real t249 = t245 - t248;
+    const vsa2_real t250 = VSA2_R(0.5) * t249;
+    const vsa2_real t251 = t242 * t250;
+    const vsa2_real t252 = t241 * r0;
+    const vsa2_real t253 = t252 * t244;
+    const vsa2_real t254 = t238 * t246;
+    const vsa2_real t255 = p->r_over_l * t254;
+    const vsa2_real t256 = t255 * r0;
+    const vsa2_real t257 = t253 - t256;
+    const vsa2_real t258 = t91 * t257;
+    const vsa2_real t259 = t251 + t258;
+    const vsa2_real t260 = t250 * t242;
+    const vsa2_real t261 = t249 * r0;
+    const vsa2_real t262 = t11 * r0;
+    const vsa2_real t263 = t262 * t244;
+    const vsa2_real t264 = t261 + t263;
+    const vsa2_real t265 = t244 * t264;
+    const vsa2_real t266 = t240 + t240;
+    const vsa2_real t267 = t240 * t266;
+    const vsa2_real t268 = t12 * t255;
+    const vsa2_real t269 = t267 - t268;
+    const vsa2_real t270 = t269 * r1;
+    const vsa2_real t271 = t244 * r1;
+    const vsa2_real t272 = -t244;
+    const vsa2_real t273 = t272 + t272;
+    const vsa2_real t274 = t271 * t273;
+    const vsa2_real t275 = t270 - t274;
+    const vsa2_real t276 = t11 * t275;
+    const vsa2_real t277 = t265 + t276;
+    const vsa2_real t278 = t238 * t239;
+    const vsa2_real t279 = p->r_over_l * t278;
+    const vsa2_real t280 = t279 * r0;
+    const vsa2_real t281 = t248 * r0;
+    const vsa2_real t282 = t281 * t244;
+    const vsa2_real t283 = t280 + t282;
+    const vsa2_real t284 = t277 - t283;
+    const vsa2_real t285 = VSA2_R(0.5) * t284;
+    const vsa2_real t286 = t37 * t285;
+    const vsa2_real t287 = t260 + t286;
+    const vsa2_real t288 = t259 + t287;
+    const vsa2_real t289 = t0 * t288;
+    const vsa2_real t290 = t237 + t289;
+    const vsa2_real t291 = t290 + t290;
+    const vsa2_real t292 = t185 - t291;
+    const vsa2_real t293 = t125 * t292;
+    const vsa2_real t294 = t198 * t197;
+    const vsa2_real t295 = t66 * t233;
+    const vsa2_real t296 = t294 + t295;
+    const vsa2_real t297 = t26 * t188;
+    const vsa2_real t298 = t101 * t297;
+    const vsa2_real t299 = t108 * t192;
+    const vsa2_real t300 = t107 * t299;
+    const vsa2_real t301 = t300 * r2;
+    const vsa2_real t302 = t112 * t192;
+    const vsa2_real t303 = t301 + t302;
+    const vsa2_real t304 = t98 * t303;
+    const vsa2_real t305 = t298 + t304;
+    const vsa2_real t306 = VSA2_R(0.25) * t305;
+    const vsa2_real t307 = t190 * t306;
+    const vsa2_real t308 = t103 * t205;
+    const vsa2_real t309 = t307 + t308;
+    const vsa2_real t310 = t306 * t190;
+    const vsa2_real t311 = t297 * t303;
+    const vsa2_real t312 = t26 * t203;
+    const vsa2_real t313 = t101 * t312;
+    const vsa2_real t314 = t311 - t313;
+    const vsa2_real t315 = t303 * t297;
+    const vsa2_real t316 = t107 * r2;
+    const vsa2_real t317 = t316 * t192;
+    const vsa2_real t318 = t299 * t317;
+    const vsa2_real t319 = t299 * r2;
+    const vsa2_real t320 = t108 * r2;
+    const vsa2_real t321 = t320 * t192;
+    const vsa2_real t322 = t319 + t321;
+    const vsa2_real t323 = t192 * t322;
+    const vsa2_real t324 = t108 * t223;
+    const vsa2_real t325 = t323 + t324;
+    const vsa2_real t326 = t107 * t325;
+    const vsa2_real t327 = t318 + t326;
+    const vsa2_real t328 = t327 * r2;
+    const vsa2_real t329 = t301 * r2;
+    const vsa2_real t330 = t329 * t192;
+    const vsa2_real t331 = t328 + t330;
+    const vsa2_real t332 = t303 * r2;
+    const vsa2_real t333 = t112 * r2;
+    const vsa2_real t334 = t333 * t192;
+    const vsa2_real t335 = t332 + t334;
+    const vsa2_real t336 = t192 * t335;
+    const vsa2_real t337 = t112 * t223;
+    const vsa2_real t338 = t336 + t337;
+    const vsa2_real t339 = t331 + t338;
+    const vsa2_real t340 = t98 * t339;
+    const vsa2_real t341 = t315 + t340;
+    const vsa2_real t342 = t314 + t341;
+    const vsa2_real t343 = VSA2_R(0.25) * t342;
+    const vsa2_real t344 = t74 * t343;
+    const vsa2_real t345 = t310 + t344;
+    const vsa2_real t346 = t309 + t345;
+    const vsa2_real t347 = t296 + t346;
+    const vsa2_real t348 = t56 * t347;
+    const vsa2_real t349 = t250 * t249;
+    const vsa2_real t350 = t10 * t285;
+    const vsa2_real t351 = t349 + t350;
+    const vsa2_real t352 = t26 * t240;
+    const vsa2_real t353 = t30 * t352;
+    const vsa2_real t354 = t41 * t244;
+    const vsa2_real t355 = t40 * t354;
+    const vsa2_real t356 = t355 * r0;
+    const vsa2_real t357 = t45 * t244;
+    const vsa2_real t358 = t356 + t357;
+    const vsa2_real t359 = t27 * t358;
+    const vsa2_real t360 = t353 + t359;
+    const vsa2_real t361 = VSA2_R(0.25) * t360;
+    const vsa2_real t362 = t242 * t361;
+    const vsa2_real t363 = t32 * t257;
+    const vsa2_real t364 = t362 + t363;
+    const vsa2_real t365 = t361 * t242;
+    const vsa2_real t366 = t352 * t358;
+    const vsa2_real t367 = t26 * t255;
+    const vsa2_real t368 = t30 * t367;
+    const vsa2_real t369 = t366 - t368;
+    const vsa2_real t370 = t358 * t352;
+    const vsa2_real t371 = t40 * r0;
+    const vsa2_real t372 = t371 * t244;
+    const vsa2_real t373 = t354 * t372;
+    const vsa2_real t374 = t354 * r0;
+    const vsa2_real t375 = t41 * r0;
+    const vsa2_real t376 = t375 * t244;
+    const vsa2_real t377 = t374 + t376;
+    const vsa2_real t378 = t244 * t377;
+    const vsa2_real t379 = t41 * t275;
+    const vsa2_real t380 = t378 + t379;
+    const vsa2_real t381 = t40 * t380;
+    const vsa2_real t382 = t373 + t381;
+    const vsa2_real t383 = t382 * r0;
+    const vsa2_real t384 = t356 * r0;
+    const vsa2_real t385 = t384 * t244;
+    const vsa2_real t386 = t383 + t385;
+    const vsa2_real t387 = t358 * r0;
+    const vsa2_real t388 = t45 * r0;
+    const vsa2_real t389 = t388 * t244;
+    const vsa2_real t390 = t387 + t389;
+    const vsa2_real t391 = t244 * t390;
+    const vsa2_real t392 = t45 * t275;
+    const vsa2_real t393 = t391 + t392;
+    const vsa2_real t394 = t386 + t393;
+    const vsa2_real t395 = t27 * t394;
+    const vsa2_real t396 = t370 + t395;
+    const vsa2_real t397 = t369 + t396;
+    const vsa2_real t398 = VSA2_R(0.25) * t397;
+    const vsa2_real t399 = t37 * t398;
+    const vsa2_real t400 = t365 + t399;
+    const vsa2_real t401 = t364 + t400;
+    const vsa2_real t402 = t351 + t401;
+    const vsa2_real t403 = t0 * t402;
+    const vsa2_real t404 = t348 + t403;
+    const vsa2_real t405 = t404 + t404;
+    const vsa2_real t406 = sd[2] - t405;
+    const vsa2_real t407 = t141 * t406;
+    const vsa2_real t408 = t293 - t407;
+    ddphi[0] = t408;
+    const vsa2_real t409 = t156 * t406;
+    const vsa2_real t410 = t158 * t292;
+    const vsa2_real t411 = t409 - t410;
+    ddphi[1] = t411;
+    const vsa2_real t412 = p->D * x[3];
+    const vsa2_real t418 = t417 - t414;
+    const vsa2_real t420 = p->r_over_l * t419;
+    const vsa2_real t421 = t416 * t416;
+    const vsa2_real t422 = VSA2_R(1.0) - t421;
+    const vsa2_real t423 = VSA2_SQRT(t422);
+    const vsa2_real t424 = t420 / t423;
+    const vsa2_real t425 = t424 - VSA2_R(1.0);
+    const vsa2_real t426 = t425 / VSA2_R(2.0);
+    const vsa2_real t427 = t418 * t426;
+    const vsa2_real t428 = p->k * t427;
+    const vsa2_real t429 = t428 + t428;
+    const vsa2_real t430 = kf[0] * t429;
+    const vsa2_real t431 = t412 + t430;
+    comp[0] = t431;
+    const vsa2_real t432 = p->D * x[4];
+    const vsa2_real t438 = t437 - t434;
+    const vsa2_real t440 = p->r_over_l * t439;
+    const vsa2_real t441 = t436 * t436;
+    const vsa2_real t442 = VSA2_R(1.0) - t441;
+    const vsa2_real t443 = VSA2_SQRT(t442);
+    const vsa2_real t444 = t440 / t443;
+    const vsa2_real t445 = t444 - VSA2_R(1.0);
+    const vsa2_real t446 = t445 / VSA2_R(2.0);
+    const vsa2_real t447 = t438 * t446;
+    const vsa2_real t448 = p->k * t447;
+    const vsa2_real t449 = t448 + t448;
+    const vsa2_real t450 = kf[1] * t449;
+    const vsa2_real t451 = t432 + t450;
+    comp[1] = t451;
+    J[0] = t89;
+    J[1] = t96;
+    J[2] = t122;
+    J[3] = t55;
+    margin[0] = t422;
+    margin[1] = t442;
+    margin0[0] = t63;
+    margin0[1] = t7;
+    const vsa2_real t452 = x[3] + x[4];
+    const vsa2_real t453 = p->B * t452;
+    const vsa2_real t454 = p->M * x[5];
+    const vsa2_real t455 = t453 + t454;
+    aux[0] = t455;
+    const vsa2_real t456 = p->Dq * x[5];
+    const vsa2_real t457 = p->D * t452;
+    const vsa2_real t458 = t456 + t457;
+    const vsa2_real t460 = p->mgd * t459;
+    const vsa2_real t461 = t458 + t460;
+    aux[1] = t461;
+    aux[2] = t428;
+    aux[3] = t448;
+    const vsa2_real t462 = t428 + t448;
+    const vsa2_real t463 = t462 + t462;
+    const vsa2_real t464 = t463 - t456;
+    const vsa2_real t465 = t464 - t460;
+    const vsa2_real t466 = t465 / p->M;
+    aux[4] = t466;
+    tsp[0] = t429;
+    tsp[1] = t449;
+    tref[0] = t132;
 }
 
 /* Kernel spring: one side: beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi.
@@ -1598,11 +1605,102 @@ int vsa2_react(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const 
 }
 
 /* Robust law (vsa2gen/robust.py, docs/robust.md). The kernel gives phi* (one Newton step of the
- * inverse static map from phi0), its derivatives along the reference, the spring compensation and
- * J at phi0; here: the deflection band, the motor PD and the checks. */
+ * inverse static map from phi0 towards (tau* + tj, sigma_d)), its derivatives along the
+ * reference, the spring compensation and J at phi0; here: the contact torque and its limit, the
+ * motor PD and the checks. */
 static vsa2_real vsa2_clamp(vsa2_real v, vsa2_real lo, vsa2_real hi)
 {
     return v < lo ? lo : (v > hi ? hi : v);
+}
+
+/* Narrows [*lo, *hi] to the c that keep ph + d c inside [a, b] (d == 0: no constraint on c). */
+static void vsa2_band_range(vsa2_real ph, vsa2_real d, vsa2_real a, vsa2_real b, vsa2_real *lo, vsa2_real *hi)
+{
+    if (d != VSA2_R(0.0)) {
+        const vsa2_real u = (a - ph) / d, v = (b - ph) / d;
+        const vsa2_real l = d > VSA2_R(0.0) ? u : v, h = d > VSA2_R(0.0) ? v : u;
+        *lo = l > *lo ? l : *lo;
+        *hi = h < *hi ? h : *hi;
+    }
+}
+
+int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real kf[2],
+                   vsa2_real tau_cmax, const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3],
+                   const vsa2_real tj[3], const vsa2_real phi0[2], vsa2_real tau_out[2], vsa2_real phi_out[2],
+                   vsa2_real aux_out[5], vsa2_real tsp_out[2], int *limited)
+{
+    vsa2_real ph[2], dph[2], ddph[2], comp[2], J[4], margin[2], margin0[2], tsp[2], tref;
+    vsa2_real tau[VSA2_NTAU], phi[VSA2_NPHI], aux[VSA2_NAUX];
+    vsa2_real det = VSA2_R(0.0);
+    int lim_on = 0;
+    int rc = vsa2_deflections_ok(x) && VSA2_FABS(phi0[0]) < VSA2_R(3.141592653589793) &&
+                     VSA2_FABS(phi0[1]) < VSA2_R(3.141592653589793)
+                 ? VSA2_OK
+                 : VSA2_E_RANGE;
+    if (rc == VSA2_OK) {
+        vsa2_k_robust(p, x, qd, sd, tj, phi0, kf, ph, dph, ddph, comp, J, margin, margin0, aux, tsp, &tref);
+        if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0) && margin0[0] > VSA2_R(0.0) &&
+              margin0[1] > VSA2_R(0.0))) {
+            rc = VSA2_E_RANGE;
+        } else if (!(vsa2_all_finite(ph, 2) && vsa2_all_finite(dph, 2) && vsa2_all_finite(ddph, 2) &&
+                     vsa2_all_finite(comp, 2) && vsa2_all_finite(J, 4) && vsa2_all_finite(aux, VSA2_NAUX) &&
+                     vsa2_all_finite(tsp, 2) && vsa2_all_finite(&tref, 1))) {
+            rc = VSA2_E_RANGE;
+        } else {
+            /* Same row-scaled test as the laws' solve; J is regular on the antagonistic side. */
+            const vsa2_real s0 = vsa2_max_abs(J[0], J[1]), s1 = vsa2_max_abs(J[2], J[3]);
+            det = J[0] * J[3] - J[1] * J[2];
+            if (!(VSA2_FABS(det) >= VSA2_SINGULAR_TOL * s0 * s1)) {
+                rc = VSA2_E_SINGULAR;
+            }
+        }
+    }
+    if (rc == VSA2_OK) {
+        /* Contact torque c = g sigma_d (q_d - q) (g = VSA2_CONTACT_GAIN), realised along the
+         * direction dv = J^-1 (1, 0) that changes tau_J and keeps sigma (phi = ph + c dv), so
+         * pressing never changes the stiffness. c is
+         * limited to the deflection band (the torques reachable at sigma_d inside it; an empty range,
+         * sigma_d out of reach, takes its midpoint) and by tau_cmax > 0 on |tref + c| (never below
+         * 0 on the side free motion needs). Limited, the motors follow the link (dq, no acceleration
+         * feedforward) at the band's torque; free, they carry the reference path. */
+        const vsa2_real q = x[2], e = qd[0] - q, c0 = VSA2_CONTACT_GAIN * sd[0] * e;
+        const vsa2_real dv0 = J[3] / det, dv1 = -J[2] / det;
+        vsa2_real blo = VSA2_R(-1e30), bhi = VSA2_R(1e30), c = c0;
+        int i;
+        vsa2_band_range(ph[0], dv0, lim[0], lim[1], &blo, &bhi);
+        vsa2_band_range(ph[1], dv1, -lim[1], -lim[0], &blo, &bhi);
+        if (tau_cmax > VSA2_R(0.0)) {
+            const vsa2_real thi = tau_cmax - tref, tlo = -tau_cmax - tref;
+            c = vsa2_clamp(c, tlo < VSA2_R(0.0) ? tlo : VSA2_R(0.0), thi > VSA2_R(0.0) ? thi : VSA2_R(0.0));
+        }
+        c = blo > bhi ? VSA2_R(0.5) * (blo + bhi) : vsa2_clamp(c, blo, bhi);
+        lim_on = c != c0;
+        const vsa2_real v = lim_on ? x[5] : qd[1], a = lim_on ? VSA2_R(0.0) : qd[2];
+        phi[0] = ph[0] + c * dv0;
+        phi[1] = ph[1] + c * dv1;
+        for (i = 0; i < VSA2_NTAU; ++i) {
+            const vsa2_real th_ref = q + phi[i], dth_ref = v + dph[i];
+            tau[i] = comp[i] + p->B * (a + ddph[i] + km[1] * (dth_ref - x[3 + i]) + km[0] * (th_ref - x[i]));
+        }
+        phi[0] = vsa2_clamp(phi[0], lim[0], lim[1]);
+        phi[1] = vsa2_clamp(phi[1], -lim[1], -lim[0]);
+        if (!vsa2_all_finite(tau, VSA2_NTAU)) {
+            rc = VSA2_E_RANGE;
+        }
+    }
+    if (rc != VSA2_OK) {
+        /* Zeroed locals on the error path (some compilers cannot see that the copies below read
+         * them only on success). */
+        tau[0] = tau[1] = phi[0] = phi[1] = tsp[0] = tsp[1] = VSA2_R(0.0);
+        aux[0] = aux[1] = aux[2] = aux[3] = aux[4] = VSA2_R(0.0);
+    }
+    /* Outputs last, from locals: they may overlap the inputs. */
+    vsa2_put(tau_out, tau, VSA2_NTAU, 1);
+    vsa2_put(phi_out, phi, VSA2_NPHI, 1);
+    vsa2_put(aux_out, aux, VSA2_NAUX, 1);
+    vsa2_put(tsp_out, tsp, 2, 1);
+    *limited = rc == VSA2_OK ? lim_on : 0;
+    return rc;
 }
 
 int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2],
@@ -1610,72 +1708,27 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
                     const vsa2_real phi0[2],
                     vsa2_real tau_out[2], vsa2_real phi_out[2], vsa2_real aux_out[5], int *limited)
 {
-    vsa2_real ph[2], dph[2], ddph[2], comp[2], J[4], margin[2], margin0[2];
-    vsa2_real tau[VSA2_NTAU], phi[VSA2_NPHI], aux[VSA2_NAUX];
+    static const vsa2_real kf[2] = {VSA2_R(1.0), VSA2_R(1.0)};
+    vsa2_real tau[VSA2_NTAU], phi[VSA2_NPHI], aux[VSA2_NAUX], tsp[2];
     int lim_on = 0;
     const int ptrs = p && km && lim && x && qd && sd && tj && phi0 && tau_out && phi_out && aux_out && limited;
-    int rc = ptrs && vsa2_params_in_range(p) && vsa2_deflections_ok(x) && km[0] > VSA2_R(0.0) &&
-                     km[1] > VSA2_R(0.0) && lim[0] >= VSA2_R(0.0) && lim[1] > lim[0] &&
-                     lim[1] < VSA2_R(3.141592653589793) && VSA2_FABS(phi0[0]) < VSA2_R(3.141592653589793) &&
-                     VSA2_FABS(phi0[1]) < VSA2_R(3.141592653589793)
+    int rc = ptrs && vsa2_params_in_range(p) && km[0] > VSA2_R(0.0) && km[1] > VSA2_R(0.0) && lim[0] >= VSA2_R(0.0) &&
+                     lim[1] > lim[0] && lim[1] < VSA2_R(3.141592653589793)
                  ? VSA2_OK
                  : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        vsa2_k_robust(p, x, qd, sd, tj, phi0, ph, dph, ddph, comp, J, margin, margin0, aux);
-        if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0) && margin0[0] > VSA2_R(0.0) &&
-              margin0[1] > VSA2_R(0.0))) {
-            rc = VSA2_E_RANGE;
-        } else if (!(vsa2_all_finite(ph, 2) && vsa2_all_finite(dph, 2) && vsa2_all_finite(ddph, 2) &&
-                     vsa2_all_finite(comp, 2) && vsa2_all_finite(J, 4) && vsa2_all_finite(aux, VSA2_NAUX))) {
-            rc = VSA2_E_RANGE;
-        } else {
-            /* Same row-scaled test as the laws' solve; J is regular on the antagonistic side. */
-            const vsa2_real s0 = vsa2_max_abs(J[0], J[1]), s1 = vsa2_max_abs(J[2], J[3]);
-            const vsa2_real det = J[0] * J[3] - J[1] * J[2];
-            if (!(VSA2_FABS(det) >= VSA2_SINGULAR_TOL * s0 * s1)) {
-                rc = VSA2_E_SINGULAR;
-            }
-        }
+        rc = vsa2_rt_robust(p, km, lim, kf, VSA2_R(0.0), x, qd, sd, tj, phi0, tau, phi, aux, tsp, &lim_on);
     }
-    if (rc == VSA2_OK) {
-        /* Link offset q_v - q such that both predicted deflections (q_v - q) + phi_i* stay in the
-         * band phi_lo <= phi1 <= phi_hi, -phi_hi <= phi2 <= -phi_lo; an empty interval (a target
-         * outside the band) takes its midpoint. Limited, the motors follow the link (v = dq, no
-         * acceleration feedforward); free, they carry the reference path. */
-        const vsa2_real q = x[2], e = qd[0] - q;
-        const vsa2_real elo_1 = lim[0] - ph[0], elo_2 = -lim[1] - ph[1];
-        const vsa2_real ehi_1 = lim[1] - ph[0], ehi_2 = -lim[0] - ph[1];
-        const vsa2_real elo = elo_1 > elo_2 ? elo_1 : elo_2, ehi = ehi_1 < ehi_2 ? ehi_1 : ehi_2;
-        const vsa2_real ec = elo > ehi ? VSA2_R(0.5) * (elo + ehi) : vsa2_clamp(e, elo, ehi);
-        lim_on = !(e >= elo && e <= ehi);
-        const vsa2_real v = lim_on ? x[5] : qd[1], a = lim_on ? VSA2_R(0.0) : qd[2];
-        int i;
-        for (i = 0; i < VSA2_NTAU; ++i) {
-            const vsa2_real th_ref = q + ec + ph[i], dth_ref = v + dph[i];
-            tau[i] = comp[i] + p->B * (a + ddph[i] + km[1] * (dth_ref - x[3 + i]) + km[0] * (th_ref - x[i]));
-        }
-        phi[0] = vsa2_clamp(ph[0], lim[0], lim[1]);
-        phi[1] = vsa2_clamp(ph[1], -lim[1], -lim[0]);
-        if (!vsa2_all_finite(tau, VSA2_NTAU)) {
-            rc = VSA2_E_RANGE;
-        }
-    }
-    if (rc != VSA2_OK) {
-        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(km, VSA2_NKM) && vsa2_all_finite(lim, VSA2_NLIM) &&
-                      vsa2_all_finite(x, VSA2_NX) && vsa2_all_finite(qd, VSA2_NQD) &&
-                      vsa2_all_finite(sd, VSA2_NSD) && vsa2_all_finite(tj, VSA2_NTJ) &&
-                      vsa2_all_finite(phi0, VSA2_NPHI))) {
-            rc = VSA2_E_NONFINITE;
-        }
-        /* Zeroed locals on the error path (some compilers cannot see that the copies below read
-         * them only on success). */
-        tau[0] = tau[1] = phi[0] = phi[1] = VSA2_R(0.0);
-        aux[0] = aux[1] = aux[2] = aux[3] = aux[4] = VSA2_R(0.0);
+    if (rc != VSA2_OK && ptrs &&
+        !(vsa2_params_finite(p) && vsa2_all_finite(km, VSA2_NKM) && vsa2_all_finite(lim, VSA2_NLIM) &&
+          vsa2_all_finite(x, VSA2_NX) && vsa2_all_finite(qd, VSA2_NQD) && vsa2_all_finite(sd, VSA2_NSD) &&
+          vsa2_all_finite(tj, VSA2_NTJ) && vsa2_all_finite(phi0, VSA2_NPHI))) {
+        rc = VSA2_E_NONFINITE;
     }
     /* Outputs last, from locals: they may overlap the inputs. */
-    vsa2_put(tau_out, tau, VSA2_NTAU, 1);
-    vsa2_put(phi_out, phi, VSA2_NPHI, 1);
-    vsa2_put(aux_out, aux, VSA2_NAUX, 1);
+    vsa2_put(tau_out, tau, VSA2_NTAU, rc == VSA2_OK);
+    vsa2_put(phi_out, phi, VSA2_NPHI, rc == VSA2_OK);
+    vsa2_put(aux_out, aux, VSA2_NAUX, rc == VSA2_OK);
     if (limited) {
         *limited = rc == VSA2_OK ? lim_on : 0;
     }

@@ -180,27 +180,30 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
 
 /* Robust law (docs/robust.md): a motor-position cascade through the inverted static map
  * (tau_J, sigma) = (2 (T(phi1) + T(phi2)), 2 (sigma(phi1) + sigma(phi2))). It keeps the
- * decoupling of link position and device stiffness, is passive towards any passive
- * environment (the motors are position sources) and never differentiates q.
+ * decoupling of link position and device stiffness, presents the stiffness sigma_d to whatever
+ * the link touches and never differentiates q.
  *   phi* = one Newton step of the inverse map from phi0 towards (tau*, sigma_d), with
  *          tau* = M ddq_d + Dq dq_d + mgd sin q_d + tj[0] the free link's joint torque plus an
  *          offset (tj = {offset, its two derivatives} [torque, /s, /s^2]; zeros for none);
- *   motor i follows theta_i* = q_v + phi_i*: tau_i = D dtheta_i + 2 T(phi_i) + B (ddtheta_i*
- *          + k_d (dtheta_i* - dtheta_i) + k_p (theta_i* - theta_i)), the derivatives of phi*
- *          along the reference fed forward;
- *   q_v = q_d unless the predicted deflections (q_v - q) + phi_i* would leave the band
- *          phi_lo <= phi1 <= phi_hi, -phi_hi <= phi2 <= -phi_lo: then q_v - q is clamped to it
- *          (the joint torque is limited, the stiffness kept) and *limited = 1.
+ *   motor i: tau_i = D dtheta_i + 2 T(phi_i) + B (ddtheta_i* + k_d (dtheta_i* - dtheta_i)
+ *          + k_p (theta_i* - theta_i)), the derivatives of phi* along the reference fed forward
+ *          (dtheta_i* = dq_d + dphi_i*, ddtheta_i* = ddq_d + ddphi_i*);
+ *   theta_i* = q + phi_i* + c dv_i with the contact torque c = g sigma_d (q_d - q)
+ *          realised along dv = J^-1 (1, 0), the direction that changes tau_J and keeps sigma:
+ *          pressing on an obstacle never changes the stiffness. c is limited so that the
+ *          deflections stay in the band phi_lo <= phi1 <= phi_hi, -phi_hi <= phi2 <= -phi_lo
+ *          (the largest joint torque the band allows at sigma_d); then the motors follow the link
+ *          and *limited = 1.
  * km = {k_p [1/s^2], k_d [1/s]} (s^2 + k_d s + k_p Hurwitz: both > 0); lim = {phi_lo, phi_hi}
  * [rad], 0 <= phi_lo < phi_hi (keep phi_hi below phi_max with a margin); qd = link path
  * {q_d, ..., d4q_d}; sd = {sigma_d, dsigma_d, ddsigma_d}; phi0 [rad] = Newton start: the phi of
- * the previous call (the measured deflections at start). Writes tau[2] and phi[2] = phi*
- * clamped to the band. VSA2_E_SINGULAR if the map's Jacobian at phi0 is singular (row-scaled
- * |det| < VSA2_SINGULAR_TOL: only near phi0_1 = phi0_2). */
+ * the previous call (the measured deflections at start). Writes tau[2] and phi[2] = the
+ * deflections commanded (phi* + c dv) clamped to the band. VSA2_E_SINGULAR if the map's
+ * Jacobian at phi0 is singular (row-scaled |det| < VSA2_SINGULAR_TOL: only near phi0_1 = phi0_2). */
 int vsa2_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real x[6],
                 const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3], const vsa2_real phi0[2],
                 vsa2_real tau[2], vsa2_real phi[2]);
-/* vsa2_robust that also writes aux (as vsa2_track_aux) and *limited (1 if the band limited q_v). */
+/* vsa2_robust that also writes aux (as vsa2_track_aux) and *limited (1 if the band limited c). */
 int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2],
                     const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3],
                     const vsa2_real phi0[2],
@@ -245,6 +248,11 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_
 #define VSA2_NQD 5     /* qd: link reference and its four derivatives */
 #define VSA2_NSD 3     /* sd: stiffness reference and its two derivatives */
 #define VSA2_NAUX 5    /* aux of the _aux laws */
+/* Robust law: the contact torque is VSA2_CONTACT_GAIN sigma_d (q_d - q). 1 would be what motors on
+ * q_d + phi* give through springs of stiffness sigma_d; 1.5 presses a link held 0.6 rad short of
+ * q_d by a 1e3 N mm/rad obstacle to the band's limit (docs/robust.md), and keeps the slowest pole
+ * of the linearised contact loop below -29 1/s for obstacles of 0 to 1e6 N mm/rad. */
+#define VSA2_CONTACT_GAIN VSA2_R(1.5)
 #define VSA2_NKM 2     /* km: robust law's motor gains */
 #define VSA2_NLIM 2    /* lim: robust law's deflection band */
 #define VSA2_NTJ 3     /* tj: robust law's joint torque offset and its derivatives */
@@ -350,6 +358,7 @@ static inline void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
 #define vsa2_rt_switch          VSA2_LINK_NAME(rt_switch)
 #define vsa2_rt_observer_anchor VSA2_LINK_NAME(rt_observer_anchor)
 #define vsa2_rt_reference       VSA2_LINK_NAME(rt_reference)
+#define vsa2_rt_robust          VSA2_LINK_NAME(rt_robust)
 #define VSA2_NAUX_LAW 6 /* aux of the tracking kernel: the _aux laws' five, then d3q */
 /* vsa2gen:internal-begin */
 /* What the tracking law leaves for (17) at the same state: A and w = v - b of (13). */
@@ -376,5 +385,14 @@ int vsa2_rt_observer_anchor(vsa2_observer *o, const vsa2_real ph[2]);
 
 /* vsa2_reference for finite, validated rp and a finite t. */
 int vsa2_rt_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_real sd[3]);
+
+/* vsa2_robust_aux for the runtime's validated p, km, lim: the springs of side i scaled by kf[i]
+ * (the spring estimate; kf = {1, 1} is vsa2_robust_aux), |tau_J| <= tau_cmax in contact when
+ * tau_cmax > 0, and tsp = 2 T(phi_i) of the model's springs at the measured deflections. Outputs
+ * zeroed on failure (not classified: vsa2_step classifies from the measurement). */
+int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real kf[2],
+                   vsa2_real tau_cmax, const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3],
+                   const vsa2_real tj[3], const vsa2_real phi0[2], vsa2_real tau[2], vsa2_real phi[2],
+                   vsa2_real aux[5], vsa2_real tsp[2], int *limited);
 /* vsa2gen:internal-end */
 #endif /* VSA2_INTERNAL */

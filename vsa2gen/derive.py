@@ -142,8 +142,8 @@ def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
     w_react = reaction_v(o, kr, kR, ks, r, sd) - o.b
     # By-products a firmware loop needs at the same state; CSE makes them almost free.
     aux = ca.vertcat(m.p_sum, m.h, m.tau_J[0], m.tau_J[1], o.y[2])
-    phi0, tj = ca.SX.sym("phi0", 2), ca.SX.sym("tj", 3)
-    rb = robust(m, qd, sd, tj, phi0)
+    phi0, tj, kf = ca.SX.sym("phi0", 2), ca.SX.sym("tj", 3), ca.SX.sym("kf", 2)
+    rb = robust(m, qd, sd, tj, phi0, kf)
     return [
         Kernel("outputs", fn("outputs", {"p": p, "x": x}, {"y": o.y, "b": o.b, "A": A, "margin": o.margin}),
                "y = (q, dq, ddq, d3q, sigma, dsigma), b, A of (d4q, ddsigma) = b + A tau; domain margins"),
@@ -156,11 +156,12 @@ def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
                "reaction law (17), stiffness channel as (13): A and w = v - b; aux as for track. "
                "Not emitted: (17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1, so vsa2_react "
                "evaluates the track kernel (one law in flash)", emit=False),
-        Kernel("robust", fn("robust", {"p": p, "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0},
+        Kernel("robust", fn("robust", {"p": p, "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0, "kf": kf},
                             {"phi": rb.phi, "dphi": rb.dphi, "ddphi": rb.ddphi, "comp": rb.comp, "J": rb.J,
-                             "margin": o.margin, "margin0": rb.margin0, "aux": aux}),
-               "robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 and its "
-               "derivatives along the reference, spring compensation D dtheta + 2 T(phi), J at phi0; aux as for track"),
+                             "margin": o.margin, "margin0": rb.margin0, "aux": aux, "tsp": rb.tsp, "tref": rb.tref}),
+               "robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 (springs "
+               "scaled by kf) and its derivatives along the reference, spring compensation D dtheta + 2 kf T(phi), "
+               "J at phi0; aux as for track; the model's 2 T(phi) and the torque target tau* + tj"),
         Kernel("spring", fn("spring", {"p": p, "phi": phi},
                             {"s": ca.vertcat(sp.beta, sp.T, sp.sigma, sp.dsigma, sp.ddsigma), "margin": sp.margin}),
                "one side: beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi"),

@@ -41,8 +41,10 @@ class Robust:
     """Outputs of the robust kernel, SX expressions of (p, x, qd, sd, phi0).
 
     phi, dphi, ddphi: phi* and its first two time derivatives [rad, rad/s, rad/s^2];
-    comp: D dtheta_i + 2 T(phi_i) at the measured deflections [torque]; J: the static map's
-    Jacobian at phi0, row-major (d tau_J/d phi_i, d sigma/d phi_i); margin0: domain margins of phi0.
+    comp: D dtheta_i + 2 kf_i T(phi_i) at the measured deflections [torque]; J: the static map's
+    Jacobian at phi0, row-major (d tau_J/d phi_i, d sigma/d phi_i); margin0: domain margins of phi0;
+    tsp: 2 T(phi_i) of the model's spring (kf = 1) at the measured deflections [torque], the
+    regressor of the runtime's spring estimate; tref: the joint-torque target tau* + tj[0] [torque].
     """
 
     phi: ca.SX
@@ -51,6 +53,8 @@ class Robust:
     comp: ca.SX
     J: ca.SX
     margin0: ca.SX
+    tsp: ca.SX
+    tref: ca.SX
 
 
 def static_map(sides: tuple[Spring, Spring]) -> ca.SX:
@@ -73,14 +77,15 @@ def link_feedforward(m: Model, qd: ca.SX) -> ca.SX:
     return ca.vertcat(tau, dtau, ddtau)
 
 
-def robust(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX) -> Robust:
+def robust(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX, kf: ca.SX) -> Robust:
     """Steps 1-3 of the module docstring and the spring compensation (see there).
 
     tj = (tau_off, dtau_off, ddtau_off): a joint-torque offset added to the link feedforward and
-    its derivatives (the runtime's bumpless start; any outer loop's correction)."""
+    its derivatives (the runtime's bumpless start and link integrator). kf = (kf1, kf2): factors on
+    each side's spring constant (the runtime's online estimate; 1 = the model's spring)."""
     gp = {s.name: m.param(s.name) for s in m.geometry.params}
     k, D = m.param("k"), m.param("D")
-    sides0 = tuple(spring(m.geometry, phi0[i], gp, k) for i in range(2))
+    sides0 = tuple(spring(m.geometry, phi0[i], gp, k * kf[i]) for i in range(2))
     y0 = static_map(sides0)
     J = ca.jacobian(y0, phi0)
     Jinv = ca.inv(J)  # explicit 2x2 inverse: one shared reciprocal of det J in the emitted C
@@ -94,6 +99,7 @@ def robust(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX) -> Robust:
     curv = ca.substitute(ca.jtimes(ca.jtimes(y0, phi0, v), phi0, v), v, dphi)
     ddphi = Jinv @ (ca.vertcat(u[2], sd[2]) - curv)
     x = m.x
-    comp = ca.vertcat(D * x[3] + 2 * m.springs[0].T, D * x[4] + 2 * m.springs[1].T)
+    tsp = ca.vertcat(2 * m.springs[0].T, 2 * m.springs[1].T)
+    comp = ca.vertcat(D * x[3] + kf[0] * tsp[0], D * x[4] + kf[1] * tsp[1])
     margin0 = ca.vertcat(sides0[0].margin, sides0[1].margin)
-    return Robust(phi, dphi, ddphi, comp, ca.reshape(J.T, 4, 1), margin0)
+    return Robust(phi, dphi, ddphi, comp, ca.reshape(J.T, 4, 1), margin0, tsp, u[0])

@@ -62,6 +62,10 @@ CONFIG_FIELDS = {
     23: ("t_start", ">= 0"),
     24: ("safe_damping", ">= 0 with safe_damping * dt <= B"),
     25: ("safe_rate", "> 0"),
+    26: ("tau_contact_max", ">= 0"),
+    27: ("ki_link", ">= 0 with ki_link * dt <= 0.1"),
+    28: ("t_spring", "0 (off) or >= dt"),
+    29: ("spring_range", "in [0, 0.5]"),
 }
 
 
@@ -85,6 +89,10 @@ class RuntimeConfig:
     safe_damping [torque s/rad], safe_rate [rad/s]: the safe output after a fatal fault, damping
     injection tau_i = -safe_damping dtheta_i (saturated) until both motor rates are below
     safe_rate, then zero torque (safe_damping = 0: zero torque at once).
+    Robust law, contact and model error (docs/robust.md): tau_contact_max [torque], a bound on
+    |tau_J| in contact (0 = the largest joint torque the band allows at sigma_d); ki_link [1/s], the
+    link integrator's rate (0 = off); t_spring [s], the time constant of the online spring estimate
+    (0 = off); spring_range, the bound |kf_i - 1| <= spring_range on its factors.
 
     Defaults: the paper's preset, gains and collision reaction (kI = 1e3, kR = 2e5, reaction
     poles gains.PAPER_REACTION) with the faster tracking poles gains.FIRMWARE_TRACKING at
@@ -116,6 +124,10 @@ class RuntimeConfig:
     t_start: float = 0.5
     safe_damping: float = 200.0
     safe_rate: float = 0.5
+    tau_contact_max: float = 0.0
+    ki_link: float = 10.0
+    t_spring: float = 0.1
+    spring_range: float = 0.2
 
     def __post_init__(self) -> None:
         # Kinds, shapes and finiteness here (TypeError/ValueError naming the field, values stored
@@ -180,7 +192,8 @@ class RuntimeLib:
             for i, v in enumerate(getattr(cfg, name)):
                 arr[i] = float(v)
         for name in ("dt", "kR", "kI", "r_coll", "r_filter_hz", "sigma_react", "t_drop", "tau_max",
-                     "phi_guard", "guard_omega", "retract", "t_retract", "t_start", "safe_damping", "safe_rate"):
+                     "phi_guard", "guard_omega", "retract", "t_retract", "t_start", "safe_damping", "safe_rate",
+                     "tau_contact_max", "ki_link", "t_spring", "spring_range"):
             setattr(c, name, float(getattr(cfg, name)))
         c.reaction_enabled = 1 if cfg.reaction_enabled else 0
         c.law = LAWS[cfg.law]
@@ -265,6 +278,10 @@ class Runtime:
         self._taua[:] = checks.real_array(tau_applied, 2, "tau_applied", "tau1, tau2 [torque]")
         return int(self.rl.lib.vsa2_step_applied(self.c, self._tau))
 
+    def spring_reset(self) -> int:
+        """Restart the robust law's spring estimate at the model's springs (vsa2_runtime_spring_reset)."""
+        return int(self.rl.lib.vsa2_runtime_spring_reset(self.c))
+
     @property
     def mode(self) -> str:
         """The current mode: 'track' (free motion), 'react' (after detection) or 'fault' (latched)."""
@@ -280,6 +297,7 @@ class Runtime:
             "t_detect": float(t.t_detect) if t.detected else None, "sigma_ref": float(t.sigma_ref),
             "qd": np.array(list(t.qd)), "sd": np.array(list(t.sd)), "tau_J": float(t.tau_J),
             "tau": np.array(list(t.tau)), "tau_law": np.array(list(t.tau_law)),
+            "tau_link": float(t.tau_link), "kf": np.array(list(t.kf)),
             "mode": int(t.mode), "mode_name": MODES.get(int(t.mode), "?"), "faults": faults,
             "fault_names": fault_names(faults), "detected": bool(t.detected),
             "fault_rc": int(t.fault_rc), "steps": int(t.steps),
