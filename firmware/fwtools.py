@@ -56,10 +56,11 @@ def config_values(cfg_c: Any) -> list[float]:
              cfg_c.tau_max, cfg_c.phi_guard, cfg_c.guard_omega, float(cfg_c.reaction_enabled), float(cfg_c.law)]
     vals += list(cfg_c.km) + list(cfg_c.phi_lim)
     vals += [cfg_c.retract, cfg_c.t_retract, cfg_c.t_start, cfg_c.safe_damping, cfg_c.safe_rate]
+    vals += [cfg_c.tau_contact_max, cfg_c.ki_link, cfg_c.t_spring, cfg_c.spring_range]
     return [float(v) for v in vals]
 
 
-CFG_N = 43
+CFG_N = 47
 LAW_INDEX = 33  # position of `law` in config_values (0 = VSA2_LAW_PAPER, 1 = VSA2_LAW_ROBUST)
 
 

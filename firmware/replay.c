@@ -160,6 +160,10 @@ static void read_config(const unsigned char *in, vsa2_runtime_config *c, vsa2_re
     c->t_start = get_real(in, i++);
     c->safe_damping = get_real(in, i++);
     c->safe_rate = get_real(in, i++);
+    c->tau_contact_max = get_real(in, i++);
+    c->ki_link = get_real(in, i++);
+    c->t_spring = get_real(in, i++);
+    c->spring_range = get_real(in, i++);
     for (j = 0; j < 6; ++j) {
         x0[j] = get_real(in, i++);
     }

@@ -14,7 +14,8 @@
  *                             r_filter_hz, sigma_react, t_drop, tau_max, phi_guard, guard_omega,
  *                             reaction_enabled (0 or 1, as a real), law (VSA2_LAW_PAPER or
  *                             VSA2_LAW_ROBUST, as a real), km[2], phi_lim[2], retract,
- *                             t_retract, t_start, safe_damping, safe_rate;
+ *                             t_retract, t_start, safe_damping, safe_rate, tau_contact_max,
+ *                             ki_link, t_spring, spring_range;
  *   real x0[6];               state passed to vsa2_runtime_init;
  *   real rec[n_steps][8];     per step: the recorded measurement x[6] and the torques tau[2] the
  *                             recording's controller returned for it.
@@ -46,7 +47,7 @@
 
 #include "vsa2_runtime.h"
 
-#define VSA2_FW_CFG_N 43
+#define VSA2_FW_CFG_N 47
 #define VSA2_FW_IN_RECORD 8
 #define VSA2_FW_IN_HEADER 16
 #define VSA2_FW_OUT_HEADER 32

@@ -245,17 +245,22 @@ static void rd_config(reader *r, vsa2_runtime_config *c)
  * Retract and start times near a few hundred periods so the programs see both ends of them. */
 static void rd_robust_config(reader *r, vsa2_runtime_config *c)
 {
-    static const double nom[3] = {0.2, 0.01, 0.005}, scale[3] = {0.4, 0.02, 0.01};
-    vsa2_real v[3];
+    static const double nom[7] = {0.2, 0.01, 0.005, 100.0, 10.0, 0.05, 0.2},
+                        scale[7] = {0.4, 0.02, 0.01, 200.0, 20.0, 0.1, 0.3};
+    vsa2_real v[7];
     uint8_t b = 0;
     (void)rd_byte(r, &b);
     c->law = b < 160 ? VSA2_LAW_ROBUST : (b < 240 ? VSA2_LAW_PAPER : (int)b - 238);
     rd_reals(r, c->km, 2, KM_NOM, KM_NOM);
     rd_reals(r, c->phi_lim, 2, LIM_NOM, LIM_SCALE);
-    rd_reals(r, v, 3, nom, scale);
+    rd_reals(r, v, 7, nom, scale);
     c->retract = v[0];
     c->t_retract = v[1];
     c->t_start = v[2];
+    c->tau_contact_max = v[3];
+    c->ki_link = v[4];
+    c->t_spring = v[5];
+    c->spring_range = v[6];
 }
 
 static int config_finite(const vsa2_runtime_config *c)
@@ -265,9 +270,9 @@ static int config_finite(const vsa2_runtime_config *c)
                              c->dt, c->kR, c->kI, c->r_coll, c->r_filter_hz, c->sigma_react, c->t_drop,
                              c->tau_max, c->phi_guard, c->guard_omega, c->safe_damping, c->safe_rate};
     const vsa2_real rv[5] = {c->km[0], c->km[1], c->phi_lim[0], c->phi_lim[1], c->retract};
-    const vsa2_real tv[2] = {c->t_retract, c->t_start};
+    const vsa2_real tv[6] = {c->t_retract, c->t_start, c->tau_contact_max, c->ki_link, c->t_spring, c->spring_range};
     /* The robust fields are inputs only when the robust law is selected. */
-    const int robust_finite = c->law != VSA2_LAW_ROBUST || (all_finite(rv, 5) && all_finite(tv, 2));
+    const int robust_finite = c->law != VSA2_LAW_ROBUST || (all_finite(rv, 5) && all_finite(tv, 6));
     return params_finite(&c->params) && all_finite(v, 18) && all_finite(c->kq, 4) && all_finite(c->ks, 2) &&
            all_finite(c->kr, 3) && robust_finite;
 }

@@ -7,8 +7,8 @@
   joint torque and stiffness; the derivatives of phi* along a reference match finite differences
   of that inverse.
 - Decoupling: a step in sigma_d moves the link by at most 1e-3 rad (the design goal of the paper).
-- Position sources: with the band inactive, the motor trajectories do not depend on what the link
-  touches (the structural reason for contact stability).
+- Contact: pressing on an obstacle keeps the device stiffness at sigma_d, with the joint torque the
+  law's closed form.
 """
 from __future__ import annotations
 
@@ -46,19 +46,27 @@ def _samples(rng: np.random.Generator, n: int) -> list[tuple[np.ndarray, ...]]:
     return out
 
 
-def reference_law(kern, p: params.Params, km, lim, x, qd, sd, tj, phi0):
-    """numpy twin of vsa2_robust_aux's hand-written part, on the CasADi kernel's outputs."""
-    r = kern(p.as_tuple(), x, qd, sd, tj, phi0)
-    ph, dph, ddph, comp = (np.array(r[i]).ravel() for i in range(4))
-    e = qd[0] - x[2]
-    elo = max(lim[0] - ph[0], -lim[1] - ph[1])
-    ehi = min(lim[1] - ph[0], -lim[0] - ph[1])
-    ec = 0.5 * (elo + ehi) if elo > ehi else min(max(e, elo), ehi)
-    limited = not (elo <= e <= ehi)
+def reference_law(kern, p: params.Params, km, lim, x, qd, sd, tj, phi0, kf=(1.0, 1.0), tau_cmax=0.0):
+    """numpy twin of vsa2_rt_robust's hand-written part, on the CasADi kernel's outputs."""
+    r = kern(p.as_tuple(), x, qd, sd, tj, phi0, kf)
+    ph, dph, ddph, comp, J = (np.array(r[i]).ravel() for i in range(5))
+    tref = float(r[9])
+    Jm = J.reshape(2, 2)
+    dv = np.linalg.solve(Jm, [1.0, 0.0])  # the direction that changes tau_J at constant sigma
+    c0 = 1.5 * sd[0] * (qd[0] - x[2])  # VSA2_CONTACT_GAIN
+    lo, hi = -1e30, 1e30
+    for i, (a, b) in enumerate(((lim[0], lim[1]), (-lim[1], -lim[0]))):
+        u, v = (a - ph[i]) / dv[i], (b - ph[i]) / dv[i]
+        lo, hi = max(lo, min(u, v)), min(hi, max(u, v))
+    c = c0
+    if tau_cmax > 0:
+        c = min(max(c, min(-tau_cmax - tref, 0.0)), max(tau_cmax - tref, 0.0))
+    c = 0.5 * (lo + hi) if lo > hi else min(max(c, lo), hi)
+    limited = c != c0
     v, a = (x[5], 0.0) if limited else (qd[1], qd[2])
-    th_ref = x[2] + ec + ph
-    tau = comp + p.B * (a + ddph + km[1] * (v + dph - x[3:5]) + km[0] * (th_ref - x[0:2]))
-    phi = np.array([min(max(ph[0], lim[0]), lim[1]), min(max(ph[1], -lim[1]), -lim[0])])
+    phi = ph + c * dv
+    tau = comp + p.B * (a + ddph + km[1] * (v + dph - x[3:5]) + km[0] * (x[2] + phi - x[0:2]))
+    phi = np.array([min(max(phi[0], lim[0]), lim[1]), min(max(phi[1], -lim[1]), -lim[0])])
     return tau, phi, limited
 
 
@@ -74,7 +82,8 @@ def test_c_matches_casadi(lib, kernels, rng, record_property) -> None:
         assert lim_c == lim_r
         n_lim += lim_c
         errs.append(np.linalg.norm(tau_c - tau_r) / np.linalg.norm(tau_r))
-        np.testing.assert_allclose(phi_c, phi_r, rtol=1e-12 if lib.precision == "f64" else 1e-5, atol=0)
+        # phi = ph + c dv: in float the contact torque c (hundreds of N mm) costs about 1e-5 rad
+        np.testing.assert_allclose(phi_c, phi_r, rtol=1e-12 if lib.precision == "f64" else 0, atol=0 if lib.precision == "f64" else 3e-5)
     worst = float(np.max(errs))
     record_property(f"{lib.precision}:robust.tau", worst)
     print(f"\n{lib.precision} robust tau: max relative error {worst:.3g}; band active in {n_lim} samples")
@@ -133,7 +142,7 @@ def test_inverse_map_derivatives_match_finite_differences(kernels, lib64) -> Non
         _, _, php = state(t + h)
         x = np.array([qd[0] + phi[0], qd[0] + phi[1], qd[0], 0, 0, 0])
         tj_t = np.array([tj[0] + tj[1] * t + 0.5 * tj[2] * t * t, tj[1] + tj[2] * t, tj[2]])
-        out = kern(P.as_tuple(), x, qd, sd, tj_t, phi)
+        out = kern(P.as_tuple(), x, qd, sd, tj_t, phi, (1.0, 1.0))
         np.testing.assert_allclose(np.array(out[0]).ravel(), phi, rtol=1e-10)  # Newton fixed point
         np.testing.assert_allclose(np.array(out[1]).ravel(), (php - phm) / (2 * h), rtol=2e-5, atol=1e-9)
         np.testing.assert_allclose(np.array(out[2]).ravel(), (php - 2 * phi + phm) / h**2, rtol=2e-4, atol=1e-7)
@@ -167,26 +176,29 @@ def test_stiffness_step_does_not_move_the_link(lib64, q0: float) -> None:
     assert np.max(np.abs(X[:, 0] - X[-1, 0])) > 0.05  # the motors did move
 
 
-def test_motors_are_position_sources() -> None:
-    """With the band inactive, the motor trajectories are the same whatever the link touches: the
-    link and the obstacle are driven through the springs by prescribed motor motions (a passive
-    system), which is why the law is stable in contact. Exactly so in continuous time; sampled, the
-    compensation 2 T(phi) is held over the period while the link moves, so the motors differ by a
-    residue of first order in dt, four decades below the link's difference."""
+@pytest.mark.parametrize("dt", [1e-3, 1e-4])
+def test_pressing_keeps_the_stiffness(dt: float) -> None:
+    """In contact the law adds the torque c = 1.5 sigma_d (q_d - q) along the direction that keeps
+    sigma: against the scenario obstacle (200 N mm/rad, never limited by the band) the link rests in
+    contact with the device stiffness (the plant's, from its deflections) at sigma_d and the joint
+    torque at the law's closed form tau* + tau_link + c; motors shifted by q_d - q (the first
+    version of the law) stiffen the device (measured at 1 kHz: +6.4 %)."""
     x0 = matched_state(P, np.zeros(4), np.array([3000.0, 0.0]))
-    d_motor = {}
-    for dt in (1e-3, 1e-4):
-        cfg = RuntimeConfig(law="robust", dt=dt, ref=Reference(sigma_init=3000.0, sigma_drop=500.0),
-                            reaction_enabled=False)
-        free = simulate(Plant(P), cfg, "f64", 3.5, x0)
-        touch = simulate(Plant(P, obstacle=Obstacle(0.94, 200.0, 5.0)), cfg, "f64", 3.5, x0)
-        assert touch.onsets and not (int(touch.faults.max()) & 32)  # in contact, band never active
-        d_link = float(np.max(np.abs(free.x[:, 2] - touch.x[:, 2])))
-        d_motor[dt] = float(np.max(np.abs(free.x[:, :2] - touch.x[:, :2])))
-        print(f"\ndt {dt:g}: link differs by {d_link:.3g} rad, motors by {d_motor[dt]:.3g} rad")
-        assert d_link > 1e-2
-        assert d_motor[dt] < 1e-3 * d_link
-    assert d_motor[1e-4] < d_motor[1e-3] / 5
+    cfg = RuntimeConfig(law="robust", dt=dt, ref=Reference(sigma_init=3000.0, sigma_drop=500.0),
+                        reaction_enabled=False)
+    ob = Obstacle(0.94, 200.0, 5.0)
+    tr = simulate(Plant(P, obstacle=ob), cfg, "f64", 5.0, x0)
+    assert tr.fault_rc == 0 and not (int(tr.faults.max()) & 32) and tr.tau_K[-1] != 0
+    x = tr.x[-1]
+    assert abs(x[5]) < 1e-3  # at rest
+    sigma_d = float(tr.sigma_d[-1])
+    tau_J = 2 * (tr.tau_J1[-1] + tr.tau_J2[-1])
+    c = 1.5 * sigma_d * (tr.qd[-1] - x[2])
+    print(f"\ndt {dt:g}: sigma {tr.sigma[-1]:.6g} (sigma_d {sigma_d:.6g}), tau_J {tau_J:.5g}, "
+          f"gravity + c = {P.mgd * math.sin(tr.qd[-1]) + c:.5g}")
+    assert abs(tr.sigma[-1] / sigma_d - 1) < 1e-3
+    # tau* at rest is gravity at q_d (the integrator is frozen in contact and ~0 before it)
+    assert tau_J == pytest.approx(P.mgd * math.sin(tr.qd[-1]) + c, rel=1e-2)
 
 
 def test_law_selection_and_its_fields_are_validated() -> None:

@@ -20,7 +20,7 @@ from vsa2gen.paths import c_runtime_dir, generated_dir
 WALL = Plant(q_wall=math.pi / 4, k_wall=1e4)
 # The left-out law -> (the kept law, symbols of the left-out law's code the runtime calls).
 CASES = {
-    "ROBUST": ("paper", {"vsa2_f32_robust_aux"}),
+    "ROBUST": ("paper", {"vsa2_f32_rt_robust"}),
     "PAPER": ("robust", {"vsa2_f32_rt_track", "vsa2_f32_rt_switch", "vsa2_f32_react_aux"}),
 }
 
