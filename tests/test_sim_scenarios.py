@@ -152,6 +152,39 @@ def test_contact_sweep_short(ctx, results) -> None:
     assert res["metrics"]["acceptance"]["robust_settled_in_every_row_within_phi_guard"]
 
 
+def test_robust_contact_short(ctx, results) -> None:
+    """The robust law's acceptance at 1 kHz in both precisions (the full matrix, 10 kHz too, is make
+    figures): sustained contact keeps sigma within 2 % and presses with >= 95 % of the band's largest
+    torque at sigma_d (or tau_contact_max = 150 within [135, 157.5]); model errors keep q within
+    1e-3 rad and, for spring errors, sigma within 1 % after 1 s."""
+    from vsa2gen.sim.plant import spring_terms
+    from vsa2gen.sim.scenarios import robust_contact as rc
+    res = _run(ctx, results, "robust-contact", rates=(1000.0,), precisions=("f64", "f32"), stiffnesses=(1e3, 1e5),
+               cases=rc.MODEL_CASES[:2])
+    m = res["metrics"]
+    # The band's largest torque at sigma_d = 3000 against a brute-force search of the band (no edge argument).
+    p = params.PAPER
+    g = np.linspace(0.05, 1.05, 1501)
+    P1, P2 = np.meshgrid(g, -g)
+    s1, s2 = spring_terms(P1, p.r_over_l, p.k), spring_terms(P2, p.r_over_l, p.k)
+    tau, sig = 2 * (s1[1] + s2[1]), 2 * (s1[2] + s2[2])
+    near = np.abs(sig - 3000.0) < 5.0
+    assert m["band"]["max_tau_J_at_sigma_d"] == pytest.approx(float(tau[near].max()), rel=5e-3)
+    assert m["band"]["max_tau_J_at_sigma_d"] == pytest.approx(525.4, abs=0.1)  # the issue's table: 525 N mm
+    assert len(m["contact"]) == 8 and len(m["model_error"]) == 4
+    for r in m["contact"]:
+        assert r["fault_rc"] == 0 and r["at_rest"] and r["in_contact"] and abs(r["sigma_rel_error"]) <= 0.02, r
+        if r["tau_contact_max"]:
+            assert 135.0 <= r["tau_J"] <= 157.5, r
+        else:
+            assert r["tau_J_over_band_max"] >= 0.95, r
+    for r in m["model_error"]:
+        assert r["fault_rc"] == 0 and r["max_q_error_rad"] <= 1e-3, r
+        if r["inertia"] == 1.0:
+            assert r["max_sigma_rel_error_after_1s"] <= 0.01, r
+    assert m["acceptance"] == {"contact_rows_ok": True, "model_rows_ok": True}
+
+
 def test_report_from_this_run(ctx, results) -> None:
     # Every registered scenario has its short run above (arm2-collision: tests/test_arm_scenario.py).
     assert set(results) == set(REGISTRY) - {"arm2-collision"}

@@ -1,7 +1,8 @@
 """The sampled closed loop as a map, linearized by finite differences: any law, any obstacle.
 
-One control period maps z = (x, phi*) (plant state and, for the robust law, the runtime's Newton
-start) to the next one: vsa2_step on x (the firmware runtime, compiled C), then the C plant over dt with the torques
+One control period maps z = (x, law state) (plant state and, for the robust law, the runtime's
+state that feeds back: the Newton start phi*, the link integrator's offset, the spring estimate
+and its filters) to the next one: vsa2_step on x (the firmware runtime, compiled C), then the C plant over dt with the torques
 held. Its Jacobian by central differences gives the eigenvalues lambda of the sampled loop; the
 loop is stable when every |lambda| < 1, and ln|lambda| / dt is the equivalent continuous-time rate.
 Nothing is modelled by hand here: this is the loop the simulation runs, linearized numerically
@@ -18,15 +19,24 @@ from .loop import substeps
 from .plant import Integrator, Plant
 
 
+# The robust law's runtime fields that carry over from one period to the next (vsa2_runtime), with
+# their lengths: Newton start, link integrator, spring factors and the estimate's filter states.
+ROBUST_STATE = (("phi_star", 2), ("tau_link", 1), ("kf", 2), ("kf_state", 6), ("tsp", 2))
+
+
 @dataclass(frozen=True)
 class Linearization:
-    """z_eq: rest state (x, phi*); eigenvalues of the one-period map; max_rate_1_s = max ln|lambda|/dt;
-    residual: |F(z_eq) - z_eq| (how close to a rest state the linearization point is)."""
+    """z_eq: rest state (x, robust-law state); eigenvalues of the one-period map; max_rate_1_s = max ln|lambda|/dt;
+    residual: |F(z_eq) - z_eq| (how close to a rest state the linearization point is); frozen: the
+    indices into z of law states the map leaves unchanged whatever z is (the link integrator while
+    its anti-windup holds it): their eigenvalue is 1 and they are not part of the loop, so they are
+    left out of the eigenvalues."""
 
     z_eq: np.ndarray
     eigenvalues: np.ndarray
     max_rate_1_s: float
     residual: float
+    frozen: tuple[int, ...] = ()
 
 
 class SampledLoop:
@@ -37,9 +47,10 @@ class SampledLoop:
         self.rt = self.rl.runtime(cfg, x0)
         self.plant, self.dt, self.n_sub = plant, float(cfg.dt), substeps(cfg.dt, h_max)
         self.x = np.array(x0, float)
-        # The robust law carries phi* from one period to the next; the paper's law has no state that
-        # feeds back (the observer only decides the switch, off here).
-        self.nz = 8 if cfg.law == "robust" else 6
+        # The robust law carries ROBUST_STATE from one period to the next; the paper's law has no
+        # state that feeds back (the observer only decides the switch, off here, and the robust
+        # law's integrator gate, closed in contact).
+        self.nz = 6 + sum(n for _, n in ROBUST_STATE) if cfg.law == "robust" else 6
 
     def run(self, t: float) -> None:
         """Advance the loop by t [s]."""
@@ -49,23 +60,43 @@ class SampledLoop:
             integ.advance(tau, self.dt)
         self.x = integ.x.copy()
 
+    def _law_state(self, c) -> list[float]:
+        out: list[float] = []
+        for name, n in ROBUST_STATE:
+            v = getattr(c, name)
+            out += [float(v)] if n == 1 else [float(v[i]) for i in range(n)]
+        return out
+
+    def _set_law_state(self, c, z: np.ndarray) -> None:
+        i = 6
+        for name, n in ROBUST_STATE:
+            if n == 1:
+                setattr(c, name, float(z[i]))
+            else:
+                arr = getattr(c, name)
+                for j in range(n):
+                    arr[j] = float(z[i + j])
+            i += n
+
     def z(self) -> np.ndarray:
-        """The loop's current z: plant state (6,) [rad, rad/s], then phi* (2,) [rad] for the robust law."""
-        return np.concatenate([self.x, list(self.rt.c.phi_star)])[: self.nz]
+        """The loop's current z: plant state (6,) [rad, rad/s], then the robust law's ROBUST_STATE."""
+        if self.nz == 6:
+            return self.x.copy()
+        return np.concatenate([self.x, self._law_state(self.rt.c)])
 
     def step_map(self, z: np.ndarray) -> np.ndarray:
         """One period from z with the runtime in its current state (a copy: the loop is not advanced)."""
         ffi = self.rl.ffi
         c = ffi.new("vsa2_runtime *")
         ffi.memmove(c, self.rt.c, ffi.sizeof("vsa2_runtime"))
-        if self.nz == 8:
-            c.phi_star[0], c.phi_star[1] = float(z[6]), float(z[7])
+        if self.nz > 6:
+            self._set_law_state(c, z)
         xin = ffi.new(f"{self.rl.real}[6]", [float(v) for v in z[:6]])
         tau = ffi.new(f"{self.rl.real}[2]")
         self.rl.lib.vsa2_step(c, xin, tau)
         integ = Integrator(self.plant, z[:6], self.n_sub)
         integ.advance(np.array([tau[0], tau[1]]), self.dt)
-        return np.concatenate([integ.x, [c.phi_star[0], c.phi_star[1]]])[: self.nz]
+        return integ.x if self.nz == 6 else np.concatenate([integ.x, self._law_state(c)])
 
     def linearize(self, rel_step: float = 1e-7) -> Linearization:
         """The one-period map's Jacobian at the current z by central differences (step rel_step
@@ -78,6 +109,9 @@ class SampledLoop:
             e = np.zeros(self.nz)
             e[i] = h
             J[:, i] = (self.step_map(z0 + e) - self.step_map(z0 - e)) / (2 * h)
-        lam = np.linalg.eigvals(J)
+        eye = np.eye(self.nz)
+        frozen = tuple(i for i in range(6, self.nz) if np.max(np.abs(J[i] - eye[i])) < 1e-6)
+        keep = [i for i in range(self.nz) if i not in frozen]
+        lam = np.linalg.eigvals(J[np.ix_(keep, keep)])
         rate = float(np.max(np.log(np.maximum(np.abs(lam), 1e-300)))) / self.dt
-        return Linearization(z0, lam, rate, float(np.max(np.abs(self.step_map(z0) - z0))))
+        return Linearization(z0, lam, rate, float(np.max(np.abs(self.step_map(z0) - z0))), frozen)
