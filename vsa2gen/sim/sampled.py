@@ -20,17 +20,21 @@ from .plant import Integrator, Plant
 
 
 # The robust law's runtime fields that carry over from one period to the next (vsa2_runtime), with
-# their lengths: Newton start, link integrator, spring factors and the estimate's filter states.
-ROBUST_STATE = (("phi_star", 2), ("tau_link", 1), ("kf", 2), ("kf_state", 6), ("tsp", 2))
+# their lengths: Newton start, link integrator, spring factors, the estimate's filter states and the
+# model's spring torques of the last step, and the torques of the last step (the estimate's input).
+ROBUST_STATE = (("phi_star", 2), ("tau_link", 1), ("kf", 2), ("kf_state", 6), ("tsp", 2), ("tau", 2))
+TAU_LINK = 8  # index of tau_link in z
 
 
 @dataclass(frozen=True)
 class Linearization:
     """z_eq: rest state (x, robust-law state); eigenvalues of the one-period map; max_rate_1_s = max ln|lambda|/dt;
     residual: |F(z_eq) - z_eq| (how close to a rest state the linearization point is); frozen: the
-    indices into z of law states the map leaves unchanged whatever z is (the link integrator while
-    its anti-windup holds it): their eigenvalue is 1 and they are not part of the loop, so they are
-    left out of the eigenvalues."""
+    indices into z of law states outside the loop at this point: the map leaves them unchanged
+    whatever z is (row e_i), nothing else depends on them (column e_i: the integrator's offset
+    while the band sets the torque), or the link integrator while its anti-windup holds it (then
+    it only keeps the offset the spring estimate hands it: a family of rest states, one per
+    offset). Each is an eigenvalue 1 outside the loop, so they are left out."""
 
     z_eq: np.ndarray
     eigenvalues: np.ndarray
@@ -98,6 +102,19 @@ class SampledLoop:
         integ.advance(np.array([tau[0], tau[1]]), self.dt)
         return integ.x if self.nz == 6 else np.concatenate([integ.x, self._law_state(c)])
 
+    def integrator_open(self, z: np.ndarray) -> bool:
+        """Whether the robust law's link integrator integrates on the period from z (its anti-windup:
+        mode track, the contact torque not limited, |r_filtered| <= r_coll after the step)."""
+        ffi = self.rl.ffi
+        c = ffi.new("vsa2_runtime *")
+        ffi.memmove(c, self.rt.c, ffi.sizeof("vsa2_runtime"))
+        self._set_law_state(c, z)
+        c.faults = 0
+        xin = ffi.new(f"{self.rl.real}[6]", [float(v) for v in z[:6]])
+        self.rl.lib.vsa2_step(c, xin, ffi.new(f"{self.rl.real}[2]"))
+        return (c.mode == 0 and c.cfg.ki_link > 0 and not (c.faults & 32)
+                and not abs(c.r_filtered) > c.cfg.r_coll)
+
     def linearize(self, rel_step: float = 1e-7) -> Linearization:
         """The one-period map's Jacobian at the current z by central differences (step rel_step
         times max(|z_i|, 1)), and its eigenvalues."""
@@ -110,7 +127,9 @@ class SampledLoop:
             e[i] = h
             J[:, i] = (self.step_map(z0 + e) - self.step_map(z0 - e)) / (2 * h)
         eye = np.eye(self.nz)
-        frozen = tuple(i for i in range(6, self.nz) if np.max(np.abs(J[i] - eye[i])) < 1e-6)
+        frozen = tuple(i for i in range(6, self.nz)
+                       if min(np.max(np.abs(J[i] - eye[i])), np.max(np.abs(J[:, i] - eye[i]))) < 1e-6
+                       or (i == TAU_LINK and not self.integrator_open(z0)))
         keep = [i for i in range(self.nz) if i not in frozen]
         lam = np.linalg.eigvals(J[np.ix_(keep, keep)])
         rate = float(np.max(np.log(np.maximum(np.abs(lam), 1e-300)))) / self.dt

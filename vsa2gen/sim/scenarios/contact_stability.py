@@ -69,7 +69,9 @@ ROBUST_SETTLE_S = 6.0  # [s]: the reference has come to rest (q_d within 1e-9 ra
 def _robust_point(ctx: Options, p: Params, K: float, rate: float) -> tuple[SampledLoop, dict]:
     from ..design import reference
     from ..loop import matched_state
-    cfg = config(ctx, p, rate, reaction_enabled=False, r_coll=1e9)
+    # The design's detection threshold: the robust law's link integrator stops where the residual
+    # sees the contact (with detection off, it would push the link through any soft obstacle).
+    cfg = config(ctx, p, rate, reaction_enabled=False)
     qd0, sd0 = reference(DESIGN.ref, 0.0)
     loop = SampledLoop(Plant(p, obstacle=Obstacle(DESIGN.obstacle.q_obs, K, DESIGN.obstacle.damping)), cfg,
                        ctx.precision, matched_state(p, qd0, sd0), DESIGN.h_max)
