@@ -166,7 +166,7 @@ def test_robust_contact_short(ctx, results) -> None:
     p = params.PAPER
     g = np.linspace(0.05, 1.05, 1501)
     P1, P2 = np.meshgrid(g, -g)
-    s1, s2 = spring_terms(P1, p.r_over_l, p.k), spring_terms(P2, p.r_over_l, p.k)
+    s1, s2 = spring_terms(P1, p.r_over_l, p.k1), spring_terms(P2, p.r_over_l, p.k2)
     tau, sig = 2 * (s1[1] + s2[1]), 2 * (s1[2] + s2[2])
     near = np.abs(sig - 3000.0) < 5.0
     assert m["band"]["max_tau_J_at_sigma_d"] == pytest.approx(float(tau[near].max()), rel=5e-3)

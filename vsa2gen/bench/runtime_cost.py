@@ -29,6 +29,8 @@ from ..paths import repo_root
 # main just before the hardening landed, and the commit that landed it (merge of the branch).
 REVISIONS = {"before": "251317c0a55a351007f35e0692eb201ed660eb45", "hardening": "480a79fb15545f4089e04bf065a2421d95197a7a"}
 FILES = ("generated/vsa2.h", "generated/vsa2.c", "c_runtime/vsa2_runtime.h", "c_runtime/vsa2_runtime.c")
+# Generated from the runtime config spec since 0.3.0 (older revisions declare the struct in vsa2_runtime.h).
+OPTIONAL_FILES = ("generated/vsa2_runtime_config.h",)
 STEPS = 2000
 
 _DRIVER = r"""
@@ -49,7 +51,11 @@ int main(void)
     vsa2_real x[6], tau[2];
     int k, bad = 0;
     memset(&c, 0, sizeof c);
+#ifdef BENCH_K1K2
+    c.params.r_over_l = (vsa2_real)1.75; c.params.k1 = 500; c.params.k2 = 500; c.params.B = (vsa2_real)7.3; c.params.D = 0;
+#else
     c.params.r_over_l = (vsa2_real)1.75; c.params.k = 500; c.params.B = (vsa2_real)7.3; c.params.D = 0;
+#endif
     c.params.M = (vsa2_real)0.1; c.params.Dq = 100; c.params.mgd = (vsa2_real)14.715;
     c.ref.q_init = 0; c.ref.q_amp = (vsa2_real)1.5707963; c.ref.a = 4; c.ref.t_mid = (vsa2_real)2.5;
     c.ref.sigma_init = 3000; c.ref.sigma_drop = 1000;
@@ -81,9 +87,17 @@ def _sources(rev: str | None, into: Path) -> Path:
     """The four files at `rev` (None: the working tree) in into/."""
     root = repo_root()
     into.mkdir(parents=True, exist_ok=True)
-    for f in FILES:
-        text = (root / f).read_text() if rev is None else subprocess.run(
-            ["git", "show", f"{rev}:{f}"], cwd=root, capture_output=True, text=True, check=True).stdout
+    for f in FILES + OPTIONAL_FILES:
+        if rev is None:
+            if not (root / f).exists() and f in OPTIONAL_FILES:
+                continue
+            text = (root / f).read_text()
+        else:
+            res = subprocess.run(["git", "show", f"{rev}:{f}"], cwd=root, capture_output=True, text=True,
+                                 check=f not in OPTIONAL_FILES)
+            if res.returncode != 0:
+                continue
+            text = res.stdout
         (into / Path(f).name).write_text(text)
     return into
 
@@ -94,8 +108,10 @@ def _build(src: Path, precision: str) -> Path:
     flags = [*STRICT_CFLAGS, "-O2", "-Wno-missing-prototypes"]
     if precision == "f32":
         flags.append("-DVSA2_SINGLE_PRECISION")
-    if "safe_rate" in (src / "vsa2_runtime.h").read_text():
+    if any("safe_rate" in h.read_text() for h in src.glob("vsa2_runtime*.h")):
         flags.append("-DBENCH_SAFE_OUTPUT")
+    if "vsa2_real k1;" in (src / "vsa2.h").read_text():  # per-side springs (0.3.0)
+        flags.append("-DBENCH_K1K2")
     exe = src / f"driver_{precision}"
     cmd = ["cc", *flags, f"-I{src}", str(src / "vsa2.c"), str(src / "vsa2_runtime.c"), str(driver), "-lm", "-o", str(exe)]
     res = subprocess.run(cmd, capture_output=True, text=True)

@@ -55,15 +55,19 @@ MODEL_CASES = (ModelCase("Figs. 15-17 perturbation (inertias x1.3, springs x(1.0
 
 def _map(p: Params, phi1: np.ndarray | float, phi2: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     """(tau_J, sigma) of the device at the deflections (hand-derived closed forms of the plant)."""
-    s1, s2 = spring_terms(phi1, p.r_over_l, p.k), spring_terms(phi2, p.r_over_l, p.k)
+    s1, s2 = spring_terms(phi1, p.r_over_l, p.k1), spring_terms(phi2, p.r_over_l, p.k2)
     return 2 * (s1[1] + s2[1]), 2 * (s1[2] + s2[2])
 
 
-def _sigma_inverse(p: Params, s: float, hi: float) -> float | None:
-    """The deflection phi in [0, hi] with sigma(phi) = s (sigma is even and grows with |phi|), or None."""
+def _side_sigma(p: Params, side: int, phi: float) -> float:
+    return float(spring_terms(phi, p.r_over_l, p.k1 if side == 0 else p.k2)[2])
+
+
+def _sigma_inverse(p: Params, side: int, s: float, hi: float) -> float | None:
+    """The deflection phi in [0, hi] with sigma_side(phi) = s (sigma is even and grows with |phi|), or None."""
     from scipy.optimize import brentq
 
-    f = lambda ph: float(spring_terms(ph, p.r_over_l, p.k)[2]) - s  # noqa: E731
+    f = lambda ph: _side_sigma(p, side, ph) - s  # noqa: E731
     if f(0.0) > 0 or f(hi) < 0:
         return None
     return float(brentq(f, 0.0, hi, xtol=1e-14))
@@ -76,15 +80,13 @@ def band_max_torque(p: Params, lim: tuple[float, float], sigma: float) -> tuple[
     On the antagonistic side det J != 0, so tau_J has no extremum along the level curve sigma = const
     inside the band: the largest torque is at the curve's end on the band's edge, phi2 = -phi_lo (both
     springs as far towards the push as the band allows) or, for a stiffness the lower edge cannot give,
-    phi1 = phi_hi. By symmetry the smallest is its negative."""
+    phi1 = phi_hi. With equal springs the smallest is its negative (the band is symmetric)."""
     lo, hi = lim
-    s_lo = float(spring_terms(lo, p.r_over_l, p.k)[2])
-    s_hi = float(spring_terms(hi, p.r_over_l, p.k)[2])
-    ph1 = _sigma_inverse(p, sigma / 2 - s_lo, hi)
+    ph1 = _sigma_inverse(p, 0, sigma / 2 - _side_sigma(p, 1, lo), hi)
     if ph1 is not None and ph1 >= lo:
         phi = (ph1, -lo)
     else:
-        ph2 = _sigma_inverse(p, sigma / 2 - s_hi, hi)
+        ph2 = _sigma_inverse(p, 1, sigma / 2 - _side_sigma(p, 0, hi), hi)
         if ph2 is None or ph2 < lo:
             return None
         phi = (hi, -ph2)
@@ -93,14 +95,14 @@ def band_max_torque(p: Params, lim: tuple[float, float], sigma: float) -> tuple[
 
 def reachable_set(p: Params, lim: tuple[float, float], n: int = 200) -> dict:
     """The image of the band's four edges under (tau_J, sigma) (the boundary of the reachable set,
-    since the map is regular inside) and the stiffness range 4 sigma(phi_lo) .. 4 sigma(phi_hi)."""
+    since the map is regular inside) and the stiffness range S(phi_lo) .. S(phi_hi),
+    S(a) = 2 (sigma_1(a) + sigma_2(a))."""
     lo, hi = lim
     t = np.linspace(lo, hi, n)
     edges = {"phi1 = phi_hi": (np.full(n, hi), -t), "phi2 = -phi_lo": (t, np.full(n, -lo)),
              "phi1 = phi_lo": (np.full(n, lo), -t), "phi2 = -phi_hi": (t, np.full(n, -hi))}
     out = {name: tuple(np.asarray(v) for v in _map(p, *ph)) for name, ph in edges.items()}
-    return {"edges": out, "sigma_range": (4 * float(spring_terms(lo, p.r_over_l, p.k)[2]),
-                                          4 * float(spring_terms(hi, p.r_over_l, p.k)[2]))}
+    return {"edges": out, "sigma_range": tuple(2 * (_side_sigma(p, 0, a) + _side_sigma(p, 1, a)) for a in lim)}
 
 
 def _run(p: Params, rate: float, precision: str, k_scale=(1.0, 1.0), model: Params | None = None,
