@@ -575,9 +575,12 @@ static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_r
         if (rt->mode == VSA2_MODE_TRACK) {
             /* Anti-windup: no integration while the band or tau_contact_max limits the contact
              * torque, nor while the residual sees a contact (|r_filtered| > r_coll): the link error
-             * there is the obstacle's, and an integrator that took it would push on release. */
+             * there is the obstacle's, and an integrator that took it would push on release. Its
+             * input sigma_d (q_d - q) is bounded by r_coll too: a link error that large is a contact
+             * or its release, not a model error (unbounded, the integrator overshoots on release). */
             if (!limited && !(RT_FABS(rt->r_filtered) > c->r_coll)) {
-                rt->tau_link += c->dt * c->ki_link * sd[0] * (qd[0] - x[2]);
+                const vsa2_real u = sd[0] * (qd[0] - x[2]);
+                rt->tau_link += c->dt * c->ki_link * (u > c->r_coll ? c->r_coll : (u < -c->r_coll ? -c->r_coll : u));
             }
             if (rt->kf_g > VSA2_R(0.0) && rt->steps > 1u) {
                 rt_spring_update(rt, x, tsp);
