@@ -1677,7 +1677,7 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
             c = vsa2_clamp(c, tlo < VSA2_R(0.0) ? tlo : VSA2_R(0.0), thi > VSA2_R(0.0) ? thi : VSA2_R(0.0));
         }
         c = blo > bhi ? VSA2_R(0.5) * (blo + bhi) : vsa2_clamp(c, blo, bhi);
-        lim_on = c != c0;
+        lim_on = c != c0 || blo > bhi;
         const vsa2_real a = lim_on ? VSA2_R(0.0) : qd[2];
         /* d/dt (q + c dv) = dq + dv g sigma_d (dq_d - dq) while c is free, dq once it is limited */
         const vsa2_real dc = lim_on ? VSA2_R(0.0) : VSA2_CONTACT_GAIN * sd[0] * (qd[1] - x[5]);

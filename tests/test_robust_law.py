@@ -62,10 +62,11 @@ def reference_law(kern, p: params.Params, km, lim, x, qd, sd, tj, phi0, kf=(1.0,
     if tau_cmax > 0:
         c = min(max(c, min(-tau_cmax - tref, 0.0)), max(tau_cmax - tref, 0.0))
     c = 0.5 * (lo + hi) if lo > hi else min(max(c, lo), hi)
-    limited = c != c0
-    v, a = (x[5], 0.0) if limited else (qd[1], qd[2])
+    limited = c != c0 or lo > hi
+    a = 0.0 if limited else qd[2]
+    dc = 0.0 if limited else 1.5 * sd[0] * (qd[1] - x[5])  # the rate of c, fed to the motors
     phi = ph + c * dv
-    tau = comp + p.B * (a + ddph + km[1] * (v + dph - x[3:5]) + km[0] * (x[2] + phi - x[0:2]))
+    tau = comp + p.B * (a + ddph + km[1] * (x[5] + dph + dv * dc - x[3:5]) + km[0] * (x[2] + phi - x[0:2]))
     phi = np.array([min(max(phi[0], lim[0]), lim[1]), min(max(phi[1], -lim[1]), -lim[0])])
     return tau, phi, limited
 
@@ -213,3 +214,20 @@ def test_law_selection_and_its_fields_are_validated() -> None:
         rl.runtime(RuntimeConfig(law="robust", phi_lim=(0.05, 1.15)), x0)  # above phi_guard = 1.1
     # The paper's law ignores the robust fields (a C configuration that leaves them zero stays valid).
     rl.runtime(RuntimeConfig(law="paper", km=(-1.0, 10.0)), x0)
+
+
+@pytest.mark.parametrize("factor", [0.5, 1.5])
+def test_stiffness_out_of_the_bands_reach(lib64, factor: float) -> None:
+    """sigma_d below 4 sigma(phi_lo) or above 4 sigma(phi_hi) (the runtime's check refuses such a
+    reference; vsa2_robust takes it): the commanded deflections end on the band's corner nearest to
+    it, (phi_lo, -phi_lo) or (phi_hi, -phi_hi), the stiffness closest to sigma_d the band has, and
+    the call reports the limit."""
+    lo_hi = {0.5: LIM[0], 1.5: LIM[1]}[factor]
+    edge = 4 * spring_terms(lo_hi, P.r_over_l, P.k1)[2]
+    x = np.array([0.9, -0.9, 0.0, 0.0, 0.0, 0.0])
+    qd = np.zeros(5)
+    phi = x[:2].copy()
+    for i in range(30):
+        _, phi, _, limited = lib64.robust_aux(P, KM, LIM, x, qd, [factor * edge, 0, 0], ZERO3, phi)
+        assert limited or i < 5  # the first Newton steps walk through the band
+    np.testing.assert_allclose(phi, [lo_hi, -lo_hi], atol=1e-12)

@@ -99,21 +99,25 @@ def test_estimate_and_integrator_frozen_in_the_reaction() -> None:
 def test_integrator_does_not_wind_up_while_pressing() -> None:
     """The link rests on an obstacle (K = 2000 N mm/rad, soft enough that the band never limits: the
     residual's gate alone holds the integrator) with the reference 0.3 rad beyond it for 2 s; then the
-    obstacle goes away: the link returns to q_d without overshoot, the integrator's offset unchanged."""
-    cfg = CFG.replace(ref=Reference(q_init=0.0, q_amp=0.5, a=8.0, t_mid=0.8))
+    obstacle goes away. The integrator's offset does not move while pressing, and the release with
+    the integrator on overshoots q_d by no more than with it off (ki_link = 0): what overshoot there
+    is belongs to the contact torque's loop (docs/robust.md, known limits), none to wind-up."""
     released = Plant(P)
 
     def release(rt, integ):
         return Integrator(released, integ.x, integ.n_sub)
 
-    _, r = _loop(Plant(P, obstacle=Obstacle(0.2, 2000.0, 5.0)), cfg, 5.0, events=[(3.0, release)])
-    before = r[r[:, T] < 0.3]
-    pressing = (r[:, T] > 1.5) & (r[:, T] < 3.0)
-    after = r[:, T] > 3.0
-    assert np.all(r[pressing, Q] < 0.45) and not (int(r[-1, FAULTS]) & 32)  # held short of q_d, never limited
-    drift = np.max(np.abs(r[pressing, TAU_LINK] - r[pressing, TAU_LINK][0]))
-    print(f"\ntau_link before contact {before[-1, TAU_LINK]:.4g}, while pressing drifts {drift:.3g} N mm; "
-          f"after release max q - q_d = {np.max(r[after, Q] - r[after, QD]):.3g} rad")
-    assert drift < 0.5  # N mm: no integration while the residual sees the contact
-    assert np.max(r[after, Q] - r[after, QD]) < 1e-3  # no overshoot on release
-    assert abs(r[-1, Q] - r[-1, QD]) < 1e-4
+    over = {}
+    for ki in (10.0, 0.0):
+        cfg = CFG.replace(ref=Reference(q_init=0.0, q_amp=0.5, a=8.0, t_mid=0.8), ki_link=ki)
+        _, r = _loop(Plant(P, obstacle=Obstacle(0.2, 2000.0, 5.0)), cfg, 5.0, events=[(3.0, release)])
+        pressing = (r[:, T] > 1.5) & (r[:, T] < 3.0)
+        after = r[:, T] > 3.0
+        assert np.all(r[pressing, Q] < 0.45) and not (int(r[-1, FAULTS]) & 32)  # held short of q_d, never limited
+        drift = np.max(np.abs(r[pressing, TAU_LINK] - r[pressing, TAU_LINK][0]))
+        over[ki] = float(np.max(r[after, Q] - r[after, QD]))
+        print(f"\nki_link {ki:g}: tau_link drifts {drift:.3g} N mm while pressing; after release max q - q_d "
+              f"= {over[ki]:.4g} rad, q(5 s) - q_d = {r[-1, Q] - r[-1, QD]:.3g}")
+        assert drift < 0.5  # N mm: no integration while the residual sees the contact
+        assert abs(r[-1, Q] - r[-1, QD]) < 1e-4
+    assert over[10.0] <= over[0.0] + 1e-3
