@@ -26,9 +26,9 @@ ROOT = repo_root()
 CC = shutil.which("cc") or shutil.which("gcc")
 OK, E_NONFINITE, E_RANGE = 0, -1, -2
 # Two new fields: a real of the robust law, and an enum of every law.
-NEW_FIELDS = ('    ConfigField("x_test", "real", 26, "spec propagation test", Interval(0.1, 0.9, lo_open=False), 0.25, "s",\n'
+NEW_FIELDS = ('    ConfigField("x_test", "real", 30, "spec propagation test", Interval(0.1, 0.9, lo_open=False), 0.25, "s",\n'
               '                law="robust"),\n'
-              '    ConfigField("mode_test", "enum", 27, "enum propagation test", OneOf(("off", "on")), "on",\n'
+              '    ConfigField("mode_test", "enum", 31, "enum propagation test", OneOf(("off", "on")), "on",\n'
               '                values=("off", "on")),\n')
 
 
@@ -39,7 +39,8 @@ def test_ids_are_the_abi() -> None:
     assert ids == {"params": 1, "ref": 2, "dt": 3, "kq": 4, "ks": 5, "kr": 6, "kR": 7, "kI": 8, "r_coll": 9,
                    "r_filter_hz": 10, "sigma_react": 11, "t_drop": 12, "tau_max": 13, "phi_guard": 14,
                    "guard_omega": 15, "reaction_enabled": 16, "x0": 17, "law": 18, "km": 19, "phi_lim": 20,
-                   "retract": 21, "t_retract": 22, "t_start": 23, "safe_damping": 24, "safe_rate": 25}
+                   "retract": 21, "t_retract": 22, "t_start": 23, "safe_damping": 24, "safe_rate": 25,
+                   "tau_contact_max": 26, "ki_link": 27, "t_spring": 28, "spring_range": 29}
     text = (ROOT / "generated" / "vsa2_runtime_config.h").read_text() if ROOT else ""
     assert "VSA2_CFG_KR_GAIN = 7," in text and "VSA2_CFG_X0 = 17," in text and "VSA2_LAW_ROBUST = 1" in text
 
@@ -94,10 +95,10 @@ def test_c_defaults_equal_python_defaults_field_by_field(rl, dt) -> None:
     assert rl.lib.vsa2_runtime_config_default(c, dt) == OK
     want = rl.config(runtime.RuntimeConfig(dt=dt))
     got_v, want_v = _c_values(c), _c_values(want)
-    assert len(got_v) == 43 and got_v == want_v  # both the same rounding of the same double
+    assert len(got_v) == 48 and got_v == want_v  # both the same rounding of the same double
     assert c.dt == want.dt and c.law == 0 and c.reaction_enabled == 1
     # Independent spot checks against the paper's numbers (Sect. V) and the derived gains.
-    assert (c.params.r_over_l, c.params.k, c.params.M, list(c.kq)) == (1.75, 500.0, rl.dtype(0.1),
+    assert (c.params.r_over_l, c.params.k1, c.params.M, list(c.kq)) == (1.75, 500.0, rl.dtype(0.1),
                                                                       [360000.0, 60000.0, 3700.0, 100.0])
     assert rl.lib.vsa2_runtime_config_check(c, rl.ffi.NULL) == OK
 
@@ -159,7 +160,7 @@ def _python(copy: Path, build: Path, script: str) -> str:
 def test_new_field_reaches_the_c_header(copy) -> None:
     h = (copy / "generated" / "vsa2_runtime_config.h").read_text()
     assert "    /* robust law: spec propagation test [s]; in [0.1, 0.9) */\n    vsa2_real x_test;\n" in h
-    assert "VSA2_CFG_SAFE_RATE = 25,\n    VSA2_CFG_X_TEST = 26,\n    VSA2_CFG_MODE_TEST = 27\n};" in h
+    assert "VSA2_CFG_SPRING_RANGE = 29,\n    VSA2_CFG_X_TEST = 30,\n    VSA2_CFG_MODE_TEST = 31\n};" in h
     assert "REAL(x_test, X_TEST, ROBUST)" in h and "DEFAULT(x_test, VSA2_R(0.25))" in h
     assert "RULE(X_TEST, ROBUST, ((c->x_test >= VSA2_R(0.1) && c->x_test < VSA2_R(0.9)) ? VSA2_OK : VSA2_E_RANGE))" in h
     assert "    int mode_test;\n} vsa2_runtime_config;" in h
@@ -178,9 +179,9 @@ def test_new_field_reaches_python(copy) -> None:
         assert [f.name for f in fields(runtime.RuntimeConfig)][-2:] == ["x_test", "mode_test"]
         assert runtime.RuntimeConfig().x_test == 0.25 and runtime.RuntimeConfig().mode_test == "on"
         assert "x_test: (robust law) spec propagation test [s]; in [0.1, 0.9)." in runtime.RuntimeConfig.__doc__
-        assert runtime.CONFIG_FIELDS[26] == ("x_test", "in [0.1, 0.9)")
-        assert runtime.CONFIG_FIELDS[27] == ("mode_test", "'off' or 'on'")
-        assert fwtools.CFG_N == 45 and fwtools.CONFIG_ELEMENTS[-2:] == ["x_test", "mode_test"]
+        assert runtime.CONFIG_FIELDS[30] == ("x_test", "in [0.1, 0.9)")
+        assert runtime.CONFIG_FIELDS[31] == ("mode_test", "'off' or 'on'")
+        assert fwtools.CFG_N == 50 and fwtools.CONFIG_ELEMENTS[-2:] == ["x_test", "mode_test"]
         for prec in ("f64", "f32"):
             rl = runtime.load_runtime(prec)
             c = rl.config(runtime.RuntimeConfig(x_test=0.5, mode_test="off"))
@@ -190,7 +191,7 @@ def test_new_field_reaches_python(copy) -> None:
             assert d.mode_test == rl.lib.VSA2_MODE_TEST_ON == 1
             d.mode_test = 2
             fid = rl.ffi.new("int *")
-            assert rl.lib.vsa2_runtime_config_check(d, fid) == -2 and fid[0] == 27
+            assert rl.lib.vsa2_runtime_config_check(d, fid) == -2 and fid[0] == 31
             rl.check(runtime.RuntimeConfig(x_test=0.95))  # paper law: not read, not checked
             for bad in (0.95, 0.05):
                 try:
@@ -229,7 +230,7 @@ def test_new_field_reaches_the_c_check_copy_and_clear(copy, tmp_path, precision)
             s.law = VSA2_LAW_ROBUST;
             if (vsa2_runtime_config_check(&s, &field) != VSA2_E_RANGE || field != VSA2_CFG_X_TEST) return 3;
             s.x_test = VSA2_R(0.0) / VSA2_R(0.0);
-            if (vsa2_runtime_config_check(&s, &field) != VSA2_E_NONFINITE || field != 26) return 4;
+            if (vsa2_runtime_config_check(&s, &field) != VSA2_E_NONFINITE || field != 30) return 4;
             s.x_test = VSA2_R(0.5);
             if (vsa2_runtime_config_check(&s, &field) != VSA2_OK || field != VSA2_CFG_OK) return 5;
             rt_zero_config(&d);
