@@ -109,11 +109,12 @@ def test_det_and_contact_stability_take_law(out) -> None:
     m = res["metrics"]
     assert m["matrix"].startswith("J") and m["nonsingular_off_line"] and m["max_rel_error_vs_closed_form"] < 1e-12
     _compares("det", res)
-    res = REGISTRY["contact-stability"].run(Options(out / "cs", law="robust", progress=False), k_grid=(200.0, 1e5))
+    res = REGISTRY["contact-stability"].run(Options(out / "cs", law="robust", progress=False), k_grid=(0.1, 200.0, 1e6))
     m = res["metrics"]
     _compares("contact-stability", res)
     for rows in m["rest_points"].values():
         for r in rows:
             assert r["in_contact"] and r["max_abs_eig"] < 1.0 and r["rest_residual"] < 1e-6, r
-    for c in m["fd_checks"]:  # the nudged loop decays as fast as its slowest eigenvalue says
-        assert c["fitted_decay_rate_1_s"] == pytest.approx(c["predicted_slowest_rate_1_s"], rel=0.2)
+    for c in m["fd_checks"]:  # the nudged loop follows its linearization (J^k dz), and decays
+        assert c["linear_prediction_rel_error"] < 0.05, c
+        assert c["fitted_decay_rate_1_s"] < 0 and c["predicted_slowest_rate_1_s"] < 0, c

@@ -29,7 +29,8 @@ TAU_LINK = 8  # index of tau_link in z
 @dataclass(frozen=True)
 class Linearization:
     """z_eq: rest state (x, robust-law state); eigenvalues of the one-period map; max_rate_1_s = max ln|lambda|/dt;
-    residual: |F(z_eq) - z_eq| (how close to a rest state the linearization point is); frozen: the
+    residual: max |F(z_eq) - z_eq| / max(|z_eq|, 1) (how close to a rest state the linearization point
+    is, per state relative to its size: torques are hundreds of N mm); frozen: the
     indices into z of law states outside the loop at this point: the map leaves them unchanged
     whatever z is (row e_i), nothing else depends on them (column e_i: the integrator's offset
     while the band sets the torque), or the link integrator while its anti-windup holds it (then
@@ -41,6 +42,7 @@ class Linearization:
     max_rate_1_s: float
     residual: float
     frozen: tuple[int, ...] = ()
+    jacobian: np.ndarray | None = None  # the one-period map's full Jacobian at z_eq
 
 
 class SampledLoop:
@@ -133,4 +135,4 @@ class SampledLoop:
         keep = [i for i in range(self.nz) if i not in frozen]
         lam = np.linalg.eigvals(J[np.ix_(keep, keep)])
         rate = float(np.max(np.log(np.maximum(np.abs(lam), 1e-300)))) / self.dt
-        return Linearization(z0, lam, rate, float(np.max(np.abs(self.step_map(z0) - z0))), frozen)
+        return Linearization(z0, lam, rate, float(np.max(np.abs(self.step_map(z0) - z0) / scale)), frozen, J)

@@ -82,20 +82,27 @@ def _robust_point(ctx: Options, p: Params, K: float, rate: float) -> tuple[Sampl
                   "in_contact": bool(lin.z_eq[2] > DESIGN.obstacle.q_obs)}
 
 
-def _nudged_decay(loop: SampledLoop, t_end: float = 0.35, nudge: float = 1e-4) -> float | None:
-    """Fitted rate [1/s] of the difference in q between the loop nudged by `nudge` [rad] at its rest
-    state and the same loop not nudged (the rest state is exact only to the reference's last motion)."""
+def _nudged_decay(loop: SampledLoop, t_end: float = 0.35, nudge: float = 1e-4) -> tuple[float | None, float]:
+    """The loop nudged by `nudge` [rad] in q at its rest state against the same loop not nudged (the
+    rest state is exact only to the reference's last motion): the fitted decay rate [1/s] of their
+    difference in q, and how far that difference is from the linearization's prediction J^k dz
+    (max over the run, relative to the largest difference)."""
     za = loop.z()
     zb = za.copy()
     za[2] += nudge
-    dev = []
+    J = loop.linearize().jacobian
+    lin = za - zb
+    dev, dev_lin = [], []
     for _ in range(int(round(t_end / loop.dt))):
         za, zb = loop.step_map(za), loop.step_map(zb)
+        lin = J @ lin
         dev.append(abs(za[2] - zb[2]))
-    d = np.array(dev)
+        dev_lin.append(abs(lin[2]))
+    d, dl = np.array(dev), np.array(dev_lin)
     t = np.arange(1, len(d) + 1) * loop.dt
     use = (t > 0.15) & (d > 1e-12)  # past the fast modes, above round-off
-    return float(np.polyfit(t[use], np.log(d[use]), 1)[0]) if use.sum() > 10 else None
+    fit = float(np.polyfit(t[use], np.log(d[use]), 1)[0]) if use.sum() > 10 else None
+    return fit, float(np.max(np.abs(d - dl)) / np.max(d))
 
 
 def _run_robust(ctx: Options, k_grid: tuple[float, ...]) -> dict:
@@ -115,8 +122,9 @@ def _run_robust(ctx: Options, k_grid: tuple[float, ...]) -> dict:
                 rows[name].append(row)
                 if name == "printed_M" and K in check_k:
                     slowest = max(np.log(np.abs(loop.linearize().eigenvalues)) / loop.dt)
+                    fit, lin_err = _nudged_decay(loop)
                     checks.append({"stiffness": K, "predicted_slowest_rate_1_s": float(slowest),
-                                   "fitted_decay_rate_1_s": _nudged_decay(loop)})
+                                   "fitted_decay_rate_1_s": fit, "linear_prediction_rel_error": lin_err})
                 prog.tick(f"{name} K = {K:g}")
     unstable = {n: next((r["stiffness"] for r in rs if r["max_abs_eig"] >= 1.0), None) for n, rs in rows.items()}
     metrics = {"stiffness_grid": list(k_grid), "rate_hz": rate,
@@ -137,8 +145,9 @@ def _run_robust(ctx: Options, k_grid: tuple[float, ...]) -> dict:
     claims = [claim("(contact)", "the controlled arm is stable in contact with a compliant obstacle",
                     f"robust law, sampled loop linearized at rest against K = {k_grid[0]:g}..{k_grid[-1]:g} N mm/rad: "
                     f"largest rate {worst:.3g} 1/s (printed M and {SECOND_PRESET}); unstable from K = "
-                    f"{f3(unstable['printed_M'])} (printed M); nudged loop decays at "
-                    + ", ".join(f"{f3(c['fitted_decay_rate_1_s'])} 1/s (predicted {c['predicted_slowest_rate_1_s']:.3g}, "
+                    f"{f3(unstable['printed_M'])} (printed M); a nudge in q decays at "
+                    + ", ".join(f"{f3(c['fitted_decay_rate_1_s'])} 1/s (slowest mode {c['predicted_slowest_rate_1_s']:.3g}; "
+                                f"within {100 * c['linear_prediction_rel_error']:.2g} % of the linearization, "
                                 f"K = {c['stiffness']:g})" for c in checks),
                     "reproduced (robust law)" if worst < 0 else "NOT reproduced (robust law)")]
     res = base(NAME, ctx, pname, p, {}, rate, metrics=metrics, claims=claims, wall_s=metrics["wall_s"])
