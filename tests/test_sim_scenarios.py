@@ -153,14 +153,12 @@ def test_contact_sweep_short(ctx, results) -> None:
 
 
 def test_robust_contact_short(ctx, results) -> None:
-    """The robust law's acceptance at 1 kHz in both precisions (the full matrix, 10 kHz too, is make
-    figures): sustained contact keeps sigma within 2 % and presses with >= 95 % of the band's largest
-    torque at sigma_d (or tau_contact_max = 150 within [135, 157.5]); model errors keep q within
-    1e-3 rad and, for spring errors, sigma within 1 % after 1 s."""
+    """The robust law's acceptance, the whole matrix (1 and 10 kHz, f64 and f32; about 15 s): sustained
+    contact keeps sigma within 2 % and presses with >= 95 % of the band's largest torque at sigma_d (or
+    tau_contact_max = 150 within [135, 157.5]); model errors keep q within 1e-3 rad and, for spring
+    errors, sigma within 1 % after 1 s."""
     from vsa2gen.sim.plant import spring_terms
-    from vsa2gen.sim.scenarios import robust_contact as rc
-    res = _run(ctx, results, "robust-contact", rates=(1000.0,), precisions=("f64", "f32"), stiffnesses=(1e3, 1e5),
-               cases=rc.MODEL_CASES[:2])
+    res = _run(ctx, results, "robust-contact")
     m = res["metrics"]
     # The band's largest torque at sigma_d = 3000 against a brute-force search of the band (no edge argument).
     p = params.PAPER
@@ -171,7 +169,7 @@ def test_robust_contact_short(ctx, results) -> None:
     near = np.abs(sig - 3000.0) < 5.0
     assert m["band"]["max_tau_J_at_sigma_d"] == pytest.approx(float(tau[near].max()), rel=5e-3)
     assert m["band"]["max_tau_J_at_sigma_d"] == pytest.approx(525.4, abs=0.1)  # the issue's table: 525 N mm
-    assert len(m["contact"]) == 8 and len(m["model_error"]) == 4
+    assert len(m["contact"]) == 24 and len(m["model_error"]) == 12
     for r in m["contact"]:
         assert r["fault_rc"] == 0 and r["at_rest"] and r["in_contact"] and abs(r["sigma_rel_error"]) <= 0.02, r
         if r["tau_contact_max"]:
