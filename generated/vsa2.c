@@ -1678,13 +1678,13 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
         }
         c = blo > bhi ? VSA2_R(0.5) * (blo + bhi) : vsa2_clamp(c, blo, bhi);
         lim_on = c != c0 || blo > bhi;
-        const vsa2_real a = lim_on ? VSA2_R(0.0) : qd[2];
-        /* d/dt (q + c dv) = dq + dv g sigma_d (dq_d - dq) while c is free, dq once it is limited */
-        const vsa2_real dc = lim_on ? VSA2_R(0.0) : VSA2_CONTACT_GAIN * sd[0] * (qd[1] - x[5]);
+        /* The rate of c dv is not fed forward: it would bring the measured dq into the motor loops
+         * (14-bit encoders at 10 kHz: 6.6e-3 rad against 3.8e-3, docs/robust.md). */
+        const vsa2_real v = lim_on ? x[5] : qd[1], a = lim_on ? VSA2_R(0.0) : qd[2];
         phi[0] = ph[0] + c * dv0;
         phi[1] = ph[1] + c * dv1;
         for (i = 0; i < VSA2_NTAU; ++i) {
-            const vsa2_real th_ref = q + phi[i], dth_ref = x[5] + dph[i] + (i == 0 ? dv0 : dv1) * dc;
+            const vsa2_real th_ref = q + phi[i], dth_ref = v + dph[i];
             tau[i] = comp[i] + p->B * (a + ddph[i] + km[1] * (dth_ref - x[3 + i]) + km[0] * (th_ref - x[i]));
         }
         phi[0] = vsa2_clamp(phi[0], lim[0], lim[1]);

@@ -63,10 +63,9 @@ def reference_law(kern, p: params.Params, km, lim, x, qd, sd, tj, phi0, kf=(1.0,
         c = min(max(c, min(-tau_cmax - tref, 0.0)), max(tau_cmax - tref, 0.0))
     c = 0.5 * (lo + hi) if lo > hi else min(max(c, lo), hi)
     limited = c != c0 or lo > hi
-    a = 0.0 if limited else qd[2]
-    dc = 0.0 if limited else 1.5 * sd[0] * (qd[1] - x[5])  # the rate of c, fed to the motors
+    v, a = (x[5], 0.0) if limited else (qd[1], qd[2])
     phi = ph + c * dv
-    tau = comp + p.B * (a + ddph + km[1] * (x[5] + dph + dv * dc - x[3:5]) + km[0] * (x[2] + phi - x[0:2]))
+    tau = comp + p.B * (a + ddph + km[1] * (v + dph - x[3:5]) + km[0] * (x[2] + phi - x[0:2]))
     phi = np.array([min(max(phi[0], lim[0]), lim[1]), min(max(phi[1], -lim[1]), -lim[0])])
     return tau, phi, limited
 

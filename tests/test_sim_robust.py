@@ -33,7 +33,7 @@ def _compares(name: str, res: dict) -> None:
 
 
 def test_every_closed_loop_1dof_scenario_takes_law() -> None:
-    assert set(LAW_SCENARIOS) == set(REGISTRY) - {"arm2-collision", "contact-sweep"}
+    assert set(LAW_SCENARIOS) == set(REGISTRY) - {"arm2-collision", "contact-sweep", "robust-contact"}
     assert all(sc.compare for n, sc in REGISTRY.items() if n in LAW_SCENARIOS)
 
 
