@@ -1679,7 +1679,7 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
         c = blo > bhi ? VSA2_R(0.5) * (blo + bhi) : vsa2_clamp(c, blo, bhi);
         lim_on = c != c0 || blo > bhi;
         /* The rate of c dv is not fed forward: it would bring the measured dq into the motor loops
-         * (14-bit encoders at 10 kHz: 6.6e-3 rad against 3.8e-3, docs/robust.md). */
+         * (14-bit encoders at 10 kHz: 6.6e-3 rad against 3.7e-3, docs/robust.md). */
         const vsa2_real v = lim_on ? x[5] : qd[1], a = lim_on ? VSA2_R(0.0) : qd[2];
         phi[0] = ph[0] + c * dv0;
         phi[1] = ph[1] + c * dv1;
