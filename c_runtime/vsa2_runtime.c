@@ -77,6 +77,7 @@ static void rt_zero(vsa2_runtime *rt_)
 {
     volatile vsa2_runtime *rt = rt_;
     volatile vsa2_observer *o = &rt->obs;
+    int i;
     rt_zero_config(&rt->cfg);
 #define RT_ZERO_OBS_PARAM(f) o->p.f = VSA2_R(0.0);
     VSA2_PARAMS_FIELDS(RT_ZERO_OBS_PARAM)
@@ -91,6 +92,10 @@ static void rt_zero(vsa2_runtime *rt_)
     rt->sd[0] = rt->sd[1] = rt->sd[2] = VSA2_R(0.0);
     rt->phi_star[0] = rt->phi_star[1] = rt->q_detect = rt->retract_dir = VSA2_R(0.0);
     rt->start_off[0] = rt->start_off[1] = rt->start_off[2] = VSA2_R(0.0);
+    rt->tau_link = rt->kf[0] = rt->kf[1] = rt->tsp[0] = rt->tsp[1] = rt->kf_a = rt->kf_g = VSA2_R(0.0);
+    for (i = 0; i < 6; ++i) {
+        rt->kf_state[i] = VSA2_R(0.0);
+    }
     rt->steps = rt->k_detect = 0u;
     rt->safe_left = 0u;
     rt->safe_gap[0] = rt->safe_gap[1] = rt->safe_theta[0] = rt->safe_theta[1] = VSA2_R(0.0);
@@ -249,6 +254,12 @@ static int rt_rule_q_range(const vsa2_runtime_config *c)
 static int rt_rule_safe_damping(const vsa2_runtime_config *c)
 {
     return RT_RANGE(c->safe_damping >= VSA2_R(0.0) && c->safe_damping * c->dt <= c->params.B);
+}
+
+/* ki_link dt <= 0.1: the link integrator gains at most a tenth of the contact torque per period. */
+static int rt_rule_ki_link(const vsa2_runtime_config *c)
+{
+    return RT_RANGE(c->ki_link >= VSA2_R(0.0) && c->ki_link * c->dt <= VSA2_R(0.1));
 }
 
 /* VSA2_CFG_* id of the first non-finite element in use (declaration order), VSA2_CFG_OK if none:
@@ -424,6 +435,11 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
     rt->safe_tol = VSA2_R(0.25) * (d.phi_max - c.phi_guard);
     rt->phi_star[0] = x[0] - x[2];
     rt->phi_star[1] = x[1] - x[2];
+    rt->kf[0] = rt->kf[1] = VSA2_R(1.0);
+    if (c.law == VSA2_LAW_ROBUST && c.t_spring > VSA2_R(0.0)) {
+        rt->kf_a = RT_EXP(-c.dt / c.t_spring);
+        rt->kf_g = c.dt / c.t_spring;
+    }
     rt->ready = RT_READY;
     return VSA2_OK;
 }
@@ -579,15 +595,57 @@ static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
         rt->start_off[1] = VSA2_R(2.0) * (s1[1] + s2[1]) -
                            (p->M * rt->qd[2] + p->Dq * rt->qd[1] + p->mgd * RT_SIN(x[2]));
         rt->start_off[2] = VSA2_R(2.0) * (s1[2] + s2[2]) - rt->sd[0];
+        /* With the link integrator, the torque mismatch is its initial value instead of a fading
+         * offset: what it holds of a model error stays, what the reference moves away fades through
+         * the link error (bumpless both ways). */
+        rt->tau_link = VSA2_R(0.0);
+        if (rt->cfg.ki_link > VSA2_R(0.0)) {
+            rt->tau_link = rt->start_off[1];
+            rt->start_off[1] = VSA2_R(0.0);
+        }
     }
     return rc;
 }
 
-/* The robust law at rt->qd, rt->sd (plus the fading start offsets), warm-started from the last phi*. */
+/* Online spring estimate, per side, from the motor side alone: over the last period
+ * B (dtheta_i(k) - dtheta_i(k-1)) / dt = tau_i - D dtheta_i - 2 kf_i T(phi_i) (trapezoid for the
+ * rate and spring terms, the held torque), whatever the link touches. The measured spring torque
+ * and the model's 2 T(phi_i) pass the same first-order low-pass (pole kf_a: B's differenced rates
+ * are noisy), and kf_i moves towards their ratio by a normalised gradient step (gain kf_g =
+ * dt / t_spring), bounded to 1 +- spring_range. Each change of kf_i changes the model's joint
+ * torque at these deflections by dkf_i 2 T(phi_i): the link integrator's offset takes it, so the
+ * commanded deflections, and the joint torque, do not jump while the stiffness moves to the
+ * real one. */
+static void rt_spring_update(vsa2_runtime *rt, const vsa2_real x[6], const vsa2_real tsp[2])
+{
+    const vsa2_runtime_config *c = &rt->cfg;
+    const vsa2_real a = rt->kf_a, b = VSA2_R(1.0) - rt->kf_a;
+    vsa2_real *st = rt->kf_state;
+    int i;
+    for (i = 0; i < 2; ++i) {
+        /* Regularisation: below about 2 % of the spring constant (in torque) the ratio is mostly noise. */
+        const vsa2_real k = i == 0 ? c->params.k1 : c->params.k2, eps = VSA2_R(4e-4) * k * k;
+        const vsa2_real w = x[3 + i], w0 = st[4 + i];
+        const vsa2_real meas = rt->tau[i] - c->params.D * VSA2_R(0.5) * (w + w0) - c->params.B * (w - w0) / c->dt;
+        vsa2_real yf, xf, kf;
+        st[i] = yf = a * st[i] + b * meas;
+        st[2 + i] = xf = a * st[2 + i] + b * VSA2_R(0.5) * (tsp[i] + rt->tsp[i]);
+        kf = rt->kf[i] + rt->kf_g * xf * (yf - rt->kf[i] * xf) / (xf * xf + eps);
+        kf = kf > VSA2_R(1.0) + c->spring_range ? VSA2_R(1.0) + c->spring_range : kf;
+        kf = kf < VSA2_R(1.0) - c->spring_range ? VSA2_R(1.0) - c->spring_range : kf;
+        rt->tau_link += (kf - rt->kf[i]) * tsp[i];
+        rt->kf[i] = kf;
+    }
+}
+
+/* The robust law at rt->qd, rt->sd (plus the fading start offsets and the link integrator's offset),
+ * warm-started from the last commanded deflections, with the estimated springs. In free motion
+ * (mode TRACK) it then updates the link integrator and the spring estimate; both are frozen in
+ * the reaction, and in fault (no law runs). */
 static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    vsa2_real phi[VSA2_NPHI], qo[VSA2_NQD], tj[5], so[5], qd[VSA2_NQD], sd[VSA2_NSD];
+    vsa2_real phi[VSA2_NPHI], qo[VSA2_NQD], tj[5], so[5], qd[VSA2_NQD], sd[VSA2_NSD], tsp[2];
     int limited, rc, i;
     rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), c->t_start, qo);
     rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), c->t_start, tj);
@@ -598,16 +656,39 @@ static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_r
     for (i = 0; i < VSA2_NSD; ++i) {
         sd[i] = rt->sd[i] + so[i];
     }
-    rc = vsa2_robust_aux(&c->params, c->km, c->phi_lim, x, qd, sd, tj, rt->phi_star, tau, phi, aux, &limited);
+    tj[0] += rt->tau_link;
+    rc = vsa2_rt_robust(&c->params, c->km, c->phi_lim, rt->kf, c->tau_contact_max, x, qd, sd, tj, rt->phi_star,
+                        tau, phi, aux, tsp, &limited);
     if (rc == VSA2_OK) {
         /* The guard's link acceleration (rt_guard): that of the path the law follows, start offset
          * included (aux[4], the model's ddq, is not used with this law). */
         aux[4] = qd[2];
         rt->phi_star[0] = phi[0];
         rt->phi_star[1] = phi[1];
+        /* The guard and the telemetry's tau_J see the estimated springs. */
+        aux[2] *= rt->kf[0];
+        aux[3] *= rt->kf[1];
         if (limited) {
             rt->faults |= VSA2_FAULT_LIMITED;
         }
+        if (rt->mode == VSA2_MODE_TRACK) {
+            /* Anti-windup: no integration while the band or tau_contact_max limits the contact
+             * torque, nor while the residual sees a contact (|r_filtered| > r_coll): the link error
+             * there is the obstacle's, and an integrator that took it would push on release. Its
+             * input sigma_d (q_d - q) is bounded by r_coll too: a link error that large is a contact
+             * or its release, not a model error (unbounded, the integrator overshoots on release). */
+            if (!limited && !(RT_FABS(rt->r_filtered) > c->r_coll)) {
+                const vsa2_real u = sd[0] * (qd[0] - x[2]);
+                rt->tau_link += c->dt * c->ki_link * (u > c->r_coll ? c->r_coll : (u < -c->r_coll ? -c->r_coll : u));
+            }
+            if (rt->kf_g > VSA2_R(0.0) && rt->steps > 1u) {
+                rt_spring_update(rt, x, tsp);
+            }
+        }
+        rt->tsp[0] = tsp[0];
+        rt->tsp[1] = tsp[1];
+        rt->kf_state[4] = x[3];
+        rt->kf_state[5] = x[4];
     }
     return rc;
 }
@@ -894,6 +975,9 @@ int vsa2_runtime_telemetry(const vsa2_runtime *rt, vsa2_telemetry *out)
         out->tau[i] = ok ? rt->tau[i] : VSA2_R(0.0);
         out->tau_law[i] = ok ? rt->tau_law[i] : VSA2_R(0.0);
     }
+    out->tau_link = ok ? rt->tau_link : VSA2_R(0.0);
+    out->kf[0] = ok ? rt->kf[0] : VSA2_R(0.0);
+    out->kf[1] = ok ? rt->kf[1] : VSA2_R(0.0);
     out->mode = ok ? rt->mode : VSA2_MODE_TRACK;
     out->faults = ok ? rt->faults : 0u;
     out->detected = ok ? rt->detected : 0;
@@ -918,4 +1002,20 @@ int vsa2_runtime_command(vsa2_runtime *rt, const vsa2_command *cmd)
         rt->faults &= ~(unsigned int)VSA2_FAULT_STALE;
     }
     return rc;
+}
+
+int vsa2_runtime_spring_reset(vsa2_runtime *rt)
+{
+    int i;
+    if (!rt || rt->ready != RT_READY) {
+        return VSA2_E_RANGE;
+    }
+    /* Bumpless, as every update of the estimate: the model's joint torque at the last deflections
+     * changes by (1 - kf_i) 2 T(phi_i), which the link integrator's offset takes. */
+    rt->tau_link += (VSA2_R(1.0) - rt->kf[0]) * rt->tsp[0] + (VSA2_R(1.0) - rt->kf[1]) * rt->tsp[1];
+    rt->kf[0] = rt->kf[1] = VSA2_R(1.0);
+    for (i = 0; i < 4; ++i) {
+        rt->kf_state[i] = VSA2_R(0.0);
+    }
+    return VSA2_OK;
 }

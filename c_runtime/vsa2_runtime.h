@@ -63,6 +63,7 @@ extern "C" {
 #define vsa2_step_applied           VSA2_LINK_NAME(step_applied)
 #define vsa2_runtime_telemetry      VSA2_LINK_NAME(runtime_telemetry)
 #define vsa2_runtime_command        VSA2_LINK_NAME(runtime_command)
+#define vsa2_runtime_spring_reset   VSA2_LINK_NAME(runtime_spring_reset)
 
 /* vsa2gen:api-begin (this block is also the cffi declaration; keep it free of macros) */
 /* The configuration vsa2_runtime_config, its VSA2_CFG_* field ids and VSA2_LAW_* values are in
@@ -108,6 +109,12 @@ typedef struct {
     vsa2_real start_off[3];   /* robust law: link position, joint torque and stiffness mismatch at step 0
                                  (bumpless start) */
     vsa2_plan plan;           /* VSA2_REF_COMMAND: the reference generator (vsa2_plan.h) */
+    vsa2_real tau_link;       /* robust law: the link integrator's joint-torque offset [torque] */
+    vsa2_real kf[2];          /* robust law: estimated spring factors of sides 1, 2 (1 = the model's) */
+    vsa2_real kf_state[6];    /* robust law, spring estimate: filtered motor-side spring torques (2),
+                                 filtered model spring torques (2), the last step's motor rates (2) */
+    vsa2_real tsp[2];         /* robust law: 2 T(phi_i) of the model's springs at the last measurement */
+    vsa2_real kf_a, kf_g;     /* robust law, spring estimate: filter pole exp(-dt/t_spring), gain dt/t_spring */
     uint64_t steps;           /* steps run since init: the clock, t = steps dt (saturates) */
     uint64_t k_detect;        /* step index of the detection (valid when detected) */
     uint32_t safe_left;       /* steps of damping injection left in mode FAULT (0: zero torque) */
@@ -135,6 +142,8 @@ typedef struct {
     vsa2_real tau_J;          /* joint torque 2(T(phi1) + T(phi2)) at the last measurement [torque] */
     vsa2_real tau[2];         /* torques written by the last step */
     vsa2_real tau_law[2];     /* control law's torques before guard and saturation */
+    vsa2_real tau_link;       /* robust law: the link integrator's joint-torque offset [torque] */
+    vsa2_real kf[2];          /* robust law: estimated spring factors of sides 1, 2 (1 = the model's spring) */
     int mode;
     unsigned int faults;
     int detected;
@@ -183,6 +192,10 @@ int vsa2_runtime_telemetry(const vsa2_runtime *rt, vsa2_telemetry *out);
  * the robust law 4 sigma(phi_lo) .. 4 sigma(phi_hi)). A refused command changes nothing. An accepted
  * one clears VSA2_FAULT_STALE. */
 int vsa2_runtime_command(vsa2_runtime *rt, const vsa2_command *cmd);
+/* Robust law: restarts the spring estimate at the model's springs (kf = {1, 1}), bumplessly (the
+ * link integrator takes over the joint torque the estimate carried). VSA2_E_RANGE for a null or
+ * uninitialised runtime. */
+int vsa2_runtime_spring_reset(vsa2_runtime *rt);
 /* vsa2gen:api-end */
 
 #ifdef __cplusplus

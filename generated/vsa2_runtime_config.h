@@ -120,6 +120,18 @@ typedef struct {
        off (a streaming host sets it; a host that sends goals and waits leaves it
        off or re-sends the goal within it) [s]; >= 0 */
     vsa2_real t_watchdog;
+    /* robust law: bound on |tau_J| in contact, 0 = the largest joint torque the
+       band allows at sigma_d [torque]; >= 0 */
+    vsa2_real tau_contact_max;
+    /* robust law: link integrator rate w: in free motion the joint-torque offset
+       grows as w sigma_d (q_d - q), 0 = off [1/s]; >= 0 with ki_link * dt <= 0.1 */
+    vsa2_real ki_link;
+    /* robust law: time constant of the online spring estimate, 0 = off [s]; 0 or
+       >= dt */
+    vsa2_real t_spring;
+    /* robust law: bound on the estimated spring factors, |kf_i - 1| <=
+       spring_range; in [0, 0.5] */
+    vsa2_real spring_range;
 } vsa2_runtime_config;
 
 /* Values of vsa2_runtime_config.law. */
@@ -170,7 +182,11 @@ enum {
     VSA2_CFG_SIGMA_RATE_MAX = 31,
     VSA2_CFG_SIGMA_ACC_MAX = 32,
     VSA2_CFG_Q_RANGE = 33,
-    VSA2_CFG_T_WATCHDOG = 34
+    VSA2_CFG_T_WATCHDOG = 34,
+    VSA2_CFG_TAU_CONTACT_MAX = 35,
+    VSA2_CFG_KI_LINK = 36,
+    VSA2_CFG_T_SPRING = 37,
+    VSA2_CFG_SPRING_RANGE = 38
 };
 /* vsa2gen:api-end */
 
@@ -233,7 +249,11 @@ enum {
     REAL(sigma_acc_max, SIGMA_ACC_MAX, COMMAND) \
     REAL(q_range[0], Q_RANGE, COMMAND) \
     REAL(q_range[1], Q_RANGE, COMMAND) \
-    REAL(t_watchdog, T_WATCHDOG, COMMAND)
+    REAL(t_watchdog, T_WATCHDOG, COMMAND) \
+    REAL(tau_contact_max, TAU_CONTACT_MAX, ROBUST) \
+    REAL(ki_link, KI_LINK, ROBUST) \
+    REAL(t_spring, T_SPRING, ROBUST) \
+    REAL(spring_range, SPRING_RANGE, ROBUST)
 
 /* The default of every element but dt, DEFAULT(member, value), in declaration order: those of
  * RuntimeConfig() (vsa2_runtime_config_default takes dt from its argument). */
@@ -290,7 +310,11 @@ enum {
     DEFAULT(sigma_acc_max, VSA2_R(50000.0)) \
     DEFAULT(q_range[0], (-VSA2_R(1.5))) \
     DEFAULT(q_range[1], VSA2_R(1.5)) \
-    DEFAULT(t_watchdog, VSA2_R(0.0))
+    DEFAULT(t_watchdog, VSA2_R(0.0)) \
+    DEFAULT(tau_contact_max, VSA2_R(0.0)) \
+    DEFAULT(ki_link, VSA2_R(10.0)) \
+    DEFAULT(t_spring, VSA2_R(0.1)) \
+    DEFAULT(spring_range, VSA2_R(0.2))
 
 /* Whether a field of law ANY, or gated by a value of an enum field (a law, a reference), is in use
  * in the configuration cfg. */
@@ -338,7 +362,11 @@ enum {
     RULE(SIGMA_RATE_MAX, COMMAND, ((c->sigma_rate_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(SIGMA_ACC_MAX, COMMAND, ((c->sigma_acc_max > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(Q_RANGE, COMMAND, rt_rule_q_range(c)) \
-    RULE(T_WATCHDOG, COMMAND, ((c->t_watchdog >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE))
+    RULE(T_WATCHDOG, COMMAND, ((c->t_watchdog >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(TAU_CONTACT_MAX, ROBUST, ((c->tau_contact_max >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(KI_LINK, ROBUST, rt_rule_ki_link(c)) \
+    RULE(T_SPRING, ROBUST, ((c->t_spring == VSA2_R(0.0) || c->t_spring >= c->dt) ? VSA2_OK : VSA2_E_RANGE)) \
+    RULE(SPRING_RANGE, ROBUST, ((c->spring_range >= VSA2_R(0.0) && c->spring_range <= VSA2_R(0.5)) ? VSA2_OK : VSA2_E_RANGE))
 #endif
 
 #ifdef __cplusplus

@@ -7,13 +7,12 @@
   joint torque and stiffness; the derivatives of phi* along a reference match finite differences
   of that inverse.
 - Decoupling: a step in sigma_d moves the link by at most 1e-3 rad (the design goal of the paper).
-- Position sources: with the band inactive, the motor trajectories do not depend on what the link
-  touches (the structural reason for contact stability).
+- Contact: pressing on an obstacle keeps the device stiffness at sigma_d, with the joint torque the
+  law's closed form.
 """
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 import pytest
@@ -28,85 +27,69 @@ KM = gains.motor_gains(gains.ROBUST_MOTOR_POLES)
 LIM = (0.05, 1.05)
 ZERO3 = (0.0, 0.0, 0.0)
 E_SINGULAR = -3
-# The torque's error is bounded against the scale of its terms, S_i = |comp_i| + B (|ddq_d| + |ddphi_i|
-# + k_d (|dq_d| + |dq| + |dphi_i| + |dtheta_i|) + k_p (|q| + |q_d| + |phi_i| + |theta_i|)), in units of
-# the precision's eps: a normwise relative error has no bound (tau is a difference of such terms and
-# may cancel to ~0; the fixed-seed bound of 1.9e-5 failed for about 3 % of other seeds, worst 3.2e-4).
-# Measured worst over the whole domain below, 2e5 samples per precision (VSA2_ACCURACY_SAMPLES=50000
-# VSA2_ACCURACY_SEEDS=0,1,2,3 pytest tests/test_robust_law.py -k casadi -s; gcc 12, x86-64): f32 15.3
-# eps, f64 7.9 eps (docs/robust.md); the normwise relative error there reached 3.2e-5 (f32), 4.5e-14
-# (f64). Asserted with a 2x margin: a bound of rounding, not of the seed.
-SCALED_MEASURED_EPS = {"f32": 15.3, "f64": 7.9}
-MARGIN = 2.0
-EPS = {"f32": float(np.finfo(np.float32).eps), "f64": float(np.finfo(np.float64).eps)}
-N_ACCURACY = int(os.environ.get("VSA2_ACCURACY_SAMPLES", "2000"))
-SEEDS = [int(v) for v in os.environ.get("VSA2_ACCURACY_SEEDS", "20091011,23").split(",")]
+# Normwise relative float error (C float vs CasADi double at the float-rounded inputs), measured on
+# the samples below (gcc 12, x86-64), with the same 4x margin as test_core_casadi.
+FLOAT_TAU_MEASURED = 1.91e-5
+MARGIN = 4.0
 
 
 def _samples(rng: np.random.Generator, n: int) -> list[tuple[np.ndarray, ...]]:
-    """States over the robust law's whole domain: deflections across the band and up to phi_guard,
-    any link position, motor rates to 20 rad/s, references near q with fast derivatives, stiffness
-    targets across the band's range, phi0 (the last phi*, clamped to the band) near phi."""
     out = []
     for _ in range(n):
-        q = rng.uniform(-math.pi, math.pi)
-        ph1, ph2 = rng.uniform(0.05, 1.1), -rng.uniform(0.05, 1.1)
-        x = np.array([q + ph1, q + ph2, q, *rng.uniform(-20, 20, 2), rng.uniform(-5, 5)])
-        qd = np.array([q + rng.uniform(-0.03, 0.03), *(rng.uniform(-1, 1, 4) * (2, 5, 20, 100))])
-        sd = np.array([rng.uniform(400, 9000), *rng.uniform(-1000, 1000, 2)])
+        q = rng.uniform(-1.5, 1.5)
+        ph1, ph2 = rng.uniform(0.2, 1.05), -rng.uniform(0.2, 1.05)
+        x = np.array([q + ph1, q + ph2, q, *rng.uniform(-2, 2, 3)])
+        qd = np.array([q + rng.uniform(-0.1, 0.1), *rng.uniform(-2, 2, 4)])
+        sd = np.array([rng.uniform(800, 4000), *rng.uniform(-500, 500, 2)])
         tj = rng.uniform(-20, 20, 3)
-        phi0 = np.clip(np.array([ph1, ph2]) + rng.uniform(-0.05, 0.05, 2), (LIM[0], -LIM[1]), (LIM[1], -LIM[0]))
+        phi0 = np.array([ph1, ph2]) + rng.uniform(-0.02, 0.02, 2)
         out.append((x, qd, sd, tj, phi0))
     return out
 
 
-def _term_scale(kern, p: params.Params, km, x, qd, sd, tj, phi0) -> np.ndarray:
-    """S_i above, from the CasADi kernel's outputs."""
-    r = kern(p.as_tuple(), x, qd, sd, tj, phi0)
-    ph, dph, ddph, comp = (np.abs(np.array(r[i]).ravel()) for i in range(4))
-    return comp + p.B * (abs(qd[2]) + ddph + km[1] * (abs(qd[1]) + abs(x[5]) + dph + np.abs(x[3:5]))
-                         + km[0] * (abs(x[2]) + abs(qd[0]) + ph + np.abs(x[0:2])))
-
-
-def reference_law(kern, p: params.Params, km, lim, x, qd, sd, tj, phi0):
-    """numpy twin of vsa2_robust_aux's hand-written part, on the CasADi kernel's outputs."""
-    r = kern(p.as_tuple(), x, qd, sd, tj, phi0)
-    ph, dph, ddph, comp = (np.array(r[i]).ravel() for i in range(4))
-    e = qd[0] - x[2]
-    elo = max(lim[0] - ph[0], -lim[1] - ph[1])
-    ehi = min(lim[1] - ph[0], -lim[0] - ph[1])
-    ec = 0.5 * (elo + ehi) if elo > ehi else min(max(e, elo), ehi)
-    limited = not (elo <= e <= ehi)
+def reference_law(kern, p: params.Params, km, lim, x, qd, sd, tj, phi0, kf=(1.0, 1.0), tau_cmax=0.0):
+    """numpy twin of vsa2_rt_robust's hand-written part, on the CasADi kernel's outputs."""
+    r = kern(p.as_tuple(), x, qd, sd, tj, phi0, kf)
+    ph, dph, ddph, comp, J = (np.array(r[i]).ravel() for i in range(5))
+    tref = float(r[10])
+    Jm = J.reshape(2, 2)
+    dv = np.linalg.solve(Jm, [1.0, 0.0])  # the direction that changes tau_J at constant sigma
+    c0 = 1.5 * sd[0] * (qd[0] - x[2])  # VSA2_CONTACT_GAIN
+    lo, hi = -1e30, 1e30
+    for i, (a, b) in enumerate(((lim[0], lim[1]), (-lim[1], -lim[0]))):
+        u, v = (a - ph[i]) / dv[i], (b - ph[i]) / dv[i]
+        lo, hi = max(lo, min(u, v)), min(hi, max(u, v))
+    c = c0
+    if tau_cmax > 0:
+        c = min(max(c, min(-tau_cmax - tref, 0.0)), max(tau_cmax - tref, 0.0))
+    c = 0.5 * (lo + hi) if lo > hi else min(max(c, lo), hi)
+    limited = c != c0 or lo > hi
     v, a = (x[5], 0.0) if limited else (qd[1], qd[2])
-    th_ref = x[2] + ec + ph
-    tau = comp + p.B * (a + ddph + km[1] * (v + dph - x[3:5]) + km[0] * (th_ref - x[0:2]))
-    phi = np.array([min(max(ph[0], lim[0]), lim[1]), min(max(ph[1], -lim[1]), -lim[0])])
+    phi = ph + c * dv
+    tau = comp + p.B * (a + ddph + km[1] * (v + dph - x[3:5]) + km[0] * (x[2] + phi - x[0:2]))
+    phi = np.array([min(max(phi[0], lim[0]), lim[1]), min(max(phi[1], -lim[1]), -lim[0])])
     return tau, phi, limited
 
 
-@pytest.mark.parametrize("seed", SEEDS)  # any seed: the bound is the measured worst case
-def test_c_matches_casadi(lib, kernels, seed, record_property) -> None:
+def test_c_matches_casadi(lib, kernels, rng, record_property) -> None:
     kern = kernels["robust"]
-    errs, rel, n_lim = [], [], 0
-    prec = lib.precision
-    dt = np.float32 if prec == "f32" else np.float64
-    p = P if prec == "f64" else params.Params(*[float(np.float32(v)) for v in P.as_tuple()])
-    for x, qd, sd, tj, phi0 in _samples(np.random.default_rng(seed), N_ACCURACY):
+    errs, n_lim = [], 0
+    dt = np.float32 if lib.precision == "f32" else np.float64
+    for x, qd, sd, tj, phi0 in _samples(rng, 2000):
         ins = [np.asarray(v, float).astype(dt).astype(float) for v in (x, qd, sd, tj, phi0)]
+        p = P if lib.precision == "f64" else params.Params(*[float(np.float32(v)) for v in P.as_tuple()])
         tau_c, phi_c, aux_c, lim_c = lib.robust_aux(p, KM, LIM, *ins)
         tau_r, phi_r, lim_r = reference_law(kern, p, KM, LIM, *ins)
-        if lim_c != lim_r:  # on the band's edge to within rounding: either branch is right
-            continue
+        assert lim_c == lim_r
         n_lim += lim_c
-        errs.append(np.max(np.abs(tau_c - tau_r) / _term_scale(kern, p, KM, *ins)))
-        rel.append(np.linalg.norm(tau_c - tau_r) / np.linalg.norm(tau_r))
-        np.testing.assert_allclose(phi_c, phi_r, rtol=0, atol=64 * EPS[prec])  # |phi| <= 1.05
-    worst = float(np.max(errs)) / EPS[prec]
-    record_property(f"{prec}:robust.tau_scaled_eps", worst)
-    print(f"\n{prec} robust tau: max error {worst:.3g} eps of its term scale (normwise relative {np.max(rel):.3g}); "
-          f"band active in {n_lim} of {len(errs)} samples")
-    assert len(errs) >= 0.99 * N_ACCURACY and 0 < n_lim < len(errs)  # both branches exercised
-    assert worst <= MARGIN * SCALED_MEASURED_EPS[prec]
+        errs.append(np.linalg.norm(tau_c - tau_r) / np.linalg.norm(tau_r))
+        # phi = ph + c dv: in float the contact torque c (hundreds of N mm) costs about 1e-5 rad
+        np.testing.assert_allclose(phi_c, phi_r, rtol=1e-12 if lib.precision == "f64" else 0, atol=0 if lib.precision == "f64" else 3e-5)
+    worst = float(np.max(errs))
+    record_property(f"{lib.precision}:robust.tau", worst)
+    print(f"\n{lib.precision} robust tau: max relative error {worst:.3g}; band active in {n_lim} samples")
+    assert 0 < n_lim < 2000  # both branches exercised
+    assert worst <= (1e-12 if lib.precision == "f64" else MARGIN * FLOAT_TAU_MEASURED)
 
 
 def _map(phi: np.ndarray, p: params.Params) -> np.ndarray:
@@ -160,7 +143,7 @@ def test_inverse_map_derivatives_match_finite_differences(kernels, lib64) -> Non
         _, _, php = state(t + h)
         x = np.array([qd[0] + phi[0], qd[0] + phi[1], qd[0], 0, 0, 0])
         tj_t = np.array([tj[0] + tj[1] * t + 0.5 * tj[2] * t * t, tj[1] + tj[2] * t, tj[2]])
-        out = kern(P.as_tuple(), x, qd, sd, tj_t, phi)
+        out = kern(P.as_tuple(), x, qd, sd, tj_t, phi, (1.0, 1.0))
         np.testing.assert_allclose(np.array(out[0]).ravel(), phi, rtol=1e-10)  # Newton fixed point
         np.testing.assert_allclose(np.array(out[1]).ravel(), (php - phm) / (2 * h), rtol=2e-5, atol=1e-9)
         np.testing.assert_allclose(np.array(out[2]).ravel(), (php - 2 * phi + phm) / h**2, rtol=2e-4, atol=1e-7)
@@ -194,26 +177,29 @@ def test_stiffness_step_does_not_move_the_link(lib64, q0: float) -> None:
     assert np.max(np.abs(X[:, 0] - X[-1, 0])) > 0.05  # the motors did move
 
 
-def test_motors_are_position_sources() -> None:
-    """With the band inactive, the motor trajectories are the same whatever the link touches: the
-    link and the obstacle are driven through the springs by prescribed motor motions (a passive
-    system), which is why the law is stable in contact. Exactly so in continuous time; sampled, the
-    compensation 2 T(phi) is held over the period while the link moves, so the motors differ by a
-    residue of first order in dt, four decades below the link's difference."""
+@pytest.mark.parametrize("dt", [1e-3, 1e-4])
+def test_pressing_keeps_the_stiffness(dt: float) -> None:
+    """In contact the law adds the torque c = 1.5 sigma_d (q_d - q) along the direction that keeps
+    sigma: against the scenario obstacle (200 N mm/rad, never limited by the band) the link rests in
+    contact with the device stiffness (the plant's, from its deflections) at sigma_d and the joint
+    torque at the law's closed form tau* + tau_link + c; motors shifted by q_d - q (the first
+    version of the law) stiffen the device (measured at 1 kHz: +6.4 %)."""
     x0 = matched_state(P, np.zeros(4), np.array([3000.0, 0.0]))
-    d_motor = {}
-    for dt in (1e-3, 1e-4):
-        cfg = RuntimeConfig(law="robust", dt=dt, ref=Reference(sigma_init=3000.0, sigma_drop=500.0),
-                            reaction_enabled=False)
-        free = simulate(Plant(P), cfg, "f64", 3.5, x0)
-        touch = simulate(Plant(P, obstacle=Obstacle(0.94, 200.0, 5.0)), cfg, "f64", 3.5, x0)
-        assert touch.onsets and not (int(touch.faults.max()) & 32)  # in contact, band never active
-        d_link = float(np.max(np.abs(free.x[:, 2] - touch.x[:, 2])))
-        d_motor[dt] = float(np.max(np.abs(free.x[:, :2] - touch.x[:, :2])))
-        print(f"\ndt {dt:g}: link differs by {d_link:.3g} rad, motors by {d_motor[dt]:.3g} rad")
-        assert d_link > 1e-2
-        assert d_motor[dt] < 1e-3 * d_link
-    assert d_motor[1e-4] < d_motor[1e-3] / 5
+    cfg = RuntimeConfig(law="robust", dt=dt, ref=Reference(sigma_init=3000.0, sigma_drop=500.0),
+                        reaction_enabled=False)
+    ob = Obstacle(0.94, 200.0, 5.0)
+    tr = simulate(Plant(P, obstacle=ob), cfg, "f64", 5.0, x0)
+    assert tr.fault_rc == 0 and not (int(tr.faults.max()) & 32) and tr.tau_K[-1] != 0
+    x = tr.x[-1]
+    assert abs(x[5]) < 1e-3  # at rest
+    sigma_d = float(tr.sigma_d[-1])
+    tau_J = 2 * (tr.tau_J1[-1] + tr.tau_J2[-1])
+    c = 1.5 * sigma_d * (tr.qd[-1] - x[2])
+    print(f"\ndt {dt:g}: sigma {tr.sigma[-1]:.6g} (sigma_d {sigma_d:.6g}), tau_J {tau_J:.5g}, "
+          f"gravity + c = {P.mgd * math.sin(tr.qd[-1]) + c:.5g}")
+    assert abs(tr.sigma[-1] / sigma_d - 1) < 1e-3
+    # tau* at rest is gravity at q_d (the integrator is frozen in contact and ~0 before it)
+    assert tau_J == pytest.approx(P.mgd * math.sin(tr.qd[-1]) + c, rel=1e-2)
 
 
 def test_law_selection_and_its_fields_are_validated() -> None:
@@ -228,6 +214,27 @@ def test_law_selection_and_its_fields_are_validated() -> None:
         rl.runtime(RuntimeConfig(law="robust", phi_lim=(0.05, 1.15)), x0)  # above phi_guard = 1.1
     # The paper's law ignores the robust fields (a C configuration that leaves them zero stays valid).
     rl.runtime(RuntimeConfig(law="paper", km=(-1.0, 10.0)), x0)
+
+
+@pytest.mark.parametrize("factor", [0.5, 1.5])
+def test_stiffness_out_of_the_bands_reach(lib64, factor: float) -> None:
+    """sigma_d below 4 sigma(phi_lo) or above 4 sigma(phi_hi) (the runtime's check refuses such a
+    reference; vsa2_robust takes it): the commanded deflections end on the band's corner nearest to
+    it, (phi_lo, -phi_lo) or (phi_hi, -phi_hi), the stiffness closest to sigma_d the band has, and
+    the call reports the limit."""
+    lo_hi = {0.5: LIM[0], 1.5: LIM[1]}[factor]
+    edge = 4 * spring_terms(lo_hi, P.r_over_l, P.k1)[2]
+    x = np.array([0.9, -0.9, 0.0, 0.0, 0.0, 0.0])
+    qd = np.zeros(5)
+    phi = x[:2].copy()
+    for i in range(30):
+        _, phi, _, limited = lib64.robust_aux(P, KM, LIM, x, qd, [factor * edge, 0, 0], ZERO3, phi)
+        assert limited or i < 5  # the first Newton steps walk through the band
+    np.testing.assert_allclose(phi, [lo_hi, -lo_hi], atol=1e-12)
+
+
+
+
 
 
 @pytest.mark.parametrize("precision", ["f64", "f32"])

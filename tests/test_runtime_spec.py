@@ -54,8 +54,11 @@ def test_ids_are_the_abi() -> None:
     ids = {n: i for i, (n, _) in runtime.CONFIG_FIELDS.items()}
     assert {n: ids.get(n) for n in ABI_IDS} == ABI_IDS
     assert all(i > max(ABI_IDS.values()) for n, i in ids.items() if n not in ABI_IDS)
-    # The commanded-motion fields (issue 18), next after 0.2.0's.
+    # The commanded-motion fields , next after 0.2.0's.
     assert {n: ids[n] for n in COMMAND_IDS} == COMMAND_IDS
+    # The robust law's second version.
+    assert {n: ids.get(n) for n in ("tau_contact_max", "ki_link", "t_spring", "spring_range")} == \
+        {"tau_contact_max": 35, "ki_link": 36, "t_spring": 37, "spring_range": 38}
     text = (ROOT / "generated" / "vsa2_runtime_config.h").read_text() if ROOT else ""
     assert "VSA2_CFG_KR_GAIN = 7," in text and "VSA2_CFG_X0 = 17," in text and "VSA2_LAW_ROBUST = 1" in text
 

@@ -57,8 +57,10 @@ def test_robust_guard_follows_the_start_offsets_acceleration() -> None:
     q = 0.2
     x = [q + 0.95, q - 0.95, q, 0.0, 0.0, 0.0]
     ref = runtime.Reference(q_init=q - off, q_amp=0.0, sigma_init=3000.0, sigma_drop=0.0)
+    # The spring estimate off (t_spring = 0): on this static measurement it would move the guard's
+    # spring torques away from the model's, which the expectation below uses.
     cfg = scenario_config(runtime, law="robust", ref=ref, t_start=T, tau_max=1e7, guard_omega=w,
-                          reaction_enabled=False)
+                          reaction_enabled=False, t_spring=0.0)
     rt = runtime.load_runtime("f64").runtime(cfg, x)
     k = 50
     for _ in range(k + 1):

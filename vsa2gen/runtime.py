@@ -323,6 +323,9 @@ class Runtime:
                 return InvalidCommand(rc, f"command {name}={v[name]!r} is invalid ({compiled.ERROR_NAMES.get(rc, rc)}): "
                                           f"must be finite and {text}")
         return InvalidCommand(rc, f"command {v!r} is invalid ({compiled.ERROR_NAMES.get(rc, rc)})")
+    def spring_reset(self) -> int:
+        """Restart the robust law's spring estimate at the model's springs (vsa2_runtime_spring_reset)."""
+        return int(self.rl.lib.vsa2_runtime_spring_reset(self.c))
 
     @property
     def mode(self) -> str:
@@ -346,6 +349,7 @@ class Runtime:
             "t_detect": float(t.t_detect) if t.detected else None, "sigma_ref": float(t.sigma_ref),
             "qd": np.array(list(t.qd)), "sd": np.array(list(t.sd)), "tau_J": float(t.tau_J),
             "tau": np.array(list(t.tau)), "tau_law": np.array(list(t.tau_law)),
+            "tau_link": float(t.tau_link), "kf": np.array(list(t.kf)),
             "mode": int(t.mode), "mode_name": MODES.get(int(t.mode), "?"), "faults": faults,
             "fault_names": fault_names(faults), "detected": bool(t.detected),
             "fault_rc": int(t.fault_rc), "steps": int(t.steps),

@@ -353,6 +353,15 @@ RUNTIME_CONFIG: tuple[ConfigField, ...] = (
                 "(fault bit VSA2_FAULT_STALE until the next command), 0 = off (a streaming host sets it; a host that "
                 "sends goals and waits leaves it off or re-sends the goal within it)", ge(0.0), 0.0, "s", law="command",
                 gate="reference"),
+    ConfigField("tau_contact_max", "real", 35, "bound on |tau_J| in contact, 0 = the largest joint torque the "
+                "band allows at sigma_d", ge(0.0), 0.0, "torque", law="robust"),
+    ConfigField("ki_link", "real", 36, "link integrator rate w: in free motion the joint-torque offset grows as "
+                "w sigma_d (q_d - q), 0 = off", Predicate("rt_rule_ki_link(c)", ">= 0 with ki_link * dt <= 0.1",
+                                                           ("dt",)), 10.0, "1/s", law="robust"),
+    ConfigField("t_spring", "real", 37, "time constant of the online spring estimate, 0 = off",
+                ZeroOrAtLeast("dt"), 0.1, "s", law="robust"),
+    ConfigField("spring_range", "real", 38, "bound on the estimated spring factors, |kf_i - 1| <= spring_range",
+                Interval(0.0, 0.5, lo_open=False, hi_open=False), 0.2, law="robust"),
 )
 
 # Ids that name an input other than a field.
