@@ -549,7 +549,7 @@ static void fuzz_runtime(reader *r, uint8_t nf, int robust)
     }
     rd_reals(r, x0, 6, X_NOM, X_SCALE);
     rc = vsa2_runtime_config_check(null_arg(nf, 0) ? NULL : &cfg, &field);
-    FZ_CHECK(code_ok(rc, 0) && field >= VSA2_CFG_OK && field <= VSA2_CFG_SAFE_RATE && field != VSA2_CFG_X0);
+    FZ_CHECK(code_ok(rc, 0) && field >= VSA2_CFG_OK && field <= VSA2_CFG_SPRING_RANGE && field != VSA2_CFG_X0); /* the last id */
     /* A rejected config names its field; a NULL config is VSA2_E_RANGE with no field. */
     FZ_CHECK(null_arg(nf, 0) ? (rc == VSA2_E_RANGE && field == 0) : (rc == VSA2_OK) == (field == 0));
     FZ_CHECK(null_arg(nf, 0) || precedence_ok(rc, !config_finite(&cfg)));

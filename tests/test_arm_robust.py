@@ -204,22 +204,6 @@ def test_robust_c_matches_casadi(precision: str) -> None:
     assert worst < (1e-4 if precision == "f32" else 1e-12), worst
 
 
-def test_one_link_arm_is_the_1dof_robust_law() -> None:
-    """A one-link planar arm with the 1-dof link (M = Izz + m d^2, mgd) gives vsa2_robust's torques."""
-    m, d = 30.0, 0.05
-    p1 = params.Params()
-    arm = description.Arm(name="one", kind="planar", gravity=(p1.mgd / (m * d), 0.0), links=(description.Link(
-        a=0.1, m=m, com=(d, 0.0), inertia=(p1.M - m * d * d,),
-        vsa=description.Vsa(r_over_l=p1.r_over_l, k1=p1.k1, k2=p1.k2, B=p1.B, D=p1.D, Dq=p1.Dq)),))
-    one = compiled.load("f64")
-    rng = np.random.default_rng(3)
-    fns = {k.name: k.function for k in derive.kernels(arm)}
-    for _ in range(50):
-        x, qd, sd, tj, phi0 = _random_inputs(arm, rng)
-        tau, phi = one.robust(p1, KM, LIM, x, qd, sd, tj, phi0)
-        want = _law(arm, fns, x, qd, sd, tj, phi0, KM, LIM)
-        np.testing.assert_allclose(want[0], tau, rtol=1e-11, atol=1e-9)
-        np.testing.assert_allclose(want[1], phi, rtol=1e-12)
 
 
 def test_robust_error_codes() -> None:

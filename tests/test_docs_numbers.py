@@ -48,8 +48,9 @@ def test_simulation_doc_lists_the_scenarios_taking_law() -> None:
     listed = re.findall(r"`([\w-]+)`", m.group(1))
     reg = scenarios.registry()
     assert sorted(listed) == sorted(n for n, sc in reg.items() if "law" in sc.options)
-    m = re.search(r"`([\w-]+)` \(both laws itself\) and\s+`([\w-]+)` take no `--law`", text)
-    assert m and sorted(m.groups()) == sorted(n for n, sc in reg.items() if "law" not in sc.options)
+    m = re.search(r"law \(13\)\. (.*?) take no `--law`", text, re.S)
+    assert m, "docs/simulation.md's no --law sentence changed shape"
+    assert sorted(re.findall(r"`([\w-]+)`", m.group(1))) == sorted(n for n, sc in reg.items() if "law" not in sc.options)
 
 
 def test_bench_help_and_readme_count_the_same_generators(capsys) -> None:

@@ -13,6 +13,7 @@ from vsa2gen.sim.design import DESIGN
 from vsa2gen.sim.loop import Sensor
 from vsa2gen.sim.options import Options
 from vsa2gen.sim.scenarios import initial_error, robustness
+from vsa2gen.sim.scenarios._common import stem as stem_of
 
 REGISTRY = scenarios.registry()
 
@@ -48,9 +49,10 @@ def _run(ctx, results, name, **short):
     assert all(k in res for k in COMMON)
     assert res["scenario"] == name
     assert keys and all(k in res["metrics"] for k in keys), set(keys) - set(res["metrics"])
-    on_disk = json.loads((ctx.out_dir / f"{name}.json").read_text())
+    stem = stem_of(ctx, name)  # NAME, or NAME-robust with --law robust
+    on_disk = json.loads((ctx.out_dir / f"{stem}.json").read_text())
     assert on_disk["metrics"].keys() == res["metrics"].keys()
-    assert (ctx.out_dir / f"{name}.png").stat().st_size > 10_000
+    assert (ctx.out_dir / f"{stem}.png").stat().st_size > 10_000
     return res
 
 

@@ -126,10 +126,10 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("sigma-react-cap", RT, "c->sigma_react > d->sigma_min && c->sigma_react < d->sigma_hi",
            "c->sigma_react > d->sigma_min", "sigma_react's upper bound dropped", (T + "test_runtime_config.py",)),
     # -- the laws' glue (template, emitted verbatim)
-    Mutant("robust-singular-at-x", GEN, "} else if (!vsa2_regular2(A) || !vsa2_regular2(J)) {", "} else if (!vsa2_regular2(J)) {",
+    Mutant("robust-singular-at-x", GEN, "} else if (!vsa2_regular2(A)) {", "} else if (0) {",
            "the robust law without the paper law's singular test at the measured state",
            (T + "test_robust_law.py", T + "test_runtime_faults.py")),
-    Mutant("robust-band-clamp", GEN, ": vsa2_clamp(e, elo, ehi);", ": e;", "the deflection band not applied",
+    Mutant("robust-band-clamp", GEN, ": vsa2_clamp(c, blo, bhi);", ": c;", "the deflection band not applied",
            (T + "test_robust_law.py",)),
     Mutant("robust-limited-velocity", GEN, "const vsa2_real v = lim_on ? x[5] : qd[1]", "const vsa2_real v = qd[1]",
            "the limited motors keep the path's velocity", (T + "test_robust_law.py",)),

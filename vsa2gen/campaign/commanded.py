@@ -153,7 +153,7 @@ def summarise(spec: Spec, outcome: Outcome) -> dict:
         "seeding": SEEDING + "; then the limits and the commands from the same generator",
         "rerun": f"vsa2gen campaign --scenario commanded --law {spec.law} --seed {spec.seed} --rate {spec.rate_hz:g} "
                  f"--precision {spec.precision} --index I",
-        "influence": influence(recs),
+        "influence": influence(recs, NOMINAL),
         "samples": {"index": [r["index"] for r in recs], "passed": [r["passed"] for r in recs],
                     "severity": [r["severity"] for r in recs],
                     **{name: [r["parameters"]["factors"][name] for r in recs] for name in FACTOR_NAMES}},

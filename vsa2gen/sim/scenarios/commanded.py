@@ -19,7 +19,7 @@ from ..options import Options
 from ..plant import Obstacle, Plant
 from ..plots import Panel, Series
 from ..verdicts import Check, judge
-from ._common import base, claim, config, run_json, write
+from ._common import base, claim, config, png, run_json, write
 
 NAME = "commanded"
 TITLE = "Commanded motion: goals, a streamed path, the watchdog, a collision"
@@ -152,5 +152,5 @@ def _plot(ctx: Options, tr, cfg, lim: np.ndarray, pname: str) -> None:
     ]
     track = tr.mode == 0
     panels[1].series = [Series(t[track], tr.qd_all[track, i + 1] / lim[i], names[i], "-", 0.8) for i in range(4)]
-    plots.figure(ctx.out_dir / f"{NAME}.png", panels,
+    plots.figure(png(ctx, NAME), panels,
                  f"commanded: {pname}, {ctx.rate:g} Hz, {ctx.precision}, law {ctx.law}", ncols=2)
