@@ -253,7 +253,7 @@ def test_every_figure_names_its_law(drawn, results) -> None:
     for call in drawn:
         if call["path"].parent.name == "robust":  # test_commanded's robust-law run
             continue
-        law = "laws paper and robust" if call["path"].stem == "contact-sweep" else "law paper"
+        law = {"contact-sweep": "laws paper and robust", "robust-contact": "law robust"}.get(call["path"].stem, "law paper")
         assert law in call["title"] and not call["path"].stem.endswith("-robust"), (call["path"], call["title"])
     collision_fig = next(c for c in drawn if c["path"].name == "collision.png")
     assert "law paper, preset paper" in collision_fig["title"]

@@ -218,7 +218,7 @@ def run(ctx: Options, t_end: float | None = None, rates: tuple[float, ...] = RAT
                     [Series(traces[("model", r0, p0, c.name)].t,
                             traces[("model", r0, p0, c.name)].x[:, 2] - traces[("model", r0, p0, c.name)].qd, c.name)
                      for c in cases], hlines=[(1e-3, "1e-3"), (-1e-3, "")])]
-    plots.figure(ctx.out_dir / f"{NAME}.png", panels, "robust law: contact and model error (runtime defaults)", ncols=2)
+    plots.figure(ctx.out_dir / f"{NAME}.png", panels, "contact and model error (runtime defaults), law robust", ncols=2)
     tr0 = traces[("contact", r0, p0, stiffnesses[0], 0.0)]
     worst_c = max(contact, key=lambda r: abs(r["sigma_rel_error"]))
     worst_m = max(model, key=lambda r: r["max_q_error_rad"])
