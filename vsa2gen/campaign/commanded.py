@@ -20,7 +20,8 @@ from ..runtime import RuntimeConfig
 from ..sim.loop import Command, Trace, matched_state, simulate
 from ..sim.scenarios._common import jsonable, params_json
 from ..sim.scenarios.perturbed import PERTURB_R_COLL, PERTURB_R_FILTER_HZ
-from .draws import FACTOR_NAMES, NOMINAL, NOMINAL_PRESET, draw, factors_json, rng
+from ..params import Params
+from .draws import FACTOR_NAMES, NOMINAL, draw, factors_json, rng
 from .execute import Outcome, batch_size
 from .summary import SEEDING, influence
 
@@ -36,17 +37,17 @@ CRITERIA = ("no_fault", "no_false_alarm", "limits_held")
 FRICTION_UNCERTAINTY, GRAVITY_UNCERTAINTY = 0.3, 0.2
 
 
-def limits(g: np.random.Generator, r_coll: float = PERTURB_R_COLL) -> dict[str, float]:
+def limits(g: np.random.Generator, r_coll: float = PERTURB_R_COLL, nominal: Params = NOMINAL) -> dict[str, float]:
     """Random limits inside the rule (vsa2gen/command_limits.py) for the campaign's plants: of the
     budget margin r_coll, the gravity error takes its share, the friction error a third of the rest
     at v_max, the inertia error the remainder: j_max ~ U(10, 40), a_max and v_max ~ U(0.3, 1) x what
     their shares allow, s_max ~ U(50, 200) j_max, the stiffness's ~ U(0.2, 1) x the defaults."""
-    budget = command_limits.MARGIN * r_coll - GRAVITY_UNCERTAINTY * NOMINAL.mgd
+    budget = command_limits.MARGIN * r_coll - GRAVITY_UNCERTAINTY * nominal.mgd
     j = float(g.uniform(10.0, 40.0))
     share = 2.0 / 3.0
-    a = float(g.uniform(0.3, 1.0)) * command_limits.a_max_for(NOMINAL, r_coll, j, margin=command_limits.MARGIN * share
+    a = float(g.uniform(0.3, 1.0)) * command_limits.a_max_for(nominal, r_coll, j, margin=command_limits.MARGIN * share
                                                                * budget / (command_limits.MARGIN * r_coll))
-    v = float(g.uniform(0.3, 1.0)) * (1.0 - share) * budget / (FRICTION_UNCERTAINTY * NOMINAL.Dq)
+    v = float(g.uniform(0.3, 1.0)) * (1.0 - share) * budget / (FRICTION_UNCERTAINTY * nominal.Dq)
     d = command_limits.DEFAULTS
     return {"v_max": v, "a_max": a, "j_max": j, "s_max": float(g.uniform(50, 200)) * j,
             "sigma_rate_max": float(g.uniform(0.2, 1.0)) * d.sigma_rate_max,
@@ -80,20 +81,21 @@ def commands(g: np.random.Generator, dt: float, v_max: float) -> list[Command]:
     return sorted(out, key=lambda c: c.k)
 
 
-def simulate_draw(law: str, rate_hz: float, precision: str, seed: int, index: int
+def simulate_draw(law: str, rate_hz: float, precision: str, seed: int, index: int, nominal: Params = NOMINAL
                   ) -> tuple[dict, dict, Trace, RuntimeConfig]:
-    """Run draw `index`: (parameters, limits, trace, runtime config)."""
+    """Run draw `index` around the device `nominal` (the controller's model): (parameters, limits,
+    trace, runtime config)."""
     d = draw(seed, index)
     g = rng(seed, index)
     g.uniform(size=len(FACTOR_NAMES))  # the plant's numbers (draws.draw) come first
-    lim = limits(g)
+    lim = limits(g, nominal=nominal)
     dt = 1.0 / rate_hz
-    cfg = RuntimeConfig(params=NOMINAL, law=law, dt=dt, reference="command", reaction_enabled=False,
+    cfg = RuntimeConfig(params=nominal, law=law, dt=dt, reference="command", reaction_enabled=False,
                         r_filter_hz=PERTURB_R_FILTER_HZ, r_coll=PERTURB_R_COLL, t_watchdog=0.1, **lim)
-    plant = d.plant(None)  # type: ignore[arg-type]
+    plant = d.plant(None, nominal)  # type: ignore[arg-type]
     x0 = matched_state(plant.params, np.zeros(5), np.array([3000.0, 0.0, 0.0]), plant.k_scale)
     tr = simulate(plant, cfg, precision, T_END, x0, commands=commands(g, dt, lim["v_max"]))
-    return d.parameters(), lim, tr, cfg
+    return d.parameters(nominal), lim, tr, cfg
 
 
 def record(index: int, parameters: dict, lim: dict, tr: Trace, cfg: RuntimeConfig) -> dict:
@@ -116,13 +118,13 @@ def record(index: int, parameters: dict, lim: dict, tr: Trace, cfg: RuntimeConfi
             "parameters": {**parameters, "limits": lim},
             "metrics": {"max_abs_r_filtered": r_max, "t_detect_s": tr.t_detect, "fault_rc": tr.fault_rc,
                         "max_limit_ratio": ratio, "rule_bound": command_limits.residual_bound(
-                            NOMINAL, lim["a_max"], lim["j_max"], v_max=lim["v_max"],
+                            cfg.params, lim["a_max"], lim["j_max"], v_max=lim["v_max"],
                             friction_uncertainty=FRICTION_UNCERTAINTY, gravity_uncertainty=GRAVITY_UNCERTAINTY), "refused": len(tr.refused)}}
 
 
 def evaluate(spec: Spec, index: int) -> dict:
     """Draw `index` of a commanded campaign `spec` (evaluate.Spec), run and judged."""
-    params, lim, tr, cfg = simulate_draw(spec.law, spec.rate_hz, spec.precision, spec.seed, index)
+    params, lim, tr, cfg = simulate_draw(spec.law, spec.rate_hz, spec.precision, spec.seed, index, spec.nominal)
     return record(index, params, lim, tr, cfg)
 
 
@@ -145,15 +147,15 @@ def summarise(spec: Spec, outcome: Outcome) -> dict:
         "criteria": {"no_fault": "no latched runtime fault and the plant never left its domain",
                      "no_false_alarm": "no detection (there is no obstacle)",
                      "limits_held": "every derivative of q_d within its limit (1e-9 relative) in free motion"},
-        "factors": factors_json(), "nominal": params_json(NOMINAL_PRESET, NOMINAL),
-        "controller_model": "nominal (the preset's values, whatever the plant draw)",
+        "factors": factors_json(), "nominal": params_json(spec.nominal_name, spec.nominal),
+        "controller_model": "nominal (the --params device or the preset, whatever the plant draw)",
         "setup": {"scenario": "commanded", "t_end_s": T_END, "host_hz": HOST_HZ, "jitter_s": 2e-3, "drop": 0.05,
                   "r_filter_hz": PERTURB_R_FILTER_HZ, "r_coll": PERTURB_R_COLL, "t_watchdog_s": 0.1,
                   "limits": "inside the rule of vsa2gen/command_limits.py (campaign.commanded.limits)"},
         "seeding": SEEDING + "; then the limits and the commands from the same generator",
         "rerun": f"vsa2gen campaign --scenario commanded --law {spec.law} --seed {spec.seed} --rate {spec.rate_hz:g} "
                  f"--precision {spec.precision} --index I",
-        "influence": influence(recs, NOMINAL),
+        "influence": influence(recs, spec.nominal),
         "samples": {"index": [r["index"] for r in recs], "passed": [r["passed"] for r in recs],
                     "severity": [r["severity"] for r in recs],
                     **{name: [r["parameters"]["factors"][name] for r in recs] for name in FACTOR_NAMES}},

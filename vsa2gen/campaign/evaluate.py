@@ -37,8 +37,7 @@ KEPT_METRICS = ("fault_rc", "faults", "t_fault_s", "stopped", "in_contact_at_end
 class Spec:
     """What a campaign runs: the control law, the control rate [Hz], the controller's precision, the seed,
     the nominal device (the controller's model; the draws scale it), named by nominal_name (a preset or a
-    parameter file), and the scenario of its draws ("perturbed", or "commanded": campaign.commanded, whose
-    controller keeps the preset)."""
+    parameter file), and the scenario of its draws ("perturbed", or "commanded": campaign.commanded)."""
 
     law: str = "robust"
     rate_hz: float = DESIGN.rate_hz
