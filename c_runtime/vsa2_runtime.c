@@ -486,10 +486,17 @@ static void rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_re
     const vsa2_real ddq = RT_IS_ROBUST(&rt->cfg) ? aux[4] : aux[4] + rt->obs.r * g[RT_G_INV_M];
     /* The terms of mid_i that both motors share: B ddq + B w^2 q + 2 B w dq. */
     const vsa2_real common = rt->cfg.params.B * ddq + g[RT_G_BW2] * x[2] + g[RT_G_2BW] * x[5];
+    /* Robust law: each deflection also stays on its own side of the singular line, phi1 >= 0 >= phi2
+     * (the barrier on h = phi1, resp. -phi2: that bound of the interval moves to mid_i), where its
+     * Jacobian J is regular and its band lies. Without it, feedforward from the band's edge (the
+     * Newton target's rates when the band limits, a stiffness out of the band's reach) drove a motor
+     * across the link at full torque: SINGULAR, and the safe output's damping could not stop the
+     * motor before the deflection passed phi_guard on the other side (make soak, docs/runtime.md). */
+    const vsa2_real in1 = RT_IS_ROBUST(&rt->cfg) ? VSA2_R(0.0) : g[RT_G_HALF];
     int i;
     for (i = 0; i < VSA2_NTAU; ++i) {
         const vsa2_real mid = common + g[RT_G_D_2BW] * x[3 + i] + VSA2_R(2.0) * aux[2 + i] - g[RT_G_BW2] * x[i];
-        const vsa2_real hi = mid + g[RT_G_HALF], lo = mid - g[RT_G_HALF];
+        const vsa2_real hi = mid + (i == 1 ? in1 : g[RT_G_HALF]), lo = mid - (i == 0 ? in1 : g[RT_G_HALF]);
         if (tau[i] > hi) {
             tau[i] = hi;
         } else if (tau[i] < lo) {
@@ -547,13 +554,23 @@ static void rt_residual(vsa2_runtime *rt, vsa2_real r, uint64_t k, vsa2_real q)
         rt->k_detect = k;
         if (c->reaction_enabled) {
             rt->mode = VSA2_MODE_REACT;
-            rt->sigma_start = rt->sd[0]; /* the free-motion stiffness reference of this step */
+            vsa2_real so[5];
+            /* The drop starts from the stiffness the law commands at this step: the free-motion
+             * reference plus what is left of the robust start's stiffness offset (0 for the paper
+             * law), which the drop takes over. Left to fade on top of the drop, an offset below the
+             * reference carried the target under the band's reach, S(phi_lo) (an arm started soft
+             * at 13-17 rad/s, detected during the start): the Newton step then ends on the band's
+             * corner, where J is nearly singular, the motors are driven across the link and the
+             * run ends SINGULAR above phi_guard (docs/runtime.md, make soak). */
+            rt_smoothstep(rt->start_off[2], -rt->start_off[2], rt_steps_real(k) * c->dt, VSA2_R(0.0), c->t_start, so);
+            rt->sigma_start = rt->sd[0] + so[0];
+            rt->start_off[2] = VSA2_R(0.0);
             rt->q_detect = q;
             rt->retract_dir = rt->r_filtered > VSA2_R(0.0) ? VSA2_R(1.0) : VSA2_R(-1.0);
             /* The retract path starts from the measured q, which already holds what is left of
              * the bumpless start's link offset: added on top, it made the path jump by that much
              * at a detection during the start (0.5 rad off: SINGULAR faults, docs/runtime.md). The
-             * joint torque and stiffness offsets keep fading: they are continuous there. */
+             * joint torque offset keeps fading: it is continuous there. */
             rt->start_off[0] = VSA2_R(0.0);
         }
     }

@@ -7,6 +7,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from vsa2gen.sim import soak
 
 
@@ -32,3 +34,16 @@ def test_short_soak(tmp_path: Path) -> None:
         assert soak.violations(full) == [], full
         assert r["nonfinite_outputs"] == 0 and r["max_abs_tau"] <= full["tau_max"]
         assert r["max_abs_deflection_rad"] < (full["phi_guard_rad"] if r["law"] == "robust" else full["phi_max_rad"])
+
+
+def test_obstacles_lie_ahead_of_the_links_start() -> None:
+    """An obstacle drawn behind the link's start (the link would begin inside it: 1.65 rad deep at
+    1315 N mm/rad was a 2,170 N mm torque at t = 0) moves to q0 + 0.05 + (q_obs - 0.5); one ahead stays."""
+    from vsa2gen.params import PAPER
+    from vsa2gen.sim.plant import Obstacle, Plant
+
+    plant = Plant(PAPER, obstacle=Obstacle(q_obs=0.6, stiffness=1315.0, damping=5.0))
+    moved, did = soak._obstacle_ahead(plant, 2.2)
+    assert did and moved.obstacle.q_obs == pytest.approx(2.2 + 0.05 + 0.1) and moved.obstacle.stiffness == 1315.0
+    assert soak._obstacle_ahead(plant, 0.0) == (plant, False)
+    assert soak._obstacle_ahead(Plant(PAPER), 2.2)[1] is False

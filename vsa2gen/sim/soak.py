@@ -6,7 +6,7 @@ runs 10^5 each.
 The run is a sequence of episodes of `episode_s` seconds. Each starts with vsa2_runtime_init at
 the measured state and a new reference (18) from the current link position; the plant's
 parameters are drawn per episode around the controller's (parameter noise), and about one
-episode in three has a compliant obstacle on the way (collision, detection, reaction). Episodes
+episode in three has a compliant obstacle on the way (ahead of the link's start: collision, detection, reaction). Episodes
 also start off the reference and are pushed while they start:
 
   start_offset  robust law: the reference starts up to 0.5 rad from the measured link position
@@ -38,7 +38,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -101,6 +101,18 @@ def _episode_plant(rng: np.random.Generator, sc: SoakConfig, p: Params) -> tuple
     return Plant(plant_p, k_scale=(f(), f()), obstacle=obstacle), noise > 0
 
 
+def _obstacle_ahead(plant: Plant, q0: float) -> tuple[Plant, bool]:
+    """The episode's plant with its obstacle on the way: one drawn at q_obs <= q0 + 0.05 rad (the
+    link, where the last episode left it, would start inside it: up to 1.7 rad deep, a contact torque
+    of 2,170 N mm at t = 0, four times the 525 N mm the band holds at 3000 N mm/rad, which no torque
+    within tau_max can follow) moves to q0 + 0.05 + (q_obs - 0.5) rad, the same 0.05..0.75 rad
+    spread ahead of the link; and whether it moved."""
+    ob = plant.obstacle
+    if ob is None or ob.q_obs > q0 + 0.05:
+        return plant, False
+    return replace(plant, obstacle=replace(ob, q_obs=q0 + 0.05 + (ob.q_obs - 0.5))), True
+
+
 def _episode_config(rng: np.random.Generator, sc: SoakConfig, q0: float, law: str) -> tuple[runtime.RuntimeConfig, bool]:
     """The episode's configuration, and whether its reference starts off the measured q0."""
     amp = float(rng.uniform(-1.0, 1.0))
@@ -154,6 +166,7 @@ def run(precision: str, sc: SoakConfig = SoakConfig(), progress: Callable[[float
         injected["param_noise"] += int(noisy)
         clip = float(rng.uniform(0.5, 1.0)) * tau_max if rng.random() < sc.clip_share else math.inf
         x = _start_state(x, plant)
+        plant, _ = _obstacle_ahead(plant, float(x[2]))
         integ = Integrator(plant, x, n_sub)
         n = min(n_ep, sc.steps - done)
         events = _events(rng, sc, n)
