@@ -12,10 +12,13 @@
 """
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+import robust_accuracy
 
 from vsa2gen import compiled, gains, params
 from vsa2gen.runtime import Reference, RuntimeConfig
@@ -27,69 +30,49 @@ KM = gains.motor_gains(gains.ROBUST_MOTOR_POLES)
 LIM = (0.05, 1.05)
 ZERO3 = (0.0, 0.0, 0.0)
 E_SINGULAR = -3
-# Normwise relative float error (C float vs CasADi double at the float-rounded inputs), measured on
-# the samples below (gcc 12, x86-64), with the same 4x margin as test_core_casadi.
-FLOAT_TAU_MEASURED = 1.91e-5
+# The float accuracy of the kernel is measured over its whole domain by tests/robust_accuracy.py
+# (results/robust_accuracy.json: a dense sweep plus an adversarial search); the test bounds its own
+# samples, for any seed, by that worst case times MARGIN.
 MARGIN = 4.0
+ACCURACY = json.loads(robust_accuracy.RESULT.read_text())
 
 
-def _samples(rng: np.random.Generator, n: int) -> list[tuple[np.ndarray, ...]]:
-    out = []
-    for _ in range(n):
-        q = rng.uniform(-1.5, 1.5)
-        ph1, ph2 = rng.uniform(0.2, 1.05), -rng.uniform(0.2, 1.05)
-        x = np.array([q + ph1, q + ph2, q, *rng.uniform(-2, 2, 3)])
-        qd = np.array([q + rng.uniform(-0.1, 0.1), *rng.uniform(-2, 2, 4)])
-        sd = np.array([rng.uniform(800, 4000), *rng.uniform(-500, 500, 2)])
-        tj = rng.uniform(-20, 20, 3)
-        phi0 = np.array([ph1, ph2]) + rng.uniform(-0.02, 0.02, 2)
-        out.append((x, qd, sd, tj, phi0))
-    return out
-
-
-def reference_law(kern, p: params.Params, km, lim, x, qd, sd, tj, phi0, kf=(1.0, 1.0), tau_cmax=0.0):
-    """numpy twin of vsa2_rt_robust's hand-written part, on the CasADi kernel's outputs."""
-    r = kern(p.as_tuple(), x, qd, sd, tj, phi0, kf)
-    ph, dph, ddph, comp, J = (np.array(r[i]).ravel() for i in range(5))
-    tref = float(r[10])
-    Jm = J.reshape(2, 2)
-    dv = np.linalg.solve(Jm, [1.0, 0.0])  # the direction that changes tau_J at constant sigma
-    c0 = 1.5 * sd[0] * (qd[0] - x[2])  # VSA2_CONTACT_GAIN
-    lo, hi = -1e30, 1e30
-    for i, (a, b) in enumerate(((lim[0], lim[1]), (-lim[1], -lim[0]))):
-        u, v = (a - ph[i]) / dv[i], (b - ph[i]) / dv[i]
-        lo, hi = max(lo, min(u, v)), min(hi, max(u, v))
-    c = c0
-    if tau_cmax > 0:
-        c = min(max(c, min(-tau_cmax - tref, 0.0)), max(tau_cmax - tref, 0.0))
-    c = 0.5 * (lo + hi) if lo > hi else min(max(c, lo), hi)
-    limited = c != c0 or lo > hi
-    v, a = (x[5], 0.0) if limited else (qd[1], qd[2])
-    phi = ph + c * dv
-    tau = comp + p.B * (a + ddph + km[1] * (v + dph - x[3:5]) + km[0] * (x[2] + phi - x[0:2]))
-    phi = np.array([min(max(phi[0], lim[0]), lim[1]), min(max(phi[1], -lim[1]), -lim[0])])
-    return tau, phi, limited
-
-
-def test_c_matches_casadi(lib, kernels, rng, record_property) -> None:
+@pytest.mark.parametrize("seed", [20091011, 1, 2])
+def test_c_matches_casadi(lib, kernels, seed: int, record_property) -> None:
     kern = kernels["robust"]
-    errs, n_lim = [], 0
+    rng = np.random.default_rng(seed)
+    errs, n_lim, branch = [], 0, 0
     dt = np.float32 if lib.precision == "f32" else np.float64
-    for x, qd, sd, tj, phi0 in _samples(rng, 2000):
-        ins = [np.asarray(v, float).astype(dt).astype(float) for v in (x, qd, sd, tj, phi0)]
+    for _ in range(2000):
+        s = robust_accuracy.sample(rng)
+        e = robust_accuracy.error(lib, kern, s)
+        if e != e:  # float and double on the two sides of the band's edge (rounding)
+            branch += 1
+            continue
+        errs.append(e)
+        ins = [np.asarray(v, float).astype(dt).astype(float) for v in s]
         p = P if lib.precision == "f64" else params.Params(*[float(np.float32(v)) for v in P.as_tuple()])
-        tau_c, phi_c, aux_c, lim_c = lib.robust_aux(p, KM, LIM, *ins)
-        tau_r, phi_r, lim_r = reference_law(kern, p, KM, LIM, *ins)
-        assert lim_c == lim_r
+        _, phi_c, _, lim_c = lib.robust_aux(p, KM, LIM, *ins)
+        _, phi_r, _ = robust_accuracy.reference_law(kern, p, KM, LIM, *ins)
         n_lim += lim_c
-        errs.append(np.linalg.norm(tau_c - tau_r) / np.linalg.norm(tau_r))
         # phi = ph + c dv: in float the contact torque c (hundreds of N mm) costs about 1e-5 rad
         np.testing.assert_allclose(phi_c, phi_r, rtol=1e-12 if lib.precision == "f64" else 0, atol=0 if lib.precision == "f64" else 3e-5)
     worst = float(np.max(errs))
+    measured = ACCURACY[lib.precision]["worst"]
     record_property(f"{lib.precision}:robust.tau", worst)
-    print(f"\n{lib.precision} robust tau: max relative error {worst:.3g}; band active in {n_lim} samples")
+    print(f"\n{lib.precision} seed {seed} robust tau: worst {worst:.3g} (measured over the domain {measured:.3g}); "
+          f"band active in {n_lim} samples, branch differs in {branch}")
     assert 0 < n_lim < 2000  # both branches exercised
-    assert worst <= (1e-12 if lib.precision == "f64" else MARGIN * FLOAT_TAU_MEASURED)
+    assert branch <= 2  # measured: ACCURACY[...]["branch_differs"] in 2e5 states
+    assert worst <= MARGIN * measured
+
+
+def test_accuracy_measurement_is_the_documented_one() -> None:
+    """docs/robust.md quotes results/robust_accuracy.json (3 significant digits)."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "robust.md").read_text()
+    for prec in ("f64", "f32"):
+        r = ACCURACY[prec]
+        assert f"{r['worst']:.3g}" in doc and f"{r['samples']:,}" in doc, prec
 
 
 def _map(phi: np.ndarray, p: params.Params) -> np.ndarray:
