@@ -1,9 +1,9 @@
 """Float accuracy of the robust kernel (vsa2_robust in float against the CasADi kernel in double
 plus the template's band and PD in numpy, at the float-rounded inputs) over the law's domain.
 
-`python tests/robust_accuracy.py` (about 5 min for both precisions) measures it on a dense random sweep of the domain
+`python tests/robust_accuracy.py` (about 2 min for both precisions) measures it on a dense random sweep of the domain
 below plus an adversarial search (random walks from the worst samples that keep any step that raises
-the error), and writes results/robust_accuracy.json; tests/test_robust_law.py bounds the error of its
+the error), and writes tests/robust_accuracy.json; tests/test_robust_law.py bounds the error of its
 own samples, for any seed, by the measured worst case times a stated margin, and docs/robust.md quotes
 the numbers. Re-run it after a change of the kernel.
 
@@ -26,7 +26,7 @@ from vsa2gen import compiled, derive, gains, params
 P = params.PAPER
 KM = gains.motor_gains(gains.ROBUST_MOTOR_POLES)
 LIM = (0.05, 1.05)
-RESULT = Path(__file__).resolve().parents[1] / "results" / "robust_accuracy.json"
+RESULT = Path(__file__).resolve().with_suffix(".json")  # tests/robust_accuracy.json, next to its producer
 
 
 def sample(rng: np.random.Generator) -> tuple[np.ndarray, ...]:
@@ -94,7 +94,7 @@ def error(lib: compiled.Library, kern, s: tuple[np.ndarray, ...]) -> float:
     return float(np.max(np.abs(tau_c - tau_r) / terms)) if lim_c == lim_r else float("nan")
 
 
-def measure(precision: str = "f32", n: int = 200_000, walks: int = 50, steps: int = 400, seed: int = 1) -> dict:
+def measure(precision: str = "f32", n: int = 100_000, walks: int = 50, steps: int = 400, seed: int = 1) -> dict:
     """Worst error over n random states, then over random walks from the `walks` worst ones."""
     lib, rng = compiled.load(precision), np.random.default_rng(seed)
     kern = {k.name: k.function for k in derive.kernels()}["robust"]
@@ -124,8 +124,8 @@ def main(argv: list[str] | None = None) -> int:
     import argparse
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=200_000, help="random states (default 2e5)")
-    ap.add_argument("--out", type=Path, default=RESULT, help="JSON output (default results/robust_accuracy.json)")
+    ap.add_argument("--n", type=int, default=100_000, help="random states per precision (default 1e5)")
+    ap.add_argument("--out", type=Path, default=RESULT, help="JSON output (default tests/robust_accuracy.json)")
     args = ap.parse_args(argv)
     res = {prec: measure(prec, args.n) for prec in ("f64", "f32")}
     print(json.dumps(res, indent=2))

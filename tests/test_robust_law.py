@@ -31,7 +31,7 @@ LIM = (0.05, 1.05)
 ZERO3 = (0.0, 0.0, 0.0)
 E_SINGULAR = -3
 # The float accuracy of the kernel is measured over its whole domain by tests/robust_accuracy.py
-# (results/robust_accuracy.json: a dense sweep plus an adversarial search); the test bounds its own
+# (tests/robust_accuracy.json: a dense sweep plus an adversarial search); the test bounds its own
 # samples, for any seed, by that worst case times MARGIN.
 MARGIN = 4.0
 ACCURACY = json.loads(robust_accuracy.RESULT.read_text())
@@ -63,12 +63,12 @@ def test_c_matches_casadi(lib, kernels, seed: int, record_property) -> None:
     print(f"\n{lib.precision} seed {seed} robust tau: worst {worst:.3g} (measured over the domain {measured:.3g}); "
           f"band active in {n_lim} samples, branch differs in {branch}")
     assert 0 < n_lim < 2000  # both branches exercised
-    assert branch <= 2  # measured: ACCURACY[...]["branch_differs"] in 2e5 states
+    assert branch <= 2  # measured: ACCURACY[...]["branch_differs"] in 1e5 states
     assert worst <= MARGIN * measured
 
 
 def test_accuracy_measurement_is_the_documented_one() -> None:
-    """docs/robust.md quotes results/robust_accuracy.json (3 significant digits)."""
+    """docs/robust.md quotes tests/robust_accuracy.json (3 significant digits)."""
     doc = (Path(__file__).resolve().parents[1] / "docs" / "robust.md").read_text()
     for prec in ("f64", "f32"):
         r = ACCURACY[prec]
