@@ -25,8 +25,10 @@ generate: $(STAMP) ## derive, emit and write generated/*.{h,c} (bootstraps .venv
 check-generated: $(STAMP) ## diff generated/ against a fresh render; writes nothing
 	$(PY) -m vsa2gen generate --check
 
-test: $(STAMP) ## the whole test suite (pytest); .ci/run calls this
-	$(PY) -m pytest -q
+# One pytest-xdist worker per core; a test file stays on one worker (its module fixtures run once).
+TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+test: $(STAMP) ## the whole test suite (pytest on TEST_JOBS workers); .ci/run calls this
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile
 
 clean: ## remove build/ and results/
 	rm -rf build results

@@ -63,8 +63,9 @@ QEMU_PLUGIN := build/qemu-plugin/libinsn.so
 qemu-plugin: $(QEMU_PLUGIN) ## build the QEMU instruction-count plugin
 $(QEMU_PLUGIN): firmware/qemu_insn_plugin.c firmware/qemu_plugin_api.h
 	@mkdir -p $(@D)
+	@# Built aside and renamed: parallel test workers and benchmarks may build it at the same time.
 	$(HOST_CC) -std=c99 -D_POSIX_C_SOURCE=200809L -O2 -Wall -Wextra -Wpedantic -Werror -fPIC -shared \
-	  -fvisibility=hidden $< -o $@
+	  -fvisibility=hidden $< -o $@.$$$$.tmp && mv -f $@.$$$$.tmp $@
 
 # The recorded closed-loop trajectories (simulation with the runtime in the loop), as replay inputs:
 # one per law (the paper's, then the robust law's *_robust files), written by the same run.

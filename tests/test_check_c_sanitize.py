@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
+import buildlock
 import toolcheck
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -12,7 +13,7 @@ pytestmark = toolcheck.skip_unless("gcc", "make", "nm", "sanitizers")
 
 
 def test_c_tests_and_fuzz_inputs_pass_under_asan_ubsan() -> None:
-    res = subprocess.run(["make", "-s", "-j2", "check-c-sanitize", "FUZZ_RANDOM=5000"], cwd=ROOT,
+    res = buildlock.make("-s", "-j2", "check-c-sanitize", "FUZZ_RANDOM=5000",
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-4000:]
     # Every case ran in both precisions and found nothing.

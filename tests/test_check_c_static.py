@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+import buildlock
 import toolcheck
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -19,7 +20,7 @@ STATIC = ("check-c-cppcheck", "check-c-analyzer", "check-c-werror")
 
 
 def make(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    return subprocess.run(["make", "-s", "-j2", *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    return buildlock.make("-s", "-j2", *args, capture_output=True, text=True, timeout=timeout)
 
 
 def test_static_checks_clean() -> None:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+import buildlock
 import toolcheck
 from vsa2gen.bench import cycles
 from vsa2gen.bench import measure
@@ -38,7 +39,7 @@ def test_single_instruction_weights() -> None:
 def test_micro_kernel_under_qemu(tmp_path: Path) -> None:
     root = repo_root()
     # The plugin is a host build with nothing else to need: a failed build is a failure.
-    res = subprocess.run(["make", "-s", "qemu-plugin"], cwd=root, capture_output=True, text=True)
+    res = buildlock.make("-s", "qemu-plugin", capture_output=True, text=True)
     plugin = root / "build" / "qemu-plugin" / "libinsn.so"
     assert res.returncode == 0 and plugin.is_file(), f"make qemu-plugin failed: {res.stderr[-300:]}"
     obj, elf, ld = tmp_path / "k.o", tmp_path / "k.elf", tmp_path / "k.ld"

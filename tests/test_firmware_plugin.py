@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+import buildlock
 import toolcheck
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -59,7 +60,7 @@ ARCH = {"mps2-an386": ("-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16", "c_runtime/mps2_a
 
 @pytest.fixture(scope="module")
 def plugin() -> Path:
-    subprocess.run(["make", "-s", "qemu-plugin"], cwd=ROOT, check=True, capture_output=True, timeout=120)
+    buildlock.make("-s", "qemu-plugin", check=True, capture_output=True, timeout=120)
     return fwtools.PLUGIN
 
 

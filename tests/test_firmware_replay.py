@@ -23,6 +23,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "firmware"))
 import fwtools  # noqa: E402
+import buildlock  # noqa: E402
 import toolcheck  # noqa: E402
 
 pytestmark = toolcheck.skip_unless(*toolcheck.ARM, *toolcheck.QEMU, "valgrind", *toolcheck.PLUGIN)
@@ -32,7 +33,7 @@ BUILD = ROOT / "build" / "firmware"
 
 @pytest.fixture(scope="module")
 def report() -> dict:
-    res = subprocess.run(["make", "-s", "firmware"], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    res = buildlock.make("-s", "firmware", capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     return json.loads((BUILD / "report.json").read_text())
 
