@@ -139,7 +139,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("sigma-react-cap", RT, "c->sigma_react > d->sigma_min && c->sigma_react < d->sigma_hi",
            "c->sigma_react > d->sigma_min", "sigma_react's upper bound dropped", (T + "test_runtime_config.py",)),
     # -- the laws' glue (template, emitted verbatim)
-    Mutant("robust-singular-at-x", GEN, "} else if (!vsa2_regular2(A)) {", "} else if (0) {",
+    Mutant("robust-singular-at-x", GEN, "} else if (!vsa2_regular2(A)) {", "} else if (!vsa2_regular2(A) && 0) {",
            "the robust law without the paper law's singular test at the measured state",
            (T + "test_robust_law.py", T + "test_runtime_faults.py")),
     Mutant("robust-band-clamp", GEN, ": vsa2_clamp(c, blo, bhi);", ": c;", "the deflection band not applied",
