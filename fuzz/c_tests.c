@@ -9,6 +9,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "plant.h"
 #include "vsa2.h"
 #include "vsa2_runtime.h"
 
@@ -48,10 +49,22 @@ static int zeros(const vsa2_real *v, int n)
 
 static const vsa2_params PAPER = VSA2_PARAMS_PAPER;
 
-/* beta(phi) = asin(rho sin(phi/2)) - phi/2 in double: eq. (1), docs/errata.md. */
+/* beta(phi) in double by the reference plant (vsa2gen/sim/plant.c), whose spring is CasADi's
+ * own differentiation of the geometry, not the library's kernels; NAN if it fails. */
 static double beta(double phi)
 {
-    return asin(1.75 * sin(phi / 2)) - phi / 2;
+    const double geom[4] = {1.75, 0, 0, 0}; /* the paper's R/L */
+    double out[5];
+    return vsa2_plant_springs(geom, 1.0, 1, &phi, out) == 0 ? out[0] : NAN;
+}
+
+/* phi_max of the paper's geometry by the reference plant; NAN if it fails. */
+static double plant_phi_max(void)
+{
+    const double geom[4] = {1.75, 0, 0, 0};
+    double pm;
+    int n;
+    return vsa2_plant_phi_max(geom, &pm, &n) == 0 ? pm : NAN;
 }
 
 static void test_geometry(void)
@@ -59,7 +72,7 @@ static void test_geometry(void)
     vsa2_real pm, s[5], sm[5], sp[5];
     const double phi = 0.7;
     EXPECT(vsa2_phi_max(&PAPER, &pm) == VSA2_OK);
-    EXPECT(close_to((double)pm, 2 * asin(1 / 1.75), TOL, 0));
+    EXPECT(close_to((double)pm, plant_phi_max(), TOL, 0));
     /* beta'(0) = rho/2 - 1/2, so sigma(0) = k (rho/2 - 1/2)^2. */
     EXPECT(vsa2_spring(&PAPER, 1, 0, s) == VSA2_OK);
     EXPECT(s[0] == 0 && s[1] == 0);

@@ -19,7 +19,7 @@ FUZZ_RANDOM ?= 20000
 CHECK_LIB_SRC := $(sort $(wildcard generated/*.c)) $(filter-out $(FW_SUPPORT_SRC) $(FW_PART_SRC),$(sort $(wildcard c_runtime/*.c)))
 CHECK_ARM_SRC := $(FW_SUPPORT_SRC) firmware/replay.c firmware/main_cm.c
 CHECK_HOST_SRC := firmware/replay.c firmware/main_host.c fuzz/fuzz_api.c fuzz/standalone.c fuzz/c_tests.c
-CHECK_INC := -Igenerated -Ic_runtime -Ifirmware
+CHECK_INC := -Igenerated -Ic_runtime -Ifirmware -Ivsa2gen/sim
 
 # cppcheck rules: every check of the warning, style, performance and portability groups, one
 # configuration per precision (cppcheck mixes the float and double typedefs otherwise), except
@@ -93,7 +93,7 @@ $(CHECK_BUILD)/san-$(1)/lib.a: $$(CHECK_LIB_SRC) $$(CHECK_HDRS) | need-gcc
 	@mkdir -p $$(@D)
 	cd $$(@D) && for s in $$(CHECK_LIB_SRC); do gcc -std=c99 -Wall -Wextra -Werror $(SAN_FLAGS) $(call check_prec,$(1)) \
 	  $(addprefix -I$(CURDIR)/,generated c_runtime firmware) -c $(CURDIR)/$$$$s || exit 1; done && ar rcs lib.a *.o
-$(CHECK_BUILD)/san-$(1)/c_tests: fuzz/c_tests.c $(CHECK_BUILD)/san-$(1)/lib.a
+$(CHECK_BUILD)/san-$(1)/c_tests: fuzz/c_tests.c vsa2gen/sim/plant.c $(CHECK_BUILD)/san-$(1)/lib.a
 	gcc -std=c99 -Wall -Wextra -Werror $(SAN_FLAGS) $(call check_prec,$(1)) $(CHECK_INC) $$^ -lm -o $$@
 $(CHECK_BUILD)/san-$(1)/fuzz_api: fuzz/fuzz_api.c fuzz/standalone.c $(CHECK_BUILD)/san-$(1)/lib.a
 	gcc -std=c99 -Wall -Wextra -Werror $(SAN_FLAGS) $(call check_prec,$(1)) $(CHECK_INC) $$^ -lm -o $$@

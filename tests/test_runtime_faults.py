@@ -9,10 +9,11 @@ import pytest
 from test_runtime_plant import DT, Plant, closed_loop, rest_state, scenario_config
 
 from vsa2gen import runtime
+from vsa2gen.sim.plant import phi_max
 
 OK, E_NONFINITE, E_RANGE, E_SINGULAR = 0, -1, -2, -3
 PLANT = Plant()
-PHI_MAX = 2 * math.asin(1 / PLANT.rho)
+PHI_MAX = phi_max(PLANT.rho)
 
 
 @pytest.fixture(scope="module", params=["f64", "f32"])

@@ -1,8 +1,8 @@
-"""An independent plant of model (6) for the runtime's closed-loop tests, and its own checks.
+"""The runtime's closed-loop harness around the reference plant's model (6), and its own checks.
 
-Written from the paper's equations with scalar `math` (nothing from vsa2gen's derivation or
-C): beta(phi) = asin(rho sin(phi/2)) - phi/2, T_i = k_i beta beta', sigma_i = T_i' = k_i (beta'^2 +
-beta beta'') per side i; B ddtheta_i + D dtheta_i + 2 T(phi_i) = tau_i; M ddq + Dq dq + mgd sin q =
+Model (6) with scalar `math` and the reference plant's spring (vsa2gen.sim.plant.Spring: the
+geometry differentiated by CasADi, nothing of vsa2gen's derivation or generated C): T_i = k_i beta
+beta', sigma_i = T_i' per side i; B ddtheta_i + D dtheta_i + 2 T(phi_i) = tau_i; M ddq + Dq dq + mgd sin q =
 2 (T1 + T2) + tau_K with a Kelvin-Voigt wall at q_wall (pushes only). Fixed-step RK4 with
 the torques held over each control period (zero-order hold), n_sub steps per period.
 Other runtime tests import `Plant` and `closed_loop` from here.
@@ -11,9 +11,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import pytest
+
+from vsa2gen.sim.plant import Spring, phi_max
+
+
+@lru_cache(maxsize=None)
+def _spring(rho: float) -> Spring:
+    return Spring(rho)
 
 
 @dataclass(frozen=True)
@@ -34,16 +42,11 @@ class Plant:
 
     def spring(self, phi: float, side: int = 1) -> tuple[float, float, float]:
         """(beta, T, sigma) of side 1 or 2 at deflection phi."""
-        rho, h = self.rho, 0.5 * phi
-        s, c = math.sin(h), math.cos(h)
-        w = 1.0 - rho * rho * s * s
-        if not w > 0.0:
-            raise FloatingPointError(f"deflection {phi} outside the four-bar's domain")
-        b0 = math.asin(rho * s) - h
-        b1 = 0.5 * rho * c / math.sqrt(w) - 0.5
-        b2 = 0.25 * rho * (rho * rho - 1.0) * s * w ** -1.5
-        k = self.k1 if side == 1 else self.k2
-        return b0, k * b0 * b1, k * (b1 * b1 + b0 * b2)
+        try:
+            b0, T, sigma, _, _ = _spring(self.rho).terms(phi, self.k1 if side == 1 else self.k2)
+        except ValueError as e:
+            raise FloatingPointError(f"deflection {phi} outside the four-bar's domain") from e
+        return b0, T, sigma
 
     def contact(self, q: float, dq: float) -> float:
         if q <= self.q_wall:
@@ -76,7 +79,7 @@ class Plant:
 
     def preload(self, sigma: float) -> float:
         """Symmetric preload p with device stiffness 2 (sigma_1(p) + sigma_2(-p)) = sigma (bisection; it grows with p)."""
-        lo, hi = 0.0, 2 * math.asin(1 / self.rho) * (1 - 1e-12)
+        lo, hi = 0.0, phi_max(self.rho) * (1 - 1e-12)
         for _ in range(200):
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if self.stiffness([mid, -mid, 0.0]) < sigma else (lo, mid)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .geometry import VSA2_FOUR_BAR, Geometry
+from .geometry import ACTIVE, Geometry
 from .model import Model, build, lie, spring
 from .robust import robust
 
@@ -120,7 +120,7 @@ class Kernel:
     emit: bool = True
 
 
-def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
+def kernels(geometry: Geometry = ACTIVE) -> list[Kernel]:
     """All kernels of the 1-dof device, in emission order. A new kernel is one entry here."""
     m = build(geometry)
     o = outputs(m)

@@ -98,6 +98,11 @@ VSA2_FOUR_BAR = Geometry(
 # The registered geometries by name (`vsa2gen generate --geometry NAME`); a new one is one entry.
 GEOMETRIES: Mapping[str, Geometry] = {g.name: g for g in (VSA2_FOUR_BAR,)}
 
+# The 1-dof device's geometry: the fields of Params (its parameters first), the default of
+# `vsa2gen generate` and the reference plant's spring (vsa2gen/sim/plant_spring.py). The arms keep
+# the four-bar (their descriptions carry R/L).
+ACTIVE: Geometry = VSA2_FOUR_BAR
+
 
 def geometry(name: str) -> Geometry:
     """A registered geometry; raises KeyError listing the valid names."""

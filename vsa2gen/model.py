@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .geometry import VSA2_FOUR_BAR, Geometry
+from .geometry import ACTIVE, Geometry
 from .spec import ParamSpec
 from .params import MODEL_PARAMS
 
@@ -94,7 +94,7 @@ def spring(geometry: Geometry, phi: ca.SX, gp: dict[str, ca.SX], k: ca.SX) -> Sp
     return Spring(b0, T, sigma, dsigma, ddsigma, geometry.margin(phi, gp))
 
 
-def build(geometry: Geometry = VSA2_FOUR_BAR) -> Model:
+def build(geometry: Geometry = ACTIVE) -> Model:
     """Build model (6) for `geometry` with symbolic parameters."""
     specs = geometry.params + MODEL_PARAMS
     p = ca.SX.sym("p", len(specs))

@@ -12,7 +12,7 @@ import os
 from dataclasses import dataclass, field, fields, make_dataclass, replace
 from typing import Mapping
 
-from .geometry import VSA2_FOUR_BAR
+from .geometry import ACTIVE
 from .spec import ParamSpec
 
 
@@ -28,7 +28,7 @@ MODEL_PARAMS: tuple[ParamSpec, ...] = (
 )
 
 
-ALL_PARAMS: tuple[ParamSpec, ...] = VSA2_FOUR_BAR.params + MODEL_PARAMS
+ALL_PARAMS: tuple[ParamSpec, ...] = ACTIVE.params + MODEL_PARAMS
 DEFAULT_UNITS = "N mm, kg m mm, s"
 
 
@@ -60,7 +60,7 @@ class _ParamsMethods:
     def phi_max(self) -> float:
         """Deflection limit of the geometry (2 asin(L/R) for the four-bar) in rad: the model holds
         for |theta_i - q| < phi_max."""
-        return float(VSA2_FOUR_BAR.phi_max({s.name: getattr(self, s.name) for s in VSA2_FOUR_BAR.params}))
+        return float(ACTIVE.phi_max({s.name: getattr(self, s.name) for s in ACTIVE.params}))
 
 
 def _params_class(specs: tuple[ParamSpec, ...]) -> type:
@@ -97,7 +97,7 @@ Params = _params_class(ALL_PARAMS)
 # The paper's identified data (Sect. V). Gravity is not given there: m*g*d = 14.715 N mm is a
 # uniform rod of l = 0.1 m and m = 0.03 kg, the one consistent with the printed M = m l^2/3
 # = 0.1 kg m mm (docs/errata.md); d = l/2, g = 9.81 m/s^2.
-PAPER = Params(r_over_l=1.75, k1=500.0, k2=500.0, B=7.3, D=0.0, M=0.1, Dq=100.0, mgd=14.715)
+PAPER = Params(k1=500.0, k2=500.0, B=7.3, D=0.0, M=0.1, Dq=100.0, mgd=14.715)
 
 # Second preset (docs/findings.md, contact): the printed data with one parameter changed, the link inertia
 # M = 0.1 -> 1 kg m mm (x10). With the printed M (and Dq = 100) the +30 % inertia / +-5 % spring

@@ -20,10 +20,11 @@ import jinja2
 from . import __version__, linknames, runtime_spec
 from .derive import Kernel, kernels
 from .emit import MATH_FUNCTIONS, CodegenConfig, EmittedKernel, StructInput, emit_function
-from .geometry import VSA2_FOUR_BAR, Geometry
+from .geometry import ACTIVE, Geometry
 from .model import MODEL_PARAMS
 from .params import PAPER, PRESETS, REFERENCE_FIELDS, Params
 from .paths import template_dir
+from .sim import plant_spring
 
 # Kernels whose public wrappers infer input finiteness from finite results.
 LAZY_KERNELS = ("outputs", "track", "spring")
@@ -84,14 +85,14 @@ def render_header(template: jinja2.Template, ctx: dict) -> str:
                             "internal_link_names": linknames.define_block(linknames.internal_functions(first))})
 
 
-def render(geometry: Geometry = VSA2_FOUR_BAR, params: Params | None = None,
+def render(geometry: Geometry = ACTIVE, params: Params | None = None,
            params_source: str = "the preset paper") -> dict[str, str]:
     """Render generated/vsa2.h, generated/vsa2.c and the runtime's generated/vsa2_runtime_config.h
     for the 1-dof device with `geometry`. params (four-bar only): the default parameters baked in
     (VSA2_PARAMS_DEFAULT and vsa2_runtime_config_default), named by params_source; None = PAPER."""
     specs = geometry.params + MODEL_PARAMS
-    if params is not None and geometry != VSA2_FOUR_BAR:
-        raise ValueError(f"--params applies to the {VSA2_FOUR_BAR.name} geometry only (its parameter set)")
+    if params is not None and geometry != ACTIVE:
+        raise ValueError(f"--params applies to the {ACTIVE.name} geometry only (its parameter set)")
     default = params if params is not None else PAPER
     config = CodegenConfig("vsa2", struct_inputs=(
         StructInput("p", "vsa2_params", tuple(s.name for s in specs)),
@@ -121,20 +122,33 @@ def render(geometry: Geometry = VSA2_FOUR_BAR, params: Params | None = None,
         "phi_bound": geometry.phi_bound,
         "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),
         "presets": _presets(geometry, specs),
-        "default_params": (params_source, _initializer(default, specs)) if geometry == VSA2_FOUR_BAR else None,
+        "default_params": (params_source, _initializer(default, specs)) if geometry == ACTIVE else None,
     }
     table = tuple(dataclasses.replace(f, default=default) if f.kind == "params" else f
                   for f in runtime_spec.RUNTIME_CONFIG)
     rt_ctx = {"info": ctx["info"], **runtime_spec.c_context(specs, REFERENCE_FIELDS, table)}
     return {"vsa2.h": render_header(env.get_template("vsa2.h.jinja"), ctx),
             "vsa2.c": env.get_template("vsa2.c.jinja").render(ctx),
-            "vsa2_runtime_config.h": env.get_template("vsa2_runtime_config.h.jinja").render(rt_ctx)}
+            "vsa2_runtime_config.h": env.get_template("vsa2_runtime_config.h.jinja").render(rt_ctx),
+            "vsa2_plant_spring.h": _plant_spring(env, ctx["info"], geometry)}
+
+
+def _plant_spring(env: jinja2.Environment, info: dict[str, str], geometry: Geometry) -> str:
+    """generated/vsa2_plant_spring.h: the reference plant's spring for `geometry`, in double, printed
+    plainly (no shared reciprocals, no sin/cos pairs: the plant is not tuned for a target)."""
+    config = CodegenConfig("vsa2_plant", share_reciprocals=False, pair_sincos=False)
+    k = RenderedKernel("spring", "one side's beta, its derivatives, d(beta, beta')/dg, margin, phi_max",
+                       emit_function(plant_spring.function(geometry), config))
+    return env.get_template("vsa2_plant_spring.h.jinja").render(
+        info=info, geometry=geometry.name, names=", ".join(s.name for s in geometry.params),
+        n_geom=len(geometry.params), phi_bound=repr(float(geometry.phi_bound)), kernel=k,
+        math_functions=used_math([k]))
 
 
 def _presets(geometry: Geometry, specs: Iterable) -> list[tuple[str, str]]:
     """(VSA2_PARAMS_<NAME>, positional initializer) of each preset of vsa2gen.params: the four-bar's
     (the presets are its parameter sets; another geometry has none)."""
-    if geometry != VSA2_FOUR_BAR:
+    if geometry != ACTIVE:
         return []
     return [("VSA2_PARAMS_" + name.upper().replace("-", "_"), _initializer(p, specs))
             for name, p in sorted(PRESETS.items())]

@@ -17,7 +17,12 @@ endif()
 add_subdirectory("${CMAKE_CURRENT_LIST_DIR}/../.." vsa2 EXCLUDE_FROM_ALL)
 
 # The board support of the QEMU test firmware: start-up code, semihosting, memory map.
-add_executable(vsa2_example main.c "${VSA2_C_RUNTIME_DIR}/startup_cm.c" "${VSA2_C_RUNTIME_DIR}/semihost.c")
+# The simulated actuator: the repository's reference plant (vsa2gen/sim/plant.c, its spring in
+# generated/vsa2_plant_spring.h).
+set(VSA2_EXAMPLE_ROOT "${CMAKE_CURRENT_LIST_DIR}/../..")
+add_executable(vsa2_example main.c "${VSA2_C_RUNTIME_DIR}/startup_cm.c" "${VSA2_C_RUNTIME_DIR}/semihost.c"
+               "${VSA2_EXAMPLE_ROOT}/vsa2gen/sim/plant.c")
+target_include_directories(vsa2_example PRIVATE "${VSA2_EXAMPLE_ROOT}/vsa2gen/sim" "${VSA2_EXAMPLE_ROOT}/generated")
 set_target_properties(vsa2_example PROPERTIES SUFFIX ".elf" C_STANDARD 99 C_EXTENSIONS OFF)
 target_compile_options(vsa2_example PRIVATE -Wall -Wextra -Wpedantic -Werror -Wdouble-promotion)
 target_link_libraries(vsa2_example PRIVATE vsa2::runtime_f32)

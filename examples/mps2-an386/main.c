@@ -4,9 +4,9 @@
  * The control loop calls vsa2_step() at 10 kHz for the paper's 5 s rest-to-rest motion (90 degrees
  * while the stiffness reference dips from 3000 to 2000 N mm/rad at peak speed). On a real board
  * read_encoders() and write_motor_torques() talk to the hardware; here they are a simulation of
- * the actuator, model (6) of the paper in double precision (RK4, torques held over each period),
- * written from the paper's equations (1), (2), (6) rather than with the library, so the loop is
- * closed around an independent plant.
+ * the actuator, the repository's reference plant (vsa2gen/sim/plant.c: model (6) of the paper in
+ * double precision, RK4, torques held over each period), which shares no code with the library,
+ * so the loop is closed around an independent plant.
  * Prints the state every 0.5 s and the tracking errors at the end over semihosting; the exit
  * status is 0 when every step returned VSA2_OK.
  *
@@ -14,6 +14,7 @@
  */
 #include <math.h>
 
+#include "plant.h"
 #include "semihost.h"
 #include "vsa2_runtime.h"
 
@@ -35,49 +36,15 @@ static double plant_x[6]; /* theta1, theta2, q [rad], rates [rad/s] */
 /* The actuator's data: the paper's (N mm, kg m mm, s), vsa2gen.params.PAPER. */
 static const vsa2_params PLANT = VSA2_PARAMS_PAPER;
 
-/* Spring torque T(phi) = k beta beta' of one side of spring constant k (p->k1 or p->k2),
- * beta = asin(rho sin(phi/2)) - phi/2 (eqs. 1-2), in double, independent of the library's kernels. */
-static double spring_torque(const vsa2_params *p, vsa2_real k, double phi)
-{
-    const double rho = (double)p->r_over_l, s = rho * sin(0.5 * phi);
-    const double beta = asin(s) - 0.5 * phi;
-    const double dbeta = 0.5 * rho * cos(0.5 * phi) / sqrt(1.0 - s * s) - 0.5;
-    return (double)k * beta * dbeta;
-}
+/* The reference plant (vsa2gen/sim/plant.h) with the actuator's data, set up in main(). */
+static vsa2_plant plant;
 
-/* Right-hand side of model (6) with tau_K = 0: xdot = f(x, tau). */
-static void plant_rhs(const vsa2_params *p, const double x[6], const vsa2_real tau[2], double xdot[6])
+/* One control period with the torques held (zero-order hold), EX_SUBSTEPS RK4 steps. */
+static int plant_step(const vsa2_real tau[2])
 {
-    const double t1 = spring_torque(p, p->k1, x[0] - x[2]), t2 = spring_torque(p, p->k2, x[1] - x[2]);
-    xdot[0] = x[3];
-    xdot[1] = x[4];
-    xdot[2] = x[5];
-    xdot[3] = ((double)tau[0] - (double)p->D * x[3] - 2.0 * t1) / (double)p->B;
-    xdot[4] = ((double)tau[1] - (double)p->D * x[4] - 2.0 * t2) / (double)p->B;
-    xdot[5] = (2.0 * (t1 + t2) - (double)p->Dq * x[5] - (double)p->mgd * sin(x[2])) / (double)p->M;
-}
-
-/* One classical Runge-Kutta step of length h with the torques held (zero-order hold). */
-static void plant_step(const vsa2_params *p, const vsa2_real tau[2], double h)
-{
-    double k1[6], k2[6], k3[6], k4[6], xs[6];
-    int i;
-    plant_rhs(p, plant_x, tau, k1);
-    for (i = 0; i < 6; ++i) {
-        xs[i] = plant_x[i] + 0.5 * h * k1[i];
-    }
-    plant_rhs(p, xs, tau, k2);
-    for (i = 0; i < 6; ++i) {
-        xs[i] = plant_x[i] + 0.5 * h * k2[i];
-    }
-    plant_rhs(p, xs, tau, k3);
-    for (i = 0; i < 6; ++i) {
-        xs[i] = plant_x[i] + h * k3[i];
-    }
-    plant_rhs(p, xs, tau, k4);
-    for (i = 0; i < 6; ++i) {
-        plant_x[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
-    }
+    double w[2] = {0.0, 0.0}, out[4];
+    const double u[2] = {(double)tau[0], (double)tau[1]};
+    return vsa2_plant_advance(&plant, plant_x, w, u, (double)EX_DT, EX_SUBSTEPS, out);
 }
 
 /* Device stiffness 2 (sigma_1(phi1) + sigma_2(phi2)) of the simulated actuator [N mm/rad], by the
@@ -118,12 +85,9 @@ static void read_encoders(vsa2_real x[6])
     }
 }
 
-static void write_motor_torques(const vsa2_real tau[2])
+static int write_motor_torques(const vsa2_real tau[2])
 {
-    int i;
-    for (i = 0; i < EX_SUBSTEPS; ++i) {
-        plant_step(&PLANT, tau, (double)EX_DT / EX_SUBSTEPS);
-    }
+    return plant_step(tau);
 }
 
 /* ---- printing over semihosting (no printf: the library and this image need no stdio) ---- */
@@ -184,6 +148,14 @@ int main(void)
         put("vsa2_runtime_config_default failed\n");
         return 1;
     }
+    plant.geom[0] = (double)p->r_over_l; /* the four-bar's one parameter */
+    plant.k1 = (double)p->k1;
+    plant.k2 = (double)p->k2;
+    plant.B = (double)p->B;
+    plant.D = (double)p->D;
+    plant.M = (double)p->M;
+    plant.Dq = (double)p->Dq;
+    plant.mgd = (double)p->mgd; /* no obstacle, no push: those fields stay 0 */
     phi0 = preload_for(p, cfg.ref.sigma_init);
     plant_x[0] = (double)phi0; /* at rest at q = 0, preloaded to the reference's sigma_init */
     plant_x[1] = -(double)phi0;
@@ -235,7 +207,10 @@ int main(void)
             put_int(tm.mode);
             put("\n");
         }
-        write_motor_torques(tau);
+        if (write_motor_torques(tau) != 0) {
+            put("the plant left its domain\n");
+            return 3;
+        }
     }
     put("max |q - q_d| ");
     put_real(e_q, 6);

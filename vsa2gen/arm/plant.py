@@ -1,7 +1,7 @@
 """Independent numpy plant of a planar 2-link arm with a VSA-II at each joint.
 
-Written from the textbook closed-form 2-link dynamics and the paper's eqs. (1), (2), (19),
-never from vsa2gen's symbolic layer, so the simulation and the tests check the derivation
+Written from the textbook closed-form 2-link dynamics and the paper's eqs. (2), (19), with the
+spring of the reference plant (vsa2gen/sim/plant.py), never from vsa2gen's symbolic layer, so the simulation and the tests check the derivation
 instead of repeating it. Conventions as in description.py (planar kind): link j's centre of
 mass at (cx_j, cy_j) in its body frame, absolute link angles Q1 = q1, Q2 = q1 + q2, gravity
 vector (gx, gy) in the base frame.
@@ -11,7 +11,7 @@ With r2 e^{i delta2} = cx2 + i cy2 and h = m2 a1 r2:
     M12 = I2 + m2 r2^2 + h cos(q2 + delta2),   M22 = I2 + m2 r2^2
     C dq = -h sin(q2 + delta2) (2 dq1 dq2 + dq2^2, -dq1^2)
     U = -sum_j m_j gravity . p_cj,  g = dU/dq (by hand below)
-VSA-II per joint: beta = asin(rl sin(phi/2)) - phi/2, T = k beta beta'; motors
+VSA-II per joint: the reference plant's four-bar spring (vsa2gen/sim/plant.py), T = k beta beta'; motors
 B ddtheta_i + D dtheta_i + 2 T(phi_i) = tau_i; link M ddq + C dq + Dq dq + g = 2 (T1 + T2) + tau_K.
 """
 from __future__ import annotations
@@ -22,21 +22,27 @@ from functools import cached_property
 
 import numpy as np
 
+from ..sim.plant import Spring
 from .description import Arm
 
 
+def _springs(rl: np.ndarray) -> list[Spring]:
+    return [Spring(float(r)) for r in np.atleast_1d(rl)]
+
+
 def spring_T(phi: np.ndarray, rl: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """T(phi) = k beta(phi) beta'(phi) of eq. (2), elementwise."""
-    u = rl * np.sin(phi / 2)
-    beta = np.arcsin(u) - phi / 2
-    dbeta = rl * np.cos(phi / 2) / (2 * np.sqrt(1 - u * u)) - 0.5
-    return k * beta * dbeta
+    """T(phi) = k beta(phi) beta'(phi) of eq. (2), elementwise (rl and k broadcast against phi), by the
+    reference plant's spring (vsa2gen/sim/plant.py)."""
+    phi, rl, k = np.broadcast_arrays(np.asarray(phi, float), np.asarray(rl, float), np.asarray(k, float))
+    return np.array([Spring(float(r)).terms(float(f), float(kk))[1] for f, r, kk in zip(phi.ravel(), rl.ravel(), k.ravel())]
+                    ).reshape(phi.shape)
 
 
 def spring_potential(phi: np.ndarray, rl: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """P(phi) = k beta^2 / 2 of one four-bar pair (T = dP/dphi)."""
-    beta = np.arcsin(rl * np.sin(phi / 2)) - phi / 2
-    return 0.5 * k * beta * beta
+    """P(phi) = k beta^2 / 2 of one four-bar pair (T = dP/dphi), elementwise like spring_T."""
+    phi, rl, k = np.broadcast_arrays(np.asarray(phi, float), np.asarray(rl, float), np.asarray(k, float))
+    return np.array([0.5 * kk * Spring(float(r)).terms(float(f), 1.0)[0] ** 2
+                     for f, r, kk in zip(phi.ravel(), rl.ravel(), k.ravel())]).reshape(phi.shape)
 
 
 @dataclass(frozen=True)
@@ -63,6 +69,11 @@ class Planar2:
     def _scalars(self) -> tuple[list[float], ...]:
         """_consts and _vsa_all as lists of Python floats (fast scalar arithmetic in xdot)."""
         return tuple(v.tolist() for v in (*self._consts, *self._vsa_all))
+
+    @cached_property
+    def _joint_springs(self) -> list[Spring]:
+        """The reference plant's spring of each joint's four-bar (scalar calls in xdot)."""
+        return _springs(self._vsa("r_over_l"))
 
     @cached_property
     def _consts(self) -> tuple:
@@ -130,17 +141,14 @@ class Planar2:
         Written with scalar math (the simulation calls it ~10^5 times); the same formulas as
         mass_matrix, coriolis, gravity and spring_T, which the tests compare with it."""
         a, m, r, dl, I = self._scalars[:5]
-        rl, k1, k2, B, D, Dq = self._scalars[5:]
+        _, k1, k2, B, D, Dq = self._scalars[5:]
         x = x.tolist()
         tau, tau_K = tau.tolist(), tau_K.tolist()
         q1, q2 = x[4], x[5]
         dq1, dq2 = x[10], x[11]
-        T = []
-        for i, j in ((0, 0), (1, 1), (2, 0), (3, 1)):  # motor side i of joint j
-            phi = x[i] - x[4 + j]
-            u = rl[j] * math.sin(0.5 * phi)
-            beta = math.asin(u) - 0.5 * phi
-            T.append((k1 if i < 2 else k2)[j] * beta * (rl[j] * math.cos(0.5 * phi) / (2.0 * math.sqrt(1.0 - u * u)) - 0.5))
+        springs = self._joint_springs
+        T = [springs[j].terms(x[i] - x[4 + j], (k1 if i < 2 else k2)[j])[1]
+             for i, j in ((0, 0), (1, 1), (2, 0), (3, 1))]  # motor side i of joint j
         h = m[1] * a[0] * r[1]
         c2, s2 = math.cos(q2 + dl[1]), math.sin(q2 + dl[1])
         m22 = I[1] + m[1] * r[1] ** 2

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .. import render
 from ..arm import render as arm_render
-from ..geometry import GEOMETRIES, VSA2_FOUR_BAR, geometry
+from ..geometry import ACTIVE, GEOMETRIES, geometry
 from ..paths import repo_root
 
 
@@ -37,8 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     src.add_argument("--urdf", type=Path, default=None, metavar="FILE",
                      help="render only the arm of this URDF file: a serial chain of 1 to 6 revolute joints, "
                           "a VSA-II at each")
-    p.add_argument("--geometry", choices=sorted(GEOMETRIES), default=VSA2_FOUR_BAR.name,
-                   help=f"transmission geometry of the 1-dof device (default: {VSA2_FOUR_BAR.name}); "
+    p.add_argument("--geometry", choices=sorted(GEOMETRIES), default=ACTIVE.name,
+                   help=f"transmission geometry of the 1-dof device (default: {ACTIVE.name}); "
                         "the arms use the VSA-II four-bar")
     p.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
                    help="1-dof only: the default parameters baked into the C (VSA2_PARAMS_DEFAULT, which the "
@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--vsa applies only with --urdf FILE")
     if args.params is not None and (args.arm is not None or args.urdf is not None):
         raise ValueError("--params applies only to the 1-dof device (without --arm/--urdf)")
-    if args.geometry != VSA2_FOUR_BAR.name and (args.arm is not None or args.urdf is not None):
+    if args.geometry != ACTIVE.name and (args.arm is not None or args.urdf is not None):
         raise ValueError("--geometry applies only to the 1-dof device (without --arm/--urdf)")
     if args.laws is not None and args.arm is None and args.urdf is None:
         raise ValueError("--laws applies only with --arm FILE or --urdf FILE")

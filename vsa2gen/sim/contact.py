@@ -44,20 +44,19 @@ class ContactEquilibrium:
 
 
 def _sides(params: Params, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    rl = params.r_over_l
-    return spring_terms(x[0] - x[2], rl, params.k1), spring_terms(x[1] - x[2], rl, params.k2)
+    return spring_terms(x[0] - x[2], params, params.k1), spring_terms(x[1] - x[2], params, params.k2)
 
 
 def _solve_sides(params: Params, tau_link: float, sigma_target: Any, guess: np.ndarray) -> np.ndarray | None:
     """Deflections (phi1, phi2) with 2(T1 + T2) = tau_link and 2(sigma1 + sigma2) = sigma_target(phi)
     by Newton's method from `guess`; None if it leaves the domain or does not converge."""
-    rl, k1, k2 = params.r_over_l, params.k1, params.k2
-    pm = 2 * math.asin(1 / rl)
+    k1, k2 = params.k1, params.k2
+    pm = params.phi_max
     ph = np.array(guess, float)
     for _ in range(60):
         if np.any(np.abs(ph) >= pm):
             return None
-        s1, s2 = spring_terms(ph[0], rl, k1), spring_terms(ph[1], rl, k2)
+        s1, s2 = spring_terms(ph[0], params, k1), spring_terms(ph[1], params, k2)
         target, dtarget = sigma_target(s1, s2)
         F = np.array([2 * (s1[1] + s2[1]) - tau_link, 2 * (s1[2] + s2[2]) - target])
         Jm = np.array([[2 * s1[2], 2 * s2[2]], [2 * s1[3] - dtarget[0], 2 * s2[3] - dtarget[1]]])
@@ -96,7 +95,7 @@ def equilibrium(params: Params, kq: Sequence[float], ks: Sequence[float], q_ref:
         raise ValueError(f"obstacle stiffness must be > 0 for a contact equilibrium (got {Kc})")
     k0, _, k2, k3 = (float(v) for v in kq)
     s0 = float(ks[0])
-    pre = preload_for_stiffness(sigma_ref, p.r_over_l, p.k1, p.k2)
+    pre = preload_for_stiffness(sigma_ref, p, p.k1, p.k2)
     guess = [np.array([pre, -pre])]
 
     def sides(delta: float) -> tuple[np.ndarray, float] | None:
@@ -120,7 +119,7 @@ def equilibrium(params: Params, kq: Sequence[float], ks: Sequence[float], q_ref:
             return math.nan
         (ph1, ph2), tK = sol
         q = obstacle.q_obs + delta
-        s1, s2 = spring_terms(ph1, p.r_over_l, p.k1), spring_terms(ph2, p.r_over_l, p.k2)
+        s1, s2 = spring_terms(ph1, p, p.k1), spring_terms(ph2, p, p.k2)
         c3 = (Dq**2 / M - 2 * (s1[2] + s2[2]) - mgd * math.cos(q)) / M
         return (-k0 * (q - q_ref) + k2 * tK / M - k3 * Dq * tK / M**2 + c3 * tK / M) / k0
 

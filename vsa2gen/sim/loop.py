@@ -144,17 +144,17 @@ def matched_state(params: Params, qd: np.ndarray, sd: np.ndarray, k_scale: tuple
     sig, dsig = float(sd[0]), float(sd[1])
     ks = (p.k1 * k_scale[0], p.k2 * k_scale[1])
     tau_link = p.M * ddq + p.Dq * dq + p.mgd * math.sin(q)
-    pre = preload_for_stiffness(sig, p.r_over_l, ks[0], ks[1])
+    pre = preload_for_stiffness(sig, p, ks[0], ks[1])
     ph = np.array([pre, -pre])
     for _ in range(100):
-        s1, s2 = spring_terms(ph[0], p.r_over_l, ks[0]), spring_terms(ph[1], p.r_over_l, ks[1])
+        s1, s2 = spring_terms(ph[0], p, ks[0]), spring_terms(ph[1], p, ks[1])
         F = np.array([2 * (s1[1] + s2[1]) - tau_link, 2 * (s1[2] + s2[2]) - sig])
         if np.max(np.abs(F)) < 1e-12 * max(1.0, sig):
             break
         ph = ph - np.linalg.solve(np.array([[2 * s1[2], 2 * s2[2]], [2 * s1[3], 2 * s2[3]]]), F)
     else:
         raise ValueError(f"no deflections give sigma = {sig} and link torque {tau_link}: reference out of reach")
-    s1, s2 = spring_terms(ph[0], p.r_over_l, ks[0]), spring_terms(ph[1], p.r_over_l, ks[1])
+    s1, s2 = spring_terms(ph[0], p, ks[0]), spring_terms(ph[1], p, ks[1])
     A = np.array([[2 * s1[2] / p.M, 2 * s2[2] / p.M], [2 * s1[3], 2 * s2[3]]])
     w = np.linalg.solve(A, [d3q + (p.Dq * ddq + p.mgd * math.cos(q) * dq) / p.M, dsig])
     return np.array([ph[0] + q, ph[1] + q, q, w[0] + dq, w[1] + dq, dq])
@@ -275,8 +275,8 @@ def _derived(plant: Plant, tr: Trace) -> None:
     tr.sigma = plant.stiffness(x)
     tr.tau_J1, tr.tau_J2 = plant.deflection_torques(x)
     p = plant.params
-    b1 = spring_terms(x[0] - x[2], p.r_over_l, 1.0)[0]
-    b2 = spring_terms(x[1] - x[2], p.r_over_l, 1.0)[0]
+    b1 = spring_terms(x[0] - x[2], p, 1.0)[0]
+    b2 = spring_terms(x[1] - x[2], p, 1.0)[0]
     tr.energy = (0.5 * p.B * (x[3]**2 + x[4]**2) + 0.5 * p.M * x[5]**2 + p.mgd * (1 - np.cos(x[2]))
                  + plant.k[0] * b1**2 + plant.k[1] * b2**2)
 

@@ -1,7 +1,14 @@
-/* Simulation plant, see plant.h. Hand-written from eqs. (1), (2), (6) of the paper. */
+/* The reference plant, see plant.h. Hand-written from eqs. (2), (6) of the paper; the spring
+ * (eq. 1 or another registered geometry) is generated/vsa2_plant_spring.h. */
 #include "plant.h"
 
 #include <math.h>
+
+#include "vsa2_plant_spring.h"
+
+/* vsa2_plant.geom's length. */
+enum { MAX_GEOM = 4 };
+typedef char plant_geom_fits[VSA2_PLANT_NGEOM <= MAX_GEOM ? 1 : -1];
 
 enum { PLANT_OK = 0, PLANT_E_NONFINITE = -1, PLANT_E_RANGE = -2 };
 
@@ -11,24 +18,42 @@ enum { NZ = 9 };
 static int params_ok(const vsa2_plant *p)
 {
     if (p == 0) return PLANT_E_RANGE;
-    if (!(isfinite(p->r_over_l) && isfinite(p->k1) && isfinite(p->k2) && isfinite(p->B) && isfinite(p->D) &&
+    double pm;
+    int i;
+    for (i = 0; i < MAX_GEOM; ++i)
+        if (!isfinite(p->geom[i])) return PLANT_E_NONFINITE;
+    if (!(isfinite(p->k1) && isfinite(p->k2) && isfinite(p->B) && isfinite(p->D) &&
           isfinite(p->M) && isfinite(p->Dq) && isfinite(p->mgd) && isfinite(p->q_obs) && isfinite(p->K_obs) &&
           isfinite(p->D_obs) && isfinite(p->tau_ext)))
         return PLANT_E_NONFINITE;
-    if (!(p->r_over_l > 1.0 && p->k1 > 0.0 && p->k2 > 0.0 && p->B > 0.0 && p->D >= 0.0 && p->M > 0.0 &&
+    if (vsa2_plant_phi_max(p->geom, &pm, &i) != PLANT_OK) return PLANT_E_RANGE;
+    if (!(p->k1 > 0.0 && p->k2 > 0.0 && p->B > 0.0 && p->D >= 0.0 && p->M > 0.0 &&
           p->Dq >= 0.0 && p->K_obs >= 0.0 && p->D_obs >= 0.0))
         return PLANT_E_RANGE;
     return PLANT_OK;
 }
 
-/* beta(phi) and beta'(phi) of eq. (1); 0 inside the domain |phi| < phi_max, else PLANT_E_RANGE. */
-static int beta01(double rl, double phi, double *b0, double *b1)
+/* beta and its first four derivatives at phi into b (and d(beta, beta')/dgeom into dg when not
+ * null); 0 inside the domain (|phi| below the static bound and a positive margin), else PLANT_E_RANGE. */
+static int spring_side(const double geom[MAX_GEOM], double phi, double b[5], double *dg)
 {
-    double h = 0.5 * phi, u = rl * sin(h), w = 1.0 - u * u;
-    /* |phi| < pi keeps sin(phi/2) monotonic, so w > 0 there is exactly |phi| < 2 asin(L/R). */
-    if (!(fabs(phi) < 3.141592653589793) || !(w > 0.0)) return PLANT_E_RANGE;
-    *b0 = asin(u) - h;
-    *b1 = 0.5 * rl * cos(h) / sqrt(w) - 0.5;
+    double db_dg[2 * (VSA2_PLANT_NGEOM > 0 ? VSA2_PLANT_NGEOM : 1)], margin, pm;
+    int i;
+    vsa2_plant_k_spring(geom, &phi, b, db_dg, &margin, &pm);
+    if (!(fabs(phi) < VSA2_PLANT_PHI_BOUND) || !(margin > 0.0)) return PLANT_E_RANGE;
+    if (dg)
+        for (i = 0; i < 2 * VSA2_PLANT_NGEOM; ++i) dg[i] = db_dg[i];
+    return PLANT_OK;
+}
+
+/* beta and beta' at phi (the plant's right-hand side needs no more). */
+static int beta01(const double geom[MAX_GEOM], double phi, double *b0, double *b1)
+{
+    double b[5];
+    int rc = spring_side(geom, phi, b, 0);
+    if (rc) return rc;
+    *b0 = b[0];
+    *b1 = b[1];
     return PLANT_OK;
 }
 
@@ -50,10 +75,10 @@ static int rhs(const vsa2_plant *p, const double z[NZ], const double tau[2], dou
 {
     double b0, b1, T1, T2, tK;
     int rc;
-    rc = beta01(p->r_over_l, z[0] - z[2], &b0, &b1);
+    rc = beta01(p->geom, z[0] - z[2], &b0, &b1);
     if (rc) return rc;
     T1 = p->k1 * b0 * b1;
-    rc = beta01(p->r_over_l, z[1] - z[2], &b0, &b1);
+    rc = beta01(p->geom, z[1] - z[2], &b0, &b1);
     if (rc) return rc;
     T2 = p->k2 * b0 * b1;
     tK = contact_torque(p, z[2], z[5], contact_off);
@@ -199,10 +224,71 @@ int vsa2_plant_energy(const vsa2_plant *p, const double x[6], double *energy)
     if (rc) return rc;
     if (!all_finite(x, 6)) return PLANT_E_NONFINITE;
     e = 0.5 * p->B * (x[3] * x[3] + x[4] * x[4]) + 0.5 * p->M * x[5] * x[5] + p->mgd * (1.0 - cos(x[2]));
-    if ((rc = beta01(p->r_over_l, x[0] - x[2], &b0, &b1)) != 0) return rc;
+    if ((rc = beta01(p->geom, x[0] - x[2], &b0, &b1)) != 0) return rc;
     e += p->k1 * b0 * b0;
-    if ((rc = beta01(p->r_over_l, x[1] - x[2], &b0, &b1)) != 0) return rc;
+    if ((rc = beta01(p->geom, x[1] - x[2], &b0, &b1)) != 0) return rc;
     e += p->k2 * b0 * b0;
     *energy = e;
     return PLANT_OK;
+}
+
+int vsa2_plant_phi_max(const double geom[4], double *phi_max, int *n_geom)
+{
+    double b[5], db_dg[2 * (VSA2_PLANT_NGEOM > 0 ? VSA2_PLANT_NGEOM : 1)], margin, pm, zero = 0.0;
+    int i;
+    if (phi_max == 0 || n_geom == 0) return PLANT_E_RANGE;
+    *phi_max = 0.0;
+    *n_geom = VSA2_PLANT_NGEOM;
+    if (geom == 0) return PLANT_E_RANGE;
+    for (i = 0; i < MAX_GEOM; ++i)
+        if (!isfinite(geom[i])) return PLANT_E_NONFINITE;
+    vsa2_plant_k_spring(geom, &zero, b, db_dg, &margin, &pm);
+    /* A domain of positive width, its centre inside it. */
+    if (!(pm > 0.0 && pm <= VSA2_PLANT_PHI_BOUND && margin > 0.0)) return PLANT_E_RANGE;
+    *phi_max = pm;
+    return PLANT_OK;
+}
+
+int vsa2_plant_springs(const double geom[4], double k, int n, const double *phi, double *out)
+{
+    double b[5], pm;
+    int i, j, ng, rc;
+    if (out == 0 || phi == 0 || n < 0) return PLANT_E_RANGE;
+    for (j = 0; j < 5 * n; ++j) out[j] = 0.0;
+    if ((rc = vsa2_plant_phi_max(geom, &pm, &ng)) != PLANT_OK) return rc;
+    if (!isfinite(k)) return PLANT_E_NONFINITE;
+    for (j = 0; j < n; ++j) {
+        if (!isfinite(phi[j])) rc = PLANT_E_NONFINITE;
+        else if (spring_side(geom, phi[j], b, 0) != PLANT_OK) rc = PLANT_E_RANGE;
+        if (rc) break;
+        out[5 * j] = b[0];
+        out[5 * j + 1] = k * b[0] * b[1];
+        out[5 * j + 2] = k * (b[1] * b[1] + b[0] * b[2]);
+        out[5 * j + 3] = k * (3.0 * b[1] * b[2] + b[0] * b[3]);
+        out[5 * j + 4] = k * (3.0 * b[2] * b[2] + 4.0 * b[1] * b[3] + b[0] * b[4]);
+    }
+    if (rc)
+        for (i = 0; i < 5 * n; ++i) out[i] = 0.0;
+    return rc;
+}
+
+int vsa2_plant_spring_dgeom(const double geom[4], int n, const double *phi, double *out)
+{
+    double b[5], dg[2 * (VSA2_PLANT_NGEOM > 0 ? VSA2_PLANT_NGEOM : 1)], pm;
+    const int w = 1 + VSA2_PLANT_NGEOM;
+    int i, j, ng, rc;
+    if (out == 0 || phi == 0 || n < 0) return PLANT_E_RANGE;
+    for (j = 0; j < w * n; ++j) out[j] = 0.0;
+    if ((rc = vsa2_plant_phi_max(geom, &pm, &ng)) != PLANT_OK) return rc;
+    for (j = 0; j < n; ++j) {
+        if (!isfinite(phi[j])) rc = PLANT_E_NONFINITE;
+        else if (spring_side(geom, phi[j], b, dg) != PLANT_OK) rc = PLANT_E_RANGE;
+        if (rc) break;
+        out[w * j] = b[0] * b[1];
+        /* d(beta beta')/dg_i = beta_gi beta' + beta beta'_gi (db_dg row i: d/dg_i of beta, beta'). */
+        for (i = 0; i < VSA2_PLANT_NGEOM; ++i) out[w * j + 1 + i] = dg[2 * i] * b[1] + b[0] * dg[2 * i + 1];
+    }
+    if (rc)
+        for (i = 0; i < w * n; ++i) out[i] = 0.0;
+    return rc;
 }

@@ -1,7 +1,9 @@
 /*
- * Simulation plant: model (6) of the 1-dof VSA-II arm with a fixed compliant obstacle,
- * integrated with fixed-step classical Runge-Kutta (RK4). Hand-written from the paper's
- * equations; it shares no code with the generated controller it is used to test.
+ * The reference plant: model (6) of the 1-dof VSA-II arm with a fixed compliant obstacle,
+ * integrated with fixed-step classical Runge-Kutta (RK4), for the simulation, the campaign, the
+ * tests, the examples and the fuzz tests. Model (6) is hand-written here from the paper; the
+ * spring of one side is the registered geometry's beta(phi) differentiated by CasADi
+ * (generated/vsa2_plant_spring.h, vsa2gen/sim/plant_spring.py), never the controller's kernels.
  *
  * Always double precision (the plant is the continuous-time "truth"; the controller's
  * precision is chosen separately). Units are the caller's, consistent (paper: N mm,
@@ -15,7 +17,7 @@
  * tau_K = -(K_obs delta + D_obs ddelta), clamped so it never pulls (tau_K <= 0); else tau_K = 0.
  *
  * Return codes: 0 ok; -1 a non-finite input or result; -2 invalid parameter, null pointer,
- * n_sub < 1, dt <= 0, or a deflection |phi_i| >= phi_max = 2 asin(L/R) (outside the model's
+ * n_sub < 1, dt <= 0, or a deflection outside the geometry's domain |phi_i| < phi_max (the model's
  * domain). On error the state is left unchanged and outputs are zeroed.
  */
 #ifndef VSA2_SIM_PLANT_H
@@ -23,7 +25,7 @@
 
 /* vsa2gen:api-begin (cffi declarations; keep free of macros) */
 typedef struct {
-    double r_over_l; /* R/L of the four-bar [1], > 1 */
+    double geom[4];  /* the geometry's parameters in its order (four-bar: R/L [1], > 1), unused ones 0 */
     double k1;       /* spring stiffness of side 1 [torque/rad], > 0 */
     double k2;       /* spring stiffness of side 2 [torque/rad], > 0 */
     double B;        /* motor inertia (each motor) [inertia], > 0 */
@@ -50,6 +52,17 @@ int vsa2_plant_rhs(const vsa2_plant *p, const double x[6], const double tau[2], 
  * the call [torque s]}. */
 int vsa2_plant_advance(const vsa2_plant *p, double x[6], double w[2], const double tau[2],
                        double dt, int n_sub, double out[4]);
+
+/* One side's spring at n deflections phi[j] [rad] for spring constant k: out[5 j + i] = (beta, T,
+ * sigma, sigma', sigma'')_i (T = k beta beta', sigma = dT/dphi). geom as in vsa2_plant. */
+int vsa2_plant_springs(const double geom[4], double k, int n, const double *phi, double *out);
+
+/* Per unit spring constant, f = beta beta' (T = k f) and its derivatives in the geometry's
+ * parameters: out[(1 + VSA2_PLANT_NGEOM) j] = f(phi[j]), then df/dgeom_i. */
+int vsa2_plant_spring_dgeom(const double geom[4], int n, const double *phi, double *out);
+
+/* The domain's half-width phi_max(geom) [rad] and the number of geometry parameters. */
+int vsa2_plant_phi_max(const double geom[4], double *phi_max, int *n_geom);
 
 /* Mechanical energy: kinetic + spring potential 2 (k1 beta1^2 + k2 beta2^2)/2 + mgd (1 - cos q)
  * (the obstacle is outside the system; its work is in w[1]). */

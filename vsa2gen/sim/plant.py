@@ -1,10 +1,12 @@
-"""The simulated plant: model (6) of the 1-dof VSA-II arm and a fixed compliant obstacle.
+"""The reference plant: model (6) of the 1-dof VSA-II arm and a fixed compliant obstacle.
 
-Written from the paper's equations, independently of vsa2gen's symbolic layer and of the
-generated C (the controller under test must not check itself): the spring closed forms
-below are differentiated by hand, and the integration runs in the hand-written
-`plant.c` (fixed-step RK4, double precision), with a numpy twin (`Plant.rhs`) for scipy
-reference solutions and for the contact-stability analysis.
+The one plant of the simulation, the campaign, the tests, the examples and the fuzz tests. Model
+(6) and the integration are hand-written in `plant.c` (fixed-step RK4, double precision) from the
+paper's equations, independently of vsa2gen's derivation and of the generated controller (the
+controller under test must not check itself); the spring of one side is the registered
+geometry's beta(phi) differentiated by CasADi (generated/vsa2_plant_spring.h, see plant_spring.py),
+and Python evaluates that same C (`spring_terms`), so Python and C share one source. `Plant.rhs` is
+a numpy twin of the C right-hand side for scipy reference solutions and the contact analysis.
 
 Conventions: state x = (theta1, theta2, q, dtheta1, dtheta2, dq) [rad, rad/s], phi_i =
 theta_i - q, device stiffness sigma = 2(sigma(phi1) + sigma(phi2)) > 0 (docs/errata.md).
@@ -16,62 +18,126 @@ import math
 from dataclasses import asdict, dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence, Union
 
 import numpy as np
 
 from .. import compiled
+from ..geometry import ACTIVE
 from ..params import Params
+from ..paths import generated_dir
 
 _HERE = Path(__file__).resolve().parent
 PLANT_ERRORS = {-1: "non-finite input or result", -2: "invalid parameter or deflection outside |phi| < phi_max"}
+# Length of vsa2_plant.geom (plant.h).
+_MAX_GEOM = 4
+
+# The geometry's parameters: a Params (its geometry fields are taken), one value (a geometry with
+# one parameter, like the four-bar's R/L) or the values in the geometry's order.
+GeometryLike = Union[Params, float, Sequence[float]]
 
 
-def spring_terms(phi: np.ndarray | float, r_over_l: float, k: float) -> np.ndarray:
-    """One side of the transmission at deflection phi [rad]: array (beta, T, sigma, sigma', sigma'').
-
-    Hand-derived closed forms with h = phi/2, s = sin h, c = cos h, rho = R/L,
-    w = 1 - rho^2 s^2 and G(h) = asin(rho s): G' = rho c w^-1/2, G'' = rho (rho^2-1) s w^-3/2,
-    G''' = rho (rho^2-1) c (1 + 2 rho^2 s^2) w^-5/2, G'''' = rho (rho^2-1) s w^-7/2
-    (-(1 + 2 rho^2 s^2) w + 4 rho^2 c^2 w + 5 rho^2 c^2 (1 + 2 rho^2 s^2)); beta^(n) = G^(n)/2^n
-    (minus 1/2 for n = 1). Then T = k b0 b1, sigma = k(b1^2 + b0 b2), sigma' = k(3 b1 b2 + b0 b3),
-    sigma'' = k(3 b2^2 + 4 b1 b3 + b0 b4). Valid for |phi| < 2 asin(1/rho).
-    """
-    phi = np.asarray(phi, dtype=float)
-    rho = float(r_over_l)
-    h = phi / 2
-    s, c = np.sin(h), np.cos(h)
-    w = 1.0 - rho**2 * s**2
-    if np.any(w <= 0) or np.any(np.abs(phi) >= math.pi):
-        raise ValueError(f"phi must satisfy |phi| < phi_max = {2 * math.asin(1 / rho):.6f} rad")
-    a = rho * (rho**2 - 1)
-    g1 = rho * c * w**-0.5
-    g2 = a * s * w**-1.5
-    g3 = a * c * (1 + 2 * rho**2 * s**2) * w**-2.5
-    g4 = a * s * w**-3.5 * (-(1 + 2 * rho**2 * s**2) * w + 4 * rho**2 * c**2 * w
-                            + 5 * rho**2 * c**2 * (1 + 2 * rho**2 * s**2))
-    b0 = np.arcsin(rho * s) - h
-    b1, b2, b3, b4 = g1 / 2 - 0.5, g2 / 4, g3 / 8, g4 / 16
-    return np.array([b0, k * b0 * b1, k * (b1**2 + b0 * b2), k * (3 * b1 * b2 + b0 * b3),
-                     k * (3 * b2**2 + 4 * b1 * b3 + b0 * b4)])
+def geometry_values(geom: GeometryLike) -> tuple[float, ...]:
+    """The geometry's parameter values of `geom`, in its order (ACTIVE.params)."""
+    names = [s.name for s in ACTIVE.params]
+    if isinstance(geom, Params):
+        vals = tuple(float(getattr(geom, n)) for n in names)
+    else:
+        vals = tuple(float(v) for v in np.atleast_1d(np.asarray(geom, dtype=float)))
+    if len(vals) != len(names):
+        raise ValueError(f"geometry {ACTIVE.name} takes {len(names)} parameter(s) ({', '.join(names)}), "
+                         f"got {len(vals)}")
+    return vals
 
 
-def symmetric_stiffness(preload: np.ndarray | float, r_over_l: float, k1: float, k2: float) -> np.ndarray:
+def _geom(ffi: Any, geom: GeometryLike) -> Any:
+    vals = geometry_values(geom)
+    return ffi.new("double[4]", list(vals) + [0.0] * (_MAX_GEOM - len(vals)))
+
+
+def phi_max(geom: GeometryLike) -> float:
+    """Deflection limit of the geometry [rad] (four-bar: 2 asin(L/R)); ValueError for parameters
+    without a domain."""
+    ffi, lib = _c_lib()
+    pm, ng = ffi.new("double *"), ffi.new("int *")
+    rc = lib.vsa2_plant_phi_max(_geom(ffi, geom), pm, ng)
+    if rc != 0:
+        raise ValueError(f"geometry {ACTIVE.name} parameters {geometry_values(geom)} have no valid domain "
+                         f"({PLANT_ERRORS.get(rc, rc)})")
+    return float(pm[0])
+
+
+def _domain_error(geom: GeometryLike) -> ValueError:
+    return ValueError(f"phi must satisfy |phi| < phi_max = {phi_max(geom):.6f} rad")
+
+
+def spring_terms(phi: np.ndarray | float, geom: GeometryLike, k: float) -> np.ndarray:
+    """One side of the transmission at deflection phi [rad]: array (beta, T, sigma, sigma', sigma'')
+    (stacked along a first axis of 5 for an array phi), with T = k b0 b1, sigma = k (b1^2 + b0 b2),
+    sigma' = k (3 b1 b2 + b0 b3), sigma'' = k (3 b2^2 + 4 b1 b3 + b0 b4), b_n the n-th derivative
+    of beta, by the plant's C (plant.c). ValueError outside |phi| < phi_max."""
+    ffi, lib = _c_lib()
+    ph = np.ascontiguousarray(np.asarray(phi, dtype=float).ravel())
+    out = np.zeros((ph.size, 5))
+    rc = lib.vsa2_plant_springs(_geom(ffi, geom), float(k), ph.size, ffi.from_buffer("double[]", ph),
+                                ffi.from_buffer("double[]", out, require_writable=True))
+    if rc != 0:
+        raise _domain_error(geom) if rc == -2 else ValueError(f"spring_terms: {PLANT_ERRORS.get(rc, rc)}")
+    return out.T.reshape((5, *np.shape(phi)))
+
+
+def spring_dgeom(phi: np.ndarray | float, geom: GeometryLike) -> tuple[np.ndarray, np.ndarray]:
+    """Per unit spring constant: (f, df/dgeom) with f = beta beta' (T = k f) at phi [rad] and
+    df/dgeom of shape (n_geom, *phi.shape), the derivatives in the geometry's parameters (fits)."""
+    ffi, lib = _c_lib()
+    ph = np.ascontiguousarray(np.asarray(phi, dtype=float).ravel())
+    n_geom = len(ACTIVE.params)
+    out = np.zeros((ph.size, 1 + n_geom))
+    rc = lib.vsa2_plant_spring_dgeom(_geom(ffi, geom), ph.size, ffi.from_buffer("double[]", ph),
+                                     ffi.from_buffer("double[]", out, require_writable=True))
+    if rc != 0:
+        raise _domain_error(geom) if rc == -2 else ValueError(f"spring_dgeom: {PLANT_ERRORS.get(rc, rc)}")
+    shape = np.shape(phi)
+    return out[:, 0].reshape(shape), out[:, 1:].T.reshape((n_geom, *shape))
+
+
+class Spring:
+    """The plant's spring for one set of geometry parameters, for scalar calls in hot loops (about
+    1 us a call, against ~20 us for spring_terms' array path): `terms(phi, k)` is the tuple
+    (beta, T, sigma, sigma', sigma'') of spring_terms, ValueError outside the domain."""
+
+    def __init__(self, geom: GeometryLike):
+        self._ffi, self._lib = _c_lib()
+        self.geom = geometry_values(geom)
+        self._g = _geom(self._ffi, geom)
+        self._phi = self._ffi.new("double[1]")
+        self._out = self._ffi.new("double[5]")
+
+    def terms(self, phi: float, k: float) -> tuple[float, float, float, float, float]:
+        self._phi[0] = phi
+        rc = self._lib.vsa2_plant_springs(self._g, k, 1, self._phi, self._out)
+        if rc != 0:
+            raise _domain_error(self.geom) if rc == -2 else ValueError(f"Spring.terms: {PLANT_ERRORS.get(rc, rc)}")
+        o = self._out
+        return o[0], o[1], o[2], o[3], o[4]
+
+
+def symmetric_stiffness(preload: np.ndarray | float, geom: GeometryLike, k1: float, k2: float) -> np.ndarray:
     """Device stiffness with phi1 = -phi2 = preload [rad]: 2 (sigma_1 + sigma_2)(preload) (sigma is even),
     for the spring constants k1, k2 of the two sides (sigma_i = k_i times a function of phi)."""
-    return 2 * spring_terms(preload, r_over_l, k1 + k2)[2]
+    return 2 * spring_terms(preload, geom, k1 + k2)[2]
 
 
-def preload_for_stiffness(sigma: float, r_over_l: float, k1: float, k2: float) -> float:
+def preload_for_stiffness(sigma: float, geom: GeometryLike, k1: float, k2: float) -> float:
     """The symmetric preload p [rad] with 2 (sigma_1 + sigma_2)(p) = sigma (increasing in p > 0). With
     k1 = k2 that is the rest state at q = 0 without gravity; else a start for a Newton solve."""
     from scipy.optimize import brentq
 
-    pm = 2 * math.asin(1 / r_over_l)
-    lo = float(symmetric_stiffness(0.0, r_over_l, k1, k2))
+    pm = phi_max(geom)
+    lo = float(symmetric_stiffness(0.0, geom, k1, k2))
     if not sigma > lo:
         raise ValueError(f"sigma must exceed the lowest stiffness 2 (sigma_1 + sigma_2)(0) = {lo:.6g} (got {sigma})")
-    return float(brentq(lambda p: float(symmetric_stiffness(p, r_over_l, k1, k2)) - sigma, 0.0, pm * (1 - 1e-9),
+    return float(brentq(lambda p: float(symmetric_stiffness(p, geom, k1, k2)) - sigma, 0.0, pm * (1 - 1e-9),
                         xtol=1e-14))
 
 
@@ -141,14 +207,14 @@ class Plant:
     def deflection_torques(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per-side torques T_i(phi_i) = k_i beta beta' [torque]."""
         x = np.asarray(x, float)
-        rl = self.params.r_over_l
-        return (spring_terms(x[0] - x[2], rl, self.k[0])[1], spring_terms(x[1] - x[2], rl, self.k[1])[1])
+        p = self.params
+        return (spring_terms(x[0] - x[2], p, self.k[0])[1], spring_terms(x[1] - x[2], p, self.k[1])[1])
 
     def stiffness(self, x: np.ndarray) -> np.ndarray:
         """Device stiffness 2(sigma_1(phi1) + sigma_2(phi2)) [torque/rad] of the true springs."""
         x = np.asarray(x, float)
-        rl = self.params.r_over_l
-        return 2 * (spring_terms(x[0] - x[2], rl, self.k[0])[2] + spring_terms(x[1] - x[2], rl, self.k[1])[2])
+        p = self.params
+        return 2 * (spring_terms(x[0] - x[2], p, self.k[0])[2] + spring_terms(x[1] - x[2], p, self.k[1])[2])
 
     def rhs(self, x: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """dx/dt of model (6) with the obstacle's contact torque."""
@@ -163,9 +229,8 @@ class Plant:
         """Kinetic + spring + gravity energy [torque rad] (the obstacle is external)."""
         p = self.params
         x = np.asarray(x, float)
-        rl = p.r_over_l
-        b1 = spring_terms(x[0] - x[2], rl, 1.0)[0]
-        b2 = spring_terms(x[1] - x[2], rl, 1.0)[0]
+        b1 = spring_terms(x[0] - x[2], p, 1.0)[0]
+        b2 = spring_terms(x[1] - x[2], p, 1.0)[0]
         return float(0.5 * p.B * (x[3]**2 + x[4]**2) + 0.5 * p.M * x[5]**2 + p.mgd * (1 - np.cos(x[2]))
                      + self.k[0] * b1**2 + self.k[1] * b2**2)
 
@@ -177,7 +242,7 @@ class Plant:
 
 @lru_cache(maxsize=None)
 def _c_lib() -> tuple[Any, Any]:
-    spec = compiled.BuildSpec("vsa2_sim_plant", (_HERE / "plant.h",), (_HERE / "plant.c",), (_HERE,))
+    spec = compiled.BuildSpec("vsa2_sim_plant", (_HERE / "plant.h",), (_HERE / "plant.c",), (_HERE, generated_dir()))
     return compiled.build(spec, "f64")
 
 
@@ -207,7 +272,8 @@ class Integrator:
         self.n_sub = n_sub
         self.c = self.ffi.new("vsa2_plant *")
         p = plant.params
-        for name, val in (("r_over_l", p.r_over_l), ("k1", plant.k[0]), ("k2", plant.k[1]), ("B", p.B), ("D", p.D),
+        self.c.geom = list(geometry_values(p)) + [0.0] * (_MAX_GEOM - len(ACTIVE.params))
+        for name, val in (("k1", plant.k[0]), ("k2", plant.k[1]), ("B", p.B), ("D", p.D),
                           ("M", p.M), ("Dq", p.Dq), ("mgd", p.mgd)):
             setattr(self.c, name, float(val))
         ob = plant.obstacle

@@ -140,7 +140,7 @@ def run(precision: str, sc: SoakConfig = SoakConfig(), progress: Callable[[float
     injected = {k: 0 for k in KINDS}
     latched = nonfinite = lost = 0
     max_phi = max_tau = 0.0
-    pre = preload_for_stiffness(3000.0, p.r_over_l, p.k1, p.k2)
+    pre = preload_for_stiffness(3000.0, p, p.k1, p.k2)
     x = np.array([pre, -pre, 0.0, 0.0, 0.0, 0.0])
     n_ep = int(round(sc.episode_s / sc.dt))
     n_sub = max(1, int(math.ceil(sc.dt / 2e-5 - 1e-9)))
@@ -244,7 +244,7 @@ def _start_state(x: np.ndarray, plant: Plant) -> np.ndarray:
     if (np.all(np.isfinite(x)) and abs(x[2]) < 3.0 and abs(x[0] - x[2]) < 0.95 * p.phi_max
             and abs(x[1] - x[2]) < 0.95 * p.phi_max and x[0] > x[1] + 0.2):
         return x
-    pre = preload_for_stiffness(3000.0, p.r_over_l, p.k1, p.k2)
+    pre = preload_for_stiffness(3000.0, p, p.k1, p.k2)
     return np.array([q + pre, q - pre, q, 0.0, 0.0, 0.0])
 
 

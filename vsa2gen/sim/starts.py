@@ -49,7 +49,7 @@ def run_case(rl: runtime.RuntimeLib, case: StartCase, cfg: runtime.RuntimeConfig
     """One closed-loop run of case under cfg (its ref's q_init is set from the offset) for t_end [s].
     Returns fault_rc (0 if none latched), k_detect (None if not detected), max_abs_phi [rad]
     (phi_max when the plant left the model's domain) and min_phi1, max_phi2 [rad] (the sides)."""
-    pre = preload_for_stiffness(case.sigma0, p.r_over_l, p.k1, p.k2)
+    pre = preload_for_stiffness(case.sigma0, p, p.k1, p.k2)
     x0 = np.array([pre, -pre, 0.0, 0.0, 0.0, 0.0])
     cfg = cfg.replace(ref=replace(cfg.ref, q_init=-case.offset))
     rt = rl.runtime(cfg, x0)

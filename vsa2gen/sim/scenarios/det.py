@@ -45,7 +45,7 @@ def run(ctx: Options) -> dict:
     for i, a in enumerate(phis):
         for j, b in enumerate(phis):
             det_c[i, j] = float(np.linalg.det(matrix(i, j, a, b)))
-    s1, s2 = spring_terms(phis, p.r_over_l, p.k1), spring_terms(phis, p.r_over_l, p.k2)
+    s1, s2 = spring_terms(phis, p, p.k1), spring_terms(phis, p, p.k2)
     # det A = (2 sigma1/(M B)) (2 sigma2'/B) - (2 sigma2/(M B)) (2 sigma1'/B), closed form; det J = M B^2 det A.
     det_h = (4 if robust else 4 / (p.M * p.B**2)) * (np.outer(s1[2], s2[3]) - np.outer(s1[3], s2[2]))
     scale = float(np.max(np.abs(det_h)))

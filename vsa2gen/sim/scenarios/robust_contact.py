@@ -55,12 +55,12 @@ MODEL_CASES = (ModelCase("Figs. 15-17 perturbation (inertias x1.3, springs x(1.0
 
 def _map(p: Params, phi1: np.ndarray | float, phi2: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     """(tau_J, sigma) of the device at the deflections (hand-derived closed forms of the plant)."""
-    s1, s2 = spring_terms(phi1, p.r_over_l, p.k1), spring_terms(phi2, p.r_over_l, p.k2)
+    s1, s2 = spring_terms(phi1, p, p.k1), spring_terms(phi2, p, p.k2)
     return 2 * (s1[1] + s2[1]), 2 * (s1[2] + s2[2])
 
 
 def _side_sigma(p: Params, side: int, phi: float) -> float:
-    return float(spring_terms(phi, p.r_over_l, p.k1 if side == 0 else p.k2)[2])
+    return float(spring_terms(phi, p, p.k1 if side == 0 else p.k2)[2])
 
 
 def _sigma_inverse(p: Params, side: int, s: float, hi: float) -> float | None:
