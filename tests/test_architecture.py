@@ -22,7 +22,7 @@ def test_simulation_never_imports_the_derivation() -> None:
 
 
 def test_identification_never_imports_the_derivation() -> None:
-    """The fit has its own spring (vsa2gen/ident/spring.py) and simulates on the independent plant."""
+    """The fit takes its spring from the reference plant (vsa2gen/ident/spring.py) and simulates on it."""
     loaded = _loaded("import vsa2gen.ident.fit, vsa2gen.ident.excite, vsa2gen.ident.cli, vsa2gen.ident.accuracy")
     assert not loaded & SYMBOLIC, loaded & SYMBOLIC
 

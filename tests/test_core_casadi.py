@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import core_plant as cp
+import independent_plant as cp
 from vsa2gen import params
 
 N_STATES = 4000

@@ -10,7 +10,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-import core_plant as cp
+import independent_plant as cp
 from vsa2gen import derive, params
 from vsa2gen.geometry import VSA2_FOUR_BAR
 from vsa2gen.model import build

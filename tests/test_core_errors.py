@@ -19,7 +19,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import core_plant as cp
+import independent_plant as cp
 from vsa2gen import gains, params
 from vsa2gen.params import ALL_PARAMS
 

@@ -3,7 +3,7 @@
 - The laws realise v: with tau from vsa2_track/vsa2_react, b + A tau (vsa2_outputs) equals v of
   eq. (13)/(17), typed in here from the paper.
 - Feedback linearization with pole placement: the Jacobian of the closed loop
-  f(x, tau_law(x)) (tests/core_plant.py, central differences) at a rest point against gravity
+  f(x, tau_law(x)) (tests/independent_plant.py, central differences) at a rest point against gravity
   has exactly the poles given to vsa2gen.gains: q_poles and s_poles for tracking; for the
   reaction law with r = 0, its three poles, s_poles and 0 (position is not fed back).
 """
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-import core_plant as cp
+import independent_plant as cp
 from vsa2gen import gains, params
 
 OTHER = params.Params(r_over_l=1.4, k1=250.0, k2=310.0, B=2.0, D=0.3, M=1.5, Dq=4.0, mgd=-30.0)

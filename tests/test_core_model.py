@@ -1,6 +1,6 @@
 """Independent checks of the generated outputs (no reuse of vsa2gen's derivation).
 
-The expectations come from tests/core_plant.py (model (6) typed in from the paper, beta's
+The expectations come from tests/independent_plant.py (model (6) typed in from the paper, beta's
 derivatives by sympy, T and sigma by the closed forms of docs/errata.md) and from finite
 differences: in time along trajectories simulated with scipy, and along the vector field
 f(x, tau) in state space, whose slopes in tau give A and whose value at tau = 0 gives b.
@@ -13,7 +13,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-import core_plant as cp
+import independent_plant as cp
 from vsa2gen import params
 
 OTHER = params.Params(r_over_l=1.4, k1=250.0, k2=310.0, B=2.0, D=0.3, M=1.5, Dq=4.0, mgd=-30.0)

@@ -1,6 +1,6 @@
 """The momentum residual (vsa2_observer_init/step/update) on simulated collisions.
 
-The plant is tests/core_plant.py (model (6)) with a known external torque tau_K(t), a
+The plant is tests/independent_plant.py (model (6)) with a known external torque tau_K(t), a
 Gaussian bump, and smooth motor torques. The observer gets the state at the end of each
 sample and the mean motor torque over it (closed form), which is what a zero-order-hold
 controller applies. The expectations, both independent of the C:
@@ -18,7 +18,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.special import erf
 
-import core_plant as cp
+import independent_plant as cp
 from vsa2gen import params
 
 OTHER = params.Params(r_over_l=1.4, k1=250.0, k2=310.0, B=2.0, D=0.3, M=1.5, Dq=4.0, mgd=-30.0)

@@ -8,6 +8,7 @@ import math
 import re
 from pathlib import Path
 
+import independent_plant
 import numpy as np
 import pytest
 
@@ -21,11 +22,11 @@ SHORT = excite.PlanSpec(duration=10.0)
 N_DEVICES = 4
 
 
-def test_spring_matches_the_plant_and_its_rho_derivative() -> None:
+def test_spring_matches_the_independent_model_and_its_rho_derivative() -> None:
     phi = np.linspace(-1.1, 1.1, 45)
     for rho in (1.7, 1.75, 1.8):
         f, df = spring.f_and_drho(phi, rho)
-        np.testing.assert_allclose(f, spring_terms(phi, rho, 1.0)[1], rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(f, independent_plant.spring(phi, rho, 1.0)[1], rtol=1e-13, atol=1e-15)
         h = 1e-6
         fd = (spring.f_and_drho(phi, rho + h)[0] - spring.f_and_drho(phi, rho - h)[0]) / (2 * h)
         np.testing.assert_allclose(df, fd, rtol=1e-7, atol=1e-10)

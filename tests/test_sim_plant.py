@@ -1,6 +1,8 @@
-"""The simulation plant (vsa2gen/sim/plant.c and its numpy twin) against physics and scipy."""
+"""The reference plant (vsa2gen/sim/plant.c and its numpy twin) against physics, scipy and the
+independent implementation of eq. (1) (tests/independent_plant.py)."""
 import math
 
+import independent_plant
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -11,7 +13,7 @@ from vsa2gen.sim.plant import Integrator, Obstacle, Plant, PlantError, spring_te
 
 
 def _beta(phi, rl):
-    return np.arcsin(rl * np.sin(phi / 2)) - phi / 2
+    return independent_plant.beta_derivatives(phi, rl)[0]
 
 
 def test_spring_closed_forms_against_finite_differences() -> None:

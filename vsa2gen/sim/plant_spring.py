@@ -32,6 +32,6 @@ def function(geometry: Geometry = ACTIVE) -> ca.Function:
     for _ in range(N_DERIVATIVES):
         b.append(ca.jacobian(b[-1], phi))
     db_dg = ca.jacobian(ca.vertcat(b[0], b[1]), g)  # column i: d/dg_i of (beta, beta')
-    return ca.Function("spring", [g, phi],
-                       [ca.vertcat(*b), ca.vec(db_dg), geometry.margin(phi, gp), geometry.phi_max(gp)],
-                       ["g", "phi"], ["b", "db_dg", "margin", "phi_max"], {"cse": True})
+    # Dense outputs: a polynomial geometry has structurally zero higher derivatives.
+    outs = [ca.densify(ca.SX(v)) for v in (ca.vertcat(*b), ca.vec(db_dg), geometry.margin(phi, gp), geometry.phi_max(gp))]
+    return ca.Function("spring", [g, phi], outs, ["g", "phi"], ["b", "db_dg", "margin", "phi_max"], {"cse": True})

@@ -1,4 +1,6 @@
-"""An independent numpy/sympy implementation of the VSA-II model (6), for the core tests.
+"""The one independent implementation of the VSA-II model (6) and eq. (1) (numpy/sympy): the
+expectation of the core tests and of the reference plant's spring (vsa2gen/sim/plant.py, which
+takes beta from the model's geometry).
 
 Nothing here imports vsa2gen's symbolic layer (model, derive, geometry): beta's derivatives
 come from sympy differentiating eq. (1) on its own, T, sigma, sigma', sigma'' from the closed
