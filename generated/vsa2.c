@@ -1526,7 +1526,7 @@ static inline int vsa2_finish_law(const vsa2_real A[4], const vsa2_real w[2], co
     rc = vsa2_solve2(A, w, tau);
     if (rc == VSA2_OK) {
         /* vsa2_all_finite(tau) & vsa2_all_finite(aux) written out (every step): the two calls
-         * cost 16 more instructions on the M4F (91 -> 107, `make firmware` profile). */
+         * cost more instructions on the M4F than this sum (`make firmware` profile). */
         const vsa2_real z = tau[0] * VSA2_R(0.0) + tau[1] * VSA2_R(0.0) + aux[0] * VSA2_R(0.0) +
                             aux[1] * VSA2_R(0.0) + aux[2] * VSA2_R(0.0) + aux[3] * VSA2_R(0.0) +
                             aux[4] * VSA2_R(0.0);
@@ -1961,8 +1961,8 @@ int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real t
     return rc;
 }
 
-/* The reference and its result check (every step: written out as in vsa2_finish_law; two
- * vsa2_all_finite calls: 148 -> 171 instructions). */
+/* The reference and its result check (every step: written out as in vsa2_finish_law, fewer
+ * instructions than two vsa2_all_finite calls). */
 static int vsa2_reference_eval(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_real sd[3])
 {
     const vsa2_real tv[1] = {t};

@@ -39,3 +39,28 @@ def test_layers_import_only_what_is_below(module, allowed) -> None:
 def test_command_line_help_loads_no_simulation_stack() -> None:
     loaded = _loaded("from vsa2gen import cli\ncli.parser()")
     assert not {m for m in loaded if m.startswith("vsa2gen.sim.scenarios.")} and "vsa2gen.sim.plots" not in loaded
+
+
+def test_architecture_doc_names_every_directory_and_module() -> None:
+    """docs/architecture.md names every top-level folder of the checkout (as `name/`), every package
+    of vsa2gen (`name/`) and every module outside the scenarios (by file name); the scenarios are
+    one module each, found through their registry (tests/test_sim_scenarios.py)."""
+    from vsa2gen.paths import repo_root
+
+    root = repo_root()
+    if root is None:
+        pytest.skip("needs the source checkout")
+    doc = (root / "docs" / "architecture.md").read_text()
+    files = subprocess.run(["git", "ls-files"], cwd=root, capture_output=True, text=True, check=True).stdout.split()
+    missing = sorted({f.split("/")[0] + "/" for f in files if "/" in f and not f.startswith(".")} - {"generated/"})
+    missing = [d for d in missing if f"`{d}" not in doc and f" {d}" not in doc]
+    pkg = root / "vsa2gen"
+    for p in sorted(pkg.rglob("*.py")):
+        rel = p.relative_to(pkg)
+        if p.name == "__init__.py":
+            if len(rel.parts) > 1 and f"{rel.parts[-2]}/" not in doc:
+                missing.append(str(rel.parent) + "/")
+        elif "scenarios" not in rel.parts and f"`{p.name}`" not in doc and f"{rel}" not in doc:
+            missing.append(str(rel))
+    missing += [str(p.relative_to(pkg)) for p in sorted(pkg.rglob("*.[ch]")) if p.name not in doc]
+    assert not missing, f"docs/architecture.md does not name {missing}"
