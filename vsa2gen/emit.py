@@ -95,7 +95,8 @@ class StructInput:
 class CodegenConfig:
     """How emitted code names things and which rewrites it applies.
 
-    prefix is prepended to every symbol and macro; share_reciprocals turns repeated divisions
+    prefix is prepended to every symbol and macro (the library's is linknames.LIBRARY, which its
+    templates spell; the reference plant's spring prints with LIBRARY + "_plant"); share_reciprocals turns repeated divisions
     by one value into a reciprocal and multiplications; pair_sincos evaluates sin and cos of
     one argument with one PREFIX_SINCOS(x), a PREFIX_sincos_pair {s, c} (the template defines
     both); struct_inputs name inputs read from struct fields; temp_prefix and recip_prefix name

@@ -14,7 +14,10 @@ from __future__ import annotations
 
 import re
 
-PREFIX = "vsa2_"
+# The C library's name prefix: its functions, types and macros (LIBRARY.upper()), in the templates
+# and in the emitted kernels (render passes it to emit.CodegenConfig).
+LIBRARY = "vsa2"
+PREFIX = LIBRARY + "_"
 PRECISIONS = ("f32", "f64")  # the tags of compiled.PRECISIONS, as the symbols spell them
 
 _BLOCK = r"/\* vsa2gen:{0}-begin[^\n]*\n(.*?)/\* vsa2gen:{0}-end \*/"
@@ -54,4 +57,4 @@ def _declared(block: str) -> list[str]:
 def define_block(names: list[str]) -> str:
     """The `#define` lines that give each public function its precision's link name."""
     width = max((len(n) for n in names), default=0)
-    return "\n".join(f"#define {n:<{width}} VSA2_LINK_NAME({n[len(PREFIX):]})" for n in names)
+    return "\n".join(f"#define {n:<{width}} {LIBRARY.upper()}_LINK_NAME({n[len(PREFIX):]})" for n in names)

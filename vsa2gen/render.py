@@ -94,7 +94,7 @@ def render(geometry: Geometry = ACTIVE, params: Params | None = None,
     if params is not None and geometry != ACTIVE:
         raise ValueError(f"--params applies to the {ACTIVE.name} geometry only (its parameter set)")
     default = params if params is not None else PAPER
-    config = CodegenConfig("vsa2", struct_inputs=(
+    config = CodegenConfig(linknames.LIBRARY, struct_inputs=(
         StructInput("p", "vsa2_params", tuple(s.name for s in specs)),
         StructInput("rp", "vsa2_refparams", REFERENCE_FIELDS),
     ))
@@ -136,7 +136,7 @@ def render(geometry: Geometry = ACTIVE, params: Params | None = None,
 def _plant_spring(env: jinja2.Environment, info: dict[str, str], geometry: Geometry) -> str:
     """generated/vsa2_plant_spring.h: the reference plant's spring for `geometry`, in double, printed
     plainly (no shared reciprocals, no sin/cos pairs: the plant is not tuned for a target)."""
-    config = CodegenConfig("vsa2_plant", share_reciprocals=False, pair_sincos=False)
+    config = CodegenConfig(linknames.LIBRARY + "_plant", share_reciprocals=False, pair_sincos=False)
     k = RenderedKernel("spring", "one side's beta, its derivatives, d(beta, beta')/dg, margin, phi_max",
                        emit_function(plant_spring.function(geometry), config))
     return env.get_template("vsa2_plant_spring.h.jinja").render(

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 from typing import Sequence
 
+from .. import linknames
 from .. import render as core
 from ..compiled import STRICT_CFLAGS
 from ..emit import CodegenConfig
@@ -45,7 +46,7 @@ def measure(arm: description.Arm, laws: Sequence[str]) -> dict[str, float]:
     t0 = time.perf_counter()
     ks = derive.kernels(arm, laws=laws)
     t1 = time.perf_counter()
-    em = core.emit_kernels([k for k in ks if k.emit], CodegenConfig("vsa2"))
+    em = core.emit_kernels([k for k in ks if k.emit], CodegenConfig(linknames.LIBRARY))
     t2 = time.perf_counter()
     files = render.render(arm, laws=laws)
     t3 = time.perf_counter()

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+from .. import linknames
 from .. import render as core
 from ..emit import CodegenConfig
 from ..geometry import VSA2_FOUR_BAR, Geometry
@@ -60,7 +61,7 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR,
     """{file name: text} of the arm's header and source. source names the description in comments;
     laws: the control laws to generate, "robust" and/or "paper" (default: derive.default_laws)."""
     laws = default_laws(arm) if laws is None else check_laws(laws)
-    config = CodegenConfig("vsa2")
+    config = CodegenConfig(linknames.LIBRARY)
     rendered = core.emit_kernels([k for k in kernels(arm, geometry, laws) if k.emit], config)
     fields = _fields(arm)
     n = arm.n
