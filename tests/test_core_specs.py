@@ -3,26 +3,18 @@ Python dataclass, the C struct with its documentation, the parameter check, and 
 and clear, with no other edit. The test adds one to a temporary copy of the package and checks each."""
 import shutil
 import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
+import package_copy
 import pytest
 
-from vsa2gen.paths import repo_root
-
-ROOT = repo_root()
 NEW_SPEC = '    ParamSpec("kx", "spec propagation test", "torque", lower=0.0, strict=False, default=2.5),\n'
 
 
 @pytest.fixture(scope="module")
 def copy(tmp_path_factory) -> Path:
-    if ROOT is None:
-        pytest.skip("needs the source checkout")
-    dst = tmp_path_factory.mktemp("specs") / "repo"
-    for name in ("vsa2gen", "templates", "c_runtime", "arms"):
-        shutil.copytree(ROOT / name, dst / name, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(ROOT / "pyproject.toml", dst)
+    dst = package_copy.make(tmp_path_factory, "specs")
     params = dst / "vsa2gen" / "params.py"
     text = params.read_text()
     anchor = text.index("\n)\n", text.index("MODEL_PARAMS: tuple[ParamSpec, ...] = ("))
@@ -30,15 +22,8 @@ def copy(tmp_path_factory) -> Path:
     return dst
 
 
-def _python(copy: Path, script: str) -> str:
-    res = subprocess.run([sys.executable, "-c", textwrap.dedent(script)], cwd=copy, capture_output=True, text=True,
-                         env={"PYTHONPATH": str(copy), "PATH": "/usr/bin:/bin"})
-    assert res.returncode == 0, res.stderr
-    return res.stdout
-
-
 def test_new_spec_reaches_the_dataclass(copy) -> None:
-    out = _python(copy, """
+    out = package_copy.python(copy, """
         from dataclasses import fields
         from vsa2gen import params
         assert [f.name for f in fields(params.Params)][-2:] == ["kx", "units"]
@@ -54,7 +39,7 @@ def test_new_spec_reaches_the_dataclass(copy) -> None:
 
 
 def test_new_spec_reaches_the_c_struct_check_and_runtime(copy, tmp_path) -> None:
-    _python(copy, """
+    package_copy.python(copy, """
         from pathlib import Path
         from vsa2gen import render
         render.write(render.render(), Path("generated"))

@@ -8,12 +8,10 @@ stiffness sigma = k (beta'^2 + beta beta'') = k ((a + 3 c phi^2)^2 + 6 c phi (a 
 The other half of the rule: the four-bar's spring is typed nowhere but in the model, the one
 independent implementation and the bench's peers (a grep of its closed form)."""
 import re
-import shutil
 import subprocess
-import sys
-import textwrap
 from pathlib import Path
 
+import package_copy
 import pytest
 import toolcheck
 
@@ -41,12 +39,7 @@ TOY_CUBIC = Geometry(
 
 @pytest.fixture(scope="module")
 def copy(tmp_path_factory) -> Path:
-    if ROOT is None:
-        pytest.skip("needs the source checkout")
-    dst = tmp_path_factory.mktemp("geometry") / "repo"
-    for name in ("vsa2gen", "templates", "c_runtime", "arms"):
-        shutil.copytree(ROOT / name, dst / name, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(ROOT / "pyproject.toml", dst)
+    dst = package_copy.make(tmp_path_factory, "geometry")
     geo = dst / "vsa2gen" / "geometry.py"
     text = geo.read_text()
     anchor = "\n# The registered geometries by name"
@@ -58,16 +51,9 @@ def copy(tmp_path_factory) -> Path:
     return dst
 
 
-def _python(copy: Path, script: str) -> str:
-    res = subprocess.run([sys.executable, "-c", textwrap.dedent(script)], cwd=copy, capture_output=True, text=True,
-                         env={"PYTHONPATH": str(copy), "PATH": "/usr/bin:/bin", "VSA2GEN_BUILD_DIR": str(copy / "build")})
-    assert res.returncode == 0, res.stdout + res.stderr
-    return res.stdout
-
-
 @toolcheck.skip_unless("cc")
 def test_toy_geometry_runs_derivation_c_runtime_and_simulation(copy) -> None:
-    out = _python(copy, """
+    out = package_copy.python(copy, """
         import math
         from pathlib import Path
         import numpy as np

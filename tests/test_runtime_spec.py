@@ -16,6 +16,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import package_copy
 import pytest
 
 from vsa2gen import compiled, runtime, runtime_spec
@@ -168,30 +169,17 @@ def test_paper_preset_macro_is_the_python_preset() -> None:
 
 @pytest.fixture(scope="module")
 def copy(tmp_path_factory) -> Path:
-    if ROOT is None:
-        pytest.skip("needs the source checkout")
-    dst = tmp_path_factory.mktemp("rtspec") / "repo"
-    for name in ("vsa2gen", "templates", "c_runtime", "arms", "firmware", "generated"):
-        shutil.copytree(ROOT / name, dst / name, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(ROOT / "pyproject.toml", dst)
+    dst = package_copy.make(tmp_path_factory, "rtspec")
     spec = dst / "vsa2gen" / "runtime_spec.py"
     text = spec.read_text()
     anchor = text.index("\n)\n", text.index("RUNTIME_CONFIG: tuple[ConfigField, ...] = ("))
     spec.write_text(text[:anchor + 1] + NEW_FIELDS + text[anchor + 1:])
-    _python(dst, dst / "build", """
+    package_copy.python(dst, """
         from pathlib import Path
         from vsa2gen import render
         render.write(render.render(), Path("generated"))
         """)
     return dst
-
-
-def _python(copy: Path, build: Path, script: str) -> str:
-    res = subprocess.run([sys.executable, "-c", textwrap.dedent(script)], cwd=copy, capture_output=True, text=True,
-                         env={"PYTHONPATH": f"{copy}:{copy / 'firmware'}", "PATH": "/usr/bin:/bin",
-                              "VSA2GEN_BUILD_DIR": str(build)})
-    assert res.returncode == 0, res.stderr
-    return res.stdout
 
 
 def test_new_field_reaches_the_c_header(copy) -> None:
@@ -209,7 +197,7 @@ def test_new_field_reaches_the_c_header(copy) -> None:
 
 def test_new_field_reaches_python(copy) -> None:
     base_n = len(runtime_spec.elements(runtime_spec.RUNTIME_CONFIG, [f.name for f in ALL_PARAMS], REFERENCE_FIELDS))
-    out = _python(copy, copy / "build", f"""
+    out = package_copy.python(copy, f"""
         import math
         from dataclasses import fields
         from vsa2gen import runtime
@@ -300,7 +288,7 @@ def test_new_field_reaches_the_replay(copy, tmp_path) -> None:
                           str(copy / "firmware" / "replay.c"), str(copy / "firmware" / "main_host.c"), "-lm",
                           "-o", str(exe)], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
-    out = _python(copy, copy / "build", f"""
+    out = package_copy.python(copy, f"""
         import subprocess
         from pathlib import Path
         import numpy as np
