@@ -28,8 +28,8 @@ from .sim import plant_spring
 
 # Kernels whose public wrappers infer input finiteness from finite results.
 LAZY_KERNELS = ("outputs", "track", "spring")
-# Math functions the hand-written template code calls besides those of the kernels.
-_TEMPLATE_MATH = ("fabs", "exp", "expm1")
+# Math functions the hand-written template code (1-dof and arm) calls besides those of the kernels.
+TEMPLATE_MATH = ("fabs", "exp", "expm1")
 
 
 @dataclass(frozen=True)
@@ -116,11 +116,10 @@ def render(geometry: Geometry = ACTIVE, params: Params | None = None,
         "params_fields": " ".join(f"X({s.name})" for s in specs),
         "refparams_fields": " ".join(f"X({n})" for n in REFERENCE_FIELDS),
         "kernels": rendered,
-        "math_functions": used_math(rendered, _TEMPLATE_MATH),
+        "math_functions": used_math(rendered, TEMPLATE_MATH),
         "kernel_calls": sorted(set().union(*(k.emitted.math_calls for k in rendered))),
         "literal": config.literal,
-        "phi_bound": geometry.phi_bound,
-        "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),
+        **domain_context(geometry),
         "presets": _presets(geometry, specs),
         "default_params": (params_source, _initializer(default, specs)) if geometry == ACTIVE else None,
     }
@@ -143,6 +142,13 @@ def _plant_spring(env: jinja2.Environment, info: dict[str, str], geometry: Geome
         info=info, geometry=geometry.name, names=", ".join(s.name for s in geometry.params),
         n_geom=len(geometry.params), phi_bound=repr(float(geometry.phi_bound)), kernel=k,
         math_functions=used_math([k]))
+
+
+def domain_context(geometry: Geometry) -> dict[str, object]:
+    """The templates' static domain bound of `geometry` (1-dof and arm): phi_bound and its text for
+    the C comments ("pi" for pi)."""
+    return {"phi_bound": geometry.phi_bound,
+            "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound)}
 
 
 def _presets(geometry: Geometry, specs: Iterable) -> list[tuple[str, str]]:

@@ -6,7 +6,6 @@ Rendering is deterministic (no time stamps), so regeneration is byte-identical.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -19,8 +18,6 @@ from ..paths import repo_root
 from .derive import check_laws, default_laws, kernels
 from .description import Arm, load, param_fields, param_values
 
-# Math functions of the hand-written template code besides the kernels'.
-_TEMPLATE_MATH = ("fabs", "exp", "expm1")
 
 # The arm `make generate` renders by default (arms/<name>.toml).
 DEFAULT_ARM = "arm2"
@@ -78,10 +75,9 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR,
         "fields": fields,
         "ranges": "; ".join(f"{f.name} {f.spec.range_text()}" for f in fields if f.spec.lower is not None),
         "kernels": rendered,
-        "math_functions": core.used_math(rendered, _TEMPLATE_MATH),
+        "math_functions": core.used_math(rendered, core.TEMPLATE_MATH),
         "literal": config.literal,
-        "phi_bound": geometry.phi_bound,
-        "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),
+        **core.domain_context(geometry),
         "lu_ops": lu_ops(2 * n),
         "laws": laws,
         **{f"{f.name.lower()}_offset": f.offset for f in fields if f.name in ("B", "D", "k1", "k2")},
