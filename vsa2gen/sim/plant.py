@@ -114,6 +114,7 @@ class Spring:
         self._out = self._ffi.new("double[5]")
 
     def terms(self, phi: float, k: float) -> tuple[float, float, float, float, float]:
+        """(beta, T, sigma, sigma', sigma'') at deflection phi [rad] for spring constant k [torque/rad]."""
         self._phi[0] = phi
         rc = self._lib.vsa2_plant_springs(self._g, k, 1, self._phi, self._out)
         if rc != 0:
