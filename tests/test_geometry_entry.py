@@ -6,7 +6,10 @@ derivation, the generated C, the firmware runtime and the closed-loop simulation
 plant with it, with no other edit. Expectations are the toy's closed forms, typed here (its
 stiffness sigma = k (beta'^2 + beta beta'') = k ((a + 3 c phi^2)^2 + 6 c phi (a phi + c phi^3))).
 The other half of the rule: the four-bar's spring is typed nowhere but in the model, the one
-independent implementation and the bench's peers (a grep of its closed form)."""
+independent implementation and the bench's peers (a grep of its closed form).
+
+The end-to-end test takes about 15 s: it compiles the toy's library, runtime and plant from scratch
+(their builds cannot be shared with the checkout's) and simulates 1.5 s."""
 import re
 import subprocess
 from pathlib import Path
