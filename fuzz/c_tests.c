@@ -55,7 +55,7 @@ static double beta(double phi)
 {
     const double geom[4] = {1.75, 0, 0, 0}; /* the paper's R/L */
     double out[5];
-    return vsa2_plant_springs(geom, 1.0, 1, &phi, out) == 0 ? out[0] : NAN;
+    return vsa2_plant_springs(geom, 1.0, 1, &phi, out) == 0 ? out[0] : (double)NAN;
 }
 
 /* phi_max of the paper's geometry by the reference plant; NAN if it fails. */
@@ -64,7 +64,7 @@ static double plant_phi_max(void)
     const double geom[4] = {1.75, 0, 0, 0};
     double pm;
     int n;
-    return vsa2_plant_phi_max(geom, &pm, &n) == 0 ? pm : NAN;
+    return vsa2_plant_phi_max(geom, &pm, &n) == 0 ? pm : (double)NAN;
 }
 
 static void test_geometry(void)
