@@ -154,5 +154,29 @@ static void vsa2_plant_k_spring(const vsa2_plant_real g[VSA2_PLANT_RESTRICT 1], 
     phi_max[0] = t112;
 }
 
+/* Kernel spring01: one side's beta and beta', margin (the right-hand side's).
+ * 13 operations (mul 4, div 2, sub 2, add 1, asin 1, cos 1, sin 1, sqrt 1); 4 transcendental
+ * calls
+ */
+static void vsa2_plant_k_spring01(const vsa2_plant_real g[VSA2_PLANT_RESTRICT 1], const vsa2_plant_real phi[VSA2_PLANT_RESTRICT 1], vsa2_plant_real b[VSA2_PLANT_RESTRICT 2], vsa2_plant_real margin[VSA2_PLANT_RESTRICT 1])
+{
+    const vsa2_plant_real t0 = phi[0] / VSA2_PLANT_R(2.0);
+    const vsa2_plant_real t1 = VSA2_PLANT_SIN(t0);
+    const vsa2_plant_real t2 = g[0] * t1;
+    const vsa2_plant_real t3 = VSA2_PLANT_ASIN(t2);
+    const vsa2_plant_real t5 = VSA2_PLANT_COS(t0);
+    const vsa2_plant_real t4 = t3 - t0;
+    b[0] = t4;
+    const vsa2_plant_real t6 = VSA2_PLANT_R(0.5) * t5;
+    const vsa2_plant_real t7 = g[0] * t6;
+    const vsa2_plant_real t8 = t2 * t2;
+    const vsa2_plant_real t9 = VSA2_PLANT_R(1.0) - t8;
+    const vsa2_plant_real t10 = VSA2_PLANT_SQRT(t9);
+    const vsa2_plant_real t11 = t7 / t10;
+    const vsa2_plant_real t12 = t11 + (-VSA2_PLANT_R(0.5));
+    b[1] = t12;
+    margin[0] = t9;
+}
+
 
 #endif /* VSA2_PLANT_SPRING_H */

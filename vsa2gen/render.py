@@ -136,12 +136,14 @@ def _plant_spring(env: jinja2.Environment, info: dict[str, str], geometry: Geome
     """generated/vsa2_plant_spring.h: the reference plant's spring for `geometry`, in double, printed
     plainly (no shared reciprocals, no sin/cos pairs: the plant is not tuned for a target)."""
     config = CodegenConfig(linknames.LIBRARY + "_plant", share_reciprocals=False, pair_sincos=False)
-    k = RenderedKernel("spring", "one side's beta, its derivatives, d(beta, beta')/dg, margin, phi_max",
-                       emit_function(plant_spring.function(geometry), config))
+    ks = [RenderedKernel("spring", "one side's beta, its derivatives, d(beta, beta')/dg, margin, phi_max",
+                         emit_function(plant_spring.function(geometry), config)),
+          RenderedKernel("spring01", "one side's beta and beta', margin (the right-hand side's)",
+                         emit_function(plant_spring.rhs_function(geometry), config))]
     return env.get_template("vsa2_plant_spring.h.jinja").render(
         info=info, geometry=geometry.name, names=", ".join(s.name for s in geometry.params),
-        n_geom=len(geometry.params), phi_bound=repr(float(geometry.phi_bound)), kernel=k,
-        math_functions=used_math([k]))
+        n_geom=len(geometry.params), phi_bound=repr(float(geometry.phi_bound)), kernels=ks,
+        math_functions=used_math(ks))
 
 
 def domain_context(geometry: Geometry) -> dict[str, object]:

@@ -46,12 +46,12 @@ static int spring_side(const double geom[MAX_GEOM], double phi, double b[5], dou
     return PLANT_OK;
 }
 
-/* beta and beta' at phi (the plant's right-hand side needs no more). */
+/* beta and beta' at phi (the plant's right-hand side needs no more); return code as spring_side. */
 static int beta01(const double geom[MAX_GEOM], double phi, double *b0, double *b1)
 {
-    double b[5];
-    int rc = spring_side(geom, phi, b, 0);
-    if (rc) return rc;
+    double b[2], margin;
+    vsa2_plant_k_spring01(geom, &phi, b, &margin);
+    if (!(fabs(phi) < VSA2_PLANT_PHI_BOUND) || !(margin > 0.0)) return PLANT_E_RANGE;
     *b0 = b[0];
     *b1 = b[1];
     return PLANT_OK;

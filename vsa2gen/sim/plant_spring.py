@@ -32,6 +32,21 @@ def function(geometry: Geometry = ACTIVE) -> ca.Function:
     for _ in range(N_DERIVATIVES):
         b.append(ca.jacobian(b[-1], phi))
     db_dg = ca.jacobian(ca.vertcat(b[0], b[1]), g)  # column i: d/dg_i of (beta, beta')
+    return _function("spring", [g, phi], [ca.vertcat(*b), ca.vec(db_dg), geometry.margin(phi, gp), geometry.phi_max(gp)],
+                     ["b", "db_dg", "margin", "phi_max"])
+
+
+def rhs_function(geometry: Geometry = ACTIVE) -> ca.Function:
+    """spring01(g, phi) -> (b, margin): beta and beta' only, and the margin, for the plant's
+    right-hand side (evaluated four times per RK4 step and side: a third of `function`'s cost)."""
+    g = ca.SX.sym("g", len(geometry.params))
+    phi = ca.SX.sym("phi")
+    gp = {s.name: g[i] for i, s in enumerate(geometry.params)}
+    beta = geometry.beta(phi, gp)
+    return _function("spring01", [g, phi], [ca.vertcat(beta, ca.jacobian(beta, phi)), geometry.margin(phi, gp)],
+                     ["b", "margin"])
+
+
+def _function(name: str, ins: list[ca.SX], outs: list[ca.SX], names: list[str]) -> ca.Function:
     # Dense outputs: a polynomial geometry has structurally zero higher derivatives.
-    outs = [ca.densify(ca.SX(v)) for v in (ca.vertcat(*b), ca.vec(db_dg), geometry.margin(phi, gp), geometry.phi_max(gp))]
-    return ca.Function("spring", [g, phi], outs, ["g", "phi"], ["b", "db_dg", "margin", "phi_max"], {"cse": True})
+    return ca.Function(name, ins, [ca.densify(ca.SX(v)) for v in outs], ["g", "phi"], names, {"cse": True})
