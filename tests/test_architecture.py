@@ -31,6 +31,7 @@ def test_identification_never_imports_the_derivation() -> None:
     ("vsa2gen.emit", {"vsa2gen", "vsa2gen.emit"}),
     ("vsa2gen.derive", {"vsa2gen", "vsa2gen.spec", "vsa2gen.geometry", "vsa2gen.params", "vsa2gen.model",
                         "vsa2gen.robust", "vsa2gen.derive"}),
+    ("vsa2gen.sim.plant_spring", {"vsa2gen", "vsa2gen.spec", "vsa2gen.geometry", "vsa2gen.sim", "vsa2gen.sim.plant_spring"}),
 ])
 def test_layers_import_only_what_is_below(module, allowed) -> None:
     assert _loaded(f"import {module}") <= allowed
