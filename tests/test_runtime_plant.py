@@ -1,21 +1,22 @@
-"""The runtime's closed-loop harness around the reference plant's model (6), and its own checks.
+"""The runtime's closed-loop harness on the reference plant (vsa2gen/sim/plant.c), and its checks.
 
-Model (6) with scalar `math` and the reference plant's spring (vsa2gen.sim.plant.Spring: the
-geometry differentiated by CasADi, nothing of vsa2gen's derivation or generated C): T_i = k_i beta
-beta', sigma_i = T_i' per side i; B ddtheta_i + D dtheta_i + 2 T(phi_i) = tau_i; M ddq + Dq dq + mgd sin q =
-2 (T1 + T2) + tau_K with a Kelvin-Voigt wall at q_wall (pushes only). Fixed-step RK4 with
-the torques held over each control period (zero-order hold), n_sub steps per period.
+`Plant` holds model (6)'s parameters in the paper's units and a Kelvin-Voigt wall at q_wall (pushes
+only), and integrates on the reference plant (`Integrator`: fixed-step RK4, the torques held over
+each control period, n_sub steps per period, a substep that reaches the wall split there); its
+spring is the reference plant's (nothing of vsa2gen's derivation or generated C).
 Other runtime tests import `Plant` and `closed_loop` from here.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 import pytest
 
+from vsa2gen.params import Params
+from vsa2gen.sim import plant as ref_plant
 from vsa2gen.sim.plant import Spring, phi_max
 
 
@@ -48,25 +49,34 @@ class Plant:
             raise FloatingPointError(f"deflection {phi} outside the four-bar's domain") from e
         return b0, T, sigma
 
-    def contact(self, q: float, dq: float) -> float:
-        if q <= self.q_wall:
-            return 0.0
-        return min(0.0, -(self.k_wall * (q - self.q_wall) + self.d_wall * dq))
+    @cached_property
+    def reference(self) -> ref_plant.Plant:
+        """This plant as the reference plant's `Plant` (the wall its `Obstacle`)."""
+        p = Params(r_over_l=self.rho, k1=self.k1, k2=self.k2, B=self.B, D=self.D, M=self.M, Dq=self.Dq, mgd=self.mgd)
+        wall = ref_plant.Obstacle(self.q_wall, self.k_wall, self.d_wall) if math.isfinite(self.q_wall) else None
+        return ref_plant.Plant(p, obstacle=wall)
 
-    def rhs(self, x: list[float], tau: tuple[float, float]) -> list[float]:
-        th1, th2, q, d1, d2, dq = x
-        T1 = self.spring(th1 - q)[1]
-        T2 = self.spring(th2 - q, 2)[1]
-        tK = self.contact(q, dq)
-        return [d1, d2, dq, (tau[0] - self.D * d1 - 2 * T1) / self.B, (tau[1] - self.D * d2 - 2 * T2) / self.B,
-                (2 * (T1 + T2) + tK - self.Dq * dq - self.mgd * math.sin(q)) / self.M]
+    def integrator(self, x0, n_sub: int) -> ref_plant.Integrator:
+        """The reference plant's integrator from x0, n_sub RK4 steps per advance."""
+        return ref_plant.Integrator(self.reference, np.asarray(x0, float), n_sub)
+
+    def contact(self, q: float, dq: float) -> float:
+        """The wall's torque on the link at q, dq."""
+        return float(self.reference.contact_torque(q, dq))
 
     def rk4(self, x: list[float], tau: tuple[float, float], h: float) -> list[float]:
-        k1 = self.rhs(x, tau)
-        k2 = self.rhs([a + 0.5 * h * b for a, b in zip(x, k1)], tau)
-        k3 = self.rhs([a + 0.5 * h * b for a, b in zip(x, k2)], tau)
-        k4 = self.rhs([a + h * b for a, b in zip(x, k3)], tau)
-        return [a + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+        """One RK4 step of length h from x with tau held; FloatingPointError when it leaves the domain."""
+        integ = self._one_step
+        integ.x[:] = x
+        try:
+            integ.advance(np.array(tau, float), h)
+        except ref_plant.PlantError as e:
+            raise FloatingPointError(str(e)) from e
+        return integ.x.tolist()
+
+    @cached_property
+    def _one_step(self) -> ref_plant.Integrator:
+        return self.integrator(np.zeros(6), 1)
 
     def stiffness(self, x: list[float]) -> float:
         return 2 * (self.spring(x[0] - x[2])[2] + self.spring(x[1] - x[2], 2)[2])
@@ -104,8 +114,8 @@ class Trace:
 def closed_loop(rt, plant: Plant, x0, n_steps: int, dt: float, n_sub: int = 2, measure=None,
                 keep_telemetry: bool = False) -> Trace:
     """Run the runtime against the plant: measure (default identity) -> step -> hold torques dt."""
-    x = [float(v) for v in x0]
-    h = dt / n_sub
+    integ = plant.integrator(x0, n_sub)
+    x = integ.x.tolist()
     rows_x, rows_tau, rcs, modes, rs, tKs, dets, tels = [], [], [], [], [], [], [], []
     c = rt.c
     for _ in range(n_steps):
@@ -120,9 +130,8 @@ def closed_loop(rt, plant: Plant, x0, n_steps: int, dt: float, n_sub: int = 2, m
         dets.append(int(c.detected))
         if keep_telemetry:
             tels.append(rt.telemetry())
-        u = (float(tau[0]), float(tau[1]))
-        for _ in range(n_sub):
-            x = plant.rk4(x, u, h)
+        integ.advance(np.array(tau, float), dt)
+        x = integ.x.tolist()
     n = len(rows_x)
     return Trace(np.arange(n) * dt, np.array(rows_x), np.array(rows_tau), np.array(rcs), np.array(modes),
                  np.array(rs), np.array(tKs), np.array(dets), tels)
