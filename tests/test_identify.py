@@ -13,7 +13,7 @@ import pytest
 
 from vsa2gen import params
 from vsa2gen.cli import main
-from vsa2gen.ident import accuracy, excite, filters, fit, logs, spring
+from vsa2gen.ident import accuracy, excite, filters, fit, logs, online, spring
 from vsa2gen.sim.plant import spring_terms
 
 PAPER = params.PAPER
@@ -235,3 +235,93 @@ def test_simulate_and_campaign_take_the_parameter_file(params_file, tmp_path: Pa
     d, _, plant, cfg, _ = evaluate.simulate_draw(spec, 0)
     assert plant.params.k1 == p.k1 * d.factor("k1") and plant.params.r_over_l == p.r_over_l
     assert cfg.params == p  # the controller keeps the nominal model
+
+
+def test_online_spring_estimate_agrees_with_the_offline_fit(devices) -> None:
+    """The robust law's online spring estimate (the runtime's C estimator replayed on the same logs,
+    vsa2gen/ident/online.py) against identify. The runtime's model: each device's own parameters with the
+    preset's springs (springs 10 % off the model at most, the rest known), then the offline fit itself.
+    The mean and the last reading agree with the fit within 3 of their combined stated stddevs; the
+    stated stddev of every settled reading covers the true spring (>= 99 % within 3, rms z >= 0.5: not
+    grossly conservative)."""
+    opts = online.OnlineOptions()
+    for dev, log, res in devices:
+        model = dev.replace(k1=PAPER.k1, k2=PAPER.k2)
+        tr = online.replay(log, model, opts)
+        on = online.summarise([log], [tr], model, opts)
+        off = np.array([res.params.k1, res.params.k2])
+        off_sd = np.array([res.stddev["k1"], res.stddev["k2"]])
+        z_mean = (on.mean - off) / np.hypot(on.mean_sd, off_sd)
+        z_final = (on.final - off) / np.hypot(on.final_sd, off_sd)
+        skip = int(round(opts.settle / log.dt))
+        z_true = (tr[0][skip:] * [model.k1, model.k2] - [dev.k1, dev.k2]) / on.reading_sd
+        print(f"\nk {dev.k1:.2f}, {dev.k2:.2f}: offline {off.round(2)} +- {off_sd.round(3)}, online mean "
+              f"{on.mean.round(2)} +- {on.mean_sd.round(3)}, last {on.final.round(2)} +- {on.final_sd.round(3)}; "
+              f"z {z_mean.round(2)}, {z_final.round(2)}; readings rms z {np.sqrt(np.mean(z_true ** 2, axis=0)).round(2)}")
+        assert not on.at_bound and np.all(np.abs(z_mean) <= 3) and np.all(np.abs(z_final) <= 3)
+        assert np.all(np.mean(np.abs(z_true) <= 3, axis=0) >= 0.99)
+        assert np.all(np.sqrt(np.mean(z_true ** 2, axis=0)) >= 0.5)
+        # With the fit as the runtime's model the estimate stays at the fitted springs: kf = 1 within its stddev.
+        on_id = online.summarise([log], [online.replay(log, res.params, opts)], res.params, opts)
+        assert np.all(np.abs(on_id.mean - off) <= 3 * np.hypot(on_id.mean_sd, off_sd))
+
+
+def test_online_replay_is_the_runtimes_estimate_in_its_loop() -> None:
+    """The robust law driving a device with springs x(1.06, 0.95) on the paper's reference (14-bit
+    encoders, differenced velocities): replaying its log gives the runtime's own telemetry kf (to
+    rounding), and the last reading holds the true springs within 3 stated stddevs."""
+    dev = PAPER.replace(k1=PAPER.k1 * 1.06, k2=PAPER.k2 * 0.95)
+    log, kf = online.closed_loop(dev, PAPER, t_end=3.0)
+    tr = online.replay(log, PAPER)
+    assert np.max(np.abs(tr[0] - kf)) < 1e-12
+    on = online.summarise([log], [tr], PAPER, online.OnlineOptions(settle=1.0))
+    z = (on.final - [dev.k1, dev.k2]) / on.final_sd
+    print(f"\nlast reading {on.final.round(3)} +- {on.final_sd.round(3)} (true {dev.k1:g}, {dev.k2:g}): z {z.round(2)}")
+    assert np.all(np.abs(z) <= 3) and np.all(on.final_sd < 0.002 * np.array([dev.k1, dev.k2]))
+
+
+def test_online_bad_input() -> None:
+    with pytest.raises(ValueError, match="online batch = 0.5 s is invalid: must be >= 10 t_spring"):
+        online.OnlineOptions(batch=0.5)
+    with pytest.raises(ValueError, match="online t_spring = -1 is invalid"):
+        online.OnlineOptions(t_spring=-1)
+    short = excite.record(excite.plan(excite.PlanSpec(duration=4.0)), PAPER)
+    with pytest.raises(ValueError, match="less than two batches"):
+        online.summarise([short], [online.replay(short, PAPER)], PAPER, online.OnlineOptions(settle=3.0))
+
+
+def test_control_laws_with_the_identified_parameters(devices) -> None:
+    """The robust law with the fitted model on the device it was fitted on (paper's reference, free
+    motion, 1 kHz): max |q - q_d| <= 1e-3 rad and max |sigma - sigma_d| <= 1 % of sigma_d, where the
+    preset's model misses the stiffness by more than 1 %. The paper's law at 10 kHz on the device of
+    Figs. 15-17 (springs +5 % / -5 %) with the parameters fitted to a 10 s plan of it tracks the free
+    motion without a fault, where the figures' model (the preset, inertias +30 %) goes singular."""
+    pres = []
+    for dev, _, res in devices[:2]:
+        ident = accuracy.free_motion(dev, res.params, "robust", 1000.0)
+        pres.append(accuracy.free_motion(dev, PAPER, "robust", 1000.0))
+        print(f"\nrobust, identified: {ident}\n        preset: {pres[-1]}")
+        assert not ident["fault"] and ident["max_q_error_rad"] <= 1e-3 and ident["max_sigma_error_rel"] <= 0.01
+    assert max(p["max_sigma_error_rel"] for p in pres) > 0.01
+    from vsa2gen.sim.scenarios.perturbed import PERTURB_INERTIA
+    fig = accuracy.figs_15_17_device(PAPER)
+    ident = fit.fit([excite.record(excite.plan(SHORT), fig, seed=99)], PAPER).params
+    paper = accuracy.free_motion(fig, ident, "paper", 10_000.0)
+    figs = accuracy.free_motion(fig, PAPER.replace(M=PAPER.M * PERTURB_INERTIA, B=PAPER.B * PERTURB_INERTIA),
+                                "paper", 10_000.0)
+    print(f"paper's law, identified: {paper}\n              figures' model: {figs}")
+    assert not paper["fault"] and paper["t_end_s"] == pytest.approx(5.0) and paper["max_q_error_rad"] < 0.1
+    assert paper["max_sigma_error_rel"] < 1e-3
+    assert figs["fault"] and figs["t_fault_s"] < 0.5 and figs["fault_rc"] == -3  # VSA2_E_SINGULAR
+
+
+def test_identify_and_excite_help(capsys) -> None:
+    for cmd, words in (("identify", ("LOG", "--out FILE.toml", "--preset", "--report DIR", "t,theta1,theta2,q,tau1,tau2",
+                                     "[stddev]", "exit code 2", "docs/identify.md")),
+                       ("excite", ("--out PLAN.csv", "--params FILE.toml", "--duration S", "t,theta1_ref,theta2_ref"))):
+        with pytest.raises(SystemExit) as e:
+            main([cmd, "--help"])
+        assert e.value.code == 0
+        out = " ".join(capsys.readouterr().out.split())
+        for w in words:
+            assert w in out, (cmd, w)

@@ -132,42 +132,55 @@ if __name__ == "__main__":
     raise SystemExit(main())
 
 
+def free_motion(true: Params, model: Params, law: str, rate_hz: float) -> dict:
+    """One law (`robust` or `paper`) with `model` driving the simulated device `true` (independent plant)
+    on the design's paper reference from a matched start, free motion, reaction off: whether it
+    faulted and when [s] (the first step in fault, else None), when it stopped [s], the fault's return
+    code, max |q - q_d| [rad] and max |sigma - sigma_d| / sigma_d."""
+    from ..sim.design import DESIGN
+    from ..sim.loop import matched_state, simulate
+    from ..sim.plant import Plant
+
+    cfg = DESIGN.config(model, rate_hz, law=law, reaction_enabled=False)
+    qd0, sd0 = _reference0(DESIGN)
+    x0 = matched_state(true, qd0, sd0)
+    tr = simulate(Plant(true), cfg, "f64", DESIGN.t_end, x0, DESIGN.h_max)
+    ok = tr.mode != 2
+    return {"fault": bool(not np.all(ok)) or tr.stopped is not None,
+            "t_fault_s": None if np.all(ok) else float(tr.t[int(np.argmax(~ok))]), "fault_rc": int(tr.fault_rc),
+            "t_end_s": float(tr.t[-1]),
+            "max_q_error_rad": float(np.max(np.abs(tr.x[:, 2] - tr.qd))),
+            "max_sigma_error_rel": float(np.max(np.abs(tr.sigma - tr.sigma_d) / tr.sigma_d))}
+
+
+def figs_15_17_device(nominal: Params) -> Params:
+    """The device of the paper's Figs. 15-17: `nominal` with springs +5 % / -5 %."""
+    from ..sim.scenarios.perturbed import PERTURB_K_SCALE
+
+    return nominal.replace(k1=nominal.k1 * PERTURB_K_SCALE[0], k2=nominal.k2 * PERTURB_K_SCALE[1])
+
+
 def closed_loop(devices: int = 3, seed: int = 2026, rate_hz: float = 10_000.0) -> dict:
     """The control laws with identified parameters on the devices they were identified on:
     the robust law on `devices` random devices (free motion on the paper's reference: max |q - q_d| and
     max |sigma - sigma_d| / sigma_d, against the same with the preset's model), and the paper's law
     at rate_hz on the device of Figs. 15-17 (the preset with springs +5 % / -5 %) that its preset model,
     the figures' 30 % inertia error included, drives singular."""
-    from ..sim.design import DESIGN
-    from ..sim.loop import matched_state, simulate
-    from ..sim.plant import Plant
-    from ..sim.scenarios.perturbed import PERTURB_INERTIA, PERTURB_K_SCALE
+    from ..sim.scenarios.perturbed import PERTURB_INERTIA
 
     nominal = preset("paper")
-
-    def run(true: Params, model: Params, law: str, rate: float) -> dict:
-        cfg = DESIGN.config(model, rate, law=law, reaction_enabled=False)
-        qd0, sd0 = _reference0(DESIGN)
-        x0 = matched_state(true, qd0, sd0)
-        tr = simulate(Plant(true), cfg, "f64", DESIGN.t_end, x0, DESIGN.h_max)
-        ok = tr.mode != 2
-        return {"fault": bool(not np.all(ok)) or tr.stopped is not None,
-                "t_end_s": float(tr.t[-1]),
-                "max_q_error_rad": float(np.max(np.abs(tr.x[:, 2] - tr.qd))),
-                "max_sigma_error_rel": float(np.max(np.abs(tr.sigma - tr.sigma_d) / tr.sigma_d))}
-
     out: dict = {"robust": []}
     for i in range(devices):
         rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(10_000 + i,)))
         dev = excite.random_device(rng, nominal)
         ident = fit.fit([excite.record(excite.plan(), dev, seed=i)], nominal).params
-        out["robust"].append({"identified": run(dev, ident, "robust", 1000.0),
-                              "preset": run(dev, nominal, "robust", 1000.0)})
-    fig = nominal.replace(k1=nominal.k1 * PERTURB_K_SCALE[0], k2=nominal.k2 * PERTURB_K_SCALE[1])
+        out["robust"].append({"identified": free_motion(dev, ident, "robust", 1000.0),
+                              "preset": free_motion(dev, nominal, "robust", 1000.0)})
+    fig = figs_15_17_device(nominal)
     ident = fit.fit([excite.record(excite.plan(), fig, seed=99)], nominal).params
     model = nominal.replace(M=nominal.M * PERTURB_INERTIA, B=nominal.B * PERTURB_INERTIA)
-    out["paper_figs_15_17"] = {"identified": run(fig, ident, "paper", rate_hz),
-                               "preset_with_inertia_error": run(fig, model, "paper", rate_hz)}
+    out["paper_figs_15_17"] = {"identified": free_motion(fig, ident, "paper", rate_hz),
+                               "preset_with_inertia_error": free_motion(fig, model, "paper", rate_hz)}
     return out
 
 
