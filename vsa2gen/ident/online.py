@@ -9,14 +9,16 @@ with the logged torques, so the estimate reads what the device applied, whatever
 commanded. On a log the robust law itself recorded (`closed_loop`) this is the runtime's own
 estimate again (tests/test_identify.py checks it).
 
-Its uncertainty (docs/identify.md, "Online and offline"): the estimate at one instant has the memory
-of a few `t_spring` (0.1 s): its error is the low-passed equation error over that window, mostly
-the timing of differenced velocities against held torques (not the encoders' quantisation, which
-the low-pass removes). For an excitation that is statistically stationary over the log (the plan of
-`vsa2gen excite`), the estimate's spread over time after it settled is the standard deviation of
-one reading (ergodicity), and the mean of the readings, the estimate to compare with the offline
-fit, has the batch-means standard error (batches of `batch` s, ten memories: their means are nearly
-independent). Agreement: |online - offline| <= 3 sqrt(stddev_online^2 + stddev_offline^2).
+Its uncertainty (docs/identify.md, "Online and offline"): one reading kf_i(t) has the memory of a few
+`t_spring` (0.1 s); its error is the low-passed torque error of the motor equation over that window
+(mostly the timing of differenced velocities against held torques, not the encoders' rounding, which
+the low-pass removes) divided by the low-passed model spring torque xf_i(t). Along a statistically
+stationary excitation (the plan of `vsa2gen excite`) that torque error is about stationary while
+xf_i(t) follows the preload: a reading's standard deviation is k_i s_i / |xf_i(t)|, s_i the rms of
+(kf_i - mean kf_i) xf_i over the settled readings, with the encoders' error in the deflection added
+(`summarise`). The mean of the settled readings has the batch-means standard error (batches of
+`batch` s, ten memories: nearly independent). Agreement: |online - offline| <= 3 sqrt(sd_online^2 +
+sd_offline^2), for the mean and for the last reading.
 """
 from __future__ import annotations
 
