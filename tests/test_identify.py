@@ -254,7 +254,7 @@ def test_online_spring_estimate_agrees_with_the_offline_fit(devices) -> None:
         z_mean = (on.mean - off) / np.hypot(on.mean_sd, off_sd)
         z_final = (on.final - off) / np.hypot(on.final_sd, off_sd)
         skip = int(round(opts.settle / log.dt))
-        z_true = (tr[0][skip:] * [model.k1, model.k2] - [dev.k1, dev.k2]) / on.reading_sd
+        z_true = (tr[skip:] * [model.k1, model.k2] - [dev.k1, dev.k2]) / on.reading_sd
         print(f"\nk {dev.k1:.2f}, {dev.k2:.2f}: offline {off.round(2)} +- {off_sd.round(3)}, online mean "
               f"{on.mean.round(2)} +- {on.mean_sd.round(3)}, last {on.final.round(2)} +- {on.final_sd.round(3)}; "
               f"z {z_mean.round(2)}, {z_final.round(2)}; readings rms z {np.sqrt(np.mean(z_true ** 2, axis=0)).round(2)}")
@@ -273,7 +273,7 @@ def test_online_replay_is_the_runtimes_estimate_in_its_loop() -> None:
     dev = PAPER.replace(k1=PAPER.k1 * 1.06, k2=PAPER.k2 * 0.95)
     log, kf = online.closed_loop(dev, PAPER, t_end=3.0)
     tr = online.replay(log, PAPER)
-    assert np.max(np.abs(tr[0] - kf)) < 1e-12
+    assert np.max(np.abs(tr - kf)) < 1e-12
     on = online.summarise([log], [tr], PAPER, online.OnlineOptions(settle=1.0))
     z = (on.final - [dev.k1, dev.k2]) / on.final_sd
     print(f"\nlast reading {on.final.round(3)} +- {on.final_sd.round(3)} (true {dev.k1:g}, {dev.k2:g}): z {z.round(2)}")

@@ -37,19 +37,19 @@ def springs_device(rng: np.random.Generator, nominal: Params) -> Params:
     return nominal.replace(k1=nominal.k1 * float(rng.uniform(0.9, 1.1)), k2=nominal.k2 * float(rng.uniform(0.9, 1.1)))
 
 
-def _truth(log: Log, traces, device: Params, model: Params, on: online.Online, skip: int) -> dict:
+def _truth(kfs: list[np.ndarray], device: Params, model: Params, on: online.Online, skip: int) -> dict:
     """Settled readings against the device's true springs: rms z and the share within 3 stddevs."""
     true = np.array([device.k1, device.k2])
-    kf = np.vstack([kf[skip:] for kf, _ in traces]) * np.array([model.k1, model.k2])
+    kf = np.vstack([kf[skip:] for kf in kfs]) * np.array([model.k1, model.k2])
     z = (kf - true) / on.reading_sd
     return {"reading_rms_z": np.sqrt(np.mean(z ** 2, axis=0)).tolist(),
             "reading_within_3sd": np.mean(np.abs(z) <= 3, axis=0).tolist(),
             "mean_true_z": ((on.mean - true) / on.mean_sd).tolist(), "final_true_z": ((on.final - true) / on.final_sd).tolist()}
 
 
-def _row(case: str, device: Params, offline: fit.Fit, logs: list[Log], traces, model: Params,
+def _row(case: str, device: Params, offline: fit.Fit, logs: list[Log], kfs: list[np.ndarray], model: Params,
          options: online.OnlineOptions) -> dict:
-    on = online.summarise(logs, traces, model, options)
+    on = online.summarise(logs, kfs, model, options)
     row = {"case": case, "true": [device.k1, device.k2], "offline": [offline.params.k1, offline.params.k2],
            "offline_sd": [offline.stddev["k1"], offline.stddev["k2"]], "mean": on.mean.tolist(),
            "mean_sd": on.mean_sd.tolist(), "final": on.final.tolist(), "final_sd": on.final_sd.tolist(),
@@ -57,7 +57,7 @@ def _row(case: str, device: Params, offline: fit.Fit, logs: list[Log], traces, m
     off, off_sd = np.array(row["offline"]), np.array(row["offline_sd"])
     row["z_mean"] = ((on.mean - off) / np.hypot(on.mean_sd, off_sd)).tolist()
     row["z_final"] = ((on.final - off) / np.hypot(on.final_sd, off_sd)).tolist()
-    row.update(_truth(logs[0], traces, device, model, on, int(round(options.settle / logs[0].dt))))
+    row.update(_truth(kfs, device, model, on, int(round(options.settle / logs[0].dt))))
     return row
 
 
@@ -74,8 +74,7 @@ def one(case: str, index: int, seed: int = 2026, nominal_name: str = "paper") ->
     off = fit.fit([log], nominal)
     if case == "closed-loop":
         cl, kf = online.closed_loop(device, nominal)
-        xf = online.replay(cl, nominal, opts)[1]
-        return [_row(case, device, off, [cl], [(kf, xf)], nominal, online.OnlineOptions(settle=1.0))]
+        return [_row(case, device, off, [cl], [kf], nominal, online.OnlineOptions(settle=1.0))]
     if case == "springs":
         return [_row(case, device, off, [log], [online.replay(log, nominal, opts)], nominal, opts)]
     return [_row(c, device, off, [log], [online.replay(log, m, opts)], m, opts)
@@ -117,7 +116,7 @@ def _one(args: tuple[str, int]) -> list[dict]:
     return one(*args)
 
 
-def run(devices: int = 40, closed_loop_devices: int = 10, jobs: int = 1, out: Path | None = None) -> dict:
+def run(devices: int = 100, closed_loop_devices: int = 20, jobs: int = 1, out: Path | None = None) -> dict:
     """The study: `devices` per plan case (springs; identified and preset share theirs) and
     `closed_loop_devices` closed-loop runs; with `out`, the JSON."""
     t0 = time.perf_counter()
@@ -203,12 +202,12 @@ def decomposition(devices: int = 3, seed: int = 2026, nominal_name: str = "paper
 
 
 def main(argv: list[str] | None = None) -> int:
-    """python -m vsa2gen.ident.agreement [DEVICES] [CLOSED_LOOP_DEVICES] [OUT.json] [JOBS]: the table on stdout."""
+    """python -m vsa2gen.ident.agreement [DEVICES] [CLOSED_LOOP_DEVICES] [OUT.json] [JOBS]: the tables on stdout."""
     import sys
 
     argv = sys.argv[1:] if argv is None else argv
-    n = int(argv[0]) if argv else 40
-    ncl = int(argv[1]) if len(argv) > 1 else 10
+    n = int(argv[0]) if argv else 100
+    ncl = int(argv[1]) if len(argv) > 1 else 20
     out = Path(argv[2]) if len(argv) > 2 else None
     jobs = int(argv[3]) if len(argv) > 3 else 1
     res = run(n, ncl, jobs, out)

@@ -62,12 +62,10 @@ def measured_state(log: Log) -> np.ndarray:
     return np.hstack([th, np.vstack([np.zeros((1, 3)), vel])])
 
 
-def replay(log: Log, model: Params, options: OnlineOptions = OnlineOptions(),
-           precision: str = "f64") -> tuple[np.ndarray, np.ndarray]:
-    """The runtime's spring factors kf and its low-passed model spring torques xf [torque] (each shape
-    (n, 2), after each step) on `log` with `model` as the law's parameters: the robust law's estimator
-    (C) reading the logged motion and torques. ValueError if the runtime leaves free-motion tracking
-    (the estimate would freeze)."""
+def replay(log: Log, model: Params, options: OnlineOptions = OnlineOptions(), precision: str = "f64") -> np.ndarray:
+    """The runtime's spring factors kf (shape (n, 2), after each step) on `log` with `model` as the law's
+    parameters: the robust law's estimator (C) reading the logged motion and torques. ValueError if the
+    runtime leaves free-motion tracking (the estimate would freeze)."""
     from ..runtime import RuntimeConfig, load_runtime
 
     rl = load_runtime(precision)
@@ -76,7 +74,6 @@ def replay(log: Log, model: Params, options: OnlineOptions = OnlineOptions(),
     tau = np.column_stack([log.tau1, log.tau2])
     rt = rl.runtime(cfg, X[0])
     kf = np.empty((X.shape[0], 2))
-    xf = np.empty((X.shape[0], 2))
     c = rt.c
     for k in range(X.shape[0]):
         rt.step(X[k])
@@ -85,8 +82,22 @@ def replay(log: Log, model: Params, options: OnlineOptions = OnlineOptions(),
                              f"{int(c.faults)}): the spring estimate stops there")
         rt.step_applied(tau[k])
         kf[k] = (c.kf[0], c.kf[1])
-        xf[k] = (c.kf_state[2], c.kf_state[3])
-    return kf, xf
+    return kf
+
+
+def filtered_spring_torque(log: Log, model: Params, options: OnlineOptions = OnlineOptions()) -> np.ndarray:
+    """xf (n, 2) [torque]: the model's spring torques 2 k_i f(phi_i) at the logged deflections, averaged over
+    each period and low-passed with t_spring as the estimate does: what a reading is normalised by."""
+    from scipy.signal import lfilter
+
+    from .spring import f_and_drho
+
+    a = math.exp(-log.dt / options.t_spring)
+    out = []
+    for th, k in ((log.theta1, model.k1), (log.theta2, model.k2)):
+        t2 = 2 * k * f_and_drho(th - log.q, model.r_over_l)[0]
+        out.append(lfilter([1 - a], [1, -a], np.r_[t2[0], 0.5 * (t2[1:] + t2[:-1])]))
+    return np.column_stack(out)
 
 
 @dataclass(frozen=True)
@@ -106,9 +117,9 @@ class Online:
     at_bound: bool
 
 
-def summarise(logs: list[Log], traces: list[tuple[np.ndarray, np.ndarray]], model: Params,
-              options: OnlineOptions = OnlineOptions(), spring_range: float = 0.2) -> Online:
-    """The online estimate from the (kf, xf) traces of `replay` on `logs`.
+def summarise(logs: list[Log], kfs: list[np.ndarray], model: Params, options: OnlineOptions = OnlineOptions(),
+              spring_range: float = 0.2) -> Online:
+    """The online estimate from the spring factors kf of `replay` on `logs` (one array per log).
 
     A reading kf_i(t) is the model's factor times its low-passed spring torque xf_i(t) against the
     measured one; its error is a low-passed torque error over xf_i(t). That torque error is about
@@ -123,8 +134,8 @@ def summarise(logs: list[Log], traces: list[tuple[np.ndarray, np.ndarray]], mode
     k = np.array([model.k1, model.k2])
     dt = logs[0].dt
     skip, per = int(round(options.settle / dt)), int(round(options.batch / dt))
-    kfs = [kf[skip:] for kf, _ in traces]
-    xfs = [xf[skip:] for _, xf in traces]
+    xfs = [filtered_spring_torque(lg, model, options)[skip:] for lg in logs]
+    kfs = [kf[skip:] for kf in kfs]
     if sum(s.shape[0] for s in kfs) < 2 * per:
         raise ValueError(f"online estimate: less than two batches of {options.batch:g} s after the first "
                          f"{options.settle:g} s of each log")
