@@ -253,7 +253,7 @@ def test_online_spring_estimate_agrees_with_the_offline_fit(devices) -> None:
         off_sd = np.array([res.stddev["k1"], res.stddev["k2"]])
         z_mean = (on.mean - off) / np.hypot(on.mean_sd, off_sd)
         z_final = (on.final - off) / np.hypot(on.final_sd, off_sd)
-        skip = int(round(opts.settle / log.dt))
+        skip = round(opts.settle / log.dt)
         z_true = (tr[skip:] * [model.k1, model.k2] - [dev.k1, dev.k2]) / on.reading_sd
         print(f"\nk {dev.k1:.2f}, {dev.k2:.2f}: offline {off.round(2)} +- {off_sd.round(3)}, online mean "
               f"{on.mean.round(2)} +- {on.mean_sd.round(3)}, last {on.final.round(2)} +- {on.final_sd.round(3)}; "

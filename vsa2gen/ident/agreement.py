@@ -57,7 +57,7 @@ def _row(case: str, device: Params, offline: fit.Fit, logs: list[Log], kfs: list
     off, off_sd = np.array(row["offline"]), np.array(row["offline_sd"])
     row["z_mean"] = ((on.mean - off) / np.hypot(on.mean_sd, off_sd)).tolist()
     row["z_final"] = ((on.final - off) / np.hypot(on.final_sd, off_sd)).tolist()
-    row.update(_truth(kfs, device, model, on, int(round(options.settle / logs[0].dt))))
+    row.update(_truth(kfs, device, model, on, round(options.settle / logs[0].dt)))
     return row
 
 
@@ -146,30 +146,32 @@ _LABELS = {"springs": "springs off the preset, model = preset",
 
 def markdown(res: dict) -> str:
     """The tables of docs/identify.md."""
-    lines = ["| case | devices x sides | max rel. diff (mean / last) | median sd: online mean / last reading / offline "
-             "| rms z (mean / last) | max abs z (mean / last) | within 3 sd (mean / last) | readings: rms z, within 3 sd "
-             "of the true spring |", "|---|---|---|---|---|---|---|---|"]
+    lines = [("| case | devices x sides | max rel. diff (mean / last) | median sd: online mean / last reading / offline "
+              "| rms z (mean / last) | max abs z (mean / last) | within 3 sd (mean / last) | readings: rms z, within 3 sd "
+              "of the true spring |"), "|---|---|---|---|---|---|---|---|"]
 
     def pct(v: float) -> str:
         return f"{100 * v:.2g} %"
 
-    for case, s in res["summary"].items():
+    def both(case: str, a: str, b: str) -> str:
         # The closed-loop run is not stationary (motion, then rest): its mean has no batch-means error.
-        def both(a: str, b: str) -> str:
-            return f"- / {b}" if case == "closed-loop" else f"{a} / {b}"
+        return f"- / {b}" if case == "closed-loop" else f"{a} / {b}"
+
+    for case, s in res["summary"].items():
 
         lines.append(" | ".join([
-            f"| {_LABELS[case]}", f"{s['devices']} x 2", both(pct(s["max_rel_mean"]), pct(s["max_rel_final"])),
-            both(pct(s["median_mean_sd_rel"]), pct(s["median_final_sd_rel"])) + f" / {pct(s['median_offline_sd_rel'])}",
-            both(f"{s['rms_z_mean']:.2f}", f"{s['rms_z_final']:.2f}"),
-            both(f"{s['max_abs_z_mean']:.3g}", f"{s['max_abs_z_final']:.3g}"),
-            both(f"{100 * s['within_3_mean']:.0f} %", f"{100 * s['within_3_final']:.0f} %"),
+            f"| {_LABELS[case]}", f"{s['devices']} x 2", both(case, pct(s["max_rel_mean"]), pct(s["max_rel_final"])),
+            both(case, pct(s["median_mean_sd_rel"]), pct(s["median_final_sd_rel"]))
+            + f" / {pct(s['median_offline_sd_rel'])}",
+            both(case, f"{s['rms_z_mean']:.2f}", f"{s['rms_z_final']:.2f}"),
+            both(case, f"{s['max_abs_z_mean']:.3g}", f"{s['max_abs_z_final']:.3g}"),
+            both(case, f"{100 * s['within_3_mean']:.0f} %", f"{100 * s['within_3_final']:.0f} %"),
             f"{s['reading_rms_z']:.2f}, {100 * s['reading_within_3sd']:.1f} % |"]))
     if res.get("decomposition"):
-        lines += ["", "Every parameter off, model = preset: the online mean's error against the true springs (side 1 / "
-                  "side 2) with the model's r_over_l, B, D replaced by the device's:", "",
-                  "| device | r_over_l, B off by; D | model = preset | + true r_over_l | + true B | + true D | "
-                  "+ true r_over_l, B, D |", "|---|---|---|---|---|---|---|"]
+        lines += ["", ("Every parameter off, model = preset: the online mean's error against the true springs (side 1 / "
+                       "side 2) with the model's r_over_l, B, D replaced by the device's:"), "",
+                  ("| device | r_over_l, B off by; D | model = preset | + true r_over_l | + true B | + true D | "
+                   "+ true r_over_l, B, D |"), "|---|---|---|---|---|---|---|"]
         for d in res["decomposition"]:
             cells = " | ".join(f"{100 * e[0]:+.3g} % / {100 * e[1]:+.3g} %{' (at bound)' if b else ''}"
                                for e, b in zip(d["rel_error"], d["at_bound"]))

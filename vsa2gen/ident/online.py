@@ -133,7 +133,7 @@ def summarise(logs: list[Log], kfs: list[np.ndarray], model: Params, options: On
 
     k = np.array([model.k1, model.k2])
     dt = logs[0].dt
-    skip, per = int(round(options.settle / dt)), int(round(options.batch / dt))
+    skip, per = round(options.settle / dt), round(options.batch / dt)
     xfs = [filtered_spring_torque(lg, model, options)[skip:] for lg in logs]
     kfs = [kf[skip:] for kf in kfs]
     if sum(s.shape[0] for s in kfs) < 2 * per:
@@ -196,7 +196,7 @@ def closed_loop(device: Params, model: Params, t_end: float = 5.0, rate_hz: floa
     from .excite import quantise
 
     cfg = DESIGN.config(model, rate_hz, law="robust", reaction_enabled=False)
-    dt, n = cfg.dt, int(round(t_end * rate_hz)) + 1
+    dt, n = cfg.dt, round(t_end * rate_hz) + 1
     qd0, sd0 = compiled.load("f64").reference(cfg.ref, 0.0)
     x0 = matched_state(device, qd0, sd0)
     integ = Integrator(Plant(device), x0, substeps(dt, DESIGN.h_max))
