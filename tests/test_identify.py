@@ -264,6 +264,12 @@ def test_online_spring_estimate_agrees_with_the_offline_fit(devices) -> None:
         # With the fit as the runtime's model the estimate stays at the fitted springs: kf = 1 within its stddev.
         on_id = online.summarise([log], [online.replay(log, res.params, opts)], res.params, opts)
         assert np.all(np.abs(on_id.mean - off) <= 3 * np.hypot(on_id.mean_sd, off_sd))
+    # online.compare does both on the log (its own fit: the same as the fixture's) and says they agree.
+    dev, log, res = devices[0]
+    both = online.compare([log], PAPER, dev.replace(k1=PAPER.k1, k2=PAPER.k2))
+    assert both["agree"] and both["fit"].params == res.params
+    assert all(abs(both["sides"][n]["z_mean"]) <= 3 and both["sides"][n]["offline"] == getattr(res.params, n)
+               for n in ("k1", "k2"))
 
 
 def test_online_replay_is_the_runtimes_estimate_in_its_loop() -> None:
