@@ -377,3 +377,34 @@ def test_commanded_campaign_counts_false_alarms_and_faults_apart(tmp_path) -> No
     assert one["passed"] and one["metrics"]["max_abs_r_filtered"] <= one["metrics"]["rule_bound"]
     assert one["metrics"]["max_abs_r_filtered"] == pytest.approx(
         res["samples"]["severity"][2] * res["setup"]["r_coll"], rel=1e-12)
+
+
+def test_commanded_campaign_on_fixed_plants_and_in_pieces(tmp_path, capsys) -> None:
+    """`--plant nominal` (the controller's model, the runtime's default detection: r_coll 5 N mm, no
+    filter) and `--plant perturbed` (the Figs. 15-17 perturbation, 50 Hz / 50 N mm); `--start S` runs
+    draws S .. N-1 only, each the same draw as in the whole campaign (it depends on (seed, index)):
+    its record equals the `--index` rerun's, and the same index sees the same limits and commands
+    on every plant."""
+    from vsa2gen.campaign import commanded
+    from vsa2gen.runtime import RuntimeConfig
+    assert cli.main(["campaign", "--scenario", "commanded", "--plant", "perturbed", "--law", "robust", "--draws", "4",
+                     "--start", "2", "--out", str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "campaign-commanded-perturbed-robust-2-3.json").read_text())
+    assert res["plant"] == "perturbed" and res["draws"] == 2 and res["samples"]["index"] == [2, 3]
+    assert (res["setup"]["r_coll"], res["setup"]["r_filter_hz"]) == (50.0, 50.0) and res["influence"] == []
+    assert res["false_alarms"] == 0 and res["faults"] == 0
+    assert "--plant perturbed" in res["rerun"]
+    assert cli.main(["campaign", "--scenario", "commanded", "--plant", "perturbed", "--law", "robust", "--index", "3",
+                     "--out", str(tmp_path)]) == 0
+    one = json.loads((tmp_path / "campaign-commanded-perturbed-robust-draw-3.json").read_text())
+    assert one["metrics"]["max_abs_r_filtered"] == res["samples"]["severity"][1] * 50.0
+    assert one["parameters"]["factors"]["k1"] == 1.05 and one["parameters"]["model_inertia_factor"] == 1.3
+    nom = commanded.evaluate(evaluate.Spec(scenario="commanded", plant="nominal"), 3)
+    default = RuntimeConfig()
+    assert nom["passed"] and nom["parameters"]["limits"] == one["parameters"]["limits"]
+    # The exact model: the residual stays at rounding and model-free noise, far below r_coll = 5 N mm.
+    assert nom["metrics"]["max_abs_r_filtered"] < 1e-2 * default.r_coll
+    with pytest.raises(ValueError, match="plant 'nominal' is invalid"):
+        evaluate.Spec(scenario="perturbed", plant="nominal")
+    assert cli.main(["campaign", "--scenario", "commanded", "--law", "robust", "--draws", "4", "--start", "4"]) != 0
+    assert "start 4 is invalid: must be in [0, 3] for --draws 4" in capsys.readouterr().err

@@ -40,6 +40,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scenario", default="perturbed", choices=["perturbed", "commanded"],
                    help="the draws' setup: perturbed (default) or commanded (commanded motion at random limits inside "
                         "the detection rule, no obstacle: false alarms and faults counted separately)")
+    p.add_argument("--plant", default="draws", choices=["draws", "nominal", "perturbed"],
+                   help="the commanded scenario's plant: draws (default: random plants around the preset, the "
+                        "perturbed scenario's detection), nominal (the controller's model, the default detection) or "
+                        "perturbed (the Figs. 15-17 perturbation, the perturbed scenario's detection)")
+    p.add_argument("--start", type=int, default=0, metavar="S", help="run draws S .. N-1 of --draws N only (a piece "
+                   "of a campaign; default 0); the JSON and plot names end in -S-(N-1)")
     p.add_argument("--out", type=Path, default=Path("results"), metavar="DIR", help="output folder (default: results)")
     p.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
                    help="the nominal device (the controller's model, which the draws scale) from a parameter file "
@@ -81,22 +87,33 @@ def run(args: argparse.Namespace) -> int:
 
     nominal = {} if args.params is None else {"nominal": load(args.params), "nominal_name": str(args.params)}
     spec = evaluate.Spec(law=args.law, rate_hz=args.rate if args.rate is not None else evaluate.DESIGN.rate_hz,
-                         precision=args.precision, seed=args.seed, scenario=args.scenario, **nominal)
+                         precision=args.precision, seed=args.seed, scenario=args.scenario, plant=args.plant,
+                         **nominal)
     if args.index is not None:
         if args.draws is not None and not 0 <= args.index < args.draws:
             raise ValueError(f"index {args.index} is invalid: must be in [0, {args.draws - 1}] for --draws {args.draws}")
         return _one(spec, args.index, args.out)
     if args.draws is None:
         raise ValueError("--draws N is required (or --index I to rerun one draw)")
-    return _campaign(spec, args.draws, args.scheduler, args.out)
+    if isinstance(args.start, bool) or not 0 <= args.start < args.draws:
+        raise ValueError(f"start {args.start} is invalid: must be in [0, {args.draws - 1}] for --draws {args.draws}")
+    return _campaign(spec, args.draws, args.scheduler, args.out, args.start)
 
 
-def _campaign(spec: Spec, draws: int, scheduler: str | None, out: Path) -> int:
+def stem(spec: Spec) -> str:
+    """The name of a campaign's files: campaign-LAW, campaign-commanded-LAW (random plants) or
+    campaign-commanded-PLANT-LAW (a fixed plant)."""
+    if spec.scenario != "commanded":
+        return f"campaign-{spec.law}"
+    return f"campaign-commanded-{spec.law}" if spec.plant == "draws" else f"campaign-commanded-{spec.plant}-{spec.law}"
+
+
+def _campaign(spec: Spec, draws: int, scheduler: str | None, out: Path, start: int = 0) -> int:
     from . import execute, plot, report, summary
 
     bar = Bar(f"campaign {spec.law}")
     try:
-        outcome = execute.run(spec, draws, scheduler, progress=bar)
+        outcome = execute.run(spec, draws, scheduler, progress=bar, start=start)
     except (execute.Cancelled, KeyboardInterrupt) as e:
         bar.close()
         print(f"vsa2gen campaign: {e if isinstance(e, execute.Cancelled) else 'cancelled'}; nothing written",
@@ -110,11 +127,11 @@ def _campaign(spec: Spec, draws: int, scheduler: str | None, out: Path) -> int:
     else:
         res = summary.summarise(spec, outcome)
     out.mkdir(parents=True, exist_ok=True)
-    stem = f"campaign-commanded-{spec.law}" if commanded else f"campaign-{spec.law}"
-    path = out / f"{stem}.json"
+    name = stem(spec) + (f"-{start}-{draws - 1}" if start else "")
+    path = out / f"{name}.json"
     path.write_text(json.dumps(res, indent=1) + "\n")
-    png = plot.figure(out / f"{stem}.png", res)
-    rep = None if commanded else report.update(out)
+    png = plot.figure(out / f"{name}.png", res)
+    rep = None if commanded or start else report.update(out)
     extra = f", {res['false_alarms']} false alarms, {res['faults']} faults" if commanded else ""
     print(f"vsa2gen campaign: {spec.scenario}, law {spec.law}, {res['draws']} draws, pass fraction "
           f"{res['pass_fraction']:.4f} ({len(res['failures'])} failures{extra}), {res['wall_s']:.1f} s on "
@@ -129,10 +146,10 @@ def _one(spec: Spec, index: int, out: Path) -> int:
         from . import commanded
         rec = commanded.evaluate(spec, index)
         out.mkdir(parents=True, exist_ok=True)
-        path = out / f"campaign-commanded-{spec.law}-draw-{index}.json"
+        path = out / f"{stem(spec)}-draw-{index}.json"
         path.write_text(json.dumps({"seed": spec.seed, **rec}, indent=1, default=float) + "\n")
         verdict = "passes" if rec["passed"] else f"fails: {rec['reason']}"
-        print(f"vsa2gen campaign: commanded, law {spec.law}, seed {spec.seed}, draw {index} {verdict}: {path}")
+        print(f"vsa2gen campaign: commanded, plant {spec.plant}, law {spec.law}, seed {spec.seed}, draw {index} {verdict}: {path}")
         return 0
     res, json_path, png = draw_report.write(spec, index, out)
     verdict = "passes" if res["metrics"]["passed"] else f"fails: {res['metrics']['reason']}"

@@ -1,7 +1,10 @@
-"""The `commanded` campaign (`vsa2gen campaign --scenario commanded`): commanded motion over random
-plants around the preset, random limits inside the detection design rule (vsa2gen/command_limits.py)
-and random command sequences from a 100 Hz host, no obstacle, the controller keeping the nominal
-model, with the perturbed scenario's detection settings (r low-passed at 50 Hz against 50 N mm).
+"""The `commanded` campaign (`vsa2gen campaign --scenario commanded`): commanded motion with random
+limits inside the detection design rule (vsa2gen/command_limits.py) and random command sequences from
+a 100 Hz host, no obstacle. The plant (`--plant`, PLANTS): `draws`, random plants around the preset,
+the controller keeping the nominal model, with the perturbed scenario's detection settings (r
+low-passed at 50 Hz against 50 N mm); `nominal`, the plant is the controller's model, the runtime's
+default detection settings; `perturbed`, the Figs. 15-17 perturbation (the model's inertias 30 % above
+the plant's, the plant's springs +5 % / -5 %) with the perturbed scenario's detection settings.
 
 A draw passes with no fault and no detection (there is no contact: any detection is a false alarm)
 and the reference within its limits. The campaign JSON counts false alarms and faults separately.
@@ -19,9 +22,11 @@ from .. import __version__, command_limits
 from ..runtime import RuntimeConfig
 from ..sim.loop import Command, Trace, matched_state, simulate
 from ..sim.scenarios._common import jsonable, params_json
-from ..sim.scenarios.perturbed import PERTURB_R_COLL, PERTURB_R_FILTER_HZ
+from ..sim.plant import Plant
+from ..sim.scenarios.perturbed import PERTURB_INERTIA, PERTURB_K_SCALE, PERTURB_R_COLL, PERTURB_R_FILTER_HZ
 from ..params import Params
 from .draws import FACTOR_NAMES, NOMINAL, draw, factors_json, rng
+from .evaluate import PLANTS  # --plant (module docstring); "draws" is the default
 from .execute import Outcome, batch_size
 from .summary import SEEDING, influence
 
@@ -81,25 +86,55 @@ def commands(g: np.random.Generator, dt: float, v_max: float) -> list[Command]:
     return sorted(out, key=lambda c: c.k)
 
 
-def simulate_draw(law: str, rate_hz: float, precision: str, seed: int, index: int, nominal: Params = NOMINAL
-                  ) -> tuple[dict, dict, Trace, RuntimeConfig]:
-    """Run draw `index` around the device `nominal` (the controller's model): (parameters, limits,
-    trace, runtime config)."""
-    d = draw(seed, index)
+def plant_setup(kind: str, nominal: Params, index: int, seed: int) -> tuple[Plant, Params, dict, dict]:
+    """The plant of a draw for `--plant kind` (PLANTS) around the device `nominal`: (plant, the
+    controller's model, the runtime config's detection fields, the plant's values and factors for the
+    JSON: factors relative to `nominal`, in draws.FACTORS order)."""
+    if kind == "draws":
+        d = draw(seed, index)
+        return d.plant(None, nominal), nominal, detection(kind), d.parameters(nominal)  # type: ignore[arg-type]
+    k = PERTURB_K_SCALE if kind == "perturbed" else (1.0, 1.0)
+    model = nominal.replace(M=nominal.M * PERTURB_INERTIA, B=nominal.B * PERTURB_INERTIA) if kind == "perturbed" \
+        else nominal
+    factors = {name: 1.0 for name in FACTOR_NAMES}
+    factors.update(k1=k[0], k2=k[1])
+    values = {"k1": nominal.k1 * k[0], "k2": nominal.k2 * k[1], "B": nominal.B, "M": nominal.M, "Dq": nominal.Dq,
+              "D": nominal.D, "mgd": nominal.mgd, "factors": factors,
+              "model_inertia_factor": PERTURB_INERTIA if kind == "perturbed" else 1.0}
+    return Plant(nominal, k_scale=k), model, detection(kind), values
+
+
+def detection(kind: str) -> dict[str, float]:
+    """The detection fields of the runtime config for `--plant kind`: the perturbed scenario's, or
+    (nominal plant) the runtime's defaults."""
+    if kind == "nominal":
+        d = RuntimeConfig()
+        return {"r_filter_hz": d.r_filter_hz, "r_coll": d.r_coll}
+    return {"r_filter_hz": PERTURB_R_FILTER_HZ, "r_coll": PERTURB_R_COLL}
+
+
+def simulate_draw(law: str, rate_hz: float, precision: str, seed: int, index: int, nominal: Params = NOMINAL,
+                  plant_kind: str = "draws") -> tuple[dict, dict, Trace, RuntimeConfig, Params]:
+    """Run draw `index` around the device `nominal` with the plant of `plant_kind` (PLANTS): (parameters,
+    limits, trace, runtime config). The limits and commands depend on (seed, index) only, so the three
+    plants of one index see the same command sequence. The last item: the device the limits' rule is
+    applied to (`nominal`: with the Figs. 15-17 perturbation the model's 30 % inertia error is the rule's)."""
+    if plant_kind not in PLANTS:
+        raise ValueError(f"plant {plant_kind!r} is invalid: must be one of {', '.join(PLANTS)}")
     g = rng(seed, index)
     g.uniform(size=len(FACTOR_NAMES))  # the plant's numbers (draws.draw) come first
-    lim = limits(g, nominal=nominal)
+    plant, model, detection, values = plant_setup(plant_kind, nominal, index, seed)
+    lim = limits(g, nominal=nominal)  # the rule's inertia error is relative to the device (the plant)
     dt = 1.0 / rate_hz
-    cfg = RuntimeConfig(params=nominal, law=law, dt=dt, reference="command", reaction_enabled=False,
-                        r_filter_hz=PERTURB_R_FILTER_HZ, r_coll=PERTURB_R_COLL, t_watchdog=0.1, **lim)
-    plant = d.plant(None, nominal)  # type: ignore[arg-type]
+    cfg = RuntimeConfig(params=model, law=law, dt=dt, reference="command", reaction_enabled=False,
+                        t_watchdog=0.1, **detection, **lim)
     x0 = matched_state(plant.params, np.zeros(5), np.array([3000.0, 0.0, 0.0]), plant.k_scale)
     tr = simulate(plant, cfg, precision, T_END, x0, commands=commands(g, dt, lim["v_max"]))
-    return d.parameters(nominal), lim, tr, cfg
+    return values, lim, tr, cfg, nominal
 
 
-def record(index: int, parameters: dict, lim: dict, tr: Trace, cfg: RuntimeConfig) -> dict:
-    """The campaign's record of one draw."""
+def record(index: int, parameters: dict, lim: dict, tr: Trace, cfg: RuntimeConfig, rule: Params) -> dict:
+    """The campaign's record of one draw; `rule`: the device of the limits' rule (simulate_draw)."""
     track = tr.mode == 0
     lv = np.array([lim["v_max"], lim["a_max"], lim["j_max"], lim["s_max"]])
     ratio = float((np.abs(tr.qd_all[track, 1:]).max(0) / lv).max()) if track.any() else 0.0
@@ -118,14 +153,15 @@ def record(index: int, parameters: dict, lim: dict, tr: Trace, cfg: RuntimeConfi
             "parameters": {**parameters, "limits": lim},
             "metrics": {"max_abs_r_filtered": r_max, "t_detect_s": tr.t_detect, "fault_rc": tr.fault_rc,
                         "max_limit_ratio": ratio, "rule_bound": command_limits.residual_bound(
-                            cfg.params, lim["a_max"], lim["j_max"], v_max=lim["v_max"],
+                            rule, lim["a_max"], lim["j_max"], v_max=lim["v_max"],
                             friction_uncertainty=FRICTION_UNCERTAINTY, gravity_uncertainty=GRAVITY_UNCERTAINTY), "refused": len(tr.refused)}}
 
 
 def evaluate(spec: Spec, index: int) -> dict:
     """Draw `index` of a commanded campaign `spec` (evaluate.Spec), run and judged."""
-    params, lim, tr, cfg = simulate_draw(spec.law, spec.rate_hz, spec.precision, spec.seed, index, spec.nominal)
-    return record(index, params, lim, tr, cfg)
+    params, lim, tr, cfg, rule = simulate_draw(spec.law, spec.rate_hz, spec.precision, spec.seed, index,
+                                               spec.nominal, spec.plant)
+    return record(index, params, lim, tr, cfg, rule)
 
 
 def summarise(spec: Spec, outcome: Outcome) -> dict:
@@ -148,14 +184,19 @@ def summarise(spec: Spec, outcome: Outcome) -> dict:
                      "no_false_alarm": "no detection (there is no obstacle)",
                      "limits_held": "every derivative of q_d within its limit (1e-9 relative) in free motion"},
         "factors": factors_json(), "nominal": params_json(spec.nominal_name, spec.nominal),
-        "controller_model": "nominal (the --params device or the preset, whatever the plant draw)",
-        "setup": {"scenario": "commanded", "t_end_s": T_END, "host_hz": HOST_HZ, "jitter_s": 2e-3, "drop": 0.05,
-                  "r_filter_hz": PERTURB_R_FILTER_HZ, "r_coll": PERTURB_R_COLL, "t_watchdog_s": 0.1,
+        "plant": spec.plant,
+        "controller_model": ("the Figs. 15-17 model: the inertias of the --params device or the preset x "
+                             f"{PERTURB_INERTIA}" if spec.plant == "perturbed" else
+                             "nominal (the --params device or the preset, whatever the plant draw)"),
+        "setup": {"scenario": "commanded", "plant": spec.plant, "t_end_s": T_END, "host_hz": HOST_HZ, "jitter_s": 2e-3,
+                  "drop": 0.05, **detection(spec.plant), "t_watchdog_s": 0.1,
                   "limits": "inside the rule of vsa2gen/command_limits.py (campaign.commanded.limits)"},
         "seeding": SEEDING + "; then the limits and the commands from the same generator",
-        "rerun": f"vsa2gen campaign --scenario commanded --law {spec.law} --seed {spec.seed} --rate {spec.rate_hz:g} "
+        "rerun": f"vsa2gen campaign --scenario commanded --plant {spec.plant} --law {spec.law} --seed {spec.seed} "
+                 f"--rate {spec.rate_hz:g} "
                  f"--precision {spec.precision} --index I",
-        "influence": influence(recs, spec.nominal),
+        # A fixed plant (nominal, perturbed) has no factor to rank.
+        "influence": influence(recs, spec.nominal) if spec.plant == "draws" else [],
         "samples": {"index": [r["index"] for r in recs], "passed": [r["passed"] for r in recs],
                     "severity": [r["severity"] for r in recs],
                     **{name: [r["parameters"]["factors"][name] for r in recs] for name in FACTOR_NAMES}},

@@ -25,6 +25,7 @@ from .draws import NOMINAL, NOMINAL_PRESET, Draw, draw
 
 LAWS = tuple(runtime.LAWS)  # "paper", "robust" (RuntimeConfig.law)
 SCENARIOS = ("perturbed", "commanded")  # the draw's setup (campaign.commanded for the second)
+PLANTS = ("draws", "nominal", "perturbed")  # the commanded scenario's plants (campaign.commanded)
 R_TOL = 0.05  # |r - tau_K| <= R_TOL |tau_K| at 5 s
 CRITERIA = ("no_fault", "in_contact_at_5s", "at_rest_at_5s", "r_within_5pct_of_tau_K")
 # The metrics of a draw kept in the campaign JSON (all of perturbed_metrics is in the --index JSON).
@@ -37,7 +38,8 @@ KEPT_METRICS = ("fault_rc", "faults", "t_fault_s", "stopped", "in_contact_at_end
 class Spec:
     """What a campaign runs: the control law, the control rate [Hz], the controller's precision, the seed,
     the nominal device (the controller's model; the draws scale it), named by nominal_name (a preset or a
-    parameter file), and the scenario of its draws ("perturbed", or "commanded": campaign.commanded)."""
+    parameter file), the scenario of its draws ("perturbed", or "commanded": campaign.commanded) and, for
+    the commanded scenario, its plant (campaign.commanded.PLANTS: "draws", "nominal", "perturbed")."""
 
     law: str = "robust"
     rate_hz: float = DESIGN.rate_hz
@@ -46,12 +48,16 @@ class Spec:
     nominal: Params = NOMINAL
     nominal_name: str = NOMINAL_PRESET
     scenario: str = "perturbed"
+    plant: str = "draws"
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
             raise ValueError(f"law {self.law!r} is invalid: must be one of {', '.join(LAWS)}")
         if self.scenario not in SCENARIOS:
             raise ValueError(f"scenario {self.scenario!r} is invalid: must be one of {', '.join(SCENARIOS)}")
+        if self.plant not in PLANTS or (self.plant != "draws" and self.scenario != "commanded"):
+            raise ValueError(f"plant {self.plant!r} is invalid: must be one of {', '.join(PLANTS)} with the commanded "
+                             "scenario, draws with the perturbed one")
         draw(self.seed, 0)  # ValueError naming a bad seed
         self.options()  # rate and precision checks (Options names the bad one)
 

@@ -56,9 +56,9 @@ def batch_size(draws: int) -> int:
     return max(1, min(MAX_BATCH, draws // 40))
 
 
-def batches(draws: int, size: int) -> Iterator[tuple[int, ...]]:
-    """Contiguous index ranges covering 0 .. draws-1, `size` draws each (the last one shorter)."""
-    for start in range(0, draws, size):
+def batches(draws: int, size: int, first: int = 0) -> Iterator[tuple[int, ...]]:
+    """Contiguous index ranges covering first .. draws-1, `size` draws each (the last one shorter)."""
+    for start in range(first, draws, size):
         yield tuple(range(start, min(draws, start + size)))
 
 
@@ -120,13 +120,16 @@ def _client(scheduler: str | None, timeout_s: float) -> tuple[Any, Any]:
 
 
 def run(spec: Spec, draws: int, scheduler: str | None = None, progress: Progress | None = None,
-        timeout_s: float = 30.0) -> Outcome:
-    """Evaluate draws 0 .. draws-1 of `spec` on Dask (module docstring); records sorted by index.
+        timeout_s: float = 30.0, start: int = 0) -> Outcome:
+    """Evaluate draws start .. draws-1 of `spec` on Dask (module docstring); records sorted by index.
+    A campaign in pieces (start > 0) has the draws of the whole: a draw depends on (seed, index) only.
 
     timeout_s: how long to wait for an external scheduler and its first worker. ValueError for a
-    bad `draws` or an unreachable scheduler; Cancelled on Ctrl-C (the tasks are cancelled first)."""
+    bad `draws` or `start` or an unreachable scheduler; Cancelled on Ctrl-C (the tasks are cancelled first)."""
     if isinstance(draws, bool) or not isinstance(draws, int) or draws < 1:
         raise ValueError(f"draws {draws!r} is invalid: must be an integer >= 1")
+    if isinstance(start, bool) or not isinstance(start, int) or not 0 <= start < draws:
+        raise ValueError(f"start {start!r} is invalid: must be an integer in [0, {draws - 1}]")
     from distributed import as_completed
 
     t0 = time.perf_counter()
@@ -134,23 +137,24 @@ def run(spec: Spec, draws: int, scheduler: str | None = None, progress: Progress
     records: list[dict] = []
     passed = 0
     futures = []
+    total = draws - start
     try:
         workers = len(client.scheduler_info()["workers"])
         tag = uuid.uuid4().hex[:8]  # tasks of concurrent campaigns on one scheduler never share a key
         try:
             futures = [client.submit(evaluate_batch, spec, idx, key=f"vsa2gen-campaign-{spec.law}-{idx[0]}-{idx[-1]}-{tag}",
                                      retries=RETRIES, pure=False)
-                       for idx in batches(draws, batch_size(draws))]
+                       for idx in batches(draws, batch_size(draws - start), start)]
             if progress is not None:
-                progress(0, draws, 0)
+                progress(0, total, 0)
             for _, batch in as_completed(futures, with_results=True):
                 records.extend(batch)
                 passed += sum(r["passed"] for r in batch)
                 if progress is not None:
-                    progress(len(records), draws, passed)
+                    progress(len(records), total, passed)
         except KeyboardInterrupt:
             client.cancel(futures, force=True)
-            raise Cancelled(len(records), draws) from None
+            raise Cancelled(len(records), total) from None
     finally:
         client.close()
         if cluster is not None:

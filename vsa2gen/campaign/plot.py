@@ -19,7 +19,9 @@ def figure(path: Path, res: dict) -> Path:
     ok = np.array(s["passed"], bool)
     ranked = [d["factor"] for d in res["influence"]]
     fac = res["factors"]
-    fig, axes = plt.subplots(2, 3, figsize=(15, 8))
+    # A fixed plant (the commanded campaign's nominal or perturbed one) has no factors to show: the
+    # criteria and the severity of the draws instead.
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8)) if ranked else plt.subplots(1, 2, figsize=(11, 4), squeeze=False)
     ax = axes[0, 0]
     names = ["all (pass)", *res["criterion_fractions"]]
     vals = [res["pass_fraction"], *res["criterion_fractions"].values()]
@@ -30,6 +32,14 @@ def figure(path: Path, res: dict) -> Path:
     ax.axvline(0.99, color="0.4", ls=":", lw=1)
     ax.set_title(f"fraction of {res['draws']} draws meeting each criterion", fontsize=9)
     ax.tick_params(labelsize=7)
+    if not ranked:
+        ax = axes[0, 1]
+        sev = np.array(s["severity"])
+        ax.hist([sev[ok], sev[~ok]], bins=20, stacked=True, color=[PASS, FAIL], label=["pass", "fail"])
+        ax.set_xlabel("severity (max |r_filtered| / r_coll; 10 for a fault)", fontsize=8)
+        ax.set_title("draws per severity", fontsize=9)
+        ax.legend(fontsize=7)
+        return _save(fig, path, res, f"{res['draws']} draws on the {res.get('plant', 'fixed')} plant")
     a, b = ranked[0], ranked[1]
     ax = axes[0, 1]
     x, y = np.array(s[a]), np.array(s[b])
@@ -48,12 +58,15 @@ def figure(path: Path, res: dict) -> Path:
                      fontsize=9)
         ax.set_xlabel(f"{name} factor ({fac[name]['meaning']})"[:80], fontsize=8)
         ax.legend(fontsize=7)
-    for ax in axes.ravel():
+    return _save(fig, path, res, f"{res['draws']} random plants around the {res['nominal']['preset']} preset")
+
+
+def _save(fig: plt.Figure, path: Path, res: dict, what: str) -> Path:
+    for ax in fig.axes:
         ax.tick_params(labelsize=7)
         ax.grid(True, alpha=0.3)
-    fig.suptitle(f"campaign: law {res['law']}, {res['draws']} random plants around the {res['nominal']['preset']} "
-                 f"preset, seed {res['seed']}, {res['rate_hz']:g} Hz, {res['precision']}: pass fraction "
-                 f"{res['pass_fraction']:.3f}", fontsize=10)
+    fig.suptitle(f"campaign: law {res['law']}, {what}, seed {res['seed']}, {res['rate_hz']:g} Hz, {res['precision']}: "
+                 f"pass fraction {res['pass_fraction']:.3f}", fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
