@@ -376,8 +376,19 @@ static vsa2_real pl_steps_real(uint64_t k)
     return (vsa2_real)(uint32_t)(k >> 32) * VSA2_R(4294967296.0) + (vsa2_real)(uint32_t)k;
 }
 
+/* The step's evaluation inlines into pl_step (which vsa2_step calls): the calls of the two
+ * evaluations cost some 25 M4F instructions per step, a third of a step at rest. Planning calls
+ * the out-of-line copies below. */
+#if defined(__GNUC__)
+#define PL_INLINE inline __attribute__((always_inline))
+#define PL_NOINLINE __attribute__((noinline))
+#else
+#define PL_INLINE inline
+#define PL_NOINLINE
+#endif
+
 /* The position reference at step k, segment index advanced in *idx. x = q_d .. d4q_d. */
-static void pl_eval_q(const vsa2_plan *p, int *idx, uint64_t k, vsa2_real x[5])
+static PL_INLINE void pl_eval_q_in(const vsa2_plan *p, int *idx, uint64_t k, vsa2_real x[5])
 {
     const vsa2_plan_limits *L = &p->lim;
     const uint64_t kk = k - p->k0;
@@ -399,7 +410,7 @@ static void pl_eval_q(const vsa2_plan *p, int *idx, uint64_t k, vsa2_real x[5])
 }
 
 /* The stiffness reference at step k: sd = sigma_d, dsigma_d, ddsigma_d. */
-static void pl_eval_s(const vsa2_plan *p, int *idx, uint64_t k, vsa2_real sd[3])
+static PL_INLINE void pl_eval_s_in(const vsa2_plan *p, int *idx, uint64_t k, vsa2_real sd[3])
 {
     const uint64_t kk = k - p->ks0;
     const vsa2_real *s;
@@ -420,6 +431,16 @@ static void pl_eval_s(const vsa2_plan *p, int *idx, uint64_t k, vsa2_real sd[3])
     sd[2] = s[2];
     sd[1] = s[1] + tau * s[2];
     sd[0] = s[0] + tau * (s[1] + tau * (VSA2_R(0.5) * s[2]));
+}
+
+static PL_NOINLINE void pl_eval_q(const vsa2_plan *p, int *idx, uint64_t k, vsa2_real x[5])
+{
+    pl_eval_q_in(p, idx, k, x);
+}
+
+static PL_NOINLINE void pl_eval_s(const vsa2_plan *p, int *idx, uint64_t k, vsa2_real sd[3])
+{
+    pl_eval_s_in(p, idx, k, sd);
 }
 
 static int pl_list_finite(const pl_list *l)
@@ -529,9 +550,16 @@ static void pl_commit_s(vsa2_plan *p, uint64_t k, const pl_list *l, vsa2_real s0
  * needs no clamps (they cost 33 M4F instructions). The snap is exact (+-s_max or 0) and keeps it. */
 #define PL_MARGIN (VSA2_R(1.0) - VSA2_R(32.0) * PL_EPS)
 
+/* The acceleration is also capped at 4 sqrt(v_max j_max), which no plan reaches: a velocity change
+ * between admissible velocities is at most 2 v_max, and one through a peak ap from a state whose
+ * acceleration a0 is itself admissible needs ap^2 <= 2 v_max j_max + a0^2 / 2 (jerk ramps; the snap
+ * only slows them), below the cap once |a0| is. So the cap changes no plan, but bounds the root
+ * search's bracket: with a_max 1e30 next to j_max 3 the search for a peak of 1e-3 ran out of
+ * iterations (the fuzzer's find: a velocity jump of 13 rad/s in one step). */
 static void pl_lim_of(const vsa2_plan_limits *lim, pl_lim *L)
 {
-    L->A = lim->a_max * PL_MARGIN;
+    const vsa2_real cap = VSA2_R(4.0) * PL_SQRT(lim->v_max * lim->j_max);
+    L->A = (lim->a_max < cap ? lim->a_max : cap) * PL_MARGIN;
     L->J = lim->j_max * PL_MARGIN;
     L->S = lim->s_max;
 }
@@ -808,8 +836,8 @@ static void pl_step(vsa2_plan *p, uint64_t k, vsa2_real qd[5], vsa2_real sd[3])
         p->iterations = 0;
         pl_stop(p, k);
     }
-    pl_eval_q(p, &p->i, k, qd);
-    pl_eval_s(p, &p->is, k, sd);
+    pl_eval_q_in(p, &p->i, k, qd);
+    pl_eval_s_in(p, &p->is, k, sd);
 }
 
 int vsa2_plan_eval(vsa2_plan *p, uint64_t k, vsa2_real qd[5], vsa2_real sd[3])

@@ -2,7 +2,9 @@
 #
 #   make check-c     cppcheck + gcc -fanalyzer + -Werror builds (gcc, clang, arm-none-eabi-gcc,
 #                    both precisions) + sanitizer runs (C test cases, fuzz inputs)
-#   make fuzz        libFuzzer, FUZZ_TIME seconds per precision (default 20), corpus kept in build/fuzz
+#   make fuzz        libFuzzer, FUZZ_TIME seconds per target and precision (default 20), corpus kept in
+#                    build/fuzz; targets: fuzz/fuzz_api.c (every public function), fuzz/fuzz_command.c
+#                    (commands interleaved with steps)
 #
 # A missing tool stops the build naming its package; nothing here installs except the explicit
 # check-c-tools and fuzz-tools targets (mk/tools.inc).
@@ -18,7 +20,8 @@ FUZZ_RANDOM ?= 20000
 # Portable library sources (host + targets) and the Cortex-M-only support code.
 CHECK_LIB_SRC := $(sort $(wildcard generated/*.c)) $(filter-out $(FW_SUPPORT_SRC) $(FW_PART_SRC),$(sort $(wildcard c_runtime/*.c)))
 CHECK_ARM_SRC := $(FW_SUPPORT_SRC) firmware/replay.c firmware/main_cm.c
-CHECK_HOST_SRC := firmware/replay.c firmware/main_host.c fuzz/fuzz_api.c fuzz/standalone.c fuzz/c_tests.c
+CHECK_HOST_SRC := firmware/replay.c firmware/main_host.c fuzz/fuzz_api.c fuzz/fuzz_command.c fuzz/standalone.c \
+                  fuzz/c_tests.c
 CHECK_INC := -Igenerated -Ic_runtime -Ifirmware
 
 # cppcheck rules: every check of the warning, style, performance and portability groups, one
@@ -85,9 +88,9 @@ check-c-cppcheck: $(foreach p,f32 f64,$(CHECK_BUILD)/cppcheck-$(p).ok $(CHECK_BU
 check-c-analyzer: $(CHECK_STAMPS_analyzer) ## gcc -fanalyzer builds
 check-c-werror: $(CHECK_STAMPS_clang) $(CHECK_STAMPS_werror) ## -Werror builds with gcc and clang
 
-# AddressSanitizer + UndefinedBehaviorSanitizer (gcc): the C test cases, and the fuzz target on
-# FUZZ_RANDOM pseudo-random inputs, the committed seeds (fuzz/seeds: inputs that once failed) and
-# the libFuzzer corpus if one exists; both precisions.
+# AddressSanitizer + UndefinedBehaviorSanitizer (gcc): the C test cases, and the fuzz targets on
+# FUZZ_RANDOM pseudo-random inputs each, the committed seeds (fuzz/seeds, fuzz/seeds_command: inputs
+# that once failed) and the libFuzzer corpus if one exists; both precisions.
 define SAN_RULES
 $(CHECK_BUILD)/san-$(1)/lib.a: $$(CHECK_LIB_SRC) $$(CHECK_HDRS) | need-gcc
 	@mkdir -p $$(@D)
@@ -97,13 +100,17 @@ $(CHECK_BUILD)/san-$(1)/c_tests: fuzz/c_tests.c $(CHECK_BUILD)/san-$(1)/lib.a
 	gcc -std=c99 -Wall -Wextra -Werror $(SAN_FLAGS) $(call check_prec,$(1)) $(CHECK_INC) $$^ -lm -o $$@
 $(CHECK_BUILD)/san-$(1)/fuzz_api: fuzz/fuzz_api.c fuzz/standalone.c $(CHECK_BUILD)/san-$(1)/lib.a
 	gcc -std=c99 -Wall -Wextra -Werror $(SAN_FLAGS) $(call check_prec,$(1)) $(CHECK_INC) $$^ -lm -o $$@
+$(CHECK_BUILD)/san-$(1)/fuzz_command: fuzz/fuzz_command.c fuzz/standalone.c $(CHECK_BUILD)/san-$(1)/lib.a
+	gcc -std=c99 -Wall -Wextra -Werror $(SAN_FLAGS) $(call check_prec,$(1)) $(CHECK_INC) $$^ -lm -o $$@
 endef
 $(foreach p,f32 f64,$(eval $(call SAN_RULES,$(p))))
 
-check-c-sanitize: $(foreach p,f32 f64,$(CHECK_BUILD)/san-$(p)/c_tests $(CHECK_BUILD)/san-$(p)/fuzz_api) ## ASan + UBSan runs of the C tests and the API fuzz driver
+check-c-sanitize: $(foreach p,f32 f64,$(foreach b,c_tests fuzz_api fuzz_command,$(CHECK_BUILD)/san-$(p)/$(b))) ## ASan + UBSan runs of the C tests and both fuzz drivers
 	@for p in f32 f64; do \
 	  $(SAN_ENV) $(CHECK_BUILD)/san-$$p/c_tests || exit 1; \
 	  $(SAN_ENV) $(CHECK_BUILD)/san-$$p/fuzz_api -random $(FUZZ_RANDOM) || exit 1; \
+	  $(SAN_ENV) $(CHECK_BUILD)/san-$$p/fuzz_command -random $(FUZZ_RANDOM) || exit 1; \
+	  $(SAN_ENV) $(CHECK_BUILD)/san-$$p/fuzz_command fuzz/seeds_command/* || exit 1; \
 	  $(SAN_ENV) $(CHECK_BUILD)/san-$$p/fuzz_api fuzz/seeds/* || exit 1; \
 	  if [ -d $(FUZZ_BUILD)/corpus_$$p ] && [ -n "$$(ls -A $(FUZZ_BUILD)/corpus_$$p)" ]; then \
 	    $(SAN_ENV) $(CHECK_BUILD)/san-$$p/fuzz_api $(FUZZ_BUILD)/corpus_$$p/* || exit 1; fi; \
@@ -119,11 +126,22 @@ $(FUZZ_BUILD)/fuzz_%: fuzz/fuzz_api.c $(CHECK_LIB_SRC) $(wildcard generated/*.h 
 	clang -std=c99 -Wall -Wextra -Werror -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
 	  $(if $(findstring f32,$*),-DVSA2_SINGLE_PRECISION) $(CHECK_INC) fuzz/fuzz_api.c $(CHECK_LIB_SRC) -lm -o $@
 
-fuzz: $(FUZZ_BUILD)/fuzz_f32 $(FUZZ_BUILD)/fuzz_f64 ## libFuzzer over every public function, both precisions
-	@for p in f32 f64; do mkdir -p $(FUZZ_BUILD)/corpus_$$p; \
+# The commanded-motion target (the shorter stem wins over fuzz_%).
+$(FUZZ_BUILD)/fuzz_command_%: fuzz/fuzz_command.c $(CHECK_LIB_SRC) $(wildcard generated/*.h c_runtime/*.h) | need-fuzzer
+	@mkdir -p $(@D)
+	clang -std=c99 -Wall -Wextra -Werror -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
+	  $(if $(findstring f32,$*),-DVSA2_SINGLE_PRECISION) $(CHECK_INC) fuzz/fuzz_command.c $(CHECK_LIB_SRC) -lm -o $@
+
+fuzz: $(foreach p,f32 f64,$(FUZZ_BUILD)/fuzz_$(p) $(FUZZ_BUILD)/fuzz_command_$(p)) ## libFuzzer over every public function and over commands between steps, both precisions
+	@for p in f32 f64; do mkdir -p $(FUZZ_BUILD)/corpus_$$p $(FUZZ_BUILD)/corpus_command_$$p; \
 	  echo "fuzz $$p: $(FUZZ_TIME) s"; \
 	  $(SAN_ENV) $(FUZZ_BUILD)/fuzz_$$p -max_total_time=$(FUZZ_TIME) -print_final_stats=1 \
 	    -artifact_prefix=$(FUZZ_BUILD)/crash_$$p- $(FUZZ_BUILD)/corpus_$$p fuzz/seeds 2>$(FUZZ_BUILD)/fuzz_$$p.log \
 	    || { tail -40 $(FUZZ_BUILD)/fuzz_$$p.log; exit 1; }; \
 	  grep -E "^(Done|stat::number_of_executed_units|stat::new_units_added)" $(FUZZ_BUILD)/fuzz_$$p.log; \
+	  echo "fuzz_command $$p: $(FUZZ_TIME) s"; \
+	  $(SAN_ENV) $(FUZZ_BUILD)/fuzz_command_$$p -max_total_time=$(FUZZ_TIME) -print_final_stats=1 \
+	    -artifact_prefix=$(FUZZ_BUILD)/crash_command_$$p- $(FUZZ_BUILD)/corpus_command_$$p fuzz/seeds_command \
+	    2>$(FUZZ_BUILD)/fuzz_command_$$p.log || { tail -40 $(FUZZ_BUILD)/fuzz_command_$$p.log; exit 1; }; \
+	  grep -E "^(Done|stat::number_of_executed_units|stat::new_units_added)" $(FUZZ_BUILD)/fuzz_command_$$p.log; \
 	done

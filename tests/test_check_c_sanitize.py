@@ -1,5 +1,6 @@
-"""`make check-c-sanitize`: the C test cases (fuzz/c_tests.c) and the fuzz target on pseudo-random
-inputs, built with AddressSanitizer + UndefinedBehaviorSanitizer, in both precisions."""
+"""`make check-c-sanitize`: the C test cases (fuzz/c_tests.c) and both fuzz targets (fuzz/fuzz_api.c,
+fuzz/fuzz_command.c: commands between steps) on pseudo-random inputs and their committed seeds, built
+with AddressSanitizer + UndefinedBehaviorSanitizer, in both precisions."""
 from __future__ import annotations
 
 import subprocess
@@ -18,7 +19,7 @@ def test_c_tests_and_fuzz_inputs_pass_under_asan_ubsan() -> None:
     # Every case ran in both precisions and found nothing.
     assert "c_tests (float): 0 failed checks" in res.stdout
     assert "c_tests (double): 0 failed checks" in res.stdout
-    assert res.stdout.count("5000 random inputs passed") == 2
+    assert res.stdout.count("5000 random inputs passed") == 4  # two targets, two precisions
     # What ran was instrumented.
     for p in ("f32", "f64"):
         syms = subprocess.run(["nm", ROOT / f"build/check-c/san-{p}/c_tests"], capture_output=True, text=True).stdout

@@ -416,3 +416,32 @@ def test_long_hold_and_long_streamed_ramp_do_not_drift(lib) -> None:
     assert worst <= (1e-12 if precision == "f64" else 4 * g.eps)
     ref, rc = g.run(n, 20000, [cmds[-1]])
     assert ref[-1, 0] == g.np(goal) and np.all(ref[-1, 1:5] == 0.0)
+
+
+def test_acceleration_limit_far_above_what_the_jerk_reaches_changes_nothing(lib) -> None:
+    """a_max = 1e30 next to j_max = 2.65 (a fuzzer's find): the peak acceleration's root search once
+    ran out of iterations on the bracket [0, a_max] and the plan ended 13 rad/s off its velocity (a
+    jump in one step, then the reference left q_range). No plan can reach 4 sqrt(v_max j_max) (a
+    velocity change between admissible velocities is at most 2 v_max), so the references must be
+    bit-identical to those with a_max at that value, move only as their own acceleration integrates,
+    and stay inside q_range."""
+    base = dict(v_max=13.3721, j_max=2.64968, s_max=1317.92, q_range=(-2.2164679844134878, 0.16461905473249053))
+    cmds = [(12, -1.5321711461549183, 0.0, 2881.49), (13, -0.67917991371377773, -12.639187287246854, 5793.76),
+            (15, 0.10997413359301467, 12.698360467643372, 537.91)]
+    g = gen(lib, a_max=1e30, **base)
+    ref, rc = g.run(0, 8000, cmds)
+    assert np.all(rc == OK)
+    cap = 4.0 * math.sqrt(base["v_max"] * base["j_max"])
+    ref_cap, rc_cap = gen(lib, a_max=cap * 1.001, **base).run(0, 8000, cmds)
+    np.testing.assert_array_equal(ref, ref_cap)
+    q_lo, q_hi = base["q_range"]
+    assert np.all((ref[:, 0] >= g.np(q_lo)) & (ref[:, 0] <= g.np(q_hi)))
+    check_limits(g, ref)
+    # The velocity changes by its acceleration's integral over a step (which moves by at most
+    # j_max dt within it), nothing more.
+    dt = g.lim["dt"]
+    ddq = np.abs(ref[:, 2])
+    dv = np.abs(np.diff(ref[:, 1]))
+    assert np.all(dv <= (np.maximum(ddq[:-1], ddq[1:]) + base["j_max"] * dt) * dt + 8 * g.eps * np.abs(ref[:, 1]).max())
+    # The last setpoint's path cannot be caught inside q_range: a goal at rest at its q, reached exactly.
+    assert ref[-1, 0] == g.np(0.10997413359301467) and np.all(ref[-1, 1:5] == 0.0)
