@@ -24,13 +24,17 @@ ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "build" / "firmware"
 PLUGIN = ROOT / "build" / "qemu-plugin" / "libinsn.so"
 
-IN_MAGIC, OUT_MAGIC = b"VSA2RIN3", b"VSA2ROUT"
-IN_HEADER, OUT_HEADER = 16, 32
+IN_MAGIC, OUT_MAGIC = b"VSA2RIN4", b"VSA2ROUT"
+IN_HEADER, OUT_HEADER = 24, 32
+NO_COMMAND = 1  # cmd_rc of a step before which no command was given (VSA2_FW_NO_COMMAND)
+GEN_EVALUATED, GEN_MOVING, GEN_MISMATCH, GEN_STOP = 1, 2, 4, 8  # bits of the output's gen (replay.h)
 DTYPES = {"f32": np.dtype("<f4"), "f64": np.dtype("<f8")}
 MODE_TRACK, MODE_REACT, MODE_FAULT = 0, 1, 2
 # The laws the firmware replays (RuntimeConfig.law) and the suffix of their files in BUILD
 # (record.py): trajectory{suffix}.npz, replay{suffix}_in_{precision}.bin.
 LAWS = {"paper": "", "robust": "_robust"}
+# The commanded run (the `commanded` scenario with the robust law, record.py): its files' suffix.
+COMMANDED = "_commanded"
 
 
 @dataclass(frozen=True)
@@ -72,10 +76,14 @@ def config_values(cfg_c: Any) -> list[float]:
 
 
 def write_input(path: Path, cfg_values: Sequence[float], x0: np.ndarray, states: np.ndarray, tau: np.ndarray,
-                precision: str) -> None:
-    """Write a replay input (replay.h): config reals, x0, the measured states (n x 6) and the
-    torques the recording's controller returned for them (n x 2)."""
+                precision: str, commands: np.ndarray | None = None) -> None:
+    """Write a replay input (replay.h): config reals, x0, the measured states (n x 6), the
+    torques the recording's controller returned for them (n x 2) and the host's commands (m x 4:
+    step, q, dq, sigma, by non-decreasing step; none by default)."""
     dt = DTYPES[precision]
+    cmds = np.zeros((0, 4)) if commands is None else np.asarray(commands, dtype=np.float64).reshape(-1, 4)
+    if np.any(np.diff(cmds[:, 0]) < 0):
+        raise ValueError("commands must be sorted by their step (column 0)")
     cfg = np.asarray(cfg_values, dtype=np.float64)
     states = np.asarray(states, dtype=np.float64).reshape(-1, 6)
     tau = np.asarray(tau, dtype=np.float64).reshape(-1, 2)
@@ -84,32 +92,32 @@ def write_input(path: Path, cfg_values: Sequence[float], x0: np.ndarray, states:
     if tau.shape[0] != states.shape[0]:
         raise ValueError(f"tau must have one row per state ({states.shape[0]}), got {tau.shape[0]}")
     rec = np.hstack([states, tau])
-    body = np.concatenate([cfg, np.asarray(x0, dtype=np.float64).reshape(6), rec.ravel()]).astype(dt)
+    body = np.concatenate([cfg, np.asarray(x0, dtype=np.float64).reshape(6), rec.ravel(), cmds.ravel()]).astype(dt)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(IN_MAGIC + struct.pack("<II", dt.itemsize, states.shape[0]) + body.tobytes())
+    path.write_bytes(IN_MAGIC + struct.pack("<IIII", dt.itemsize, states.shape[0], cmds.shape[0], 0) + body.tobytes())
 
 
 def read_input(path: Path) -> dict[str, Any]:
     raw = Path(path).read_bytes()
     if raw[:8] != IN_MAGIC:
         raise ValueError(f"{path}: not a replay input")
-    size, n = struct.unpack_from("<II", raw, 8)
+    size, n, nc = struct.unpack_from("<III", raw, 8)
     dt = DTYPES["f32" if size == 4 else "f64"]
     body = np.frombuffer(raw, dtype=dt, offset=IN_HEADER)
-    rec = body[CFG_N + 6:].reshape(n, 8)
+    rec = body[CFG_N + 6:CFG_N + 6 + 8 * n].reshape(n, 8)
     return {"precision": "f32" if size == 4 else "f64", "cfg": body[:CFG_N], "x0": body[CFG_N:CFG_N + 6],
-            "states": rec[:, :6], "tau": rec[:, 6:]}
+            "states": rec[:, :6], "tau": rec[:, 6:], "commands": body[CFG_N + 6 + 8 * n:].reshape(nc, 4)}
 
 
 def read_output(path: Path) -> dict[str, Any]:
     """Parse a replay output (replay.h) into arrays: tau (n x 2), r, r_filtered, tau_J, rc,
-    mode_before, mode_after, faults; header fields init_rc, runtime_bytes, max_stack_bytes."""
+    mode_before, mode_after, faults, cmd_rc, gen; header fields init_rc, runtime_bytes, max_stack_bytes."""
     raw = Path(path).read_bytes()
     if raw[:8] != OUT_MAGIC:
         raise ValueError(f"{path}: not a replay output")
     size, n, init_rc, rt_bytes, stack, _ = struct.unpack_from("<IIiIII", raw, 8)
     real = "<f4" if size == 4 else "<f8"
-    rec = np.dtype([("v", real, (5,)), ("i", "<i4", (4,))])
+    rec = np.dtype([("v", real, (5,)), ("i", "<i4", (6,))])
     if len(raw) != OUT_HEADER + n * rec.itemsize:
         raise ValueError(f"{path}: {len(raw)} bytes, expected {OUT_HEADER + n * rec.itemsize} for {n} steps")
     a = np.frombuffer(raw, dtype=rec, offset=OUT_HEADER, count=n)
@@ -117,7 +125,8 @@ def read_output(path: Path) -> dict[str, Any]:
             "max_stack_bytes": stack, "tau": a["v"][:, :2].copy(), "r": a["v"][:, 2].copy(),
             "r_filtered": a["v"][:, 3].copy(), "tau_J": a["v"][:, 4].copy(), "rc": a["i"][:, 0].copy(),
             "mode_before": a["i"][:, 1].copy(), "mode_after": a["i"][:, 2].copy(),
-            "faults": a["i"][:, 3].astype(np.uint32)}
+            "faults": a["i"][:, 3].astype(np.uint32), "cmd_rc": a["i"][:, 4].copy(),
+            "gen": a["i"][:, 5].astype(np.uint32)}
 
 
 def _run(cmd: Sequence[Any], timeout: float = 300, env_extra: dict[str, str] | None = None) -> subprocess.CompletedProcess:
@@ -222,18 +231,24 @@ def undefined_symbols(objs: Sequence[Path], nm: str = "arm-none-eabi-nm") -> lis
     return sorted(undef - defined)
 
 
-def call_site(elf: Path, function: str, callee: str, objdump: str = "arm-none-eabi-objdump") -> tuple[int, int]:
-    """Address of the call instruction from `function` to `callee`, and of the instruction after it."""
+def call_sites(elf: Path, function: str, callee: str, objdump: str = "arm-none-eabi-objdump") -> list[tuple[int, int]]:
+    """Every call instruction from `function` to `callee` (address, and that of the instruction after it)."""
     res = _run([objdump, "-d", f"--disassemble={function}", str(elf)])
     insns = []
     for line in res.stdout.splitlines():
         m = re.match(r"\s*([0-9a-f]+):\s+((?:[0-9a-f]{4} ?){1,2})\s+(\S+)\s*(.*)", line)
         if m:
             insns.append((int(m.group(1), 16), m.group(3), m.group(4)))
-    for i, (addr, mnem, ops) in enumerate(insns):
-        if mnem.startswith("bl") and f"<{callee}>" in ops and i + 1 < len(insns):
-            return addr, insns[i + 1][0]
-    raise RuntimeError(f"no call of {callee} found in {function} of {elf}")
+    return [(addr, insns[i + 1][0]) for i, (addr, mnem, ops) in enumerate(insns)
+            if mnem.startswith("bl") and f"<{callee}>" in ops and i + 1 < len(insns)]
+
+
+def call_site(elf: Path, function: str, callee: str, objdump: str = "arm-none-eabi-objdump") -> tuple[int, int]:
+    """Address of the (first) call instruction from `function` to `callee`, and of the instruction after it."""
+    sites = call_sites(elf, function, callee, objdump)
+    if not sites:
+        raise RuntimeError(f"no call of {callee} found in {function} of {elf}")
+    return sites[0]
 
 
 def sizes(paths: Sequence[Path], size: str = "arm-none-eabi-size") -> dict[str, dict[str, int]]:

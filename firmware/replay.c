@@ -4,7 +4,7 @@
 #include <stdint.h>
 #include <string.h>
 
-static const char in_magic[8] = {'V', 'S', 'A', '2', 'R', 'I', 'N', '3'};
+static const char in_magic[8] = {'V', 'S', 'A', '2', 'R', 'I', 'N', '4'};
 static const char out_magic[8] = {'V', 'S', 'A', '2', 'R', 'O', 'U', 'T'};
 
 #if defined(__arm__)
@@ -67,6 +67,12 @@ void vsa2_fw_step_react(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real tau[2]
     STEP_BODY();
 }
 
+/* The code is stored after the call, so that the compiler keeps a call (not a tail jump) to count. */
+void vsa2_fw_plan_eval(vsa2_plan *p, uint64_t k, vsa2_real qd[5], vsa2_real sd[3], int *rc)
+{
+    *rc = vsa2_plan_eval(p, k, qd, sd);
+}
+
 static uint32_t get_u32(const unsigned char *p)
 {
     return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
@@ -99,13 +105,15 @@ size_t vsa2_fw_out_size(size_t n_steps)
 
 size_t vsa2_fw_in_steps(const unsigned char *in, size_t in_len)
 {
-    size_t n;
+    size_t n, nc;
     if (in_len < VSA2_FW_IN_HEADER || memcmp(in, in_magic, sizeof in_magic) != 0 ||
-        get_u32(in + 8) != sizeof(vsa2_real)) {
+        get_u32(in + 8) != sizeof(vsa2_real) || get_u32(in + 20) != 0u) {
         return 0;
     }
     n = get_u32(in + 12);
-    if (in_len != VSA2_FW_IN_HEADER + (VSA2_FW_CFG_N + 6 + VSA2_FW_IN_RECORD * n) * sizeof(vsa2_real)) {
+    nc = get_u32(in + 16);
+    if (in_len != VSA2_FW_IN_HEADER +
+                      (VSA2_FW_CFG_N + 6 + VSA2_FW_IN_RECORD * n + VSA2_FW_IN_COMMAND * nc) * sizeof(vsa2_real)) {
         return 0;
     }
     return n;
@@ -132,29 +140,67 @@ static void read_config(const unsigned char *in, vsa2_runtime_config *c, vsa2_re
     }
 }
 
+/* 1 if any derivative of the references is not zero: the generator is moving. */
+static int ref_moving(const vsa2_real qd[5], const vsa2_real sd[3])
+{
+    return qd[1] != VSA2_R(0.0) || qd[2] != VSA2_R(0.0) || qd[3] != VSA2_R(0.0) || qd[4] != VSA2_R(0.0) ||
+           sd[1] != VSA2_R(0.0) || sd[2] != VSA2_R(0.0);
+}
+
+/* Gives the commands of step k (from *next on) to the runtime and the accepted ones to the copy of
+ * its plan; the code of the last one given, VSA2_FW_NO_COMMAND if none. */
+static int give_commands(vsa2_runtime *rt, vsa2_plan *copy, const unsigned char *in, size_t base, size_t nc,
+                         size_t *next, size_t k)
+{
+    int rc = VSA2_FW_NO_COMMAND;
+    while (*next < nc) {
+        const size_t at = base + VSA2_FW_IN_COMMAND * *next;
+        const vsa2_real kc = get_real(in, at);
+        vsa2_command cmd;
+        if (!(kc <= (vsa2_real)k)) {
+            break;
+        }
+        cmd.q = get_real(in, at + 1);
+        cmd.dq = get_real(in, at + 2);
+        cmd.sigma = get_real(in, at + 3);
+        rc = vsa2_runtime_command(rt, &cmd);
+        if (rc == VSA2_OK) {
+            (void)vsa2_plan_command(copy, rt->steps, cmd.q, cmd.dq, cmd.sigma);
+        }
+        ++*next;
+    }
+    return rc;
+}
+
 int vsa2_fw_replay(vsa2_runtime *rt, const unsigned char *in, size_t in_len, unsigned char *out, size_t out_cap)
 {
     vsa2_runtime_config cfg;
+    vsa2_plan copy; /* the generator alone (commanded runs, replay.h) */
     vsa2_real x0[6];
     const size_t n = vsa2_fw_in_steps(in, in_len);
-    size_t k;
+    size_t k, next = 0, nc, cmd_base;
     uint32_t stack = 0;
-    int init_rc;
+    int init_rc, commanded;
     if (n == 0) {
         return VSA2_FW_E_FORMAT;
     }
     if (out_cap < vsa2_fw_out_size(n)) {
         return VSA2_FW_E_SPACE;
     }
+    nc = get_u32(in + 16);
+    cmd_base = VSA2_FW_CFG_N + 6 + VSA2_FW_IN_RECORD * n;
     memset(&cfg, 0, sizeof cfg);
     read_config(in, &cfg, x0);
     init_rc = vsa2_runtime_init(rt, &cfg, x0);
+    commanded = init_rc == VSA2_OK && cfg.reference == VSA2_REF_COMMAND;
+    memcpy(&copy, &rt->plan, sizeof copy);
     for (k = 0; k < n; ++k) {
         unsigned char *rec = out + vsa2_fw_out_size(k);
-        vsa2_real x[6], tau[2] = {VSA2_R(0.0), VSA2_R(0.0)}, v[5];
+        vsa2_real x[6], tau[2] = {VSA2_R(0.0), VSA2_R(0.0)}, v[5], qd[5], sd[3];
         vsa2_telemetry tm;
-        int rc = init_rc, j;
-        const int mode_before = rt->mode;
+        int rc = init_rc, j, cmd_rc = VSA2_FW_NO_COMMAND;
+        uint32_t gen = 0u;
+        int mode_before = rt->mode;
         const size_t base = VSA2_FW_CFG_N + 6 + VSA2_FW_IN_RECORD * k;
         for (j = 0; j < 6; ++j) {
             x[j] = get_real(in, base + (size_t)j);
@@ -164,10 +210,25 @@ int vsa2_fw_replay(vsa2_runtime *rt, const unsigned char *in, size_t in_len, uns
                 const vsa2_real applied[2] = {get_real(in, base - 2), get_real(in, base - 1)};
                 (void)vsa2_step_applied(rt, applied);
             }
+            cmd_rc = give_commands(rt, &copy, in, cmd_base, nc, &next, k);
+            mode_before = rt->mode;
+            if (commanded && mode_before == VSA2_MODE_TRACK) {
+                const uint32_t stop = rt->steps >= copy.k_next ? (uint32_t)VSA2_FW_GEN_STOP : 0u;
+                int gen_rc;
+                vsa2_fw_plan_eval(&copy, rt->steps, qd, sd, &gen_rc);
+                gen = VSA2_FW_GEN_EVALUATED | stop | (ref_moving(qd, sd) ? VSA2_FW_GEN_MOVING : 0u) |
+                      (gen_rc != VSA2_OK ? VSA2_FW_GEN_MISMATCH : 0u);
+            }
             if (mode_before == VSA2_MODE_REACT) {
                 vsa2_fw_step_react(rt, x, tau, &rc, &stack);
             } else {
                 vsa2_fw_step_free(rt, x, tau, &rc, &stack);
+            }
+            /* The runtime's reference of a free-motion step is the generator's (not in the step that
+             * switched to the reaction: its reference is the reaction's). */
+            if ((gen & VSA2_FW_GEN_EVALUATED) && rt->mode == VSA2_MODE_TRACK &&
+                (memcmp(qd, rt->qd, sizeof qd) != 0 || memcmp(sd, rt->sd, sizeof sd) != 0)) {
+                gen |= VSA2_FW_GEN_MISMATCH;
             }
         }
         (void)vsa2_runtime_telemetry(rt, &tm); /* writes every field, zeros if rt is not ready */
@@ -181,6 +242,8 @@ int vsa2_fw_replay(vsa2_runtime *rt, const unsigned char *in, size_t in_len, uns
         put_u32(rec + 5 * sizeof(vsa2_real) + 4, (uint32_t)mode_before);
         put_u32(rec + 5 * sizeof(vsa2_real) + 8, (uint32_t)tm.mode);
         put_u32(rec + 5 * sizeof(vsa2_real) + 12, tm.faults);
+        put_u32(rec + 5 * sizeof(vsa2_real) + 16, (uint32_t)cmd_rc);
+        put_u32(rec + 5 * sizeof(vsa2_real) + 20, gen);
     }
     memcpy(out, out_magic, sizeof out_magic);
     put_u32(out + 8, (uint32_t)sizeof(vsa2_real));

@@ -36,6 +36,9 @@ CYCLES_LABEL = "estimated cycles / vsa2_step, free motion, reaction (mean; cycle
 # vsa2_step in free motion on the M4F: mean and max instructions per step.
 TARGET_INSN_FREE_M4F = 1200
 TARGET_INSN_FREE_MAX_M4F = 1600
+# The reference generator of commanded motion on the M4F: instructions per step, moving or at rest
+# (every step that plans nothing; the watchdog's stop plans inside its step, reported apart).
+TARGET_INSN_GENERATOR_M4F = 150
 
 # The libm functions the library may call, per precision; plus the four routines GCC may emit
 # calls to in any freestanding program (GCC manual, "C Language Standards": memcpy, memmove,
@@ -164,6 +167,71 @@ def replay_counts(t: fwtools.Target, elf: Path, inp: Path, work: Path, tag: str,
     return res, per_step, profile, est
 
 
+def commanded_counts(t: fwtools.Target, elf: Path, inp: Path, work: Path,
+                     tag: str) -> tuple[dict[str, Any], np.ndarray, np.ndarray, str]:
+    """Replay the commanded run `inp` on target t under QEMU with markers on the two call sites of
+    vsa2_step and on vsa2_step's calls of the generator's per-step evaluation (pl_step of
+    c_runtime/vsa2_plan.c, out of line in vsa2_step): the replay output, the instructions of each
+    vsa2_step, those of the generator in each step (0 in reaction), and where they were counted.
+    Where a compiler inlines pl_step into vsa2_step, the generator is counted at the replay's own
+    evaluation of its copy of the plan instead (vsa2_fw_plan_eval: the same code plus the checks
+    of vsa2_plan_eval). No flat profile here: the commands' planning runs functions vsa2_step can
+    reach too (the watchdog's stop), outside the steps."""
+    out, counts = work / f"{tag}.out", work / f"{tag}.counts"
+    step = link_name("vsa2_step", t.precision)
+    marks = [a for w in ("vsa2_fw_step_free", "vsa2_fw_step_react") for a in fwtools.call_site(elf, w, step)]
+    sites = fwtools.call_sites(elf, step, "pl_step")
+    where = "pl_step called from vsa2_step"
+    if not sites or len(sites) > 2:  # at most 8 markers
+        sites = fwtools.call_sites(elf, "vsa2_fw_plan_eval", link_name("vsa2_plan_eval", t.precision))
+        where = "vsa2_plan_eval on the replay's copy of the plan"
+    marks += [a for s in sites for a in s]
+    fwtools.run_qemu(t, elf, inp, out, marks=marks, counts=counts)
+    res = fwtools.read_output(out)
+    recs, _, _ = fwtools.read_counts(counts)
+    free = [n - 1 for k, n in fwtools.intervals(recs, 0, (1,))]
+    react = [n - 1 for k, n in fwtools.intervals(recs, 2, (3,))]
+    mb = res["mode_before"]
+    if (len(free), len(react)) != (int(np.sum(mb != fwtools.MODE_REACT)), int(np.sum(mb == fwtools.MODE_REACT))):
+        raise RuntimeError(f"{tag}: {len(free)} + {len(react)} counted steps do not match the replay's modes")
+    per_step = np.zeros(len(mb), dtype=np.int64)
+    per_step[mb != fwtools.MODE_REACT] = free
+    per_step[mb == fwtools.MODE_REACT] = react
+    # The generator's instructions, attributed to the step being evaluated (the replay's copy is
+    # evaluated before its step; a step may call pl_step more than once: step 0).
+    per_gen = np.zeros(len(mb), dtype=np.int64)
+    if where == "pl_step called from vsa2_step":
+        k, begin = -1, 0
+        for m, n in recs:
+            if m in (0, 2):
+                k += 1
+            elif m % 2 == 0:
+                begin = n
+            elif m >= 4:
+                per_gen[k] += n - begin - 1
+    else:
+        per_gen[(res["gen"] & fwtools.GEN_EVALUATED) != 0] = [n - 1 for _, n in fwtools.intervals(recs, 4, (5,))]
+    return res, per_step, per_gen, where
+
+
+def generator_counts(res: dict[str, Any], per_gen: np.ndarray) -> dict[str, Any]:
+    """The generator's instructions per evaluation, mean and max, while moving (a derivative of q_d or
+    sigma_d not zero) and at rest, over the steps that plan nothing; the steps that plan the watchdog's
+    stop apart (their count and largest cost)."""
+    g = res["gen"]
+    ev = (g & fwtools.GEN_EVALUATED) != 0
+    stop = ev & ((g & fwtools.GEN_STOP) != 0)
+    moving = ev & ~stop & ((g & fwtools.GEN_MOVING) != 0)
+    rest = ev & ~stop & ((g & fwtools.GEN_MOVING) == 0)
+    m, r = stats(per_gen[moving]), stats(per_gen[rest])
+    return {"generator_instructions_per_step_moving": m["mean"], "generator_instructions_per_step_moving_max": m["max"],
+            "generator_steps_moving": m["steps"], "generator_instructions_per_step_rest": r["mean"],
+            "generator_instructions_per_step_rest_max": r["max"], "generator_steps_rest": r["steps"],
+            "generator_stop_planning_steps": int(np.sum(stop)),
+            "generator_instructions_stop_planning_max": int(per_gen[stop].max()) if stop.any() else 0,
+            "generator_reference_mismatches": int(np.sum((g & fwtools.GEN_MISMATCH) != 0))}
+
+
 def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """Both replays (fwtools.LAWS) on target `name`: the paper law's output and the target's report
     entry, with the robust law's output and per-step counts under the private keys _robust_res,
@@ -178,6 +246,8 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
                                                 below)
     rob_res, rob_per_step, rob_profile, rob_est = replay_counts(
         t, elf, build / f"replay{fwtools.LAWS['robust']}_in_{t.precision}.bin", work, f"{name}_robust", funcs, below)
+    cmd_res, cmd_per_step, cmd_gen, cmd_where = commanded_counts(
+        t, elf, build / f"replay{fwtools.COMMANDED}_in_{t.precision}.bin", work, f"{name}_commanded")
     objs = lib_objects(build, name)
     lib_defined = {s for o in objs for s in fwtools.symbols(o)}
     linked_text = sum(b - a for f, (a, b) in funcs.items() if f in lib_defined)
@@ -210,7 +280,10 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
                    "static_stack_chain_all_laws": chain_all,
                    "profile_instructions_per_step": {m: {f: round(v, 1) for f, v in p.items()}
                                                      for m, p in rob_profile.items()}},
+        "commanded": {"max_stack_bytes": int(cmd_res["max_stack_bytes"]), "static_stack_bytes_all_laws": static_all,
+                      "generator_counted_at": cmd_where, **generator_counts(cmd_res, cmd_gen)},
         "_per_step": per_step, "_robust_res": rob_res, "_robust_per_step": rob_per_step,
+        "_commanded_res": cmd_res, "_commanded_per_step": cmd_per_step,
     }
 
 
@@ -275,8 +348,10 @@ def compare(name: str, tgt: dict[str, Any], ref: dict[str, Any], shifted: list[d
         "replay_steps": int(d.size),
         "replay_mode_mismatches": int(np.sum(tgt["mode_after"] != ref["mode_after"])),
         "replay_rc_mismatches": int(np.sum(tgt["rc"] != ref["rc"])),
+        "replay_command_rc_mismatches": int(np.sum(tgt["cmd_rc"] != ref["cmd_rc"])),
         "replay_ok": bool(d.max() <= TOL_FACTOR * env and np.all(tgt["mode_after"] == ref["mode_after"])
-                          and np.all(tgt["rc"] == ref["rc"]) and tgt["init_rc"] == 0),
+                          and np.all(tgt["rc"] == ref["rc"]) and np.all(tgt["cmd_rc"] == ref["cmd_rc"])
+                          and tgt["init_rc"] == 0),
     }
 
 
@@ -340,6 +415,7 @@ def markdown(rep: dict[str, Any]) -> str:
              "", _host_line(H), ""]
     lines += _profile_lines(T, names, "", "exclusive, QEMU plugin")
     lines += robust_markdown(rep)
+    lines += commanded_markdown(rep)
     lines.append("Stack per function (-fstack-usage, bytes):")
     lines.append("")
     lines.append("| function | " + " | ".join(names) + " |")
@@ -369,6 +445,43 @@ def robust_markdown(rep: dict[str, Any]) -> list[str]:
     return lines
 
 
+def commanded_markdown(rep: dict[str, Any]) -> list[str]:
+    """The report's section on the commanded run (cfg.reference = VSA2_REF_COMMAND, robust law)."""
+    T, H, tr = rep["targets"], rep["host"]["commanded"], rep["trajectory_commanded"]
+    names = list(T)
+    C = {n: T[n]["commanded"] for n in names}
+    sc = tr["scenario"]
+    return ["## Commanded motion (cfg.reference = VSA2_REF_COMMAND, robust law)", "",
+            f"Trajectory: the commanded scenario, {tr['steps']} steps ({tr['free_steps']} free motion, "
+            f"{tr['reaction_steps']} reaction), {sc['commands']} commands from the host ({sc['refused']} refused "
+            "while reacting).", "",
+            "| | " + " | ".join(names) + " | target |",
+            "|---|" + "---|" * len(names) + "---|",
+            _row("reference generator, instructions / step moving (mean, max)",
+                 [f"{C[n]['generator_instructions_per_step_moving']:.1f}, "
+                  f"{C[n]['generator_instructions_per_step_moving_max']}" for n in names])
+            + f" <= {TARGET_INSN_GENERATOR_M4F} (M4F) |",
+            _row("reference generator, instructions / step at rest (mean, max)",
+                 [f"{C[n]['generator_instructions_per_step_rest']:.1f}, {C[n]['generator_instructions_per_step_rest_max']}"
+                  for n in names]) + f" <= {TARGET_INSN_GENERATOR_M4F} (M4F) |",
+            _row("the watchdog's stop, planned in its step (steps, instructions)",
+                 [f"{C[n]['generator_stop_planning_steps']}, {C[n]['generator_instructions_stop_planning_max']}"
+                  for n in names]) + " |",
+            _row("stack of one vsa2_step, measured (static, both laws) [B]",
+                 [f"{C[n]['max_stack_bytes']} ({C[n]['static_stack_bytes_all_laws']})" for n in names])
+            + f" <= {TARGET_STACK_BYTES} |",
+            _row("instructions / vsa2_step, free motion (mean, max)",
+                 [f"{C[n]['instructions_per_step_free']:.0f}, {C[n]['instructions_per_step_free_max']}" for n in names])
+            + " |",
+            _row("instructions / vsa2_step, reaction (mean, max)",
+                 [f"{C[n]['instructions_per_step_reaction']:.0f}, {C[n]['instructions_per_step_reaction_max']}"
+                  for n in names]) + " |",
+            _row("replay max abs torque diff vs host (tolerance)",
+                 [f"{C[n]['replay_max_abs_diff']:.3g} ({C[n]['replay_tolerance']:.3g})" for n in names]) + " |", "",
+            f"Host (x86-64, gcc, callgrind): free motion {H['instructions_per_step_free']:.0f}, reaction "
+            f"{H['instructions_per_step_reaction']:.0f} instructions per vsa2_step (f64).", ""]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--build-dir", type=Path, default=fwtools.BUILD)
@@ -381,16 +494,24 @@ def main(argv: list[str] | None = None) -> int:
         work = Path(tmp)
         host = {p: host_runs(build, p, work) for p in ("f32", "f64")}
         host_rob = {p: host_runs(build, p, work, fwtools.LAWS["robust"]) for p in ("f32", "f64")}
+        host_cmd = {p: host_runs(build, p, work, fwtools.COMMANDED) for p in ("f32", "f64")}
         for name, t in fwtools.TARGETS.items():
             res, info = run_target(build, name, work)
             rob_res, rob_per_step = info.pop("_robust_res"), info.pop("_robust_per_step")
+            cmd_res, cmd_per_step = info.pop("_commanded_res"), info.pop("_commanded_per_step")
             ref, _, shifted = host[t.precision]
             info.update(step_counts(res, info.pop("_per_step")))
             info.update(compare(name, res, ref, shifted))
             ref, _, shifted = host_rob[t.precision]
             info["robust"].update(step_counts(rob_res, rob_per_step))
             info["robust"].update(compare(name, rob_res, ref, shifted))
+            ref, _, shifted = host_cmd[t.precision]
+            info["commanded"].update(step_counts(cmd_res, cmd_per_step))
+            info["commanded"].update(compare(name, cmd_res, ref, shifted))
             rep["targets"][name] = info
+            if not info["commanded"]["replay_ok"] or info["commanded"]["generator_reference_mismatches"]:
+                failures.append(f"{name}: commanded replay differs from the host beyond tolerance, in modes/return "
+                                "codes, or the generator alone from the runtime's reference")
             if not info["replay_ok"]:
                 failures.append(f"{name}: replay differs from the host beyond tolerance or in modes/return codes")
             if not info["robust"]["replay_ok"]:
@@ -403,9 +524,11 @@ def main(argv: list[str] | None = None) -> int:
     # The contract keys hold the double-precision host build (the M7's precision; f32 alongside).
     rep["host"].update(rep["host"]["f64"])
     rep["host"]["robust"] = {**host_counts(host_rob["f64"][1]), "f32": host_counts(host_rob["f32"][1])}
+    rep["host"]["commanded"] = {**host_counts(host_cmd["f64"][1]), "f32": host_counts(host_cmd["f32"][1])}
     rep["host"]["compiler"] = "host cc " + fwtools._run(["cc", "-dumpfullversion"]).stdout.strip()
     rep["trajectory"] = trajectory_info(trajs["paper"])
     rep["trajectory_robust"] = trajectory_info(trajs["robust"])
+    rep["trajectory_commanded"] = trajectory_info(np.load(build / f"trajectory{fwtools.COMMANDED}.npz"))
     m4 = rep["targets"]["m4f"]
     rep["footprint_targets"] = {
         "m4f_text_bytes": {"measured": m4["text_bytes"], "target": TARGET_TEXT_BYTES},
@@ -418,6 +541,10 @@ def main(argv: list[str] | None = None) -> int:
         "m4f_instructions_per_step_free": {"measured": m4["instructions_per_step_free"], "target": TARGET_INSN_FREE_M4F},
         "m4f_instructions_per_step_free_max": {"measured": m4["instructions_per_step_free_max"],
                                                "target": TARGET_INSN_FREE_MAX_M4F},
+        "m4f_generator_instructions_per_step_max": {
+            "measured": max(m4["commanded"]["generator_instructions_per_step_moving_max"],
+                            m4["commanded"]["generator_instructions_per_step_rest_max"]),
+            "target": TARGET_INSN_GENERATOR_M4F},
     }
     for v in rep["footprint_targets"].values():
         m = v["measured"]

@@ -47,10 +47,10 @@ endef
 $(foreach t,$(FW_TARGETS),$(eval $(call FW_TARGET_RULES,$(t))))
 
 # Host builds of the same replay: the reference the targets are compared with, and callgrind's.
-$(FW_BUILD)/host/replay_f64: $(FW_LIB_SRC) $(FW_HOST_SRC) $(FW_STRICT) $(wildcard generated/*.h c_runtime/*.h firmware/*.h)
+$(FW_BUILD)/host/replay_f64: $(FW_LIB_SRC) $(FW_PART_SRC) $(FW_HOST_SRC) $(FW_STRICT) $(wildcard generated/*.h c_runtime/*.h firmware/*.h)
 	@mkdir -p $(@D)
 	$(HOST_CC) $$(cat $(FW_STRICT)) $(FW_OPT) -g -fno-ipa-icf $(FW_INC) $(FW_LIB_SRC) $(FW_HOST_SRC) -lm -o $@
-$(FW_BUILD)/host/replay_f32: $(FW_LIB_SRC) $(FW_HOST_SRC) $(FW_STRICT) $(wildcard generated/*.h c_runtime/*.h firmware/*.h)
+$(FW_BUILD)/host/replay_f32: $(FW_LIB_SRC) $(FW_PART_SRC) $(FW_HOST_SRC) $(FW_STRICT) $(wildcard generated/*.h c_runtime/*.h firmware/*.h)
 	@mkdir -p $(@D)
 	$(HOST_CC) $$(cat $(FW_STRICT)) $(FW_OPT) -g -fno-ipa-icf -DVSA2_SINGLE_PRECISION $(FW_INC) $(FW_LIB_SRC) $(FW_HOST_SRC) -lm -o $@
 
@@ -67,9 +67,11 @@ $(QEMU_PLUGIN): firmware/qemu_insn_plugin.c firmware/qemu_plugin_api.h
 	  -fvisibility=hidden $< -o $@
 
 # The recorded closed-loop trajectories (simulation with the runtime in the loop), as replay inputs:
-# one per law (the paper's, then the robust law's *_robust files), written by the same run.
+# one per law (the paper's, then the robust law's *_robust files) and a commanded run
+# (*_commanded), written by the same run.
 FW_TRAJ := $(FW_BUILD)/trajectory.npz
-$(FW_TRAJ): firmware/record.py firmware/fwtools.py $(FW_LIB_SRC) $(wildcard generated/*.h c_runtime/*.h vsa2gen/*.py vsa2gen/sim/*) $(STAMP)
+$(FW_TRAJ): firmware/record.py firmware/fwtools.py $(FW_LIB_SRC) $(FW_PART_SRC) $(STAMP) \
+            $(wildcard generated/*.h c_runtime/*.h vsa2gen/*.py vsa2gen/sim/* vsa2gen/sim/scenarios/commanded.py)
 	$(PY) firmware/record.py --out-dir $(FW_BUILD)
 
 FW_ELFS := $(foreach t,$(FW_TARGETS),$(FW_BUILD)/$(t)/replay.elf)
