@@ -239,3 +239,68 @@ def test_firmware_doc_table_is_this_report(report: dict) -> None:
                             f"{round(h['f32'][f'instructions_per_step_{key}'])} (f32)"), label
     assert row("estimated cycles per step, free motion / reaction (mean)")[:2] == [
         f"{round(t[k]['cycles_per_step_free_est'])} / {round(t[k]['cycles_per_step_reaction_est'])}" for k in t]
+
+
+def test_commanded_run_replays_bit_for_bit_with_its_commands(report: dict, tmp_path: Path) -> None:
+    """The commanded run (the `commanded` scenario, robust law): the host replay, given the host's
+    commands at their steps, reproduces the closed loop's torques and modes bit for bit and refuses
+    the same commands (VSA2_E_MODE while reacting); the replay's own copy of the plan, given the
+    accepted commands, evaluates to the runtime's reference at every free-motion step."""
+    traj = np.load(BUILD / f"trajectory{fwtools.COMMANDED}.npz")
+    inp = BUILD / f"replay{fwtools.COMMANDED}_in_f64.bin"
+    assert fwtools.read_input(inp)["commands"].shape == (len(traj["commands"]), 4)
+    out = tmp_path / "host.out"
+    subprocess.run([BUILD / "host" / "replay_f64", inp, out], check=True, timeout=60)
+    res = fwtools.read_output(out)
+    assert res["init_rc"] == 0 and np.all(res["rc"] == 0)
+    np.testing.assert_array_equal(res["tau"], traj["tau"])
+    np.testing.assert_array_equal(res["mode_after"], traj["mode"])
+    refused = res["cmd_rc"] < 0
+    np.testing.assert_array_equal(np.flatnonzero(refused), traj["refused"][:, 0])
+    assert np.all(res["cmd_rc"][refused] == -4) and np.all(res["mode_before"][refused] == fwtools.MODE_REACT)
+    given = np.unique(traj["commands"][:, 0].astype(int))
+    assert np.count_nonzero(res["cmd_rc"] != fwtools.NO_COMMAND) == given.size
+    gen = res["gen"]
+    evaluated = (gen & fwtools.GEN_EVALUATED) != 0
+    np.testing.assert_array_equal(evaluated, res["mode_before"] == fwtools.MODE_TRACK)
+    assert not np.any(gen & fwtools.GEN_MISMATCH)
+    # The watchdog's stop is planned in a step, and sets stale (64) from there on, no fault.
+    k_stop = np.flatnonzero(gen & fwtools.GEN_STOP)
+    assert k_stop.size >= 1 and np.any(res["faults"][k_stop] & 64)
+    assert traj["scenario"] and json.loads(str(traj["scenario"]))["law"] == "robust"
+
+
+@pytest.mark.parametrize("name", ["m4f", "m7"])
+def test_commanded_replay_on_the_targets_and_the_generator_cost(report: dict, name: str) -> None:
+    """Each target's commanded replay agrees with the host's (tolerance, modes, return codes, command
+    codes), its reference with the plan's copy; the generator's own instructions per step are
+    counted inside vsa2_step and, on the M4F, meet the target of 150 moving and at rest (the
+    watchdog's stop, a planning, apart)."""
+    c = report["targets"][name]["commanded"]
+    assert c["replay_ok"] and c["replay_command_rc_mismatches"] == 0 and c["generator_reference_mismatches"] == 0
+    assert c["generator_counted_at"] == "pl_step called from vsa2_step"
+    assert c["generator_steps_moving"] + c["generator_steps_rest"] + c["generator_stop_planning_steps"] == \
+        report["trajectory_commanded"]["free_steps"] + 1  # the detection step is counted as free motion
+    assert 0 < c["generator_instructions_per_step_rest"] < c["generator_instructions_per_step_moving"]
+    assert c["generator_instructions_stop_planning_max"] > 10 * c["generator_instructions_per_step_moving_max"]
+    if name == "m4f":
+        ft = report["footprint_targets"]["m4f_generator_instructions_per_step_max"]
+        assert ft["met"] and ft["measured"] <= ft["target"] == 150
+
+
+def test_runtime_doc_quotes_the_generator_cost(report: dict) -> None:
+    """docs/runtime.md ("The generator") quotes this report's generator counts."""
+    text = (ROOT / "docs" / "runtime.md").read_text()
+    m = re.search(r"M4F \*\*(\d+) mean, (\d+) at most while moving\*\*,\s+(\d+) mean, (\d+) at most at rest.*?"
+                  r"M7 (\d+) / (\d+) and\s+(\d+) / (\d+)\..*?\s(\d+) instructions once per expiry.*?"
+                  r"reference at (\d+)\s+instructions per free-motion step", text, re.S)
+    assert m, "the generator's cost paragraph of docs/runtime.md changed shape"
+    t = report["targets"]
+    want = []
+    for k in ("m4f", "m7"):
+        c = t[k]["commanded"]
+        want += [round(c["generator_instructions_per_step_moving"]), c["generator_instructions_per_step_moving_max"],
+                 round(c["generator_instructions_per_step_rest"]), c["generator_instructions_per_step_rest_max"]]
+    want += [t["m4f"]["commanded"]["generator_instructions_stop_planning_max"],
+             round(t["m4f"]["commanded"]["instructions_per_step_free"])]
+    assert [int(g) for g in m.groups()] == want

@@ -147,3 +147,30 @@ def test_collision_during_commanded_motion_reacts_refuses_and_resumes_after_rein
     assert np.abs(tau - tr.tau[-2]).max() <= 0.02 * cfg.tau_max
     rt.command(0.2, SIGMA0)
     assert rt.rc == 0 and rt.mode == "track"
+
+
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+def test_commands_refused_in_fault_and_resumed_after_reinit(precision: str) -> None:
+    """Mode FAULT (a NaN measurement latches it): a valid command is VSA2_E_MODE and leaves the runtime
+    byte-identical; re-init from the measured state takes commands again and moves to them."""
+    rl = runtime.load_runtime(precision)
+    plant = Plant(PAPER)
+    x0 = rest(plant)
+    rt = rl.runtime(runtime.RuntimeConfig(reference="command", law="robust", dt=1e-3), x0)
+    rt.command(0.5, 4000.0)
+    rt.step(x0)
+    bad = x0.copy()
+    bad[5] = math.nan
+    rt.step(bad)
+    assert rt.mode == "fault" and rt.rc == E_NONFINITE
+    before = bytes(rl.ffi.buffer(rt.c))
+    with pytest.raises(runtime.CommandRefused, match="VSA2_E_MODE.*mode 'fault'"):
+        rt.command(0.2, 4000.0)
+    assert bytes(rl.ffi.buffer(rt.c)) == before
+    rt2 = rl.runtime(rt.cfg, x0)
+    rt2.command(0.2, SIGMA0)
+    x = x0
+    for _ in range(20):  # the arm on the reference (held at x0 it would read as a collision)
+        rt2.step(x)
+        x = matched_state(plant.params, np.array(list(rt2.c.qd)), np.array(list(rt2.c.sd)))
+    assert rt2.mode == "track" and rt2.rc == 0 and 0.0 < rt2.c.qd[0] < 0.2 and rt2.c.qd[3] > 0.0
