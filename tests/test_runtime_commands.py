@@ -174,3 +174,25 @@ def test_commands_refused_in_fault_and_resumed_after_reinit(precision: str) -> N
         rt2.step(x)
         x = matched_state(plant.params, np.array(list(rt2.c.qd)), np.array(list(rt2.c.sd)))
     assert rt2.mode == "track" and rt2.rc == 0 and 0.0 < rt2.c.qd[0] < 0.2 and rt2.c.qd[3] > 0.0
+
+
+# The paper law at 1 kHz with the runtime's default gains lags the path by up to 1.4e-3 rad where its
+# acceleration peaks (measured; 3.2e-4 from 0.8 s into the stream on; the commanded scenario's design
+# gains: 2.2e-4): sampled-data tracking, whose error shrinks with the period (docs/findings.md).
+@pytest.mark.parametrize("law, dt, bound", [("robust", 1e-3, 1e-3), ("robust", 1e-4, 1e-3), ("paper", 1e-3, 1.5e-3),
+                                            ("paper", 1e-4, 1e-3)])
+def test_streamed_setpoints_with_jitter_and_drops_at_both_rates(law: str, dt: float, bound: float) -> None:
+    """The commanded scenario's host (100 Hz, +-2 ms jitter, 5 % drops) streaming a 0.25 Hz path of
+    0.4 rad at the runtime defaults: the reference within its limits, the link within 1e-3 rad of it
+    (after 0.3 s of the stream; the paper law at 1 kHz: `bound`), no detection, no fault."""
+    from vsa2gen.sim.scenarios import commanded as scn
+    plant = Plant(PAPER)
+    cfg = runtime.RuntimeConfig(reference="command", law=law, dt=dt, t_watchdog=scn.T_WATCHDOG)
+    t_end = scn.STREAM[1]
+    cmds = [c for c in scn.host_commands(dt, t_end=t_end) if c.k * dt >= scn.STREAM[0]]
+    tr = simulate(plant, cfg, "f64", t_end, rest(plant, -0.5), commands=cmds)
+    assert tr.fault_rc == 0 and tr.t_detect is None and tr.refused == []
+    lim = np.array([LIM.v_max, LIM.a_max, LIM.j_max, LIM.s_max])
+    assert np.all(np.abs(tr.qd_all[:, 1:]).max(0) <= lim * (1 + 1e-9))
+    on = tr.t[:-1] >= scn.STREAM[0] + 0.3  # the last row is the final state, with no step run on it
+    assert np.abs(tr.x[:-1][on, 2] - tr.qd[:-1][on]).max() <= bound
