@@ -3,7 +3,7 @@
  * docs/runtime.md ("Commands") for the design and its measured properties.
  *
  * A part of vsa2_runtime.c, which includes it (one translation unit, so that the step's evaluation
- * inlines into vsa2_step); it also compiles alone, for a firmware that wants only the generator
+ * can inline into vsa2_step; GCC 12 -O2 calls it, pl_step); it also compiles alone, for a firmware that wants only the generator
  * (and for tests/test_plan.py). Builds that take every source of c_runtime/ leave it out: it is in the runtime.
  *
  * Planning builds a list of (duration, snap) pieces, nested by order:
@@ -376,9 +376,9 @@ static vsa2_real pl_steps_real(uint64_t k)
     return (vsa2_real)(uint32_t)(k >> 32) * VSA2_R(4294967296.0) + (vsa2_real)(uint32_t)k;
 }
 
-/* The step's evaluation inlines into pl_step (which vsa2_step calls): the calls of the two
- * evaluations cost some 25 M4F instructions per step, a third of a step at rest. Planning calls
- * the out-of-line copies below. */
+/* The step's two evaluations inline into pl_step (which vsa2_step calls; GCC 12 -O2 keeps pl_step
+ * itself out of line): as calls they cost some 25 M4F instructions per step, a third of a step at
+ * rest. Planning calls the out-of-line copies below. */
 #if defined(__GNUC__)
 #define PL_INLINE inline __attribute__((always_inline))
 #define PL_NOINLINE __attribute__((noinline))
@@ -554,8 +554,8 @@ static void pl_commit_s(vsa2_plan *p, uint64_t k, const pl_list *l, vsa2_real s0
  * between admissible velocities is at most 2 v_max, and one through a peak ap from a state whose
  * acceleration a0 is itself admissible needs ap^2 <= 2 v_max j_max + a0^2 / 2 (jerk ramps; the snap
  * only slows them), below the cap once |a0| is. So the cap changes no plan, but bounds the root
- * search's bracket: with a_max 1e30 next to j_max 3 the search for a peak of 1e-3 ran out of
- * iterations (the fuzzer's find: a velocity jump of 13 rad/s in one step). */
+ * search's bracket: with a_max 1e30 next to j_max 3 the search for a peak of a few rad/s^2 ran out
+ * of iterations (the fuzzer's find: a velocity jump of 13 rad/s in one step). */
 static void pl_lim_of(const vsa2_plan_limits *lim, pl_lim *L)
 {
     const vsa2_real cap = VSA2_R(4.0) * PL_SQRT(lim->v_max * lim->j_max);
