@@ -7,6 +7,7 @@
  *   track      1554 operations, 20 transcendental calls
  *   feedforward 290 operations, 4 transcendental calls
  *   joint      424 operations, 16 transcendental calls
+ *   spring     52 operations, 8 transcendental calls
  *   rigid      119 operations, 4 transcendental calls
  *   inverse_dynamics 63 operations, 4 transcendental calls
  *   momentum   106 operations, 4 transcendental calls
@@ -4051,6 +4052,76 @@ static void vsa2_arm2_k_joint(const vsa2_real jp[VSA2_RESTRICT 4], const vsa2_re
     margin0[1] = t6;
 }
 
+/* Kernel spring: one joint's springs at deflections ph: T, sigma and the domain margins per side (the runtime's bumpless start and stiffness ranges).
+ * 52 operations (mul 27, div 8, sub 7, add 2, asin 2, cos 2, sin 2, sqrt 2); 8 transcendental
+ * calls
+ */
+static void vsa2_arm2_k_spring(const vsa2_real jp[VSA2_RESTRICT 4], const vsa2_real ph[VSA2_RESTRICT 2], vsa2_real T[VSA2_RESTRICT 2], vsa2_real sigma[VSA2_RESTRICT 2], vsa2_real margin[VSA2_RESTRICT 2])
+{
+    const vsa2_real t0 = ph[0] / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t1 = VSA2_SINCOS(t0);
+    const vsa2_real t1 = sc_t1.s;
+    const vsa2_real t5 = sc_t1.c;
+    const vsa2_real t2 = jp[0] * t1;
+    const vsa2_real t3 = VSA2_ASIN(t2);
+    const vsa2_real t15 = ph[1] / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t16 = VSA2_SINCOS(t15);
+    const vsa2_real t16 = sc_t16.s;
+    const vsa2_real t20 = sc_t16.c;
+    const vsa2_real t17 = jp[0] * t16;
+    const vsa2_real t18 = VSA2_ASIN(t17);
+    const vsa2_real t4 = t3 - t0;
+    const vsa2_real t6 = jp[0] * t5;
+    const vsa2_real t7 = t2 * t2;
+    const vsa2_real t8 = VSA2_R(1.0) - t7;
+    const vsa2_real t9 = VSA2_SQRT(t8);
+    const vsa2_real r0 = VSA2_R(1.0) / t9;
+    const vsa2_real t10 = t6 * r0;
+    const vsa2_real t11 = t10 - VSA2_R(1.0);
+    const vsa2_real t12 = t11 / VSA2_R(2.0);
+    const vsa2_real t13 = t4 * t12;
+    const vsa2_real t14 = jp[1] * t13;
+    T[0] = t14;
+    const vsa2_real t19 = t18 - t15;
+    const vsa2_real t21 = jp[0] * t20;
+    const vsa2_real t22 = t17 * t17;
+    const vsa2_real t23 = VSA2_R(1.0) - t22;
+    const vsa2_real t24 = VSA2_SQRT(t23);
+    const vsa2_real r1 = VSA2_R(1.0) / t24;
+    const vsa2_real t25 = t21 * r1;
+    const vsa2_real t26 = t25 - VSA2_R(1.0);
+    const vsa2_real t27 = t26 / VSA2_R(2.0);
+    const vsa2_real t28 = t19 * t27;
+    const vsa2_real t29 = jp[2] * t28;
+    T[1] = t29;
+    const vsa2_real t30 = t12 * t12;
+    const vsa2_real t31 = jp[0] * jp[0];
+    const vsa2_real t32 = t31 - VSA2_R(1.0);
+    const vsa2_real t33 = t32 * t2;
+    const vsa2_real t34 = r0;
+    const vsa2_real t35 = t34 * t34;
+    const vsa2_real t36 = t35 * r0;
+    const vsa2_real t37 = t33 * t36;
+    const vsa2_real t38 = t37 / VSA2_R(4.0);
+    const vsa2_real t39 = t4 * t38;
+    const vsa2_real t40 = t30 + t39;
+    const vsa2_real t41 = jp[1] * t40;
+    sigma[0] = t41;
+    const vsa2_real t42 = t27 * t27;
+    const vsa2_real t43 = t32 * t17;
+    const vsa2_real t44 = r1;
+    const vsa2_real t45 = t44 * t44;
+    const vsa2_real t46 = t45 * r1;
+    const vsa2_real t47 = t43 * t46;
+    const vsa2_real t48 = t47 / VSA2_R(4.0);
+    const vsa2_real t49 = t19 * t48;
+    const vsa2_real t50 = t42 + t49;
+    const vsa2_real t51 = jp[2] * t50;
+    sigma[1] = t51;
+    margin[0] = t8;
+    margin[1] = t23;
+}
+
 /* Kernel rigid: rigid links by recursive Newton-Euler: M(q), C(q, dq) (Christoffel), g(q), row-major.
  * 119 operations (mul 76, add 26, sub 12, cos 2, sin 2, neg 1); 4 transcendental calls
  */
@@ -4833,54 +4904,44 @@ static int vsa2_arm2_robust_inputs_ok(const vsa2_real km[4], const vsa2_real lim
     return 1;
 }
 
-int vsa2_arm2_robust_aux(const vsa2_arm2_params *p, const vsa2_real km[4], const vsa2_real lim[4],
-                         const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6],
-                         const vsa2_real tj[6], const vsa2_real phi0[4], vsa2_real tau_out[4],
-                         vsa2_real phi_out[4], vsa2_real ff_out[6], unsigned int *limited)
+/* The law on validated inputs (p packed and in range, every input finite, km and lim valid, |phi0| <
+ * pi, |phi| < pi): the feedforward once, the joint kernel per joint, the singular
+ * test, the band and the motor PD. Writes tau, phi, ff, comp (D dtheta_i + 2 T(phi_i) at the measured
+ * deflections) and *lim_mask; on error their contents are undefined (the callers zero or drop them). */
+static int vsa2_arm2_robust_eval(const vsa2_real pv[VSA2_ARM2_NP], const vsa2_real km[4],
+                                const vsa2_real lim[4], const vsa2_real x[12], const vsa2_real qd[10],
+                                const vsa2_real sd[6], const vsa2_real tj[6], const vsa2_real phi0[4],
+                                vsa2_real tau[4], vsa2_real phi[4], vsa2_real ff[6], vsa2_real comp[4],
+                                unsigned int *lim_mask)
 {
-    /* Results in locals, written out last: outputs may overlap inputs. Zeroed: gcc cannot see
-     * that the error paths never read what the kernels did not write. */
-    vsa2_real pv[VSA2_ARM2_NP];
-    vsa2_real ph[4] = {VSA2_R(0.0)}, dph[4] = {VSA2_R(0.0)}, ddph[4] = {VSA2_R(0.0)};
-    vsa2_real comp[4] = {VSA2_R(0.0)}, J[8] = {VSA2_R(0.0)};
-    vsa2_real margin[4] = {VSA2_R(0.0)}, margin0[4] = {VSA2_R(0.0)}, ff[6] = {VSA2_R(0.0)};
-    vsa2_real tau[4] = {VSA2_R(0.0)}, phi[4] = {VSA2_R(0.0)};
-    unsigned int lim_mask = 0u;
-    int j;
-    int rc = (km && lim && x && qd && sd && tj && phi0 && tau_out && phi_out && ff_out && limited)
-                 ? vsa2_arm2_prepare(p, x, vsa2_all_finite(km, 4) && vsa2_all_finite(lim, 4) &&
-                                           vsa2_all_finite(qd, 10) && vsa2_all_finite(sd, 6) &&
-                                           vsa2_all_finite(tj, 6) && vsa2_all_finite(phi0, 4), pv)
-                 : VSA2_E_RANGE;
-    if (rc == VSA2_OK && !vsa2_arm2_robust_inputs_ok(km, lim, phi0)) {
-        rc = VSA2_E_RANGE;
+    vsa2_real ph[4], dph[4], ddph[4], J[8];
+    vsa2_real margin[4], margin0[4];
+    unsigned int mask = 0u;
+    int j, rc = VSA2_OK;
+    /* The arm's feedforward once, then joint by joint the same kernel (one copy in flash). */
+    vsa2_arm2_k_feedforward(pv, qd, ff);
+    for (j = 0; j < 2; ++j) {
+        const vsa2_real jp[4] = {pv[0 + j], pv[2 + j], pv[4 + j],
+                                 pv[8 + j]};
+        const vsa2_real xj[5] = {x[j], x[2 + j], x[4 + j], x[6 + j], x[8 + j]};
+        const vsa2_real p0[2] = {phi0[j], phi0[2 + j]};
+        const vsa2_real u[3] = {ff[j] + tj[j], ff[2 + j] + tj[2 + j], ff[4 + j] + tj[4 + j]};
+        const vsa2_real s[3] = {sd[j], sd[2 + j], sd[4 + j]};
+        vsa2_real o_ph[2], o_dph[2], o_ddph[2], o_comp[2], o_m[2], o_m0[2];
+        int i;
+        vsa2_arm2_k_joint(jp, xj, p0, u, s, o_ph, o_dph, o_ddph, o_comp, J + 4 * j, o_m, o_m0);
+        for (i = 0; i < 2; ++i) {
+            ph[i * 2 + j] = o_ph[i];
+            dph[i * 2 + j] = o_dph[i];
+            ddph[i * 2 + j] = o_ddph[i];
+            comp[i * 2 + j] = o_comp[i];
+            margin[i * 2 + j] = o_m[i];
+            margin0[i * 2 + j] = o_m0[i];
+        }
     }
-    if (rc == VSA2_OK) {
-        /* The arm's feedforward once, then joint by joint the same kernel (one copy in flash). */
-        vsa2_arm2_k_feedforward(pv, qd, ff);
-        for (j = 0; j < 2; ++j) {
-            const vsa2_real jp[4] = {pv[0 + j], pv[2 + j], pv[4 + j],
-                                     pv[8 + j]};
-            const vsa2_real xj[5] = {x[j], x[2 + j], x[4 + j], x[6 + j], x[8 + j]};
-            const vsa2_real p0[2] = {phi0[j], phi0[2 + j]};
-            const vsa2_real u[3] = {ff[j] + tj[j], ff[2 + j] + tj[2 + j], ff[4 + j] + tj[4 + j]};
-            const vsa2_real s[3] = {sd[j], sd[2 + j], sd[4 + j]};
-            vsa2_real o_ph[2], o_dph[2], o_ddph[2], o_comp[2], o_m[2], o_m0[2];
-            int i;
-            vsa2_arm2_k_joint(jp, xj, p0, u, s, o_ph, o_dph, o_ddph, o_comp, J + 4 * j, o_m, o_m0);
-            for (i = 0; i < 2; ++i) {
-                ph[i * 2 + j] = o_ph[i];
-                dph[i * 2 + j] = o_dph[i];
-                ddph[i * 2 + j] = o_ddph[i];
-                comp[i * 2 + j] = o_comp[i];
-                margin[i * 2 + j] = o_m[i];
-                margin0[i * 2 + j] = o_m0[i];
-            }
-        }
-        if (!vsa2_arm2_margins_ok(margin, 4) || !vsa2_arm2_margins_ok(margin0, 4) ||
-            !vsa2_all_finite(J, 8) || !vsa2_all_finite(ff, 6) || !vsa2_all_finite(comp, 4)) {
-            rc = VSA2_E_RANGE;
-        }
+    if (!vsa2_arm2_margins_ok(margin, 4) || !vsa2_arm2_margins_ok(margin0, 4) ||
+        !vsa2_all_finite(J, 8) || !vsa2_all_finite(ff, 6) || !vsa2_all_finite(comp, 4)) {
+        rc = VSA2_E_RANGE;
     }
     for (j = 0; rc == VSA2_OK && j < 2; ++j) {
         /* The 1-dof law's row-scaled test; J is regular on the antagonistic side. Before the
@@ -4918,11 +4979,37 @@ int vsa2_arm2_robust_aux(const vsa2_arm2_params *p, const vsa2_real km[4], const
         phi[j] = vsa2_arm2_clamp(ph1, lo, hi);
         phi[2 + j] = vsa2_arm2_clamp(ph2, -hi, -lo);
         if (on) {
-            lim_mask |= 1u << j;
+            mask |= 1u << j;
         }
     }
     if (rc == VSA2_OK && !vsa2_all_finite(tau, 4)) {
         rc = VSA2_E_RANGE;
+    }
+    *lim_mask = rc == VSA2_OK ? mask : 0u;
+    return rc;
+}
+
+int vsa2_arm2_robust_aux(const vsa2_arm2_params *p, const vsa2_real km[4], const vsa2_real lim[4],
+                         const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6],
+                         const vsa2_real tj[6], const vsa2_real phi0[4], vsa2_real tau_out[4],
+                         vsa2_real phi_out[4], vsa2_real ff_out[6], unsigned int *limited)
+{
+    /* Results in locals, written out last: outputs may overlap inputs. Zeroed: gcc cannot see
+     * that the error paths never read what the law did not write. */
+    vsa2_real pv[VSA2_ARM2_NP];
+    vsa2_real tau[4] = {VSA2_R(0.0)}, phi[4] = {VSA2_R(0.0)}, ff[6] = {VSA2_R(0.0)};
+    vsa2_real comp[4];
+    unsigned int lim_mask = 0u;
+    int rc = (km && lim && x && qd && sd && tj && phi0 && tau_out && phi_out && ff_out && limited)
+                 ? vsa2_arm2_prepare(p, x, vsa2_all_finite(km, 4) && vsa2_all_finite(lim, 4) &&
+                                           vsa2_all_finite(qd, 10) && vsa2_all_finite(sd, 6) &&
+                                           vsa2_all_finite(tj, 6) && vsa2_all_finite(phi0, 4), pv)
+                 : VSA2_E_RANGE;
+    if (rc == VSA2_OK && !vsa2_arm2_robust_inputs_ok(km, lim, phi0)) {
+        rc = VSA2_E_RANGE;
+    }
+    if (rc == VSA2_OK) {
+        rc = vsa2_arm2_robust_eval(pv, km, lim, x, qd, sd, tj, phi0, tau, phi, ff, comp, &lim_mask);
     }
     vsa2_put(tau_out, tau, 4, rc == VSA2_OK);
     vsa2_put(phi_out, phi, 4, rc == VSA2_OK);
@@ -5036,4 +5123,858 @@ int vsa2_arm2_observer_step(vsa2_arm2_observer *o, const vsa2_real x[12], const 
         vsa2_zero(r, 2);
     }
     return rc;
+}
+
+/* ---- runtime (docs/arm.md, "Runtime"): the 1-dof runtime's contract per joint ---- */
+
+#define VSA2_ARM2_RT_READY 0x56534152u /* "VSAR": marks a runtime accepted by _runtime_init */
+/* Largest magnitude of a value the step multiplies by others (a move, the retract, the guard's
+ * B w^2 phi_guard): the square root of the precision's largest value, so that no product of two
+ * overflows; a finite configuration beyond it is VSA2_E_RANGE at init, not a fault later. */
+#ifdef VSA2_SINGLE_PRECISION
+#define VSA2_ARM2_RT_BIG VSA2_R(1.8e19)
+#else
+#define VSA2_ARM2_RT_BIG VSA2_R(1.3e154)
+#endif
+#define VSA2_ARM2_RT_QMAX VSA2_R(1e6)  /* |q_move|, |q_goal|, retract [rad] */
+#define VSA2_ARM2_RT_SAFE_JUMPS 2      /* position jumps the safe output's rate check passes over */
+#define VSA2_ARM2_RT_TWO_PI VSA2_R(6.283185307179586)
+
+/* k as a real without a 64-bit conversion routine: two 32-bit halves (one instruction each on an FPU). */
+static vsa2_real vsa2_arm2_rt_steps_real(uint64_t k)
+{
+    return (vsa2_real)(uint32_t)(k >> 32) * VSA2_R(4294967296.0) + (vsa2_real)(uint32_t)k;
+}
+
+/* Joint j's spring parameters for the joint and spring kernels. */
+static void vsa2_arm2_rt_jp(const vsa2_real pv[VSA2_ARM2_NP], int j, vsa2_real jp[4])
+{
+    jp[0] = pv[0 + j];
+    jp[1] = pv[2 + j];
+    jp[2] = pv[4 + j];
+    jp[3] = pv[8 + j];
+}
+
+/* Joint torque 2 (T1 + T2) [torque] and stiffness 2 (sigma1 + sigma2) [torque/rad] of joint j at the
+ * deflections (ph1, ph2); VSA2_E_RANGE outside the springs' domain or on overflow. */
+static int vsa2_arm2_rt_spring(const vsa2_real pv[VSA2_ARM2_NP], int j, vsa2_real ph1, vsa2_real ph2,
+                               vsa2_real *tau_j, vsa2_real *sigma)
+{
+    vsa2_real jp[4], ph[2], T[2], sg[2], m[2];
+    vsa2_arm2_rt_jp(pv, j, jp);
+    ph[0] = ph1;
+    ph[1] = ph2;
+    vsa2_arm2_k_spring(jp, ph, T, sg, m);
+    *tau_j = VSA2_R(2.0) * (T[0] + T[1]);
+    *sigma = VSA2_R(2.0) * (sg[0] + sg[1]);
+    return m[0] > VSA2_R(0.0) && m[1] > VSA2_R(0.0) && isfinite(*tau_j) && isfinite(*sigma) ? VSA2_OK : VSA2_E_RANGE;
+}
+
+/* S(a) = 2 (sigma_1(a) + sigma_2(a)) of joint j: the stiffness with both |phi| = a (each sigma_i is
+ * even and grows with |phi|, so over |phi_i| <= a the stiffness runs from S(0) to S(a)). */
+static int vsa2_arm2_rt_S(const vsa2_real pv[VSA2_ARM2_NP], int j, vsa2_real a, vsa2_real *S)
+{
+    vsa2_real t;
+    return vsa2_arm2_rt_spring(pv, j, a, -a, &t, S);
+}
+
+/* The C4 smoothstep S(u) = u^5 (126 - 420 u + 540 u^2 - 315 u^3 + 70 u^4) from a to a + d over
+ * [0, T] at time t and its exact time derivatives up to the 4th (all vanish at both ends: the
+ * robust law's joint torque involves d4q, which must not jump). T = 0: a step. */
+static void vsa2_arm2_rt_smoothstep(vsa2_real a, vsa2_real d, vsa2_real t, vsa2_real T, vsa2_real v[5])
+{
+    const vsa2_real u = T > VSA2_R(0.0) ? t / T : VSA2_R(1.0);
+    if (u >= VSA2_R(1.0)) {
+        v[0] = a + d;
+        v[1] = v[2] = v[3] = v[4] = VSA2_R(0.0);
+    } else if (u <= VSA2_R(0.0)) {
+        v[0] = a;
+        v[1] = v[2] = v[3] = v[4] = VSA2_R(0.0);
+    } else {
+        const vsa2_real w = VSA2_R(1.0) - u, uw = u * w;
+        const vsa2_real s = u * u * u * u * u *
+                            (VSA2_R(126.0) + u * (VSA2_R(-420.0) + u * (VSA2_R(540.0) + u * (VSA2_R(-315.0) +
+                                                                                            VSA2_R(70.0) * u))));
+        v[0] = a + d * s;
+        v[1] = d * VSA2_R(630.0) * uw * uw * uw * uw / T;
+        v[2] = d * VSA2_R(2520.0) * uw * uw * uw * (w - u) / T / T;
+        v[3] = d * VSA2_R(2520.0) * uw * uw * (VSA2_R(3.0) - VSA2_R(14.0) * uw) / T / T / T;
+        v[4] = d * VSA2_R(15120.0) * uw * (w - u) * (VSA2_R(1.0) - VSA2_R(7.0) * uw) / T / T / T / T;
+    }
+}
+
+/* The stiffness drop after detection: quintic smoothstep from a to a + d over [0, T] (zero first and
+ * second derivatives at both ends, monotone) at time t, with two derivatives. */
+static void vsa2_arm2_rt_drop(vsa2_real a, vsa2_real d, vsa2_real t, vsa2_real T, vsa2_real v[3])
+{
+    const vsa2_real u = T > VSA2_R(0.0) ? t / T : VSA2_R(1.0);
+    if (u >= VSA2_R(1.0)) {
+        v[0] = a + d;
+        v[1] = v[2] = VSA2_R(0.0);
+    } else {
+        const vsa2_real w = VSA2_R(1.0) - u;
+        v[0] = a + d * u * u * u * (VSA2_R(10.0) - VSA2_R(15.0) * u + VSA2_R(6.0) * u * u);
+        v[1] = d * VSA2_R(30.0) * u * u * w * w / T;
+        v[2] = d * VSA2_R(60.0) * u * w * (w - u) / T / T; /* not T * T: it underflows for a tiny T */
+    }
+}
+
+/* Zeroes n bytes through a volatile pointer (init only: a loop compilers do not turn into a
+ * memset call; all-zero bits are 0.0 and 0). */
+static void vsa2_arm2_rt_zero_bytes(volatile unsigned char *b, unsigned long n)
+{
+    unsigned long i;
+    for (i = 0; i < n; ++i) {
+        b[i] = 0u;
+    }
+}
+
+static void vsa2_arm2_rt_zero(vsa2_arm2_runtime *rt)
+{
+    vsa2_arm2_rt_zero_bytes((volatile unsigned char *)rt, (unsigned long)sizeof *rt);
+}
+
+static void vsa2_arm2_rt_zero_config(vsa2_arm2_runtime_config *c)
+{
+    vsa2_arm2_rt_zero_bytes((volatile unsigned char *)c, (unsigned long)sizeof *c);
+}
+
+/* The id of the first non-finite field of c (declaration order), VSA2_ARM2_CFG_OK if none. */
+static int vsa2_arm2_rt_nonfinite_field(const vsa2_arm2_runtime_config *c, const vsa2_real pv[VSA2_ARM2_NP])
+{
+    if (!vsa2_all_finite(pv, VSA2_ARM2_NP)) {
+        return VSA2_ARM2_CFG_PARAMS;
+    }
+    if (!isfinite(c->dt)) {
+        return VSA2_ARM2_CFG_DT;
+    }
+    if (!vsa2_all_finite(c->km, 4)) {
+        return VSA2_ARM2_CFG_KM;
+    }
+    if (!vsa2_all_finite(c->phi_lim, 4)) {
+        return VSA2_ARM2_CFG_PHI_LIM;
+    }
+    if (!vsa2_all_finite(c->kI, 2)) {
+        return VSA2_ARM2_CFG_KI;
+    }
+    if (!vsa2_all_finite(c->r_coll, 2)) {
+        return VSA2_ARM2_CFG_R_COLL;
+    }
+    if (!vsa2_all_finite(c->r_filter_hz, 2)) {
+        return VSA2_ARM2_CFG_R_FILTER_HZ;
+    }
+    if (!vsa2_all_finite(c->q_move, 2)) {
+        return VSA2_ARM2_CFG_Q_MOVE;
+    }
+    if (!isfinite(c->move_start)) {
+        return VSA2_ARM2_CFG_MOVE_START;
+    }
+    if (!isfinite(c->move_duration)) {
+        return VSA2_ARM2_CFG_MOVE_DURATION;
+    }
+    if (!vsa2_all_finite(c->sigma_d, 2)) {
+        return VSA2_ARM2_CFG_SIGMA_D;
+    }
+    if (!isfinite(c->t_start)) {
+        return VSA2_ARM2_CFG_T_START;
+    }
+    if (!vsa2_all_finite(c->sigma_react, 2)) {
+        return VSA2_ARM2_CFG_SIGMA_REACT;
+    }
+    if (!isfinite(c->t_drop)) {
+        return VSA2_ARM2_CFG_T_DROP;
+    }
+    if (!isfinite(c->retract)) {
+        return VSA2_ARM2_CFG_RETRACT;
+    }
+    if (!isfinite(c->t_retract)) {
+        return VSA2_ARM2_CFG_T_RETRACT;
+    }
+    if (!vsa2_all_finite(c->phi_guard, 2)) {
+        return VSA2_ARM2_CFG_PHI_GUARD;
+    }
+    if (!isfinite(c->guard_omega)) {
+        return VSA2_ARM2_CFG_GUARD_OMEGA;
+    }
+    if (!vsa2_all_finite(c->tau_max, 2)) {
+        return VSA2_ARM2_CFG_TAU_MAX;
+    }
+    if (!vsa2_all_finite(c->safe_damping, 2)) {
+        return VSA2_ARM2_CFG_SAFE_DAMPING;
+    }
+    if (!isfinite(c->safe_rate)) {
+        return VSA2_ARM2_CFG_SAFE_RATE;
+    }
+    return VSA2_ARM2_CFG_OK;
+}
+
+/* Per joint: lo < v[j] < hi[j] for every j. */
+static int vsa2_arm2_rt_within(const vsa2_real v[2], const vsa2_real lo[2], const vsa2_real hi[2])
+{
+    int j;
+    for (j = 0; j < 2; ++j) {
+        if (!(v[j] > lo[j] && v[j] < hi[j])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Full validation in field order (a rule after the fields it reads). Fills pv (packed parameters),
+ * phi_max and the stiffness range S(phi_lo) .. S(phi_hi) per joint. *field: the first bad field. */
+static int vsa2_arm2_rt_check(const vsa2_arm2_runtime_config *c, int *field, vsa2_real pv[VSA2_ARM2_NP],
+                      vsa2_real phi_max[2], vsa2_real s_lo[2], vsa2_real s_hi[2])
+{
+    int j, ok;
+    int rc = vsa2_arm2_pack_params(&c->params, pv);
+    *field = VSA2_ARM2_CFG_PARAMS;
+    if (rc != VSA2_OK) {
+        return rc;
+    }
+    *field = vsa2_arm2_rt_nonfinite_field(c, pv);
+    if (*field != VSA2_ARM2_CFG_OK) {
+        return VSA2_E_NONFINITE;
+    }
+#define VSA2_ARM2_RT_RULE(id, cond)         \
+    *field = VSA2_ARM2_CFG_##id;            \
+    if (!(cond)) {                            \
+        return VSA2_E_RANGE;                  \
+    }
+    VSA2_ARM2_RT_RULE(PARAMS, vsa2_arm2_params_in_range(pv))
+    vsa2_arm2_k_phi_max(pv, phi_max);
+    VSA2_ARM2_RT_RULE(PARAMS, vsa2_all_finite(phi_max, 2))
+    VSA2_ARM2_RT_RULE(DT, c->dt > VSA2_R(0.0))
+    for (j = 0, ok = 1; j < 4; ++j) {
+        ok = ok && c->km[j] > VSA2_R(0.0);
+    }
+    VSA2_ARM2_RT_RULE(KM, ok)
+    for (j = 0, ok = 1; j < 2; ++j) {
+        ok = ok && c->phi_lim[j] >= VSA2_R(0.0) && c->phi_lim[2 + j] > c->phi_lim[j] &&
+             c->phi_lim[2 + j] < phi_max[j];
+        ok = ok && vsa2_arm2_rt_S(pv, j, c->phi_lim[j], &s_lo[j]) == VSA2_OK &&
+             vsa2_arm2_rt_S(pv, j, c->phi_lim[2 + j], &s_hi[j]) == VSA2_OK;
+    }
+    VSA2_ARM2_RT_RULE(PHI_LIM, ok)
+    for (j = 0, ok = 1; j < 2; ++j) {
+        ok = ok && c->kI[j] > VSA2_R(0.0) && isfinite(c->kI[j] * c->dt);
+    }
+    VSA2_ARM2_RT_RULE(KI, ok)
+    for (j = 0, ok = 1; j < 2; ++j) {
+        ok = ok && c->r_coll[j] > VSA2_R(0.0);
+    }
+    VSA2_ARM2_RT_RULE(R_COLL, ok)
+    for (j = 0, ok = 1; j < 2; ++j) {
+        ok = ok && c->r_filter_hz[j] >= VSA2_R(0.0);
+    }
+    VSA2_ARM2_RT_RULE(R_FILTER_HZ, ok)
+    for (j = 0, ok = 1; j < 2; ++j) {
+        ok = ok && VSA2_FABS(c->q_move[j]) <= VSA2_ARM2_RT_QMAX;
+    }
+    VSA2_ARM2_RT_RULE(Q_MOVE, ok)
+    VSA2_ARM2_RT_RULE(MOVE_START, c->move_start >= VSA2_R(0.0) && c->move_start <= VSA2_ARM2_RT_BIG)
+    VSA2_ARM2_RT_RULE(MOVE_DURATION, c->move_duration > VSA2_R(0.0) && c->move_duration <= VSA2_ARM2_RT_BIG)
+    VSA2_ARM2_RT_RULE(SIGMA_D, vsa2_arm2_rt_within(c->sigma_d, s_lo, s_hi))
+    VSA2_ARM2_RT_RULE(T_START, c->t_start >= VSA2_R(0.0))
+    VSA2_ARM2_RT_RULE(REACTION_ENABLED, c->reaction_enabled == 0 || c->reaction_enabled == 1)
+    VSA2_ARM2_RT_RULE(SIGMA_REACT, vsa2_arm2_rt_within(c->sigma_react, s_lo, s_hi))
+    VSA2_ARM2_RT_RULE(T_DROP, c->t_drop >= VSA2_R(0.0))
+    VSA2_ARM2_RT_RULE(RETRACT, c->retract >= VSA2_R(0.0) && c->retract <= VSA2_ARM2_RT_QMAX)
+    VSA2_ARM2_RT_RULE(T_RETRACT, c->t_retract > VSA2_R(0.0))
+    for (j = 0, ok = 1; j < 2; ++j) {
+        ok = ok && c->phi_guard[j] > c->phi_lim[2 + j] && c->phi_guard[j] < phi_max[j];
+    }
+    VSA2_ARM2_RT_RULE(PHI_GUARD, ok)
+    for (j = 0, ok = c->guard_omega > VSA2_R(0.0) && c->guard_omega * c->dt <= VSA2_R(0.5); j < 2; ++j) {
+        ok = ok && pv[6 + j] * c->guard_omega * c->guard_omega * c->phi_guard[j] <= VSA2_ARM2_RT_BIG;
+    }
+    VSA2_ARM2_RT_RULE(GUARD_OMEGA, ok)
+    for (j = 0, ok = 1; j < 2; ++j) {
+        ok = ok && c->tau_max[j] > VSA2_R(0.0);
+    }
+    VSA2_ARM2_RT_RULE(TAU_MAX, ok)
+    for (j = 0, ok = 1; j < 2; ++j) {
+        /* The sampled damping of a free motor, 1 - safe_damping dt / B per step, neither overshoots
+         * nor reverses the rate. */
+        ok = ok && c->safe_damping[j] >= VSA2_R(0.0) && c->safe_damping[j] * c->dt <= pv[6 + j];
+    }
+    VSA2_ARM2_RT_RULE(SAFE_DAMPING, ok)
+    VSA2_ARM2_RT_RULE(SAFE_RATE, c->safe_rate >= VSA2_R(0.0))
+#undef VSA2_ARM2_RT_RULE
+    *field = VSA2_ARM2_CFG_OK;
+    return VSA2_OK;
+}
+
+int vsa2_arm2_runtime_config_default(vsa2_arm2_runtime_config *cfg, vsa2_real dt)
+{
+    vsa2_real pv[VSA2_ARM2_NP], phi_max[2], lo[2], hi[2];
+    int j, field, rc;
+    if (!cfg) {
+        return VSA2_E_RANGE;
+    }
+    vsa2_arm2_rt_zero_config(cfg);
+    rc = vsa2_arm2_default_params(&cfg->params);
+    cfg->dt = dt;
+    rc = rc == VSA2_OK ? vsa2_arm2_pack_params(&cfg->params, pv) : rc;
+    if (rc == VSA2_OK) {
+        vsa2_arm2_k_phi_max(pv, phi_max);
+    }
+    for (j = 0; rc == VSA2_OK && j < 2; ++j) {
+        const vsa2_real B = pv[6 + j];
+        /* The 1-dof robust law's motor poles (-60, -60) and band; its runtime's reaction. */
+        cfg->km[j] = VSA2_R(3600.0);
+        cfg->km[2 + j] = VSA2_R(120.0);
+        cfg->phi_lim[j] = VSA2_R(0.05);
+        cfg->phi_lim[2 + j] = VSA2_R(1.05);
+        cfg->kI[j] = VSA2_R(1000.0);
+        cfg->r_coll[j] = VSA2_R(5.0);
+        cfg->r_filter_hz[j] = VSA2_R(0.0);
+        cfg->q_move[j] = VSA2_R(0.0);
+        cfg->phi_guard[j] = VSA2_R(0.5) * (VSA2_R(1.05) + phi_max[j]);
+        cfg->tau_max[j] = VSA2_R(2000.0);
+        /* 200 [torque s/rad] (the 1-dof default), at most B / dt. */
+        cfg->safe_damping[j] = VSA2_R(200.0) * dt <= B ? VSA2_R(200.0) : B / dt;
+        rc = vsa2_arm2_rt_S(pv, j, VSA2_R(0.05), &lo[j]);
+        rc = rc == VSA2_OK ? vsa2_arm2_rt_S(pv, j, VSA2_R(1.05), &hi[j]) : rc;
+        /* Stiffnesses by deflection (the springs' scale is the arm's): free motion with both sides
+         * at 0.85 rad (the paper's VSA-II: 1,703 N mm/rad, about the 1-dof scenarios' 2,000), the
+         * reaction at 0.7 rad (911): a drop that still leaves the band the joint torque to hold a
+         * link against gravity (at S(0.3) = 349 a joint of arm2 cannot hold its links: the band
+         * limits it and the arm falls; docs/arm.md). */
+        rc = rc == VSA2_OK ? vsa2_arm2_rt_S(pv, j, VSA2_R(0.85), &cfg->sigma_d[j]) : rc;
+        rc = rc == VSA2_OK ? vsa2_arm2_rt_S(pv, j, VSA2_R(0.7), &cfg->sigma_react[j]) : rc;
+    }
+    cfg->move_start = VSA2_R(0.0);
+    cfg->move_duration = VSA2_R(1.0);
+    cfg->t_start = VSA2_R(0.5);
+    cfg->reaction_enabled = 1;
+    /* The drop moves every deflection by about 0.15 rad: over 0.2 s the motors need some
+     * 20 rad/s^2 (B times that is far below tau_max); 0.05 s asked 16 times as much. */
+    cfg->t_drop = VSA2_R(0.2);
+    cfg->retract = VSA2_R(0.2);
+    cfg->t_retract = VSA2_R(0.3);
+    cfg->guard_omega = VSA2_R(200.0);
+    cfg->safe_rate = VSA2_R(0.5);
+    if (rc == VSA2_OK) {
+        rc = vsa2_arm2_rt_check(cfg, &field, pv, phi_max, lo, hi);
+    }
+    if (rc != VSA2_OK) {
+        vsa2_arm2_rt_zero_config(cfg);
+    }
+    return rc;
+}
+
+int vsa2_arm2_runtime_config_check(const vsa2_arm2_runtime_config *cfg, int *field)
+{
+    vsa2_real pv[VSA2_ARM2_NP], phi_max[2], lo[2], hi[2];
+    int f = VSA2_ARM2_CFG_OK;
+    const int rc = cfg ? vsa2_arm2_rt_check(cfg, &f, pv, phi_max, lo, hi) : VSA2_E_RANGE;
+    if (field) {
+        *field = f;
+    }
+    return rc;
+}
+
+/* x finite (VSA2_E_NONFINITE), every deflection |theta_i,j - q_j| < bound_j (VSA2_E_RANGE). */
+static int vsa2_arm2_rt_state_ok(const vsa2_real x[12], const vsa2_real bound[2])
+{
+    int j;
+    if (!vsa2_all_finite(x, 12)) {
+        return VSA2_E_NONFINITE;
+    }
+    for (j = 0; j < 2; ++j) {
+        if (!(VSA2_FABS(x[j] - x[4 + j]) < bound[j] && VSA2_FABS(x[2 + j] - x[4 + j]) < bound[j])) {
+            return VSA2_E_RANGE;
+        }
+    }
+    return VSA2_OK;
+}
+
+/* 1 if theta1_j > theta2_j at every joint: the antagonistic side of the singular line. */
+static int vsa2_arm2_rt_antagonistic(const vsa2_real x[12])
+{
+    int j;
+    for (j = 0; j < 2; ++j) {
+        if (!(x[j] > x[2 + j])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+int vsa2_arm2_runtime_init(vsa2_arm2_runtime *rt, const vsa2_arm2_runtime_config *cfg,
+                           const vsa2_real x0[12])
+{
+    /* Local copies first: cfg and x0 may point into *rt, which is zeroed below. */
+    vsa2_arm2_runtime_config c;
+    vsa2_real x[12], pv[VSA2_ARM2_NP], phi_max[2], lo[2], hi[2];
+    int field, rc, i, j;
+    if (!rt) {
+        return VSA2_E_RANGE;
+    }
+    if (!cfg || !x0) {
+        vsa2_arm2_rt_zero(rt);
+        return VSA2_E_RANGE;
+    }
+    c = *cfg;
+    for (i = 0; i < 12; ++i) {
+        x[i] = x0[i];
+    }
+    vsa2_arm2_rt_zero(rt);
+    rc = vsa2_arm2_rt_check(&c, &field, pv, phi_max, lo, hi);
+    if (rc != VSA2_E_NONFINITE && !vsa2_all_finite(x, 12)) {
+        rc = VSA2_E_NONFINITE; /* a non-finite x0 wins over a range error of the config */
+    }
+    if (rc == VSA2_OK) {
+        /* Inside the guard, on the antagonistic side. */
+        rc = vsa2_arm2_rt_state_ok(x, c.phi_guard);
+        rc = rc == VSA2_OK && !vsa2_arm2_rt_antagonistic(x) ? VSA2_E_SINGULAR : rc;
+    }
+    if (rc == VSA2_OK) {
+        rc = vsa2_arm2_observer_init(&rt->obs, &c.params, c.kI, c.dt, x);
+    }
+    if (rc != VSA2_OK) {
+        vsa2_arm2_rt_zero(rt);
+        return rc;
+    }
+    rt->cfg = c;
+    for (j = 0; j < 2; ++j) {
+        rt->lp_alpha[j] = c.r_filter_hz[j] > VSA2_R(0.0) ? VSA2_EXP(-VSA2_ARM2_RT_TWO_PI * c.r_filter_hz[j] * c.dt)
+                                                          : VSA2_R(0.0);
+        rt->phi_max[j] = phi_max[j];
+        /* The safe output's check of the rates against the positions: a quarter of the margin the
+         * guard leaves below phi_max (docs/runtime.md, "Safe output"). */
+        rt->safe_tol[j] = VSA2_R(0.25) * (phi_max[j] - c.phi_guard[j]);
+        /* The first move: from the measured link position by q_move, from move_start on. */
+        rt->mv_from[j] = x[4 + j];
+        rt->mv_delta[j] = c.q_move[j];
+        rt->sv_from[j] = c.sigma_d[j];
+        rt->sv_delta[j] = VSA2_R(0.0);
+        rt->phi_star[j] = x[j] - x[4 + j];
+        rt->phi_star[2 + j] = x[2 + j] - x[4 + j];
+    }
+    rt->mv_T = c.move_duration;
+    rt->mv_t0 = c.move_start;
+    rt->mode = VSA2_ARM2_MODE_TRACK;
+    rt->ready = VSA2_ARM2_RT_READY;
+    return VSA2_OK;
+}
+
+/* The free-motion reference at step k: the current move (C4 smoothstep of the link positions and the
+ * stiffnesses, derivatives exact). */
+static void vsa2_arm2_rt_track_ref(vsa2_arm2_runtime *rt, uint64_t k)
+{
+    const vsa2_real t = vsa2_arm2_rt_steps_real(k - rt->k_move) * rt->cfg.dt - rt->mv_t0;
+    vsa2_real v[5];
+    int j, i;
+    for (j = 0; j < 2; ++j) {
+        vsa2_arm2_rt_smoothstep(rt->mv_from[j], rt->mv_delta[j], t, rt->mv_T, v);
+        for (i = 0; i < 5; ++i) {
+            rt->qd[i * 2 + j] = v[i];
+        }
+        vsa2_arm2_rt_smoothstep(rt->sv_from[j], rt->sv_delta[j], t, rt->mv_T, v);
+        for (i = 0; i < 3; ++i) {
+            rt->sd[i * 2 + j] = v[i];
+        }
+    }
+}
+
+/* The reaction's references at step k: the link path retracts from the detection pose along the
+ * residual's direction by `retract` (C4 smoothstep over t_retract), every stiffness drops to
+ * sigma_react (quintic over t_drop). Elapsed times from step indices: exact at any uptime. */
+static void vsa2_arm2_rt_react_ref(vsa2_arm2_runtime *rt, uint64_t k)
+{
+    const vsa2_arm2_runtime_config *c = &rt->cfg;
+    const vsa2_real t = vsa2_arm2_rt_steps_real(k - rt->k_detect) * c->dt;
+    vsa2_real v[5];
+    int j, i;
+    for (j = 0; j < 2; ++j) {
+        vsa2_arm2_rt_smoothstep(rt->q_detect[j], c->retract * rt->retract_dir[j], t, c->t_retract, v);
+        for (i = 0; i < 5; ++i) {
+            rt->qd[i * 2 + j] = v[i];
+        }
+        vsa2_arm2_rt_drop(rt->sigma_start[j], c->sigma_react[j] - rt->sigma_start[j], t, c->t_drop, v);
+        for (i = 0; i < 3; ++i) {
+            rt->sd[i * 2 + j] = v[i];
+        }
+    }
+}
+
+/* New residual r: per-joint low-pass and the latched detection test (any joint over its threshold),
+ * which may switch to the reaction (from this step's references and the measured q). */
+static void vsa2_arm2_rt_residual(vsa2_arm2_runtime *rt, const vsa2_real r[2], uint64_t k,
+                                  const vsa2_real x[12])
+{
+    const vsa2_arm2_runtime_config *c = &rt->cfg;
+    unsigned int mask = 0u;
+    vsa2_real nrm = VSA2_R(0.0);
+    int j;
+    for (j = 0; j < 2; ++j) {
+        const vsa2_real a = rt->lp_alpha[j];
+        rt->r_filtered[j] = a * rt->r_filtered[j] + (VSA2_R(1.0) - a) * r[j];
+        if (VSA2_FABS(rt->r_filtered[j]) > c->r_coll[j]) {
+            mask |= 1u << j;
+        }
+        nrm += rt->r_filtered[j] * rt->r_filtered[j];
+    }
+    if (rt->detected || mask == 0u) {
+        return;
+    }
+    rt->detected = 1;
+    rt->k_detect = k;
+    rt->detect_mask = mask;
+    if (c->reaction_enabled) {
+        /* nrm > r_coll^2 > 0; a sum of squares that overflowed (inf) makes the direction 0. */
+        const vsa2_real inv = VSA2_R(1.0) / VSA2_SQRT(nrm);
+        rt->mode = VSA2_ARM2_MODE_REACT;
+        for (j = 0; j < 2; ++j) {
+            rt->sigma_start[j] = rt->sd[j];
+            rt->q_detect[j] = x[4 + j];
+            rt->retract_dir[j] = rt->r_filtered[j] * inv;
+        }
+    }
+}
+
+/* The robust law at this step's references, the bumpless start's fading offsets added; then the
+ * guard. Writes tau (guarded, not saturated), tau_law, tau_J, phi_star, limited. */
+static int vsa2_arm2_rt_law(vsa2_arm2_runtime *rt, const vsa2_real x[12], uint64_t k, vsa2_real tau[4])
+{
+    const vsa2_arm2_runtime_config *c = &rt->cfg;
+    const vsa2_real *pv = rt->obs.p;
+    const vsa2_real t = vsa2_arm2_rt_steps_real(k) * c->dt;
+    const vsa2_real w = c->guard_omega;
+    vsa2_real tj[6], sd[6], phi[4], ff[6], comp[4], v[5];
+    unsigned int mask = 0u;
+    int j, i, rc;
+    for (j = 0; j < 2; ++j) {
+        vsa2_arm2_rt_smoothstep(rt->start_off[j], -rt->start_off[j], t, c->t_start, v);
+        for (i = 0; i < 3; ++i) {
+            tj[i * 2 + j] = v[i];
+        }
+        vsa2_arm2_rt_smoothstep(rt->start_off[2 + j], -rt->start_off[2 + j], t, c->t_start, v);
+        for (i = 0; i < 3; ++i) {
+            sd[i * 2 + j] = rt->sd[i * 2 + j] + v[i];
+        }
+    }
+    /* The references are finite unless a short duration overflowed their derivatives. */
+    if (!(vsa2_all_finite(rt->qd, 10) && vsa2_all_finite(sd, 6) && vsa2_all_finite(tj, 6))) {
+        return VSA2_E_RANGE;
+    }
+    rc = vsa2_arm2_robust_eval(pv, c->km, c->phi_lim, x, rt->qd, sd, tj, rt->phi_star, tau, phi, ff, comp, &mask);
+    if (rc != VSA2_OK) {
+        return rc;
+    }
+    for (j = 0; j < 2; ++j) {
+        /* Deflection guard per motor (docs/runtime.md): the barrier h'' + 2 w h' + w^2 h >= 0 on
+         * h = phi_guard -/+ phi_i is the interval mid +- B w^2 phi_guard on tau_i, with
+         * mid = D dtheta_i + 2 T(phi_i) + B (ddq - w^2 phi_i - 2 w dphi_i) and ddq the path's (the
+         * motors are position sources; the model's ddq carries Dq/M times the velocity noise). */
+        const vsa2_real B = pv[6 + j], D = pv[8 + j];
+        const vsa2_real half = B * w * w * c->phi_guard[j];
+        vsa2_real tJ = VSA2_R(0.0);
+        for (i = 0; i < 2; ++i) {
+            const int s = i * 2 + j;
+            const vsa2_real ph = x[s] - x[4 + j], dph = x[6 + s] - x[10 + j];
+            const vsa2_real mid = comp[s] + B * (rt->qd[4 + j] - w * w * ph - VSA2_R(2.0) * w * dph);
+            rt->tau_law[s] = tau[s];
+            tau[s] = tau[s] > mid + half ? mid + half : (tau[s] < mid - half ? mid - half : tau[s]);
+            tJ += comp[s] - D * x[6 + s];
+        }
+        rt->tau_J[j] = tJ;
+    }
+    for (i = 0; i < 4; ++i) {
+        rt->phi_star[i] = phi[i];
+    }
+    rt->limited = mask;
+    if (mask) {
+        rt->faults |= VSA2_ARM2_FAULT_LIMITED;
+    }
+    return VSA2_OK;
+}
+
+/* Step 0: anchors the residual at this measurement (r = 0) and measures the bumpless start's
+ * offsets: the model's joint torque and stiffness at the measured deflections minus the law's
+ * targets on the reference, fading out over t_start (the link reference starts at the measured q). */
+static int vsa2_arm2_rt_start(vsa2_arm2_runtime *rt, const vsa2_real x[12])
+{
+    const vsa2_arm2_runtime_config *c = &rt->cfg;
+    vsa2_real ff[6], tJ, S;
+    int j, rc;
+    rc = vsa2_arm2_observer_init(&rt->obs, &c->params, c->kI, c->dt, x);
+    vsa2_arm2_rt_track_ref(rt, 0u);
+    if (rc == VSA2_OK) {
+        vsa2_arm2_k_feedforward(rt->obs.p, rt->qd, ff);
+    }
+    for (j = 0; rc == VSA2_OK && j < 2; ++j) {
+        rt->phi_star[j] = x[j] - x[4 + j];
+        rt->phi_star[2 + j] = x[2 + j] - x[4 + j];
+        rc = vsa2_arm2_rt_spring(rt->obs.p, j, rt->phi_star[j], rt->phi_star[2 + j], &tJ, &S);
+        rt->start_off[j] = tJ - ff[j];
+        rt->start_off[2 + j] = S - rt->sd[j];
+    }
+    if (rc == VSA2_OK && !vsa2_all_finite(rt->start_off, 4)) {
+        rc = VSA2_E_RANGE;
+    }
+    return rc;
+}
+
+/* Residual, detection, the reference of the mode and the law. The residual runs first, so the step
+ * that detects evaluates the law once, on the retract path. */
+static int vsa2_arm2_rt_control(vsa2_arm2_runtime *rt, const vsa2_real x[12], uint64_t k,
+                                 vsa2_real tau[4])
+{
+    vsa2_real r[2];
+    int rc = vsa2_arm2_rt_state_ok(x, rt->phi_max);
+    if (rc == VSA2_OK && k == 0u) {
+        rc = vsa2_arm2_rt_start(rt, x);
+    } else if (rc == VSA2_OK) {
+        rc = vsa2_arm2_observer_step(&rt->obs, x, rt->tau, r);
+        if (rc == VSA2_OK) {
+            if (rt->mode == VSA2_ARM2_MODE_TRACK) {
+                vsa2_arm2_rt_track_ref(rt, k); /* the detection keeps this step's stiffness */
+            }
+            vsa2_arm2_rt_residual(rt, r, k, x);
+            if (rt->mode == VSA2_ARM2_MODE_REACT) {
+                vsa2_arm2_rt_react_ref(rt, k);
+            }
+        }
+    }
+    return rc == VSA2_OK ? vsa2_arm2_rt_law(rt, x, k, tau) : rc;
+}
+
+/* The start of the safe output at a fatal fault: steps of damping injection, twice the time full
+ * torque needs to stop the fastest motor from its measured rate (B |dtheta| / tau_max), plus one;
+ * 0 (zero torque at once) for a non-finite measurement or no damping. */
+static void vsa2_arm2_rt_safe_begin(vsa2_arm2_runtime *rt, const vsa2_real x[12])
+{
+    const vsa2_arm2_runtime_config *c = &rt->cfg;
+    vsa2_real steps = VSA2_R(0.0);
+    int s, damped = 0;
+    rt->safe_left = 0u;
+    if (!vsa2_all_finite(x, 12)) {
+        return;
+    }
+    for (s = 0; s < 4; ++s) {
+        const int j = s % 2;
+        const vsa2_real m = VSA2_R(2.0) * rt->obs.p[6 + j] * VSA2_FABS(x[6 + s]) /
+                            (c->tau_max[j] * c->dt) + VSA2_R(1.0);
+        steps = m > steps ? m : steps;
+        damped = damped || c->safe_damping[j] > VSA2_R(0.0);
+        rt->safe_gap[s] = VSA2_R(0.0);
+    }
+    if (damped) {
+        rt->safe_left = steps < VSA2_R(1e9) ? (uint32_t)steps : 1000000000u;
+    }
+    rt->safe_jumps = -1;
+}
+
+/* The safe output of mode FAULT (the 1-dof runtime's, per motor, docs/runtime.md): damping injection
+ * on the measured motor rates, saturated, while safe_left lasts and some rate is at least
+ * safe_rate; zero torque from the first step with every rate below it, a non-finite measurement, or
+ * rates that the positions belie (then for good: the gap between the measured motor position and
+ * the one the rates give, trapezoid from the step after the fault, beyond safe_tol; a jump of a
+ * position reading while the rates predict at most safe_tol/2 is passed over RT_SAFE_JUMPS times).
+ * `later`: not the fault's step. */
+static void vsa2_arm2_rt_safe_output(vsa2_arm2_runtime *rt, const vsa2_real x[12], vsa2_real tau[4],
+                                int later)
+{
+    const vsa2_arm2_runtime_config *c = &rt->cfg;
+    int s, jumped = 0, moving = 0;
+    for (s = 0; s < 4; ++s) {
+        tau[s] = VSA2_R(0.0);
+    }
+    if (rt->safe_left == 0u) {
+        return;
+    }
+    if (!vsa2_all_finite(x, 12)) {
+        rt->safe_left = 0u;
+        return;
+    }
+    for (s = 0; s < 4; ++s) {
+        moving = moving || !(VSA2_FABS(x[6 + s]) < c->safe_rate);
+    }
+    if (!moving) {
+        rt->safe_left = 0u;
+        return;
+    }
+    for (s = 0; later && s < 4; ++s) {
+        const vsa2_real tol = rt->safe_tol[s % 2];
+        if (rt->safe_jumps >= 0) {
+            const vsa2_real moved = VSA2_R(0.5) * c->dt * (rt->safe_prev[s] + x[6 + s]);
+            const vsa2_real dg = (x[s] - rt->safe_theta[s]) - moved;
+            if (VSA2_FABS(dg) > tol && VSA2_FABS(moved) <= VSA2_R(0.5) * tol && rt->safe_jumps > 0) {
+                jumped = 1;
+            } else {
+                rt->safe_gap[s] += dg;
+            }
+        }
+        rt->safe_theta[s] = x[s];
+        rt->safe_prev[s] = x[6 + s];
+        if (!(VSA2_FABS(rt->safe_gap[s]) <= tol)) {
+            rt->safe_left = 0u;
+            return;
+        }
+    }
+    if (later) {
+        rt->safe_jumps = rt->safe_jumps < 0 ? VSA2_ARM2_RT_SAFE_JUMPS : rt->safe_jumps - jumped;
+    }
+    rt->safe_left -= 1u;
+    for (s = 0; s < 4; ++s) {
+        const int j = s % 2;
+        const vsa2_real d = -c->safe_damping[j] * x[6 + s];
+        tau[s] = d > c->tau_max[j] ? c->tau_max[j] : (d < -c->tau_max[j] ? -c->tau_max[j] : d);
+    }
+}
+
+int vsa2_arm2_step(vsa2_arm2_runtime *rt, const vsa2_real x[12], vsa2_real tau_out[4])
+{
+    /* tau_out is written last, after every read of x: the two may overlap. */
+    vsa2_real tau[4];
+    uint64_t k;
+    int rc, s;
+    if (!rt || !tau_out || !x || rt->ready != VSA2_ARM2_RT_READY) {
+        if (tau_out) {
+            vsa2_zero(tau_out, 4);
+        }
+        return VSA2_E_RANGE;
+    }
+    k = rt->steps;
+    if (k != UINT64_MAX) { /* saturates instead of wrapping to 0, which would restart step 0 */
+        rt->steps = k + 1u;
+    }
+    if (rt->mode == VSA2_ARM2_MODE_FAULT) {
+        vsa2_arm2_rt_safe_output(rt, x, tau, 1);
+        rc = rt->fault_rc;
+    } else {
+        rc = vsa2_arm2_rt_control(rt, x, k, tau);
+        if (rc == VSA2_OK && !vsa2_arm2_rt_antagonistic(x)) {
+            rc = VSA2_E_SINGULAR;
+        }
+        for (s = 0; rc == VSA2_OK && s < 4; ++s) {
+            /* GUARD: the guard changed the torque that saturation alone would have applied.
+             * SATURATED: the torque was clipped. */
+            const vsa2_real m = rt->cfg.tau_max[s % 2];
+            const vsa2_real sat = tau[s] > m ? m : (tau[s] < -m ? -m : tau[s]);
+            const vsa2_real law = rt->tau_law[s] > m ? m : (rt->tau_law[s] < -m ? -m : rt->tau_law[s]);
+            if (!isfinite(tau[s])) {
+                rc = VSA2_E_RANGE;
+                break;
+            }
+            if (tau[s] != rt->tau_law[s] && sat != law) {
+                rt->faults |= VSA2_ARM2_FAULT_GUARD;
+            }
+            if (sat != tau[s]) {
+                rt->faults |= VSA2_ARM2_FAULT_SATURATED;
+            }
+            tau[s] = sat;
+        }
+        if (rc != VSA2_OK) {
+            /* The precedence from the measurement, the step's only input that can be non-finite: a
+             * non-finite one wins; with a finite one, a non-finite value inside is an overflow. */
+            if (!vsa2_all_finite(x, 12)) {
+                rc = VSA2_E_NONFINITE;
+            } else if (rc == VSA2_E_NONFINITE) {
+                rc = VSA2_E_RANGE;
+            }
+            rt->mode = VSA2_ARM2_MODE_FAULT;
+            rt->faults |= rc == VSA2_E_NONFINITE ? VSA2_ARM2_FAULT_NONFINITE
+                                                 : (rc == VSA2_E_SINGULAR ? VSA2_ARM2_FAULT_SINGULAR : VSA2_ARM2_FAULT_RANGE);
+            rt->fault_rc = rc;
+            vsa2_arm2_rt_safe_begin(rt, x);
+            vsa2_arm2_rt_safe_output(rt, x, tau, 0);
+        }
+    }
+    for (s = 0; s < 4; ++s) {
+        rt->tau[s] = tau_out[s] = tau[s];
+    }
+    return rc;
+}
+
+int vsa2_arm2_step_applied(vsa2_arm2_runtime *rt, const vsa2_real tau[4])
+{
+    int s;
+    if (!rt || !tau || rt->ready != VSA2_ARM2_RT_READY) {
+        return VSA2_E_RANGE;
+    }
+    if (!vsa2_all_finite(tau, 4)) {
+        return VSA2_E_NONFINITE;
+    }
+    for (s = 0; s < 4; ++s) {
+        rt->tau[s] = tau[s];
+    }
+    return VSA2_OK;
+}
+
+int vsa2_arm2_runtime_target(vsa2_arm2_runtime *rt, const vsa2_real q_goal[2], const vsa2_real sigma[2],
+                             vsa2_real duration)
+{
+    vsa2_real lo[2], hi[2], t;
+    int j;
+    if (!rt || !q_goal || rt->ready != VSA2_ARM2_RT_READY) {
+        return VSA2_E_RANGE;
+    }
+    /* The current move, seen from the next step (rt->steps), must have ended. */
+    t = vsa2_arm2_rt_steps_real(rt->steps - rt->k_move) * rt->cfg.dt - rt->mv_t0;
+    if (rt->mode != VSA2_ARM2_MODE_TRACK || !(t >= rt->mv_T)) {
+        return VSA2_ARM2_E_MODE;
+    }
+    if (!(vsa2_all_finite(q_goal, 2) && isfinite(duration) && (!sigma || vsa2_all_finite(sigma, 2)))) {
+        return VSA2_E_NONFINITE;
+    }
+    for (j = 0; j < 2; ++j) {
+        if (vsa2_arm2_rt_S(rt->obs.p, j, rt->cfg.phi_lim[j], &lo[j]) != VSA2_OK ||
+            vsa2_arm2_rt_S(rt->obs.p, j, rt->cfg.phi_lim[2 + j], &hi[j]) != VSA2_OK ||
+            !(VSA2_FABS(q_goal[j]) <= VSA2_ARM2_RT_QMAX)) {
+            return VSA2_E_RANGE;
+        }
+    }
+    if (!(duration > VSA2_R(0.0) && duration <= VSA2_ARM2_RT_BIG) || (sigma && !vsa2_arm2_rt_within(sigma, lo, hi))) {
+        return VSA2_E_RANGE;
+    }
+    for (j = 0; j < 2; ++j) {
+        const vsa2_real q_end = rt->mv_from[j] + rt->mv_delta[j], s_end = rt->sv_from[j] + rt->sv_delta[j];
+        rt->mv_from[j] = q_end;
+        rt->mv_delta[j] = q_goal[j] - q_end;
+        rt->sv_from[j] = s_end;
+        rt->sv_delta[j] = sigma ? sigma[j] - s_end : VSA2_R(0.0);
+    }
+    rt->k_move = rt->steps;
+    rt->mv_t0 = VSA2_R(0.0);
+    rt->mv_T = duration;
+    return VSA2_OK;
+}
+
+int vsa2_arm2_runtime_telemetry(const vsa2_arm2_runtime *rt, vsa2_arm2_telemetry *out)
+{
+    const int ok = rt && rt->ready == VSA2_ARM2_RT_READY;
+    int i;
+    if (!out) {
+        return VSA2_E_RANGE;
+    }
+    out->t = ok && rt->steps > 0u ? vsa2_arm2_rt_steps_real(rt->steps - 1u) * rt->cfg.dt : VSA2_R(0.0);
+    out->t_detect = ok && rt->detected ? vsa2_arm2_rt_steps_real(rt->k_detect) * rt->cfg.dt : VSA2_R(0.0);
+    for (i = 0; i < 2; ++i) {
+        out->r[i] = ok ? rt->obs.r[i] : VSA2_R(0.0);
+        out->r_filtered[i] = ok ? rt->r_filtered[i] : VSA2_R(0.0);
+        out->tau_J[i] = ok ? rt->tau_J[i] : VSA2_R(0.0);
+    }
+    for (i = 0; i < 10; ++i) {
+        out->qd[i] = ok ? rt->qd[i] : VSA2_R(0.0);
+    }
+    for (i = 0; i < 6; ++i) {
+        out->sd[i] = ok ? rt->sd[i] : VSA2_R(0.0);
+    }
+    for (i = 0; i < 4; ++i) {
+        out->tau[i] = ok ? rt->tau[i] : VSA2_R(0.0);
+        out->tau_law[i] = ok ? rt->tau_law[i] : VSA2_R(0.0);
+        out->phi_star[i] = ok ? rt->phi_star[i] : VSA2_R(0.0);
+    }
+    out->steps = ok ? rt->steps : 0u;
+    out->k_detect = ok && rt->detected ? rt->k_detect : 0u;
+    out->limited = ok ? rt->limited : 0u;
+    out->detect_mask = ok ? rt->detect_mask : 0u;
+    out->mode = ok ? rt->mode : VSA2_ARM2_MODE_TRACK;
+    out->faults = ok ? rt->faults : 0u;
+    out->detected = ok ? rt->detected : 0;
+    out->fault_rc = ok ? rt->fault_rc : VSA2_OK;
+    return ok ? VSA2_OK : VSA2_E_RANGE;
 }

@@ -47,6 +47,8 @@
 #ifndef VSA2_ARM2_H
 #define VSA2_ARM2_H
 
+#include <stdint.h>
+
 #include "vsa2.h"
 
 #ifdef __cplusplus
@@ -65,18 +67,25 @@ extern "C" {
 
 /* Link names carry the precision, as in vsa2.h: vsa2_arm2_track is vsa2_f32_arm2_track
  * in a float build and vsa2_f64_arm2_track in a double one. */
-#define vsa2_arm2_default_params   VSA2_LINK_NAME(arm2_default_params)
-#define vsa2_arm2_params_check     VSA2_LINK_NAME(arm2_params_check)
-#define vsa2_arm2_phi_max          VSA2_LINK_NAME(arm2_phi_max)
-#define vsa2_arm2_inverse_dynamics VSA2_LINK_NAME(arm2_inverse_dynamics)
-#define vsa2_arm2_rigid            VSA2_LINK_NAME(arm2_rigid)
-#define vsa2_arm2_outputs          VSA2_LINK_NAME(arm2_outputs)
-#define vsa2_arm2_track            VSA2_LINK_NAME(arm2_track)
-#define vsa2_arm2_react            VSA2_LINK_NAME(arm2_react)
-#define vsa2_arm2_robust           VSA2_LINK_NAME(arm2_robust)
-#define vsa2_arm2_robust_aux       VSA2_LINK_NAME(arm2_robust_aux)
-#define vsa2_arm2_observer_init    VSA2_LINK_NAME(arm2_observer_init)
-#define vsa2_arm2_observer_step    VSA2_LINK_NAME(arm2_observer_step)
+#define vsa2_arm2_default_params         VSA2_LINK_NAME(arm2_default_params)
+#define vsa2_arm2_params_check           VSA2_LINK_NAME(arm2_params_check)
+#define vsa2_arm2_phi_max                VSA2_LINK_NAME(arm2_phi_max)
+#define vsa2_arm2_inverse_dynamics       VSA2_LINK_NAME(arm2_inverse_dynamics)
+#define vsa2_arm2_rigid                  VSA2_LINK_NAME(arm2_rigid)
+#define vsa2_arm2_outputs                VSA2_LINK_NAME(arm2_outputs)
+#define vsa2_arm2_track                  VSA2_LINK_NAME(arm2_track)
+#define vsa2_arm2_react                  VSA2_LINK_NAME(arm2_react)
+#define vsa2_arm2_robust                 VSA2_LINK_NAME(arm2_robust)
+#define vsa2_arm2_robust_aux             VSA2_LINK_NAME(arm2_robust_aux)
+#define vsa2_arm2_observer_init          VSA2_LINK_NAME(arm2_observer_init)
+#define vsa2_arm2_observer_step          VSA2_LINK_NAME(arm2_observer_step)
+#define vsa2_arm2_runtime_config_default VSA2_LINK_NAME(arm2_runtime_config_default)
+#define vsa2_arm2_runtime_config_check   VSA2_LINK_NAME(arm2_runtime_config_check)
+#define vsa2_arm2_runtime_init           VSA2_LINK_NAME(arm2_runtime_init)
+#define vsa2_arm2_step                   VSA2_LINK_NAME(arm2_step)
+#define vsa2_arm2_step_applied           VSA2_LINK_NAME(arm2_step_applied)
+#define vsa2_arm2_runtime_target         VSA2_LINK_NAME(arm2_runtime_target)
+#define vsa2_arm2_runtime_telemetry      VSA2_LINK_NAME(arm2_runtime_telemetry)
 
 /* vsa2gen:api-begin (this block is also the cffi declaration; keep it free of macros) */
 /* Run-time parameters; vsa2_arm2_default_params() fills in the arm description's values. */
@@ -174,6 +183,157 @@ int vsa2_arm2_observer_init(vsa2_arm2_observer *o, const vsa2_arm2_params *p, co
  * observer is left unchanged. */
 int vsa2_arm2_observer_step(vsa2_arm2_observer *o, const vsa2_real x[12], const vsa2_real tau[4],
                             vsa2_real r[2]);
+
+/* ---- Runtime (docs/arm.md, "Runtime"): the robust law with its supervision, one call per period ---- */
+/* Modes, and fault bits latched until vsa2_arm2_runtime_init (values as the 1-dof runtime's).
+ * NONFINITE, RANGE, SINGULAR are fatal (mode FAULT, the safe output); SATURATED (a torque clipped to
+ * tau_max), GUARD (the deflection guard changed a torque), LIMITED (the band limited a joint) are not. */
+enum { VSA2_ARM2_MODE_TRACK = 0, VSA2_ARM2_MODE_REACT = 1, VSA2_ARM2_MODE_FAULT = 2 };
+enum { VSA2_ARM2_FAULT_NONFINITE = 1, VSA2_ARM2_FAULT_RANGE = 2, VSA2_ARM2_FAULT_SINGULAR = 4,
+       VSA2_ARM2_FAULT_SATURATED = 8, VSA2_ARM2_FAULT_GUARD = 16, VSA2_ARM2_FAULT_LIMITED = 32 };
+/* vsa2_arm2_runtime_target refused: a move is under way, or the mode is not TRACK. */
+enum { VSA2_ARM2_E_MODE = -4 };
+/* Field ids of vsa2_arm2_runtime_config_check (*field); X0: the initial state of _runtime_init. */
+enum {
+    VSA2_ARM2_CFG_OK = 0,
+    VSA2_ARM2_CFG_PARAMS = 1,
+    VSA2_ARM2_CFG_DT = 2,
+    VSA2_ARM2_CFG_KM = 3,
+    VSA2_ARM2_CFG_PHI_LIM = 4,
+    VSA2_ARM2_CFG_KI = 5,
+    VSA2_ARM2_CFG_R_COLL = 6,
+    VSA2_ARM2_CFG_R_FILTER_HZ = 7,
+    VSA2_ARM2_CFG_Q_MOVE = 8,
+    VSA2_ARM2_CFG_MOVE_START = 9,
+    VSA2_ARM2_CFG_MOVE_DURATION = 10,
+    VSA2_ARM2_CFG_SIGMA_D = 11,
+    VSA2_ARM2_CFG_T_START = 12,
+    VSA2_ARM2_CFG_REACTION_ENABLED = 13,
+    VSA2_ARM2_CFG_SIGMA_REACT = 14,
+    VSA2_ARM2_CFG_T_DROP = 15,
+    VSA2_ARM2_CFG_RETRACT = 16,
+    VSA2_ARM2_CFG_T_RETRACT = 17,
+    VSA2_ARM2_CFG_PHI_GUARD = 18,
+    VSA2_ARM2_CFG_GUARD_OMEGA = 19,
+    VSA2_ARM2_CFG_TAU_MAX = 20,
+    VSA2_ARM2_CFG_SAFE_DAMPING = 21,
+    VSA2_ARM2_CFG_SAFE_RATE = 22,
+    VSA2_ARM2_CFG_X0 = 23
+};
+
+/* Configuration; vsa2_arm2_runtime_config_default() fills every field. Per joint: blocks of N.
+ * S(a) = 2 (sigma_1(a) + sigma_2(a)), the joint's stiffness with both deflections at |phi| = a. */
+typedef struct {
+    vsa2_arm2_params params;   /* the arm's parameters (vsa2_<arm>_params); valid parameters (vsa2_<arm>_params_check) */
+    vsa2_real dt;              /* control period [s]; > 0 */
+    vsa2_real km[4];           /* motor PD gains {k_p[N], k_d[N]} (e'' + k_d e' + k_p e = 0) [1/s^2, 1/s]; > 0 */
+    vsa2_real phi_lim[4];      /* deflection band {phi_lo[N], phi_hi[N]} [rad]; 0 <= phi_lo < phi_hi < phi_max */
+    vsa2_real kI[2];           /* residual gain per joint [1/s]; > 0 with kI dt finite */
+    vsa2_real r_coll[2];       /* detection threshold per joint on the filtered residual [torque]; > 0 */
+    vsa2_real r_filter_hz[2];  /* residual low-pass cut-off per joint, 0 = off [Hz]; >= 0 */
+    vsa2_real q_move[2];       /* first move: displacement of each link from its initial position [rad]; finite, |q_move| <= 1e6 */
+    vsa2_real move_start;      /* start time of the first move [s]; >= 0 */
+    vsa2_real move_duration;   /* duration of the first move (C4 smoothstep) [s]; > 0 */
+    vsa2_real sigma_d[2];      /* free-motion stiffness per joint [torque/rad]; S(phi_lo) < sigma_d < S(phi_hi), S(a) = 2 (sigma_1(a) + sigma_2(a)) */
+    vsa2_real t_start;         /* bumpless start: the step-0 mismatch of joint torque and stiffness fades over it [s]; >= 0 */
+    int reaction_enabled;      /* 1: react on detection (stiffness drop and retract); 0: detect only; 0 or 1 */
+    vsa2_real sigma_react[2];  /* stiffness per joint after detection [torque/rad]; S(phi_lo) < sigma_react < S(phi_hi) */
+    vsa2_real t_drop;          /* duration of the stiffness drop (quintic smoothstep) [s]; >= 0 */
+    vsa2_real retract;         /* length of the retract along the residual's direction (2-norm over the joints) [rad]; >= 0 and <= 1e6 */
+    vsa2_real t_retract;       /* duration of the retract (C4 smoothstep) [s]; > 0 */
+    vsa2_real phi_guard[2];    /* deflection guard per joint [rad]; phi_hi < phi_guard < phi_max */
+    vsa2_real guard_omega;     /* guard bandwidth [1/s]; > 0 with guard_omega dt <= 0.5 */
+    vsa2_real tau_max[2];      /* motor torque limit per joint [torque]; > 0 */
+    vsa2_real safe_damping[2]; /* safe output's damping per joint [torque s/rad]; >= 0 with safe_damping dt <= B */
+    vsa2_real safe_rate;       /* safe output: zero torque once every motor rate is below it [rad/s]; >= 0 */
+} vsa2_arm2_runtime_config;
+
+/* Runtime state. Caller-allocated, no allocation; fields are readable (telemetry), never to be
+ * written, except `steps` by tests only (emulates a long uptime). */
+typedef struct {
+    vsa2_arm2_runtime_config cfg; /* validated copy */
+    vsa2_arm2_observer obs;     /* residual (21); obs.p holds the packed parameters the law uses */
+    vsa2_real lp_alpha[2];        /* pole of the residual low-pass per joint, 0 when off */
+    vsa2_real r_filtered[2];      /* low-passed residual [torque] */
+    vsa2_real phi_max[2];         /* deflection limit per joint [rad] */
+    vsa2_real safe_tol[2];        /* safe output: largest accepted rate/position gap [rad], (phi_max - phi_guard)/4 */
+    vsa2_real mv_from[2], mv_delta[2];    /* move: link reference from, by [rad] */
+    vsa2_real sv_from[2], sv_delta[2];    /* move: stiffness reference from, by [torque/rad] */
+    vsa2_real mv_t0, mv_T;            /* move: start time after step k_move, duration [s] */
+    vsa2_real sigma_start[2];     /* stiffness reference at detection */
+    vsa2_real q_detect[2];        /* link position at detection [rad] */
+    vsa2_real retract_dir[2];     /* unit vector of the filtered residual at detection */
+    vsa2_real start_off[4];     /* step-0 mismatch {joint torque[N], stiffness[N]}, fading over t_start */
+    vsa2_real phi_star[4];      /* phi* of the last step (the next step's Newton start) */
+    vsa2_real tau[4];           /* torques written by the last step (or step_applied's) */
+    vsa2_real tau_law[4];       /* the law's torques before guard and saturation */
+    vsa2_real tau_J[2];           /* joint torque 2 (T(phi1) + T(phi2)) at the last measurement */
+    vsa2_real qd[10], sd[6];     /* references of the last step */
+    vsa2_real safe_gap[4];      /* mode FAULT: measured minus rate-integrated motor position [rad] */
+    vsa2_real safe_theta[4];    /* mode FAULT: motor positions of the previous step */
+    vsa2_real safe_prev[4];     /* mode FAULT: motor rates of the previous step */
+    uint64_t steps;                   /* steps run since init: the clock, t = steps dt (saturates) */
+    uint64_t k_detect;                /* step index of the detection */
+    uint64_t k_move;                  /* step index at which the current move started */
+    uint32_t safe_left;               /* mode FAULT: steps of damping injection left */
+    int safe_jumps;                   /* mode FAULT: position jumps the check may still pass over */
+    unsigned int limited;             /* bit j: the band limited joint j in the last step */
+    unsigned int detect_mask;         /* bit j: joint j's |r_filtered| > r_coll at detection */
+    int mode;                         /* VSA2_ARM2_MODE_* */
+    unsigned int faults;              /* VSA2_ARM2_FAULT_* bits, latched */
+    int detected;                     /* 1 once a joint's |r_filtered| > r_coll (latched) */
+    int fault_rc;                     /* return code of the fatal fault, VSA2_OK before */
+    unsigned int ready;               /* set by a successful vsa2_arm2_runtime_init */
+} vsa2_arm2_runtime;
+
+typedef struct {
+    vsa2_real t;                      /* time of the last step, (steps - 1) dt [s] */
+    vsa2_real t_detect;               /* k_detect dt [s], 0 before detection */
+    vsa2_real r[2], r_filtered[2];    /* residual (21) and its low-passed value [torque] */
+    vsa2_real qd[10], sd[6];     /* references of the last step (after detection: the retract path) */
+    vsa2_real tau[4], tau_law[4]; /* torques written / the law's before guard and saturation */
+    vsa2_real tau_J[2];           /* joint torque 2 (T(phi1) + T(phi2)) at the last measurement */
+    vsa2_real phi_star[4];      /* the law's deflections phi* of the last step [rad] */
+    uint64_t steps, k_detect;         /* exact clock; detection step (0 before) */
+    unsigned int limited, detect_mask;
+    int mode;
+    unsigned int faults;
+    int detected;
+    int fault_rc;
+} vsa2_arm2_telemetry;
+
+/* Every field's default at period dt [s] (docs/arm.md): the description's parameters, motor poles
+ * (-60, -60), band (0.05, 1.05) rad, kI = 1e3 1/s, r_coll = 5 [torque], no residual filter, no move,
+ * sigma_d = S(0.85), sigma_react = S(0.7), t_drop = 0.2 s, retract 0.2 rad over 0.3 s, ... VSA2_OK, or the check's
+ * code (and *cfg zeroed) when they do not hold at this dt; VSA2_E_RANGE for a null cfg. */
+int vsa2_arm2_runtime_config_default(vsa2_arm2_runtime_config *cfg, vsa2_real dt);
+/* VSA2_OK or the code of the first invalid field (VSA2_E_NONFINITE for NaN/inf, else VSA2_E_RANGE);
+ * *field (may be NULL) gets its VSA2_ARM2_CFG_* id. */
+int vsa2_arm2_runtime_config_check(const vsa2_arm2_runtime_config *cfg, int *field);
+/* Validates cfg and x0 (finite, |theta_i,j - q_j| < phi_guard_j, theta1_j > theta2_j, else
+ * VSA2_E_SINGULAR) and resets everything (clock, residual, detection, faults). On error returns the
+ * code and leaves rt zeroed (not ready). cfg and x0 may point into *rt. */
+int vsa2_arm2_runtime_init(vsa2_arm2_runtime *rt, const vsa2_arm2_runtime_config *cfg,
+                           const vsa2_real x0[12]);
+/* One control period: x measured at t_k = k dt -> the motor torques to hold over [t_k, t_k + dt).
+ * VSA2_OK (torques possibly guarded or saturated: see the fault bits); VSA2_E_NONFINITE,
+ * VSA2_E_RANGE (a deflection >= phi_max, a kernel overflow), VSA2_E_SINGULAR (theta1_j <= theta2_j
+ * or a singular static map): fatal, mode FAULT, tau the safe output, every later call returns the
+ * code that latched it. VSA2_E_RANGE with zeroed tau for a null pointer or an uninitialised rt.
+ * x and tau may overlap. */
+int vsa2_arm2_step(vsa2_arm2_runtime *rt, const vsa2_real x[12], vsa2_real tau[4]);
+/* The torques really applied over the last period: the next step's residual uses them.
+ * VSA2_E_NONFINITE (rt unchanged); VSA2_E_RANGE for a null or uninitialised runtime. */
+int vsa2_arm2_step_applied(vsa2_arm2_runtime *rt, const vsa2_real tau[4]);
+/* A new move from rest (the current move finished): the link reference to q_goal [rad] and the
+ * stiffness reference to sigma [torque/rad] (NULL: unchanged) over duration [s] (C4 smoothstep),
+ * starting at the next step. VSA2_ARM2_E_MODE while a move is under way or outside mode TRACK;
+ * VSA2_E_NONFINITE / VSA2_E_RANGE (duration <= 0, sigma outside S(phi_lo) .. S(phi_hi), |q_goal|
+ * > 1e6) with rt unchanged; VSA2_E_RANGE for a null or uninitialised runtime. */
+int vsa2_arm2_runtime_target(vsa2_arm2_runtime *rt, const vsa2_real q_goal[2], const vsa2_real sigma[2],
+                             vsa2_real duration);
+/* Copies the last step's telemetry; VSA2_E_RANGE (and *out zeroed) for a null or uninitialised rt. */
+int vsa2_arm2_runtime_telemetry(const vsa2_arm2_runtime *rt, vsa2_arm2_telemetry *out);
 /* vsa2gen:api-end */
 
 #ifdef __cplusplus

@@ -251,6 +251,9 @@ def kernels(arm: Arm, geometry: Geometry = VSA2_FOUR_BAR, laws: Sequence[str] | 
                    "one joint of the robust law: Newton step of the inverse static map from phi0 towards "
                    "(u, sd), its derivatives, spring compensation D dtheta + 2 T(phi) at the measured "
                    "deflections, J at phi0, spring margins"),
+            Kernel("spring", arm_robust.spring_function(geometry),
+                   "one joint's springs at deflections ph: T, sigma and the domain margins per side (the "
+                   "runtime's bumpless start and stiffness ranges)"),
         ]
     q, dq = x[2 * n:3 * n], x[5 * n:]
     Mdq, g_CTdq = rnea.momentum(arm, P, q, dq)

@@ -17,9 +17,10 @@ from ..geometry import VSA2_FOUR_BAR, Geometry
 from ..paths import repo_root
 from .derive import check_laws, default_laws, kernels
 from .description import Arm, load, param_fields, param_values
+from .runtime_fields import FIELDS
 
 # Math functions of the hand-written template code besides the kernels'.
-_TEMPLATE_MATH = ("fabs", "exp", "expm1")
+_TEMPLATE_MATH = ("fabs", "exp", "expm1", "sqrt")
 
 # The arm `make generate` renders by default (arms/<name>.toml).
 DEFAULT_ARM = "arm2"
@@ -83,6 +84,7 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR,
         "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),
         "lu_ops": lu_ops(2 * n),
         "laws": laws,
+        "rt_fields": FIELDS,
         **{f"{f.name.lower()}_offset": f.offset for f in fields if f.name in ("B", "D", "k1", "k2")},
         "rl_offset": next(f.offset for f in fields if f.name == "r_over_l"),
     }

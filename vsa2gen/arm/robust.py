@@ -66,6 +66,17 @@ def joint_function(geometry: Geometry = VSA2_FOUR_BAR) -> ca.Function:
                        {"cse": True})
 
 
+def spring_function(geometry: Geometry = VSA2_FOUR_BAR) -> ca.Function:
+    """One joint's two springs at given deflections, for the arm runtime (its bumpless start and
+    its stiffness ranges): (jp = (r_over_l, k1, k2, D), ph[2] = (phi1, phi2)) -> (T[2] [torque],
+    sigma[2] [torque/rad], margin[2] (> 0 inside the spring's domain)); D is not read."""
+    jp, ph = ca.SX.sym("jp", 4), ca.SX.sym("ph", 2)
+    sides = tuple(spring(geometry, ph[i], {"r_over_l": jp[0]}, jp[1 + i]) for i in range(2))
+    return ca.Function("spring", [jp, ph], [ca.vertcat(*[s.T for s in sides]), ca.vertcat(*[s.sigma for s in sides]),
+                                            ca.vertcat(*[s.margin for s in sides])],
+                       ["jp", "ph"], ["T", "sigma", "margin"], {"cse": True})
+
+
 def build(arm: Arm, P: dict, x: ca.SX, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX,
           geometry: Geometry = VSA2_FOUR_BAR) -> ArmRobust:
     """The whole law's expressions (ArmRobust) for the symbols given (layouts of docs/arm.md): the

@@ -4,7 +4,7 @@ for 1 dof.
 
     >>> from vsa2gen.arm import runtime
     >>> rl = runtime.load_runtime("arm2", "f64")          # or an Arm; "f32" for float
-    >>> cfg = rl.default_config(1e-3).replace(q_move=(0.5, 0.3), T_move=1.5)
+    >>> cfg = rl.default_config(1e-3).replace(q_move=(0.5, 0.3), move_duration=1.5)
     >>> rt = rl.runtime(cfg, x0)                          # x0: (6N,), the arm's x layout
     >>> tau = rt.step(x)                                  # (2N,) {tau1[N], tau2[N]}
     >>> rt.telemetry()["mode_name"]
