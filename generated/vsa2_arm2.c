@@ -37,11 +37,23 @@
 #define VSA2_FABS fabs
 #define VSA2_EXPM1 expm1
 #endif
+#if defined(VSA2_SINGLE_PRECISION) && !defined(VSA2_USE_LIBM)
+#define VSA2_FAST_MATH 1
+#undef VSA2_SIN
+#define VSA2_SIN vsa2_sinf
+#undef VSA2_COS
+#define VSA2_COS vsa2_cosf
+#undef VSA2_ASIN
+#define VSA2_ASIN vsa2_asinf
+#undef VSA2_EXP
+#define VSA2_EXP vsa2_expf
+#endif
 
 /* sin and cos of one argument, for the kernels' PREFIX_SINCOS(x) (one call, one reduction). */
 typedef struct {
     vsa2_real s, c;
 } vsa2_sincos_pair;
+#ifndef VSA2_FAST_MATH
 static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
 {
     vsa2_sincos_pair r;
@@ -49,7 +61,144 @@ static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
     r.c = VSA2_COS(x);
     return r;
 }
+#endif
 #define VSA2_SINCOS vsa2_sincos
+
+#if defined(VSA2_FAST_MATH) && defined(__GNUC__)
+/* VSA2_INLINE_MATH marks the kernel of the control step (track): flatten inlines every call
+ * its body makes, so it gets its own copy of the common path of each sin/cos pair, while the
+ * other kernels call the functions below out of line (inline in every kernel they cost 5.8 KB
+ * of M4F flash, docs/bench.md). VSA2_OUT_OF_LINE keeps two calls in the track kernel too:
+ * the rare wide sin/cos range, and asin (inline it saves 6 instructions per step for 496 B). */
+#define VSA2_INLINE_MATH __attribute__((flatten))
+#define VSA2_OUT_OF_LINE __attribute__((noinline))
+#else
+#define VSA2_INLINE_MATH
+#define VSA2_OUT_OF_LINE
+#endif
+#ifdef VSA2_FAST_MATH
+/* Float sin, cos, asin and exp without libm on the kernels' arguments (VSA2_USE_LIBM restores
+ * libm). The half deflections phi_i/2 lie in |x| < pi/2 (the static bound |phi_i| < pi):
+ * |x| <= pi/4 takes the two minimax polynomials directly, pi/4 < |x| <= pi/2 those of
+ * pi/2 - |x| (cos x = sin(pi/2 - |x|), pi/2 in two parts, the subtraction exact); other
+ * arguments (q) go to libm. asin: |x| <= 1/2 directly, else pi/2 - 2 asin(sqrt((1 - |x|)/2))
+ * (1 - |x| exact), one minimax polynomial on [0, 1/2]. The polynomials are odd (sin, asin) or
+ * even (cos), so the direct paths need no sign fix. Coefficients: relative-error minimax fits
+ * (Lawson), rounded to float; tests/test_fast_math.py checks every float of the domain against
+ * libm in double (max errors in docs/bench.md). */
+#define VSA2_PIO2_HI 1.57079637050628662109375f
+#define VSA2_PIO2_LO (-4.37113900018624283e-8f)
+#define VSA2_PIO4 0.785398185253143310546875f
+
+/* sin and cos on [-pi/4, pi/4], Horner in z = r * r (shared when both are inline): sin 5 mul
+ * 3 add, cos 5 mul 5 add. */
+static float vsa2_sin_pio4(float r)
+{
+    const float z = r * r;
+    return r + r * z * (-0.16666655242443085f + z * (0.00833216030150652f + z * -0.00019515279564075172f));
+}
+
+static float vsa2_cos_pio4(float r)
+{
+    const float z = r * r;
+    return 1.0f + z * (-0.5f + z * (0.04166661947965622f + z * (-0.001388668199069798f + z * 2.4383563868468627e-05f)));
+}
+
+/* pi/4 < |x| <= pi/2: the polynomials of pi/2 - |x|, cos and sin swapped, the sign of x on
+ * sin; beyond (and NaN): libm. Off the common path, with the stack frame of the libm calls. */
+static VSA2_OUT_OF_LINE vsa2_sincos_pair vsa2_sincos_wide(float x)
+{
+    const float a = fabsf(x);
+    vsa2_sincos_pair out;
+    if (a <= VSA2_PIO2_HI) {
+        const float r = (VSA2_PIO2_HI - a) + VSA2_PIO2_LO;
+        const float c = vsa2_cos_pio4(r);
+        out.s = x < 0.0f ? -c : c;
+        out.c = vsa2_sin_pio4(r);
+    } else {
+        out.s = sinf(x);
+        out.c = cosf(x);
+    }
+    return out;
+}
+
+/* The common range |x| <= pi/4: a leaf, one compare, the two polynomials of x. */
+static vsa2_sincos_pair vsa2_sincos(float x)
+{
+    vsa2_sincos_pair out;
+    if (fabsf(x) <= VSA2_PIO4) {
+        out.s = vsa2_sin_pio4(x);
+        out.c = vsa2_cos_pio4(x);
+    } else {
+        out = vsa2_sincos_wide(x);
+    }
+    return out;
+}
+
+
+/* asin on [-1/2, 1/2] from z and z2 = z * z: 6 mul 5 add. */
+static float vsa2_asin_half(float z, float z2)
+{
+    return z + z * z2 * (0.16666752099990845f + z2 * (0.07495297491550446f + z2 * (0.045470379292964935f +
+                         z2 * (0.024179495871067047f + z2 * 0.042166341096162796f))));
+}
+
+/* A leaf: 1 compare and the polynomial of x for |x| <= 1/2; else 2 compares, 1 sqrt, 2 mul,
+ * 3 add, the polynomial and the sign of x. */
+static VSA2_OUT_OF_LINE float vsa2_asinf(float x)
+{
+    const float a = fabsf(x);
+    if (a <= 0.5f) {
+        return vsa2_asin_half(x, x * x);
+    }
+    if (!(a <= 1.0f)) {
+        return NAN; /* NaN and |x| > 1, as libm */
+    }
+    {
+        const float z2 = (1.0f - a) * 0.5f;
+        /* z2 >= 0: fabsf changes nothing but shows it to the compiler, so sqrtf needs no
+         * errno path (a call, and a stack frame around it). */
+        const float z = sqrtf(fabsf(z2));
+        const float p = (VSA2_PIO2_HI - 2.0f * vsa2_asin_half(z, z2)) + VSA2_PIO2_LO;
+        return x < 0.0f ? -p : p;
+    }
+}
+
+/* exp for the reference kernel and the observer's init (the template always calls it), any
+ * argument. x = k ln2 + r with k = round(x/ln2) (the 1.5 * 2^23 shift rounds) and ln2 in two
+ * parts, the high one with 9 trailing zero bits (k times it and the subtraction are exact for
+ * |k| <= 128); exp(r) = 1 + r + r^2/2 + r^3 q(r) on |r| <= ln2/2 (q of degree 3,
+ * relative-error minimax); k is then added to the exponent field (exact while the result is
+ * normal). x above ln FLT_MAX gives +inf, NaN stays NaN, and results below FLT_MIN (x < ln
+ * FLT_MIN) flush to +0: the reference's 1/(1 + exp) needs no subnormals. The bits are read
+ * through a union with unsigned int, which must be as wide as float (checked below; otherwise
+ * build with VSA2_USE_LIBM). */
+typedef char vsa2_expf_needs_32bit_unsigned[sizeof(unsigned int) == sizeof(float) ? 1 : -1];
+typedef union {
+    float f;
+    unsigned int u;
+} vsa2_float_bits;
+
+static float vsa2_expf(float x)
+{
+    const float shift = 12582912.0f; /* 1.5 * 2^23: x/ln2 + shift is rounded to an integer */
+    vsa2_float_bits k, e;
+    float kf, r;
+    if (!(x <= 88.72283172607421875f)) {
+        return x + HUGE_VALF; /* +inf above the largest finite result; NaN stays NaN */
+    }
+    if (x < -87.33654022216796875f) {
+        return 0.0f; /* below FLT_MIN: flushed */
+    }
+    k.f = x * 1.44269502162933349609375f + shift; /* bits: those of shift plus k */
+    kf = k.f - shift;
+    r = (x - kf * 0.693145751953125f) - kf * 1.428606765330187e-06f;
+    e.f = 1.0f + (r + r * r * (0.5f + r * (0.16666534543037415f + r * (0.041667237877845764f +
+                  r * (0.008367480710148811f + r * 0.0013863781932741404f)))));
+    e.u += k.u << 23; /* shift's bits all lie at or above bit 22: only k lands in the exponent */
+    return e.f;
+}
+#endif
 
 
 #define VSA2_ARM2_NN 4 /* size of the decoupling matrix A */
@@ -5090,36 +5239,44 @@ int vsa2_arm2_observer_init(vsa2_arm2_observer *o, const vsa2_arm2_params *p, co
     return rc;
 }
 
-int vsa2_arm2_observer_step(vsa2_arm2_observer *o, const vsa2_real x[12], const vsa2_real tau[4],
-                            vsa2_real r[2])
+/* The residual's update on finite x and tau (the runtime checks them itself); VSA2_E_RANGE on an
+ * overflow, the observer then unchanged and r not written. */
+static int vsa2_arm2_observer_update(vsa2_arm2_observer *o, const vsa2_real x[12],
+                                 const vsa2_real tau[4], vsa2_real r[2])
 {
     vsa2_real ph[4];
     vsa2_real r_new[2];
     int j;
+    vsa2_arm2_k_momentum(o->p, x, ph);
+    for (j = 0; j < 2; ++j) {
+        /* (1 - alpha) tau_K dt: momentum change minus the known input and the rest of dp_sum/dt. */
+        const vsa2_real u = (ph[j] - o->p_prev[j]) - o->dt * (tau[j] + tau[2 + j]) +
+                            VSA2_R(0.5) * o->dt * (ph[2 + j] + o->h_prev[j]);
+        r_new[j] = o->alpha[j] * o->r[j] + o->gain[j] * u;
+    }
+    if (!vsa2_all_finite(ph, 4) || !vsa2_all_finite(r_new, 2)) {
+        return VSA2_E_RANGE;
+    }
+    for (j = 0; j < 2; ++j) {
+        o->p_prev[j] = ph[j];
+        o->h_prev[j] = ph[2 + j];
+        o->r[j] = r_new[j];
+        r[j] = r_new[j];
+    }
+    return VSA2_OK;
+}
+
+int vsa2_arm2_observer_step(vsa2_arm2_observer *o, const vsa2_real x[12], const vsa2_real tau[4],
+                            vsa2_real r[2])
+{
     int rc = (o && x && tau && r && o->ready == VSA2_ARM2_OBSERVER_READY) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK && !(vsa2_all_finite(x, 12) && vsa2_all_finite(tau, 4))) {
         rc = VSA2_E_NONFINITE;
     }
     if (rc == VSA2_OK) {
-        vsa2_arm2_k_momentum(o->p, x, ph);
-        for (j = 0; j < 2; ++j) {
-            /* (1 - alpha) tau_K dt: momentum change minus the known input and the rest of dp_sum/dt. */
-            const vsa2_real u = (ph[j] - o->p_prev[j]) - o->dt * (tau[j] + tau[2 + j]) +
-                                VSA2_R(0.5) * o->dt * (ph[2 + j] + o->h_prev[j]);
-            r_new[j] = o->alpha[j] * o->r[j] + o->gain[j] * u;
-        }
-        if (!vsa2_all_finite(ph, 4) || !vsa2_all_finite(r_new, 2)) {
-            rc = VSA2_E_RANGE;
-        }
+        rc = vsa2_arm2_observer_update(o, x, tau, r);
     }
-    if (rc == VSA2_OK) {
-        for (j = 0; j < 2; ++j) {
-            o->p_prev[j] = ph[j];
-            o->h_prev[j] = ph[2 + j];
-            o->r[j] = r_new[j];
-            r[j] = r_new[j];
-        }
-    } else {
+    if (rc != VSA2_OK && r) {
         vsa2_zero(r, 2);
     }
     return rc;
@@ -5178,44 +5335,53 @@ static int vsa2_arm2_rt_S(const vsa2_real pv[VSA2_ARM2_NP], int j, vsa2_real a, 
     return vsa2_arm2_rt_spring(pv, j, a, -a, &t, S);
 }
 
-/* The C4 smoothstep S(u) = u^5 (126 - 420 u + 540 u^2 - 315 u^3 + 70 u^4) from a to a + d over
- * [0, T] at time t and its exact time derivatives up to the 4th (all vanish at both ends: the
- * robust law's joint torque involves d4q, which must not jump). T = 0: a step. */
-static void vsa2_arm2_rt_smoothstep(vsa2_real a, vsa2_real d, vsa2_real t, vsa2_real T, vsa2_real v[5])
+/* The C4 smoothstep S(u) = u^5 (126 - 420 u + 540 u^2 - 315 u^3 + 70 u^4), u = t/T clamped to
+ * [0, 1], and its exact time derivatives: b[k] = d^k S/dt^k, k = 0..4 (all but b[0] vanish at both
+ * ends: the robust law's joint torque involves d4q, which must not jump). A path from a by d is
+ * a + d b[0], d b[1], ...: one basis serves every joint of a move. T = 0: a step at t = 0. */
+static void vsa2_arm2_rt_smoothstep(vsa2_real t, vsa2_real T, vsa2_real b[5])
 {
     const vsa2_real u = T > VSA2_R(0.0) ? t / T : VSA2_R(1.0);
-    if (u >= VSA2_R(1.0)) {
-        v[0] = a + d;
-        v[1] = v[2] = v[3] = v[4] = VSA2_R(0.0);
-    } else if (u <= VSA2_R(0.0)) {
-        v[0] = a;
-        v[1] = v[2] = v[3] = v[4] = VSA2_R(0.0);
+    if (u >= VSA2_R(1.0) || u <= VSA2_R(0.0)) {
+        b[0] = u >= VSA2_R(1.0) ? VSA2_R(1.0) : VSA2_R(0.0);
+        b[1] = b[2] = b[3] = b[4] = VSA2_R(0.0);
     } else {
         const vsa2_real w = VSA2_R(1.0) - u, uw = u * w;
-        const vsa2_real s = u * u * u * u * u *
-                            (VSA2_R(126.0) + u * (VSA2_R(-420.0) + u * (VSA2_R(540.0) + u * (VSA2_R(-315.0) +
-                                                                                            VSA2_R(70.0) * u))));
-        v[0] = a + d * s;
-        v[1] = d * VSA2_R(630.0) * uw * uw * uw * uw / T;
-        v[2] = d * VSA2_R(2520.0) * uw * uw * uw * (w - u) / T / T;
-        v[3] = d * VSA2_R(2520.0) * uw * uw * (VSA2_R(3.0) - VSA2_R(14.0) * uw) / T / T / T;
-        v[4] = d * VSA2_R(15120.0) * uw * (w - u) * (VSA2_R(1.0) - VSA2_R(7.0) * uw) / T / T / T / T;
+        b[0] = u * u * u * u * u *
+               (VSA2_R(126.0) + u * (VSA2_R(-420.0) + u * (VSA2_R(540.0) + u * (VSA2_R(-315.0) + VSA2_R(70.0) * u))));
+        b[1] = VSA2_R(630.0) * uw * uw * uw * uw / T;
+        b[2] = VSA2_R(2520.0) * uw * uw * uw * (w - u) / T / T;
+        b[3] = VSA2_R(2520.0) * uw * uw * (VSA2_R(3.0) - VSA2_R(14.0) * uw) / T / T / T;
+        b[4] = VSA2_R(15120.0) * uw * (w - u) * (VSA2_R(1.0) - VSA2_R(7.0) * uw) / T / T / T / T;
     }
 }
 
-/* The stiffness drop after detection: quintic smoothstep from a to a + d over [0, T] (zero first and
- * second derivatives at both ends, monotone) at time t, with two derivatives. */
-static void vsa2_arm2_rt_drop(vsa2_real a, vsa2_real d, vsa2_real t, vsa2_real T, vsa2_real v[3])
+/* The stiffness drop after detection: the quintic smoothstep u^3 (10 - 15 u + 6 u^2) (zero first
+ * and second derivatives at both ends, monotone) and its two time derivatives, as above. */
+static void vsa2_arm2_rt_drop(vsa2_real t, vsa2_real T, vsa2_real b[3])
 {
     const vsa2_real u = T > VSA2_R(0.0) ? t / T : VSA2_R(1.0);
     if (u >= VSA2_R(1.0)) {
-        v[0] = a + d;
-        v[1] = v[2] = VSA2_R(0.0);
+        b[0] = VSA2_R(1.0);
+        b[1] = b[2] = VSA2_R(0.0);
     } else {
         const vsa2_real w = VSA2_R(1.0) - u;
-        v[0] = a + d * u * u * u * (VSA2_R(10.0) - VSA2_R(15.0) * u + VSA2_R(6.0) * u * u);
-        v[1] = d * VSA2_R(30.0) * u * u * w * w / T;
-        v[2] = d * VSA2_R(60.0) * u * w * (w - u) / T / T; /* not T * T: it underflows for a tiny T */
+        b[0] = u * u * u * (VSA2_R(10.0) - VSA2_R(15.0) * u + VSA2_R(6.0) * u * u);
+        b[1] = VSA2_R(30.0) * u * u * w * w / T;
+        b[2] = VSA2_R(60.0) * u * w * (w - u) / T / T; /* not T * T: it underflows for a tiny T */
+    }
+}
+
+/* dst[i N + j] = (i == 0 ? a[j] : 0) + d[j] b[i], i < m: the path of every joint from one basis. */
+static void vsa2_arm2_rt_path(const vsa2_real a[2], const vsa2_real d[2], const vsa2_real b[],
+                             int m, vsa2_real dst[])
+{
+    int i, j;
+    for (j = 0; j < 2; ++j) {
+        dst[j] = a[j] + d[j] * b[0];
+        for (i = 1; i < m; ++i) {
+            dst[i * 2 + j] = d[j] * b[i];
+        }
     }
 }
 
@@ -5563,19 +5729,10 @@ int vsa2_arm2_runtime_init(vsa2_arm2_runtime *rt, const vsa2_arm2_runtime_config
  * stiffnesses, derivatives exact). */
 static void vsa2_arm2_rt_track_ref(vsa2_arm2_runtime *rt, uint64_t k)
 {
-    const vsa2_real t = vsa2_arm2_rt_steps_real(k - rt->k_move) * rt->cfg.dt - rt->mv_t0;
-    vsa2_real v[5];
-    int j, i;
-    for (j = 0; j < 2; ++j) {
-        vsa2_arm2_rt_smoothstep(rt->mv_from[j], rt->mv_delta[j], t, rt->mv_T, v);
-        for (i = 0; i < 5; ++i) {
-            rt->qd[i * 2 + j] = v[i];
-        }
-        vsa2_arm2_rt_smoothstep(rt->sv_from[j], rt->sv_delta[j], t, rt->mv_T, v);
-        for (i = 0; i < 3; ++i) {
-            rt->sd[i * 2 + j] = v[i];
-        }
-    }
+    vsa2_real b[5];
+    vsa2_arm2_rt_smoothstep(vsa2_arm2_rt_steps_real(k - rt->k_move) * rt->cfg.dt - rt->mv_t0, rt->mv_T, b);
+    vsa2_arm2_rt_path(rt->mv_from, rt->mv_delta, b, 5, rt->qd);
+    vsa2_arm2_rt_path(rt->sv_from, rt->sv_delta, b, 3, rt->sd);
 }
 
 /* The reaction's references at step k: the link path retracts from the detection pose along the
@@ -5585,18 +5742,18 @@ static void vsa2_arm2_rt_react_ref(vsa2_arm2_runtime *rt, uint64_t k)
 {
     const vsa2_arm2_runtime_config *c = &rt->cfg;
     const vsa2_real t = vsa2_arm2_rt_steps_real(k - rt->k_detect) * c->dt;
-    vsa2_real v[5];
-    int j, i;
+    vsa2_real b[5], d[2];
+    int j;
     for (j = 0; j < 2; ++j) {
-        vsa2_arm2_rt_smoothstep(rt->q_detect[j], c->retract * rt->retract_dir[j], t, c->t_retract, v);
-        for (i = 0; i < 5; ++i) {
-            rt->qd[i * 2 + j] = v[i];
-        }
-        vsa2_arm2_rt_drop(rt->sigma_start[j], c->sigma_react[j] - rt->sigma_start[j], t, c->t_drop, v);
-        for (i = 0; i < 3; ++i) {
-            rt->sd[i * 2 + j] = v[i];
-        }
+        d[j] = c->retract * rt->retract_dir[j];
     }
+    vsa2_arm2_rt_smoothstep(t, c->t_retract, b);
+    vsa2_arm2_rt_path(rt->q_detect, d, b, 5, rt->qd);
+    for (j = 0; j < 2; ++j) {
+        d[j] = c->sigma_react[j] - rt->sigma_start[j];
+    }
+    vsa2_arm2_rt_drop(t, c->t_drop, b);
+    vsa2_arm2_rt_path(rt->sigma_start, d, b, 3, rt->sd);
 }
 
 /* New residual r: per-joint low-pass and the latched detection test (any joint over its threshold),
@@ -5642,17 +5799,18 @@ static int vsa2_arm2_rt_law(vsa2_arm2_runtime *rt, const vsa2_real x[12], uint64
     const vsa2_real *pv = rt->obs.p;
     const vsa2_real t = vsa2_arm2_rt_steps_real(k) * c->dt;
     const vsa2_real w = c->guard_omega;
-    vsa2_real tj[6], sd[6], phi[4], ff[6], comp[4], v[5];
+    vsa2_real tj[6], sd[6], phi[4], ff[6], comp[4], b[5];
     unsigned int mask = 0u;
     int j, i, rc;
+    /* The start offsets fade from off to 0: the path off - off S(t / t_start). */
+    vsa2_arm2_rt_smoothstep(t, c->t_start, b);
     for (j = 0; j < 2; ++j) {
-        vsa2_arm2_rt_smoothstep(rt->start_off[j], -rt->start_off[j], t, c->t_start, v);
-        for (i = 0; i < 3; ++i) {
-            tj[i * 2 + j] = v[i];
-        }
-        vsa2_arm2_rt_smoothstep(rt->start_off[2 + j], -rt->start_off[2 + j], t, c->t_start, v);
-        for (i = 0; i < 3; ++i) {
-            sd[i * 2 + j] = rt->sd[i * 2 + j] + v[i];
+        const vsa2_real ot = rt->start_off[j], os = rt->start_off[2 + j];
+        tj[j] = ot - ot * b[0];
+        sd[j] = rt->sd[j] + (os - os * b[0]);
+        for (i = 1; i < 3; ++i) {
+            tj[i * 2 + j] = -ot * b[i];
+            sd[i * 2 + j] = rt->sd[i * 2 + j] - os * b[i];
         }
     }
     /* The references are finite unless a short duration overflowed their derivatives. */
@@ -5727,7 +5885,8 @@ static int vsa2_arm2_rt_control(vsa2_arm2_runtime *rt, const vsa2_real x[12], ui
     if (rc == VSA2_OK && k == 0u) {
         rc = vsa2_arm2_rt_start(rt, x);
     } else if (rc == VSA2_OK) {
-        rc = vsa2_arm2_observer_step(&rt->obs, x, rt->tau, r);
+        /* x passed the state check; rt->tau holds finite torques (the step's, or step_applied's). */
+        rc = vsa2_arm2_observer_update(&rt->obs, x, rt->tau, r);
         if (rc == VSA2_OK) {
             if (rt->mode == VSA2_ARM2_MODE_TRACK) {
                 vsa2_arm2_rt_track_ref(rt, k); /* the detection keeps this step's stiffness */

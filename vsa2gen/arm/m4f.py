@@ -29,6 +29,7 @@ TARGETS = {  # name: (arch flags, linker script, QEMU board)
     "m7": ("-mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard", "c_runtime/mps2_an500.ld", "mps2-an500"),
 }
 CALLS = 4
+FUNCTIONS = ("robust_aux", "observer_step", "step")  # marked entries, in the order the driver calls them
 
 _DRIVER = """
 #include "{prefix}.h"
@@ -39,6 +40,10 @@ int main(void)
 {{
     {prefix}_params p;
     {prefix}_observer o;
+    /* static: the runtime and its configuration are too large for the start-up stack of some
+     * boards' examples, and a firmware keeps them in RAM anyway. */
+    static {prefix}_runtime rt;
+    static {prefix}_runtime_config cfg;
     vsa2_real km[{n2}], lim[{n2}], x[{n6}], qd[{n5}], sd[{n3}], tj[{n3}], phi0[{n2}], tau[{n2}], phi[{n2}];
     vsa2_real ff[{n3}], kI[{n}], r[{n}];
     unsigned int limited = 0u;
@@ -76,7 +81,20 @@ int main(void)
         rc |= {prefix}_robust_aux(&p, km, lim, x, qd, sd, tj, phi0, tau, phi, ff, &limited);
         rc |= {prefix}_observer_step(&o, x, tau, r);
     }}
-    vsa2_sh_exit(rc == 0 && limited == 0u ? 0 : 1);
+    /* The runtime at the same state, holding the pose (no move), the same gains and band; a
+     * threshold no residual reaches keeps every step on the free-motion path (the detecting step
+     * costs the same: the residual runs first, the law once, on the retract path). */
+    rc |= {prefix}_runtime_config_default(&cfg, VSA2_R(1e-3));
+    cfg.params = p;
+    for (j = 0; j < {n}; ++j) {{
+        cfg.r_coll[j] = VSA2_R(1e30);
+        cfg.sigma_d[j] = sd[j];
+    }}
+    rc |= {prefix}_runtime_init(&rt, &cfg, x);
+    for (k = 0; k < {calls}; ++k) {{
+        rc |= {prefix}_step(&rt, x, tau);
+    }}
+    vsa2_sh_exit(rc == 0 && limited == 0u && rt.limited == 0u && rt.faults == 0u ? 0 : 1);
 }}
 """
 
@@ -114,7 +132,7 @@ def count(arm: description.Arm, target: str = "m4f") -> dict[str, int]:
             if len(parts) == 3:
                 syms[parts[2]] = int(parts[0], 16)
         prec = "f32" if target == "m4f" else "f64"
-        names = [f"vsa2_{prec}_{arm.name}_{f}" for f in ("robust_aux", "observer_step")]
+        names = [f"vsa2_{prec}_{arm.name}_{f}" for f in FUNCTIONS]
         out = t / "counts.txt"
         marks = "".join(f",mark={syms[s] & ~1:#x}" for s in names)
         subprocess.run(["qemu-system-arm", "-M", board, "-nographic", "-monitor", "none", "-serial", "none",
@@ -125,11 +143,16 @@ def count(arm: description.Arm, target: str = "m4f") -> dict[str, int]:
                 if line.startswith("M ")]
     seq = [c for _, c in recs]
     kinds = [k for k, _ in recs]
-    if kinds != [0, 1] * CALLS:
+    # Step 0 anchors the residual without a step of it; every later step calls observer_step.
+    if kinds != [0, 1] * CALLS + [2] + [2, 1] * (CALLS - 1):
         raise RuntimeError(f"unexpected marker sequence {kinds}")
-    # The last pair of calls: robust_aux from its entry to observer_step's, observer_step from its
-    # entry to the next robust_aux entry (every call takes the same path; QEMU has no caches).
-    return {"robust_aux": seq[-1] - seq[-2], "observer_step": seq[-2] - seq[-3]}
+    # The last pair of kernel calls: robust_aux from its entry to observer_step's, observer_step from
+    # its entry to the next robust_aux entry (every call takes the same path; QEMU has no caches); the
+    # runtime's last step but one, from its entry to the next step's (the driver's loop included: a
+    # few instructions).
+    k = 2 * CALLS
+    return {"robust_aux": seq[k - 1] - seq[k - 2], "observer_step": seq[k - 2] - seq[k - 3],
+            "step": seq[-2] - seq[-4]}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -138,8 +161,8 @@ def main(argv: list[str] | None = None) -> int:
     arm = _load(path)
     for target in TARGETS:
         c = count(arm, target)
-        print(f"{arm.name} (N = {arm.n}) {target}: _robust_aux {c['robust_aux']} instructions per call, "
-              f"_observer_step {c['observer_step']}")
+        print(f"{arm.name} (N = {arm.n}) {target}: _step {c['step']} instructions per step; _robust_aux "
+              f"{c['robust_aux']} per call, _observer_step {c['observer_step']}")
     return 0
 
 
