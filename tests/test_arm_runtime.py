@@ -270,3 +270,59 @@ def test_config_table_matches_c() -> None:
     rl = runtime.load_runtime("arm2", "f64")
     c = rl.ffi.typeof(f"{rl.prefix}_runtime_config")
     assert [name for name, _ in c.fields] == [f.name for f in FIELDS]
+
+
+def test_ur5_runtime_on_pinocchio_plant(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """The UR5's runtime (6 joints, the URDF's kinematics and inertias) closed around a plant made of
+    Pinocchio's forward dynamics (pin.aba, its own URDF parser) and the VSA-II motors and springs
+    (plant.spring_T), RK4 with 2 steps per 1 ms sample, without gravity (the paper's springs cannot
+    hold a UR5, docs/arm.md; its shoulder needs some 5,000 kg m mm times the acceleration): a 2 s move of every joint by 0.01 rad tracks within 1e-3 rad (measured
+    8.5e-7), a contact torque at joints 2 and 3 is detected at the first sample and the link path
+    retracts along the residual (slowly: 5 mrad over 1 s; the default 0.2 rad over 0.3 s asks the
+    shoulder for some 60,000 N mm, a hundred times what the band delivers, and the arm faults)."""
+    pin = pytest.importorskip("pinocchio")
+    from test_arm_robust import _lib, _pin_model
+    lib = _lib("ur5", tmp_path_factory)
+    arm, n = lib.arm, lib.arm.n
+    rl = runtime.ArmRuntimeLib(lib)
+    model, scale = _pin_model("ur5", arm)
+    model.gravity.linear = np.zeros(3)
+    data = model.createData()
+    p = list(lib.pack(lib.default_params()))
+    p[-3:] = [0.0, 0.0, 0.0]
+    cfg = rl.default_config(DT).replace(params=tuple(p), q_move=(0.01,) * n, move_duration=2.0,
+                                        retract=0.005, t_retract=1.0)
+    v = arm.links[0].vsa
+    rl_, k1, k2 = (np.array([getattr(l.vsa, f) for l in arm.links]) for f in ("r_over_l", "k1", "k2"))
+    B, D, Dq = (np.array([getattr(l.vsa, f) for l in arm.links]) for f in ("B", "D", "Dq"))
+    pre = symmetric_preload(compiled.load("f64"), params.Params(r_over_l=v.r_over_l, k1=v.k1, k2=v.k2, B=v.B,
+                                                                D=v.D, Dq=v.Dq), cfg.sigma_d[0])
+    x = np.concatenate([np.full(n, pre), np.full(n, -pre), np.zeros(4 * n)])
+    rt = rl.runtime(cfg, x)
+    tau_K = np.zeros(n)
+
+    def xdot(s: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        th1, th2, q, w1, w2, dq = (s[i * n:(i + 1) * n] for i in range(6))
+        T1, T2 = plant.spring_T(th1 - q, rl_, k1), plant.spring_T(th2 - q, rl_, k2)
+        ddq = pin.aba(model, data, q, dq, (2 * (T1 + T2) - Dq * dq + tau_K) / scale)
+        return np.concatenate([w1, w2, dq, (tau[:n] - D * w1 - 2 * T1) / B, (tau[n:] - D * w2 - 2 * T2) / B, ddq])
+
+    worst, k_c, det, q_det = 0.0, 2300, None, None
+    for k in range(2700):
+        tau = rt.step(x)
+        tel = rt.telemetry()
+        if k < k_c:
+            worst = max(worst, float(np.abs(x[2 * n:3 * n] - tel["qd"][:n]).max()))
+        if k == k_c + 1:
+            det, q_det = tel, x[2 * n:3 * n].copy()
+        tau_K = np.array([0.0, 20.0, -20.0, 0.0, 0.0, 0.0]) if k_c <= k < k_c + 20 else np.zeros(n)
+        for _ in range(2):
+            x = _rk4(lambda s: xdot(s, tau), x, DT / 2)
+    t = rt.telemetry()
+    assert worst < 1e-3, worst
+    assert t["fault_rc"] == 0 and t["detected"] and t["k_detect"] == k_c + 1, t
+    assert set(det["detect_joints"]) <= {1, 2} and t["mode_name"] == "react"
+    moved = t["qd"][:n] - q_det      # 0.4 s into the 1 s retract
+    assert 0.0 < np.linalg.norm(moved) < cfg.retract
+    assert np.allclose(moved / np.linalg.norm(moved), det["r_filtered"] / np.linalg.norm(det["r_filtered"]), atol=1e-9)
+    assert np.abs(x[2 * n:3 * n] - t["qd"][:n]).max() < 1e-3
