@@ -17,6 +17,7 @@ the arm description's (shipped arms: torque N mm, stiffness N mm/rad, time s).
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import field, make_dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -25,7 +26,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .. import checks, compiled
-from . import library
+from ..paths import generated_dir
+from . import description, library, render
 from .description import Arm
 from .runtime_fields import FIELDS, X0_ID, ArmField
 
@@ -304,10 +306,29 @@ class ArmRuntime:
 _CACHE: dict[tuple[str, str, str, str], ArmRuntimeLib] = {}
 
 
+def _write_atomic(files: dict[str, str], folder: Path) -> None:
+    """Write the rendered files that differ, each by a rename: parallel workers (a campaign) that
+    render the same arm never compile a half-written file."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        path = folder / name
+        if not path.is_file() or path.read_text() != text:
+            tmp = folder / f".{name}.{os.getpid()}.tmp"
+            tmp.write_text(text)
+            os.replace(tmp, path)
+
+
 def load_runtime(arm: Arm | str = "arm2", precision: str = "f64", folder: Path | None = None,
                  opt: str = "-O2") -> ArmRuntimeLib:
-    """The runtime of `arm` (an Arm, or a shipped arm's name) compiled from `folder` (default
-    generated/; it must hold the arm's robust-law build) in `precision`, cached like library.load."""
+    """The runtime of `arm` (an Arm, or a shipped arm's name) compiled from `folder` in `precision`,
+    cached like library.load. folder=None: generated/ if it holds the arm's files, else the arm is
+    rendered (robust law) into the build cache first (a URDF arm: `load_runtime(urdf.load(path))`)."""
+    if folder is None:
+        a = arm if isinstance(arm, Arm) else description.load(render.arm_file(arm))
+        if not (generated_dir() / f"{a.prefix}.h").is_file():
+            folder = compiled.build_dir() / "arm-src" / a.prefix
+            _write_atomic(render.render(a, laws=("robust",)), folder)
+        arm = a
     lib = library.load(arm, precision, folder, opt)
     key = (lib.prefix, precision, str(folder), opt)
     if key not in _CACHE or _CACHE[key].lib is not lib:
