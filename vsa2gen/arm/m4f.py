@@ -143,8 +143,7 @@ def count(arm: description.Arm, target: str = "m4f") -> dict[str, int]:
                 if line.startswith("M ")]
     seq = [c for _, c in recs]
     kinds = [k for k, _ in recs]
-    # Step 0 anchors the residual without a step of it; every later step calls observer_step.
-    if kinds != [0, 1] * CALLS + [2] + [2, 1] * (CALLS - 1):
+    if kinds != [0, 1] * CALLS + [2] * CALLS:
         raise RuntimeError(f"unexpected marker sequence {kinds}")
     # The last pair of kernel calls: robust_aux from its entry to observer_step's, observer_step from
     # its entry to the next robust_aux entry (every call takes the same path; QEMU has no caches); the
@@ -152,7 +151,7 @@ def count(arm: description.Arm, target: str = "m4f") -> dict[str, int]:
     # few instructions).
     k = 2 * CALLS
     return {"robust_aux": seq[k - 1] - seq[k - 2], "observer_step": seq[k - 2] - seq[k - 3],
-            "step": seq[-2] - seq[-4]}
+            "step": seq[-1] - seq[-2]}
 
 
 def main(argv: list[str] | None = None) -> int:
