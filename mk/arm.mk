@@ -15,7 +15,7 @@ arm-perf: $(STAMP) ## operation counts and generation times of the N-dof arm aga
 arm-scale: $(STAMP) ## robust-law code size and generation/cross-compile time for N = 1..6 (M4F float)
 	$(PY) -m vsa2gen.arm.perf --scale
 
-# Instructions per call of the UR5's robust law and residual step on the Cortex-M4F (float) and
-# M7 (double) under QEMU (docs/arm.md); ARM=FILE for another arm (URDF or TOML).
-arm-m4f: $(STAMP) ## instructions per call of an arm's robust law on Cortex-M4F/M7 (QEMU)
+# Instructions per runtime step (vsa2_<arm>_step) and per call of the UR5's robust law and residual
+# on the Cortex-M4F (float) and M7 (double) under QEMU (docs/arm.md); ARM=FILE for another arm.
+arm-m4f: $(STAMP) ## instructions per runtime step and law call of an arm on Cortex-M4F/M7 (QEMU)
 	$(PY) -m vsa2gen.arm.m4f $(ARM)

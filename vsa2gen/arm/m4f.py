@@ -1,15 +1,15 @@
-"""Instructions per call of an arm's robust law and residual on the Cortex-M4F (float) and the
-Cortex-M7 (double), counted under QEMU (docs/arm.md, "Scale").
+"""Instructions per runtime step (`vsa2_<arm>_step`) and per call of an arm's robust law and residual
+on the Cortex-M4F (float) and the Cortex-M7 (double), counted under QEMU (docs/arm.md, "Scale").
 
     python -m vsa2gen.arm.m4f [ARM.urdf | ARM.toml]     (make arm-m4f; default arms/ur5.urdf)
 
 Renders the arm (robust law only), cross-compiles it with a small driver (c_runtime's start-up and
 semihosting, the boards of docs/firmware.md) that calls `_robust_aux` and `_observer_step` in turn
-at a fixed state, runs it on QEMU's mps2-an386 (M4F) / mps2-an500 (M7) with the instruction-counting
-plugin (firmware/qemu_insn_plugin.c, `make qemu-plugin`) marking both functions' entries, and prints
-the instructions from one entry to the next: each function with its callees (libm included) and the
-few instructions of the driver's call. Numbers are exact for QEMU's single vCPU (instructions, not
-cycles).
+at a fixed state, then initialises the runtime there and steps it, runs it on QEMU's mps2-an386 (M4F)
+/ mps2-an500 (M7) with the instruction-counting plugin (firmware/qemu_insn_plugin.c, `make
+qemu-plugin`) marking the three functions' entries, and prints the instructions from one entry to the
+next: each function with its callees (libm included) and the few instructions of the driver's call.
+Numbers are exact for QEMU's single vCPU (instructions, not cycles).
 """
 from __future__ import annotations
 
