@@ -58,7 +58,7 @@ def _closed_loop(precision: str, steps: int = 3500, contact: tuple[float, float]
         tels.append(rt.telemetry())
         tK = TAU_K if t0 <= k * DT < t0 + length else np.zeros(N)
         for _ in range(SUB):
-            x = _rk4(lambda s: pl.xdot(s, tau, tK), x, DT / SUB)
+            x = _rk4(lambda s, tau=tau, tK=tK: pl.xdot(s, tau, tK), x, DT / SUB)
     return rt, np.array(xs), tels
 
 
@@ -117,7 +117,7 @@ def test_float_runtime_matches_double(run64) -> None:
 def test_residual_equals_held_contact_torque() -> None:
     """Detection only (reaction_enabled = 0): under a held contact torque the residual converges to it
     joint by joint (first-order lag 1/kI), the move goes on and the arm keeps tracking."""
-    rt, xs, tels = _closed_loop("f64", steps=2400, contact=(2.0, 1.0), reaction_enabled=0)
+    _, _, tels = _closed_loop("f64", steps=2400, contact=(2.0, 1.0), reaction_enabled=0)
     t = tels[-1]
     assert t["detected"] and t["mode_name"] == "track"
     assert np.allclose(t["r"], TAU_K, rtol=2e-3), t["r"]
@@ -144,7 +144,7 @@ def test_fault_codes_and_safe_output() -> None:
     """NaN: VSA2_E_NONFINITE and zero torque at once (rates unknown); a deflection beyond phi_max:
     VSA2_E_RANGE, damping injection -safe_damping dtheta on every motor; theta1 <= theta2 at a joint:
     VSA2_E_SINGULAR. Every later call returns the code that latched it."""
-    rl, rt = _rt()
+    _, rt = _rt()
     x = _x0(rt.cfg)
     rt.step(x)
     bad = x.copy()
@@ -155,7 +155,7 @@ def test_fault_codes_and_safe_output() -> None:
     rt.step(x)
     assert rt.rc == -1
 
-    rl, rt = _rt()
+    _, rt = _rt()
     rt.step(x)
     far = x.copy()
     far[0] = far[2 * N] + 1.5                          # phi_max of the paper's four-bar is 1.21 rad
@@ -167,7 +167,7 @@ def test_fault_codes_and_safe_output() -> None:
     slow[3 * N:] = 0.0
     assert not rt.step(slow).any() and rt.rc == -2     # every rate below safe_rate: zero torque
 
-    rl, rt = _rt()
+    _, rt = _rt()
     rt.step(x)
     cross = x.copy()
     cross[N + 1] = cross[1] + 0.01                     # theta2 > theta1 at joint 2
@@ -185,13 +185,12 @@ def test_uninitialised_and_bad_init() -> None:
         rt.telemetry()
     cfg = rl.default_config(DT)
     x = _x0(cfg)
-    cases = {"km": dict(km=(-1.0, 3600.0, 120.0, 120.0)), "sigma_d": dict(sigma_d=(1e6, 1e6)),
-             "phi_guard": dict(phi_guard=(2.0, 2.0)), "guard_omega": dict(guard_omega=1e3),
-             "safe_damping": dict(safe_damping=(1e5, 1.0)), "move_duration": dict(move_duration=0.0),
-             "sigma_react": dict(sigma_react=(1.0, 1.0)), "dt": dict(dt=-1.0)}
-    for name, change in cases.items():
+    cases = {"km": (-1.0, 3600.0, 120.0, 120.0), "sigma_d": (1e6, 1e6), "phi_guard": (2.0, 2.0),
+             "guard_omega": 1e3, "safe_damping": (1e5, 1.0), "move_duration": 0.0, "sigma_react": (1.0, 1.0),
+             "dt": -1.0}
+    for name, value in cases.items():
         with pytest.raises(ValueError, match=f"arm runtime config field {name}="):
-            rt.init(cfg.replace(**change), x)
+            rt.init(cfg.replace(**{name: value}), x)
         assert rt.mode == "uninit" and rt.cfg is None
     with pytest.raises(ValueError, match="must be 4 values"):
         rt.init(cfg.replace(km=(1.0, 2.0)), x)
@@ -209,7 +208,7 @@ def test_moves_and_target() -> None:
     """The first move, then a second one by target(): refused while the first runs, accepted after;
     the reference reaches the goal at rest after the duration with the new stiffness."""
     # The state is held (no plant): a threshold no residual reaches keeps the runtime in free motion.
-    rl, rt = _rt(q_move=(0.1, -0.1), move_duration=0.2, r_coll=(1e9, 1e9))
+    _, rt = _rt(q_move=(0.1, -0.1), move_duration=0.2, r_coll=(1e9, 1e9))
     x = _x0(rt.cfg)
     rt.step(x)
     with pytest.raises(runtime.MoveRefused):
@@ -235,7 +234,7 @@ def test_moves_and_target() -> None:
 
 def test_telemetry_keys_and_clock() -> None:
     """The keys of ARM_RUNTIME_API.md; the 64-bit step clock is exact past 2^32 and 2^53 / dt."""
-    rl, rt = _rt()
+    _, rt = _rt()
     x = _x0(rt.cfg)
     rt.step(x)
     t = rt.telemetry()
@@ -252,10 +251,11 @@ def test_telemetry_keys_and_clock() -> None:
 def test_step_applied_enters_the_residual() -> None:
     """step_applied replaces the torques the residual sees: reporting tau + d for a held state makes
     the next residual differ by -(1 - exp(-kI dt)) (d1 + d2) per joint; NaN is refused."""
-    rl, a = _rt()
+    _, a = _rt()
     _, b = _rt()
     x = _x0(a.cfg)
-    ta, tb = a.step(x), b.step(x)
+    a.step(x)
+    tb = b.step(x)
     d = np.array([1.0, 2.0, 3.0, -1.0])
     assert b.step_applied(tb + d) == 0
     a.step(x)
@@ -317,7 +317,7 @@ def test_ur5_runtime_on_pinocchio_plant(tmp_path_factory: pytest.TempPathFactory
             det, q_det = tel, x[2 * n:3 * n].copy()
         tau_K = np.array([0.0, 20.0, -20.0, 0.0, 0.0, 0.0]) if k_c <= k < k_c + 20 else np.zeros(n)
         for _ in range(2):
-            x = _rk4(lambda s: xdot(s, tau), x, DT / 2)
+            x = _rk4(lambda s, tau=tau: xdot(s, tau), x, DT / 2)
     t = rt.telemetry()
     assert worst < 1e-3, worst
     assert t["fault_rc"] == 0 and t["detected"] and t["k_detect"] == k_c + 1, t

@@ -23,17 +23,17 @@ theta2_j at some joint, as in the 1-dof case.
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import casadi as ca
 
 from ..derive import _FN_OPTS, Kernel, row_major
 from ..geometry import VSA2_FOUR_BAR, Geometry
 from ..model import Spring, spring
-from .description import Arm
 from . import rnea
 from . import robust as arm_robust
+from .description import Arm
 from .dynamics import Rigid, parameters, rigid
 
 
@@ -185,7 +185,7 @@ def _dense(*exprs: ca.SX) -> list[ca.SX]:
 def tracking_v(o: Outputs, n: int, kq: ca.SX, ks: ca.SX, qd: ca.SX, sd: ca.SX) -> ca.SX:
     """Eq. (13) per joint; kq = (k_q0, .., k_q3), qd = (q_d, .., d4q_d), ks, sd likewise, blocks of N."""
     y = o.y
-    blk = lambda v, i: v[i * n:(i + 1) * n]  # noqa: E731 - block i of a stacked vector
+    blk = lambda v, i: v[i * n:(i + 1) * n]
     v1 = blk(qd, 4) + sum((blk(kq, i) * (blk(qd, i) - blk(y, i)) for i in range(4)), ca.SX.zeros(n))
     return ca.vertcat(v1, stiffness_v(o, n, ks, sd))
 

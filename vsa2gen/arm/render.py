@@ -6,9 +6,9 @@ Rendering is deterministic (no time stamps), so regeneration is byte-identical.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 from .. import linknames
 from .. import render as core

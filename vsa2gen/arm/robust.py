@@ -88,6 +88,6 @@ def build(arm: Arm, P: dict, x: ca.SX, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca
     jf = joint_function(geometry)
     per = [jf(ca.vertcat(P["r_over_l"][j], P["k1"][j], P["k2"][j], P["D"][j]), x[j::n][:5],
               ca.vertcat(phi0[j], phi0[n + j]), u[j::n], sd[j::n]) for j in range(n)]
-    sides = lambda o: ca.vertcat(*[per[j][o][0] for j in range(n)], *[per[j][o][1] for j in range(n)])  # noqa: E731
+    sides = lambda o: ca.vertcat(*[per[j][o][0] for j in range(n)], *[per[j][o][1] for j in range(n)])
     return ArmRobust(phi=sides(0), dphi=sides(1), ddphi=sides(2), comp=sides(3),
                      J=ca.vertcat(*[per[j][4] for j in range(n)]), margin=sides(5), margin0=sides(6), ff=ff)

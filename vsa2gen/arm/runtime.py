@@ -54,7 +54,7 @@ class _ConfigMethods:
         for f in FIELDS:
             object.__setattr__(self, f.name, _checked(f, getattr(self, f.name)))
 
-    def replace(self, **changes: Any) -> "ArmRuntimeConfig":
+    def replace(self, **changes: Any) -> ArmRuntimeConfig:
         """A copy with `changes` applied, checked again (TypeError for an unknown name)."""
         return replace(self, **changes)  # type: ignore[type-var]
 
@@ -118,7 +118,7 @@ class ArmRuntimeLib:
     def size(self, f: ArmField) -> int:
         return len(self.lib.fields) if f.size == "params" else f.length(self.n)
 
-    def config_struct(self, cfg: "ArmRuntimeConfig") -> Any:
+    def config_struct(self, cfg: ArmRuntimeConfig) -> Any:
         """A `vsa2_<arm>_runtime_config *` filled from cfg; ValueError for a per-joint field of the
         wrong length (naming it)."""
         c = self.ffi.new(f"{self.prefix}_runtime_config *")
@@ -139,7 +139,7 @@ class ArmRuntimeLib:
                     arr[i] = e
         return c
 
-    def default_config(self, dt: float = 1e-3, **changes: Any) -> "ArmRuntimeConfig":
+    def default_config(self, dt: float = 1e-3, **changes: Any) -> ArmRuntimeConfig:
         """The C defaults (vsa2_<arm>_runtime_config_default) at period dt [s], with `changes`
         applied; ValueError if the defaults do not hold at this dt."""
         c = self.ffi.new(f"{self.prefix}_runtime_config *")
@@ -157,7 +157,7 @@ class ArmRuntimeLib:
                 vals[f.name] = tuple(float(e) for e in getattr(c, f.name))
         return ArmRuntimeConfig(**vals).replace(**changes)
 
-    def check(self, cfg: "ArmRuntimeConfig", c: Any = None) -> None:
+    def check(self, cfg: ArmRuntimeConfig, c: Any = None) -> None:
         """ValueError naming the first field vsa2_<arm>_runtime_config_check rejects."""
         c = self.config_struct(cfg) if c is None else c
         fid = self.ffi.new("int *")
@@ -165,7 +165,7 @@ class ArmRuntimeLib:
         if rc != 0:
             raise _config_error(int(fid[0]), rc, cfg, self.precision)
 
-    def runtime(self, cfg: "ArmRuntimeConfig | None" = None, x0: ArrayLike | None = None) -> "ArmRuntime":
+    def runtime(self, cfg: ArmRuntimeConfig | None = None, x0: ArrayLike | None = None) -> ArmRuntime:
         """A new ArmRuntime initialised with cfg (default: default_config()) at x0 (6N,)."""
         rt = ArmRuntime(self)
         rt.init(cfg if cfg is not None else self.default_config(), x0)
@@ -212,7 +212,7 @@ class ArmRuntime:
         self.cfg: Any = None
         self._state = f"theta1[{n}], theta2[{n}], q[{n}] [rad], dtheta1[{n}], dtheta2[{n}], dq[{n}] [rad/s]"
 
-    def init(self, cfg: "ArmRuntimeConfig", x0: ArrayLike) -> None:
+    def init(self, cfg: ArmRuntimeConfig, x0: ArrayLike) -> None:
         """Validate cfg and x0 (ValueError/TypeError naming the field) and reset the runtime
         (vsa2_<arm>_runtime_init: clock, observer, detection, faults)."""
         rc = E_RANGE
@@ -288,7 +288,7 @@ class ArmRuntime:
         if rc != 0:
             raise RuntimeError(f"telemetry of an uninitialised arm runtime ({compiled.ERROR_NAMES.get(rc, rc)}): "
                                "init it first")
-        arr = lambda v: np.array(list(v), dtype=float)  # noqa: E731
+        arr = lambda v: np.array(list(v), dtype=float)
         faults, detected = int(t.faults), bool(t.detected)
         sd = arr(t.sd)
         return {
