@@ -276,10 +276,11 @@ def test_ur5_runtime_on_pinocchio_plant(tmp_path_factory: pytest.TempPathFactory
     """The UR5's runtime (6 joints, the URDF's kinematics and inertias) closed around a plant made of
     Pinocchio's forward dynamics (pin.aba, its own URDF parser) and the VSA-II motors and springs
     (plant.spring_T), RK4 with 2 steps per 1 ms sample, without gravity (the paper's springs cannot
-    hold a UR5, docs/arm.md; its shoulder needs some 5,000 kg m mm times the acceleration): a 2 s move of every joint by 0.01 rad tracks within 1e-3 rad (measured
-    8.5e-7), a contact torque at joints 2 and 3 is detected at the first sample and the link path
+    hold a UR5, docs/arm.md; its shoulder needs some 5,000 kg m mm times the acceleration): a 1 s move of every joint by 5 mrad tracks within 1e-3 rad (measured
+    1.5e-5), a contact torque at joints 2 and 3 is detected at the first sample and the link path
     retracts along the residual (slowly: 5 mrad over 1 s; the default 0.2 rad over 0.3 s asks the
-    shoulder for some 60,000 N mm, a hundred times what the band delivers, and the arm faults)."""
+    shoulder for some 60,000 N mm, a hundred times what the band delivers, and the arm faults). About
+    5 s: the suite's one closed loop of a 6-joint arm, shortened to 1.6 s of motion."""
     pin = pytest.importorskip("pinocchio")
     from test_arm_robust import _lib, _pin_model
     lib = _lib("ur5", tmp_path_factory)
@@ -290,7 +291,7 @@ def test_ur5_runtime_on_pinocchio_plant(tmp_path_factory: pytest.TempPathFactory
     data = model.createData()
     p = list(lib.pack(lib.default_params()))
     p[-3:] = [0.0, 0.0, 0.0]
-    cfg = rl.default_config(DT).replace(params=tuple(p), q_move=(0.01,) * n, move_duration=2.0,
+    cfg = rl.default_config(DT).replace(params=tuple(p), q_move=(0.005,) * n, move_duration=1.0,
                                         retract=0.005, t_retract=1.0)
     v = arm.links[0].vsa
     rl_, k1, k2 = (np.array([getattr(l.vsa, f) for l in arm.links]) for f in ("r_over_l", "k1", "k2"))
@@ -307,8 +308,8 @@ def test_ur5_runtime_on_pinocchio_plant(tmp_path_factory: pytest.TempPathFactory
         ddq = pin.aba(model, data, q, dq, (2 * (T1 + T2) - Dq * dq + tau_K) / scale)
         return np.concatenate([w1, w2, dq, (tau[:n] - D * w1 - 2 * T1) / B, (tau[n:] - D * w2 - 2 * T2) / B, ddq])
 
-    worst, k_c, det, q_det = 0.0, 2300, None, None
-    for k in range(2700):
+    worst, k_c, det, q_det = 0.0, 1200, None, None
+    for k in range(1600):
         tau = rt.step(x)
         tel = rt.telemetry()
         if k < k_c:
