@@ -6,9 +6,9 @@ Rendering is deterministic (no time stamps), so regeneration is byte-identical.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 from .. import linknames
 from .. import render as core
@@ -17,7 +17,11 @@ from ..geometry import VSA2_FOUR_BAR, Geometry
 from ..paths import repo_root
 from .derive import check_laws, default_laws, kernels
 from .description import Arm, load, param_fields, param_values
+from .runtime_fields import FIELDS
 
+# Math functions of the hand-written template code besides the kernels': the shared ones and the
+# runtime's sqrt (the retract direction).
+_TEMPLATE_MATH = core.TEMPLATE_MATH + ("sqrt",)
 
 # The arm `make generate` renders by default (arms/<name>.toml).
 DEFAULT_ARM = "arm2"
@@ -75,11 +79,13 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR,
         "fields": fields,
         "ranges": "; ".join(f"{f.name} {f.spec.range_text()}" for f in fields if f.spec.lower is not None),
         "kernels": rendered,
-        "math_functions": core.used_math(rendered, core.TEMPLATE_MATH),
+        "math_functions": core.used_math(rendered, _TEMPLATE_MATH),
+        "kernel_calls": sorted(set().union(*(k.emitted.math_calls for k in rendered))),
         "literal": config.literal,
         **core.domain_context(geometry),
         "lu_ops": lu_ops(2 * n),
         "laws": laws,
+        "rt_fields": FIELDS,
         **{f"{f.name.lower()}_offset": f.offset for f in fields if f.name in ("B", "D", "k1", "k2")},
         "rl_offset": next(f.offset for f in fields if f.name == "r_over_l"),
     }
