@@ -82,6 +82,7 @@ class BuildSpec:
     sources: tuple[Path, ...]
     include_dirs: tuple[Path, ...] = ()
     cflags: tuple[str, ...] = field(default=STRICT_CFLAGS + ("-O2",))
+    link_args: tuple[str, ...] = ()   # extra linker arguments (a shared library the sources call)
 
 
 def vsa2_spec(extra_sources: Sequence[Path] = (), extra_headers: Sequence[Path] = (),
@@ -101,7 +102,7 @@ def _digest(spec: BuildSpec, flags: Sequence[str]) -> str:
     for d in spec.include_dirs:  # headers (and parts, like c_runtime/vsa2_plan.c) that sources include
         for hdr in sorted([*Path(d).glob("*.h"), *Path(d).glob("*.c")]):
             h.update(hdr.read_bytes())
-    h.update(" ".join(flags).encode())
+    h.update(" ".join((*flags, *spec.link_args)).encode())
     return h.hexdigest()[:16]
 
 
@@ -176,7 +177,7 @@ def _compile_module(spec: BuildSpec, modname: str, real: str, defines: Sequence[
         objects = [compile_object(src, tmp / f"{src.stem}.o", flags, spec.include_dirs) for src in spec.sources]
         ffi.set_source(modname, includes, include_dirs=[str(d) for d in spec.include_dirs],
                        extra_compile_args=list(defines), extra_objects=[str(o) for o in objects],
-                       libraries=["m"])
+                       extra_link_args=list(spec.link_args), libraries=["m"])
         built = Path(ffi.compile(tmpdir=str(tmp), verbose=False))
         so = outdir / built.name
         os.replace(built, so)
