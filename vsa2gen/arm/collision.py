@@ -83,6 +83,8 @@ class Config:
     substeps: int = 1                     # physics steps per control period (RK4: 1 ms at 1 kHz)
     solref: tuple[float, float] = (0.005, 1.0)
     kR: float = 1.0e4                     # paper law's reaction gain
+    sigma_react: tuple[float, ...] = ()   # robust law (runtime): stiffness after detection per joint
+    tau_max: float = 2000.0               # robust law (runtime): motor torque limit [torque]
 
 
 def default_config(arm: Arm, placement: Placement | None = "default") -> Config:  # type: ignore[assignment]
@@ -97,13 +99,16 @@ def default_config(arm: Arm, placement: Placement | None = "default") -> Config:
     elif n == 6 and arm.name.startswith("ur5"):
         up = (0.0, -math.pi / 2, 0.0, -math.pi / 2, 0.0, 0.0)
         cfg = Config(q_start=up, q_goal=tuple(u + d for u, d in zip(up, (0.4, 0.25, -0.3, 0.3, 0.4, 0.5))),
-                     sigma=1.2e5, r_coll=(300.0,) * 6, placement=None, link_radius=0.04, retract=0.05)
+                     sigma=1.2e5, r_coll=(50.0,) * 6, placement=None, link_radius=0.04, retract=0.05,
+                     duration=4.0, tau_max=1.0e5)
         default = Placement(link=2, s=0.7, t_touch=0.2 + 0.8, radius=0.05)
     else:
         sig = 2 * sum(float(_side_sigma(arm, 0, side, phi)) for side, phi in ((1, 0.5), (2, -0.5)))
         cfg = Config(q_start=(0.0,) * n, q_goal=(0.3,) * n, sigma=sig, r_coll=(2.0,) * n, placement=None,
                      link_radius=0.01)
         default = Placement(link=n - 1, s=0.8, t_touch=0.2 + 0.75, radius=0.03)
+    if not cfg.sigma_react:
+        cfg = replace(cfg, sigma_react=(0.6 * cfg.sigma,) * n)
     return replace(cfg, placement=default if placement == "default" else placement)
 
 
@@ -223,33 +228,39 @@ def place(arm: Arm, cfg: Config) -> mjcf.Obstacle | None:
 
 # ---- the controller's side ----
 
-_KERNELS: dict[tuple[Arm, str], Any] = {}
+_BUILDS: dict[tuple[Arm, str], tuple[Path | None, str]] = {}
+
+
+def kernel_build(arm: Arm, law: str) -> tuple[Path | None, str]:
+    """(folder, optimisation) of the generated C of `arm` with `law`: generated/ (None) for the shipped
+    arm2 (both laws and the runtime), else rendered once per description into the build folder
+    (compiled.build_dir() / "arm-kernels", named by the text's hash) and compiled at -O1."""
+    key = (arm, law)
+    if key not in _BUILDS:
+        import hashlib
+
+        from ..render import write
+        from . import render
+        from .description import load
+
+        shipped = load(render.arm_file("arm2"))
+        if arm.name == "arm2" and shipped.replace(links=arm.links, gravity=arm.gravity) == arm:
+            _BUILDS[key] = (None, "-O2")
+        else:
+            files = render.render(arm, laws=(law,))
+            tag = hashlib.sha256("".join(files[k] for k in sorted(files)).encode()).hexdigest()[:12]
+            folder = (compiled.build_dir() / "arm-kernels" / f"{arm.prefix}_{tag}").resolve()
+            write(files, folder)
+            _BUILDS[key] = (folder, "-O1")
+    return _BUILDS[key]
 
 
 def kernels(arm: Arm, law: str):
-    """The compiled C of `arm` with `law` (vsa2gen.arm.library): generated/ for the shipped arm2,
-    else rendered into the build folder (compiled.build_dir() / "arm-kernels") once per description."""
-    if (arm, law) not in _KERNELS:
-        _KERNELS[(arm, law)] = _kernels(arm, law)
-    return _KERNELS[(arm, law)]
+    """The compiled library (vsa2gen.arm.library, double) of kernel_build(arm, law)."""
+    from . import library
 
-
-def _kernels(arm: Arm, law: str):
-    from . import library, render
-    from .description import load
-
-    shipped = render.arm_file("arm2")
-    if arm.name == "arm2" and load(shipped).replace(links=arm.links, gravity=arm.gravity) == arm:
-        return library.load(arm, "f64")
-    from ..render import write
-
-    files = render.render(arm, laws=(law,))
-    import hashlib
-
-    tag = hashlib.sha256("".join(files[k] for k in sorted(files)).encode()).hexdigest()[:12]
-    folder = compiled.build_dir() / "arm-kernels" / f"{arm.prefix}_{tag}"
-    write(files, folder)
-    return library.load(arm, "f64", folder=folder.resolve(), opt="-O1")
+    folder, opt = kernel_build(arm, law)
+    return library.load(arm, "f64", folder=folder, opt=opt)
 
 
 def matched_start(one: compiled.Library, arm: Arm, q: np.ndarray, g: np.ndarray, sigma: float) -> np.ndarray:
@@ -298,120 +309,185 @@ def device_sigma(one: compiled.Library, arm: Arm, x: np.ndarray) -> list[float]:
             for j in range(n)]
 
 
-@dataclass
-class Trace:
-    t: list = field(default_factory=list)
-    q: list = field(default_factory=list)
-    qd: list = field(default_factory=list)
-    dq: list = field(default_factory=list)
-    r: list = field(default_factory=list)
+class RuntimeController:
+    """The robust law through the generated arm runtime (vsa2gen.arm.runtime: clock, residual,
+    detection, stiffness drop and retract, guard, safe output), configured from cfg."""
+
+    def __init__(self, arm: Arm, cfg: Config, x0: np.ndarray, dt: float):
+        from . import runtime
+
+        n = arm.n
+        folder, opt = kernel_build(arm, "robust")
+        rl = runtime.load_runtime(arm, "f64", folder, opt)
+        rc = rl.default_config(dt=dt).replace(
+            q_move=tuple(float(g - s) for g, s in zip(cfg.q_goal, cfg.q_start)), move_start=cfg.t_move,
+            move_duration=cfg.move_time, sigma_d=(cfg.sigma,) * n, r_coll=tuple(cfg.r_coll), kI=(cfg.kI,) * n,
+            phi_lim=(cfg.lim[0],) * n + (cfg.lim[1],) * n, sigma_react=tuple(cfg.sigma_react), t_drop=cfg.t_drop,
+            retract=cfg.retract, t_retract=cfg.t_retract, tau_max=(cfg.tau_max,) * n)
+        self.rt = rl.runtime(rc, x0)
+        ffi = rl.ffi
+        self._qd = np.frombuffer(ffi.buffer(self.rt.c.qd), dtype=float)[:n]
+        self._r = np.frombuffer(ffi.buffer(self.rt.c.r_filtered), dtype=float)
+        self.k_detect: int | None = None
+        self.k = 0
+        self.sigma_low = None
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        tau = self.rt.step(x)
+        if self.k_detect is None and self.rt.c.detected:
+            self.k_detect = self.k
+            self.sigma_low = np.array(self.rt.cfg.sigma_react)
+        self.k += 1
+        return tau
+
+    @property
+    def fault_rc(self) -> int:
+        return int(self.rt.c.fault_rc)
+
+    @property
+    def fault_where(self) -> str | None:
+        from .runtime import fault_names
+
+        f = int(self.rt.c.faults)
+        return ", ".join(fault_names(f)) if f else None
+
+    def qd(self) -> np.ndarray:
+        return self._qd
+
+    def residual(self) -> np.ndarray:
+        return self._r
+
+
+class PaperController:
+    """The paper's law (tracking (12)+(13), reaction (17) with the residual vector) over the
+    generated kernels, with detection and the stiffness drop of the module doc (the runtime does not
+    run this law)."""
+
+    def __init__(self, arm: Arm, cfg: Config, x0: np.ndarray, dt: float):
+        from .scenario import lowest_feasible_sigma
+
+        n = arm.n
+        self.arm, self.cfg, self.n, self.dt = arm, cfg, n, dt
+        self.lib = lib = kernels(arm, "paper")
+        self.one = compiled.load("f64")
+        self.p = lib.arm_params(arm)
+        self._lowest = lowest_feasible_sigma
+        self.kl = k_ = KernelLoop(lib, self.p)
+        k_.x[:] = x0
+        if k_.observer_init(np.full(n, cfg.kI), dt) != 0:
+            raise ValueError(f"observer_init rejected the start state or kI = {cfg.kI}")
+        kq1, ks1 = tracking_gains(FIRMWARE_TRACKING.q, FIRMWARE_TRACKING.s)
+        k_.kq[:], k_.ks[:] = np.repeat(np.array(kq1), n), np.repeat(np.array(ks1), n)
+        k_.kr[:], k_.kR[:] = np.repeat(np.array(reaction_gains(PAPER_REACTION)), n), cfg.kR
+        self.ref = Move(np.array(cfg.q_start, float), np.array(cfg.q_goal, float), cfg.t_move, cfg.move_time)
+        self.sd_track = np.concatenate([np.full(n, cfg.sigma), np.zeros(2 * n)])
+        self.r_coll = np.array(cfg.r_coll, float)
+        self.k, self.k_detect, self.fault_rc, self.fault_where = 0, None, 0, None
+        self.sigma_low = None
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        from .scenario import _blend
+
+        k_, n, t = self.kl, self.n, self.k * self.dt
+        self.k += 1
+        if self.fault_rc != 0:
+            return np.zeros(2 * n)
+        k_.x[:] = x
+        if self.k > 1 and k_.observer_step() != 0:
+            self.fault_rc, self.fault_where = -1, "observer_step"
+            return np.zeros(2 * n)
+        if self.k_detect is None and np.max(np.abs(k_.r) / self.r_coll) > 1.0:
+            self.k_detect = self.k - 1
+            self.t_detect = t
+            q_D = x[2 * n:3 * n]
+            g = self.lib.inverse_dynamics(self.p, q_D, np.zeros(n), np.zeros(n))
+            self.sigma_low = np.array([self._lowest(self.one, _p1(self.arm, j), g[j], self.cfg.phi_min)
+                                       for j in range(n)])
+        k_.qd[:] = self.ref(t)
+        if self.k_detect is None:
+            k_.sd[:] = self.sd_track
+            rc = k_.track()
+        else:
+            k_.sd[:] = _blend(t, self.t_detect, self.cfg.t_drop, self.sd_track[:n], self.sigma_low)
+            rc = k_.react()
+        if rc != 0:
+            self.fault_rc, self.fault_where = rc, "paper law " + ("react" if self.k_detect is not None else "track")
+            return np.zeros(2 * n)
+        return k_.tau.copy()
+
+    def qd(self) -> np.ndarray:
+        return self.kl.qd[:self.n]
+
+    def residual(self) -> np.ndarray:
+        return self.kl.r
 
 
 def simulate(arm: Arm, cfg: Config, engine: str = "mujoco", law: str = "robust") -> dict[str, Any]:
-    """One closed-loop run (module doc); returns the result dict (KEYS first, then details) and
-    the trace under "_trace"."""
-    from .scenario import _blend, lowest_feasible_sigma as lowest
-
+    """One closed-loop run (module doc); returns the result dict (KEYS first, then details, "pass")
+    and the time series (t, q, qd, dq, r: arrays per control period) under "_trace"."""
     if law not in LAWS:
         raise ValueError(f"law {law!r} is invalid: must be one of {', '.join(LAWS)}")
     n, dt = arm.n, 1.0 / cfg.rate_hz
-    lib = kernels(arm, law)
     one = compiled.load("f64")
-    p = lib.arm_params(arm)
-    a, b = np.array(cfg.q_start, float), np.array(cfg.q_goal, float)
-    g0 = lib.inverse_dynamics(p, a, np.zeros(n), np.zeros(n))
+    lib = kernels(arm, law)
+    a = np.array(cfg.q_start, float)
+    g0 = lib.inverse_dynamics(lib.arm_params(arm), a, np.zeros(n), np.zeros(n))
     x = matched_start(one, arm, a, g0, cfg.sigma)
     ob = place(arm, cfg)
     plant = engines.make(engine, arm, ob, engines.Physics(substeps=cfg.substeps, link_radius=cfg.link_radius), dt)
     plant.set_state(x)
-    k_ = KernelLoop(lib, p)
-    k_.x[:] = x
-    if k_.observer_init(np.full(n, cfg.kI), dt) != 0:
-        raise ValueError(f"observer_init rejected the start state or kI = {cfg.kI}")
-    k_.km[:] = np.repeat(np.array(motor_gains(ROBUST_MOTOR_POLES)), n)
-    k_.lim[:] = np.repeat(np.array(cfg.lim), n)
-    kq1, ks1 = tracking_gains(FIRMWARE_TRACKING.q, FIRMWARE_TRACKING.s)
-    k_.kq[:], k_.ks[:] = np.repeat(np.array(kq1), n), np.repeat(np.array(ks1), n)
-    k_.kr[:], k_.kR[:] = np.repeat(np.array(reaction_gains(PAPER_REACTION)), n), cfg.kR
-    k_.phi0[:] = x[:2 * n] - np.tile(x[2 * n:3 * n], 2)
-    r_coll = np.array(cfg.r_coll, float)
-    sd_track = np.concatenate([np.full(n, cfg.sigma), np.zeros(2 * n)])
-    ref = Move(a, b, cfg.t_move, cfg.move_time)
+    ctl = (RuntimeController if law == "robust" else PaperController)(arm, cfg, x, dt)
     steps = int(round(cfg.duration * cfg.rate_hz))
-    mode, t_detect, fault, fault_where = "track", None, 0, None
-    q_D = sigma_low = None
-    tr = Trace()
-    law_call = k_.robust if law == "robust" else k_.track
+    T = np.arange(steps) * dt
+    Q, QD, DQ, R = (np.zeros((steps, n)) for _ in range(4))
+    domain = None
+    done = steps
     wall0 = time.perf_counter()
     for k in range(steps):
-        t = k * dt
         x = plant.state()
-        k_.x[:] = x
-        if k > 0:
-            rc = k_.observer_step()
-            if rc != 0:
-                fault, fault_where = rc, "observer_step"
-                break
-        r = k_.r
-        if mode == "track" and np.max(np.abs(r) / r_coll) > 1.0:
-            mode, t_detect = "react", t
-            q_D = x[2 * n:3 * n].copy()
-            ref = Move(q_D, q_D + cfg.retract * r / np.linalg.norm(r), t, cfg.t_retract)
-            g = lib.inverse_dynamics(p, q_D, np.zeros(n), np.zeros(n))
-            sigma_low = np.array([lowest(one, _p1(arm, j), g[j], cfg.phi_min) for j in range(n)])
-            if law == "paper":
-                law_call = k_.react
-        k_.qd[:] = ref(t)
-        k_.sd[:] = sd_track if mode == "track" else _blend(t, t_detect, cfg.t_drop, sd_track[:n], sigma_low)
-        rc = law_call()
-        if rc != 0:
-            fault, fault_where = rc, f"{law} law ({mode})"
-            break
-        tr.t.append(t), tr.q.append(x[2 * n:3 * n]), tr.qd.append(k_.qd[:n].copy()), tr.dq.append(x[5 * n:])
-        tr.r.append(r.copy())
+        tau = ctl.step(x)
+        Q[k], DQ[k], QD[k], R[k] = x[2 * n:3 * n], x[5 * n:], ctl.qd(), ctl.residual()
         try:
-            plant.step(k_.tau, dt)
+            plant.step(tau, dt)
         except RuntimeError as e:
-            fault, fault_where = FAULT_DOMAIN, str(e)
+            domain, done = str(e), k + 1
             break
     wall = time.perf_counter() - wall0
+    T, Q, QD, DQ, R = T[:done], Q[:done], QD[:done], DQ[:done], R[:done]
     x = plant.state()
-    sim_time = len(tr.t) * dt
     t_c = plant.first_contact
-    T = np.array(tr.t)
-    Q, QD, DQ = (np.array(v).reshape(-1, n) for v in (tr.q, tr.qd, tr.dq))
+    t_detect = None if ctl.k_detect is None else ctl.k_detect * dt
+    fault = ctl.fault_rc if ctl.fault_rc != 0 else (FAULT_DOMAIN if domain else 0)
     before = T < (t_c - TIME_TOL if t_c is not None else math.inf)
-    last = T >= T[-1] - 0.1 if len(T) else T
+    last = T >= T[-1] - 0.1
     delay = round(t_detect - t_c, 9) + 0.0 if (t_detect is not None and t_c is not None) else None
     in_contact_end = bool(plant.in_contact()) if ob is not None else False
-    clear_end = clearance(arm, x[2 * n:3 * n], ob, cfg.link_radius) if ob is not None else None
-    at_rest = bool(len(T) and float(np.abs(DQ[last]).max()) < cfg.rest_tol)
     out = {
         "engine": engine,
         "law": law,
         "fault_rc": int(fault),
         "detect_delay_s": delay,
         "max_tracking_error_rad": float(np.abs(Q[before] - QD[before]).max()) if before.any() else None,
-        "sigma_final": device_sigma(one, arm, x) if fault != FAULT_DOMAIN else None,
-        "realtime_factor": sim_time / wall if wall > 0 else None,
+        "sigma_final": device_sigma(one, arm, x) if domain is None else None,
+        "realtime_factor": done * dt / wall,
         "arm": arm.name,
         "joints": n,
-        "fault_where": fault_where,
+        "fault_where": domain or ctl.fault_where,
         "t_contact_s": t_c,
         "t_detect_s": t_detect,
         "false_alarm": bool(t_detect is not None and (t_c is None or t_detect < t_c - TIME_TOL)),
         "in_contact_at_end": in_contact_end,
-        "clearance_at_end": clear_end,
-        "max_abs_dq_last_0_1_s": float(np.abs(DQ[last]).max()) if len(T) else None,
-        "at_rest": at_rest,
-        "max_residual_before_contact": float(np.abs(np.array(tr.r)[before]).max()) if before.any() else None,
-        "sigma_low": sigma_low.tolist() if sigma_low is not None else None,
+        "clearance_at_end": clearance(arm, x[2 * n:3 * n], ob, cfg.link_radius) if ob is not None else None,
+        "max_abs_dq_last_0_1_s": float(np.abs(DQ[last]).max()),
+        "at_rest": bool(float(np.abs(DQ[last]).max()) < cfg.rest_tol),
+        "max_residual_before_contact": float(np.abs(R[before]).max()) if before.any() else None,
+        "sigma_low": None if ctl.sigma_low is None else [float(v) for v in ctl.sigma_low],
         "obstacle": None if ob is None else {"centre": list(ob.centre), "radius": ob.radius},
-        "simulated_s": sim_time,
+        "simulated_s": done * dt,
         "wall_s": wall,
     }
     out["pass"] = passed(out)
-    out["_trace"] = tr
+    out["_trace"] = {"t": T, "q": Q, "qd": QD, "dq": DQ, "r": R}
     return out
 
 
@@ -437,17 +513,52 @@ def load_arm(arm_file: Path | None = None, urdf_file: Path | None = None, vsa_fi
 
 def run(out_dir: Path, arm: Arm, engine: str = "mujoco", law: str = "robust", cfg: Config | None = None,
         rate_hz: float | None = None) -> dict[str, Any]:
-    """Run arm-collision; writes out_dir/arm-collision.json (KEYS, then details) and returns its dict."""
+    """Run arm-collision; writes out_dir/arm-collision.json (exactly KEYS), out_dir/arm-collision-details.json
+    (the rest, the configuration, pass) and out_dir/arm-collision.png; returns the KEYS with "details"."""
+    if law == "paper" and arm.n > 2:
+        raise ValueError(f"law 'paper' is invalid for arm {arm.name!r} ({arm.n} joints): the paper's law is built for "
+                         "N <= 2 only (its C grows as N^3, docs/arm.md); use --law robust")
     cfg = cfg or default_config(arm)
     if rate_hz is not None:
         cfg = replace(cfg, rate_hz=float(rate_hz))
     res = simulate(arm, cfg, engine, law)
-    res.pop("_trace")
-    res["config"] = _jsonable(asdict(cfg))
+    trace = res.pop("_trace")
+    main = {k: _jsonable(res[k]) for k in KEYS}
+    details = _jsonable({k: v for k, v in res.items() if k not in KEYS})
+    details["config"] = _jsonable(asdict(cfg))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / f"{NAME}.json").write_text(json.dumps(_jsonable(res), indent=2) + "\n")
-    return res
+    (out_dir / f"{NAME}.json").write_text(json.dumps(main, indent=2) + "\n")
+    (out_dir / f"{NAME}-details.json").write_text(json.dumps(details, indent=2) + "\n")
+    plot(arm, res, trace, out_dir / f"{NAME}.png")
+    return {**main, "details": details}
+
+
+def plot(arm: Arm, res: dict[str, Any], tr: dict[str, np.ndarray], path: Path) -> None:
+    """Tracking error and residual per joint against time, detection and first contact marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    for j in range(arm.n):
+        ax[0].plot(tr["t"], tr["q"][:, j] - tr["qd"][:, j], label=f"q{j + 1} - q{j + 1},d")
+        ax[1].plot(tr["t"], tr["r"][:, j], label=f"r{j + 1}")
+    for a_ in ax:
+        for t, style in ((res["t_contact_s"], "--"), (res["t_detect_s"], ":")):
+            if t is not None:
+                a_.axvline(t, color="k", lw=0.7, ls=style)
+        a_.grid(alpha=0.3)
+        a_.legend(fontsize=7, ncol=min(arm.n, 3))
+    ax[0].set_ylabel("tracking error [rad]")
+    ax[1].set_ylabel("residual (21) [torque]")
+    ax[1].set_xlabel("t [s] (dashed: first contact, dotted: detection)")
+    fig.suptitle(f"{NAME}: {arm.name}, law {res['law']}, engine {res['engine']}: detection delay "
+                 f"{res['detect_delay_s']} s, fault_rc {res['fault_rc']}, pass {res['pass']}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def _jsonable(v: Any) -> Any:

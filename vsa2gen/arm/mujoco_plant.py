@@ -76,6 +76,12 @@ class MujocoPlant:
         self._dof = np.array([m.jnt_dofadr[i] for i in rotors[0] + rotors[1] + links])
         self._rotor_dof = self._dof[:2 * n]
         self._link_dof = self._dof[2 * n:]
+        # mjcf.build orders the hinges q[N], theta1[N], theta2[N]: slices, not index arrays, in the loop.
+        order = np.concatenate([np.arange(n, 3 * n), np.arange(n)])
+        if not (np.array_equal(self._qpos, order) and np.array_equal(self._dof, order)):
+            raise AssertionError(f"MJCF joint order {self._qpos.tolist()} is not the one mjcf.build documents")
+        self._x = np.zeros(6 * n)
+        self._nstep: dict[float, int] = {}
         self._ffi, self._lib = _bridge()
         s = self._ffi.new("vsa2_mj_springs *")
         s.n = n
@@ -126,8 +132,13 @@ class MujocoPlant:
         self._mj.mj_forward(self.model, d)
 
     def state(self) -> np.ndarray:
-        """x (6N) of the current state."""
-        return np.concatenate([self.data.qpos[self._qpos], self.data.qvel[self._dof]])
+        """x (6N) of the current state (a new array)."""
+        n, x, d = self.n, self._x, self.data
+        x[:2 * n] = d.qpos[n:3 * n]
+        x[2 * n:3 * n] = d.qpos[:n]
+        x[3 * n:5 * n] = d.qvel[n:3 * n]
+        x[5 * n:] = d.qvel[:n]
+        return x.copy()
 
     @property
     def time(self) -> float:
@@ -136,12 +147,15 @@ class MujocoPlant:
     def step(self, tau: np.ndarray, duration: float) -> None:
         """Advance by `duration` [s] (a whole number of timesteps) with the motor torques tau (2N) held.
         RuntimeError if a spring left the model's domain |theta_i - q| < phi_max on the way."""
-        nstep = int(round(duration / self.model.opt.timestep))
-        if nstep < 1 or not math.isclose(nstep * self.model.opt.timestep, duration, rel_tol=1e-9):
-            raise ValueError(f"duration = {duration!r} s is invalid: must be a positive multiple of the timestep "
-                             f"{self.model.opt.timestep} s")
-        self.data.qfrc_applied[self._rotor_dof] = tau
-        self._mj.mj_step(self.model, self.data, nstep=nstep)
+        nstep = self._nstep.get(duration)
+        if nstep is None:
+            nstep = int(round(duration / self.model.opt.timestep))
+            if nstep < 1 or not math.isclose(nstep * self.model.opt.timestep, duration, rel_tol=1e-9):
+                raise ValueError(f"duration = {duration!r} s is invalid: must be a positive multiple of the "
+                                 f"timestep {self.model.opt.timestep} s")
+            self._nstep[duration] = nstep
+        self.data.qfrc_applied[self.n:3 * self.n] = tau
+        self._mj.mj_step(self.model, self.data, nstep)
         if self._springs.rc != 0:
             s = self._springs
             raise RuntimeError(f"MuJoCo plant: joint {s.err_joint + 1}, side {s.err_side}: the deflection left the "

@@ -65,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"vsa2gen simulate {name}: skipped: {e}", file=sys.stderr)
             continue
         wall[name] = time.perf_counter() - t0
-        f = opts.out_dir / (stem(opts, name) if "law" in sc.options else name)
+        f = opts.out_dir / (stem(opts, name) if "law" in sc.options and getattr(sc.module, "LAW_IN_NAME", True)
+                            else name)
         print(f"vsa2gen simulate {name}: {f}.json, {f}.png ({wall[name]:.1f} s)")
     robust: dict[str, dict] = {}
     if args.scenario == "all" and opts.law == "paper":
@@ -75,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
             if "law" in sc.options:
                 t0 = time.perf_counter()
                 robust[name] = sc.run(ropts)
-                print(f"vsa2gen simulate {name} --law robust: {ropts.out_dir / stem(ropts, name)}.json "
+                named = stem(ropts, name) if getattr(sc.module, "LAW_IN_NAME", True) else name
+                print(f"vsa2gen simulate {name} --law robust: {ropts.out_dir / named}.json "
                       f"({time.perf_counter() - t0:.1f} s)")
     if args.scenario == "all":
         path = report.write(opts.out_dir, results, wall, time.perf_counter() - t_all, errors, robust)

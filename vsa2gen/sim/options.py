@@ -31,8 +31,8 @@ class Options:
     precision: the generated controller's ("f64" or "f32"; the plant is always double).
     preset: parameter preset name, None = the scenario's default. params_file: a parameter file
     (`vsa2gen identify`'s TOML, vsa2gen.params.load) used in place of a preset, for the scenarios that
-    take a preset. law: the control law ("paper" or "robust", RuntimeConfig.law). progress: progress
-    display on stderr.
+    take a preset. law: the control law ("paper" or "robust", RuntimeConfig.law). arm_file, urdf_file,
+    vsa_file, engine: the arm and the plant of arm-collision. progress: progress display on stderr.
     """
 
     out_dir: Path = field(default=Path("results"), metadata=_flag(
@@ -52,6 +52,16 @@ class Options:
     law: str = field(default="paper", metadata=_flag(
         "--law", "control law in the loop, paper or robust (default paper): paper = (12)+(13) with reaction (17), "
         "robust = the motor-position cascade (docs/robust.md)", runtime="law", choices=["paper", "robust"]))
+    arm_file: Path | None = field(default=None, metadata=_flag(
+        "--arm", "arm description (TOML, docs/arm.md) for arm-collision (default arms/arm2.toml)", type=Path,
+        metavar="FILE.toml"))
+    urdf_file: Path | None = field(default=None, metadata=_flag(
+        "--urdf", "URDF of the arm for arm-collision, in place of --arm", type=Path, metavar="FILE.urdf"))
+    vsa_file: Path | None = field(default=None, metadata=_flag(
+        "--vsa", "VSA table (TOML) of the --urdf arm (docs/arm.md, URDF input)", type=Path, metavar="FILE.toml"))
+    engine: str = field(default="mujoco", metadata=_flag(
+        "--engine", "plant of arm-collision: mujoco (MuJoCo, its own contact model) or builtin (the closed-form "
+        "planar 2-link plant) (default mujoco)", choices=["mujoco", "builtin"]))
     progress: bool = field(default=True, metadata=_flag(
         "--quiet", "no progress display (it is shown only on a terminal anyway)", action="store_false"))
 
@@ -66,6 +76,12 @@ class Options:
             params_mod.preset(self.preset)  # KeyError listing the valid names
         if self.preset is not None and self.params_file is not None:
             raise ValueError("--preset and --params exclude each other: give one")
+        if self.arm_file is not None and self.urdf_file is not None:
+            raise ValueError("--arm and --urdf exclude each other: give one")
+        if self.vsa_file is not None and self.urdf_file is None:
+            raise ValueError("--vsa applies with --urdf only")
+        if self.engine not in ("mujoco", "builtin"):
+            raise ValueError(f"engine {self.engine!r} is invalid: must be one of 'mujoco', 'builtin'")
         if self.law not in ("paper", "robust"):
             raise ValueError(f"law {self.law!r} is invalid: must be one of 'paper', 'robust'")
 

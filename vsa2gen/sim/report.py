@@ -71,7 +71,8 @@ def _laws(reg: dict, results: dict[str, dict], robust: dict[str, dict]) -> list[
              "runs' files are in [robust/](robust/). The contact sweep below compares both laws in one scenario.", ""]
     for name, rres in robust.items():
         rows = [(label, _metric(results.get(name, {}), path), _metric(rres, path)) for label, path in reg[name].compare]
-        lines += [f"### {name}", "", f"![robust law](robust/{name}-robust.png)", ""]
+        named = f"{name}-robust" if getattr(reg[name].module, "LAW_IN_NAME", True) else name
+        lines += [f"### {name}", "", f"![robust law](robust/{named}.png)", ""]
         lines += table(["metric", "paper's law", "robust law"], rows)
         lines += [""] + [f"- robust law, {c['figure']}: {_cell(c['measured'])} (**{_cell(c['verdict'])}**)"
                          for c in rres.get("claims", [])] + [""]
