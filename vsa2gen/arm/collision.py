@@ -100,7 +100,7 @@ def default_config(arm: Arm, placement: Placement | None = "default") -> Config:
         up = (0.0, -math.pi / 2, 0.0, -math.pi / 2, 0.0, 0.0)
         cfg = Config(q_start=up, q_goal=tuple(u + d for u, d in zip(up, (0.4, 0.25, -0.3, 0.3, 0.4, 0.5))),
                      sigma=1.2e5, r_coll=(50.0,) * 6, placement=None, link_radius=0.04, retract=0.05,
-                     duration=4.0, tau_max=1.0e5)
+                     duration=4.0, tau_max=1.0e5, sigma_react=(0.85 * 1.2e5,) * 6)
         default = Placement(link=2, s=0.7, t_touch=0.2 + 0.8, radius=0.05)
     else:
         sig = 2 * sum(float(_side_sigma(arm, 0, side, phi)) for side, phi in ((1, 0.5), (2, -0.5)))
@@ -201,6 +201,15 @@ def link_point(arm: Arm, q: np.ndarray, link: int, s: float) -> np.ndarray:
             return a + (b - a) * min(at / L, 1.0)
         at -= L
     raise ValueError(f"placement s = {s} is invalid: must be in [0, 1]")
+
+
+def point_speed(arm: Arm, cfg: Config) -> float:
+    """Speed of cfg.placement's point at t_touch along the free reference [length/s]."""
+    pm = cfg.placement
+    a, b = np.array(cfg.q_start), np.array(cfg.q_goal)
+    eps = 1e-4
+    p = [link_point(arm, move(a, b, pm.t_touch + e, cfg.t_move, cfg.move_time)[:arm.n], pm.link, pm.s) for e in (-eps, eps)]
+    return float(np.linalg.norm(p[1] - p[0]) / (2 * eps))
 
 
 def place(arm: Arm, cfg: Config) -> mjcf.Obstacle | None:

@@ -28,6 +28,7 @@ from . import mjcf
 from .description import Arm
 
 _HERE = Path(__file__).resolve().parent
+_ACTIVE: list[Any] = []   # the springs configuration the C callback points at (kept alive while installed)
 
 
 def require_mujoco() -> Any:
@@ -66,6 +67,10 @@ class MujocoPlant:
         self.arm, self.n, self.obstacle = arm, arm.n, obstacle
         self.options = options or mjcf.Options()
         self.xml = mjcf.build(arm, obstacle, self.options)
+        self._ffi, self._lib = _bridge()
+        # MuJoCo's compiler evaluates the model (mjcb_passive included): no springs of another plant then.
+        self._lib.vsa2_mj_springs_install(self._ffi.NULL)
+        _ACTIVE.clear()
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         n, m = self.n, self.model
@@ -82,7 +87,6 @@ class MujocoPlant:
             raise AssertionError(f"MJCF joint order {self._qpos.tolist()} is not the one mjcf.build documents")
         self._x = np.zeros(6 * n)
         self._nstep: dict[float, int] = {}
-        self._ffi, self._lib = _bridge()
         s = self._ffi.new("vsa2_mj_springs *")
         s.n = n
         for j, link in enumerate(arm.links):
@@ -100,14 +104,17 @@ class MujocoPlant:
         self.activate()
 
     def activate(self) -> None:
-        """Make this plant's springs MuJoCo's passive callback."""
+        """Make this plant's springs MuJoCo's passive callback. The installed configuration is also
+        held here (_ACTIVE), so the C never points at a freed one when this plant is collected."""
         rc = self._lib.vsa2_mj_springs_install(self._springs)
         if rc != 0:
             raise compiled.Vsa2Error("vsa2_mj_springs_install", rc)
+        _ACTIVE[:] = [self._springs]
 
     def close(self) -> None:
         """Remove the passive callback (MuJoCo without springs afterwards)."""
         self._lib.vsa2_mj_springs_install(self._ffi.NULL)
+        _ACTIVE.clear()
 
     def spring_forces(self, qpos: np.ndarray) -> np.ndarray:
         """The springs' generalised forces (nv) at qpos: the callback's arithmetic."""

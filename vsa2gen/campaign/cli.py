@@ -37,9 +37,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="precision of the generated controller (the plant is always double)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT "
                    "(default: a LocalCluster with one worker per core)")
-    p.add_argument("--scenario", default="perturbed", choices=["perturbed", "commanded"],
+    p.add_argument("--scenario", default="perturbed", choices=["perturbed", "commanded", "arm-collision"],
                    help="the draws' setup: perturbed (default) or commanded (commanded motion at random limits inside "
-                        "the detection rule, no obstacle: false alarms and faults counted separately)")
+                        "the detection rule, no obstacle: false alarms and faults counted separately), or "
+                        "arm-collision (an arm, --arm/--urdf, over random obstacle placements; --engine)")
+    p.add_argument("--arm", type=Path, default=None, metavar="FILE.toml",
+                   help="arm-collision: the arm description (default arms/arm2.toml)")
+    p.add_argument("--urdf", type=Path, default=None, metavar="FILE.urdf", help="arm-collision: a URDF arm, in place of --arm")
+    p.add_argument("--vsa", type=Path, default=None, metavar="FILE.toml", help="arm-collision: the --urdf arm's VSA table")
+    p.add_argument("--engine", default="mujoco", choices=["mujoco", "builtin"],
+                   help="arm-collision: the plant, mujoco (default) or builtin (planar 2-link only)")
     p.add_argument("--out", type=Path, default=Path("results"), metavar="DIR", help="output folder (default: results)")
     p.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
                    help="the nominal device (the controller's model, which the draws scale) from a parameter file "
@@ -79,6 +86,11 @@ def run(args: argparse.Namespace) -> int:
 
     from ..params import load
 
+    if args.scenario == "arm-collision":
+        return _arm(args)
+    if any(v is not None for v in (args.arm, args.urdf, args.vsa)) or args.engine != "mujoco":
+        raise ValueError("--arm, --urdf, --vsa and --engine apply to --scenario arm-collision only")
+
     nominal = {} if args.params is None else {"nominal": load(args.params), "nominal_name": str(args.params)}
     spec = evaluate.Spec(law=args.law, rate_hz=args.rate if args.rate is not None else evaluate.DESIGN.rate_hz,
                          precision=args.precision, seed=args.seed, scenario=args.scenario, **nominal)
@@ -89,6 +101,48 @@ def run(args: argparse.Namespace) -> int:
     if args.draws is None:
         raise ValueError("--draws N is required (or --index I to rerun one draw)")
     return _campaign(spec, args.draws, args.scheduler, args.out)
+
+
+def _arm(args: argparse.Namespace) -> int:
+    """The arm-collision campaign (campaign.arm_collision), or its draw --index."""
+    from . import arm_collision as ac
+    from . import execute
+
+    if args.params is not None or args.precision != "f64":
+        raise ValueError("--params and --precision do not apply to --scenario arm-collision (the arm file is the "
+                         "model; the controller runs in double)")
+    spec = ac.ArmSpec(law=args.law, engine=args.engine, arm_file=None if args.arm is None else str(args.arm),
+                      urdf_file=None if args.urdf is None else str(args.urdf),
+                      vsa_file=None if args.vsa is None else str(args.vsa),
+                      rate_hz=args.rate if args.rate is not None else 1000.0, seed=args.seed)
+    stem = f"campaign-arm-collision-{spec.arm().name}-{spec.law}"
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.index is not None:
+        rec = ac.evaluate(spec, args.index)
+        path = args.out / f"{stem}-draw-{args.index}.json"
+        path.write_text(json.dumps({"seed": spec.seed, **rec}, indent=1) + "\n")
+        print(f"vsa2gen campaign: arm-collision, draw {args.index} {'passes' if rec['passed'] else 'fails: ' + rec['reason']}: "
+              f"{path}")
+        return 0
+    if args.draws is None:
+        raise ValueError("--draws N is required (or --index I to rerun one draw)")
+    bar = Bar(f"campaign arm-collision {spec.law}")
+    try:
+        outcome = execute.run(spec, args.draws, args.scheduler, progress=bar)  # type: ignore[arg-type]
+    except (execute.Cancelled, KeyboardInterrupt) as e:
+        bar.close()
+        print(f"vsa2gen campaign: {e if isinstance(e, execute.Cancelled) else 'cancelled'}; nothing written",
+              file=sys.stderr)
+        return 130
+    bar.close()
+    res = ac.summarise(spec, outcome)
+    path = args.out / f"{stem}.json"
+    path.write_text(json.dumps(res, indent=1) + "\n")
+    png = ac.figure(args.out / f"{stem}.png", res)
+    print(f"vsa2gen campaign: arm-collision, {res['arm']}, law {spec.law}, engine {spec.engine}, {res['draws']} "
+          f"placements, pass fraction {res['pass_fraction']:.4f} ({len(res['failures'])} failures), "
+          f"{res['wall_s']:.1f} s on {res['workers']} workers: {path}, {png}")
+    return 0
 
 
 def _campaign(spec: Spec, draws: int, scheduler: str | None, out: Path) -> int:

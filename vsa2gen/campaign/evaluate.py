@@ -125,6 +125,9 @@ def record(index: int, d: Draw, m: dict, nominal: Params = NOMINAL) -> dict:
 
 def evaluate(spec: Spec, index: int) -> dict:
     """Draw `index` of the campaign `spec`, run and judged: its record (see `record`)."""
+    if spec.scenario == "arm-collision":  # an arm_collision.ArmSpec
+        from . import arm_collision
+        return arm_collision.evaluate(spec, index)  # type: ignore[arg-type]
     if spec.scenario == "commanded":
         from . import commanded
         return commanded.evaluate(spec, index)
