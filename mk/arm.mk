@@ -19,3 +19,17 @@ arm-scale: $(STAMP) ## robust-law code size and generation/cross-compile time fo
 # M7 (double) under QEMU (docs/arm.md); ARM=FILE for another arm (URDF or TOML).
 arm-m4f: $(STAMP) ## instructions per call of an arm's robust law on Cortex-M4F/M7 (QEMU)
 	$(PY) -m vsa2gen.arm.m4f $(ARM)
+
+# MuJoCo in the loop (docs/arm.md, "MuJoCo"): the arm-collision scenario of arm2 and of the UR5, one run
+# each, and their campaigns over ARM_COLLISION_DRAWS random obstacle placements on Dask, into results/arm/.
+ARM_COLLISION_DRAWS ?= 200
+ARM_COLLISION_FLAGS ?=
+UR5_ARGS := --urdf arms/ur5.urdf --vsa arms/ur5_vsa.toml
+.PHONY: arm-collision arm-collision-campaign
+arm-collision: $(STAMP) ## arm-collision in MuJoCo (robust law): arm2 and the UR5, into results/arm/{arm2,ur5}/
+	$(PY) -m vsa2gen simulate arm-collision --arm arms/arm2.toml --engine mujoco --law robust --out results/arm/arm2 --quiet
+	$(PY) -m vsa2gen simulate arm-collision $(UR5_ARGS) --engine mujoco --law robust --out results/arm/ur5 --quiet
+
+arm-collision-campaign: $(STAMP) ## arm-collision campaigns, ARM_COLLISION_DRAWS (200) placements, arm2 and UR5
+	$(PY) -m vsa2gen campaign --scenario arm-collision --law robust --arm arms/arm2.toml --draws $(ARM_COLLISION_DRAWS) --out results/arm $(ARM_COLLISION_FLAGS)
+	$(PY) -m vsa2gen campaign --scenario arm-collision --law robust $(UR5_ARGS) --draws $(ARM_COLLISION_DRAWS) --out results/arm $(ARM_COLLISION_FLAGS)

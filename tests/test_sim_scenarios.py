@@ -209,9 +209,11 @@ def test_robust_contact_short(ctx, results) -> None:
 
 
 def test_report_from_this_run(ctx, results) -> None:
-    # Every registered scenario has its short run above (arm2-collision: tests/test_arm_scenario.py).
-    assert set(results) == set(REGISTRY) - {"arm2-collision"}
-    path = report.write(ctx.out_dir, results, {k: 1.0 for k in results}, 1.0, {"arm2-collision": "skipped here"})
+    # Every registered scenario has its short run above (arm2-collision: tests/test_arm_scenario.py,
+    # arm-collision: tests/test_arm_mujoco.py).
+    assert set(results) == set(REGISTRY) - {"arm2-collision", "arm-collision"}
+    path = report.write(ctx.out_dir, results, {k: 1.0 for k in results}, 1.0,
+                        {"arm2-collision": "skipped here", "arm-collision": "skipped here"})
     text = path.read_text()
     for name in results:
         assert f"## {name}:" in text and f"![]({name}.png)" in text

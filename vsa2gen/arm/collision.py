@@ -523,7 +523,8 @@ def load_arm(arm_file: Path | None = None, urdf_file: Path | None = None, vsa_fi
 def run(out_dir: Path, arm: Arm, engine: str = "mujoco", law: str = "robust", cfg: Config | None = None,
         rate_hz: float | None = None) -> dict[str, Any]:
     """Run arm-collision; writes out_dir/arm-collision.json (exactly KEYS), out_dir/arm-collision-details.json
-    (the rest, the configuration, pass) and out_dir/arm-collision.png; returns the KEYS with "details"."""
+    (the rest, the configuration, pass) and out_dir/arm-collision.png; returns the KEYS, "metrics" (the KEYS
+    and pass, for the simulation report) and "details"."""
     if law == "paper" and arm.n > 2:
         raise ValueError(f"law 'paper' is invalid for arm {arm.name!r} ({arm.n} joints): the paper's law is built for "
                          "N <= 2 only (its C grows as N^3, docs/arm.md); use --law robust")
@@ -540,7 +541,7 @@ def run(out_dir: Path, arm: Arm, engine: str = "mujoco", law: str = "robust", cf
     (out_dir / f"{NAME}.json").write_text(json.dumps(main, indent=2) + "\n")
     (out_dir / f"{NAME}-details.json").write_text(json.dumps(details, indent=2) + "\n")
     plot(arm, res, trace, out_dir / f"{NAME}.png")
-    return {**main, "details": details}
+    return {**main, "metrics": {**main, "pass": bool(res["pass"])}, "details": details}
 
 
 def plot(arm: Arm, res: dict[str, Any], tr: dict[str, np.ndarray], path: Path) -> None:

@@ -11,6 +11,9 @@ TITLE = "N-dof arm collision: detection and reaction, builtin plant or MuJoCo"
 ORDER = 95
 OPTIONS = ("rate_hz", "law", "arm_file", "urdf_file", "vsa_file", "engine")
 METRICS = ("engine", "law", "fault_rc", "detect_delay_s", "max_tracking_error_rad", "sigma_final", "realtime_factor")
+COMPARE = (("free-motion max tracking error [rad]", "max_tracking_error_rad"),
+           ("detection delay after the first contact [s]", "detect_delay_s"), ("fault code", "fault_rc"),
+           ("passed (detected in 10 ms, no fault, at rest out of contact)", "pass"))
 LAW_IN_NAME = False  # OUT/arm-collision.json for either law (the JSON says which)
 
 
