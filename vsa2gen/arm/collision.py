@@ -11,34 +11,39 @@ at rest and matched (each joint's two deflections hold its gravity torque at tha
 obstacle is a sphere touching link `link`'s surface at the fraction `s` of its length at the reference
 pose of time t_touch, placed along that point's velocity (so the link runs into it).
 
-Detection: max_j |r_j| / r_coll_j > 1. Reaction, robust law: every joint's stiffness reference blends
-(quintic, t_drop) to its lowest level that still holds gravity at the detection pose with phi_min of
-antagonistic deflection (scenario.lowest_feasible_sigma), and the position reference retracts from the
-measured q_D along the residual's direction, q_D + retract r / |r| (the arm yields to the contact torque,
-which points away from the obstacle), by a C4 smoothstep over t_retract, then holds. Paper law: the
-directional reaction (17) with the residual vector (react kernel), stiffness as above.
+Controllers. Robust law: the generated arm runtime (vsa2gen.arm.runtime, `vsa2_<arm>_step`: clock,
+residual (21), detection on |r_j| > r_coll_j, stiffness drop to sigma_react over t_drop, retract by
+`retract` along the residual's direction over t_retract, guard, saturation, safe output), configured
+from Config; its move is the same smoothstep. Paper law (N <= 2): tracking (12)+(13) and the
+directional reaction (17) with the residual vector over the generated kernels, detection as above,
+stiffness blended to each joint's lowest level that still holds gravity at the detection pose with
+phi_min of antagonistic deflection (scenario.lowest_feasible_sigma); the runtime does not run it.
 
-Pass (the campaign's rule): detected, not before the first contact, within 10 ms of it; no fault (every C
-call returned 0 and the plant stayed inside the model's domain); at the end out of contact and at rest
-(max |dq| over the last 0.1 s below rest_tol).
+Pass (the campaign's rule): detected, not before the first contact, within 10 ms of it; no fault (no latched
+runtime fault, every paper-law call returned 0, the plant stayed inside the model's domain); at the end out of
+contact and at rest (max |dq| over the last 0.1 s below rest_tol).
 """
 from __future__ import annotations
 
 import json
 import math
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .. import compiled, params
-from ..gains import (FIRMWARE_TRACKING, PAPER_REACTION, ROBUST_MOTOR_POLES, motor_gains, reaction_gains,
-                     tracking_gains)
+from ..gains import (
+    FIRMWARE_TRACKING,
+    PAPER_REACTION,
+    reaction_gains,
+    tracking_gains,
+)
 from . import engines, mjcf
-from .kernel_loop import KernelLoop
 from .description import Arm
+from .kernel_loop import KernelLoop
 
 NAME = "arm-collision"
 LAWS = ("robust", "paper")

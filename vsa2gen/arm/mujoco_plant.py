@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 
 from .. import compiled
-from ..paths import generated_dir
 from ..params import Params
+from ..paths import generated_dir
 from . import mjcf
 from .description import Arm
 

@@ -53,14 +53,14 @@ class ArmSpec:
         rng(self.seed, 0)  # ValueError naming a bad seed
         self.arm()  # the description's own errors, named
 
-    def arm(self):
+    def arm(self) -> Any:
         """The Arm of the spec (collision.load_arm)."""
         from ..arm import collision
 
         return collision.load_arm(*(None if v is None else Path(v) for v in (self.arm_file, self.urdf_file,
                                                                              self.vsa_file)))
 
-    def config(self):
+    def config(self) -> Any:
         """The scenario's default configuration of the arm at the spec's rate (no placement)."""
         from ..arm import collision
 
