@@ -538,6 +538,9 @@ def run(out_dir: Path, arm: Arm, engine: str = "mujoco", law: str = "robust", cf
         cfg = replace(cfg, rate_hz=float(rate_hz))
     res = simulate(arm, cfg, engine, law)
     trace = res.pop("_trace")
+    from ..sim import api  # the time series of vsa2gen.sim.run("arm-collision")
+
+    api.record({"t": trace["t"], "r": trace["r"], "q_d": trace["qd"]})
     main = {k: _jsonable(res[k]) for k in KEYS}
     details = _jsonable({k: v for k, v in res.items() if k not in KEYS})
     details["config"] = _jsonable(asdict(cfg))

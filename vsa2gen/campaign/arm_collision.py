@@ -12,6 +12,7 @@ at the end out of contact and at rest.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -54,17 +55,21 @@ class ArmSpec:
         self.arm()  # the description's own errors, named
 
     def arm(self) -> Any:
-        """The Arm of the spec (collision.load_arm)."""
-        from ..arm import collision
-
-        return collision.load_arm(*(None if v is None else Path(v) for v in (self.arm_file, self.urdf_file,
-                                                                             self.vsa_file)))
+        """The Arm of the spec (collision.load_arm, read once per process)."""
+        return _arm(self.arm_file, self.urdf_file, self.vsa_file)
 
     def config(self) -> Any:
         """The scenario's default configuration of the arm at the spec's rate (no placement)."""
         from ..arm import collision
 
         return replace(collision.default_config(self.arm(), None), rate_hz=self.rate_hz)
+
+
+@functools.lru_cache(maxsize=8)
+def _arm(arm_file: str | None, urdf_file: str | None, vsa_file: str | None) -> Any:
+    from ..arm import collision
+
+    return collision.load_arm(*(None if v is None else Path(v) for v in (arm_file, urdf_file, vsa_file)))
 
 
 def placement(spec: ArmSpec, index: int) -> Any:
