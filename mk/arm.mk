@@ -33,3 +33,8 @@ arm-collision: $(STAMP) ## arm-collision in MuJoCo (robust law): arm2 and the UR
 arm-collision-campaign: $(STAMP) ## arm-collision campaigns, ARM_COLLISION_DRAWS (200) placements, arm2 and UR5
 	$(PY) -m vsa2gen campaign --scenario arm-collision --law robust --arm arms/arm2.toml --draws $(ARM_COLLISION_DRAWS) --out results/arm $(ARM_COLLISION_FLAGS)
 	$(PY) -m vsa2gen campaign --scenario arm-collision --law robust $(UR5_ARGS) --draws $(ARM_COLLISION_DRAWS) --out results/arm $(ARM_COLLISION_FLAGS)
+
+.PHONY: arm-collision-bench
+arm-collision-bench: $(STAMP) ## realtime factor of arm-collision in MuJoCo at 1 kHz (median of 5 runs), arm2 and UR5
+	$(PY) -m vsa2gen.arm.collision --arm arms/arm2.toml
+	$(PY) -m vsa2gen.arm.collision $(UR5_ARGS)

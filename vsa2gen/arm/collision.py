@@ -592,3 +592,25 @@ def _jsonable(v: Any) -> Any:
         return None
     return v
 
+
+
+def bench(arm: Arm, runs: int = 5, engine: str = "mujoco") -> dict[str, Any]:
+    """Realtime factor of the default scenario with the robust law: `runs` runs (after one warm-up), their
+    median and range (speed by medians: the machine is shared)."""
+    cfg = default_config(arm)
+    simulate(arm, cfg, engine, "robust")
+    rtf = sorted(simulate(arm, cfg, engine, "robust")["realtime_factor"] for _ in range(runs))
+    return {"arm": arm.name, "joints": arm.n, "engine": engine, "rate_hz": cfg.rate_hz, "runs": runs,
+            "realtime_factor_median": float(np.median(rtf)), "min": rtf[0], "max": rtf[-1]}
+
+
+if __name__ == "__main__":  # python -m vsa2gen.arm.collision [--urdf F --vsa T | --arm F]: the bench
+    import argparse
+
+    ap = argparse.ArgumentParser(description="realtime factor of arm-collision (robust law, MuJoCo): median of runs")
+    ap.add_argument("--arm", type=Path)
+    ap.add_argument("--urdf", type=Path)
+    ap.add_argument("--vsa", type=Path)
+    ap.add_argument("--runs", type=int, default=5)
+    a = ap.parse_args()
+    print(json.dumps(bench(load_arm(a.arm, a.urdf, a.vsa), a.runs)))
