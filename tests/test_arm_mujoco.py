@@ -213,3 +213,19 @@ def test_mjcf_places_the_description_frames(ur5) -> None:
             np.testing.assert_allclose(mp.data.xpos[b], T[:3, 3], atol=1e-12)
             np.testing.assert_allclose(mp.data.xmat[b].reshape(3, 3), T[:3, :3], atol=1e-12)
     assert math.isfinite(mp.distance()) is False   # no obstacle in this model
+
+
+def test_paper_law_in_mujoco(arm2) -> None:
+    """The paper's law over the kernels: with the paper-law scenario's Dq = 1 it passes in MuJoCo with the
+    builtin plant's free-motion tracking (2.7e-4 rad, the same to 1e-6: the plants agree); with the printed
+    Dq = 100 it leaves the deflection domain at the contact (fault_rc VSA2_E_RANGE), the documented finding."""
+    _mujoco()
+    from vsa2gen.arm import scenario
+
+    arm = scenario.paper_arm()
+    m = collision.simulate(arm, collision.default_config(arm), "mujoco", "paper")
+    b = collision.simulate(arm, collision.default_config(arm), "builtin", "paper")
+    assert m["pass"] and m["fault_rc"] == 0 and m["max_tracking_error_rad"] <= 1e-3, m
+    assert abs(m["max_tracking_error_rad"] - b["max_tracking_error_rad"]) < 1e-6
+    printed = collision.simulate(arm2, collision.default_config(arm2), "mujoco", "paper")
+    assert printed["fault_rc"] == collision.FAULT_DOMAIN and not printed["pass"]

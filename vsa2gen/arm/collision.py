@@ -92,10 +92,11 @@ class Config:
     tau_max: float = 2000.0               # robust law (runtime): motor torque limit [torque]
 
 
-def default_config(arm: Arm, placement: Placement | None = "default") -> Config:  # type: ignore[assignment]
+def default_config(arm: Arm, placement: Placement | None | str = "default") -> Config:
     """The scenario's choices for `arm`: arm2 (planar 2-link) the free move of the robust-law test
     (q 0 -> (60, 30) deg at 2000 N mm/rad), obstacle at 0.8 of link 2; the UR5 (6 joints) about its upright
-    pose; any other arm a 0.3 rad move of every joint from q = 0 at its springs' stiffness at +-0.5 rad."""
+    pose; any other arm a 0.3 rad move of every joint from q = 0 at its springs' stiffness at +-0.5 rad.
+    placement: "default" (the arm's default obstacle), None (no obstacle) or a Placement."""
     n = arm.n
     if arm.kind == "planar" and n == 2:
         cfg = Config(q_start=(0.0, 0.0), q_goal=(math.pi / 3, math.pi / 6), sigma=2000.0, r_coll=(2.0, 2.0),

@@ -3,9 +3,11 @@ preallocated numpy array whose cffi pointer is made once, so one call costs the 
 (library.ArmLibrary checks and copies every argument, which costs more than the 1 kHz step of a 6-joint
 arm itself). The caller writes the inputs in place (`k.x[:] = ...`) and reads the outputs' arrays.
 
-    >>> k = KernelLoop(lib, p)                   # lib: vsa2gen.arm.library.ArmLibrary (double)
+    >>> k = KernelLoop(lib, p)                   # lib: vsa2gen.arm.library.ArmLibrary (double, paper law)
     >>> k.x[:] = x; k.qd[:] = qd; k.sd[:] = sd
-    >>> rc = k.robust()                          # k.tau, k.phi (phi is also the next call's phi0)
+    >>> rc = k.track()                           # k.tau
+
+The robust law runs through the arm runtime instead (vsa2gen.arm.runtime), which holds its own buffers.
 """
 from __future__ import annotations
 
@@ -15,8 +17,8 @@ import numpy as np
 
 
 class KernelLoop:
-    """Buffers and bound calls of one arm's `_robust`, `_track`, `_react` and observer (the laws the
-    library was generated with); sizes as the header's (blocks of N)."""
+    """Buffers and bound calls of one arm's paper-law `_track`, `_react` and its observer; sizes as the
+    header's (blocks of N)."""
 
     def __init__(self, lib: Any, p: Any):
         if lib.precision != "f64":
@@ -24,23 +26,14 @@ class KernelLoop:
         n = lib.n
         self.n, self._lib, self._ffi, self._p = n, lib, lib.ffi, lib.arm_params(p)
         self._ptr: dict[str, Any] = {}
-        for name, size in (("km", 2 * n), ("lim", 2 * n), ("x", 6 * n), ("qd", 5 * n), ("sd", 3 * n), ("tj", 3 * n),
-                           ("phi0", 2 * n), ("tau", 2 * n), ("phi", 2 * n), ("kq", 4 * n), ("ks", 2 * n),
+        for name, size in (("x", 6 * n), ("qd", 5 * n), ("sd", 3 * n), ("tau", 2 * n), ("kq", 4 * n), ("ks", 2 * n),
                            ("kr", 3 * n), ("kR", n), ("r", n)):
             arr = np.zeros(size)
             setattr(self, name, arr)
             self._ptr[name] = self._ffi.cast("double *", arr.ctypes.data)
         self._obs = None
         self._fn = {name: getattr(lib.lib, f"{lib.prefix}_{name}", None)
-                    for name in ("robust", "track", "react", "observer_init", "observer_step")}
-
-    def robust(self) -> int:
-        """tau, phi = robust law at (x, qd, sd, tj, phi0) with km, lim; copies phi into phi0."""
-        P = self._ptr
-        rc = self._fn["robust"](self._p, P["km"], P["lim"], P["x"], P["qd"], P["sd"], P["tj"], P["phi0"], P["tau"],
-                                P["phi"])
-        self.phi0[:] = self.phi
-        return int(rc)
+                    for name in ("track", "react", "observer_init", "observer_step")}
 
     def track(self) -> int:
         """tau = the paper's tracking law (12)+(13) at (x, qd[5N], sd) with kq, ks."""
