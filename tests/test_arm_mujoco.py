@@ -38,9 +38,12 @@ def _random_state(arm: description.Arm, g: np.random.Generator) -> np.ndarray:
 
 
 def test_spring_callback_is_the_models_characteristic(arm2) -> None:
-    """The callback's generalised forces (vsa2_spring of the generated C) against the independent plant's
-    four-bar (vsa2gen/arm/plant.py): rotor i of joint j gets -2 T(phi_i), link j gets 2 (T1 + T2)."""
+    """The callback's generalised forces (vsa2_spring of the generated C) against the four-bar's closed form
+    of the one independent implementation (tests/independent_plant.py, SymPy): rotor i of joint j gets
+    -2 T(phi_i), link j gets 2 (T1 + T2)."""
     _mujoco()
+    from independent_plant import spring
+
     from vsa2gen.arm.mujoco_plant import MujocoPlant
 
     mp = MujocoPlant(arm2)
@@ -50,7 +53,7 @@ def test_spring_callback_is_the_models_characteristic(arm2) -> None:
         x = _random_state(arm2, g)
         mp.set_state(x)
         f = mp.spring_forces(mp.data.qpos)
-        T1, T2 = plant.spring_T(x[0:2] - x[4:6], rl, k), plant.spring_T(x[2:4] - x[4:6], rl, k)
+        T1, T2 = (np.array([spring(x[o + j] - x[4 + j], rl[j], k[j])[1] for j in range(2)]) for o in (0, 2))
         np.testing.assert_allclose(f[2:4], -2 * T1, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(f[4:6], -2 * T2, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(f[0:2], 2 * (T1 + T2), rtol=1e-12, atol=1e-12)
