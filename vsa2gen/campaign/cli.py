@@ -107,6 +107,8 @@ def run(args: argparse.Namespace) -> int:
         return _one(spec, args.index, args.out)
     if args.draws is None:
         raise ValueError("--draws N is required (or --index I to rerun one draw)")
+    if args.draws < 1:
+        raise ValueError(f"draws {args.draws!r} is invalid: must be an integer >= 1")
     if isinstance(args.start, bool) or not 0 <= args.start < args.draws:
         raise ValueError(f"start {args.start} is invalid: must be in [0, {args.draws - 1}] for --draws {args.draws}")
     return _campaign(spec, args.draws, args.scheduler, args.out, args.start)
