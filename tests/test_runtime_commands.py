@@ -147,3 +147,52 @@ def test_collision_during_commanded_motion_reacts_refuses_and_resumes_after_rein
     assert np.abs(tau - tr.tau[-2]).max() <= 0.02 * cfg.tau_max
     rt.command(0.2, SIGMA0)
     assert rt.rc == 0 and rt.mode == "track"
+
+
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+def test_commands_refused_in_fault_and_resumed_after_reinit(precision: str) -> None:
+    """Mode FAULT (a NaN measurement latches it): a valid command is VSA2_E_MODE and leaves the runtime
+    byte-identical; re-init from the measured state takes commands again and moves to them."""
+    rl = runtime.load_runtime(precision)
+    plant = Plant(PAPER)
+    x0 = rest(plant)
+    rt = rl.runtime(runtime.RuntimeConfig(reference="command", law="robust", dt=1e-3), x0)
+    rt.command(0.5, 4000.0)
+    rt.step(x0)
+    bad = x0.copy()
+    bad[5] = math.nan
+    rt.step(bad)
+    assert rt.mode == "fault" and rt.rc == E_NONFINITE
+    before = bytes(rl.ffi.buffer(rt.c))
+    with pytest.raises(runtime.CommandRefused, match="VSA2_E_MODE.*mode 'fault'"):
+        rt.command(0.2, 4000.0)
+    assert bytes(rl.ffi.buffer(rt.c)) == before
+    rt2 = rl.runtime(rt.cfg, x0)
+    rt2.command(0.2, SIGMA0)
+    x = x0
+    for _ in range(20):  # the arm on the reference (held at x0 it would read as a collision)
+        rt2.step(x)
+        x = matched_state(plant.params, np.array(list(rt2.c.qd)), np.array(list(rt2.c.sd)))
+    assert rt2.mode == "track" and rt2.rc == 0 and 0.0 < rt2.c.qd[0] < 0.2 and rt2.c.qd[3] > 0.0
+
+
+# The paper law at 1 kHz with the runtime's default gains lags the path by up to 1.4e-3 rad where its
+# acceleration peaks (measured; 3.2e-4 from 0.8 s into the stream on; the commanded scenario's design
+# gains: 2.2e-4): sampled-data tracking, whose error shrinks with the period (docs/findings.md).
+@pytest.mark.parametrize("law, dt, bound", [("robust", 1e-3, 1e-3), ("robust", 1e-4, 1e-3), ("paper", 1e-3, 1.5e-3),
+                                            ("paper", 1e-4, 1e-3)])
+def test_streamed_setpoints_with_jitter_and_drops_at_both_rates(law: str, dt: float, bound: float) -> None:
+    """The commanded scenario's host (100 Hz, +-2 ms jitter, 5 % drops) streaming a 0.25 Hz path of
+    0.4 rad at the runtime defaults: the reference within its limits, the link within 1e-3 rad of it
+    (after 0.3 s of the stream; the paper law at 1 kHz: `bound`), no detection, no fault."""
+    from vsa2gen.sim.scenarios import commanded as scn
+    plant = Plant(PAPER)
+    cfg = runtime.RuntimeConfig(reference="command", law=law, dt=dt, t_watchdog=scn.T_WATCHDOG)
+    t_end = scn.STREAM[1]
+    cmds = [c for c in scn.host_commands(dt, t_end=t_end) if c.k * dt >= scn.STREAM[0]]
+    tr = simulate(plant, cfg, "f64", t_end, rest(plant, -0.5), commands=cmds)
+    assert tr.fault_rc == 0 and tr.t_detect is None and tr.refused == []
+    lim = np.array([LIM.v_max, LIM.a_max, LIM.j_max, LIM.s_max])
+    assert np.all(np.abs(tr.qd_all[:, 1:]).max(0) <= lim * (1 + 1e-9))
+    on = tr.t[:-1] >= scn.STREAM[0] + 0.3  # the last row is the final state, with no step run on it
+    assert np.abs(tr.x[:-1][on, 2] - tr.qd[:-1][on]).max() <= bound
