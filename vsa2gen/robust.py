@@ -94,6 +94,30 @@ def inverse_map(y0: ca.SX, phi0: ca.SX, u: ca.SX, sd: ca.SX) -> tuple[ca.SX, ca.
     return phi, dphi, ddphi, J
 
 
+def inverse_map_sides(sides0: tuple[Spring, Spring], phi0: ca.SX, u: ca.SX, sd: ca.SX
+                      ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """inverse_map for the separable static map of one joint, y0 = static_map(sides0): J and the
+    curvature term from the sides' closed-form derivatives instead of differentiating y0.
+
+    Each side enters y only through its own deflection, so J = 2 [[sigma_1, sigma_2],
+    [sigma_1', sigma_2']] and (dJ/dphi . v) v = 2 (sigma_1' v1^2 + sigma_2' v2^2,
+    sigma_1'' v1^2 + sigma_2'' v2^2): the same values as inverse_map's, but CasADi's
+    differentiation of y0 rebuilds every order of each side's spring from the chain rule (a graph
+    of some 520 operations with 19 transcendental calls in the 1-dof kernel), where these forms
+    share one beta expansion per side."""
+    s1, s2 = sides0
+    y0 = static_map(sides0)
+    J = 2 * ca.vertcat(ca.horzcat(s1.sigma, s2.sigma), ca.horzcat(s1.dsigma, s2.dsigma))
+    det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+    Jinv = ca.vertcat(ca.horzcat(J[1, 1], -J[0, 1]), ca.horzcat(-J[1, 0], J[0, 0])) / det
+    phi = phi0 + Jinv @ (ca.vertcat(u[0], sd[0]) - y0)
+    dphi = Jinv @ ca.vertcat(u[1], sd[1])
+    v2 = dphi * dphi
+    curv = 2 * ca.vertcat(s1.dsigma * v2[0] + s2.dsigma * v2[1], s1.ddsigma * v2[0] + s2.ddsigma * v2[1])
+    ddphi = Jinv @ (ca.vertcat(u[2], sd[2]) - curv)
+    return phi, dphi, ddphi, J
+
+
 def robust(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX, kf: ca.SX) -> Robust:
     """Steps 1-3 of the module docstring and the spring compensation (see there).
 
@@ -103,9 +127,8 @@ def robust(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX, kf: ca.SX) ->
     gp = {s.name: m.param(s.name) for s in m.geometry.params}
     ks, D = (m.param("k1"), m.param("k2")), m.param("D")
     sides0 = tuple(spring(m.geometry, phi0[i], gp, ks[i] * kf[i]) for i in range(2))
-    y0 = static_map(sides0)
     u = link_feedforward(m, qd) + tj
-    phi, dphi, ddphi, J = inverse_map(y0, phi0, u, sd)
+    phi, dphi, ddphi, J = inverse_map_sides(sides0, phi0, u, sd)
     x = m.x
     tsp = ca.vertcat(2 * m.springs[0].T, 2 * m.springs[1].T)
     comp = ca.vertcat(D * x[3] + kf[0] * tsp[0], D * x[4] + kf[1] * tsp[1])
