@@ -645,16 +645,24 @@ static void rt_spring_update(vsa2_runtime *rt, const vsa2_real x[6], const vsa2_
 static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    vsa2_real phi[VSA2_NPHI], qo[VSA2_NQD], tj[5], so[5], qd[VSA2_NQD], sd[VSA2_NSD], tsp[2];
+    vsa2_real phi[VSA2_NPHI], tj[5] = {VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0)}, qs[VSA2_NQD], ss[VSA2_NSD], tsp[2];
+    const vsa2_real *qd = rt->qd, *sd = rt->sd;
     int limited, rc, i;
-    rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), c->t_start, qo);
-    rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), c->t_start, tj);
-    rt_smoothstep(rt->start_off[2], -rt->start_off[2], t, VSA2_R(0.0), c->t_start, so);
-    for (i = 0; i < VSA2_NQD; ++i) {
-        qd[i] = rt->qd[i] + qo[i];
-    }
-    for (i = 0; i < VSA2_NSD; ++i) {
-        sd[i] = rt->sd[i] + so[i];
+    /* Once faded (t >= t_start) the offsets are a + d = 0 exactly: the law takes the reference
+     * itself, without the three smoothsteps (80 M4F instructions per step). */
+    if (t < c->t_start) {
+        vsa2_real qo[VSA2_NQD], so[5];
+        rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), c->t_start, qo);
+        rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), c->t_start, tj);
+        rt_smoothstep(rt->start_off[2], -rt->start_off[2], t, VSA2_R(0.0), c->t_start, so);
+        for (i = 0; i < VSA2_NQD; ++i) {
+            qs[i] = rt->qd[i] + qo[i];
+        }
+        for (i = 0; i < VSA2_NSD; ++i) {
+            ss[i] = rt->sd[i] + so[i];
+        }
+        qd = qs;
+        sd = ss;
     }
     tj[0] += rt->tau_link;
     rc = vsa2_rt_robust(&c->params, c->km, c->phi_lim, rt->kf, c->tau_contact_max, x, qd, sd, tj, rt->phi_star,
