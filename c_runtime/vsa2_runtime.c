@@ -666,16 +666,21 @@ static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_r
     }
     tj[0] += rt->tau_link;
     rc = vsa2_rt_robust(&c->params, c->km, c->phi_lim, rt->kf, c->tau_contact_max, x, qd, sd, tj, rt->phi_star,
-                        tau, phi, aux, tsp, &limited);
+                        tau, phi, tsp, &limited);
     if (rc == VSA2_OK) {
         /* The guard's link acceleration (rt_guard): that of the path the law follows, start offset
          * included (aux[4], the model's ddq, is not used with this law). */
         aux[4] = qd[2];
         rt->phi_star[0] = phi[0];
         rt->phi_star[1] = phi[1];
-        /* The guard and the telemetry's tau_J see the estimated springs. */
-        aux[2] *= rt->kf[0];
-        aux[3] *= rt->kf[1];
+        /* The guard and the telemetry's tau_J see the estimated springs (tsp / 2 is exact). The
+         * momentum terms aux[0..1] only at step 0, where rt_control anchors the observer at them:
+         * after it the observer computes its own (vsa2_observer_step). */
+        if (rt->steps == 1u) {
+            vsa2_rt_momentum(&c->params, x, aux);
+        }
+        aux[2] = VSA2_R(0.5) * tsp[0] * rt->kf[0];
+        aux[3] = VSA2_R(0.5) * tsp[1] * rt->kf[1];
         if (limited) {
             rt->faults |= VSA2_FAULT_LIMITED;
         }

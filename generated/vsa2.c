@@ -4,7 +4,8 @@
  * Operation counts per call of each kernel, as emitted below (from the CasADi instruction lists):
  *   outputs    190 operations, 10 transcendental calls
  *   track      217 operations, 10 transcendental calls
- *   robust     300 operations, 19 transcendental calls
+ *   robust     285 operations, 18 transcendental calls
+ *   law_aux    47 operations, 9 transcendental calls
  *   spring     57 operations, 4 transcendental calls
  *   momentum   10 operations, 1 transcendental calls
  *   reference  61 operations, 1 transcendental calls
@@ -664,11 +665,11 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     aux[5] = t116;
 }
 
-/* Kernel robust: robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 (springs scaled by kf) and its derivatives along the reference, spring compensation D dtheta + 2 kf T(phi), J at phi0; A, the paper law's decoupling matrix at the measured state, for the same singular test; aux as for track; the model's 2 T(phi) and the torque target tau* + tj.
- * 300 operations (mul 170, add 55, sub 31, div 25, sin 6, cos 5, asin 4, sqrt 4); 19
+/* Kernel robust: robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 (springs scaled by kf) and its derivatives along the reference, spring compensation D dtheta + 2 kf T(phi), J at phi0; A, the paper law's decoupling matrix at the measured state, for the same singular test; the model's 2 T(phi) and the torque target tau* + tj.
+ * 285 operations (mul 164, add 49, sub 29, div 25, cos 5, sin 5, asin 4, sqrt 4); 18
  * transcendental calls
  */
-static VSA2_INLINE_MATH void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2], const vsa2_real kf[VSA2_RESTRICT 2], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2], vsa2_real aux[VSA2_RESTRICT 5], vsa2_real tsp[VSA2_RESTRICT 2], vsa2_real tref[VSA2_RESTRICT 1])
+static VSA2_INLINE_MATH void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2], const vsa2_real kf[VSA2_RESTRICT 2], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2], vsa2_real tsp[VSA2_RESTRICT 2], vsa2_real tref[VSA2_RESTRICT 1])
 {
     const vsa2_real t1 = phi0[1] / VSA2_R(2.0);
     const vsa2_sincos_pair sc_t4 = VSA2_SINCOS(t1);
@@ -699,7 +700,6 @@ static VSA2_INLINE_MATH void vsa2_k_robust(const vsa2_params *p, const vsa2_real
     const vsa2_real t215 = sc_t211.c;
     const vsa2_real t212 = p->r_over_l * t211;
     const vsa2_real t213 = VSA2_ASIN(t212);
-    const vsa2_real t289 = VSA2_SIN(x[2]);
     const vsa2_real t0 = p->k2 * kf[1];
     const vsa2_real t3 = p->r_over_l * t2;
     const vsa2_real t6 = t5 * t5;
@@ -985,28 +985,71 @@ static VSA2_INLINE_MATH void vsa2_k_robust(const vsa2_params *p, const vsa2_real
     margin[1] = t218;
     margin0[0] = t42;
     margin0[1] = t7;
-    const vsa2_real t282 = x[3] + x[4];
-    const vsa2_real t283 = p->B * t282;
-    const vsa2_real t284 = p->M * x[5];
-    const vsa2_real t285 = t283 + t284;
-    aux[0] = t285;
-    const vsa2_real t286 = p->Dq * x[5];
-    const vsa2_real t287 = p->D * t282;
-    const vsa2_real t288 = t286 + t287;
-    const vsa2_real t290 = p->mgd * t289;
-    const vsa2_real t291 = t288 + t290;
-    aux[1] = t291;
-    aux[2] = t204;
-    aux[3] = t224;
-    const vsa2_real t292 = t204 + t224;
-    const vsa2_real t293 = t292 + t292;
-    const vsa2_real t294 = t293 - t286;
-    const vsa2_real t295 = t294 - t290;
-    const vsa2_real t296 = t295 * r6;
-    aux[4] = t296;
     tsp[0] = t205;
     tsp[1] = t225;
     tref[0] = t88;
+}
+
+/* Kernel law_aux: aux as for track at the measured state, for vsa2_robust_aux: apart from the robust kernel, whose runtime caller needs none of it per step (the observer has its own momentum kernel).
+ * 47 operations (mul 15, sub 10, div 7, add 6, sin 3, asin 2, cos 2, sqrt 2); 9 transcendental
+ * calls
+ */
+static void vsa2_k_law_aux(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real aux[VSA2_RESTRICT 5])
+{
+    const vsa2_real t7 = VSA2_SIN(x[2]);
+    const vsa2_real t10 = x[0] - x[2];
+    const vsa2_real t11 = t10 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t12 = VSA2_SINCOS(t11);
+    const vsa2_real t12 = sc_t12.s;
+    const vsa2_real t16 = sc_t12.c;
+    const vsa2_real t13 = p->r_over_l * t12;
+    const vsa2_real t14 = VSA2_ASIN(t13);
+    const vsa2_real t26 = x[1] - x[2];
+    const vsa2_real t27 = t26 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t28 = VSA2_SINCOS(t27);
+    const vsa2_real t28 = sc_t28.s;
+    const vsa2_real t32 = sc_t28.c;
+    const vsa2_real t29 = p->r_over_l * t28;
+    const vsa2_real t30 = VSA2_ASIN(t29);
+    const vsa2_real t0 = x[3] + x[4];
+    const vsa2_real t1 = p->B * t0;
+    const vsa2_real t2 = p->M * x[5];
+    const vsa2_real t3 = t1 + t2;
+    aux[0] = t3;
+    const vsa2_real t4 = p->Dq * x[5];
+    const vsa2_real t5 = p->D * t0;
+    const vsa2_real t6 = t4 + t5;
+    const vsa2_real t8 = p->mgd * t7;
+    const vsa2_real t9 = t6 + t8;
+    aux[1] = t9;
+    const vsa2_real t15 = t14 - t11;
+    const vsa2_real t17 = p->r_over_l * t16;
+    const vsa2_real t18 = t13 * t13;
+    const vsa2_real t19 = VSA2_R(1.0) - t18;
+    const vsa2_real t20 = VSA2_SQRT(t19);
+    const vsa2_real t21 = t17 / t20;
+    const vsa2_real t22 = t21 - VSA2_R(1.0);
+    const vsa2_real t23 = t22 / VSA2_R(2.0);
+    const vsa2_real t24 = t15 * t23;
+    const vsa2_real t25 = p->k1 * t24;
+    aux[2] = t25;
+    const vsa2_real t31 = t30 - t27;
+    const vsa2_real t33 = p->r_over_l * t32;
+    const vsa2_real t34 = t29 * t29;
+    const vsa2_real t35 = VSA2_R(1.0) - t34;
+    const vsa2_real t36 = VSA2_SQRT(t35);
+    const vsa2_real t37 = t33 / t36;
+    const vsa2_real t38 = t37 - VSA2_R(1.0);
+    const vsa2_real t39 = t38 / VSA2_R(2.0);
+    const vsa2_real t40 = t31 * t39;
+    const vsa2_real t41 = p->k2 * t40;
+    aux[3] = t41;
+    const vsa2_real t42 = t25 + t41;
+    const vsa2_real t43 = t42 + t42;
+    const vsa2_real t44 = t43 - t4;
+    const vsa2_real t45 = t44 - t8;
+    const vsa2_real t46 = t45 / p->M;
+    aux[4] = t46;
 }
 
 /* Kernel spring: one side of spring constant k (p->k1 or p->k2): beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi.
@@ -1484,10 +1527,10 @@ static void vsa2_band_range(vsa2_real ph, vsa2_real d, vsa2_real a, vsa2_real b,
 int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real kf[2],
                    vsa2_real tau_cmax, const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3],
                    const vsa2_real tj[3], const vsa2_real phi0[2], vsa2_real tau_out[2], vsa2_real phi_out[2],
-                   vsa2_real aux_out[5], vsa2_real tsp_out[2], int *limited)
+                   vsa2_real tsp_out[2], int *limited)
 {
     vsa2_real ph[2], dph[2], ddph[2], comp[2], J[4], A[VSA2_NA], margin[2], margin0[2], tsp[2], tref;
-    vsa2_real tau[VSA2_NTAU], phi[VSA2_NPHI], aux[VSA2_NAUX];
+    vsa2_real tau[VSA2_NTAU], phi[VSA2_NPHI];
     vsa2_real det = VSA2_R(0.0);
     int lim_on = 0;
     int rc = vsa2_deflections_ok(x) && VSA2_FABS(phi0[0]) < VSA2_R(3.141592653589793) &&
@@ -1495,13 +1538,13 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
                  ? VSA2_OK
                  : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        vsa2_k_robust(p, x, qd, sd, tj, phi0, kf, ph, dph, ddph, comp, J, A, margin, margin0, aux, tsp, &tref);
+        vsa2_k_robust(p, x, qd, sd, tj, phi0, kf, ph, dph, ddph, comp, J, A, margin, margin0, tsp, &tref);
         if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0) && margin0[0] > VSA2_R(0.0) &&
               margin0[1] > VSA2_R(0.0))) {
             rc = VSA2_E_RANGE;
         } else if (!(vsa2_all_finite(ph, 2) && vsa2_all_finite(dph, 2) && vsa2_all_finite(ddph, 2) &&
                      vsa2_all_finite(comp, 2) && vsa2_all_finite(J, 4) && vsa2_all_finite(A, VSA2_NA) &&
-                     vsa2_all_finite(aux, VSA2_NAUX) && vsa2_all_finite(tsp, 2) && vsa2_all_finite(&tref, 1))) {
+                     vsa2_all_finite(tsp, 2) && vsa2_all_finite(&tref, 1))) {
             rc = VSA2_E_RANGE;
         } else if (!vsa2_regular2(A)) {
             /* The measured state: the paper law's test on its A (vsa2_solve2), so that both laws
@@ -1555,12 +1598,10 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
         /* Zeroed locals on the error path (some compilers cannot see that the copies below read
          * them only on success). */
         tau[0] = tau[1] = phi[0] = phi[1] = tsp[0] = tsp[1] = VSA2_R(0.0);
-        aux[0] = aux[1] = aux[2] = aux[3] = aux[4] = VSA2_R(0.0);
     }
     /* Outputs last, from locals: they may overlap the inputs. */
     vsa2_put(tau_out, tau, VSA2_NTAU, 1);
     vsa2_put(phi_out, phi, VSA2_NPHI, 1);
-    vsa2_put(aux_out, aux, VSA2_NAUX, 1);
     vsa2_put(tsp_out, tsp, 2, 1);
     *limited = rc == VSA2_OK ? lim_on : 0;
     return rc;
@@ -1580,7 +1621,13 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
                  ? VSA2_OK
                  : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        rc = vsa2_rt_robust(p, km, lim, kf, VSA2_R(0.0), x, qd, sd, tj, phi0, tau, phi, aux, tsp, &lim_on);
+        rc = vsa2_rt_robust(p, km, lim, kf, VSA2_R(0.0), x, qd, sd, tj, phi0, tau, phi, tsp, &lim_on);
+    }
+    if (rc == VSA2_OK) {
+        vsa2_k_law_aux(p, x, aux);
+        if (!vsa2_all_finite(aux, VSA2_NAUX)) {
+            rc = VSA2_E_RANGE;
+        }
     }
     if (rc != VSA2_OK && ptrs &&
         !(vsa2_params_finite(p) && vsa2_all_finite(km, VSA2_NKM) && vsa2_all_finite(lim, VSA2_NLIM) &&
@@ -1810,6 +1857,11 @@ int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_r
         vsa2_zero(tau, VSA2_NTAU);
     }
     return rc;
+}
+
+void vsa2_rt_momentum(const vsa2_params *p, const vsa2_real x[6], vsa2_real ph[2])
+{
+    vsa2_k_momentum(p, x, ph);
 }
 
 int vsa2_rt_observer_anchor(vsa2_observer *o, const vsa2_real ph[2])

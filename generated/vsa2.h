@@ -370,6 +370,7 @@ static inline void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
 #define vsa2_rt_track           VSA2_LINK_NAME(rt_track)
 #define vsa2_rt_switch          VSA2_LINK_NAME(rt_switch)
 #define vsa2_rt_observer_anchor VSA2_LINK_NAME(rt_observer_anchor)
+#define vsa2_rt_momentum        VSA2_LINK_NAME(rt_momentum)
 #define vsa2_rt_reference       VSA2_LINK_NAME(rt_reference)
 #define vsa2_rt_robust          VSA2_LINK_NAME(rt_robust)
 #define VSA2_NAUX_LAW 6 /* aux of the tracking kernel: the _aux laws' five, then d3q */
@@ -395,17 +396,20 @@ int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_r
 /* Restarts an initialised observer at ph = (p_sum, h) of the current measurement: r = 0 (what
  * vsa2_observer_init does, without recomputing its gains). */
 int vsa2_rt_observer_anchor(vsa2_observer *o, const vsa2_real ph[2]);
+/* (p_sum, h) of (14) at the state x (for the robust law's step 0: vsa2_rt_robust gives none). */
+void vsa2_rt_momentum(const vsa2_params *p, const vsa2_real x[6], vsa2_real ph[2]);
 
 /* vsa2_reference for finite, validated rp and a finite t. */
 int vsa2_rt_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_real sd[3]);
 
 /* vsa2_robust_aux for the runtime's validated p, km, lim: the springs of side i scaled by kf[i]
  * (the spring estimate; kf = {1, 1} is vsa2_robust_aux), |tau_J| <= tau_cmax in contact when
- * tau_cmax > 0, and tsp = 2 T(phi_i) of the model's springs at the measured deflections. Outputs
+ * tau_cmax > 0, and tsp = 2 T(phi_i) of the model's springs at the measured deflections; no aux
+ * (tsp / 2 are its tau_J terms, the observer computes its own momentum terms). Outputs
  * zeroed on failure (not classified: vsa2_step classifies from the measurement). */
 int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real kf[2],
                    vsa2_real tau_cmax, const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3],
                    const vsa2_real tj[3], const vsa2_real phi0[2], vsa2_real tau[2], vsa2_real phi[2],
-                   vsa2_real aux[5], vsa2_real tsp[2], int *limited);
+                   vsa2_real tsp[2], int *limited);
 /* vsa2gen:internal-end */
 #endif /* VSA2_INTERNAL */

@@ -51,7 +51,7 @@ def reference_law(kern, p: params.Params, km, lim, x, qd, sd, tj, phi0, kf=(1.0,
     """numpy twin of vsa2_rt_robust's hand-written part, on the CasADi kernel's outputs."""
     r = kern(p.as_tuple(), x, qd, sd, tj, phi0, kf)
     ph, dph, ddph, comp, J = (np.array(r[i]).ravel() for i in range(5))
-    tref = float(r[10])
+    tref = float(r[kern.index_out("tref")])
     Jm = J.reshape(2, 2)
     dv = np.linalg.solve(Jm, [1.0, 0.0])  # the direction that changes tau_J at constant sigma
     c0 = 1.5 * sd[0] * (qd[0] - x[2])  # VSA2_CONTACT_GAIN

@@ -158,12 +158,15 @@ def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
                "evaluates the track kernel (one law in flash)", emit=False),
         Kernel("robust", fn("robust", {"p": p, "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0, "kf": kf},
                             {"phi": rb.phi, "dphi": rb.dphi, "ddphi": rb.ddphi, "comp": rb.comp, "J": rb.J,
-                             "A": A, "margin": o.margin, "margin0": rb.margin0, "aux": aux, "tsp": rb.tsp,
+                             "A": A, "margin": o.margin, "margin0": rb.margin0, "tsp": rb.tsp,
                              "tref": rb.tref}),
                "robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 (springs "
                "scaled by kf) and its derivatives along the reference, spring compensation D dtheta + 2 kf T(phi), "
                "J at phi0; A, the paper law's decoupling matrix at the measured state, for the same singular test; "
-               "aux as for track; the model's 2 T(phi) and the torque target tau* + tj"),
+               "the model's 2 T(phi) and the torque target tau* + tj"),
+        Kernel("law_aux", fn("law_aux", {"p": p, "x": x}, {"aux": aux}),
+               "aux as for track at the measured state, for vsa2_robust_aux: apart from the robust kernel, whose "
+               "runtime caller needs none of it per step (the observer has its own momentum kernel)"),
         Kernel("spring", fn("spring", {"p": p, "k": k_side, "phi": phi},
                             {"s": ca.vertcat(sp.beta, sp.T, sp.sigma, sp.dsigma, sp.ddsigma), "margin": sp.margin}),
                "one side of spring constant k (p->k1 or p->k2): beta, T = k beta beta', sigma = T', sigma', "
