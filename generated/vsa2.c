@@ -4,7 +4,7 @@
  * Operation counts per call of each kernel, as emitted below (from the CasADi instruction lists):
  *   outputs    190 operations, 10 transcendental calls
  *   track      217 operations, 10 transcendental calls
- *   robust     285 operations, 18 transcendental calls
+ *   robust     286 operations, 18 transcendental calls
  *   law_aux    47 operations, 9 transcendental calls
  *   spring     57 operations, 4 transcendental calls
  *   momentum   10 operations, 1 transcendental calls
@@ -666,10 +666,10 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
 }
 
 /* Kernel robust: robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 (springs scaled by kf) and its derivatives along the reference, spring compensation D dtheta + 2 kf T(phi), J at phi0; A, the paper law's decoupling matrix at the measured state, for the same singular test; the model's 2 T(phi) and the torque target tau* + tj.
- * 285 operations (mul 164, add 49, sub 29, div 25, cos 5, sin 5, asin 4, sqrt 4); 18
+ * 286 operations (mul 164, add 49, sub 29, div 25, cos 5, sin 5, asin 4, sqrt 4, neg 1); 18
  * transcendental calls
  */
-static VSA2_INLINE_MATH void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2], const vsa2_real kf[VSA2_RESTRICT 2], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2], vsa2_real tsp[VSA2_RESTRICT 2], vsa2_real tref[VSA2_RESTRICT 1])
+static VSA2_INLINE_MATH void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2], const vsa2_real kf[VSA2_RESTRICT 2], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real dv[VSA2_RESTRICT 2], vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2], vsa2_real tsp[VSA2_RESTRICT 2], vsa2_real tref[VSA2_RESTRICT 1])
 {
     const vsa2_real t1 = phi0[1] / VSA2_R(2.0);
     const vsa2_sincos_pair sc_t4 = VSA2_SINCOS(t1);
@@ -921,66 +921,69 @@ static VSA2_INLINE_MATH void vsa2_k_robust(const vsa2_params *p, const vsa2_real
     J[1] = t65;
     J[2] = t78;
     J[3] = t34;
-    const vsa2_real t228 = t202 * t202;
-    const vsa2_real t229 = t13 * t192;
-    const vsa2_real t230 = r3;
-    const vsa2_real t231 = t230 * t230;
-    const vsa2_real t232 = t231 * r3;
-    const vsa2_real t233 = t229 * t232;
-    const vsa2_real t234 = t233 / VSA2_R(4.0);
-    const vsa2_real t235 = t194 * t234;
-    const vsa2_real t236 = t228 + t235;
-    const vsa2_real t237 = p->k1 * t236;
+    dv[0] = t81;
+    const vsa2_real t228 = -t106;
+    dv[1] = t228;
+    const vsa2_real t229 = t202 * t202;
+    const vsa2_real t230 = t13 * t192;
+    const vsa2_real t231 = r3;
+    const vsa2_real t232 = t231 * t231;
+    const vsa2_real t233 = t232 * r3;
+    const vsa2_real t234 = t230 * t233;
+    const vsa2_real t235 = t234 / VSA2_R(4.0);
+    const vsa2_real t236 = t194 * t235;
+    const vsa2_real t237 = t229 + t236;
+    const vsa2_real t238 = p->k1 * t237;
     const vsa2_real r5 = VSA2_R(1.0) / p->B;
-    const vsa2_real t238 = t237 * r5;
-    const vsa2_real t239 = t238 + t238;
+    const vsa2_real t239 = t238 * r5;
+    const vsa2_real t240 = t239 + t239;
     const vsa2_real r6 = VSA2_R(1.0) / p->M;
-    const vsa2_real t240 = t239 * r6;
-    A[0] = t240;
-    const vsa2_real t241 = t222 * t222;
-    const vsa2_real t242 = t13 * t212;
-    const vsa2_real t243 = r4;
-    const vsa2_real t244 = t243 * t243;
-    const vsa2_real t245 = t244 * r4;
-    const vsa2_real t246 = t242 * t245;
-    const vsa2_real t247 = t246 / VSA2_R(4.0);
-    const vsa2_real t248 = t214 * t247;
-    const vsa2_real t249 = t241 + t248;
-    const vsa2_real t250 = p->k2 * t249;
-    const vsa2_real t251 = t250 * r5;
-    const vsa2_real t252 = t251 + t251;
-    const vsa2_real t253 = t252 * r6;
-    A[1] = t253;
-    const vsa2_real t254 = t202 * t234;
-    const vsa2_real t255 = VSA2_R(3.0) * t254;
-    const vsa2_real t256 = t13 * t196;
-    const vsa2_real t257 = t256 * t232;
-    const vsa2_real t258 = VSA2_R(3.0) * t197;
-    const vsa2_real t259 = t258 * t231;
-    const vsa2_real t260 = VSA2_R(1.0) + t259;
-    const vsa2_real t261 = t257 * t260;
-    const vsa2_real t262 = t261 / VSA2_R(8.0);
-    const vsa2_real t263 = t194 * t262;
-    const vsa2_real t264 = t255 + t263;
-    const vsa2_real t265 = p->k1 * t264;
-    const vsa2_real t266 = t265 * r5;
-    const vsa2_real t267 = t266 + t266;
-    A[2] = t267;
-    const vsa2_real t268 = t222 * t247;
-    const vsa2_real t269 = VSA2_R(3.0) * t268;
-    const vsa2_real t270 = t13 * t216;
-    const vsa2_real t271 = t270 * t245;
-    const vsa2_real t272 = VSA2_R(3.0) * t217;
-    const vsa2_real t273 = t272 * t244;
-    const vsa2_real t274 = VSA2_R(1.0) + t273;
-    const vsa2_real t275 = t271 * t274;
-    const vsa2_real t276 = t275 / VSA2_R(8.0);
-    const vsa2_real t277 = t214 * t276;
-    const vsa2_real t278 = t269 + t277;
-    const vsa2_real t279 = p->k2 * t278;
-    const vsa2_real t280 = t279 * r5;
-    const vsa2_real t281 = t280 + t280;
-    A[3] = t281;
+    const vsa2_real t241 = t240 * r6;
+    A[0] = t241;
+    const vsa2_real t242 = t222 * t222;
+    const vsa2_real t243 = t13 * t212;
+    const vsa2_real t244 = r4;
+    const vsa2_real t245 = t244 * t244;
+    const vsa2_real t246 = t245 * r4;
+    const vsa2_real t247 = t243 * t246;
+    const vsa2_real t248 = t247 / VSA2_R(4.0);
+    const vsa2_real t249 = t214 * t248;
+    const vsa2_real t250 = t242 + t249;
+    const vsa2_real t251 = p->k2 * t250;
+    const vsa2_real t252 = t251 * r5;
+    const vsa2_real t253 = t252 + t252;
+    const vsa2_real t254 = t253 * r6;
+    A[1] = t254;
+    const vsa2_real t255 = t202 * t235;
+    const vsa2_real t256 = VSA2_R(3.0) * t255;
+    const vsa2_real t257 = t13 * t196;
+    const vsa2_real t258 = t257 * t233;
+    const vsa2_real t259 = VSA2_R(3.0) * t197;
+    const vsa2_real t260 = t259 * t232;
+    const vsa2_real t261 = VSA2_R(1.0) + t260;
+    const vsa2_real t262 = t258 * t261;
+    const vsa2_real t263 = t262 / VSA2_R(8.0);
+    const vsa2_real t264 = t194 * t263;
+    const vsa2_real t265 = t256 + t264;
+    const vsa2_real t266 = p->k1 * t265;
+    const vsa2_real t267 = t266 * r5;
+    const vsa2_real t268 = t267 + t267;
+    A[2] = t268;
+    const vsa2_real t269 = t222 * t248;
+    const vsa2_real t270 = VSA2_R(3.0) * t269;
+    const vsa2_real t271 = t13 * t216;
+    const vsa2_real t272 = t271 * t246;
+    const vsa2_real t273 = VSA2_R(3.0) * t217;
+    const vsa2_real t274 = t273 * t245;
+    const vsa2_real t275 = VSA2_R(1.0) + t274;
+    const vsa2_real t276 = t272 * t275;
+    const vsa2_real t277 = t276 / VSA2_R(8.0);
+    const vsa2_real t278 = t214 * t277;
+    const vsa2_real t279 = t270 + t278;
+    const vsa2_real t280 = p->k2 * t279;
+    const vsa2_real t281 = t280 * r5;
+    const vsa2_real t282 = t281 + t281;
+    A[3] = t282;
     margin[0] = t198;
     margin[1] = t218;
     margin0[0] = t42;
@@ -1529,7 +1532,7 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
                    const vsa2_real tj[3], const vsa2_real phi0[2], vsa2_real tau_out[2], vsa2_real phi_out[2],
                    vsa2_real tsp_out[2], int *limited)
 {
-    vsa2_real ph[2], dph[2], ddph[2], comp[2], J[4], A[VSA2_NA], margin[2], margin0[2], tsp[2], tref;
+    vsa2_real ph[2], dph[2], ddph[2], comp[2], J[4], dv[2], A[VSA2_NA], margin[2], margin0[2], tsp[2], tref;
     vsa2_real tau[VSA2_NTAU], phi[VSA2_NPHI];
     vsa2_real det = VSA2_R(0.0);
     int lim_on = 0;
@@ -1538,13 +1541,13 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
                  ? VSA2_OK
                  : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        vsa2_k_robust(p, x, qd, sd, tj, phi0, kf, ph, dph, ddph, comp, J, A, margin, margin0, tsp, &tref);
+        vsa2_k_robust(p, x, qd, sd, tj, phi0, kf, ph, dph, ddph, comp, J, dv, A, margin, margin0, tsp, &tref);
         if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0) && margin0[0] > VSA2_R(0.0) &&
               margin0[1] > VSA2_R(0.0))) {
             rc = VSA2_E_RANGE;
-        } else if (!(vsa2_all_finite(ph, 2) && vsa2_all_finite(dph, 2) && vsa2_all_finite(ddph, 2) &&
-                     vsa2_all_finite(comp, 2) && vsa2_all_finite(J, 4) && vsa2_all_finite(A, VSA2_NA) &&
-                     vsa2_all_finite(tsp, 2) && vsa2_all_finite(&tref, 1))) {
+        } else if (!(vsa2_all_finite(J, 4) && vsa2_all_finite(A, VSA2_NA) && vsa2_all_finite(tsp, 2))) {
+            /* ph, dph, ddph, comp and tref reach tau, checked at the end; dv = J^-1 (1, 0) is
+             * finite where J passes the singular test below. */
             rc = VSA2_E_RANGE;
         } else if (!vsa2_regular2(A)) {
             /* The measured state: the paper law's test on its A (vsa2_solve2), so that both laws
@@ -1568,7 +1571,7 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
          * 0 on the side free motion needs). Limited, the motors follow the link (dq, no acceleration
          * feedforward) at the band's torque; free, they carry the reference path. */
         const vsa2_real q = x[2], e = qd[0] - q, c0 = VSA2_CONTACT_GAIN * sd[0] * e;
-        const vsa2_real dv0 = J[3] / det, dv1 = -J[2] / det;
+        const vsa2_real dv0 = dv[0], dv1 = dv[1];
         vsa2_real blo = VSA2_R(-1e30), bhi = VSA2_R(1e30), c = c0;
         int i;
         vsa2_band_range(ph[0], dv0, lim[0], lim[1], &blo, &bhi);

@@ -157,7 +157,7 @@ def kernels(geometry: Geometry = VSA2_FOUR_BAR) -> list[Kernel]:
                "Not emitted: (17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1, so vsa2_react "
                "evaluates the track kernel (one law in flash)", emit=False),
         Kernel("robust", fn("robust", {"p": p, "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0, "kf": kf},
-                            {"phi": rb.phi, "dphi": rb.dphi, "ddphi": rb.ddphi, "comp": rb.comp, "J": rb.J,
+                            {"phi": rb.phi, "dphi": rb.dphi, "ddphi": rb.ddphi, "comp": rb.comp, "J": rb.J, "dv": rb.dv,
                              "A": A, "margin": o.margin, "margin0": rb.margin0, "tsp": rb.tsp,
                              "tref": rb.tref}),
                "robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 (springs "

@@ -42,7 +42,7 @@ class Robust:
 
     phi, dphi, ddphi: phi* and its first two time derivatives [rad, rad/s, rad/s^2];
     comp: D dtheta_i + 2 kf_i T(phi_i) at the measured deflections [torque]; J: the static map's
-    Jacobian at phi0, row-major (d tau_J/d phi_i, d sigma/d phi_i); margin0: domain margins of phi0;
+    Jacobian at phi0, row-major (d tau_J/d phi_i, d sigma/d phi_i); dv = J^-1 (1, 0); margin0: domain margins of phi0;
     tsp: 2 T(phi_i) of the model's spring (kf = 1) at the measured deflections [torque], the
     regressor of the runtime's spring estimate; tref: the joint-torque target tau* + tj[0] [torque].
     """
@@ -52,6 +52,7 @@ class Robust:
     ddphi: ca.SX
     comp: ca.SX
     J: ca.SX
+    dv: ca.SX
     margin0: ca.SX
     tsp: ca.SX
     tref: ca.SX
@@ -95,8 +96,8 @@ def inverse_map(y0: ca.SX, phi0: ca.SX, u: ca.SX, sd: ca.SX) -> tuple[ca.SX, ca.
 
 
 def inverse_map_sides(sides0: tuple[Spring, Spring], phi0: ca.SX, u: ca.SX, sd: ca.SX
-                      ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-    """inverse_map for the separable static map of one joint, y0 = static_map(sides0): J and the
+                      ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
+    """(phi*, dphi*, ddphi*, J, dv) of inverse_map for the separable static map of one joint, y0 = static_map(sides0): J and the
     curvature term from the sides' closed-form derivatives instead of differentiating y0.
 
     Each side enters y only through its own deflection, so J = 2 [[sigma_1, sigma_2],
@@ -104,7 +105,8 @@ def inverse_map_sides(sides0: tuple[Spring, Spring], phi0: ca.SX, u: ca.SX, sd: 
     sigma_1'' v1^2 + sigma_2'' v2^2): the same values as inverse_map's, but CasADi's
     differentiation of y0 rebuilds every order of each side's spring from the chain rule (a graph
     of some 520 operations with 19 transcendental calls in the 1-dof kernel), where these forms
-    share one beta expansion per side."""
+    share one beta expansion per side. dv = J^-1 (1, 0), the direction that changes tau_J at
+    constant sigma (the template's contact torque), from the same reciprocal of det J."""
     s1, s2 = sides0
     y0 = static_map(sides0)
     J = 2 * ca.vertcat(ca.horzcat(s1.sigma, s2.sigma), ca.horzcat(s1.dsigma, s2.dsigma))
@@ -115,7 +117,7 @@ def inverse_map_sides(sides0: tuple[Spring, Spring], phi0: ca.SX, u: ca.SX, sd: 
     v2 = dphi * dphi
     curv = 2 * ca.vertcat(s1.dsigma * v2[0] + s2.dsigma * v2[1], s1.ddsigma * v2[0] + s2.ddsigma * v2[1])
     ddphi = Jinv @ (ca.vertcat(u[2], sd[2]) - curv)
-    return phi, dphi, ddphi, J
+    return phi, dphi, ddphi, J, Jinv[:, 0]
 
 
 def robust(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX, kf: ca.SX) -> Robust:
@@ -128,9 +130,9 @@ def robust(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX, kf: ca.SX) ->
     ks, D = (m.param("k1"), m.param("k2")), m.param("D")
     sides0 = tuple(spring(m.geometry, phi0[i], gp, ks[i] * kf[i]) for i in range(2))
     u = link_feedforward(m, qd) + tj
-    phi, dphi, ddphi, J = inverse_map_sides(sides0, phi0, u, sd)
+    phi, dphi, ddphi, J, dv = inverse_map_sides(sides0, phi0, u, sd)
     x = m.x
     tsp = ca.vertcat(2 * m.springs[0].T, 2 * m.springs[1].T)
     comp = ca.vertcat(D * x[3] + kf[0] * tsp[0], D * x[4] + kf[1] * tsp[1])
     margin0 = ca.vertcat(sides0[0].margin, sides0[1].margin)
-    return Robust(phi, dphi, ddphi, comp, ca.reshape(J.T, 4, 1), margin0, tsp, u[0])
+    return Robust(phi, dphi, ddphi, comp, ca.reshape(J.T, 4, 1), dv, margin0, tsp, u[0])
