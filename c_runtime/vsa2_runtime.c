@@ -24,6 +24,12 @@
 #define RT_EXP exp
 #define RT_SIN sin
 #endif
+/* Keeps a helper's frame off its caller's (the deepest stack path runs through the caller). */
+#if defined(__GNUC__)
+#define RT_NOINLINE __attribute__((noinline))
+#else
+#define RT_NOINLINE
+#endif
 
 /* The laws built in (docs/integration.md): -DVSA2_RUNTIME_NO_ROBUST_LAW or -DVSA2_RUNTIME_NO_PAPER_LAW
  * leaves one out, so that the linker can drop its code; its configuration is then rejected. */
@@ -607,6 +613,26 @@ static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
     return rc;
 }
 
+/* The reference plus the start offsets fading along the smoothstep over t_start (t < t_start),
+ * and the joint-torque offset's path tj. Out of line: its two offset paths stay off the frame of
+ * rt_robust, which lies under the robust kernel's on the deepest stack path. */
+static RT_NOINLINE void rt_start_fade(const vsa2_runtime *rt, vsa2_real t, vsa2_real qd[VSA2_NQD],
+                                      vsa2_real sd[VSA2_NSD], vsa2_real tj[5])
+{
+    const vsa2_real T = rt->cfg.t_start;
+    vsa2_real qo[VSA2_NQD], so[5];
+    int i;
+    rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), T, qo);
+    rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), T, tj);
+    rt_smoothstep(rt->start_off[2], -rt->start_off[2], t, VSA2_R(0.0), T, so);
+    for (i = 0; i < VSA2_NQD; ++i) {
+        qd[i] = rt->qd[i] + qo[i];
+    }
+    for (i = 0; i < VSA2_NSD; ++i) {
+        sd[i] = rt->sd[i] + so[i];
+    }
+}
+
 /* Online spring estimate, per side, from the motor side alone: over the last period
  * B (dtheta_i(k) - dtheta_i(k-1)) / dt = tau_i - D dtheta_i - 2 kf_i T(phi_i) (trapezoid for the
  * rate and spring terms, the held torque), whatever the link touches. The measured spring torque
@@ -645,24 +671,18 @@ static void rt_spring_update(vsa2_runtime *rt, const vsa2_real x[6], const vsa2_
 static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    vsa2_real phi[VSA2_NPHI], tj[5] = {VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0)}, qs[VSA2_NQD], ss[VSA2_NSD], tsp[2];
+    vsa2_real phi[VSA2_NPHI], tj[5], qs[VSA2_NQD], ss[VSA2_NSD], tsp[2];
     const vsa2_real *qd = rt->qd, *sd = rt->sd;
-    int limited, rc, i;
+    int limited, rc;
     /* Once faded (t >= t_start) the offsets are a + d = 0 exactly: the law takes the reference
-     * itself, without the three smoothsteps (80 M4F instructions per step). */
+     * itself, without the three smoothsteps (80 M4F instructions per step). No initialiser on
+     * tj: GCC makes it a memset call on the M7 (52 instructions per step). */
     if (t < c->t_start) {
-        vsa2_real qo[VSA2_NQD], so[5];
-        rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), c->t_start, qo);
-        rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), c->t_start, tj);
-        rt_smoothstep(rt->start_off[2], -rt->start_off[2], t, VSA2_R(0.0), c->t_start, so);
-        for (i = 0; i < VSA2_NQD; ++i) {
-            qs[i] = rt->qd[i] + qo[i];
-        }
-        for (i = 0; i < VSA2_NSD; ++i) {
-            ss[i] = rt->sd[i] + so[i];
-        }
+        rt_start_fade(rt, t, qs, ss, tj);
         qd = qs;
         sd = ss;
+    } else {
+        tj[0] = tj[1] = tj[2] = VSA2_R(0.0);
     }
     tj[0] += rt->tau_link;
     rc = vsa2_rt_robust(&c->params, c->km, c->phi_lim, rt->kf, c->tau_contact_max, x, qd, sd, tj, rt->phi_star,
