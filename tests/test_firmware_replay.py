@@ -153,20 +153,22 @@ def test_robust_counts_and_stack(report: dict, name: str) -> None:
         assert np.isfinite(mean) and 0 < mean <= mx
         # The per-function profile (plugin ranges, separate runs) adds up to the markers' per-step counts.
         assert sum(r["profile_instructions_per_step"][mode].values()) == pytest.approx(mean, rel=0.02)
-        # The robust kernel (461 operations, vsa2gen/robust.py) costs more than the tracking law.
+        # The robust kernel (286 operations, vsa2gen/robust.py) costs more than the tracking law.
         assert mean > t[f"instructions_per_step_{mode}"]
         # QEMU (Thumb-2) and callgrind (x86-64): same order of magnitude for the double build.
         if t["precision"] == "f64":
             assert 0.5 < mean / report["host"]["robust"][f"instructions_per_step_{mode}"] < 2.0
     # Measured (painted stack, libm included) against the static bound over both laws: less the
     # frames of the sin/cos leaves, which set up a frame only on their libm fallback beyond
-    # |x| = pi/2, and 8 B for words of a frame the step reserves but does not write (the probe sees
-    # only writes); at most 512 B of newlib frames (counted 0 in the static bound) on top.
+    # |x| = pi/2, and 40 B for words of frames the step reserves but does not write (the probe sees
+    # only writes; 36 B on the M4F since the robust kernel takes its sin/cos inline: its 300 B of
+    # locals keep slots its common path leaves alone); at most 512 B of newlib frames (counted 0 in
+    # the static bound) on top.
     wrapped = sum(t["stack_per_function"][f] for f in r["static_stack_chain_all_laws"]
                   if f in ("vsa2_sincos", "vsa2_sincos_wide"))
     assert r["static_stack_bytes_all_laws"] == t["static_stack_bytes_all_laws"]
     static = r["static_stack_bytes_all_laws"]
-    assert static - wrapped - 8 <= r["max_stack_bytes"] <= static + 512
+    assert static - wrapped - 40 <= r["max_stack_bytes"] <= static + 512
     assert r["max_stack_bytes"] > t["max_stack_bytes"]
 
 
