@@ -6,20 +6,22 @@ Rendering is deterministic (no time stamps), so regeneration is byte-identical.
 """
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
+from .. import linknames
 from .. import render as core
 from ..emit import CodegenConfig
 from ..geometry import VSA2_FOUR_BAR, Geometry
 from ..paths import repo_root
 from .derive import check_laws, default_laws, kernels
 from .description import Arm, load, param_fields, param_values
+from .runtime_fields import FIELDS
 
-# Math functions of the hand-written template code besides the kernels'.
-_TEMPLATE_MATH = ("fabs", "exp", "expm1")
+# Math functions of the hand-written template code besides the kernels': the shared ones and the
+# runtime's sqrt (the retract direction).
+_TEMPLATE_MATH = core.TEMPLATE_MATH + ("sqrt",)
 
 # The arm `make generate` renders by default (arms/<name>.toml).
 DEFAULT_ARM = "arm2"
@@ -60,7 +62,7 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR,
     """{file name: text} of the arm's header and source. source names the description in comments;
     laws: the control laws to generate, "robust" and/or "paper" (default: derive.default_laws)."""
     laws = default_laws(arm) if laws is None else check_laws(laws)
-    config = CodegenConfig("vsa2")
+    config = CodegenConfig(linknames.LIBRARY)
     rendered = core.emit_kernels([k for k in kernels(arm, geometry, laws) if k.emit], config)
     fields = _fields(arm)
     n = arm.n
@@ -78,11 +80,12 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR,
         "ranges": "; ".join(f"{f.name} {f.spec.range_text()}" for f in fields if f.spec.lower is not None),
         "kernels": rendered,
         "math_functions": core.used_math(rendered, _TEMPLATE_MATH),
+        "kernel_calls": sorted(set().union(*(k.emitted.math_calls for k in rendered))),
         "literal": config.literal,
-        "phi_bound": geometry.phi_bound,
-        "phi_bound_text": "pi" if geometry.phi_bound == math.pi else repr(geometry.phi_bound),
+        **core.domain_context(geometry),
         "lu_ops": lu_ops(2 * n),
         "laws": laws,
+        "rt_fields": FIELDS,
         **{f"{f.name.lower()}_offset": f.offset for f in fields if f.name in ("B", "D", "k1", "k2")},
         "rl_offset": next(f.offset for f in fields if f.name == "r_over_l"),
     }
