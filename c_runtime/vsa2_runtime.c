@@ -560,7 +560,6 @@ static void rt_residual(vsa2_runtime *rt, vsa2_real r, uint64_t k, vsa2_real q)
         rt->k_detect = k;
         if (c->reaction_enabled) {
             rt->mode = VSA2_MODE_REACT;
-            vsa2_real so[5];
             /* The drop starts from the stiffness the law commands at this step: the free-motion
              * reference plus what is left of the robust start's stiffness offset (0 for the paper
              * law), which the drop takes over. Left to fade on top of the drop, an offset below the
@@ -568,8 +567,12 @@ static void rt_residual(vsa2_runtime *rt, vsa2_real r, uint64_t k, vsa2_real q)
              * at 13-17 rad/s, detected during the start): the Newton step then ends on the band's
              * corner, where J is nearly singular, the motors are driven across the link and the
              * run ends SINGULAR above phi_guard (docs/runtime.md, make soak). */
-            rt_smoothstep(rt->start_off[2], -rt->start_off[2], rt_steps_real(k) * c->dt, VSA2_R(0.0), c->t_start, so);
-            rt->sigma_start = rt->sd[0] + so[0];
+            rt->sigma_start = rt->sd[0];
+            if (rt->start_off[2] != VSA2_R(0.0)) { /* the paper law and a finished start skip the path */
+                vsa2_real so[5];
+                rt_smoothstep(rt->start_off[2], -rt->start_off[2], rt_steps_real(k) * c->dt, VSA2_R(0.0), c->t_start, so);
+                rt->sigma_start += so[0];
+            }
             rt->start_off[2] = VSA2_R(0.0);
             rt->q_detect = q;
             rt->retract_dir = rt->r_filtered > VSA2_R(0.0) ? VSA2_R(1.0) : VSA2_R(-1.0);
