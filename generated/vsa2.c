@@ -1534,7 +1534,6 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
 {
     vsa2_real ph[2], dph[2], ddph[2], comp[2], J[4], dv[2], A[VSA2_NA], margin[2], margin0[2], tsp[2], tref;
     vsa2_real tau[VSA2_NTAU], phi[VSA2_NPHI];
-    vsa2_real det = VSA2_R(0.0);
     int lim_on = 0;
     int rc = vsa2_deflections_ok(x) && VSA2_FABS(phi0[0]) < VSA2_R(3.141592653589793) &&
                      VSA2_FABS(phi0[1]) < VSA2_R(3.141592653589793)
@@ -1556,7 +1555,7 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
         } else {
             /* Same row-scaled test as the laws' solve; J is regular on the antagonistic side. */
             const vsa2_real s0 = vsa2_max_abs(J[0], J[1]), s1 = vsa2_max_abs(J[2], J[3]);
-            det = J[0] * J[3] - J[1] * J[2];
+            const vsa2_real det = J[0] * J[3] - J[1] * J[2];
             if (!(VSA2_FABS(det) >= VSA2_SINGULAR_TOL * s0 * s1)) {
                 rc = VSA2_E_SINGULAR;
             }
