@@ -27,9 +27,9 @@ import sys
 from pathlib import Path
 
 import casadi as ca
+import independent_plant as cp
 import numpy as np
 
-import independent_plant as cp
 from vsa2gen import compiled, derive, params
 
 RESULT = Path(__file__).resolve().with_suffix(".json")  # tests/core_accuracy.json, next to its producer
@@ -131,7 +131,8 @@ def solve_scale(A: np.ndarray, EA: np.ndarray, w: np.ndarray, Ew: np.ndarray) ->
 
 
 # ---------------------------------------------------------------- the domain
-def _round(a, dtype) -> np.ndarray:
+def round_to(a, dtype) -> np.ndarray:
+    """a rounded to dtype (float32 or float64), returned as double."""
     return np.asarray(a, dtype=float).astype(dtype).astype(float)
 
 
@@ -189,10 +190,10 @@ def errors(lib: compiled.Library, kern: dict, preset: str, s: dict[str, np.ndarr
            singular: list | None = None) -> dict[str, np.ndarray]:
     """Per output name, the error measure of each sample (nan where the C law returns SINGULAR),
     the inputs (and parameters) rounded to the library's precision first. `singular`, if given,
-    collects (name, rc, row-scaled |det| of the CasADi A) of the laws' samples for the caller."""
+    collects (name, rc, row-scaled |det| of the CasADi A, tau, aux) of the laws' samples."""
     dt = lib.dtype
-    r = {k: _round(v, dt) for k, v in s.items()}
-    pv = _round(PRESETS[preset].as_tuple(), dt)
+    r = {k: round_to(v, dt) for k, v in s.items()}
+    pv = round_to(PRESETS[preset].as_tuple(), dt)
     X, n = r["X"], len(r["X"])
     out = {}
     ref, E = evaluate(kern["outputs"], {"p": pv, "x": X})
@@ -228,7 +229,7 @@ def errors(lib: compiled.Library, kern: dict, preset: str, s: dict[str, np.ndarr
     out["laws.aux"] = np.fmax(aux_t, aux_r)
 
     phi = np.concatenate([X[:, 0] - X[:, 2], X[:, 1] - X[:, 2]])
-    phi = _round(phi, dt)
+    phi = round_to(phi, dt)
     sides = np.repeat([1, 2], n)  # side 1 at phi1, side 2 at phi2: its own spring constant
     k = np.where(sides == 1, pv[1], pv[2])
     ref, E = evaluate(kern["spring"], {"p": pv, "k": k[:, None], "phi": phi[:, None]})

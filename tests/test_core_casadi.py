@@ -38,7 +38,7 @@ MARGIN = 4.0
 ACCURACY = json.loads(acc.RESULT.read_text())
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _errors(precision: str, preset: str, seed: int) -> tuple[dict[str, np.ndarray], list]:
     """Every output's error at one seed's samples (cached: the tests below share one evaluation)."""
     lib = compiled.load(precision)
@@ -124,8 +124,8 @@ def test_laws_aux_match_the_plain_laws(lib) -> None:
     """vsa2_track_aux/vsa2_react_aux return the plain laws' codes and torques bit for bit, and the
     same aux (it depends on the state only); its accuracy is checked in test_law."""
     s = acc.sample(np.random.default_rng(3), "paper", 300)
-    r = {k: acc._round(v, lib.dtype) for k, v in s.items()}
-    pv = acc._round(acc.PRESETS["paper"].as_tuple(), lib.dtype)
+    r = {k: acc.round_to(v, lib.dtype) for k, v in s.items()}
+    pv = acc.round_to(acc.PRESETS["paper"].as_tuple(), lib.dtype)
     for i in range(300):
         x, kq, ks, qd, sd = r["X"][i], r["kq"][i], r["ks"][i], r["qd"][i], r["sd"][i]
         rc, tau = lib.track(pv, kq, ks, x, qd, sd, check=False)
