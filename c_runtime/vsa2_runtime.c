@@ -24,6 +24,12 @@
 #define RT_EXP exp
 #define RT_SIN sin
 #endif
+/* Keeps a helper's frame off its caller's (the deepest stack path runs through the caller). */
+#if defined(__GNUC__)
+#define RT_NOINLINE __attribute__((noinline))
+#else
+#define RT_NOINLINE
+#endif
 
 /* The laws built in (docs/integration.md): -DVSA2_RUNTIME_NO_ROBUST_LAW or -DVSA2_RUNTIME_NO_PAPER_LAW
  * leaves one out, so that the linker can drop its code; its configuration is then rejected. */
@@ -486,10 +492,17 @@ static void rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_re
     const vsa2_real ddq = RT_IS_ROBUST(&rt->cfg) ? aux[4] : aux[4] + rt->obs.r * g[RT_G_INV_M];
     /* The terms of mid_i that both motors share: B ddq + B w^2 q + 2 B w dq. */
     const vsa2_real common = rt->cfg.params.B * ddq + g[RT_G_BW2] * x[2] + g[RT_G_2BW] * x[5];
+    /* Robust law: each deflection also stays on its own side of the singular line, phi1 >= 0 >= phi2
+     * (the barrier on h = phi1, resp. -phi2: that bound of the interval moves to mid_i), where its
+     * Jacobian J is regular and its band lies. Without it, feedforward from the band's edge (the
+     * Newton target's rates when the band limits, a stiffness out of the band's reach) drove a motor
+     * across the link at full torque: SINGULAR, and the safe output's damping could not stop the
+     * motor before the deflection passed phi_guard on the other side (make soak, docs/runtime.md). */
+    const vsa2_real in1 = RT_IS_ROBUST(&rt->cfg) ? VSA2_R(0.0) : g[RT_G_HALF];
     int i;
     for (i = 0; i < VSA2_NTAU; ++i) {
         const vsa2_real mid = common + g[RT_G_D_2BW] * x[3 + i] + VSA2_R(2.0) * aux[2 + i] - g[RT_G_BW2] * x[i];
-        const vsa2_real hi = mid + g[RT_G_HALF], lo = mid - g[RT_G_HALF];
+        const vsa2_real hi = mid + (i == 1 ? in1 : g[RT_G_HALF]), lo = mid - (i == 0 ? in1 : g[RT_G_HALF]);
         if (tau[i] > hi) {
             tau[i] = hi;
         } else if (tau[i] < lo) {
@@ -547,13 +560,26 @@ static void rt_residual(vsa2_runtime *rt, vsa2_real r, uint64_t k, vsa2_real q)
         rt->k_detect = k;
         if (c->reaction_enabled) {
             rt->mode = VSA2_MODE_REACT;
-            rt->sigma_start = rt->sd[0]; /* the free-motion stiffness reference of this step */
+            /* The drop starts from the stiffness the law commands at this step: the free-motion
+             * reference plus what is left of the robust start's stiffness offset (0 for the paper
+             * law), which the drop takes over. Left to fade on top of the drop, an offset below the
+             * reference carried the target under the band's reach, S(phi_lo) (an arm started soft
+             * at 13-17 rad/s, detected during the start): the Newton step then ends on the band's
+             * corner, where J is nearly singular, the motors are driven across the link and the
+             * run ends SINGULAR above phi_guard (docs/runtime.md, make soak). */
+            rt->sigma_start = rt->sd[0];
+            if (rt->start_off[2] != VSA2_R(0.0)) { /* the paper law and a finished start skip the path */
+                vsa2_real so[5];
+                rt_smoothstep(rt->start_off[2], -rt->start_off[2], rt_steps_real(k) * c->dt, VSA2_R(0.0), c->t_start, so);
+                rt->sigma_start += so[0];
+            }
+            rt->start_off[2] = VSA2_R(0.0);
             rt->q_detect = q;
             rt->retract_dir = rt->r_filtered > VSA2_R(0.0) ? VSA2_R(1.0) : VSA2_R(-1.0);
             /* The retract path starts from the measured q, which already holds what is left of
              * the bumpless start's link offset: added on top, it made the path jump by that much
              * at a detection during the start (0.5 rad off: SINGULAR faults, docs/runtime.md). The
-             * joint torque and stiffness offsets keep fading: they are continuous there. */
+             * joint torque offset keeps fading: it is continuous there. */
             rt->start_off[0] = VSA2_R(0.0);
         }
     }
@@ -607,6 +633,26 @@ static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
     return rc;
 }
 
+/* The reference plus the start offsets fading along the smoothstep over t_start (t < t_start),
+ * and the joint-torque offset's path tj. Out of line: its two offset paths stay off the frame of
+ * rt_robust, which lies under the robust kernel's on the deepest stack path. */
+static RT_NOINLINE void rt_start_fade(const vsa2_runtime *rt, vsa2_real t, vsa2_real qd[VSA2_NQD],
+                                      vsa2_real sd[VSA2_NSD], vsa2_real tj[5])
+{
+    const vsa2_real T = rt->cfg.t_start;
+    vsa2_real qo[VSA2_NQD], so[5];
+    int i;
+    rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), T, qo);
+    rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), T, tj);
+    rt_smoothstep(rt->start_off[2], -rt->start_off[2], t, VSA2_R(0.0), T, so);
+    for (i = 0; i < VSA2_NQD; ++i) {
+        qd[i] = rt->qd[i] + qo[i];
+    }
+    for (i = 0; i < VSA2_NSD; ++i) {
+        sd[i] = rt->sd[i] + so[i];
+    }
+}
+
 /* Online spring estimate, per side, from the motor side alone: over the last period
  * B (dtheta_i(k) - dtheta_i(k-1)) / dt = tau_i - D dtheta_i - 2 kf_i T(phi_i) (trapezoid for the
  * rate and spring terms, the held torque), whatever the link touches. The measured spring torque
@@ -645,29 +691,36 @@ static void rt_spring_update(vsa2_runtime *rt, const vsa2_real x[6], const vsa2_
 static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    vsa2_real phi[VSA2_NPHI], qo[VSA2_NQD], tj[5], so[5], qd[VSA2_NQD], sd[VSA2_NSD], tsp[2];
-    int limited, rc, i;
-    rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), c->t_start, qo);
-    rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), c->t_start, tj);
-    rt_smoothstep(rt->start_off[2], -rt->start_off[2], t, VSA2_R(0.0), c->t_start, so);
-    for (i = 0; i < VSA2_NQD; ++i) {
-        qd[i] = rt->qd[i] + qo[i];
-    }
-    for (i = 0; i < VSA2_NSD; ++i) {
-        sd[i] = rt->sd[i] + so[i];
+    vsa2_real phi[VSA2_NPHI], tj[5], qs[VSA2_NQD], ss[VSA2_NSD], tsp[2];
+    const vsa2_real *qd = rt->qd, *sd = rt->sd;
+    int limited, rc;
+    /* Once faded (t >= t_start) the offsets are a + d = 0 exactly: the law takes the reference
+     * itself, without the three smoothsteps (80 M4F instructions per step). No initialiser on
+     * tj: GCC makes it a memset call on the M7 (52 instructions per step). */
+    if (t < c->t_start) {
+        rt_start_fade(rt, t, qs, ss, tj);
+        qd = qs;
+        sd = ss;
+    } else {
+        tj[0] = tj[1] = tj[2] = VSA2_R(0.0);
     }
     tj[0] += rt->tau_link;
     rc = vsa2_rt_robust(&c->params, c->km, c->phi_lim, rt->kf, c->tau_contact_max, x, qd, sd, tj, rt->phi_star,
-                        tau, phi, aux, tsp, &limited);
+                        tau, phi, tsp, &limited);
     if (rc == VSA2_OK) {
         /* The guard's link acceleration (rt_guard): that of the path the law follows, start offset
          * included (aux[4], the model's ddq, is not used with this law). */
         aux[4] = qd[2];
         rt->phi_star[0] = phi[0];
         rt->phi_star[1] = phi[1];
-        /* The guard and the telemetry's tau_J see the estimated springs. */
-        aux[2] *= rt->kf[0];
-        aux[3] *= rt->kf[1];
+        /* The guard and the telemetry's tau_J see the estimated springs (tsp / 2 is exact). The
+         * momentum terms aux[0..1] only at step 0, where rt_control anchors the observer at them:
+         * after it the observer computes its own (vsa2_observer_step). */
+        if (rt->steps == 1u) {
+            vsa2_rt_momentum(&c->params, x, aux);
+        }
+        aux[2] = VSA2_R(0.5) * tsp[0] * rt->kf[0];
+        aux[3] = VSA2_R(0.5) * tsp[1] * rt->kf[1];
         if (limited) {
             rt->faults |= VSA2_FAULT_LIMITED;
         }
