@@ -20,6 +20,9 @@ FUZZ_RANDOM ?= 20000
 # Portable library sources (host + targets) and the Cortex-M-only support code.
 CHECK_LIB_SRC := $(sort $(wildcard generated/*.c)) $(filter-out $(FW_SUPPORT_SRC) $(FW_PART_SRC),$(sort $(wildcard c_runtime/*.c)))
 CHECK_ARM_SRC := $(FW_SUPPORT_SRC) firmware/replay.c firmware/main_cm.c
+# What the sanitizer and fuzz drivers link: the 1-dof library (they call nothing of the arms', whose
+# generated C the static checks above still cover; sanitized, it tripled the drivers' build time).
+FUZZ_LIB_SRC := $(filter-out generated/vsa2_arm%.c,$(CHECK_LIB_SRC))
 CHECK_HOST_SRC := firmware/replay.c firmware/main_host.c fuzz/fuzz_api.c fuzz/fuzz_command.c fuzz/standalone.c \
                   fuzz/c_tests.c
 CHECK_INC := -Igenerated -Ic_runtime -Ifirmware -Ivsa2gen/sim
@@ -92,9 +95,9 @@ check-c-werror: $(CHECK_STAMPS_clang) $(CHECK_STAMPS_werror) ## -Werror builds w
 # FUZZ_RANDOM pseudo-random inputs each, the committed seeds (fuzz/seeds, fuzz/seeds_command: inputs
 # that once failed) and the libFuzzer corpus if one exists; both precisions.
 define SAN_RULES
-$(CHECK_BUILD)/san-$(1)/lib.a: $$(CHECK_LIB_SRC) $$(CHECK_HDRS) | need-gcc
+$(CHECK_BUILD)/san-$(1)/lib.a: $$(FUZZ_LIB_SRC) $$(CHECK_HDRS) | need-gcc
 	@mkdir -p $$(@D)
-	cd $$(@D) && for s in $$(CHECK_LIB_SRC); do gcc -std=c99 -Wall -Wextra -Werror $(SAN_FLAGS) $(call check_prec,$(1)) \
+	cd $$(@D) && for s in $$(FUZZ_LIB_SRC); do gcc -std=c99 -Wall -Wextra -Werror $(SAN_FLAGS) $(call check_prec,$(1)) \
 	  $(addprefix -I$(CURDIR)/,generated c_runtime firmware) -c $(CURDIR)/$$$$s || exit 1; done && ar rcs lib.a *.o
 $(CHECK_BUILD)/san-$(1)/c_tests: fuzz/c_tests.c vsa2gen/sim/plant.c $(CHECK_BUILD)/san-$(1)/lib.a
 	gcc -std=c99 -Wall -Wextra -Werror $(SAN_FLAGS) $(call check_prec,$(1)) $(CHECK_INC) $$^ -lm -o $$@
@@ -121,16 +124,16 @@ fuzz-tools: check-c-tools ## installs the libFuzzer runtime (libclang-rt) with a
 
 # libFuzzer with ASan + UBSan: one binary per precision, starting from fuzz/seeds; the corpus it
 # grows persists in build/fuzz.
-$(FUZZ_BUILD)/fuzz_%: fuzz/fuzz_api.c $(CHECK_LIB_SRC) $(wildcard generated/*.h c_runtime/*.h) | need-fuzzer
+$(FUZZ_BUILD)/fuzz_%: fuzz/fuzz_api.c $(FUZZ_LIB_SRC) $(wildcard generated/*.h c_runtime/*.h) | need-fuzzer
 	@mkdir -p $(@D)
 	clang -std=c99 -Wall -Wextra -Werror -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
-	  $(if $(findstring f32,$*),-DVSA2_SINGLE_PRECISION) $(CHECK_INC) fuzz/fuzz_api.c $(CHECK_LIB_SRC) -lm -o $@
+	  $(if $(findstring f32,$*),-DVSA2_SINGLE_PRECISION) $(CHECK_INC) fuzz/fuzz_api.c $(FUZZ_LIB_SRC) -lm -o $@
 
 # The commanded-motion target (the shorter stem wins over fuzz_%).
-$(FUZZ_BUILD)/fuzz_command_%: fuzz/fuzz_command.c $(CHECK_LIB_SRC) $(wildcard generated/*.h c_runtime/*.h) | need-fuzzer
+$(FUZZ_BUILD)/fuzz_command_%: fuzz/fuzz_command.c $(FUZZ_LIB_SRC) $(wildcard generated/*.h c_runtime/*.h) | need-fuzzer
 	@mkdir -p $(@D)
 	clang -std=c99 -Wall -Wextra -Werror -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
-	  $(if $(findstring f32,$*),-DVSA2_SINGLE_PRECISION) $(CHECK_INC) fuzz/fuzz_command.c $(CHECK_LIB_SRC) -lm -o $@
+	  $(if $(findstring f32,$*),-DVSA2_SINGLE_PRECISION) $(CHECK_INC) fuzz/fuzz_command.c $(FUZZ_LIB_SRC) -lm -o $@
 
 fuzz: $(foreach p,f32 f64,$(FUZZ_BUILD)/fuzz_$(p) $(FUZZ_BUILD)/fuzz_command_$(p)) ## libFuzzer over every public function and over commands between steps, both precisions
 	@for p in f32 f64; do mkdir -p $(FUZZ_BUILD)/corpus_$$p $(FUZZ_BUILD)/corpus_command_$$p; \
