@@ -233,7 +233,7 @@ def test_moves_and_target() -> None:
 
 
 def test_telemetry_keys_and_clock() -> None:
-    """The keys of ARM_RUNTIME_API.md; the 64-bit step clock is exact past 2^32 and 2^53 / dt."""
+    """The keys of docs/arm_runtime_api.md; the 64-bit step clock is exact past 2^32 and 2^53 / dt."""
     _, rt = _rt()
     x = _x0(rt.cfg)
     rt.step(x)

@@ -282,7 +282,7 @@ class ArmRuntime:
 
     def telemetry(self) -> dict[str, Any]:
         """The last step's telemetry (vsa2_<arm>_runtime_telemetry) as plain Python values and
-        numpy arrays (keys in ARM_RUNTIME_API.md / docs/arm.md)."""
+        numpy arrays (keys in docs/arm_runtime_api.md and docs/arm.md)."""
         t, n = self._tel, self.n
         rc = self.rl._fn("runtime_telemetry")(self.c, t)
         if rc != 0:
