@@ -84,3 +84,11 @@ $(FW_BUILD)/report.json: firmware/report.py firmware/fwtools.py $(FW_ELFS) $(FW_
 
 firmware: $(FW_BUILD)/report.json ## replay under QEMU against the host build; size, stack and instruction report
 	@cat $(FW_BUILD)/report.md
+
+# The quick loop for a change of a law's code: the ELFs and host replays rebuilt, the recorded
+# inputs of the last `make firmware` replayed (firmware/profile.py; LAW=paper for the paper's law).
+LAW ?= robust
+.PHONY: firmware-profile
+firmware-profile: $(FW_ELFS) $(FW_BUILD)/host/replay_f32 $(FW_BUILD)/host/replay_f64 $(QEMU_PLUGIN) ## per-step instructions, stack and profile of one law's recorded replay (no re-recording)
+	@test -f $(FW_BUILD)/replay_in_f32.bin || { echo "firmware-profile: run make firmware once first"; exit 1; }
+	$(PY) firmware/profile.py --build-dir $(FW_BUILD) --law $(LAW)
