@@ -4,7 +4,8 @@
  * Operation counts per call of each kernel, as emitted below (from the CasADi instruction lists):
  *   outputs    190 operations, 10 transcendental calls
  *   track      217 operations, 10 transcendental calls
- *   robust     286 operations, 18 transcendental calls
+ *   robust_springs 160 operations, 8 transcendental calls
+ *   robust_newton 84 operations, 2 transcendental calls
  *   law_aux    47 operations, 9 transcendental calls
  *   spring     57 operations, 4 transcendental calls
  *   momentum   10 operations, 1 transcendental calls
@@ -665,332 +666,297 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     aux[5] = t116;
 }
 
-/* Kernel robust: robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 (springs scaled by kf) and its derivatives along the reference, spring compensation D dtheta + 2 kf T(phi), J at phi0; A, the paper law's decoupling matrix at the measured state, for the same singular test; the model's 2 T(phi) and the torque target tau* + tj.
- * 286 operations (mul 164, add 49, sub 29, div 25, cos 5, sin 5, asin 4, sqrt 4, neg 1); 18
+/* Kernel robust_springs: robust law, the springs (vsa2gen/robust.py): at the measured deflections the model's 2 T(phi) and the paper law's decoupling matrix A (its singular test), domain margins; at phi0 the terms (T, sigma, sigma', sigma'') per side expanded from there.
+ * 160 operations (mul 95, add 30, div 14, sub 13, asin 2, cos 2, sin 2, sqrt 2); 8
  * transcendental calls
  */
-static VSA2_INLINE_MATH void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2], const vsa2_real kf[VSA2_RESTRICT 2], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real dv[VSA2_RESTRICT 2], vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2], vsa2_real tsp[VSA2_RESTRICT 2], vsa2_real tref[VSA2_RESTRICT 1])
+static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real phi0[VSA2_RESTRICT 2], vsa2_real s0[VSA2_RESTRICT 8], vsa2_real tsp[VSA2_RESTRICT 2], vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2])
 {
-    const vsa2_real t1 = phi0[1] / VSA2_R(2.0);
-    const vsa2_sincos_pair sc_t4 = VSA2_SINCOS(t1);
-    const vsa2_real t4 = sc_t4.s;
-    const vsa2_real t2 = sc_t4.c;
-    const vsa2_real t5 = p->r_over_l * t4;
-    const vsa2_real t22 = VSA2_ASIN(t5);
-    const vsa2_real t36 = phi0[0] / VSA2_R(2.0);
-    const vsa2_sincos_pair sc_t39 = VSA2_SINCOS(t36);
-    const vsa2_real t39 = sc_t39.s;
-    const vsa2_real t37 = sc_t39.c;
-    const vsa2_real t40 = p->r_over_l * t39;
-    const vsa2_real t48 = VSA2_ASIN(t40);
-    const vsa2_sincos_pair sc_t85 = VSA2_SINCOS(qd[0]);
-    const vsa2_real t85 = sc_t85.s;
-    const vsa2_real t113 = sc_t85.c;
-    const vsa2_real t189 = x[0] - x[2];
-    const vsa2_real t190 = t189 / VSA2_R(2.0);
-    const vsa2_sincos_pair sc_t191 = VSA2_SINCOS(t190);
-    const vsa2_real t191 = sc_t191.s;
-    const vsa2_real t195 = sc_t191.c;
-    const vsa2_real t192 = p->r_over_l * t191;
-    const vsa2_real t193 = VSA2_ASIN(t192);
-    const vsa2_real t209 = x[1] - x[2];
-    const vsa2_real t210 = t209 / VSA2_R(2.0);
-    const vsa2_sincos_pair sc_t211 = VSA2_SINCOS(t210);
-    const vsa2_real t211 = sc_t211.s;
-    const vsa2_real t215 = sc_t211.c;
-    const vsa2_real t212 = p->r_over_l * t211;
-    const vsa2_real t213 = VSA2_ASIN(t212);
-    const vsa2_real t0 = p->k2 * kf[1];
+    const vsa2_real t0 = x[0] - x[2];
+    const vsa2_real t1 = t0 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t2 = VSA2_SINCOS(t1);
+    const vsa2_real t2 = sc_t2.s;
+    const vsa2_real t6 = sc_t2.c;
     const vsa2_real t3 = p->r_over_l * t2;
-    const vsa2_real t6 = t5 * t5;
-    const vsa2_real t7 = VSA2_R(1.0) - t6;
-    const vsa2_real t8 = VSA2_SQRT(t7);
-    const vsa2_real r0 = VSA2_R(1.0) / t8;
-    const vsa2_real t9 = t3 * r0;
-    const vsa2_real t10 = t9 - VSA2_R(1.0);
-    const vsa2_real t11 = t10 / VSA2_R(2.0);
-    const vsa2_real t12 = p->r_over_l * p->r_over_l;
-    const vsa2_real t13 = t12 - VSA2_R(1.0);
-    const vsa2_real t14 = t13 * t5;
-    const vsa2_real t15 = r0;
-    const vsa2_real t16 = t15 * t15;
-    const vsa2_real t17 = t16 * r0;
-    const vsa2_real t18 = t14 * t17;
-    const vsa2_real t19 = t18 / VSA2_R(4.0);
-    const vsa2_real t20 = t11 * t19;
-    const vsa2_real t21 = VSA2_R(3.0) * t20;
-    const vsa2_real t23 = t22 - t1;
-    const vsa2_real t24 = t13 * t3;
-    const vsa2_real t25 = t24 * t17;
-    const vsa2_real t26 = VSA2_R(3.0) * t6;
-    const vsa2_real t27 = t26 * t16;
-    const vsa2_real t28 = VSA2_R(1.0) + t27;
+    const vsa2_real t4 = VSA2_ASIN(t3);
+    const vsa2_real t74 = x[1] - x[2];
+    const vsa2_real t75 = t74 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t76 = VSA2_SINCOS(t75);
+    const vsa2_real t76 = sc_t76.s;
+    const vsa2_real t80 = sc_t76.c;
+    const vsa2_real t77 = p->r_over_l * t76;
+    const vsa2_real t78 = VSA2_ASIN(t77);
+    const vsa2_real t5 = t4 - t1;
+    const vsa2_real t7 = p->r_over_l * t6;
+    const vsa2_real t8 = t3 * t3;
+    const vsa2_real t9 = VSA2_R(1.0) - t8;
+    const vsa2_real t10 = VSA2_SQRT(t9);
+    const vsa2_real r0 = VSA2_R(1.0) / t10;
+    const vsa2_real t11 = t7 * r0;
+    const vsa2_real t12 = t11 - VSA2_R(1.0);
+    const vsa2_real t13 = t12 / VSA2_R(2.0);
+    const vsa2_real t14 = t5 * t13;
+    const vsa2_real t15 = p->k1 * t14;
+    const vsa2_real t16 = phi0[0] - t0;
+    const vsa2_real t17 = t13 * t13;
+    const vsa2_real t18 = p->r_over_l * p->r_over_l;
+    const vsa2_real t19 = t18 - VSA2_R(1.0);
+    const vsa2_real t20 = t19 * t3;
+    const vsa2_real t21 = r0;
+    const vsa2_real t22 = t21 * t21;
+    const vsa2_real t23 = t22 * r0;
+    const vsa2_real t24 = t20 * t23;
+    const vsa2_real t25 = t24 / VSA2_R(4.0);
+    const vsa2_real t26 = t5 * t25;
+    const vsa2_real t27 = t17 + t26;
+    const vsa2_real t28 = p->k1 * t27;
+    const vsa2_real t29 = t13 * t25;
+    const vsa2_real t30 = VSA2_R(3.0) * t29;
+    const vsa2_real t31 = t19 * t7;
+    const vsa2_real t32 = t31 * t23;
+    const vsa2_real t33 = VSA2_R(3.0) * t8;
+    const vsa2_real t34 = t33 * t22;
+    const vsa2_real t35 = VSA2_R(1.0) + t34;
+    const vsa2_real t36 = t32 * t35;
+    const vsa2_real t37 = t36 / VSA2_R(8.0);
+    const vsa2_real t38 = t5 * t37;
+    const vsa2_real t39 = t30 + t38;
+    const vsa2_real t40 = p->k1 * t39;
+    const vsa2_real t41 = VSA2_R(0.5) * t40;
+    const vsa2_real t42 = t25 * t25;
+    const vsa2_real t43 = VSA2_R(3.0) * t42;
+    const vsa2_real t44 = t13 * t37;
+    const vsa2_real t45 = VSA2_R(4.0) * t44;
+    const vsa2_real t46 = t43 + t45;
+    const vsa2_real t47 = t7 * t7;
+    const vsa2_real t48 = t47 * t22;
+    const vsa2_real t49 = VSA2_R(3.0) * t48;
+    const vsa2_real t50 = t49 - VSA2_R(1.0);
+    const vsa2_real t51 = t50 * t35;
+    const vsa2_real t52 = VSA2_R(6.0) * t48;
+    const vsa2_real t53 = t52 * t22;
+    const vsa2_real t54 = t51 + t53;
+    const vsa2_real t55 = t24 * t54;
+    const vsa2_real t56 = t55 / VSA2_R(16.0);
+    const vsa2_real t57 = t5 * t56;
+    const vsa2_real t58 = t46 + t57;
+    const vsa2_real t59 = p->k1 * t58;
+    const vsa2_real t60 = VSA2_R(0.16666666666666666) * t59;
+    const vsa2_real t61 = t16 * t60;
+    const vsa2_real t62 = t41 + t61;
+    const vsa2_real t63 = t16 * t62;
+    const vsa2_real t64 = t28 + t63;
+    const vsa2_real t65 = t16 * t64;
+    const vsa2_real t66 = t15 + t65;
+    s0[0] = t66;
+    const vsa2_real t67 = VSA2_R(0.5) * t59;
+    const vsa2_real t68 = t16 * t67;
+    const vsa2_real t69 = t40 + t68;
+    const vsa2_real t70 = t16 * t69;
+    const vsa2_real t71 = t28 + t70;
+    s0[1] = t71;
+    const vsa2_real t72 = t16 * t59;
+    const vsa2_real t73 = t40 + t72;
+    s0[2] = t73;
+    s0[3] = t59;
+    const vsa2_real t79 = t78 - t75;
+    const vsa2_real t81 = p->r_over_l * t80;
+    const vsa2_real t82 = t77 * t77;
+    const vsa2_real t83 = VSA2_R(1.0) - t82;
+    const vsa2_real t84 = VSA2_SQRT(t83);
+    const vsa2_real r1 = VSA2_R(1.0) / t84;
+    const vsa2_real t85 = t81 * r1;
+    const vsa2_real t86 = t85 - VSA2_R(1.0);
+    const vsa2_real t87 = t86 / VSA2_R(2.0);
+    const vsa2_real t88 = t79 * t87;
+    const vsa2_real t89 = p->k2 * t88;
+    const vsa2_real t90 = phi0[1] - t74;
+    const vsa2_real t91 = t87 * t87;
+    const vsa2_real t92 = t19 * t77;
+    const vsa2_real t93 = r1;
+    const vsa2_real t94 = t93 * t93;
+    const vsa2_real t95 = t94 * r1;
+    const vsa2_real t96 = t92 * t95;
+    const vsa2_real t97 = t96 / VSA2_R(4.0);
+    const vsa2_real t98 = t79 * t97;
+    const vsa2_real t99 = t91 + t98;
+    const vsa2_real t100 = p->k2 * t99;
+    const vsa2_real t101 = t87 * t97;
+    const vsa2_real t102 = VSA2_R(3.0) * t101;
+    const vsa2_real t103 = t19 * t81;
+    const vsa2_real t104 = t103 * t95;
+    const vsa2_real t105 = VSA2_R(3.0) * t82;
+    const vsa2_real t106 = t105 * t94;
+    const vsa2_real t107 = VSA2_R(1.0) + t106;
+    const vsa2_real t108 = t104 * t107;
+    const vsa2_real t109 = t108 / VSA2_R(8.0);
+    const vsa2_real t110 = t79 * t109;
+    const vsa2_real t111 = t102 + t110;
+    const vsa2_real t112 = p->k2 * t111;
+    const vsa2_real t113 = VSA2_R(0.5) * t112;
+    const vsa2_real t114 = t97 * t97;
+    const vsa2_real t115 = VSA2_R(3.0) * t114;
+    const vsa2_real t116 = t87 * t109;
+    const vsa2_real t117 = VSA2_R(4.0) * t116;
+    const vsa2_real t118 = t115 + t117;
+    const vsa2_real t119 = t81 * t81;
+    const vsa2_real t120 = t119 * t94;
+    const vsa2_real t121 = VSA2_R(3.0) * t120;
+    const vsa2_real t122 = t121 - VSA2_R(1.0);
+    const vsa2_real t123 = t122 * t107;
+    const vsa2_real t124 = VSA2_R(6.0) * t120;
+    const vsa2_real t125 = t124 * t94;
+    const vsa2_real t126 = t123 + t125;
+    const vsa2_real t127 = t96 * t126;
+    const vsa2_real t128 = t127 / VSA2_R(16.0);
+    const vsa2_real t129 = t79 * t128;
+    const vsa2_real t130 = t118 + t129;
+    const vsa2_real t131 = p->k2 * t130;
+    const vsa2_real t132 = VSA2_R(0.16666666666666666) * t131;
+    const vsa2_real t133 = t90 * t132;
+    const vsa2_real t134 = t113 + t133;
+    const vsa2_real t135 = t90 * t134;
+    const vsa2_real t136 = t100 + t135;
+    const vsa2_real t137 = t90 * t136;
+    const vsa2_real t138 = t89 + t137;
+    s0[4] = t138;
+    const vsa2_real t139 = VSA2_R(0.5) * t131;
+    const vsa2_real t140 = t90 * t139;
+    const vsa2_real t141 = t112 + t140;
+    const vsa2_real t142 = t90 * t141;
+    const vsa2_real t143 = t100 + t142;
+    s0[5] = t143;
+    const vsa2_real t144 = t90 * t131;
+    const vsa2_real t145 = t112 + t144;
+    s0[6] = t145;
+    s0[7] = t131;
+    const vsa2_real t146 = t15 + t15;
+    tsp[0] = t146;
+    const vsa2_real t147 = t89 + t89;
+    tsp[1] = t147;
+    const vsa2_real r2 = VSA2_R(1.0) / p->B;
+    const vsa2_real t148 = t28 * r2;
+    const vsa2_real t149 = t148 + t148;
+    const vsa2_real r3 = VSA2_R(1.0) / p->M;
+    const vsa2_real t150 = t149 * r3;
+    A[0] = t150;
+    const vsa2_real t151 = t100 * r2;
+    const vsa2_real t152 = t151 + t151;
+    const vsa2_real t153 = t152 * r3;
+    A[1] = t153;
+    const vsa2_real t154 = t40 * r2;
+    const vsa2_real t155 = t154 + t154;
+    A[2] = t155;
+    const vsa2_real t156 = t112 * r2;
+    const vsa2_real t157 = t156 + t156;
+    A[3] = t157;
+    margin[0] = t9;
+    margin[1] = t83;
+}
+
+/* Kernel robust_newton: robust law, the inverse map (vsa2gen/robust.py): Newton step phi* from phi0 with the spring terms s0 there (scaled by kf), its derivatives along the reference, J at phi0, dv = J^-1 (1, 0) and the torque target tau* + tj.
+ * 84 operations (mul 45, add 23, sub 12, cos 1, div 1, neg 1, sin 1); 2 transcendental calls
+ */
+static VSA2_INLINE_MATH void vsa2_k_robust_newton(const vsa2_params *p, const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2], const vsa2_real kf[VSA2_RESTRICT 2], const vsa2_real s0[VSA2_RESTRICT 8], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real dv[VSA2_RESTRICT 2], vsa2_real tref[VSA2_RESTRICT 1])
+{
+    const vsa2_sincos_pair sc_t15 = VSA2_SINCOS(qd[0]);
+    const vsa2_real t15 = sc_t15.s;
+    const vsa2_real t41 = sc_t15.c;
+    const vsa2_real t0 = kf[1] * s0[6];
+    const vsa2_real t1 = t0 + t0;
+    const vsa2_real t2 = kf[0] * s0[1];
+    const vsa2_real t3 = t2 + t2;
+    const vsa2_real t4 = t3 * t1;
+    const vsa2_real t5 = kf[1] * s0[5];
+    const vsa2_real t6 = t5 + t5;
+    const vsa2_real t7 = kf[0] * s0[2];
+    const vsa2_real t8 = t7 + t7;
+    const vsa2_real t9 = t6 * t8;
+    const vsa2_real t10 = t4 - t9;
+    const vsa2_real r0 = VSA2_R(1.0) / t10;
+    const vsa2_real t11 = t1 * r0;
+    const vsa2_real t12 = p->M * qd[2];
+    const vsa2_real t13 = p->Dq * qd[1];
+    const vsa2_real t14 = t12 + t13;
+    const vsa2_real t16 = p->mgd * t15;
+    const vsa2_real t17 = t14 + t16;
+    const vsa2_real t18 = t17 + tj[0];
+    const vsa2_real t19 = kf[0] * s0[0];
+    const vsa2_real t20 = kf[1] * s0[4];
+    const vsa2_real t21 = t19 + t20;
+    const vsa2_real t22 = t21 + t21;
+    const vsa2_real t23 = t18 - t22;
+    const vsa2_real t24 = t11 * t23;
+    const vsa2_real t25 = t6 * r0;
+    const vsa2_real t26 = t2 + t5;
+    const vsa2_real t27 = t26 + t26;
+    const vsa2_real t28 = sd[0] - t27;
     const vsa2_real t29 = t25 * t28;
-    const vsa2_real t30 = t29 / VSA2_R(8.0);
-    const vsa2_real t31 = t23 * t30;
-    const vsa2_real t32 = t21 + t31;
-    const vsa2_real t33 = t0 * t32;
-    const vsa2_real t34 = t33 + t33;
-    const vsa2_real t35 = p->k1 * kf[0];
-    const vsa2_real t38 = p->r_over_l * t37;
-    const vsa2_real t41 = t40 * t40;
-    const vsa2_real t42 = VSA2_R(1.0) - t41;
-    const vsa2_real t43 = VSA2_SQRT(t42);
-    const vsa2_real r1 = VSA2_R(1.0) / t43;
-    const vsa2_real t44 = t38 * r1;
-    const vsa2_real t45 = t44 - VSA2_R(1.0);
-    const vsa2_real t46 = t45 / VSA2_R(2.0);
-    const vsa2_real t47 = t46 * t46;
-    const vsa2_real t49 = t48 - t36;
-    const vsa2_real t50 = t13 * t40;
-    const vsa2_real t51 = r1;
-    const vsa2_real t52 = t51 * t51;
-    const vsa2_real t53 = t52 * r1;
-    const vsa2_real t54 = t50 * t53;
-    const vsa2_real t55 = t54 / VSA2_R(4.0);
-    const vsa2_real t56 = t49 * t55;
-    const vsa2_real t57 = t47 + t56;
-    const vsa2_real t58 = t35 * t57;
-    const vsa2_real t59 = t58 + t58;
-    const vsa2_real t60 = t59 * t34;
-    const vsa2_real t61 = t11 * t11;
-    const vsa2_real t62 = t23 * t19;
-    const vsa2_real t63 = t61 + t62;
-    const vsa2_real t64 = t0 * t63;
-    const vsa2_real t65 = t64 + t64;
-    const vsa2_real t66 = t46 * t55;
-    const vsa2_real t67 = VSA2_R(3.0) * t66;
-    const vsa2_real t68 = t13 * t38;
-    const vsa2_real t69 = t68 * t53;
-    const vsa2_real t70 = VSA2_R(3.0) * t41;
-    const vsa2_real t71 = t70 * t52;
-    const vsa2_real t72 = VSA2_R(1.0) + t71;
-    const vsa2_real t73 = t69 * t72;
-    const vsa2_real t74 = t73 / VSA2_R(8.0);
-    const vsa2_real t75 = t49 * t74;
-    const vsa2_real t76 = t67 + t75;
-    const vsa2_real t77 = t35 * t76;
-    const vsa2_real t78 = t77 + t77;
-    const vsa2_real t79 = t65 * t78;
-    const vsa2_real t80 = t60 - t79;
-    const vsa2_real r2 = VSA2_R(1.0) / t80;
-    const vsa2_real t81 = t34 * r2;
-    const vsa2_real t82 = p->M * qd[2];
-    const vsa2_real t83 = p->Dq * qd[1];
-    const vsa2_real t84 = t82 + t83;
-    const vsa2_real t86 = p->mgd * t85;
-    const vsa2_real t87 = t84 + t86;
-    const vsa2_real t88 = t87 + tj[0];
-    const vsa2_real t89 = t49 * t46;
-    const vsa2_real t90 = t35 * t89;
-    const vsa2_real t91 = t23 * t11;
-    const vsa2_real t92 = t0 * t91;
-    const vsa2_real t93 = t90 + t92;
-    const vsa2_real t94 = t93 + t93;
-    const vsa2_real t95 = t88 - t94;
-    const vsa2_real t96 = t81 * t95;
-    const vsa2_real t97 = t65 * r2;
-    const vsa2_real t98 = t58 + t64;
-    const vsa2_real t99 = t98 + t98;
-    const vsa2_real t100 = sd[0] - t99;
-    const vsa2_real t101 = t97 * t100;
-    const vsa2_real t102 = t96 - t101;
-    const vsa2_real t103 = phi0[0] + t102;
-    phi[0] = t103;
-    const vsa2_real t104 = t59 * r2;
-    const vsa2_real t105 = t104 * t100;
-    const vsa2_real t106 = t78 * r2;
-    const vsa2_real t107 = t106 * t95;
-    const vsa2_real t108 = t105 - t107;
-    const vsa2_real t109 = phi0[1] + t108;
-    phi[1] = t109;
-    const vsa2_real t110 = p->M * qd[3];
-    const vsa2_real t111 = p->Dq * qd[2];
-    const vsa2_real t112 = t110 + t111;
-    const vsa2_real t114 = t113 * qd[1];
-    const vsa2_real t115 = p->mgd * t114;
-    const vsa2_real t116 = t112 + t115;
-    const vsa2_real t117 = t116 + tj[1];
-    const vsa2_real t118 = t81 * t117;
-    const vsa2_real t119 = t97 * sd[1];
-    const vsa2_real t120 = t118 - t119;
-    dphi[0] = t120;
-    const vsa2_real t121 = t104 * sd[1];
-    const vsa2_real t122 = t106 * t117;
-    const vsa2_real t123 = t121 - t122;
-    dphi[1] = t123;
-    const vsa2_real t124 = p->M * qd[4];
-    const vsa2_real t125 = p->Dq * qd[3];
-    const vsa2_real t126 = t124 + t125;
-    const vsa2_real t127 = t113 * qd[2];
-    const vsa2_real t128 = t85 * qd[1];
-    const vsa2_real t129 = qd[1] * t128;
-    const vsa2_real t130 = t127 - t129;
-    const vsa2_real t131 = p->mgd * t130;
-    const vsa2_real t132 = t126 + t131;
-    const vsa2_real t133 = t132 + tj[2];
-    const vsa2_real t134 = t120 * t120;
-    const vsa2_real t135 = t77 * t134;
-    const vsa2_real t136 = t123 * t123;
-    const vsa2_real t137 = t33 * t136;
-    const vsa2_real t138 = t135 + t137;
-    const vsa2_real t139 = t138 + t138;
-    const vsa2_real t140 = t133 - t139;
-    const vsa2_real t141 = t81 * t140;
-    const vsa2_real t142 = t55 * t55;
-    const vsa2_real t143 = VSA2_R(3.0) * t142;
-    const vsa2_real t144 = t46 * t74;
-    const vsa2_real t145 = VSA2_R(4.0) * t144;
-    const vsa2_real t146 = t143 + t145;
-    const vsa2_real t147 = t38 * t38;
-    const vsa2_real t148 = t147 * t52;
-    const vsa2_real t149 = VSA2_R(3.0) * t148;
-    const vsa2_real t150 = t149 - VSA2_R(1.0);
-    const vsa2_real t151 = t150 * t72;
-    const vsa2_real t152 = VSA2_R(6.0) * t148;
-    const vsa2_real t153 = t152 * t52;
-    const vsa2_real t154 = t151 + t153;
-    const vsa2_real t155 = t54 * t154;
-    const vsa2_real t156 = t155 / VSA2_R(16.0);
-    const vsa2_real t157 = t49 * t156;
-    const vsa2_real t158 = t146 + t157;
-    const vsa2_real t159 = t35 * t158;
-    const vsa2_real t160 = t159 * t134;
-    const vsa2_real t161 = t19 * t19;
-    const vsa2_real t162 = VSA2_R(3.0) * t161;
-    const vsa2_real t163 = t11 * t30;
-    const vsa2_real t164 = VSA2_R(4.0) * t163;
-    const vsa2_real t165 = t162 + t164;
-    const vsa2_real t166 = t3 * t3;
-    const vsa2_real t167 = t166 * t16;
-    const vsa2_real t168 = VSA2_R(3.0) * t167;
-    const vsa2_real t169 = t168 - VSA2_R(1.0);
-    const vsa2_real t170 = t169 * t28;
-    const vsa2_real t171 = VSA2_R(6.0) * t167;
-    const vsa2_real t172 = t171 * t16;
-    const vsa2_real t173 = t170 + t172;
-    const vsa2_real t174 = t18 * t173;
-    const vsa2_real t175 = t174 / VSA2_R(16.0);
-    const vsa2_real t176 = t23 * t175;
-    const vsa2_real t177 = t165 + t176;
-    const vsa2_real t178 = t0 * t177;
-    const vsa2_real t179 = t178 * t136;
-    const vsa2_real t180 = t160 + t179;
-    const vsa2_real t181 = t180 + t180;
-    const vsa2_real t182 = sd[2] - t181;
-    const vsa2_real t183 = t97 * t182;
-    const vsa2_real t184 = t141 - t183;
-    ddphi[0] = t184;
-    const vsa2_real t185 = t104 * t182;
-    const vsa2_real t186 = t106 * t140;
-    const vsa2_real t187 = t185 - t186;
-    ddphi[1] = t187;
-    const vsa2_real t188 = p->D * x[3];
-    const vsa2_real t194 = t193 - t190;
-    const vsa2_real t196 = p->r_over_l * t195;
-    const vsa2_real t197 = t192 * t192;
-    const vsa2_real t198 = VSA2_R(1.0) - t197;
-    const vsa2_real t199 = VSA2_SQRT(t198);
-    const vsa2_real r3 = VSA2_R(1.0) / t199;
-    const vsa2_real t200 = t196 * r3;
-    const vsa2_real t201 = t200 - VSA2_R(1.0);
-    const vsa2_real t202 = t201 / VSA2_R(2.0);
-    const vsa2_real t203 = t194 * t202;
-    const vsa2_real t204 = p->k1 * t203;
-    const vsa2_real t205 = t204 + t204;
-    const vsa2_real t206 = kf[0] * t205;
-    const vsa2_real t207 = t188 + t206;
-    comp[0] = t207;
-    const vsa2_real t208 = p->D * x[4];
-    const vsa2_real t214 = t213 - t210;
-    const vsa2_real t216 = p->r_over_l * t215;
-    const vsa2_real t217 = t212 * t212;
-    const vsa2_real t218 = VSA2_R(1.0) - t217;
-    const vsa2_real t219 = VSA2_SQRT(t218);
-    const vsa2_real r4 = VSA2_R(1.0) / t219;
-    const vsa2_real t220 = t216 * r4;
-    const vsa2_real t221 = t220 - VSA2_R(1.0);
-    const vsa2_real t222 = t221 / VSA2_R(2.0);
-    const vsa2_real t223 = t214 * t222;
-    const vsa2_real t224 = p->k2 * t223;
-    const vsa2_real t225 = t224 + t224;
-    const vsa2_real t226 = kf[1] * t225;
-    const vsa2_real t227 = t208 + t226;
-    comp[1] = t227;
-    J[0] = t59;
-    J[1] = t65;
-    J[2] = t78;
-    J[3] = t34;
-    dv[0] = t81;
-    const vsa2_real t228 = -t106;
-    dv[1] = t228;
-    const vsa2_real t229 = t202 * t202;
-    const vsa2_real t230 = t13 * t192;
-    const vsa2_real t231 = r3;
-    const vsa2_real t232 = t231 * t231;
-    const vsa2_real t233 = t232 * r3;
-    const vsa2_real t234 = t230 * t233;
-    const vsa2_real t235 = t234 / VSA2_R(4.0);
-    const vsa2_real t236 = t194 * t235;
-    const vsa2_real t237 = t229 + t236;
-    const vsa2_real t238 = p->k1 * t237;
-    const vsa2_real r5 = VSA2_R(1.0) / p->B;
-    const vsa2_real t239 = t238 * r5;
-    const vsa2_real t240 = t239 + t239;
-    const vsa2_real r6 = VSA2_R(1.0) / p->M;
-    const vsa2_real t241 = t240 * r6;
-    A[0] = t241;
-    const vsa2_real t242 = t222 * t222;
-    const vsa2_real t243 = t13 * t212;
-    const vsa2_real t244 = r4;
-    const vsa2_real t245 = t244 * t244;
-    const vsa2_real t246 = t245 * r4;
-    const vsa2_real t247 = t243 * t246;
-    const vsa2_real t248 = t247 / VSA2_R(4.0);
-    const vsa2_real t249 = t214 * t248;
-    const vsa2_real t250 = t242 + t249;
-    const vsa2_real t251 = p->k2 * t250;
-    const vsa2_real t252 = t251 * r5;
-    const vsa2_real t253 = t252 + t252;
-    const vsa2_real t254 = t253 * r6;
-    A[1] = t254;
-    const vsa2_real t255 = t202 * t235;
-    const vsa2_real t256 = VSA2_R(3.0) * t255;
-    const vsa2_real t257 = t13 * t196;
-    const vsa2_real t258 = t257 * t233;
-    const vsa2_real t259 = VSA2_R(3.0) * t197;
-    const vsa2_real t260 = t259 * t232;
-    const vsa2_real t261 = VSA2_R(1.0) + t260;
-    const vsa2_real t262 = t258 * t261;
-    const vsa2_real t263 = t262 / VSA2_R(8.0);
-    const vsa2_real t264 = t194 * t263;
-    const vsa2_real t265 = t256 + t264;
-    const vsa2_real t266 = p->k1 * t265;
-    const vsa2_real t267 = t266 * r5;
-    const vsa2_real t268 = t267 + t267;
-    A[2] = t268;
-    const vsa2_real t269 = t222 * t248;
-    const vsa2_real t270 = VSA2_R(3.0) * t269;
-    const vsa2_real t271 = t13 * t216;
-    const vsa2_real t272 = t271 * t246;
-    const vsa2_real t273 = VSA2_R(3.0) * t217;
-    const vsa2_real t274 = t273 * t245;
-    const vsa2_real t275 = VSA2_R(1.0) + t274;
-    const vsa2_real t276 = t272 * t275;
-    const vsa2_real t277 = t276 / VSA2_R(8.0);
-    const vsa2_real t278 = t214 * t277;
-    const vsa2_real t279 = t270 + t278;
-    const vsa2_real t280 = p->k2 * t279;
-    const vsa2_real t281 = t280 * r5;
-    const vsa2_real t282 = t281 + t281;
-    A[3] = t282;
-    margin[0] = t198;
-    margin[1] = t218;
-    margin0[0] = t42;
-    margin0[1] = t7;
-    tsp[0] = t205;
-    tsp[1] = t225;
-    tref[0] = t88;
+    const vsa2_real t30 = t24 - t29;
+    const vsa2_real t31 = phi0[0] + t30;
+    phi[0] = t31;
+    const vsa2_real t32 = t3 * r0;
+    const vsa2_real t33 = t32 * t28;
+    const vsa2_real t34 = t8 * r0;
+    const vsa2_real t35 = t34 * t23;
+    const vsa2_real t36 = t33 - t35;
+    const vsa2_real t37 = phi0[1] + t36;
+    phi[1] = t37;
+    const vsa2_real t38 = p->M * qd[3];
+    const vsa2_real t39 = p->Dq * qd[2];
+    const vsa2_real t40 = t38 + t39;
+    const vsa2_real t42 = t41 * qd[1];
+    const vsa2_real t43 = p->mgd * t42;
+    const vsa2_real t44 = t40 + t43;
+    const vsa2_real t45 = t44 + tj[1];
+    const vsa2_real t46 = t11 * t45;
+    const vsa2_real t47 = t25 * sd[1];
+    const vsa2_real t48 = t46 - t47;
+    dphi[0] = t48;
+    const vsa2_real t49 = t32 * sd[1];
+    const vsa2_real t50 = t34 * t45;
+    const vsa2_real t51 = t49 - t50;
+    dphi[1] = t51;
+    const vsa2_real t52 = p->M * qd[4];
+    const vsa2_real t53 = p->Dq * qd[3];
+    const vsa2_real t54 = t52 + t53;
+    const vsa2_real t55 = t41 * qd[2];
+    const vsa2_real t56 = t15 * qd[1];
+    const vsa2_real t57 = qd[1] * t56;
+    const vsa2_real t58 = t55 - t57;
+    const vsa2_real t59 = p->mgd * t58;
+    const vsa2_real t60 = t54 + t59;
+    const vsa2_real t61 = t60 + tj[2];
+    const vsa2_real t62 = t48 * t48;
+    const vsa2_real t63 = t7 * t62;
+    const vsa2_real t64 = t51 * t51;
+    const vsa2_real t65 = t0 * t64;
+    const vsa2_real t66 = t63 + t65;
+    const vsa2_real t67 = t66 + t66;
+    const vsa2_real t68 = t61 - t67;
+    const vsa2_real t69 = t11 * t68;
+    const vsa2_real t70 = kf[0] * s0[3];
+    const vsa2_real t71 = t70 * t62;
+    const vsa2_real t72 = kf[1] * s0[7];
+    const vsa2_real t73 = t72 * t64;
+    const vsa2_real t74 = t71 + t73;
+    const vsa2_real t75 = t74 + t74;
+    const vsa2_real t76 = sd[2] - t75;
+    const vsa2_real t77 = t25 * t76;
+    const vsa2_real t78 = t69 - t77;
+    ddphi[0] = t78;
+    const vsa2_real t79 = t32 * t76;
+    const vsa2_real t80 = t34 * t68;
+    const vsa2_real t81 = t79 - t80;
+    ddphi[1] = t81;
+    J[0] = t3;
+    J[1] = t6;
+    J[2] = t8;
+    J[3] = t1;
+    dv[0] = t11;
+    const vsa2_real t82 = -t34;
+    dv[1] = t82;
+    tref[0] = t18;
 }
 
 /* Kernel law_aux: aux as for track at the measured state, for vsa2_robust_aux: apart from the robust kernel, whose runtime caller needs none of it per step (the observer has its own momentum kernel).
@@ -1532,31 +1498,53 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
                    const vsa2_real tj[3], const vsa2_real phi0[2], vsa2_real tau_out[2], vsa2_real phi_out[2],
                    vsa2_real tsp_out[2], int *limited)
 {
-    vsa2_real ph[2], dph[2], ddph[2], comp[2], J[4], dv[2], A[VSA2_NA], margin[2], margin0[2], tsp[2], tref;
+    vsa2_real s0[8], ph[2], dph[2], ddph[2], J[4], dv[2], A[VSA2_NA], margin[2], tsp[2], tref;
     vsa2_real tau[VSA2_NTAU], phi[VSA2_NPHI];
-    int lim_on = 0;
-    int rc = vsa2_deflections_ok(x) && VSA2_FABS(phi0[0]) < VSA2_R(3.141592653589793) &&
-                     VSA2_FABS(phi0[1]) < VSA2_R(3.141592653589793)
-                 ? VSA2_OK
-                 : VSA2_E_RANGE;
+    int lim_on = 0, i;
+    int rc = vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        vsa2_k_robust(p, x, qd, sd, tj, phi0, kf, ph, dph, ddph, comp, J, dv, A, margin, margin0, tsp, &tref);
-        if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0) && margin0[0] > VSA2_R(0.0) &&
-              margin0[1] > VSA2_R(0.0))) {
+        /* The springs at the measured deflections; their terms at phi0 expanded from there
+         * (vsa2gen/robust.py, expand_spring), or, where phi0 lies farther than
+         * 0.01 rad from them (the motors far from their references), the spring
+         * evaluated at phi0. */
+        vsa2_k_robust_springs(p, x, phi0, s0, tsp, A, margin);
+        for (i = 0; i < VSA2_NPHI; ++i) {
+            if (!(VSA2_FABS(phi0[i] - (x[i] - x[2])) <= VSA2_R(0.01))) {
+                const vsa2_real k[1] = {i == 0 ? p->k1 : p->k2};
+                vsa2_real s[VSA2_NSPRING], m0 = VSA2_R(0.0);
+                int j;
+                if (VSA2_FABS(phi0[i]) < VSA2_R(3.141592653589793)) {
+                    vsa2_k_spring(p, k, &phi0[i], s, &m0);
+                    for (j = 0; j < 4; ++j) {
+                        s0[4 * i + j] = s[1 + j];
+                    }
+                }
+                if (!(m0 > VSA2_R(0.0))) { /* phi0 outside the springs' domain */
+                    margin[i] = VSA2_R(0.0);
+                }
+            }
+        }
+        if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0))) {
             rc = VSA2_E_RANGE;
-        } else if (!(vsa2_all_finite(J, 4) && vsa2_all_finite(A, VSA2_NA) && vsa2_all_finite(tsp, 2))) {
-            /* ph, dph, ddph, comp and tref reach tau, checked at the end; dv = J^-1 (1, 0) is
-             * finite where J passes the singular test below. */
+        } else if (!(vsa2_all_finite(A, VSA2_NA) && vsa2_all_finite(tsp, 2))) {
             rc = VSA2_E_RANGE;
         } else if (!vsa2_regular2(A)) {
             /* The measured state: the paper law's test on its A (vsa2_solve2), so that both laws
              * call the same states singular. */
             rc = VSA2_E_SINGULAR;
+        }
+    }
+    if (rc == VSA2_OK) {
+        vsa2_k_robust_newton(p, qd, sd, tj, phi0, kf, s0, ph, dph, ddph, J, dv, &tref);
+        if (!vsa2_all_finite(J, 4)) {
+            /* ph, dph, ddph, the compensation and tref reach tau, checked at the end; dv = J^-1 (1, 0)
+             * is finite where J passes the singular test below. */
+            rc = VSA2_E_RANGE;
         } else {
             /* Same row-scaled test as the laws' solve; J is regular on the antagonistic side. */
-            const vsa2_real s0 = vsa2_max_abs(J[0], J[1]), s1 = vsa2_max_abs(J[2], J[3]);
+            const vsa2_real n0 = vsa2_max_abs(J[0], J[1]), n1 = vsa2_max_abs(J[2], J[3]);
             const vsa2_real det = J[0] * J[3] - J[1] * J[2];
-            if (!(VSA2_FABS(det) >= VSA2_SINGULAR_TOL * s0 * s1)) {
+            if (!(VSA2_FABS(det) >= VSA2_SINGULAR_TOL * n0 * n1)) {
                 rc = VSA2_E_SINGULAR;
             }
         }
@@ -1572,7 +1560,6 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
         const vsa2_real q = x[2], e = qd[0] - q, c0 = VSA2_CONTACT_GAIN * sd[0] * e;
         const vsa2_real dv0 = dv[0], dv1 = dv[1];
         vsa2_real blo = VSA2_R(-1e30), bhi = VSA2_R(1e30), c = c0;
-        int i;
         vsa2_band_range(ph[0], dv0, lim[0], lim[1], &blo, &bhi);
         vsa2_band_range(ph[1], dv1, -lim[1], -lim[0], &blo, &bhi);
         if (tau_cmax > VSA2_R(0.0)) {
@@ -1588,7 +1575,8 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
         phi[1] = ph[1] + c * dv1;
         for (i = 0; i < VSA2_NTAU; ++i) {
             const vsa2_real th_ref = q + phi[i], dth_ref = v + dph[i];
-            tau[i] = comp[i] + p->B * (a + ddph[i] + km[1] * (dth_ref - x[3 + i]) + km[0] * (th_ref - x[i]));
+            const vsa2_real comp = p->D * x[3 + i] + kf[i] * tsp[i];
+            tau[i] = comp + p->B * (a + ddph[i] + km[1] * (dth_ref - x[3 + i]) + km[0] * (th_ref - x[i]));
         }
         phi[0] = vsa2_clamp(phi[0], lim[0], lim[1]);
         phi[1] = vsa2_clamp(phi[1], -lim[1], -lim[0]);
@@ -1622,6 +1610,18 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
                      lim[1] > lim[0] && lim[1] < VSA2_R(3.141592653589793)
                  ? VSA2_OK
                  : VSA2_E_RANGE;
+    if (rc == VSA2_OK) {
+        /* The Newton start inside the springs' domain, as the measured deflections. */
+        int i;
+        for (i = 0; rc == VSA2_OK && i < VSA2_NPHI; ++i) {
+            const vsa2_real k[1] = {VSA2_R(1.0)};
+            vsa2_real s[VSA2_NSPRING], m0 = VSA2_R(0.0);
+            if (VSA2_FABS(phi0[i]) < VSA2_R(3.141592653589793)) {
+                vsa2_k_spring(p, k, &phi0[i], s, &m0);
+            }
+            rc = m0 > VSA2_R(0.0) ? VSA2_OK : VSA2_E_RANGE;
+        }
+    }
     if (rc == VSA2_OK) {
         rc = vsa2_rt_robust(p, km, lim, kf, VSA2_R(0.0), x, qd, sd, tj, phi0, tau, phi, tsp, &lim_on);
     }

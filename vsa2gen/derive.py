@@ -16,7 +16,7 @@ import casadi as ca
 
 from .geometry import ACTIVE, Geometry
 from .model import Model, build, lie, spring
-from .robust import robust
+from .robust import robust, robust_newton, robust_springs
 
 # CSE merges repeated sin/cos/asin/sqrt nodes produced by differentiation.
 _FN_OPTS = {"cse": True}
@@ -144,6 +144,9 @@ def kernels(geometry: Geometry = ACTIVE) -> list[Kernel]:
     aux = ca.vertcat(m.p_sum, m.h, m.tau_J[0], m.tau_J[1], o.y[2])
     phi0, tj, kf = ca.SX.sym("phi0", 2), ca.SX.sym("tj", 3), ca.SX.sym("kf", 2)
     rb = robust(m, qd, sd, tj, phi0, kf)
+    rs = robust_springs(m, phi0)
+    s0 = ca.SX.sym("s0", 8)
+    rn = robust_newton(m, qd, sd, tj, phi0, kf, s0)
     return [
         Kernel("outputs", fn("outputs", {"p": p, "x": x}, {"y": o.y, "b": o.b, "A": A, "margin": o.margin}),
                "y = (q, dq, ddq, d3q, sigma, dsigma), b, A of (d4q, ddsigma) = b + A tau; domain margins"),
@@ -158,12 +161,26 @@ def kernels(geometry: Geometry = ACTIVE) -> list[Kernel]:
                "evaluates the track kernel (one law in flash)", emit=False),
         Kernel("robust", fn("robust", {"p": p, "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0, "kf": kf},
                             {"phi": rb.phi, "dphi": rb.dphi, "ddphi": rb.ddphi, "comp": rb.comp, "J": rb.J, "dv": rb.dv,
-                             "A": A, "margin": o.margin, "margin0": rb.margin0, "tsp": rb.tsp,
+                             "A": A, "margin": o.margin, "tsp": rb.tsp,
                              "tref": rb.tref}),
                "robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 (springs "
                "scaled by kf) and its derivatives along the reference, spring compensation D dtheta + 2 kf T(phi), "
                "J at phi0; A, the paper law's decoupling matrix at the measured state, for the same singular test; "
-               "the model's 2 T(phi) and the torque target tau* + tj"),
+               "the model's 2 T(phi) and the torque target tau* + tj. Not emitted: vsa2_rt_robust composes it from "
+               "robust_springs, the spring kernel at phi0 where the expansion does not apply, and robust_newton",
+               emit=False),
+        Kernel("robust_springs", fn("robust_springs", {"p": p, "x": x, "phi0": phi0},
+                                    {"s0": rs.s0, "tsp": rs.tsp, "A": A, "margin": o.margin}),
+               "robust law, the springs (vsa2gen/robust.py): at the measured deflections the model's 2 T(phi) and "
+               "the paper law's decoupling matrix A (its singular test), domain margins; at phi0 the terms "
+               "(T, sigma, sigma', sigma'') per side expanded from there"),
+        Kernel("robust_newton", fn("robust_newton", {"p": p, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0, "kf": kf,
+                                                     "s0": s0},
+                                   {"phi": rn[0], "dphi": rn[1], "ddphi": rn[2], "J": rn[3], "dv": rn[4],
+                                    "tref": rn[5]}),
+               "robust law, the inverse map (vsa2gen/robust.py): Newton step phi* from phi0 with the spring terms "
+               "s0 there (scaled by kf), its derivatives along the reference, J at phi0, dv = J^-1 (1, 0) and the "
+               "torque target tau* + tj"),
         Kernel("law_aux", fn("law_aux", {"p": p, "x": x}, {"aux": aux}),
                "aux as for track at the measured state, for vsa2_robust_aux: apart from the robust kernel, whose "
                "runtime caller needs none of it per step (the observer has its own momentum kernel)"),

@@ -17,7 +17,7 @@ from typing import Iterable
 import casadi as ca
 import jinja2
 
-from . import __version__, linknames, runtime_spec
+from . import __version__, linknames, robust, runtime_spec
 from .derive import Kernel, kernels
 from .emit import MATH_FUNCTIONS, CodegenConfig, EmittedKernel, StructInput, emit_function
 from .geometry import ACTIVE, Geometry
@@ -119,6 +119,7 @@ def render(geometry: Geometry = ACTIVE, params: Params | None = None,
         "math_functions": used_math(rendered, TEMPLATE_MATH),
         "kernel_calls": sorted(set().union(*(k.emitted.math_calls for k in rendered))),
         "literal": config.literal,
+        "robust_expand_max": repr(robust.EXPAND_MAX),
         **domain_context(geometry),
         "presets": _presets(geometry, specs),
         "default_params": (params_source, _initializer(default, specs)) if geometry == ACTIVE else None,

@@ -42,7 +42,7 @@ class Robust:
 
     phi, dphi, ddphi: phi* and its first two time derivatives [rad, rad/s, rad/s^2];
     comp: D dtheta_i + 2 kf_i T(phi_i) at the measured deflections [torque]; J: the static map's
-    Jacobian at phi0, row-major (d tau_J/d phi_i, d sigma/d phi_i); dv = J^-1 (1, 0); margin0: domain margins of phi0;
+    Jacobian at phi0 (expand_spring), row-major (d tau_J/d phi_i, d sigma/d phi_i); dv = J^-1 (1, 0);
     tsp: 2 T(phi_i) of the model's spring (kf = 1) at the measured deflections [torque], the
     regressor of the runtime's spring estimate; tref: the joint-torque target tau* + tj[0] [torque].
     """
@@ -53,7 +53,6 @@ class Robust:
     comp: ca.SX
     J: ca.SX
     dv: ca.SX
-    margin0: ca.SX
     tsp: ca.SX
     tref: ca.SX
 
@@ -120,19 +119,78 @@ def inverse_map_sides(sides0: tuple[Spring, Spring], phi0: ca.SX, u: ca.SX, sd: 
     return phi, dphi, ddphi, J, Jinv[:, 0]
 
 
+# Largest |phi0_i - phi_i| [rad] (Newton start minus measured deflection) for which the robust law
+# takes side i's spring terms at phi0 from their expansion about the measured deflection
+# (expand_spring); beyond it (the motors far from their references: an impact, the reaction's
+# stiffness drop, a caller's arbitrary phi0) it evaluates the spring at phi0. At 0.01 rad the
+# expansion's error is at most 1e-3 N mm in T and 3e-4 of sigma (near the band's stiff end).
+EXPAND_MAX = 0.01
+
+
+def spring_values(s: Spring) -> ca.SX:
+    """(T, sigma, sigma', sigma'') of one side: what the Newton step needs of it."""
+    return ca.vertcat(s.T, s.sigma, s.dsigma, s.ddsigma)
+
+
+def expand_spring(s: Spring, d: ca.SX) -> ca.SX:
+    """spring_values at phi + d from those of s at phi by their Taylor expansions (T to third
+    order, sigma to second, sigma' to first, sigma'' held).
+
+    The robust law evaluates each spring at the measured deflection (the compensation, the spring
+    estimate's regressor and the paper law's singular test need it exactly there) and takes the
+    terms at the Newton start phi0 = the measured deflection + d from there when |d| <= EXPAND_MAX:
+    d is the motor's tracking error of the last commanded deflection, at most 2e-4 rad in the
+    recorded free motion and 0 at rest and at the start, where the expansion is exact (the error of
+    T is its fourth derivative times d^4 / 24: 5e-5 N mm at d = 5e-3 rad near the stiff end of the
+    band). That replaces a second evaluation of each spring (a sin/cos pair, an asin, a square root
+    and the four derivatives of beta) in every step of free motion."""
+    T = s.T + d * (s.sigma + d * (s.dsigma * 0.5 + d * (s.ddsigma * (1.0 / 6.0))))
+    sigma = s.sigma + d * (s.dsigma + d * (s.ddsigma * 0.5))
+    return ca.vertcat(T, sigma, s.dsigma + d * s.ddsigma, s.ddsigma)
+
+
+@dataclass(frozen=True)
+class RobustSprings:
+    """The robust law's spring evaluation, SX expressions of (p, x, phi0): s0 = spring_values of
+    each side at phi0 by expand_spring (side 1, then side 2; the model's spring constants, kf not
+    applied), tsp = 2 T(phi_i) of the model's springs at the measured deflections [torque]."""
+
+    s0: ca.SX
+    tsp: ca.SX
+
+
+def robust_springs(m: Model, phi0: ca.SX) -> RobustSprings:
+    """The springs at the measured deflections, and their terms at phi0 expanded from there."""
+    s0 = ca.vertcat(*(expand_spring(m.springs[i], phi0[i] - m.phi[i]) for i in range(2)))
+    return RobustSprings(s0, ca.vertcat(2 * m.springs[0].T, 2 * m.springs[1].T))
+
+
+def robust_newton(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX, kf: ca.SX, s0: ca.SX
+                  ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
+    """Steps 2-3 of the module docstring from the spring terms s0 at phi0 (RobustSprings.s0, or the
+    spring evaluated there): (phi*, dphi*, ddphi*, J row-major, dv, tref = tau* + tj[0])."""
+    zero = ca.SX(0)
+    sides0 = tuple(Spring(zero, *(kf[i] * s0[4 * i + j] for j in range(4)), zero) for i in range(2))
+    u = link_feedforward(m, qd) + tj
+    phi, dphi, ddphi, J, dv = inverse_map_sides(sides0, phi0, u, sd)
+    return phi, dphi, ddphi, ca.reshape(J.T, 4, 1), dv, u[0]
+
+
 def robust(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX, kf: ca.SX) -> Robust:
-    """Steps 1-3 of the module docstring and the spring compensation (see there).
+    """Steps 1-3 of the module docstring and the spring compensation (see there), as the C code
+    composes them: robust_springs, each side's terms at phi0 evaluated there instead when
+    |phi0_i - phi_i| > EXPAND_MAX, then robust_newton.
 
     tj = (tau_off, dtau_off, ddtau_off): a joint-torque offset added to the link feedforward and
     its derivatives (the runtime's bumpless start and link integrator). kf = (kf1, kf2): factors on
     each side's spring constant (the runtime's online estimate; 1 = the model's spring)."""
     gp = {s.name: m.param(s.name) for s in m.geometry.params}
-    ks, D = (m.param("k1"), m.param("k2")), m.param("D")
-    sides0 = tuple(spring(m.geometry, phi0[i], gp, ks[i] * kf[i]) for i in range(2))
-    u = link_feedforward(m, qd) + tj
-    phi, dphi, ddphi, J, dv = inverse_map_sides(sides0, phi0, u, sd)
-    x = m.x
-    tsp = ca.vertcat(2 * m.springs[0].T, 2 * m.springs[1].T)
-    comp = ca.vertcat(D * x[3] + kf[0] * tsp[0], D * x[4] + kf[1] * tsp[1])
-    margin0 = ca.vertcat(sides0[0].margin, sides0[1].margin)
-    return Robust(phi, dphi, ddphi, comp, ca.reshape(J.T, 4, 1), dv, margin0, tsp, u[0])
+    ks = (m.param("k1"), m.param("k2"))
+    rs = robust_springs(m, phi0)
+    s0 = ca.vertcat(*(ca.if_else(ca.fabs(phi0[i] - m.phi[i]) <= EXPAND_MAX, rs.s0[4 * i:4 * i + 4],
+                                 spring_values(spring(m.geometry, phi0[i], gp, ks[i])))
+                      for i in range(2)))
+    phi, dphi, ddphi, J, dv, tref = robust_newton(m, qd, sd, tj, phi0, kf, s0)
+    x, D = m.x, m.param("D")
+    comp = ca.vertcat(D * x[3] + kf[0] * rs.tsp[0], D * x[4] + kf[1] * rs.tsp[1])
+    return Robust(phi, dphi, ddphi, comp, J, dv, rs.tsp, tref)
