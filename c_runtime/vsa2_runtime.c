@@ -787,7 +787,7 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
         return rc;
     }
     if (rt->mode == VSA2_MODE_REACT) {
-        rc = vsa2_observer_step(&rt->obs, x, rt->tau, &r);
+        rc = vsa2_rt_observer_step(&rt->obs, x, rt->tau, &r);
         if (rc == VSA2_OK) {
             rt_residual(rt, r, k, x[2]);
             rc = rt_react(rt, x, k, tau, aux);
@@ -800,7 +800,7 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
          * so that the step that switches evaluates the robust law once, on the retract path: the
          * robust kernel costs some 1,900, and nothing of it carries over to the retract path (it
          * is nonlinear in the reference). Step 0 cannot switch (r = 0): it takes the path below. */
-        rc = vsa2_observer_step(&rt->obs, x, rt->tau, &r);
+        rc = vsa2_rt_observer_step(&rt->obs, x, rt->tau, &r);
         if (rc == VSA2_OK) {
             rt_residual(rt, r, k, x[2]);
             rc = rt->mode == VSA2_MODE_REACT ? rt_react(rt, x, k, tau, aux) : rt_robust(rt, x, t, tau, aux);

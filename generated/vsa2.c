@@ -1097,7 +1097,7 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 
 /* Kernel momentum: p_sum = B (dtheta1 + dtheta2) + M dq (14) and h = tau_D + mgd sin q.
  * 10 operations (mul 5, add 4, sin 1); 1 transcendental calls
  */
-static void vsa2_k_momentum(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real ph[VSA2_RESTRICT 2])
+static VSA2_INLINE_MATH void vsa2_k_momentum(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real ph[VSA2_RESTRICT 2])
 {
     const vsa2_real t7 = VSA2_SIN(x[2]);
     const vsa2_real t0 = x[3] + x[4];
@@ -1864,6 +1864,25 @@ int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_r
 void vsa2_rt_momentum(const vsa2_params *p, const vsa2_real x[6], vsa2_real ph[2])
 {
     vsa2_k_momentum(p, x, ph);
+}
+
+int vsa2_rt_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real tau[2], vsa2_real *r)
+{
+    vsa2_real ph[2], r_new;
+    vsa2_k_momentum(&o->p, x, ph);
+    {
+        const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) +
+                            VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
+        r_new = o->alpha * o->r + o->gain * u;
+    }
+    if (!isfinite(r_new)) { /* a finite r_new proves finite ph and tau (both enter it linearly) */
+        *r = VSA2_R(0.0);
+        return vsa2_all_finite(x, VSA2_NX) && vsa2_all_finite(tau, VSA2_NTAU) ? VSA2_E_RANGE : VSA2_E_NONFINITE;
+    }
+    o->p_prev = ph[0];
+    o->h_prev = ph[1];
+    *r = o->r = r_new;
+    return VSA2_OK;
 }
 
 int vsa2_rt_observer_anchor(vsa2_observer *o, const vsa2_real ph[2])

@@ -369,6 +369,7 @@ static inline void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
  * checks and, on failure, the classification and zeroed outputs of the public functions. */
 #define vsa2_rt_track           VSA2_LINK_NAME(rt_track)
 #define vsa2_rt_switch          VSA2_LINK_NAME(rt_switch)
+#define vsa2_rt_observer_step   VSA2_LINK_NAME(rt_observer_step)
 #define vsa2_rt_observer_anchor VSA2_LINK_NAME(rt_observer_anchor)
 #define vsa2_rt_momentum        VSA2_LINK_NAME(rt_momentum)
 #define vsa2_rt_reference       VSA2_LINK_NAME(rt_reference)
@@ -393,6 +394,10 @@ int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_r
                    const vsa2_real sd_track[3], const vsa2_real kr[3], vsa2_real kR, const vsa2_real x[6],
                    const vsa2_real aux[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2]);
 
+/* vsa2_observer_step on the runtime's initialised observer: no pointer or ready checks, x checked
+ * through the residual (a non-finite r: VSA2_E_NONFINITE if x or tau is not finite, else
+ * VSA2_E_RANGE; the deflections do not enter r, the laws test them). */
+int vsa2_rt_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real tau[2], vsa2_real *r);
 /* Restarts an initialised observer at ph = (p_sum, h) of the current measurement: r = 0 (what
  * vsa2_observer_init does, without recomputing its gains). */
 int vsa2_rt_observer_anchor(vsa2_observer *o, const vsa2_real ph[2]);
