@@ -59,6 +59,8 @@ typedef struct {
 
 /* Indices into vsa2_runtime.guard. */
 enum { RT_G_BW2, RT_G_2BW, RT_G_D_2BW, RT_G_HALF, RT_G_INV_M };
+/* Index of the spring estimate's constants in rt->kf_c (init). */
+enum { RT_KF_HB, RT_KF_B, RT_KF_BDT, RT_KF_HD, RT_KF_EPS };
 
 /* Element by element (the generated list): a struct assignment may become a memcpy call. */
 static void rt_copy_config(vsa2_runtime_config *d, const vsa2_runtime_config *s)
@@ -100,7 +102,7 @@ static void rt_zero(vsa2_runtime *rt_)
     rt->start_off[0] = rt->start_off[1] = rt->start_off[2] = VSA2_R(0.0);
     rt->tau_link = rt->kf[0] = rt->kf[1] = rt->tsp[0] = rt->tsp[1] = rt->kf_a = rt->kf_g = VSA2_R(0.0);
     for (i = 0; i < 6; ++i) {
-        rt->kf_state[i] = VSA2_R(0.0);
+        rt->kf_state[i] = rt->kf_c[i] = VSA2_R(0.0);
     }
     rt->steps = rt->k_detect = 0u;
     rt->safe_left = 0u;
@@ -445,6 +447,13 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
     if (c.law == VSA2_LAW_ROBUST && c.t_spring > VSA2_R(0.0)) {
         rt->kf_a = RT_EXP(-c.dt / c.t_spring);
         rt->kf_g = c.dt / c.t_spring;
+        rt->kf_c[RT_KF_B] = VSA2_R(1.0) - rt->kf_a;
+        rt->kf_c[RT_KF_HB] = VSA2_R(0.5) * rt->kf_c[RT_KF_B];
+        rt->kf_c[RT_KF_BDT] = c.params.B / c.dt;
+        rt->kf_c[RT_KF_HD] = VSA2_R(0.5) * c.params.D;
+        /* Regularisation: below about 2 % of the spring constant (in torque) the ratio is mostly noise. */
+        rt->kf_c[RT_KF_EPS] = VSA2_R(4e-4) * c.params.k1 * c.params.k1;
+        rt->kf_c[RT_KF_EPS + 1] = VSA2_R(4e-4) * c.params.k2 * c.params.k2;
     }
     rt->ready = RT_READY;
     return VSA2_OK;
@@ -604,23 +613,15 @@ static int rt_reference(vsa2_runtime *rt, uint64_t k, vsa2_real t)
  * not on the reference, model errors): the differences are handed to the law as offsets that fade
  * out along the smoothstep over t_start, so the motors do not jump (a jump would also show in the
  * residual as (B_model - B) (ddtheta1 + ddtheta2), i.e. as a false collision). */
-static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
+static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6])
 {
     const vsa2_params *p = &rt->cfg.params;
-    vsa2_real s1[VSA2_NSPRING], s2[VSA2_NSPRING];
-    int rc = vsa2_spring(p, 1, x[0] - x[2], s1);
-    if (rc == VSA2_OK) {
-        rc = vsa2_spring(p, 2, x[1] - x[2], s2);
-    }
-    if (rc == VSA2_OK) { /* the profile's checked entry point, as before commands existed */
-        rc = rt->cfg.reference == VSA2_REF_COMMAND ? rt_reference(rt, 0u, t)
-                                                   : vsa2_reference(&rt->cfg.ref, t, rt->qd, rt->sd);
-    }
-    if (rc == VSA2_OK) {
+    vsa2_real y[2]; /* (tau_J, sigma) of the model at the measured deflections */
+    const int rc = vsa2_rt_static_map(p, x, y);
+    if (rc == VSA2_OK) { /* rt->qd, rt->sd: this step's reference */
         rt->start_off[0] = x[2] - rt->qd[0];
-        rt->start_off[1] = VSA2_R(2.0) * (s1[1] + s2[1]) -
-                           (p->M * rt->qd[2] + p->Dq * rt->qd[1] + p->mgd * RT_SIN(x[2]));
-        rt->start_off[2] = VSA2_R(2.0) * (s1[2] + s2[2]) - rt->sd[0];
+        rt->start_off[1] = y[0] - (p->M * rt->qd[2] + p->Dq * rt->qd[1] + p->mgd * RT_SIN(x[2]));
+        rt->start_off[2] = y[1] - rt->sd[0];
         /* With the link integrator, the torque mismatch is its initial value instead of a fading
          * offset: what it holds of a model error stays, what the reference moves away fades through
          * the link error (bumpless both ways). */
@@ -637,19 +638,17 @@ static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
  * and the joint-torque offset's path tj. Out of line: its two offset paths stay off the frame of
  * rt_robust, which lies under the robust kernel's on the deepest stack path. */
 static RT_NOINLINE void rt_start_fade(const vsa2_runtime *rt, vsa2_real t, vsa2_real qd[VSA2_NQD],
-                                      vsa2_real sd[VSA2_NSD], vsa2_real tj[5])
+                                      vsa2_real sd[VSA2_NSD], vsa2_real tj[VSA2_NTJ])
 {
-    const vsa2_real T = rt->cfg.t_start;
-    vsa2_real qo[VSA2_NQD], so[5];
+    vsa2_real f[5]; /* 1 - S along the fade and its derivatives: each offset is off * f */
     int i;
-    rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), T, qo);
-    rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), T, tj);
-    rt_smoothstep(rt->start_off[2], -rt->start_off[2], t, VSA2_R(0.0), T, so);
+    rt_smoothstep(VSA2_R(1.0), VSA2_R(-1.0), t, VSA2_R(0.0), rt->cfg.t_start, f);
     for (i = 0; i < VSA2_NQD; ++i) {
-        qd[i] = rt->qd[i] + qo[i];
+        qd[i] = rt->qd[i] + rt->start_off[0] * f[i];
     }
     for (i = 0; i < VSA2_NSD; ++i) {
-        sd[i] = rt->sd[i] + so[i];
+        sd[i] = rt->sd[i] + rt->start_off[2] * f[i];
+        tj[i] = rt->start_off[1] * f[i];
     }
 }
 
@@ -664,24 +663,23 @@ static RT_NOINLINE void rt_start_fade(const vsa2_runtime *rt, vsa2_real t, vsa2_
  * real one. */
 static void rt_spring_update(vsa2_runtime *rt, const vsa2_real x[6], const vsa2_real tsp[2])
 {
-    const vsa2_runtime_config *c = &rt->cfg;
-    const vsa2_real a = rt->kf_a, b = VSA2_R(1.0) - rt->kf_a;
-    vsa2_real *st = rt->kf_state;
+    const vsa2_real *k = rt->kf_c; /* the constants of init */
+    const vsa2_real a = rt->kf_a, hi = VSA2_R(1.0) + rt->cfg.spring_range, lo = VSA2_R(1.0) - rt->cfg.spring_range;
+    vsa2_real *st = rt->kf_state, dlink = VSA2_R(0.0);
     int i;
     for (i = 0; i < 2; ++i) {
-        /* Regularisation: below about 2 % of the spring constant (in torque) the ratio is mostly noise. */
-        const vsa2_real k = i == 0 ? c->params.k1 : c->params.k2, eps = VSA2_R(4e-4) * k * k;
-        const vsa2_real w = x[3 + i], w0 = st[4 + i];
-        const vsa2_real meas = rt->tau[i] - c->params.D * VSA2_R(0.5) * (w + w0) - c->params.B * (w - w0) / c->dt;
-        vsa2_real yf, xf, kf;
-        st[i] = yf = a * st[i] + b * meas;
-        st[2 + i] = xf = a * st[2 + i] + b * VSA2_R(0.5) * (tsp[i] + rt->tsp[i]);
-        kf = rt->kf[i] + rt->kf_g * xf * (yf - rt->kf[i] * xf) / (xf * xf + eps);
-        kf = kf > VSA2_R(1.0) + c->spring_range ? VSA2_R(1.0) + c->spring_range : kf;
-        kf = kf < VSA2_R(1.0) - c->spring_range ? VSA2_R(1.0) - c->spring_range : kf;
-        rt->tau_link += (kf - rt->kf[i]) * tsp[i];
+        const vsa2_real w = x[3 + i], w0 = st[4 + i], kf0 = rt->kf[i];
+        const vsa2_real meas = rt->tau[i] - k[RT_KF_HD] * (w + w0) - k[RT_KF_BDT] * (w - w0);
+        const vsa2_real yf = a * st[i] + k[RT_KF_B] * meas;
+        const vsa2_real xf = a * st[2 + i] + k[RT_KF_HB] * (tsp[i] + rt->tsp[i]);
+        vsa2_real kf = kf0 + rt->kf_g * xf * (yf - kf0 * xf) / (xf * xf + k[RT_KF_EPS + i]);
+        kf = kf > hi ? hi : (kf < lo ? lo : kf);
+        st[i] = yf;
+        st[2 + i] = xf;
+        dlink += (kf - kf0) * tsp[i];
         rt->kf[i] = kf;
     }
+    rt->tau_link += dlink;
 }
 
 /* The robust law at rt->qd, rt->sd (plus the fading start offsets and the link integrator's offset),
@@ -691,7 +689,7 @@ static void rt_spring_update(vsa2_runtime *rt, const vsa2_real x[6], const vsa2_
 static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    vsa2_real phi[VSA2_NPHI], tj[5], qs[VSA2_NQD], ss[VSA2_NSD], tsp[2];
+    vsa2_real phi[VSA2_NPHI], tj[VSA2_NTJ], qs[VSA2_NQD], ss[VSA2_NSD], tsp[2];
     const vsa2_real *qd = rt->qd, *sd = rt->sd;
     int limited, rc;
     /* Once faded (t >= t_start) the offsets are a + d = 0 exactly: the law takes the reference
@@ -779,12 +777,6 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
     if (k == 0u) {
         rt->phi_star[0] = x[0] - x[2];
         rt->phi_star[1] = x[1] - x[2];
-        if (RT_IS_ROBUST(c)) {
-            rc = rt_robust_start(rt, x, t);
-        }
-    }
-    if (rc != VSA2_OK) {
-        return rc;
     }
     if (rt->mode == VSA2_MODE_REACT) {
         rc = vsa2_rt_observer_step(&rt->obs, x, rt->tau, &r);
@@ -795,6 +787,9 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
         return rc;
     }
     rc = rt_reference(rt, k, t);
+    if (rc == VSA2_OK && RT_IS_ROBUST(c) && k == 0u) {
+        rc = rt_robust_start(rt, x); /* on this step's reference */
+    }
     if (rc == VSA2_OK && RT_IS_ROBUST(c) && k != 0u) {
         /* Robust law: the observer first, with its own momentum kernel (about 120 M4F instructions),
          * so that the step that switches evaluates the robust law once, on the retract path: the

@@ -6,6 +6,7 @@
  *   track      217 operations, 10 transcendental calls
  *   robust_springs 160 operations, 8 transcendental calls
  *   robust_newton 84 operations, 2 transcendental calls
+ *   static_map 58 operations, 8 transcendental calls
  *   law_aux    47 operations, 9 transcendental calls
  *   spring     57 operations, 4 transcendental calls
  *   momentum   10 operations, 1 transcendental calls
@@ -959,6 +960,80 @@ static VSA2_INLINE_MATH void vsa2_k_robust_newton(const vsa2_params *p, const vs
     tref[0] = t18;
 }
 
+/* Kernel static_map: the static map y = (tau_J, sigma) = (2 (T1 + T2), 2 (sigma1 + sigma2)) at the measured deflections and their domain margins (the robust law's bumpless start).
+ * 58 operations (mul 27, sub 9, div 8, add 6, asin 2, cos 2, sin 2, sqrt 2); 8 transcendental
+ * calls
+ */
+static void vsa2_k_static_map(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real y[VSA2_RESTRICT 2], vsa2_real margin[VSA2_RESTRICT 2])
+{
+    const vsa2_real t0 = x[0] - x[2];
+    const vsa2_real t1 = t0 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t2 = VSA2_SINCOS(t1);
+    const vsa2_real t2 = sc_t2.s;
+    const vsa2_real t6 = sc_t2.c;
+    const vsa2_real t3 = p->r_over_l * t2;
+    const vsa2_real t4 = VSA2_ASIN(t3);
+    const vsa2_real t16 = x[1] - x[2];
+    const vsa2_real t17 = t16 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t18 = VSA2_SINCOS(t17);
+    const vsa2_real t18 = sc_t18.s;
+    const vsa2_real t22 = sc_t18.c;
+    const vsa2_real t19 = p->r_over_l * t18;
+    const vsa2_real t20 = VSA2_ASIN(t19);
+    const vsa2_real t5 = t4 - t1;
+    const vsa2_real t7 = p->r_over_l * t6;
+    const vsa2_real t8 = t3 * t3;
+    const vsa2_real t9 = VSA2_R(1.0) - t8;
+    const vsa2_real t10 = VSA2_SQRT(t9);
+    const vsa2_real r0 = VSA2_R(1.0) / t10;
+    const vsa2_real t11 = t7 * r0;
+    const vsa2_real t12 = t11 - VSA2_R(1.0);
+    const vsa2_real t13 = t12 / VSA2_R(2.0);
+    const vsa2_real t14 = t5 * t13;
+    const vsa2_real t15 = p->k1 * t14;
+    const vsa2_real t21 = t20 - t17;
+    const vsa2_real t23 = p->r_over_l * t22;
+    const vsa2_real t24 = t19 * t19;
+    const vsa2_real t25 = VSA2_R(1.0) - t24;
+    const vsa2_real t26 = VSA2_SQRT(t25);
+    const vsa2_real r1 = VSA2_R(1.0) / t26;
+    const vsa2_real t27 = t23 * r1;
+    const vsa2_real t28 = t27 - VSA2_R(1.0);
+    const vsa2_real t29 = t28 / VSA2_R(2.0);
+    const vsa2_real t30 = t21 * t29;
+    const vsa2_real t31 = p->k2 * t30;
+    const vsa2_real t32 = t15 + t31;
+    const vsa2_real t33 = t32 + t32;
+    y[0] = t33;
+    const vsa2_real t34 = t13 * t13;
+    const vsa2_real t35 = p->r_over_l * p->r_over_l;
+    const vsa2_real t36 = t35 - VSA2_R(1.0);
+    const vsa2_real t37 = t36 * t3;
+    const vsa2_real t38 = r0;
+    const vsa2_real t39 = t38 * t38;
+    const vsa2_real t40 = t39 * r0;
+    const vsa2_real t41 = t37 * t40;
+    const vsa2_real t42 = t41 / VSA2_R(4.0);
+    const vsa2_real t43 = t5 * t42;
+    const vsa2_real t44 = t34 + t43;
+    const vsa2_real t45 = p->k1 * t44;
+    const vsa2_real t46 = t29 * t29;
+    const vsa2_real t47 = t36 * t19;
+    const vsa2_real t48 = r1;
+    const vsa2_real t49 = t48 * t48;
+    const vsa2_real t50 = t49 * r1;
+    const vsa2_real t51 = t47 * t50;
+    const vsa2_real t52 = t51 / VSA2_R(4.0);
+    const vsa2_real t53 = t21 * t52;
+    const vsa2_real t54 = t46 + t53;
+    const vsa2_real t55 = p->k2 * t54;
+    const vsa2_real t56 = t45 + t55;
+    const vsa2_real t57 = t56 + t56;
+    y[1] = t57;
+    margin[0] = t9;
+    margin[1] = t25;
+}
+
 /* Kernel law_aux: aux as for track at the measured state, for vsa2_robust_aux: apart from the robust kernel, whose runtime caller needs none of it per step (the observer has its own momentum kernel).
  * 47 operations (mul 15, sub 10, div 7, add 6, sin 3, asin 2, cos 2, sqrt 2); 9 transcendental
  * calls
@@ -1864,6 +1939,20 @@ int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_r
 void vsa2_rt_momentum(const vsa2_params *p, const vsa2_real x[6], vsa2_real ph[2])
 {
     vsa2_k_momentum(p, x, ph);
+}
+
+int vsa2_rt_static_map(const vsa2_params *p, const vsa2_real x[6], vsa2_real y[2])
+{
+    vsa2_real margin[2];
+    int rc = VSA2_E_RANGE;
+    if (vsa2_deflections_ok(x)) {
+        vsa2_k_static_map(p, x, y, margin);
+        rc = margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0) && vsa2_all_finite(y, 2) ? VSA2_OK : VSA2_E_RANGE;
+    }
+    if (rc != VSA2_OK) {
+        vsa2_zero(y, 2);
+    }
+    return rc;
 }
 
 int vsa2_rt_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real tau[2], vsa2_real *r)

@@ -369,6 +369,7 @@ static inline void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
  * checks and, on failure, the classification and zeroed outputs of the public functions. */
 #define vsa2_rt_track           VSA2_LINK_NAME(rt_track)
 #define vsa2_rt_switch          VSA2_LINK_NAME(rt_switch)
+#define vsa2_rt_static_map      VSA2_LINK_NAME(rt_static_map)
 #define vsa2_rt_observer_step   VSA2_LINK_NAME(rt_observer_step)
 #define vsa2_rt_observer_anchor VSA2_LINK_NAME(rt_observer_anchor)
 #define vsa2_rt_momentum        VSA2_LINK_NAME(rt_momentum)
@@ -394,6 +395,9 @@ int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_r
                    const vsa2_real sd_track[3], const vsa2_real kr[3], vsa2_real kR, const vsa2_real x[6],
                    const vsa2_real aux[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2]);
 
+/* y = (tau_J, sigma) = (2 (T(phi1) + T(phi2)), 2 (sigma(phi1) + sigma(phi2))) at the measured
+ * deflections of x (the robust law's bumpless start); VSA2_E_RANGE and zeros outside the domain. */
+int vsa2_rt_static_map(const vsa2_params *p, const vsa2_real x[6], vsa2_real y[2]);
 /* vsa2_observer_step on the runtime's initialised observer: no pointer or ready checks, x checked
  * through the residual (a non-finite r: VSA2_E_NONFINITE if x or tau is not finite, else
  * VSA2_E_RANGE; the deflections do not enter r, the laws test them). */

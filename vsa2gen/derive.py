@@ -16,7 +16,7 @@ import casadi as ca
 
 from .geometry import ACTIVE, Geometry
 from .model import Model, build, lie, spring
-from .robust import robust, robust_newton, robust_springs
+from .robust import robust, robust_newton, robust_springs, static_map
 
 # CSE merges repeated sin/cos/asin/sqrt nodes produced by differentiation.
 _FN_OPTS = {"cse": True}
@@ -181,6 +181,9 @@ def kernels(geometry: Geometry = ACTIVE) -> list[Kernel]:
                "robust law, the inverse map (vsa2gen/robust.py): Newton step phi* from phi0 with the spring terms "
                "s0 there (scaled by kf), its derivatives along the reference, J at phi0, dv = J^-1 (1, 0) and the "
                "torque target tau* + tj"),
+        Kernel("static_map", fn("static_map", {"p": p, "x": x}, {"y": static_map(m.springs), "margin": o.margin}),
+               "the static map y = (tau_J, sigma) = (2 (T1 + T2), 2 (sigma1 + sigma2)) at the measured deflections "
+               "and their domain margins (the robust law's bumpless start)"),
         Kernel("law_aux", fn("law_aux", {"p": p, "x": x}, {"aux": aux}),
                "aux as for track at the measured state, for vsa2_robust_aux: apart from the robust kernel, whose "
                "runtime caller needs none of it per step (the observer has its own momentum kernel)"),
