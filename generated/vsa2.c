@@ -667,11 +667,11 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     aux[5] = t116;
 }
 
-/* Kernel robust_springs: robust law, the springs (vsa2gen/robust.py): at the measured deflections the model's 2 T(phi) and the paper law's decoupling matrix A (its singular test), domain margins; at phi0 the terms (T, sigma, sigma', sigma'') per side expanded from there.
+/* Kernel robust_springs: robust law, the springs (vsa2gen/robust.py): at the measured deflections the model's 2 T(phi) and the paper law's decoupling matrix A (its singular test), domain margins; at phi0 the terms (T, sigma, sigma', sigma'') per side expanded from there, and d = phi0 - phi, the expansion's step.
  * 160 operations (mul 95, add 30, div 14, sub 13, asin 2, cos 2, sin 2, sqrt 2); 8
  * transcendental calls
  */
-static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real phi0[VSA2_RESTRICT 2], vsa2_real s0[VSA2_RESTRICT 8], vsa2_real tsp[VSA2_RESTRICT 2], vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2])
+static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real phi0[VSA2_RESTRICT 2], vsa2_real s0[VSA2_RESTRICT 8], vsa2_real d[VSA2_RESTRICT 2], vsa2_real tsp[VSA2_RESTRICT 2], vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2])
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
@@ -831,6 +831,8 @@ static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const v
     const vsa2_real t145 = t112 + t144;
     s0[6] = t145;
     s0[7] = t131;
+    d[0] = t16;
+    d[1] = t90;
     const vsa2_real t146 = t15 + t15;
     tsp[0] = t146;
     const vsa2_real t147 = t89 + t89;
@@ -1568,40 +1570,59 @@ static void vsa2_band_range(vsa2_real ph, vsa2_real d, vsa2_real a, vsa2_real b,
     }
 }
 
+/* Keeps a rare path's frame off its caller's (the robust law's lies on the deepest stack path). */
+#if defined(__GNUC__)
+#define VSA2_NOINLINE __attribute__((noinline))
+#else
+#define VSA2_NOINLINE
+#endif
+
+/* The spring terms s0 of side i at phi0 evaluated there instead of expanded (robust.EXPAND_MAX);
+ * margin[i] = 0 when phi0 lies outside the springs' domain. Out of line: rare (the motors far from
+ * their references), and its frame stays off the law's. */
+static VSA2_NOINLINE void vsa2_robust_at_phi0(const vsa2_params *p, int i, const vsa2_real phi0[2],
+                                              vsa2_real s0[8], vsa2_real margin[2])
+{
+    const vsa2_real k[1] = {i == 0 ? p->k1 : p->k2};
+    vsa2_real s[VSA2_NSPRING], m0 = VSA2_R(0.0);
+    int j;
+    if (VSA2_FABS(phi0[i]) < VSA2_R(3.141592653589793)) {
+        vsa2_k_spring(p, k, &phi0[i], s, &m0);
+        for (j = 0; j < 4; ++j) {
+            s0[4 * i + j] = s[1 + j];
+        }
+    }
+    if (!(m0 > VSA2_R(0.0))) {
+        margin[i] = VSA2_R(0.0);
+    }
+}
+
 int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real kf[2],
                    vsa2_real tau_cmax, const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3],
                    const vsa2_real tj[3], const vsa2_real phi0[2], vsa2_real tau_out[2], vsa2_real phi_out[2],
                    vsa2_real tsp_out[2], int *limited)
 {
-    vsa2_real s0[8], ph[2], dph[2], ddph[2], J[4], dv[2], A[VSA2_NA], margin[2], tsp[2], tref;
+    vsa2_real s0[8], d[2], ph[2], dph[2], ddph[2], J[4], dv[2], A[VSA2_NA], margin[2], tsp[2], tref;
     vsa2_real tau[VSA2_NTAU], phi[VSA2_NPHI];
-    int lim_on = 0, i;
+    int lim_on = 0;
     int rc = vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         /* The springs at the measured deflections; their terms at phi0 expanded from there
          * (vsa2gen/robust.py, expand_spring), or, where phi0 lies farther than
          * 0.01 rad from them (the motors far from their references), the spring
          * evaluated at phi0. */
-        vsa2_k_robust_springs(p, x, phi0, s0, tsp, A, margin);
-        for (i = 0; i < VSA2_NPHI; ++i) {
-            if (!(VSA2_FABS(phi0[i] - (x[i] - x[2])) <= VSA2_R(0.01))) {
-                const vsa2_real k[1] = {i == 0 ? p->k1 : p->k2};
-                vsa2_real s[VSA2_NSPRING], m0 = VSA2_R(0.0);
-                int j;
-                if (VSA2_FABS(phi0[i]) < VSA2_R(3.141592653589793)) {
-                    vsa2_k_spring(p, k, &phi0[i], s, &m0);
-                    for (j = 0; j < 4; ++j) {
-                        s0[4 * i + j] = s[1 + j];
-                    }
-                }
-                if (!(m0 > VSA2_R(0.0))) { /* phi0 outside the springs' domain */
-                    margin[i] = VSA2_R(0.0);
-                }
-            }
+        vsa2_k_robust_springs(p, x, phi0, s0, d, tsp, A, margin);
+        if (!(VSA2_FABS(d[0]) <= VSA2_R(0.01))) {
+            vsa2_robust_at_phi0(p, 0, phi0, s0, margin);
+        }
+        if (!(VSA2_FABS(d[1]) <= VSA2_R(0.01))) {
+            vsa2_robust_at_phi0(p, 1, phi0, s0, margin);
         }
         if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0))) {
             rc = VSA2_E_RANGE;
-        } else if (!(vsa2_all_finite(A, VSA2_NA) && vsa2_all_finite(tsp, 2))) {
+        } else if (!(A[0] * VSA2_R(0.0) + A[1] * VSA2_R(0.0) + A[2] * VSA2_R(0.0) + A[3] * VSA2_R(0.0) +
+                         tsp[0] * VSA2_R(0.0) + tsp[1] * VSA2_R(0.0) ==
+                     VSA2_R(0.0))) { /* all finite (written out: no loop) */
             rc = VSA2_E_RANGE;
         } else if (!vsa2_regular2(A)) {
             /* The measured state: the paper law's test on its A (vsa2_solve2), so that both laws
@@ -1611,7 +1632,7 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
     }
     if (rc == VSA2_OK) {
         vsa2_k_robust_newton(p, qd, sd, tj, phi0, kf, s0, ph, dph, ddph, J, dv, &tref);
-        if (!vsa2_all_finite(J, 4)) {
+        if (!(J[0] * VSA2_R(0.0) + J[1] * VSA2_R(0.0) + J[2] * VSA2_R(0.0) + J[3] * VSA2_R(0.0) == VSA2_R(0.0))) {
             /* ph, dph, ddph, the compensation and tref reach tau, checked at the end; dv = J^-1 (1, 0)
              * is finite where J passes the singular test below. */
             rc = VSA2_E_RANGE;
@@ -1648,14 +1669,15 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
         const vsa2_real v = lim_on ? x[5] : qd[1], a = lim_on ? VSA2_R(0.0) : qd[2];
         phi[0] = ph[0] + c * dv0;
         phi[1] = ph[1] + c * dv1;
-        for (i = 0; i < VSA2_NTAU; ++i) {
-            const vsa2_real th_ref = q + phi[i], dth_ref = v + dph[i];
-            const vsa2_real comp = p->D * x[3 + i] + kf[i] * tsp[i];
-            tau[i] = comp + p->B * (a + ddph[i] + km[1] * (dth_ref - x[3 + i]) + km[0] * (th_ref - x[i]));
-        }
+        /* Written out per motor (the loop was not unrolled): the compensation D dtheta_i + 2 kf_i T(phi_i)
+         * and the PD on theta_i* = q + phi_i, dtheta_i* = v + dphi_i*. */
+        tau[0] = (p->D * x[3] + kf[0] * tsp[0]) +
+                 p->B * (a + ddph[0] + km[1] * ((v + dph[0]) - x[3]) + km[0] * ((q + phi[0]) - x[0]));
+        tau[1] = (p->D * x[4] + kf[1] * tsp[1]) +
+                 p->B * (a + ddph[1] + km[1] * ((v + dph[1]) - x[4]) + km[0] * ((q + phi[1]) - x[1]));
         phi[0] = vsa2_clamp(phi[0], lim[0], lim[1]);
         phi[1] = vsa2_clamp(phi[1], -lim[1], -lim[0]);
-        if (!vsa2_all_finite(tau, VSA2_NTAU)) {
+        if (!(tau[0] * VSA2_R(0.0) + tau[1] * VSA2_R(0.0) == VSA2_R(0.0))) {
             rc = VSA2_E_RANGE;
         }
     }

@@ -153,16 +153,19 @@ def expand_spring(s: Spring, d: ca.SX) -> ca.SX:
 class RobustSprings:
     """The robust law's spring evaluation, SX expressions of (p, x, phi0): s0 = spring_values of
     each side at phi0 by expand_spring (side 1, then side 2; the model's spring constants, kf not
-    applied), tsp = 2 T(phi_i) of the model's springs at the measured deflections [torque]."""
+    applied), d = phi0 - the measured deflections (the expansion's step) [rad], tsp = 2 T(phi_i)
+    of the model's springs at the measured deflections [torque]."""
 
     s0: ca.SX
+    d: ca.SX
     tsp: ca.SX
 
 
 def robust_springs(m: Model, phi0: ca.SX) -> RobustSprings:
     """The springs at the measured deflections, and their terms at phi0 expanded from there."""
-    s0 = ca.vertcat(*(expand_spring(m.springs[i], phi0[i] - m.phi[i]) for i in range(2)))
-    return RobustSprings(s0, ca.vertcat(2 * m.springs[0].T, 2 * m.springs[1].T))
+    d = ca.vertcat(*(phi0[i] - m.phi[i] for i in range(2)))
+    s0 = ca.vertcat(*(expand_spring(m.springs[i], d[i]) for i in range(2)))
+    return RobustSprings(s0, d, ca.vertcat(2 * m.springs[0].T, 2 * m.springs[1].T))
 
 
 def robust_newton(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX, kf: ca.SX, s0: ca.SX
@@ -187,7 +190,7 @@ def robust(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX, kf: ca.SX) ->
     gp = {s.name: m.param(s.name) for s in m.geometry.params}
     ks = (m.param("k1"), m.param("k2"))
     rs = robust_springs(m, phi0)
-    s0 = ca.vertcat(*(ca.if_else(ca.fabs(phi0[i] - m.phi[i]) <= EXPAND_MAX, rs.s0[4 * i:4 * i + 4],
+    s0 = ca.vertcat(*(ca.if_else(ca.fabs(rs.d[i]) <= EXPAND_MAX, rs.s0[4 * i:4 * i + 4],
                                  spring_values(spring(m.geometry, phi0[i], gp, ks[i])))
                       for i in range(2)))
     phi, dphi, ddphi, J, dv, tref = robust_newton(m, qd, sd, tj, phi0, kf, s0)
