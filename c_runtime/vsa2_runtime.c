@@ -661,25 +661,28 @@ static RT_NOINLINE void rt_start_fade(const vsa2_runtime *rt, vsa2_real t, vsa2_
  * torque at these deflections by dkf_i 2 T(phi_i): the link integrator's offset takes it, so the
  * commanded deflections, and the joint torque, do not jump while the stiffness moves to the
  * real one. */
-static void rt_spring_update(vsa2_runtime *rt, const vsa2_real x[6], const vsa2_real tsp[2])
+static inline vsa2_real rt_spring_side(vsa2_runtime *rt, int i, const vsa2_real x[6], const vsa2_real tsp[2])
 {
     const vsa2_real *k = rt->kf_c; /* the constants of init */
-    const vsa2_real a = rt->kf_a, hi = VSA2_R(1.0) + rt->cfg.spring_range, lo = VSA2_R(1.0) - rt->cfg.spring_range;
-    vsa2_real *st = rt->kf_state, dlink = VSA2_R(0.0);
-    int i;
-    for (i = 0; i < 2; ++i) {
-        const vsa2_real w = x[3 + i], w0 = st[4 + i], kf0 = rt->kf[i];
-        const vsa2_real meas = rt->tau[i] - k[RT_KF_HD] * (w + w0) - k[RT_KF_BDT] * (w - w0);
-        const vsa2_real yf = a * st[i] + k[RT_KF_B] * meas;
-        const vsa2_real xf = a * st[2 + i] + k[RT_KF_HB] * (tsp[i] + rt->tsp[i]);
-        vsa2_real kf = kf0 + rt->kf_g * xf * (yf - kf0 * xf) / (xf * xf + k[RT_KF_EPS + i]);
-        kf = kf > hi ? hi : (kf < lo ? lo : kf);
-        st[i] = yf;
-        st[2 + i] = xf;
-        dlink += (kf - kf0) * tsp[i];
-        rt->kf[i] = kf;
-    }
-    rt->tau_link += dlink;
+    const vsa2_real a = rt->kf_a, range = rt->cfg.spring_range;
+    vsa2_real *st = rt->kf_state;
+    const vsa2_real w = x[3 + i], w0 = st[4 + i], kf0 = rt->kf[i];
+    const vsa2_real meas = rt->tau[i] - k[RT_KF_HD] * (w + w0) - k[RT_KF_BDT] * (w - w0);
+    const vsa2_real yf = a * st[i] + k[RT_KF_B] * meas;
+    const vsa2_real xf = a * st[2 + i] + k[RT_KF_HB] * (tsp[i] + rt->tsp[i]);
+    vsa2_real kf = kf0 + rt->kf_g * xf * (yf - kf0 * xf) / (xf * xf + k[RT_KF_EPS + i]);
+    kf = kf > VSA2_R(1.0) + range ? VSA2_R(1.0) + range : (kf < VSA2_R(1.0) - range ? VSA2_R(1.0) - range : kf);
+    st[i] = yf;
+    st[2 + i] = xf;
+    rt->kf[i] = kf;
+    return (kf - kf0) * tsp[i]; /* the change of the model's joint torque */
+}
+
+static void rt_spring_update(vsa2_runtime *rt, const vsa2_real x[6], const vsa2_real tsp[2])
+{
+    /* Side by side, each with its constant offsets (as a loop it was not unrolled). */
+    const vsa2_real d0 = rt_spring_side(rt, 0, x, tsp);
+    rt->tau_link += d0 + rt_spring_side(rt, 1, x, tsp);
 }
 
 /* The robust law at rt->qd, rt->sd (plus the fading start offsets and the link integrator's offset),
