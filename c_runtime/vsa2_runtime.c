@@ -641,15 +641,20 @@ static RT_NOINLINE void rt_start_fade(const vsa2_runtime *rt, vsa2_real t, vsa2_
                                       vsa2_real sd[VSA2_NSD], vsa2_real tj[VSA2_NTJ])
 {
     vsa2_real f[5]; /* 1 - S along the fade and its derivatives: each offset is off * f */
-    int i;
+    const vsa2_real oq = rt->start_off[0], ot = rt->start_off[1], os = rt->start_off[2];
     rt_smoothstep(VSA2_R(1.0), VSA2_R(-1.0), t, VSA2_R(0.0), rt->cfg.t_start, f);
-    for (i = 0; i < VSA2_NQD; ++i) {
-        qd[i] = rt->qd[i] + rt->start_off[0] * f[i];
-    }
-    for (i = 0; i < VSA2_NSD; ++i) {
-        sd[i] = rt->sd[i] + rt->start_off[2] * f[i];
-        tj[i] = rt->start_off[1] * f[i];
-    }
+    /* Written out (the loops were not unrolled). */
+    qd[0] = rt->qd[0] + oq * f[0];
+    qd[1] = rt->qd[1] + oq * f[1];
+    qd[2] = rt->qd[2] + oq * f[2];
+    qd[3] = rt->qd[3] + oq * f[3];
+    qd[4] = rt->qd[4] + oq * f[4];
+    sd[0] = rt->sd[0] + os * f[0];
+    sd[1] = rt->sd[1] + os * f[1];
+    sd[2] = rt->sd[2] + os * f[2];
+    tj[0] = ot * f[0];
+    tj[1] = ot * f[1];
+    tj[2] = ot * f[2];
 }
 
 /* Online spring estimate, per side, from the motor side alone: over the last period
