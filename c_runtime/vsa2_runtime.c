@@ -104,6 +104,10 @@ static void rt_zero(vsa2_runtime *rt_)
     for (i = 0; i < 6; ++i) {
         rt->kf_state[i] = rt->kf_c[i] = VSA2_R(0.0);
     }
+    for (i = 0; i < 5; ++i) {
+        rt->law_qd[i] = VSA2_R(0.0);
+    }
+    rt->law_sd[0] = rt->law_sd[1] = rt->law_sd[2] = rt->law_tj[0] = rt->law_tj[1] = rt->law_tj[2] = VSA2_R(0.0);
     rt->steps = rt->k_detect = 0u;
     rt->safe_left = 0u;
     rt->safe_gap[0] = rt->safe_gap[1] = rt->safe_theta[0] = rt->safe_theta[1] = VSA2_R(0.0);
@@ -697,16 +701,16 @@ static void rt_spring_update(vsa2_runtime *rt, const vsa2_real x[6], const vsa2_
 static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    vsa2_real phi[VSA2_NPHI], tj[VSA2_NTJ], qs[VSA2_NQD], ss[VSA2_NSD], tsp[2];
+    vsa2_real phi[VSA2_NPHI], tsp[2], *tj = rt->law_tj;
     const vsa2_real *qd = rt->qd, *sd = rt->sd;
     int limited, rc;
     /* Once faded (t >= t_start) the offsets are a + d = 0 exactly: the law takes the reference
      * itself, without the three smoothsteps (80 M4F instructions per step). No initialiser on
      * tj: GCC makes it a memset call on the M7 (52 instructions per step). */
     if (t < c->t_start) {
-        rt_start_fade(rt, t, qs, ss, tj);
-        qd = qs;
-        sd = ss;
+        rt_start_fade(rt, t, rt->law_qd, rt->law_sd, tj);
+        qd = rt->law_qd;
+        sd = rt->law_sd;
     } else {
         tj[0] = tj[1] = tj[2] = VSA2_R(0.0);
     }
