@@ -108,6 +108,9 @@ static void rt_zero(vsa2_runtime *rt_)
         rt->law_qd[i] = VSA2_R(0.0);
     }
     rt->law_sd[0] = rt->law_sd[1] = rt->law_sd[2] = rt->law_tj[0] = rt->law_tj[1] = rt->law_tj[2] = VSA2_R(0.0);
+    for (i = 0; i < VSA2_NAUX_LAW; ++i) {
+        rt->law_aux[i] = VSA2_R(0.0);
+    }
     rt->steps = rt->k_detect = 0u;
     rt->safe_left = 0u;
     rt->safe_gap[0] = rt->safe_gap[1] = rt->safe_theta[0] = rt->safe_theta[1] = VSA2_R(0.0);
@@ -820,7 +823,7 @@ static int rt_control(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_r
     }
     if (rc == VSA2_OK) {
         /* Step 0 anchors the observer at the law's (p_sum, h) of this measurement: r = 0. */
-        rc = k != 0u ? vsa2_observer_update(&rt->obs, aux, rt->tau, &r) : vsa2_rt_observer_anchor(&rt->obs, aux);
+        rc = k != 0u ? vsa2_rt_observer_update(&rt->obs, aux, rt->tau, &r) : vsa2_rt_observer_anchor(&rt->obs, aux);
     }
     if (rc == VSA2_OK) {
         rt_residual(rt, r, k, x[2]);
@@ -915,7 +918,7 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
     /* Written by rt_control and read only when it succeeded; no initialiser, which compilers
      * turn into a memset call (the library references nothing but libm). tau_out is written
      * last, after every read of x_meas: the two may overlap. */
-    vsa2_real tau[VSA2_NTAU], aux[VSA2_NAUX_LAW];
+    vsa2_real tau[VSA2_NTAU], *aux;
     uint64_t k;
     int rc, i;
     if (!rt || !tau_out || !x_meas || rt->ready != RT_READY) {
@@ -924,6 +927,7 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
         }
         return VSA2_E_RANGE;
     }
+    aux = rt->law_aux; /* in the struct: this frame lies under the law's on the deepest stack path */
     k = rt->steps;
     if (k != UINT64_MAX) { /* saturates instead of wrapping to 0, which would restart step 0 */
         rt->steps = k + 1u;

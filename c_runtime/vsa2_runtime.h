@@ -117,6 +117,8 @@ typedef struct {
     vsa2_real kf_a, kf_g;     /* robust law, spring estimate: filter pole exp(-dt/t_spring), gain dt/t_spring */
     vsa2_real law_qd[5], law_sd[3], law_tj[3]; /* robust law: the reference with the start offsets and the
                                  joint-torque offset of the last step (in the struct: off the stack's deepest path) */
+    vsa2_real law_aux[6];     /* the law's aux outputs of the last step (VSA2_NAUX_LAW: p_sum, h, tau_J1, tau_J2,
+                                 ddq, d3q; the guard's and the observer's inputs, off the stack) */
     vsa2_real kf_c[6];        /* robust law, spring estimate's constants (init): (1 - kf_a) / 2, 1 - kf_a,
                                  B / dt, D / 2, the regularisations 4e-4 k1^2, 4e-4 k2^2 */
     uint64_t steps;           /* steps run since init: the clock, t = steps dt (saturates) */

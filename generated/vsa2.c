@@ -1602,11 +1602,13 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
                    const vsa2_real tj[3], const vsa2_real phi0[2], vsa2_real tau_out[2], vsa2_real phi_out[2],
                    vsa2_real tsp_out[2], int *limited)
 {
-    vsa2_real s0[8], d[2], ph[2], dph[2], ddph[2], J[4], dv[2], A[VSA2_NA], margin[2], tsp[2], tref;
-    vsa2_real tau[VSA2_NTAU], phi[VSA2_NPHI];
+    /* Locals of the two parts in their own blocks: the compiler may share their stack slots (the
+     * frame lies on the deepest stack path). */
+    vsa2_real s0[8], tsp[2], tau[VSA2_NTAU], phi[VSA2_NPHI];
     int lim_on = 0;
     int rc = vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
+        vsa2_real d[2], A[VSA2_NA], margin[2];
         /* The springs at the measured deflections; their terms at phi0 expanded from there
          * (vsa2gen/robust.py, expand_spring), or, where phi0 lies farther than
          * 0.01 rad from them (the motors far from their references), the spring
@@ -1631,6 +1633,7 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
         }
     }
     if (rc == VSA2_OK) {
+        vsa2_real ph[2], dph[2], ddph[2], J[4], dv[2], tref;
         vsa2_k_robust_newton(p, qd, sd, tj, phi0, kf, s0, ph, dph, ddph, J, dv, &tref);
         if (!(J[0] * VSA2_R(0.0) + J[1] * VSA2_R(0.0) + J[2] * VSA2_R(0.0) + J[3] * VSA2_R(0.0) == VSA2_R(0.0))) {
             /* ph, dph, ddph, the compensation and tref reach tau, checked at the end; dv = J^-1 (1, 0)
@@ -1644,41 +1647,41 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
                 rc = VSA2_E_SINGULAR;
             }
         }
-    }
-    if (rc == VSA2_OK) {
-        /* Contact torque c = g sigma_d (q_d - q) (g = VSA2_CONTACT_GAIN), realised along the
-         * direction dv = J^-1 (1, 0) that changes tau_J and keeps sigma (phi = ph + c dv), so
-         * pressing never changes the stiffness. c is
-         * limited to the deflection band (the torques reachable at sigma_d inside it; an empty range,
-         * sigma_d out of reach, takes its midpoint) and by tau_cmax > 0 on |tref + c| (never below
-         * 0 on the side free motion needs). Limited, the motors follow the link (dq, no acceleration
-         * feedforward) at the band's torque; free, they carry the reference path. */
-        const vsa2_real q = x[2], e = qd[0] - q, c0 = VSA2_CONTACT_GAIN * sd[0] * e;
-        const vsa2_real dv0 = dv[0], dv1 = dv[1];
-        vsa2_real blo = VSA2_R(-1e30), bhi = VSA2_R(1e30), c = c0;
-        vsa2_band_range(ph[0], dv0, lim[0], lim[1], &blo, &bhi);
-        vsa2_band_range(ph[1], dv1, -lim[1], -lim[0], &blo, &bhi);
-        if (tau_cmax > VSA2_R(0.0)) {
-            const vsa2_real thi = tau_cmax - tref, tlo = -tau_cmax - tref;
-            c = vsa2_clamp(c, tlo < VSA2_R(0.0) ? tlo : VSA2_R(0.0), thi > VSA2_R(0.0) ? thi : VSA2_R(0.0));
-        }
-        c = blo > bhi ? VSA2_R(0.5) * (blo + bhi) : vsa2_clamp(c, blo, bhi);
-        lim_on = c != c0 || blo > bhi;
-        /* The rate of c dv is not fed forward: it would bring the measured dq into the motor loops
-         * (14-bit encoders at 10 kHz: 6.6e-3 rad against 3.7e-3, docs/robust.md). */
-        const vsa2_real v = lim_on ? x[5] : qd[1], a = lim_on ? VSA2_R(0.0) : qd[2];
-        phi[0] = ph[0] + c * dv0;
-        phi[1] = ph[1] + c * dv1;
-        /* Written out per motor (the loop was not unrolled): the compensation D dtheta_i + 2 kf_i T(phi_i)
-         * and the PD on theta_i* = q + phi_i, dtheta_i* = v + dphi_i*. */
-        tau[0] = (p->D * x[3] + kf[0] * tsp[0]) +
-                 p->B * (a + ddph[0] + km[1] * ((v + dph[0]) - x[3]) + km[0] * ((q + phi[0]) - x[0]));
-        tau[1] = (p->D * x[4] + kf[1] * tsp[1]) +
-                 p->B * (a + ddph[1] + km[1] * ((v + dph[1]) - x[4]) + km[0] * ((q + phi[1]) - x[1]));
-        phi[0] = vsa2_clamp(phi[0], lim[0], lim[1]);
-        phi[1] = vsa2_clamp(phi[1], -lim[1], -lim[0]);
-        if (!(tau[0] * VSA2_R(0.0) + tau[1] * VSA2_R(0.0) == VSA2_R(0.0))) {
-            rc = VSA2_E_RANGE;
+        if (rc == VSA2_OK) {
+            /* Contact torque c = g sigma_d (q_d - q) (g = VSA2_CONTACT_GAIN), realised along the
+             * direction dv = J^-1 (1, 0) that changes tau_J and keeps sigma (phi = ph + c dv), so
+             * pressing never changes the stiffness. c is limited to the deflection band (the torques
+             * reachable at sigma_d inside it; an empty range, sigma_d out of reach, takes its
+             * midpoint) and by tau_cmax > 0 on |tref + c| (never below 0 on the side free motion
+             * needs). Limited, the motors follow the link (dq, no acceleration feedforward) at the
+             * band's torque; free, they carry the reference path. */
+            const vsa2_real q = x[2], e = qd[0] - q, c0 = VSA2_CONTACT_GAIN * sd[0] * e;
+            const vsa2_real dv0 = dv[0], dv1 = dv[1];
+            vsa2_real blo = VSA2_R(-1e30), bhi = VSA2_R(1e30), c = c0;
+            vsa2_band_range(ph[0], dv0, lim[0], lim[1], &blo, &bhi);
+            vsa2_band_range(ph[1], dv1, -lim[1], -lim[0], &blo, &bhi);
+            if (tau_cmax > VSA2_R(0.0)) {
+                const vsa2_real thi = tau_cmax - tref, tlo = -tau_cmax - tref;
+                c = vsa2_clamp(c, tlo < VSA2_R(0.0) ? tlo : VSA2_R(0.0), thi > VSA2_R(0.0) ? thi : VSA2_R(0.0));
+            }
+            c = blo > bhi ? VSA2_R(0.5) * (blo + bhi) : vsa2_clamp(c, blo, bhi);
+            lim_on = c != c0 || blo > bhi;
+            /* The rate of c dv is not fed forward: it would bring the measured dq into the motor loops
+             * (14-bit encoders at 10 kHz: 6.6e-3 rad against 3.7e-3, docs/robust.md). */
+            const vsa2_real v = lim_on ? x[5] : qd[1], a = lim_on ? VSA2_R(0.0) : qd[2];
+            phi[0] = ph[0] + c * dv0;
+            phi[1] = ph[1] + c * dv1;
+            /* Written out per motor (the loop was not unrolled): the compensation D dtheta_i
+             * + 2 kf_i T(phi_i) and the PD on theta_i* = q + phi_i, dtheta_i* = v + dphi_i*. */
+            tau[0] = (p->D * x[3] + kf[0] * tsp[0]) +
+                     p->B * (a + ddph[0] + km[1] * ((v + dph[0]) - x[3]) + km[0] * ((q + phi[0]) - x[0]));
+            tau[1] = (p->D * x[4] + kf[1] * tsp[1]) +
+                     p->B * (a + ddph[1] + km[1] * ((v + dph[1]) - x[4]) + km[0] * ((q + phi[1]) - x[1]));
+            phi[0] = vsa2_clamp(phi[0], lim[0], lim[1]);
+            phi[1] = vsa2_clamp(phi[1], -lim[1], -lim[0]);
+            if (!(tau[0] * VSA2_R(0.0) + tau[1] * VSA2_R(0.0) == VSA2_R(0.0))) {
+                rc = VSA2_E_RANGE;
+            }
         }
     }
     if (rc != VSA2_OK) {
@@ -1975,6 +1978,24 @@ int vsa2_rt_static_map(const vsa2_params *p, const vsa2_real x[6], vsa2_real y[2
         vsa2_zero(y, 2);
     }
     return rc;
+}
+
+int vsa2_rt_observer_update(vsa2_observer *o, const vsa2_real ph[2], const vsa2_real tau[2], vsa2_real *r)
+{
+    vsa2_real r_new;
+    {
+        const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) +
+                            VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
+        r_new = o->alpha * o->r + o->gain * u;
+    }
+    if (!isfinite(r_new)) { /* a finite r_new proves finite ph and tau (both enter it linearly) */
+        *r = VSA2_R(0.0);
+        return vsa2_all_finite(ph, 2) && vsa2_all_finite(tau, VSA2_NTAU) ? VSA2_E_RANGE : VSA2_E_NONFINITE;
+    }
+    o->p_prev = ph[0];
+    o->h_prev = ph[1];
+    *r = o->r = r_new;
+    return VSA2_OK;
 }
 
 int vsa2_rt_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real tau[2], vsa2_real *r)

@@ -371,6 +371,7 @@ static inline void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
 #define vsa2_rt_switch          VSA2_LINK_NAME(rt_switch)
 #define vsa2_rt_static_map      VSA2_LINK_NAME(rt_static_map)
 #define vsa2_rt_observer_step   VSA2_LINK_NAME(rt_observer_step)
+#define vsa2_rt_observer_update VSA2_LINK_NAME(rt_observer_update)
 #define vsa2_rt_observer_anchor VSA2_LINK_NAME(rt_observer_anchor)
 #define vsa2_rt_momentum        VSA2_LINK_NAME(rt_momentum)
 #define vsa2_rt_reference       VSA2_LINK_NAME(rt_reference)
@@ -402,6 +403,8 @@ int vsa2_rt_static_map(const vsa2_params *p, const vsa2_real x[6], vsa2_real y[2
  * through the residual (a non-finite r: VSA2_E_NONFINITE if x or tau is not finite, else
  * VSA2_E_RANGE; the deflections do not enter r, the laws test them). */
 int vsa2_rt_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real tau[2], vsa2_real *r);
+/* vsa2_observer_update on the runtime's initialised observer (no pointer or ready checks). */
+int vsa2_rt_observer_update(vsa2_observer *o, const vsa2_real ph[2], const vsa2_real tau[2], vsa2_real *r);
 /* Restarts an initialised observer at ph = (p_sum, h) of the current measurement: r = 0 (what
  * vsa2_observer_init does, without recomputing its gains). */
 int vsa2_rt_observer_anchor(vsa2_observer *o, const vsa2_real ph[2]);
