@@ -704,7 +704,7 @@ static void rt_spring_update(vsa2_runtime *rt, const vsa2_real x[6], const vsa2_
 static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    vsa2_real phi[VSA2_NPHI], tsp[2], *tj = rt->law_tj;
+    vsa2_real tsp[2], *tj = rt->law_tj;
     const vsa2_real *qd = rt->qd, *sd = rt->sd;
     int limited, rc;
     /* Once faded (t >= t_start) the offsets are a + d = 0 exactly: the law takes the reference
@@ -718,14 +718,14 @@ static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_r
         tj[0] = tj[1] = tj[2] = VSA2_R(0.0);
     }
     tj[0] += rt->tau_link;
+    /* phi_star is the Newton start and takes the commanded deflections (the law reads its inputs
+     * first; on a failure, zeroed, the runtime faults). */
     rc = vsa2_rt_robust(&c->params, c->km, c->phi_lim, rt->kf, c->tau_contact_max, x, qd, sd, tj, rt->phi_star,
-                        tau, phi, tsp, &limited);
+                        tau, rt->phi_star, tsp, &limited);
     if (rc == VSA2_OK) {
         /* The guard's link acceleration (rt_guard): that of the path the law follows, start offset
          * included (aux[4], the model's ddq, is not used with this law). */
         aux[4] = qd[2];
-        rt->phi_star[0] = phi[0];
-        rt->phi_star[1] = phi[1];
         /* The guard and the telemetry's tau_J see the estimated springs (tsp / 2 is exact). The
          * momentum terms aux[0..1] only at step 0, where rt_control anchors the observer at them:
          * after it the observer computes its own (vsa2_observer_step). */
