@@ -620,22 +620,38 @@ static int rt_reference(vsa2_runtime *rt, uint64_t k, vsa2_real t)
  * not on the reference, model errors): the differences are handed to the law as offsets that fade
  * out along the smoothstep over t_start, so the motors do not jump (a jump would also show in the
  * residual as (B_model - B) (ddtheta1 + ddtheta2), i.e. as a false collision). */
+/* The joint torque and stiffness offsets of step 0: dtau = the model's tau_J at the measured
+ * deflections minus the reference's link torque, dsigma = its stiffness there minus sigma_d. With
+ * the link integrator, the torque mismatch is its initial value instead of a fading offset: what it
+ * holds of a model error stays, what the reference moves away fades through the link error
+ * (bumpless both ways). */
+static void rt_start_offsets(vsa2_runtime *rt, vsa2_real dtau, vsa2_real dsigma)
+{
+    rt->start_off[1] = dtau;
+    rt->start_off[2] = dsigma;
+    rt->tau_link = VSA2_R(0.0);
+    if (rt->cfg.ki_link > VSA2_R(0.0)) {
+        rt->tau_link = rt->start_off[1];
+        rt->start_off[1] = VSA2_R(0.0);
+    }
+}
+
+/* Step 0 (rt->qd, rt->sd: this step's reference). With a fade (t_start > 0) the law itself takes
+ * the model's (tau_J, sigma) at the measured deflections as this step's targets and hands back the
+ * offsets that make them so (vsa2_rt_robust's start, no second evaluation of the springs), which
+ * rt_robust keeps; without one, the static map here. */
 static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6])
 {
     const vsa2_params *p = &rt->cfg.params;
     vsa2_real y[2]; /* (tau_J, sigma) of the model at the measured deflections */
-    const int rc = vsa2_rt_static_map(p, x, y);
-    if (rc == VSA2_OK) { /* rt->qd, rt->sd: this step's reference */
-        rt->start_off[0] = x[2] - rt->qd[0];
-        rt->start_off[1] = y[0] - (p->M * rt->qd[2] + p->Dq * rt->qd[1] + p->mgd * RT_SIN(x[2]));
-        rt->start_off[2] = y[1] - rt->sd[0];
-        /* With the link integrator, the torque mismatch is its initial value instead of a fading
-         * offset: what it holds of a model error stays, what the reference moves away fades through
-         * the link error (bumpless both ways). */
-        rt->tau_link = VSA2_R(0.0);
-        if (rt->cfg.ki_link > VSA2_R(0.0)) {
-            rt->tau_link = rt->start_off[1];
-            rt->start_off[1] = VSA2_R(0.0);
+    int rc = VSA2_OK;
+    rt->start_off[0] = x[2] - rt->qd[0];
+    rt->start_off[1] = rt->start_off[2] = rt->tau_link = VSA2_R(0.0);
+    if (!(rt->cfg.t_start > VSA2_R(0.0))) {
+        rc = vsa2_rt_static_map(p, x, y);
+        if (rc == VSA2_OK) {
+            rt_start_offsets(rt, y[0] - (p->M * rt->qd[2] + p->Dq * rt->qd[1] + p->mgd * RT_SIN(x[2])),
+                             y[1] - rt->sd[0]);
         }
     }
     return rc;
@@ -647,9 +663,19 @@ static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6])
 static RT_NOINLINE void rt_start_fade(const vsa2_runtime *rt, vsa2_real t, vsa2_real qd[VSA2_NQD],
                                       vsa2_real sd[VSA2_NSD], vsa2_real tj[VSA2_NTJ])
 {
-    vsa2_real f[5]; /* 1 - S along the fade and its derivatives: each offset is off * f */
+    /* f = 1 - S(u), u = t / t_start < 1 (the caller's t < t_start), and its time derivatives: the
+     * C4 smoothstep of rt_smoothstep from 1 to 0, written out here (no call, no v[] in memory); each
+     * offset is off * f. */
+    const vsa2_real T = rt->cfg.t_start, u = t / T, w = VSA2_R(1.0) - u, uw = u * w;
     const vsa2_real oq = rt->start_off[0], ot = rt->start_off[1], os = rt->start_off[2];
-    rt_smoothstep(VSA2_R(1.0), VSA2_R(-1.0), t, VSA2_R(0.0), rt->cfg.t_start, f);
+    vsa2_real f[5];
+    f[0] = VSA2_R(1.0) - u * u * u * u * u *
+                             (VSA2_R(126.0) + u * (VSA2_R(-420.0) + u * (VSA2_R(540.0) + u * (VSA2_R(-315.0) +
+                                                                                             VSA2_R(70.0) * u))));
+    f[1] = VSA2_R(-630.0) * uw * uw * uw * uw / T;
+    f[2] = VSA2_R(-2520.0) * uw * uw * uw * (w - u) / T / T;
+    f[3] = VSA2_R(-2520.0) * uw * uw * (VSA2_R(3.0) - VSA2_R(14.0) * uw) / T / T / T;
+    f[4] = VSA2_R(-15120.0) * uw * (w - u) * (VSA2_R(1.0) - VSA2_R(7.0) * uw) / T / T / T / T;
     /* Written out (the loops were not unrolled). */
     qd[0] = rt->qd[0] + oq * f[0];
     qd[1] = rt->qd[1] + oq * f[1];
@@ -704,32 +730,37 @@ static void rt_spring_update(vsa2_runtime *rt, const vsa2_real x[6], const vsa2_
 static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
-    vsa2_real tsp[2], *tj = rt->law_tj;
-    const vsa2_real *qd = rt->qd, *sd = rt->sd;
-    int limited, rc;
+    vsa2_real tsp[2], *tj = rt->law_tj, *qd = rt->qd, *sd = rt->sd;
+    int limited, rc, start = 0;
     /* Once faded (t >= t_start) the offsets are a + d = 0 exactly: the law takes the reference
-     * itself, without the three smoothsteps (80 M4F instructions per step). No initialiser on
-     * tj: GCC makes it a memset call on the M7 (52 instructions per step). */
+     * itself, without the smoothstep. No initialiser on tj: GCC makes it a memset call on the M7
+     * (52 instructions per step). */
     if (t < c->t_start) {
+        /* Step 0 of a bumpless start (rt_robust_start): the targets are the model's own (tau_J, sigma). */
+        start = rt->steps == 1u;
         rt_start_fade(rt, t, rt->law_qd, rt->law_sd, tj);
         qd = rt->law_qd;
         sd = rt->law_sd;
+        tj[0] += rt->tau_link;
     } else {
-        tj[0] = tj[1] = tj[2] = VSA2_R(0.0);
+        tj[0] = rt->tau_link;
+        tj[1] = tj[2] = VSA2_R(0.0);
     }
-    tj[0] += rt->tau_link;
     /* phi_star is the Newton start and takes the commanded deflections (the law reads its inputs
      * first; on a failure, zeroed, the runtime faults). */
     rc = vsa2_rt_robust(&c->params, c->km, c->phi_lim, rt->kf, c->tau_contact_max, x, qd, sd, tj, rt->phi_star,
-                        tau, rt->phi_star, tsp, &limited);
+                        start, tau, rt->phi_star, tsp, &limited);
     if (rc == VSA2_OK) {
         /* The guard's link acceleration (rt_guard): that of the path the law follows, start offset
          * included (aux[4], the model's ddq, is not used with this law). */
         aux[4] = qd[2];
         /* The guard and the telemetry's tau_J see the estimated springs (tsp / 2 is exact). The
          * momentum terms aux[0..1] only at step 0, where rt_control anchors the observer at them:
-         * after it the observer computes its own (vsa2_observer_step). */
+         * after it the observer computes its own (vsa2_rt_observer_step). */
         if (rt->steps == 1u) {
+            if (start) { /* the law's offsets (sd, tj: this step's faded copies, offsets 0 before) */
+                rt_start_offsets(rt, tj[0], sd[0] - rt->sd[0]);
+            }
             vsa2_rt_momentum(&c->params, x, aux);
         }
         aux[2] = VSA2_R(0.5) * tsp[0] * rt->kf[0];

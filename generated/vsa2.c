@@ -1598,9 +1598,9 @@ static VSA2_NOINLINE void vsa2_robust_at_phi0(const vsa2_params *p, int i, const
 }
 
 int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real kf[2],
-                   vsa2_real tau_cmax, const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3],
-                   const vsa2_real tj[3], const vsa2_real phi0[2], vsa2_real tau_out[2], vsa2_real phi_out[2],
-                   vsa2_real tsp_out[2], int *limited)
+                   vsa2_real tau_cmax, const vsa2_real x[6], const vsa2_real qd[5], vsa2_real sd[3],
+                   vsa2_real tj[3], const vsa2_real phi0[2], int start, vsa2_real tau_out[2],
+                   vsa2_real phi_out[2], vsa2_real tsp_out[2], int *limited)
 {
     /* Locals of the two parts in their own blocks: the compiler may share their stack slots (the
      * frame lies on the deepest stack path). */
@@ -1634,6 +1634,13 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
     }
     if (rc == VSA2_OK) {
         vsa2_real ph[2], dph[2], ddph[2], J[4], dv[2], tref;
+        if (start) {
+            /* The targets become the map's own (tau_J, sigma) at phi0: tj[0] and sd[0] such that
+             * tau* + tj[0] and sigma_d are them (tau* as robust.link_feedforward). */
+            tj[0] = VSA2_R(2.0) * (kf[0] * s0[0] + kf[1] * s0[4]) -
+                    (p->M * qd[2] + p->Dq * qd[1] + p->mgd * VSA2_SIN(qd[0]));
+            sd[0] = VSA2_R(2.0) * (kf[0] * s0[1] + kf[1] * s0[5]);
+        }
         vsa2_k_robust_newton(p, qd, sd, tj, phi0, kf, s0, ph, dph, ddph, J, dv, &tref);
         if (!(J[0] * VSA2_R(0.0) + J[1] * VSA2_R(0.0) + J[2] * VSA2_R(0.0) + J[3] * VSA2_R(0.0) == VSA2_R(0.0))) {
             /* ph, dph, ddph, the compensation and tref reach tau, checked at the end; dv = J^-1 (1, 0)
@@ -1703,7 +1710,7 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
                     vsa2_real tau_out[2], vsa2_real phi_out[2], vsa2_real aux_out[5], int *limited)
 {
     static const vsa2_real kf[2] = {VSA2_R(1.0), VSA2_R(1.0)};
-    vsa2_real tau[VSA2_NTAU], phi[VSA2_NPHI], aux[VSA2_NAUX], tsp[2];
+    vsa2_real tau[VSA2_NTAU], phi[VSA2_NPHI], aux[VSA2_NAUX], tsp[2], sdv[VSA2_NSD], tjv[VSA2_NTJ];
     int lim_on = 0;
     const int ptrs = p && km && lim && x && qd && sd && tj && phi0 && tau_out && phi_out && aux_out && limited;
     int rc = ptrs && vsa2_params_in_range(p) && km[0] > VSA2_R(0.0) && km[1] > VSA2_R(0.0) && lim[0] >= VSA2_R(0.0) &&
@@ -1723,7 +1730,13 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
         }
     }
     if (rc == VSA2_OK) {
-        rc = vsa2_rt_robust(p, km, lim, kf, VSA2_R(0.0), x, qd, sd, tj, phi0, tau, phi, tsp, &lim_on);
+        /* Writable copies: vsa2_rt_robust writes sd[0], tj[0] only at a start (not here). */
+        int i;
+        for (i = 0; i < VSA2_NSD; ++i) {
+            sdv[i] = sd[i];
+            tjv[i] = tj[i];
+        }
+        rc = vsa2_rt_robust(p, km, lim, kf, VSA2_R(0.0), x, qd, sdv, tjv, phi0, 0, tau, phi, tsp, &lim_on);
     }
     if (rc == VSA2_OK) {
         vsa2_k_law_aux(p, x, aux);

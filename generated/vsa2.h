@@ -417,11 +417,15 @@ int vsa2_rt_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vs
 /* vsa2_robust_aux for the runtime's validated p, km, lim: the springs of side i scaled by kf[i]
  * (the spring estimate; kf = {1, 1} is vsa2_robust_aux), |tau_J| <= tau_cmax in contact when
  * tau_cmax > 0, and tsp = 2 T(phi_i) of the model's springs at the measured deflections; no aux
- * (tsp / 2 are its tau_J terms, the observer computes its own momentum terms). Outputs
- * zeroed on failure (not classified: vsa2_step classifies from the measurement). */
+ * (tsp / 2 are its tau_J terms, the observer computes its own momentum terms). start != 0: the
+ * Newton targets become the map's own (tau_J, sigma) at phi0, tj[0] and sd[0] are overwritten with
+ * the offset and the stiffness that make them so (the runtime's bumpless start at step 0, phi0 the
+ * measured deflections: its offsets without a second evaluation of the springs); else sd and tj
+ * are only read. phi may be phi0. Outputs zeroed on failure (not classified: vsa2_step classifies
+ * from the measurement). */
 int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real kf[2],
-                   vsa2_real tau_cmax, const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3],
-                   const vsa2_real tj[3], const vsa2_real phi0[2], vsa2_real tau[2], vsa2_real phi[2],
+                   vsa2_real tau_cmax, const vsa2_real x[6], const vsa2_real qd[5], vsa2_real sd[3],
+                   vsa2_real tj[3], const vsa2_real phi0[2], int start, vsa2_real tau[2], vsa2_real phi[2],
                    vsa2_real tsp[2], int *limited);
 /* vsa2gen:internal-end */
 #endif /* VSA2_INTERNAL */
