@@ -135,6 +135,27 @@ static vsa2_sincos_pair vsa2_sincos(float x)
     return out;
 }
 
+/* The same values for |x| <= pi/2 without a call: the wide range's polynomials inline too (the
+ * robust law's link angles pass pi/4: q and q_d in the paper's motion after 2.5 s; 45 M4F
+ * instructions per call out of line). Beyond pi/2 (and NaN): the wide path. */
+static vsa2_sincos_pair vsa2_sincos_full(float x)
+{
+    const float a = fabsf(x);
+    vsa2_sincos_pair out;
+    if (a <= VSA2_PIO4) {
+        out.s = vsa2_sin_pio4(x);
+        out.c = vsa2_cos_pio4(x);
+    } else if (a <= VSA2_PIO2_HI) {
+        const float r = (VSA2_PIO2_HI - a) + VSA2_PIO2_LO;
+        const float c = vsa2_cos_pio4(r);
+        out.s = x < 0.0f ? -c : c;
+        out.c = vsa2_sin_pio4(r);
+    } else {
+        out = vsa2_sincos_wide(x);
+    }
+    return out;
+}
+
 static float vsa2_sinf(float x)
 {
     return vsa2_sincos(x).s;
@@ -857,6 +878,13 @@ static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const v
     margin[1] = t83;
 }
 
+#ifdef VSA2_FAST_MATH
+/* The link angles' sin/cos with their wide range inline too (vsa2_sincos_full). */
+#undef VSA2_SINCOS
+#define VSA2_SINCOS vsa2_sincos_full
+#undef VSA2_SIN
+#define VSA2_SIN(x) (vsa2_sincos_full(x).s)
+#endif
 /* Kernel robust_newton: robust law, the inverse map (vsa2gen/robust.py): Newton step phi* from phi0 with the spring terms s0 there (scaled by kf), its derivatives along the reference, J at phi0, dv = J^-1 (1, 0) and the torque target tau* + tj.
  * 84 operations (mul 45, add 23, sub 12, cos 1, div 1, neg 1, sin 1); 2 transcendental calls
  */
@@ -962,6 +990,12 @@ static VSA2_INLINE_MATH void vsa2_k_robust_newton(const vsa2_params *p, const vs
     tref[0] = t18;
 }
 
+#ifdef VSA2_FAST_MATH
+#undef VSA2_SINCOS
+#define VSA2_SINCOS vsa2_sincos
+#undef VSA2_SIN
+#define VSA2_SIN vsa2_sinf
+#endif
 /* Kernel static_map: the static map y = (tau_J, sigma) = (2 (T1 + T2), 2 (sigma1 + sigma2)) at the measured deflections and their domain margins (the robust law's bumpless start).
  * 58 operations (mul 27, sub 9, div 8, add 6, asin 2, cos 2, sin 2, sqrt 2); 8 transcendental
  * calls
@@ -1171,6 +1205,13 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 
     margin[0] = t8;
 }
 
+#ifdef VSA2_FAST_MATH
+/* The link angles' sin/cos with their wide range inline too (vsa2_sincos_full). */
+#undef VSA2_SINCOS
+#define VSA2_SINCOS vsa2_sincos_full
+#undef VSA2_SIN
+#define VSA2_SIN(x) (vsa2_sincos_full(x).s)
+#endif
 /* Kernel momentum: p_sum = B (dtheta1 + dtheta2) + M dq (14) and h = tau_D + mgd sin q.
  * 10 operations (mul 5, add 4, sin 1); 1 transcendental calls
  */
@@ -1190,6 +1231,12 @@ static VSA2_INLINE_MATH void vsa2_k_momentum(const vsa2_params *p, const vsa2_re
     ph[1] = t9;
 }
 
+#ifdef VSA2_FAST_MATH
+#undef VSA2_SINCOS
+#define VSA2_SINCOS vsa2_sincos
+#undef VSA2_SIN
+#define VSA2_SIN vsa2_sinf
+#endif
 /* Kernel reference: reference (18), errata resolved: q_d and 4 derivatives, sigma_d and 2 derivatives.
  * 61 operations (mul 33, sub 13, add 11, div 3, exp 1); 1 transcendental calls
  */
@@ -1696,10 +1743,14 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
          * them only on success). */
         tau[0] = tau[1] = phi[0] = phi[1] = tsp[0] = tsp[1] = VSA2_R(0.0);
     }
-    /* Outputs last, from locals: they may overlap the inputs. */
-    vsa2_put(tau_out, tau, VSA2_NTAU, 1);
-    vsa2_put(phi_out, phi, VSA2_NPHI, 1);
-    vsa2_put(tsp_out, tsp, 2, 1);
+    /* Outputs last, from locals: they may overlap the inputs (never null: the runtime's, or
+     * vsa2_robust_aux's locals). */
+    tau_out[0] = tau[0];
+    tau_out[1] = tau[1];
+    phi_out[0] = phi[0];
+    phi_out[1] = phi[1];
+    tsp_out[0] = tsp[0];
+    tsp_out[1] = tsp[1];
     *limited = rc == VSA2_OK ? lim_on : 0;
     return rc;
 }
