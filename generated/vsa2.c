@@ -2030,16 +2030,16 @@ void vsa2_rt_momentum(const vsa2_params *p, const vsa2_real x[6], vsa2_real ph[2
     vsa2_k_momentum(p, x, ph);
 }
 
-int vsa2_rt_static_map(const vsa2_params *p, const vsa2_real x[6], vsa2_real y[2])
+int vsa2_rt_static_map(const vsa2_params *p, const vsa2_real x[6], vsa2_real ts[2])
 {
     vsa2_real margin[2];
     int rc = VSA2_E_RANGE;
     if (vsa2_deflections_ok(x)) {
-        vsa2_k_static_map(p, x, y, margin);
-        rc = margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0) && vsa2_all_finite(y, 2) ? VSA2_OK : VSA2_E_RANGE;
+        vsa2_k_static_map(p, x, ts, margin);
+        rc = margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0) && vsa2_all_finite(ts, 2) ? VSA2_OK : VSA2_E_RANGE;
     }
     if (rc != VSA2_OK) {
-        vsa2_zero(y, 2);
+        vsa2_zero(ts, 2);
     }
     return rc;
 }

@@ -396,9 +396,10 @@ int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_r
                    const vsa2_real sd_track[3], const vsa2_real kr[3], vsa2_real kR, const vsa2_real x[6],
                    const vsa2_real aux[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2]);
 
-/* y = (tau_J, sigma) = (2 (T(phi1) + T(phi2)), 2 (sigma(phi1) + sigma(phi2))) at the measured
- * deflections of x (the robust law's bumpless start); VSA2_E_RANGE and zeros outside the domain. */
-int vsa2_rt_static_map(const vsa2_params *p, const vsa2_real x[6], vsa2_real y[2]);
+/* ts = (tau_J, sigma) = (2 (T(phi1) + T(phi2)), 2 (sigma(phi1) + sigma(phi2))) at the measured
+ * deflections of x (the robust law's bumpless start without a fade); VSA2_E_RANGE and zeros
+ * outside the domain. */
+int vsa2_rt_static_map(const vsa2_params *p, const vsa2_real x[6], vsa2_real ts[2]);
 /* vsa2_observer_step on the runtime's initialised observer: no pointer or ready checks, x checked
  * through the residual (a non-finite r: VSA2_E_NONFINITE if x or tau is not finite, else
  * VSA2_E_RANGE; the deflections do not enter r, the laws test them). */

@@ -136,26 +136,6 @@ static vsa2_sincos_pair vsa2_sincos(float x)
     return out;
 }
 
-/* The same values for |x| <= pi/2 without a call: the wide range's polynomials inline too (the
- * robust law's link angles pass pi/4: q and q_d in the paper's motion after 2.5 s; 45 M4F
- * instructions per call out of line). Beyond pi/2 (and NaN): the wide path. */
-static vsa2_sincos_pair vsa2_sincos_full(float x)
-{
-    const float a = fabsf(x);
-    vsa2_sincos_pair out;
-    if (a <= VSA2_PIO4) {
-        out.s = vsa2_sin_pio4(x);
-        out.c = vsa2_cos_pio4(x);
-    } else if (a <= VSA2_PIO2_HI) {
-        const float r = (VSA2_PIO2_HI - a) + VSA2_PIO2_LO;
-        const float c = vsa2_cos_pio4(r);
-        out.s = x < 0.0f ? -c : c;
-        out.c = vsa2_sin_pio4(r);
-    } else {
-        out = vsa2_sincos_wide(x);
-    }
-    return out;
-}
 
 
 /* asin on [-1/2, 1/2] from z and z2 = z * z: 6 mul 5 add. */

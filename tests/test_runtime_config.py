@@ -168,7 +168,8 @@ def test_config_round_trips_every_field(rl) -> None:
 def test_runtime_struct_fits_the_footprint(rl) -> None:
     # Most of it is the commanded motion's plan (16 segments of 5 reals, their step indices and
     # offsets): 656 B in float, 1160 B in double; the robust law's integrator and spring estimate
-    # add 13 reals. Measured 1,192 B / 2,176 B.
+    # add 13 reals, its scratch off the deepest stack path (the reference with the start offsets,
+    # the torque offset, the laws' aux) and the estimate's constants 23. Measured 1,280 B / 2,360 B.
     size = rl.ffi.sizeof("vsa2_runtime")
     assert rl.ffi.sizeof("vsa2_plan") < 0.6 * size
-    assert size <= (1280 if rl.precision == "f32" else 2304)
+    assert size <= (1280 if rl.precision == "f32" else 2360)
