@@ -75,6 +75,35 @@ def test_accuracy_measurement_is_the_documented_one() -> None:
         assert f"{r['worst']:.3g}" in doc and f"{r['samples']:,}" in doc, prec
 
 
+def test_spring_terms_at_phi0_are_expanded_within_the_stated_error(kernels) -> None:
+    """docs/robust.md, step 2: the law evaluates each spring at the measured deflection and takes its
+    terms at phi0 from their expansion there (robust.expand_spring) up to EXPAND_MAX = 0.01 rad
+    away: against the plant's closed forms at phi0 (sim.plant.spring_terms, not the derivation) at
+    most 2.5e-3 N mm in T and 6e-4 of sigma over the band and just past it (measured 2.54e-3 and
+    5.86e-4, near the stiff end), 1.5e-4 and 7.2e-5 at half the step, and exact at phi0 = phi."""
+    from vsa2gen import robust
+    kern = kernels["robust_springs"]
+    worst = {}
+    for d in (robust.EXPAND_MAX, 0.5 * robust.EXPAND_MAX):
+        et = es = 0.0
+        for ph in np.linspace(0.04, 1.05, 203):
+            for sd in (d, -d):
+                x = np.array([0.2 + ph, 0.2 - ph, 0.2, 0.0, 0.0, 0.0])
+                s0 = np.array(kern(P.as_tuple(), x, (ph + sd, -ph - sd))[0]).ravel()
+                ref1 = spring_terms(ph + sd, P.r_over_l, P.k1)
+                ref2 = spring_terms(-ph - sd, P.r_over_l, P.k2)
+                et = max(et, abs(s0[0] - ref1[1]), abs(s0[4] - ref2[1]))
+                es = max(es, abs(s0[1] / ref1[2] - 1), abs(s0[5] / ref2[2] - 1))
+        worst[d] = (et, es)
+    print(f"\nexpansion error (T [N mm], sigma [rel]): {worst}")
+    assert worst[robust.EXPAND_MAX][0] <= 2.6e-3 and worst[robust.EXPAND_MAX][1] <= 6e-4
+    assert worst[0.5 * robust.EXPAND_MAX][0] <= 1.6e-4 and worst[0.5 * robust.EXPAND_MAX][1] <= 7.5e-5
+    x = np.array([1.0, -0.4, 0.3, 0.1, -0.2, 0.05])
+    s0 = np.array(kern(P.as_tuple(), x, x[:2] - x[2])[0]).ravel()
+    exact = [spring_terms(x[i] - x[2], P.r_over_l, (P.k1, P.k2)[i])[1:] for i in range(2)]
+    np.testing.assert_allclose(s0, np.concatenate(exact), rtol=1e-12)
+
+
 def _map(phi: np.ndarray, p: params.Params) -> np.ndarray:
     s1, s2 = spring_terms(phi[0], p.r_over_l, p.k1), spring_terms(phi[1], p.r_over_l, p.k2)
     return np.array([2 * (s1[1] + s2[1]), 2 * (s1[2] + s2[2])])

@@ -123,7 +123,8 @@ def inverse_map_sides(sides0: tuple[Spring, Spring], phi0: ca.SX, u: ca.SX, sd: 
 # takes side i's spring terms at phi0 from their expansion about the measured deflection
 # (expand_spring); beyond it (the motors far from their references: an impact, the reaction's
 # stiffness drop, a caller's arbitrary phi0) it evaluates the spring at phi0. At 0.01 rad the
-# expansion's error is at most 1e-3 N mm in T and 3e-4 of sigma (near the band's stiff end).
+# expansion's error is at most 2.5e-3 N mm in T and 6e-4 of sigma over the band (at its stiff end;
+# tests/test_robust_law.py).
 EXPAND_MAX = 0.01
 
 
@@ -141,7 +142,7 @@ def expand_spring(s: Spring, d: ca.SX) -> ca.SX:
     terms at the Newton start phi0 = the measured deflection + d from there when |d| <= EXPAND_MAX:
     d is the motor's tracking error of the last commanded deflection, at most 2e-4 rad in the
     recorded free motion and 0 at rest and at the start, where the expansion is exact (the error of
-    T is its fourth derivative times d^4 / 24: 5e-5 N mm at d = 5e-3 rad near the stiff end of the
+    T is about its fourth derivative times d^4 / 24: at most 1.5e-4 N mm at d = 5e-3 rad over the
     band). That replaces a second evaluation of each spring (a sin/cos pair, an asin, a square root
     and the four derivatives of beta) in every step of free motion."""
     T = s.T + d * (s.sigma + d * (s.dsigma * 0.5 + d * (s.ddsigma * (1.0 / 6.0))))
