@@ -69,7 +69,8 @@ static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
  * other kernels call the functions below out of line (inline in every kernel they cost 5.8 KB
  * of M4F flash, docs/bench.md). VSA2_OUT_OF_LINE keeps two calls in the track kernel too:
  * the rare wide sin/cos range, and asin (inline it saves 6 instructions per step for 496 B). The
- * robust kernel's five sin/cos pairs inline: 48 M4F instructions per step fewer, 784 B more. */
+ * robust law's kernels (robust_springs, robust_newton) and the momentum kernel take their sin/cos
+ * pairs inline too (docs/robust.md, "Cost"). */
 #define VSA2_INLINE_MATH __attribute__((flatten))
 #define VSA2_OUT_OF_LINE __attribute__((noinline))
 #else
