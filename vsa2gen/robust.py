@@ -140,7 +140,7 @@ def expand_spring(s: Spring, d: ca.SX) -> ca.SX:
     The robust law evaluates each spring at the measured deflection (the compensation, the spring
     estimate's regressor and the paper law's singular test need it exactly there) and takes the
     terms at the Newton start phi0 = the measured deflection + d from there when |d| <= EXPAND_MAX:
-    d is the motor's tracking error of the last commanded deflection, at most 2e-4 rad in the
+    d is the motor's tracking error of the last commanded deflection, at most 2.1e-4 rad in the
     recorded free motion and 0 at rest and at the start, where the expansion is exact (the error of
     T is about its fourth derivative times d^4 / 24: at most 1.5e-4 N mm at d = 5e-3 rad over the
     band). That replaces a second evaluation of each spring (a sin/cos pair, an asin, a square root
