@@ -52,7 +52,8 @@ file(GLOB VSA2_GENERATED_HEADERS CONFIGURE_DEPENDS "${CMAKE_CURRENT_LIST_DIR}/ge
 # The reference plant's spring (vsa2gen/sim/plant.c includes it) is no part of the library.
 list(FILTER VSA2_GENERATED_HEADERS EXCLUDE REGEX "/vsa2_plant_spring\\.h$")
 set(VSA2_RUNTIME_SOURCES "${CMAKE_CURRENT_LIST_DIR}/c_runtime/vsa2_runtime.c")
-# vsa2_runtime.c includes c_runtime/vsa2_plan.c (the reference generator) as a part; its header is public.
+# vsa2_runtime.c includes c_runtime/vsa2_plan.c (the reference generator) and its parts c_runtime/rt_*.c
+# (one translation unit: they are not compiled alone); of these only vsa2_plan.h is a public header.
 set(VSA2_RUNTIME_HEADERS "${CMAKE_CURRENT_LIST_DIR}/c_runtime/vsa2_runtime.h" "${CMAKE_CURRENT_LIST_DIR}/c_runtime/vsa2_plan.h")
 # Start-up code, semihosting and linker scripts of the QEMU test boards (examples/), not installed.
 set(VSA2_C_RUNTIME_DIR "${CMAKE_CURRENT_LIST_DIR}/c_runtime" CACHE INTERNAL "vsa2 c_runtime/ folder")

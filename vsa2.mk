@@ -4,7 +4,9 @@
 #   VSA2_DIR       := path/to/vsa2gen     # this folder
 #   VSA2_PRECISION := f32                 # f32 (float, VSA2_SINGLE_PRECISION) or f64 (double)
 #   include $(VSA2_DIR)/vsa2.mk
-#   SRCS     += $(VSA2_SRC)               # generated/*.c and c_runtime/vsa2_runtime.c
+#   SRCS     += $(VSA2_SRC)               # generated/*.c and c_runtime/vsa2_runtime.c (which
+#                                         # includes its parts c_runtime/rt_*.c, vsa2_plan.c:
+#                                         # never compile those alone)
 #   CPPFLAGS += $(VSA2_CPPFLAGS)          # -I... and the precision's define
 #   LDLIBS   += $(VSA2_LDLIBS)            # -lm
 #   CFLAGS   += $(VSA2_STRICT_CFLAGS)     # optional: the strict warning set as errors

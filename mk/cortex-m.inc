@@ -11,8 +11,9 @@ FW_TARGETS := m4f m7
 # Library objects (the footprint of the controller): generated code + hand-written runtime.
 # Start-up and semihosting are test-firmware support; they are not part of the library.
 FW_SUPPORT_SRC := c_runtime/startup_cm.c c_runtime/semihost.c
-# Parts of another source (c_runtime/vsa2_plan.c is included by vsa2_runtime.c): not compiled alone.
-FW_PART_SRC    := c_runtime/vsa2_plan.c
+# Parts of another source (vsa2_runtime.c includes c_runtime/vsa2_plan.c and its parts c_runtime/rt_*.c,
+# one translation unit): not compiled alone.
+FW_PART_SRC    := c_runtime/vsa2_plan.c $(sort $(wildcard c_runtime/rt_*.c))
 FW_LIB_SRC     := generated/vsa2.c $(filter-out $(FW_SUPPORT_SRC) $(FW_PART_SRC),$(sort $(wildcard c_runtime/*.c)))
 FW_APP_SRC     := firmware/replay.c firmware/main_cm.c
 FW_HOST_SRC    := firmware/replay.c firmware/main_host.c

@@ -58,8 +58,9 @@ def test_size_macros_match_every_api_array():
 def test_function_bodies_use_the_size_macros():
     # The signatures copy the api block (numbers); the helper calls in the bodies name the size.
     names = {n for ns in NAMES.values() for n in ns}
-    for rel in ("templates/vsa2.c.jinja", "c_runtime/vsa2_runtime.c"):
-        text = (ROOT / rel).read_text()
+    runtime = ("c_runtime/vsa2_runtime.c", *sorted(f"c_runtime/{p.name}" for p in (ROOT / "c_runtime").glob("rt_*.c")))
+    for rel in ("templates/vsa2.c.jinja", runtime):
+        text = "".join((ROOT / r).read_text() for r in ((rel,) if isinstance(rel, str) else rel))
         calls = re.findall(r"vsa2_all_finite\((?:c->)?(\w+), (\w+)\)|vsa2_put\(\w+, (\w+), (\w+),", text)
         literal = [(a or c, b or d) for a, b, c, d in calls if (a or c) in names and not (b or d).startswith("VSA2_N")]
         assert len(calls) >= 5 and not literal, f"{rel}: literal sizes {literal}"

@@ -30,7 +30,7 @@ pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (gcc/cc) on PA
 LIBRARY = {  # source -> headers whose api blocks declare what it exports
     GEN / "vsa2.c": (GEN / "vsa2.h",),
     GEN / "vsa2_arm2.c": (GEN / "vsa2_arm2.h",),
-    RT / "vsa2_runtime.c": (RT / "vsa2_runtime.h", RT / "vsa2_plan.h"),  # vsa2_plan.c is a part of it
+    RT / "vsa2_runtime.c": (RT / "vsa2_runtime.h", RT / "vsa2_plan.h"),  # vsa2_plan.c, rt_*.c are parts of it
 }
 DEFINES = {"f32": ("-DVSA2_SINGLE_PRECISION",), "f64": ()}
 

@@ -360,7 +360,7 @@ class Runtime:
 def runtime_spec() -> compiled.BuildSpec:
     """The build of c_runtime/vsa2_runtime.c with generated/vsa2.c (compiled.build's input)."""
     c = c_runtime_dir()
-    return compiled.vsa2_spec(extra_sources=[c / "vsa2_runtime.c"],  # includes c_runtime/vsa2_plan.c
+    return compiled.vsa2_spec(extra_sources=[c / "vsa2_runtime.c"],  # includes vsa2_plan.c, rt_*.c
                               extra_headers=[generated_dir() / "vsa2_runtime_config.h", c / "vsa2_plan.h",
                                              c / "vsa2_runtime.h"],
                               include_dirs=[c])

@@ -1,0 +1,241 @@
+/*
+ * vsa2 firmware runtime, part: the robust law (docs/robust.md): bumpless start, spring estimate, link integrator, retract.
+ * A part of vsa2_runtime.c, which includes it (one translation unit, so that the helpers inline into
+ * vsa2_step): compile vsa2_runtime.c, not this file.
+ */
+#ifndef VSA2_RUNTIME_PART
+#error "rt_law_robust.c is a part of vsa2_runtime.c (which includes it): compile vsa2_runtime.c only"
+#endif
+
+/* Bumpless start of the robust law: at step 0 the measured link position and the model's joint
+ * torque and stiffness at the measured deflections generally differ from the reference's (an arm
+ * not on the reference, model errors): the differences are handed to the law as offsets that fade
+ * out along the smoothstep over t_start, so the motors do not jump (a jump would also show in the
+ * residual as (B_model - B) (ddtheta1 + ddtheta2), i.e. as a false collision). */
+static int rt_robust_start(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
+{
+    const vsa2_params *p = &rt->cfg.params;
+    vsa2_real s1[VSA2_NSPRING], s2[VSA2_NSPRING];
+    int rc = vsa2_spring(p, 1, x[0] - x[2], s1);
+    if (rc == VSA2_OK) {
+        rc = vsa2_spring(p, 2, x[1] - x[2], s2);
+    }
+    if (rc == VSA2_OK) { /* the profile's checked entry point, as before commands existed */
+        rc = rt->cfg.reference == VSA2_REF_COMMAND ? rt_reference(rt, 0u, t)
+                                                   : vsa2_reference(&rt->cfg.ref, t, rt->qd, rt->sd);
+    }
+    if (rc == VSA2_OK) {
+        rt->start_off[0] = x[2] - rt->qd[0];
+        rt->start_off[1] = VSA2_R(2.0) * (s1[1] + s2[1]) -
+                           (p->M * rt->qd[2] + p->Dq * rt->qd[1] + p->mgd * RT_SIN(x[2]));
+        rt->start_off[2] = VSA2_R(2.0) * (s1[2] + s2[2]) - rt->sd[0];
+        /* With the link integrator, the torque mismatch is its initial value instead of a fading
+         * offset: what it holds of a model error stays, what the reference moves away fades through
+         * the link error (bumpless both ways). */
+        rt->tau_link = VSA2_R(0.0);
+        if (rt->cfg.ki_link > VSA2_R(0.0)) {
+            rt->tau_link = rt->start_off[1];
+            rt->start_off[1] = VSA2_R(0.0);
+        }
+    }
+    return rc;
+}
+
+/* The reference plus the start offsets fading along the smoothstep over t_start (t < t_start),
+ * and the joint-torque offset's path tj. Out of line: its two offset paths stay off the frame of
+ * rt_robust, which lies under the robust kernel's on the deepest stack path. */
+static RT_NOINLINE void rt_start_fade(const vsa2_runtime *rt, vsa2_real t, vsa2_real qd[VSA2_NQD],
+                                      vsa2_real sd[VSA2_NSD], vsa2_real tj[5])
+{
+    const vsa2_real T = rt->cfg.t_start;
+    vsa2_real qo[VSA2_NQD], so[5];
+    int i;
+    rt_smoothstep(rt->start_off[0], -rt->start_off[0], t, VSA2_R(0.0), T, qo);
+    rt_smoothstep(rt->start_off[1], -rt->start_off[1], t, VSA2_R(0.0), T, tj);
+    rt_smoothstep(rt->start_off[2], -rt->start_off[2], t, VSA2_R(0.0), T, so);
+    for (i = 0; i < VSA2_NQD; ++i) {
+        qd[i] = rt->qd[i] + qo[i];
+    }
+    for (i = 0; i < VSA2_NSD; ++i) {
+        sd[i] = rt->sd[i] + so[i];
+    }
+}
+
+/* Online spring estimate, per side, from the motor side alone: over the last period
+ * B (dtheta_i(k) - dtheta_i(k-1)) / dt = tau_i - D dtheta_i - 2 kf_i T(phi_i) (trapezoid for the
+ * rate and spring terms, the held torque), whatever the link touches. The measured spring torque
+ * and the model's 2 T(phi_i) pass the same first-order low-pass (pole kf_a: B's differenced rates
+ * are noisy), and kf_i moves towards their ratio by a normalised gradient step (gain kf_g =
+ * dt / t_spring), bounded to 1 +- spring_range. Each change of kf_i changes the model's joint
+ * torque at these deflections by dkf_i 2 T(phi_i): the link integrator's offset takes it, so the
+ * commanded deflections, and the joint torque, do not jump while the stiffness moves to the
+ * real one. */
+static void rt_spring_update(vsa2_runtime *rt, const vsa2_real x[6], const vsa2_real tsp[2])
+{
+    const vsa2_runtime_config *c = &rt->cfg;
+    const vsa2_real a = rt->kf_a, b = VSA2_R(1.0) - rt->kf_a;
+    vsa2_real *st = rt->kf_state;
+    int i;
+    for (i = 0; i < 2; ++i) {
+        /* Regularisation: below about 2 % of the spring constant (in torque) the ratio is mostly noise. */
+        const vsa2_real k = i == 0 ? c->params.k1 : c->params.k2, eps = VSA2_R(4e-4) * k * k;
+        const vsa2_real w = x[3 + i], w0 = st[4 + i];
+        const vsa2_real meas = rt->tau[i] - c->params.D * VSA2_R(0.5) * (w + w0) - c->params.B * (w - w0) / c->dt;
+        vsa2_real yf, xf, kf;
+        st[i] = yf = a * st[i] + b * meas;
+        st[2 + i] = xf = a * st[2 + i] + b * VSA2_R(0.5) * (tsp[i] + rt->tsp[i]);
+        kf = rt->kf[i] + rt->kf_g * xf * (yf - rt->kf[i] * xf) / (xf * xf + eps);
+        kf = kf > VSA2_R(1.0) + c->spring_range ? VSA2_R(1.0) + c->spring_range : kf;
+        kf = kf < VSA2_R(1.0) - c->spring_range ? VSA2_R(1.0) - c->spring_range : kf;
+        rt->tau_link += (kf - rt->kf[i]) * tsp[i];
+        rt->kf[i] = kf;
+    }
+}
+
+/* The robust law at rt->qd, rt->sd (plus the fading start offsets and the link integrator's offset),
+ * warm-started from the last commanded deflections, with the estimated springs. In free motion
+ * (mode TRACK) it then updates the link integrator and the spring estimate; both are frozen in
+ * the reaction, and in fault (no law runs). */
+static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
+{
+    const vsa2_runtime_config *c = &rt->cfg;
+    vsa2_real phi[VSA2_NPHI], tj[5], qs[VSA2_NQD], ss[VSA2_NSD], tsp[2];
+    const vsa2_real *qd = rt->qd, *sd = rt->sd;
+    int limited, rc;
+    /* Once faded (t >= t_start) the offsets are a + d = 0 exactly: the law takes the reference
+     * itself, without the three smoothsteps (80 M4F instructions per step). No initialiser on
+     * tj: GCC makes it a memset call on the M7 (52 instructions per step). */
+    if (t < c->t_start) {
+        rt_start_fade(rt, t, qs, ss, tj);
+        qd = qs;
+        sd = ss;
+    } else {
+        tj[0] = tj[1] = tj[2] = VSA2_R(0.0);
+    }
+    tj[0] += rt->tau_link;
+    rc = vsa2_rt_robust(&c->params, c->km, c->phi_lim, rt->kf, c->tau_contact_max, x, qd, sd, tj, rt->phi_star,
+                        tau, phi, tsp, &limited);
+    if (rc == VSA2_OK) {
+        /* The guard's link acceleration (rt_guard): that of the path the law follows, start offset
+         * included (aux[4], the model's ddq, is not used with this law). */
+        aux[4] = qd[2];
+        rt->phi_star[0] = phi[0];
+        rt->phi_star[1] = phi[1];
+        /* The guard and the telemetry's tau_J see the estimated springs (tsp / 2 is exact). The
+         * momentum terms aux[0..1] only at step 0, where rt_control anchors the observer at them:
+         * after it the observer computes its own (vsa2_observer_step). */
+        if (rt->steps == 1u) {
+            vsa2_rt_momentum(&c->params, x, aux);
+        }
+        aux[2] = VSA2_R(0.5) * tsp[0] * rt->kf[0];
+        aux[3] = VSA2_R(0.5) * tsp[1] * rt->kf[1];
+        if (limited) {
+            rt->faults |= VSA2_FAULT_LIMITED;
+        }
+        if (rt->mode == VSA2_MODE_TRACK) {
+            /* Anti-windup: no integration while the band or tau_contact_max limits the contact
+             * torque, nor while the residual sees a contact (|r_filtered| > r_coll): the link error
+             * there is the obstacle's, and an integrator that took it would push on release. Its
+             * input sigma_d (q_d - q) is bounded by r_coll too: a link error that large is a contact
+             * or its release, not a model error (unbounded, the integrator overshoots on release). */
+            if (!limited && !(RT_FABS(rt->r_filtered) > c->r_coll)) {
+                const vsa2_real u = sd[0] * (qd[0] - x[2]);
+                rt->tau_link += c->dt * c->ki_link * (u > c->r_coll ? c->r_coll : (u < -c->r_coll ? -c->r_coll : u));
+            }
+            if (rt->kf_g > VSA2_R(0.0) && rt->steps > 1u) {
+                rt_spring_update(rt, x, tsp);
+            }
+        }
+        rt->tsp[0] = tsp[0];
+        rt->tsp[1] = tsp[1];
+        rt->kf_state[4] = x[3];
+        rt->kf_state[5] = x[4];
+    }
+    return rc;
+}
+
+/* Reaction: the stiffness drops to sigma_react, and the law tracks a path that retracts the link
+ * from where it was at detection (by retract_dir * retract over t_retract). */
+static int rt_robust_react(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real tau[2], vsa2_real aux[5])
+{
+    const vsa2_runtime_config *c = &rt->cfg;
+    rt_drop(rt, k, rt->sd);
+    /* The retract's time from step indices, exact at any uptime (as the drop's). */
+    rt_smoothstep(rt->q_detect, rt->retract_dir * c->retract, rt_steps_real(k - rt->k_detect) * c->dt,
+                  VSA2_R(0.0), c->t_retract, rt->qd);
+    return rt_robust(rt, x, rt_steps_real(k) * c->dt, tau, aux); /* t: the start offsets' fade */
+}
+
+/* At vsa2_runtime_init, on the validated configuration: the spring estimate's filter pole and gain
+ * (t_spring > 0), and the guard's bound towards the singular line. Each deflection stays on its own
+ * side of it, phi1 >= 0 >= phi2 (the barrier on h = phi1, resp. -phi2: that bound of the interval
+ * moves to mid_i), where its Jacobian J is regular and its band lies. Without it, feedforward from
+ * the band's edge (the Newton target's rates when the band limits, a stiffness out of the band's
+ * reach) drove a motor across the link at full torque: SINGULAR, and the safe output's damping could
+ * not stop the motor before the deflection passed phi_guard on the other side (make soak,
+ * docs/runtime.md). */
+static void rt_robust_init(vsa2_runtime *rt)
+{
+    const vsa2_runtime_config *c = &rt->cfg;
+    if (c->t_spring > VSA2_R(0.0)) {
+        rt->kf_a = RT_EXP(-c->dt / c->t_spring);
+        rt->kf_g = c->dt / c->t_spring;
+    }
+    rt->guard.inner = VSA2_R(0.0);
+}
+
+/* Step 0: the Newton start at the measured deflections, and the bumpless start. Out of line (step 0
+ * only): the springs' frames stay off vsa2_step's, which lies under the robust kernel's on the
+ * deepest stack path. */
+static RT_NOINLINE int rt_robust_begin(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t)
+{
+    rt->phi_star[0] = x[0] - x[2];
+    rt->phi_star[1] = x[1] - x[2];
+    return rt_robust_start(rt, x, t);
+}
+
+/* The robust law's step k (t = k dt): observer, detection and the law of the current mode. Step 0
+ * starts the law bumplessly (rt_robust_start) and anchors the observer at the law's momentum terms
+ * (r = 0 there). After it the observer runs first, with its own momentum kernel (about 120 M4F
+ * instructions), so that the step that switches evaluates the robust law once, on the retract path:
+ * the robust kernel costs some 1,900, and nothing of it carries over to the retract path (it is
+ * nonlinear in the reference). The guard's link acceleration (aux[4]) is that of the path the law
+ * follows, start offset included (rt_robust): the motors are position sources there, and the
+ * model's ddq carries Dq/M (1000 1/s in the paper) times the velocity noise. */
+static int rt_robust_step(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real t, vsa2_real tau[2],
+                          vsa2_real aux[VSA2_NAUX_LAW])
+{
+    int rc = k == 0u ? rt_robust_begin(rt, x, t) : VSA2_OK;
+    if (rc != VSA2_OK) {
+        return rc;
+    }
+    if (rt->mode == VSA2_MODE_REACT) {
+        vsa2_real r;
+        rc = vsa2_observer_step(&rt->obs, x, rt->tau, &r);
+        if (rc == VSA2_OK) {
+            rt_residual(rt, r, k, x[2]);
+            rc = rt_robust_react(rt, x, k, tau, aux);
+        }
+        return rc;
+    }
+    rc = rt_reference(rt, k, t);
+    if (rc == VSA2_OK && k != 0u) {
+        vsa2_real r;
+        rc = vsa2_observer_step(&rt->obs, x, rt->tau, &r);
+        if (rc == VSA2_OK) {
+            rt_residual(rt, r, k, x[2]);
+            rc = rt->mode == VSA2_MODE_REACT ? rt_robust_react(rt, x, k, tau, aux) : rt_robust(rt, x, t, tau, aux);
+        }
+        return rc;
+    }
+    if (rc == VSA2_OK) {
+        rc = rt_robust(rt, x, t, tau, aux);
+    }
+    if (rc == VSA2_OK) {
+        rc = vsa2_rt_observer_anchor(&rt->obs, aux); /* step 0: r = 0, which cannot switch */
+    }
+    if (rc == VSA2_OK) {
+        rt_residual(rt, VSA2_R(0.0), k, x[2]);
+    }
+    return rc;
+}
