@@ -168,7 +168,7 @@ def test_config_round_trips_every_field(rl) -> None:
 def test_runtime_struct_fits_the_footprint(rl) -> None:
     # Most of it is the commanded motion's plan (16 segments of 5 reals, their step indices and
     # offsets): 656 B in float, 1160 B in double; the robust law's integrator and spring estimate
-    # add 13 reals. Measured 1,192 B / 2,176 B.
+    # add 13 reals, the guard 6. Measured 1,200 B / 2,184 B.
     size = rl.ffi.sizeof("vsa2_runtime")
     assert rl.ffi.sizeof("vsa2_plan") < 0.6 * size
     assert size <= (1280 if rl.precision == "f32" else 2304)
