@@ -50,44 +50,37 @@ static int rt_reference(vsa2_runtime *rt, uint64_t k, vsa2_real t)
     return vsa2_rt_reference(&rt->cfg.ref, t, rt->qd, rt->sd);
 }
 
-/* The C4 smoothstep S(u) = u^5 (126 - 420 u + 540 u^2 - 315 u^3 + 70 u^4) from a to a + d over
- * [t0, t0 + T] and its exact time derivatives up to the 4th: v[k] = d^k/dt^k (a + d S). Every
- * derivative vanishes at both ends, so a path built from it never jumps in what the robust law
- * feeds forward (its joint torque involves d4q; a quintic's jerk would jump). T = 0: a step. */
-static void rt_smoothstep(vsa2_real a, vsa2_real d, vsa2_real t, vsa2_real t0, vsa2_real T, vsa2_real v[5])
+/* The C4 smoothstep from a to a + d over [t0, t0 + T] and its exact time derivatives up to the 4th:
+ * v[k] = d^k/dt^k (a + d S(u)), u = (t - t0) / T, the generated kernel vsa2_rt_smoothstep
+ * (S' = 630 u^4 (1 - u)^4, vsa2gen/derive.py). Every derivative vanishes at both ends, so a path built
+ * from it never jumps in what the robust law feeds forward (its joint torque involves d4q; a quintic's
+ * jerk would jump). The ends are here: from u = 1 on the path rests at a + d; T = 0 is a step. Out of
+ * line: inlined into rt_residual, which calls it only at a detection during the robust start, it made
+ * every step's residual update 6 M4F instructions dearer (its frame and saved registers). */
+static RT_NOINLINE void rt_smoothstep(vsa2_real a, vsa2_real d, vsa2_real t, vsa2_real t0, vsa2_real T,
+                                      vsa2_real v[5])
 {
     const vsa2_real u = T > VSA2_R(0.0) ? (t - t0) / T : VSA2_R(1.0);
     if (u >= VSA2_R(1.0)) {
         v[0] = a + d;
         v[1] = v[2] = v[3] = v[4] = VSA2_R(0.0);
     } else {
-        const vsa2_real w = VSA2_R(1.0) - u, uw = u * w;
-        const vsa2_real s = u * u * u * u * u *
-                            (VSA2_R(126.0) + u * (VSA2_R(-420.0) + u * (VSA2_R(540.0) + u * (VSA2_R(-315.0) +
-                                                                                            VSA2_R(70.0) * u))));
-        v[0] = a + d * s;
-        v[1] = d * VSA2_R(630.0) * uw * uw * uw * uw / T;
-        v[2] = d * VSA2_R(2520.0) * uw * uw * uw * (w - u) / T / T;
-        v[3] = d * VSA2_R(2520.0) * uw * uw * (VSA2_R(3.0) - VSA2_R(14.0) * uw) / T / T / T;
-        v[4] = d * VSA2_R(15120.0) * uw * (w - u) * (VSA2_R(1.0) - VSA2_R(7.0) * uw) / T / T / T / T;
+        vsa2_rt_smoothstep(a, d, u, T, v);
     }
 }
 
-/* Stiffness reference after detection: quintic smoothstep from sigma_start to sigma_react
- * over t_drop (zero first and second derivative at both ends, monotone, never past either end). */
+/* Stiffness reference after detection: the quintic smoothstep from sigma_start to sigma_react over
+ * t_drop (zero first and second derivative at both ends, monotone, never past either end), the
+ * generated kernel vsa2_rt_drop (S' = 30 u^2 (1 - u)^2); from u = 1 on (and for t_drop = 0) sigma_react. */
 static void rt_drop(const vsa2_runtime *rt, uint64_t k, vsa2_real sd[3])
 {
     const vsa2_real T = rt->cfg.t_drop;
-    const vsa2_real delta = rt->cfg.sigma_react - rt->sigma_start;
     /* Elapsed time from step indices: exact at any uptime, in either precision. */
     const vsa2_real u = T > VSA2_R(0.0) ? rt_steps_real(k - rt->k_detect) * rt->cfg.dt / T : VSA2_R(1.0);
     if (u >= VSA2_R(1.0)) {
         sd[0] = rt->cfg.sigma_react;
         sd[1] = sd[2] = VSA2_R(0.0);
     } else {
-        const vsa2_real w = VSA2_R(1.0) - u;
-        sd[0] = rt->sigma_start + delta * u * u * u * (VSA2_R(10.0) - VSA2_R(15.0) * u + VSA2_R(6.0) * u * u);
-        sd[1] = delta * VSA2_R(30.0) * u * u * w * w / T;
-        sd[2] = delta * VSA2_R(60.0) * u * w * (w - u) / T / T; /* not T * T: it underflows to 0 for a tiny t_drop */
+        vsa2_rt_drop(rt->sigma_start, rt->cfg.sigma_react - rt->sigma_start, u, T, sd);
     }
 }

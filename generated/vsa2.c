@@ -4,6 +4,9 @@
  * Operation counts per call of each kernel, as emitted below (from the CasADi instruction lists):
  *   outputs    190 operations, 10 transcendental calls
  *   track      217 operations, 10 transcendental calls
+ *   switch     27 operations, 0 transcendental calls
+ *   smoothstep 55 operations, 0 transcendental calls
+ *   drop       24 operations, 0 transcendental calls
  *   robust     286 operations, 18 transcendental calls
  *   law_aux    47 operations, 9 transcendental calls
  *   spring     57 operations, 4 transcendental calls
@@ -663,6 +666,143 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     aux[3] = t92;
     aux[4] = t100;
     aux[5] = t116;
+}
+
+/* Kernel switch: the step that switches: (17)'s w minus (13)'s at the same outputs y = (q, dq, ddq, d3q), (13) at the free reference qd, sd_track, (17) at r and the dropping sd, so that vsa2_rt_switch turns the tracking law's w into (17)'s without a second model evaluation.
+ * 27 operations (mul 10, sub 9, add 8); 0 transcendental calls
+ */
+static void vsa2_k_switch(const vsa2_real kq[VSA2_RESTRICT 4], const vsa2_real ks[VSA2_RESTRICT 2], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd_track[VSA2_RESTRICT 3], const vsa2_real kr[VSA2_RESTRICT 3], const vsa2_real kR[VSA2_RESTRICT 1], const vsa2_real y[VSA2_RESTRICT 4], const vsa2_real r[VSA2_RESTRICT 1], const vsa2_real sd[VSA2_RESTRICT 3], vsa2_real dw[VSA2_RESTRICT 2])
+{
+    const vsa2_real t0 = kR[0] * r[0];
+    const vsa2_real t1 = kr[2] * y[3];
+    const vsa2_real t2 = kr[1] * y[2];
+    const vsa2_real t3 = t1 + t2;
+    const vsa2_real t4 = kr[0] * y[1];
+    const vsa2_real t5 = t3 + t4;
+    const vsa2_real t6 = t0 - t5;
+    const vsa2_real t7 = qd[0] - y[0];
+    const vsa2_real t8 = kq[0] * t7;
+    const vsa2_real t9 = qd[1] - y[1];
+    const vsa2_real t10 = kq[1] * t9;
+    const vsa2_real t11 = t8 + t10;
+    const vsa2_real t12 = qd[2] - y[2];
+    const vsa2_real t13 = kq[2] * t12;
+    const vsa2_real t14 = t11 + t13;
+    const vsa2_real t15 = qd[3] - y[3];
+    const vsa2_real t16 = kq[3] * t15;
+    const vsa2_real t17 = t14 + t16;
+    const vsa2_real t18 = qd[4] + t17;
+    const vsa2_real t19 = t6 - t18;
+    dw[0] = t19;
+    const vsa2_real t20 = sd[2] - sd_track[2];
+    const vsa2_real t21 = sd[1] - sd_track[1];
+    const vsa2_real t22 = ks[1] * t21;
+    const vsa2_real t23 = t20 + t22;
+    const vsa2_real t24 = sd[0] - sd_track[0];
+    const vsa2_real t25 = ks[0] * t24;
+    const vsa2_real t26 = t23 + t25;
+    dw[1] = t26;
+}
+
+/* Kernel smoothstep: the C4 smoothstep from a to a + d over a duration T at u = (t - t0) / T in [0, 1): a + d S(u) and its time derivatives up to the 4th (S' = 630 u^4 (1 - u)^4), the robust law's retract and start paths.
+ * 55 operations (mul 45, add 7, sub 2, div 1); 0 transcendental calls
+ */
+static void vsa2_k_smoothstep(const vsa2_real a[VSA2_RESTRICT 1], const vsa2_real d[VSA2_RESTRICT 1], const vsa2_real u[VSA2_RESTRICT 1], const vsa2_real T[VSA2_RESTRICT 1], vsa2_real v[VSA2_RESTRICT 5])
+{
+    const vsa2_real t0 = u[0] * u[0];
+    const vsa2_real t1 = t0 * t0;
+    const vsa2_real t2 = u[0] * t1;
+    const vsa2_real t3 = VSA2_R(1.0) - u[0];
+    const vsa2_real t4 = VSA2_R(9.0) * t3;
+    const vsa2_real t5 = u[0] + t4;
+    const vsa2_real t6 = t5 * u[0];
+    const vsa2_real t7 = t3 * t3;
+    const vsa2_real t8 = VSA2_R(36.0) * t7;
+    const vsa2_real t9 = t6 + t8;
+    const vsa2_real t10 = t9 * u[0];
+    const vsa2_real t11 = t3 * t7;
+    const vsa2_real t12 = VSA2_R(84.0) * t11;
+    const vsa2_real t13 = t10 + t12;
+    const vsa2_real t14 = t13 * u[0];
+    const vsa2_real t15 = t7 * t7;
+    const vsa2_real t16 = VSA2_R(126.0) * t15;
+    const vsa2_real t17 = t14 + t16;
+    const vsa2_real t18 = t2 * t17;
+    const vsa2_real t19 = d[0] * t18;
+    const vsa2_real t20 = a[0] + t19;
+    v[0] = t20;
+    const vsa2_real t21 = u[0] * t3;
+    const vsa2_real t22 = t21 * t21;
+    const vsa2_real t23 = t22 * t21;
+    const vsa2_real t24 = t23 * t21;
+    const vsa2_real t25 = VSA2_R(630.0) * t24;
+    const vsa2_real t26 = d[0] * t25;
+    const vsa2_real r0 = VSA2_R(1.0) / T[0];
+    const vsa2_real t27 = t26 * r0;
+    v[1] = t27;
+    const vsa2_real t28 = VSA2_R(2520.0) * t23;
+    const vsa2_real t29 = t3 - u[0];
+    const vsa2_real t30 = t28 * t29;
+    const vsa2_real t31 = d[0] * t30;
+    const vsa2_real t32 = t31 * r0;
+    const vsa2_real t33 = t32 * r0;
+    v[2] = t33;
+    const vsa2_real t34 = VSA2_R(7560.0) * t22;
+    const vsa2_real t35 = t29 * t29;
+    const vsa2_real t36 = t34 * t35;
+    const vsa2_real t37 = (-VSA2_R(5040.0)) * t23;
+    const vsa2_real t38 = t36 + t37;
+    const vsa2_real t39 = d[0] * t38;
+    const vsa2_real t40 = t39 * r0;
+    const vsa2_real t41 = t40 * r0;
+    const vsa2_real t42 = t41 * r0;
+    v[3] = t42;
+    const vsa2_real t43 = VSA2_R(15120.0) * t21;
+    const vsa2_real t44 = t35 * t29;
+    const vsa2_real t45 = t43 * t44;
+    const vsa2_real t46 = (-VSA2_R(45360.0)) * t22;
+    const vsa2_real t47 = t46 * t29;
+    const vsa2_real t48 = t45 + t47;
+    const vsa2_real t49 = d[0] * t48;
+    const vsa2_real t50 = t49 * r0;
+    const vsa2_real t51 = t50 * r0;
+    const vsa2_real t52 = t51 * r0;
+    const vsa2_real t53 = t52 * r0;
+    v[4] = t53;
+}
+
+/* Kernel drop: the stiffness drop from a to a + d over a duration T at u in [0, 1): the quintic a + d S(u) and its first two time derivatives (S' = 30 u^2 (1 - u)^2).
+ * 24 operations (mul 18, add 3, sub 2, div 1); 0 transcendental calls
+ */
+static void vsa2_k_drop(const vsa2_real a[VSA2_RESTRICT 1], const vsa2_real d[VSA2_RESTRICT 1], const vsa2_real u[VSA2_RESTRICT 1], const vsa2_real T[VSA2_RESTRICT 1], vsa2_real v[VSA2_RESTRICT 3])
+{
+    const vsa2_real t0 = u[0] * u[0];
+    const vsa2_real t1 = u[0] * t0;
+    const vsa2_real t2 = VSA2_R(1.0) - u[0];
+    const vsa2_real t3 = VSA2_R(5.0) * t2;
+    const vsa2_real t4 = u[0] + t3;
+    const vsa2_real t5 = t4 * u[0];
+    const vsa2_real t6 = t2 * t2;
+    const vsa2_real t7 = VSA2_R(10.0) * t6;
+    const vsa2_real t8 = t5 + t7;
+    const vsa2_real t9 = t1 * t8;
+    const vsa2_real t10 = d[0] * t9;
+    const vsa2_real t11 = a[0] + t10;
+    v[0] = t11;
+    const vsa2_real t12 = u[0] * t2;
+    const vsa2_real t13 = t12 * t12;
+    const vsa2_real t14 = VSA2_R(30.0) * t13;
+    const vsa2_real t15 = d[0] * t14;
+    const vsa2_real r0 = VSA2_R(1.0) / T[0];
+    const vsa2_real t16 = t15 * r0;
+    v[1] = t16;
+    const vsa2_real t17 = VSA2_R(60.0) * t12;
+    const vsa2_real t18 = t2 - u[0];
+    const vsa2_real t19 = t17 * t18;
+    const vsa2_real t20 = d[0] * t19;
+    const vsa2_real t21 = t20 * r0;
+    const vsa2_real t22 = t21 * r0;
+    v[2] = t22;
 }
 
 /* Kernel robust: robust law (vsa2gen/robust.py): Newton step phi* of the inverse static map from phi0 (springs scaled by kf) and its derivatives along the reference, spring compensation D dtheta + 2 kf T(phi), J at phi0; A, the paper law's decoupling matrix at the measured state, for the same singular test; the model's 2 T(phi) and the torque target tau* + tj.
@@ -1845,13 +1985,13 @@ int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_r
                    const vsa2_real aux[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2])
 {
     /* (13) and (17) at the same outputs: q, dq from x, ddq and d3q from the law's aux. */
-    const vsa2_real q = x[2], dq = x[5], ddq = aux[4], d3q = aux[5];
-    const vsa2_real v1_track = qd[4] + kq[0] * (qd[0] - q) + kq[1] * (qd[1] - dq) + kq[2] * (qd[2] - ddq) +
-                               kq[3] * (qd[3] - d3q);
-    const vsa2_real v1_react = kR * r - (kr[0] * dq + kr[1] * ddq + kr[2] * d3q);
-    const vsa2_real dv2 = (sd[2] - sd_track[2]) + ks[1] * (sd[1] - sd_track[1]) + ks[0] * (sd[0] - sd_track[0]);
-    const vsa2_real w[VSA2_NTAU] = {lt->w[0] + (v1_react - v1_track), lt->w[1] + dv2};
-    int rc = vsa2_all_finite(w, VSA2_NTAU) ? vsa2_solve2(lt->A, w, tau) : VSA2_E_RANGE;
+    const vsa2_real y[4] = {x[2], x[5], aux[4], aux[5]}, kRv[1] = {kR}, rv[1] = {r};
+    vsa2_real dw[VSA2_NTAU], w[VSA2_NTAU];
+    int rc;
+    vsa2_k_switch(kq, ks, qd, sd_track, kr, kRv, y, rv, sd, dw);
+    w[0] = lt->w[0] + dw[0];
+    w[1] = lt->w[1] + dw[1];
+    rc = vsa2_all_finite(w, VSA2_NTAU) ? vsa2_solve2(lt->A, w, tau) : VSA2_E_RANGE;
     if (rc == VSA2_OK && !vsa2_all_finite(tau, VSA2_NTAU)) {
         rc = VSA2_E_RANGE;
     }
@@ -1875,6 +2015,18 @@ int vsa2_rt_observer_anchor(vsa2_observer *o, const vsa2_real ph[2])
     o->h_prev = ph[1];
     o->r = VSA2_R(0.0);
     return VSA2_OK;
+}
+
+void vsa2_rt_smoothstep(vsa2_real a, vsa2_real d, vsa2_real u, vsa2_real T, vsa2_real v[5])
+{
+    const vsa2_real av[1] = {a}, dv[1] = {d}, uv[1] = {u}, tv[1] = {T};
+    vsa2_k_smoothstep(av, dv, uv, tv, v);
+}
+
+void vsa2_rt_drop(vsa2_real a, vsa2_real d, vsa2_real u, vsa2_real T, vsa2_real v[3])
+{
+    const vsa2_real av[1] = {a}, dv[1] = {d}, uv[1] = {u}, tv[1] = {T};
+    vsa2_k_drop(av, dv, uv, tv, v);
 }
 
 int vsa2_rt_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_real sd[3])

@@ -372,6 +372,8 @@ static inline void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
 #define vsa2_rt_observer_anchor VSA2_LINK_NAME(rt_observer_anchor)
 #define vsa2_rt_momentum        VSA2_LINK_NAME(rt_momentum)
 #define vsa2_rt_reference       VSA2_LINK_NAME(rt_reference)
+#define vsa2_rt_smoothstep      VSA2_LINK_NAME(rt_smoothstep)
+#define vsa2_rt_drop            VSA2_LINK_NAME(rt_drop)
 #define vsa2_rt_robust          VSA2_LINK_NAME(rt_robust)
 #define VSA2_NAUX_LAW 6 /* aux of the tracking kernel: the _aux laws' five, then d3q */
 /* vsa2gen:internal-begin */
@@ -401,6 +403,12 @@ void vsa2_rt_momentum(const vsa2_params *p, const vsa2_real x[6], vsa2_real ph[2
 
 /* vsa2_reference for finite, validated rp and a finite t. */
 int vsa2_rt_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_real sd[3]);
+
+/* The runtime's paths at u = (t - t0) / T in [0, 1) of a duration T > 0 (the runtime keeps the ends,
+ * u >= 1: a + d and zero derivatives): v = a + d S(u) and its time derivatives. smoothstep: the C4
+ * smoothstep (S' = 630 u^4 (1 - u)^4), v[0 .. 4]; drop: the quintic (S' = 30 u^2 (1 - u)^2), v[0 .. 2]. */
+void vsa2_rt_smoothstep(vsa2_real a, vsa2_real d, vsa2_real u, vsa2_real T, vsa2_real v[5]);
+void vsa2_rt_drop(vsa2_real a, vsa2_real d, vsa2_real u, vsa2_real T, vsa2_real v[3]);
 
 /* vsa2_robust_aux for the runtime's validated p, km, lim: the springs of side i scaled by kf[i]
  * (the spring estimate; kf = {1, 1} is vsa2_robust_aux), |tau_J| <= tau_cmax in contact when

@@ -75,6 +75,61 @@ def reaction_v(o: Outputs, kr: ca.SX, kR: ca.SX, ks: ca.SX, r: ca.SX, sd: ca.SX)
     return ca.vertcat(v1, stiffness_v(o, ks, sd))
 
 
+def switch_delta(kq: ca.SX, ks: ca.SX, qd: ca.SX, sd_track: ca.SX, kr: ca.SX, kR: ca.SX, y: ca.SX, r: ca.SX,
+                 sd: ca.SX) -> ca.SX:
+    """The change of w = v - b from (13) to (17) at the same outputs y = (q, dq, ddq, d3q), b cancelling:
+    (17)'s v1 at r minus (13)'s at qd; the stiffness channels are the same function of the reference,
+    affine in it, so theirs is its derivative along sd - sd_track (sigma, dsigma cancel exactly)."""
+    o = Outputs(ca.vertcat(y, ca.SX.zeros(2)), ca.SX(), ca.SX(), ca.SX())
+    dv1 = reaction_v(o, kr, kR, ks, r, sd)[0] - tracking_v(o, kq, ks, qd, sd_track)[0]
+    return ca.vertcat(dv1, ca.jtimes(stiffness_v(o, ks, sd), sd, sd - sd_track))
+
+
+def smoothstep_expressions(order: int, a: ca.SX, d: ca.SX, u: ca.SX, T: ca.SX) -> ca.SX:
+    """a + d S(u) over a duration T and its first 2 order time derivatives, at u = (t - t0) / T in [0, 1).
+
+    S is the smoothstep whose first `order` derivatives vanish at both ends: S' = c P^order with
+    P = u w, w = 1 - u, c normalising S(1) = 1 (order 2: the quintic 30 u^2 w^2 of the stiffness drop; 4:
+    the C4 smoothstep 630 u^4 w^4 of the paths the robust law feeds forward up to d4q). S itself is
+    its Bernstein form, sum over k > order of binom(2 order + 1, k) u^k w^(2 order + 1 - k): every term
+    is positive on [0, 1], so S is accurate to a few roundings at both ends (the power form's
+    126 - 420 u + ... cancels near u = 1: 160 ulp off a + d in float). The derivatives differentiate
+    S' as a polynomial in P and Q = w - u (dP/du = Q, dQ/du = -2): each keeps a factor of P, so it
+    vanishes exactly at both ends without cancellation near them. Each time derivative divides by T
+    once (the runtime's durations may be tiny: never T^k)."""
+    from math import comb
+
+    n = 2 * order + 1
+    w = 1 - u
+    # Horner in u over the coefficients binom(n, k) w^(n - k), k = order + 1 .. n, times u^(order + 1).
+    H = ca.SX(float(comb(n, n)))
+    for k in range(n - 1, order, -1):
+        H = H * u + float(comb(n, k)) * w ** (n - k)
+    S = u ** (order + 1) * H
+    c = comb(n, order + 1) * (order + 1)  # S' = c P^order: 630 for order 4, 30 for order 2
+    # S^(k) as {(i, j): coefficient} of P^i Q^j: d/du P^i Q^j = i P^(i-1) Q^(j+1) - 2 j P^i Q^(j-1).
+    P, Q = u * w, w - u
+    Pk, Qk = [ca.SX(1.0), P], [ca.SX(1.0), Q]
+    terms, out = {(order, 0): float(c)}, [a + d * S]
+    for k in range(1, order + 1):
+        while len(Pk) <= max(i for i, _ in terms):
+            Pk.append(Pk[-1] * P)
+        while len(Qk) <= max(j for _, j in terms):
+            Qk.append(Qk[-1] * Q)
+        v = d * sum((cf * Pk[i] * Qk[j] for (i, j), cf in sorted(terms.items())), ca.SX(0.0))
+        for _ in range(k):
+            v = v / T
+        out.append(v)
+        nxt: dict[tuple[int, int], float] = {}
+        for (i, j), cf in terms.items():
+            if i:
+                nxt[(i - 1, j + 1)] = nxt.get((i - 1, j + 1), 0.0) + i * cf
+            if j:
+                nxt[(i, j - 1)] = nxt.get((i, j - 1), 0.0) - 2 * j * cf
+        terms = {ij: cf for ij, cf in nxt.items() if cf}
+    return ca.vertcat(*out)
+
+
 def reference_expressions(rp: ca.SX, t: ca.SX) -> tuple[ca.SX, ca.SX]:
     """Eq. (18) with the errata of docs/errata.md; rp = (q_init, q_amp, a, t_mid, sigma_init, sigma_drop).
 
@@ -142,6 +197,8 @@ def kernels(geometry: Geometry = ACTIVE) -> list[Kernel]:
     w_react = reaction_v(o, kr, kR, ks, r, sd) - o.b
     # By-products a firmware loop needs at the same state; CSE makes them almost free.
     aux = ca.vertcat(m.p_sum, m.h, m.tau_J[0], m.tau_J[1], o.y[2])
+    sd_track, y4 = ca.SX.sym("sd_track", 3), ca.SX.sym("y", 4)
+    sa, sdel, su, sT = ca.SX.sym("a"), ca.SX.sym("d"), ca.SX.sym("u"), ca.SX.sym("T")
     phi0, tj, kf = ca.SX.sym("phi0", 2), ca.SX.sym("tj", 3), ca.SX.sym("kf", 2)
     rb = robust(m, qd, sd, tj, phi0, kf)
     return [
@@ -156,6 +213,21 @@ def kernels(geometry: Geometry = ACTIVE) -> list[Kernel]:
                "reaction law (17), stiffness channel as (13): A and w = v - b; aux as for track. "
                "Not emitted: (17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1, so vsa2_react "
                "evaluates the track kernel (one law in flash)", emit=False),
+        Kernel("switch", fn("switch", {"kq": kq, "ks": ks, "qd": qd, "sd_track": sd_track, "kr": kr, "kR": kR,
+                                        "y": y4, "r": r, "sd": sd},
+                            {"dw": switch_delta(kq, ks, qd, sd_track, kr, kR, y4, r, sd)}),
+               "the step that switches: (17)'s w minus (13)'s at the same outputs y = (q, dq, ddq, d3q), (13) at "
+               "the free reference qd, sd_track, (17) at r and the dropping sd, so that vsa2_rt_switch turns the "
+               "tracking law's w into (17)'s without a second model evaluation"),
+        Kernel("smoothstep", fn("smoothstep", {"a": sa, "d": sdel, "u": su, "T": sT},
+                                {"v": smoothstep_expressions(4, sa, sdel, su, sT)}),
+               "the C4 smoothstep from a to a + d over a duration T at u = (t - t0) / T in [0, 1): a + d S(u) "
+               "and its time derivatives up to the 4th (S' = 630 u^4 (1 - u)^4), the robust law's retract and "
+               "start paths"),
+        Kernel("drop", fn("drop", {"a": sa, "d": sdel, "u": su, "T": sT},
+                          {"v": smoothstep_expressions(2, sa, sdel, su, sT)}),
+               "the stiffness drop from a to a + d over a duration T at u in [0, 1): the quintic a + d S(u) and "
+               "its first two time derivatives (S' = 30 u^2 (1 - u)^2)"),
         Kernel("robust", fn("robust", {"p": p, "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0, "kf": kf},
                             {"phi": rb.phi, "dphi": rb.dphi, "ddphi": rb.ddphi, "comp": rb.comp, "J": rb.J, "dv": rb.dv,
                              "A": A, "margin": o.margin, "margin0": rb.margin0, "tsp": rb.tsp,
