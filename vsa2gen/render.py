@@ -30,6 +30,9 @@ from .sim import plant_spring
 LAZY_KERNELS = ("outputs", "track", "spring")
 # Math functions the hand-written template code (1-dof and arm) calls besides those of the kernels.
 TEMPLATE_MATH = ("fabs", "exp", "expm1")
+# Static C of templates/ that the library sources (1-dof and arm) include: copied verbatim into the
+# output next to them, as CasADi's code generator injects its runtime helpers.
+STATIC_FILES = ("vsa2_fast_math.h",)
 
 
 @dataclass(frozen=True)
@@ -76,6 +79,11 @@ def _info() -> dict[str, str]:
             "source": f"CasADi {ca.__version__} SX, common subexpressions eliminated"}
 
 
+def static_files() -> dict[str, str]:
+    """{file name: text} of STATIC_FILES, as templates/ has them (render and arm.render add them)."""
+    return {name: (template_dir() / name).read_text() for name in STATIC_FILES}
+
+
 def render_header(template: jinja2.Template, ctx: dict) -> str:
     """Render a header whose `link_names` block (linknames.define_block) precedes its api block
     (and `internal_link_names` its internal block): a first pass finds the functions the blocks
@@ -87,8 +95,8 @@ def render_header(template: jinja2.Template, ctx: dict) -> str:
 
 def render(geometry: Geometry = ACTIVE, params: Params | None = None,
            params_source: str = "the preset paper") -> dict[str, str]:
-    """Render generated/vsa2.h, generated/vsa2.c and the runtime's generated/vsa2_runtime_config.h
-    for the 1-dof device with `geometry`. params (four-bar only): the default parameters baked in
+    """Render generated/vsa2.h, generated/vsa2.c, the runtime's generated/vsa2_runtime_config.h and the
+    reference plant's spring for the 1-dof device with `geometry`, with STATIC_FILES. params (four-bar only): the default parameters baked in
     (VSA2_PARAMS_DEFAULT and vsa2_runtime_config_default), named by params_source; None = PAPER."""
     specs = geometry.params + MODEL_PARAMS
     if params is not None and geometry != ACTIVE:
@@ -117,7 +125,6 @@ def render(geometry: Geometry = ACTIVE, params: Params | None = None,
         "refparams_fields": " ".join(f"X({n})" for n in REFERENCE_FIELDS),
         "kernels": rendered,
         "math_functions": used_math(rendered, TEMPLATE_MATH),
-        "kernel_calls": sorted(set().union(*(k.emitted.math_calls for k in rendered))),
         "literal": config.literal,
         **domain_context(geometry),
         "presets": _presets(geometry, specs),
@@ -129,7 +136,8 @@ def render(geometry: Geometry = ACTIVE, params: Params | None = None,
     return {"vsa2.h": render_header(env.get_template("vsa2.h.jinja"), ctx),
             "vsa2.c": env.get_template("vsa2.c.jinja").render(ctx),
             "vsa2_runtime_config.h": env.get_template("vsa2_runtime_config.h.jinja").render(rt_ctx),
-            "vsa2_plant_spring.h": _plant_spring(env, ctx["info"], geometry)}
+            "vsa2_plant_spring.h": _plant_spring(env, ctx["info"], geometry),
+            **static_files()}
 
 
 def _plant_spring(env: jinja2.Environment, info: dict[str, str], geometry: Geometry) -> str:

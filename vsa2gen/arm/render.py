@@ -59,7 +59,8 @@ def lu_ops(nn: int) -> int:
 
 def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR,
            laws: Sequence[str] | None = None) -> dict[str, str]:
-    """{file name: text} of the arm's header and source. source names the description in comments;
+    """{file name: text} of the arm's header and source, and the static C the source includes
+    (render.STATIC_FILES). source names the description in comments;
     laws: the control laws to generate, "robust" and/or "paper" (default: derive.default_laws)."""
     laws = default_laws(arm) if laws is None else check_laws(laws)
     config = CodegenConfig(linknames.LIBRARY)
@@ -80,7 +81,6 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR,
         "ranges": "; ".join(f"{f.name} {f.spec.range_text()}" for f in fields if f.spec.lower is not None),
         "kernels": rendered,
         "math_functions": core.used_math(rendered, _TEMPLATE_MATH),
-        "kernel_calls": sorted(set().union(*(k.emitted.math_calls for k in rendered))),
         "literal": config.literal,
         **core.domain_context(geometry),
         "lu_ops": lu_ops(2 * n),
@@ -93,6 +93,7 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR,
     return {
         f"{arm.prefix}.h": core.render_header(env.get_template("vsa2_arm.h.jinja"), ctx),
         f"{arm.prefix}.c": env.get_template("vsa2_arm.c.jinja").render(ctx),
+        **core.static_files(),
     }
 
 
