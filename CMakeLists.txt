@@ -49,8 +49,9 @@ set(VSA2_STRICT_FLAGS -Wall -Wextra -Wpedantic -Werror -Wshadow -Wmissing-protot
 
 file(GLOB VSA2_GENERATED_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_LIST_DIR}/generated/*.c")
 file(GLOB VSA2_GENERATED_HEADERS CONFIGURE_DEPENDS "${CMAKE_CURRENT_LIST_DIR}/generated/*.h")
-# The reference plant's spring (vsa2gen/sim/plant.c includes it) is no part of the library.
-list(FILTER VSA2_GENERATED_HEADERS EXCLUDE REGEX "/vsa2_plant_spring\\.h$")
+# Not installed: the reference plant's spring (vsa2gen/sim/plant.c includes it) is no part of the
+# library, and the float math (static C copied from templates/) is a part of the library's sources.
+list(FILTER VSA2_GENERATED_HEADERS EXCLUDE REGEX "/vsa2_(plant_spring|fast_math)\\.h$")
 set(VSA2_RUNTIME_SOURCES "${CMAKE_CURRENT_LIST_DIR}/c_runtime/vsa2_runtime.c")
 # vsa2_runtime.c includes c_runtime/vsa2_plan.c (the reference generator) as a part; its header is public.
 set(VSA2_RUNTIME_HEADERS "${CMAKE_CURRENT_LIST_DIR}/c_runtime/vsa2_runtime.h" "${CMAKE_CURRENT_LIST_DIR}/c_runtime/vsa2_plan.h")

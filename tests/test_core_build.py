@@ -113,11 +113,35 @@ def test_float_build_has_no_soft_double_on_cortex_m4f(tmp_path) -> None:
         assert all(s.startswith("vsa2_f32_") for s in defined), defined
 
 
+def _includes(path: Path) -> list[str]:
+    return sorted(re.findall(r"^\s*#\s*include\s*(\S+)", path.read_text(), re.M))
+
+
 def test_includes_only_math_h() -> None:
-    c_includes = re.findall(r"^\s*#\s*include\s*(\S+)", (GEN / "vsa2.c").read_text(), re.M)
-    h_includes = re.findall(r"^\s*#\s*include\s*(\S+)", (GEN / "vsa2.h").read_text(), re.M)
-    assert sorted(c_includes) == ['"vsa2.h"', "<math.h>"]
-    assert h_includes == []
+    """generated/ needs nothing but <math.h>: vsa2.c includes its header and the float math copied
+    next to it, and so does every arm source."""
+    assert _includes(GEN / "vsa2.c") == ['"vsa2.h"', '"vsa2_fast_math.h"', "<math.h>"]
+    assert _includes(GEN / "vsa2_arm2.c") == ['"vsa2_arm2.h"', '"vsa2_fast_math.h"', "<math.h>"]
+    assert _includes(GEN / "vsa2_fast_math.h") == ["<math.h>"]
+    assert _includes(GEN / "vsa2.h") == []
+
+
+def test_static_c_is_copied_once() -> None:
+    """The float math is one file: templates/vsa2_fast_math.h, copied verbatim into generated/ (and next
+    to an arm rendered elsewhere); no library source defines its functions itself."""
+    from vsa2gen import render
+    from vsa2gen.arm import render as arm_render
+    from vsa2gen.paths import template_dir
+
+    static = (template_dir() / "vsa2_fast_math.h").read_text()
+    assert render.STATIC_FILES == ("vsa2_fast_math.h",)
+    assert (GEN / "vsa2_fast_math.h").read_text() == static
+    arm = arm_render.render_file(arm_render.arm_file(arm_render.DEFAULT_ARM))
+    assert arm["vsa2_fast_math.h"] == static
+    assert static.count("static float vsa2_expf(float x)") == 1
+    for src in (GEN / "vsa2.c", GEN / "vsa2_arm2.c"):
+        text = src.read_text()
+        assert "vsa2_expf(float" not in text and "vsa2_sincos_wide" not in text, src.name
 
 
 # ---- packaging
@@ -155,7 +179,7 @@ def test_wheel_ships_templates_and_renders_identically(tmp_path) -> None:
     assert wheel.name.startswith(f"vsa2gen-{vsa2gen.__version__}-"), wheel.name  # version from vsa2gen/__init__.py
     names = set(zipfile.ZipFile(wheel).namelist())
     assert f"vsa2gen-{vsa2gen.__version__}.dist-info/LICENSE" in names
-    for t in (root / "templates").glob("*.jinja"):
+    for t in (*(root / "templates").glob("*.jinja"), *(root / "templates").glob("*.h")):
         assert f"vsa2gen/templates/{t.name}" in names
     assert {"vsa2gen/generated/vsa2.c", "vsa2gen/generated/vsa2.h", "vsa2gen/arms/arm2.toml"} <= names
     for pkg in _tracked_subpackages(root):

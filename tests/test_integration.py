@@ -84,6 +84,8 @@ def test_install_then_find_package(tmp_path: Path) -> None:
               f"{lib}/libvsa2_f32.a", f"{lib}/libvsa2_f64.a", f"{lib}/libvsa2_runtime_f32.a",
               f"{lib}/libvsa2_runtime_f64.a", "share/doc/vsa2/LICENSE"):
         assert (prefix / f).is_file(), f
+    # The float math is a part of the library's sources, no public header.
+    assert not (prefix / "include/vsa2/vsa2_fast_math.h").exists()
     # The strict set reached every compile line of the library.
     commands = json.loads((build / "compile_commands.json").read_text())
     assert len(commands) >= 4 and all("-Wdouble-promotion -Wfloat-conversion" in c["command"] for c in commands)

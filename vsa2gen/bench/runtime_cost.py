@@ -30,8 +30,10 @@ from ..paths import repo_root
 REVISIONS = {"before": "251317c0a55a351007f35e0692eb201ed660eb45", "hardening": "480a79fb15545f4089e04bf065a2421d95197a7a"}
 FILES = ("generated/vsa2.h", "generated/vsa2.c", "c_runtime/vsa2_runtime.h", "c_runtime/vsa2_runtime.c")
 # Generated from the runtime config spec since 0.3.0 (older revisions declare the struct in vsa2_runtime.h);
-# the reference generator, a part of vsa2_runtime.c, since the commanded motion.
-OPTIONAL_FILES = ("generated/vsa2_runtime_config.h", "c_runtime/vsa2_plan.h", "c_runtime/vsa2_plan.c")
+# the reference generator, a part of vsa2_runtime.c, since the commanded motion; the float math that
+# vsa2.c includes since it is static C (templates/vsa2_fast_math.h).
+OPTIONAL_FILES = ("generated/vsa2_runtime_config.h", "c_runtime/vsa2_plan.h", "c_runtime/vsa2_plan.c",
+                  "generated/vsa2_fast_math.h")
 STEPS = 2000
 
 _DRIVER = r"""
