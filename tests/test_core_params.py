@@ -2,7 +2,11 @@
 and its valid range."""
 from __future__ import annotations
 
+import ast
+import inspect
 import math
+from dataclasses import fields
+from pathlib import Path
 
 import pytest
 
@@ -73,3 +77,34 @@ def test_k_sets_both_springs() -> None:
             Params(**bad)
         with pytest.raises(TypeError, match="give either k or"):
             params.PAPER.replace(**bad)
+
+
+def _declared_params() -> ast.ClassDef:
+    """The class Params that type checkers see (params.py, under `if TYPE_CHECKING:`)."""
+    tree = ast.parse(Path(params.__file__).read_text())
+    for node in tree.body:
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+            for cls in node.body:
+                if isinstance(cls, ast.ClassDef) and cls.name == "Params":
+                    return cls
+    raise AssertionError("params.py declares no Params under TYPE_CHECKING")
+
+
+def test_declared_params_match_the_spec_table() -> None:
+    """The fields type checkers see are the ones built at run time from ALL_PARAMS: names, order,
+    float annotations and the specs' defaults; then units; the __init__ declared with the same
+    parameters and defaults, plus the keyword k."""
+    cls = _declared_params()
+    declared = [(n.target.id, ast.unparse(n.annotation), n.value) for n in cls.body if isinstance(n, ast.AnnAssign)]
+    runtime = [(f.name, f.type if isinstance(f.type, str) else f.type.__name__, f.default) for f in fields(Params)]
+    assert [(n, a) for n, a, _ in declared] == [(n, a) for n, a, _ in runtime]
+    assert [s.name for s in ALL_PARAMS] + ["units"] == [n for n, _, _ in declared]
+    defaults = [ast.literal_eval(v) for _, _, v in declared[:-1]]
+    assert defaults == [s.default for s in ALL_PARAMS]
+    assert ast.unparse(declared[-1][2]) == "field(default=DEFAULT_UNITS, compare=False)"
+    init = next(n for n in cls.body if isinstance(n, ast.FunctionDef) and n.name == "__init__")
+    args = [a.arg for a in init.args.args[1:]]
+    assert args == [s.name for s in ALL_PARAMS] + ["units"]
+    assert [ast.literal_eval(d) for d in init.args.defaults[:-1]] == [s.default for s in ALL_PARAMS]
+    assert [a.arg for a in init.args.kwonlyargs] == ["k"]
+    assert list(inspect.signature(Params).parameters) == args  # the run-time __init__ (k is caught by its wrapper)

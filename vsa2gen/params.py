@@ -10,7 +10,7 @@ import math
 import numbers
 import os
 from dataclasses import dataclass, field, fields, make_dataclass, replace
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 from .geometry import ACTIVE
 from .spec import ParamSpec
@@ -92,7 +92,29 @@ def _params_class(specs: tuple[ParamSpec, ...]) -> type:
     return cls
 
 
-Params = _params_class(ALL_PARAMS)
+if TYPE_CHECKING:
+    @dataclass(frozen=True)
+    class Params(_ParamsMethods):
+        """What type checkers see of Params: the fields _params_class builds at run time from
+        ALL_PARAMS (the four-bar's and MODEL_PARAMS), in order, with the specs' defaults. Declared,
+        not built from this: a geometry or a parameter stays one spec entry for the code, and
+        tests/test_core_params.py checks that this declaration matches ALL_PARAMS exactly."""
+
+        r_over_l: float = 1.75
+        k1: float = 500.0
+        k2: float = 500.0
+        B: float = 7.3
+        D: float = 0.0
+        M: float = 0.1
+        Dq: float = 100.0
+        mgd: float = 0.0
+        units: str = field(default=DEFAULT_UNITS, compare=False)
+
+        def __init__(self, r_over_l: float = 1.75, k1: float = 500.0, k2: float = 500.0, B: float = 7.3,
+                     D: float = 0.0, M: float = 0.1, Dq: float = 100.0, mgd: float = 0.0,
+                     units: str = DEFAULT_UNITS, *, k: float | None = None) -> None: ...
+else:
+    Params = _params_class(ALL_PARAMS)
 
 # The paper's identified data (Sect. V). Gravity is not given there: m*g*d = 14.715 N mm is a
 # uniform rod of l = 0.1 m and m = 0.03 kg, the one consistent with the printed M = m l^2/3
