@@ -377,8 +377,8 @@ static vsa2_real pl_steps_real(uint64_t k)
 }
 
 /* The step's two evaluations inline into pl_step (which vsa2_step calls; GCC 12 -O2 keeps pl_step
- * itself out of line): as calls they cost some 25 M4F instructions per step, a third of a step at
- * rest. Planning calls the out-of-line copies below. */
+ * itself out of line): as calls they cost a third of a step at rest (docs/runtime.md, "cost per
+ * step"). Planning calls the out-of-line copies below. */
 #if defined(__GNUC__)
 #define PL_INLINE inline __attribute__((always_inline))
 #define PL_NOINLINE __attribute__((noinline))
@@ -547,7 +547,7 @@ static void pl_commit_s(vsa2_plan *p, uint64_t k, const pl_list *l, vsa2_real s0
 
 /* The limits the planner uses: the configured ones less PL_MARGIN, so that the rounding of the
  * step's evaluation at the end of a ramp (a few ulps) stays below the configured limit, and the step
- * needs no clamps (they cost 33 M4F instructions). The snap is exact (+-s_max or 0) and keeps it. */
+ * needs no clamps (docs/runtime.md). The snap is exact (+-s_max or 0) and keeps it. */
 #define PL_MARGIN (VSA2_R(1.0) - VSA2_R(32.0) * PL_EPS)
 
 /* The acceleration is also capped at 4 sqrt(v_max j_max), which no plan reaches: a velocity change

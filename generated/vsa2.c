@@ -1103,8 +1103,8 @@ static int vsa2_params_finite(const vsa2_params *p)
 }
 
 /* The ranges alone: 0 for NaN, not for inf. Short-circuit `&&`: on Cortex-M each `&` of a
- * comparison costs an IT block and a move more than a compare and branch (M4F: 14 instructions
- * per law call, make bench); inline saves the call (M7: 7). The laws' success path needs no
+ * comparison costs an IT block and a move more than a compare and branch; inline saves the call
+ * (both measured per law call: docs/bench.md). The laws' success path needs no
  * more: an infinite M or B zeroes a row of A (singular), and every other parameter reaches tau or aux through a product with a state
  * term or a sum with a finite one (inf * 0 is NaN), so the result check fails and the failure
  * path reports VSA2_E_NONFINITE (tests/test_core_errors.py). */
@@ -1183,8 +1183,8 @@ static int vsa2_regular2(const vsa2_real A[4])
 }
 
 /* Tail of both laws: domain margins, solve, overflow. A non-finite A or w (overflow near
- * phi_max) is VSA2_E_RANGE, not the singularity the solve would see. inline: the call cost
- * 10 instructions per law call on the M7 (make bench). */
+ * phi_max) is VSA2_E_RANGE, not the singularity the solve would see. inline: saves the call on
+ * every law call (docs/bench.md). */
 static inline int vsa2_finish_law(const vsa2_real A[4], const vsa2_real w[2], const vsa2_real margin[2],
                            const vsa2_real aux[5], vsa2_real tau[2])
 {

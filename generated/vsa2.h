@@ -286,8 +286,8 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_
 #define VSA2_INTERNAL_HELPERS
 
 /* The kernels' array arguments are restrict-qualified in float: GCC then keeps inputs in
- * registers across output stores (Cortex-M4F: 29 instructions less per vsa2_step); in double
- * the freer scheduling spills more than it saves (M7: +21, make bench), so it stays off there. */
+ * registers across output stores (fewer instructions per vsa2_step on the Cortex-M4F); in double
+ * the freer scheduling spills more than it saves on the M7 (docs/bench.md), so it stays off there. */
 #ifdef VSA2_SINGLE_PRECISION
 #define VSA2_RESTRICT restrict
 #else
@@ -322,7 +322,7 @@ static inline void vsa2_zero(vsa2_real *v, int n)
 /* Writes n results (ok) or zeros (error) to an output (nothing for a null dst). Called last,
  * after every read of the inputs, it lets an output overlap them. n is a constant at every call,
  * so the size tests fold away: copies of up to 6 values (every 1-dof output) are plain stores,
- * unrolled below (volatile ones cost about 20 instructions per vsa2_step); longer copies
+ * unrolled below (volatile stores would cost instructions on every vsa2_step); longer copies
  * (an arm's matrices) and the zeroing are volatile, as compilers turn those loops into memcpy
  * and memset calls. */
 static inline void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
@@ -335,8 +335,8 @@ static inline void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
     if (!ok) {
         vsa2_zero(dst, n);
     } else if (n <= 6) {
-        /* By hand: GCC keeps a 5-element loop of doubles rolled on the M7 (4 instructions per
-         * element against 2; make bench). */
+        /* By hand: GCC keeps a 5-element loop of doubles rolled on the M7, twice the instructions
+         * per element (docs/bench.md). */
         if (n > 0) {
             dst[0] = src[0];
         }

@@ -34,10 +34,10 @@ typedef struct {
 #if defined(VSA2_FAST_MATH) && defined(__GNUC__)
 /* VSA2_INLINE_MATH marks the kernels of the control step (track, robust): flatten inlines every
  * call its body makes, so it gets its own copy of the common path of each sin/cos pair, while the
- * other kernels call the functions below out of line (inline in every kernel they cost 5.8 KB
- * of M4F flash, docs/bench.md). VSA2_OUT_OF_LINE keeps two calls in the track kernel too:
- * the rare wide sin/cos range, and asin (inline it saves 6 instructions per step for 496 B). The
- * robust kernel's five sin/cos pairs inline: 48 M4F instructions per step fewer, 784 B more. */
+ * other kernels call the functions below out of line (copies in every kernel would cost kilobytes
+ * of flash for the kernels called once at init). VSA2_OUT_OF_LINE keeps two calls in the track
+ * kernel too: the rare wide sin/cos range, and asin (inline it costs more flash than the step
+ * gains). The measured trade-offs: docs/bench.md and docs/robust.md (their cost tables). */
 #define VSA2_INLINE_MATH __attribute__((flatten))
 #define VSA2_OUT_OF_LINE __attribute__((noinline))
 #define VSA2_MAYBE_UNUSED __attribute__((unused))
