@@ -18,20 +18,20 @@
 #include <math.h>
 
 #ifdef VSA2_SINGLE_PRECISION
-#define VSA2_SIN sinf
-#define VSA2_COS cosf
-#define VSA2_ASIN asinf
-#define VSA2_EXP expf
-#define VSA2_SQRT sqrtf
-#define VSA2_FABS fabsf
+#define VSA2_SIN   sinf
+#define VSA2_COS   cosf
+#define VSA2_ASIN  asinf
+#define VSA2_EXP   expf
+#define VSA2_SQRT  sqrtf
+#define VSA2_FABS  fabsf
 #define VSA2_EXPM1 expm1f
 #else
-#define VSA2_SIN sin
-#define VSA2_COS cos
-#define VSA2_ASIN asin
-#define VSA2_EXP exp
-#define VSA2_SQRT sqrt
-#define VSA2_FABS fabs
+#define VSA2_SIN   sin
+#define VSA2_COS   cos
+#define VSA2_ASIN  asin
+#define VSA2_EXP   exp
+#define VSA2_SQRT  sqrt
+#define VSA2_FABS  fabs
 #define VSA2_EXPM1 expm1
 #endif
 #include "vsa2_fast_math.h"
@@ -54,7 +54,9 @@ static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
  * 190 operations (mul 108, add 34, sub 24, div 14, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
-static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real y[VSA2_RESTRICT 6], vsa2_real b[VSA2_RESTRICT 2], vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2])
+static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real y[VSA2_RESTRICT 6],
+                           vsa2_real b[VSA2_RESTRICT 2], vsa2_real A[VSA2_RESTRICT 4],
+                           vsa2_real margin[VSA2_RESTRICT 2])
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
@@ -271,7 +273,11 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
  * 217 operations (mul 117, add 44, sub 32, div 14, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
-static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[VSA2_RESTRICT 4], const vsa2_real ks[VSA2_RESTRICT 2], const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], vsa2_real A[VSA2_RESTRICT 4], vsa2_real w[VSA2_RESTRICT 2], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real aux[VSA2_RESTRICT 6])
+static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[VSA2_RESTRICT 4],
+                                          const vsa2_real ks[VSA2_RESTRICT 2], const vsa2_real x[VSA2_RESTRICT 6],
+                                          const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3],
+                                          vsa2_real A[VSA2_RESTRICT 4], vsa2_real w[VSA2_RESTRICT 2],
+                                          vsa2_real margin[VSA2_RESTRICT 2], vsa2_real aux[VSA2_RESTRICT 6])
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
@@ -515,7 +521,15 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
  * 286 operations (mul 164, add 49, sub 29, div 25, cos 5, sin 5, asin 4, sqrt 4, neg 1); 18
  * transcendental calls
  */
-static VSA2_INLINE_MATH void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2], const vsa2_real kf[VSA2_RESTRICT 2], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real dv[VSA2_RESTRICT 2], vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2], vsa2_real tsp[VSA2_RESTRICT 2], vsa2_real tref[VSA2_RESTRICT 1])
+static VSA2_INLINE_MATH void vsa2_k_robust(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6],
+                                           const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3],
+                                           const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2],
+                                           const vsa2_real kf[VSA2_RESTRICT 2], vsa2_real phi[VSA2_RESTRICT 2],
+                                           vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2],
+                                           vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4],
+                                           vsa2_real dv[VSA2_RESTRICT 2], vsa2_real A[VSA2_RESTRICT 4],
+                                           vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2],
+                                           vsa2_real tsp[VSA2_RESTRICT 2], vsa2_real tref[VSA2_RESTRICT 1])
 {
     const vsa2_real t1 = phi0[1] / VSA2_R(2.0);
     const vsa2_sincos_pair sc_t4 = VSA2_SINCOS(t1);
@@ -905,7 +919,9 @@ static void vsa2_k_law_aux(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
  * 57 operations (mul 36, add 6, div 6, sub 5, asin 1, cos 1, sin 1, sqrt 1); 4 transcendental
  * calls
  */
-static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 1], const vsa2_real phi[VSA2_RESTRICT 1], vsa2_real s[VSA2_RESTRICT 5], vsa2_real margin[VSA2_RESTRICT 1])
+static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 1],
+                          const vsa2_real phi[VSA2_RESTRICT 1], vsa2_real s[VSA2_RESTRICT 5],
+                          vsa2_real margin[VSA2_RESTRICT 1])
 {
     const vsa2_real t0 = phi[0] / VSA2_R(2.0);
     const vsa2_sincos_pair sc_t1 = VSA2_SINCOS(t0);
@@ -996,7 +1012,8 @@ static void vsa2_k_momentum(const vsa2_params *p, const vsa2_real x[VSA2_RESTRIC
 /* Kernel reference: reference (18), errata resolved: q_d and 4 derivatives, sigma_d and 2 derivatives.
  * 61 operations (mul 33, sub 13, add 11, div 3, exp 1); 1 transcendental calls
  */
-static void vsa2_k_reference(const vsa2_refparams *rp, const vsa2_real t[VSA2_RESTRICT 1], vsa2_real qd[VSA2_RESTRICT 5], vsa2_real sd[VSA2_RESTRICT 3])
+static void vsa2_k_reference(const vsa2_refparams *rp, const vsa2_real t[VSA2_RESTRICT 1],
+                             vsa2_real qd[VSA2_RESTRICT 5], vsa2_real sd[VSA2_RESTRICT 3])
 {
     const vsa2_real t0 = rp->t_mid - t[0];
     const vsa2_real t1 = rp->a * t0;
@@ -1099,7 +1116,9 @@ static void vsa2_k_phi_max(const vsa2_params *p, vsa2_real phi_max[VSA2_RESTRICT
 
 static int vsa2_params_finite(const vsa2_params *p)
 {
-    return p->r_over_l * VSA2_R(0.0) + p->k1 * VSA2_R(0.0) + p->k2 * VSA2_R(0.0) + p->B * VSA2_R(0.0) + p->D * VSA2_R(0.0) + p->M * VSA2_R(0.0) + p->Dq * VSA2_R(0.0) + p->mgd * VSA2_R(0.0) == VSA2_R(0.0);
+    return p->r_over_l * VSA2_R(0.0) + p->k1 * VSA2_R(0.0) + p->k2 * VSA2_R(0.0) + p->B * VSA2_R(0.0) +
+               p->D * VSA2_R(0.0) + p->M * VSA2_R(0.0) + p->Dq * VSA2_R(0.0) + p->mgd * VSA2_R(0.0) ==
+           VSA2_R(0.0);
 }
 
 /* The ranges alone: 0 for NaN, not for inf. Short-circuit `&&`: on Cortex-M each `&` of a
@@ -1110,13 +1129,8 @@ static int vsa2_params_finite(const vsa2_params *p)
  * path reports VSA2_E_NONFINITE (tests/test_core_errors.py). */
 static inline int vsa2_params_ranges(const vsa2_params *p)
 {
-    return (p->r_over_l > VSA2_R(1.0))
-         && (p->k1 > VSA2_R(0.0))
-         && (p->k2 > VSA2_R(0.0))
-         && (p->B > VSA2_R(0.0))
-         && (p->D >= VSA2_R(0.0))
-         && (p->M > VSA2_R(0.0))
-         && (p->Dq >= VSA2_R(0.0));
+    return (p->r_over_l > VSA2_R(1.0)) && (p->k1 > VSA2_R(0.0)) && (p->k2 > VSA2_R(0.0)) && (p->B > VSA2_R(0.0)) &&
+           (p->D >= VSA2_R(0.0)) && (p->M > VSA2_R(0.0)) && (p->Dq >= VSA2_R(0.0));
 }
 
 /* In range and finite. */
@@ -1186,7 +1200,7 @@ static int vsa2_regular2(const vsa2_real A[4])
  * phi_max) is VSA2_E_RANGE, not the singularity the solve would see. inline: saves the call on
  * every law call (docs/bench.md). */
 static inline int vsa2_finish_law(const vsa2_real A[4], const vsa2_real w[2], const vsa2_real margin[2],
-                           const vsa2_real aux[5], vsa2_real tau[2])
+                                  const vsa2_real aux[5], vsa2_real tau[2])
 {
     int rc;
     if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0))) {
@@ -1196,9 +1210,8 @@ static inline int vsa2_finish_law(const vsa2_real A[4], const vsa2_real w[2], co
     if (rc == VSA2_OK) {
         /* vsa2_all_finite(tau) & vsa2_all_finite(aux) written out (every step): the two calls
          * cost more instructions on the M4F than this sum (`make firmware` profile). */
-        const vsa2_real z = tau[0] * VSA2_R(0.0) + tau[1] * VSA2_R(0.0) + aux[0] * VSA2_R(0.0) +
-                            aux[1] * VSA2_R(0.0) + aux[2] * VSA2_R(0.0) + aux[3] * VSA2_R(0.0) +
-                            aux[4] * VSA2_R(0.0);
+        const vsa2_real z = tau[0] * VSA2_R(0.0) + tau[1] * VSA2_R(0.0) + aux[0] * VSA2_R(0.0) + aux[1] * VSA2_R(0.0) +
+                            aux[2] * VSA2_R(0.0) + aux[3] * VSA2_R(0.0) + aux[4] * VSA2_R(0.0);
         return z == VSA2_R(0.0) ? VSA2_OK : VSA2_E_RANGE;
     }
     if (!(vsa2_all_finite(A, VSA2_NA) && vsa2_all_finite(w, VSA2_NTAU) && vsa2_all_finite(aux, VSA2_NAUX))) {
@@ -1259,8 +1272,7 @@ int vsa2_spring(const vsa2_params *p, int side, vsa2_real phi, vsa2_real s_out[5
     return rc;
 }
 
-int vsa2_outputs(const vsa2_params *p, const vsa2_real x[6],
-                 vsa2_real y_out[6], vsa2_real b_out[2], vsa2_real A_out[4])
+int vsa2_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real y_out[6], vsa2_real b_out[2], vsa2_real A_out[4])
 {
     vsa2_real y[VSA2_NY], b[VSA2_NB], A[VSA2_NA], margin[2];
     const int ptrs = p && x && y_out && b_out && A_out;
@@ -1291,9 +1303,8 @@ static int vsa2_track_inputs_finite(const vsa2_params *p, const vsa2_real kq[4],
            vsa2_all_finite(x, VSA2_NX) && vsa2_all_finite(qd, VSA2_NQD) && vsa2_all_finite(sd, VSA2_NSD);
 }
 
-int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2],
-                   const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau_out[2],
-                   vsa2_real aux_out[5])
+int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6],
+                   const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau_out[2], vsa2_real aux_out[5])
 {
     vsa2_real A[VSA2_NA], w[VSA2_NTAU], margin[2], tau[VSA2_NTAU], aux[VSA2_NAUX_LAW];
     const int ptrs = p && kq && ks && x && qd && sd && tau_out && aux_out;
@@ -1310,8 +1321,8 @@ int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real 
     return rc;
 }
 
-int vsa2_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2],
-               const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2])
+int vsa2_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6],
+               const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2])
 {
     vsa2_real aux[VSA2_NAUX];
     return vsa2_track_aux(p, kq, ks, x, qd, sd, tau, aux);
@@ -1321,8 +1332,7 @@ int vsa2_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2
  * kernel serves both, and the reaction costs no second copy of it in flash. CasADi's own (17)
  * is the reference the tests compare this with. */
 int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2],
-                   const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau_out[2],
-                   vsa2_real aux_out[5])
+                   const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau_out[2], vsa2_real aux_out[5])
 {
     vsa2_real A[VSA2_NA], w[VSA2_NTAU], margin[2], tau[VSA2_NTAU], aux[VSA2_NAUX_LAW];
     const int ptrs = p && kr && ks && x && sd && tau_out && aux_out;
@@ -1335,9 +1345,9 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
         rc = vsa2_finish_law(A, w, margin, aux, tau);
     }
     if (rc != VSA2_OK) {
-        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(kr, VSA2_NKR) && isfinite(kR) &&
-                      vsa2_all_finite(ks, VSA2_NKS) && vsa2_all_finite(x, VSA2_NX) && isfinite(r) &&
-                      vsa2_all_finite(sd, VSA2_NSD))) {
+        if (ptrs &&
+            !(vsa2_params_finite(p) && vsa2_all_finite(kr, VSA2_NKR) && isfinite(kR) && vsa2_all_finite(ks, VSA2_NKS) &&
+              vsa2_all_finite(x, VSA2_NX) && isfinite(r) && vsa2_all_finite(sd, VSA2_NSD))) {
             rc = VSA2_E_NONFINITE;
         }
     }
@@ -1346,8 +1356,8 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
     return rc;
 }
 
-int vsa2_react(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2],
-               const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2])
+int vsa2_react(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2], const vsa2_real x[6],
+               vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2])
 {
     vsa2_real aux[VSA2_NAUX];
     return vsa2_react_aux(p, kr, kR, ks, x, r, sd, tau, aux);
@@ -1455,9 +1465,8 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
     return rc;
 }
 
-int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2],
-                    const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3],
-                    const vsa2_real phi0[2],
+int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real x[6],
+                    const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3], const vsa2_real phi0[2],
                     vsa2_real tau_out[2], vsa2_real phi_out[2], vsa2_real aux_out[5], int *limited)
 {
     static const vsa2_real kf[2] = {VSA2_R(1.0), VSA2_R(1.0)};
@@ -1519,8 +1528,7 @@ static void vsa2_observer_clear(vsa2_observer *o)
     o->ready = 0u;
 }
 
-int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p_in, vsa2_real kI, vsa2_real dt,
-                       const vsa2_real x0_in[6])
+int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p_in, vsa2_real kI, vsa2_real dt, const vsa2_real x0_in[6])
 {
     /* Local copies first: p_in and x0_in may point into *o (re-init from its own fields), which
      * is cleared below. */
@@ -1547,9 +1555,8 @@ int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p_in, vsa2_real kI, 
         x0[i] = x0_in[i];
     }
     /* Every input's finiteness before any range: VSA2_E_NONFINITE wins. */
-    rc = vsa2_params_finite(p) && isfinite(kI) && isfinite(dt) && vsa2_all_finite(x0, VSA2_NX)
-             ? VSA2_OK
-             : VSA2_E_NONFINITE;
+    rc = vsa2_params_finite(p) && isfinite(kI) && isfinite(dt) && vsa2_all_finite(x0, VSA2_NX) ? VSA2_OK
+                                                                                               : VSA2_E_NONFINITE;
     if (rc == VSA2_OK && !(vsa2_params_in_range(p) && kI > VSA2_R(0.0) && dt > VSA2_R(0.0))) {
         rc = VSA2_E_RANGE;
     }
@@ -1590,8 +1597,7 @@ int vsa2_observer_update(vsa2_observer *o, const vsa2_real ph[2], const vsa2_rea
     if (rc == VSA2_OK) {
         /* (1 - alpha) tau_K dt: momentum change minus the known input and dissipation. A finite
          * r_new proves finite ph and tau (both enter it linearly). */
-        const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) +
-                            VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
+        const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) + VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
         r_new = o->alpha * o->r + o->gain * u;
         if (!isfinite(r_new)) {
             rc = (vsa2_all_finite(ph, 2) && vsa2_all_finite(tau, VSA2_NTAU)) ? VSA2_E_RANGE : VSA2_E_NONFINITE;
@@ -1639,8 +1645,8 @@ static int vsa2_reference_eval(const vsa2_refparams *rp, vsa2_real t, vsa2_real 
 {
     const vsa2_real tv[1] = {t};
     vsa2_k_reference(rp, tv, qd, sd);
-    return qd[0] * VSA2_R(0.0) + qd[1] * VSA2_R(0.0) + qd[2] * VSA2_R(0.0) + qd[3] * VSA2_R(0.0) +
-                       qd[4] * VSA2_R(0.0) + sd[0] * VSA2_R(0.0) + sd[1] * VSA2_R(0.0) + sd[2] * VSA2_R(0.0) ==
+    return qd[0] * VSA2_R(0.0) + qd[1] * VSA2_R(0.0) + qd[2] * VSA2_R(0.0) + qd[3] * VSA2_R(0.0) + qd[4] * VSA2_R(0.0) +
+                       sd[0] * VSA2_R(0.0) + sd[1] * VSA2_R(0.0) + sd[2] * VSA2_R(0.0) ==
                    VSA2_R(0.0)
                ? VSA2_OK
                : VSA2_E_RANGE;
@@ -1651,9 +1657,10 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd_out[5], v
     vsa2_real qd[VSA2_NQD], sd[VSA2_NSD];
     int rc = (rp && qd_out && sd_out) ? VSA2_OK : VSA2_E_RANGE;
     /* Inputs checked up front: exp saturates (an infinite t_mid gives a finite reference). */
-    if (rc == VSA2_OK && !(rp->q_init * VSA2_R(0.0) + rp->q_amp * VSA2_R(0.0) + rp->a * VSA2_R(0.0) +
-                           rp->t_mid * VSA2_R(0.0) + rp->sigma_init * VSA2_R(0.0) +
-                           rp->sigma_drop * VSA2_R(0.0) + t * VSA2_R(0.0) == VSA2_R(0.0))) {
+    if (rc == VSA2_OK &&
+        !(rp->q_init * VSA2_R(0.0) + rp->q_amp * VSA2_R(0.0) + rp->a * VSA2_R(0.0) + rp->t_mid * VSA2_R(0.0) +
+              rp->sigma_init * VSA2_R(0.0) + rp->sigma_drop * VSA2_R(0.0) + t * VSA2_R(0.0) ==
+          VSA2_R(0.0))) {
         rc = VSA2_E_NONFINITE;
     }
     if (rc == VSA2_OK) {
@@ -1667,8 +1674,7 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd_out[5], v
 /* ---- the runtime's per-step entry points (declared in vsa2.h under VSA2_INTERNAL) ---- */
 
 int vsa2_rt_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6],
-                  const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2], vsa2_real aux[6],
-                  vsa2_law_terms *lt)
+                  const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2], vsa2_real aux[6], vsa2_law_terms *lt)
 {
     vsa2_real margin[2];
     int rc = VSA2_E_RANGE;
@@ -1692,8 +1698,8 @@ int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_r
 {
     /* (13) and (17) at the same outputs: q, dq from x, ddq and d3q from the law's aux. */
     const vsa2_real q = x[2], dq = x[5], ddq = aux[4], d3q = aux[5];
-    const vsa2_real v1_track = qd[4] + kq[0] * (qd[0] - q) + kq[1] * (qd[1] - dq) + kq[2] * (qd[2] - ddq) +
-                               kq[3] * (qd[3] - d3q);
+    const vsa2_real v1_track =
+        qd[4] + kq[0] * (qd[0] - q) + kq[1] * (qd[1] - dq) + kq[2] * (qd[2] - ddq) + kq[3] * (qd[3] - d3q);
     const vsa2_real v1_react = kR * r - (kr[0] * dq + kr[1] * ddq + kr[2] * d3q);
     const vsa2_real dv2 = (sd[2] - sd_track[2]) + ks[1] * (sd[1] - sd_track[1]) + ks[0] * (sd[0] - sd_track[0]);
     const vsa2_real w[VSA2_NTAU] = {lt->w[0] + (v1_react - v1_track), lt->w[1] + dv2};

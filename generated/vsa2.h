@@ -57,15 +57,15 @@ extern "C" {
 #define VSA2_VERSION_MAJOR 0
 #define VSA2_VERSION_MINOR 3
 #define VSA2_VERSION_PATCH 0
-#define VSA2_VERSION "0.3.0"
+#define VSA2_VERSION       "0.3.0"
 
 #ifdef VSA2_SINGLE_PRECISION
 typedef float vsa2_real;
-#define VSA2_R(x) x##f
+#define VSA2_R(x)            x##f
 #define VSA2_LINK_NAME(name) vsa2_f32_##name
 #else
 typedef double vsa2_real;
-#define VSA2_R(x) x
+#define VSA2_R(x)            x
 #define VSA2_LINK_NAME(name) vsa2_f64_##name
 #endif
 
@@ -112,7 +112,12 @@ typedef struct {
     vsa2_real mgd;      /* gravity torque amplitude m*g*d [torque], any finite value */
 } vsa2_params;
 
-enum { VSA2_OK = 0, VSA2_E_NONFINITE = -1, VSA2_E_RANGE = -2, VSA2_E_SINGULAR = -3 };
+enum {
+    VSA2_OK = 0,
+    VSA2_E_NONFINITE = -1,
+    VSA2_E_RANGE = -2,
+    VSA2_E_SINGULAR = -3
+};
 
 /* Momentum residual observer, eq. (15). Caller-allocated; set up by vsa2_observer_init(). */
 typedef struct {
@@ -153,32 +158,29 @@ int vsa2_spring(const vsa2_params *p, int side, vsa2_real phi, vsa2_real s[5]);
 
 /* y = {q, dq, ddq, d3q, sigma, dsigma} (derivatives of q in rad/s^k, sigma in torque/rad and
  * torque/(rad s)); (d4q, ddsigma) = b + A*tau, b[2], A row-major 2x2. */
-int vsa2_outputs(const vsa2_params *p, const vsa2_real x[6],
-                 vsa2_real y[6], vsa2_real b[2], vsa2_real A[4]);
+int vsa2_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real y[6], vsa2_real b[2], vsa2_real A[4]);
 
 /* Tracking law (12)+(13): qd = {q_d, dq_d, ddq_d, d3q_d, d4q_d}, sd = {sigma_d, dsigma_d,
  * ddsigma_d}, kq = {k_q0, k_q1, k_q2, k_q3} (s^4 + k_q3 s^3 + ... + k_q0 Hurwitz),
  * ks = {k_s0, k_s1}. Writes the motor torques tau[2]. */
-int vsa2_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2],
-               const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2]);
+int vsa2_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6],
+               const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2]);
 
 /* Reaction law (17): v1 = -k_q3 d3q - k_q2 ddq - k_q1 dq + k_R r with kr = {k_q1, k_q2, k_q3}
  * (s^3 + k_q3 s^2 + k_q2 s + k_q1 Hurwitz), kR = k_R, r = current residual; the stiffness
  * channel is (13) with sd (typically dropped to the lowest feasible stiffness). */
-int vsa2_react(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2],
-               const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2]);
+int vsa2_react(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2], const vsa2_real x[6],
+               vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2]);
 
 /* The same laws for a firmware loop: they also write aux = {p_sum, h, tau_J1, tau_J2, ddq} at x:
  * the momentum sum (14) B(dtheta1 + dtheta2) + M dq, h = Dq dq + D(dtheta1 + dtheta2) + mgd sin q,
  * the deflection torques T(phi_i) of each side [torque] and the link acceleration [rad/s^2], all
  * from the same model evaluation, so an observer update (vsa2_observer_update) and a deflection
  * guard cost no second evaluation (and no extra transcendental call). */
-int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2],
-                   const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2],
-                   vsa2_real aux[5]);
+int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6],
+                   const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2], vsa2_real aux[5]);
 int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2],
-                   const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2],
-                   vsa2_real aux[5]);
+                   const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2], vsa2_real aux[5]);
 
 /* Robust law (docs/robust.md): a motor-position cascade through the inverted static map
  * (tau_J, sigma) = (2 (T(phi1) + T(phi2)), 2 (sigma(phi1) + sigma(phi2))). It keeps the
@@ -208,9 +210,8 @@ int vsa2_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim
                 const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3], const vsa2_real phi0[2],
                 vsa2_real tau[2], vsa2_real phi[2]);
 /* vsa2_robust that also writes aux (as vsa2_track_aux) and *limited (1 if the band limited c). */
-int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2],
-                    const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3],
-                    const vsa2_real phi0[2],
+int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real x[6],
+                    const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3], const vsa2_real phi0[2],
                     vsa2_real tau[2], vsa2_real phi[2], vsa2_real aux[5], int *limited);
 
 /* Momentum residual (15), discretised exactly for a collision torque constant over each
@@ -219,8 +220,7 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
  * dissipative and gravity terms h, zero-order hold for tau). As dt -> 0 this is
  * dr/dt = kI (tau_K - r), and it is stable for every kI dt > 0. kI > 0 [1/s], dt > 0 [s];
  * x0 is the state at start (r = 0: system at rest or matched). */
-int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p, vsa2_real kI, vsa2_real dt,
-                       const vsa2_real x0[6]);
+int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p, vsa2_real kI, vsa2_real dt, const vsa2_real x0[6]);
 /* x: state measured at the end of the sample; tau: torques applied during that sample.
  * On error *r = 0 and the observer state is left unchanged. */
 int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real tau[2], vsa2_real *r);
@@ -235,41 +235,44 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_
 
 /* Every field of vsa2_params / vsa2_refparams in struct order, as X(name), for code that visits
  * each one (c_runtime copies and clears them with these): a new parameter reaches that code. */
-#define VSA2_PARAMS_FIELDS(X) X(r_over_l) X(k1) X(k2) X(B) X(D) X(M) X(Dq) X(mgd)
+#define VSA2_PARAMS_FIELDS(X)    X(r_over_l) X(k1) X(k2) X(B) X(D) X(M) X(Dq) X(mgd)
 #define VSA2_REFPARAMS_FIELDS(X) X(q_init) X(q_amp) X(a) X(t_mid) X(sigma_init) X(sigma_drop)
 
 /* The parameter presets of vsa2gen.params as initializers in struct order, e.g.
  * `static const vsa2_params P = VSA2_PARAMS_PAPER;` (PAPER: the paper's identified data, Sect. V). */
-#define VSA2_PARAMS_PAPER {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0), VSA2_R(14.715)}
-#define VSA2_PARAMS_PAPER_M1 {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(1.0), VSA2_R(100.0), VSA2_R(14.715)}
+#define VSA2_PARAMS_PAPER \
+    {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0), VSA2_R(14.715)}
+#define VSA2_PARAMS_PAPER_M1 \
+    {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(1.0), VSA2_R(100.0), VSA2_R(14.715)}
 
 /* The parameters this code was generated with (the preset paper): the examples' and
  * vsa2_runtime_config_default's model. `vsa2gen generate --params FILE.toml` sets them. */
-#define VSA2_PARAMS_DEFAULT {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0), VSA2_R(14.715)}
+#define VSA2_PARAMS_DEFAULT \
+    {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0), VSA2_R(14.715)}
 
 /* Array sizes of the API above, for callers' arrays and the library's loops (the api block writes
  * them as numbers: it is also the cffi declaration; tests/test_core_sizes.py checks they agree). */
-#define VSA2_NX 6      /* x: state */
-#define VSA2_NTAU 2    /* tau: motor torques */
-#define VSA2_NY 6      /* y of vsa2_outputs */
-#define VSA2_NB 2      /* b of vsa2_outputs */
-#define VSA2_NA 4      /* A of vsa2_outputs, row-major 2x2 */
+#define VSA2_NX      6 /* x: state */
+#define VSA2_NTAU    2 /* tau: motor torques */
+#define VSA2_NY      6 /* y of vsa2_outputs */
+#define VSA2_NB      2 /* b of vsa2_outputs */
+#define VSA2_NA      4 /* A of vsa2_outputs, row-major 2x2 */
 #define VSA2_NSPRING 5 /* s of vsa2_spring */
-#define VSA2_NKQ 4     /* kq: tracking gains */
-#define VSA2_NKS 2     /* ks: stiffness gains */
-#define VSA2_NKR 3     /* kr: reaction gains */
-#define VSA2_NQD 5     /* qd: link reference and its four derivatives */
-#define VSA2_NSD 3     /* sd: stiffness reference and its two derivatives */
-#define VSA2_NAUX 5    /* aux of the _aux laws */
+#define VSA2_NKQ     4 /* kq: tracking gains */
+#define VSA2_NKS     2 /* ks: stiffness gains */
+#define VSA2_NKR     3 /* kr: reaction gains */
+#define VSA2_NQD     5 /* qd: link reference and its four derivatives */
+#define VSA2_NSD     3 /* sd: stiffness reference and its two derivatives */
+#define VSA2_NAUX    5 /* aux of the _aux laws */
 /* Robust law: the contact torque is VSA2_CONTACT_GAIN sigma_d (q_d - q). 1 would be what motors on
  * q_d + phi* give through springs of stiffness sigma_d; 1.5 presses a link held 0.6 rad short of
  * q_d by a 1e3 N mm/rad obstacle to the band's limit (docs/robust.md), and keeps the slowest pole
  * of the linearised contact loop below -29 1/s for obstacles of 0 to 1e6 N mm/rad. */
 #define VSA2_CONTACT_GAIN VSA2_R(1.5)
-#define VSA2_NKM 2     /* km: robust law's motor gains */
-#define VSA2_NLIM 2    /* lim: robust law's deflection band */
-#define VSA2_NTJ 3     /* tj: robust law's joint torque offset and its derivatives */
-#define VSA2_NPHI 2    /* phi0, phi of vsa2_robust: deflections */
+#define VSA2_NKM          2 /* km: robust law's motor gains */
+#define VSA2_NLIM         2 /* lim: robust law's deflection band */
+#define VSA2_NTJ          3 /* tj: robust law's joint torque offset and its derivatives */
+#define VSA2_NPHI         2 /* phi0, phi of vsa2_robust: deflections */
 
 #ifdef __cplusplus
 }
@@ -373,7 +376,7 @@ static inline void vsa2_put(vsa2_real *dst, const vsa2_real *src, int n, int ok)
 #define vsa2_rt_momentum        VSA2_LINK_NAME(rt_momentum)
 #define vsa2_rt_reference       VSA2_LINK_NAME(rt_reference)
 #define vsa2_rt_robust          VSA2_LINK_NAME(rt_robust)
-#define VSA2_NAUX_LAW 6 /* aux of the tracking kernel: the _aux laws' five, then d3q */
+#define VSA2_NAUX_LAW           6 /* aux of the tracking kernel: the _aux laws' five, then d3q */
 /* vsa2gen:internal-begin */
 /* What the tracking law leaves for (17) at the same state: A and w = v - b of (13). */
 typedef struct {
@@ -382,8 +385,7 @@ typedef struct {
 
 /* vsa2_track_aux, plus the law's terms in *lt; aux[VSA2_NAUX_LAW] = the public aux, then d3q. */
 int vsa2_rt_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6],
-                  const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2], vsa2_real aux[6],
-                  vsa2_law_terms *lt);
+                  const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2], vsa2_real aux[6], vsa2_law_terms *lt);
 
 /* vsa2_react on the step whose tracking law (gains kq, ks; references qd, sd_track) left *lt and
  * aux at the same x: w = v - b is affine in v, so (17)'s w is lt->w - v(13) + v(17), without a
@@ -409,7 +411,7 @@ int vsa2_rt_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vs
  * zeroed on failure (not classified: vsa2_step classifies from the measurement). */
 int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real kf[2],
                    vsa2_real tau_cmax, const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3],
-                   const vsa2_real tj[3], const vsa2_real phi0[2], vsa2_real tau[2], vsa2_real phi[2],
-                   vsa2_real tsp[2], int *limited);
+                   const vsa2_real tj[3], const vsa2_real phi0[2], vsa2_real tau[2], vsa2_real phi[2], vsa2_real tsp[2],
+                   int *limited);
 /* vsa2gen:internal-end */
 #endif /* VSA2_INTERNAL */

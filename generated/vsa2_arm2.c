@@ -21,20 +21,20 @@
 #include <math.h>
 
 #ifdef VSA2_SINGLE_PRECISION
-#define VSA2_SIN sinf
-#define VSA2_COS cosf
-#define VSA2_ASIN asinf
-#define VSA2_EXP expf
-#define VSA2_SQRT sqrtf
-#define VSA2_FABS fabsf
+#define VSA2_SIN   sinf
+#define VSA2_COS   cosf
+#define VSA2_ASIN  asinf
+#define VSA2_EXP   expf
+#define VSA2_SQRT  sqrtf
+#define VSA2_FABS  fabsf
 #define VSA2_EXPM1 expm1f
 #else
-#define VSA2_SIN sin
-#define VSA2_COS cos
-#define VSA2_ASIN asin
-#define VSA2_EXP exp
-#define VSA2_SQRT sqrt
-#define VSA2_FABS fabs
+#define VSA2_SIN   sin
+#define VSA2_COS   cos
+#define VSA2_ASIN  asin
+#define VSA2_EXP   exp
+#define VSA2_SQRT  sqrt
+#define VSA2_FABS  fabs
 #define VSA2_EXPM1 expm1
 #endif
 #include "vsa2_fast_math.h"
@@ -59,7 +59,10 @@ static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
  * 1583 operations (mul 944, add 363, sub 206, div 27, neg 23, cos 6, sin 6, asin 4, sqrt 4);
  * 20 transcendental calls
  */
-static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real x[VSA2_RESTRICT 12], vsa2_real y[VSA2_RESTRICT 12], vsa2_real b[VSA2_RESTRICT 4], vsa2_real A[VSA2_RESTRICT 16], vsa2_real det[VSA2_RESTRICT 1], vsa2_real margin[VSA2_RESTRICT 6])
+static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real x[VSA2_RESTRICT 12],
+                                vsa2_real y[VSA2_RESTRICT 12], vsa2_real b[VSA2_RESTRICT 4],
+                                vsa2_real A[VSA2_RESTRICT 16], vsa2_real det[VSA2_RESTRICT 1],
+                                vsa2_real margin[VSA2_RESTRICT 6])
 {
     const vsa2_sincos_pair sc_t0 = VSA2_SINCOS(x[4]);
     const vsa2_real t0 = sc_t0.s;
@@ -1699,7 +1702,11 @@ static void vsa2_arm2_k_outputs(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_
  * 1554 operations (mul 910, add 373, sub 214, div 20, neg 17, cos 6, sin 6, asin 4, sqrt 4);
  * 20 transcendental calls
  */
-static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real kq[VSA2_RESTRICT 8], const vsa2_real ks[VSA2_RESTRICT 4], const vsa2_real x[VSA2_RESTRICT 12], const vsa2_real qd[VSA2_RESTRICT 10], const vsa2_real sd[VSA2_RESTRICT 6], vsa2_real A[VSA2_RESTRICT 16], vsa2_real w[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 6])
+static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real kq[VSA2_RESTRICT 8],
+                              const vsa2_real ks[VSA2_RESTRICT 4], const vsa2_real x[VSA2_RESTRICT 12],
+                              const vsa2_real qd[VSA2_RESTRICT 10], const vsa2_real sd[VSA2_RESTRICT 6],
+                              vsa2_real A[VSA2_RESTRICT 16], vsa2_real w[VSA2_RESTRICT 4],
+                              vsa2_real margin[VSA2_RESTRICT 6])
 {
     const vsa2_real t0 = x[0] - x[4];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
@@ -3296,7 +3303,8 @@ static void vsa2_arm2_k_track(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_re
 /* Kernel feedforward: tau* = rnea(q_d, dq_d, ddq_d) + Dq dq_d and its two time derivatives along qd (recursive Newton-Euler, forward-mode differentiation): ff = (tau*, dtau*, ddtau*).
  * 290 operations (mul 165, add 89, sub 32, cos 2, sin 2); 4 transcendental calls
  */
-static void vsa2_arm2_k_feedforward(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real qd[VSA2_RESTRICT 10], vsa2_real ff[VSA2_RESTRICT 6])
+static void vsa2_arm2_k_feedforward(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real qd[VSA2_RESTRICT 10],
+                                    vsa2_real ff[VSA2_RESTRICT 6])
 {
     const vsa2_sincos_pair sc_t3 = VSA2_SINCOS(qd[1]);
     const vsa2_real t3 = sc_t3.s;
@@ -3602,7 +3610,12 @@ static void vsa2_arm2_k_feedforward(const vsa2_real p[VSA2_RESTRICT 24], const v
  * 424 operations (mul 267, add 82, sub 42, div 15, asin 4, cos 4, sin 4, sqrt 4, neg 2); 16
  * transcendental calls
  */
-static void vsa2_arm2_k_joint(const vsa2_real jp[VSA2_RESTRICT 4], const vsa2_real xj[VSA2_RESTRICT 5], const vsa2_real phi0[VSA2_RESTRICT 2], const vsa2_real u[VSA2_RESTRICT 3], const vsa2_real sd[VSA2_RESTRICT 3], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2])
+static void vsa2_arm2_k_joint(const vsa2_real jp[VSA2_RESTRICT 4], const vsa2_real xj[VSA2_RESTRICT 5],
+                              const vsa2_real phi0[VSA2_RESTRICT 2], const vsa2_real u[VSA2_RESTRICT 3],
+                              const vsa2_real sd[VSA2_RESTRICT 3], vsa2_real phi[VSA2_RESTRICT 2],
+                              vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2],
+                              vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4],
+                              vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2])
 {
     const vsa2_real t0 = phi0[1] / VSA2_R(2.0);
     const vsa2_sincos_pair sc_t3 = VSA2_SINCOS(t0);
@@ -4056,7 +4069,9 @@ static void vsa2_arm2_k_joint(const vsa2_real jp[VSA2_RESTRICT 4], const vsa2_re
  * 52 operations (mul 27, div 8, sub 7, add 2, asin 2, cos 2, sin 2, sqrt 2); 8 transcendental
  * calls
  */
-static void vsa2_arm2_k_spring(const vsa2_real jp[VSA2_RESTRICT 4], const vsa2_real ph[VSA2_RESTRICT 2], vsa2_real T[VSA2_RESTRICT 2], vsa2_real sigma[VSA2_RESTRICT 2], vsa2_real margin[VSA2_RESTRICT 2])
+static void vsa2_arm2_k_spring(const vsa2_real jp[VSA2_RESTRICT 4], const vsa2_real ph[VSA2_RESTRICT 2],
+                               vsa2_real T[VSA2_RESTRICT 2], vsa2_real sigma[VSA2_RESTRICT 2],
+                               vsa2_real margin[VSA2_RESTRICT 2])
 {
     const vsa2_real t0 = ph[0] / VSA2_R(2.0);
     const vsa2_sincos_pair sc_t1 = VSA2_SINCOS(t0);
@@ -4125,7 +4140,8 @@ static void vsa2_arm2_k_spring(const vsa2_real jp[VSA2_RESTRICT 4], const vsa2_r
 /* Kernel rigid: rigid links by recursive Newton-Euler: M(q), C(q, dq) (Christoffel), g(q), row-major.
  * 119 operations (mul 76, add 26, sub 12, cos 2, sin 2, neg 1); 4 transcendental calls
  */
-static void vsa2_arm2_k_rigid(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real x[VSA2_RESTRICT 12], vsa2_real M[VSA2_RESTRICT 4], vsa2_real C[VSA2_RESTRICT 4], vsa2_real g[VSA2_RESTRICT 2])
+static void vsa2_arm2_k_rigid(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real x[VSA2_RESTRICT 12],
+                              vsa2_real M[VSA2_RESTRICT 4], vsa2_real C[VSA2_RESTRICT 4], vsa2_real g[VSA2_RESTRICT 2])
 {
     const vsa2_sincos_pair sc_t5 = VSA2_SINCOS(x[5]);
     const vsa2_real t5 = sc_t5.s;
@@ -4263,7 +4279,9 @@ static void vsa2_arm2_k_rigid(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_re
 /* Kernel inverse_dynamics: M(q) ddq + C(q, dq) dq + g(q) by recursive Newton-Euler (no friction).
  * 63 operations (mul 36, add 16, sub 7, cos 2, sin 2); 4 transcendental calls
  */
-static void vsa2_arm2_k_inverse_dynamics(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real q[VSA2_RESTRICT 2], const vsa2_real dq[VSA2_RESTRICT 2], const vsa2_real ddq[VSA2_RESTRICT 2], vsa2_real tau[VSA2_RESTRICT 2])
+static void vsa2_arm2_k_inverse_dynamics(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real q[VSA2_RESTRICT 2],
+                                         const vsa2_real dq[VSA2_RESTRICT 2], const vsa2_real ddq[VSA2_RESTRICT 2],
+                                         vsa2_real tau[VSA2_RESTRICT 2])
 {
     const vsa2_sincos_pair sc_t3 = VSA2_SINCOS(q[1]);
     const vsa2_real t3 = sc_t3.s;
@@ -4337,7 +4355,8 @@ static void vsa2_arm2_k_inverse_dynamics(const vsa2_real p[VSA2_RESTRICT 24], co
 /* Kernel momentum: p_sum = B (dtheta1 + dtheta2) + M dq (20) and h = D (dtheta1 + dtheta2) + Dq dq + g - C^T dq, by recursive Newton-Euler.
  * 106 operations (mul 63, add 28, sub 11, cos 2, sin 2); 4 transcendental calls
  */
-static void vsa2_arm2_k_momentum(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real x[VSA2_RESTRICT 12], vsa2_real ph[VSA2_RESTRICT 4])
+static void vsa2_arm2_k_momentum(const vsa2_real p[VSA2_RESTRICT 24], const vsa2_real x[VSA2_RESTRICT 12],
+                                 vsa2_real ph[VSA2_RESTRICT 4])
 {
     const vsa2_sincos_pair sc_t12 = VSA2_SINCOS(x[5]);
     const vsa2_real t12 = sc_t12.s;
@@ -4677,11 +4696,10 @@ static int vsa2_arm2_solve(const vsa2_real A[16], const vsa2_real w[4], vsa2_rea
 }
 
 /* Common tail of both control laws: domain and overflow tests, then the solve. */
-static int vsa2_arm2_finish_law(const vsa2_real A[16], const vsa2_real w[4],
-                                const vsa2_real margin[6], vsa2_real tau[4])
+static int vsa2_arm2_finish_law(const vsa2_real A[16], const vsa2_real w[4], const vsa2_real margin[6],
+                                vsa2_real tau[4])
 {
-    if (!vsa2_arm2_margins_ok(margin, 6) || !vsa2_all_finite(A, 16) ||
-        !vsa2_all_finite(w, 4)) {
+    if (!vsa2_arm2_margins_ok(margin, 6) || !vsa2_all_finite(A, 16) || !vsa2_all_finite(w, 4)) {
         return VSA2_E_RANGE;
     }
     return vsa2_arm2_solve(A, w, tau);
@@ -4772,8 +4790,7 @@ int vsa2_arm2_inverse_dynamics(const vsa2_arm2_params *p, const vsa2_real q[2], 
     vsa2_real tau[2];
     int rc = (q && dq && ddq && tau_out) ? vsa2_arm2_pack_params(p, pv) : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        rc = vsa2_arm2_check_params(pv, vsa2_all_finite(q, 2) && vsa2_all_finite(dq, 2) &&
-                                        vsa2_all_finite(ddq, 2));
+        rc = vsa2_arm2_check_params(pv, vsa2_all_finite(q, 2) && vsa2_all_finite(dq, 2) && vsa2_all_finite(ddq, 2));
     }
     if (rc == VSA2_OK) {
         vsa2_arm2_k_inverse_dynamics(pv, q, dq, ddq, tau);
@@ -4785,8 +4802,8 @@ int vsa2_arm2_inverse_dynamics(const vsa2_arm2_params *p, const vsa2_real q[2], 
     return rc;
 }
 
-int vsa2_arm2_rigid(const vsa2_arm2_params *p, const vsa2_real x[12],
-                    vsa2_real M_out[4], vsa2_real C_out[4], vsa2_real g_out[2])
+int vsa2_arm2_rigid(const vsa2_arm2_params *p, const vsa2_real x[12], vsa2_real M_out[4], vsa2_real C_out[4],
+                    vsa2_real g_out[2])
 {
     /* Results in locals, written out last: outputs may overlap inputs. */
     vsa2_real pv[VSA2_ARM2_NP];
@@ -4797,8 +4814,7 @@ int vsa2_arm2_rigid(const vsa2_arm2_params *p, const vsa2_real x[12],
     }
     if (rc == VSA2_OK) {
         vsa2_arm2_k_rigid(pv, x, M, C, g);
-        if (!vsa2_all_finite(M, 4) || !vsa2_all_finite(C, 4) ||
-            !vsa2_all_finite(g, 2)) {
+        if (!vsa2_all_finite(M, 4) || !vsa2_all_finite(C, 4) || !vsa2_all_finite(g, 2)) {
             rc = VSA2_E_RANGE;
         }
     }
@@ -4808,8 +4824,8 @@ int vsa2_arm2_rigid(const vsa2_arm2_params *p, const vsa2_real x[12],
     return rc;
 }
 
-int vsa2_arm2_outputs(const vsa2_arm2_params *p, const vsa2_real x[12],
-                      vsa2_real y_out[12], vsa2_real b_out[4], vsa2_real A_out[16], vsa2_real *det_out)
+int vsa2_arm2_outputs(const vsa2_arm2_params *p, const vsa2_real x[12], vsa2_real y_out[12], vsa2_real b_out[4],
+                      vsa2_real A_out[16], vsa2_real *det_out)
 {
     /* Results in locals, written out last: outputs may overlap inputs. */
     vsa2_real pv[VSA2_ARM2_NP];
@@ -4817,8 +4833,8 @@ int vsa2_arm2_outputs(const vsa2_arm2_params *p, const vsa2_real x[12],
     int rc = (x && y_out && b_out && A_out && det_out) ? vsa2_arm2_prepare(p, x, 1, pv) : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         vsa2_arm2_k_outputs(pv, x, y, b, A, det, margin);
-        if (!vsa2_arm2_margins_ok(margin, 6) || !vsa2_all_finite(y, 12) ||
-            !vsa2_all_finite(b, 4) || !vsa2_all_finite(A, 16) || !isfinite(det[0])) {
+        if (!vsa2_arm2_margins_ok(margin, 6) || !vsa2_all_finite(y, 12) || !vsa2_all_finite(b, 4) ||
+            !vsa2_all_finite(A, 16) || !isfinite(det[0])) {
             rc = VSA2_E_RANGE;
         }
     }
@@ -4829,15 +4845,16 @@ int vsa2_arm2_outputs(const vsa2_arm2_params *p, const vsa2_real x[12],
     return rc;
 }
 
-int vsa2_arm2_track(const vsa2_arm2_params *p, const vsa2_real kq[8], const vsa2_real ks[4],
-                    const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6],
-                    vsa2_real tau[4])
+int vsa2_arm2_track(const vsa2_arm2_params *p, const vsa2_real kq[8], const vsa2_real ks[4], const vsa2_real x[12],
+                    const vsa2_real qd[10], const vsa2_real sd[6], vsa2_real tau[4])
 {
     vsa2_real pv[VSA2_ARM2_NP];
     vsa2_real A[16], w[4], margin[6];
     int rc = (tau && kq && ks && x && qd && sd)
-                 ? vsa2_arm2_prepare(p, x, vsa2_all_finite(kq, 8) && vsa2_all_finite(ks, 4) &&
-                                           vsa2_all_finite(qd, 10) && vsa2_all_finite(sd, 6), pv)
+                 ? vsa2_arm2_prepare(p, x,
+                                     vsa2_all_finite(kq, 8) && vsa2_all_finite(ks, 4) && vsa2_all_finite(qd, 10) &&
+                                         vsa2_all_finite(sd, 6),
+                                     pv)
                  : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         vsa2_arm2_k_track(pv, kq, ks, x, qd, sd, A, w, margin);
@@ -4849,16 +4866,16 @@ int vsa2_arm2_track(const vsa2_arm2_params *p, const vsa2_real kq[8], const vsa2
     return rc;
 }
 
-int vsa2_arm2_react(const vsa2_arm2_params *p, const vsa2_real kr[6], const vsa2_real kR[2],
-                    const vsa2_real ks[4], const vsa2_real x[12], const vsa2_real r[2],
-                    const vsa2_real sd[6], vsa2_real tau[4])
+int vsa2_arm2_react(const vsa2_arm2_params *p, const vsa2_real kr[6], const vsa2_real kR[2], const vsa2_real ks[4],
+                    const vsa2_real x[12], const vsa2_real r[2], const vsa2_real sd[6], vsa2_real tau[4])
 {
     vsa2_real pv[VSA2_ARM2_NP];
     vsa2_real A[16], w[4], margin[6];
     int rc = (tau && kr && kR && ks && x && r && sd)
-                 ? vsa2_arm2_prepare(p, x, vsa2_all_finite(kr, 6) && vsa2_all_finite(kR, 2) &&
-                                           vsa2_all_finite(ks, 4) && vsa2_all_finite(r, 2) &&
-                                           vsa2_all_finite(sd, 6), pv)
+                 ? vsa2_arm2_prepare(p, x,
+                                     vsa2_all_finite(kr, 6) && vsa2_all_finite(kR, 2) && vsa2_all_finite(ks, 4) &&
+                                         vsa2_all_finite(r, 2) && vsa2_all_finite(sd, 6),
+                                     pv)
                  : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
         /* (17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1 (w = v - b is affine in v1):
@@ -4890,14 +4907,13 @@ static vsa2_real vsa2_arm2_clamp(vsa2_real v, vsa2_real lo, vsa2_real hi)
 }
 
 /* 1 if the robust law's gains and band are valid and phi0 is inside |phi| < pi. */
-static int vsa2_arm2_robust_inputs_ok(const vsa2_real km[4], const vsa2_real lim[4],
-                                       const vsa2_real phi0[4])
+static int vsa2_arm2_robust_inputs_ok(const vsa2_real km[4], const vsa2_real lim[4], const vsa2_real phi0[4])
 {
     int j;
     for (j = 0; j < 2; ++j) {
-        if (!(km[j] > VSA2_R(0.0) && km[2 + j] > VSA2_R(0.0) && lim[j] >= VSA2_R(0.0) &&
-              lim[2 + j] > lim[j] && lim[2 + j] < VSA2_R(3.141592653589793) &&
-              VSA2_FABS(phi0[j]) < VSA2_R(3.141592653589793) && VSA2_FABS(phi0[2 + j]) < VSA2_R(3.141592653589793))) {
+        if (!(km[j] > VSA2_R(0.0) && km[2 + j] > VSA2_R(0.0) && lim[j] >= VSA2_R(0.0) && lim[2 + j] > lim[j] &&
+              lim[2 + j] < VSA2_R(3.141592653589793) && VSA2_FABS(phi0[j]) < VSA2_R(3.141592653589793) &&
+              VSA2_FABS(phi0[2 + j]) < VSA2_R(3.141592653589793))) {
             return 0;
         }
     }
@@ -4908,11 +4924,10 @@ static int vsa2_arm2_robust_inputs_ok(const vsa2_real km[4], const vsa2_real lim
  * pi, |phi| < pi): the feedforward once, the joint kernel per joint, the singular
  * test, the band and the motor PD. Writes tau, phi, ff, comp (D dtheta_i + 2 T(phi_i) at the measured
  * deflections) and *lim_mask; on error their contents are undefined (the callers zero or drop them). */
-static int vsa2_arm2_robust_eval(const vsa2_real pv[VSA2_ARM2_NP], const vsa2_real km[4],
-                                const vsa2_real lim[4], const vsa2_real x[12], const vsa2_real qd[10],
-                                const vsa2_real sd[6], const vsa2_real tj[6], const vsa2_real phi0[4],
-                                vsa2_real tau[4], vsa2_real phi[4], vsa2_real ff[6], vsa2_real comp[4],
-                                unsigned int *lim_mask)
+static int vsa2_arm2_robust_eval(const vsa2_real pv[VSA2_ARM2_NP], const vsa2_real km[4], const vsa2_real lim[4],
+                                 const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6],
+                                 const vsa2_real tj[6], const vsa2_real phi0[4], vsa2_real tau[4], vsa2_real phi[4],
+                                 vsa2_real ff[6], vsa2_real comp[4], unsigned int *lim_mask)
 {
     vsa2_real ph[4], dph[4], ddph[4], J[8];
     vsa2_real margin[4], margin0[4];
@@ -4921,8 +4936,7 @@ static int vsa2_arm2_robust_eval(const vsa2_real pv[VSA2_ARM2_NP], const vsa2_re
     /* The arm's feedforward once, then joint by joint the same kernel (one copy in flash). */
     vsa2_arm2_k_feedforward(pv, qd, ff);
     for (j = 0; j < 2; ++j) {
-        const vsa2_real jp[4] = {pv[0 + j], pv[2 + j], pv[4 + j],
-                                 pv[8 + j]};
+        const vsa2_real jp[4] = {pv[0 + j], pv[2 + j], pv[4 + j], pv[8 + j]};
         const vsa2_real xj[5] = {x[j], x[2 + j], x[4 + j], x[6 + j], x[8 + j]};
         const vsa2_real p0[2] = {phi0[j], phi0[2 + j]};
         const vsa2_real u[3] = {ff[j] + tj[j], ff[2 + j] + tj[2 + j], ff[4 + j] + tj[4 + j]};
@@ -4939,8 +4953,8 @@ static int vsa2_arm2_robust_eval(const vsa2_real pv[VSA2_ARM2_NP], const vsa2_re
             margin0[i * 2 + j] = o_m0[i];
         }
     }
-    if (!vsa2_arm2_margins_ok(margin, 4) || !vsa2_arm2_margins_ok(margin0, 4) ||
-        !vsa2_all_finite(J, 8) || !vsa2_all_finite(ff, 6) || !vsa2_all_finite(comp, 4)) {
+    if (!vsa2_arm2_margins_ok(margin, 4) || !vsa2_arm2_margins_ok(margin0, 4) || !vsa2_all_finite(J, 8) ||
+        !vsa2_all_finite(ff, 6) || !vsa2_all_finite(comp, 4)) {
         rc = VSA2_E_RANGE;
     }
     for (j = 0; rc == VSA2_OK && j < 2; ++j) {
@@ -4953,8 +4967,7 @@ static int vsa2_arm2_robust_eval(const vsa2_real pv[VSA2_ARM2_NP], const vsa2_re
             rc = VSA2_E_SINGULAR;
         }
     }
-    if (rc == VSA2_OK && !(vsa2_all_finite(ph, 4) && vsa2_all_finite(dph, 4) &&
-                           vsa2_all_finite(ddph, 4))) {
+    if (rc == VSA2_OK && !(vsa2_all_finite(ph, 4) && vsa2_all_finite(dph, 4) && vsa2_all_finite(ddph, 4))) {
         rc = VSA2_E_RANGE;
     }
     for (j = 0; rc == VSA2_OK && j < 2; ++j) {
@@ -4990,9 +5003,9 @@ static int vsa2_arm2_robust_eval(const vsa2_real pv[VSA2_ARM2_NP], const vsa2_re
 }
 
 int vsa2_arm2_robust_aux(const vsa2_arm2_params *p, const vsa2_real km[4], const vsa2_real lim[4],
-                         const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6],
-                         const vsa2_real tj[6], const vsa2_real phi0[4], vsa2_real tau_out[4],
-                         vsa2_real phi_out[4], vsa2_real ff_out[6], unsigned int *limited)
+                         const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6], const vsa2_real tj[6],
+                         const vsa2_real phi0[4], vsa2_real tau_out[4], vsa2_real phi_out[4], vsa2_real ff_out[6],
+                         unsigned int *limited)
 {
     /* Results in locals, written out last: outputs may overlap inputs. Zeroed: gcc cannot see
      * that the error paths never read what the law did not write. */
@@ -5001,9 +5014,10 @@ int vsa2_arm2_robust_aux(const vsa2_arm2_params *p, const vsa2_real km[4], const
     vsa2_real comp[4];
     unsigned int lim_mask = 0u;
     int rc = (km && lim && x && qd && sd && tj && phi0 && tau_out && phi_out && ff_out && limited)
-                 ? vsa2_arm2_prepare(p, x, vsa2_all_finite(km, 4) && vsa2_all_finite(lim, 4) &&
-                                           vsa2_all_finite(qd, 10) && vsa2_all_finite(sd, 6) &&
-                                           vsa2_all_finite(tj, 6) && vsa2_all_finite(phi0, 4), pv)
+                 ? vsa2_arm2_prepare(p, x,
+                                     vsa2_all_finite(km, 4) && vsa2_all_finite(lim, 4) && vsa2_all_finite(qd, 10) &&
+                                         vsa2_all_finite(sd, 6) && vsa2_all_finite(tj, 6) && vsa2_all_finite(phi0, 4),
+                                     pv)
                  : VSA2_E_RANGE;
     if (rc == VSA2_OK && !vsa2_arm2_robust_inputs_ok(km, lim, phi0)) {
         rc = VSA2_E_RANGE;
@@ -5020,10 +5034,9 @@ int vsa2_arm2_robust_aux(const vsa2_arm2_params *p, const vsa2_real km[4], const
     return rc;
 }
 
-int vsa2_arm2_robust(const vsa2_arm2_params *p, const vsa2_real km[4], const vsa2_real lim[4],
-                     const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6],
-                     const vsa2_real tj[6], const vsa2_real phi0[4], vsa2_real tau[4],
-                     vsa2_real phi[4])
+int vsa2_arm2_robust(const vsa2_arm2_params *p, const vsa2_real km[4], const vsa2_real lim[4], const vsa2_real x[12],
+                     const vsa2_real qd[10], const vsa2_real sd[6], const vsa2_real tj[6], const vsa2_real phi0[4],
+                     vsa2_real tau[4], vsa2_real phi[4])
 {
     vsa2_real ff[6];
     unsigned int limited;
@@ -5033,8 +5046,8 @@ int vsa2_arm2_robust(const vsa2_arm2_params *p, const vsa2_real km[4], const vsa
 /* Marks an initialised observer; guards against stepping a zeroed or garbage struct. */
 #define VSA2_ARM2_OBSERVER_READY 0x56534132u
 
-int vsa2_arm2_observer_init(vsa2_arm2_observer *o, const vsa2_arm2_params *p, const vsa2_real kI[2],
-                            vsa2_real dt, const vsa2_real x0[12])
+int vsa2_arm2_observer_init(vsa2_arm2_observer *o, const vsa2_arm2_params *p, const vsa2_real kI[2], vsa2_real dt,
+                            const vsa2_real x0[12])
 {
     vsa2_real pv[VSA2_ARM2_NP];
     vsa2_real ph[4];
@@ -5044,8 +5057,7 @@ int vsa2_arm2_observer_init(vsa2_arm2_observer *o, const vsa2_arm2_params *p, co
     }
     rc = (x0 && kI) ? vsa2_arm2_pack_params(p, pv) : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        rc = vsa2_arm2_check_params(pv, vsa2_all_finite(kI, 2) && isfinite(dt) &&
-                                        vsa2_all_finite(x0, 12));
+        rc = vsa2_arm2_check_params(pv, vsa2_all_finite(kI, 2) && isfinite(dt) && vsa2_all_finite(x0, 12));
     }
     if (rc == VSA2_OK && !(dt > VSA2_R(0.0))) {
         rc = VSA2_E_RANGE;
@@ -5092,8 +5104,8 @@ int vsa2_arm2_observer_init(vsa2_arm2_observer *o, const vsa2_arm2_params *p, co
 
 /* The residual's update on finite x and tau (the runtime checks them itself); VSA2_E_RANGE on an
  * overflow, the observer then unchanged and r not written. */
-static int vsa2_arm2_observer_update(vsa2_arm2_observer *o, const vsa2_real x[12],
-                                 const vsa2_real tau[4], vsa2_real r[2])
+static int vsa2_arm2_observer_update(vsa2_arm2_observer *o, const vsa2_real x[12], const vsa2_real tau[4],
+                                     vsa2_real r[2])
 {
     vsa2_real ph[4];
     vsa2_real r_new[2];
@@ -5101,8 +5113,8 @@ static int vsa2_arm2_observer_update(vsa2_arm2_observer *o, const vsa2_real x[12
     vsa2_arm2_k_momentum(o->p, x, ph);
     for (j = 0; j < 2; ++j) {
         /* (1 - alpha) tau_K dt: momentum change minus the known input and the rest of dp_sum/dt. */
-        const vsa2_real u = (ph[j] - o->p_prev[j]) - o->dt * (tau[j] + tau[2 + j]) +
-                            VSA2_R(0.5) * o->dt * (ph[2 + j] + o->h_prev[j]);
+        const vsa2_real u =
+            (ph[j] - o->p_prev[j]) - o->dt * (tau[j] + tau[2 + j]) + VSA2_R(0.5) * o->dt * (ph[2 + j] + o->h_prev[j]);
         r_new[j] = o->alpha[j] * o->r[j] + o->gain[j] * u;
     }
     if (!vsa2_all_finite(ph, 4) || !vsa2_all_finite(r_new, 2)) {
@@ -5117,8 +5129,7 @@ static int vsa2_arm2_observer_update(vsa2_arm2_observer *o, const vsa2_real x[12
     return VSA2_OK;
 }
 
-int vsa2_arm2_observer_step(vsa2_arm2_observer *o, const vsa2_real x[12], const vsa2_real tau[4],
-                            vsa2_real r[2])
+int vsa2_arm2_observer_step(vsa2_arm2_observer *o, const vsa2_real x[12], const vsa2_real tau[4], vsa2_real r[2])
 {
     int rc = (o && x && tau && r && o->ready == VSA2_ARM2_OBSERVER_READY) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK && !(vsa2_all_finite(x, 12) && vsa2_all_finite(tau, 4))) {
@@ -5144,9 +5155,9 @@ int vsa2_arm2_observer_step(vsa2_arm2_observer *o, const vsa2_real x[12], const 
 #else
 #define VSA2_ARM2_RT_BIG VSA2_R(1.3e154)
 #endif
-#define VSA2_ARM2_RT_QMAX VSA2_R(1e6)  /* |q_move|, |q_goal|, retract [rad] */
-#define VSA2_ARM2_RT_SAFE_JUMPS 2      /* position jumps the safe output's rate check passes over */
-#define VSA2_ARM2_RT_TWO_PI VSA2_R(6.283185307179586)
+#define VSA2_ARM2_RT_QMAX       VSA2_R(1e6) /* |q_move|, |q_goal|, retract [rad] */
+#define VSA2_ARM2_RT_SAFE_JUMPS 2           /* position jumps the safe output's rate check passes over */
+#define VSA2_ARM2_RT_TWO_PI     VSA2_R(6.283185307179586)
 
 /* k as a real without a 64-bit conversion routine: two 32-bit halves (one instruction each on an FPU). */
 static vsa2_real vsa2_arm2_rt_steps_real(uint64_t k)
@@ -5165,8 +5176,8 @@ static void vsa2_arm2_rt_jp(const vsa2_real pv[VSA2_ARM2_NP], int j, vsa2_real j
 
 /* Joint torque 2 (T1 + T2) [torque] and stiffness 2 (sigma1 + sigma2) [torque/rad] of joint j at the
  * deflections (ph1, ph2); VSA2_E_RANGE outside the springs' domain or on overflow. */
-static int vsa2_arm2_rt_spring(const vsa2_real pv[VSA2_ARM2_NP], int j, vsa2_real ph1, vsa2_real ph2,
-                               vsa2_real *tau_j, vsa2_real *sigma)
+static int vsa2_arm2_rt_spring(const vsa2_real pv[VSA2_ARM2_NP], int j, vsa2_real ph1, vsa2_real ph2, vsa2_real *tau_j,
+                               vsa2_real *sigma)
 {
     vsa2_real jp[4], ph[2], T[2], sg[2], m[2];
     vsa2_arm2_rt_jp(pv, j, jp);
@@ -5224,8 +5235,7 @@ static void vsa2_arm2_rt_drop(vsa2_real t, vsa2_real T, vsa2_real b[3])
 }
 
 /* dst[i N + j] = (i == 0 ? a[j] : 0) + d[j] b[i], i < m: the path of every joint from one basis. */
-static void vsa2_arm2_rt_path(const vsa2_real a[2], const vsa2_real d[2], const vsa2_real b[],
-                             int m, vsa2_real dst[])
+static void vsa2_arm2_rt_path(const vsa2_real a[2], const vsa2_real d[2], const vsa2_real b[], int m, vsa2_real dst[])
 {
     int i, j;
     for (j = 0; j < 2; ++j) {
@@ -5340,7 +5350,7 @@ static int vsa2_arm2_rt_within(const vsa2_real v[2], const vsa2_real lo[2], cons
 /* Full validation in field order (a rule after the fields it reads). Fills pv (packed parameters),
  * phi_max and the stiffness range S(phi_lo) .. S(phi_hi) per joint. *field: the first bad field. */
 static int vsa2_arm2_rt_check(const vsa2_arm2_runtime_config *c, int *field, vsa2_real pv[VSA2_ARM2_NP],
-                      vsa2_real phi_max[2], vsa2_real s_lo[2], vsa2_real s_hi[2])
+                              vsa2_real phi_max[2], vsa2_real s_lo[2], vsa2_real s_hi[2])
 {
     int j, ok;
     int rc = vsa2_arm2_pack_params(&c->params, pv);
@@ -5352,10 +5362,10 @@ static int vsa2_arm2_rt_check(const vsa2_arm2_runtime_config *c, int *field, vsa
     if (*field != VSA2_ARM2_CFG_OK) {
         return VSA2_E_NONFINITE;
     }
-#define VSA2_ARM2_RT_RULE(id, cond)         \
-    *field = VSA2_ARM2_CFG_##id;            \
-    if (!(cond)) {                            \
-        return VSA2_E_RANGE;                  \
+#define VSA2_ARM2_RT_RULE(id, cond) \
+    *field = VSA2_ARM2_CFG_##id; \
+    if (!(cond)) { \
+        return VSA2_E_RANGE; \
     }
     VSA2_ARM2_RT_RULE(PARAMS, vsa2_arm2_params_in_range(pv))
     vsa2_arm2_k_phi_max(pv, phi_max);
@@ -5366,8 +5376,7 @@ static int vsa2_arm2_rt_check(const vsa2_arm2_runtime_config *c, int *field, vsa
     }
     VSA2_ARM2_RT_RULE(KM, ok)
     for (j = 0, ok = 1; j < 2; ++j) {
-        ok = ok && c->phi_lim[j] >= VSA2_R(0.0) && c->phi_lim[2 + j] > c->phi_lim[j] &&
-             c->phi_lim[2 + j] < phi_max[j];
+        ok = ok && c->phi_lim[j] >= VSA2_R(0.0) && c->phi_lim[2 + j] > c->phi_lim[j] && c->phi_lim[2 + j] < phi_max[j];
         ok = ok && vsa2_arm2_rt_S(pv, j, c->phi_lim[j], &s_lo[j]) == VSA2_OK &&
              vsa2_arm2_rt_S(pv, j, c->phi_lim[2 + j], &s_hi[j]) == VSA2_OK;
     }
@@ -5518,8 +5527,7 @@ static int vsa2_arm2_rt_antagonistic(const vsa2_real x[12])
     return 1;
 }
 
-int vsa2_arm2_runtime_init(vsa2_arm2_runtime *rt, const vsa2_arm2_runtime_config *cfg,
-                           const vsa2_real x0[12])
+int vsa2_arm2_runtime_init(vsa2_arm2_runtime *rt, const vsa2_arm2_runtime_config *cfg, const vsa2_real x0[12])
 {
     /* Local copies first: cfg and x0 may point into *rt, which is zeroed below. */
     vsa2_arm2_runtime_config c;
@@ -5555,8 +5563,8 @@ int vsa2_arm2_runtime_init(vsa2_arm2_runtime *rt, const vsa2_arm2_runtime_config
     }
     rt->cfg = c;
     for (j = 0; j < 2; ++j) {
-        rt->lp_alpha[j] = c.r_filter_hz[j] > VSA2_R(0.0) ? VSA2_EXP(-VSA2_ARM2_RT_TWO_PI * c.r_filter_hz[j] * c.dt)
-                                                          : VSA2_R(0.0);
+        rt->lp_alpha[j] =
+            c.r_filter_hz[j] > VSA2_R(0.0) ? VSA2_EXP(-VSA2_ARM2_RT_TWO_PI * c.r_filter_hz[j] * c.dt) : VSA2_R(0.0);
         rt->phi_max[j] = phi_max[j];
         /* The safe output's check of the rates against the positions: a quarter of the margin the
          * guard leaves below phi_max (docs/runtime.md, "Safe output"). */
@@ -5609,8 +5617,7 @@ static void vsa2_arm2_rt_react_ref(vsa2_arm2_runtime *rt, uint64_t k)
 
 /* New residual r: per-joint low-pass and the latched detection test (any joint over its threshold),
  * which may switch to the reaction (from this step's references and the measured q). */
-static void vsa2_arm2_rt_residual(vsa2_arm2_runtime *rt, const vsa2_real r[2], uint64_t k,
-                                  const vsa2_real x[12])
+static void vsa2_arm2_rt_residual(vsa2_arm2_runtime *rt, const vsa2_real r[2], uint64_t k, const vsa2_real x[12])
 {
     const vsa2_arm2_runtime_config *c = &rt->cfg;
     unsigned int mask = 0u;
@@ -5728,8 +5735,7 @@ static int vsa2_arm2_rt_start(vsa2_arm2_runtime *rt, const vsa2_real x[12])
 
 /* Residual, detection, the reference of the mode and the law. The residual runs first, so the step
  * that detects evaluates the law once, on the retract path. */
-static int vsa2_arm2_rt_control(vsa2_arm2_runtime *rt, const vsa2_real x[12], uint64_t k,
-                                 vsa2_real tau[4])
+static int vsa2_arm2_rt_control(vsa2_arm2_runtime *rt, const vsa2_real x[12], uint64_t k, vsa2_real tau[4])
 {
     vsa2_real r[2];
     int rc = vsa2_arm2_rt_state_ok(x, rt->phi_max);
@@ -5765,8 +5771,8 @@ static void vsa2_arm2_rt_safe_begin(vsa2_arm2_runtime *rt, const vsa2_real x[12]
     }
     for (s = 0; s < 4; ++s) {
         const int j = s % 2;
-        const vsa2_real m = VSA2_R(2.0) * rt->obs.p[6 + j] * VSA2_FABS(x[6 + s]) /
-                            (c->tau_max[j] * c->dt) + VSA2_R(1.0);
+        const vsa2_real m =
+            VSA2_R(2.0) * rt->obs.p[6 + j] * VSA2_FABS(x[6 + s]) / (c->tau_max[j] * c->dt) + VSA2_R(1.0);
         steps = m > steps ? m : steps;
         damped = damped || c->safe_damping[j] > VSA2_R(0.0);
         rt->safe_gap[s] = VSA2_R(0.0);
@@ -5784,8 +5790,7 @@ static void vsa2_arm2_rt_safe_begin(vsa2_arm2_runtime *rt, const vsa2_real x[12]
  * the one the rates give, trapezoid from the step after the fault, beyond safe_tol; a jump of a
  * position reading while the rates predict at most safe_tol/2 is passed over RT_SAFE_JUMPS times).
  * `later`: not the fault's step. */
-static void vsa2_arm2_rt_safe_output(vsa2_arm2_runtime *rt, const vsa2_real x[12], vsa2_real tau[4],
-                                int later)
+static void vsa2_arm2_rt_safe_output(vsa2_arm2_runtime *rt, const vsa2_real x[12], vsa2_real tau[4], int later)
 {
     const vsa2_arm2_runtime_config *c = &rt->cfg;
     int s, jumped = 0, moving = 0;
@@ -5886,8 +5891,9 @@ int vsa2_arm2_step(vsa2_arm2_runtime *rt, const vsa2_real x[12], vsa2_real tau_o
                 rc = VSA2_E_RANGE;
             }
             rt->mode = VSA2_ARM2_MODE_FAULT;
-            rt->faults |= rc == VSA2_E_NONFINITE ? VSA2_ARM2_FAULT_NONFINITE
-                                                 : (rc == VSA2_E_SINGULAR ? VSA2_ARM2_FAULT_SINGULAR : VSA2_ARM2_FAULT_RANGE);
+            rt->faults |= rc == VSA2_E_NONFINITE
+                              ? VSA2_ARM2_FAULT_NONFINITE
+                              : (rc == VSA2_E_SINGULAR ? VSA2_ARM2_FAULT_SINGULAR : VSA2_ARM2_FAULT_RANGE);
             rt->fault_rc = rc;
             vsa2_arm2_rt_safe_begin(rt, x);
             vsa2_arm2_rt_safe_output(rt, x, tau, 0);

@@ -55,8 +55,8 @@
 extern "C" {
 #endif
 
-#define VSA2_ARM2_N 2    /* joints */
-#define VSA2_ARM2_NP 24  /* reals in vsa2_arm2_params */
+#define VSA2_ARM2_N  2  /* joints */
+#define VSA2_ARM2_NP 24 /* reals in vsa2_arm2_params */
 
 /* Row-scaled determinant below which the arm's A counts as singular, in both precisions (the
  * 1-dof laws' VSA2_SINGULAR_TOL is stricter in float; the arm's float accuracy near the singular
@@ -90,18 +90,18 @@ extern "C" {
 /* vsa2gen:api-begin (this block is also the cffi declaration; keep it free of macros) */
 /* Run-time parameters; vsa2_arm2_default_params() fills in the arm description's values. */
 typedef struct {
-    vsa2_real r_over_l[2];   /* R/L of the four-bar linkage per joint [1], > 1 */
-    vsa2_real k1[2];         /* spring stiffness of side 1 per joint [torque/rad], > 0 */
-    vsa2_real k2[2];         /* spring stiffness of side 2 per joint [torque/rad], > 0 */
-    vsa2_real B[2];          /* motor inertia (each motor) per joint [inertia], > 0 */
-    vsa2_real D[2];          /* motor viscous friction per joint [torque s/rad], >= 0 */
-    vsa2_real Dq[2];         /* link viscous friction per joint [torque s/rad], >= 0 */
-    vsa2_real a[2];          /* link length (DH a) per joint [length], >= 0 */
-    vsa2_real m[2];          /* link mass per joint [mass], >= 0 */
-    vsa2_real cx[2];         /* centre of mass, x in the link frame per joint [length], any finite value */
-    vsa2_real cy[2];         /* centre of mass, y in the link frame per joint [length], any finite value */
-    vsa2_real Izz[2];        /* inertia about the centre of mass, zz per joint [inertia], > 0 */
-    vsa2_real gravity[2];    /* gravity acceleration vector in the base frame [length/s^2], any finite value */
+    vsa2_real r_over_l[2]; /* R/L of the four-bar linkage per joint [1], > 1 */
+    vsa2_real k1[2];       /* spring stiffness of side 1 per joint [torque/rad], > 0 */
+    vsa2_real k2[2];       /* spring stiffness of side 2 per joint [torque/rad], > 0 */
+    vsa2_real B[2];        /* motor inertia (each motor) per joint [inertia], > 0 */
+    vsa2_real D[2];        /* motor viscous friction per joint [torque s/rad], >= 0 */
+    vsa2_real Dq[2];       /* link viscous friction per joint [torque s/rad], >= 0 */
+    vsa2_real a[2];        /* link length (DH a) per joint [length], >= 0 */
+    vsa2_real m[2];        /* link mass per joint [mass], >= 0 */
+    vsa2_real cx[2];       /* centre of mass, x in the link frame per joint [length], any finite value */
+    vsa2_real cy[2];       /* centre of mass, y in the link frame per joint [length], any finite value */
+    vsa2_real Izz[2];      /* inertia about the centre of mass, zz per joint [inertia], > 0 */
+    vsa2_real gravity[2];  /* gravity acceleration vector in the base frame [length/s^2], any finite value */
 } vsa2_arm2_params;
 
 /* Vector momentum residual (21), one component per joint. Caller-allocated. */
@@ -134,24 +134,21 @@ int vsa2_arm2_inverse_dynamics(const vsa2_arm2_params *p, const vsa2_real q[2], 
 /* Rigid links at the q, dq of x: M(q) and C(q, dq) row-major N x N (C from the Christoffel
  * symbols: dM/dt - 2C is skew-symmetric), g(q) = dU/dq. Link equations:
  * M ddq + C dq + Dq dq + g = 2 (tau_J1 + tau_J2) + tau_K. */
-int vsa2_arm2_rigid(const vsa2_arm2_params *p, const vsa2_real x[12],
-                    vsa2_real M[4], vsa2_real C[4], vsa2_real g[2]);
+int vsa2_arm2_rigid(const vsa2_arm2_params *p, const vsa2_real x[12], vsa2_real M[4], vsa2_real C[4], vsa2_real g[2]);
 
 /* y (6N), b (2N), A (row-major 2N x 2N) as in the conventions; det = det A. */
-int vsa2_arm2_outputs(const vsa2_arm2_params *p, const vsa2_real x[12],
-                      vsa2_real y[12], vsa2_real b[4], vsa2_real A[16], vsa2_real *det);
+int vsa2_arm2_outputs(const vsa2_arm2_params *p, const vsa2_real x[12], vsa2_real y[12], vsa2_real b[4],
+                      vsa2_real A[16], vsa2_real *det);
 
 /* Tracking law (12)+(13) per joint. Writes the motor torques tau[2N]. */
-int vsa2_arm2_track(const vsa2_arm2_params *p, const vsa2_real kq[8], const vsa2_real ks[4],
-                    const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6],
-                    vsa2_real tau[4]);
+int vsa2_arm2_track(const vsa2_arm2_params *p, const vsa2_real kq[8], const vsa2_real ks[4], const vsa2_real x[12],
+                    const vsa2_real qd[10], const vsa2_real sd[6], vsa2_real tau[4]);
 
 /* Directional reaction (17) per joint: v1_j = -k_q3 d3q_j - k_q2 ddq_j - k_q1 dq_j + kR_j r_j
  * with the residual vector r (the arm is pushed along the detected collision torque); the
  * stiffness channel is (13) with sd, typically every joint dropped to its lowest level. */
-int vsa2_arm2_react(const vsa2_arm2_params *p, const vsa2_real kr[6], const vsa2_real kR[2],
-                    const vsa2_real ks[4], const vsa2_real x[12], const vsa2_real r[2],
-                    const vsa2_real sd[6], vsa2_real tau[4]);
+int vsa2_arm2_react(const vsa2_arm2_params *p, const vsa2_real kr[6], const vsa2_real kR[2], const vsa2_real ks[4],
+                    const vsa2_real x[12], const vsa2_real r[2], const vsa2_real sd[6], vsa2_real tau[4]);
 
 /* Robust law per joint (docs/arm.md): phi* = one Newton step of joint j's inverse static map from
  * phi0_j towards (tau*_j + tj_j, sigma_d_j), tau* = M(q_d) ddq_d + C(q_d, dq_d) dq_d + Dq dq_d + g(q_d);
@@ -162,37 +159,47 @@ int vsa2_arm2_react(const vsa2_arm2_params *p, const vsa2_real kr[6], const vsa2
  * and the motors follow the link (dq_v = dq, no acceleration feedforward). Writes tau[2N] and phi[2N]
  * (phi* clamped into the band: the next call's phi0). km > 0, 0 <= phi_lo < phi_hi < pi,
  * |phi0| < pi. */
-int vsa2_arm2_robust(const vsa2_arm2_params *p, const vsa2_real km[4], const vsa2_real lim[4],
-                     const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6],
-                     const vsa2_real tj[6], const vsa2_real phi0[4], vsa2_real tau[4],
-                     vsa2_real phi[4]);
+int vsa2_arm2_robust(const vsa2_arm2_params *p, const vsa2_real km[4], const vsa2_real lim[4], const vsa2_real x[12],
+                     const vsa2_real qd[10], const vsa2_real sd[6], const vsa2_real tj[6], const vsa2_real phi0[4],
+                     vsa2_real tau[4], vsa2_real phi[4]);
 /* As vsa2_arm2_robust, also writing ff = (tau*, dtau*, ddtau*) (3N, without tj) and *limited, bit j
  * set if the band limited joint j's torque (0 on error). */
 int vsa2_arm2_robust_aux(const vsa2_arm2_params *p, const vsa2_real km[4], const vsa2_real lim[4],
-                         const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6],
-                         const vsa2_real tj[6], const vsa2_real phi0[4], vsa2_real tau[4],
-                         vsa2_real phi[4], vsa2_real ff[6], unsigned int *limited);
+                         const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6], const vsa2_real tj[6],
+                         const vsa2_real phi0[4], vsa2_real tau[4], vsa2_real phi[4], vsa2_real ff[6],
+                         unsigned int *limited);
 
 /* Residual (21), discretised as the 1-dof observer: r_k = alpha r_{k-1} + (1 - alpha) tau_K_k,
  * alpha = exp(-kI dt), tau_K_k = (p_k - p_{k-1})/dt - (tau1 + tau2) + (h_k + h_{k-1})/2 per joint.
  * Needs neither stiffness nor deflection torques. As dt -> 0: dr/dt = K_I (tau_K - r) (22).
  * kI[N] > 0 [1/s], dt > 0 [s]; x0 the state at start (r = 0). */
-int vsa2_arm2_observer_init(vsa2_arm2_observer *o, const vsa2_arm2_params *p, const vsa2_real kI[2],
-                            vsa2_real dt, const vsa2_real x0[12]);
+int vsa2_arm2_observer_init(vsa2_arm2_observer *o, const vsa2_arm2_params *p, const vsa2_real kI[2], vsa2_real dt,
+                            const vsa2_real x0[12]);
 /* x: state at the end of the sample; tau: torques applied during it. On error r = 0 and the
  * observer is left unchanged. */
-int vsa2_arm2_observer_step(vsa2_arm2_observer *o, const vsa2_real x[12], const vsa2_real tau[4],
-                            vsa2_real r[2]);
+int vsa2_arm2_observer_step(vsa2_arm2_observer *o, const vsa2_real x[12], const vsa2_real tau[4], vsa2_real r[2]);
 
 /* ---- Runtime (docs/arm.md, "Runtime"): the robust law with its supervision, one call per period ---- */
 /* Modes, and fault bits latched until vsa2_arm2_runtime_init (values as the 1-dof runtime's).
  * NONFINITE, RANGE, SINGULAR are fatal (mode FAULT, the safe output); SATURATED (a torque clipped to
  * tau_max), GUARD (the deflection guard changed a torque), LIMITED (the band limited a joint) are not. */
-enum { VSA2_ARM2_MODE_TRACK = 0, VSA2_ARM2_MODE_REACT = 1, VSA2_ARM2_MODE_FAULT = 2 };
-enum { VSA2_ARM2_FAULT_NONFINITE = 1, VSA2_ARM2_FAULT_RANGE = 2, VSA2_ARM2_FAULT_SINGULAR = 4,
-       VSA2_ARM2_FAULT_SATURATED = 8, VSA2_ARM2_FAULT_GUARD = 16, VSA2_ARM2_FAULT_LIMITED = 32 };
+enum {
+    VSA2_ARM2_MODE_TRACK = 0,
+    VSA2_ARM2_MODE_REACT = 1,
+    VSA2_ARM2_MODE_FAULT = 2
+};
+enum {
+    VSA2_ARM2_FAULT_NONFINITE = 1,
+    VSA2_ARM2_FAULT_RANGE = 2,
+    VSA2_ARM2_FAULT_SINGULAR = 4,
+    VSA2_ARM2_FAULT_SATURATED = 8,
+    VSA2_ARM2_FAULT_GUARD = 16,
+    VSA2_ARM2_FAULT_LIMITED = 32
+};
 /* vsa2_arm2_runtime_target refused: a move is under way, or the mode is not TRACK. */
-enum { VSA2_ARM2_E_MODE = -4 };
+enum {
+    VSA2_ARM2_E_MODE = -4
+};
 /* Field ids of vsa2_arm2_runtime_config_check (*field); X0: the initial state of _runtime_init. */
 enum {
     VSA2_ARM2_CFG_OK = 0,
@@ -224,22 +231,26 @@ enum {
 /* Configuration; vsa2_arm2_runtime_config_default() fills every field. Per joint: blocks of N.
  * S(a) = 2 (sigma_1(a) + sigma_2(a)), the joint's stiffness with both deflections at |phi| = a. */
 typedef struct {
-    vsa2_arm2_params params;   /* the arm's parameters (vsa2_<arm>_params); valid parameters (vsa2_<arm>_params_check) */
-    vsa2_real dt;              /* control period [s]; > 0 */
-    vsa2_real km[4];           /* motor PD gains {k_p[N], k_d[N]} (e'' + k_d e' + k_p e = 0) [1/s^2, 1/s]; > 0 */
-    vsa2_real phi_lim[4];      /* deflection band {phi_lo[N], phi_hi[N]} [rad]; 0 <= phi_lo < phi_hi < phi_max */
-    vsa2_real kI[2];           /* residual gain per joint [1/s]; > 0 with kI dt finite */
-    vsa2_real r_coll[2];       /* detection threshold per joint on the filtered residual [torque]; > 0 */
-    vsa2_real r_filter_hz[2];  /* residual low-pass cut-off per joint, 0 = off [Hz]; >= 0 */
-    vsa2_real q_move[2];       /* first move: displacement of each link from its initial position [rad]; finite, |q_move| <= 1e6 */
-    vsa2_real move_start;      /* start time of the first move [s]; >= 0 */
-    vsa2_real move_duration;   /* duration of the first move (C4 smoothstep) [s]; > 0 */
-    vsa2_real sigma_d[2];      /* free-motion stiffness per joint [torque/rad]; S(phi_lo) < sigma_d < S(phi_hi), S(a) = 2 (sigma_1(a) + sigma_2(a)) */
-    vsa2_real t_start;         /* bumpless start: the step-0 mismatch of joint torque and stiffness fades over it [s]; >= 0 */
-    int reaction_enabled;      /* 1: react on detection (stiffness drop and retract); 0: detect only; 0 or 1 */
-    vsa2_real sigma_react[2];  /* stiffness per joint after detection [torque/rad]; S(phi_lo) < sigma_react < S(phi_hi) */
-    vsa2_real t_drop;          /* duration of the stiffness drop (quintic smoothstep) [s]; >= 0 */
-    vsa2_real retract;         /* length of the retract along the residual's direction (2-norm over the joints) [rad]; >= 0 and <= 1e6 */
+    vsa2_arm2_params params;  /* the arm's parameters (vsa2_<arm>_params); valid parameters (vsa2_<arm>_params_check) */
+    vsa2_real dt;             /* control period [s]; > 0 */
+    vsa2_real km[4];          /* motor PD gains {k_p[N], k_d[N]} (e'' + k_d e' + k_p e = 0) [1/s^2, 1/s]; > 0 */
+    vsa2_real phi_lim[4];     /* deflection band {phi_lo[N], phi_hi[N]} [rad]; 0 <= phi_lo < phi_hi < phi_max */
+    vsa2_real kI[2];          /* residual gain per joint [1/s]; > 0 with kI dt finite */
+    vsa2_real r_coll[2];      /* detection threshold per joint on the filtered residual [torque]; > 0 */
+    vsa2_real r_filter_hz[2]; /* residual low-pass cut-off per joint, 0 = off [Hz]; >= 0 */
+    vsa2_real
+        q_move[2]; /* first move: displacement of each link from its initial position [rad]; finite, |q_move| <= 1e6 */
+    vsa2_real move_start;    /* start time of the first move [s]; >= 0 */
+    vsa2_real move_duration; /* duration of the first move (C4 smoothstep) [s]; > 0 */
+    vsa2_real sigma_d
+        [2]; /* free-motion stiffness per joint [torque/rad]; S(phi_lo) < sigma_d < S(phi_hi), S(a) = 2 (sigma_1(a) + sigma_2(a)) */
+    vsa2_real t_start; /* bumpless start: the step-0 mismatch of joint torque and stiffness fades over it [s]; >= 0 */
+    int reaction_enabled; /* 1: react on detection (stiffness drop and retract); 0: detect only; 0 or 1 */
+    vsa2_real
+        sigma_react[2]; /* stiffness per joint after detection [torque/rad]; S(phi_lo) < sigma_react < S(phi_hi) */
+    vsa2_real t_drop;   /* duration of the stiffness drop (quintic smoothstep) [s]; >= 0 */
+    vsa2_real
+        retract; /* length of the retract along the residual's direction (2-norm over the joints) [rad]; >= 0 and <= 1e6 */
     vsa2_real t_retract;       /* duration of the retract (C4 smoothstep) [s]; > 0 */
     vsa2_real phi_guard[2];    /* deflection guard per joint [rad]; phi_hi < phi_guard < phi_max */
     vsa2_real guard_omega;     /* guard bandwidth [1/s]; > 0 with guard_omega dt <= 0.5 */
@@ -252,49 +263,49 @@ typedef struct {
  * written, except `steps` by tests only (emulates a long uptime). */
 typedef struct {
     vsa2_arm2_runtime_config cfg; /* validated copy */
-    vsa2_arm2_observer obs;     /* residual (21); obs.p holds the packed parameters the law uses */
+    vsa2_arm2_observer obs;       /* residual (21); obs.p holds the packed parameters the law uses */
     vsa2_real lp_alpha[2];        /* pole of the residual low-pass per joint, 0 when off */
     vsa2_real r_filtered[2];      /* low-passed residual [torque] */
     vsa2_real phi_max[2];         /* deflection limit per joint [rad] */
     vsa2_real safe_tol[2];        /* safe output: largest accepted rate/position gap [rad], (phi_max - phi_guard)/4 */
-    vsa2_real mv_from[2], mv_delta[2];    /* move: link reference from, by [rad] */
-    vsa2_real sv_from[2], sv_delta[2];    /* move: stiffness reference from, by [torque/rad] */
-    vsa2_real mv_t0, mv_T;            /* move: start time after step k_move, duration [s] */
-    vsa2_real sigma_start[2];     /* stiffness reference at detection */
-    vsa2_real q_detect[2];        /* link position at detection [rad] */
-    vsa2_real retract_dir[2];     /* unit vector of the filtered residual at detection */
-    vsa2_real start_off[4];     /* step-0 mismatch {joint torque[N], stiffness[N]}, fading over t_start */
-    vsa2_real phi_star[4];      /* phi* of the last step (the next step's Newton start) */
-    vsa2_real tau[4];           /* torques written by the last step (or step_applied's) */
-    vsa2_real tau_law[4];       /* the law's torques before guard and saturation */
-    vsa2_real tau_J[2];           /* joint torque 2 (T(phi1) + T(phi2)) at the last measurement */
-    vsa2_real qd[10], sd[6];     /* references of the last step */
-    vsa2_real safe_gap[4];      /* mode FAULT: measured minus rate-integrated motor position [rad] */
-    vsa2_real safe_theta[4];    /* mode FAULT: motor positions of the previous step */
-    vsa2_real safe_prev[4];     /* mode FAULT: motor rates of the previous step */
-    uint64_t steps;                   /* steps run since init: the clock, t = steps dt (saturates) */
-    uint64_t k_detect;                /* step index of the detection */
-    uint64_t k_move;                  /* step index at which the current move started */
-    uint32_t safe_left;               /* mode FAULT: steps of damping injection left */
-    int safe_jumps;                   /* mode FAULT: position jumps the check may still pass over */
-    unsigned int limited;             /* bit j: the band limited joint j in the last step */
-    unsigned int detect_mask;         /* bit j: joint j's |r_filtered| > r_coll at detection */
-    int mode;                         /* VSA2_ARM2_MODE_* */
-    unsigned int faults;              /* VSA2_ARM2_FAULT_* bits, latched */
-    int detected;                     /* 1 once a joint's |r_filtered| > r_coll (latched) */
-    int fault_rc;                     /* return code of the fatal fault, VSA2_OK before */
-    unsigned int ready;               /* set by a successful vsa2_arm2_runtime_init */
+    vsa2_real mv_from[2], mv_delta[2]; /* move: link reference from, by [rad] */
+    vsa2_real sv_from[2], sv_delta[2]; /* move: stiffness reference from, by [torque/rad] */
+    vsa2_real mv_t0, mv_T;             /* move: start time after step k_move, duration [s] */
+    vsa2_real sigma_start[2];          /* stiffness reference at detection */
+    vsa2_real q_detect[2];             /* link position at detection [rad] */
+    vsa2_real retract_dir[2];          /* unit vector of the filtered residual at detection */
+    vsa2_real start_off[4];            /* step-0 mismatch {joint torque[N], stiffness[N]}, fading over t_start */
+    vsa2_real phi_star[4];             /* phi* of the last step (the next step's Newton start) */
+    vsa2_real tau[4];                  /* torques written by the last step (or step_applied's) */
+    vsa2_real tau_law[4];              /* the law's torques before guard and saturation */
+    vsa2_real tau_J[2];                /* joint torque 2 (T(phi1) + T(phi2)) at the last measurement */
+    vsa2_real qd[10], sd[6];           /* references of the last step */
+    vsa2_real safe_gap[4];             /* mode FAULT: measured minus rate-integrated motor position [rad] */
+    vsa2_real safe_theta[4];           /* mode FAULT: motor positions of the previous step */
+    vsa2_real safe_prev[4];            /* mode FAULT: motor rates of the previous step */
+    uint64_t steps;                    /* steps run since init: the clock, t = steps dt (saturates) */
+    uint64_t k_detect;                 /* step index of the detection */
+    uint64_t k_move;                   /* step index at which the current move started */
+    uint32_t safe_left;                /* mode FAULT: steps of damping injection left */
+    int safe_jumps;                    /* mode FAULT: position jumps the check may still pass over */
+    unsigned int limited;              /* bit j: the band limited joint j in the last step */
+    unsigned int detect_mask;          /* bit j: joint j's |r_filtered| > r_coll at detection */
+    int mode;                          /* VSA2_ARM2_MODE_* */
+    unsigned int faults;               /* VSA2_ARM2_FAULT_* bits, latched */
+    int detected;                      /* 1 once a joint's |r_filtered| > r_coll (latched) */
+    int fault_rc;                      /* return code of the fatal fault, VSA2_OK before */
+    unsigned int ready;                /* set by a successful vsa2_arm2_runtime_init */
 } vsa2_arm2_runtime;
 
 typedef struct {
-    vsa2_real t;                      /* time of the last step, (steps - 1) dt [s] */
-    vsa2_real t_detect;               /* k_detect dt [s], 0 before detection */
-    vsa2_real r[2], r_filtered[2];    /* residual (21) and its low-passed value [torque] */
-    vsa2_real qd[10], sd[6];     /* references of the last step (after detection: the retract path) */
-    vsa2_real tau[4], tau_law[4]; /* torques written / the law's before guard and saturation */
-    vsa2_real tau_J[2];           /* joint torque 2 (T(phi1) + T(phi2)) at the last measurement */
-    vsa2_real phi_star[4];      /* the law's deflections phi* of the last step [rad] */
-    uint64_t steps, k_detect;         /* exact clock; detection step (0 before) */
+    vsa2_real t;                   /* time of the last step, (steps - 1) dt [s] */
+    vsa2_real t_detect;            /* k_detect dt [s], 0 before detection */
+    vsa2_real r[2], r_filtered[2]; /* residual (21) and its low-passed value [torque] */
+    vsa2_real qd[10], sd[6];       /* references of the last step (after detection: the retract path) */
+    vsa2_real tau[4], tau_law[4];  /* torques written / the law's before guard and saturation */
+    vsa2_real tau_J[2];            /* joint torque 2 (T(phi1) + T(phi2)) at the last measurement */
+    vsa2_real phi_star[4];         /* the law's deflections phi* of the last step [rad] */
+    uint64_t steps, k_detect;      /* exact clock; detection step (0 before) */
     unsigned int limited, detect_mask;
     int mode;
     unsigned int faults;
@@ -313,8 +324,7 @@ int vsa2_arm2_runtime_config_check(const vsa2_arm2_runtime_config *cfg, int *fie
 /* Validates cfg and x0 (finite, |theta_i,j - q_j| < phi_guard_j, theta1_j > theta2_j, else
  * VSA2_E_SINGULAR) and resets everything (clock, residual, detection, faults). On error returns the
  * code and leaves rt zeroed (not ready). cfg and x0 may point into *rt. */
-int vsa2_arm2_runtime_init(vsa2_arm2_runtime *rt, const vsa2_arm2_runtime_config *cfg,
-                           const vsa2_real x0[12]);
+int vsa2_arm2_runtime_init(vsa2_arm2_runtime *rt, const vsa2_arm2_runtime_config *cfg, const vsa2_real x0[12]);
 /* One control period: x measured at t_k = k dt -> the motor torques to hold over [t_k, t_k + dt).
  * VSA2_OK (torques possibly guarded or saturated: see the fault bits); VSA2_E_NONFINITE,
  * VSA2_E_RANGE (a deflection >= phi_max, a kernel overflow), VSA2_E_SINGULAR (theta1_j <= theta2_j

@@ -38,8 +38,8 @@ typedef struct {
  * of flash for the kernels called once at init). VSA2_OUT_OF_LINE keeps two calls in the track
  * kernel too: the rare wide sin/cos range, and asin (inline it costs more flash than the step
  * gains). The measured trade-offs: docs/bench.md and docs/robust.md (their cost tables). */
-#define VSA2_INLINE_MATH __attribute__((flatten))
-#define VSA2_OUT_OF_LINE __attribute__((noinline))
+#define VSA2_INLINE_MATH  __attribute__((flatten))
+#define VSA2_OUT_OF_LINE  __attribute__((noinline))
 #define VSA2_MAYBE_UNUSED __attribute__((unused))
 #else
 #define VSA2_INLINE_MATH
@@ -58,7 +58,7 @@ typedef struct {
  * libm in double (max errors in docs/bench.md). */
 #define VSA2_PIO2_HI 1.57079637050628662109375f
 #define VSA2_PIO2_LO (-4.37113900018624283e-8f)
-#define VSA2_PIO4 0.785398185253143310546875f
+#define VSA2_PIO4    0.785398185253143310546875f
 
 /* sin and cos on [-pi/4, pi/4], Horner in z = r * r (shared when both are inline): sin 5 mul
  * 3 add, cos 5 mul 5 add. */
@@ -119,8 +119,10 @@ static VSA2_MAYBE_UNUSED float vsa2_cosf(float x)
 /* asin on [-1/2, 1/2] from z and z2 = z * z: 6 mul 5 add. */
 static float vsa2_asin_half(float z, float z2)
 {
-    return z + z * z2 * (0.16666752099990845f + z2 * (0.07495297491550446f + z2 * (0.045470379292964935f +
-                         z2 * (0.024179495871067047f + z2 * 0.042166341096162796f))));
+    return z + z * z2 *
+                   (0.16666752099990845f +
+                    z2 * (0.07495297491550446f +
+                          z2 * (0.045470379292964935f + z2 * (0.024179495871067047f + z2 * 0.042166341096162796f))));
 }
 
 /* A leaf: 1 compare and the polynomial of x for |x| <= 1/2; else 2 compares, 1 sqrt, 2 mul,
@@ -173,8 +175,11 @@ static float vsa2_expf(float x)
     k.f = x * 1.44269502162933349609375f + shift; /* bits: those of shift plus k */
     kf = k.f - shift;
     r = (x - kf * 0.693145751953125f) - kf * 1.428606765330187e-06f;
-    e.f = 1.0f + (r + r * r * (0.5f + r * (0.16666534543037415f + r * (0.041667237877845764f +
-                  r * (0.008367480710148811f + r * 0.0013863781932741404f)))));
+    e.f =
+        1.0f +
+        (r + r * r *
+                 (0.5f + r * (0.16666534543037415f +
+                              r * (0.041667237877845764f + r * (0.008367480710148811f + r * 0.0013863781932741404f)))));
     e.u += k.u << 23; /* shift's bits all lie at or above bit 22: only k lands in the exponent */
     return e.f;
 }

@@ -12,12 +12,12 @@
 #include <math.h>
 
 typedef double vsa2_plant_real;
-#define VSA2_PLANT_R(x) x
+#define VSA2_PLANT_R(x)     x
 #define VSA2_PLANT_RESTRICT restrict
-#define VSA2_PLANT_SIN sin
-#define VSA2_PLANT_COS cos
-#define VSA2_PLANT_ASIN asin
-#define VSA2_PLANT_SQRT sqrt
+#define VSA2_PLANT_SIN      sin
+#define VSA2_PLANT_COS      cos
+#define VSA2_PLANT_ASIN     asin
+#define VSA2_PLANT_SQRT     sqrt
 
 /* Parameters of the geometry (vsa2_plant.geom of plant.h holds up to four). */
 #define VSA2_PLANT_NGEOM 1
@@ -28,7 +28,11 @@ typedef double vsa2_plant_real;
  * 113 operations (mul 41, div 27, add 24, sub 13, neg 3, asin 2, cos 1, sin 1, sqrt 1); 5
  * transcendental calls
  */
-static void vsa2_plant_k_spring(const vsa2_plant_real g[VSA2_PLANT_RESTRICT 1], const vsa2_plant_real phi[VSA2_PLANT_RESTRICT 1], vsa2_plant_real b[VSA2_PLANT_RESTRICT 5], vsa2_plant_real db_dg[VSA2_PLANT_RESTRICT 2], vsa2_plant_real margin[VSA2_PLANT_RESTRICT 1], vsa2_plant_real phi_max[VSA2_PLANT_RESTRICT 1])
+static void vsa2_plant_k_spring(const vsa2_plant_real g[VSA2_PLANT_RESTRICT 1],
+                                const vsa2_plant_real phi[VSA2_PLANT_RESTRICT 1],
+                                vsa2_plant_real b[VSA2_PLANT_RESTRICT 5], vsa2_plant_real db_dg[VSA2_PLANT_RESTRICT 2],
+                                vsa2_plant_real margin[VSA2_PLANT_RESTRICT 1],
+                                vsa2_plant_real phi_max[VSA2_PLANT_RESTRICT 1])
 {
     const vsa2_plant_real t0 = phi[0] / VSA2_PLANT_R(2.0);
     const vsa2_plant_real t1 = VSA2_PLANT_SIN(t0);
@@ -158,7 +162,10 @@ static void vsa2_plant_k_spring(const vsa2_plant_real g[VSA2_PLANT_RESTRICT 1], 
  * 13 operations (mul 4, div 2, sub 2, add 1, asin 1, cos 1, sin 1, sqrt 1); 4 transcendental
  * calls
  */
-static void vsa2_plant_k_spring01(const vsa2_plant_real g[VSA2_PLANT_RESTRICT 1], const vsa2_plant_real phi[VSA2_PLANT_RESTRICT 1], vsa2_plant_real b[VSA2_PLANT_RESTRICT 2], vsa2_plant_real margin[VSA2_PLANT_RESTRICT 1])
+static void vsa2_plant_k_spring01(const vsa2_plant_real g[VSA2_PLANT_RESTRICT 1],
+                                  const vsa2_plant_real phi[VSA2_PLANT_RESTRICT 1],
+                                  vsa2_plant_real b[VSA2_PLANT_RESTRICT 2],
+                                  vsa2_plant_real margin[VSA2_PLANT_RESTRICT 1])
 {
     const vsa2_plant_real t0 = phi[0] / VSA2_PLANT_R(2.0);
     const vsa2_plant_real t1 = VSA2_PLANT_SIN(t0);

@@ -318,9 +318,9 @@ enum {
 
 /* Whether a field of law ANY, or gated by a value of an enum field (a law, a reference), is in use
  * in the configuration cfg. */
-#define VSA2_CFG_FOR_ANY(cfg) 1
-#define VSA2_CFG_FOR_PAPER(cfg) ((cfg)->law == VSA2_LAW_PAPER)
-#define VSA2_CFG_FOR_ROBUST(cfg) ((cfg)->law == VSA2_LAW_ROBUST)
+#define VSA2_CFG_FOR_ANY(cfg)     1
+#define VSA2_CFG_FOR_PAPER(cfg)   ((cfg)->law == VSA2_LAW_PAPER)
+#define VSA2_CFG_FOR_ROBUST(cfg)  ((cfg)->law == VSA2_LAW_ROBUST)
 #define VSA2_CFG_FOR_PROFILE(cfg) ((cfg)->reference == VSA2_REF_PROFILE)
 #define VSA2_CFG_FOR_COMMAND(cfg) ((cfg)->reference == VSA2_REF_COMMAND)
 
@@ -366,7 +366,8 @@ enum {
     RULE(TAU_CONTACT_MAX, ROBUST, ((c->tau_contact_max >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(KI_LINK, ROBUST, rt_rule_ki_link(c)) \
     RULE(T_SPRING, ROBUST, ((c->t_spring == VSA2_R(0.0) || c->t_spring >= c->dt) ? VSA2_OK : VSA2_E_RANGE)) \
-    RULE(SPRING_RANGE, ROBUST, ((c->spring_range >= VSA2_R(0.0) && c->spring_range <= VSA2_R(0.5)) ? VSA2_OK : VSA2_E_RANGE))
+    RULE(SPRING_RANGE, ROBUST, \
+         ((c->spring_range >= VSA2_R(0.0) && c->spring_range <= VSA2_R(0.5)) ? VSA2_OK : VSA2_E_RANGE))
 #endif
 
 #ifdef __cplusplus

@@ -17,7 +17,7 @@ from typing import Iterable
 import casadi as ca
 import jinja2
 
-from . import __version__, linknames, runtime_spec
+from . import __version__, cformat, linknames, runtime_spec
 from .derive import Kernel, kernels
 from .emit import MATH_FUNCTIONS, CodegenConfig, EmittedKernel, StructInput, emit_function
 from .geometry import ACTIVE, Geometry
@@ -79,6 +79,11 @@ def _info() -> dict[str, str]:
             "source": f"CasADi {ca.__version__} SX, common subexpressions eliminated"}
 
 
+def formatted(files: dict[str, str]) -> dict[str, str]:
+    """The rendered files laid out by the pinned clang-format (cformat): no template aligns by hand."""
+    return {name: cformat.format_c(text, name) for name, text in files.items()}
+
+
 def static_files() -> dict[str, str]:
     """{file name: text} of STATIC_FILES, as templates/ has them (render and arm.render add them)."""
     return {name: (template_dir() / name).read_text() for name in STATIC_FILES}
@@ -133,10 +138,10 @@ def render(geometry: Geometry = ACTIVE, params: Params | None = None,
     table = tuple(dataclasses.replace(f, default=default) if f.kind == "params" else f
                   for f in runtime_spec.RUNTIME_CONFIG)
     rt_ctx = {"info": ctx["info"], **runtime_spec.c_context(specs, REFERENCE_FIELDS, table)}
-    return {"vsa2.h": render_header(env.get_template("vsa2.h.jinja"), ctx),
-            "vsa2.c": env.get_template("vsa2.c.jinja").render(ctx),
-            "vsa2_runtime_config.h": env.get_template("vsa2_runtime_config.h.jinja").render(rt_ctx),
-            "vsa2_plant_spring.h": _plant_spring(env, ctx["info"], geometry),
+    return {**formatted({"vsa2.h": render_header(env.get_template("vsa2.h.jinja"), ctx),
+                         "vsa2.c": env.get_template("vsa2.c.jinja").render(ctx),
+                         "vsa2_runtime_config.h": env.get_template("vsa2_runtime_config.h.jinja").render(rt_ctx),
+                         "vsa2_plant_spring.h": _plant_spring(env, ctx["info"], geometry)}),
             **static_files()}
 
 

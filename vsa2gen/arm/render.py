@@ -91,8 +91,8 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR,
     }
     env = core.environment()
     return {
-        f"{arm.prefix}.h": core.render_header(env.get_template("vsa2_arm.h.jinja"), ctx),
-        f"{arm.prefix}.c": env.get_template("vsa2_arm.c.jinja").render(ctx),
+        **core.formatted({f"{arm.prefix}.h": core.render_header(env.get_template("vsa2_arm.h.jinja"), ctx),
+                          f"{arm.prefix}.c": env.get_template("vsa2_arm.c.jinja").render(ctx)}),
         **core.static_files(),
     }
 
