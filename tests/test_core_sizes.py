@@ -43,7 +43,7 @@ def _api_arrays(path) -> list[tuple[str, int]]:
 
 def test_size_macros_match_every_api_array():
     header = (ROOT / "generated" / "vsa2.h").read_text()
-    macros = {m.group(1): int(m.group(2)) for m in re.finditer(r"^#define (VSA2_N[A-Z]+) (\d+)\b", header, re.M)}
+    macros = {m.group(1): int(m.group(2)) for m in re.finditer(r"^#define (VSA2_N[A-Z]+) +(\d+)\b", header, re.M)}
     assert set(macros) == set(NAMES), "a size macro without names here, or names without a macro"
     arrays = _api_arrays(ROOT / "generated" / "vsa2.h") + _api_arrays(ROOT / "c_runtime" / "vsa2_runtime.h")
     seen = set()

@@ -15,9 +15,9 @@ from vsa2gen.paths import generated_dir, repo_root
 
 def _header_version() -> tuple[str, tuple[int, int, int]]:
     text = (generated_dir() / "vsa2.h").read_text()
-    parts = tuple(int(re.search(rf"#define VSA2_VERSION_{k} (\d+)\n", text).group(1))  # type: ignore[union-attr]
+    parts = tuple(int(re.search(rf"#define VSA2_VERSION_{k} +(\d+)\n", text).group(1))  # type: ignore[union-attr]
                   for k in ("MAJOR", "MINOR", "PATCH"))
-    return re.search(r'#define VSA2_VERSION "([^"]+)"', text).group(1), parts  # type: ignore[union-attr]
+    return re.search(r'#define VSA2_VERSION +"([^"]+)"', text).group(1), parts  # type: ignore[union-attr]
 
 
 def test_header_cli_and_metadata_agree() -> None:
