@@ -240,15 +240,16 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_
 
 /* The parameter presets of vsa2gen.params as initializers in struct order, e.g.
  * `static const vsa2_params P = VSA2_PARAMS_PAPER;` (PAPER: the paper's identified data, Sect. V). */
-#define VSA2_PARAMS_PAPER \
-    {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0), VSA2_R(14.715)}
-#define VSA2_PARAMS_PAPER_M1 \
-    {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(1.0), VSA2_R(100.0), VSA2_R(14.715)}
+/* clang-format off */
+#define VSA2_PARAMS_PAPER {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0), VSA2_R(14.715)}
+#define VSA2_PARAMS_PAPER_M1 {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(1.0), VSA2_R(100.0), VSA2_R(14.715)}
+/* clang-format on */
 
 /* The parameters this code was generated with (the preset paper): the examples' and
  * vsa2_runtime_config_default's model. `vsa2gen generate --params FILE.toml` sets them. */
-#define VSA2_PARAMS_DEFAULT \
-    {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0), VSA2_R(14.715)}
+/* clang-format off */
+#define VSA2_PARAMS_DEFAULT {VSA2_R(1.75), VSA2_R(500.0), VSA2_R(500.0), VSA2_R(7.3), VSA2_R(0.0), VSA2_R(0.1), VSA2_R(100.0), VSA2_R(14.715)}
+/* clang-format on */
 
 /* Array sizes of the API above, for callers' arrays and the library's loops (the api block writes
  * them as numbers: it is also the cffi declaration; tests/test_core_sizes.py checks they agree). */

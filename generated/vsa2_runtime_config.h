@@ -328,7 +328,8 @@ enum {
 /* The range rules in the order vsa2_runtime_config_check runs them, RULE(id, law, code): code is a
  * VSA2_OK or error code expression of c (the configuration, finite by then) and d (vsa2_runtime.c's
  * derived constants); a rule runs after the rules of the fields it reads. Logic rules call the
- * hand-written rt_rule_* of vsa2_runtime.c. */
+ * hand-written rt_rule_* of vsa2_runtime.c. One rule per line (no clang-format). */
+/* clang-format off */
 #define VSA2_RUNTIME_CONFIG_RULES(RULE) \
     RULE(PARAMS, ANY, rt_rule_params(c, d)) \
     RULE(DT, ANY, ((c->dt > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
@@ -366,8 +367,8 @@ enum {
     RULE(TAU_CONTACT_MAX, ROBUST, ((c->tau_contact_max >= VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(KI_LINK, ROBUST, rt_rule_ki_link(c)) \
     RULE(T_SPRING, ROBUST, ((c->t_spring == VSA2_R(0.0) || c->t_spring >= c->dt) ? VSA2_OK : VSA2_E_RANGE)) \
-    RULE(SPRING_RANGE, ROBUST, \
-         ((c->spring_range >= VSA2_R(0.0) && c->spring_range <= VSA2_R(0.5)) ? VSA2_OK : VSA2_E_RANGE))
+    RULE(SPRING_RANGE, ROBUST, ((c->spring_range >= VSA2_R(0.0) && c->spring_range <= VSA2_R(0.5)) ? VSA2_OK : VSA2_E_RANGE))
+/* clang-format on */
 #endif
 
 #ifdef __cplusplus
