@@ -93,7 +93,7 @@ def test_api_listing_matches_the_header(tmp_path: Path) -> None:
     hm = re.search(r"typedef struct \{\n(.*?)\} vsa2_params;", header, re.S)
     assert fields == re.findall(r"vsa2_real (\w+);", hm.group(1))  # type: ignore[union-attr]
     enum = re.search(r"enum \{ VSA2_OK = 0.*?\};", listing).group(0)  # type: ignore[union-attr]
-    assert enum in header
+    assert " ".join(enum.split()) in " ".join(header.split())  # the same tokens (the header's layout is clang-format's)
     # Every other function the listing names exists.
     named = re.findall(r"vsa2_\w+", re.search(r"and: (.*?)\(see the header\)", _listing(), re.S).group(1))
     for fn in named:
