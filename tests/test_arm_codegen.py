@@ -50,7 +50,7 @@ def rel(got: np.ndarray, want: np.ndarray) -> float:
 
 def test_committed_arm2_matches_fresh_render() -> None:
     files = render.render_file(render.arm_file("arm2"), repo_root())
-    assert set(files) == {"vsa2_arm2.h", "vsa2_arm2.c"}
+    assert set(files) == {"vsa2_arm2.h", "vsa2_arm2.c", "vsa2_fast_math.h"}  # and the static C it includes
     diffs = core.check(files, generated_dir())
     assert not diffs, "generated/vsa2_arm2.* out of date; run `make generate`:\n" + "\n".join(diffs)[:20000]
     assert files == render.render_file(render.arm_file("arm2"), repo_root())

@@ -130,14 +130,12 @@ def test_static_c_is_copied_once() -> None:
     """The float math is one file: templates/vsa2_fast_math.h, copied verbatim into generated/ (and next
     to an arm rendered elsewhere); no library source defines its functions itself."""
     from vsa2gen import render
-    from vsa2gen.arm import render as arm_render
     from vsa2gen.paths import template_dir
 
     static = (template_dir() / "vsa2_fast_math.h").read_text()
     assert render.STATIC_FILES == ("vsa2_fast_math.h",)
     assert (GEN / "vsa2_fast_math.h").read_text() == static
-    arm = arm_render.render_file(arm_render.arm_file(arm_render.DEFAULT_ARM))
-    assert arm["vsa2_fast_math.h"] == static
+    assert render.render()["vsa2_fast_math.h"] == static  # the arm's render too (tests/test_arm_codegen.py)
     assert static.count("static float vsa2_expf(float x)") == 1
     for src in (GEN / "vsa2.c", GEN / "vsa2_arm2.c"):
         text = src.read_text()
