@@ -1328,9 +1328,6 @@ int vsa2_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2
     return vsa2_track_aux(p, kq, ks, x, qd, sd, tau, aux);
 }
 
-/* (17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1 (w = v - b is affine in v1): one law
- * kernel serves both, and the reaction costs no second copy of it in flash. CasADi's own (17)
- * is the reference the tests compare this with. */
 int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2],
                    const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau_out[2], vsa2_real aux_out[5])
 {
@@ -1338,8 +1335,11 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
     const int ptrs = p && kr && ks && x && sd && tau_out && aux_out;
     int rc = ptrs && vsa2_params_ranges(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        static const vsa2_real qd_rest[VSA2_NQD] = {VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0)};
-        const vsa2_real kq[VSA2_NKQ] = {VSA2_R(0.0), kr[0], kr[1], kr[2]};
+        /* (17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1 (w = v - b is affine in v1): the tracking
+         * kernel serves both laws, one copy of it in flash. CasADi's own (17) is the reference the tests
+         * compare this with. */
+        static const vsa2_real qd_rest[5] = {VSA2_R(0.0)};
+        const vsa2_real kq[4] = {VSA2_R(0.0), kr[0], kr[1], kr[2]};
         vsa2_k_track(p, kq, ks, x, qd_rest, sd, A, w, margin, aux);
         w[0] += kR * r;
         rc = vsa2_finish_law(A, w, margin, aux, tau);

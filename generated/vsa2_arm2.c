@@ -4878,17 +4878,12 @@ int vsa2_arm2_react(const vsa2_arm2_params *p, const vsa2_real kr[6], const vsa2
                                      pv)
                  : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        /* (17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1 (w = v - b is affine in v1):
-         * the track kernel serves both laws, one copy in flash. */
+        /* (17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1 (w = v - b is affine in v1): the tracking
+         * kernel serves both laws, one copy of it in flash. CasADi's own (17) is the reference the tests
+         * compare this with. */
         static const vsa2_real qd_rest[10] = {VSA2_R(0.0)};
-        vsa2_real kq[8];
+        const vsa2_real kq[8] = {VSA2_R(0.0), VSA2_R(0.0), kr[0], kr[1], kr[2], kr[3], kr[4], kr[5]};
         int j;
-        for (j = 0; j < 2; ++j) {
-            kq[j] = VSA2_R(0.0);
-            kq[2 + j] = kr[j];
-            kq[4 + j] = kr[2 + j];
-            kq[6 + j] = kr[4 + j];
-        }
         vsa2_arm2_k_track(pv, kq, ks, x, qd_rest, sd, A, w, margin);
         for (j = 0; j < 2; ++j) {
             w[j] += kR[j] * r[j];
