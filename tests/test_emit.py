@@ -80,7 +80,7 @@ def test_cases_cover_the_table() -> None:
     for op, f in _functions().items():
         assert op in _ops(f), f"{op}: the expression does not produce it ({sorted(_ops(f))})"
         printed = emit.REWRITES[op][0] if op in emit.REWRITES else op
-        assert printed in emit.emit_function(f).op_counts
+        assert printed in emit.emit_function(f, emit.CodegenConfig(PREFIX)).op_counts
 
 
 def _source(config: emit.CodegenConfig) -> tuple[str, str]:
@@ -151,14 +151,14 @@ def test_every_operation_matches_casadi(precision, cc, tmp_path) -> None:
 
 def test_temporary_prefixes_come_from_the_config() -> None:
     f = ca.Function("f", [X], [ca.sin(x0) / x1 + ca.cos(x0) / x1], ["x"], ["y"])
-    body = "\n".join(emit.emit_function(f, emit.CodegenConfig(temp_prefix="u", recip_prefix="q")).body)
-    assert "const vsa2_real u0 = " in body and "const vsa2_real q0 = VSA2_R(1.0) / x[1];" in body
+    body = "\n".join(emit.emit_function(f, emit.CodegenConfig("lib", temp_prefix="u", recip_prefix="q")).body)
+    assert "const lib_real u0 = " in body and "const lib_real q0 = LIB_R(1.0) / x[1];" in body
     assert " t0 " not in body and " r0 " not in body
 
 
 def test_unsupported_operations_fail_naming_them() -> None:
     f = ca.Function("bad", [X], [ca.erf(x0) + ca.atanh(x1)], ["x"], ["y"])
     with pytest.raises(NotImplementedError, match=r"bad: CasADi operation\(s\) atanh, erf have no C form"):
-        emit.emit_function(f)
+        emit.emit_function(f, emit.CodegenConfig(PREFIX))
     with pytest.raises(ValueError, match="not a math function"):
         emit.libm_name("add", "f32")

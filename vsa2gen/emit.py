@@ -95,15 +95,16 @@ class StructInput:
 class CodegenConfig:
     """How emitted code names things and which rewrites it applies.
 
-    prefix is prepended to every symbol and macro (the library's is linknames.LIBRARY, which its
-    templates spell; the reference plant's spring prints with LIBRARY + "_plant"); share_reciprocals turns repeated divisions
+    prefix (required) is prepended to every symbol and macro: the caller's C library names them,
+    not the printer (the library's is linknames.LIBRARY, which its templates spell; the reference
+    plant's spring prints with LIBRARY + "_plant"); share_reciprocals turns repeated divisions
     by one value into a reciprocal and multiplications; pair_sincos evaluates sin and cos of
     one argument with one PREFIX_SINCOS(x), a PREFIX_sincos_pair {s, c} (the template defines
     both); struct_inputs name inputs read from struct fields; temp_prefix and recip_prefix name
     the SSA temporaries (t0, t1, ...) and the shared reciprocals (r0, ...).
     """
 
-    prefix: str = "vsa2"
+    prefix: str
     share_reciprocals: bool = True
     pair_sincos: bool = True
     struct_inputs: tuple[StructInput, ...] = ()
@@ -350,7 +351,7 @@ def _c_expr(st: _Stmt, config: CodegenConfig) -> str:
     return form.format(*st.args, one=config.literal(1.0), zero=config.literal(0.0))
 
 
-def emit_function(f: ca.Function, config: CodegenConfig = CodegenConfig()) -> EmittedKernel:
+def emit_function(f: ca.Function, config: CodegenConfig) -> EmittedKernel:
     """Print the straight-line C body of SX Function f.
 
     Inputs are `const real name[size]`, outputs `real name[size]`, named after the Function's
