@@ -65,3 +65,22 @@ def test_architecture_doc_names_every_directory_and_module() -> None:
             missing.append(str(rel))
     missing += [str(p.relative_to(pkg)) for p in sorted(pkg.rglob("*.[ch]")) if p.name not in doc]
     assert not missing, f"docs/architecture.md does not name {missing}"
+
+
+def test_architecture_doc_names_every_subcommand() -> None:
+    """docs/architecture.md's command-line paragraph names every subcommand of `vsa2gen` (as `name`)
+    and says where it lives."""
+    import argparse
+
+    from vsa2gen import cli
+    from vsa2gen.paths import repo_root
+
+    root = repo_root()
+    if root is None:
+        pytest.skip("needs the source checkout")
+    doc = (root / "docs" / "architecture.md").read_text()
+    para = next(p for p in doc.split("\n\n") if p.startswith("The command line"))
+    sub = next(a for a in cli.parser()._actions if isinstance(a, argparse._SubParsersAction))
+    names = sorted(sub.choices)
+    assert len(names) >= 6, names
+    assert [n for n in names if f"`{n}`" not in para] == []
