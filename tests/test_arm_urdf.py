@@ -141,7 +141,8 @@ def test_urdf_generates_the_code_of_its_toml(wrist: description.Arm) -> None:
 def test_generate_urdf_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(["generate", "--urdf", str(WRIST), "--out", str(tmp_path)]) == 0
     err = capsys.readouterr().err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["vsa2_wrist3.c", "vsa2_wrist3.h"]
+    # The arm's sources and the static float math they include.
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["vsa2_fast_math.h", "vsa2_wrist3.c", "vsa2_wrist3.h"]
     # Every default the conversion used is printed.
     for text in ("name = 'wrist3' (default", "gravity = [0.0, 0.0, -9.81] (default", "vsa.k1 = 500.0 (default", "vsa.k2 = 500.0 (default"):
         assert text in err, err
