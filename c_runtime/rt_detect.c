@@ -1,5 +1,6 @@
 /*
- * vsa2 firmware runtime, part: collision detection: the residual's low-pass, the latched test and the switch to reaction.
+ * vsa2 firmware runtime, part: collision detection: the residual's low-pass, the latched test and the
+ * switch to reaction.
  * A part of vsa2_runtime.c, which includes it (one translation unit, so that the helpers inline into
  * vsa2_step): compile vsa2_runtime.c, not this file.
  */

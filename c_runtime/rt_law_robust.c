@@ -1,5 +1,6 @@
 /*
- * vsa2 firmware runtime, part: the robust law (docs/robust.md): bumpless start, spring estimate, link integrator, retract.
+ * vsa2 firmware runtime, part: the robust law (docs/robust.md): bumpless start, spring estimate, link
+ * integrator, retract.
  * A part of vsa2_runtime.c, which includes it (one translation unit, so that the helpers inline into
  * vsa2_step): compile vsa2_runtime.c, not this file.
  */

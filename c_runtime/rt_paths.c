@@ -1,5 +1,6 @@
 /*
- * vsa2 firmware runtime, part: the reference paths: the free-motion reference (the profile (18) or the commanded motion's generator), the smoothstep, the stiffness drop.
+ * vsa2 firmware runtime, part: the reference paths: the free-motion reference (the profile (18) or the
+ * commanded motion's generator), the smoothstep, the stiffness drop.
  * A part of vsa2_runtime.c, which includes it (one translation unit, so that the helpers inline into
  * vsa2_step): compile vsa2_runtime.c, not this file.
  */

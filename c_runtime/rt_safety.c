@@ -1,5 +1,6 @@
 /*
- * vsa2 firmware runtime, part: safety: the state check, the deflection guard, saturation, the fault bits, the safe output of mode FAULT.
+ * vsa2 firmware runtime, part: safety: the state check, the deflection guard, saturation, the fault
+ * bits, the safe output of mode FAULT.
  * A part of vsa2_runtime.c, which includes it (one translation unit, so that the helpers inline into
  * vsa2_step): compile vsa2_runtime.c, not this file.
  */

@@ -127,7 +127,8 @@ static void rt_zero(vsa2_runtime *rt_)
     o->kI = o->dt = o->alpha = o->gain = o->p_prev = o->h_prev = o->r = VSA2_R(0.0);
     o->ready = 0u;
     rt->lp_alpha = VSA2_R(0.0);
-    rt->guard.bw2 = rt->guard.two_bw = rt->guard.d_2bw = rt->guard.half = rt->guard.inner = rt->guard.inv_m = VSA2_R(0.0);
+    rt->guard.bw2 = rt->guard.two_bw = rt->guard.d_2bw = VSA2_R(0.0);
+    rt->guard.half = rt->guard.inner = rt->guard.inv_m = VSA2_R(0.0);
     rt->r_filtered = rt->sigma_start = rt->tau_J = VSA2_R(0.0);
     rt->tau[0] = rt->tau[1] = rt->tau_law[0] = rt->tau_law[1] = VSA2_R(0.0);
     rt->qd[0] = rt->qd[1] = rt->qd[2] = rt->qd[3] = rt->qd[4] = VSA2_R(0.0);
