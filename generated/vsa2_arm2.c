@@ -6,14 +6,14 @@
  *   outputs    1583 operations, 20 transcendental calls
  *   track      1554 operations, 20 transcendental calls
  *   feedforward 290 operations, 4 transcendental calls
- *   joint      424 operations, 16 transcendental calls
+ *   joint      201 operations, 16 transcendental calls
  *   spring     52 operations, 8 transcendental calls
  *   rigid      119 operations, 4 transcendental calls
  *   inverse_dynamics 63 operations, 4 transcendental calls
  *   momentum   106 operations, 4 transcendental calls
  *   phi_max    6 operations, 2 transcendental calls
  * The paper's laws add input checks and the 4x4 LU solve (about 86 operations).
- * The robust law adds input checks, the band and the motor PD (26 multiply-adds).
+ * The robust law adds input checks, the contact torque with its band limit and the motor PD.
  */
 #define VSA2_INTERNAL /* the shared helpers of vsa2.h: vsa2_all_finite, vsa2_zero, vsa2_put */
 #include "vsa2_arm2.h"
@@ -3748,38 +3748,38 @@ static void vsa2_arm2_k_feedforward(const vsa2_real p[VSA2_RESTRICT 24], const v
     ff[5] = t289;
 }
 
-/* Kernel joint: one joint of the robust law: Newton step of the inverse static map from phi0 towards (u, sd), its derivatives, spring compensation D dtheta + 2 T(phi) at the measured deflections, J at phi0, spring margins.
- * 424 operations (mul 267, add 82, sub 42, div 15, asin 4, cos 4, sin 4, sqrt 4, neg 2); 16
+/* Kernel joint: one joint of the robust law: Newton step of the inverse static map from phi0 towards (u, sd), its derivatives, spring compensation D dtheta + 2 T(phi) at the measured deflections, J at phi0, spring margins, dv = J^-1 (1, 0).
+ * 201 operations (mul 107, add 30, sub 28, div 19, asin 4, cos 4, sin 4, sqrt 4, neg 1); 16
  * transcendental calls
  */
-static void vsa2_arm2_k_joint(const vsa2_real jp[VSA2_RESTRICT 4], const vsa2_real xj[VSA2_RESTRICT 5], const vsa2_real phi0[VSA2_RESTRICT 2], const vsa2_real u[VSA2_RESTRICT 3], const vsa2_real sd[VSA2_RESTRICT 3], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2])
+static void vsa2_arm2_k_joint(const vsa2_real jp[VSA2_RESTRICT 4], const vsa2_real xj[VSA2_RESTRICT 5], const vsa2_real phi0[VSA2_RESTRICT 2], const vsa2_real u[VSA2_RESTRICT 3], const vsa2_real sd[VSA2_RESTRICT 3], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real comp[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real margin0[VSA2_RESTRICT 2], vsa2_real dv[VSA2_RESTRICT 2])
 {
     const vsa2_real t0 = phi0[1] / VSA2_R(2.0);
     const vsa2_sincos_pair sc_t3 = VSA2_SINCOS(t0);
     const vsa2_real t3 = sc_t3.s;
     const vsa2_real t1 = sc_t3.c;
     const vsa2_real t4 = jp[0] * t3;
-    const vsa2_real t35 = VSA2_ASIN(t4);
-    const vsa2_real t55 = phi0[0] / VSA2_R(2.0);
-    const vsa2_sincos_pair sc_t58 = VSA2_SINCOS(t55);
-    const vsa2_real t58 = sc_t58.s;
-    const vsa2_real t56 = sc_t58.c;
-    const vsa2_real t59 = jp[0] * t58;
-    const vsa2_real t71 = VSA2_ASIN(t59);
-    const vsa2_real t386 = xj[0] - xj[2];
-    const vsa2_real t387 = t386 / VSA2_R(2.0);
-    const vsa2_sincos_pair sc_t388 = VSA2_SINCOS(t387);
-    const vsa2_real t388 = sc_t388.s;
-    const vsa2_real t392 = sc_t388.c;
-    const vsa2_real t389 = jp[0] * t388;
-    const vsa2_real t390 = VSA2_ASIN(t389);
-    const vsa2_real t405 = xj[1] - xj[2];
-    const vsa2_real t406 = t405 / VSA2_R(2.0);
-    const vsa2_sincos_pair sc_t407 = VSA2_SINCOS(t406);
-    const vsa2_real t407 = sc_t407.s;
-    const vsa2_real t411 = sc_t407.c;
-    const vsa2_real t408 = jp[0] * t407;
-    const vsa2_real t409 = VSA2_ASIN(t408);
+    const vsa2_real t21 = VSA2_ASIN(t4);
+    const vsa2_real t34 = phi0[0] / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t37 = VSA2_SINCOS(t34);
+    const vsa2_real t37 = sc_t37.s;
+    const vsa2_real t35 = sc_t37.c;
+    const vsa2_real t38 = jp[0] * t37;
+    const vsa2_real t46 = VSA2_ASIN(t38);
+    const vsa2_real t162 = xj[0] - xj[2];
+    const vsa2_real t163 = t162 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t164 = VSA2_SINCOS(t163);
+    const vsa2_real t164 = sc_t164.s;
+    const vsa2_real t168 = sc_t164.c;
+    const vsa2_real t165 = jp[0] * t164;
+    const vsa2_real t166 = VSA2_ASIN(t165);
+    const vsa2_real t181 = xj[1] - xj[2];
+    const vsa2_real t182 = t181 / VSA2_R(2.0);
+    const vsa2_sincos_pair sc_t183 = VSA2_SINCOS(t182);
+    const vsa2_real t183 = sc_t183.s;
+    const vsa2_real t187 = sc_t183.c;
+    const vsa2_real t184 = jp[0] * t183;
+    const vsa2_real t185 = VSA2_ASIN(t184);
     const vsa2_real t2 = jp[0] * t1;
     const vsa2_real t5 = t4 * t4;
     const vsa2_real t6 = VSA2_R(1.0) - t5;
@@ -3787,419 +3787,198 @@ static void vsa2_arm2_k_joint(const vsa2_real jp[VSA2_RESTRICT 4], const vsa2_re
     const vsa2_real r0 = VSA2_R(1.0) / t7;
     const vsa2_real t8 = t2 * r0;
     const vsa2_real t9 = t8 - VSA2_R(1.0);
-    const vsa2_real t10 = t8 * r0;
-    const vsa2_real t11 = t4 + t4;
-    const vsa2_real t12 = VSA2_R(0.5) * t1;
-    const vsa2_real t13 = jp[0] * t12;
-    const vsa2_real t14 = t11 * t13;
-    const vsa2_real r1 = r0 * VSA2_R(0.5);
-    const vsa2_real t16 = t14 * r1;
-    const vsa2_real t17 = t10 * t16;
-    const vsa2_real t18 = VSA2_R(0.5) * t3;
-    const vsa2_real t19 = jp[0] * t18;
-    const vsa2_real t20 = t19 * r0;
-    const vsa2_real t21 = t17 - t20;
-    const vsa2_real t22 = VSA2_R(0.5) * t21;
-    const vsa2_real t23 = t9 * t22;
-    const vsa2_real t24 = jp[0] * jp[0];
-    const vsa2_real t25 = t24 - VSA2_R(1.0);
-    const vsa2_real t26 = t25 * t4;
-    const vsa2_real t27 = r0;
-    const vsa2_real t28 = t27 * t27;
-    const vsa2_real t29 = t28 * r0;
-    const vsa2_real t30 = t26 * t29;
-    const vsa2_real t31 = t30 / VSA2_R(4.0);
-    const vsa2_real t32 = t13 * r0;
-    const vsa2_real t33 = t32 + (-VSA2_R(0.5));
-    const vsa2_real t34 = t31 * t33;
-    const vsa2_real t36 = t35 - t0;
-    const vsa2_real t37 = t25 * t13;
-    const vsa2_real t38 = t29 * t37;
-    const vsa2_real t39 = VSA2_R(2.0) * r0;
-    const vsa2_real t40 = t27 * r0;
-    const vsa2_real t41 = t40 * t16;
-    const vsa2_real t42 = t39 * t41;
-    const vsa2_real t43 = t42 * r0;
-    const vsa2_real t44 = t29 * r0;
-    const vsa2_real t45 = t44 * t16;
-    const vsa2_real t46 = t43 + t45;
-    const vsa2_real t47 = t26 * t46;
-    const vsa2_real t48 = t38 + t47;
-    const vsa2_real t49 = VSA2_R(0.25) * t48;
-    const vsa2_real t50 = t36 * t49;
-    const vsa2_real t51 = t34 + t50;
-    const vsa2_real t52 = t23 + t51;
-    const vsa2_real t53 = jp[2] * t52;
-    const vsa2_real t54 = t53 + t53;
-    const vsa2_real t57 = jp[0] * t56;
-    const vsa2_real t60 = t59 * t59;
-    const vsa2_real t61 = VSA2_R(1.0) - t60;
-    const vsa2_real t62 = VSA2_SQRT(t61);
-    const vsa2_real r2 = VSA2_R(1.0) / t62;
-    const vsa2_real t63 = t57 * r2;
-    const vsa2_real t64 = t63 - VSA2_R(1.0);
-    const vsa2_real t65 = t64 / VSA2_R(2.0);
-    const vsa2_real t66 = VSA2_R(0.5) * t56;
-    const vsa2_real t67 = jp[0] * t66;
-    const vsa2_real t68 = t67 * r2;
-    const vsa2_real t69 = t68 + (-VSA2_R(0.5));
-    const vsa2_real t70 = t65 * t69;
-    const vsa2_real t72 = t71 - t55;
-    const vsa2_real t73 = t63 * r2;
-    const vsa2_real t74 = t59 + t59;
-    const vsa2_real t75 = t74 * t67;
-    const vsa2_real r3 = r2 * VSA2_R(0.5);
-    const vsa2_real t77 = t75 * r3;
-    const vsa2_real t78 = t73 * t77;
-    const vsa2_real t79 = VSA2_R(0.5) * t58;
-    const vsa2_real t80 = jp[0] * t79;
-    const vsa2_real t81 = t80 * r2;
-    const vsa2_real t82 = t78 - t81;
-    const vsa2_real t83 = VSA2_R(0.5) * t82;
-    const vsa2_real t84 = t72 * t83;
-    const vsa2_real t85 = t70 + t84;
-    const vsa2_real t86 = jp[1] * t85;
-    const vsa2_real t87 = t86 + t86;
-    const vsa2_real t88 = t87 * t54;
-    const vsa2_real t89 = t9 / VSA2_R(2.0);
-    const vsa2_real t90 = t89 * t33;
-    const vsa2_real t91 = t36 * t22;
-    const vsa2_real t92 = t90 + t91;
-    const vsa2_real t93 = jp[2] * t92;
-    const vsa2_real t94 = t93 + t93;
-    const vsa2_real t95 = t64 * t83;
-    const vsa2_real t96 = t25 * t59;
-    const vsa2_real t97 = r2;
-    const vsa2_real t98 = t97 * t97;
-    const vsa2_real t99 = t98 * r2;
-    const vsa2_real t100 = t96 * t99;
-    const vsa2_real t101 = t100 / VSA2_R(4.0);
-    const vsa2_real t102 = t101 * t69;
-    const vsa2_real t103 = t25 * t67;
-    const vsa2_real t104 = t99 * t103;
-    const vsa2_real t105 = VSA2_R(2.0) * r2;
-    const vsa2_real t106 = t97 * r2;
-    const vsa2_real t107 = t106 * t77;
-    const vsa2_real t108 = t105 * t107;
-    const vsa2_real t109 = t108 * r2;
-    const vsa2_real t110 = t99 * r2;
-    const vsa2_real t111 = t110 * t77;
-    const vsa2_real t112 = t109 + t111;
-    const vsa2_real t113 = t96 * t112;
-    const vsa2_real t114 = t104 + t113;
-    const vsa2_real t115 = VSA2_R(0.25) * t114;
-    const vsa2_real t116 = t72 * t115;
-    const vsa2_real t117 = t102 + t116;
-    const vsa2_real t118 = t95 + t117;
-    const vsa2_real t119 = jp[1] * t118;
-    const vsa2_real t120 = t119 + t119;
-    const vsa2_real t121 = t94 * t120;
-    const vsa2_real t122 = t88 - t121;
-    const vsa2_real r4 = VSA2_R(1.0) / t122;
-    const vsa2_real t123 = t54 * r4;
-    const vsa2_real t124 = t72 * t65;
-    const vsa2_real t125 = jp[1] * t124;
-    const vsa2_real t126 = t36 * t89;
-    const vsa2_real t127 = jp[2] * t126;
-    const vsa2_real t128 = t125 + t127;
-    const vsa2_real t129 = t128 + t128;
-    const vsa2_real t130 = u[0] - t129;
-    const vsa2_real t131 = t123 * t130;
-    const vsa2_real t132 = t94 * r4;
-    const vsa2_real t133 = t65 * t65;
-    const vsa2_real t134 = t72 * t101;
-    const vsa2_real t135 = t133 + t134;
-    const vsa2_real t136 = jp[1] * t135;
-    const vsa2_real t137 = t89 * t89;
-    const vsa2_real t138 = t36 * t31;
-    const vsa2_real t139 = t137 + t138;
-    const vsa2_real t140 = jp[2] * t139;
-    const vsa2_real t141 = t136 + t140;
-    const vsa2_real t142 = t141 + t141;
-    const vsa2_real t143 = sd[0] - t142;
-    const vsa2_real t144 = t132 * t143;
-    const vsa2_real t145 = t131 - t144;
-    const vsa2_real t146 = phi0[0] + t145;
-    phi[0] = t146;
-    const vsa2_real t147 = t87 * r4;
-    const vsa2_real t148 = t147 * t143;
-    const vsa2_real t149 = t120 * r4;
-    const vsa2_real t150 = t149 * t130;
-    const vsa2_real t151 = t148 - t150;
-    const vsa2_real t152 = phi0[1] + t151;
-    phi[1] = t152;
-    const vsa2_real t153 = t123 * u[1];
-    const vsa2_real t154 = t132 * sd[1];
-    const vsa2_real t155 = t153 - t154;
-    dphi[0] = t155;
-    const vsa2_real t156 = t147 * sd[1];
-    const vsa2_real t157 = t149 * u[1];
-    const vsa2_real t158 = t156 - t157;
-    dphi[1] = t158;
-    const vsa2_real t159 = VSA2_R(0.5) * t155;
-    const vsa2_real t160 = t56 * t159;
-    const vsa2_real t161 = jp[0] * t160;
-    const vsa2_real t162 = t161 * r2;
-    const vsa2_real t163 = t162 - t159;
-    const vsa2_real t164 = t74 * t161;
-    const vsa2_real t165 = t164 * r3;
-    const vsa2_real t166 = t73 * t165;
-    const vsa2_real t167 = t58 * t159;
-    const vsa2_real t168 = jp[0] * t167;
-    const vsa2_real t169 = t168 * r2;
-    const vsa2_real t170 = t166 - t169;
-    const vsa2_real t171 = VSA2_R(0.5) * t170;
-    const vsa2_real t172 = t163 * t171;
-    const vsa2_real t173 = t162 * r2;
-    const vsa2_real t174 = t173 * t165;
-    const vsa2_real t175 = t159 * t167;
-    const vsa2_real t176 = jp[0] * t175;
-    const vsa2_real t177 = t176 * r2;
-    const vsa2_real t178 = t174 - t177;
-    const vsa2_real t179 = t65 * t178;
-    const vsa2_real t180 = t172 + t179;
-    const vsa2_real t181 = t171 * t163;
-    const vsa2_real t182 = t170 * r2;
-    const vsa2_real t183 = t73 * r2;
-    const vsa2_real t184 = t183 * t165;
-    const vsa2_real t185 = t182 + t184;
-    const vsa2_real t186 = t165 * t185;
-    const vsa2_real t187 = t161 + t161;
-    const vsa2_real t188 = t161 * t187;
-    const vsa2_real t189 = t74 * t176;
-    const vsa2_real t190 = t188 - t189;
-    const vsa2_real t191 = t190 * r3;
-    const vsa2_real t192 = t165 * r3;
-    const vsa2_real t193 = -t165;
-    const vsa2_real t194 = t193 + t193;
-    const vsa2_real t195 = t192 * t194;
-    const vsa2_real t196 = t191 - t195;
-    const vsa2_real t197 = t73 * t196;
-    const vsa2_real t198 = t186 + t197;
-    const vsa2_real t199 = t159 * t160;
-    const vsa2_real t200 = jp[0] * t199;
-    const vsa2_real t201 = t200 * r2;
-    const vsa2_real t202 = t169 * r2;
-    const vsa2_real t203 = t202 * t165;
-    const vsa2_real t204 = t201 + t203;
-    const vsa2_real t205 = t198 - t204;
-    const vsa2_real t206 = VSA2_R(0.5) * t205;
-    const vsa2_real t207 = t72 * t206;
-    const vsa2_real t208 = t181 + t207;
-    const vsa2_real t209 = t180 + t208;
-    const vsa2_real t210 = jp[1] * t209;
-    const vsa2_real t211 = VSA2_R(0.5) * t158;
-    const vsa2_real t212 = t1 * t211;
-    const vsa2_real t213 = jp[0] * t212;
-    const vsa2_real t214 = t213 * r0;
-    const vsa2_real t215 = t214 - t211;
-    const vsa2_real t216 = t11 * t213;
-    const vsa2_real t217 = t216 * r1;
-    const vsa2_real t218 = t10 * t217;
-    const vsa2_real t219 = t3 * t211;
-    const vsa2_real t220 = jp[0] * t219;
-    const vsa2_real t221 = t220 * r0;
-    const vsa2_real t222 = t218 - t221;
-    const vsa2_real t223 = VSA2_R(0.5) * t222;
-    const vsa2_real t224 = t215 * t223;
-    const vsa2_real t225 = t214 * r0;
-    const vsa2_real t226 = t225 * t217;
-    const vsa2_real t227 = t211 * t219;
-    const vsa2_real t228 = jp[0] * t227;
-    const vsa2_real t229 = t228 * r0;
-    const vsa2_real t230 = t226 - t229;
-    const vsa2_real t231 = t89 * t230;
-    const vsa2_real t232 = t224 + t231;
-    const vsa2_real t233 = t223 * t215;
-    const vsa2_real t234 = t222 * r0;
-    const vsa2_real t235 = t10 * r0;
-    const vsa2_real t236 = t235 * t217;
-    const vsa2_real t237 = t234 + t236;
-    const vsa2_real t238 = t217 * t237;
-    const vsa2_real t239 = t213 + t213;
-    const vsa2_real t240 = t213 * t239;
-    const vsa2_real t241 = t11 * t228;
-    const vsa2_real t242 = t240 - t241;
-    const vsa2_real t243 = t242 * r1;
-    const vsa2_real t244 = t217 * r1;
-    const vsa2_real t245 = -t217;
-    const vsa2_real t246 = t245 + t245;
-    const vsa2_real t247 = t244 * t246;
-    const vsa2_real t248 = t243 - t247;
-    const vsa2_real t249 = t10 * t248;
-    const vsa2_real t250 = t238 + t249;
-    const vsa2_real t251 = t211 * t212;
-    const vsa2_real t252 = jp[0] * t251;
-    const vsa2_real t253 = t252 * r0;
-    const vsa2_real t254 = t221 * r0;
-    const vsa2_real t255 = t254 * t217;
-    const vsa2_real t256 = t253 + t255;
-    const vsa2_real t257 = t250 - t256;
-    const vsa2_real t258 = VSA2_R(0.5) * t257;
-    const vsa2_real t259 = t36 * t258;
-    const vsa2_real t260 = t233 + t259;
-    const vsa2_real t261 = t232 + t260;
-    const vsa2_real t262 = jp[2] * t261;
-    const vsa2_real t263 = t210 + t262;
-    const vsa2_real t264 = t263 + t263;
-    const vsa2_real t265 = u[2] - t264;
-    const vsa2_real t266 = t123 * t265;
-    const vsa2_real t267 = t171 * t170;
-    const vsa2_real t268 = t64 * t206;
-    const vsa2_real t269 = t267 + t268;
-    const vsa2_real t270 = t25 * t161;
-    const vsa2_real t271 = t99 * t270;
-    const vsa2_real t272 = t106 * t165;
-    const vsa2_real t273 = t105 * t272;
-    const vsa2_real t274 = t273 * r2;
-    const vsa2_real t275 = t110 * t165;
-    const vsa2_real t276 = t274 + t275;
-    const vsa2_real t277 = t96 * t276;
-    const vsa2_real t278 = t271 + t277;
-    const vsa2_real t279 = VSA2_R(0.25) * t278;
-    const vsa2_real t280 = t163 * t279;
-    const vsa2_real t281 = t101 * t178;
-    const vsa2_real t282 = t280 + t281;
-    const vsa2_real t283 = t279 * t163;
-    const vsa2_real t284 = t270 * t276;
-    const vsa2_real t285 = t25 * t176;
-    const vsa2_real t286 = t99 * t285;
-    const vsa2_real t287 = t284 - t286;
-    const vsa2_real t288 = t276 * t270;
-    const vsa2_real t289 = t105 * r2;
-    const vsa2_real t290 = t289 * t165;
-    const vsa2_real t291 = t272 * t290;
-    const vsa2_real t292 = t272 * r2;
-    const vsa2_real t293 = t106 * r2;
-    const vsa2_real t294 = t293 * t165;
-    const vsa2_real t295 = t292 + t294;
-    const vsa2_real t296 = t165 * t295;
-    const vsa2_real t297 = t106 * t196;
-    const vsa2_real t298 = t296 + t297;
-    const vsa2_real t299 = t105 * t298;
-    const vsa2_real t300 = t291 + t299;
-    const vsa2_real t301 = t300 * r2;
-    const vsa2_real t302 = t274 * r2;
-    const vsa2_real t303 = t302 * t165;
-    const vsa2_real t304 = t301 + t303;
-    const vsa2_real t305 = t276 * r2;
-    const vsa2_real t306 = t110 * r2;
-    const vsa2_real t307 = t306 * t165;
-    const vsa2_real t308 = t305 + t307;
-    const vsa2_real t309 = t165 * t308;
-    const vsa2_real t310 = t110 * t196;
-    const vsa2_real t311 = t309 + t310;
-    const vsa2_real t312 = t304 + t311;
-    const vsa2_real t313 = t96 * t312;
-    const vsa2_real t314 = t288 + t313;
-    const vsa2_real t315 = t287 + t314;
-    const vsa2_real t316 = VSA2_R(0.25) * t315;
-    const vsa2_real t317 = t72 * t316;
-    const vsa2_real t318 = t283 + t317;
-    const vsa2_real t319 = t282 + t318;
-    const vsa2_real t320 = t269 + t319;
-    const vsa2_real t321 = jp[1] * t320;
-    const vsa2_real t322 = t223 * t222;
-    const vsa2_real t323 = t9 * t258;
-    const vsa2_real t324 = t322 + t323;
-    const vsa2_real t325 = t25 * t213;
-    const vsa2_real t326 = t29 * t325;
-    const vsa2_real t327 = t40 * t217;
-    const vsa2_real t328 = t39 * t327;
-    const vsa2_real t329 = t328 * r0;
-    const vsa2_real t330 = t44 * t217;
-    const vsa2_real t331 = t329 + t330;
-    const vsa2_real t332 = t26 * t331;
-    const vsa2_real t333 = t326 + t332;
-    const vsa2_real t334 = VSA2_R(0.25) * t333;
-    const vsa2_real t335 = t215 * t334;
-    const vsa2_real t336 = t31 * t230;
-    const vsa2_real t337 = t335 + t336;
-    const vsa2_real t338 = t334 * t215;
-    const vsa2_real t339 = t325 * t331;
-    const vsa2_real t340 = t25 * t228;
-    const vsa2_real t341 = t29 * t340;
-    const vsa2_real t342 = t339 - t341;
-    const vsa2_real t343 = t331 * t325;
-    const vsa2_real t344 = t39 * r0;
-    const vsa2_real t345 = t344 * t217;
-    const vsa2_real t346 = t327 * t345;
-    const vsa2_real t347 = t327 * r0;
-    const vsa2_real t348 = t40 * r0;
-    const vsa2_real t349 = t348 * t217;
-    const vsa2_real t350 = t347 + t349;
-    const vsa2_real t351 = t217 * t350;
-    const vsa2_real t352 = t40 * t248;
-    const vsa2_real t353 = t351 + t352;
-    const vsa2_real t354 = t39 * t353;
-    const vsa2_real t355 = t346 + t354;
-    const vsa2_real t356 = t355 * r0;
-    const vsa2_real t357 = t329 * r0;
-    const vsa2_real t358 = t357 * t217;
-    const vsa2_real t359 = t356 + t358;
-    const vsa2_real t360 = t331 * r0;
-    const vsa2_real t361 = t44 * r0;
-    const vsa2_real t362 = t361 * t217;
-    const vsa2_real t363 = t360 + t362;
-    const vsa2_real t364 = t217 * t363;
-    const vsa2_real t365 = t44 * t248;
-    const vsa2_real t366 = t364 + t365;
-    const vsa2_real t367 = t359 + t366;
-    const vsa2_real t368 = t26 * t367;
-    const vsa2_real t369 = t343 + t368;
-    const vsa2_real t370 = t342 + t369;
-    const vsa2_real t371 = VSA2_R(0.25) * t370;
-    const vsa2_real t372 = t36 * t371;
-    const vsa2_real t373 = t338 + t372;
-    const vsa2_real t374 = t337 + t373;
-    const vsa2_real t375 = t324 + t374;
-    const vsa2_real t376 = jp[2] * t375;
-    const vsa2_real t377 = t321 + t376;
-    const vsa2_real t378 = t377 + t377;
-    const vsa2_real t379 = sd[2] - t378;
-    const vsa2_real t380 = t132 * t379;
-    const vsa2_real t381 = t266 - t380;
-    ddphi[0] = t381;
-    const vsa2_real t382 = t147 * t379;
-    const vsa2_real t383 = t149 * t265;
-    const vsa2_real t384 = t382 - t383;
-    ddphi[1] = t384;
-    const vsa2_real t385 = jp[3] * xj[3];
-    const vsa2_real t391 = t390 - t387;
-    const vsa2_real t393 = jp[0] * t392;
-    const vsa2_real t394 = t389 * t389;
-    const vsa2_real t395 = VSA2_R(1.0) - t394;
-    const vsa2_real t396 = VSA2_SQRT(t395);
-    const vsa2_real t397 = t393 / t396;
-    const vsa2_real t398 = t397 - VSA2_R(1.0);
-    const vsa2_real t399 = t398 / VSA2_R(2.0);
-    const vsa2_real t400 = t391 * t399;
-    const vsa2_real t401 = jp[1] * t400;
-    const vsa2_real t402 = t401 + t401;
-    const vsa2_real t403 = t385 + t402;
-    comp[0] = t403;
-    const vsa2_real t404 = jp[3] * xj[4];
-    const vsa2_real t410 = t409 - t406;
-    const vsa2_real t412 = jp[0] * t411;
-    const vsa2_real t413 = t408 * t408;
-    const vsa2_real t414 = VSA2_R(1.0) - t413;
-    const vsa2_real t415 = VSA2_SQRT(t414);
-    const vsa2_real t416 = t412 / t415;
-    const vsa2_real t417 = t416 - VSA2_R(1.0);
-    const vsa2_real t418 = t417 / VSA2_R(2.0);
-    const vsa2_real t419 = t410 * t418;
-    const vsa2_real t420 = jp[2] * t419;
-    const vsa2_real t421 = t420 + t420;
-    const vsa2_real t422 = t404 + t421;
-    comp[1] = t422;
-    J[0] = t87;
-    J[1] = t94;
-    J[2] = t120;
-    J[3] = t54;
-    margin[0] = t395;
-    margin[1] = t414;
-    margin0[0] = t61;
+    const vsa2_real t10 = t9 / VSA2_R(2.0);
+    const vsa2_real t11 = jp[0] * jp[0];
+    const vsa2_real t12 = t11 - VSA2_R(1.0);
+    const vsa2_real t13 = t12 * t4;
+    const vsa2_real t14 = r0;
+    const vsa2_real t15 = t14 * t14;
+    const vsa2_real t16 = t15 * r0;
+    const vsa2_real t17 = t13 * t16;
+    const vsa2_real t18 = t17 / VSA2_R(4.0);
+    const vsa2_real t19 = t10 * t18;
+    const vsa2_real t20 = VSA2_R(3.0) * t19;
+    const vsa2_real t22 = t21 - t0;
+    const vsa2_real t23 = t12 * t2;
+    const vsa2_real t24 = t23 * t16;
+    const vsa2_real t25 = VSA2_R(3.0) * t5;
+    const vsa2_real t26 = t25 * t15;
+    const vsa2_real t27 = VSA2_R(1.0) + t26;
+    const vsa2_real t28 = t24 * t27;
+    const vsa2_real t29 = t28 / VSA2_R(8.0);
+    const vsa2_real t30 = t22 * t29;
+    const vsa2_real t31 = t20 + t30;
+    const vsa2_real t32 = jp[2] * t31;
+    const vsa2_real t33 = t32 + t32;
+    const vsa2_real t36 = jp[0] * t35;
+    const vsa2_real t39 = t38 * t38;
+    const vsa2_real t40 = VSA2_R(1.0) - t39;
+    const vsa2_real t41 = VSA2_SQRT(t40);
+    const vsa2_real r1 = VSA2_R(1.0) / t41;
+    const vsa2_real t42 = t36 * r1;
+    const vsa2_real t43 = t42 - VSA2_R(1.0);
+    const vsa2_real t44 = t43 / VSA2_R(2.0);
+    const vsa2_real t45 = t44 * t44;
+    const vsa2_real t47 = t46 - t34;
+    const vsa2_real t48 = t12 * t38;
+    const vsa2_real t49 = r1;
+    const vsa2_real t50 = t49 * t49;
+    const vsa2_real t51 = t50 * r1;
+    const vsa2_real t52 = t48 * t51;
+    const vsa2_real t53 = t52 / VSA2_R(4.0);
+    const vsa2_real t54 = t47 * t53;
+    const vsa2_real t55 = t45 + t54;
+    const vsa2_real t56 = jp[1] * t55;
+    const vsa2_real t57 = t56 + t56;
+    const vsa2_real t58 = t57 * t33;
+    const vsa2_real t59 = t10 * t10;
+    const vsa2_real t60 = t22 * t18;
+    const vsa2_real t61 = t59 + t60;
+    const vsa2_real t62 = jp[2] * t61;
+    const vsa2_real t63 = t62 + t62;
+    const vsa2_real t64 = t44 * t53;
+    const vsa2_real t65 = VSA2_R(3.0) * t64;
+    const vsa2_real t66 = t12 * t36;
+    const vsa2_real t67 = t66 * t51;
+    const vsa2_real t68 = VSA2_R(3.0) * t39;
+    const vsa2_real t69 = t68 * t50;
+    const vsa2_real t70 = VSA2_R(1.0) + t69;
+    const vsa2_real t71 = t67 * t70;
+    const vsa2_real t72 = t71 / VSA2_R(8.0);
+    const vsa2_real t73 = t47 * t72;
+    const vsa2_real t74 = t65 + t73;
+    const vsa2_real t75 = jp[1] * t74;
+    const vsa2_real t76 = t75 + t75;
+    const vsa2_real t77 = t63 * t76;
+    const vsa2_real t78 = t58 - t77;
+    const vsa2_real r2 = VSA2_R(1.0) / t78;
+    const vsa2_real t79 = t33 * r2;
+    const vsa2_real t80 = t47 * t44;
+    const vsa2_real t81 = jp[1] * t80;
+    const vsa2_real t82 = t22 * t10;
+    const vsa2_real t83 = jp[2] * t82;
+    const vsa2_real t84 = t81 + t83;
+    const vsa2_real t85 = t84 + t84;
+    const vsa2_real t86 = u[0] - t85;
+    const vsa2_real t87 = t79 * t86;
+    const vsa2_real t88 = t63 * r2;
+    const vsa2_real t89 = t56 + t62;
+    const vsa2_real t90 = t89 + t89;
+    const vsa2_real t91 = sd[0] - t90;
+    const vsa2_real t92 = t88 * t91;
+    const vsa2_real t93 = t87 - t92;
+    const vsa2_real t94 = phi0[0] + t93;
+    phi[0] = t94;
+    const vsa2_real t95 = t57 * r2;
+    const vsa2_real t96 = t95 * t91;
+    const vsa2_real t97 = t76 * r2;
+    const vsa2_real t98 = t97 * t86;
+    const vsa2_real t99 = t96 - t98;
+    const vsa2_real t100 = phi0[1] + t99;
+    phi[1] = t100;
+    const vsa2_real t101 = t79 * u[1];
+    const vsa2_real t102 = t88 * sd[1];
+    const vsa2_real t103 = t101 - t102;
+    dphi[0] = t103;
+    const vsa2_real t104 = t95 * sd[1];
+    const vsa2_real t105 = t97 * u[1];
+    const vsa2_real t106 = t104 - t105;
+    dphi[1] = t106;
+    const vsa2_real t107 = t103 * t103;
+    const vsa2_real t108 = t75 * t107;
+    const vsa2_real t109 = t106 * t106;
+    const vsa2_real t110 = t32 * t109;
+    const vsa2_real t111 = t108 + t110;
+    const vsa2_real t112 = t111 + t111;
+    const vsa2_real t113 = u[2] - t112;
+    const vsa2_real t114 = t79 * t113;
+    const vsa2_real t115 = t53 * t53;
+    const vsa2_real t116 = VSA2_R(3.0) * t115;
+    const vsa2_real t117 = t44 * t72;
+    const vsa2_real t118 = VSA2_R(4.0) * t117;
+    const vsa2_real t119 = t116 + t118;
+    const vsa2_real t120 = t36 * t36;
+    const vsa2_real t121 = t120 * t50;
+    const vsa2_real t122 = VSA2_R(3.0) * t121;
+    const vsa2_real t123 = t122 - VSA2_R(1.0);
+    const vsa2_real t124 = t123 * t70;
+    const vsa2_real t125 = VSA2_R(6.0) * t121;
+    const vsa2_real t126 = t125 * t50;
+    const vsa2_real t127 = t124 + t126;
+    const vsa2_real t128 = t52 * t127;
+    const vsa2_real t129 = t128 / VSA2_R(16.0);
+    const vsa2_real t130 = t47 * t129;
+    const vsa2_real t131 = t119 + t130;
+    const vsa2_real t132 = jp[1] * t131;
+    const vsa2_real t133 = t132 * t107;
+    const vsa2_real t134 = t18 * t18;
+    const vsa2_real t135 = VSA2_R(3.0) * t134;
+    const vsa2_real t136 = t10 * t29;
+    const vsa2_real t137 = VSA2_R(4.0) * t136;
+    const vsa2_real t138 = t135 + t137;
+    const vsa2_real t139 = t2 * t2;
+    const vsa2_real t140 = t139 * t15;
+    const vsa2_real t141 = VSA2_R(3.0) * t140;
+    const vsa2_real t142 = t141 - VSA2_R(1.0);
+    const vsa2_real t143 = t142 * t27;
+    const vsa2_real t144 = VSA2_R(6.0) * t140;
+    const vsa2_real t145 = t144 * t15;
+    const vsa2_real t146 = t143 + t145;
+    const vsa2_real t147 = t17 * t146;
+    const vsa2_real t148 = t147 / VSA2_R(16.0);
+    const vsa2_real t149 = t22 * t148;
+    const vsa2_real t150 = t138 + t149;
+    const vsa2_real t151 = jp[2] * t150;
+    const vsa2_real t152 = t151 * t109;
+    const vsa2_real t153 = t133 + t152;
+    const vsa2_real t154 = t153 + t153;
+    const vsa2_real t155 = sd[2] - t154;
+    const vsa2_real t156 = t88 * t155;
+    const vsa2_real t157 = t114 - t156;
+    ddphi[0] = t157;
+    const vsa2_real t158 = t95 * t155;
+    const vsa2_real t159 = t97 * t113;
+    const vsa2_real t160 = t158 - t159;
+    ddphi[1] = t160;
+    const vsa2_real t161 = jp[3] * xj[3];
+    const vsa2_real t167 = t166 - t163;
+    const vsa2_real t169 = jp[0] * t168;
+    const vsa2_real t170 = t165 * t165;
+    const vsa2_real t171 = VSA2_R(1.0) - t170;
+    const vsa2_real t172 = VSA2_SQRT(t171);
+    const vsa2_real t173 = t169 / t172;
+    const vsa2_real t174 = t173 - VSA2_R(1.0);
+    const vsa2_real t175 = t174 / VSA2_R(2.0);
+    const vsa2_real t176 = t167 * t175;
+    const vsa2_real t177 = jp[1] * t176;
+    const vsa2_real t178 = t177 + t177;
+    const vsa2_real t179 = t161 + t178;
+    comp[0] = t179;
+    const vsa2_real t180 = jp[3] * xj[4];
+    const vsa2_real t186 = t185 - t182;
+    const vsa2_real t188 = jp[0] * t187;
+    const vsa2_real t189 = t184 * t184;
+    const vsa2_real t190 = VSA2_R(1.0) - t189;
+    const vsa2_real t191 = VSA2_SQRT(t190);
+    const vsa2_real t192 = t188 / t191;
+    const vsa2_real t193 = t192 - VSA2_R(1.0);
+    const vsa2_real t194 = t193 / VSA2_R(2.0);
+    const vsa2_real t195 = t186 * t194;
+    const vsa2_real t196 = jp[2] * t195;
+    const vsa2_real t197 = t196 + t196;
+    const vsa2_real t198 = t180 + t197;
+    comp[1] = t198;
+    J[0] = t57;
+    J[1] = t63;
+    J[2] = t76;
+    J[3] = t33;
+    margin[0] = t171;
+    margin[1] = t190;
+    margin0[0] = t40;
     margin0[1] = t6;
+    dv[0] = t79;
+    const vsa2_real t199 = -t97;
+    dv[1] = t199;
 }
 
 /* Kernel spring: one joint's springs at deflections ph: T, sigma and the domain margins per side (the runtime's bumpless start and stiffness ranges).
@@ -5054,17 +4833,40 @@ static int vsa2_arm2_robust_inputs_ok(const vsa2_real km[4], const vsa2_real lim
     return 1;
 }
 
+/* The contact torque's gain, c = g sigma_d (q_d - q) at every joint. 1, not the 1-dof law's
+ * VSA2_CONTACT_GAIN = 1.5: with motors on q + phi* + c dv the joint torque a free joint's link feels is
+ * -sigma q - (g - 1) sigma G(s) q (G the motor loop), and the lagged part is a negative damping of
+ * (g - 1) sigma k_d / k_p at low frequency (28 N mm s/rad at sigma 1703 with the default poles), more
+ * than the link friction of a heavy joint covers (arm3, Dq = 10: the shoulder's 36 rad/s mode grew
+ * by 1.3 1/s while the elbow pressed). With g = 1 the joint torque is -sigma q, passive for any motor
+ * loop (docs/arm.md). */
+#define VSA2_ARM2_CONTACT_GAIN VSA2_R(1.0)
+
+/* Narrows [*lo, *hi] to the c that keep ph + d c inside [a, b] (d == 0: no constraint on c): the 1-dof
+ * law's band interval (docs/robust.md, step 4). */
+static void vsa2_arm2_band_range(vsa2_real ph, vsa2_real d, vsa2_real a, vsa2_real b, vsa2_real *lo, vsa2_real *hi)
+{
+    if (d != VSA2_R(0.0)) {
+        const vsa2_real u = (a - ph) / d, v = (b - ph) / d;
+        const vsa2_real l = d > VSA2_R(0.0) ? u : v, h = d > VSA2_R(0.0) ? v : u;
+        *lo = l > *lo ? l : *lo;
+        *hi = h < *hi ? h : *hi;
+    }
+}
+
 /* The law on validated inputs (p packed and in range, every input finite, km and lim valid, |phi0| <
  * pi, |phi| < pi): the feedforward once, the joint kernel per joint, the singular
- * test, the band and the motor PD. Writes tau, phi, ff, comp (D dtheta_i + 2 T(phi_i) at the measured
- * deflections) and *lim_mask; on error their contents are undefined (the callers zero or drop them). */
+ * test, the contact torque with its limits and the motor PD. tcmax: per joint the bound on |tau_J| in
+ * contact (> 0), 0 or a null tcmax: the band's largest torque at sigma_d. Writes tau, phi, ff, comp
+ * (D dtheta_i + 2 T(phi_i) at the measured deflections) and *lim_mask; on error their contents are
+ * undefined (the callers zero or drop them). */
 static int vsa2_arm2_robust_eval(const vsa2_real pv[VSA2_ARM2_NP], const vsa2_real km[4],
-                                const vsa2_real lim[4], const vsa2_real x[12], const vsa2_real qd[10],
-                                const vsa2_real sd[6], const vsa2_real tj[6], const vsa2_real phi0[4],
-                                vsa2_real tau[4], vsa2_real phi[4], vsa2_real ff[6], vsa2_real comp[4],
-                                unsigned int *lim_mask)
+                                const vsa2_real lim[4], const vsa2_real *tcmax, const vsa2_real x[12],
+                                const vsa2_real qd[10], const vsa2_real sd[6], const vsa2_real tj[6],
+                                const vsa2_real phi0[4], vsa2_real tau[4], vsa2_real phi[4],
+                                vsa2_real ff[6], vsa2_real comp[4], unsigned int *lim_mask)
 {
-    vsa2_real ph[4], dph[4], ddph[4], J[8];
+    vsa2_real ph[4], dph[4], ddph[4], J[8], dv[4];
     vsa2_real margin[4], margin0[4];
     unsigned int mask = 0u;
     int j, rc = VSA2_OK;
@@ -5077,9 +4879,9 @@ static int vsa2_arm2_robust_eval(const vsa2_real pv[VSA2_ARM2_NP], const vsa2_re
         const vsa2_real p0[2] = {phi0[j], phi0[2 + j]};
         const vsa2_real u[3] = {ff[j] + tj[j], ff[2 + j] + tj[2 + j], ff[4 + j] + tj[4 + j]};
         const vsa2_real s[3] = {sd[j], sd[2 + j], sd[4 + j]};
-        vsa2_real o_ph[2], o_dph[2], o_ddph[2], o_comp[2], o_m[2], o_m0[2];
+        vsa2_real o_ph[2], o_dph[2], o_ddph[2], o_comp[2], o_m[2], o_m0[2], o_dv[2];
         int i;
-        vsa2_arm2_k_joint(jp, xj, p0, u, s, o_ph, o_dph, o_ddph, o_comp, J + 4 * j, o_m, o_m0);
+        vsa2_arm2_k_joint(jp, xj, p0, u, s, o_ph, o_dph, o_ddph, o_comp, J + 4 * j, o_m, o_m0, o_dv);
         for (i = 0; i < 2; ++i) {
             ph[i * 2 + j] = o_ph[i];
             dph[i * 2 + j] = o_dph[i];
@@ -5087,6 +4889,7 @@ static int vsa2_arm2_robust_eval(const vsa2_real pv[VSA2_ARM2_NP], const vsa2_re
             comp[i * 2 + j] = o_comp[i];
             margin[i * 2 + j] = o_m[i];
             margin0[i * 2 + j] = o_m0[i];
+            dv[i * 2 + j] = o_dv[i];
         }
     }
     if (!vsa2_arm2_margins_ok(margin, 4) || !vsa2_arm2_margins_ok(margin0, 4) ||
@@ -5104,30 +4907,39 @@ static int vsa2_arm2_robust_eval(const vsa2_real pv[VSA2_ARM2_NP], const vsa2_re
         }
     }
     if (rc == VSA2_OK && !(vsa2_all_finite(ph, 4) && vsa2_all_finite(dph, 4) &&
-                           vsa2_all_finite(ddph, 4))) {
+                           vsa2_all_finite(ddph, 4) && vsa2_all_finite(dv, 4))) {
         rc = VSA2_E_RANGE;
     }
     for (j = 0; rc == VSA2_OK && j < 2; ++j) {
-        /* Link offset q_v - q such that both predicted deflections (q_v - q) + phi_i* stay in the
-         * band; an empty interval (a target outside the band) takes its midpoint. Limited, the
-         * motors follow the link (v = dq, no acceleration feedforward); free, the reference. */
+        /* The 1-dof law's second version per joint (docs/robust.md, steps 3-5): the contact torque
+         * c = g sigma_d (q_d - q) (g = VSA2_ARM2_CONTACT_GAIN) along dv = J^-1 (1, 0), which changes tau_J
+         * and keeps sigma, so pressing never changes the joint's stiffness; c limited to the torques
+         * the band reaches at sigma_d (an empty interval, sigma_d out of reach, takes its midpoint)
+         * and by tcmax > 0 on |tau* + tj + c| (never below 0 on the side free motion needs). Limited,
+         * the motors follow the link (v = dq, no acceleration feedforward); free, the reference. The
+         * rate of c dv is not fed forward (it brings the measured dq into the motor loops). */
         const vsa2_real lo = lim[j], hi = lim[2 + j];
-        const vsa2_real ph1 = ph[j], ph2 = ph[2 + j];
-        const vsa2_real q = x[4 + j], e = qd[j] - q;
-        const vsa2_real elo = (lo - ph1) > (-hi - ph2) ? (lo - ph1) : (-hi - ph2);
-        const vsa2_real ehi = (hi - ph1) < (-lo - ph2) ? (hi - ph1) : (-lo - ph2);
-        const vsa2_real ec = elo > ehi ? VSA2_R(0.5) * (elo + ehi) : vsa2_arm2_clamp(e, elo, ehi);
-        const int on = !(e >= elo && e <= ehi);
-        const vsa2_real v = on ? x[10 + j] : qd[2 + j], a = on ? VSA2_R(0.0) : qd[4 + j];
+        const vsa2_real q = x[4 + j], c0 = VSA2_ARM2_CONTACT_GAIN * sd[j] * (qd[j] - q);
+        const vsa2_real tm = tcmax ? tcmax[j] : VSA2_R(0.0);
         const vsa2_real B = pv[6 + j], kp = km[j], kd = km[2 + j];
-        int i;
+        vsa2_real blo = VSA2_R(-1e30), bhi = VSA2_R(1e30), c = c0, v, a;
+        int i, on;
+        vsa2_arm2_band_range(ph[j], dv[j], lo, hi, &blo, &bhi);
+        vsa2_arm2_band_range(ph[2 + j], dv[2 + j], -hi, -lo, &blo, &bhi);
+        if (tm > VSA2_R(0.0)) {
+            const vsa2_real tref = ff[j] + tj[j], thi = tm - tref, tlo = -tm - tref;
+            c = vsa2_arm2_clamp(c, tlo < VSA2_R(0.0) ? tlo : VSA2_R(0.0), thi > VSA2_R(0.0) ? thi : VSA2_R(0.0));
+        }
+        c = blo > bhi ? VSA2_R(0.5) * (blo + bhi) : vsa2_arm2_clamp(c, blo, bhi);
+        on = c != c0 || blo > bhi;
+        v = on ? x[10 + j] : qd[2 + j];
+        a = on ? VSA2_R(0.0) : qd[4 + j];
         for (i = 0; i < 2; ++i) {
             const int s = i * 2 + j;
-            const vsa2_real th_ref = q + ec + ph[s], dth_ref = v + dph[s];
-            tau[s] = comp[s] + B * (a + ddph[s] + kd * (dth_ref - x[6 + s]) + kp * (th_ref - x[s]));
+            const vsa2_real pc = ph[s] + c * dv[s];
+            tau[s] = comp[s] + B * (a + ddph[s] + kd * (v + dph[s] - x[6 + s]) + kp * (q + pc - x[s]));
+            phi[s] = i == 0 ? vsa2_arm2_clamp(pc, lo, hi) : vsa2_arm2_clamp(pc, -hi, -lo);
         }
-        phi[j] = vsa2_arm2_clamp(ph1, lo, hi);
-        phi[2 + j] = vsa2_arm2_clamp(ph2, -hi, -lo);
         if (on) {
             mask |= 1u << j;
         }
@@ -5159,7 +4971,7 @@ int vsa2_arm2_robust_aux(const vsa2_arm2_params *p, const vsa2_real km[4], const
         rc = VSA2_E_RANGE;
     }
     if (rc == VSA2_OK) {
-        rc = vsa2_arm2_robust_eval(pv, km, lim, x, qd, sd, tj, phi0, tau, phi, ff, comp, &lim_mask);
+        rc = vsa2_arm2_robust_eval(pv, km, lim, (const vsa2_real *)0, x, qd, sd, tj, phi0, tau, phi, ff, comp, &lim_mask);
     }
     vsa2_put(tau_out, tau, 4, rc == VSA2_OK);
     vsa2_put(phi_out, phi, 4, rc == VSA2_OK);
@@ -5421,6 +5233,9 @@ static int vsa2_arm2_rt_nonfinite_field(const vsa2_arm2_runtime_config *c, const
     if (!vsa2_all_finite(c->phi_lim, 4)) {
         return VSA2_ARM2_CFG_PHI_LIM;
     }
+    if (!vsa2_all_finite(c->tau_contact_max, 2)) {
+        return VSA2_ARM2_CFG_TAU_CONTACT_MAX;
+    }
     if (!vsa2_all_finite(c->kI, 2)) {
         return VSA2_ARM2_CFG_KI;
     }
@@ -5523,6 +5338,10 @@ static int vsa2_arm2_rt_check(const vsa2_arm2_runtime_config *c, int *field, vsa
     }
     VSA2_ARM2_RT_RULE(PHI_LIM, ok)
     for (j = 0, ok = 1; j < 2; ++j) {
+        ok = ok && c->tau_contact_max[j] >= VSA2_R(0.0);
+    }
+    VSA2_ARM2_RT_RULE(TAU_CONTACT_MAX, ok)
+    for (j = 0, ok = 1; j < 2; ++j) {
         ok = ok && c->kI[j] > VSA2_R(0.0) && isfinite(c->kI[j] * c->dt);
     }
     VSA2_ARM2_RT_RULE(KI, ok)
@@ -5592,6 +5411,7 @@ int vsa2_arm2_runtime_config_default(vsa2_arm2_runtime_config *cfg, vsa2_real dt
         cfg->km[2 + j] = VSA2_R(120.0);
         cfg->phi_lim[j] = VSA2_R(0.05);
         cfg->phi_lim[2 + j] = VSA2_R(1.05);
+        cfg->tau_contact_max[j] = VSA2_R(0.0); /* the band's limit at sigma_d, as the 1-dof runtime */
         cfg->kI[j] = VSA2_R(1000.0);
         cfg->r_coll[j] = VSA2_R(5.0);
         cfg->r_filter_hz[j] = VSA2_R(0.0);
@@ -5818,7 +5638,8 @@ static int vsa2_arm2_rt_law(vsa2_arm2_runtime *rt, const vsa2_real x[12], uint64
     if (!(vsa2_all_finite(rt->qd, 10) && vsa2_all_finite(sd, 6) && vsa2_all_finite(tj, 6))) {
         return VSA2_E_RANGE;
     }
-    rc = vsa2_arm2_robust_eval(pv, c->km, c->phi_lim, x, rt->qd, sd, tj, rt->phi_star, tau, phi, ff, comp, &mask);
+    rc = vsa2_arm2_robust_eval(pv, c->km, c->phi_lim, c->tau_contact_max, x, rt->qd, sd, tj, rt->phi_star, tau, phi,
+                               ff, comp, &mask);
     if (rc != VSA2_OK) {
         return rc;
     }

@@ -155,19 +155,20 @@ int vsa2_arm2_react(const vsa2_arm2_params *p, const vsa2_real kr[6], const vsa2
 
 /* Robust law per joint (docs/arm.md): phi* = one Newton step of joint j's inverse static map from
  * phi0_j towards (tau*_j + tj_j, sigma_d_j), tau* = M(q_d) ddq_d + C(q_d, dq_d) dq_d + Dq dq_d + g(q_d);
- * motors on theta_i* = q_v + phi_i* with the PD km and the spring torque compensated at the measured
- * deflection: tau_i = D dtheta_i + 2 T(phi_i) + B (ddtheta_i* + k_d (dtheta_i* - dtheta_i)
- * + k_p (theta_i* - theta_i)). q_v = q_d unless the predicted deflections (q_v - q) + phi_i* leave
- * the band phi_lo <= phi1 <= phi_hi, -phi_hi <= phi2 <= -phi_lo: then q_v - q is clamped into it
- * and the motors follow the link (dq_v = dq, no acceleration feedforward). Writes tau[2N] and phi[2N]
- * (phi* clamped into the band: the next call's phi0). km > 0, 0 <= phi_lo < phi_hi < pi,
- * |phi0| < pi. */
+ * the contact torque c_j = VSA2_CONTACT_GAIN sigma_d_j (q_d_j - q_j) along dv_j = J_j^-1 (1, 0) (it changes
+ * tau_J and keeps sigma), limited to the torques the band phi_lo <= phi1 <= phi_hi,
+ * -phi_hi <= phi2 <= -phi_lo reaches at sigma_d_j; motors on theta_i* = q + phi_i* + c dv_i with the PD
+ * km and the spring torque compensated at the measured deflection: tau_i = D dtheta_i + 2 T(phi_i)
+ * + B (ddtheta_i* + k_d (dtheta_i* - dtheta_i) + k_p (theta_i* - theta_i)), dtheta_i* = dq_d + dphi_i*,
+ * ddtheta_i* = ddq_d + ddphi_i* while c is free; limited, dtheta_i* = dq + dphi_i*, ddtheta_i* = ddphi_i*.
+ * Writes tau[2N] and phi[2N] (phi* + c dv clamped into the band: the next call's phi0). km > 0,
+ * 0 <= phi_lo < phi_hi < pi, |phi0| < pi. */
 int vsa2_arm2_robust(const vsa2_arm2_params *p, const vsa2_real km[4], const vsa2_real lim[4],
                      const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6],
                      const vsa2_real tj[6], const vsa2_real phi0[4], vsa2_real tau[4],
                      vsa2_real phi[4]);
 /* As vsa2_arm2_robust, also writing ff = (tau*, dtau*, ddtau*) (3N, without tj) and *limited, bit j
- * set if the band limited joint j's torque (0 on error). */
+ * set if the band limited joint j's contact torque (0 on error). */
 int vsa2_arm2_robust_aux(const vsa2_arm2_params *p, const vsa2_real km[4], const vsa2_real lim[4],
                          const vsa2_real x[12], const vsa2_real qd[10], const vsa2_real sd[6],
                          const vsa2_real tj[6], const vsa2_real phi0[4], vsa2_real tau[4],
@@ -187,7 +188,8 @@ int vsa2_arm2_observer_step(vsa2_arm2_observer *o, const vsa2_real x[12], const 
 /* ---- Runtime (docs/arm.md, "Runtime"): the robust law with its supervision, one call per period ---- */
 /* Modes, and fault bits latched until vsa2_arm2_runtime_init (values as the 1-dof runtime's).
  * NONFINITE, RANGE, SINGULAR are fatal (mode FAULT, the safe output); SATURATED (a torque clipped to
- * tau_max), GUARD (the deflection guard changed a torque), LIMITED (the band limited a joint) are not. */
+ * tau_max), GUARD (the deflection guard changed a torque), LIMITED (the band or tau_contact_max limited
+ * a joint's contact torque) are not. */
 enum { VSA2_ARM2_MODE_TRACK = 0, VSA2_ARM2_MODE_REACT = 1, VSA2_ARM2_MODE_FAULT = 2 };
 enum { VSA2_ARM2_FAULT_NONFINITE = 1, VSA2_ARM2_FAULT_RANGE = 2, VSA2_ARM2_FAULT_SINGULAR = 4,
        VSA2_ARM2_FAULT_SATURATED = 8, VSA2_ARM2_FAULT_GUARD = 16, VSA2_ARM2_FAULT_LIMITED = 32 };
@@ -200,25 +202,26 @@ enum {
     VSA2_ARM2_CFG_DT = 2,
     VSA2_ARM2_CFG_KM = 3,
     VSA2_ARM2_CFG_PHI_LIM = 4,
-    VSA2_ARM2_CFG_KI = 5,
-    VSA2_ARM2_CFG_R_COLL = 6,
-    VSA2_ARM2_CFG_R_FILTER_HZ = 7,
-    VSA2_ARM2_CFG_Q_MOVE = 8,
-    VSA2_ARM2_CFG_MOVE_START = 9,
-    VSA2_ARM2_CFG_MOVE_DURATION = 10,
-    VSA2_ARM2_CFG_SIGMA_D = 11,
-    VSA2_ARM2_CFG_T_START = 12,
-    VSA2_ARM2_CFG_REACTION_ENABLED = 13,
-    VSA2_ARM2_CFG_SIGMA_REACT = 14,
-    VSA2_ARM2_CFG_T_DROP = 15,
-    VSA2_ARM2_CFG_RETRACT = 16,
-    VSA2_ARM2_CFG_T_RETRACT = 17,
-    VSA2_ARM2_CFG_PHI_GUARD = 18,
-    VSA2_ARM2_CFG_GUARD_OMEGA = 19,
-    VSA2_ARM2_CFG_TAU_MAX = 20,
-    VSA2_ARM2_CFG_SAFE_DAMPING = 21,
-    VSA2_ARM2_CFG_SAFE_RATE = 22,
-    VSA2_ARM2_CFG_X0 = 23
+    VSA2_ARM2_CFG_TAU_CONTACT_MAX = 5,
+    VSA2_ARM2_CFG_KI = 6,
+    VSA2_ARM2_CFG_R_COLL = 7,
+    VSA2_ARM2_CFG_R_FILTER_HZ = 8,
+    VSA2_ARM2_CFG_Q_MOVE = 9,
+    VSA2_ARM2_CFG_MOVE_START = 10,
+    VSA2_ARM2_CFG_MOVE_DURATION = 11,
+    VSA2_ARM2_CFG_SIGMA_D = 12,
+    VSA2_ARM2_CFG_T_START = 13,
+    VSA2_ARM2_CFG_REACTION_ENABLED = 14,
+    VSA2_ARM2_CFG_SIGMA_REACT = 15,
+    VSA2_ARM2_CFG_T_DROP = 16,
+    VSA2_ARM2_CFG_RETRACT = 17,
+    VSA2_ARM2_CFG_T_RETRACT = 18,
+    VSA2_ARM2_CFG_PHI_GUARD = 19,
+    VSA2_ARM2_CFG_GUARD_OMEGA = 20,
+    VSA2_ARM2_CFG_TAU_MAX = 21,
+    VSA2_ARM2_CFG_SAFE_DAMPING = 22,
+    VSA2_ARM2_CFG_SAFE_RATE = 23,
+    VSA2_ARM2_CFG_X0 = 24
 };
 
 /* Configuration; vsa2_arm2_runtime_config_default() fills every field. Per joint: blocks of N.
@@ -228,6 +231,7 @@ typedef struct {
     vsa2_real dt;              /* control period [s]; > 0 */
     vsa2_real km[4];           /* motor PD gains {k_p[N], k_d[N]} (e'' + k_d e' + k_p e = 0) [1/s^2, 1/s]; > 0 */
     vsa2_real phi_lim[4];      /* deflection band {phi_lo[N], phi_hi[N]} [rad]; 0 <= phi_lo < phi_hi < phi_max */
+    vsa2_real tau_contact_max[2]; /* bound on |tau_J| per joint in contact, 0 = the band's largest joint torque at the joint's stiffness reference [torque]; >= 0 */
     vsa2_real kI[2];           /* residual gain per joint [1/s]; > 0 with kI dt finite */
     vsa2_real r_coll[2];       /* detection threshold per joint on the filtered residual [torque]; > 0 */
     vsa2_real r_filter_hz[2];  /* residual low-pass cut-off per joint, 0 = off [Hz]; >= 0 */
@@ -277,7 +281,7 @@ typedef struct {
     uint64_t k_move;                  /* step index at which the current move started */
     uint32_t safe_left;               /* mode FAULT: steps of damping injection left */
     int safe_jumps;                   /* mode FAULT: position jumps the check may still pass over */
-    unsigned int limited;             /* bit j: the band limited joint j in the last step */
+    unsigned int limited;             /* bit j: the band or tau_contact_max limited joint j in the last step */
     unsigned int detect_mask;         /* bit j: joint j's |r_filtered| > r_coll at detection */
     int mode;                         /* VSA2_ARM2_MODE_* */
     unsigned int faults;              /* VSA2_ARM2_FAULT_* bits, latched */

@@ -152,29 +152,37 @@ def _random_inputs(arm: description.Arm, rng: np.random.Generator):
     return x, qd, sd, tj, phi0
 
 
-def _law(arm: description.Arm, fns: dict, x, qd, sd, tj, phi0, km, lim):
-    """The template's band and motor PD in numpy over the CasADi kernel (docs/arm.md)."""
+def _law(arm: description.Arm, fns: dict, x, qd, sd, tj, phi0, km, lim, tcmax=None):
+    """The template's contact torque, its limits and the motor PD in numpy over the CasADi kernel (the
+    1-dof law's second version per joint, docs/robust.md steps 3-5; g = VSA2_CONTACT_GAIN = 1.5)."""
     n = arm.n
     o = {k: np.array(v, float).ravel() for k, v in fns["robust"].call(
         {"p": description.param_values(arm), "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0}).items()}
-    ph, dph, ddph, comp = o["phi"], o["dphi"], o["ddphi"], o["comp"]
+    ph, dph, ddph, comp, dv, ff = o["phi"], o["dphi"], o["ddphi"], o["comp"], o["dv"], o["ff"]
     B = np.array([l.vsa.B for l in arm.links])
     tau, phi, mask = np.zeros(2 * n), np.zeros(2 * n), 0
     for j in range(n):
         lo, hi = lim[j], lim[n + j]
-        q, e = x[2 * n + j], qd[j] - x[2 * n + j]
-        elo = max(lo - ph[j], -hi - ph[n + j])
-        ehi = min(hi - ph[j], -lo - ph[n + j])
-        ec = 0.5 * (elo + ehi) if elo > ehi else min(max(e, elo), ehi)
-        on = not (elo <= e <= ehi)
+        q = x[2 * n + j]
+        c0 = 1.5 * sd[j] * (qd[j] - q)
+        # The c that keep each side's line ph + c dv inside its edge of the band.
+        ends = [sorted(((a - ph[s]) / dv[s], (b - ph[s]) / dv[s])) for s, (a, b) in ((j, (lo, hi)), (n + j, (-hi, -lo)))]
+        blo, bhi = max(e[0] for e in ends), min(e[1] for e in ends)
+        c = c0
+        if tcmax is not None and tcmax[j] > 0:
+            tref = ff[j] + tj[j]
+            c = min(max(c, min(-tcmax[j] - tref, 0.0)), max(tcmax[j] - tref, 0.0))
+        c = 0.5 * (blo + bhi) if blo > bhi else min(max(c, blo), bhi)
+        on = c != c0 or blo > bhi
         v, a = (x[5 * n + j], 0.0) if on else (qd[n + j], qd[2 * n + j])
         for i in range(2):
             s = i * n + j
+            pc = ph[s] + c * dv[s]
             tau[s] = comp[s] + B[j] * (a + ddph[s] + km[n + j] * (v + dph[s] - x[(3 + i) * n + j])
-                                       + km[j] * (q + ec + ph[s] - x[s]))
-        phi[j], phi[n + j] = min(max(ph[j], lo), hi), min(max(ph[n + j], -hi), -lo)
+                                       + km[j] * (q + pc - x[s]))
+            phi[s] = min(max(pc, lo), hi) if i == 0 else min(max(pc, -hi), -lo)
         mask |= int(on) << j
-    return tau, phi, mask, o["ff"]
+    return tau, phi, mask, ff
 
 
 @pytest.mark.parametrize("precision", ["f64", "f32"])

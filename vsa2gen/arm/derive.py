@@ -240,9 +240,10 @@ def kernels(arm: Arm, geometry: Geometry = VSA2_FOUR_BAR, laws: Sequence[str] | 
         out += [
             Kernel("robust", fn("robust", {"p": p, "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0},
                                 {"phi": rb.phi, "dphi": rb.dphi, "ddphi": rb.ddphi, "comp": rb.comp, "J": rb.J,
-                                 "margin": rb.margin, "margin0": rb.margin0, "ff": rb.ff}),
+                                 "margin": rb.margin, "margin0": rb.margin0, "ff": rb.ff, "dv": rb.dv}),
                    "robust law per joint (vsa2gen/arm/robust.py): Newton step phi* of the inverse static map from "
-                   "phi0 and its derivatives, spring compensation, J at phi0, margins, ff = (tau*, dtau*, ddtau*). "
+                   "phi0 and its derivatives, spring compensation, J at phi0, margins, ff = (tau*, dtau*, ddtau*), "
+                   "dv = J^-1 (1, 0) per joint. "
                    "Not emitted: the C evaluates feedforward once and joint per joint", emit=False),
             Kernel("feedforward", fn("feedforward", {"p": p, "qd": qd}, {"ff": rb.ff}),
                    "tau* = rnea(q_d, dq_d, ddq_d) + Dq dq_d and its two time derivatives along qd (recursive "
@@ -250,7 +251,7 @@ def kernels(arm: Arm, geometry: Geometry = VSA2_FOUR_BAR, laws: Sequence[str] | 
             Kernel("joint", arm_robust.joint_function(geometry),
                    "one joint of the robust law: Newton step of the inverse static map from phi0 towards "
                    "(u, sd), its derivatives, spring compensation D dtheta + 2 T(phi) at the measured "
-                   "deflections, J at phi0, spring margins"),
+                   "deflections, J at phi0, spring margins, dv = J^-1 (1, 0)"),
             Kernel("spring", arm_robust.spring_function(geometry),
                    "one joint's springs at deflections ph: T, sigma and the domain margins per side (the "
                    "runtime's bumpless start and stiffness ranges)"),

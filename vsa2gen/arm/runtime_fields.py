@@ -34,6 +34,8 @@ FIELDS: tuple[ArmField, ...] = (
     ArmField("dt", "1", "control period", "s", "> 0"),
     ArmField("km", "2N", "motor PD gains {k_p[N], k_d[N]} (e'' + k_d e' + k_p e = 0)", "1/s^2, 1/s", "> 0"),
     ArmField("phi_lim", "2N", "deflection band {phi_lo[N], phi_hi[N]}", "rad", "0 <= phi_lo < phi_hi < phi_max"),
+    ArmField("tau_contact_max", "N", "bound on |tau_J| per joint in contact, 0 = the band's largest joint torque "
+             "at the joint's stiffness reference", "torque", ">= 0"),
     ArmField("kI", "N", "residual gain per joint", "1/s", "> 0 with kI dt finite"),
     ArmField("r_coll", "N", "detection threshold per joint on the filtered residual", "torque", "> 0"),
     ArmField("r_filter_hz", "N", "residual low-pass cut-off per joint, 0 = off", "Hz", ">= 0"),
