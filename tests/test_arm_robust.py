@@ -152,9 +152,10 @@ def _random_inputs(arm: description.Arm, rng: np.random.Generator):
     return x, qd, sd, tj, phi0
 
 
-def _law(arm: description.Arm, fns: dict, x, qd, sd, tj, phi0, km, lim, tcmax=None):
+def _law(arm: description.Arm, fns: dict, x, qd, sd, tj, phi0, km, lim):
     """The template's contact torque, its limits and the motor PD in numpy over the CasADi kernel (the
-    1-dof law's second version per joint, docs/robust.md steps 3-5; g = VSA2_CONTACT_GAIN = 1.5)."""
+    1-dof law's second version per joint, docs/robust.md steps 3-5, with the arm's gain
+    g = VSA2_<ARM>_CONTACT_GAIN = 1, docs/arm.md)."""
     n = arm.n
     o = {k: np.array(v, float).ravel() for k, v in fns["robust"].call(
         {"p": description.param_values(arm), "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0}).items()}
@@ -164,15 +165,11 @@ def _law(arm: description.Arm, fns: dict, x, qd, sd, tj, phi0, km, lim, tcmax=No
     for j in range(n):
         lo, hi = lim[j], lim[n + j]
         q = x[2 * n + j]
-        c0 = 1.5 * sd[j] * (qd[j] - q)
+        c0 = 1.0 * sd[j] * (qd[j] - q)
         # The c that keep each side's line ph + c dv inside its edge of the band.
         ends = [sorted(((a - ph[s]) / dv[s], (b - ph[s]) / dv[s])) for s, (a, b) in ((j, (lo, hi)), (n + j, (-hi, -lo)))]
         blo, bhi = max(e[0] for e in ends), min(e[1] for e in ends)
-        c = c0
-        if tcmax is not None and tcmax[j] > 0:
-            tref = ff[j] + tj[j]
-            c = min(max(c, min(-tcmax[j] - tref, 0.0)), max(tcmax[j] - tref, 0.0))
-        c = 0.5 * (blo + bhi) if blo > bhi else min(max(c, blo), bhi)
+        c = 0.5 * (blo + bhi) if blo > bhi else min(max(c0, blo), bhi)
         on = c != c0 or blo > bhi
         v, a = (x[5 * n + j], 0.0) if on else (qd[n + j], qd[2 * n + j])
         for i in range(2):
@@ -187,8 +184,9 @@ def _law(arm: description.Arm, fns: dict, x, qd, sd, tj, phi0, km, lim, tcmax=No
 
 @pytest.mark.parametrize("precision", ["f64", "f32"])
 def test_robust_c_matches_casadi(precision: str) -> None:
-    """vsa2_arm2_robust_aux against the CasADi law with the band in numpy, 200 random states (half
-    of them with the band active). Measured worst: f64 2e-15, f32 9e-6 (torques)."""
+    """vsa2_arm2_robust_aux against the CasADi law with the contact torque and its band limit in numpy,
+    200 random states (the limit free at both joints in 1, active at one in 23, at both in 176).
+    Measured worst: f64 4.4e-15, f32 1.2e-6 (torques)."""
     arm = description.load(render.arm_file("arm2"))
     fns = {k.name: k.function for k in derive.kernels(arm)}
     lib = library.load(arm, precision)
@@ -212,6 +210,31 @@ def test_robust_c_matches_casadi(precision: str) -> None:
     assert worst < (1e-4 if precision == "f32" else 1e-12), worst
 
 
+
+
+def test_contact_direction_keeps_sigma() -> None:
+    """The kernel's J at phi0 against the independent springs' closed forms (tests/independent_plant.py:
+    J = 2 [[sigma_1, sigma_2], [sigma_1', sigma_2']]) and dv = J^-1 (1, 0): a step along dv changes
+    tau_J at constant sigma (to first order, here against central differences of the independent
+    springs), the direction of the contact torque."""
+    import independent_plant as ip
+    arm = description.load(render.arm_file("arm2"))
+    fns = {k.name: k.function for k in derive.kernels(arm)}
+    rng = np.random.default_rng(3)
+    n, h = arm.n, 1e-5
+    for _ in range(20):
+        x, qd, sd, tj, phi0 = _random_inputs(arm, rng)
+        o = {k: np.array(v, float).ravel() for k, v in fns["robust"].call(
+            {"p": description.param_values(arm), "x": x, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0}).items()}
+        for j in range(n):
+            v = arm.links[j].vsa
+            y = lambda p1, p2: 2 * (ip.spring(p1, v.r_over_l, v.k1)[1:3] + ip.spring(p2, v.r_over_l, v.k2)[1:3])
+            s1, s2 = ip.spring(phi0[j], v.r_over_l, v.k1), ip.spring(phi0[n + j], v.r_over_l, v.k2)
+            J = 2 * np.array([[s1[2], s2[2]], [s1[3], s2[3]]])
+            np.testing.assert_allclose(o["J"][4 * j:4 * j + 4], J.ravel(), rtol=1e-12)
+            dv = np.array([o["dv"][j], o["dv"][n + j]])
+            fd = (y(phi0[j] + h * dv[0], phi0[n + j] + h * dv[1]) - y(phi0[j] - h * dv[0], phi0[n + j] - h * dv[1])) / (2 * h)
+            np.testing.assert_allclose(fd, (1.0, 0.0), atol=1e-6)
 
 
 def test_robust_error_codes() -> None:
