@@ -153,17 +153,28 @@ def _check(rl: runtime.ArmRuntimeLib, j: int, K: float, tcmax: float = 0.0) -> t
     return err, ratio
 
 
-def test_band_max_torque_against_a_grid() -> None:
-    """The expectation's own check: a brute-force grid of the band (601^2 points, the torque of those
-    within 0.3 % of sigma_d) never exceeds band_max_torque by more than that tolerance allows and
-    comes within 1.5 % of it."""
+def test_band_max_torque_against_an_optimizer() -> None:
+    """The expectation's own check: scipy's SLSQP maximising tau_J over the band with sigma = sigma_d as
+    an equality constraint, from a 5 x 5 grid of starts, finds the same largest torque (1e-6 relative),
+    and no point of a 401^2 grid of the band within 0.5 % of sigma_d exceeds it by more than that
+    window allows (1 %)."""
+    from scipy.optimize import minimize
     rl, k, lo, hi, sigma = 1.75, 500.0, 0.05, 1.05, 1702.96
     best = band_max_torque(rl, k, k, lo, hi, sigma)
-    p1, p2 = np.meshgrid(np.linspace(lo, hi, 601), -np.linspace(lo, hi, 601))
+    y = lambda p: 2 * (ip.spring(p[0], rl, k)[1:3] + ip.spring(p[1], rl, k)[1:3])
+    found = -np.inf
+    for a in np.linspace(lo, hi, 5):
+        for b in np.linspace(-hi, -lo, 5):
+            r = minimize(lambda p: -y(p)[0] / 100, (a, b), method="SLSQP", bounds=((lo, hi), (-hi, -lo)),
+                         constraints=({"type": "eq", "fun": lambda p: y(p)[1] / sigma - 1},),
+                         options={"ftol": 1e-14, "maxiter": 200})
+            if r.success and abs(y(r.x)[1] / sigma - 1) < 1e-9:
+                found = max(found, float(y(r.x)[0]))
+    assert found == pytest.approx(best, rel=1e-6), (found, best)
+    p1, p2 = np.meshgrid(np.linspace(lo, hi, 401), -np.linspace(lo, hi, 401))
     s1, s2 = ip.spring(p1, rl, k), ip.spring(p2, rl, k)
-    near = np.abs(2 * (s1[2] + s2[2]) / sigma - 1) < 3e-3
-    grid = float((2 * (s1[1] + s2[1]))[near].max())
-    assert 0.985 * best <= grid <= 1.003 * best, (grid, best)
+    near = np.abs(2 * (s1[2] + s2[2]) / sigma - 1) < 5e-3
+    assert float((2 * (s1[1] + s2[1]))[near].max()) <= 1.01 * best
 
 
 @pytest.mark.parametrize("joint, K", [(1, 1e3), (1, 1e4), (1, 1e5), (0, 1e3)])
