@@ -78,35 +78,20 @@ def link_feedforward(m: Model, qd: ca.SX) -> ca.SX:
     return ca.vertcat(tau, dtau, ddtau)
 
 
-def inverse_map(y0: ca.SX, phi0: ca.SX, u: ca.SX, sd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-    """Step 3 of the module docstring for one joint: (phi*, dphi*, ddphi*, J) from the static map
-    y0 = y(phi0) (an expression of the symbol phi0, 2), the joint-torque target u = (tau*, dtau*,
-    ddtau*) and sd = (sigma_d, dsigma_d, ddsigma_d). The arm's law calls it once per joint."""
-    J = ca.jacobian(y0, phi0)
-    Jinv = ca.inv(J)  # explicit 2x2 inverse: one shared reciprocal of det J in the emitted C
-    target = ca.vertcat(u[0], sd[0])
-    phi = phi0 + Jinv @ (target - y0)
-    dphi = Jinv @ ca.vertcat(u[1], sd[1])
-    # d/dt (J dphi*) = J ddphi* + (dJ/dphi . dphi*) dphi*: the second term is the directional
-    # derivative of J v along v, taken with v held (CasADi jtimes).
-    v = ca.SX.sym("v", 2)
-    curv = ca.substitute(ca.jtimes(ca.jtimes(y0, phi0, v), phi0, v), v, dphi)
-    ddphi = Jinv @ (ca.vertcat(u[2], sd[2]) - curv)
-    return phi, dphi, ddphi, J
-
-
 def inverse_map_sides(sides0: tuple[Spring, Spring], phi0: ca.SX, u: ca.SX, sd: ca.SX
                       ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
-    """(phi*, dphi*, ddphi*, J, dv) of inverse_map for the separable static map of one joint, y0 = static_map(sides0): J and the
-    curvature term from the sides' closed-form derivatives instead of differentiating y0.
+    """Step 3 of the module docstring for one joint (the 1-dof law, and the arm's once per joint):
+    (phi*, dphi*, ddphi*, J, dv) from phi0 for the static map y0 = static_map(sides0) at phi0, the
+    joint-torque target u = (tau*, dtau*, ddtau*) and sd = (sigma_d, dsigma_d, ddsigma_d).
 
     Each side enters y only through its own deflection, so J = 2 [[sigma_1, sigma_2],
-    [sigma_1', sigma_2']] and (dJ/dphi . v) v = 2 (sigma_1' v1^2 + sigma_2' v2^2,
-    sigma_1'' v1^2 + sigma_2'' v2^2): the same values as inverse_map's, but CasADi's
-    differentiation of y0 rebuilds every order of each side's spring from the chain rule (a graph
-    of some 520 operations with 19 transcendental calls in the 1-dof kernel), where these forms
-    share one beta expansion per side. dv = J^-1 (1, 0), the direction that changes tau_J at
-    constant sigma (the template's contact torque), from the same reciprocal of det J."""
+    [sigma_1', sigma_2']] and the curvature term of ddphi*, (dJ/dphi . v) v at v = dphi*, is
+    2 (sigma_1' v1^2 + sigma_2' v2^2, sigma_1'' v1^2 + sigma_2'' v2^2): from the sides' closed-form
+    derivatives, where CasADi's differentiation of y0 rebuilt every order of each side's spring from
+    the chain rule (a graph of some 520 operations with 19 transcendental calls in the 1-dof kernel,
+    424 in the arm's joint kernel against 201 now); these forms share one beta expansion per side.
+    dv = J^-1 (1, 0), the direction that changes tau_J at constant sigma (the templates' contact
+    torque), from the same reciprocal of det J."""
     s1, s2 = sides0
     y0 = static_map(sides0)
     J = 2 * ca.vertcat(ca.horzcat(s1.sigma, s2.sigma), ca.horzcat(s1.dsigma, s2.dsigma))
