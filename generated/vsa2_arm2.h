@@ -307,8 +307,8 @@ typedef struct {
 } vsa2_arm2_telemetry;
 
 /* Every field's default at period dt [s] (docs/arm.md): the description's parameters, motor poles
- * (-60, -60), band (0.05, 1.05) rad, kI = 1e3 1/s, r_coll = 5 [torque], no residual filter, no move,
- * sigma_d = S(0.85), sigma_react = S(0.7), t_drop = 0.2 s, retract 0.2 rad over 0.3 s, ... VSA2_OK, or the check's
+ * (-60, -60), band (0.05, 1.05) rad, tau_contact_max = 0 (the band's limit), kI = 1e3 1/s,
+ * r_coll = 5 [torque], no residual filter, no move, sigma_d = S(0.85), sigma_react = S(0.7), t_drop = 0.2 s, retract 0.2 rad over 0.3 s, ... VSA2_OK, or the check's
  * code (and *cfg zeroed) when they do not hold at this dt; VSA2_E_RANGE for a null cfg. */
 int vsa2_arm2_runtime_config_default(vsa2_arm2_runtime_config *cfg, vsa2_real dt);
 /* VSA2_OK or the code of the first invalid field (VSA2_E_NONFINITE for NaN/inf, else VSA2_E_RANGE);
