@@ -88,8 +88,8 @@ def inverse_map_sides(sides0: tuple[Spring, Spring], phi0: ca.SX, u: ca.SX, sd: 
     [sigma_1', sigma_2']] and the curvature term of ddphi*, (dJ/dphi . v) v at v = dphi*, is
     2 (sigma_1' v1^2 + sigma_2' v2^2, sigma_1'' v1^2 + sigma_2'' v2^2): from the sides' closed-form
     derivatives, where CasADi's differentiation of y0 rebuilt every order of each side's spring from
-    the chain rule (a graph of some 520 operations with 19 transcendental calls in the 1-dof kernel,
-    424 in the arm's joint kernel against 201 now); these forms share one beta expansion per side.
+    the chain rule (a graph of some 520 operations with 19 transcendental calls in the 1-dof kernel);
+    these forms share one beta expansion per side.
     dv = J^-1 (1, 0), the direction that changes tau_J at constant sigma (the templates' contact
     torque), from the same reciprocal of det J."""
     s1, s2 = sides0
