@@ -22,38 +22,24 @@ static int rt_check_state(const vsa2_real x[6], vsa2_real phi_max)
     return x[0] > x[1] ? VSA2_OK : VSA2_E_SINGULAR;
 }
 
-/* The deflection guard's constants (rt_guard), from the validated configuration. The bound
- * towards the singular line, guard.inner, is the law's (its init sets it). */
-static void rt_guard_constants(vsa2_runtime *rt)
-{
-    const vsa2_real B = rt->cfg.params.B, w = rt->cfg.guard_omega;
-    rt->guard.bw2 = B * w * w;
-    rt->guard.two_bw = VSA2_R(2.0) * B * w;
-    rt->guard.d_2bw = rt->cfg.params.D - VSA2_R(2.0) * B * w;
-    rt->guard.half = B * w * w * rt->cfg.phi_guard;
-    rt->guard.inv_m = VSA2_R(1.0) / rt->cfg.params.M;
-}
-
 /* Deflection guard: a second-order exponential barrier on h = phi_guard -/+ phi_i,
  *   h'' + 2 w h' + w^2 h >= 0,
- * keeps h >= 0 (critically damped approach, no overshoot in continuous time). With the motor
- * equation B ddtheta_i = tau_i - D dtheta_i - 2 T(phi_i), ddphi_i = ddtheta_i - ddq is
- * tau_i / B plus terms without tau, so the barrier is an interval [mid_i - c, mid_i + c] on tau_i
- * of half-width c = B w^2 phi_guard > 0, centred at
- *   mid_i = D dtheta_i + 2 T(phi_i) + B ddq - B w^2 phi_i - 2 B w dphi_i.
- * T(phi_i) and the link acceleration ddq come from the law's aux outputs (aux[2..3], aux[4]: the
- * paper law's is the model's, plus r / M for the contact torque; the robust law's the path's). The
- * bounds are mid_i +- c, except the one towards the singular line, guard.inner (the robust law: 0,
- * each deflection stays on its side). The constants are rt->guard (init). */
+ * keeps h >= 0 (critically damped approach, no overshoot in continuous time). Through the motor
+ * equation it is an interval [mid_i - half, mid_i + half] on tau_i, derived from model.py by
+ * vsa2gen/guard.py: mid_i (the generated vsa2_k_guard_mid, inline) is affine in the state, the spring
+ * torque T(phi_i) and the link acceleration ddq, with the constants rt->guard (vsa2_guard_constants,
+ * at init). T(phi_i) and ddq come from the law's aux outputs (aux[2..3], aux[4]: the paper law's is
+ * the model's, plus r / M for the contact torque; the robust law's the path's). The bounds are
+ * mid_i +- half, except the one towards the singular line, guard.inner (the robust law: 0, each
+ * deflection stays on its side). */
 static void rt_guard(const vsa2_runtime *rt, const vsa2_real x[6], const vsa2_real aux[5], vsa2_real tau[2])
 {
     const vsa2_guard *g = &rt->guard;
-    /* The terms of mid_i that both motors share: B ddq + B w^2 q + 2 B w dq, with ddq the link
-     * acceleration the torque has to follow, which the law puts in aux[4]. */
-    const vsa2_real common = rt->cfg.params.B * aux[4] + g->bw2 * x[2] + g->two_bw * x[5];
+    vsa2_real m[VSA2_NTAU];
     int i;
+    vsa2_k_guard_mid(g, &rt->cfg.params, x, aux, m);
     for (i = 0; i < VSA2_NTAU; ++i) {
-        const vsa2_real mid = common + g->d_2bw * x[3 + i] + VSA2_R(2.0) * aux[2 + i] - g->bw2 * x[i];
+        const vsa2_real mid = m[i];
         const vsa2_real hi = mid + (i == 1 ? g->inner : g->half), lo = mid - (i == 0 ? g->inner : g->half);
         if (tau[i] > hi) {
             tau[i] = hi;

@@ -127,8 +127,9 @@ static void rt_zero(vsa2_runtime *rt_)
     o->kI = o->dt = o->alpha = o->gain = o->p_prev = o->h_prev = o->r = VSA2_R(0.0);
     o->ready = 0u;
     rt->lp_alpha = VSA2_R(0.0);
-    rt->guard.bw2 = rt->guard.two_bw = rt->guard.d_2bw = VSA2_R(0.0);
-    rt->guard.half = rt->guard.inner = rt->guard.inv_m = VSA2_R(0.0);
+#define RT_ZERO_GUARD(f) rt->guard.f = VSA2_R(0.0);
+    VSA2_GUARD_FIELDS(RT_ZERO_GUARD)
+#undef RT_ZERO_GUARD
     rt->r_filtered = rt->sigma_start = rt->tau_J = VSA2_R(0.0);
     rt->tau[0] = rt->tau[1] = rt->tau_law[0] = rt->tau_law[1] = VSA2_R(0.0);
     rt->qd[0] = rt->qd[1] = rt->qd[2] = rt->qd[3] = rt->qd[4] = VSA2_R(0.0);
@@ -195,7 +196,7 @@ int vsa2_runtime_init(vsa2_runtime *rt, const vsa2_runtime_config *cfg, const vs
     }
     rt_copy_config(&rt->cfg, &c);
     rt->lp_alpha = d.lp_alpha;
-    rt_guard_constants(rt);
+    vsa2_guard_constants(&rt->cfg.params, rt->cfg.guard_omega, rt->cfg.phi_guard, &rt->guard);
     /* The safe output's check of the rates against the positions (rt_safe_output): a quarter of
      * the margin the guard leaves below phi_max, so that a rate sensor that lies cannot move a
      * motor through that margin before the damping stops. */

@@ -90,26 +90,13 @@ typedef struct {
     vsa2_real q, dq, sigma;
 } vsa2_command;
 
-/* The deflection guard's constants (docs/runtime.md), computed by vsa2_runtime_init from the
- * configuration (w = guard_omega). */
-typedef struct {
-    vsa2_real bw2;            /* B w^2 */
-    vsa2_real two_bw;         /* 2 B w */
-    vsa2_real d_2bw;          /* D - 2 B w */
-    vsa2_real half;           /* B w^2 phi_guard: the half-width of the barrier's torque interval */
-    vsa2_real inner;          /* the half-width towards the singular line (the upper bound of motor 2,
-                                 the lower of motor 1): half, 0 for the robust law (each deflection
-                                 stays on its own side) */
-    vsa2_real inv_m;          /* 1 / M */
-} vsa2_guard;
-
 /* Runtime state. Caller-allocated; fields are readable (telemetry), never to be written, except
  * `steps` by tests only: writing it after step 0 emulates a long uptime. */
 typedef struct {
     vsa2_runtime_config cfg;  /* validated copy of the configuration */
     vsa2_observer obs;        /* momentum observer (15) */
     vsa2_real lp_alpha;       /* pole of the discrete residual low-pass, 0 when off */
-    vsa2_guard guard;         /* deflection guard constants */
+    vsa2_guard guard;         /* deflection guard constants (vsa2_runtime_config.h) */
     vsa2_real r_filtered;     /* low-passed residual [torque] */
     vsa2_real sigma_start;    /* stiffness reference at detection (start of the drop) */
     vsa2_real tau_J;          /* joint torque 2(T(phi1) + T(phi2)) at the last measurement [torque] */

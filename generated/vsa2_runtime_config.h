@@ -188,7 +188,32 @@ enum {
     VSA2_CFG_T_SPRING = 37,
     VSA2_CFG_SPRING_RANGE = 38
 };
+
+/* The deflection guard's constants (vsa2gen/guard.py, docs/runtime.md), computed by vsa2_runtime_init
+ * from the configuration (w = guard_omega) with vsa2_guard_constants. The interval of tau_i is
+ * [mid_i - half, mid_i + half], except the bound towards the singular line, inner; vsa2_k_guard_mid's
+ * mid_i = B ddq + c_q q + c_dq dq + c_dtheta dtheta_i + 2 T(phi_i) - c_q theta_i
+ */
+typedef struct {
+    /* the coefficient of q in mid_i: (sq(w)*B) */
+    vsa2_real c_q;
+    /* the coefficient of dq in mid_i: ((2.*w)*B) */
+    vsa2_real c_dq;
+    /* the coefficient of dtheta_i in mid_i: (D-((2.*w)*B)) */
+    vsa2_real c_dtheta;
+    /* the half-width of the interval: ((B*sq(w))*phi_guard) */
+    vsa2_real half;
+    /* the link acceleration per unit contact torque, (1./M) (the paper law adds r inv_m to ddq) */
+    vsa2_real inv_m;
+    /* the half-width towards the singular line (the upper bound of motor 2, the lower of motor 1),
+     * which the law's init sets: half; 0 for the robust law (each deflection stays on its own side:
+     * the barrier with phi_guard = 0) */
+    vsa2_real inner;
+} vsa2_guard;
 /* vsa2gen:api-end */
+
+/* Every field of vsa2_guard, X(member) (the runtime zeroes them with it). */
+#define VSA2_GUARD_FIELDS(X) X(c_q) X(c_dq) X(c_dtheta) X(half) X(inv_m) X(inner)
 
 /* Every scalar element of vsa2_runtime_config in declaration order, the params and ref structs
  * and the arrays expanded: REAL(member, id, law) for a vsa2_real, INT(member, id, law) for an int
@@ -369,6 +394,68 @@ enum {
     RULE(T_SPRING, ROBUST, ((c->t_spring == VSA2_R(0.0) || c->t_spring >= c->dt) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(SPRING_RANGE, ROBUST, ((c->spring_range >= VSA2_R(0.0) && c->spring_range <= VSA2_R(0.5)) ? VSA2_OK : VSA2_E_RANGE))
 /* clang-format on */
+
+/* Kernel guard_constants: the deflection guard's constants (vsa2gen/guard.py) from the parameters, the bandwidth w and phi_guard: the coefficients of mid_i that are neither constants nor parameters, the half-width B w^2 phi_guard of the interval, and 1 / M, the link acceleration per unit contact torque.
+ * 8 operations (mul 5, add 1, div 1, sub 1); 0 transcendental calls
+ */
+static inline void vsa2_k_guard_constants(const vsa2_params *p, const vsa2_real w[VSA2_RESTRICT 1],
+                                          const vsa2_real phi_guard[VSA2_RESTRICT 1], vsa2_real g[VSA2_RESTRICT 5])
+{
+    const vsa2_real t0 = w[0] * w[0];
+    const vsa2_real t1 = t0 * p->B;
+    g[0] = t1;
+    const vsa2_real t2 = w[0] + w[0];
+    const vsa2_real t3 = t2 * p->B;
+    g[1] = t3;
+    const vsa2_real t4 = p->D - t3;
+    g[2] = t4;
+    const vsa2_real t5 = p->B * t0;
+    const vsa2_real t6 = t5 * phi_guard[0];
+    g[3] = t6;
+    const vsa2_real t7 = VSA2_R(1.0) / p->M;
+    g[4] = t7;
+}
+
+/* Kernel guard_mid: the centres mid_i of the guard's intervals on tau_i (vsa2gen/guard.py), x the state, aux[2 + i] the spring torque T(phi_i), aux[4] the link acceleration: the barrier h'' + 2 w h' + w^2 h = 0 on h = phi_guard -/+ phi_i at tau_i = mid_i +/- half.
+ * 17 operations (add 8, mul 7, sub 2); 0 transcendental calls
+ */
+static inline void vsa2_k_guard_mid(const vsa2_guard *g, const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6],
+                                    const vsa2_real aux[VSA2_RESTRICT 5], vsa2_real mid[VSA2_RESTRICT 2])
+{
+    const vsa2_real t0 = p->B * aux[4];
+    const vsa2_real t1 = g->c_q * x[2];
+    const vsa2_real t2 = t0 + t1;
+    const vsa2_real t3 = g->c_dq * x[5];
+    const vsa2_real t4 = t2 + t3;
+    const vsa2_real t5 = g->c_dtheta * x[3];
+    const vsa2_real t6 = t4 + t5;
+    const vsa2_real t7 = aux[2] + aux[2];
+    const vsa2_real t8 = t6 + t7;
+    const vsa2_real t9 = g->c_q * x[0];
+    const vsa2_real t10 = t8 - t9;
+    mid[0] = t10;
+    const vsa2_real t11 = g->c_dtheta * x[4];
+    const vsa2_real t12 = t4 + t11;
+    const vsa2_real t13 = aux[3] + aux[3];
+    const vsa2_real t14 = t12 + t13;
+    const vsa2_real t15 = g->c_q * x[1];
+    const vsa2_real t16 = t14 - t15;
+    mid[1] = t16;
+}
+
+/* The guard's constants *g (all but inner) from the parameters p, the bandwidth w [1/s] and
+ * phi_guard [rad] (validated by vsa2_runtime_config_check). */
+static inline void vsa2_guard_constants(const vsa2_params *p, vsa2_real w, vsa2_real phi_guard, vsa2_guard *g)
+{
+    const vsa2_real wv[1] = {w}, pv[1] = {phi_guard};
+    vsa2_real c[5];
+    vsa2_k_guard_constants(p, wv, pv, c);
+    g->c_q = c[0];
+    g->c_dq = c[1];
+    g->c_dtheta = c[2];
+    g->half = c[3];
+    g->inv_m = c[4];
+}
 #endif
 
 #ifdef __cplusplus

@@ -8,8 +8,9 @@ applies the mutant, and runs the mutant's chosen subset of the test suite there 
 (the copy's own vsa2gen, c_runtime/ and generated/ are imported and compiled: the cffi build cache
 keys on the sources' contents, so every mutant gets its own build). A failing test kills the mutant;
 a mutant that passes its tests survives. Mutants of the glue edit generated/vsa2.c, where the
-template (templates/vsa2.c.jinja) emits that code verbatim; mutants of a simple range rule edit
-generated/vsa2_runtime_config.h, where vsa2gen/runtime_spec.py emits its C expression.
+template (templates/vsa2.c.jinja) emits that code verbatim; mutants of a simple range rule or of the guard edit
+generated/vsa2_runtime_config.h, where vsa2gen/runtime_spec.py emits the rule's C expression and
+vsa2gen/guard.py the guard's kernels.
 
 The survivors are printed and written to results/mutate.json; the exit status is 1 if a survivor
 is not in KEPT (the survivors kept on purpose, each with its reason, also listed in
@@ -94,6 +95,13 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("guard-inner-side", RT_SAFETY, "hi = mid + (i == 1 ? g->inner : g->half)", "hi = mid + (i == 0 ? g->inner : g->half)",
            "the robust guard's bound at the singular line on the wrong motor's upper bound",
            (T + "test_runtime_starts.py::test_robust_guard_keeps_each_deflection_on_its_side",)),
+    Mutant("guard-mid-dq", CFG_H, "const vsa2_real t3 = g->c_dq * x[5];", "const vsa2_real t3 = g->c_dq * x[2];",
+           "the generated guard centre's damping term on the link position instead of its rate (vsa2gen/guard.py)",
+           (T + "test_runtime_guard.py", T + "test_runtime_faults.py::test_guard_clips_to_the_barrier_bound")),
+    Mutant("guard-half-derived", CFG_H, "const vsa2_real t6 = t5 * phi_guard[0];",
+           "const vsa2_real t6 = t5 * phi_guard[0] * VSA2_R(0.9);",
+           "the generated guard's half-width 10 % short (vsa2gen/guard.py)",
+           (T + "test_runtime_guard.py", T + "test_runtime_faults.py::test_guard_clips_to_the_barrier_bound")),
     Mutant("guard-flag", RT, "if (tau[i] != rt->tau_law[i] && sat != rt_saturate(rt->tau_law[i], rt->cfg.tau_max)) {",
            "if (tau[i] != rt->tau_law[i]) {", "GUARD also when saturation alone gives the same torque",
            (T + "test_runtime_faults.py::test_guard_clips_to_the_barrier_bound",)),

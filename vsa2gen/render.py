@@ -17,7 +17,7 @@ from typing import Iterable
 import casadi as ca
 import jinja2
 
-from . import __version__, cformat, linknames, runtime_spec
+from . import __version__, cformat, guard, linknames, runtime_spec
 from .derive import Kernel, kernels
 from .emit import MATH_FUNCTIONS, CodegenConfig, EmittedKernel, StructInput, emit_function
 from .geometry import ACTIVE, Geometry
@@ -137,7 +137,11 @@ def render(geometry: Geometry = ACTIVE, params: Params | None = None,
     }
     table = tuple(dataclasses.replace(f, default=default) if f.kind == "params" else f
                   for f in runtime_spec.RUNTIME_CONFIG)
-    rt_ctx = {"info": ctx["info"], **runtime_spec.c_context(specs, REFERENCE_FIELDS, table)}
+    guard_config = dataclasses.replace(config, struct_inputs=(
+        *config.struct_inputs, StructInput("g", "vsa2_guard", tuple(n for n, _ in guard.fields(geometry)))))
+    rt_ctx = {"info": ctx["info"], **runtime_spec.c_context(specs, REFERENCE_FIELDS, table),
+              "guard": {"fields": guard.fields(geometry), "mid_lines": textwrap.wrap("mid_i = " + guard.mid_text(geometry), 96),
+                        "kernels": emit_kernels(guard.kernels(geometry), guard_config)}}
     return {**formatted({"vsa2.h": render_header(env.get_template("vsa2.h.jinja"), ctx),
                          "vsa2.c": env.get_template("vsa2.c.jinja").render(ctx),
                          "vsa2_runtime_config.h": env.get_template("vsa2_runtime_config.h.jinja").render(rt_ctx),

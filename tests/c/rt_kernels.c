@@ -1,5 +1,6 @@
 #define VSA2_INTERNAL /* the runtime's entry points of vsa2.h */
 #include "rt_kernels.h"
+#include "vsa2_runtime_config.h" /* the guard's kernels (static inline, under VSA2_INTERNAL) */
 
 void rtk_smoothstep(vsa2_real a, vsa2_real d, vsa2_real u, vsa2_real T, vsa2_real v[5])
 {
@@ -23,4 +24,19 @@ int rtk_switch(const vsa2_real A[4], const vsa2_real w[2], const vsa2_real kq[4]
     lt.w[0] = w[0];
     lt.w[1] = w[1];
     return vsa2_rt_switch(&lt, kq, ks, qd, sd_track, kr, kR, x, aux, r, sd, tau);
+}
+
+void rtk_guard(const vsa2_params *p, vsa2_real w, vsa2_real phi_guard, const vsa2_real x[6], const vsa2_real aux[5],
+               vsa2_real lo[2], vsa2_real hi[2], vsa2_real half[1])
+{
+    vsa2_guard g;
+    vsa2_real mid[2];
+    int i;
+    vsa2_guard_constants(p, w, phi_guard, &g);
+    vsa2_k_guard_mid(&g, p, x, aux, mid);
+    for (i = 0; i < 2; ++i) {
+        lo[i] = mid[i] - g.half;
+        hi[i] = mid[i] + g.half;
+    }
+    half[0] = g.half;
 }
