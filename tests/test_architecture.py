@@ -4,7 +4,7 @@ import sys
 
 import pytest
 
-SYMBOLIC = {"vsa2gen.model", "vsa2gen.robust", "vsa2gen.derive", "vsa2gen.emit", "vsa2gen.render"}
+SYMBOLIC = {"vsa2gen.model", "vsa2gen.robust", "vsa2gen.derive", "vsa2gen.guard", "vsa2gen.emit", "vsa2gen.render"}
 
 
 def _loaded(code: str) -> set[str]:
@@ -31,6 +31,8 @@ def test_identification_never_imports_the_derivation() -> None:
     ("vsa2gen.emit", {"vsa2gen", "vsa2gen.emit"}),
     ("vsa2gen.derive", {"vsa2gen", "vsa2gen.spec", "vsa2gen.geometry", "vsa2gen.params", "vsa2gen.model",
                         "vsa2gen.robust", "vsa2gen.derive"}),
+    ("vsa2gen.guard", {"vsa2gen", "vsa2gen.spec", "vsa2gen.geometry", "vsa2gen.params", "vsa2gen.model",
+                       "vsa2gen.robust", "vsa2gen.derive", "vsa2gen.guard"}),
     ("vsa2gen.sim.plant_spring", {"vsa2gen", "vsa2gen.spec", "vsa2gen.geometry", "vsa2gen.sim", "vsa2gen.sim.plant_spring"}),
 ])
 def test_layers_import_only_what_is_below(module, allowed) -> None:
