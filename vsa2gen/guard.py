@@ -108,6 +108,9 @@ def coefficients(b: Barrier) -> list[Coefficient]:
         rest = ca.substitute(mid, v, ca.SX.zeros(v.numel()))
         if np.any(_values([rest], [*syms, state]) != 0):
             raise ValueError("the guard's bound has a term outside its columns")
+        lo_mid = ca.substitute(b.lo[i], b.phi_guard, ca.SX(0))
+        if not np.allclose(*(_values([e], [*syms, state]) for e in (lo_mid, mid)), rtol=1e-12, atol=0):
+            raise ValueError("the guard's two bounds have different centres")
         per_motor.append(c)
     if not np.allclose(_values(per_motor[0], syms), _values(per_motor[1], syms), rtol=1e-14, atol=0):
         raise ValueError("the guard's coefficients differ between the motors")
@@ -118,8 +121,8 @@ def coefficients(b: Barrier) -> list[Coefficient]:
         earlier = [o for o in out if o.field and np.allclose(val, -_values([o.expr], syms)[:, 0], rtol=1e-14)]
         if e.is_constant():
             out.append(Coefficient(col, e, literal=float(e)))
-        elif e.is_symbolic() and any(ca.is_equal(e, m.p[k]) for k in range(len(names))):
-            out.append(Coefficient(col, e, param=next(n for k, n in enumerate(names) if ca.is_equal(e, m.p[k]))))
+        elif e.is_symbolic() and (hit := [n for k, n in enumerate(names) if ca.is_equal(e, m.p[k])]):
+            out.append(Coefficient(col, e, param=hit[0]))
         elif earlier:
             out.append(Coefficient(col, e, field=earlier[0].field, sign=-1))
         else:
