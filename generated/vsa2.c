@@ -4,6 +4,7 @@
  * Operation counts per call of each kernel, as emitted below (from the CasADi instruction lists):
  *   outputs    190 operations, 10 transcendental calls
  *   track      217 operations, 10 transcendental calls
+ *   switch     27 operations, 0 transcendental calls
  *   robust_springs 160 operations, 8 transcendental calls
  *   robust_newton 84 operations, 2 transcendental calls
  *   static_map 58 operations, 8 transcendental calls
@@ -20,38 +21,25 @@
 #include <math.h>
 
 #ifdef VSA2_SINGLE_PRECISION
-#define VSA2_SIN sinf
-#define VSA2_COS cosf
-#define VSA2_ASIN asinf
-#define VSA2_EXP expf
-#define VSA2_SQRT sqrtf
-#define VSA2_FABS fabsf
+#define VSA2_SIN   sinf
+#define VSA2_COS   cosf
+#define VSA2_ASIN  asinf
+#define VSA2_EXP   expf
+#define VSA2_SQRT  sqrtf
+#define VSA2_FABS  fabsf
 #define VSA2_EXPM1 expm1f
 #else
-#define VSA2_SIN sin
-#define VSA2_COS cos
-#define VSA2_ASIN asin
-#define VSA2_EXP exp
-#define VSA2_SQRT sqrt
-#define VSA2_FABS fabs
+#define VSA2_SIN   sin
+#define VSA2_COS   cos
+#define VSA2_ASIN  asin
+#define VSA2_EXP   exp
+#define VSA2_SQRT  sqrt
+#define VSA2_FABS  fabs
 #define VSA2_EXPM1 expm1
 #endif
-#if defined(VSA2_SINGLE_PRECISION) && !defined(VSA2_USE_LIBM)
-#define VSA2_FAST_MATH 1
-#undef VSA2_SIN
-#define VSA2_SIN vsa2_sinf
-#undef VSA2_COS
-#define VSA2_COS vsa2_cosf
-#undef VSA2_ASIN
-#define VSA2_ASIN vsa2_asinf
-#undef VSA2_EXP
-#define VSA2_EXP vsa2_expf
-#endif
+#include "vsa2_fast_math.h"
 
-/* sin and cos of one argument, for the kernels' PREFIX_SINCOS(x) (one call, one reduction). */
-typedef struct {
-    vsa2_real s, c;
-} vsa2_sincos_pair;
+/* sin and cos of one argument for PREFIX_SINCOS(x), from libm (the fast math has its own). */
 #ifndef VSA2_FAST_MATH
 static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
 {
@@ -63,176 +51,15 @@ static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
 #endif
 #define VSA2_SINCOS vsa2_sincos
 
-#if defined(VSA2_FAST_MATH) && defined(__GNUC__)
-/* VSA2_INLINE_MATH marks the kernels of the control step (track, robust): flatten inlines every
- * call its body makes, so it gets its own copy of the common path of each sin/cos pair, while the
- * other kernels call the functions below out of line (inline in every kernel they cost 5.8 KB
- * of M4F flash, docs/bench.md). VSA2_OUT_OF_LINE keeps two calls in the track kernel too:
- * the rare wide sin/cos range, and asin (inline it saves 6 instructions per step for 496 B). The
- * robust law's kernels (robust_springs, robust_newton) and the momentum kernel take their sin/cos
- * pairs inline too (docs/robust.md, "Cost"). */
-#define VSA2_INLINE_MATH __attribute__((flatten))
-#define VSA2_OUT_OF_LINE __attribute__((noinline))
-#else
-#define VSA2_INLINE_MATH
-#define VSA2_OUT_OF_LINE
-#endif
-#ifdef VSA2_FAST_MATH
-/* Float sin, cos, asin and exp without libm on the kernels' arguments (VSA2_USE_LIBM restores
- * libm). The half deflections phi_i/2 lie in |x| < pi/2 (the static bound |phi_i| < pi):
- * |x| <= pi/4 takes the two minimax polynomials directly, pi/4 < |x| <= pi/2 those of
- * pi/2 - |x| (cos x = sin(pi/2 - |x|), pi/2 in two parts, the subtraction exact); other
- * arguments (q) go to libm. asin: |x| <= 1/2 directly, else pi/2 - 2 asin(sqrt((1 - |x|)/2))
- * (1 - |x| exact), one minimax polynomial on [0, 1/2]. The polynomials are odd (sin, asin) or
- * even (cos), so the direct paths need no sign fix. Coefficients: relative-error minimax fits
- * (Lawson), rounded to float; tests/test_fast_math.py checks every float of the domain against
- * libm in double (max errors in docs/bench.md). */
-#define VSA2_PIO2_HI 1.57079637050628662109375f
-#define VSA2_PIO2_LO (-4.37113900018624283e-8f)
-#define VSA2_PIO4 0.785398185253143310546875f
-
-/* sin and cos on [-pi/4, pi/4], Horner in z = r * r (shared when both are inline): sin 5 mul
- * 3 add, cos 5 mul 5 add. */
-static float vsa2_sin_pio4(float r)
-{
-    const float z = r * r;
-    return r + r * z * (-0.16666655242443085f + z * (0.00833216030150652f + z * -0.00019515279564075172f));
-}
-
-static float vsa2_cos_pio4(float r)
-{
-    const float z = r * r;
-    return 1.0f + z * (-0.5f + z * (0.04166661947965622f + z * (-0.001388668199069798f + z * 2.4383563868468627e-05f)));
-}
-
-/* pi/4 < |x| <= pi/2: the polynomials of pi/2 - |x|, cos and sin swapped, the sign of x on
- * sin; beyond (and NaN): libm. Off the common path, with the stack frame of the libm calls. */
-static VSA2_OUT_OF_LINE vsa2_sincos_pair vsa2_sincos_wide(float x)
-{
-    const float a = fabsf(x);
-    vsa2_sincos_pair out;
-    if (a <= VSA2_PIO2_HI) {
-        const float r = (VSA2_PIO2_HI - a) + VSA2_PIO2_LO;
-        const float c = vsa2_cos_pio4(r);
-        out.s = x < 0.0f ? -c : c;
-        out.c = vsa2_sin_pio4(r);
-    } else {
-        out.s = sinf(x);
-        out.c = cosf(x);
-    }
-    return out;
-}
-
-/* The common range |x| <= pi/4: a leaf, one compare, the two polynomials of x. */
-static vsa2_sincos_pair vsa2_sincos(float x)
-{
-    vsa2_sincos_pair out;
-    if (fabsf(x) <= VSA2_PIO4) {
-        out.s = vsa2_sin_pio4(x);
-        out.c = vsa2_cos_pio4(x);
-    } else {
-        out = vsa2_sincos_wide(x);
-    }
-    return out;
-}
-
-/* The same values for |x| <= pi/2 without a call: the wide range's polynomials inline too (the
- * robust law's link angles pass pi/4: q and q_d in the paper's motion after 2.5 s; 45 M4F
- * instructions per call out of line). Beyond pi/2 (and NaN): the wide path. */
-static vsa2_sincos_pair vsa2_sincos_full(float x)
-{
-    const float a = fabsf(x);
-    vsa2_sincos_pair out;
-    if (a <= VSA2_PIO4) {
-        out.s = vsa2_sin_pio4(x);
-        out.c = vsa2_cos_pio4(x);
-    } else if (a <= VSA2_PIO2_HI) {
-        const float r = (VSA2_PIO2_HI - a) + VSA2_PIO2_LO;
-        const float c = vsa2_cos_pio4(r);
-        out.s = x < 0.0f ? -c : c;
-        out.c = vsa2_sin_pio4(r);
-    } else {
-        out = vsa2_sincos_wide(x);
-    }
-    return out;
-}
-
-static float vsa2_sinf(float x)
-{
-    return vsa2_sincos(x).s;
-}
-
-/* asin on [-1/2, 1/2] from z and z2 = z * z: 6 mul 5 add. */
-static float vsa2_asin_half(float z, float z2)
-{
-    return z + z * z2 * (0.16666752099990845f + z2 * (0.07495297491550446f + z2 * (0.045470379292964935f +
-                         z2 * (0.024179495871067047f + z2 * 0.042166341096162796f))));
-}
-
-/* A leaf: 1 compare and the polynomial of x for |x| <= 1/2; else 2 compares, 1 sqrt, 2 mul,
- * 3 add, the polynomial and the sign of x. */
-static VSA2_OUT_OF_LINE float vsa2_asinf(float x)
-{
-    const float a = fabsf(x);
-    if (a <= 0.5f) {
-        return vsa2_asin_half(x, x * x);
-    }
-    if (!(a <= 1.0f)) {
-        return NAN; /* NaN and |x| > 1, as libm */
-    }
-    {
-        const float z2 = (1.0f - a) * 0.5f;
-        /* z2 >= 0: fabsf changes nothing but shows it to the compiler, so sqrtf needs no
-         * errno path (a call, and a stack frame around it). */
-        const float z = sqrtf(fabsf(z2));
-        const float p = (VSA2_PIO2_HI - 2.0f * vsa2_asin_half(z, z2)) + VSA2_PIO2_LO;
-        return x < 0.0f ? -p : p;
-    }
-}
-
-/* exp for the reference kernel and the observer's init (the template always calls it), any
- * argument. x = k ln2 + r with k = round(x/ln2) (the 1.5 * 2^23 shift rounds) and ln2 in two
- * parts, the high one with 9 trailing zero bits (k times it and the subtraction are exact for
- * |k| <= 128); exp(r) = 1 + r + r^2/2 + r^3 q(r) on |r| <= ln2/2 (q of degree 3,
- * relative-error minimax); k is then added to the exponent field (exact while the result is
- * normal). x above ln FLT_MAX gives +inf, NaN stays NaN, and results below FLT_MIN (x < ln
- * FLT_MIN) flush to +0: the reference's 1/(1 + exp) needs no subnormals. The bits are read
- * through a union with unsigned int, which must be as wide as float (checked below; otherwise
- * build with VSA2_USE_LIBM). */
-typedef char vsa2_expf_needs_32bit_unsigned[sizeof(unsigned int) == sizeof(float) ? 1 : -1];
-typedef union {
-    float f;
-    unsigned int u;
-} vsa2_float_bits;
-
-static float vsa2_expf(float x)
-{
-    const float shift = 12582912.0f; /* 1.5 * 2^23: x/ln2 + shift is rounded to an integer */
-    vsa2_float_bits k, e;
-    float kf, r;
-    if (!(x <= 88.72283172607421875f)) {
-        return x + HUGE_VALF; /* +inf above the largest finite result; NaN stays NaN */
-    }
-    if (x < -87.33654022216796875f) {
-        return 0.0f; /* below FLT_MIN: flushed */
-    }
-    k.f = x * 1.44269502162933349609375f + shift; /* bits: those of shift plus k */
-    kf = k.f - shift;
-    r = (x - kf * 0.693145751953125f) - kf * 1.428606765330187e-06f;
-    e.f = 1.0f + (r + r * r * (0.5f + r * (0.16666534543037415f + r * (0.041667237877845764f +
-                  r * (0.008367480710148811f + r * 0.0013863781932741404f)))));
-    e.u += k.u << 23; /* shift's bits all lie at or above bit 22: only k lands in the exponent */
-    return e.f;
-}
-#endif
-
 
 /* ---- generated kernels: straight-line code, no checks ---- */
 /* Kernel outputs: y = (q, dq, ddq, d3q, sigma, dsigma), b, A of (d4q, ddsigma) = b + A tau; domain margins.
  * 190 operations (mul 108, add 34, sub 24, div 14, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
-static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real y[VSA2_RESTRICT 6], vsa2_real b[VSA2_RESTRICT 2], vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2])
+static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real y[VSA2_RESTRICT 6],
+                           vsa2_real b[VSA2_RESTRICT 2], vsa2_real A[VSA2_RESTRICT 4],
+                           vsa2_real margin[VSA2_RESTRICT 2])
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
@@ -449,7 +276,11 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
  * 217 operations (mul 117, add 44, sub 32, div 14, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
-static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[VSA2_RESTRICT 4], const vsa2_real ks[VSA2_RESTRICT 2], const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], vsa2_real A[VSA2_RESTRICT 4], vsa2_real w[VSA2_RESTRICT 2], vsa2_real margin[VSA2_RESTRICT 2], vsa2_real aux[VSA2_RESTRICT 6])
+static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[VSA2_RESTRICT 4],
+                                          const vsa2_real ks[VSA2_RESTRICT 2], const vsa2_real x[VSA2_RESTRICT 6],
+                                          const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3],
+                                          vsa2_real A[VSA2_RESTRICT 4], vsa2_real w[VSA2_RESTRICT 2],
+                                          vsa2_real margin[VSA2_RESTRICT 2], vsa2_real aux[VSA2_RESTRICT 6])
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
@@ -689,11 +520,54 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     aux[5] = t116;
 }
 
+/* Kernel switch: the step that switches: (17)'s w minus (13)'s at the same outputs y = (q, dq, ddq, d3q), (13) at the free reference qd, sd_track, (17) at r and the dropping sd, so that vsa2_rt_switch turns the tracking law's w into (17)'s without a second model evaluation.
+ * 27 operations (mul 10, sub 9, add 8); 0 transcendental calls
+ */
+static void vsa2_k_switch(const vsa2_real kq[VSA2_RESTRICT 4], const vsa2_real ks[VSA2_RESTRICT 2],
+                          const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd_track[VSA2_RESTRICT 3],
+                          const vsa2_real kr[VSA2_RESTRICT 3], const vsa2_real kR[VSA2_RESTRICT 1],
+                          const vsa2_real y[VSA2_RESTRICT 4], const vsa2_real r[VSA2_RESTRICT 1],
+                          const vsa2_real sd[VSA2_RESTRICT 3], vsa2_real dw[VSA2_RESTRICT 2])
+{
+    const vsa2_real t0 = kR[0] * r[0];
+    const vsa2_real t1 = kr[2] * y[3];
+    const vsa2_real t2 = kr[1] * y[2];
+    const vsa2_real t3 = t1 + t2;
+    const vsa2_real t4 = kr[0] * y[1];
+    const vsa2_real t5 = t3 + t4;
+    const vsa2_real t6 = t0 - t5;
+    const vsa2_real t7 = qd[0] - y[0];
+    const vsa2_real t8 = kq[0] * t7;
+    const vsa2_real t9 = qd[1] - y[1];
+    const vsa2_real t10 = kq[1] * t9;
+    const vsa2_real t11 = t8 + t10;
+    const vsa2_real t12 = qd[2] - y[2];
+    const vsa2_real t13 = kq[2] * t12;
+    const vsa2_real t14 = t11 + t13;
+    const vsa2_real t15 = qd[3] - y[3];
+    const vsa2_real t16 = kq[3] * t15;
+    const vsa2_real t17 = t14 + t16;
+    const vsa2_real t18 = qd[4] + t17;
+    const vsa2_real t19 = t6 - t18;
+    dw[0] = t19;
+    const vsa2_real t20 = sd[2] - sd_track[2];
+    const vsa2_real t21 = sd[1] - sd_track[1];
+    const vsa2_real t22 = ks[1] * t21;
+    const vsa2_real t23 = t20 + t22;
+    const vsa2_real t24 = sd[0] - sd_track[0];
+    const vsa2_real t25 = ks[0] * t24;
+    const vsa2_real t26 = t23 + t25;
+    dw[1] = t26;
+}
+
 /* Kernel robust_springs: robust law, the springs (vsa2gen/robust.py): at the measured deflections the model's 2 T(phi) and the paper law's decoupling matrix A (its singular test), domain margins; at phi0 the terms (T, sigma, sigma', sigma'') per side expanded from there, and d = phi0 - phi, the expansion's step.
  * 160 operations (mul 95, add 30, div 14, sub 13, asin 2, cos 2, sin 2, sqrt 2); 8
  * transcendental calls
  */
-static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], const vsa2_real phi0[VSA2_RESTRICT 2], vsa2_real s0[VSA2_RESTRICT 8], vsa2_real d[VSA2_RESTRICT 2], vsa2_real tsp[VSA2_RESTRICT 2], vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2])
+static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6],
+                                                   const vsa2_real phi0[VSA2_RESTRICT 2], vsa2_real s0[VSA2_RESTRICT 8],
+                                                   vsa2_real d[VSA2_RESTRICT 2], vsa2_real tsp[VSA2_RESTRICT 2],
+                                                   vsa2_real A[VSA2_RESTRICT 4], vsa2_real margin[VSA2_RESTRICT 2])
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
@@ -889,7 +763,12 @@ static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const v
 /* Kernel robust_newton: robust law, the inverse map (vsa2gen/robust.py): Newton step phi* from phi0 with the spring terms s0 there (scaled by kf), its derivatives along the reference, J at phi0, dv = J^-1 (1, 0) and the torque target tau* + tj.
  * 84 operations (mul 45, add 23, sub 12, cos 1, div 1, neg 1, sin 1); 2 transcendental calls
  */
-static VSA2_INLINE_MATH void vsa2_k_robust_newton(const vsa2_params *p, const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3], const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2], const vsa2_real kf[VSA2_RESTRICT 2], const vsa2_real s0[VSA2_RESTRICT 8], vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2], vsa2_real J[VSA2_RESTRICT 4], vsa2_real dv[VSA2_RESTRICT 2], vsa2_real tref[VSA2_RESTRICT 1])
+static VSA2_INLINE_MATH void
+vsa2_k_robust_newton(const vsa2_params *p, const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3],
+                     const vsa2_real tj[VSA2_RESTRICT 3], const vsa2_real phi0[VSA2_RESTRICT 2],
+                     const vsa2_real kf[VSA2_RESTRICT 2], const vsa2_real s0[VSA2_RESTRICT 8],
+                     vsa2_real phi[VSA2_RESTRICT 2], vsa2_real dphi[VSA2_RESTRICT 2], vsa2_real ddphi[VSA2_RESTRICT 2],
+                     vsa2_real J[VSA2_RESTRICT 4], vsa2_real dv[VSA2_RESTRICT 2], vsa2_real tref[VSA2_RESTRICT 1])
 {
     const vsa2_sincos_pair sc_t15 = VSA2_SINCOS(qd[0]);
     const vsa2_real t15 = sc_t15.s;
@@ -1001,7 +880,8 @@ static VSA2_INLINE_MATH void vsa2_k_robust_newton(const vsa2_params *p, const vs
  * 58 operations (mul 27, sub 9, div 8, add 6, asin 2, cos 2, sin 2, sqrt 2); 8 transcendental
  * calls
  */
-static void vsa2_k_static_map(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real y[VSA2_RESTRICT 2], vsa2_real margin[VSA2_RESTRICT 2])
+static void vsa2_k_static_map(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real y[VSA2_RESTRICT 2],
+                              vsa2_real margin[VSA2_RESTRICT 2])
 {
     const vsa2_real t0 = x[0] - x[2];
     const vsa2_real t1 = t0 / VSA2_R(2.0);
@@ -1137,7 +1017,9 @@ static void vsa2_k_law_aux(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
  * 57 operations (mul 36, add 6, div 6, sub 5, asin 1, cos 1, sin 1, sqrt 1); 4 transcendental
  * calls
  */
-static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 1], const vsa2_real phi[VSA2_RESTRICT 1], vsa2_real s[VSA2_RESTRICT 5], vsa2_real margin[VSA2_RESTRICT 1])
+static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 1],
+                          const vsa2_real phi[VSA2_RESTRICT 1], vsa2_real s[VSA2_RESTRICT 5],
+                          vsa2_real margin[VSA2_RESTRICT 1])
 {
     const vsa2_real t0 = phi[0] / VSA2_R(2.0);
     const vsa2_sincos_pair sc_t1 = VSA2_SINCOS(t0);
@@ -1216,7 +1098,8 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 
 /* Kernel momentum: p_sum = B (dtheta1 + dtheta2) + M dq (14) and h = tau_D + mgd sin q.
  * 10 operations (mul 5, add 4, sin 1); 1 transcendental calls
  */
-static VSA2_INLINE_MATH void vsa2_k_momentum(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real ph[VSA2_RESTRICT 2])
+static VSA2_INLINE_MATH void vsa2_k_momentum(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6],
+                                             vsa2_real ph[VSA2_RESTRICT 2])
 {
     const vsa2_real t7 = VSA2_SIN(x[2]);
     const vsa2_real t0 = x[3] + x[4];
@@ -1241,7 +1124,8 @@ static VSA2_INLINE_MATH void vsa2_k_momentum(const vsa2_params *p, const vsa2_re
 /* Kernel reference: reference (18), errata resolved: q_d and 4 derivatives, sigma_d and 2 derivatives.
  * 61 operations (mul 33, sub 13, add 11, div 3, exp 1); 1 transcendental calls
  */
-static void vsa2_k_reference(const vsa2_refparams *rp, const vsa2_real t[VSA2_RESTRICT 1], vsa2_real qd[VSA2_RESTRICT 5], vsa2_real sd[VSA2_RESTRICT 3])
+static void vsa2_k_reference(const vsa2_refparams *rp, const vsa2_real t[VSA2_RESTRICT 1],
+                             vsa2_real qd[VSA2_RESTRICT 5], vsa2_real sd[VSA2_RESTRICT 3])
 {
     const vsa2_real t0 = rp->t_mid - t[0];
     const vsa2_real t1 = rp->a * t0;
@@ -1344,24 +1228,21 @@ static void vsa2_k_phi_max(const vsa2_params *p, vsa2_real phi_max[VSA2_RESTRICT
 
 static int vsa2_params_finite(const vsa2_params *p)
 {
-    return p->r_over_l * VSA2_R(0.0) + p->k1 * VSA2_R(0.0) + p->k2 * VSA2_R(0.0) + p->B * VSA2_R(0.0) + p->D * VSA2_R(0.0) + p->M * VSA2_R(0.0) + p->Dq * VSA2_R(0.0) + p->mgd * VSA2_R(0.0) == VSA2_R(0.0);
+    return p->r_over_l * VSA2_R(0.0) + p->k1 * VSA2_R(0.0) + p->k2 * VSA2_R(0.0) + p->B * VSA2_R(0.0) +
+               p->D * VSA2_R(0.0) + p->M * VSA2_R(0.0) + p->Dq * VSA2_R(0.0) + p->mgd * VSA2_R(0.0) ==
+           VSA2_R(0.0);
 }
 
 /* The ranges alone: 0 for NaN, not for inf. Short-circuit `&&`: on Cortex-M each `&` of a
- * comparison costs an IT block and a move more than a compare and branch (M4F: 14 instructions
- * per law call, make bench); inline saves the call (M7: 7). The laws' success path needs no
+ * comparison costs an IT block and a move more than a compare and branch; inline saves the call
+ * (both measured per law call: docs/bench.md). The laws' success path needs no
  * more: an infinite M or B zeroes a row of A (singular), and every other parameter reaches tau or aux through a product with a state
  * term or a sum with a finite one (inf * 0 is NaN), so the result check fails and the failure
  * path reports VSA2_E_NONFINITE (tests/test_core_errors.py). */
 static inline int vsa2_params_ranges(const vsa2_params *p)
 {
-    return (p->r_over_l > VSA2_R(1.0))
-         && (p->k1 > VSA2_R(0.0))
-         && (p->k2 > VSA2_R(0.0))
-         && (p->B > VSA2_R(0.0))
-         && (p->D >= VSA2_R(0.0))
-         && (p->M > VSA2_R(0.0))
-         && (p->Dq >= VSA2_R(0.0));
+    return (p->r_over_l > VSA2_R(1.0)) && (p->k1 > VSA2_R(0.0)) && (p->k2 > VSA2_R(0.0)) && (p->B > VSA2_R(0.0)) &&
+           (p->D >= VSA2_R(0.0)) && (p->M > VSA2_R(0.0)) && (p->Dq >= VSA2_R(0.0));
 }
 
 /* In range and finite. */
@@ -1428,10 +1309,10 @@ static int vsa2_regular2(const vsa2_real A[4])
 }
 
 /* Tail of both laws: domain margins, solve, overflow. A non-finite A or w (overflow near
- * phi_max) is VSA2_E_RANGE, not the singularity the solve would see. inline: the call cost
- * 10 instructions per law call on the M7 (make bench). */
+ * phi_max) is VSA2_E_RANGE, not the singularity the solve would see. inline: saves the call on
+ * every law call (docs/bench.md). */
 static inline int vsa2_finish_law(const vsa2_real A[4], const vsa2_real w[2], const vsa2_real margin[2],
-                           const vsa2_real aux[5], vsa2_real tau[2])
+                                  const vsa2_real aux[5], vsa2_real tau[2])
 {
     int rc;
     if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0))) {
@@ -1441,9 +1322,8 @@ static inline int vsa2_finish_law(const vsa2_real A[4], const vsa2_real w[2], co
     if (rc == VSA2_OK) {
         /* vsa2_all_finite(tau) & vsa2_all_finite(aux) written out (every step): the two calls
          * cost more instructions on the M4F than this sum (`make firmware` profile). */
-        const vsa2_real z = tau[0] * VSA2_R(0.0) + tau[1] * VSA2_R(0.0) + aux[0] * VSA2_R(0.0) +
-                            aux[1] * VSA2_R(0.0) + aux[2] * VSA2_R(0.0) + aux[3] * VSA2_R(0.0) +
-                            aux[4] * VSA2_R(0.0);
+        const vsa2_real z = tau[0] * VSA2_R(0.0) + tau[1] * VSA2_R(0.0) + aux[0] * VSA2_R(0.0) + aux[1] * VSA2_R(0.0) +
+                            aux[2] * VSA2_R(0.0) + aux[3] * VSA2_R(0.0) + aux[4] * VSA2_R(0.0);
         return z == VSA2_R(0.0) ? VSA2_OK : VSA2_E_RANGE;
     }
     if (!(vsa2_all_finite(A, VSA2_NA) && vsa2_all_finite(w, VSA2_NTAU) && vsa2_all_finite(aux, VSA2_NAUX))) {
@@ -1504,8 +1384,7 @@ int vsa2_spring(const vsa2_params *p, int side, vsa2_real phi, vsa2_real s_out[5
     return rc;
 }
 
-int vsa2_outputs(const vsa2_params *p, const vsa2_real x[6],
-                 vsa2_real y_out[6], vsa2_real b_out[2], vsa2_real A_out[4])
+int vsa2_outputs(const vsa2_params *p, const vsa2_real x[6], vsa2_real y_out[6], vsa2_real b_out[2], vsa2_real A_out[4])
 {
     vsa2_real y[VSA2_NY], b[VSA2_NB], A[VSA2_NA], margin[2];
     const int ptrs = p && x && y_out && b_out && A_out;
@@ -1536,9 +1415,8 @@ static int vsa2_track_inputs_finite(const vsa2_params *p, const vsa2_real kq[4],
            vsa2_all_finite(x, VSA2_NX) && vsa2_all_finite(qd, VSA2_NQD) && vsa2_all_finite(sd, VSA2_NSD);
 }
 
-int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2],
-                   const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau_out[2],
-                   vsa2_real aux_out[5])
+int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6],
+                   const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau_out[2], vsa2_real aux_out[5])
 {
     vsa2_real A[VSA2_NA], w[VSA2_NTAU], margin[2], tau[VSA2_NTAU], aux[VSA2_NAUX_LAW];
     const int ptrs = p && kq && ks && x && qd && sd && tau_out && aux_out;
@@ -1555,34 +1433,33 @@ int vsa2_track_aux(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real 
     return rc;
 }
 
-int vsa2_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2],
-               const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2])
+int vsa2_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6],
+               const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2])
 {
     vsa2_real aux[VSA2_NAUX];
     return vsa2_track_aux(p, kq, ks, x, qd, sd, tau, aux);
 }
 
-/* (17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1 (w = v - b is affine in v1): one law
- * kernel serves both, and the reaction costs no second copy of it in flash. CasADi's own (17)
- * is the reference the tests compare this with. */
 int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2],
-                   const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau_out[2],
-                   vsa2_real aux_out[5])
+                   const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau_out[2], vsa2_real aux_out[5])
 {
     vsa2_real A[VSA2_NA], w[VSA2_NTAU], margin[2], tau[VSA2_NTAU], aux[VSA2_NAUX_LAW];
     const int ptrs = p && kr && ks && x && sd && tau_out && aux_out;
     int rc = ptrs && vsa2_params_ranges(p) && vsa2_deflections_ok(x) ? VSA2_OK : VSA2_E_RANGE;
     if (rc == VSA2_OK) {
-        static const vsa2_real qd_rest[VSA2_NQD] = {VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0), VSA2_R(0.0)};
-        const vsa2_real kq[VSA2_NKQ] = {VSA2_R(0.0), kr[0], kr[1], kr[2]};
+        /* (17) is (13) with q_d = 0, k_q0 = 0 and k_R r added to v1 (w = v - b is affine in v1): the tracking
+         * kernel serves both laws, one copy of it in flash. CasADi's own (17) is the reference the tests
+         * compare this with. */
+        static const vsa2_real qd_rest[5] = {VSA2_R(0.0)};
+        const vsa2_real kq[4] = {VSA2_R(0.0), kr[0], kr[1], kr[2]};
         vsa2_k_track(p, kq, ks, x, qd_rest, sd, A, w, margin, aux);
         w[0] += kR * r;
         rc = vsa2_finish_law(A, w, margin, aux, tau);
     }
     if (rc != VSA2_OK) {
-        if (ptrs && !(vsa2_params_finite(p) && vsa2_all_finite(kr, VSA2_NKR) && isfinite(kR) &&
-                      vsa2_all_finite(ks, VSA2_NKS) && vsa2_all_finite(x, VSA2_NX) && isfinite(r) &&
-                      vsa2_all_finite(sd, VSA2_NSD))) {
+        if (ptrs &&
+            !(vsa2_params_finite(p) && vsa2_all_finite(kr, VSA2_NKR) && isfinite(kR) && vsa2_all_finite(ks, VSA2_NKS) &&
+              vsa2_all_finite(x, VSA2_NX) && isfinite(r) && vsa2_all_finite(sd, VSA2_NSD))) {
             rc = VSA2_E_NONFINITE;
         }
     }
@@ -1591,8 +1468,8 @@ int vsa2_react_aux(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, co
     return rc;
 }
 
-int vsa2_react(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2],
-               const vsa2_real x[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2])
+int vsa2_react(const vsa2_params *p, const vsa2_real kr[3], vsa2_real kR, const vsa2_real ks[2], const vsa2_real x[6],
+               vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2])
 {
     vsa2_real aux[VSA2_NAUX];
     return vsa2_react_aux(p, kr, kR, ks, x, r, sd, tau, aux);
@@ -1628,8 +1505,8 @@ static void vsa2_band_range(vsa2_real ph, vsa2_real d, vsa2_real a, vsa2_real b,
 /* The spring terms s0 of side i at phi0 evaluated there instead of expanded (robust.EXPAND_MAX);
  * margin[i] = 0 when phi0 lies outside the springs' domain. Out of line: rare (the motors far from
  * their references), and its frame stays off the law's. */
-static VSA2_NOINLINE void vsa2_robust_at_phi0(const vsa2_params *p, int i, const vsa2_real phi0[2],
-                                              vsa2_real s0[8], vsa2_real margin[2])
+static VSA2_NOINLINE void vsa2_robust_at_phi0(const vsa2_params *p, int i, const vsa2_real phi0[2], vsa2_real s0[8],
+                                              vsa2_real margin[2])
 {
     const vsa2_real k[1] = {i == 0 ? p->k1 : p->k2};
     vsa2_real s[VSA2_NSPRING], m0 = VSA2_R(0.0);
@@ -1646,9 +1523,9 @@ static VSA2_NOINLINE void vsa2_robust_at_phi0(const vsa2_params *p, int i, const
 }
 
 int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real kf[2],
-                   vsa2_real tau_cmax, const vsa2_real x[6], const vsa2_real qd[5], vsa2_real sd[3],
-                   vsa2_real tj[3], const vsa2_real phi0[2], int start, vsa2_real tau_out[2],
-                   vsa2_real phi_out[2], vsa2_real tsp_out[2], int *limited)
+                   vsa2_real tau_cmax, const vsa2_real x[6], const vsa2_real qd[5], vsa2_real sd[3], vsa2_real tj[3],
+                   const vsa2_real phi0[2], int start, vsa2_real tau_out[2], vsa2_real phi_out[2], vsa2_real tsp_out[2],
+                   int *limited)
 {
     /* Locals of the two parts in their own blocks: the compiler may share their stack slots (the
      * frame lies on the deepest stack path). */
@@ -1756,9 +1633,8 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
     return rc;
 }
 
-int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2],
-                    const vsa2_real x[6], const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3],
-                    const vsa2_real phi0[2],
+int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real x[6],
+                    const vsa2_real qd[5], const vsa2_real sd[3], const vsa2_real tj[3], const vsa2_real phi0[2],
                     vsa2_real tau_out[2], vsa2_real phi_out[2], vsa2_real aux_out[5], int *limited)
 {
     static const vsa2_real kf[2] = {VSA2_R(1.0), VSA2_R(1.0)};
@@ -1838,8 +1714,7 @@ static void vsa2_observer_clear(vsa2_observer *o)
     o->ready = 0u;
 }
 
-int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p_in, vsa2_real kI, vsa2_real dt,
-                       const vsa2_real x0_in[6])
+int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p_in, vsa2_real kI, vsa2_real dt, const vsa2_real x0_in[6])
 {
     /* Local copies first: p_in and x0_in may point into *o (re-init from its own fields), which
      * is cleared below. */
@@ -1866,9 +1741,8 @@ int vsa2_observer_init(vsa2_observer *o, const vsa2_params *p_in, vsa2_real kI, 
         x0[i] = x0_in[i];
     }
     /* Every input's finiteness before any range: VSA2_E_NONFINITE wins. */
-    rc = vsa2_params_finite(p) && isfinite(kI) && isfinite(dt) && vsa2_all_finite(x0, VSA2_NX)
-             ? VSA2_OK
-             : VSA2_E_NONFINITE;
+    rc = vsa2_params_finite(p) && isfinite(kI) && isfinite(dt) && vsa2_all_finite(x0, VSA2_NX) ? VSA2_OK
+                                                                                               : VSA2_E_NONFINITE;
     if (rc == VSA2_OK && !(vsa2_params_in_range(p) && kI > VSA2_R(0.0) && dt > VSA2_R(0.0))) {
         rc = VSA2_E_RANGE;
     }
@@ -1909,8 +1783,7 @@ int vsa2_observer_update(vsa2_observer *o, const vsa2_real ph[2], const vsa2_rea
     if (rc == VSA2_OK) {
         /* (1 - alpha) tau_K dt: momentum change minus the known input and dissipation. A finite
          * r_new proves finite ph and tau (both enter it linearly). */
-        const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) +
-                            VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
+        const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) + VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
         r_new = o->alpha * o->r + o->gain * u;
         if (!isfinite(r_new)) {
             rc = (vsa2_all_finite(ph, 2) && vsa2_all_finite(tau, VSA2_NTAU)) ? VSA2_E_RANGE : VSA2_E_NONFINITE;
@@ -1958,8 +1831,8 @@ static int vsa2_reference_eval(const vsa2_refparams *rp, vsa2_real t, vsa2_real 
 {
     const vsa2_real tv[1] = {t};
     vsa2_k_reference(rp, tv, qd, sd);
-    return qd[0] * VSA2_R(0.0) + qd[1] * VSA2_R(0.0) + qd[2] * VSA2_R(0.0) + qd[3] * VSA2_R(0.0) +
-                       qd[4] * VSA2_R(0.0) + sd[0] * VSA2_R(0.0) + sd[1] * VSA2_R(0.0) + sd[2] * VSA2_R(0.0) ==
+    return qd[0] * VSA2_R(0.0) + qd[1] * VSA2_R(0.0) + qd[2] * VSA2_R(0.0) + qd[3] * VSA2_R(0.0) + qd[4] * VSA2_R(0.0) +
+                       sd[0] * VSA2_R(0.0) + sd[1] * VSA2_R(0.0) + sd[2] * VSA2_R(0.0) ==
                    VSA2_R(0.0)
                ? VSA2_OK
                : VSA2_E_RANGE;
@@ -1970,9 +1843,10 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd_out[5], v
     vsa2_real qd[VSA2_NQD], sd[VSA2_NSD];
     int rc = (rp && qd_out && sd_out) ? VSA2_OK : VSA2_E_RANGE;
     /* Inputs checked up front: exp saturates (an infinite t_mid gives a finite reference). */
-    if (rc == VSA2_OK && !(rp->q_init * VSA2_R(0.0) + rp->q_amp * VSA2_R(0.0) + rp->a * VSA2_R(0.0) +
-                           rp->t_mid * VSA2_R(0.0) + rp->sigma_init * VSA2_R(0.0) +
-                           rp->sigma_drop * VSA2_R(0.0) + t * VSA2_R(0.0) == VSA2_R(0.0))) {
+    if (rc == VSA2_OK &&
+        !(rp->q_init * VSA2_R(0.0) + rp->q_amp * VSA2_R(0.0) + rp->a * VSA2_R(0.0) + rp->t_mid * VSA2_R(0.0) +
+              rp->sigma_init * VSA2_R(0.0) + rp->sigma_drop * VSA2_R(0.0) + t * VSA2_R(0.0) ==
+          VSA2_R(0.0))) {
         rc = VSA2_E_NONFINITE;
     }
     if (rc == VSA2_OK) {
@@ -1986,8 +1860,7 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd_out[5], v
 /* ---- the runtime's per-step entry points (declared in vsa2.h under VSA2_INTERNAL) ---- */
 
 int vsa2_rt_track(const vsa2_params *p, const vsa2_real kq[4], const vsa2_real ks[2], const vsa2_real x[6],
-                  const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2], vsa2_real aux[6],
-                  vsa2_law_terms *lt)
+                  const vsa2_real qd[5], const vsa2_real sd[3], vsa2_real tau[2], vsa2_real aux[6], vsa2_law_terms *lt)
 {
     vsa2_real margin[2];
     int rc = VSA2_E_RANGE;
@@ -2010,13 +1883,13 @@ int vsa2_rt_switch(const vsa2_law_terms *lt, const vsa2_real kq[4], const vsa2_r
                    const vsa2_real aux[6], vsa2_real r, const vsa2_real sd[3], vsa2_real tau[2])
 {
     /* (13) and (17) at the same outputs: q, dq from x, ddq and d3q from the law's aux. */
-    const vsa2_real q = x[2], dq = x[5], ddq = aux[4], d3q = aux[5];
-    const vsa2_real v1_track = qd[4] + kq[0] * (qd[0] - q) + kq[1] * (qd[1] - dq) + kq[2] * (qd[2] - ddq) +
-                               kq[3] * (qd[3] - d3q);
-    const vsa2_real v1_react = kR * r - (kr[0] * dq + kr[1] * ddq + kr[2] * d3q);
-    const vsa2_real dv2 = (sd[2] - sd_track[2]) + ks[1] * (sd[1] - sd_track[1]) + ks[0] * (sd[0] - sd_track[0]);
-    const vsa2_real w[VSA2_NTAU] = {lt->w[0] + (v1_react - v1_track), lt->w[1] + dv2};
-    int rc = vsa2_all_finite(w, VSA2_NTAU) ? vsa2_solve2(lt->A, w, tau) : VSA2_E_RANGE;
+    const vsa2_real y[4] = {x[2], x[5], aux[4], aux[5]}, kRv[1] = {kR}, rv[1] = {r};
+    vsa2_real dw[VSA2_NTAU], w[VSA2_NTAU];
+    int rc;
+    vsa2_k_switch(kq, ks, qd, sd_track, kr, kRv, y, rv, sd, dw);
+    w[0] = lt->w[0] + dw[0];
+    w[1] = lt->w[1] + dw[1];
+    rc = vsa2_all_finite(w, VSA2_NTAU) ? vsa2_solve2(lt->A, w, tau) : VSA2_E_RANGE;
     if (rc == VSA2_OK && !vsa2_all_finite(tau, VSA2_NTAU)) {
         rc = VSA2_E_RANGE;
     }
@@ -2049,8 +1922,7 @@ int vsa2_rt_observer_update(vsa2_observer *o, const vsa2_real ph[2], const vsa2_
 {
     vsa2_real r_new;
     {
-        const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) +
-                            VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
+        const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) + VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
         r_new = o->alpha * o->r + o->gain * u;
     }
     if (!isfinite(r_new)) { /* a finite r_new proves finite ph and tau (both enter it linearly) */
@@ -2068,8 +1940,7 @@ int vsa2_rt_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_rea
     vsa2_real ph[2], r_new;
     vsa2_k_momentum(&o->p, x, ph);
     {
-        const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) +
-                            VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
+        const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) + VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
         r_new = o->alpha * o->r + o->gain * u;
     }
     if (!isfinite(r_new)) { /* a finite r_new proves finite ph and tau (both enter it linearly) */

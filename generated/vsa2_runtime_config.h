@@ -188,7 +188,32 @@ enum {
     VSA2_CFG_T_SPRING = 37,
     VSA2_CFG_SPRING_RANGE = 38
 };
+
+/* The deflection guard's constants (vsa2gen/guard.py, docs/runtime.md), computed by vsa2_runtime_init
+ * from the configuration (w = guard_omega) with vsa2_guard_constants. The interval of tau_i is
+ * [mid_i - half, mid_i + half], except the bound towards the singular line, inner; vsa2_k_guard_mid's
+ * mid_i = B ddq + c_q q + c_dq dq + c_dtheta dtheta_i + 2 T(phi_i) - c_q theta_i
+ */
+typedef struct {
+    /* the coefficient of q in mid_i: (sq(w)*B) */
+    vsa2_real c_q;
+    /* the coefficient of dq in mid_i: ((2.*w)*B) */
+    vsa2_real c_dq;
+    /* the coefficient of dtheta_i in mid_i: (D-((2.*w)*B)) */
+    vsa2_real c_dtheta;
+    /* the half-width of the interval: ((B*sq(w))*phi_guard) */
+    vsa2_real half;
+    /* the link acceleration per unit contact torque, (1./M) (the paper law adds r inv_m to ddq) */
+    vsa2_real inv_m;
+    /* the half-width towards the singular line (the upper bound of motor 2, the lower of motor 1),
+     * which the law's init sets: half; 0 for the robust law (each deflection stays on its own side:
+     * the barrier with phi_guard = 0) */
+    vsa2_real inner;
+} vsa2_guard;
 /* vsa2gen:api-end */
+
+/* Every field of vsa2_guard, X(member) (the runtime zeroes them with it). */
+#define VSA2_GUARD_FIELDS(X) X(c_q) X(c_dq) X(c_dtheta) X(half) X(inv_m) X(inner)
 
 /* Every scalar element of vsa2_runtime_config in declaration order, the params and ref structs
  * and the arrays expanded: REAL(member, id, law) for a vsa2_real, INT(member, id, law) for an int
@@ -318,9 +343,9 @@ enum {
 
 /* Whether a field of law ANY, or gated by a value of an enum field (a law, a reference), is in use
  * in the configuration cfg. */
-#define VSA2_CFG_FOR_ANY(cfg) 1
-#define VSA2_CFG_FOR_PAPER(cfg) ((cfg)->law == VSA2_LAW_PAPER)
-#define VSA2_CFG_FOR_ROBUST(cfg) ((cfg)->law == VSA2_LAW_ROBUST)
+#define VSA2_CFG_FOR_ANY(cfg)     1
+#define VSA2_CFG_FOR_PAPER(cfg)   ((cfg)->law == VSA2_LAW_PAPER)
+#define VSA2_CFG_FOR_ROBUST(cfg)  ((cfg)->law == VSA2_LAW_ROBUST)
 #define VSA2_CFG_FOR_PROFILE(cfg) ((cfg)->reference == VSA2_REF_PROFILE)
 #define VSA2_CFG_FOR_COMMAND(cfg) ((cfg)->reference == VSA2_REF_COMMAND)
 
@@ -328,7 +353,8 @@ enum {
 /* The range rules in the order vsa2_runtime_config_check runs them, RULE(id, law, code): code is a
  * VSA2_OK or error code expression of c (the configuration, finite by then) and d (vsa2_runtime.c's
  * derived constants); a rule runs after the rules of the fields it reads. Logic rules call the
- * hand-written rt_rule_* of vsa2_runtime.c. */
+ * hand-written rt_rule_* of vsa2_runtime.c. One rule per line (no clang-format). */
+/* clang-format off */
 #define VSA2_RUNTIME_CONFIG_RULES(RULE) \
     RULE(PARAMS, ANY, rt_rule_params(c, d)) \
     RULE(DT, ANY, ((c->dt > VSA2_R(0.0)) ? VSA2_OK : VSA2_E_RANGE)) \
@@ -367,6 +393,190 @@ enum {
     RULE(KI_LINK, ROBUST, rt_rule_ki_link(c)) \
     RULE(T_SPRING, ROBUST, ((c->t_spring == VSA2_R(0.0) || c->t_spring >= c->dt) ? VSA2_OK : VSA2_E_RANGE)) \
     RULE(SPRING_RANGE, ROBUST, ((c->spring_range >= VSA2_R(0.0) && c->spring_range <= VSA2_R(0.5)) ? VSA2_OK : VSA2_E_RANGE))
+/* clang-format on */
+
+/* Kernel guard_constants: the deflection guard's constants (vsa2gen/guard.py) from the parameters, the bandwidth w and phi_guard: the coefficients of mid_i that are neither constants nor parameters, the half-width B w^2 phi_guard of the interval, and 1 / M, the link acceleration per unit contact torque.
+ * 8 operations (mul 5, add 1, div 1, sub 1); 0 transcendental calls
+ */
+static inline void vsa2_k_guard_constants(const vsa2_params *p, const vsa2_real w[VSA2_RESTRICT 1],
+                                          const vsa2_real phi_guard[VSA2_RESTRICT 1], vsa2_real g[VSA2_RESTRICT 5])
+{
+    const vsa2_real t0 = w[0] * w[0];
+    const vsa2_real t1 = t0 * p->B;
+    g[0] = t1;
+    const vsa2_real t2 = w[0] + w[0];
+    const vsa2_real t3 = t2 * p->B;
+    g[1] = t3;
+    const vsa2_real t4 = p->D - t3;
+    g[2] = t4;
+    const vsa2_real t5 = p->B * t0;
+    const vsa2_real t6 = t5 * phi_guard[0];
+    g[3] = t6;
+    const vsa2_real t7 = VSA2_R(1.0) / p->M;
+    g[4] = t7;
+}
+
+/* Kernel guard_mid: the centres mid_i of the guard's intervals on tau_i (vsa2gen/guard.py), x the state, aux[2 + i] the spring torque T(phi_i), aux[4] the link acceleration: the barrier h'' + 2 w h' + w^2 h = 0 on h = phi_guard -/+ phi_i at tau_i = mid_i +/- half.
+ * 17 operations (add 8, mul 7, sub 2); 0 transcendental calls
+ */
+static inline void vsa2_k_guard_mid(const vsa2_guard *g, const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6],
+                                    const vsa2_real aux[VSA2_RESTRICT 5], vsa2_real mid[VSA2_RESTRICT 2])
+{
+    const vsa2_real t0 = p->B * aux[4];
+    const vsa2_real t1 = g->c_q * x[2];
+    const vsa2_real t2 = t0 + t1;
+    const vsa2_real t3 = g->c_dq * x[5];
+    const vsa2_real t4 = t2 + t3;
+    const vsa2_real t5 = g->c_dtheta * x[3];
+    const vsa2_real t6 = t4 + t5;
+    const vsa2_real t7 = aux[2] + aux[2];
+    const vsa2_real t8 = t6 + t7;
+    const vsa2_real t9 = g->c_q * x[0];
+    const vsa2_real t10 = t8 - t9;
+    mid[0] = t10;
+    const vsa2_real t11 = g->c_dtheta * x[4];
+    const vsa2_real t12 = t4 + t11;
+    const vsa2_real t13 = aux[3] + aux[3];
+    const vsa2_real t14 = t12 + t13;
+    const vsa2_real t15 = g->c_q * x[1];
+    const vsa2_real t16 = t14 - t15;
+    mid[1] = t16;
+}
+
+/* Kernel smoothstep: the C4 smoothstep from a to a + d over a duration T at u = (t - t0) / T in [0, 1): a + d S(u) and its time derivatives up to the 4th (S' = 630 u^4 (1 - u)^4), the robust law's retract and start paths.
+ * 55 operations (mul 45, add 7, sub 2, div 1); 0 transcendental calls
+ */
+static inline void vsa2_k_smoothstep(const vsa2_real a[VSA2_RESTRICT 1], const vsa2_real d[VSA2_RESTRICT 1],
+                                     const vsa2_real u[VSA2_RESTRICT 1], const vsa2_real T[VSA2_RESTRICT 1],
+                                     vsa2_real v[VSA2_RESTRICT 5])
+{
+    const vsa2_real t0 = u[0] * u[0];
+    const vsa2_real t1 = t0 * t0;
+    const vsa2_real t2 = u[0] * t1;
+    const vsa2_real t3 = VSA2_R(1.0) - u[0];
+    const vsa2_real t4 = VSA2_R(9.0) * t3;
+    const vsa2_real t5 = u[0] + t4;
+    const vsa2_real t6 = t5 * u[0];
+    const vsa2_real t7 = t3 * t3;
+    const vsa2_real t8 = VSA2_R(36.0) * t7;
+    const vsa2_real t9 = t6 + t8;
+    const vsa2_real t10 = t9 * u[0];
+    const vsa2_real t11 = t3 * t7;
+    const vsa2_real t12 = VSA2_R(84.0) * t11;
+    const vsa2_real t13 = t10 + t12;
+    const vsa2_real t14 = t13 * u[0];
+    const vsa2_real t15 = t7 * t7;
+    const vsa2_real t16 = VSA2_R(126.0) * t15;
+    const vsa2_real t17 = t14 + t16;
+    const vsa2_real t18 = t2 * t17;
+    const vsa2_real t19 = d[0] * t18;
+    const vsa2_real t20 = a[0] + t19;
+    v[0] = t20;
+    const vsa2_real t21 = u[0] * t3;
+    const vsa2_real t22 = t21 * t21;
+    const vsa2_real t23 = t22 * t21;
+    const vsa2_real t24 = t23 * t21;
+    const vsa2_real t25 = VSA2_R(630.0) * t24;
+    const vsa2_real t26 = d[0] * t25;
+    const vsa2_real r0 = VSA2_R(1.0) / T[0];
+    const vsa2_real t27 = t26 * r0;
+    v[1] = t27;
+    const vsa2_real t28 = VSA2_R(2520.0) * t23;
+    const vsa2_real t29 = t3 - u[0];
+    const vsa2_real t30 = t28 * t29;
+    const vsa2_real t31 = d[0] * t30;
+    const vsa2_real t32 = t31 * r0;
+    const vsa2_real t33 = t32 * r0;
+    v[2] = t33;
+    const vsa2_real t34 = VSA2_R(7560.0) * t22;
+    const vsa2_real t35 = t29 * t29;
+    const vsa2_real t36 = t34 * t35;
+    const vsa2_real t37 = (-VSA2_R(5040.0)) * t23;
+    const vsa2_real t38 = t36 + t37;
+    const vsa2_real t39 = d[0] * t38;
+    const vsa2_real t40 = t39 * r0;
+    const vsa2_real t41 = t40 * r0;
+    const vsa2_real t42 = t41 * r0;
+    v[3] = t42;
+    const vsa2_real t43 = VSA2_R(15120.0) * t21;
+    const vsa2_real t44 = t35 * t29;
+    const vsa2_real t45 = t43 * t44;
+    const vsa2_real t46 = (-VSA2_R(45360.0)) * t22;
+    const vsa2_real t47 = t46 * t29;
+    const vsa2_real t48 = t45 + t47;
+    const vsa2_real t49 = d[0] * t48;
+    const vsa2_real t50 = t49 * r0;
+    const vsa2_real t51 = t50 * r0;
+    const vsa2_real t52 = t51 * r0;
+    const vsa2_real t53 = t52 * r0;
+    v[4] = t53;
+}
+
+/* Kernel drop: the stiffness drop from a to a + d over a duration T at u in [0, 1): the quintic a + d S(u) and its first two time derivatives (S' = 30 u^2 (1 - u)^2).
+ * 24 operations (mul 18, add 3, sub 2, div 1); 0 transcendental calls
+ */
+static inline void vsa2_k_drop(const vsa2_real a[VSA2_RESTRICT 1], const vsa2_real d[VSA2_RESTRICT 1],
+                               const vsa2_real u[VSA2_RESTRICT 1], const vsa2_real T[VSA2_RESTRICT 1],
+                               vsa2_real v[VSA2_RESTRICT 3])
+{
+    const vsa2_real t0 = u[0] * u[0];
+    const vsa2_real t1 = u[0] * t0;
+    const vsa2_real t2 = VSA2_R(1.0) - u[0];
+    const vsa2_real t3 = VSA2_R(5.0) * t2;
+    const vsa2_real t4 = u[0] + t3;
+    const vsa2_real t5 = t4 * u[0];
+    const vsa2_real t6 = t2 * t2;
+    const vsa2_real t7 = VSA2_R(10.0) * t6;
+    const vsa2_real t8 = t5 + t7;
+    const vsa2_real t9 = t1 * t8;
+    const vsa2_real t10 = d[0] * t9;
+    const vsa2_real t11 = a[0] + t10;
+    v[0] = t11;
+    const vsa2_real t12 = u[0] * t2;
+    const vsa2_real t13 = t12 * t12;
+    const vsa2_real t14 = VSA2_R(30.0) * t13;
+    const vsa2_real t15 = d[0] * t14;
+    const vsa2_real r0 = VSA2_R(1.0) / T[0];
+    const vsa2_real t16 = t15 * r0;
+    v[1] = t16;
+    const vsa2_real t17 = VSA2_R(60.0) * t12;
+    const vsa2_real t18 = t2 - u[0];
+    const vsa2_real t19 = t17 * t18;
+    const vsa2_real t20 = d[0] * t19;
+    const vsa2_real t21 = t20 * r0;
+    const vsa2_real t22 = t21 * r0;
+    v[2] = t22;
+}
+
+/* The runtime's paths at u = (t - t0) / T in [0, 1) of a duration T > 0 (the runtime keeps the ends,
+ * u >= 1: a + d and zero derivatives): v = a + d S(u) and its time derivatives. smoothstep: the C4
+ * smoothstep (S' = 630 u^4 (1 - u)^4), v[0 .. 4]; drop: the quintic (S' = 30 u^2 (1 - u)^2), v[0 .. 2].
+ * Inline: the robust law's start fade calls the smoothstep on every step of the fade. */
+static inline void vsa2_rt_smoothstep(vsa2_real a, vsa2_real d, vsa2_real u, vsa2_real T, vsa2_real v[5])
+{
+    const vsa2_real av[1] = {a}, dv[1] = {d}, uv[1] = {u}, tv[1] = {T};
+    vsa2_k_smoothstep(av, dv, uv, tv, v);
+}
+
+static inline void vsa2_rt_drop(vsa2_real a, vsa2_real d, vsa2_real u, vsa2_real T, vsa2_real v[3])
+{
+    const vsa2_real av[1] = {a}, dv[1] = {d}, uv[1] = {u}, tv[1] = {T};
+    vsa2_k_drop(av, dv, uv, tv, v);
+}
+
+/* The guard's constants *g (all but inner) from the parameters p, the bandwidth w [1/s] and
+ * phi_guard [rad] (validated by vsa2_runtime_config_check). */
+static inline void vsa2_guard_constants(const vsa2_params *p, vsa2_real w, vsa2_real phi_guard, vsa2_guard *g)
+{
+    const vsa2_real wv[1] = {w}, pv[1] = {phi_guard};
+    vsa2_real c[5];
+    vsa2_k_guard_constants(p, wv, pv, c);
+    g->c_q = c[0];
+    g->c_dq = c[1];
+    g->c_dtheta = c[2];
+    g->half = c[3];
+    g->inv_m = c[4];
+}
 #endif
 
 #ifdef __cplusplus

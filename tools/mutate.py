@@ -8,8 +8,9 @@ applies the mutant, and runs the mutant's chosen subset of the test suite there 
 (the copy's own vsa2gen, c_runtime/ and generated/ are imported and compiled: the cffi build cache
 keys on the sources' contents, so every mutant gets its own build). A failing test kills the mutant;
 a mutant that passes its tests survives. Mutants of the glue edit generated/vsa2.c, where the
-template (templates/vsa2.c.jinja) emits that code verbatim; mutants of a simple range rule edit
-generated/vsa2_runtime_config.h, where vsa2gen/runtime_spec.py emits its C expression.
+template (templates/vsa2.c.jinja) emits that code verbatim; mutants of a simple range rule or of the guard edit
+generated/vsa2_runtime_config.h, where vsa2gen/runtime_spec.py emits the rule's C expression and
+vsa2gen/guard.py the guard's kernels.
 
 The survivors are printed and written to results/mutate.json; the exit status is 1 if a survivor
 is not in KEPT (the survivors kept on purpose, each with its reason, also listed in
@@ -32,7 +33,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-RT = "c_runtime/vsa2_runtime.c"
+RT = "c_runtime/vsa2_runtime.c"  # and its parts:
+RT_CONFIG, RT_PATHS, RT_SAFETY = "c_runtime/rt_config.c", "c_runtime/rt_paths.c", "c_runtime/rt_safety.c"
+RT_DETECT, RT_ROBUST = "c_runtime/rt_detect.c", "c_runtime/rt_law_robust.c"
 GEN = "generated/vsa2.c"
 CFG_H = "generated/vsa2_runtime_config.h"
 T = "tests/"
@@ -53,48 +56,56 @@ class Mutant:
 
 MUTANTS: tuple[Mutant, ...] = (
     # -- timing: elapsed times from step indices
-    Mutant("retract-absolute-time", RT, "rt_steps_real(k - rt->k_detect) * c->dt,", "rt_steps_real(k) * c->dt,",
+    Mutant("retract-absolute-time", RT_ROBUST, "rt_steps_real(k - rt->k_detect) * c->dt,", "rt_steps_real(k) * c->dt,",
            "the robust retract's elapsed time from the absolute time (the retract becomes a step)",
            (T + "test_runtime_hardening.py::test_robust_retract_follows_its_smoothstep_from_the_detection",)),
-    Mutant("drop-absolute-time", RT, "rt_steps_real(k - rt->k_detect) * rt->cfg.dt / T", "rt_steps_real(k) * rt->cfg.dt / T",
+    Mutant("drop-absolute-time", RT_PATHS, "rt_steps_real(k - rt->k_detect) * rt->cfg.dt / T", "rt_steps_real(k) * rt->cfg.dt / T",
            "the stiffness drop's elapsed time from the absolute time",
            (T + "test_runtime_hardening.py::test_stiffness_drop_after_late_detection_equals_the_early_one",)),
-    Mutant("drop-shape", RT, "(VSA2_R(10.0) - VSA2_R(15.0) * u", "(VSA2_R(9.0) - VSA2_R(15.0) * u",
-           "the quintic drop's coefficient", (T + "test_runtime_hardening.py", T + "test_runtime_closed_loop.py")),
+    Mutant("drop-shape", RT_PATHS, "sigma_react - rt->sigma_start, u, T, sd);",
+           "sigma_react - rt->sigma_start, VSA2_R(0.9) * u, T, sd);",
+           "the quintic drop's progress scaled (it jumps at its end; the kernel: tests/test_runtime_kernels.py)", (T + "test_runtime_hardening.py", T + "test_runtime_closed_loop.py")),
     # -- detection and reaction
-    Mutant("lowpass-input", RT, "(VSA2_R(1.0) - rt->lp_alpha) * r;", "r;",
+    Mutant("lowpass-input", RT_DETECT, "(VSA2_R(1.0) - rt->lp_alpha) * r;", "r;",
            "the residual low-pass without its (1 - a) gain", (T + "test_runtime_closed_loop.py",)),
-    Mutant("retract-direction", RT, "rt->retract_dir = rt->r_filtered > VSA2_R(0.0) ? VSA2_R(1.0) : VSA2_R(-1.0);",
+    Mutant("retract-direction", RT_DETECT, "rt->retract_dir = rt->r_filtered > VSA2_R(0.0) ? VSA2_R(1.0) : VSA2_R(-1.0);",
            "rt->retract_dir = rt->r_filtered > VSA2_R(0.0) ? VSA2_R(-1.0) : VSA2_R(1.0);",
            "the robust retract towards the contact", (T + "test_sim_robust.py::test_collision_detects_retracts_and_softens",)),
-    Mutant("retract-keeps-start-offset", RT, "            rt->start_off[0] = VSA2_R(0.0);\n", "",
+    Mutant("retract-keeps-start-offset", RT_DETECT, "        rt->start_off[0] = VSA2_R(0.0);\n", "",
            "a detection during the bumpless start keeps the start's link offset on the retract path",
            (T + "test_runtime_starts.py",)),
-    Mutant("drop-start", RT, "rt->sigma_start = rt->sd[0];", "rt->sigma_start = rt->cfg.sigma_react;",
+    Mutant("drop-start", RT_DETECT, "rt->sigma_start = rt->sd[0];", "rt->sigma_start = rt->cfg.sigma_react;",
            "the stiffness drop starts at its end (a step)", (T + "test_runtime_hardening.py", T + "test_runtime_closed_loop.py")),
-    Mutant("drop-keeps-start-offset", RT, "            rt->start_off[2] = VSA2_R(0.0);\n", "",
+    Mutant("drop-keeps-start-offset", RT_DETECT, "        rt->start_off[2] = VSA2_R(0.0);\n", "",
            "a detection during the bumpless start leaves the start's stiffness offset fading on top of the drop",
            (T + "test_runtime_starts.py::test_the_drop_starts_from_the_commanded_stiffness",
             T + "test_runtime_starts.py::test_soft_starts_pushed_during_the_start_keep_the_stiffness_in_the_bands_reach")),
-    Mutant("drop-from-free-reference", RT, "rt->sigma_start += so[0];", "(void)so;",
+    Mutant("drop-from-free-reference", RT_DETECT, "rt->sigma_start += so[0];", "(void)so;",
            "the drop starts from the free reference, without the start offset it takes over (a jump)",
            (T + "test_runtime_starts.py::test_the_drop_starts_from_the_commanded_stiffness",)),
     # -- guard and saturation
-    Mutant("guard-robust-ddq", RT, "RT_IS_ROBUST(&rt->cfg) ? aux[4] :", "RT_IS_ROBUST(&rt->cfg) ? rt->qd[2] :",
+    Mutant("guard-robust-ddq", RT_ROBUST, "        aux[4] = qd[2];\n", "        aux[4] = rt->qd[2];\n",
            "the robust guard's link acceleration without the start offset's",
            (T + "test_runtime_starts.py::test_robust_guard_follows_the_start_offsets_acceleration",)),
-    Mutant("guard-half-width", RT, "lo = mid - (i == 0 ? in1 : g[RT_G_HALF]);", "lo = mid - VSA2_R(2.0) * (i == 0 ? in1 : g[RT_G_HALF]);",
+    Mutant("guard-half-width", RT_SAFETY, "lo = mid - (i == 0 ? g->inner : g->half);", "lo = mid - VSA2_R(2.0) * (i == 0 ? g->inner : g->half);",
            "the guard's lower bound twice as far", (T + "test_runtime_faults.py",)),
-    Mutant("guard-robust-inner", RT, "const vsa2_real in1 = RT_IS_ROBUST(&rt->cfg) ? VSA2_R(0.0) : g[RT_G_HALF];",
-           "const vsa2_real in1 = g[RT_G_HALF];", "the robust guard without its bound at the singular line (phi1 >= 0 >= phi2)",
+    Mutant("guard-robust-inner", RT_ROBUST, "rt->guard.inner = VSA2_R(0.0);", "rt->guard.inner = rt->guard.half;",
+           "the robust guard without its bound at the singular line (phi1 >= 0 >= phi2)",
            (T + "test_runtime_starts.py::test_robust_guard_keeps_each_deflection_on_its_side",)),
-    Mutant("guard-inner-side", RT, "hi = mid + (i == 1 ? in1 : g[RT_G_HALF])", "hi = mid + (i == 0 ? in1 : g[RT_G_HALF])",
+    Mutant("guard-inner-side", RT_SAFETY, "hi = mid + (i == 1 ? g->inner : g->half)", "hi = mid + (i == 0 ? g->inner : g->half)",
            "the robust guard's bound at the singular line on the wrong motor's upper bound",
            (T + "test_runtime_starts.py::test_robust_guard_keeps_each_deflection_on_its_side",)),
+    Mutant("guard-mid-dq", CFG_H, "const vsa2_real t3 = g->c_dq * x[5];", "const vsa2_real t3 = g->c_dq * x[2];",
+           "the generated guard centre's damping term on the link position instead of its rate (vsa2gen/guard.py)",
+           (T + "test_runtime_guard.py", T + "test_runtime_faults.py::test_guard_clips_to_the_barrier_bound")),
+    Mutant("guard-half-derived", CFG_H, "const vsa2_real t6 = t5 * phi_guard[0];",
+           "const vsa2_real t6 = t5 * phi_guard[0] * VSA2_R(0.9);",
+           "the generated guard's half-width 10 % short (vsa2gen/guard.py)",
+           (T + "test_runtime_guard.py", T + "test_runtime_faults.py::test_guard_clips_to_the_barrier_bound")),
     Mutant("guard-flag", RT, "if (tau[i] != rt->tau_law[i] && sat != rt_saturate(rt->tau_law[i], rt->cfg.tau_max)) {",
            "if (tau[i] != rt->tau_law[i]) {", "GUARD also when saturation alone gives the same torque",
            (T + "test_runtime_faults.py::test_guard_clips_to_the_barrier_bound",)),
-    Mutant("saturation", RT, "    if (v > limit) {\n        return limit;", "    if (v > VSA2_R(2.0) * limit) {\n        return limit;",
+    Mutant("saturation", RT_SAFETY, "    if (v > limit) {\n        return limit;", "    if (v > VSA2_R(2.0) * limit) {\n        return limit;",
            "positive torques saturated at twice tau_max", (T + "test_runtime_faults.py",)),
     # -- faults
     Mutant("no-crossing-test", RT, "if (rc == VSA2_OK && !(x_meas[0] > x_meas[1])) {", "if (0) {",
@@ -103,40 +114,40 @@ MUTANTS: tuple[Mutant, ...] = (
            "        } else if (0) {\n            rc = VSA2_E_RANGE;",
            "an overflow of finite inputs reported as NONFINITE", (T + "test_runtime_overflow_range.py",)),
     # -- safe output
-    Mutant("safe-no-rate-check", RT, "if (!(RT_FABS(rt->safe_gap[i]) <= tol)) {", "if (0) {",
+    Mutant("safe-no-rate-check", RT_SAFETY, "if (!(RT_FABS(rt->safe_gap[i]) <= tol)) {", "if (0) {",
            "the damping trusts the rate sensor", (T + "test_runtime_hardening.py",)),
-    Mutant("safe-no-jumps", RT, "&& rt->safe_jumps > 0) {", "&& 0) {",
+    Mutant("safe-no-jumps", RT_SAFETY, "&& rt->safe_jumps > 0) {", "&& 0) {",
            "an encoder glitch ends the damping", (T + "test_runtime_hardening.py",)),
     Mutant("safe-tol", RT, "rt->safe_tol = VSA2_R(0.25) * (d.phi_max - c.phi_guard);",
            "rt->safe_tol = VSA2_R(4.0) * (d.phi_max - c.phi_guard);", "the rate check 16 times looser",
            (T + "test_runtime_hardening.py",)),
-    Mutant("safe-steps", RT, "n = VSA2_R(2.0) * c->params.B", "n = VSA2_R(1.0) * c->params.B",
+    Mutant("safe-steps", RT_SAFETY, "n = VSA2_R(2.0) * c->params.B", "n = VSA2_R(1.0) * c->params.B",
            "the damping bound halved", (T + "test_runtime_hardening.py",)),
-    Mutant("safe-rate-one-motor", RT, "(RT_FABS(x[3]) < c->safe_rate && RT_FABS(x[4]) < c->safe_rate)",
+    Mutant("safe-rate-one-motor", RT_SAFETY, "(RT_FABS(x[3]) < c->safe_rate && RT_FABS(x[4]) < c->safe_rate)",
            "(RT_FABS(x[3]) < c->safe_rate || RT_FABS(x[4]) < c->safe_rate)",
            "the damping stops when one motor is slow",
            (T + "test_runtime_hardening.py::test_safe_output_damps_until_both_motors_are_slow",)),
     # -- configuration check
-    Mutant("robust-stiffness-floor", RT, "        if (lo > d->sigma_min) {\n            d->sigma_min = lo;\n        }\n",
+    Mutant("robust-stiffness-floor", RT_CONFIG, "        if (lo > d->sigma_min) {\n            d->sigma_min = lo;\n        }\n",
            "", "the robust stiffness floor 4 sigma(phi_lo) dropped from the config check",
            (T + "test_robust_law.py::test_stiffness_targets_below_the_bands_floor_are_refused",)),
-    Mutant("hurwitz3", RT, "c[2] > VSA2_R(0.0) && c[2] * c[1] > c[0];", "c[2] > VSA2_R(0.0);",
+    Mutant("hurwitz3", RT_CONFIG, "c[2] > VSA2_R(0.0) && c[2] * c[1] > c[0];", "c[2] > VSA2_R(0.0);",
            "the reaction gains' Routh condition", (T + "test_runtime_config.py",)),
     Mutant("t-drop-one-period", CFG_H, "c->t_drop == VSA2_R(0.0) || c->t_drop >= c->dt", "c->t_drop >= VSA2_R(0.0)",
            "a drop shorter than one period", (T + "test_runtime_hardening.py", T + "test_runtime_config.py")),
-    Mutant("guard-omega-dt", RT, "w * c->dt <= RT_GUARD_OMEGA_DT_MAX", "w * c->dt <= VSA2_R(1.0)",
+    Mutant("guard-omega-dt", RT_CONFIG, "w * c->dt <= RT_GUARD_OMEGA_DT_MAX", "w * c->dt <= VSA2_R(1.0)",
            "guard_omega dt up to 1", (T + "test_runtime_config.py",)),
-    Mutant("guard-overflow", RT, " &&\n                    c->params.B * w * w * c->phi_guard <= RT_BIG);", ");",
+    Mutant("guard-overflow", RT_CONFIG, " &&\n                    c->params.B * w * w * c->phi_guard <= RT_BIG);", ");",
            "a guard whose constants overflow (B w^2 infinite) accepted", (T + "test_runtime_init_state.py",)),
-    Mutant("reference-overflow", RT, "const int big = !(", "const int big = 0 && !(",
+    Mutant("reference-overflow", RT_CONFIG, "const int big = !(", "const int big = 0 && !(",
            "a reference of 1e300 rad accepted", (T + "test_runtime_init_state.py",)),
-    Mutant("retract-overflow", RT, "c->retract >= VSA2_R(0.0) && c->retract <= RT_BIG", "c->retract >= VSA2_R(0.0)",
+    Mutant("retract-overflow", RT_CONFIG, "c->retract >= VSA2_R(0.0) && c->retract <= RT_BIG", "c->retract >= VSA2_R(0.0)",
            "a retract of 1e300 rad accepted", (T + "test_runtime_init_state.py",)),
-    Mutant("safe-damping-dt", RT, "c->safe_damping >= VSA2_R(0.0) && c->safe_damping * c->dt <= c->params.B",
+    Mutant("safe-damping-dt", RT_CONFIG, "c->safe_damping >= VSA2_R(0.0) && c->safe_damping * c->dt <= c->params.B",
            "c->safe_damping >= VSA2_R(0.0)", "safe_damping dt <= B dropped", (T + "test_runtime_hardening.py",)),
-    Mutant("phi-lim-guard", RT, "c->phi_lim[1] > c->phi_lim[0] && c->phi_lim[1] < c->phi_guard",
+    Mutant("phi-lim-guard", RT_CONFIG, "c->phi_lim[1] > c->phi_lim[0] && c->phi_lim[1] < c->phi_guard",
            "c->phi_lim[1] > c->phi_lim[0]", "phi_hi < phi_guard dropped", (T + "test_robust_law.py", T + "test_runtime_config.py")),
-    Mutant("sigma-react-cap", RT, "c->sigma_react > d->sigma_min && c->sigma_react < d->sigma_hi",
+    Mutant("sigma-react-cap", RT_CONFIG, "c->sigma_react > d->sigma_min && c->sigma_react < d->sigma_hi",
            "c->sigma_react > d->sigma_min", "sigma_react's upper bound dropped", (T + "test_runtime_config.py",)),
     # -- the laws' glue (template, emitted verbatim)
     Mutant("robust-singular-at-x", GEN, "} else if (!vsa2_regular2(A)) {", "} else if (!vsa2_regular2(A) && 0) {",
@@ -151,9 +162,9 @@ MUTANTS: tuple[Mutant, ...] = (
            "the paper law's singular tolerance dropped", (T + "test_runtime_faults.py", T + "test_core_laws.py")),
     Mutant("observer-gain", GEN, "o->gain = -VSA2_EXPM1(-kI * dt) / dt;", "o->gain = kI;",
            "the observer's exact discretisation replaced by Euler", (T + "test_core_observer.py",)),
-    Mutant("switch-reuse", GEN, "const vsa2_real v1_react = kR * r - (kr[0] * dq + kr[1] * ddq + kr[2] * d3q);",
-           "const vsa2_real v1_react = kR * r - (kr[0] * dq + kr[1] * ddq);",
-           "the switching step's (17) without its d3q term", (T + "test_runtime_closed_loop.py",)),
+    Mutant("switch-reuse", GEN, "const vsa2_real y[4] = {x[2], x[5], aux[4], aux[5]}",
+           "const vsa2_real y[4] = {x[2], x[5], aux[4], VSA2_R(0.0)}",
+           "the switching step's delta without the tracking law's d3q", (T + "test_runtime_closed_loop.py",)),
 )
 
 # Survivors kept on purpose: id -> why (docs/mutation.md). Empty: every mutant must be killed.
