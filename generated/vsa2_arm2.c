@@ -4267,6 +4267,45 @@ static void vsa2_arm2_k_phi_max(const vsa2_real p[VSA2_RESTRICT 24], vsa2_real p
     phi_max[1] = t5;
 }
 
+/* Kernel guard_joint: the interval [lo_i, hi_i] of a joint's tau_i from the deflection guard (vsa2gen/guard.py): the barrier h'' + 2 w h' + w^2 h = 0 on h = phi_guard -/+ phi_i at its bounds, xj the joint's (theta_1, theta_2, q, dtheta_1, dtheta_2, dq), comp_i = D dtheta_i + 2 T(phi_i), ddq the link acceleration.
+ * 24 operations (sub 10, mul 9, add 5); 0 transcendental calls
+ */
+static inline void vsa2_arm2_k_guard_joint(const vsa2_real B[VSA2_RESTRICT 1], const vsa2_real w[VSA2_RESTRICT 1],
+                                           const vsa2_real phi_guard[VSA2_RESTRICT 1],
+                                           const vsa2_real xj[VSA2_RESTRICT 6], const vsa2_real comp[VSA2_RESTRICT 2],
+                                           const vsa2_real ddq[VSA2_RESTRICT 1], vsa2_real lo[VSA2_RESTRICT 2],
+                                           vsa2_real hi[VSA2_RESTRICT 2])
+{
+    const vsa2_real t0 = w[0] * w[0];
+    const vsa2_real t1 = xj[0] - xj[2];
+    const vsa2_real t2 = t0 * t1;
+    const vsa2_real t3 = ddq[0] - t2;
+    const vsa2_real t4 = w[0] + w[0];
+    const vsa2_real t5 = xj[3] - xj[5];
+    const vsa2_real t6 = t4 * t5;
+    const vsa2_real t7 = t3 - t6;
+    const vsa2_real t8 = B[0] * t7;
+    const vsa2_real t9 = comp[0] + t8;
+    const vsa2_real t10 = B[0] * t0;
+    const vsa2_real t11 = t10 * phi_guard[0];
+    const vsa2_real t12 = t9 - t11;
+    lo[0] = t12;
+    const vsa2_real t13 = xj[1] - xj[2];
+    const vsa2_real t14 = t0 * t13;
+    const vsa2_real t15 = ddq[0] - t14;
+    const vsa2_real t16 = xj[4] - xj[5];
+    const vsa2_real t17 = t4 * t16;
+    const vsa2_real t18 = t15 - t17;
+    const vsa2_real t19 = B[0] * t18;
+    const vsa2_real t20 = comp[1] + t19;
+    const vsa2_real t21 = t20 - t11;
+    lo[1] = t21;
+    const vsa2_real t22 = t9 + t11;
+    hi[0] = t22;
+    const vsa2_real t23 = t20 + t11;
+    hi[1] = t23;
+}
+
 
 /* ---- input checks and helpers (hand-written in the template) ---- */
 
@@ -5228,7 +5267,12 @@ static int vsa2_arm2_rt_check(const vsa2_arm2_runtime_config *c, int *field, vsa
     }
     VSA2_ARM2_RT_RULE(PHI_GUARD, ok)
     for (j = 0, ok = c->guard_omega > VSA2_R(0.0) && c->guard_omega * c->dt <= VSA2_R(0.5); j < 2; ++j) {
-        ok = ok && pv[6 + j] * c->guard_omega * c->guard_omega * c->phi_guard[j] <= VSA2_ARM2_RT_BIG;
+        /* The guard's half-width B w^2 phi_guard: its interval at rest (state, comp and ddq 0) is
+         * [-half, half]. */
+        const vsa2_real rest[6] = {VSA2_R(0.0)}, B = pv[6 + j];
+        vsa2_real lo[2], hi[2];
+        vsa2_arm2_k_guard_joint(&B, &c->guard_omega, &c->phi_guard[j], rest, rest, rest, lo, hi);
+        ok = ok && hi[0] <= VSA2_ARM2_RT_BIG;
     }
     VSA2_ARM2_RT_RULE(GUARD_OMEGA, ok)
     for (j = 0, ok = 1; j < 2; ++j) {
@@ -5500,18 +5544,18 @@ static int vsa2_arm2_rt_law(vsa2_arm2_runtime *rt, const vsa2_real x[12], uint64
     }
     for (j = 0; j < 2; ++j) {
         /* Deflection guard per motor (docs/runtime.md): the barrier h'' + 2 w h' + w^2 h >= 0 on
-         * h = phi_guard -/+ phi_i is the interval mid +- B w^2 phi_guard on tau_i, with
-         * mid = D dtheta_i + 2 T(phi_i) + B (ddq - w^2 phi_i - 2 w dphi_i) and ddq the path's (the
-         * motors are position sources; the model's ddq carries Dq/M times the velocity noise). */
+         * h = phi_guard -/+ phi_i is the interval [lo_i, hi_i] of guard_joint on tau_i, with ddq the
+         * path's (the motors are position sources; the model's ddq carries Dq/M times the velocity
+         * noise). */
         const vsa2_real B = pv[6 + j], D = pv[8 + j];
-        const vsa2_real half = B * w * w * c->phi_guard[j];
-        vsa2_real tJ = VSA2_R(0.0);
+        const vsa2_real xj[6] = {x[j], x[2 + j], x[4 + j], x[6 + j], x[8 + j], x[10 + j]};
+        const vsa2_real cj[2] = {comp[j], comp[2 + j]};
+        vsa2_real lo[2], hi[2], tJ = VSA2_R(0.0);
+        vsa2_arm2_k_guard_joint(&B, &w, &c->phi_guard[j], xj, cj, &rt->qd[4 + j], lo, hi);
         for (i = 0; i < 2; ++i) {
             const int s = i * 2 + j;
-            const vsa2_real ph = x[s] - x[4 + j], dph = x[6 + s] - x[10 + j];
-            const vsa2_real mid = comp[s] + B * (rt->qd[4 + j] - w * w * ph - VSA2_R(2.0) * w * dph);
             rt->tau_law[s] = tau[s];
-            tau[s] = tau[s] > mid + half ? mid + half : (tau[s] < mid - half ? mid - half : tau[s]);
+            tau[s] = tau[s] > hi[i] ? hi[i] : (tau[s] < lo[i] ? lo[i] : tau[s]);
             tJ += comp[s] - D * x[6 + s];
         }
         rt->tau_J[j] = tJ;

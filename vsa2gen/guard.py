@@ -210,3 +210,93 @@ def kernels(geometry: Geometry = ACTIVE) -> list[Kernel]:
                "the spring torque T(phi_i), aux[4] the link acceleration: the barrier h'' + 2 w h' + w^2 h = 0 "
                "on h = phi_guard -/+ phi_i at tau_i = mid_i +/- half"),
     ]
+
+
+# The per-step quantities of one joint's motor i in the arm runtime's guard: the link acceleration,
+# phi_i, dphi_i and comp_i = D dtheta_i + 2 T(phi_i) (the arm law's spring compensation, which it has).
+JOINT_COLUMNS = ("ddq", "phi", "dphi", "comp")
+
+
+@dataclass(frozen=True)
+class JointGuard:
+    """The guard's interval for one joint of an arm (the joint's motors have the 1-dof motor equation,
+    its link acceleration is the joint's ddq): mid_i = comp_i + B sum_j k_j u_ij over the columns u_i =
+    (ddq, phi_i, dphi_i) and half = B w^2 phi_guard; k_j are functions of w only (SX of b.w)."""
+
+    barrier: Barrier
+    comp: ca.SX
+    k: tuple[ca.SX, ca.SX, ca.SX]
+    half: ca.SX
+
+
+def _param(m: Model, name: str) -> ca.SX:
+    return m.p[[s.name for s in m.specs].index(name)]
+
+
+def joint_guard(geometry: Geometry = ACTIVE) -> JointGuard:
+    """The bounds of barrier() in the arm's per-step quantities JOINT_COLUMNS: T(phi_i) replaced by the
+    motor equation's torque at zero motor acceleration comp_i (solved from model.xdot, not typed), theta_i
+    and dtheta_i by phi_i + q and dphi_i + dq. Checked: the bound is comp_i plus B times a combination of
+    ddq, phi_i, dphi_i with coefficients of w only (the same for both motors), nothing else."""
+    b = barrier(geometry)
+    m = b.model
+    x = m.x
+    comp, phi, dphi = ca.SX.sym("comp", 2), ca.SX.sym("phi", 2), ca.SX.sym("dphi", 2)
+    B = _param(m, "B")
+    w_syms = [m.p, b.w]
+    per_motor = []
+    for i in range(2):
+        acc = m.xdot[3 + i]
+        tau0 = -ca.substitute(acc, m.tau[i], ca.SX(0)) / ca.jacobian(acc, m.tau[i])
+        dT = ca.jacobian(tau0, b.T[i])
+        if ca.depends_on(dT, ca.vertcat(x, b.T)):
+            raise ValueError("the motor equation is not affine in the spring torque")
+        T_of_comp = b.T[i] + (comp[i] - tau0) / dT
+        mid = ca.substitute(b.hi[i], ca.vertcat(b.phi_guard, b.T[i]), ca.vertcat(ca.SX(0), T_of_comp))
+        mid = ca.substitute(mid, ca.vertcat(x[i], x[3 + i]), ca.vertcat(phi[i] + x[2], dphi[i] + x[5]))
+        u = ca.vertcat(b.ddq, phi[i], dphi[i], comp[i])
+        c = [ca.simplify(ca.jacobian(mid, u)[j]) for j in range(4)]
+        state = ca.vertcat(x, b.ddq, m.z, phi, dphi, comp)
+        others = ca.vertcat(*(m.p[k] for k in range(m.p.numel()) if not ca.is_equal(m.p[k], B)))
+        if any(ca.depends_on(e, ca.vertcat(state, others)) for e in c):
+            raise ValueError("the joint guard's bound depends on more than B, w and its columns")
+        rest = mid - sum(c[j] * u[j] for j in range(4))
+        if np.any(np.abs(_values([rest], [*w_syms, state])) > 1e-9):
+            raise ValueError("the joint guard's bound has a term outside its columns")
+        if not np.allclose(_values(c[3:], w_syms), 1.0, rtol=1e-14, atol=0):
+            raise ValueError("the joint guard's bound is not comp plus a combination")
+        # Each coefficient is B times one of w alone: read k = c / B at B = 1, checked at other B.
+        k = [ca.simplify(ca.substitute(e, B, ca.SX(1))) for e in c[:3]]
+        if not np.allclose(_values(c[:3], w_syms), _values([B * e for e in k], w_syms), rtol=1e-14, atol=0):
+            raise ValueError("the joint guard's coefficients are not proportional to B")
+        per_motor.append(k)
+    if not np.allclose(_values(per_motor[0], w_syms), _values(per_motor[1], w_syms), rtol=1e-14, atol=0):
+        raise ValueError("the joint guard's coefficients differ between the motors")
+    return JointGuard(b, comp, tuple(per_motor[0]), half_width(b))
+
+
+def joint_kernel(geometry: Geometry = ACTIVE) -> Kernel:
+    """guard_joint (B, w, phi_guard, xj, comp, ddq -> lo, hi): the interval of the joint's tau_i, xj the
+    joint's state in the model's order (theta_1, theta_2, q, dtheta_1, dtheta_2, dq); static inline in the
+    arm's step (vsa2gen/arm/render.py)."""
+    jg = joint_guard(geometry)
+    b, m = jg.barrier, jg.barrier.model
+    B, w, pg = ca.SX.sym("B"), ca.SX.sym("w"), ca.SX.sym("phi_guard")
+    xj, comp, ddq = ca.SX.sym("xj", 6), ca.SX.sym("comp", 2), ca.SX.sym("ddq")
+    k = [ca.substitute(e, b.w, w) for e in jg.k]
+    half = ca.substitute(jg.half, ca.vertcat(_param(m, "B"), b.w, b.phi_guard), ca.vertcat(B, w, pg))
+    if ca.depends_on(half, m.p):
+        raise ValueError("the guard's half-width depends on more than B, w and phi_guard")
+    lo, hi = [], []
+    for i in range(2):
+        u = (ddq, xj[i] - xj[2], xj[3 + i] - xj[5])
+        mid = comp[i] + B * (k[0] * u[0] + k[1] * u[1] + k[2] * u[2])
+        lo.append(mid - half)
+        hi.append(mid + half)
+    f = ca.Function("guard_joint", [B, w, pg, xj, comp, ddq], [ca.vertcat(*lo), ca.vertcat(*hi)],
+                    ["B", "w", "phi_guard", "xj", "comp", "ddq"], ["lo", "hi"], _FN_OPTS)
+    return Kernel("guard_joint", f,
+                  "the interval [lo_i, hi_i] of a joint's tau_i from the deflection guard (vsa2gen/guard.py): the "
+                  "barrier h'' + 2 w h' + w^2 h = 0 on h = phi_guard -/+ phi_i at its bounds, xj the joint's "
+                  "(theta_1, theta_2, q, dtheta_1, dtheta_2, dq), comp_i = D dtheta_i + 2 T(phi_i), ddq the "
+                  "link acceleration")

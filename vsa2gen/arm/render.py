@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from .. import linknames
+from .. import guard, linknames
 from .. import render as core
 from ..emit import CodegenConfig
 from ..geometry import VSA2_FOUR_BAR, Geometry
@@ -80,6 +80,8 @@ def render(arm: Arm, source: str = "", geometry: Geometry = VSA2_FOUR_BAR,
         "fields": fields,
         "ranges": "; ".join(f"{f.name} {f.spec.range_text()}" for f in fields if f.spec.lower is not None),
         "kernels": rendered,
+        # static inline: the step inlines it (no call per joint), as the 1-dof runtime its guard_mid.
+        "guard_kernel": core.emit_kernels([guard.joint_kernel(geometry)], config)[0],
         "math_functions": core.used_math(rendered, _TEMPLATE_MATH),
         "literal": config.literal,
         **core.domain_context(geometry),
