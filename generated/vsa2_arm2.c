@@ -5550,15 +5550,14 @@ static int vsa2_arm2_rt_law(vsa2_arm2_runtime *rt, const vsa2_real x[12], uint64
         const vsa2_real B = pv[6 + j], D = pv[8 + j];
         const vsa2_real xj[6] = {x[j], x[2 + j], x[4 + j], x[6 + j], x[8 + j], x[10 + j]};
         const vsa2_real cj[2] = {comp[j], comp[2 + j]};
-        vsa2_real lo[2], hi[2], tJ = VSA2_R(0.0);
+        vsa2_real lo[2], hi[2];
         vsa2_arm2_k_guard_joint(&B, &w, &c->phi_guard[j], xj, cj, &rt->qd[4 + j], lo, hi);
-        for (i = 0; i < 2; ++i) {
-            const int s = i * 2 + j;
-            rt->tau_law[s] = tau[s];
-            tau[s] = tau[s] > hi[i] ? hi[i] : (tau[s] < lo[i] ? lo[i] : tau[s]);
-            tJ += comp[s] - D * x[6 + s];
-        }
-        rt->tau_J[j] = tJ;
+        /* Straight-line per motor (no loop over lo[i], hi[i]): they stay in registers. */
+        rt->tau_law[j] = tau[j];
+        rt->tau_law[2 + j] = tau[2 + j];
+        tau[j] = vsa2_arm2_clamp(tau[j], lo[0], hi[0]);
+        tau[2 + j] = vsa2_arm2_clamp(tau[2 + j], lo[1], hi[1]);
+        rt->tau_J[j] = (cj[0] - D * xj[3]) + (cj[1] - D * xj[4]);
     }
     for (i = 0; i < 4; ++i) {
         rt->phi_star[i] = phi[i];
