@@ -114,8 +114,12 @@ static int rt_rule_phi_guard(const vsa2_runtime_config *c, rt_derived *d)
 static int rt_rule_guard_omega(const vsa2_runtime_config *c)
 {
     const vsa2_real w = c->guard_omega;
-    return RT_RANGE(w > VSA2_R(0.0) && w * c->dt <= RT_GUARD_OMEGA_DT_MAX &&
-                    c->params.B * w * w * c->phi_guard <= RT_BIG);
+    vsa2_guard g; /* the guard's half-width as the runtime computes it (vsa2gen/guard.py) */
+    if (!(w > VSA2_R(0.0) && w * c->dt <= RT_GUARD_OMEGA_DT_MAX)) {
+        return VSA2_E_RANGE;
+    }
+    vsa2_guard_constants(&c->params, w, c->phi_guard, &g);
+    return RT_RANGE(g.half <= RT_BIG);
 }
 
 /* A law built in (RT_LAWS, vsa2_runtime.c). */
