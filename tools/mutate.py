@@ -38,6 +38,7 @@ RT_CONFIG, RT_PATHS, RT_SAFETY = "c_runtime/rt_config.c", "c_runtime/rt_paths.c"
 RT_DETECT, RT_ROBUST = "c_runtime/rt_detect.c", "c_runtime/rt_law_robust.c"
 GEN = "generated/vsa2.c"
 CFG_H = "generated/vsa2_runtime_config.h"
+ARM2 = "generated/vsa2_arm2.c"
 T = "tests/"
 
 
@@ -98,6 +99,12 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("guard-mid-dq", CFG_H, "const vsa2_real t3 = g->c_dq * x[5];", "const vsa2_real t3 = g->c_dq * x[2];",
            "the generated guard centre's damping term on the link position instead of its rate (vsa2gen/guard.py)",
            (T + "test_runtime_guard.py", T + "test_runtime_faults.py::test_guard_clips_to_the_barrier_bound")),
+    Mutant("arm-guard-damping", ARM2, "const vsa2_real t4 = w[0] + w[0];", "const vsa2_real t4 = w[0];",
+           "the arm's generated guard with half its damping term 2 w dphi_i (vsa2gen/guard.py, guard_joint)",
+           (T + "test_arm_guard.py",)),
+    Mutant("arm-guard-half", ARM2, "const vsa2_real t11 = t10 * phi_guard[0];",
+           "const vsa2_real t11 = t10 * phi_guard[0] * VSA2_R(0.9);",
+           "the arm's generated guard with its half-width 10 % short", (T + "test_arm_guard.py",)),
     Mutant("guard-half-derived", CFG_H, "const vsa2_real t6 = t5 * phi_guard[0];",
            "const vsa2_real t6 = t5 * phi_guard[0] * VSA2_R(0.9);",
            "the generated guard's half-width 10 % short (vsa2gen/guard.py)",
@@ -137,7 +144,7 @@ MUTANTS: tuple[Mutant, ...] = (
            "a drop shorter than one period", (T + "test_runtime_hardening.py", T + "test_runtime_config.py")),
     Mutant("guard-omega-dt", RT_CONFIG, "w * c->dt <= RT_GUARD_OMEGA_DT_MAX", "w * c->dt <= VSA2_R(1.0)",
            "guard_omega dt up to 1", (T + "test_runtime_config.py",)),
-    Mutant("guard-overflow", RT_CONFIG, " &&\n                    c->params.B * w * w * c->phi_guard <= RT_BIG);", ");",
+    Mutant("guard-overflow", RT_CONFIG, "return RT_RANGE(g.half <= RT_BIG);", "return VSA2_OK;",
            "a guard whose constants overflow (B w^2 infinite) accepted", (T + "test_runtime_init_state.py",)),
     Mutant("reference-overflow", RT_CONFIG, "const int big = !(", "const int big = 0 && !(",
            "a reference of 1e300 rad accepted", (T + "test_runtime_init_state.py",)),
