@@ -122,3 +122,14 @@ def test_the_joint_derivation_is_the_one_dof_barrier_in_the_arms_quantities() ->
         lo, hi = (np.array(v).ravel() for v in fj(B, wv, pg, x, comp, ddq))
         ref = np.array(f1(p, x, T, ddq, wv, pg)).ravel()
         np.testing.assert_allclose(np.concatenate([lo, hi]), ref, rtol=1e-12, atol=1e-9 * np.abs(ref).max())
+
+
+def test_the_joint_derivation_refuses_a_bound_outside_its_form() -> None:
+    """A bound with a term in q^2, or one whose slope in phi depends on the spring constant k1, is refused."""
+    b = guard.barrier()
+    m = b.model
+    k1 = m.p[[s.name for s in m.specs].index("k1")]
+    for extra, match in ((m.x[2] ** 2, "outside its columns|depends on more"), (k1 * m.x[0], "depends on more")):
+        bent = guard.Barrier(m, b.T, b.ddq, b.w, b.phi_guard, b.lo, (b.hi[0] + extra, b.hi[1]))
+        with pytest.raises(ValueError, match=match):
+            guard.joint_guard(b=bent)

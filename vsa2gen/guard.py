@@ -233,12 +233,13 @@ def _param(m: Model, name: str) -> ca.SX:
     return m.p[[s.name for s in m.specs].index(name)]
 
 
-def joint_guard(geometry: Geometry = ACTIVE) -> JointGuard:
+def joint_guard(geometry: Geometry = ACTIVE, b: Barrier | None = None) -> JointGuard:
     """The bounds of barrier() in the arm's per-step quantities JOINT_COLUMNS: T(phi_i) replaced by the
     motor equation's torque at zero motor acceleration comp_i (solved from model.xdot, not typed), theta_i
     and dtheta_i by phi_i + q and dphi_i + dq. Checked: the bound is comp_i plus B times a combination of
-    ddq, phi_i, dphi_i with coefficients of w only (the same for both motors), nothing else."""
-    b = barrier(geometry)
+    ddq, phi_i, dphi_i with coefficients of w only (the same for both motors), nothing else. b: the bounds
+    to split (default barrier(geometry)), for the tests' bent ones."""
+    b = barrier(geometry) if b is None else b
     m = b.model
     x = m.x
     comp, phi, dphi = ca.SX.sym("comp", 2), ca.SX.sym("phi", 2), ca.SX.sym("dphi", 2)
