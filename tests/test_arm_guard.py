@@ -11,9 +11,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
-
 from independent_plant import Plant
 from test_arm_runtime import DT, N, _arm, _x0
+
 from vsa2gen import guard
 from vsa2gen.arm import runtime
 

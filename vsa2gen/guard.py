@@ -17,6 +17,10 @@ coefficients are the Jacobian of the bound, simplified: a coefficient that is a 
 one that is a parameter is read from the parameters, one that is minus an earlier one is subtracted;
 the rest are the fields of vsa2_guard (GUARD_FIELDS, with half, inv_m, and inner: the law's half-width
 towards the singular line, which its init sets).
+
+`joint_kernel()` gives the arm runtime's guard (vsa2gen/arm/render.py puts it, static inline, into the
+arm's .c): the same bounds in a joint's quantities (`joint_guard`), with the law's spring compensation
+comp_i = D dtheta_i + 2 T(phi_i) in place of T(phi_i) and the joint's own B.
 """
 from __future__ import annotations
 
@@ -212,11 +216,6 @@ def kernels(geometry: Geometry = ACTIVE) -> list[Kernel]:
     ]
 
 
-# The per-step quantities of one joint's motor i in the arm runtime's guard: the link acceleration,
-# phi_i, dphi_i and comp_i = D dtheta_i + 2 T(phi_i) (the arm law's spring compensation, which it has).
-JOINT_COLUMNS = ("ddq", "phi", "dphi", "comp")
-
-
 @dataclass(frozen=True)
 class JointGuard:
     """The guard's interval for one joint of an arm (the joint's motors have the 1-dof motor equation,
@@ -224,7 +223,6 @@ class JointGuard:
     (ddq, phi_i, dphi_i) and half = B w^2 phi_guard; k_j are functions of w only (SX of b.w)."""
 
     barrier: Barrier
-    comp: ca.SX
     k: tuple[ca.SX, ca.SX, ca.SX]
     half: ca.SX
 
@@ -234,7 +232,8 @@ def _param(m: Model, name: str) -> ca.SX:
 
 
 def joint_guard(geometry: Geometry = ACTIVE, b: Barrier | None = None) -> JointGuard:
-    """The bounds of barrier() in the arm's per-step quantities JOINT_COLUMNS: T(phi_i) replaced by the
+    """The bounds of barrier() in the arm runtime's per-step quantities of a joint's motor i (ddq, phi_i,
+    dphi_i, comp_i = D dtheta_i + 2 T(phi_i): the arm law's spring compensation, which it has): T(phi_i) by the
     motor equation's torque at zero motor acceleration comp_i (solved from model.xdot, not typed), theta_i
     and dtheta_i by phi_i + q and dphi_i + dq. Checked: the bound is comp_i plus B times a combination of
     ddq, phi_i, dphi_i with coefficients of w only (the same for both motors), nothing else. b: the bounds
@@ -244,7 +243,7 @@ def joint_guard(geometry: Geometry = ACTIVE, b: Barrier | None = None) -> JointG
     x = m.x
     comp, phi, dphi = ca.SX.sym("comp", 2), ca.SX.sym("phi", 2), ca.SX.sym("dphi", 2)
     B = _param(m, "B")
-    w_syms = [m.p, b.w]
+    syms = [m.p, b.w]
     per_motor = []
     for i in range(2):
         acc = m.xdot[3 + i]
@@ -262,18 +261,18 @@ def joint_guard(geometry: Geometry = ACTIVE, b: Barrier | None = None) -> JointG
         if any(ca.depends_on(e, ca.vertcat(state, others)) for e in c):
             raise ValueError("the joint guard's bound depends on more than B, w and its columns")
         rest = mid - sum(c[j] * u[j] for j in range(4))
-        if np.any(np.abs(_values([rest], [*w_syms, state])) > 1e-9):
+        if np.any(np.abs(_values([rest], [*syms, state])) > 1e-9):
             raise ValueError("the joint guard's bound has a term outside its columns")
-        if not np.allclose(_values(c[3:], w_syms), 1.0, rtol=1e-14, atol=0):
+        if not np.allclose(_values(c[3:], syms), 1.0, rtol=1e-14, atol=0):
             raise ValueError("the joint guard's bound is not comp plus a combination")
         # Each coefficient is B times one of w alone: read k = c / B at B = 1, checked at other B.
         k = [ca.simplify(ca.substitute(e, B, ca.SX(1))) for e in c[:3]]
-        if not np.allclose(_values(c[:3], w_syms), _values([B * e for e in k], w_syms), rtol=1e-14, atol=0):
+        if not np.allclose(_values(c[:3], syms), _values([B * e for e in k], syms), rtol=1e-14, atol=0):
             raise ValueError("the joint guard's coefficients are not proportional to B")
         per_motor.append(k)
-    if not np.allclose(_values(per_motor[0], w_syms), _values(per_motor[1], w_syms), rtol=1e-14, atol=0):
+    if not np.allclose(_values(per_motor[0], syms), _values(per_motor[1], syms), rtol=1e-14, atol=0):
         raise ValueError("the joint guard's coefficients differ between the motors")
-    return JointGuard(b, comp, tuple(per_motor[0]), half_width(b))
+    return JointGuard(b, tuple(per_motor[0]), half_width(b))
 
 
 def joint_kernel(geometry: Geometry = ACTIVE) -> Kernel:
