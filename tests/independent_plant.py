@@ -141,3 +141,12 @@ def operating_states(rng: np.random.Generator, rl: float, n: int, frac: float = 
     phi = np.vstack([mag * np.array([1.0, -1.0]), rng.uniform(-pm, pm, (n - half, 2))])
     q = rng.uniform(-np.pi, np.pi, n)
     return np.column_stack([phi[:, 0] + q, phi[:, 1] + q, q, rng.normal(0.0, 2.0, (n, 3))])
+
+
+def rk4(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, h: float) -> np.ndarray:
+    """One classical Runge-Kutta step of dx/dt = f(x) over h (the arm tests' plant integrator)."""
+    k1 = f(x)
+    k2 = f(x + 0.5 * h * k1)
+    k3 = f(x + 0.5 * h * k2)
+    k4 = f(x + h * k3)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)

@@ -55,14 +55,6 @@ def _device(arm: description.Arm, x: np.ndarray, j: int) -> tuple[float, float]:
     return float(2 * (s1[1] + s2[1])), float(2 * (s1[2] + s2[2]))
 
 
-def _rk4(f, x: np.ndarray, h: float) -> np.ndarray:
-    k1 = f(x)
-    k2 = f(x + 0.5 * h * k1)
-    k3 = f(x + 0.5 * h * k2)
-    k4 = f(x + h * k3)
-    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-
 def _arm2_plant(arm: description.Arm):
     pl = plant.Planar2(arm)
     return (lambda x, tau, tK: pl.xdot(x, tau, tK)), np.zeros(arm.n), 5
@@ -130,7 +122,7 @@ def _press(rl: runtime.ArmRuntimeLib, j: int, K: float, tcmax: float = 0.0):
     for _ in range(round(T_END / DT)):
         tau = rt.step(x).astype(float)
         for _ in range(sub):
-            x = _rk4(lambda s, tau=tau: f(s, tau), x, DT / sub)
+            x = ip.rk4(lambda s, tau=tau: f(s, tau), x, DT / sub)
     return x, rt.telemetry(), cfg
 
 

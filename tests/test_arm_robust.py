@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import independent_plant as ip
 from vsa2gen import compiled, params
 from vsa2gen import render as core
 from vsa2gen.arm import derive, description, library, plant, render, urdf
@@ -217,7 +218,6 @@ def test_contact_direction_keeps_sigma() -> None:
     J = 2 [[sigma_1, sigma_2], [sigma_1', sigma_2']]) and dv = J^-1 (1, 0): a step along dv changes
     tau_J at constant sigma (to first order, here against central differences of the independent
     springs), the direction of the contact torque."""
-    import independent_plant as ip
     arm = description.load(render.arm_file("arm2"))
     fns = {k.name: k.function for k in derive.kernels(arm)}
     rng = np.random.default_rng(3)
@@ -303,16 +303,8 @@ def test_arm2_free_motion_with_printed_link_friction() -> None:
         worst = max(worst, float(np.abs(x[2 * n:3 * n] - qd[:n]).max()))
         tau, phi = lib.arm_robust(lib.default_params(), km, lim, x, qd, sd, 0, phi)
         for _ in range(sub):
-            x = _rk4(lambda s: pl.xdot(s, tau, np.zeros(n)), x, dt / sub)
+            x = ip.rk4(lambda s: pl.xdot(s, tau, np.zeros(n)), x, dt / sub)
     assert worst < 1e-3, worst
-
-
-def _rk4(f, x: np.ndarray, h: float) -> np.ndarray:
-    k1 = f(x)
-    k2 = f(x + 0.5 * h * k1)
-    k3 = f(x + 0.5 * h * k2)
-    k4 = f(x + h * k3)
-    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def _preload(one: compiled.Library, p1: params.Params, sigma: float) -> float:

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+import independent_plant as ip
 from vsa2gen import compiled, params
 from vsa2gen.arm import description, plant, render, runtime
 from vsa2gen.arm.runtime_fields import FIELDS
@@ -24,14 +25,6 @@ T_CONTACT = 2.0
 
 def _arm() -> description.Arm:
     return description.load(render.arm_file("arm2"))
-
-
-def _rk4(f, x: np.ndarray, h: float) -> np.ndarray:
-    k1 = f(x)
-    k2 = f(x + 0.5 * h * k1)
-    k3 = f(x + 0.5 * h * k2)
-    k4 = f(x + h * k3)
-    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def _x0(cfg) -> np.ndarray:
@@ -58,7 +51,7 @@ def _closed_loop(precision: str, steps: int = 3500, contact: tuple[float, float]
         tels.append(rt.telemetry())
         tK = TAU_K if t0 <= k * DT < t0 + length else np.zeros(N)
         for _ in range(SUB):
-            x = _rk4(lambda s, tau=tau, tK=tK: pl.xdot(s, tau, tK), x, DT / SUB)
+            x = ip.rk4(lambda s, tau=tau, tK=tK: pl.xdot(s, tau, tK), x, DT / SUB)
     return rt, np.array(xs), tels
 
 
@@ -318,7 +311,7 @@ def test_ur5_runtime_on_pinocchio_plant(tmp_path_factory: pytest.TempPathFactory
             det, q_det = tel, x[2 * n:3 * n].copy()
         tau_K = np.array([0.0, 20.0, -20.0, 0.0, 0.0, 0.0]) if k_c <= k < k_c + 20 else np.zeros(n)
         for _ in range(2):
-            x = _rk4(lambda s, tau=tau: xdot(s, tau), x, DT / 2)
+            x = ip.rk4(lambda s, tau=tau: xdot(s, tau), x, DT / 2)
     t = rt.telemetry()
     assert worst < 1e-3, worst
     assert t["fault_rc"] == 0 and t["detected"] and t["k_detect"] == k_c + 1, t
