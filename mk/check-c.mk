@@ -28,11 +28,15 @@ CHECK_HOST_SRC := firmware/replay.c firmware/main_host.c fuzz/fuzz_api.c fuzz/fu
 CHECK_INC := -Igenerated -Ic_runtime -Ifirmware -Ivsa2gen/sim
 
 # cppcheck rules: every check of the warning, style, performance and portability groups, one
-# configuration per precision (cppcheck mixes the float and double typedefs otherwise), except
+# precision per run (cppcheck mixes the float and double typedefs otherwise), except
 # variableScope (the templates declare at the top of a block, C89 style: a style choice, not a
 # defect) and missingIncludeSystem (system headers are not analysed).
 CPPCHECK_FLAGS := --std=c99 --enable=warning,style,performance,portability --inline-suppr --error-exitcode=1 \
                   --suppress=missingIncludeSystem --suppress=variableScope -q $(CHECK_INC)
+# The double run (no -D) checks every configuration of the sources' #ifs, but two are no
+# configuration: VSA2_INTERNAL_HELPERS is vsa2.h's include guard of its internal block, and
+# VSA2_USE_LIBM only selects float's libm (the same code in double). They took 10 s per run.
+cppcheck_prec = $(call check_prec,$(1))$(if $(filter f64,$(1)), -UVSA2_INTERNAL_HELPERS -UVSA2_USE_LIBM)
 SAN_FLAGS := -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 SAN_ENV := ASAN_OPTIONS=abort_on_error=1:detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
 
@@ -57,11 +61,11 @@ check_need = $(if $(filter $(FW_TARGETS),$(2)),need-arm,$(if $(filter clang,$(1)
 define CHECK_PREC_RULES
 $(CHECK_BUILD)/cppcheck-$(1).ok: $$(CHECK_LIB_SRC) $$(CHECK_HOST_SRC) $$(CHECK_HDRS) | need-cppcheck
 	@mkdir -p $$(@D)
-	cppcheck $$(CPPCHECK_FLAGS) --platform=unix64 $(call check_prec,$(1)) $$(CHECK_LIB_SRC) $$(CHECK_HOST_SRC)
+	cppcheck $$(CPPCHECK_FLAGS) --platform=unix64 $(call cppcheck_prec,$(1)) $$(CHECK_LIB_SRC) $$(CHECK_HOST_SRC)
 	@touch $$@
 $(CHECK_BUILD)/cppcheck-arm-$(1).ok: $$(CHECK_ARM_SRC) $$(CHECK_HDRS) | need-cppcheck
 	@mkdir -p $$(@D)
-	cppcheck $$(CPPCHECK_FLAGS) --platform=unix32 -D__arm__ $(call check_prec,$(1)) $$(CHECK_ARM_SRC)
+	cppcheck $$(CPPCHECK_FLAGS) --platform=unix32 -D__arm__ $(call cppcheck_prec,$(1)) $$(CHECK_ARM_SRC)
 	@touch $$@
 endef
 $(foreach p,f32 f64,$(eval $(call CHECK_PREC_RULES,$(p))))
