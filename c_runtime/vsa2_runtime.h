@@ -108,7 +108,6 @@ typedef struct {
     vsa2_real retract_dir;    /* sign of r at detection: the robust retract moves q by retract_dir * retract */
     vsa2_real start_off[3];   /* robust law: link position, joint torque and stiffness mismatch at step 0
                                  (bumpless start) */
-    vsa2_plan plan;           /* VSA2_REF_COMMAND: the reference generator (vsa2_plan.h) */
     vsa2_real tau_link;       /* robust law: the link integrator's joint-torque offset [torque] */
     vsa2_real kf[2];          /* robust law: estimated spring factors of sides 1, 2 (1 = the model's) */
     vsa2_real kf_state[6];    /* robust law, spring estimate: filtered motor-side spring torques (2),
@@ -137,6 +136,9 @@ typedef struct {
     int detected;             /* 1 once |r_filtered| > r_coll (latched) */
     int fault_rc;             /* return code of the fatal fault, VSA2_OK before */
     unsigned int ready;       /* set by a successful vsa2_runtime_init */
+    /* Last: the fields above stay within the 1020 B immediate offset of the targets' FPU loads and
+     * stores (vldr/vstr), so the step reaches each with one instruction (in float). */
+    vsa2_plan plan;           /* VSA2_REF_COMMAND: the reference generator (vsa2_plan.h) */
 } vsa2_runtime;
 
 typedef struct {
