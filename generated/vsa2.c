@@ -11,7 +11,7 @@
  *   law_aux    47 operations, 9 transcendental calls
  *   spring     57 operations, 4 transcendental calls
  *   momentum   10 operations, 1 transcendental calls
- *   reference  61 operations, 1 transcendental calls
+ *   reference  36 operations, 1 transcendental calls
  *   phi_max    3 operations, 1 transcendental calls
  * Public functions add input checks (compare/isfinite) and, for the laws, a 2x2 solve (~20).
  */
@@ -1122,7 +1122,7 @@ static VSA2_INLINE_MATH void vsa2_k_momentum(const vsa2_params *p, const vsa2_re
 #define VSA2_SIN vsa2_sinf
 #endif
 /* Kernel reference: reference (18), errata resolved: q_d and 4 derivatives, sigma_d and 2 derivatives.
- * 61 operations (mul 33, sub 13, add 11, div 3, exp 1); 1 transcendental calls
+ * 36 operations (mul 23, add 5, sub 4, div 3, exp 1); 1 transcendental calls
  */
 static void vsa2_k_reference(const vsa2_refparams *rp, const vsa2_real t[VSA2_RESTRICT 1],
                              vsa2_real qd[VSA2_RESTRICT 5], vsa2_real sd[VSA2_RESTRICT 3])
@@ -1135,67 +1135,44 @@ static void vsa2_k_reference(const vsa2_refparams *rp, const vsa2_real t[VSA2_RE
     const vsa2_real t4 = rp->q_amp * r0;
     const vsa2_real t5 = rp->q_init + t4;
     qd[0] = t5;
-    const vsa2_real t6 = rp->a * r0;
-    const vsa2_real t7 = VSA2_R(1.0) / t2;
-    const vsa2_real t8 = VSA2_R(1.0) + t7;
-    const vsa2_real r1 = VSA2_R(1.0) / t8;
-    const vsa2_real t9 = t6 * r1;
-    const vsa2_real t10 = rp->q_amp * t9;
-    qd[1] = t10;
-    const vsa2_real t11 = rp->a * r1;
-    const vsa2_real t12 = rp->q_amp * t11;
-    const vsa2_real t13 = rp->q_amp * t6;
-    const vsa2_real t14 = t12 - t13;
-    const vsa2_real t15 = t14 * t9;
-    qd[2] = t15;
-    const vsa2_real t16 = t14 * t11;
-    const vsa2_real t17 = rp->q_amp * rp->a;
-    const vsa2_real t18 = t9 * t17;
-    const vsa2_real t19 = t16 - t18;
-    const vsa2_real t20 = t14 * t6;
-    const vsa2_real t21 = t18 + t20;
-    const vsa2_real t22 = t19 - t21;
-    const vsa2_real t23 = t22 * t9;
+    const vsa2_real t6 = rp->q_amp * rp->a;
+    const vsa2_real t7 = r0;
+    const vsa2_real t8 = VSA2_R(1.0) / t2;
+    const vsa2_real t9 = VSA2_R(1.0) + t8;
+    const vsa2_real r1 = VSA2_R(1.0) / t9;
+    const vsa2_real t10 = t7 * r1;
+    const vsa2_real t11 = t6 * t10;
+    qd[1] = t11;
+    const vsa2_real t12 = t6 * rp->a;
+    const vsa2_real t13 = r1;
+    const vsa2_real t14 = t13 - t7;
+    const vsa2_real t15 = t10 * t14;
+    const vsa2_real t16 = t12 * t15;
+    qd[2] = t16;
+    const vsa2_real t17 = rp->a * rp->a;
+    const vsa2_real t18 = t6 * t17;
+    const vsa2_real t19 = t14 * t14;
+    const vsa2_real t20 = t10 + t10;
+    const vsa2_real t21 = t19 - t20;
+    const vsa2_real t22 = t10 * t21;
+    const vsa2_real t23 = t18 * t22;
     qd[3] = t23;
-    const vsa2_real t24 = t22 * t11;
-    const vsa2_real t25 = t11 * t17;
-    const vsa2_real t26 = t25 + t25;
-    const vsa2_real t27 = t17 * t11;
-    const vsa2_real t28 = t14 * rp->a;
-    const vsa2_real t29 = t6 * t17;
-    const vsa2_real t30 = t28 - t29;
-    const vsa2_real t31 = t27 + t30;
-    const vsa2_real t32 = t26 + t31;
-    const vsa2_real t33 = t9 * t32;
-    const vsa2_real t34 = t24 - t33;
-    const vsa2_real t35 = t25 + t28;
-    const vsa2_real t36 = t17 * t6;
-    const vsa2_real t37 = t35 - t36;
-    const vsa2_real t38 = t36 + t36;
-    const vsa2_real t39 = t37 - t38;
-    const vsa2_real t40 = t9 * t39;
-    const vsa2_real t41 = t22 * t6;
-    const vsa2_real t42 = t40 + t41;
-    const vsa2_real t43 = t34 - t42;
-    const vsa2_real t44 = t43 * t9;
-    qd[4] = t44;
-    const vsa2_real t45 = VSA2_R(4.0) * rp->sigma_drop;
-    const vsa2_real t46 = t45 * r0;
-    const vsa2_real t47 = t46 * r1;
-    const vsa2_real t48 = rp->sigma_init - t47;
-    sd[0] = t48;
-    const vsa2_real t49 = t45 * r1;
-    const vsa2_real t50 = t46 - t49;
-    const vsa2_real t51 = t50 * t9;
-    sd[1] = t51;
-    const vsa2_real t52 = t9 * t45;
-    const vsa2_real t53 = t50 * t11;
-    const vsa2_real t54 = t52 + t53;
-    const vsa2_real t55 = t50 * t6;
-    const vsa2_real t56 = t55 - t52;
-    const vsa2_real t57 = t54 - t56;
-    const vsa2_real t58 = t57 * t9;
-    sd[2] = t58;
+    const vsa2_real t24 = t18 * rp->a;
+    const vsa2_real t25 = VSA2_R(8.0) * t10;
+    const vsa2_real t26 = t19 - t25;
+    const vsa2_real t27 = t15 * t26;
+    const vsa2_real t28 = t24 * t27;
+    qd[4] = t28;
+    const vsa2_real t29 = (-VSA2_R(4.0)) * rp->sigma_drop;
+    const vsa2_real t30 = t29 * t10;
+    const vsa2_real t31 = rp->sigma_init + t30;
+    sd[0] = t31;
+    const vsa2_real t32 = t29 * rp->a;
+    const vsa2_real t33 = t32 * t15;
+    sd[1] = t33;
+    const vsa2_real t34 = t29 * t17;
+    const vsa2_real t35 = t34 * t22;
+    sd[2] = t35;
 }
 
 /* Kernel phi_max: deflection limit: the model holds for |theta_i - q| < phi_max.

@@ -137,28 +137,25 @@ def reference_expressions(rp: ca.SX, t: ca.SX) -> tuple[ca.SX, ca.SX]:
     t_mid = 2.5). sigma_d = sigma_init - sigma_drop * 4 s (1 - s): 4 s (1 - s) = dq_d / max dq_d is
     the normalised speed, so sigma_d is sigma_init at rest and sigma_init - sigma_drop at peak
     speed ("stiff when slow, soft when fast"), smooth and bounded (the printed 1/dq_d is not).
-    Derivatives are taken with respect to s and c = 1 - s and chained with ds/dt = a s c, so the
-    C code evaluates one exp and never forms exp/(1+exp)^2, which overflows to NaN for large |t|.
+    Derivatives are polynomials in w = s c and u = c - s (c = 1 - s), chained with dw/dt = a w u and
+    du/dt = -2 a w (ds/dt = a w), so the C code evaluates one exp, never forms exp/(1+exp)^2, which
+    overflows to NaN for large |t|, and takes 36 operations for the eight outputs (61 as polynomials
+    in s and c).
     """
     q_init, q_amp, a, t_mid, s_init, s_drop = (rp[i] for i in range(6))
-    # s and c = 1 - s are separate symbols: in float, 1 - s would round to 0 long before c does.
-    S, C = ca.SX.sym("s"), ca.SX.sym("c")
-    ds = a * S * C  # ds/dt; dc/dt = -ds
-
-    def d(expr: ca.SX) -> ca.SX:
-        return (ca.jacobian(expr, S) - ca.jacobian(expr, C)) * ds
-
-    qd = [q_init + q_amp * S]
-    for _ in range(4):
-        qd.append(d(qd[-1]))
-    sd = [s_init - s_drop * 4 * S * C]
-    for _ in range(2):
-        sd.append(d(sd[-1]))
     e = ca.exp(a * (t_mid - t))
-    # s = 1/(1 + e), c = e/(1 + e) = 1/(1 + 1/e): no inf/inf when e overflows, no second exp.
-    sc = ca.vertcat(1 / (1 + e), 1 / (1 + 1 / e))
-    sub = lambda v: ca.substitute(v, ca.vertcat(S, C), sc)  # noqa: E731
-    return sub(ca.vertcat(*qd)), sub(ca.vertcat(*sd))
+    # s = 1/(1 + e), c = e/(1 + e) = 1/(1 + 1/e): no inf/inf when e overflows, no second exp; c is
+    # not 1 - s, which in float rounds to 0 long before c does.
+    s, c = 1 / (1 + e), 1 / (1 + 1 / e)
+    w, u = s * c, c - s
+    wu, g1, g2 = w * u, q_amp * a, a * a
+    # ds/dt = a w, then d/dt of w, w u, w (u^2 - 2 w) by the chain rule above
+    # (tests/test_core_reference.py checks them against finite differences).
+    v2, v8 = u * u - 2 * w, u * u - 8 * w
+    qd = ca.vertcat(q_init + q_amp * s, g1 * w, (g1 * a) * wu, (g1 * g2) * (w * v2), (g1 * g2 * a) * (wu * v8))
+    m = -4 * s_drop
+    sd = ca.vertcat(s_init + m * w, (m * a) * wu, (m * g2) * (w * v2))
+    return qd, sd
 
 
 @dataclass(frozen=True)
