@@ -5,7 +5,7 @@
  *   outputs    190 operations, 10 transcendental calls
  *   track      217 operations, 10 transcendental calls
  *   switch     27 operations, 0 transcendental calls
- *   robust_springs 160 operations, 8 transcendental calls
+ *   robust_springs 148 operations, 8 transcendental calls
  *   robust_newton 84 operations, 2 transcendental calls
  *   static_map 58 operations, 8 transcendental calls
  *   law_aux    47 operations, 9 transcendental calls
@@ -560,8 +560,8 @@ static void vsa2_k_switch(const vsa2_real kq[VSA2_RESTRICT 4], const vsa2_real k
     dw[1] = t26;
 }
 
-/* Kernel robust_springs: robust law, the springs (vsa2gen/robust.py): at the measured deflections the model's 2 T(phi) and the paper law's decoupling matrix A (its singular test), domain margins; at phi0 the terms (T, sigma, sigma', sigma'') per side expanded from there, and d = phi0 - phi, the expansion's step.
- * 160 operations (mul 95, add 30, div 14, sub 13, asin 2, cos 2, sin 2, sqrt 2); 8
+/* Kernel robust_springs: robust law, the springs (vsa2gen/robust.py): at the measured deflections the model's 2 T(phi), the paper law's decoupling matrix A without its rows' constant factors 2/(B M), 2/B (its row-scaled singular test does not see them), domain margins; at phi0 the terms (T, sigma, sigma', sigma'') per side expanded from there, and d = phi0 - phi, the expansion's step.
+ * 148 operations (mul 89, add 26, sub 13, div 12, asin 2, cos 2, sin 2, sqrt 2); 8
  * transcendental calls
  */
 static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6],
@@ -733,22 +733,10 @@ static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const v
     tsp[0] = t146;
     const vsa2_real t147 = t89 + t89;
     tsp[1] = t147;
-    const vsa2_real r2 = VSA2_R(1.0) / p->B;
-    const vsa2_real t148 = t28 * r2;
-    const vsa2_real t149 = t148 + t148;
-    const vsa2_real r3 = VSA2_R(1.0) / p->M;
-    const vsa2_real t150 = t149 * r3;
-    A[0] = t150;
-    const vsa2_real t151 = t100 * r2;
-    const vsa2_real t152 = t151 + t151;
-    const vsa2_real t153 = t152 * r3;
-    A[1] = t153;
-    const vsa2_real t154 = t40 * r2;
-    const vsa2_real t155 = t154 + t154;
-    A[2] = t155;
-    const vsa2_real t156 = t112 * r2;
-    const vsa2_real t157 = t156 + t156;
-    A[3] = t157;
+    A[0] = t28;
+    A[1] = t100;
+    A[2] = t40;
+    A[3] = t112;
     margin[0] = t9;
     margin[1] = t83;
 }
@@ -1529,7 +1517,8 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
                      VSA2_R(0.0))) { /* all finite (written out: no loop) */
             rc = VSA2_E_RANGE;
         } else if (!vsa2_regular2(A)) {
-            /* The measured state: the paper law's test on its A (vsa2_solve2), so that both laws
+            /* The measured state: the paper law's test on its A (vsa2_solve2; A here without its
+             * rows' constant factors, which the row-scaled test does not see), so that both laws
              * call the same states singular. */
             rc = VSA2_E_SINGULAR;
         }

@@ -295,3 +295,18 @@ def test_robust_law_calls_the_same_states_singular_as_the_paper_law(lib) -> None
     assert len(singular) >= 40 and all(abs(a - b) < 0.1 for a, b in singular)  # the line, nothing else
     # the review's case: phi2 > 0 at 1e-9 from the line
     assert _verdicts(lib, np.array([(0.5 + 1e-9, 0.5)]))[1] == [E_SINGULAR]
+
+
+def test_singular_test_matrix_is_the_paper_laws_A_up_to_row_factors(kernels) -> None:
+    """robust_springs hands the singular test A without its rows' constant factors: at random states
+    its rows times 2/(B M) and 2/B are the outputs kernel's A (the paper law's), so the row-scaled
+    |det| test sees the same matrix."""
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        q = rng.uniform(-1.0, 1.0)
+        ph1, ph2 = rng.uniform(0.05, 1.0), -rng.uniform(0.05, 1.0)
+        x = np.array([q + ph1, q + ph2, q, *rng.uniform(-2.0, 2.0, 3)])
+        a_rows = np.array(kernels["robust_springs"](P.as_tuple(), x, (ph1, ph2))[3]).ravel()
+        A = np.array(kernels["outputs"](P.as_tuple(), x)[2]).ravel()  # row-major (vsa2_outputs)
+        factors = np.repeat([2 / (P.B * P.M), 2 / P.B], 2)
+        np.testing.assert_allclose(a_rows * factors, A, rtol=1e-13)

@@ -239,9 +239,10 @@ def kernels(geometry: Geometry = ACTIVE) -> list[Kernel]:
                "robust_springs, the spring kernel at phi0 where the expansion does not apply, and robust_newton",
                emit=False),
         Kernel("robust_springs", fn("robust_springs", {"p": p, "x": x, "phi0": phi0},
-                                    {"s0": rs.s0, "d": rs.d, "tsp": rs.tsp, "A": A, "margin": o.margin}),
-               "robust law, the springs (vsa2gen/robust.py): at the measured deflections the model's 2 T(phi) and "
-               "the paper law's decoupling matrix A (its singular test), domain margins; at phi0 the terms "
+                                    {"s0": rs.s0, "d": rs.d, "tsp": rs.tsp, "A": rs.a_rows, "margin": o.margin}),
+               "robust law, the springs (vsa2gen/robust.py): at the measured deflections the model's 2 T(phi), "
+               "the paper law's decoupling matrix A without its rows' constant factors 2/(B M), 2/B (its "
+               "row-scaled singular test does not see them), domain margins; at phi0 the terms "
                "(T, sigma, sigma', sigma'') per side expanded from there, and d = phi0 - phi, the expansion's step"),
         Kernel("robust_newton", fn("robust_newton", {"p": p, "qd": qd, "sd": sd, "tj": tj, "phi0": phi0, "kf": kf,
                                                      "s0": s0},

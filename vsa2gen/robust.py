@@ -140,18 +140,23 @@ class RobustSprings:
     """The robust law's spring evaluation, SX expressions of (p, x, phi0): s0 = spring_values of
     each side at phi0 by expand_spring (side 1, then side 2; the model's spring constants, kf not
     applied), d = phi0 - the measured deflections (the expansion's step) [rad], tsp = 2 T(phi_i)
-    of the model's springs at the measured deflections [torque]."""
+    of the model's springs at the measured deflections [torque], a_rows = (sigma_1, sigma_2, dsigma_1,
+    dsigma_2) there: the paper law's A (model.outputs) row-major without its rows' factors 2/(B M)
+    and 2/B, which the row-scaled singular test does not see."""
 
     s0: ca.SX
     d: ca.SX
     tsp: ca.SX
+    a_rows: ca.SX
 
 
 def robust_springs(m: Model, phi0: ca.SX) -> RobustSprings:
     """The springs at the measured deflections, and their terms at phi0 expanded from there."""
     d = ca.vertcat(*(phi0[i] - m.phi[i] for i in range(2)))
     s0 = ca.vertcat(*(expand_spring(m.springs[i], d[i]) for i in range(2)))
-    return RobustSprings(s0, d, ca.vertcat(2 * m.springs[0].T, 2 * m.springs[1].T))
+    sp = m.springs
+    return RobustSprings(s0, d, ca.vertcat(2 * sp[0].T, 2 * sp[1].T),
+                         ca.vertcat(sp[0].sigma, sp[1].sigma, sp[0].dsigma, sp[1].dsigma))
 
 
 def robust_newton(m: Model, qd: ca.SX, sd: ca.SX, tj: ca.SX, phi0: ca.SX, kf: ca.SX, s0: ca.SX
