@@ -1555,28 +1555,38 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
              * band's torque; free, they carry the reference path. */
             const vsa2_real q = x[2], e = qd[0] - q, c0 = VSA2_CONTACT_GAIN * sd[0] * e;
             const vsa2_real dv0 = dv[0], dv1 = dv[1];
-            vsa2_real blo = VSA2_R(-1e30), bhi = VSA2_R(1e30), c = c0;
-            vsa2_band_range(ph[0], dv0, lim[0], lim[1], &blo, &bhi);
-            vsa2_band_range(ph[1], dv1, -lim[1], -lim[0], &blo, &bhi);
-            if (tau_cmax > VSA2_R(0.0)) {
-                const vsa2_real thi = tau_cmax - tref, tlo = -tau_cmax - tref;
-                c = vsa2_clamp(c, tlo < VSA2_R(0.0) ? tlo : VSA2_R(0.0), thi > VSA2_R(0.0) ? thi : VSA2_R(0.0));
+            /* Common case first: phi at c0 inside the band and |tref + c0| within tau_cmax, where the
+             * limits below would leave c = c0 (they differ only within rounding of an edge). */
+            vsa2_real c = c0, f0 = ph[0] + c0 * dv0, f1 = ph[1] + c0 * dv1;
+            int inside = f0 >= lim[0] && f0 <= lim[1] && f1 >= -lim[1] && f1 <= -lim[0];
+            if (inside && tau_cmax > VSA2_R(0.0)) {
+                inside = c0 <= tau_cmax - tref && c0 >= -tau_cmax - tref;
             }
-            c = blo > bhi ? VSA2_R(0.5) * (blo + bhi) : vsa2_clamp(c, blo, bhi);
-            lim_on = c != c0 || blo > bhi;
+            if (!inside) {
+                vsa2_real blo = VSA2_R(-1e30), bhi = VSA2_R(1e30);
+                vsa2_band_range(ph[0], dv0, lim[0], lim[1], &blo, &bhi);
+                vsa2_band_range(ph[1], dv1, -lim[1], -lim[0], &blo, &bhi);
+                if (tau_cmax > VSA2_R(0.0)) {
+                    const vsa2_real thi = tau_cmax - tref, tlo = -tau_cmax - tref;
+                    c = vsa2_clamp(c, tlo < VSA2_R(0.0) ? tlo : VSA2_R(0.0), thi > VSA2_R(0.0) ? thi : VSA2_R(0.0));
+                }
+                c = blo > bhi ? VSA2_R(0.5) * (blo + bhi) : vsa2_clamp(c, blo, bhi);
+                lim_on = c != c0 || blo > bhi;
+                f0 = ph[0] + c * dv0;
+                f1 = ph[1] + c * dv1;
+            }
             /* The rate of c dv is not fed forward: it would bring the measured dq into the motor loops
              * (14-bit encoders at 10 kHz: 6.6e-3 rad against 3.7e-3, docs/robust.md). */
             const vsa2_real v = lim_on ? x[5] : qd[1], a = lim_on ? VSA2_R(0.0) : qd[2];
-            phi[0] = ph[0] + c * dv0;
-            phi[1] = ph[1] + c * dv1;
             /* Written out per motor (the loop was not unrolled): the compensation D dtheta_i
              * + 2 kf_i T(phi_i) and the PD on theta_i* = q + phi_i, dtheta_i* = v + dphi_i*. */
             tau[0] = (p->D * x[3] + kf[0] * tsp[0]) +
-                     p->B * (a + ddph[0] + km[1] * ((v + dph[0]) - x[3]) + km[0] * ((q + phi[0]) - x[0]));
+                     p->B * (a + ddph[0] + km[1] * ((v + dph[0]) - x[3]) + km[0] * ((q + f0) - x[0]));
             tau[1] = (p->D * x[4] + kf[1] * tsp[1]) +
-                     p->B * (a + ddph[1] + km[1] * ((v + dph[1]) - x[4]) + km[0] * ((q + phi[1]) - x[1]));
-            phi[0] = vsa2_clamp(phi[0], lim[0], lim[1]);
-            phi[1] = vsa2_clamp(phi[1], -lim[1], -lim[0]);
+                     p->B * (a + ddph[1] + km[1] * ((v + dph[1]) - x[4]) + km[0] * ((q + f1) - x[1]));
+            /* Reported inside the band (outside it only for an empty range). */
+            phi[0] = inside ? f0 : vsa2_clamp(f0, lim[0], lim[1]);
+            phi[1] = inside ? f1 : vsa2_clamp(f1, -lim[1], -lim[0]);
             if (!(tau[0] * VSA2_R(0.0) + tau[1] * VSA2_R(0.0) == VSA2_R(0.0))) {
                 rc = VSA2_E_RANGE;
             }
