@@ -1512,15 +1512,17 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
         }
         if (!(margin[0] > VSA2_R(0.0) && margin[1] > VSA2_R(0.0))) {
             rc = VSA2_E_RANGE;
-        } else if (!(A[0] * VSA2_R(0.0) + A[1] * VSA2_R(0.0) + A[2] * VSA2_R(0.0) + A[3] * VSA2_R(0.0) +
-                         tsp[0] * VSA2_R(0.0) + tsp[1] * VSA2_R(0.0) ==
-                     VSA2_R(0.0))) { /* all finite (written out: no loop) */
-            rc = VSA2_E_RANGE;
         } else if (!vsa2_regular2(A)) {
             /* The measured state: the paper law's test on its A (vsa2_solve2; A here without its
              * rows' constant factors, which the row-scaled test does not see), so that both laws
-             * call the same states singular. */
-            rc = VSA2_E_SINGULAR;
+             * call the same states singular. A non-finite A fails it too (the row scaling turns
+             * an inf into NaN), and is VSA2_E_RANGE: the finiteness is tested only here, off the
+             * common path (where A passes, a non-finite tsp reaches tau, checked at the end). */
+            rc = A[0] * VSA2_R(0.0) + A[1] * VSA2_R(0.0) + A[2] * VSA2_R(0.0) + A[3] * VSA2_R(0.0) +
+                             tsp[0] * VSA2_R(0.0) + tsp[1] * VSA2_R(0.0) ==
+                         VSA2_R(0.0)
+                     ? VSA2_E_SINGULAR
+                     : VSA2_E_RANGE;
         }
     }
     if (rc == VSA2_OK) {
