@@ -188,7 +188,7 @@ def test_example_firmware_runs_under_qemu(tmp_path: Path) -> None:
     assert m, out
     e_q, e_s, bad, faults = float(m.group(1)), float(m.group(2)), int(m.group(3)), int(m.group(4))
     # Float controller at 10 kHz with poles -20/-30: the tracking error stays well below 1e-3 rad
-    # (measured 4.31e-4 rad, 0.183 N mm/rad; docs/findings.md gives 8.2e-5 rad in double).
+    # (measured 3.90e-4 rad, 0.183 N mm/rad; docs/findings.md gives 8.2e-5 rad in double).
     assert bad == 0 and faults == 0 and 0 < e_q < 1e-3 and 0 < e_s < 1.0
     # The output the README shows is this run's, to the last printed digit (a kernel change that
     # moves the float rounding must update it).

@@ -15,7 +15,7 @@ import toolcheck
 from test_runtime_plant import DT, Plant, closed_loop, rest_state, scenario_config
 
 from vsa2gen import compiled, runtime
-from vsa2gen.paths import c_runtime_dir, generated_dir
+from vsa2gen.paths import c_runtime_dir, generated_dir, repo_root
 
 WALL = Plant(q_wall=math.pi / 4, k_wall=1e4)
 # The left-out law -> (the kept law, symbols of the left-out law's code the runtime calls).
@@ -76,3 +76,60 @@ def test_one_law_object_drops_the_other_law(tmp_path: Path, left_out: str) -> No
     one_undef, one_text = build(f"-DVSA2_RUNTIME_NO_{left_out}_LAW")
     assert gone <= full_undef and not gone & one_undef
     assert one_text < full_text
+
+
+_MAIN = """#include "vsa2_runtime.h"
+static vsa2_runtime rt;
+int main(void)
+{
+    vsa2_runtime_config c;
+    vsa2_real x[6] = {0}, tau[2];
+    vsa2_telemetry t;
+    vsa2_runtime_config_default(&c, VSA2_R(1e-3));
+    vsa2_runtime_init(&rt, &c, x);
+    vsa2_step(&rt, x, tau);
+    vsa2_runtime_telemetry(&rt, &t);
+    return 0;
+}
+"""
+
+
+def _linked_library_bytes(tmp_path: Path, *extra: str) -> int:
+    """.text + .rodata of vsa2.o and vsa2_runtime.o that `ld --gc-sections` keeps under a main
+    calling vsa2_runtime_init, vsa2_step and vsa2_runtime_telemetry (Cortex-M4F, float, -O2; from
+    the link map's input sections, newlib's own code not counted)."""
+    flags = [*compiled.STRICT_CFLAGS, "-O2", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard",
+             "-DVSA2_SINGLE_PRECISION", "-ffunction-sections", "-fdata-sections", *extra,
+             f"-I{generated_dir()}", f"-I{c_runtime_dir()}"]
+    (tmp_path / "main.c").write_text(_MAIN)
+    objs = []
+    for src in (generated_dir() / "vsa2.c", c_runtime_dir() / "vsa2_runtime.c", tmp_path / "main.c"):
+        obj = tmp_path / f"{src.stem}{len(extra)}.o"
+        subprocess.run([ARM_CC, *flags, "-c", str(src), "-o", str(obj)], check=True, capture_output=True, text=True)
+        objs.append(obj)
+    elf, lmap = tmp_path / "a.elf", tmp_path / "a.map"
+    subprocess.run([ARM_CC, *flags, "-specs=nosys.specs", "-Wl,--gc-sections", f"-Wl,-Map={lmap}", *map(str, objs),
+                    "-lm", "-o", str(elf)], check=True, capture_output=True, text=True)
+    lib = {str(o) for o in objs[:2]}
+    # Input-section lines of the map: " .text.name  0xaddr  0xsize  file" (a long name wraps once).
+    words = lmap.read_text().split("Linker script and memory map", 1)[1].split()
+    total = 0
+    for i, w in enumerate(words[:-3]):
+        if (w.startswith(".text") or w.startswith(".rodata")) and words[i + 1].startswith("0x") and \
+                words[i + 2].startswith("0x") and words[i + 3] in lib:
+            total += int(words[i + 2], 16)
+    return total
+
+
+@toolcheck.skip_unless(*toolcheck.ARM)
+def test_one_law_link_sizes_in_the_docs(tmp_path: Path) -> None:
+    """docs/integration.md's linked sizes of the runtime with both laws and with one: this link's."""
+    if repo_root() is None:
+        pytest.skip("the docs are in the source checkout")
+    both = _linked_library_bytes(tmp_path)
+    paper = _linked_library_bytes(tmp_path, "-DVSA2_RUNTIME_NO_ROBUST_LAW")
+    robust = _linked_library_bytes(tmp_path, "-DVSA2_RUNTIME_NO_PAPER_LAW")
+    assert paper < both and robust < both
+    text = " ".join((repo_root() / "docs" / "integration.md").read_text().split())
+    assert (f".text + .rodata {both:,} B with both laws, **{paper:,} B** with the paper's law only, "
+            f"**{robust:,} B** with the robust law only") in text, (both, paper, robust)
