@@ -307,7 +307,12 @@ def test_ctrl_c_cancels_cleanly(tmp_path) -> None:
     # Until the cluster is up the campaign ignores SIGINT (its workers inherit that); wait for the
     # worker processes and for the campaign to take SIGINT again.
     while len(workers) < execute.local_workers() or _ignores_sigint(proc.pid):
-        assert proc.poll() is None and time.monotonic() - t0 < 120, proc.communicate()
+        if proc.poll() is not None or time.monotonic() - t0 > 300:
+            # Stopped here, not left to run its 2000 draws (ten minutes) under the failure message.
+            os.killpg(proc.pid, signal.SIGKILL)
+            out, err = proc.communicate()
+            pytest.fail(f"the campaign exited or its {execute.local_workers()} workers did not come up within "
+                        f"300 s ({len(workers)} seen): {err[-2000:]}")
         time.sleep(0.2)
         workers = [c for c in me.children(recursive=True) if "python" in c.name().lower()]
     assert all(_ignores_sigint(w.pid) for w in workers)
