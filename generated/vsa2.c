@@ -1586,7 +1586,7 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
                      p->B * (a + ddph[0] + km[1] * ((v + dph[0]) - x[3]) + km[0] * ((q + f0) - x[0]));
             tau[1] = (p->D * x[4] + kf[1] * tsp[1]) +
                      p->B * (a + ddph[1] + km[1] * ((v + dph[1]) - x[4]) + km[0] * ((q + f1) - x[1]));
-            /* Reported inside the band (outside it only for an empty range). */
+            /* The next Newton start, inside the band (the common path's already is). */
             phi[0] = inside ? f0 : vsa2_clamp(f0, lim[0], lim[1]);
             phi[1] = inside ? f1 : vsa2_clamp(f1, -lim[1], -lim[0]);
             if (!(tau[0] * VSA2_R(0.0) + tau[1] * VSA2_R(0.0) == VSA2_R(0.0))) {
