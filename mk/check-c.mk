@@ -2,8 +2,9 @@
 #
 #   make check-c     cppcheck + gcc -fanalyzer + -Werror builds (gcc, clang, arm-none-eabi-gcc,
 #                    both precisions) + sanitizer runs (C test cases, fuzz inputs)
-#   make fuzz        libFuzzer, FUZZ_TIME seconds per target and precision (default 20), corpus kept in
-#                    build/fuzz; targets: fuzz/fuzz_api.c (every public function), fuzz/fuzz_command.c
+#   make fuzz        libFuzzer, FUZZ_TIME seconds per target and precision (default 20), or FUZZ_RUNS
+#                    inputs if that comes first (default -1: no count; FUZZ_COMMAND_RUNS for the
+#                    commands' target, default FUZZ_RUNS), corpus kept in build/fuzz; targets: fuzz/fuzz_api.c (every public function), fuzz/fuzz_command.c
 #                    (commands interleaved with steps)
 #
 # A missing tool stops the build naming its package; nothing here installs except the explicit
@@ -15,6 +16,8 @@ include mk/tools.inc
 CHECK_BUILD := build/check-c
 FUZZ_BUILD  := build/fuzz
 FUZZ_TIME   ?= 20
+FUZZ_RUNS   ?= -1
+FUZZ_COMMAND_RUNS ?= $(FUZZ_RUNS)
 FUZZ_RANDOM ?= 20000
 
 # Portable library sources (host + targets) and the Cortex-M-only support code.
@@ -142,12 +145,12 @@ $(FUZZ_BUILD)/fuzz_command_%: fuzz/fuzz_command.c $(FUZZ_LIB_SRC) $(wildcard gen
 fuzz: $(foreach p,f32 f64,$(FUZZ_BUILD)/fuzz_$(p) $(FUZZ_BUILD)/fuzz_command_$(p)) ## libFuzzer over every public function and over commands between steps, both precisions
 	@for p in f32 f64; do mkdir -p $(FUZZ_BUILD)/corpus_$$p $(FUZZ_BUILD)/corpus_command_$$p; \
 	  echo "fuzz $$p: $(FUZZ_TIME) s"; \
-	  $(SAN_ENV) $(FUZZ_BUILD)/fuzz_$$p -max_total_time=$(FUZZ_TIME) -print_final_stats=1 \
+	  $(SAN_ENV) $(FUZZ_BUILD)/fuzz_$$p -max_total_time=$(FUZZ_TIME) -runs=$(FUZZ_RUNS) -print_final_stats=1 \
 	    -artifact_prefix=$(FUZZ_BUILD)/crash_$$p- $(FUZZ_BUILD)/corpus_$$p fuzz/seeds 2>$(FUZZ_BUILD)/fuzz_$$p.log \
 	    || { tail -40 $(FUZZ_BUILD)/fuzz_$$p.log; exit 1; }; \
 	  grep -E "^(Done|stat::number_of_executed_units|stat::new_units_added)" $(FUZZ_BUILD)/fuzz_$$p.log; \
 	  echo "fuzz_command $$p: $(FUZZ_TIME) s"; \
-	  $(SAN_ENV) $(FUZZ_BUILD)/fuzz_command_$$p -max_total_time=$(FUZZ_TIME) -print_final_stats=1 \
+	  $(SAN_ENV) $(FUZZ_BUILD)/fuzz_command_$$p -max_total_time=$(FUZZ_TIME) -runs=$(FUZZ_COMMAND_RUNS) -print_final_stats=1 \
 	    -artifact_prefix=$(FUZZ_BUILD)/crash_command_$$p- $(FUZZ_BUILD)/corpus_command_$$p fuzz/seeds_command \
 	    2>$(FUZZ_BUILD)/fuzz_command_$$p.log || { tail -40 $(FUZZ_BUILD)/fuzz_command_$$p.log; exit 1; }; \
 	  grep -E "^(Done|stat::number_of_executed_units|stat::new_units_added)" $(FUZZ_BUILD)/fuzz_command_$$p.log; \
