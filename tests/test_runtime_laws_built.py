@@ -53,14 +53,19 @@ def test_one_law_build_rejects_the_other_and_steps_as_the_full_build(left_out: s
 ARM_CC = "arm-none-eabi-gcc"
 
 
+def _m4f_flags(*extra: str) -> list[str]:
+    """The strict flags, -O2, Cortex-M4F float and the library's include folders."""
+    return [*compiled.STRICT_CFLAGS, "-O2", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard",
+            "-DVSA2_SINGLE_PRECISION", *extra, f"-I{generated_dir()}", f"-I{c_runtime_dir()}"]
+
+
 @toolcheck.skip_unless(*toolcheck.ARM)
 @pytest.mark.parametrize("left_out", sorted(CASES))
 def test_one_law_object_drops_the_other_law(tmp_path: Path, left_out: str) -> None:
     """Cortex-M4F, -O2: the one-law object no longer references the left-out law's functions, and
     its .text is smaller than the full build's."""
     _, gone = CASES[left_out]
-    flags = [*compiled.STRICT_CFLAGS, "-O2", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16",
-             "-mfloat-abi=hard", "-DVSA2_SINGLE_PRECISION", f"-I{generated_dir()}", f"-I{c_runtime_dir()}"]
+    flags = _m4f_flags()
     src = c_runtime_dir() / "vsa2_runtime.c"
 
     def build(*extra: str) -> tuple[set[str], int]:
@@ -98,9 +103,7 @@ def _linked_library_bytes(tmp_path: Path, *extra: str) -> int:
     """.text + .rodata of vsa2.o and vsa2_runtime.o that `ld --gc-sections` keeps under a main
     calling vsa2_runtime_init, vsa2_step and vsa2_runtime_telemetry (Cortex-M4F, float, -O2; from
     the link map's input sections, newlib's own code not counted)."""
-    flags = [*compiled.STRICT_CFLAGS, "-O2", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard",
-             "-DVSA2_SINGLE_PRECISION", "-ffunction-sections", "-fdata-sections", *extra,
-             f"-I{generated_dir()}", f"-I{c_runtime_dir()}"]
+    flags = _m4f_flags("-ffunction-sections", "-fdata-sections", *extra)
     (tmp_path / "main.c").write_text(_MAIN)
     objs = []
     for src in (generated_dir() / "vsa2.c", c_runtime_dir() / "vsa2_runtime.c", tmp_path / "main.c"):
