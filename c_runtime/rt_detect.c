@@ -46,7 +46,7 @@ static RT_NOINLINE void rt_detect(vsa2_runtime *rt, uint64_t k, vsa2_real q)
 /* New residual r: low-pass and the latched detection test (which may switch to reaction). */
 static void rt_residual(vsa2_runtime *rt, vsa2_real r, uint64_t k, vsa2_real q)
 {
-    rt->r_filtered = rt->lp_alpha * rt->r_filtered + (VSA2_R(1.0) - rt->lp_alpha) * r;
+    rt->r_filtered = VSA2_FMA(rt->lp_alpha, rt->r_filtered, (VSA2_R(1.0) - rt->lp_alpha) * r);
     if (!rt->detected && RT_FABS(rt->r_filtered) > rt->cfg.r_coll) {
         rt_detect(rt, k, q);
     }

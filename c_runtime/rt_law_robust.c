@@ -92,11 +92,13 @@ static inline vsa2_real rt_spring_side(vsa2_runtime *rt, int i, const vsa2_real 
     const vsa2_real a = rt->kf_a, range = rt->cfg.spring_range;
     vsa2_real *st = rt->kf_state;
     const vsa2_real w = x[3 + i], w0 = st[4 + i], kf0 = rt->kf[i];
-    const vsa2_real meas = rt->tau[i] - k[RT_KF_HD] * (w + w0) - k[RT_KF_BDT] * (w - w0);
-    const vsa2_real yf = a * st[i] + k[RT_KF_B] * meas;
-    const vsa2_real xf = a * st[2 + i] + k[RT_KF_HB] * (tsp[i] + rt->tsp[i]);
-    vsa2_real kf = kf0 + rt->kf_g * xf * (yf - kf0 * xf) / (xf * xf + k[RT_KF_EPS + i]);
-    kf = kf > VSA2_R(1.0) + range ? VSA2_R(1.0) + range : (kf < VSA2_R(1.0) - range ? VSA2_R(1.0) - range : kf);
+    const vsa2_real meas = VSA2_FMA(-k[RT_KF_BDT], w - w0, VSA2_FMA(-k[RT_KF_HD], w + w0, rt->tau[i]));
+    const vsa2_real yf = VSA2_FMA(a, st[i], k[RT_KF_B] * meas);
+    const vsa2_real xf = VSA2_FMA(a, st[2 + i], k[RT_KF_HB] * (tsp[i] + rt->tsp[i]));
+    vsa2_real kf = kf0 + rt->kf_g * xf * VSA2_FMA(-kf0, xf, yf) / VSA2_FMA(xf, xf, k[RT_KF_EPS + i]);
+    if (!(RT_FABS(kf - VSA2_R(1.0)) <= range)) { /* one compare on the common path; NaN stays NaN */
+        kf = kf > VSA2_R(1.0) ? VSA2_R(1.0) + range : (kf < VSA2_R(1.0) ? VSA2_R(1.0) - range : kf);
+    }
     st[i] = yf;
     st[2 + i] = xf;
     rt->kf[i] = kf;
@@ -113,8 +115,9 @@ static void rt_spring_update(vsa2_runtime *rt, const vsa2_real x[6], const vsa2_
 /* The robust law at rt->qd, rt->sd (plus the fading start offsets and the link integrator's offset),
  * warm-started from the last commanded deflections, with the estimated springs. In free motion
  * (mode TRACK) it then updates the link integrator and the spring estimate; both are frozen in
- * the reaction, and in fault (no law runs). */
-static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_real tau[2], vsa2_real aux[5])
+ * the reaction, and in fault (no law runs). first: step 0 (the caller knows it from its step
+ * index; a test of the 64-bit rt->steps here cost instructions on every step). */
+static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, int first, vsa2_real tau[2], vsa2_real aux[5])
 {
     const vsa2_runtime_config *c = &rt->cfg;
     vsa2_real tsp[2], *tj = rt->law_tj, *qd = rt->qd, *sd = rt->sd;
@@ -124,7 +127,7 @@ static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_r
      * (52 instructions per step). */
     if (t < c->t_start) {
         /* Step 0 of a bumpless start (rt_robust_start): the targets are the model's own (tau_J, sigma). */
-        start = rt->steps == 1u;
+        start = first;
         rt_start_fade(rt, t, rt->law_qd, rt->law_sd, tj);
         qd = rt->law_qd;
         sd = rt->law_sd;
@@ -144,7 +147,7 @@ static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_r
         /* The guard and the telemetry's tau_J see the estimated springs (tsp / 2 is exact). The
          * momentum terms aux[0..1] only at step 0, where rt_robust_step anchors the observer at them:
          * after it the observer computes its own (vsa2_rt_observer_step). */
-        if (rt->steps == 1u) {
+        if (first) {
             if (start) { /* the law's offsets (sd, tj: this step's faded copies, offsets 0 before) */
                 rt_start_offsets(rt, tj[0], sd[0] - rt->sd[0]);
             }
@@ -163,9 +166,10 @@ static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, vsa2_r
              * or its release, not a model error (unbounded, the integrator overshoots on release). */
             if (!limited && !(RT_FABS(rt->r_filtered) > c->r_coll)) {
                 const vsa2_real u = sd[0] * (qd[0] - x[2]);
-                rt->tau_link += c->dt * c->ki_link * (u > c->r_coll ? c->r_coll : (u < -c->r_coll ? -c->r_coll : u));
+                const vsa2_real ub = RT_FABS(u) <= c->r_coll ? u : (u > VSA2_R(0.0) ? c->r_coll : -c->r_coll);
+                rt->tau_link = VSA2_FMA(c->dt * c->ki_link, ub, rt->tau_link);
             }
-            if (rt->kf_g > VSA2_R(0.0) && rt->steps > 1u) {
+            if (rt->kf_g > VSA2_R(0.0) && !first) {
                 rt_spring_update(rt, x, tsp);
             }
         }
@@ -186,7 +190,7 @@ static int rt_robust_react(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, v
     /* The retract's time from step indices, exact at any uptime (as the drop's). */
     rt_smoothstep(rt->q_detect, rt->retract_dir * c->retract, rt_steps_real(k - rt->k_detect) * c->dt,
                   VSA2_R(0.0), c->t_retract, rt->qd);
-    return rt_robust(rt, x, rt_steps_real(k) * c->dt, tau, aux); /* t: the start offsets' fade */
+    return rt_robust(rt, x, rt_steps_real(k) * c->dt, 0, tau, aux); /* t: the start offsets' fade */
 }
 
 /* At vsa2_runtime_init, on the validated configuration: the spring estimate's filter pole and gain
@@ -251,7 +255,7 @@ static int rt_robust_step(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vs
         rc = vsa2_rt_observer_step(&rt->obs, x, rt->tau, &r);
         if (rc == VSA2_OK) {
             rt_residual(rt, r, k, x[2]);
-            rc = rt->mode == VSA2_MODE_REACT ? rt_robust_react(rt, x, k, tau, aux) : rt_robust(rt, x, t, tau, aux);
+            rc = rt->mode == VSA2_MODE_REACT ? rt_robust_react(rt, x, k, tau, aux) : rt_robust(rt, x, t, 0, tau, aux);
         }
         return rc;
     }
@@ -259,7 +263,7 @@ static int rt_robust_step(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vs
         rc = rt_robust_begin(rt, x);
     }
     if (rc == VSA2_OK) {
-        rc = rt_robust(rt, x, t, tau, aux);
+        rc = rt_robust(rt, x, t, 1, tau, aux);
     }
     if (rc == VSA2_OK) {
         rc = vsa2_rt_observer_anchor(&rt->obs, aux); /* step 0: r = 0, which cannot switch */

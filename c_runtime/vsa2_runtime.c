@@ -260,14 +260,16 @@ int vsa2_step(vsa2_runtime *rt, const vsa2_real x_meas[6], vsa2_real tau_out[2])
             rc = VSA2_E_RANGE;
         }
         /* GUARD: the guard changed the torque that saturation alone would have applied.
-         * SATURATED: the (finite) torque was clipped. */
+         * SATURATED: the (finite) torque was clipped. The common case, a torque the guard left
+         * alone and within tau_max, takes two compares. */
         for (i = 0; rc == VSA2_OK && i < VSA2_NTAU; ++i) {
-            const vsa2_real sat = rt_saturate(tau[i], rt->cfg.tau_max);
+            vsa2_real sat = tau[i];
+            if (!(RT_FABS(sat) <= rt->cfg.tau_max)) {
+                sat = rt_saturate(sat, rt->cfg.tau_max);
+                rt->faults |= VSA2_FAULT_SATURATED;
+            }
             if (tau[i] != rt->tau_law[i] && sat != rt_saturate(rt->tau_law[i], rt->cfg.tau_max)) {
                 rt->faults |= VSA2_FAULT_GUARD;
-            }
-            if (sat != tau[i]) {
-                rt->faults |= VSA2_FAULT_SATURATED;
             }
             tau[i] = sat;
         }

@@ -2,16 +2,16 @@
  * Do not edit: change the template or the derivation and run `make generate`. */
 /*
  * Operation counts per call of each kernel, as emitted below (from the CasADi instruction lists):
- *   outputs    190 operations, 10 transcendental calls
- *   track      217 operations, 10 transcendental calls
- *   switch     27 operations, 0 transcendental calls
- *   robust_springs 148 operations, 8 transcendental calls
- *   robust_newton 84 operations, 2 transcendental calls
- *   static_map 58 operations, 8 transcendental calls
- *   law_aux    47 operations, 9 transcendental calls
- *   spring     57 operations, 4 transcendental calls
- *   momentum   10 operations, 1 transcendental calls
- *   reference  36 operations, 1 transcendental calls
+ *   outputs    157 operations, 10 transcendental calls
+ *   track      178 operations, 10 transcendental calls
+ *   switch     19 operations, 0 transcendental calls
+ *   robust_springs 119 operations, 8 transcendental calls
+ *   robust_newton 67 operations, 2 transcendental calls
+ *   static_map 49 operations, 8 transcendental calls
+ *   law_aux    43 operations, 9 transcendental calls
+ *   spring     48 operations, 4 transcendental calls
+ *   momentum   7 operations, 1 transcendental calls
+ *   reference  33 operations, 1 transcendental calls
  *   phi_max    3 operations, 1 transcendental calls
  * Public functions add input checks (compare/isfinite) and, for the laws, a 2x2 solve (~20).
  */
@@ -54,7 +54,7 @@ static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
 
 /* ---- generated kernels: straight-line code, no checks ---- */
 /* Kernel outputs: y = (q, dq, ddq, d3q, sigma, dsigma), b, A of (d4q, ddsigma) = b + A tau; domain margins.
- * 190 operations (mul 108, add 34, sub 24, div 14, cos 3, sin 3, asin 2, sqrt 2); 10
+ * 157 operations (mul 75, fma 33, add 17, div 14, sub 8, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
 static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real y[VSA2_RESTRICT 6],
@@ -86,8 +86,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t9 = VSA2_R(1.0) - t8;
     const vsa2_real t10 = VSA2_SQRT(t9);
     const vsa2_real r0 = VSA2_R(1.0) / t10;
-    const vsa2_real t11 = t7 * r0;
-    const vsa2_real t12 = t11 - VSA2_R(1.0);
+    const vsa2_real t12 = VSA2_FMA(t7, r0, -VSA2_R(1.0));
     const vsa2_real t13 = t12 / VSA2_R(2.0);
     const vsa2_real t14 = t5 * t13;
     const vsa2_real t15 = p->k1 * t14;
@@ -97,23 +96,18 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t25 = VSA2_R(1.0) - t24;
     const vsa2_real t26 = VSA2_SQRT(t25);
     const vsa2_real r1 = VSA2_R(1.0) / t26;
-    const vsa2_real t27 = t23 * r1;
-    const vsa2_real t28 = t27 - VSA2_R(1.0);
+    const vsa2_real t28 = VSA2_FMA(t23, r1, -VSA2_R(1.0));
     const vsa2_real t29 = t28 / VSA2_R(2.0);
     const vsa2_real t30 = t21 * t29;
     const vsa2_real t31 = p->k2 * t30;
     const vsa2_real t32 = t15 + t31;
     const vsa2_real t33 = t32 + t32;
-    const vsa2_real t34 = p->Dq * x[5];
-    const vsa2_real t35 = t33 - t34;
-    const vsa2_real t37 = p->mgd * t36;
-    const vsa2_real t38 = t35 - t37;
+    const vsa2_real t35 = VSA2_FMA(-p->Dq, x[5], t33);
+    const vsa2_real t38 = VSA2_FMA(-p->mgd, t36, t35);
     const vsa2_real r2 = VSA2_R(1.0) / p->M;
     const vsa2_real t39 = t38 * r2;
     y[2] = t39;
-    const vsa2_real t40 = t13 * t13;
-    const vsa2_real t41 = p->r_over_l * p->r_over_l;
-    const vsa2_real t42 = t41 - VSA2_R(1.0);
+    const vsa2_real t42 = VSA2_FMA(p->r_over_l, p->r_over_l, -VSA2_R(1.0));
     const vsa2_real t43 = t42 * t3;
     const vsa2_real t44 = r0;
     const vsa2_real t45 = t44 * t44;
@@ -121,11 +115,9 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t47 = t43 * t46;
     const vsa2_real t48 = t47 / VSA2_R(4.0);
     const vsa2_real t49 = t5 * t48;
-    const vsa2_real t50 = t40 + t49;
+    const vsa2_real t50 = VSA2_FMA(t13, t13, t49);
     const vsa2_real t51 = p->k1 * t50;
     const vsa2_real t52 = x[3] - x[5];
-    const vsa2_real t53 = t51 * t52;
-    const vsa2_real t54 = t29 * t29;
     const vsa2_real t55 = t42 * t19;
     const vsa2_real t56 = r1;
     const vsa2_real t57 = t56 * t56;
@@ -133,124 +125,99 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t59 = t55 * t58;
     const vsa2_real t60 = t59 / VSA2_R(4.0);
     const vsa2_real t61 = t21 * t60;
-    const vsa2_real t62 = t54 + t61;
+    const vsa2_real t62 = VSA2_FMA(t29, t29, t61);
     const vsa2_real t63 = p->k2 * t62;
     const vsa2_real t64 = x[4] - x[5];
     const vsa2_real t65 = t63 * t64;
-    const vsa2_real t66 = t53 + t65;
+    const vsa2_real t66 = VSA2_FMA(t51, t52, t65);
     const vsa2_real t67 = t66 + t66;
-    const vsa2_real t68 = p->Dq * t39;
-    const vsa2_real t69 = t67 - t68;
+    const vsa2_real t69 = VSA2_FMA(-p->Dq, t39, t67);
     const vsa2_real t71 = t70 * x[5];
-    const vsa2_real t72 = p->mgd * t71;
-    const vsa2_real t73 = t69 - t72;
+    const vsa2_real t73 = VSA2_FMA(-p->mgd, t71, t69);
     const vsa2_real t74 = t73 * r2;
     y[3] = t74;
     const vsa2_real t75 = t51 + t63;
     const vsa2_real t76 = t75 + t75;
     y[4] = t76;
     const vsa2_real t77 = t13 * t48;
-    const vsa2_real t78 = VSA2_R(3.0) * t77;
     const vsa2_real t79 = t42 * t7;
     const vsa2_real t80 = t79 * t46;
     const vsa2_real t81 = VSA2_R(3.0) * t8;
-    const vsa2_real t82 = t81 * t45;
-    const vsa2_real t83 = VSA2_R(1.0) + t82;
+    const vsa2_real t83 = VSA2_FMA(t81, t45, VSA2_R(1.0));
     const vsa2_real t84 = t80 * t83;
     const vsa2_real t85 = t84 / VSA2_R(8.0);
     const vsa2_real t86 = t5 * t85;
-    const vsa2_real t87 = t78 + t86;
+    const vsa2_real t87 = VSA2_FMA(VSA2_R(3.0), t77, t86);
     const vsa2_real t88 = p->k1 * t87;
     const vsa2_real t89 = t88 * t52;
     const vsa2_real t90 = t29 * t60;
-    const vsa2_real t91 = VSA2_R(3.0) * t90;
     const vsa2_real t92 = t42 * t23;
     const vsa2_real t93 = t92 * t58;
     const vsa2_real t94 = VSA2_R(3.0) * t24;
-    const vsa2_real t95 = t94 * t57;
-    const vsa2_real t96 = VSA2_R(1.0) + t95;
+    const vsa2_real t96 = VSA2_FMA(t94, t57, VSA2_R(1.0));
     const vsa2_real t97 = t93 * t96;
     const vsa2_real t98 = t97 / VSA2_R(8.0);
     const vsa2_real t99 = t21 * t98;
-    const vsa2_real t100 = t91 + t99;
+    const vsa2_real t100 = VSA2_FMA(VSA2_R(3.0), t90, t99);
     const vsa2_real t101 = p->k2 * t100;
     const vsa2_real t102 = t101 * t64;
     const vsa2_real t103 = t89 + t102;
     const vsa2_real t104 = t103 + t103;
     y[5] = t104;
-    const vsa2_real t105 = t52 * t89;
-    const vsa2_real t106 = p->D * x[3];
     const vsa2_real t107 = t15 + t15;
-    const vsa2_real t108 = t106 + t107;
+    const vsa2_real t108 = VSA2_FMA(p->D, x[3], t107);
     const vsa2_real r3 = VSA2_R(1.0) / p->B;
-    const vsa2_real t109 = t108 * r3;
-    const vsa2_real t110 = t109 + t39;
+    const vsa2_real t110 = VSA2_FMA(t108, r3, t39);
     const vsa2_real t111 = t51 * t110;
-    const vsa2_real t112 = t105 - t111;
-    const vsa2_real t113 = t64 * t102;
-    const vsa2_real t114 = p->D * x[4];
+    const vsa2_real t112 = VSA2_FMA(t52, t89, -t111);
     const vsa2_real t115 = t31 + t31;
-    const vsa2_real t116 = t114 + t115;
-    const vsa2_real t117 = t116 * r3;
-    const vsa2_real t118 = t117 + t39;
+    const vsa2_real t116 = VSA2_FMA(p->D, x[4], t115);
+    const vsa2_real t118 = VSA2_FMA(t116, r3, t39);
     const vsa2_real t119 = t63 * t118;
-    const vsa2_real t120 = t113 - t119;
+    const vsa2_real t120 = VSA2_FMA(t64, t102, -t119);
     const vsa2_real t121 = t112 + t120;
     const vsa2_real t122 = t121 + t121;
-    const vsa2_real t123 = p->Dq * t74;
-    const vsa2_real t124 = t122 - t123;
-    const vsa2_real t125 = t70 * t39;
+    const vsa2_real t124 = VSA2_FMA(-p->Dq, t74, t122);
     const vsa2_real t126 = t36 * x[5];
     const vsa2_real t127 = x[5] * t126;
-    const vsa2_real t128 = t125 - t127;
-    const vsa2_real t129 = p->mgd * t128;
-    const vsa2_real t130 = t124 - t129;
+    const vsa2_real t128 = VSA2_FMA(t70, t39, -t127);
+    const vsa2_real t130 = VSA2_FMA(-p->mgd, t128, t124);
     const vsa2_real t131 = t130 * r2;
     b[0] = t131;
     const vsa2_real t132 = t48 * t48;
-    const vsa2_real t133 = VSA2_R(3.0) * t132;
     const vsa2_real t134 = t13 * t85;
     const vsa2_real t135 = VSA2_R(4.0) * t134;
-    const vsa2_real t136 = t133 + t135;
+    const vsa2_real t136 = VSA2_FMA(VSA2_R(3.0), t132, t135);
     const vsa2_real t137 = t7 * t7;
     const vsa2_real t138 = t137 * t45;
-    const vsa2_real t139 = VSA2_R(3.0) * t138;
-    const vsa2_real t140 = t139 - VSA2_R(1.0);
-    const vsa2_real t141 = t140 * t83;
+    const vsa2_real t140 = VSA2_FMA(VSA2_R(3.0), t138, -VSA2_R(1.0));
     const vsa2_real t142 = VSA2_R(6.0) * t138;
     const vsa2_real t143 = t142 * t45;
-    const vsa2_real t144 = t141 + t143;
+    const vsa2_real t144 = VSA2_FMA(t140, t83, t143);
     const vsa2_real t145 = t47 * t144;
     const vsa2_real t146 = t145 / VSA2_R(16.0);
-    const vsa2_real t147 = t5 * t146;
-    const vsa2_real t148 = t136 + t147;
+    const vsa2_real t148 = VSA2_FMA(t5, t146, t136);
     const vsa2_real t149 = p->k1 * t148;
     const vsa2_real t150 = t149 * t52;
-    const vsa2_real t151 = t52 * t150;
     const vsa2_real t152 = t88 * t110;
-    const vsa2_real t153 = t151 - t152;
+    const vsa2_real t153 = VSA2_FMA(t52, t150, -t152);
     const vsa2_real t154 = t60 * t60;
-    const vsa2_real t155 = VSA2_R(3.0) * t154;
     const vsa2_real t156 = t29 * t98;
     const vsa2_real t157 = VSA2_R(4.0) * t156;
-    const vsa2_real t158 = t155 + t157;
+    const vsa2_real t158 = VSA2_FMA(VSA2_R(3.0), t154, t157);
     const vsa2_real t159 = t23 * t23;
     const vsa2_real t160 = t159 * t57;
-    const vsa2_real t161 = VSA2_R(3.0) * t160;
-    const vsa2_real t162 = t161 - VSA2_R(1.0);
-    const vsa2_real t163 = t162 * t96;
+    const vsa2_real t162 = VSA2_FMA(VSA2_R(3.0), t160, -VSA2_R(1.0));
     const vsa2_real t164 = VSA2_R(6.0) * t160;
     const vsa2_real t165 = t164 * t57;
-    const vsa2_real t166 = t163 + t165;
+    const vsa2_real t166 = VSA2_FMA(t162, t96, t165);
     const vsa2_real t167 = t59 * t166;
     const vsa2_real t168 = t167 / VSA2_R(16.0);
-    const vsa2_real t169 = t21 * t168;
-    const vsa2_real t170 = t158 + t169;
+    const vsa2_real t170 = VSA2_FMA(t21, t168, t158);
     const vsa2_real t171 = p->k2 * t170;
     const vsa2_real t172 = t171 * t64;
-    const vsa2_real t173 = t64 * t172;
     const vsa2_real t174 = t101 * t118;
-    const vsa2_real t175 = t173 - t174;
+    const vsa2_real t175 = VSA2_FMA(t64, t172, -t174);
     const vsa2_real t176 = t153 + t175;
     const vsa2_real t177 = t176 + t176;
     b[1] = t177;
@@ -273,7 +240,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
 }
 
 /* Kernel track: tracking law (13): A and w = v - b, so that tau = A^-1 w (12); aux = (p_sum, h, tau_J1, tau_J2, ddq, d3q), the public laws' aux and d3q, which with ddq turns w into (17)'s on the step that switches.
- * 217 operations (mul 117, add 44, sub 32, div 14, cos 3, sin 3, asin 2, sqrt 2); 10
+ * 178 operations (mul 78, fma 39, add 20, sub 17, div 14, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
  */
 static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real kq[VSA2_RESTRICT 4],
@@ -304,13 +271,10 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     const vsa2_real t7 = VSA2_R(1.0) - t6;
     const vsa2_real t8 = VSA2_SQRT(t7);
     const vsa2_real r0 = VSA2_R(1.0) / t8;
-    const vsa2_real t9 = t3 * r0;
-    const vsa2_real t10 = t9 - VSA2_R(1.0);
+    const vsa2_real t10 = VSA2_FMA(t3, r0, -VSA2_R(1.0));
     const vsa2_real t11 = t10 / VSA2_R(2.0);
-    const vsa2_real t12 = t11 * t11;
     const vsa2_real t14 = t13 - t1;
-    const vsa2_real t15 = p->r_over_l * p->r_over_l;
-    const vsa2_real t16 = t15 - VSA2_R(1.0);
+    const vsa2_real t16 = VSA2_FMA(p->r_over_l, p->r_over_l, -VSA2_R(1.0));
     const vsa2_real t17 = t16 * t5;
     const vsa2_real t18 = r0;
     const vsa2_real t19 = t18 * t18;
@@ -318,7 +282,7 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     const vsa2_real t21 = t17 * t20;
     const vsa2_real t22 = t21 / VSA2_R(4.0);
     const vsa2_real t23 = t14 * t22;
-    const vsa2_real t24 = t12 + t23;
+    const vsa2_real t24 = VSA2_FMA(t11, t11, t23);
     const vsa2_real t25 = p->k1 * t24;
     const vsa2_real r1 = VSA2_R(1.0) / p->B;
     const vsa2_real t26 = t25 * r1;
@@ -331,10 +295,8 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     const vsa2_real t36 = VSA2_R(1.0) - t35;
     const vsa2_real t37 = VSA2_SQRT(t36);
     const vsa2_real r3 = VSA2_R(1.0) / t37;
-    const vsa2_real t38 = t32 * r3;
-    const vsa2_real t39 = t38 - VSA2_R(1.0);
+    const vsa2_real t39 = VSA2_FMA(t32, r3, -VSA2_R(1.0));
     const vsa2_real t40 = t39 / VSA2_R(2.0);
-    const vsa2_real t41 = t40 * t40;
     const vsa2_real t43 = t42 - t30;
     const vsa2_real t44 = t16 * t34;
     const vsa2_real t45 = r3;
@@ -343,47 +305,42 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     const vsa2_real t48 = t44 * t47;
     const vsa2_real t49 = t48 / VSA2_R(4.0);
     const vsa2_real t50 = t43 * t49;
-    const vsa2_real t51 = t41 + t50;
+    const vsa2_real t51 = VSA2_FMA(t40, t40, t50);
     const vsa2_real t52 = p->k2 * t51;
     const vsa2_real t53 = t52 * r1;
     const vsa2_real t54 = t53 + t53;
     const vsa2_real t55 = t54 * r2;
     A[1] = t55;
     const vsa2_real t56 = t11 * t22;
-    const vsa2_real t57 = VSA2_R(3.0) * t56;
     const vsa2_real t58 = t16 * t3;
     const vsa2_real t59 = t58 * t20;
     const vsa2_real t60 = VSA2_R(3.0) * t6;
-    const vsa2_real t61 = t60 * t19;
-    const vsa2_real t62 = VSA2_R(1.0) + t61;
+    const vsa2_real t62 = VSA2_FMA(t60, t19, VSA2_R(1.0));
     const vsa2_real t63 = t59 * t62;
     const vsa2_real t64 = t63 / VSA2_R(8.0);
     const vsa2_real t65 = t14 * t64;
-    const vsa2_real t66 = t57 + t65;
+    const vsa2_real t66 = VSA2_FMA(VSA2_R(3.0), t56, t65);
     const vsa2_real t67 = p->k1 * t66;
     const vsa2_real t68 = t67 * r1;
     const vsa2_real t69 = t68 + t68;
     A[2] = t69;
     const vsa2_real t70 = t40 * t49;
-    const vsa2_real t71 = VSA2_R(3.0) * t70;
     const vsa2_real t72 = t16 * t32;
     const vsa2_real t73 = t72 * t47;
     const vsa2_real t74 = VSA2_R(3.0) * t35;
-    const vsa2_real t75 = t74 * t46;
-    const vsa2_real t76 = VSA2_R(1.0) + t75;
+    const vsa2_real t76 = VSA2_FMA(t74, t46, VSA2_R(1.0));
     const vsa2_real t77 = t73 * t76;
     const vsa2_real t78 = t77 / VSA2_R(8.0);
     const vsa2_real t79 = t43 * t78;
-    const vsa2_real t80 = t71 + t79;
+    const vsa2_real t80 = VSA2_FMA(VSA2_R(3.0), t70, t79);
     const vsa2_real t81 = p->k2 * t80;
     const vsa2_real t82 = t81 * r1;
     const vsa2_real t83 = t82 + t82;
     A[3] = t83;
     const vsa2_real t84 = qd[0] - x[2];
-    const vsa2_real t85 = kq[0] * t84;
     const vsa2_real t86 = qd[1] - x[5];
     const vsa2_real t87 = kq[1] * t86;
-    const vsa2_real t88 = t85 + t87;
+    const vsa2_real t88 = VSA2_FMA(kq[0], t84, t87);
     const vsa2_real t89 = t14 * t11;
     const vsa2_real t90 = p->k1 * t89;
     const vsa2_real t91 = t43 * t40;
@@ -396,109 +353,82 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     const vsa2_real t99 = t96 - t98;
     const vsa2_real t100 = t99 * r2;
     const vsa2_real t101 = qd[2] - t100;
-    const vsa2_real t102 = kq[2] * t101;
-    const vsa2_real t103 = t88 + t102;
+    const vsa2_real t103 = VSA2_FMA(kq[2], t101, t88);
     const vsa2_real t104 = x[3] - x[5];
-    const vsa2_real t105 = t25 * t104;
     const vsa2_real t106 = x[4] - x[5];
     const vsa2_real t107 = t52 * t106;
-    const vsa2_real t108 = t105 + t107;
+    const vsa2_real t108 = VSA2_FMA(t25, t104, t107);
     const vsa2_real t109 = t108 + t108;
-    const vsa2_real t110 = p->Dq * t100;
-    const vsa2_real t111 = t109 - t110;
+    const vsa2_real t111 = VSA2_FMA(-p->Dq, t100, t109);
     const vsa2_real t113 = t112 * x[5];
-    const vsa2_real t114 = p->mgd * t113;
-    const vsa2_real t115 = t111 - t114;
+    const vsa2_real t115 = VSA2_FMA(-p->mgd, t113, t111);
     const vsa2_real t116 = t115 * r2;
     const vsa2_real t117 = qd[3] - t116;
-    const vsa2_real t118 = kq[3] * t117;
-    const vsa2_real t119 = t103 + t118;
+    const vsa2_real t119 = VSA2_FMA(kq[3], t117, t103);
     const vsa2_real t120 = qd[4] + t119;
     const vsa2_real t121 = t67 * t104;
-    const vsa2_real t122 = t104 * t121;
-    const vsa2_real t123 = p->D * x[3];
     const vsa2_real t124 = t90 + t90;
-    const vsa2_real t125 = t123 + t124;
-    const vsa2_real t126 = t125 * r1;
-    const vsa2_real t127 = t126 + t100;
+    const vsa2_real t125 = VSA2_FMA(p->D, x[3], t124);
+    const vsa2_real t127 = VSA2_FMA(t125, r1, t100);
     const vsa2_real t128 = t25 * t127;
-    const vsa2_real t129 = t122 - t128;
+    const vsa2_real t129 = VSA2_FMA(t104, t121, -t128);
     const vsa2_real t130 = t81 * t106;
-    const vsa2_real t131 = t106 * t130;
-    const vsa2_real t132 = p->D * x[4];
     const vsa2_real t133 = t92 + t92;
-    const vsa2_real t134 = t132 + t133;
-    const vsa2_real t135 = t134 * r1;
-    const vsa2_real t136 = t135 + t100;
+    const vsa2_real t134 = VSA2_FMA(p->D, x[4], t133);
+    const vsa2_real t136 = VSA2_FMA(t134, r1, t100);
     const vsa2_real t137 = t52 * t136;
-    const vsa2_real t138 = t131 - t137;
+    const vsa2_real t138 = VSA2_FMA(t106, t130, -t137);
     const vsa2_real t139 = t129 + t138;
     const vsa2_real t140 = t139 + t139;
-    const vsa2_real t141 = p->Dq * t116;
-    const vsa2_real t142 = t140 - t141;
-    const vsa2_real t143 = t112 * t100;
+    const vsa2_real t142 = VSA2_FMA(-p->Dq, t116, t140);
     const vsa2_real t144 = t97 * x[5];
     const vsa2_real t145 = x[5] * t144;
-    const vsa2_real t146 = t143 - t145;
-    const vsa2_real t147 = p->mgd * t146;
-    const vsa2_real t148 = t142 - t147;
-    const vsa2_real t149 = t148 * r2;
-    const vsa2_real t150 = t120 - t149;
+    const vsa2_real t146 = VSA2_FMA(t112, t100, -t145);
+    const vsa2_real t148 = VSA2_FMA(-p->mgd, t146, t142);
+    const vsa2_real t150 = VSA2_FMA(-t148, r2, t120);
     w[0] = t150;
     const vsa2_real t151 = t121 + t130;
     const vsa2_real t152 = t151 + t151;
     const vsa2_real t153 = sd[1] - t152;
-    const vsa2_real t154 = ks[1] * t153;
-    const vsa2_real t155 = sd[2] + t154;
+    const vsa2_real t155 = VSA2_FMA(ks[1], t153, sd[2]);
     const vsa2_real t156 = t25 + t52;
     const vsa2_real t157 = t156 + t156;
     const vsa2_real t158 = sd[0] - t157;
-    const vsa2_real t159 = ks[0] * t158;
-    const vsa2_real t160 = t155 + t159;
+    const vsa2_real t160 = VSA2_FMA(ks[0], t158, t155);
     const vsa2_real t161 = t22 * t22;
-    const vsa2_real t162 = VSA2_R(3.0) * t161;
     const vsa2_real t163 = t11 * t64;
     const vsa2_real t164 = VSA2_R(4.0) * t163;
-    const vsa2_real t165 = t162 + t164;
+    const vsa2_real t165 = VSA2_FMA(VSA2_R(3.0), t161, t164);
     const vsa2_real t166 = t3 * t3;
     const vsa2_real t167 = t166 * t19;
-    const vsa2_real t168 = VSA2_R(3.0) * t167;
-    const vsa2_real t169 = t168 - VSA2_R(1.0);
-    const vsa2_real t170 = t169 * t62;
+    const vsa2_real t169 = VSA2_FMA(VSA2_R(3.0), t167, -VSA2_R(1.0));
     const vsa2_real t171 = VSA2_R(6.0) * t167;
     const vsa2_real t172 = t171 * t19;
-    const vsa2_real t173 = t170 + t172;
+    const vsa2_real t173 = VSA2_FMA(t169, t62, t172);
     const vsa2_real t174 = t21 * t173;
     const vsa2_real t175 = t174 / VSA2_R(16.0);
-    const vsa2_real t176 = t14 * t175;
-    const vsa2_real t177 = t165 + t176;
+    const vsa2_real t177 = VSA2_FMA(t14, t175, t165);
     const vsa2_real t178 = p->k1 * t177;
     const vsa2_real t179 = t178 * t104;
-    const vsa2_real t180 = t104 * t179;
     const vsa2_real t181 = t67 * t127;
-    const vsa2_real t182 = t180 - t181;
+    const vsa2_real t182 = VSA2_FMA(t104, t179, -t181);
     const vsa2_real t183 = t49 * t49;
-    const vsa2_real t184 = VSA2_R(3.0) * t183;
     const vsa2_real t185 = t40 * t78;
     const vsa2_real t186 = VSA2_R(4.0) * t185;
-    const vsa2_real t187 = t184 + t186;
+    const vsa2_real t187 = VSA2_FMA(VSA2_R(3.0), t183, t186);
     const vsa2_real t188 = t32 * t32;
     const vsa2_real t189 = t188 * t46;
-    const vsa2_real t190 = VSA2_R(3.0) * t189;
-    const vsa2_real t191 = t190 - VSA2_R(1.0);
-    const vsa2_real t192 = t191 * t76;
+    const vsa2_real t191 = VSA2_FMA(VSA2_R(3.0), t189, -VSA2_R(1.0));
     const vsa2_real t193 = VSA2_R(6.0) * t189;
     const vsa2_real t194 = t193 * t46;
-    const vsa2_real t195 = t192 + t194;
+    const vsa2_real t195 = VSA2_FMA(t191, t76, t194);
     const vsa2_real t196 = t48 * t195;
     const vsa2_real t197 = t196 / VSA2_R(16.0);
-    const vsa2_real t198 = t43 * t197;
-    const vsa2_real t199 = t187 + t198;
+    const vsa2_real t199 = VSA2_FMA(t43, t197, t187);
     const vsa2_real t200 = p->k2 * t199;
     const vsa2_real t201 = t200 * t106;
-    const vsa2_real t202 = t106 * t201;
     const vsa2_real t203 = t81 * t136;
-    const vsa2_real t204 = t202 - t203;
+    const vsa2_real t204 = VSA2_FMA(t106, t201, -t203);
     const vsa2_real t205 = t182 + t204;
     const vsa2_real t206 = t205 + t205;
     const vsa2_real t207 = t160 - t206;
@@ -506,12 +436,10 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     margin[0] = t7;
     margin[1] = t36;
     const vsa2_real t208 = x[3] + x[4];
-    const vsa2_real t209 = p->B * t208;
     const vsa2_real t210 = p->M * x[5];
-    const vsa2_real t211 = t209 + t210;
+    const vsa2_real t211 = VSA2_FMA(p->B, t208, t210);
     aux[0] = t211;
-    const vsa2_real t212 = p->D * t208;
-    const vsa2_real t213 = t95 + t212;
+    const vsa2_real t213 = VSA2_FMA(p->D, t208, t95);
     const vsa2_real t214 = t213 + t98;
     aux[1] = t214;
     aux[2] = t90;
@@ -521,7 +449,7 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
 }
 
 /* Kernel switch: the step that switches: (17)'s w minus (13)'s at the same outputs y = (q, dq, ddq, d3q), (13) at the free reference qd, sd_track, (17) at r and the dropping sd, so that vsa2_rt_switch turns the tracking law's w into (17)'s without a second model evaluation.
- * 27 operations (mul 10, sub 9, add 8); 0 transcendental calls
+ * 19 operations (fma 8, sub 8, mul 2, add 1); 0 transcendental calls
  */
 static void vsa2_k_switch(const vsa2_real kq[VSA2_RESTRICT 4], const vsa2_real ks[VSA2_RESTRICT 2],
                           const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd_track[VSA2_RESTRICT 3],
@@ -529,39 +457,31 @@ static void vsa2_k_switch(const vsa2_real kq[VSA2_RESTRICT 4], const vsa2_real k
                           const vsa2_real y[VSA2_RESTRICT 4], const vsa2_real r[VSA2_RESTRICT 1],
                           const vsa2_real sd[VSA2_RESTRICT 3], vsa2_real dw[VSA2_RESTRICT 2])
 {
-    const vsa2_real t0 = kR[0] * r[0];
-    const vsa2_real t1 = kr[2] * y[3];
     const vsa2_real t2 = kr[1] * y[2];
-    const vsa2_real t3 = t1 + t2;
-    const vsa2_real t4 = kr[0] * y[1];
-    const vsa2_real t5 = t3 + t4;
-    const vsa2_real t6 = t0 - t5;
+    const vsa2_real t3 = VSA2_FMA(kr[2], y[3], t2);
+    const vsa2_real t5 = VSA2_FMA(kr[0], y[1], t3);
+    const vsa2_real t6 = VSA2_FMA(kR[0], r[0], -t5);
     const vsa2_real t7 = qd[0] - y[0];
-    const vsa2_real t8 = kq[0] * t7;
     const vsa2_real t9 = qd[1] - y[1];
     const vsa2_real t10 = kq[1] * t9;
-    const vsa2_real t11 = t8 + t10;
+    const vsa2_real t11 = VSA2_FMA(kq[0], t7, t10);
     const vsa2_real t12 = qd[2] - y[2];
-    const vsa2_real t13 = kq[2] * t12;
-    const vsa2_real t14 = t11 + t13;
+    const vsa2_real t14 = VSA2_FMA(kq[2], t12, t11);
     const vsa2_real t15 = qd[3] - y[3];
-    const vsa2_real t16 = kq[3] * t15;
-    const vsa2_real t17 = t14 + t16;
+    const vsa2_real t17 = VSA2_FMA(kq[3], t15, t14);
     const vsa2_real t18 = qd[4] + t17;
     const vsa2_real t19 = t6 - t18;
     dw[0] = t19;
     const vsa2_real t20 = sd[2] - sd_track[2];
     const vsa2_real t21 = sd[1] - sd_track[1];
-    const vsa2_real t22 = ks[1] * t21;
-    const vsa2_real t23 = t20 + t22;
+    const vsa2_real t23 = VSA2_FMA(ks[1], t21, t20);
     const vsa2_real t24 = sd[0] - sd_track[0];
-    const vsa2_real t25 = ks[0] * t24;
-    const vsa2_real t26 = t23 + t25;
+    const vsa2_real t26 = VSA2_FMA(ks[0], t24, t23);
     dw[1] = t26;
 }
 
 /* Kernel robust_springs: robust law, the springs (vsa2gen/robust.py): at the measured deflections the model's 2 T(phi), the paper law's decoupling matrix A without its rows' constant factors 2/(B M), 2/B (its row-scaled singular test does not see them), domain margins; at phi0 the terms (T, sigma, sigma', sigma'') per side expanded from there, and d = phi0 - phi, the expansion's step.
- * 148 operations (mul 89, add 26, sub 13, div 12, asin 2, cos 2, sin 2, sqrt 2); 8
+ * 119 operations (mul 60, fma 29, div 12, sub 8, add 2, asin 2, cos 2, sin 2, sqrt 2); 8
  * transcendental calls
  */
 static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6],
@@ -589,15 +509,12 @@ static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const v
     const vsa2_real t9 = VSA2_R(1.0) - t8;
     const vsa2_real t10 = VSA2_SQRT(t9);
     const vsa2_real r0 = VSA2_R(1.0) / t10;
-    const vsa2_real t11 = t7 * r0;
-    const vsa2_real t12 = t11 - VSA2_R(1.0);
+    const vsa2_real t12 = VSA2_FMA(t7, r0, -VSA2_R(1.0));
     const vsa2_real t13 = t12 / VSA2_R(2.0);
     const vsa2_real t14 = t5 * t13;
     const vsa2_real t15 = p->k1 * t14;
     const vsa2_real t16 = phi0[0] - t0;
-    const vsa2_real t17 = t13 * t13;
-    const vsa2_real t18 = p->r_over_l * p->r_over_l;
-    const vsa2_real t19 = t18 - VSA2_R(1.0);
+    const vsa2_real t19 = VSA2_FMA(p->r_over_l, p->r_over_l, -VSA2_R(1.0));
     const vsa2_real t20 = t19 * t3;
     const vsa2_real t21 = r0;
     const vsa2_real t22 = t21 * t21;
@@ -605,55 +522,43 @@ static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const v
     const vsa2_real t24 = t20 * t23;
     const vsa2_real t25 = t24 / VSA2_R(4.0);
     const vsa2_real t26 = t5 * t25;
-    const vsa2_real t27 = t17 + t26;
+    const vsa2_real t27 = VSA2_FMA(t13, t13, t26);
     const vsa2_real t28 = p->k1 * t27;
     const vsa2_real t29 = t13 * t25;
-    const vsa2_real t30 = VSA2_R(3.0) * t29;
     const vsa2_real t31 = t19 * t7;
     const vsa2_real t32 = t31 * t23;
     const vsa2_real t33 = VSA2_R(3.0) * t8;
-    const vsa2_real t34 = t33 * t22;
-    const vsa2_real t35 = VSA2_R(1.0) + t34;
+    const vsa2_real t35 = VSA2_FMA(t33, t22, VSA2_R(1.0));
     const vsa2_real t36 = t32 * t35;
     const vsa2_real t37 = t36 / VSA2_R(8.0);
     const vsa2_real t38 = t5 * t37;
-    const vsa2_real t39 = t30 + t38;
+    const vsa2_real t39 = VSA2_FMA(VSA2_R(3.0), t29, t38);
     const vsa2_real t40 = p->k1 * t39;
-    const vsa2_real t41 = VSA2_R(0.5) * t40;
     const vsa2_real t42 = t25 * t25;
-    const vsa2_real t43 = VSA2_R(3.0) * t42;
     const vsa2_real t44 = t13 * t37;
     const vsa2_real t45 = VSA2_R(4.0) * t44;
-    const vsa2_real t46 = t43 + t45;
+    const vsa2_real t46 = VSA2_FMA(VSA2_R(3.0), t42, t45);
     const vsa2_real t47 = t7 * t7;
     const vsa2_real t48 = t47 * t22;
-    const vsa2_real t49 = VSA2_R(3.0) * t48;
-    const vsa2_real t50 = t49 - VSA2_R(1.0);
-    const vsa2_real t51 = t50 * t35;
+    const vsa2_real t50 = VSA2_FMA(VSA2_R(3.0), t48, -VSA2_R(1.0));
     const vsa2_real t52 = VSA2_R(6.0) * t48;
     const vsa2_real t53 = t52 * t22;
-    const vsa2_real t54 = t51 + t53;
+    const vsa2_real t54 = VSA2_FMA(t50, t35, t53);
     const vsa2_real t55 = t24 * t54;
     const vsa2_real t56 = t55 / VSA2_R(16.0);
-    const vsa2_real t57 = t5 * t56;
-    const vsa2_real t58 = t46 + t57;
+    const vsa2_real t58 = VSA2_FMA(t5, t56, t46);
     const vsa2_real t59 = p->k1 * t58;
     const vsa2_real t60 = VSA2_R(0.16666666666666666) * t59;
     const vsa2_real t61 = t16 * t60;
-    const vsa2_real t62 = t41 + t61;
-    const vsa2_real t63 = t16 * t62;
-    const vsa2_real t64 = t28 + t63;
-    const vsa2_real t65 = t16 * t64;
-    const vsa2_real t66 = t15 + t65;
+    const vsa2_real t62 = VSA2_FMA(VSA2_R(0.5), t40, t61);
+    const vsa2_real t64 = VSA2_FMA(t16, t62, t28);
+    const vsa2_real t66 = VSA2_FMA(t16, t64, t15);
     s0[0] = t66;
     const vsa2_real t67 = VSA2_R(0.5) * t59;
-    const vsa2_real t68 = t16 * t67;
-    const vsa2_real t69 = t40 + t68;
-    const vsa2_real t70 = t16 * t69;
-    const vsa2_real t71 = t28 + t70;
+    const vsa2_real t69 = VSA2_FMA(t16, t67, t40);
+    const vsa2_real t71 = VSA2_FMA(t16, t69, t28);
     s0[1] = t71;
-    const vsa2_real t72 = t16 * t59;
-    const vsa2_real t73 = t40 + t72;
+    const vsa2_real t73 = VSA2_FMA(t16, t59, t40);
     s0[2] = t73;
     s0[3] = t59;
     const vsa2_real t79 = t78 - t75;
@@ -662,13 +567,11 @@ static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const v
     const vsa2_real t83 = VSA2_R(1.0) - t82;
     const vsa2_real t84 = VSA2_SQRT(t83);
     const vsa2_real r1 = VSA2_R(1.0) / t84;
-    const vsa2_real t85 = t81 * r1;
-    const vsa2_real t86 = t85 - VSA2_R(1.0);
+    const vsa2_real t86 = VSA2_FMA(t81, r1, -VSA2_R(1.0));
     const vsa2_real t87 = t86 / VSA2_R(2.0);
     const vsa2_real t88 = t79 * t87;
     const vsa2_real t89 = p->k2 * t88;
     const vsa2_real t90 = phi0[1] - t74;
-    const vsa2_real t91 = t87 * t87;
     const vsa2_real t92 = t19 * t77;
     const vsa2_real t93 = r1;
     const vsa2_real t94 = t93 * t93;
@@ -676,55 +579,43 @@ static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const v
     const vsa2_real t96 = t92 * t95;
     const vsa2_real t97 = t96 / VSA2_R(4.0);
     const vsa2_real t98 = t79 * t97;
-    const vsa2_real t99 = t91 + t98;
+    const vsa2_real t99 = VSA2_FMA(t87, t87, t98);
     const vsa2_real t100 = p->k2 * t99;
     const vsa2_real t101 = t87 * t97;
-    const vsa2_real t102 = VSA2_R(3.0) * t101;
     const vsa2_real t103 = t19 * t81;
     const vsa2_real t104 = t103 * t95;
     const vsa2_real t105 = VSA2_R(3.0) * t82;
-    const vsa2_real t106 = t105 * t94;
-    const vsa2_real t107 = VSA2_R(1.0) + t106;
+    const vsa2_real t107 = VSA2_FMA(t105, t94, VSA2_R(1.0));
     const vsa2_real t108 = t104 * t107;
     const vsa2_real t109 = t108 / VSA2_R(8.0);
     const vsa2_real t110 = t79 * t109;
-    const vsa2_real t111 = t102 + t110;
+    const vsa2_real t111 = VSA2_FMA(VSA2_R(3.0), t101, t110);
     const vsa2_real t112 = p->k2 * t111;
-    const vsa2_real t113 = VSA2_R(0.5) * t112;
     const vsa2_real t114 = t97 * t97;
-    const vsa2_real t115 = VSA2_R(3.0) * t114;
     const vsa2_real t116 = t87 * t109;
     const vsa2_real t117 = VSA2_R(4.0) * t116;
-    const vsa2_real t118 = t115 + t117;
+    const vsa2_real t118 = VSA2_FMA(VSA2_R(3.0), t114, t117);
     const vsa2_real t119 = t81 * t81;
     const vsa2_real t120 = t119 * t94;
-    const vsa2_real t121 = VSA2_R(3.0) * t120;
-    const vsa2_real t122 = t121 - VSA2_R(1.0);
-    const vsa2_real t123 = t122 * t107;
+    const vsa2_real t122 = VSA2_FMA(VSA2_R(3.0), t120, -VSA2_R(1.0));
     const vsa2_real t124 = VSA2_R(6.0) * t120;
     const vsa2_real t125 = t124 * t94;
-    const vsa2_real t126 = t123 + t125;
+    const vsa2_real t126 = VSA2_FMA(t122, t107, t125);
     const vsa2_real t127 = t96 * t126;
     const vsa2_real t128 = t127 / VSA2_R(16.0);
-    const vsa2_real t129 = t79 * t128;
-    const vsa2_real t130 = t118 + t129;
+    const vsa2_real t130 = VSA2_FMA(t79, t128, t118);
     const vsa2_real t131 = p->k2 * t130;
     const vsa2_real t132 = VSA2_R(0.16666666666666666) * t131;
     const vsa2_real t133 = t90 * t132;
-    const vsa2_real t134 = t113 + t133;
-    const vsa2_real t135 = t90 * t134;
-    const vsa2_real t136 = t100 + t135;
-    const vsa2_real t137 = t90 * t136;
-    const vsa2_real t138 = t89 + t137;
+    const vsa2_real t134 = VSA2_FMA(VSA2_R(0.5), t112, t133);
+    const vsa2_real t136 = VSA2_FMA(t90, t134, t100);
+    const vsa2_real t138 = VSA2_FMA(t90, t136, t89);
     s0[4] = t138;
     const vsa2_real t139 = VSA2_R(0.5) * t131;
-    const vsa2_real t140 = t90 * t139;
-    const vsa2_real t141 = t112 + t140;
-    const vsa2_real t142 = t90 * t141;
-    const vsa2_real t143 = t100 + t142;
+    const vsa2_real t141 = VSA2_FMA(t90, t139, t112);
+    const vsa2_real t143 = VSA2_FMA(t90, t141, t100);
     s0[5] = t143;
-    const vsa2_real t144 = t90 * t131;
-    const vsa2_real t145 = t112 + t144;
+    const vsa2_real t145 = VSA2_FMA(t90, t131, t112);
     s0[6] = t145;
     s0[7] = t131;
     d[0] = t16;
@@ -749,7 +640,8 @@ static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const v
 #define VSA2_SIN(x) (vsa2_sincos_full(x).s)
 #endif
 /* Kernel robust_newton: robust law, the inverse map (vsa2gen/robust.py): Newton step phi* from phi0 with the spring terms s0 there (scaled by kf), its derivatives along the reference, J at phi0, dv = J^-1 (1, 0) and the torque target tau* + tj.
- * 84 operations (mul 45, add 23, sub 12, cos 1, div 1, neg 1, sin 1); 2 transcendental calls
+ * 67 operations (mul 28, fma 17, add 14, sub 4, cos 1, div 1, neg 1, sin 1); 2 transcendental
+ * calls
  */
 static VSA2_INLINE_MATH void
 vsa2_k_robust_newton(const vsa2_params *p, const vsa2_real qd[VSA2_RESTRICT 5], const vsa2_real sd[VSA2_RESTRICT 3],
@@ -765,88 +657,71 @@ vsa2_k_robust_newton(const vsa2_params *p, const vsa2_real qd[VSA2_RESTRICT 5], 
     const vsa2_real t1 = t0 + t0;
     const vsa2_real t2 = kf[0] * s0[1];
     const vsa2_real t3 = t2 + t2;
-    const vsa2_real t4 = t3 * t1;
     const vsa2_real t5 = kf[1] * s0[5];
     const vsa2_real t6 = t5 + t5;
     const vsa2_real t7 = kf[0] * s0[2];
     const vsa2_real t8 = t7 + t7;
     const vsa2_real t9 = t6 * t8;
-    const vsa2_real t10 = t4 - t9;
+    const vsa2_real t10 = VSA2_FMA(t3, t1, -t9);
     const vsa2_real r0 = VSA2_R(1.0) / t10;
     const vsa2_real t11 = t1 * r0;
-    const vsa2_real t12 = p->M * qd[2];
     const vsa2_real t13 = p->Dq * qd[1];
-    const vsa2_real t14 = t12 + t13;
-    const vsa2_real t16 = p->mgd * t15;
-    const vsa2_real t17 = t14 + t16;
+    const vsa2_real t14 = VSA2_FMA(p->M, qd[2], t13);
+    const vsa2_real t17 = VSA2_FMA(p->mgd, t15, t14);
     const vsa2_real t18 = t17 + tj[0];
-    const vsa2_real t19 = kf[0] * s0[0];
     const vsa2_real t20 = kf[1] * s0[4];
-    const vsa2_real t21 = t19 + t20;
+    const vsa2_real t21 = VSA2_FMA(kf[0], s0[0], t20);
     const vsa2_real t22 = t21 + t21;
     const vsa2_real t23 = t18 - t22;
-    const vsa2_real t24 = t11 * t23;
     const vsa2_real t25 = t6 * r0;
     const vsa2_real t26 = t2 + t5;
     const vsa2_real t27 = t26 + t26;
     const vsa2_real t28 = sd[0] - t27;
     const vsa2_real t29 = t25 * t28;
-    const vsa2_real t30 = t24 - t29;
+    const vsa2_real t30 = VSA2_FMA(t11, t23, -t29);
     const vsa2_real t31 = phi0[0] + t30;
     phi[0] = t31;
     const vsa2_real t32 = t3 * r0;
-    const vsa2_real t33 = t32 * t28;
     const vsa2_real t34 = t8 * r0;
     const vsa2_real t35 = t34 * t23;
-    const vsa2_real t36 = t33 - t35;
+    const vsa2_real t36 = VSA2_FMA(t32, t28, -t35);
     const vsa2_real t37 = phi0[1] + t36;
     phi[1] = t37;
-    const vsa2_real t38 = p->M * qd[3];
     const vsa2_real t39 = p->Dq * qd[2];
-    const vsa2_real t40 = t38 + t39;
+    const vsa2_real t40 = VSA2_FMA(p->M, qd[3], t39);
     const vsa2_real t42 = t41 * qd[1];
-    const vsa2_real t43 = p->mgd * t42;
-    const vsa2_real t44 = t40 + t43;
+    const vsa2_real t44 = VSA2_FMA(p->mgd, t42, t40);
     const vsa2_real t45 = t44 + tj[1];
-    const vsa2_real t46 = t11 * t45;
     const vsa2_real t47 = t25 * sd[1];
-    const vsa2_real t48 = t46 - t47;
+    const vsa2_real t48 = VSA2_FMA(t11, t45, -t47);
     dphi[0] = t48;
-    const vsa2_real t49 = t32 * sd[1];
     const vsa2_real t50 = t34 * t45;
-    const vsa2_real t51 = t49 - t50;
+    const vsa2_real t51 = VSA2_FMA(t32, sd[1], -t50);
     dphi[1] = t51;
-    const vsa2_real t52 = p->M * qd[4];
     const vsa2_real t53 = p->Dq * qd[3];
-    const vsa2_real t54 = t52 + t53;
-    const vsa2_real t55 = t41 * qd[2];
+    const vsa2_real t54 = VSA2_FMA(p->M, qd[4], t53);
     const vsa2_real t56 = t15 * qd[1];
     const vsa2_real t57 = qd[1] * t56;
-    const vsa2_real t58 = t55 - t57;
-    const vsa2_real t59 = p->mgd * t58;
-    const vsa2_real t60 = t54 + t59;
+    const vsa2_real t58 = VSA2_FMA(t41, qd[2], -t57);
+    const vsa2_real t60 = VSA2_FMA(p->mgd, t58, t54);
     const vsa2_real t61 = t60 + tj[2];
     const vsa2_real t62 = t48 * t48;
-    const vsa2_real t63 = t7 * t62;
     const vsa2_real t64 = t51 * t51;
     const vsa2_real t65 = t0 * t64;
-    const vsa2_real t66 = t63 + t65;
+    const vsa2_real t66 = VSA2_FMA(t7, t62, t65);
     const vsa2_real t67 = t66 + t66;
     const vsa2_real t68 = t61 - t67;
-    const vsa2_real t69 = t11 * t68;
     const vsa2_real t70 = kf[0] * s0[3];
-    const vsa2_real t71 = t70 * t62;
     const vsa2_real t72 = kf[1] * s0[7];
     const vsa2_real t73 = t72 * t64;
-    const vsa2_real t74 = t71 + t73;
+    const vsa2_real t74 = VSA2_FMA(t70, t62, t73);
     const vsa2_real t75 = t74 + t74;
     const vsa2_real t76 = sd[2] - t75;
     const vsa2_real t77 = t25 * t76;
-    const vsa2_real t78 = t69 - t77;
+    const vsa2_real t78 = VSA2_FMA(t11, t68, -t77);
     ddphi[0] = t78;
-    const vsa2_real t79 = t32 * t76;
     const vsa2_real t80 = t34 * t68;
-    const vsa2_real t81 = t79 - t80;
+    const vsa2_real t81 = VSA2_FMA(t32, t76, -t80);
     ddphi[1] = t81;
     J[0] = t3;
     J[1] = t6;
@@ -865,8 +740,8 @@ vsa2_k_robust_newton(const vsa2_params *p, const vsa2_real qd[VSA2_RESTRICT 5], 
 #define VSA2_SIN vsa2_sinf
 #endif
 /* Kernel static_map: the static map y = (tau_J, sigma) = (2 (T1 + T2), 2 (sigma1 + sigma2)) at the measured deflections and their domain margins (the robust law's bumpless start).
- * 58 operations (mul 27, sub 9, div 8, add 6, asin 2, cos 2, sin 2, sqrt 2); 8 transcendental
- * calls
+ * 49 operations (mul 18, fma 9, div 8, sub 4, add 2, asin 2, cos 2, sin 2, sqrt 2); 8
+ * transcendental calls
  */
 static void vsa2_k_static_map(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real y[VSA2_RESTRICT 2],
                               vsa2_real margin[VSA2_RESTRICT 2])
@@ -887,32 +762,25 @@ static void vsa2_k_static_map(const vsa2_params *p, const vsa2_real x[VSA2_RESTR
     const vsa2_real t20 = VSA2_ASIN(t19);
     const vsa2_real t5 = t4 - t1;
     const vsa2_real t7 = p->r_over_l * t6;
-    const vsa2_real t8 = t3 * t3;
-    const vsa2_real t9 = VSA2_R(1.0) - t8;
+    const vsa2_real t9 = VSA2_FMA(-t3, t3, VSA2_R(1.0));
     const vsa2_real t10 = VSA2_SQRT(t9);
     const vsa2_real r0 = VSA2_R(1.0) / t10;
-    const vsa2_real t11 = t7 * r0;
-    const vsa2_real t12 = t11 - VSA2_R(1.0);
+    const vsa2_real t12 = VSA2_FMA(t7, r0, -VSA2_R(1.0));
     const vsa2_real t13 = t12 / VSA2_R(2.0);
     const vsa2_real t14 = t5 * t13;
-    const vsa2_real t15 = p->k1 * t14;
     const vsa2_real t21 = t20 - t17;
     const vsa2_real t23 = p->r_over_l * t22;
-    const vsa2_real t24 = t19 * t19;
-    const vsa2_real t25 = VSA2_R(1.0) - t24;
+    const vsa2_real t25 = VSA2_FMA(-t19, t19, VSA2_R(1.0));
     const vsa2_real t26 = VSA2_SQRT(t25);
     const vsa2_real r1 = VSA2_R(1.0) / t26;
-    const vsa2_real t27 = t23 * r1;
-    const vsa2_real t28 = t27 - VSA2_R(1.0);
+    const vsa2_real t28 = VSA2_FMA(t23, r1, -VSA2_R(1.0));
     const vsa2_real t29 = t28 / VSA2_R(2.0);
     const vsa2_real t30 = t21 * t29;
     const vsa2_real t31 = p->k2 * t30;
-    const vsa2_real t32 = t15 + t31;
+    const vsa2_real t32 = VSA2_FMA(p->k1, t14, t31);
     const vsa2_real t33 = t32 + t32;
     y[0] = t33;
-    const vsa2_real t34 = t13 * t13;
-    const vsa2_real t35 = p->r_over_l * p->r_over_l;
-    const vsa2_real t36 = t35 - VSA2_R(1.0);
+    const vsa2_real t36 = VSA2_FMA(p->r_over_l, p->r_over_l, -VSA2_R(1.0));
     const vsa2_real t37 = t36 * t3;
     const vsa2_real t38 = r0;
     const vsa2_real t39 = t38 * t38;
@@ -920,9 +788,7 @@ static void vsa2_k_static_map(const vsa2_params *p, const vsa2_real x[VSA2_RESTR
     const vsa2_real t41 = t37 * t40;
     const vsa2_real t42 = t41 / VSA2_R(4.0);
     const vsa2_real t43 = t5 * t42;
-    const vsa2_real t44 = t34 + t43;
-    const vsa2_real t45 = p->k1 * t44;
-    const vsa2_real t46 = t29 * t29;
+    const vsa2_real t44 = VSA2_FMA(t13, t13, t43);
     const vsa2_real t47 = t36 * t19;
     const vsa2_real t48 = r1;
     const vsa2_real t49 = t48 * t48;
@@ -930,9 +796,9 @@ static void vsa2_k_static_map(const vsa2_params *p, const vsa2_real x[VSA2_RESTR
     const vsa2_real t51 = t47 * t50;
     const vsa2_real t52 = t51 / VSA2_R(4.0);
     const vsa2_real t53 = t21 * t52;
-    const vsa2_real t54 = t46 + t53;
+    const vsa2_real t54 = VSA2_FMA(t29, t29, t53);
     const vsa2_real t55 = p->k2 * t54;
-    const vsa2_real t56 = t45 + t55;
+    const vsa2_real t56 = VSA2_FMA(p->k1, t44, t55);
     const vsa2_real t57 = t56 + t56;
     y[1] = t57;
     margin[0] = t9;
@@ -940,8 +806,8 @@ static void vsa2_k_static_map(const vsa2_params *p, const vsa2_real x[VSA2_RESTR
 }
 
 /* Kernel law_aux: aux as for track at the measured state, for vsa2_robust_aux: apart from the robust kernel, whose runtime caller needs none of it per step (the observer has its own momentum kernel).
- * 47 operations (mul 15, sub 10, div 7, add 6, sin 3, asin 2, cos 2, sqrt 2); 9 transcendental
- * calls
+ * 43 operations (mul 11, sub 8, div 7, add 4, fma 4, sin 3, asin 2, cos 2, sqrt 2); 9
+ * transcendental calls
  */
 static void vsa2_k_law_aux(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6], vsa2_real aux[VSA2_RESTRICT 5])
 {
@@ -961,20 +827,17 @@ static void vsa2_k_law_aux(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t29 = p->r_over_l * t28;
     const vsa2_real t30 = VSA2_ASIN(t29);
     const vsa2_real t0 = x[3] + x[4];
-    const vsa2_real t1 = p->B * t0;
     const vsa2_real t2 = p->M * x[5];
-    const vsa2_real t3 = t1 + t2;
+    const vsa2_real t3 = VSA2_FMA(p->B, t0, t2);
     aux[0] = t3;
     const vsa2_real t4 = p->Dq * x[5];
-    const vsa2_real t5 = p->D * t0;
-    const vsa2_real t6 = t4 + t5;
+    const vsa2_real t6 = VSA2_FMA(p->D, t0, t4);
     const vsa2_real t8 = p->mgd * t7;
     const vsa2_real t9 = t6 + t8;
     aux[1] = t9;
     const vsa2_real t15 = t14 - t11;
     const vsa2_real t17 = p->r_over_l * t16;
-    const vsa2_real t18 = t13 * t13;
-    const vsa2_real t19 = VSA2_R(1.0) - t18;
+    const vsa2_real t19 = VSA2_FMA(-t13, t13, VSA2_R(1.0));
     const vsa2_real t20 = VSA2_SQRT(t19);
     const vsa2_real t21 = t17 / t20;
     const vsa2_real t22 = t21 - VSA2_R(1.0);
@@ -984,8 +847,7 @@ static void vsa2_k_law_aux(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     aux[2] = t25;
     const vsa2_real t31 = t30 - t27;
     const vsa2_real t33 = p->r_over_l * t32;
-    const vsa2_real t34 = t29 * t29;
-    const vsa2_real t35 = VSA2_R(1.0) - t34;
+    const vsa2_real t35 = VSA2_FMA(-t29, t29, VSA2_R(1.0));
     const vsa2_real t36 = VSA2_SQRT(t35);
     const vsa2_real t37 = t33 / t36;
     const vsa2_real t38 = t37 - VSA2_R(1.0);
@@ -1002,7 +864,7 @@ static void vsa2_k_law_aux(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
 }
 
 /* Kernel spring: one side of spring constant k (p->k1 or p->k2): beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi.
- * 57 operations (mul 36, add 6, div 6, sub 5, asin 1, cos 1, sin 1, sqrt 1); 4 transcendental
+ * 48 operations (mul 27, fma 9, div 6, sub 2, asin 1, cos 1, sin 1, sqrt 1); 4 transcendental
  * calls
  */
 static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 1],
@@ -1022,15 +884,12 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 
     const vsa2_real t8 = VSA2_R(1.0) - t7;
     const vsa2_real t9 = VSA2_SQRT(t8);
     const vsa2_real r0 = VSA2_R(1.0) / t9;
-    const vsa2_real t10 = t6 * r0;
-    const vsa2_real t11 = t10 - VSA2_R(1.0);
+    const vsa2_real t11 = VSA2_FMA(t6, r0, -VSA2_R(1.0));
     const vsa2_real t12 = t11 / VSA2_R(2.0);
     const vsa2_real t13 = t4 * t12;
     const vsa2_real t14 = k[0] * t13;
     s[1] = t14;
-    const vsa2_real t15 = t12 * t12;
-    const vsa2_real t16 = p->r_over_l * p->r_over_l;
-    const vsa2_real t17 = t16 - VSA2_R(1.0);
+    const vsa2_real t17 = VSA2_FMA(p->r_over_l, p->r_over_l, -VSA2_R(1.0));
     const vsa2_real t18 = t17 * t2;
     const vsa2_real t19 = r0;
     const vsa2_real t20 = t19 * t19;
@@ -1038,39 +897,33 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 
     const vsa2_real t22 = t18 * t21;
     const vsa2_real t23 = t22 / VSA2_R(4.0);
     const vsa2_real t24 = t4 * t23;
-    const vsa2_real t25 = t15 + t24;
+    const vsa2_real t25 = VSA2_FMA(t12, t12, t24);
     const vsa2_real t26 = k[0] * t25;
     s[2] = t26;
     const vsa2_real t27 = t12 * t23;
-    const vsa2_real t28 = VSA2_R(3.0) * t27;
     const vsa2_real t29 = t17 * t6;
     const vsa2_real t30 = t29 * t21;
     const vsa2_real t31 = VSA2_R(3.0) * t7;
-    const vsa2_real t32 = t31 * t20;
-    const vsa2_real t33 = VSA2_R(1.0) + t32;
+    const vsa2_real t33 = VSA2_FMA(t31, t20, VSA2_R(1.0));
     const vsa2_real t34 = t30 * t33;
     const vsa2_real t35 = t34 / VSA2_R(8.0);
     const vsa2_real t36 = t4 * t35;
-    const vsa2_real t37 = t28 + t36;
+    const vsa2_real t37 = VSA2_FMA(VSA2_R(3.0), t27, t36);
     const vsa2_real t38 = k[0] * t37;
     s[3] = t38;
     const vsa2_real t39 = t23 * t23;
-    const vsa2_real t40 = VSA2_R(3.0) * t39;
     const vsa2_real t41 = t12 * t35;
     const vsa2_real t42 = VSA2_R(4.0) * t41;
-    const vsa2_real t43 = t40 + t42;
+    const vsa2_real t43 = VSA2_FMA(VSA2_R(3.0), t39, t42);
     const vsa2_real t44 = t6 * t6;
     const vsa2_real t45 = t44 * t20;
-    const vsa2_real t46 = VSA2_R(3.0) * t45;
-    const vsa2_real t47 = t46 - VSA2_R(1.0);
-    const vsa2_real t48 = t47 * t33;
+    const vsa2_real t47 = VSA2_FMA(VSA2_R(3.0), t45, -VSA2_R(1.0));
     const vsa2_real t49 = VSA2_R(6.0) * t45;
     const vsa2_real t50 = t49 * t20;
-    const vsa2_real t51 = t48 + t50;
+    const vsa2_real t51 = VSA2_FMA(t47, t33, t50);
     const vsa2_real t52 = t22 * t51;
     const vsa2_real t53 = t52 / VSA2_R(16.0);
-    const vsa2_real t54 = t4 * t53;
-    const vsa2_real t55 = t43 + t54;
+    const vsa2_real t55 = VSA2_FMA(t4, t53, t43);
     const vsa2_real t56 = k[0] * t55;
     s[4] = t56;
     margin[0] = t8;
@@ -1084,22 +937,19 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 
 #define VSA2_SIN(x) (vsa2_sincos_full(x).s)
 #endif
 /* Kernel momentum: p_sum = B (dtheta1 + dtheta2) + M dq (14) and h = tau_D + mgd sin q.
- * 10 operations (mul 5, add 4, sin 1); 1 transcendental calls
+ * 7 operations (fma 3, mul 2, add 1, sin 1); 1 transcendental calls
  */
 static VSA2_INLINE_MATH void vsa2_k_momentum(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6],
                                              vsa2_real ph[VSA2_RESTRICT 2])
 {
     const vsa2_real t7 = VSA2_SIN(x[2]);
     const vsa2_real t0 = x[3] + x[4];
-    const vsa2_real t1 = p->B * t0;
     const vsa2_real t2 = p->M * x[5];
-    const vsa2_real t3 = t1 + t2;
+    const vsa2_real t3 = VSA2_FMA(p->B, t0, t2);
     ph[0] = t3;
-    const vsa2_real t4 = p->Dq * x[5];
     const vsa2_real t5 = p->D * t0;
-    const vsa2_real t6 = t4 + t5;
-    const vsa2_real t8 = p->mgd * t7;
-    const vsa2_real t9 = t6 + t8;
+    const vsa2_real t6 = VSA2_FMA(p->Dq, x[5], t5);
+    const vsa2_real t9 = VSA2_FMA(p->mgd, t7, t6);
     ph[1] = t9;
 }
 
@@ -1110,7 +960,7 @@ static VSA2_INLINE_MATH void vsa2_k_momentum(const vsa2_params *p, const vsa2_re
 #define VSA2_SIN vsa2_sinf
 #endif
 /* Kernel reference: reference (18), errata resolved: q_d and 4 derivatives, sigma_d and 2 derivatives.
- * 36 operations (mul 23, add 5, sub 4, div 3, exp 1); 1 transcendental calls
+ * 33 operations (mul 20, add 3, div 3, fma 3, sub 3, exp 1); 1 transcendental calls
  */
 static void vsa2_k_reference(const vsa2_refparams *rp, const vsa2_real t[VSA2_RESTRICT 1],
                              vsa2_real qd[VSA2_RESTRICT 5], vsa2_real sd[VSA2_RESTRICT 3])
@@ -1120,8 +970,7 @@ static void vsa2_k_reference(const vsa2_refparams *rp, const vsa2_real t[VSA2_RE
     const vsa2_real t2 = VSA2_EXP(t1);
     const vsa2_real t3 = VSA2_R(1.0) + t2;
     const vsa2_real r0 = VSA2_R(1.0) / t3;
-    const vsa2_real t4 = rp->q_amp * r0;
-    const vsa2_real t5 = rp->q_init + t4;
+    const vsa2_real t5 = VSA2_FMA(rp->q_amp, r0, rp->q_init);
     qd[0] = t5;
     const vsa2_real t6 = rp->q_amp * rp->a;
     const vsa2_real t7 = r0;
@@ -1146,14 +995,12 @@ static void vsa2_k_reference(const vsa2_refparams *rp, const vsa2_real t[VSA2_RE
     const vsa2_real t23 = t18 * t22;
     qd[3] = t23;
     const vsa2_real t24 = t18 * rp->a;
-    const vsa2_real t25 = VSA2_R(8.0) * t10;
-    const vsa2_real t26 = t19 - t25;
+    const vsa2_real t26 = VSA2_FMA(-VSA2_R(8.0), t10, t19);
     const vsa2_real t27 = t15 * t26;
     const vsa2_real t28 = t24 * t27;
     qd[4] = t28;
     const vsa2_real t29 = (-VSA2_R(4.0)) * rp->sigma_drop;
-    const vsa2_real t30 = t29 * t10;
-    const vsa2_real t31 = rp->sigma_init + t30;
+    const vsa2_real t31 = VSA2_FMA(t29, t10, rp->sigma_init);
     sd[0] = t31;
     const vsa2_real t32 = t29 * rp->a;
     const vsa2_real t33 = t32 * t15;
@@ -1559,7 +1406,7 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
             const vsa2_real dv0 = dv[0], dv1 = dv[1];
             /* Common case first: phi at c0 inside the band and |tref + c0| within tau_cmax, where the
              * limits below would leave c = c0 (they differ only within rounding of an edge). */
-            vsa2_real c = c0, f0 = ph[0] + c0 * dv0, f1 = ph[1] + c0 * dv1;
+            vsa2_real c = c0, f0 = VSA2_FMA(c0, dv0, ph[0]), f1 = VSA2_FMA(c0, dv1, ph[1]);
             int inside = f0 >= lim[0] && f0 <= lim[1] && f1 >= -lim[1] && f1 <= -lim[0];
             if (inside && tau_cmax > VSA2_R(0.0)) {
                 inside = c0 <= tau_cmax - tref && c0 >= -tau_cmax - tref;
@@ -1574,18 +1421,19 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
                 }
                 c = blo > bhi ? VSA2_R(0.5) * (blo + bhi) : vsa2_clamp(c, blo, bhi);
                 lim_on = c != c0 || blo > bhi;
-                f0 = ph[0] + c * dv0;
-                f1 = ph[1] + c * dv1;
+                f0 = VSA2_FMA(c, dv0, ph[0]);
+                f1 = VSA2_FMA(c, dv1, ph[1]);
             }
             /* The rate of c dv is not fed forward: it would bring the measured dq into the motor loops
              * (14-bit encoders at 10 kHz: 6.6e-3 rad against 3.7e-3, docs/robust.md). */
             const vsa2_real v = lim_on ? x[5] : qd[1], a = lim_on ? VSA2_R(0.0) : qd[2];
-            /* Written out per motor (the loop was not unrolled): the compensation D dtheta_i
-             * + 2 kf_i T(phi_i) and the PD on theta_i* = q + phi_i, dtheta_i* = v + dphi_i*. */
-            tau[0] = (p->D * x[3] + kf[0] * tsp[0]) +
-                     p->B * (a + ddph[0] + km[1] * ((v + dph[0]) - x[3]) + km[0] * ((q + f0) - x[0]));
-            tau[1] = (p->D * x[4] + kf[1] * tsp[1]) +
-                     p->B * (a + ddph[1] + km[1] * ((v + dph[1]) - x[4]) + km[0] * ((q + f1) - x[1]));
+            /* Written out per motor (the loop was not unrolled), as multiply-adds: the compensation
+             * D dtheta_i + 2 kf_i T(phi_i) plus B times the feedforward and the PD on
+             * theta_i* = q + phi_i, dtheta_i* = v + dphi_i*. */
+            tau[0] = VSA2_FMA(p->B, VSA2_FMA(km[0], (q + f0) - x[0], VSA2_FMA(km[1], (v + dph[0]) - x[3], a + ddph[0])),
+                              VSA2_FMA(p->D, x[3], kf[0] * tsp[0]));
+            tau[1] = VSA2_FMA(p->B, VSA2_FMA(km[0], (q + f1) - x[1], VSA2_FMA(km[1], (v + dph[1]) - x[4], a + ddph[1])),
+                              VSA2_FMA(p->D, x[4], kf[1] * tsp[1]));
             /* The next Newton start, inside the band (the common path's already is). */
             phi[0] = inside ? f0 : vsa2_clamp(f0, lim[0], lim[1]);
             phi[1] = inside ? f1 : vsa2_clamp(f1, -lim[1], -lim[0]);
@@ -1761,8 +1609,9 @@ int vsa2_observer_update(vsa2_observer *o, const vsa2_real ph[2], const vsa2_rea
     if (rc == VSA2_OK) {
         /* (1 - alpha) tau_K dt: momentum change minus the known input and dissipation. A finite
          * r_new proves finite ph and tau (both enter it linearly). */
-        const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) + VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
-        r_new = o->alpha * o->r + o->gain * u;
+        const vsa2_real u =
+            VSA2_FMA(VSA2_R(0.5) * o->dt, ph[1] + o->h_prev, VSA2_FMA(-o->dt, tau[0] + tau[1], ph[0] - o->p_prev));
+        r_new = VSA2_FMA(o->alpha, o->r, o->gain * u);
         if (!isfinite(r_new)) {
             rc = (vsa2_all_finite(ph, 2) && vsa2_all_finite(tau, VSA2_NTAU)) ? VSA2_E_RANGE : VSA2_E_NONFINITE;
         }
@@ -1900,8 +1749,9 @@ int vsa2_rt_observer_update(vsa2_observer *o, const vsa2_real ph[2], const vsa2_
 {
     vsa2_real r_new;
     {
-        const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) + VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
-        r_new = o->alpha * o->r + o->gain * u;
+        const vsa2_real u =
+            VSA2_FMA(VSA2_R(0.5) * o->dt, ph[1] + o->h_prev, VSA2_FMA(-o->dt, tau[0] + tau[1], ph[0] - o->p_prev));
+        r_new = VSA2_FMA(o->alpha, o->r, o->gain * u);
     }
     if (!isfinite(r_new)) { /* a finite r_new proves finite ph and tau (both enter it linearly) */
         *r = VSA2_R(0.0);
@@ -1918,8 +1768,9 @@ int vsa2_rt_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_rea
     vsa2_real ph[2], r_new;
     vsa2_k_momentum(&o->p, x, ph);
     {
-        const vsa2_real u = (ph[0] - o->p_prev) - o->dt * (tau[0] + tau[1]) + VSA2_R(0.5) * o->dt * (ph[1] + o->h_prev);
-        r_new = o->alpha * o->r + o->gain * u;
+        const vsa2_real u =
+            VSA2_FMA(VSA2_R(0.5) * o->dt, ph[1] + o->h_prev, VSA2_FMA(-o->dt, tau[0] + tau[1], ph[0] - o->p_prev));
+        r_new = VSA2_FMA(o->alpha, o->r, o->gain * u);
     }
     if (!isfinite(r_new)) { /* a finite r_new proves finite ph and tau (both enter it linearly) */
         *r = VSA2_R(0.0);

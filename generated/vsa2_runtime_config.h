@@ -417,34 +417,28 @@ static inline void vsa2_k_guard_constants(const vsa2_params *p, const vsa2_real 
 }
 
 /* Kernel guard_mid: the centres mid_i of the guard's intervals on tau_i (vsa2gen/guard.py), x the state, aux[2 + i] the spring torque T(phi_i), aux[4] the link acceleration: the barrier h'' + 2 w h' + w^2 h = 0 on h = phi_guard -/+ phi_i at tau_i = mid_i +/- half.
- * 17 operations (add 8, mul 7, sub 2); 0 transcendental calls
+ * 11 operations (fma 6, add 4, mul 1); 0 transcendental calls
  */
 static inline void vsa2_k_guard_mid(const vsa2_guard *g, const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT 6],
                                     const vsa2_real aux[VSA2_RESTRICT 5], vsa2_real mid[VSA2_RESTRICT 2])
 {
-    const vsa2_real t0 = p->B * aux[4];
     const vsa2_real t1 = g->c_q * x[2];
-    const vsa2_real t2 = t0 + t1;
-    const vsa2_real t3 = g->c_dq * x[5];
-    const vsa2_real t4 = t2 + t3;
-    const vsa2_real t5 = g->c_dtheta * x[3];
-    const vsa2_real t6 = t4 + t5;
+    const vsa2_real t2 = VSA2_FMA(p->B, aux[4], t1);
+    const vsa2_real t4 = VSA2_FMA(g->c_dq, x[5], t2);
+    const vsa2_real t6 = VSA2_FMA(g->c_dtheta, x[3], t4);
     const vsa2_real t7 = aux[2] + aux[2];
     const vsa2_real t8 = t6 + t7;
-    const vsa2_real t9 = g->c_q * x[0];
-    const vsa2_real t10 = t8 - t9;
+    const vsa2_real t10 = VSA2_FMA(-g->c_q, x[0], t8);
     mid[0] = t10;
-    const vsa2_real t11 = g->c_dtheta * x[4];
-    const vsa2_real t12 = t4 + t11;
+    const vsa2_real t12 = VSA2_FMA(g->c_dtheta, x[4], t4);
     const vsa2_real t13 = aux[3] + aux[3];
     const vsa2_real t14 = t12 + t13;
-    const vsa2_real t15 = g->c_q * x[1];
-    const vsa2_real t16 = t14 - t15;
+    const vsa2_real t16 = VSA2_FMA(-g->c_q, x[1], t14);
     mid[1] = t16;
 }
 
 /* Kernel smoothstep: the C4 smoothstep from a to a + d over a duration T at u = (t - t0) / T in [0, 1): a + d S(u) and its time derivatives up to the 4th (S' = 630 u^4 (1 - u)^4), the robust law's retract and start paths.
- * 55 operations (mul 45, add 7, sub 2, div 1); 0 transcendental calls
+ * 48 operations (mul 38, fma 7, sub 2, div 1); 0 transcendental calls
  */
 static inline void vsa2_k_smoothstep(const vsa2_real a[VSA2_RESTRICT 1], const vsa2_real d[VSA2_RESTRICT 1],
                                      const vsa2_real u[VSA2_RESTRICT 1], const vsa2_real T[VSA2_RESTRICT 1],
@@ -454,23 +448,18 @@ static inline void vsa2_k_smoothstep(const vsa2_real a[VSA2_RESTRICT 1], const v
     const vsa2_real t1 = t0 * t0;
     const vsa2_real t2 = u[0] * t1;
     const vsa2_real t3 = VSA2_R(1.0) - u[0];
-    const vsa2_real t4 = VSA2_R(9.0) * t3;
-    const vsa2_real t5 = u[0] + t4;
-    const vsa2_real t6 = t5 * u[0];
+    const vsa2_real t5 = VSA2_FMA(VSA2_R(9.0), t3, u[0]);
     const vsa2_real t7 = t3 * t3;
     const vsa2_real t8 = VSA2_R(36.0) * t7;
-    const vsa2_real t9 = t6 + t8;
-    const vsa2_real t10 = t9 * u[0];
+    const vsa2_real t9 = VSA2_FMA(t5, u[0], t8);
     const vsa2_real t11 = t3 * t7;
     const vsa2_real t12 = VSA2_R(84.0) * t11;
-    const vsa2_real t13 = t10 + t12;
-    const vsa2_real t14 = t13 * u[0];
+    const vsa2_real t13 = VSA2_FMA(t9, u[0], t12);
     const vsa2_real t15 = t7 * t7;
     const vsa2_real t16 = VSA2_R(126.0) * t15;
-    const vsa2_real t17 = t14 + t16;
+    const vsa2_real t17 = VSA2_FMA(t13, u[0], t16);
     const vsa2_real t18 = t2 * t17;
-    const vsa2_real t19 = d[0] * t18;
-    const vsa2_real t20 = a[0] + t19;
+    const vsa2_real t20 = VSA2_FMA(d[0], t18, a[0]);
     v[0] = t20;
     const vsa2_real t21 = u[0] * t3;
     const vsa2_real t22 = t21 * t21;
@@ -490,9 +479,8 @@ static inline void vsa2_k_smoothstep(const vsa2_real a[VSA2_RESTRICT 1], const v
     v[2] = t33;
     const vsa2_real t34 = VSA2_R(7560.0) * t22;
     const vsa2_real t35 = t29 * t29;
-    const vsa2_real t36 = t34 * t35;
     const vsa2_real t37 = (-VSA2_R(5040.0)) * t23;
-    const vsa2_real t38 = t36 + t37;
+    const vsa2_real t38 = VSA2_FMA(t34, t35, t37);
     const vsa2_real t39 = d[0] * t38;
     const vsa2_real t40 = t39 * r0;
     const vsa2_real t41 = t40 * r0;
@@ -500,10 +488,9 @@ static inline void vsa2_k_smoothstep(const vsa2_real a[VSA2_RESTRICT 1], const v
     v[3] = t42;
     const vsa2_real t43 = VSA2_R(15120.0) * t21;
     const vsa2_real t44 = t35 * t29;
-    const vsa2_real t45 = t43 * t44;
     const vsa2_real t46 = (-VSA2_R(45360.0)) * t22;
     const vsa2_real t47 = t46 * t29;
-    const vsa2_real t48 = t45 + t47;
+    const vsa2_real t48 = VSA2_FMA(t43, t44, t47);
     const vsa2_real t49 = d[0] * t48;
     const vsa2_real t50 = t49 * r0;
     const vsa2_real t51 = t50 * r0;
@@ -513,7 +500,7 @@ static inline void vsa2_k_smoothstep(const vsa2_real a[VSA2_RESTRICT 1], const v
 }
 
 /* Kernel drop: the stiffness drop from a to a + d over a duration T at u in [0, 1): the quintic a + d S(u) and its first two time derivatives (S' = 30 u^2 (1 - u)^2).
- * 24 operations (mul 18, add 3, sub 2, div 1); 0 transcendental calls
+ * 21 operations (mul 15, fma 3, sub 2, div 1); 0 transcendental calls
  */
 static inline void vsa2_k_drop(const vsa2_real a[VSA2_RESTRICT 1], const vsa2_real d[VSA2_RESTRICT 1],
                                const vsa2_real u[VSA2_RESTRICT 1], const vsa2_real T[VSA2_RESTRICT 1],
@@ -522,15 +509,12 @@ static inline void vsa2_k_drop(const vsa2_real a[VSA2_RESTRICT 1], const vsa2_re
     const vsa2_real t0 = u[0] * u[0];
     const vsa2_real t1 = u[0] * t0;
     const vsa2_real t2 = VSA2_R(1.0) - u[0];
-    const vsa2_real t3 = VSA2_R(5.0) * t2;
-    const vsa2_real t4 = u[0] + t3;
-    const vsa2_real t5 = t4 * u[0];
+    const vsa2_real t4 = VSA2_FMA(VSA2_R(5.0), t2, u[0]);
     const vsa2_real t6 = t2 * t2;
     const vsa2_real t7 = VSA2_R(10.0) * t6;
-    const vsa2_real t8 = t5 + t7;
+    const vsa2_real t8 = VSA2_FMA(t4, u[0], t7);
     const vsa2_real t9 = t1 * t8;
-    const vsa2_real t10 = d[0] * t9;
-    const vsa2_real t11 = a[0] + t10;
+    const vsa2_real t11 = VSA2_FMA(d[0], t9, a[0]);
     v[0] = t11;
     const vsa2_real t12 = u[0] * t2;
     const vsa2_real t13 = t12 * t12;

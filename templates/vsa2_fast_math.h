@@ -60,18 +60,20 @@ typedef struct {
 #define VSA2_PIO2_LO (-4.37113900018624283e-8f)
 #define VSA2_PIO4    0.785398185253143310546875f
 
-/* sin and cos on [-pi/4, pi/4], Horner in z = r * r (shared when both are inline): sin 5 mul
- * 3 add, cos 5 mul 5 add. */
+/* sin and cos on [-pi/4, pi/4], Horner in z = r * r (shared when both are inline), each step a
+ * multiply-add (VSA2_FMA, vsa2.h): sin 2 mul 3 multiply-adds, cos 1 mul 5 multiply-adds. */
 static float vsa2_sin_pio4(float r)
 {
     const float z = r * r;
-    return r + r * z * (-0.16666655242443085f + z * (0.00833216030150652f + z * -0.00019515279564075172f));
+    const float q = VSA2_FMA(z, VSA2_FMA(z, -0.00019515279564075172f, 0.00833216030150652f), -0.16666655242443085f);
+    return VSA2_FMA(r * z, q, r);
 }
 
 static float vsa2_cos_pio4(float r)
 {
     const float z = r * r;
-    return 1.0f + z * (-0.5f + z * (0.04166661947965622f + z * (-0.001388668199069798f + z * 2.4383563868468627e-05f)));
+    const float q = VSA2_FMA(z, VSA2_FMA(z, 2.4383563868468627e-05f, -0.001388668199069798f), 0.04166661947965622f);
+    return VSA2_FMA(z, VSA2_FMA(z, q, -0.5f), 1.0f);
 }
 
 /* pi/4 < |x| <= pi/2: the polynomials of pi/2 - |x|, cos and sin swapped, the sign of x on
@@ -137,13 +139,12 @@ static VSA2_MAYBE_UNUSED float vsa2_cosf(float x)
     return vsa2_sincos(x).c;
 }
 
-/* asin on [-1/2, 1/2] from z and z2 = z * z: 6 mul 5 add. */
-static float vsa2_asin_half(float z, float z2)
+/* asin on [-1/2, 1/2] from z and z2 = z * z: 1 mul 5 multiply-adds. inline: GCC otherwise keeps
+ * it out of line (two callers in vsa2_asinf), a call and return on every asin. */
+static inline float vsa2_asin_half(float z, float z2)
 {
-    return z + z * z2 *
-                   (0.16666752099990845f +
-                    z2 * (0.07495297491550446f +
-                          z2 * (0.045470379292964935f + z2 * (0.024179495871067047f + z2 * 0.042166341096162796f))));
+    const float q = VSA2_FMA(z2, VSA2_FMA(z2, 0.042166341096162796f, 0.024179495871067047f), 0.045470379292964935f);
+    return VSA2_FMA(z * z2, VSA2_FMA(z2, VSA2_FMA(z2, q, 0.07495297491550446f), 0.16666752099990845f), z);
 }
 
 /* A leaf: 1 compare and the polynomial of x for |x| <= 1/2; else 2 compares, 1 sqrt, 2 mul,
@@ -186,7 +187,7 @@ static float vsa2_expf(float x)
 {
     const float shift = 12582912.0f; /* 1.5 * 2^23: x/ln2 + shift is rounded to an integer */
     vsa2_float_bits k, e;
-    float kf, r;
+    float kf, r, q;
     if (!(x <= 88.72283172607421875f)) {
         return x + HUGE_VALF; /* +inf above the largest finite result; NaN stays NaN */
     }
@@ -196,11 +197,9 @@ static float vsa2_expf(float x)
     k.f = x * 1.44269502162933349609375f + shift; /* bits: those of shift plus k */
     kf = k.f - shift;
     r = (x - kf * 0.693145751953125f) - kf * 1.428606765330187e-06f;
-    e.f =
-        1.0f +
-        (r + r * r *
-                 (0.5f + r * (0.16666534543037415f +
-                              r * (0.041667237877845764f + r * (0.008367480710148811f + r * 0.0013863781932741404f)))));
+    q = VSA2_FMA(r, VSA2_FMA(r, VSA2_FMA(r, 0.0013863781932741404f, 0.008367480710148811f), 0.041667237877845764f),
+                 0.16666534543037415f);
+    e.f = 1.0f + VSA2_FMA(r * r, VSA2_FMA(r, q, 0.5f), r); /* Horner, each step a multiply-add */
     e.u += k.u << 23; /* shift's bits all lie at or above bit 22: only k lands in the exponent */
     return e.f;
 }

@@ -100,13 +100,17 @@ class CodegenConfig:
     plant's spring prints with LIBRARY + "_plant"); share_reciprocals turns repeated divisions
     by one value into a reciprocal and multiplications; pair_sincos evaluates sin and cos of
     one argument with one PREFIX_SINCOS(x), a PREFIX_sincos_pair {s, c} (the template defines
-    both); struct_inputs name inputs read from struct fields; temp_prefix and recip_prefix name
-    the SSA temporaries (t0, t1, ...) and the shared reciprocals (r0, ...).
+    both); fuse_multiply_add prints a product that only one sum or difference reads as one
+    PREFIX_FMA(a, b, c) = a * b + c (vsa2.h defines it: C99 fma where the FPU fuses, else the
+    product and the sum, bit for bit the unfused statements); struct_inputs name inputs read
+    from struct fields; temp_prefix and recip_prefix name the SSA temporaries (t0, t1, ...) and
+    the shared reciprocals (r0, ...).
     """
 
     prefix: str
     share_reciprocals: bool = True
     pair_sincos: bool = True
+    fuse_multiply_add: bool = True
     struct_inputs: tuple[StructInput, ...] = ()
     temp_prefix: str = "t"
     recip_prefix: str = "r"
@@ -331,6 +335,36 @@ def _calls_first(stmts: list[_Stmt]) -> list[_Stmt]:
     return [st for st in stmts if id(st) in cone] + [st for st in stmts if id(st) not in cone]
 
 
+def _negated(operand: str) -> str:
+    """-operand as C: a negative literal (-PREFIX_R(x)) loses its sign, anything else gains one
+    (operands are names, input elements, struct fields and literals: no operator to bracket)."""
+    return operand[2:-1] if operand.startswith("(-") and operand.endswith(")") else f"-{operand}"
+
+
+def _fuse_multiply_add(stmts: list[_Stmt]) -> list[_Stmt]:
+    """A product read by nothing but one add or sub becomes part of it: p = a * b, then p + c or
+    c + p is fma(a, b, c), p - c is fma(a, b, -c), c - p is fma(-a, b, c) (a sum of a product
+    and a negation, exact in IEEE arithmetic, so the unfused form of the macro gives the same
+    bits as the two statements). With both operands such products, the first one fuses."""
+    reads = collections.Counter(a for st in stmts for a in st.args)
+    products = {st.target: st for st in stmts if st.op == "mul" and reads[st.target] == 1}
+    fused: set[str] = set()
+    out: list[_Stmt] = []
+    for st in stmts:
+        if st.op in ("add", "sub"):
+            x, y = st.args
+            if x in products:
+                a, b = products[x].args
+                st = _Stmt(st.target, "fma", [a, b, y if st.op == "add" else _negated(y)])
+                fused.add(x)
+            elif y in products:
+                a, b = products[y].args
+                st = _Stmt(st.target, "fma", [a if st.op == "add" else _negated(a), b, x])
+                fused.add(y)
+        out.append(st)
+    return [st for st in out if st.target not in fused]
+
+
 def _drop_dead(stmts: list[_Stmt]) -> list[_Stmt]:
     """Remove definitions nothing reads (a divisor x + x once its division became a multiply)."""
     live: set[str] = set()
@@ -345,6 +379,8 @@ def _drop_dead(stmts: list[_Stmt]) -> list[_Stmt]:
 def _c_expr(st: _Stmt, config: CodegenConfig) -> str:
     if st.op in ("assign", "store"):
         return st.args[0]
+    if st.op == "fma":
+        return f"{config.macro}_FMA({', '.join(st.args)})"
     form = OPS[st.op].form
     if form is None:
         return f"{config.macro}_{st.op.upper()}({', '.join(st.args)})"
@@ -356,7 +392,8 @@ def emit_function(f: ca.Function, config: CodegenConfig) -> EmittedKernel:
 
     Inputs are `const real name[size]`, outputs `real name[size]`, named after the Function's
     input and output names. Every operation becomes `const real tN = ...;` (SSA), constants are
-    inlined as literals; repeated divisors become one reciprocal `rN` (see _share_reciprocals).
+    inlined as literals; repeated divisors become one reciprocal `rN` (see _share_reciprocals), a
+    product only a sum reads one `PREFIX_FMA` (see _fuse_multiply_add).
     Operation counts are those of the printed code.
     """
     if not f.is_a("SXFunction"):
@@ -375,6 +412,8 @@ def emit_function(f: ca.Function, config: CodegenConfig) -> EmittedKernel:
         stmts = _drop_dead(_share_reciprocals(stmts, config))
     if config.pair_sincos:
         stmts = _pair_sincos(stmts)
+    if config.fuse_multiply_add:
+        stmts = _fuse_multiply_add(stmts)
     stmts = _calls_first(stmts)
     body, counts, calls = [], collections.Counter(), set()
     for st in stmts:

@@ -158,8 +158,10 @@ def render(geometry: Geometry = ACTIVE, params: Params | None = None,
 
 def _plant_spring(env: jinja2.Environment, info: dict[str, str], geometry: Geometry) -> str:
     """generated/vsa2_plant_spring.h: the reference plant's spring for `geometry`, in double, printed
-    plainly (no shared reciprocals, no sin/cos pairs: the plant is not tuned for a target)."""
-    config = CodegenConfig(linknames.LIBRARY + "_plant", share_reciprocals=False, pair_sincos=False)
+    plainly (no shared reciprocals, no sin/cos pairs, no fused multiply-adds: the plant is not
+    tuned for a target)."""
+    config = CodegenConfig(linknames.LIBRARY + "_plant", share_reciprocals=False, pair_sincos=False,
+                           fuse_multiply_add=False)
     ks = [RenderedKernel("spring", "one side's beta, its derivatives, d(beta, beta')/dg, margin, phi_max",
                          emit_function(plant_spring.function(geometry), config)),
           RenderedKernel("spring01", "one side's beta and beta', margin (the right-hand side's)",
