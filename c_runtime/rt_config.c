@@ -155,9 +155,13 @@ static int rt_rule_ref(const vsa2_runtime_config *c, rt_derived *d)
     const int rc = vsa2_reference(&c->ref, VSA2_R(0.0), qd, sd);
     const vsa2_real lo = c->ref.sigma_drop > VSA2_R(0.0) ? c->ref.sigma_init - c->ref.sigma_drop : c->ref.sigma_init;
     const vsa2_real hi = c->ref.sigma_drop > VSA2_R(0.0) ? c->ref.sigma_init : c->ref.sigma_init - c->ref.sigma_drop;
-    /* q_d = q_init + q_amp s(t), |d^k q_d / dt^k| <= |q_amp| a^k (the logistic's derivatives are below 1). */
+    /* q_d = q_init + q_amp s(t), |d^k q_d / dt^k| <= |q_amp| a^k (the logistic's derivatives are below 1),
+     * sigma_d's second derivative is of the order of |sigma_drop| a^2, and the kernel forms a^2
+     * itself: with all bounded, the reference is finite at every finite t (vsa2_rt_reference has no
+     * result check). */
     const vsa2_real a2 = c->ref.a * c->ref.a;
-    const int big = !(RT_FABS(c->ref.q_init) + RT_FABS(c->ref.q_amp) <= RT_BIG && RT_FABS(c->ref.q_amp) * a2 * a2 <= RT_BIG);
+    const int big = !(RT_FABS(c->ref.q_init) + RT_FABS(c->ref.q_amp) <= RT_BIG && RT_FABS(c->ref.q_amp) * a2 * a2 <= RT_BIG &&
+                      a2 <= RT_BIG && RT_FABS(c->ref.sigma_drop) * a2 <= RT_BIG);
     return rc != VSA2_OK ? rc : RT_RANGE(!big && lo > d->sigma_min && hi < d->sigma_hi);
 }
 

@@ -48,10 +48,8 @@ static int rt_paper_step(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa
             rc = vsa2_react_aux(&c->params, c->kr, c->kR, c->ks, x, rt->obs.r, rt->sd, tau, aux);
         }
     } else {
-        rc = rt_reference(rt, k, t);
-        if (rc == VSA2_OK) {
-            rc = vsa2_rt_track(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux, &lt);
-        }
+        rt_reference(rt, k, t);
+        rc = vsa2_rt_track(&c->params, c->kq, c->ks, x, rt->qd, rt->sd, tau, aux, &lt);
         if (rc == VSA2_OK) {
             /* Step 0 anchors the observer at the law's (p_sum, h) of this measurement: r = 0. */
             rc = k != 0u ? vsa2_rt_observer_update(&rt->obs, aux, rt->tau, &r) : vsa2_rt_observer_anchor(&rt->obs, aux);

@@ -64,14 +64,14 @@ static RT_NOINLINE void rt_start_fade(const vsa2_runtime *rt, vsa2_real t, vsa2_
     vsa2_real f[5];
     vsa2_rt_smoothstep(VSA2_R(1.0), VSA2_R(-1.0), t / T, T, f);
     /* Written out (the loops were not unrolled). */
-    qd[0] = rt->qd[0] + oq * f[0];
-    qd[1] = rt->qd[1] + oq * f[1];
-    qd[2] = rt->qd[2] + oq * f[2];
-    qd[3] = rt->qd[3] + oq * f[3];
-    qd[4] = rt->qd[4] + oq * f[4];
-    sd[0] = rt->sd[0] + os * f[0];
-    sd[1] = rt->sd[1] + os * f[1];
-    sd[2] = rt->sd[2] + os * f[2];
+    qd[0] = VSA2_FMA(oq, f[0], rt->qd[0]);
+    qd[1] = VSA2_FMA(oq, f[1], rt->qd[1]);
+    qd[2] = VSA2_FMA(oq, f[2], rt->qd[2]);
+    qd[3] = VSA2_FMA(oq, f[3], rt->qd[3]);
+    qd[4] = VSA2_FMA(oq, f[4], rt->qd[4]);
+    sd[0] = VSA2_FMA(os, f[0], rt->sd[0]);
+    sd[1] = VSA2_FMA(os, f[1], rt->sd[1]);
+    sd[2] = VSA2_FMA(os, f[2], rt->sd[2]);
     tj[0] = ot * f[0];
     tj[1] = ot * f[1];
     tj[2] = ot * f[2];
@@ -138,8 +138,8 @@ static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, int fi
     }
     /* phi_star is the Newton start and takes the commanded deflections (the law reads its inputs
      * first; on a failure, zeroed, the runtime faults). */
-    rc = vsa2_rt_robust(&c->params, c->km, c->phi_lim, rt->kf, c->tau_contact_max, x, qd, sd, tj, rt->phi_star,
-                        start, tau, rt->phi_star, tsp, &limited);
+    rc = vsa2_rt_robust(&c->params, c->km, c->phi_lim, rt->kf, c->tau_contact_max, x, qd, sd, tj, rt->phi_star, start,
+                        tau, tsp, &limited);
     if (rc == VSA2_OK) {
         /* The guard's link acceleration (rt_guard): that of the path the law follows, start offset
          * included (aux[4], the model's ddq, is not used with this law). */
@@ -249,8 +249,8 @@ static int rt_robust_step(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vs
         }
         return rc;
     }
-    rc = rt_reference(rt, k, t);
-    if (rc == VSA2_OK && k != 0u) {
+    rt_reference(rt, k, t);
+    if (k != 0u) {
         vsa2_real r;
         rc = vsa2_rt_observer_step(&rt->obs, x, rt->tau, &r);
         if (rc == VSA2_OK) {
@@ -259,9 +259,7 @@ static int rt_robust_step(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vs
         }
         return rc;
     }
-    if (rc == VSA2_OK) {
-        rc = rt_robust_begin(rt, x);
-    }
+    rc = rt_robust_begin(rt, x);
     if (rc == VSA2_OK) {
         rc = rt_robust(rt, x, t, 1, tau, aux);
     }

@@ -38,17 +38,19 @@ static int rt_plan_init(vsa2_plan *p, const vsa2_runtime_config *c, const rt_der
 }
 
 /* The free-motion reference at step k (t = k dt): the profile (18), or the commanded motion's
- * generator (which sets VSA2_FAULT_STALE while its watchdog holds the reference at rest). */
-static int rt_reference(vsa2_runtime *rt, uint64_t k, vsa2_real t)
+ * generator (which sets VSA2_FAULT_STALE while its watchdog holds the reference at rest). Both are
+ * finite for a validated configuration; the laws check their torques, which every reference value
+ * reaches. */
+static void rt_reference(vsa2_runtime *rt, uint64_t k, vsa2_real t)
 {
     if (rt->cfg.reference == VSA2_REF_COMMAND) {
         pl_step(&rt->plan, k, rt->qd, rt->sd);
         if (rt->plan.stale) {
             rt->faults |= VSA2_FAULT_STALE;
         }
-        return VSA2_OK;
+    } else {
+        vsa2_rt_reference(&rt->cfg.ref, t, rt->qd, rt->sd);
     }
-    return vsa2_rt_reference(&rt->cfg.ref, t, rt->qd, rt->sd);
 }
 
 /* The C4 smoothstep from a to a + d over [t0, t0 + T] and its exact time derivatives up to the 4th:

@@ -1336,8 +1336,7 @@ static VSA2_NOINLINE void vsa2_robust_at_phi0(const vsa2_params *p, int i, const
 
 int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real kf[2],
                    vsa2_real tau_cmax, const vsa2_real x[6], const vsa2_real qd[5], vsa2_real sd[3], vsa2_real tj[3],
-                   const vsa2_real phi0[2], int start, vsa2_real tau_out[2], vsa2_real phi_out[2], vsa2_real tsp_out[2],
-                   int *limited)
+                   vsa2_real phi0[2], int start, vsa2_real tau_out[2], vsa2_real tsp_out[2], int *limited)
 {
     /* Locals of the two parts in their own blocks: the compiler may share their stack slots (the
      * frame lies on the deepest stack path). */
@@ -1451,8 +1450,8 @@ int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real 
      * vsa2_robust_aux's locals). */
     tau_out[0] = tau[0];
     tau_out[1] = tau[1];
-    phi_out[0] = phi[0];
-    phi_out[1] = phi[1];
+    phi0[0] = phi[0];
+    phi0[1] = phi[1];
     tsp_out[0] = tsp[0];
     tsp_out[1] = tsp[1];
     *limited = rc == VSA2_OK ? lim_on : 0;
@@ -1484,13 +1483,16 @@ int vsa2_robust_aux(const vsa2_params *p, const vsa2_real km[2], const vsa2_real
         }
     }
     if (rc == VSA2_OK) {
-        /* Writable copies: vsa2_rt_robust writes sd[0], tj[0] only at a start (not here). */
+        /* Writable copies: vsa2_rt_robust writes sd[0], tj[0] only at a start (not here), and phi*
+         * over its Newton start. */
         int i;
         for (i = 0; i < VSA2_NSD; ++i) {
             sdv[i] = sd[i];
             tjv[i] = tj[i];
         }
-        rc = vsa2_rt_robust(p, km, lim, kf, VSA2_R(0.0), x, qd, sdv, tjv, phi0, 0, tau, phi, tsp, &lim_on);
+        phi[0] = phi0[0];
+        phi[1] = phi0[1];
+        rc = vsa2_rt_robust(p, km, lim, kf, VSA2_R(0.0), x, qd, sdv, tjv, phi, 0, tau, tsp, &lim_on);
     }
     if (rc == VSA2_OK) {
         vsa2_k_law_aux(p, x, aux);
@@ -1652,19 +1654,6 @@ int vsa2_observer_step(vsa2_observer *o, const vsa2_real x[6], const vsa2_real t
     return rc;
 }
 
-/* The reference and its result check (every step: written out as in vsa2_finish_law, fewer
- * instructions than two vsa2_all_finite calls). */
-static int vsa2_reference_eval(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_real sd[3])
-{
-    const vsa2_real tv[1] = {t};
-    vsa2_k_reference(rp, tv, qd, sd);
-    return qd[0] * VSA2_R(0.0) + qd[1] * VSA2_R(0.0) + qd[2] * VSA2_R(0.0) + qd[3] * VSA2_R(0.0) + qd[4] * VSA2_R(0.0) +
-                       sd[0] * VSA2_R(0.0) + sd[1] * VSA2_R(0.0) + sd[2] * VSA2_R(0.0) ==
-                   VSA2_R(0.0)
-               ? VSA2_OK
-               : VSA2_E_RANGE;
-}
-
 int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd_out[5], vsa2_real sd_out[3])
 {
     vsa2_real qd[VSA2_NQD], sd[VSA2_NSD];
@@ -1677,7 +1666,9 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd_out[5], v
         rc = VSA2_E_NONFINITE;
     }
     if (rc == VSA2_OK) {
-        rc = vsa2_reference_eval(rp, t, qd, sd);
+        const vsa2_real tv[1] = {t};
+        vsa2_k_reference(rp, tv, qd, sd);
+        rc = vsa2_all_finite(qd, VSA2_NQD) && vsa2_all_finite(sd, VSA2_NSD) ? VSA2_OK : VSA2_E_RANGE;
     }
     vsa2_put(qd_out, qd, VSA2_NQD, rc == VSA2_OK);
     vsa2_put(sd_out, sd, VSA2_NSD, rc == VSA2_OK);
@@ -1793,12 +1784,8 @@ int vsa2_rt_observer_anchor(vsa2_observer *o, const vsa2_real ph[2])
     return VSA2_OK;
 }
 
-int vsa2_rt_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_real sd[3])
+void vsa2_rt_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_real sd[3])
 {
-    const int rc = vsa2_reference_eval(rp, t, qd, sd);
-    if (rc != VSA2_OK) {
-        vsa2_zero(qd, VSA2_NQD);
-        vsa2_zero(sd, VSA2_NSD);
-    }
-    return rc;
+    const vsa2_real tv[1] = {t};
+    vsa2_k_reference(rp, tv, qd, sd);
 }

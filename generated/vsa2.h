@@ -439,8 +439,11 @@ int vsa2_rt_observer_anchor(vsa2_observer *o, const vsa2_real ph[2]);
 /* (p_sum, h) of (14) at the state x (for the robust law's step 0: vsa2_rt_robust gives none). */
 void vsa2_rt_momentum(const vsa2_params *p, const vsa2_real x[6], vsa2_real ph[2]);
 
-/* vsa2_reference for finite, validated rp and a finite t. */
-int vsa2_rt_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_real sd[3]);
+/* vsa2_reference for a validated rp (vsa2_runtime_config_check) and a finite t, without the result
+ * check: the rule on rp (a^2, |sigma_drop| a^2, |q_amp| a^4 bounded) makes every result finite
+ * (tests/test_core_reference.py), and a non-finite one would reach the law's torques, which the
+ * laws check. */
+void vsa2_rt_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_real sd[3]);
 
 /* vsa2_robust_aux for the runtime's validated p, km, lim: the springs of side i scaled by kf[i]
  * (the spring estimate; kf = {1, 1} is vsa2_robust_aux), |tau_J| <= tau_cmax in contact when
@@ -449,11 +452,11 @@ int vsa2_rt_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vs
  * Newton targets become the map's own (tau_J, sigma) at phi0, tj[0] and sd[0] are overwritten with
  * the offset and the stiffness that make them so (the runtime's bumpless start at step 0, phi0 the
  * measured deflections: its offsets without a second evaluation of the springs); else sd and tj
- * are only read. phi may be phi0. Outputs zeroed on failure (not classified: vsa2_step classifies
- * from the measurement). */
+ * are only read. phi0 is the Newton start on entry and phi* on return (one array: one argument
+ * fewer to pass on the stack every step). Outputs zeroed on failure (not classified: vsa2_step
+ * classifies from the measurement). */
 int vsa2_rt_robust(const vsa2_params *p, const vsa2_real km[2], const vsa2_real lim[2], const vsa2_real kf[2],
                    vsa2_real tau_cmax, const vsa2_real x[6], const vsa2_real qd[5], vsa2_real sd[3], vsa2_real tj[3],
-                   const vsa2_real phi0[2], int start, vsa2_real tau[2], vsa2_real phi[2], vsa2_real tsp[2],
-                   int *limited);
+                   vsa2_real phi0[2], int start, vsa2_real tau[2], vsa2_real tsp[2], int *limited);
 /* vsa2gen:internal-end */
 #endif /* VSA2_INTERNAL */

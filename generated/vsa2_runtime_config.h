@@ -22,10 +22,10 @@ extern "C" {
 typedef struct {
     /* model parameters (vsa2_params_check); see vsa2_params_check */
     vsa2_params params;
-    /* free-motion reference (18), see vsa2.h; finite, |q_init| + |q_amp| and
-       |q_amp| a^4 at most 1.8e19 (f32) / 1.3e154 (f64), with sigma_d between
-       sigma_min = S(0) and S(phi_guard), S(a) = 2 (sigma_1(a) + sigma_2(a))
-       (robust law: S(phi_lo) and S(phi_hi)) */
+    /* free-motion reference (18), see vsa2.h; finite, |q_init| + |q_amp|,
+       |q_amp| a^4, a^2 and |sigma_drop| a^2 at most 1.8e19 (f32) / 1.3e154
+       (f64), with sigma_d between sigma_min = S(0) and S(phi_guard), S(a) = 2
+       (sigma_1(a) + sigma_2(a)) (robust law: S(phi_lo) and S(phi_hi)) */
     vsa2_refparams ref;
     /* control period [s]; > 0 */
     vsa2_real dt;

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import shutil
 import subprocess
+from fractions import Fraction
 
 import casadi as ca
 import numpy as np
@@ -162,3 +163,72 @@ def test_unsupported_operations_fail_naming_them() -> None:
         emit.emit_function(f, emit.CodegenConfig(PREFIX))
     with pytest.raises(ValueError, match="not a math function"):
         emit.libm_name("add", "f32")
+
+
+# Multiply-adds: each output is a product (or a scaled input) that only one sum or difference reads,
+# in every position the printer fuses; the last product is read twice and must stay a product.
+X3 = ca.SX.sym("x", 3)
+_P = X3[0] * X3[1]
+FUSED = [_P + X3[2], X3[2] + X3[0] * X3[1] * 1.0, X3[2] - X3[0] * X3[1], X3[0] * X3[1] - X3[2],
+         -2.0 * X3[0] + X3[1], X3[2] - (-3.0) * X3[0]]
+SHARED = (X3[1] * X3[2]) * ((X3[1] * X3[2]) + X3[0])
+
+
+def _fma_exact(a: float, b: float, c: float, dtype: type) -> float:
+    """a * b + c rounded once to dtype: the exact rational value, then the nearest of the dtype's
+    neighbours of a first guess (ties to even), so float32 is not rounded twice via double."""
+    exact = Fraction(a) * Fraction(b) + Fraction(c)
+    guess = dtype(float(exact))
+    cands = [guess, np.nextafter(guess, dtype(np.inf)), np.nextafter(guess, dtype(-np.inf))]
+    best = min(cands, key=lambda v: (abs(Fraction(float(v)) - exact), int(np.frombuffer(v.tobytes(), np.uint8)[0]) & 1))
+    return float(best)
+
+
+def test_multiply_adds_fuse_and_the_unfused_form_is_bit_exact(cc, tmp_path) -> None:
+    f = ca.Function("k_fma", [X3], [ca.vertcat(*FUSED, SHARED)], ["x"], ["y"])
+    config = emit.CodegenConfig(PREFIX)
+    k = emit.emit_function(f, config)
+    body = "\n".join(k.body)
+    assert k.op_counts.get("fma", 0) == len(FUSED) + 1, body  # and the shared product's sum
+    assert body.count("EMT_FMA(") == len(FUSED) + 1
+    assert k.op_counts["mul"] >= 2, body  # x1 * x2 (read twice) and the last product stay products
+    plain = emit.emit_function(f, emit.CodegenConfig(PREFIX, fuse_multiply_add=False))
+    assert "fma" not in plain.op_counts
+    n = len(FUSED) + 1
+    src = ["#include <math.h>", "#include <stdio.h>", "#include <stdlib.h>", "#ifdef EMT_SINGLE_PRECISION",
+           "typedef float emt_real;", "#define EMT_R(x) x##f", "#define EMT_FMAF fmaf", "#else",
+           "typedef double emt_real;", "#define EMT_R(x) x", "#define EMT_FMAF fma", "#endif",
+           "#if EMT_USE_FMA", "#define EMT_FMA(a, b, c) EMT_FMAF(a, b, c)", "#else",
+           "#define EMT_FMA(a, b, c) ((a) * (b) + (c))", "#endif",
+           f"static void k(const emt_real x[3], emt_real y[{n}])", "{",
+           *[f"    {line}" for line in k.body], "}",
+           "int main(int argc, char **argv)", "{", f"    emt_real x[3], y[{n}];", "    int i;", "    (void)argc;",
+           "    for (i = 0; i < 3; ++i) {", "        x[i] = (emt_real)strtod(argv[1 + i], NULL);", "    }",
+           "    k(x, y);", f"    for (i = 0; i < {n}; ++i) {{", '        printf("%a\\n", (double)y[i]);', "    }",
+           "    return 0;", "}"]
+    (tmp_path / "k.c").write_text("\n".join(src) + "\n")
+    xin = (1.0 / 3.0, 3.0000001, -1.0000003)
+    for precision, dtype in (("f64", np.float64), ("f32", np.float32)):
+        x = [float(dtype(v)) for v in xin]
+        a, b, c = x
+        exact = [_fma_exact(a, b, c, dtype), _fma_exact(a, b, c, dtype), _fma_exact(-a, b, c, dtype),
+                 _fma_exact(a, b, -c, dtype), _fma_exact(-2.0, a, b, dtype), _fma_exact(3.0, a, c, dtype)]
+        for fused in (0, 1):
+            exe = tmp_path / f"k_{precision}_{fused}"
+            flags = [*STRICT_CFLAGS, "-O2", f"-DEMT_USE_FMA={fused}"] + (["-DEMT_SINGLE_PRECISION"] if precision == "f32" else [])
+            res = subprocess.run([cc, *flags, str(tmp_path / "k.c"), "-lm", "-o", str(exe)], capture_output=True, text=True)
+            assert res.returncode == 0, res.stderr
+            out = subprocess.run([str(exe), *map(repr, x)], capture_output=True, text=True, check=True).stdout.split()
+            got = [float.fromhex(v) for v in out]
+            if fused:  # one rounding: the exact a * b + c rounded to the precision
+                assert got[:len(FUSED)] == exact, (precision, got, exact)
+            else:  # the product and the sum, each rounded: what CasADi's evaluation does in double
+                want = [float(dtype(v)) for v in np.asarray(f(x)).ravel()][:len(FUSED)]
+                if precision == "f64":
+                    assert got[:len(FUSED)] == want, (got, want)
+                two = [float(dtype(dtype(a) * dtype(b)) + dtype(c)), float(dtype(c) + dtype(dtype(a) * dtype(b))),
+                       float(dtype(c) - dtype(dtype(a) * dtype(b))), float(dtype(dtype(a) * dtype(b)) - dtype(c)),
+                       float(dtype(b) + dtype(-2.0) * dtype(a)), float(dtype(c) + dtype(3.0) * dtype(a))]
+                assert got[:len(FUSED)] == two, (precision, got, two)
+        # The inputs are chosen so that fusing changes the result: the test tells the two forms apart.
+        assert exact[0] != float(dtype(dtype(a) * dtype(b)) + dtype(c)), precision

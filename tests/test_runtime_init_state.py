@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from test_runtime_plant import Plant, rest_state, scenario_config
 
-from vsa2gen import runtime
+from vsa2gen import compiled, runtime
 
 OK, E_NONFINITE, E_RANGE, E_SINGULAR = 0, -1, -2, -3
 X = rest_state(Plant())
@@ -130,9 +130,41 @@ def test_references_and_retracts_that_overflow_are_refused(precision: str) -> No
         with pytest.raises(ValueError, match="field ref"):
             rl.check(cfg.replace(ref=ref))
     rl.check(cfg.replace(ref=dataclasses.replace(cfg.ref, q_amp=0.99 * big / cfg.ref.a**4)))
+    # The kernel forms a^2 and sigma_drop a^2 whatever q_amp: bounded too (a still motion, q_amp = 0,
+    # with a huge a gave 0 * inf = NaN in the reference's derivatives).
+    for ref in (dataclasses.replace(cfg.ref, q_amp=0.0, sigma_drop=0.0, a=1.01 * big**0.5),
+                dataclasses.replace(cfg.ref, q_amp=0.0, a=1.01 * (big / cfg.ref.sigma_drop)**0.5)):
+        with pytest.raises(ValueError, match="field ref"):
+            rl.check(cfg.replace(ref=ref))
     robust = cfg.replace(law="robust")
     for bad in (1e300, 1.01 * big):
         with pytest.raises(ValueError, match="field retract"):
             rl.check(robust.replace(retract=bad))
     rl.check(robust.replace(retract=0.99 * big))
     rl.check(cfg.replace(retract=1e300))  # the paper law does not read it
+
+
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+def test_a_reference_the_rule_accepts_is_finite_at_every_time(precision: str) -> None:
+    """The runtime evaluates the reference without a result check (vsa2_rt_reference): at the
+    extremes its rule accepts, vsa2_reference (which checks, VSA2_E_RANGE on a non-finite value)
+    is finite near t_mid, across the transition and far from it on both sides."""
+    rl = runtime.load_runtime(precision)
+    lib = compiled.load(precision)
+    cfg = scenario_config(runtime)
+    big = {"f64": 1.3e154, "f32": 1.8e19}[precision]
+    r = cfg.ref
+    edges = [dataclasses.replace(r, q_amp=0.99 * big / r.a**4),
+             dataclasses.replace(r, q_amp=-0.99 * big / r.a**4, q_init=0.0),
+             dataclasses.replace(r, q_amp=0.0, a=0.99 * (big / r.sigma_drop)**0.5),
+             dataclasses.replace(r, q_amp=0.5 / big, sigma_drop=0.0, a=0.99 * big**0.5),
+             dataclasses.replace(r, a=0.0), dataclasses.replace(r, t_mid=-1e30), dataclasses.replace(r, t_mid=1e30)]
+    for ref in edges:
+        rl.check(cfg.replace(ref=ref))
+        rp = {f: getattr(ref, f) for f in ("q_init", "q_amp", "a", "t_mid", "sigma_init", "sigma_drop")}
+        ts = [0.0, 1e-4, 1.0, 1e6, 1e30, -1e30, 3e38, -3e38]
+        if ref.a > 0:
+            ts += [ref.t_mid + k / ref.a for k in range(-60, 61, 3)]
+        for t in ts:
+            rc, _ = lib.reference(rp, t, check=False)
+            assert rc == 0, (precision, rp, t, rc)

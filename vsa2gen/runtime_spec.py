@@ -274,7 +274,7 @@ RUNTIME_CONFIG: tuple[ConfigField, ...] = (
     ConfigField("params", "params", 1, "model parameters (vsa2_params_check)",
                 Predicate("rt_rule_params(c, d)", "see vsa2_params_check"), PAPER),
     ConfigField("ref", "ref", 2, "free-motion reference (18), see vsa2.h",
-                Predicate("rt_rule_ref(c, d)", "finite, |q_init| + |q_amp| and |q_amp| a^4 at most " + BIG_TEXT +
+                Predicate("rt_rule_ref(c, d)", "finite, |q_init| + |q_amp|, |q_amp| a^4, a^2 and |sigma_drop| a^2 at most " + BIG_TEXT +
                           ", with sigma_d between sigma_min = S(0) and "
                           "S(phi_guard), S(a) = 2 (sigma_1(a) + sigma_2(a)) (robust law: S(phi_lo) and S(phi_hi))", _STIFFNESS), Reference()),
     ConfigField("dt", "real", 3, "control period", gt(0.0), 1e-4, "s"),
