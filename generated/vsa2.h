@@ -298,21 +298,15 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_
 #define VSA2_RESTRICT
 #endif
 
-/* a * b + c, the multiply-adds of the kernels (vsa2gen/emit.py) and of the step's hand-written
- * arithmetic. VSA2_USE_FMA 1: C99 fma, rounded once; the default in float where the FPU fuses
- * (C99's FP_FAST_FMAF, GCC's __FP_FAST_FMAF: the Cortex-M4F). Otherwise the product and the sum,
- * rounded twice, bit for bit the unfused code; the default in double, where on the M7 GCC's
- * unfused vmla.f64 already pairs them: fusing saved no instructions there and cost stack
- * (docs/robust.md). Either form is exact IEEE arithmetic, so two builds with the same
- * VSA2_USE_FMA give the same bits: the float host replay of `make firmware` defines it 1 to
- * reproduce the M4F. */
+/* a * b + c, the multiply-adds of the kernels (vsa2gen/emit.py) and of the step's hot arithmetic.
+ * VSA2_USE_FMA 0 (the default): the product and the sum, each rounded, bit for bit the unfused
+ * code. 1: C99 fma, rounded once, one instruction where the FPU has it: fewer instructions, but on
+ * the Cortex-M4F a VFMA takes 3 cycles against 2 for a VMUL and a VADD, so the step takes more
+ * cycles (docs/robust.md, the cost table). Either form is exact IEEE arithmetic, so two builds with
+ * the same VSA2_USE_FMA give the same bits. */
 #include <math.h>
 #ifndef VSA2_USE_FMA
-#if defined(VSA2_SINGLE_PRECISION) && (defined(FP_FAST_FMAF) || defined(__FP_FAST_FMAF))
-#define VSA2_USE_FMA 1
-#else
 #define VSA2_USE_FMA 0
-#endif
 #endif
 #if VSA2_USE_FMA && defined(VSA2_SINGLE_PRECISION)
 #define VSA2_FMA(a, b, c) fmaf(a, b, c)

@@ -47,19 +47,16 @@ endef
 $(foreach t,$(FW_TARGETS),$(eval $(call FW_TARGET_RULES,$(t))))
 
 # Host builds of the same replay: the reference the targets are compared with, and callgrind's.
-# The float ones with VSA2_USE_FMA=1: the multiply-adds fused as the M4F's FPU does them (C99 fma,
-# rounded once; vsa2.h), so that the host reproduces the M4F bit for bit.
-FW_HOST_FMA := -DVSA2_USE_FMA=1
 $(FW_BUILD)/host/replay_f64: $(FW_LIB_SRC) $(FW_PART_SRC) $(FW_HOST_SRC) $(FW_STRICT) $(wildcard generated/*.h c_runtime/*.h firmware/*.h)
 	@mkdir -p $(@D)
 	$(HOST_CC) $$(cat $(FW_STRICT)) $(FW_OPT) -g -fno-ipa-icf $(FW_INC) $(FW_LIB_SRC) $(FW_HOST_SRC) -lm -o $@
 $(FW_BUILD)/host/replay_f32: $(FW_LIB_SRC) $(FW_PART_SRC) $(FW_HOST_SRC) $(FW_STRICT) $(wildcard generated/*.h c_runtime/*.h firmware/*.h)
 	@mkdir -p $(@D)
-	$(HOST_CC) $$(cat $(FW_STRICT)) $(FW_OPT) -g -fno-ipa-icf $(FW_HOST_FMA) -DVSA2_SINGLE_PRECISION $(FW_INC) $(FW_LIB_SRC) $(FW_HOST_SRC) -lm -o $@
+	$(HOST_CC) $$(cat $(FW_STRICT)) $(FW_OPT) -g -fno-ipa-icf -DVSA2_SINGLE_PRECISION $(FW_INC) $(FW_LIB_SRC) $(FW_HOST_SRC) -lm -o $@
 
 # The same with the 2-ulp perturbed libm of firmware/ulp_shim.c: the replay tolerance.
 $(FW_BUILD)/host/replay_%_ulp: $(FW_BUILD)/host/replay_% firmware/ulp_shim.c
-	$(HOST_CC) $$(cat $(FW_STRICT)) $(FW_OPT) -g -fno-ipa-icf $(if $(filter f32,$*),-DVSA2_SINGLE_PRECISION $(FW_HOST_FMA)) \
+	$(HOST_CC) $$(cat $(FW_STRICT)) $(FW_OPT) -g -fno-ipa-icf $(if $(filter f32,$*),-DVSA2_SINGLE_PRECISION) \
 	  $(FW_INC) $(FW_LIB_SRC) $(FW_HOST_SRC) firmware/ulp_shim.c -lm -o $@
 
 QEMU_PLUGIN := build/qemu-plugin/libinsn.so
