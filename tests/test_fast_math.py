@@ -8,7 +8,7 @@ FLT_MIN), +inf or NaN; outside asin's domain (|x| > 1, inf, NaN) it counts the r
 not NaN, libm's answer. Every float is a few CPU minutes (8.6e9 evaluations): `make check-math`
 runs that (VSA2_FAST_MATH_STRIDE=1); the default suite takes every 127th float (the prime
 stride visits every exponent and mantissa pattern class). Bounds: the exhaustive maxima
-(docs/bench.md) rounded up.
+(docs/bench.md) rounded up; the fused build (VSA2_USE_FMA=1) is held to the same bounds.
 
 VSA2_USE_LIBM restores libm: its float object references asinf and expf, the default one does not.
 """
@@ -32,14 +32,16 @@ ULP_BOUND = {"sin": 1.3, "cos": 1.5, "asin": 1.95, "exp": 1.0}
 ERR_BOUND = {"sin": 2e-7, "cos": 2e-7, "asin": 2e-7, "exp": ULP_BOUND["exp"] * 2.0 ** -23}
 
 
-@pytest.fixture(scope="module")
-def checker(tmp_path_factory) -> Path:
+@pytest.fixture(scope="module", params=[0, 1], ids=["unfused", "fused"])
+def checker(request, tmp_path_factory) -> Path:
+    """The checker built as the library is by default and with VSA2_USE_FMA=1 (the polynomials'
+    multiply-adds as C99 fmaf, which the host's libm rounds exactly as a fusing FPU does)."""
     cc = shutil.which("cc") or shutil.which("gcc")
     if not cc:
         pytest.skip("no C compiler")
     exe = tmp_path_factory.mktemp("fastmath") / "fast_math_check"
-    subprocess.run([cc, "-std=c99", "-O2", "-DVSA2_SINGLE_PRECISION", f"-I{generated_dir()}",
-                    str(HERE / "c" / "fast_math_check.c"), "-lm", "-o", str(exe)], check=True)
+    subprocess.run([cc, "-std=c99", "-O2", "-DVSA2_SINGLE_PRECISION", f"-DVSA2_USE_FMA={request.param}",
+                    f"-I{generated_dir()}", str(HERE / "c" / "fast_math_check.c"), "-lm", "-o", str(exe)], check=True)
     return exe
 
 

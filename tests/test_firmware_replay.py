@@ -307,3 +307,53 @@ def test_runtime_doc_quotes_the_generator_cost(report: dict) -> None:
     want += [t["m4f"]["commanded"]["generator_instructions_stop_planning_max"],
              round(t["m4f"]["commanded"]["instructions_per_step_free"])]
     assert [int(g) for g in m.groups()] == want
+
+
+def test_fused_build_replays_bit_for_bit_and_trades_cycles_for_instructions(report: dict, tmp_path: Path) -> None:
+    """VSA2_USE_FMA=1 (vsa2.h): the M4F library built with fused multiply-adds replays the robust
+    law's recording bit for bit against a host build with the same switch (C99 fma is exact on
+    both), and the fusing does change the torques, within 0.1 N mm of the unfused ones. Fused, the
+    step takes fewer instructions and more cycles (a VFMA takes 3 cycles on the M4F, a VMUL and a
+    VADD 2): docs/robust.md quotes these numbers."""
+    import report as fwreport  # firmware/report.py
+    from vsa2gen.linknames import link_name
+    t = fwtools.TARGETS["m4f"]
+    strict = (BUILD / "strict.flags").read_text().split()
+    arch = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-DVSA2_SINGLE_PRECISION"]
+    inc = [f"-I{ROOT / d}" for d in ("generated", "c_runtime", "firmware")]
+    fused = ["-DVSA2_USE_FMA=1"]
+    lib_src = [ROOT / "generated" / "vsa2.c", ROOT / "c_runtime" / "vsa2_runtime.c"]
+    objs = []
+    for src in lib_src:
+        objs.append(tmp_path / (src.stem + ".o"))
+        subprocess.run(["arm-none-eabi-gcc", *arch, *strict, "-O2", "-g", "-ffunction-sections", "-fdata-sections",
+                        *fused, *inc, "-c", str(src), "-o", str(objs[-1])], check=True, timeout=300)
+    elf = tmp_path / "replay.elf"
+    subprocess.run(["arm-none-eabi-gcc", *arch, "-nostartfiles", "-T", str(ROOT / "c_runtime" / "mps2_an386.ld"),
+                    f"-L{ROOT / 'c_runtime'}", "-Wl,--gc-sections", *map(str, objs),
+                    *map(str, sorted((BUILD / "m4f" / "app").glob("*.o"))), "-lm", "-o", str(elf)], check=True, timeout=300)
+    host = tmp_path / "replay_f32_fma"
+    subprocess.run(["cc", *strict, "-O2", "-fno-ipa-icf", "-DVSA2_SINGLE_PRECISION", *fused, *inc, *map(str, lib_src),
+                    str(ROOT / "firmware" / "replay.c"), str(ROOT / "firmware" / "main_host.c"), "-lm", "-o", str(host)],
+                   check=True, timeout=300)
+    inp = BUILD / f"replay{fwtools.LAWS['robust']}_in_f32.bin"
+    funcs = fwtools.functions(elf)
+    below = fwreport.reachable(fwreport.call_graph(elf), link_name("vsa2_step", "f32"))
+    res, per_step, _, est = fwreport.replay_counts(t, elf, inp, tmp_path, "fma", funcs, below)
+    subprocess.run([str(host), str(inp), str(tmp_path / "host.out")], check=True, timeout=60)
+    ref = fwtools.read_output(tmp_path / "host.out")
+    subprocess.run([str(BUILD / "host" / "replay_f32"), str(inp), str(tmp_path / "plain.out")], check=True, timeout=60)
+    plain = fwtools.read_output(tmp_path / "plain.out")
+    np.testing.assert_array_equal(res["tau"], ref["tau"])
+    np.testing.assert_array_equal(res["rc"], ref["rc"])
+    np.testing.assert_array_equal(res["mode_after"], ref["mode_after"])
+    diff = float(np.abs(ref["tau"] - plain["tau"]).max())
+    assert 0 < diff < 0.1, diff
+    c = fwreport.step_counts(res, per_step)
+    rob = report["targets"]["m4f"]["robust"]
+    assert c["instructions_per_step_free"] < rob["instructions_per_step_free"]
+    assert est["free"] > rob["cycles_per_step_free_est"]
+    doc = (ROOT / "docs" / "robust.md").read_text()
+    want = (f"`VSA2_USE_FMA=1`: {round(c['instructions_per_step_free']):,} instructions per free-motion step "
+            f"({c['instructions_per_step_free_max']:,} at most), about {round(est['free']):,} cycles")
+    assert want in doc, want
