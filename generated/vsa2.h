@@ -303,8 +303,8 @@ int vsa2_reference(const vsa2_refparams *rp, vsa2_real t, vsa2_real qd[5], vsa2_
  * code. 1: C99 fma, rounded once, one instruction where the FPU has it: fewer instructions, but on
  * the Cortex-M4F a VFMA takes 3 cycles against 2 for a VMUL and a VADD, so the step takes more
  * cycles (docs/robust.md, the cost table). Either form is exact IEEE arithmetic, so two builds with
- * the same VSA2_USE_FMA give the same bits. */
-#include <math.h>
+ * the same VSA2_USE_FMA give the same bits. fma and fmaf come from <math.h>, which every source
+ * that expands the macro includes (this header includes nothing). */
 #ifndef VSA2_USE_FMA
 #define VSA2_USE_FMA 0
 #endif

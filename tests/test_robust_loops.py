@@ -79,6 +79,13 @@ def test_spring_estimate_is_bounded_and_resettable() -> None:
     assert lib.lib.vsa2_runtime_spring_reset(lib.ffi.NULL) == -2  # VSA2_E_RANGE for a null runtime
 
 
+def test_spring_estimate_is_bounded_below() -> None:
+    """A plant 40 % softer on side 2: the estimate stops at 1 - spring_range, side 1 stays at the model's."""
+    _, r = _loop(Plant(P, k_scale=(1.0, 0.6)), CFG.replace(spring_range=0.2), 0.6)
+    assert r[-1, KF2] == pytest.approx(0.8, abs=1e-12)
+    assert r[-1, KF1] == pytest.approx(1.0, abs=2e-3)
+
+
 def test_contact_is_not_a_spring_error() -> None:
     """Pressing on a 1e4 N mm/rad obstacle with the nominal springs: the estimate stays at 1."""
     _, r = _loop(Plant(P, obstacle=Obstacle(0.94, 1e4, 0.0)), CFG, 5.0)
