@@ -53,6 +53,18 @@ static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
 
 
 /* ---- generated kernels: straight-line code, no checks ---- */
+
+/* The square root of a kernel whose square roots are all of its own domain margins (vsa2gen/render.py,
+ * sqrt_of_margins), which every caller tests > 0 before it uses any result: of |x|, x itself
+ * wherever a result is used, for which compilers drop the errno test of a negative argument (a
+ * compare and a branch per root under -std=c99). NaN stays NaN, inf stays inf. */
+#ifdef VSA2_SINGLE_PRECISION
+#define VSA2_SQRT_OF_MARGIN(x) sqrtf(fabsf(x))
+#else
+#define VSA2_SQRT_OF_MARGIN(x) sqrt(fabs(x))
+#endif
+#undef VSA2_SQRT
+#define VSA2_SQRT VSA2_SQRT_OF_MARGIN
 /* Kernel outputs: y = (q, dq, ddq, d3q, sigma, dsigma), b, A of (d4q, ddsigma) = b + A tau; domain margins.
  * 157 operations (mul 75, fma 33, add 17, div 14, sub 8, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
@@ -239,6 +251,14 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     margin[1] = t25;
 }
 
+#undef VSA2_SQRT
+#ifdef VSA2_SINGLE_PRECISION
+#define VSA2_SQRT sqrtf
+#else
+#define VSA2_SQRT sqrt
+#endif
+#undef VSA2_SQRT
+#define VSA2_SQRT VSA2_SQRT_OF_MARGIN
 /* Kernel track: tracking law (13): A and w = v - b, so that tau = A^-1 w (12); aux = (p_sum, h, tau_J1, tau_J2, ddq, d3q), the public laws' aux and d3q, which with ddq turns w into (17)'s on the step that switches.
  * 178 operations (mul 78, fma 39, add 20, sub 17, div 14, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
@@ -448,6 +468,12 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     aux[5] = t116;
 }
 
+#undef VSA2_SQRT
+#ifdef VSA2_SINGLE_PRECISION
+#define VSA2_SQRT sqrtf
+#else
+#define VSA2_SQRT sqrt
+#endif
 /* Kernel switch: the step that switches: (17)'s w minus (13)'s at the same outputs y = (q, dq, ddq, d3q), (13) at the free reference qd, sd_track, (17) at r and the dropping sd, so that vsa2_rt_switch turns the tracking law's w into (17)'s without a second model evaluation.
  * 19 operations (fma 8, sub 8, mul 2, add 1); 0 transcendental calls
  */
@@ -480,6 +506,8 @@ static void vsa2_k_switch(const vsa2_real kq[VSA2_RESTRICT 4], const vsa2_real k
     dw[1] = t26;
 }
 
+#undef VSA2_SQRT
+#define VSA2_SQRT VSA2_SQRT_OF_MARGIN
 /* Kernel robust_springs: robust law, the springs (vsa2gen/robust.py): at the measured deflections the model's 2 T(phi), the paper law's decoupling matrix A without its rows' constant factors 2/(B M), 2/B (its row-scaled singular test does not see them), domain margins; at phi0 the terms (T, sigma, sigma', sigma'') per side expanded from there, and d = phi0 - phi, the expansion's step.
  * 119 operations (mul 60, fma 29, div 12, sub 8, add 2, asin 2, cos 2, sin 2, sqrt 2); 8
  * transcendental calls
@@ -632,6 +660,12 @@ static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const v
     margin[1] = t83;
 }
 
+#undef VSA2_SQRT
+#ifdef VSA2_SINGLE_PRECISION
+#define VSA2_SQRT sqrtf
+#else
+#define VSA2_SQRT sqrt
+#endif
 #ifdef VSA2_FAST_MATH
 /* The link angles' sin/cos with their wide range inline too (vsa2_sincos_full). */
 #undef VSA2_SINCOS
@@ -739,6 +773,8 @@ vsa2_k_robust_newton(const vsa2_params *p, const vsa2_real qd[VSA2_RESTRICT 5], 
 #undef VSA2_SIN
 #define VSA2_SIN vsa2_sinf
 #endif
+#undef VSA2_SQRT
+#define VSA2_SQRT VSA2_SQRT_OF_MARGIN
 /* Kernel static_map: the static map y = (tau_J, sigma) = (2 (T1 + T2), 2 (sigma1 + sigma2)) at the measured deflections and their domain margins (the robust law's bumpless start).
  * 49 operations (mul 18, fma 9, div 8, sub 4, add 2, asin 2, cos 2, sin 2, sqrt 2); 8
  * transcendental calls
@@ -805,6 +841,12 @@ static void vsa2_k_static_map(const vsa2_params *p, const vsa2_real x[VSA2_RESTR
     margin[1] = t25;
 }
 
+#undef VSA2_SQRT
+#ifdef VSA2_SINGLE_PRECISION
+#define VSA2_SQRT sqrtf
+#else
+#define VSA2_SQRT sqrt
+#endif
 /* Kernel law_aux: aux as for track at the measured state, for vsa2_robust_aux: apart from the robust kernel, whose runtime caller needs none of it per step (the observer has its own momentum kernel).
  * 43 operations (mul 11, sub 8, div 7, add 4, fma 4, sin 3, asin 2, cos 2, sqrt 2); 9
  * transcendental calls
@@ -863,6 +905,8 @@ static void vsa2_k_law_aux(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     aux[4] = t46;
 }
 
+#undef VSA2_SQRT
+#define VSA2_SQRT VSA2_SQRT_OF_MARGIN
 /* Kernel spring: one side of spring constant k (p->k1 or p->k2): beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi.
  * 48 operations (mul 27, fma 9, div 6, sub 2, asin 1, cos 1, sin 1, sqrt 1); 4 transcendental
  * calls
@@ -929,6 +973,12 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 
     margin[0] = t8;
 }
 
+#undef VSA2_SQRT
+#ifdef VSA2_SINGLE_PRECISION
+#define VSA2_SQRT sqrtf
+#else
+#define VSA2_SQRT sqrt
+#endif
 #ifdef VSA2_FAST_MATH
 /* The link angles' sin/cos with their wide range inline too (vsa2_sincos_full). */
 #undef VSA2_SINCOS

@@ -155,6 +155,8 @@ class EmittedKernel:
     unused_inputs: list[str] = field(default_factory=list)
     unread_elements: list[str] = field(default_factory=list)  # input elements the code never reads
     math_calls: set[str] = field(default_factory=set)  # PREFIX_NAME macros the body calls ("sincos", "sin", ...)
+    stored: dict[str, str] = field(default_factory=dict)  # output element ("margin[0]") -> the operand it gets
+    sqrt_operands: list[str] = field(default_factory=list)  # the operand of each square root
 
     @property
     def n_ops(self) -> int:
@@ -415,11 +417,14 @@ def emit_function(f: ca.Function, config: CodegenConfig) -> EmittedKernel:
     if config.fuse_multiply_add:
         stmts = _fuse_multiply_add(stmts)
     stmts = _calls_first(stmts)
-    body, counts, calls = [], collections.Counter(), set()
+    body, counts, calls, stored, sqrt_operands = [], collections.Counter(), set(), {}, []
     for st in stmts:
         if st.op == "store":
             body.append(f"{st.target} = {_c_expr(st, config)};")
+            stored[st.target] = st.args[0]
             continue
+        if st.op == "sqrt":
+            sqrt_operands.append(st.args[0])
         if st.op == "sincos":
             pair = f"sc_{st.target}"
             body.append(f"const {config.prefix}_sincos_pair {pair} = {config.macro}_SINCOS({st.args[0]});")
@@ -436,4 +441,4 @@ def emit_function(f: ca.Function, config: CodegenConfig) -> EmittedKernel:
             counts[st.op] += 1
     unused = [n for i, n in enumerate(ins) if not any(u[0] == i for u in used)]
     unread = [f"{n}[{j}]" for i, n in enumerate(ins) for j in range(f.nnz_in(i)) if (i, j) not in used]
-    return EmittedKernel(f.name(), args, body, dict(counts), unused, unread, calls)
+    return EmittedKernel(f.name(), args, body, dict(counts), unused, unread, calls, stored, sqrt_operands)

@@ -49,6 +49,14 @@ class RenderedKernel:
     def summary_lines(self) -> list[str]:
         return textwrap.wrap(self.emitted.op_summary(), 92)
 
+    @property
+    def sqrt_of_margins(self) -> bool:
+        """Every square root of the kernel is of one of its own `margin` outputs (the domain margin,
+        which every caller tests > 0 before it uses any result): the template may then take the
+        root of |x|, equal to x wherever a result is used."""
+        margins = {v for k, v in self.emitted.stored.items() if k.startswith("margin[")}
+        return bool(self.emitted.sqrt_operands) and set(self.emitted.sqrt_operands) <= margins
+
 
 def environment() -> jinja2.Environment:
     """The jinja2 environment of all C templates: strict, whitespace-controlled, no autoescape."""
