@@ -181,16 +181,15 @@ static int rt_robust(vsa2_runtime *rt, const vsa2_real x[6], vsa2_real t, int fi
     return rc;
 }
 
-/* Reaction: the stiffness drops to sigma_react, and the law tracks a path that retracts the link
- * from where it was at detection (by retract_dir * retract over t_retract). */
-static int rt_robust_react(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real tau[2], vsa2_real aux[5])
+/* Reaction's paths at step k: the stiffness drops to sigma_react, and the link retracts from where
+ * it was at detection (by retract_dir * retract over t_retract); the law then tracks them. */
+static void rt_robust_react_paths(vsa2_runtime *rt, uint64_t k)
 {
     const vsa2_runtime_config *c = &rt->cfg;
     rt_drop(rt, k, rt->sd);
     /* The retract's time from step indices, exact at any uptime (as the drop's). */
     rt_smoothstep(rt->q_detect, rt->retract_dir * c->retract, rt_steps_real(k - rt->k_detect) * c->dt,
                   VSA2_R(0.0), c->t_retract, rt->qd);
-    return rt_robust(rt, x, rt_steps_real(k) * c->dt, 0, tau, aux); /* t: the start offsets' fade */
 }
 
 /* At vsa2_runtime_init, on the validated configuration: the spring estimate's filter pole and gain
@@ -239,35 +238,33 @@ static RT_NOINLINE int rt_robust_begin(vsa2_runtime *rt, const vsa2_real x[6])
 static int rt_robust_step(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real t, vsa2_real tau[2],
                           vsa2_real aux[VSA2_NAUX_LAW])
 {
+    /* One call of rt_robust, which GCC then inlines (three calls kept it out of line: 24 M4F
+     * instructions per step, docs/robust.md). t is also the start offsets' fade time in reaction. */
+    const int first = k == 0u;
     int rc;
-    if (rt->mode == VSA2_MODE_REACT) {
+    if (rt->mode != VSA2_MODE_REACT) {
+        rt_reference(rt, k, t);
+    }
+    if (first) {
+        rc = rt_robust_begin(rt, x);
+    } else {
         vsa2_real r;
         rc = vsa2_rt_observer_step(&rt->obs, x, rt->tau, &r);
         if (rc == VSA2_OK) {
-            rt_residual(rt, r, k, x[2]);
-            rc = rt_robust_react(rt, x, k, tau, aux);
+            rt_residual(rt, r, k, x[2]); /* may switch to the reaction */
         }
-        return rc;
     }
-    rt_reference(rt, k, t);
-    if (k != 0u) {
-        vsa2_real r;
-        rc = vsa2_rt_observer_step(&rt->obs, x, rt->tau, &r);
-        if (rc == VSA2_OK) {
-            rt_residual(rt, r, k, x[2]);
-            rc = rt->mode == VSA2_MODE_REACT ? rt_robust_react(rt, x, k, tau, aux) : rt_robust(rt, x, t, 0, tau, aux);
-        }
-        return rc;
-    }
-    rc = rt_robust_begin(rt, x);
-    if (rc == VSA2_OK) {
-        rc = rt_robust(rt, x, t, 1, tau, aux);
+    if (rc == VSA2_OK && rt->mode == VSA2_MODE_REACT) {
+        rt_robust_react_paths(rt, k);
     }
     if (rc == VSA2_OK) {
+        rc = rt_robust(rt, x, t, first, tau, aux);
+    }
+    if (first && rc == VSA2_OK) {
         rc = vsa2_rt_observer_anchor(&rt->obs, aux); /* step 0: r = 0, which cannot switch */
-    }
-    if (rc == VSA2_OK) {
-        rt_residual(rt, VSA2_R(0.0), k, x[2]);
+        if (rc == VSA2_OK) {
+            rt_residual(rt, VSA2_R(0.0), k, x[2]);
+        }
     }
     return rc;
 }
