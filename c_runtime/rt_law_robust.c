@@ -238,8 +238,8 @@ static RT_NOINLINE int rt_robust_begin(vsa2_runtime *rt, const vsa2_real x[6])
 static int rt_robust_step(vsa2_runtime *rt, const vsa2_real x[6], uint64_t k, vsa2_real t, vsa2_real tau[2],
                           vsa2_real aux[VSA2_NAUX_LAW])
 {
-    /* One call of rt_robust, which GCC then inlines (three calls kept it out of line: 24 M4F
-     * instructions per step, docs/robust.md). t is also the start offsets' fade time in reaction. */
+    /* One call of rt_robust, which GCC then inlines (three calls kept it out of line, a call and a
+     * frame on every step: docs/robust.md). t is also the start offsets' fade time in reaction. */
     const int first = k == 0u;
     int rc;
     if (rt->mode != VSA2_MODE_REACT) {

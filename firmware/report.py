@@ -259,6 +259,9 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
     # watchdog's, planned inside the step). The bound over everything is static_stack_bytes_all_laws.
     static_bytes, chain = static_stack(graph, su, step, skip=("robust", "pl_stop"))
     static_all, chain_all = static_stack(graph, su, step)
+    # The robust replay's own bound: without the commanded reference's generator (pl_step), which
+    # runs only in the commanded replay (its watchdog's stop plans inside the step).
+    static_rob, chain_rob = static_stack(graph, su, step, skip=("pl_step",))
     undef = fwtools.undefined_symbols(objs)
     return res, {
         "cpu": t.cpu, "board": t.board, "precision": t.precision,
@@ -276,6 +279,7 @@ def run_target(build: Path, name: str, work: Path) -> tuple[dict[str, Any], dict
         "forbidden_symbols": [s for s in undef if s not in ALLOWED[t.precision]],
         "runtime_struct_bytes": int(res["runtime_bytes"]),
         "robust": {"max_stack_bytes": int(rob_res["max_stack_bytes"]), "static_stack_bytes_all_laws": static_all,
+                   "static_stack_bytes": static_rob, "static_stack_chain": chain_rob,
                    "cycles_per_step_free_est": rob_est["free"], "cycles_per_step_reaction_est": rob_est["reaction"],
                    "static_stack_chain_all_laws": chain_all,
                    "profile_instructions_per_step": {m: {f: round(v, 1) for f, v in p.items()}

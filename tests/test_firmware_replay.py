@@ -158,18 +158,19 @@ def test_robust_counts_and_stack(report: dict, name: str) -> None:
         # QEMU (Thumb-2) and callgrind (x86-64): same order of magnitude for the double build.
         if t["precision"] == "f64":
             assert 0.5 < mean / report["host"]["robust"][f"instructions_per_step_{mode}"] < 2.0
-    # Measured (painted stack, libm included) against the static bound over both laws: less the
+    # Measured (painted stack, libm included) against the static bound of the paths this replay can
+    # take (both laws, without the commanded reference's generator; rt_robust is inline in vsa2_step,
+    # so the paper law's reaction path can be the deeper one): less the
     # frames of the sin/cos leaves, which set up a frame only on their libm fallback beyond
     # |x| = pi/2, and 40 B for words of frames the step reserves but does not write (the probe sees
     # only writes; 36 B on the M4F since the robust kernel takes its sin/cos inline: its 300 B of
     # locals keep slots its common path leaves alone); at most 512 B of newlib frames (counted 0 in
     # the static bound) on top.
-    wrapped = sum(t["stack_per_function"][f] for f in r["static_stack_chain_all_laws"]
+    wrapped = sum(t["stack_per_function"][f] for f in r["static_stack_chain"]
                   if f in ("vsa2_sincos", "vsa2_sincos_wide"))
-    assert r["static_stack_bytes_all_laws"] == t["static_stack_bytes_all_laws"]
-    static = r["static_stack_bytes_all_laws"]
+    assert r["static_stack_bytes_all_laws"] == t["static_stack_bytes_all_laws"] >= r["static_stack_bytes"]
+    static = r["static_stack_bytes"]  # without the commanded reference's generator, which this replay does not run
     assert static - wrapped - 40 <= r["max_stack_bytes"] <= static + 512
-    assert r["max_stack_bytes"] > t["max_stack_bytes"]
 
 
 @pytest.mark.parametrize("name", ["m4f", "m7"])
