@@ -54,7 +54,7 @@ static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
 
 /* ---- generated kernels: straight-line code, no checks ---- */
 
-/* The square root of a kernel whose square roots are all of its own domain margins (vsa2gen/render.py,
+/* The square roots of a kernel whose square roots are all of its own domain margins (vsa2gen/render.py,
  * sqrt_of_margins), which every caller tests > 0 before it uses any result: of |x|, x itself
  * wherever a result is used, for which compilers drop the errno test of a negative argument (a
  * compare and a branch per root under -std=c99). NaN stays NaN, inf stays inf. */
@@ -63,8 +63,6 @@ static vsa2_sincos_pair vsa2_sincos(vsa2_real x)
 #else
 #define VSA2_SQRT_OF_MARGIN(x) sqrt(fabs(x))
 #endif
-#undef VSA2_SQRT
-#define VSA2_SQRT VSA2_SQRT_OF_MARGIN
 /* Kernel outputs: y = (q, dq, ddq, d3q, sigma, dsigma), b, A of (d4q, ddsigma) = b + A tau; domain margins.
  * 157 operations (mul 75, fma 33, add 17, div 14, sub 8, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
@@ -96,7 +94,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t7 = p->r_over_l * t6;
     const vsa2_real t8 = t3 * t3;
     const vsa2_real t9 = VSA2_R(1.0) - t8;
-    const vsa2_real t10 = VSA2_SQRT(t9);
+    const vsa2_real t10 = VSA2_SQRT_OF_MARGIN(t9);
     const vsa2_real r0 = VSA2_R(1.0) / t10;
     const vsa2_real t12 = VSA2_FMA(t7, r0, -VSA2_R(1.0));
     const vsa2_real t13 = t12 / VSA2_R(2.0);
@@ -106,7 +104,7 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     const vsa2_real t23 = p->r_over_l * t22;
     const vsa2_real t24 = t19 * t19;
     const vsa2_real t25 = VSA2_R(1.0) - t24;
-    const vsa2_real t26 = VSA2_SQRT(t25);
+    const vsa2_real t26 = VSA2_SQRT_OF_MARGIN(t25);
     const vsa2_real r1 = VSA2_R(1.0) / t26;
     const vsa2_real t28 = VSA2_FMA(t23, r1, -VSA2_R(1.0));
     const vsa2_real t29 = t28 / VSA2_R(2.0);
@@ -251,14 +249,6 @@ static void vsa2_k_outputs(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     margin[1] = t25;
 }
 
-#undef VSA2_SQRT
-#ifdef VSA2_SINGLE_PRECISION
-#define VSA2_SQRT sqrtf
-#else
-#define VSA2_SQRT sqrt
-#endif
-#undef VSA2_SQRT
-#define VSA2_SQRT VSA2_SQRT_OF_MARGIN
 /* Kernel track: tracking law (13): A and w = v - b, so that tau = A^-1 w (12); aux = (p_sum, h, tau_J1, tau_J2, ddq, d3q), the public laws' aux and d3q, which with ddq turns w into (17)'s on the step that switches.
  * 178 operations (mul 78, fma 39, add 20, sub 17, div 14, cos 3, sin 3, asin 2, sqrt 2); 10
  * transcendental calls
@@ -289,7 +279,7 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     const vsa2_real t3 = p->r_over_l * t2;
     const vsa2_real t6 = t5 * t5;
     const vsa2_real t7 = VSA2_R(1.0) - t6;
-    const vsa2_real t8 = VSA2_SQRT(t7);
+    const vsa2_real t8 = VSA2_SQRT_OF_MARGIN(t7);
     const vsa2_real r0 = VSA2_R(1.0) / t8;
     const vsa2_real t10 = VSA2_FMA(t3, r0, -VSA2_R(1.0));
     const vsa2_real t11 = t10 / VSA2_R(2.0);
@@ -313,7 +303,7 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     const vsa2_real t32 = p->r_over_l * t31;
     const vsa2_real t35 = t34 * t34;
     const vsa2_real t36 = VSA2_R(1.0) - t35;
-    const vsa2_real t37 = VSA2_SQRT(t36);
+    const vsa2_real t37 = VSA2_SQRT_OF_MARGIN(t36);
     const vsa2_real r3 = VSA2_R(1.0) / t37;
     const vsa2_real t39 = VSA2_FMA(t32, r3, -VSA2_R(1.0));
     const vsa2_real t40 = t39 / VSA2_R(2.0);
@@ -468,12 +458,6 @@ static VSA2_INLINE_MATH void vsa2_k_track(const vsa2_params *p, const vsa2_real 
     aux[5] = t116;
 }
 
-#undef VSA2_SQRT
-#ifdef VSA2_SINGLE_PRECISION
-#define VSA2_SQRT sqrtf
-#else
-#define VSA2_SQRT sqrt
-#endif
 /* Kernel switch: the step that switches: (17)'s w minus (13)'s at the same outputs y = (q, dq, ddq, d3q), (13) at the free reference qd, sd_track, (17) at r and the dropping sd, so that vsa2_rt_switch turns the tracking law's w into (17)'s without a second model evaluation.
  * 19 operations (fma 8, sub 8, mul 2, add 1); 0 transcendental calls
  */
@@ -506,8 +490,6 @@ static void vsa2_k_switch(const vsa2_real kq[VSA2_RESTRICT 4], const vsa2_real k
     dw[1] = t26;
 }
 
-#undef VSA2_SQRT
-#define VSA2_SQRT VSA2_SQRT_OF_MARGIN
 /* Kernel robust_springs: robust law, the springs (vsa2gen/robust.py): at the measured deflections the model's 2 T(phi), the paper law's decoupling matrix A without its rows' constant factors 2/(B M), 2/B (its row-scaled singular test does not see them), domain margins; at phi0 the terms (T, sigma, sigma', sigma'') per side expanded from there, and d = phi0 - phi, the expansion's step.
  * 119 operations (mul 60, fma 29, div 12, sub 8, add 2, asin 2, cos 2, sin 2, sqrt 2); 8
  * transcendental calls
@@ -535,7 +517,7 @@ static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const v
     const vsa2_real t7 = p->r_over_l * t6;
     const vsa2_real t8 = t3 * t3;
     const vsa2_real t9 = VSA2_R(1.0) - t8;
-    const vsa2_real t10 = VSA2_SQRT(t9);
+    const vsa2_real t10 = VSA2_SQRT_OF_MARGIN(t9);
     const vsa2_real r0 = VSA2_R(1.0) / t10;
     const vsa2_real t12 = VSA2_FMA(t7, r0, -VSA2_R(1.0));
     const vsa2_real t13 = t12 / VSA2_R(2.0);
@@ -593,7 +575,7 @@ static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const v
     const vsa2_real t81 = p->r_over_l * t80;
     const vsa2_real t82 = t77 * t77;
     const vsa2_real t83 = VSA2_R(1.0) - t82;
-    const vsa2_real t84 = VSA2_SQRT(t83);
+    const vsa2_real t84 = VSA2_SQRT_OF_MARGIN(t83);
     const vsa2_real r1 = VSA2_R(1.0) / t84;
     const vsa2_real t86 = VSA2_FMA(t81, r1, -VSA2_R(1.0));
     const vsa2_real t87 = t86 / VSA2_R(2.0);
@@ -660,12 +642,6 @@ static VSA2_INLINE_MATH void vsa2_k_robust_springs(const vsa2_params *p, const v
     margin[1] = t83;
 }
 
-#undef VSA2_SQRT
-#ifdef VSA2_SINGLE_PRECISION
-#define VSA2_SQRT sqrtf
-#else
-#define VSA2_SQRT sqrt
-#endif
 #ifdef VSA2_FAST_MATH
 /* The link angles' sin/cos with their wide range inline too (vsa2_sincos_full). */
 #undef VSA2_SINCOS
@@ -773,8 +749,6 @@ vsa2_k_robust_newton(const vsa2_params *p, const vsa2_real qd[VSA2_RESTRICT 5], 
 #undef VSA2_SIN
 #define VSA2_SIN vsa2_sinf
 #endif
-#undef VSA2_SQRT
-#define VSA2_SQRT VSA2_SQRT_OF_MARGIN
 /* Kernel static_map: the static map y = (tau_J, sigma) = (2 (T1 + T2), 2 (sigma1 + sigma2)) at the measured deflections and their domain margins (the robust law's bumpless start).
  * 49 operations (mul 18, fma 9, div 8, sub 4, add 2, asin 2, cos 2, sin 2, sqrt 2); 8
  * transcendental calls
@@ -799,7 +773,7 @@ static void vsa2_k_static_map(const vsa2_params *p, const vsa2_real x[VSA2_RESTR
     const vsa2_real t5 = t4 - t1;
     const vsa2_real t7 = p->r_over_l * t6;
     const vsa2_real t9 = VSA2_FMA(-t3, t3, VSA2_R(1.0));
-    const vsa2_real t10 = VSA2_SQRT(t9);
+    const vsa2_real t10 = VSA2_SQRT_OF_MARGIN(t9);
     const vsa2_real r0 = VSA2_R(1.0) / t10;
     const vsa2_real t12 = VSA2_FMA(t7, r0, -VSA2_R(1.0));
     const vsa2_real t13 = t12 / VSA2_R(2.0);
@@ -807,7 +781,7 @@ static void vsa2_k_static_map(const vsa2_params *p, const vsa2_real x[VSA2_RESTR
     const vsa2_real t21 = t20 - t17;
     const vsa2_real t23 = p->r_over_l * t22;
     const vsa2_real t25 = VSA2_FMA(-t19, t19, VSA2_R(1.0));
-    const vsa2_real t26 = VSA2_SQRT(t25);
+    const vsa2_real t26 = VSA2_SQRT_OF_MARGIN(t25);
     const vsa2_real r1 = VSA2_R(1.0) / t26;
     const vsa2_real t28 = VSA2_FMA(t23, r1, -VSA2_R(1.0));
     const vsa2_real t29 = t28 / VSA2_R(2.0);
@@ -841,12 +815,6 @@ static void vsa2_k_static_map(const vsa2_params *p, const vsa2_real x[VSA2_RESTR
     margin[1] = t25;
 }
 
-#undef VSA2_SQRT
-#ifdef VSA2_SINGLE_PRECISION
-#define VSA2_SQRT sqrtf
-#else
-#define VSA2_SQRT sqrt
-#endif
 /* Kernel law_aux: aux as for track at the measured state, for vsa2_robust_aux: apart from the robust kernel, whose runtime caller needs none of it per step (the observer has its own momentum kernel).
  * 43 operations (mul 11, sub 8, div 7, add 4, fma 4, sin 3, asin 2, cos 2, sqrt 2); 9
  * transcendental calls
@@ -905,8 +873,6 @@ static void vsa2_k_law_aux(const vsa2_params *p, const vsa2_real x[VSA2_RESTRICT
     aux[4] = t46;
 }
 
-#undef VSA2_SQRT
-#define VSA2_SQRT VSA2_SQRT_OF_MARGIN
 /* Kernel spring: one side of spring constant k (p->k1 or p->k2): beta, T = k beta beta', sigma = T', sigma', sigma'' at deflection phi.
  * 48 operations (mul 27, fma 9, div 6, sub 2, asin 1, cos 1, sin 1, sqrt 1); 4 transcendental
  * calls
@@ -926,7 +892,7 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 
     const vsa2_real t6 = p->r_over_l * t5;
     const vsa2_real t7 = t2 * t2;
     const vsa2_real t8 = VSA2_R(1.0) - t7;
-    const vsa2_real t9 = VSA2_SQRT(t8);
+    const vsa2_real t9 = VSA2_SQRT_OF_MARGIN(t8);
     const vsa2_real r0 = VSA2_R(1.0) / t9;
     const vsa2_real t11 = VSA2_FMA(t6, r0, -VSA2_R(1.0));
     const vsa2_real t12 = t11 / VSA2_R(2.0);
@@ -973,12 +939,6 @@ static void vsa2_k_spring(const vsa2_params *p, const vsa2_real k[VSA2_RESTRICT 
     margin[0] = t8;
 }
 
-#undef VSA2_SQRT
-#ifdef VSA2_SINGLE_PRECISION
-#define VSA2_SQRT sqrtf
-#else
-#define VSA2_SQRT sqrt
-#endif
 #ifdef VSA2_FAST_MATH
 /* The link angles' sin/cos with their wide range inline too (vsa2_sincos_full). */
 #undef VSA2_SINCOS
